@@ -1,0 +1,147 @@
+"""The stereo calibration file: intrinsics, distortion, extrinsics, rectification, quality."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bctscan.constants import SCHEMA_VERSION
+from bctscan.errors import InputError
+from bctscan.io import atomic_write_bytes
+
+_MATRICES = {
+    "K1": (3, 3), "D1": (5,), "K2": (3, 3), "D2": (5,), "R": (3, 3), "T": (3,),
+    "R1": (3, 3), "R2": (3, 3), "P1": (3, 4), "P2": (3, 4), "Q": (4, 4),
+}
+
+
+@dataclass
+class StereoCalibration:
+    """A calibrated stereo pair, OpenCV conventions, lengths in mm.
+
+    Attributes
+    ----------
+    image_size : (int, int)
+        Width, height of the images it applies to, px.
+    K1, K2 : (3, 3) float64
+        Left/right camera matrices, px.
+    D1, D2 : (5,) float64
+        Distortion k1, k2, p1, p2, k3.
+    R : (3, 3) float64, T : (3,) float64
+        Rotation and translation (mm) taking left-camera coordinates to right-camera ones:
+        ``x_right = R @ x_left + T``.
+    R1, R2, P1, P2, Q : rectification from ``cv2.stereoRectify`` (alpha as saved).
+    rms_px : float
+        Stereo reprojection RMS, px.
+    per_view_rms_px : list of float
+    board : dict
+        ``{"cols": int, "rows": int, "square_mm": float}`` (inner corners).
+    views_used, views_rejected : list of str
+    """
+
+    image_size: tuple[int, int]
+    K1: np.ndarray
+    D1: np.ndarray
+    K2: np.ndarray
+    D2: np.ndarray
+    R: np.ndarray
+    T: np.ndarray
+    R1: np.ndarray
+    R2: np.ndarray
+    P1: np.ndarray
+    P2: np.ndarray
+    Q: np.ndarray
+    rms_px: float
+    per_view_rms_px: list[float] = field(default_factory=list)
+    board: dict = field(default_factory=dict)
+    views_used: list[str] = field(default_factory=list)
+    views_rejected: list[str] = field(default_factory=list)
+    created: str = field(default_factory=lambda: _dt.datetime.now(_dt.timezone.utc).isoformat())
+
+    @property
+    def baseline_mm(self) -> float:
+        return float(np.linalg.norm(self.T))
+
+    @property
+    def id(self) -> str:
+        """Stable content id (first 16 hex of SHA-256 of the matrices)."""
+        h = hashlib.sha256()
+        for name in _MATRICES:
+            h.update(np.ascontiguousarray(getattr(self, name), dtype=np.float64).tobytes())
+        return h.hexdigest()[:16]
+
+    def to_dict(self) -> dict:
+        d = {
+            "schema_version": SCHEMA_VERSION,
+            "kind": "bctscan-stereo-calibration",
+            "id": self.id,
+            "created": self.created,
+            "image_size": list(self.image_size),
+            "rms_px": float(self.rms_px),
+            "per_view_rms_px": [float(v) for v in self.per_view_rms_px],
+            "board": self.board,
+            "views_used": list(self.views_used),
+            "views_rejected": list(self.views_rejected),
+            "baseline_mm": self.baseline_mm,
+        }
+        for name in _MATRICES:
+            d[name] = np.asarray(getattr(self, name), dtype=np.float64).tolist()
+        return d
+
+    def save(self, path: str | Path) -> None:
+        """Write as JSON, atomically."""
+        atomic_write_bytes(path, json.dumps(self.to_dict(), indent=2).encode())
+
+    @classmethod
+    def from_dict(cls, d: dict, *, source: str = "calibration") -> "StereoCalibration":
+        if not isinstance(d, dict) or d.get("kind") != "bctscan-stereo-calibration":
+            raise InputError(
+                f"{source} is not a bctscan stereo calibration; create one with 'bctscan calibrate'"
+            )
+        try:
+            mats = {}
+            for name, shape in _MATRICES.items():
+                a = np.asarray(d[name], dtype=np.float64)
+                if a.shape != shape:
+                    raise InputError(f"{source}: {name} has shape {a.shape}, expected {shape}")
+                if not np.all(np.isfinite(a)):
+                    raise InputError(f"{source}: {name} holds non-finite values")
+                mats[name] = a
+            w, h = (int(v) for v in d["image_size"])
+            return cls(
+                image_size=(w, h), rms_px=float(d["rms_px"]),
+                per_view_rms_px=list(d.get("per_view_rms_px", [])), board=dict(d.get("board", {})),
+                views_used=list(d.get("views_used", [])), views_rejected=list(d.get("views_rejected", [])),
+                created=str(d.get("created", "")), **mats,
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, InputError):
+                raise
+            raise InputError(f"{source} is incomplete or damaged: {exc!r}") from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> "StereoCalibration":
+        """Read a calibration JSON, with a message naming the file on any problem."""
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except OSError as exc:
+            raise InputError(f"cannot read calibration {path}: {exc.strerror or exc}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise InputError(
+                f"calibration {path} is not JSON; create one with 'bctscan calibrate'"
+            ) from None
+        return cls.from_dict(d, source=f"calibration {path}")
+
+    def check_image_size(self, width: int, height: int) -> None:
+        """Raise InputError if this calibration is for another image size."""
+        if (width, height) != tuple(self.image_size):
+            raise InputError(
+                f"calibration is for {self.image_size[0]}x{self.image_size[1]} images but these are "
+                f"{width}x{height}; use the calibration taken with this camera setting"
+            )

@@ -1,0 +1,28 @@
+"""Tolerances and constants shared across the library (one place, like trimesh's).
+
+Units: millimetres for 3D, pixels for images, seconds for time.
+"""
+
+#: Schema version written into every JSON document the library saves.
+SCHEMA_VERSION = 1
+
+#: Default DSLR frame (the paper's Nikon D70s), width x height in pixels.
+DSLR_SIZE = (3008, 2000)
+
+#: Pixel pitch of the D70s sensor (23.7 mm / 3008 px), micrometres.
+DSLR_PIXEL_PITCH_UM = 7.88
+
+#: Nominal camera-to-torso distance, mm (the paper's rig).
+STANDOFF_MM = 1300.0
+
+#: A reconstructed vertex further than this from the true surface is a gross error, mm.
+GROSS_ERROR_MM = 5.0
+
+#: Coverage counts a true-surface sample as covered if a vertex lies within this, mm.
+COVERAGE_RADIUS_MM = 3.0
+
+#: Two shots whose trigger times differ by more than this are not a stereo pair, s.
+MAX_TRIGGER_SKEW_S = 0.050
+
+#: Fraction of pixels at 255 above which an image is called over-exposed.
+MAX_SATURATED_FRACTION = 0.05

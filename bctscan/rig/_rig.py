@@ -1,0 +1,121 @@
+"""The stereo rig: two cameras, a projector and an optional side camera, triggered together."""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from bctscan.errors import DeviceError
+from bctscan.rig.devices import Camera, Frame, Projector
+from bctscan.rig.pattern import render_slide
+from bctscan.rig.profile import RigProfile
+
+
+@dataclass(frozen=True)
+class StereoShot:
+    """The frames of one stereo exposure.
+
+    Attributes
+    ----------
+    left, right : Frame
+    side : Frame or None
+        Side view for contour validation, taken right after the pair.
+    skew_s : float
+        ``|left.timestamp - right.timestamp|``, seconds.
+    """
+
+    left: Frame
+    right: Frame
+    side: Frame | None
+    skew_s: float
+
+
+class Rig:
+    """Two cameras and a projector, driven as one scanner.
+
+    Parameters
+    ----------
+    profile : RigProfile
+    left, right : Camera
+    projector : Projector
+    side : Camera, optional
+    settle_s : float
+        Time for the projector to show the slide before the shutters open, s.
+    """
+
+    def __init__(
+        self,
+        profile: RigProfile,
+        left: Camera | None,
+        right: Camera | None,
+        projector: Projector | None,
+        side: Camera | None = None,
+        settle_s: float = 0.0,
+    ) -> None:
+        self.profile = profile
+        self.left = left
+        self.right = right
+        self.projector = projector
+        self.side = side
+        self.settle_s = settle_s
+
+    def missing(self) -> list[str]:
+        """Plain-words list of what the rig lacks to take a stereo shot."""
+        out = []
+        if self.left is None:
+            out.append("left camera not connected")
+        if self.right is None:
+            out.append("right camera not connected")
+        if self.projector is None:
+            out.append("projector not available")
+        return out
+
+    def capture(self, slide: np.ndarray | None = None) -> StereoShot:
+        """Show the slide, trigger both cameras at the same instant, then the side camera.
+
+        The two triggers are released by one barrier from two threads, so the skew is the
+        cameras' own latency difference; it is measured and returned, not assumed.
+
+        Raises
+        ------
+        DeviceError
+            If a device is missing or a camera fails; the message names which.
+        """
+        missing = self.missing()
+        if missing:
+            raise DeviceError("cannot capture: " + "; ".join(missing))
+        if slide is None:
+            slide = render_slide(self.profile.pattern)
+        self.projector.show(slide)
+        if self.settle_s:
+            time.sleep(self.settle_s)
+        barrier = threading.Barrier(2)
+        results: dict[str, Frame | BaseException] = {}
+
+        def shoot(which: str, cam: Camera) -> None:
+            try:
+                barrier.wait(timeout=10)
+                results[which] = cam.capture()
+            except BaseException as exc:  # reported below with the camera's name
+                results[which] = exc
+
+        threads = [
+            threading.Thread(target=shoot, args=("left", self.left), daemon=True),
+            threading.Thread(target=shoot, args=("right", self.right), daemon=True),
+        ]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        for which in ("left", "right"):
+            res = results.get(which)
+            if isinstance(res, BaseException) or res is None:
+                raise DeviceError(f"{which} camera failed to capture: {res}") from (
+                    res if isinstance(res, BaseException) else None
+                )
+        side = self.side.capture() if self.side is not None else None
+        left, right = results["left"], results["right"]
+        return StereoShot(left, right, side, abs(left.timestamp - right.timestamp))

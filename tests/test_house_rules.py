@@ -1,0 +1,25 @@
+"""Rules of the house that code review alone would miss."""
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+from setuptools import find_packages
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_library_never_imports_qt():
+    """The import-linter contract: bctscan/ must not import PySide6, pyvistaqt or ui."""
+    lint = Path(sys.executable).with_name("lint-imports")
+    res = subprocess.run([str(lint)], cwd=REPO, capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "1 kept, 0 broken" in res.stdout
+
+
+def test_every_package_ships_in_the_wheel():
+    """Each folder with an __init__.py under bctscan/ and ui/ is listed in pyproject.toml."""
+    listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = set(find_packages(str(REPO), include=["bctscan", "bctscan.*", "ui", "ui.*"]))
+    assert found - listed == set(), f"add to [tool.setuptools] packages: {sorted(found - listed)}"
