@@ -1,0 +1,1 @@
+"""Session fixtures for calibrations estimated from rendered chessboards."""

@@ -1,0 +1,1 @@
+"""Session fixtures for rendered virtual-rig scenes (owned by the sim module)."""
