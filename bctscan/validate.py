@@ -1,0 +1,181 @@
+"""Mannequin validation on the virtual rig: capture, calibrate, reconstruct, assess.
+
+This is the product's main job without hardware (``bctscan demo``) and the engineer's
+validation workflow: every number it prints is measured against the virtual rig's exact
+ground truth, with the calibration *estimated* from rendered chessboards, never the true
+camera parameters.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from bctscan.errors import InputError
+
+log = logging.getLogger(__name__)
+
+Progress = Callable[[str, float], None]
+
+
+@dataclass
+class ValidationResult:
+    """What a validation run produced.
+
+    Attributes
+    ----------
+    capture_dir : Path
+        The virtual capture folder (images, rig profile, calibration views, ground truth).
+    calibration_path, mesh_path : Path
+    accuracy : object
+        :class:`bctscan.assess.AccuracyReport` of the mesh against ground truth.
+    plots : list of Path
+    seconds : dict of str -> float
+        Wall time of each step: capture, calibrate, reconstruct, assess, report.
+    reconstruction : object
+        The :class:`bctscan.recon.Reconstruction`.
+    """
+
+    capture_dir: Path
+    calibration_path: Path
+    mesh_path: Path
+    accuracy: object
+    reconstruction: object
+    plots: list[Path] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """A JSON-serialisable summary (paths, step times, accuracy, QA)."""
+        return {
+            "capture": str(self.capture_dir),
+            "calibration": str(self.calibration_path),
+            "mesh": str(self.mesh_path),
+            "plots": [str(p) for p in self.plots],
+            "seconds": self.seconds,
+            "reconstruction_stages_s": dict(self.reconstruction.timings),
+            "accuracy": self.accuracy.as_dict(),
+            "qa": _jsonable(self.reconstruction.qa),
+        }
+
+
+def _jsonable(obj):
+    return json.loads(json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
+
+
+def run_validation(
+    out: str | Path,
+    *,
+    scene: str = "default",
+    seed: int = 0,
+    scale: float = 1.0,
+    params=None,
+    progress: Progress | None = None,
+) -> ValidationResult:
+    """Run the whole mannequin validation on the virtual rig and write its outputs.
+
+    Parameters
+    ----------
+    out : path
+        Output folder, created if needed. A previous run's capture is reused only if it was
+        rendered with the same scene, seed and scale; otherwise a new sub-folder is made.
+    scene : str
+        Named virtual-rig scene (``"default"``, ``"hard"``, ...).
+    seed : int
+    scale : float
+        Image scale (1.0 = 3008x2000).
+    params : ReconstructionParams, optional
+    progress : callable(step: str, fraction: float), optional
+
+    Returns
+    -------
+    ValidationResult
+    """
+    from bctscan import sim
+    from bctscan.assess import surface_accuracy
+    from bctscan.calib import StereoCalibration, calibrate_stereo
+    from bctscan.io import read_image
+    from bctscan.recon import reconstruct
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    report = progress or (lambda step, frac: None)
+    seconds: dict[str, float] = {}
+    tag = f"{scene}-seed{seed}-x{scale:g}"
+
+    t = time.perf_counter()
+    capture_dir = out / f"capture-{tag}"
+    if not (capture_dir / "capture.json").is_file():
+        report("capture", 0.0)
+        sim.simulate(scene, out=capture_dir, seed=seed, scale=scale)
+    seconds["capture"] = time.perf_counter() - t
+    report("capture", 1.0)
+
+    t = time.perf_counter()
+    calib_path = out / f"calibration-{tag}.json"
+    if calib_path.is_file():
+        calibration = StereoCalibration.load(calib_path)
+    else:
+        report("calibrate", 0.0)
+        board = json.loads((capture_dir / "calib" / "board.json").read_text())
+        lefts = sorted((capture_dir / "calib").glob("left_*"))
+        rights = sorted((capture_dir / "calib").glob("right_*"))
+        if not lefts:
+            raise InputError(f"{capture_dir} has no calibration views under calib/")
+        calibration = calibrate_stereo(
+            lefts, rights, int(board["cols"]), int(board["rows"]), float(board["square_mm"])
+        )
+        calibration.save(calib_path)
+    seconds["calibrate"] = time.perf_counter() - t
+    report("calibrate", 1.0)
+
+    t = time.perf_counter()
+    report("reconstruct", 0.0)
+    left = read_image(capture_dir / _image_name(capture_dir, "left"))
+    right = read_image(capture_dir / _image_name(capture_dir, "right"))
+    recon = reconstruct(left, right, calibration, params=params,
+                        progress=lambda stage, frac: report(f"reconstruct:{stage}", frac))
+    mesh_path = out / f"mesh-{tag}.ply"
+    recon.save_ply(mesh_path)
+    seconds["reconstruct"] = time.perf_counter() - t
+    report("reconstruct", 1.0)
+
+    t = time.perf_counter()
+    report("assess", 0.0)
+    truth = sim.load_truth(capture_dir)
+    accuracy = surface_accuracy(recon.vertices, truth)
+    seconds["assess"] = time.perf_counter() - t
+    report("assess", 1.0)
+
+    t = time.perf_counter()
+    plots = _write_plots(out / f"plots-{tag}", recon, truth, accuracy)
+    seconds["report"] = time.perf_counter() - t
+
+    result = ValidationResult(capture_dir, calib_path, mesh_path, accuracy, recon, plots, seconds)
+    from bctscan.io import atomic_write_bytes
+
+    atomic_write_bytes(out / f"summary-{tag}.json", json.dumps(result.summary(), indent=2).encode())
+    return result
+
+
+def _image_name(capture_dir: Path, role: str) -> str:
+    meta = json.loads((capture_dir / "capture.json").read_text())
+    return meta["frames"][role]["file"]
+
+
+def _write_plots(folder: Path, recon, truth, accuracy) -> list[Path]:
+    """Whatever plots the report module offers; a missing plot type is logged, not fatal."""
+    try:
+        from bctscan import report
+    except ImportError as exc:  # pragma: no cover
+        log.warning("no plots: %s", exc)
+        return []
+    folder.mkdir(parents=True, exist_ok=True)
+    writer = getattr(report, "validation_plots", None)
+    if writer is None:
+        log.warning("bctscan.report has no validation_plots(); skipping plots")
+        return []
+    return [Path(p) for p in writer(folder, recon, truth, accuracy)]

@@ -1,0 +1,5 @@
+import sys
+
+from bctscan.cli import main
+
+sys.exit(main())
