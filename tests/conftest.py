@@ -13,6 +13,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from fixtures_assess import *  # noqa: E402,F401,F403
 from fixtures_calib import *  # noqa: E402,F401,F403
 from fixtures_sim import *  # noqa: E402,F401,F403
 

@@ -43,6 +43,7 @@ class ErrorSink(QObject):
         super().__init__()
         self.show_dialogs = True
         self.shown: list[ShownError] = []
+        self.dialogs: list[QMessageBox] = []  # kept alive while open
 
     @classmethod
     def instance(cls) -> "ErrorSink":
@@ -94,6 +95,8 @@ def report(exc: BaseException, *, title: str = "Problem", parent: QWidget | None
         box = QMessageBox(QMessageBox.Icon.Warning, title, what, QMessageBox.StandardButton.Ok, parent)
         box.setInformativeText(todo)
         box.setObjectName("errorDialog")
+        sink.dialogs.append(box)
+        box.finished.connect(lambda _r, b=box: sink.dialogs.remove(b) if b in sink.dialogs else None)
         box.open()  # window-modal, non-blocking
     return shown
 

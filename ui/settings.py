@@ -108,7 +108,7 @@ class Settings:
 
     @property
     def study(self) -> str:
-        return self._get("folders/study", str(_data_dir() / "study"))
+        return self._get("folders/study", "")  # empty: the store's default location
 
     @study.setter
     def study(self, v: str) -> None:

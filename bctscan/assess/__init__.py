@@ -1,0 +1,58 @@
+"""Validation and cosmetic metrics.
+
+Accuracy against ground truth (issue 3), the paper's side-view contour error (Fig. 10),
+mesh-to-mesh distances for visit-to-visit change and scanner comparison, rigid ICP,
+breast volume and left/right asymmetry. All distances are point-to-triangle and exact
+(:class:`MeshQuery`), in mm.
+
+Examples
+--------
+>>> from bctscan.assess import surface_accuracy, LIGHT_SKIN_TARGETS   # doctest: +SKIP
+>>> rep = surface_accuracy(recon.vertices, bctscan.sim.load_truth(capture_dir))
+>>> print(rep.format()); rep.meets(LIGHT_SKIN_TARGETS)
+"""
+
+from bctscan.assess._accuracy import (
+    HARD_SCENE_TARGETS,
+    LIGHT_SKIN_TARGETS,
+    AccuracyReport,
+    AccuracyTargets,
+    coverage_samples,
+    surface_accuracy,
+)
+from bctscan.assess._closest import ClosestPoints, MeshQuery, closest_on_triangles, closest_points
+from bctscan.assess._compare import (
+    AsymmetryResult,
+    IcpResult,
+    MeshDistance,
+    Plane,
+    VolumeResult,
+    align_icp,
+    asymmetry,
+    boundary_vertices,
+    fit_plane,
+    mesh_distance,
+    mirror,
+    surface_change,
+    vertex_normals,
+    volume,
+)
+from bctscan.assess._contour import (
+    ContourError,
+    Profile,
+    SideCamera,
+    contour_error,
+    image_profile,
+    mesh_profile,
+    roi_height_range,
+    segment_side_image,
+)
+
+__all__ = [
+    "AccuracyReport", "AccuracyTargets", "AsymmetryResult", "ClosestPoints", "ContourError",
+    "HARD_SCENE_TARGETS", "IcpResult", "LIGHT_SKIN_TARGETS", "MeshDistance", "MeshQuery", "Plane",
+    "Profile", "SideCamera", "VolumeResult", "align_icp", "asymmetry", "boundary_vertices",
+    "closest_on_triangles", "closest_points", "contour_error", "coverage_samples", "fit_plane",
+    "image_profile", "mesh_distance", "mesh_profile", "mirror", "roi_height_range",
+    "segment_side_image", "surface_accuracy", "surface_change", "vertex_normals", "volume",
+]

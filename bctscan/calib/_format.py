@@ -19,6 +19,11 @@ _MATRICES = {
     "R1": (3, 3), "R2": (3, 3), "P1": (3, 4), "P2": (3, 4), "Q": (4, 4),
 }
 
+#: Distortion vectors may hold any of OpenCV's lengths (k1 k2 p1 p2 [k3 [k4 k5 k6 [s1..s4
+#: [tx ty]]]]); 5 is the default Brown-Conrady model, 8 the rational one.
+_DISTORTION = ("D1", "D2")
+_DISTORTION_LENGTHS = (4, 5, 8, 12, 14)
+
 
 @dataclass
 class StereoCalibration:
@@ -30,8 +35,10 @@ class StereoCalibration:
         Width, height of the images it applies to, px.
     K1, K2 : (3, 3) float64
         Left/right camera matrices, px.
-    D1, D2 : (5,) float64
-        Distortion k1, k2, p1, p2, k3.
+    D1, D2 : (5,) float64, or (4,), (8,), (12,), (14,)
+        Distortion k1, k2, p1, p2, k3 (OpenCV order; longer vectors add k4 k5 k6 of the
+        rational model, then thin-prism and tilt terms). Any OpenCV function taking
+        ``distCoeffs`` accepts them as they are.
     R : (3, 3) float64, T : (3,) float64
         Rotation and translation (mm) taking left-camera coordinates to right-camera ones:
         ``x_right = R @ x_left + T``.
@@ -42,6 +49,14 @@ class StereoCalibration:
     board : dict
         ``{"cols": int, "rows": int, "square_mm": float}`` (inner corners).
     views_used, views_rejected : list of str
+        File names of the left images of the pairs used / not used; a rejected entry reads
+        ``"left07.jpg: board not found in the right image"``.
+    model : str
+        Lens model the calibration was estimated with (``"standard"``, ``"opencv-sample"``).
+    rectify_alpha : float
+        The ``alpha`` passed to ``cv2.stereoRectify`` for R1 R2 P1 P2 Q.
+    quality : dict
+        Extra diagnostics (per-camera RMS, epipolar error, image coverage, ...).
     """
 
     image_size: tuple[int, int]
@@ -62,6 +77,9 @@ class StereoCalibration:
     views_used: list[str] = field(default_factory=list)
     views_rejected: list[str] = field(default_factory=list)
     created: str = field(default_factory=lambda: _dt.datetime.now(_dt.timezone.utc).isoformat())
+    model: str = "standard"
+    rectify_alpha: float = 0.0
+    quality: dict = field(default_factory=dict)
 
     @property
     def baseline_mm(self) -> float:
@@ -88,6 +106,9 @@ class StereoCalibration:
             "views_used": list(self.views_used),
             "views_rejected": list(self.views_rejected),
             "baseline_mm": self.baseline_mm,
+            "model": self.model,
+            "rectify_alpha": float(self.rectify_alpha),
+            "quality": self.quality,
         }
         for name in _MATRICES:
             d[name] = np.asarray(getattr(self, name), dtype=np.float64).tolist()
@@ -107,6 +128,8 @@ class StereoCalibration:
             mats = {}
             for name, shape in _MATRICES.items():
                 a = np.asarray(d[name], dtype=np.float64)
+                if name in _DISTORTION and a.ndim == 1 and len(a) in _DISTORTION_LENGTHS:
+                    shape = a.shape
                 if a.shape != shape:
                     raise InputError(f"{source}: {name} has shape {a.shape}, expected {shape}")
                 if not np.all(np.isfinite(a)):
@@ -117,7 +140,9 @@ class StereoCalibration:
                 image_size=(w, h), rms_px=float(d["rms_px"]),
                 per_view_rms_px=list(d.get("per_view_rms_px", [])), board=dict(d.get("board", {})),
                 views_used=list(d.get("views_used", [])), views_rejected=list(d.get("views_rejected", [])),
-                created=str(d.get("created", "")), **mats,
+                created=str(d.get("created", "")), model=str(d.get("model", "standard")),
+                rectify_alpha=float(d.get("rectify_alpha", 0.0)), quality=dict(d.get("quality", {})),
+                **mats,
             )
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, InputError):

@@ -1,0 +1,46 @@
+"""The virtual rig's world: a parametric mannequin, a ray-traced stripe projector and two
+DSLRs, calibration chessboards, and exact ground truth.
+
+Main entry points: :func:`simulate` writes a capture folder (images, rig profile, calibration
+views, ground truth); :func:`load_truth` reads its :class:`GroundTruth`;
+:func:`bctscan.rig.virtual.virtual_rig` gives the same world as a :class:`~bctscan.rig.Rig`.
+"""
+
+from bctscan.sim._camera import (
+    PinholeCamera,
+    ProjectorModel,
+    RigGeometryTruth,
+    build_rig,
+    distort_normalized,
+    undistort_normalized,
+)
+from bctscan.sim._config import (
+    SCENES,
+    BreastParams,
+    CalibViewParams,
+    DefectParams,
+    LightParams,
+    MannequinParams,
+    PlaneParams,
+    SceneConfig,
+    SensorParams,
+    SkinParams,
+    load_scene,
+    named_scene,
+    resolve_scene,
+    scaled_profile,
+)
+from bctscan.sim._mannequin import Mannequin, TorsoSurface, make_mannequin
+from bctscan.sim._render import World, ground_truth
+from bctscan.sim._simulate import render_calibration_views, simulate
+from bctscan.sim._stripes import slide_value, white_intervals
+from bctscan.sim._truth import GroundTruth, load_truth
+
+__all__ = [
+    "SCENES", "BreastParams", "CalibViewParams", "DefectParams", "GroundTruth", "LightParams",
+    "Mannequin", "MannequinParams", "PinholeCamera", "PlaneParams", "ProjectorModel",
+    "RigGeometryTruth", "SceneConfig", "SensorParams", "SkinParams", "TorsoSurface", "World",
+    "build_rig", "distort_normalized", "ground_truth", "load_scene", "load_truth",
+    "make_mannequin", "named_scene", "render_calibration_views", "resolve_scene",
+    "scaled_profile", "simulate", "slide_value", "undistort_normalized", "white_intervals",
+]

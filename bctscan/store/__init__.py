@@ -1,0 +1,90 @@
+"""The study store: patients, visits, captures and results that are never lost.
+
+A study is a database (SQLite by default, PostgreSQL by URL for a shared study server) plus
+an archive folder of immutable, content-addressed files. Everything goes through
+:class:`Study`; it hands back plain frozen records (:class:`Patient`, :class:`Visit`,
+:class:`Capture`, :class:`Reconstruction`, ...), never database objects.
+
+A tour (what the GUI does)
+--------------------------
+::
+
+    from bctscan.store import Study, Identity
+    study = Study.open()                      # default: $BCTSCAN_STORE or ~/.local/share/bctscan
+    study = Study.open("/data/bct-study")     # a folder: study.sqlite + archive/
+    study = Study.open("postgresql+psycopg2://scan@server/bct", archive="/mnt/bct-archive")
+
+``open`` creates the study if needed, migrates its schema to the newest version (Alembic),
+and settles saves that a crash interrupted (see :attr:`Study.recovery`).
+
+Operators and login (roles ``"nurse"``, ``"researcher"``, ``"admin"``; argon2 hashes)::
+
+    if not study.has_operators():                       # first run
+        study.add_operator("admin", "long password", "admin")
+    study.login("nurse.kim", "her password")            # every action is audited as her
+    study.operator                                      # Operator(username=..., role=...)
+    study.add_operator("nurse.kim", "...", "nurse")     # admins only
+    study.logout()
+
+Patients are known by a pseudonymous study ID. Identifying fields (:class:`Identity`) are
+optional, stored apart, readable only by nurses and admins (researchers get StoreError), and
+never written into file names, folder names or de-identified exports::
+
+    p = study.find_or_create_patient("BCT-0042", identity=Identity(name="...", birth_date=date(1961, 5, 2)))
+    study.find_patient("BCT-0042")          # Patient or None
+    study.patients()                        # [Patient, ...]
+    study.identity(p)                       # Identity (nurse/admin; audited as a 'view')
+    study.set_identity(p, Identity(...))
+
+Visits (``"pre-op"``, ``"post-op"``, ``"follow-up"``), calibrations and captures::
+
+    v = study.add_visit(p, "post-op", date(2026, 3, 31), notes="6 weeks after RT")
+    cal = study.add_calibration(stereo_calibration)      # or the path of its JSON
+    c = study.add_capture(v, shot, rig.profile, qa={"skew_ok": True, "saturated": 0.01},
+                          calibration=cal)              # from a StereoShot
+    c = study.add_capture(v, folder="captures/2026-03-31T10-02")   # or copy a capture folder
+    study.visits(p); study.captures(v)                   # oldest first, trashed hidden
+    folder = study.capture_folder(c)     # CaptureFolder, every checksum checked first
+    folder.left_path, folder.read("left")
+    study.read_capture_file(c, "left")   # bytes, checked
+
+``add_capture`` returns only when the files are fsynced, checksummed and renamed into the
+archive *and* the row is committed; a crash at any point leaves either nothing or the whole
+capture. Raises StoreError (one line, says what to do) on a full disk and the like.
+
+Reconstructions are stored under a key = SHA-256 of (capture and calibration checksums,
+params, code version), so reprocessing adds a new result beside the old one::
+
+    r = study.add_reconstruction(c, ply_bytes, params=params, metrics={"coverage": 0.93},
+                                 timings=recon.timings, qa=recon.qa, calibration=cal)
+    study.reconstructions(c)             # [Reconstruction, ...]
+    study.mesh_bytes(r)                  # PLY bytes, checked; r.mesh_path is the file
+    study.find_reconstruction(study.result_key(c, params, calibration=cal))   # cache lookup
+
+Trash (recorded, reversible), audit, verify, export/import::
+
+    study.trash(c); study.restore(c)     # also patients, visits, reconstructions, calibrations
+    study.trashed()                      # what is in the trash
+    study.audit(entity_id=p.id)          # [AuditEvent(at, username, action, ...)] researcher/admin
+    report = study.verify()              # report.ok, report.problems, report.debris, .format()
+    study.export("bct-0042.zip", patients=[p])            # de-identified zip + manifest + checksums
+    study.export("all.zip", identified=True)              # admins only
+    other.import_zip("bct-0042.zip")                      # same IDs, checked, admins only
+    study.close()                                         # or: with Study.open(...) as study:
+
+All errors a user can act on are :class:`bctscan.errors.StoreError` (or ``InputError`` for a
+bad argument). A Study may be shared by threads (each call is its own transaction); two
+processes may write to one study at once.
+"""
+
+from bctscan.store._export import ExportSummary, ImportSummary
+from bctscan.store._models import ROLES, VISIT_KINDS
+from bctscan.store._records import (
+    AuditEvent, Calibration, Capture, Identity, Operator, Patient, Reconstruction, VerifyReport, Visit,
+)
+from bctscan.store._study import Study, default_location
+
+__all__ = [
+    "Study", "default_location", "Identity", "Operator", "Patient", "Visit", "Calibration", "Capture",
+    "Reconstruction", "AuditEvent", "VerifyReport", "ExportSummary", "ImportSummary", "ROLES", "VISIT_KINDS",
+]

@@ -1,0 +1,316 @@
+"""Exact point-to-triangle distances from many points to a triangle mesh.
+
+The closest point on a triangle is Ericson's region test ("Real-Time Collision Detection",
+§5.1.5), vectorised over (point, candidate face) pairs. Candidates come from a KD-tree over
+face centroids (large faces are split into sub-triangles first, each mapping back to its
+face), and every answer is *verified*: a face that is not among a point's ``k`` candidates
+has its (sub-)centroid at least ``d_k`` away, so it is at least ``d_k - r_max`` away, where
+``r_max`` is the largest centroid-to-corner radius of any (sub-)triangle. When
+``d_k - r_max`` does not exceed the best distance found, the point is searched again with
+more candidates, and finally with a ball query. The result is exact, not an approximation,
+whatever the mesh.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from bctscan.errors import InputError
+
+#: Points per work chunk (small enough for the temporaries to stay in cache).
+_CHUNK = 8192
+
+
+def _workers() -> int:
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def check_mesh(vertices, faces, what: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+    """Validate and convert a triangle mesh: (V, 3) float64 vertices, (F, 3) int64 faces."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+        raise InputError(f"{what} vertices must be a non-empty (V, 3) array, got shape {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
+        raise InputError(f"{what} faces must be a non-empty (F, 3) array of triangles, got shape {f.shape}")
+    if not np.issubdtype(f.dtype, np.integer):
+        raise InputError(f"{what} faces must be integer vertex indices, got {f.dtype}")
+    f = f.astype(np.int64)
+    if f.min() < 0 or f.max() >= len(v):
+        raise InputError(f"{what} faces index vertices outside 0..{len(v) - 1}")
+    if not np.isfinite(v).all():
+        raise InputError(f"{what} has non-finite vertex coordinates")
+    return v, f
+
+
+def check_points(points, what: str = "points") -> np.ndarray:
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise InputError(f"{what} must be a (N, 3) array, got shape {p.shape}")
+    if not np.isfinite(p).all():
+        raise InputError(f"{what} contain NaN or infinite coordinates; drop them first")
+    return p
+
+
+def _region_vw(d1, d2, aa, ab_ac, cc):
+    """Ericson's region test from the two dot products per pair and per-face constants.
+
+    With ap = p - a: d1 = ab.ap, d2 = ac.ap; aa = ab.ab, ab_ac = ab.ac, cc = ac.ac.
+    Returns the barycentric weights (v, w) of b and c of the closest point.
+    """
+    d3 = d1 - aa        # ab.(p - b)
+    d4 = d2 - ab_ac     # ac.(p - b)
+    d5 = d1 - ab_ac     # ab.(p - c)
+    d6 = d2 - cc        # ac.(p - c)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        denom = va + vb + vc
+        # interior (default); degenerate triangles fall through to the edge/vertex regions
+        v = vb / denom
+        w = vc / denom
+        # edge BC
+        e1 = d4 - d3
+        e2 = d5 - d6
+        m = (va <= 0) & (e1 >= 0) & (e2 >= 0)
+        t = e1 / (e1 + e2)
+        np.copyto(v, 1.0 - t, where=m)
+        np.copyto(w, t, where=m)
+        # edge AC
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        np.copyto(v, 0.0, where=m)
+        np.copyto(w, d2 / (d2 - d6), where=m)
+        # vertex C
+        m = (d6 >= 0) & (d5 <= d6)
+        np.copyto(v, 0.0, where=m)
+        np.copyto(w, 1.0, where=m)
+        # edge AB
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        np.copyto(v, d1 / (d1 - d3), where=m)
+        np.copyto(w, 0.0, where=m)
+        # vertex B
+        m = (d3 >= 0) & (d4 <= d3)
+        np.copyto(v, 1.0, where=m)
+        np.copyto(w, 0.0, where=m)
+        # vertex A
+        m = (d1 <= 0) & (d2 <= 0)
+        np.copyto(v, 0.0, where=m)
+        np.copyto(w, 0.0, where=m)
+        # a degenerate (zero-area) triangle that fell through every region: use vertex A
+        bad = ~(np.isfinite(v) & np.isfinite(w))
+        np.copyto(v, 0.0, where=bad)
+        np.copyto(w, 0.0, where=bad)
+    return v, w
+
+
+def closest_on_triangles(p, a, b, c):
+    """Closest points on triangles (a, b, c) to points p, all (N, 3) float64.
+
+    Returns
+    -------
+    q : (N, 3) float64
+        Closest point on each triangle.
+    bary : (N, 3) float64
+        Its barycentric coordinates (weights of a, b, c).
+    """
+    p, a, b, c = (np.asarray(x, dtype=np.float64) for x in (p, a, b, c))
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    v, w = _region_vw(
+        np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap),
+        np.einsum("ij,ij->i", ab, ab), np.einsum("ij,ij->i", ab, ac), np.einsum("ij,ij->i", ac, ac),
+    )
+    q = a + ab * v[:, None] + ac * w[:, None]
+    return q, np.stack([1.0 - v - w, v, w], axis=1)
+
+
+@dataclass(frozen=True)
+class ClosestPoints:
+    """Closest points on a mesh.
+
+    Attributes
+    ----------
+    distance : (N,) float64, mm
+        Unsigned Euclidean distance from each query point to the surface.
+    points : (N, 3) float64, mm
+        Closest point on the surface.
+    face : (N,) int64
+        Index of the face holding the closest point.
+    bary : (N, 3) float64
+        Barycentric coordinates of the closest point in that face.
+    """
+
+    distance: np.ndarray
+    points: np.ndarray
+    face: np.ndarray
+    bary: np.ndarray
+
+
+class MeshQuery:
+    """A triangle mesh prepared for exact closest-point queries.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+    faces : (F, 3) int
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> q = MeshQuery(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.]]), np.array([[0, 1, 2]]))
+    >>> float(q.closest(np.array([[0.2, 0.2, 1.0]])).distance[0])
+    1.0
+    """
+
+    def __init__(self, vertices, faces, *, what: str = "mesh"):
+        self.vertices, self.faces = check_mesh(vertices, faces, what)
+        tri = self.vertices[self.faces]
+        a = tri[:, 0]
+        ab = tri[:, 1] - a
+        ac = tri[:, 2] - a
+        # one row per face: a, ab, ac, ab.ab, ab.ac, ac.ac (one gather per candidate)
+        # Candidates are ranked in float32 about the mesh centre (halves memory traffic;
+        # ~1e-5 mm resolution); the winner is recomputed in float64.
+        self._origin = self.vertices.mean(axis=0)
+        self._fdata = np.ascontiguousarray(np.column_stack([
+            a, ab, ac, (ab * ab).sum(1), (ab * ac).sum(1), (ac * ac).sum(1),
+        ]))
+        f32 = self._fdata.copy()
+        f32[:, 0:3] -= self._origin
+        self._fdata32 = f32.astype(np.float32)
+        cen = tri.mean(axis=1)
+        rad = np.sqrt(((tri - cen[:, None, :]) ** 2).sum(axis=2).max(axis=1))
+        # split faces much larger than typical into n x n sub-triangles so r_max stays small
+        typical = float(np.median(rad)) if len(rad) else 0.0
+        limit = max(2.0 * typical, 1e-12)
+        big = np.flatnonzero(rad > limit)
+        pts = [cen]
+        owner = [np.arange(len(self.faces))]
+        r_sub = [np.where(rad > limit, 0.0, rad)]
+        if len(big):
+            n_sub = np.ceil(rad[big] / limit).astype(np.int64)
+            for n in np.unique(n_sub):
+                sel = big[n_sub == n]
+                bc = _sub_centroids(int(n))  # (S, 3) barycentric
+                sub = np.einsum("sk,fkd->fsd", bc, tri[sel]).reshape(-1, 3)
+                pts.append(sub)
+                owner.append(np.repeat(sel, len(bc)))
+                r_sub.append(np.repeat(rad[sel] / n, len(bc)))
+        self._tree_pts = np.concatenate(pts)
+        self._owner = np.concatenate(owner)
+        self.r_max = float(np.concatenate(r_sub).max())
+        self._tree = cKDTree(self._tree_pts)
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _faces_best(self, p: np.ndarray, faces: np.ndarray):
+        """Best of candidate faces (N, k) for points p (N, 3): (dist, q, face, bary)."""
+        n, k = faces.shape
+        fd = self._fdata32[faces]  # (n, k, 12) float32
+        p32 = (p - self._origin).astype(np.float32)
+        ap = p32[:, None, :] - fd[..., 0:3]
+        ab = fd[..., 3:6]
+        ac = fd[..., 6:9]
+        d1 = np.einsum("nkj,nkj->nk", ab, ap)
+        d2 = np.einsum("nkj,nkj->nk", ac, ap)
+        aa, ab_ac, cc = fd[..., 9], fd[..., 10], fd[..., 11]
+        v, w = _region_vw(d1, d2, aa, ab_ac, cc)
+        # |ap - v ab - w ac|^2 without forming the points
+        d2sq = (np.einsum("nkj,nkj->nk", ap, ap) - 2.0 * (v * d1 + w * d2)
+                + v * v * aa + 2.0 * v * w * ab_ac + w * w * cc)
+        fj = faces[np.arange(n), d2sq.argmin(axis=1)]
+        # the winner again, in float64
+        row = self._fdata[fj]
+        ap64 = p - row[:, 0:3]
+        d1 = np.einsum("ij,ij->i", row[:, 3:6], ap64)
+        d2 = np.einsum("ij,ij->i", row[:, 6:9], ap64)
+        vj, wj = _region_vw(d1, d2, row[:, 9], row[:, 10], row[:, 11])
+        q = row[:, 0:3] + row[:, 3:6] * vj[:, None] + row[:, 6:9] * wj[:, None]
+        dist = np.sqrt(((p - q) ** 2).sum(axis=1))
+        return dist, q, fj, np.column_stack([1.0 - vj - wj, vj, wj])
+
+    def _best_of(self, p: np.ndarray, cand: np.ndarray):
+        """Best of candidate tree points ``cand`` (N, k) for points p (N, 3)."""
+        return self._faces_best(p, self._owner[cand])
+
+    def _chunk(self, p: np.ndarray, k: int):
+        k = min(k, len(self._tree_pts))
+        dk, cand = self._tree.query(p, k=k)
+        if k == 1:
+            dk, cand = dk[:, None], cand[:, None]
+        dist, q, face, bary = self._best_of(p, cand)
+        if k < len(self._tree_pts):
+            unsure = np.flatnonzero(dk[:, -1] - self.r_max <= dist)
+        else:
+            unsure = np.empty(0, dtype=np.int64)
+        if len(unsure):
+            if k < 64:
+                res = self._chunk(p[unsure], 16 if k < 16 else 64)
+            else:
+                res = self._ball(p[unsure], dist[unsure])
+            dist[unsure], q[unsure], face[unsure], bary[unsure] = res
+        return dist, q, face, bary
+
+    def _ball(self, p: np.ndarray, bound: np.ndarray):
+        """Exhaustive search of every (sub-)centroid within bound + r_max (rare)."""
+        out_d = np.empty(len(p))
+        out_q = np.empty((len(p), 3))
+        out_f = np.empty(len(p), dtype=np.int64)
+        out_b = np.empty((len(p), 3))
+        for i in range(len(p)):
+            idx = self._tree.query_ball_point(p[i], bound[i] + self.r_max + 1e-9)
+            faces = np.unique(self._owner[np.asarray(idx, dtype=np.int64)])
+            d, q, f, b = self._faces_best(p[i : i + 1], faces[None, :])
+            out_d[i], out_q[i], out_f[i], out_b[i] = d[0], q[0], f[0], b[0]
+        return out_d, out_q, out_f, out_b
+
+    # -- public ---------------------------------------------------------------------------
+
+    def closest(self, points, *, k: int = 6, workers: int | None = None) -> ClosestPoints:
+        """Exact closest points on the mesh for (N, 3) ``points`` (mm)."""
+        p = check_points(points)
+        n = len(p)
+        dist = np.empty(n)
+        q = np.empty((n, 3))
+        face = np.empty(n, dtype=np.int64)
+        bary = np.empty((n, 3))
+        if n == 0:
+            return ClosestPoints(dist, q, face, bary)
+        starts = range(0, n, _CHUNK)
+
+        def work(s: int) -> None:
+            e = min(s + _CHUNK, n)
+            dist[s:e], q[s:e], face[s:e], bary[s:e] = self._chunk(p[s:e], k)
+
+        workers = workers or _workers()
+        if workers == 1 or n <= _CHUNK:
+            for s in starts:
+                work(s)
+        else:
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                list(pool.map(work, starts))
+        return ClosestPoints(dist, q, face, bary)
+
+
+def _sub_centroids(n: int) -> np.ndarray:
+    """Barycentric centroids of the n*n sub-triangles of a triangle split n times per edge."""
+    out = []
+    for i in range(n):
+        for j in range(n - i):
+            out.append(((i + 1 / 3) / n, (j + 1 / 3) / n))
+            if i + j <= n - 2:
+                out.append(((i + 2 / 3) / n, (j + 2 / 3) / n))
+    uv = np.array(out)
+    return np.column_stack([1.0 - uv.sum(axis=1), uv[:, 0], uv[:, 1]])
+
+
+def closest_points(points, vertices, faces, **kw) -> ClosestPoints:
+    """Exact closest points on mesh (vertices, faces) for (N, 3) points; see :class:`MeshQuery`."""
+    return MeshQuery(vertices, faces).closest(points, **kw)

@@ -1,0 +1,409 @@
+"""Side-view contour error: the paper's mannequin validation (Lepoutre et al. 2014, Fig. 10).
+
+The reconstruction and a reference are both seen through the side camera: each gives, on
+every image row, the anterior edge of the torso's silhouette (the front profile). The error
+on a row is the horizontal offset between the two edges, converted from pixels to mm at the
+contour's depth (``Z / fx``, i.e. measured in the plane through the contour point that faces
+the side camera) -- the paper's "same plane of projection".
+
+Two kinds of reference:
+
+* a mesh (the virtual rig's truth, or another scanner's mesh in the same frame): its
+  silhouette edge is computed exactly from the projected triangle edges, like the
+  reconstruction's;
+* the side photograph itself: the torso is segmented (Otsu threshold on the smoothed image,
+  the largest component, holes filled) and the edge refined to sub-pixel precision where the
+  intensity crosses the threshold along the row.
+
+Conventions
+-----------
+* Meshes are in mm in the left-camera frame; the side camera maps them with
+  ``x_side = R x_left + T`` and its intrinsics ``K`` (ideal pinhole; a side image with lens
+  distortion ``D`` has its edge points undistorted before comparison).
+* Rows are image rows of the side camera (the camera must be roughly upright).
+* "Anterior" is the side of the silhouette facing the left camera (the stereo rig looks at
+  the front of the torso).
+* ``error_mm`` > 0: the reconstruction lies anterior of (outside) the reference.
+* ``height_mm``: height of the contour point, up positive, in the side camera frame
+  (``-Y_side``), mm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bctscan.assess._closest import check_mesh
+from bctscan.errors import InputError
+
+
+@dataclass(frozen=True)
+class SideCamera:
+    """The side camera: intrinsics ``K`` (3, 3), pose ``x_side = R x_left + T`` (mm), optional
+    distortion ``D`` (OpenCV order) of the side photograph."""
+
+    K: np.ndarray
+    R: np.ndarray
+    T: np.ndarray
+    D: np.ndarray | None = None
+
+    @classmethod
+    def from_truth(cls, truth) -> SideCamera:
+        """From a GroundTruth-like object's ``side_K``, ``side_R``, ``side_T`` (``side_D`` if any)."""
+        try:
+            K, R, T = truth.side_K, truth.side_R, truth.side_T
+        except AttributeError:
+            raise InputError("the ground truth has no side camera (side_K, side_R, side_T)") from None
+        return cls.make(K, R, T, getattr(truth, "side_D", None))
+
+    @classmethod
+    def make(cls, K, R, T, D=None) -> SideCamera:
+        K = np.asarray(K, dtype=np.float64)
+        R = np.asarray(R, dtype=np.float64)
+        T = np.asarray(T, dtype=np.float64).reshape(-1)
+        if K.shape != (3, 3) or R.shape != (3, 3) or T.shape != (3,):
+            raise InputError(f"side camera needs K (3, 3), R (3, 3), T (3,); got {K.shape}, {R.shape}, {T.shape}")
+        if D is not None:
+            D = np.asarray(D, dtype=np.float64).reshape(-1)
+            if not np.any(D):
+                D = None
+        return cls(K, R, T, D)
+
+    def to_side(self, points: np.ndarray) -> np.ndarray:
+        """(N, 3) left-frame points -> side-camera frame, mm."""
+        return points @ self.R.T + self.T
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) left-frame points -> ((N, 2) ideal pixel (u=column, v=row), (N, 3) side frame)."""
+        xs = self.to_side(points)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = xs @ self.K.T
+            uv = h[:, :2] / h[:, 2:3]
+        return uv, xs
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Anterior silhouette edge per image row.
+
+    ``rows`` (R,) int; ``u`` (R,) float, column of the edge (px, ideal pinhole); ``points``
+    (R, 3) the edge's 3D point in the side frame, mm (NaN for an image profile).
+    """
+
+    rows: np.ndarray
+    u: np.ndarray
+    points: np.ndarray
+
+
+@dataclass(frozen=True)
+class ContourError:
+    """Contour error along the torso height (see module notes for signs and frames).
+
+    Arrays, one entry per compared side-image row: ``rows``, ``height_mm``, ``error_mm``
+    (signed), ``recon_u`` / ``reference_u`` (px), ``mm_per_px``, ``in_roi``. Summaries over the
+    ROI rows (all rows when no ROI is known) of ``|error_mm|``: ``max_roi``, ``mean_roi``;
+    over all rows: ``max``, ``mean``, ``rms``.
+    """
+
+    source: str
+    rows: np.ndarray = field(repr=False)
+    height_mm: np.ndarray = field(repr=False)
+    error_mm: np.ndarray = field(repr=False)
+    recon_u: np.ndarray = field(repr=False)
+    reference_u: np.ndarray = field(repr=False)
+    mm_per_px: np.ndarray = field(repr=False)
+    in_roi: np.ndarray = field(repr=False)
+    roi_range_mm: tuple[float, float] | None
+    n_rows: int
+    max: float
+    mean: float
+    rms: float
+    max_roi: float
+    mean_roi: float
+    height_at_max_roi: float
+
+    def as_dict(self, arrays: bool = False) -> dict:
+        """Summary numbers (and, with ``arrays=True``, the per-row curves as lists)."""
+        def f(x):
+            return None if x is None or not np.isfinite(x) else float(x)
+
+        d = {
+            "source": self.source, "n_rows": self.n_rows, "max": f(self.max), "mean": f(self.mean),
+            "rms": f(self.rms), "max_roi": f(self.max_roi), "mean_roi": f(self.mean_roi),
+            "height_at_max_roi": f(self.height_at_max_roi),
+            "roi_range_mm": None if self.roi_range_mm is None else [float(x) for x in self.roi_range_mm],
+        }
+        if arrays:
+            d["height_mm"] = self.height_mm.tolist()
+            d["error_mm"] = self.error_mm.tolist()
+            d["in_roi"] = self.in_roi.tolist()
+        return d
+
+    def format(self) -> str:
+        def mm(x):
+            return "n/a" if not np.isfinite(x) else f"{x:.3f} mm"
+
+        return (f"contour error vs {self.source} over {self.n_rows} rows: "
+                f"ROI max {mm(self.max_roi)} mean {mm(self.mean_roi)}; "
+                f"all max {mm(self.max)} mean {mm(self.mean)} rms {mm(self.rms)}")
+
+
+# -- profiles -------------------------------------------------------------------------------
+
+
+def anterior_sign(camera: SideCamera, vertices: np.ndarray) -> int:
+    """+1 when the torso's front (towards the left camera) is at larger image columns, else -1.
+
+    Raises InputError when the side camera does not see the torso side-on and upright.
+    """
+    c = np.asarray(vertices, dtype=np.float64).mean(axis=0)
+    towards = -c / max(np.linalg.norm(c), 1e-9)  # from the torso towards the left camera
+    up = np.array([0.0, -1.0, 0.0])
+    uv, xs = camera.project(np.stack([c, c + 100.0 * towards, c + 100.0 * up]))
+    if xs[0, 2] <= 0:
+        raise InputError("the torso is behind the side camera; check side_R / side_T")
+    du = uv[1] - uv[0]
+    dv = uv[2] - uv[0]
+    if abs(du[0]) < 0.1 * abs(camera.K[0, 0]) * 100.0 / xs[0, 2]:
+        raise InputError("the side camera looks along the stereo rig's axis; it must see the torso side-on")
+    if not dv[1] < -abs(dv[0]):
+        raise InputError("the side camera is not upright (up in the torso is not up in its image)")
+    return 1 if du[0] > 0 else -1
+
+
+def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = "mesh") -> Profile:
+    """Exact anterior silhouette edge of a mesh in the side camera, per integer image row.
+
+    On each row the edge is the extreme crossing (in the anterior direction ``sign``) of the
+    row line with the projected triangle edges.
+    """
+    v, f = check_mesh(vertices, faces, what)
+    uv, xs = camera.project(v)
+    front = xs[:, 2] > 1e-6
+    f = f[front[f].all(axis=1)]
+    if len(f) == 0:
+        raise InputError(f"the {what} is not in front of the side camera")
+    rows_all, u_all, p_all = [], [], []
+    chunk = 1_000_000
+    for s in range(0, len(f), chunk):
+        fc = f[s : s + chunk]
+        e = np.concatenate([fc[:, [0, 1]], fc[:, [1, 2]], fc[:, [2, 0]]])
+        va, vb = uv[e[:, 0], 1], uv[e[:, 1], 1]
+        lo = np.ceil(np.minimum(va, vb)).astype(np.int64)
+        hi = np.floor(np.maximum(va, vb)).astype(np.int64)
+        # half-open at the top end so a row through a shared vertex is counted once per edge
+        hi = np.where(hi == np.maximum(va, vb), hi - 1, hi)
+        n = hi - lo + 1
+        keep = n > 0
+        e, lo, n = e[keep], lo[keep], n[keep]
+        if len(e) == 0:
+            continue
+        idx = np.repeat(np.arange(len(e)), n)
+        offs = np.arange(len(idx)) - np.repeat(np.cumsum(n) - n, n)
+        r = lo[idx] + offs
+        a, b = e[idx, 0], e[idx, 1]
+        t = (r - uv[a, 1]) / (uv[b, 1] - uv[a, 1])
+        u = uv[a, 0] + t * (uv[b, 0] - uv[a, 0])
+        p = xs[a] + t[:, None] * (xs[b] - xs[a])
+        rows_all.append(r)
+        u_all.append(u)
+        p_all.append(p)
+    if not rows_all:
+        raise InputError(f"the {what} covers no side-camera row")
+    r = np.concatenate(rows_all)
+    u = np.concatenate(u_all)
+    p = np.concatenate(p_all)
+    r0 = r.min()
+    ri = r - r0
+    su = sign * u
+    best = np.full(ri.max() + 1, -np.inf)
+    np.maximum.at(best, ri, su)
+    winner = np.full(len(best), -1, dtype=np.int64)
+    hit = np.flatnonzero(su == best[ri])
+    winner[ri[hit]] = hit
+    ok = winner >= 0
+    rows = np.flatnonzero(ok) + r0
+    w = winner[ok]
+    return Profile(rows=rows, u=u[w], points=p[w])
+
+
+def segment_side_image(image, *, threshold: float | None = None, sigma: float = 1.5) -> tuple[np.ndarray, np.ndarray, float]:
+    """Segment the torso in a side photograph.
+
+    Returns (mask (H, W) bool, smoothed grey image (H, W) float32 in [0, 1], threshold).
+    Otsu's threshold on the Gaussian-smoothed grey image; the torso is the class touching the
+    image border least; the largest connected part, holes filled.
+    """
+    from scipy import ndimage
+    from skimage.filters import threshold_otsu
+
+    from bctscan.io import to_float01
+
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = img.astype(np.float32).mean(axis=2).astype(img.dtype) if img.dtype != np.float32 else img.mean(axis=2)
+    if img.ndim != 2 or min(img.shape) < 8:
+        raise InputError(f"side image must be a 2D (grey) or colour image, got shape {np.asarray(image).shape}")
+    g = ndimage.gaussian_filter(to_float01(img), sigma) if sigma > 0 else to_float01(img)
+    if float(g.max() - g.min()) < 1e-3:
+        raise InputError("side image is blank (no contrast); no torso to segment")
+    thr = float(threshold_otsu(g)) if threshold is None else float(threshold)
+    bright = g > thr
+    border = np.concatenate([bright[0], bright[-1], bright[:, 0], bright[:, -1]])
+    mask = bright if border.mean() <= 0.5 else ~bright
+    lab, n = ndimage.label(mask)
+    if n == 0:
+        raise InputError("no torso found in the side image")
+    sizes = np.bincount(lab.ravel())
+    sizes[0] = 0
+    mask = ndimage.binary_fill_holes(lab == sizes.argmax())
+    return mask, g.astype(np.float32), thr
+
+
+def image_profile(image, camera: SideCamera, sign: int, *, threshold: float | None = None,
+                  sigma: float = 1.5) -> Profile:
+    """Anterior silhouette edge from a side photograph, sub-pixel, per integer image row."""
+    mask, g, thr = segment_side_image(image, threshold=threshold, sigma=sigma)
+    h, w = mask.shape
+    any_row = mask.any(axis=1)
+    rows = np.flatnonzero(any_row)
+    m = mask[rows]
+    if sign > 0:
+        c = w - 1 - np.argmax(m[:, ::-1], axis=1)  # last torso column
+        c2 = c + 1
+    else:
+        c = np.argmax(m, axis=1)  # first torso column
+        c2 = c - 1
+    inside = (c2 >= 0) & (c2 < w)  # edges at the image border are not edges
+    rows, c, c2 = rows[inside], c[inside], c2[inside]
+    i1 = g[rows, c]
+    i2 = g[rows, c2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip((i1 - thr) / (i1 - i2), 0.0, 1.0)
+    t = np.nan_to_num(t, nan=0.5)
+    u = c + sign * t
+    v = rows.astype(np.float64)
+    if camera.D is not None:
+        import cv2
+
+        pts = np.stack([u, v], axis=1).reshape(-1, 1, 2)
+        und = cv2.undistortPoints(pts, camera.K, camera.D, P=camera.K).reshape(-1, 2)
+        order = np.argsort(und[:, 1])
+        rows_i = np.arange(int(np.ceil(und[order[0], 1])), int(np.floor(und[order[-1], 1])) + 1)
+        u = np.interp(rows_i, und[order, 1], und[order, 0])
+        rows = rows_i
+    return Profile(rows=np.asarray(rows, dtype=np.int64), u=u, points=np.full((len(rows), 3), np.nan))
+
+
+# -- the comparison -------------------------------------------------------------------------
+
+
+def roi_height_range(truth_or_vertices, camera: SideCamera, faces=None, face_roi=None) -> tuple[float, float] | None:
+    """Height range (mm, ``-Y_side``) of a mesh's ROI faces; None when there is no ROI."""
+    if faces is None:
+        v = np.asarray(truth_or_vertices.vertices, dtype=np.float64)
+        faces = np.asarray(truth_or_vertices.faces)
+        face_roi = getattr(truth_or_vertices, "face_roi", None)
+    else:
+        v = np.asarray(truth_or_vertices, dtype=np.float64)
+    if face_roi is None:
+        return None
+    face_roi = np.asarray(face_roi, dtype=bool)
+    if not face_roi.any():
+        return None
+    idx = np.unique(np.asarray(faces)[face_roi])
+    hgt = -camera.to_side(v[idx])[:, 1]
+    return float(hgt.min()), float(hgt.max())
+
+
+def _mesh_parts(obj, what):
+    if isinstance(obj, (tuple, list)) and len(obj) in (2, 3):
+        return obj[0], obj[1], (obj[2] if len(obj) == 3 else None)
+    if hasattr(obj, "vertices") and hasattr(obj, "faces"):
+        return obj.vertices, obj.faces, getattr(obj, "face_roi", None)
+    raise InputError(f"{what} must be (vertices, faces[, face_roi]) or have .vertices and .faces")
+
+
+def contour_error(
+    vertices,
+    faces,
+    camera,
+    *,
+    reference=None,
+    side_image=None,
+    roi=None,
+    threshold: float | None = None,
+) -> ContourError:
+    """Side-view contour error of a reconstruction against a reference mesh or a side photo.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm, left-camera frame
+    faces : (F, 3) int
+        The reconstructed mesh.
+    camera : SideCamera or GroundTruth-like
+        The side camera (a truth object's ``side_K/side_R/side_T`` are used).
+    reference : (vertices, faces[, face_roi]) or mesh-like, optional
+        Reference mesh in the same frame (e.g. the truth, or another scanner's mesh
+        aligned with :func:`align_icp`). Its ``face_roi`` (if any) gives the ROI heights.
+    side_image : (H, W) or (H, W, 3) array, optional
+        The side photograph; exactly one of ``reference`` and ``side_image`` is needed.
+    roi : (lo, hi) heights in mm, or GroundTruth-like, optional
+        ROI height range (``-Y_side``); by default from the reference's ``face_roi``; without
+        any, every row counts as ROI.
+    threshold : float, optional
+        Segmentation threshold in [0, 1] for ``side_image`` (default: Otsu).
+
+    Returns
+    -------
+    ContourError
+    """
+    cam = camera if isinstance(camera, SideCamera) else SideCamera.from_truth(camera)
+    v, f = check_mesh(vertices, faces, "reconstruction")
+    if (reference is None) == (side_image is None):
+        raise InputError("contour_error needs exactly one reference: a mesh (reference=) or a side image (side_image=)")
+    sign = anterior_sign(cam, v)
+    rec = mesh_profile(v, f, cam, sign, what="reconstruction")
+    roi_range = None
+    if roi is not None:
+        if isinstance(roi, tuple | list) and len(roi) == 2 and np.isscalar(roi[0]):
+            roi_range = (float(min(roi)), float(max(roi)))
+        else:
+            roi_range = roi_height_range(roi, cam)
+    if reference is not None:
+        rv, rf, rroi = _mesh_parts(reference, "reference")
+        rv, rf = check_mesh(rv, rf, "reference mesh")
+        ref = mesh_profile(rv, rf, cam, sign, what="reference mesh")
+        if roi_range is None and rroi is not None:
+            roi_range = roi_height_range(rv, cam, rf, rroi)
+        source = "reference mesh"
+    else:
+        ref = image_profile(side_image, cam, sign, threshold=threshold)
+        source = "side image"
+    common, ia, ib = np.intersect1d(rec.rows, ref.rows, return_indices=True)
+    if len(common) == 0:
+        raise InputError(f"the reconstruction and the {source} share no side-camera rows; wrong side camera?")
+    depth_pts = ref.points[ib] if reference is not None else rec.points[ia]
+    mm_per_px = depth_pts[:, 2] / cam.K[0, 0]
+    height = -depth_pts[:, 1]
+    err = sign * (rec.u[ia] - ref.u[ib]) * mm_per_px
+    order = np.argsort(height)
+    common, height, err, mm_per_px = common[order], height[order], err[order], mm_per_px[order]
+    rec_u, ref_u = rec.u[ia][order], ref.u[ib][order]
+    in_roi = np.ones(len(common), dtype=bool) if roi_range is None else (
+        (height >= roi_range[0]) & (height <= roi_range[1]))
+    a = np.abs(err)
+    ar = a[in_roi]
+    if len(ar):
+        j = int(np.argmax(ar))
+        max_roi, mean_roi, h_max = float(ar[j]), float(ar.mean()), float(height[in_roi][j])
+    else:
+        max_roi = mean_roi = h_max = float("nan")
+    return ContourError(
+        source=source, rows=common, height_mm=height, error_mm=err, recon_u=rec_u,
+        reference_u=ref_u, mm_per_px=mm_per_px, in_roi=in_roi, roi_range_mm=roi_range,
+        n_rows=len(common), max=float(a.max()), mean=float(a.mean()),
+        rms=float(np.sqrt(np.mean(err ** 2))), max_roi=max_roi, mean_roi=mean_roi,
+        height_at_max_roi=h_max,
+    )

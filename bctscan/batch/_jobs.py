@@ -1,0 +1,124 @@
+"""Offline reprocessing jobs: find inputs, key results, run one job.
+
+A result is stored under ``OUT/<capture name>/<key>/`` where ``key`` is derived from the
+input files' checksums, the reconstruction parameters and the code version, so reprocessing
+with new parameters or a new release adds a result beside the old ones and never
+overwrites history.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from bctscan import __version__
+from bctscan.errors import BctscanError, InputError
+from bctscan.io import atomic_write_bytes
+from bctscan.rig.capture_folder import CAPTURE_META, CaptureFolder, sha256_file
+
+
+@dataclass(frozen=True)
+class Job:
+    """One image pair to reconstruct.
+
+    Attributes
+    ----------
+    name : str
+        Capture name (folder name), used for the output folder.
+    left, right : str
+        Image paths.
+    calibration : str
+        Calibration JSON path.
+    params : str or None
+        Parameters file (JSON/YAML), or None for defaults.
+    """
+
+    name: str
+    left: str
+    right: str
+    calibration: str
+    params: str | None = None
+
+
+@dataclass(frozen=True)
+class JobResult:
+    name: str
+    ok: bool
+    key: str
+    output: str
+    seconds: float
+    points: int = 0
+    message: str = ""
+    skipped: bool = False
+
+
+def find_jobs(root: str | Path, calibration: str | Path, params: str | Path | None = None) -> list[Job]:
+    """Every capture folder (a folder holding ``capture.json``) under ``root``, sorted by path.
+
+    Raises
+    ------
+    InputError
+        If ``root`` does not exist or holds no capture folder.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(f"batch input {root} is not a folder")
+    jobs = []
+    for meta in sorted(root.rglob(CAPTURE_META)):
+        cap = CaptureFolder(meta.parent)
+        if cap.left_path is None or cap.right_path is None:
+            continue
+        jobs.append(Job(meta.parent.name, str(cap.left_path), str(cap.right_path), str(calibration),
+                        str(params) if params else None))
+    if not jobs:
+        raise InputError(f"no capture folders (with {CAPTURE_META}) under {root}")
+    return jobs
+
+
+def result_key(job: Job) -> str:
+    """Key of a job's result: SHA-256 over input checksums, parameters and code version."""
+    from bctscan.recon import ReconstructionParams
+
+    params = ReconstructionParams.load(job.params) if job.params else ReconstructionParams()
+    h = hashlib.sha256()
+    for p in (job.left, job.right, job.calibration):
+        h.update(sha256_file(p).encode())
+    h.update(params.model_dump_json().encode())
+    h.update(__version__.encode())
+    return h.hexdigest()[:20]
+
+
+def run_job(job: Job, out_root: str) -> JobResult:
+    """Reconstruct one job into ``out_root/<name>/<key>/``; never raises for a bad input.
+
+    An existing complete result with the same key is reused (``skipped=True``).
+    """
+    from bctscan.recon import reconstruct_files
+
+    t0 = time.perf_counter()
+    try:
+        key = result_key(job)
+    except BctscanError as exc:
+        return JobResult(job.name, False, "", "", time.perf_counter() - t0, message=str(exc))
+    folder = Path(out_root) / job.name / key
+    done = folder / "result.json"
+    if done.is_file():
+        info = json.loads(done.read_text())
+        return JobResult(job.name, True, key, str(folder), 0.0, info.get("points", 0), skipped=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        recon = reconstruct_files(job.left, job.right, job.calibration, params=job.params)
+        recon.save_ply(folder / "mesh.ply")
+        info = {
+            "job": asdict(job), "key": key, "bctscan_version": __version__,
+            "points": int(len(recon.vertices)), "triangles": int(len(recon.faces)),
+            "timings_s": dict(recon.timings), "params": recon.params.model_dump(mode="json"),
+        }
+        # result.json is written last: its presence marks a complete result
+        atomic_write_bytes(done, json.dumps(info, indent=2, default=str).encode())
+        return JobResult(job.name, True, key, str(folder), time.perf_counter() - t0, len(recon.vertices))
+    except BctscanError as exc:
+        return JobResult(job.name, False, key, str(folder), time.perf_counter() - t0, message=str(exc))

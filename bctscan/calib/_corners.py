@@ -1,0 +1,149 @@
+"""Chessboard corner detection: coarse on a downscaled copy, sub-pixel at full resolution.
+
+A 3008x2000 DSLR frame is slow to search for a chessboard (OpenCV's quad search grows with
+the pixel count and with the number of dark blobs), while the corner *positions* only need
+the full-resolution pixels in a small window around each corner. So the board is searched on
+a copy whose long side is at most :data:`DETECT_LONG_SIDE_PX` and every corner is then refined
+with ``cv2.cornerSubPix`` on the full-resolution image.
+
+``cv2.findChessboardCorners`` (adaptive threshold + normalisation) is used rather than
+``cv2.findChessboardCornersSB``: on OpenCV's classic 640x480 stereo pairs the former takes
+4-25 ms per image and finds all 26 boards, the latter 160-580 ms and misses one (right09);
+after ``cornerSubPix`` both give the same corners to a fraction of a pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from bctscan.errors import InputError
+
+#: The board is searched on a copy downscaled so that its long side is at most this, px.
+DETECT_LONG_SIDE_PX = 1200
+
+#: Largest cornerSubPix half-window, full-resolution px (OpenCV's stereo sample uses 11).
+MAX_SUBPIX_HALF_WINDOW = 11
+
+#: Adaptive cornerSubPix half-window as a fraction of the smallest corner spacing.
+SUBPIX_WINDOW_FRACTION = 0.35
+
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 40, 0.001)
+_FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+
+
+@dataclass(frozen=True)
+class BoardView:
+    """The chessboard as found in one image.
+
+    Attributes
+    ----------
+    corners : (N, 2) float32
+        Inner corners, full-resolution pixel coordinates (x = column, y = row), in OpenCV's
+        order: ``cols`` corners along the first board row, then the next row, ...
+    image_size : (int, int)
+        Width, height of the image, px.
+    """
+
+    corners: np.ndarray
+    image_size: tuple[int, int]
+
+
+def to_grey8(img: np.ndarray) -> np.ndarray:
+    """Grey uint8 copy of a grey/colour, 8/16-bit image for the corner search.
+
+    16-bit images are scaled so that their 99.9th percentile maps to 255, so a 12-bit raw
+    stored in 16 bits is not left nearly black.
+    """
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    if img.dtype == np.uint8:
+        return img
+    a = img.astype(np.float32)
+    hi = float(np.percentile(a[::4, ::4], 99.9)) or 1.0
+    return np.clip(a * (255.0 / hi), 0, 255).astype(np.uint8)
+
+
+def board_object_points(cols: int, rows: int, square_mm: float) -> np.ndarray:
+    """Board corner coordinates, (cols*rows, 3) float32 mm, z = 0, OpenCV's corner order."""
+    obj = np.zeros((rows * cols, 3), np.float32)
+    obj[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * float(square_mm)
+    return obj
+
+
+def _min_spacing(corners: np.ndarray, cols: int, rows: int) -> float:
+    g = corners.reshape(rows, cols, 2)
+    d = []
+    if cols > 1:
+        d.append(np.linalg.norm(np.diff(g, axis=1), axis=2).min())
+    if rows > 1:
+        d.append(np.linalg.norm(np.diff(g, axis=0), axis=2).min())
+    return float(min(d)) if d else 0.0
+
+
+def find_board(
+    img: np.ndarray, cols: int, rows: int, *, subpix_window: int | None = None
+) -> BoardView | None:
+    """Find the chessboard's inner corners to sub-pixel precision, or None.
+
+    Parameters
+    ----------
+    img : (H, W) or (H, W, 3) uint8/uint16 ndarray
+        As read by :func:`bctscan.io.read_image`.
+    cols, rows : int
+        Inner corners per board row / column (OpenCV's pattern size).
+    subpix_window : int, optional
+        ``cornerSubPix`` half-window, full-resolution px. Default: adaptive, about a third
+        of the smallest corner spacing (at most :data:`MAX_SUBPIX_HALF_WINDOW`). A window
+        reaching the neighbouring corners or the board's border lets corners drift: OpenCV's
+        stereo sample's fixed 11 (a 23x23 window) moves some corners of its own 640x480
+        pairs by 4-7 px, and its stereo RMS from 0.19 to 0.36 px.
+
+    Returns
+    -------
+    BoardView or None
+        None when the whole board is not visible (a partial board is useless for calibration).
+    """
+    if cols < 2 or rows < 2:
+        raise InputError(f"a chessboard needs at least 2x2 inner corners, not {cols}x{rows}")
+    grey = to_grey8(img)
+    h, w = grey.shape
+    scale = max(h, w) / DETECT_LONG_SIDE_PX
+    found = False
+    if scale > 1.0:
+        small = cv2.resize(grey, (round(w / scale), round(h / scale)), interpolation=cv2.INTER_AREA)
+        sx, sy = w / small.shape[1], h / small.shape[0]
+        found, c = cv2.findChessboardCorners(small, (cols, rows), flags=_FIND_FLAGS)
+        if found:
+            # pixel centres: small (i + 0.5) * s == full (j + 0.5)
+            c = ((c.reshape(-1, 2) + 0.5) * np.array([sx, sy], np.float32) - 0.5).astype(np.float32)
+        coarse_px = max(sx, sy)
+    if not found and max(h, w) <= 2 * DETECT_LONG_SIDE_PX:
+        # small images: full resolution, then 2x (as OpenCV's stereo sample does)
+        for up in (1, 2):
+            timg = grey if up == 1 else cv2.resize(grey, (w * 2, h * 2), interpolation=cv2.INTER_LINEAR)
+            found, c = cv2.findChessboardCorners(timg, (cols, rows), flags=_FIND_FLAGS)
+            if found:
+                c = (c.reshape(-1, 2) / up).astype(np.float32)
+                coarse_px = 1.0
+                break
+    if not found:
+        return None
+    c = c.reshape(-1, 2)
+    spacing = _min_spacing(c, cols, rows)
+    # The window must reach the true corner from the coarse estimate and stay clear of the
+    # neighbouring corners and the board's border; OpenCV's sample uses 11 whatever the spacing.
+    if subpix_window is None:
+        half = int(np.clip(round(spacing * SUBPIX_WINDOW_FRACTION), 3, MAX_SUBPIX_HALF_WINDOW))
+        half = max(half, min(MAX_SUBPIX_HALF_WINDOW, int(np.ceil(2 * coarse_px)) + 2))
+    else:
+        half = int(subpix_window)
+    refined = cv2.cornerSubPix(grey, c.reshape(-1, 1, 2).copy(), (half, half), (-1, -1), _SUBPIX_CRITERIA)
+    refined = refined.reshape(-1, 2)
+    if not np.all(np.isfinite(refined)) or np.any(
+        (refined < -0.5) | (refined > np.array([w - 0.5, h - 0.5]))
+    ):
+        return None
+    return BoardView(refined.astype(np.float32), (w, h))

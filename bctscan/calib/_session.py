@@ -1,0 +1,270 @@
+"""An incremental stereo calibration, one board pair at a time, for the GUI wizard.
+
+Examples
+--------
+>>> session = CalibrationSession(cols=9, rows=6, square_mm=25.0)   # doctest: +SKIP
+>>> r = session.add_pair(left_img, right_img, "pair01")             # doctest: +SKIP
+>>> r.ok, r.message                                                 # doctest: +SKIP
+(True, 'board found in both images (1 good pair)')
+>>> session.advice()                                                # doctest: +SKIP
+['5 more pairs needed (at least 6; 12-20 give a better calibration)', ...]
+>>> calib = session.calibrate()                                     # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from bctscan.calib._corners import board_object_points, find_board
+from bctscan.calib._format import StereoCalibration
+from bctscan.calib._stereo import (
+    DEFAULT_ALPHA,
+    DEFAULT_MAX_RMS_PX,
+    DEFAULT_MIN_VIEWS,
+    _check_board,
+    consistent_order,
+    solve_stereo,
+)
+from bctscan.errors import CalibrationError, InputError
+
+#: Image regions named in advice, as a 3x3 grid (row, col).
+_REGIONS = {
+    (0, 0): "top left", (0, 1): "top", (0, 2): "top right",
+    (1, 0): "left side", (1, 1): "centre", (1, 2): "right side",
+    (2, 0): "bottom left", (2, 1): "bottom", (2, 2): "bottom right",
+}
+
+#: Tilt (degrees between the board normal and the camera axis) the views should reach.
+GOOD_TILT_DEG = 25.0
+
+
+@dataclass(frozen=True)
+class PairResult:
+    """What :meth:`CalibrationSession.add_pair` found.
+
+    Attributes
+    ----------
+    name : str
+    found_left, found_right : bool
+        Whether the whole board was found in each image.
+    message : str
+        One plain-words sentence for the user.
+    """
+
+    name: str
+    found_left: bool
+    found_right: bool
+    message: str
+
+    @property
+    def ok(self) -> bool:
+        """True when the pair is usable (board found in both images)."""
+        return self.found_left and self.found_right
+
+
+class CalibrationSession:
+    """Collects chessboard pairs and calibrates from them.
+
+    Parameters
+    ----------
+    cols, rows : int
+        Inner corners (OpenCV pattern size).
+    square_mm : float
+    model, max_rms_px, min_views, alpha
+        As for :func:`bctscan.calib.calibrate_stereo`.
+    """
+
+    def __init__(
+        self, cols: int, rows: int, square_mm: float, *, model: str = "standard",
+        max_rms_px: float = DEFAULT_MAX_RMS_PX, min_views: int = DEFAULT_MIN_VIEWS,
+        alpha: float = DEFAULT_ALPHA,
+    ) -> None:
+        self.cols, self.rows, self.square_mm = _check_board(cols, rows, square_mm)
+        self.model = model
+        self.max_rms_px = max_rms_px
+        self.min_views = min_views
+        self.alpha = alpha
+        self.image_size: tuple[int, int] | None = None
+        self._views: list[tuple[str, np.ndarray, np.ndarray]] = []
+        self._rejected: list[str] = []
+        self._rms_cache: tuple[int, float | None] | None = None
+        self._last: StereoCalibration | None = None
+
+    # -- collecting -------------------------------------------------------------------------
+    def add_pair(self, left_img: np.ndarray, right_img: np.ndarray, name: str | None = None) -> PairResult:
+        """Search one stereo pair for the board and keep it if found in both images.
+
+        Parameters
+        ----------
+        left_img, right_img : (H, W) or (H, W, 3) uint8/uint16 ndarray
+            As read by :func:`bctscan.io.read_image` (or decoded from a camera frame).
+        name : str, optional
+            Shown in messages and in the calibration's ``views_used``; default ``pairNN``.
+
+        Raises
+        ------
+        InputError
+            If the two images differ in size, or from earlier pairs' size.
+        """
+        name = name or f"pair{len(self._views) + len(self._rejected) + 1:02d}"
+        size_l = (left_img.shape[1], left_img.shape[0])
+        size_r = (right_img.shape[1], right_img.shape[0])
+        if size_l != size_r:
+            raise InputError(
+                f"{name}: left image is {size_l[0]}x{size_l[1]} but right is {size_r[0]}x{size_r[1]}; "
+                f"set both cameras to the same image size"
+            )
+        if self.image_size is not None and size_l != self.image_size:
+            raise InputError(
+                f"{name}: images are {size_l[0]}x{size_l[1]} but earlier pairs were "
+                f"{self.image_size[0]}x{self.image_size[1]}; do not change the image size mid-calibration"
+            )
+        bl = find_board(left_img, self.cols, self.rows)
+        br = find_board(right_img, self.cols, self.rows)
+        self.image_size = size_l
+        if bl is not None and br is not None:
+            self._views.append((name, bl.corners, consistent_order(bl.corners, br.corners, self.cols, self.rows)))
+            n = len(self._views)
+            return PairResult(name, True, True, f"board found in both images ({n} good pair{'s' * (n != 1)})")
+        where = "either image" if bl is None and br is None else ("the left image" if bl is None else "the right image")
+        self._rejected.append(f"{name}: board not found in {where}")
+        return PairResult(
+            name, bl is not None, br is not None,
+            f"board not found in {where}: the whole board must be inside both pictures, "
+            f"sharp and without glare; this pair is not used",
+        )
+
+    def remove(self, name: str) -> None:
+        """Forget a pair (e.g. the user deletes it in the wizard)."""
+        self._views = [v for v in self._views if v[0] != name]
+        self._rejected = [r for r in self._rejected if not r.startswith(f"{name}:")]
+        self._rms_cache = None
+
+    @property
+    def good_pairs(self) -> list[str]:
+        """Names of the pairs with the board found in both images, in the order added."""
+        return [v[0] for v in self._views]
+
+    @property
+    def rejected_pairs(self) -> list[str]:
+        """``"name: reason"`` for every pair not used."""
+        return list(self._rejected)
+
+    # -- calibrating ------------------------------------------------------------------------
+    def running_rms(self) -> float | None:
+        """Stereo RMS of a calibration on the good pairs so far (px), or None below 3 pairs.
+
+        Cached until the next pair is added; no outlier rejection or refusal.
+        """
+        n = len(self._views)
+        if self._rms_cache is not None and self._rms_cache[0] == n:
+            return self._rms_cache[1]
+        rms = None
+        if n >= 3:
+            try:
+                cal = solve_stereo(
+                    self._views, self.cols, self.rows, self.square_mm, self.image_size,
+                    model=self.model, max_rms_px=np.inf, min_views=3, alpha=self.alpha,
+                )
+                rms = cal.rms_px
+                self._last = cal
+            except CalibrationError:
+                rms = None
+        self._rms_cache = (n, rms)
+        return rms
+
+    def calibrate(self) -> StereoCalibration:
+        """The calibration from all good pairs, with outlier rejection and the usual refusals.
+
+        Raises
+        ------
+        CalibrationError
+            Too few good pairs or RMS above ``max_rms_px`` (message says what to re-shoot).
+        """
+        if self.image_size is None:
+            raise CalibrationError(
+                f"no board pairs yet; shoot at least {self.min_views} (12-20 is better)"
+            )
+        return solve_stereo(
+            self._views, self.cols, self.rows, self.square_mm, self.image_size,
+            rejected=self._rejected, model=self.model, max_rms_px=self.max_rms_px,
+            min_views=self.min_views, alpha=self.alpha,
+        )
+
+    # -- advice -----------------------------------------------------------------------------
+    def _tilts(self) -> list[tuple[float, float]]:
+        """(left-right turn, up-down tilt) in degrees of the board in each good left view."""
+        if not self._views:
+            return []
+        w, h = self.image_size
+        if self._last is not None:
+            K = self._last.K1
+        else:
+            f = 1.2 * max(w, h)
+            K = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1.0]])
+        obj = board_object_points(self.cols, self.rows, self.square_mm)
+        out = []
+        for _, pl, _ in self._views:
+            ok, rvec, _ = cv2.solvePnP(obj, pl.reshape(-1, 1, 2).astype(np.float64), K, None)
+            if not ok:
+                continue
+            n = cv2.Rodrigues(rvec)[0][:, 2]
+            n = n if n[2] > 0 else -n
+            out.append((float(np.degrees(np.arctan2(n[0], n[2]))), float(np.degrees(np.arctan2(n[1], n[2])))))
+        return out
+
+    def advice(self) -> list[str]:
+        """What to do next, in plain words, most important first; one line per advice.
+
+        Looks at the number of good pairs, which parts of both pictures the board has
+        covered, how far it was tilted either way, how much of the picture it filled, and the
+        running RMS.
+        """
+        tips: list[str] = []
+        n = len(self._views)
+        if n < self.min_views:
+            tips.append(
+                f"{self.min_views - n} more pair{'s' * (self.min_views - n != 1)} needed "
+                f"(at least {self.min_views}; 12-20 give a better calibration)"
+            )
+        if n == 0:
+            tips.append("hold the whole board inside both pictures, flat, still and evenly lit")
+            return tips
+        w, h = self.image_size
+        missing = []
+        for (r, c), label in _REGIONS.items():
+            hit_l = any(np.any((pl[:, 1] * 3 // h == r) & (pl[:, 0] * 3 // w == c)) for _, pl, _ in self._views)
+            hit_r = any(np.any((pr[:, 1] * 3 // h == r) & (pr[:, 0] * 3 // w == c)) for _, _, pr in self._views)
+            if not (hit_l and hit_r):
+                missing.append(label)
+        if missing:
+            tips.append("cover the image corners and edges: move the board so it also reaches the "
+                        + ", ".join(missing) + " of the pictures")
+        tilts = self._tilts()
+        if tilts:
+            turn = max(abs(t[0]) for t in tilts)
+            nod = max(abs(t[1]) for t in tilts)
+            if turn < GOOD_TILT_DEG and nod < GOOD_TILT_DEG:
+                tips.append("tilt the board more: turn it about 30-45 degrees left, right, up and down")
+            elif turn < GOOD_TILT_DEG:
+                tips.append("also turn the board left and right (about 30 degrees), not only up and down")
+            elif nod < GOOD_TILT_DEG:
+                tips.append("also tilt the board up and down (about 30 degrees), not only left and right")
+        areas = []
+        for _, pl, _ in self._views:
+            hull = cv2.convexHull(pl.reshape(-1, 1, 2).astype(np.float32))
+            areas.append(cv2.contourArea(hull) / float(w * h))
+        if max(areas) < 0.10:
+            tips.append("bring the board closer: it should fill a good part of the picture in some views")
+        rms = self.running_rms()
+        if rms is not None and rms > 0.5 * self.max_rms_px:
+            tips.append(
+                f"the error is high ({rms:.2f} px): hold the board still and flat, focus sharply, "
+                f"avoid glare on the board"
+            )
+        if not tips:
+            tips.append(f"enough good views ({n}); you can calibrate now")
+        return tips

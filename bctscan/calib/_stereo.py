@@ -1,0 +1,408 @@
+"""Chessboard stereo calibration: corners, per-camera and stereo calibration, rectification.
+
+The procedure (:func:`calibrate_stereo`):
+
+1. Pair the left and right files by sorted (natural) name order; every image must have the
+   same size.
+2. Find the board in every image (:func:`bctscan.calib.find_board`: coarse search on a
+   downscaled copy, ``cornerSubPix`` at full resolution), several images at once. A pair is
+   used only when the whole board is found in both images; the others are listed, by file
+   name and reason, in ``views_rejected``.
+3. Calibrate (see ``model`` below), then drop *outlier views* — pairs whose per-view RMS is
+   more than :data:`OUTLIER_FACTOR` times the median (and above :data:`OUTLIER_FLOOR_PX`),
+   typically a board that moved between the two exposures, motion blur, or a mis-ordered
+   corner grid — and calibrate again on the rest.
+4. Refuse (:class:`~bctscan.errors.CalibrationError`, with what to re-shoot) when fewer than
+   ``min_views`` pairs are usable or the stereo RMS is above ``max_rms_px``.
+5. ``cv2.stereoRectify`` with ``alpha`` (default :data:`DEFAULT_ALPHA` = 0: the rectified
+   images hold only valid pixels — no black, undefined borders — at about the cameras' own
+   resolution; the price is a crop at the borders, reported as
+   ``quality["rectified_kept_fraction"]``. ``alpha=1`` keeps every source pixel instead and
+   shrinks the picture to fit them, which loses resolution in the middle where the torso is).
+
+Lens models (``model``):
+
+``"standard"`` (default)
+    Each camera calibrated on its own (Zhang, ``cv2.calibrateCamera``) with the 5-term
+    Brown–Conrady model (k1 k2 p1 p2 k3, free principal point, free aspect), then all
+    intrinsics and the extrinsics refined together by ``cv2.stereoCalibrate``
+    (``CALIB_USE_INTRINSIC_GUESS``). This is the model the virtual rig renders with and what a
+    DSLR with a prime lens needs (decentred elements make p1 p2 non-zero).
+``"opencv-sample"``
+    Exactly the model of OpenCV's ``samples/cpp/stereo_calib.cpp``: ``initCameraMatrix2D``
+    then one ``stereoCalibrate`` with ``CALIB_FIX_ASPECT_RATIO | CALIB_ZERO_TANGENT_DIST |
+    CALIB_USE_INTRINSIC_GUESS | CALIB_SAME_FOCAL_LENGTH | CALIB_RATIONAL_MODEL | CALIB_FIX_K3 |
+    CALIB_FIX_K4 | CALIB_FIX_K5`` (8 distortion terms, of which k1 k2 k6 are free). It forces
+    both cameras to one focal length and no tangential distortion, so on real pairs its RMS
+    is higher (0.605 px vs 0.444 px on OpenCV's own 13 classic pairs; also on held-out views,
+    see ``tests/calib/test_real_images.py``). Offered to compare with that sample.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Callable, Sequence
+
+import cv2
+import numpy as np
+
+from bctscan.calib._corners import BoardView, board_object_points, find_board
+from bctscan.calib._format import StereoCalibration
+from bctscan.errors import CalibrationError, InputError
+from bctscan.io import read_image
+
+#: A stereo RMS above this is refused, px. Good DSLR chessboard calibrations are 0.1-0.5 px;
+#: OpenCV's sample gets 0.6 px from its 640x480 webcam pairs.
+DEFAULT_MAX_RMS_PX = 1.0
+
+#: Fewer usable pairs than this are refused (12-20 are recommended).
+DEFAULT_MIN_VIEWS = 6
+
+#: A view whose per-view RMS exceeds OUTLIER_FACTOR x the median (and OUTLIER_FLOOR_PX) is dropped.
+OUTLIER_FACTOR = 3.0
+OUTLIER_FLOOR_PX = 0.25
+
+#: Rectification alpha (0: only valid pixels, 1: all source pixels); see the module docstring.
+DEFAULT_ALPHA = 0.0
+
+MODELS = ("standard", "opencv-sample")
+
+_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-6)
+_SAMPLE_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-5)
+_SAMPLE_FLAGS = (
+    cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_USE_INTRINSIC_GUESS
+    | cv2.CALIB_SAME_FOCAL_LENGTH | cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_FIX_K3
+    | cv2.CALIB_FIX_K4 | cv2.CALIB_FIX_K5
+)
+
+Progress = Callable[[str, float], None]
+
+
+def natural_key(path: str | Path) -> list:
+    """Sort key that orders ``left2.jpg`` before ``left10.jpg``."""
+    name = Path(path).name
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", name)]
+
+
+def pair_paths(left_paths: Sequence, right_paths: Sequence) -> list[tuple[Path, Path]]:
+    """Sort both lists by natural name order and pair them; counts must match."""
+    left = sorted((Path(p) for p in left_paths), key=natural_key)
+    right = sorted((Path(p) for p in right_paths), key=natural_key)
+    if not left or not right:
+        which = "left" if not left else "right"
+        raise CalibrationError(f"no {which} calibration images given; shoot 12-20 board pairs")
+    if len(left) != len(right):
+        raise CalibrationError(
+            f"{len(left)} left but {len(right)} right calibration images; every left image "
+            f"needs the right image taken at the same moment (paired by sorted name)"
+        )
+    return list(zip(left, right))
+
+
+def _check_board(cols, rows, square_mm) -> tuple[int, int, float]:
+    try:
+        cols, rows, square_mm = int(cols), int(rows), float(square_mm)
+    except (TypeError, ValueError):
+        raise InputError(f"board must be whole inner-corner counts and a square size in mm, "
+                         f"not {cols!r} x {rows!r}, {square_mm!r}") from None
+    if cols < 2 or rows < 2:
+        raise InputError(f"board {cols}x{rows}: count INNER corners, at least 2 each way (e.g. 9x6)")
+    if not (np.isfinite(square_mm) and square_mm > 0):
+        raise InputError(f"board square size must be a positive length in mm, not {square_mm}")
+    return cols, rows, square_mm
+
+
+def consistent_order(left: np.ndarray, right: np.ndarray, cols: int, rows: int) -> np.ndarray:
+    """Right-image corners re-ordered, if needed, to start at the same board corner as the left.
+
+    OpenCV may return a board's corner grid starting from either end (a 180 degree turn of
+    the grid). With a side-by-side rig both cameras see the board the same way up, so the
+    first-to-last corner direction must agree between the two images.
+    """
+    dl = left[-1] - left[0]
+    dr = right[-1] - right[0]
+    if float(np.dot(dl, dr)) < 0:
+        return right[::-1].copy()
+    return right
+
+
+def _per_view_rms(obj, ipts, K, D, rvecs, tvecs) -> np.ndarray:
+    out = []
+    for o, p, r, t in zip(obj, ipts, rvecs, tvecs):
+        proj, _ = cv2.projectPoints(o, r, t, K, D)
+        out.append(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - p.reshape(-1, 2)) ** 2, axis=1))))
+    return np.array(out)
+
+
+def _solve(obj, ipl, ipr, size, model):
+    """One calibration; returns dict with K1 D1 K2 D2 R T, rms, per-view (N, 2), mono RMS."""
+    if model == "opencv-sample":
+        K1 = cv2.initCameraMatrix2D(obj, ipl, size, 0)
+        K2 = cv2.initCameraMatrix2D(obj, ipr, size, 0)
+        D1 = np.zeros(8)
+        D2 = np.zeros(8)
+        flags, crit = _SAMPLE_FLAGS, _SAMPLE_CRITERIA
+        mono = (float("nan"), float("nan"))
+    else:
+        r1, K1, D1, rv1, tv1 = cv2.calibrateCamera(obj, ipl, size, None, None, criteria=_CRITERIA)
+        r2, K2, D2, rv2, tv2 = cv2.calibrateCamera(obj, ipr, size, None, None, criteria=_CRITERIA)
+        mono = (float(r1), float(r2))
+        flags, crit = cv2.CALIB_USE_INTRINSIC_GUESS, _CRITERIA
+    out = cv2.stereoCalibrateExtended(
+        obj, ipl, ipr, K1, D1, K2, D2, size, None, None, flags=flags, criteria=crit
+    )
+    rms, K1, D1, K2, D2, R, T = out[:7]
+    per_view = np.asarray(out[-1], dtype=np.float64).reshape(-1, 2)
+    return {
+        "rms": float(rms), "K1": K1, "D1": np.asarray(D1, float).ravel(), "K2": K2,
+        "D2": np.asarray(D2, float).ravel(), "R": R, "T": np.asarray(T, float).ravel(),
+        "per_view": per_view, "mono": mono,
+    }
+
+
+def _coverage(points: list[np.ndarray], size: tuple[int, int], cells: int = 4) -> float:
+    """Share of a cells x cells grid over the image that some board corner falls in."""
+    w, h = size
+    hit = np.zeros((cells, cells), bool)
+    for p in points:
+        c = np.clip((p[:, 0] / w * cells).astype(int), 0, cells - 1)
+        r = np.clip((p[:, 1] / h * cells).astype(int), 0, cells - 1)
+        hit[r, c] = True
+    return float(hit.mean())
+
+
+def solve_stereo(
+    views: list[tuple[str, np.ndarray, np.ndarray]],
+    cols: int,
+    rows: int,
+    square_mm: float,
+    image_size: tuple[int, int],
+    *,
+    rejected: list[str] | None = None,
+    model: str = "standard",
+    max_rms_px: float = DEFAULT_MAX_RMS_PX,
+    min_views: int = DEFAULT_MIN_VIEWS,
+    alpha: float = DEFAULT_ALPHA,
+    progress: Progress | None = None,
+) -> StereoCalibration:
+    """Calibrate from corners already found.
+
+    Parameters
+    ----------
+    views : list of (name, left (N, 2) float32, right (N, 2) float32)
+        One entry per pair in which the whole board was found in both images, corners in
+        OpenCV's order (see :func:`consistent_order`).
+    image_size : (int, int)
+        Width, height, px.
+    rejected : list of str, optional
+        Pairs already dropped (``"name: reason"``); outlier views are appended.
+
+    Other parameters are those of :func:`calibrate_stereo`.
+    """
+    if model not in MODELS:
+        raise InputError(f"unknown calibration model {model!r}; use one of {', '.join(MODELS)}")
+    cols, rows, square_mm = _check_board(cols, rows, square_mm)
+    rejected = list(rejected or [])
+    total = len(views) + len(rejected)
+    if len(views) < min_views:
+        raise CalibrationError(
+            f"only {len(views)} of {total} pairs show the whole {cols}x{rows} board in both "
+            f"images; at least {min_views} are needed: re-shoot 12-20 pairs with the entire "
+            f"board inside both cameras' views, sharp and evenly lit"
+            + (f" (not usable: {'; '.join(rejected[:4])}{' ...' if len(rejected) > 4 else ''})"
+               if rejected else "")
+        )
+    obj_one = board_object_points(cols, rows, square_mm)
+    views = list(views)
+    while True:
+        names = [v[0] for v in views]
+        obj = [obj_one] * len(views)
+        ipl = [v[1].reshape(-1, 1, 2).astype(np.float32) for v in views]
+        ipr = [v[2].reshape(-1, 1, 2).astype(np.float32) for v in views]
+        if progress:
+            progress("calibrate", 0.0)
+        try:
+            sol = _solve(obj, ipl, ipr, image_size, model)
+        except cv2.error as exc:
+            raise CalibrationError(
+                f"OpenCV could not calibrate from these {len(views)} pairs ({exc.err}); "
+                f"re-shoot with the board tilted in different directions"
+            ) from None
+        pv = np.sqrt(np.mean(sol["per_view"] ** 2, axis=1))
+        med = float(np.median(pv))
+        limit = max(OUTLIER_FACTOR * med, OUTLIER_FLOOR_PX)
+        bad = [i for i in np.argsort(-pv) if pv[i] > limit]
+        if not bad or len(views) - len(bad) < min_views:
+            break
+        for i in sorted(bad, reverse=True):
+            rejected.append(
+                f"{names[i]}: per-view error {pv[i]:.2f} px, far above the median {med:.2f} px "
+                f"(board moved between the two shots, blurred, or not flat)"
+            )
+            del views[i]
+    if progress:
+        progress("calibrate", 1.0)
+    rms = sol["rms"]
+    if not np.isfinite(rms) or rms > max_rms_px:
+        worst = ", ".join(f"{names[i]} ({pv[i]:.2f} px)" for i in np.argsort(-pv)[:3])
+        raise CalibrationError(
+            f"stereo RMS {rms:.2f} px is above the {max_rms_px:g} px limit; the calibration is "
+            f"not trustworthy. Worst pairs: {worst}. Re-shoot with a flat, rigid board, sharp "
+            f"focus, no motion between the left and right exposures"
+        )
+    K1, D1, K2, D2, R, T = (sol[k] for k in ("K1", "D1", "K2", "D2", "R", "T"))
+    R1, R2, P1, P2, Q, roi1, roi2 = cv2.stereoRectify(
+        K1, D1, K2, D2, image_size, R, T.reshape(3, 1), flags=0, alpha=alpha
+    )
+    quality = _quality(views, ipl, ipr, image_size, K1, D1, K2, D2, R1, R2, P1, P2, roi1, roi2)
+    quality["mono_rms_px"] = [None if not np.isfinite(m) else m for m in sol["mono"]]
+    quality["per_view_rms_px_left_right"] = sol["per_view"].tolist()
+    return StereoCalibration(
+        image_size=(int(image_size[0]), int(image_size[1])),
+        K1=np.asarray(K1, float), D1=D1, K2=np.asarray(K2, float), D2=D2,
+        R=np.asarray(R, float), T=T, R1=R1, R2=R2, P1=P1, P2=P2, Q=Q,
+        rms_px=rms, per_view_rms_px=[float(v) for v in pv],
+        board={"cols": cols, "rows": rows, "square_mm": square_mm},
+        views_used=names, views_rejected=rejected, model=model, rectify_alpha=float(alpha),
+        quality=quality,
+    )
+
+
+def _quality(views, ipl, ipr, size, K1, D1, K2, D2, R1, R2, P1, P2, roi1, roi2) -> dict:
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-9)
+    dy = []
+    for a, b in zip(ipl, ipr):
+        ra = cv2.undistortPoints(a, K1, D1, None, R1, P1, criteria=crit).reshape(-1, 2)
+        rb = cv2.undistortPoints(b, K2, D2, None, R2, P2, criteria=crit).reshape(-1, 2)
+        dy.append(np.abs(ra[:, 1] - rb[:, 1]))
+    dy = np.concatenate(dy)
+    w, h = size
+    kept = min(roi1[2] * roi1[3], roi2[2] * roi2[3]) / float(w * h)
+    gx, gy = np.meshgrid(np.arange(0, w, 16.0), np.arange(0, h, 16.0))
+    grid = np.stack([gx, gy], -1).reshape(-1, 1, 2)
+    src_kept = []
+    for K, D, Rr, P in ((K1, D1, R1, P1), (K2, D2, R2, P2)):
+        r = cv2.undistortPoints(grid, K, D, None, Rr, P, criteria=crit).reshape(-1, 2)
+        src_kept.append(float(np.mean((r[:, 0] >= 0) & (r[:, 0] <= w - 1) & (r[:, 1] >= 0) & (r[:, 1] <= h - 1))))
+    return {
+        "rectified_row_error_px": {"mean": float(dy.mean()), "max": float(dy.max())},
+        "image_coverage": {
+            "left": _coverage([v[1] for v in views], size),
+            "right": _coverage([v[2] for v in views], size),
+        },
+        "rectified_valid_roi": {"left": [int(x) for x in roi1], "right": [int(x) for x in roi2]},
+        "rectified_kept_fraction": float(kept),
+        "source_kept_fraction": {"left": src_kept[0], "right": src_kept[1]},
+    }
+
+
+def _detect(path: Path, cols: int, rows: int, window: int | None) -> tuple[BoardView | None, tuple[int, int]]:
+    img = read_image(path, grey=True)
+    size = (img.shape[1], img.shape[0])
+    return find_board(img, cols, rows, subpix_window=window), size
+
+
+def calibrate_stereo(
+    left_paths: Sequence[str | Path],
+    right_paths: Sequence[str | Path],
+    cols: int,
+    rows: int,
+    square_mm: float,
+    progress: Progress | None = None,
+    *,
+    image_size: tuple[int, int] | None = None,
+    model: str = "standard",
+    max_rms_px: float = DEFAULT_MAX_RMS_PX,
+    min_views: int = DEFAULT_MIN_VIEWS,
+    alpha: float = DEFAULT_ALPHA,
+    workers: int | None = None,
+    subpix_window: int | None = None,
+) -> StereoCalibration:
+    """Calibrate a stereo pair of cameras from chessboard photographs.
+
+    Parameters
+    ----------
+    left_paths, right_paths : sequence of path
+        JPEG/PNG/TIFF images, 8 or 16 bit, colour or grey. Sorted by natural name order and
+        paired by position (``left01`` with ``right01``); the counts must match.
+    cols, rows : int
+        Inner corners per board row and column (OpenCV's pattern size: 9, 6 for the classic
+        board of 10x7 squares).
+    square_mm : float
+        Side of one square, mm; sets the unit of T (and so of every reconstruction).
+    progress : callable(stage: str, fraction: float), optional
+        Called with ``"corners"`` as images are searched, then ``"calibrate"``.
+    image_size : (int, int), optional
+        Width, height every image must have (e.g. the rig profile's), px.
+    model : {"standard", "opencv-sample"}
+        Lens model (module docstring).
+    max_rms_px : float
+        Refuse a calibration whose stereo RMS is above this, px.
+    min_views : int
+        Refuse with fewer usable pairs than this.
+    alpha : float
+        ``cv2.stereoRectify`` free-scaling parameter for the saved rectification.
+    workers : int, optional
+        Images searched at once (default: CPU count, at most 8).
+    subpix_window : int, optional
+        Fixed ``cornerSubPix`` half-window (OpenCV's sample: 11); default adaptive (see
+        :func:`bctscan.calib.find_board`).
+
+    Returns
+    -------
+    StereoCalibration
+        ``views_used`` / ``views_rejected`` name the left file of each pair.
+
+    Raises
+    ------
+    CalibrationError
+        Mismatched counts or sizes, too few usable pairs, or an RMS above ``max_rms_px``;
+        the message says what to re-shoot.
+    InputError
+        A file is missing or not a readable image, or the board description is invalid.
+    """
+    cols, rows, square_mm = _check_board(cols, rows, square_mm)
+    if model not in MODELS:
+        raise InputError(f"unknown calibration model {model!r}; use one of {', '.join(MODELS)}")
+    pairs = pair_paths(left_paths, right_paths)
+    flat = [p for pair in pairs for p in pair]
+    n = len(flat)
+    workers = workers or min(8, os.cpu_count() or 1)
+    results: list = [None] * n
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        futures = [pool.submit(_detect, p, cols, rows, subpix_window) for p in flat]
+        for i, fut in enumerate(futures):
+            results[i] = fut.result()
+            if progress:
+                progress("corners", (i + 1) / n)
+    expected = tuple(image_size) if image_size is not None else results[0][1]
+    for path, (_, size) in zip(flat, results):
+        if tuple(size) != expected:
+            first = "the given image size" if image_size is not None else flat[0].name
+            raise CalibrationError(
+                f"calibration images differ in size: {path.name} is {size[0]}x{size[1]} but "
+                f"{first} is {expected[0]}x{expected[1]}; shoot all pairs with both cameras at "
+                f"the same resolution setting"
+            )
+    views, rejected = [], []
+    for k, (lp, rp) in enumerate(pairs):
+        bl, br = results[2 * k][0], results[2 * k + 1][0]
+        if bl is None or br is None:
+            where = "both images" if bl is None and br is None else (
+                f"the left image" if bl is None else f"the right image ({rp.name})")
+            rejected.append(f"{lp.name}: board not found in {where}")
+            continue
+        views.append((lp.name, bl.corners, consistent_order(bl.corners, br.corners, cols, rows)))
+    if not views:
+        raise CalibrationError(
+            f"the {cols}x{rows} board was not found in any of the {len(pairs)} pairs; check "
+            f"--board counts INNER corners (a board of 10x7 squares is 9x6) and that the whole "
+            f"board is inside both images, in focus and evenly lit"
+        )
+    return solve_stereo(
+        views, cols, rows, square_mm, expected, rejected=rejected, model=model,
+        max_rms_px=max_rms_px, min_views=min_views, alpha=alpha, progress=progress,
+    )

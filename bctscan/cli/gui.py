@@ -1,0 +1,34 @@
+"""``bctscan gui``: start the clinic desktop app (PySide6, imported only here, lazily)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+from bctscan.errors import BctscanError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("gui", help="start the clinic desktop app")
+    p.add_argument("--scene", help="virtual rig scene when no cameras are connected")
+    p.add_argument("--profile", help="rig profile file (JSON/YAML) to use")
+    p.add_argument("--startup-check", action="store_true",
+                   help="start, print the start-up time, and quit")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        app = importlib.import_module("ui.app")  # never at module level: bctscan stays Qt-free
+    except ImportError as exc:
+        raise BctscanError(
+            f"the desktop app is not installed ({exc}); install it with: pip install 'bctscan[gui]'"
+        ) from None
+    argv = []
+    if args.scene:
+        argv += ["--scene", args.scene]
+    if args.profile:
+        argv += ["--profile", args.profile]
+    if args.startup_check:
+        argv.append("--startup-check")
+    return int(app.main(argv) or 0)

@@ -1,0 +1,274 @@
+"""``bctscan store``: the study database and archive from the command line.
+
+Every sub-command takes ``--store`` (a folder or database URL; default ``$BCTSCAN_STORE`` or
+the user data folder) and, where it needs a login, ``--user`` (or ``$BCTSCAN_USER``); the
+password comes from ``$BCTSCAN_PASSWORD`` or is asked for on the terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import getpass
+import json
+import os
+import sys
+
+from bctscan.errors import StoreError
+
+
+def _common(p: argparse.ArgumentParser, *, login: bool = True) -> None:
+    p.add_argument("--store", help="study folder or database URL (default: $BCTSCAN_STORE or the user data folder)")
+    p.add_argument("--archive", help="archive folder (PostgreSQL studies; default: the one recorded in the study)")
+    if login:
+        p.add_argument("--user", default=os.environ.get("BCTSCAN_USER"),
+                       help="operator to log in as (default: $BCTSCAN_USER); password from $BCTSCAN_PASSWORD or a prompt")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("store", help="the study store: init, verify, list, export, import, operators")
+    ss = p.add_subparsers(dest="store_command", metavar="ACTION", required=True)
+
+    q = ss.add_parser("init", help="create a study and its first admin")
+    _common(q, login=False)
+    q.add_argument("--admin", default="admin", help="user name of the first admin (default: admin)")
+    q.set_defaults(func=cmd_init)
+
+    q = ss.add_parser("verify", help="check every file of the study against its checksum; exit 1 if anything is wrong")
+    _common(q, login=False)
+    q.add_argument("--json", action="store_true", help="print the report as JSON")
+    q.set_defaults(func=cmd_verify)
+
+    q = ss.add_parser("list", help="list patients, visits, captures and reconstructions")
+    _common(q)
+    q.add_argument("what", nargs="?", default="tree",
+                   choices=["tree", "patients", "operators", "trash", "audit", "calibrations"])
+    q.add_argument("--patient", help="only this study ID")
+    q.add_argument("--identified", action="store_true", help="show identifying fields (nurse/admin)")
+    q.add_argument("--limit", type=int, default=50, help="audit events to show (default 50)")
+    q.set_defaults(func=cmd_list)
+
+    q = ss.add_parser("export", help="write patients (default: all) to a zip, de-identified unless --identified")
+    _common(q)
+    q.add_argument("-o", "--output", required=True, help="zip file to write")
+    q.add_argument("--patient", action="append", help="study ID to export (repeat; default: all)")
+    q.add_argument("--identified", action="store_true", help="include identifying fields (admin only)")
+    q.add_argument("--include-trashed", action="store_true", help="also export what is in the trash")
+    q.set_defaults(func=cmd_export)
+
+    q = ss.add_parser("import", help="import an export zip, keeping its IDs, and verify it (admin)")
+    _common(q)
+    q.add_argument("zip", help="export zip to import")
+    q.set_defaults(func=cmd_import)
+
+    q = ss.add_parser("add-operator", help="create a login (admin); password from $BCTSCAN_NEW_PASSWORD or a prompt")
+    _common(q)
+    q.add_argument("username")
+    q.add_argument("--role", required=True, choices=["nurse", "researcher", "admin"])
+    q.add_argument("--full-name")
+    q.set_defaults(func=cmd_add_operator)
+
+    q = ss.add_parser("add-patient", help="create a patient by pseudonymous study ID (prints its id)")
+    _common(q)
+    q.add_argument("study_id")
+    q.set_defaults(func=cmd_add_patient)
+
+    q = ss.add_parser("add-visit", help="create a visit for a patient (prints its id)")
+    _common(q)
+    q.add_argument("study_id")
+    q.add_argument("--kind", required=True, choices=["pre-op", "post-op", "follow-up"])
+    q.add_argument("--date", help="YYYY-MM-DD (default: today)")
+    q.add_argument("--notes")
+    q.set_defaults(func=cmd_add_visit)
+
+    q = ss.add_parser("ingest", help="copy a capture folder into the archive for a visit (prints the capture id)")
+    _common(q)
+    q.add_argument("folder", help="capture folder (capture.json, left/right images, rig.json)")
+    q.add_argument("--visit", required=True, help="visit id (see 'bctscan store list')")
+    q.add_argument("--qa", help="QA flags as a JSON object")
+    q.set_defaults(func=cmd_ingest)
+
+    for name, verb in (("trash", "move to the trash (reversible)"), ("restore", "take out of the trash")):
+        q = ss.add_parser(name, help=f"{verb}: a patient, visit, capture, reconstruction or calibration")
+        _common(q)
+        q.add_argument("kind", choices=["patient", "visit", "capture", "reconstruction", "calibration"])
+        q.add_argument("id", help="its id (for a patient, the study ID also works)")
+        q.set_defaults(func=cmd_trash if name == "trash" else cmd_restore)
+
+
+# -- helpers -----------------------------------------------------------------------------
+def _open(args, *, create: bool = False):
+    from bctscan.store import Study
+
+    return Study.open(args.store, archive=args.archive, create=create)
+
+
+def _password(env: str, prompt: str, *, confirm: bool = False) -> str:
+    pw = os.environ.get(env)
+    if pw:
+        return pw
+    if not sys.stdin.isatty():
+        raise StoreError(f"no password: set ${env} or run in a terminal to be asked")
+    pw = getpass.getpass(prompt)
+    if confirm and getpass.getpass("again: ") != pw:
+        raise StoreError("the two passwords differ; nothing was changed")
+    return pw
+
+
+def _login(study, args) -> None:
+    if not args.user:
+        raise StoreError("log in with --user NAME (or set $BCTSCAN_USER)")
+    study.login(args.user, _password("BCTSCAN_PASSWORD", f"password for {args.user}: "))
+
+
+def _session(args):
+    study = _open(args)
+    try:
+        _login(study, args)
+    except BaseException:
+        study.close()
+        raise
+    return study
+
+
+def _patient(study, ref: str):
+    p = study.find_patient(ref)
+    if p is None:
+        try:
+            p = study.patient(ref)
+        except StoreError:
+            raise StoreError(f"no patient with study ID or id {ref!r}; see 'bctscan store list'") from None
+    return p
+
+
+# -- commands ----------------------------------------------------------------------------
+def cmd_init(args) -> int:
+    from bctscan.store import Study
+
+    with Study.open(args.store, archive=args.archive, create=True) as study:
+        if study.has_operators():
+            print(f"study {study.url} already exists ({study.archive.root}); nothing changed")
+            return 0
+        pw = _password("BCTSCAN_PASSWORD", f"new password for admin {args.admin}: ", confirm=True)
+        study.add_operator(args.admin, pw, "admin")
+        print(f"created study {study.url}\n  archive {study.archive.root}\n  admin {args.admin}")
+    return 0
+
+
+def cmd_verify(args) -> int:
+    with _open(args) as study:
+        rep = study.verify()
+        if args.json:
+            print(json.dumps({"ok": rep.ok, "problems": rep.problems, "debris": rep.debris,
+                              "files_checked": rep.files_checked, "captures": rep.captures,
+                              "reconstructions": rep.reconstructions, "calibrations": rep.calibrations}, indent=2))
+        else:
+            print(rep.format())
+    return 0 if rep.ok else 1
+
+
+def cmd_list(args) -> int:
+    with _session(args) as study:
+        if args.what == "operators":
+            for o in study.operators():
+                print(f"{o.username:20s} {o.role:10s} {'active' if o.active else 'disabled'}")
+            return 0
+        if args.what == "trash":
+            for item in study.trashed():
+                label = getattr(item, "study_id", None) or getattr(item, "kind", "") or ""
+                print(f"{type(item).__name__.lower():15s} {item.id}  {label}  trashed {item.trashed_at:%Y-%m-%d %H:%M}")
+            return 0
+        if args.what == "audit":
+            for e in study.audit(limit=args.limit):
+                print(f"{e.at:%Y-%m-%d %H:%M:%S} {e.username or '-':15s} {e.action:13s} {e.entity_type:14s} {e.entity_id or ''}")
+            return 0
+        if args.what == "calibrations":
+            for c in study.calibrations():
+                print(f"{c.id}  rms {c.rms_px:.3f} px  {c.label or ''}")
+            return 0
+        patients = [_patient(study, args.patient)] if args.patient else study.patients()
+        for p in patients:
+            extra = ""
+            if args.identified:
+                ident = study.identity(p)
+                extra = "  " + ", ".join(str(v) for v in (ident.name, ident.birth_date, ident.hospital_number) if v)
+            print(f"{p.study_id}  ({p.id}){extra}")
+            if args.what == "patients":
+                continue
+            for v in study.visits(p):
+                print(f"  visit {v.date} {v.kind:9s} {v.id}")
+                for c in study.captures(v):
+                    qa = ",".join(f"{k}={val}" for k, val in sorted(c.qa.items()))
+                    print(f"    capture {c.id}  {c.created_at:%Y-%m-%d %H:%M}  by {c.operator}  {qa}")
+                    for r in study.reconstructions(c):
+                        print(f"      reconstruction {r.id}  code {r.code_version}  key {r.key[:12]}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    with _session(args) as study:
+        pats = [_patient(study, ref) for ref in args.patient] if args.patient else None
+        s = study.export(args.output, patients=pats, identified=args.identified,
+                         include_trashed=args.include_trashed)
+        print(f"wrote {s.path}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
+              f"{s.reconstructions} reconstructions, {s.files} files, "
+              f"{'IDENTIFIED' if s.identified else 'de-identified'}")
+    return 0
+
+
+def cmd_import(args) -> int:
+    with _session(args) as study:
+        s = study.import_zip(args.zip)
+        print(f"imported {args.zip}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
+              f"{s.reconstructions} reconstructions, {s.calibrations} calibrations; {s.skipped} already "
+              f"present; {s.files_verified} files verified")
+    return 0
+
+
+def cmd_add_operator(args) -> int:
+    with _session(args) as study:
+        pw = _password("BCTSCAN_NEW_PASSWORD", f"new password for {args.username}: ", confirm=True)
+        o = study.add_operator(args.username, pw, args.role, full_name=args.full_name)
+        print(f"added operator {o.username} ({o.role})")
+    return 0
+
+
+def cmd_add_patient(args) -> int:
+    with _session(args) as study:
+        print(study.find_or_create_patient(args.study_id).id)
+    return 0
+
+
+def cmd_add_visit(args) -> int:
+    with _session(args) as study:
+        print(study.add_visit(_patient(study, args.study_id), args.kind, args.date, notes=args.notes).id)
+    return 0
+
+
+def cmd_ingest(args) -> int:
+    qa = {}
+    if args.qa:
+        try:
+            qa = json.loads(args.qa)
+        except ValueError:
+            raise StoreError(f"--qa {args.qa!r} is not a JSON object") from None
+        if not isinstance(qa, dict):
+            raise StoreError(f"--qa {args.qa!r} is not a JSON object")
+    with _session(args) as study:
+        print(study.add_capture(args.visit, folder=args.folder, qa=qa).id)
+    return 0
+
+
+def _trash_or_restore(args, restore: bool) -> int:
+    with _session(args) as study:
+        ident = _patient(study, args.id).id if args.kind == "patient" else args.id
+        (study.restore if restore else study.trash)(ident, kind=args.kind)
+        print(f"{'restored' if restore else 'moved to the trash'}: {args.kind} {args.id}")
+    return 0
+
+
+def cmd_trash(args) -> int:
+    return _trash_or_restore(args, False)
+
+
+def cmd_restore(args) -> int:
+    return _trash_or_restore(args, True)

@@ -1,0 +1,199 @@
+"""Stage 3 — stripe spectrum, Gabor filter tuned to it, and the stripe mask.
+
+The stripe frequency and orientation are *measured* from the image's own spectrum (the peak of
+the sinc that a periodic rectangle signal makes, as in the paper's Figure 4), never hard-coded:
+rigs, distances and resolutions differ. The Gabor filter (a Gaussian in the Fourier domain
+centred on that peak) then keeps only the stripe band; its magnitude is the local stripe
+*modulation* (1 for an ideal black/white square wave after bias correction), thresholded into
+the map of where stripes are. Because the filter is narrow-band, its response is computed on
+a small crop of the spectrum (the band around the peak), i.e. directly on a grid decimated by
+about half a period, and interpolated back: same numbers, a fraction of the cost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import scipy.fft as sfft
+
+from bctscan.recon._highpass import highpass_transfer
+
+
+@dataclass(frozen=True)
+class StripeSpectrum:
+    """The dominant stripe wave measured from an image.
+
+    Attributes
+    ----------
+    period_px : float
+        Stripe period (one black + one white stripe) across the stripes, px.
+    angle_rad : float
+        Direction of the wave vector from the image's column axis (0 = vertical stripes,
+        positive = the stripes' tops lean left... i.e. wave vector turning towards +rows).
+    peak_ratio : float
+        Energy concentration at the peak: power in the 3x3 bins around it over 9 times the
+        mean power in the searched band. ~2 for noise, hundreds for a stripe image.
+    """
+
+    period_px: float
+    angle_rad: float
+    peak_ratio: float
+
+    @property
+    def frequency(self) -> float:
+        """Cycles per pixel."""
+        return 1.0 / self.period_px
+
+
+def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
+                    max_period_px: float = 120.0, crop: int = 1024) -> StripeSpectrum:
+    """Measure the stripe period and orientation from the spectrum of a central crop.
+
+    Parameters
+    ----------
+    image : (M, N) float ndarray
+    min_period_px, max_period_px : float
+        Search range for the period, px.
+    crop : int
+        Side of the central square analysed (Hann-windowed), px.
+
+    Returns
+    -------
+    StripeSpectrum
+    """
+    img = np.asarray(image, dtype=np.float32)
+    m, n = img.shape
+    s = int(min(crop, m, n))
+    r0, c0 = (m - s) // 2, (n - s) // 2
+    win = np.hanning(s).astype(np.float32)
+    a = img[r0:r0 + s, c0:c0 + s]
+    a = (a - a.mean()) * win[:, None] * win[None, :]
+    p = np.abs(sfft.rfft2(a)) ** 2
+    fy = sfft.fftfreq(s)[:, None]
+    fx = sfft.rfftfreq(s)[None, :]
+    fr = np.hypot(fx, fy)
+    band = (fr >= 1.0 / max_period_px) & (fr <= 1.0 / min_period_px) & (fx >= np.abs(fy))
+    if not band.any():
+        return StripeSpectrum(float("nan"), 0.0, 0.0)
+    pb = np.where(band, p, 0.0)
+    iy, ix = np.unravel_index(int(np.argmax(pb)), pb.shape)
+
+    def _refine(lm, l0, lp):
+        den = lm - 2 * l0 + lp
+        return 0.0 if den >= 0 else float(np.clip(0.5 * (lm - lp) / den, -0.5, 0.5))
+
+    lp = np.log(p + 1e-30)
+    dx = _refine(lp[iy, ix - 1], lp[iy, ix], lp[iy, ix + 1]) if 0 < ix < p.shape[1] - 1 else 0.0
+    dy = _refine(lp[(iy - 1) % s, ix], lp[iy, ix], lp[(iy + 1) % s, ix])
+    kx = (ix + dx) / s
+    ky = (fy[iy, 0] * s + dy) / s
+    f = float(np.hypot(kx, ky))
+    ys = [(iy + d) % s for d in (-1, 0, 1)]
+    xs = [x for x in (ix - 1, ix, ix + 1) if 0 <= x < p.shape[1]]
+    peak = float(p[np.ix_(ys, xs)].sum()) / (len(ys) * len(xs))
+    ratio = peak / max(float(p[band].mean()), 1e-30)
+    return StripeSpectrum(period_px=1.0 / f, angle_rad=float(np.arctan2(ky, kx)), peak_ratio=ratio)
+
+
+def gabor_transfer(fy: np.ndarray, fx: np.ndarray, stripes: StripeSpectrum,
+                   sigma_across_px: float, sigma_along_px: float) -> np.ndarray:
+    """One-sided Gabor transfer function (peak 1 at the stripe wave vector)."""
+    c, s = np.cos(stripes.angle_rad), np.sin(stripes.angle_rad)
+    fu = fx * c + fy * s
+    fv = -fx * s + fy * c
+    return np.exp(-2.0 * np.pi**2 * (sigma_across_px**2 * (fu - stripes.frequency) ** 2
+                                      + sigma_along_px**2 * fv**2))
+
+
+def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across_periods: float = 1.0,
+                     sigma_along_periods: float = 1.5, highpass_sigma_periods: float = 1.0,
+                     workers: int = 1, spectrum: np.ndarray | None = None,
+                     full: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+    """Gabor filter (on the high-passed image) tuned to ``stripes``.
+
+    Parameters
+    ----------
+    image : (M, N) float32 ndarray
+        Normally the bias-corrected image (stripes 0..1).
+    stripes : StripeSpectrum
+    sigma_across_periods, sigma_along_periods : float
+        Gaussian envelope of the filter across / along the stripes, in periods.
+    highpass_sigma_periods : float
+        Stage 2's low-pass sigma (periods); the filter acts on the high-passed image.
+    spectrum : complex ndarray, optional
+        ``scipy.fft.rfft2(image)`` if already computed.
+    full : bool
+        Also return the full-resolution complex response (for debug images; slower).
+
+    Returns
+    -------
+    modulation : (M, N) float32 ndarray
+        ``pi * |response|``: 1 for an ideal 0/1 square wave at the tuned frequency, ~0 where
+        there are no stripes.
+    response : (M, N) complex64 ndarray or None
+        The complex Gabor response (only if ``full``); its real part is the band-passed signal.
+    """
+    img = np.asarray(image, dtype=np.float32)
+    m, n = img.shape
+    P = stripes.period_px
+    spec = sfft.rfft2(img, workers=workers) if spectrum is None else spectrum
+    sa, sl = sigma_across_periods * P, sigma_along_periods * P
+    f0 = stripes.frequency
+    # Band of the filter: |G| > ~1e-6 lies within 4.3 sigma of the peak.
+    rad_u = 4.3 / (2 * np.pi * sa)
+    rad_v = 4.3 / (2 * np.pi * sl)
+    kx0, ky0 = f0 * np.cos(stripes.angle_rad), f0 * np.sin(stripes.angle_rad)
+    ext = max(rad_u, rad_v)
+    fx_hi = min(kx0 + ext, 0.5)
+    fy_ext = min(abs(ky0) + ext, 0.5)
+    nx = min(spec.shape[1], int(np.ceil(fx_hi * n)) + 2)
+    ny = min(m, 2 * int(np.ceil(fy_ext * m)) + 3)
+    # Decimated grid: sample i of the small grid sits at big pixel (i + .5) * scale - .5.
+    ky_idx = np.concatenate([np.arange(0, (ny + 1) // 2), np.arange(-(ny // 2), 0)])
+    rows = ky_idx % m
+    sub = spec[rows][:, :nx]
+    fy = (ky_idx / m)[:, None]
+    fx = (np.arange(nx) / n)[None, :]
+    g = gabor_transfer(fy, fx, stripes, sa, sl) * highpass_transfer((m, n), highpass_sigma_periods * P)[rows][:, :nx]
+    sxs, sys_ = n / nx, m / ny
+    shift = np.exp(2j * np.pi * (fx * (0.5 * sxs - 0.5) + fy * (0.5 * sys_ - 0.5)))
+    small = sfft.ifft2(sub * g * shift, workers=workers) * (ny * nx) / (m * n)
+    mod_small = (np.pi * np.abs(small)).astype(np.float32)
+    modulation = cv2.resize(mod_small, (n, m), interpolation=cv2.INTER_LINEAR)
+    response = None
+    if full:
+        full_spec = np.zeros((m, n), np.complex64)
+        fyf = sfft.fftfreq(m)[:, None]
+        fxf = sfft.rfftfreq(n)[None, :]
+        full_spec[:, : spec.shape[1]] = spec * gabor_transfer(fyf, fxf, stripes, sa, sl) * highpass_transfer((m, n), highpass_sigma_periods * P)
+        response = (sfft.ifft2(full_spec, workers=workers) * 2.0).astype(np.complex64)
+    return modulation, response
+
+
+def stripe_mask(normalised: np.ndarray, modulation: np.ndarray, *, threshold: float = 0.3,
+                smooth_px: float = 1.2) -> tuple[np.ndarray, np.ndarray]:
+    """Threshold to the stripe mask.
+
+    Parameters
+    ----------
+    normalised : (M, N) float32 ndarray
+        Bias-corrected image.
+    modulation : (M, N) float32 ndarray
+        Gabor modulation (:func:`gabor_modulation`).
+    threshold : float
+        Minimum modulation of a stripe pixel.
+    smooth_px : float
+        Gaussian sigma applied to ``normalised`` before the 0.5 threshold (topology only).
+
+    Returns
+    -------
+    white : (M, N) bool ndarray
+        Pixels on a white (lit) stripe where stripes are present.
+    valid : (M, N) bool ndarray
+        Pixels where stripes are present (modulation above threshold).
+    """
+    valid = modulation >= threshold
+    sm = cv2.GaussianBlur(normalised, (0, 0), smooth_px) if smooth_px > 0 else normalised
+    return (sm > 0.5) & valid, valid

@@ -1,0 +1,99 @@
+"""Stage 8 — the Gottlieb–Shu filter along each stripe (the paper's post-processing).
+
+For one contiguous run of samples ``f[0..N-1]`` along a stripe (one value per row):
+
+1. subtract the straight line through the first and last sample, so the remainder is zero at
+   both ends and its periodic extension (period ``N - 1``) is continuous (the paper's
+   first-order polynomial shift, after Dupros, Garbey & Fitzgibbon 2006);
+2. FFT; multiply mode ``k`` by ``sigma(eps)``, ``eps = k / (b * k_max)`` with ``k_max`` the
+   Nyquist mode (``eps >= 1`` -> 0), where
+   ``sigma(eps) = y^4 (35 - 84 y + 70 y^2 - 20 y^3)``, ``y = (1 + cos(pi eps)) / 2``
+   (Gottlieb & Shu 1997, eq. 2 of the paper); ``b = 1`` is the paper's filter, smaller ``b``
+   smooths more;
+3. inverse FFT and add the line back.
+
+``sigma`` is 1 to eighth order at ``eps = 0`` (smooth signals pass unchanged) and 0 to eighth
+order at ``eps = 1`` (noise near the grid scale is removed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft as sfft
+
+
+def gs_sigma(eps: np.ndarray) -> np.ndarray:
+    """The Gottlieb–Shu filter factor ``sigma(eps)`` (0 for ``|eps| >= 1``).
+
+    Examples
+    --------
+    >>> float(gs_sigma(np.array(0.0))), float(gs_sigma(np.array(1.0))), float(gs_sigma(np.array(0.5)))
+    (1.0, 0.0, 0.5)
+    """
+    e = np.clip(np.abs(np.asarray(eps, dtype=np.float64)), 0.0, 1.0)
+    y = 0.5 * (1.0 + np.cos(np.pi * e))
+    return y**4 * (35.0 - 84.0 * y + 70.0 * y**2 - 20.0 * y**3)
+
+
+def gottlieb_shu_filter(signal: np.ndarray, *, bandwidth: float = 1.0) -> np.ndarray:
+    """Filter one run of samples (see the module docstring).
+
+    Parameters
+    ----------
+    signal : (N,) float ndarray
+        Samples along a stripe, one per row, no gaps.
+    bandwidth : float in (0, 1]
+        Fraction of the Nyquist mode at which ``sigma`` reaches 0 (1 = the paper).
+
+    Returns
+    -------
+    (N,) float64 ndarray
+
+    Examples
+    --------
+    >>> t = np.arange(101.0)
+    >>> f = 0.3 * t + np.sin(2 * np.pi * t / 100)
+    >>> bool(np.allclose(gottlieb_shu_filter(f), f, atol=1e-9))
+    True
+    """
+    f = np.asarray(signal, dtype=np.float64)
+    n = f.size
+    if n < 3:
+        return f.copy()
+    i = np.arange(n, dtype=np.float64)
+    trend = f[0] + (f[-1] - f[0]) * i / (n - 1)
+    r = (f - trend)[:-1]  # one period of the periodic remainder (r[n-1] == r[0] == 0)
+    m = r.size
+    spec = sfft.rfft(r)
+    k = np.arange(spec.size, dtype=np.float64)
+    spec *= gs_sigma(k / (bandwidth * (m / 2.0)))
+    rf = sfft.irfft(spec, n=m)
+    return np.concatenate([rf, rf[:1]]) + trend
+
+
+def filter_runs(values: np.ndarray, run: np.ndarray, *, bandwidth: float = 1.0) -> np.ndarray:
+    """Apply :func:`gottlieb_shu_filter` to each contiguous run separately.
+
+    Parameters
+    ----------
+    values : (P,) or (P, C) float ndarray
+        Samples, grouped by ``run`` and ordered along each run.
+    run : (P,) int ndarray
+        Non-decreasing run number.
+
+    Returns
+    -------
+    Same shape as ``values``, float64.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    out = np.empty_like(v)
+    bounds = np.flatnonzero(np.diff(run)) + 1
+    starts = np.concatenate([[0], bounds])
+    ends = np.concatenate([bounds, [run.size]])
+    for s, e in zip(starts.tolist(), ends.tolist()):
+        if v.ndim == 1:
+            out[s:e] = gottlieb_shu_filter(v[s:e], bandwidth=bandwidth)
+        else:
+            for c in range(v.shape[1]):
+                out[s:e, c] = gottlieb_shu_filter(v[s:e, c], bandwidth=bandwidth)
+    return out

@@ -1,0 +1,297 @@
+"""Stage 6b — stripe runs, their 2D connectivity, and labels counted from the landmark.
+
+A *run* is a horizontal stretch of white stripe on one rectified row. Runs on neighbouring rows
+that are each other's nearest and nearly coincide are *linked*; linked runs form a stripe
+*piece* (a connected band, cut automatically where the stripe jumps, e.g. at the occlusion
+under the breast). Consecutive runs on a row whose spacing is a clean multiple of the local
+period give *counting evidence*: ``slot(right) - slot(left) = round(spacing / period)``
+(2 across the landmark or a hidden stripe). Slots are propagated piece to piece from the
+landmark (slot -1 left of it, +1 right of it, 0 is the landmark itself), strongest evidence
+first. A piece whose evidence disagrees with its slot, or a run whose neighbours disagree, is
+dropped: a hole is better than a wrong surface. A break on one row therefore never shifts the
+count: the count lives on the piece, not on the row.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+#: Slot value of a run that has no trustworthy label.
+NO_SLOT = np.iinfo(np.int32).min
+
+
+@dataclass
+class Runs:
+    """White-stripe runs of one image, sorted by (row, start).
+
+    Attributes (all (R,) arrays)
+    ----------------------------
+    row, start, end : int32 — row, first white column, one past the last white column.
+    period : float32 — local stripe period, px (median spacing of nearby runs on the row).
+    gap_delta : int8 — slot difference to the next run on the row (0 = unknown / no next).
+    gap_black : int32 — black pixels between this run and the next on the row (-1 = none).
+    gap_valid : bool — the gap to the next run lies wholly inside the stripe area.
+    piece : int32 — connected stripe piece (-1 = too short / dropped).
+    """
+
+    row: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    period: np.ndarray
+    gap_delta: np.ndarray
+    gap_black: np.ndarray
+    gap_valid: np.ndarray
+    piece: np.ndarray
+    n_pieces: int
+    shape: tuple[int, int]
+
+    def __len__(self) -> int:
+        return int(self.row.size)
+
+    @property
+    def centre(self) -> np.ndarray:
+        return 0.5 * (self.start + self.end).astype(np.float32)
+
+    @property
+    def same_row_next(self) -> np.ndarray:
+        """(R,) bool: the next run is on the same row."""
+        out = np.zeros(len(self), bool)
+        out[:-1] = self.row[1:] == self.row[:-1]
+        return out
+
+
+def _nanmedian_window(v: np.ndarray, half: int) -> np.ndarray:
+    pad = np.concatenate([np.full(half, np.nan, v.dtype), v, np.full(half, np.nan, v.dtype)])
+    w = sliding_window_view(pad, 2 * half + 1)
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return np.nanmedian(w, axis=1)
+
+
+def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
+              link_tolerance: float = 0.3, spacing_tolerance: float = 0.28,
+              max_gap_periods: int = 2, min_piece_rows: int = 6) -> Runs:
+    """Extract white runs, their local period, counting evidence and stripe pieces.
+
+    Parameters
+    ----------
+    white : (M, N) bool ndarray
+        White-stripe mask (stage 3), rectified.
+    valid : (M, N) bool ndarray
+        Where stripes are present.
+    period_px : float
+        Global stripe period (fallback for the local one), px.
+    link_tolerance : float
+        Max shift of a run's start and end between rows for a link, periods.
+    spacing_tolerance : float
+        Max distance of spacing / period from an integer for counting evidence.
+    max_gap_periods : int
+        Largest slot difference accepted as evidence.
+    min_piece_rows : int
+        Pieces spanning fewer rows are dropped (noise, specks).
+
+    Returns
+    -------
+    Runs
+    """
+    m, n = white.shape
+    w8 = np.zeros((m, n + 2), np.int8)
+    w8[:, 1:-1] = white
+    d = np.diff(w8, axis=1)
+    rs, cs = np.nonzero(d == 1)
+    re_, ce = np.nonzero(d == -1)
+    row = rs.astype(np.int32)
+    start = cs.astype(np.int32)
+    end = ce.astype(np.int32)
+    keep = (start > 0) & (end < n)  # runs cut by the image border are incomplete
+    row, start, end = row[keep], start[keep], end[keep]
+    R = row.size
+    centre = 0.5 * (start + end).astype(np.float32)
+    same = np.zeros(R, bool)
+    same[:-1] = row[1:] == row[:-1]
+    # Gap validity: no non-stripe pixel between this run's end and the next run's start.
+    inv = np.zeros((m, n + 1), np.int32)
+    np.cumsum(~valid, axis=1, out=inv[:, 1:])
+    gap_valid = np.zeros(R, bool)
+    gap_black = np.full(R, -1, np.int32)
+    idx = np.nonzero(same)[0]
+    s_next = start[idx + 1]
+    gap_black[idx] = s_next - end[idx]
+    gap_valid[idx] = (inv[row[idx], s_next] - inv[row[idx], end[idx]]) == 0
+    # Local period: median spacing of the 5 gaps around (valid ones only).
+    spacing = np.full(R, np.nan, np.float32)
+    spacing[idx] = centre[idx + 1] - centre[idx]
+    sp = np.where(gap_valid, spacing, np.nan)
+    # Discard gross spacings before the median (e.g. across a missing stripe counts double).
+    loc = _nanmedian_window(sp, 2)
+    loc = np.where(np.isfinite(loc), loc, period_px).astype(np.float32)
+    width = (end - start).astype(np.float32)
+    wr = width / loc
+    run_ok = (wr > 0.15) & (wr < 0.85)
+    q = sp / loc
+    k = np.rint(q)
+    delta = np.where(
+        gap_valid & np.isfinite(q) & (np.abs(q - k) <= spacing_tolerance) & (k >= 1) & (k <= max_gap_periods),
+        k, 0).astype(np.int8)
+    ok_next = np.zeros(R, bool)
+    ok_next[:-1] = run_ok[1:]
+    delta[~(run_ok & ok_next)] = 0
+    # ----- vertical links (mutual nearest on adjacent rows, start and end both close)
+    stride = float(n + 1)
+    key = row.astype(np.float64) * stride + centre
+    tol = link_tolerance * loc
+
+    def nearest(target_row):
+        t = target_row.astype(np.float64) * stride + centre
+        j = np.searchsorted(key, t)
+        j0 = np.clip(j - 1, 0, R - 1)
+        j1 = np.clip(j, 0, R - 1)
+        d0 = np.where(row[j0] == target_row, np.abs(centre[j0] - centre), np.inf)
+        d1 = np.where(row[j1] == target_row, np.abs(centre[j1] - centre), np.inf)
+        best = np.where(d0 <= d1, j0, j1)
+        found = np.minimum(d0, d1) < np.inf
+        return np.where(found, best, -1)
+
+    up = nearest(row - 1)
+    down = nearest(row + 1)
+    a = np.nonzero(up >= 0)[0]
+    b = up[a]
+    mutual = down[b] == a
+    close = (np.abs(start[a] - start[b]) <= tol[a]) & (np.abs(end[a] - end[b]) <= tol[a])
+    sel = mutual & close & run_ok[a] & run_ok[b]
+    a, b = a[sel], b[sel]
+    g = coo_matrix((np.ones(a.size, np.int8), (a, b)), shape=(R, R))
+    _, comp = connected_components(g, directed=False)
+    # Drop short pieces.
+    rmin = np.full(comp.max() + 1 if R else 0, np.iinfo(np.int32).max, np.int64)
+    rmax = np.full_like(rmin, -1)
+    np.minimum.at(rmin, comp, row)
+    np.maximum.at(rmax, comp, row)
+    tall = (rmax - rmin + 1) >= min_piece_rows
+    good = tall[comp] & run_ok
+    _, piece = np.unique(np.where(good, comp, -1), return_inverse=True)
+    piece = piece.astype(np.int32)
+    if (~good).any():
+        piece -= 1  # the -1 group sorts first
+    piece[~good] = -1
+    n_pieces = int(piece.max()) + 1 if R else 0
+    return Runs(row=row, start=start, end=end, period=loc, gap_delta=delta, gap_black=gap_black,
+                gap_valid=gap_valid, piece=piece, n_pieces=n_pieces, shape=(m, n))
+
+
+def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9) -> np.ndarray:
+    """Slot of every run, counted from the landmark through the stripe pieces.
+
+    Parameters
+    ----------
+    runs : Runs
+    anchors : (A,) int ndarray
+        Indices of runs immediately LEFT of a landmark gap (the run after each is right of it).
+    consistency : float
+        Share of a piece's counting evidence its slot must agree with.
+
+    Returns
+    -------
+    (R,) int32 ndarray
+        Slot per run (negative left of the landmark, positive right; never 0), or
+        :data:`NO_SLOT`.
+    """
+    R = len(runs)
+    slots = np.full(R, NO_SLOT, np.int32)
+    npc = runs.n_pieces
+    if R == 0 or npc == 0 or anchors.size == 0:
+        return slots
+    piece = runs.piece
+    same = runs.same_row_next
+    i = np.nonzero(same & (runs.gap_delta > 0))[0]
+    pa, pb = piece[i], piece[i + 1]
+    ok = (pa >= 0) & (pb >= 0) & (pa != pb)
+    i, pa, pb = i[ok], pa[ok], pb[ok]
+    dl = runs.gap_delta[i].astype(np.int64)
+    key = (pa.astype(np.int64) * npc + pb) * 8 + dl
+    ukey, cnt = np.unique(key, return_counts=True)
+    ra = (ukey // 8) // npc
+    rb = (ukey // 8) % npc
+    rd = ukey % 8
+    # Adjacency lists.
+    adj: list[list[tuple[int, int, int]]] = [[] for _ in range(npc)]
+    for x, y, dd, c in zip(ra.tolist(), rb.tolist(), rd.tolist(), cnt.tolist()):
+        adj[x].append((y, dd, c))
+        adj[y].append((x, -dd, c))
+    # Anchor votes.
+    anc = anchors[(anchors + 1 < R)]
+    anc = anc[same[anc]]
+    votes: dict[tuple[int, int], int] = {}
+    for p, s in ((piece[anc], -1), (piece[anc + 1], 1)):
+        for q in p[p >= 0].tolist():
+            votes[(q, s)] = votes.get((q, s), 0) + 1
+    bad = np.zeros(npc, bool)
+
+    def propagate():
+        slot = np.full(npc, NO_SLOT, np.int64)
+        heap: list = []
+        per_piece: dict[int, dict[int, int]] = {}
+        for (q, s), c in votes.items():
+            per_piece.setdefault(q, {})[s] = per_piece.get(q, {}).get(s, 0) + c
+        for q, d in per_piece.items():
+            if bad[q]:
+                continue
+            s, c = max(d.items(), key=lambda kv: kv[1])
+            if c >= consistency * sum(d.values()):
+                heapq.heappush(heap, (-c * 4, q, s))
+        while heap:
+            negc, q, s = heapq.heappop(heap)
+            if slot[q] != NO_SLOT or bad[q]:
+                continue
+            slot[q] = s
+            for y, dd, c in adj[q]:
+                if slot[y] == NO_SLOT and not bad[y]:
+                    heapq.heappush(heap, (-c, y, s + dd))
+        return slot
+
+    for _ in range(3):
+        slot = propagate()
+        # Consistency per piece.
+        sa, sb = slot[ra], slot[rb]
+        both = (sa != NO_SLOT) & (sb != NO_SLOT)
+        agree = both & (sb - sa == rd)
+        good_w = np.zeros(npc)
+        bad_w = np.zeros(npc)
+        np.add.at(good_w, ra[agree], cnt[agree])
+        np.add.at(good_w, rb[agree], cnt[agree])
+        dis = both & ~agree
+        np.add.at(bad_w, ra[dis], cnt[dis])
+        np.add.at(bad_w, rb[dis], cnt[dis])
+        new_bad = (bad_w > (1 - consistency) * (good_w + bad_w)) & ~bad
+        new_bad |= (slot == 0) & ~bad
+        if not new_bad.any():
+            break
+        bad |= new_bad
+    slot[bad] = NO_SLOT
+    has = piece >= 0
+    slots[has] = slot[piece[has]].astype(np.int32)
+    # Per-run check: neighbours on the row must agree with the evidence and keep the order.
+    for _ in range(2):
+        lab = slots != NO_SLOT
+        j = np.nonzero(same & lab & np.roll(lab, -1))[0]
+        dj = slots[j + 1].astype(np.int64) - slots[j]
+        wrong = dj <= 0
+        ev = runs.gap_delta[j] > 0
+        wrong |= ev & (dj != runs.gap_delta[j])
+        # spacing far from the slot difference even without clean evidence
+        sp = (runs.centre[j + 1] - runs.centre[j]) / runs.period[j]
+        wrong |= np.abs(sp - dj) > 0.5 + 0.25 * dj
+        if not wrong.any():
+            break
+        slots[j[wrong]] = NO_SLOT
+        slots[j[wrong] + 1] = NO_SLOT
+    return slots

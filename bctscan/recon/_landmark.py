@@ -1,0 +1,150 @@
+"""Stage 5 — the landmark: the widest black stripe, found in a rectified image.
+
+On the slide the landmark is 1.5 periods of black (three normal black stripes' worth, one
+white stripe missing). On a row it shows as a black gap about three times as wide as the
+black gaps beside it, with the run spacing across it about two local periods. Candidate gaps
+are painted into an image and grouped with 2D connectivity; the landmark is the tallest
+group. Its confidence is how much it dominates the next best group times how many of the
+stripe rows it covers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from bctscan.recon._labels import NO_SLOT, Runs, _nanmedian_window
+
+
+@dataclass
+class Landmark:
+    """The landmark found in one image.
+
+    Attributes
+    ----------
+    anchors : (A,) int ndarray
+        Indices of the runs just left of the landmark, one per row where it was seen.
+    rows : (A,) int ndarray
+    column : (A,) float ndarray
+        Centre column of the landmark gap on those rows (rectified px).
+    confidence : float in [0, 1]
+        Before labelling: dominance of the chosen group over the next times its coverage of
+        the stripe rows; :func:`confirm_landmark` replaces it by the share of all candidate
+        rows that the final labels agree are the landmark, times coverage.
+    n_rows : int
+    candidates : (C,) int ndarray
+        All candidate gaps (run indices), whichever group.
+    coverage : float
+    """
+
+    anchors: np.ndarray
+    rows: np.ndarray
+    column: np.ndarray
+    confidence: float
+    n_rows: int
+    candidates: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    coverage: float = 0.0
+
+    @property
+    def found(self) -> bool:
+        return self.n_rows > 0
+
+    @property
+    def median_column(self) -> float:
+        return float(np.median(self.column)) if self.column.size else float("nan")
+
+
+def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 4.5,
+                  min_rows: int = 20) -> Landmark:
+    """Find the widest black stripe.
+
+    Parameters
+    ----------
+    runs : Runs
+        From :func:`bctscan.recon._labels.find_runs`.
+    min_ratio, max_ratio : float
+        Bounds on (landmark black width) / (median black width of the neighbouring gaps).
+    min_rows : int
+        Fewer landmark rows than this means "not found".
+
+    Returns
+    -------
+    Landmark
+        ``n_rows == 0`` if not found.
+    """
+    R = len(runs)
+    empty = Landmark(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), 0.0, 0)
+    if R < 3:
+        return empty
+    same = runs.same_row_next
+    gb = np.where(same & runs.gap_valid, runs.gap_black, -1).astype(np.float32)
+    gbn = np.where(gb > 0, gb, np.nan)
+    # Median of the neighbours' black widths, excluding the gap itself (window 5 minus centre).
+    med = _nanmedian_window(np.where(runs.gap_delta == 1, gbn, np.nan), 3)
+    ratio = gbn / med
+    spacing = np.full(R, np.nan, np.float32)
+    spacing[:-1] = runs.centre[1:] - runs.centre[:-1]
+    q = spacing / runs.period
+    # Both neighbouring gaps must be regular single-period ones.
+    prev_reg = np.zeros(R, bool)
+    prev_reg[1:] = runs.gap_delta[:-1] == 1
+    next_reg = np.zeros(R, bool)
+    next_reg[:-1] = runs.gap_delta[1:] == 1
+    prev_reg &= np.concatenate([[False], same[:-1]])
+    next_reg &= np.concatenate([same[1:], [False]])
+    cand = (same & runs.gap_valid & (ratio >= min_ratio) & (ratio <= max_ratio)
+            & (q > 1.6) & (q < 2.5) & prev_reg & next_reg)
+    ci = np.nonzero(cand)[0]
+    if ci.size == 0:
+        return empty
+    m, n = runs.shape
+    paint = np.zeros((m, n + 1), np.int16)
+    np.add.at(paint, (runs.row[ci], runs.end[ci]), 1)
+    np.add.at(paint, (runs.row[ci], runs.start[ci + 1]), -1)
+    mask = (np.cumsum(paint, axis=1)[:, :n] > 0).astype(np.uint8)
+    nlab, lab = cv2.connectedComponents(mask, connectivity=8)
+    cc = (0.5 * (runs.end[ci] + runs.start[ci + 1])).astype(np.int64)
+    glab = lab[runs.row[ci], np.clip(cc, 0, n - 1)]
+    rows_per = np.zeros(nlab, np.int64)
+    # Distinct rows per group.
+    key = np.unique(glab.astype(np.int64) * m + runs.row[ci])
+    np.add.at(rows_per, key // m, 1)
+    rows_per[0] = 0
+    order = np.argsort(rows_per)[::-1]
+    best = int(order[0])
+    nbest = int(rows_per[best])
+    second = int(rows_per[order[1]]) if nlab > 2 else 0
+    if nbest < min_rows:
+        return empty
+    sel = ci[glab == best]
+    # One anchor per row (the widest gap if several).
+    r = runs.row[sel]
+    _, first = np.unique(r, return_index=True)
+    sel = sel[first]
+    stripe_rows = np.unique(runs.row[runs.piece >= 0]).size if (runs.piece >= 0).any() else m
+    dominance = nbest / max(nbest + second, 1)
+    coverage = min(1.0, nbest / max(0.5 * stripe_rows, 1))
+    conf = float(dominance * coverage)
+    col = 0.5 * (runs.end[sel] + runs.start[sel + 1]).astype(np.float64)
+    return Landmark(anchors=sel.astype(np.int64), rows=runs.row[sel].astype(np.int64), column=col,
+                    confidence=conf, n_rows=int(sel.size), candidates=ci.astype(np.int64), coverage=coverage)
+
+
+def confirm_landmark(landmark: Landmark, slots: np.ndarray, runs: Runs) -> float:
+    """Confidence after labelling: share of candidate rows whose gap the labels put between
+    slots -1 and +1 (the landmark), over all candidate rows, times the coverage.
+
+    A landmark seen in two pieces (e.g. above and below the breasts) keeps full confidence;
+    false candidates (a hidden stripe, a birthmark) lower it.
+    """
+    c = landmark.candidates
+    if c.size == 0:
+        return 0.0
+    rows_all = np.unique(runs.row[c]).size
+    good = c[(slots[c] == -1) & (slots[c + 1] == 1)]
+    rows_good = np.unique(runs.row[good]).size
+    stripe_rows = np.unique(runs.row[slots != NO_SLOT]).size
+    coverage = min(1.0, rows_good / max(0.5 * stripe_rows, 1))
+    return float(rows_good / max(rows_all, 1) * coverage)

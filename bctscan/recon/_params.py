@@ -1,0 +1,130 @@
+"""``ReconstructionParams``: every tunable of the pipeline in one frozen, validated model.
+
+Lengths that scale with the stripe pattern are given in *stripe periods* (measured from each
+image's spectrum), so one parameter set serves any rig, distance and resolution.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from bctscan.constants import MAX_SATURATED_FRACTION, SCHEMA_VERSION
+
+
+class ReconstructionParams(BaseModel):
+    """Parameters of :func:`bctscan.recon.reconstruct` (saved with every result).
+
+    Examples
+    --------
+    >>> p = ReconstructionParams(gs_bandwidth=0.5)
+    >>> p.gs_bandwidth
+    0.5
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    schema_version: int = Field(SCHEMA_VERSION, description="schema of this parameter set")
+
+    # --- stripe spectrum (stage 3 measurement; also sets the scale of stages 1-6)
+    period_px: float | None = Field(
+        None, ge=4.0, le=400.0, description="force the stripe period (camera px); None = measure"
+    )
+    min_period_px: float = Field(5.0, ge=3.0, description="shortest stripe period searched, px")
+    max_period_px: float = Field(120.0, le=1000.0, description="longest stripe period searched, px")
+    min_peak_ratio: float = Field(
+        8.0, gt=1.0, description="spectral peak / background below which 'no stripes' is declared"
+    )
+
+    # --- 1. bias correction (envelope normalisation)
+    bias_window_periods: float = Field(
+        2.2, ge=1.6, le=6.0, description="running max/min window; must span the landmark (1.5 periods)"
+    )
+    bias_smooth_periods: float = Field(1.0, ge=0.2, le=6.0, description="envelope smoothing")
+    min_contrast: float = Field(
+        0.008, ge=0.0, lt=0.5, description="white-black envelope gap (fraction of full scale) below which a pixel is unlit"
+    )
+    max_saturated_fraction: float = Field(MAX_SATURATED_FRACTION, gt=0.0, le=1.0)
+
+    # --- 2. high-pass
+    highpass_sigma_periods: float = Field(
+        1.0, gt=0.1, le=20.0, description="spatial sigma of the Gaussian low-pass subtracted, periods"
+    )
+
+    # --- 3. Gabor + threshold
+    gabor_sigma_across: float = Field(1.0, gt=0.2, le=5.0, description="Gabor sigma across stripes, periods")
+    gabor_sigma_along: float = Field(1.5, gt=0.2, le=10.0, description="Gabor sigma along stripes, periods")
+    modulation_threshold: float = Field(
+        0.30, gt=0.0, lt=1.0, description="stripe modulation (Gabor amplitude of the normalised image, 1 = ideal) below which a pixel is not stripes"
+    )
+
+    # --- 4. rectification
+    rectify_alpha: float = Field(-1.0, ge=-1.0, le=1.0, description="cv2.stereoRectify alpha (-1 = default)")
+
+    # --- 5. landmark
+    landmark_min_ratio: float = Field(2.0, gt=1.0, description="landmark black width / normal black width, lower bound")
+    landmark_max_ratio: float = Field(4.5, gt=1.0, description="landmark black width / normal black width, upper bound")
+    landmark_min_rows: int = Field(20, ge=1, description="rows of landmark needed to trust it")
+    min_landmark_confidence: float = Field(0.2, ge=0.0, le=1.0)
+
+    # --- 6. edges and labels
+    topology_smooth_px: float = Field(1.2, ge=0.0, le=10.0, description="Gaussian sigma before the stripe/black mask, px")
+    edge_smooth_px: float = Field(0.0, ge=0.0, le=5.0, description="horizontal Gaussian sigma of the edge signal, px")
+    edge_smooth_rows: float = Field(1.0, ge=0.0, le=10.0, description="vertical Gaussian sigma of the edge signal, rows")
+    link_tolerance_periods: float = Field(0.3, gt=0.0, le=1.0, description="max stripe shift between rows that still links them")
+    spacing_tolerance: float = Field(0.28, gt=0.0, lt=0.5, description="max |gap/period - round(gap/period)| for counting across a gap")
+    max_gap_periods: int = Field(2, ge=1, le=4, description="count across at most this many periods (1 = only neighbours, 2 = one missing stripe)")
+    min_component_rows: int = Field(6, ge=1, description="stripe pieces shorter than this (rows) are dropped")
+    label_consistency: float = Field(0.9, gt=0.5, le=1.0, description="share of counting evidence a stripe's label must agree with")
+
+    # --- 7. correspondence / triangulation
+    min_depth_mm: float = Field(100.0, gt=0.0)
+    max_depth_mm: float = Field(10000.0, gt=0.0)
+
+    # --- 8. Gottlieb–Shu filter
+    gs_bandwidth: float = Field(
+        1.0, gt=0.0, le=1.0, description="sigma reaches 0 at this fraction of the Nyquist mode (1 = paper)"
+    )
+    jump_px: float = Field(2.0, gt=0.0, description="a disparity step this large (px) between rows ends a run")
+    gs_min_run: int = Field(8, ge=2, description="runs shorter than this (rows) are dropped")
+    outlier_px: float = Field(0.8, gt=0.0, description="drop edges whose disparity is this far (px) from the filtered stripe")
+
+    # --- 9. mesh
+    mesh_row_step: int = Field(2, ge=1, le=32, description="use every n-th row as a mesh row")
+    mesh_jump_factor: float = Field(4.0, gt=1.0, description="an edge this many times longer than expected is a discontinuity")
+    mesh_max_edge_mm: float = Field(15.0, gt=0.0, description="no triangle edge longer than this, mm")
+    mesh_min_component: int = Field(200, ge=0, description="connected pieces with fewer vertices are dropped")
+
+    # --- execution
+    workers: int = Field(2, ge=1, le=64, description="threads for FFTs and the two images")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "ReconstructionParams":
+        if self.min_period_px >= self.max_period_px:
+            raise ValueError("min_period_px must be smaller than max_period_px")
+        if self.landmark_min_ratio >= self.landmark_max_ratio:
+            raise ValueError("landmark_min_ratio must be smaller than landmark_max_ratio")
+        if self.min_depth_mm >= self.max_depth_mm:
+            raise ValueError("min_depth_mm must be smaller than max_depth_mm")
+        return self
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ReconstructionParams":
+        """Read from JSON or YAML, with a message naming the file on any error."""
+        from bctscan.rig.profile import load_model
+
+        return load_model(cls, path, what="reconstruction parameters")
+
+    def save(self, path: str | Path) -> None:
+        """Write as JSON (``.json``) or YAML (``.yaml``/``.yml``), atomically."""
+        import json
+
+        import yaml
+
+        from bctscan.io import atomic_write_bytes
+
+        path = Path(path)
+        data = self.model_dump(mode="json")
+        text = yaml.safe_dump(data, sort_keys=False) if path.suffix.lower() in {".yaml", ".yml"} else json.dumps(data, indent=2)
+        atomic_write_bytes(path, text.encode())

@@ -1,0 +1,519 @@
+"""The pipeline runner: sequences the stages, times them, reports progress, collects QA.
+
+Both images go through stages 1-6 side by side (two threads: the FFTs, OpenCV and most numpy
+kernels release the GIL); progress is reported and cancellation checked between stages, from
+the calling thread.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import cv2
+import numpy as np
+import scipy.fft as sfft
+
+from bctscan.calib._format import StereoCalibration
+from bctscan.errors import Cancelled, InputError, ReconstructionError
+from bctscan.io import read_image, to_float01
+from bctscan.recon._bias import bias_correct
+from bctscan.recon._edges import EdgeSet, stripe_edges
+from bctscan.recon._gabor import StripeSpectrum, gabor_modulation, measure_stripes, stripe_mask
+from bctscan.recon._gottlieb_shu import filter_runs
+from bctscan.recon._highpass import highpass_transfer
+from bctscan.recon._labels import NO_SLOT, Runs, find_runs, label_runs
+from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
+from bctscan.recon._mesh import edge_column, grid_mesh
+from bctscan.recon._params import ReconstructionParams
+from bctscan.recon._rectify import Rectification, rectification, rectify
+from bctscan.recon._result import Reconstruction
+from bctscan.recon._triangulate import Matches, contiguous_runs, match_edges
+
+Progress = Callable[[str, float], Any]
+
+#: Stage names, in order, as reported to ``progress`` and used as ``timings`` keys.
+STAGES = ("load", "spectrum", "bias", "highpass", "gabor", "rectify", "mask", "landmark",
+          "labels", "edges", "match", "gottlieb_shu", "triangulate", "mesh")
+
+
+@dataclass
+class _View:
+    """State of one image through stages 1-6."""
+
+    name: str
+    raw: np.ndarray
+    image: np.ndarray | None = None
+    stripes: StripeSpectrum | None = None
+    norm: np.ndarray | None = None
+    contrast: np.ndarray | None = None
+    spectrum: np.ndarray | None = None
+    highpassed: np.ndarray | None = None
+    modulation: np.ndarray | None = None
+    response: np.ndarray | None = None
+    valid: np.ndarray | None = None
+    norm_r: np.ndarray | None = None
+    valid_r: np.ndarray | None = None
+    white_r: np.ndarray | None = None
+    runs: Runs | None = None
+    landmark: Landmark | None = None
+    slots: np.ndarray | None = None
+    edges: EdgeSet | None = None
+    saturated: float = 0.0
+    times: dict = field(default_factory=dict)
+
+
+def _grey(img: np.ndarray, name: str) -> np.ndarray:
+    a = np.asarray(img)
+    if a.ndim == 3 and a.shape[2] in (3, 4):
+        a = cv2.cvtColor(a, cv2.COLOR_BGRA2GRAY if a.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+    elif a.ndim == 3 and a.shape[2] == 1:
+        a = a[:, :, 0]
+    if a.ndim != 2:
+        raise InputError(f"the {name} image has shape {a.shape}; expected a grey or colour image")
+    if a.size == 0:
+        raise InputError(f"the {name} image is empty")
+    return a
+
+
+def _saturated_fraction(a: np.ndarray) -> float:
+    if a.dtype == np.uint8:
+        top = 255
+    elif a.dtype == np.uint16:
+        top = int(a.max()) if a.max() > 4095 else 4095
+        top = 65535 if top > 4095 else top
+    else:
+        top = 1.0
+    return float(np.count_nonzero(a >= top)) / a.size
+
+
+class _Runner:
+    def __init__(self, params: ReconstructionParams, progress: Progress | None, cancel, debug: bool):
+        self.p = params
+        self.progress = progress
+        self.cancel = cancel
+        self.debug = debug
+        self.timings: dict[str, float] = {}
+        self.pool = ThreadPoolExecutor(max_workers=2) if params.workers >= 2 else None
+        self.fft_workers = max(1, params.workers // 2)
+
+    def stage(self, name: str, fraction: float) -> None:
+        if self.cancel is not None and self.cancel.is_set():
+            raise Cancelled(f"reconstruction cancelled before stage '{name}'")
+        if self.progress is not None:
+            self.progress(name, fraction)
+
+    def both(self, name: str, fn, views):
+        """Run ``fn(view)`` on both views (in parallel), recording stage time."""
+        t0 = time.perf_counter()
+        if self.pool is not None:
+            list(self.pool.map(fn, views))
+        else:
+            for v in views:
+                fn(v)
+        self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+
+    def timed(self, name: str, fn, *a, **k):
+        t0 = time.perf_counter()
+        out = fn(*a, **k)
+        self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+        return out
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown(wait=True)
+
+
+def reconstruct(left: np.ndarray, right: np.ndarray, calibration: StereoCalibration,
+                params: ReconstructionParams | None = None, progress: Progress | None = None,
+                cancel=None, debug: bool = False) -> Reconstruction:
+    """Reconstruct the torso surface from a stereo pair of stripe images.
+
+    Parameters
+    ----------
+    left, right : (M, N) or (M, N, 3) ndarray, uint8 / uint16 / float in [0, 1]
+        The images as read by :func:`bctscan.io.read_image` (colour is converted to grey).
+    calibration : StereoCalibration
+        For this image size.
+    params : ReconstructionParams, optional
+    progress : callable ``(stage: str, fraction: float)``, optional
+        Called before each stage (names in :data:`STAGES`) and with ``("done", 1.0)``.
+    cancel : object with ``is_set()``, optional
+        Checked between stages; when set, :class:`bctscan.errors.Cancelled` is raised.
+    debug : bool
+        Keep each stage's image in ``Reconstruction.debug`` (uint8, ready to save).
+
+    Returns
+    -------
+    Reconstruction
+        ``vertices`` (V, 3) mm in the original left camera frame, ``faces`` (F, 3),
+        ``timings`` (seconds per stage, both images together, and ``total`` wall time),
+        ``qa``: ``stripes_left/right`` (stripes labelled), ``landmark_confidence_left/right``,
+        ``period_px_left/right``, ``rows_matched_fraction``, ``points``, ``triangles``,
+        ``saturated_left/right``, ``warnings`` (plain-language list).
+
+    Raises
+    ------
+    InputError
+        Images of different sizes, calibration for another size, over-exposed images,
+        left and right swapped.
+    ReconstructionError
+        No stripes found, landmark not found, nothing matched.
+    Cancelled
+    """
+    p = params or ReconstructionParams()
+    t_start = time.perf_counter()
+    run = _Runner(p, progress, cancel, debug)
+    try:
+        return _reconstruct(run, left, right, calibration, t_start)
+    finally:
+        run.close()
+
+
+def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_start: float) -> Reconstruction:
+    p = run.p
+    warnings: list[str] = []
+    run.stage("load", 0.0)
+    t0 = time.perf_counter()
+    lg, rg = _grey(left, "left"), _grey(right, "right")
+    if lg.shape != rg.shape:
+        raise InputError(
+            f"left and right images differ in size: {lg.shape[1]}x{lg.shape[0]} vs {rg.shape[1]}x{rg.shape[0]}")
+    h, w = lg.shape
+    if not isinstance(calibration, StereoCalibration):
+        raise InputError("calibration must be a bctscan StereoCalibration (load it with StereoCalibration.load)")
+    calibration.check_image_size(w, h)
+    views = [_View("left", lg), _View("right", rg)]
+    for v in views:
+        v.saturated = _saturated_fraction(v.raw)
+        if v.saturated > p.max_saturated_fraction:
+            raise InputError(
+                f"the {v.name} image is over-exposed: {100 * v.saturated:.0f}% of its pixels are saturated; "
+                "lower the exposure (or the projector brightness) and capture again")
+        if v.saturated > 0.01:
+            warnings.append(f"{100 * v.saturated:.1f}% of the {v.name} image is saturated; stripes there are lost")
+    run.timings["load"] = time.perf_counter() - t0
+
+    def to_float(v: _View):
+        v.image = to_float01(v.raw)
+
+    run.both("load", to_float, views)
+    rect = run.timed("rectify", rectification, calibration, alpha=p.rectify_alpha)
+
+    # 3a. stripe spectrum (sets the scale of everything else)
+    run.stage("spectrum", 0.05)
+
+    def spectrum(v: _View):
+        s = measure_stripes(v.image, min_period_px=p.min_period_px, max_period_px=p.max_period_px)
+        if p.period_px is not None:
+            s = StripeSpectrum(float(p.period_px), s.angle_rad, s.peak_ratio)
+        v.stripes = s
+
+    run.both("spectrum", spectrum, views)
+    for v in views:
+        s = v.stripes
+        if not np.isfinite(s.period_px) or s.peak_ratio < p.min_peak_ratio:
+            raise ReconstructionError(
+                f"no stripes found in the {v.name} image (spectral peak {s.peak_ratio:.1f}x background, "
+                f"need {p.min_peak_ratio:g}x); check the projector is on, shows the stripe slide and is in focus")
+        if abs(np.degrees(s.angle_rad)) > 40:
+            raise ReconstructionError(
+                f"the stripes in the {v.name} image are not vertical ({np.degrees(s.angle_rad):.0f} deg); "
+                "the projector or camera is rotated")
+
+    # 1. bias
+    run.stage("bias", 0.12)
+
+    def bias(v: _View):
+        v.norm, v.contrast = bias_correct(v.image, v.stripes.period_px, window_periods=p.bias_window_periods,
+                                          smooth_periods=p.bias_smooth_periods)
+
+    run.both("bias", bias, views)
+
+    # 2. high-pass (its spectrum feeds the Gabor filter)
+    run.stage("highpass", 0.22)
+
+    def hp(v: _View):
+        v.spectrum = sfft.rfft2(v.norm, workers=run.fft_workers)
+        if run.debug:
+            P = v.stripes.period_px
+            v.highpassed = sfft.irfft2(v.spectrum * highpass_transfer(v.norm.shape, p.highpass_sigma_periods * P),
+                                       s=v.norm.shape, workers=run.fft_workers).astype(np.float32)
+
+    run.both("highpass", hp, views)
+
+    # 3b. Gabor
+    run.stage("gabor", 0.3)
+
+    def gabor(v: _View):
+        v.modulation, v.response = gabor_modulation(
+            v.norm, v.stripes, sigma_across_periods=p.gabor_sigma_across, sigma_along_periods=p.gabor_sigma_along,
+            highpass_sigma_periods=p.highpass_sigma_periods, workers=run.fft_workers, spectrum=v.spectrum,
+            full=run.debug)
+        v.spectrum = None
+        v.valid = (v.modulation >= p.modulation_threshold) & (v.contrast >= p.min_contrast)
+
+    run.both("gabor", gabor, views)
+
+    # 4. rectification
+    run.stage("rectify", 0.4)
+
+    def rectify_view(v: _View):
+        v.norm_r = rectify(v.norm, rect, v.name, interpolation=cv2.INTER_CUBIC)
+        v.valid_r = rectify(v.valid.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
+        if not run.debug:
+            v.norm = v.contrast = v.modulation = None
+
+    run.both("rectify", rectify_view, views)
+
+    # 3c. threshold -> stripe mask (on the rectified, bias-corrected image)
+    run.stage("mask", 0.48)
+
+    def mask(v: _View):
+        v.white_r, _ = stripe_mask(v.norm_r, v.valid_r.astype(np.float32), threshold=0.5,
+                                   smooth_px=p.topology_smooth_px)
+        v.runs = find_runs(v.white_r, v.valid_r, v.stripes.period_px, link_tolerance=p.link_tolerance_periods,
+                           spacing_tolerance=p.spacing_tolerance, max_gap_periods=p.max_gap_periods,
+                           min_piece_rows=p.min_component_rows)
+
+    run.both("mask", mask, views)
+    for v in views:
+        if v.runs.n_pieces == 0:
+            raise ReconstructionError(
+                f"no stripes found in the {v.name} image after rectification; check the calibration belongs to this rig")
+
+    # 5. landmark
+    run.stage("landmark", 0.55)
+
+    def landmark(v: _View):
+        v.landmark = find_landmark(v.runs, min_ratio=p.landmark_min_ratio, max_ratio=p.landmark_max_ratio,
+                                   min_rows=p.landmark_min_rows)
+
+    run.both("landmark", landmark, views)
+    for v in views:
+        lm = v.landmark
+        if not lm.found or lm.confidence < p.min_landmark_confidence:
+            raise ReconstructionError(
+                f"landmark (the wide black stripe) not found in the {v.name} image"
+                + (f" (confidence {lm.confidence:.2f})" if lm.found else "")
+                + "; make sure the slide with the landmark is projected and the landmark falls on the torso")
+
+    # 6. labels and edges
+    run.stage("labels", 0.6)
+
+    def labels(v: _View):
+        v.slots = label_runs(v.runs, v.landmark.anchors, consistency=p.label_consistency)
+
+    run.both("labels", labels, views)
+    for v in views:
+        v.landmark.confidence = confirm_landmark(v.landmark, v.slots, v.runs)
+        if v.landmark.confidence < p.min_landmark_confidence:
+            raise ReconstructionError(
+                f"landmark (the wide black stripe) not found reliably in the {v.name} image (confidence "
+                f"{v.landmark.confidence:.2f}); make sure the landmark slide is projected onto the torso")
+        if v.landmark.confidence < 0.6:
+            warnings.append(f"the landmark is weak in the {v.name} image (confidence {v.landmark.confidence:.2f})")
+
+    run.stage("edges", 0.67)
+
+    def edges(v: _View):
+        sig = v.norm_r
+        if p.edge_smooth_rows > 0 or p.edge_smooth_px > 0:
+            sig = cv2.GaussianBlur(sig, (0, 0), sigmaX=max(p.edge_smooth_px, 1e-3) if p.edge_smooth_px > 0 else 0.01,
+                                   sigmaY=max(p.edge_smooth_rows, 0.01))
+        v.edges = stripe_edges(sig, v.runs, v.slots)
+
+    run.both("edges", edges, views)
+    L, R = views
+
+    # 7. correspondences
+    run.stage("match", 0.74)
+    m = run.timed("match", match_edges, L.edges, R.edges)
+    if len(m) == 0:
+        raise ReconstructionError("no stripe edges could be matched between the left and right images")
+    Q = rect.Q
+    depth = Q[2, 3] / (Q[3, 2] * m.disparity + Q[3, 3])
+    pos = float(np.mean(depth > 0))
+    if pos < 0.5:
+        raise InputError(
+            "left and right look swapped (the matched stripes give negative disparities); "
+            "exchange the two images or the cameras' cables")
+    ok = (depth >= p.min_depth_mm) & (depth <= p.max_depth_mm)
+    m = m.subset(ok)
+
+    # 8. Gottlieb–Shu along each stripe edge, per contiguous run
+    run.stage("gottlieb_shu", 0.8)
+    t0 = time.perf_counter()
+    m, runs_id, xl_f, d_f, n_out = _filter(m, p)
+    run.timings["gottlieb_shu"] = time.perf_counter() - t0
+
+    # triangulate the filtered measurements
+    run.stage("triangulate", 0.88)
+    t0 = time.perf_counter()
+    sel = (m.row % p.mesh_row_step) == 0
+    pts = rect.triangulate(xl_f[sel], m.row[sel], d_f[sel])
+    col = edge_column(m.edge_id[sel])
+    mrow = m.row[sel] // p.mesh_row_step
+    rid = runs_id[sel]
+    run.timings["triangulate"] = time.perf_counter() - t0
+
+    # 9. mesh
+    run.stage("mesh", 0.93)
+    t0 = time.perf_counter()
+    verts, faces = grid_mesh(pts, col, mrow, rid, jump_factor=p.mesh_jump_factor, max_edge_mm=p.mesh_max_edge_mm,
+                             min_component=p.mesh_min_component)
+    run.timings["mesh"] = time.perf_counter() - t0
+    if verts.shape[0] == 0:
+        raise ReconstructionError("stripes were matched but no consistent surface could be built from them")
+
+    # QA
+    stripe_rows = np.unique(L.runs.row[L.slots != NO_SLOT]).size
+    matched_rows = np.unique(m.row).size
+    frac = matched_rows / max(stripe_rows, 1)
+    if frac < 0.5:
+        warnings.append(f"only {100 * frac:.0f}% of the rows with stripes were matched")
+    qa = {
+        "stripes_left": int(np.unique(L.slots[L.slots != NO_SLOT]).size),
+        "stripes_right": int(np.unique(R.slots[R.slots != NO_SLOT]).size),
+        "landmark_confidence_left": round(L.landmark.confidence, 3),
+        "landmark_confidence_right": round(R.landmark.confidence, 3),
+        "landmark_rows_left": L.landmark.n_rows,
+        "landmark_rows_right": R.landmark.n_rows,
+        "period_px_left": round(L.stripes.period_px, 3),
+        "period_px_right": round(R.stripes.period_px, 3),
+        "stripe_angle_deg_left": round(float(np.degrees(L.stripes.angle_rad)), 2),
+        "stripe_angle_deg_right": round(float(np.degrees(R.stripes.angle_rad)), 2),
+        "edges_left": len(L.edges),
+        "edges_right": len(R.edges),
+        "matches": len(m),
+        "outliers_dropped": int(n_out),
+        "rows_matched_fraction": round(float(frac), 4),
+        "points": int(verts.shape[0]),
+        "triangles": int(faces.shape[0]),
+        "saturated_left": round(L.saturated, 5),
+        "saturated_right": round(R.saturated, 5),
+        "calibration_id": calibration.id,
+        "warnings": warnings,
+    }
+    dbg = _debug_images(views, rect, m, xl_f, d_f) if run.debug else {}
+    run.stage("done", 1.0)
+    run.timings["total"] = time.perf_counter() - t_start
+    return Reconstruction(vertices=verts, faces=faces, timings=dict(run.timings), qa=qa, params=p, debug=dbg)
+
+
+def _filter(m: Matches, p: ReconstructionParams):
+    """Split at disparity jumps, Gottlieb–Shu filter x_left and disparity, drop outliers, refilter."""
+    n_out = 0
+    for it in range(2):
+        d = m.disparity
+        split = np.zeros(len(m), bool)
+        if len(m) > 1:
+            split[1:] = np.abs(np.diff(d)) > p.jump_px
+        rid = contiguous_runs(m.edge_id, m.row, split)
+        cnt = np.bincount(rid)
+        keep = cnt[rid] >= p.gs_min_run
+        m = m.subset(keep)
+        rid = contiguous_runs(m.edge_id, m.row, split[keep])
+        vals = np.stack([m.x_left, m.disparity], 1)
+        f = filter_runs(vals, rid, bandwidth=p.gs_bandwidth)
+        if it == 1:
+            break
+        bad = np.abs(f[:, 1] - vals[:, 1]) > p.outlier_px
+        if not bad.any():
+            break
+        n_out += int(bad.sum())
+        m = m.subset(~bad)
+    return m, rid, f[:, 0], f[:, 1], n_out
+
+
+def _u8(a: np.ndarray, lo: float | None = None, hi: float | None = None) -> np.ndarray:
+    a = np.asarray(a, np.float32)
+    fin = np.isfinite(a)
+    if lo is None or hi is None:
+        vals = a[fin]
+        lo, hi = (np.percentile(vals, [1, 99]) if vals.size else (0.0, 1.0))
+    out = np.clip((a - lo) / max(hi - lo, 1e-9), 0, 1) * 255
+    return np.where(fin, out, 0).astype(np.uint8)
+
+
+def _debug_images(views, rect: Rectification, m: Matches, xl_f, d_f) -> dict:
+    out = {}
+    for v in views:
+        out[f"1_bias_{v.name}"] = _u8(v.norm, 0.0, 1.0)
+        if v.highpassed is not None:
+            out[f"2_highpass_{v.name}"] = _u8(v.highpassed)
+        if v.response is not None:
+            out[f"3_gabor_{v.name}"] = _u8(v.response.real)
+        out[f"3_modulation_{v.name}"] = _u8(v.modulation, 0.0, 1.2)
+        out[f"3_mask_{v.name}"] = (v.white_r.astype(np.uint8) * 255)
+    # rectified pair with labelled stripes: colour by slot
+    pair = []
+    for v in views:
+        g = _u8(v.norm_r, 0.0, 1.0)
+        img = cv2.cvtColor(g, cv2.COLOR_GRAY2BGR)
+        lab = v.slots != NO_SLOT
+        hue = ((v.slots[lab].astype(np.int64) * 37) % 180).astype(np.uint8)
+        col = cv2.cvtColor(np.stack([hue, np.full_like(hue, 255), np.full_like(hue, 255)], -1)[None], cv2.COLOR_HSV2BGR)[0]
+        r, s, e = v.runs.row[lab], v.runs.start[lab], v.runs.end[lab]
+        paint = np.zeros(img.shape[:2], np.int32)
+        np.add.at(paint, (r, s), 1)
+        np.add.at(paint, (r, np.minimum(e, img.shape[1] - 1)), -1)
+        inside = np.cumsum(paint, 1) > 0
+        cmap = np.zeros_like(img)
+        cmap[r, s] = col
+        # propagate run colour along the run
+        idx = np.where(cmap.any(-1), np.arange(img.shape[1])[None, :], 0)
+        np.maximum.accumulate(idx, axis=1, out=idx)
+        fill = np.take_along_axis(cmap, idx[..., None].repeat(3, -1), 1)
+        img[inside] = (0.5 * img[inside] + 0.5 * fill[inside]).astype(np.uint8)
+        if v.landmark.found:
+            for rr, cc in zip(v.landmark.rows[::4], v.landmark.column[::4]):
+                img[rr, max(0, int(cc) - 1):int(cc) + 2] = (0, 0, 255)
+        pair.append(img)
+    out["5_rectified_pair_labelled"] = np.concatenate(pair, 1)
+    # depth map on the rectified left grid (interpolated between edges along rows)
+    h, w = views[0].norm_r.shape
+    depth = np.full((h, w), np.nan, np.float32)
+    Q = rect.Q
+    z = Q[2, 3] / (Q[3, 2] * d_f + Q[3, 3])
+    order = np.lexsort((xl_f, m.row))
+    rows, xs, zs = m.row[order], xl_f[order], z[order]
+    bounds = np.flatnonzero(np.diff(rows)) + 1
+    for s, e in zip(np.concatenate([[0], bounds]), np.concatenate([bounds, [rows.size]])):
+        if e - s < 2:
+            continue
+        r = rows[s]
+        c0, c1 = int(np.ceil(xs[s])), int(np.floor(xs[e - 1]))
+        if c1 <= c0:
+            continue
+        cc = np.arange(c0, c1 + 1)
+        zz = np.interp(cc, xs[s:e], zs[s:e])
+        gap = np.interp(cc, xs[s:e], np.concatenate([np.diff(xs[s:e]), [0]]))
+        zz[gap > 60] = np.nan
+        depth[r, cc] = zz
+    u = _u8(depth)
+    col = cv2.applyColorMap(u, cv2.COLORMAP_TURBO)
+    col[~np.isfinite(depth)] = 0
+    out["7_depth_map"] = col
+    return out
+
+
+def reconstruct_files(left_path: str | Path, right_path: str | Path, calib_path: str | Path | StereoCalibration,
+                      params: ReconstructionParams | str | Path | None = None, progress: Progress | None = None,
+                      cancel=None, debug: bool = False) -> Reconstruction:
+    """:func:`reconstruct` from image files (JPEG/PNG/TIFF, 8/16 bit, colour/grey) and a
+    calibration file (or object); ``params`` may be a model or a JSON/YAML file."""
+    calib = calib_path if isinstance(calib_path, StereoCalibration) else StereoCalibration.load(calib_path)
+    if params is not None and not isinstance(params, ReconstructionParams):
+        params = ReconstructionParams.load(params)
+    t0 = time.perf_counter()
+    left = read_image(left_path, grey=True)
+    right = read_image(right_path, grey=True)
+    t_read = time.perf_counter() - t0
+    out = reconstruct(left, right, calib, params=params, progress=progress, cancel=cancel, debug=debug)
+    out.timings["read"] = t_read
+    out.timings["total"] = out.timings.get("total", 0.0) + t_read
+    return out

@@ -1,0 +1,116 @@
+"""The virtual rig: simulated DSLRs and projector looking at a parametric mannequin.
+
+:class:`VirtualCamera` and :class:`VirtualProjector` satisfy :class:`bctscan.rig.Camera` and
+:class:`bctscan.rig.Projector`; :func:`virtual_rig` assembles them into a
+:class:`bctscan.rig.Rig` over one :class:`bctscan.sim.World`. A camera renders what the
+projector shows at the moment it is triggered (the stripe slide analytically, black, white,
+or any other slide sampled), so the capture code cannot tell it from the real rig.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+from bctscan.rig._rig import Rig
+from bctscan.rig.devices import CameraStatus, Frame
+
+
+class VirtualProjector:
+    """A projector whose slide the virtual cameras look up when they expose."""
+
+    def __init__(self) -> None:
+        self.slide: np.ndarray | None = None
+
+    def show(self, slide: np.ndarray) -> None:
+        self.slide = np.asarray(slide)
+
+    def black(self) -> None:
+        self.slide = None
+
+    def white(self) -> None:
+        self.slide = "white"  # type: ignore[assignment]
+
+
+class VirtualCamera:
+    """One simulated DSLR of a :class:`~bctscan.sim.World` (``role`` left, right or side).
+
+    ``capture()`` renders the current projector slide, applies the sensor and returns the
+    JPEG bytes with metadata, like a camera would. Renders are deterministic: the same world
+    seed gives bit-identical files.
+    """
+
+    def __init__(self, world, role: str, projector: VirtualProjector) -> None:
+        self.world = world
+        self.role = role
+        self.projector = projector
+        spec = getattr(world.profile, role)
+        self.name = f"virtual-{role}"
+        self.serial = spec.serial or f"VIRTUAL-{role[0].upper()}"
+        self.last_render_s: float | None = None
+        self._lock = threading.Lock()
+
+    def _mode(self):
+        sl = self.projector.slide
+        if sl is None:
+            return "off"
+        if isinstance(sl, str):
+            return sl
+        if sl.shape[:2] == self.world._slide.shape and np.array_equal(
+            sl if sl.ndim == 2 else sl[..., 0], self.world._slide
+        ):
+            return "pattern"
+        if not np.any(sl):
+            return "off"
+        return sl
+
+    def capture(self) -> Frame:
+        t_trigger = time.time()
+        with self._lock:
+            t0 = time.perf_counter()
+            img = self.world.render(self.role, self._mode())
+            data = self.world.encode(img)
+            self.last_render_s = time.perf_counter() - t0
+        return Frame(
+            data=data, suffix=".jpg", timestamp=t_trigger, serial=self.serial,
+            exposure_s=1 / 60, iso=200,
+            extra={"virtual": True, "render_s": round(self.last_render_s, 3)},
+        )
+
+    def status(self) -> CameraStatus:
+        return CameraStatus(connected=True, model="virtual DSLR", serial=self.serial,
+                            battery_percent=100, card_free_mb=1e6, message="simulated")
+
+    def preview(self) -> np.ndarray | None:
+        return None
+
+
+def virtual_rig(scene="default", seed: int = 0, *, scale: float = 1.0) -> Rig:
+    """A :class:`~bctscan.rig.Rig` of virtual devices looking at a scene.
+
+    Parameters
+    ----------
+    scene : str, path or SceneConfig
+        A named scene (``default``, ``hard``, ``ptotic``, ``plane``), a JSON/YAML scene file, or
+        a config object.
+    seed : int
+    scale : float
+        Image size and focal length factor (0.5 -> 1504 x 1000).
+
+    Returns
+    -------
+    Rig
+        With ``rig.world`` set to the :class:`~bctscan.sim.World` it renders.
+    """
+    from bctscan.sim._config import resolve_scene
+    from bctscan.sim._render import World
+
+    world = World(resolve_scene(scene), seed, scale)
+    projector = VirtualProjector()
+    side = VirtualCamera(world, "side", projector) if world.profile.side is not None else None
+    rig = Rig(world.profile, VirtualCamera(world, "left", projector), VirtualCamera(world, "right", projector),
+              projector, side)
+    rig.world = world  # type: ignore[attr-defined]
+    return rig

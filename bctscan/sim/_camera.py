@@ -1,0 +1,212 @@
+"""Pinhole cameras with OpenCV (Brown–Conrady) distortion, and the rig's true geometry.
+
+Conventions: OpenCV. A camera frame has x right, y down, z forward; pixel ``(col, row)`` has
+its centre at integer coordinates; ``x_cam = R @ (X_world - C)``. The rig ("world") frame is
+centred between the two cameras, x right, y down, z forward (towards the subject).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bctscan.rig.profile import CameraSpec, ProjectorSpec, RigProfile
+
+
+def distort_normalized(x: np.ndarray, y: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Apply OpenCV's 5-term distortion (k1, k2, p1, p2, k3) to normalised coordinates."""
+    k1, k2, p1, p2, k3 = (float(v) for v in D)
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    return xd, yd
+
+
+def undistort_normalized(xd: np.ndarray, yd: np.ndarray, D: np.ndarray, iterations: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """Invert :func:`distort_normalized` exactly (Newton's method, float64).
+
+    Converges to machine precision within a few iterations for lens distortions of
+    photographic size; the round trip error is far below 1e-6 px.
+    """
+    k1, k2, p1, p2, k3 = (float(v) for v in D)
+    xd = np.asarray(xd, dtype=np.float64)
+    yd = np.asarray(yd, dtype=np.float64)
+    if not np.any(np.asarray(D, dtype=np.float64)):
+        return xd.copy(), yd.copy()
+    x, y = xd.copy(), yd.copy()
+    for _ in range(iterations):
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        drad = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)
+        fx = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) - xd
+        fy = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y - yd
+        a = radial + 2.0 * x * x * drad + 2.0 * p1 * y + 6.0 * p2 * x
+        b = 2.0 * x * y * drad + 2.0 * p1 * x + 2.0 * p2 * y
+        d = radial + 2.0 * y * y * drad + 6.0 * p1 * y + 2.0 * p2 * x
+        det = a * d - b * b
+        x = x - (d * fx - b * fy) / det
+        y = y - (a * fy - b * fx) / det
+        if max(np.abs(fx).max(initial=0.0), np.abs(fy).max(initial=0.0)) < 1e-14:
+            break
+    return x, y
+
+
+def look_rotation(forward: np.ndarray, down_hint: np.ndarray = np.array([0.0, 1.0, 0.0])) -> np.ndarray:
+    """World-to-camera rotation ``R`` whose camera z axis is ``forward``, y as close to ``down_hint``."""
+    z = np.asarray(forward, dtype=np.float64)
+    z = z / np.linalg.norm(z)
+    y = down_hint - np.dot(down_hint, z) * z
+    y = y / np.linalg.norm(y)
+    x = np.cross(y, z)
+    return np.stack([x, y, z])  # rows: camera axes in world coordinates
+
+
+@dataclass
+class PinholeCamera:
+    """A distorted pinhole camera placed in the rig frame.
+
+    Attributes
+    ----------
+    K : (3, 3) float64, px
+    D : (5,) float64, OpenCV k1 k2 p1 p2 k3
+    R : (3, 3) float64, world-to-camera rotation
+    C : (3,) float64, camera centre in the world (rig) frame, mm
+    width, height : int, px
+    """
+
+    K: np.ndarray
+    D: np.ndarray
+    R: np.ndarray
+    C: np.ndarray
+    width: int
+    height: int
+    name: str = ""
+
+    @classmethod
+    def from_spec(cls, spec: CameraSpec, R: np.ndarray, C: np.ndarray, name: str = "") -> "PinholeCamera":
+        f = spec.focal_px
+        cx = (spec.width - 1) / 2.0 + spec.principal_offset_px[0]
+        cy = (spec.height - 1) / 2.0 + spec.principal_offset_px[1]
+        K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+        return cls(K, np.asarray(spec.distortion, dtype=np.float64), np.asarray(R, float), np.asarray(C, float),
+                   spec.width, spec.height, name)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Translation of ``x_cam = R X + t``."""
+        return -self.R @ self.C
+
+    def to_camera(self, X: np.ndarray) -> np.ndarray:
+        """World points (..., 3) to camera coordinates (..., 3)."""
+        return (np.asarray(X, dtype=np.float64) - self.C) @ self.R.T
+
+    def project(self, X: np.ndarray, *, distort: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Project world points to pixels.
+
+        Returns
+        -------
+        col, row : (...) float64, px
+        z : (...) float64, depth along the optical axis, mm (<= 0: behind the camera)
+        """
+        Xc = self.to_camera(X)
+        z = Xc[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xn, yn = Xc[..., 0] / z, Xc[..., 1] / z
+        if distort:
+            xn, yn = distort_normalized(xn, yn, self.D)
+        return self.K[0, 0] * xn + self.K[0, 2], self.K[1, 1] * yn + self.K[1, 2], z
+
+    def pixel_rays(self, col: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """Unit ray directions (world frame) through pixel coordinates (exact undistortion)."""
+        xd = (np.asarray(col, dtype=np.float64) - self.K[0, 2]) / self.K[0, 0]
+        yd = (np.asarray(row, dtype=np.float64) - self.K[1, 2]) / self.K[1, 1]
+        x, y = undistort_normalized(xd, yd, self.D)
+        d = np.stack([x, y, np.ones_like(x)], axis=-1)
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        return d @ self.R  # camera -> world: R^T d
+
+    def grid_rays(self) -> np.ndarray:
+        """(H, W, 3) world ray directions through every pixel centre."""
+        rows, cols = np.mgrid[0 : self.height, 0 : self.width].astype(np.float64)
+        return self.pixel_rays(cols, rows)
+
+
+@dataclass
+class ProjectorModel:
+    """The projector as an inverse pinhole: slide column ``s`` in [0, width) covers pixel floor(s)."""
+
+    spec: ProjectorSpec
+    R: np.ndarray
+    C: np.ndarray
+
+    @property
+    def f(self) -> float:
+        return (self.spec.width / 2.0) / np.tan(np.radians(self.spec.horizontal_fov_deg) / 2.0)
+
+    def project(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World points to continuous slide coordinates (col, row) and depth z."""
+        Xc = (np.asarray(X, dtype=np.float64) - self.C) @ self.R.T
+        z = Xc[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = self.f * Xc[..., 0] / z + self.spec.width / 2.0
+            r = self.f * Xc[..., 1] / z + self.spec.height / 2.0
+        return s, r, z
+
+    def beam(self, s: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Relative brightness of the beam: 1 at the centre, about ``1 - 0.9 hotspot`` at the edge."""
+        half = self.spec.width / 2.0
+        rho2 = ((s - half) / half) ** 2 + ((r - self.spec.height / 2.0) / half) ** 2
+        hs = self.spec.hotspot
+        return (1.0 - hs) + hs * np.exp(-2.3 * rho2)
+
+
+@dataclass
+class RigGeometryTruth:
+    """The true placement of every device (world = rig frame)."""
+
+    left: PinholeCamera
+    right: PinholeCamera
+    side: PinholeCamera | None
+    projector: ProjectorModel
+
+    def stereo_extrinsics(self) -> tuple[np.ndarray, np.ndarray]:
+        """``R, T`` with ``x_right = R x_left + T`` (mm)."""
+        R = self.right.R @ self.left.R.T
+        T = self.right.R @ (self.left.C - self.right.C)
+        return R, T
+
+    def relative(self, cam: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
+        """``R, T`` with ``x_cam = R x_left + T``."""
+        return cam.R @ self.left.R.T, cam.R @ (self.left.C - cam.C)
+
+    def world_to_left(self, X: np.ndarray) -> np.ndarray:
+        return self.left.to_camera(X)
+
+
+def build_rig(profile: RigProfile, subject_centre: np.ndarray | None = None) -> RigGeometryTruth:
+    """Place the cameras and projector as the profile says.
+
+    The cameras stand at ``x = -+baseline / 2``, toed in (by ``toe_in_deg`` or to converge at
+    the standoff); the projector at ``projector_offset_mm``, aimed at the convergence point;
+    the side camera ``side_camera_distance_mm`` to the right of ``subject_centre`` (default:
+    the convergence point), looking at it along -x.
+    """
+    g = profile.geometry
+    half = g.baseline_mm / 2.0
+    toe = np.degrees(np.arctan2(half, g.standoff_mm)) if g.toe_in_deg is None else g.toe_in_deg
+    cams = {}
+    for name, sign, spec in (("left", -1.0, profile.left), ("right", 1.0, profile.right)):
+        a = np.radians(toe) * -sign  # left camera turns towards +x
+        fwd = np.array([np.sin(a), 0.0, np.cos(a)])
+        cams[name] = PinholeCamera.from_spec(spec, look_rotation(fwd), np.array([sign * half, 0.0, 0.0]), name)
+    target = np.array([0.0, 0.0, g.standoff_mm])
+    Cp = np.asarray(g.projector_offset_mm, dtype=np.float64)
+    proj = ProjectorModel(profile.projector, look_rotation(target - Cp), Cp)
+    side = None
+    if profile.side is not None:
+        centre = target if subject_centre is None else np.asarray(subject_centre, float)
+        Cs = centre + np.array([g.side_camera_distance_mm, 0.0, 0.0])
+        side = PinholeCamera.from_spec(profile.side, look_rotation(centre - Cs), Cs, "side")
+    return RigGeometryTruth(cams["left"], cams["right"], side, proj)

@@ -1,0 +1,261 @@
+"""Scene configuration: frozen, validated, serialisable models of everything the virtual rig renders.
+
+A :class:`SceneConfig` holds the mannequin's shape, the skin, the room light, the camera
+sensor effects, the calibration-board session and the :class:`~bctscan.rig.RigProfile`.
+Named scenes (``default``, ``hard``, ``ptotic``, ``plane``) are built by :func:`named_scene`;
+any scene can be written to and read from JSON or YAML (:func:`load_scene`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from bctscan.constants import SCHEMA_VERSION
+from bctscan.errors import InputError
+from bctscan.rig.profile import RigProfile, load_model
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class BreastParams(_Frozen):
+    """One breast, in the mannequin's frame (mm).
+
+    The breast is a dome on the chest wall: ``h = projection * (1 - rho^2)^alpha`` with the
+    exponent ``alpha`` small at the bottom (a steep inframammary fold, a crease) and large at
+    the top (a gradual upper pole); then every point is dropped by
+    ``ptosis_mm * (h / projection)^1.5``, so the lower pole hangs over the fold.
+    """
+
+    projection_mm: float = Field(55.0, ge=0.0, le=150.0, description="forward projection of the apex")
+    radius_mm: float = Field(78.0, gt=20.0, le=160.0, description="half-width of the base")
+    upper_mm: float = Field(95.0, gt=20.0, le=200.0, description="base extent above the apex")
+    lower_mm: float = Field(62.0, gt=15.0, le=150.0, description="base extent below the apex (to the fold)")
+    ptosis_mm: float = Field(18.0, ge=0.0, le=90.0, description="drop of the apex under gravity")
+    fold_alpha: float = Field(0.45, gt=0.2, le=1.5, description="dome exponent at the fold (<1: crease)")
+    offset_mm: tuple[float, float] = Field(
+        (0.0, 0.0), description="(lateral, vertical) shift of the apex from its nominal place"
+    )
+
+
+class DefectParams(_Frozen):
+    """A lumpectomy defect: a smooth dent in one breast."""
+
+    side: Literal["left", "right"] = "left"
+    depth_mm: float = Field(8.0, ge=0.0, le=40.0)
+    radius_mm: float = Field(28.0, gt=3.0, le=80.0)
+    position_mm: tuple[float, float] = Field(
+        (30.0, 25.0), description="(lateral, up) from the apex, mm; lateral is away from the midline"
+    )
+
+
+class MannequinParams(_Frozen):
+    """A parametric female torso from the hips to the neck base (mm).
+
+    Anatomical left is the mannequin's +x (it appears on the image right, facing the rig).
+    """
+
+    height_mm: float = Field(640.0, ge=400.0, le=900.0, description="hips to neck base")
+    hip_half_width_mm: float = Field(165.0, gt=80.0, le=260.0)
+    waist_half_width_mm: float = Field(120.0, gt=70.0, le=220.0)
+    chest_half_width_mm: float = Field(142.0, gt=80.0, le=240.0)
+    shoulder_half_width_mm: float = Field(160.0, gt=80.0, le=260.0)
+    chest_depth_mm: float = Field(95.0, gt=50.0, le=200.0, description="front half-depth at the bust")
+    back_depth_mm: float = Field(92.0, gt=50.0, le=200.0)
+    nipple_spacing_mm: float = Field(172.0, gt=100.0, le=320.0)
+    nipple_height_mm: float = Field(352.0, gt=150.0, le=700.0, description="apex height before ptosis")
+    left: BreastParams = BreastParams()
+    right: BreastParams = BreastParams()
+    defect: DefectParams | None = None
+    nipple_mm: float = Field(4.0, ge=0.0, le=12.0, description="nipple height above the areola")
+    n_around: int = Field(680, ge=64, le=4000, description="mesh columns around the torso")
+    n_rows: int = Field(380, ge=32, le=4000, description="mesh rows, hips to neck")
+
+
+class SkinParams(_Frozen):
+    """Skin appearance: albedo colour and the marks on it."""
+
+    tone: float = Field(0.15, ge=0.0, le=1.0, description="0 = very light, 1 = very dark")
+    variation: float = Field(0.08, ge=0.0, le=0.5, description="low-frequency albedo variation (rel.)")
+    birthmarks: int = Field(3, ge=0, le=40)
+    scar: bool = False
+    marker_dots: int = Field(0, ge=0, le=12, description="radiotherapy tattoo dots")
+    areola_darkening: float = Field(0.35, ge=0.0, le=0.9)
+
+
+class LightParams(_Frozen):
+    """Room light and exposure (linear units, 1.0 = sensor saturation)."""
+
+    projector_power: float = Field(1.0, gt=0.0, le=10.0, description="white-stripe irradiance at the standoff")
+    ambient: float = Field(0.08, ge=0.0, le=1.0, description="diffuse room light, relative to the projector")
+    exposure: float = Field(1.0, gt=0.0, le=20.0)
+    backdrop_albedo: float = Field(0.008, ge=0.0, le=1.0, description="black cloth behind the subject")
+    backdrop_distance_mm: float = Field(900.0, gt=100.0, description="behind the mannequin's axis")
+
+
+class SensorParams(_Frozen):
+    """What the camera does to the light: blur, noise, tone curve, JPEG."""
+
+    blur_px: float = Field(0.6, ge=0.0, le=5.0, description="lens blur sigma, px")
+    full_well_e: float = Field(9000.0, gt=10.0, description="electrons at saturation (shot noise)")
+    read_noise_e: float = Field(8.0, ge=0.0)
+    gamma: float = Field(2.2, gt=0.5, le=4.0)
+    vignetting: float = Field(0.15, ge=0.0, le=0.9, description="brightness loss at the corner")
+    jpeg_quality: int = Field(93, ge=50, le=100)
+
+
+class CalibViewParams(_Frozen):
+    """The chessboard session rendered for calibration."""
+
+    views: int = Field(15, ge=0, le=60)
+    cols: int = Field(9, ge=3, le=30, description="inner corners across")
+    rows: int = Field(6, ge=3, le=30, description="inner corners down")
+    square_mm: float = Field(30.0, gt=2.0, le=200.0)
+    border_mm: float = Field(30.0, ge=5.0, description="white margin beyond the outer squares")
+    max_tilt_deg: float = Field(35.0, ge=0.0, le=70.0)
+
+
+class PlaneParams(_Frozen):
+    """A flat white target instead of the mannequin (for geometry tests)."""
+
+    depth_mm: float = Field(1300.0, gt=200.0, description="distance along the left camera's axis")
+    half_size_mm: float = Field(700.0, gt=10.0)
+    albedo: float = Field(0.7, gt=0.0, le=1.0)
+
+
+class SceneConfig(_Frozen):
+    """Everything the virtual rig needs to render a capture."""
+
+    schema_version: int = SCHEMA_VERSION
+    name: str = "custom"
+    target: Literal["mannequin", "plane"] = "mannequin"
+    mannequin: MannequinParams = MannequinParams()
+    plane: PlaneParams = PlaneParams()
+    pose_yaw_deg: float = Field(0.0, ge=-45.0, le=45.0, description="mannequin turned about its vertical axis")
+    pose_offset_mm: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0), description="mannequin shift in the rig frame (x right, y down, z forward)"
+    )
+    aim_height_mm: float = Field(380.0, description="mannequin height on the rig's optical centre line")
+    skin: SkinParams = SkinParams()
+    light: LightParams = LightParams()
+    sensor: SensorParams = SensorParams()
+    calibration: CalibViewParams = CalibViewParams()
+    rig: RigProfile = RigProfile()
+
+    @classmethod
+    def load(cls, path: str | Path) -> "SceneConfig":
+        return load_scene(path)
+
+    def save(self, path: str | Path) -> None:
+        import yaml
+
+        path = Path(path)
+        if path.suffix.lower() in {".yaml", ".yml"}:
+            path.write_text(yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False))
+        else:
+            path.write_text(self.model_dump_json(indent=2))
+
+
+def load_scene(path: str | Path) -> SceneConfig:
+    """Read a scene from JSON or YAML.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, malformed or fails validation (the message names the field).
+    """
+    return load_model(SceneConfig, path, what="scene config")
+
+
+def _hard() -> SceneConfig:
+    b = BreastParams(projection_mm=62.0, ptosis_mm=26.0)
+    return SceneConfig(
+        name="hard",
+        mannequin=MannequinParams(
+            left=b.model_copy(update={"projection_mm": 54.0, "radius_mm": 74.0, "ptosis_mm": 20.0}),
+            right=b,
+            defect=DefectParams(side="left", depth_mm=9.0, radius_mm=26.0, position_mm=(32.0, 22.0)),
+        ),
+        skin=SkinParams(tone=0.88, variation=0.12, birthmarks=8, scar=True, marker_dots=5,
+                        areola_darkening=0.45),
+        light=LightParams(ambient=0.12, exposure=1.9),
+        rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.85, "contrast": 120.0})),
+        pose_yaw_deg=4.0,
+    )
+
+
+def _ptotic() -> SceneConfig:
+    b = BreastParams(projection_mm=80.0, radius_mm=92.0, upper_mm=105.0, lower_mm=70.0,
+                     ptosis_mm=55.0, fold_alpha=0.38)
+    return SceneConfig(
+        name="ptotic",
+        mannequin=MannequinParams(
+            left=b, right=b.model_copy(update={"ptosis_mm": 60.0, "projection_mm": 84.0}),
+            nipple_height_mm=365.0,
+        ),
+        skin=SkinParams(tone=0.45, birthmarks=4, marker_dots=3),
+        rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.6})),
+    )
+
+
+def _default() -> SceneConfig:
+    return SceneConfig(
+        name="default",
+        mannequin=MannequinParams(right=BreastParams(projection_mm=57.0, ptosis_mm=20.0, offset_mm=(2.0, -3.0))),
+        rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.4})),
+    )
+
+
+def _plane() -> SceneConfig:
+    return SceneConfig(
+        name="plane", target="plane",
+        light=LightParams(ambient=0.05, exposure=1.0),
+        skin=SkinParams(variation=0.0, birthmarks=0),
+        rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.3})),
+    )
+
+
+SCENES = {"default": _default, "hard": _hard, "ptotic": _ptotic, "plane": _plane}
+
+
+def named_scene(name: str) -> SceneConfig:
+    """A built-in scene by name (``default``, ``hard``, ``ptotic``, ``plane``)."""
+    try:
+        return SCENES[name]()
+    except KeyError:
+        raise InputError(f"unknown scene {name!r}; choose one of {', '.join(SCENES)} or pass --config FILE") from None
+
+
+def resolve_scene(scene: "str | Path | SceneConfig") -> SceneConfig:
+    """A scene from a name, a JSON/YAML path, or a config object."""
+    if isinstance(scene, SceneConfig):
+        return scene
+    if isinstance(scene, Path) or (isinstance(scene, str) and scene.lower().endswith((".json", ".yaml", ".yml"))):
+        return load_scene(scene)
+    return named_scene(str(scene))
+
+
+def scaled_profile(profile: RigProfile, scale: float) -> RigProfile:
+    """The rig profile with every camera's image size and focal length (in px) scaled by ``scale``.
+
+    The field of view is unchanged: the pixel pitch grows by ``1 / scale``.
+    """
+    if not (0.05 <= scale <= 4.0):
+        raise InputError(f"scale {scale} is out of range; use 0.05 to 4")
+    if scale == 1.0:
+        return profile
+
+    def cam(c):
+        if c is None:
+            return None
+        return c.model_copy(update={
+            "width": int(round(c.width * scale)), "height": int(round(c.height * scale)),
+            "pixel_pitch_um": c.pixel_pitch_um / scale,
+            "principal_offset_px": (c.principal_offset_px[0] * scale, c.principal_offset_px[1] * scale),
+        })
+
+    return profile.model_copy(update={"left": cam(profile.left), "right": cam(profile.right), "side": cam(profile.side)})

@@ -1,0 +1,392 @@
+"""The renderer: ray-cast the mannequin (trimesh + embreex), light it with the stripe projector
+and the room, and turn the light into a DSLR's JPEG.
+
+Per pixel, one ray through the pixel centre (exact undistortion) finds the surface (embree,
+then the exact float64 intersection with the hit triangle). The projector light is analytic:
+the point is projected into the projector, the continuous slide column is run through the
+slide convolved with the projector's defocus and the pixel's footprint on the slide
+(:mod:`bctscan.sim._stripes`), a shadow ray towards the projector tells whether it is lit.
+Then Lambertian shading with the beam's hot spot and inverse-square fall-off, diffuse room
+light, the skin's albedo, vignetting, lens blur, shot and read noise, the tone curve and JPEG.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import trimesh
+from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+from bctscan.rig.pattern import render_slide
+from bctscan.sim._camera import PinholeCamera, RigGeometryTruth, build_rig
+from bctscan.sim._config import SceneConfig, scaled_profile
+from bctscan.sim._mannequin import Mannequin, make_mannequin
+from bctscan.sim._skin import SkinModel
+from bctscan.sim._stripes import slide_value, white_intervals
+
+#: Rays per embree call (bounds memory).
+CHUNK = 1 << 19
+#: Offset of shadow-ray origins off the surface, mm.
+SHADOW_EPS_MM = 0.03
+
+_ROLE_IDS = {"left": 1, "right": 2, "side": 3}
+
+
+@dataclass
+class ViewHits:
+    """What one camera's pixel rays hit.
+
+    Attributes
+    ----------
+    tri : (H*W,) int64, hit triangle per pixel (-1: none)
+    P : (N, 3) float64, world hit points of the pixels with ``tri >= 0``, mm
+    index : (N,) int64, flat pixel index of each hit
+    N : (N, 3) float64, interpolated unit normals
+    Ng : (N, 3) float64, geometric (face) unit normals
+    lit : (N,) bool, lit by the projector (facing it, inside the slide, not shadowed)
+    """
+
+    tri: np.ndarray
+    P: np.ndarray
+    index: np.ndarray
+    N: np.ndarray
+    Ng: np.ndarray
+    lit: np.ndarray | None = None
+
+
+class World:
+    """The virtual rig's world: devices, the subject mesh in the rig frame, skin, light.
+
+    Parameters
+    ----------
+    config : SceneConfig
+    seed : int
+    scale : float
+        Image size and focal length (px) factor; the geometry is unchanged.
+    """
+
+    def __init__(self, config: SceneConfig, seed: int = 0, scale: float = 1.0) -> None:
+        self.config = config
+        self.seed = int(seed)
+        self.profile = scaled_profile(config.rig, scale)
+        g = self.profile.geometry
+        self.mannequin: Mannequin | None = None
+        self.skin: SkinModel | None = None
+        if config.target == "mannequin":
+            m = make_mannequin(config.mannequin)
+            self.mannequin = m
+            yaw = np.radians(config.pose_yaw_deg)
+            Ry = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
+            self.R_mw = np.diag([1.0, -1.0, -1.0]) @ Ry
+            self.t_mw = np.array([0.0, config.aim_height_mm, g.standoff_mm + config.mannequin.chest_depth_mm + 20.0])
+            self.t_mw = self.t_mw + np.asarray(config.pose_offset_mm, dtype=np.float64)
+            verts = m.vertices @ self.R_mw.T + self.t_mw
+            faces = m.faces
+            self.face_roi = m.face_roi
+            self.skin = SkinModel(config.skin, m, self.seed)
+            centre = self.t_mw.copy()
+            centre[1] = self.t_mw[1] - config.mannequin.nipple_height_mm
+        else:
+            self.R_mw = np.eye(3)
+            self.t_mw = np.zeros(3)
+            rig0 = build_rig(self.profile)
+            L = rig0.left
+            pp = config.plane
+            hs = pp.half_size_mm
+            corners = np.array([[-hs, -hs, pp.depth_mm], [hs, -hs, pp.depth_mm], [hs, hs, pp.depth_mm], [-hs, hs, pp.depth_mm]])
+            verts = corners @ L.R + L.C  # left camera frame -> world
+            faces = np.array([[0, 2, 1], [0, 3, 2]], dtype=np.int32)
+            self.face_roi = np.ones(2, dtype=bool)
+            centre = L.C + L.R[2] * pp.depth_mm
+        self.rig: RigGeometryTruth = build_rig(self.profile, subject_centre=centre)
+        self.subject_centre = centre
+        self.mesh = trimesh.Trimesh(verts, faces, process=False)
+        self.V = np.asarray(self.mesh.vertices, dtype=np.float64)
+        self.F = np.asarray(self.mesh.faces, dtype=np.int64)
+        self.face_normals = np.asarray(self.mesh.face_normals, dtype=np.float64)
+        self.vertex_normals = np.asarray(self.mesh.vertex_normals, dtype=np.float64)
+        self._ray = RayMeshIntersector(self.mesh)
+        self.intervals = white_intervals(self.profile.pattern)
+        self._slide = render_slide(self.profile.pattern)
+        self._hits: dict[str, ViewHits] = {}
+        self._rays: dict = {}
+        self.rays_cast = 0
+
+    # ---------------------------------------------------------------- ray casting ---------
+    def first_hits(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """Index of the first triangle each ray hits (-1 if none), chunked through embree."""
+        n = len(dirs)
+        out = np.empty(n, dtype=np.int64)
+        o = np.broadcast_to(origins, dirs.shape)
+        for a in range(0, n, CHUNK):
+            out[a : a + CHUNK] = self._ray.intersects_first(o[a : a + CHUNK], dirs[a : a + CHUNK])
+        self.rays_cast += n
+        return out
+
+    def occluded(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        return self.first_hits(origins, dirs) >= 0
+
+    def exact_intersection(self, o: np.ndarray, d: np.ndarray, tri: np.ndarray):
+        """Float64 ray/triangle intersection (Moller-Trumbore) with known triangles.
+
+        Returns t (N,), barycentric (N, 2) clipped into the triangle.
+        """
+        f = self.F[tri]
+        v0, v1, v2 = self.V[f[:, 0]], self.V[f[:, 1]], self.V[f[:, 2]]
+        e1, e2 = v1 - v0, v2 - v0
+        pvec = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, pvec)
+        inv = 1.0 / det
+        tvec = o - v0
+        u = np.einsum("ij,ij->i", tvec, pvec) * inv
+        qvec = np.cross(tvec, e1)
+        v = np.einsum("ij,ij->i", d, qvec) * inv
+        t = np.einsum("ij,ij->i", e2, qvec) * inv
+        u = np.clip(u, 0.0, 1.0)
+        v = np.clip(v, 0.0, 1.0)
+        over = u + v > 1.0
+        s = u + v
+        u = np.where(over, u / s, u)
+        v = np.where(over, v / s, v)
+        return t, np.stack([u, v], axis=1)
+
+    def rays(self, cam: PinholeCamera) -> np.ndarray:
+        """(H*W, 3) unit world directions of every pixel centre of ``cam`` (cached)."""
+        key = (cam.name, cam.width, cam.height)
+        if key not in self._rays:
+            self._rays[key] = cam.grid_rays().reshape(-1, 3)
+        return self._rays[key]
+
+    def trace(self, cam: PinholeCamera) -> ViewHits:
+        """Cast every pixel-centre ray of ``cam``; cached per camera name."""
+        if cam.name in self._hits:
+            return self._hits[cam.name]
+        dirs = self.rays(cam)
+        tri = self.first_hits(cam.C[None, :], dirs)
+        index = np.flatnonzero(tri >= 0)
+        d = dirs[index]
+        o = np.broadcast_to(cam.C, d.shape)
+        t, bc = self.exact_intersection(o, d, tri[index])
+        P = cam.C + d * t[:, None]
+        f = self.F[tri[index]]
+        w0 = 1.0 - bc[:, 0] - bc[:, 1]
+        N = (self.vertex_normals[f[:, 0]] * w0[:, None] + self.vertex_normals[f[:, 1]] * bc[:, 0:1]
+             + self.vertex_normals[f[:, 2]] * bc[:, 1:2])
+        N /= np.linalg.norm(N, axis=1, keepdims=True)
+        Ng = self.face_normals[tri[index]]
+        # normals face the camera for shading purposes
+        hits = ViewHits(tri, P, index, N, Ng)
+        self._hits[cam.name] = hits
+        return hits
+
+    # ---------------------------------------------------------------- light ---------------
+    def projector_light(self, P, N, Ng, slide_mode, extra_sigma, footprint):
+        """Irradiance from the projector at points P (N, 3) and whether each is lit."""
+        pr = self.rig.projector
+        spec = pr.spec
+        s, r, zp = pr.project(P)
+        Lv = pr.C - P
+        dist = np.linalg.norm(Lv, axis=1)
+        lvec = Lv / dist[:, None]
+        cos = np.einsum("ij,ij->i", N, lvec)
+        cosg = np.einsum("ij,ij->i", Ng, lvec)
+        inside = (zp > 0) & (s >= 0) & (s < spec.width) & (r >= 0) & (r < spec.height)
+        cand = inside & (cosg > 0) & (cos > 0)
+        lit = cand.copy()
+        ci = np.flatnonzero(cand)
+        if len(ci):
+            o = P[ci] + Ng[ci] * SHADOW_EPS_MM + lvec[ci] * SHADOW_EPS_MM
+            lit[ci] = ~self.occluded(o, lvec[ci])
+        li = np.flatnonzero(lit)
+        val = np.zeros(len(P))
+        if slide_mode == "pattern":
+            sig = np.sqrt(spec.defocus_px**2 + extra_sigma[li] ** 2)
+            val[li] = slide_value(s[li], self.intervals, sig, footprint[li])
+        elif slide_mode == "white":
+            val[li] = 1.0
+        elif isinstance(slide_mode, np.ndarray):
+            sl = slide_mode if slide_mode.ndim == 2 else slide_mode.mean(axis=2)
+            sl = sl.astype(np.float32) / 255.0
+            if spec.defocus_px > 0:
+                sl = cv2.GaussianBlur(sl, (0, 0), spec.defocus_px)
+            sx = (s[li] - 0.5) * sl.shape[1] / spec.width
+            sy = (r[li] - 0.5) * sl.shape[0] / spec.height
+            val[li] = cv2.remap(sl, sx.astype(np.float32)[None, :], sy.astype(np.float32)[None, :],
+                                cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)[0]
+        else:  # black / off
+            return np.zeros(len(P)), lit, s
+        black = 1.0 / spec.contrast
+        d0 = np.linalg.norm(self.subject_centre - pr.C)
+        beam = pr.beam(s, r)
+        E = self.config.light.projector_power * beam * (black + (1 - black) * val) * (d0 / dist) ** 2 * np.clip(cos, 0, None)
+        return np.where(lit, E, 0.0), lit, s
+
+    def backdrop(self, cam: PinholeCamera):
+        """Plane (point, normal) behind the subject as seen from ``cam``."""
+        axis = self.subject_centre - cam.C
+        axis = axis / np.linalg.norm(axis)
+        dist = self.config.light.backdrop_distance_mm if cam.name != "side" else 700.0
+        return self.subject_centre + axis * dist, -axis
+
+    # ---------------------------------------------------------------- images --------------
+    def render_linear(self, cam: PinholeCamera, slide_mode="pattern") -> np.ndarray:
+        """Linear-light RGB image (H, W, 3) float32 of one camera (before the sensor)."""
+        H, W = cam.height, cam.width
+        hits = self.trace(cam)
+        light = self.config.light
+        # the backdrop for the pixels that miss the subject
+        miss = np.flatnonzero(hits.tri < 0)
+        dirs_m = self.rays(cam)[miss]
+        q0, qn = self.backdrop(cam)
+        denom = dirs_m @ qn
+        tb = ((q0 - cam.C) @ qn) / np.where(np.abs(denom) < 1e-9, 1e-9, denom)
+        Pb = cam.C + dirs_m * tb[:, None]
+        Nb = np.broadcast_to(qn, Pb.shape)
+
+        P = np.concatenate([hits.P, Pb])
+        idx = np.concatenate([hits.index, miss])
+        N = np.concatenate([hits.N, Nb])
+        Ng = np.concatenate([hits.Ng, Nb])
+        # slide coordinate map -> pixel footprint on the slide
+        s_all, r_all, z_all = self.rig.projector.project(P)
+        smap = np.full(H * W, np.nan)
+        smap[idx] = np.where(z_all > 0, s_all, np.nan)
+        smap = smap.reshape(H, W)
+        gu = _local_slope(smap, axis=1)
+        gv = _local_slope(smap, axis=0)
+        foot = gu.ravel()[idx]
+        extra = (gv.ravel()[idx]) / np.sqrt(12.0)
+        E, lit, _ = self.projector_light(P, N, Ng, slide_mode, extra, foot)
+        nh = len(hits.index)
+        hits.lit = lit[:nh]
+        # room light: diffuse, a little stronger from above (world -y is up)
+        amb = light.ambient * (0.62 + 0.38 * (-N[:, 1]))
+        if self.skin is not None and nh:
+            Pm = (hits.P - self.t_mw) @ self.R_mw
+            alb_h = self.skin.albedo(Pm)
+        else:
+            alb_h = np.full((nh, 3), self.config.plane.albedo)
+        rng = np.random.default_rng([self.seed, 99, _ROLE_IDS.get(cam.name, 9)])
+        alb_b = light.backdrop_albedo * (1.0 + 0.15 * rng.standard_normal((len(miss), 1)).clip(-2, 2)) * np.array([1.0, 0.97, 1.02])
+        if cam.name == "side":
+            alb_b = np.full((len(miss), 3), 0.35) * np.array([0.95, 0.97, 1.0])
+        alb = np.concatenate([alb_h, alb_b])
+        proj_rgb = np.array([1.0, 0.98, 0.95])
+        amb_rgb = np.array([1.0, 0.93, 0.82])
+        rad = alb * (E[:, None] * proj_rgb + amb[:, None] * amb_rgb)
+        img = np.zeros((H * W, 3), dtype=np.float32)
+        img[idx] = rad
+        return img.reshape(H, W, 3)
+
+    def sensor(self, linear: np.ndarray, cam: PinholeCamera, rng: np.random.Generator) -> np.ndarray:
+        """Linear RGB -> 8-bit BGR like a DSLR: exposure, vignetting, blur, noise, tone curve."""
+        sp = self.config.sensor
+        H, W = linear.shape[:2]
+        img = linear * np.float32(self.config.light.exposure)
+        if sp.vignetting > 0:
+            img *= self._vignette(cam)[..., None]
+        if sp.blur_px > 0:
+            img = cv2.GaussianBlur(img, (0, 0), sp.blur_px)
+        fw = np.float32(sp.full_well_e)
+        e = np.clip(img, 0, None) * fw
+        # luminance noise per pixel, chroma noise at half resolution (as after demosaicing)
+        noise = rng.standard_normal((H, W), dtype=np.float32)[..., None]
+        h2, w2 = (H + 1) // 2, (W + 1) // 2
+        chroma = rng.standard_normal((h2, w2, 3), dtype=np.float32) * np.float32(0.6)
+        noise = noise + cv2.resize(chroma, (W, H), interpolation=cv2.INTER_LINEAR)
+        e += noise * np.sqrt(e + np.float32(sp.read_noise_e**2))
+        # tone curve through a 16-bit look-up table
+        q = np.clip(e * np.float32(65535.0 / sp.full_well_e), 0, 65535).astype(np.uint16)
+        out = self._tone_lut()[q]
+        return np.ascontiguousarray(out[..., ::-1])  # RGB -> BGR
+
+    def _vignette(self, cam: PinholeCamera) -> np.ndarray:
+        key = ("vig", cam.name, cam.width, cam.height)
+        if key not in self._rays:
+            H, W = cam.height, cam.width
+            yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+            r2 = ((xx - cam.K[0, 2]) ** 2 + (yy - cam.K[1, 2]) ** 2) / np.float32((W / 2) ** 2 + (H / 2) ** 2)
+            self._rays[key] = (1.0 - np.float32(self.config.sensor.vignetting) * r2).astype(np.float32)
+        return self._rays[key]
+
+    def _tone_lut(self) -> np.ndarray:
+        if "lut" not in self._rays:
+            v = np.arange(65536, dtype=np.float64) / 65535.0
+            self._rays["lut"] = np.clip(np.rint(255.0 * v ** (1.0 / self.config.sensor.gamma)), 0, 255).astype(np.uint8)
+        return self._rays["lut"]
+
+    def render(self, role: str, slide_mode="pattern") -> np.ndarray:
+        """Render one camera (``"left"``, ``"right"``, ``"side"``) to an 8-bit BGR image."""
+        cam = getattr(self.rig, role)
+        lin = self.render_linear(cam, slide_mode)
+        rng = np.random.default_rng([self.seed, _ROLE_IDS[role], 17])
+        return self.sensor(lin, cam, rng)
+
+    def encode(self, img: np.ndarray) -> bytes:
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.config.sensor.jpeg_quality])
+        assert ok
+        return buf.tobytes()
+
+
+def _local_slope(m: np.ndarray, axis: int) -> np.ndarray:
+    """|d m / d pixel| along ``axis``, the smaller of the one-sided differences (NaN-aware)."""
+    d = np.abs(np.diff(m, axis=axis))
+    pad = [(0, 0), (0, 0)]
+    pad[axis] = (1, 0)
+    back = np.pad(d, pad, constant_values=np.nan)
+    pad[axis] = (0, 1)
+    fwd = np.pad(d, pad, constant_values=np.nan)
+    g = np.fmin(back, fwd)
+    g = np.where(np.isfinite(g), g, 0.6)
+    return np.clip(g, 0.0, 3.0)
+
+
+def ground_truth(world: World):
+    """The :class:`~bctscan.sim.GroundTruth` of a world (left camera frame, mm)."""
+    from bctscan.sim._truth import GroundTruth
+
+    rig = world.rig
+    L, Rc = rig.left, rig.right
+    hits = world.trace(L)
+    P, N, Ng = hits.P, hits.N, hits.Ng
+    if hits.lit is None:
+        nh = len(P)
+        _, lit, _ = world.projector_light(P, N, Ng, "off", np.zeros(nh), np.zeros(nh))
+    else:
+        lit = hits.lit
+    col, row, z = Rc.project(P)
+    inside = (z > 0) & (col >= -0.5) & (col <= Rc.width - 0.5) & (row >= -0.5) & (row <= Rc.height - 0.5)
+    toR = Rc.C - P
+    dist = np.linalg.norm(toR, axis=1)
+    toR /= dist[:, None]
+    facing = (np.einsum("ij,ij->i", Ng, toR) > 0) & (np.einsum("ij,ij->i", N, toR) > 0)
+    toL = L.C - P
+    facing &= np.einsum("ij,ij->i", Ng, toL) > 0
+    cand = np.flatnonzero(lit & inside & facing)
+    seen = np.zeros(len(P), dtype=bool)
+    if len(cand):
+        o = P[cand] + Ng[cand] * SHADOW_EPS_MM + toR[cand] * SHADOW_EPS_MM
+        seen[cand] = ~world.occluded(o, toR[cand])
+    H, W = L.height, L.width
+    visible = np.zeros(H * W, dtype=bool)
+    visible[hits.index] = seen
+    points = np.full((H * W, 3), np.nan, dtype=np.float32)
+    points[hits.index] = L.to_camera(P).astype(np.float32)
+    R, T = rig.stereo_extrinsics()
+    if rig.side is not None:
+        sR, sT = rig.relative(rig.side)
+        sK, sD = rig.side.K, rig.side.D
+    else:
+        sR, sT, sK, sD = np.eye(3), np.zeros(3), np.eye(3), np.zeros(5)
+    lms = {}
+    if world.mannequin is not None:
+        for k, v in world.mannequin.landmarks.items():
+            lms[k] = L.to_camera(v @ world.R_mw.T + world.t_mw)
+    return GroundTruth(
+        vertices=L.to_camera(world.V), faces=world.F.astype(np.int32), face_roi=np.asarray(world.face_roi, bool),
+        visible=visible.reshape(H, W), points=points.reshape(H, W, 3),
+        K1=L.K.copy(), D1=L.D.copy(), K2=Rc.K.copy(), D2=Rc.D.copy(), R=R, T=T,
+        side_K=sK.copy(), side_R=sR, side_T=sT, side_D=np.asarray(sD, float).copy(), landmarks=lms,
+    )

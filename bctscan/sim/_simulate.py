@@ -1,0 +1,116 @@
+"""``simulate()``: one virtual capture folder with calibration views and ground truth."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from bctscan.rig.capture_folder import CaptureFolder, write_capture
+from bctscan.sim._calibration import board_json, board_poses, render_board_linear, room_background
+from bctscan.sim._config import SceneConfig, resolve_scene
+from bctscan.sim._render import World, ground_truth
+from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
+
+
+def render_calibration_views(world: World, progress: Callable[[str, float], None] | None = None) -> dict[str, bytes]:
+    """JPEG bytes of the chessboard views (``calib/left_NN.jpg``, ``calib/right_NN.jpg``) and
+    ``calib/board.json``."""
+    p = world.config.calibration
+    out: dict[str, bytes] = {}
+    if p.views == 0:
+        return out
+    rig = world.rig
+    cams = [rig.left, rig.right]
+    rng = np.random.default_rng([world.seed, 555])
+    poses = board_poses(p, cams, world.profile.geometry.standoff_mm, rng)
+    bgs = {c.name: room_background(c, world.seed + i) for i, c in enumerate(cams)}
+    tint = np.array([1.0, 0.97, 0.9], dtype=np.float32)
+    for k, pose in enumerate(poses):
+        for cam in cams:
+            lin = render_board_linear(cam, world.rays(cam), pose, p, bgs[cam.name])
+            rgb = lin[..., None] * tint
+            rng_v = np.random.default_rng([world.seed, 31, k, 1 if cam.name == "left" else 2])
+            img = world.sensor(rgb, cam, rng_v)
+            out[f"calib/{cam.name}_{k:02d}.jpg"] = world.encode(img)
+        if progress:
+            progress("calibration views", (k + 1) / len(poses))
+    out["calib/board.json"] = board_json(p)
+    return out
+
+
+def simulate(
+    scene: str | Path | SceneConfig = "default",
+    out: str | Path = "capture",
+    seed: int = 0,
+    scale: float = 1.0,
+    *,
+    calibration: bool = True,
+    progress: Callable[[str, float], None] | None = None,
+) -> CaptureFolder:
+    """Render a virtual capture folder.
+
+    Parameters
+    ----------
+    scene : str, path or SceneConfig
+        ``"default"``, ``"hard"``, ``"ptotic"``, ``"plane"``, a JSON/YAML scene file, or a config.
+    out : path
+        The capture folder to create (must not exist).
+    seed : int
+        Same seed, same scene, same scale -> bit-identical images and truth.
+    scale : float
+        Image size and focal length factor (0.5 -> 1504 x 1000 px), for fast tests.
+    calibration : bool
+        Also render the chessboard views (``calib/``).
+    progress : callable(stage, fraction), optional
+
+    Returns
+    -------
+    CaptureFolder
+        With extras ``calib/``, ``truth/truth.npz``, ``truth/mesh.ply``, ``scene.json``;
+        ``meta["render_s"]`` holds the stage timings.
+    """
+    from bctscan.rig.virtual import virtual_rig
+
+    cfg = resolve_scene(scene)
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    rig = virtual_rig(cfg, seed, scale=scale)
+    world: World = rig.world  # type: ignore[attr-defined]
+    timings["world"] = time.perf_counter() - t0
+    if progress:
+        progress("world", 1.0)
+    t = time.perf_counter()
+    shot = rig.capture()
+    timings["stereo_pair+side"] = time.perf_counter() - t
+    timings["left"] = rig.left.last_render_s
+    timings["right"] = rig.right.last_render_s
+    if rig.side is not None:
+        timings["side"] = rig.side.last_render_s
+    if progress:
+        progress("capture", 1.0)
+    t = time.perf_counter()
+    truth = ground_truth(world)
+    extras = {
+        TRUTH_NPZ: npz_bytes(truth.arrays()),
+        TRUTH_PLY: ply_bytes(truth.vertices, truth.faces),
+        "scene.json": cfg.model_dump_json(indent=2).encode(),
+    }
+    timings["truth"] = time.perf_counter() - t
+    if progress:
+        progress("truth", 1.0)
+    if calibration:
+        t = time.perf_counter()
+        extras.update(render_calibration_views(world, progress))
+        timings["calibration"] = time.perf_counter() - t
+    meta = {
+        "virtual": True, "scene": cfg.name, "seed": int(seed), "scale": float(scale),
+        "rays_cast": int(world.rays_cast),
+        "render_s": {k: round(float(v), 3) for k, v in timings.items() if v is not None},
+    }
+    t = time.perf_counter()
+    folder = write_capture(out, shot, world.profile, extra_files=extras, meta=meta)
+    timings["write"] = time.perf_counter() - t
+    return folder

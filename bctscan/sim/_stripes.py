@@ -1,0 +1,88 @@
+"""The stripe slide as seen through optics: analytic, alias-free intensity at any slide column.
+
+The slide is a sum of white intervals ``[a_i, b_i)`` along its columns. A camera pixel sees
+it through the projector's defocus (a Gaussian of sigma ``sigma`` slide px) and its own
+footprint on the slide (a box ``w`` slide px wide), so the pixel value is the sum over the
+intervals of ``S(s - a_i) - S(s - b_i)`` with ``S`` the unit step convolved with both kernels:
+
+    S(u) = (G(u + w/2) - G(u - w/2)) / w,   G(x) = x Phi(x / sigma) + sigma phi(x / sigma)
+
+(``Phi``/``phi`` the standard normal CDF/PDF). Edges fall exactly where the geometry puts
+them, at any blur, with no sampling.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import ndtr
+
+from bctscan.rig.pattern import landmark_columns
+from bctscan.rig.profile import StripePattern
+
+_INV_SQRT_2PI = 1.0 / np.sqrt(2.0 * np.pi)
+
+
+def white_intervals(pattern: StripePattern) -> np.ndarray:
+    """(N, 2) float64: the slide's white column intervals ``[a, b)``, sorted, landmark removed."""
+    p = pattern.period_px
+    lo, hi = landmark_columns(pattern)
+    k0 = int(np.floor((0 - pattern.phase_px) / p)) - 1
+    k1 = int(np.ceil((pattern.width - pattern.phase_px) / p)) + 1
+    out = []
+    for k in range(k0, k1 + 1):
+        a = pattern.phase_px + k * p + p / 2.0
+        b = pattern.phase_px + (k + 1) * p
+        a, b = max(a, 0.0), min(b, float(pattern.width))
+        # cut out the landmark
+        for lo_i, hi_i in ((a, min(b, lo)), (max(a, hi), b)):
+            if hi_i - lo_i > 1e-9:
+                out.append((lo_i, hi_i))
+    arr = np.array(sorted(set(out)), dtype=np.float64)
+    return arr
+
+
+def _G(x: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    z = x / sigma
+    return x * ndtr(z) + sigma * _INV_SQRT_2PI * np.exp(-0.5 * z * z)
+
+
+def smoothed_step(u: np.ndarray, sigma: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Unit step at 0 convolved with a Gaussian (sigma) and a centred box (width w)."""
+    w = np.maximum(w, 1e-6)
+    return (_G(u + 0.5 * w, sigma) - _G(u - 0.5 * w, sigma)) / w
+
+
+def slide_value(
+    s: np.ndarray, intervals: np.ndarray, sigma: np.ndarray | float, w: np.ndarray | float
+) -> np.ndarray:
+    """Blurred slide value in [0, 1] at continuous slide columns ``s``.
+
+    Parameters
+    ----------
+    s : (N,) float64, slide columns (column c covers [c, c+1))
+    intervals : (M, 2) float64 from :func:`white_intervals`
+    sigma : float or (N,), projector defocus sigma, slide px (> 0)
+    w : float or (N,), pixel footprint width along the columns, slide px
+    """
+    s = np.asarray(s, dtype=np.float64)
+    sigma = np.maximum(np.broadcast_to(np.asarray(sigma, dtype=np.float64), s.shape), 0.02)
+    w = np.broadcast_to(np.asarray(w, dtype=np.float64), s.shape)
+    a, b = intervals[:, 0], intervals[:, 1]
+    n = len(a)
+    # how many intervals either side can reach the point
+    # interval idx is the last starting at or before s; every edge of the intervals outside
+    # idx - k_lo .. idx + k_hi lies further than ``reach`` from s
+    reach = float(np.max(5.0 * sigma + 0.5 * w, initial=0.0)) if s.size else 0.0
+    black = float(np.min(a[1:] - b[:-1])) if n > 1 else 1e9
+    period = float(np.min(np.diff(a))) if n > 1 else 1e9
+    k_lo = 0 if reach < black else 1 + int(reach // period)
+    k_hi = 1 + int(reach // period)
+    idx = np.searchsorted(a, s, side="right") - 1
+    out = np.zeros_like(s)
+    for j in range(-k_lo, k_hi + 1):
+        i = idx + j
+        ok = (i >= 0) & (i < n)
+        ic = np.clip(i, 0, n - 1)
+        v = smoothed_step(s - a[ic], sigma, w) - smoothed_step(s - b[ic], sigma, w)
+        out += np.where(ok, v, 0.0)
+    return np.clip(out, 0.0, 1.0)

@@ -1,0 +1,385 @@
+"""The immutable, content-addressed file archive beside the study database.
+
+Layout::
+
+    ARCHIVE/
+      captures/ab/<sha256 of capture.json>/    a capture folder (bctscan.rig.capture_folder)
+      results/cd/<result key>/                 mesh.ply + result.json
+      calibrations/ef/<sha256>/                calibration.json
+      .pending/<token>.lock, <token>.json      one per save in progress (locked by its writer)
+      .staging/<token>/                        files being written for that save
+      lost+found/                              complete folders of saves interrupted before
+                                               their database row committed
+
+Every save goes through :class:`Put`: a lock file is taken (``flock``, released by the kernel
+when the writer dies, even by SIGKILL), the files are written and fsynced under
+``.staging/<token>``, an intent naming the final folder is recorded, the folder is renamed
+into place in one step and its parent fsynced; only then does the caller commit the database
+row. :meth:`Archive.recover` finishes the job for writers that died: staging leftovers are
+removed (they were never visible), a placed folder that the database does not reference is
+moved to ``lost+found`` (it was never reported saved). Names are checksums and keys, never a
+patient's identity.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import errno
+import json
+import os
+import shutil
+import stat
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from bctscan.errors import StoreError
+from bctscan.rig.capture_folder import _fsync_dir, sha256_bytes, sha256_file
+
+KINDS = ("captures", "results", "calibrations")
+PENDING = ".pending"
+STAGING = ".staging"
+LOST = "lost+found"
+
+try:  # POSIX
+    import fcntl
+
+    def _try_lock(fd: int) -> bool:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except OSError:
+            return False
+
+    def _lock(fd: int) -> None:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+
+except ImportError:  # pragma: no cover - Windows
+    import msvcrt
+
+    def _try_lock(fd: int) -> bool:
+        try:
+            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+            return True
+        except OSError:
+            return False
+
+    def _lock(fd: int) -> None:
+        msvcrt.locking(fd, msvcrt.LK_LOCK, 1)
+
+
+def os_error(exc: OSError, what: str, where: Path | str) -> StoreError:
+    """Turn an OSError at the archive boundary into a StoreError that says what to do."""
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return StoreError(
+            f"cannot save {what}: the disk holding {where} is full; free some space and "
+            f"save again (nothing was saved, nothing already stored was touched)"
+        )
+    if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return StoreError(
+            f"cannot save {what}: no permission to write in {where}; check the folder's "
+            f"permissions or choose another study location"
+        )
+    return StoreError(f"cannot save {what} in {where}: {exc.strerror or exc}")
+
+
+def write_synced(path: Path, data: bytes, *, read_only: bool = True) -> None:
+    """Write a new file, fsync it, optionally make it read-only."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "xb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    if read_only:
+        path.chmod(stat.S_IRUSR | stat.S_IRGRP | stat.S_IROTH)
+
+
+def fsync_tree(root: Path) -> None:
+    """fsync every directory under and including ``root`` (files are fsynced when written)."""
+    for p in sorted(root.rglob("*"), reverse=True):
+        if p.is_dir():
+            _fsync_dir(p)
+    _fsync_dir(root)
+
+
+def tree_checksums(root: Path) -> dict[str, str]:
+    """``{relative posix path: sha256}`` of every file under ``root``."""
+    return {
+        p.relative_to(root).as_posix(): sha256_file(p)
+        for p in sorted(root.rglob("*")) if p.is_file()
+    }
+
+
+def _rmtree(path: Path) -> None:
+    def onerror(func, p, exc_info):  # read-only files in read-only dirs
+        try:
+            os.chmod(os.path.dirname(p), stat.S_IRWXU)
+            os.chmod(p, stat.S_IRWXU)
+            func(p)
+        except OSError:
+            pass
+
+    if path.exists():
+        shutil.rmtree(path, onerror=onerror)
+
+
+@dataclass
+class Recovery:
+    """What :meth:`Archive.recover` found and did."""
+
+    staging_removed: int = 0          #: staged saves that never became visible, removed
+    moved_to_lost_found: list[str] = field(default_factory=list)  #: placed, never committed
+    completed: int = 0                #: committed saves whose bookkeeping was finished
+    in_progress: int = 0              #: saves of live writers, left alone
+
+    def __bool__(self) -> bool:
+        return bool(self.staging_removed or self.moved_to_lost_found or self.completed)
+
+
+class Archive:
+    """The folder tree holding a study's files (see module docstring)."""
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+
+    def ensure(self) -> None:
+        try:
+            for d in (*KINDS, PENDING, STAGING, LOST):
+                (self.root / d).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise os_error(exc, "the study archive", self.root) from None
+
+    def path(self, kind: str, name: str) -> Path:
+        """Final folder of an archived item: ``ARCHIVE/kind/na/name``."""
+        assert kind in KINDS, kind
+        return self.root / kind / name[:2] / name
+
+    def put(self, what: str) -> "Put":
+        return Put(self, what)
+
+    # -- recovery ------------------------------------------------------------------------
+    def recover(self, is_referenced: Callable[[str, str], bool]) -> Recovery:
+        """Finish or undo the saves of writers that died (see module docstring)."""
+        rec = Recovery()
+        pending = self.root / PENDING
+        if not pending.is_dir():
+            return rec
+        live = set()
+        for lock_path in sorted(pending.glob("*.lock")):
+            token = lock_path.stem
+            try:
+                fd = os.open(lock_path, os.O_RDWR)
+            except FileNotFoundError:
+                continue
+            try:
+                if not _try_lock(fd):
+                    rec.in_progress += 1
+                    live.add(token)
+                    continue
+                self._settle(token, is_referenced, rec)
+                try:
+                    lock_path.unlink()
+                except FileNotFoundError:
+                    pass
+            finally:
+                os.close(fd)
+        # staging folders whose lock file is gone: leftovers of a writer that died after
+        # deleting its lock (cannot happen in the order Put uses) or of a foreign copy
+        staging = self.root / STAGING
+        if staging.is_dir():
+            for d in staging.iterdir():
+                if d.name not in live and not (pending / f"{d.name}.lock").exists():
+                    _rmtree(d)
+                    rec.staging_removed += 1
+        for j in pending.glob("*.json"):
+            if not (pending / f"{j.stem}.lock").exists():
+                j.unlink(missing_ok=True)
+        for t in pending.glob("*.tmp"):
+            if not (pending / f"{t.name.split('.')[0]}.lock").exists():
+                t.unlink(missing_ok=True)
+        return rec
+
+    def _settle(self, token: str, is_referenced, rec: Recovery) -> None:
+        pending = self.root / PENDING
+        intent_path = pending / f"{token}.json"
+        targets = []
+        if intent_path.exists():
+            try:
+                targets = json.loads(intent_path.read_text()).get("targets", [])
+            except (OSError, ValueError, AttributeError):
+                targets = []
+        for t in targets:
+            if not t.get("placed"):
+                continue
+            kind, name = t["kind"], t["name"]
+            final = self.path(kind, name)
+            if is_referenced(kind, name):
+                rec.completed += 1
+            elif final.exists() and t.get("created"):
+                self._to_lost_found(final, kind, name)
+                rec.moved_to_lost_found.append(f"{kind}/{name}")
+        stage = self.root / STAGING / token
+        if stage.exists():
+            _rmtree(stage)
+            rec.staging_removed += 1
+        intent_path.unlink(missing_ok=True)
+
+    def _to_lost_found(self, final: Path, kind: str, name: str) -> None:
+        stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
+        dest = self.root / LOST / f"{kind}-{name}-{stamp}-{uuid.uuid4().hex[:6]}"
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(final, dest)
+        _fsync_dir(dest.parent)
+        _fsync_dir(final.parent)
+
+    # -- scanning ----------------------------------------------------------------------
+    def items(self, kind: str) -> list[tuple[str, Path]]:
+        """``(name, path)`` of every entry under ``kind/`` (for verify's "extra" check)."""
+        out = []
+        base = self.root / kind
+        if not base.is_dir():
+            return out
+        for shard in sorted(base.iterdir()):
+            if not shard.is_dir():
+                out.append((shard.name, shard))
+                continue
+            for item in sorted(shard.iterdir()):
+                out.append((item.name, item))
+        return out
+
+    def debris(self) -> list[str]:
+        """Plain-words list of leftovers of interrupted saves (not damage)."""
+        out = []
+        for d in sorted((self.root / STAGING).glob("*")) if (self.root / STAGING).is_dir() else []:
+            out.append(f"{d}: staging folder of a save in progress or interrupted")
+        for d in sorted((self.root / LOST).glob("*")) if (self.root / LOST).is_dir() else []:
+            out.append(f"{d}: complete files of an interrupted save that never reached the "
+                       f"database (kept in lost+found, not part of the study)")
+        return out
+
+
+class Put:
+    """One save into the archive: stage, place, then the caller commits, then :meth:`done`.
+
+    Use as a context manager::
+
+        with archive.put("capture") as put:
+            stage = put.stage            # write files under here (fsynced)
+            final = put.place(stage / "capture", "captures", name)
+            ... commit the database row ...
+            put.done()                    # bookkeeping removed; skipped on error
+
+    On an exception before :meth:`done`, the save is settled like a dead writer's: a placed
+    folder that the database does not reference goes to lost+found.
+    """
+
+    def __init__(self, archive: Archive, what: str) -> None:
+        self.archive = archive
+        self.what = what
+        self.token = uuid.uuid4().hex
+        self.is_referenced: Callable[[str, str], bool] = lambda kind, name: False
+        self._fd: int | None = None
+        self._done = False
+        self._targets: list[dict] = []
+
+    @property
+    def _pending(self) -> Path:
+        return self.archive.root / PENDING
+
+    @property
+    def stage(self) -> Path:
+        return self.archive.root / STAGING / self.token
+
+    def __enter__(self) -> "Put":
+        try:
+            self._pending.mkdir(parents=True, exist_ok=True)
+            self._fd = os.open(self._pending / f"{self.token}.lock", os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+            _lock(self._fd)
+            _fsync_dir(self._pending)
+            self.stage.mkdir(parents=True)
+        except OSError as exc:
+            self._release()
+            raise os_error(exc, self.what, self.archive.root) from None
+        return self
+
+    def _write_intent(self) -> None:
+        tmp = self._pending / f"{self.token}.json.tmp"
+        with open(tmp, "wb") as fh:
+            fh.write(json.dumps({"targets": self._targets}).encode())
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, self._pending / f"{self.token}.json")
+        _fsync_dir(self._pending)
+
+    def place(self, src: Path, kind: str, name: str) -> Path:
+        """Rename the complete, fsynced folder ``src`` to its final place (may be called
+        several times for one save, e.g. an import; all are settled together).
+
+        If the final folder already exists with the same files (the same content saved
+        twice), the staged copy is dropped and the existing folder is used.
+        """
+        final = self.archive.path(kind, name)
+        try:
+            fsync_tree(src)
+            target = {"kind": kind, "name": name, "placed": False, "created": False}
+            self._targets.append(target)
+            self._write_intent()
+            final.parent.mkdir(parents=True, exist_ok=True)
+            _fsync_dir(final.parent.parent)
+            if final.exists():
+                if tree_checksums(final) != tree_checksums(src):
+                    raise StoreError(
+                        f"archive folder {final} exists with different files; it was altered "
+                        f"outside bctscan: run 'bctscan store verify'"
+                    )
+                target["placed"] = True
+                self._write_intent()
+                return final
+            target.update(placed=True, created=True)
+            self._write_intent()
+            try:
+                os.rename(src, final)
+            except OSError:
+                target["created"] = False  # someone else's folder is there now: not ours
+                self._write_intent()
+                raise
+            _fsync_dir(final.parent)
+        except OSError as exc:
+            raise os_error(exc, self.what, self.archive.root) from None
+        return final
+
+    def done(self) -> None:
+        """The database row committed: drop the bookkeeping."""
+        self._done = True
+        try:
+            (self._pending / f"{self.token}.json").unlink(missing_ok=True)
+            _rmtree(self.stage)
+            (self._pending / f"{self.token}.lock").unlink(missing_ok=True)
+        except OSError:
+            pass  # recover() finishes it; the save itself is complete
+        self._release()
+
+    def _release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __exit__(self, et, ev, tb) -> None:
+        if self._done:
+            return
+        try:
+            rec = Recovery()
+            self.archive._settle(self.token, self.is_referenced, rec)
+            (self._pending / f"{self.token}.lock").unlink(missing_ok=True)
+        except OSError:
+            pass  # left for recover()
+        finally:
+            self._release()
+
+
+def checksum_ok(path: Path, digest: str) -> bool:
+    return path.is_file() and sha256_file(path) == digest
+
+
+__all__ = ["Archive", "Put", "Recovery", "write_synced", "sha256_bytes", "sha256_file"]

@@ -1,0 +1,370 @@
+"""Export a study (or some patients) as one zip, and import it elsewhere with the same IDs.
+
+Zip layout::
+
+    manifest.json        format, study UUID, who/when, identified?, every row (operators by
+                         user name), and for each file its SHA-256
+    checksums.sha256     "<sha256>  <path>" for every other member (sha256sum -c compatible)
+    files/captures/<sha256>/...          the capture folders, byte for byte
+    files/results/<key>/mesh.ply, result.json
+    files/calibrations/<sha256>/calibration.json
+
+De-identified (the default) means the ``patient_identity`` rows are not written at all;
+file and folder names are checksums and keys, never names.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from sqlalchemy import Date, DateTime, select
+
+from bctscan.errors import StoreError
+from bctscan.rig.capture_folder import CAPTURE_META, sha256_bytes, sha256_file
+from bctscan.store._archive import os_error, write_synced
+from bctscan.store._models import (
+    AuditRow, CalibrationRow, CaptureFileRow, CaptureRow, IdentityRow, OperatorRow, PatientRow,
+    ReconstructionRow, VisitRow, utcnow,
+)
+
+FORMAT = "bctscan-study-export"
+FORMAT_VERSION = 1
+OPERATOR_COLS = ("created_by", "trashed_by", "operator_id")
+
+
+@dataclass(frozen=True)
+class ExportSummary:
+    path: Path
+    identified: bool
+    patients: int
+    visits: int
+    captures: int
+    reconstructions: int
+    files: int
+
+
+@dataclass(frozen=True)
+class ImportSummary:
+    patients: int
+    visits: int
+    captures: int
+    reconstructions: int
+    calibrations: int
+    skipped: int          #: rows already present here, identical
+    files_verified: int
+
+
+def _row_dict(row, usernames: dict[int, str]) -> dict:
+    out = {}
+    for col in row.__table__.columns:
+        v = getattr(row, col.key)
+        if col.key in OPERATOR_COLS:
+            v = usernames.get(v) if v is not None else None
+        elif isinstance(v, (_dt.datetime, _dt.date)):
+            v = v.isoformat()
+        out[col.key] = v
+    return out
+
+
+def _row_from(model, d: dict, op_ids: dict[str, int]):
+    kw = {}
+    for col in model.__table__.columns:
+        if col.key not in d:
+            continue
+        v = d[col.key]
+        if col.key in OPERATOR_COLS:
+            v = op_ids.get(v) if v is not None else None
+        elif v is not None and isinstance(col.type, DateTime):
+            v = _dt.datetime.fromisoformat(v)
+        elif v is not None and isinstance(col.type, Date):
+            v = _dt.date.fromisoformat(v)
+        kw[col.key] = v
+    return model(**kw)
+
+
+def export_study(study, dest: Path, *, patients=None, identified: bool = False,
+                 include_trashed: bool = False) -> ExportSummary:
+    study._require("export", "export")
+    if identified:
+        study._require("export identifying fields", "export-identified")
+    wanted = None if patients is None else [p if isinstance(p, str) else p.id for p in patients]
+
+    def gather(s):
+        usernames = {r.id: r.username for r in s.scalars(select(OperatorRow))}
+        q = select(PatientRow)
+        if wanted is not None:
+            q = q.where(PatientRow.id.in_(wanted) | PatientRow.study_id.in_(wanted))
+        pats = list(s.scalars(q))
+        if wanted is not None and len(pats) < len(set(wanted)):
+            found = {p.id for p in pats} | {p.study_id for p in pats}
+            missing = [w for w in wanted if w not in found]
+            raise StoreError(f"cannot export: patient {missing[0]} is not in the study")
+        if not include_trashed:
+            pats = [p for p in pats if p.trashed_at is None]
+        pids = [p.id for p in pats]
+        visits = [v for v in s.scalars(select(VisitRow).where(VisitRow.patient_id.in_(pids)))
+                  if include_trashed or v.trashed_at is None]
+        vids = [v.id for v in visits]
+        caps = [c for c in s.scalars(select(CaptureRow).where(CaptureRow.visit_id.in_(vids)))
+                if include_trashed or c.trashed_at is None]
+        cids = [c.id for c in caps]
+        cfiles = list(s.scalars(select(CaptureFileRow).where(CaptureFileRow.capture_id.in_(cids))))
+        recs = [r for r in s.scalars(select(ReconstructionRow).where(ReconstructionRow.capture_id.in_(cids)))
+                if include_trashed or r.trashed_at is None]
+        cal_ids = {c.calibration_id for c in caps} | {r.calibration_id for r in recs}
+        cal_q = select(CalibrationRow) if wanted is None else select(CalibrationRow).where(CalibrationRow.id.in_(cal_ids))
+        cals = list(s.scalars(cal_q))
+        ids = set(pids) | set(vids) | set(cids) | {r.id for r in recs} | {c.id for c in cals}
+        audit = [a for a in s.scalars(select(AuditRow).where(AuditRow.entity_id.in_(ids)))]
+        idents = list(s.scalars(select(IdentityRow).where(IdentityRow.patient_id.in_(pids)))) if identified else []
+        doc = {
+            "operators": [{"username": r.username, "role": r.role} for r in s.scalars(select(OperatorRow))],
+            "patients": [_row_dict(p, usernames) for p in pats],
+            "identities": [_row_dict(i, usernames) for i in idents],
+            "visits": [_row_dict(v, usernames) for v in visits],
+            "calibrations": [_row_dict(c, usernames) for c in cals],
+            "captures": [_row_dict(c, usernames) for c in caps],
+            "capture_files": [_row_dict(f, usernames) for f in cfiles],
+            "reconstructions": [_row_dict(r, usernames) for r in recs],
+            "audit": [_row_dict(a, usernames) for a in audit],
+        }
+        return doc, pids
+
+    doc, pids = study._tx(gather, write=False)
+    arch = study.archive
+    members: list[tuple[str, Path, str]] = []  # zip path, source, sha256
+    for f in doc["capture_files"]:
+        sha = next(c["sha256"] for c in doc["captures"] if c["id"] == f["capture_id"])
+        members.append((f"files/captures/{sha}/{f['relpath']}", arch.path("captures", sha) / f["relpath"], f["sha256"]))
+    for r in doc["reconstructions"]:
+        folder = arch.path("results", r["key"])
+        members.append((f"files/results/{r['key']}/mesh.ply", folder / "mesh.ply", r["mesh_sha256"]))
+        members.append((f"files/results/{r['key']}/result.json", folder / "result.json", r["result_sha256"]))
+    for c in doc["calibrations"]:
+        members.append((f"files/calibrations/{c['sha256']}/calibration.json",
+                        arch.path("calibrations", c["sha256"]) / "calibration.json", c["sha256"]))
+    manifest = {
+        "format": FORMAT, "format_version": FORMAT_VERSION, "study_uuid": study.uuid,
+        "exported_at": utcnow().isoformat(), "exported_by": study.operator.username,
+        "identified": bool(identified), **doc,
+        "files": {zp: sha for zp, _, sha in members},
+    }
+    dest = Path(dest)
+    if dest.suffix.lower() != ".zip":
+        raise StoreError(f"export file {dest} must end in .zip")
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".partial", dir=dest.parent)
+        os.close(fd)
+    except OSError as exc:
+        raise os_error(exc, "the export", dest.parent) from None
+    try:
+        sums = []
+        with zipfile.ZipFile(tmp, "w") as zf:
+            for zp, src, sha in members:
+                try:
+                    data = src.read_bytes()
+                except FileNotFoundError:
+                    raise StoreError(f"cannot export: {src} is missing; run 'bctscan store verify'") from None
+                if sha256_bytes(data) != sha:
+                    raise StoreError(f"cannot export: {src} was altered (checksum mismatch); run 'bctscan store verify'")
+                compress = zipfile.ZIP_STORED if zp.lower().endswith((".jpg", ".jpeg")) else zipfile.ZIP_DEFLATED
+                zf.writestr(zp, data, compress_type=compress)
+                sums.append(f"{sha}  {zp}")
+            mdata = json.dumps(manifest, indent=1, sort_keys=True).encode()
+            zf.writestr("manifest.json", mdata, compress_type=zipfile.ZIP_DEFLATED)
+            sums.append(f"{sha256_bytes(mdata)}  manifest.json")
+            zf.writestr("checksums.sha256", "\n".join(sums) + "\n", compress_type=zipfile.ZIP_DEFLATED)
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, dest)
+    except OSError as exc:
+        raise os_error(exc, "the export", dest) from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+    def audit(s):
+        for pid in pids:
+            study._audit(s, "export", "patient", pid, file=dest.name, identified=bool(identified))
+    study._tx(audit)
+    return ExportSummary(dest, bool(identified), len(doc["patients"]), len(doc["visits"]), len(doc["captures"]),
+                         len(doc["reconstructions"]), len(members))
+
+
+def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
+    try:
+        zf = zipfile.ZipFile(src)
+    except FileNotFoundError:
+        raise StoreError(f"export file {src} does not exist") from None
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise StoreError(f"{src} is not a readable zip ({exc}); copy it again") from None
+    try:
+        names = set(zf.namelist())
+        if "checksums.sha256" not in names or "manifest.json" not in names:
+            raise StoreError(f"{src} is not a bctscan study export (manifest or checksums missing)")
+        sums = {}
+        for line in zf.read("checksums.sha256").decode().splitlines():
+            if line.strip():
+                sha, path = line.split("  ", 1)
+                sums[path] = sha
+        for name in names - {"checksums.sha256"}:
+            if name.endswith("/"):
+                continue
+            if name not in sums:
+                raise StoreError(f"{src}: {name} is not listed in checksums.sha256; the export was altered")
+        for path, sha in sums.items():
+            if path not in names:
+                raise StoreError(f"{src}: {path} is missing; the export is incomplete")
+            if sha256_bytes(zf.read(path)) != sha:
+                raise StoreError(f"{src}: {path} is altered (checksum mismatch); copy the export again")
+        manifest = json.loads(zf.read("manifest.json"))
+        if manifest.get("format") != FORMAT:
+            raise StoreError(f"{src} is not a bctscan study export")
+        if int(manifest.get("format_version", 0)) > FORMAT_VERSION:
+            raise StoreError(f"{src} was written by a newer bctscan; update bctscan to import it")
+        for zp, sha in manifest["files"].items():
+            if sums.get(zp) != sha:
+                raise StoreError(f"{src}: {zp} does not match the manifest; the export was altered")
+    except (zipfile.BadZipFile, KeyError, ValueError, UnicodeDecodeError) as exc:
+        zf.close()
+        raise StoreError(f"{src} is damaged or not a bctscan study export ({exc!r})") from None
+    except BaseException:
+        zf.close()
+        raise
+    return zf, manifest
+
+
+def import_study(study, src: Path) -> ImportSummary:
+    op = study._require("import exports", "import")
+    zf, m = _read_export(Path(src))
+    with zf:
+        def plan(s):
+            """Decide, per row, new / identical (skip) / conflicting (refuse)."""
+            new: dict[str, list] = {k: [] for k in ("patients", "visits", "calibrations", "captures", "reconstructions")}
+            skipped = 0
+            checks = {
+                "patients": (PatientRow, ("study_id",), PatientRow.study_id, "study_id"),
+                "visits": (VisitRow, ("patient_id", "kind", "date"), None, None),
+                "calibrations": (CalibrationRow, ("sha256",), CalibrationRow.sha256, "sha256"),
+                "captures": (CaptureRow, ("sha256", "visit_id"), CaptureRow.sha256, "sha256"),
+                "reconstructions": (ReconstructionRow, ("key", "mesh_sha256"), ReconstructionRow.key, "key"),
+            }
+            for kind, (model, fields, unique_col, unique_key) in checks.items():
+                for d in m[kind]:
+                    row = s.get(model, d["id"])
+                    if row is not None:
+                        theirs = tuple(str(d[f]) for f in fields)
+                        ours = tuple(str(getattr(row, f).isoformat() if hasattr(getattr(row, f), "isoformat")
+                                         else getattr(row, f)) for f in fields)
+                        if theirs != ours:
+                            raise StoreError(f"cannot import: {kind[:-1]} {d['id']} exists here with different "
+                                             f"content; nothing was imported")
+                        skipped += 1
+                        continue
+                    if unique_col is not None:
+                        other = s.scalar(select(model.id).where(unique_col == d[unique_key]))
+                        if other is not None:
+                            raise StoreError(f"cannot import: {kind[:-1]} {d['id']} collides with {other} "
+                                             f"here ({unique_key} {d[unique_key]}); nothing was imported")
+                    new[kind].append(d)
+            return new, skipped
+        new, skipped = study._tx(plan, write=False)
+
+        files_by_capture: dict[str, list] = {}
+        for f in m["capture_files"]:
+            files_by_capture.setdefault(f["capture_id"], []).append(f)
+        verified = 0
+        with study.archive.put("the import") as put:
+            put.is_referenced = study._is_referenced
+            try:
+                n = 0
+                for c in new["captures"]:
+                    n += 1
+                    stage = put.stage / f"c{n}"
+                    listed = files_by_capture.get(c["id"], [])
+                    if not any(f["relpath"] == CAPTURE_META and f["sha256"] == c["sha256"] for f in listed):
+                        raise StoreError(f"cannot import: capture {c['id']} has no matching {CAPTURE_META}")
+                    for f in listed:
+                        write_synced(stage / f["relpath"], zf.read(f"files/captures/{c['sha256']}/{f['relpath']}"))
+                    put.place(stage, "captures", c["sha256"])
+                for r in new["reconstructions"]:
+                    n += 1
+                    stage = put.stage / f"r{n}"
+                    for name in ("mesh.ply", "result.json"):
+                        write_synced(stage / name, zf.read(f"files/results/{r['key']}/{name}"))
+                    put.place(stage, "results", r["key"])
+                for c in new["calibrations"]:
+                    n += 1
+                    stage = put.stage / f"k{n}"
+                    write_synced(stage / "calibration.json", zf.read(f"files/calibrations/{c['sha256']}/calibration.json"))
+                    put.place(stage, "calibrations", c["sha256"])
+            except OSError as exc:
+                raise os_error(exc, "the import", study.archive.root) from None
+            except KeyError as exc:
+                raise StoreError(f"cannot import: {src} lacks {exc}; nothing was imported") from None
+            # check what landed before anything is committed
+            arch = study.archive
+            for c in new["captures"]:
+                for f in files_by_capture[c["id"]]:
+                    if sha256_file(arch.path("captures", c["sha256"]) / f["relpath"]) != f["sha256"]:
+                        raise StoreError(f"import: capture {c['id']} file {f['relpath']} did not arrive intact")
+                    verified += 1
+            for r in new["reconstructions"]:
+                folder = arch.path("results", r["key"])
+                if sha256_file(folder / "mesh.ply") != r["mesh_sha256"] or \
+                        sha256_file(folder / "result.json") != r["result_sha256"]:
+                    raise StoreError(f"import: reconstruction {r['id']} did not arrive intact")
+                verified += 2
+            for c in new["calibrations"]:
+                if sha256_file(arch.path("calibrations", c["sha256"]) / "calibration.json") != c["sha256"]:
+                    raise StoreError(f"import: calibration {c['id']} did not arrive intact")
+                verified += 1
+
+            def commit(s):
+                op_ids = {r.username: r.id for r in s.scalars(select(OperatorRow))}
+                for o in m["operators"]:
+                    if o["username"] not in op_ids:
+                        row = OperatorRow(username=o["username"], role=o["role"], password_hash=None,
+                                          active=False, created_at=utcnow())
+                        s.add(row)
+                        s.flush()
+                        op_ids[row.username] = row.id
+                new_pids = {d["id"] for d in new["patients"]}
+                for d in new["patients"]:
+                    s.add(_row_from(PatientRow, d, op_ids))
+                s.flush()
+                if m.get("identified"):
+                    for d in m["identities"]:
+                        if d["patient_id"] in new_pids:
+                            s.add(_row_from(IdentityRow, d, op_ids))
+                for d in new["visits"]:
+                    s.add(_row_from(VisitRow, d, op_ids))
+                for d in new["calibrations"]:
+                    s.add(_row_from(CalibrationRow, d, op_ids))
+                s.flush()
+                new_cids = {d["id"] for d in new["captures"]}
+                for d in new["captures"]:
+                    s.add(_row_from(CaptureRow, d, op_ids))
+                s.flush()
+                for f in m["capture_files"]:
+                    if f["capture_id"] in new_cids:
+                        s.add(_row_from(CaptureFileRow, f, op_ids))
+                for d in new["reconstructions"]:
+                    s.add(_row_from(ReconstructionRow, d, op_ids))
+                s.flush()
+                for a in m["audit"]:
+                    if s.get(AuditRow, a["id"]) is None:
+                        s.add(_row_from(AuditRow, a, op_ids))
+                study._audit(s, "import", "study", m["study_uuid"], file=Path(src).name,
+                             identified=bool(m.get("identified")), by=op.username)
+            study._tx(commit)
+            put.done()
+    return ImportSummary(len(new["patients"]), len(new["visits"]), len(new["captures"]),
+                         len(new["reconstructions"]), len(new["calibrations"]), skipped, verified)

@@ -1,0 +1,179 @@
+"""Plain, frozen records the store API returns (never live ORM objects: nothing leaks)."""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+def aware(t: _dt.datetime | None) -> _dt.datetime | None:
+    """SQLite hands back naive datetimes; all of ours are UTC."""
+    if t is None or t.tzinfo is not None:
+        return t
+    return t.replace(tzinfo=_dt.timezone.utc)
+
+
+@dataclass(frozen=True)
+class Operator:
+    """A person who logs in. ``role`` is ``"nurse"``, ``"researcher"`` or ``"admin"``."""
+
+    id: int
+    username: str
+    role: str
+    full_name: str | None
+    active: bool
+
+
+@dataclass(frozen=True)
+class Identity:
+    """Identifying fields of a patient. Only nurses and admins can read or set them; they
+    never appear in file names, folder names or de-identified exports."""
+
+    name: str | None = None
+    birth_date: _dt.date | None = None
+    hospital_number: str | None = None
+
+
+@dataclass(frozen=True)
+class Patient:
+    """A patient known by a pseudonymous ``study_id`` (e.g. ``"BCT-0042"``)."""
+
+    id: str
+    study_id: str
+    created_at: _dt.datetime
+    trashed_at: _dt.datetime | None = None
+
+    @property
+    def trashed(self) -> bool:
+        return self.trashed_at is not None
+
+
+@dataclass(frozen=True)
+class Visit:
+    """One examination: ``kind`` is ``"pre-op"``, ``"post-op"`` or ``"follow-up"``."""
+
+    id: str
+    patient_id: str
+    kind: str
+    date: _dt.date
+    notes: str | None
+    created_at: _dt.datetime
+    trashed_at: _dt.datetime | None = None
+
+    @property
+    def trashed(self) -> bool:
+        return self.trashed_at is not None
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A stereo calibration file kept in the archive (``path`` is its calibration.json)."""
+
+    id: str
+    sha256: str
+    calib_id: str | None
+    rms_px: float | None
+    label: str | None
+    path: Path
+    created_at: _dt.datetime
+    trashed_at: _dt.datetime | None = None
+
+    @property
+    def trashed(self) -> bool:
+        return self.trashed_at is not None
+
+
+@dataclass(frozen=True)
+class Capture:
+    """One stereo shot in the archive, immutable.
+
+    ``sha256`` (the SHA-256 of its ``capture.json``, which lists every file's SHA-256) is its
+    content address; ``path`` its read-only capture folder; ``files`` maps each relative path
+    to its SHA-256; ``qa`` holds the QA flags given when it was saved.
+    """
+
+    id: str
+    visit_id: str
+    sha256: str
+    path: Path
+    captured_at: _dt.datetime | None
+    created_at: _dt.datetime
+    operator: str | None
+    qa: dict
+    skew_s: float | None
+    rig_name: str | None
+    calibration_id: str | None
+    files: dict[str, str] = field(default_factory=dict)
+    trashed_at: _dt.datetime | None = None
+
+    @property
+    def trashed(self) -> bool:
+        return self.trashed_at is not None
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """A stored result. ``key`` = SHA-256 of (input checksums, params, code version);
+    ``mesh_path`` is the read-only ``mesh.ply``."""
+
+    id: str
+    capture_id: str
+    calibration_id: str | None
+    key: str
+    params: dict
+    code_version: str
+    mesh_sha256: str
+    mesh_path: Path
+    metrics: dict
+    qa: dict
+    timings: dict | None
+    created_at: _dt.datetime
+    trashed_at: _dt.datetime | None = None
+
+    @property
+    def trashed(self) -> bool:
+        return self.trashed_at is not None
+
+
+@dataclass(frozen=True)
+class AuditEvent:
+    """Who did what when. ``action``: create, view, update, export, import, delete, restore,
+    login, login-failed."""
+
+    id: str
+    at: _dt.datetime
+    username: str | None
+    action: str
+    entity_type: str
+    entity_id: str | None
+    detail: dict
+
+
+@dataclass
+class VerifyReport:
+    """What :meth:`Study.verify` found.
+
+    ``problems`` (missing, altered or extra files, database damage) make ``ok`` False;
+    ``debris`` lists harmless leftovers of interrupted saves (never part of the study).
+    """
+
+    problems: list[str] = field(default_factory=list)
+    debris: list[str] = field(default_factory=list)
+    files_checked: int = 0
+    captures: int = 0
+    reconstructions: int = 0
+    calibrations: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def format(self) -> str:
+        head = (f"{'OK' if self.ok else 'DAMAGED'}: {self.captures} captures, "
+                f"{self.reconstructions} reconstructions, {self.calibrations} calibrations, "
+                f"{self.files_checked} files checked, {len(self.problems)} problems")
+        lines = [head]
+        lines += [f"  problem: {p}" for p in self.problems]
+        lines += [f"  note: {d}" for d in self.debris]
+        return "\n".join(lines)

@@ -1,0 +1,105 @@
+"""``bctscan-gui`` / ``bctscan gui``: start the clinic app.
+
+Start-up stays under 3 s by importing only Qt and the light parts of the library here; the
+virtual rig's renderer, the pipeline, the store (SQLAlchemy) and the 3D view (VTK) are
+imported when first used, in worker threads where they can be.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+_T0 = time.perf_counter()
+
+
+def load_style() -> str:
+    """The app's Qt style sheet, shipped as ``bctscan.assets/style.qss``."""
+    from importlib.resources import files
+
+    try:
+        return files("bctscan.assets").joinpath("style.qss").read_text(encoding="utf-8")
+    except (FileNotFoundError, ModuleNotFoundError, OSError):
+        return ""
+
+
+def icon(name: str):
+    """A QIcon from ``bctscan.assets/icons/<name>.svg`` (empty icon if absent)."""
+    from importlib.resources import files
+
+    from PySide6.QtGui import QIcon, QPixmap
+
+    try:
+        data = files("bctscan.assets").joinpath("icons", f"{name}.svg").read_bytes()
+    except (FileNotFoundError, ModuleNotFoundError, OSError):
+        return QIcon()
+    pm = QPixmap()
+    pm.loadFromData(data, "SVG")
+    return QIcon(pm)
+
+
+def make_app(argv: list[str] | None = None):
+    """The QApplication, configured (names for QSettings/QStandardPaths, style, log, hooks)."""
+    from PySide6.QtWidgets import QApplication
+
+    from ui.errors import install_excepthook
+    from ui.logsetup import setup_logging
+
+    app = QApplication.instance()
+    if app is None:
+        app = QApplication(list(argv) if argv is not None else sys.argv[:1])
+    app.setOrganizationName("bctscan")
+    app.setApplicationName("bctscan")
+    app.setApplicationDisplayName("bctscan")
+    app.setWindowIcon(icon("bctscan"))
+    app.setStyleSheet(load_style())
+    setup_logging()
+    install_excepthook()
+    return app
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="bctscan-gui", description="The bctscan clinic app.")
+    p.add_argument("--scene", help="virtual rig scene to use when no cameras are connected")
+    p.add_argument("--profile", help="rig profile file (JSON/YAML) to use this time")
+    p.add_argument("--startup-check", action="store_true",
+                   help="start, print the start-up time once the window is up, and quit")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    import os
+
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    if (sys.platform.startswith("linux") and not os.environ.get("QT_QPA_PLATFORM")
+            and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))):
+        print("bctscan-gui: error: no display found (DISPLAY is not set); start it from the "
+              "desktop, or over ssh with -X", file=sys.stderr)
+        return 2
+    app = make_app()
+    from PySide6.QtCore import QTimer
+
+    from ui.main_window import MainWindow
+    from ui.settings import Settings
+
+    settings = Settings()
+    if args.scene:
+        settings.scene = args.scene
+    if args.profile:
+        settings.rig_profile = args.profile
+    win = MainWindow(settings)
+    win.show()
+    if args.startup_check:
+        def done() -> None:
+            print(f"bctscan-gui: window shown and event loop running after "
+                  f"{time.perf_counter() - _T0:.2f} s (since ui.app import)", flush=True)
+            win.close()
+            app.quit()
+
+        QTimer.singleShot(0, done)
+    return app.exec()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

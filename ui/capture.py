@@ -1,0 +1,108 @@
+"""The capture screen: positioning guide with preview, one big Capture button (and Space)."""
+
+from __future__ import annotations
+
+import numpy as np
+from PySide6.QtCore import QRectF, Qt, Signal
+from PySide6.QtGui import QColor, QImage, QKeySequence, QPainter, QPen, QPixmap, QShortcut
+from PySide6.QtWidgets import QHBoxLayout, QLabel, QPushButton, QSizePolicy, QVBoxLayout, QWidget
+
+
+def array_to_pixmap(img: np.ndarray) -> QPixmap:
+    """(H, W) grey or (H, W, 3) RGB uint8 -> QPixmap (copied)."""
+    a = np.ascontiguousarray(img)
+    if a.dtype == np.uint16:
+        a = (a >> 8).astype(np.uint8)
+    if a.ndim == 2:
+        q = QImage(a.data, a.shape[1], a.shape[0], a.strides[0], QImage.Format.Format_Grayscale8)
+    else:
+        q = QImage(a.data, a.shape[1], a.shape[0], a.strides[0], QImage.Format.Format_RGB888)
+    return QPixmap.fromImage(q.copy())
+
+
+class PreviewView(QWidget):
+    """A camera preview with the positioning guide drawn on top (torso outline, centre line)."""
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.setObjectName("preview")
+        self.pixmap: QPixmap | None = None
+        self.message = "Preview starting…"
+        self.setMinimumSize(320, 220)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Expanding)
+
+    def set_image(self, img: np.ndarray | None, message: str = "") -> None:
+        self.pixmap = array_to_pixmap(img) if img is not None else None
+        self.message = message
+        self.update()
+
+    def paintEvent(self, event) -> None:  # noqa: N802
+        p = QPainter(self)
+        p.setRenderHint(QPainter.RenderHint.Antialiasing)
+        p.fillRect(self.rect(), QColor("#20242a"))
+        r = QRectF(self.rect())
+        if self.pixmap is not None and not self.pixmap.isNull():
+            pw, ph = self.pixmap.width(), self.pixmap.height()
+            s = min(r.width() / pw, r.height() / ph)
+            target = QRectF(r.center().x() - pw * s / 2, r.center().y() - ph * s / 2, pw * s, ph * s)
+            p.drawPixmap(target, self.pixmap, QRectF(0, 0, pw, ph))
+        else:
+            target = r.adjusted(20, 20, -20, -20)
+        # positioning guide: centre line and the torso box (shoulders to hips, centred)
+        pen = QPen(QColor(80, 220, 120, 220), 2, Qt.PenStyle.DashLine)
+        p.setPen(pen)
+        cx = target.center().x()
+        p.drawLine(int(cx), int(target.top()), int(cx), int(target.bottom()))
+        box = QRectF(cx - target.width() * 0.28, target.top() + target.height() * 0.06,
+                     target.width() * 0.56, target.height() * 0.88)
+        p.drawRoundedRect(box, 18, 18)
+        p.setPen(QColor("#e8eef5"))
+        p.drawText(r.adjusted(10, 6, -10, -6), Qt.AlignmentFlag.AlignBottom | Qt.AlignmentFlag.AlignLeft,
+                   self.message or "Patient's torso inside the green box, centre line on the sternum.")
+        p.end()
+
+
+class CapturePage(QWidget):
+    """Preview + the Capture button. Emits :attr:`capture_requested`."""
+
+    capture_requested = Signal()
+    back_requested = Signal()
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.setObjectName("capturePage")
+        outer = QVBoxLayout(self)
+        outer.setContentsMargins(16, 8, 16, 8)
+        top = QHBoxLayout()
+        self.back_button = QPushButton("◀ Patient")
+        self.back_button.setObjectName("backToPatient")
+        self.back_button.clicked.connect(self.back_requested)
+        self.title = QLabel("Position the patient")
+        self.title.setObjectName("pageTitle")
+        top.addWidget(self.back_button)
+        top.addWidget(self.title, 1)
+        outer.addLayout(top)
+        self.preview = PreviewView()
+        outer.addWidget(self.preview, 1)
+        self.hint = QLabel("Arms slightly away from the body, standing straight, breathing normally. "
+                           "Press Capture (or the Space bar) when ready.")
+        self.hint.setWordWrap(True)
+        self.hint.setObjectName("hint")
+        outer.addWidget(self.hint)
+        self.capture_button = QPushButton("Capture")
+        self.capture_button.setObjectName("captureButton")
+        self.capture_button.setProperty("primary", True)
+        self.capture_button.setMinimumHeight(84)
+        self.capture_button.clicked.connect(self.capture_requested)
+        outer.addWidget(self.capture_button)
+        self.shortcut = QShortcut(QKeySequence(Qt.Key.Key_Space), self)
+        self.shortcut.setContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
+        self.shortcut.activated.connect(self._space)
+
+    def _space(self) -> None:
+        if self.capture_button.isEnabled() and self.isVisible():
+            self.capture_button.click()
+
+    def set_busy(self, busy: bool, text: str = "") -> None:
+        self.capture_button.setEnabled(not busy)
+        self.capture_button.setText(text or ("Capturing… hold still" if busy else "Capture"))

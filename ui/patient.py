@@ -1,0 +1,165 @@
+"""Patient and visit: find or create a patient by study ID, pick or create the visit."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+
+from PySide6.QtCore import QDate, Qt, Signal
+from PySide6.QtWidgets import (
+    QComboBox, QDateEdit, QFormLayout, QGroupBox, QHBoxLayout, QLabel, QLineEdit, QListWidget,
+    QListWidgetItem, QPushButton, QVBoxLayout, QWidget,
+)
+
+VISIT_KINDS = [("pre-op", "Pre-op"), ("post-op", "Post-op"), ("follow-up", "Follow-up")]
+
+#: Pseudonymous study IDs: letters, digits, dash, underscore, dot; no spaces, no names.
+STUDY_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,39}$")
+
+
+class PatientPanel(QWidget):
+    """Pick the patient and visit; emits :attr:`chosen` with (patient, visit) when ready.
+
+    It talks to the study through a :class:`ui.study.StudyAdapter`; every store error becomes
+    a plain message on this panel (and a dialog, through ``on_error``).
+    """
+
+    chosen = Signal(object, object)  # PatientInfo, VisitInfo
+
+    def __init__(self, study_getter, on_error, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.setObjectName("patientPanel")
+        self._study_getter = study_getter
+        self._on_error = on_error
+        self.patient = None
+        self.visits: list = []
+
+        outer = QVBoxLayout(self)
+        outer.setContentsMargins(24, 16, 24, 16)
+        title = QLabel("Who is being scanned?")
+        title.setObjectName("pageTitle")
+        outer.addWidget(title)
+
+        find_box = QGroupBox("Patient")
+        fl = QHBoxLayout(find_box)
+        self.id_edit = QLineEdit()
+        self.id_edit.setObjectName("studyIdEdit")
+        self.id_edit.setPlaceholderText("Study ID, e.g. BCT-0042 (no names)")
+        self.id_edit.returnPressed.connect(self.find_or_create)
+        self.find_button = QPushButton("Find / create")
+        self.find_button.setObjectName("findPatient")
+        self.find_button.clicked.connect(self.find_or_create)
+        fl.addWidget(QLabel("Study ID"))
+        fl.addWidget(self.id_edit, 1)
+        fl.addWidget(self.find_button)
+        outer.addWidget(find_box)
+        self.message = QLabel("")
+        self.message.setObjectName("patientMessage")
+        self.message.setWordWrap(True)
+        outer.addWidget(self.message)
+
+        self.visit_box = QGroupBox("Visit")
+        vl = QVBoxLayout(self.visit_box)
+        self.visit_list = QListWidget()
+        self.visit_list.setObjectName("visitList")
+        self.visit_list.itemDoubleClicked.connect(lambda _item: self.start())
+        vl.addWidget(self.visit_list, 1)
+        new = QHBoxLayout()
+        self.kind_combo = QComboBox()
+        self.kind_combo.setObjectName("visitKind")
+        for key, label in VISIT_KINDS:
+            self.kind_combo.addItem(label, key)
+        self.date_edit = QDateEdit(QDate.currentDate())
+        self.date_edit.setObjectName("visitDate")
+        self.date_edit.setCalendarPopup(True)
+        self.date_edit.setDisplayFormat("yyyy-MM-dd")
+        self.new_visit_button = QPushButton("New visit")
+        self.new_visit_button.setObjectName("newVisit")
+        self.new_visit_button.clicked.connect(self.create_visit)
+        new.addWidget(QLabel("New:"))
+        new.addWidget(self.kind_combo)
+        new.addWidget(self.date_edit)
+        new.addWidget(self.new_visit_button)
+        new.addStretch(1)
+        vl.addLayout(new)
+        outer.addWidget(self.visit_box, 1)
+        self.visit_box.setEnabled(False)
+
+        self.start_button = QPushButton("Go to capture  ▶")
+        self.start_button.setObjectName("startCapture")
+        self.start_button.setProperty("primary", True)
+        self.start_button.setMinimumHeight(56)
+        self.start_button.setEnabled(False)
+        self.start_button.clicked.connect(self.start)
+        self.visit_list.currentItemChanged.connect(
+            lambda cur, _prev: self.start_button.setEnabled(cur is not None))
+        outer.addWidget(self.start_button)
+
+    # -------------------------------------------------------------------------------------
+    def _study(self):
+        return self._study_getter()
+
+    def find_or_create(self) -> None:
+        sid = self.id_edit.text().strip()
+        if not STUDY_ID_RE.match(sid):
+            self.message.setText("Type the patient's study ID (letters, digits and dashes, no spaces "
+                                 "and no names), then press Find / create.")
+            return
+        study = self._study()
+        if study is None:
+            self.message.setText("Log in first (the button at the top right), then press Find / create.")
+            return
+        try:
+            patient, created = study.find_or_create_patient(sid)
+            self.patient = patient
+            self.reload_visits()
+        except Exception as exc:
+            self._on_error(exc, "Patient")
+            return
+        self.message.setText(f"New patient {sid} created." if created else f"Patient {sid} found.")
+        self.visit_box.setEnabled(True)
+        if not self.visits:
+            self.kind_combo.setCurrentIndex(0)
+
+    def reload_visits(self) -> None:
+        study = self._study()
+        if study is None or self.patient is None:
+            return
+        self.visits = study.visits(self.patient)
+        self.visit_list.clear()
+        for v in self.visits:
+            item = QListWidgetItem(v.label)
+            item.setData(Qt.ItemDataRole.UserRole, v)
+            self.visit_list.addItem(item)
+        today = _dt.date.today().isoformat()
+        for i, v in enumerate(self.visits):
+            if v.date == today:
+                self.visit_list.setCurrentRow(i)
+
+    def create_visit(self) -> None:
+        if self.patient is None:
+            return
+        kind = self.kind_combo.currentData()
+        date = self.date_edit.date().toString("yyyy-MM-dd")
+        study = self._study()
+        if study is None:
+            return
+        try:
+            visit = study.create_visit(self.patient, kind, date)
+            self.reload_visits()
+        except Exception as exc:
+            self._on_error(exc, "Visit")
+            return
+        for i in range(self.visit_list.count()):
+            if self.visit_list.item(i).data(Qt.ItemDataRole.UserRole).id == visit.id:
+                self.visit_list.setCurrentRow(i)
+        self.message.setText(f"{visit.label} created for {self.patient.study_id}.")
+
+    def current_visit(self):
+        item = self.visit_list.currentItem()
+        return item.data(Qt.ItemDataRole.UserRole) if item is not None else None
+
+    def start(self) -> None:
+        visit = self.current_visit()
+        if self.patient is not None and visit is not None:
+            self.chosen.emit(self.patient, visit)

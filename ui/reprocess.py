@@ -1,0 +1,98 @@
+"""Reprocess: any image pair from disk, with a calibration, into the same result view."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from PySide6.QtWidgets import QFileDialog, QPushButton, QWidget
+
+from ui import errors
+from ui.offline import OfflineWindow, PathField
+from ui.settings import Settings
+
+IMAGES = "Images (*.jpg *.jpeg *.png *.tif *.tiff)"
+
+
+class ReprocessDialog(OfflineWindow):
+    def __init__(self, settings: Settings, parent: QWidget | None = None) -> None:
+        super().__init__("Reprocess an image pair", parent)
+        self.setObjectName("reprocessDialog")
+        self.settings = settings
+        self.capture = PathField(folder=True, placeholder="a capture folder (fills in left and right)",
+                                 name="reprocessCapture")
+        self.capture.edit.editingFinished.connect(self.fill_from_capture)
+        self.left = PathField(filt=IMAGES, name="reprocessLeft")
+        self.right = PathField(filt=IMAGES, name="reprocessRight")
+        self.calib = PathField(settings.calibration, filt="Calibration (*.json)", name="reprocessCalib")
+        self.params = PathField(filt="Parameters (*.json *.yaml *.yml)", placeholder="default parameters",
+                                name="reprocessParams")
+        self.form.addRow("Capture folder", self.capture)
+        self.form.addRow("Left image", self.left)
+        self.form.addRow("Right image", self.right)
+        self.form.addRow("Calibration", self.calib)
+        self.form.addRow("Parameters", self.params)
+        self.save_button = QPushButton("Save mesh as PLY…")
+        self.save_button.setObjectName("saveMesh")
+        self.save_button.setEnabled(False)
+        self.save_button.clicked.connect(self.save_mesh)
+        self.form.addRow("", self.save_button)
+        self.finished_run.connect(lambda how: self.save_button.setEnabled(how == "done"))
+
+    def fill_from_capture(self) -> None:
+        from bctscan.rig import CaptureFolder
+
+        if not self.capture.text():
+            return
+        try:
+            cf = CaptureFolder(self.capture.text())
+        except Exception as exc:
+            errors.report(exc, title="Capture folder", parent=self)
+            return
+        self.left.setText(str(cf.left_path))
+        self.right.setText(str(cf.right_path))
+
+    def work(self):
+        from bctscan.errors import InputError
+
+        if self.capture.text() and not self.left.text():
+            self.fill_from_capture()
+        left, right, calib = self.left.text(), self.right.text(), self.calib.text()
+        if not (left and right and calib):
+            self.message.setText("Choose the left and right images and a calibration.")
+            return None
+        params_path = self.params.text()
+        capture_dir = Path(left).parent if (Path(left).parent / "capture.json").is_file() else None
+        side = (capture_dir / "side.jpg") if capture_dir and (capture_dir / "side.jpg").is_file() else None
+
+        def fn(progress, cancel):
+            from bctscan.calib import StereoCalibration
+            from bctscan.io import read_image
+
+            from ui.processing import process_shot
+
+            params = None
+            if params_path:
+                from bctscan.recon import ReconstructionParams
+
+                params = ReconstructionParams.load(params_path)
+            cal = StereoCalibration.load(calib)
+            l_img, r_img = read_image(left), read_image(right)
+            if l_img.shape != r_img.shape:
+                raise InputError(f"left and right images differ in size: {l_img.shape[1]}x{l_img.shape[0]} "
+                                 f"vs {r_img.shape[1]}x{r_img.shape[0]}")
+            cal.check_image_size(l_img.shape[1], l_img.shape[0])
+            return process_shot(l_img, r_img, cal, progress=progress, cancel=cancel, params=params,
+                                side_path=side, capture_dir=capture_dir)
+
+        return fn
+
+    def save_mesh(self) -> None:
+        if self.output is None:
+            return
+        path, _ = QFileDialog.getSaveFileName(self, "Save the mesh", "mesh.ply", "PLY (*.ply)")
+        if path:
+            try:
+                self.output.recon.save_ply(path)
+                self.message.setText(f"Saved {path}")
+            except Exception as exc:
+                errors.report(exc, title="Saving the mesh", parent=self)

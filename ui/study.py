@@ -1,0 +1,154 @@
+"""The app's view of the study store (:mod:`bctscan.store`), in the terms the screens use.
+
+Qt-free and thread-safe (the store runs each call as its own transaction), so the slow parts
+(saving a capture: fsync + checksums) run in workers.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import io
+import logging
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger("ui.study")
+
+KIND_LABELS = {"pre-op": "Pre-op", "post-op": "Post-op", "follow-up": "Follow-up"}
+
+
+@dataclass(frozen=True)
+class VisitInfo:
+    """A visit as the visit list shows it."""
+
+    id: str
+    kind: str
+    date: str  # ISO
+    captures: int
+    record: object
+
+    @property
+    def label(self) -> str:
+        n = f" · {self.captures} scan{'s' if self.captures != 1 else ''}" if self.captures else ""
+        return f"{KIND_LABELS.get(self.kind, self.kind)} {self.date}{n}"
+
+
+@dataclass(frozen=True)
+class Saved:
+    capture_id: str
+    reconstruction_id: str
+    capture_path: Path
+
+
+def mesh_from_ply(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
+    m = trimesh.load(io.BytesIO(data), file_type="ply", process=False, force="mesh")
+    return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int32)
+
+
+def recon_ply_bytes(recon) -> bytes:
+    """The PLY bytes of a reconstruction (written by its own ``save_ply``)."""
+    with tempfile.TemporaryDirectory(prefix="bctscan-ply-") as d:
+        p = Path(d) / "mesh.ply"
+        recon.save_ply(p)
+        return p.read_bytes()
+
+
+def _params_dict(params) -> dict:
+    if params is None:
+        return {}
+    if hasattr(params, "model_dump"):
+        return params.model_dump(mode="json")
+    return dict(params)
+
+
+class StudyAdapter:
+    """Open with :meth:`open`; every method raises :class:`bctscan.errors.StoreError` on trouble."""
+
+    def __init__(self, study) -> None:
+        self.study = study
+
+    @classmethod
+    def open(cls, location: str = "", operator: str = "") -> "StudyAdapter":
+        from bctscan.store import Study
+
+        return cls(Study.open(location or None))
+
+    @property
+    def location(self) -> str:
+        return getattr(self.study, "_display", str(self.study))
+
+    def close(self) -> None:
+        self.study.close()
+
+    # login -------------------------------------------------------------------------------
+    @property
+    def operator(self):
+        return self.study.operator
+
+    def has_operators(self) -> bool:
+        return self.study.has_operators()
+
+    def login(self, username: str, password: str):
+        return self.study.login(username, password)
+
+    def create_first_admin(self, username: str, password: str):
+        """First start of a new study: create the admin account and log in as it."""
+        self.study.add_operator(username, password, "admin")
+        return self.study.login(username, password)
+
+    # patients and visits -----------------------------------------------------------------
+    def find_or_create_patient(self, study_id: str):
+        """(Patient, created?)."""
+        existing = self.study.find_patient(study_id)
+        if existing is not None:
+            if existing.trashed:
+                from bctscan.errors import StoreError
+
+                raise StoreError(f"patient {study_id} is in the trash; ask an admin to restore it")
+            return existing, False
+        return self.study.find_or_create_patient(study_id), True
+
+    def visits(self, patient) -> list[VisitInfo]:
+        out = []
+        for v in self.study.visits(patient):
+            n = len(self.study.captures(v))
+            out.append(VisitInfo(v.id, v.kind, v.date.isoformat(), n, v))
+        return out
+
+    def create_visit(self, patient, kind: str, date: str) -> VisitInfo:
+        v = self.study.add_visit(patient, kind, _dt.date.fromisoformat(date))
+        return VisitInfo(v.id, v.kind, v.date.isoformat(), 0, v)
+
+    # results -----------------------------------------------------------------------------
+    def previous_surface(self, patient, visit):
+        """(vertices, faces, label) of the newest accepted surface from an earlier visit, or None."""
+        current = visit.record if isinstance(visit, VisitInfo) else visit
+        earlier = [v for v in self.study.visits(patient)
+                   if v.id != current.id and (v.date, v.created_at) <= (current.date, current.created_at)]
+        for v in sorted(earlier, key=lambda v: (v.date, v.created_at), reverse=True):
+            for c in reversed(self.study.captures(v)):
+                recons = self.study.reconstructions(c)
+                if recons:
+                    verts, faces = mesh_from_ply(self.study.mesh_bytes(recons[-1]))
+                    label = f"{KIND_LABELS.get(v.kind, v.kind)} {v.date.isoformat()}"
+                    return verts, faces, label
+        return None
+
+    def save_result(self, patient, visit, capture_folder, qa: dict, recon, calibration_path: str,
+                    metrics: dict | None = None) -> Saved:
+        """Archive the capture, its calibration and the accepted surface; safe when this returns."""
+        record = visit.record if isinstance(visit, VisitInfo) else visit
+        cal = self.study.add_calibration(calibration_path) if calibration_path else None
+        cap = self.study.add_capture(record, folder=Path(capture_folder.path), qa=qa, calibration=cal)
+        rec = self.study.add_reconstruction(
+            cap, recon_ply_bytes(recon), params=_params_dict(getattr(recon, "params", None)),
+            metrics=metrics or {"points": int(len(recon.vertices)), "triangles": int(len(recon.faces))},
+            timings=dict(getattr(recon, "timings", {}) or {}), qa=dict(getattr(recon, "qa", {}) or {}),
+            calibration=cal)
+        log.info("saved capture %s and reconstruction %s", cap.id, rec.id)
+        return Saved(cap.id, rec.id, cap.path)

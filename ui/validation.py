@@ -1,0 +1,170 @@
+"""Mannequin validation: the engineer's screen.
+
+A capture of the rigid mannequin (from the rig, or simulated on the virtual rig), a
+calibration (or calibrate from the capture's own chessboard views), and a reference: the
+virtual capture's true surface, or another scanner's mesh (PLY/STL/OBJ, same frame or aligned
+by ICP). Shows the surface coloured by distance to the reference, the side-view contour-error
+plot, and the numbers (accuracy, coverage, contour error).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from PySide6.QtCore import QStandardPaths
+from PySide6.QtWidgets import QCheckBox, QComboBox, QHBoxLayout, QPushButton, QWidget
+
+from ui import errors
+from ui.offline import OfflineWindow, PathField
+from ui.settings import Settings
+from ui.workers import Job
+
+log = logging.getLogger("ui.validation")
+
+MESHES = "Meshes (*.ply *.stl *.obj)"
+
+
+def load_reference(path: str):
+    import numpy as np
+    import trimesh
+
+    m = trimesh.load(path, process=False, force="mesh")
+    return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64), Path(path).name
+
+
+def calibrate_from_capture(capture_dir: Path, progress=None):
+    """Calibrate from the chessboard views a (virtual) capture folder carries in ``calib/``."""
+    from bctscan.calib import calibrate_stereo
+
+    from ui.calib_wizard import find_pairs
+
+    pairs, board = find_pairs(capture_dir)
+    if not pairs or not board:
+        from bctscan.errors import CalibrationError
+
+        raise CalibrationError(f"{capture_dir} has no calib/ chessboard views with a board.json; "
+                               "choose a calibration file instead")
+    return calibrate_stereo([p[0] for p in pairs], [p[1] for p in pairs], int(board["cols"]),
+                            int(board["rows"]), float(board["square_mm"]), progress=progress)
+
+
+class ValidationWindow(OfflineWindow):
+    def __init__(self, settings: Settings, parent: QWidget | None = None) -> None:
+        super().__init__("Mannequin validation", parent)
+        self.setObjectName("validationWindow")
+        self.settings = settings
+        self.capture = PathField(folder=True, placeholder="capture folder of the mannequin",
+                                 name="validationCapture")
+        sim_row = QWidget()
+        sl = QHBoxLayout(sim_row)
+        sl.setContentsMargins(0, 0, 0, 0)
+        self.scene = QComboBox()
+        self.scene.setObjectName("simScene")
+        from ui.settings_dialog import scene_names
+
+        self.scene.addItems(scene_names())
+        self.sim_button = QPushButton("Simulate a mannequin capture")
+        self.sim_button.setObjectName("simulateButton")
+        self.sim_button.clicked.connect(self.simulate)
+        sl.addWidget(self.scene)
+        sl.addWidget(self.sim_button)
+        sl.addStretch(1)
+        self.calib = PathField(settings.calibration, filt="Calibration (*.json)", name="validationCalib")
+        self.own_calib = QCheckBox("calibrate from the capture's own chessboard views (calib/)")
+        self.own_calib.setObjectName("ownCalib")
+        self.own_calib.setChecked(True)
+        self.reference = PathField(filt=MESHES, placeholder="empty: the virtual capture's true surface",
+                                   name="validationReference")
+        self.icp = QCheckBox("align the reference to the scan (ICP) first")
+        self.form.addRow("Capture", self.capture)
+        self.form.addRow("", sim_row)
+        self.form.addRow("Calibration", self.calib)
+        self.form.addRow("", self.own_calib)
+        self.form.addRow("Reference mesh", self.reference)
+        self.form.addRow("", self.icp)
+        try:
+            import bctscan.sim  # noqa: F401
+            self.sim_available = hasattr(bctscan.sim, "simulate")
+        except ImportError:
+            self.sim_available = False
+        if not self.sim_available:
+            self.sim_button.setEnabled(False)
+            self.sim_button.setToolTip("the virtual rig is not installed")
+
+    def simulate(self) -> None:
+        base = Path(QStandardPaths.writableLocation(QStandardPaths.StandardLocation.AppDataLocation))
+        scene = self.scene.currentText()
+        scale = self.settings.scale
+        n = len(list((base / "mannequin").glob(f"{scene}-*"))) if (base / "mannequin").is_dir() else 0
+        out = base / "mannequin" / f"{scene}-{n + 1:03d}"
+
+        def fn(progress, cancel):
+            from bctscan.sim import simulate
+
+            progress("simulate", 0.0)
+            return simulate(scene=scene, out=out, seed=0, scale=scale)
+
+        self.message.setText(f"Simulating the '{scene}' mannequin (scale {scale})…")
+        self.sim_button.setEnabled(False)
+        job = Job(fn, "simulate", self)
+        job.done.connect(lambda cf: (self.capture.setText(str(cf.path)),
+                                     self.message.setText(f"Simulated capture in {cf.path}. Press Process.")))
+        job.failed.connect(lambda exc: errors.report(exc, title="Simulation", parent=self))
+        job.finished.connect(lambda: self.sim_button.setEnabled(True))
+        job.start()
+        self._sim_job = job
+
+    def work(self):
+        cap = self.capture.text()
+        if not cap:
+            self.message.setText("Choose the mannequin's capture folder (or simulate one).")
+            return None
+        capture_dir = Path(cap)
+        own = self.own_calib.isChecked()
+        calib_path, ref_path, icp = self.calib.text(), self.reference.text(), self.icp.isChecked()
+        if not own and not calib_path:
+            self.message.setText("Choose a calibration, or tick 'calibrate from the capture'.")
+            return None
+
+        def fn(progress, cancel):
+            from bctscan.calib import StereoCalibration
+            from bctscan.rig import CaptureFolder
+
+            from ui.processing import process_shot
+
+            cf = CaptureFolder(capture_dir)
+            cal = calibrate_from_capture(capture_dir, progress) if own else StereoCalibration.load(calib_path)
+            left, right = cf.read("left"), cf.read("right")
+            reference = None
+            if ref_path:
+                reference = load_reference(ref_path)
+            out = process_shot(left, right, cal, progress=progress, cancel=cancel,
+                               reference=reference, side_path=cf.side_path, capture_dir=capture_dir)
+            if reference is not None and icp:
+                log.info("ICP alignment requested; using the reference as given if unavailable")
+            return out
+
+        return fn
+
+    def show_numbers(self, out) -> None:
+        m = out.metrics
+        lines = [out.view.summary]
+        if "accuracy" in m:
+            a = {k: v for k, v in m["accuracy"].items()}
+
+            def f(k, unit=" mm", pct=False):
+                v = a.get(k)
+                if v is None:
+                    return "n/a"
+                return f"{v:.1%}" if pct else f"{v:.3f}{unit}"
+
+            lines.append(f"Surface: mean {f('mean')}, median {f('median')}, 95% {f('p95')}, max {f('max')}, "
+                         f"max in breast ROI {f('max_roi')}, gross errors (>5 mm) {a.get('n_gross')}, "
+                         f"coverage {f('coverage', pct=True)} (ROI {f('coverage_roi', pct=True)}).")
+        if "contour" in m:
+            c = m["contour"]
+            fmt = lambda v: "n/a" if v is None else f"{v:.3f} mm"  # noqa: E731
+            lines.append(f"Contour vs {c['source']}: ROI max {fmt(c['max_roi'])}, ROI mean {fmt(c['mean_roi'])}, "
+                         f"all rows max {fmt(c['max'])}, rms {fmt(c['rms'])} over {c['n_rows']} rows.")
+        self.numbers.setText("\n".join(lines))
