@@ -38,11 +38,21 @@ def read_image(path: str | Path, *, grey: bool = True) -> np.ndarray:
         raise InputError(f"image {path} does not exist")
     if path.suffix.lower() not in IMAGE_SUFFIXES:
         raise InputError(f"image {path} has suffix {path.suffix!r}; use JPEG, PNG or TIFF")
-    data = np.fromfile(path, dtype=np.uint8)
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except OSError as exc:
+        raise InputError(f"cannot read image {path}: {exc.strerror or exc}") from None
     if data.size == 0:
         raise InputError(f"image {path} is empty (0 bytes); re-export or re-capture it")
-    if path.suffix.lower() in (".jpg", ".jpeg") and not (data[-2] == 0xFF and data[-1] == 0xD9):
-        raise InputError(f"image {path} is truncated (JPEG end marker missing); copy it again from the camera card")
+    if path.suffix.lower() in (".jpg", ".jpeg"):
+        # some cameras pad the file with zero bytes after the end-of-image marker
+        end = len(data)
+        while end > 0 and data[end - 1] == 0:
+            end -= 1
+        if end < 4 or not (data[end - 2] == 0xFF and data[end - 1] == 0xD9):
+            raise InputError(
+                f"image {path} is truncated (JPEG end marker missing); copy it again from the camera card"
+            )
     flags = cv2.IMREAD_ANYDEPTH | (cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR)
     img = cv2.imdecode(data, flags)
     if img is None:
@@ -83,7 +93,10 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 def encode_image(img: np.ndarray, suffix: str, *, jpeg_quality: int = 95) -> bytes:
     """Encode an array to image file bytes (``.jpg``, ``.png``, ``.tif``)."""
     params = [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality] if suffix.lower() in (".jpg", ".jpeg") else []
-    ok, buf = cv2.imencode(suffix, img, params)
+    try:
+        ok, buf = cv2.imencode(suffix, img, params)
+    except cv2.error:
+        ok = False
     if not ok:
         raise InputError(f"cannot encode image as {suffix}")
     return buf.tobytes()

@@ -51,6 +51,10 @@ def cached_capture(scene: str, seed: int = 0, scale: float = 1.0, *, calibration
     root = cache_root() / f"{scene}-s{seed}-x{scale:g}-{key}"
     dest = root / "capture"
     root.mkdir(parents=True, exist_ok=True)
+    # drop renders of this scene made by older renderer versions
+    for old in cache_root().glob(f"{scene}-s{seed}-x{scale:g}-*"):
+        if old != root and (old / ".lock").exists():
+            shutil.rmtree(old, ignore_errors=True)
     with open(root / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:

@@ -82,6 +82,7 @@ class MainWindow(QMainWindow):
         self.visit = None
         self.shot: Shot | None = None
         self.recon = None
+        self.output = None
         self.result_data = None
         self.calibration = None
         self.jobs: dict[str, Job] = {}
@@ -142,7 +143,35 @@ class MainWindow(QMainWindow):
         self.preview_timer.setInterval(PREVIEW_INTERVAL_MS)
         self.preview_timer.timeout.connect(self.refresh_preview)
         self.resize(1280, 800)
+        self.prewarmed = False
         QTimer.singleShot(0, self.reopen_rig)
+        QTimer.singleShot(300, self.prewarm)
+
+    def prewarm(self) -> None:
+        """Import the heavy modules (VTK, matplotlib, the pipeline) in a worker after start-up,
+        so that neither start-up nor the first result pays for them on the GUI thread."""
+
+        def work(progress, cancel):
+            import importlib
+
+            from ui.procworker import shared
+
+            # the worker process: the pipeline and the comparisons run there
+            shared().warm(["bctscan.recon", "bctscan.assess", "bctscan.sim", "ui.processing", "ui.qa"])
+            # this process: the 3D view and the plots
+            for name in ("trimesh", "matplotlib.figure", "matplotlib.backends.backend_qtagg",
+                         "pyvista", "pyvistaqt"):
+                if cancel.is_set():
+                    break
+                importlib.import_module(name)
+            return True
+
+        def done(_):
+            self.prewarmed = True
+            if self.stack.currentIndex() == CAPTURE:
+                QTimer.singleShot(0, self.result_view.prepare)
+
+        self._run("prewarm", work, done=done, failed=lambda exc: log.warning("prewarm failed: %r", exc))
 
     # ------------------------------------------------------------------ menus / tools
     def _build_menus(self) -> None:
@@ -366,6 +395,8 @@ class MainWindow(QMainWindow):
         self.capture_page.capture_button.setFocus()
         self.preview_timer.start()
         self.refresh_preview()
+        if self.prewarmed:  # build the 3D view while the nurse positions the patient
+            QTimer.singleShot(100, self.result_view.prepare)
         self.stage_changed.emit("capture")
 
     def refresh_preview(self) -> None:
@@ -405,7 +436,7 @@ class MainWindow(QMainWindow):
         def work(progress, cancel):
             from bctscan.rig import render_slide, write_capture
 
-            from ui.qa import check_pair
+            from ui.procworker import shared
 
             progress("shoot", 0.0)
             try:
@@ -420,7 +451,7 @@ class MainWindow(QMainWindow):
                                          "app": "bctscan-gui"})
             left, right = folder.read("left"), folder.read("right")
             progress("check", 0.8)
-            qa = check_pair(left, right, shot.skew_s)
+            qa = shared().call("ui.qa:run_checks", left, right, shot.skew_s)
             return Shot(folder, left, right, qa, shot.skew_s)
 
         self._run("capture", work, done=self._captured, failed=self._capture_failed)
@@ -446,6 +477,9 @@ class MainWindow(QMainWindow):
     def retake(self) -> None:
         if "process" in self.jobs:
             self.cancel_processing()
+        if "compare" in self.jobs:
+            self.jobs["compare"].cancel()
+        self.output = None
         self.shot = None
         self.recon = None
         self.go_capture()
@@ -457,14 +491,12 @@ class MainWindow(QMainWindow):
             self.fail(RuntimeError("no calibration"), "No calibration")
             return
         shot, calib = self.shot, self.calibration
-        prev = self._previous_surface()
 
         def work(progress, cancel):
-            from ui.processing import process_shot
+            from ui.procworker import shared
 
-            return process_shot(shot.left, shot.right, calib, progress=progress, cancel=cancel,
-                                previous=prev, side_path=shot.folder.side_path,
-                                capture_dir=shot.folder.path)
+            return shared().call("ui.processing:reconstruct_shot", shot.left, shot.right, calib,
+                                 progress=progress, cancel=cancel)
 
         self.review_page.set_processing(True)
         self.stage_changed.emit("processing")
@@ -492,14 +524,48 @@ class MainWindow(QMainWindow):
         self.stage_changed.emit("failed")
 
     def _processed(self, out) -> None:
+        self.stage_changed.emit("surface-ready")
         self.review_page.stages.finish()
         self.review_page.set_processing(False)
+        self.output = out
         self.recon, self.result_data = out.recon, out.view
         self.stack.setCurrentIndex(RESULT)
         who = f"{self.patient.study_id} · {self.visit.label}" if self.patient else ""
         self.result_view.set_result(out.view, f"Result {who}")
         self.result_view.accept_button.setEnabled(True)
         self.stage_changed.emit("result")
+        self.start_comparison(out)
+        self.stage_changed.emit("comparing")
+
+    def start_comparison(self, out) -> None:
+        """Distances to the last visit / the truth and the contour error, after the surface is
+        already on screen (they take longer than the surface itself)."""
+        shot = self.shot
+        self.result_view.contour.show_data(None, "Comparing…")
+
+        def work(progress, cancel):
+            from ui.procworker import shared
+
+            prev = self._previous_surface()  # store reads: off the GUI thread too
+
+            return shared().call("ui.processing:compare", out.view.vertices, out.view.faces,
+                                 progress=progress, cancel=cancel, previous=prev,
+                                 side_path=shot.folder.side_path, capture_dir=shot.folder.path)
+
+        def done(cmp):
+            if self.output is not out:
+                return
+            self.stage_changed.emit("comparison-ready")
+            out.metrics.update(cmp.metrics)
+            self.result_view.add_comparison(cmp.maps, cmp.contour, cmp.note, cmp.summary)
+            self.stage_changed.emit("compared")
+
+        def failed(exc):
+            log.error("comparison failed: %r", exc)
+            self.result_view.contour.show_data(None, "The comparison could not be computed (details in the log).")
+            self.stage_changed.emit("compared")
+
+        self._run("compare", work, done=done, failed=failed)
 
     def _previous_surface(self):
         """(vertices, faces, label) of this patient's latest earlier accepted surface, or None."""
@@ -518,8 +584,11 @@ class MainWindow(QMainWindow):
         study, patient, visit, shot, recon = self.study(), self.patient, self.visit, self.shot, self.recon
         calib_path = self.settings.calibration
 
+        metrics = dict(self.output.metrics) if self.output is not None else None
+
         def work(progress, cancel):
-            return study.save_result(patient, visit, shot.folder, shot.qa.as_dict(), recon, calib_path)
+            return study.save_result(patient, visit, shot.folder, shot.qa.as_dict(), recon, calib_path,
+                                     metrics=metrics)
 
         self._run("accept", work, done=self._accepted, failed=self._accept_failed)
 
@@ -542,6 +611,9 @@ class MainWindow(QMainWindow):
         self.status_timer.stop()
         self.preview_timer.stop()
         cancel_all()
+        from ui.procworker import stop_shared
+
+        stop_shared()
         self.projector.window.close()
         self.result_view.mesh_view.close_view()
         self._close_study()

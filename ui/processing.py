@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ui.result import ColourMap, ContourData, ResultData, depth_map
+from ui.model import ColourMap, ContourData, ResultData, depth_map
 
 log = logging.getLogger("ui.processing")
 
@@ -26,21 +26,12 @@ class ProcessOutput:
     metrics: dict
 
 
-def signed_distance(points: np.ndarray, ref_vertices: np.ndarray, ref_faces: np.ndarray) -> np.ndarray:
-    """Distance (mm) from each point to a reference surface, positive towards the cameras.
+def signed_distance(vertices, faces, ref_vertices, ref_faces):
+    """:func:`bctscan.assess.mesh_distance`: signed mm from each vertex to the reference
+    (> 0 in front of it, towards the cameras)."""
+    from bctscan.assess import mesh_distance
 
-    Positive: the surface now lies in front of the reference (fuller); negative: behind it
-    (retraction, a defect).
-    """
-    from bctscan.assess import MeshQuery
-
-    q = MeshQuery(ref_vertices, ref_faces, what="reference surface")
-    cp = q.closest(np.asarray(points, np.float64))
-    tri = np.asarray(ref_vertices, np.float64)[np.asarray(ref_faces)[cp.face]]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n *= np.where(n[:, 2] > 0, -1.0, 1.0)[:, None]  # normals face the cameras (-z)
-    side = np.einsum("ij,ij->i", np.asarray(points) - cp.point, n)
-    return np.where(side >= 0, 1.0, -1.0) * cp.distance
+    return mesh_distance(vertices, faces, ref_vertices, ref_faces)
 
 
 def _truth(capture_dir):
@@ -53,46 +44,54 @@ def _truth(capture_dir):
 
 def contour_from(err, label: str) -> ContourData:
     return ContourData(np.asarray(err.height_mm), np.asarray(err.error_mm), label,
-                       f"Contour error vs {err.source}: max {err.max_roi:.2f} mm, "
-                       f"mean {err.mean_roi:.2f} mm in the breast region ({err.n_rows} rows).")
+                       f"Contour error vs the {err.source}: in the breast region max "
+                       f"{err.max_roi:.2f} mm, mean {err.mean_roi:.2f} mm; all {err.n_rows} rows: "
+                       f"rms {err.rms:.2f} mm.", err.roi_range_mm)
 
 
-def process_shot(left, right, calibration, *, progress=None, cancel=None, params=None,
-                 previous=None, reference=None, side_path=None, side_camera=None,
-                 capture_dir=None) -> ProcessOutput:
-    """Reconstruct a pair and prepare everything the result view shows.
+@dataclass
+class Comparison:
+    """What the comparison step adds to a result: colour maps, contour error, numbers."""
 
-    Parameters
-    ----------
-    left, right : ndarray
-        As read by :func:`bctscan.io.read_image`.
-    calibration : StereoCalibration
-    progress, cancel
-        Passed to :func:`bctscan.recon.reconstruct`; ``cancel`` is checked again between the
-        extra steps here.
-    previous : (vertices, faces, label), optional
-        An earlier visit's surface: adds a "change since" colour map.
-    reference : (vertices, faces, label), optional
-        A reference mesh (another scanner, the mannequin's CAD): colour map + contour error.
-    side_path, side_camera : optional
-        The side photograph and its :class:`bctscan.assess.SideCamera`, for the contour error.
-    capture_dir : path, optional
-        A virtual capture with ``truth/``: the true surface becomes the reference.
-    """
-    from bctscan.errors import Cancelled
+    maps: list
+    contour: ContourData | None
+    note: str
+    metrics: dict
+    summary: str = ""
+
+
+def reconstruct_shot(left, right, calibration, *, progress=None, cancel=None, params=None) -> ProcessOutput:
+    """The surface only (seconds): what the nurse needs to judge the scan."""
     from bctscan.recon import reconstruct
-
-    def check_cancel():
-        if cancel is not None and cancel.is_set():
-            raise Cancelled("processing cancelled")
 
     t0 = time.perf_counter()
     recon = reconstruct(left, right, calibration, params=params, progress=progress, cancel=cancel)
     v, f = np.asarray(recon.vertices), np.asarray(recon.faces)
     metrics: dict = {"points": int(len(v)), "triangles": int(len(f)),
                      "seconds": round(time.perf_counter() - t0, 3)}
-    maps = [depth_map(v)]
-    contour, note = None, ""
+    summary = (f"{metrics['points']:,} points, {metrics['triangles']:,} triangles, "
+               f"computed in {metrics['seconds']:.1f} s.")
+    warnings = list((getattr(recon, "qa", {}) or {}).get("warnings", []) or [])
+    if warnings:
+        summary += " Note: " + "; ".join(str(w) for w in warnings[:3])
+    return ProcessOutput(recon, ResultData(v, f, [depth_map(v)], None,
+                                           "Comparing…", summary), metrics)
+
+
+def compare(vertices, faces, *, progress=None, cancel=None, previous=None, reference=None,
+            side_path=None, side_camera=None, capture_dir=None) -> Comparison:
+    """Distances to the previous visit / a reference / the virtual rig's truth, and the
+    side-view contour error, all from :mod:`bctscan.assess`. See :func:`process_shot`."""
+    from bctscan.errors import Cancelled
+
+    def check_cancel():
+        if cancel is not None and cancel.is_set():
+            raise Cancelled("comparison cancelled")
+
+    v, f = np.asarray(vertices), np.asarray(faces)
+    maps: list = []
+    metrics: dict = {}
+    contour, note, summary = None, "", ""
     truth = None
     try:
         truth = _truth(capture_dir)
@@ -102,25 +101,39 @@ def process_shot(left, right, calibration, *, progress=None, cancel=None, params
         check_cancel()
         if progress:
             progress("compare", 0.0)
+        from bctscan.assess import surface_change
+
         pv, pf, label = previous
-        d = signed_distance(v, pv, pf)
-        maps.insert(0, ColourMap(f"Change since {label}", d, "mm", "RdBu_r", symmetric=True))
-        metrics["change_median_mm"] = float(np.median(np.abs(d)))
+        change, _icp = surface_change(v, f, pv, pf)  # the patient moves between visits: ICP first
+        maps.append(ColourMap(f"Change since {label}", change.signed, "mm", "RdBu_r", symmetric=True))
+        metrics["change"] = change.as_dict()
+        summary += f" Change since {label}: mean {change.mean:.1f} mm, 95% {change.p95:.1f} mm."
     if reference is not None:
         check_cancel()
+        if progress:
+            progress("assess", 0.0)
         rv, rf, label = reference
-        d = signed_distance(v, rv, rf)
-        maps.insert(0, ColourMap(f"Distance to {label}", d, "mm", "RdBu_r", symmetric=True))
+        d = signed_distance(v, f, rv, rf)
+        maps.append(ColourMap(f"Distance to {label}", d.signed, "mm", "RdBu_r", symmetric=True))
+        metrics["reference"] = d.as_dict()
+        summary += f" Distance to {label}: mean {d.mean:.2f} mm, 95% {d.p95:.2f} mm, max {d.max:.2f} mm."
     if truth is not None:
         check_cancel()
         if progress:
             progress("assess", 0.0)
-        from bctscan.assess import contour_error, surface_accuracy
+        from bctscan.assess import MeshQuery, contour_error, surface_accuracy
 
-        d = signed_distance(v, truth.vertices, truth.faces)
-        maps.insert(0, ColourMap("Error vs the true surface", d, "mm", "RdBu_r", symmetric=True))
-        acc = surface_accuracy(v, truth)
+        q = MeshQuery(truth.vertices, truth.faces, what="true surface")
+        check_cancel()
+        acc = surface_accuracy(v, truth, query=q)
         metrics["accuracy"] = acc.as_dict()
+        if acc.errors is not None and len(acc.errors) == len(v):
+            maps.insert(0, ColourMap("Error vs the true surface", np.asarray(acc.errors, float), "mm", "magma"))
+        a = {k: (float("nan") if x is None else x) for k, x in metrics["accuracy"].items()}
+        summary += (f" Against the true surface: mean {a.get('mean', float('nan')):.2f} mm, "
+                    f"95% {a.get('p95', float('nan')):.2f} mm, "
+                    f"coverage {a.get('coverage', float('nan')):.0%}.")
+        check_cancel()
         try:
             err = contour_error(v, f, truth, reference=truth)
             contour = contour_from(err, "Side-view contour error vs the true surface")
@@ -128,8 +141,6 @@ def process_shot(left, right, calibration, *, progress=None, cancel=None, params
         except Exception as exc:
             log.exception("contour error failed")
             note = f"Contour error not available: {exc}"
-        if progress:
-            progress("assess", 1.0)
     elif side_camera is not None and (reference is not None or side_path is not None):
         check_cancel()
         from bctscan.assess import contour_error
@@ -147,12 +158,124 @@ def process_shot(left, right, calibration, *, progress=None, cancel=None, params
             log.exception("contour error failed")
             note = f"Contour error not available: {exc}"
     else:
-        note = ("No side-camera calibration or reference for this scan, so no contour error."
+        note = ("The side camera is not calibrated, so no contour error for this scan."
                 if side_path else "No side view or reference for this scan, so no contour error.")
-    summary = (f"{metrics['points']:,} points, {metrics['triangles']:,} triangles, "
-               f"computed in {metrics['seconds']:.1f} s.")
-    if "accuracy" in metrics:
-        a = {k: (float("nan") if x is None else x) for k, x in metrics["accuracy"].items()}
-        summary += (f" Against the true surface: mean {a.get('mean', float('nan')):.2f} mm, "
-                    f"95% {a.get('p95', float('nan')):.2f} mm, coverage {a.get('coverage', float('nan')):.0%}.")
-    return ProcessOutput(recon, ResultData(v, f, maps, contour, note, summary), metrics)
+    if progress:
+        progress("assess", 1.0)
+    return Comparison(maps, contour, note, metrics, summary)
+
+
+def process_shot(left, right, calibration, *, progress=None, cancel=None, params=None,
+                 previous=None, reference=None, side_path=None, side_camera=None,
+                 capture_dir=None) -> ProcessOutput:
+    """Reconstruct a pair and prepare everything the result view shows (offline screens).
+
+    Parameters
+    ----------
+    left, right : ndarray
+        As read by :func:`bctscan.io.read_image`.
+    calibration : StereoCalibration
+    progress, cancel
+        Passed to :func:`bctscan.recon.reconstruct`; ``cancel`` is checked again between the
+        comparison steps.
+    previous : (vertices, faces, label), optional
+        An earlier visit's surface: adds a "change since" colour map (after rigid ICP).
+    reference : (vertices, faces, label), optional
+        A reference mesh (another scanner, the mannequin's CAD): colour map + contour error.
+    side_path, side_camera : optional
+        The side photograph and its :class:`bctscan.assess.SideCamera`, for the contour error.
+    capture_dir : path, optional
+        A virtual capture with ``truth/``: the true surface becomes the reference.
+    """
+    out = reconstruct_shot(left, right, calibration, progress=progress, cancel=cancel, params=params)
+    cmp = compare(out.view.vertices, out.view.faces, progress=progress, cancel=cancel, previous=previous,
+                  reference=reference, side_path=side_path, side_camera=side_camera, capture_dir=capture_dir)
+    apply_comparison(out, cmp)
+    return out
+
+
+def apply_comparison(out: ProcessOutput, cmp: Comparison) -> None:
+    out.view.maps = cmp.maps + out.view.maps
+    out.view.contour, out.view.contour_note = cmp.contour, cmp.note
+    out.view.summary += cmp.summary
+    out.metrics.update(cmp.metrics)
+
+
+# -- offline targets (run in the worker process) ---------------------------------------------
+def reprocess_files(left_path, right_path, calib_path, params_path=None, *, progress=None, cancel=None):
+    """Reprocess an image pair from disk (the Reprocess screen)."""
+    from pathlib import Path
+
+    from bctscan.calib import StereoCalibration
+    from bctscan.errors import InputError
+    from bctscan.io import read_image
+
+    params = None
+    if params_path:
+        from bctscan.recon import ReconstructionParams
+
+        params = ReconstructionParams.load(params_path)
+    cal = StereoCalibration.load(calib_path)
+    left, right = read_image(left_path), read_image(right_path)
+    if left.shape != right.shape:
+        raise InputError(f"left and right images differ in size: {left.shape[1]}x{left.shape[0]} "
+                         f"vs {right.shape[1]}x{right.shape[0]}")
+    cal.check_image_size(left.shape[1], left.shape[0])
+    folder = Path(left_path).parent
+    capture_dir = folder if (folder / "capture.json").is_file() else None
+    side = next((p for p in sorted(folder.glob("side.*"))), None) if capture_dir else None
+    return process_shot(left, right, cal, progress=progress, cancel=cancel, params=params,
+                        side_path=side, capture_dir=capture_dir)
+
+
+def calibrate_from_capture(capture_dir, *, progress=None, cancel=None):
+    """Calibrate from the chessboard views a (virtual) capture folder carries in ``calib/``."""
+    import json
+    from pathlib import Path
+
+    from bctscan.calib import calibrate_stereo, pair_paths
+    from bctscan.errors import CalibrationError
+
+    calib = Path(capture_dir) / "calib"
+    if not (calib / "board.json").is_file():
+        raise CalibrationError(f"{capture_dir} has no calib/ chessboard views with a board.json; "
+                               "choose a calibration file instead")
+    board = json.loads((calib / "board.json").read_text())
+    pairs = pair_paths(sorted(calib.glob("left_*")), sorted(calib.glob("right_*")))
+    return calibrate_stereo([p[0] for p in pairs], [p[1] for p in pairs], int(board["cols"]),
+                            int(board["rows"]), float(board["square_mm"]), progress=progress)
+
+
+def load_reference(path):
+    from pathlib import Path
+
+    import trimesh
+
+    m = trimesh.load(path, process=False, force="mesh")
+    return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64), Path(path).name
+
+
+def validate_capture(capture_dir, calib_path=None, reference_path=None, icp=False, *,
+                     progress=None, cancel=None) -> ProcessOutput:
+    """The mannequin validation: reconstruct a capture and compare it with a reference
+    (a mesh file, else the virtual capture's truth); ``calib_path`` None = calibrate from the
+    capture's own chessboard views."""
+    from bctscan.calib import StereoCalibration
+    from bctscan.rig import CaptureFolder
+
+    cf = CaptureFolder(capture_dir)
+    cal = calibrate_from_capture(capture_dir, progress=progress) if not calib_path else \
+        StereoCalibration.load(calib_path)
+    left, right = cf.read("left"), cf.read("right")
+    reference = load_reference(reference_path) if reference_path else None
+    if reference is not None and icp:
+        from bctscan.assess import align_icp
+
+        first = reconstruct_shot(left, right, cal, progress=progress, cancel=cancel)
+        fit = align_icp(reference[0], first.recon.vertices, first.recon.faces)
+        reference = (fit.apply(reference[0]), reference[1], reference[2] + " (ICP-aligned)")
+        log.info("reference aligned by ICP: rms %.3f mm", fit.rms)
+    out = process_shot(left, right, cal, progress=progress, cancel=cancel, reference=reference,
+                       side_path=cf.side_path, capture_dir=capture_dir if reference is None else None)
+    out.metrics["calibration_rms_px"] = float(cal.rms_px)
+    return out

@@ -128,6 +128,11 @@ def landmark_ratio(img8: np.ndarray, period: float, mask: np.ndarray) -> float:
     return float(np.median(ratios)) if ratios else 0.0
 
 
+def _which(sides: list[str], noun: str = "picture") -> str:
+    """['left'] -> 'left picture'; ['left', 'right'] -> 'both pictures'."""
+    return f"both {noun}s" if len(sides) > 1 else f"{sides[0]} {noun}"
+
+
 def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None) -> QAResult:
     """Run every check on a stereo pair (arrays as read by :func:`bctscan.io.read_image`)."""
     from bctscan.constants import MAX_SATURATED_FRACTION, MAX_TRIGGER_SKEW_S
@@ -164,11 +169,11 @@ def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None)
     too_bright = [s for s in sat if sat[s] > MAX_SATURATED_FRACTION]
     too_dark = [s for s in dark if dark[s] < MIN_BRIGHT_LEVEL]
     if too_bright:
-        res.checks.append(Check("exposure", False, f"Too bright ({' and '.join(too_bright)} image "
-                                f"{max(sat.values()):.0%} white).",
+        res.checks.append(Check("exposure", False, f"Too bright ({_which(too_bright)}: "
+                                f"{max(sat.values()):.0%} of it white).",
                                 "Lower the room light or close the camera aperture one stop, then retake."))
     elif too_dark:
-        res.checks.append(Check("exposure", False, f"Too dark ({' and '.join(too_dark)} image).",
+        res.checks.append(Check("exposure", False, f"Too dark ({_which(too_dark)}).",
                                 "Dim the room light less, or check the projector is on, then retake."))
     else:
         res.checks.append(Check("exposure", True, "Exposure is good."))
@@ -176,12 +181,12 @@ def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None)
     no_stripes = [s for s in found if found[s] < MIN_STRIPE_PEAK_RATIO]
     res.checks.append(Check("stripes", not no_stripes,
                             "Stripes found in both pictures." if not no_stripes else
-                            f"No clear stripes in the {' and '.join(no_stripes)} picture.",
+                            f"No clear stripes in the {_which(no_stripes)}.",
                             "Check the projector shows the stripes on the patient, then retake."))
-    no_mark = [s for s in marks if not (marks[s] >= 2.0)]
+    no_mark = [s for s in marks if not (2.0 <= marks[s] <= 4.5)]  # the bounds find_landmark uses
     res.checks.append(Check("landmark", not no_mark,
                             "Wide reference stripe found in both pictures." if not no_mark else
-                            f"The wide reference stripe is not visible in the {' and '.join(no_mark)} picture.",
+                            f"The wide reference stripe is not visible in the {_which(no_mark)}.",
                             "Ask the patient to stand in the middle, facing the cameras, then retake."))
     if skew_s is not None:
         ok = skew_s <= MAX_TRIGGER_SKEW_S
@@ -197,8 +202,15 @@ def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None)
         res.checks.append(Check("framing", False, "The torso is too small or missing in the picture.",
                                 "Ask the patient to stand on the floor mark, then retake."))
     elif cut:
-        res.checks.append(Check("framing", False, f"The torso runs off the side of the {' and '.join(cut)} picture.",
+        res.checks.append(Check("framing", False, f"The torso runs off the side of the {_which(cut)}.",
                                 "Ask the patient to step to the middle of the floor mark, then retake."))
     else:
         res.checks.append(Check("framing", True, "The torso is inside the frame."))
     return res
+
+
+def run_checks(left, right, skew_s=None, *, progress=None, cancel=None) -> QAResult:
+    """:func:`check_pair` as a worker-process target."""
+    if progress:
+        progress("check", 0.0)
+    return check_pair(left, right, skew_s)

@@ -52,37 +52,19 @@ class ReprocessDialog(OfflineWindow):
         self.right.setText(str(cf.right_path))
 
     def work(self):
-        from bctscan.errors import InputError
-
         if self.capture.text() and not self.left.text():
             self.fill_from_capture()
         left, right, calib = self.left.text(), self.right.text(), self.calib.text()
         if not (left and right and calib):
             self.message.setText("Choose the left and right images and a calibration.")
             return None
-        params_path = self.params.text()
-        capture_dir = Path(left).parent if (Path(left).parent / "capture.json").is_file() else None
-        side = (capture_dir / "side.jpg") if capture_dir and (capture_dir / "side.jpg").is_file() else None
+        params_path = self.params.text() or None
 
         def fn(progress, cancel):
-            from bctscan.calib import StereoCalibration
-            from bctscan.io import read_image
+            from ui.procworker import shared
 
-            from ui.processing import process_shot
-
-            params = None
-            if params_path:
-                from bctscan.recon import ReconstructionParams
-
-                params = ReconstructionParams.load(params_path)
-            cal = StereoCalibration.load(calib)
-            l_img, r_img = read_image(left), read_image(right)
-            if l_img.shape != r_img.shape:
-                raise InputError(f"left and right images differ in size: {l_img.shape[1]}x{l_img.shape[0]} "
-                                 f"vs {r_img.shape[1]}x{r_img.shape[0]}")
-            cal.check_image_size(l_img.shape[1], l_img.shape[0])
-            return process_shot(l_img, r_img, cal, progress=progress, cancel=cancel, params=params,
-                                side_path=side, capture_dir=capture_dir)
+            return shared().call("ui.processing:reprocess_files", left, right, calib, params_path,
+                                 progress=progress, cancel=cancel)
 
         return fn
 

@@ -7,49 +7,13 @@ hosted by ``QT_QPA_PLATFORM=offscreen``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
     QComboBox, QHBoxLayout, QLabel, QPushButton, QSplitter, QVBoxLayout, QWidget,
 )
 
-
-@dataclass
-class ColourMap:
-    """Per-vertex scalars to paint the mesh with."""
-
-    name: str
-    values: np.ndarray  # (V,) float, mm
-    unit: str = "mm"
-    cmap: str = "viridis"
-    symmetric: bool = False
-
-
-@dataclass
-class ContourData:
-    """Contour error along the torso height (from :func:`bctscan.assess.contour_error`)."""
-
-    height_mm: np.ndarray
-    error_mm: np.ndarray
-    label: str = "contour error"
-    summary: str = ""
-
-
-@dataclass
-class ResultData:
-    vertices: np.ndarray
-    faces: np.ndarray
-    maps: list[ColourMap] = field(default_factory=list)
-    contour: ContourData | None = None
-    contour_note: str = ""
-    summary: str = ""
-
-
-def depth_map(vertices: np.ndarray) -> ColourMap:
-    z = np.asarray(vertices)[:, 2]
-    return ColourMap("Depth from the cameras", z - float(np.median(z)), "mm", "viridis")
+from ui.model import ColourMap, ContourData, ResultData, depth_map  # noqa: F401 (re-exported)
 
 
 class MeshView(QWidget):
@@ -76,16 +40,26 @@ class MeshView(QWidget):
             self._layout.addWidget(self.plotter.interactor)
         return self.plotter
 
+    def prepare(self) -> None:
+        """Create the VTK widget now (about a second in software GL), while nothing else runs."""
+        self._ensure_plotter()
+
     def show_mesh(self, vertices: np.ndarray, faces: np.ndarray, cmap: ColourMap | None) -> None:
         import pyvista as pv
 
         pl = self._ensure_plotter()
-        v = np.asarray(vertices, dtype=np.float64)
-        f = np.asarray(faces, dtype=np.int64)
-        cells = np.hstack([np.full((len(f), 1), 3, np.int64), f]).ravel()
-        mesh = pv.PolyData(v, cells)
-        pl.clear()
-        kw = dict(smooth_shading=True, show_scalar_bar=True)
+        key = (id(vertices), len(vertices), id(faces))
+        if self.mesh is not None and getattr(self, "_key", None) == key:
+            mesh = self.mesh  # same surface, other colours: keep the geometry (and the view)
+        else:
+            v = np.asarray(vertices, dtype=np.float64)
+            f = np.asarray(faces, dtype=np.int64)
+            cells = np.hstack([np.full((len(f), 1), 3, np.int64), f]).ravel()
+            mesh = pv.PolyData(v, cells)
+            self._key, self._new_geometry = key, True
+        pl.clear_actors()
+        pl.scalar_bars.clear()
+        kw = dict(smooth_shading=True, show_scalar_bar=True, render=False)
         if cmap is not None:
             mesh.point_data[cmap.name] = np.asarray(cmap.values, dtype=np.float64)
             vals = mesh.point_data[cmap.name]
@@ -97,14 +71,16 @@ class MeshView(QWidget):
                     lo, hi = -m, m
                 kw["clim"] = (float(lo), float(hi) if hi > lo else float(lo) + 1.0)
             pl.add_mesh(mesh, scalars=cmap.name, cmap=cmap.cmap, nan_color="#808080",
-                        scalar_bar_args={"title": f"{cmap.name} ({cmap.unit})", "color": "white",
+                        scalar_bar_args={"title": cmap.unit, "color": "white",
                                          "vertical": True, "position_x": 0.85, "position_y": 0.1},
                         **kw)
         else:
             pl.add_mesh(mesh, color="#d9b8a0", **kw)
         self.mesh = mesh
-        self.reset_camera()
-        pl.render()
+        if getattr(self, "_new_geometry", False):
+            self.reset_camera()
+            self._new_geometry = False
+        pl.render()  # one frame per change
 
     def reset_camera(self) -> None:
         """Look at the torso as the left camera does (OpenCV: y down, z forward)."""
@@ -113,6 +89,7 @@ class MeshView(QWidget):
         c = np.asarray(self.mesh.center)
         size = float(np.linalg.norm(np.ptp(np.asarray(self.mesh.points), axis=0)))
         self.plotter.camera_position = [tuple(c - np.array([0, 0, 1.6 * size])), tuple(c), (0, -1, 0)]
+        self.plotter.reset_camera(render=False)
 
     def close_view(self) -> None:
         if self.plotter is not None:
@@ -129,11 +106,21 @@ class ContourPlot(QWidget):
         self._layout = QVBoxLayout(self)
         self._layout.setContentsMargins(0, 0, 0, 0)
         self.canvas = None
+        self.setMinimumWidth(340)
         self.note = QLabel("")
         self.note.setWordWrap(True)
         self.note.setAlignment(Qt.AlignmentFlag.AlignCenter)
         self.note.setObjectName("contourNote")
         self._layout.addWidget(self.note)
+
+    def prepare(self) -> None:
+        from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
+        from matplotlib.figure import Figure
+
+        if self.canvas is None:
+            self.canvas = FigureCanvasQTAgg(Figure(figsize=(4, 5), layout="constrained"))
+            self._layout.insertWidget(0, self.canvas, 1)
+            self.canvas.hide()
 
     def show_data(self, data: ContourData | None, note: str = "") -> None:
         if data is None:
@@ -151,13 +138,16 @@ class ContourPlot(QWidget):
         fig = self.canvas.figure
         fig.clear()
         ax = fig.add_subplot()
-        ax.plot(data.error_mm, data.height_mm, lw=1.5, color="#2f7ed8")
-        ax.axvline(0, color="0.5", lw=0.8)
-        ax.set_xlabel("contour error (mm)")
-        ax.set_ylabel("height along the torso (mm)")
-        ax.set_title(data.label, fontsize=10)
-        ax.invert_yaxis()  # top of the torso at the top (y points down in the camera frame)
+        if data.roi_range_mm is not None:
+            ax.axhspan(*data.roi_range_mm, color="#f2c14e", alpha=0.25, lw=0, label="breast region")
+        ax.plot(data.error_mm, data.height_mm, lw=1.2, color="#2f7ed8", label="error")
+        ax.axvline(0, color="0.4", lw=0.8)
+        ax.set_xlabel("contour error (mm)\n> 0: scan in front of the reference")
+        ax.set_ylabel("height (mm, up)")
+        ax.set_title(data.label, fontsize=10, wrap=True)
         ax.grid(alpha=0.3)
+        if data.roi_range_mm is not None:
+            ax.legend(loc="lower right", fontsize=8)
         self.canvas.show()
         self.canvas.draw_idle()
         self.note.setText(data.summary)
@@ -197,6 +187,9 @@ class ResultView(QWidget):
         split.addWidget(self.contour)
         split.setStretchFactor(0, 3)
         split.setStretchFactor(1, 2)
+        split.setSizes([700, 420])
+        split.setChildrenCollapsible(False)
+        self.splitter = split
         outer.addWidget(split, 1)
         self.summary = QLabel("")
         self.summary.setObjectName("resultSummary")
@@ -217,6 +210,11 @@ class ResultView(QWidget):
             b.addWidget(self.accept_button, 2)
             outer.addLayout(b)
 
+    def prepare(self) -> None:
+        """Build the 3D and plot widgets ahead of the first result (call when idle)."""
+        self.mesh_view.prepare()
+        self.contour.prepare()
+
     def set_result(self, data: ResultData, title: str = "Result") -> None:
         self.data = data
         self.title.setText(title)
@@ -231,6 +229,23 @@ class ResultView(QWidget):
         self.summary.setText(data.summary)
         self.contour.show_data(data.contour, data.contour_note)
         self._redraw()
+
+    def add_comparison(self, maps, contour, note: str, summary: str) -> None:
+        """Add the comparison's colour maps (shown first) and contour plot to the result."""
+        if self.data is None:
+            return
+        self.data.maps = list(maps) + self.data.maps
+        self.data.contour, self.data.contour_note = contour, note
+        self.data.summary += summary
+        self.map_combo.blockSignals(True)
+        for i, m in enumerate(maps):
+            self.map_combo.insertItem(i, m.name)
+        self.map_combo.setCurrentIndex(0)
+        self.map_combo.blockSignals(False)
+        self.summary.setText(self.data.summary)
+        self.contour.show_data(contour, note)
+        if maps:
+            self._redraw()
 
     def _redraw(self) -> None:
         if self.data is None:

@@ -51,7 +51,13 @@ def mesh_from_ply(data: bytes) -> tuple[np.ndarray, np.ndarray]:
 
 
 def recon_ply_bytes(recon) -> bytes:
-    """The PLY bytes of a reconstruction (written by its own ``save_ply``)."""
+    """The PLY bytes of a reconstruction (:func:`bctscan.recon.ply_bytes`)."""
+    try:
+        from bctscan.recon import ply_bytes
+
+        return ply_bytes(recon.vertices, recon.faces)
+    except ImportError:
+        pass
     with tempfile.TemporaryDirectory(prefix="bctscan-ply-") as d:
         p = Path(d) / "mesh.ply"
         recon.save_ply(p)
@@ -64,6 +70,21 @@ def _params_dict(params) -> dict:
     if hasattr(params, "model_dump"):
         return params.model_dump(mode="json")
     return dict(params)
+
+
+def _json_safe(d):
+    """Metrics as plain JSON values (NaN -> None)."""
+    import math
+
+    if isinstance(d, dict):
+        return {str(k): _json_safe(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_json_safe(v) for v in d]
+    if isinstance(d, float) and not math.isfinite(d):
+        return None
+    if isinstance(d, (np.floating, np.integer)):
+        return _json_safe(d.item())
+    return d
 
 
 class StudyAdapter:
@@ -147,7 +168,7 @@ class StudyAdapter:
         cap = self.study.add_capture(record, folder=Path(capture_folder.path), qa=qa, calibration=cal)
         rec = self.study.add_reconstruction(
             cap, recon_ply_bytes(recon), params=_params_dict(getattr(recon, "params", None)),
-            metrics=metrics or {"points": int(len(recon.vertices)), "triangles": int(len(recon.faces))},
+            metrics=_json_safe(metrics or {"points": int(len(recon.vertices)), "triangles": int(len(recon.faces))}),
             timings=dict(getattr(recon, "timings", {}) or {}), qa=dict(getattr(recon, "qa", {}) or {}),
             calibration=cal)
         log.info("saved capture %s and reconstruction %s", cap.id, rec.id)

@@ -25,30 +25,6 @@ log = logging.getLogger("ui.validation")
 MESHES = "Meshes (*.ply *.stl *.obj)"
 
 
-def load_reference(path: str):
-    import numpy as np
-    import trimesh
-
-    m = trimesh.load(path, process=False, force="mesh")
-    return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64), Path(path).name
-
-
-def calibrate_from_capture(capture_dir: Path, progress=None):
-    """Calibrate from the chessboard views a (virtual) capture folder carries in ``calib/``."""
-    from bctscan.calib import calibrate_stereo
-
-    from ui.calib_wizard import find_pairs
-
-    pairs, board = find_pairs(capture_dir)
-    if not pairs or not board:
-        from bctscan.errors import CalibrationError
-
-        raise CalibrationError(f"{capture_dir} has no calib/ chessboard views with a board.json; "
-                               "choose a calibration file instead")
-    return calibrate_stereo([p[0] for p in pairs], [p[1] for p in pairs], int(board["cols"]),
-                            int(board["rows"]), float(board["square_mm"]), progress=progress)
-
-
 class ValidationWindow(OfflineWindow):
     def __init__(self, settings: Settings, parent: QWidget | None = None) -> None:
         super().__init__("Mannequin validation", parent)
@@ -128,22 +104,11 @@ class ValidationWindow(OfflineWindow):
             return None
 
         def fn(progress, cancel):
-            from bctscan.calib import StereoCalibration
-            from bctscan.rig import CaptureFolder
+            from ui.procworker import shared
 
-            from ui.processing import process_shot
-
-            cf = CaptureFolder(capture_dir)
-            cal = calibrate_from_capture(capture_dir, progress) if own else StereoCalibration.load(calib_path)
-            left, right = cf.read("left"), cf.read("right")
-            reference = None
-            if ref_path:
-                reference = load_reference(ref_path)
-            out = process_shot(left, right, cal, progress=progress, cancel=cancel,
-                               reference=reference, side_path=cf.side_path, capture_dir=capture_dir)
-            if reference is not None and icp:
-                log.info("ICP alignment requested; using the reference as given if unavailable")
-            return out
+            return shared().call("ui.processing:validate_capture", str(capture_dir),
+                                 None if own else calib_path, ref_path or None, icp,
+                                 progress=progress, cancel=cancel)
 
         return fn
 

@@ -57,11 +57,12 @@ def check_points(points, what: str = "points") -> np.ndarray:
     return p
 
 
-def _region_vw(d1, d2, aa, ab_ac, cc):
+def _region_vw(d1, d2, aa, ab_ac, cc, apap):
     """Ericson's region test from the two dot products per pair and per-face constants.
 
-    With ap = p - a: d1 = ab.ap, d2 = ac.ap; aa = ab.ab, ab_ac = ab.ac, cc = ac.ac.
-    Returns the barycentric weights (v, w) of b and c of the closest point.
+    With ap = p - a: d1 = ab.ap, d2 = ac.ap, apap = ap.ap; aa = ab.ab, ab_ac = ab.ac,
+    cc = ac.ac. Returns the barycentric weights (v, w) of b and c of the closest point.
+    Degenerate (zero-area) triangles are treated as their three edges.
     """
     d3 = d1 - aa        # ab.(p - b)
     d4 = d2 - ab_ac     # ac.(p - b)
@@ -102,11 +103,27 @@ def _region_vw(d1, d2, aa, ab_ac, cc):
         m = (d1 <= 0) & (d2 <= 0)
         np.copyto(v, 0.0, where=m)
         np.copyto(w, 0.0, where=m)
-        # a degenerate (zero-area) triangle that fell through every region: use vertex A
-        bad = ~(np.isfinite(v) & np.isfinite(w))
-        np.copyto(v, 0.0, where=bad)
-        np.copyto(w, 0.0, where=bad)
+        # degenerate (zero-area: denom = |ab x ac|^2) triangles: the closest of their 3 edges
+        bad = ~(denom > 1e-12 * aa * cc) | ~(np.isfinite(v) & np.isfinite(w))
+        if bad.any():
+            v[bad], w[bad] = _degenerate_vw(d1[bad], d2[bad], aa[bad], ab_ac[bad], cc[bad], apap[bad])
     return v, w
+
+
+def _degenerate_vw(d1, d2, aa, ab_ac, cc, apap):
+    """(v, w) of the closest point on the three edges of (degenerate) triangles."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_ab = np.nan_to_num(np.clip(d1 / aa, 0.0, 1.0))
+        t_ac = np.nan_to_num(np.clip(d2 / cc, 0.0, 1.0))
+        bc2 = aa + cc - 2.0 * ab_ac
+        t_bc = np.nan_to_num(np.clip((d2 - d1 - ab_ac + aa) / bc2, 0.0, 1.0))
+    cand_v = np.stack([t_ab, np.zeros_like(t_ac), 1.0 - t_bc])
+    cand_w = np.stack([np.zeros_like(t_ab), t_ac, t_bc])
+    dist = (apap - 2.0 * (cand_v * d1 + cand_w * d2) + cand_v ** 2 * aa
+            + 2.0 * cand_v * cand_w * ab_ac + cand_w ** 2 * cc)
+    j = np.argmin(dist, axis=0)
+    r = np.arange(len(j))
+    return cand_v[j, r], cand_w[j, r]
 
 
 def closest_on_triangles(p, a, b, c):
@@ -126,6 +143,7 @@ def closest_on_triangles(p, a, b, c):
     v, w = _region_vw(
         np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap),
         np.einsum("ij,ij->i", ab, ab), np.einsum("ij,ij->i", ab, ac), np.einsum("ij,ij->i", ac, ac),
+        np.einsum("ij,ij->i", ap, ap),
     )
     q = a + ab * v[:, None] + ac * w[:, None]
     return q, np.stack([1.0 - v - w, v, w], axis=1)
@@ -221,9 +239,10 @@ class MeshQuery:
         d1 = np.einsum("nkj,nkj->nk", ab, ap)
         d2 = np.einsum("nkj,nkj->nk", ac, ap)
         aa, ab_ac, cc = fd[..., 9], fd[..., 10], fd[..., 11]
-        v, w = _region_vw(d1, d2, aa, ab_ac, cc)
+        apap = np.einsum("nkj,nkj->nk", ap, ap)
+        v, w = _region_vw(d1, d2, aa, ab_ac, cc, apap)
         # |ap - v ab - w ac|^2 without forming the points
-        d2sq = (np.einsum("nkj,nkj->nk", ap, ap) - 2.0 * (v * d1 + w * d2)
+        d2sq = (apap - 2.0 * (v * d1 + w * d2)
                 + v * v * aa + 2.0 * v * w * ab_ac + w * w * cc)
         fj = faces[np.arange(n), d2sq.argmin(axis=1)]
         # the winner again, in float64
@@ -231,7 +250,7 @@ class MeshQuery:
         ap64 = p - row[:, 0:3]
         d1 = np.einsum("ij,ij->i", row[:, 3:6], ap64)
         d2 = np.einsum("ij,ij->i", row[:, 6:9], ap64)
-        vj, wj = _region_vw(d1, d2, row[:, 9], row[:, 10], row[:, 11])
+        vj, wj = _region_vw(d1, d2, row[:, 9], row[:, 10], row[:, 11], np.einsum("ij,ij->i", ap64, ap64))
         q = row[:, 0:3] + row[:, 3:6] * vj[:, None] + row[:, 6:9] * wj[:, None]
         dist = np.sqrt(((p - q) ** 2).sum(axis=1))
         return dist, q, fj, np.column_stack([1.0 - vj - wj, vj, wj])
@@ -241,35 +260,35 @@ class MeshQuery:
         return self._faces_best(p, self._owner[cand])
 
     def _chunk(self, p: np.ndarray, k: int):
-        k = min(k, len(self._tree_pts))
+        n_tree = len(self._tree_pts)
+        if k >= n_tree:
+            return self._brute(p)
         dk, cand = self._tree.query(p, k=k)
         if k == 1:
             dk, cand = dk[:, None], cand[:, None]
         dist, q, face, bary = self._best_of(p, cand)
-        if k < len(self._tree_pts):
-            unsure = np.flatnonzero(dk[:, -1] - self.r_max <= dist)
-        else:
-            unsure = np.empty(0, dtype=np.int64)
+        unsure = np.flatnonzero(dk[:, -1] - self.r_max <= dist)
         if len(unsure):
-            if k < 64:
-                res = self._chunk(p[unsure], 16 if k < 16 else 64)
-            else:
-                res = self._ball(p[unsure], dist[unsure])
+            # ask again with 4x the candidates (points far from the surface need many)
+            res = self._chunk(p[unsure], 16 if k < 16 else 4 * k)
             dist[unsure], q[unsure], face[unsure], bary[unsure] = res
         return dist, q, face, bary
 
-    def _ball(self, p: np.ndarray, bound: np.ndarray):
-        """Exhaustive search of every (sub-)centroid within bound + r_max (rare)."""
-        out_d = np.empty(len(p))
-        out_q = np.empty((len(p), 3))
-        out_f = np.empty(len(p), dtype=np.int64)
-        out_b = np.empty((len(p), 3))
-        for i in range(len(p)):
-            idx = self._tree.query_ball_point(p[i], bound[i] + self.r_max + 1e-9)
-            faces = np.unique(self._owner[np.asarray(idx, dtype=np.int64)])
-            d, q, f, b = self._faces_best(p[i : i + 1], faces[None, :])
-            out_d[i], out_q[i], out_f[i], out_b[i] = d[0], q[0], f[0], b[0]
-        return out_d, out_q, out_f, out_b
+    def _brute(self, p: np.ndarray):
+        """Every face for every point (only for a few points far from a small mesh)."""
+        nf = len(self.faces)
+        best = None
+        step = max(1, 2_000_000 // max(len(p), 1))
+        for s in range(0, nf, step):
+            fidx = np.arange(s, min(s + step, nf))
+            res = self._faces_best(p, np.broadcast_to(fidx, (len(p), len(fidx))))
+            if best is None:
+                best = list(res)
+            else:
+                better = res[0] < best[0]
+                for i in range(4):
+                    best[i][better] = res[i][better]
+        return tuple(best)
 
     # -- public ---------------------------------------------------------------------------
 

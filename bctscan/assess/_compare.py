@@ -166,10 +166,10 @@ def align_icp(
     *,
     init: np.ndarray | None = None,
     max_iter: int = 50,
-    tol_mm: float = 1e-5,
+    tol_mm: float = 1e-3,
     reject_mm: float | None = None,
     trim: float = 0.9,
-    max_points: int = 50_000,
+    max_points: int = 20_000,
     query: MeshQuery | None = None,
 ) -> IcpResult:
     """Rigid ICP of ``moving`` points onto a fixed surface (e.g. a previous visit, a moved patient).

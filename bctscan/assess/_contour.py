@@ -101,9 +101,12 @@ class ContourError:
     """Contour error along the torso height (see module notes for signs and frames).
 
     Arrays, one entry per compared side-image row: ``rows``, ``height_mm``, ``error_mm``
-    (signed), ``recon_u`` / ``reference_u`` (px), ``mm_per_px``, ``in_roi``. Summaries over the
-    ROI rows (all rows when no ROI is known) of ``|error_mm|``: ``max_roi``, ``mean_roi``;
-    over all rows: ``max``, ``mean``, ``rms``.
+    (signed), ``recon_u`` / ``reference_u`` (px), ``mm_per_px``, ``in_roi``, ``valid``.
+    Rows where the silhouette runs nearly horizontally (slope above ``max_slope`` px per row,
+    e.g. under a ptotic breast) are ``valid == False``: a per-row horizontal distance is
+    meaningless there; they are plotted but left out of the summaries (``n_excluded``).
+    Summaries of ``|error_mm|`` over the valid ROI rows (all valid rows when no ROI is
+    known): ``max_roi``, ``mean_roi``; over all valid rows: ``max``, ``mean``, ``rms``.
     """
 
     source: str
@@ -114,8 +117,10 @@ class ContourError:
     reference_u: np.ndarray = field(repr=False)
     mm_per_px: np.ndarray = field(repr=False)
     in_roi: np.ndarray = field(repr=False)
+    valid: np.ndarray = field(repr=False)
     roi_range_mm: tuple[float, float] | None
     n_rows: int
+    n_excluded: int
     max: float
     mean: float
     rms: float
@@ -129,7 +134,8 @@ class ContourError:
             return None if x is None or not np.isfinite(x) else float(x)
 
         d = {
-            "source": self.source, "n_rows": self.n_rows, "max": f(self.max), "mean": f(self.mean),
+            "source": self.source, "n_rows": self.n_rows, "n_excluded": self.n_excluded,
+            "max": f(self.max), "mean": f(self.mean),
             "rms": f(self.rms), "max_roi": f(self.max_roi), "mean_roi": f(self.mean_roi),
             "height_at_max_roi": f(self.height_at_max_roi),
             "roi_range_mm": None if self.roi_range_mm is None else [float(x) for x in self.roi_range_mm],
@@ -138,6 +144,7 @@ class ContourError:
             d["height_mm"] = self.height_mm.tolist()
             d["error_mm"] = self.error_mm.tolist()
             d["in_roi"] = self.in_roi.tolist()
+            d["valid"] = self.valid.tolist()
         return d
 
     def format(self) -> str:
@@ -165,10 +172,10 @@ def anterior_sign(camera: SideCamera, vertices: np.ndarray) -> int:
         raise InputError("the torso is behind the side camera; check side_R / side_T")
     du = uv[1] - uv[0]
     dv = uv[2] - uv[0]
-    if abs(du[0]) < 0.1 * abs(camera.K[0, 0]) * 100.0 / xs[0, 2]:
-        raise InputError("the side camera looks along the stereo rig's axis; it must see the torso side-on")
     if not dv[1] < -abs(dv[0]):
         raise InputError("the side camera is not upright (up in the torso is not up in its image)")
+    if abs(du[0]) < 0.1 * abs(camera.K[0, 0]) * 100.0 / xs[0, 2]:
+        raise InputError("the side camera looks along the stereo rig's axis; it must see the torso side-on")
     return 1 if du[0] > 0 else -1
 
 
@@ -205,7 +212,10 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
         a, b = e[idx, 0], e[idx, 1]
         t = (r - uv[a, 1]) / (uv[b, 1] - uv[a, 1])
         u = uv[a, 0] + t * (uv[b, 0] - uv[a, 0])
-        p = xs[a] + t[:, None] * (xs[b] - xs[a])
+        # the 3D point: perspective-correct parameter along the edge
+        za, zb = xs[a, 2], xs[b, 2]
+        t3 = t * za / ((1.0 - t) * zb + t * za)
+        p = xs[a] + t3[:, None] * (xs[b] - xs[a])
         rows_all.append(r)
         u_all.append(u)
         p_all.append(p)
@@ -228,61 +238,113 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
     return Profile(rows=rows, u=u[w], points=p[w])
 
 
-def segment_side_image(image, *, threshold: float | None = None, sigma: float = 1.5) -> tuple[np.ndarray, np.ndarray, float]:
-    """Segment the torso in a side photograph.
+def segment_side_image(image, *, threshold: float | None = None, coarse_sigma: float = 3.0,
+                       sigma: float = 1.0) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    """Segment the torso in a side photograph (coarse, pixel-level mask).
 
-    Returns (mask (H, W) bool, smoothed grey image (H, W) float32 in [0, 1], threshold).
-    Otsu's threshold on the Gaussian-smoothed grey image; the torso is the class touching the
-    image border least; the largest connected part, holes filled.
+    The image is smoothed enough to wash out projected stripes (``coarse_sigma`` px), then
+    split by a three-class Otsu (background | dim skin | lit skin): the torso is everything
+    on the far side of the threshold next to the background class, the background being the
+    class that fills the image border. The largest connected part, holes filled.
+
+    Returns
+    -------
+    mask : (H, W) bool
+    g : (H, W) float32
+        The lightly smoothed (``sigma``) grey image in [0, 1], for sub-pixel refinement.
+    threshold : float
+    bright : bool
+        True when the torso is brighter than the background.
     """
     from scipy import ndimage
-    from skimage.filters import threshold_otsu
+    from skimage.filters import threshold_multiotsu
 
     from bctscan.io import to_float01
 
     img = np.asarray(image)
     if img.ndim == 3:
-        img = img.astype(np.float32).mean(axis=2).astype(img.dtype) if img.dtype != np.float32 else img.mean(axis=2)
+        img = to_float01(img).mean(axis=2)
     if img.ndim != 2 or min(img.shape) < 8:
         raise InputError(f"side image must be a 2D (grey) or colour image, got shape {np.asarray(image).shape}")
-    g = ndimage.gaussian_filter(to_float01(img), sigma) if sigma > 0 else to_float01(img)
-    if float(g.max() - g.min()) < 1e-3:
+    f = to_float01(img)
+    if float(np.ptp(f)) < 1e-3:
         raise InputError("side image is blank (no contrast); no torso to segment")
-    thr = float(threshold_otsu(g)) if threshold is None else float(threshold)
-    bright = g > thr
-    border = np.concatenate([bright[0], bright[-1], bright[:, 0], bright[:, -1]])
-    mask = bright if border.mean() <= 0.5 else ~bright
+    coarse = ndimage.gaussian_filter(f, coarse_sigma)
+    g = ndimage.gaussian_filter(f, sigma) if sigma > 0 else f
+    if threshold is not None:
+        lo = hi = float(threshold)
+    else:
+        try:
+            lo, hi = (float(x) for x in threshold_multiotsu(coarse, classes=3))
+        except ValueError:
+            raise InputError("side image has too few grey levels to segment the torso") from None
+    border = np.concatenate([coarse[0], coarse[-1], coarse[:, 0], coarse[:, -1]])
+    bright = bool(np.mean(border > lo) <= 0.5)
+    thr = lo if bright else hi
+    mask = coarse > thr if bright else coarse < thr
     lab, n = ndimage.label(mask)
     if n == 0:
         raise InputError("no torso found in the side image")
     sizes = np.bincount(lab.ravel())
     sizes[0] = 0
     mask = ndimage.binary_fill_holes(lab == sizes.argmax())
-    return mask, g.astype(np.float32), thr
+    return mask, g.astype(np.float32), thr, bright
 
 
 def image_profile(image, camera: SideCamera, sign: int, *, threshold: float | None = None,
-                  sigma: float = 1.5) -> Profile:
-    """Anterior silhouette edge from a side photograph, sub-pixel, per integer image row."""
-    mask, g, thr = segment_side_image(image, threshold=threshold, sigma=sigma)
+                  sigma: float = 1.0, window: int = 10) -> Profile:
+    """Anterior silhouette edge from a side photograph, sub-pixel, per integer image row.
+
+    The coarse edge of :func:`segment_side_image` is refined on each row where the lightly
+    smoothed intensity crosses halfway between the local background (outside the edge) and
+    the skin just inside the edge -- the skin's own level, so a dark projected stripe
+    touching the edge does not pull the edge inwards. Two passes (the second re-reads the
+    skin level just inside the first estimate).
+    """
+    mask, g, _, bright = segment_side_image(image, threshold=threshold, sigma=sigma)
+    pol = 1.0 if bright else -1.0
+    gp = g * pol  # torso brighter in gp
     h, w = mask.shape
-    any_row = mask.any(axis=1)
-    rows = np.flatnonzero(any_row)
+    rows = np.flatnonzero(mask.any(axis=1))
     m = mask[rows]
     if sign > 0:
-        c = w - 1 - np.argmax(m[:, ::-1], axis=1)  # last torso column
-        c2 = c + 1
+        c0 = w - 1 - np.argmax(m[:, ::-1], axis=1)  # last torso column
     else:
-        c = np.argmax(m, axis=1)  # first torso column
-        c2 = c - 1
-    inside = (c2 >= 0) & (c2 < w)  # edges at the image border are not edges
-    rows, c, c2 = rows[inside], c[inside], c2[inside]
-    i1 = g[rows, c]
-    i2 = g[rows, c2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.clip((i1 - thr) / (i1 - i2), 0.0, 1.0)
-    t = np.nan_to_num(t, nan=0.5)
-    u = c + sign * t
+        c0 = np.argmax(m, axis=1)  # first torso column
+    inside = (c0 + sign >= 0) & (c0 + sign < w)  # an edge at the image border is no edge
+    rows, c0 = rows[inside], c0[inside]
+
+    def sample(cols):
+        cols = np.asarray(cols)
+        ci = np.clip(cols, 0, w - 1)
+        return np.where((cols >= 0) & (cols < w), gp[rows[:, None] if cols.ndim == 2 else rows, ci], np.nan)
+
+    off_out = np.arange(4, window + 1)
+    bg = np.nanmedian(sample(c0[:, None] + sign * off_out[None, :]), axis=1)
+    edge = c0.astype(np.float64)
+    off_in = np.arange(1, 2 * window + 1)
+    for it in range(3):
+        ref = np.round(edge).astype(np.int64)
+        if it == 0:  # the coarse edge lies outside (smoothing): take the bright skin nearby
+            skin = np.nanpercentile(sample(ref[:, None] - sign * off_in[None, :]), 90, axis=1)
+        else:  # then the skin's own level just inside the edge found
+            skin = np.nanmedian(sample(ref[:, None] - sign * np.array([2, 3])[None, :]), axis=1)
+        level = 0.5 * (bg + skin)
+        steps = np.arange(window, -window - 1, -1)  # outside -> inside
+        cols = ref[:, None] + sign * steps[None, :]
+        vals = sample(cols)
+        up = vals >= level[:, None]
+        first = np.argmax(up, axis=1)  # first column at/above the level, walking inwards
+        found = up.any(axis=1) & (first > 0) & (skin - bg > 0.02)
+        r = np.arange(len(rows))
+        j = np.clip(first, 1, len(steps) - 1)
+        v_out, v_in = vals[r, j - 1], vals[r, j]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.clip((level - v_out) / (v_in - v_out), 0.0, 1.0)
+        new = cols[r, j - 1] - sign * t
+        ok = found & np.isfinite(new) & (np.abs(new - c0) <= 2 * window)
+        edge = np.where(ok, new, edge)
+    u = edge
     v = rows.astype(np.float64)
     if camera.D is not None:
         import cv2
@@ -334,6 +396,7 @@ def contour_error(
     side_image=None,
     roi=None,
     threshold: float | None = None,
+    max_slope: float = 3.0,
 ) -> ContourError:
     """Side-view contour error of a reconstruction against a reference mesh or a side photo.
 
@@ -353,7 +416,10 @@ def contour_error(
         ROI height range (``-Y_side``); by default from the reference's ``face_roi``; without
         any, every row counts as ROI.
     threshold : float, optional
-        Segmentation threshold in [0, 1] for ``side_image`` (default: Otsu).
+        Segmentation threshold in [0, 1] for ``side_image`` (default: three-class Otsu).
+    max_slope : float
+        Rows where the reference silhouette moves more than this many columns per row
+        (nearly horizontal, within ~18 degrees for 3) are excluded from the summaries.
 
     Returns
     -------
@@ -384,6 +450,11 @@ def contour_error(
     common, ia, ib = np.intersect1d(rec.rows, ref.rows, return_indices=True)
     if len(common) == 0:
         raise InputError(f"the reconstruction and the {source} share no side-camera rows; wrong side camera?")
+    # rows where the silhouette runs nearly horizontally (under the breast) are ill-posed for a
+    # per-row horizontal comparison: a tiny vertical offset becomes a huge error there
+    slope_u = ref.u[ib] if reference is not None else rec.u[ia]
+    slope = np.abs(np.gradient(slope_u, common)) if len(common) > 1 else np.zeros(1)
+    steep = slope > max_slope
     depth_pts = ref.points[ib] if reference is not None else rec.points[ia]
     mm_per_px = depth_pts[:, 2] / cam.K[0, 0]
     height = -depth_pts[:, 1]
@@ -391,19 +462,22 @@ def contour_error(
     order = np.argsort(height)
     common, height, err, mm_per_px = common[order], height[order], err[order], mm_per_px[order]
     rec_u, ref_u = rec.u[ia][order], ref.u[ib][order]
+    valid = ~steep[order]
     in_roi = np.ones(len(common), dtype=bool) if roi_range is None else (
         (height >= roi_range[0]) & (height <= roi_range[1]))
     a = np.abs(err)
-    ar = a[in_roi]
+    use = valid & in_roi
+    ar = a[use]
     if len(ar):
         j = int(np.argmax(ar))
-        max_roi, mean_roi, h_max = float(ar[j]), float(ar.mean()), float(height[in_roi][j])
+        max_roi, mean_roi, h_max = float(ar[j]), float(ar.mean()), float(height[use][j])
     else:
         max_roi = mean_roi = h_max = float("nan")
+    av = a[valid] if valid.any() else np.array([np.nan])
     return ContourError(
         source=source, rows=common, height_mm=height, error_mm=err, recon_u=rec_u,
-        reference_u=ref_u, mm_per_px=mm_per_px, in_roi=in_roi, roi_range_mm=roi_range,
-        n_rows=len(common), max=float(a.max()), mean=float(a.mean()),
-        rms=float(np.sqrt(np.mean(err ** 2))), max_roi=max_roi, mean_roi=mean_roi,
+        reference_u=ref_u, mm_per_px=mm_per_px, in_roi=in_roi, valid=valid, roi_range_mm=roi_range,
+        n_rows=len(common), n_excluded=int((~valid).sum()), max=float(np.max(av)), mean=float(np.mean(av)),
+        rms=float(np.sqrt(np.mean(av ** 2))), max_roi=max_roi, mean_roi=mean_roi,
         height_at_max_roi=h_max,
     )

@@ -99,7 +99,7 @@ def find_board(
         of the smallest corner spacing (at most :data:`MAX_SUBPIX_HALF_WINDOW`). A window
         reaching the neighbouring corners or the board's border lets corners drift: OpenCV's
         stereo sample's fixed 11 (a 23x23 window) moves some corners of its own 640x480
-        pairs by 4-7 px, and its stereo RMS from 0.19 to 0.36 px.
+        pairs by 4-7 px and raises the stereo RMS there from 0.19 to 0.44 px.
 
     Returns
     -------
@@ -111,20 +111,21 @@ def find_board(
     grey = to_grey8(img)
     h, w = grey.shape
     scale = max(h, w) / DETECT_LONG_SIDE_PX
-    found = False
     if scale > 1.0:
         small = cv2.resize(grey, (round(w / scale), round(h / scale)), interpolation=cv2.INTER_AREA)
         sx, sy = w / small.shape[1], h / small.shape[0]
-        found, c = cv2.findChessboardCorners(small, (cols, rows), flags=_FIND_FLAGS)
+        found, c = cv2.findChessboardCorners(small, (cols, rows), flags=_FIND_FLAGS | cv2.CALIB_CB_FAST_CHECK)
         if found:
             # pixel centres: small (i + 0.5) * s == full (j + 0.5)
             c = ((c.reshape(-1, 2) + 0.5) * np.array([sx, sy], np.float32) - 0.5).astype(np.float32)
         coarse_px = max(sx, sy)
-    if not found and max(h, w) <= 2 * DETECT_LONG_SIDE_PX:
+    else:
         # small images: full resolution, then 2x (as OpenCV's stereo sample does)
+        found = False
         for up in (1, 2):
             timg = grey if up == 1 else cv2.resize(grey, (w * 2, h * 2), interpolation=cv2.INTER_LINEAR)
-            found, c = cv2.findChessboardCorners(timg, (cols, rows), flags=_FIND_FLAGS)
+            flags = _FIND_FLAGS | (cv2.CALIB_CB_FAST_CHECK if up == 2 else 0)
+            found, c = cv2.findChessboardCorners(timg, (cols, rows), flags=flags)
             if found:
                 c = (c.reshape(-1, 2) / up).astype(np.float32)
                 coarse_px = 1.0

@@ -42,7 +42,10 @@ class StereoCalibration:
     R : (3, 3) float64, T : (3,) float64
         Rotation and translation (mm) taking left-camera coordinates to right-camera ones:
         ``x_right = R @ x_left + T``.
-    R1, R2, P1, P2, Q : rectification from ``cv2.stereoRectify`` (alpha as saved).
+    R1, R2, P1, P2, Q : rectification from ``cv2.stereoRectify`` (alpha as saved in
+        ``rectify_alpha``). Calibrations made by ``bctscan calibrate`` do not use
+        ``CALIB_ZERO_DISPARITY`` (the cameras converge), so ``P2[0, 2]`` may differ from
+        ``P1[0, 2]``; ``Q`` and ``cv2.triangulatePoints(P1, P2, ...)`` account for it.
     rms_px : float
         Stereo reprojection RMS, px.
     per_view_rms_px : list of float

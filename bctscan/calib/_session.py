@@ -40,6 +40,9 @@ _REGIONS = {
 #: Tilt (degrees between the board normal and the camera axis) the views should reach.
 GOOD_TILT_DEG = 25.0
 
+#: If no view's board covers more than this share of the picture, advise coming closer.
+SMALL_BOARD_FRACTION = 0.05
+
 
 @dataclass(frozen=True)
 class PairResult:
@@ -257,7 +260,7 @@ class CalibrationSession:
         for _, pl, _ in self._views:
             hull = cv2.convexHull(pl.reshape(-1, 1, 2).astype(np.float32))
             areas.append(cv2.contourArea(hull) / float(w * h))
-        if max(areas) < 0.10:
+        if max(areas) < SMALL_BOARD_FRACTION:
             tips.append("bring the board closer: it should fill a good part of the picture in some views")
         rms = self.running_rms()
         if rms is not None and rms > 0.5 * self.max_rms_px:

@@ -14,11 +14,14 @@ The procedure (:func:`calibrate_stereo`):
    corner grid — and calibrate again on the rest.
 4. Refuse (:class:`~bctscan.errors.CalibrationError`, with what to re-shoot) when fewer than
    ``min_views`` pairs are usable or the stereo RMS is above ``max_rms_px``.
-5. ``cv2.stereoRectify`` with ``alpha`` (default :data:`DEFAULT_ALPHA` = 0: the rectified
-   images hold only valid pixels — no black, undefined borders — at about the cameras' own
-   resolution; the price is a crop at the borders, reported as
-   ``quality["rectified_kept_fraction"]``. ``alpha=1`` keeps every source pixel instead and
-   shrinks the picture to fit them, which loses resolution in the middle where the torso is).
+5. ``cv2.stereoRectify`` *without* ``CALIB_ZERO_DISPARITY``: the cameras converge (toe-in),
+   so forcing one principal point on both rectified images would push the two views apart
+   and keep only ~28% of the source pixels at alpha 0 (measured on the paper's rig); with
+   each its own ``cx`` (``P2[0, 2] != P1[0, 2]``; ``Q`` and ``cv2.triangulatePoints`` with
+   P1/P2 account for it, a hand-made ``d -> Z`` must use ``x_l - x_r - (cx1 - cx2)``) about
+   89% are kept at alpha 0 and all at alpha 1. ``alpha`` defaults to :data:`DEFAULT_ALPHA`
+   (see there for the choice); ``quality`` reports ``source_kept_fraction`` (share of each
+   camera's pixels inside its rectified image) and ``rectified_valid_roi``.
 
 Lens models (``model``):
 
@@ -137,6 +140,14 @@ def _per_view_rms(obj, ipts, K, D, rvecs, tvecs) -> np.ndarray:
     return np.array(out)
 
 
+def _trim_distortion(D, n: int) -> np.ndarray:
+    """OpenCV may hand back 14 terms; keep ``n`` when the rest are zero."""
+    D = np.asarray(D, float).ravel()
+    if len(D) > n and not np.any(D[n:]):
+        D = D[:n]
+    return D
+
+
 def _solve(obj, ipl, ipr, size, model):
     """One calibration; returns dict with K1 D1 K2 D2 R T, rms, per-view (N, 2), mono RMS."""
     if model == "opencv-sample":
@@ -155,10 +166,10 @@ def _solve(obj, ipl, ipr, size, model):
         obj, ipl, ipr, K1, D1, K2, D2, size, None, None, flags=flags, criteria=crit
     )
     rms, K1, D1, K2, D2, R, T = out[:7]
+    D1, D2 = (_trim_distortion(D, 8 if model == "opencv-sample" else 5) for D in (D1, D2))
     per_view = np.asarray(out[-1], dtype=np.float64).reshape(-1, 2)
     return {
-        "rms": float(rms), "K1": K1, "D1": np.asarray(D1, float).ravel(), "K2": K2,
-        "D2": np.asarray(D2, float).ravel(), "R": R, "T": np.asarray(T, float).ravel(),
+        "rms": float(rms), "K1": K1, "D1": D1, "K2": K2, "D2": D2, "R": R, "T": np.asarray(T, float).ravel(),
         "per_view": per_view, "mono": mono,
     }
 

@@ -45,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--patient", help="only this study ID")
     q.add_argument("--identified", action="store_true", help="show identifying fields (nurse/admin)")
     q.add_argument("--limit", type=int, default=50, help="audit events to show (default 50)")
+    q.add_argument("--paths", action="store_true", help="show the archive folder of each capture and mesh")
     q.set_defaults(func=cmd_list)
 
     q = ss.add_parser("export", help="write patients (default: all) to a zip, de-identified unless --identified")
@@ -198,9 +199,11 @@ def cmd_list(args) -> int:
                 print(f"  visit {v.date} {v.kind:9s} {v.id}")
                 for c in study.captures(v):
                     qa = ",".join(f"{k}={val}" for k, val in sorted(c.qa.items()))
-                    print(f"    capture {c.id}  {c.created_at:%Y-%m-%d %H:%M}  by {c.operator}  {qa}")
+                    print(f"    capture {c.id}  {c.created_at:%Y-%m-%d %H:%M}  by {c.operator}  {qa}"
+                          + (f"\n      {c.path}" if args.paths else ""))
                     for r in study.reconstructions(c):
-                        print(f"      reconstruction {r.id}  code {r.code_version}  key {r.key[:12]}")
+                        print(f"      reconstruction {r.id}  code {r.code_version}  key {r.key[:12]}"
+                              + (f"\n        {r.mesh_path}" if args.paths else ""))
     return 0
 
 

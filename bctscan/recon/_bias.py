@@ -43,12 +43,20 @@ def envelopes(image: np.ndarray, period_px: float, *, window_periods: float = 2.
     k = cv2.getStructuringElement(cv2.MORPH_RECT, (_odd(window_periods * period_px), 1))
     upper = cv2.dilate(pre, k)
     lower = cv2.erode(pre, k)
-    s = _odd(smooth_periods * period_px)
-    sv = _odd(smooth_periods * period_px * 0.5)
-    for _ in range(2):
-        upper = cv2.blur(upper, (s, sv))
-        lower = cv2.blur(lower, (s, sv))
-    return upper, lower
+    # The envelopes are smooth on the scale of a period: smooth them on a grid decimated by
+    # about a quarter period (box filter = INTER_AREA), then interpolate back.
+    m, n = img.shape
+    q = max(1, int(period_px // 4))
+    sm = max(2, m // q), max(2, n // q)
+    s = _odd(smooth_periods * period_px / q)
+    sv = _odd(smooth_periods * period_px * 0.5 / q)
+    out = []
+    for env in (upper, lower):
+        e = cv2.resize(env, (sm[1], sm[0]), interpolation=cv2.INTER_AREA) if q > 1 else env
+        for _ in range(2):
+            e = cv2.blur(e, (s, sv))
+        out.append(cv2.resize(e, (n, m), interpolation=cv2.INTER_LINEAR) if q > 1 else e)
+    return out[0], out[1]
 
 
 def bias_correct(image: np.ndarray, period_px: float, *, window_periods: float = 2.2,

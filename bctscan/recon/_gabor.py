@@ -48,7 +48,7 @@ class StripeSpectrum:
 
 
 def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
-                    max_period_px: float = 120.0, crop: int = 1024) -> StripeSpectrum:
+                    max_period_px: float = 120.0, crop: int = 512) -> StripeSpectrum:
     """Measure the stripe period and orientation from the spectrum of a central crop.
 
     Parameters
@@ -107,9 +107,42 @@ def gabor_transfer(fy: np.ndarray, fx: np.ndarray, stripes: StripeSpectrum,
                                       + sigma_along_px**2 * fv**2))
 
 
-def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across_periods: float = 1.0,
+def _band_grid(shape, f_hi: float, fy_ext: float, spec_width: int):
+    m, n = shape
+    nx = min(spec_width, sfft.next_fast_len(int(np.ceil(min(f_hi, 0.5) * n)) + 2))
+    ny = min(m, sfft.next_fast_len(2 * int(np.ceil(min(fy_ext, 0.5) * m)) + 3))
+    return ny, nx
+
+
+def _band_response(spec, shape, grid, stripes: StripeSpectrum, sa: float, sl: float, hp_sigma: float,
+                   workers: int) -> np.ndarray:
+    """|Gabor response| on a decimated ``grid`` (ny, nx) covering the filter's band.
+
+    The spectrum is cropped to the band and inverse-transformed on the small grid: exactly the
+    full-resolution response sampled every ``n / nx`` columns and ``m / ny`` rows (sample ``i``
+    at pixel ``(i + .5) * scale - .5``, cv2.resize's convention).
+    """
+    m, n = shape
+    ny, nx = grid
+    ky_idx = np.concatenate([np.arange(0, (ny + 1) // 2), np.arange(-(ny // 2), 0)])
+    sub = spec[ky_idx % m, :nx]
+    fy = (ky_idx / m)[:, None]
+    fx = (np.arange(nx) / n)[None, :]
+    g = gabor_transfer(fy, fx, stripes, sa, sl).astype(np.float32)
+    g *= (1.0 - np.exp(-2.0 * np.pi**2 * hp_sigma**2 * (fx * fx + fy * fy))).astype(np.float32)
+    sxs, sys_ = n / nx, m / ny
+    # separable sub-pixel shift of the sampling grid
+    shift = (np.exp(2j * np.pi * fx * (0.5 * sxs - 0.5)).astype(np.complex64)
+             * np.exp(2j * np.pi * fy * (0.5 * sys_ - 0.5)).astype(np.complex64))
+    small = sfft.ifft2(sub * (g * shift), workers=workers)
+    small *= np.float32((ny * nx) / (m * n))
+    return np.abs(small).astype(np.float32)
+
+
+def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across_periods: float = 0.6,
                      sigma_along_periods: float = 1.5, highpass_sigma_periods: float = 1.0,
-                     workers: int = 1, spectrum: np.ndarray | None = None,
+                     scales: tuple[float, ...] = (0.7, 1.0, 1.4, 2.0), workers: int = 1,
+                     spectrum: np.ndarray | None = None,
                      full: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
     """Gabor filter (on the high-passed image) tuned to ``stripes``.
 
@@ -122,10 +155,14 @@ def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across
         Gaussian envelope of the filter across / along the stripes, in periods.
     highpass_sigma_periods : float
         Stage 2's low-pass sigma (periods); the filter acts on the high-passed image.
+    scales : tuple of float
+        Frequencies of a small filter bank, as multiples of the measured one (steep surfaces
+        compress the stripes: 2 = half the period); the modulation is the bank's maximum.
     spectrum : complex ndarray, optional
         ``scipy.fft.rfft2(image)`` if already computed.
     full : bool
-        Also return the full-resolution complex response (for debug images; slower).
+        Also return the full-resolution complex response of the tuned (scale 1) filter, for
+        debug images (slower).
 
     Returns
     -------
@@ -139,35 +176,29 @@ def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across
     m, n = img.shape
     P = stripes.period_px
     spec = sfft.rfft2(img, workers=workers) if spectrum is None else spectrum
-    sa, sl = sigma_across_periods * P, sigma_along_periods * P
-    f0 = stripes.frequency
-    # Band of the filter: |G| > ~1e-6 lies within 4.3 sigma of the peak.
-    rad_u = 4.3 / (2 * np.pi * sa)
-    rad_v = 4.3 / (2 * np.pi * sl)
-    kx0, ky0 = f0 * np.cos(stripes.angle_rad), f0 * np.sin(stripes.angle_rad)
-    ext = max(rad_u, rad_v)
-    fx_hi = min(kx0 + ext, 0.5)
-    fy_ext = min(abs(ky0) + ext, 0.5)
-    nx = min(spec.shape[1], int(np.ceil(fx_hi * n)) + 2)
-    ny = min(m, 2 * int(np.ceil(fy_ext * m)) + 3)
-    # Decimated grid: sample i of the small grid sits at big pixel (i + .5) * scale - .5.
-    ky_idx = np.concatenate([np.arange(0, (ny + 1) // 2), np.arange(-(ny // 2), 0)])
-    rows = ky_idx % m
-    sub = spec[rows][:, :nx]
-    fy = (ky_idx / m)[:, None]
-    fx = (np.arange(nx) / n)[None, :]
-    g = gabor_transfer(fy, fx, stripes, sa, sl) * highpass_transfer((m, n), highpass_sigma_periods * P)[rows][:, :nx]
-    sxs, sys_ = n / nx, m / ny
-    shift = np.exp(2j * np.pi * (fx * (0.5 * sxs - 0.5) + fy * (0.5 * sys_ - 0.5)))
-    small = sfft.ifft2(sub * g * shift, workers=workers) * (ny * nx) / (m * n)
-    mod_small = (np.pi * np.abs(small)).astype(np.float32)
-    modulation = cv2.resize(mod_small, (n, m), interpolation=cv2.INTER_LINEAR)
+    hp = highpass_sigma_periods * P
+    # One small grid wide enough for the whole bank.
+    f_hi = fy_ext = 0.0
+    for sc in scales:
+        f = sc / P
+        ext = 4.3 / (2 * np.pi * min(sigma_across_periods * P / sc, sigma_along_periods * P))
+        f_hi = max(f_hi, f * abs(np.cos(stripes.angle_rad)) + ext)
+        fy_ext = max(fy_ext, f * abs(np.sin(stripes.angle_rad)) + ext)
+    grid = _band_grid((m, n), f_hi, fy_ext, spec.shape[1])
+    small = None
+    for sc in scales:
+        st = StripeSpectrum(P / sc, stripes.angle_rad, stripes.peak_ratio)
+        r = _band_response(spec, (m, n), grid, st, sigma_across_periods * st.period_px,
+                           sigma_along_periods * P, hp, workers)
+        small = r if small is None else np.maximum(small, r)
+    modulation = cv2.resize(small * np.float32(np.pi), (n, m), interpolation=cv2.INTER_LINEAR)
     response = None
     if full:
+        sa, sl = sigma_across_periods * P, sigma_along_periods * P
         full_spec = np.zeros((m, n), np.complex64)
         fyf = sfft.fftfreq(m)[:, None]
         fxf = sfft.rfftfreq(n)[None, :]
-        full_spec[:, : spec.shape[1]] = spec * gabor_transfer(fyf, fxf, stripes, sa, sl) * highpass_transfer((m, n), highpass_sigma_periods * P)
+        full_spec[:, : spec.shape[1]] = spec * gabor_transfer(fyf, fxf, stripes, sa, sl) * highpass_transfer((m, n), hp)
         response = (sfft.ifft2(full_spec, workers=workers) * 2.0).astype(np.complex64)
     return modulation, response
 

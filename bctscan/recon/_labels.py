@@ -67,14 +67,18 @@ class Runs:
 
 
 def _nanmedian_window(v: np.ndarray, half: int) -> np.ndarray:
-    pad = np.concatenate([np.full(half, np.nan, v.dtype), v, np.full(half, np.nan, v.dtype)])
-    w = sliding_window_view(pad, 2 * half + 1)
-    with np.errstate(all="ignore"):
-        import warnings
+    """Median of the finite values in a sliding window of ``2 * half + 1`` (NaN if none).
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return np.nanmedian(w, axis=1)
+    Written without ``np.nanmedian`` so that no RuntimeWarning is ever raised (the warnings
+    filter is process-global and the two images are processed in threads).
+    """
+    v = np.asarray(v, np.float32)
+    pad = np.concatenate([np.full(half, np.nan, np.float32), v, np.full(half, np.nan, np.float32)])
+    w = np.sort(sliding_window_view(pad, 2 * half + 1), axis=1)  # NaNs sort last
+    cnt = np.isfinite(w).sum(1)
+    lo = np.take_along_axis(w, np.maximum((cnt - 1) // 2, 0)[:, None], 1)[:, 0]
+    hi = np.take_along_axis(w, np.maximum(cnt // 2, 0)[:, None], 1)[:, 0]
+    return np.where(cnt > 0, 0.5 * (lo + hi), np.nan)
 
 
 def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
@@ -104,29 +108,33 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     Runs
     """
     m, n = white.shape
-    w8 = np.zeros((m, n + 2), np.int8)
-    w8[:, 1:-1] = white
-    d = np.diff(w8, axis=1)
-    rs, cs = np.nonzero(d == 1)
-    re_, ce = np.nonzero(d == -1)
-    row = rs.astype(np.int32)
-    start = cs.astype(np.int32)
-    end = ce.astype(np.int32)
-    keep = (start > 0) & (end < n)  # runs cut by the image border are incomplete
-    row, start, end = row[keep], start[keep], end[keep]
+    wv = np.ascontiguousarray(white, dtype=bool)
+    # Transitions along rows: column c where white[c-1] != white[c] (c in 1..n-1).
+    flat = np.flatnonzero(wv[:, 1:] != wv[:, :-1])
+    r_t = flat // (n - 1)
+    c_t = (flat % (n - 1) + 1)
+    is_start = wv.ravel()[r_t * n + c_t]  # white begins at c_t
+    # A run needs a start and the following end on the same row; runs touching the border
+    # (incomplete) have no partner and are dropped.
+    pair = is_start[:-1] & ~is_start[1:] & (r_t[:-1] == r_t[1:])
+    i0 = np.nonzero(pair)[0]
+    row = r_t[i0].astype(np.int32)
+    start = c_t[i0].astype(np.int32)
+    end = c_t[i0 + 1].astype(np.int32)
     R = row.size
     centre = 0.5 * (start + end).astype(np.float32)
     same = np.zeros(R, bool)
     same[:-1] = row[1:] == row[:-1]
-    # Gap validity: no non-stripe pixel between this run's end and the next run's start.
-    inv = np.zeros((m, n + 1), np.int32)
-    np.cumsum(~valid, axis=1, out=inv[:, 1:])
+    # Gap validity: stripes present at both ends and the middle of the gap to the next run.
+    vv = np.ascontiguousarray(valid, dtype=bool).ravel()
     gap_valid = np.zeros(R, bool)
     gap_black = np.full(R, -1, np.int32)
     idx = np.nonzero(same)[0]
     s_next = start[idx + 1]
     gap_black[idx] = s_next - end[idx]
-    gap_valid[idx] = (inv[row[idx], s_next] - inv[row[idx], end[idx]]) == 0
+    base = row[idx].astype(np.int64) * n
+    e_i = end[idx].astype(np.int64)
+    gap_valid[idx] = vv[base + e_i] & vv[base + s_next - 1] & vv[base + (e_i + s_next) // 2]
     # Local period: median spacing of the 5 gaps around (valid ones only).
     spacing = np.full(R, np.nan, np.float32)
     spacing[idx] = centre[idx + 1] - centre[idx]
@@ -172,11 +180,14 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     g = coo_matrix((np.ones(a.size, np.int8), (a, b)), shape=(R, R))
     _, comp = connected_components(g, directed=False)
     # Drop short pieces.
-    rmin = np.full(comp.max() + 1 if R else 0, np.iinfo(np.int32).max, np.int64)
-    rmax = np.full_like(rmin, -1)
-    np.minimum.at(rmin, comp, row)
-    np.maximum.at(rmax, comp, row)
-    tall = (rmax - rmin + 1) >= min_piece_rows
+    nc = int(comp.max()) + 1 if R else 0
+    # Runs are sorted by row: a component's first run has its lowest row, its last the highest.
+    _, first = np.unique(comp, return_index=True)
+    _, last_rev = np.unique(comp[::-1], return_index=True)
+    rmin = row[first].astype(np.int64)
+    rmax = row[R - 1 - last_rev].astype(np.int64)
+    tall = np.zeros(nc, bool)
+    tall[:] = (rmax - rmin + 1) >= min_piece_rows
     good = tall[comp] & run_ok
     _, piece = np.unique(np.where(good, comp, -1), return_inverse=True)
     piece = piece.astype(np.int32)
@@ -188,7 +199,7 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
                 gap_valid=gap_valid, piece=piece, n_pieces=n_pieces, shape=(m, n))
 
 
-def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9) -> np.ndarray:
+def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min_support: int = 2) -> np.ndarray:
     """Slot of every run, counted from the landmark through the stripe pieces.
 
     Parameters
@@ -197,7 +208,10 @@ def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9) -> 
     anchors : (A,) int ndarray
         Indices of runs immediately LEFT of a landmark gap (the run after each is right of it).
     consistency : float
-        Share of a piece's counting evidence its slot must agree with.
+        Share of a piece's counting evidence its slot must agree with; also the share of the
+        rows where two pieces are neighbours that must show the same slot difference.
+    min_support : int
+        Rows of evidence needed for a relation between two pieces.
 
     Returns
     -------
@@ -212,13 +226,21 @@ def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9) -> 
         return slots
     piece = runs.piece
     same = runs.same_row_next
-    i = np.nonzero(same & (runs.gap_delta > 0))[0]
+    # Every row where two pieces are neighbours, with or without clean evidence.
+    i = np.nonzero(same)[0]
     pa, pb = piece[i], piece[i + 1]
     ok = (pa >= 0) & (pb >= 0) & (pa != pb)
     i, pa, pb = i[ok], pa[ok], pb[ok]
     dl = runs.gap_delta[i].astype(np.int64)
-    key = (pa.astype(np.int64) * npc + pb) * 8 + dl
+    pair = pa.astype(np.int64) * npc + pb
+    upair, pair_total = np.unique(pair, return_counts=True)
+    key = pair * 8 + dl
     ukey, cnt = np.unique(key, return_counts=True)
+    # A relation counts only if it is what these two pieces show on (nearly) every row they
+    # are neighbours: across a depth jump the spacing wanders and the relation is refused.
+    tot = pair_total[np.searchsorted(upair, ukey // 8)]
+    use = ((ukey % 8) > 0) & (cnt >= min_support) & (cnt >= consistency * tot)
+    ukey, cnt = ukey[use], cnt[use]
     ra = (ukey // 8) // npc
     rb = (ukey // 8) % npc
     rd = ukey % 8

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from bctscan.recon._labels import NO_SLOT, Runs, _nanmedian_window
@@ -99,14 +98,31 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 4.5,
     ci = np.nonzero(cand)[0]
     if ci.size == 0:
         return empty
+    # 2D connectivity of the candidates: link each to the nearest candidate on the previous
+    # 1-3 rows whose centre is within half a period.
     m, n = runs.shape
-    paint = np.zeros((m, n + 1), np.int16)
-    np.add.at(paint, (runs.row[ci], runs.end[ci]), 1)
-    np.add.at(paint, (runs.row[ci], runs.start[ci + 1]), -1)
-    mask = (np.cumsum(paint, axis=1)[:, :n] > 0).astype(np.uint8)
-    nlab, lab = cv2.connectedComponents(mask, connectivity=8)
-    cc = (0.5 * (runs.end[ci] + runs.start[ci + 1])).astype(np.int64)
-    glab = lab[runs.row[ci], np.clip(cc, 0, n - 1)]
+    cc = 0.5 * (runs.end[ci] + runs.start[ci + 1]).astype(np.float64)
+    cr = runs.row[ci].astype(np.int64)
+    stride = float(n + 1)
+    key = cr * stride + cc
+    tol = 0.5 * runs.period[ci]
+    src, dst = [], []
+    for back in (1, 2, 3):
+        t = (cr - back) * stride + cc
+        j = np.searchsorted(key, t)
+        for jj in (np.clip(j - 1, 0, ci.size - 1), np.clip(j, 0, ci.size - 1)):
+            ok = (cr[jj] == cr - back) & (np.abs(cc[jj] - cc) <= tol)
+            src.append(np.nonzero(ok)[0])
+            dst.append(jj[ok])
+    src = np.concatenate(src)
+    dst = np.concatenate(dst)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    g = coo_matrix((np.ones(src.size, np.int8), (src, dst)), shape=(ci.size, ci.size))
+    nlab, glab = connected_components(g, directed=False)
+    glab = glab + 1  # group 0 is "none" below
+    nlab += 1
     rows_per = np.zeros(nlab, np.int64)
     # Distinct rows per group.
     key = np.unique(glab.astype(np.int64) * m + runs.row[ci])

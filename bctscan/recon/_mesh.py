@@ -16,10 +16,39 @@ from scipy.sparse.csgraph import connected_components
 
 
 def edge_column(edge_id: np.ndarray) -> np.ndarray:
-    """Mesh column of a projector edge id: consecutive physical edges get consecutive columns
-    (ids 0 and 1 belong to the landmark's missing white stripe and do not exist)."""
+    """Mesh column of a projector edge id: consecutive physical edges get consecutive columns.
+
+    Ids 0 and 1 belong to the landmark's missing white stripe and do not exist; the landmark
+    (1.5 periods, three times the normal edge spacing) keeps one column, 0, for the points
+    :func:`add_landmark_midpoints` puts half-way across it.
+    """
     e = np.asarray(edge_id, np.int64)
-    return np.where(e <= -1, e, e - 2)
+    return np.where(e <= -1, e, e - 1)
+
+
+def add_landmark_midpoints(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.ndarray):
+    """Add a vertex half-way across the landmark on every row where both its edges exist.
+
+    The landmark is three edge spacings wide; without these its middle is further than the
+    vertex spacing from any vertex. The new point is the midpoint of the two landmark-edge
+    points (the surface's sagitta over 4-5 mm is a few micrometres on a torso).
+
+    Returns the extended ``points, column, row, run``.
+    """
+    lm_l = column == -1
+    lm_r = column == 1
+    kl = row[lm_l]
+    kr = row[lm_r]
+    common, il, ir = np.intersect1d(kl, kr, return_indices=True)
+    if common.size == 0:
+        return points, column, row, run
+    pl = np.nonzero(lm_l)[0][il]
+    pr = np.nonzero(lm_r)[0][ir]
+    mid = 0.5 * (points[pl] + points[pr])
+    big = int(run.max()) + 1 if run.size else 1
+    mrun = run[pl].astype(np.int64) * big + run[pr] + big * big  # distinct from the stripes' runs
+    return (np.concatenate([points, mid]), np.concatenate([column, np.zeros(common.size, column.dtype)]),
+            np.concatenate([row, common]), np.concatenate([run.astype(np.int64), mrun]))
 
 
 def grid_mesh(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.ndarray, *,

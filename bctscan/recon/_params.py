@@ -53,7 +53,10 @@ class ReconstructionParams(BaseModel):
     )
 
     # --- 3. Gabor + threshold
-    gabor_sigma_across: float = Field(1.0, gt=0.2, le=5.0, description="Gabor sigma across stripes, periods")
+    gabor_scales: tuple[float, ...] = Field(
+        (0.7, 1.0, 1.4, 2.0), min_length=1, description="filter bank frequencies, multiples of the measured one (steep skin compresses stripes)"
+    )
+    gabor_sigma_across: float = Field(0.6, gt=0.2, le=5.0, description="Gabor sigma across stripes, periods")
     gabor_sigma_along: float = Field(1.5, gt=0.2, le=10.0, description="Gabor sigma along stripes, periods")
     modulation_threshold: float = Field(
         0.30, gt=0.0, lt=1.0, description="stripe modulation (Gabor amplitude of the normalised image, 1 = ideal) below which a pixel is not stripes"

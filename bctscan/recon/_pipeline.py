@@ -27,7 +27,7 @@ from bctscan.recon._gottlieb_shu import filter_runs
 from bctscan.recon._highpass import highpass_transfer
 from bctscan.recon._labels import NO_SLOT, Runs, find_runs, label_runs
 from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
-from bctscan.recon._mesh import edge_column, grid_mesh
+from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._params import ReconstructionParams
 from bctscan.recon._rectify import Rectification, rectification, rectify
 from bctscan.recon._result import Reconstruction
@@ -251,7 +251,8 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     def gabor(v: _View):
         v.modulation, v.response = gabor_modulation(
             v.norm, v.stripes, sigma_across_periods=p.gabor_sigma_across, sigma_along_periods=p.gabor_sigma_along,
-            highpass_sigma_periods=p.highpass_sigma_periods, workers=run.fft_workers, spectrum=v.spectrum,
+            highpass_sigma_periods=p.highpass_sigma_periods, scales=p.gabor_scales, workers=run.fft_workers,
+            spectrum=v.spectrum,
             full=run.debug)
         v.spectrum = None
         v.valid = (v.modulation >= p.modulation_threshold) & (v.contrast >= p.min_contrast)
@@ -353,11 +354,13 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     # triangulate the filtered measurements
     run.stage("triangulate", 0.88)
     t0 = time.perf_counter()
+    all_pts = rect.triangulate(xl_f, m.row, d_f)
     sel = (m.row % p.mesh_row_step) == 0
-    pts = rect.triangulate(xl_f[sel], m.row[sel], d_f[sel])
+    pts = all_pts[sel]
     col = edge_column(m.edge_id[sel])
     mrow = m.row[sel] // p.mesh_row_step
     rid = runs_id[sel]
+    pts, col, mrow, rid = add_landmark_midpoints(pts, col, mrow, rid)
     run.timings["triangulate"] = time.perf_counter() - t0
 
     # 9. mesh
@@ -401,7 +404,8 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     dbg = _debug_images(views, rect, m, xl_f, d_f) if run.debug else {}
     run.stage("done", 1.0)
     run.timings["total"] = time.perf_counter() - t_start
-    return Reconstruction(vertices=verts, faces=faces, timings=dict(run.timings), qa=qa, params=p, debug=dbg)
+    return Reconstruction(vertices=verts, faces=faces, timings=dict(run.timings), qa=qa, params=p, debug=dbg,
+                          points=all_pts)
 
 
 def _filter(m: Matches, p: ReconstructionParams):

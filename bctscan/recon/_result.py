@@ -43,6 +43,8 @@ class Reconstruction:
     params : ReconstructionParams
     debug : dict[str, ndarray]
         Stage images (only with ``debug=True``).
+    points : (P, 3) float64
+        Every filtered, triangulated stripe-edge point (all rows, before meshing), mm.
     """
 
     vertices: np.ndarray
@@ -51,6 +53,7 @@ class Reconstruction:
     qa: dict = field(default_factory=dict)
     params: ReconstructionParams = field(default_factory=ReconstructionParams)
     debug: dict = field(default_factory=dict)
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def n_points(self) -> int:

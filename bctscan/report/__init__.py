@@ -1,0 +1,25 @@
+"""Plots, PDF reports and mesh exports (matplotlib Agg canvases only: no pyplot, no Qt).
+
+Every writer is atomic (:func:`bctscan.io.atomic_write_bytes`): a failed write leaves no
+half file.
+"""
+
+from bctscan.report._export import MESH_FORMATS, export_mesh, mesh_bytes
+from bctscan.report._pdf import report_figure, report_pdf_bytes, write_report_pdf
+from bctscan.report._plots import (
+    draw_contour_error,
+    draw_error_histogram,
+    draw_error_map,
+    figure_bytes,
+    new_figure,
+    plot_contour_error,
+    plot_error_histogram,
+    plot_error_map,
+    save_figure,
+)
+
+__all__ = [
+    "MESH_FORMATS", "draw_contour_error", "draw_error_histogram", "draw_error_map", "export_mesh",
+    "figure_bytes", "mesh_bytes", "new_figure", "plot_contour_error", "plot_error_histogram",
+    "plot_error_map", "report_figure", "report_pdf_bytes", "save_figure", "write_report_pdf",
+]

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bctscan.errors import DeviceError
+from bctscan.errors import BctscanError, DeviceError
 from bctscan.rig.devices import Camera, Frame, Projector
 from bctscan.rig.pattern import render_slide
 from bctscan.rig.profile import RigProfile
@@ -44,6 +44,9 @@ class Rig:
     side : Camera, optional
     settle_s : float
         Time for the projector to show the slide before the shutters open, s.
+    capture_timeout_s : float
+        A camera that has not delivered its frame this long after the trigger is reported
+        as failed (a hung USB camera must not freeze the scanner), s.
     """
 
     def __init__(
@@ -54,6 +57,7 @@ class Rig:
         projector: Projector | None,
         side: Camera | None = None,
         settle_s: float = 0.0,
+        capture_timeout_s: float = 60.0,
     ) -> None:
         self.profile = profile
         self.left = left
@@ -61,6 +65,7 @@ class Rig:
         self.projector = projector
         self.side = side
         self.settle_s = settle_s
+        self.capture_timeout_s = capture_timeout_s
 
     def missing(self) -> list[str]:
         """Plain-words list of what the rig lacks to take a stereo shot."""
@@ -89,7 +94,12 @@ class Rig:
             raise DeviceError("cannot capture: " + "; ".join(missing))
         if slide is None:
             slide = render_slide(self.profile.pattern)
-        self.projector.show(slide)
+        try:
+            self.projector.show(slide)
+        except BctscanError:
+            raise
+        except Exception as exc:
+            raise DeviceError(f"projector failed to show the slide: {exc}") from exc
         if self.settle_s:
             time.sleep(self.settle_s)
         barrier = threading.Barrier(2)
@@ -108,14 +118,26 @@ class Rig:
         ]
         for t in threads:
             t.start()
+        deadline = time.monotonic() + self.capture_timeout_s
         for t in threads:
-            t.join()
+            t.join(max(0.0, deadline - time.monotonic()))
+        for which, t in zip(("left", "right"), threads):
+            if t.is_alive() and which not in results:
+                raise DeviceError(
+                    f"{which} camera did not deliver a frame within {self.capture_timeout_s:g} s; "
+                    f"check its cable and power, then try again"
+                )
         for which in ("left", "right"):
             res = results.get(which)
             if isinstance(res, BaseException) or res is None:
                 raise DeviceError(f"{which} camera failed to capture: {res}") from (
                     res if isinstance(res, BaseException) else None
                 )
-        side = self.side.capture() if self.side is not None else None
+        side = None
+        if self.side is not None:
+            try:
+                side = self.side.capture()
+            except Exception as exc:
+                raise DeviceError(f"side camera failed to capture: {exc}") from exc
         left, right = results["left"], results["right"]
         return StereoShot(left, right, side, abs(left.timestamp - right.timestamp))

@@ -120,10 +120,13 @@ def write_capture(
             _write_synced(tmp / name, frame.data)
             files[role] = _frame_meta(frame, name)
         extras = {}
+        reserved = {CAPTURE_META, RIG_PROFILE, *(m["file"] for m in files.values())}
         for rel, data in (extra_files or {}).items():
             rel_path = Path(rel)
-            if rel_path.is_absolute() or ".." in rel_path.parts:
+            if rel_path.is_absolute() or ".." in rel_path.parts or not rel_path.parts:
                 raise InputError(f"extra capture file {rel!r} must be a relative path inside the capture")
+            if rel_path.as_posix() in reserved:
+                raise InputError(f"extra capture file {rel!r} would replace the capture's own {rel_path.name}")
             _write_synced(tmp / rel_path, data)
             extras[rel_path.as_posix()] = sha256_bytes(data)
         rig_text = profile.to_json().encode()
@@ -145,7 +148,14 @@ def write_capture(
         for p in tmp.rglob("*"):
             if p.is_file():
                 p.chmod(stat.S_IRUSR | stat.S_IRGRP | stat.S_IROTH)
-        os.rename(tmp, dest)
+        try:
+            os.rename(tmp, dest)
+        except OSError:
+            if dest.exists():  # created by someone else meanwhile
+                raise InputError(
+                    f"capture folder {dest} already exists; captures are never overwritten"
+                ) from None
+            raise
         _fsync_dir(dest.parent)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

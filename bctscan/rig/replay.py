@@ -51,8 +51,12 @@ class FolderCamera:
             self._next = 0
         path = self.files[self._next]
         self._next += 1
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise DeviceError(f"replay camera {self.name}: cannot read {path}: {exc.strerror or exc}") from None
         return Frame(
-            data=path.read_bytes(),
+            data=data,
             suffix=path.suffix.lower(),
             timestamp=time.time(),
             serial=f"replay:{self.name}",

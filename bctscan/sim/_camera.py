@@ -35,7 +35,9 @@ def undistort_normalized(xd: np.ndarray, yd: np.ndarray, D: np.ndarray, iteratio
     yd = np.asarray(yd, dtype=np.float64)
     if not np.any(np.asarray(D, dtype=np.float64)):
         return xd.copy(), yd.copy()
-    x, y = xd.copy(), yd.copy()
+    r2 = xd * xd + yd * yd
+    x = xd / (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)))
+    y = yd / (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)))
     for _ in range(iterations):
         r2 = x * x + y * y
         radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
@@ -147,19 +149,26 @@ class ProjectorModel:
 
     def project(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World points to continuous slide coordinates (col, row) and depth z."""
-        Xc = (np.asarray(X, dtype=np.float64) - self.C) @ self.R.T
-        z = Xc[..., 2]
+        X = np.asarray(X, dtype=np.float64)
+        dx, dy, dz = X[..., 0] - self.C[0], X[..., 1] - self.C[1], X[..., 2] - self.C[2]
+        R = self.R
+        z = R[2, 0] * dx + R[2, 1] * dy + R[2, 2] * dz
         with np.errstate(divide="ignore", invalid="ignore"):
-            s = self.f * Xc[..., 0] / z + self.spec.width / 2.0
-            r = self.f * Xc[..., 1] / z + self.spec.height / 2.0
+            iz = self.f / z
+            s = (R[0, 0] * dx + R[0, 1] * dy + R[0, 2] * dz) * iz + self.spec.width / 2.0
+            r = (R[1, 0] * dx + R[1, 1] * dy + R[1, 2] * dz) * iz + self.spec.height / 2.0
         return s, r, z
 
     def beam(self, s: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """Relative brightness of the beam: 1 at the centre, about ``1 - 0.9 hotspot`` at the edge."""
+        """Relative brightness of the beam: 1 at the centre, ``1 - hotspot`` at the slide's side edges.
+
+        A Gaussian core (sigma one third of the half-width) on a flat floor, as a cheap
+        projector's lamp and condenser give.
+        """
         half = self.spec.width / 2.0
         rho2 = ((s - half) / half) ** 2 + ((r - self.spec.height / 2.0) / half) ** 2
         hs = self.spec.hotspot
-        return (1.0 - hs) + hs * np.exp(-2.3 * rho2)
+        return (1.0 - hs) + hs * np.exp(-4.5 * rho2)
 
 
 @dataclass

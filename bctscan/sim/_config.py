@@ -178,11 +178,11 @@ def _hard() -> SceneConfig:
         mannequin=MannequinParams(
             left=b.model_copy(update={"projection_mm": 54.0, "radius_mm": 74.0, "ptosis_mm": 20.0}),
             right=b,
-            defect=DefectParams(side="left", depth_mm=9.0, radius_mm=26.0, position_mm=(32.0, 22.0)),
+            defect=DefectParams(side="left", depth_mm=12.0, radius_mm=30.0, position_mm=(26.0, 30.0)),
         ),
         skin=SkinParams(tone=0.88, variation=0.12, birthmarks=8, scar=True, marker_dots=5,
                         areola_darkening=0.45),
-        light=LightParams(ambient=0.12, exposure=1.9),
+        light=LightParams(ambient=0.12, exposure=1.35),
         rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.85, "contrast": 120.0})),
         pose_yaw_deg=4.0,
     )

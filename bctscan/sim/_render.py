@@ -46,6 +46,7 @@ class ViewHits:
     N : (N, 3) float64, interpolated unit normals
     Ng : (N, 3) float64, geometric (face) unit normals
     lit : (N,) bool, lit by the projector (facing it, inside the slide, not shadowed)
+    bary : (N, 3) float64, barycentric weights of the hit triangle's vertices
     """
 
     tri: np.ndarray
@@ -54,6 +55,7 @@ class ViewHits:
     N: np.ndarray
     Ng: np.ndarray
     lit: np.ndarray | None = None
+    bary: np.ndarray | None = None
 
 
 class World:
@@ -120,8 +122,9 @@ class World:
         n = len(dirs)
         out = np.empty(n, dtype=np.int64)
         o = np.broadcast_to(origins, dirs.shape)
+        scene = self._ray._scene  # trimesh's scaled embree scene; our directions are unit already
         for a in range(0, n, CHUNK):
-            out[a : a + CHUNK] = self._ray.intersects_first(o[a : a + CHUNK], dirs[a : a + CHUNK])
+            out[a : a + CHUNK] = scene.run(o[a : a + CHUNK], dirs[a : a + CHUNK])
         self.rays_cast += n
         return out
 
@@ -177,27 +180,35 @@ class World:
         N /= np.linalg.norm(N, axis=1, keepdims=True)
         Ng = self.face_normals[tri[index]]
         # normals face the camera for shading purposes
-        hits = ViewHits(tri, P, index, N, Ng)
+        hits = ViewHits(tri, P, index, N, Ng, bary=np.column_stack([w0, bc]))
         self._hits[cam.name] = hits
         return hits
 
     # ---------------------------------------------------------------- light ---------------
-    def projector_light(self, P, N, Ng, slide_mode, extra_sigma, footprint):
-        """Irradiance from the projector at points P (N, 3) and whether each is lit."""
+    def projector_light(self, P, N, Ng, slide_mode, extra_sigma, footprint, proj=None):
+        """Irradiance from the projector at points P (N, 3) and whether each is lit.
+
+        ``N``/``Ng`` may be a single (3,) normal shared by all points (the backdrop).
+        """
         pr = self.rig.projector
         spec = pr.spec
-        s, r, zp = pr.project(P)
+        s, r, zp = pr.project(P) if proj is None else proj
         Lv = pr.C - P
-        dist = np.linalg.norm(Lv, axis=1)
+        dist = np.sqrt(np.einsum("ij,ij->i", Lv, Lv))
         lvec = Lv / dist[:, None]
-        cos = np.einsum("ij,ij->i", N, lvec)
-        cosg = np.einsum("ij,ij->i", Ng, lvec)
+        if N.ndim == 1:
+            cos = lvec @ N
+            cosg = cos
+        else:
+            cos = np.einsum("ij,ij->i", N, lvec)
+            cosg = np.einsum("ij,ij->i", Ng, lvec)
         inside = (zp > 0) & (s >= 0) & (s < spec.width) & (r >= 0) & (r < spec.height)
         cand = inside & (cosg > 0) & (cos > 0)
         lit = cand.copy()
         ci = np.flatnonzero(cand)
         if len(ci):
-            o = P[ci] + Ng[ci] * SHADOW_EPS_MM + lvec[ci] * SHADOW_EPS_MM
+            ng = Ng if Ng.ndim == 1 else Ng[ci]
+            o = P[ci] + ng * SHADOW_EPS_MM + lvec[ci] * SHADOW_EPS_MM
             lit[ci] = ~self.occluded(o, lvec[ci])
         li = np.flatnonzero(lit)
         val = np.zeros(len(P))
@@ -225,9 +236,12 @@ class World:
 
     def backdrop(self, cam: PinholeCamera):
         """Plane (point, normal) behind the subject as seen from ``cam``."""
-        axis = self.subject_centre - cam.C
-        axis = axis / np.linalg.norm(axis)
-        dist = self.config.light.backdrop_distance_mm if cam.name != "side" else 700.0
+        if cam.name == "side":  # a wall beyond the subject, across the side camera's view
+            axis = np.array([-1.0, 0.0, 0.0])
+            dist = 700.0
+        else:  # one black cloth behind the subject, square to the rig's axis
+            axis = np.array([0.0, 0.0, 1.0])
+            dist = self.config.light.backdrop_distance_mm
         return self.subject_centre + axis * dist, -axis
 
     # ---------------------------------------------------------------- images --------------
@@ -236,6 +250,7 @@ class World:
         H, W = cam.height, cam.width
         hits = self.trace(cam)
         light = self.config.light
+        pr = self.rig.projector
         # the backdrop for the pixels that miss the subject
         miss = np.flatnonzero(hits.tri < 0)
         dirs_m = self.rays(cam)[miss]
@@ -243,42 +258,58 @@ class World:
         denom = dirs_m @ qn
         tb = ((q0 - cam.C) @ qn) / np.where(np.abs(denom) < 1e-9, 1e-9, denom)
         Pb = cam.C + dirs_m * tb[:, None]
-        Nb = np.broadcast_to(qn, Pb.shape)
-
-        P = np.concatenate([hits.P, Pb])
-        idx = np.concatenate([hits.index, miss])
-        N = np.concatenate([hits.N, Nb])
-        Ng = np.concatenate([hits.Ng, Nb])
-        # slide coordinate map -> pixel footprint on the slide
-        s_all, r_all, z_all = self.rig.projector.project(P)
+        del dirs_m
+        # slide coordinate map -> each pixel's footprint on the slide
+        proj_h = pr.project(hits.P)
+        proj_b = pr.project(Pb)
         smap = np.full(H * W, np.nan)
-        smap[idx] = np.where(z_all > 0, s_all, np.nan)
+        smap[hits.index] = np.where(proj_h[2] > 0, proj_h[0], np.nan)
+        smap[miss] = np.where(proj_b[2] > 0, proj_b[0], np.nan)
         smap = smap.reshape(H, W)
-        gu = _local_slope(smap, axis=1)
-        gv = _local_slope(smap, axis=0)
-        foot = gu.ravel()[idx]
-        extra = (gv.ravel()[idx]) / np.sqrt(12.0)
-        E, lit, _ = self.projector_light(P, N, Ng, slide_mode, extra, foot)
-        nh = len(hits.index)
-        hits.lit = lit[:nh]
-        # room light: diffuse, a little stronger from above (world -y is up)
-        amb = light.ambient * (0.62 + 0.38 * (-N[:, 1]))
-        if self.skin is not None and nh:
-            Pm = (hits.P - self.t_mw) @ self.R_mw
-            alb_h = self.skin.albedo(Pm)
-        else:
-            alb_h = np.full((nh, 3), self.config.plane.albedo)
-        rng = np.random.default_rng([self.seed, 99, _ROLE_IDS.get(cam.name, 9)])
-        alb_b = light.backdrop_albedo * (1.0 + 0.15 * rng.standard_normal((len(miss), 1)).clip(-2, 2)) * np.array([1.0, 0.97, 1.02])
-        if cam.name == "side":
-            alb_b = np.full((len(miss), 3), 0.35) * np.array([0.95, 0.97, 1.0])
-        alb = np.concatenate([alb_h, alb_b])
-        proj_rgb = np.array([1.0, 0.98, 0.95])
-        amb_rgb = np.array([1.0, 0.93, 0.82])
-        rad = alb * (E[:, None] * proj_rgb + amb[:, None] * amb_rgb)
+        gu = _local_slope(smap, axis=1).ravel()
+        gv = _local_slope(smap, axis=0).ravel()
+        del smap
         img = np.zeros((H * W, 3), dtype=np.float32)
-        img[idx] = rad
+        proj_rgb = np.array([1.0, 0.98, 0.95], dtype=np.float32)
+        amb_rgb = np.array([1.0, 0.93, 0.82], dtype=np.float32)
+        # subject
+        ih = hits.index
+        E, lit, _ = self.projector_light(hits.P, hits.N, hits.Ng, slide_mode, gv[ih] / np.sqrt(12.0), gu[ih], proj_h)
+        hits.lit = lit
+        amb = light.ambient * (0.62 + 0.38 * (-hits.N[:, 1]))
+        alb = self.albedo(hits)
+        img[ih] = alb * (E[:, None].astype(np.float32) * proj_rgb + amb[:, None].astype(np.float32) * amb_rgb)
+        del E, alb
+        # backdrop (black cloth; a grey wall behind the side view)
+        Eb, _, _ = self.projector_light(Pb, qn, qn, slide_mode, gv[miss] / np.sqrt(12.0), gu[miss], proj_b)
+        ambb = light.ambient * (0.62 + 0.38 * (-qn[1]))
+        rng = np.random.default_rng([self.seed, 99, _ROLE_IDS.get(cam.name, 9)])
+        if cam.name == "side":
+            albb = (0.35 * np.array([0.95, 0.97, 1.0])).astype(np.float32)[None, :]
+        else:
+            grain = (1.0 + 0.15 * rng.standard_normal(len(miss), dtype=np.float32).clip(-2, 2))[:, None]
+            albb = np.float32(light.backdrop_albedo) * grain * np.array([1.0, 0.97, 1.02], dtype=np.float32)
+        img[miss] = albb * (Eb[:, None].astype(np.float32) * proj_rgb + np.float32(ambb) * amb_rgb)
         return img.reshape(H, W, 3)
+
+    def albedo(self, hits: ViewHits) -> np.ndarray:
+        """(N, 3) float32 linear-RGB albedo at a view's hit points."""
+        nh = len(hits.index)
+        if self.skin is None:
+            return np.full((nh, 3), self.config.plane.albedo, dtype=np.float32)
+        if not hasattr(self, "_vertex_albedo"):
+            Vm = (self.V - self.t_mw) @ self.R_mw
+            self._vertex_albedo = self.skin.base_albedo(Vm).astype(np.float32)
+            self._face_marked = self.skin.marked_vertices(Vm)[self.F].any(axis=1)
+        f = self.F[hits.tri[hits.index]]
+        w = hits.bary.astype(np.float32)
+        va = self._vertex_albedo
+        alb = va[f[:, 0]] * w[:, 0:1] + va[f[:, 1]] * w[:, 1:2] + va[f[:, 2]] * w[:, 2:3]
+        sel = np.flatnonzero(self._face_marked[hits.tri[hits.index]])
+        if len(sel):
+            Pm = (hits.P[sel] - self.t_mw) @ self.R_mw
+            alb[sel] = self.skin.apply_marks(Pm, alb[sel].astype(np.float64)).astype(np.float32)
+        return alb
 
     def sensor(self, linear: np.ndarray, cam: PinholeCamera, rng: np.random.Generator) -> np.ndarray:
         """Linear RGB -> 8-bit BGR like a DSLR: exposure, vignetting, blur, noise, tone curve."""
@@ -340,7 +371,7 @@ def _local_slope(m: np.ndarray, axis: int) -> np.ndarray:
     fwd = np.pad(d, pad, constant_values=np.nan)
     g = np.fmin(back, fwd)
     g = np.where(np.isfinite(g), g, 0.6)
-    return np.clip(g, 0.0, 3.0)
+    return np.clip(g, 0.0, 30.0)
 
 
 def ground_truth(world: World):

@@ -78,8 +78,9 @@ class SkinModel:
             phib, yb, rb, sign, bp = surf.breasts[side]
             d = mannequin.params.defect
             cu, cv = (d.position_mm if d else (30.0, 25.0))
-            ang = np.linspace(-0.9, 0.9, 400)
-            rad = np.hypot(cu, cv) + 6.0
+            rad = np.hypot(cu, cv) + 8.0
+            half = 27.0 / rad  # a 54 mm incision along the arc
+            ang = np.linspace(-half, half, 400)
             a0 = np.arctan2(cv, cu)
             uu, vv = rad * np.cos(a0 + ang), rad * np.sin(a0 + ang)
             phi = phib + sign * uu / rb
@@ -96,16 +97,40 @@ class SkinModel:
     def albedo(self, P: np.ndarray) -> np.ndarray:
         """(N, 3) linear-RGB albedo at mannequin-frame points ``P`` (N, 3), mm."""
         P = np.asarray(P, dtype=np.float64)
-        n = len(P)
-        alb = np.repeat(self.base[None, :], n, axis=0)
-        if n == 0:
-            return alb
-        if self.p.variation > 0:
+        return self.apply_marks(P, self.base_albedo(P))
+
+    def base_albedo(self, P: np.ndarray) -> np.ndarray:
+        """Tone and low-frequency variation only (smooth: may be interpolated over a mesh)."""
+        P = np.asarray(P, dtype=np.float64)
+        alb = np.repeat(self.base[None, :], len(P), axis=0)
+        if self.p.variation > 0 and len(P):
             phase = P @ self.k.T + self.ph  # (N, nw)
             s = np.sin(phase) * self.amp
             var = s.sum(axis=1) / np.sqrt(len(self.amp))
             col = s @ self.tint / np.sqrt(len(self.amp))
             alb *= (1.0 + self.p.variation * (var[:, None] + 0.3 * col))
+        return alb
+
+    def marked_vertices(self, P: np.ndarray, margin: float = 4.0) -> np.ndarray:
+        """(N,) bool: points within ``margin`` mm of any mark's zone of influence."""
+        P = np.asarray(P, dtype=np.float64)
+        out = np.zeros(len(P), dtype=bool)
+        zones = [(c, 30.0) for c in self.nipples]
+        zones += [(subs[0][0], 12.0) for subs, _ in self.marks]
+        zones += [(c, 4.0) for c in self.dots]
+        for c, r in zones:
+            out |= ((P - c) ** 2).sum(axis=1) < (r + margin) ** 2
+        if self.scar_tree is not None:
+            d, _ = self.scar_tree.query(P, distance_upper_bound=6.0 + margin)
+            out |= np.isfinite(d)
+        return out
+
+    def apply_marks(self, P: np.ndarray, alb: np.ndarray) -> np.ndarray:
+        """Areolae, birthmarks, tattoo dots and the scar on top of a base albedo (N, 3)."""
+        P = np.asarray(P, dtype=np.float64)
+        alb = np.array(alb, dtype=np.float64)
+        if len(P) == 0:
+            return alb
         # areola and nipple
         for c in self.nipples:
             d2 = ((P - c) ** 2).sum(axis=1)
@@ -146,10 +171,10 @@ class SkinModel:
                 d = np.where(np.isfinite(d), d, 99.0)
                 t = np.clip(i / max(len(self.scar_pts) - 1, 1), 0, 1)
                 taper = np.clip(np.sin(np.pi * t) * 1.6, 0, 1)
-                m = np.exp(-0.5 * (d / 1.1) ** 2) * taper
-                halo = np.exp(-0.5 * (d / 2.8) ** 2) * taper
-                if self.p.tone > 0.5:  # keloid-dark line with a pale halo on dark skin
-                    f = (1.0 - 0.45 * m)[:, None] * (1.0 + 0.25 * halo[:, None])
+                m = np.exp(-0.5 * (d / 1.4) ** 2) * taper
+                halo = np.exp(-0.5 * (d / 3.0) ** 2) * taper
+                if self.p.tone > 0.5:  # hyperpigmented line with a pale halo on dark skin
+                    f = (1.0 - 0.6 * m)[:, None] * (1.0 + 0.35 * (halo - m)[:, None].clip(0, None))
                     alb[near] *= f
                 else:  # pink-red line on light skin
                     tint = np.array([1.02, 0.72, 0.72])

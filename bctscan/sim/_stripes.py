@@ -43,7 +43,7 @@ def white_intervals(pattern: StripePattern) -> np.ndarray:
 
 def _G(x: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     z = x / sigma
-    return x * ndtr(z) + sigma * _INV_SQRT_2PI * np.exp(-0.5 * z * z)
+    return x * ndtr(z) + sigma * np.float32(_INV_SQRT_2PI) * np.exp(np.float32(-0.5) * z * z)
 
 
 def smoothed_step(u: np.ndarray, sigma: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -63,26 +63,44 @@ def slide_value(
     intervals : (M, 2) float64 from :func:`white_intervals`
     sigma : float or (N,), projector defocus sigma, slide px (> 0)
     w : float or (N,), pixel footprint width along the columns, slide px
+
+    Returns
+    -------
+    (N,) float64
+        Evaluated in float32 relative to each edge (edge offsets are small numbers, so the
+        precision is ~1e-6 slide px).
     """
     s = np.asarray(s, dtype=np.float64)
     sigma = np.maximum(np.broadcast_to(np.asarray(sigma, dtype=np.float64), s.shape), 0.02)
     w = np.broadcast_to(np.asarray(w, dtype=np.float64), s.shape)
     a, b = intervals[:, 0], intervals[:, 1]
     n = len(a)
-    # how many intervals either side can reach the point
-    # interval idx is the last starting at or before s; every edge of the intervals outside
-    # idx - k_lo .. idx + k_hi lies further than ``reach`` from s
-    reach = float(np.max(5.0 * sigma + 0.5 * w, initial=0.0)) if s.size else 0.0
     black = float(np.min(a[1:] - b[:-1])) if n > 1 else 1e9
     period = float(np.min(np.diff(a))) if n > 1 else 1e9
-    k_lo = 0 if reach < black else 1 + int(reach // period)
-    k_hi = 1 + int(reach // period)
+    reach = 5.0 * sigma + 0.5 * w
     idx = np.searchsorted(a, s, side="right") - 1
-    out = np.zeros_like(s)
-    for j in range(-k_lo, k_hi + 1):
-        i = idx + j
-        ok = (i >= 0) & (i < n)
-        ic = np.clip(i, 0, n - 1)
-        v = smoothed_step(s - a[ic], sigma, w) - smoothed_step(s - b[ic], sigma, w)
-        out += np.where(ok, v, 0.0)
-    return np.clip(out, 0.0, 1.0)
+    out = np.zeros(s.shape, dtype=np.float32)
+    # interval idx is the last starting at or before s; the edges of intervals outside
+    # idx - k_lo .. idx + k_hi lie further than ``reach`` from s. Points with a small reach
+    # (almost all) need only idx and idx + 1.
+    small = reach < min(black, period)
+    groups = [(np.flatnonzero(small), 0, 1)]
+    rest = np.flatnonzero(~small)
+    if len(rest):
+        rmax = float(reach[rest].max())
+        groups.append((rest, 1 + int(rmax // period), 1 + int(rmax // period)))
+    for sel, k_lo, k_hi in groups:
+        if not len(sel):
+            continue
+        ss, ii = s[sel], idx[sel]
+        sg = sigma[sel].astype(np.float32)
+        ww = w[sel].astype(np.float32)
+        acc = np.zeros(len(sel), dtype=np.float32)
+        for j in range(-k_lo, k_hi + 1):
+            i = ii + j
+            ok = (i >= 0) & (i < n)
+            ic = np.clip(i, 0, n - 1)
+            v = smoothed_step((ss - a[ic]).astype(np.float32), sg, ww) - smoothed_step((ss - b[ic]).astype(np.float32), sg, ww)
+            acc += np.where(ok, v, np.float32(0))
+        out[sel] = acc
+    return np.clip(out, 0.0, 1.0).astype(np.float64)

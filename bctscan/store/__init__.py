@@ -72,6 +72,20 @@ Trash (recorded, reversible), audit, verify, export/import::
     other.import_zip("bct-0042.zip")                      # same IDs, checked, admins only
     study.close()                                         # or: with Study.open(...) as study:
 
+Records (frozen dataclasses, safe to pass between threads)::
+
+    Patient(id, study_id, created_at, trashed_at)           .trashed
+    Visit(id, patient_id, kind, date, notes, created_at, trashed_at)
+    Capture(id, visit_id, sha256, path, captured_at, created_at, operator, qa, skew_s,
+            rig_name, calibration_id, files={relpath: sha256}, trashed_at)
+    Reconstruction(id, capture_id, calibration_id, key, params, code_version, mesh_sha256,
+                   mesh_path, metrics, qa, timings, created_at, trashed_at)
+    Calibration(id, sha256, calib_id, rms_px, label, path, created_at, trashed_at)
+
+``Capture.path`` and ``Reconstruction.mesh_path`` are read-only files in the archive; read
+them through ``capture_folder`` / ``read_capture_file`` / ``mesh_bytes``, which check the
+checksums first. API methods take a record or its id string.
+
 All errors a user can act on are :class:`bctscan.errors.StoreError` (or ``InputError`` for a
 bad argument). A Study may be shared by threads (each call is its own transaction); two
 processes may write to one study at once.

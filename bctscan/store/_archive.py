@@ -195,6 +195,16 @@ class Archive:
         for j in pending.glob("*.json"):
             if not (pending / f"{j.stem}.lock").exists():
                 j.unlink(missing_ok=True)
+        for t in pending.glob("*.locking"):
+            try:
+                fd = os.open(t, os.O_RDWR)
+            except FileNotFoundError:
+                continue
+            try:
+                if _try_lock(fd):
+                    t.unlink(missing_ok=True)
+            finally:
+                os.close(fd)
         for t in pending.glob("*.tmp"):
             if not (pending / f"{t.name.split('.')[0]}.lock").exists():
                 t.unlink(missing_ok=True)
@@ -294,9 +304,12 @@ class Put:
     def __enter__(self) -> "Put":
         try:
             self._pending.mkdir(parents=True, exist_ok=True)
-            self._fd = os.open(self._pending / f"{self.token}.lock", os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+            # locked under a temporary name, then renamed: nobody ever sees the lock file of
+            # a live writer unlocked (and mistakes the writer for a dead one)
+            tmp = self._pending / f"{self.token}.locking"
+            self._fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
             _lock(self._fd)
-            _fsync_dir(self._pending)
+            os.rename(tmp, self._pending / f"{self.token}.lock")
             self.stage.mkdir(parents=True)
         except OSError as exc:
             self._release()
@@ -312,31 +325,31 @@ class Put:
         os.replace(tmp, self._pending / f"{self.token}.json")
         _fsync_dir(self._pending)
 
-    def place(self, src: Path, kind: str, name: str) -> Path:
-        """Rename the complete, fsynced folder ``src`` to its final place (may be called
-        several times for one save, e.g. an import; all are settled together).
+    def place(self, src: Path, kind: str, name: str, *, synced: bool = False) -> Path:
+        """Rename the complete folder ``src`` to its final place (may be called several
+        times for one save, e.g. an import; all are settled together). ``synced``: its
+        files *and folders* are already fsynced (as :func:`write_capture` leaves them).
 
         If the final folder already exists with the same files (the same content saved
         twice), the staged copy is dropped and the existing folder is used.
         """
         final = self.archive.path(kind, name)
         try:
-            fsync_tree(src)
-            target = {"kind": kind, "name": name, "placed": False, "created": False}
-            self._targets.append(target)
-            self._write_intent()
-            final.parent.mkdir(parents=True, exist_ok=True)
-            _fsync_dir(final.parent.parent)
+            if not synced:
+                fsync_tree(src)
+            if not final.parent.is_dir():
+                final.parent.mkdir(parents=True, exist_ok=True)
+                _fsync_dir(final.parent.parent)
             if final.exists():
                 if tree_checksums(final) != tree_checksums(src):
                     raise StoreError(
                         f"archive folder {final} exists with different files; it was altered "
                         f"outside bctscan: run 'bctscan store verify'"
                     )
-                target["placed"] = True
-                self._write_intent()
                 return final
-            target.update(placed=True, created=True)
+            # the intent is durable before the rename is: recovery always knows the target
+            target = {"kind": kind, "name": name, "placed": True, "created": True}
+            self._targets.append(target)
             self._write_intent()
             try:
                 os.rename(src, final)
@@ -372,8 +385,8 @@ class Put:
             rec = Recovery()
             self.archive._settle(self.token, self.is_referenced, rec)
             (self._pending / f"{self.token}.lock").unlink(missing_ok=True)
-        except OSError:
-            pass  # left for recover()
+        except Exception:  # noqa: BLE001 - e.g. the database is unreachable: left for recover()
+            pass
         finally:
             self._release()
 

@@ -78,16 +78,22 @@ def _db_error(exc: BaseException, url) -> StoreError:
             f"cannot save to the study database {url}: the disk is full; free some space and "
             f"save again (the last change was not saved)"
         )
+    if _is_busy(exc):
+        return StoreError(
+            f"the study database {url} stayed busy for minutes (another program holds a long "
+            f"write lock); close it or try again (the last change was not saved)"
+        )
     if "readonly" in low or "read-only" in low:
         return StoreError(f"the study database {url} is read-only; check its permissions")
     return StoreError(f"study database {url}: {msg}")
 
 
 def run_tx(engine: Engine, fn: Callable[[Session], T], *, write: bool, url=None,
-           retry_integrity: bool = False, attempts: int = 20) -> T:
+           retry_integrity: bool = False, attempts: int = 4) -> T:
     """Run ``fn(session)`` in one transaction, committing on success; retry if busy.
 
     ``fn`` must be safe to run again from scratch (it is, when it only touches the session).
+    Each attempt already waits up to the busy timeout (SQLite) before it counts as busy.
     """
     bind = engine.execution_options(bctscan_write=True) if write else engine
     delay = 0.02

@@ -67,6 +67,15 @@ def default_location() -> str:
     return str(base / "bctscan")
 
 
+def _hasher():
+    """argon2id with OWASP's recommended minimum (19 MiB, 2 passes, 1 lane): ~50 ms on a
+    clinic PC, so logging in stays quick; hashes made with other settings are upgraded at
+    the next login."""
+    from argon2 import PasswordHasher
+
+    return PasswordHasher(time_cost=2, memory_cost=19456, parallelism=1)
+
+
 def _new_id() -> str:
     return uuid.uuid4().hex
 
@@ -298,15 +307,13 @@ class Study:
     def add_operator(self, username: str, password: str, role: str, *, full_name: str | None = None) -> Operator:
         """Create a login. Needs an admin, except for the very first operator (who must be
         an admin)."""
-        from argon2 import PasswordHasher
-
         if not re.match(r"^[A-Za-z0-9._@-]{1,64}$", username or ""):
             raise InputError(f"user name {username!r} must be 1-64 letters, digits or . _ @ -")
         if role not in ROLES:
             raise InputError(f"role {role!r} is not one of {', '.join(ROLES)}")
         if not password or len(password) < 8:
             raise InputError("password must have at least 8 characters")
-        digest = PasswordHasher().hash(password)
+        digest = _hasher().hash(password)
 
         def fn(s: Session) -> Operator:
             n = s.scalar(select(func.count()).select_from(OperatorRow))
@@ -329,14 +336,13 @@ class Study:
     def login(self, username: str, password: str) -> Operator:
         """Check the password (argon2) and make this operator the one every action is
         recorded against. Raises StoreError on a wrong name or password."""
-        from argon2 import PasswordHasher
         from argon2.exceptions import InvalidHashError, VerificationError
 
         row = self._tx(lambda s: s.scalar(select(OperatorRow).where(OperatorRow.username == username)), write=False)
         ok = False
         if row is not None and row.active and row.password_hash:
             try:
-                ok = PasswordHasher().verify(row.password_hash, password)
+                ok = _hasher().verify(row.password_hash, password)
             except (VerificationError, InvalidHashError):
                 ok = False
         if not ok:
@@ -350,8 +356,8 @@ class Study:
 
         def logged(s: Session) -> None:
             self._audit(s, "login", "operator", str(row.id))
-            if PasswordHasher().check_needs_rehash(row.password_hash):
-                s.get(OperatorRow, row.id).password_hash = PasswordHasher().hash(password)
+            if _hasher().check_needs_rehash(row.password_hash):
+                s.get(OperatorRow, row.id).password_hash = _hasher().hash(password)
         self._tx(logged)
         return self._operator
 
@@ -381,7 +387,9 @@ class Study:
 
     def find_or_create_patient(self, study_id: str, identity: Identity | None = None) -> Patient:
         """The patient with this study ID, created if new (with ``identity`` if given: needs
-        a nurse or admin). Safe against two writers creating the same ID at once."""
+        a nurse or admin; for an existing patient ``identity`` is ignored, use
+        :meth:`set_identity`). A patient in the trash is returned as it is (``.trashed``):
+        restore it before adding visits. Safe against two writers creating one ID at once."""
         op = self._require("add patients", "create")
         if not STUDY_ID_RE.match(study_id or ""):
             raise InputError(f"study ID {study_id!r} must be 1-64 letters, digits or . _ - "
@@ -602,9 +610,12 @@ class Study:
                 rig_name = json.loads((stage / RIG_PROFILE).read_text()).get("name")
             except (OSError, ValueError):
                 rig_name = None
-            put.place(stage, "captures", sha)
+            put.place(stage, "captures", sha, synced=shot is not None)
 
             def fn(s):
+                dup = s.scalar(select(CaptureRow.id).where(CaptureRow.sha256 == sha))
+                if dup is not None:
+                    raise StoreError(f"this capture is already in the study as capture {dup}")
                 row = CaptureRow(id=_new_id(), visit_id=visit_id, sha256=sha, calibration_id=cal_id,
                                  operator_id=op.id, captured_at=captured_at, skew_s=cf.skew_s,
                                  rig_name=rig_name, qa=qa, created_at=utcnow())
@@ -940,6 +951,12 @@ class Study:
             folder = archive.path("calibrations", sha)
             check_file(folder / "calibration.json", sha, f"calibration {cid}")
             check_extra(folder, {"calibration.json"}, f"calibration {cid}")
+        from bctscan.store._archive import KINDS, LOST, PENDING, STAGING
+
+        if archive.root.is_dir():
+            for p in sorted(archive.root.iterdir()):
+                if p.name not in (*KINDS, LOST, PENDING, STAGING):
+                    rep.problems.append(f"{p} is extra: the archive holds nothing of that name")
         known = {"captures": set(caps), "results": {k for _, k, _, _ in recs},
                  "calibrations": {s for _, s in cals}}
         for kind, entries in scanned.items():

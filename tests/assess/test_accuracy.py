@@ -36,7 +36,7 @@ def plane_truth(n=41, size=200.0, z=1000.0, roi_half=None):
 
 
 def test_plane_offset_one_mm_is_exactly_one():
-    t = plane_truth()
+    t = plane_truth(n=81)  # 2.5 mm grid: every coverage sample within 3 mm of a vertex
     v = t.vertices + [0, 0, -1.0]
     r = surface_accuracy(v, t)
     assert r.mean == pytest.approx(1.0, abs=1e-9)
@@ -75,7 +75,7 @@ def test_gross_errors_roi_and_json():
     assert r.n_gross == 3
     assert r.max_roi == pytest.approx(12.0, abs=1e-9)
     assert np.median(r.errors[r.in_roi]) == pytest.approx(2.0, abs=1e-9)
-    assert r.mean_roi > 2.0
+    assert r.mean_roi == pytest.approx(r.errors[r.in_roi].mean())
     d = json.loads(r.to_json())
     assert d["n_gross"] == 3 and d["n_vertices"] == len(v) and "errors" not in d
     text = r.format()

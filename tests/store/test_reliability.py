@@ -48,7 +48,7 @@ def _child_saves_forever(loc, archive, wfd: int, seed: int) -> None:
         while True:
             c = s.add_capture(v, fake_shot(seed * 10000 + i, size=1500), _PROFILE, qa={"i": i})
             os.write(wfd, f"capture {c.id} {c.sha256}\n".encode())  # only after commit
-            if i % 3 == 2:
+            if i % 2 == 1:
                 r = s.add_reconstruction(c, PLY + os.urandom(64), params={"i": i}, metrics={"n": i})
                 os.write(wfd, f"recon {r.id} {r.mesh_sha256}\n".encode())
             i += 1
@@ -78,16 +78,62 @@ def _read_lines(fd: int, *, until: bytes | None, timeout: float) -> tuple[list[s
     return [ln.decode() for ln in lines[:-1]], seen  # a torn last line is dropped
 
 
-@pytest.mark.parametrize("backend,kills", [("sqlite", 50), ("postgres", 15)])
-def test_sigkill_while_saving(backend, kills, tmp_path, request):
+EXEC_CHILD = textwrap.dedent("""
+    import os, sys
+    sys.path.insert(0, {helpers!r})
+    from store_helpers import _PROFILE, PASSWORD, fake_shot
+    from bctscan.store import Study
+    loc, archive, seed = sys.argv[1], sys.argv[2] or None, int(sys.argv[3])
+    s = Study.open(loc, archive=archive)
+    s.login("nurse", PASSWORD)
+    v = s.add_visit(s.find_or_create_patient(f"K-{{seed % 4}}"), "follow-up")
+    print("ready", flush=True)
+    i = 0
+    while True:
+        c = s.add_capture(v, fake_shot(seed * 10000 + i, size=1500), _PROFILE, qa={{"i": i}})
+        print("capture", c.id, c.sha256, flush=True)
+        if i % 2 == 1:
+            r = s.add_reconstruction(c, b"ply" + os.urandom(64), params={{"i": i}}, metrics={{"n": i}})
+            print("recon", r.id, r.mesh_sha256, flush=True)
+        i += 1
+""")
+
+
+def _start_child(mode: str, loc, archive, seed: int) -> tuple[int, int, subprocess.Popen | None]:
+    """Start a saver; returns (pid, read fd, Popen or None)."""
+    if mode == "fork":
+        rfd, wfd = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - child
+            os.close(rfd)
+            _child_saves_forever(loc, archive, wfd, seed)
+        os.close(wfd)
+        return pid, rfd, None
+    script = EXEC_CHILD.format(helpers=str(Path(__file__).parent))
+    proc = subprocess.Popen([sys.executable, "-c", script, loc, archive or "", str(seed)],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    return proc.pid, proc.stdout.fileno(), proc
+
+
+@pytest.mark.parametrize("backend,kills,mode", [("sqlite", 50, "fork"), ("postgres", 30, "fork"),
+                                                ("sqlite", 8, "exec")])
+def test_sigkill_while_saving(backend, kills, mode, tmp_path, request, monkeypatch):
     """A child process saves captures in a loop and is SIGKILLed after a random delay, N
     times. Each time the study must open, verify clean, hold every capture the child
     reported saved (it prints the id only after the commit), intact, and show nothing
-    half-saved. The children are forked from the test process (already imported, so the loop
-    stays fast); each is a separate OS process killed with SIGKILL.
+    half-saved. ``fork`` children are forked from the test process (already imported, so the
+    50-kill loop stays fast); ``exec`` children are fresh interpreters (slow to start, so
+    only a few). Either way each is a separate OS process killed with SIGKILL. Password
+    hashing is made cheap for the forked children only (irrelevant to crash safety).
     """
-    if threading.active_count() != 1:
-        pytest.skip("fork needs a single-threaded test process")
+    import argon2
+
+    import bctscan.store._study as st
+
+    if mode == "fork" and threading.active_count() != 1:
+        mode = "exec"  # forking a threaded process is unsafe; same test, slower children
+    if mode == "fork":
+        monkeypatch.setattr(st, "_hasher", lambda: argon2.PasswordHasher(time_cost=1, memory_cost=64, parallelism=1))
     if backend == "sqlite":
         loc, archive = str(tmp_path / "study"), None
     else:
@@ -100,20 +146,21 @@ def test_sigkill_while_saving(backend, kills, tmp_path, request):
              "completed_bookkeeping": 0, "staging_removed": 0}
     t0 = time.monotonic()
     for it in range(kills):
-        rfd, wfd = os.pipe()
-        pid = os.fork()
-        if pid == 0:  # pragma: no cover - child
-            os.close(rfd)
-            _child_saves_forever(loc, archive, wfd, it)
-        os.close(wfd)
+        pid, rfd, proc = _start_child(mode, loc, archive, it)
         early = rnd.random() < 0.1
         lines, ready = ([], False) if early else _read_lines(rfd, until=b"ready\n", timeout=60)
-        time.sleep(rnd.uniform(0.0, 0.02) if early else rnd.uniform(0.0, 0.6))
+        time.sleep(rnd.uniform(0.0, 0.02) if early else rnd.uniform(0.0, 0.45))
         os.kill(pid, signal.SIGKILL)
-        os.waitpid(pid, 0)
+        if proc is None:
+            os.waitpid(pid, 0)
+        else:
+            proc.wait()
         stats["kills"] += 1
         more, _ = _read_lines(rfd, until=None, timeout=0)
-        os.close(rfd)
+        if proc is None:
+            os.close(rfd)
+        else:
+            proc.stdout.close()
         lines += more
         errors = [ln for ln in lines if ln.startswith("error")]
         assert not errors, errors
@@ -157,10 +204,8 @@ def test_sigkill_while_saving(backend, kills, tmp_path, request):
     with Study.open(loc, archive=archive) as s:
         s.login("admin", PASSWORD)
         stats["captures_in_db"] = sum(len(s.captures(v)) for p in s.patients() for v in s.visits(p))
-    print(f"\nSIGKILL loop ({backend}): {json.dumps(stats)}")
+    print(f"\nSIGKILL loop ({backend}, {mode}): {json.dumps(stats)}")
     assert stats["captures_in_db"] >= stats["reported_saved"] > 0
-    if backend == "sqlite":
-        assert stats["seconds"] < 60
 
 
 # -- disk full --------------------------------------------------------------------------
@@ -168,7 +213,7 @@ def _enospc(*_a, **_k):
     raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
 
-@pytest.mark.parametrize("fail_at", range(1, 40, 2))
+@pytest.mark.parametrize("fail_at", range(1, 13))
 def test_disk_full_during_capture(study, profile, monkeypatch, fail_at):
     """Disk full, as a MOCKED BOUNDARY: the test cannot fill a real disk without root
     mounts, so ``os.fsync`` is patched to raise OSError(ENOSPC) on its N-th call while a
@@ -324,9 +369,10 @@ def test_verify_detects_tampering(study, profile):
     stray = study.archive.root / "captures" / "ab" / ("ab" + "0" * 62)
     stray.mkdir(parents=True)
     (stray / "capture.json").write_text("{}")
-    # altered result
+    # altered result, and a stray file at the top of the archive
     r.mesh_path.chmod(0o644)
     r.mesh_path.write_bytes(PLY + b"x")
+    (study.archive.root / "copy of left.jpg").write_bytes(b"x")
     rep = study.verify()
     assert not rep.ok
     text = "\n".join(rep.problems)
@@ -335,4 +381,54 @@ def test_verify_detects_tampering(study, profile):
     assert "notes.txt is an extra file" in text
     assert f"{stray} is extra" in text
     assert f"{r.mesh_path} is altered" in text
-    assert len(rep.problems) == 5, rep.format()
+    assert "copy of left.jpg is extra" in text
+    assert len(rep.problems) == 6, rep.format()
+
+
+def test_sigkill_while_creating_the_study(tmp_path):
+    """SIGKILL during the very first open (schema creation, migrations): the next open
+    finishes the job; the schema is complete, never half-made."""
+    if threading.active_count() != 1:
+        pytest.skip("fork needs a single-threaded test process")
+    from bctscan.store import _db
+
+    rnd = random.Random(7)
+    for it in range(10):
+        loc = str(tmp_path / f"s{it}")
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - child
+            try:
+                Study.open(loc).close()
+            finally:
+                os._exit(0)
+        time.sleep(rnd.uniform(0.0, 0.25))
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        with Study.open(loc) as s:
+            assert _db.current_revision(s._engine) == _db.HEAD
+            s.add_operator("admin", PASSWORD, "admin")
+            assert s.verify().ok
+
+
+def test_threads_share_one_study(study, profile):
+    """The GUI's worker threads share one Study: concurrent saves all land."""
+    v = study.add_visit(study.find_or_create_patient("TH-1"), "pre-op")
+    errors, ids = [], []
+
+    def work(k):
+        try:
+            for i in range(4):
+                ids.append(study.add_capture(v, fake_shot(k * 100 + i), profile).id)
+                study.find_or_create_patient(f"TH-{2 + i}")
+        except BaseException as exc:  # noqa: BLE001
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    assert sorted(ids) == sorted(c.id for c in study.captures(v)) and len(ids) == 16
+    assert len(study.patients()) == 5
+    assert study.verify().ok

@@ -80,3 +80,86 @@ def screenshot(request):
         return path
 
     return save
+
+
+class Heartbeat:
+    """A QTimer ticking every ``interval_ms`` on the GUI thread; the longest gap between ticks
+    is the longest the event loop stalled."""
+
+    def __init__(self, interval_ms: int = 5) -> None:
+        import time
+
+        from PySide6.QtCore import QTimer
+
+        self._time = time.perf_counter
+        self.timer = QTimer()
+        self.timer.setInterval(interval_ms)
+        self.timer.timeout.connect(self._tick)
+        self.gaps: list[float] = []
+        self.when: list[float] = []
+        self.last: float | None = None
+        self.t0: float | None = None
+
+    def _tick(self) -> None:
+        now = self._time()
+        if self.last is not None:
+            self.gaps.append((now - self.last) * 1000.0)
+            self.when.append(self.last - self.t0)
+        self.last = now
+
+    def worst(self, n: int = 5) -> list[tuple[float, float]]:
+        """The ``n`` longest gaps as (seconds after start when it began, gap ms)."""
+        order = sorted(range(len(self.gaps)), key=lambda i: -self.gaps[i])[:n]
+        return [(round(self.when[i], 2), round(self.gaps[i], 1)) for i in order]
+
+    def start(self) -> None:
+        self.last = self.t0 = self._time()
+        self.timer.start()
+
+    def stop(self) -> None:
+        self.timer.stop()
+        self._tick()
+
+    @property
+    def max_gap_ms(self) -> float:
+        return max(self.gaps) if self.gaps else 0.0
+
+
+@pytest.fixture
+def heartbeat(app):
+    hb = Heartbeat()
+    yield hb
+    hb.timer.stop()
+
+
+@pytest.fixture
+def study_path(tmp_path, app):
+    """A study with a nurse account (the admin creates it, as on a real first run)."""
+    from bctscan.store import Study
+
+    loc = tmp_path / "study"
+    with Study.open(loc) as st:
+        st.add_operator("admin", "admin-pass-1", "admin")
+        st.login("admin", "admin-pass-1")
+        st.add_operator("nurse.kim", "kim-pass-1", "nurse")
+    return loc
+
+
+@pytest.fixture
+def calib_file(calib_small, tmp_path) -> Path:
+    """The virtual rig's calibration (estimated from its rendered chessboards) as a file."""
+    p = tmp_path / "calibration.json"
+    calib_small.save(p)
+    return p
+
+
+@pytest.fixture
+def settings(app, study_path, tmp_path):
+    from ui.settings import Settings
+
+    s = Settings()
+    s.study = str(study_path)
+    s.captures_dir = str(tmp_path / "captures")
+    s.scale = 0.5
+    s.scene = "default"
+    return s

@@ -9,29 +9,6 @@ import numpy as np
 import pytest
 
 
-@pytest.fixture
-def study_path(tmp_path, app):
-    """A study with a nurse account (the admin creates it, as on a real first run)."""
-    from bctscan.store import Study
-
-    loc = tmp_path / "study"
-    with Study.open(loc) as st:
-        st.add_operator("admin", "admin-pass-1", "admin")
-        st.login("admin", "admin-pass-1")
-        st.add_operator("nurse.kim", "kim-pass-1", "nurse")
-    return loc
-
-
-@pytest.fixture
-def settings(app, study_path, tmp_path):
-    from ui.settings import Settings
-
-    s = Settings()
-    s.study = str(study_path)
-    s.captures_dir = str(tmp_path / "captures")
-    return s
-
-
 def folder_rig_missing_right(folder):
     """A real rig (folder-replay left camera) whose right camera is not connected."""
     from bctscan.rig import FolderCamera, NullProjector, Rig, RigProfile

@@ -1,0 +1,104 @@
+"""Side-view contour error (the paper's Fig. 10 validation) on a synthetic torso."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fixtures_assess import render_silhouette, side_camera, torso_mesh
+
+from bctscan.assess import SideCamera, contour_error, mesh_profile, vertex_normals
+from bctscan.assess._contour import anterior_sign
+from bctscan.errors import InputError
+
+
+@pytest.fixture(scope="module")
+def recon():
+    v, f, _ = torso_mesh(241, 200, front_only=True)
+    return v, f
+
+
+@pytest.fixture(scope="module")
+def side_photo(synth_truth):
+    K, R, T, size = side_camera()
+    return render_silhouette(synth_truth.vertices, synth_truth.faces, K, R, T, size, noise=2.0)
+
+
+def test_profile_is_the_exact_silhouette_edge(synth_truth):
+    cam = SideCamera.from_truth(synth_truth)
+    sign = anterior_sign(cam, synth_truth.vertices)
+    assert sign == -1  # the side camera sits on the torso's right: front at small columns
+    prof = mesh_profile(synth_truth.vertices, synth_truth.faces, cam, sign)
+    # dense samples along the triangle edges crossing a few rows never go beyond the
+    # profile, and reach it
+    uv, _ = cam.project(synth_truth.vertices)
+    tri_v = uv[synth_truth.faces][:, :, 1]
+    t = np.linspace(0, 1, 400)[:, None]
+    gaps = []
+    edge = dict(zip(prof.rows, prof.u))
+    for r in prof.rows[40:-40:40]:
+        fs = synth_truth.faces[(tri_v.min(1) <= r + 0.05) & (tri_v.max(1) >= r - 0.05)]
+        e = np.concatenate([fs[:, [0, 1]], fs[:, [1, 2]], fs[:, [2, 0]]])
+        pts = (synth_truth.vertices[e[:, 0]][None] * (1 - t[..., None])
+               + synth_truth.vertices[e[:, 1]][None] * t[..., None]).reshape(-1, 3)
+        puv, _ = cam.project(pts)
+        near = np.abs(puv[:, 1] - r) < 0.01
+        gaps.append(puv[near, 0].min() - edge[r])
+    assert min(gaps) > -0.01 and max(gaps) < 0.02  # 0.01 = the row tolerance of the samples
+
+
+def test_mesh_reference_translation_is_exact(synth_truth):
+    v, f = synth_truth.vertices, synth_truth.faces
+    cam = SideCamera.from_truth(synth_truth)
+    ce = contour_error(v + [0, 0, -2.0], f, cam, reference=synth_truth)  # 2 mm towards the cameras
+    assert ce.source == "reference mesh" and ce.n_rows > 600
+    # exact where the same edge makes the silhouette; where perspective moves it to a
+    # neighbouring edge, within 0.01 mm
+    assert np.median(ce.error_mm) == pytest.approx(2.0, abs=1e-9)
+    np.testing.assert_allclose(ce.error_mm, 2.0, atol=0.01)
+    assert ce.max_roi == pytest.approx(2.0, abs=0.01) and ce.mean_roi == pytest.approx(2.0, abs=0.001)
+    lo, hi = ce.roi_range_mm
+    assert lo == pytest.approx(-160, abs=3) and hi == pytest.approx(100, abs=3)
+    assert ce.in_roi.sum() < ce.n_rows and np.all(np.diff(ce.height_mm) >= 0)
+
+
+def test_mesh_reference_normal_offset_and_sign(synth_truth, recon):
+    v, f = recon
+    vn = vertex_normals(v, f)
+    out = contour_error(v + 1.0 * vn, f, synth_truth, reference=synth_truth)
+    inn = contour_error(v - 1.0 * vn, f, synth_truth, reference=synth_truth)
+    roi = out.in_roi
+    assert np.median(out.error_mm[roi]) == pytest.approx(1.0, abs=0.1)
+    assert np.median(inn.error_mm[inn.in_roi]) == pytest.approx(-1.0, abs=0.1)
+    d = out.as_dict(arrays=True)
+    assert len(d["height_mm"]) == out.n_rows and d["max_roi"] == pytest.approx(out.max_roi)
+    assert "ROI max" in out.format()
+
+
+def test_side_image_reference(synth_truth, recon, side_photo):
+    v, f = recon
+    same = contour_error(v, f, synth_truth, side_image=side_photo, roi=synth_truth)
+    assert same.source == "side image"
+    assert np.median(np.abs(same.error_mm[same.in_roi])) < 0.2  # segmentation error only
+    assert same.max_roi < 0.6
+    moved = contour_error(v + [0, 0, -3.0], f, synth_truth, side_image=side_photo, roi=synth_truth)
+    assert np.median(moved.error_mm[moved.in_roi]) == pytest.approx(3.0, abs=0.2)
+    # colour and polarity do not matter
+    inverted = np.dstack([255 - side_photo] * 3)
+    inv = contour_error(v, f, synth_truth, side_image=inverted, roi=(-160.0, 100.0))
+    assert np.median(np.abs(inv.error_mm[inv.in_roi])) < 0.2
+
+
+def test_bad_input(synth_truth, recon, side_photo):
+    v, f = recon
+    with pytest.raises(InputError, match="exactly one"):
+        contour_error(v, f, synth_truth)
+    with pytest.raises(InputError, match="exactly one"):
+        contour_error(v, f, synth_truth, reference=synth_truth, side_image=side_photo)
+    with pytest.raises(InputError, match="blank"):
+        contour_error(v, f, synth_truth, side_image=np.zeros((100, 100), np.uint8))
+    K, R, T, _ = side_camera()
+    rolled = SideCamera.make(K, np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]) @ R, T)
+    with pytest.raises(InputError, match="upright"):
+        contour_error(v, f, rolled, reference=synth_truth)
+    with pytest.raises(InputError, match="side camera"):
+        contour_error(v, f, object(), reference=synth_truth)

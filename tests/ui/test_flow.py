@@ -1,0 +1,175 @@
+"""The nurse's flow on the virtual rig, with the real library: patient -> capture -> quality
+checks -> processing -> result -> accept -> stored; and Cancel mid-processing.
+
+The event loop is watched by a 5 ms QTimer heartbeat while the worker runs: the longest gap
+must stay under 100 ms.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+
+pytestmark = [pytest.mark.gui, pytest.mark.slow]
+
+log = logging.getLogger(__name__)
+
+#: The UI must never stall longer than this while processing, ms.
+MAX_STALL_MS = 100.0
+
+
+def _choose_patient(win, qtbot, study_id="BCT-0007", kind="post-op"):
+    panel = win.patient_panel
+    panel.id_edit.setText(study_id)
+    panel.find_button.click()
+    panel.kind_combo.setCurrentIndex(panel.kind_combo.findData(kind))
+    panel.new_visit_button.click()
+    panel.start_button.click()
+    assert win.stack.currentWidget() is win.capture_page
+
+
+def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, error_sink, screenshot,
+                                            record_property, heartbeat):
+    from PySide6.QtCore import Qt
+
+    from bctscan.store import Study
+    from ui.main_window import MainWindow
+
+    settings.calibration = str(calib_file)
+    win = MainWindow(settings)
+    qtbot.addWidget(win)
+    win.show()
+    # no cameras on this machine: the virtual rig is opened by default
+    qtbot.waitUntil(lambda: win.rig_state is not None, timeout=120000)
+    assert win.handle.kind == "virtual", win.handle
+    assert "virtual rig" in win.handle.note
+    assert win.rig_state.ready, [i.text for i in win.rig_state.items]
+    assert "RMS" in win.status_bar.label("calib").text()
+    win.login("nurse.kim", "kim-pass-1")
+    _choose_patient(win, qtbot)
+    assert win.capture_page.capture_button.isEnabled()
+    screenshot(win, "capture")
+
+    stages = []
+    win.stage_changed.connect(stages.append)
+    hb = heartbeat
+    processing_gaps = []
+
+    # The worker windows: reconstruction ("processing" -> "surface-ready") and comparison with the
+    # true surface ("comparing" -> "comparison-ready"). Between them the GUI thread draws the
+    # 3D view (one VTK frame; software GL under Xvfb), timed separately below.
+    import time as _time
+
+    marks = {}
+
+    def on_stage(s):
+        marks.setdefault(s, _time.perf_counter())
+        if s in ("processing", "comparing"):
+            hb.gaps.clear()
+            hb.when.clear()
+            hb.start()
+        elif s in ("surface-ready", "comparison-ready", "failed", "cancelled") and hb.timer.isActive():
+            hb.stop()
+            processing_gaps.append((s, hb.max_gap_ms, hb.worst(3)))
+
+    win.stage_changed.connect(on_stage)
+    import time as _time
+
+    stage_times = []
+    win.stage_changed.connect(lambda st: stage_times.append(
+        (st, round(_time.perf_counter() - hb.t0, 2) if hb.t0 else None)))
+    # the Space bar takes the picture (the button has the focus)
+    qtbot.keyClick(win.capture_page.capture_button, Qt.Key.Key_Space)
+    assert "capture" in win.jobs
+    assert not win.capture_page.capture_button.isEnabled()
+    qtbot.waitUntil(lambda: "review" in stages, timeout=300000)
+    # the projector showed the slide during the shot (in a window: Xvfb has one screen)
+    assert win.projector.last is not None and win.projector.last.ndim == 2
+    qa = win.shot.qa
+    assert qa.ok, [(c.key, c.text) for c in qa.failed()]
+    assert set(win.review_page.qa_rows) == {"exposure", "stripes", "landmark", "timing", "framing"}
+    assert all(lab.property("level") == "ok" for lab in win.review_page.qa_rows.values())
+    qtbot.waitUntil(lambda: len(win.review_page.stages.order) >= 3 or "result" in stages, timeout=120000)
+    screenshot(win, "quality-check-and-processing")
+    qtbot.waitUntil(lambda: "result" in stages or "failed" in stages, timeout=300000)
+    assert "failed" not in stages, error_sink.shown
+    assert win.stack.currentWidget() is win.result_view
+    assert len(win.review_page.stages.order) >= 5  # one bar per pipeline stage
+    view = win.result_view
+    assert view.accept_button.isEnabled()  # the nurse can accept as soon as the surface is there
+    qtbot.waitUntil(lambda: "compared" in stages, timeout=300000)
+    names = [view.map_combo.itemText(i) for i in range(view.map_combo.count())]
+    assert "Error vs the true surface" in names and "Depth from the cameras" in names
+    assert view.mesh_view.plotter is not None and view.mesh_view.mesh.n_points == len(win.recon.vertices)
+    assert view.contour.canvas is not None and view.contour.canvas.isVisible()
+    assert "mean" in view.summary.text()
+    view.map_combo.setCurrentIndex(names.index("Depth from the cameras"))
+    view.map_combo.setCurrentIndex(0)
+    qtbot.wait(200)
+    screenshot(win, "result")
+
+    max_gap = max(g for _, g, _ in processing_gaps)
+    record_property("max_event_loop_stall_ms", round(max_gap, 1))
+    print(f"\nevent-loop stalls while the workers ran: {processing_gaps}; first 3D frame "
+          f"{(marks['result'] - marks['surface-ready']) * 1000:.0f} ms, comparison frame "
+          f"{(marks['compared'] - marks['comparison-ready']) * 1000:.0f} ms; stages {stage_times}")
+    assert [s for s, _, _ in processing_gaps] == ["surface-ready", "comparison-ready"]
+    assert max_gap < MAX_STALL_MS, f"the UI stalled {max_gap:.0f} ms while processing: {processing_gaps}"
+
+    view.accept_button.click()
+    qtbot.waitUntil(lambda: "saved" in stages or bool(error_sink.shown), timeout=120000)
+    assert error_sink.shown == []
+    assert win.stack.currentWidget() is win.patient_panel
+    assert "Saved" in win.patient_panel.message.text()
+    assert "1 scan" in win.patient_panel.visit_list.item(0).text()
+    screenshot(win, "saved")
+    saved = win.last_saved
+    win.close()
+    with Study.open(settings.study) as st:
+        st.login("nurse.kim", "kim-pass-1")
+        p = st.find_patient("BCT-0007")
+        (v,) = st.visits(p)
+        (c,) = st.captures(v)
+        (r,) = st.reconstructions(c)
+        assert c.id == saved.capture_id and r.id == saved.reconstruction_id
+        assert c.qa["ok"] is True and r.metrics["points"] > 1000
+        assert st.capture_folder(c).verify() == []
+        assert st.verify().ok
+
+
+def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, error_sink):
+    """Cancel stops the worker at the next stage; the nurse can retake or process again."""
+    from bctscan.rig import CaptureFolder
+    from ui.main_window import MainWindow, Shot
+    from ui.qa import check_pair
+    from ui.rigs import RigHandle
+
+    settings.calibration = str(calib_file)
+    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig needed"]))
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitUntil(lambda: win.rig_state is not None, timeout=20000)
+    from bctscan.calib import StereoCalibration
+
+    win.calibration = StereoCalibration.load(calib_file)
+    cf = CaptureFolder(sim_small)
+    left, right = cf.read("left"), cf.read("right")
+    win.shot = Shot(cf, left, right, check_pair(left, right, cf.skew_s), cf.skew_s)
+    stages = []
+    win.stage_changed.connect(stages.append)
+    win.stack.setCurrentWidget(win.review_page)
+    win.process()
+    job = win.jobs["process"]
+    assert win.review_page.cancel_button.isVisible()
+    qtbot.waitUntil(lambda: len(win.review_page.stages.order) >= 2, timeout=60000)
+    win.review_page.cancel_button.click()
+    qtbot.waitUntil(lambda: "cancelled" in stages or "result" in stages, timeout=60000)
+    assert "cancelled" in stages and "result" not in stages
+    assert job.outcome == "cancelled"
+    assert "process" not in win.jobs
+    assert win.stack.currentWidget() is win.review_page
+    assert "cancelled" in win.review_page.proc_message.text().lower()
+    assert win.review_page.process_button.isVisible() and win.review_page.retake_button.isVisible()
+    assert not win.review_page.cancel_button.isVisible()
+    assert error_sink.shown == []  # cancelling is not an error

@@ -1,0 +1,156 @@
+"""Heavy library calls in a separate process, so the GUI's event loop never waits for them.
+
+Numpy, SciPy and OpenCV release the GIL for most of their kernels, but not all of them (KD-tree
+builds, some reductions, pure-Python loops): in a thread of the GUI process such a call can
+hold the event loop for seconds. The app therefore runs the pipeline and the comparisons in
+one persistent child process (``spawn`` start method: safe with Qt's threads), started in the
+background after start-up. A :class:`ui.workers.Job` drives it from a QThread: it sends the
+call, relays ``progress(stage, fraction)`` messages as Qt signals, forwards Cancel (a shared
+event the library checks between stages) and returns the result or re-raises the error.
+
+Targets are named ``"module:function"`` and must be Qt-free; they are called as
+``fn(*args, progress=..., cancel=..., **kwargs)``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import multiprocessing as mp
+import threading
+import traceback
+
+log = logging.getLogger("ui.procworker")
+
+#: How often the driving thread looks at the Cancel flag while waiting, s.
+POLL_S = 0.05
+
+
+class RemoteError(Exception):
+    """An exception from the child that could not be sent back as itself."""
+
+
+class _Progress:
+    def __init__(self, conn) -> None:
+        self.conn = conn
+
+    def __call__(self, stage, fraction) -> None:
+        self.conn.send(("progress", str(stage), float(fraction)))
+
+
+def _serve(conn, cancel) -> None:  # runs in the child
+    logging.basicConfig(level=logging.WARNING)
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        target, args, kwargs = msg
+        try:
+            mod, _, name = target.partition(":")
+            fn = getattr(importlib.import_module(mod), name)
+            result = fn(*args, progress=_Progress(conn), cancel=cancel, **kwargs)
+            conn.send(("done", result))
+        except BaseException as exc:  # sent back to the GUI, which shows it in plain words
+            tb = traceback.format_exc()
+            try:
+                conn.send(("error", exc, tb))
+            except Exception:
+                conn.send(("error", RemoteError(f"{type(exc).__name__}: {exc}"), tb))
+
+
+def _warm(progress=None, cancel=None, modules=()) -> bool:  # runs in the child
+    for m in modules:
+        importlib.import_module(m)
+    return True
+
+
+class WorkerProcess:
+    """One child process serving calls one at a time (thread-safe)."""
+
+    def __init__(self) -> None:
+        self._ctx = mp.get_context("spawn")
+        self._lock = threading.Lock()
+        self._proc = None
+        self._conn = None
+        self._cancel = None
+
+    def _ensure(self) -> None:
+        if self._proc is not None and self._proc.is_alive():
+            return
+        parent, child = self._ctx.Pipe()
+        self._cancel = self._ctx.Event()
+        self._proc = self._ctx.Process(target=_serve, args=(child, self._cancel), daemon=True,
+                                       name="bctscan-worker")
+        self._proc.start()
+        child.close()
+        self._conn = parent
+
+    def call(self, target: str, *args, progress=None, cancel=None, **kwargs):
+        """Run ``target`` in the child; blocks the calling (worker) thread, never the GUI."""
+        from bctscan.errors import Cancelled
+
+        with self._lock:
+            self._ensure()
+            self._cancel.clear()
+            self._conn.send((target, args, kwargs))
+            while True:
+                if cancel is not None and cancel.is_set():
+                    self._cancel.set()
+                if not self._conn.poll(POLL_S):
+                    if not self._proc.is_alive():
+                        self._proc = None
+                        raise RemoteError("the processing helper stopped unexpectedly; try again")
+                    continue
+                msg = self._conn.recv()
+                kind = msg[0]
+                if kind == "progress":
+                    if progress is not None:
+                        progress(msg[1], msg[2])
+                elif kind == "done":
+                    if cancel is not None and cancel.is_set():
+                        raise Cancelled("cancelled")
+                    return msg[1]
+                else:
+                    exc, tb = msg[1], msg[2]
+                    log.error("%s failed in the worker process:\n%s", target, tb)
+                    raise exc
+
+    def warm(self, modules) -> None:
+        self.call("ui.procworker:_warm", modules=tuple(modules))
+
+    def stop(self) -> None:
+        """End the child (at exit). A call in progress is cancelled first."""
+        if self._cancel is not None:
+            self._cancel.set()
+        proc, conn = self._proc, self._conn
+        self._proc = self._conn = None
+        if proc is None:
+            return
+        try:
+            conn.send(None)
+        except (OSError, ValueError):
+            pass
+        proc.join(3)
+        if proc.is_alive():
+            proc.terminate()
+            proc.join(3)
+
+
+_SHARED: WorkerProcess | None = None
+
+
+def shared() -> WorkerProcess:
+    global _SHARED
+    if _SHARED is None:
+        _SHARED = WorkerProcess()
+    return _SHARED
+
+
+def stop_shared() -> None:
+    global _SHARED
+    if _SHARED is not None:
+        _SHARED.stop()
+        _SHARED = None
