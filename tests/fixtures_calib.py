@@ -36,24 +36,30 @@ def _calib_code_key() -> str:
     return h.hexdigest()[:12]
 
 
+def calib_cache_path(capture_dir: str | Path) -> Path:
+    """Where the calibration of a capture folder's ``calib/`` views is cached (beside it)."""
+    capture_dir = Path(capture_dir)
+    calib = capture_dir / "calib"
+    h = hashlib.sha256(_calib_code_key().encode())
+    for p in sorted(calib.glob("*_*.jpg")) + [calib / "board.json"]:
+        h.update(p.name.encode())
+        h.update(hashlib.sha256(p.read_bytes()).digest())
+    return capture_dir.parent / f"{capture_dir.name}.calib-{h.hexdigest()[:12]}.json"
+
+
 def calibrate_capture(capture_dir: str | Path) -> StereoCalibration:
     """Calibrate from a virtual capture folder's ``calib/`` views, cached beside the folder."""
     capture_dir = Path(capture_dir)
     calib = capture_dir / "calib"
-    board = json.loads((calib / "board.json").read_text())
-    left = sorted(calib.glob("left_*.jpg"))
-    right = sorted(calib.glob("right_*.jpg"))
-    h = hashlib.sha256(_calib_code_key().encode())
-    for p in left + right:
-        h.update(p.name.encode())
-        h.update(hashlib.sha256(p.read_bytes()).digest())
-    h.update(json.dumps(board, sort_keys=True).encode())
-    cache = capture_dir.parent / f"{capture_dir.name}.calib-{h.hexdigest()[:12]}.json"
+    cache = calib_cache_path(capture_dir)
     if cache.is_file():
         try:
             return StereoCalibration.load(cache)
         except Exception:  # noqa: BLE001 - a damaged cache is simply rebuilt
             cache.unlink(missing_ok=True)
+    board = json.loads((calib / "board.json").read_text())
+    left = sorted(calib.glob("left_*.jpg"))
+    right = sorted(calib.glob("right_*.jpg"))
     cal = calibrate_stereo(left, right, board["cols"], board["rows"], board["square_mm"])
     for old in capture_dir.parent.glob(f"{capture_dir.name}.calib-*.json"):
         old.unlink(missing_ok=True)

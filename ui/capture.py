@@ -8,16 +8,23 @@ from PySide6.QtGui import QColor, QImage, QKeySequence, QPainter, QPen, QPixmap,
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QPushButton, QSizePolicy, QVBoxLayout, QWidget
 
 
-def array_to_pixmap(img: np.ndarray) -> QPixmap:
-    """(H, W) grey or (H, W, 3) RGB uint8 -> QPixmap (copied)."""
+def array_to_qimage(img: np.ndarray) -> QImage:
+    """(H, W) grey or (H, W, 3) RGB uint8 -> QImage (copied; safe in any thread)."""
     a = np.ascontiguousarray(img)
     if a.dtype == np.uint16:
         a = (a >> 8).astype(np.uint8)
-    if a.ndim == 2:
-        q = QImage(a.data, a.shape[1], a.shape[0], a.strides[0], QImage.Format.Format_Grayscale8)
-    else:
-        q = QImage(a.data, a.shape[1], a.shape[0], a.strides[0], QImage.Format.Format_RGB888)
-    return QPixmap.fromImage(q.copy())
+    fmt = QImage.Format.Format_Grayscale8 if a.ndim == 2 else QImage.Format.Format_RGB888
+    return QImage(a.data, a.shape[1], a.shape[0], a.strides[0], fmt).copy()
+
+
+def thumbnail(img: np.ndarray, width: int = 560) -> QImage:
+    """A smooth-scaled preview QImage (QImage, unlike QPixmap, may be made off the GUI thread)."""
+    return array_to_qimage(img).scaledToWidth(width, Qt.TransformationMode.SmoothTransformation)
+
+
+def array_to_pixmap(img) -> QPixmap:
+    """(H, W) grey or (H, W, 3) RGB uint8 array, or a QImage -> QPixmap."""
+    return QPixmap.fromImage(img if isinstance(img, QImage) else array_to_qimage(img))
 
 
 class PreviewView(QWidget):

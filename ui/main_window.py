@@ -53,6 +53,7 @@ class Shot:
     right: np.ndarray
     qa: object  # ui.qa.QAResult
     skew_s: float
+    thumbs: tuple | None = None
 
 
 class MainWindow(QMainWindow):
@@ -377,6 +378,7 @@ class MainWindow(QMainWindow):
             self.cancel_processing()
         self.preview_timer.stop()
         self.projector.hide()
+        self.result_view.clear()
         self.stack.setCurrentIndex(PATIENT)
         self.change_patient.hide()
         self.stage_changed.emit("patient")
@@ -387,6 +389,7 @@ class MainWindow(QMainWindow):
         self.go_capture()
 
     def go_capture(self) -> None:
+        self.result_view.clear()
         self.stack.setCurrentIndex(CAPTURE)
         self.change_patient.show()
         self.capture_page.title.setText(f"Position the patient ({self.patient.study_id})"
@@ -452,7 +455,11 @@ class MainWindow(QMainWindow):
             left, right = folder.read("left"), folder.read("right")
             progress("check", 0.8)
             qa = shared().call("ui.qa:run_checks", left, right, shot.skew_s)
-            return Shot(folder, left, right, qa, shot.skew_s)
+            from ui.capture import thumbnail
+
+            out = Shot(folder, left, right, qa, shot.skew_s)
+            out.thumbs = (thumbnail(left), thumbnail(right))  # scaled here, not on the GUI thread
+            return out
 
         self._run("capture", work, done=self._captured, failed=self._capture_failed)
 
@@ -468,17 +475,15 @@ class MainWindow(QMainWindow):
         log.info("captured %s; QA %s", shot.folder.path, shot.qa.as_dict()["checks"])
         self.review_page.reset()
         self.stack.setCurrentIndex(REVIEW)
-        self.review_page.set_images(shot.left, shot.right)
+        self.review_page.set_images(*getattr(shot, "thumbs", (shot.left, shot.right)))
         self.review_page.set_qa(shot.qa)
         self.stage_changed.emit("review")
         if shot.qa.ok:
-            self.process()
+            QTimer.singleShot(50, self.process)  # after the review page is on screen
 
     def retake(self) -> None:
         if "process" in self.jobs:
             self.cancel_processing()
-        if "compare" in self.jobs:
-            self.jobs["compare"].cancel()
         self.output = None
         self.shot = None
         self.recon = None
@@ -495,8 +500,12 @@ class MainWindow(QMainWindow):
         def work(progress, cancel):
             from ui.procworker import shared
 
-            return shared().call("ui.processing:reconstruct_shot", shot.left, shot.right, calib,
-                                 progress=progress, cancel=cancel)
+            prev = self._previous_surface()  # store reads, off the GUI thread
+            # surface, then the comparisons (last visit, reference/truth, contour error), all in
+            # the worker process; the 3D view is only put in the window once they are done
+            return shared().call("ui.processing:process_shot", shot.left, shot.right, calib,
+                                 progress=progress, cancel=cancel, previous=prev,
+                                 side_path=shot.folder.side_path, capture_dir=shot.folder.path)
 
         self.review_page.set_processing(True)
         self.stage_changed.emit("processing")
@@ -534,38 +543,6 @@ class MainWindow(QMainWindow):
         self.result_view.set_result(out.view, f"Result {who}")
         self.result_view.accept_button.setEnabled(True)
         self.stage_changed.emit("result")
-        self.start_comparison(out)
-        self.stage_changed.emit("comparing")
-
-    def start_comparison(self, out) -> None:
-        """Distances to the last visit / the truth and the contour error, after the surface is
-        already on screen (they take longer than the surface itself)."""
-        shot = self.shot
-        self.result_view.contour.show_data(None, "Comparing…")
-
-        def work(progress, cancel):
-            from ui.procworker import shared
-
-            prev = self._previous_surface()  # store reads: off the GUI thread too
-
-            return shared().call("ui.processing:compare", out.view.vertices, out.view.faces,
-                                 progress=progress, cancel=cancel, previous=prev,
-                                 side_path=shot.folder.side_path, capture_dir=shot.folder.path)
-
-        def done(cmp):
-            if self.output is not out:
-                return
-            self.stage_changed.emit("comparison-ready")
-            out.metrics.update(cmp.metrics)
-            self.result_view.add_comparison(cmp.maps, cmp.contour, cmp.note, cmp.summary)
-            self.stage_changed.emit("compared")
-
-        def failed(exc):
-            log.error("comparison failed: %r", exc)
-            self.result_view.contour.show_data(None, "The comparison could not be computed (details in the log).")
-            self.stage_changed.emit("compared")
-
-        self._run("compare", work, done=done, failed=failed)
 
     def _previous_surface(self):
         """(vertices, faces, label) of this patient's latest earlier accepted surface, or None."""
@@ -603,6 +580,7 @@ class MainWindow(QMainWindow):
         self.patient_panel.reload_visits()
         self.patient_panel.message.setText(
             f"Saved: {self.patient.study_id}, {self.visit.label}. Choose the next patient or visit.")
+        self.result_view.clear()
         self.stack.setCurrentIndex(PATIENT)
         self.stage_changed.emit("saved")
 

@@ -40,10 +40,6 @@ class MeshView(QWidget):
             self._layout.addWidget(self.plotter.interactor)
         return self.plotter
 
-    def prepare(self) -> None:
-        """Create the VTK widget now (about a second in software GL), while nothing else runs."""
-        self._ensure_plotter()
-
     def show_mesh(self, vertices: np.ndarray, faces: np.ndarray, cmap: ColourMap | None) -> None:
         import pyvista as pv
 
@@ -92,9 +88,21 @@ class MeshView(QWidget):
         self.plotter.reset_camera(render=False)
 
     def close_view(self) -> None:
+        """Remove the VTK widget from the window.
+
+        pyvistaqt's interactor is a QOpenGLWidget: while one is in a window, Qt composes every
+        repaint of that whole window through OpenGL, which is slow without a GPU (software GL).
+        So it is only in the window while a result is on screen.
+        """
         if self.plotter is not None:
+            self._layout.removeWidget(self.plotter.interactor)
             self.plotter.close()
+            self.plotter.interactor.setParent(None)
+            self.plotter.interactor.deleteLater()
             self.plotter = None
+            self.mesh = None
+            self._key = None
+            self.placeholder.show()
 
 
 class ContourPlot(QWidget):
@@ -211,9 +219,14 @@ class ResultView(QWidget):
             outer.addLayout(b)
 
     def prepare(self) -> None:
-        """Build the 3D and plot widgets ahead of the first result (call when idle)."""
-        self.mesh_view.prepare()
+        """Build the plot widget ahead of the first result (call when idle). The 3D widget is
+        made when a result is shown (see :meth:`MeshView.close_view`)."""
         self.contour.prepare()
+
+    def clear(self) -> None:
+        """Leave the result: drop the 3D widget until the next one."""
+        self.mesh_view.close_view()
+        self.data = None
 
     def set_result(self, data: ResultData, title: str = "Result") -> None:
         self.data = data
@@ -229,6 +242,30 @@ class ResultView(QWidget):
         self.summary.setText(data.summary)
         self.contour.show_data(data.contour, data.contour_note)
         self._redraw()
+
+    def after_first_frame(self, fn) -> None:
+        """Call ``fn`` once the 3D view has put its first frame on screen (or at once if none)."""
+        from PySide6.QtCore import QTimer
+
+        pl = self.mesh_view.plotter
+        if pl is None or not self.isVisible():
+            QTimer.singleShot(0, fn)
+            return
+        w = pl.interactor
+        fired = []
+
+        def once():
+            if not fired:
+                fired.append(True)
+                try:
+                    w.frameSwapped.disconnect(once)
+                except (RuntimeError, TypeError):
+                    pass
+                QTimer.singleShot(0, fn)
+
+        w.frameSwapped.connect(once)
+        QTimer.singleShot(5000, once)  # never wait forever for a frame
+        w.update()
 
     def add_comparison(self, maps, contour, note: str, summary: str) -> None:
         """Add the comparison's colour maps (shown first) and contour plot to the result."""

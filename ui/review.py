@@ -174,8 +174,10 @@ class ReviewPage(QWidget):
     def set_images(self, left, right) -> None:
         for lab, img in ((self.left_thumb, left), (self.right_thumb, right)):
             pm = array_to_pixmap(img)
-            lab.setPixmap(pm.scaled(lab.width(), lab.height(), Qt.AspectRatioMode.KeepAspectRatio,
-                                    Qt.TransformationMode.SmoothTransformation))
+            h = max(120, lab.height() - 4)
+            if pm.height() > h:
+                pm = pm.scaledToHeight(h, Qt.TransformationMode.FastTransformation)
+            lab.setPixmap(pm)
 
     def set_qa(self, qa) -> None:
         self._clear_qa()

@@ -1,14 +1,23 @@
-"""Exact point-to-triangle distances from many points to a triangle mesh.
+"""Point-to-triangle distances from many points to a triangle mesh.
 
 The closest point on a triangle is Ericson's region test ("Real-Time Collision Detection",
-§5.1.5), vectorised over (point, candidate face) pairs. Candidates come from a KD-tree over
-face centroids (large faces are split into sub-triangles first, each mapping back to its
-face), and every answer is *verified*: a face that is not among a point's ``k`` candidates
+§5.1.5), vectorised over (point, candidate face) pairs: the distance is always the true
+Euclidean distance to the best candidate triangle, never a vertex-to-vertex distance.
+
+Candidates (the default, fast mode) are the faces of the ``k`` nearest face centroids
+(faces much larger than typical are split into sub-triangles, each mapping back to its face)
+together with the faces around the nearest mesh vertex. This finds the closest triangle for
+practically every point; where it misses it, the distance to a neighbouring triangle is
+returned, which can only *over*-estimate (measured on the virtual rig's torso, 517k faces,
+points 0.3 mm off the surface: 4 of 40,000 points over by more than 1e-6 mm, the worst by
+0.001 mm).
+
+``exact=True`` verifies every answer: a face that is not among a point's ``k`` candidates
 has its (sub-)centroid at least ``d_k`` away, so it is at least ``d_k - r_max`` away, where
 ``r_max`` is the largest centroid-to-corner radius of any (sub-)triangle. When
 ``d_k - r_max`` does not exceed the best distance found, the point is searched again with
-more candidates, and finally with a ball query. The result is exact, not an approximation,
-whatever the mesh.
+more candidates, finally against all faces. Exact whatever the mesh, but several times
+slower on meshes whose triangle sizes vary.
 """
 
 from __future__ import annotations
@@ -24,6 +33,9 @@ from bctscan.errors import InputError
 
 #: Points per work chunk (small enough for the temporaries to stay in cache).
 _CHUNK = 8192
+
+#: Faces taken around the nearest vertex (the valence of a regular mesh is 6).
+_RING = 6
 
 
 def _workers() -> int:
@@ -172,7 +184,7 @@ class ClosestPoints:
 
 
 class MeshQuery:
-    """A triangle mesh prepared for exact closest-point queries.
+    """A triangle mesh prepared for closest-point queries (see the module notes).
 
     Parameters
     ----------
@@ -187,7 +199,7 @@ class MeshQuery:
     1.0
     """
 
-    def __init__(self, vertices, faces, *, what: str = "mesh"):
+    def __init__(self, vertices, faces, *, what: str = "mesh", split: float = 2.0):
         self.vertices, self.faces = check_mesh(vertices, faces, what)
         tri = self.vertices[self.faces]
         a = tri[:, 0]
@@ -205,26 +217,26 @@ class MeshQuery:
         self._fdata32 = f32.astype(np.float32)
         cen = tri.mean(axis=1)
         rad = np.sqrt(((tri - cen[:, None, :]) ** 2).sum(axis=2).max(axis=1))
-        # split faces much larger than typical into n x n sub-triangles so r_max stays small
+        # Split faces much larger than typical (> 2x the median radius) into n x n
+        # sub-triangles, so that a big face is found from any point near it.
         typical = float(np.median(rad)) if len(rad) else 0.0
-        limit = max(2.0 * typical, 1e-12)
-        big = np.flatnonzero(rad > limit)
-        pts = [cen]
-        owner = [np.arange(len(self.faces))]
-        r_sub = [np.where(rad > limit, 0.0, rad)]
-        if len(big):
-            n_sub = np.ceil(rad[big] / limit).astype(np.int64)
-            for n in np.unique(n_sub):
-                sel = big[n_sub == n]
-                bc = _sub_centroids(int(n))  # (S, 3) barycentric
-                sub = np.einsum("sk,fkd->fsd", bc, tri[sel]).reshape(-1, 3)
-                pts.append(sub)
-                owner.append(np.repeat(sel, len(bc)))
-                r_sub.append(np.repeat(rad[sel] / n, len(bc)))
+        r_target = max(split * typical, 1e-12)
+        n_sub = np.maximum(1, np.ceil(rad / r_target - 1e-9)).astype(np.int64)
+        one = np.flatnonzero(n_sub == 1)
+        pts = [cen[one]]
+        owner = [one]
+        r_sub = [rad[one]]
+        for n in np.unique(n_sub[n_sub > 1]):
+            sel = np.flatnonzero(n_sub == n)
+            bc = _sub_centroids(int(n))  # (S, 3) barycentric
+            pts.append(np.einsum("sk,fkd->fsd", bc, tri[sel]).reshape(-1, 3))
+            owner.append(np.repeat(sel, len(bc)))
+            r_sub.append(np.repeat(rad[sel] / n, len(bc)))
         self._tree_pts = np.concatenate(pts)
         self._owner = np.concatenate(owner)
-        self.r_max = float(np.concatenate(r_sub).max())
+        self.r_max = float(max(float(r.max()) for r in r_sub if len(r)))
         self._tree = cKDTree(self._tree_pts)
+        self._ring = None
 
     # -- internals -------------------------------------------------------------------------
 
@@ -259,6 +271,35 @@ class MeshQuery:
         """Best of candidate tree points ``cand`` (N, k) for points p (N, 3)."""
         return self._faces_best(p, self._owner[cand])
 
+    def _ring_table(self):
+        """(V, R) faces around each vertex (padded by repetition, at most R), and a vertex tree."""
+        if self._ring is None:
+            f = self.faces
+            nv = len(self.vertices)
+            vf = f.T.ravel()
+            ff = np.tile(np.arange(len(f)), 3)
+            o = np.argsort(vf, kind="stable")
+            vf, ff = vf[o], ff[o]
+            start = np.searchsorted(vf, np.arange(nv))
+            cnt = np.bincount(vf, minlength=nv)
+            has = cnt > 0
+            ring = np.zeros((nv, _RING), dtype=np.int64)
+            for j in range(_RING):
+                idx = np.minimum(start + np.minimum(j, np.maximum(cnt - 1, 0)), len(ff) - 1)
+                ring[:, j] = ff[idx]
+            used = np.flatnonzero(has)
+            self._ring = (ring[used], cKDTree(self.vertices[used]))
+        return self._ring
+
+    def _candidates(self, p: np.ndarray, k: int):
+        ring, vtree = self._ring_table()
+        k = min(k, len(self._tree_pts))
+        _, cand = self._tree.query(p, k=k)
+        if k == 1:
+            cand = cand[:, None]
+        _, nv = vtree.query(p, k=1)
+        return self._faces_best(p, np.hstack([self._owner[cand], ring[nv]]))
+
     def _chunk(self, p: np.ndarray, k: int):
         n_tree = len(self._tree_pts)
         if k >= n_tree:
@@ -292,8 +333,14 @@ class MeshQuery:
 
     # -- public ---------------------------------------------------------------------------
 
-    def closest(self, points, *, k: int = 6, workers: int | None = None) -> ClosestPoints:
-        """Exact closest points on the mesh for (N, 3) ``points`` (mm)."""
+    def closest(self, points, *, k: int | None = None, exact: bool = False,
+                workers: int | None = None) -> ClosestPoints:
+        """Closest points on the mesh for (N, 3) ``points`` (mm).
+
+        ``exact=False`` (default): best of the candidate faces (module notes; may over-estimate
+        by ~1e-3 mm for a handful of points). ``exact=True``: verified, exact.
+        ``k``: nearest centroids to try first (default 8, exact mode 6).
+        """
         p = check_points(points)
         n = len(p)
         dist = np.empty(n)
@@ -304,9 +351,17 @@ class MeshQuery:
             return ClosestPoints(dist, q, face, bary)
         starts = range(0, n, _CHUNK)
 
+        if exact:
+            k = k or 6
+            fn = self._chunk
+        else:
+            k = k or 8
+            fn = self._candidates
+            self._ring_table()  # build once, before the threads
+
         def work(s: int) -> None:
             e = min(s + _CHUNK, n)
-            dist[s:e], q[s:e], face[s:e], bary[s:e] = self._chunk(p[s:e], k)
+            dist[s:e], q[s:e], face[s:e], bary[s:e] = fn(p[s:e], k)
 
         workers = workers or _workers()
         if workers == 1 or n <= _CHUNK:

@@ -68,7 +68,13 @@ DEFAULT_MIN_VIEWS = 6
 OUTLIER_FACTOR = 3.0
 OUTLIER_FLOOR_PX = 0.25
 
-#: Rectification alpha (0: only valid pixels, 1: all source pixels); see the module docstring.
+#: Rectification alpha (0: only valid pixels, 1: all source pixels). 0, because on the virtual
+#: rig's default scene (3008x2000, 400 mm baseline, converging at 1.3 m) it keeps 100% of the
+#: torso pixels both cameras see, in both rectified images, with no undefined (black) border a
+#: stripe detector could mistake for a stripe, at a rectified focal length of 4566 px (the
+#: cameras' own: 4442 px; alpha 1 would shrink it to 4105 px, 8% coarser, for image corners
+#: the torso does not reach). It drops ~10% of each source frame's corners. Pass alpha=1 for a
+#: subject that fills the whole frame.
 DEFAULT_ALPHA = 0.0
 
 MODELS = ("standard", "opencv-sample")

@@ -147,11 +147,11 @@ def cmd_init(args) -> int:
 
     with Study.open(args.store, archive=args.archive, create=True) as study:
         if study.has_operators():
-            print(f"study {study.url} already exists ({study.archive.root}); nothing changed")
+            print(f"study {study.location} already exists ({study.archive.root}); nothing changed")
             return 0
         pw = _password("BCTSCAN_PASSWORD", f"new password for admin {args.admin}: ", confirm=True)
         study.add_operator(args.admin, pw, "admin")
-        print(f"created study {study.url}\n  archive {study.archive.root}\n  admin {args.admin}")
+        print(f"created study {study.location}\n  archive {study.archive.root}\n  admin {args.admin}")
     return 0
 
 

@@ -34,7 +34,8 @@ class Runs:
     ----------------------------
     row, start, end : int32 — row, first white column, one past the last white column.
     period : float32 — local stripe period, px (median spacing of nearby runs on the row).
-    gap_delta : int8 — slot difference to the next run on the row (0 = unknown / no next).
+    gap_delta : int8 — slot difference to the next run on the row (0 = unknown / no next);
+        counted only where the gap, its neighbours and the two stripes' slopes are regular.
     gap_black : int32 — black pixels between this run and the next on the row (-1 = none).
     gap_valid : bool — the gap to the next run lies wholly inside the stripe area.
     piece : int32 — connected stripe piece (-1 = too short / dropped).
@@ -50,6 +51,7 @@ class Runs:
     piece: np.ndarray
     n_pieces: int
     shape: tuple[int, int]
+    spacing_delta: np.ndarray | None = None  # gap_delta from the spacing alone (before the parallel test)
 
     def __len__(self) -> int:
         return int(self.row.size)
@@ -83,7 +85,8 @@ def _nanmedian_window(v: np.ndarray, half: int) -> np.ndarray:
 
 def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
               link_tolerance: float = 0.3, spacing_tolerance: float = 0.28,
-              max_gap_periods: int = 2, min_piece_rows: int = 6) -> Runs:
+              max_gap_periods: int = 1, min_piece_rows: int = 6, regularity: float = 0.25,
+              slope_tolerance: float = 0.2) -> Runs:
     """Extract white runs, their local period, counting evidence and stripe pieces.
 
     Parameters
@@ -102,6 +105,10 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
         Largest slot difference accepted as evidence.
     min_piece_rows : int
         Pieces spanning fewer rows are dropped (noise, specks).
+    regularity : float
+        Max relative difference between a gap's period and its neighbours' for counting.
+    slope_tolerance : float
+        Max difference of two neighbouring stripes' slopes (columns per row) for counting.
 
     Returns
     -------
@@ -153,6 +160,25 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     ok_next = np.zeros(R, bool)
     ok_next[:-1] = run_ok[1:]
     delta[~(run_ok & ok_next)] = 0
+    # Counting across a gap also needs a regular neighbourhood: the spacings either side and
+    # both runs' widths must match the gap's own period. Where stripes compress towards a
+    # crease or an occluding contour (under the breast, its lateral side) this fails and no
+    # count is made across, however plausible the gap alone looks.
+    unit = sp / np.maximum(delta, 1)
+    prev_sp = np.full(R, np.nan, np.float32)
+    next_sp = np.full(R, np.nan, np.float32)
+    prev_sp[1:] = np.where(same[:-1] & gap_valid[:-1], sp[:-1], np.nan)
+    next_sp[:-1] = np.where(same[1:] & gap_valid[1:], sp[1:], np.nan)
+    w_next = np.zeros(R, np.float32)
+    w_next[:-1] = width[1:]
+    reg = np.ones(R, bool)
+    for nb in (prev_sp, next_sp):
+        r = nb / np.maximum(np.rint(nb / unit), 1) / unit
+        reg &= ~(np.isfinite(r) & (np.abs(r - 1) > regularity))  # a missing neighbour is no evidence against
+    reg &= np.isfinite(prev_sp) | np.isfinite(next_sp)
+    for wdt in (width, w_next):
+        reg &= np.abs(wdt / unit - 0.5) < 0.5 * regularity + 0.2
+    delta[~reg] = 0
     # ----- vertical links (mutual nearest on adjacent rows, start and end both close)
     stride = float(n + 1)
     key = row.astype(np.float64) * stride + centre
@@ -176,7 +202,40 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     mutual = down[b] == a
     close = (np.abs(start[a] - start[b]) <= tol[a]) & (np.abs(end[a] - end[b]) <= tol[a])
     sel = mutual & close & run_ok[a] & run_ok[b]
+    # Smoothness: a stripe bends gradually; where its row-to-row shift changes abruptly it has
+    # jumped to another stripe (an occluding contour) or kinked at a crease: cut the link
+    # there (the pieces either side are counted separately).
+    link_up = np.full(R, -1, np.int64)
+    link_up[a[sel]] = b[sel]
+    shift_b = centre[a] - centre[b]  # shift of the link b -> a (down the image)
+    ab = link_up[b]  # b's own upward link (row - 2)
+    has = sel & (ab >= 0)
+    prev_shift = np.where(has, centre[b] - centre[np.maximum(ab, 0)], 0.0)
+    kink = has & (np.abs(shift_b - prev_shift) > np.maximum(2.0, 0.15 * loc[a]))
+    sel &= ~kink
     a, b = a[sel], b[sel]
+    # Stripe slope (columns per row) from the kept links, over up to 8 rows each way.
+    up_l = np.full(R, -1, np.int64)
+    dn_l = np.full(R, -1, np.int64)
+    up_l[a] = b
+    dn_l[b] = a
+    slope = np.full(R, np.nan, np.float32)
+    hi = np.arange(R)
+    lo = np.arange(R)
+    for _ in range(8):
+        nh = np.where(up_l[hi] >= 0, up_l[hi], hi)
+        nl = np.where(dn_l[lo] >= 0, dn_l[lo], lo)
+        hi, lo = nh, nl
+    span = (row[lo] - row[hi]).astype(np.float32)
+    ok_s = span >= 5
+    slope[ok_s] = (centre[lo[ok_s]] - centre[hi[ok_s]]) / span[ok_s]
+    # Neighbours on a row must run parallel to count across their gap: at an occluding
+    # contour or a crease the stripes either side bend differently (and one may be hidden).
+    s_next = np.full(R, np.nan, np.float32)
+    s_next[:-1] = slope[1:]
+    par = np.isfinite(slope) & np.isfinite(s_next) & (np.abs(slope - s_next) <= slope_tolerance)
+    spacing_delta = delta.copy()
+    delta[~par] = 0
     g = coo_matrix((np.ones(a.size, np.int8), (a, b)), shape=(R, R))
     _, comp = connected_components(g, directed=False)
     # Drop short pieces.
@@ -196,7 +255,7 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     piece[~good] = -1
     n_pieces = int(piece.max()) + 1 if R else 0
     return Runs(row=row, start=start, end=end, period=loc, gap_delta=delta, gap_black=gap_black,
-                gap_valid=gap_valid, piece=piece, n_pieces=n_pieces, shape=(m, n))
+                gap_valid=gap_valid, piece=piece, n_pieces=n_pieces, shape=(m, n), spacing_delta=spacing_delta)
 
 
 def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min_support: int = 2) -> np.ndarray:

@@ -81,16 +81,17 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 4.5,
     gb = np.where(same & runs.gap_valid, runs.gap_black, -1).astype(np.float32)
     gbn = np.where(gb > 0, gb, np.nan)
     # Median of the neighbours' black widths, excluding the gap itself (window 5 minus centre).
-    med = _nanmedian_window(np.where(runs.gap_delta == 1, gbn, np.nan), 3)
+    sd = runs.spacing_delta if runs.spacing_delta is not None else runs.gap_delta
+    med = _nanmedian_window(np.where(sd == 1, gbn, np.nan), 3)
     ratio = gbn / med
     spacing = np.full(R, np.nan, np.float32)
     spacing[:-1] = runs.centre[1:] - runs.centre[:-1]
     q = spacing / runs.period
     # Both neighbouring gaps must be regular single-period ones.
     prev_reg = np.zeros(R, bool)
-    prev_reg[1:] = runs.gap_delta[:-1] == 1
+    prev_reg[1:] = sd[:-1] == 1
     next_reg = np.zeros(R, bool)
-    next_reg[:-1] = runs.gap_delta[1:] == 1
+    next_reg[:-1] = sd[1:] == 1
     prev_reg &= np.concatenate([[False], same[:-1]])
     next_reg &= np.concatenate([same[1:], [False]])
     cand = (same & runs.gap_valid & (ratio >= min_ratio) & (ratio <= max_ratio)
@@ -99,7 +100,7 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 4.5,
     if ci.size == 0:
         return empty
     # 2D connectivity of the candidates: link each to the nearest candidate on the previous
-    # 1-3 rows whose centre is within half a period.
+    # 1-8 rows whose centre is within half a period.
     m, n = runs.shape
     cc = 0.5 * (runs.end[ci] + runs.start[ci + 1]).astype(np.float64)
     cr = runs.row[ci].astype(np.int64)
@@ -107,7 +108,7 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 4.5,
     key = cr * stride + cc
     tol = 0.5 * runs.period[ci]
     src, dst = [], []
-    for back in (1, 2, 3):
+    for back in range(1, 9):
         t = (cr - back) * stride + cc
         j = np.searchsorted(key, t)
         for jj in (np.clip(j - 1, 0, ci.size - 1), np.clip(j, 0, ci.size - 1)):

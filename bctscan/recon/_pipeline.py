@@ -278,7 +278,8 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
                                    smooth_px=p.topology_smooth_px)
         v.runs = find_runs(v.white_r, v.valid_r, v.stripes.period_px, link_tolerance=p.link_tolerance_periods,
                            spacing_tolerance=p.spacing_tolerance, max_gap_periods=p.max_gap_periods,
-                           min_piece_rows=p.min_component_rows)
+                           min_piece_rows=p.min_component_rows, regularity=p.regularity,
+                           slope_tolerance=p.slope_tolerance)
 
     run.both("mask", mask, views)
     for v in views:

@@ -28,13 +28,26 @@ def undistort_normalized(xd: np.ndarray, yd: np.ndarray, D: np.ndarray, iteratio
     """Invert :func:`distort_normalized` exactly (Newton's method, float64).
 
     Converges to machine precision within a few iterations for lens distortions of
-    photographic size; the round trip error is far below 1e-6 px.
+    photographic size; the round trip error is far below 1e-6 px. Works in cache-sized
+    chunks.
     """
-    k1, k2, p1, p2, k3 = (float(v) for v in D)
     xd = np.asarray(xd, dtype=np.float64)
     yd = np.asarray(yd, dtype=np.float64)
     if not np.any(np.asarray(D, dtype=np.float64)):
         return xd.copy(), yd.copy()
+    shape = np.broadcast_shapes(xd.shape, yd.shape)
+    xf = np.broadcast_to(xd, shape).ravel()
+    yf = np.broadcast_to(yd, shape).ravel()
+    x = np.empty_like(xf)
+    y = np.empty_like(yf)
+    step = 1 << 16
+    for a in range(0, len(xf), step):
+        x[a : a + step], y[a : a + step] = _undistort_chunk(xf[a : a + step], yf[a : a + step], D, iterations)
+    return x.reshape(shape), y.reshape(shape)
+
+
+def _undistort_chunk(xd, yd, D, iterations):
+    k1, k2, p1, p2, k3 = (float(v) for v in D)
     r2 = xd * xd + yd * yd
     x = xd / (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)))
     y = yd / (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)))

@@ -60,6 +60,7 @@ class MannequinParams(_Frozen):
     """
 
     height_mm: float = Field(640.0, ge=400.0, le=900.0, description="hips to neck base")
+    neck_mm: float = Field(45.0, ge=1.0, le=150.0, description="neck stump above the neck base")
     hip_half_width_mm: float = Field(165.0, gt=80.0, le=260.0)
     waist_half_width_mm: float = Field(120.0, gt=70.0, le=220.0)
     chest_half_width_mm: float = Field(142.0, gt=80.0, le=240.0)
@@ -180,9 +181,9 @@ def _hard() -> SceneConfig:
             right=b,
             defect=DefectParams(side="left", depth_mm=12.0, radius_mm=30.0, position_mm=(26.0, 30.0)),
         ),
-        skin=SkinParams(tone=0.88, variation=0.12, birthmarks=8, scar=True, marker_dots=5,
+        skin=SkinParams(tone=0.9, variation=0.12, birthmarks=8, scar=True, marker_dots=5,
                         areola_darkening=0.45),
-        light=LightParams(ambient=0.12, exposure=1.35),
+        light=LightParams(ambient=0.12, exposure=0.9),
         rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.85, "contrast": 120.0})),
         pose_yaw_deg=4.0,
     )

@@ -4,7 +4,7 @@ Mannequin frame: origin on the vertical axis at the hip cut, ``y`` up, ``z`` for
 the chest), ``x`` towards the anatomical left. The surface is built on a (column, row) grid
 around the vertical axis:
 
-1. a base torso whose horizontal sections are super-ellipses with half-width and front/back
+1. a base torso (with a short neck stump above the neck base) whose horizontal sections are super-ellipses with half-width and front/back
    depths interpolated (monotone cubic) through control heights (hips, waist, under-bust,
    chest, shoulders, neck base), with a small sternal-notch dip;
 2. two breasts added along the outward radial direction as domes
@@ -73,14 +73,17 @@ class TorsoSurface:
         s = H / 640.0
         hw, ww, cw, sw = p.hip_half_width_mm, p.waist_half_width_mm, p.chest_half_width_mm, p.shoulder_half_width_mm
         cd, bd = p.chest_depth_mm, p.back_depth_mm
+        # control heights; the last two form a short neck stump above the neck base (H)
         ys = np.array([0, 60, 130, 200, 250, 300, 360, 420, 470, 520, 560, 590, 615, 632, 640]) * s
+        ys = np.concatenate([ys, [H + 0.5 * p.neck_mm, H + p.neck_mm]])
         a = [hw, hw, 0.5 * (hw + ww) - 8, ww, 0.5 * (ww + cw) + 4, cw - 4, cw, cw + 3,
-             0.5 * (cw + sw) + 4, sw, sw - 2, sw - 22, 0.62 * sw, 0.45 * sw, 0.37 * sw]
+             0.5 * (cw + sw) + 4, sw, sw - 2, sw - 22, 0.62 * sw, 0.45 * sw, 0.37 * sw, 0.34 * sw, 0.33 * sw]
         f = [0.9 * cd, 0.95 * cd, 0.93 * cd, 0.82 * cd, 0.86 * cd, 0.95 * cd, cd, 0.97 * cd,
-             0.9 * cd, 0.8 * cd, 0.7 * cd, 0.6 * cd, 0.54 * cd, 0.5 * cd, 0.48 * cd]
+             0.9 * cd, 0.8 * cd, 0.7 * cd, 0.6 * cd, 0.54 * cd, 0.5 * cd, 0.48 * cd, 0.46 * cd, 0.45 * cd]
         b = [1.14 * bd, 1.1 * bd, 0.93 * bd, 0.78 * bd, 0.86 * bd, 0.95 * bd, bd, bd,
-             0.96 * bd, 0.88 * bd, 0.77 * bd, 0.66 * bd, 0.58 * bd, 0.52 * bd, 0.5 * bd]
-        n = [2.5, 2.5, 2.4, 2.3, 2.4, 2.5, 2.5, 2.5, 2.6, 2.6, 2.5, 2.4, 2.2, 2.05, 2.0]
+             0.96 * bd, 0.88 * bd, 0.77 * bd, 0.66 * bd, 0.58 * bd, 0.52 * bd, 0.5 * bd, 0.5 * bd, 0.5 * bd]
+        n = [2.5, 2.5, 2.4, 2.3, 2.4, 2.5, 2.5, 2.5, 2.6, 2.6, 2.5, 2.4, 2.2, 2.05, 2.0, 2.0, 2.0]
+        self.top = H + p.neck_mm
         self._a = PchipInterpolator(ys, a)
         self._f = PchipInterpolator(ys, f)
         self._b = PchipInterpolator(ys, b)
@@ -100,7 +103,7 @@ class TorsoSurface:
     # -- base torso -------------------------------------------------------------------------
     def base_radius(self, phi: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Distance from the vertical axis of the base torso, mm."""
-        y = np.clip(y, 0.0, self.p.height_mm)
+        y = np.clip(y, 0.0, self.top)
         a, fr, bk, n = self._a(y), self._f(y), self._b(y), self._n(y)
         c, s = np.cos(phi), np.sin(phi)
         depth = np.where(c >= 0, fr, bk)
@@ -210,7 +213,7 @@ def make_mannequin(params: MannequinParams | None = None) -> Mannequin:
     H = p.height_mm
     yb = p.nipple_height_mm
     lower = max(p.left.lower_mm, p.right.lower_mm) + max(p.left.ptosis_mm, p.right.ptosis_mm)
-    ys = _density_grid(p.n_rows, 0.0, H, [(yb - lower - 45.0, yb + 60.0, 2.6)])
+    ys = _density_grid(p.n_rows, 0.0, surf.top, [(yb - lower - 45.0, yb + 60.0, 2.6)])
     phis = _density_grid(p.n_around + 1, -np.pi, np.pi, [(-1.25, 1.25, 2.4)])[:-1]
     PHI, Y = np.meshgrid(phis, ys)  # (rows, cols)
     pts = surf.points(PHI.ravel(), Y.ravel())

@@ -114,6 +114,11 @@ class World:
         self._slide = render_slide(self.profile.pattern)
         self._hits: dict[str, ViewHits] = {}
         self._rays: dict = {}
+        self._ray._scene  # build the BVH now, not racing in two capture threads
+        if self.skin is not None:  # smooth albedo per vertex; faces near marks get per-point detail
+            Vm = (self.V - self.t_mw) @ self.R_mw
+            self._vertex_albedo = self.skin.base_albedo(Vm).astype(np.float32)
+            self._face_marked = self.skin.marked_vertices(Vm)[self.F].any(axis=1)
         self.rays_cast = 0
 
     # ---------------------------------------------------------------- ray casting ---------
@@ -189,7 +194,26 @@ class World:
         """Irradiance from the projector at points P (N, 3) and whether each is lit.
 
         ``N``/``Ng`` may be a single (3,) normal shared by all points (the backdrop).
+        Returns ``(E, lit, s)``; works in cache-sized chunks.
         """
+        n = len(P)
+        step = 1 << 17
+        if n <= step:
+            return self._projector_light(P, N, Ng, slide_mode, extra_sigma, footprint, proj)
+        E = np.empty(n)
+        lit = np.empty(n, dtype=bool)
+        s_out = np.empty(n)
+        if proj is None:
+            proj = self.rig.projector.project(P)
+        for a in range(0, n, step):
+            sl = slice(a, a + step)
+            nn = N if N.ndim == 1 else N[sl]
+            ng = Ng if Ng.ndim == 1 else Ng[sl]
+            E[sl], lit[sl], s_out[sl] = self._projector_light(
+                P[sl], nn, ng, slide_mode, extra_sigma[sl], footprint[sl], tuple(q[sl] for q in proj))
+        return E, lit, s_out
+
+    def _projector_light(self, P, N, Ng, slide_mode, extra_sigma, footprint, proj=None):
         pr = self.rig.projector
         spec = pr.spec
         s, r, zp = pr.project(P) if proj is None else proj
@@ -297,10 +321,6 @@ class World:
         nh = len(hits.index)
         if self.skin is None:
             return np.full((nh, 3), self.config.plane.albedo, dtype=np.float32)
-        if not hasattr(self, "_vertex_albedo"):
-            Vm = (self.V - self.t_mw) @ self.R_mw
-            self._vertex_albedo = self.skin.base_albedo(Vm).astype(np.float32)
-            self._face_marked = self.skin.marked_vertices(Vm)[self.F].any(axis=1)
         f = self.F[hits.tri[hits.index]]
         w = hits.bary.astype(np.float32)
         va = self._vertex_albedo

@@ -73,6 +73,10 @@ def slide_value(
     s = np.asarray(s, dtype=np.float64)
     sigma = np.maximum(np.broadcast_to(np.asarray(sigma, dtype=np.float64), s.shape), 0.02)
     w = np.broadcast_to(np.asarray(w, dtype=np.float64), s.shape)
+    step = 1 << 16
+    if s.ndim == 1 and len(s) > step:  # cache-sized chunks
+        return np.concatenate([slide_value(s[i : i + step], intervals, sigma[i : i + step], w[i : i + step])
+                               for i in range(0, len(s), step)])
     a, b = intervals[:, 0], intervals[:, 1]
     n = len(a)
     black = float(np.min(a[1:] - b[:-1])) if n > 1 else 1e9

@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
+import math
 import os
 import re
 import sys
@@ -88,8 +89,10 @@ def _jsonable(obj: Any) -> Any:
         return {str(k): _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_jsonable(v) for v in obj]
-    if hasattr(obj, "tolist"):  # numpy
-        return obj.tolist()
+    if hasattr(obj, "tolist"):  # numpy scalars and arrays
+        return _jsonable(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None  # NaN/inf: "not available" (JSON, and PostgreSQL, have no NaN)
     if isinstance(obj, (_dt.date, _dt.datetime)):
         return obj.isoformat()
     if isinstance(obj, Path):
@@ -114,7 +117,7 @@ class Study:
     """
 
     def __init__(self, url: str, archive_root: Path, lock_path: Path | None) -> None:
-        self.url = url
+        self.url = url  #: the database URL (may hold a password: print :attr:`location`)
         self._display = make_url(url).render_as_string(hide_password=True)
         self.archive = Archive(archive_root) if archive_root is not None else None
         self._lock_path = lock_path
@@ -174,13 +177,13 @@ class Study:
             root = Path(archive) if archive else db.parent / ARCHIVE_DIR
             study = cls(f"sqlite:///{db.resolve()}", root, db.with_name(db.name + ".lock"))
         try:
-            study._prepare(create=create, archive_given=archive is not None)
+            study._prepare(create=create)
         except BaseException:
             study.close()
             raise
         return study
 
-    def _prepare(self, *, create: bool, archive_given: bool) -> None:
+    def _prepare(self, *, create: bool) -> None:
         try:
             rev = _db.current_revision(self._engine)
         except Exception as exc:  # noqa: BLE001 - connection refused, bad file, ...
@@ -196,10 +199,14 @@ class Study:
         except BctscanError:
             raise
         except Exception as exc:  # noqa: BLE001
-            raise StoreError(f"cannot migrate study database {self._display}: {exc}") from None
+            first = str(getattr(exc, "orig", exc)).strip().splitlines()[0]
+            raise StoreError(f"cannot migrate study database {self._display}: {first}") from None
+
+        def read_meta(s: Session) -> dict:
+            return {r.key: r.value for r in s.scalars(select(StudyMeta))}
 
         def meta(s: Session) -> dict:
-            rows = {r.key: r.value for r in s.scalars(select(StudyMeta))}
+            rows = read_meta(s)
             if "study_uuid" not in rows:
                 s.add(StudyMeta(key="study_uuid", value=_new_id()))
                 rows["study_uuid"] = "new"
@@ -208,7 +215,10 @@ class Study:
                     s.add(StudyMeta(key="archive", value=str(Path(self.archive.root).resolve())))
             return rows
 
-        rows = self._tx(meta, retry_integrity=True)
+        rows = self._tx(read_meta, write=False)
+        pg_needs_archive = self.archive is not None and self._engine.dialect.name != "sqlite" and "archive" not in rows
+        if "study_uuid" not in rows or pg_needs_archive:
+            rows = self._tx(meta, retry_integrity=True)
         if self.archive is None:
             if "archive" not in rows:
                 raise StoreError(f"study {self._display} has no archive folder yet; give one with "
@@ -217,6 +227,11 @@ class Study:
         self.uuid = self._tx(lambda s: s.get(StudyMeta, "study_uuid").value, write=False)
         self.archive.ensure()
         self.recovery = self.archive.recover(self._is_referenced)
+
+    @property
+    def location(self) -> str:
+        """The database URL with any password hidden (for messages)."""
+        return self._display
 
     def close(self) -> None:
         """Release database connections (the Study cannot be used afterwards)."""

@@ -39,6 +39,10 @@ def test_full_size_calibration_recovers_truth(calib_default, sim_default):
 
 
 def test_calibration_is_cached_beside_the_scene(calib_small, sim_small):
-    cached = list(sim_small.parent.glob(f"{sim_small.name}.calib-*.json"))
-    assert len(cached) == 1
-    assert not list(sim_small.glob("*.calib*.json")), "nothing written inside the capture"
+    from fixtures_calib import calib_cache_path, calibrate_capture
+
+    again = calibrate_capture(sim_small)
+    assert again.id == calib_small.id
+    cache = calib_cache_path(sim_small)
+    assert cache.is_file() and cache.parent == sim_small.parent
+    assert not [p for p in sim_small.rglob("*") if "calib-" in p.name], "nothing written inside the capture"

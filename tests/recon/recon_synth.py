@@ -217,10 +217,11 @@ def render(rig: SynthRig, surfaces, *, seed: int = 0, albedo=None, saturate: flo
         if saturate is not None:
             img = img * saturate
         images.append(np.clip(np.round(img * 255), 0, 255).astype(np.uint8))
+        truth[f"slide_u_{'left' if i == 0 else 'right'}"] = np.where(lit, up, np.nan)
         if i == 0:
             pts = rig.to_left(X)
             pts[~lit] = np.nan
-            truth = {"points": pts, "lit": lit}
+            truth.update({"points": pts, "lit": lit})
     return images[0], images[1], truth
 
 

@@ -16,6 +16,19 @@ from store_helpers import _PROFILE, PASSWORD, PG_ENV  # noqa: E402
 
 
 
+@pytest.fixture(autouse=True)
+def cheap_password_hashing(monkeypatch):
+    """argon2 at minimum cost inside the test process: hashing cost is irrelevant to what
+    these tests check and dominates their run time on a busy machine. The production
+    settings are tested in test_study.py::test_password_hashing (and by every subprocess)."""
+    import argon2
+
+    import bctscan.store._study as st
+
+    monkeypatch.setattr(st, "_real_hasher", st._hasher, raising=False)
+    monkeypatch.setattr(st, "_hasher", lambda: argon2.PasswordHasher(time_cost=1, memory_cost=64, parallelism=1))
+
+
 @pytest.fixture
 def profile():
     return _PROFILE

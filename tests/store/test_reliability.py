@@ -117,23 +117,17 @@ def _start_child(mode: str, loc, archive, seed: int) -> tuple[int, int, subproce
 
 @pytest.mark.parametrize("backend,kills,mode", [("sqlite", 50, "fork"), ("postgres", 30, "fork"),
                                                 ("sqlite", 8, "exec")])
-def test_sigkill_while_saving(backend, kills, mode, tmp_path, request, monkeypatch):
+def test_sigkill_while_saving(backend, kills, mode, tmp_path, request):
     """A child process saves captures in a loop and is SIGKILLed after a random delay, N
     times. Each time the study must open, verify clean, hold every capture the child
     reported saved (it prints the id only after the commit), intact, and show nothing
     half-saved. ``fork`` children are forked from the test process (already imported, so the
     50-kill loop stays fast); ``exec`` children are fresh interpreters (slow to start, so
-    only a few). Either way each is a separate OS process killed with SIGKILL. Password
-    hashing is made cheap for the forked children only (irrelevant to crash safety).
+    only a few). Either way each is a separate OS process killed with SIGKILL. (Forked
+    children inherit the cheap test password hashing; exec'd ones use the real one.)
     """
-    import argon2
-
-    import bctscan.store._study as st
-
     if mode == "fork" and threading.active_count() != 1:
         mode = "exec"  # forking a threaded process is unsafe; same test, slower children
-    if mode == "fork":
-        monkeypatch.setattr(st, "_hasher", lambda: argon2.PasswordHasher(time_cost=1, memory_cost=64, parallelism=1))
     if backend == "sqlite":
         loc, archive = str(tmp_path / "study"), None
     else:

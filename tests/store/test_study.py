@@ -206,3 +206,59 @@ def test_calibration(study, profile, tmp_path):
     r = study.add_reconstruction(c, b"m", params={}, calibration=k)
     assert r.calibration_id == k.id
     assert study.verify().ok
+
+
+def test_password_hashing(tmp_path, monkeypatch):
+    """Production hashing is argon2id at OWASP's minimum; hashes made with other settings
+    are upgraded at the next successful login; the plain password is stored nowhere."""
+    import bctscan.store._study as st
+
+    real = st._real_hasher
+    h = real().hash("x" * 10)
+    assert h.startswith("$argon2id$") and "m=19456,t=2,p=1" in h
+    s = Study.open(tmp_path / "s")  # created with the cheap test hasher
+    s.add_operator("boss", PASSWORD, "admin")
+    monkeypatch.setattr(st, "_hasher", real)
+    s.login("boss", PASSWORD)
+    from sqlalchemy import select
+
+    from bctscan.store._models import OperatorRow
+
+    stored = s._tx(lambda x: x.scalar(select(OperatorRow.password_hash)), write=False)
+    assert "m=19456,t=2,p=1" in stored and PASSWORD not in stored
+    s.logout()
+    s.login("boss", PASSWORD)
+    assert (tmp_path / "s" / "study.sqlite").read_bytes().find(PASSWORD.encode()) == -1
+    s.close()
+
+
+def test_postgres_archive_is_recorded(pg_url, tmp_path, profile):
+    with pytest.raises(StoreError, match="no archive folder"):
+        Study.open(pg_url)
+    with Study.open(pg_url, archive=tmp_path / "arch") as s:
+        s.add_operator("admin", PASSWORD, "admin")
+        assert "postgresql" in s.location
+    with Study.open(pg_url) as s:  # a second client: the archive comes from the database
+        assert s.archive.root == (tmp_path / "arch").resolve()
+        s.login("admin", PASSWORD)
+        s.add_capture(s.add_visit(s.find_or_create_patient("PG-1"), "pre-op"), fake_shot(), profile)
+        assert s.verify().ok
+
+
+def test_params_and_metrics_as_json(study, profile):
+    import numpy as np
+    from pydantic import BaseModel
+
+    class Params(BaseModel):
+        sigma: float = 2.0
+        levels: tuple[int, int] = (1, 2)
+
+    c = study.add_capture(study.add_visit(study.find_or_create_patient("J-1"), "pre-op"), fake_shot(), profile)
+    r = study.add_reconstruction(c, b"m", params=Params(), metrics={"mean": np.float64(0.25), "nan": float("nan"),
+                                                                   "arr": np.arange(3), "n": np.int32(4)})
+    got = study.reconstruction(r.id)
+    assert got.params == {"sigma": 2.0, "levels": [1, 2]}
+    assert got.metrics == {"mean": 0.25, "nan": None, "arr": [0, 1, 2], "n": 4}
+    assert study.result_key(c, Params()) == r.key == study.result_key(c, {"levels": [1, 2], "sigma": 2.0})
+    with pytest.raises(InputError, match="cannot store value"):
+        study.add_reconstruction(c, b"m2", params={"f": object()})

@@ -115,6 +115,32 @@ class Heartbeat:
     def start(self) -> None:
         self.last = self.t0 = self._time()
         self.timer.start()
+        import os
+
+        if os.environ.get("BCTSCAN_STALL_STACKS"):
+            import sys
+            import threading
+            import traceback
+
+            main = threading.main_thread().ident
+            self.stacks = getattr(self, "stacks", [])
+
+            def watch():
+                seen = None
+                while self.timer.isActive() or seen is None:
+                    import time
+
+                    time.sleep(0.05)
+                    if self.last is not None and self._time() - self.last > 0.15 and seen != self.last:
+                        seen = self.last
+                        fr = sys._current_frames().get(main)
+                        self.stacks.append((round(self.last - self.t0, 2),
+                                            "".join(traceback.format_stack(fr)[-4:])))
+                    if seen is None:
+                        seen = 0
+
+            self._dog = threading.Thread(target=watch, daemon=True)
+            self._dog.start()
 
     def stop(self) -> None:
         self.timer.stop()

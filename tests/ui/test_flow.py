@@ -56,8 +56,8 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     hb = heartbeat
     processing_gaps = []
 
-    # The worker windows: reconstruction ("processing" -> "surface-ready") and comparison with the
-    # true surface ("comparing" -> "comparison-ready"). Between them the GUI thread draws the
+    # The worker window: processing ("processing" -> "surface-ready": reconstruction and the
+    # comparison with the true surface, in the worker process). Then the GUI thread draws the
     # 3D view (one VTK frame; software GL under Xvfb), timed separately below.
     import time as _time
 
@@ -65,11 +65,9 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
 
     def on_stage(s):
         marks.setdefault(s, _time.perf_counter())
-        if s in ("processing", "comparing"):
-            hb.gaps.clear()
-            hb.when.clear()
+        if s == "processing":
             hb.start()
-        elif s in ("surface-ready", "comparison-ready", "failed", "cancelled") and hb.timer.isActive():
+        elif s in ("surface-ready", "failed", "cancelled") and hb.timer.isActive():
             hb.stop()
             processing_gaps.append((s, hb.max_gap_ms, hb.worst(3)))
 
@@ -97,8 +95,7 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     assert win.stack.currentWidget() is win.result_view
     assert len(win.review_page.stages.order) >= 5  # one bar per pipeline stage
     view = win.result_view
-    assert view.accept_button.isEnabled()  # the nurse can accept as soon as the surface is there
-    qtbot.waitUntil(lambda: "compared" in stages, timeout=300000)
+    assert view.accept_button.isEnabled()
     names = [view.map_combo.itemText(i) for i in range(view.map_combo.count())]
     assert "Error vs the true surface" in names and "Depth from the cameras" in names
     assert view.mesh_view.plotter is not None and view.mesh_view.mesh.n_points == len(win.recon.vertices)
@@ -111,10 +108,12 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
 
     max_gap = max(g for _, g, _ in processing_gaps)
     record_property("max_event_loop_stall_ms", round(max_gap, 1))
-    print(f"\nevent-loop stalls while the workers ran: {processing_gaps}; first 3D frame "
-          f"{(marks['result'] - marks['surface-ready']) * 1000:.0f} ms, comparison frame "
-          f"{(marks['compared'] - marks['comparison-ready']) * 1000:.0f} ms; stages {stage_times}")
-    assert [s for s, _, _ in processing_gaps] == ["surface-ready", "comparison-ready"]
+    print(f"\nevent-loop stalls while processing: {processing_gaps}; processing took "
+          f"{marks['surface-ready'] - marks['processing']:.1f} s; showing the 3D result "
+          f"{(marks['result'] - marks['surface-ready']) * 1000:.0f} ms; stages {stage_times}")
+    assert [s for s, _, _ in processing_gaps] == ["surface-ready"]
+    for when, st in getattr(hb, "stacks", [])[-6:]:
+        print(f"--- stalled at {when}s:\n{st}")
     assert max_gap < MAX_STALL_MS, f"the UI stalled {max_gap:.0f} ms while processing: {processing_gaps}"
 
     view.accept_button.click()
