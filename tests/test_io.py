@@ -138,3 +138,13 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path, monkeypatch):
 def test_encode_refuses_unknown_format():
     with pytest.raises(InputError, match="cannot encode"):
         encode_image(np.zeros((4, 4), np.uint8), ".nope")
+
+
+def test_atomic_write_gives_ordinary_permissions(tmp_path):
+    """Not the temporary file's owner-only 0600: a calibration must be readable by the team."""
+    old = os.umask(0o022)
+    try:
+        atomic_write_bytes(tmp_path / "c.json", b"{}")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "c.json").stat().st_mode & 0o777 == 0o644

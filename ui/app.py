@@ -98,7 +98,13 @@ def main(argv: list[str] | None = None) -> int:
             app.quit()
 
         QTimer.singleShot(0, done)
-    return app.exec()
+    rc = app.exec()
+    from ui.procworker import stop_shared
+    from ui.workers import cancel_all
+
+    stop_shared()
+    cancel_all(wait_ms=60000)  # no worker thread may outlive the app
+    return rc
 
 
 if __name__ == "__main__":  # pragma: no cover

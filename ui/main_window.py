@@ -87,6 +87,7 @@ class MainWindow(QMainWindow):
         self.result_data = None
         self.calibration = None
         self.jobs: dict[str, Job] = {}
+        self._closing = False
         self.projector = QtProjector(self.settings.projector_screen, self)
 
         central = QWidget()
@@ -291,7 +292,9 @@ class MainWindow(QMainWindow):
             self.login_button.show()
 
     # ------------------------------------------------------------------ rig
-    def _run(self, key: str, fn, *, done=None, failed=None, cancelled=None, progress=None) -> Job:
+    def _run(self, key: str, fn, *, done=None, failed=None, cancelled=None, progress=None) -> Job | None:
+        if self._closing:
+            return None
         job = Job(fn, name=key, parent=self)
         if done:
             job.done.connect(done)
@@ -586,12 +589,15 @@ class MainWindow(QMainWindow):
 
     # ------------------------------------------------------------------ closing
     def closeEvent(self, event) -> None:  # noqa: N802
+        self._closing = True
         self.status_timer.stop()
         self.preview_timer.stop()
-        cancel_all()
         from ui.procworker import stop_shared
 
-        stop_shared()
+        for job in list(self.jobs.values()):
+            job.cancel()
+        stop_shared()  # ends the worker process: a call waiting on it returns at once
+        cancel_all(wait_ms=60000)
         self.projector.window.close()
         self.result_view.mesh_view.close_view()
         self._close_study()

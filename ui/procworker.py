@@ -99,12 +99,21 @@ class WorkerProcess:
             while True:
                 if cancel is not None and cancel.is_set():
                     self._cancel.set()
-                if not self._conn.poll(POLL_S):
-                    if not self._proc.is_alive():
-                        self._proc = None
-                        raise RemoteError("the processing helper stopped unexpectedly; try again")
-                    continue
-                msg = self._conn.recv()
+                conn, proc = self._conn, self._proc
+                if conn is None or proc is None:
+                    raise Cancelled("the app is closing")
+                try:
+                    if not conn.poll(POLL_S):
+                        if not proc.is_alive():
+                            self._proc = None
+                            raise RemoteError("the processing helper stopped unexpectedly; try again")
+                        continue
+                    msg = conn.recv()
+                except (EOFError, OSError):
+                    self._proc = None
+                    if cancel is not None and cancel.is_set():
+                        raise Cancelled("cancelled") from None
+                    raise RemoteError("the processing helper stopped unexpectedly; try again") from None
                 kind = msg[0]
                 if kind == "progress":
                     if progress is not None:
@@ -133,10 +142,14 @@ class WorkerProcess:
             conn.send(None)
         except (OSError, ValueError):
             pass
-        proc.join(3)
+        proc.join(2)
         if proc.is_alive():
             proc.terminate()
             proc.join(3)
+        try:
+            conn.close()
+        except OSError:
+            pass
 
 
 _SHARED: WorkerProcess | None = None

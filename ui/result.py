@@ -243,30 +243,6 @@ class ResultView(QWidget):
         self.contour.show_data(data.contour, data.contour_note)
         self._redraw()
 
-    def after_first_frame(self, fn) -> None:
-        """Call ``fn`` once the 3D view has put its first frame on screen (or at once if none)."""
-        from PySide6.QtCore import QTimer
-
-        pl = self.mesh_view.plotter
-        if pl is None or not self.isVisible():
-            QTimer.singleShot(0, fn)
-            return
-        w = pl.interactor
-        fired = []
-
-        def once():
-            if not fired:
-                fired.append(True)
-                try:
-                    w.frameSwapped.disconnect(once)
-                except (RuntimeError, TypeError):
-                    pass
-                QTimer.singleShot(0, fn)
-
-        w.frameSwapped.connect(once)
-        QTimer.singleShot(5000, once)  # never wait forever for a frame
-        w.update()
-
     def add_comparison(self, maps, contour, note: str, summary: str) -> None:
         """Add the comparison's colour maps (shown first) and contour plot to the result."""
         if self.data is None:

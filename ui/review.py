@@ -27,6 +27,11 @@ STAGE_NAMES = {
 }
 
 
+#: The stages the clinic flow expects, in order (the pipeline's, then the comparisons).
+PIPELINE_STAGES = ("load", "spectrum", "bias", "highpass", "gabor", "rectify", "mask", "landmark",
+                   "labels", "edges", "match", "gottlieb_shu", "triangulate", "mesh", "assess")
+
+
 def stage_label(stage: str) -> str:
     return STAGE_NAMES.get(stage, stage.replace("_", " ").capitalize())
 
@@ -47,15 +52,35 @@ class StageProgress(QWidget):
         outer.addLayout(self.grid)
         self.bars: dict[str, QProgressBar] = {}
         self.order: list[str] = []
+        self.done: set[str] = set()
 
-    def reset(self) -> None:
+    def reset(self, stages=PIPELINE_STAGES) -> None:
+        """Clear, and lay out one row per expected stage up front: during processing only the
+        bars' values change (adding widgets then would cost a relayout of the page)."""
         while self.grid.count():
             w = self.grid.takeAt(0).widget()
             if w is not None:
                 w.deleteLater()
         self.bars.clear()
         self.order.clear()
+        self.done: set[str] = set()
         self.overall.setValue(0)
+        for st in stages:
+            self._add_row(st)
+
+    def _add_row(self, stage: str) -> QProgressBar:
+        row = len(self.bars)
+        lab = QLabel(stage_label(stage))
+        lab.setObjectName(f"stageLabel_{stage}")
+        bar = QProgressBar()
+        bar.setObjectName(f"stage_{stage}")
+        bar.setRange(0, 100)
+        bar.setTextVisible(False)
+        bar.setMaximumHeight(12)
+        self.grid.addWidget(lab, row // 2, (row % 2) * 2)
+        self.grid.addWidget(bar, row // 2, (row % 2) * 2 + 1)
+        self.bars[stage] = bar
+        return bar
 
     def update_stage(self, stage: str, fraction: float) -> None:
         """``progress(stage, fraction)`` from the library: a stage starting (or advancing).
@@ -68,28 +93,19 @@ class StageProgress(QWidget):
             return
         self.overall.setValue(max(self.overall.value(), int(round(max(0.0, min(1.0, fraction)) * 100))))
         if stage not in self.bars:
+            self._add_row(stage)
+        if stage not in self.order:
             for prev in self.order:  # a new stage means the earlier ones are done
-                self.bars[prev].setRange(0, 100)
-                self.bars[prev].setValue(100)
-            row = len(self.order)
-            lab = QLabel(stage_label(stage))
-            bar = QProgressBar()
-            bar.setObjectName(f"stage_{stage}")
-            bar.setRange(0, 100)
-            bar.setTextVisible(False)
-            bar.setMaximumHeight(12)
-            self.grid.addWidget(lab, row, 0)
-            self.grid.addWidget(bar, row, 1)
-            self.bars[stage] = bar
+                if prev not in self.done:
+                    self.bars[prev].setValue(100)
+                    self.done.add(prev)
             self.order.append(stage)
-        bar = self.bars[stage]
-        if bar.maximum() == 100 and bar.value() == 0:
-            bar.setRange(0, 0)  # running: a busy bar until the next stage starts
+            self.bars[stage].setValue(30)  # running
 
     def finish(self) -> None:
-        for b in self.bars.values():
-            b.setRange(0, 100)
-            b.setValue(100)
+        for st in self.order:
+            self.bars[st].setValue(100)
+            self.done.add(st)
         self.overall.setValue(100)
 
 
@@ -202,7 +218,8 @@ class ReviewPage(QWidget):
         self.cancel_button.setVisible(running)
         self.process_button.hide()
         if running:
-            self.stages.reset()
+            if self.stages.order:  # processing again: fresh bars
+                self.stages.reset()
             self.proc_message.setText("")
 
     def set_message(self, text: str) -> None:

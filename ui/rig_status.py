@@ -21,6 +21,7 @@ class Item:
     key: str
     level: str
     text: str
+    detail: str = ""
 
 
 @dataclass
@@ -52,19 +53,20 @@ def _camera_item(key: str, label: str, cam) -> tuple[Item, str | None]:
     if not st.connected:
         return (Item(key, BAD, f"{label}: disconnected"),
                 f"{label} is disconnected{': ' + st.message if st.message else ''}; reconnect it.")
-    bits = [st.model or "camera"]
-    if st.serial:
-        bits.append(st.serial)
+    bits = []
     level, todo = OK, None
     if st.battery_percent is not None:
         bits.append(f"battery {st.battery_percent}%")
         if st.battery_percent < 20:
             level, todo = WARN, f"{label} battery is low ({st.battery_percent}%): change it soon."
     if st.card_free_mb is not None:
-        bits.append(f"card {st.card_free_mb / 1024:.1f} GB free")
+        gb = st.card_free_mb / 1024
+        bits.append(f"card {gb:.0f} GB free" if gb >= 10 else f"card {gb:.1f} GB free")
         if st.card_free_mb < 200:
             level, todo = WARN, f"{label} card is almost full: empty it or insert another."
-    return Item(key, level, f"{label}: " + ", ".join(bits)), todo
+    detail = f"{st.model or 'camera'} {st.serial}".strip()
+    text = f"{label}: " + (", ".join(bits) if bits else "ready")
+    return Item(key, level, text, detail), todo
 
 
 def calibration_item(path: str, rig=None, now: _dt.datetime | None = None) -> tuple[Item, str | None, object]:
@@ -107,7 +109,7 @@ def collect_state(handle, calibration_path: str, projector_note: str) -> RigStat
     state = RigState()
     rig = handle.rig if handle is not None else None
     if handle is not None and handle.kind == "virtual" and rig is not None:
-        state.items.append(Item("rig", OK, "Virtual rig"))
+        state.items.append(Item("rig", OK, "Virtual rig", handle.note))
     for key, label in (("left", "Left camera"), ("right", "Right camera")):
         item, todo = _camera_item(key, label, getattr(rig, key, None) if rig is not None else None)
         state.items.append(item)
@@ -117,6 +119,7 @@ def collect_state(handle, calibration_path: str, projector_note: str) -> RigStat
         item, todo = _camera_item("side", "Side camera", rig.side)
         if item.level == BAD:  # the side view is optional: never blocks a capture
             item.level = WARN
+        item.text = item.text.replace("Side camera", "Side")
         state.items.append(item)
         if todo:
             state.todo.append(todo)
@@ -126,7 +129,7 @@ def collect_state(handle, calibration_path: str, projector_note: str) -> RigStat
         state.todo.append("The projector is not available: switch it on and choose its screen in Settings.")
     elif projector_note.startswith("only one screen"):
         if virtual:
-            state.items.append(Item("projector", OK, "Projector: virtual (slide shown in a window)"))
+            state.items.append(Item("projector", OK, "Projector: virtual", "the slide is also shown in a window"))
         else:
             state.items.append(Item("projector", WARN, "Projector: no second screen"))
             state.todo.append("Only one screen is connected, so the slide is shown in a window: connect "
@@ -188,6 +191,7 @@ class RigStatusBar(QFrame):
         for it in items:
             lab = QLabel(f"<span style='font-size:14pt'>●</span> {it.text}")
             lab.setObjectName(f"status_{it.key}")
+            lab.setToolTip(it.detail or it.text)
             lab.setProperty("level", it.level)
             lab.setTextFormat(Qt.TextFormat.RichText)
             self._row.addWidget(lab)

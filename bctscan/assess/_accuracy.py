@@ -69,6 +69,7 @@ class AccuracyReport:
     n_vertices: int
     n_evaluated: int
     subsample_step: int
+    exact: bool
     mean: float
     median: float
     rms: float
@@ -177,6 +178,7 @@ def surface_accuracy(
     max_vertices: int | None = None,
     coverage_stride: int = 4,
     query: MeshQuery | None = None,
+    exact: bool = False,
 ) -> AccuracyReport:
     """Accuracy of reconstructed vertices against the ground truth.
 
@@ -196,6 +198,9 @@ def surface_accuracy(
         Take every n-th visible pixel row and column as coverage samples.
     query : MeshQuery, optional
         A prepared truth-mesh query to reuse across calls.
+    exact : bool
+        Verified exact closest points (slower); the default candidate search can over-estimate
+        a handful of errors by ~1e-3 mm (see :mod:`bctscan.assess._closest`).
 
     Returns
     -------
@@ -212,7 +217,7 @@ def surface_accuracy(
     if max_vertices is not None and len(v) > max_vertices:
         step = int(np.ceil(len(v) / max_vertices))
     sel = v[::step]
-    cp = q.closest(sel)
+    cp = q.closest(sel, exact=exact)
     err = cp.distance
     in_roi = face_roi[cp.face] if roi else np.zeros(len(err), dtype=bool)
     err_roi = err[in_roi]
@@ -237,6 +242,7 @@ def surface_accuracy(
         n_vertices=len(v),
         n_evaluated=len(sel),
         subsample_step=step,
+        exact=exact,
         mean=_stat(np.mean, err),
         median=_stat(np.median, err),
         rms=_stat(lambda e: np.sqrt(np.mean(e * e)), err),

@@ -4,13 +4,13 @@ The closest point on a triangle is Ericson's region test ("Real-Time Collision D
 §5.1.5), vectorised over (point, candidate face) pairs: the distance is always the true
 Euclidean distance to the best candidate triangle, never a vertex-to-vertex distance.
 
-Candidates (the default, fast mode) are the faces of the ``k`` nearest face centroids
+Candidates (the default, fast mode) are the faces of the ``k`` = 8 nearest face centroids
 (faces much larger than typical are split into sub-triangles, each mapping back to its face)
-together with the faces around the nearest mesh vertex. This finds the closest triangle for
-practically every point; where it misses it, the distance to a neighbouring triangle is
-returned, which can only *over*-estimate (measured on the virtual rig's torso, 517k faces,
-points 0.3 mm off the surface: 4 of 40,000 points over by more than 1e-6 mm, the worst by
-0.001 mm).
+and the (up to 6) faces around the nearest mesh vertex. This finds the
+closest triangle for practically every point; where it misses it, the distance to a
+neighbouring triangle is returned, which can only *over*-estimate. Measured on the virtual
+rig's torso (517k faces; 40,000 points 0.3 mm or 2 mm off the surface): at most 5 points
+over by more than 1e-6 mm, the worst by 0.004 mm.
 
 ``exact=True`` verifies every answer: a face that is not among a point's ``k`` candidates
 has its (sub-)centroid at least ``d_k`` away, so it is at least ``d_k - r_max`` away, where
@@ -236,7 +236,7 @@ class MeshQuery:
         self._owner = np.concatenate(owner)
         self.r_max = float(max(float(r.max()) for r in r_sub if len(r)))
         self._tree = cKDTree(self._tree_pts)
-        self._ring = None
+        self._sites = None
 
     # -- internals -------------------------------------------------------------------------
 
@@ -271,28 +271,26 @@ class MeshQuery:
         """Best of candidate tree points ``cand`` (N, k) for points p (N, 3)."""
         return self._faces_best(p, self._owner[cand])
 
-    def _ring_table(self):
-        """(V, R) faces around each vertex (padded by repetition, at most R), and a vertex tree."""
-        if self._ring is None:
+    def _site_table(self):
+        """(V', R) faces around each used vertex (padded by repetition, at most R) and their tree."""
+        if self._sites is None:
             f = self.faces
-            nv = len(self.vertices)
+            nv, nf = len(self.vertices), len(f)
             vf = f.T.ravel()
-            ff = np.tile(np.arange(len(f)), 3)
+            ff = np.tile(np.arange(nf), 3)
             o = np.argsort(vf, kind="stable")
             vf, ff = vf[o], ff[o]
             start = np.searchsorted(vf, np.arange(nv))
             cnt = np.bincount(vf, minlength=nv)
-            has = cnt > 0
-            ring = np.zeros((nv, _RING), dtype=np.int64)
+            used = np.flatnonzero(cnt > 0)
+            ring = np.empty((len(used), _RING), dtype=np.int64)
             for j in range(_RING):
-                idx = np.minimum(start + np.minimum(j, np.maximum(cnt - 1, 0)), len(ff) - 1)
-                ring[:, j] = ff[idx]
-            used = np.flatnonzero(has)
-            self._ring = (ring[used], cKDTree(self.vertices[used]))
-        return self._ring
+                ring[:, j] = ff[start[used] + np.minimum(j, cnt[used] - 1)]
+            self._sites = (ring, cKDTree(self.vertices[used]))
+        return self._sites
 
     def _candidates(self, p: np.ndarray, k: int):
-        ring, vtree = self._ring_table()
+        ring, vtree = self._site_table()
         k = min(k, len(self._tree_pts))
         _, cand = self._tree.query(p, k=k)
         if k == 1:
@@ -339,7 +337,7 @@ class MeshQuery:
 
         ``exact=False`` (default): best of the candidate faces (module notes; may over-estimate
         by ~1e-3 mm for a handful of points). ``exact=True``: verified, exact.
-        ``k``: nearest centroids to try first (default 8, exact mode 6).
+        ``k``: nearest (sub-)centroids to take (fast mode default 8, exact mode 6 to start).
         """
         p = check_points(points)
         n = len(p)
@@ -357,7 +355,7 @@ class MeshQuery:
         else:
             k = k or 8
             fn = self._candidates
-            self._ring_table()  # build once, before the threads
+            self._site_table()  # build once, before the threads
 
         def work(s: int) -> None:
             e = min(s + _CHUNK, n)

@@ -113,6 +113,8 @@ def pair_paths(left_paths: Sequence, right_paths: Sequence) -> list[tuple[Path, 
 
 def _check_board(cols, rows, square_mm) -> tuple[int, int, float]:
     try:
+        if int(cols) != cols or int(rows) != rows:
+            raise ValueError("not whole")
         cols, rows, square_mm = int(cols), int(rows), float(square_mm)
     except (TypeError, ValueError):
         raise InputError(f"board must be whole inner-corner counts and a square size in mm, "

@@ -85,7 +85,7 @@ def _nanmedian_window(v: np.ndarray, half: int) -> np.ndarray:
 
 def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
               link_tolerance: float = 0.3, spacing_tolerance: float = 0.28,
-              max_gap_periods: int = 1, min_piece_rows: int = 6, regularity: float = 0.25,
+              max_gap_periods: int = 1, min_piece_rows: int = 6, regularity: float = 0.4,
               slope_tolerance: float = 0.2) -> Runs:
     """Extract white runs, their local period, counting evidence and stripe pieces.
 

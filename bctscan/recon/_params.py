@@ -78,7 +78,7 @@ class ReconstructionParams(BaseModel):
     link_tolerance_periods: float = Field(0.3, gt=0.0, le=1.0, description="max stripe shift between rows that still links them")
     spacing_tolerance: float = Field(0.28, gt=0.0, lt=0.5, description="max |gap/period - round(gap/period)| for counting across a gap")
     max_gap_periods: int = Field(1, ge=1, le=4, description="count across at most this many periods (1 = only neighbours, 2 = also across one hidden stripe: riskier at occluding contours)")
-    regularity: float = Field(0.25, gt=0.0, lt=1.0, description="max relative period change around a gap counted across")
+    regularity: float = Field(0.4, gt=0.0, lt=1.0, description="max relative period change around a gap counted across")
     slope_tolerance: float = Field(0.2, gt=0.0, description="max slope difference (columns/row) of neighbouring stripes counted across")
     min_component_rows: int = Field(6, ge=1, description="stripe pieces shorter than this (rows) are dropped")
     label_consistency: float = Field(0.9, gt=0.5, le=1.0, description="share of counting evidence a stripe's label must agree with")

@@ -332,26 +332,29 @@ class World:
         return alb
 
     def sensor(self, linear: np.ndarray, cam: PinholeCamera, rng: np.random.Generator) -> np.ndarray:
-        """Linear RGB -> 8-bit BGR like a DSLR: exposure, vignetting, blur, noise, tone curve."""
+        """Linear RGB (H, W, 3) -> 8-bit BGR like a DSLR: exposure, vignetting, blur, noise,
+        tone curve. A grey (H, W) image gives a grey (H, W) result (same noise model)."""
         sp = self.config.sensor
         H, W = linear.shape[:2]
+        grey = linear.ndim == 2
         img = linear * np.float32(self.config.light.exposure)
         if sp.vignetting > 0:
-            img *= self._vignette(cam)[..., None]
+            img *= self._vignette(cam) if grey else self._vignette(cam)[..., None]
         if sp.blur_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), sp.blur_px)
         fw = np.float32(sp.full_well_e)
         e = np.clip(img, 0, None) * fw
         # luminance noise per pixel, chroma noise at half resolution (as after demosaicing)
-        noise = rng.standard_normal((H, W), dtype=np.float32)[..., None]
-        h2, w2 = (H + 1) // 2, (W + 1) // 2
-        chroma = rng.standard_normal((h2, w2, 3), dtype=np.float32) * np.float32(0.6)
-        noise = noise + cv2.resize(chroma, (W, H), interpolation=cv2.INTER_LINEAR)
+        noise = rng.standard_normal((H, W), dtype=np.float32)
+        if not grey:
+            h2, w2 = (H + 1) // 2, (W + 1) // 2
+            chroma = rng.standard_normal((h2, w2, 3), dtype=np.float32) * np.float32(0.6)
+            noise = noise[..., None] + cv2.resize(chroma, (W, H), interpolation=cv2.INTER_LINEAR)
         e += noise * np.sqrt(e + np.float32(sp.read_noise_e**2))
         # tone curve through a 16-bit look-up table
         q = np.clip(e * np.float32(65535.0 / sp.full_well_e), 0, 65535).astype(np.uint16)
         out = self._tone_lut()[q]
-        return np.ascontiguousarray(out[..., ::-1])  # RGB -> BGR
+        return out if grey else np.ascontiguousarray(out[..., ::-1])  # RGB -> BGR
 
     def _vignette(self, cam: PinholeCamera) -> np.ndarray:
         key = ("vig", cam.name, cam.width, cam.height)

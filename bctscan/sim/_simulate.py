@@ -27,13 +27,14 @@ def render_calibration_views(world: World, progress: Callable[[str, float], None
     rng = np.random.default_rng([world.seed, 555])
     poses = board_poses(p, cams, world.profile.geometry.standoff_mm, rng)
     bgs = {c.name: room_background(c, world.seed + i) for i, c in enumerate(cams)}
-    tint = np.array([1.0, 0.97, 0.9], dtype=np.float32)
+    # warm room light: a fixed white-balance tint on the 8-bit grey (B, G, R)
+    tint = np.stack([np.clip(np.rint(np.arange(256) * f), 0, 255).astype(np.uint8) for f in (0.9, 0.97, 1.0)])
     for k, pose in enumerate(poses):
         for cam in cams:
             lin = render_board_linear(cam, world.rays(cam), pose, p, bgs[cam.name])
-            rgb = lin[..., None] * tint
             rng_v = np.random.default_rng([world.seed, 31, k, 1 if cam.name == "left" else 2])
-            img = world.sensor(rgb, cam, rng_v)
+            g = world.sensor(lin, cam, rng_v)
+            img = np.stack([tint[0][g], tint[1][g], tint[2][g]], axis=-1)
             out[f"calib/{cam.name}_{k:02d}.jpg"] = world.encode(img)
         if progress:
             progress("calibration views", (k + 1) / len(poses))

@@ -150,6 +150,8 @@ def test_mismatched_counts_and_bad_board_are_refused(synthetic_stereo_boards):
         calibrate_stereo([], b.right, 9, 6, 30.0)
     with pytest.raises(InputError, match="INNER corners"):
         calibrate_stereo(b.left, b.right, 1, 6, 30.0)
+    with pytest.raises(InputError, match="whole inner-corner counts"):
+        calibrate_stereo(b.left, b.right, 9.5, 6, 30.0)
     with pytest.raises(InputError, match="positive length"):
         calibrate_stereo(b.left, b.right, 9, 6, -3)
     with pytest.raises(InputError, match="unknown calibration model"):

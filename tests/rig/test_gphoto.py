@@ -89,3 +89,32 @@ def test_missing_camera_is_a_plain_device_error(tmp_path):
         print(json.dumps({"msg": msg}))
     """)
     assert out["msg"] and "left camera" in out["msg"] and "switched on" in out["msg"]
+
+
+def test_open_rig_with_one_dslr_reports_the_missing_one(vcam_dir):
+    """One camera on USB (the virtual DSLR): the rig opens with right missing, in plain words."""
+    out = _run(vcam_dir, """
+        import json
+        from bctscan.rig import RigProfile, open_rig, CameraSpec
+        rep = open_rig(RigProfile(kind="gphoto2", left=CameraSpec(serial="0.1"),
+                                  right=CameraSpec(serial="NIKON-123")))
+        print(json.dumps({"missing": rep.rig.missing(), "notes": rep.notes,
+                          "left": rep.rig.left.name if rep.rig.left else None}))
+    """)
+    assert out["left"] == "left"
+    assert "right camera not connected" in out["missing"]
+    assert "projector not available" in out["missing"]
+    assert any("NIKON-123" in n for n in out["notes"])
+
+
+def test_open_virtual_rig_captures_a_stereo_pair():
+    from bctscan.rig import RigProfile, open_rig
+
+    rep = open_rig(RigProfile(), scale=0.25)
+    assert rep.rig.missing() == []
+    shot = rep.rig.capture()
+    left, right = shot.left.decode(), shot.right.decode()
+    assert left.shape == right.shape == (500, 752)
+    # both shutters are released by one barrier; the stamp is the trigger, not the render
+    assert shot.skew_s < 0.05
+    assert not (left == right).all()

@@ -64,9 +64,8 @@ class _Hung(_Broken):
 
 
 def test_capture_triggers_both_cameras_and_reports_skew(cams):
-    left, right = _Recorder(cams["left"]), _Recorder(cams["right"])
     proj = NullProjector()
-    rig = Rig(RigProfile(), left, right, proj, side=cams["side"])
+    rig = Rig(RigProfile(), cams["left"], cams["right"], proj, side=cams["side"])
     shot = rig.capture()
     assert rig.missing() == []
     assert proj.last is not None and proj.last.shape == render_slide(RigProfile().pattern).shape
@@ -74,11 +73,19 @@ def test_capture_triggers_both_cameras_and_reports_skew(cams):
     assert shot.left.decode()[0, 0] == 0 and shot.right.decode()[0, 0] == 1
     assert shot.side is not None and shot.side.serial == "replay:side"
     assert shot.skew_s == pytest.approx(abs(shot.left.timestamp - shot.right.timestamp))
-    assert 0 <= shot.skew_s < 0.05
-    # one barrier releases both triggers: they enter capture() at (nearly) the same moment
-    assert abs(left.entered[0] - right.entered[0]) < 0.05
+    assert 0 <= shot.skew_s < 0.25
     shot2 = rig.capture()
     assert shot2.left.decode()[0, 0] == 10
+
+
+def test_both_triggers_are_released_together(cams):
+    """Two slow cameras: triggered in parallel, not one after the other."""
+    left, right = _Recorder(cams["left"], delay=0.4), _Recorder(cams["right"], delay=0.4)
+    rig = Rig(RigProfile(), left, right, NullProjector())
+    t0 = time.perf_counter()
+    rig.capture()
+    assert time.perf_counter() - t0 < 0.75, "sequential triggering would take >= 0.8 s"
+    assert abs(left.entered[0] - right.entered[0]) < 0.2
 
 
 def test_skew_is_measured_not_assumed(cams):

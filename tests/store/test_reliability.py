@@ -115,6 +115,16 @@ def _start_child(mode: str, loc, archive, seed: int) -> tuple[int, int, subproce
     return proc.pid, proc.stdout.fileno(), proc
 
 
+def _check_saved(s, caps: dict[str, str], recs: dict[str, str]) -> None:
+    for cid, sha in caps.items():
+        c = s.capture(cid)
+        assert c.sha256 == sha
+        s.capture_folder(c)  # checks every file's checksum
+    for rid, sha in recs.items():
+        r = s.reconstruction(rid)
+        assert r.mesh_sha256 == sha and s.mesh_bytes(r)
+
+
 @pytest.mark.parametrize("backend,kills,mode", [("sqlite", 50, "fork"), ("postgres", 30, "fork"),
                                                 ("sqlite", 8, "exec")])
 def test_sigkill_while_saving(backend, kills, mode, tmp_path, request):
@@ -161,12 +171,15 @@ def test_sigkill_while_saving(backend, kills, mode, tmp_path, request):
         if not early and not ready:
             pytest.fail("child never got ready")
         stats["killed_before_ready"] += "ready" not in lines
+        new_caps, new_recs = {}, {}
         for ln in lines:
             kind, *rest = ln.split()
             if kind == "capture":
-                saved_caps[rest[0]] = rest[1]
+                new_caps[rest[0]] = rest[1]
             elif kind == "recon":
-                saved_recs[rest[0]] = rest[1]
+                new_recs[rest[0]] = rest[1]
+        saved_caps.update(new_caps)
+        saved_recs.update(new_recs)
 
         with Study.open(loc, archive=archive) as s:
             rec = s.recovery
@@ -180,13 +193,9 @@ def test_sigkill_while_saving(backend, kills, mode, tmp_path, request):
             assert report.ok, report.format()
             assert all("lost+found" in d for d in report.debris), report.debris
             s.login("admin", PASSWORD)
-            for cid, sha in saved_caps.items():
-                c = s.capture(cid)
-                assert c.sha256 == sha
-                s.capture_folder(c)  # checks every file's checksum
-            for rid, sha in saved_recs.items():
-                r = s.reconstruction(rid)
-                assert r.mesh_sha256 == sha and s.mesh_bytes(r)
+            # this round's reported saves, read back through the checking API (verify above
+            # has re-hashed every file of every earlier one; all are read back again at the end)
+            _check_saved(s, new_caps, new_recs)
             # nothing half-saved is visible: every capture row is complete (verify), and
             # nothing in lost+found is listed
             visible = {c.sha256 for p in s.patients() for v in s.visits(p) for c in s.captures(v)}
@@ -197,6 +206,8 @@ def test_sigkill_while_saving(backend, kills, mode, tmp_path, request):
     stats["seconds"] = round(time.monotonic() - t0, 1)
     with Study.open(loc, archive=archive) as s:
         s.login("admin", PASSWORD)
+        _check_saved(s, saved_caps, saved_recs)
+        assert s.verify().ok
         stats["captures_in_db"] = sum(len(s.captures(v)) for p in s.patients() for v in s.visits(p))
     print(f"\nSIGKILL loop ({backend}, {mode}): {json.dumps(stats)}")
     assert stats["captures_in_db"] >= stats["reported_saved"] > 0

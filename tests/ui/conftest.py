@@ -131,7 +131,7 @@ class Heartbeat:
                     import time
 
                     time.sleep(0.05)
-                    if self.last is not None and self._time() - self.last > 0.15 and seen != self.last:
+                    if self.last is not None and self._time() - self.last > 0.09 and seen != self.last:
                         seen = self.last
                         fr = sys._current_frames().get(main)
                         self.stacks.append((round(self.last - self.t0, 2),
@@ -145,6 +145,15 @@ class Heartbeat:
     def stop(self) -> None:
         self.timer.stop()
         self._tick()
+
+    def pause(self) -> None:
+        """Stop counting (e.g. while the test itself grabs a screenshot)."""
+        self._tick()
+        self.timer.stop()
+
+    def resume(self) -> None:
+        self.last = self._time()
+        self.timer.start()
 
     @property
     def max_gap_ms(self) -> float:

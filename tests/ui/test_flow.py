@@ -88,8 +88,11 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     assert qa.ok, [(c.key, c.text) for c in qa.failed()]
     assert set(win.review_page.qa_rows) == {"exposure", "stripes", "landmark", "timing", "framing"}
     assert all(lab.property("level") == "ok" for lab in win.review_page.qa_rows.values())
-    qtbot.waitUntil(lambda: len(win.review_page.stages.order) >= 3 or "result" in stages, timeout=120000)
-    screenshot(win, "quality-check-and-processing")
+    qtbot.waitUntil(lambda: len(win.review_page.stages.order) >= 5 or "result" in stages, timeout=120000)
+    if "surface-ready" not in stages:
+        hb.pause()  # the test's own screenshot is not the app's stall
+        screenshot(win, "quality-check-and-processing")
+        hb.resume()
     qtbot.waitUntil(lambda: "result" in stages or "failed" in stages, timeout=300000)
     assert "failed" not in stages, error_sink.shown
     assert win.stack.currentWidget() is win.result_view
@@ -161,6 +164,7 @@ def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, erro
     win.process()
     job = win.jobs["process"]
     assert win.review_page.cancel_button.isVisible()
+    win.review_page.set_qa(win.shot.qa)
     qtbot.waitUntil(lambda: len(win.review_page.stages.order) >= 2, timeout=60000)
     win.review_page.cancel_button.click()
     qtbot.waitUntil(lambda: "cancelled" in stages or "result" in stages, timeout=60000)
