@@ -92,8 +92,12 @@ def main(argv: list[str] | None = None) -> int:
     win.show()
     if args.startup_check:
         def done() -> None:
-            print(f"bctscan-gui: window shown and event loop running after "
-                  f"{time.perf_counter() - _T0:.2f} s (since ui.app import)", flush=True)
+            import os
+
+            launched = os.environ.get("BCTSCAN_LAUNCH_TIME")  # time.time() when the command was run
+            since = (f"{time.time() - float(launched):.2f} s after launch" if launched else
+                     f"{time.perf_counter() - _T0:.2f} s after ui.app was imported")
+            print(f"bctscan-gui: window shown and event loop running {since}", flush=True)
             win.close()
             app.quit()
 

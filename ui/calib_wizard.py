@@ -296,8 +296,8 @@ class CalibrationWizard(QDialog):
             errors.report(exc, title="Calibration", parent=self)
             return
         log.info("calibration refused: %s", exc)
-        advice = "; ".join(self.session.advice()) if self.session else ""
-        self._set_verdict(f"Calibration refused: {exc}" + (f"\nWhat to do: {advice}" if advice else ""), "bad")
+        self._set_verdict(f"Calibration refused: {exc}.\nFollow the advice above ('Next: …'), "
+                          "add the new pairs, and calibrate again.", "bad")
         self.finished_calibrating.emit(False)
 
     def _calibrated(self, cal) -> None:

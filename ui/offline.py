@@ -78,7 +78,7 @@ class OfflineWindow(QDialog):
         row.addWidget(self.cancel_button)
         row.addWidget(self.message, 1)
         outer.addLayout(row)
-        self.stages = StageProgress()
+        self.stages = StageProgress(compact=True)
         outer.addWidget(self.stages)
         self.result = ResultView(with_buttons=False)
         outer.addWidget(self.result, 1)
@@ -128,7 +128,7 @@ class OfflineWindow(QDialog):
         self.finished_run.emit("done")
 
     def show_numbers(self, out) -> None:
-        self.numbers.setText(out.view.summary)
+        self.numbers.setText("")
 
     def _failed(self, exc) -> None:
         self.message.setText("Failed: see the message.")

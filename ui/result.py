@@ -181,6 +181,8 @@ class ResultView(QWidget):
         top.addWidget(QLabel("Colour:"))
         self.map_combo = QComboBox()
         self.map_combo.setObjectName("colourMap")
+        self.map_combo.setMinimumWidth(240)
+        self.map_combo.setSizeAdjustPolicy(QComboBox.SizeAdjustPolicy.AdjustToContents)
         self.map_combo.currentIndexChanged.connect(self._redraw)
         top.addWidget(self.map_combo)
         self.reset_button = QPushButton("Reset view")

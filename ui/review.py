@@ -39,17 +39,25 @@ def stage_label(stage: str) -> str:
 class StageProgress(QWidget):
     """One progress bar per pipeline stage, added as the stages report in."""
 
-    def __init__(self, parent: QWidget | None = None) -> None:
+    def __init__(self, parent: QWidget | None = None, *, compact: bool = False) -> None:
         super().__init__(parent)
+        self.compact = compact
         outer = QVBoxLayout(self)
         outer.setContentsMargins(0, 0, 0, 0)
+        self.current = QLabel("")
+        self.current.setObjectName("currentStage")
+        self.current.setVisible(compact)
+        outer.addWidget(self.current)
         self.overall = QProgressBar()
         self.overall.setObjectName("overallProgress")
         self.overall.setRange(0, 100)
         self.overall.setFormat("%p%")
         outer.addWidget(self.overall)
         self.grid = QGridLayout()
-        outer.addLayout(self.grid)
+        self.grid_host = QWidget()
+        self.grid_host.setLayout(self.grid)
+        self.grid_host.setVisible(not compact)  # compact: one bar and the stage's name
+        outer.addWidget(self.grid_host)
         self.bars: dict[str, QProgressBar] = {}
         self.order: list[str] = []
         self.done: set[str] = set()
@@ -65,6 +73,7 @@ class StageProgress(QWidget):
         self.order.clear()
         self.done: set[str] = set()
         self.overall.setValue(0)
+        self.current.setText("")
         for st in stages:
             self._add_row(st)
 
@@ -101,12 +110,16 @@ class StageProgress(QWidget):
                     self.done.add(prev)
             self.order.append(stage)
             self.bars[stage].setValue(30)  # running
+            if self.compact:
+                self.current.setText(stage_label(stage) + "…")
 
     def finish(self) -> None:
         for st in self.order:
             self.bars[st].setValue(100)
             self.done.add(st)
         self.overall.setValue(100)
+        if self.compact:
+            self.current.setText("Done.")
 
 
 class ReviewPage(QWidget):

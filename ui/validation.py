@@ -114,7 +114,7 @@ class ValidationWindow(OfflineWindow):
 
     def show_numbers(self, out) -> None:
         m = out.metrics
-        lines = [out.view.summary]
+        lines = []
         if "accuracy" in m:
             a = {k: v for k, v in m["accuracy"].items()}
 

@@ -3,8 +3,8 @@
 Definitions
 -----------
 error
-    Distance from each reconstructed vertex to the true surface, point-to-triangle (exact;
-    see :mod:`bctscan.assess._closest`), in mm.
+    Distance from each reconstructed vertex to the true surface, point-to-triangle (see
+    :mod:`bctscan.assess._closest`; ``exact=True`` for verified exact distances), in mm.
 coverage
     Share of the true surface that both cameras see and the projector lights -- the truth's
     ``visible`` left pixels, taking every ``coverage_stride``-th row and column -- whose true
@@ -185,7 +185,8 @@ def surface_accuracy(
     Parameters
     ----------
     vertices : (V, 3) float, mm, left-camera frame
-        Reconstructed vertices (NaN rows are rejected, not ignored).
+        Reconstructed vertices (NaN rows are rejected, not ignored), or any object with a
+        ``vertices`` attribute (a ``Reconstruction``, a trimesh).
     truth : GroundTruth-like
         Any object with ``vertices (V,3)``, ``faces (F,3)``, ``face_roi (F,)``,
         ``visible (H,W)`` and ``points (H,W,3)`` (as :func:`bctscan.sim.load_truth` returns).
@@ -207,7 +208,7 @@ def surface_accuracy(
     AccuracyReport
     """
     t0 = time.perf_counter()
-    v = check_points(vertices, "reconstructed vertices")
+    v = check_points(getattr(vertices, "vertices", vertices), "reconstructed vertices")
     if len(v) == 0:
         raise InputError("the reconstruction has no vertices; nothing to assess")
     face_roi, _, _ = _truth_arrays(truth)

@@ -21,7 +21,9 @@ from bctscan.errors import BctscanError
 _ORDER = ["demo", "sim", "pattern", "calibrate", "reconstruct", "assess", "store", "batch", "gui"]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser with every sub-command, or with just ``only`` (its module alone is imported,
+    so that e.g. ``bctscan gui`` does not pay for the other commands' imports)."""
     parser = argparse.ArgumentParser(
         prog="bctscan",
         description="Stereo structured-light torso scanner for cosmetic follow-up after BCT.",
@@ -31,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     names = [m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_")]
     names.sort(key=lambda n: (_ORDER.index(n) if n in _ORDER else len(_ORDER), n))
+    if only is not None and only in names:
+        names = [only]
     for name in names:
         module = importlib.import_module(f"{__name__}.{name}")
         register = getattr(module, "register", None)
@@ -39,9 +43,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command_in(argv: list[str]) -> str | None:
+    """The sub-command named in ``argv`` (first word not starting with '-'), if any."""
+    for a in argv:
+        if not a.startswith("-"):
+            return a
+        if a in ("-h", "--help", "--version"):
+            return None
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args_in = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(only=_command_in(args_in))
+    args = parser.parse_args(args_in)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",

@@ -84,6 +84,9 @@ class ReconstructionParams(BaseModel):
     label_consistency: float = Field(0.9, gt=0.5, le=1.0, description="share of counting evidence a stripe's label must agree with")
 
     # --- 7. correspondence / triangulation
+    swap_end_rows: float = Field(
+        0.006, gt=0.0, description="stripe ends misaligned by more than this fraction of the height: left/right swapped"
+    )
     min_depth_mm: float = Field(100.0, gt=0.0)
     max_depth_mm: float = Field(10000.0, gt=0.0)
 

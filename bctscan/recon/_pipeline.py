@@ -58,6 +58,7 @@ class _View:
     norm_r: np.ndarray | None = None
     valid_r: np.ndarray | None = None
     white_r: np.ndarray | None = None
+    inside_r: np.ndarray | None = None
     runs: Runs | None = None
     landmark: Landmark | None = None
     slots: np.ndarray | None = None
@@ -265,6 +266,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     def rectify_view(v: _View):
         v.norm_r = rectify(v.norm, rect, v.name, interpolation=cv2.INTER_CUBIC)
         v.valid_r = rectify(v.valid.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
+        v.inside_r = rectify(np.ones(v.valid.shape, np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
         if not run.debug:
             v.norm = v.contrast = v.modulation = None
 
@@ -339,10 +341,11 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     Q = rect.Q
     depth = Q[2, 3] / (Q[3, 2] * m.disparity + Q[3, 3])
     pos = float(np.mean(depth > 0))
-    if pos < 0.5:
-        raise InputError(
-            "left and right look swapped (the matched stripes give negative disparities); "
-            "exchange the two images or the cameras' cables")
+    misalign = _end_row_misalignment(L, R)
+    if pos < 0.5 or misalign > p.swap_end_rows * h:
+        why = ("the matched stripes give negative disparities" if pos < 0.5 else
+               f"the stripes' ends disagree by {misalign:.0f} rows after rectification")
+        raise InputError(f"left and right look swapped ({why}); exchange the two images or the cameras' cables")
     ok = (depth >= p.min_depth_mm) & (depth <= p.max_depth_mm)
     m = m.subset(ok)
 
@@ -407,6 +410,39 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.timings["total"] = time.perf_counter() - t_start
     return Reconstruction(vertices=verts, faces=faces, timings=dict(run.timings), qa=qa, params=p, debug=dbg,
                           points=all_pts)
+
+
+def _end_row_misalignment(L: _View, R: _View) -> float:
+    """Median row difference of the top and bottom ends of the same stripe edge in both images.
+
+    After a correct rectification a stripe that ends at a physical boundary (the torso's
+    outline, a shadow, the slide's edge) ends on the same row in both images; with the images
+    swapped each is warped by the other camera's rectification and the ends drift apart
+    (keystone). Ends touching the border of the rectified image are ignored.
+    """
+    ends = []
+    for v in (L, R):
+        e = v.edges
+        order = np.lexsort((e.row, e.edge_id))
+        ids, rows, xs = e.edge_id[order], e.row[order], e.x[order]
+        u, first = np.unique(ids, return_index=True)
+        last = np.r_[first[1:] - 1, ids.size - 1]
+        h, w = v.inside_r.shape
+        out = {}
+        for k, (a, b) in zip(u.tolist(), zip(first.tolist(), last.tolist())):
+            ra, rb = int(rows[a]), int(rows[b])
+            ca, cb = int(np.clip(round(xs[a]), 0, w - 1)), int(np.clip(round(xs[b]), 0, w - 1))
+            top_ok = ra >= 3 and v.inside_r[ra - 3, ca]
+            bot_ok = rb <= h - 4 and v.inside_r[rb + 3, cb]
+            out[k] = (ra if top_ok else None, rb if bot_ok else None)
+        ends.append(out)
+    diffs = []
+    for k in set(ends[0]) & set(ends[1]):
+        for j in (0, 1):
+            a, b = ends[0][k][j], ends[1][k][j]
+            if a is not None and b is not None:
+                diffs.append(abs(a - b))
+    return float(np.median(diffs)) if len(diffs) >= 10 else 0.0
 
 
 def _filter(m: Matches, p: ReconstructionParams):

@@ -32,5 +32,5 @@ def synth_torso() -> Scene:
 
 @pytest.fixture(scope="session")
 def synth_plane() -> Scene:
-    """1200x800 analytic tilted plane."""
-    return _make("plane", focal_px=2600.0)
+    """1200x800 analytic tilted plane; the slide ends inside the picture (physical stripe ends)."""
+    return _make("plane", focal_px=2600.0, projector_fov_deg=26.0)

@@ -97,6 +97,7 @@ class SynthRig:
     ambient: float = 0.04
     hotspot: float = 0.5
     gain: float = 0.85
+    landmark: bool = True  # False: a slide without the wide black stripe (for the error test)
 
     def cameras(self):
         """(C, R_c2w, K, D) for left and right, in the rig frame."""
@@ -134,7 +135,7 @@ def calibration_for(rig: SynthRig) -> StereoCalibration:
                              R1=R1, R2=R2, P1=P1, P2=P2, Q=Q, rms_px=0.0)
 
 
-def _slide_intensity(pattern: StripePattern, u: np.ndarray, sigma: float) -> np.ndarray:
+def _slide_intensity(pattern: StripePattern, u: np.ndarray, sigma: float, landmark: bool = True) -> np.ndarray:
     """Blurred slide (0 black, 1 white) at continuous slide columns ``u``."""
     p = float(pattern.period_px)
     ph = float(pattern.phase_px)
@@ -146,7 +147,9 @@ def _slide_intensity(pattern: StripePattern, u: np.ndarray, sigma: float) -> np.
         k = k0 + dk
         a = ph + k * p + p / 2
         b = ph + (k + 1) * p
-        keep = ~((a < hi) & (b > lo)) & (a >= 0) & (b <= pattern.width)
+        keep = (a >= 0) & (b <= pattern.width)
+        if landmark:
+            keep &= ~((a < hi) & (b > lo))
         out += np.where(keep, 0.5 * (erf((u - a) / s) - erf((u - b) / s)), 0.0)
     return out
 
@@ -207,7 +210,7 @@ def render(rig: SynthRig, surfaces, *, seed: int = 0, albedo=None, saturate: flo
         cos_p = np.clip(-(n * vd).sum(-1), 0, 1)
         r = np.hypot((up - cpx) / cpx, (vp - cpy) / cpx)
         hot = 1.0 - rig.hotspot * np.clip(r, 0, 1) ** 2
-        stripes = _slide_intensity(rig.pattern, np.where(lit, up, 0.0), rig.defocus_px)
+        stripes = _slide_intensity(rig.pattern, np.where(lit, up, 0.0), rig.defocus_px, rig.landmark)
         a = np.full(t.shape, 0.7) if albedo is None else albedo(rig.to_left(X))
         img = np.where(hit, a * (rig.ambient + np.where(lit, hot * cos_p * stripes, 0.0)), 0.02)
         img = img * rig.gain

@@ -71,3 +71,33 @@ def test_dimensions_match_makehuman_torsos(shared_data):
         assert 0.8 < ours_bust[0] / mh_bust[0] < 1.25, (p.name, ours_bust, mh_bust)
         assert 0.8 < ours_bust[1] / mh_bust[1] < 1.3, (p.name, ours_bust, mh_bust)
         assert 0.8 < ours_waist / mh_waist < 1.25, (p.name, ours_waist, mh_waist)
+
+
+def test_faceting_is_far_below_a_twentieth_of_a_millimetre():
+    """Chordal error of the mesh: the true surface at each quad's parametric centre vs the mesh."""
+    m = make_mannequin(named_scene("default").mannequin)
+    rows, cols = m.grid_shape
+    surf = m.surface
+    from bctscan.sim._mannequin import _density_grid
+
+    p = m.params
+    yb = p.nipple_height_mm
+    lower = max(p.left.lower_mm, p.right.lower_mm) + max(p.left.ptosis_mm, p.right.ptosis_mm)
+    ys = _density_grid(p.n_rows, 0.0, surf.top, [(yb - lower - 45.0, yb + 60.0, 2.6)])
+    phis = _density_grid(p.n_around + 1, -np.pi, np.pi, [(-1.25, 1.25, 2.4)])[:-1]
+    V = m.vertices[: rows * cols].reshape(rows, cols, 3)
+    assert np.allclose(V[:, :, 1][:, 0] + 0.0, surf.points(phis[:1].repeat(rows), ys)[:, 1])
+    # quad centres in (phi, y); the mesh passes through the midpoint of each quad's diagonal
+    pm = 0.5 * (phis[:-1] + phis[1:])
+    ym = 0.5 * (ys[:-1] + ys[1:])
+    PM, YM = np.meshgrid(pm, ym)
+    true_mid = surf.points(PM.ravel(), YM.ravel()).reshape(rows - 1, cols - 1, 3)
+    diag_mid = 0.5 * (V[:-1, 1:] + V[1:, :-1])
+    # distance along the quad's normal (the parametric centre is not exactly the geometric
+    # one, so only the normal component is faceting)
+    n = np.cross(V[1:, 1:] - V[:-1, :-1], V[:-1, 1:] - V[1:, :-1])
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    err = np.abs(np.einsum("ijk,ijk->ij", true_mid - diag_mid, n))
+    roi_quads = m.face_roi[: (rows - 1) * cols].reshape(rows - 1, cols)[:, :-1]
+    assert np.percentile(err[roi_quads], 99) < 0.05, np.percentile(err[roi_quads], 99)
+    assert np.median(err) < 0.02
