@@ -279,3 +279,10 @@ def validate_capture(capture_dir, calib_path=None, reference_path=None, icp=Fals
                        side_path=cf.side_path, capture_dir=capture_dir if reference is None else None)
     out.metrics["calibration_rms_px"] = float(cal.rms_px)
     return out
+
+
+def simulate_capture(scene, out, scale=0.5, seed=0, *, progress=None, cancel=None):
+    """A virtual mannequin capture (``bctscan.sim.simulate``) as a worker-process target."""
+    from bctscan.sim import simulate
+
+    return simulate(scene=scene, out=out, seed=seed, scale=scale, progress=progress)

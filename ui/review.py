@@ -119,7 +119,7 @@ class StageProgress(QWidget):
             self.done.add(st)
         self.overall.setValue(100)
         if self.compact:
-            self.current.setText("Done.")
+            self.current.setText("")
 
 
 class ReviewPage(QWidget):

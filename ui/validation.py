@@ -76,10 +76,11 @@ class ValidationWindow(OfflineWindow):
         out = base / "mannequin" / f"{scene}-{n + 1:03d}"
 
         def fn(progress, cancel):
-            from bctscan.sim import simulate
+            from ui.procworker import shared
 
             progress("simulate", 0.0)
-            return simulate(scene=scene, out=out, seed=0, scale=scale)
+            return shared().call("ui.processing:simulate_capture", scene, str(out), scale,
+                                 progress=progress, cancel=cancel)
 
         self.message.setText(f"Simulating the '{scene}' mannequin (scale {scale})…")
         self.sim_button.setEnabled(False)
