@@ -151,7 +151,8 @@ def run_validation(
     report("assess", 1.0)
 
     t = time.perf_counter()
-    plots = _write_plots(out / f"plots-{tag}", recon, truth, accuracy)
+    plots = _write_plots(out / f"plots-{tag}", recon, truth, accuracy, capture_dir,
+                         {"scene": scene, "seed": seed, "scale": scale, "mesh": str(mesh_path)})
     seconds["report"] = time.perf_counter() - t
 
     result = ValidationResult(capture_dir, calib_path, mesh_path, accuracy, recon, plots, seconds)
@@ -166,16 +167,11 @@ def _image_name(capture_dir: Path, role: str) -> str:
     return meta["frames"][role]["file"]
 
 
-def _write_plots(folder: Path, recon, truth, accuracy) -> list[Path]:
-    """Whatever plots the report module offers; a missing plot type is logged, not fatal."""
-    try:
-        from bctscan import report
-    except ImportError as exc:  # pragma: no cover
-        log.warning("no plots: %s", exc)
-        return []
-    folder.mkdir(parents=True, exist_ok=True)
-    writer = getattr(report, "validation_plots", None)
-    if writer is None:
-        log.warning("bctscan.report has no validation_plots(); skipping plots")
-        return []
-    return [Path(p) for p in writer(folder, recon, truth, accuracy)]
+def _write_plots(folder: Path, recon, truth, accuracy, capture_dir: Path, meta: dict) -> list[Path]:
+    from bctscan.assess import capture_contours
+    from bctscan.report import write_validation_plots
+
+    contours, notes = capture_contours(recon.vertices, recon.faces, truth, capture_dir)
+    for source, why in notes.items():
+        log.warning("contour error (%s) not computed: %s", source, why)
+    return write_validation_plots(folder, accuracy, contours, recon.vertices, recon.faces, meta=meta)

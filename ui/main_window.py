@@ -363,7 +363,8 @@ class MainWindow(QMainWindow):
         if self.handle is None or self.rig_state is None:
             return "Checking the rig…"
         if self.handle.rig is None or not self.rig_state.ready:
-            return "Cannot capture: see the red line at the bottom for what to do."
+            first = self.rig_state.todo[0] if self.rig_state.todo else "see the red line at the bottom"
+            return "Cannot capture: " + first[0].lower() + first[1:]
         if self.calibration is None:
             return "Cannot capture without a calibration: Tools > Calibrate the cameras."
         return ""

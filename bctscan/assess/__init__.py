@@ -47,9 +47,10 @@ from bctscan.assess._contour import (
     roi_height_range,
     segment_side_image,
 )
+from bctscan.assess._validation import capture_contours
 
 __all__ = [
-    "AccuracyReport", "AccuracyTargets", "AsymmetryResult", "ClosestPoints", "ContourError",
+    "AccuracyReport", "AccuracyTargets", "capture_contours", "AsymmetryResult", "ClosestPoints", "ContourError",
     "HARD_SCENE_TARGETS", "IcpResult", "LIGHT_SKIN_TARGETS", "MeshDistance", "MeshQuery", "Plane",
     "Profile", "SideCamera", "VolumeResult", "align_icp", "asymmetry", "boundary_vertices",
     "closest_on_triangles", "closest_points", "contour_error", "coverage_samples", "fit_plane",

@@ -73,29 +73,17 @@ def run(args: argparse.Namespace) -> int:
     query = assess.MeshQuery(truth.vertices, truth.faces, what="truth mesh")
     rep = assess.surface_accuracy(vertices, truth, max_vertices=args.max_vertices, query=query)
 
-    contours, contour_notes = [], {}
-    if faces is not None:
-        try:
-            contours.append(assess.contour_error(vertices, faces, truth, reference=truth))
-        except InputError as exc:
-            contour_notes["reference mesh"] = str(exc)
-        side = Path(args.truth) / "side.jpg"
-        if side.is_file():
-            from bctscan.io import read_image
-
-            try:
-                contours.append(assess.contour_error(vertices, faces, truth, side_image=read_image(side),
-                                                     roi=truth))
-            except InputError as exc:
-                contour_notes["side image"] = str(exc)
-    else:
-        contour_notes["all"] = "the mesh has no faces (point cloud): no silhouette to compare"
+    contours, contour_notes = assess.capture_contours(vertices, faces, truth, args.truth)
 
     target = getattr(assess, TARGETS[args.targets]) if args.targets else None
     failures = rep.failures(target) if target is not None else []
 
     if args.plots:
-        _write_plots(Path(args.plots), rep, contours, vertices, faces, args, target)
+        from bctscan.report import write_validation_plots
+
+        write_validation_plots(args.plots, rep, contours, vertices, faces,
+                               meta={"mesh": args.mesh, "truth": args.truth},
+                               targets=[target] if target is not None else None)
 
     if args.json:
         out = {"mesh": str(args.mesh), "truth": str(args.truth), **rep.as_dict()}
@@ -121,22 +109,3 @@ def run(args: argparse.Namespace) -> int:
     sys.stdout.flush()
     return 1 if failures else 0
 
-
-def _write_plots(out: Path, rep, contours, vertices, faces, args, target) -> None:
-    from bctscan import report
-
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--plots {out} is a file, not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    if contours:
-        report.plot_contour_error(contours, out / "contour_error.png")
-    report.plot_error_histogram(rep, out / "error_histogram.png")
-    step = rep.subsample_step
-    report.plot_error_map(vertices[::step], faces if step == 1 else None, rep.errors, out / "error_map.png")
-    from bctscan.assess import HARD_SCENE_TARGETS, LIGHT_SKIN_TARGETS
-
-    report.write_report_pdf(
-        out / "report.pdf", accuracy=rep, contours=contours, vertices=vertices, faces=faces,
-        meta={"mesh": args.mesh, "truth": args.truth},
-        targets=[target] if target is not None else [LIGHT_SKIN_TARGETS, HARD_SCENE_TARGETS],
-    )

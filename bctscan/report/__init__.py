@@ -17,9 +17,11 @@ from bctscan.report._plots import (
     plot_error_map,
     save_figure,
 )
+from bctscan.report._validation import write_validation_plots
 
 __all__ = [
     "MESH_FORMATS", "draw_contour_error", "draw_error_histogram", "draw_error_map", "export_mesh",
     "figure_bytes", "mesh_bytes", "new_figure", "plot_contour_error", "plot_error_histogram",
     "plot_error_map", "report_figure", "report_pdf_bytes", "save_figure", "write_report_pdf",
+    "write_validation_plots",
 ]

@@ -175,3 +175,33 @@ def test_error_dialog_screenshot(app, qtbot, screenshot):
     qtbot.wait(50)
     screenshot(box, "error-dialog")
     box.close()
+
+
+@pytest.mark.slow
+def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, qtbot, settings, error_sink,
+                                                                         screenshot):
+    """No cameras, no calibration: red line says to calibrate; the wizard takes the virtual
+    rig's chessboard views, calibrates, and Capture becomes available."""
+    from ui.main_window import MainWindow
+
+    win = MainWindow(settings)
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitUntil(lambda: win.rig_state is not None, timeout=120000)
+    assert win.handle.kind == "virtual"
+    assert win.status_bar.property("level") == "bad"
+    assert "No calibration" in win.status_bar.todo_label.text()
+    assert "calibration" in win.capture_blocker().lower()
+    win.findChild(type(win.menuBar().actions()[0]), "actionCalibrate").trigger()
+    wiz = win._dialog
+    assert wiz.take_pair.isEnabled() and "virtual" in wiz.take_pair.text()
+    wiz.take_pair.click()
+    qtbot.waitUntil(lambda: wiz.pairs.count() >= 6 and not wiz.queue and not wiz._busy(), timeout=300000)
+    with qtbot.waitSignal(wiz.finished_calibrating, timeout=300000) as blocker:
+        wiz.calibrate_button.click()
+    assert blocker.args == [True], wiz.verdict.text()
+    wiz.close()
+    qtbot.waitUntil(lambda: win.calibration is not None and win.rig_state.ready, timeout=60000)
+    assert "RMS" in win.status_bar.label("calib").text()
+    assert win.capture_blocker() == ""
+    assert error_sink.shown == []
