@@ -10,7 +10,8 @@ chessboards):
 1. our pipeline on the 3008 x 2000 pair, in a fresh subprocess: wall time from reading the
    JPEGs to the PLY on disk, peak memory (``ru_maxrss``), per-stage breakdown;
 2. the peer, OpenCV ``StereoSGBM`` (3-way mode, 5x5 blocks, P1/P2 = 8/32 * 25, uniqueness 5,
-   disparity range from the scene's 1.0-1.8 m depth), on the same rectified pair, its
+   disparity range and kept depths from the true torso's depth range +- 5 cm, which also
+   drops the background wall in SGBM's favour), on the same rectified pair, its
    disparities triangulated with the same ``Q`` into the same left camera frame; time,
    accuracy and coverage beside ours, as ratios;
 3. scaling: 1504 x 1000 (the sim at scale 0.5), 3008 x 2000 and 6016 x 4000 (the scale-1
@@ -161,7 +162,8 @@ def main(argv=None) -> int:
     if not args.no_peer:
         L = read_image(left)
         R = read_image(right)
-        peer = run_sgbm(L, R, cal, truth)
+        zr = (float(truth.vertices[:, 2].min()) - 50.0, float(truth.vertices[:, 2].max()) + 50.0)
+        peer = run_sgbm(L, R, cal, truth, depth_range=zr)
         pr = peer["report"]
         print("\n== peer: OpenCV StereoSGBM (3-way, block 5, "
               f"disparities {peer['min_disparity']}..{peer['min_disparity'] + peer['num_disparities']}) ==")

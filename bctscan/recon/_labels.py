@@ -292,12 +292,18 @@ def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min
     i, pa, pb = i[ok], pa[ok], pb[ok]
     dl = runs.gap_delta[i].astype(np.int64)
     pair = pa.astype(np.int64) * npc + pb
-    upair, pair_total = np.unique(pair, return_counts=True)
+    # Rows that speak against a relation: counted evidence, or a spacing that is not a whole
+    # number of periods. Rows whose spacing is fine but whose neighbourhood was too irregular
+    # to count on are neutral.
+    sdl = runs.spacing_delta[i] if runs.spacing_delta is not None else runs.gap_delta[i]
+    speaks = (dl > 0) | (sdl == 0)
+    upair, pair_total = np.unique(pair[speaks], return_counts=True)
     key = pair * 8 + dl
     ukey, cnt = np.unique(key, return_counts=True)
     # A relation counts only if it is what these two pieces show on (nearly) every row they
     # are neighbours: across a depth jump the spacing wanders and the relation is refused.
-    tot = pair_total[np.searchsorted(upair, ukey // 8)]
+    pos = np.clip(np.searchsorted(upair, ukey // 8), 0, max(upair.size - 1, 0))
+    tot = np.where(upair.size and (upair[pos] == ukey // 8), pair_total[pos] if upair.size else 0, 0)
     use = ((ukey % 8) > 0) & (cnt >= min_support) & (cnt >= consistency * tot)
     ukey, cnt = ukey[use], cnt[use]
     ra = (ukey // 8) // npc

@@ -1,0 +1,84 @@
+"""Offline reprocessing: every capture under a folder, results keyed, history never overwritten."""
+
+import json
+import shutil
+
+import pytest
+
+from bctscan.batch import find_jobs, result_key, run_dask, run_local
+from bctscan.cli import main
+
+
+@pytest.fixture
+def study_dir(tmp_path, sim_small):
+    """Two visits' capture folders (copies of the small virtual capture) and one damaged one."""
+    root = tmp_path / "study"
+    for name in ("BCT-001-preop", "BCT-001-followup"):
+        shutil.copytree(sim_small, root / name, ignore=shutil.ignore_patterns("calib", "truth"))
+    return root
+
+
+@pytest.fixture
+def calib_file(tmp_path, calib_small):
+    path = tmp_path / "calib.json"
+    calib_small.save(path)
+    return path
+
+
+def test_batch_reconstructs_every_capture_and_reuses_results(study_dir, calib_file, tmp_path, capsys):
+    out = tmp_path / "results"
+    assert main(["batch", str(study_dir), "--calibration", str(calib_file), "-o", str(out)]) == 0
+    meshes = sorted(out.glob("*/*/mesh.ply"))
+    assert [m.parents[1].name for m in meshes] == ["BCT-001-followup", "BCT-001-preop"]
+    info = json.loads((meshes[0].parent / "result.json").read_text())
+    assert info["points"] > 10_000 and info["bctscan_version"]
+    first = capsys.readouterr().out
+    assert first.count("ok ") == 2
+    # a second run finds the same keys and reuses them instead of recomputing
+    assert main(["batch", str(study_dir), "--calibration", str(calib_file), "-o", str(out)]) == 0
+    assert capsys.readouterr().out.count("reused") == 2
+
+
+def test_new_params_add_a_result_beside_the_old_one(study_dir, calib_file, tmp_path):
+    out = tmp_path / "results"
+    jobs = find_jobs(study_dir, calib_file)
+    run_local(jobs[:1], str(out))
+    params = tmp_path / "params.json"
+    from bctscan.recon import ReconstructionParams
+
+    changed = ReconstructionParams().model_dump(mode="json")
+    changed["mesh_row_step"] = changed["mesh_row_step"] + 1  # any change of params changes the key
+    params.write_text(json.dumps(changed))
+    jobs2 = find_jobs(study_dir, calib_file, params)
+    assert result_key(jobs2[0]) != result_key(jobs[0])
+    run_local(jobs2[:1], str(out))
+    assert len(list((out / jobs[0].name).glob("*/result.json"))) == 2
+
+
+def test_a_damaged_capture_fails_alone_with_a_reason(study_dir, calib_file, tmp_path, capsys):
+    bad = study_dir / "BCT-002-damaged"
+    shutil.copytree(study_dir / "BCT-001-preop", bad)
+    left = bad / "left.jpg"
+    left.chmod(0o644)
+    left.write_bytes(left.read_bytes()[:5000])  # truncated, as after a failed card copy
+    out = tmp_path / "results"
+    assert main(["batch", str(study_dir), "--calibration", str(calib_file), "-o", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "FAIL  BCT-002-damaged" in text and "truncated" in text
+    assert text.count("ok ") == 2
+    assert not list((out / "BCT-002-damaged").glob("*/result.json"))
+
+
+def test_batch_on_a_folder_without_captures_is_a_clear_error(tmp_path, calib_file, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["batch", str(tmp_path / "empty"), "--calibration", str(calib_file), "-o", str(tmp_path / "o")]) == 2
+    assert "no capture folders" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_gives_the_same_result(study_dir, calib_file, tmp_path):
+    jobs = find_jobs(study_dir, calib_file)[:1]
+    local = run_local(jobs, str(tmp_path / "a"))
+    distributed = run_dask(jobs, str(tmp_path / "b"), workers=1)
+    assert distributed[0].ok and distributed[0].key == local[0].key
+    assert distributed[0].points == local[0].points
