@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pytest
 
+__all__ = ["cached_capture", "sim_default", "sim_hard", "sim_small"]
+
 _PKG = Path(__file__).resolve().parents[1] / "bctscan"
 _SOURCES = [_PKG / "sim", _PKG / "rig" / "virtual.py", _PKG / "rig" / "pattern.py", _PKG / "rig" / "profile.py",
             _PKG / "rig" / "capture_folder.py", _PKG / "constants.py"]

@@ -294,6 +294,8 @@ class CalibrationWizard(QDialog):
 
         if not isinstance(exc, BctscanError):
             errors.report(exc, title="Calibration", parent=self)
+            self._set_verdict("The calibration could not be computed (details in the log).", "bad")
+            self.finished_calibrating.emit(False)
             return
         log.info("calibration refused: %s", exc)
         self._set_verdict(f"Calibration refused: {exc}.\nFollow the advice above ('Next: …'), "
@@ -308,6 +310,7 @@ class CalibrationWizard(QDialog):
             cal.save(out)
         except Exception as exc:
             errors.report(exc, title="Saving the calibration", parent=self)
+            self.finished_calibrating.emit(False)
             return
         self.settings.calibration = str(out)
         self._set_verdict(f"Calibration saved and in use: RMS {cal.rms_px:.3f} px from "

@@ -16,12 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QTimer, Signal
+from PySide6.QtCore import QTimer, QUrl, Signal
 from PySide6.QtGui import QAction, QDesktopServices, QKeySequence
-from PySide6.QtCore import QUrl
 from PySide6.QtWidgets import (
-    QHBoxLayout, QLabel, QMainWindow, QMessageBox, QPushButton, QStackedWidget, QVBoxLayout,
-    QWidget,
+    QHBoxLayout, QLabel, QMainWindow, QPushButton, QStackedWidget, QVBoxLayout, QWidget,
 )
 
 from ui import errors
@@ -296,14 +294,24 @@ class MainWindow(QMainWindow):
         if self._closing:
             return None
         job = Job(fn, name=key, parent=self)
-        if done:
-            job.done.connect(done)
-        job.failed.connect(failed or (lambda exc: self.fail(exc)))
-        if cancelled:
-            job.cancelled.connect(cancelled)
+
+        def forget():  # before the handlers run, so they may start the next job of this kind
+            if self.jobs.get(key) is job:
+                del self.jobs[key]
+
+        def wrap(handler):
+            def call(*args):
+                forget()
+                if handler is not None:
+                    handler(*args)
+            return call
+
+        job.done.connect(wrap(done))
+        job.failed.connect(wrap(failed or (lambda exc: self.fail(exc))))
+        job.cancelled.connect(wrap(cancelled))
         if progress:
             job.progress.connect(progress)
-        job.finished.connect(lambda: self.jobs.pop(key, None) if self.jobs.get(key) is job else None)
+        job.finished.connect(forget)
         self.jobs[key] = job
         job.start()
         return job
@@ -420,8 +428,11 @@ class MainWindow(QMainWindow):
 
         def show(img):
             if img is None:
+                virtual = self.handle is not None and self.handle.kind == "virtual"
                 self.capture_page.preview.set_image(
-                    None, "This camera gives no live preview: check the position through the viewfinder.")
+                    None, "The virtual rig gives no live preview: the mannequin stands on its mark."
+                    if virtual else "This camera gives no live preview: check the position through "
+                    "the viewfinder, using the guide lines on the floor.")
                 self.preview_timer.stop()
             else:
                 self.capture_page.preview.set_image(img, "")

@@ -36,6 +36,7 @@ class SettingsDialog(QDialog):
         super().__init__(parent)
         self.setObjectName("settingsDialog")
         self.setWindowTitle("Settings")
+        self.setMinimumWidth(720)
         self.settings = settings
         outer = QVBoxLayout(self)
         form = QFormLayout()

@@ -97,12 +97,14 @@ class Job(QObject):
         self._runner.failed.connect(self._on_failed)
         self._runner.cancelled.connect(self._on_cancelled)
         self._thread.finished.connect(self._on_thread_finished)
+        self._active = False
         self.outcome: str | None = None
         self.result: Any = None
         self.error: BaseException | None = None
 
     def start(self) -> "Job":
         _LIVE.add(self)
+        self._active = True
         self._thread.start()
         return self
 
@@ -111,10 +113,12 @@ class Job(QObject):
         self.cancel_event.set()
 
     def is_running(self) -> bool:
-        return self._thread.isRunning()
+        """True from :meth:`start` until just before ``done``/``failed``/``cancelled`` is emitted
+        (so a slot of those signals may start the next job)."""
+        return self._active
 
     def wait(self, ms: int = 30000) -> bool:
-        return self._thread.wait(ms)
+        return self._thread.wait(ms) if self._thread.isRunning() else True
 
     def _on_done(self, result) -> None:
         self.outcome, self.result = "done", result
@@ -126,6 +130,8 @@ class Job(QObject):
         self.outcome = "cancelled"
 
     def _on_thread_finished(self) -> None:
+        self._thread.wait()  # the thread has left run(); make sure it has fully stopped
+        self._active = False
         if self.outcome == "done":
             self.done.emit(self.result)
         elif self.outcome == "failed":

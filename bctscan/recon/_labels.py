@@ -238,6 +238,21 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     delta[~par] = 0
     g = coo_matrix((np.ones(a.size, np.int8), (a, b)), shape=(R, R))
     _, comp = connected_components(g, directed=False)
+    # Where a stripe's neighbours on BOTH sides change piece from one row to the next, the
+    # whole band has jumped (the fold under the breast seen edge-on) and this link most
+    # likely joins two different stripes: cut it too.
+    left_nb = np.full(R, -1, np.int64)
+    right_nb = np.full(R, -1, np.int64)
+    gv = same & gap_valid
+    right_nb[:-1] = np.where(gv[:-1], comp[1:], -1)
+    left_nb[1:] = np.where(gv[:-1], comp[:-1], -1)
+    chg_r = (right_nb[a] >= 0) & (right_nb[b] >= 0) & (right_nb[a] != right_nb[b])
+    chg_l = (left_nb[a] >= 0) & (left_nb[b] >= 0) & (left_nb[a] != left_nb[b])
+    cut = chg_r & chg_l
+    if cut.any():
+        a, b = a[~cut], b[~cut]
+        g = coo_matrix((np.ones(a.size, np.int8), (a, b)), shape=(R, R))
+        _, comp = connected_components(g, directed=False)
     # Drop short pieces.
     nc = int(comp.max()) + 1 if R else 0
     # Runs are sorted by row: a component's first run has its lowest row, its last the highest.
@@ -256,6 +271,106 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     n_pieces = int(piece.max()) + 1 if R else 0
     return Runs(row=row, start=start, end=end, period=loc, gap_delta=delta, gap_black=gap_black,
                 gap_valid=gap_valid, piece=piece, n_pieces=n_pieces, shape=(m, n), spacing_delta=spacing_delta)
+
+
+def _relations(runs: Runs, consistency: float, min_support: int):
+    """Counting relations between pieces: arrays (a, b, delta, rows) meaning slot(b) - slot(a) = delta."""
+    npc = runs.n_pieces
+    piece = runs.piece
+    same = runs.same_row_next
+    # Every row where two pieces are neighbours, with or without clean evidence.
+    i = np.nonzero(same)[0]
+    pa, pb = piece[i], piece[i + 1]
+    ok = (pa >= 0) & (pb >= 0) & (pa != pb)
+    i, pa, pb = i[ok], pa[ok], pb[ok]
+    dl = runs.gap_delta[i].astype(np.int64)
+    pair = pa.astype(np.int64) * npc + pb
+    # Rows that speak against a relation: counted evidence, or a spacing that is not a whole
+    # number of periods. Rows whose spacing is fine but whose neighbourhood was too irregular
+    # to count on are neutral.
+    sdl = runs.spacing_delta[i] if runs.spacing_delta is not None else runs.gap_delta[i]
+    speaks = (dl > 0) | (sdl == 0)
+    upair, pair_total = np.unique(pair[speaks], return_counts=True)
+    key = pair * 8 + dl
+    ukey, cnt = np.unique(key, return_counts=True)
+    # A relation counts only if it is what these two pieces show on (nearly) every row they
+    # are neighbours: across a depth jump the spacing wanders and the relation is refused.
+    pos = np.clip(np.searchsorted(upair, ukey // 8), 0, max(upair.size - 1, 0))
+    tot = np.where(upair.size and (upair[pos] == ukey // 8), pair_total[pos] if upair.size else 0, 0)
+    use = ((ukey % 8) > 0) & (cnt >= min_support) & (cnt >= consistency * tot)
+    ukey, cnt = ukey[use], cnt[use]
+    ra = (ukey // 8) // npc
+    rb = (ukey // 8) % npc
+    rd = ukey % 8
+    return ra, rb, rd, cnt
+
+
+def island_slots(runs: Runs, slots: np.ndarray, *, consistency: float = 0.9, min_support: int = 2,
+                 min_runs: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """Relative slots of unlabelled stripe *islands* (counted among themselves, not from the landmark).
+
+    Where the count from the landmark cannot cross an unresolvable band (stripes compressed
+    to nothing on the breast's lateral side, a shadow), the stripes beyond still count among
+    themselves. Each island gets relative slots from an arbitrary origin; the pipeline then
+    finds its offset from the other image's labelled stripes and the projector's light
+    planes (:func:`bctscan.recon._pipeline`), or drops it.
+
+    Returns
+    -------
+    island : (R,) int32 — island number per run (-1 = none).
+    rel : (R,) int32 — slot relative to the island's origin (valid where ``island >= 0``).
+    """
+    R = len(runs)
+    island = np.full(R, -1, np.int32)
+    rel = np.zeros(R, np.int32)
+    npc = runs.n_pieces
+    if R == 0 or npc == 0:
+        return island, rel
+    piece = runs.piece
+    labelled = np.zeros(npc, bool)
+    has = (piece >= 0) & (slots != NO_SLOT)
+    labelled[piece[has]] = True
+    ra, rb, rd, cnt = _relations(runs, consistency, min_support)
+    free = ~labelled
+    keep = free[ra] & free[rb]
+    ra, rb, rd, cnt = ra[keep], rb[keep], rd[keep], cnt[keep]
+    adj: list[list[tuple[int, int, int]]] = [[] for _ in range(npc)]
+    for x, y, dd, c in zip(ra.tolist(), rb.tolist(), rd.tolist(), cnt.tolist()):
+        adj[x].append((y, dd, c))
+        adj[y].append((x, -dd, c))
+    size = np.bincount(piece[piece >= 0], minlength=npc)
+    pslot = np.full(npc, NO_SLOT, np.int64)
+    pisl = np.full(npc, -1, np.int64)
+    order = np.argsort(-size)
+    n_isl = 0
+    for seed in order.tolist():
+        if not free[seed] or pisl[seed] >= 0 or not adj[seed]:
+            continue
+        heap = [(0, seed, 0)]
+        members = []
+        while heap:
+            _, q, s_ = heapq.heappop(heap)
+            if pisl[q] >= 0:
+                continue
+            pisl[q] = n_isl
+            pslot[q] = s_
+            members.append(q)
+            for y, dd, c in adj[q]:
+                if pisl[y] < 0:
+                    heapq.heappush(heap, (-c, y, s_ + dd))
+        mem = np.array(members)
+        # the island must be internally consistent, and big enough to be worth it
+        inside = np.isin(ra, mem) & np.isin(rb, mem)
+        agree = (pslot[rb[inside]] - pslot[ra[inside]]) == rd[inside]
+        if agree.size and (cnt[inside][~agree].sum() <= (1 - consistency) * cnt[inside].sum()) and size[mem].sum() >= min_runs:
+            n_isl += 1
+        else:
+            pisl[mem] = -2  # tried, rejected
+    ok = (piece >= 0)
+    ok &= np.where(ok, pisl[np.maximum(piece, 0)] >= 0, False)
+    island[ok] = pisl[piece[ok]].astype(np.int32)
+    rel[ok] = pslot[piece[ok]].astype(np.int32)
+    return island, rel
 
 
 def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min_support: int = 2) -> np.ndarray:
@@ -285,30 +400,7 @@ def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min
         return slots
     piece = runs.piece
     same = runs.same_row_next
-    # Every row where two pieces are neighbours, with or without clean evidence.
-    i = np.nonzero(same)[0]
-    pa, pb = piece[i], piece[i + 1]
-    ok = (pa >= 0) & (pb >= 0) & (pa != pb)
-    i, pa, pb = i[ok], pa[ok], pb[ok]
-    dl = runs.gap_delta[i].astype(np.int64)
-    pair = pa.astype(np.int64) * npc + pb
-    # Rows that speak against a relation: counted evidence, or a spacing that is not a whole
-    # number of periods. Rows whose spacing is fine but whose neighbourhood was too irregular
-    # to count on are neutral.
-    sdl = runs.spacing_delta[i] if runs.spacing_delta is not None else runs.gap_delta[i]
-    speaks = (dl > 0) | (sdl == 0)
-    upair, pair_total = np.unique(pair[speaks], return_counts=True)
-    key = pair * 8 + dl
-    ukey, cnt = np.unique(key, return_counts=True)
-    # A relation counts only if it is what these two pieces show on (nearly) every row they
-    # are neighbours: across a depth jump the spacing wanders and the relation is refused.
-    pos = np.clip(np.searchsorted(upair, ukey // 8), 0, max(upair.size - 1, 0))
-    tot = np.where(upair.size and (upair[pos] == ukey // 8), pair_total[pos] if upair.size else 0, 0)
-    use = ((ukey % 8) > 0) & (cnt >= min_support) & (cnt >= consistency * tot)
-    ukey, cnt = ukey[use], cnt[use]
-    ra = (ukey // 8) // npc
-    rb = (ukey // 8) % npc
-    rd = ukey % 8
+    ra, rb, rd, cnt = _relations(runs, consistency, min_support)
     # Adjacency lists.
     adj: list[list[tuple[int, int, int]]] = [[] for _ in range(npc)]
     for x, y, dd, c in zip(ra.tolist(), rb.tolist(), rd.tolist(), cnt.tolist()):

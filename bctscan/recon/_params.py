@@ -80,6 +80,7 @@ class ReconstructionParams(BaseModel):
     max_gap_periods: int = Field(1, ge=1, le=4, description="count across at most this many periods (1 = only neighbours, 2 = also across one hidden stripe: riskier at occluding contours)")
     regularity: float = Field(0.4, gt=0.0, lt=1.0, description="max relative period change around a gap counted across")
     slope_tolerance: float = Field(0.2, gt=0.0, description="max slope difference (columns/row) of neighbouring stripes counted across")
+    islands: bool = Field(True, description="place stripe islands the landmark count cannot reach by the light-plane test")
     min_component_rows: int = Field(6, ge=1, description="stripe pieces shorter than this (rows) are dropped")
     label_consistency: float = Field(0.9, gt=0.5, le=1.0, description="share of counting evidence a stripe's label must agree with")
 
@@ -96,6 +97,7 @@ class ReconstructionParams(BaseModel):
     )
     jump_px: float = Field(2.0, gt=0.0, description="a disparity step this large (px) between rows ends a run")
     gs_min_run: int = Field(8, ge=2, description="runs shorter than this (rows) are dropped")
+    trim_rows: int = Field(3, ge=0, le=50, description="rows dropped at both ends of every run (boundary blur)")
     outlier_px: float = Field(0.8, gt=0.0, description="drop edges whose disparity is this far (px) from the filtered stripe")
 
     # --- 9. mesh

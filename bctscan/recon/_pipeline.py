@@ -25,7 +25,7 @@ from bctscan.recon._edges import EdgeSet, stripe_edges
 from bctscan.recon._gabor import StripeSpectrum, gabor_modulation, measure_stripes, stripe_mask
 from bctscan.recon._gottlieb_shu import filter_runs
 from bctscan.recon._highpass import highpass_transfer
-from bctscan.recon._labels import NO_SLOT, Runs, find_runs, label_runs
+from bctscan.recon._labels import NO_SLOT, Runs, find_runs, island_slots, label_runs
 from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
 from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._params import ReconstructionParams
@@ -37,7 +37,7 @@ Progress = Callable[[str, float], Any]
 
 #: Stage names, in order, as reported to ``progress`` and used as ``timings`` keys.
 STAGES = ("load", "spectrum", "bias", "highpass", "gabor", "rectify", "mask", "landmark",
-          "labels", "edges", "match", "gottlieb_shu", "triangulate", "mesh")
+          "labels", "edges", "islands", "match", "gottlieb_shu", "triangulate", "mesh")
 
 
 @dataclass
@@ -59,6 +59,7 @@ class _View:
     valid_r: np.ndarray | None = None
     white_r: np.ndarray | None = None
     inside_r: np.ndarray | None = None
+    edge_signal: np.ndarray | None = None
     runs: Runs | None = None
     landmark: Landmark | None = None
     slots: np.ndarray | None = None
@@ -328,10 +329,17 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         if p.edge_smooth_rows > 0 or p.edge_smooth_px > 0:
             sig = cv2.GaussianBlur(sig, (0, 0), sigmaX=max(p.edge_smooth_px, 1e-3) if p.edge_smooth_px > 0 else 0.01,
                                    sigmaY=max(p.edge_smooth_rows, 0.01))
+        v.edge_signal = sig
         v.edges = stripe_edges(sig, v.runs, v.slots)
 
     run.both("edges", edges, views)
     L, R = views
+
+    # 6c. islands: stripes the count from the landmark could not reach, placed by geometry
+    run.stage("islands", 0.71)
+    t0 = time.perf_counter()
+    n_islands = _resolve_islands(L, R, rect, p) if p.islands else 0
+    run.timings["islands"] = time.perf_counter() - t0
 
     # 7. correspondences
     run.stage("match", 0.74)
@@ -397,6 +405,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         "edges_right": len(R.edges),
         "matches": len(m),
         "outliers_dropped": int(n_out),
+        "islands_placed": int(n_islands),
         "rows_matched_fraction": round(float(frac), 4),
         "points": int(verts.shape[0]),
         "triangles": int(faces.shape[0]),
@@ -410,6 +419,129 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.timings["total"] = time.perf_counter() - t_start
     return Reconstruction(vertices=verts, faces=faces, timings=dict(run.timings), qa=qa, params=p, debug=dbg,
                           points=all_pts)
+
+
+def _fit_light_planes(edge_id: np.ndarray, pts: np.ndarray, *, min_points: int = 100, max_rms: float = 0.5) -> dict:
+    """Robust plane per projector edge: every point lit by one projector edge lies on its light
+    plane (a pinhole projector). Returns ``{edge_id: (normal, offset)}`` for well-fitting ones."""
+    planes = {}
+    order = np.argsort(edge_id, kind="stable")
+    ids, P = edge_id[order], pts[order]
+    u, first = np.unique(ids, return_index=True)
+    last = np.r_[first[1:], ids.size]
+    for k, a, b in zip(u.tolist(), first.tolist(), last.tolist()):
+        X = P[a:b]
+        X = X[np.isfinite(X).all(1)]
+        if X.shape[0] < min_points:
+            continue
+        inl = np.ones(X.shape[0], bool)
+        for _ in range(3):
+            c = X[inl].mean(0)
+            _, _, vt = np.linalg.svd(X[inl] - c, full_matrices=False)
+            n = vt[-1]
+            r = (X - c) @ n
+            mad = np.median(np.abs(r[inl])) * 1.4826
+            inl = np.abs(r) < max(0.5, 3 * mad)
+            if inl.sum() < min_points:
+                break
+        if inl.sum() >= min_points and np.sqrt(np.mean(r[inl] ** 2)) <= max_rms:
+            planes[k] = (n, float(n @ c))
+    return planes
+
+
+def _resolve_islands(L: _View, R: _View, rect: Rectification, p: ReconstructionParams) -> int:
+    """Give islands (:func:`island_slots`) their count offset, or leave them out.
+
+    Every offset is tried: the island's edges get those labels and are matched with the other
+    image's labelled edges on the same rows; the triangulated points must fall on the light
+    planes fitted to the already-labelled points of those projector edges. The offset is taken
+    only if it fits (median off-plane distance < 0.6 mm) and no other offset comes close.
+    """
+    m0 = match_edges(L.edges, R.edges)
+    if len(m0) < 1000:
+        return 0
+    pts = rect.triangulate(m0.x_left, m0.row, m0.disparity)
+    planes = _fit_light_planes(m0.edge_id, pts)
+    if len(planes) < 10:
+        return 0
+    pid = np.array(sorted(planes))
+    pn = np.array([planes[k][0] for k in pid.tolist()])
+    pd = np.array([planes[k][1] for k in pid.tolist()])
+    placed = 0
+    for v, other, v_is_left in ((L, R, True), (R, L, False)):
+        island, rel = island_slots(v.runs, v.slots, consistency=p.label_consistency)
+        if island.max() < 0:
+            continue
+        other_slots = other.edges.edge_id // 2
+        ko = (other.edges.edge_id.astype(np.int64) + (1 << 19)) << 24 | other.edges.row.astype(np.int64)
+        oo = np.argsort(ko)
+        ko_s, xo_s = ko[oo], other.edges.x[oo]
+        isl_size = np.bincount(island[island >= 0])
+        big = np.nonzero(isl_size >= 200)[0]
+        if big.size == 0:
+            continue
+        # Order bounds: on a row, an island run lies between the labelled runs either side.
+        runs = v.runs
+        nR = len(runs)
+        lab = v.slots != NO_SLOT
+        idx = np.arange(nR)
+        prev_lab = np.maximum.accumulate(np.where(lab, idx, -1))
+        next_lab = np.minimum.accumulate(np.where(lab, idx, nR)[::-1])[::-1]
+        pl_ok = (prev_lab >= 0) & (runs.row[np.maximum(prev_lab, 0)] == runs.row)
+        nl_ok = (next_lab < nR) & (runs.row[np.minimum(next_lab, nR - 1)] == runs.row)
+        bounds = {}
+        for k in big.tolist():
+            sel = island == k
+            # inclusive by one: a stripe broken on a row can be labelled on one side of the break
+            lo_b = (v.slots[prev_lab[sel & pl_ok]] - rel[sel & pl_ok]).max() - 1 if (sel & pl_ok).any() else None
+            hi_b = (v.slots[next_lab[sel & nl_ok]] - rel[sel & nl_ok]).min() + 1 if (sel & nl_ok).any() else None
+            if lo_b is None and hi_b is None:
+                continue
+            lo = int(lo_b if lo_b is not None else hi_b - 12)
+            hi = int(hi_b if hi_b is not None else lo_b + 12)
+            if hi < lo:
+                continue
+            bounds[k] = (lo, hi)
+        for k, (lo, hi) in bounds.items():
+            sel = island == k
+            t1 = np.full(nR, NO_SLOT, np.int32)
+            t1[sel] = rel[sel]
+            e = stripe_edges(v.edge_signal, runs, t1)
+            if len(e) < 100:
+                continue
+            scores = []
+            e_slot = e.edge_id // 2
+            for off in range(lo, hi + 1):
+                if np.any(e_slot + off == 0):
+                    continue
+                ids = e.edge_id + 2 * off
+                ke = (ids.astype(np.int64) + (1 << 19)) << 24 | e.row.astype(np.int64)
+                j = np.clip(np.searchsorted(ko_s, ke), 0, ko_s.size - 1)
+                hit = ko_s[j] == ke
+                if hit.sum() < 50:
+                    continue
+                jp = np.clip(np.searchsorted(pid, ids[hit]), 0, pid.size - 1)
+                has = pid[jp] == ids[hit]
+                if has.sum() < 50:
+                    continue
+                xa, xb = e.x[hit][has], xo_s[j[hit]][has]
+                xl, xr = (xa, xb) if v_is_left else (xb, xa)
+                X = rect.triangulate(xl, e.row[hit][has], xl - xr)
+                res = np.abs((X * pn[jp[has]]).sum(1) - pd[jp[has]])
+                scores.append((float(np.median(res)), off, int(has.sum())))
+            if not scores:
+                continue
+            scores.sort()
+            best, off, n = scores[0]
+            second = scores[1][0] if len(scores) > 1 else np.inf
+            if best < 0.6 and second > max(1.5, 3 * best):
+                v.slots = v.slots.copy()
+                v.slots[sel] = rel[sel] + off
+                v.edges = EdgeSet(np.concatenate([v.edges.row, e.row]),
+                                  np.concatenate([v.edges.edge_id, e.edge_id + 2 * off]),
+                                  np.concatenate([v.edges.x, e.x]))
+                placed += 1
+    return placed
 
 
 def _end_row_misalignment(L: _View, R: _View) -> float:
@@ -467,6 +599,16 @@ def _filter(m: Matches, p: ReconstructionParams):
             break
         n_out += int(bad.sum())
         m = m.subset(~bad)
+    if p.trim_rows > 0 and len(m):
+        # The first/last rows of a run sit on a boundary (the torso's outline, a fold, a
+        # shadow) where blur mixes two surfaces: drop them.
+        idx = np.arange(rid.size)
+        first = np.r_[0, np.flatnonzero(np.diff(rid)) + 1]
+        last = np.r_[first[1:] - 1, rid.size - 1]
+        pos = idx - first[rid]
+        to_end = last[rid] - idx
+        keep = (pos >= p.trim_rows) & (to_end >= p.trim_rows)
+        m, rid, f = m.subset(keep), rid[keep], f[keep]
     return m, rid, f[:, 0], f[:, 1], n_out
 
 

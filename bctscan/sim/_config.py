@@ -68,7 +68,7 @@ class MannequinParams(_Frozen):
     chest_depth_mm: float = Field(95.0, gt=50.0, le=200.0, description="front half-depth at the bust")
     back_depth_mm: float = Field(92.0, gt=50.0, le=200.0)
     nipple_spacing_mm: float = Field(172.0, gt=100.0, le=320.0)
-    nipple_height_mm: float = Field(352.0, gt=150.0, le=700.0, description="apex height before ptosis")
+    nipple_height_mm: float = Field(368.0, gt=150.0, le=700.0, description="apex height before ptosis")
     left: BreastParams = BreastParams()
     right: BreastParams = BreastParams()
     defect: DefectParams | None = None
@@ -140,7 +140,7 @@ class SceneConfig(_Frozen):
     pose_offset_mm: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.0), description="mannequin shift in the rig frame (x right, y down, z forward)"
     )
-    aim_height_mm: float = Field(380.0, description="mannequin height on the rig's optical centre line")
+    aim_height_mm: float = Field(395.0, description="mannequin height on the rig's optical centre line")
     skin: SkinParams = SkinParams()
     light: LightParams = LightParams()
     sensor: SensorParams = SensorParams()
@@ -196,7 +196,7 @@ def _ptotic() -> SceneConfig:
         name="ptotic",
         mannequin=MannequinParams(
             left=b, right=b.model_copy(update={"ptosis_mm": 60.0, "projection_mm": 84.0}),
-            nipple_height_mm=365.0,
+            nipple_height_mm=385.0,
         ),
         skin=SkinParams(tone=0.45, birthmarks=4, marker_dots=3),
         rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.6})),

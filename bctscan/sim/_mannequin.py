@@ -88,7 +88,7 @@ class TorsoSurface:
         self._f = PchipInterpolator(ys, f)
         self._b = PchipInterpolator(ys, b)
         self._n = PchipInterpolator(ys, n)
-        self.notch_y = H - 78.0 * s
+        self.notch_y = H - 85.0 * s
         # breast apex angles: x = r(phi) sin(phi) = +-spacing/2 at the apex height
         self.breasts = {}
         for side, sign, bp in (("left", 1.0, p.left), ("right", -1.0, p.right)):

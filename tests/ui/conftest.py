@@ -18,6 +18,17 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                      help="save screenshots of the main screens into DIR")
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "screenshot: saves screenshots of a main screen (make screenshots)")
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Tests using the ``screenshot`` fixture are marked, so ``-k screenshot`` selects them."""
+    for item in items:
+        if "screenshot" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.screenshot)
+
+
 @pytest.fixture(autouse=True)
 def isolated_home(tmp_path, monkeypatch):
     """Point HOME, the XDG folders and QSettings at a temporary folder."""

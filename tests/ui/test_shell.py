@@ -7,8 +7,6 @@ import sys
 import threading
 import time
 
-import pytest
-
 from bctscan.errors import Cancelled, DeviceError
 
 

@@ -178,8 +178,7 @@ def test_error_dialog_screenshot(app, qtbot, screenshot):
 
 
 @pytest.mark.slow
-def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, qtbot, settings, error_sink,
-                                                                         screenshot):
+def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, qtbot, settings, error_sink):
     """No cameras, no calibration: red line says to calibrate; the wizard takes the virtual
     rig's chessboard views, calibrates, and Capture becomes available."""
     from ui.main_window import MainWindow
