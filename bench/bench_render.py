@@ -100,7 +100,7 @@ def main() -> None:
     print(f"scene {args.scene}, {W}x{H} px per camera, {W * H / 1e6:.1f} Mpx")
     print(f"{'stage':48s} {'wall s':>8s} {'cpu s':>8s} {'Mrays/s':>8s}  (rays cast / wall time of the stage)")
     for name, wall, cpu, rate in rows:
-        print(f"{name:48s} {wall:8.2f} {cpu:8.2f} {'' if rate is None else f'{rate:8.2f}':>8s}")
+        print(f"{name:48s} {wall:8.2f} {cpu:8.2f} {'' if rate is None else f'{rate:8.3g}':>8s}")
     print()
     print(f"embree vs plain trimesh caster: {embree_rate / plain_rate:.0f}x faster "
           f"({embree_rate / 1e6:.2f} vs {plain_rate / 1e6:.4f} Mrays/s; first hits agree on {agree:.1%})")

@@ -30,8 +30,8 @@ class StripeSpectrum:
     period_px : float
         Stripe period (one black + one white stripe) across the stripes, px.
     angle_rad : float
-        Direction of the wave vector from the image's column axis (0 = vertical stripes,
-        positive = the stripes' tops lean left... i.e. wave vector turning towards +rows).
+        Direction of the wave vector (across the stripes) from the column axis, towards +rows;
+        0 for vertical stripes.
     peak_ratio : float
         Energy concentration at the peak: power in the 3x3 bins around it over 9 times the
         mean power in the searched band. ~2 for noise, hundreds for a stripe image.

@@ -80,13 +80,16 @@ class ReconstructionParams(BaseModel):
     max_gap_periods: int = Field(1, ge=1, le=4, description="count across at most this many periods (1 = only neighbours, 2 = also across one hidden stripe: riskier at occluding contours)")
     regularity: float = Field(0.4, gt=0.0, lt=1.0, description="max relative period change around a gap counted across")
     slope_tolerance: float = Field(0.2, gt=0.0, description="max slope difference (columns/row) of neighbouring stripes counted across")
-    islands: bool = Field(True, description="place stripe islands the landmark count cannot reach by the light-plane test")
+    islands: bool = Field(False, description="EXPERIMENTAL: place stripe islands the landmark count cannot reach by the light-plane test (can misplace one; off by default)")
     min_component_rows: int = Field(6, ge=1, description="stripe pieces shorter than this (rows) are dropped")
     label_consistency: float = Field(0.9, gt=0.5, le=1.0, description="share of counting evidence a stripe's label must agree with")
 
     # --- 7. correspondence / triangulation
     swap_end_rows: float = Field(
         0.006, gt=0.0, description="stripe ends misaligned by more than this fraction of the height: left/right swapped"
+    )
+    plane_tolerance_mm: float = Field(
+        1.5, ge=0.0, description="drop points further than this from their projector edge's light plane (0 = off)"
     )
     min_depth_mm: float = Field(100.0, gt=0.0)
     max_depth_mm: float = Field(10000.0, gt=0.0)

@@ -356,6 +356,22 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         raise InputError(f"left and right look swapped ({why}); exchange the two images or the cameras' cables")
     ok = (depth >= p.min_depth_mm) & (depth <= p.max_depth_mm)
     m = m.subset(ok)
+    # Light-plane check: all points of one projector edge lie on its light plane; a point far
+    # off the plane fitted (robustly) to its edge's points was miscounted in one image.
+    n_off = 0
+    if p.plane_tolerance_mm > 0 and len(m) > 1000:
+        pts0 = rect.triangulate(m.x_left, m.row, m.disparity)
+        planes = _fit_light_planes(m.edge_id, pts0, max_rms=max(0.5, p.plane_tolerance_mm / 2))
+        if planes:
+            pid = np.array(sorted(planes))
+            pn = np.array([planes[k][0] for k in pid.tolist()])
+            pdist = np.array([planes[k][1] for k in pid.tolist()])
+            j = np.clip(np.searchsorted(pid, m.edge_id), 0, pid.size - 1)
+            has = pid[j] == m.edge_id
+            res = np.abs((pts0 * pn[j]).sum(1) - pdist[j])
+            off_plane = has & (res > p.plane_tolerance_mm)
+            n_off = int(off_plane.sum())
+            m = m.subset(~off_plane)
 
     # 8. Gottlieb–Shu along each stripe edge, per contiguous run
     run.stage("gottlieb_shu", 0.8)
@@ -406,6 +422,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         "matches": len(m),
         "outliers_dropped": int(n_out),
         "islands_placed": int(n_islands),
+        "off_plane_dropped": n_off,
         "rows_matched_fraction": round(float(frac), 4),
         "points": int(verts.shape[0]),
         "triangles": int(faces.shape[0]),

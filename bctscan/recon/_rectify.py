@@ -10,7 +10,6 @@ Maps are cached per calibration and size.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import cv2
 import numpy as np

@@ -107,6 +107,7 @@ class SensorParams(_Frozen):
     gamma: float = Field(2.2, gt=0.5, le=4.0)
     vignetting: float = Field(0.15, ge=0.0, le=0.9, description="brightness loss at the corner")
     jpeg_quality: int = Field(93, ge=50, le=100)
+    edge_samples: bool = Field(True, description="anti-alias silhouettes with 2x2 sub-pixel rays")
 
 
 class CalibViewParams(_Frozen):

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from bctscan.sim._config import BreastParams, MannequinParams
+from bctscan.sim._config import MannequinParams
 
 
 @dataclass

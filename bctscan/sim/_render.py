@@ -171,13 +171,18 @@ class World:
         """Cast every pixel-centre ray of ``cam``; cached per camera name."""
         if cam.name in self._hits:
             return self._hits[cam.name]
-        dirs = self.rays(cam)
-        tri = self.first_hits(cam.C[None, :], dirs)
+        hits = self.intersect(cam.C, self.rays(cam))
+        self._hits[cam.name] = hits
+        return hits
+
+    def intersect(self, C: np.ndarray, dirs: np.ndarray) -> ViewHits:
+        """First hits of rays from one centre ``C`` along unit ``dirs`` (N, 3)."""
+        tri = self.first_hits(C[None, :], dirs)
         index = np.flatnonzero(tri >= 0)
         d = dirs[index]
-        o = np.broadcast_to(cam.C, d.shape)
+        o = np.broadcast_to(C, d.shape)
         t, bc = self.exact_intersection(o, d, tri[index])
-        P = cam.C + d * t[:, None]
+        P = C + d * t[:, None]
         f = self.F[tri[index]]
         w0 = 1.0 - bc[:, 0] - bc[:, 1]
         N = (self.vertex_normals[f[:, 0]] * w0[:, None] + self.vertex_normals[f[:, 1]] * bc[:, 0:1]
@@ -185,9 +190,7 @@ class World:
         N /= np.linalg.norm(N, axis=1, keepdims=True)
         Ng = self.face_normals[tri[index]]
         # normals face the camera for shading purposes
-        hits = ViewHits(tri, P, index, N, Ng, bary=np.column_stack([w0, bc]))
-        self._hits[cam.name] = hits
-        return hits
+        return ViewHits(tri, P, index, N, Ng, bary=np.column_stack([w0, bc]))
 
     # ---------------------------------------------------------------- light ---------------
     def projector_light(self, P, N, Ng, slide_mode, extra_sigma, footprint, proj=None):
@@ -314,7 +317,67 @@ class World:
             grain = (1.0 + 0.15 * rng.standard_normal(len(miss), dtype=np.float32).clip(-2, 2))[:, None]
             albb = np.float32(light.backdrop_albedo) * grain * np.array([1.0, 0.97, 1.02], dtype=np.float32)
         img[miss] = albb * (Eb[:, None].astype(np.float32) * proj_rgb + np.float32(ambb) * amb_rgb)
-        return img.reshape(H, W, 3)
+        img = img.reshape(H, W, 3)
+        if self.config.sensor.edge_samples:
+            self._antialias_edges(cam, img, hits, slide_mode, gu, gv)
+        return img
+
+    def _antialias_edges(self, cam, img, hits, slide_mode, gu, gv) -> None:
+        """Re-shade silhouette and occlusion-edge pixels as the mean of a 2x2 sub-pixel grid.
+
+        Stripes are already alias-free (analytic footprint); this removes the staircase of
+        geometric edges (the torso's outline, the fold's occluding contour), which the side
+        view's contour measurement needs at sub-pixel level.
+        """
+        H, W = cam.height, cam.width
+        hit = (hits.tri >= 0).reshape(H, W)
+        depth = np.full(H * W, np.inf)
+        depth[hits.index] = np.linalg.norm(hits.P - cam.C, axis=1)
+        depth = depth.reshape(H, W)
+        edge = np.zeros((H, W), dtype=bool)
+        with np.errstate(invalid="ignore"):
+            for axis in (0, 1):
+                e = (hit != np.roll(hit, 1, axis)) | (np.abs(depth - np.roll(depth, 1, axis)) > 8.0)
+                if axis == 0:
+                    e[0, :] = False
+                else:
+                    e[:, 0] = False
+                edge |= e | np.roll(e, -1, axis)
+        idx = np.flatnonzero(edge.ravel())
+        if not len(idx):
+            return
+        off = np.array([[-0.25, -0.25], [0.25, -0.25], [-0.25, 0.25], [0.25, 0.25]])
+        cols = ((idx % W)[None, :] + off[:, 0:1]).ravel()
+        rows = ((idx // W)[None, :] + off[:, 1:2]).ravel()
+        parent = np.tile(idx, len(off))
+        dirs = cam.pixel_rays(cols, rows)
+        sub = self.intersect(cam.C, dirs)
+        light = self.config.light
+        proj_rgb = np.array([1.0, 0.98, 0.95], dtype=np.float32)
+        amb_rgb = np.array([1.0, 0.93, 0.82], dtype=np.float32)
+        rad = np.zeros((len(dirs), 3), dtype=np.float32)
+        gpu, gpv = 0.5 * gu[parent], 0.5 * gv[parent]
+        si = sub.index
+        if len(si):
+            E, _, _ = self.projector_light(sub.P, sub.N, sub.Ng, slide_mode, gpv[si] / np.sqrt(12.0), gpu[si])
+            amb = light.ambient * (0.62 + 0.38 * (-sub.N[:, 1]))
+            alb = self.albedo(sub)
+            rad[si] = alb * (E[:, None].astype(np.float32) * proj_rgb + amb[:, None].astype(np.float32) * amb_rgb)
+        mi = np.flatnonzero(sub.tri < 0)
+        if len(mi):
+            q0, qn = self.backdrop(cam)
+            dm = dirs[mi]
+            denom = dm @ qn
+            tb = ((q0 - cam.C) @ qn) / np.where(np.abs(denom) < 1e-9, 1e-9, denom)
+            Pb = cam.C + dm * tb[:, None]
+            Eb, _, _ = self.projector_light(Pb, qn, qn, slide_mode, gpv[mi] / np.sqrt(12.0), gpu[mi])
+            ambb = light.ambient * (0.62 + 0.38 * (-qn[1]))
+            if cam.name == "side":
+                albb = (0.35 * np.array([0.95, 0.97, 1.0])).astype(np.float32)[None, :]
+            else:
+                albb = np.float32(light.backdrop_albedo) * np.array([1.0, 0.97, 1.02], dtype=np.float32)[None, :]
+            rad[mi] = albb * (Eb[:, None].astype(np.float32) * proj_rgb + np.float32(ambb) * amb_rgb)
+        img.reshape(-1, 3)[idx] = rad.reshape(len(off), len(idx), 3).mean(axis=0)
 
     def albedo(self, hits: ViewHits) -> np.ndarray:
         """(N, 3) float32 linear-RGB albedo at a view's hit points."""

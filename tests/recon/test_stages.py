@@ -281,3 +281,21 @@ def test_landmark_keeps_one_mesh_column_for_its_midpoints():
     p, c, r, _ = add_landmark_midpoints(pts, np.array([-1, 1]), np.array([5, 5]), np.array([0, 1]))
     assert c.tolist() == [-1, 1, 0] and r.tolist() == [5, 5, 5]
     assert np.allclose(p[2], [2.0, 0, 1001])
+
+
+# ---------------------------------------------------------------- light planes (7b)
+def test_light_plane_fit_rejects_miscounted_points():
+    from bctscan.recon._pipeline import _fit_light_planes
+
+    rng = np.random.default_rng(3)
+    n = np.array([0.99, 0.0, -0.14])
+    n /= np.linalg.norm(n)
+    pts = rng.uniform(-200, 200, (2000, 3))
+    pts -= np.outer(pts @ n - 10.0, n)  # on the plane n.x = 10
+    pts += rng.normal(0, 0.05, pts.shape)
+    bad = pts[:150] + np.array([0.0, 0.0, 18.0])  # one stripe off: displaced along the line of sight
+    allp = np.concatenate([pts, bad])
+    planes = _fit_light_planes(np.full(allp.shape[0], 7), allp)
+    nn, d = planes[7]
+    res = np.abs(allp @ nn - d)
+    assert np.all(res[:2000] < 0.3) and np.all(res[2000:] > 1.5)
