@@ -99,31 +99,6 @@ def detect_cameras() -> list[tuple[str, str]]:
         return []
 
 
-def _open_cameras(profile, found: list[tuple[str, str]]):
-    """Open the found cameras and assign left/right by the profile's serials, else by order."""
-    from bctscan.rig.gphoto import GPhoto2Camera
-
-    cams = []
-    for i, (_model, port) in enumerate(found[:3]):
-        try:
-            cams.append(GPhoto2Camera(port, name=f"camera {i + 1}"))
-        except Exception:
-            log.exception("opening camera on %s failed", port)
-    by_serial = {c.serial: c for c in cams}
-    left = by_serial.get(profile.left.serial) if profile.left.serial else None
-    right = by_serial.get(profile.right.serial) if profile.right.serial else None
-    rest = [c for c in cams if c is not left and c is not right]
-    if left is None and rest and not profile.left.serial:
-        left = rest.pop(0)
-    if right is None and rest and not profile.right.serial:
-        right = rest.pop(0)
-    side = rest.pop(0) if rest and profile.side is not None else None
-    for c, role in ((left, "left"), (right, "right"), (side, "side")):
-        if c is not None:
-            c.name = role
-    return left, right, side
-
-
 def open_rig(profile_path: str = "", scene: str = "default", scale: float = 0.5,
              projector=None, seed: int = 0) -> RigHandle:
     """Open the rig described by ``profile_path``.
@@ -132,7 +107,7 @@ def open_rig(profile_path: str = "", scene: str = "default", scale: float = 0.5,
     (the note says so); a real-camera profile with one camera missing gives a rig with that
     camera ``None`` and a problem saying what to do (the red state).
     """
-    from bctscan.rig import Rig, RigProfile
+    from bctscan.rig import CameraSpec, RigProfile
 
     profile = RigProfile.load(profile_path) if profile_path else None
     if profile is not None and profile.kind == "virtual":
@@ -143,17 +118,20 @@ def open_rig(profile_path: str = "", scene: str = "default", scale: float = 0.5,
             h = open_virtual(scene, seed, scale, projector)
             h.note = f"no cameras connected: using the virtual rig (scene '{scene}')"
             return h
-        profile = RigProfile(name="detected", kind="gphoto2")
+        # no serials: cameras are assigned by USB order (open_rig notes that it did)
+        profile = RigProfile(name="detected", kind="gphoto2", left=CameraSpec(), right=CameraSpec(), side=None)
     if profile.kind == "gphoto2" and not found:
         h = open_virtual(scene, seed, scale, projector)
         h.note = (f"no cameras connected: using the virtual rig (scene '{scene}') instead of "
                   f"'{profile.name}'")
         return h
-    left, right, side = _open_cameras(profile, found)
-    rig = Rig(profile, left, right, projector, side=side)
-    problems = [m + ": switch it on and check its USB cable" for m in rig.missing()
+    from bctscan.rig import open_rig as open_devices
+
+    report = open_devices(profile, projector)
+    problems = [m + ": switch it on and check its USB cable" for m in report.rig.missing()
                 if "camera" in m]
-    return RigHandle(rig, profile.kind, note=f"{len(found)} camera(s) on USB", problems=problems)
+    note = "; ".join([f"{len(found)} camera(s) on USB", *report.notes])
+    return RigHandle(report.rig, profile.kind, note=note, problems=problems)
 
 
 def capture_extras(rig) -> dict[str, bytes]:
