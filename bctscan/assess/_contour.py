@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bctscan import constants
 from bctscan.assess._closest import check_mesh
 from bctscan.errors import InputError
 
@@ -88,12 +89,16 @@ class Profile:
     """Anterior silhouette edge per image row.
 
     ``rows`` (R,) int; ``u`` (R,) float, column of the edge (px, ideal pinhole); ``points``
-    (R, 3) the edge's 3D point in the side frame, mm (NaN for an image profile).
+    (R, 3) the edge's 3D point in the side frame, mm (NaN for an image profile);
+    ``on_boundary`` (R,) bool, for a mesh profile: the edge is (within ``boundary_px`` of)
+    the crossing of an open boundary edge of the mesh (an edge used by one triangle), i.e.
+    the edge of a hole or of the scan, not the surface's silhouette (None for an image).
     """
 
     rows: np.ndarray
     u: np.ndarray
     points: np.ndarray
+    on_boundary: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -102,9 +107,22 @@ class ContourError:
 
     Arrays, one entry per compared side-image row: ``rows``, ``height_mm``, ``error_mm``
     (signed), ``recon_u`` / ``reference_u`` (px), ``mm_per_px``, ``in_roi``, ``valid``.
-    Rows where the silhouette runs nearly horizontally (slope above ``max_slope`` px per row,
-    e.g. under a ptotic breast) are ``valid == False``: a per-row horizontal distance is
-    meaningless there; they are plotted but left out of the summaries (``n_excluded``).
+    Two kinds of row are ``valid == False``, plotted but left out of the summaries:
+
+    * rows the scan does not cover (``covered == False``, counted in ``n_uncovered``): the
+      reconstruction's front silhouette there is the open edge of a hole (e.g. under the
+      breast, where the fold hides the skin from a camera) or of the scan (its top and
+      bottom), not the surface -- or, against a reference mesh, the reference's silhouette
+      point has no reconstructed surface within ``constants.GROSS_ERROR_MM`` while the
+      reconstruction's own silhouette point lies on the reference surface (the scan is
+      right where it is, it just does not reach that far). The per-row distance measures
+      missing data there, not inaccuracy (coverage is reported by ``surface_accuracy``);
+    * rows where the silhouette runs nearly horizontally (slope above ``max_slope`` px per
+      row, e.g. under a ptotic breast): a per-row horizontal distance is meaningless there
+      (counted in ``n_excluded``, covered rows only).
+
+    A reconstruction that is wrong where it exists (shifted, bulging) is never uncovered:
+    its silhouette is the surface, and its distance from the reference is reported in full.
     Summaries of ``|error_mm|`` over the valid ROI rows (all valid rows when no ROI is
     known): ``max_roi``, ``mean_roi``; over all valid rows: ``max``, ``mean``, ``rms``.
     """
@@ -127,6 +145,13 @@ class ContourError:
     max_roi: float
     mean_roi: float
     height_at_max_roi: float
+    covered: np.ndarray = field(default=None, repr=False)
+    n_uncovered: int = 0
+    n_uncovered_roi: int = 0
+
+    def __post_init__(self):
+        if self.covered is None:
+            object.__setattr__(self, "covered", np.ones(len(self.rows), dtype=bool))
 
     def as_dict(self, arrays: bool = False) -> dict:
         """Summary numbers (and, with ``arrays=True``, the per-row curves as lists)."""
@@ -135,6 +160,7 @@ class ContourError:
 
         d = {
             "source": self.source, "n_rows": self.n_rows, "n_excluded": self.n_excluded,
+            "n_uncovered": self.n_uncovered, "n_uncovered_roi": self.n_uncovered_roi,
             "max": f(self.max), "mean": f(self.mean),
             "rms": f(self.rms), "max_roi": f(self.max_roi), "mean_roi": f(self.mean_roi),
             "height_at_max_roi": f(self.height_at_max_roi),
@@ -145,15 +171,22 @@ class ContourError:
             d["error_mm"] = self.error_mm.tolist()
             d["in_roi"] = self.in_roi.tolist()
             d["valid"] = self.valid.tolist()
+            d["covered"] = self.covered.tolist()
         return d
 
     def format(self) -> str:
         def mm(x):
             return "n/a" if not np.isfinite(x) else f"{x:.3f} mm"
 
+        left_out = []
+        if self.n_uncovered:
+            left_out.append(f"{self.n_uncovered} not covered by the scan ({self.n_uncovered_roi} in ROI)")
+        if self.n_excluded:
+            left_out.append(f"{self.n_excluded} with a nearly horizontal silhouette")
         return (f"contour error vs {self.source} over {self.n_rows} rows: "
                 f"ROI max {mm(self.max_roi)} mean {mm(self.mean_roi)}; "
-                f"all max {mm(self.max)} mean {mm(self.mean)} rms {mm(self.rms)}")
+                f"all max {mm(self.max)} mean {mm(self.mean)} rms {mm(self.rms)}"
+                + (f"; left out: {', '.join(left_out)}" if left_out else ""))
 
 
 # -- profiles -------------------------------------------------------------------------------
@@ -179,11 +212,25 @@ def anterior_sign(camera: SideCamera, vertices: np.ndarray) -> int:
     return 1 if du[0] > 0 else -1
 
 
-def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = "mesh") -> Profile:
+def boundary_edge_mask(faces: np.ndarray) -> np.ndarray:
+    """(3F,) bool over the edges ``faces[:, [0, 1]], [1, 2], [2, 0]`` (in that stacked order):
+    True for an open boundary edge (used by exactly one triangle)."""
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    e.sort(axis=1)
+    key = e[:, 0] * (int(f.max()) + 1) + e[:, 1]
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    return cnt[inv.reshape(-1)] == 1
+
+
+def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = "mesh",
+                 boundary_px: float = 1.0) -> Profile:
     """Exact anterior silhouette edge of a mesh in the side camera, per integer image row.
 
     On each row the edge is the extreme crossing (in the anterior direction ``sign``) of the
-    row line with the projected triangle edges.
+    row line with the projected triangle edges. ``on_boundary`` marks the rows where that
+    crossing is, or lies within ``boundary_px`` columns of, a crossing of an open boundary
+    edge (the rim of a hole or of the scan, which is no silhouette of the surface).
     """
     v, f = check_mesh(vertices, faces, what)
     uv, xs = camera.project(v)
@@ -191,11 +238,16 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
     f = f[front[f].all(axis=1)]
     if len(f) == 0:
         raise InputError(f"the {what} is not in front of the side camera")
-    rows_all, u_all, p_all = [], [], []
+    rows_all, u_all, p_all, b_all = [], [], [], []
+    nf = len(f)
+    open_edge = boundary_edge_mask(f)  # same stacked order as below, over all faces
     chunk = 1_000_000
-    for s in range(0, len(f), chunk):
+    for s in range(0, nf, chunk):
         fc = f[s : s + chunk]
         e = np.concatenate([fc[:, [0, 1]], fc[:, [1, 2]], fc[:, [2, 0]]])
+        m = len(fc)
+        ob = np.concatenate([open_edge[s : s + m], open_edge[nf + s : nf + s + m],
+                             open_edge[2 * nf + s : 2 * nf + s + m]])
         va, vb = uv[e[:, 0], 1], uv[e[:, 1], 1]
         lo = np.ceil(np.minimum(va, vb)).astype(np.int64)
         hi = np.floor(np.maximum(va, vb)).astype(np.int64)
@@ -203,7 +255,7 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
         hi = np.where(hi == np.maximum(va, vb), hi - 1, hi)
         n = hi - lo + 1
         keep = n > 0
-        e, lo, n = e[keep], lo[keep], n[keep]
+        e, lo, n, ob = e[keep], lo[keep], n[keep], ob[keep]
         if len(e) == 0:
             continue
         idx = np.repeat(np.arange(len(e)), n)
@@ -219,23 +271,29 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
         rows_all.append(r)
         u_all.append(u)
         p_all.append(p)
+        b_all.append(ob[idx])
     if not rows_all:
         raise InputError(f"the {what} covers no side-camera row")
     r = np.concatenate(rows_all)
     u = np.concatenate(u_all)
     p = np.concatenate(p_all)
+    isb = np.concatenate(b_all)
     r0 = r.min()
     ri = r - r0
     su = sign * u
     best = np.full(ri.max() + 1, -np.inf)
     np.maximum.at(best, ri, su)
+    best_open = np.full(len(best), -np.inf)
+    if isb.any():
+        np.maximum.at(best_open, ri[isb], su[isb])
     winner = np.full(len(best), -1, dtype=np.int64)
     hit = np.flatnonzero(su == best[ri])
     winner[ri[hit]] = hit
     ok = winner >= 0
     rows = np.flatnonzero(ok) + r0
     w = winner[ok]
-    return Profile(rows=rows, u=u[w], points=p[w])
+    on_boundary = best[ok] - best_open[ok] <= boundary_px
+    return Profile(rows=rows, u=u[w], points=p[w], on_boundary=on_boundary)
 
 
 def segment_side_image(image, *, threshold: float | None = None, coarse_sigma: float = 3.0,
@@ -387,6 +445,45 @@ def _mesh_parts(obj, what):
     raise InputError(f"{what} must be (vertices, faces[, face_roi]) or have .vertices and .faces")
 
 
+def near_surface(points, vertices, faces, radius: float) -> np.ndarray:
+    """(N,) bool: the mesh's surface (not just a vertex) comes within ``radius`` mm of each point.
+
+    Exact: a vertex within ``radius`` decides at once; for the other points only the faces
+    with a corner within ``radius`` + the longest edge can come that close, and those are
+    searched exactly (point-to-triangle).
+    """
+    from scipy.spatial import cKDTree
+
+    from bctscan.assess._closest import MeshQuery
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    out = np.zeros(len(p), dtype=bool)
+    fin = np.isfinite(p).all(axis=1)
+    if not fin.any():
+        return out
+    v, f = check_mesh(vertices, faces, "mesh")
+    tree = cKDTree(v)
+    d, _ = tree.query(p[fin], distance_upper_bound=radius)
+    near = np.isfinite(d)
+    idx_fin = np.flatnonzero(fin)
+    out[idx_fin[near]] = True
+    rest = idx_fin[~near]
+    if len(rest) == 0:
+        return out
+    tri = v[f]
+    longest = float(np.sqrt(((tri - np.roll(tri, 1, axis=1)) ** 2).sum(axis=2).max()))
+    hits = tree.query_ball_point(p[rest], radius + longest)
+    cand = np.zeros(len(v), dtype=bool)
+    for h in hits:
+        cand[h] = True
+    sub = f[cand[f].any(axis=1)]
+    if len(sub) == 0:
+        return out
+    dist = MeshQuery(v, sub).closest(p[rest], exact=True).distance
+    out[rest] = dist <= radius
+    return out
+
+
 def contour_error(
     vertices,
     faces,
@@ -397,6 +494,9 @@ def contour_error(
     roi=None,
     threshold: float | None = None,
     max_slope: float = 3.0,
+    boundary_px: float = 1.0,
+    gap_mm: float | None = None,
+    coverage_reference=None,
 ) -> ContourError:
     """Side-view contour error of a reconstruction against a reference mesh or a side photo.
 
@@ -420,6 +520,19 @@ def contour_error(
     max_slope : float
         Rows where the reference silhouette moves more than this many columns per row
         (nearly horizontal, within ~18 degrees for 3) are excluded from the summaries.
+    boundary_px : float
+        A row whose reconstructed silhouette is within this many columns of the crossing of
+        an open boundary edge of the reconstruction (a hole's or the scan's rim) is not
+        covered by the scan (see :class:`ContourError`).
+    gap_mm : float
+        Against a reference mesh, a row is also not covered when the reference's silhouette
+        point has no reconstructed surface within ``gap_mm`` while the reconstruction's own
+        silhouette point lies within ``gap_mm`` of the reference (default
+        ``constants.GROSS_ERROR_MM``).
+    coverage_reference : (vertices, faces[, face_roi]) or mesh-like, optional
+        With ``side_image``: a mesh of the true surface (e.g. the virtual rig's truth) used
+        only for that coverage test (a photograph has no 3D silhouette point). Without it,
+        a side-image comparison detects uncovered rows from the open boundary alone.
 
     Returns
     -------
@@ -430,7 +543,8 @@ def contour_error(
     if (reference is None) == (side_image is None):
         raise InputError("contour_error needs exactly one reference: a mesh (reference=) or a side image (side_image=)")
     sign = anterior_sign(cam, v)
-    rec = mesh_profile(v, f, cam, sign, what="reconstruction")
+    rec = mesh_profile(v, f, cam, sign, what="reconstruction", boundary_px=boundary_px)
+    gap = constants.GROSS_ERROR_MM if gap_mm is None else float(gap_mm)
     roi_range = None
     if roi is not None:
         if isinstance(roi, tuple | list) and len(roi) == 2 and np.isscalar(roi[0]):
@@ -440,7 +554,7 @@ def contour_error(
     if reference is not None:
         rv, rf, rroi = _mesh_parts(reference, "reference")
         rv, rf = check_mesh(rv, rf, "reference mesh")
-        ref = mesh_profile(rv, rf, cam, sign, what="reference mesh")
+        ref = mesh_profile(rv, rf, cam, sign, what="reference mesh", boundary_px=boundary_px)
         if roi_range is None and rroi is not None:
             roi_range = roi_height_range(rv, cam, rf, rroi)
         source = "reference mesh"
@@ -450,6 +564,31 @@ def contour_error(
     common, ia, ib = np.intersect1d(rec.rows, ref.rows, return_indices=True)
     if len(common) == 0:
         raise InputError(f"the reconstruction and the {source} share no side-camera rows; wrong side camera?")
+    # rows the scan does not cover: the reconstruction's silhouette is the rim of a hole or of
+    # the scan (an open boundary edge), or -- against a mesh -- the reference's silhouette
+    # point has no reconstructed surface near it while the reconstruction's silhouette point
+    # lies on the reference (missing data, not a shifted surface)
+    covered = ~rec.on_boundary[ia]
+    if reference is not None:
+        cov, cv, cf = ref, rv, rf
+    elif coverage_reference is not None:
+        cv, cf, _ = _mesh_parts(coverage_reference, "coverage_reference")
+        cv, cf = check_mesh(cv, cf, "coverage reference mesh")
+        cov = mesh_profile(cv, cf, cam, sign, what="coverage reference mesh")
+    else:
+        cov = None
+    if cov is not None and covered.any():
+        pos = np.searchsorted(cov.rows, common)
+        pos = np.minimum(pos, len(cov.rows) - 1)
+        has = cov.rows[pos] == common
+        chk = np.flatnonzero(covered & has)
+        cov_left = (cov.points[pos[chk]] - cam.T) @ cam.R  # side frame -> left frame
+        reached = near_surface(cov_left, v, f, gap)
+        miss = chk[~reached]
+        if len(miss):
+            rec_left = (rec.points[ia[miss]] - cam.T) @ cam.R
+            on_ref = near_surface(rec_left, cv, cf, gap)
+            covered[miss[on_ref]] = False
     # rows where the silhouette runs nearly horizontally (under the breast) are ill-posed for a
     # per-row horizontal comparison: a tiny vertical offset becomes a huge error there
     slope_u = ref.u[ib] if reference is not None else rec.u[ia]
@@ -462,7 +601,9 @@ def contour_error(
     order = np.argsort(height)
     common, height, err, mm_per_px = common[order], height[order], err[order], mm_per_px[order]
     rec_u, ref_u = rec.u[ia][order], ref.u[ib][order]
-    valid = ~steep[order]
+    covered = covered[order]
+    steep = steep[order]
+    valid = ~steep & covered
     in_roi = np.ones(len(common), dtype=bool) if roi_range is None else (
         (height >= roi_range[0]) & (height <= roi_range[1]))
     a = np.abs(err)
@@ -477,7 +618,8 @@ def contour_error(
     return ContourError(
         source=source, rows=common, height_mm=height, error_mm=err, recon_u=rec_u,
         reference_u=ref_u, mm_per_px=mm_per_px, in_roi=in_roi, valid=valid, roi_range_mm=roi_range,
-        n_rows=len(common), n_excluded=int((~valid).sum()), max=float(np.max(av)), mean=float(np.mean(av)),
-        rms=float(np.sqrt(np.mean(av ** 2))), max_roi=max_roi, mean_roi=mean_roi,
-        height_at_max_roi=h_max,
+        n_rows=len(common), n_excluded=int((steep & covered).sum()), max=float(np.max(av)),
+        mean=float(np.mean(av)), rms=float(np.sqrt(np.mean(av ** 2))), max_roi=max_roi, mean_roi=mean_roi,
+        height_at_max_roi=h_max, covered=covered, n_uncovered=int((~covered).sum()),
+        n_uncovered_roi=int((~covered & in_roi).sum()),
     )

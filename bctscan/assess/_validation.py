@@ -42,7 +42,8 @@ def capture_contours(vertices: np.ndarray, faces: np.ndarray | None, truth, capt
         from bctscan.io import read_image
 
         try:
-            contours.append(contour_error(vertices, faces, truth, side_image=read_image(side), roi=truth))
+            contours.append(contour_error(vertices, faces, truth, side_image=read_image(side), roi=truth,
+                                          coverage_reference=truth))
         except InputError as exc:
             notes["side image"] = str(exc)
     return contours, notes

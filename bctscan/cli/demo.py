@@ -41,12 +41,15 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(result.summary()))
         return 0
     rec = result.reconstruction
-    print(f"\nbctscan demo — scene '{args.scene}', seed {args.seed}, "
-          f"{rec.qa.get('image_size', '')}")
+    from bctscan.calib import StereoCalibration
+
+    w, h = StereoCalibration.load(result.calibration_path).image_size
+    size = f", {w}x{h} px"
+    print(f"\nbctscan demo — scene '{args.scene}', seed {args.seed}{size}")
     steps = ", ".join(f"{k} {v:.1f} s" for k, v in result.seconds.items())
     print(f"steps: {steps}")
     print(f"reconstruction: {len(rec.vertices):,} points, {len(rec.faces):,} triangles in "
-          f"{sum(rec.timings.values()):.2f} s")
+          f"{rec.timings.get('total', 0.0):.2f} s")
     print("\naccuracy against ground truth (calibration estimated from rendered chessboards):")
     print(result.accuracy.format())
     print("\nwrote:")

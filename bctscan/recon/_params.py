@@ -103,6 +103,14 @@ class ReconstructionParams(BaseModel):
     trim_rows: int = Field(3, ge=0, le=50, description="rows dropped at both ends of every run (boundary blur)")
     outlier_px: float = Field(0.8, gt=0.0, description="drop edges whose disparity is this far (px) from the filtered stripe")
 
+    # --- 8b. stripe centres
+    stripe_centres: bool = Field(
+        True, description="add a correspondence half-way between neighbouring edges of a row (interpolated, cubic in the slide coordinate): halves the vertex spacing across stripes")
+    centre_max_second_diff_px: float = Field(
+        1.0, gt=0.0, description="no centre where the disparity's change per edge spacing differs by more than this (px) either side: a depth jump")
+    centre_max_x_second_diff: float = Field(
+        0.35, gt=0.0, description="no centre where the edge spacing (left image) changes by more than this fraction either side")
+
     # --- 9. mesh
     mesh_row_step: int = Field(2, ge=1, le=32, description="use every n-th row as a mesh row")
     mesh_jump_factor: float = Field(4.0, gt=1.0, description="an edge this many times longer than expected is a discontinuity")

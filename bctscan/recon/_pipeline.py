@@ -21,6 +21,7 @@ from bctscan.calib._format import StereoCalibration
 from bctscan.errors import Cancelled, InputError, ReconstructionError
 from bctscan.io import read_image, to_float01
 from bctscan.recon._bias import bias_correct
+from bctscan.recon._centres import stripe_centres
 from bctscan.recon._edges import EdgeSet, stripe_edges
 from bctscan.recon._gabor import StripeSpectrum, gabor_modulation, measure_stripes, stripe_mask
 from bctscan.recon._gottlieb_shu import filter_runs
@@ -388,7 +389,19 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     col = edge_column(m.edge_id[sel])
     mrow = m.row[sel] // p.mesh_row_step
     rid = runs_id[sel]
-    pts, col, mrow, rid = add_landmark_midpoints(pts, col, mrow, rid)
+    n_centres = 0
+    if p.stripe_centres:
+        # 8b. stripe centres: a correspondence half-way between neighbouring edges (doubled grid)
+        c = stripe_centres(m.row[sel], m.edge_id[sel], xl_f[sel], d_f[sel], runs_id[sel],
+                           max_second_diff_px=p.centre_max_second_diff_px,
+                           max_x_second_diff=p.centre_max_x_second_diff)
+        n_centres = len(c)
+        pts = np.concatenate([pts, rect.triangulate(c.x_left, c.row, c.disparity)])
+        col = np.concatenate([2 * col, c.column])
+        mrow = np.concatenate([mrow, c.row // p.mesh_row_step])
+        rid = np.concatenate([rid.astype(np.int64), c.run])
+    else:
+        pts, col, mrow, rid = add_landmark_midpoints(pts, col, mrow, rid)
     run.timings["triangulate"] = time.perf_counter() - t0
 
     # 9. mesh
@@ -423,6 +436,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         "outliers_dropped": int(n_out),
         "islands_placed": int(n_islands),
         "off_plane_dropped": n_off,
+        "stripe_centres": int(n_centres),
         "rows_matched_fraction": round(float(frac), 4),
         "points": int(verts.shape[0]),
         "triangles": int(faces.shape[0]),
