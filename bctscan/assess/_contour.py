@@ -462,6 +462,8 @@ def near_surface(points, vertices, faces, radius: float) -> np.ndarray:
     if not fin.any():
         return out
     v, f = check_mesh(vertices, faces, "mesh")
+    used = np.unique(f)  # vertices of no face are no surface
+    v, f = v[used], np.searchsorted(used, f)
     tree = cKDTree(v)
     d, _ = tree.query(p[fin], distance_upper_bound=radius)
     near = np.isfinite(d)

@@ -21,9 +21,12 @@ edges of a row belong to different surfaces: no centre is added where the dispar
 left column is not smooth across the pair (its second differences), or where the pair is not
 one edge spacing apart (one was lost).
 
-Mesh columns: measured edges get even columns ``2 * edge_column(id)``, centres the odd column
-between; the landmark (three spacings, columns -2 to 2) gets three points at slide
-coordinates -0.25, 0.5 and 1.25 (columns -1, 0, 1).
+The centres do not change the mesh's topology: :func:`bctscan.recon._mesh.grid_mesh` builds its
+triangles from the edges as before and then splits every triangle at the centre of its
+horizontal (same-row) side, so a centre is used only where its two edges are connected.
+Centres are keyed by mesh row and the mesh column of their left edge (:func:`edge_column`);
+across the landmark (three spacings, columns -1 and 1 with the landmark's midpoint vertex at
+column 0) they sit at slide coordinates -0.25 (column -1) and 1.25 (column 0).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ class Centres:
 
     row: np.ndarray        # rectified row (int)
     u: np.ndarray          # slide coordinate, edge spacings (edge id units)
-    column: np.ndarray     # mesh column (doubled grid, see module doc)
+    column: np.ndarray     # mesh column of the left neighbour (the centre splits column -> column + 1)
     x_left: np.ndarray     # rectified left column, px
     disparity: np.ndarray  # px
     run: np.ndarray        # int64: distinct per (run of left neighbour, run of right neighbour)
@@ -78,8 +81,9 @@ def lagrange_weights(nodes: np.ndarray, valid: np.ndarray, at: np.ndarray) -> np
         for k in range(K):
             if j == k:
                 continue
-            use = valid[:, k]
+            use = valid[:, k] & valid[:, j]
             den = np.where(use, nodes[:, j] - nodes[:, k], 1.0)
+            den = np.where(den != 0, den, 1.0)
             fac = np.where(use, (at[:, 0] - nodes[:, k]) / den, 1.0)
             w[:, j] *= fac
     return w
@@ -155,13 +159,13 @@ def stripe_centres(row: np.ndarray, edge_id: np.ndarray, x_left: np.ndarray, dis
     # a pair with no neighbour at all: nothing vouches for its smoothness
     ok &= pv | nv
     sel = np.nonzero(ok)[0]
-    # targets: one centre per regular pair, three across the landmark
+    # targets: one centre per regular pair; across the landmark (three spacings, one mesh column
+    # pair either side of its midpoint vertex) the quarter points -0.25 and 1.25
     reg = sel[~landmark[sel]]
     lmk = sel[landmark[sel]]
-    t_pair = np.concatenate([reg, lmk, lmk, lmk])
-    t_u = np.concatenate([U[reg, 1] + 0.5, np.full(lmk.size, -0.25), np.full(lmk.size, 0.5), np.full(lmk.size, 1.25)])
-    base = 2 * edge_column(eid[a[reg]])
-    t_col = np.concatenate([base + 1, np.full(lmk.size, -1), np.zeros(lmk.size, np.int64), np.ones(lmk.size, np.int64)])
+    t_pair = np.concatenate([reg, lmk, lmk])
+    t_u = np.concatenate([U[reg, 1] + 0.5, np.full(lmk.size, -0.25), np.full(lmk.size, 1.25)])
+    t_col = np.concatenate([edge_column(eid[a[reg]]), np.full(lmk.size, -1), np.zeros(lmk.size, np.int64)])
     w = lagrange_weights(U[t_pair], valid[t_pair], t_u)
     cx = (w * np.where(valid[t_pair], X[t_pair], 0.0)).sum(1)
     cd = (w * np.where(valid[t_pair], D[t_pair], 0.0)).sum(1)

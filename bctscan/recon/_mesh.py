@@ -53,7 +53,7 @@ def add_landmark_midpoints(points: np.ndarray, column: np.ndarray, row: np.ndarr
 
 def grid_mesh(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.ndarray, *,
               jump_factor: float = 4.0, max_edge_mm: float = 15.0, max_view_angle_deg: float = 82.0,
-              min_component: int = 200) -> tuple[np.ndarray, np.ndarray]:
+              min_component: int = 200, centres=None) -> tuple[np.ndarray, np.ndarray]:
     """Triangulate a (column, row) grid of 3D points.
 
     Parameters
@@ -69,6 +69,12 @@ def grid_mesh(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.n
         Triangles whose normal is further than this from the line of sight are dropped.
     min_component : int
         Connected pieces with fewer vertices are dropped.
+    centres : (points (C, 3), column (C,), row (C,)), optional
+        Extra vertices half-way along horizontal grid edges (:mod:`bctscan.recon._centres`):
+        the one at ``(column, row)`` splits the edge from ``(column, row)`` to
+        ``(column + 1, row)``. Every triangle whose horizontal side has a centre is split in
+        two there; a centre on no triangle's side, or further from its side's midpoint than a
+        quarter of the side, is not used.
 
     Returns
     -------
@@ -166,6 +172,9 @@ def grid_mesh(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.n
     F = F[keep]
     if F.size == 0:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int32)
+    if centres is not None and len(centres[0]):
+        points, F = _split_at_centres(points, column, row, F, centres, c0, r0, nc, nr)
+        P = points.shape[0]
     # Components.
     e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]]], 0)
     g = coo_matrix((np.ones(e.shape[0], np.int8), (e[:, 0], e[:, 1])), shape=(P, P))
@@ -179,3 +188,41 @@ def grid_mesh(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.n
     remap = np.full(P, -1, np.int64)
     remap[used] = np.arange(int(used.sum()))
     return points[used], remap[F].astype(np.int32)
+
+
+def _split_at_centres(points, column, row, F, centres, c0, r0, nc, nr):
+    """Split each triangle at the centre of its horizontal side (see :func:`grid_mesh`)."""
+    cp, ccol, crow = (np.asarray(a) for a in centres)
+    inside = (ccol >= c0) & (ccol < c0 + nc) & (crow >= r0) & (crow < r0 + nr + 1)
+    cp, ccol, crow = cp[inside], ccol[inside], crow[inside]
+    P = points.shape[0]
+    cgrid = np.full((nc + 1, nr + 1), -1, np.int64)
+    cgrid[ccol - c0, crow - r0] = P + np.arange(ccol.size)
+    allp = np.concatenate([points, cp]) if cp.size else points
+    # the horizontal side of each triangle: the two corners on the same row
+    R = row[F]
+    C = column[F]
+    out = [F]
+    keep = np.ones(F.shape[0], bool)
+    new = []
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        h = (R[:, i] == R[:, j]) & (np.abs(C[:, i] - C[:, j]) == 1)
+        if not h.any():
+            continue
+        lo = np.minimum(C[h, i], C[h, j])
+        m = cgrid[lo - c0, R[h, i] - r0]
+        ok = m >= 0
+        fi, fj, fk = F[h, i], F[h, j], F[h, k]
+        # the centre must lie near its side's midpoint (a bad interpolation is not used)
+        mm = np.where(ok, m, 0)
+        side = np.linalg.norm(allp[fi] - allp[fj], axis=1)
+        off = np.linalg.norm(allp[mm] - 0.5 * (allp[fi] + allp[fj]), axis=1)
+        ok &= off <= 0.25 * side
+        hi = np.nonzero(h)[0][ok]
+        keep[hi] = False
+        fi, fj, fk, mm = fi[ok], fj[ok], fk[ok], mm[ok]
+        # keep the orientation: (i, j, k) -> (i, m, k) and (m, j, k)
+        new.append(np.stack([fi, mm, fk], 1))
+        new.append(np.stack([mm, fj, fk], 1))
+    out = [F[keep]] + new
+    return allp, np.concatenate(out, 0)

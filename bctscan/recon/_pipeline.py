@@ -389,26 +389,22 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     col = edge_column(m.edge_id[sel])
     mrow = m.row[sel] // p.mesh_row_step
     rid = runs_id[sel]
-    n_centres = 0
+    pts, col, mrow, rid = add_landmark_midpoints(pts, col, mrow, rid)
+    centres, n_centres = None, 0
     if p.stripe_centres:
-        # 8b. stripe centres: a correspondence half-way between neighbouring edges (doubled grid)
+        # 8b. stripe centres: a correspondence half-way between neighbouring edges of a row
         c = stripe_centres(m.row[sel], m.edge_id[sel], xl_f[sel], d_f[sel], runs_id[sel],
                            max_second_diff_px=p.centre_max_second_diff_px,
                            max_x_second_diff=p.centre_max_x_second_diff)
+        centres = (rect.triangulate(c.x_left, c.row, c.disparity), c.column, c.row // p.mesh_row_step)
         n_centres = len(c)
-        pts = np.concatenate([pts, rect.triangulate(c.x_left, c.row, c.disparity)])
-        col = np.concatenate([2 * col, c.column])
-        mrow = np.concatenate([mrow, c.row // p.mesh_row_step])
-        rid = np.concatenate([rid.astype(np.int64), c.run])
-    else:
-        pts, col, mrow, rid = add_landmark_midpoints(pts, col, mrow, rid)
     run.timings["triangulate"] = time.perf_counter() - t0
 
     # 9. mesh
     run.stage("mesh", 0.93)
     t0 = time.perf_counter()
     verts, faces = grid_mesh(pts, col, mrow, rid, jump_factor=p.mesh_jump_factor, max_edge_mm=p.mesh_max_edge_mm,
-                             min_component=p.mesh_min_component)
+                             min_component=p.mesh_min_component, centres=centres)
     run.timings["mesh"] = time.perf_counter() - t0
     if verts.shape[0] == 0:
         raise ReconstructionError("stripes were matched but no consistent surface could be built from them")

@@ -69,15 +69,29 @@ def draw_contour_error(ax, contours, labels=None) -> None:
     if roi is not None:
         ax.axvspan(roi[0], roi[1], color=ROI_FILL, alpha=0.25, lw=0, label="breast ROI")
     ax.axhline(0.0, color=GREY, lw=0.8)
+    lim = max(1.0, float(np.nanmax([c.max for c in contours])) * 1.3)
+    shown_steep = shown_gap = False
     for i, (c, lab) in enumerate(zip(contours, labels)):
         col = colours[i % len(colours)]
         h = c.height_mm
         e = c.error_mm.astype(float).copy()
         valid = getattr(c, "valid", np.ones(len(e), bool))
-        if (~valid).any():
-            ax.plot(h[~valid], e[~valid], ".", ms=3, color=GREY,
-                    label="excluded: silhouette nearly horizontal" if i == 0 else None)
-            e[~valid] = np.nan
+        covered = getattr(c, "covered", None)
+        covered = np.ones(len(e), bool) if covered is None else np.asarray(covered, bool)
+        steep = ~valid & covered
+        if steep.any():
+            ax.plot(h[steep], e[steep], ".", ms=3, color=GREY,
+                    label=None if shown_steep else "excluded: silhouette nearly horizontal")
+            shown_steep = True
+        if (~covered).any():
+            # missing data, not error: shade the heights, mark the (clipped) per-row offsets
+            runs = np.flatnonzero(np.diff(np.concatenate([[0], (~covered).astype(np.int8), [0]])))
+            for k, (s0, s1) in enumerate(zip(runs[::2], runs[1::2])):
+                ax.axvspan(h[s0], h[s1 - 1], color=GREY, alpha=0.18, lw=0,
+                           label=None if (shown_gap or k) else "excluded: not covered by the scan (hole, scan edge)")
+            ax.plot(h[~covered], np.clip(e[~covered], -0.97 * lim, 0.97 * lim), "x", ms=3, mew=0.8, color=GREY)
+            shown_gap = True
+        e[~valid] = np.nan
         # break the line across missing rows instead of bridging them
         gaps = np.flatnonzero(np.diff(c.rows) > 1)
         if len(gaps):
@@ -93,7 +107,6 @@ def draw_contour_error(ax, contours, labels=None) -> None:
     ax.set_xlabel("torso height (mm, up)")
     ax.set_ylabel("contour error (mm, + = outside reference)")
     ax.grid(True, alpha=0.3)
-    lim = max(1.0, float(np.nanmax([c.max for c in contours])) * 1.3)
     ax.set_ylim(-lim, lim)
     ax.legend(loc="best", fontsize=8, framealpha=0.9)
 

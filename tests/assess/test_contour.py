@@ -102,3 +102,91 @@ def test_bad_input(synth_truth, recon, side_photo):
         contour_error(v, f, rolled, reference=synth_truth)
     with pytest.raises(InputError, match="side camera"):
         contour_error(v, f, object(), reference=synth_truth)
+
+
+def _cut_band(v, f, y_lo, y_hi, th_max):
+    """The mesh with the faces whose centroid lies in the band y_lo < y < y_hi, |theta| < th_max removed."""
+    cen = v[f].mean(axis=1)
+    th = np.arctan2(cen[:, 0], -(cen[:, 2] - 1450.0))
+    cut = (cen[:, 1] > y_lo) & (cen[:, 1] < y_hi) & (np.abs(th) < th_max)
+    return f[~cut]
+
+
+def test_hole_is_missing_data_not_error(synth_truth, recon):
+    v, f = recon
+    full = contour_error(v, f, synth_truth, reference=synth_truth)
+    # a band across the front, under the breasts (y down: heights -90 .. -60 mm): only the
+    # flanks remain on those rows, ~100 mm behind the front profile
+    holed = _cut_band(v, f, 60.0, 90.0, 1.0)
+    ce = contour_error(v, holed, synth_truth, reference=synth_truth)
+    assert ce.n_uncovered > 20 and ce.n_uncovered_roi > 20
+    gap = ~ce.covered
+    assert np.all(np.abs(ce.error_mm[gap]) <= 200) and np.abs(ce.error_mm[gap]).max() > 20  # the old spike
+    band = (ce.height_mm > -88) & (ce.height_mm < -62)
+    assert np.all(gap[band]) and not ce.valid[gap].any()
+    # the summaries are those of the intact mesh on the rows the scan covers
+    assert ce.max_roi < full.max_roi + 0.05 and ce.max_roi < 0.5
+    assert ce.max < 0.5 and ce.rms < 0.5
+    d = ce.as_dict(arrays=True)
+    assert d["n_uncovered"] == ce.n_uncovered and len(d["covered"]) == ce.n_rows
+    assert "not covered by the scan" in ce.format()
+    # the open rim alone finds the whole hole; the reference points left unreached (no
+    # reconstructed surface within 5 mm) alone its inside, more than 5 mm from the rim
+    rim_only = contour_error(v, holed, synth_truth, reference=synth_truth, gap_mm=0.0)
+    assert np.all(~rim_only.covered[band]) and rim_only.max_roi < 0.5
+    reach_only = contour_error(v, holed, synth_truth, reference=synth_truth, boundary_px=-1.0)
+    inner = (reach_only.height_mm > -84) & (reach_only.height_mm < -66)
+    assert np.all(~reach_only.covered[inner]) and reach_only.n_uncovered_roi < ce.n_uncovered_roi
+    # the intact front-only scan leaves out only its own top and bottom rims
+    assert full.n_uncovered_roi == 0
+
+
+def test_hole_against_side_image(synth_truth, recon, side_photo):
+    v, f = recon
+    holed = _cut_band(v, f, 60.0, 90.0, 1.0)
+    ce = contour_error(v, holed, synth_truth, side_image=side_photo, roi=synth_truth)
+    assert ce.n_uncovered_roi > 20 and ce.max_roi < 0.6
+    cov = contour_error(v, holed, synth_truth, side_image=side_photo, roi=synth_truth, coverage_reference=synth_truth)
+    assert cov.n_uncovered_roi >= ce.n_uncovered_roi and cov.max_roi < 0.6
+
+
+@pytest.mark.parametrize("shift", [2.0, -2.0, -8.0, 12.0])
+def test_shifted_surface_is_error_not_missing_data(synth_truth, recon, shift):
+    # a surface that is wrong where it exists is reported in full, even beyond the gross
+    # error distance (its silhouette is the surface, not a rim, and it is off the reference)
+    v, f = recon
+    ce = contour_error(v + [0, 0, -shift], f, synth_truth, reference=synth_truth)  # + = towards the cameras
+    assert ce.n_uncovered_roi == 0
+    assert ce.max_roi == pytest.approx(abs(shift), abs=0.35)
+    assert np.median(ce.error_mm[ce.valid & ce.in_roi]) == pytest.approx(shift, abs=0.25)
+
+
+def test_shifted_tube_is_covered_but_at_its_rims(synth_truth):
+    # the synthetic truth is a tube, open at y = -/+300 mm: shifted, only the rows where its
+    # own end rims make the silhouette are uncovered, none in the ROI
+    ce = contour_error(synth_truth.vertices + [0, 0, -2.0], synth_truth.faces, synth_truth, reference=synth_truth)
+    assert ce.n_uncovered_roi == 0 and ce.max_roi == pytest.approx(2.0, abs=0.01)
+    assert np.all(np.abs(ce.height_mm[~ce.covered]) > 270)
+
+
+DEMO = "/tmp/demo05"
+
+
+def test_demo_reconstruction_roi_max(tmp_path):
+    """The default scene at scale 0.5 (``bctscan demo --out /tmp/demo05 --scale 0.5``)."""
+    from pathlib import Path
+
+    cap = Path(DEMO) / "capture-default-seed0-x0.5"
+    mesh = Path(DEMO) / "mesh-default-seed0-x0.5.ply"
+    if not (cap.is_dir() and mesh.is_file()):
+        pytest.skip(f"no demo reconstruction in {DEMO}")
+    from bctscan.assess import capture_contours
+    from bctscan.cli.assess import load_mesh
+    from bctscan.sim import load_truth
+
+    v, f = load_mesh(mesh)
+    contours, notes = capture_contours(v, f, load_truth(cap), cap)
+    assert len(contours) == 2 and not notes
+    for c in contours:
+        assert c.max_roi < 3.0, c.format()
+        assert c.n_uncovered > 0
