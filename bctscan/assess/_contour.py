@@ -106,7 +106,8 @@ class ContourError:
     """Contour error along the torso height (see module notes for signs and frames).
 
     Arrays, one entry per compared side-image row: ``rows``, ``height_mm``, ``error_mm``
-    (signed), ``recon_u`` / ``reference_u`` (px), ``mm_per_px``, ``in_roi``, ``valid``.
+    (signed), ``recon_u`` / ``reference_u`` (px), ``mm_per_px``, ``in_roi``, ``valid``,
+    ``covered``.
     Two kinds of row are ``valid == False``, plotted but left out of the summaries:
 
     * rows the scan does not cover (``covered == False``, counted in ``n_uncovered``): the
@@ -224,13 +225,14 @@ def boundary_edge_mask(faces: np.ndarray) -> np.ndarray:
 
 
 def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = "mesh",
-                 boundary_px: float = 1.0) -> Profile:
+                 boundary_px: float | None = 1.0) -> Profile:
     """Exact anterior silhouette edge of a mesh in the side camera, per integer image row.
 
     On each row the edge is the extreme crossing (in the anterior direction ``sign``) of the
     row line with the projected triangle edges. ``on_boundary`` marks the rows where that
     crossing is, or lies within ``boundary_px`` columns of, a crossing of an open boundary
-    edge (the rim of a hole or of the scan, which is no silhouette of the surface).
+    edge (the rim of a hole or of the scan, which is no silhouette of the surface);
+    ``boundary_px=None`` skips that test (``on_boundary`` is None).
     """
     v, f = check_mesh(vertices, faces, what)
     uv, xs = camera.project(v)
@@ -240,7 +242,8 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
         raise InputError(f"the {what} is not in front of the side camera")
     rows_all, u_all, p_all, b_all = [], [], [], []
     nf = len(f)
-    open_edge = boundary_edge_mask(f)  # same stacked order as below, over all faces
+    # open edges, in the same stacked order as below, over all faces
+    open_edge = boundary_edge_mask(f) if boundary_px is not None else np.zeros(3 * nf, dtype=bool)
     chunk = 1_000_000
     for s in range(0, nf, chunk):
         fc = f[s : s + chunk]
@@ -292,7 +295,7 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
     ok = winner >= 0
     rows = np.flatnonzero(ok) + r0
     w = winner[ok]
-    on_boundary = best[ok] - best_open[ok] <= boundary_px
+    on_boundary = None if boundary_px is None else best[ok] - best_open[ok] <= boundary_px
     return Profile(rows=rows, u=u[w], points=p[w], on_boundary=on_boundary)
 
 
@@ -462,8 +465,10 @@ def near_surface(points, vertices, faces, radius: float) -> np.ndarray:
     if not fin.any():
         return out
     v, f = check_mesh(vertices, faces, "mesh")
-    used = np.unique(f)  # vertices of no face are no surface
-    v, f = v[used], np.searchsorted(used, f)
+    used = np.zeros(len(v), dtype=bool)  # vertices of no face are no surface
+    used[f] = True
+    if not used.all():
+        v, f = v[used], (np.cumsum(used) - 1)[f]
     tree = cKDTree(v)
     d, _ = tree.query(p[fin], distance_upper_bound=radius)
     near = np.isfinite(d)
@@ -556,7 +561,7 @@ def contour_error(
     if reference is not None:
         rv, rf, rroi = _mesh_parts(reference, "reference")
         rv, rf = check_mesh(rv, rf, "reference mesh")
-        ref = mesh_profile(rv, rf, cam, sign, what="reference mesh", boundary_px=boundary_px)
+        ref = mesh_profile(rv, rf, cam, sign, what="reference mesh", boundary_px=None)
         if roi_range is None and rroi is not None:
             roi_range = roi_height_range(rv, cam, rf, rroi)
         source = "reference mesh"
@@ -576,7 +581,7 @@ def contour_error(
     elif coverage_reference is not None:
         cv, cf, _ = _mesh_parts(coverage_reference, "coverage_reference")
         cv, cf = check_mesh(cv, cf, "coverage reference mesh")
-        cov = mesh_profile(cv, cf, cam, sign, what="coverage reference mesh")
+        cov = mesh_profile(cv, cf, cam, sign, what="coverage reference mesh", boundary_px=None)
     else:
         cov = None
     if cov is not None and covered.any():

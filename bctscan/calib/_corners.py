@@ -10,6 +10,17 @@ with ``cv2.cornerSubPix`` on the full-resolution image.
 ``cv2.findChessboardCornersSB``: on OpenCV's classic 640x480 stereo pairs the former takes
 4-25 ms per image and finds all 26 boards, the latter 160-580 ms and misses one (right09);
 after ``cornerSubPix`` both give the same corners to a fraction of a pixel.
+
+``cornerSubPix`` runs on a Gaussian-smoothed copy (:data:`SUBPIX_PRESMOOTH_SIGMA`), not on
+the raw pixels. On a sharp image its estimate is *pixel-locked*: pulled towards the pixel
+grid by an amount that depends on where the true corner falls inside its pixel (on the
+virtual rig's chessboards at 1504x1000 the error correlates 0.68 with ``sin(2 pi frac(x))``
+and is 0.040 px RMS, 90% of it the same in two renders with different sensor noise). That
+deterministic error does not average out over 15 views: it moved the half-scale focal
+length by +0.022% and cx by +1 px (reconstruction 0.45 mm mean error instead of 0.07 mm
+with the true calibration). Smoothing is point-symmetric, so it cannot move an X-corner, and
+it removes most of the locking: 0.040 -> 0.028 px RMS at sigma 2 (see
+``tests/calib/test_corner_accuracy.py``).
 """
 
 from __future__ import annotations
@@ -29,6 +40,16 @@ MAX_SUBPIX_HALF_WINDOW = 11
 
 #: Adaptive cornerSubPix half-window as a fraction of the smallest corner spacing.
 SUBPIX_WINDOW_FRACTION = 0.35
+
+#: Gaussian sigma of the copy cornerSubPix refines on, px (against pixel locking; module
+#: docstring). Never more than a fifth of the half-window, so small boards keep their corners.
+SUBPIX_PRESMOOTH_SIGMA = 2.0
+
+#: 8-bit images (JPEG, PNG: display-encoded) are refined in linear light, ``(v / 255) ** gamma``
+#: (module docstring); 0 turns it off. 16-bit images are taken as linear already.
+SUBPIX_LINEARIZE_GAMMA = 2.2
+
+_LINEARIZE_LUT = (255.0 * (np.arange(256) / 255.0) ** SUBPIX_LINEARIZE_GAMMA).astype(np.float32)
 
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 40, 0.001)
 _FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
@@ -108,6 +129,7 @@ def find_board(
     """
     if cols < 2 or rows < 2:
         raise InputError(f"a chessboard needs at least 2x2 inner corners, not {cols}x{rows}")
+    display_encoded = img.dtype == np.uint8
     grey = to_grey8(img)
     h, w = grey.shape
     scale = max(h, w) / DETECT_LONG_SIDE_PX
@@ -141,7 +163,10 @@ def find_board(
         half = max(half, min(MAX_SUBPIX_HALF_WINDOW, int(np.ceil(2 * coarse_px)) + 2))
     else:
         half = int(subpix_window)
-    refined = cv2.cornerSubPix(grey, c.reshape(-1, 1, 2).copy(), (half, half), (-1, -1), _SUBPIX_CRITERIA)
+    lin = _LINEARIZE_LUT[grey] if display_encoded and SUBPIX_LINEARIZE_GAMMA else grey.astype(np.float32)
+    sigma = min(SUBPIX_PRESMOOTH_SIGMA, half / 5.0)
+    smooth = cv2.GaussianBlur(lin, (0, 0), sigma) if sigma > 0 else lin
+    refined = cv2.cornerSubPix(smooth, c.reshape(-1, 1, 2).copy(), (half, half), (-1, -1), _SUBPIX_CRITERIA)
     refined = refined.reshape(-1, 2)
     if not np.all(np.isfinite(refined)) or np.any(
         (refined < -0.5) | (refined > np.array([w - 0.5, h - 0.5]))

@@ -474,3 +474,62 @@ def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min
         slots[j[wrong]] = NO_SLOT
         slots[j[wrong] + 1] = NO_SLOT
     return slots
+
+
+def inherit_slots(strict: Runs, strict_slots: np.ndarray, grown: Runs, *, consistency: float = 0.9,
+                  min_votes: int = 3) -> np.ndarray:
+    """Labels for the runs of a grown stripe mask, taken from a labelled stricter one.
+
+    The strict mask (modulation above the threshold) is labelled by counting from the
+    landmark (:func:`label_runs`); the grown mask (hysteresis near boundaries, where the Gabor
+    modulation fades) has the same stripes, longer, plus a few the strict one lost. Counting
+    again on the grown mask would let a doubtful run at a boundary break the count of whole
+    stripes; instead every grown run whose centre lies in a labelled strict run of the same row
+    takes its slot, and a grown stripe piece (rows linked along the stripe) whose inherited
+    slots agree (``consistency`` share, at least ``min_votes``) passes its slot to its
+    remaining runs: a stripe is extended along itself into the grown area, never across.
+
+    Returns
+    -------
+    (R_grown,) int32 ndarray, :data:`NO_SLOT` where not labelled.
+    """
+    G = len(grown)
+    out = np.full(G, NO_SLOT, np.int32)
+    lab = strict_slots != NO_SLOT
+    if G == 0 or not lab.any():
+        return out
+    w = int(max(strict.shape[1], grown.shape[1])) + 1
+    ks = strict.row[lab].astype(np.int64) * w + strict.start[lab]
+    ke = strict.row[lab].astype(np.int64) * w + strict.end[lab]
+    ss = strict_slots[lab]
+    centre2 = grown.start.astype(np.int64) + grown.end.astype(np.int64)  # twice the centre
+    kg = grown.row.astype(np.int64) * w
+    j = np.searchsorted(ks, kg + centre2 // 2, side="right") - 1
+    jc = np.clip(j, 0, ks.size - 1)
+    hit = (j >= 0) & (ks[jc] // w == grown.row) & (2 * (ke[jc] - kg) > centre2)
+    out[hit] = ss[jc[hit]]
+    piece = grown.piece
+    has = hit & (piece >= 0)
+    if not has.any():
+        return out
+    # per piece: the most frequent inherited slot and its share
+    pk = piece[has].astype(np.int64)
+    sk = out[has].astype(np.int64)
+    off = int(sk.min())
+    comb = pk * (int(sk.max()) - off + 1) + (sk - off)
+    u, c = np.unique(comb, return_counts=True)
+    up, us = u // (int(sk.max()) - off + 1), u % (int(sk.max()) - off + 1) + off
+    total = np.bincount(pk, minlength=grown.n_pieces)
+    order = np.lexsort((-c, up))
+    up, us, c = up[order], us[order], c[order]
+    first = np.r_[True, up[1:] != up[:-1]]
+    bp, bs, bc = up[first], us[first], c[first]
+    good = (bc >= min_votes) & (bc >= consistency * total[bp])
+    pslot = np.full(grown.n_pieces, NO_SLOT, np.int64)
+    pslot[bp[good]] = bs[good]
+    fill = (out == NO_SLOT) & (piece >= 0)
+    out[fill] = pslot[piece[fill]]
+    # a run that inherited against its piece's verdict is dropped (the piece merged two stripes)
+    clash = hit & (piece >= 0) & (pslot[np.maximum(piece, 0)] != NO_SLOT) & (pslot[np.maximum(piece, 0)] != out)
+    out[clash] = NO_SLOT
+    return out

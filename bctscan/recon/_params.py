@@ -62,6 +62,11 @@ class ReconstructionParams(BaseModel):
         0.30, gt=0.0, lt=1.0, description="stripe modulation (Gabor amplitude of the normalised image, 1 = ideal) below which a pixel is not stripes"
     )
 
+    modulation_low_threshold: float = Field(
+        0.15, gt=0.0, lt=1.0, description="hysteresis: pixels down to this modulation are stripes too when within modulation_grow_periods of one above modulation_threshold (boundaries)")
+    modulation_grow_periods: float = Field(
+        1.0, ge=0.0, le=5.0, description="how far (periods) the hysteresis grows the stripe area (0 = off)")
+
     # --- 4. rectification
     rectify_alpha: float = Field(-1.0, ge=-1.0, le=1.0, description="cv2.stereoRectify alpha (-1 = default)")
 

@@ -26,7 +26,7 @@ from bctscan.recon._edges import EdgeSet, stripe_edges
 from bctscan.recon._gabor import StripeSpectrum, gabor_modulation, measure_stripes, stripe_mask
 from bctscan.recon._gottlieb_shu import filter_runs
 from bctscan.recon._highpass import highpass_transfer
-from bctscan.recon._labels import NO_SLOT, Runs, find_runs, island_slots, label_runs
+from bctscan.recon._labels import NO_SLOT, Runs, find_runs, inherit_slots, island_slots, label_runs
 from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
 from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._params import ReconstructionParams
@@ -56,9 +56,12 @@ class _View:
     modulation: np.ndarray | None = None
     response: np.ndarray | None = None
     valid: np.ndarray | None = None
+    valid_g: np.ndarray | None = None
     norm_r: np.ndarray | None = None
     valid_r: np.ndarray | None = None
     white_r: np.ndarray | None = None
+    white_g: np.ndarray | None = None
+    runs_g: Runs | None = None
     inside_r: np.ndarray | None = None
     edge_signal: np.ndarray | None = None
     runs: Runs | None = None
@@ -258,7 +261,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
             spectrum=v.spectrum,
             full=run.debug)
         v.spectrum = None
-        v.valid = (v.modulation >= p.modulation_threshold) & (v.contrast >= p.min_contrast)
+        v.valid, v.valid_g = _valid_mask(v.modulation, v.contrast, v.stripes.period_px, p)
 
     run.both("gabor", gabor, views)
 
@@ -268,6 +271,8 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     def rectify_view(v: _View):
         v.norm_r = rectify(v.norm, rect, v.name, interpolation=cv2.INTER_CUBIC)
         v.valid_r = rectify(v.valid.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
+        if v.valid_g is not None:
+            v.valid_g = rectify(v.valid_g.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
         v.inside_r = rectify(np.ones(v.valid.shape, np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
         if not run.debug:
             v.norm = v.contrast = v.modulation = None
@@ -284,6 +289,13 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
                            spacing_tolerance=p.spacing_tolerance, max_gap_periods=p.max_gap_periods,
                            min_piece_rows=p.min_component_rows, regularity=p.regularity,
                            slope_tolerance=p.slope_tolerance)
+        if v.valid_g is not None:
+            v.white_g, _ = stripe_mask(v.norm_r, v.valid_g.astype(np.float32), threshold=0.5,
+                                       smooth_px=p.topology_smooth_px)
+            v.runs_g = find_runs(v.white_g, v.valid_g, v.stripes.period_px, link_tolerance=p.link_tolerance_periods,
+                                 spacing_tolerance=p.spacing_tolerance, max_gap_periods=p.max_gap_periods,
+                                 min_piece_rows=p.min_component_rows, regularity=p.regularity,
+                                 slope_tolerance=p.slope_tolerance)
 
     run.both("mask", mask, views)
     for v in views:
@@ -322,6 +334,14 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
                 f"{v.landmark.confidence:.2f}); make sure the landmark slide is projected onto the torso")
         if v.landmark.confidence < 0.6:
             warnings.append(f"the landmark is weak in the {v.name} image (confidence {v.landmark.confidence:.2f})")
+    t0 = time.perf_counter()
+    for v in views:
+        if v.runs_g is not None:
+            # the grown stripe area (boundaries) takes its labels from the strict one
+            v.slots = inherit_slots(v.runs, v.slots, v.runs_g, consistency=p.label_consistency)
+            v.runs, v.white_r, v.valid_r = v.runs_g, v.white_g, v.valid_g
+            v.runs_g = v.white_g = v.valid_g = None
+    run.timings["labels"] += time.perf_counter() - t0
 
     run.stage("edges", 0.67)
 
@@ -446,6 +466,26 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.timings["total"] = time.perf_counter() - t_start
     return Reconstruction(vertices=verts, faces=faces, timings=dict(run.timings), qa=qa, params=p, debug=dbg,
                           points=all_pts)
+
+
+def _valid_mask(modulation: np.ndarray, contrast: np.ndarray, period_px: float, p: ReconstructionParams) -> np.ndarray:
+    """Stripe pixels (strict, grown): modulation above the threshold, and grown by hysteresis.
+
+    The Gabor window straddles the torso's outline, a shadow's edge or the fold under the
+    breast, so the modulation of good stripes fades within about a period of every boundary
+    (most of all where the stripes are compressed, on surfaces turned away from one camera).
+    Pixels above the lower threshold within ``modulation_grow_periods`` of a strong pixel are
+    kept in the grown mask (None when off), whose runs take their labels from the strict
+    mask's (:func:`bctscan.recon._labels.inherit_slots`).
+    """
+    lit = contrast >= p.min_contrast
+    strong = (modulation >= p.modulation_threshold) & lit
+    if p.modulation_grow_periods <= 0 or p.modulation_low_threshold >= p.modulation_threshold:
+        return strong, None
+    r = max(1, int(round(p.modulation_grow_periods * period_px)))
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    near = cv2.dilate(strong.view(np.uint8), k) > 0
+    return strong, strong | (near & lit & (modulation >= p.modulation_low_threshold))
 
 
 def _fit_light_planes(edge_id: np.ndarray, pts: np.ndarray, *, min_points: int = 100, max_rms: float = 0.5) -> dict:

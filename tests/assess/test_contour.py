@@ -190,3 +190,16 @@ def test_demo_reconstruction_roi_max(tmp_path):
     for c in contours:
         assert c.max_roi < 3.0, c.format()
         assert c.n_uncovered > 0
+
+
+def test_plot_greys_out_uncovered_rows(synth_truth, recon):
+    from bctscan.report import plot_contour_error
+
+    v, f = recon
+    ce = contour_error(v, _cut_band(v, f, 60.0, 90.0, 1.0), synth_truth, reference=synth_truth)
+    ax = plot_contour_error(ce).axes[0]
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any("not covered by the scan" in t for t in texts)
+    assert any(f"{ce.max_roi:.2f} mm" in t for t in texts)
+    lo, hi = ax.get_ylim()
+    assert hi < 5.0  # scaled to the real errors, not to the missing data
