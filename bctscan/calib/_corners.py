@@ -11,16 +11,22 @@ with ``cv2.cornerSubPix`` on the full-resolution image.
 4-25 ms per image and finds all 26 boards, the latter 160-580 ms and misses one (right09);
 after ``cornerSubPix`` both give the same corners to a fraction of a pixel.
 
-``cornerSubPix`` runs on a Gaussian-smoothed copy (:data:`SUBPIX_PRESMOOTH_SIGMA`), not on
-the raw pixels. On a sharp image its estimate is *pixel-locked*: pulled towards the pixel
-grid by an amount that depends on where the true corner falls inside its pixel (on the
-virtual rig's chessboards at 1504x1000 the error correlates 0.68 with ``sin(2 pi frac(x))``
-and is 0.040 px RMS, 90% of it the same in two renders with different sensor noise). That
-deterministic error does not average out over 15 views: it moved the half-scale focal
-length by +0.022% and cx by +1 px (reconstruction 0.45 mm mean error instead of 0.07 mm
-with the true calibration). Smoothing is point-symmetric, so it cannot move an X-corner, and
-it removes most of the locking: 0.040 -> 0.028 px RMS at sigma 2 (see
-``tests/calib/test_corner_accuracy.py``).
+``cornerSubPix`` runs on a linear-light (:data:`SUBPIX_LINEARIZE_GAMMA`), Gaussian-smoothed
+(:data:`SUBPIX_PRESMOOTH_SIGMA`) copy, not on the raw pixels. On the raw gamma-encoded pixels
+its estimate is *pixel-locked*: pulled towards the pixel grid by an amount that depends on
+where the true corner falls inside its pixel. On the virtual rig's chessboards at 1504x1000
+the error against the true projections was 0.040 px RMS, correlated 0.68 with
+``sin(2 pi frac(x))``, 90% of it identical in two renders with different sensor noise; a
+noise-free render still had 0.038 px, one without the tone curve 0.013 px. A deterministic
+error does not average out over 15 views: it moved the half-scale focal length by +0.022%
+and the principal point by ~1 px (reconstruction 0.45 mm mean error; 0.07 mm with the true
+calibration). The pixels integrate (and the lens blurs) light linearly, so the edge profile
+is smooth and symmetric in linear light and gamma-encoding gives it a kink; smoothing is
+point-symmetric, so it cannot move an X-corner, and it damps what sampling leaves. Together:
+0.040 -> 0.019 px RMS, f +0.022% -> +0.011%, reconstruction 0.45 -> 0.19 mm (see
+``tests/calib/test_corner_accuracy.py``). On OpenCV's 640x480 webcam pairs (tone curve
+unknown, no ground truth) the stereo RMS goes from 0.194 to 0.226 px; ``refine="raw"`` keeps
+the old behaviour.
 """
 
 from __future__ import annotations
@@ -45,11 +51,15 @@ SUBPIX_WINDOW_FRACTION = 0.35
 #: docstring). Never more than a fifth of the half-window, so small boards keep their corners.
 SUBPIX_PRESMOOTH_SIGMA = 2.0
 
-#: 8-bit images (JPEG, PNG: display-encoded) are refined in linear light, ``(v / 255) ** gamma``
-#: (module docstring); 0 turns it off. 16-bit images are taken as linear already.
+#: Corners are refined in linear light, ``(v / 255) ** gamma`` of the grey 8-bit copy (module
+#: docstring): camera JPEGs, PNGs and 16-bit TIFFs from a raw converter are display-encoded
+#: (sRGB is close to 2.2). 0 turns it off (for images known to be linear).
 SUBPIX_LINEARIZE_GAMMA = 2.2
 
 _LINEARIZE_LUT = (255.0 * (np.arange(256) / 255.0) ** SUBPIX_LINEARIZE_GAMMA).astype(np.float32)
+
+#: ``find_board(refine=...)``: see there.
+REFINE_MODES = ("linear", "raw")
 
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 40, 0.001)
 _FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
@@ -105,7 +115,8 @@ def _min_spacing(corners: np.ndarray, cols: int, rows: int) -> float:
 
 
 def find_board(
-    img: np.ndarray, cols: int, rows: int, *, subpix_window: int | None = None
+    img: np.ndarray, cols: int, rows: int, *, subpix_window: int | None = None,
+    refine: str = "linear",
 ) -> BoardView | None:
     """Find the chessboard's inner corners to sub-pixel precision, or None.
 
@@ -129,7 +140,8 @@ def find_board(
     """
     if cols < 2 or rows < 2:
         raise InputError(f"a chessboard needs at least 2x2 inner corners, not {cols}x{rows}")
-    display_encoded = img.dtype == np.uint8
+    if refine not in REFINE_MODES:
+        raise InputError(f"unknown corner refinement {refine!r}; use one of {', '.join(REFINE_MODES)}")
     grey = to_grey8(img)
     h, w = grey.shape
     scale = max(h, w) / DETECT_LONG_SIDE_PX
@@ -163,9 +175,12 @@ def find_board(
         half = max(half, min(MAX_SUBPIX_HALF_WINDOW, int(np.ceil(2 * coarse_px)) + 2))
     else:
         half = int(subpix_window)
-    lin = _LINEARIZE_LUT[grey] if display_encoded and SUBPIX_LINEARIZE_GAMMA else grey.astype(np.float32)
-    sigma = min(SUBPIX_PRESMOOTH_SIGMA, half / 5.0)
-    smooth = cv2.GaussianBlur(lin, (0, 0), sigma) if sigma > 0 else lin
+    if refine == "raw":
+        smooth = grey
+    else:
+        lin = _LINEARIZE_LUT[grey] if SUBPIX_LINEARIZE_GAMMA else grey.astype(np.float32)
+        sigma = min(SUBPIX_PRESMOOTH_SIGMA, half / 5.0)
+        smooth = cv2.GaussianBlur(lin, (0, 0), sigma) if sigma > 0 else lin
     refined = cv2.cornerSubPix(smooth, c.reshape(-1, 1, 2).copy(), (half, half), (-1, -1), _SUBPIX_CRITERIA)
     refined = refined.reshape(-1, 2)
     if not np.all(np.isfinite(refined)) or np.any(

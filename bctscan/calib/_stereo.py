@@ -37,7 +37,8 @@ Lens models (``model``):
     CALIB_USE_INTRINSIC_GUESS | CALIB_SAME_FOCAL_LENGTH | CALIB_RATIONAL_MODEL | CALIB_FIX_K3 |
     CALIB_FIX_K4 | CALIB_FIX_K5`` (8 distortion terms, of which k1 k2 k6 are free). It forces
     both cameras to one focal length and no tangential distortion, so on real pairs its RMS
-    is higher (0.605 px vs 0.444 px on OpenCV's own 13 classic pairs; also on held-out views,
+    is higher (0.605 px vs 0.456 px on OpenCV's own 13 classic pairs, 0.442 with
+    ``corner_refine="raw"``; also on held-out views,
     see ``tests/calib/test_real_images.py``). Offered to compare with that sample.
 """
 
@@ -318,10 +319,10 @@ def _quality(views, ipl, ipr, size, K1, D1, K2, D2, R1, R2, P1, P2, roi1, roi2) 
     }
 
 
-def _detect(path: Path, cols: int, rows: int, window: int | None) -> tuple[BoardView | None, tuple[int, int]]:
+def _detect(path: Path, cols: int, rows: int, window: int | None, refine: str = "linear") -> tuple[BoardView | None, tuple[int, int]]:
     img = read_image(path, grey=True)
     size = (img.shape[1], img.shape[0])
-    return find_board(img, cols, rows, subpix_window=window), size
+    return find_board(img, cols, rows, subpix_window=window, refine=refine), size
 
 
 def calibrate_stereo(
@@ -339,6 +340,7 @@ def calibrate_stereo(
     alpha: float = DEFAULT_ALPHA,
     workers: int | None = None,
     subpix_window: int | None = None,
+    corner_refine: str = "linear",
 ) -> StereoCalibration:
     """Calibrate a stereo pair of cameras from chessboard photographs.
 
@@ -369,6 +371,9 @@ def calibrate_stereo(
     subpix_window : int, optional
         Fixed ``cornerSubPix`` half-window (OpenCV's sample: 11); default adaptive (see
         :func:`bctscan.calib.find_board`).
+    corner_refine : {"linear", "raw"}
+        ``find_board``'s ``refine``: ``"raw"`` refines on the pixels as they are, as OpenCV's
+        sample does (to reproduce it); the default refines in linear light on a smoothed copy.
 
     Returns
     -------
@@ -392,7 +397,7 @@ def calibrate_stereo(
     workers = workers or min(8, os.cpu_count() or 1)
     results: list = [None] * n
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        futures = [pool.submit(_detect, p, cols, rows, subpix_window) for p in flat]
+        futures = [pool.submit(_detect, p, cols, rows, subpix_window, corner_refine) for p in flat]
         for i, fut in enumerate(futures):
             results[i] = fut.result()
             if progress:

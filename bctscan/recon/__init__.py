@@ -4,7 +4,7 @@ Stages, one private module each: bias correction (``_bias``), FFT high-pass (``_
 stripe spectrum + Gabor + mask (``_gabor``), rectification (``_rectify``), landmark
 (``_landmark``), runs / connectivity / labels (``_labels``), sub-pixel edges (``_edges``),
 correspondence + triangulation (``_triangulate``), Gottlieb–Shu filter (``_gottlieb_shu``),
-mesh (``_mesh``); parameters (``_params``), result (``_result``), runner (``_pipeline``).
+stripe-centre correspondences (``_centres``), mesh (``_mesh``); parameters (``_params``), result (``_result``), runner (``_pipeline``).
 """
 
 from bctscan.recon._bias import bias_correct, envelopes

@@ -468,22 +468,25 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
                           points=all_pts)
 
 
-def _valid_mask(modulation: np.ndarray, contrast: np.ndarray, period_px: float, p: ReconstructionParams) -> np.ndarray:
+def _valid_mask(modulation: np.ndarray, contrast: np.ndarray, period_px: float,
+                p: ReconstructionParams) -> tuple[np.ndarray, np.ndarray | None]:
     """Stripe pixels (strict, grown): modulation above the threshold, and grown by hysteresis.
 
     The Gabor window straddles the torso's outline, a shadow's edge or the fold under the
     breast, so the modulation of good stripes fades within about a period of every boundary
     (most of all where the stripes are compressed, on surfaces turned away from one camera).
-    Pixels above the lower threshold within ``modulation_grow_periods`` of a strong pixel are
-    kept in the grown mask (None when off), whose runs take their labels from the strict
-    mask's (:func:`bctscan.recon._labels.inherit_slots`).
+    Pixels above the lower threshold within ``modulation_grow_periods`` (along rows and columns:
+    a square neighbourhood) of a strong pixel are kept in the grown mask (None when off),
+    whose runs take their labels from the strict mask's
+    (:func:`bctscan.recon._labels.inherit_slots`): counting on the grown mask itself lets a
+    doubtful boundary run break the count of whole stripes.
     """
     lit = contrast >= p.min_contrast
     strong = (modulation >= p.modulation_threshold) & lit
     if p.modulation_grow_periods <= 0 or p.modulation_low_threshold >= p.modulation_threshold:
         return strong, None
     r = max(1, int(round(p.modulation_grow_periods * period_px)))
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1, 2 * r + 1))  # separable: fast
     near = cv2.dilate(strong.view(np.uint8), k) > 0
     return strong, strong | (near & lit & (modulation >= p.modulation_low_threshold))
 

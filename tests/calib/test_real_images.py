@@ -9,7 +9,8 @@ Findings (asserted below):
 
 - ``model="opencv-sample"`` with the sample's corner window reproduces the peer's RMS within
   2% (the machinery is the same).
-- Our default is better, not equal: its RMS is about a third of the peer's (0.19 vs 0.60 px),
+- Our default is better, not equal: its RMS is about a third of the peer's (0.23 vs 0.60 px; 0.19
+  with ``corner_refine="raw"``),
   from (a) corner refinement whose window stays clear of the neighbouring corners (the
   sample's 23x23 window lets some corners drift by 4-7 px on these 640x480 images), and (b) a
   lens model with separate focal lengths and tangential distortion. That this is not
@@ -95,7 +96,9 @@ def test_the_peer_is_the_sample_we_know(peer):
 
 
 def test_sample_model_reproduces_the_sample_within_2_percent(pairs, peer):
-    cal = calibrate_stereo(*pairs, COLS, ROWS, 1.0, model="opencv-sample", subpix_window=11)
+    # the sample refines with cornerSubPix on the raw pixels (ours: in linear light, smoothed)
+    cal = calibrate_stereo(*pairs, COLS, ROWS, 1.0, model="opencv-sample", subpix_window=11,
+                           corner_refine="raw")
     assert len(cal.views_used) == 13 and cal.views_rejected == []
     assert cal.rms_px == pytest.approx(peer["rms"], rel=0.02)
     assert len(cal.D1) == 8 and cal.D1[2] == 0 and cal.D1[3] == 0  # rational, no tangential
