@@ -21,6 +21,10 @@ GROSS_ERROR_MM = 5.0
 #: Coverage counts a true-surface sample as covered if a vertex lies within this, mm.
 COVERAGE_RADIUS_MM = 3.0
 
+#: Contour comparison: a true silhouette point farther than this from the scan, where the
+#: scan's own silhouette lies on the true surface, is a hole in the scan, not an error, mm.
+CONTOUR_GAP_MM = 1.0
+
 #: Two shots whose trigger times differ by more than this are not a stereo pair, s.
 MAX_TRIGGER_SKEW_S = 0.050
 

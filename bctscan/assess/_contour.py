@@ -114,7 +114,7 @@ class ContourError:
       reconstruction's front silhouette there is the open edge of a hole (e.g. under the
       breast, where the fold hides the skin from a camera) or of the scan (its top and
       bottom), not the surface -- or, against a reference mesh, the reference's silhouette
-      point has no reconstructed surface within ``constants.GROSS_ERROR_MM`` while the
+      point has no reconstructed surface within ``constants.CONTOUR_GAP_MM`` while the
       reconstruction's own silhouette point lies on the reference surface (the scan is
       right where it is, it just does not reach that far). The per-row distance measures
       missing data there, not inaccuracy (coverage is reported by ``surface_accuracy``);
@@ -525,8 +525,9 @@ def contour_error(
     threshold : float, optional
         Segmentation threshold in [0, 1] for ``side_image`` (default: three-class Otsu).
     max_slope : float
-        Rows where the reference silhouette moves more than this many columns per row
-        (nearly horizontal, within ~18 degrees for 3) are excluded from the summaries.
+        Rows where the reference's or the reconstruction's silhouette moves more than this
+        many columns per row (nearly horizontal, within ~18 degrees for 3, or jumping from
+        one surface to another) are excluded from the summaries.
     boundary_px : float
         A row whose reconstructed silhouette is within this many columns of the crossing of
         an open boundary edge of the reconstruction (a hole's or the scan's rim) is not
@@ -535,7 +536,9 @@ def contour_error(
         Against a reference mesh, a row is also not covered when the reference's silhouette
         point has no reconstructed surface within ``gap_mm`` while the reconstruction's own
         silhouette point lies within ``gap_mm`` of the reference (default
-        ``constants.GROSS_ERROR_MM``).
+        ``constants.CONTOUR_GAP_MM``, 1 mm: the scan's silhouette is on the true surface, the
+        true silhouette is not on the scan -- missing data, not a shifted surface; a surface
+        shifted by more than ``gap_mm`` fails the second test and is reported in full).
     coverage_reference : (vertices, faces[, face_roi]) or mesh-like, optional
         With ``side_image``: a mesh of the true surface (e.g. the virtual rig's truth) used
         only for that coverage test (a photograph has no 3D silhouette point). Without it,
@@ -551,7 +554,7 @@ def contour_error(
         raise InputError("contour_error needs exactly one reference: a mesh (reference=) or a side image (side_image=)")
     sign = anterior_sign(cam, v)
     rec = mesh_profile(v, f, cam, sign, what="reconstruction", boundary_px=boundary_px)
-    gap = constants.GROSS_ERROR_MM if gap_mm is None else float(gap_mm)
+    gap = constants.CONTOUR_GAP_MM if gap_mm is None else float(gap_mm)
     roi_range = None
     if roi is not None:
         if isinstance(roi, tuple | list) and len(roi) == 2 and np.isscalar(roi[0]):
@@ -598,8 +601,12 @@ def contour_error(
             covered[miss[on_ref]] = False
     # rows where the silhouette runs nearly horizontally (under the breast) are ill-posed for a
     # per-row horizontal comparison: a tiny vertical offset becomes a huge error there
-    slope_u = ref.u[ib] if reference is not None else rec.u[ia]
-    slope = np.abs(np.gradient(slope_u, common)) if len(common) > 1 else np.zeros(1)
+    # (either silhouette: where the scan's jumps from one surface to another, e.g. from the
+    # lowest reconstructed row of the breast to the chest wall, the row compares two parts)
+    if len(common) > 1:
+        slope = np.maximum(np.abs(np.gradient(ref.u[ib], common)), np.abs(np.gradient(rec.u[ia], common)))
+    else:
+        slope = np.zeros(1)
     steep = slope > max_slope
     depth_pts = ref.points[ib] if reference is not None else rec.points[ia]
     mm_per_px = depth_pts[:, 2] / cam.K[0, 0]
