@@ -208,6 +208,13 @@ def draw_error_map(ax, vertices, faces, values, *, vmax: float | None = None, la
         c, _, _ = np.histogram2d(x[ok], y[ok], bins=[xe, ye])
         with np.errstate(invalid="ignore", divide="ignore"):
             img = np.where(c > 0, s / c, np.nan)
+        # vertices lie on stripe edges a few mm apart: fill the empty bins between them from
+        # the nearest filled bin, but only up to the stripe spacing, so real holes stay white
+        from scipy.ndimage import distance_transform_edt
+
+        bin_mm = float(xe[1] - xe[0])
+        dist, (ii, jj) = distance_transform_edt(np.isnan(img), return_indices=True)
+        img = np.where(dist * bin_mm <= 3.0, img[ii, jj], np.nan)
         art = ax.imshow(img.T, origin="lower", extent=(xe[0], xe[-1], ye[0], ye[-1]), cmap=cmap,
                         vmin=vmin, vmax=vmax, interpolation="nearest", aspect="equal")
     ax.set_aspect("equal")
