@@ -39,6 +39,13 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 _CHILD = r"""
 import json, sys, time
+# The peak RSS of a child started by fork+exec starts at the parent's RSS (Linux keeps the
+# high-water mark across exec): reset it, then read VmHWM at the end.
+try:
+    with open("/proc/self/clear_refs", "w") as fh:
+        fh.write("5")
+except OSError:
+    pass
 t0 = time.perf_counter()
 from bctscan.calib import StereoCalibration
 from bctscan.recon import reconstruct_files
@@ -49,8 +56,14 @@ rec = reconstruct_files(left, right, StereoCalibration.load(calib))
 rec.save_ply(out)
 t2 = time.perf_counter()
 import resource
+peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+try:
+    with open("/proc/self/status") as fh:
+        peak_kb = next(int(l.split()[1]) for l in fh if l.startswith("VmHWM:"))
+except (OSError, StopIteration):
+    pass
 print(json.dumps({"seconds": t2 - t1, "import_s": t_import, "timings": rec.timings, "points": rec.n_points,
-                  "triangles": rec.n_triangles, "maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+                  "triangles": rec.n_triangles, "maxrss_kb": peak_kb}))
 """
 
 
