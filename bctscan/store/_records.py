@@ -14,6 +14,16 @@ def aware(t: _dt.datetime | None) -> _dt.datetime | None:
     return t.replace(tzinfo=_dt.timezone.utc)
 
 
+class _Trashable:
+    """Records that can be moved to the trash (``trashed_at`` set) and restored."""
+
+    trashed_at: _dt.datetime | None
+
+    @property
+    def trashed(self) -> bool:
+        return self.trashed_at is not None
+
+
 @dataclass(frozen=True)
 class Operator:
     """A person who logs in. ``role`` is ``"nurse"``, ``"researcher"`` or ``"admin"``."""
@@ -36,7 +46,7 @@ class Identity:
 
 
 @dataclass(frozen=True)
-class Patient:
+class Patient(_Trashable):
     """A patient known by a pseudonymous ``study_id`` (e.g. ``"BCT-0042"``)."""
 
     id: str
@@ -44,13 +54,9 @@ class Patient:
     created_at: _dt.datetime
     trashed_at: _dt.datetime | None = None
 
-    @property
-    def trashed(self) -> bool:
-        return self.trashed_at is not None
-
 
 @dataclass(frozen=True)
-class Visit:
+class Visit(_Trashable):
     """One examination: ``kind`` is ``"pre-op"``, ``"post-op"`` or ``"follow-up"``."""
 
     id: str
@@ -61,13 +67,9 @@ class Visit:
     created_at: _dt.datetime
     trashed_at: _dt.datetime | None = None
 
-    @property
-    def trashed(self) -> bool:
-        return self.trashed_at is not None
-
 
 @dataclass(frozen=True)
-class Calibration:
+class Calibration(_Trashable):
     """A stereo calibration file kept in the archive (``path`` is its calibration.json)."""
 
     id: str
@@ -79,13 +81,9 @@ class Calibration:
     created_at: _dt.datetime
     trashed_at: _dt.datetime | None = None
 
-    @property
-    def trashed(self) -> bool:
-        return self.trashed_at is not None
-
 
 @dataclass(frozen=True)
-class Capture:
+class Capture(_Trashable):
     """One stereo shot in the archive, immutable.
 
     ``sha256`` (the SHA-256 of its ``capture.json``, which lists every file's SHA-256) is its
@@ -107,13 +105,9 @@ class Capture:
     files: dict[str, str] = field(default_factory=dict)
     trashed_at: _dt.datetime | None = None
 
-    @property
-    def trashed(self) -> bool:
-        return self.trashed_at is not None
-
 
 @dataclass(frozen=True)
-class Reconstruction:
+class Reconstruction(_Trashable):
     """A stored result. ``key`` = SHA-256 of (input checksums, params, code version);
     ``mesh_path`` is the read-only ``mesh.ply``."""
 
@@ -130,10 +124,6 @@ class Reconstruction:
     timings: dict | None
     created_at: _dt.datetime
     trashed_at: _dt.datetime | None = None
-
-    @property
-    def trashed(self) -> bool:
-        return self.trashed_at is not None
 
 
 @dataclass(frozen=True)
