@@ -84,7 +84,35 @@ class VirtualCamera:
                             battery_percent=100, card_free_mb=1e6, message="simulated")
 
     def preview(self) -> np.ndarray | None:
-        return None
+        """Live view: what this camera sees now, about ``PREVIEW_WIDTH`` px wide, (H, W, 3) RGB.
+
+        Rendered from a low-resolution twin of the world (built on first use, shared by the
+        rig's cameras), like a DSLR's live view is a low-resolution read-out of its sensor.
+        """
+        twin = _preview_world(self.world)
+        img = twin.render(self.role, self._mode()).astype(np.float32)
+        # live view is auto-exposed: bring the brightest skin up to a comfortable level
+        gain = 220.0 / max(float(np.percentile(img, 99.5)), 1.0)
+        return np.ascontiguousarray(np.clip(img * min(gain, 4.0), 0, 255).astype(np.uint8)[:, :, ::-1])
+
+
+#: Width of the virtual cameras' live view, px.
+PREVIEW_WIDTH = 480
+
+_preview_lock = threading.Lock()
+
+
+def _preview_world(world):
+    """The low-resolution twin of ``world`` used for live view (cached on the world)."""
+    with _preview_lock:
+        twin = getattr(world, "_preview_twin", None)
+        if twin is None:
+            from bctscan.sim._render import World
+
+            scale = PREVIEW_WIDTH / world.config.rig.left.width
+            twin = World(world.config, world.seed, scale)
+            world._preview_twin = twin
+        return twin
 
 
 def virtual_rig(scene="default", seed: int = 0, *, scale: float = 1.0) -> Rig:

@@ -49,6 +49,8 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     win.login("nurse.kim", "kim-pass-1")
     _choose_patient(win, qtbot)
     assert win.capture_page.capture_button.isEnabled()
+    # the virtual rig's live view reaches the positioning screen
+    qtbot.waitUntil(lambda: win.capture_page.preview.pixmap is not None, timeout=60000)
     screenshot(win, "capture")
 
     stages = []
