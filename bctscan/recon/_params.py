@@ -138,7 +138,7 @@ class ReconstructionParams(BaseModel):
     @classmethod
     def load(cls, path: str | Path) -> "ReconstructionParams":
         """Read from JSON or YAML, with a message naming the file on any error."""
-        from bctscan.rig.profile import load_model
+        from bctscan._models import load_model
 
         return load_model(cls, path, what="reconstruction parameters")
 

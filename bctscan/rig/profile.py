@@ -7,22 +7,17 @@ stereo calibration, not the profile, is what the reconstruction trusts.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
 from bctscan.constants import DSLR_PIXEL_PITCH_UM, DSLR_SIZE, SCHEMA_VERSION, STANDOFF_MM
-from bctscan.errors import InputError
+from bctscan._models import FrozenModel, load_model
 
 
-class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-
-class StripePattern(_Frozen):
+class StripePattern(FrozenModel):
     """The projector slide: vertical black/white stripes with one wide black landmark.
 
     Column ``c`` of the slide is black when ``(c - phase_px) mod period_px < period_px / 2``,
@@ -52,7 +47,7 @@ class StripePattern(_Frozen):
         return self
 
 
-class CameraSpec(_Frozen):
+class CameraSpec(FrozenModel):
     """A pinhole camera with Brown–Conrady distortion (OpenCV's k1, k2, p1, p2, k3)."""
 
     width: int = Field(DSLR_SIZE[0], ge=64)
@@ -69,7 +64,7 @@ class CameraSpec(_Frozen):
         return self.focal_mm * 1000.0 / self.pixel_pitch_um
 
 
-class ProjectorSpec(_Frozen):
+class ProjectorSpec(FrozenModel):
     """A video projector modelled as an inverse pinhole camera."""
 
     width: int = Field(1920, ge=64)
@@ -81,7 +76,7 @@ class ProjectorSpec(_Frozen):
     screen: int | None = Field(None, description="Qt screen index of a real projector")
 
 
-class RigGeometry(_Frozen):
+class RigGeometry(FrozenModel):
     """Where the devices stand, in mm, in a frame centred between the two cameras."""
 
     baseline_mm: float = Field(400.0, gt=20.0, lt=3000.0)
@@ -93,7 +88,7 @@ class RigGeometry(_Frozen):
     side_camera_distance_mm: float = Field(1500.0, gt=200.0)
 
 
-class RigProfile(_Frozen):
+class RigProfile(FrozenModel):
     """Everything that describes one scanner; saved with every capture."""
 
     schema_version: int = SCHEMA_VERSION
@@ -122,31 +117,3 @@ class RigProfile(_Frozen):
     def load(cls, path: str | Path) -> "RigProfile":
         """Read a profile from JSON or YAML, with a message naming the file on any error."""
         return load_model(cls, path, what="rig profile")
-
-
-def load_model(cls, path: str | Path, *, what: str):
-    """Load and validate a pydantic model from a JSON or YAML file.
-
-    Raises
-    ------
-    InputError
-        If the file is missing, not JSON/YAML, or fails validation; the message names the
-        file and the first offending field.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text) if path.suffix.lower() in {".yaml", ".yml"} else json.loads(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        raise InputError(f"{what} {path} is not valid {path.suffix.lstrip('.') or 'JSON'}: {exc}") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{what} {path} must hold a mapping of settings, not {type(data).__name__}")
-    try:
-        return cls.model_validate(data)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        raise InputError(f"{what} {path}: {loc}: {err['msg']}") from None

@@ -11,18 +11,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from bctscan.constants import SCHEMA_VERSION
 from bctscan.errors import InputError
-from bctscan.rig.profile import RigProfile, load_model
+from bctscan._models import FrozenModel, load_model
+from bctscan.rig.profile import RigProfile
 
 
-class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-
-class BreastParams(_Frozen):
+class BreastParams(FrozenModel):
     """One breast, in the mannequin's frame (mm).
 
     The breast is a dome on the chest wall: ``h = projection * (1 - rho^2)^alpha`` with the
@@ -42,7 +39,7 @@ class BreastParams(_Frozen):
     )
 
 
-class DefectParams(_Frozen):
+class DefectParams(FrozenModel):
     """A lumpectomy defect: a smooth dent in one breast."""
 
     side: Literal["left", "right"] = "left"
@@ -53,7 +50,7 @@ class DefectParams(_Frozen):
     )
 
 
-class MannequinParams(_Frozen):
+class MannequinParams(FrozenModel):
     """A parametric female torso from the hips to the neck base (mm).
 
     Anatomical left is the mannequin's +x (it appears on the image right, facing the rig).
@@ -77,7 +74,7 @@ class MannequinParams(_Frozen):
     n_rows: int = Field(380, ge=32, le=4000, description="mesh rows, hips to neck")
 
 
-class SkinParams(_Frozen):
+class SkinParams(FrozenModel):
     """Skin appearance: albedo colour and the marks on it."""
 
     tone: float = Field(0.15, ge=0.0, le=1.0, description="0 = very light, 1 = very dark")
@@ -88,7 +85,7 @@ class SkinParams(_Frozen):
     areola_darkening: float = Field(0.35, ge=0.0, le=0.9)
 
 
-class LightParams(_Frozen):
+class LightParams(FrozenModel):
     """Room light and exposure (linear units, 1.0 = sensor saturation)."""
 
     projector_power: float = Field(1.0, gt=0.0, le=10.0, description="white-stripe irradiance at the standoff")
@@ -98,7 +95,7 @@ class LightParams(_Frozen):
     backdrop_distance_mm: float = Field(900.0, gt=100.0, description="behind the mannequin's axis")
 
 
-class SensorParams(_Frozen):
+class SensorParams(FrozenModel):
     """What the camera does to the light: blur, noise, tone curve, JPEG."""
 
     blur_px: float = Field(0.6, ge=0.0, le=5.0, description="lens blur sigma, px")
@@ -110,7 +107,7 @@ class SensorParams(_Frozen):
     edge_samples: bool = Field(True, description="anti-alias silhouettes with 2x2 sub-pixel rays")
 
 
-class CalibViewParams(_Frozen):
+class CalibViewParams(FrozenModel):
     """The chessboard session rendered for calibration."""
 
     views: int = Field(15, ge=0, le=60)
@@ -121,7 +118,7 @@ class CalibViewParams(_Frozen):
     max_tilt_deg: float = Field(35.0, ge=0.0, le=70.0)
 
 
-class PlaneParams(_Frozen):
+class PlaneParams(FrozenModel):
     """A flat white target instead of the mannequin (for geometry tests)."""
 
     depth_mm: float = Field(1300.0, gt=200.0, description="distance along the left camera's axis")
@@ -129,7 +126,7 @@ class PlaneParams(_Frozen):
     albedo: float = Field(0.7, gt=0.0, le=1.0)
 
 
-class SceneConfig(_Frozen):
+class SceneConfig(FrozenModel):
     """Everything the virtual rig needs to render a capture."""
 
     schema_version: int = SCHEMA_VERSION

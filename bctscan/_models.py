@@ -1,0 +1,45 @@
+"""Validated, frozen settings models and their loading from JSON/YAML (one place for all)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import yaml
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from bctscan.errors import InputError
+
+
+class FrozenModel(BaseModel):
+    """Base of every settings model: immutable, unknown fields rejected."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+def load_model(cls, path: str | Path, *, what: str):
+    """Load and validate a pydantic model from a JSON or YAML file.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, not JSON/YAML, or fails validation; the message names the
+        file and the first offending field.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise InputError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    try:
+        data = yaml.safe_load(text) if path.suffix.lower() in {".yaml", ".yml"} else json.loads(text)
+    except (json.JSONDecodeError, yaml.YAMLError) as exc:
+        raise InputError(f"{what} {path} is not valid {path.suffix.lstrip('.') or 'JSON'}: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{what} {path} must hold a mapping of settings, not {type(data).__name__}")
+    try:
+        return cls.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        raise InputError(f"{what} {path}: {loc}: {err['msg']}") from None
