@@ -93,9 +93,16 @@ class ReconstructionParams(BaseModel):
     swap_end_rows: float = Field(
         0.006, gt=0.0, description="stripe ends misaligned by more than this fraction of the height: left/right swapped"
     )
-    plane_tolerance_mm: float = Field(
-        1.5, ge=0.0, description="drop points further than this from their projector edge's light plane (0 = off)"
-    )
+    pencil_tolerance_periods: float = Field(
+        0.12, ge=0.0, lt=0.5, description="drop points further than this (stripe periods, as an angle about the "
+        "projector axis) from their projector edge's light plane, or 8 robust sigmas of all points' distances "
+        "when larger (up to pencil_max_tolerance_periods); a miscounted stripe is >= 0.5 period off (0 = off)")
+    pencil_max_tolerance_periods: float = Field(
+        0.25, gt=0.0, lt=0.5, description="upper bound of the light-plane tolerance, periods; also the tolerance "
+        "for an edge to continue the light-plane model")
+    pencil_max_skip: int = Field(
+        3, ge=0, le=20, description="edges in a row that may be missing or off the light-plane model before it stops")
+    pencil_min_points: int = Field(40, ge=10, description="points an edge needs for its own light plane")
     min_depth_mm: float = Field(100.0, gt=0.0)
     max_depth_mm: float = Field(10000.0, gt=0.0)
 

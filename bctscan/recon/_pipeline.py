@@ -30,6 +30,7 @@ from bctscan.recon._labels import NO_SLOT, Runs, find_runs, inherit_slots, islan
 from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
 from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._params import ReconstructionParams
+from bctscan.recon._pencil import fit_pencil
 from bctscan.recon._rectify import Rectification, rectification, rectify
 from bctscan.recon._result import Reconstruction
 from bctscan.recon._triangulate import Matches, contiguous_runs, match_edges
@@ -38,7 +39,7 @@ Progress = Callable[[str, float], Any]
 
 #: Stage names, in order, as reported to ``progress`` and used as ``timings`` keys.
 STAGES = ("load", "spectrum", "bias", "highpass", "gabor", "rectify", "mask", "landmark",
-          "labels", "edges", "islands", "match", "gottlieb_shu", "triangulate", "mesh")
+          "labels", "edges", "islands", "match", "pencil", "gottlieb_shu", "triangulate", "mesh")
 
 
 @dataclass
@@ -377,22 +378,34 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         raise InputError(f"left and right look swapped ({why}); exchange the two images or the cameras' cables")
     ok = (depth >= p.min_depth_mm) & (depth <= p.max_depth_mm)
     m = m.subset(ok)
-    # Light-plane check: all points of one projector edge lie on its light plane; a point far
-    # off the plane fitted (robustly) to its edge's points was miscounted in one image.
-    n_off = 0
-    if p.plane_tolerance_mm > 0 and len(m) > 1000:
+    # 7b. The light-plane pencil: every correctly labelled point lies on its projector edge's
+    # light plane, and all light planes share the projector axis. A check that does not use
+    # the labelling: a miscounted region (a wall counted on across the silhouette, a patch
+    # under the breast) is a period or more off its plane and is dropped.
+    run.stage("pencil", 0.77)
+    t0 = time.perf_counter()
+    n_off, pencil, tol = 0, None, np.inf
+    if p.pencil_tolerance_periods > 0 and len(m):
         pts0 = rect.triangulate(m.x_left, m.row, m.disparity)
-        planes = _fit_light_planes(m.edge_id, pts0, max_rms=max(0.5, p.plane_tolerance_mm / 2))
-        if planes:
-            pid = np.array(sorted(planes))
-            pn = np.array([planes[k][0] for k in pid.tolist()])
-            pdist = np.array([planes[k][1] for k in pid.tolist()])
-            j = np.clip(np.searchsorted(pid, m.edge_id), 0, pid.size - 1)
-            has = pid[j] == m.edge_id
-            res = np.abs((pts0 * pn[j]).sum(1) - pdist[j])
-            off_plane = has & (res > p.plane_tolerance_mm)
-            n_off = int(off_plane.sum())
-            m = m.subset(~off_plane)
+        pencil = fit_pencil(m.edge_id, pts0, tolerance_periods=p.pencil_max_tolerance_periods,
+                            max_skip=p.pencil_max_skip, min_points=p.pencil_min_points)
+        if pencil is None:
+            raise ReconstructionError(
+                "too little of the surface was matched to check the stripe labels against the projector's "
+                "geometry; make sure the torso fills the middle of both pictures and the stripes are sharp")
+        res = pencil.residual_periods(m.edge_id, pts0)
+        # The bound follows the data's own scatter (8 robust sigmas: real lenses and
+        # calibrations scatter more than the virtual rig), between the two parameters.
+        fin = res[np.isfinite(res)]
+        sigma = 1.4826 * float(np.median(fin)) if fin.size else 0.0
+        tol = float(np.clip(8.0 * sigma, p.pencil_tolerance_periods, p.pencil_max_tolerance_periods))
+        off = ~(res <= tol)
+        n_off = int(off.sum())
+        m = m.subset(~off)
+        if len(m) == 0:
+            raise ReconstructionError("no matched stripe point agrees with the projector's geometry; "
+                                      "check that the calibration belongs to this rig")
+    run.timings["pencil"] = time.perf_counter() - t0
 
     # 8. Gottlieb–Shu along each stripe edge, per contiguous run
     run.stage("gottlieb_shu", 0.8)
@@ -404,6 +417,11 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.stage("triangulate", 0.88)
     t0 = time.perf_counter()
     all_pts = rect.triangulate(xl_f, m.row, d_f)
+    if pencil is not None:
+        # the filter must not carry a point off its light plane (it smooths along runs)
+        keep = pencil.residual_periods(m.edge_id, all_pts) <= tol
+        n_off += int((~keep).sum())
+        m, runs_id, xl_f, d_f, all_pts = m.subset(keep), runs_id[keep], xl_f[keep], d_f[keep], all_pts[keep]
     sel = (m.row % p.mesh_row_step) == 0
     pts = all_pts[sel]
     col = edge_column(m.edge_id[sel])
