@@ -78,6 +78,8 @@ def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
     if not band.any():
         return StripeSpectrum(float("nan"), 0.0, 0.0)
     pb = np.where(band, p, 0.0)
+    if not np.isfinite(pb).all() or pb.max() <= 0.0:  # a uniform image: no wave at all
+        return StripeSpectrum(float("nan"), 0.0, 0.0)
     iy, ix = np.unravel_index(int(np.argmax(pb)), pb.shape)
 
     def _refine(lm, l0, lp):

@@ -7,6 +7,7 @@ image's spectrum), so one parameter set serves any rig, distance and resolution.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -45,7 +46,11 @@ class ReconstructionParams(BaseModel):
     min_contrast: float = Field(
         0.008, ge=0.0, lt=0.5, description="white-black envelope gap (fraction of full scale) below which a pixel is unlit"
     )
-    max_saturated_fraction: float = Field(MAX_SATURATED_FRACTION, gt=0.0, le=1.0)
+    max_saturated_fraction: float = Field(
+        MAX_SATURATED_FRACTION, gt=0.0, le=1.0, description="share of the striped area (the subject) that may be "
+        "saturated; saturated pixels are left out, a pair with more is refused")
+    tone_curve: Literal["srgb", "gamma2.2", "linear"] = Field(
+        "srgb", description="the cameras' tone curve, undone before anything is measured (edges in linear light)")
 
     # --- 2. high-pass
     highpass_sigma_periods: float = Field(
@@ -85,7 +90,6 @@ class ReconstructionParams(BaseModel):
     max_gap_periods: int = Field(1, ge=1, le=4, description="count across at most this many periods (1 = only neighbours, 2 = also across one hidden stripe: riskier at occluding contours)")
     regularity: float = Field(0.4, gt=0.0, lt=1.0, description="max relative period change around a gap counted across")
     slope_tolerance: float = Field(0.2, gt=0.0, description="max slope difference (columns/row) of neighbouring stripes counted across")
-    islands: bool = Field(False, description="EXPERIMENTAL: place stripe islands the landmark count cannot reach by the light-plane test (can misplace one; off by default)")
     min_component_rows: int = Field(6, ge=1, description="stripe pieces shorter than this (rows) are dropped")
     label_consistency: float = Field(0.9, gt=0.5, le=1.0, description="share of counting evidence a stripe's label must agree with")
 
@@ -101,7 +105,7 @@ class ReconstructionParams(BaseModel):
         0.25, gt=0.0, lt=0.5, description="upper bound of the light-plane tolerance, periods; also the tolerance "
         "for an edge to continue the light-plane model")
     pencil_max_skip: int = Field(
-        3, ge=0, le=20, description="edges in a row that may be missing or off the light-plane model before it stops")
+        6, ge=0, le=20, description="edges in a row that may be missing or off the light-plane model before it stops")
     pencil_min_points: int = Field(40, ge=10, description="points an edge needs for its own light plane")
     min_depth_mm: float = Field(100.0, gt=0.0)
     max_depth_mm: float = Field(10000.0, gt=0.0)

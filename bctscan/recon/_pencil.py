@@ -169,7 +169,7 @@ def _axis_points(planes: dict, heights: tuple[float, float], *, iterations: int 
 
 
 def _grow_side(ids: np.ndarray, theta: np.ndarray, *, max_skip: int, tolerance: float,
-               seed_edges: int = 4):
+               seed_edges: int = 4, samples: list | None = None):
     """Model the angle of one kind of edge (every other edge id) on one side of the landmark.
 
     ``ids`` are the edges of this kind ordered outward from the landmark (consecutive ids
@@ -177,7 +177,8 @@ def _grow_side(ids: np.ndarray, theta: np.ndarray, *, max_skip: int, tolerance: 
     the ``seed_edges`` nearest the landmark that lie on one straight line (within
     ``tolerance`` periods); then each next edge is predicted from a quadratic through the
     last accepted ones and accepted if its angle lies within ``tolerance`` periods of the
-    prediction. Up to ``max_skip`` consecutive unmeasured or rejected edges are bridged by
+    prediction (or, when ``samples`` gives each edge's point angles, if a third of its
+    points do: an edge partly miscounted still has its own plane). Up to ``max_skip`` consecutive unmeasured or rejected edges are bridged by
     the prediction; the model stops beyond that.
 
     Returns ``(edge ids, angle, period, accepted)`` for the modelled edges.
@@ -212,17 +213,26 @@ def _grow_side(ids: np.ndarray, theta: np.ndarray, *, max_skip: int, tolerance: 
         step = abs(float(np.polyval(np.polyder(cc), i)))
         if step <= 0:
             break
-        ok = meas[i] and abs(theta[i] - pred) <= tolerance * step
+        ok = False
+        a_i = float(theta[i])
+        if meas[i] and abs(a_i - pred) <= tolerance * step:
+            ok = True
+        elif samples is not None and samples[i] is not None and samples[i].size:
+            # a mixture (part of the edge miscounted): the edge continues the model if at
+            # least a third of its points do; its angle is theirs
+            near = samples[i][np.abs(samples[i] - pred) <= tolerance * step]
+            if near.size >= max(3, samples[i].size / 3):
+                ok, a_i = True, float(np.median(near))
         if ok:
             acc_i.append(i)
-            acc_a.append(float(theta[i]))
+            acc_a.append(a_i)
             skipped = 0
         else:
             skipped += 1
             if skipped > max_skip:
                 break
         out_id.append(int(ids[i]))
-        out_a.append(float(theta[i]) if ok else pred)
+        out_a.append(a_i if ok else pred)
         out_p.append(step)
         out_ok.append(bool(ok))
     # Drop trailing bridged edges: a model is not extrapolated past the last accepted edge.
@@ -264,8 +274,7 @@ def fit_pencil(edge_id: np.ndarray, points: np.ndarray, *, tolerance_periods: fl
     planes = fit_edge_planes(edge_id, points, min_points=min_points)
     if len(planes) < 8:
         return None
-    y = points[:, 1]
-    heights = (float(np.percentile(y, 10)), float(np.percentile(y, 90)))
+    heights = (float(np.percentile(points[:, 1], 10)), float(np.percentile(points[:, 1], 90)))
     if heights[1] - heights[0] < 1e-6:
         return None
     got = _axis_points(planes, heights)
@@ -283,38 +292,77 @@ def fit_pencil(edge_id: np.ndarray, points: np.ndarray, *, tolerance_periods: fl
     pencil0 = LightPencil(origin, direction, e1, e2, np.zeros(0, np.int64), np.zeros((1, 0)), np.zeros((1, 0)),
                           np.zeros((1, 0), bool), rms, np.array([-np.inf, np.inf]))
     ang = pencil0.angles(points)
+    lo, hi = int(edge_id.min()), int(edge_id.max())
+    K = np.arange(lo, hi + 1)
+    # The model of the whole height first (missing edges only where missing on every row) ...
+    A_g, P_g, OK_g = _grow_all(edge_id, ang, K, max_skip=max_skip, tolerance=tolerance_periods,
+                               min_count=min_band_points)
+    if not np.isfinite(A_g).any():
+        return None
+    # ... then a slow correction per height band: a rolled or distorting projector bends its
+    # light "planes" a little; the band follows that bend, never the count.
+    y = points[:, 1]
     nb = int(np.clip(np.sqrt(points.shape[0] / 4000.0), 1, bands))
     edges_y = np.percentile(y, np.linspace(0, 100, nb + 1))
     edges_y[0], edges_y[-1] = -np.inf, np.inf
     band = np.searchsorted(edges_y[1:-1], y)
-    u_all = np.unique(edge_id)
-    lo, hi = int(u_all.min()), int(u_all.max())
-    K = np.arange(lo, hi + 1)
-    A = np.full((nb, K.size), np.nan)
-    Pd = np.full((nb, K.size), np.nan)
+    A = np.repeat(A_g[None, :], nb, 0)
+    Pd = np.repeat(P_g[None, :], nb, 0)
     OK = np.zeros((nb, K.size), bool)
+    model = np.isfinite(A_g)
     for bi in range(nb):
-        sel = band == bi
-        e_b, a_b = edge_id[sel], ang[sel]
-        order = np.argsort(e_b, kind="stable")
-        ids_s, ang_s = e_b[order], a_b[order]
-        u, first, cnt = np.unique(ids_s, return_index=True, return_counts=True)
-        med = np.array([np.median(ang_s[a:a + n]) for a, n in zip(first.tolist(), cnt.tolist())])
-        med[cnt < min_band_points] = np.nan
-        table = dict(zip(u.tolist(), med.tolist()))
-        # Four series: rising/falling edges, left/right of the landmark, each outward from it.
-        for start, stepdir in ((-1, -1), (-2, -1), (2, 1), (3, 1)):
-            end = lo if stepdir < 0 else hi
-            if (end - start) * stepdir < 0:
-                continue
-            ids = np.arange(start, end + stepdir, 2 * stepdir)
-            th = np.array([table.get(int(k), np.nan) for k in ids.tolist()])
-            r_id, r_a, r_p, r_ok = _grow_side(ids, th, max_skip=max_skip, tolerance=tolerance_periods)
-            if r_id:
-                jj = np.asarray(r_id) - lo
-                A[bi, jj], Pd[bi, jj], OK[bi, jj] = r_a, r_p, r_ok
-    keep = np.isfinite(A).any(0)
-    if not keep.any():
-        return None
+        th = _median_per_edge(edge_id[band == bi], ang[band == bi], K, min_band_points)
+        dev = (th - A_g) / P_g
+        good = model & np.isfinite(dev) & (np.abs(dev) <= tolerance_periods)
+        if good.sum() < 6:
+            continue
+        kk = K[good].astype(float)
+        deg = 2 if good.sum() >= 12 else 1
+        c = np.polyfit(kk, dev[good], deg)
+        fit = np.polyval(c, K.astype(float))
+        A[bi] = A_g + fit * P_g
+        OK[bi] = model & np.isfinite(dev) & (np.abs(dev - fit) <= tolerance_periods)
+    keep = model
     return LightPencil(origin, direction, e1, e2, K[keep].astype(np.int64), A[:, keep], Pd[:, keep], OK[:, keep],
                        rms, edges_y)
+
+
+def _median_per_edge(edge_id: np.ndarray, ang: np.ndarray, K: np.ndarray, min_count: int) -> np.ndarray:
+    """(K,) median angle of each edge's points (NaN with fewer than ``min_count``)."""
+    out = np.full(K.size, np.nan)
+    if edge_id.size == 0:
+        return out
+    order = np.argsort(edge_id, kind="stable")
+    ids_s, ang_s = edge_id[order], ang[order]
+    u, first, cnt = np.unique(ids_s, return_index=True, return_counts=True)
+    med = np.array([np.median(ang_s[a:a + n]) for a, n in zip(first.tolist(), cnt.tolist())])
+    med[cnt < min_count] = np.nan
+    out[u - K[0]] = med
+    return out
+
+
+def _grow_all(edge_id, ang, K, *, max_skip: int, tolerance: float, min_count: int):
+    """The four series (rising/falling edges, either side of the landmark) grown outward."""
+    th_all = _median_per_edge(edge_id, ang, K, min_count)
+    order = np.argsort(edge_id, kind="stable")
+    ids_s, ang_s = edge_id[order], ang[order]
+    u, first, cnt = np.unique(ids_s, return_index=True, return_counts=True)
+    per_edge: list = [None] * K.size
+    for k, a, n in zip(u.tolist(), first.tolist(), cnt.tolist()):
+        if n >= min_count:
+            per_edge[k - int(K[0])] = ang_s[a:a + n]
+    A = np.full(K.size, np.nan)
+    P = np.full(K.size, np.nan)
+    OK = np.zeros(K.size, bool)
+    lo, hi = int(K[0]), int(K[-1])
+    for start, stepdir in ((-1, -1), (-2, -1), (2, 1), (3, 1)):
+        end = lo if stepdir < 0 else hi
+        if (end - start) * stepdir < 0:
+            continue
+        ids = np.arange(start, end + stepdir, 2 * stepdir)
+        r_id, r_a, r_p, r_ok = _grow_side(ids, th_all[ids - lo], max_skip=max_skip, tolerance=tolerance,
+                                          samples=[per_edge[k - lo] for k in ids.tolist()])
+        if r_id:
+            jj = np.asarray(r_id) - lo
+            A[jj], P[jj], OK[jj] = r_a, r_p, r_ok
+    return A, P, OK

@@ -22,11 +22,12 @@ from bctscan.errors import Cancelled, InputError, ReconstructionError
 from bctscan.io import read_image, to_float01
 from bctscan.recon._bias import bias_correct
 from bctscan.recon._centres import stripe_centres
+from bctscan.recon._exposure import check_picture, linear_image
 from bctscan.recon._edges import EdgeSet, stripe_edges
 from bctscan.recon._gabor import StripeSpectrum, gabor_modulation, measure_stripes, stripe_mask
 from bctscan.recon._gottlieb_shu import filter_runs
 from bctscan.recon._highpass import highpass_transfer
-from bctscan.recon._labels import NO_SLOT, Runs, find_runs, inherit_slots, island_slots, label_runs
+from bctscan.recon._labels import NO_SLOT, Runs, find_runs, inherit_slots, label_runs
 from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
 from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._params import ReconstructionParams
@@ -39,7 +40,7 @@ Progress = Callable[[str, float], Any]
 
 #: Stage names, in order, as reported to ``progress`` and used as ``timings`` keys.
 STAGES = ("load", "spectrum", "bias", "highpass", "gabor", "rectify", "mask", "landmark",
-          "labels", "edges", "islands", "match", "pencil", "gottlieb_shu", "triangulate", "mesh")
+          "labels", "edges", "match", "pencil", "gottlieb_shu", "triangulate", "mesh")
 
 
 @dataclass
@@ -70,6 +71,10 @@ class _View:
     slots: np.ndarray | None = None
     edges: EdgeSet | None = None
     saturated: float = 0.0
+    saturated_mask: np.ndarray | None = None
+    image_r: np.ndarray | None = None
+    norm_lin: np.ndarray | None = None
+    saturated_stripe_fraction: float = 0.0
     times: dict = field(default_factory=dict)
 
 
@@ -84,17 +89,6 @@ def _grey(img: np.ndarray, name: str) -> np.ndarray:
     if a.size == 0:
         raise InputError(f"the {name} image is empty")
     return a
-
-
-def _saturated_fraction(a: np.ndarray) -> float:
-    if a.dtype == np.uint8:
-        top = 255
-    elif a.dtype == np.uint16:
-        top = int(a.max()) if a.max() > 4095 else 4095
-        top = 65535 if top > 4095 else top
-    else:
-        top = 1.0
-    return float(np.count_nonzero(a >= top)) / a.size
 
 
 class _Runner:
@@ -195,13 +189,8 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     calibration.check_image_size(w, h)
     views = [_View("left", lg), _View("right", rg)]
     for v in views:
-        v.saturated = _saturated_fraction(v.raw)
-        if v.saturated > p.max_saturated_fraction:
-            raise InputError(
-                f"the {v.name} image is over-exposed: {100 * v.saturated:.0f}% of its pixels are saturated; "
-                "lower the exposure (or the projector brightness) and capture again")
-        if v.saturated > 0.01:
-            warnings.append(f"{100 * v.saturated:.1f}% of the {v.name} image is saturated; stripes there are lost")
+        v.saturated_mask = check_picture(v.raw, v.name)
+        v.saturated = float(np.count_nonzero(v.saturated_mask)) / v.saturated_mask.size
     run.timings["load"] = time.perf_counter() - t0
 
     def to_float(v: _View):
@@ -237,6 +226,11 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     def bias(v: _View):
         v.norm, v.contrast = bias_correct(v.image, v.stripes.period_px, window_periods=p.bias_window_periods,
                                           smooth_periods=p.bias_smooth_periods)
+        if p.tone_curve != "linear":
+            # the same normalisation in linear light, for the edges (the camera values stay
+            # the basis of the stripe topology: dark skin keeps its contrast there)
+            v.norm_lin, _ = bias_correct(linear_image(v.raw, p.tone_curve), v.stripes.period_px,
+                                         window_periods=p.bias_window_periods, smooth_periods=p.bias_smooth_periods)
 
     run.both("bias", bias, views)
 
@@ -263,14 +257,27 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
             full=run.debug)
         v.spectrum = None
         v.valid, v.valid_g = _valid_mask(v.modulation, v.contrast, v.stripes.period_px, p)
+        v.valid, v.valid_g, v.saturated_stripe_fraction = _drop_saturated(
+            v.valid, v.valid_g, v.saturated_mask, v.stripes.period_px)
 
     run.both("gabor", gabor, views)
+    for v in views:
+        if v.saturated_stripe_fraction > p.max_saturated_fraction:
+            raise InputError(
+                f"the subject is over-exposed in the {v.name} image: {100 * v.saturated_stripe_fraction:.0f}% of "
+                "the striped area is saturated; lower the exposure (or the projector brightness) and capture again")
+        if v.saturated_stripe_fraction > 0.002:
+            warnings.append(f"{100 * v.saturated_stripe_fraction:.1f}% of the striped area in the {v.name} image "
+                            "is saturated and was left out")
 
     # 4. rectification
     run.stage("rectify", 0.4)
 
     def rectify_view(v: _View):
         v.norm_r = rectify(v.norm, rect, v.name, interpolation=cv2.INTER_CUBIC)
+        if v.norm_lin is not None:
+            v.image_r = rectify(v.norm_lin, rect, v.name, interpolation=cv2.INTER_CUBIC)
+            v.norm_lin = None
         v.valid_r = rectify(v.valid.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
         if v.valid_g is not None:
             v.valid_g = rectify(v.valid_g.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
@@ -351,17 +358,19 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         if p.edge_smooth_rows > 0 or p.edge_smooth_px > 0:
             sig = cv2.GaussianBlur(sig, (0, 0), sigmaX=max(p.edge_smooth_px, 1e-3) if p.edge_smooth_px > 0 else 0.01,
                                    sigmaY=max(p.edge_smooth_rows, 0.01))
+        if v.image_r is not None:
+            # edges in linear light: the bias-corrected linear image crosses 0.5 at the
+            # projector's edge for any symmetric blur
+            sig = v.image_r
+            if p.edge_smooth_rows > 0 or p.edge_smooth_px > 0:
+                sig = cv2.GaussianBlur(sig, (0, 0), sigmaX=max(p.edge_smooth_px, 0.01),
+                                       sigmaY=max(p.edge_smooth_rows, 0.01))
+            v.image_r = None
         v.edge_signal = sig
         v.edges = stripe_edges(sig, v.runs, v.slots)
 
     run.both("edges", edges, views)
     L, R = views
-
-    # 6c. islands: stripes the count from the landmark could not reach, placed by geometry
-    run.stage("islands", 0.71)
-    t0 = time.perf_counter()
-    n_islands = _resolve_islands(L, R, rect, p) if p.islands else 0
-    run.timings["islands"] = time.perf_counter() - t0
 
     # 7. correspondences
     run.stage("match", 0.74)
@@ -468,7 +477,6 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         "edges_right": len(R.edges),
         "matches": len(m),
         "outliers_dropped": int(n_out),
-        "islands_placed": int(n_islands),
         "off_plane_dropped": n_off,
         "stripe_centres": int(n_centres),
         "rows_matched_fraction": round(float(frac), 4),
@@ -509,127 +517,22 @@ def _valid_mask(modulation: np.ndarray, contrast: np.ndarray, period_px: float,
     return strong, strong | (near & lit & (modulation >= p.modulation_low_threshold))
 
 
-def _fit_light_planes(edge_id: np.ndarray, pts: np.ndarray, *, min_points: int = 100, max_rms: float = 0.5) -> dict:
-    """Robust plane per projector edge: every point lit by one projector edge lies on its light
-    plane (a pinhole projector). Returns ``{edge_id: (normal, offset)}`` for well-fitting ones."""
-    planes = {}
-    order = np.argsort(edge_id, kind="stable")
-    ids, P = edge_id[order], pts[order]
-    u, first = np.unique(ids, return_index=True)
-    last = np.r_[first[1:], ids.size]
-    for k, a, b in zip(u.tolist(), first.tolist(), last.tolist()):
-        X = P[a:b]
-        X = X[np.isfinite(X).all(1)]
-        if X.shape[0] < min_points:
-            continue
-        inl = np.ones(X.shape[0], bool)
-        for _ in range(3):
-            c = X[inl].mean(0)
-            _, _, vt = np.linalg.svd(X[inl] - c, full_matrices=False)
-            n = vt[-1]
-            r = (X - c) @ n
-            mad = np.median(np.abs(r[inl])) * 1.4826
-            inl = np.abs(r) < max(0.5, 3 * mad)
-            if inl.sum() < min_points:
-                break
-        if inl.sum() >= min_points and np.sqrt(np.mean(r[inl] ** 2)) <= max_rms:
-            planes[k] = (n, float(n @ c))
-    return planes
+def _drop_saturated(valid: np.ndarray, valid_g: np.ndarray | None, saturated: np.ndarray, period_px: float):
+    """Take saturated pixels (and half a period around them) out of the stripe area.
 
-
-def _resolve_islands(L: _View, R: _View, rect: Rectification, p: ReconstructionParams) -> int:
-    """Give islands (:func:`island_slots`) their count offset, or leave them out.
-
-    Every offset is tried: the island's edges get those labels and are matched with the other
-    image's labelled edges on the same rows; the triangulated points must fall on the light
-    planes fitted to the already-labelled points of those projector edges. The offset is taken
-    only if it fits (median off-plane distance < 0.6 mm) and no other offset comes close.
+    Returns the two masks and the share of the stripe area that was saturated.
     """
-    m0 = match_edges(L.edges, R.edges)
-    if len(m0) < 1000:
-        return 0
-    pts = rect.triangulate(m0.x_left, m0.row, m0.disparity)
-    planes = _fit_light_planes(m0.edge_id, pts)
-    if len(planes) < 10:
-        return 0
-    pid = np.array(sorted(planes))
-    pn = np.array([planes[k][0] for k in pid.tolist()])
-    pd = np.array([planes[k][1] for k in pid.tolist()])
-    placed = 0
-    for v, other, v_is_left in ((L, R, True), (R, L, False)):
-        island, rel = island_slots(v.runs, v.slots, consistency=p.label_consistency)
-        if island.max() < 0:
-            continue
-        other_slots = other.edges.edge_id // 2
-        ko = (other.edges.edge_id.astype(np.int64) + (1 << 19)) << 24 | other.edges.row.astype(np.int64)
-        oo = np.argsort(ko)
-        ko_s, xo_s = ko[oo], other.edges.x[oo]
-        isl_size = np.bincount(island[island >= 0])
-        big = np.nonzero(isl_size >= 200)[0]
-        if big.size == 0:
-            continue
-        # Order bounds: on a row, an island run lies between the labelled runs either side.
-        runs = v.runs
-        nR = len(runs)
-        lab = v.slots != NO_SLOT
-        idx = np.arange(nR)
-        prev_lab = np.maximum.accumulate(np.where(lab, idx, -1))
-        next_lab = np.minimum.accumulate(np.where(lab, idx, nR)[::-1])[::-1]
-        pl_ok = (prev_lab >= 0) & (runs.row[np.maximum(prev_lab, 0)] == runs.row)
-        nl_ok = (next_lab < nR) & (runs.row[np.minimum(next_lab, nR - 1)] == runs.row)
-        bounds = {}
-        for k in big.tolist():
-            sel = island == k
-            # inclusive by one: a stripe broken on a row can be labelled on one side of the break
-            lo_b = (v.slots[prev_lab[sel & pl_ok]] - rel[sel & pl_ok]).max() - 1 if (sel & pl_ok).any() else None
-            hi_b = (v.slots[next_lab[sel & nl_ok]] - rel[sel & nl_ok]).min() + 1 if (sel & nl_ok).any() else None
-            if lo_b is None and hi_b is None:
-                continue
-            lo = int(lo_b if lo_b is not None else hi_b - 12)
-            hi = int(hi_b if hi_b is not None else lo_b + 12)
-            if hi < lo:
-                continue
-            bounds[k] = (lo, hi)
-        for k, (lo, hi) in bounds.items():
-            sel = island == k
-            t1 = np.full(nR, NO_SLOT, np.int32)
-            t1[sel] = rel[sel]
-            e = stripe_edges(v.edge_signal, runs, t1)
-            if len(e) < 100:
-                continue
-            scores = []
-            e_slot = e.edge_id // 2
-            for off in range(lo, hi + 1):
-                if np.any(e_slot + off == 0):
-                    continue
-                ids = e.edge_id + 2 * off
-                ke = (ids.astype(np.int64) + (1 << 19)) << 24 | e.row.astype(np.int64)
-                j = np.clip(np.searchsorted(ko_s, ke), 0, ko_s.size - 1)
-                hit = ko_s[j] == ke
-                if hit.sum() < 50:
-                    continue
-                jp = np.clip(np.searchsorted(pid, ids[hit]), 0, pid.size - 1)
-                has = pid[jp] == ids[hit]
-                if has.sum() < 50:
-                    continue
-                xa, xb = e.x[hit][has], xo_s[j[hit]][has]
-                xl, xr = (xa, xb) if v_is_left else (xb, xa)
-                X = rect.triangulate(xl, e.row[hit][has], xl - xr)
-                res = np.abs((X * pn[jp[has]]).sum(1) - pd[jp[has]])
-                scores.append((float(np.median(res)), off, int(has.sum())))
-            if not scores:
-                continue
-            scores.sort()
-            best, off, n = scores[0]
-            second = scores[1][0] if len(scores) > 1 else np.inf
-            if best < 0.6 and second > max(1.5, 3 * best):
-                v.slots = v.slots.copy()
-                v.slots[sel] = rel[sel] + off
-                v.edges = EdgeSet(np.concatenate([v.edges.row, e.row]),
-                                  np.concatenate([v.edges.edge_id, e.edge_id + 2 * off]),
-                                  np.concatenate([v.edges.x, e.x]))
-                placed += 1
-    return placed
+    if not saturated.any():
+        return valid, valid_g, 0.0
+    r = max(1, int(round(0.5 * period_px)))
+    k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1, 2 * r + 1))
+    near = cv2.dilate(saturated.view(np.uint8), k) > 0
+    area = valid_g if valid_g is not None else valid
+    # saturated pixels touching the stripe area: clipped stripes (the flat white of a lamp or
+    # a box away from the stripes does not count)
+    sat_in = near & (cv2.dilate(area.view(np.uint8), k) > 0)
+    frac = float(np.count_nonzero(sat_in)) / max(int(np.count_nonzero(area | sat_in)), 1)
+    return valid & ~near, (valid_g & ~near) if valid_g is not None else None, frac
 
 
 def _end_row_misalignment(L: _View, R: _View) -> float:

@@ -219,6 +219,9 @@ def render(rig: SynthRig, surfaces, *, seed: int = 0, albedo=None, saturate: flo
         img = img + rng.normal(0, rig.noise, img.shape)
         if saturate is not None:
             img = img * saturate
+        # an sRGB tone curve, as a DSLR's JPEG engine applies (the pipeline undoes it)
+        x = np.clip(img, 0.0, 1.0)
+        img = np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
         images.append(np.clip(np.round(img * 255), 0, 255).astype(np.uint8))
         truth[f"slide_u_{'left' if i == 0 else 'right'}"] = np.where(lit, up, np.nan)
         if i == 0:

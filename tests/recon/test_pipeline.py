@@ -167,8 +167,3 @@ def test_params_are_used(synth_plane):
     assert 0.35 * ref.n_points < rec.n_points < 0.65 * ref.n_points
 
 
-def test_experimental_islands_do_no_harm(synth_torso):
-    rec = reconstruct(synth_torso.left, synth_torso.right, synth_torso.calib, params=ReconstructionParams(islands=True))
-    d = surface_distance(synth_torso.rig, synth_torso.surfaces, rec.vertices)
-    assert (d > 5).sum() == 0 and d.mean() < 0.12
-    assert "islands_placed" in rec.qa and "off_plane_dropped" in rec.qa

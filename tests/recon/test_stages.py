@@ -285,7 +285,7 @@ def test_landmark_keeps_one_mesh_column_for_its_midpoints():
 
 # ---------------------------------------------------------------- light planes (7b)
 def test_light_plane_fit_rejects_miscounted_points():
-    from bctscan.recon._pipeline import _fit_light_planes
+    from bctscan.recon._pencil import fit_edge_planes
 
     rng = np.random.default_rng(3)
     n = np.array([0.99, 0.0, -0.14])
@@ -295,7 +295,7 @@ def test_light_plane_fit_rejects_miscounted_points():
     pts += rng.normal(0, 0.05, pts.shape)
     bad = pts[:150] + np.array([0.0, 0.0, 18.0])  # one stripe off: displaced along the line of sight
     allp = np.concatenate([pts, bad])
-    planes = _fit_light_planes(np.full(allp.shape[0], 7), allp)
-    nn, d = planes[7]
+    planes = fit_edge_planes(np.full(allp.shape[0], 7), allp)
+    nn, d, _, _ = planes[7]
     res = np.abs(allp @ nn - d)
     assert np.all(res[:2000] < 0.3) and np.all(res[2000:] > 1.5)
