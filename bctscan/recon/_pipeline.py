@@ -154,13 +154,16 @@ def reconstruct(left: np.ndarray, right: np.ndarray, calibration: StereoCalibrat
         ``timings`` (seconds per stage, both images together, and ``total`` wall time),
         ``qa``: ``stripes_left/right`` (stripes labelled), ``landmark_confidence_left/right``,
         ``period_px_left/right``, ``rows_matched_fraction``, ``points``, ``triangles``,
-        ``saturated_left/right``, ``warnings`` (plain-language list).
+        ``saturated_left/right``, ``off_plane_dropped`` / ``off_plane_fraction`` (matched points
+        left out by the light-plane check, :mod:`bctscan.recon._pencil`), ``plane_tolerance_periods``,
+        ``verdict`` (``"good"`` or ``"check"``) with ``verdict_reasons``, ``warnings``
+        (plain-language list).
 
     Raises
     ------
     InputError
-        Images of different sizes, calibration for another size, over-exposed images,
-        left and right swapped.
+        Images of different sizes, calibration for another size, black, white, blank or
+        over-exposed images (saturation on the striped area), left and right swapped.
     ReconstructionError
         No stripes found, landmark not found, nothing matched.
     Cancelled
@@ -394,6 +397,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.stage("pencil", 0.77)
     t0 = time.perf_counter()
     n_off, pencil, tol = 0, None, np.inf
+    n_before_pencil = len(m)
     if p.pencil_tolerance_periods > 0 and len(m):
         pts0 = rect.triangulate(m.x_left, m.row, m.disparity)
         pencil = fit_pencil(m.edge_id, pts0, tolerance_periods=p.pencil_max_tolerance_periods,
@@ -462,6 +466,17 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     frac = matched_rows / max(stripe_rows, 1)
     if frac < 0.5:
         warnings.append(f"only {100 * frac:.0f}% of the rows with stripes were matched")
+    # The verdict: a surface is only written from proven points, but a large unproven share
+    # means a region is missing (or the labelling struggled): the operator should look.
+    off_frac = n_off / max(n_before_pencil, 1)
+    verdict_reasons = []
+    if off_frac > 0.1:
+        verdict_reasons.append(
+            f"{100 * off_frac:.0f}% of the matched stripe points did not agree with the projector's geometry "
+            "and were left out (a region could not be counted for sure); check the surface covers the breasts")
+        warnings.append(verdict_reasons[-1])
+    if frac < 0.5:
+        verdict_reasons.append(f"only {100 * frac:.0f}% of the rows with stripes were matched")
     qa = {
         "stripes_left": int(np.unique(L.slots[L.slots != NO_SLOT]).size),
         "stripes_right": int(np.unique(R.slots[R.slots != NO_SLOT]).size),
@@ -478,6 +493,10 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         "matches": len(m),
         "outliers_dropped": int(n_out),
         "off_plane_dropped": n_off,
+        "off_plane_fraction": round(off_frac, 4),
+        "plane_tolerance_periods": round(float(tol), 4) if np.isfinite(tol) else None,
+        "verdict": "check" if verdict_reasons else "good",
+        "verdict_reasons": verdict_reasons,
         "stripe_centres": int(n_centres),
         "rows_matched_fraction": round(float(frac), 4),
         "points": int(verts.shape[0]),
