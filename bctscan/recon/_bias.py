@@ -60,7 +60,8 @@ def envelopes(image: np.ndarray, period_px: float, *, window_periods: float = 2.
 
 
 def bias_correct(image: np.ndarray, period_px: float, *, window_periods: float = 2.2,
-                 smooth_periods: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+                 smooth_periods: float = 1.0, wide_window_periods: float = 6.0,
+                 wide_floor: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
     """Normalise the stripe signal to [0, 1] between its local envelopes.
 
     Parameters
@@ -68,6 +69,13 @@ def bias_correct(image: np.ndarray, period_px: float, *, window_periods: float =
     image : (M, N) float32 ndarray, values in [0, 1]
     period_px : float
         Stripe period, px (from :func:`bctscan.recon.measure_stripes`).
+    window_periods, smooth_periods : float
+        See :func:`envelopes`.
+    wide_window_periods : float
+        A second, wide running max (periods; wider than the widest landmark) ...
+    wide_floor : float
+        ... of which this share of the white-black gap is the least the upper envelope may
+        fall to (0 = off).
 
     Returns
     -------
@@ -88,5 +96,12 @@ def bias_correct(image: np.ndarray, period_px: float, *, window_periods: float =
     upper, lower = envelopes(image, period_px, window_periods=window_periods,
                              smooth_periods=smooth_periods)
     contrast = upper - lower
-    norm = (np.asarray(image, np.float32) - lower) / np.maximum(contrast, 1e-6)
+    if wide_window_periods > window_periods and wide_floor > 0:
+        # Inside a landmark wider than the window no white stripe is in reach and the upper
+        # envelope falls to the black level: the landmark would normalise to noise. A wide
+        # window's white, scaled down, is a floor for it (it never lifts a normal stripe's).
+        kw = cv2.getStructuringElement(cv2.MORPH_RECT, (_odd(wide_window_periods * period_px), 1))
+        wide = cv2.dilate(upper, kw)
+        upper = np.maximum(upper, lower + np.float32(wide_floor) * (wide - lower))
+    norm = (np.asarray(image, np.float32) - lower) / np.maximum(upper - lower, 1e-6)
     return norm.astype(np.float32, copy=False), contrast

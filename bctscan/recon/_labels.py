@@ -86,7 +86,7 @@ def _nanmedian_window(v: np.ndarray, half: int) -> np.ndarray:
 def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
               link_tolerance: float = 0.3, spacing_tolerance: float = 0.28,
               max_gap_periods: int = 1, min_piece_rows: int = 6, regularity: float = 0.4,
-              slope_tolerance: float = 0.2) -> Runs:
+              slope_tolerance: float = 0.2, wide_gap_periods: float = 6.0) -> Runs:
     """Extract white runs, their local period, counting evidence and stripe pieces.
 
     Parameters
@@ -109,6 +109,9 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
         Max relative difference between a gap's period and its neighbours' for counting.
     slope_tolerance : float
         Max difference of two neighbouring stripes' slopes (columns per row) for counting.
+    wide_gap_periods : float
+        A gap up to this wide (periods) whose two ends are in the stripe area is inside it even
+        where its middle is not (a wide landmark, which the Gabor filter does not reach into).
 
     Returns
     -------
@@ -141,7 +144,11 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     gap_black[idx] = s_next - end[idx]
     base = row[idx].astype(np.int64) * n
     e_i = end[idx].astype(np.int64)
-    gap_valid[idx] = vv[base + e_i] & vv[base + s_next - 1] & vv[base + (e_i + s_next) // 2]
+    # A gap wider than a period may be a landmark wider than the Gabor window: its middle has
+    # no modulation. Flanked by stripes on both sides within wide_gap_periods, it counts.
+    wide = (s_next - e_i) > period_px
+    mid_ok = vv[base + (e_i + s_next) // 2] | (wide & ((s_next - e_i) <= wide_gap_periods * period_px))
+    gap_valid[idx] = vv[base + e_i] & vv[base + s_next - 1] & mid_ok
     # Local period: median spacing of the 5 gaps around (valid ones only).
     spacing = np.full(R, np.nan, np.float32)
     spacing[idx] = centre[idx + 1] - centre[idx]

@@ -55,8 +55,8 @@ class Landmark:
         return float(np.median(self.column)) if self.column.size else float("nan")
 
 
-def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 4.5,
-                  min_rows: int = 20) -> Landmark:
+def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 40.0,
+                  min_rows: int = 20, max_spacing_periods: float = 7.0) -> Landmark:
     """Find the widest black stripe.
 
     Parameters
@@ -67,6 +67,8 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 4.5,
         Bounds on (landmark black width) / (median black width of the neighbouring gaps).
     min_rows : int
         Fewer landmark rows than this means "not found".
+    max_spacing_periods : float
+        Largest run spacing across the landmark, periods (its black width plus a white stripe).
 
     Returns
     -------
@@ -94,8 +96,9 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 4.5,
     next_reg[:-1] = sd[1:] == 1
     prev_reg &= np.concatenate([[False], same[:-1]])
     next_reg &= np.concatenate([same[1:], [False]])
+    # the run spacing across the landmark: its black width plus about half a period of white
     cand = (same & runs.gap_valid & (ratio >= min_ratio) & (ratio <= max_ratio)
-            & (q > 1.6) & (q < 2.5) & prev_reg & next_reg)
+            & (q > 1.3) & (q < max_spacing_periods) & prev_reg & next_reg)
     ci = np.nonzero(cand)[0]
     if ci.size == 0:
         return empty
@@ -129,7 +132,23 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 4.5,
     key = np.unique(glab.astype(np.int64) * m + runs.row[ci])
     np.add.at(rows_per, key // m, 1)
     rows_per[0] = 0
-    order = np.argsort(rows_per)[::-1]
+    # The landmark is the WIDEST black stripe: among the groups tall enough to be it (a
+    # quarter of the tallest), the tallest of those within 25% of the widest median width.
+    # (A stripe hidden by a scar or a shadow is a wide gap too, but narrower or shorter.)
+    width_per = np.zeros(nlab)
+    gw = gb[ci]
+    for g in np.unique(glab).tolist():
+        width_per[g] = float(np.median(gw[glab == g]))
+    tall = rows_per >= max(min_rows, 0.25 * rows_per.max())
+    if tall.any():
+        widest = width_per[tall].max()
+        eligible = tall & (width_per >= 0.75 * widest)
+        rows_rank = np.where(eligible, rows_per, -1)
+        order = np.argsort(rows_rank)[::-1]
+        others = np.argsort(np.where(eligible, -1, rows_per))[::-1]
+        order = np.concatenate([order[: int(eligible.sum())], others])
+    else:
+        order = np.argsort(rows_per)[::-1]
     best = int(order[0])
     nbest = int(rows_per[best])
     second = int(rows_per[order[1]]) if nlab > 2 else 0

@@ -77,7 +77,7 @@ class ReconstructionParams(BaseModel):
 
     # --- 5. landmark
     landmark_min_ratio: float = Field(2.0, gt=1.0, description="landmark black width / normal black width, lower bound")
-    landmark_max_ratio: float = Field(4.5, gt=1.0, description="landmark black width / normal black width, upper bound")
+    landmark_max_ratio: float = Field(40.0, gt=1.0, description="landmark black width / normal black width (as thresholded: narrow black stripes look narrower still), upper bound")
     landmark_min_rows: int = Field(20, ge=1, description="rows of landmark needed to trust it")
     min_landmark_confidence: float = Field(0.2, ge=0.0, le=1.0)
 
