@@ -74,6 +74,7 @@ class _View:
     saturated_mask: np.ndarray | None = None
     image_r: np.ndarray | None = None
     norm_lin: np.ndarray | None = None
+    valid_unrect: np.ndarray | None = None
     saturated_stripe_fraction: float = 0.0
     times: dict = field(default_factory=dict)
 
@@ -282,6 +283,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
             v.image_r = rectify(v.norm_lin, rect, v.name, interpolation=cv2.INTER_CUBIC)
             v.norm_lin = None
         v.valid_r = rectify(v.valid.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
+        v.valid_unrect = v.valid  # kept for the swap test (rectified the other way round)
         if v.valid_g is not None:
             v.valid_g = rectify(v.valid_g.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
         v.inside_r = rectify(np.ones(v.valid.shape, np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
@@ -383,11 +385,19 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     Q = rect.Q
     depth = Q[2, 3] / (Q[3, 2] * m.disparity + Q[3, 3])
     pos = float(np.mean(depth > 0))
+    if pos < 0.5:
+        raise InputError("left and right look swapped (the matched stripes give negative disparities); "
+                         "exchange the two images or the cameras' cables")
+    # Stripe ends that disagree in row after rectification suggest a swap -- but ends at an
+    # occluding contour (a deep fold, a turned torso) disagree legitimately on some rigs. The
+    # verdict is relative: exchanged, the pair must agree clearly better row by row.
     misalign = _end_row_misalignment(L, R)
-    if pos < 0.5 or misalign > p.swap_end_rows * h:
-        why = ("the matched stripes give negative disparities" if pos < 0.5 else
-               f"the stripes' ends disagree by {misalign:.0f} rows after rectification")
-        raise InputError(f"left and right look swapped ({why}); exchange the two images or the cameras' cables")
+    swap_suspect = _swapped_aligns_better(L, R, rect) and misalign > p.swap_end_rows * h
+
+    if swap_suspect:
+        raise InputError(
+            f"left and right look swapped (the stripes' ends disagree by {misalign:.0f} rows after rectification, "
+            "and less when the pictures are exchanged); exchange the two images or the cameras' cables")
     ok = (depth >= p.min_depth_mm) & (depth <= p.max_depth_mm)
     m = m.subset(ok)
     # 7b. The light-plane pencil: every correctly labelled point lies on its projector edge's
@@ -552,6 +562,33 @@ def _drop_saturated(valid: np.ndarray, valid_g: np.ndarray | None, saturated: np
     sat_in = near & (cv2.dilate(area.view(np.uint8), k) > 0)
     frac = float(np.count_nonzero(sat_in)) / max(int(np.count_nonzero(area | sat_in)), 1)
     return valid & ~near, (valid_g & ~near) if valid_g is not None else None, frac
+
+
+def _row_profile_agreement(a: np.ndarray, b: np.ndarray) -> float:
+    """Normalised correlation, at zero lag, of how two rectified masks change from row to row.
+
+    Summed over all columns, a mask's row profile does not depend on the disparity; where the
+    striped area starts and ends (shoulders, the breasts' lower edges, the slide's edges) it
+    changes, and after a correct rectification it changes on the same rows in both images.
+    """
+    pa = np.diff(a.mean(1, dtype=np.float64))
+    pb = np.diff(b.mean(1, dtype=np.float64))
+    pa = np.convolve(pa, np.ones(5) / 5, mode="same")
+    pb = np.convolve(pb, np.ones(5) / 5, mode="same")
+    den = np.sqrt((pa @ pa) * (pb @ pb))
+    return float(pa @ pb / den) if den > 0 else 0.0
+
+
+def _swapped_aligns_better(L: _View, R: _View, rect: Rectification) -> bool:
+    """Whether the pair rectified the other way round agrees better row by row (a swap)."""
+    sl = L.valid_unrect
+    sr = R.valid_unrect
+    if sl is None or sr is None:
+        return True
+    as_given = _row_profile_agreement(L.valid_r, R.valid_r)
+    swapped = _row_profile_agreement(rectify(sr.astype(np.uint8), rect, "left", interpolation=cv2.INTER_NEAREST) > 0,
+                                     rectify(sl.astype(np.uint8), rect, "right", interpolation=cv2.INTER_NEAREST) > 0)
+    return swapped > as_given + 0.03
 
 
 def _end_row_misalignment(L: _View, R: _View) -> float:
