@@ -132,23 +132,18 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 40.0
     key = np.unique(glab.astype(np.int64) * m + runs.row[ci])
     np.add.at(rows_per, key // m, 1)
     rows_per[0] = 0
-    # The landmark is the WIDEST black stripe: among the groups tall enough to be it (a
-    # quarter of the tallest), the tallest of those within 25% of the widest median width.
-    # (A stripe hidden by a scar or a shadow is a wide gap too, but narrower or shorter.)
+    # The landmark runs the whole height of the striped area; gaps where stripes are hidden
+    # (an occlusion, a shadow, a scar) are shorter. Among groups nearly as tall as the
+    # tallest (80%), the widest is the landmark (it is the widest black stripe of the slide).
     width_per = np.zeros(nlab)
     gw = gb[ci]
     for g in np.unique(glab).tolist():
         width_per[g] = float(np.median(gw[glab == g]))
-    tall = rows_per >= max(min_rows, 0.25 * rows_per.max())
-    if tall.any():
-        widest = width_per[tall].max()
-        eligible = tall & (width_per >= 0.75 * widest)
-        rows_rank = np.where(eligible, rows_per, -1)
-        order = np.argsort(rows_rank)[::-1]
-        others = np.argsort(np.where(eligible, -1, rows_per))[::-1]
-        order = np.concatenate([order[: int(eligible.sum())], others])
-    else:
-        order = np.argsort(rows_per)[::-1]
+    near_top = rows_per >= 0.8 * rows_per.max()
+    rank = np.where(near_top, width_per, -1.0)
+    lead = int(np.argmax(rank))
+    order = np.argsort(rows_per)[::-1]
+    order = np.concatenate([[lead], order[order != lead]])
     best = int(order[0])
     nbest = int(rows_per[best])
     second = int(rows_per[order[1]]) if nlab > 2 else 0

@@ -296,14 +296,17 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.stage("mask", 0.48)
 
     def mask(v: _View):
-        v.white_r, _ = stripe_mask(v.norm_r, v.valid_r.astype(np.float32), threshold=0.5,
+        # black/white split in linear light: a blurred stripe keeps its 50% duty there (in
+        # camera values the black stripes thin out and vanish as the blur grows)
+        topo = v.image_r if v.image_r is not None else v.norm_r
+        v.white_r, _ = stripe_mask(topo, v.valid_r.astype(np.float32), threshold=0.5,
                                    smooth_px=p.topology_smooth_px)
         v.runs = find_runs(v.white_r, v.valid_r, v.stripes.period_px, link_tolerance=p.link_tolerance_periods,
                            spacing_tolerance=p.spacing_tolerance, max_gap_periods=p.max_gap_periods,
                            min_piece_rows=p.min_component_rows, regularity=p.regularity,
                            slope_tolerance=p.slope_tolerance)
         if v.valid_g is not None:
-            v.white_g, _ = stripe_mask(v.norm_r, v.valid_g.astype(np.float32), threshold=0.5,
+            v.white_g, _ = stripe_mask(topo, v.valid_g.astype(np.float32), threshold=0.5,
                                        smooth_px=p.topology_smooth_px)
             v.runs_g = find_runs(v.white_g, v.valid_g, v.stripes.period_px, link_tolerance=p.link_tolerance_periods,
                                  spacing_tolerance=p.spacing_tolerance, max_gap_periods=p.max_gap_periods,
