@@ -40,7 +40,8 @@ def run(args: argparse.Namespace) -> int:
     prof = folder.profile()
     n_calib = sum(1 for k in folder.meta.get("extra_files", {}) if k.startswith("calib/left_"))
     print(f"wrote virtual capture {folder.path} (scene {cfg.name}, seed {args.seed}) in {dt:.1f} s")
-    print(f"  left.jpg right.jpg{' side.jpg' if folder.side_path else ''}: {prof.left.width}x{prof.left.height} px")
+    names = " ".join(folder.frames[r]["file"] for r in ("left", "right", "side") if r in folder.frames)
+    print(f"  {names}: {prof.left.width}x{prof.left.height} px")
     if n_calib:
         print(f"  calib/: {n_calib} chessboard pairs + board.json")
     print("  truth/truth.npz, truth/mesh.ply: ground truth in the left camera frame, mm")

@@ -10,8 +10,11 @@ from bctscan.rig.profile import StripePattern
 def landmark_columns(pattern: StripePattern) -> tuple[int, int]:
     """First and one-past-last slide column of the landmark stripe.
 
-    The landmark starts on the black stripe nearest ``landmark_center`` and spans
-    ``landmark_width_periods`` periods, so it is the widest black stripe on the slide.
+    The landmark starts on the black stripe nearest ``landmark_center`` and spans about
+    ``landmark_width_periods`` periods, so it is the widest black stripe on the slide: it
+    swallows ``n >= 1`` white stripes and ends where a regular black stripe ends, so it is
+    ``n * period_px + black_px`` columns wide, at least ``1 + 1 / (1 - white_fraction)``
+    times a regular black stripe.
     """
     p = pattern.period_px
     centre = pattern.landmark_center * pattern.width
@@ -20,9 +23,9 @@ def landmark_columns(pattern: StripePattern) -> tuple[int, int]:
     width = int(round(pattern.landmark_width_periods * p))
     # A landmark must end on a black->white edge of the regular grid to keep the count
     # honest either side of it: round the width to end where a black stripe ends.
-    half = p // 2
-    n_full = max(1, int(round((width - half) / p)))
-    return start, start + n_full * p + half
+    black = pattern.black_px
+    n_full = max(1, int(round((width - black) / p)))
+    return start, start + n_full * p + black
 
 
 def stripe_profile(pattern: StripePattern, columns: np.ndarray) -> np.ndarray:
@@ -41,7 +44,7 @@ def stripe_profile(pattern: StripePattern, columns: np.ndarray) -> np.ndarray:
     """
     c = np.asarray(columns, dtype=np.float64)
     p = pattern.period_px
-    white = np.mod(c - pattern.phase_px, p) >= p / 2.0
+    white = np.mod(c - pattern.phase_px, p) >= pattern.black_px
     lo, hi = landmark_columns(pattern)
     white &= ~((c >= lo) & (c < hi))
     white &= (c >= 0) & (c < pattern.width)

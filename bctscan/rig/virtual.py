@@ -38,8 +38,9 @@ class VirtualCamera:
     """One simulated DSLR of a :class:`~bctscan.sim.World` (``role`` left, right or side).
 
     ``capture()`` renders the current projector slide, applies the sensor and returns the
-    JPEG bytes with metadata, like a camera would. Renders are deterministic: the same world
-    seed gives bit-identical files.
+    file bytes with metadata, like a camera would: JPEG, or for the stereo pair the scene's
+    16-bit PNG or 12-bit TIFF (``SensorParams.output``). Renders are deterministic: the
+    same world seed gives bit-identical files.
     """
 
     def __init__(self, world, role: str, projector: VirtualProjector) -> None:
@@ -71,10 +72,10 @@ class VirtualCamera:
         with self._lock:
             t0 = time.perf_counter()
             img = self.world.render(self.role, self._mode())
-            data = self.world.encode(img)
+            data = self.world.encode(img, self.role)
             self.last_render_s = time.perf_counter() - t0
         return Frame(
-            data=data, suffix=".jpg", timestamp=t_trigger, serial=self.serial,
+            data=data, suffix=self.world.suffix(self.role), timestamp=t_trigger, serial=self.serial,
             exposure_s=1 / 60, iso=200,
             extra={"virtual": True, "render_s": round(self.last_render_s, 3)},
         )

@@ -3,6 +3,8 @@ DSLRs, calibration chessboards, and exact ground truth.
 
 Main entry points: :func:`simulate` writes a capture folder (images, rig profile, calibration
 views, ground truth); :func:`load_truth` reads its :class:`GroundTruth`;
+:func:`true_calibration` gives its exact stereo calibration; :func:`matrix_cases` the scenes
+of the test matrix (rooms, rigs, slides, sensors, subjects);
 :func:`bctscan.rig.virtual.virtual_rig` gives the same world as a :class:`~bctscan.rig.Rig`.
 """
 
@@ -16,6 +18,7 @@ from bctscan.sim._camera import (
 )
 from bctscan.sim._config import (
     SCENES,
+    ArmParams,
     BreastParams,
     CalibViewParams,
     DefectParams,
@@ -23,6 +26,7 @@ from bctscan.sim._config import (
     MannequinParams,
     PlaneParams,
     SceneConfig,
+    SensorOverride,
     SensorParams,
     SkinParams,
     load_scene,
@@ -31,16 +35,19 @@ from bctscan.sim._config import (
     scaled_profile,
 )
 from bctscan.sim._mannequin import Mannequin, TorsoSurface, make_mannequin
+from bctscan.sim._matrix import MATRIX_NOTES, matrix_cases
 from bctscan.sim._render import World, ground_truth
 from bctscan.sim._simulate import render_calibration_views, simulate
 from bctscan.sim._stripes import slide_value, white_intervals
+from bctscan.sim._true_calib import true_calibration
 from bctscan.sim._truth import GroundTruth, load_truth
 
 __all__ = [
-    "SCENES", "BreastParams", "CalibViewParams", "DefectParams", "GroundTruth", "LightParams",
-    "Mannequin", "MannequinParams", "PinholeCamera", "PlaneParams", "ProjectorModel",
-    "RigGeometryTruth", "SceneConfig", "SensorParams", "SkinParams", "TorsoSurface", "World",
-    "build_rig", "distort_normalized", "ground_truth", "load_scene", "load_truth",
-    "make_mannequin", "named_scene", "render_calibration_views", "resolve_scene",
-    "scaled_profile", "simulate", "slide_value", "undistort_normalized", "white_intervals",
+    "MATRIX_NOTES", "SCENES", "ArmParams", "BreastParams", "CalibViewParams", "DefectParams",
+    "GroundTruth", "LightParams", "Mannequin", "MannequinParams", "PinholeCamera", "PlaneParams",
+    "ProjectorModel", "RigGeometryTruth", "SceneConfig", "SensorOverride", "SensorParams",
+    "SkinParams", "TorsoSurface", "World", "build_rig", "distort_normalized", "ground_truth",
+    "load_scene", "load_truth", "make_mannequin", "matrix_cases", "named_scene",
+    "render_calibration_views", "resolve_scene", "scaled_profile", "simulate", "slide_value",
+    "true_calibration", "undistort_normalized", "white_intervals",
 ]

@@ -150,7 +150,11 @@ class PinholeCamera:
 
 @dataclass
 class ProjectorModel:
-    """The projector as an inverse pinhole: slide column ``s`` in [0, width) covers pixel floor(s)."""
+    """The projector as an inverse pinhole: slide column ``s`` in [0, width) covers pixel floor(s).
+
+    ``R`` already holds the roll about the optical axis (:func:`build_rig`); the lens's
+    radial distortion (``spec.distortion_k1``) is applied in :meth:`project`.
+    """
 
     spec: ProjectorSpec
     R: np.ndarray
@@ -158,18 +162,39 @@ class ProjectorModel:
 
     @property
     def f(self) -> float:
+        """Focal length, slide px."""
         return (self.spec.width / 2.0) / np.tan(np.radians(self.spec.horizontal_fov_deg) / 2.0)
 
     def project(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World points to continuous slide coordinates (col, row) and depth z."""
+        """World points to the slide coordinates that light them.
+
+        Parameters
+        ----------
+        X : (..., 3) float64, mm, rig frame
+
+        Returns
+        -------
+        s, r : (...) float64
+            Continuous slide column and row, slide px (pixel ``c`` covers ``[c, c + 1)``),
+            through the lens distortion.
+        z : (...) float64
+            Depth along the projector's optical axis, mm (<= 0: behind it).
+        """
         X = np.asarray(X, dtype=np.float64)
         dx, dy, dz = X[..., 0] - self.C[0], X[..., 1] - self.C[1], X[..., 2] - self.C[2]
         R = self.R
         z = R[2, 0] * dx + R[2, 1] * dy + R[2, 2] * dz
+        w2, h2 = self.spec.width / 2.0, self.spec.height / 2.0
         with np.errstate(divide="ignore", invalid="ignore"):
             iz = self.f / z
-            s = (R[0, 0] * dx + R[0, 1] * dy + R[0, 2] * dz) * iz + self.spec.width / 2.0
-            r = (R[1, 0] * dx + R[1, 1] * dy + R[1, 2] * dz) * iz + self.spec.height / 2.0
+            s = (R[0, 0] * dx + R[0, 1] * dy + R[0, 2] * dz) * iz + w2
+            r = (R[1, 0] * dx + R[1, 1] * dy + R[1, 2] * dz) * iz + h2
+        k1 = self.spec.distortion_k1
+        if k1:
+            f = self.f
+            g = 1.0 + k1 * (((s - w2) / f) ** 2 + ((r - h2) / f) ** 2)
+            s = w2 + (s - w2) * g
+            r = h2 + (r - h2) * g
         return s, r, z
 
     def beam(self, s: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -213,7 +238,8 @@ def build_rig(profile: RigProfile, subject_centre: np.ndarray | None = None) -> 
     The cameras stand at ``x = -+baseline / 2``, toed in (by ``toe_in_deg`` or to converge at
     the standoff); the projector at ``projector_offset_mm``, aimed at the convergence point;
     the side camera ``side_camera_distance_mm`` to the right of ``subject_centre`` (default:
-    the convergence point), looking at it along -x.
+    the convergence point), looking at it along -x. The projector is then rolled about its
+    optical axis by ``roll_deg`` (clockwise seen from behind it for positive angles).
     """
     g = profile.geometry
     half = g.baseline_mm / 2.0
@@ -225,7 +251,12 @@ def build_rig(profile: RigProfile, subject_centre: np.ndarray | None = None) -> 
         cams[name] = PinholeCamera.from_spec(spec, look_rotation(fwd), np.array([sign * half, 0.0, 0.0]), name)
     target = np.array([0.0, 0.0, g.standoff_mm])
     Cp = np.asarray(g.projector_offset_mm, dtype=np.float64)
-    proj = ProjectorModel(profile.projector, look_rotation(target - Cp), Cp)
+    Rp = look_rotation(target - Cp)
+    if profile.projector.roll_deg:
+        # the device's x axis turns towards its y axis (down): clockwise seen from behind
+        c, sn = np.cos(np.radians(profile.projector.roll_deg)), np.sin(np.radians(profile.projector.roll_deg))
+        Rp = np.array([[c, sn, 0.0], [-sn, c, 0.0], [0.0, 0.0, 1.0]]) @ Rp
+    proj = ProjectorModel(profile.projector, Rp, Cp)
     side = None
     if profile.side is not None:
         centre = target if subject_centre is None else np.asarray(subject_centre, float)

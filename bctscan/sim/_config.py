@@ -1,7 +1,8 @@
 """Scene configuration: frozen, validated, serialisable models of everything the virtual rig renders.
 
-A :class:`SceneConfig` holds the mannequin's shape, the skin, the room light, the camera
-sensor effects, the calibration-board session and the :class:`~bctscan.rig.RigProfile`.
+A :class:`SceneConfig` holds the mannequin's shape (and arms), the skin, the room light and
+backdrop, the camera sensor effects (shared, and per camera), the calibration-board session
+and the :class:`~bctscan.rig.RigProfile` (cameras, projector, slide, geometry).
 Named scenes (``default``, ``hard``, ``ptotic``, ``plane``) are built by :func:`named_scene`;
 any scene can be written to and read from JSON or YAML (:func:`load_scene`).
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from bctscan.constants import SCHEMA_VERSION
 from bctscan.errors import InputError
@@ -50,6 +51,47 @@ class DefectParams(FrozenModel):
     )
 
 
+class ArmParams(FrozenModel):
+    """Two arms, as tapered tubes with round ends, beside the torso (mm, degrees).
+
+    Each arm is one closed surface from the shoulder to the finger tips, separate from the
+    torso: the shoulder joint sits at 86 % of ``height_mm``, and the arm is moved sideways
+    until its closest approach to the torso (breasts included) is ``gap_mm``. A hanging arm
+    points down and out by ``abduction_deg``, forward by ``flexion_deg``, the forearm bent
+    forward by ``elbow_flexion_deg`` more. With ``hand_on_hip`` that side's hand rests on
+    the hip instead (closest approach 2 mm), fingers forward, wrist at 22 % of
+    ``height_mm``, elbow out to the side and a little back.
+
+    Arms are in the ray-traced scene and in the ground-truth mesh, never in the breast ROI.
+    The mannequin is cut at the hips, so a hanging hand reaches below the cut (out of frame
+    at the usual stand-off).
+    """
+
+    upper_arm_mm: float = Field(290.0, ge=150.0, le=450.0, description="shoulder joint to elbow")
+    forearm_mm: float = Field(250.0, ge=150.0, le=400.0, description="elbow to wrist")
+    hand_mm: float = Field(175.0, ge=80.0, le=260.0, description="wrist to the finger-tip cap's centre")
+    shoulder_radius_mm: float = Field(45.0, ge=20.0, le=90.0, description="upper arm at the shoulder")
+    elbow_radius_mm: float = Field(37.0, ge=15.0, le=80.0)
+    wrist_radius_mm: float = Field(26.0, ge=10.0, le=60.0)
+    gap_mm: float = Field(20.0, ge=2.0, le=200.0, description="closest approach of a hanging arm to the torso")
+    abduction_deg: float = Field(8.0, ge=0.0, le=60.0, description="hanging arm turned out from vertical")
+    flexion_deg: float = Field(4.0, ge=-30.0, le=45.0, description="hanging arm swung forward")
+    elbow_flexion_deg: float = Field(10.0, ge=0.0, le=60.0, description="hanging forearm bent forward")
+    hand_on_hip: Literal["left", "right"] | None = Field(
+        None, description="anatomical side whose hand rests on the hip (elbow out)"
+    )
+    n_around: int = Field(128, ge=16, le=1024, description="mesh vertices around each arm")
+
+    @model_validator(mode="after")
+    def _tapers(self) -> "ArmParams":
+        if not (self.shoulder_radius_mm >= self.elbow_radius_mm >= self.wrist_radius_mm):
+            raise ValueError(
+                f"arm radii must taper from the shoulder to the wrist: {self.shoulder_radius_mm} >= "
+                f"{self.elbow_radius_mm} >= {self.wrist_radius_mm} mm does not hold"
+            )
+        return self
+
+
 class MannequinParams(FrozenModel):
     """A parametric female torso from the hips to the neck base (mm).
 
@@ -72,6 +114,7 @@ class MannequinParams(FrozenModel):
     nipple_mm: float = Field(4.0, ge=0.0, le=12.0, description="nipple height above the areola")
     n_around: int = Field(680, ge=64, le=4000, description="mesh columns around the torso")
     n_rows: int = Field(380, ge=32, le=4000, description="mesh rows, hips to neck")
+    arms: ArmParams | None = Field(None, description="arms beside the torso; None: a torso only")
 
 
 class SkinParams(FrozenModel):
@@ -86,17 +129,79 @@ class SkinParams(FrozenModel):
 
 
 class LightParams(FrozenModel):
-    """Room light and exposure (linear units, 1.0 = sensor saturation)."""
+    """Room light, exposure and the backdrop (linear units, 1.0 = sensor saturation).
+
+    The backdrop is a plane square to the rig's axis behind the subject, lit by the
+    projector (stripes and the subject's cast shadow fall on it) and the room. The default
+    is black cloth; a painted wall is ``backdrop_albedo ~ 0.5``, ``backdrop_grain ~ 0.03``.
+
+    Attributes
+    ----------
+    backdrop_distance_mm : float
+        Distance of the backdrop behind the mannequin's vertical axis (not its back), along
+        the rig's z axis, mm. The default torso's back is about 90-105 mm behind its axis.
+    backdrop_gap_mm : float or None
+        If set, place the backdrop this far behind the rearmost point of the subject (the
+        back, or the plane target), along the rig's z axis, mm; overrides
+        ``backdrop_distance_mm``.
+    backdrop_grain : float
+        Relative per-pixel albedo texture of the backdrop (cloth weave), standard deviation.
+    """
 
     projector_power: float = Field(1.0, gt=0.0, le=10.0, description="white-stripe irradiance at the standoff")
     ambient: float = Field(0.08, ge=0.0, le=1.0, description="diffuse room light, relative to the projector")
     exposure: float = Field(1.0, gt=0.0, le=20.0)
     backdrop_albedo: float = Field(0.008, ge=0.0, le=1.0, description="black cloth behind the subject")
-    backdrop_distance_mm: float = Field(900.0, gt=100.0, description="behind the mannequin's axis")
+    backdrop_distance_mm: float = Field(900.0, gt=100.0, description="behind the mannequin's axis, mm")
+    backdrop_gap_mm: float | None = Field(None, ge=0.0, le=5000.0, description="behind the subject's back, mm")
+    backdrop_grain: float = Field(0.15, ge=0.0, le=0.5, description="per-pixel albedo texture (std, relative)")
+
+
+class SensorOverride(FrozenModel):
+    """What one camera of the stereo pair does differently from the shared :class:`SensorParams`.
+
+    Attributes
+    ----------
+    exposure_stops : float
+        Exposure relative to the scene's ``LightParams.exposure``, stops (+1: twice the light
+        on the sensor).
+    white_balance : (r, g, b) float
+        Gains the camera applies per channel to the raw signal (after the noise, before the
+        tone curve); values above 1 can clip.
+    blur_px : float or None
+        Lens blur sigma, px, instead of ``SensorParams.blur_px``.
+    gamma : float or None
+        Tone-curve exponent instead of ``SensorParams.gamma``.
+    jpeg_quality : int or None
+        Instead of ``SensorParams.jpeg_quality`` (JPEG output and calibration views).
+    """
+
+    exposure_stops: float = Field(0.0, ge=-4.0, le=4.0, description="relative exposure, stops")
+    white_balance: tuple[float, float, float] = Field((1.0, 1.0, 1.0), description="R, G, B gains")
+    blur_px: float | None = Field(None, ge=0.0, le=5.0, description="lens blur sigma, px")
+    gamma: float | None = Field(None, gt=0.5, le=4.0)
+    jpeg_quality: int | None = Field(None, ge=50, le=100)
+
+    @model_validator(mode="after")
+    def _gains(self) -> "SensorOverride":
+        if not all(0.2 <= g <= 5.0 for g in self.white_balance):
+            raise ValueError(f"white_balance gains {self.white_balance} must each lie in [0.2, 5]")
+        return self
 
 
 class SensorParams(FrozenModel):
-    """What the camera does to the light: blur, noise, tone curve, JPEG."""
+    """What the camera does to the light: blur, noise, tone curve, file format.
+
+    Attributes
+    ----------
+    left, right : SensorOverride or None
+        Per-camera differences of the stereo pair (the side camera uses the shared values).
+    output : {"jpeg", "png16", "tiff12"}
+        File the stereo cameras deliver: 8-bit JPEG (``left.jpg``), 16-bit PNG with the
+        full 0-65535 range (``left.png``), or 12-bit values 0-4095 in a 16-bit TIFF
+        (``left.tif``). All go through the tone curve (``gamma``; 1.0 keeps them linear,
+        as a raw converter's output). The side camera and the calibration views stay JPEG.
+    """
 
     blur_px: float = Field(0.6, ge=0.0, le=5.0, description="lens blur sigma, px")
     full_well_e: float = Field(9000.0, gt=10.0, description="electrons at saturation (shot noise)")
@@ -105,6 +210,13 @@ class SensorParams(FrozenModel):
     vignetting: float = Field(0.15, ge=0.0, le=0.9, description="brightness loss at the corner")
     jpeg_quality: int = Field(93, ge=50, le=100)
     edge_samples: bool = Field(True, description="anti-alias silhouettes with 2x2 sub-pixel rays")
+    left: SensorOverride | None = None
+    right: SensorOverride | None = None
+    output: Literal["jpeg", "png16", "tiff12"] = "jpeg"
+
+    def override(self, role: str) -> SensorOverride | None:
+        """The per-camera override of ``role`` (``"left"``, ``"right"``; None for others)."""
+        return self.left if role == "left" else self.right if role == "right" else None
 
 
 class CalibViewParams(FrozenModel):

@@ -12,7 +12,9 @@ around the vertical axis:
    inframammary fold) and > 1 at the top (a gradual upper pole);
 3. ptosis: each breast point drops by ``ptosis * (h / P)^1.5``; the lower pole then hangs over
    the fold, so the fold casts a shadow and hides the skin just under it;
-4. a nipple bump at each apex and an optional lumpectomy dent.
+4. a nipple bump at each apex and an optional lumpectomy dent;
+5. optional arms (:mod:`bctscan.sim._arms`): one closed tube each, apart from the torso,
+   appended after the torso's vertices and faces.
 
 Rows are denser through the breasts and columns denser at the front, so the mesh (about
 0.5 M faces by default) has facets far below the reconstruction's resolution. The tube is
@@ -38,12 +40,17 @@ class Mannequin:
     vertices : (V, 3) float64, mm, mannequin frame
     faces : (F, 3) int32, counter-clockwise seen from outside
     face_roi : (F,) bool
-        Breast region: sternal notch down to 4 cm below the lower fold, across both breasts.
+        Breast region: sternal notch down to 4 cm below the lower fold, across both breasts
+        (never an arm).
     landmarks : dict of str -> (3,) float64
         ``sternal_notch``, ``nipple_left``, ``nipple_right``, ``imf_left``, ``imf_right``
         (lowest fold point under each breast), mm, mannequin frame.
     params : MannequinParams
     grid_shape : (rows, cols) of the tube part (vertices ``[:rows*cols]``)
+    face_part : (F,) int8
+        0 torso, 1 left arm, 2 right arm.
+    arms : list of Arm
+        The arms' joints and clearance (empty without arms).
     """
 
     vertices: np.ndarray
@@ -53,6 +60,13 @@ class Mannequin:
     params: MannequinParams
     grid_shape: tuple[int, int]
     surface: "TorsoSurface" = field(repr=False, default=None)
+    face_part: np.ndarray | None = field(repr=False, default=None)
+    arms: list = field(default_factory=list)
+
+    @property
+    def n_torso_vertices(self) -> int:
+        """Vertices ``[:n]`` are the torso's (the grid and the two fan centres)."""
+        return self.grid_shape[0] * self.grid_shape[1] + 2
 
     def trimesh(self):
         import trimesh
@@ -258,4 +272,21 @@ def make_mannequin(params: MannequinParams | None = None) -> Mannequin:
         lm[f"nipple_{side}"] = surf.points(np.array([phib]), np.array([ybs]))[0]
         ph, yy = surf.imf_point(side)
         lm[f"imf_{side}"] = surf.points(np.array([ph]), np.array([yy]))[0]
-    return Mannequin(verts, faces, face_roi, lm, p, (rows, cols), surf)
+    face_part = np.zeros(len(faces), dtype=np.int8)
+    arms = []
+    if p.arms is not None:
+        from bctscan.sim._arms import make_arms
+
+        arms = make_arms(p.arms, surf)
+        parts_v, parts_f = [verts], [faces]
+        n = len(verts)
+        for arm in arms:
+            parts_v.append(arm.vertices)
+            parts_f.append(arm.faces + n)
+            n += len(arm.vertices)
+        face_part = np.concatenate([face_part] + [np.full(len(a.faces), 1 if a.side == "left" else 2, np.int8)
+                                                  for a in arms])
+        face_roi = np.concatenate([face_roi, np.zeros(len(face_part) - len(faces), dtype=bool)])
+        verts = np.vstack(parts_v)
+        faces = np.vstack(parts_f).astype(np.int32)
+    return Mannequin(verts, faces, face_roi, lm, p, (rows, cols), surf, face_part, arms)

@@ -1,5 +1,5 @@
 """The renderer: ray-cast the mannequin (trimesh + embreex), light it with the stripe projector
-and the room, and turn the light into a DSLR's JPEG.
+and the room, and turn the light into a DSLR's file (JPEG, or 16-bit PNG / 12-bit TIFF).
 
 Per pixel, one ray through the pixel centre (exact undistortion) finds the surface (embree,
 then the exact float64 intersection with the hit triangle). The projector light is analytic:
@@ -7,7 +7,8 @@ the point is projected into the projector, the continuous slide column is run th
 slide convolved with the projector's defocus and the pixel's footprint on the slide
 (:mod:`bctscan.sim._stripes`), a shadow ray towards the projector tells whether it is lit.
 Then Lambertian shading with the beam's hot spot and inverse-square fall-off, diffuse room
-light, the skin's albedo, vignetting, lens blur, shot and read noise, the tone curve and JPEG.
+light, the skin's albedo, vignetting, lens blur, shot and read noise, white balance, the tone
+curve and the file; each camera of the pair may differ (:class:`~bctscan.sim.SensorOverride`).
 """
 
 from __future__ import annotations
@@ -87,6 +88,7 @@ class World:
             verts = m.vertices @ self.R_mw.T + self.t_mw
             faces = m.faces
             self.face_roi = m.face_roi
+            self.face_part = m.face_part
             self.skin = SkinModel(config.skin, m, self.seed)
             centre = self.t_mw.copy()
             centre[1] = self.t_mw[1] - config.mannequin.nipple_height_mm
@@ -101,6 +103,7 @@ class World:
             verts = corners @ L.R + L.C  # left camera frame -> world
             faces = np.array([[0, 2, 1], [0, 3, 2]], dtype=np.int32)
             self.face_roi = np.ones(2, dtype=bool)
+            self.face_part = np.zeros(2, dtype=np.int8)
             centre = L.C + L.R[2] * pp.depth_mm
         self.rig: RigGeometryTruth = build_rig(self.profile, subject_centre=centre)
         self.subject_centre = centre
@@ -120,6 +123,11 @@ class World:
             self._vertex_albedo = self.skin.base_albedo(Vm).astype(np.float32)
             self._face_marked = self.skin.marked_vertices(Vm)[self.F].any(axis=1)
         self.rays_cast = 0
+        light = config.light
+        if light.backdrop_gap_mm is not None:  # measured from the subject's rearmost point
+            self.backdrop_distance_mm = float(self.V[:, 2].max() - centre[2] + light.backdrop_gap_mm)
+        else:
+            self.backdrop_distance_mm = float(light.backdrop_distance_mm)
 
     # ---------------------------------------------------------------- ray casting ---------
     def first_hits(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
@@ -239,20 +247,19 @@ class World:
             lit[ci] = ~self.occluded(o, lvec[ci])
         li = np.flatnonzero(lit)
         val = np.zeros(len(P))
-        if slide_mode == "pattern":
-            sig = np.sqrt(spec.defocus_px**2 + extra_sigma[li] ** 2)
-            val[li] = slide_value(s[li], self.intervals, sig, footprint[li])
-        elif slide_mode == "white":
-            val[li] = 1.0
-        elif isinstance(slide_mode, np.ndarray):
+        if isinstance(slide_mode, np.ndarray):  # any other slide, sampled (before the string tests)
             sl = slide_mode if slide_mode.ndim == 2 else slide_mode.mean(axis=2)
             sl = sl.astype(np.float32) / 255.0
             if spec.defocus_px > 0:
                 sl = cv2.GaussianBlur(sl, (0, 0), spec.defocus_px)
             sx = (s[li] - 0.5) * sl.shape[1] / spec.width
             sy = (r[li] - 0.5) * sl.shape[0] / spec.height
-            val[li] = cv2.remap(sl, sx.astype(np.float32)[None, :], sy.astype(np.float32)[None, :],
-                                cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)[0]
+            val[li] = _sample_bilinear(sl, sx, sy)
+        elif slide_mode == "pattern":
+            sig = np.sqrt(spec.defocus_px**2 + extra_sigma[li] ** 2)
+            val[li] = slide_value(s[li], self.intervals, sig, footprint[li])
+        elif slide_mode == "white":
+            val[li] = 1.0
         else:  # black / off
             return np.zeros(len(P)), lit, s
         black = 1.0 / spec.contrast
@@ -266,9 +273,9 @@ class World:
         if cam.name == "side":  # a wall beyond the subject, across the side camera's view
             axis = np.array([-1.0, 0.0, 0.0])
             dist = 700.0
-        else:  # one black cloth behind the subject, square to the rig's axis
+        else:  # one cloth or wall behind the subject, square to the rig's axis
             axis = np.array([0.0, 0.0, 1.0])
-            dist = self.config.light.backdrop_distance_mm
+            dist = self.backdrop_distance_mm
         return self.subject_centre + axis * dist, -axis
 
     # ---------------------------------------------------------------- images --------------
@@ -314,7 +321,8 @@ class World:
         if cam.name == "side":
             albb = (0.35 * np.array([0.95, 0.97, 1.0])).astype(np.float32)[None, :]
         else:
-            grain = (1.0 + 0.15 * rng.standard_normal(len(miss), dtype=np.float32).clip(-2, 2))[:, None]
+            grain = (1.0 + np.float32(light.backdrop_grain)
+                     * rng.standard_normal(len(miss), dtype=np.float32).clip(-2, 2))[:, None]
             albb = np.float32(light.backdrop_albedo) * grain * np.array([1.0, 0.97, 1.02], dtype=np.float32)
         img[miss] = albb * (Eb[:, None].astype(np.float32) * proj_rgb + np.float32(ambb) * amb_rgb)
         img = img.reshape(H, W, 3)
@@ -394,17 +402,37 @@ class World:
             alb[sel] = self.skin.apply_marks(Pm, alb[sel].astype(np.float64)).astype(np.float32)
         return alb
 
-    def sensor(self, linear: np.ndarray, cam: PinholeCamera, rng: np.random.Generator) -> np.ndarray:
-        """Linear RGB (H, W, 3) -> 8-bit BGR like a DSLR: exposure, vignetting, blur, noise,
-        tone curve. A grey (H, W) image gives a grey (H, W) result (same noise model)."""
+    def sensor(self, linear: np.ndarray, cam: PinholeCamera, rng: np.random.Generator,
+               output: str = "jpeg") -> np.ndarray:
+        """Linear RGB (H, W, 3) -> a camera's BGR like a DSLR: exposure, vignetting, blur,
+        noise, white balance, tone curve. A grey (H, W) image gives a grey (H, W) result
+        (same noise model, no white balance).
+
+        Parameters
+        ----------
+        linear : (H, W, 3) or (H, W) float32, linear light, 1.0 = saturation at exposure 1
+        cam : PinholeCamera
+            Its name picks the per-camera :class:`~bctscan.sim.SensorOverride`.
+        rng : numpy Generator
+        output : {"jpeg", "png16", "tiff12"}
+            ``"jpeg"``: uint8 0-255; ``"png16"``: uint16 0-65535; ``"tiff12"``: uint16 0-4095.
+
+        Returns
+        -------
+        (H, W, 3) BGR or (H, W) grey ndarray, uint8 or uint16
+        """
         sp = self.config.sensor
+        ov = sp.override(cam.name)
         H, W = linear.shape[:2]
         grey = linear.ndim == 2
         img = linear * np.float32(self.config.light.exposure)
+        if ov is not None and ov.exposure_stops:
+            img *= np.float32(2.0**ov.exposure_stops)
         if sp.vignetting > 0:
             img *= self._vignette(cam) if grey else self._vignette(cam)[..., None]
-        if sp.blur_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), sp.blur_px)
+        blur = sp.blur_px if ov is None or ov.blur_px is None else ov.blur_px
+        if blur > 0:
+            img = cv2.GaussianBlur(img, (0, 0), blur)
         fw = np.float32(sp.full_well_e)
         e = np.clip(img, 0, None) * fw
         # luminance noise per pixel, chroma noise at half resolution (as after demosaicing)
@@ -414,9 +442,19 @@ class World:
             chroma = rng.standard_normal((h2, w2, 3), dtype=np.float32) * np.float32(0.6)
             noise = noise[..., None] + cv2.resize(chroma, (W, H), interpolation=cv2.INTER_LINEAR)
         e += noise * np.sqrt(e + np.float32(sp.read_noise_e**2))
-        # tone curve through a 16-bit look-up table
-        q = np.clip(e * np.float32(65535.0 / sp.full_well_e), 0, 65535).astype(np.uint16)
-        out = self._tone_lut()[q]
+        if ov is not None and not grey and tuple(ov.white_balance) != (1.0, 1.0, 1.0):
+            # gains on the raw signal, clipped where the sensor saturated
+            e = np.minimum(np.clip(e, 0, fw) * np.asarray(ov.white_balance, dtype=np.float32), fw)
+        gamma = sp.gamma if ov is None or ov.gamma is None else ov.gamma
+        if output == "jpeg":  # tone curve through a 16-bit look-up table
+            q = np.clip(e * np.float32(65535.0 / sp.full_well_e), 0, 65535).astype(np.uint16)
+            out = self._tone_lut(gamma)[q]
+        else:  # high bit depth: the tone curve in float, rounded once
+            top = {"png16": 65535.0, "tiff12": 4095.0}[output]
+            v = np.clip(e / fw, 0.0, 1.0)
+            if gamma != 1.0:
+                v = v ** np.float32(1.0 / gamma)
+            out = np.rint(v * np.float32(top)).astype(np.uint16)
         return out if grey else np.ascontiguousarray(out[..., ::-1])  # RGB -> BGR
 
     def _vignette(self, cam: PinholeCamera) -> np.ndarray:
@@ -428,23 +466,58 @@ class World:
             self._rays[key] = (1.0 - np.float32(self.config.sensor.vignetting) * r2).astype(np.float32)
         return self._rays[key]
 
-    def _tone_lut(self) -> np.ndarray:
-        if "lut" not in self._rays:
+    def _tone_lut(self, gamma: float) -> np.ndarray:
+        key = ("lut", float(gamma))
+        if key not in self._rays:
             v = np.arange(65536, dtype=np.float64) / 65535.0
-            self._rays["lut"] = np.clip(np.rint(255.0 * v ** (1.0 / self.config.sensor.gamma)), 0, 255).astype(np.uint8)
-        return self._rays["lut"]
+            self._rays[key] = np.clip(np.rint(255.0 * v ** (1.0 / gamma)), 0, 255).astype(np.uint8)
+        return self._rays[key]
+
+    def output_format(self, role: str) -> str:
+        """File format of a camera's scene images: ``SensorParams.output`` for the stereo pair,
+        JPEG for the side camera."""
+        return self.config.sensor.output if role in ("left", "right") else "jpeg"
+
+    def suffix(self, role: str) -> str:
+        """File suffix of a camera's scene images (``.jpg``, ``.png``, ``.tif``)."""
+        return {"jpeg": ".jpg", "png16": ".png", "tiff12": ".tif"}[self.output_format(role)]
 
     def render(self, role: str, slide_mode="pattern") -> np.ndarray:
-        """Render one camera (``"left"``, ``"right"``, ``"side"``) to an 8-bit BGR image."""
+        """Render one camera (``"left"``, ``"right"``, ``"side"``) to a BGR image: uint8, or
+        uint16 for a high-bit-depth :meth:`output_format`."""
         cam = getattr(self.rig, role)
         lin = self.render_linear(cam, slide_mode)
         rng = np.random.default_rng([self.seed, _ROLE_IDS[role], 17])
-        return self.sensor(lin, cam, rng)
+        return self.sensor(lin, cam, rng, self.output_format(role))
 
-    def encode(self, img: np.ndarray) -> bytes:
-        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.config.sensor.jpeg_quality])
+    def encode(self, img: np.ndarray, role: str | None = None) -> bytes:
+        """File bytes of a rendered image: 8-bit images as JPEG (the role's quality), 16-bit
+        ones as the role's PNG or TIFF."""
+        if img.dtype == np.uint8:
+            ov = self.config.sensor.override(role or "")
+            q = self.config.sensor.jpeg_quality if ov is None or ov.jpeg_quality is None else ov.jpeg_quality
+            ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, q])
+        else:
+            if self.output_format(role or "") == "jpeg":
+                raise ValueError(f"a {img.dtype} image of camera {role!r} cannot be saved as JPEG")
+            ok, buf = cv2.imencode(self.suffix(role), img)
         assert ok
         return buf.tobytes()
+
+
+def _sample_bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``img`` (H, W) float32 at continuous pixel coordinates (N,), 0 outside.
+
+    cv2.remap takes maps under 32767 px a side, so the N points go in rows of 4096.
+    """
+    n = len(x)
+    w = 4096
+    rows = max(1, -(-n // w))
+    mx = np.full(rows * w, -10.0, dtype=np.float32)
+    my = np.full(rows * w, -10.0, dtype=np.float32)
+    mx[:n], my[:n] = x, y
+    out = cv2.remap(img, mx.reshape(rows, w), my.reshape(rows, w), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    return out.ravel()[:n].astype(np.float64)
 
 
 def _local_slope(m: np.ndarray, axis: int) -> np.ndarray:
@@ -503,6 +576,7 @@ def ground_truth(world: World):
             lms[k] = L.to_camera(v @ world.R_mw.T + world.t_mw)
     return GroundTruth(
         vertices=L.to_camera(world.V), faces=world.F.astype(np.int32), face_roi=np.asarray(world.face_roi, bool),
+        face_part=np.asarray(world.face_part, np.int8),
         visible=visible.reshape(H, W), points=points.reshape(H, W, 3),
         K1=L.K.copy(), D1=L.D.copy(), K2=Rc.K.copy(), D2=Rc.D.copy(), R=R, T=T,
         side_K=sK.copy(), side_R=sR, side_T=sT, side_D=np.asarray(sD, float).copy(), landmarks=lms,

@@ -17,7 +17,11 @@ from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
 
 def render_calibration_views(world: World, progress: Callable[[str, float], None] | None = None) -> dict[str, bytes]:
     """JPEG bytes of the chessboard views (``calib/left_NN.jpg``, ``calib/right_NN.jpg``) and
-    ``calib/board.json``."""
+    ``calib/board.json``.
+
+    Each camera's exposure, blur and JPEG quality overrides apply (not its white balance:
+    the views are rendered grey, then tinted); they are JPEG whatever ``SensorParams.output``.
+    """
     p = world.config.calibration
     out: dict[str, bytes] = {}
     if p.views == 0:
@@ -35,7 +39,7 @@ def render_calibration_views(world: World, progress: Callable[[str, float], None
             rng_v = np.random.default_rng([world.seed, 31, k, 1 if cam.name == "left" else 2])
             g = world.sensor(lin, cam, rng_v)
             img = np.stack([tint[0][g], tint[1][g], tint[2][g]], axis=-1)
-            out[f"calib/{cam.name}_{k:02d}.jpg"] = world.encode(img)
+            out[f"calib/{cam.name}_{k:02d}.jpg"] = world.encode(img, cam.name)
         if progress:
             progress("calibration views", (k + 1) / len(poses))
     out["calib/board.json"] = board_json(p)

@@ -55,7 +55,7 @@ class SkinModel:
         lm = mannequin.landmarks
         self.nipples = np.array([lm["nipple_left"], lm["nipple_right"]])
         surf = mannequin.surface
-        v = mannequin.vertices
+        v = mannequin.vertices[: mannequin.n_torso_vertices]
         # birthmarks on the front of the torso
         front = np.where((v[:, 2] > 0.35 * np.abs(v[:, 0])) & (v[:, 1] > 120) & (v[:, 1] < 600))[0]
         self.marks = []

@@ -4,6 +4,7 @@ Files (inside the capture folder):
 
 ``truth/truth.npz``
     ``vertices (V,3) float64``, ``faces (F,3) int32``, ``face_roi (F,) bool``,
+    ``face_part (F,) int8`` (0 torso or plane, 1 left arm, 2 right arm),
     ``visible (H,W) bool`` (left pixels whose surface point both cameras see, unoccluded and
     facing them, and the projector lights), ``points (H,W,3) float32`` (true 3D point of the
     left pixel centre's ray, NaN where it misses the subject), ``K1 D1 K2 D2 R T``
@@ -48,6 +49,11 @@ class GroundTruth:
     side_T: np.ndarray
     side_D: np.ndarray = field(default_factory=lambda: np.zeros(5))
     landmarks: dict = field(default_factory=dict)
+    face_part: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.face_part is None:  # truth written before arms existed: all torso
+            self.face_part = np.zeros(len(self.faces), dtype=np.int8)
 
     @property
     def image_size(self) -> tuple[int, int]:
@@ -75,6 +81,7 @@ class GroundTruth:
             "vertices": np.asarray(self.vertices, np.float64),
             "faces": np.asarray(self.faces, np.int32),
             "face_roi": np.asarray(self.face_roi, bool),
+            "face_part": np.asarray(self.face_part, np.int8),
             "visible": np.asarray(self.visible, bool),
             "points": np.asarray(self.points, np.float32),
             "K1": self.K1, "D1": self.D1, "K2": self.K2, "D2": self.D2, "R": self.R, "T": self.T,
