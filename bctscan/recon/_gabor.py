@@ -99,6 +99,98 @@ def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
     return StripeSpectrum(period_px=1.0 / f, angle_rad=float(np.arctan2(ky, kx)), peak_ratio=ratio)
 
 
+@dataclass(frozen=True)
+class LocalStripes:
+    """Stripe period and orientation measured tile by tile.
+
+    Attributes
+    ----------
+    overall : StripeSpectrum
+        The median over the striped tiles (weighted by how clear each tile's peak is); its
+        ``peak_ratio`` is the clearest tile's.
+    periods, angles : (T,) float64 ndarray
+        Period (px) and angle (rad) of each striped tile.
+    """
+
+    overall: StripeSpectrum
+    periods: np.ndarray
+    angles: np.ndarray
+
+    def bank(self, base_scales: tuple[float, ...], *, angle_step_deg: float = 6.0,
+             max_angles: int = 5) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Frequency scales (multiples of the overall frequency) and angles (rad) that cover
+        every tile: the base scales, widened to the tiles' range of periods, and the overall
+        angle plus steps of ``angle_step_deg`` out to the tiles' extreme angles."""
+        P = self.overall.period_px
+        sc = set(base_scales)
+        if self.periods.size:
+            lo, hi = P / float(self.periods.max()), P / float(self.periods.min())
+            s = min(base_scales)
+            while s / 1.4 >= lo * 0.9 and s > 0.2:
+                s /= 1.4
+                sc.add(round(s, 3))
+            s = max(base_scales)
+            while s * 1.4 <= hi * 1.1 and s < 8:
+                s *= 1.4
+                sc.add(round(s, 3))
+        a0 = self.overall.angle_rad
+        angles = [a0]
+        if self.angles.size:
+            step = np.radians(angle_step_deg)
+            k_lo = int(np.floor((self.angles.min() - a0) / step + 0.5))
+            k_hi = int(np.ceil((self.angles.max() - a0) / step - 0.5))
+            ks = [k for k in range(k_lo, k_hi + 1) if k != 0]
+            ks = sorted(ks, key=abs)[: max_angles - 1]
+            angles += [a0 + k * step for k in ks]
+        return tuple(sorted(sc)), tuple(angles)
+
+
+def measure_stripes_locally(image: np.ndarray, *, min_period_px: float = 5.0, max_period_px: float = 120.0,
+                            tile: int = 384, min_peak_ratio: float = 8.0) -> LocalStripes:
+    """Measure the stripes in overlapping tiles (a breast turning away triples the period;
+    a rolled projector tilts every stripe), not only at the centre.
+
+    Parameters
+    ----------
+    image : (M, N) float ndarray
+    min_period_px, max_period_px : float
+        Search range for the period, px.
+    tile : int
+        Tile side, px (tiles overlap by half); smaller images use one tile.
+    min_peak_ratio : float
+        Tiles whose spectral peak is weaker than this are not striped.
+
+    Returns
+    -------
+    LocalStripes
+        ``overall.period_px`` is NaN when no tile is striped.
+    """
+    img = np.asarray(image, dtype=np.float32)
+    m, n = img.shape
+    t = int(min(tile, m, n))
+    found = []
+    for r0 in range(0, max(1, m - t + 1), max(1, t // 2)):
+        for c0 in range(0, max(1, n - t + 1), max(1, t // 2)):
+            s = measure_stripes(img[r0:r0 + t, c0:c0 + t], min_period_px=min_period_px,
+                                max_period_px=max_period_px, crop=t)
+            if np.isfinite(s.period_px) and s.peak_ratio >= min_peak_ratio:
+                found.append(s)
+    if not found:
+        centre = measure_stripes(img, min_period_px=min_period_px, max_period_px=max_period_px)
+        return LocalStripes(centre, np.zeros(0), np.zeros(0))
+    per = np.array([s.period_px for s in found])
+    ang = np.array([s.angle_rad for s in found])
+    w = np.log(np.array([s.peak_ratio for s in found]))
+
+    def wmedian(v):
+        o = np.argsort(v)
+        c = np.cumsum(w[o])
+        return float(v[o][np.searchsorted(c, 0.5 * c[-1])])
+
+    overall = StripeSpectrum(wmedian(per), wmedian(ang), float(max(s.peak_ratio for s in found)))
+    return LocalStripes(overall, per, ang)
+
+
 def gabor_transfer(fy: np.ndarray, fx: np.ndarray, stripes: StripeSpectrum,
                    sigma_across_px: float, sigma_along_px: float) -> np.ndarray:
     """One-sided Gabor transfer function (peak 1 at the stripe wave vector)."""
@@ -145,7 +237,7 @@ def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across
                      sigma_along_periods: float = 1.5, highpass_sigma_periods: float = 1.0,
                      scales: tuple[float, ...] = (0.7, 1.0, 1.4, 2.0), workers: int = 1,
                      spectrum: np.ndarray | None = None,
-                     full: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+                     full: bool = False, angles: tuple[float, ...] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """Gabor filter (on the high-passed image) tuned to ``stripes``.
 
     Parameters
@@ -165,6 +257,9 @@ def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across
     full : bool
         Also return the full-resolution complex response of the tuned (scale 1) filter, for
         debug images (slower).
+    angles : tuple of float, optional
+        Orientations of the bank (rad); default the measured one only. Stripes tilted
+        differently in parts of the image (a rolled projector, bending on the breast) need more.
 
     Returns
     -------
@@ -180,19 +275,22 @@ def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across
     spec = sfft.rfft2(img, workers=workers) if spectrum is None else spectrum
     hp = highpass_sigma_periods * P
     # One small grid wide enough for the whole bank.
+    angles = (stripes.angle_rad,) if not angles else tuple(angles)
     f_hi = fy_ext = 0.0
     for sc in scales:
         f = sc / P
         ext = 4.3 / (2 * np.pi * min(sigma_across_periods * P / sc, sigma_along_periods * P))
-        f_hi = max(f_hi, f * abs(np.cos(stripes.angle_rad)) + ext)
-        fy_ext = max(fy_ext, f * abs(np.sin(stripes.angle_rad)) + ext)
+        for a in angles:
+            f_hi = max(f_hi, f * abs(np.cos(a)) + ext)
+            fy_ext = max(fy_ext, f * abs(np.sin(a)) + ext)
     grid = _band_grid((m, n), f_hi, fy_ext, spec.shape[1])
     small = None
     for sc in scales:
-        st = StripeSpectrum(P / sc, stripes.angle_rad, stripes.peak_ratio)
-        r = _band_response(spec, (m, n), grid, st, sigma_across_periods * st.period_px,
-                           sigma_along_periods * P, hp, workers)
-        small = r if small is None else np.maximum(small, r)
+        for a in angles:
+            st = StripeSpectrum(P / sc, a, stripes.peak_ratio)
+            r = _band_response(spec, (m, n), grid, st, sigma_across_periods * st.period_px,
+                               sigma_along_periods * P, hp, workers)
+            small = r if small is None else np.maximum(small, r)
     modulation = cv2.resize(small * np.float32(np.pi), (n, m), interpolation=cv2.INTER_LINEAR)
     response = None
     if full:

@@ -61,12 +61,17 @@ class ReconstructionParams(BaseModel):
     gabor_scales: tuple[float, ...] = Field(
         (0.7, 1.0, 1.4, 2.0), min_length=1, description="filter bank frequencies, multiples of the measured one (steep skin compresses stripes)"
     )
+    local_bank: bool = Field(
+        True, description="widen the Gabor bank to every stripe period and tilt measured in the image's tiles")
     gabor_sigma_across: float = Field(0.6, gt=0.2, le=5.0, description="Gabor sigma across stripes, periods")
     gabor_sigma_along: float = Field(1.5, gt=0.2, le=10.0, description="Gabor sigma along stripes, periods")
     modulation_threshold: float = Field(
         0.30, gt=0.0, lt=1.0, description="stripe modulation (Gabor amplitude of the normalised image, 1 = ideal) below which a pixel is not stripes"
     )
 
+    modulation_floor: float = Field(
+        0.12, gt=0.0, lt=1.0, description="the modulation thresholds scale down (to half the 90th percentile of the "
+        "image's modulation) for images whose stripes are weak, never below this")
     modulation_low_threshold: float = Field(
         0.15, gt=0.0, lt=1.0, description="hysteresis: pixels down to this modulation are stripes too when within modulation_grow_periods of one above modulation_threshold (boundaries)")
     modulation_grow_periods: float = Field(

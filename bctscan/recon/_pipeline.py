@@ -19,12 +19,12 @@ import scipy.fft as sfft
 
 from bctscan.calib._format import StereoCalibration
 from bctscan.errors import Cancelled, InputError, ReconstructionError
-from bctscan.io import read_image, to_float01
+from bctscan.io import read_image
 from bctscan.recon._bias import bias_correct
 from bctscan.recon._centres import stripe_centres
-from bctscan.recon._exposure import check_picture, linear_image
+from bctscan.recon._exposure import check_picture, full_scale, linear_image
 from bctscan.recon._edges import EdgeSet, stripe_edges
-from bctscan.recon._gabor import StripeSpectrum, gabor_modulation, measure_stripes, stripe_mask
+from bctscan.recon._gabor import LocalStripes, StripeSpectrum, gabor_modulation, measure_stripes_locally, stripe_mask
 from bctscan.recon._gottlieb_shu import filter_runs
 from bctscan.recon._highpass import highpass_transfer
 from bctscan.recon._labels import NO_SLOT, Runs, find_runs, inherit_slots, label_runs
@@ -51,6 +51,7 @@ class _View:
     raw: np.ndarray
     image: np.ndarray | None = None
     stripes: StripeSpectrum | None = None
+    local: LocalStripes | None = None
     norm: np.ndarray | None = None
     contrast: np.ndarray | None = None
     spectrum: np.ndarray | None = None
@@ -198,7 +199,8 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.timings["load"] = time.perf_counter() - t0
 
     def to_float(v: _View):
-        v.image = to_float01(v.raw)
+        # camera values scaled to the image's own full scale (12-bit data in 16-bit files)
+        v.image = np.minimum(v.raw.astype(np.float32) / np.float32(full_scale(v.raw)), np.float32(1.0))
 
     run.both("load", to_float, views)
     rect = run.timed("rectify", rectification, calibration, alpha=p.rectify_alpha)
@@ -207,7 +209,9 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.stage("spectrum", 0.05)
 
     def spectrum(v: _View):
-        s = measure_stripes(v.image, min_period_px=p.min_period_px, max_period_px=p.max_period_px)
+        v.local = measure_stripes_locally(v.image, min_period_px=p.min_period_px, max_period_px=p.max_period_px,
+                                          min_peak_ratio=p.min_peak_ratio)
+        s = v.local.overall
         if p.period_px is not None:
             s = StripeSpectrum(float(p.period_px), s.angle_rad, s.peak_ratio)
         v.stripes = s
@@ -254,9 +258,11 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.stage("gabor", 0.3)
 
     def gabor(v: _View):
+        # the bank follows the tiles: every period and tilt measured somewhere in the image
+        bank = v.local.bank(p.gabor_scales) if p.local_bank else (p.gabor_scales, (v.stripes.angle_rad,))
         v.modulation, v.response = gabor_modulation(
             v.norm, v.stripes, sigma_across_periods=p.gabor_sigma_across, sigma_along_periods=p.gabor_sigma_along,
-            highpass_sigma_periods=p.highpass_sigma_periods, scales=p.gabor_scales, workers=run.fft_workers,
+            highpass_sigma_periods=p.highpass_sigma_periods, scales=bank[0], angles=bank[1], workers=run.fft_workers,
             spectrum=v.spectrum,
             full=run.debug)
         v.spectrum = None
@@ -540,13 +546,21 @@ def _valid_mask(modulation: np.ndarray, contrast: np.ndarray, period_px: float,
     doubtful boundary run break the count of whole stripes.
     """
     lit = contrast >= p.min_contrast
-    strong = (modulation >= p.modulation_threshold) & lit
-    if p.modulation_grow_periods <= 0 or p.modulation_low_threshold >= p.modulation_threshold:
+    # Relative to what this image's stripes reach: on real, textured skin and through a
+    # camera's sharpening the modulation of good stripes is lower than on the virtual rig.
+    thr, low = p.modulation_threshold, p.modulation_low_threshold
+    sample = modulation[::4, ::4][lit[::4, ::4]]
+    if sample.size:
+        reach = float(np.percentile(sample, 90))
+        scale = min(1.0, max(p.modulation_floor / thr, 0.5 * reach / thr))
+        thr, low = thr * scale, low * scale
+    strong = (modulation >= thr) & lit
+    if p.modulation_grow_periods <= 0 or low >= thr:
         return strong, None
     r = max(1, int(round(p.modulation_grow_periods * period_px)))
     k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1, 2 * r + 1))  # separable: fast
     near = cv2.dilate(strong.view(np.uint8), k) > 0
-    return strong, strong | (near & lit & (modulation >= p.modulation_low_threshold))
+    return strong, strong | (near & lit & (modulation >= low))
 
 
 def _drop_saturated(valid: np.ndarray, valid_g: np.ndarray | None, saturated: np.ndarray, period_px: float):
