@@ -44,11 +44,19 @@ def cache_root() -> Path:
     return Path(os.environ.get("BCTSCAN_TEST_CACHE", Path.home() / ".cache" / "bctscan-tests"))
 
 
-def cached_capture(scene: str, seed: int = 0, scale: float = 1.0, *, calibration: bool = True) -> Path:
-    """Render (or reuse) a virtual capture; returns the capture folder path."""
+def cached_capture(scene, seed: int = 0, scale: float = 1.0, *, calibration: bool = True) -> Path:
+    """Render (or reuse) a virtual capture; returns the capture folder path.
+
+    ``scene`` is a built-in scene name or a :class:`bctscan.sim.SceneConfig` (cached by its
+    ``name`` and content).
+    """
     from bctscan.rig.capture_folder import CaptureFolder
     from bctscan.sim import simulate
 
+    config = scene
+    if not isinstance(scene, str):
+        text = scene.model_dump_json()
+        scene = f"{scene.name}-{hashlib.sha256(text.encode()).hexdigest()[:8]}"
     key = hashlib.sha256(f"{_source_digest()}|{scene}|{seed}|{scale}|{calibration}".encode()).hexdigest()[:20]
     root = cache_root() / f"{scene}-s{seed}-x{scale:g}-{key}"
     dest = root / "capture"
@@ -67,7 +75,7 @@ def cached_capture(scene: str, seed: int = 0, scale: float = 1.0, *, calibration
                 except Exception:
                     pass
                 shutil.rmtree(dest, ignore_errors=True)
-            simulate(scene, dest, seed=seed, scale=scale, calibration=calibration)
+            simulate(config, dest, seed=seed, scale=scale, calibration=calibration)
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
     return dest

@@ -407,7 +407,8 @@ def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min
         wrong |= ev & (dj != runs.gap_delta[j])
         # spacing far from the slot difference even without clean evidence
         sp = (runs.centre[j + 1] - runs.centre[j]) / runs.period[j]
-        wrong |= np.abs(sp - dj) > 0.5 + 0.25 * dj
+        across_landmark = (slots[j] == -1) & (slots[j + 1] == 1)  # as wide as the slide makes it
+        wrong |= (np.abs(sp - dj) > 0.5 + 0.25 * dj) & ~across_landmark
         if not wrong.any():
             break
         slots[j[wrong]] = NO_SLOT

@@ -68,6 +68,7 @@ class _View:
     inside_r: np.ndarray | None = None
     edge_signal: np.ndarray | None = None
     runs: Runs | None = None
+    runs_strict: Runs | None = None
     landmark: Landmark | None = None
     slots: np.ndarray | None = None
     edges: EdgeSet | None = None
@@ -361,6 +362,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         if v.runs_g is not None:
             # the grown stripe area (boundaries) takes its labels from the strict one
             v.slots = inherit_slots(v.runs, v.slots, v.runs_g, consistency=p.label_consistency)
+            v.runs_strict = v.runs  # the landmark's anchors index these
             v.runs, v.white_r, v.valid_r = v.runs_g, v.white_g, v.valid_g
             v.runs_g = v.white_g = v.valid_g = None
     run.timings["labels"] += time.perf_counter() - t0
@@ -459,7 +461,10 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     col = edge_column(m.edge_id[sel])
     mrow = m.row[sel] // p.mesh_row_step
     rid = runs_id[sel]
-    pts, col, mrow, rid = add_landmark_midpoints(pts, col, mrow, rid)
+    if _landmark_spacing_periods(L) <= 2.6:
+        # a vertex half-way across the landmark: on a chord of 1.5 periods the surface's
+        # curvature moves it by a few hundredths of a mm; across a wider landmark, by more
+        pts, col, mrow, rid = add_landmark_midpoints(pts, col, mrow, rid)
     centres, n_centres = None, 0
     if p.stripe_centres:
         # 8b. stripe centres: a correspondence half-way between neighbouring edges of a row
@@ -581,6 +586,15 @@ def _drop_saturated(valid: np.ndarray, valid_g: np.ndarray | None, saturated: np
     return valid & ~near, (valid_g & ~near) if valid_g is not None else None, frac
 
 
+def _landmark_spacing_periods(v: _View) -> float:
+    """Median run spacing across the landmark, in stripe periods (2 for this project's slide)."""
+    a = v.landmark.anchors
+    if a.size == 0:
+        return float("nan")
+    runs = v.runs_strict if v.runs_strict is not None else v.runs
+    return float(np.median((runs.centre[a + 1] - runs.centre[a]) / runs.period[a]))
+
+
 def _row_profile_agreement(a: np.ndarray, b: np.ndarray) -> float:
     """Normalised correlation, at zero lag, of how two rectified masks change from row to row.
 
@@ -605,7 +619,9 @@ def _swapped_aligns_better(L: _View, R: _View, rect: Rectification) -> bool:
     as_given = _row_profile_agreement(L.valid_r, R.valid_r)
     swapped = _row_profile_agreement(rectify(sr.astype(np.uint8), rect, "left", interpolation=cv2.INTER_NEAREST) > 0,
                                      rectify(sl.astype(np.uint8), rect, "right", interpolation=cv2.INTER_NEAREST) > 0)
-    return swapped > as_given + 0.03
+    # exchanged, the pair must agree well in its own right (views 60 degrees apart agree
+    # poorly either way round: no evidence of a swap) and clearly better than as given
+    return swapped > 0.8 and swapped > as_given + 0.03
 
 
 def _end_row_misalignment(L: _View, R: _View) -> float:

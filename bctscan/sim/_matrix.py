@@ -25,6 +25,7 @@ MATRIX_NOTES: dict[str, str] = {
     "baseline-250": "250 mm baseline, converging at 1.3 m",
     "baseline-500": "500 mm baseline, converging at 1.3 m",
     "toe-in-5": "cameras toed in 5 degrees: axes cross at 2.3 m, behind the subject",
+    "toe-in-15": "500 mm baseline, cameras toed in 15 degrees (30 degrees between the axes, crossing at 0.93 m)",
     "toe-in-30": "cameras toed in 30 degrees on a 1.5 m baseline: axes cross at the subject, 1.3 m",
     "distance-0.9": "subject at 0.9 m; 24 mm lenses to keep the torso in frame",
     "distance-1.6": "subject at 1.6 m, same 35 mm lenses (smaller in the image)",
@@ -90,6 +91,7 @@ def matrix_cases() -> dict[str, SceneConfig]:
     for b in (250, 500):
         out[f"baseline-{b}"] = _rig(base, f"baseline-{b}", geometry={"baseline_mm": float(b)})
     out["toe-in-5"] = _rig(base, "toe-in-5", geometry={"toe_in_deg": 5.0})
+    out["toe-in-15"] = _rig(base, "toe-in-15", geometry={"toe_in_deg": 15.0, "baseline_mm": 500.0})
     out["toe-in-30"] = _rig(base, "toe-in-30", geometry={"toe_in_deg": 30.0, "baseline_mm": 1500.0})
     lenses = {"focal_mm": 24.0}
     out["distance-0.9"] = _rig(base, "distance-0.9", geometry={"standoff_mm": 900.0}, left=lenses, right=lenses)
