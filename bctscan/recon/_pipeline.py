@@ -451,11 +451,14 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.stage("triangulate", 0.88)
     t0 = time.perf_counter()
     all_pts = rect.triangulate(xl_f, m.row, d_f)
+    point_res = None
     if pencil is not None:
         # the filter must not carry a point off its light plane (it smooths along runs)
-        keep = pencil.residual_periods(m.edge_id, all_pts) <= tol
+        point_res = pencil.residual_periods(m.edge_id, all_pts)
+        keep = point_res <= tol
         n_off += int((~keep).sum())
         m, runs_id, xl_f, d_f, all_pts = m.subset(keep), runs_id[keep], xl_f[keep], d_f[keep], all_pts[keep]
+        point_res = point_res[keep]
     sel = (m.row % p.mesh_row_step) == 0
     pts = all_pts[sel]
     col = edge_column(m.edge_id[sel])
@@ -483,6 +486,12 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.timings["mesh"] = time.perf_counter() - t0
     if verts.shape[0] == 0:
         raise ReconstructionError("stripes were matched but no consistent surface could be built from them")
+    confidence = np.zeros(0, np.float32)
+    if point_res is not None and len(all_pts):
+        from scipy.spatial import cKDTree
+
+        _, nearest = cKDTree(all_pts).query(verts, k=1, workers=p.workers)
+        confidence = np.clip(1.0 - point_res[nearest] / tol, 0.0, 1.0).astype(np.float32)
 
     # QA
     stripe_rows = np.unique(L.runs.row[L.slots != NO_SLOT]).size
@@ -519,6 +528,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         "off_plane_dropped": n_off,
         "off_plane_fraction": round(off_frac, 4),
         "plane_tolerance_periods": round(float(tol), 4) if np.isfinite(tol) else None,
+        "confidence_median": round(float(np.median(confidence)), 3) if confidence.size else None,
         "verdict": "check" if verdict_reasons else "good",
         "verdict_reasons": verdict_reasons,
         "stripe_centres": int(n_centres),
@@ -534,7 +544,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     run.stage("done", 1.0)
     run.timings["total"] = time.perf_counter() - t_start
     return Reconstruction(vertices=verts, faces=faces, timings=dict(run.timings), qa=qa, params=p, debug=dbg,
-                          points=all_pts)
+                          points=all_pts, confidence=confidence)
 
 
 def _valid_mask(modulation: np.ndarray, contrast: np.ndarray, period_px: float,

@@ -11,14 +11,23 @@ from bctscan.io import atomic_write_bytes
 from bctscan.recon._params import ReconstructionParams
 
 
-def ply_bytes(vertices: np.ndarray, faces: np.ndarray, *, comment: str = "") -> bytes:
-    """Binary little-endian PLY of a triangle mesh (float32 vertices, int32 faces)."""
+def ply_bytes(vertices: np.ndarray, faces: np.ndarray, *, comment: str = "",
+              quality: np.ndarray | None = None) -> bytes:
+    """Binary little-endian PLY of a triangle mesh (float32 vertices, int32 faces).
+
+    ``quality`` (V,) in [0, 1], when given, is written as the vertex property ``quality``
+    (MeshLab's name; the reconstruction's per-vertex confidence).
+    """
     v = np.ascontiguousarray(vertices, dtype="<f4")
     f = np.asarray(faces, dtype="<i4")
     head = ["ply", "format binary_little_endian 1.0", "comment bctscan surface, mm, left camera frame (OpenCV)"]
     if comment:
         head.append(f"comment {comment}")
-    head += [f"element vertex {v.shape[0]}", "property float x", "property float y", "property float z",
+    props = ["property float x", "property float y", "property float z"]
+    if quality is not None and len(quality) == v.shape[0]:
+        props.append("property float quality")
+        v = np.ascontiguousarray(np.column_stack([v, np.asarray(quality, "<f4")]), dtype="<f4")
+    head += [f"element vertex {v.shape[0]}", *props,
              f"element face {f.shape[0]}", "property list uchar int vertex_indices", "end_header"]
     rec = np.empty(f.shape[0], dtype=[("n", "u1"), ("i", "<i4", (3,))])
     rec["n"] = 3
@@ -45,6 +54,11 @@ class Reconstruction:
         Stage images (only with ``debug=True``).
     points : (P, 3) float64
         Every filtered, triangulated stripe-edge point (all rows, before meshing), mm.
+    confidence : (V,) float32, [0, 1]
+        Per vertex: how well its stripe edge agrees with the projector's geometry (the
+        light-plane check, :mod:`bctscan.recon._pencil`): 1 on its light plane, 0 at the
+        tolerance beyond which points are dropped. A vertex between two edges takes the
+        nearest edge point's. Empty when the check was off.
     """
 
     vertices: np.ndarray
@@ -54,6 +68,7 @@ class Reconstruction:
     params: ReconstructionParams = field(default_factory=ReconstructionParams)
     debug: dict = field(default_factory=dict)
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    confidence: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
 
     @property
     def n_points(self) -> int:
@@ -65,7 +80,7 @@ class Reconstruction:
 
     def save_ply(self, path: str | Path) -> None:
         """Write the mesh as binary PLY (mm, left camera frame), atomically."""
-        atomic_write_bytes(path, ply_bytes(self.vertices, self.faces))
+        atomic_write_bytes(path, ply_bytes(self.vertices, self.faces, quality=self.confidence))
 
     def summary(self) -> dict:
         """JSON-ready summary: counts, timings, QA."""

@@ -107,3 +107,16 @@ def test_saturation_off_the_stripes_is_ignored_and_on_them_refused(synth_torso):
     over = np.clip(synth_torso.left.astype(np.int32) * 4, 0, 255).astype(np.uint8)
     with pytest.raises(InputError, match="subject is over-exposed in the left image"):
         reconstruct(over, synth_torso.right, synth_torso.calib, params=ReconstructionParams())
+
+
+def test_every_vertex_has_a_confidence_saved_with_the_mesh(synth_torso, tmp_path):
+    import trimesh
+
+    rec = reconstruct(synth_torso.left, synth_torso.right, synth_torso.calib)
+    assert rec.confidence.shape == (rec.vertices.shape[0],)
+    assert 0.0 <= rec.confidence.min() and rec.confidence.max() <= 1.0
+    assert np.median(rec.confidence) > 0.5  # a clean scene sits on its light planes
+    rec.save_ply(tmp_path / "m.ply")
+    m = trimesh.load(tmp_path / "m.ply", process=False)
+    assert np.allclose(m.metadata["_ply_raw"]["vertex"]["data"]["quality"], rec.confidence)
+    assert np.allclose(m.vertices, rec.vertices, atol=1e-3)
