@@ -34,6 +34,8 @@ class ReconstructionParams(BaseModel):
     )
     min_period_px: float = Field(5.0, ge=3.0, description="shortest stripe period searched, px")
     max_period_px: float = Field(120.0, le=1000.0, description="longest stripe period searched, px")
+    max_stripe_tilt_deg: float = Field(
+        40.0, gt=0.0, le=80.0, description="stripes tilted more than this from vertical: the projector or camera is rotated")
     min_peak_ratio: float = Field(
         8.0, gt=1.0, description="spectral peak / background below which 'no stripes' is declared"
     )
@@ -49,6 +51,8 @@ class ReconstructionParams(BaseModel):
     max_saturated_fraction: float = Field(
         MAX_SATURATED_FRACTION, gt=0.0, le=1.0, description="share of the striped area (the subject) that may be "
         "saturated; saturated pixels are left out, a pair with more is refused")
+    warn_saturated_fraction: float = Field(
+        0.002, ge=0.0, le=1.0, description="the QA notes saturation on more than this share of the striped area")
     tone_curve: Literal["srgb", "gamma2.2", "linear"] = Field(
         "srgb", description="the cameras' tone curve, undone before anything is measured (edges in linear light)")
 
@@ -84,7 +88,11 @@ class ReconstructionParams(BaseModel):
     landmark_min_ratio: float = Field(2.0, gt=1.0, description="landmark black width / normal black width, lower bound")
     landmark_max_ratio: float = Field(40.0, gt=1.0, description="landmark black width / normal black width (as thresholded: narrow black stripes look narrower still), upper bound")
     landmark_min_rows: int = Field(20, ge=1, description="rows of landmark needed to trust it")
-    min_landmark_confidence: float = Field(0.2, ge=0.0, le=1.0)
+    min_landmark_confidence: float = Field(0.2, ge=0.0, le=1.0, description="below this the landmark is not found")
+    warn_landmark_confidence: float = Field(0.6, ge=0.0, le=1.0, description="below this the QA warns of a weak landmark")
+    landmark_midpoint_max_periods: float = Field(
+        2.6, gt=1.0, description="a vertex is added half-way across the landmark only when the run spacing across it "
+        "is at most this (periods): across a wider one the chord leaves the curved skin")
 
     # --- 6. edges and labels
     topology_smooth_px: float = Field(1.2, ge=0.0, le=10.0, description="Gaussian sigma before the stripe/black mask, px")
@@ -112,8 +120,22 @@ class ReconstructionParams(BaseModel):
     pencil_max_skip: int = Field(
         6, ge=0, le=20, description="edges in a row that may be missing or off the light-plane model before it stops")
     pencil_min_points: int = Field(40, ge=10, description="points an edge needs for its own light plane")
+    pencil_sigmas: float = Field(
+        8.0, gt=1.0, le=50.0, description="the light-plane tolerance is this many robust sigmas of all points' "
+        "distances (periods), within the two bounds above")
+    check_off_plane_fraction: float = Field(
+        0.1, gt=0.0, le=1.0, description="verdict 'check' when more than this share of the matched points was off "
+        "its light plane")
+    swap_min_agreement: float = Field(
+        0.8, gt=0.0, le=1.0, description="a pair is called swapped only if, exchanged, its rectified stripe areas "
+        "agree row by row at least this well (normalised correlation) ...")
+    swap_agreement_margin: float = Field(
+        0.03, ge=0.0, le=1.0, description="... and by this much better than as given")
     min_depth_mm: float = Field(100.0, gt=0.0)
     max_depth_mm: float = Field(10000.0, gt=0.0)
+
+    warn_rows_matched_fraction: float = Field(
+        0.5, ge=0.0, le=1.0, description="the QA warns (verdict 'check') when fewer of the striped rows were matched")
 
     # --- 8. Gottlieb–Shu filter
     gs_bandwidth: float = Field(

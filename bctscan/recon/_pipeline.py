@@ -224,7 +224,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
             raise ReconstructionError(
                 f"no stripes found in the {v.name} image (spectral peak {s.peak_ratio:.1f}x background, "
                 f"need {p.min_peak_ratio:g}x); check the projector is on, shows the stripe slide and is in focus")
-        if abs(np.degrees(s.angle_rad)) > 40:
+        if abs(np.degrees(s.angle_rad)) > p.max_stripe_tilt_deg:
             raise ReconstructionError(
                 f"the stripes in the {v.name} image are not vertical ({np.degrees(s.angle_rad):.0f} deg); "
                 "the projector or camera is rotated")
@@ -277,7 +277,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
             raise InputError(
                 f"the subject is over-exposed in the {v.name} image: {100 * v.saturated_stripe_fraction:.0f}% of "
                 "the striped area is saturated; lower the exposure (or the projector brightness) and capture again")
-        if v.saturated_stripe_fraction > 0.002:
+        if v.saturated_stripe_fraction > p.warn_saturated_fraction:
             warnings.append(f"{100 * v.saturated_stripe_fraction:.1f}% of the striped area in the {v.name} image "
                             "is saturated and was left out")
 
@@ -355,7 +355,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
             raise ReconstructionError(
                 f"landmark (the wide black stripe) not found reliably in the {v.name} image (confidence "
                 f"{v.landmark.confidence:.2f}); make sure the landmark slide is projected onto the torso")
-        if v.landmark.confidence < 0.6:
+        if v.landmark.confidence < p.warn_landmark_confidence:
             warnings.append(f"the landmark is weak in the {v.name} image (confidence {v.landmark.confidence:.2f})")
     t0 = time.perf_counter()
     for v in views:
@@ -403,7 +403,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     # occluding contour (a deep fold, a turned torso) disagree legitimately on some rigs. The
     # verdict is relative: exchanged, the pair must agree clearly better row by row.
     misalign = _end_row_misalignment(L, R)
-    swap_suspect = _swapped_aligns_better(L, R, rect) and misalign > p.swap_end_rows * h
+    swap_suspect = _swapped_aligns_better(L, R, rect, p) and misalign > p.swap_end_rows * h
 
     if swap_suspect:
         raise InputError(
@@ -428,11 +428,11 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
                 "too little of the surface was matched to check the stripe labels against the projector's "
                 "geometry; make sure the torso fills the middle of both pictures and the stripes are sharp")
         res = pencil.residual_periods(m.edge_id, pts0)
-        # The bound follows the data's own scatter (8 robust sigmas: real lenses and
+        # The bound follows the data's own scatter (robust sigmas: real lenses and
         # calibrations scatter more than the virtual rig), between the two parameters.
         fin = res[np.isfinite(res)]
         sigma = 1.4826 * float(np.median(fin)) if fin.size else 0.0
-        tol = float(np.clip(8.0 * sigma, p.pencil_tolerance_periods, p.pencil_max_tolerance_periods))
+        tol = float(np.clip(p.pencil_sigmas * sigma, p.pencil_tolerance_periods, p.pencil_max_tolerance_periods))
         off = ~(res <= tol)
         n_off = int(off.sum())
         m = m.subset(~off)
@@ -464,7 +464,7 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     col = edge_column(m.edge_id[sel])
     mrow = m.row[sel] // p.mesh_row_step
     rid = runs_id[sel]
-    if _landmark_spacing_periods(L) <= 2.6:
+    if _landmark_spacing_periods(L) <= p.landmark_midpoint_max_periods:
         # a vertex half-way across the landmark: on a chord of 1.5 periods the surface's
         # curvature moves it by a few hundredths of a mm; across a wider landmark, by more
         pts, col, mrow, rid = add_landmark_midpoints(pts, col, mrow, rid)
@@ -497,18 +497,18 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
     stripe_rows = np.unique(L.runs.row[L.slots != NO_SLOT]).size
     matched_rows = np.unique(m.row).size
     frac = matched_rows / max(stripe_rows, 1)
-    if frac < 0.5:
+    if frac < p.warn_rows_matched_fraction:
         warnings.append(f"only {100 * frac:.0f}% of the rows with stripes were matched")
     # The verdict: a surface is only written from proven points, but a large unproven share
     # means a region is missing (or the labelling struggled): the operator should look.
     off_frac = n_off / max(n_before_pencil, 1)
     verdict_reasons = []
-    if off_frac > 0.1:
+    if off_frac > p.check_off_plane_fraction:
         verdict_reasons.append(
             f"{100 * off_frac:.0f}% of the matched stripe points did not agree with the projector's geometry "
             "and were left out (a region could not be counted for sure); check the surface covers the breasts")
         warnings.append(verdict_reasons[-1])
-    if frac < 0.5:
+    if frac < p.warn_rows_matched_fraction:
         verdict_reasons.append(f"only {100 * frac:.0f}% of the rows with stripes were matched")
     qa = {
         "stripes_left": int(np.unique(L.slots[L.slots != NO_SLOT]).size),
@@ -620,7 +620,7 @@ def _row_profile_agreement(a: np.ndarray, b: np.ndarray) -> float:
     return float(pa @ pb / den) if den > 0 else 0.0
 
 
-def _swapped_aligns_better(L: _View, R: _View, rect: Rectification) -> bool:
+def _swapped_aligns_better(L: _View, R: _View, rect: Rectification, p: ReconstructionParams) -> bool:
     """Whether the pair rectified the other way round agrees better row by row (a swap)."""
     sl = L.valid_unrect
     sr = R.valid_unrect
@@ -631,7 +631,7 @@ def _swapped_aligns_better(L: _View, R: _View, rect: Rectification) -> bool:
                                      rectify(sl.astype(np.uint8), rect, "right", interpolation=cv2.INTER_NEAREST) > 0)
     # exchanged, the pair must agree well in its own right (views 60 degrees apart agree
     # poorly either way round: no evidence of a swap) and clearly better than as given
-    return swapped > 0.8 and swapped > as_given + 0.03
+    return swapped > p.swap_min_agreement and swapped > as_given + p.swap_agreement_margin
 
 
 def _end_row_misalignment(L: _View, R: _View) -> float:
