@@ -18,11 +18,12 @@ from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._params import ReconstructionParams
 from bctscan.recon._pipeline import STAGES, reconstruct, reconstruct_files
 from bctscan.recon._rectify import Rectification, rectification, rectify
+from bctscan.recon._qa import ReconstructionQA
 from bctscan.recon._result import Reconstruction, ply_bytes
 from bctscan.recon._triangulate import Matches, contiguous_runs, match_edges
 
 __all__ = [
-    "EdgeSet", "Landmark", "confirm_landmark", "Matches", "NO_SLOT", "Rectification", "Reconstruction", "ReconstructionParams",
+    "EdgeSet", "Landmark", "confirm_landmark", "Matches", "NO_SLOT", "Rectification", "Reconstruction", "ReconstructionParams", "ReconstructionQA",
     "Runs", "STAGES", "add_landmark_midpoints", "StripeSpectrum", "bias_correct", "contiguous_runs", "edge_column", "envelopes",
     "filter_runs", "find_landmark", "find_runs", "gabor_modulation", "gabor_transfer", "gottlieb_shu_filter",
     "grid_mesh", "gs_sigma", "highpass", "highpass_transfer", "label_runs", "match_edges", "measure_stripes",

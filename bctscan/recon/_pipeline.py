@@ -32,6 +32,7 @@ from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
 from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._params import ReconstructionParams
 from bctscan.recon._pencil import fit_pencil
+from bctscan.recon._qa import ReconstructionQA
 from bctscan.recon._rectify import Rectification, rectification, rectify
 from bctscan.recon._result import Reconstruction
 from bctscan.recon._triangulate import Matches, contiguous_runs, match_edges
@@ -510,41 +511,41 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         warnings.append(verdict_reasons[-1])
     if frac < p.warn_rows_matched_fraction:
         verdict_reasons.append(f"only {100 * frac:.0f}% of the rows with stripes were matched")
-    qa = {
-        "stripes_left": int(np.unique(L.slots[L.slots != NO_SLOT]).size),
-        "stripes_right": int(np.unique(R.slots[R.slots != NO_SLOT]).size),
-        "landmark_confidence_left": round(L.landmark.confidence, 3),
-        "landmark_confidence_right": round(R.landmark.confidence, 3),
-        "landmark_rows_left": L.landmark.n_rows,
-        "landmark_rows_right": R.landmark.n_rows,
-        "period_px_left": round(L.stripes.period_px, 3),
-        "period_px_right": round(R.stripes.period_px, 3),
-        "stripe_angle_deg_left": round(float(np.degrees(L.stripes.angle_rad)), 2),
-        "stripe_angle_deg_right": round(float(np.degrees(R.stripes.angle_rad)), 2),
-        "edges_left": len(L.edges),
-        "edges_right": len(R.edges),
-        "matches": len(m),
-        "outliers_dropped": int(n_out),
-        "off_plane_dropped": n_off,
-        "off_plane_fraction": round(off_frac, 4),
-        "plane_tolerance_periods": round(float(tol), 4) if np.isfinite(tol) else None,
-        "confidence_median": round(float(np.median(confidence)), 3) if confidence.size else None,
-        "verdict": "check" if verdict_reasons else "good",
-        "verdict_reasons": verdict_reasons,
-        "stripe_centres": int(n_centres),
-        "rows_matched_fraction": round(float(frac), 4),
-        "points": int(verts.shape[0]),
-        "triangles": int(faces.shape[0]),
-        "saturated_left": round(L.saturated, 5),
-        "saturated_right": round(R.saturated, 5),
-        "calibration_id": calibration.id,
-        "warnings": warnings,
-    }
+    report = ReconstructionQA(
+        stripes_left=int(np.unique(L.slots[L.slots != NO_SLOT]).size),
+        stripes_right=int(np.unique(R.slots[R.slots != NO_SLOT]).size),
+        landmark_confidence_left=round(L.landmark.confidence, 3),
+        landmark_confidence_right=round(R.landmark.confidence, 3),
+        landmark_rows_left=L.landmark.n_rows,
+        landmark_rows_right=R.landmark.n_rows,
+        period_px_left=round(L.stripes.period_px, 3),
+        period_px_right=round(R.stripes.period_px, 3),
+        stripe_angle_deg_left=round(float(np.degrees(L.stripes.angle_rad)), 2),
+        stripe_angle_deg_right=round(float(np.degrees(R.stripes.angle_rad)), 2),
+        edges_left=len(L.edges),
+        edges_right=len(R.edges),
+        matches=len(m),
+        outliers_dropped=int(n_out),
+        off_plane_dropped=n_off,
+        off_plane_fraction=round(off_frac, 4),
+        plane_tolerance_periods=round(float(tol), 4) if np.isfinite(tol) else None,
+        confidence_median=round(float(np.median(confidence)), 3) if confidence.size else None,
+        verdict="check" if verdict_reasons else "good",
+        verdict_reasons=verdict_reasons,
+        stripe_centres=int(n_centres),
+        rows_matched_fraction=round(float(frac), 4),
+        points=int(verts.shape[0]),
+        triangles=int(faces.shape[0]),
+        saturated_left=round(L.saturated, 5),
+        saturated_right=round(R.saturated, 5),
+        calibration_id=calibration.id,
+        warnings=warnings,
+    )
     dbg = _debug_images(views, rect, m, xl_f, d_f) if run.debug else {}
     run.stage("done", 1.0)
     run.timings["total"] = time.perf_counter() - t_start
-    return Reconstruction(vertices=verts, faces=faces, timings=dict(run.timings), qa=qa, params=p, debug=dbg,
-                          points=all_pts, confidence=confidence)
+    return Reconstruction(vertices=verts, faces=faces, timings=dict(run.timings), qa=report.as_dict(), params=p,
+                          debug=dbg, points=all_pts, confidence=confidence, report=report)
 
 
 def _valid_mask(modulation: np.ndarray, contrast: np.ndarray, period_px: float,

@@ -9,6 +9,7 @@ import numpy as np
 
 from bctscan.io import atomic_write_bytes
 from bctscan.recon._params import ReconstructionParams
+from bctscan.recon._qa import ReconstructionQA
 
 
 def ply_bytes(vertices: np.ndarray, faces: np.ndarray, *, comment: str = "",
@@ -48,7 +49,7 @@ class Reconstruction:
     timings : dict[str, float]
         Seconds per stage, plus ``"total"``.
     qa : dict
-        Quality figures and plain-language ``warnings`` (see :func:`bctscan.recon.reconstruct`).
+        Quality figures and plain-language ``warnings``: ``report.as_dict()``, JSON-ready.
     params : ReconstructionParams
     debug : dict[str, ndarray]
         Stage images (only with ``debug=True``).
@@ -59,6 +60,8 @@ class Reconstruction:
         light-plane check, :mod:`bctscan.recon._pencil`): 1 on its light plane, 0 at the
         tolerance beyond which points are dropped. A vertex between two edges takes the
         nearest edge point's. Empty when the check was off.
+    report : ReconstructionQA or None
+        The same quality figures as a typed record.
     """
 
     vertices: np.ndarray
@@ -69,6 +72,7 @@ class Reconstruction:
     debug: dict = field(default_factory=dict)
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     confidence: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    report: ReconstructionQA | None = None
 
     @property
     def n_points(self) -> int:

@@ -60,6 +60,10 @@ def test_result_contract(torso_result):
     # gaps are landmark-like candidates that lower it a little
     assert rec.qa["landmark_confidence_left"] > 0.7 and rec.qa["rows_matched_fraction"] > 0.8
     assert not any("landmark is weak" in w for w in rec.qa["warnings"])
+    from bctscan.recon import ReconstructionQA
+
+    assert isinstance(rec.report, ReconstructionQA) and rec.qa == rec.report.as_dict()
+    assert rec.report.verdict == "good" and rec.report.off_plane_fraction < 0.1
     assert set(STAGES) <= set(rec.timings) and rec.timings["total"] > 0
     names = [s for s, _ in stages]
     assert names[0] == "load" and names[-1] == "done"
