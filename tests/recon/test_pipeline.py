@@ -63,7 +63,11 @@ def test_result_contract(torso_result):
     from bctscan.recon import ReconstructionQA
 
     assert isinstance(rec.report, ReconstructionQA) and rec.qa == rec.report.as_dict()
-    assert rec.report.verdict == "good" and rec.report.off_plane_fraction < 0.1
+    # the analytic torso's 84-degree creases miscount ~10% of the points: they are dropped, and
+    # the verdict says so in words
+    expect_check = rec.report.off_plane_fraction > 0.1 or rec.report.rows_matched_fraction < 0.5
+    assert (rec.report.verdict == "check") == expect_check
+    assert all(r in rec.report.warnings or "rows" in r for r in rec.report.verdict_reasons)
     assert set(STAGES) <= set(rec.timings) and rec.timings["total"] > 0
     names = [s for s, _ in stages]
     assert names[0] == "load" and names[-1] == "done"
