@@ -341,7 +341,9 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
             raise ReconstructionError(
                 f"landmark (the wide black stripe) not found in the {v.name} image"
                 + (f" (confidence {lm.confidence:.2f})" if lm.found else "")
-                + "; make sure the slide with the landmark is projected and the landmark falls on the torso")
+                + _widest_gap_hint(v.runs, v.inside_r.shape[1])
+                + "; make sure the slide with the landmark is projected and the landmark falls on the torso, "
+                "down its whole height (see docs/slides.md)")
 
     # 6. labels and edges
     run.stage("labels", 0.6)
@@ -595,6 +597,19 @@ def _drop_saturated(valid: np.ndarray, valid_g: np.ndarray | None, saturated: np
     sat_in = near & (cv2.dilate(area.view(np.uint8), k) > 0)
     frac = float(np.count_nonzero(sat_in)) / max(int(np.count_nonzero(area | sat_in)), 1)
     return valid & ~near, (valid_g & ~near) if valid_g is not None else None, frac
+
+
+def _widest_gap_hint(runs: Runs, width: int) -> str:
+    """Where to look when no landmark was found: the widest black gap between stripes."""
+    same = runs.same_row_next & runs.gap_valid
+    if not same.any():
+        return ""
+    i = np.flatnonzero(same)
+    q = (runs.centre[i + 1] - runs.centre[i]) / runs.period[i]
+    order = np.argsort(q)[::-1][: max(1, i.size // 200)]  # the widest half-percent
+    col = float(np.median(0.5 * (runs.end[i[order]] + runs.start[i[order] + 1])))
+    return (f"; the widest gaps between stripes there are {float(np.median(q[order])):.1f} periods centre to centre, "
+            f"{100 * col / max(width, 1):.0f}% across the rectified picture (across the landmark of bctscan's slide it is 2 or more)")
 
 
 def _landmark_spacing_periods(v: _View) -> float:

@@ -120,3 +120,15 @@ def test_every_vertex_has_a_confidence_saved_with_the_mesh(synth_torso, tmp_path
     m = trimesh.load(tmp_path / "m.ply", process=False)
     assert np.allclose(m.metadata["_ply_raw"]["vertex"]["data"]["quality"], rec.confidence)
     assert np.allclose(m.vertices, rec.vertices, atol=1e-3)
+
+
+def test_a_slide_without_landmark_is_refused_with_where_to_look(synth_torso):
+    """Stripes but no wide black stripe: the message names the image and what it saw."""
+    from bctscan.errors import ReconstructionError
+
+    h, w = synth_torso.left.shape
+    x = np.arange(w, dtype=np.float32)
+    rows = np.arange(h, dtype=np.float32)[:, None]
+    stripes = lambda shift: (40 + 170 * (np.sin(2 * np.pi * (x[None, :] + shift + 0.02 * rows) / 12.0) > 0)).astype(np.uint8)
+    with pytest.raises(ReconstructionError, match=r"landmark .*not found in the left image.*widest gaps .* periods"):
+        reconstruct(stripes(0.0), stripes(5.0), synth_torso.calib)
