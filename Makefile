@@ -18,6 +18,7 @@ demo: $(STAMP)
 	$(BIN)/bctscan demo --out demo-output
 
 test: $(STAMP)
+	@bash .ci/system-deps.sh
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
 bench: $(STAMP)

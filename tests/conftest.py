@@ -28,3 +28,38 @@ def shared_data() -> Path:
     if not d.is_dir():
         pytest.skip("../shared/data is not present")
     return d
+
+
+def _no_display_reason() -> str | None:
+    """Why a Qt window cannot be opened here (None when it can)."""
+    import ctypes.util
+    import os
+    import shutil
+
+    if os.environ.get("QT_QPA_PLATFORM") == "offscreen":
+        return None
+    if not os.environ.get("DISPLAY") and shutil.which("Xvfb") is None:
+        return "Xvfb is not installed"
+    libs = {"xcb-cursor": "libxcb-cursor0", "xcb-icccm": "libxcb-icccm4", "xcb-keysyms": "libxcb-keysyms1",
+            "xkbcommon-x11": "libxkbcommon-x11-0"}
+    missing = [pkg for lib, pkg in libs.items() if ctypes.util.find_library(lib) is None]
+    if missing:
+        return f"Qt's xcb libraries are missing ({', '.join(missing)})"
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    """Skip the tests that open a Qt window where none can be opened, saying what to install
+    (``make test`` installs it when run as root), instead of aborting the whole run."""
+    ui_dir = REPO / "tests" / "ui"
+    gui = [it for it in items if {"qapp", "qtbot"} & set(getattr(it, "fixturenames", ()))
+           or it.get_closest_marker("gui") is not None or ui_dir in Path(str(it.fspath)).parents]
+    if not gui:
+        return
+    why = _no_display_reason()
+    if why is None:
+        return
+    mark = pytest.mark.skip(reason=f"{why}: run 'bash .ci/system-deps.sh' as root (make test does) "
+                                   "or install xvfb and Qt's xcb libraries")
+    for it in gui:
+        it.add_marker(mark)
