@@ -104,7 +104,8 @@ def subpixel_crossings(signal: np.ndarray, rows: np.ndarray, guess: np.ndarray, 
     return np.where(found, x, np.nan)
 
 
-def stripe_edges(signal: np.ndarray, runs: Runs, slots: np.ndarray, *, search: int = 3) -> EdgeSet:
+def stripe_edges(signal: np.ndarray, runs: Runs, slots: np.ndarray, *, search: int = 3,
+                 keep_left: np.ndarray | None = None, keep_right: np.ndarray | None = None) -> EdgeSet:
     """Both edges of every labelled run, to sub-pixel precision.
 
     Parameters
@@ -114,6 +115,10 @@ def stripe_edges(signal: np.ndarray, runs: Runs, slots: np.ndarray, *, search: i
     runs : Runs
     slots : (R,) int32 ndarray
         From :func:`bctscan.recon._labels.label_runs`.
+    search : int
+        Half-width of the sub-pixel search window, px.
+    keep_left, keep_right : (R,) bool ndarray, optional
+        Which runs' left (rising) / right (falling) edges to locate (default all).
 
     Returns
     -------
@@ -128,6 +133,10 @@ def stripe_edges(signal: np.ndarray, runs: Runs, slots: np.ndarray, *, search: i
     eid = np.concatenate([2 * s, 2 * s + 1]).astype(np.int32)
     x = np.concatenate([xl, xr])
     ok = np.isfinite(x)
+    if keep_left is not None or keep_right is not None:
+        kl = keep_left[lab] if keep_left is not None else np.ones(r.size, bool)
+        kr = keep_right[lab] if keep_right is not None else np.ones(r.size, bool)
+        ok &= np.concatenate([kl, kr])
     # The two edges of a run must stay in order and a run width apart.
     w_ok = np.isfinite(xl) & np.isfinite(xr) & (xr > xl)
     ok &= np.concatenate([w_ok, w_ok])

@@ -103,6 +103,9 @@ class ReconstructionParams(BaseModel):
     max_gap_periods: int = Field(1, ge=1, le=4, description="count across at most this many periods (1 = only neighbours, 2 = also across one hidden stripe: riskier at occluding contours)")
     regularity: float = Field(0.4, gt=0.0, lt=1.0, description="max relative period change around a gap counted across")
     slope_tolerance: float = Field(0.2, gt=0.0, description="max slope difference (columns/row) of neighbouring stripes counted across")
+    run_width_tolerance: float = Field(
+        0.2, ge=0.0, lt=0.5, description="a white run whose width differs from the image's median white share of "
+        "the period by more than this (periods) gives no edges: merged with another surface or cut (0 = off)")
     min_component_rows: int = Field(6, ge=1, description="stripe pieces shorter than this (rows) are dropped")
     label_consistency: float = Field(0.9, gt=0.5, le=1.0, description="share of counting evidence a stripe's label must agree with")
 

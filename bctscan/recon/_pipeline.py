@@ -386,7 +386,8 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
                                        sigmaY=max(p.edge_smooth_rows, 0.01))
             v.image_r = None
         v.edge_signal = sig
-        v.edges = stripe_edges(sig, v.runs, v.slots)
+        keep_l, keep_r = _edges_to_keep(v.runs, v.slots, p.run_width_tolerance)
+        v.edges = stripe_edges(sig, v.runs, v.slots, keep_left=keep_l, keep_right=keep_r)
 
     run.both("edges", edges, views)
     L, R = views
@@ -597,6 +598,43 @@ def _drop_saturated(valid: np.ndarray, valid_g: np.ndarray | None, saturated: np
     sat_in = near & (cv2.dilate(area.view(np.uint8), k) > 0)
     frac = float(np.count_nonzero(sat_in)) / max(int(np.count_nonzero(area | sat_in)), 1)
     return valid & ~near, (valid_g & ~near) if valid_g is not None else None, frac
+
+
+def _edges_to_keep(runs: Runs, slots: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Which runs' left and right edges are projector edges, judged by the run's width.
+
+    In linear light every white stripe is the same share of its period (0.5 for this
+    project's slide). A run much wider or narrower is a stripe merged with another
+    surface's at an outline (a lit wall right behind the torso's side) or cut by the outline
+    or a shadow: the edge on that side is not the projector's, and is off by a fraction of a
+    period -- millimetres of depth. The edge facing a regular labelled neighbour (the next
+    slot, a period away) is kept; the other is dropped.
+
+    Returns
+    -------
+    keep_left, keep_right : (R,) bool ndarray
+    """
+    R = len(runs)
+    keep_l = np.ones(R, bool)
+    keep_r = np.ones(R, bool)
+    lab = slots != NO_SLOT
+    if tolerance <= 0 or lab.sum() < 100:
+        return keep_l, keep_r
+    share = (runs.end - runs.start).astype(np.float32) / runs.period
+    duty = float(np.median(share[lab]))
+    odd = lab & (np.abs(share - duty) > tolerance)
+    if not odd.any():
+        return keep_l, keep_r
+    same = runs.same_row_next
+    nxt_ok = np.zeros(R, bool)  # the next run on the row is the next slot, about a period on
+    i = np.flatnonzero(same[:-1])
+    q = (runs.centre[i + 1] - runs.centre[i]) / runs.period[i]
+    nxt_ok[i] = lab[i] & lab[i + 1] & (slots[i + 1] - slots[i] == 1) & (np.abs(q - 1) < 0.3)
+    prv_ok = np.zeros(R, bool)
+    prv_ok[1:] = nxt_ok[:-1]
+    keep_l[odd] = prv_ok[odd] & ~nxt_ok[odd]  # regular on the left only: cut or merged on the right
+    keep_r[odd] = nxt_ok[odd] & ~prv_ok[odd]
+    return keep_l, keep_r
 
 
 def _widest_gap_hint(runs: Runs, width: int) -> str:
