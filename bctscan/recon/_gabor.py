@@ -119,12 +119,18 @@ class LocalStripes:
     def bank(self, base_scales: tuple[float, ...], *, angle_step_deg: float = 6.0,
              max_angles: int = 5) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Frequency scales (multiples of the overall frequency) and angles (rad) that cover
-        every tile: the base scales, widened to the tiles' range of periods, and the overall
-        angle plus steps of ``angle_step_deg`` out to the tiles' extreme angles."""
+        the tiles: the base scales, widened to the central 80% of the tiles' periods, and the
+        overall angle plus steps of ``angle_step_deg`` out to the tiles' 10th and 90th
+        percentile angles."""
         P = self.overall.period_px
         sc = set(base_scales)
-        if self.periods.size:
-            lo, hi = P / float(self.periods.max()), P / float(self.periods.min())
+        # the central 80% of the tiles, within 3x of the overall period either way: a tile
+        # on the torso's outline or on a shadow edge can show a spurious long "period"
+        near = (self.periods >= P / 3.0) & (self.periods <= 3.0 * P)
+        per, ang = self.periods[near], self.angles[near]
+        if per.size:
+            p_lo, p_hi = np.percentile(per, [10, 90])
+            lo, hi = P / float(p_hi), P / float(p_lo)
             s = min(base_scales)
             while s / 1.4 >= lo * 0.9 and s > 0.2:
                 s /= 1.4
@@ -135,10 +141,11 @@ class LocalStripes:
                 sc.add(round(s, 3))
         a0 = self.overall.angle_rad
         angles = [a0]
-        if self.angles.size:
+        if ang.size:
             step = np.radians(angle_step_deg)
-            k_lo = int(np.floor((self.angles.min() - a0) / step + 0.5))
-            k_hi = int(np.ceil((self.angles.max() - a0) / step - 0.5))
+            a_lo, a_hi = np.percentile(ang, [10, 90])
+            k_lo = int(np.floor((a_lo - a0) / step + 0.5))
+            k_hi = int(np.ceil((a_hi - a0) / step - 0.5))
             ks = [k for k in range(k_lo, k_hi + 1) if k != 0]
             ks = sorted(ks, key=abs)[: max_angles - 1]
             angles += [a0 + k * step for k in ks]
