@@ -178,3 +178,23 @@ def test_params_are_used(synth_plane):
     assert 0.35 * ref.n_points < rec.n_points < 0.65 * ref.n_points
 
 
+
+
+@pytest.mark.parametrize("blur_px", [0.7, 1.2])
+def test_no_offset_on_a_plane_rendered_independently(blur_px):
+    """A convention check outside the virtual rig: the analytic renderer of these tests (its
+    own ray caster, OpenCV pixel centres, sRGB tone curve) and its exact calibration. A pixel
+    convention or edge bias of 0.1 px would shift the plane by ~0.1 mm; the mean signed
+    distance must stay within 0.01 mm, at two blurs."""
+    from conftest import _make
+
+    scene = _make("plane", focal_px=2600.0, projector_fov_deg=26.0, camera_blur_px=blur_px)
+    rec = reconstruct(scene.left, scene.right, scene.calib)
+    plane = scene.surfaces[0]
+    n = np.asarray(plane.normal, float)
+    n /= np.linalg.norm(n)
+    (cl, rl, _, _), _ = scene.rig.cameras()
+    world = rec.points @ rl.T + cl
+    signed = (world - np.asarray(plane.point, float)) @ n
+    assert rec.points.shape[0] > 50000
+    assert abs(float(np.mean(signed))) < 0.01
