@@ -119,17 +119,18 @@ class LocalStripes:
     def bank(self, base_scales: tuple[float, ...], *, angle_step_deg: float = 6.0,
              max_angles: int = 5) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Frequency scales (multiples of the overall frequency) and angles (rad) that cover
-        the tiles: the base scales, widened to the central 80% of the tiles' periods, and the
-        overall angle plus steps of ``angle_step_deg`` out to the tiles' 10th and 90th
-        percentile angles."""
+        the tiles: the base scales, widened to the periods of the tiles within 5x of the
+        overall one, and the overall angle plus steps of ``angle_step_deg`` out to the tiles'
+        10th and 90th percentile angles."""
         P = self.overall.period_px
         sc = set(base_scales)
-        # the central 80% of the tiles, within 3x of the overall period either way: a tile
-        # on the torso's outline or on a shadow edge can show a spurious long "period"
-        near = (self.periods >= P / 3.0) & (self.periods <= 3.0 * P)
+        # the tiles within 5x of the overall period either way (a tile on the torso's
+        # outline or on a shadow edge can show a spurious long "period"); the angles of the
+        # central 80% of them
+        near = (self.periods >= P / 5.0) & (self.periods <= 5.0 * P)
         per, ang = self.periods[near], self.angles[near]
         if per.size:
-            p_lo, p_hi = np.percentile(per, [10, 90])
+            p_lo, p_hi = float(per.min()), float(per.max())
             lo, hi = P / float(p_hi), P / float(p_lo)
             s = min(base_scales)
             while s / 1.4 >= lo * 0.9 and s > 0.2:

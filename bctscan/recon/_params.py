@@ -53,6 +53,8 @@ class ReconstructionParams(BaseModel):
         "saturated; saturated pixels are left out, a pair with more is refused")
     warn_saturated_fraction: float = Field(
         0.002, ge=0.0, le=1.0, description="the QA notes saturation on more than this share of the striped area")
+    check_saturated_fraction: float = Field(
+        0.02, ge=0.0, le=1.0, description="verdict 'check' when more than this share of the striped area is saturated")
     tone_curve: Literal["srgb", "gamma2.2", "linear"] = Field(
         "srgb", description="the cameras' tone curve, undone before anything is measured (edges in linear light)")
 

@@ -514,6 +514,14 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
         warnings.append(verdict_reasons[-1])
     if frac < p.warn_rows_matched_fraction:
         verdict_reasons.append(f"only {100 * frac:.0f}% of the rows with stripes were matched")
+    for v in views:
+        if v.landmark.confidence < p.warn_landmark_confidence:
+            # a weak landmark numbers fewer stripes: parts of the torso may be missing
+            verdict_reasons.append(f"the landmark is weak in the {v.name} image (confidence "
+                                   f"{v.landmark.confidence:.2f}): parts of the surface may be missing")
+        if v.saturated_stripe_fraction > p.check_saturated_fraction:
+            verdict_reasons.append(f"{100 * v.saturated_stripe_fraction:.0f}% of the striped area in the {v.name} "
+                                   "image is saturated and was left out; lower the exposure")
     report = ReconstructionQA(
         stripes_left=int(np.unique(L.slots[L.slots != NO_SLOT]).size),
         stripes_right=int(np.unique(R.slots[R.slots != NO_SLOT]).size),
