@@ -27,6 +27,8 @@ import datetime as _dt
 import errno
 import json
 import os
+import posixpath
+import re
 import shutil
 import stat
 import uuid
@@ -124,6 +126,35 @@ def _rmtree(path: Path) -> None:
         shutil.rmtree(path, onerror=onerror)
 
 
+_HEX64 = re.compile(r"[0-9a-f]{64}")
+
+
+def is_content_address(name: object) -> bool:
+    """``name`` is a SHA-256 hex digest (the only names the archive gives folders)."""
+    return isinstance(name, str) and _HEX64.fullmatch(name) is not None
+
+
+def safe_relpath(path: object, what: str) -> str:
+    """``path`` if it is a plain relative POSIX path that stays inside its folder.
+
+    Refused: absolute paths, drive letters, backslashes, ``..`` or ``.`` components, empty
+    components, control characters, and anything that normalises to something else.
+
+    Raises
+    ------
+    StoreError
+        Naming ``what`` (e.g. the zip entry) and the path.
+    """
+    if not isinstance(path, str) or not path:
+        raise StoreError(f"{what}: {path!r} is not a file path; nothing was imported")
+    bad = (path.startswith(("/", "\\")) or "\\" in path or re.match(r"^[A-Za-z]:", path) is not None
+           or any(ord(ch) < 32 for ch in path) or posixpath.normpath(path) != path
+           or any(part in ("", ".", "..") for part in path.split("/")))
+    if bad:
+        raise StoreError(f"{what}: unsafe path {path!r} (absolute, '..' or not normalised); nothing was imported")
+    return path
+
+
 @dataclass
 class Recovery:
     """What :meth:`Archive.recover` found and did."""
@@ -151,8 +182,14 @@ class Archive:
             raise os_error(exc, "the study archive", self.root) from None
 
     def path(self, kind: str, name: str) -> Path:
-        """Final folder of an archived item: ``ARCHIVE/kind/na/name``."""
+        """Final folder of an archived item: ``ARCHIVE/kind/na/name``.
+
+        ``name`` must be a content address (64 lower-case hex digits): nothing else, in
+        particular no path from an imported file, ever becomes a folder name.
+        """
         assert kind in KINDS, kind
+        if not is_content_address(name):
+            raise StoreError(f"{name!r} is not a content address (64 hex digits); refusing to use it as a folder")
         return self.root / kind / name[:2] / name
 
     def put(self, what: str) -> "Put":

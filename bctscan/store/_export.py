@@ -18,6 +18,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
+import stat
 import tempfile
 import zipfile
 from dataclasses import dataclass
@@ -27,7 +28,7 @@ from sqlalchemy import Date, DateTime, select
 
 from bctscan.errors import StoreError
 from bctscan.rig.capture_folder import CAPTURE_META, sha256_bytes, sha256_file
-from bctscan.store._archive import os_error, write_synced
+from bctscan.store._archive import is_content_address, os_error, safe_relpath, write_synced
 from bctscan.store._models import (
     AuditRow, CalibrationRow, CaptureFileRow, CaptureRow, IdentityRow, OperatorRow, PatientRow,
     ReconstructionRow, VisitRow, utcnow,
@@ -206,6 +207,12 @@ def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
     except (zipfile.BadZipFile, OSError) as exc:
         raise StoreError(f"{src} is not a readable zip ({exc}); copy it again") from None
     try:
+        # Every entry's path is checked before anything is read or written: a crafted zip
+        # ("../../x.pth", "/etc/...", "C:\\...", a symlink) is refused whole.
+        for info in zf.infolist():
+            safe_relpath(info.filename.rstrip("/") if info.is_dir() else info.filename, f"{src}: zip entry")
+            if stat.S_ISLNK(info.external_attr >> 16):
+                raise StoreError(f"{src}: zip entry {info.filename!r} is a symbolic link; nothing was imported")
         names = set(zf.namelist())
         if "checksums.sha256" not in names or "manifest.json" not in names:
             raise StoreError(f"{src} is not a bctscan study export (manifest or checksums missing)")
@@ -232,6 +239,7 @@ def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
         for zp, sha in manifest["files"].items():
             if sums.get(zp) != sha:
                 raise StoreError(f"{src}: {zp} does not match the manifest; the export was altered")
+        _check_names(src, manifest)
     except (zipfile.BadZipFile, KeyError, ValueError, UnicodeDecodeError) as exc:
         zf.close()
         raise StoreError(f"{src} is damaged or not a bctscan study export ({exc!r})") from None
@@ -239,6 +247,18 @@ def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
         zf.close()
         raise
     return zf, manifest
+
+
+def _check_names(src: Path, manifest: dict) -> None:
+    """Every name the import turns into a path is of its own format (content addresses are
+    64 hex digits, capture file paths plain relative paths), or the import is refused."""
+    for kind, key in (("captures", "sha256"), ("calibrations", "sha256"), ("reconstructions", "key")):
+        for d in manifest.get(kind, []):
+            if not is_content_address(d.get(key)):
+                raise StoreError(f"{src}: {kind[:-1]} {d.get('id')!r} has an invalid {key} {d.get(key)!r}; "
+                                 "nothing was imported")
+    for f in manifest.get("capture_files", []):
+        safe_relpath(f.get("relpath"), f"{src}: capture file of {f.get('capture_id')!r}")
 
 
 def import_study(study, src: Path) -> ImportSummary:

@@ -1,0 +1,102 @@
+"""A crafted export cannot write outside the study: every path and name in the zip is checked
+before anything is written, and the whole import is refused with one line naming the entry.
+The attacker computes the checksums, so they do not help; these zips are valid otherwise."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import zipfile
+
+import pytest
+from store_helpers import PASSWORD, fake_shot
+
+from bctscan.errors import StoreError
+from bctscan.store import Study
+
+
+@pytest.fixture
+def export_zip(study, profile, tmp_path):
+    p = study.find_or_create_patient("ZS-1")
+    v = study.add_visit(p, "pre-op", "2026-02-01")
+    study.add_capture(v, fake_shot(1), profile)
+    out = tmp_path / "good.zip"
+    study.export(out, patients=[p])
+    return out
+
+
+@pytest.fixture
+def target(tmp_path):
+    s = Study.open(tmp_path / "target")
+    s.add_operator("boss", PASSWORD, "admin")
+    s.login("boss", PASSWORD)
+    yield s
+    s.close()
+
+
+def _rewrite(src, dest, *, rename=None, extra=None, manifest_edit=None, symlink=None):
+    """Copy an export, changing entries, and recompute checksums and manifest as an attacker would."""
+    with zipfile.ZipFile(src) as zf:
+        entries = {n: zf.read(n) for n in zf.namelist() if n != "checksums.sha256"}
+    manifest = json.loads(entries.pop("manifest.json"))
+    for old, new in (rename or {}).items():
+        entries[new] = entries.pop(old)
+        manifest["files"][new] = manifest["files"].pop(old)
+    for name, data in (extra or {}).items():
+        entries[name] = data
+        manifest["files"][name] = hashlib.sha256(data).hexdigest()
+    if manifest_edit:
+        manifest_edit(manifest)
+    entries["manifest.json"] = json.dumps(manifest).encode()
+    sums = "".join(f"{hashlib.sha256(d).hexdigest()}  {n}\n" for n, d in entries.items())
+    with zipfile.ZipFile(dest, "w") as zf:
+        for n, d in entries.items():
+            info = zipfile.ZipInfo(n)
+            if symlink == n:
+                info.external_attr = (0o120777 << 16)
+            zf.writestr(info, d)
+        zf.writestr("checksums.sha256", sums)
+    return dest
+
+
+@pytest.mark.parametrize("evil", ["../../evil.pth", "/tmp/evil.pth", "files/../../evil.pth", "C:/evil.pth",
+                                  "files\\..\\evil.pth", "files//x", "./files/x"])
+def test_zip_entry_escaping_the_stage_is_refused(export_zip, target, tmp_path, evil):
+    bad = _rewrite(export_zip, tmp_path / "bad.zip", extra={evil: b"import os  # would run at start-up\n"})
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    with pytest.raises(StoreError, match=r"unsafe path|zip entry"):
+        target.import_zip(bad)
+    after = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    assert [p for p in after if p not in before] == []  # nothing written anywhere
+    assert not (tmp_path.parent / "evil.pth").exists()
+    assert target.find_patient("ZS-1") is None
+
+
+def test_capture_file_path_in_the_manifest_is_checked(export_zip, target, tmp_path):
+    def edit(m):
+        m["capture_files"][0]["relpath"] = "../../../evil.pth"
+
+    bad = _rewrite(export_zip, tmp_path / "bad.zip", manifest_edit=edit)
+    with pytest.raises(StoreError, match="unsafe path '../../../evil.pth'"):
+        target.import_zip(bad)
+    assert target.find_patient("ZS-1") is None and target.verify().ok
+
+
+def test_a_content_address_that_is_a_path_is_refused(export_zip, target, tmp_path):
+    def edit(m):
+        m["captures"][0]["sha256"] = "../../" + "a" * 58
+
+    bad = _rewrite(export_zip, tmp_path / "bad.zip", manifest_edit=edit)
+    with pytest.raises(StoreError, match="invalid sha256"):
+        target.import_zip(bad)
+
+
+def test_symlink_entries_are_refused(export_zip, target, tmp_path):
+    bad = _rewrite(export_zip, tmp_path / "bad.zip", extra={"files/link": b"/etc/passwd"}, symlink="files/link")
+    with pytest.raises(StoreError, match="symbolic link"):
+        target.import_zip(bad)
+
+
+def test_the_untouched_export_still_imports(export_zip, target):
+    res = target.import_zip(export_zip)
+    assert res.captures == 1 and target.verify().ok
