@@ -34,6 +34,24 @@ from bctscan.store._records import (
 )
 
 DB_FILE = "study.sqlite"
+
+
+def _owner_only(created: list[Path]) -> None:
+    """A new study is readable by its owner only (POSIX): the folder 0700, the database and
+    its journal files 0600. Identity and images are not for every local account."""
+    if os.name != "posix":
+        return
+    for p in created:
+        try:
+            if p.is_dir():
+                p.chmod(0o700)
+            else:
+                for f in (p, p.with_name(p.name + "-wal"), p.with_name(p.name + "-shm"),
+                          p.with_name(p.name + ".lock")):
+                    if f.exists():
+                        f.chmod(0o600)
+        except OSError:
+            pass
 ARCHIVE_DIR = "archive"
 KNOWN_REVISIONS = ("0001", "0002")
 STUDY_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
@@ -161,15 +179,18 @@ class Study:
                 if not create and not db.is_file():
                     raise StoreError(f"no study database at {db}; create one with 'bctscan store init'")
                 db.parent.mkdir(parents=True, exist_ok=True)
+                new_files = [] if db.exists() else [db]
                 root = Path(archive) if archive else db.parent / ARCHIVE_DIR
                 study = cls(str(url.set(database=str(db))), root, db.with_name(db.name + ".lock"))
             else:
                 study = cls(loc, Path(archive) if archive else None, None)
+            new_files = []
         else:
             folder = Path(loc).expanduser()
             db = folder / DB_FILE if not folder.is_file() else folder
             if not create and not db.is_file():
                 raise StoreError(f"no study at {folder}; create one with 'bctscan store init --store {folder}'")
+            new_files = [] if db.exists() else [db.parent, db]
             try:
                 db.parent.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
@@ -181,6 +202,7 @@ class Study:
         except BaseException:
             study.close()
             raise
+        _owner_only(new_files)
         return study
 
     def _prepare(self, *, create: bool) -> None:

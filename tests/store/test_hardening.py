@@ -1,6 +1,9 @@
-"""A crafted export cannot write outside the study: every path and name in the zip is checked
-before anything is written, and the whole import is refused with one line naming the entry.
-The attacker computes the checksums, so they do not help; these zips are valid otherwise."""
+"""The store against an attacker and a shared computer.
+
+A crafted export cannot write outside the study: every path and name in the zip is checked
+before anything is written, and the whole import is refused with one line naming the entry
+(the attacker computes the checksums, so they do not help; these zips are valid otherwise).
+A new study is readable by its owner only."""
 
 from __future__ import annotations
 
@@ -100,3 +103,18 @@ def test_symlink_entries_are_refused(export_zip, target, tmp_path):
 def test_the_untouched_export_still_imports(export_zip, target):
     res = target.import_zip(export_zip)
     assert res.captures == 1 and target.verify().ok
+
+
+def test_a_new_study_is_for_its_owner_only(tmp_path):
+    """POSIX: the study folder 0700 and the database 0600, so other local accounts can read
+    neither identities nor images."""
+    import os
+    import stat as st
+
+    if os.name != "posix":
+        pytest.skip("POSIX permissions")
+    s = Study.open(tmp_path / "private")
+    s.add_operator("boss", PASSWORD, "admin")
+    s.close()
+    assert st.S_IMODE((tmp_path / "private").stat().st_mode) == 0o700
+    assert st.S_IMODE((tmp_path / "private" / "study.sqlite").stat().st_mode) == 0o600
