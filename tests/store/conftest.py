@@ -83,3 +83,15 @@ def study(location):
     s.add_operator("researcher", PASSWORD, "researcher")
     yield s
     s.close()
+
+
+@pytest.fixture
+def other(tmp_path):
+    """A second SQLite study, its admin logged in: where exports are imported."""
+    from bctscan.store import Study
+
+    s = Study.open(tmp_path / "elsewhere")
+    s.add_operator("boss", PASSWORD, "admin")
+    s.login("boss", PASSWORD)
+    yield s
+    s.close()

@@ -27,13 +27,6 @@ def _fill(study, profile, tmp_path):
     return p1, p2, v, c, r
 
 
-@pytest.fixture
-def other(tmp_path):
-    s = Study.open(tmp_path / "elsewhere")
-    s.add_operator("boss", PASSWORD, "admin")
-    s.login("boss", PASSWORD)
-    yield s
-    s.close()
 
 
 def test_export_patient_deidentified_and_import(study, profile, tmp_path, other):

@@ -28,13 +28,6 @@ def export_zip(study, profile, tmp_path):
     return out
 
 
-@pytest.fixture
-def target(tmp_path):
-    s = Study.open(tmp_path / "target")
-    s.add_operator("boss", PASSWORD, "admin")
-    s.login("boss", PASSWORD)
-    yield s
-    s.close()
 
 
 def _rewrite(src, dest, *, rename=None, extra=None, manifest_edit=None, symlink=None):
@@ -64,45 +57,45 @@ def _rewrite(src, dest, *, rename=None, extra=None, manifest_edit=None, symlink=
 
 @pytest.mark.parametrize("evil", ["../../evil.pth", "/tmp/evil.pth", "files/../../evil.pth", "C:/evil.pth",
                                   "files\\..\\evil.pth", "files//x", "./files/x"])
-def test_zip_entry_escaping_the_stage_is_refused(export_zip, target, tmp_path, evil):
+def test_zip_entry_escaping_the_stage_is_refused(export_zip, other, tmp_path, evil):
     bad = _rewrite(export_zip, tmp_path / "bad.zip", extra={evil: b"import os  # would run at start-up\n"})
     before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
     with pytest.raises(StoreError, match=r"unsafe path|zip entry"):
-        target.import_zip(bad)
+        other.import_zip(bad)
     after = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
     assert [p for p in after if p not in before] == []  # nothing written anywhere
     assert not (tmp_path.parent / "evil.pth").exists()
-    assert target.find_patient("ZS-1") is None
+    assert other.find_patient("ZS-1") is None
 
 
-def test_capture_file_path_in_the_manifest_is_checked(export_zip, target, tmp_path):
+def test_capture_file_path_in_the_manifest_is_checked(export_zip, other, tmp_path):
     def edit(m):
         m["capture_files"][0]["relpath"] = "../../../evil.pth"
 
     bad = _rewrite(export_zip, tmp_path / "bad.zip", manifest_edit=edit)
     with pytest.raises(StoreError, match="unsafe path '../../../evil.pth'"):
-        target.import_zip(bad)
-    assert target.find_patient("ZS-1") is None and target.verify().ok
+        other.import_zip(bad)
+    assert other.find_patient("ZS-1") is None and other.verify().ok
 
 
-def test_a_content_address_that_is_a_path_is_refused(export_zip, target, tmp_path):
+def test_a_content_address_that_is_a_path_is_refused(export_zip, other, tmp_path):
     def edit(m):
         m["captures"][0]["sha256"] = "../../" + "a" * 58
 
     bad = _rewrite(export_zip, tmp_path / "bad.zip", manifest_edit=edit)
     with pytest.raises(StoreError, match="invalid sha256"):
-        target.import_zip(bad)
+        other.import_zip(bad)
 
 
-def test_symlink_entries_are_refused(export_zip, target, tmp_path):
+def test_symlink_entries_are_refused(export_zip, other, tmp_path):
     bad = _rewrite(export_zip, tmp_path / "bad.zip", extra={"files/link": b"/etc/passwd"}, symlink="files/link")
     with pytest.raises(StoreError, match="symbolic link"):
-        target.import_zip(bad)
+        other.import_zip(bad)
 
 
-def test_the_untouched_export_still_imports(export_zip, target):
-    res = target.import_zip(export_zip)
-    assert res.captures == 1 and target.verify().ok
+def test_the_untouched_export_still_imports(export_zip, other):
+    res = other.import_zip(export_zip)
+    assert res.captures == 1 and other.verify().ok
 
 
 def test_a_new_study_is_for_its_owner_only(tmp_path):
