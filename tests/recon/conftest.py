@@ -9,20 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from recon_synth import SynthRig, calibration_for, plane_scene, render, torso_scene  # noqa: E402
-
-
-class Scene:
-    def __init__(self, rig, surfaces, left, right, truth, calib):
-        self.rig, self.surfaces, self.left, self.right, self.truth, self.calib = rig, surfaces, left, right, truth, calib
-
-
-def _make(kind: str, **rig_kw) -> Scene:
-    rig = SynthRig(**rig_kw)
-    surfaces = torso_scene(rig) if kind == "torso" else plane_scene(rig)
-    left, right, truth = render(rig, surfaces)
-    return Scene(rig, surfaces, left, right, truth, calibration_for(rig))
-
+from recon_synth import Scene, make_scene as _make  # noqa: E402,F401
 
 @pytest.fixture(scope="session")
 def synth_torso() -> Scene:

@@ -251,3 +251,18 @@ def torso_scene(rig: SynthRig):
         Sphere((-95, 40, z + 10), 90.0),
         Sphere((95, 40, z + 10), 90.0),
     ]
+
+
+class Scene:
+    """A rendered analytic scene: the rig, its surfaces, the pair, the truth, the exact calibration."""
+
+    def __init__(self, rig, surfaces, left, right, truth, calib):
+        self.rig, self.surfaces, self.left, self.right, self.truth, self.calib = rig, surfaces, left, right, truth, calib
+
+
+def make_scene(kind: str, **rig_kw) -> Scene:
+    """Render ``"torso"`` or ``"plane"`` with a :class:`SynthRig` built from ``rig_kw``."""
+    rig = SynthRig(**rig_kw)
+    surfaces = torso_scene(rig) if kind == "torso" else plane_scene(rig)
+    left, right, truth = render(rig, surfaces)
+    return Scene(rig, surfaces, left, right, truth, calibration_for(rig))

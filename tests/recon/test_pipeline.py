@@ -186,9 +186,9 @@ def test_no_offset_on_a_plane_rendered_independently(blur_px):
     own ray caster, OpenCV pixel centres, sRGB tone curve) and its exact calibration. A pixel
     convention or edge bias of 0.1 px would shift the plane by ~0.1 mm; the mean signed
     distance must stay within 0.01 mm, at two blurs."""
-    from conftest import _make
+    from recon_synth import make_scene
 
-    scene = _make("plane", focal_px=2600.0, projector_fov_deg=26.0, camera_blur_px=blur_px)
+    scene = make_scene("plane", focal_px=2600.0, projector_fov_deg=26.0, camera_blur_px=blur_px)
     rec = reconstruct(scene.left, scene.right, scene.calib)
     plane = scene.surfaces[0]
     n = np.asarray(plane.normal, float)
