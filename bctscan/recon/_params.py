@@ -65,8 +65,8 @@ class ReconstructionParams(BaseModel):
 
     # --- 3. Gabor + threshold
     gabor_scales: tuple[float, ...] = Field(
-        (0.7, 1.0, 1.4, 2.0), min_length=1, description="filter bank frequencies, multiples of the measured one (steep skin compresses stripes)"
-    )
+        (0.35, 0.5, 0.7, 1.0, 1.4, 2.0), min_length=1, description="filter bank frequencies, multiples of the measured "
+        "one: stripes compress on skin turning away and stretch up to ~3x where it faces a camera at a steep angle")
     local_bank: bool = Field(
         True, description="widen the Gabor bank to every stripe period and tilt measured in the image's tiles")
     gabor_sigma_across: float = Field(0.6, gt=0.2, le=5.0, description="Gabor sigma across stripes, periods")

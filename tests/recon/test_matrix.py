@@ -23,8 +23,8 @@ MAY_REFUSE: dict[str, str] = {}
 #: Cases known to cover less than half the visible surface today, with the share they must keep.
 LOW_COVERAGE: dict[str, float] = {
     # 60 degrees between the camera axes on a 1.5 m baseline, twice the convergence of any
-    # clinic rig: the stripes are found on about a third of the surface
-    "toe-in-30": 0.25,
+    # clinic rig: the stripes are found on a bit more than half of the surface
+    "toe-in-30": 0.45,
 }
 
 
