@@ -51,14 +51,6 @@ class CaseResult:
     seconds: float = float("nan")
 
 
-def _image(capture_dir: Path, role: str) -> Path:
-    for ext in (".jpg", ".png", ".tif", ".tiff"):
-        p = capture_dir / f"{role}{ext}"
-        if p.exists():
-            return p
-    raise FileNotFoundError(f"no {role} image in {capture_dir}")
-
-
 def run_case(name: str, capture_dir: str | Path, params=None) -> CaseResult:
     """Reconstruct one virtual capture with its true calibration and measure it.
 
@@ -67,6 +59,7 @@ def run_case(name: str, capture_dir: str | Path, params=None) -> CaseResult:
     """
     from bctscan.assess import surface_accuracy
     from bctscan.recon import ReconstructionParams, reconstruct_files
+    from bctscan.rig.capture_folder import CaptureFolder
     from bctscan.sim import load_truth, true_calibration
 
     capture_dir = Path(capture_dir)
@@ -77,7 +70,8 @@ def run_case(name: str, capture_dir: str | Path, params=None) -> CaseResult:
     cal = true_calibration(capture_dir)
     t0 = time.perf_counter()
     try:
-        rec = reconstruct_files(_image(capture_dir, "left"), _image(capture_dir, "right"), cal, params=p)
+        folder = CaptureFolder(capture_dir)
+        rec = reconstruct_files(folder.left_path, folder.right_path, cal, params=p)
     except BctscanError as e:
         return CaseResult(name, refused=str(e))
     secs = time.perf_counter() - t0

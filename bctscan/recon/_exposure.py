@@ -113,14 +113,3 @@ def linear_image(raw: np.ndarray, curve: ToneCurve) -> np.ndarray:
         return lut[raw]
     return linearise(np.asarray(raw, np.float32), curve)
 
-
-def encode_linear(linear: np.ndarray, curve: ToneCurve) -> np.ndarray:
-    """The inverse of :func:`linearise`: linear light in [0, 1] to camera values."""
-    x = np.clip(np.asarray(linear, np.float32), 0.0, 1.0)
-    if curve == "linear":
-        return x
-    if curve == "gamma2.2":
-        return np.power(x, np.float32(1.0 / 2.2))
-    if curve == "srgb":
-        return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, np.float32(1.0 / 2.4)) - 0.055).astype(np.float32)
-    raise ValueError(f"unknown tone curve {curve!r}")

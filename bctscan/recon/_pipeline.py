@@ -77,7 +77,6 @@ class _View:
     saturated_mask: np.ndarray | None = None
     image_r: np.ndarray | None = None
     norm_lin: np.ndarray | None = None
-    valid_unrect: np.ndarray | None = None
     saturated_stripe_fraction: float = 0.0
     times: dict = field(default_factory=dict)
 
@@ -291,7 +290,6 @@ def _reconstruct(run: _Runner, left, right, calibration: StereoCalibration, t_st
             v.image_r = rectify(v.norm_lin, rect, v.name, interpolation=cv2.INTER_CUBIC)
             v.norm_lin = None
         v.valid_r = rectify(v.valid.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
-        v.valid_unrect = v.valid  # kept for the swap test (rectified the other way round)
         if v.valid_g is not None:
             v.valid_g = rectify(v.valid_g.astype(np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
         v.inside_r = rectify(np.ones(v.valid.shape, np.uint8), rect, v.name, interpolation=cv2.INTER_NEAREST) > 0
@@ -684,8 +682,7 @@ def _row_profile_agreement(a: np.ndarray, b: np.ndarray) -> float:
 
 def _swapped_aligns_better(L: _View, R: _View, rect: Rectification, p: ReconstructionParams) -> bool:
     """Whether the pair rectified the other way round agrees better row by row (a swap)."""
-    sl = L.valid_unrect
-    sr = R.valid_unrect
+    sl, sr = L.valid, R.valid  # the unrectified stripe areas
     if sl is None or sr is None:
         return True
     as_given = _row_profile_agreement(L.valid_r, R.valid_r)

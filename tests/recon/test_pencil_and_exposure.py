@@ -7,7 +7,7 @@ import pytest
 
 from bctscan.errors import InputError
 from bctscan.recon import ReconstructionParams, reconstruct
-from bctscan.recon._exposure import check_picture, encode_linear, linear_image, linearise
+from bctscan.recon._exposure import check_picture, linear_image, linearise
 from bctscan.recon._pencil import fit_pencil
 
 
@@ -76,8 +76,10 @@ def test_pencil_refuses_a_phantom_surface():
 
 def test_tone_curves_round_trip():
     x = np.linspace(0, 1, 1001, dtype=np.float32)
+    encode = {"srgb": lambda v: np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055),
+              "gamma2.2": lambda v: v ** (1 / 2.2), "linear": lambda v: v}
     for curve in ("srgb", "gamma2.2", "linear"):
-        assert np.allclose(encode_linear(linearise(x, curve), curve), x, atol=2e-3)
+        assert np.allclose(encode[curve](linearise(x, curve)), x, atol=2e-3)
     assert abs(float(linearise(np.float32([0.5]), "srgb")[0]) - 0.2140) < 1e-3
     twelve = np.array([[0, 4095]], np.uint16)
     assert linear_image(twelve, "linear").tolist() == [[0.0, 1.0]]  # 12-bit data reaches full scale
