@@ -53,7 +53,7 @@ def _owner_only(created: list[Path]) -> None:
         except OSError:
             pass
 ARCHIVE_DIR = "archive"
-KNOWN_REVISIONS = ("0001", "0002")
+KNOWN_REVISIONS = ("0001", "0002", "0003", "0004")
 STUDY_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 
 #: Roles allowed to do each thing (enforced here, in the API, not only in the GUI).
