@@ -4,7 +4,10 @@ Stages, one private module each: bias correction (``_bias``), FFT high-pass (``_
 stripe spectrum + Gabor + mask (``_gabor``), rectification (``_rectify``), landmark
 (``_landmark``), runs / connectivity / labels (``_labels``), sub-pixel edges (``_edges``),
 correspondence + triangulation (``_triangulate``), Gottlieb–Shu filter (``_gottlieb_shu``),
-stripe-centre correspondences (``_centres``), mesh (``_mesh``); parameters (``_params``), result (``_result``), runner (``_pipeline``).
+stripe-centre correspondences (``_centres``), mesh (``_mesh``); the light-plane check (``_pencil``),
+stripe area (``_stripe_area``), swap test (``_swap``). The stages' records: ``_image_stages`` (one
+image) and ``_pair_stages`` (the pair); the runner over the table of stages (``_pipeline``);
+parameters (``_params``), QA (``_qa``), result (``_result``), debug images (``_debug``).
 """
 
 from bctscan.recon._bias import bias_correct, envelopes
@@ -16,7 +19,7 @@ from bctscan.recon._labels import NO_SLOT, Runs, find_runs, label_runs
 from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
 from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._params import ReconstructionParams
-from bctscan.recon._pipeline import STAGES, reconstruct, reconstruct_files
+from bctscan.recon._pipeline import PIPELINE, STAGE_WORDS, STAGES, reconstruct, reconstruct_files
 from bctscan.recon._rectify import Rectification, rectification, rectify
 from bctscan.recon._qa import ReconstructionQA
 from bctscan.recon._result import Reconstruction, ply_bytes
@@ -24,7 +27,7 @@ from bctscan.recon._triangulate import Matches, contiguous_runs, match_edges
 
 __all__ = [
     "EdgeSet", "Landmark", "confirm_landmark", "Matches", "NO_SLOT", "Rectification", "Reconstruction", "ReconstructionParams", "ReconstructionQA",
-    "Runs", "STAGES", "add_landmark_midpoints", "StripeSpectrum", "bias_correct", "contiguous_runs", "edge_column", "envelopes",
+    "Runs", "PIPELINE", "STAGES", "STAGE_WORDS", "add_landmark_midpoints", "StripeSpectrum", "bias_correct", "contiguous_runs", "edge_column", "envelopes",
     "filter_runs", "find_landmark", "find_runs", "gabor_modulation", "gabor_transfer", "gottlieb_shu_filter",
     "grid_mesh", "gs_sigma", "highpass", "highpass_transfer", "label_runs", "match_edges", "measure_stripes",
     "ply_bytes", "reconstruct", "reconstruct_files", "rectification", "rectify", "stripe_edges", "stripe_mask",

@@ -141,3 +141,40 @@ def stripe_edges(signal: np.ndarray, runs: Runs, slots: np.ndarray, *, search: i
     w_ok = np.isfinite(xl) & np.isfinite(xr) & (xr > xl)
     ok &= np.concatenate([w_ok, w_ok])
     return EdgeSet(row=row[ok], edge_id=eid[ok], x=x[ok])
+
+
+def projector_edges(runs: Runs, slots: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Which runs' left and right edges are projector edges, judged by the run's width.
+
+    In linear light every white stripe is the same share of its period (0.5 for this
+    project's slide). A run much wider or narrower is a stripe merged with another
+    surface's at an outline (a lit wall right behind the torso's side) or cut by the outline
+    or a shadow: the edge on that side is not the projector's, and is off by a fraction of a
+    period -- millimetres of depth. The edge facing a regular labelled neighbour (the next
+    slot, a period away) is kept; the other is dropped.
+
+    Returns
+    -------
+    keep_left, keep_right : (R,) bool ndarray
+    """
+    R = len(runs)
+    keep_l = np.ones(R, bool)
+    keep_r = np.ones(R, bool)
+    lab = slots != NO_SLOT
+    if tolerance <= 0 or lab.sum() < 100:
+        return keep_l, keep_r
+    share = (runs.end - runs.start).astype(np.float32) / runs.period
+    duty = float(np.median(share[lab]))
+    odd = lab & (np.abs(share - duty) > tolerance)
+    if not odd.any():
+        return keep_l, keep_r
+    same = runs.same_row_next
+    nxt_ok = np.zeros(R, bool)  # the next run on the row is the next slot, about a period on
+    i = np.flatnonzero(same[:-1])
+    q = (runs.centre[i + 1] - runs.centre[i]) / runs.period[i]
+    nxt_ok[i] = lab[i] & lab[i + 1] & (slots[i + 1] - slots[i] == 1) & (np.abs(q - 1) < 0.3)
+    prv_ok = np.zeros(R, bool)
+    prv_ok[1:] = nxt_ok[:-1]
+    keep_l[odd] = prv_ok[odd] & ~nxt_ok[odd]  # regular on the left only: cut or merged on the right
+    keep_r[odd] = nxt_ok[odd] & ~prv_ok[odd]
+    return keep_l, keep_r

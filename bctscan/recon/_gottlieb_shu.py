@@ -21,6 +21,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft as sfft
 
+from bctscan.recon._params import ReconstructionParams
+from bctscan.recon._triangulate import Matches, contiguous_runs
+
 
 def gs_sigma(eps: np.ndarray) -> np.ndarray:
     """The Gottlieb–Shu filter factor ``sigma(eps)`` (0 for ``|eps| >= 1``).
@@ -97,3 +100,50 @@ def filter_runs(values: np.ndarray, run: np.ndarray, *, bandwidth: float = 1.0) 
             for c in range(v.shape[1]):
                 out[s:e, c] = gottlieb_shu_filter(v[s:e, c], bandwidth=bandwidth)
     return out
+
+
+def filter_matches(m: Matches, p: ReconstructionParams):
+    """Split at disparity jumps, Gottlieb–Shu filter x_left and disparity, drop outliers, refilter.
+
+    Returns
+    -------
+    m : Matches
+        The matches kept.
+    run_id : (K,) int ndarray
+        Contiguous run of each match (along its edge, no jump).
+    x_left, disparity : (K,) float ndarray
+        Filtered rectified column and disparity, px.
+    n_outliers : int
+        Dropped by the outlier test.
+    """
+    n_out = 0
+    for it in range(2):
+        d = m.disparity
+        split = np.zeros(len(m), bool)
+        if len(m) > 1:
+            split[1:] = np.abs(np.diff(d)) > p.jump_px
+        rid = contiguous_runs(m.edge_id, m.row, split)
+        cnt = np.bincount(rid)
+        keep = cnt[rid] >= p.gs_min_run
+        m = m.subset(keep)
+        rid = contiguous_runs(m.edge_id, m.row, split[keep])
+        vals = np.stack([m.x_left, m.disparity], 1)
+        f = filter_runs(vals, rid, bandwidth=p.gs_bandwidth)
+        if it == 1:
+            break
+        bad = np.abs(f[:, 1] - vals[:, 1]) > p.outlier_px
+        if not bad.any():
+            break
+        n_out += int(bad.sum())
+        m = m.subset(~bad)
+    if p.trim_rows > 0 and len(m):
+        # The first/last rows of a run sit on a boundary (the torso's outline, a fold, a
+        # shadow) where blur mixes two surfaces: drop them.
+        idx = np.arange(rid.size)
+        first = np.r_[0, np.flatnonzero(np.diff(rid)) + 1]
+        last = np.r_[first[1:] - 1, rid.size - 1]
+        pos = idx - first[rid]
+        to_end = last[rid] - idx
+        keep = (pos >= p.trim_rows) & (to_end >= p.trim_rows)
+        m, rid, f = m.subset(keep), rid[keep], f[keep]
+    return m, rid, f[:, 0], f[:, 1], n_out

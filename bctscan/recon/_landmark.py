@@ -179,3 +179,27 @@ def confirm_landmark(landmark: Landmark, slots: np.ndarray, runs: Runs) -> float
     stripe_rows = np.unique(runs.row[slots != NO_SLOT]).size
     coverage = min(1.0, rows_good / max(0.5 * stripe_rows, 1))
     return float(rows_good / max(rows_all, 1) * coverage)
+
+
+def widest_gap_hint(runs: Runs, width: int) -> str:
+    """Where to look when no landmark was found: the widest black gap between stripes."""
+    same = runs.same_row_next & runs.gap_valid
+    if not same.any():
+        return ""
+    i = np.flatnonzero(same)
+    q = (runs.centre[i + 1] - runs.centre[i]) / runs.period[i]
+    order = np.argsort(q)[::-1][: max(1, i.size // 200)]  # the widest half-percent
+    col = float(np.median(0.5 * (runs.end[i[order]] + runs.start[i[order] + 1])))
+    return (f"; the widest gaps between stripes there are {float(np.median(q[order])):.1f} periods centre to centre, "
+            f"{100 * col / max(width, 1):.0f}% across the rectified picture (across the landmark of bctscan's slide it is 2 or more)")
+
+
+def landmark_spacing_periods(landmark: Landmark, runs: Runs) -> float:
+    """Median run spacing across the landmark, in stripe periods (2 for this project's slide).
+
+    ``runs`` are the runs the landmark's anchors index.
+    """
+    a = landmark.anchors
+    if a.size == 0:
+        return float("nan")
+    return float(np.median((runs.centre[a + 1] - runs.centre[a]) / runs.period[a]))

@@ -73,7 +73,11 @@ def test_result_contract(torso_result):
     assert names[0] == "load" and names[-1] == "done"
     assert [s for s in names if s != "done"] == list(STAGES)
     fr = [f for _, f in stages]
-    assert fr == sorted(fr)
+    assert fr[0] == 0.0 and fr[-1] == 1.0 and all(b > a for a, b in zip(fr, fr[1:]))
+    # every stage has words for the operator, none of them an internal name
+    from bctscan.recon import STAGE_WORDS
+
+    assert set(STAGE_WORDS) == set(STAGES) and all(w[0].isupper() and "_" not in w for w in STAGE_WORDS.values())
     for k in ("1_bias_left", "2_highpass_left", "3_gabor_left", "3_mask_left", "5_rectified_pair_labelled", "7_depth_map"):
         assert rec.debug[k].dtype == np.uint8
 
@@ -108,7 +112,7 @@ def test_cancel_between_stages(synth_plane):
         if stage == "landmark":
             ev.set()
 
-    with pytest.raises(Cancelled):
+    with pytest.raises(Cancelled, match="before stage 'labels'"):
         reconstruct(synth_plane.left, synth_plane.right, synth_plane.calib, progress=progress, cancel=ev)
 
 
@@ -198,3 +202,15 @@ def test_no_offset_on_a_plane_rendered_independently(blur_px):
     signed = (world - np.asarray(plane.point, float)) @ n
     assert rec.points.shape[0] > 50000
     assert abs(float(np.mean(signed))) < 0.01
+
+
+def test_every_stage_record_is_frozen():
+    """A stage's result cannot be changed by a later stage (the runner keeps them as given)."""
+    import dataclasses
+
+    from bctscan.recon import _image_stages, _pair_stages
+
+    records = [c for mod in (_image_stages, _pair_stages) for c in vars(mod).values()
+               if isinstance(c, type) and dataclasses.is_dataclass(c) and c.__module__ == mod.__name__]
+    assert len(records) >= 12
+    assert [c.__name__ for c in records if not c.__dataclass_params__.frozen] == []
