@@ -29,6 +29,8 @@ from sqlalchemy import Date, DateTime, select
 from bctscan.errors import StoreError
 from bctscan.rig.capture_folder import CAPTURE_META, sha256_bytes, sha256_file
 from bctscan.store._archive import is_content_address, os_error, safe_relpath, write_synced
+from bctscan.store._audit import _iso as _audit_iso
+from bctscan.store._audit import content_hash, history_digest
 from bctscan.store._models import (
     AuditRow, CalibrationRow, CaptureFileRow, CaptureRow, IdentityRow, OperatorRow, PatientRow,
     ReconstructionRow, VisitRow, utcnow,
@@ -37,6 +39,8 @@ from bctscan.store._models import (
 FORMAT = "bctscan-study-export"
 FORMAT_VERSION = 1
 OPERATOR_COLS = ("created_by", "trashed_by", "operator_id")
+#: Audit columns that belong to the study a row happened in (its chain), not to the row.
+HISTORY_COLS = ("seq", "prev_hash", "content_hash", "row_hash", "imported_at", "redacted_by")
 
 
 @dataclass(frozen=True)
@@ -379,11 +383,23 @@ def import_study(study, src: Path) -> ImportSummary:
                 for d in new["reconstructions"]:
                     s.add(_row_from(ReconstructionRow, d, op_ids))
                 s.flush()
+                # the source's audit rows are history: kept, marked with where they came
+                # from and when they arrived, outside this study's chain; the import event
+                # (a link of the chain) records their digest
+                arrived = utcnow()
+                hashes = []
                 for a in m["audit"]:
                     if s.get(AuditRow, a["id"]) is None:
-                        s.add(_row_from(AuditRow, a, op_ids))
+                        row = _row_from(AuditRow, {k: v for k, v in a.items() if k not in HISTORY_COLS}, op_ids)
+                        row.origin_study = a.get("origin_study") or m["study_uuid"]
+                        row.imported_at = arrived
+                        row.content_hash = content_hash(row)
+                        hashes.append(row.content_hash)
+                        s.add(row)
                 study._audit(s, "import", "study", m["study_uuid"], file=Path(src).name,
-                             identified=bool(m.get("identified")), by=op.username)
+                             identified=bool(m.get("identified")), by=op.username,
+                             history_rows=len(hashes), history_sha256=history_digest(hashes),
+                             imported_at=_audit_iso(arrived))
             study._tx(commit)
             put.done()
     return ImportSummary(len(new["patients"]), len(new["visits"]), len(new["captures"]),

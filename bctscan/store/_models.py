@@ -144,3 +144,43 @@ class AuditRow(Base):
     entity_type: Mapped[str] = mapped_column(String(32))
     entity_id: Mapped[str | None] = mapped_column(String(64), index=True)
     detail: Mapped[dict] = mapped_column(JSON, default=dict)
+    # revision 0003: the hash chain (rows that happened here) and imported history
+    seq: Mapped[int | None] = mapped_column(BigInteger, index=True, unique=True)
+    prev_hash: Mapped[str | None] = mapped_column(SHA)
+    content_hash: Mapped[str | None] = mapped_column(SHA)
+    row_hash: Mapped[str | None] = mapped_column(SHA)
+    origin_study: Mapped[str | None] = mapped_column(String(64))
+    imported_at: Mapped[_dt.datetime | None] = mapped_column(DateTime(timezone=True))
+    redacted_by: Mapped[str | None] = mapped_column(ID)
+
+
+class AuditHeadRow(Base):
+    """The newest link of the audit chain (one row, ``id = 1``): appends lock it, so two
+    writers never fork the chain, and deleting the newest audit row is noticed."""
+
+    __tablename__ = "audit_head"  # revision 0003
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=False)
+    seq: Mapped[int] = mapped_column(BigInteger)
+    row_hash: Mapped[str] = mapped_column(SHA)
+
+
+class DeidSecretRow(Base):
+    """Secrets of de-identified exports, never exported: ``scope`` is a patient id (its
+    whole-day date shift) or ``"study"`` (the pseudonym key and the shift of shared items)."""
+
+    __tablename__ = "deid_secret"  # revision 0003
+    scope: Mapped[str] = mapped_column(String(64), primary_key=True)
+    day_offset: Mapped[int] = mapped_column(Integer)
+    hmac_key: Mapped[str | None] = mapped_column(SHA)
+    created_at: Mapped[_dt.datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class PurgeTombstoneRow(Base):
+    """What remains of a patient purged on consent withdrawal: a random id, when, by whom.
+    ``pending`` lists archive folders still to delete (None once done)."""
+
+    __tablename__ = "purge_tombstone"  # revision 0003
+    id: Mapped[str] = mapped_column(ID, primary_key=True)
+    purged_at: Mapped[_dt.datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    operator: Mapped[str | None] = mapped_column(String(64))
+    pending: Mapped[list | None] = mapped_column(JSON)

@@ -138,6 +138,8 @@ class AuditEvent:
     entity_type: str
     entity_id: str | None
     detail: dict
+    origin_study: str | None = None          #: imported history: the study it happened in
+    imported_at: _dt.datetime | None = None  #: imported history: when it arrived here
 
 
 @dataclass
@@ -154,6 +156,8 @@ class VerifyReport:
     captures: int = 0
     reconstructions: int = 0
     calibrations: int = 0
+    audit_rows: int = 0               #: links of the audit chain checked
+    audit_head: str | None = None     #: SHA-256 of the newest link (note it to detect a rewrite)
 
     @property
     def ok(self) -> bool:
@@ -164,6 +168,8 @@ class VerifyReport:
                 f"{self.reconstructions} reconstructions, {self.calibrations} calibrations, "
                 f"{self.files_checked} files checked, {len(self.problems)} problems")
         lines = [head]
+        if self.audit_head:
+            lines.append(f"  audit chain: {self.audit_rows} rows, head {self.audit_head}")
         lines += [f"  problem: {p}" for p in self.problems]
         lines += [f"  note: {d}" for d in self.debris]
         return "\n".join(lines)

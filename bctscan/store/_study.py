@@ -137,9 +137,9 @@ class Study:
     def __init__(self, url: str, archive_root: Path, lock_path: Path | None) -> None:
         self.url = url  #: the database URL (may hold a password: print :attr:`location`)
         self._display = make_url(url).render_as_string(hide_password=True)
-        self.archive = Archive(archive_root) if archive_root is not None else None
         self._lock_path = lock_path
         self._engine = _db.make_engine(url)
+        self.archive = Archive(archive_root, store_lock=self._store_lock) if archive_root is not None else None
         self._operator: Operator | None = None
         self.recovery = None
 
@@ -245,7 +245,7 @@ class Study:
             if "archive" not in rows:
                 raise StoreError(f"study {self._display} has no archive folder yet; give one with "
                                  f"--archive DIR (archive=...) the first time")
-            self.archive = Archive(rows["archive"])
+            self.archive = Archive(rows["archive"], store_lock=self._store_lock)
         self.uuid = self._tx(lambda s: s.get(StudyMeta, "study_uuid").value, write=False)
         self.archive.ensure()
         self.recovery = self.archive.recover(self._is_referenced)
@@ -269,6 +269,11 @@ class Study:
         return f"Study({self._display!r}, archive={str(self.archive.root) if self.archive else None!r})"
 
     # ------------------------------------------------------------------ internals ----
+    def _store_lock(self):
+        """The study-wide lock (file lock beside the SQLite file, advisory lock for
+        PostgreSQL): placing archive folders and recovery's moves take it."""
+        return _db._migration_lock(self._engine, self._lock_path)
+
     def _tx(self, fn, *, write: bool = True, retry_integrity: bool = False):
         return _db.run_tx(self._engine, fn, write=write, url=self._display, retry_integrity=retry_integrity)
 
@@ -286,10 +291,12 @@ class Study:
         return op
 
     def _audit(self, s: Session, action: str, entity_type: str, entity_id: str | None, **detail) -> None:
+        from bctscan.store._audit import append
+
         op = self._operator
-        s.add(AuditRow(id=_new_id(), at=utcnow(), operator_id=op.id if op else None,
-                       username=op.username if op else None, action=action,
-                       entity_type=entity_type, entity_id=entity_id, detail=_jsonable(detail)))
+        append(s, AuditRow(id=_new_id(), at=utcnow(), operator_id=op.id if op else None,
+                           username=op.username if op else None, action=action,
+                           entity_type=entity_type, entity_id=entity_id, detail=_jsonable(detail)))
 
     def _username(self, s: Session, op_id: int | None) -> str | None:
         return s.scalar(select(OperatorRow.username).where(OperatorRow.id == op_id)) if op_id else None
@@ -919,14 +926,16 @@ class Study:
 
     # ------------------------------------------------------------------ audit --------
     def audit(self, *, entity_id: str | None = None, limit: int = 200) -> list[AuditEvent]:
-        """Newest audit events first (researcher/admin)."""
+        """Newest audit events first (researcher/admin). Events imported with an export are
+        history of another study: ``origin_study`` and ``imported_at`` say which and when."""
         self._require("read the audit log", "audit")
 
         def fn(s):
             q = select(AuditRow).order_by(AuditRow.at.desc()).limit(limit)
             if entity_id:
                 q = q.where(AuditRow.entity_id == entity_id)
-            return [AuditEvent(r.id, aware(r.at), r.username, r.action, r.entity_type, r.entity_id, dict(r.detail or {}))
+            return [AuditEvent(r.id, aware(r.at), r.username, r.action, r.entity_type, r.entity_id,
+                               dict(r.detail or {}), r.origin_study, aware(r.imported_at))
                     for r in s.scalars(q)]
         return self._tx(fn, write=False)
 
@@ -951,6 +960,10 @@ class Study:
             return caps, files, recs, cals
         caps, files, recs, cals = self._tx(rows, write=False)
         rep.problems += self._db_check()
+        from bctscan.store._audit import chain_problems
+
+        chain, rep.audit_head, rep.audit_rows = self._tx(chain_problems, write=False)
+        rep.problems += chain
 
         def check_file(p: Path, digest: str, owner: str) -> None:
             rep.files_checked += 1
