@@ -27,6 +27,10 @@ def array_to_pixmap(img) -> QPixmap:
     return QPixmap.fromImage(img if isinstance(img, QImage) else array_to_qimage(img))
 
 
+HINT = ("Arms slightly away from the body, standing straight, breathing normally. "
+        "Press Capture (or the Space bar) when ready.")
+
+
 class PreviewView(QWidget):
     """A camera preview with the positioning guide drawn on top (torso outline, centre line)."""
 
@@ -91,11 +95,16 @@ class CapturePage(QWidget):
         outer.addLayout(top)
         self.preview = PreviewView()
         outer.addWidget(self.preview, 1)
-        self.hint = QLabel("Arms slightly away from the body, standing straight, breathing normally. "
-                           "Press Capture (or the Space bar) when ready.")
+        self.hint = QLabel(HINT)
         self.hint.setWordWrap(True)
         self.hint.setObjectName("hint")
         outer.addWidget(self.hint)
+        self.blocked = QLabel("")
+        self.blocked.setWordWrap(True)
+        self.blocked.setObjectName("captureBlocked")
+        self.blocked.setProperty("level", "bad")
+        self.blocked.hide()
+        outer.addWidget(self.blocked)
         self.capture_button = QPushButton("Capture")
         self.capture_button.setObjectName("captureButton")
         self.capture_button.setProperty("primary", True)
@@ -105,6 +114,13 @@ class CapturePage(QWidget):
         self.shortcut = QShortcut(QKeySequence(Qt.Key.Key_Space), self)
         self.shortcut.setContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
         self.shortcut.activated.connect(self._space)
+
+    def set_blocked(self, why: str) -> None:
+        """Why Capture cannot be pressed now ('' = it can), shown in a wrapped line above it."""
+        self.blocked.setText(why)
+        self.blocked.setVisible(bool(why))
+        self.capture_button.setEnabled(not why)
+        self.capture_button.setText("Capture" if not why else "Capture (not ready)")
 
     def _space(self) -> None:
         if self.capture_button.isEnabled() and self.isVisible():

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QTimer, QUrl, Signal
+from PySide6.QtCore import Qt, QTimer, QUrl, Signal
 from PySide6.QtGui import QAction, QDesktopServices, QKeySequence
 from PySide6.QtWidgets import (
     QHBoxLayout, QLabel, QMainWindow, QPushButton, QStackedWidget, QVBoxLayout, QWidget,
@@ -29,7 +29,14 @@ from ui.projector import QtProjector
 from ui.result import ResultView
 from ui.review import ReviewPage
 from ui.rig_status import RigStatusBar
+from ui.session import (
+    CAPTURED, CLEARED, POSITIONING, PROCESSING, SAVED, VISIT, Session, SessionError,
+)
+from ui.session import PATIENT as PATIENT_STATE
+from ui.session import QA as QA_STATE
+from ui.session import RESULT as RESULT_STATE
 from ui.settings import Settings
+from ui.verdict import judge
 from ui.workers import Job, cancel_all
 
 log = logging.getLogger("ui.main")
@@ -40,6 +47,24 @@ PATIENT, CAPTURE, REVIEW, RESULT = range(4)
 STATUS_INTERVAL_MS = 15000
 #: How often the positioning preview is refreshed, ms.
 PREVIEW_INTERVAL_MS = 500
+
+
+def remove_working_capture(path, captures_dir) -> bool:
+    """Delete a capture folder from the working folder (never anything outside it).
+
+    The study's archive keeps its own copy of every saved capture; the working copy is only
+    needed while the scan is on screen. Returns True when something was deleted.
+    """
+    import shutil
+
+    if not path or not captures_dir:
+        return False
+    p, root = Path(path).resolve(), Path(captures_dir).resolve()
+    if p == root or root not in p.parents or not p.is_dir():
+        return False
+    shutil.rmtree(p, ignore_errors=True)
+    log.info("working capture %s deleted", p.name)
+    return not p.exists()
 
 
 @dataclass
@@ -77,12 +102,7 @@ class MainWindow(QMainWindow):
         self.handle = None
         self.rig_state = None
         self._study = None
-        self.patient = None
-        self.visit = None
-        self.shot: Shot | None = None
-        self.recon = None
-        self.output = None
-        self.result_data = None
+        self.session = Session()
         self.calibration = None
         self.jobs: dict[str, Job] = {}
         self._closing = False
@@ -126,6 +146,9 @@ class MainWindow(QMainWindow):
         self.setCentralWidget(central)
 
         self.patient_panel.chosen.connect(self.on_chosen)
+        self.patient_panel.found.connect(self.on_found)
+        self.patient_panel.forgotten.connect(self.on_forgotten)
+        self.session.subscribe(self._render)
         self.capture_page.capture_requested.connect(self.capture)
         self.capture_page.back_requested.connect(self.go_patient)
         self.review_page.retake_requested.connect(self.retake)
@@ -136,6 +159,7 @@ class MainWindow(QMainWindow):
         self.status_bar.recheck.connect(self.reopen_rig)
 
         self._build_menus()
+        self._build_keys()
         self.status_timer = QTimer(self)
         self.status_timer.setInterval(STATUS_INTERVAL_MS)
         self.status_timer.timeout.connect(self.refresh_status)
@@ -172,6 +196,45 @@ class MainWindow(QMainWindow):
                 QTimer.singleShot(0, self.result_view.prepare)
 
         self._run("prewarm", work, done=done, failed=lambda exc: log.warning("prewarm failed: %r", exc))
+
+    # ------------------------------------------------------------------ keyboard
+    def _build_keys(self) -> None:
+        """Space captures (only where capturing is possible), Esc cancels processing, R
+        retakes; Enter accepts on the result screen (see :meth:`keyPressEvent`)."""
+        from PySide6.QtGui import QShortcut
+
+        # the capture page's own Space shortcut gives way to this one: one place decides
+        self.capture_page.shortcut.setEnabled(False)
+        self.keys = {}
+        for name, key, slot in (("space", Qt.Key.Key_Space, self.on_space),
+                                ("escape", Qt.Key.Key_Escape, self.on_escape),
+                                ("retake", Qt.Key.Key_R, self.on_retake_key)):
+            sc = QShortcut(QKeySequence(key), self)
+            sc.setContext(Qt.ShortcutContext.WindowShortcut)
+            sc.activated.connect(slot)
+            self.keys[name] = sc
+
+    def on_space(self) -> None:
+        """Capture when the capture screen can capture; nothing anywhere else."""
+        if self.stack.currentIndex() == CAPTURE and self.capture_page.capture_button.isEnabled():
+            self.capture()
+
+    def on_escape(self) -> None:
+        if "process" in self.jobs:
+            self.cancel_processing()
+
+    def on_retake_key(self) -> None:
+        if self.session.state in (QA_STATE, PROCESSING) or (
+                self.session.state == RESULT_STATE and self.result_view.ready()):
+            self.retake()
+
+    def keyPressEvent(self, event) -> None:  # noqa: N802
+        """Enter on the result screen accepts (once the input guard has passed)."""
+        if event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter) and self.session.state == RESULT_STATE:
+            self.accept()
+            event.accept()
+            return
+        super().keyPressEvent(event)
 
     # ------------------------------------------------------------------ menus / tools
     def _build_menus(self) -> None:
@@ -290,10 +353,11 @@ class MainWindow(QMainWindow):
             self.login_button.show()
 
     # ------------------------------------------------------------------ rig
-    def _run(self, key: str, fn, *, done=None, failed=None, cancelled=None, progress=None) -> Job | None:
+    def _run(self, key: str, fn, *, done=None, failed=None, cancelled=None, progress=None,
+             quiet: bool = False) -> Job | None:
         if self._closing:
             return None
-        job = Job(fn, name=key, parent=self)
+        job = Job(fn, name=key, parent=self, quiet=quiet)
 
         def forget():  # before the handlers run, so they may start the next job of this kind
             if self.jobs.get(key) is job:
@@ -358,7 +422,7 @@ class MainWindow(QMainWindow):
             _, _, cal = calibration_item(calib)
             return state, cal
 
-        self._run("status", work, done=self._status_ready)
+        self._run("status", work, done=self._status_ready, quiet=True)
 
     def _status_ready(self, result) -> None:
         state, cal = result
@@ -381,32 +445,102 @@ class MainWindow(QMainWindow):
         if "capture" in self.jobs:
             return
         why = self.capture_blocker()
-        self.capture_page.set_busy(bool(why), "Capture" if not why else why)
-        self.capture_page.capture_button.setEnabled(not why)
+        if not why and not self.session.can_capture:
+            why = "Choose the patient and visit first."
+        self.capture_page.set_blocked(why)
+
+    # ------------------------------------------------------------------ session
+    @property
+    def patient(self):
+        return self.session.patient
+
+    @property
+    def visit(self):
+        return self.session.visit
+
+    @property
+    def shot(self) -> Shot | None:
+        return self.session.shot
+
+    @property
+    def output(self):
+        return self.session.output
+
+    @property
+    def recon(self):
+        return self.session.recon
+
+    @property
+    def last_saved(self):
+        return self.session.last_saved
+
+    def _render(self, session: Session | None = None) -> None:
+        """Show the session: the page for its state, the header, what may be pressed."""
+        s = self.session
+        pages = {PATIENT_STATE: PATIENT, VISIT: PATIENT, CLEARED: PATIENT, SAVED: PATIENT,
+                 POSITIONING: CAPTURE, CAPTURED: REVIEW, QA_STATE: REVIEW, PROCESSING: REVIEW,
+                 RESULT_STATE: RESULT}
+        self.stack.setCurrentIndex(pages[s.state])
+        if s.patient is None:
+            self.who.setText("No patient chosen")
+        else:
+            label = f" · {s.visit.label}" if s.visit is not None else ""
+            self.who.setText(f"Patient <b>{s.patient_id}</b>{label}")
+        self.change_patient.setVisible(s.state not in (PATIENT_STATE, VISIT, CLEARED, SAVED))
+        self._update_capture_enabled()
+        self._update_title()
+
+    def _update_title(self) -> None:
+        s = self.session
+        busy = " — processing…" if s.state == PROCESSING else ""
+        who = f" — {s.patient_id}" if s.patient is not None else ""
+        self.setWindowTitle(f"bctscan — torso scanner{who}{busy}")
+
+    def _discard_scan(self) -> None:
+        """Delete the current scan's working folder (a saved scan lives on in the archive)."""
+        shot = self.session.shot
+        if shot is None:
+            return
+        remove_working_capture(getattr(shot.folder, "path", None), self.settings.captures_dir)
 
     # ------------------------------------------------------------------ flow
     def go_patient(self) -> None:
+        """Change patient: stop whatever runs, discard the scan, clear the patient."""
+        if "accept" in self.jobs:
+            return  # a save is running: it finishes first
         if "process" in self.jobs:
             self.cancel_processing()
         self.preview_timer.stop()
         self.projector.hide()
         self.result_view.clear()
-        self.stack.setCurrentIndex(PATIENT)
-        self.change_patient.hide()
+        self._discard_scan()
+        self.session.clear()
+        self.patient_panel.clear("Type the patient's study ID.")
         self.stage_changed.emit("patient")
 
+    def on_found(self, patient) -> None:
+        if self.session.state in (PATIENT_STATE, VISIT, CLEARED):
+            self.session.choose_patient(patient)
+
+    def on_forgotten(self) -> None:
+        if self.session.state in (PATIENT_STATE, VISIT, CLEARED):
+            self.session.forget_patient()
+
     def on_chosen(self, patient, visit) -> None:
-        self.patient, self.visit = patient, visit
-        self.who.setText(f"Patient <b>{patient.study_id}</b> · {visit.label}")
+        try:
+            self.session.choose_visit(patient, visit)
+        except SessionError as exc:
+            log.error("visit refused: %s", exc)
+            self.patient_panel.message.setText("Find the patient again (press Find / create), then "
+                                               "choose the visit.")
+            return
         self.go_capture()
 
     def go_capture(self) -> None:
         self.result_view.clear()
-        self.stack.setCurrentIndex(CAPTURE)
-        self.change_patient.show()
         self.capture_page.title.setText(f"Position the patient ({self.patient.study_id})"
                                         if self.patient else "Position the patient")
-        self._update_capture_enabled()
+        self._render()
         self.capture_page.capture_button.setFocus()
         self.preview_timer.start()
         self.refresh_preview()
@@ -437,10 +571,11 @@ class MainWindow(QMainWindow):
             else:
                 self.capture_page.preview.set_image(img, "")
 
-        self._run("preview", work, done=show, failed=lambda exc: log.warning("preview failed: %s", exc))
+        self._run("preview", work, done=show, failed=lambda exc: log.warning("preview failed: %s", exc),
+                  quiet=True)
 
     def capture(self) -> None:
-        if "capture" in self.jobs or self.capture_blocker():
+        if "capture" in self.jobs or self.capture_blocker() or not self.session.can_capture:
             return
         self.preview_timer.stop()
         self.capture_page.set_busy(True)
@@ -485,48 +620,63 @@ class MainWindow(QMainWindow):
         self.refresh_status()
 
     def _captured(self, shot: Shot) -> None:
-        self.shot = shot
         self.capture_page.set_busy(False)
-        log.info("captured %s; QA %s", shot.folder.path, shot.qa.as_dict()["checks"])
+        if self.session.state != POSITIONING:  # the nurse left the capture screen meanwhile
+            remove_working_capture(shot.folder.path, self.settings.captures_dir)
+            return
         self.review_page.reset()
-        self.stack.setCurrentIndex(REVIEW)
+        self.review_page.lay_out_stages(self._has_previous_visit())
+        self.session.captured(shot)
+        log.info("captured %s; QA %s", shot.folder.path, shot.qa.as_dict()["checks"])
         self.review_page.set_images(*getattr(shot, "thumbs", (shot.left, shot.right)))
         self.review_page.set_qa(shot.qa)
+        self.session.checked()
         self.stage_changed.emit("review")
         if shot.qa.ok:
             QTimer.singleShot(50, self.process)  # after the review page is on screen
 
     def retake(self) -> None:
+        if "accept" in self.jobs or self.session.state not in (CAPTURED, QA_STATE, PROCESSING, RESULT_STATE):
+            return
         if "process" in self.jobs:
             self.cancel_processing()
-        self.output = None
-        self.shot = None
-        self.recon = None
+        self._discard_scan()
+        self.session.retake()
         self.go_capture()
 
     def process(self) -> None:
-        if self.shot is None or "process" in self.jobs:
+        if self.session.state != QA_STATE or "process" in self.jobs:
             return
         if self.calibration is None:
             self.fail(RuntimeError("no calibration"), "No calibration")
             return
-        shot, calib = self.shot, self.calibration
+        scan = self.session.processing()
+        shot, calib = scan.shot, self.calibration
+        patient, visit = self.patient, self.visit
+        study = self._study
 
         def work(progress, cancel):
             from ui.procworker import shared
 
-            prev = self._previous_surface()  # store reads, off the GUI thread
+            prev = self._previous_surface(study, patient, visit)  # store reads, off the GUI thread
             # surface, then the comparisons (last visit, reference/truth, contour error), all in
             # the worker process; the 3D view is only put in the window once they are done
             return shared().call("ui.processing:process_shot", shot.left, shot.right, calib,
                                  progress=progress, cancel=cancel, previous=prev,
                                  side_path=shot.folder.side_path, capture_dir=shot.folder.path)
 
-        self.review_page.set_processing(True)
+        self.review_page.set_processing(True, with_previous=self._has_previous_visit())
         self.stage_changed.emit("processing")
         self._t_process = time.perf_counter()
-        self._run("process", work, done=self._processed, failed=self._process_failed,
-                  cancelled=self._process_cancelled, progress=self.review_page.stages.update_stage)
+        self._run("process", work, done=lambda out: self._processed(scan, out),
+                  failed=self._process_failed, cancelled=self._process_cancelled,
+                  progress=self.review_page.stages.update_stage)
+
+    def _has_previous_visit(self) -> bool:
+        """True when an earlier visit of this patient exists (the comparison is a stage then)."""
+        visits = getattr(self.patient_panel, "visits", []) or []
+        return any(getattr(v, "captures", 0) and getattr(v, "id", None) != getattr(self.visit, "id", None)
+                   for v in visits)
 
     def cancel_processing(self) -> None:
         job = self.jobs.get("process")
@@ -535,68 +685,116 @@ class MainWindow(QMainWindow):
             self.review_page.set_message("Cancelling…")
 
     def _process_cancelled(self) -> None:
+        if self.session.state == PROCESSING:
+            self.session.processing_stopped()
         self.review_page.set_processing(False)
-        self.review_page.set_message("Processing cancelled. Retake, or process again.")
-        self.review_page.process_button.setText("Process again")
-        self.review_page.process_button.show()
+        self.review_page.set_cancelled()
+        self._update_title()
         self.stage_changed.emit("cancelled")
 
     def _process_failed(self, exc) -> None:
+        if self.session.state == PROCESSING:
+            self.session.processing_stopped()
         self.review_page.set_processing(False)
         self.review_page.set_message("The surface could not be computed. Please retake.")
+        self.review_page.title.setText("Please retake: the surface could not be computed.")
+        self._update_title()
         self.fail(exc, "Processing failed")
         self.stage_changed.emit("failed")
 
-    def _processed(self, out) -> None:
+    def _processed(self, scan, out) -> None:
         self.stage_changed.emit("surface-ready")
         self.review_page.stages.finish()
         self.review_page.set_processing(False)
-        self.output = out
-        self.recon, self.result_data = out.recon, out.view
-        self.stack.setCurrentIndex(RESULT)
+        try:
+            self.session.processed(scan, out)
+        except SessionError:  # a result for a scan that was retaken meanwhile
+            log.info("result of an earlier scan ignored")
+            return
+        verdict = judge(out.recon, getattr(out.view.contour, "error", None))
         who = f"{self.patient.study_id} · {self.visit.label}" if self.patient else ""
-        self.result_view.set_result(out.view, f"Result {who}")
-        self.result_view.accept_button.setEnabled(True)
+        self.result_view.set_result(out.view, f"Result {who}", verdict=verdict)
         self.stage_changed.emit("result")
 
-    def _previous_surface(self):
+    def _previous_surface(self, study, patient, visit):
         """(vertices, faces, label) of this patient's latest earlier accepted surface, or None."""
-        if self.patient is None or self.visit is None:
+        if study is None or patient is None or visit is None:
             return None
         try:
-            return self.study().previous_surface(self.patient, self.visit)
+            return study.previous_surface(patient, visit)
         except Exception:
             log.exception("previous surface lookup failed")
             return None
 
     def accept(self) -> None:
-        if self.shot is None or self.recon is None or "accept" in self.jobs:
+        """Accept and save; a surface whose verdict is not good needs "Save anyway" first."""
+        if self.session.state != RESULT_STATE or "accept" in self.jobs or not self.result_view.ready():
             return
-        self.result_view.accept_button.setEnabled(False)
-        study, patient, visit, shot, recon = self.study(), self.patient, self.visit, self.shot, self.recon
-        calib_path = self.settings.calibration
+        if not self.result_view.good:
+            self._confirm_save_anyway()
+            return
+        self._save()
 
-        metrics = dict(self.output.metrics) if self.output is not None else None
+    def _confirm_save_anyway(self) -> None:
+        from PySide6.QtWidgets import QMessageBox
+
+        box = QMessageBox(QMessageBox.Icon.Warning, "Save this surface anyway?",
+                          "This surface did not pass its own check. A retake is better.", parent=self)
+        box.setObjectName("saveAnywayBox")
+        box.setInformativeText(self.result_view.verdict.text())
+        retake = box.addButton("Retake", QMessageBox.ButtonRole.RejectRole)
+        anyway = box.addButton("Save anyway", QMessageBox.ButtonRole.AcceptRole)
+        anyway.setObjectName("saveAnyway")
+        box.setDefaultButton(retake)
+        box.setEscapeButton(retake)
+
+        def chosen(button) -> None:
+            if button is anyway:
+                self._save(anyway=True)
+            else:
+                self.retake()
+
+        box.buttonClicked.connect(chosen)
+        box.open()
+        self._confirm_box = box
+
+    def _save(self, anyway: bool = False) -> None:
+        try:
+            patient, visit, scan = self.session.save_target()
+        except SessionError as exc:
+            log.error("save refused: %s", exc)
+            self.fail(exc, "Not saved")
+            return
+        study = self.study()
+        if study is None or study.operator is None:
+            self.fail(RuntimeError("not logged in"), "Log in to save")
+            return
+        self.result_view.set_saving(True)
+        recon = self.session.recon
+        calib_path = self.settings.calibration
+        metrics = dict(self.output.metrics) if self.output is not None else {}
+        if anyway:
+            metrics["saved_despite_verdict"] = True
+        shot = scan.shot
 
         def work(progress, cancel):
             return study.save_result(patient, visit, shot.folder, shot.qa.as_dict(), recon, calib_path,
                                      metrics=metrics)
 
-        self._run("accept", work, done=self._accepted, failed=self._accept_failed)
+        self._run("accept", work, done=lambda saved: self._accepted(scan, saved), failed=self._accept_failed)
 
     def _accept_failed(self, exc) -> None:
-        self.result_view.accept_button.setEnabled(True)
+        self.result_view.set_saving(False)
         self.fail(exc, "The result could not be saved")
 
-    def _accepted(self, saved) -> None:
-        self.last_saved = saved
+    def _accepted(self, scan, saved) -> None:
         log.info("accepted and stored: %s", saved)
-        self.shot, self.recon = None, None
-        self.patient_panel.reload_visits()
-        self.patient_panel.message.setText(
-            f"Saved: {self.patient.study_id}, {self.visit.label}. Choose the next patient or visit.")
+        who = f"{scan.patient_id}, {getattr(self.visit, 'label', '')}"
+        self.session.saved(scan, saved)
         self.result_view.clear()
-        self.stack.setCurrentIndex(PATIENT)
+        remove_working_capture(getattr(scan.shot.folder, "path", None), self.settings.captures_dir)
+        self.session.clear()
+        self.patient_panel.clear(f"Saved: {who}. Type the next patient's study ID.")
         self.stage_changed.emit("saved")
 
     # ------------------------------------------------------------------ closing

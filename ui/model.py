@@ -4,6 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+#: Change maps use this fixed, symmetric scale (mm) so that visits compare at a glance.
+CHANGE_RANGE_MM = 5.0
+#: Differences smaller than this (mm) are within the scanner's measurement error: neutral.
+WITHIN_ERROR_MM = 1.0
+
 import numpy as np
 
 
@@ -16,6 +21,10 @@ class ColourMap:
     unit: str = "mm"
     cmap: str = "viridis"
     symmetric: bool = False
+    #: Fixed colour range: -vmax..+vmax mm (symmetric) or 0..vmax; None = from the data.
+    vmax: float | None = None
+    #: |value| below this is shown neutral (within measurement error); None = no band.
+    neutral: float | None = None
 
 
 @dataclass
@@ -27,6 +36,9 @@ class ContourData:
     label: str = "contour error"
     summary: str = ""
     roi_range_mm: tuple[float, float] | None = None
+    #: The library's :class:`bctscan.assess.ContourError` (drawn by
+    #: :func:`bctscan.report.draw_contour_error`, uncovered rows marked and left out).
+    error: object = None
 
 
 @dataclass

@@ -25,6 +25,10 @@ class PatientPanel(QWidget):
     """
 
     chosen = Signal(object, object)  # PatientInfo, VisitInfo
+    #: A patient was found or created by study ID.
+    found = Signal(object)
+    #: The study ID box no longer names the patient found before.
+    forgotten = Signal()
 
     def __init__(self, study_getter, on_error, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -46,6 +50,7 @@ class PatientPanel(QWidget):
         self.id_edit.setObjectName("studyIdEdit")
         self.id_edit.setPlaceholderText("Study ID, e.g. BCT-0042 (no names)")
         self.id_edit.returnPressed.connect(self.find_or_create)
+        self.id_edit.textEdited.connect(self._id_edited)
         self.find_button = QPushButton("Find / create")
         self.find_button.setObjectName("findPatient")
         self.find_button.clicked.connect(self.find_or_create)
@@ -94,6 +99,11 @@ class PatientPanel(QWidget):
         self.visit_list.currentItemChanged.connect(
             lambda cur, _prev: self.start_button.setEnabled(cur is not None))
         outer.addWidget(self.start_button)
+        # ID -> Find -> New visit: a new visit is two Tabs away from the study ID
+        for a, b in ((self.id_edit, self.find_button), (self.find_button, self.new_visit_button),
+                     (self.new_visit_button, self.kind_combo), (self.kind_combo, self.date_edit),
+                     (self.date_edit, self.visit_list), (self.visit_list, self.start_button)):
+            QWidget.setTabOrder(a, b)
 
     # -------------------------------------------------------------------------------------
     def _study(self):
@@ -116,10 +126,34 @@ class PatientPanel(QWidget):
         except Exception as exc:
             self._on_error(exc, "Patient")
             return
-        self.message.setText(f"New patient {sid} created." if created else f"Patient {sid} found.")
+        self.message.setText(f"New patient {sid} created: choose or add the visit." if created else
+                             f"Patient {sid} found: choose or add the visit.")
         self.visit_box.setEnabled(True)
         if not self.visits:
             self.kind_combo.setCurrentIndex(0)
+        self.found.emit(patient)
+        (self.start_button if self.start_button.isEnabled() else self.new_visit_button).setFocus()
+
+    def _id_edited(self, text: str) -> None:
+        """Typing another ID drops the patient found before (the header follows)."""
+        if self.patient is not None and text.strip() != self.patient.study_id:
+            self._forget()
+            self.message.setText("Press Enter (or Find / create) to look up this study ID.")
+            self.forgotten.emit()
+
+    def _forget(self) -> None:
+        self.patient = None
+        self.visits = []
+        self.visit_list.clear()
+        self.visit_box.setEnabled(False)
+        self.start_button.setEnabled(False)
+
+    def clear(self, message: str = "") -> None:
+        """Ready for the next patient: empty study ID box (focused), no visits."""
+        self._forget()
+        self.id_edit.clear()
+        self.message.setText(message)
+        self.id_edit.setFocus()
 
     def reload_visits(self) -> None:
         study = self._study()
@@ -153,7 +187,9 @@ class PatientPanel(QWidget):
         for i in range(self.visit_list.count()):
             if self.visit_list.item(i).data(Qt.ItemDataRole.UserRole).id == visit.id:
                 self.visit_list.setCurrentRow(i)
-        self.message.setText(f"{visit.label} created for {self.patient.study_id}.")
+        self.message.setText(f"{visit.label} created for {self.patient.study_id}. "
+                             "Press Go to capture.")
+        self.start_button.setFocus()
 
     def current_visit(self):
         item = self.visit_list.currentItem()

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ui.model import ColourMap, ContourData, ResultData, depth_map
+from ui.model import CHANGE_RANGE_MM, WITHIN_ERROR_MM, ColourMap, ContourData, ResultData, depth_map
 
 log = logging.getLogger("ui.processing")
 
@@ -43,10 +43,25 @@ def _truth(capture_dir):
 
 
 def contour_from(err, label: str) -> ContourData:
-    return ContourData(np.asarray(err.height_mm), np.asarray(err.error_mm), label,
-                       f"Contour error vs the {err.source}: in the breast region max "
-                       f"{err.max_roi:.2f} mm, mean {err.mean_roi:.2f} mm; all {err.n_rows} rows: "
-                       f"rms {err.rms:.2f} mm.", err.roi_range_mm)
+    """The plot data of a :class:`bctscan.assess.ContourError`: the error itself (drawn with
+    its ``valid`` mask by :func:`bctscan.report.draw_contour_error`) and a summary in words
+    that counts only the valid heights."""
+    valid = np.asarray(err.valid, bool)
+    e = np.where(valid, np.asarray(err.error_mm, float), np.nan)
+    n = int(len(valid))
+    covered = f"{valid.mean():.0%} of the torso height measured" if n else "nothing measured"
+    if np.isfinite(err.max_roi):
+        words = (f"In the breast region the outline is at most {err.max_roi:.1f} mm "
+                 f"(on average {err.mean_roi:.1f} mm) from {_the(err.source)}; {covered}.")
+    else:
+        words = f"The breast region could not be measured against {_the(err.source)}; {covered}."
+    return ContourData(np.asarray(err.height_mm), e, label, words, err.roi_range_mm, error=err)
+
+
+def _the(source: str) -> str:
+    """'true surface' -> 'the true surface' (sources may already carry an article)."""
+    s = str(source).strip()
+    return s if s.lower().startswith(("the ", "a ")) else f"the {s}"
 
 
 @dataclass
@@ -105,7 +120,8 @@ def compare(vertices, faces, *, progress=None, cancel=None, previous=None, refer
 
         pv, pf, label = previous
         change, _icp = surface_change(v, f, pv, pf)  # the patient moves between visits: ICP first
-        maps.append(ColourMap(f"Change since {label}", change.signed, "mm", "RdBu_r", symmetric=True))
+        maps.append(ColourMap(f"Change since {label}", change.signed, "change (mm)", "RdBu_r",
+                              symmetric=True, vmax=CHANGE_RANGE_MM, neutral=WITHIN_ERROR_MM))
         metrics["change"] = change.as_dict()
         summary += f" Change since {label}: mean {change.mean:.1f} mm, 95% {change.p95:.1f} mm."
     if reference is not None:
@@ -114,7 +130,8 @@ def compare(vertices, faces, *, progress=None, cancel=None, previous=None, refer
             progress("assess", 0.0)
         rv, rf, label = reference
         d = signed_distance(v, f, rv, rf)
-        maps.append(ColourMap(f"Distance to {label}", d.signed, "mm", "RdBu_r", symmetric=True))
+        maps.append(ColourMap(f"Distance to {label}", d.signed, "distance (mm)", "RdBu_r",
+                              symmetric=True, vmax=CHANGE_RANGE_MM, neutral=WITHIN_ERROR_MM))
         metrics["reference"] = d.as_dict()
         summary += f" Distance to {label}: mean {d.mean:.2f} mm, 95% {d.p95:.2f} mm, max {d.max:.2f} mm."
     if truth is not None:
@@ -128,7 +145,8 @@ def compare(vertices, faces, *, progress=None, cancel=None, previous=None, refer
         acc = surface_accuracy(v, truth, query=q)
         metrics["accuracy"] = acc.as_dict()
         if acc.errors is not None and len(acc.errors) == len(v):
-            maps.insert(0, ColourMap("Error vs the true surface", np.asarray(acc.errors, float), "mm", "magma"))
+            maps.append(ColourMap("Error vs the true surface", np.asarray(acc.errors, float), "error (mm)",
+                                  "magma"))
         a = {k: (float("nan") if x is None else x) for k, x in metrics["accuracy"].items()}
         summary += (f" Against the true surface: mean {a.get('mean', float('nan')):.2f} mm, "
                     f"95% {a.get('p95', float('nan')):.2f} mm, "
@@ -152,7 +170,7 @@ def compare(vertices, faces, *, progress=None, cancel=None, previous=None, refer
                 from bctscan.io import read_image
 
                 err = contour_error(v, f, side_camera, side_image=read_image(side_path))
-            contour = contour_from(err, f"Side-view contour error vs {err.source}")
+            contour = contour_from(err, f"Side-view contour error vs {_the(err.source)}")
             metrics["contour"] = err.as_dict()
         except Exception as exc:
             log.exception("contour error failed")

@@ -124,7 +124,10 @@ class WorkerProcess:
                     return msg[1]
                 else:
                     exc, tb = msg[1], msg[2]
-                    log.error("%s failed in the worker process:\n%s", target, tb)
+                    if isinstance(exc, Cancelled):  # the nurse pressed Cancel: not an error
+                        log.info("%s cancelled in the worker process", target)
+                    else:
+                        log.error("%s failed in the worker process:\n%s", target, tb)
                     raise exc
 
     def warm(self, modules) -> None:

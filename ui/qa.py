@@ -133,6 +133,11 @@ def _which(sides: list[str], noun: str = "picture") -> str:
     return f"both {noun}s" if len(sides) > 1 else f"{sides[0]} {noun}"
 
 
+def _the_which(sides: list[str], noun: str = "picture") -> str:
+    """['left'] -> 'the left picture'; ['left', 'right'] -> 'both pictures'."""
+    return _which(sides, noun) if len(sides) > 1 else f"the {_which(sides, noun)}"
+
+
 def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None) -> QAResult:
     """Run every check on a stereo pair (arrays as read by :func:`bctscan.io.read_image`)."""
     from bctscan.constants import MAX_SATURATED_FRACTION, MAX_TRIGGER_SKEW_S
@@ -181,12 +186,12 @@ def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None)
     no_stripes = [s for s in found if found[s] < MIN_STRIPE_PEAK_RATIO]
     res.checks.append(Check("stripes", not no_stripes,
                             "Stripes found in both pictures." if not no_stripes else
-                            f"No clear stripes in the {_which(no_stripes)}.",
+                            f"No clear stripes in {_the_which(no_stripes)}.",
                             "Check the projector shows the stripes on the patient, then retake."))
     no_mark = [s for s in marks if not (2.0 <= marks[s] <= 4.5)]  # the bounds find_landmark uses
     res.checks.append(Check("landmark", not no_mark,
                             "Wide reference stripe found in both pictures." if not no_mark else
-                            f"The wide reference stripe is not visible in the {_which(no_mark)}.",
+                            f"The wide reference stripe is not visible in {_the_which(no_mark)}.",
                             "Ask the patient to stand in the middle, facing the cameras, then retake."))
     if skew_s is not None:
         ok = skew_s <= MAX_TRIGGER_SKEW_S
@@ -202,7 +207,7 @@ def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None)
         res.checks.append(Check("framing", False, "The torso is too small or missing in the picture.",
                                 "Ask the patient to stand on the floor mark, then retake."))
     elif cut:
-        res.checks.append(Check("framing", False, f"The torso runs off the side of the {_which(cut)}.",
+        res.checks.append(Check("framing", False, f"The torso runs off the side of {_the_which(cut)}.",
                                 "Ask the patient to step to the middle of the floor mark, then retake."))
     else:
         res.checks.append(Check("framing", True, "The torso is inside the frame."))

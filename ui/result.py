@@ -8,12 +8,67 @@ hosted by ``QT_QPA_PLATFORM=offscreen``.
 from __future__ import annotations
 
 import numpy as np
-from PySide6.QtCore import Qt, Signal
+import time
+
+from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import (
     QComboBox, QHBoxLayout, QLabel, QPushButton, QSplitter, QVBoxLayout, QWidget,
 )
 
 from ui.model import ColourMap, ContourData, ResultData, depth_map  # noqa: F401 (re-exported)
+
+#: A result must have been on screen this long before Accept or Retake take a click, s
+#: (a click meant for the processing screen's Cancel never lands on them).
+INPUT_GUARD_S = 1.0
+
+
+def colour_range(cmap: ColourMap) -> tuple[float, float]:
+    """The colour scale of a map: fixed where the map says so, else from its 2-98 %."""
+    if cmap.vmax is not None:
+        return (-float(cmap.vmax), float(cmap.vmax)) if cmap.symmetric else (0.0, float(cmap.vmax))
+    vals = np.asarray(cmap.values, dtype=np.float64)
+    finite = vals[np.isfinite(vals)]
+    if not finite.size:
+        return 0.0, 1.0
+    lo, hi = (float(x) for x in np.percentile(finite, [2, 98]))
+    if cmap.symmetric:
+        m = max(abs(lo), abs(hi), 1e-3)
+        lo, hi = -m, m
+    return lo, (hi if hi > lo else lo + 1.0)
+
+
+def colour_table(cmap: ColourMap, n: int = 256):
+    """The matplotlib colour map of ``cmap``; values within ``cmap.neutral`` of zero are a
+    neutral light grey ("within measurement error")."""
+    import matplotlib
+    from matplotlib.colors import ListedColormap
+
+    base = matplotlib.colormaps[cmap.cmap]
+    if cmap.neutral is None:
+        return base
+    lo, hi = colour_range(cmap)
+    table = base(np.linspace(0.0, 1.0, n))
+    centres = lo + (np.arange(n) + 0.5) / n * (hi - lo)
+    table[np.abs(centres) < cmap.neutral] = (0.85, 0.85, 0.85, 1.0)
+    return ListedColormap(table, name=f"{cmap.cmap}-neutral")
+
+
+def draw_contour(ax, data: ContourData) -> None:
+    """The contour-error plot: the library's own drawing (:func:`bctscan.report.draw_contour_error`,
+    the same as in the PNG/PDF reports: rows the scan does not cover are marked and left out)."""
+    from bctscan.report import draw_contour_error
+
+    if data.error is not None:
+        draw_contour_error(ax, data.error, [data.label.replace("Side-view contour error ", "")])
+        ax.set_title(data.label, fontsize=10, wrap=True)
+        return
+    # no library record (an older result): the valid heights only, same axes as the report
+    ax.plot(data.height_mm, data.error_mm, lw=1.2)
+    ax.axhline(0.0, color="0.4", lw=0.8)
+    ax.set_xlabel("torso height (mm, up)")
+    ax.set_ylabel("contour error (mm, + = outside reference)")
+    ax.set_title(data.label, fontsize=10, wrap=True)
+    ax.grid(alpha=0.3)
 
 
 class MeshView(QWidget):
@@ -58,16 +113,10 @@ class MeshView(QWidget):
         kw = dict(smooth_shading=True, show_scalar_bar=True, render=False)
         if cmap is not None:
             mesh.point_data[cmap.name] = np.asarray(cmap.values, dtype=np.float64)
-            vals = mesh.point_data[cmap.name]
-            finite = vals[np.isfinite(vals)]
-            if finite.size:
-                lo, hi = np.percentile(finite, [2, 98])
-                if cmap.symmetric:
-                    m = max(abs(lo), abs(hi), 1e-3)
-                    lo, hi = -m, m
-                kw["clim"] = (float(lo), float(hi) if hi > lo else float(lo) + 1.0)
-            pl.add_mesh(mesh, scalars=cmap.name, cmap=cmap.cmap, nan_color="#808080",
-                        scalar_bar_args={"title": cmap.unit, "color": "white",
+            lo, hi = colour_range(cmap)
+            kw["clim"] = (lo, hi)
+            pl.add_mesh(mesh, scalars=cmap.name, cmap=colour_table(cmap), nan_color="#808080",
+                        scalar_bar_args={"title": cmap.unit, "color": "white", "n_labels": 5, "fmt": "%.1f",
                                          "vertical": True, "position_x": 0.85, "position_y": 0.1},
                         **kw)
         else:
@@ -146,16 +195,7 @@ class ContourPlot(QWidget):
         fig = self.canvas.figure
         fig.clear()
         ax = fig.add_subplot()
-        if data.roi_range_mm is not None:
-            ax.axhspan(*data.roi_range_mm, color="#f2c14e", alpha=0.25, lw=0, label="breast region")
-        ax.plot(data.error_mm, data.height_mm, lw=1.2, color="#2f7ed8", label="error")
-        ax.axvline(0, color="0.4", lw=0.8)
-        ax.set_xlabel("contour error (mm)\n> 0: scan in front of the reference")
-        ax.set_ylabel("height (mm, up)")
-        ax.set_title(data.label, fontsize=10, wrap=True)
-        ax.grid(alpha=0.3)
-        if data.roi_range_mm is not None:
-            ax.legend(loc="lower right", fontsize=8)
+        draw_contour(ax, data)
         self.canvas.show()
         self.canvas.draw_idle()
         self.note.setText(data.summary)
@@ -172,6 +212,7 @@ class ResultView(QWidget):
         super().__init__(parent)
         self.setObjectName("resultView")
         self.data: ResultData | None = None
+        self._verdict = None
         outer = QVBoxLayout(self)
         outer.setContentsMargins(8, 4, 8, 4)
         top = QHBoxLayout()
@@ -190,6 +231,11 @@ class ResultView(QWidget):
                                           (self.mesh_view.plotter and self.mesh_view.plotter.render()))
         top.addWidget(self.reset_button)
         outer.addLayout(top)
+        self.verdict = QLabel("")
+        self.verdict.setObjectName("verdictBanner")
+        self.verdict.setWordWrap(True)
+        self.verdict.hide()
+        outer.addWidget(self.verdict)
         split = QSplitter(Qt.Orientation.Horizontal)
         self.mesh_view = MeshView()
         self.contour = ContourPlot()
@@ -205,20 +251,101 @@ class ResultView(QWidget):
         self.summary.setObjectName("resultSummary")
         self.summary.setWordWrap(True)
         outer.addWidget(self.summary)
+        self.legend = QLabel("")
+        self.legend.setObjectName("colourLegend")
+        self.legend.setWordWrap(True)
+        self.legend.hide()
+        outer.addWidget(self.legend)
         self.accept_button = QPushButton("Accept and save")
         self.accept_button.setObjectName("acceptButton")
         self.accept_button.setProperty("primary", True)
         self.accept_button.setMinimumHeight(56)
-        self.accept_button.clicked.connect(self.accept_requested)
+        self.accept_button.clicked.connect(self._accept_clicked)
         self.retake_button = QPushButton("Retake")
         self.retake_button.setObjectName("resultRetake")
         self.retake_button.setMinimumHeight(56)
-        self.retake_button.clicked.connect(self.retake_requested)
+        self.retake_button.clicked.connect(self._retake_clicked)
+        self._shown_at: float | None = None
+        self._guard = QTimer(self)
+        self._guard.setSingleShot(True)
+        self._guard.timeout.connect(self._arm)
         if with_buttons:
+            # Accept on the left, where no button of the processing screen ever was (Cancel is
+            # on the right there); both wait INPUT_GUARD_S before they take a click
             b = QHBoxLayout()
-            b.addWidget(self.retake_button, 1)
             b.addWidget(self.accept_button, 2)
+            b.addWidget(self.retake_button, 1)
             outer.addLayout(b)
+            self.accept_button.setEnabled(False)
+            self.retake_button.setEnabled(False)
+        self.with_buttons = with_buttons
+        self.saving = False
+
+    # -- the input guard ----------------------------------------------------------------
+    def ready(self) -> bool:
+        """True once the result has been on screen for :data:`INPUT_GUARD_S`."""
+        return self._shown_at is not None and time.monotonic() - self._shown_at >= INPUT_GUARD_S
+
+    def _arm(self) -> None:
+        if self.data is None or not self.with_buttons:
+            return
+        if not self.ready():  # a timer may fire a little early: try again
+            self._guard.start(max(1, int((INPUT_GUARD_S - (time.monotonic() - self._shown_at)) * 1000) + 1))
+            return
+        self.set_saving(self.saving)
+        if self.isVisible():
+            self.accept_button.setFocus()
+
+    def set_saving(self, saving: bool) -> None:
+        """While a save runs neither button takes a click."""
+        self.saving = saving
+        armed = self.ready() and not saving
+        self.accept_button.setEnabled(armed)
+        self.retake_button.setEnabled(armed)
+        self.accept_button.setText("Saving…" if saving else
+                                   ("Accept and save" if self.good else "Save anyway…"))
+        # a surface to retake: Retake is the button that stands out
+        for button, primary in ((self.accept_button, self.good), (self.retake_button, not self.good)):
+            if button.property("primary") != primary:
+                button.setProperty("primary", primary)
+                button.style().unpolish(button)
+                button.style().polish(button)
+
+    def _accept_clicked(self) -> None:
+        if self.ready() and not self.saving:
+            self.accept_requested.emit()
+
+    def _retake_clicked(self) -> None:
+        if self.ready() and not self.saving:
+            self.retake_requested.emit()
+
+    def keyPressEvent(self, event) -> None:  # noqa: N802
+        """Enter accepts (after the guard); R retakes."""
+        key = event.key()
+        if key in (Qt.Key.Key_Return, Qt.Key.Key_Enter) and self.with_buttons:
+            self._accept_clicked()
+            event.accept()
+            return
+        super().keyPressEvent(event)
+
+    # -- the verdict --------------------------------------------------------------------
+    @property
+    def good(self) -> bool:
+        return self._verdict is None or self._verdict.good
+
+    def set_verdict(self, verdict) -> None:
+        """Show a :class:`ui.verdict.Verdict` above the 3D view (None: hide it)."""
+        self._verdict = verdict
+        if verdict is None:
+            self.verdict.hide()
+            return
+        self.verdict.setText(verdict.text())
+        self.verdict.setProperty("level", "ok" if verdict.good else "bad")
+        self.verdict.style().unpolish(self.verdict)
+        self.verdict.style().polish(self.verdict)
+        self.verdict.show()
+        if self.with_buttons:
+            self.set_saving(self.saving)
 
     def prepare(self) -> None:
         """Build the plot widget ahead of the first result (call when idle). The 3D widget is
@@ -229,9 +356,23 @@ class ResultView(QWidget):
         """Leave the result: drop the 3D widget until the next one."""
         self.mesh_view.close_view()
         self.data = None
+        self._shown_at = None
+        self._guard.stop()
+        self.saving = False
+        if self.with_buttons:
+            self.accept_button.setEnabled(False)
+            self.retake_button.setEnabled(False)
 
-    def set_result(self, data: ResultData, title: str = "Result") -> None:
+    def set_result(self, data: ResultData, title: str = "Result", verdict=None) -> None:
         self.data = data
+        self._verdict = verdict
+        self.saving = False
+        self._shown_at = None  # the guard's clock starts once the result is on screen
+        self._guard.stop()
+        if self.with_buttons:
+            self.accept_button.setEnabled(False)
+            self.retake_button.setEnabled(False)
+        self.set_verdict(verdict)
         self.title.setText(title)
         self.map_combo.blockSignals(True)
         self.map_combo.clear()
@@ -244,6 +385,14 @@ class ResultView(QWidget):
         self.summary.setText(data.summary)
         self.contour.show_data(data.contour, data.contour_note)
         self._redraw()
+        QTimer.singleShot(0, self._start_guard)  # after the 3D view's first frame is drawn
+
+    def _start_guard(self) -> None:
+        if self.data is None or self._shown_at is not None:
+            return
+        self._shown_at = time.monotonic()
+        if self.with_buttons:
+            self._guard.start(int(INPUT_GUARD_S * 1000))
 
     def add_comparison(self, maps, contour, note: str, summary: str) -> None:
         """Add the comparison's colour maps (shown first) and contour plot to the result."""
@@ -268,3 +417,11 @@ class ResultView(QWidget):
         i = self.map_combo.currentIndex()
         cmap = self.data.maps[i] if 0 <= i < len(self.data.maps) else None
         self.mesh_view.show_mesh(self.data.vertices, self.data.faces, cmap)
+        if cmap is not None and cmap.neutral is not None:
+            lo, hi = colour_range(cmap)
+            self.legend.setText(f"Colour scale fixed at {lo:+.0f} to {hi:+.0f} mm (red: further out, blue: "
+                                f"further in). Grey: less than {cmap.neutral:.0f} mm, within measurement "
+                                "error.")
+            self.legend.show()
+        else:
+            self.legend.hide()

@@ -6,7 +6,9 @@ own progress bar, and Cancel stops it at the next stage boundary.
 
 from __future__ import annotations
 
-from PySide6.QtCore import Qt, Signal
+import time
+
+from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import (
     QFrame, QGridLayout, QGroupBox, QHBoxLayout, QLabel, QProgressBar, QPushButton, QVBoxLayout,
     QWidget,
@@ -14,26 +16,50 @@ from PySide6.QtWidgets import (
 
 from ui.capture import array_to_pixmap
 
-#: Plain names for the pipeline's stage keys; unknown keys are shown as they come.
+#: Plain names for the pipeline's stage keys; an unknown key becomes readable words
+#: (:func:`stage_label`).
 STAGE_NAMES = {
     "load": "Reading the pictures", "spectrum": "Measuring the stripes", "bias": "Evening out the light",
     "highpass": "Removing shading", "gabor": "Finding the stripes", "rectify": "Aligning the two cameras",
     "mask": "Outlining the torso", "landmark": "Finding the wide reference stripe",
     "labels": "Numbering the stripes", "edges": "Tracing stripe edges", "match": "Matching left and right",
+    "pencil": "Checking each stripe against the projector", "centres": "Filling in between stripe edges",
     "gottlieb_shu": "Smoothing along the stripes", "triangulate": "Computing 3D points",
-    "mesh": "Building the surface", "compare": "Comparing with the last visit",
-    "assess": "Measuring against the reference", "corners": "Finding chessboard corners",
-    "calibrate": "Calibrating", "simulate": "Simulating the capture",
+    "islands": "Removing stray patches", "mesh": "Building the surface",
+    "compare": "Comparing with the last visit", "assess": "Comparing with the reference",
+    "corners": "Finding chessboard corners", "calibrate": "Calibrating",
+    "simulate": "Simulating the capture", "shoot": "Taking the pictures", "save": "Saving the pictures",
+    "check": "Checking the pictures",
 }
 
-
-#: The stages the clinic flow expects, in order (the pipeline's, then the comparisons).
+#: The surface's stages, in order (the pipeline's).
 PIPELINE_STAGES = ("load", "spectrum", "bias", "highpass", "gabor", "rectify", "mask", "landmark",
-                   "labels", "edges", "match", "gottlieb_shu", "triangulate", "mesh", "assess")
+                   "labels", "edges", "match", "pencil", "gottlieb_shu", "triangulate", "mesh")
+#: The comparisons after the surface (the last visit, then the reference / true surface).
+COMPARE_STAGES = ("compare", "assess")
+#: Share of the overall bar the surface takes; the comparisons share the rest.
+SURFACE_SHARE = 0.85
+
+_WORDS = {"gottlieb": "Gottlieb", "shu": "Shu", "px": "pixels", "qa": "checks", "recon": "surface",
+          "icp": "alignment", "roi": "breast region"}
 
 
 def stage_label(stage: str) -> str:
-    return STAGE_NAMES.get(stage, stage.replace("_", " ").capitalize())
+    """A readable name for a stage key ("some_new_stage" -> "Some new stage")."""
+    if stage in STAGE_NAMES:
+        return STAGE_NAMES[stage]
+    import re
+
+    words = [w for w in re.split(r"[_\-\s.:/]+|(?<=[a-z])(?=[A-Z])", str(stage)) if w]
+    words = [_WORDS.get(w.lower(), w.lower()) for w in words] or ["Working"]
+    text = " ".join(words)
+    return text[:1].upper() + text[1:]
+
+
+def _clock_text(seconds: float) -> str:
+    """12.3 -> '0:12'."""
+    s = max(0, int(seconds))
+    return f"{s // 60}:{s % 60:02d}"
 
 
 class StageProgress(QWidget):
@@ -61,10 +87,16 @@ class StageProgress(QWidget):
         self.bars: dict[str, QProgressBar] = {}
         self.order: list[str] = []
         self.done: set[str] = set()
+        self.pipeline_stages: tuple = PIPELINE_STAGES
+        self.compare_stages: tuple = ()
 
-    def reset(self, stages=PIPELINE_STAGES) -> None:
+    def reset(self, stages=PIPELINE_STAGES + ("assess",), compare=("assess",)) -> None:
         """Clear, and lay out one row per expected stage up front: during processing only the
-        bars' values change (adding widgets then would cost a relayout of the page)."""
+        bars' values change (adding widgets then would cost a relayout of the page).
+
+        ``compare``: the comparison stages among ``stages``, which share the end of the bar."""
+        self.pipeline_stages = tuple(st for st in stages if st not in COMPARE_STAGES)
+        self.compare_stages = tuple(compare)
         while self.grid.count():
             w = self.grid.takeAt(0).widget()
             if w is not None:
@@ -97,10 +129,18 @@ class StageProgress(QWidget):
         The pipeline reports each stage as it starts, with the overall fraction done; a new
         stage means the earlier ones are complete.
         """
-        if stage == "done":
-            self.finish()
+        fraction = max(0.0, min(1.0, float(fraction)))
+        if stage == "done":  # the surface is done; the comparisons follow (finish() = 100 %)
+            self._advance(SURFACE_SHARE)
             return
-        self.overall.setValue(max(self.overall.value(), int(round(max(0.0, min(1.0, fraction)) * 100))))
+        if stage in COMPARE_STAGES and self.compare_stages:
+            i = self.compare_stages.index(stage) if stage in self.compare_stages else 0
+            step = (1.0 - SURFACE_SHARE) / len(self.compare_stages)
+            self._advance(SURFACE_SHARE + step * (i + fraction * 0.999))
+        elif stage in self.pipeline_stages:
+            self._advance(fraction * SURFACE_SHARE)
+        else:  # calibration, simulation and other single jobs: their own fraction
+            self._advance(fraction * (SURFACE_SHARE if self.compare_stages else 0.99))
         if stage not in self.bars:
             self._add_row(stage)
         if stage not in self.order:
@@ -112,6 +152,11 @@ class StageProgress(QWidget):
             self.bars[stage].setValue(30)  # running
             if self.compact:
                 self.current.setText(stage_label(stage) + "…")
+
+    def _advance(self, overall: float) -> None:
+        """Move the overall bar (never back, never to 100 % before :meth:`finish`)."""
+        value = min(99, int(overall * 100))
+        self.overall.setValue(max(self.overall.value(), value))
 
     def finish(self) -> None:
         for st in self.order:
@@ -156,10 +201,17 @@ class ReviewPage(QWidget):
         self.stages = StageProgress()
         pl.addWidget(self.stages)
         pl.addStretch(1)
+        self.elapsed = QLabel("")
+        self.elapsed.setObjectName("elapsed")
+        pl.addWidget(self.elapsed)
         self.proc_message = QLabel("")
         self.proc_message.setWordWrap(True)
         self.proc_message.setObjectName("procMessage")
         pl.addWidget(self.proc_message)
+        self._t0: float | None = None
+        self._clock = QTimer(self)
+        self._clock.setInterval(1000)
+        self._clock.timeout.connect(self._tick)
         body.addWidget(self.proc_box, 1)
         outer.addLayout(body, 2)
 
@@ -172,7 +224,7 @@ class ReviewPage(QWidget):
         self.process_button.setObjectName("processButton")
         self.process_button.setMinimumHeight(56)
         self.process_button.clicked.connect(self.process_requested)
-        self.cancel_button = QPushButton("Cancel processing")
+        self.cancel_button = QPushButton("Cancel processing (Esc)")
         self.cancel_button.setObjectName("cancelButton")
         self.cancel_button.setMinimumHeight(56)
         self.cancel_button.clicked.connect(self.cancel_requested)
@@ -190,6 +242,9 @@ class ReviewPage(QWidget):
         self._clear_qa()
         self.stages.reset()
         self.proc_message.setText("")
+        self.elapsed.setText("")
+        self._clock.stop()
+        self.process_button.setText("Process anyway")
         self.process_button.hide()
         self.cancel_button.hide()
 
@@ -221,19 +276,49 @@ class ReviewPage(QWidget):
             self.qa_rows[c.key] = lab
         self.qa_layout.addStretch(1)
         if qa.ok:
-            self.title.setText("The pictures look good — processing…")
+            self.title.setText("Pictures checked — computing the surface…")
         else:
             self.title.setText("Please retake: " + qa.failed()[0].text)
             self.process_button.show()
             self.retake_button.setFocus()
 
-    def set_processing(self, running: bool) -> None:
+    def set_processing(self, running: bool, with_previous: bool = False) -> None:
+        """Show (or stop showing) processing; ``with_previous``: the comparison with the last
+        visit is one of the stages."""
         self.cancel_button.setVisible(running)
         self.process_button.hide()
         if running:
-            if self.stages.order:  # processing again: fresh bars
-                self.stages.reset()
+            self.lay_out_stages(with_previous)
             self.proc_message.setText("")
+            self._t0 = time.monotonic()
+            self._tick()
+            self._clock.start()
+            self.cancel_button.setFocus()
+        else:
+            self._clock.stop()
+            if self._t0 is not None:
+                self.elapsed.setText(f"Took {_clock_text(time.monotonic() - self._t0)}.")
+            self._t0 = None
+
+    def lay_out_stages(self, with_previous: bool = False) -> None:
+        """One bar per stage to come (only rebuilt when they differ, or after a run: building
+        rows while processing would cost the event loop a relayout)."""
+        compare = ("compare", "assess") if with_previous else ("assess",)
+        wanted = PIPELINE_STAGES + compare
+        if self.stages.order or tuple(self.stages.bars) != wanted:
+            self.stages.reset(wanted, compare)
+
+    def _tick(self) -> None:
+        if self._t0 is not None:
+            self.elapsed.setText(f"Elapsed {_clock_text(time.monotonic() - self._t0)}")
+
+    def set_cancelled(self) -> None:
+        """Processing was cancelled: say so, offer Process again and Retake."""
+        self.title.setText("Processing cancelled")
+        self.set_message("Processing cancelled. Retake (R), or process the same pictures again.")
+        self.process_button.setText("Process again")
+        self.process_button.show()
+        self.retake_button.setFocus()
 
     def set_message(self, text: str) -> None:
         self.proc_message.setText(text)

@@ -30,11 +30,12 @@ class _Runner(QObject):
     failed = Signal(object)
     cancelled = Signal()
 
-    def __init__(self, fn: Callable[..., Any], cancel: threading.Event, name: str) -> None:
+    def __init__(self, fn: Callable[..., Any], cancel: threading.Event, name: str, quiet: bool = False) -> None:
         super().__init__()
         self.fn = fn
         self.cancel = cancel
         self.name = name
+        self.level = logging.DEBUG if quiet else logging.INFO
 
     def _progress(self, stage: str, fraction: float) -> None:
         self.progress.emit(str(stage), float(fraction))
@@ -47,7 +48,7 @@ class _Runner(QObject):
         try:
             result = self.fn(self._progress, self.cancel)
         except Cancelled:
-            log.info("%s cancelled after %.2f s", self.name, time.perf_counter() - t0)
+            log.log(self.level, "%s cancelled after %.2f s", self.name, time.perf_counter() - t0)
             self.cancelled.emit()
         except BaseException as exc:  # reported to the user by the receiver
             if self.cancel.is_set():
@@ -55,7 +56,7 @@ class _Runner(QObject):
             else:
                 self.failed.emit(exc)
         else:
-            log.info("%s finished in %.2f s", self.name, time.perf_counter() - t0)
+            log.log(self.level, "%s finished in %.2f s", self.name, time.perf_counter() - t0)
             if self.cancel.is_set():
                 self.cancelled.emit()
             else:
@@ -83,13 +84,14 @@ class Job(QObject):
     cancelled = Signal()
     finished = Signal()
 
-    def __init__(self, fn: Callable[..., Any], name: str = "job", parent: QObject | None = None) -> None:
+    def __init__(self, fn: Callable[..., Any], name: str = "job", parent: QObject | None = None,
+                 quiet: bool = False) -> None:
         super().__init__(parent)
         self.name = name
         self.cancel_event = threading.Event()
         self._thread = QThread()
         self._thread.setObjectName(name)
-        self._runner = _Runner(fn, self.cancel_event, name)
+        self._runner = _Runner(fn, self.cancel_event, name, quiet)
         self._runner.moveToThread(self._thread)
         self._thread.started.connect(self._runner.run)
         self._runner.progress.connect(self.progress)

@@ -8,6 +8,7 @@ must stay under 100 ms.
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import pytest
 
@@ -100,7 +101,11 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     assert win.stack.currentWidget() is win.result_view
     assert len(win.review_page.stages.order) >= 5  # one bar per pipeline stage
     view = win.result_view
-    assert view.accept_button.isEnabled()
+    # the input guard: nothing on the result screen takes a click in its first second
+    assert not view.accept_button.isEnabled() or view.ready()
+    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    assert view.good and "consistent" in view.verdict.text() and view.verdict.isVisible()
+    assert view.accept_button.text() == "Accept and save"
     names = [view.map_combo.itemText(i) for i in range(view.map_combo.count())]
     assert "Error vs the true surface" in names and "Depth from the cameras" in names
     assert view.mesh_view.plotter is not None and view.mesh_view.mesh.n_points == len(win.recon.vertices)
@@ -125,10 +130,34 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     qtbot.waitUntil(lambda: "saved" in stages or bool(error_sink.shown), timeout=120000)
     assert error_sink.shown == []
     assert win.stack.currentWidget() is win.patient_panel
-    assert "Saved" in win.patient_panel.message.text()
-    assert "1 scan" in win.patient_panel.visit_list.item(0).text()
+    assert "Saved: BCT-0007" in win.patient_panel.message.text()
+    # the patient is cleared: empty, focused ID box, no visits, the header says so
+    panel = win.patient_panel
+    assert panel.id_edit.text() == "" and win.focusWidget() is panel.id_edit
+    assert panel.visit_list.count() == 0 and not panel.start_button.isEnabled()
+    assert win.who.text() == "No patient chosen" and win.session.patient is None
+    assert not Path(win.session.last_saved.capture_path).is_relative_to(settings.captures_dir)
+    assert list(Path(settings.captures_dir).iterdir()) == []  # the working copy is gone
     screenshot(win, "saved")
     saved = win.last_saved
+
+    # the second patient: typing the ID updates the header, the scan is saved under it only
+    qtbot.keyClicks(panel.id_edit, "BCT-0008")
+    qtbot.keyClick(panel.id_edit, Qt.Key.Key_Return)
+    assert "BCT-0008" in win.who.text() and "BCT-0007" not in win.who.text()
+    panel.new_visit_button.click()
+    panel.start_button.click()
+    assert win.stack.currentWidget() is win.capture_page
+    qtbot.waitUntil(lambda: win.capture_page.capture_button.isEnabled(), timeout=60000)
+    n_result = stages.count("result")
+    win.capture_page.capture_button.click()
+    qtbot.waitUntil(lambda: stages.count("result") > n_result or "failed" in stages, timeout=300000)
+    assert win.session.scan.patient_id == "BCT-0008"
+    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    qtbot.keyClick(view.accept_button, Qt.Key.Key_Return)
+    qtbot.waitUntil(lambda: stages.count("saved") == 2 or bool(error_sink.shown), timeout=120000)
+    assert error_sink.shown == []
+    assert win.who.text() == "No patient chosen"
     win.close()
     with Study.open(settings.study) as st:
         st.login("nurse.kim", "kim-pass-1")
@@ -139,6 +168,8 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
         assert c.id == saved.capture_id and r.id == saved.reconstruction_id
         assert c.qa["ok"] is True and r.metrics["points"] > 1000
         assert st.capture_folder(c).verify() == []
+        (v2,) = st.visits(st.find_patient("BCT-0008"))
+        assert len(st.captures(v2)) == 1 and len(st.captures(v)) == 1  # nothing under the first
         assert st.verify().ok
 
 
@@ -159,10 +190,14 @@ def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, erro
     win.calibration = StereoCalibration.load(calib_file)
     cf = CaptureFolder(sim_small)
     left, right = cf.read("left"), cf.read("right")
-    win.shot = Shot(cf, left, right, check_pair(left, right, cf.skew_s), cf.skew_s)
+    win.login("nurse.kim", "kim-pass-1")
+    _choose_patient(win, qtbot, "BCT-0009")
+    # the pictures come from a capture folder instead of the rig
+    win.session.captured(Shot(cf, left, right, check_pair(left, right, cf.skew_s), cf.skew_s))
+    win.session.checked()
     stages = []
     win.stage_changed.connect(stages.append)
-    win.stack.setCurrentWidget(win.review_page)
+    assert win.stack.currentWidget() is win.review_page
     win.process()
     job = win.jobs["process"]
     assert win.review_page.cancel_button.isVisible()
@@ -177,4 +212,6 @@ def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, erro
     assert "cancelled" in win.review_page.proc_message.text().lower()
     assert win.review_page.process_button.isVisible() and win.review_page.retake_button.isVisible()
     assert not win.review_page.cancel_button.isVisible()
+    assert win.review_page.title.text() == "Processing cancelled"
+    assert "processing" not in win.windowTitle()
     assert error_sink.shown == []  # cancelling is not an error
