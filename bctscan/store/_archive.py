@@ -19,10 +19,19 @@ row. :meth:`Archive.recover` finishes the job for writers that died: staging lef
 removed (they were never visible), a placed folder that the database does not reference is
 moved to ``lost+found`` (it was never reported saved). Names are checksums and keys, never a
 patient's identity.
+
+Two saves of the same content share one folder. Every save records its intent for a final
+folder *before* it looks at it, whether it renames its own copy there or reuses the folder
+already in place, and it does both under the archive's placement lock
+(the study's lock). Recovery moves a folder to ``lost+found`` only under that
+same lock, and only after checking again, just before the move, that neither the database
+nor the intent of any live save names it: a folder that a committed or in-flight save
+references is never moved.
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import errno
 import json
@@ -43,6 +52,7 @@ KINDS = ("captures", "results", "calibrations")
 PENDING = ".pending"
 STAGING = ".staging"
 LOST = "lost+found"
+PLACEMENT_MUTEX = "placement.mutex"
 
 try:  # POSIX
     import fcntl
@@ -171,8 +181,11 @@ class Recovery:
 class Archive:
     """The folder tree holding a study's files (see module docstring)."""
 
-    def __init__(self, root: str | Path) -> None:
+    def __init__(self, root: str | Path, *, store_lock: Callable[[], contextlib.AbstractContextManager] | None = None) -> None:
         self.root = Path(root)
+        #: the study's lock (a context manager factory), taken to place folders and to
+        #: decide whether recovery may move one; default: a lock file in ``.pending``
+        self._store_lock = store_lock
 
     def ensure(self) -> None:
         try:
@@ -234,6 +247,8 @@ class Archive:
                 j.unlink(missing_ok=True)
         for t in pending.glob("*.locking"):
             try:
+                # a live writer may not have locked it yet: it then finds it gone and
+                # starts again under a new name (Put.__enter__)
                 fd = os.open(t, os.O_RDWR)
             except FileNotFoundError:
                 continue
@@ -250,27 +265,65 @@ class Archive:
     def _settle(self, token: str, is_referenced, rec: Recovery) -> None:
         pending = self.root / PENDING
         intent_path = pending / f"{token}.json"
-        targets = []
-        if intent_path.exists():
-            try:
-                targets = json.loads(intent_path.read_text()).get("targets", [])
-            except (OSError, ValueError, AttributeError):
-                targets = []
-        for t in targets:
-            if not t.get("placed"):
-                continue
-            kind, name = t["kind"], t["name"]
-            final = self.path(kind, name)
-            if is_referenced(kind, name):
-                rec.completed += 1
-            elif final.exists() and t.get("created"):
-                self._to_lost_found(final, kind, name)
-                rec.moved_to_lost_found.append(f"{kind}/{name}")
+        targets = _read_targets(intent_path)
+        if targets:
+            with self.placement_lock():
+                for t in targets:
+                    kind, name = t.get("kind"), t.get("name")
+                    if kind not in KINDS or not is_content_address(name):
+                        continue
+                    final = self.path(kind, name)
+                    # checked again under the placement lock, just before any move: no
+                    # save can start reusing the folder while this runs
+                    if is_referenced(kind, name):
+                        rec.completed += 1
+                    elif final.exists() and (kind, name) not in self.live_targets(exclude=token):
+                        self._to_lost_found(final, kind, name)
+                        rec.moved_to_lost_found.append(f"{kind}/{name}")
         stage = self.root / STAGING / token
         if stage.exists():
             _rmtree(stage)
             rec.staging_removed += 1
         intent_path.unlink(missing_ok=True)
+
+    def live_targets(self, *, exclude: str | None = None) -> set[tuple[str, str]]:
+        """``(kind, name)`` of every final folder that a live save (its lock held) intends
+        to place or reuse. ``exclude``: a token to leave out (the save being settled)."""
+        out: set[tuple[str, str]] = set()
+        pending = self.root / PENDING
+        for lock_path in pending.glob("*.lock"):
+            token = lock_path.stem
+            if token == exclude:
+                continue
+            try:
+                fd = os.open(lock_path, os.O_RDWR)
+            except FileNotFoundError:
+                continue
+            try:
+                if _try_lock(fd):
+                    continue  # its writer is gone: not live
+            finally:
+                os.close(fd)
+            out |= {(t.get("kind"), t.get("name")) for t in _read_targets(pending / f"{token}.json")}
+        return out
+
+    @contextlib.contextmanager
+    def placement_lock(self):
+        """Held while a save places or reuses a final folder, and while recovery decides
+        whether to move one: the two never interleave. The study's lock (an ``flock`` beside
+        the SQLite file, an advisory lock for PostgreSQL; freed if the holder dies)."""
+        if self._store_lock is not None:
+            with self._store_lock():
+                yield
+            return
+        path = self.root / PENDING / PLACEMENT_MUTEX
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            _lock(fd)
+            yield
+        finally:
+            os.close(fd)
 
     def _to_lost_found(self, final: Path, kind: str, name: str) -> None:
         stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
@@ -342,11 +395,20 @@ class Put:
         try:
             self._pending.mkdir(parents=True, exist_ok=True)
             # locked under a temporary name, then renamed: nobody ever sees the lock file of
-            # a live writer unlocked (and mistakes the writer for a dead one)
-            tmp = self._pending / f"{self.token}.locking"
-            self._fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
-            _lock(self._fd)
-            os.rename(tmp, self._pending / f"{self.token}.lock")
+            # a live writer unlocked (and mistakes the writer for a dead one). Recovery may
+            # remove the temporary file in the instant before it is locked: then start again
+            for attempt in range(5):
+                tmp = self._pending / f"{self.token}.locking"
+                self._fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+                _lock(self._fd)
+                try:
+                    os.rename(tmp, self._pending / f"{self.token}.lock")
+                    break
+                except FileNotFoundError:
+                    self._release()
+                    self.token = uuid.uuid4().hex
+                    if attempt == 4:
+                        raise
             self.stage.mkdir(parents=True)
         except OSError as exc:
             self._release()
@@ -368,7 +430,14 @@ class Put:
         files *and folders* are already fsynced (as :func:`write_capture` leaves them).
 
         If the final folder already exists with the same files (the same content saved
-        twice), the staged copy is dropped and the existing folder is used.
+        twice), the staged copy is dropped and the existing folder is used. Either way the
+        intent is recorded first, durably, under the placement lock, so that recovery of
+        another save never moves the folder this save is about to reference.
+
+        Raises
+        ------
+        StoreError
+            The disk is full, no permission, or the existing folder holds other files.
         """
         final = self.archive.path(kind, name)
         try:
@@ -377,24 +446,25 @@ class Put:
             if not final.parent.is_dir():
                 final.parent.mkdir(parents=True, exist_ok=True)
                 _fsync_dir(final.parent.parent)
-            if final.exists():
-                if tree_checksums(final) != tree_checksums(src):
-                    raise StoreError(
-                        f"archive folder {final} exists with different files; it was altered "
-                        f"outside bctscan: run 'bctscan store verify'"
-                    )
-                return final
-            # the intent is durable before the rename is: recovery always knows the target
-            target = {"kind": kind, "name": name, "placed": True, "created": True}
-            self._targets.append(target)
-            self._write_intent()
-            try:
-                os.rename(src, final)
-            except OSError:
-                target["created"] = False  # someone else's folder is there now: not ours
+            with self.archive.placement_lock():
+                # the intent is durable before the folder is looked at: recovery, which
+                # decides under the same lock, always sees that this save needs it
+                target = {"kind": kind, "name": name, "placed": True, "created": False}
+                self._targets.append(target)
                 self._write_intent()
-                raise
-            _fsync_dir(final.parent)
+                if final.exists():
+                    if tree_checksums(final) != tree_checksums(src):
+                        raise StoreError(
+                            f"archive folder {final} exists with different files; it was altered "
+                            f"outside bctscan: run 'bctscan store verify'"
+                        )
+                    target["reused"] = True
+                    self._write_intent()
+                    return final
+                os.rename(src, final)
+                target["created"] = True
+                self._write_intent()
+                _fsync_dir(final.parent)
         except OSError as exc:
             raise os_error(exc, self.what, self.archive.root) from None
         return final
@@ -426,6 +496,15 @@ class Put:
             pass
         finally:
             self._release()
+
+
+def _read_targets(intent_path: Path) -> list[dict]:
+    """The targets an intent file records (none if it is missing or unreadable)."""
+    try:
+        targets = json.loads(intent_path.read_text()).get("targets", [])
+    except (OSError, ValueError, AttributeError):
+        return []
+    return [t for t in targets if isinstance(t, dict)] if isinstance(targets, list) else []
 
 
 def checksum_ok(path: Path, digest: str) -> bool:
