@@ -162,14 +162,18 @@ class StudyAdapter:
 
     def save_result(self, patient, visit, capture_folder, qa: dict, recon, calibration_path: str,
                     metrics: dict | None = None) -> Saved:
-        """Archive the capture, its calibration and the accepted surface; safe when this returns."""
+        """Archive the capture, its calibration and the accepted surface; safe when this returns.
+
+        One store operation (:meth:`bctscan.store.Study.save_scan`): pressing Accept again
+        after a failure (a full disk, say) completes what is missing and returns the same
+        records, never "this capture is already in the study"."""
         record = visit.record if isinstance(visit, VisitInfo) else visit
-        cal = self.study.add_calibration(calibration_path) if calibration_path else None
-        cap = self.study.add_capture(record, folder=Path(capture_folder.path), qa=qa, calibration=cal)
-        rec = self.study.add_reconstruction(
-            cap, recon_ply_bytes(recon), params=_params_dict(getattr(recon, "params", None)),
+        saved = self.study.save_scan(
+            record, Path(capture_folder.path), recon_ply_bytes(recon),
+            params=_params_dict(getattr(recon, "params", None)),
+            calibration=calibration_path or None, capture_qa=qa,
             metrics=_json_safe(metrics or {"points": int(len(recon.vertices)), "triangles": int(len(recon.faces))}),
-            timings=dict(getattr(recon, "timings", {}) or {}), qa=dict(getattr(recon, "qa", {}) or {}),
-            calibration=cal)
+            timings=dict(getattr(recon, "timings", {}) or {}), qa=dict(getattr(recon, "qa", {}) or {}))
+        cap, rec = saved.capture, saved.reconstruction
         log.info("saved capture %s and reconstruction %s", cap.id, rec.id)
         return Saved(cap.id, rec.id, cap.path)

@@ -61,6 +61,15 @@ params, code version), so reprocessing adds a new result beside the old one::
     study.mesh_bytes(r)                  # PLY bytes, checked; r.mesh_path is the file
     study.find_reconstruction(study.result_key(c, params, calibration=cal))   # cache lookup
 
+Accepting a scan is one operation that may be repeated: what is already stored (the
+calibration, the capture, the result key) is reused, the rest completed, the same records
+returned, so a save that failed (disk full) is finished by saving again::
+
+    saved = study.save_scan(v, "captures/2026-03-31T10-02", ply_bytes, params=params,
+                            calibration="cal.json", capture_qa={"skew_ok": True},
+                            metrics={"coverage": 0.93}, timings=recon.timings, qa=recon.qa)
+    saved.capture, saved.calibration, saved.reconstruction
+
 Trash (recorded, reversible), audit, verify, export/import::
 
     study.trash(c); study.restore(c)     # also patients, visits, reconstructions, calibrations
@@ -94,11 +103,12 @@ processes may write to one study at once.
 from bctscan.store._export import ExportSummary, ImportSummary
 from bctscan.store._models import ROLES, VISIT_KINDS
 from bctscan.store._records import (
-    AuditEvent, Calibration, Capture, Identity, Operator, Patient, Reconstruction, VerifyReport, Visit,
+    AuditEvent, Calibration, Capture, Identity, Operator, Patient, Reconstruction, SavedScan, VerifyReport,
+    Visit,
 )
 from bctscan.store._study import Study, default_location
 
 __all__ = [
     "Study", "default_location", "Identity", "Operator", "Patient", "Visit", "Calibration", "Capture",
-    "Reconstruction", "AuditEvent", "VerifyReport", "ExportSummary", "ImportSummary", "ROLES", "VISIT_KINDS",
+    "Reconstruction", "SavedScan", "AuditEvent", "VerifyReport", "ExportSummary", "ImportSummary", "ROLES", "VISIT_KINDS",
 ]

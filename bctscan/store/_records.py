@@ -127,6 +127,16 @@ class Reconstruction(_Trashable):
 
 
 @dataclass(frozen=True)
+class SavedScan:
+    """What :meth:`Study.save_scan` stored: the capture, the calibration in force (or
+    None) and the accepted reconstruction. Saving the same scan again gives the same records."""
+
+    capture: Capture
+    calibration: Calibration | None
+    reconstruction: Reconstruction
+
+
+@dataclass(frozen=True)
 class AuditEvent:
     """Who did what when. ``action``: create, view, update, export, import, delete, restore,
     login, login-failed."""

@@ -29,7 +29,7 @@ from bctscan.store._models import (
     OperatorRow, PatientRow, ReconstructionRow, StudyMeta, VisitRow, utcnow,
 )
 from bctscan.store._records import (
-    AuditEvent, Calibration, Capture, Identity, Operator, Patient, Reconstruction, Visit,
+    AuditEvent, Calibration, Capture, Identity, Operator, Patient, Reconstruction, SavedScan, Visit,
     VerifyReport, aware,
 )
 
@@ -847,6 +847,85 @@ class Study:
             put.done()
         return rec
 
+    def save_scan(self, visit: Visit | str, folder: str | os.PathLike, mesh_ply: bytes, *, params: Any,
+                  calibration=None, capture_qa: dict | None = None, metrics: dict | None = None,
+                  qa: dict | None = None, timings: dict | None = None,
+                  code_version: str | None = None) -> SavedScan:
+        """Accept a scan: archive its calibration, its capture folder and the accepted
+        reconstruction, as one operation that can simply be repeated.
+
+        Each part that is already stored is reused, so after a failure (a full disk while
+        writing the mesh, say) calling it again with the same arguments completes what is
+        missing and returns the same records; a scan saved twice is stored once.
+
+        Parameters
+        ----------
+        visit : Visit or str
+            The visit the capture belongs to.
+        folder : path
+            The capture folder (``capture.json``, images, ``rig.json``); copied and checked.
+        mesh_ply : bytes
+            The accepted surface as PLY bytes.
+        params : dict or pydantic model
+            Reconstruction parameters (part of the result key).
+        calibration : Calibration, StereoCalibration or path, optional
+            The calibration in force (a stored record, a calibration, or its JSON file).
+        capture_qa : dict, optional
+            QA flags of the capture.
+        metrics, qa, timings : dict, optional
+            The reconstruction's metrics, QA flags and stage timings (seconds).
+        code_version : str, optional
+            Default: this bctscan's version.
+
+        Returns
+        -------
+        SavedScan
+
+        Raises
+        ------
+        StoreError
+            Disk full (nothing already stored is touched; save again), damaged capture
+            folder, a capture already saved for another visit or in the trash.
+        """
+        self._require("save scans", "create")
+        visit_id = _id_of(visit)
+        cal = None
+        if calibration is not None:
+            cal = calibration if isinstance(calibration, Calibration) else self.add_calibration(calibration)
+        src = Path(folder)
+        cap = self._capture_in_visit(src, visit_id)
+        if cap is None:
+            try:
+                cap = self.add_capture(visit_id, folder=src, qa=capture_qa, calibration=cal)
+            except StoreError:
+                cap = self._capture_in_visit(src, visit_id)  # saved meanwhile by another Accept
+                if cap is None:
+                    raise
+        rec = self.add_reconstruction(cap, mesh_ply, params=params, metrics=metrics, qa=qa,
+                                      timings=timings, code_version=code_version, calibration=cal)
+        return SavedScan(cap, cal, rec)
+
+    def _capture_in_visit(self, folder: Path, visit_id: str) -> Capture | None:
+        """The stored capture with the same ``capture.json`` as ``folder``, if it belongs
+        to ``visit_id`` (StoreError if it belongs elsewhere or is in the trash), else None."""
+        try:
+            sha = sha256_file(folder / CAPTURE_META)
+        except OSError:
+            return None  # add_capture says what is wrong with the folder
+
+        def fn(s):
+            row = s.scalar(select(CaptureRow).where(CaptureRow.sha256 == sha))
+            if row is None:
+                return None
+            if row.visit_id != visit_id:
+                raise StoreError(f"this capture is already in the study as capture {row.id} of "
+                                 f"another visit; it was not saved again")
+            if row.trashed_at is not None:
+                raise StoreError(f"this capture is in the trash as capture {row.id}; restore it "
+                                 f"instead of saving it again")
+            return self._capture(s, row)
+        return self._tx(fn, write=False)
+
     def reconstruction(self, recon_id: str) -> Reconstruction:
         self._require("look up reconstructions")
         return self._recon(self._tx(lambda s: self._get(s, ReconstructionRow, recon_id, "reconstruction"), write=False))
@@ -1052,15 +1131,17 @@ class Study:
 
     # ------------------------------------------------------------------ export -------
     def export(self, dest: str | os.PathLike, *, patients: Iterable[Patient | str] | None = None,
-               identified: bool = False, include_trashed: bool = False):
+               identified: bool = False, include_trashed: bool = False, include_notes: bool = False):
         """Write a zip of some patients (default: all) with a manifest and checksums.
 
-        De-identified by default: no identifying fields. ``identified=True`` needs an
-        admin. See :mod:`bctscan.store._export`."""
+        De-identified by default (DICOM PS3.15 Annex E, Basic profile with modified dates:
+        no identity, no notes unless ``include_notes``, dates shifted per patient, serials
+        and operators pseudonymised, image metadata removed). ``identified=True`` writes
+        everything as stored and needs an admin. See :mod:`bctscan.store._deid`."""
         from bctscan.store._export import export_study
 
         return export_study(self, Path(dest), patients=patients, identified=identified,
-                            include_trashed=include_trashed)
+                            include_trashed=include_trashed, include_notes=include_notes)
 
     def import_zip(self, src: str | os.PathLike):
         """Import an export made by :meth:`export`, keeping its IDs, and verify it (admin)."""
