@@ -51,6 +51,14 @@ def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
                     max_period_px: float = 120.0, crop: int = 512) -> StripeSpectrum:
     """Measure the stripe period and orientation from the spectrum of a central crop.
 
+    Pictures of rooms and bodies (outlines, shading, the edge of a lit wall) put most of their
+    power at the lowest frequencies, falling about as 1/f^2, while the stripes make a peak. So
+    the peak is searched in the spectrum weighted by f^2 (in which that background is flat), it
+    must be a peak along its own direction (at least twice the power at 0.6x its frequency: an
+    outline's ridge falls monotonically), and the fundamental is taken where the weighting
+    would favour an odd harmonic of sharp stripes (at 3x the frequency a square wave has 1/9
+    of the power, the same weighted).
+
     Parameters
     ----------
     image : (M, N) float ndarray
@@ -62,6 +70,7 @@ def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
     Returns
     -------
     StripeSpectrum
+        ``peak_ratio`` 0 when the strongest feature is not a stripe peak.
     """
     img = np.asarray(image, dtype=np.float32)
     m, n = img.shape
@@ -77,10 +86,31 @@ def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
     band = (fr >= 1.0 / max_period_px) & (fr <= 1.0 / min_period_px) & (fx >= np.abs(fy))
     if not band.any():
         return StripeSpectrum(float("nan"), 0.0, 0.0)
-    pb = np.where(band, p, 0.0)
+    pb = np.where(band, p * fr * fr, 0.0)
     if not np.isfinite(pb).all() or pb.max() <= 0.0:  # a uniform image: no wave at all
         return StripeSpectrum(float("nan"), 0.0, 0.0)
     iy, ix = np.unravel_index(int(np.argmax(pb)), pb.shape)
+    ky0 = float(fy[iy, 0] * s)  # signed row bin
+
+    def local_max(ky: float, kx: float) -> tuple[int, int]:
+        """The strongest (unweighted) bin within one bin of (ky, kx)."""
+        best, at = -1.0, (int(round(ky)) % s, int(round(kx)))
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                y, x = (int(round(ky)) + dy) % s, int(round(kx)) + dx
+                if 0 <= x < p.shape[1] and band[y, x] and p[y, x] > best:
+                    best, at = float(p[y, x]), (y, x)
+        return at
+
+    def radial_peak(y: int, x: int) -> bool:
+        ky = fy[y, 0] * s
+        return p[y, x] >= 2.0 * p[int(round(0.6 * ky)) % s, int(round(0.6 * x))]
+
+    for div in (3, 2):  # the fundamental under a harmonic
+        y, x = local_max(ky0 / div, ix / div)
+        if band[y, x] and p[y, x] > 2.0 * p[iy, ix] and radial_peak(y, x):
+            iy, ix = y, x
+            break
 
     def _refine(lm, l0, lp):
         den = lm - 2 * l0 + lp
@@ -95,7 +125,7 @@ def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
     ys = [(iy + d) % s for d in (-1, 0, 1)]
     xs = [x for x in (ix - 1, ix, ix + 1) if 0 <= x < p.shape[1]]
     peak = float(p[np.ix_(ys, xs)].sum()) / (len(ys) * len(xs))
-    ratio = peak / max(float(p[band].mean()), 1e-30)
+    ratio = peak / max(float(p[band].mean()), 1e-30) if radial_peak(iy, ix) else 0.0
     return StripeSpectrum(period_px=1.0 / f, angle_rad=float(np.arctan2(ky, kx)), peak_ratio=ratio)
 
 

@@ -75,6 +75,31 @@ def test_noise_has_no_stripe_peak():
     assert s.peak_ratio < 8
 
 
+def test_period_not_taken_from_an_outline():
+    """A bright torso outline beside a dark room carries more power than faint stripes at the
+    lowest frequencies; the stripes' period is what must come back, not the outline's."""
+    img = np.full((384, 384), 0.02, np.float32)
+    body = stripe_image((384, 200), period=9.0, black=0.35, white=0.45, noise=0.01)  # faint, as on a turned side
+    img[:, 120:320] = body
+    s = measure_stripes(img, crop=384)
+    assert abs(s.period_px - 9.0) < 0.3 and s.peak_ratio > 8
+
+
+def test_period_of_sharp_stripes_is_the_fundamental():
+    """Sharp square stripes have odd harmonics; the weighting that flattens the background
+    must not trade the fundamental for its third harmonic."""
+    img = stripe_image((512, 512), period=30.0, black=0.0, white=1.0)  # no blur: full harmonics
+    s = measure_stripes(img)
+    assert abs(s.period_px - 30.0) < 0.6
+
+
+def test_an_outline_alone_is_not_a_stripe_peak():
+    img = np.full((384, 384), 0.02, np.float32)
+    img[:, 150:] = 0.6
+    img += RNG.normal(0, 0.01, img.shape).astype(np.float32)
+    assert measure_stripes(img, crop=384).peak_ratio < 8
+
+
 # ---------------------------------------------------------------- 1. bias
 def test_bias_correction_flattens_hot_spot_and_skin_tone():
     m, n = 300, 1200
