@@ -13,7 +13,7 @@ class LoginDialog(QDialog):
 
     logged_in = Signal(object)
 
-    def __init__(self, adapter, username: str = "", parent: QWidget | None = None) -> None:
+    def __init__(self, adapter, username: str = "", parent: QWidget | None = None, *, where: str = "") -> None:
         super().__init__(parent)
         self.setObjectName("loginDialog")
         self.adapter = adapter
@@ -21,8 +21,8 @@ class LoginDialog(QDialog):
         self.setWindowTitle("Set up the study" if self.first else "Log in")
         outer = QVBoxLayout(self)
         text = ("This study has no accounts yet. Create the administrator account; nurses' "
-                "accounts can be added afterwards.") if self.first else \
-            f"Log in to the study at {adapter.location}."
+                "accounts can be added afterwards (File > Accounts).") if self.first else \
+            f"Log in to the study in {where or 'this computer'}."
         intro = QLabel(text)
         intro.setWordWrap(True)
         outer.addWidget(intro)

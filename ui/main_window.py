@@ -160,6 +160,14 @@ class MainWindow(QMainWindow):
 
         self._build_menus()
         self._build_keys()
+        from ui.lock import IdleWatcher
+
+        self.idle = IdleWatcher(self.settings.idle_lock_minutes, self)
+        self.idle.idle.connect(self.lock)
+        self.idle.stop()  # counts from the first login
+        from PySide6.QtWidgets import QApplication
+
+        QApplication.instance().installEventFilter(self.idle)
         self.status_timer = QTimer(self)
         self.status_timer.setInterval(STATUS_INTERVAL_MS)
         self.status_timer.timeout.connect(self.refresh_status)
@@ -244,6 +252,16 @@ class MainWindow(QMainWindow):
         a.setObjectName("actionSettings")
         a.triggered.connect(self.open_settings)
         f.addAction(a)
+        self.action_accounts = QAction("&Accounts…", self)
+        self.action_accounts.setObjectName("actionAccounts")
+        self.action_accounts.triggered.connect(self.open_accounts)
+        self.action_accounts.setEnabled(False)
+        f.addAction(self.action_accounts)
+        self.action_logout = QAction("&Log out", self)
+        self.action_logout.setObjectName("actionLogout")
+        self.action_logout.triggered.connect(self.logout)
+        self.action_logout.setEnabled(False)
+        f.addAction(self.action_logout)
         f.addSeparator()
         q = QAction("&Quit", self)
         q.setShortcut(QKeySequence.StandardKey.Quit)
@@ -273,14 +291,37 @@ class MainWindow(QMainWindow):
         from ui.settings_dialog import SettingsDialog
 
         dlg = SettingsDialog(self.settings, self)
-        dlg.accepted.connect(self.on_settings_changed)
+        before = self._settings_snapshot()
+        dlg.accepted.connect(lambda: self.on_settings_changed(before))
         dlg.open()
         self._dialog = dlg
 
-    def on_settings_changed(self) -> None:
+    def _settings_snapshot(self) -> dict:
+        s = self.settings
+        return {"study": s.study, "rig": (s.rig_profile, s.scene, s.scale), "calibration": s.calibration}
+
+    def on_settings_changed(self, before: dict | None = None) -> None:
+        """Apply saved settings. Only a different study logs out, and it says so."""
+        before = before or {}
+        now = self._settings_snapshot()
         self.projector.screen_index = self.settings.projector_screen
-        self._close_study()
-        self.reopen_rig()
+        self.idle.set_minutes(self.settings.idle_lock_minutes)
+        if not self.logged_in:
+            self.idle.stop()
+        if now["study"] != before.get("study", now["study"]):
+            from ui.studyloc import display
+
+            self.go_patient()
+            self._close_study()
+            where = display(self.settings.study)
+            self._logged_out(f"The study is now {where}. Log in to that study to scan.")
+            self.settings_message = self.patient_panel.message.text()
+            log.info("study changed to %s", where)
+            self.study_for_ui()
+        if now["rig"] != before.get("rig") or now["calibration"] != before.get("calibration"):
+            self.reopen_rig()
+        else:
+            self.refresh_status()
 
     def open_calibration(self) -> None:
         from ui.calib_wizard import CalibrationWizard
@@ -310,29 +351,84 @@ class MainWindow(QMainWindow):
 
     # ------------------------------------------------------------------ study store
     def study(self):
-        """The study store adapter, opened on first use (SQLAlchemy is not a start-up cost)."""
+        """The study store adapter, opened on first use (SQLAlchemy is not a start-up cost).
+
+        Never creates a study: a location without one raises :class:`ui.studyloc.MissingStudy`
+        (:meth:`study_for_ui` then asks whether to create one there).
+        """
         if self._study is None:
+            from ui import studyloc
             from ui.study import StudyAdapter
 
-            self._study = StudyAdapter.open(self.settings.study, operator=self.settings.operator)
+            self._study = StudyAdapter(studyloc.open_existing(self.settings.study))
         return self._study
+
+    @property
+    def logged_in(self) -> bool:
+        return self._study is not None and self._study.operator is not None
 
     def study_for_ui(self, then=None):
         """The study if someone is logged in; otherwise open the login dialog and return None."""
+        from ui.studyloc import MissingStudy
+
         try:
             adapter = self.study()
+        except MissingStudy as exc:
+            self._ask_create_study(exc.where)
+            return None
         except Exception as exc:
             self.fail(exc, "The study could not be opened")
             return None
         if adapter.operator is not None:
             return adapter
         from ui.login import LoginDialog
+        from ui.studyloc import display
 
-        dlg = LoginDialog(adapter, self.settings.operator, self)
+        dlg = LoginDialog(adapter, self.settings.operator, self, where=display(self.settings.study))
         dlg.logged_in.connect(self._logged_in)
         dlg.open()
         self._login_dialog = dlg
         return None
+
+    def _ask_create_study(self, where: str) -> None:
+        """No study at the chosen place: create one only if the user says so."""
+        from PySide6.QtWidgets import QDialog, QLabel, QPushButton, QVBoxLayout
+
+        box = QDialog(self)
+        box.setObjectName("createStudyBox")
+        box.setWindowTitle("No study here")
+        lay = QVBoxLayout(box)
+        text = QLabel(f"<b>There is no study at {where}.</b><br>If the study is elsewhere (a shared "
+                      "drive that is not connected?), choose its folder in Settings. Only create a "
+                      "new study for a new project.")
+        text.setWordWrap(True)
+        lay.addWidget(text)
+        create = QPushButton(f"Create a new study here: {where}")
+        create.setObjectName("createStudy")
+        settings = QPushButton("Open Settings")
+        settings.setObjectName("createStudySettings")
+        cancel = QPushButton("Cancel")
+        cancel.setObjectName("cancelCreate")
+        for b in (cancel, settings, create):
+            lay.addWidget(b)
+        cancel.setDefault(True)
+        cancel.clicked.connect(box.reject)
+        settings.clicked.connect(lambda: (box.accept(), self.open_settings()))
+        create.clicked.connect(lambda: (box.accept(), self._create_study()))
+        box.open()
+        self._create_box = box
+
+    def _create_study(self) -> None:
+        from ui import studyloc
+        from ui.study import StudyAdapter
+
+        try:
+            self._study = StudyAdapter(studyloc.create(self.settings.study))
+        except Exception as exc:
+            self.fail(exc, "The study could not be created")
+            return
+        log.info("new study created at %s", studyloc.display(self.settings.study))
+        self.study_for_ui()  # the first-run form: the administrator account
 
     def login(self, username: str, password: str) -> None:
         """Log in without the dialog (tests, scripted demos)."""
@@ -342,15 +438,75 @@ class MainWindow(QMainWindow):
         self.settings.operator = op.username
         self.operator_label.setText(f"{op.username} ({op.role})")
         self.login_button.hide()
-        self.patient_panel.message.setText(f"Logged in as {op.username}. Type the patient's study ID.")
-        self.patient_panel.id_edit.setFocus()
+        self.action_logout.setEnabled(True)
+        self.action_accounts.setEnabled(op.role == "admin")
+        if self.session.state in (PATIENT_STATE, VISIT, CLEARED, SAVED):
+            self.patient_panel.message.setText(f"Logged in as {op.username}. Type the patient's study ID.")
+            self.patient_panel.id_edit.setFocus()
+        self.idle.restart()
+        self._render()
+
+    def logout(self) -> None:
+        """Log out: the scan in progress is discarded and the patient cleared."""
+        if "accept" in self.jobs:
+            return
+        self.go_patient()
+        if self._study is not None:
+            self._study.study.logout()
+        self._logged_out("Logged out. Log in (top right) to scan.")
+
+    def _logged_out(self, message: str) -> None:
+        self.operator_label.setText("Not logged in")
+        self.login_button.show()
+        self.action_logout.setEnabled(False)
+        self.action_accounts.setEnabled(False)
+        self.idle.stop()
+        self.patient_panel.clear(message)
+        self._render()
 
     def _close_study(self) -> None:
         if self._study is not None:
             self._study.close()
             self._study = None
-            self.operator_label.setText("Not logged in")
-            self.login_button.show()
+        self.operator_label.setText("Not logged in")
+        self.login_button.show()
+        if hasattr(self, "action_logout"):
+            self.action_logout.setEnabled(False)
+            self.action_accounts.setEnabled(False)
+
+    # ------------------------------------------------------------------ idle lock
+    def lock(self) -> None:
+        """Cover the window until the operator's password is typed again (the scan stays)."""
+        if not self.logged_in or getattr(self, "_lock_dialog", None) is not None:
+            return
+        from ui.lock import LockDialog
+
+        username = self._study.operator.username
+        dlg = LockDialog(self._study, username, self.settings.idle_lock_minutes, self)
+        dlg.unlocked.connect(self._unlocked)
+        dlg.switch_user.connect(self._switch_user)
+        dlg.open()
+        self._lock_dialog = dlg
+        log.info("locked after %g minutes without use", self.settings.idle_lock_minutes)
+
+    def _unlocked(self) -> None:
+        self._lock_dialog = None
+        self.idle.restart()
+        log.info("unlocked by %s", getattr(self._study.operator, "username", "?"))
+
+    def _switch_user(self) -> None:
+        self._lock_dialog = None
+        self.logout()
+        self.study_for_ui()
+
+    def open_accounts(self) -> None:
+        if not self.logged_in or self._study.operator.role != "admin":
+            return
+        from ui.accounts import AccountsDialog
+
+        dlg = AccountsDialog(self._study.study, self)
+        dlg.open()
+        self._dialog = dlg
 
     # ------------------------------------------------------------------ rig
     def _run(self, key: str, fn, *, done=None, failed=None, cancelled=None, progress=None,
@@ -445,6 +601,8 @@ class MainWindow(QMainWindow):
         if "capture" in self.jobs:
             return
         why = self.capture_blocker()
+        if not why and not self.logged_in:
+            why = "Log in to capture (the button at the top right)."
         if not why and not self.session.can_capture:
             why = "Choose the patient and visit first."
         self.capture_page.set_blocked(why)
@@ -575,7 +733,8 @@ class MainWindow(QMainWindow):
                   quiet=True)
 
     def capture(self) -> None:
-        if "capture" in self.jobs or self.capture_blocker() or not self.session.can_capture:
+        if ("capture" in self.jobs or self.capture_blocker() or not self.session.can_capture
+                or not self.logged_in):
             return
         self.preview_timer.stop()
         self.capture_page.set_busy(True)
@@ -800,6 +959,10 @@ class MainWindow(QMainWindow):
     # ------------------------------------------------------------------ closing
     def closeEvent(self, event) -> None:  # noqa: N802
         self._closing = True
+        self.idle.stop()
+        from PySide6.QtWidgets import QApplication
+
+        QApplication.instance().removeEventFilter(self.idle)
         self.status_timer.stop()
         self.preview_timer.stop()
         from ui.procworker import stop_shared

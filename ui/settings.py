@@ -38,6 +38,10 @@ class Settings:
         Working folder for new captures before they are accepted into the study.
     folders/study : str
         The study store (path or database URL).
+    session/operator : str
+        The last operator's user name (filled into the login form).
+    session/idle_lock_minutes : float
+        Lock the window after this many minutes without use (default 10; 0 = never).
     """
 
     def __init__(self, qsettings: QSettings | None = None) -> None:
@@ -121,6 +125,15 @@ class Settings:
     @operator.setter
     def operator(self, v: str) -> None:
         self._set("session/operator", str(v))
+
+    @property
+    def idle_lock_minutes(self) -> float:
+        """Minutes without use after which the window locks (0: never)."""
+        return self._get("session/idle_lock_minutes", 10.0)
+
+    @idle_lock_minutes.setter
+    def idle_lock_minutes(self, v: float) -> None:
+        self._set("session/idle_lock_minutes", float(v))
 
     def path(self) -> str:
         """Where these settings are stored on disk."""
