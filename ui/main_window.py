@@ -49,6 +49,21 @@ STATUS_INTERVAL_MS = 15000
 PREVIEW_INTERVAL_MS = 500
 
 
+#: The window's default size: fits a 1366x768 laptop screen with a task bar and a title bar.
+DEFAULT_SIZE = (1280, 700)
+
+
+def default_size(screen=None):
+    """:data:`DEFAULT_SIZE`, or less where the screen's free area is smaller."""
+    from PySide6.QtCore import QSize
+
+    w, h = DEFAULT_SIZE
+    if screen is not None:
+        free = screen.availableGeometry()
+        w, h = min(w, free.width() - 16), min(h, free.height() - 48)  # leave room for the frame
+    return QSize(max(640, w), max(480, h))
+
+
 def remove_working_capture(path, captures_dir) -> bool:
     """Delete a capture folder from the working folder (never anything outside it).
 
@@ -174,7 +189,7 @@ class MainWindow(QMainWindow):
         self.preview_timer = QTimer(self)
         self.preview_timer.setInterval(PREVIEW_INTERVAL_MS)
         self.preview_timer.timeout.connect(self.refresh_preview)
-        self.resize(1280, 800)
+        self.resize(default_size(self.screen()))
         self.prewarmed = False
         QTimer.singleShot(0, self.reopen_rig)
         QTimer.singleShot(300, self.prewarm)

@@ -296,6 +296,13 @@ def validate_capture(capture_dir, calib_path=None, reference_path=None, icp=Fals
     out = process_shot(left, right, cal, progress=progress, cancel=cancel, reference=reference,
                        side_path=cf.side_path, capture_dir=capture_dir if reference is None else None)
     out.metrics["calibration_rms_px"] = float(cal.rms_px)
+    run = {"width_px": int(left.shape[1]), "height_px": int(left.shape[0])}
+    meta = cf.meta.get("meta", {}) or {}
+    if meta.get("scale") is not None:
+        run["scale"] = float(meta["scale"])
+    if meta.get("scene"):
+        run["scene"] = str(meta["scene"])
+    out.metrics["run"] = run
     return out
 
 

@@ -116,7 +116,8 @@ class MeshView(QWidget):
             lo, hi = colour_range(cmap)
             kw["clim"] = (lo, hi)
             pl.add_mesh(mesh, scalars=cmap.name, cmap=colour_table(cmap), nan_color="#808080",
-                        scalar_bar_args={"title": cmap.unit, "color": "white", "n_labels": 5, "fmt": "%.1f",
+                        scalar_bar_args={"title": cmap.unit, "color": "white", "n_labels": 5,
+                                         "fmt": "%.1f" if hi - lo >= 2 else "%.2f",
                                          "vertical": True, "position_x": 0.85, "position_y": 0.1},
                         **kw)
         else:

@@ -23,7 +23,7 @@ STAGE_NAMES = {
     "highpass": "Removing shading", "gabor": "Finding the stripes", "rectify": "Aligning the two cameras",
     "mask": "Outlining the torso", "landmark": "Finding the wide reference stripe",
     "labels": "Numbering the stripes", "edges": "Tracing stripe edges", "match": "Matching left and right",
-    "pencil": "Checking each stripe against the projector", "centres": "Filling in between stripe edges",
+    "pencil": "Checking stripes against the projector", "centres": "Filling in between stripe edges",
     "gottlieb_shu": "Smoothing along the stripes", "triangulate": "Computing 3D points",
     "islands": "Removing stray patches", "mesh": "Building the surface",
     "compare": "Comparing with the last visit", "assess": "Comparing with the reference",
@@ -37,6 +37,8 @@ PIPELINE_STAGES = ("load", "spectrum", "bias", "highpass", "gabor", "rectify", "
                    "labels", "edges", "match", "pencil", "gottlieb_shu", "triangulate", "mesh")
 #: The comparisons after the surface (the last visit, then the reference / true surface).
 COMPARE_STAGES = ("compare", "assess")
+#: Stage bars per row (three keep the screen within 720 px high).
+STAGE_COLUMNS = 3
 #: Share of the overall bar the surface takes; the comparisons share the rest.
 SURFACE_SHARE = 0.85
 
@@ -118,8 +120,10 @@ class StageProgress(QWidget):
         bar.setRange(0, 100)
         bar.setTextVisible(False)
         bar.setMaximumHeight(12)
-        self.grid.addWidget(lab, row // 2, (row % 2) * 2)
-        self.grid.addWidget(bar, row // 2, (row % 2) * 2 + 1)
+        bar.setMinimumWidth(40)
+        cols = STAGE_COLUMNS
+        self.grid.addWidget(lab, row // cols, (row % cols) * 2)
+        self.grid.addWidget(bar, row // cols, (row % cols) * 2 + 1)
         self.bars[stage] = bar
         return bar
 
@@ -186,7 +190,7 @@ class ReviewPage(QWidget):
         self.left_thumb, self.right_thumb = QLabel(), QLabel()
         for t, name in ((self.left_thumb, "left"), (self.right_thumb, "right")):
             t.setObjectName(f"thumb_{name}")
-            t.setMinimumSize(240, 160)
+            t.setMinimumSize(200, 100)
             t.setAlignment(Qt.AlignmentFlag.AlignCenter)
             t.setFrameShape(QFrame.Shape.StyledPanel)
             thumbs.addWidget(t, 1)
@@ -195,7 +199,7 @@ class ReviewPage(QWidget):
         body = QHBoxLayout()
         self.qa_box = QGroupBox("Quality checks")
         self.qa_layout = QVBoxLayout(self.qa_box)
-        body.addWidget(self.qa_box, 1)
+        body.addWidget(self.qa_box, 2)
         self.proc_box = QGroupBox("Processing")
         pl = QVBoxLayout(self.proc_box)
         self.stages = StageProgress()
@@ -212,7 +216,7 @@ class ReviewPage(QWidget):
         self._clock = QTimer(self)
         self._clock.setInterval(1000)
         self._clock.timeout.connect(self._tick)
-        body.addWidget(self.proc_box, 1)
+        body.addWidget(self.proc_box, 3)
         outer.addLayout(body, 2)
 
         buttons = QHBoxLayout()

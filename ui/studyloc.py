@@ -76,12 +76,12 @@ def open_existing(location: str):
     loc = resolve(location)
     if not exists(loc):
         raise MissingStudy(display(loc))
+    import bctscan.errors as errors
+
+    missing = getattr(errors, "StudyNotFoundError", None)
     try:
         return Study.open(loc, create=False)
     except StoreError as exc:
-        import bctscan.store as store
-
-        missing = getattr(store, "StudyNotFoundError", None)
         if missing is not None and isinstance(exc, missing):
             raise MissingStudy(display(loc)) from None
         raise
@@ -91,4 +91,6 @@ def create(location: str):
     """Create (and open) a new, empty study at ``location``; the caller asked the user first."""
     from bctscan.store import Study
 
+    if hasattr(Study, "create"):
+        return Study.create(resolve(location))
     return Study.open(resolve(location), create=True)

@@ -116,6 +116,14 @@ class ValidationWindow(OfflineWindow):
     def show_numbers(self, out) -> None:
         m = out.metrics
         lines = []
+        run = m.get("run") or {}
+        if run:
+            size = f"{run['width_px']} x {run['height_px']} px"
+            if "scale" in run:
+                scene = f", virtual scene '{run['scene']}'" if run.get("scene") else ""
+                lines.append(f"Ran at scale {run['scale']:g} of the full image size ({size}{scene}).")
+            else:
+                lines.append(f"Ran on the images as captured ({size}).")
         if "accuracy" in m:
             a = {k: v for k, v in m["accuracy"].items()}
 
@@ -132,5 +140,6 @@ class ValidationWindow(OfflineWindow):
             c = m["contour"]
             fmt = lambda v: "n/a" if v is None else f"{v:.3f} mm"  # noqa: E731
             lines.append(f"Contour vs {c['source']}: ROI max {fmt(c['max_roi'])}, ROI mean {fmt(c['mean_roi'])}, "
-                         f"all rows max {fmt(c['max'])}, rms {fmt(c['rms'])} over {c['n_rows']} rows.")
+                         f"all rows max {fmt(c['max'])}, rms {fmt(c['rms'])} over {c['n_rows']} rows "
+                         f"({c.get('n_uncovered', 0)} not covered by the scan, left out).")
         self.numbers.setText("\n".join(lines))

@@ -36,7 +36,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     q = ss.add_parser("verify", help="check every file of the study against its checksum; exit 1 if anything is wrong")
     _common(q, login=False)
     q.add_argument("--json", action="store_true", help="print the report as JSON")
+    q.add_argument("--read-only", action="store_true",
+                   help="write nothing (no migration, recovery, audit row or lock file): for read-only copies")
     q.set_defaults(func=cmd_verify)
+
+    q = ss.add_parser("backup", help="consistent copy of a SQLite study (database + archive, every file checked) "
+                                     "into a new folder, safe while others write")
+    _common(q, login=False)
+    q.add_argument("-o", "--output", required=True, help="new folder for the backup (must not exist or be empty)")
+    q.set_defaults(func=cmd_backup)
+
+    q = ss.add_parser("purge", help="consent withdrawn: delete a patient for good, leaving an anonymous "
+                                    "tombstone (admin)")
+    _common(q)
+    q.add_argument("--study-id", required=True, help="the patient's study ID")
+    q.add_argument("--reason", default="consent withdrawn",
+                   help="why (recorded in the audit log; must not identify the patient)")
+    q.add_argument("--yes", action="store_true", help="confirm: this cannot be undone")
+    q.set_defaults(func=cmd_purge)
 
     q = ss.add_parser("list", help="list patients, visits, captures and reconstructions")
     _common(q)
@@ -54,6 +71,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--patient", action="append", help="study ID to export (repeat; default: all)")
     q.add_argument("--identified", action="store_true", help="include identifying fields (admin only)")
     q.add_argument("--include-trashed", action="store_true", help="also export what is in the trash")
+    q.add_argument("--include-notes", action="store_true",
+                   help="keep free-text visit notes in a de-identified export (check them first)")
     q.set_defaults(func=cmd_export)
 
     q = ss.add_parser("import", help="import an export zip, keeping its IDs, and verify it (admin)")
@@ -156,12 +175,17 @@ def cmd_init(args) -> int:
 
 
 def cmd_verify(args) -> int:
-    with _open(args) as study:
-        rep = study.verify()
+    from bctscan.store import Study
+
+    opener = (lambda: Study.open_read_only(args.store, archive=args.archive)) if args.read_only else (
+        lambda: _open(args))
+    with opener() as study:
+        rep = study.verify(read_only=args.read_only)
         if args.json:
             print(json.dumps({"ok": rep.ok, "problems": rep.problems, "debris": rep.debris,
                               "files_checked": rep.files_checked, "captures": rep.captures,
-                              "reconstructions": rep.reconstructions, "calibrations": rep.calibrations}, indent=2))
+                              "reconstructions": rep.reconstructions, "calibrations": rep.calibrations,
+                              "audit_rows": rep.audit_rows, "audit_head": rep.audit_head}, indent=2))
         else:
             print(rep.format())
     return 0 if rep.ok else 1
@@ -180,7 +204,9 @@ def cmd_list(args) -> int:
             return 0
         if args.what == "audit":
             for e in study.audit(limit=args.limit):
-                print(f"{e.at:%Y-%m-%d %H:%M:%S} {e.username or '-':15s} {e.action:13s} {e.entity_type:14s} {e.entity_id or ''}")
+                origin = f"  (imported history of study {e.origin_study})" if e.origin_study else ""
+                print(f"{e.at:%Y-%m-%d %H:%M:%S} {e.username or '-':15s} {e.action:13s} {e.entity_type:14s} "
+                      f"{e.entity_id or ''}{origin}")
             return 0
         if args.what == "calibrations":
             for c in study.calibrations():
@@ -193,6 +219,26 @@ def cmd_list(args) -> int:
                 ident = study.identity(p)
                 extra = "  " + ", ".join(str(v) for v in (ident.name, ident.birth_date, ident.hospital_number) if v)
             print(f"{p.study_id}  ({p.id}){extra}")
+def cmd_backup(args) -> int:
+    with _open(args) as study:
+        b = study.backup(args.output)
+    print(f"backed up {study.location} to {b.path}: {b.captures} captures, {b.reconstructions} reconstructions, "
+          f"{b.calibrations} calibrations, {b.files} files ({b.bytes / 1e6:.1f} MB) checked; "
+          f"check it with 'bctscan store verify --store {b.path}'")
+    return 0
+
+
+def cmd_purge(args) -> int:
+    if not args.yes:
+        raise StoreError(f"purging {args.study_id} deletes the patient, their visits, captures and results for "
+                         f"good; add --yes to confirm")
+    with _session(args) as study:
+        t = study.purge_patient(_patient(study, args.study_id), reason=args.reason)
+        print(f"purged {args.study_id}: {t.visits} visits, {t.captures} captures, {t.reconstructions} "
+              f"reconstructions, {t.folders} archive folders deleted; tombstone {t.id}")
+    return 0
+
+
             if args.what == "patients":
                 continue
             for v in study.visits(p):
@@ -211,7 +257,7 @@ def cmd_export(args) -> int:
     with _session(args) as study:
         pats = [_patient(study, ref) for ref in args.patient] if args.patient else None
         s = study.export(args.output, patients=pats, identified=args.identified,
-                         include_trashed=args.include_trashed)
+                         include_trashed=args.include_trashed, include_notes=args.include_notes)
         print(f"wrote {s.path}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
               f"{s.reconstructions} reconstructions, {s.files} files, "
               f"{'IDENTIFIED' if s.identified else 'de-identified'}")

@@ -362,6 +362,8 @@ class Study:
         def fn(s: Session) -> Operator:
             n = s.scalar(select(func.count()).select_from(OperatorRow))
             if n == 0:
+        if write and getattr(self, "_read_only", False):
+            raise StoreError(f"study {self._display} is open read-only (for checking); open it normally to change it")
                 if role != "admin":
                     raise StoreError("the first operator of a study must be an admin")
             else:
@@ -1019,10 +1021,11 @@ class Study:
         return self._tx(fn, write=False)
 
     # ------------------------------------------------------------------ verify -------
-    def verify(self) -> VerifyReport:
+    def verify(self, *, read_only: bool = False) -> VerifyReport:
         """Check the whole study: every archived file against the checksum in the database
-        (missing, altered), every folder in the archive against the database (extra), and
-        the database itself. Needs no login."""
+        (missing, altered), every folder in the archive against the database (extra), the
+        audit chain, and the database itself. Needs no login. Recorded in the audit log
+        unless ``read_only`` (or the study was opened with :meth:`open_read_only`)."""
         rep = VerifyReport()
         archive = self.archive
         scanned = {kind: archive.items(kind) for kind in ("captures", "results", "calibrations")}
@@ -1094,7 +1097,8 @@ class Study:
                     continue
                 if path.exists():
                     rep.problems.append(f"{path} is extra: the study database does not know it")
-        self._tx(lambda s: self._audit(s, "verify", "study", self.uuid, ok=rep.ok, problems=len(rep.problems)))
+        if not (read_only or getattr(self, "_read_only", False)):
+            self._tx(lambda s: self._audit(s, "verify", "study", self.uuid, ok=rep.ok, problems=len(rep.problems)))
         return rep
 
     def _in_flight_targets(self) -> set[tuple[str, str]]:
@@ -1103,8 +1107,8 @@ class Study:
         out = set()
         for lock_path in (self.archive.root / PENDING).glob("*.lock"):
             try:
-                fd = os.open(lock_path, os.O_RDWR)
-            except FileNotFoundError:
+                fd = os.open(lock_path, os.O_RDONLY if getattr(self, "_read_only", False) else os.O_RDWR)
+            except OSError:  # gone meanwhile, or unreadable (a read-only copy): not a live save
                 continue
             try:
                 if _try_lock(fd):
@@ -1148,3 +1152,31 @@ class Study:
         from bctscan.store._export import import_study
 
         return import_study(self, Path(src))
+    @classmethod
+    def open_read_only(cls, location: str | os.PathLike | None = None, *,
+                       archive: str | os.PathLike | None = None) -> "Study":
+        """Open a study only to :meth:`verify` it: nothing is written (no migration, no
+        recovery, no audit row, no lock or journal file), so it works on a read-only copy.
+        Any change raises StoreError. The schema must be this bctscan's newest."""
+        from bctscan.store._backup import open_read_only
+
+        return open_read_only(cls, location, archive)
+
+    def backup(self, dest: str | os.PathLike):
+        """Write a consistent copy of this SQLite study (database snapshot + every archive
+        file it lists, each checksum re-checked, fsynced) as the new study folder ``dest``,
+        safe while other processes write. Recorded in the audit log. Returns a
+        ``BackupSummary``. PostgreSQL: use ``pg_dump`` (see ``docs/store.md``)."""
+        from bctscan.store._backup import backup_study
+
+        return backup_study(self, Path(dest))
+
+    def purge_patient(self, patient: Patient | str, *, reason: str):
+        """Consent withdrawn: delete the patient, identity, visits, captures, results and
+        their archive folders for good (admin only; unlike :meth:`trash`, not reversible),
+        leaving an anonymous tombstone and a redacted, still verifiable audit log. Returns
+        a ``PurgeSummary``. See :mod:`bctscan.store._purge`."""
+        from bctscan.store._purge import purge_patient
+
+        return purge_patient(self, patient, reason=reason)
+

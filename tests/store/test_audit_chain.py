@@ -35,7 +35,7 @@ def test_untouched_chain_verifies(study, profile):
 
 
 def test_a_row_edited_behind_the_library_is_named(tmp_path, profile):
-    s = Study.open(tmp_path / "s")
+    s = Study.open(tmp_path / "s", create=True)
     s.add_operator("admin", PASSWORD, "admin")
     s.login("admin", PASSWORD)
     _activity(s, profile)
@@ -52,7 +52,7 @@ def test_a_row_edited_behind_the_library_is_named(tmp_path, profile):
 
 
 def test_a_deleted_row_and_a_deleted_newest_row_are_named(tmp_path, profile):
-    s = Study.open(tmp_path / "s")
+    s = Study.open(tmp_path / "s", create=True)
     s.add_operator("admin", PASSWORD, "admin")
     s.login("admin", PASSWORD)
     _activity(s, profile)
@@ -65,7 +65,7 @@ def test_a_deleted_row_and_a_deleted_newest_row_are_named(tmp_path, profile):
     assert any(after in p and "missing" in p for p in rep.problems), rep.problems
     s.close()
 
-    t = Study.open(tmp_path / "t")
+    t = Study.open(tmp_path / "t", create=True)
     t.add_operator("admin", PASSWORD, "admin")
     t.login("admin", PASSWORD)
     _activity(t, profile)
@@ -92,7 +92,7 @@ _WRITER = textwrap.dedent("""
 
 def test_two_processes_appending_at_once_keep_one_chain(tmp_path):
     folder = tmp_path / "s"
-    s = Study.open(folder)
+    s = Study.open(folder, create=True)
     s.add_operator("admin", PASSWORD, "admin")
     s.close()
     n = 25

@@ -178,13 +178,20 @@ def heartbeat(app):
     hb.timer.stop()
 
 
+def new_study(location):
+    """Create a new, empty study (``Study.create``; older stores create on ``open``)."""
+    from bctscan.store import Study
+
+    return Study.create(location) if hasattr(Study, "create") else Study.open(location, create=True)
+
+
 @pytest.fixture
 def study_path(tmp_path, app):
     """A study with a nurse account (the admin creates it, as on a real first run)."""
     from bctscan.store import Study
 
     loc = tmp_path / "study"
-    with Study.open(loc) as st:
+    with new_study(loc) as st:
         st.add_operator("admin", "admin-pass-1", "admin")
         st.login("admin", "admin-pass-1")
         st.add_operator("nurse.kim", "kim-pass-1", "nurse")

@@ -89,10 +89,10 @@ def test_settings_save_keeps_the_login_unless_the_study_changes(app, qtbot, sett
     assert win.logged_in and win.session.patient_id == "BCT-0200"
     assert win.operator_label.text().startswith("nurse.kim")
 
-    from bctscan.store import Study
+    from ui.studyloc import create
 
     other = tmp_path / "other-study"
-    with Study.open(other) as st:
+    with create(str(other)) as st:
         st.add_operator("admin", "admin-pass-1", "admin")
     _action(win, "actionSettings").trigger()
     dlg = win._dialog
