@@ -47,6 +47,7 @@ MATRIX_NOTES: dict[str, str] = {
     "exposure-1": "right camera exposed 1 stop less than the left",
     "white-balance": "left camera warm (R 1.15, B 0.85), right camera cool (R 0.85, B 1.2)",
     "blur": "right camera's lens blur sigma 1.8 px (left 0.6 px)",
+    "blur-both-2.5": "both cameras' lens blur sigma 2.5 px (focus missed: a quarter of the stripe period at full size, half of it at half size)",
     "jpeg-70": "right camera's JPEG quality 70 (left 93)",
     "tiff12": "both cameras deliver 12-bit TIFF (tone curve gamma 2.2)",
     "tiff12-linear": "both cameras deliver linear 12-bit TIFF (gamma 1, as raw data)",
@@ -117,6 +118,7 @@ def matrix_cases() -> dict[str, SceneConfig]:
         "left": SensorOverride(white_balance=(1.15, 1.0, 0.85)),
         "right": SensorOverride(white_balance=(0.85, 1.0, 1.2))})
     out["blur"] = _with(base, "blur", sensor={"right": SensorOverride(blur_px=1.8)})
+    out["blur-both-2.5"] = _with(base, "blur-both-2.5", sensor={"blur_px": 2.5})
     out["jpeg-70"] = _with(base, "jpeg-70", sensor={"right": SensorOverride(jpeg_quality=70)})
     out["tiff12"] = _with(base, "tiff12", sensor={"output": "tiff12"})
     out["tiff12-linear"] = _with(base, "tiff12-linear", sensor={"output": "tiff12", "gamma": 1.0})
