@@ -32,6 +32,44 @@ class StoreError(BctscanError):
     """The study store refused an operation or found damage."""
 
 
+class StudyNotFoundError(StoreError):
+    """There is no study at the location given (``path``); nothing was created there.
+    Create one explicitly (``Study.create``, ``bctscan store init``)."""
+
+    def __init__(self, message: str, *, path: str) -> None:
+        super().__init__(message)
+        self.path = path
+
+
+class StudyExistsError(StoreError):
+    """A study already exists where a new one was to be created (``path``); nothing changed."""
+
+    def __init__(self, message: str, *, path: str) -> None:
+        super().__init__(message)
+        self.path = path
+
+
+class LoginError(StoreError):
+    """A login was refused: wrong user name or password, or the account disabled.
+    ``username`` is the name tried."""
+
+    def __init__(self, message: str, *, username: str) -> None:
+        super().__init__(message)
+        self.username = username
+
+
+class LoginThrottledError(LoginError):
+    """Too many failed logins in a row: try again after ``retry_after_s`` seconds."""
+
+    def __init__(self, message: str, *, username: str, retry_after_s: int) -> None:
+        super().__init__(message, username=username)
+        self.retry_after_s = retry_after_s
+
+
+class AccountLockedError(LoginError):
+    """Locked after too many failed logins: only an admin can unlock it."""
+
+
 class Cancelled(BctscanError):
     """The user cancelled a long operation."""
 

@@ -94,10 +94,21 @@ class StudyAdapter:
         self.study = study
 
     @classmethod
-    def open(cls, location: str = "", operator: str = "") -> "StudyAdapter":
+    def open(cls, location: str = "", operator: str = "", *, create: bool = False) -> "StudyAdapter":
+        """Open the study at ``location`` (default: the user's study). A missing study is
+        not created unless ``create``: it raises :class:`bctscan.errors.StudyNotFoundError`
+        (``err.path``), for the first-run "create a new study here" question."""
         from bctscan.store import Study
 
-        return cls(Study.open(location or None))
+        return cls(Study.open(location or None, create=create))
+
+    @classmethod
+    def create(cls, location: str = "") -> "StudyAdapter":
+        """Create a new study at ``location`` (the first-run dialog's answer); raises
+        :class:`bctscan.errors.StudyExistsError` if one is already there."""
+        from bctscan.store import Study
+
+        return cls(Study.create(location or None))
 
     @property
     def location(self) -> str:
@@ -115,7 +126,12 @@ class StudyAdapter:
         return self.study.has_operators()
 
     def login(self, username: str, password: str):
+        """Log in; raises :class:`bctscan.errors.LoginError` (wrong name or password),
+        its subclasses ``LoginThrottledError`` (``retry_after_s``) and ``AccountLockedError``."""
         return self.study.login(username, password)
+
+    def logout(self) -> None:
+        self.study.logout()
 
     def create_first_admin(self, username: str, password: str):
         """First start of a new study: create the admin account and log in as it."""

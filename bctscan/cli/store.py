@@ -107,6 +107,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--qa", help="QA flags as a JSON object")
     q.set_defaults(func=cmd_ingest)
 
+    q = ss.add_parser("unlock", help="let a user locked after failed logins log in again (admin)")
+    _common(q)
+    q.add_argument("username")
+    q.set_defaults(func=cmd_unlock)
+
+    q = ss.add_parser("set-password", help="set an operator's password (admin; or your own); new one from "
+                                           "$BCTSCAN_NEW_PASSWORD or a prompt")
+    _common(q)
+    q.add_argument("username")
+    q.set_defaults(func=cmd_set_password)
+
+    for name, verb in (("disable-operator", "stop an operator from logging in (admin)"),
+                       ("enable-operator", "let a disabled operator log in again (admin)")):
+        q = ss.add_parser(name, help=verb)
+        _common(q)
+        q.add_argument("username")
+        q.set_defaults(func=cmd_disable_operator if name == "disable-operator" else cmd_enable_operator)
+
     for name, verb in (("trash", "move to the trash (reversible)"), ("restore", "take out of the trash")):
         q = ss.add_parser(name, help=f"{verb}: a patient, visit, capture, reconstruction or calibration")
         _common(q)
@@ -162,15 +180,23 @@ def _patient(study, ref: str):
 
 # -- commands ----------------------------------------------------------------------------
 def cmd_init(args) -> int:
+    from bctscan.errors import StudyNotFoundError
     from bctscan.store import Study
+    from bctscan.store._identity import key_path
 
-    with Study.open(args.store, archive=args.archive, create=True) as study:
-        if study.has_operators():
-            print(f"study {study.location} already exists ({study.archive.root}); nothing changed")
-            return 0
-        pw = _password("BCTSCAN_PASSWORD", f"new password for admin {args.admin}: ", confirm=True)
+    try:  # refuse an existing study before asking for anything
+        Study.open(args.store, archive=args.archive).close()
+    except StudyNotFoundError:
+        pass
+    else:
+        raise StoreError(f"a study already exists at {args.store or 'the default location'}; nothing was "
+                         f"changed (use it with --store, or choose an empty folder)")
+    pw = _password("BCTSCAN_PASSWORD", f"new password for admin {args.admin}: ", confirm=True)
+    with Study.create(args.store, archive=args.archive) as study:
         study.add_operator(args.admin, pw, "admin")
-        print(f"created study {study.location}\n  archive {study.archive.root}\n  admin {args.admin}")
+        print(f"created study {study.location}\n  archive {study.archive.root}\n  admin {args.admin}\n"
+              f"  identity key {key_path()} (keep it safe and apart from the study: without it "
+              f"names cannot be read)")
     return 0
 
 
@@ -278,6 +304,35 @@ def cmd_add_operator(args) -> int:
         pw = _password("BCTSCAN_NEW_PASSWORD", f"new password for {args.username}: ", confirm=True)
         o = study.add_operator(args.username, pw, args.role, full_name=args.full_name)
         print(f"added operator {o.username} ({o.role})")
+    return 0
+
+
+def cmd_unlock(args) -> int:
+    with _session(args) as study:
+        study.unlock_operator(args.username)
+        print(f"unlocked {args.username}: failed logins cleared")
+    return 0
+
+
+def cmd_set_password(args) -> int:
+    with _session(args) as study:
+        pw = _password("BCTSCAN_NEW_PASSWORD", f"new password for {args.username}: ", confirm=True)
+        study.set_password(args.username, pw)
+        print(f"password of {args.username} changed")
+    return 0
+
+
+def cmd_disable_operator(args) -> int:
+    with _session(args) as study:
+        study.disable_operator(args.username)
+        print(f"disabled {args.username}: they can no longer log in (their history stays)")
+    return 0
+
+
+def cmd_enable_operator(args) -> int:
+    with _session(args) as study:
+        study.enable_operator(args.username)
+        print(f"enabled {args.username}")
     return 0
 
 

@@ -62,12 +62,27 @@ class PatientRow(_Trashable, Base):
 
 
 class IdentityRow(Base):
+    """Name, birth date and hospital number, sealed together (AES-GCM, revision 0004) with
+    the identity key kept outside the study (:mod:`bctscan.store._identity`)."""
+
     __tablename__ = "patient_identity"
     patient_id: Mapped[str] = mapped_column(ForeignKey("patient.id"), primary_key=True)
-    name: Mapped[str | None] = mapped_column(String(200))
-    birth_date: Mapped[_dt.date | None] = mapped_column(Date)
-    hospital_number: Mapped[str | None] = mapped_column(String(64))
+    sealed: Mapped[str] = mapped_column(Text)  # revision 0004
+    key_id: Mapped[str] = mapped_column(String(32))  # revision 0004: fingerprint of the key
     updated_at: Mapped[_dt.datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class LoginThrottleRow(Base):
+    """Failed logins per user name (known or not; revision 0004): after 3 failures each
+    try waits ``min(2**(n-3), 30)`` s (``locked_until``); after 10 the name is locked out
+    until an admin unlocks it (``locked_out_at``)."""
+
+    __tablename__ = "login_throttle"
+    username: Mapped[str] = mapped_column(String(64), primary_key=True)
+    failures: Mapped[int] = mapped_column(Integer, default=0)
+    last_failure_at: Mapped[_dt.datetime | None] = mapped_column(DateTime(timezone=True))
+    locked_until: Mapped[_dt.datetime | None] = mapped_column(DateTime(timezone=True))
+    locked_out_at: Mapped[_dt.datetime | None] = mapped_column(DateTime(timezone=True))
 
 
 class VisitRow(_Trashable, Base):

@@ -13,19 +13,23 @@ import uuid
 from pathlib import Path
 from typing import Any, Iterable
 
-from sqlalchemy import func, select, text
+from sqlalchemy import func, inspect, select, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError
 from sqlalchemy.orm import Session
 
-from bctscan.errors import BctscanError, InputError, StoreError
+from bctscan.errors import (
+    AccountLockedError, BctscanError, InputError, LoginError, LoginThrottledError, StoreError, StudyExistsError,
+    StudyNotFoundError,
+)
 from bctscan.rig.capture_folder import (
     CAPTURE_META, RIG_PROFILE, CaptureFolder, sha256_bytes, sha256_file, write_capture,
 )
 from bctscan.store import _db
+from bctscan.store import _identity as _idkey
 from bctscan.store._archive import Archive, os_error, write_synced
 from bctscan.store._models import (
-    ROLES, VISIT_KINDS, AuditRow, CalibrationRow, CaptureFileRow, CaptureRow, IdentityRow,
+    ROLES, VISIT_KINDS, AuditRow, CalibrationRow, CaptureFileRow, CaptureRow, IdentityRow, LoginThrottleRow,
     OperatorRow, PatientRow, ReconstructionRow, StudyMeta, VisitRow, utcnow,
 )
 from bctscan.store._records import (
@@ -95,6 +99,22 @@ def _hasher():
     return PasswordHasher(time_cost=2, memory_cost=19456, parallelism=1)
 
 
+THROTTLE_AFTER = 3     #: failed logins in a row after which each try must wait
+LOCKOUT_AFTER = 10     #: failed logins in a row after which an admin must unlock the name
+MAX_WAIT_S = 30        #: the longest wait between tries, seconds
+_login_clock = utcnow  #: wall clock of the login throttle (UTC)
+_DUMMY_HASHES: dict[tuple, str] = {}
+
+
+def _dummy_hash(hasher) -> str:
+    """A hash of a random password made with ``hasher``'s settings: verifying an unknown
+    user name against it takes as long as a wrong password for a known one."""
+    key = (hasher.time_cost, hasher.memory_cost, hasher.parallelism, hasher.hash_len, hasher.salt_len)
+    if key not in _DUMMY_HASHES:
+        _DUMMY_HASHES[key] = hasher.hash(uuid.uuid4().hex)
+    return _DUMMY_HASHES[key]
+
+
 def _new_id() -> str:
     return uuid.uuid4().hex
 
@@ -124,6 +144,14 @@ def canonical_json(obj: Any) -> bytes:
     return json.dumps(_jsonable(obj), sort_keys=True, separators=(",", ":")).encode()
 
 
+def _sealed_row(key: bytes, pid: str, ident: Identity) -> IdentityRow:
+    """The database row of one patient's identity: only its sealed form is stored."""
+    if not isinstance(ident, Identity):
+        raise InputError(f"identity must be an Identity(name=..., birth_date=..., hospital_number=...), not {ident!r}")
+    return IdentityRow(patient_id=pid, sealed=_idkey.seal(key, pid, ident.name, ident.birth_date, ident.hospital_number),
+                       key_id=_idkey.key_id(key), updated_at=utcnow())
+
+
 def _id_of(item: Any) -> str:
     return item if isinstance(item, str) else item.id
 
@@ -146,9 +174,10 @@ class Study:
     # ------------------------------------------------------------------ open / close --
     @classmethod
     def open(cls, location: str | os.PathLike | None = None, *, archive: str | os.PathLike | None = None,
-             create: bool = True) -> "Study":
-        """Open (and by default create) a study, migrating its schema to the newest version
-        and finishing or undoing saves that a crash interrupted.
+             create: bool = False) -> "Study":
+        """Open an existing study, migrating its schema to the newest version and finishing
+        or undoing saves that a crash interrupted. A study is never created by accident:
+        that is :meth:`create` (or ``create=True``).
 
         Parameters
         ----------
@@ -160,11 +189,15 @@ class Study:
             The archive folder. Default: beside the SQLite file; for PostgreSQL, the folder
             recorded when the study was created (give it the first time).
         create : bool
-            If False, a study that does not exist yet is an error instead of being created.
+            Create the study if there is none yet (default False: a missing study raises
+            :class:`~bctscan.errors.StudyNotFoundError`).
 
         Raises
         ------
+        StudyNotFoundError
+            No study at ``location`` (``err.path`` names it); create it with :meth:`create`.
         StoreError
+            Not a bctscan study, newer schema, unreachable database, ...
         """
         loc = str(location) if location is not None else default_location()
         if "://" in loc:
@@ -177,19 +210,24 @@ class Study:
                     raise StoreError("an in-memory SQLite database cannot hold a study; give a file")
                 db = Path(url.database).resolve()
                 if not create and not db.is_file():
-                    raise StoreError(f"no study database at {db}; create one with 'bctscan store init'")
-                db.parent.mkdir(parents=True, exist_ok=True)
+                    raise StudyNotFoundError(f"no study database at {db}; create one with 'bctscan store init "
+                                             f"--store {loc}'", path=str(db))
+                try:
+                    db.parent.mkdir(parents=True, exist_ok=True)
+                except OSError as exc:
+                    raise os_error(exc, "the study", db.parent) from None
                 new_files = [] if db.exists() else [db]
                 root = Path(archive) if archive else db.parent / ARCHIVE_DIR
                 study = cls(str(url.set(database=str(db))), root, db.with_name(db.name + ".lock"))
             else:
+                new_files = []
                 study = cls(loc, Path(archive) if archive else None, None)
-            new_files = []
         else:
             folder = Path(loc).expanduser()
             db = folder / DB_FILE if not folder.is_file() else folder
             if not create and not db.is_file():
-                raise StoreError(f"no study at {folder}; create one with 'bctscan store init --store {folder}'")
+                raise StudyNotFoundError(f"no study at {folder}; create one with 'bctscan store init "
+                                         f"--store {folder}'", path=str(folder))
             new_files = [] if db.exists() else [db.parent, db]
             try:
                 db.parent.mkdir(parents=True, exist_ok=True)
@@ -197,6 +235,7 @@ class Study:
                 raise os_error(exc, "the study", folder) from None
             root = Path(archive) if archive else db.parent / ARCHIVE_DIR
             study = cls(f"sqlite:///{db.resolve()}", root, db.with_name(db.name + ".lock"))
+        study._where = loc
         try:
             study._prepare(create=create)
         except BaseException:
@@ -205,24 +244,72 @@ class Study:
         _owner_only(new_files)
         return study
 
+    @classmethod
+    def create(cls, location: str | os.PathLike | None = None, *,
+               archive: str | os.PathLike | None = None) -> "Study":
+        """Create a new, empty study (and its identity key file if there is none yet: see
+        :mod:`bctscan.store._identity`) and open it. The first operator added must be an admin.
+
+        Raises
+        ------
+        StoreError
+            A study already exists there (open it instead), or the location holds something
+            that is not a bctscan study (another database, a non-empty file).
+        """
+        loc = str(location) if location is not None else default_location()
+        try:
+            existing = cls.open(loc, archive=archive)
+        except StudyNotFoundError:
+            existing = None
+        if existing is not None:
+            existing.close()
+            raise StudyExistsError(f"a study already exists at {existing.location}; nothing was changed "
+                                   f"(open it instead)", path=loc)
+        study = cls.open(loc, archive=archive, create=True)
+        try:
+            key = _idkey.load_key() or _idkey.create_key()
+
+            def record(s: Session) -> None:
+                if s.get(StudyMeta, _idkey.META_KEY) is None:
+                    s.add(StudyMeta(key=_idkey.META_KEY, value=_idkey.key_id(key)))
+            study._tx(record, retry_integrity=True)
+        except BaseException:
+            study.close()
+            raise
+        return study
+
     def _prepare(self, *, create: bool) -> None:
         try:
             rev = _db.current_revision(self._engine)
+            tables = sorted(inspect(self._engine).get_table_names()) if rev is None else []
         except Exception as exc:  # noqa: BLE001 - connection refused, bad file, ...
             raise StoreError(f"cannot open study database {self._display}: "
-                             f"{str(getattr(exc, 'orig', exc)).strip().splitlines()[0]}") from None
+                             f"{str(getattr(exc, 'orig', exc)).strip().splitlines()[0]}; it is not a "
+                             f"bctscan study") from None
+        if rev is None and {"study_meta", "patient", "audit_event"} <= set(tables):
+            raise StoreError(f"study database {self._display} has no schema version (its alembic_version "
+                             f"table is missing: damaged or edited by hand); nothing was changed: restore it "
+                             f"from a backup (see docs/store.md)")
+        if rev is None and tables:
+            raise StoreError(f"{self._display} is not a bctscan study (it holds other tables: "
+                             f"{', '.join(tables[:5])}); choose an empty folder or database")
         if rev is None and not create:
-            raise StoreError(f"{self._display} holds no study; create one with 'bctscan store init'")
+            raise StudyNotFoundError(f"{self._display} holds no study; create one with 'bctscan store init "
+                                     f"--store {getattr(self, '_where', self._display)}'", path=self._display)
         if rev is not None and rev not in KNOWN_REVISIONS:
             raise StoreError(f"study {self._display} was written by a newer bctscan (schema {rev}); "
                              f"update bctscan to open it")
         try:
-            _db.upgrade(self._engine, lock_path=self._lock_path)
+            migrated = _db.upgrade(self._engine, lock_path=self._lock_path)
         except BctscanError:
             raise
         except Exception as exc:  # noqa: BLE001
             first = str(getattr(exc, "orig", exc)).strip().splitlines()[0]
             raise StoreError(f"cannot migrate study database {self._display}: {first}") from None
+        if migrated and rev is not None and self._engine.dialect.name == "sqlite":
+            # what an upgrade rewrote (identities sealed in 0004) leaves no old copy in the WAL
+            with self._engine.connect() as conn:
+                conn.exec_driver_sql("PRAGMA wal_checkpoint(TRUNCATE)")
 
         def read_meta(s: Session) -> dict:
             return {r.key: r.value for r in s.scalars(select(StudyMeta))}
@@ -381,31 +468,176 @@ class Study:
 
     def login(self, username: str, password: str) -> Operator:
         """Check the password (argon2) and make this operator the one every action is
-        recorded against. Raises StoreError on a wrong name or password."""
+        recorded against.
+
+        Failed logins are counted per user name (known or not) and audited (the name
+        tried, never the password). From the 3rd failure in a row each further try must
+        wait ``min(2**(n-3), 30)`` s; after 10 the name is locked until an admin runs
+        :meth:`unlock_operator`. An unknown name costs the same time as a wrong password.
+
+        Raises
+        ------
+        LoginError
+            Wrong user name or password, or account disabled (one message for all three).
+        LoginThrottledError
+            Too many failures just now: "try again in N s" (``retry_after_s``).
+        AccountLockedError
+            Locked after 10 failures; an admin must unlock it.
+        """
         from argon2.exceptions import InvalidHashError, VerificationError
 
-        row = self._tx(lambda s: s.scalar(select(OperatorRow).where(OperatorRow.username == username)), write=False)
-        ok = False
-        if row is not None and row.active and row.password_hash:
-            try:
-                ok = _hasher().verify(row.password_hash, password)
-            except (VerificationError, InvalidHashError):
-                ok = False
-        if not ok:
-            self._operator = None
+        self._operator = None
+        now = _login_clock()
 
-            def failed(s: Session) -> None:
-                self._audit(s, "login-failed", "operator", None, username=username)
-            self._tx(failed)
-            raise StoreError(f"login refused for {username!r}: wrong user name or password, or account disabled")
+        def read(s: Session):
+            row = s.scalar(select(OperatorRow).where(OperatorRow.username == username))
+            thr = s.get(LoginThrottleRow, (username or "")[:64])
+            return row, ((aware(thr.locked_until), aware(thr.locked_out_at)) if thr else (None, None))
+        row, (until, locked_out) = self._tx(read, write=False)
+        if locked_out is not None:
+            self._login_failed(username, "locked")
+            raise AccountLockedError(
+                f"login refused for {username!r}: locked after {LOCKOUT_AFTER} failed logins; an admin must "
+                f"unlock it (bctscan store unlock {username})", username=username)
+        if until is not None and until > now:
+            wait = max(1, math.ceil((until - now).total_seconds()))
+            self._login_failed(username, "throttled")
+            raise LoginThrottledError(f"too many failed logins for {username!r}: try again in {wait} s",
+                                      username=username, retry_after_s=wait)
+        hasher = _hasher()
+        known = row is not None and bool(row.password_hash)
+        try:  # an unknown name is checked against a dummy hash: the same work, the same time
+            ok = hasher.verify(row.password_hash if known else _dummy_hash(hasher), password)
+        except (VerificationError, InvalidHashError):
+            ok = False
+        if not (ok and known and row.active):
+            n = self._login_failed(username, "wrong user name or password", count=True)
+            more = (f"; now locked after {LOCKOUT_AFTER} failed logins: an admin must unlock it"
+                    if n >= LOCKOUT_AFTER else "")
+            raise LoginError(f"login refused for {username!r}: wrong user name or password, or account "
+                             f"disabled{more}", username=username)
         self._operator = self._op(row)
 
         def logged(s: Session) -> None:
+            thr = s.get(LoginThrottleRow, username)
+            if thr is not None:
+                s.delete(thr)
             self._audit(s, "login", "operator", str(row.id))
             if _hasher().check_needs_rehash(row.password_hash):
                 s.get(OperatorRow, row.id).password_hash = _hasher().hash(password)
         self._tx(logged)
         return self._operator
+
+    def _login_failed(self, username: str, reason: str, *, count: bool = False) -> int:
+        """Audit a refused login (the name tried, never the password); with ``count``,
+        add it to the name's failures and set the wait or the lock. Returns the count."""
+        now = _login_clock()
+        name = (username or "")[:64]
+
+        def fn(s: Session) -> int:
+            n = 0
+            if count:
+                thr = s.scalar(select(LoginThrottleRow).where(LoginThrottleRow.username == name).with_for_update())
+                if thr is None:
+                    thr = LoginThrottleRow(username=name, failures=0)
+                    s.add(thr)
+                thr.failures = n = (thr.failures or 0) + 1
+                thr.last_failure_at = now
+                if n >= LOCKOUT_AFTER:
+                    thr.locked_out_at = now
+                elif n >= THROTTLE_AFTER:
+                    thr.locked_until = now + _dt.timedelta(seconds=min(2 ** (n - THROTTLE_AFTER), MAX_WAIT_S))
+            else:
+                thr = s.get(LoginThrottleRow, name)
+                n = thr.failures if thr else 0
+            self._audit(s, "login-failed", "operator", None, username=name, reason=reason, failures=n)
+            return n
+        return self._tx(fn, retry_integrity=True)
+
+    def _operator_row(self, s: Session, username: str, *, for_update: bool = True) -> OperatorRow:
+        q = select(OperatorRow).where(OperatorRow.username == username)
+        row = s.scalar(q.with_for_update() if for_update else q)
+        if row is None:
+            raise StoreError(f"no operator {username!r} in study {self._display}; see 'bctscan store list operators'")
+        return row
+
+    def set_password(self, username: str, new_password: str, *, old_password: str | None = None) -> None:
+        """Set an operator's password: an admin for anyone, anyone for themselves (with
+        ``old_password``). At least 8 characters. Audited (never the password).
+
+        Raises
+        ------
+        StoreError
+            Not allowed, unknown operator, or the old password is wrong.
+        """
+        from argon2.exceptions import InvalidHashError, VerificationError
+
+        op = self._require("set passwords")
+        if not new_password or len(new_password) < 8:
+            raise InputError("password must have at least 8 characters")
+        own = username == op.username
+        if op.role not in CAN["operators"]:
+            if not own:
+                raise StoreError(f"operator {op.username} ({op.role}) may not set others' passwords; ask an admin")
+            row = self._tx(lambda s: self._operator_row(s, username, for_update=False), write=False)
+            try:
+                ok = bool(old_password) and _hasher().verify(row.password_hash or "", old_password)
+            except (VerificationError, InvalidHashError):
+                ok = False
+            if not ok:
+                raise StoreError("your current password is wrong; the password was not changed")
+        digest = _hasher().hash(new_password)
+
+        def fn(s: Session) -> None:
+            row = self._operator_row(s, username)
+            row.password_hash = digest
+            self._audit(s, "update", "operator", str(row.id), username=username, changed="password")
+        self._tx(fn)
+
+    def disable_operator(self, username: str) -> None:
+        """Stop an operator from logging in (admin). Their history stays; an admin cannot
+        disable themselves or the last active admin. Audited."""
+        self._set_active(username, False)
+
+    def enable_operator(self, username: str) -> None:
+        """Let a disabled operator log in again (admin). Audited."""
+        self._set_active(username, True)
+
+    def _set_active(self, username: str, active: bool) -> None:
+        op = self._require(("enable" if active else "disable") + " operators", "operators")
+        if not active and username == op.username:
+            raise StoreError("you cannot disable your own account; ask another admin")
+
+        def fn(s: Session) -> None:
+            row = self._operator_row(s, username)
+            if bool(row.active) == active:
+                return
+            if not active and row.role == "admin":
+                admins = s.scalar(select(func.count()).select_from(OperatorRow).where(
+                    OperatorRow.role == "admin", OperatorRow.active.is_(True)))
+                if admins <= 1:
+                    raise StoreError(f"{username} is the last active admin; make another admin first")
+            row.active = active
+            self._audit(s, "update", "operator", str(row.id), username=username, active=active)
+        self._tx(fn)
+
+    def unlock_operator(self, username: str) -> None:
+        """Clear a user name's failed logins, lifting the wait and the lock (admin). Audited.
+
+        Raises
+        ------
+        StoreError
+            Not an admin, or the name has no failed logins to clear.
+        """
+        self._require("unlock operators", "operators")
+
+        def fn(s: Session) -> None:
+            thr = s.get(LoginThrottleRow, username)
+            if thr is None:
+                raise StoreError(f"{username!r} has no failed logins to clear; nothing changed")
+            s.delete(thr)
+            self._audit(s, "update", "operator", None, username=username, unlocked=True, failures=thr.failures)
+        self._tx(fn)
 
     def logout(self) -> None:
         self._operator = None
@@ -443,6 +675,8 @@ class Study:
         if identity is not None and op.role not in CAN["identity"]:
             raise StoreError(f"operator {op.username} ({op.role}) may not record identifying fields")
 
+        key = self._identity_key("record identifying fields", create=True) if identity is not None else None
+
         def fn(s: Session) -> Patient:
             row = s.scalar(select(PatientRow).where(PatientRow.study_id == study_id))
             if row is not None:
@@ -451,18 +685,43 @@ class Study:
             s.add(row)
             s.flush()
             if identity is not None:
-                s.add(self._identity_row(row.id, identity))
+                s.add(_sealed_row(key, row.id, identity))
             self._audit(s, "create", "patient", row.id, study_id=study_id)
             return self._patient(row)
 
         return self._tx(fn, retry_integrity=True)
 
-    @staticmethod
-    def _identity_row(pid: str, ident: Identity) -> IdentityRow:
-        if ident.birth_date is not None and not isinstance(ident.birth_date, _dt.date):
-            raise InputError(f"birth date {ident.birth_date!r} must be a date")
-        return IdentityRow(patient_id=pid, name=ident.name, birth_date=ident.birth_date,
-                           hospital_number=ident.hospital_number, updated_at=utcnow())
+    def _identity_key(self, what: str, *, create: bool = False) -> bytes:
+        """The identity key, for a nurse or admin only (see :mod:`bctscan.store._identity`).
+
+        ``create``: make the key file if this study has never had a key and none exists.
+
+        Raises
+        ------
+        StoreError
+            Not allowed, or "identity locked" (no key here, or not this study's key).
+        """
+        self._require(what, "identity")
+        recorded = self._tx(lambda s: (lambda r: r.value if r else None)(s.get(StudyMeta, _idkey.META_KEY)),
+                            write=False)
+        key = _idkey.load_key()
+        if key is None:
+            if recorded is not None or not create:
+                raise _idkey.locked_error()
+            key = _idkey.create_key()
+        kid = _idkey.key_id(key)
+        if recorded is None:
+            def record(s: Session) -> str:
+                row = s.get(StudyMeta, _idkey.META_KEY)
+                if row is None:
+                    s.add(StudyMeta(key=_idkey.META_KEY, value=kid))
+                    return kid
+                return row.value
+            recorded = self._tx(record, retry_integrity=True)
+        if recorded != kid:
+            raise StoreError(f"identity locked: the key file {_idkey.key_path()} is not this study's "
+                             f"identity key; set ${_idkey.KEY_ENV} to the study's key file")
+        return key
 
     def patients(self, *, include_trashed: bool = False) -> list[Patient]:
         """All patients, by study ID."""
@@ -476,19 +735,28 @@ class Study:
         return self._tx(fn, write=False)
 
     def identity(self, patient: Patient | str) -> Identity:
-        """The identifying fields (nurse/admin only; recorded as a 'view' in the audit log)."""
-        self._require("see identifying fields", "identity")
+        """The identifying fields (nurse/admin only; recorded as a 'view' in the audit log).
+
+        Raises
+        ------
+        StoreError
+            Not a nurse or admin; or "identity locked: the key file ... is not available"
+            when the identity key is not on this machine (everything else still works).
+        """
+        key = self._identity_key("see identifying fields")
 
         def fn(s):
             pid = self._get(s, PatientRow, patient, "patient").id
             row = s.get(IdentityRow, pid)
             self._audit(s, "view", "identity", pid)
-            return Identity(row.name, row.birth_date, row.hospital_number) if row else Identity()
-        return self._tx(fn)
+            return (pid, row.sealed) if row else (pid, None)
+        pid, sealed = self._tx(fn)
+        return Identity(*_idkey.unseal(key, pid, sealed)) if sealed else Identity()
 
     def set_identity(self, patient: Patient | str, identity: Identity) -> None:
-        """Record or replace the identifying fields (nurse/admin only)."""
-        self._require("record identifying fields", "identity")
+        """Record or replace the identifying fields (nurse/admin only), sealed with the
+        identity key (see :meth:`identity` for the errors)."""
+        key = self._identity_key("record identifying fields", create=True)
 
         def fn(s):
             pid = self._get(s, PatientRow, patient, "patient", for_update=True).id
@@ -496,7 +764,7 @@ class Study:
             if row is not None:
                 s.delete(row)
                 s.flush()
-            s.add(self._identity_row(pid, identity))
+            s.add(_sealed_row(key, pid, identity))
             self._audit(s, "update", "identity", pid)
         self._tx(fn)
 

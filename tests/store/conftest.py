@@ -29,6 +29,15 @@ def cheap_password_hashing(monkeypatch):
     monkeypatch.setattr(st, "_hasher", lambda: argon2.PasswordHasher(time_cost=1, memory_cost=64, parallelism=1))
 
 
+@pytest.fixture(autouse=True)
+def identity_key_file(monkeypatch, tmp_path_factory):
+    """Each test's identity key file lives in its own temporary folder (never the user's
+    ~/.config); subprocesses inherit it through the environment."""
+    path = tmp_path_factory.mktemp("identity-key") / "identity.key"
+    monkeypatch.setenv("BCTSCAN_IDENTITY_KEY", str(path))
+    return path
+
+
 @pytest.fixture
 def profile():
     return _PROFILE
@@ -76,7 +85,7 @@ def study(location):
     from bctscan.store import Study
 
     loc, archive = location
-    s = Study.open(loc, archive=archive)
+    s = Study.create(loc, archive=archive)
     s.add_operator("admin", PASSWORD, "admin")
     s.login("admin", PASSWORD)
     s.add_operator("nurse", PASSWORD, "nurse")
@@ -90,7 +99,7 @@ def other(tmp_path):
     """A second SQLite study, its admin logged in: where exports are imported."""
     from bctscan.store import Study
 
-    s = Study.open(tmp_path / "elsewhere")
+    s = Study.create(tmp_path / "elsewhere")
     s.add_operator("boss", PASSWORD, "admin")
     s.login("boss", PASSWORD)
     yield s

@@ -25,7 +25,9 @@ def env(monkeypatch, tmp_path):
 def test_cli_workflow(env, capsys, profile):
     assert main(["store", "init"]) == 0
     assert "created study" in capsys.readouterr().out
-    assert main(["store", "init"]) == 0  # idempotent
+    assert main(["store", "init"]) != 0  # an existing study is refused, in one line
+    err = capsys.readouterr().err
+    assert "a study already exists" in err and "nothing was changed" in err and len(err.splitlines()) == 1
     assert main(["store", "add-operator", "kim", "--role", "nurse"]) == 0
     assert main(["store", "add-patient", "CLI-1"]) == 0
     pid = capsys.readouterr().out.strip().splitlines()[-1]

@@ -106,7 +106,7 @@ def test_a_new_study_is_for_its_owner_only(tmp_path):
 
     if os.name != "posix":
         pytest.skip("POSIX permissions")
-    s = Study.open(tmp_path / "private")
+    s = Study.create(tmp_path / "private")
     s.add_operator("boss", PASSWORD, "admin")
     s.close()
     assert st.S_IMODE((tmp_path / "private").stat().st_mode) == 0o700

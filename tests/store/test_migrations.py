@@ -73,7 +73,7 @@ def test_migrations_match_models(db_url):
     from alembic.migration import MigrationContext
 
     url, archive = db_url
-    Study.open(url, archive=archive).close()
+    Study.create(url, archive=archive).close()
     engine = create_engine(url)
     with engine.connect() as conn:
         diff = compare_metadata(MigrationContext.configure(conn, opts={"compare_type": True}), Base.metadata)
@@ -82,7 +82,7 @@ def test_migrations_match_models(db_url):
 
 
 def test_newer_schema_is_refused(tmp_path):
-    Study.open(tmp_path / "s").close()
+    Study.create(tmp_path / "s").close()
     engine = create_engine(f"sqlite:///{tmp_path / 's' / 'study.sqlite'}")
     with engine.begin() as conn:
         conn.execute(text("UPDATE alembic_version SET version_num = '9999'"))

@@ -30,7 +30,7 @@ PLY = b"ply\nformat ascii 1.0\nelement vertex 0\nend_header\n"
 
 
 def _setup(loc, archive) -> None:
-    with Study.open(loc, archive=archive) as s:
+    with Study.create(loc, archive=archive) as s:
         s.add_operator("admin", PASSWORD, "admin")
         s.login("admin", PASSWORD)
         s.add_operator("nurse", PASSWORD, "nurse")
@@ -403,13 +403,13 @@ def test_sigkill_while_creating_the_study(tmp_path):
         pid = os.fork()
         if pid == 0:  # pragma: no cover - child
             try:
-                Study.open(loc).close()
+                Study.open(loc, create=True).close()
             finally:
                 os._exit(0)
         time.sleep(rnd.uniform(0.0, 0.25))
         os.kill(pid, signal.SIGKILL)
         os.waitpid(pid, 0)
-        with Study.open(loc) as s:
+        with Study.open(loc, create=True) as s:
             assert _db.current_revision(s._engine) == _db.HEAD
             s.add_operator("admin", PASSWORD, "admin")
             assert s.verify().ok

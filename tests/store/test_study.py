@@ -146,7 +146,7 @@ def test_roles(study, location, profile):
 
 
 def test_first_operator_and_validation(tmp_path, profile):
-    s = Study.open(tmp_path / "s")
+    s = Study.create(tmp_path / "s")
     assert not s.has_operators()
     with pytest.raises(StoreError, match="first operator"):
         s.add_operator("kim", PASSWORD, "nurse")
@@ -216,7 +216,7 @@ def test_password_hashing(tmp_path, monkeypatch):
     real = st._real_hasher
     h = real().hash("x" * 10)
     assert h.startswith("$argon2id$") and "m=19456,t=2,p=1" in h
-    s = Study.open(tmp_path / "s")  # created with the cheap test hasher
+    s = Study.create(tmp_path / "s")  # created with the cheap test hasher
     s.add_operator("boss", PASSWORD, "admin")
     monkeypatch.setattr(st, "_hasher", real)
     s.login("boss", PASSWORD)
@@ -234,8 +234,8 @@ def test_password_hashing(tmp_path, monkeypatch):
 
 def test_postgres_archive_is_recorded(pg_url, tmp_path, profile):
     with pytest.raises(StoreError, match="no archive folder"):
-        Study.open(pg_url)
-    with Study.open(pg_url, archive=tmp_path / "arch") as s:
+        Study.open(pg_url, create=True)
+    with Study.open(pg_url, archive=tmp_path / "arch", create=True) as s:
         s.add_operator("admin", PASSWORD, "admin")
         assert "postgresql" in s.location
     with Study.open(pg_url) as s:  # a second client: the archive comes from the database
