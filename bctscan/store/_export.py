@@ -9,8 +9,16 @@ Zip layout::
     files/results/<key>/mesh.ply, result.json
     files/calibrations/<sha256>/calibration.json
 
-De-identified (the default) means the ``patient_identity`` rows are not written at all;
-file and folder names are checksums and keys, never names.
+De-identified (the default) follows DICOM PS3.15 Annex E, Basic profile with modified
+dates (:mod:`bctscan.store._deid`): no identity rows, no notes unless asked for, dates moved
+by a secret whole-day offset per patient, device serials and operator names replaced by
+pseudonyms, image metadata removed (pixels unchanged), new checksums; the manifest's
+``deidentification`` section lists what was removed and changed. File and folder names are
+checksums and keys, never names. ``identified=True`` writes everything as stored (admins
+only, audited): the clinic's own copies.
+
+Import keeps the source's audit rows as history (``origin_study``, ``imported_at``), outside
+this study's audit chain (:mod:`bctscan.store._audit`).
 """
 
 from __future__ import annotations
@@ -94,10 +102,28 @@ def _row_from(model, d: dict, op_ids: dict[str, int]):
 
 
 def export_study(study, dest: Path, *, patients=None, identified: bool = False,
-                 include_trashed: bool = False) -> ExportSummary:
+                 include_trashed: bool = False, include_notes: bool = False) -> ExportSummary:
+    """Write the export zip (see the module docstring); de-identified unless ``identified``.
+
+    Parameters
+    ----------
+    study : Study
+    dest : Path
+        The ``.zip`` to write (replaced atomically, never left half-written).
+    patients : iterable of Patient or id/study ID, optional
+        Default: every patient.
+    identified : bool
+        Everything as stored, identity included (admins only; for the clinic's own backups).
+    include_trashed : bool
+    include_notes : bool
+        De-identified exports drop free-text visit notes unless this is True.
+    """
     study._require("export", "export")
     if identified:
         study._require("export identifying fields", "export-identified")
+    dest = Path(dest)
+    if dest.suffix.lower() != ".zip":
+        raise StoreError(f"export file {dest} must end in .zip")
     wanted = None if patients is None else [p if isinstance(p, str) else p.id for p in patients]
 
     def gather(s):
@@ -125,6 +151,10 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
         cal_ids = {c.calibration_id for c in caps} | {r.calibration_id for r in recs}
         cal_q = select(CalibrationRow) if wanted is None else select(CalibrationRow).where(CalibrationRow.id.in_(cal_ids))
         cals = list(s.scalars(cal_q))
+        owner = {p: p for p in pids}
+        owner.update({v.id: v.patient_id for v in visits})
+        owner.update({c.id: owner[c.visit_id] for c in caps})
+        owner.update({r.id: owner[r.capture_id] for r in recs})
         ids = set(pids) | set(vids) | set(cids) | {r.id for r in recs} | {c.id for c in cals}
         audit = [a for a in s.scalars(select(AuditRow).where(AuditRow.entity_id.in_(ids)))]
         idents = list(s.scalars(select(IdentityRow).where(IdentityRow.patient_id.in_(pids)))) if identified else []
@@ -139,30 +169,24 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
             "reconstructions": [_row_dict(r, usernames) for r in recs],
             "audit": [_row_dict(a, usernames) for a in audit],
         }
-        return doc, pids
+        return doc, pids, owner
 
-    doc, pids = study._tx(gather, write=False)
-    arch = study.archive
-    members: list[tuple[str, Path, str]] = []  # zip path, source, sha256
-    for f in doc["capture_files"]:
-        sha = next(c["sha256"] for c in doc["captures"] if c["id"] == f["capture_id"])
-        members.append((f"files/captures/{sha}/{f['relpath']}", arch.path("captures", sha) / f["relpath"], f["sha256"]))
-    for r in doc["reconstructions"]:
-        folder = arch.path("results", r["key"])
-        members.append((f"files/results/{r['key']}/mesh.ply", folder / "mesh.ply", r["mesh_sha256"]))
-        members.append((f"files/results/{r['key']}/result.json", folder / "result.json", r["result_sha256"]))
-    for c in doc["calibrations"]:
-        members.append((f"files/calibrations/{c['sha256']}/calibration.json",
-                        arch.path("calibrations", c["sha256"]) / "calibration.json", c["sha256"]))
+    doc, pids, owner = study._tx(gather, write=False)
+    deid = None
+    if identified:
+        files = _identified_files(study, doc)
+    else:
+        from bctscan.store._deid import Deidentifier, load_secrets
+
+        deid = Deidentifier(*study._tx(lambda s: load_secrets(s, pids), retry_integrity=True))
+        _deidentify_rows(deid, doc, owner, include_notes=include_notes)
+        files = _deidentified_files(study, deid, doc)
     manifest = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "study_uuid": study.uuid,
-        "exported_at": utcnow().isoformat(), "exported_by": study.operator.username,
+        "exported_at": utcnow().isoformat() if identified else None,
+        "exported_by": study.operator.username if identified else deid.pseudonym("op", study.operator.username),
         "identified": bool(identified), **doc,
-        "files": {zp: sha for zp, _, sha in members},
     }
-    dest = Path(dest)
-    if dest.suffix.lower() != ".zip":
-        raise StoreError(f"export file {dest} must end in .zip")
     try:
         dest.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".partial", dir=dest.parent)
@@ -170,22 +194,25 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
     except OSError as exc:
         raise os_error(exc, "the export", dest.parent) from None
     try:
-        sums = []
+        sums, listed = [], {}
         with zipfile.ZipFile(tmp, "w") as zf:
-            for zp, src, sha in members:
-                try:
-                    data = src.read_bytes()
-                except FileNotFoundError:
-                    raise StoreError(f"cannot export: {src} is missing; run 'bctscan store verify'") from None
-                if sha256_bytes(data) != sha:
-                    raise StoreError(f"cannot export: {src} was altered (checksum mismatch); run 'bctscan store verify'")
-                compress = zipfile.ZIP_STORED if zp.lower().endswith((".jpg", ".jpeg")) else zipfile.ZIP_DEFLATED
-                zf.writestr(zp, data, compress_type=compress)
+            def put(zp: str, data: bytes) -> str:
+                info = zipfile.ZipInfo(zp, date_time=(1980, 1, 1, 0, 0, 0)) if deid else zipfile.ZipInfo(
+                    zp, date_time=_dt.datetime.now().timetuple()[:6])
+                info.compress_type = zipfile.ZIP_STORED if zp.lower().endswith((".jpg", ".jpeg")) else zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                zf.writestr(info, data)
+                sha = sha256_bytes(data)
                 sums.append(f"{sha}  {zp}")
-            mdata = json.dumps(manifest, indent=1, sort_keys=True).encode()
-            zf.writestr("manifest.json", mdata, compress_type=zipfile.ZIP_DEFLATED)
-            sums.append(f"{sha256_bytes(mdata)}  manifest.json")
-            zf.writestr("checksums.sha256", "\n".join(sums) + "\n", compress_type=zipfile.ZIP_DEFLATED)
+                return sha
+
+            for zp, data in files:
+                listed[zp] = put(zp, data)
+            manifest["files"] = listed
+            if deid is not None:
+                manifest["deidentification"] = deid.report(include_notes=include_notes)
+            put("manifest.json", json.dumps(manifest, indent=1, sort_keys=True).encode())
+            put("checksums.sha256", ("\n".join(sums) + "\n").encode())
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, dest)
@@ -197,10 +224,217 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
 
     def audit(s):
         for pid in pids:
-            study._audit(s, "export", "patient", pid, file=dest.name, identified=bool(identified))
+            study._audit(s, "export", "patient", pid, file=dest.name, identified=bool(identified),
+                         notes=bool(identified or include_notes))
     study._tx(audit)
     return ExportSummary(dest, bool(identified), len(doc["patients"]), len(doc["visits"]), len(doc["captures"]),
-                         len(doc["reconstructions"]), len(members))
+                         len(doc["reconstructions"]), len(listed))
+
+
+def _read_checked(src: Path, sha: str) -> bytes:
+    try:
+        data = src.read_bytes()
+    except FileNotFoundError:
+        raise StoreError(f"cannot export: {src} is missing; run 'bctscan store verify'") from None
+    if sha256_bytes(data) != sha:
+        raise StoreError(f"cannot export: {src} was altered (checksum mismatch); run 'bctscan store verify'")
+    return data
+
+
+def _identified_files(study, doc: dict):
+    """``(zip path, bytes)`` of every file, as stored (each checked against its checksum)."""
+    arch = study.archive
+    sha_of = {c["id"]: c["sha256"] for c in doc["captures"]}
+    for f in doc["capture_files"]:
+        sha = sha_of[f["capture_id"]]
+        yield f"files/captures/{sha}/{f['relpath']}", _read_checked(arch.path("captures", sha) / f["relpath"], f["sha256"])
+    for r in doc["reconstructions"]:
+        folder = arch.path("results", r["key"])
+        yield f"files/results/{r['key']}/mesh.ply", _read_checked(folder / "mesh.ply", r["mesh_sha256"])
+        yield f"files/results/{r['key']}/result.json", _read_checked(folder / "result.json", r["result_sha256"])
+    for c in doc["calibrations"]:
+        yield (f"files/calibrations/{c['sha256']}/calibration.json",
+               _read_checked(arch.path("calibrations", c["sha256"]) / "calibration.json", c["sha256"]))
+
+
+_TS_COLS = ("created_at", "trashed_at", "updated_at")
+_AUDIT_DETAIL_KEEP = {"kind", "study_id", "patient", "visit", "capture", "identified", "notes", "ok",
+                      "problems", "role", "history_rows"}
+
+
+def _deidentify_rows(deid, doc: dict, owner: dict, *, include_notes: bool) -> None:
+    """Shift dates, drop notes and labels, pseudonymise operators, in the row dicts."""
+    for table in ("patients", "visits", "calibrations", "captures", "reconstructions", "audit"):
+        for d in doc[table]:
+            for col in OPERATOR_COLS:
+                if d.get(col) is not None:
+                    d[col] = deid.pseudonym("op", d[col])
+    doc["operators"] = [{"username": deid.pseudonym("op", o["username"]), "role": o["role"]} for o in doc["operators"]]
+    deid.changed["operator names replaced"] += len(doc["operators"])
+    for d in doc["patients"]:
+        deid.row_dates(d, _TS_COLS, deid.days(d["id"]))
+    for d in doc["visits"]:
+        deid.row_dates(d, (*_TS_COLS, "date"), deid.days(d["patient_id"]))
+        if d.get("notes") and not include_notes:
+            deid.removed["visit notes"] += 1
+            d["notes"] = None
+    for d in doc["captures"]:
+        deid.row_dates(d, (*_TS_COLS, "captured_at"), deid.days(owner.get(d["id"])))
+    for d in doc["reconstructions"]:
+        deid.row_dates(d, _TS_COLS, deid.days(owner.get(d["id"])))
+    for d in doc["calibrations"]:
+        deid.row_dates(d, _TS_COLS, deid.study_offset)
+        if d.get("label"):
+            deid.removed["calibration labels"] += 1
+            d["label"] = None
+    rows = []
+    for d in doc["audit"]:
+        days = deid.days(owner.get(d.get("entity_id")))
+        out = {k: v for k, v in d.items() if k not in HISTORY_COLS}
+        out["at"] = deid.shift(d["at"], days)
+        out["username"] = deid.pseudonym("op", d.get("username"))
+        detail = d.get("detail") or {}
+        kept = {k: v for k, v in detail.items() if k in _AUDIT_DETAIL_KEEP}
+        deid.removed["audit details"] += len(detail) - len(kept)
+        out["detail"] = kept
+        rows.append(out)
+    doc["audit"] = rows
+
+
+def _deidentified_files(study, deid, doc: dict):
+    """``(zip path, bytes)`` of every file, cleaned (see :mod:`bctscan.store._deid`); the
+    row dicts in ``doc`` get the new checksums, content addresses and keys."""
+    from bctscan.store._deid import IMAGE_SUFFIXES, clean_ply
+    from bctscan.store._study import Study
+
+    arch = study.archive
+    cal_sha: dict[str, str] = {}
+    for c in doc["calibrations"]:
+        data = _read_checked(arch.path("calibrations", c["sha256"]) / "calibration.json", c["sha256"])
+        try:
+            cal = json.loads(data)
+        except ValueError:
+            raise StoreError(f"cannot export calibration {c['id']} de-identified: its file is not JSON") from None
+        views = [str(v) for v in cal.get("views_used", [])]
+        rejected = [str(v) for v in cal.get("views_rejected", [])]
+        cal["views_used"] = [f"view-{i + 1:02d}" for i in range(len(views))]
+        cal["views_rejected"] = [f"rejected-{i + 1:02d}" + (": " + v.split(": ", 1)[1] if ": " in v else "")
+                                 for i, v in enumerate(rejected)]
+        deid.changed["calibration view names replaced"] += len(views) + len(rejected)
+        new = json.dumps(deid.scrub(cal, deid.study_offset, where="calibration"), indent=2).encode()
+        cal_sha[c["id"]] = c["sha256"] = sha256_bytes(new)
+        yield f"files/calibrations/{c['sha256']}/calibration.json", new
+
+    files_of: dict[str, list] = {}
+    for f in doc["capture_files"]:
+        files_of.setdefault(f["capture_id"], []).append(f)
+    new_files_rows = []
+    cap_sha: dict[str, str] = {}
+    for c in doc["captures"]:
+        what = f"capture {c['id']}"
+        folder = arch.path("captures", c["sha256"])
+        rows = {f["relpath"]: f for f in files_of.get(c["id"], [])}
+        data = {rel: _read_checked(folder / rel, f["sha256"]) for rel, f in rows.items()}
+        if CAPTURE_META not in data:
+            raise StoreError(f"cannot export {what}: the database lists no {CAPTURE_META}; run 'bctscan store verify'")
+        meta = json.loads(data[CAPTURE_META])
+        days = _capture_days(deid, c, doc)
+        out: dict[str, bytes] = {}
+        frames = {}
+        for role, e in (meta.get("frames") or {}).items():
+            e = dict(e)
+            rel = e["file"]
+            img = deid.image(f"{what}/{rel}", rel, data[rel], what)
+            out[rel] = img
+            e["sha256"], e["bytes"] = sha256_bytes(img), len(img)
+            if e.get("timestamp") is not None:
+                e["timestamp"] = deid.shift(e["timestamp"], days)
+            if e.get("serial"):
+                deid.changed["device ids replaced"] += 1
+                e["serial"] = deid.pseudonym("dev", e["serial"])
+            if e.get("extra"):
+                deid.removed["camera-specific frame fields"] += len(e["extra"])
+            e["extra"] = {}
+            frames[role] = e
+        rig_rel = meta["rig_profile"]["file"]
+        rig = deid.scrub(json.loads(data[rig_rel]), days, where="rig profile")
+        out[rig_rel] = json.dumps(rig, indent=2).encode()
+        extras = {}
+        for rel in meta.get("extra_files") or {}:
+            low, b = rel.lower(), data[rel]
+            try:
+                if low.endswith(IMAGE_SUFFIXES):
+                    nb = deid.image(f"{what}/{rel}", rel, b, what)
+                elif low.endswith(".json"):
+                    nb = json.dumps(deid.scrub(json.loads(b), days, where=rel), indent=2).encode()
+                elif low.endswith(".ply"):
+                    nb, removed = clean_ply(b)
+                    if removed:
+                        deid.image_metadata[f"{what}/{rel}"] = removed
+                elif low.endswith(".npy"):
+                    nb = b
+                else:
+                    raise ValueError("not a kind of file bctscan can check")
+            except ValueError:
+                deid.dropped_files.append(f"{what}: {rel}")
+                deid.removed["unchecked files"] += 1
+                continue
+            out[rel], extras[rel] = nb, sha256_bytes(nb)
+        if meta.get("meta"):
+            deid.removed["capture meta fields"] += len(meta["meta"])
+        known = {"schema_version", "created", "frames", "skew_s", "rig_profile", "extra_files", "meta"}
+        deid.removed["unknown capture fields"] += len(set(meta) - known)
+        new_meta = {
+            "schema_version": meta.get("schema_version"),
+            "created": deid.shift(meta.get("created"), days) if meta.get("created") else None,
+            "frames": frames, "skew_s": meta.get("skew_s"),
+            "rig_profile": {"file": rig_rel, "sha256": sha256_bytes(out[rig_rel])},
+            "extra_files": extras, "meta": {},
+        }
+        out[CAPTURE_META] = json.dumps(new_meta, indent=2).encode()
+        new_sha = sha256_bytes(out[CAPTURE_META])
+        cap_sha[c["id"]] = c["sha256"] = new_sha
+        if c.get("rig_name"):
+            c["rig_name"] = deid.pseudonym("name", c["rig_name"])
+        for rel, b in out.items():
+            new_files_rows.append({"capture_id": c["id"], "relpath": rel, "role": rows[rel].get("role"),
+                                   "sha256": sha256_bytes(b), "size": len(b)})
+            yield f"files/captures/{new_sha}/{rel}", b
+    doc["capture_files"][:] = new_files_rows  # in place: the manifest holds this list
+
+    for r in doc["reconstructions"]:
+        folder = arch.path("results", r["key"])
+        mesh = _read_checked(folder / "mesh.ply", r["mesh_sha256"])
+        result = json.loads(_read_checked(folder / "result.json", r["result_sha256"]))
+        try:
+            mesh, removed = clean_ply(mesh)
+        except ValueError:
+            raise StoreError(f"cannot export reconstruction {r['id']} de-identified: its mesh is not a PLY "
+                             f"file whose header can be checked") from None
+        if removed:
+            deid.image_metadata[f"reconstruction {r['id']}/mesh.ply"] = removed
+        days = deid.days(_recon_owner(doc, r))
+        new_cap = cap_sha[r["capture_id"]]
+        new_cal = cal_sha.get(r["calibration_id"]) if r.get("calibration_id") else None
+        key = Study._key(new_cap, new_cal, r["params"], r["code_version"])
+        result.update({"key": key, "inputs": {"capture_sha256": new_cap, "calibration_sha256": new_cal},
+                       "mesh": {"file": "mesh.ply", "sha256": sha256_bytes(mesh), "bytes": len(mesh)}})
+        if result.get("created"):
+            result["created"] = deid.shift(result["created"], days)
+        rj = json.dumps(result, indent=2, sort_keys=True).encode()
+        r.update(key=key, mesh_sha256=sha256_bytes(mesh), mesh_size=len(mesh), result_sha256=sha256_bytes(rj))
+        yield f"files/results/{key}/mesh.ply", mesh
+        yield f"files/results/{key}/result.json", rj
+
+
+def _capture_days(deid, c: dict, doc: dict) -> int:
+    pid = next((v["patient_id"] for v in doc["visits"] if v["id"] == c["visit_id"]), None)
+    return deid.days(pid)
+
+
+def _recon_owner(doc: dict, r: dict) -> str | None:
+    c = next((c for c in doc["captures"] if c["id"] == r["capture_id"]), None)
+    return next((v["patient_id"] for v in doc["visits"] if c and v["id"] == c["visit_id"]), None)
 
 
 def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:

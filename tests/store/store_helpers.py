@@ -14,13 +14,27 @@ PASSWORD = "correct horse battery"
 _PROFILE = RigProfile()
 
 
+def _small_jpeg(text: bytes, size: int) -> bytes:
+    """A real 8 x 8 noise JPEG (distinct every call), padded to about ``size`` bytes with a
+    comment segment holding ``text``."""
+    import cv2
+    import numpy as np
+
+    rng = np.random.default_rng(int.from_bytes(uuid.uuid4().bytes[:8], "little"))
+    ok, enc = cv2.imencode(".jpg", rng.integers(0, 256, (8, 8), dtype=np.uint8))
+    data = enc.tobytes()
+    pad = (text * (size // max(len(text), 1) + 1))[:min(max(size - len(data) - 4, 0), 65533)]
+    com = b"\xff\xfe" + (len(pad) + 2).to_bytes(2, "big") + pad if pad else b""
+    return data[:2] + com + data[2:]
+
+
 def fake_shot(i: int = 0, size: int = 3000, side: bool = False) -> StereoShot:
-    """A stereo shot with small fake JPEG bytes (distinct per ``i``)."""
+    """A stereo shot with small JPEGs (distinct per call), about ``size`` bytes each."""
     now = time.time()
 
     def frame(tag: str, dt: float) -> Frame:
-        body = (f"{tag}-{i}-{uuid.uuid4().hex}".encode() * (size // 40 + 1))[:size]
-        return Frame(b"\xff\xd8" + body + b"\xff\xd9", ".jpg", now + dt, f"SER-{tag}", exposure_s=0.01, iso=200)
+        data = _small_jpeg(f"{tag}-{i}-{uuid.uuid4().hex}".encode(), size)
+        return Frame(data, ".jpg", now + dt, f"SER-{tag}", exposure_s=0.01, iso=200)
 
     return StereoShot(frame("L", 0.0), frame("R", 0.002), frame("S", 0.05) if side else None, 0.002)
 

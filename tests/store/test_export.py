@@ -15,6 +15,7 @@ from bctscan.errors import StoreError
 from bctscan.store import Identity, Study
 
 NAME, MRN = "Ottilie Quenby", "MRN-55501"
+PLY = b"ply\nformat ascii 1.0\ncomment made at Ottilie's home\nelement vertex 0\nend_header\n"
 
 
 def _fill(study, profile, tmp_path):
@@ -22,7 +23,7 @@ def _fill(study, profile, tmp_path):
     p2 = study.find_or_create_patient("EX-2", Identity(name="Other Person"))
     v = study.add_visit(p1, "pre-op", "2026-02-01")
     c = study.add_capture(v, fake_shot(1, side=True), profile, qa={"ok": True})
-    r = study.add_reconstruction(c, b"ply mesh", params={"s": 1}, metrics={"coverage": 0.9})
+    r = study.add_reconstruction(c, PLY, params={"s": 1}, metrics={"coverage": 0.9})
     study.add_capture(study.add_visit(p2, "post-op"), fake_shot(2), profile)
     return p1, p2, v, c, r
 
@@ -53,12 +54,13 @@ def test_export_patient_deidentified_and_import(study, profile, tmp_path, other)
     assert q.id == p1.id
     assert other.identity(q) == Identity()  # nothing identifying came along
     (v2,) = other.visits(q)
-    assert v2.id == v.id and v2.date == v.date
+    assert v2.id == v.id and v2.date != v.date  # de-identified: shifted by whole days
+    assert abs((v2.date - v.date).days) <= 365
     (c2,) = other.captures(v2)
-    assert c2.id == c.id and c2.sha256 == c.sha256 and c2.qa == {"ok": True} and c2.files == c.files
-    assert other.read_capture_file(c2, "side") == study.read_capture_file(c, "side")
+    assert c2.id == c.id and c2.qa == {"ok": True} and set(c2.files) == set(c.files)
+    assert c2.sha256 != c.sha256  # capture.json rewritten (serials, times): a new content address
     (r2,) = other.reconstructions(c2)
-    assert r2.id == r.id and r2.key == r.key and other.mesh_bytes(r2) == b"ply mesh"
+    assert r2.id == r.id and r2.key != r.key and b"Ottilie" not in other.mesh_bytes(r2)
     assert other.verify().ok
     # importing again changes nothing
     again = other.import_zip(tmp_path / "ex1.zip")
@@ -82,6 +84,13 @@ def test_identified_export_needs_admin(study, profile, tmp_path, other, location
     assert res.patients == 2
     assert other.identity(other.find_patient("EX-1")).name == NAME
     assert other.verify().ok
+    # identified: everything byte for byte, same content addresses and keys
+    (c,) = study.captures(study.visits(p1)[0])
+    (c2,) = other.captures(other.visits(p1.id)[0])
+    assert c2.sha256 == c.sha256 and c2.files == c.files
+    assert other.read_capture_file(c2, "side") == study.read_capture_file(c, "side")
+    assert other.mesh_bytes(other.reconstructions(c2)[0]) == PLY
+    assert any(e.action == "export" and e.detail.get("identified") for e in study.audit())
 
 
 def test_tampered_or_conflicting_import_is_refused(study, profile, tmp_path, other):

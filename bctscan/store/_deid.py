@@ -1,0 +1,351 @@
+"""De-identification of exports: DICOM PS3.15 Annex E, Basic Application Level
+Confidentiality Profile with the *Retain Longitudinal Temporal Information with Modified
+Dates* option, applied to the study store's records and files.
+
+What changes, per category (the export manifest's ``deidentification`` section counts them):
+
+- **identity**: ``patient_identity`` rows are not exported (name, birth date, hospital
+  number: "X" in Annex E).
+- **notes**: free-text visit notes are dropped unless the exporter opts in.
+- **dates**: every date and time (visit dates, ``created_at``, ``captured_at``, frame
+  trigger times, ``created`` in capture, result and calibration files, audit times) moves
+  by a whole number of days drawn once per patient, uniform in -365..-1 or 1..365, kept
+  secret in the source study (table ``deid_secret``, never exported); intervals between a
+  patient's visits are preserved. Items shared between patients (calibrations) move by a
+  separate study-wide offset. The export's own date is not written.
+- **devices**: camera serials, body serials and device ids (capture.json, rig.json,
+  calibration and other JSON files) and rig names become stable pseudonyms
+  (``dev-`` + HMAC-SHA-256 with a per-study secret key, 12 hex digits).
+- **operators**: user names become pseudonyms (``op-...``, same key); roles are kept.
+- **free metadata**: the capture's ``meta`` dict, each frame's camera-specific ``extra`` and
+  unknown files (neither image, JSON, PLY nor NPY) are dropped.
+- **image metadata**: JPEG files are rewritten segment by segment: every APPn segment
+  (EXIF with its thumbnail and maker notes, XMP, ICC profile, IPTC/Photoshop, JFIF, MPF)
+  and every COM segment is removed and bytes after the end-of-image marker are dropped,
+  while quantisation and Huffman tables, frame and scan headers and the entropy-coded data
+  are copied unchanged, so the decoded pixels are bit-identical (only a minimal Adobe
+  APP14 colour-transform flag is kept, because it changes how colours decode). PNG keeps
+  only IHDR, PLTE, IDAT, IEND, tRNS, gAMA, cHRM, sRGB and sBIT (text, time, EXIF and
+  ICC chunks go). TIFF is re-encoded losslessly (deflate) without any tag besides the
+  image structure. An EXIF orientation flag goes too: viewers show the pixels as stored.
+  Other image formats (camera raw files) cannot be cleaned and make the export refuse.
+- **meshes**: comment and obj_info lines leave PLY headers.
+
+Files change, so their checksums, the content addresses of captures and calibrations and
+the keys of results are computed afresh; record ids (random UUIDs) and pseudonymous study
+IDs stay, so a later export of the same patients merges on import.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import hmac
+import io
+import json
+import re
+import secrets
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+from sqlalchemy import select
+
+from bctscan.errors import StoreError
+
+PROFILE = "DICOM PS3.15 Annex E Basic Application Level Confidentiality Profile"
+OPTIONS = ("Retain Longitudinal Temporal Information with Modified Dates Option",)
+MAX_SHIFT_DAYS = 365
+STUDY_SCOPE = "study"
+
+_JPEG = (".jpg", ".jpeg")
+_PNG = (".png",)
+_TIFF = (".tif", ".tiff")
+IMAGE_SUFFIXES = _JPEG + _PNG + _TIFF
+_PNG_SIG = b"\x89PNG\r\n\x1a\n"
+_PNG_KEEP = {b"IHDR", b"PLTE", b"IDAT", b"IEND", b"tRNS", b"gAMA", b"cHRM", b"sRGB", b"sBIT"}
+
+#: JSON keys whose values are device identifiers (replaced by pseudonyms).
+_DEVICE_KEY = re.compile(r"serial|device_?id|^device$|^camera_?id$|^body_?id$|^uuid$|^mac", re.I)
+#: JSON keys of free text about people and places (dropped).
+_FREE_TEXT_KEY = re.compile(r"^(notes?|comments?|description|operator|user(name)?|owner|artist|author|"
+                            r"patient.*|institution.*|station.*|physician.*|label|copyright|location|gps.*)$", re.I)
+#: JSON keys of times (shifted).
+_TIME_KEY = re.compile(r"^(created|modified|date|time|timestamp|datetime)$|_(at|date|time|timestamp)$", re.I)
+_ISO_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}([T ][0-9:.]+([+-]\d{2}:?\d{2}|Z)?)?$")
+
+
+def random_offset() -> int:
+    """Whole days, uniform in -365..-1 or 1..365 (never 0), from the OS's secure source."""
+    k = secrets.randbelow(2 * MAX_SHIFT_DAYS)
+    return k - MAX_SHIFT_DAYS if k < MAX_SHIFT_DAYS else k - MAX_SHIFT_DAYS + 1
+
+
+def load_secrets(s, patient_ids) -> tuple[bytes, int, dict[str, int]]:
+    """The study's pseudonym key, its shift for shared items and each patient's shift,
+    created (once, in this write transaction) where missing."""
+    from bctscan.store._models import DeidSecretRow, utcnow
+
+    rows = {r.scope: r for r in s.scalars(select(DeidSecretRow).where(
+        DeidSecretRow.scope.in_([STUDY_SCOPE, *patient_ids])))}
+    if STUDY_SCOPE not in rows:
+        rows[STUDY_SCOPE] = DeidSecretRow(scope=STUDY_SCOPE, day_offset=random_offset(),
+                                          hmac_key=secrets.token_hex(32), created_at=utcnow())
+        s.add(rows[STUDY_SCOPE])
+    for pid in patient_ids:
+        if pid not in rows:
+            rows[pid] = DeidSecretRow(scope=pid, day_offset=random_offset(), created_at=utcnow())
+            s.add(rows[pid])
+    study = rows[STUDY_SCOPE]
+    return bytes.fromhex(study.hmac_key), study.day_offset, {p: rows[p].day_offset for p in patient_ids}
+
+
+# -- images ------------------------------------------------------------------------------
+def _app_name(marker: int, seg: bytes) -> str:
+    body = seg[2:]
+    if marker == 0xFE:
+        return "COM comment"
+    n = marker - 0xE0
+    for sig, what in ((b"Exif\0", "EXIF"), (b"http://ns.adobe.com/xap", "XMP"), (b"http://ns.adobe.com/xmp", "XMP"),
+                      (b"ICC_PROFILE\0", "ICC profile"), (b"Photoshop 3.0", "IPTC/Photoshop"),
+                      (b"JFIF\0", "JFIF"), (b"JFXX\0", "JFIF thumbnail"), (b"MPF\0", "MPF"), (b"Adobe", "Adobe")):
+        if body.startswith(sig):
+            return f"APP{n} {what}"
+    return f"APP{n}"
+
+
+def clean_jpeg(data: bytes) -> tuple[bytes, list[str]]:
+    """Remove every APPn and COM segment and anything after EOI; copy the rest unchanged.
+
+    Returns
+    -------
+    bytes, list of str
+        The new file and what was removed (e.g. ``["APP1 EXIF", "COM comment"]``).
+
+    Raises
+    ------
+    ValueError
+        Not a well-formed JPEG (the caller refuses the export).
+    """
+    if data[:2] != b"\xff\xd8":
+        raise ValueError("no JPEG start-of-image marker")
+    out, removed, i, n = bytearray(b"\xff\xd8"), [], 2, len(data)
+    while True:
+        if i >= n or data[i] != 0xFF:
+            raise ValueError(f"no segment marker at byte {i}")
+        while i < n and data[i] == 0xFF:
+            i += 1
+        if i >= n:
+            raise ValueError("ends inside a marker")
+        m = data[i]
+        i += 1
+        if m == 0xD9:
+            out += b"\xff\xd9"
+            if i < n:
+                removed.append(f"{n - i} bytes after the end of the image")
+            return bytes(out), removed
+        if 0xD0 <= m <= 0xD7 or m == 0x01:
+            out += bytes((0xFF, m))
+            continue
+        if i + 2 > n:
+            raise ValueError("ends inside a segment header")
+        length = int.from_bytes(data[i:i + 2], "big")
+        if length < 2 or i + length > n:
+            raise ValueError(f"segment at byte {i - 2} runs past the end")
+        seg = data[i:i + length]
+        i += length
+        if 0xE0 <= m <= 0xEF or m == 0xFE:
+            if m == 0xEE and seg[2:7] == b"Adobe" and length >= 14:
+                # keep only the colour transform (it decides how 3/4 channels decode)
+                out += b"\xff\xee\x00\x0eAdobe" + seg[7:9] + b"\x00\x00\x00\x00" + seg[13:14]
+                if length > 14 or seg[9:13] != b"\x00\x00\x00\x00":
+                    removed.append("APP14 Adobe flags")
+                continue
+            removed.append(_app_name(m, seg))
+            continue
+        out += bytes((0xFF, m)) + seg
+        if m == 0xDA:  # start of scan: entropy-coded data up to the next real marker
+            j = i
+            while True:
+                k = data.find(b"\xff", j)
+                if k < 0 or k + 1 >= n:
+                    raise ValueError("scan data runs past the end")
+                nxt = data[k + 1]
+                if nxt == 0x00 or 0xD0 <= nxt <= 0xD7:
+                    j = k + 2
+                    continue
+                if nxt == 0xFF:
+                    j = k + 1
+                    continue
+                break
+            out += data[i:k]
+            i = k
+
+
+def clean_png(data: bytes) -> tuple[bytes, list[str]]:
+    """Keep only the chunks that define the pixels (see module docstring)."""
+    if not data.startswith(_PNG_SIG):
+        raise ValueError("no PNG signature")
+    out, removed, i, n = bytearray(_PNG_SIG), [], len(_PNG_SIG), len(data)
+    while True:
+        if i + 8 > n:
+            raise ValueError("ends before IEND")
+        length = int.from_bytes(data[i:i + 4], "big")
+        ctype = data[i + 4:i + 8]
+        end = i + 12 + length
+        if end > n:
+            raise ValueError(f"chunk {ctype!r} runs past the end")
+        if ctype in _PNG_KEEP:
+            out += data[i:end]
+        else:
+            removed.append(f"PNG {ctype.decode('latin-1')} chunk")
+        i = end
+        if ctype == b"IEND":
+            if i < n:
+                removed.append(f"{n - i} bytes after IEND")
+            return bytes(out), removed
+
+
+def clean_tiff(data: bytes) -> tuple[bytes, list[str]]:
+    """Re-encode a single-page TIFF losslessly with no metadata tags."""
+    from PIL import Image
+
+    with Image.open(io.BytesIO(data)) as im:
+        if getattr(im, "n_frames", 1) != 1:
+            raise ValueError("multi-page TIFF")
+        tags = sorted(im.tag_v2.keys()) if hasattr(im, "tag_v2") else []
+        fresh = Image.frombytes(im.mode, im.size, im.tobytes())
+    buf = io.BytesIO()
+    fresh.save(buf, format="TIFF", compression="tiff_adobe_deflate")
+    return buf.getvalue(), [f"TIFF re-encoded without its {len(tags)} tags"]
+
+
+def clean_image(name: str, data: bytes) -> tuple[bytes, list[str]]:
+    low = name.lower()
+    if low.endswith(_JPEG):
+        return clean_jpeg(data)
+    if low.endswith(_PNG):
+        return clean_png(data)
+    if low.endswith(_TIFF):
+        return clean_tiff(data)
+    raise ValueError("not a JPEG, PNG or TIFF file")
+
+
+def clean_ply(data: bytes) -> tuple[bytes, list[str]]:
+    """Drop ``comment`` and ``obj_info`` lines from a PLY header (the body is unchanged)."""
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        raise ValueError("not a PLY file")
+    stop = data.index(b"\n", end) + 1 if b"\n" in data[end:] else len(data)
+    lines = data[:stop].split(b"\n")
+    keep = [ln for ln in lines if not ln.lstrip().startswith((b"comment", b"obj_info"))]
+    dropped = len(lines) - len(keep)
+    return b"\n".join(keep) + data[stop:], ([f"{dropped} PLY header comment line(s)"] if dropped else [])
+
+
+# -- records and JSON --------------------------------------------------------------------
+@dataclass
+class Deidentifier:
+    """Applies one export's shifts and pseudonyms, and counts what it changed."""
+
+    key: bytes
+    study_offset: int
+    offsets: dict[str, int]
+    removed: Counter = field(default_factory=Counter)
+    changed: Counter = field(default_factory=Counter)
+    image_metadata: dict[str, list[str]] = field(default_factory=dict)
+    dropped_files: list[str] = field(default_factory=list)
+
+    def pseudonym(self, kind: str, value: Any) -> Any:
+        if value is None or value == "":
+            return value
+        digest = hmac.new(self.key, f"{kind}:{value}".encode(), hashlib.sha256).hexdigest()
+        return f"{kind}-{digest[:12]}"
+
+    def days(self, scope: str | None) -> int:
+        return self.offsets.get(scope, self.study_offset) if scope else self.study_offset
+
+    def shift(self, value: Any, days: int) -> Any:
+        """A date, datetime, ISO string or epoch seconds, moved by ``days``."""
+        if value is None or isinstance(value, bool):
+            return value
+        if isinstance(value, (_dt.date, _dt.datetime)):
+            self.changed["dates shifted"] += 1
+            return value + _dt.timedelta(days=days)
+        if isinstance(value, (int, float)):
+            self.changed["dates shifted"] += 1
+            return value + days * 86400
+        if isinstance(value, str) and _ISO_DATE.match(value.strip()):
+            text = value.strip().replace("Z", "+00:00")
+            try:
+                parsed = (_dt.date.fromisoformat(text) if len(text) == 10 else _dt.datetime.fromisoformat(text))
+            except ValueError:
+                return None
+            self.changed["dates shifted"] += 1
+            return (parsed + _dt.timedelta(days=days)).isoformat()
+        return None  # a time in a form we cannot shift: not written
+
+    def scrub(self, obj: Any, days: int, *, where: str) -> Any:
+        """Generic JSON cleaning: device ids -> pseudonyms, free text about people dropped,
+        times shifted (see the module docstring)."""
+        if isinstance(obj, dict):
+            out = {}
+            for k, v in obj.items():
+                ks = str(k)
+                if _FREE_TEXT_KEY.match(ks):
+                    self.removed[f"free text ({where})"] += 1
+                    continue
+                if _DEVICE_KEY.search(ks) and isinstance(v, (str, int)) and not isinstance(v, bool):
+                    if v not in ("", None):
+                        self.changed["device ids replaced"] += 1
+                    out[k] = self.pseudonym("dev", v)
+                elif ks.lower() == "name" and isinstance(v, str):
+                    self.changed["names replaced"] += 1
+                    out[k] = self.pseudonym("name", v)
+                elif _TIME_KEY.search(ks) and isinstance(v, (str, int, float)) and not isinstance(v, bool):
+                    shifted = self.shift(v, days)
+                    if shifted is None:
+                        self.removed[f"unreadable times ({where})"] += 1
+                        continue
+                    out[k] = shifted
+                else:
+                    out[k] = self.scrub(v, days, where=where)
+            return out
+        if isinstance(obj, list):
+            return [self.scrub(v, days, where=where) for v in obj]
+        if isinstance(obj, str) and _ISO_DATE.match(obj.strip()):
+            return self.shift(obj, days)
+        return obj
+
+    def row_dates(self, d: dict, cols: tuple[str, ...], days: int) -> None:
+        """Shift ISO strings of a row dict in place (the manifest's row format)."""
+        for c in cols:
+            if d.get(c) is not None:
+                d[c] = self.shift(d[c], days)
+
+    def image(self, zip_path: str, name: str, data: bytes, what: str) -> bytes:
+        try:
+            new, removed = clean_image(name, data)
+        except ValueError as exc:
+            raise StoreError(f"cannot export {what} de-identified: {name} ({exc}) cannot be cleaned of "
+                             f"metadata; export it identified (admin, for the clinic's own backup) or leave "
+                             f"it out") from None
+        except Exception as exc:  # noqa: BLE001 - a TIFF Pillow cannot read
+            raise StoreError(f"cannot export {what} de-identified: {name} cannot be read ({exc}); "
+                             f"leave it out or export it identified") from None
+        if removed:
+            self.image_metadata[zip_path] = removed
+            self.removed["image metadata segments"] += len(removed)
+        return new
+
+    def report(self, *, include_notes: bool) -> dict:
+        return {
+            "profile": PROFILE, "options": list(OPTIONS),
+            "date_shift": "whole days per patient, secret, in -365..-1 or 1..365; shared items by a "
+                          "study-wide offset",
+            "notes": "included as written (free text: check it)" if include_notes else "removed",
+            "removed": dict(sorted(self.removed.items())),
+            "changed": dict(sorted(self.changed.items())),
+            "image_metadata_removed": dict(sorted(self.image_metadata.items())),
+            "files_dropped": sorted(self.dropped_files),
+        }
