@@ -47,6 +47,8 @@ from bctscan.store._models import (
 FORMAT = "bctscan-study-export"
 FORMAT_VERSION = 1
 OPERATOR_COLS = ("created_by", "trashed_by", "operator_id")
+#: Longest zip entry name, and path component, an import accepts (bytes; file systems allow 255).
+MAX_NAME_BYTES, MAX_PART_BYTES = 1024, 255
 #: Audit columns that belong to the study a row happened in (its chain), not to the row.
 HISTORY_COLS = ("seq", "prev_hash", "content_hash", "row_hash", "imported_at", "redacted_by")
 
@@ -448,7 +450,11 @@ def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
         # Every entry's path is checked before anything is read or written: a crafted zip
         # ("../../x.pth", "/etc/...", "C:\\...", a symlink) is refused whole.
         for info in zf.infolist():
-            safe_relpath(info.filename.rstrip("/") if info.is_dir() else info.filename, f"{src}: zip entry")
+            name = info.filename
+            if len(name.encode()) > MAX_NAME_BYTES or any(len(part.encode()) > MAX_PART_BYTES for part in name.split("/")):
+                raise StoreError(f"{src}: zip entry {name[:60]!r}... has an overlong name ({len(name.encode())} bytes); "
+                                 f"nothing was imported")
+            safe_relpath(name.rstrip("/") if info.is_dir() else name, f"{src}: zip entry")
             if stat.S_ISLNK(info.external_attr >> 16):
                 raise StoreError(f"{src}: zip entry {info.filename!r} is a symbolic link; nothing was imported")
         names = set(zf.namelist())
