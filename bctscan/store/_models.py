@@ -198,4 +198,4 @@ class PurgeTombstoneRow(Base):
     id: Mapped[str] = mapped_column(ID, primary_key=True)
     purged_at: Mapped[_dt.datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     operator: Mapped[str | None] = mapped_column(String(64))
-    pending: Mapped[list | None] = mapped_column(JSON)
+    pending: Mapped[list | None] = mapped_column(JSON(none_as_null=True))
