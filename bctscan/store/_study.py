@@ -144,6 +144,35 @@ def canonical_json(obj: Any) -> bytes:
     return json.dumps(_jsonable(obj), sort_keys=True, separators=(",", ":")).encode()
 
 
+def _refuse_foreign(db: Path) -> None:
+    """Refuse, without writing a byte to it, an existing file that is not a bctscan study:
+    not an SQLite database, or one holding other tables and no schema version."""
+    try:
+        if not db.is_file() or db.stat().st_size == 0:
+            return
+        with open(db, "rb") as fh:
+            header = fh.read(16)
+    except OSError as exc:
+        raise os_error(exc, "the study", db) from None
+    if header != b"SQLite format 3\x00":
+        raise StoreError(f"{db} is not a bctscan study (not a database file); choose an empty folder or "
+                         f"a new file name")
+    import sqlite3
+
+    try:
+        conn = sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True)
+        try:
+            tables = sorted(r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'"))
+        finally:
+            conn.close()
+    except sqlite3.Error:
+        return  # e.g. locked or unreadable: the real open says what is wrong
+    ours = {"study_meta", "patient", "audit_event"} <= set(tables)  # damaged: _prepare says so
+    if tables and "alembic_version" not in tables and not ours:
+        raise StoreError(f"{db} is not a bctscan study (it holds other tables: {', '.join(tables[:5])}); "
+                         f"choose an empty folder or a new file name")
+
+
 def _sealed_row(key: bytes, pid: str, ident: Identity) -> IdentityRow:
     """The database row of one patient's identity: only its sealed form is stored."""
     if not isinstance(ident, Identity):
@@ -216,6 +245,7 @@ class Study:
                     db.parent.mkdir(parents=True, exist_ok=True)
                 except OSError as exc:
                     raise os_error(exc, "the study", db.parent) from None
+                _refuse_foreign(db)
                 new_files = [] if db.exists() else [db]
                 root = Path(archive) if archive else db.parent / ARCHIVE_DIR
                 study = cls(str(url.set(database=str(db))), root, db.with_name(db.name + ".lock"))
@@ -228,6 +258,7 @@ class Study:
             if not create and not db.is_file():
                 raise StudyNotFoundError(f"no study at {folder}; create one with 'bctscan store init "
                                          f"--store {folder}'", path=str(folder))
+            _refuse_foreign(db)
             new_files = [] if db.exists() else [db.parent, db]
             try:
                 db.parent.mkdir(parents=True, exist_ok=True)
