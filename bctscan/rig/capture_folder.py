@@ -59,7 +59,18 @@ def _write_synced(path: Path, data: bytes) -> None:
         os.fsync(fh.fileno())
 
 
+#: Windows cannot open a directory with ``os.open`` (tests patch this to check both paths).
+_WINDOWS = os.name == "nt"
+
+
 def _fsync_dir(path: Path) -> None:
+    """Make a rename or a new entry in ``path`` durable (POSIX: fsync the directory).
+
+    A no-op on Windows: a directory cannot be opened there, and NTFS journals its metadata
+    (names, renames) itself, so a completed rename survives a crash without it.
+    """
+    if _WINDOWS:
+        return
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)

@@ -48,6 +48,8 @@ from typing import Callable
 from bctscan.errors import StoreError
 from bctscan.rig.capture_folder import _fsync_dir, sha256_bytes, sha256_file
 
+#: Windows semantics: a file cannot be renamed or deleted while it is open (tests patch this).
+_WINDOWS = os.name == "nt"
 KINDS = ("captures", "results", "calibrations")
 PENDING = ".pending"
 STAGING = ".staging"
@@ -79,6 +81,14 @@ except ImportError:  # pragma: no cover - Windows
 
     def _lock(fd: int) -> None:
         msvcrt.locking(fd, msvcrt.LK_LOCK, 1)
+
+
+def _unlink_quietly(path: Path) -> None:
+    """Delete ``path`` if it is there and nobody holds it open (Windows refuses then)."""
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def os_error(exc: OSError, what: str, where: Path | str) -> StoreError:
@@ -228,12 +238,12 @@ class Archive:
                     live.add(token)
                     continue
                 self._settle(token, is_referenced, rec)
-                try:
-                    lock_path.unlink()
-                except FileNotFoundError:
-                    pass
+                if not _WINDOWS:  # POSIX: removed while still locked
+                    lock_path.unlink(missing_ok=True)
             finally:
                 os.close(fd)
+            if _WINDOWS:  # an open file cannot be deleted there: removed once closed
+                _unlink_quietly(lock_path)
         # staging folders whose lock file is gone: leftovers of a writer that died after
         # deleting its lock (cannot happen in the order Put uses) or of a foreign copy
         staging = self.root / STAGING
@@ -253,10 +263,13 @@ class Archive:
             except FileNotFoundError:
                 continue
             try:
-                if _try_lock(fd):
+                stale = _try_lock(fd)
+                if stale and not _WINDOWS:
                     t.unlink(missing_ok=True)
             finally:
                 os.close(fd)
+            if stale and _WINDOWS:
+                _unlink_quietly(t)
         for t in pending.glob("*.tmp"):
             if not (pending / f"{t.name.split('.')[0]}.lock").exists():
                 t.unlink(missing_ok=True)
@@ -397,7 +410,12 @@ class Put:
             # locked under a temporary name, then renamed: nobody ever sees the lock file of
             # a live writer unlocked (and mistakes the writer for a dead one). Recovery may
             # remove the temporary file in the instant before it is locked: then start again
-            for attempt in range(5):
+            if _WINDOWS:
+                # an open file cannot be renamed on Windows, nor deleted: recovery cannot
+                # remove a live writer's lock file there, so it is created under its name
+                self._fd = os.open(self._pending / f"{self.token}.lock", os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+                _lock(self._fd)
+            for attempt in range(0 if _WINDOWS else 5):
                 tmp = self._pending / f"{self.token}.locking"
                 self._fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
                 _lock(self._fd)
@@ -475,6 +493,8 @@ class Put:
         try:
             (self._pending / f"{self.token}.json").unlink(missing_ok=True)
             _rmtree(self.stage)
+            if _WINDOWS:
+                self._release()  # closed before it can be deleted
             (self._pending / f"{self.token}.lock").unlink(missing_ok=True)
         except OSError:
             pass  # recover() finishes it; the save itself is complete
@@ -491,6 +511,8 @@ class Put:
         try:
             rec = Recovery()
             self.archive._settle(self.token, self.is_referenced, rec)
+            if _WINDOWS:
+                self._release()  # closed before it can be deleted
             (self._pending / f"{self.token}.lock").unlink(missing_ok=True)
         except Exception:  # noqa: BLE001 - e.g. the database is unreachable: left for recover()
             pass
