@@ -14,14 +14,23 @@ import time
 _T0 = time.perf_counter()
 
 
+#: Keyboard focus must be plain to see: a thick amber frame on whatever has it.
+FOCUS_STYLE = """
+QPushButton:focus, QLineEdit:focus, QComboBox:focus, QDateEdit:focus, QDoubleSpinBox:focus,
+QListWidget:focus, QCheckBox:focus { border: 3px solid #e8a317; }
+QWidget#header QPushButton:focus { border: 3px solid #e8a317; }
+"""
+
+
 def load_style() -> str:
-    """The app's Qt style sheet, shipped as ``bctscan.assets/style.qss``."""
+    """The app's Qt style sheet, shipped as ``bctscan.assets/style.qss``, plus the focus frame."""
     from importlib.resources import files
 
     try:
-        return files("bctscan.assets").joinpath("style.qss").read_text(encoding="utf-8")
+        base = files("bctscan.assets").joinpath("style.qss").read_text(encoding="utf-8")
     except (FileNotFoundError, ModuleNotFoundError, OSError):
-        return ""
+        base = ""
+    return base + FOCUS_STYLE
 
 
 def icon(name: str):

@@ -183,6 +183,7 @@ class MainWindow(QMainWindow):
         from PySide6.QtWidgets import QApplication
 
         QApplication.instance().installEventFilter(self.idle)
+        QApplication.instance().installEventFilter(self)  # Enter presses the focused button
         self.status_timer = QTimer(self)
         self.status_timer.setInterval(STATUS_INTERVAL_MS)
         self.status_timer.timeout.connect(self.refresh_status)
@@ -237,6 +238,19 @@ class MainWindow(QMainWindow):
             sc.activated.connect(slot)
             self.keys[name] = sc
 
+    def eventFilter(self, obj, event) -> bool:  # noqa: N802
+        """Enter on a focused button of this window presses it (only the key that reached the
+        button itself: an Enter a line edit passed on never presses the next button)."""
+        from PySide6.QtCore import QEvent
+        from PySide6.QtWidgets import QPushButton
+
+        if (event.type() == QEvent.Type.KeyPress and event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter)
+                and isinstance(obj, QPushButton) and obj.window() is self and obj.isEnabled()
+                and obj.parent() is not self.result_view and not event.isAutoRepeat()):
+            obj.click()
+            return True
+        return False
+
     def on_space(self) -> None:
         """Capture when the capture screen can capture; nothing anywhere else."""
         if self.stack.currentIndex() == CAPTURE and self.capture_page.capture_button.isEnabled():
@@ -252,11 +266,13 @@ class MainWindow(QMainWindow):
             self.retake()
 
     def keyPressEvent(self, event) -> None:  # noqa: N802
-        """Enter on the result screen accepts (once the input guard has passed)."""
-        if event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter) and self.session.state == RESULT_STATE:
-            self.accept()
-            event.accept()
-            return
+        """Enter presses the focused button (Space is the capture key only); on the result
+        screen it accepts (once the input guard has passed)."""
+        if event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter):
+            if self.session.state == RESULT_STATE:
+                self.accept()
+                event.accept()
+                return
         super().keyPressEvent(event)
 
     # ------------------------------------------------------------------ menus / tools
@@ -978,6 +994,7 @@ class MainWindow(QMainWindow):
         from PySide6.QtWidgets import QApplication
 
         QApplication.instance().removeEventFilter(self.idle)
+        QApplication.instance().removeEventFilter(self)
         self.status_timer.stop()
         self.preview_timer.stop()
         from ui.procworker import stop_shared

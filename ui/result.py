@@ -321,10 +321,13 @@ class ResultView(QWidget):
             self.retake_requested.emit()
 
     def keyPressEvent(self, event) -> None:  # noqa: N802
-        """Enter accepts (after the guard); R retakes."""
+        """Enter accepts (after the guard), or retakes when the focus is on Retake."""
         key = event.key()
         if key in (Qt.Key.Key_Return, Qt.Key.Key_Enter) and self.with_buttons:
-            self._accept_clicked()
+            if self.focusWidget() is self.retake_button:
+                self._retake_clicked()
+            else:
+                self._accept_clicked()
             event.accept()
             return
         super().keyPressEvent(event)

@@ -216,3 +216,28 @@ def settings(app, study_path, tmp_path):
     s.scale = 0.5
     s.scene = "default"
     return s
+
+
+@pytest.fixture
+def activate(qtbot):
+    """``activate(window)``: make it the active window (Xvfb has no window manager to do it),
+    so that its keyboard shortcuts and focus frame work as on a desktop."""
+    return lambda window: _activate(qtbot, window)
+
+
+def _activate(qtbot, window) -> None:
+    from PySide6.QtWidgets import QApplication
+
+    qtbot.waitExposed(window)
+    window.windowHandle().requestActivate()
+    try:
+        qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=1000)
+    except Exception:
+        import warnings
+
+        window.activateWindow()
+        if QApplication.activeWindow() is not window:
+            with warnings.catch_warnings():  # the only way to do a window manager's job here
+                warnings.simplefilter("ignore", DeprecationWarning)
+                QApplication.setActiveWindow(window)
+        qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=2000)
