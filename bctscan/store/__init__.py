@@ -13,9 +13,13 @@ A tour (what the GUI does)
     study = Study.open()                      # default: $BCTSCAN_STORE or ~/.local/share/bctscan
     study = Study.open("/data/bct-study")     # a folder: study.sqlite + archive/
     study = Study.open("postgresql+psycopg2://scan@server/bct", archive="/mnt/bct-archive")
+    study = Study.create("/data/new-study")   # a new study (and identity key file, if none)
 
-``open`` creates the study if needed, migrates its schema to the newest version (Alembic),
-and settles saves that a crash interrupted (see :attr:`Study.recovery`).
+``open`` never creates a study: a missing one raises ``StudyNotFoundError`` (a StoreError;
+``err.path``), so a typo never starts an empty study; ``create`` (``bctscan store init``)
+refuses an existing study (``StudyExistsError``) and any file that is not a bctscan study.
+``open`` migrates the schema to the newest version (Alembic) and settles saves that a crash
+interrupted (see :attr:`Study.recovery`).
 
 Operators and login (roles ``"nurse"``, ``"researcher"``, ``"admin"``; argon2 hashes)::
 
@@ -24,11 +28,24 @@ Operators and login (roles ``"nurse"``, ``"researcher"``, ``"admin"``; argon2 ha
     study.login("nurse.kim", "her password")            # every action is audited as her
     study.operator                                      # Operator(username=..., role=...)
     study.add_operator("nurse.kim", "...", "nurse")     # admins only
+    study.set_password("nurse.kim", "a new phrase")     # admins; or your own with old_password=
+    study.disable_operator("nurse.kim"); study.enable_operator("nurse.kim")   # admins only
     study.logout()
 
+A refused login raises ``LoginError`` (one message for a wrong name, a wrong password and a
+disabled account; an unknown name costs the same time). From the 3rd failure in a row a
+name must wait ``min(2**(n-3), 30)`` s (``LoginThrottledError``, "try again in N s",
+``retry_after_s``); after 10 it is locked (``AccountLockedError``) until an admin calls
+``study.unlock_operator(name)`` (``bctscan store unlock``). Every failure is audited with the
+name tried, never the password.
+
 Patients are known by a pseudonymous study ID. Identifying fields (:class:`Identity`) are
-optional, stored apart, readable only by nurses and admins (researchers get StoreError), and
-never written into file names, folder names or de-identified exports::
+optional, stored apart and only sealed (AES-GCM) with a key kept outside the study folder
+(``$BCTSCAN_IDENTITY_KEY`` or ``~/.config/bctscan/identity.key``: see
+:mod:`bctscan.store._identity`), readable only by nurses and admins (researchers get
+StoreError), and never written into file names, folder names or de-identified exports.
+Without the key everything but identity works; identity raises "identity locked: the key
+file ... is not available"::
 
     p = study.find_or_create_patient("BCT-0042", identity=Identity(name="...", birth_date=date(1961, 5, 2)))
     study.find_patient("BCT-0042")          # Patient or None
