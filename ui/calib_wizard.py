@@ -313,6 +313,7 @@ class CalibrationWizard(QDialog):
             self.finished_calibrating.emit(False)
             return
         self.settings.calibration = str(out)
+        self.advice.setText("")  # the advice was for getting here: done
         self._set_verdict(f"Calibration saved and in use: RMS {cal.rms_px:.3f} px from "
                           f"{len(cal.views_used)} pairs ({len(cal.views_rejected)} not used).", "ok")
         self.saved.emit(str(out))

@@ -208,7 +208,7 @@ class MainWindow(QMainWindow):
             shared().warm(["bctscan.recon", "bctscan.assess", "bctscan.sim", "ui.processing", "ui.qa"])
             # this process: the 3D view and the plots
             for name in ("trimesh", "matplotlib.figure", "matplotlib.backends.backend_qtagg",
-                         "pyvista", "pyvistaqt"):
+                         "pyvista", "pyvistaqt", "bctscan.recon", "bctscan.report"):
                 if cancel.is_set():
                     break
                 importlib.import_module(name)
@@ -901,6 +901,9 @@ class MainWindow(QMainWindow):
         except SessionError:  # a result for a scan that was retaken meanwhile
             log.info("result of an earlier scan ignored")
             return
+        took = time.perf_counter() - self._t_process  # the whole wait: surface and comparisons
+        if not out.view.summary.startswith("Ready in"):
+            out.view.summary = f"Ready in {took:.0f} s. " + out.view.summary
         verdict = judge(out.recon, getattr(out.view.contour, "error", None))
         who = f"{self.patient.study_id} · {self.visit.label}" if self.patient else ""
         self.result_view.set_result(out.view, f"Result {who}", verdict=verdict)

@@ -3,6 +3,8 @@ with per-stage progress and Cancel, and the same result view as the clinic flow.
 
 from __future__ import annotations
 
+import time
+
 from PySide6.QtCore import Signal
 from PySide6.QtWidgets import (
     QDialog, QFileDialog, QFormLayout, QHBoxLayout, QLabel, QLineEdit, QPushButton, QVBoxLayout,
@@ -106,6 +108,7 @@ class OfflineWindow(QDialog):
         self.message.setText("Processing…")
         self.run_button.setEnabled(False)
         self.cancel_button.setEnabled(True)
+        self.run_started()
         self.job = Job(fn, "offline", self)
         self.job.progress.connect(self.stages.update_stage)
         self.job.done.connect(self._done)
@@ -119,10 +122,15 @@ class OfflineWindow(QDialog):
             self.job.cancel()
             self.message.setText("Cancelling…")
 
+    def run_started(self) -> None:
+        self._t0 = time.perf_counter()
+
     def _done(self, out) -> None:
         self.output = out
         self.stages.finish()
-        self.message.setText("Done.")
+        took = time.perf_counter() - getattr(self, "_t0", time.perf_counter())
+        self.message.setText(f"Done in {took:.0f} s.")
+        out.view.summary = f"Ready in {took:.1f} s. " + out.view.summary
         self.result.set_result(out.view, self.windowTitle())
         self.show_numbers(out)
         self.finished_run.emit("done")

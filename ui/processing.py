@@ -84,8 +84,7 @@ def reconstruct_shot(left, right, calibration, *, progress=None, cancel=None, pa
     v, f = np.asarray(recon.vertices), np.asarray(recon.faces)
     metrics: dict = {"points": int(len(v)), "triangles": int(len(f)),
                      "seconds": round(time.perf_counter() - t0, 3)}
-    summary = (f"{metrics['points']:,} points, {metrics['triangles']:,} triangles, "
-               f"computed in {metrics['seconds']:.1f} s.")
+    summary = f"{metrics['points']:,} points, {metrics['triangles']:,} triangles."
     warnings = list((getattr(recon, "qa", {}) or {}).get("warnings", []) or [])
     if warnings:
         summary += " Note: " + "; ".join(str(w) for w in warnings[:3])

@@ -19,18 +19,27 @@ from ui.capture import array_to_pixmap
 #: Plain names for the pipeline's stage keys; an unknown key becomes readable words
 #: (:func:`stage_label`).
 STAGE_NAMES = {
-    "load": "Reading the pictures", "spectrum": "Measuring the stripes", "bias": "Evening out the light",
-    "highpass": "Removing shading", "gabor": "Finding the stripes", "rectify": "Aligning the two cameras",
-    "mask": "Outlining the torso", "landmark": "Finding the wide reference stripe",
-    "labels": "Numbering the stripes", "edges": "Tracing stripe edges", "match": "Matching left and right",
-    "pencil": "Checking stripes against the projector", "centres": "Filling in between stripe edges",
-    "gottlieb_shu": "Smoothing along the stripes", "triangulate": "Computing 3D points",
+    "load": "Reading the pictures", "spectrum": "Measuring the stripes", "bias": "Evening out the lighting",
+    "highpass": "Filtering the pictures", "gabor": "Finding the striped area",
+    "rectify": "Aligning the two pictures", "mask": "Separating black and white stripes",
+    "landmark": "Finding the landmark stripe", "labels": "Numbering the stripes",
+    "edges": "Locating the stripe edges", "match": "Matching the two pictures",
+    "pencil": "Checking against the projector", "centres": "Filling in between stripe edges",
+    "gottlieb_shu": "Smoothing along the stripes", "triangulate": "Computing the 3D points",
     "islands": "Removing stray patches", "mesh": "Building the surface",
     "compare": "Comparing with the last visit", "assess": "Comparing with the reference",
     "corners": "Finding chessboard corners", "calibrate": "Calibrating",
     "simulate": "Simulating the capture", "shoot": "Taking the pictures", "save": "Saving the pictures",
     "check": "Checking the pictures",
 }
+
+def _pipeline_words() -> dict:
+    """The pipeline's own words for its stages (:data:`bctscan.recon.STAGE_WORDS`), once the
+    pipeline is loaded (it is not imported here: the start-up stays fast)."""
+    import sys
+
+    return dict(getattr(sys.modules.get("bctscan.recon"), "STAGE_WORDS", None) or {})
+
 
 #: The surface's stages, in order (the pipeline's).
 PIPELINE_STAGES = ("load", "spectrum", "bias", "highpass", "gabor", "rectify", "mask", "landmark",
@@ -48,6 +57,9 @@ _WORDS = {"gottlieb": "Gottlieb", "shu": "Shu", "px": "pixels", "qa": "checks", 
 
 def stage_label(stage: str) -> str:
     """A readable name for a stage key ("some_new_stage" -> "Some new stage")."""
+    words = _pipeline_words().get(stage)
+    if words:
+        return str(words)
     if stage in STAGE_NAMES:
         return STAGE_NAMES[stage]
     import re

@@ -94,14 +94,14 @@ def calibration_item(path: str, rig=None, now: _dt.datetime | None = None) -> tu
     except (TypeError, ValueError):
         pass
     if cal.rms_px > CALIBRATION_RMS_WARN_PX:
-        level, todo = WARN, f"The calibration RMS is high ({cal.rms_px:.2f} px): recalibrate."
+        level, todo = WARN, f"The calibration error is high ({cal.rms_px:.2f} px): recalibrate (Tools > Calibrate)."
     if rig is not None:
         spec = rig.profile.left
         if (spec.width, spec.height) != tuple(cal.image_size):
             return (Item("calib", BAD, f"Calibration: for {cal.image_size[0]}x{cal.image_size[1]} images"),
                     f"The calibration is for {cal.image_size[0]}x{cal.image_size[1]} images but the "
                     f"cameras give {spec.width}x{spec.height}: calibrate this rig (Tools > Calibrate).", cal)
-    return Item("calib", level, f"Calibration: {age_txt}, RMS {cal.rms_px:.2f} px"), todo, cal
+    return Item("calib", level, f"Calibration: {age_txt}, error {cal.rms_px:.2f} px"), todo, cal
 
 
 def collect_state(handle, calibration_path: str, projector_note: str) -> RigState:

@@ -31,7 +31,7 @@ def _choose_patient(win, qtbot, study_id="BCT-0007", kind="post-op"):
 
 
 def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, error_sink, screenshot,
-                                            record_property, heartbeat):
+                                            record_property, heartbeat, caplog):
     from PySide6.QtCore import Qt
 
     from bctscan.store import Study
@@ -46,13 +46,15 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     assert win.handle.kind == "virtual", win.handle
     assert "virtual rig" in win.handle.note
     assert win.rig_state.ready, [i.text for i in win.rig_state.items]
-    assert "RMS" in win.status_bar.label("calib").text()
+    assert "error 0." in win.status_bar.label("calib").text()
     win.login("nurse.kim", "kim-pass-1")
     _choose_patient(win, qtbot)
     assert win.capture_page.capture_button.isEnabled()
     # the virtual rig's live view reaches the positioning screen
     qtbot.waitUntil(lambda: win.capture_page.preview.pixmap is not None, timeout=60000)
     screenshot(win, "capture")
+    qtbot.wait(1200)  # a few preview frames: none of them is a line in the log
+    assert not [r for r in caplog.records if r.levelno >= logging.INFO and "preview" in r.getMessage()]
 
     stages = []
     win.stage_changed.connect(stages.append)
@@ -173,7 +175,7 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
         assert st.verify().ok
 
 
-def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, error_sink):
+def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, error_sink, caplog):
     """Cancel stops the worker at the next stage; the nurse can retake or process again."""
     from bctscan.rig import CaptureFolder
     from ui.main_window import MainWindow, Shot
@@ -215,3 +217,10 @@ def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, erro
     assert win.review_page.title.text() == "Processing cancelled"
     assert "processing" not in win.windowTitle()
     assert error_sink.shown == []  # cancelling is not an error
+    # ... nor a warning or a traceback in the log: one INFO line says it was cancelled
+    assert not [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
+    assert not [r for r in caplog.records if "Traceback" in r.getMessage() or r.exc_info]
+    assert any("cancelled" in r.getMessage() and r.levelno == logging.INFO for r in caplog.records)
+    # the pictures stay for "Process again"; Retake deletes nothing outside the working folder
+    win.retake()
+    assert sim_small.is_dir()

@@ -199,8 +199,9 @@ def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, q
     with qtbot.waitSignal(wiz.finished_calibrating, timeout=300000) as blocker:
         wiz.calibrate_button.click()
     assert blocker.args == [True], wiz.verdict.text()
+    assert wiz.advice.text() == ""  # the advice that led here is gone once it succeeded
     wiz.close()
     qtbot.waitUntil(lambda: win.calibration is not None and win.rig_state.ready, timeout=60000)
-    assert "RMS" in win.status_bar.label("calib").text()
+    assert "error 0." in win.status_bar.label("calib").text()
     assert win.capture_blocker() == ""
     assert error_sink.shown == []
