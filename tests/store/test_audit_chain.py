@@ -128,3 +128,31 @@ def test_imported_rows_are_history_of_their_study(study, profile, other, tmp_pat
     con.close()
     rep = other.verify()
     assert any(imported[0].id in p and "imported" in p for p in rep.problems), rep.problems
+
+
+_PG_WRITER = textwrap.dedent("""
+    import sys
+    from bctscan.store import Study
+    s = Study.open(sys.argv[1], archive=sys.argv[5])
+    s.login("admin", sys.argv[2])
+    p = s.find_or_create_patient("RACE-" + sys.argv[3])
+    for i in range(int(sys.argv[4])):
+        s.add_visit(p, "follow-up", "2026-01-01")
+    s.close()
+""")
+
+
+def test_two_processes_on_postgresql_keep_one_chain(pg_url, tmp_path):
+    """PostgreSQL: the head row is locked FOR UPDATE by each append."""
+    archive = str(tmp_path / "archive")
+    s = Study.open(pg_url, archive=archive, create=True)
+    s.add_operator("admin", PASSWORD, "admin")
+    s.close()
+    n = 25
+    procs = [subprocess.Popen([sys.executable, "-c", _PG_WRITER, pg_url, PASSWORD, tag, str(n), archive])
+             for tag in ("A", "B")]
+    assert [p.wait(timeout=300) for p in procs] == [0, 0]
+    with Study.open(pg_url, archive=archive) as s:
+        rep = s.verify()
+        assert rep.ok, rep.problems
+        assert rep.audit_rows >= 2 * n + 2

@@ -142,3 +142,20 @@ def test_missing_schema_version_gives_advice_that_works(tmp_path, profile, capsy
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "restore it from a backup" in err and "store init" not in err
     assert hashlib.sha256((folder / "study.sqlite").read_bytes()).hexdigest() == digest
+
+
+def test_read_only_open_on_postgresql_refuses_writes(pg_url, tmp_path, profile):
+    archive = str(tmp_path / "archive")
+    s = Study.open(pg_url, archive=archive, create=True)
+    s.add_operator("admin", PASSWORD, "admin")
+    s.login("admin", PASSWORD)
+    s.add_capture(s.add_visit(s.find_or_create_patient("PGRO-1"), "pre-op"), fake_shot(1), profile)
+    n = len(s.audit(limit=1000))
+    with Study.open_read_only(pg_url) as ro:  # the archive recorded in the study
+        assert ro.verify().ok
+        with pytest.raises(StoreError, match="read-only"):
+            ro.login("admin", PASSWORD)
+    assert len(s.audit(limit=1000)) == n
+    with pytest.raises(StoreError, match="PostgreSQL: back it up with pg_dump"):
+        s.backup(tmp_path / "copy")
+    s.close()
