@@ -24,8 +24,7 @@ from bctscan.store._archive import Put
 
 ROUNDS = 200
 
-pytestmark = [pytest.mark.skipif(sys.platform == "win32", reason="fork start method (POSIX)"),
-              pytest.mark.slow]  # about 200 x 3 processes: 30-60 s on a busy 2-core machine
+POSIX_ONLY = pytest.mark.skipif(sys.platform == "win32", reason="fork start method (POSIX)")
 
 
 def _forked(study: Study) -> None:
@@ -75,6 +74,8 @@ def _recoverer(loc, barrier, results) -> None:
         os._exit(0)
 
 
+@POSIX_ONLY
+@pytest.mark.slow  # about 200 x 3 processes: 30-60 s on a busy 2-core machine
 def test_same_capture_two_writers_and_recovery_lose_nothing(tmp_path):
     ctx = multiprocessing.get_context("fork")
     loc = tmp_path / "study"
@@ -122,3 +123,33 @@ def test_same_capture_two_writers_and_recovery_lose_nothing(tmp_path):
     study.close()
     print(f"{ROUNDS} rounds in {elapsed:.1f} s: {len(done)} saves done, {crashed_after_place} "
           f"crashes after placing, {moved} folders moved to lost+found")
+
+
+def test_reused_folder_of_a_dead_writer_is_not_moved_while_the_reuser_is_saving(study, tmp_path):
+    """The exact interleaving, step by step in one process: writer A places a capture folder
+    and dies; writer B saving the same content reuses that folder; a recovery runs before
+    B commits. The folder stays, B's save completes and verifies."""
+    src = tmp_path / "shot"
+    write_capture(src, fake_shot(7, size=64), _PROFILE)
+    visit = study.add_visit(study.find_or_create_patient("RACE-2"), "pre-op")
+    arch = study.archive
+    a = arch.put("capture").__enter__()
+    a.is_referenced = study._is_referenced
+    study._copy_capture_folder(src, a.stage / "capture")
+    from bctscan.rig.capture_folder import CAPTURE_META, sha256_file
+
+    name = sha256_file(src / CAPTURE_META)
+    final = a.place(a.stage / "capture", "captures", name)
+    a._release()  # A dies: the kernel drops its lock; its intent and folder remain
+    b = arch.put("capture").__enter__()
+    b.is_referenced = study._is_referenced
+    study._copy_capture_folder(src, b.stage / "capture")
+    assert b.place(b.stage / "capture", "captures", name) == final  # reused, intent recorded
+    rec = arch.recover(study._is_referenced)  # another program opens the study now
+    assert rec.moved_to_lost_found == [] and final.is_dir()
+    b._release()
+    # B's commit happens through the public API: the same content, the same folder
+    c = study.add_capture(visit, folder=src)
+    assert c.path == final
+    study.capture_folder(c)  # every checksum
+    assert study.verify().ok
