@@ -87,3 +87,19 @@ def test_purge_from_the_command_line_needs_yes(tmp_path, profile, capsys, monkey
     assert main(args + ["--yes"]) == 2
     assert "no patient" in capsys.readouterr().err
     assert main(["store", "verify", "--store", str(folder)]) == 0
+
+
+def test_purge_on_postgresql_keeps_the_chain_verifiable(pg_url, tmp_path, profile):
+    s = Study.open(pg_url, archive=str(tmp_path / "archive"), create=True)
+    s.add_operator("admin", PASSWORD, "admin")
+    s.login("admin", PASSWORD)
+    p = s.find_or_create_patient(STUDY_ID)
+    c = s.add_capture(s.add_visit(p, "pre-op", "2026-01-05"), fake_shot(4), profile)
+    s.export(tmp_path / "x.zip", patients=[p])
+    t = s.purge_patient(p, reason="consent withdrawn")
+    assert t.captures == 1 and t.folders == 1 and not c.path.exists()
+    assert s.find_patient(STUDY_ID) is None
+    rep = s.verify()
+    assert rep.ok, rep.problems
+    assert not [e for e in s.audit(limit=1000) if STUDY_ID in str(e.detail) or e.entity_id == p.id]
+    s.close()
