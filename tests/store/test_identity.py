@@ -125,3 +125,25 @@ def test_migration_seals_plaintext_identities(tmp_path, identity_key_file):
     assert identity_key_file.exists()  # the upgrade made the key the admin now keeps
     _assert_no_identity(_raw(folder))
     assert os.stat(identity_key_file).st_mode & 0o077 == 0
+
+
+def test_downgrade_to_0003_gives_the_identities_back_in_plain_columns(tmp_path):
+    from alembic import command
+
+    folder = tmp_path / "s"
+    with Study.create(folder) as s:
+        s.add_operator("admin", PASSWORD, "admin")
+        s.login("admin", PASSWORD)
+        s.find_or_create_patient("BCT-0903", Identity(NAME, BIRTH, MRN))
+    engine = _db.make_engine(f"sqlite:///{folder / 'study.sqlite'}")
+    with engine.begin() as conn:
+        command.downgrade(_db._alembic_config(conn), "0003")
+    with engine.connect() as conn:
+        row = conn.execute(text("SELECT name, birth_date, hospital_number FROM patient_identity")).one()
+        tables = {r[0] for r in conn.execute(text("SELECT name FROM sqlite_master WHERE type = 'table'"))}
+    engine.dispose()
+    assert tuple(row) == (NAME, BIRTH.isoformat(), MRN) and "login_throttle" not in tables
+    with Study.open(folder) as s:  # and up again: sealed once more
+        s.login("admin", PASSWORD)
+        assert s.identity(s.find_patient("BCT-0903")) == Identity(NAME, BIRTH, MRN)
+    _assert_no_identity(_raw(folder))
