@@ -195,6 +195,7 @@ class Study:
         self.url = url  #: the database URL (may hold a password: print :attr:`location`)
         self._display = make_url(url).render_as_string(hide_password=True)
         self._lock_path = lock_path
+        self._where = self._display  #: the location as the user gave it (for advice in messages)
         self._engine = _db.make_engine(url)
         self.archive = Archive(archive_root, store_lock=self._store_lock) if archive_root is not None else None
         self._operator: Operator | None = None
@@ -266,7 +267,7 @@ class Study:
                 raise os_error(exc, "the study", folder) from None
             root = Path(archive) if archive else db.parent / ARCHIVE_DIR
             study = cls(f"sqlite:///{db.resolve()}", root, db.with_name(db.name + ".lock"))
-        study._where = loc
+        study._where = study._display if "://" in loc else loc  # never a password in a message
         try:
             study._prepare(create=create)
         except BaseException:
@@ -326,7 +327,7 @@ class Study:
                              f"{', '.join(tables[:5])}); choose an empty folder or database")
         if rev is None and not create:
             raise StudyNotFoundError(f"{self._display} holds no study; create one with 'bctscan store init "
-                                     f"--store {getattr(self, '_where', self._display)}'", path=self._display)
+                                     f"--store {self._where}'", path=self._display)
         if rev is not None and rev not in KNOWN_REVISIONS:
             raise StoreError(f"study {self._display} was written by a newer bctscan (schema {rev}); "
                              f"update bctscan to open it")
@@ -538,7 +539,7 @@ class Study:
         hasher = _hasher()
         known = row is not None and bool(row.password_hash)
         try:  # an unknown name is checked against a dummy hash: the same work, the same time
-            ok = hasher.verify(row.password_hash if known else _dummy_hash(hasher), password)
+            ok = hasher.verify(row.password_hash if known else _dummy_hash(hasher), password or "")
         except (VerificationError, InvalidHashError):
             ok = False
         if not (ok and known and row.active):
