@@ -182,7 +182,7 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
 
         deid = Deidentifier(*study._tx(lambda s: load_secrets(s, pids), retry_integrity=True))
         _deidentify_rows(deid, doc, owner, include_notes=include_notes)
-        files = _deidentified_files(study, deid, doc)
+        files = _deidentified_files(study, deid, doc, owner)
     manifest = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "study_uuid": study.uuid,
         "exported_at": utcnow().isoformat() if identified else None,
@@ -303,7 +303,7 @@ def _deidentify_rows(deid, doc: dict, owner: dict, *, include_notes: bool) -> No
     doc["audit"] = rows
 
 
-def _deidentified_files(study, deid, doc: dict):
+def _deidentified_files(study, deid, doc: dict, owner: dict):
     """``(zip path, bytes)`` of every file, cleaned (see :mod:`bctscan.store._deid`); the
     row dicts in ``doc`` get the new checksums, content addresses and keys."""
     from bctscan.store._deid import IMAGE_SUFFIXES, clean_ply
@@ -340,7 +340,7 @@ def _deidentified_files(study, deid, doc: dict):
         if CAPTURE_META not in data:
             raise StoreError(f"cannot export {what}: the database lists no {CAPTURE_META}; run 'bctscan store verify'")
         meta = json.loads(data[CAPTURE_META])
-        days = _capture_days(deid, c, doc)
+        days = deid.days(owner.get(c["id"]))
         out: dict[str, bytes] = {}
         frames = {}
         for role, e in (meta.get("frames") or {}).items():
@@ -415,7 +415,7 @@ def _deidentified_files(study, deid, doc: dict):
                              f"file whose header can be checked") from None
         if removed:
             deid.image_metadata[f"reconstruction {r['id']}/mesh.ply"] = removed
-        days = deid.days(_recon_owner(doc, r))
+        days = deid.days(owner.get(r["id"]))
         new_cap = cap_sha[r["capture_id"]]
         new_cal = cal_sha.get(r["calibration_id"]) if r.get("calibration_id") else None
         key = Study._key(new_cap, new_cal, r["params"], r["code_version"])
@@ -427,16 +427,6 @@ def _deidentified_files(study, deid, doc: dict):
         r.update(key=key, mesh_sha256=sha256_bytes(mesh), mesh_size=len(mesh), result_sha256=sha256_bytes(rj))
         yield f"files/results/{key}/mesh.ply", mesh
         yield f"files/results/{key}/result.json", rj
-
-
-def _capture_days(deid, c: dict, doc: dict) -> int:
-    pid = next((v["patient_id"] for v in doc["visits"] if v["id"] == c["visit_id"]), None)
-    return deid.days(pid)
-
-
-def _recon_owner(doc: dict, r: dict) -> str | None:
-    c = next((c for c in doc["captures"] if c["id"] == r["capture_id"]), None)
-    return next((v["patient_id"] for v in doc["visits"] if c and v["id"] == c["visit_id"]), None)
 
 
 def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
