@@ -234,6 +234,9 @@ def cmd_purge(args) -> int:
         t = study.purge_patient(_patient(study, args.study_id), reason=args.reason)
         print(f"purged {args.study_id}: {t.visits} visits, {t.captures} captures, {t.reconstructions} "
               f"reconstructions, {t.folders} archive folders deleted; tombstone {t.id}")
+        if not t.compacted:
+            print("note: another program has the study open; its write-ahead log still holds the deleted "
+                  "data and is emptied when the last program closes the study")
     return 0
 
 
