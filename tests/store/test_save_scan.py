@@ -79,3 +79,38 @@ def test_same_capture_for_another_visit_is_refused_in_plain_words(study, tmp_pat
     with pytest.raises(StoreError, match="already in the study as capture .* of another visit"):
         study.save_scan(v2, src, PLY, params={})
     assert study.captures(v2) == []
+
+
+def test_the_apps_accept_after_a_full_disk_completes_instead_of_saying_already_saved(study, tmp_path,
+                                                                                      monkeypatch):
+    """The app's save path (ui.study, Qt-free): Accept, disk full at the mesh, Accept again."""
+    from types import SimpleNamespace
+
+    from bctscan.rig import CaptureFolder
+    from ui.study import StudyAdapter
+
+    study.login("nurse", "correct horse battery")
+    app = StudyAdapter(study)
+    patient, _ = app.find_or_create_patient("BCT-0502")
+    visit = app.create_visit(patient, "pre-op", "2026-02-03")
+    folder = write_capture(tmp_path / "shot", fake_shot(3, size=200), _PROFILE)
+    recon = SimpleNamespace(vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]),
+                            params={"period": 12}, timings={"total": 2.0}, qa={"holes": 0})
+    real_write = st.write_synced
+    failed = []
+
+    def disk_full_once(path, data, **kw):  # the operating system's answer on a full disk
+        if path.name == "mesh.ply" and not failed:
+            failed.append(path)
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real_write(path, data, **kw)
+
+    monkeypatch.setattr(st, "write_synced", disk_full_once)
+    cal = str(_calibration_file(tmp_path))
+    with pytest.raises(StoreError, match="is full"):
+        app.save_result(patient, visit, CaptureFolder(folder.path), {"ok": True}, recon, cal)
+    saved = app.save_result(patient, visit, CaptureFolder(folder.path), {"ok": True}, recon, cal)
+    assert app.save_result(patient, visit, CaptureFolder(folder.path), {"ok": True}, recon, cal) == saved
+    assert [v.captures for v in app.visits(patient)] == [1]
+    assert study.reconstruction(saved.reconstruction_id).capture_id == saved.capture_id
+    assert study.verify().ok
