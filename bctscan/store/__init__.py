@@ -94,9 +94,19 @@ Trash (recorded, reversible), audit, verify, export/import::
     study.audit(entity_id=p.id)          # [AuditEvent(at, username, action, ...)] researcher/admin
     report = study.verify()              # report.ok, report.problems, report.debris, .format()
     study.export("bct-0042.zip", patients=[p])            # de-identified zip + manifest + checksums
+    study.export("bct-0042.zip", patients=[p], include_notes=True)   # ... with the visit notes
     study.export("all.zip", identified=True)              # admins only
     other.import_zip("bct-0042.zip")                      # same IDs, checked, admins only
+    study.backup("/backups/bct-2026-03-31")               # consistent copy while in use (SQLite)
+    Study.open_read_only("/backups/bct-2026-03-31").verify()   # writes nothing at all
+    study.purge_patient(p, reason="consent withdrawn")    # final; admins only; leaves a tombstone
     study.close()                                         # or: with Study.open(...) as study:
+
+The audit log is a hash chain that ``verify`` checks (an edited or deleted row is named);
+events imported with an export are marked with their study (``AuditEvent.origin_study``).
+De-identified exports follow DICOM PS3.15 Annex E (Basic profile, modified dates): dates
+shifted by a secret whole-day offset per patient, serials and operators pseudonymised,
+image metadata removed with pixels unchanged (:mod:`bctscan.store._deid`).
 
 Records (frozen dataclasses, safe to pass between threads)::
 
