@@ -244,7 +244,9 @@ def cmd_list(args) -> int:
     with _session(args) as study:
         if args.what == "operators":
             for o in study.operators():
-                print(f"{o.username:20s} {o.role:10s} {'active' if o.active else 'disabled'}")
+                state = "locked (bctscan store unlock)" if o.locked else ("active" if o.active else "disabled")
+                failed = f"  {o.failed_logins} failed logins" if o.failed_logins and not o.locked else ""
+                print(f"{o.username:20s} {o.role:10s} {state}{failed}")
             return 0
         if args.what == "trash":
             for item in study.trashed():

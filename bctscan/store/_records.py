@@ -26,13 +26,18 @@ class _Trashable:
 
 @dataclass(frozen=True)
 class Operator:
-    """A person who logs in. ``role`` is ``"nurse"``, ``"researcher"`` or ``"admin"``."""
+    """A person who logs in. ``role`` is ``"nurse"``, ``"researcher"`` or ``"admin"``;
+    ``active`` False once disabled. :meth:`Study.operators` also fills ``failed_logins``
+    (in a row, since the last success or unlock) and ``locked`` (after 10: an admin must
+    unlock)."""
 
     id: int
     username: str
     role: str
     full_name: str | None
     active: bool
+    failed_logins: int = 0
+    locked: bool = False
 
 
 @dataclass(frozen=True)

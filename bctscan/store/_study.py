@@ -680,9 +680,18 @@ class Study:
         return self._operator
 
     def operators(self) -> list[Operator]:
+        """Every operator by user name, with their failed logins and lock (admin)."""
         self._require("list operators", "operators")
-        return self._tx(lambda s: [self._op(r) for r in s.scalars(select(OperatorRow).order_by(OperatorRow.username))],
-                        write=False)
+
+        def fn(s: Session) -> list[Operator]:
+            thr = {t.username: t for t in s.scalars(select(LoginThrottleRow))}
+            out = []
+            for r in s.scalars(select(OperatorRow).order_by(OperatorRow.username)):
+                t = thr.get(r.username)
+                out.append(Operator(r.id, r.username, r.role, r.full_name, bool(r.active),
+                                    t.failures if t else 0, bool(t and t.locked_out_at is not None)))
+            return out
+        return self._tx(fn, write=False)
 
     # ------------------------------------------------------------------ patients -----
     def find_patient(self, study_id: str) -> Patient | None:

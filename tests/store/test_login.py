@@ -58,6 +58,8 @@ def test_twenty_wrong_passwords_lock_the_account_until_an_admin_unlocks_it(study
     with pytest.raises(StoreError, match="nobody is logged in"):
         study.unlock_operator("nurse")
     study.login("admin", PASSWORD)
+    nurse = {o.username: o for o in study.operators()}["nurse"]
+    assert nurse.locked and nurse.failed_logins == 10  # what the accounts screen shows
     study.unlock_operator("nurse")
     assert study.login("nurse", PASSWORD).username == "nurse"
     study.login("admin", PASSWORD)
@@ -180,3 +182,21 @@ def test_cli_unlock_set_password_disable(tmp_path, monkeypatch, capsys):
     assert main(["store", "enable-operator", "kim"]) == 0
     with Study.open(tmp_path / "study") as s:
         assert s.login("kim", "kims new password").username == "kim"
+
+
+def test_cli_lists_locked_operators(tmp_path, monkeypatch, capsys, clock):
+    monkeypatch.setenv("BCTSCAN_STORE", str(tmp_path / "study"))
+    monkeypatch.setenv("BCTSCAN_USER", "admin")
+    monkeypatch.setenv("BCTSCAN_PASSWORD", PASSWORD)
+    monkeypatch.setenv("BCTSCAN_NEW_PASSWORD", PASSWORD)
+    assert main(["store", "init"]) == 0
+    assert main(["store", "add-operator", "kim", "--role", "nurse"]) == 0
+    with Study.open(tmp_path / "study") as s:
+        for _ in range(10):
+            clock.advance(31)
+            with pytest.raises(LoginError):
+                s.login("kim", WRONG)
+    capsys.readouterr()
+    assert main(["store", "list", "operators"]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("kim"))
+    assert "locked (bctscan store unlock)" in line
