@@ -144,7 +144,8 @@ def stripe_edges(signal: np.ndarray, runs: Runs, slots: np.ndarray, *, search: i
 
 
 def projector_edges(runs: Runs, slots: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    """Which runs' left and right edges are projector edges, judged by the run's width.
+    """Which runs' left and right edges are projector edges, judged by the run's width and
+    by what lies beyond it.
 
     In linear light every white stripe is the same share of its period (0.5 for this
     project's slide). A run much wider or narrower is a stripe merged with another
@@ -152,6 +153,10 @@ def projector_edges(runs: Runs, slots: np.ndarray, tolerance: float) -> tuple[np
     or a shadow: the edge on that side is not the projector's, and is off by a fraction of a
     period -- millimetres of depth. The edge facing a regular labelled neighbour (the next
     slot, a period away) is kept; the other is dropped.
+
+    An edge at an outline (no regular neighbour on its black side) is kept only when the black
+    beyond it is at least a black stripe wide: a bright patch closer than that (another
+    surface's stripe seen past the outline) is within the blur of the edge and moves it.
 
     Returns
     -------
@@ -165,9 +170,6 @@ def projector_edges(runs: Runs, slots: np.ndarray, tolerance: float) -> tuple[np
         return keep_l, keep_r
     share = (runs.end - runs.start).astype(np.float32) / runs.period
     duty = float(np.median(share[lab]))
-    odd = lab & (np.abs(share - duty) > tolerance)
-    if not odd.any():
-        return keep_l, keep_r
     same = runs.same_row_next
     nxt_ok = np.zeros(R, bool)  # the next run on the row is the next slot, about a period on
     i = np.flatnonzero(same[:-1])
@@ -175,6 +177,19 @@ def projector_edges(runs: Runs, slots: np.ndarray, tolerance: float) -> tuple[np
     nxt_ok[i] = lab[i] & lab[i + 1] & (slots[i + 1] - slots[i] == 1) & (np.abs(q - 1) < 0.3)
     prv_ok = np.zeros(R, bool)
     prv_ok[1:] = nxt_ok[:-1]
+    odd = lab & (np.abs(share - duty) > tolerance)
     keep_l[odd] = prv_ok[odd] & ~nxt_ok[odd]  # regular on the left only: cut or merged on the right
     keep_r[odd] = nxt_ok[odd] & ~prv_ok[odd]
+    # outline edges with something bright close beyond them
+    black = (1.0 - duty) * runs.period
+    gap_next = np.full(R, np.inf, np.float32)
+    gap_next[i] = (runs.start[i + 1] - runs.end[i]).astype(np.float32)
+    gap_prev = np.full(R, np.inf, np.float32)
+    gap_prev[i + 1] = gap_next[i]
+    landmark_side_r = np.zeros(R, bool)  # beside the landmark the neighbour is two slots on
+    landmark_side_r[i] = lab[i] & lab[i + 1] & (slots[i + 1] - slots[i] >= 2)
+    landmark_side_l = np.zeros(R, bool)
+    landmark_side_l[i + 1] = landmark_side_r[i]
+    keep_r &= ~(lab & ~nxt_ok & ~landmark_side_r & (gap_next < (1.0 - tolerance) * black))
+    keep_l &= ~(lab & ~prv_ok & ~landmark_side_l & (gap_prev < (1.0 - tolerance) * black))
     return keep_l, keep_r

@@ -20,7 +20,7 @@ from bctscan.recon._landmark import landmark_spacing_periods
 from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._pencil import LightPencil, fit_pencil
 from bctscan.recon._swap import looks_swapped
-from bctscan.recon._triangulate import Matches, match_edges
+from bctscan.recon._triangulate import Matches, consistent_ends, match_edges
 
 if TYPE_CHECKING:
     from bctscan.recon._pipeline import RunContext
@@ -35,10 +35,14 @@ class Matched:
     matches : Matches
     swap_misalignment_rows : float
         Median row difference of the stripes' ends in both images (0 when too few).
+    ends_dropped : int
+        Outer edges at outlines whose half-stripe is foreshortened unlike its neighbours'
+        (on another surface in one picture).
     """
 
     matches: Matches
     swap_misalignment_rows: float
+    ends_dropped: int = 0
 
 
 @dataclass(frozen=True)
@@ -151,7 +155,9 @@ def match(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) 
             f"left and right look swapped (the stripes' ends disagree by {misalign:.0f} rows after rectification, "
             "and less when the pictures are exchanged); exchange the two images or the cameras' cables")
     ok = (depth >= p.min_depth_mm) & (depth <= p.max_depth_mm)
-    return Matched(m.subset(ok), misalign)
+    m = m.subset(ok)
+    keep = consistent_ends(m, p.end_width_tolerance)
+    return Matched(m.subset(keep), misalign, int((~keep).sum()))
 
 
 def plane_check(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) -> PlaneChecked:

@@ -112,6 +112,10 @@ class ReconstructionParams(BaseModel):
     label_consistency: float = Field(0.9, gt=0.5, le=1.0, description="share of counting evidence a stripe's label must agree with")
 
     # --- 7. correspondence / triangulation
+    end_width_tolerance: float = Field(
+        0.15, ge=0.0, lt=1.0, description="at either end of a row's matched edges (an outline), drop the outer edge "
+        "when the left/right width ratio of its half-stripe differs by more than this share from the ratio "
+        "extrapolated from the next two (the edge lies on another surface in one picture; 0 = off)")
     swap_end_rows: float = Field(
         0.006, gt=0.0, description="stripe ends misaligned by more than this fraction of the height: left/right swapped"
     )

@@ -347,6 +347,7 @@ def _qa(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) ->
         verdict="check" if reasons else "good",
         verdict_reasons=reasons,
         stripe_centres=int(t.n_centres),
+        outline_edges_dropped=pair.match.ends_dropped,
         rows_matched_fraction=round(float(frac), 4),
         points=int(s.vertices.shape[0]),
         triangles=int(s.faces.shape[0]),

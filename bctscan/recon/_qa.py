@@ -35,6 +35,8 @@ class ReconstructionQA:
         Dropped by the light-plane check (not on their stripe's light plane).
     off_plane_fraction : float
         Their share of the matched points.
+    outline_edges_dropped : int
+        Outer edges at outlines left out: in one picture they lie on another surface.
     plane_tolerance_periods : float or None
         The light-plane tolerance used, stripe periods.
     confidence_median : float or None
@@ -76,6 +78,7 @@ class ReconstructionQA:
     verdict: Literal["good", "check"]
     verdict_reasons: list[str] = field(default_factory=list)
     stripe_centres: int = 0
+    outline_edges_dropped: int = 0
     rows_matched_fraction: float = 0.0
     points: int = 0
     triangles: int = 0

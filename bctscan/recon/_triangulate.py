@@ -86,3 +86,57 @@ def contiguous_runs(edge_id: np.ndarray, row: np.ndarray, split: np.ndarray | No
     if split is not None:
         new |= split
     return np.cumsum(new) - 1
+
+
+def consistent_ends(m: Matches, tolerance: float) -> np.ndarray:
+    """Which matches to keep at the two ends of each row (the outlines).
+
+    Seen from two cameras, the half-stripes of a smooth surface are foreshortened by ratios
+    (left width over right width) that change smoothly from one to the next. At an outline the
+    outer edge can lie on another surface in one picture (a lit wall whose stripe continues
+    the torso's): its half-stripe's ratio then breaks from the ratios inside it, and the edge
+    triangulates to a point on the right light plane but at the wrong depth. Such outer
+    edges are dropped.
+
+    Parameters
+    ----------
+    m : Matches
+    tolerance : float
+        Largest relative difference between the outer half-stripe's ratio and the one
+        extrapolated linearly from the next two (0: keep everything).
+
+    Returns
+    -------
+    keep : (P,) bool ndarray
+    """
+    keep = np.ones(len(m), bool)
+    if tolerance <= 0 or len(m) < 4:
+        return keep
+    o = np.lexsort((m.edge_id, m.row))
+    row, eid, xl, xr = m.row[o], m.edge_id[o], m.x_left[o], m.x_right[o]
+    # half-stripe j spans edges j and j + 1 where they are consecutive on one row
+    nxt = (row[1:] == row[:-1]) & (eid[1:] - eid[:-1] == 1)
+    wl, wr = xl[1:] - xl[:-1], xr[1:] - xr[:-1]
+    ok = nxt & (wl > 0) & (wr > 0)
+    ratio = np.where(ok, wl / np.where(wr > 0, wr, 1.0), np.nan)
+    drop = np.zeros(o.size, bool)
+    # the bound follows the measurement's own scatter: the same extrapolation inside the rows
+    # (noisy, blurred edges scatter more than sharp ones)
+    tri = np.flatnonzero(ok[:-2] & ok[1:-1] & ok[2:]) if ok.size > 3 else np.zeros(0, int)
+    if tri.size >= 50:
+        inner = np.abs(ratio[tri] / (2 * ratio[tri + 1] - ratio[tri + 2]) - 1)
+        sigma = 1.4826 * float(np.median(inner))
+        tolerance = max(tolerance, 4.0 * sigma)
+    # the outer half-stripe at the start of a row ...
+    same_row = row[1:] == row[:-1]
+    starts = np.flatnonzero(ok[:-2] & ok[1:-1] & ok[2:] & np.r_[True, ~same_row[:-3]] if ok.size > 3 else [])
+    ref = 2 * ratio[starts + 1] - ratio[starts + 2]
+    bad = np.abs(ratio[starts] / np.where(ref > 0, ref, np.nan) - 1) > tolerance
+    drop[starts[bad | ~(ref > 0)]] = True
+    # ... and at its end
+    ends = np.flatnonzero(ok[2:] & ok[1:-1] & ok[:-2] & np.r_[~same_row[3:], True] if ok.size > 3 else []) + 2
+    ref = 2 * ratio[ends - 1] - ratio[ends - 2]
+    bad = np.abs(ratio[ends] / np.where(ref > 0, ref, np.nan) - 1) > tolerance
+    drop[ends[bad | ~(ref > 0)] + 1] = True
+    keep[o[drop]] = False
+    return keep

@@ -324,3 +324,33 @@ def test_light_plane_fit_rejects_miscounted_points():
     nn, d, _, _ = planes[7]
     res = np.abs(allp @ nn - d)
     assert np.all(res[:2000] < 0.3) and np.all(res[2000:] > 1.5)
+
+
+# ---------------------------------------------------------------- 7. outline edges
+def _row_of_edges(n_edges: int, rows: int, shift_outer_right_px: float = 0.0):
+    """Matches of a smooth surface turning away to the right: half-stripes foreshortened
+    by a ratio that drifts slowly from 1.0 to 0.8 across the row."""
+    from bctscan.recon import Matches
+
+    ratio = np.linspace(1.0, 0.8, n_edges - 1)
+    wr = np.full(n_edges - 1, 6.0)
+    xr = np.r_[100.0, 100.0 + np.cumsum(wr)]
+    xl = np.r_[140.0, 140.0 + np.cumsum(wr * ratio)]
+    xr[-1] += shift_outer_right_px  # the outer edge seen on another surface in the right picture
+    r = np.repeat(np.arange(rows), n_edges)
+    e = np.tile(np.arange(n_edges), rows)
+    o = np.lexsort((r, e))
+    return Matches(r[o].astype(np.int32), e[o].astype(np.int32), np.tile(xl, rows)[o], np.tile(xr, rows)[o])
+
+
+def test_outline_edge_on_another_surface_is_dropped():
+    from bctscan.recon._triangulate import consistent_ends
+
+    smooth = _row_of_edges(12, 5)
+    assert consistent_ends(smooth, 0.15).all()
+    # 1.5 px in one picture (a quarter of a half-stripe): a point millimetres off, on its
+    # light plane; only that outer edge goes
+    bad = _row_of_edges(12, 5, shift_outer_right_px=1.5)
+    keep = consistent_ends(bad, 0.15)
+    assert (~keep).sum() == 5 and set(bad.edge_id[~keep]) == {11}
+    assert consistent_ends(bad, 0.0).all()
