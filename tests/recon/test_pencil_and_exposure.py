@@ -134,3 +134,16 @@ def test_a_slide_without_landmark_is_refused_with_where_to_look(synth_torso):
     stripes = lambda shift: (40 + 170 * (np.sin(2 * np.pi * (x[None, :] + shift + 0.02 * rows) / 12.0) > 0)).astype(np.uint8)
     with pytest.raises(ReconstructionError, match=r"landmark .*not found in the left image.*widest gaps .* periods"):
         reconstruct(stripes(0.0), stripes(5.0), synth_torso.calib)
+
+
+def test_a_landmark_seen_by_one_camera_only_names_the_other(synth_torso):
+    """The left camera sees the landmark, the right one does not (hidden by an arm, or the
+    slide changed between shots): the refusal names the right image."""
+    from bctscan.errors import ReconstructionError
+
+    h, w = synth_torso.right.shape
+    x = np.arange(w, dtype=np.float32)
+    rows = np.arange(h, dtype=np.float32)[:, None]
+    plain = (40 + 170 * (np.sin(2 * np.pi * (x[None, :] + 0.02 * rows) / 12.0) > 0)).astype(np.uint8)
+    with pytest.raises(ReconstructionError, match=r"landmark .*not found in the right image"):
+        reconstruct(synth_torso.left, plain, synth_torso.calib)
