@@ -118,6 +118,7 @@ class MainWindow(QMainWindow):
         self.rig_state = None
         self._study = None
         self.session = Session()
+        self._t_process: float | None = None
         self.calibration = None
         self.jobs: dict[str, Job] = {}
         self._closing = False
@@ -901,8 +902,9 @@ class MainWindow(QMainWindow):
         except SessionError:  # a result for a scan that was retaken meanwhile
             log.info("result of an earlier scan ignored")
             return
-        took = time.perf_counter() - self._t_process  # the whole wait: surface and comparisons
-        if not out.view.summary.startswith("Ready in"):
+        t0, self._t_process = self._t_process, None
+        took = time.perf_counter() - t0 if t0 is not None else None  # the whole wait
+        if took is not None and not out.view.summary.startswith("Ready in"):
             out.view.summary = f"Ready in {took:.0f} s. " + out.view.summary
         verdict = judge(out.recon, getattr(out.view.contour, "error", None))
         who = f"{self.patient.study_id} · {self.visit.label}" if self.patient else ""

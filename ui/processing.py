@@ -42,19 +42,21 @@ def _truth(capture_dir):
     return load_truth(capture_dir)
 
 
-def contour_from(err, label: str) -> ContourData:
+def contour_from(err, label: str, against: str | None = None) -> ContourData:
     """The plot data of a :class:`bctscan.assess.ContourError`: the error itself (drawn with
     its ``valid`` mask by :func:`bctscan.report.draw_contour_error`) and a summary in words
-    that counts only the valid heights."""
+    that counts only the valid heights. ``against``: what it was compared with, in the
+    label's words (default: the error's own source)."""
+    against = against or _the(err.source)
     valid = np.asarray(err.valid, bool)
     e = np.where(valid, np.asarray(err.error_mm, float), np.nan)
     n = int(len(valid))
     covered = f"{valid.mean():.0%} of the torso height measured" if n else "nothing measured"
     if np.isfinite(err.max_roi):
         words = (f"In the breast region the outline is at most {err.max_roi:.1f} mm "
-                 f"(on average {err.mean_roi:.1f} mm) from {_the(err.source)}; {covered}.")
+                 f"(on average {err.mean_roi:.1f} mm) from {against}; {covered}.")
     else:
-        words = f"The breast region could not be measured against {_the(err.source)}; {covered}."
+        words = f"The breast region could not be measured against {against}; {covered}."
     return ContourData(np.asarray(err.height_mm), e, label, words, err.roi_range_mm, error=err)
 
 
@@ -153,7 +155,7 @@ def compare(vertices, faces, *, progress=None, cancel=None, previous=None, refer
         check_cancel()
         try:
             err = contour_error(v, f, truth, reference=truth)
-            contour = contour_from(err, "Side-view contour error vs the true surface")
+            contour = contour_from(err, "Side-view contour error vs the true surface", "the true surface")
             metrics["contour"] = err.as_dict()
         except Exception as exc:
             log.exception("contour error failed")

@@ -60,6 +60,7 @@ def draw_contour(ax, data: ContourData) -> None:
 
     if data.error is not None:
         draw_contour_error(ax, data.error, [data.label.replace("Side-view contour error ", "")])
+        ax.set_ylabel("contour error (mm, + = outside)")  # the report's, short enough for the panel
         ax.set_title(data.label, fontsize=10, wrap=True)
         return
     # no library record (an older result): the valid heights only, same axes as the report

@@ -128,3 +128,28 @@ def test_the_validation_window_fits_and_shows_its_numbers(app, qtbot, settings, 
         assert numbers.isVisible() and numbers.height() >= numbers.fontMetrics().height() * 2
         assert numbers.visibleRegion().boundingRect().height() >= numbers.fontMetrics().height() * 2
     assert "scale" in win.numbers.text()
+
+
+def test_every_dialog_fits_1280x720(app, qtbot, settings, study_path, error_sink, screenshot):
+    from bctscan.store import Study
+    from ui.accounts import AccountsDialog
+    from ui.calib_wizard import CalibrationWizard
+    from ui.lock import LockDialog
+    from ui.login import LoginDialog
+    from ui.reprocess import ReprocessDialog
+    from ui.settings_dialog import SettingsDialog
+    from ui.study import StudyAdapter
+
+    with Study.open(study_path, create=False) as st:
+        st.login("admin", "admin-pass-1")
+        adapter = StudyAdapter(st)
+        dialogs = {"calibration-wizard": CalibrationWizard(settings), "reprocess": ReprocessDialog(settings),
+                   "settings": SettingsDialog(settings), "accounts": AccountsDialog(st),
+                   "login": LoginDialog(adapter, "nurse.kim", where=str(study_path)),
+                   "idle-lock": LockDialog(adapter, "nurse.kim", 10)}
+        for name, dlg in dialogs.items():
+            qtbot.addWidget(dlg)
+            dlg.show()
+            w, h = _fits(dlg)
+            assert dlg.sizeHint().width() <= 1366 and dlg.sizeHint().height() <= 768, name
+            dlg.close()

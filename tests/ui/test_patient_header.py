@@ -1,0 +1,38 @@
+"""The header always names the session's patient: typing another study ID drops the one found
+before, Change patient clears it, and a visit can only start for the patient in the header."""
+
+from __future__ import annotations
+
+import pytest
+
+pytestmark = [pytest.mark.gui]
+
+
+def test_typing_another_id_clears_the_patient_in_the_header(app, qtbot, settings, error_sink):
+    from ui.main_window import MainWindow
+    from ui.rigs import RigHandle
+
+    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
+    qtbot.addWidget(win)
+    win.show()
+    win.login("nurse.kim", "kim-pass-1")
+    panel = win.patient_panel
+    qtbot.keyClicks(panel.id_edit, "BCT-0700")
+    panel.find_button.click()
+    assert "BCT-0700" in win.who.text() and win.session.patient_id == "BCT-0700"
+    panel.new_visit_button.click()
+    assert panel.start_button.isEnabled()
+    # one more character: that is another patient, not yet looked up
+    qtbot.keyClicks(panel.id_edit, "1")
+    assert win.who.text() == "No patient chosen" and win.session.patient is None
+    assert not panel.start_button.isEnabled() and panel.visit_list.count() == 0
+    panel.find_button.click()
+    assert "BCT-07001" in win.who.text()
+    panel.new_visit_button.click()
+    panel.start_button.click()
+    assert win.stack.currentWidget() is win.capture_page
+    assert win.session.patient_id == "BCT-07001" and "BCT-07001" in win.capture_page.title.text()
+    win.change_patient.click()
+    assert win.who.text() == "No patient chosen" and panel.id_edit.text() == ""
+    assert win.focusWidget() is panel.id_edit
+    assert error_sink.shown == []
