@@ -50,10 +50,21 @@ class AccountsDialog(QDialog):
         self.disable_button = QPushButton("Disable this account")
         self.disable_button.setObjectName("disableButton")
         self.disable_button.clicked.connect(self.disable)
-        cl.addRow("", self.disable_button)
+        self.enable_button = QPushButton("Enable this account again")
+        self.enable_button.setObjectName("enableButton")
+        self.enable_button.clicked.connect(self.enable)
+        self.unlock_button = QPushButton("Unlock (after wrong passwords)")
+        self.unlock_button.setObjectName("unlockAccount")
+        self.unlock_button.clicked.connect(self.unlock)
+        row2 = QHBoxLayout()
+        for b in (self.disable_button, self.enable_button, self.unlock_button):
+            row2.addWidget(b)
+        cl.addRow("", row2)
         outer.addWidget(chosen)
         self._store_can("set_password", self.reset_button, self.new_password)
         self._store_can("disable_operator", self.disable_button)
+        self._store_can("enable_operator", self.enable_button)
+        self._store_can("unlock_operator", self.unlock_button)
 
         add = QGroupBox("Add an account")
         al = QFormLayout(add)
@@ -111,6 +122,10 @@ class AccountsDialog(QDialog):
             return
         for op in ops:
             state = "" if op.active else " (disabled)"
+            if getattr(op, "locked", False):
+                state += " (locked after wrong passwords)"
+            elif getattr(op, "failed_logins", 0):
+                state += f" ({op.failed_logins} wrong password{'s' if op.failed_logins != 1 else ''})"
             item = QListWidgetItem(f"{op.username} · {ROLE_LABELS.get(op.role, op.role)}{state}")
             item.setData(Qt.ItemDataRole.UserRole, op)
             self.list.addItem(item)
@@ -131,6 +146,11 @@ class AccountsDialog(QDialog):
             self.new_password.setEnabled(has)
         if hasattr(self.study, "disable_operator"):
             self.disable_button.setEnabled(has and op.active and op.username != me)
+        if hasattr(self.study, "enable_operator"):
+            self.enable_button.setEnabled(has and not op.active)
+        if hasattr(self.study, "unlock_operator"):
+            self.unlock_button.setEnabled(has and (getattr(op, "locked", False)
+                                                   or getattr(op, "failed_logins", 0) > 0))
 
     def add(self) -> None:
         from bctscan.errors import BctscanError
@@ -175,4 +195,32 @@ class AccountsDialog(QDialog):
             self._say(f"Not disabled: {exc}.", "bad")
             return
         self._say(f"Account {op.username} is disabled: it can no longer log in.")
+        self.reload(select=op.username)
+
+    def enable(self) -> None:
+        from bctscan.errors import BctscanError
+
+        op = self.current()
+        if op is None:
+            return
+        try:
+            self.study.enable_operator(op.username)
+        except BctscanError as exc:
+            self._say(f"Not enabled: {exc}.", "bad")
+            return
+        self._say(f"Account {op.username} can log in again.")
+        self.reload(select=op.username)
+
+    def unlock(self) -> None:
+        from bctscan.errors import BctscanError
+
+        op = self.current()
+        if op is None:
+            return
+        try:
+            self.study.unlock_operator(op.username)
+        except BctscanError as exc:
+            self._say(f"Not unlocked: {exc}.", "bad")
+            return
+        self._say(f"Account {op.username} is unlocked: the wrong passwords are forgotten.")
         self.reload(select=op.username)

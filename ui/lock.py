@@ -8,6 +8,33 @@ from PySide6.QtWidgets import (
     QDialog, QDialogButtonBox, QFormLayout, QLabel, QLineEdit, QPushButton, QVBoxLayout, QWidget,
 )
 
+def refusal_text(exc: BaseException) -> str:
+    """A refused login in the words of the login screens (no command lines)."""
+    import bctscan.errors as errors
+
+    locked = getattr(errors, "AccountLockedError", None)
+    throttled = getattr(errors, "LoginThrottledError", None)
+    if locked is not None and isinstance(exc, locked):
+        return ("This account is locked after too many wrong passwords. Ask an administrator to "
+                "unlock it (File > Accounts).")
+    if throttled is not None and isinstance(exc, throttled):
+        wait = getattr(exc, "retry_after_s", None)
+        return f"Too many wrong passwords: wait {wait} s, then try again." if wait else \
+            "Too many wrong passwords: wait a little, then try again."
+    login = getattr(errors, "LoginError", None)
+    if login is not None and isinstance(exc, login):
+        return "Wrong user name or password (or the account is disabled). Type them again."
+    return str(exc)
+
+
+def minutes_text(minutes: float) -> str:
+    """10 -> '10 minutes'; 0.5 -> '30 seconds'."""
+    if minutes < 1:
+        s = max(1, round(minutes * 60))
+        return f"{s} second{'s' if s != 1 else ''}"
+    return f"{minutes:g} minute{'s' if minutes != 1 else ''}"
+
+
 _INPUT_EVENTS = {QEvent.Type.KeyPress, QEvent.Type.MouseButtonPress, QEvent.Type.MouseMove,
                  QEvent.Type.Wheel, QEvent.Type.TouchBegin}
 
@@ -66,8 +93,7 @@ class LockDialog(QDialog):
         self.setModal(True)
         self.adapter, self.username = adapter, username
         outer = QVBoxLayout(self)
-        mins = f"{minutes:g} minute{'s' if minutes != 1 else ''}"
-        text = QLabel(f"The scanner locked itself after {mins} without use. {username}, type your "
+        text = QLabel(f"The scanner locked itself after {minutes_text(minutes)} without use. {username}, type your "
                       "password to go on where you left off.")
         text.setWordWrap(True)
         outer.addWidget(text)
@@ -101,8 +127,8 @@ class LockDialog(QDialog):
 
         try:
             self.adapter.login(self.username, self.password.text())
-        except BctscanError:
-            self.message.setText("Wrong password. Type it again, or log in as someone else.")
+        except BctscanError as exc:
+            self.message.setText(refusal_text(exc) + " Or log in as someone else.")
             self.password.clear()
             return
         self.unlocked.emit()

@@ -66,7 +66,9 @@ class LoginDialog(QDialog):
             else:
                 op = self.adapter.login(user, pw)
         except BctscanError as exc:
-            self.message.setText(str(exc))
+            from ui.lock import refusal_text
+
+            self.message.setText(refusal_text(exc))
             self.password.clear()
             return
         self.logged_in.emit(op)

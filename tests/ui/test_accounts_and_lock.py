@@ -64,7 +64,7 @@ def test_the_idle_lock_asks_for_the_password_and_keeps_the_scan(app, qtbot, sett
     assert dlg.isVisible()
     dlg.password.setText("not-her-password")
     dlg.unlock_button.click()
-    assert dlg.isVisible() and "Wrong password" in dlg.message.text()
+    assert dlg.isVisible() and "Wrong user name or password" in dlg.message.text()
     dlg.password.setText("kim-pass-1")
     dlg.unlock_button.click()
     assert not dlg.isVisible() and win._lock_dialog is None
@@ -159,19 +159,40 @@ def test_an_admin_adds_a_nurse_account(app, qtbot, settings, error_sink, screens
     assert "nurse.lee added" in dlg.message.text(), dlg.message.text()
     assert dlg.current().username == "nurse.lee"
     screenshot(dlg, "accounts")
-    study = win._study.study
-    if hasattr(study, "set_password"):
-        dlg.new_password.setText("lee-pass-99")
-        dlg.reset_button.click()
-        assert "New password set" in dlg.message.text()
-    if hasattr(study, "disable_operator"):
-        dlg.disable_button.click()
-        assert "disabled" in dlg.message.text()
-    dlg.close()
-    win.logout()
+    from bctscan.errors import LoginError
     from bctscan.store import Study
 
-    with Study.open(Path(settings.study), create=False) as st:
-        if not hasattr(st, "disable_operator"):
-            assert st.login("nurse.lee", "lee-pass-99" if hasattr(st, "set_password") else "lee-pass-12")
+    def can_log_in(password):
+        with Study.open(Path(settings.study), create=False) as st:
+            try:
+                return st.login("nurse.lee", password) is not None
+            except LoginError:
+                return False
+
+    assert can_log_in("lee-pass-12")
+    # reset the password
+    dlg.new_password.setText("lee-pass-99")
+    dlg.reset_button.click()
+    assert "New password set" in dlg.message.text(), dlg.message.text()
+    assert can_log_in("lee-pass-99") and not can_log_in("lee-pass-12")
+    # disable, then enable again
+    assert not dlg.enable_button.isEnabled()
+    dlg.disable_button.click()
+    assert "disabled" in dlg.message.text() and "(disabled)" in dlg.list.currentItem().text()
+    assert not can_log_in("lee-pass-99")
+    dlg.enable_button.click()
+    assert "can log in again" in dlg.message.text()
+    # wrong passwords are shown and an admin unlocks them
+    for _ in range(2):
+        can_log_in("not-it-at-all")
+    dlg.reload(select="nurse.lee")
+    assert "wrong password" in dlg.list.currentItem().text()
+    dlg.unlock_button.click()
+    assert "unlocked" in dlg.message.text()
+    assert can_log_in("lee-pass-99")
+    # an admin cannot disable the account in use
+    dlg.reload(select="admin")
+    assert not dlg.disable_button.isEnabled()
+    dlg.close()
+    win.logout()
     assert error_sink.shown == []

@@ -61,7 +61,7 @@ def test_patient_and_visit_are_found_or_created(app, qtbot, settings, tmp_path, 
     qtbot.keyClicks(dlg.user, "nurse.kim")
     qtbot.keyClicks(dlg.password, "wrong")
     dlg.try_login()
-    assert "login refused" in dlg.message.text()
+    assert "Wrong user name or password" in dlg.message.text()
     dlg.password.clear()
     qtbot.keyClicks(dlg.password, "kim-pass-1")
     dlg.try_login()
