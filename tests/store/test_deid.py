@@ -233,3 +233,28 @@ def test_offsets_are_whole_days_never_zero():
     seen = {random_offset() for _ in range(3000)}
     assert 0 not in seen and min(seen) >= -365 and max(seen) <= 365
     assert min(seen) < -300 and max(seen) > 300
+
+
+def test_cli_export_notes_flag_and_imported_history_marker(tmp_path, capsys, monkeypatch, profile):
+    from bctscan.cli import main
+
+    folder, other = tmp_path / "study", tmp_path / "other"
+    s = Study.open(folder, create=True)
+    s.add_operator("admin", PASSWORD, "admin")
+    s.login("admin", PASSWORD)
+    s.add_visit(s.find_or_create_patient("CLI-9"), "pre-op", "2026-02-01", notes="call back")
+    s.close()
+    o = Study.open(other, create=True)
+    o.add_operator("admin", PASSWORD, "admin")
+    o.close()
+    monkeypatch.setenv("BCTSCAN_USER", "admin")
+    monkeypatch.setenv("BCTSCAN_PASSWORD", PASSWORD)
+    for flag, notes in (([], None), (["--include-notes"], "call back")):
+        out = tmp_path / f"x{len(flag)}.zip"
+        assert main(["store", "export", "--store", str(folder), "-o", str(out), *flag]) == 0
+        assert "de-identified" in capsys.readouterr().out
+        with zipfile.ZipFile(out) as zf:
+            assert [v["notes"] for v in json.loads(zf.read("manifest.json"))["visits"]] == [notes]
+    assert main(["store", "import", "--store", str(other), str(tmp_path / "x1.zip")]) == 0
+    assert main(["store", "list", "audit", "--store", str(other)]) == 0
+    assert "imported history of study" in capsys.readouterr().out
