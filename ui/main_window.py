@@ -166,7 +166,7 @@ class MainWindow(QMainWindow):
         self.patient_panel.forgotten.connect(self.on_forgotten)
         self.session.subscribe(self._render)
         self.capture_page.capture_requested.connect(self.capture)
-        self.capture_page.back_requested.connect(self.go_patient)
+        self.capture_page.back_requested.connect(self.back_to_visits)
         self.review_page.retake_requested.connect(self.retake)
         self.review_page.process_requested.connect(self.process)
         self.review_page.cancel_requested.connect(self.cancel_processing)
@@ -706,6 +706,20 @@ class MainWindow(QMainWindow):
         self._discard_scan()
         self.session.clear()
         self.patient_panel.clear("Type the patient's study ID.")
+        self.stage_changed.emit("patient")
+
+    def back_to_visits(self) -> None:
+        """Back from the capture screen to this patient's visits (the patient stays)."""
+        if "accept" in self.jobs or self.session.state not in (POSITIONING, CAPTURED, QA_STATE, RESULT_STATE):
+            return
+        if "process" in self.jobs:
+            self.cancel_processing()
+        self.preview_timer.stop()
+        self.projector.hide()
+        self.result_view.clear()
+        self._discard_scan()
+        self.session.back_to_visit()
+        self.patient_panel.message.setText(f"Choose or add the visit for {self.session.patient_id}.")
         self.stage_changed.emit("patient")
 
     def on_found(self, patient) -> None:

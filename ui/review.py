@@ -197,6 +197,7 @@ class ReviewPage(QWidget):
         outer.setContentsMargins(16, 8, 16, 8)
         self.title = QLabel("Checking the pictures…")
         self.title.setObjectName("pageTitle")
+        self.title.setWordWrap(True)  # "Please retake: <why>" may be long
         outer.addWidget(self.title)
         thumbs = QHBoxLayout()
         self.left_thumb, self.right_thumb = QLabel(), QLabel()

@@ -188,6 +188,12 @@ class Session:
         self.scan, self.output = None, None
         self._go(POSITIONING)
 
+    def back_to_visit(self) -> None:
+        """Drop the scan (if any) and go back to choosing this patient's visit."""
+        self._require(POSITIONING, CAPTURED, QA, PROCESSING, RESULT, action="go back to the visits")
+        self.scan, self.output, self.visit = None, None, None
+        self._go(VISIT)
+
     def save_target(self) -> tuple[Any, Any, Scan]:
         """(patient, visit, scan) to save now; raises SessionError unless the scan on screen
         was taken of this session's patient and visit."""

@@ -91,6 +91,11 @@ def test_every_screen_fits_1280x720(app, qtbot, settings, calib_file, sim_small,
     win.session.checked()
     win.review_page.set_processing(True)
     _fits(win)
+    long = "Please retake: " + "the torso runs off the side of both pictures and the light is uneven " * 4
+    win.review_page.title.setText(long)
+    win.patient_panel.message.setText(long)
+    _fits(win)
+    win.review_page.title.setText("Pictures checked — computing the surface…")
     _shots(win, screenshot, "processing")
     win.review_page.set_processing(False)
     # the result

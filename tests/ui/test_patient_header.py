@@ -32,6 +32,12 @@ def test_typing_another_id_clears_the_patient_in_the_header(app, qtbot, settings
     panel.start_button.click()
     assert win.stack.currentWidget() is win.capture_page
     assert win.session.patient_id == "BCT-07001" and "BCT-07001" in win.capture_page.title.text()
+    # back to the visits: the same patient, the visit to choose again
+    win.capture_page.back_button.click()
+    assert win.stack.currentWidget() is panel and win.who.text() == "Patient <b>BCT-07001</b>"
+    assert panel.patient.study_id == "BCT-07001" and panel.visit_list.count() == 1
+    panel.start_button.click()
+    assert win.stack.currentWidget() is win.capture_page
     win.change_patient.click()
     assert win.who.text() == "No patient chosen" and panel.id_edit.text() == ""
     assert win.focusWidget() is panel.id_edit

@@ -99,6 +99,10 @@ def test_steps_out_of_order_are_refused():
     assert s.state == QA and s.shot == "pictures"
     s.retake()
     assert s.state == POSITIONING and s.shot is None
+    s.back_to_visit()  # "◀ Patient": same patient, choose the visit again
+    assert s.state == VISIT and s.patient_id == "X1" and s.visit is None
+    s.choose_visit(P("X1"), V("v2", "Post-op"))
+    assert s.header() == "Patient X1 · Post-op"
     with pytest.raises(SessionError):
         s.choose_patient(P("X3"))  # not while on the capture screen: clear first
     s.clear()

@@ -204,4 +204,5 @@ def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, q
     qtbot.waitUntil(lambda: win.calibration is not None and win.rig_state.ready, timeout=60000)
     assert "error 0." in win.status_bar.label("calib").text()
     assert win.capture_blocker() == ""
+    assert "calibrat" not in win.capture_page.blocked.text().lower()  # the hint is gone
     assert error_sink.shown == []
