@@ -70,6 +70,15 @@ class AccountLockedError(LoginError):
     """Locked after too many failed logins: only an admin can unlock it."""
 
 
+class MissingExtraError(BctscanError):
+    """A feature needs an optional part of bctscan that is not installed (``extra``)."""
+
+    def __init__(self, extra: str, what: str) -> None:
+        super().__init__(f"{what} needs the optional part bctscan[{extra}], which is not installed; "
+                         f"install it with: pip install 'bctscan[{extra}]'")
+        self.extra = extra
+
+
 class Cancelled(BctscanError):
     """The user cancelled a long operation."""
 

@@ -41,7 +41,12 @@ def run_dask(jobs: Iterable[Job], out_root: str, scheduler: str | None = None, w
         Address of a running scheduler (``tcp://host:8786``); if None a LocalCluster with
         ``workers`` single-threaded worker processes is started and torn down here.
     """
-    from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+    except ImportError:
+        from bctscan.errors import MissingExtraError
+
+        raise MissingExtraError("dask", "running a batch on a Dask cluster (--dask)") from None
 
     jobs = list(jobs)
     cluster = None

@@ -6,6 +6,11 @@ views, ground truth); :func:`load_truth` reads its :class:`GroundTruth`;
 :func:`true_calibration` gives its exact stereo calibration; :func:`matrix_cases` the scenes
 of the test matrix (rooms, rigs, slides, sensors, subjects);
 :func:`bctscan.rig.virtual.virtual_rig` gives the same world as a :class:`~bctscan.rig.Rig`.
+
+Rendering needs the ray tracer of the ``[sim]`` extra; reading a capture's ground truth, its
+true calibration or the matrix's scene definitions does not, so the rendering names
+(:class:`World`, :func:`ground_truth`, :func:`simulate`, :func:`render_calibration_views`) are
+loaded when first used, and a missing extra is then named in one line.
 """
 
 from bctscan.sim._camera import (
@@ -36,8 +41,6 @@ from bctscan.sim._config import (
 )
 from bctscan.sim._mannequin import Mannequin, TorsoSurface, make_mannequin
 from bctscan.sim._matrix import MATRIX_NOTES, matrix_cases
-from bctscan.sim._render import World, ground_truth
-from bctscan.sim._simulate import render_calibration_views, simulate
 from bctscan.sim._stripes import slide_value, white_intervals
 from bctscan.sim._true_calib import true_calibration
 from bctscan.sim._truth import GroundTruth, load_truth
@@ -51,3 +54,15 @@ __all__ = [
     "render_calibration_views", "resolve_scene", "scaled_profile", "simulate", "slide_value",
     "true_calibration", "undistort_normalized", "white_intervals",
 ]
+
+
+_RENDERING = {"World": "_render", "ground_truth": "_render", "simulate": "_simulate",
+              "render_calibration_views": "_simulate"}
+
+
+def __getattr__(name: str):
+    if name in _RENDERING:
+        import importlib
+
+        return getattr(importlib.import_module(f"{__name__}.{_RENDERING[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

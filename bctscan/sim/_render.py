@@ -18,7 +18,13 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import trimesh
-from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+from bctscan.errors import MissingExtraError
+
+try:
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+except ImportError:  # embreex comes with the [sim] extra
+    raise MissingExtraError("sim", "the virtual rig (ray-traced scenes)") from None
 
 from bctscan.rig.pattern import render_slide
 from bctscan.sim._camera import PinholeCamera, RigGeometryTruth, build_rig

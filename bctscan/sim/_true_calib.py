@@ -6,6 +6,7 @@ chessboard calibration adds, and so tell reconstruction error from calibration e
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import cv2
@@ -20,9 +21,8 @@ def _rig_truth(source):
     from bctscan.rig.capture_folder import RIG_PROFILE
     from bctscan.rig.profile import RigProfile
     from bctscan.sim._camera import RigGeometryTruth, build_rig
-    from bctscan.sim._render import World
-
-    if isinstance(source, World):
+    render = sys.modules.get("bctscan.sim._render")  # a World exists only once it is loaded
+    if render is not None and isinstance(source, render.World):
         return source.rig
     if isinstance(source, RigGeometryTruth):
         return source
