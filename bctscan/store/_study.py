@@ -809,6 +809,70 @@ class Study:
             self._audit(s, "update", "identity", pid)
         self._tx(fn)
 
+    def identities_for_export(self, patients: Iterable[Patient | str]) -> list[dict]:
+        """The identifying fields of ``patients`` as plain JSON values, for an identified
+        export that another study (with its own identity key) can import (admin only).
+
+        Returns
+        -------
+        list of dict
+            ``{"patient_id", "name", "birth_date" (ISO date or None), "hospital_number",
+            "updated_at" (ISO time)}`` for each patient that has an identity.
+
+        Raises
+        ------
+        StoreError
+            Not an admin, or identity locked (no key here).
+        """
+        self._require("export identifying fields", "export-identified")
+        key = self._identity_key("export identifying fields")
+        ids = [_id_of(p) for p in patients]
+        rows = self._tx(lambda s: [(r.patient_id, r.sealed, r.updated_at) for r in s.scalars(
+            select(IdentityRow).where(IdentityRow.patient_id.in_(ids)).order_by(IdentityRow.patient_id))],
+            write=False)
+        out = []
+        for pid, sealed, updated in rows:
+            name, birth, mrn = _idkey.unseal(key, pid, sealed)
+            out.append({"patient_id": pid, "name": name, "birth_date": birth.isoformat() if birth else None,
+                        "hospital_number": mrn, "updated_at": aware(updated).isoformat() if updated else None})
+        return out
+
+    def identity_rows_for_import(self, items: Iterable[dict]) -> list[IdentityRow]:
+        """Database rows, sealed with this study's identity key, for identities an import
+        brings (admin only): the plain form of :meth:`identities_for_export`, or rows
+        already sealed with this study's key. The caller adds them in its transaction.
+
+        Raises
+        ------
+        StoreError
+            Not an admin; identity locked; or rows sealed with another study's key.
+        """
+        self._require("import identifying fields", "import")
+        key = self._identity_key("import identifying fields", create=True)
+        kid = _idkey.key_id(key)
+        out = []
+        for d in items:
+            pid = d["patient_id"]
+            updated = _dt.datetime.fromisoformat(d["updated_at"]) if d.get("updated_at") else utcnow()
+            if "sealed" in d:
+                if d.get("key_id") != kid:
+                    raise StoreError(f"the identity of patient {pid} is sealed with another study's identity "
+                                     f"key; export it again as plain identified fields, or give this study "
+                                     f"that key; nothing was imported")
+                _idkey.unseal(key, pid, d["sealed"])  # refuses an altered one
+                out.append(IdentityRow(patient_id=pid, sealed=d["sealed"], key_id=kid, updated_at=updated))
+                continue
+            birth = d.get("birth_date")
+            try:
+                birth = _dt.date.fromisoformat(birth) if birth else None
+            except (TypeError, ValueError):
+                raise StoreError(f"the identity of patient {pid} has a birth date {birth!r} that is not a "
+                                 f"date; nothing was imported") from None
+            row = _sealed_row(key, pid, Identity(d.get("name"), birth, d.get("hospital_number")))
+            row.updated_at = updated
+            out.append(row)
+        return out
+
     # ------------------------------------------------------------------ visits -------
     def add_visit(self, patient: Patient | str, kind: str, date: _dt.date | str | None = None,
                   *, notes: str | None = None) -> Visit:

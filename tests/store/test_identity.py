@@ -147,3 +147,39 @@ def test_downgrade_to_0003_gives_the_identities_back_in_plain_columns(tmp_path):
         s.login("admin", PASSWORD)
         assert s.identity(s.find_patient("BCT-0903")) == Identity(NAME, BIRTH, MRN)
     _assert_no_identity(_raw(folder))
+
+
+def test_identities_travel_between_studies_with_different_keys(tmp_path, monkeypatch):
+    """The identified-export helpers: plain fields out (admin), sealed with the other
+    study's own key on the way in; a row sealed with a foreign key is refused."""
+    monkeypatch.setenv("BCTSCAN_IDENTITY_KEY", str(tmp_path / "a.key"))
+    with Study.create(tmp_path / "a") as a:
+        a.add_operator("admin", PASSWORD, "admin")
+        a.login("admin", PASSWORD)
+        a.add_operator("nurse", PASSWORD, "nurse")
+        p = a.find_or_create_patient("BCT-0904", Identity(NAME, BIRTH, MRN))
+        plain = a.identities_for_export([p])
+        sealed_rows = a._tx(lambda s: [{"patient_id": r.patient_id, "sealed": r.sealed, "key_id": r.key_id}
+                                       for r in s.scalars(select(IdentityRow))], write=False)
+        a.login("nurse", PASSWORD)
+        with pytest.raises(StoreError, match="may not export identifying"):
+            a.identities_for_export([p])
+    assert plain == [{"patient_id": p.id, "name": NAME, "birth_date": BIRTH.isoformat(), "hospital_number": MRN,
+                      "updated_at": plain[0]["updated_at"]}]
+    monkeypatch.setenv("BCTSCAN_IDENTITY_KEY", str(tmp_path / "b.key"))
+    with Study.create(tmp_path / "b") as b:
+        b.add_operator("boss", PASSWORD, "admin")
+        b.login("boss", PASSWORD)
+        with pytest.raises(StoreError, match="sealed with another study's identity key"):
+            b.identity_rows_for_import(sealed_rows)
+        rows = b.identity_rows_for_import(plain)
+
+        def add(s):
+            from bctscan.store._models import PatientRow
+
+            s.add(PatientRow(id=p.id, study_id="BCT-0904", created_at=p.created_at))
+            s.flush()
+            s.add_all(rows)
+        b._tx(add)
+        assert b.identity(p.id) == Identity(NAME, BIRTH, MRN)
+    _assert_no_identity(_raw(tmp_path / "b"))
