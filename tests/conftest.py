@@ -30,6 +30,13 @@ def shared_data() -> Path:
     return d
 
 
+@pytest.fixture(autouse=True)
+def _identity_key_outside_home(monkeypatch, tmp_path_factory):
+    """Studies made by any test keep their identity key file in a temporary folder, never
+    in the user's ~/.config (``$BCTSCAN_IDENTITY_KEY``; subprocesses inherit it)."""
+    monkeypatch.setenv("BCTSCAN_IDENTITY_KEY", str(tmp_path_factory.mktemp("identity-key") / "identity.key"))
+
+
 def _no_display_reason() -> str | None:
     """Why a Qt window cannot be opened here (None when it can)."""
     import ctypes.util
