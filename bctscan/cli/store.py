@@ -185,12 +185,13 @@ def cmd_init(args) -> int:
     from bctscan.store._identity import key_path
 
     try:  # refuse an existing study before asking for anything
-        Study.open(args.store, archive=args.archive).close()
+        existing = Study.open(args.store, archive=args.archive)
     except StudyNotFoundError:
-        pass
-    else:
-        raise StoreError(f"a study already exists at {args.store or 'the default location'}; nothing was "
-                         f"changed (use it with --store, or choose an empty folder)")
+        existing = None
+    if existing is not None:
+        existing.close()  # its location, never a password
+        raise StoreError(f"a study already exists at {existing.location}; nothing was changed (use it "
+                         f"with --store, or choose an empty folder)")
     pw = _password("BCTSCAN_PASSWORD", f"new password for admin {args.admin}: ", confirm=True)
     with Study.create(args.store, archive=args.archive) as study:
         study.add_operator(args.admin, pw, "admin")
