@@ -135,7 +135,7 @@ def test_the_validation_window_fits_and_shows_its_numbers(app, qtbot, settings, 
     assert "scale" in win.numbers.text()
 
 
-def test_every_dialog_fits_1280x720(app, qtbot, settings, study_path, error_sink, screenshot):
+def test_every_dialog_fits_1280x720(app, qtbot, settings, study_path, error_sink):
     from bctscan.store import Study
     from ui.accounts import AccountsDialog
     from ui.calib_wizard import CalibrationWizard
@@ -155,6 +155,6 @@ def test_every_dialog_fits_1280x720(app, qtbot, settings, study_path, error_sink
         for name, dlg in dialogs.items():
             qtbot.addWidget(dlg)
             dlg.show()
-            w, h = _fits(dlg)
+            _fits(dlg)
             assert dlg.sizeHint().width() <= 1366 and dlg.sizeHint().height() <= 768, name
             dlg.close()
