@@ -60,6 +60,12 @@ class StereoCalibration:
         The ``alpha`` passed to ``cv2.stereoRectify`` for R1 R2 P1 P2 Q.
     quality : dict
         Extra diagnostics (per-camera RMS, epipolar error, image coverage, ...).
+    uncertainty : dict
+        One standard deviation per estimated parameter, from the fit's Jacobian
+        (:func:`bctscan.calib._uncertainty.stereo_uncertainty`): ``{"left": {"fx", "fy",
+        "cx", "cy"} px and {"k1", "k2", "p1", "p2", "k3"}, "right": ..., "baseline_mm",
+        "T_mm": [3], "rotation_deg": [3], "residual_std_px", "dof"}``; ``None`` for a
+        parameter the views do not constrain. Empty in files written before it was saved.
     """
 
     image_size: tuple[int, int]
@@ -83,6 +89,7 @@ class StereoCalibration:
     model: str = "standard"
     rectify_alpha: float = 0.0
     quality: dict = field(default_factory=dict)
+    uncertainty: dict = field(default_factory=dict)
 
     @property
     def baseline_mm(self) -> float:
@@ -112,6 +119,7 @@ class StereoCalibration:
             "model": self.model,
             "rectify_alpha": float(self.rectify_alpha),
             "quality": self.quality,
+            "uncertainty": self.uncertainty,
         }
         for name in _MATRICES:
             d[name] = np.asarray(getattr(self, name), dtype=np.float64).tolist()
@@ -145,6 +153,7 @@ class StereoCalibration:
                 views_used=list(d.get("views_used", [])), views_rejected=list(d.get("views_rejected", [])),
                 created=str(d.get("created", "")), model=str(d.get("model", "standard")),
                 rectify_alpha=float(d.get("rectify_alpha", 0.0)), quality=dict(d.get("quality", {})),
+                uncertainty=dict(d.get("uncertainty") or {}),
                 **mats,
             )
         except (KeyError, TypeError, ValueError) as exc:

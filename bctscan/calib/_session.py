@@ -171,6 +171,7 @@ class CalibrationSession:
                 cal = solve_stereo(
                     self._views, self.cols, self.rows, self.square_mm, self.image_size,
                     model=self.model, max_rms_px=np.inf, min_views=3, alpha=self.alpha,
+                    require_determined=False,
                 )
                 rms = cal.rms_px
                 self._last = cal

@@ -13,7 +13,10 @@ The procedure (:func:`calibrate_stereo`):
    typically a board that moved between the two exposures, motion blur, or a mis-ordered
    corner grid — and calibrate again on the rest.
 4. Refuse (:class:`~bctscan.errors.CalibrationError`, with what to re-shoot) when fewer than
-   ``min_views`` pairs are usable or the stereo RMS is above ``max_rms_px``.
+   ``min_views`` pairs are usable, the stereo RMS is above ``max_rms_px``, or the views do not
+   determine the focal lengths, principal points or baseline (their standard deviations from
+   the fit's Jacobian, saved as ``uncertainty``, above the limits of
+   :mod:`bctscan.calib._uncertainty`), whatever ``min_views`` allows.
 5. ``cv2.stereoRectify`` *without* ``CALIB_ZERO_DISPARITY``: the cameras converge (toe-in),
    so forcing one principal point on both rectified images would push the two views apart
    and keep only ~28% of the source pixels at alpha 0 (measured on the paper's rig); with
@@ -55,6 +58,7 @@ import numpy as np
 
 from bctscan.calib._corners import BoardView, board_object_points, find_board
 from bctscan.calib._format import StereoCalibration
+from bctscan.calib._uncertainty import json_safe, stereo_uncertainty, undetermined
 from bctscan.errors import CalibrationError, InputError
 from bctscan.io import read_image
 
@@ -175,11 +179,12 @@ def _solve(obj, ipl, ipr, size, model):
         obj, ipl, ipr, K1, D1, K2, D2, size, None, None, flags=flags, criteria=crit
     )
     rms, K1, D1, K2, D2, R, T = out[:7]
+    rvecs, tvecs = out[9], out[10]
     D1, D2 = (_trim_distortion(D, 8 if model == "opencv-sample" else 5) for D in (D1, D2))
     per_view = np.asarray(out[-1], dtype=np.float64).reshape(-1, 2)
     return {
         "rms": float(rms), "K1": K1, "D1": D1, "K2": K2, "D2": D2, "R": R, "T": np.asarray(T, float).ravel(),
-        "per_view": per_view, "mono": mono,
+        "per_view": per_view, "mono": mono, "rvecs": list(rvecs), "tvecs": list(tvecs),
     }
 
 
@@ -207,18 +212,30 @@ def solve_stereo(
     min_views: int = DEFAULT_MIN_VIEWS,
     alpha: float = DEFAULT_ALPHA,
     progress: Progress | None = None,
+    require_determined: bool = True,
+    board: dict | None = None,
 ) -> StereoCalibration:
     """Calibrate from corners already found.
 
     Parameters
     ----------
-    views : list of (name, left (N, 2) float32, right (N, 2) float32)
-        One entry per pair in which the whole board was found in both images, corners in
-        OpenCV's order (see :func:`consistent_order`).
+    views : list of (name, left (N, 2) float32, right (N, 2) float32[, object (N, 3) float32])
+        One entry per pair in which the board was found in both images, corners in
+        OpenCV's order (see :func:`consistent_order`). A fourth item gives the board points
+        (mm) those corners are of (a partial ChArUco view); without it, the whole
+        ``cols`` x ``rows`` chessboard.
     image_size : (int, int)
         Width, height, px.
     rejected : list of str, optional
         Pairs already dropped (``"name: reason"``); outlier views are appended.
+    require_determined : bool
+        Refuse (:class:`~bctscan.errors.CalibrationError`) a calibration whose focal
+        lengths, principal points or baseline the views do not determine (see
+        :mod:`bctscan.calib._uncertainty`). Only a preview (the wizard's running RMS) may
+        turn this off.
+    board : dict, optional
+        Board description saved in the calibration (default: the chessboard's
+        ``{"cols", "rows", "square_mm"}``).
 
     Other parameters are those of :func:`calibrate_stereo`.
     """
@@ -228,10 +245,11 @@ def solve_stereo(
     rejected = list(rejected or [])
     total = len(views) + len(rejected)
     if len(views) < min_views:
+        what = (f"show enough of the ChArUco board in both images" if board and board.get("type") == "charuco"
+                else f"show the whole {cols}x{rows} board in both images")
         raise CalibrationError(
-            f"only {len(views)} of {total} pairs show the whole {cols}x{rows} board in both "
-            f"images; at least {min_views} are needed: re-shoot 12-20 pairs with the entire "
-            f"board inside both cameras' views, sharp and evenly lit"
+            f"only {len(views)} of {total} pairs {what}; at least {min_views} are needed: "
+            f"re-shoot 12-20 pairs with the board inside both cameras' views, sharp and evenly lit"
             + (f" (not usable: {'; '.join(rejected[:4])}{' ...' if len(rejected) > 4 else ''})"
                if rejected else "")
         )
@@ -239,7 +257,7 @@ def solve_stereo(
     views = list(views)
     while True:
         names = [v[0] for v in views]
-        obj = [obj_one] * len(views)
+        obj = [np.asarray(v[3], np.float32).reshape(-1, 3) if len(v) > 3 else obj_one for v in views]
         ipl = [v[1].reshape(-1, 1, 2).astype(np.float32) for v in views]
         ipr = [v[2].reshape(-1, 1, 2).astype(np.float32) for v in views]
         if progress:
@@ -274,6 +292,15 @@ def solve_stereo(
             f"focus, no motion between the left and right exposures"
         )
     K1, D1, K2, D2, R, T = (sol[k] for k in ("K1", "D1", "K2", "D2", "R", "T"))
+    unc = stereo_uncertainty(obj, ipl, ipr, K1, D1, K2, D2, R, T, sol["rvecs"], sol["tvecs"], model=model)
+    if require_determined:
+        loose = undetermined(unc, K1, K2, float(np.linalg.norm(T)), image_size)
+        if loose:
+            raise CalibrationError(
+                f"the {len(views)} pair(s) do not determine the calibration ({'; '.join(loose)}); "
+                f"nothing written: shoot more pairs (12-20), tilt the board 30-45 degrees in "
+                f"different directions and bring it near the corners of both pictures"
+            )
     R1, R2, P1, P2, Q, roi1, roi2 = cv2.stereoRectify(
         K1, D1, K2, D2, image_size, R, T.reshape(3, 1), flags=0, alpha=alpha
     )
@@ -285,9 +312,9 @@ def solve_stereo(
         K1=np.asarray(K1, float), D1=D1, K2=np.asarray(K2, float), D2=D2,
         R=np.asarray(R, float), T=T, R1=R1, R2=R2, P1=P1, P2=P2, Q=Q,
         rms_px=rms, per_view_rms_px=[float(v) for v in pv],
-        board={"cols": cols, "rows": rows, "square_mm": square_mm},
+        board=dict(board) if board else {"cols": cols, "rows": rows, "square_mm": square_mm},
         views_used=names, views_rejected=rejected, model=model, rectify_alpha=float(alpha),
-        quality=quality,
+        quality=quality, uncertainty=json_safe(unc),
     )
 
 

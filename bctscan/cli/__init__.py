@@ -18,7 +18,7 @@ from bctscan import __version__
 from bctscan.errors import BctscanError
 
 #: Order in ``bctscan --help``; modules not listed come after, alphabetically.
-_ORDER = ["demo", "sim", "pattern", "calibrate", "reconstruct", "assess", "store", "batch", "gui"]
+_ORDER = ["demo", "sim", "pattern", "calibrate", "calib", "reconstruct", "assess", "store", "batch", "gui"]
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

@@ -1,4 +1,4 @@
-"""``bctscan calibrate``: chessboard stereo calibration from two sets of image files."""
+"""``bctscan calibrate``: chessboard or ChArUco stereo calibration from two sets of image files."""
 
 from __future__ import annotations
 
@@ -10,7 +10,17 @@ import re
 import sys
 from pathlib import Path
 
-from bctscan.calib import DEFAULT_ALPHA, DEFAULT_MAX_RMS_PX, DEFAULT_MIN_VIEWS, MODELS, calibrate_stereo
+from bctscan.calib import (
+    DEFAULT_ALPHA,
+    DEFAULT_MAX_RMS_PX,
+    DEFAULT_MIN_VIEWS,
+    MODELS,
+    StereoCalibration,
+    calibrate_charuco,
+    calibrate_stereo,
+    parse_charuco,
+    write_opencv_yaml,
+)
 from bctscan.errors import InputError
 from bctscan.io import IMAGE_SUFFIXES
 
@@ -18,20 +28,29 @@ from bctscan.io import IMAGE_SUFFIXES
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "calibrate",
-        help="stereo calibration from chessboard image pairs",
-        description="Chessboard stereo calibration: finds the board's corners to sub-pixel "
-        "precision, calibrates both cameras and their relative pose, computes the "
-        "rectification, and writes it all (with the stereo RMS and per-view errors) as JSON. "
-        "Pairs where the board is not found are dropped and named. A calibration that is "
-        "clearly bad (too few pairs, RMS too high) is refused and nothing is written.",
+        help="stereo calibration from chessboard or ChArUco image pairs",
+        description="Stereo calibration from chessboard or ChArUco photographs: finds the "
+        "board's corners to sub-pixel precision, calibrates both cameras and their relative "
+        "pose, computes the rectification, and writes it all (with the stereo RMS, per-view "
+        "errors and the standard deviation of every parameter) as JSON. Pairs where the "
+        "board is not found are dropped and named. A calibration that is clearly bad (too "
+        "few pairs, RMS too high, focal length, principal point or baseline not determined "
+        "by the views) is refused and nothing is written.",
     )
     p.add_argument("--left", required=True, metavar="GLOB",
                    help="left images, a quoted glob (e.g. 'calib/left_*.jpg'); JPEG/PNG/TIFF")
     p.add_argument("--right", required=True, metavar="GLOB", help="right images, a quoted glob")
-    p.add_argument("--board", required=True, metavar="COLSxROWS",
-                   help="INNER corners per row x per column, as OpenCV's pattern size (9x6 for a board of 10x7 squares)")
-    p.add_argument("--square", required=True, type=float, metavar="MM", help="square side, mm")
+    p.add_argument("--board", required=True, metavar="COLSxROWS|charuco:COLSxROWS:SQUARE:MARKER:DICT",
+                   help="chessboard: INNER corners per row x per column, as OpenCV's pattern size "
+                   "(9x6 for a board of 10x7 squares), with --square; ChArUco: "
+                   "charuco:COLSxROWS:SQUARE_MM:MARKER_MM:DICT counting SQUARES as "
+                   "cv2.aruco.CharucoBoard does (e.g. charuco:25x18:7.5:5.6:DICT_5X5_1000); "
+                   "partial views are used, both board layouts (OpenCV before/after 4.6) are tried")
+    p.add_argument("--square", type=float, metavar="MM", help="chessboard square side, mm")
     p.add_argument("-o", "--output", required=True, help="calibration JSON to write")
+    p.add_argument("--also-opencv", metavar="FILE.yml",
+                   help="also write the calibration as OpenCV FileStorage YAML (K1 D1 K2 D2 R T "
+                   "R1 R2 P1 P2 Q, image size)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.add_argument("--max-rms", type=float, default=DEFAULT_MAX_RMS_PX, metavar="PX",
                    help=f"refuse a stereo RMS above this (default {DEFAULT_MAX_RMS_PX:g} px)")
@@ -68,24 +87,64 @@ def expand(pattern: str, which: str) -> list[str]:
     return images
 
 
+def _pct(std, value) -> str:
+    return "undetermined" if std is None else f"{std:.3g} ({100 * std / abs(value):.2g}%)"
+
+
+def uncertainty_lines(cal: StereoCalibration) -> list[str]:
+    """The parameters' standard deviations in words, one line per camera and one for the pose."""
+    u = cal.uncertainty
+    if not u:
+        return []
+    lines = []
+    for name, K, D in (("left", cal.K1, cal.D1), ("right", cal.K2, cal.D2)):
+        c = u[name]
+        dist = ", ".join(f"{k} {D[i]:+.4f} +- {c[k]:.2g}" for i, k in enumerate(("k1", "k2", "p1", "p2", "k3"))
+                         if k in c and i < len(D) and c[k] is not None and c[k] > 0)
+        lines.append(
+            f"  {name}: fx {K[0, 0]:.1f} +- {_pct(c['fx'], K[0, 0])}, fy {K[1, 1]:.1f} +- {_pct(c['fy'], K[1, 1])}, "
+            f"cx {K[0, 2]:.1f} +- {_pct(c['cx'], K[0, 2])}, cy {K[1, 2]:.1f} +- {_pct(c['cy'], K[1, 2])} px"
+            + (f"; {dist}" if dist else ""))
+    rot = u["rotation_deg"]
+    rot_s = "undetermined" if None in rot else "/".join(f"{v:.2g}" for v in rot)
+    lines.append(f"  baseline {cal.baseline_mm:.2f} +- {_pct(u['baseline_mm'], cal.baseline_mm)} mm, "
+                 f"rotation +- {rot_s} deg")
+    return lines
+
+
 def run(args: argparse.Namespace) -> int:
-    cols, rows = parse_board(args.board)
-    if not args.square > 0:
-        raise InputError(f"--square {args.square:g}: the square side must be a positive length in mm")
+    charuco = args.board.strip().lower().startswith("charuco:")
+    if charuco:
+        spec = parse_charuco(args.board)
+        if args.square is not None and args.square != spec.square_mm:
+            raise InputError(f"--square {args.square:g} contradicts the ChArUco board's {spec.square_mm:g} mm; "
+                             f"leave --square out (the board gives the sizes)")
+    else:
+        cols, rows = parse_board(args.board)
+        if args.square is None:
+            raise InputError("--square is missing: give the chessboard square side in mm (e.g. --square 25)")
+        if not args.square > 0:
+            raise InputError(f"--square {args.square:g}: the square side must be a positive length in mm")
     left = expand(args.left, "left")
     right = expand(args.right, "right")
     out = Path(args.output)
     if out.suffix.lower() != ".json":
         raise InputError(f"-o {out}: the calibration is written as JSON; name it *.json")
+    also = Path(args.also_opencv) if args.also_opencv else None
+    if also is not None and also.suffix.lower() not in (".yml", ".yaml"):
+        raise InputError(f"--also-opencv {also}: the OpenCV file is YAML; name it *.yml")
     progress = None
     if not args.json and sys.stderr.isatty():
         def progress(stage: str, fraction: float) -> None:
             print(f"\r{stage}: {fraction:4.0%}", end="" if fraction < 1 else "\n", file=sys.stderr, flush=True)
-    cal = calibrate_stereo(
-        left, right, cols, rows, args.square, progress, model=args.model,
-        max_rms_px=args.max_rms, min_views=args.min_views, alpha=args.alpha,
-    )
+    common = dict(model=args.model, max_rms_px=args.max_rms, min_views=args.min_views, alpha=args.alpha)
+    if charuco:
+        cal = calibrate_charuco(left, right, spec, progress, **common)
+    else:
+        cal = calibrate_stereo(left, right, cols, rows, args.square, progress, **common)
     cal.save(out)
+    if also is not None:
+        write_opencv_yaml(cal, also)
     if args.json:
         doc = {
             "output": str(out),
@@ -99,6 +158,8 @@ def run(args: argparse.Namespace) -> int:
             "board": cal.board,
             "model": cal.model,
             "rectified_row_error_px": cal.quality.get("rectified_row_error_px"),
+            "uncertainty": cal.uncertainty,
+            "opencv_yaml": str(also) if also is not None else None,
         }
         print(json.dumps(doc))
         return 0
@@ -106,6 +167,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out}: stereo RMS {cal.rms_px:.3f} px from {len(cal.views_used)} pairs "
           f"({w}x{h}), baseline {cal.baseline_mm:.1f} mm, "
           f"rectified row error {cal.quality['rectified_row_error_px']['mean']:.3f} px mean")
+    if cal.board.get("type") == "charuco":
+        layout = "legacy layout (OpenCV before 4.6)" if cal.board.get("legacy") else "current layout (OpenCV 4.6 and later)"
+        n = cal.quality.get("corners_per_view", [])
+        print(f"ChArUco board {args.board.split(':', 1)[1]} detected in the {layout}; "
+              f"{min(n) if n else 0}-{max(n) if n else 0} corners per pair")
+    lines = uncertainty_lines(cal)
+    if lines:
+        print("standard deviations:")
+        for line in lines:
+            print(line)
+    if also is not None:
+        print(f"wrote {also} (OpenCV FileStorage YAML)")
     if cal.views_rejected:
         print(f"dropped {len(cal.views_rejected)} pair(s):")
         for r in cal.views_rejected:
