@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 
-from bctscan.errors import BctscanError
+from bctscan.errors import BctscanError, MissingExtraError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,6 +19,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the app imports Qt only once it starts: look for the [gui] extra's packages first
+    missing = [m for m in ("PySide6", "pyvista", "pyvistaqt") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise MissingExtraError("gui", f"the desktop app (missing: {', '.join(missing)})")
     try:
         app = importlib.import_module("ui.app")  # never at module level: bctscan stays Qt-free
     except ImportError as exc:
