@@ -157,6 +157,11 @@ class MainWindow(QMainWindow):
         for w in (self.patient_panel, self.capture_page, self.review_page, self.result_view):
             self.stack.addWidget(w)
         root.addWidget(self.stack, 1)
+        self.locked_cover = QLabel("Locked. Type your password to go on.")
+        self.locked_cover.setObjectName("lockedCover")
+        self.locked_cover.setAlignment(Qt.AlignmentFlag.AlignCenter)
+        self.locked_cover.hide()
+        root.addWidget(self.locked_cover, 1)
         self.status_bar = RigStatusBar()
         root.addWidget(self.status_bar)
         self.setCentralWidget(central)
@@ -517,17 +522,28 @@ class MainWindow(QMainWindow):
         dlg = LockDialog(self._study, username, self.settings.idle_lock_minutes, self)
         dlg.unlocked.connect(self._unlocked)
         dlg.switch_user.connect(self._switch_user)
+        # nothing of the patient stays on screen behind the dialog
+        self.stack.hide()
+        self.locked_cover.show()
+        self.who.setText("Locked")
         dlg.open()
         self._lock_dialog = dlg
         log.info("locked after %g minutes without use", self.settings.idle_lock_minutes)
 
+    def _uncover(self) -> None:
+        self.locked_cover.hide()
+        self.stack.show()
+        self._render()
+
     def _unlocked(self) -> None:
         self._lock_dialog = None
+        self._uncover()
         self.idle.restart()
         log.info("unlocked by %s", getattr(self._study.operator, "username", "?"))
 
     def _switch_user(self) -> None:
         self._lock_dialog = None
+        self._uncover()
         self.logout()
         self.study_for_ui()
 

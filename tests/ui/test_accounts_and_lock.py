@@ -60,6 +60,8 @@ def test_the_idle_lock_asks_for_the_password_and_keeps_the_scan(app, qtbot, sett
     dlg = win._lock_dialog
     assert dlg.isVisible() and dlg.isModal() and "nurse.kim" in dlg.findChildren(type(dlg.message))[0].text()
     screenshot(dlg, "idle-lock")
+    # nothing of the patient is on screen while locked
+    assert not win.stack.isVisible() and win.locked_cover.isVisible() and win.who.text() == "Locked"
     dlg.reject()  # Esc does not unlock
     assert dlg.isVisible()
     dlg.password.setText("not-her-password")
@@ -195,4 +197,19 @@ def test_an_admin_adds_a_nurse_account(app, qtbot, settings, error_sink, screens
     assert not dlg.disable_button.isEnabled()
     dlg.close()
     win.logout()
+    assert error_sink.shown == []
+
+
+def test_someone_else_at_a_locked_scanner_starts_afresh(app, qtbot, settings, error_sink):
+    settings.idle_lock_minutes = 0.01
+    win = _window(qtbot, settings)
+    win.login("nurse.kim", "kim-pass-1")
+    _to_capture(win, "BCT-0201")
+    qtbot.waitUntil(lambda: getattr(win, "_lock_dialog", None) is not None, timeout=10000)
+    win._lock_dialog.other_button.click()
+    assert not win.logged_in and win.session.patient is None and win.who.text() == "No patient chosen"
+    assert win.stack.isVisible() and win.stack.currentWidget() is win.patient_panel
+    assert win._login_dialog.isVisible()
+    win._login_dialog.close()
+    win.idle.stop()
     assert error_sink.shown == []
