@@ -40,7 +40,7 @@ from bctscan.store._archive import is_content_address, os_error, safe_relpath, w
 from bctscan.store._audit import _iso as _audit_iso
 from bctscan.store._audit import content_hash, history_digest
 from bctscan.store._models import (
-    AuditRow, CalibrationRow, CaptureFileRow, CaptureRow, IdentityRow, OperatorRow, PatientRow,
+    AuditRow, CalibrationRow, CaptureFileRow, CaptureRow, OperatorRow, PatientRow,
     ReconstructionRow, VisitRow, utcnow,
 )
 
@@ -159,11 +159,10 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
         owner.update({r.id: owner[r.capture_id] for r in recs})
         ids = set(pids) | set(vids) | set(cids) | {r.id for r in recs} | {c.id for c in cals}
         audit = [a for a in s.scalars(select(AuditRow).where(AuditRow.entity_id.in_(ids)))]
-        idents = list(s.scalars(select(IdentityRow).where(IdentityRow.patient_id.in_(pids)))) if identified else []
         doc = {
             "operators": [{"username": r.username, "role": r.role} for r in s.scalars(select(OperatorRow))],
             "patients": [_row_dict(p, usernames) for p in pats],
-            "identities": [_row_dict(i, usernames) for i in idents],
+            "identities": [],  # filled below, unsealed, so a study with another identity key can import them
             "visits": [_row_dict(v, usernames) for v in visits],
             "calibrations": [_row_dict(c, usernames) for c in cals],
             "captures": [_row_dict(c, usernames) for c in caps],
@@ -176,6 +175,7 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
     doc, pids, owner = study._tx(gather, write=False)
     deid = None
     if identified:
+        doc["identities"] = study.identities_for_export(pids)
         files = _identified_files(study, doc)
     else:
         from bctscan.store._deid import Deidentifier, load_secrets
@@ -581,6 +581,9 @@ def import_study(study, src: Path) -> ImportSummary:
                     raise StoreError(f"import: calibration {c['id']} did not arrive intact")
                 verified += 1
 
+            # identities sealed with this study's key (checked before anything is committed)
+            identity_rows = study.identity_rows_for_import(m["identities"]) if m.get("identified") else []
+
             def commit(s):
                 op_ids = {r.username: r.id for r in s.scalars(select(OperatorRow))}
                 for o in m["operators"]:
@@ -594,10 +597,9 @@ def import_study(study, src: Path) -> ImportSummary:
                 for d in new["patients"]:
                     s.add(_row_from(PatientRow, d, op_ids))
                 s.flush()
-                if m.get("identified"):
-                    for d in m["identities"]:
-                        if d["patient_id"] in new_pids:
-                            s.add(_row_from(IdentityRow, d, op_ids))
+                for row in identity_rows:
+                    if row.patient_id in new_pids:
+                        s.add(row)
                 for d in new["visits"]:
                     s.add(_row_from(VisitRow, d, op_ids))
                 for d in new["calibrations"]:

@@ -183,3 +183,24 @@ def test_identities_travel_between_studies_with_different_keys(tmp_path, monkeyp
         b._tx(add)
         assert b.identity(p.id) == Identity(NAME, BIRTH, MRN)
     _assert_no_identity(_raw(tmp_path / "b"))
+
+
+def test_identified_export_imports_into_a_study_with_another_key(tmp_path, monkeypatch):
+    """The clinic's own identified backup, restored into a study with its own key: the names
+    arrive readable there, and the zip holds them only because it is the identified kind."""
+    monkeypatch.setenv("BCTSCAN_IDENTITY_KEY", str(tmp_path / "a.key"))
+    with Study.create(tmp_path / "a") as a:
+        a.add_operator("admin", PASSWORD, "admin")
+        a.login("admin", PASSWORD)
+        p = a.find_or_create_patient("BCT-0905", Identity(NAME, BIRTH, MRN))
+        a.export(tmp_path / "all.zip", identified=True)
+        a.export(tmp_path / "deid.zip")
+    monkeypatch.setenv("BCTSCAN_IDENTITY_KEY", str(tmp_path / "b.key"))
+    with Study.create(tmp_path / "b") as b:
+        b.add_operator("boss", PASSWORD, "admin")
+        b.login("boss", PASSWORD)
+        b.import_zip(tmp_path / "all.zip")
+        assert b.identity(p.id) == Identity(NAME, BIRTH, MRN)
+        assert b.verify().ok
+    assert NAME.encode() not in (tmp_path / "deid.zip").read_bytes()
+    _assert_no_identity(_raw(tmp_path / "b"))
