@@ -119,6 +119,7 @@ class MainWindow(QMainWindow):
         self._study = None
         self.session = Session()
         self._t_process: float | None = None
+        self.verdict = None  # ui.verdict.Verdict of the result on screen
         self.calibration = None
         self.jobs: dict[str, Job] = {}
         self._closing = False
@@ -144,7 +145,7 @@ class MainWindow(QMainWindow):
         hl.addWidget(self.login_button)
         self.change_patient = QPushButton("Change patient")
         self.change_patient.setObjectName("changePatient")
-        self.change_patient.clicked.connect(self.go_patient)
+        self.change_patient.clicked.connect(self.change_patient_clicked)
         hl.addWidget(self.change_patient)
         self.change_patient.hide()
         root.addWidget(header)
@@ -710,6 +711,26 @@ class MainWindow(QMainWindow):
         remove_working_capture(getattr(shot.folder, "path", None), self.settings.captures_dir)
 
     # ------------------------------------------------------------------ flow
+    def change_patient_clicked(self) -> None:
+        """Change patient; a result not saved yet is only dropped after asking."""
+        if self.session.state != RESULT_STATE:
+            self.go_patient()
+            return
+        from PySide6.QtWidgets import QMessageBox
+
+        box = QMessageBox(QMessageBox.Icon.Question, "Drop this scan?",
+                          f"The scan of {self.session.patient_id} is not saved. Drop it and change "
+                          "patient?", parent=self)
+        box.setObjectName("dropScanBox")
+        keep = box.addButton("Keep it", QMessageBox.ButtonRole.RejectRole)
+        drop = box.addButton("Drop it and change patient", QMessageBox.ButtonRole.DestructiveRole)
+        drop.setObjectName("dropScan")
+        box.setDefaultButton(keep)
+        box.setEscapeButton(keep)
+        box.buttonClicked.connect(lambda b: self.go_patient() if b is drop else None)
+        box.open()
+        self._drop_box = box
+
     def go_patient(self) -> None:
         """Change patient: stop whatever runs, discard the scan, clear the patient."""
         if "accept" in self.jobs:
@@ -936,7 +957,8 @@ class MainWindow(QMainWindow):
         took = time.perf_counter() - t0 if t0 is not None else None  # the whole wait
         if took is not None and not out.view.summary.startswith("Ready in"):
             out.view.summary = f"Ready in {took:.0f} s. " + out.view.summary
-        verdict = judge(out.recon, getattr(out.view.contour, "error", None))
+        verdict = judge(out.recon, getattr(out.view.contour, "error", None), scan.shot.qa.failed())
+        self.verdict = verdict
         who = f"{self.patient.study_id} · {self.visit.label}" if self.patient else ""
         self.result_view.set_result(out.view, f"Result {who}", verdict=verdict)
         self.stage_changed.emit("result")
@@ -998,6 +1020,8 @@ class MainWindow(QMainWindow):
         recon = self.session.recon
         calib_path = self.settings.calibration
         metrics = dict(self.output.metrics) if self.output is not None else {}
+        if self.verdict is not None:
+            metrics["verdict"] = self.verdict.as_dict()  # what the nurse was told
         if anyway:
             metrics["saved_despite_verdict"] = True
         shot = scan.shot

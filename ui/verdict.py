@@ -44,6 +44,11 @@ class Verdict:
     coverage: float | None = None
     dropped: float | None = None
 
+    def as_dict(self) -> dict:
+        """JSON-ready: what the result screen said (saved with the result)."""
+        return {"good": self.good, "reasons": list(self.reasons), "coverage": self.coverage,
+                "dropped": self.dropped}
+
     def text(self) -> str:
         """Headline, reasons and figures as one paragraph."""
         parts = [self.headline]
@@ -75,11 +80,17 @@ def _report(recon):
     return dict(getattr(recon, "qa", {}) or {})
 
 
-def judge(recon, contour=None) -> Verdict:
+def judge(recon, contour=None, picture_problems=()) -> Verdict:
     """The verdict for ``recon`` (a :class:`bctscan.recon.Reconstruction`) and, when known,
-    its contour error against the side view / reference / true surface."""
+    its contour error against the side view / reference / true surface.
+
+    ``picture_problems``: the quick picture checks that failed (:class:`ui.qa.Check`, when
+    the nurse processed anyway); each one is a reason too."""
     rep = _report(recon)
     reasons = [str(r) for r in rep.get("verdict_reasons", []) or []]
+    for c in picture_problems:
+        text = str(getattr(c, "text", c)).rstrip(".")
+        reasons.append(f"the picture check found: {text[:1].lower() + text[1:]}")
     own = rep.get("verdict")
     if own is None:
         reasons.append("the surface carries no quality verdict")
@@ -99,6 +110,7 @@ def judge(recon, contour=None) -> Verdict:
     if dropped is not None:
         figures.append(f"Stripe points dropped as inconsistent: {float(dropped):.0%}")
     good = own == "good" and not reasons
+
     headline = ("The surface is consistent. Look at it in the 3D view, then Accept and save."
                 if good else "Please retake: this surface is not reliable.")
     return Verdict(good, headline, reasons, figures, cov,

@@ -161,6 +161,7 @@ def test_a_check_verdict_says_retake_and_needs_save_anyway(app, qtbot, settings,
         (c,) = st.captures(v)
         (r,) = st.reconstructions(c)
         assert r.qa["verdict"] == "check" and r.metrics["saved_despite_verdict"] is True
+        assert r.metrics["verdict"]["good"] is False and "light plane" in r.metrics["verdict"]["reasons"][0]
 
 
 def test_retake_from_the_save_anyway_question_saves_nothing(app, qtbot, settings, calib_file, sim_small,
@@ -175,4 +176,45 @@ def test_retake_from_the_save_anyway_question_saves_nothing(app, qtbot, settings
     box = win._confirm_box
     [b for b in box.buttons() if b.text() == "Retake"][0].click()
     assert win.stack.currentWidget() is win.capture_page and win.session.shot is None
+    assert _saved_captures(settings) == 0
+
+
+def test_a_good_surface_from_pictures_that_failed_a_check_is_not_called_good(app, qtbot, settings, calib_file,
+                                                                             sim_small, error_sink):
+    """Processed anyway after a failed picture check: the result says so, whatever the surface."""
+    import dataclasses
+
+    from ui.qa import Check
+
+    win = _window(qtbot, settings, calib_file)
+    _pictures(win, sim_small)
+    qa = win.session.shot.qa
+    qa.checks.append(Check("timing", False, "The cameras fired 80 ms apart (limit 20 ms).", "Retake."))
+    out = _check_output(*_grid())
+    good = dataclasses.replace(out.recon.report, verdict="good", verdict_reasons=[], off_plane_fraction=0.01)
+    out.recon.report = good
+    out.recon.qa = good.as_dict()
+    scan = win.session.processing()
+    win._processed(scan, out)
+    text = win.result_view.verdict.text()
+    assert text.startswith("Please retake") and "80 ms apart" in text
+    assert not win.result_view.good
+
+
+def test_change_patient_asks_before_dropping_an_unsaved_result(app, qtbot, settings, calib_file, sim_small,
+                                                               error_sink):
+    from PySide6.QtWidgets import QPushButton
+
+    win = _window(qtbot, settings, calib_file)
+    _pictures(win, sim_small)
+    scan = win.session.processing()
+    win._processed(scan, _check_output(*_grid()))
+    win.change_patient.click()
+    box = win._drop_box
+    assert box.isVisible() and "BCT-0100" in box.text()
+    [b for b in box.buttons() if b.text() == "Keep it"][0].click()
+    assert win.session.state == "result" and win.stack.currentWidget() is win.result_view
+    win.change_patient.click()
+    win._drop_box.findChild(QPushButton, "dropScan").click()
+    assert win.session.patient is None and win.stack.currentWidget() is win.patient_panel
     assert _saved_captures(settings) == 0
