@@ -125,14 +125,14 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("--square is missing: give the chessboard square side in mm (e.g. --square 25)")
         if not args.square > 0:
             raise InputError(f"--square {args.square:g}: the square side must be a positive length in mm")
-    left = expand(args.left, "left")
-    right = expand(args.right, "right")
     out = Path(args.output)
     if out.suffix.lower() != ".json":
         raise InputError(f"-o {out}: the calibration is written as JSON; name it *.json")
     also = Path(args.also_opencv) if args.also_opencv else None
     if also is not None and also.suffix.lower() not in (".yml", ".yaml"):
         raise InputError(f"--also-opencv {also}: the OpenCV file is YAML; name it *.yml")
+    left = expand(args.left, "left")
+    right = expand(args.right, "right")
     progress = None
     if not args.json and sys.stderr.isatty():
         def progress(stage: str, fraction: float) -> None:
