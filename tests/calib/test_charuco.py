@@ -11,9 +11,11 @@ import pytest
 
 from bctscan.calib import StereoCalibration, calibrate_charuco, parse_charuco
 from bctscan.cli import main
-from bctscan.errors import InputError
+from bctscan.errors import BctscanError, InputError
 from fixtures_calib import SyntheticRig
 from fixtures_charuco import render_charuco_pairs
+
+REFUSED = BctscanError.exit_code  # what the command line returns for a refused input
 
 SPEC_TEXT = "charuco:11x8:40:30:DICT_5X5_100"  # 8 rows: the legacy layout differs
 
@@ -116,12 +118,12 @@ def test_cli_charuco_json_summary_and_refusal(current, tmp_path, capsys):
     out.unlink()
     one = ["calibrate", "--left", str(d / "left_01.png"), "--right", str(d / "right_01.png"),
            "--board", SPEC_TEXT, "--min-views", "1", "-o", str(out)]
-    assert main(one) == 2
+    assert main(one) == REFUSED
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "do not determine the calibration" in err
     assert not out.exists()
     # a board description that contradicts --square
-    assert main(args + ["--square", "25"]) == 2
+    assert main(args + ["--square", "25"]) == REFUSED
     assert "contradicts the ChArUco board's 40 mm" in capsys.readouterr().err
 
 
@@ -131,7 +133,7 @@ def test_board_found_nowhere_is_one_line(tmp_path, capsys):
         cv2.imwrite(str(tmp_path / f"R{i}.png"), np.full((480, 640), 90, np.uint8))
     out = tmp_path / "calib.json"
     assert main(["calibrate", "--left", str(tmp_path / "L*"), "--right", str(tmp_path / "R*"),
-                 "--board", SPEC_TEXT, "-o", str(out)]) == 2
+                 "--board", SPEC_TEXT, "-o", str(out)]) == REFUSED
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert f"the ChArUco board {SPEC_TEXT} was not found in any of the 2 pairs" in err

@@ -11,6 +11,9 @@ import pytest
 
 from bctscan.calib import StereoCalibration
 from bctscan.cli import main
+from bctscan.errors import BctscanError
+
+REFUSED = BctscanError.exit_code  # what the command line returns for a refused input
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +70,7 @@ def test_bad_input_is_one_line_exit_2_and_no_file(views, tmp_path, capsys, args,
     for k, v in zip(args[::2], args[1::2]):
         base[k] = v.format(views=views, tmp=tmp_path)
     argv = ["calibrate"] + [x for kv in base.items() for x in kv]
-    assert main(argv) == 2
+    assert main(argv) == REFUSED
     err = capsys.readouterr().err
     assert words in err, err
     assert err.count("\n") == 1 and err.startswith("bctscan calibrate: error: ")
@@ -82,10 +85,10 @@ def test_board_not_found_anywhere_and_sizes_differ(tmp_path, capsys):
         cv2.imwrite(str(d / f"R{i}.tif"), np.full((480, 640 if i else 600), 90, np.uint16))
     out = tmp_path / "calib.json"
     common = ["--board", "9x6", "--square", "25", "-o", str(out)]
-    assert main(["calibrate", "--left", str(d / "L*"), "--right", str(d / "R*"), *common]) == 2
+    assert main(["calibrate", "--left", str(d / "L*"), "--right", str(d / "R*"), *common]) == REFUSED
     assert "R0.tif is 600x480 but L0.png is 640x480" in capsys.readouterr().err
     (d / "R0.tif").unlink()
     (d / "L0.png").unlink()
-    assert main(["calibrate", "--left", str(d / "L*"), "--right", str(d / "R*"), *common]) == 2
+    assert main(["calibrate", "--left", str(d / "L*"), "--right", str(d / "R*"), *common]) == REFUSED
     assert "board was not found in any of the 2 pairs" in capsys.readouterr().err
     assert not out.exists()

@@ -9,6 +9,9 @@ import pytest
 
 from bctscan.calib import StereoCalibration, read_opencv_yaml
 from bctscan.cli import main
+from bctscan.errors import BctscanError
+
+REFUSED = BctscanError.exit_code  # what the command line returns for a refused input
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +68,7 @@ def test_calib_export_command(calibrated, tmp_path, capsys):
 ])
 def test_export_errors_are_one_line(calibrated, tmp_path, capsys, argv, words):
     _, out, _ = calibrated
-    assert main([a.format(out=out, tmp=tmp_path) for a in argv]) == 2
+    assert main([a.format(out=out, tmp=tmp_path) for a in argv]) == REFUSED
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and words in err, err
     assert list(tmp_path.iterdir()) == []
@@ -75,7 +78,7 @@ def test_also_opencv_bad_suffix_is_refused_before_calibrating(calibrated, tmp_pa
     _, out, _ = calibrated
     rc = main(["calibrate", "--left", "x", "--right", "y", "--board", "9x6", "--square", "30",
                "-o", str(tmp_path / "c.json"), "--also-opencv", str(tmp_path / "c.xml")])
-    assert rc == 2
+    assert rc == REFUSED
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--also-opencv" in err and "name it *.yml" in err
     assert list(tmp_path.iterdir()) == []

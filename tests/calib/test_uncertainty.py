@@ -11,6 +11,9 @@ import pytest
 from bctscan.calib import StereoCalibration, find_board, solve_stereo
 from bctscan.calib._stereo import consistent_order
 from bctscan.cli import main
+from bctscan.errors import BctscanError
+
+REFUSED = BctscanError.exit_code  # what the command line returns for a refused input
 from bctscan.errors import CalibrationError
 from bctscan.io import read_image
 from fixtures_calib import SyntheticRig, render_stereo_boards
@@ -46,7 +49,7 @@ def test_one_real_pair_is_refused_by_the_cli_even_with_min_views_1(real_pairs, t
     rc = main(["calibrate", "--left", str(left[0]), "--right", str(right[0]), "--board", "9x6",
                "--square", "25", "--min-views", "1", "-o", str(out), "--also-opencv", str(tmp_path / "c.yml")])
     err = capsys.readouterr().err
-    assert rc == 2
+    assert rc == REFUSED
     assert err.count("\n") == 1 and err.startswith("bctscan calibrate: error: the 1 pair(s) do not determine")
     assert "left focal length std" in err and "baseline std" in err
     assert "shoot more pairs" in err and "tilt the board" in err and "corners" in err
