@@ -73,20 +73,29 @@ class WorkerProcess:
     def __init__(self) -> None:
         self._ctx = mp.get_context("spawn")
         self._lock = threading.Lock()
+        self._state = threading.Lock()  # guards _proc/_conn against stop() during a start
         self._proc = None
         self._conn = None
         self._cancel = None
+        self._stopped = False
 
     def _ensure(self) -> None:
         if self._proc is not None and self._proc.is_alive():
             return
+        from bctscan.errors import Cancelled
+
         parent, child = self._ctx.Pipe()
-        self._cancel = self._ctx.Event()
-        self._proc = self._ctx.Process(target=_serve, args=(child, self._cancel), daemon=True,
-                                       name="bctscan-worker")
-        self._proc.start()
+        cancel = self._ctx.Event()
+        proc = self._ctx.Process(target=_serve, args=(child, cancel), daemon=True, name="bctscan-worker")
+        proc.start()
         child.close()
-        self._conn = parent
+        with self._state:
+            if self._stopped:  # the app closed while the helper was starting
+                proc.terminate()
+                proc.join(3)
+                parent.close()
+                raise Cancelled("the app is closing")
+            self._proc, self._conn, self._cancel = proc, parent, cancel
 
     def call(self, target: str, *args, progress=None, cancel=None, **kwargs):
         """Run ``target`` in the child; blocks the calling (worker) thread, never the GUI."""
@@ -135,11 +144,13 @@ class WorkerProcess:
 
     def stop(self) -> None:
         """End the child (at exit). A call in progress is cancelled first."""
-        if self._cancel is not None:
-            self._cancel.set()
-        proc, conn = self._proc, self._conn
-        self._proc = self._conn = None
-        if proc is None:
+        with self._state:
+            self._stopped = True
+            if self._cancel is not None:
+                self._cancel.set()
+            proc, conn = self._proc, self._conn
+            self._proc = self._conn = None
+        if proc is None or conn is None:
             return
         try:
             conn.send(None)
