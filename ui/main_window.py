@@ -747,7 +747,7 @@ class MainWindow(QMainWindow):
 
     def back_to_visits(self) -> None:
         """Back from the capture screen to this patient's visits (the patient stays)."""
-        if "accept" in self.jobs or self.session.state not in (POSITIONING, CAPTURED, QA_STATE, RESULT_STATE):
+        if "accept" in self.jobs or "capture" in self.jobs or self.session.state not in (POSITIONING, CAPTURED, QA_STATE, RESULT_STATE):
             return
         if "process" in self.jobs:
             self.cancel_processing()
@@ -853,7 +853,9 @@ class MainWindow(QMainWindow):
             out.thumbs = (thumbnail(left), thumbnail(right))  # scaled here, not on the GUI thread
             return out
 
-        self._run("capture", work, done=self._captured, failed=self._capture_failed)
+        taken_for = (self.session.patient_id, visit_id)
+        self._run("capture", work, done=lambda shot: self._captured(shot, taken_for),
+                  failed=self._capture_failed)
 
     def _capture_failed(self, exc) -> None:
         self.capture_page.set_busy(False)
@@ -861,10 +863,15 @@ class MainWindow(QMainWindow):
         self.fail(exc, "The picture could not be taken")
         self.refresh_status()
 
-    def _captured(self, shot: Shot) -> None:
+    def _captured(self, shot: Shot, taken_for=None) -> None:
         self.capture_page.set_busy(False)
-        if self.session.state != POSITIONING:  # the nurse left the capture screen meanwhile
+        now = (self.session.patient_id, getattr(self.visit, "id", None))
+        if self.session.state != POSITIONING or (taken_for is not None and taken_for != now):
+            # the nurse left the capture screen meanwhile (maybe for another patient): these
+            # pictures belong to nobody on screen now
+            log.info("pictures taken for %s dropped: the session moved on", taken_for)
             remove_working_capture(shot.folder.path, self.settings.captures_dir)
+            self._update_capture_enabled()
             return
         self.review_page.reset()
         self.review_page.lay_out_stages(self._has_previous_visit())

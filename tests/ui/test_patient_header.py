@@ -42,3 +42,38 @@ def test_typing_another_id_clears_the_patient_in_the_header(app, qtbot, settings
     assert win.who.text() == "No patient chosen" and panel.id_edit.text() == ""
     assert win.focusWidget() is panel.id_edit
     assert error_sink.shown == []
+
+
+def test_pictures_taken_for_one_patient_never_land_on_the_next(app, qtbot, settings, sim_small, error_sink):
+    """The capture finishes after the nurse moved on to another patient: the pictures are
+    dropped, not bound to the patient now on screen."""
+    import shutil
+    from pathlib import Path
+
+    from bctscan.rig import CaptureFolder
+    from ui.main_window import MainWindow, Shot
+    from ui.qa import check_pair
+    from ui.rigs import RigHandle
+
+    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
+    qtbot.addWidget(win)
+    win.show()
+    win.login("nurse.kim", "kim-pass-1")
+    panel = win.patient_panel
+    for sid in ("BCT-0800", "BCT-0801"):
+        panel.id_edit.setText(sid)
+        panel.find_button.click()
+        panel.new_visit_button.click()
+        panel.start_button.click()
+        if sid == "BCT-0800":
+            taken_for = (win.session.patient_id, win.visit.id)
+            win.change_patient.click()
+    assert win.session.patient_id == "BCT-0801" and win.session.state == "positioning"
+    work = Path(settings.captures_dir) / "late-capture"
+    shutil.copytree(sim_small, work)
+    cf = CaptureFolder(work)
+    left, right = cf.read("left"), cf.read("right")
+    win._captured(Shot(cf, left, right, check_pair(left, right, cf.skew_s), cf.skew_s), taken_for)
+    assert win.session.state == "positioning" and win.session.shot is None
+    assert win.stack.currentWidget() is win.capture_page and not work.exists()
+    assert error_sink.shown == []
