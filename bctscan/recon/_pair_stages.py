@@ -156,8 +156,25 @@ def match(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) 
             "and less when the pictures are exchanged); exchange the two images or the cameras' cables")
     ok = (depth >= p.min_depth_mm) & (depth <= p.max_depth_mm)
     m = m.subset(ok)
-    keep = consistent_ends(m, p.end_width_tolerance)
+    keep = consistent_ends(m, p.end_width_tolerance, _striped_beyond(m, L, R))
     return Matched(m.subset(keep), misalign, int((~keep).sum()))
+
+
+def _striped_beyond(m: Matches, L: ImageRecords, R: ImageRecords) -> tuple[np.ndarray, np.ndarray]:
+    """Whether the strict stripe area goes on a period left / right of each match, in either
+    rectified picture: striped surface beyond the edge that could have lent it light (the
+    grown area reaches past every outline by the Gabor window's half-width)."""
+    out = []
+    for sign in (-1.0, 1.0):
+        hit = np.zeros(len(m), bool)
+        for im, x in ((L, m.x_left), (R, m.x_right)):
+            area = im.rectify.strict
+            h, w = area.shape
+            c = np.rint(x + sign * im.spectrum.overall.period_px).astype(np.int64)
+            inside = (c >= 0) & (c < w)
+            hit[inside] |= area[m.row[inside], c[inside]]
+        out.append(hit)
+    return out[0], out[1]
 
 
 def plane_check(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) -> PlaneChecked:

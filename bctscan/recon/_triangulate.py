@@ -88,7 +88,7 @@ def contiguous_runs(edge_id: np.ndarray, row: np.ndarray, split: np.ndarray | No
     return np.cumsum(new) - 1
 
 
-def consistent_ends(m: Matches, tolerance: float) -> np.ndarray:
+def consistent_ends(m: Matches, tolerance: float, beyond: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Which matches to keep at the two ends of each row (the outlines).
 
     Seen from two cameras, the half-stripes of a smooth surface are foreshortened by ratios
@@ -104,6 +104,10 @@ def consistent_ends(m: Matches, tolerance: float) -> np.ndarray:
     tolerance : float
         Largest relative difference between the outer half-stripe's ratio and the one
         extrapolated linearly from the next two (0: keep everything).
+    beyond : ((P,) bool ndarray, (P,) bool ndarray), optional
+        Whether there is striped surface just left / right of each match (in either
+        picture). Only an outer edge with stripes beyond it can have taken another surface's
+        light; without this, every row end is checked.
 
     Returns
     -------
@@ -132,11 +136,17 @@ def consistent_ends(m: Matches, tolerance: float) -> np.ndarray:
     starts = np.flatnonzero(ok[:-2] & ok[1:-1] & ok[2:] & np.r_[True, ~same_row[:-3]] if ok.size > 3 else [])
     ref = 2 * ratio[starts + 1] - ratio[starts + 2]
     bad = np.abs(ratio[starts] / np.where(ref > 0, ref, np.nan) - 1) > tolerance
-    drop[starts[bad | ~(ref > 0)]] = True
+    bad = bad | ~(ref > 0)
+    if beyond is not None:
+        bad &= beyond[0][o[starts]]
+    drop[starts[bad]] = True
     # ... and at its end
     ends = np.flatnonzero(ok[2:] & ok[1:-1] & ok[:-2] & np.r_[~same_row[3:], True] if ok.size > 3 else []) + 2
     ref = 2 * ratio[ends - 1] - ratio[ends - 2]
     bad = np.abs(ratio[ends] / np.where(ref > 0, ref, np.nan) - 1) > tolerance
-    drop[ends[bad | ~(ref > 0)] + 1] = True
+    bad = bad | ~(ref > 0)
+    if beyond is not None:
+        bad &= beyond[1][o[ends + 1]]
+    drop[ends[bad] + 1] = True
     keep[o[drop]] = False
     return keep

@@ -354,3 +354,8 @@ def test_outline_edge_on_another_surface_is_dropped():
     keep = consistent_ends(bad, 0.15)
     assert (~keep).sum() == 5 and set(bad.edge_id[~keep]) == {11}
     assert consistent_ends(bad, 0.0).all()
+    # an outer edge with nothing striped beyond it (a dark room) cannot have taken another
+    # surface's light: kept
+    nothing = np.zeros(len(bad), bool)
+    assert consistent_ends(bad, 0.15, (nothing, nothing)).all()
+    assert (~consistent_ends(bad, 0.15, (nothing, ~nothing))).sum() == 5
