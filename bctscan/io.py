@@ -1,7 +1,17 @@
-"""Reading and writing images and meshes with messages that name the file."""
+"""Reading and writing images and meshes with messages that name the file.
+
+Images are read as the sensor's pixel grid, the grid a calibration was estimated on: an EXIF
+orientation tag (a camera held upright, or set to auto-rotate) is *not* applied, only logged
+as a warning, since rotating one image of a calibrated pair would break the calibration.
+RAW files (:data:`RAW_SUFFIXES`) are demosaicked in linear light with ``rawpy`` (the
+``bctscan[raw]`` extra), without white-balance scaling beyond the camera's, auto-brightness or
+rotation. 16-bit files holding 12-bit data (all values below 4096) are recognised by
+:func:`full_scale`.
+"""
 
 from __future__ import annotations
 
+import logging
 import os
 import tempfile
 from pathlib import Path
@@ -11,11 +21,84 @@ import numpy as np
 
 from bctscan.errors import InputError
 
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff")
+log = logging.getLogger(__name__)
+
+#: Camera RAW formats read with ``rawpy`` when the ``bctscan[raw]`` extra is installed.
+RAW_SUFFIXES = (".cr2", ".nef", ".arw", ".dng")
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff") + RAW_SUFFIXES
+
+#: EXIF orientation values that turn or mirror the picture, in words.
+_ORIENTATION_WORDS = {
+    2: "mirrored", 3: "rotated 180 degrees", 4: "flipped upside down",
+    5: "mirrored and rotated 90 degrees", 6: "rotated 90 degrees clockwise",
+    7: "mirrored and rotated 270 degrees", 8: "rotated 90 degrees counter-clockwise",
+}
+
+
+def full_scale(a: np.ndarray) -> float:
+    """The value a saturated pixel reaches: 255 (8 bit), 4095 (12-bit data in 16), 65535, 1.0.
+
+    Parameters
+    ----------
+    a : ndarray, uint8 / uint16 / float
+        An image as read. A uint16 image whose values are all below 4096 is taken to hold
+        12-bit sensor data (a 12-bit camera's TIFF/PNG), not a nearly black 16-bit picture.
+
+    Returns
+    -------
+    float
+    """
+    if a.dtype == np.uint8:
+        return 255.0
+    if a.dtype == np.uint16:
+        return 4095.0 if a.size and int(a.max()) <= 4095 else 65535.0
+    return 1.0
+
+
+def is_raw(path: str | Path) -> bool:
+    """True for a camera RAW file name (:data:`RAW_SUFFIXES`), which :func:`read_image`
+    returns in linear light rather than display-encoded."""
+    return Path(path).suffix.lower() in RAW_SUFFIXES
+
+
+def exif_orientation(path: str | Path) -> int:
+    """The EXIF orientation tag (1-8) of a JPEG/TIFF/PNG, 1 when there is none or no reader."""
+    try:
+        from PIL import Image
+    except ImportError:  # pragma: no cover - Pillow comes with matplotlib
+        return 1
+    try:
+        with Image.open(path) as im:
+            value = im.getexif().get(0x0112, 1)
+        return int(value) if int(value) in range(1, 9) else 1
+    except Exception:  # noqa: BLE001 - an unreadable header only means no warning
+        return 1
+
+
+def _read_raw(path: Path, grey: bool) -> np.ndarray:
+    try:
+        import rawpy
+    except ImportError:
+        raise InputError(f"RAW file {path.name}: install bctscan[raw] or set the cameras to JPEG") from None
+    try:
+        with rawpy.imread(str(path)) as raw:
+            rgb = raw.postprocess(
+                gamma=(1, 1), no_auto_bright=True, output_bps=16, use_camera_wb=True,
+                user_flip=0, output_color=rawpy.ColorSpace.sRGB,
+            )
+    except Exception as exc:  # noqa: BLE001 - LibRaw's errors are many
+        raise InputError(f"RAW file {path} cannot be decoded ({type(exc).__name__}); copy it again "
+                         f"from the camera card") from None
+    bgr = np.ascontiguousarray(rgb[..., ::-1])
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY) if grey else bgr
 
 
 def read_image(path: str | Path, *, grey: bool = True) -> np.ndarray:
-    """Read a JPEG, PNG or TIFF, 8 or 16 bit, colour or grey.
+    """Read a JPEG, PNG, TIFF (8 or 16 bit) or camera RAW file, colour or grey.
+
+    The pixels are returned as stored: an EXIF orientation is not applied (a warning is
+    logged when the file says it is turned). RAW files come back in linear light, 16 bit.
 
     Parameters
     ----------
@@ -31,13 +114,15 @@ def read_image(path: str | Path, *, grey: bool = True) -> np.ndarray:
     Raises
     ------
     InputError
-        If the file is missing, truncated or not an image.
+        If the file is missing, truncated or not an image; a RAW file without ``rawpy``.
     """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"image {path} does not exist")
     if path.suffix.lower() not in IMAGE_SUFFIXES:
-        raise InputError(f"image {path} has suffix {path.suffix!r}; use JPEG, PNG or TIFF")
+        raise InputError(f"image {path} has suffix {path.suffix!r}; use JPEG, PNG, TIFF or camera RAW")
+    if is_raw(path):
+        return _read_raw(path, grey)
     try:
         data = np.fromfile(path, dtype=np.uint8)
     except OSError as exc:
@@ -53,21 +138,27 @@ def read_image(path: str | Path, *, grey: bool = True) -> np.ndarray:
             raise InputError(
                 f"image {path} is truncated (JPEG end marker missing); copy it again from the camera card"
             )
-    flags = cv2.IMREAD_ANYDEPTH | (cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR)
+    flags = (cv2.IMREAD_ANYDEPTH | cv2.IMREAD_IGNORE_ORIENTATION
+             | (cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR))
     img = cv2.imdecode(data, flags)
     if img is None:
         raise InputError(f"image {path} cannot be decoded; it is damaged or not an image")
+    orientation = exif_orientation(path)
+    if orientation != 1:
+        log.warning(
+            "image %s says it is %s (EXIF orientation %d); it is read as stored, the pixel grid "
+            "the calibration saw: turn off the camera's auto-rotation", path,
+            _ORIENTATION_WORDS[orientation], orientation)
     if img.dtype not in (np.uint8, np.uint16):
         img = cv2.normalize(img, None, 0, 65535, cv2.NORM_MINMAX).astype(np.uint16)
     return img
 
 
 def to_float01(img: np.ndarray) -> np.ndarray:
-    """Scale a uint8/uint16 (or float) image to float32 in [0, 1]."""
-    if img.dtype == np.uint8:
-        return img.astype(np.float32) / 255.0
-    if img.dtype == np.uint16:
-        return img.astype(np.float32) / 65535.0
+    """Scale a uint8/uint16 (or float) image to float32 in [0, 1] of its :func:`full_scale`
+    (so 12-bit data in a 16-bit file reaches 1.0 at 4095)."""
+    if img.dtype in (np.uint8, np.uint16):
+        return img.astype(np.float32) / np.float32(full_scale(img))
     return img.astype(np.float32)
 
 

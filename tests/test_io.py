@@ -83,7 +83,7 @@ def test_empty_file(tmp_path):
 def test_unsupported_suffix(tmp_path):
     p = tmp_path / "x.bmp"
     cv2.imwrite(str(p), np.zeros((4, 4), np.uint8))
-    with pytest.raises(InputError, match="use JPEG, PNG or TIFF"):
+    with pytest.raises(InputError, match="use JPEG, PNG, TIFF or camera RAW"):
         read_image(p)
 
 
@@ -148,3 +148,119 @@ def test_atomic_write_gives_ordinary_permissions(tmp_path):
     finally:
         os.umask(old)
     assert (tmp_path / "c.json").stat().st_mode & 0o777 == 0o644
+
+
+# -- EXIF orientation: the pixel grid as stored -------------------------------------------
+def _exif_jpeg(path, orientation, fmt="JPEG"):
+    from PIL import Image
+
+    a = np.zeros((40, 60, 3), np.uint8)
+    a[:10, :20] = 255  # a white block at the top left of the stored grid
+    im = Image.fromarray(a)
+    exif = Image.Exif()
+    exif[0x0112] = orientation
+    im.save(path, fmt, exif=exif.tobytes(), **({"quality": 95} if fmt == "JPEG" else {}))
+
+
+@pytest.mark.parametrize("suffix, fmt", [(".jpg", "JPEG"), (".png", "PNG")])
+def test_exif_orientation_is_ignored_with_a_warning(tmp_path, caplog, suffix, fmt):
+    p = tmp_path / f"turned{suffix}"
+    _exif_jpeg(p, 6, fmt)
+    with caplog.at_level("WARNING", logger="bctscan.io"):
+        grey = read_image(p)
+        colour = read_image(p, grey=False)
+    assert grey.shape == (40, 60) and colour.shape == (40, 60, 3)  # not turned to 60x40
+    assert grey[:10, :20].mean() > 240 and grey[20:, 30:].mean() < 15
+    msgs = [r.getMessage() for r in caplog.records if r.name == "bctscan.io"]
+    assert msgs and all("rotated 90 degrees clockwise (EXIF orientation 6)" in m for m in msgs)
+    assert "read as stored" in msgs[0] and p.name in msgs[0]
+
+
+def test_upright_exif_gives_no_warning(tmp_path, caplog):
+    p = tmp_path / "upright.jpg"
+    _exif_jpeg(p, 1)
+    with caplog.at_level("WARNING", logger="bctscan.io"):
+        assert read_image(p).shape == (40, 60)
+    assert not [r for r in caplog.records if r.name == "bctscan.io"]
+
+
+# -- 12-bit data in 16-bit files ----------------------------------------------------------
+@pytest.mark.parametrize("suffix", [".png", ".tif"])
+def test_12bit_data_in_16bit_file_is_scaled_as_12bit(tmp_path, suffix):
+    from bctscan.io import full_scale
+    from bctscan.recon import _exposure
+
+    ramp = np.linspace(0, 4095, 64 * 48).round().astype(np.uint16).reshape(48, 64)
+    p = tmp_path / f"d12{suffix}"
+    assert cv2.imwrite(str(p), ramp)
+    img = read_image(p)
+    assert img.dtype == np.uint16 and full_scale(img) == 4095.0
+    f = to_float01(img)
+    assert f.max() == 1.0 and abs(float(f[24, 32]) - ramp[24, 32] / 4095.0) < 1e-6
+    assert full_scale(np.array([4096], np.uint16)) == 65535.0
+    assert _exposure.full_scale is full_scale  # one definition for reading and reconstruction
+
+
+# -- camera RAW ---------------------------------------------------------------------------
+def test_raw_without_rawpy_is_refused_in_one_line(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "rawpy", None)  # as if bctscan[raw] were not installed
+    p = tmp_path / "IMG_0001.NEF"
+    p.write_bytes(b"\0" * 64)
+    with pytest.raises(InputError) as e:
+        read_image(p)
+    assert str(e.value) == "RAW file IMG_0001.NEF: install bctscan[raw] or set the cameras to JPEG"
+
+
+def test_calibrate_cli_refuses_raw_without_rawpy(tmp_path, monkeypatch, capsys):
+    import sys
+
+    from bctscan.cli import main
+
+    monkeypatch.setitem(sys.modules, "rawpy", None)
+    for side in ("L", "R"):
+        (tmp_path / f"{side}1.cr2").write_bytes(b"\0" * 64)
+    rc = main(["calibrate", "--left", str(tmp_path / "L*.cr2"), "--right", str(tmp_path / "R*.cr2"),
+               "--board", "9x6", "--square", "25", "-o", str(tmp_path / "c.json")])
+    err = capsys.readouterr().err
+    assert rc != 0 and err.count("\n") == 1
+    assert "RAW file L1.cr2: install bctscan[raw] or set the cameras to JPEG" in err
+
+
+def _write_dng(path, cfa, white=4095):
+    """A minimal uncompressed Bayer (RGGB) DNG, as a raw converter would read it."""
+    tifffile = pytest.importorskip("tifffile")
+    cm = [1, 1, 0, 1, 0, 1, 0, 1, 1, 1, 0, 1, 0, 1, 0, 1, 1, 1]  # identity ColorMatrix1
+    tags = [
+        (33421, "H", 2, (2, 2), False), (33422, "B", 4, (0, 1, 1, 2), False),
+        (50706, "B", 4, (1, 4, 0, 0), False), (50707, "B", 4, (1, 1, 0, 0), False),
+        (50708, "s", 0, "test camera", False), (50717, "I", 1, white, False),
+        (50714, "H", 1, 0, False), (50721, "2i", 9, cm, False), (50778, "H", 1, 21, False),
+        (50728, "2I", 3, (1, 1, 1, 1, 1, 1), False),
+    ]
+    tifffile.imwrite(path, cfa, photometric=32803, extratags=tags, subfiletype=0)
+
+
+def test_dng_reads_in_linear_light(tmp_path):
+    pytest.importorskip("rawpy")
+    ramp = np.tile(np.linspace(200, 3800, 96), (64, 1)).astype(np.uint16)  # linear sensor ramp
+    p = tmp_path / "frame.dng"
+    _write_dng(p, ramp)
+    img = read_image(p)
+    colour = read_image(p, grey=False)
+    assert img.dtype == np.uint16 and img.shape == (64, 96) and colour.shape == (64, 96, 3)
+    row = img[32, 8:-8].astype(float)
+    x = np.arange(len(row))
+    fit = np.polyval(np.polyfit(x, row, 1), x)
+    # linear in, linear out: a straight line (a 2.2 gamma would bow it by ~20% of the range)
+    assert np.max(np.abs(row - fit)) < 0.01 * (row.max() - row.min())
+    assert 0.8 < (row[-1] / row[0]) / (ramp[32, -9] / ramp[32, 8]) < 1.25
+
+
+def test_damaged_dng_is_one_line(tmp_path):
+    pytest.importorskip("rawpy")
+    p = tmp_path / "bad.dng"
+    p.write_bytes(b"II*\0garbage" * 10)
+    with pytest.raises(InputError, match=r"RAW file .*bad.dng cannot be decoded"):
+        read_image(p)

@@ -37,6 +37,7 @@ import cv2
 import numpy as np
 
 from bctscan.errors import InputError
+from bctscan.io import full_scale
 
 #: The board is searched on a copy downscaled so that its long side is at most this, px.
 DETECT_LONG_SIDE_PX = 1200
@@ -83,18 +84,42 @@ class BoardView:
 
 
 def to_grey8(img: np.ndarray) -> np.ndarray:
-    """Grey uint8 copy of a grey/colour, 8/16-bit image for the corner search.
+    """Grey uint8 copy of a grey/colour, 8/16-bit image for the (coarse) corner search.
 
-    16-bit images are scaled so that their 99.9th percentile maps to 255, so a 12-bit raw
-    stored in 16 bits is not left nearly black.
+    16-bit images are stretched so that their 0.1th..99.9th percentiles map to 0..255, so a
+    12-bit raw stored in 16 bits is not left nearly black and a dim, low-contrast board keeps
+    all 256 levels. Sub-pixel refinement does not use this copy (see :func:`refine_image`).
     """
     if img.ndim == 3:
         img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
     if img.dtype == np.uint8:
         return img
     a = img.astype(np.float32)
-    hi = float(np.percentile(a[::4, ::4], 99.9)) or 1.0
-    return np.clip(a * (255.0 / hi), 0, 255).astype(np.uint8)
+    lo, hi = (float(v) for v in np.percentile(a[::4, ::4], [0.1, 99.9]))
+    if hi <= lo:
+        lo, hi = 0.0, max(hi, 1.0)
+    return np.clip((a - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)
+
+
+def refine_image(img: np.ndarray, *, encoded: bool = True) -> np.ndarray:
+    """The linear-light copy ``cornerSubPix`` refines on, (H, W) float32 in 0..255.
+
+    Parameters
+    ----------
+    img : (H, W) or (H, W, 3) uint8/uint16/float ndarray
+        As read; 16-bit data keep their precision (divided by :func:`bctscan.io.full_scale`,
+        so 12-bit data in 16 bits are recognised), they are not cut to 8 bits first.
+    encoded : bool
+        The values are display-encoded (JPEG, PNG, TIFF from a raw converter) and are raised
+        to :data:`SUBPIX_LINEARIZE_GAMMA`; False for linear data (a RAW file).
+    """
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    gamma = SUBPIX_LINEARIZE_GAMMA if encoded else 0.0
+    if img.dtype == np.uint8:
+        return _LINEARIZE_LUT[img] if gamma else img.astype(np.float32)
+    f = np.clip(img.astype(np.float32) / np.float32(full_scale(img)), 0.0, 1.0)
+    return (255.0 * (f ** np.float32(gamma) if gamma else f)).astype(np.float32)
 
 
 def board_object_points(cols: int, rows: int, square_mm: float) -> np.ndarray:
@@ -116,7 +141,7 @@ def _min_spacing(corners: np.ndarray, cols: int, rows: int) -> float:
 
 def find_board(
     img: np.ndarray, cols: int, rows: int, *, subpix_window: int | None = None,
-    refine: str = "linear",
+    refine: str = "linear", encoded: bool = True,
 ) -> BoardView | None:
     """Find the chessboard's inner corners to sub-pixel precision, or None.
 
@@ -132,6 +157,12 @@ def find_board(
         reaching the neighbouring corners or the board's border lets corners drift: OpenCV's
         stereo sample's fixed 11 (a 23x23 window) moves some corners of its own 640x480
         pairs by 4-7 px and raises the stereo RMS there from 0.19 to 0.44 px.
+    refine : {"linear", "raw"}
+        ``"linear"`` (default): ``cornerSubPix`` on a linear-light, smoothed copy of the
+        full-precision image (:func:`refine_image`); ``"raw"``: on the pixels as they are.
+    encoded : bool
+        The image is display-encoded (JPEG/PNG/TIFF); False for linear data (a RAW file),
+        which is then not linearised again.
 
     Returns
     -------
@@ -176,9 +207,9 @@ def find_board(
     else:
         half = int(subpix_window)
     if refine == "raw":
-        smooth = grey
+        smooth = grey if img.dtype == np.uint8 and img.ndim == 2 else refine_image(img, encoded=False)
     else:
-        lin = _LINEARIZE_LUT[grey] if SUBPIX_LINEARIZE_GAMMA else grey.astype(np.float32)
+        lin = refine_image(img, encoded=encoded)
         sigma = min(SUBPIX_PRESMOOTH_SIGMA, half / 5.0)
         smooth = cv2.GaussianBlur(lin, (0, 0), sigma) if sigma > 0 else lin
     refined = cv2.cornerSubPix(smooth, c.reshape(-1, 1, 2).copy(), (half, half), (-1, -1), _SUBPIX_CRITERIA)

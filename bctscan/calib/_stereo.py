@@ -60,7 +60,7 @@ from bctscan.calib._corners import BoardView, board_object_points, find_board
 from bctscan.calib._format import StereoCalibration
 from bctscan.calib._uncertainty import json_safe, stereo_uncertainty, undetermined
 from bctscan.errors import CalibrationError, InputError
-from bctscan.io import read_image
+from bctscan.io import is_raw, read_image
 
 #: A stereo RMS above this is refused, px. Good DSLR chessboard calibrations are 0.1-0.5 px;
 #: OpenCV's sample gets 0.6 px from its 640x480 webcam pairs.
@@ -349,7 +349,7 @@ def _quality(views, ipl, ipr, size, K1, D1, K2, D2, R1, R2, P1, P2, roi1, roi2) 
 def _detect(path: Path, cols: int, rows: int, window: int | None, refine: str = "linear") -> tuple[BoardView | None, tuple[int, int]]:
     img = read_image(path, grey=True)
     size = (img.shape[1], img.shape[0])
-    return find_board(img, cols, rows, subpix_window=window, refine=refine), size
+    return find_board(img, cols, rows, subpix_window=window, refine=refine, encoded=not is_raw(path)), size
 
 
 def calibrate_stereo(

@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "by the views) is refused and nothing is written.",
     )
     p.add_argument("--left", required=True, metavar="GLOB",
-                   help="left images, a quoted glob (e.g. 'calib/left_*.jpg'); JPEG/PNG/TIFF")
+                   help="left images, a quoted glob (e.g. 'calib/left_*.jpg'); JPEG/PNG/TIFF, or CR2/NEF/ARW/DNG with bctscan[raw]")
     p.add_argument("--right", required=True, metavar="GLOB", help="right images, a quoted glob")
     p.add_argument("--board", required=True, metavar="COLSxROWS|charuco:COLSxROWS:SQUARE:MARKER:DICT",
                    help="chessboard: INNER corners per row x per column, as OpenCV's pattern size "
@@ -83,7 +83,7 @@ def expand(pattern: str, which: str) -> list[str]:
         raise InputError(f"--{which} {pattern!r} matches no files")
     images = [p for p in paths if Path(p).suffix.lower() in IMAGE_SUFFIXES]
     if not images:
-        raise InputError(f"--{which} {pattern!r} matches no JPEG, PNG or TIFF files")
+        raise InputError(f"--{which} {pattern!r} matches no JPEG, PNG, TIFF or camera RAW files")
     return images
 
 

@@ -14,17 +14,9 @@ from typing import Literal
 import numpy as np
 
 from bctscan.errors import InputError
+from bctscan.io import full_scale  # noqa: F401 - one definition for reading and reconstruction
 
 ToneCurve = Literal["srgb", "gamma2.2", "linear"]
-
-
-def full_scale(a: np.ndarray) -> float:
-    """The value a saturated pixel reaches: 255 (8 bit), 4095 (12 bit data in 16), 65535, 1.0."""
-    if a.dtype == np.uint8:
-        return 255.0
-    if a.dtype == np.uint16:
-        return 4095.0 if int(a.max()) <= 4095 else 65535.0
-    return 1.0
 
 
 def check_picture(a: np.ndarray, name: str) -> np.ndarray:
