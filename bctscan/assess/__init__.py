@@ -47,6 +47,16 @@ from bctscan.assess._contour import (
     roi_height_range,
     segment_side_image,
 )
+from bctscan.assess._landmarks import (
+    CAMERA_FRAME,
+    LANDMARK_NAMES,
+    Y_UP_FRAME,
+    Landmarks,
+    detect_landmarks,
+    landmarks_for,
+    load_landmarks,
+    read_landmark_file,
+)
 from bctscan.assess._validation import capture_contours
 
 __all__ = [
@@ -56,4 +66,6 @@ __all__ = [
     "closest_on_triangles", "closest_points", "contour_error", "coverage_samples", "fit_plane",
     "image_profile", "mesh_distance", "mesh_profile", "mirror", "roi_height_range",
     "segment_side_image", "surface_accuracy", "surface_change", "vertex_normals", "volume",
+    "CAMERA_FRAME", "LANDMARK_NAMES", "Y_UP_FRAME", "Landmarks", "detect_landmarks", "landmarks_for",
+    "load_landmarks", "read_landmark_file",
 ]

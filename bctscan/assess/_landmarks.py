@@ -1,0 +1,458 @@
+"""Torso landmarks proposed from the surface geometry: sternal notch, nipples, inframammary
+folds and the midline plane.
+
+Method (all lengths mm; see ``docs/measures.md``):
+
+1. **Body frame.** The caller says which way is up and which way the patient faces
+   (default: the left camera's frame, up = -y, anterior = -z, the patient facing the
+   cameras). The patient's left is ``up x anterior``: +x in the camera frame, on the image's
+   right.
+2. **Samples.** The mesh is resampled on a 2 mm voxel grid (mean position and mean
+   area-weighted normal per voxel), so that every step sees an even density.
+3. **Midline plane.** The samples are mirrored in the plane through their median, normal
+   to the left/right axis, and the mirror image registered onto the samples by trimmed rigid
+   ICP. The composition is a reflection; its plane (eigenvector of eigenvalue -1, through
+   the mean of each point and its registered mirror image) is the midline.
+4. **Midline profile.** The most anterior sample per 2 mm height bin within 8 mm of the
+   midline: the front profile of the sternum and abdomen.
+5. **Nipples.** On each side, more than 25 mm from the midline, the facing-forward sample
+   of greatest *prominence* (anterior coordinate minus the midline profile at the same
+   height) is the breast's apex. Within 40 mm of it the nipple is the sample of greatest
+   convexity at nipple scale (normal offset of the sample from the mean of its 7 mm
+   neighbourhood); where no nipple bump stands out, the apex is kept.
+6. **Inframammary folds.** From 15 to 160 mm below each nipple and within 70 mm of it
+   sideways, the concavity at fold scale (normal offset from the mean of a 12 mm
+   neighbourhood) is taken per 5 mm column; the column maxima trace the crease; a
+   quadratic through them gives the lateral position of its lowest point, and the most
+   concave sample there is the fold's lowest point.
+7. **Sternal notch.** On the midline profile more than 100 mm above the nipples, the
+   height where the profile is most concave at 12 mm scale (mid-point of the profile 12 mm
+   above and below, minus the profile) is the deepest point of the suprasternal dip; the
+   notch is the dip's lower edge below it, where the profile turns from concave to convex:
+   the superior border of the manubrium, the point one palpates.
+
+Every point is finally moved to the closest point of the mesh. The confidence of each
+landmark (0 to 1) is a score of how clearly its feature stood out: the mirror registration's
+residual for the midline, the bump, crease or dip size against the size expected on skin
+for the others; it is not a probability. Landmarks given by a user (JSON file) have
+confidence 1 and source ``"manual"``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bctscan.assess._closest import MeshQuery, check_mesh
+from bctscan.assess._compare import Plane, align_icp, vertex_normals
+from bctscan.errors import InputError
+from bctscan.io import atomic_write_bytes
+
+#: Landmark names, in the order they are reported.
+LANDMARK_NAMES = ("sternal_notch", "nipple_left", "nipple_right", "imf_left", "imf_right")
+
+#: Camera frame (OpenCV, patient facing the cameras): up is -y, anterior is -z.
+CAMERA_FRAME = ((0.0, -1.0, 0.0), (0.0, 0.0, -1.0))
+#: A y-up frame with the subject facing +z (MakeHuman, exports with ``--y-up``).
+Y_UP_FRAME = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+_SCHEMA = 1
+
+
+@dataclass(frozen=True)
+class Landmarks:
+    """Torso landmarks of one mesh, in the mesh's frame (mm).
+
+    Attributes
+    ----------
+    points : dict of str -> (3,) float
+        ``sternal_notch``, ``nipple_left``, ``nipple_right``, ``imf_left``, ``imf_right``
+        (lowest point of each inframammary fold). ``left``/``right`` are the patient's.
+    confidence : dict of str -> float
+        0 to 1 per landmark and for ``midline`` (see the module docstring).
+    midline : Plane
+        The midline (mid-sagittal) plane; its normal points to the patient's left.
+    up, anterior : (3,) float
+        Unit vectors of the body frame in the mesh's frame.
+    source : dict of str -> str
+        ``"auto"`` or ``"manual"`` per landmark and for ``midline``.
+    """
+
+    points: dict
+    confidence: dict
+    midline: Plane
+    up: np.ndarray
+    anterior: np.ndarray
+    source: dict = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.points[name]
+
+    @property
+    def left_axis(self) -> np.ndarray:
+        """Unit vector to the patient's left (the midline normal)."""
+        return self.midline.normal
+
+    @property
+    def up_axis(self) -> np.ndarray:
+        """``up`` made orthogonal to the midline normal (unit)."""
+        n = self.midline.normal
+        u = self.up - (self.up @ n) * n
+        return u / np.linalg.norm(u)
+
+    @property
+    def anterior_axis(self) -> np.ndarray:
+        """Unit anterior vector orthogonal to the midline normal and :attr:`up_axis`."""
+        return np.cross(self.midline.normal, self.up_axis)
+
+    def body(self, pts) -> np.ndarray:
+        """(N, 3) mesh-frame points -> body coordinates (left of the midline, up, anterior), mm,
+        origin on the midline plane at its ``point``."""
+        m = np.stack([self.left_axis, self.up_axis, self.anterior_axis])
+        return (np.asarray(pts, dtype=np.float64) - self.midline.point) @ m.T
+
+    def as_dict(self) -> dict:
+        return {
+            "schema": _SCHEMA,
+            "units": "mm",
+            "frame": {"up": self.up.tolist(), "anterior": self.anterior.tolist()},
+            "landmarks": {k: {"position_mm": np.asarray(v, float).tolist(),
+                              "confidence": float(self.confidence.get(k, 1.0)),
+                              "source": self.source.get(k, "auto")} for k, v in self.points.items()},
+            "midline": {"point_mm": self.midline.point.tolist(), "normal": self.midline.normal.tolist(),
+                        "confidence": float(self.confidence.get("midline", 1.0)),
+                        "source": self.source.get("midline", "auto")},
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write the landmarks as JSON (atomic)."""
+        path = Path(path)
+        atomic_write_bytes(path, (json.dumps(self.as_dict(), indent=2) + "\n").encode())
+        return path
+
+    def with_overrides(self, other: dict) -> Landmarks:
+        """A copy with some landmarks (and/or the midline) replaced, marked ``manual``.
+
+        ``other`` maps names to (3,) positions, and optionally ``"midline"`` to a :class:`Plane`.
+        """
+        pts, conf, src = dict(self.points), dict(self.confidence), dict(self.source)
+        plane = self.midline
+        for k, v in other.items():
+            if k == "midline":
+                plane = v if v.normal @ self.midline.normal >= 0 else Plane(v.point, -v.normal)
+            else:
+                pts[k] = np.asarray(v, dtype=np.float64).reshape(3)
+            conf[k], src[k] = 1.0, "manual"
+        return Landmarks(pts, conf, plane, self.up, self.anterior, src)
+
+
+def read_landmark_file(path: str | Path) -> dict:
+    """Read a landmarks JSON file: the format :meth:`Landmarks.save` writes, or a plain object
+    ``{"nipple_left": [x, y, z], ...}`` (mm, the mesh's frame); any subset of the names, and
+    optionally ``"midline": {"point_mm": [...], "normal": [...]}``.
+
+    Returns
+    -------
+    dict of name -> (3,) array, and ``"midline"`` -> Plane when given.
+
+    Raises
+    ------
+    InputError
+        A missing or malformed file, or an unknown landmark name (the message names it).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"landmarks file {path} does not exist")
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"landmarks file {path} is not valid JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"landmarks file {path} must hold a JSON object of name -> [x, y, z]")
+    items = dict(doc.get("landmarks", {})) if "landmarks" in doc else {
+        k: v for k, v in doc.items() if k not in ("schema", "units", "frame", "midline")}
+    out: dict = {}
+    for k, v in items.items():
+        if k not in LANDMARK_NAMES:
+            raise InputError(f"landmarks file {path}: unknown landmark {k!r}; use {', '.join(LANDMARK_NAMES)}")
+        pos = v.get("position_mm") if isinstance(v, dict) else v
+        try:
+            arr = np.asarray(pos, dtype=np.float64).reshape(3)
+        except (TypeError, ValueError):
+            raise InputError(f"landmarks file {path}: {k} must be [x, y, z] in mm, got {pos!r}") from None
+        if not np.isfinite(arr).all():
+            raise InputError(f"landmarks file {path}: {k} has a non-finite coordinate")
+        out[k] = arr
+    if "midline" in doc:
+        m = doc["midline"]
+        try:
+            out["midline"] = Plane.make(m["point_mm"], m["normal"])
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"landmarks file {path}: midline needs point_mm [x, y, z] and normal [x, y, z]") from None
+    return out
+
+
+def load_landmarks(path: str | Path) -> Landmarks:
+    """Read a complete landmarks file written by :meth:`Landmarks.save`."""
+    d = read_landmark_file(path)
+    doc = json.loads(Path(path).read_text())
+    missing = [n for n in LANDMARK_NAMES if n not in d] + ([] if "midline" in d else ["midline"])
+    if missing:
+        raise InputError(f"landmarks file {path} lacks {', '.join(missing)}; it is only usable as overrides")
+    fr = doc.get("frame", {})
+    up = np.asarray(fr.get("up", CAMERA_FRAME[0]), float)
+    ant = np.asarray(fr.get("anterior", CAMERA_FRAME[1]), float)
+    lm = doc.get("landmarks", {})
+    conf = {k: float(lm.get(k, {}).get("confidence", 1.0)) if isinstance(lm.get(k), dict) else 1.0 for k in LANDMARK_NAMES}
+    src = {k: lm.get(k, {}).get("source", "manual") if isinstance(lm.get(k), dict) else "manual" for k in LANDMARK_NAMES}
+    conf["midline"] = float(doc["midline"].get("confidence", 1.0))
+    src["midline"] = doc["midline"].get("source", "manual")
+    return Landmarks({k: d[k] for k in LANDMARK_NAMES}, conf, d["midline"], up, ant, src)
+
+
+# -- detection ------------------------------------------------------------------------------
+
+
+def _frame(up, anterior) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    u = np.asarray(up, dtype=np.float64).reshape(3)
+    a = np.asarray(anterior, dtype=np.float64).reshape(3)
+    u = u / np.linalg.norm(u)
+    a = a - (a @ u) * u
+    if not np.linalg.norm(a) > 1e-6:
+        raise InputError("the up and anterior directions must not be parallel")
+    a = a / np.linalg.norm(a)
+    return np.cross(u, a), u, a
+
+
+def _voxel_samples(v: np.ndarray, n: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    key = np.floor(v / voxel).astype(np.int64)
+    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    p = np.zeros((len(cnt), 3))
+    q = np.zeros((len(cnt), 3))
+    for k in range(3):
+        p[:, k] = np.bincount(inv, v[:, k], len(cnt)) / cnt
+        q[:, k] = np.bincount(inv, n[:, k], len(cnt))
+    q /= np.maximum(np.linalg.norm(q, axis=1), 1e-12)[:, None]
+    return p, q
+
+
+def _offset(tree, p: np.ndarray, n: np.ndarray, idx: np.ndarray, radius: float) -> np.ndarray:
+    """Normal offset (mm) of the mean of each point's ``radius`` neighbourhood: > 0 concave."""
+    out = np.zeros(len(idx))
+    nb = tree.query_ball_point(p[idx], radius, workers=-1)
+    for i, (j, lst) in enumerate(zip(idx, nb)):
+        if len(lst) > 3:
+            out[i] = (p[lst].mean(axis=0) - p[j]) @ n[j]
+    return out
+
+
+def _profile(y: np.ndarray, z: np.ndarray, lo: float, hi: float, step: float = 2.0):
+    edges = np.arange(lo, hi + step, step)
+    b = np.digitize(y, edges) - 1
+    ok = (b >= 0) & (b < len(edges) - 1)
+    prof = np.full(len(edges) - 1, -np.inf)
+    np.maximum.at(prof, b[ok], z[ok])
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    have = np.isfinite(prof)
+    return centres, prof, have
+
+
+def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRAME[1],
+                     voxel_mm: float = 2.0) -> Landmarks:
+    """Propose the torso landmarks and the midline plane from a torso mesh.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+        A closed torso or a front scan (breasts, sternum, upper abdomen at least).
+    faces : (F, 3) int
+        Consistent winding (normals outwards, towards the cameras on a scan).
+    up, anterior : (3,) float
+        Directions of the patient's up and front in the mesh's frame; default the camera
+        frame (:data:`CAMERA_FRAME`); :data:`Y_UP_FRAME` for y-up models facing +z.
+    voxel_mm : float
+        Resampling grid, mm.
+
+    Returns
+    -------
+    Landmarks
+        See the module docstring for the method and the confidences.
+
+    Raises
+    ------
+    InputError
+        If the mesh does not show a torso's front (too small, no breast on one side).
+    """
+    from scipy.spatial import cKDTree
+
+    v, f = check_mesh(vertices, faces, "torso mesh")
+    ex, ey, ez = _frame(up, anterior)
+    vn = vertex_normals(v, f)
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    m = np.stack([ex, ey, ez])
+    c0 = np.median(v[used], axis=0)
+    b = (v[used] - c0) @ m.T
+    nb = vn[used] @ m.T
+    if np.ptp(b[:, 1]) < 150.0 or np.ptp(b[:, 0]) < 150.0:
+        raise InputError(f"the mesh spans {np.ptp(b[:, 0]):.0f} x {np.ptp(b[:, 1]):.0f} mm; a torso "
+                         "front (both breasts and the sternum) is needed for landmarks")
+    p, n = _voxel_samples(b, nb, voxel_mm)
+    front = n[:, 2] > 0
+    if front.mean() < 0.3 and (n[:, 2] < 0).mean() > 0.6:  # winding inwards: flip
+        n = -n
+        front = n[:, 2] > 0
+
+    # 3. midline plane by mirror registration
+    x0 = float(np.median(p[front, 0]))
+    mir = p.copy()
+    mir[:, 0] = 2 * x0 - mir[:, 0]
+    sub = p[front][:: max(1, int(front.sum()) // 15000)]
+    msub = sub.copy()
+    msub[:, 0] = 2 * x0 - msub[:, 0]
+    icp = align_icp(msub, p[front], None, trim=0.8, reject_mm=30.0, max_iter=60, tol_mm=1e-3)
+    S = np.diag([-1.0, 1.0, 1.0])
+    L = icp.R @ S
+    w, V = np.linalg.eigh(0.5 * (L + L.T))
+    nrm = V[:, np.argmin(w)]
+    if nrm[0] < 0:
+        nrm = -nrm
+    mids = 0.5 * (sub + icp.apply(msub))
+    plane_b = Plane.make(mids.mean(axis=0), nrm)
+    conf = {"midline": float(np.clip(1.2 - icp.rms / 5.0, 0.0, 1.0))}
+    # re-express the samples in the midline frame
+    ux = plane_b.normal
+    uy = np.array([0.0, 1.0, 0.0]) - ux[1] * ux
+    uy /= np.linalg.norm(uy)
+    uz = np.cross(ux, uy)
+    mm = np.stack([ux, uy, uz])
+    p = (p - plane_b.point) @ mm.T
+    n = n @ mm.T
+    front = n[:, 2] > 0
+    tree = cKDTree(p)
+
+    # 4. midline profile
+    ymin, ymax = float(p[:, 1].min()), float(p[:, 1].max())
+    mid = (np.abs(p[:, 0]) < 8.0) & front
+    if mid.sum() < 20:
+        raise InputError("the mesh has too little surface on the midline for landmarks")
+    yc, zmid, have = _profile(p[mid, 1], p[mid, 2], ymin, ymax)
+    zmid_f = np.interp(p[:, 1], yc[have], zmid[have])
+
+    pts: dict[str, np.ndarray] = {}
+    # 5. nipples
+    prom = p[:, 2] - zmid_f
+    for side, sgn in (("left", 1.0), ("right", -1.0)):
+        cand = np.flatnonzero((sgn * p[:, 0] > 25.0) & (n[:, 2] > 0.3) & (p[:, 1] < ymax - 0.05 * (ymax - ymin)))
+        if len(cand) < 10:
+            raise InputError(f"no surface on the patient's {side} of the midline; is the whole torso front in the mesh?")
+        apex = cand[np.argmax(prom[cand])]
+        win = np.flatnonzero(np.linalg.norm(p - p[apex], axis=1) < 40.0)
+        win = win[n[win, 2] > 0]
+        bump = -_offset(tree, p, n, win, 7.0)
+        k = int(np.argmax(bump))
+        excess = float(bump[k] - np.median(bump))
+        if excess > 0.4:
+            pts[f"nipple_{side}"] = p[win[k]]
+            conf[f"nipple_{side}"] = float(np.clip(0.4 + 0.6 * excess / 1.5, 0.0, 1.0))
+        else:
+            pts[f"nipple_{side}"] = p[apex]
+            conf[f"nipple_{side}"] = 0.3
+
+    # 6. folds
+    for side, sgn in (("left", 1.0), ("right", -1.0)):
+        nip = pts[f"nipple_{side}"]
+        cand = np.flatnonzero((p[:, 1] < nip[1] + 20.0) & (p[:, 1] > nip[1] - 160.0)
+                              & (np.abs(p[:, 0] - nip[0]) < 70.0) & (sgn * p[:, 0] > 10.0)
+                              & (p[:, 2] > zmid_f - 60.0) & (np.linalg.norm(p - nip, axis=1) > 25.0))
+        if len(cand) < 10:
+            pts[f"imf_{side}"] = nip + [0.0, -60.0, -30.0]
+            conf[f"imf_{side}"] = 0.0
+            continue
+        conc = _offset(tree, p, n, cand, 12.0)
+        cols = np.floor((p[cand, 0] - nip[0]) / 5.0).astype(int)
+        cx, cy, cw = [], [], []
+        for cidx in np.unique(cols):
+            sel = np.flatnonzero(cols == cidx)
+            j = sel[np.argmax(conc[sel])]
+            if conc[j] > 0.5:
+                cx.append(p[cand[j], 0]); cy.append(p[cand[j], 1]); cw.append(conc[j])
+        cx, cy, cw = np.array(cx), np.array(cy), np.array(cw)
+        if len(cx) >= 5:
+            near = np.abs(cx - nip[0]) < 50.0
+            if near.sum() >= 5:
+                cx, cy, cw = cx[near], cy[near], cw[near]
+            a2, a1, _ = np.polyfit(cx, cy, 2, w=np.sqrt(cw))
+            xs = -a1 / (2 * a2) if a2 > 0 else cx[np.argmin(cy)]
+            xs = float(np.clip(xs, cx.min(), cx.max()))
+            sel = np.flatnonzero(np.abs(p[cand, 0] - xs) < 4.0)
+            j = sel[np.argmax(conc[sel])]
+            pts[f"imf_{side}"] = p[cand[j]]
+            conf[f"imf_{side}"] = float(np.clip(conc[j] / 3.0, 0.0, 1.0) * min(1.0, len(cx) / 10.0))
+        else:
+            j = int(np.argmax(conc))
+            pts[f"imf_{side}"] = p[cand[j]]
+            conf[f"imf_{side}"] = float(np.clip(conc[j] / 3.0, 0.0, 1.0) * 0.3)
+
+    # 7. sternal notch: the dip's deepest point, then down to its lower edge
+    ny = max(pts["nipple_left"][1], pts["nipple_right"][1]) + 100.0
+    step = yc[1] - yc[0]
+    k = int(round(12.0 / step))
+    zf = np.interp(yc, yc[have], zmid[have])
+    dd = np.full(len(yc), np.nan)
+    if len(yc) > 2 * k + 2:
+        dd[k:-k] = 0.5 * (zf[: -2 * k] + zf[2 * k:]) - zf[k:-k]
+        ylo, yhi = yc[have].min(), yc[have].max()
+        dd[(yc - 12.0 < ylo) | (yc + 12.0 > yhi)] = np.nan
+        dd = np.convolve(np.nan_to_num(dd, nan=-1e3), np.ones(3) / 3.0, mode="same")
+    idx = np.flatnonzero((yc > ny) & (yc < ymax - 15.0) & (dd > -100.0))
+    if len(idx):
+        j = int(idx[np.argmax(dd[idx])])
+        depth = float(dd[j])
+        i = j
+        while i > 0 and dd[i - 1] > 0 and yc[i - 1] > ny - 50.0:
+            i -= 1
+        if i > 0 and dd[i] > 0 >= dd[i - 1]:  # interpolate the zero crossing
+            t = dd[i] / (dd[i] - dd[i - 1])
+            y_n = yc[i] - t * step
+        else:
+            y_n = yc[i]
+        pts["sternal_notch"] = np.array([0.0, y_n, float(np.interp(y_n, yc, zf))])
+        conf["sternal_notch"] = float(np.clip(depth / 1.5, 0.0, 1.0))
+    else:
+        top = np.flatnonzero(mid)[np.argmax(p[mid, 1])]
+        pts["sternal_notch"] = p[top]
+        conf["sternal_notch"] = 0.0
+
+    # back to the mesh frame, onto the surface
+    names = list(LANDMARK_NAMES)
+    back = np.stack([pts[k] for k in names]) @ mm + plane_b.point
+    world = back @ m + c0
+    q = MeshQuery(v, f, what="torso mesh")
+    snapped = q.closest(world).points
+    plane = Plane.make(plane_b.point @ m + c0, plane_b.normal @ m)
+    return Landmarks({k: snapped[i] for i, k in enumerate(names)}, conf, plane, ey, ez,
+                     {k: "auto" for k in names + ["midline"]})
+
+
+def landmarks_for(vertices, faces, *, overrides: dict | None = None, up=CAMERA_FRAME[0],
+                  anterior=CAMERA_FRAME[1]) -> Landmarks:
+    """Detected landmarks with ``overrides`` (from :func:`read_landmark_file`) applied.
+
+    When ``overrides`` holds every landmark and the midline, nothing is detected.
+    """
+    ov = dict(overrides or {})
+    if all(k in ov for k in LANDMARK_NAMES) and "midline" in ov:
+        ex, ey, ez = _frame(up, anterior)
+        plane = ov["midline"]
+        if plane.normal @ ex < 0:
+            plane = Plane(plane.point, -plane.normal)
+        names = list(LANDMARK_NAMES) + ["midline"]
+        return Landmarks({k: ov[k] for k in LANDMARK_NAMES}, {k: 1.0 for k in names}, plane, ey, ez,
+                         {k: "manual" for k in names})
+    lm = detect_landmarks(vertices, faces, up=up, anterior=anterior)
+    return lm.with_overrides(ov) if ov else lm
