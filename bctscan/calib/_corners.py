@@ -52,9 +52,10 @@ SUBPIX_WINDOW_FRACTION = 0.35
 #: docstring). Never more than a fifth of the half-window, so small boards keep their corners.
 SUBPIX_PRESMOOTH_SIGMA = 2.0
 
-#: Corners are refined in linear light, ``(v / 255) ** gamma`` of the grey 8-bit copy (module
-#: docstring): camera JPEGs, PNGs and 16-bit TIFFs from a raw converter are display-encoded
-#: (sRGB is close to 2.2). 0 turns it off (for images known to be linear).
+#: Corners are refined in linear light, ``(v / full_scale) ** gamma`` of the full-precision grey
+#: image (module docstring; :func:`refine_image`): camera JPEGs, PNGs and 16-bit TIFFs from a
+#: raw converter are display-encoded (sRGB is close to 2.2). RAW files are read linear and not
+#: raised again (``find_board(encoded=False)``); 0 turns it off for every image.
 SUBPIX_LINEARIZE_GAMMA = 2.2
 
 _LINEARIZE_LUT = (255.0 * (np.arange(256) / 255.0) ** SUBPIX_LINEARIZE_GAMMA).astype(np.float32)

@@ -128,3 +128,22 @@ def test_old_file_without_deviations_loads_and_unconstrained_is_null(tmp_path, s
     one.save(p2)
     assert json.loads(p2.read_text())["uncertainty"]["left"]["fx"] is None
     assert StereoCalibration.load(p2).uncertainty["left"]["fx"] is None
+
+
+def test_real_pairs_bootstrap_scatter_is_within_a_few_reported_deviations(real_pairs):
+    """On real webcam pairs corner errors are correlated within a view, so re-drawn views
+    scatter more than the Jacobian says (1.7-3.4x measured): the deviations are a lower bound,
+    but of the right order."""
+    views = _corners(*real_pairs)
+    cal = solve_stereo(views, 9, 6, 25.0, (640, 480))
+    u = cal.uncertainty
+    rng = np.random.default_rng(0)
+    fx, base = [], []
+    for _ in range(12):
+        idx = rng.integers(0, len(views), len(views))
+        vs = [(f"{views[i][0]}#{j}",) + views[i][1:] for j, i in enumerate(idx)]
+        c = solve_stereo(vs, 9, 6, 25.0, (640, 480), min_views=1, require_determined=False, max_rms_px=10)
+        fx.append(c.K1[0, 0])
+        base.append(c.baseline_mm)
+    for scatter, reported in ((np.std(fx, ddof=1), u["left"]["fx"]), (np.std(base, ddof=1), u["baseline_mm"])):
+        assert 0.7 < scatter / reported < 6.0, (scatter, reported)
