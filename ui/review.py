@@ -307,6 +307,8 @@ class ReviewPage(QWidget):
         if running:
             self.lay_out_stages(with_previous)
             self.proc_message.setText("")
+            if self.title.text() == "Processing cancelled" or self.title.text().startswith("Please retake"):
+                self.title.setText("Computing the surface…")
             self._t0 = time.monotonic()
             self._tick()
             self._clock.start()

@@ -58,6 +58,9 @@ def test_the_elapsed_time_counts_the_wait(app, qtbot):
     assert page.elapsed.text() == "Took 0:01."
     page.set_cancelled()
     assert page.title.text() == "Processing cancelled"
+    page.set_processing(True)  # Process again
+    assert page.title.text() == "Computing the surface…" and page.elapsed.text() == "Elapsed 0:00"
+    page.set_processing(False)
 
 
 def test_quality_check_sentences_read_well(sim_small):
