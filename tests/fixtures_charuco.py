@@ -84,7 +84,7 @@ def render_charuco_pairs(
             by = (Hi[1, 0] * x + Hi[1, 1] * y + Hi[1, 2]) / den
             mx = ((bx + margin_mm) * texels_per_mm - 0.5).astype(np.float32)
             my = ((by + margin_mm) * texels_per_mm - 0.5).astype(np.float32)
-            img = cv2.remap(tex, mx, my, cv2.INTER_AREA if False else cv2.INTER_LINEAR,
+            img = cv2.remap(tex, mx, my, cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_CONSTANT, borderValue=-1)
             bg = 100 + 30 * np.sin(np.arange(w)[None, :] / 83.0 + i) * np.cos(np.arange(h)[:, None] / 117.0)
             img = np.where(img < 0, bg, img)

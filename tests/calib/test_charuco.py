@@ -138,3 +138,30 @@ def test_board_found_nowhere_is_one_line(tmp_path, capsys):
     assert err.count("\n") == 1
     assert f"the ChArUco board {SPEC_TEXT} was not found in any of the 2 pairs" in err
     assert not out.exists()
+
+
+
+def test_pairs_without_enough_common_corners_are_named(current, tmp_path):
+    import shutil
+
+    from bctscan.calib import find_charuco
+
+    spec = parse_charuco(SPEC_TEXT)
+    for p in current.left + current.right:
+        shutil.copy(p, tmp_path / p.name)
+    blank = cv2.imread(str(tmp_path / "right_02.png"), cv2.IMREAD_GRAYSCALE)
+    blank[:, :] = 100  # the board gone from this right image
+    cv2.imwrite(str(tmp_path / "right_02.png"), blank)
+    img = cv2.imread(str(tmp_path / "right_03.png"), cv2.IMREAD_GRAYSCALE)
+    c = find_charuco(img, spec)[False].corners
+    near = c[np.argsort(np.linalg.norm(c - c[0], axis=1))[:9]]
+    (x0, y0), (x1, y1) = np.maximum(near.min(0) - 45, 0).astype(int), (near.max(0) + 45).astype(int)
+    keep = img[y0:y1, x0:x1].copy()
+    img[:, :] = 100
+    img[y0:y1, x0:x1] = keep  # only a corner of the board left in this right image
+    cv2.imwrite(str(tmp_path / "right_03.png"), img)
+    cal = calibrate_charuco(sorted(tmp_path.glob("left_*.png")), sorted(tmp_path.glob("right_*.png")), spec)
+    assert cal.views_rejected[0] == "left_02.png: board not found in the right image (right_02.png)"
+    assert cal.views_rejected[1].startswith("left_03.png: only ")
+    assert "corners seen in both images (at least 12" in cal.views_rejected[1]
+    assert len(cal.views_used) == 10

@@ -1,6 +1,6 @@
 """calibrate_stereo on the virtual rig's rendered chessboards recovers the rig's true geometry.
 
-Issue 2's calibration test, through our own calibration (``calib_small`` / ``calib_default``
+The rig calibration test, through our own calibration (``calib_small`` / ``calib_default``
 fixtures: estimated from the rendered ``calib/`` views, never from the true parameters).
 """
 
