@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 
@@ -147,3 +148,17 @@ def test_real_pairs_bootstrap_scatter_is_within_a_few_reported_deviations(real_p
         base.append(c.baseline_mm)
     for scatter, reported in ((np.std(fx, ddof=1), u["left"]["fx"]), (np.std(base, ddof=1), u["baseline_mm"])):
         assert 0.7 < scatter / reported < 6.0, (scatter, reported)
+
+
+def test_left_intrinsics_deviations_agree_with_opencv_mono_calibration(real_pairs):
+    """``cv2.calibrateCameraExtended`` on the left images alone: the stereo fit, which adds the
+    right images with shared board poses, may only be a little tighter (0.35 vs 0.46 px on fx)."""
+    from bctscan.calib import board_object_points
+
+    views = _corners(*real_pairs)
+    cal = solve_stereo(views, 9, 6, 25.0, (640, 480))
+    obj = [board_object_points(9, 6, 25.0)] * len(views)
+    ipl = [v[1].reshape(-1, 1, 2) for v in views]
+    std = cv2.calibrateCameraExtended(obj, ipl, (640, 480), None, None)[5].ravel()
+    for i, name in enumerate(("fx", "fy", "cx", "cy", "k1")):
+        assert 0.5 < cal.uncertainty["left"][name] / std[i] < 1.2, (name, cal.uncertainty["left"][name], std[i])
