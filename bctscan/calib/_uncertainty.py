@@ -16,7 +16,7 @@ replacement) is 0.7-1.3 times the reported deviation (``tests/calib/test_uncerta
 on OpenCV's 13 classic webcam pairs it is 1.7-3.4 times (focal 0.35 px reported vs 0.73 px
 scatter, baseline 0.046 vs 0.079 mm), where corner errors are correlated within a view
 (board not flat, lens model not exact). Read the deviations as a lower bound. There the left
-camera's deviations are 0.75-1.0 times those of ``cv2.calibrateCameraExtended`` on the left
+camera's deviations are 0.75-1.07 times those of ``cv2.calibrateCameraExtended`` on the left
 images alone (fx 0.35 vs 0.46 px), the stereo fit adding the right images.
 
 A calibration is *under-determined* (:func:`undetermined`) when one of these is exceeded:
