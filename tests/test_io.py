@@ -10,6 +10,7 @@ import pytest
 
 from bctscan.errors import InputError
 from bctscan.io import atomic_write_bytes, encode_image, read_image, to_float01, write_image
+from fixtures_raw import write_dng
 
 
 @pytest.fixture(scope="module")
@@ -228,25 +229,11 @@ def test_calibrate_cli_refuses_raw_without_rawpy(tmp_path, monkeypatch, capsys):
     assert "RAW file L1.cr2: install bctscan[raw] or set the cameras to JPEG" in err
 
 
-def _write_dng(path, cfa, white=4095):
-    """A minimal uncompressed Bayer (RGGB) DNG, as a raw converter would read it."""
-    tifffile = pytest.importorskip("tifffile")
-    cm = [1, 1, 0, 1, 0, 1, 0, 1, 1, 1, 0, 1, 0, 1, 0, 1, 1, 1]  # identity ColorMatrix1
-    tags = [
-        (33421, "H", 2, (2, 2), False), (33422, "B", 4, (0, 1, 1, 2), False),
-        (50706, "B", 4, (1, 4, 0, 0), False), (50707, "B", 4, (1, 1, 0, 0), False),
-        (50708, "s", 0, "test camera", False), (50717, "I", 1, white, False),
-        (50714, "H", 1, 0, False), (50721, "2i", 9, cm, False), (50778, "H", 1, 21, False),
-        (50728, "2I", 3, (1, 1, 1, 1, 1, 1), False),
-    ]
-    tifffile.imwrite(path, cfa, photometric=32803, extratags=tags, subfiletype=0)
-
-
 def test_dng_reads_in_linear_light(tmp_path):
     pytest.importorskip("rawpy")
     ramp = np.tile(np.linspace(200, 3800, 96), (64, 1)).astype(np.uint16)  # linear sensor ramp
     p = tmp_path / "frame.dng"
-    _write_dng(p, ramp)
+    write_dng(p, ramp)
     img = read_image(p)
     colour = read_image(p, grey=False)
     assert img.dtype == np.uint16 and img.shape == (64, 96) and colour.shape == (64, 96, 3)

@@ -11,9 +11,10 @@ from bctscan.calib import find_board
 from bctscan.io import read_image
 
 
-def _render(lo: float, hi: float, noise: float, size=(640, 480), ss=4, seed=0):
+def _render(lo: float, hi: float, noise: float, size=(640, 480), ss=4, seed=0, encode=True):
     """A 9x6 chessboard in perspective, exact area sampling (ss x ss per pixel), sRGB-like
-    encoded between grey levels ``lo`` and ``hi``; returns (uint16 image, true corners (54, 2))."""
+    encoded (or linear) between grey levels ``lo`` and ``hi``; returns (uint16 image, true
+    corners (54, 2))."""
     cols, rows = 9, 6
     src = np.float32([[-1, -1], [cols + 2, -1], [cols + 2, rows + 2], [-1, rows + 2]])
     dst = np.float32([[60, 50], [560, 80], [590, 420], [40, 400]])
@@ -27,7 +28,7 @@ def _render(lo: float, hi: float, noise: float, size=(640, 480), ss=4, seed=0):
     inside = (u >= 0) & (u < cols + 1) & (v >= 0) & (v < rows + 1)
     dark = inside & ((np.floor(u) + np.floor(v)) % 2 == 0)
     lin = np.where(dark, 0.05, 0.9).astype(np.float32).reshape(h, ss, w, ss).mean(axis=(1, 3))
-    enc = cv2.GaussianBlur(lin, (0, 0), 0.8) ** (1 / 2.2)
+    enc = cv2.GaussianBlur(lin, (0, 0), 0.8) ** (1 / 2.2 if encode else 1.0)
     img = lo + (hi - lo) * enc + np.random.default_rng(seed).normal(0, noise, enc.shape)
     truth = cv2.perspectiveTransform(np.mgrid[1:cols + 1, 1:rows + 1].T.reshape(-1, 1, 2).astype(np.float64), H)
     return np.clip(np.round(img), 0, 65535).astype(np.uint16), truth.reshape(-1, 2)
@@ -60,3 +61,17 @@ def test_full_contrast_board_same_in_8_and_16_bits():
     e16 = _rms(find_board(img, 9, 6), truth)
     e8 = _rms(find_board((img >> 8).astype(np.uint8), 9, 6), truth)
     assert e16 < 0.08 and abs(e16 - e8) < 0.02
+
+
+def test_raw_board_is_refined_as_linear(tmp_path):
+    """A DNG is read in linear light and its corners refined without a second linearisation."""
+    pytest.importorskip("rawpy")
+    from bctscan.calib._stereo import _detect
+    from fixtures_raw import write_dng
+
+    lin, truth = _render(100, 3900, 1.0, encode=False)
+    p = tmp_path / "board.dng"
+    write_dng(p, lin)  # a grey board: every Bayer site sees the same light
+    found, size = _detect(p, 9, 6, None)
+    assert size == (640, 480) and found is not None
+    assert _rms(found, truth) < 0.1
