@@ -74,4 +74,6 @@ def test_raw_board_is_refined_as_linear(tmp_path):
     write_dng(p, lin)  # a grey board: every Bayer site sees the same light
     found, size = _detect(p, 9, 6, None)
     assert size == (640, 480) and found is not None
-    assert _rms(found, truth) < 0.1
+    # 0.042 px; raising the linear values to 2.2 once more (as for a JPEG) gives 0.062 px
+    again = find_board(read_image(p), 9, 6, encoded=True)
+    assert _rms(found, truth) < 0.05 and _rms(found, truth) < 0.8 * _rms(again, truth)
