@@ -120,6 +120,7 @@ class MainWindow(QMainWindow):
         self.session = Session()
         self._t_process: float | None = None
         self.verdict = None  # ui.verdict.Verdict of the result on screen
+        self._lock_dialog = None
         self.calibration = None
         self.jobs: dict[str, Job] = {}
         self._closing = False
@@ -535,6 +536,8 @@ class MainWindow(QMainWindow):
         self.locked_cover.hide()
         self.stack.show()
         self._render()
+        if self.session.state == RESULT_STATE:
+            self.result_view.restart_guard()
 
     def _unlocked(self) -> None:
         self._lock_dialog = None
@@ -688,7 +691,9 @@ class MainWindow(QMainWindow):
                  POSITIONING: CAPTURE, CAPTURED: REVIEW, QA_STATE: REVIEW, PROCESSING: REVIEW,
                  RESULT_STATE: RESULT}
         self.stack.setCurrentIndex(pages[s.state])
-        if s.patient is None:
+        if getattr(self, "_lock_dialog", None) is not None:
+            self.who.setText("Locked")  # nothing of the patient while locked
+        elif s.patient is None:
             self.who.setText("No patient chosen")
         else:
             label = f" · {s.visit.label}" if s.visit is not None else ""

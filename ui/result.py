@@ -392,6 +392,16 @@ class ResultView(QWidget):
         self._redraw()
         QTimer.singleShot(0, self._start_guard)  # after the 3D view's first frame is drawn
 
+    def restart_guard(self) -> None:
+        """The result is on screen again (after the lock): wait the guard time once more."""
+        if self.data is None or not self.with_buttons:
+            return
+        self._shown_at = None
+        self._guard.stop()
+        self.accept_button.setEnabled(False)
+        self.retake_button.setEnabled(False)
+        QTimer.singleShot(0, self._start_guard)
+
     def _start_guard(self) -> None:
         if self.data is None or self._shown_at is not None:
             return

@@ -60,8 +60,10 @@ def test_the_idle_lock_asks_for_the_password_and_keeps_the_scan(app, qtbot, sett
     dlg = win._lock_dialog
     assert dlg.isVisible() and dlg.isModal() and "nurse.kim" in dlg.findChildren(type(dlg.message))[0].text()
     screenshot(dlg, "idle-lock")
-    # nothing of the patient is on screen while locked
+    # nothing of the patient is on screen while locked, whatever happens behind
     assert not win.stack.isVisible() and win.locked_cover.isVisible() and win.who.text() == "Locked"
+    win._render()
+    assert win.who.text() == "Locked" and not win.stack.isVisible()
     dlg.reject()  # Esc does not unlock
     assert dlg.isVisible()
     dlg.password.setText("not-her-password")
@@ -213,3 +215,36 @@ def test_someone_else_at_a_locked_scanner_starts_afresh(app, qtbot, settings, er
     win._login_dialog.close()
     win.idle.stop()
     assert error_sink.shown == []
+
+
+def test_after_unlocking_a_result_waits_the_guard_again(app, qtbot, settings, sim_small, error_sink):
+    import numpy as np
+
+    from bctscan.recon import Reconstruction
+    from bctscan.rig import CaptureFolder
+    from ui.main_window import Shot
+    from ui.model import ResultData, depth_map
+    from ui.processing import ProcessOutput
+    from ui.qa import check_pair
+
+    win = _window(qtbot, settings)
+    win.login("nurse.kim", "kim-pass-1")
+    _to_capture(win, "BCT-0202")
+    cf = CaptureFolder(sim_small)
+    left, right = cf.read("left"), cf.read("right")
+    win.session.captured(Shot(cf, left, right, check_pair(left, right, cf.skew_s), cf.skew_s))
+    win.session.checked()
+    v = np.array([[0, 0, 1300], [10, 0, 1300], [0, 10, 1300.0]])
+    f = np.array([[0, 1, 2]], np.int32)
+    win._processed(win.session.processing(),
+                   ProcessOutput(Reconstruction(v, f), ResultData(v, f, [depth_map(v)], None, "", ""), {}))
+    view = win.result_view
+    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    win.lock()
+    win._lock_dialog.password.setText("kim-pass-1")
+    win._lock_dialog.unlock_button.click()
+    assert win.stack.currentWidget() is view and view.isVisible()
+    assert not view.accept_button.isEnabled()  # a click that unlocked does not also accept
+    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    win.idle.stop()
+    view.clear()
