@@ -57,6 +57,7 @@ from bctscan.assess._landmarks import (
     load_landmarks,
     read_landmark_file,
 )
+from bctscan.assess._measures import BreastRegion, Measures, bra, breast_region, landmark_distances, measure_torso
 from bctscan.assess._validation import capture_contours
 
 __all__ = [
@@ -67,5 +68,6 @@ __all__ = [
     "image_profile", "mesh_distance", "mesh_profile", "mirror", "roi_height_range",
     "segment_side_image", "surface_accuracy", "surface_change", "vertex_normals", "volume",
     "CAMERA_FRAME", "LANDMARK_NAMES", "Y_UP_FRAME", "Landmarks", "detect_landmarks", "landmarks_for",
-    "load_landmarks", "read_landmark_file",
+    "load_landmarks", "read_landmark_file", "BreastRegion", "Measures", "bra", "breast_region",
+    "landmark_distances", "measure_torso",
 ]

@@ -24,7 +24,10 @@ Method (all lengths mm; see ``docs/measures.md``):
    sideways, the concavity at fold scale (normal offset from the mean of a 12 mm
    neighbourhood) is taken per 5 mm column; the column maxima trace the crease; a
    quadratic through them gives the lateral position of its lowest point, and the most
-   concave sample there is the fold's lowest point.
+   concave sample there is the fold's lowest point. Where the crease is hidden (a scan from
+   the front of a breast hanging over its fold: no crease column), each column's fold is
+   where the front profile drops from the lower pole to the chest wall (top of the chest
+   wall), and the same quadratic gives the lowest point (confidence 0.5).
 7. **Sternal notch.** On the midline profile more than 100 mm above the nipples, the
    height where the profile is most concave at 12 mm scale (mid-point of the profile 12 mm
    above and below, minus the profile) is the deepest point of the suprasternal dip; the
@@ -261,6 +264,43 @@ def _profile(y: np.ndarray, z: np.ndarray, lo: float, hi: float, step: float = 2
     return centres, prof, have
 
 
+def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.ndarray | None:
+    """The fold's lowest point where the crease itself is hidden (a scan from the front): per
+    5 mm column below the nipple, the front profile (most anterior sample per 2 mm of height)
+    drops by more than 10 mm from the breast's lower pole to the chest wall; the top of the
+    chest-wall part is the fold in that column. A quadratic through the columns' folds gives
+    the lowest point. None when fewer than 5 columns show the drop.
+    """
+    q = p[cand]
+    sel = (q[:, 1] < nip[1]) & (np.abs(q[:, 0] - nip[0]) < 50.0)
+    q = q[sel]
+    if len(q) < 20:
+        return None
+    cols = np.floor((q[:, 0] - nip[0]) / 5.0).astype(int)
+    fx, fy, fpts = [], [], []
+    for c in np.unique(cols):
+        qc = q[cols == c]
+        order = np.argsort(-qc[:, 1])  # from the nipple downwards
+        qc = qc[order]
+        ybin = np.floor(qc[:, 1] / 2.0).astype(int)
+        ub, first = np.unique(-ybin, return_index=True)
+        tops = np.array([qc[ybin == -u][:, 2].max() for u in ub])
+        ys = -ub * 2.0 + 1.0
+        for i in range(1, len(tops)):
+            if tops[i - 1] - tops[i] > 10.0 and ys[i - 1] - ys[i] < 30.0:
+                k = np.flatnonzero(ybin == -ub[i])
+                j = k[np.argmax(qc[k, 2])]
+                fx.append(qc[j, 0]); fy.append(qc[j, 1]); fpts.append(qc[j])
+                break
+    if len(fx) < 5:
+        return None
+    fx, fy, fpts = np.array(fx), np.array(fy), np.array(fpts)
+    a2, a1, _ = np.polyfit(fx, fy, 2)
+    xs = -a1 / (2 * a2) if a2 > 0 else fx[np.argmin(fy)]
+    xs = float(np.clip(xs, fx.min(), fx.max()))
+    return fpts[np.argmin(np.abs(fx - xs))]
+
+
 def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRAME[1],
                      voxel_mm: float = 2.0) -> Landmarks:
     """Propose the torso landmarks and the midline plane from a torso mesh.
@@ -378,14 +418,14 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
         cx, cy, cw = [], [], []
         for cidx in np.unique(cols):
             sel = np.flatnonzero(cols == cidx)
+            sel = sel[(p[cand[sel], 1] < nip[1] + 10.0) & (np.abs(p[cand[sel], 0] - nip[0]) < 50.0)]
+            if not len(sel):
+                continue
             j = sel[np.argmax(conc[sel])]
             if conc[j] > 0.5:
                 cx.append(p[cand[j], 0]); cy.append(p[cand[j], 1]); cw.append(conc[j])
         cx, cy, cw = np.array(cx), np.array(cy), np.array(cw)
         if len(cx) >= 5:
-            near = np.abs(cx - nip[0]) < 50.0
-            if near.sum() >= 5:
-                cx, cy, cw = cx[near], cy[near], cw[near]
             a2, a1, _ = np.polyfit(cx, cy, 2, w=np.sqrt(cw))
             xs = -a1 / (2 * a2) if a2 > 0 else cx[np.argmin(cy)]
             xs = float(np.clip(xs, cx.min(), cx.max()))
@@ -394,9 +434,15 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
             pts[f"imf_{side}"] = p[cand[j]]
             conf[f"imf_{side}"] = float(np.clip(conc[j] / 3.0, 0.0, 1.0) * min(1.0, len(cx) / 10.0))
         else:
-            j = int(np.argmax(conc))
-            pts[f"imf_{side}"] = p[cand[j]]
-            conf[f"imf_{side}"] = float(np.clip(conc[j] / 3.0, 0.0, 1.0) * 0.3)
+            found = _fold_from_overhang(p, cand, nip)
+            if found is not None:
+                pts[f"imf_{side}"] = found
+                conf[f"imf_{side}"] = 0.5
+            else:
+                below = cand[p[cand, 1] < nip[1] - 5.0]
+                j = below[np.argmax(conc[np.isin(cand, below)])] if len(below) else cand[int(np.argmax(conc))]
+                pts[f"imf_{side}"] = p[j]
+                conf[f"imf_{side}"] = 0.1
 
     # 7. sternal notch: the dip's deepest point, then down to its lower edge
     ny = max(pts["nipple_left"][1], pts["nipple_right"][1]) + 100.0

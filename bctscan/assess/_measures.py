@@ -1,0 +1,219 @@
+"""Cosmetic measures of a torso from its landmarks: breast volumes, left/right asymmetry,
+landmark distances and the breast retraction assessment (mm, ml, %).
+
+Sides are the patient's: for a camera facing her, her left breast is on the image's right
+(+x in the camera frame). Formulas and the chest-wall closure are in ``docs/measures.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bctscan.assess._closest import check_mesh
+from bctscan.assess._compare import Plane, asymmetry, boundary_vertices, fit_plane, volume
+from bctscan.assess._landmarks import Landmarks
+from bctscan.errors import InputError
+
+SIDES = ("left", "right")
+
+
+@dataclass(frozen=True)
+class BreastRegion:
+    """One breast's part of the surface and its chest-wall closing plane.
+
+    ``face_mask`` (F,) bool; ``vertex_mask`` (V,) bool; ``plane`` the chest wall (normal
+    anterior). The outline is an ellipse in the coronal plane (body coordinates, mm): centre
+    at the nipple's left/right position and height, half-width ``0.9 * nipple-to-midline``
+    on both sides, down to 5 mm below the fold, up to ``0.55 *`` the nipple-to-notch height.
+    """
+
+    side: str
+    face_mask: np.ndarray = field(repr=False)
+    vertex_mask: np.ndarray = field(repr=False)
+    plane: Plane
+
+
+def breast_region(vertices, faces, lm: Landmarks, side: str, *, plane: Plane | None = None) -> BreastRegion:
+    """The breast region of one side and its chest-wall plane.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+    faces : (F, 3) int
+    lm : Landmarks
+    side : {"left", "right"} (the patient's)
+    plane : Plane, optional
+        Use this chest wall instead of fitting one (follow-up: the same plane both visits).
+
+    The chest wall is the least-squares plane through the region's rim vertices that lie on
+    its outer outline (ellipse radius >= 0.85; holes inside the region are ignored), normal
+    turned anterior.
+    """
+    if side not in SIDES:
+        raise InputError(f"side must be 'left' or 'right', got {side!r}")
+    v, f = check_mesh(vertices, faces, "torso mesh")
+    b = lm.body(v)
+    nip = lm.body(lm[f"nipple_{side}"][None])[0]
+    fold = lm.body(lm[f"imf_{side}"][None])[0]
+    notch = lm.body(lm["sternal_notch"][None])[0]
+    sgn = 1.0 if side == "left" else -1.0
+    half_w = 0.9 * max(abs(nip[0]), 30.0)
+    down = max(nip[1] - fold[1], 10.0) + 5.0
+    up = max(0.55 * (notch[1] - nip[1]), 40.0)
+    dx = (b[:, 0] - nip[0]) / half_w
+    dy = (b[:, 1] - nip[1]) / np.where(b[:, 1] > nip[1], up, down)
+    r = np.sqrt(dx * dx + dy * dy)
+    vin = (r <= 1.0) & (sgn * b[:, 0] > 0.0) & (b[:, 2] > fold[2] - 60.0)
+    fm = vin[f].all(axis=1)
+    if fm.sum() < 20:
+        raise InputError(f"the {side} breast region holds {int(fm.sum())} triangles; is that breast in the mesh?")
+    if plane is None:
+        rim = boundary_vertices(f[fm])
+        rim = rim[r[rim] >= 0.85]
+        if len(rim) < 10:
+            raise InputError(f"the {side} breast region has no rim on the chest wall; is the mesh cut inside the breast?")
+        plane = fit_plane(v[rim])
+        if plane.normal @ lm.anterior_axis < 0:
+            plane = Plane(plane.point, -plane.normal)
+    return BreastRegion(side, fm, vin, plane)
+
+
+@dataclass(frozen=True)
+class Measures:
+    """Everything ``bctscan measure`` reports (mm, ml, %). See :func:`measure_torso`."""
+
+    landmarks: Landmarks
+    volume_ml: dict
+    volume_ratio: float
+    asymmetry_mean_mm: float
+    asymmetry_p95_mm: float
+    distances_mm: dict
+    bra_mm: float
+    pbra: float
+    pbra_reference: str
+    regions: dict = field(repr=False, default_factory=dict)
+
+    def as_dict(self) -> dict:
+        lm = self.landmarks
+        return {
+            "convention": "sides are the patient's; her left is on the image's right (+x, camera frame)",
+            "units": {"length": "mm", "volume": "ml", "pbra": "%"},
+            "landmarks": {k: np.asarray(v, float).round(3).tolist() for k, v in lm.points.items()},
+            "landmark_confidence": {k: round(float(c), 3) for k, c in lm.confidence.items()},
+            "landmark_source": dict(lm.source),
+            "midline": {"point_mm": lm.midline.point.round(3).tolist(), "normal": lm.midline.normal.round(6).tolist()},
+            "volume_ml": {k: round(float(x), 2) for k, x in self.volume_ml.items()},
+            "volume_ratio": round(float(self.volume_ratio), 4),
+            "asymmetry_mm": {"mean": round(self.asymmetry_mean_mm, 3), "p95": round(self.asymmetry_p95_mm, 3)},
+            "distances_mm": {k: {s: round(float(x), 2) for s, x in d.items()} for k, d in self.distances_mm.items()},
+            "bra_mm": round(self.bra_mm, 2),
+            "pbra": round(self.pbra, 2),
+            "pbra_reference": self.pbra_reference,
+        }
+
+    def format(self) -> str:
+        d = self.distances_mm
+        lines = ["measure                          left      right",
+                 f"{'breast volume (ml)':<28}{self.volume_ml['left']:>10.1f} {self.volume_ml['right']:>10.1f}"]
+        for key, label in (("sternal_notch_to_nipple", "notch to nipple (mm)"),
+                           ("nipple_to_midline", "nipple to midline (mm)"),
+                           ("nipple_to_fold", "nipple to fold (mm)")):
+            lines.append(f"{label:<28}{d[key]['left']:>10.1f} {d[key]['right']:>10.1f}")
+        lines += [f"volume ratio left/right: {self.volume_ratio:.3f}",
+                  f"asymmetry (mirror distance): mean {self.asymmetry_mean_mm:.2f} mm, p95 {self.asymmetry_p95_mm:.2f} mm",
+                  f"BRA {self.bra_mm:.1f} mm, pBRA {self.pbra:.1f} % ({self.pbra_reference})",
+                  "landmarks (mm)            x        y        z   confidence"]
+        for k, p in self.landmarks.points.items():
+            lines.append(f"  {k:<18}{p[0]:>9.1f}{p[1]:>9.1f}{p[2]:>9.1f}   {self.landmarks.confidence.get(k, 1.0):.2f}"
+                         f"{'  (manual)' if self.landmarks.source.get(k) == 'manual' else ''}")
+        lines.append("sides are the patient's: her left is on the image's right")
+        return "\n".join(lines)
+
+
+def bra(lm: Landmarks, *, treated: str | None = None) -> tuple[float, float, str]:
+    """Breast retraction assessment from 3D landmarks.
+
+    With ``X`` the distance of a nipple from the midline plane and ``Y`` its height below the
+    sternal notch along the body's up axis (both mm, i.e. the nipple in the coronal plane):
+
+    ``BRA = sqrt((X_L - X_R)^2 + (Y_L - Y_R)^2)``  (mm)
+
+    ``pBRA = 100 * BRA / sqrt(X_ref^2 + Y_ref^2)``  (%)
+
+    where ``ref`` is the untreated side when ``treated`` is given, else the mean of the two
+    sides' ``sqrt(X^2 + Y^2)``.
+
+    Returns
+    -------
+    (bra_mm, pbra_percent, reference)
+    """
+    xy = {}
+    notch = lm.body(lm["sternal_notch"][None])[0]
+    for s in SIDES:
+        n = lm.body(lm[f"nipple_{s}"][None])[0]
+        xy[s] = (abs(n[0]), notch[1] - n[1])
+    b = float(np.hypot(xy["left"][0] - xy["right"][0], xy["left"][1] - xy["right"][1]))
+    if treated is not None:
+        if treated not in SIDES:
+            raise InputError(f"treated side must be 'left' or 'right', got {treated!r}")
+        ref_side = "right" if treated == "left" else "left"
+        ref = float(np.hypot(*xy[ref_side]))
+        name = f"untreated {ref_side} side"
+    else:
+        ref = 0.5 * (float(np.hypot(*xy["left"])) + float(np.hypot(*xy["right"])))
+        name = "mean of both sides"
+    return b, 100.0 * b / ref, name
+
+
+def landmark_distances(lm: Landmarks) -> dict:
+    """Straight-line distances (mm) per side: ``sternal_notch_to_nipple``, ``nipple_to_midline``
+    (perpendicular to the midline plane), ``nipple_to_fold`` (nipple to the fold's lowest point)."""
+    out = {"sternal_notch_to_nipple": {}, "nipple_to_midline": {}, "nipple_to_fold": {}}
+    for s in SIDES:
+        n = lm[f"nipple_{s}"]
+        out["sternal_notch_to_nipple"][s] = float(np.linalg.norm(n - lm["sternal_notch"]))
+        out["nipple_to_midline"][s] = float(abs(lm.midline.height(n[None])[0]))
+        out["nipple_to_fold"][s] = float(np.linalg.norm(n - lm[f"imf_{s}"]))
+    return out
+
+
+def measure_torso(vertices, faces, lm: Landmarks, *, treated: str | None = None,
+                  asymmetry_max_mm: float = 20.0) -> Measures:
+    """Volumes, asymmetry, distances and pBRA of a torso mesh with its landmarks.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+    faces : (F, 3) int, consistent winding
+    lm : Landmarks
+        From :func:`~bctscan.assess.detect_landmarks` (or a file).
+    treated : {"left", "right"}, optional
+        The treated side: the pBRA is then relative to the other side.
+    asymmetry_max_mm : float
+        Mirror-image points further than this from the surface (no counterpart) are left out.
+
+    Returns
+    -------
+    Measures
+        ``volume_ml`` per side (breast region closed by its chest-wall plane, see
+        :func:`breast_region` and :func:`bctscan.assess.volume`); ``volume_ratio`` =
+        left / right; ``asymmetry_*``: the surface mirrored in the midline plane, registered
+        onto itself by rigid ICP, the distances of the mirrored breast-region vertices to the
+        surface (mean and 95th percentile, mm); distances and pBRA as in
+        :func:`landmark_distances` and :func:`bra`.
+    """
+    v, f = check_mesh(vertices, faces, "torso mesh")
+    regions = {s: breast_region(v, f, lm, s) for s in SIDES}
+    vols = {s: volume(v, f, face_mask=regions[s].face_mask, plane=regions[s].plane).ml for s in SIDES}
+    mask = regions["left"].vertex_mask | regions["right"].vertex_mask
+    asy = asymmetry(v, f, plane=lm.midline, vertex_mask=mask, refine=True, max_distance=asymmetry_max_mm)
+    d = asy.distances[np.isfinite(asy.distances)]
+    b, pb, ref = bra(lm, treated=treated)
+    return Measures(
+        landmarks=lm, volume_ml=vols,
+        volume_ratio=vols["left"] / vols["right"] if vols["right"] > 0 else float("nan"),
+        asymmetry_mean_mm=float(asy.index_mm), asymmetry_p95_mm=float(np.percentile(d, 95)),
+        distances_mm=landmark_distances(lm), bra_mm=b, pbra=pb, pbra_reference=ref, regions=regions,
+    )
