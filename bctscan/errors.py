@@ -6,10 +6,25 @@ the GUI shows it in a dialog. Anything else escaping the library is a bug.
 """
 
 
-class BctscanError(Exception):
-    """A problem the user can fix. ``str(err)`` is the whole, one-line message."""
+#: The command line's exit codes.
+EXIT_CODES = {
+    0: "done",
+    1: "a check ran and failed (store verify found damage, assess missed its targets, a batch job failed)",
+    2: "the command line itself is wrong (unknown command or option, missing argument)",
+    3: "an input was refused (a file, image, calibration, study or argument; the message says what to do)",
+    70: "an internal error (a bug: please report it with the output of the same command run with -v)",
+    130: "cancelled or interrupted",
+}
 
-    exit_code = 2
+
+class BctscanError(Exception):
+    """A problem the user can fix. ``str(err)`` is the whole, one-line message.
+
+    ``exit_code`` is what the command line returns for it: 3, a refused input (see
+    :data:`EXIT_CODES`).
+    """
+
+    exit_code = 3
 
 
 class InputError(BctscanError, ValueError):

@@ -3,7 +3,8 @@
 Each sub-command lives in its own module of this package exposing
 ``register(subparsers) -> None``; that function adds a parser whose ``func`` default takes the
 parsed ``argparse.Namespace`` and returns an exit code. Library errors
-(:class:`bctscan.errors.BctscanError`) become one line on stderr and a non-zero exit code.
+(:class:`bctscan.errors.BctscanError`) become one line on stderr and exit code 3; a usage error
+is 2, a check that failed 1, a bug 70 (:data:`bctscan.errors.EXIT_CODES`).
 """
 
 from __future__ import annotations
@@ -13,9 +14,10 @@ import importlib
 import logging
 import pkgutil
 import sys
+import traceback
 
 from bctscan import __version__
-from bctscan.errors import BctscanError
+from bctscan.errors import EXIT_CODES, BctscanError
 
 #: Order in ``bctscan --help``; modules not listed come after, alphabetically.
 _ORDER = ["demo", "sim", "pattern", "calibrate", "calib", "reconstruct", "assess", "store", "batch", "gui"]
@@ -27,6 +29,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="bctscan",
         description="Stereo structured-light torso scanner for cosmetic follow-up after BCT.",
+        epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()),
     )
     parser.add_argument("--version", action="version", version=f"bctscan {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details to stderr")
@@ -40,7 +43,20 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         register = getattr(module, "register", None)
         if register is not None:
             register(sub)
+    for command in sub.choices.values():
+        _accept_global_flags(command)
     return parser
+
+
+def _accept_global_flags(parser: argparse.ArgumentParser) -> None:
+    """``-v`` after the sub-command too (``bctscan store verify -v``), at every level."""
+    if not any("--verbose" in a.option_strings for a in parser._actions):
+        parser.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                            help="log progress details to stderr")
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                _accept_global_flags(child)
 
 
 def _command_in(argv: list[str]) -> str | None:
@@ -72,6 +88,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"bctscan {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug: one line for the user, the traceback with -v
+        if args.verbose:
+            traceback.print_exc()
+        print(f"bctscan {args.command}: internal error: {type(exc).__name__}: {exc} (this is a bug; "
+              "please report it with the output of the same command run with -v)", file=sys.stderr)
+        return 70
 
 
 if __name__ == "__main__":  # pragma: no cover

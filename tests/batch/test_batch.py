@@ -71,7 +71,7 @@ def test_a_damaged_capture_fails_alone_with_a_reason(study_dir, calib_file, tmp_
 
 def test_batch_on_a_folder_without_captures_is_a_clear_error(tmp_path, calib_file, capsys):
     (tmp_path / "empty").mkdir()
-    assert main(["batch", str(tmp_path / "empty"), "--calibration", str(calib_file), "-o", str(tmp_path / "o")]) == 2
+    assert main(["batch", str(tmp_path / "empty"), "--calibration", str(calib_file), "-o", str(tmp_path / "o")]) == 3
     assert "no capture folders" in capsys.readouterr().err
 
 

@@ -78,6 +78,6 @@ def test_bad_input_one_line_exit_2(capture, capsys, tmp_path, case):
         m.write_text("x")
     else:
         m, truth = mesh, str(tmp_path)
-    assert main(["assess", str(m), "--truth", truth]) == 2
+    assert main(["assess", str(m), "--truth", truth]) == 3
     err = capsys.readouterr().err.strip()
     assert err.startswith("bctscan assess: error:") and "\n" not in err

@@ -34,6 +34,6 @@ def test_demo_text_output_names_what_it_wrote(tmp_path, sim_small, capsys):
 
 
 def test_demo_unknown_scene_is_one_line_error(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path / "d"), "--scene", "nonesuch", "--scale", "0.25"]) == 2
+    assert main(["demo", "--out", str(tmp_path / "d"), "--scene", "nonesuch", "--scale", "0.25"]) == 3
     err = capsys.readouterr().err
     assert "nonesuch" in err and "Traceback" not in err

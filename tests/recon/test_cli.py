@@ -71,13 +71,13 @@ def test_params_file(pair, tmp_path, capsys):
     bad.write_text("mesh_row_step: lots\n")
     rc, _, se = _run(capsys, pair / "left.png", pair / "right.png", "-c", pair / "calib.json",
                      "-o", tmp_path / "t.ply", "--params", bad)
-    assert rc == 2 and "mesh_row_step" in se and not (tmp_path / "t.ply").exists()
+    assert rc == 3 and "mesh_row_step" in se and not (tmp_path / "t.ply").exists()
 
 
 def _fails(capsys, tmp_path, argv, match):
     out = tmp_path / "out.ply"
     rc, so, se = _run(capsys, *argv, "-o", out)
-    assert rc == 2
+    assert rc == 3
     lines = [ln for ln in se.strip().splitlines() if ln]
     assert len(lines) == 1, se
     assert match in lines[0], lines[0]
@@ -163,6 +163,6 @@ def test_over_exposed(pair, tmp_path, capsys, synth_plane):
 def test_output_must_be_ply(pair, tmp_path, capsys):
     rc = main(["reconstruct", str(pair / "left.png"), str(pair / "right.png"), "-c", str(pair / "calib.json"),
                "-o", str(tmp_path / "x.obj")])
-    assert rc == 2
+    assert rc == 3
     assert ".ply" in capsys.readouterr().err
     assert Path(tmp_path / "x.obj").exists() is False

@@ -41,7 +41,7 @@ def test_pattern_command_writes_slide(tmp_path, capsys):
 ])
 def test_pattern_command_rejects_bad_settings(tmp_path, capsys, args, words):
     out = tmp_path / "slide.png"
-    assert main(["pattern", "-o", str(out), *args]) == 2
+    assert main(["pattern", "-o", str(out), *args]) == 3
     err = capsys.readouterr().err
     assert words in err and "Traceback" not in err
     assert not out.exists()

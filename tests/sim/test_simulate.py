@@ -166,10 +166,10 @@ def test_cli_sim(tmp_path, capsys):
     # bad config -> one line, exit 2
     bad = tmp_path / "bad.yaml"
     bad.write_text("mannequin:\n  n_rows: -4\n")
-    assert main(["sim", "-o", str(tmp_path / "x"), "--config", str(bad)]) == 2
+    assert main(["sim", "-o", str(tmp_path / "x"), "--config", str(bad)]) == 3
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "n_rows" in err
-    assert main(["sim", "-o", str(tmp_path / "y"), "--scene", "nope"]) == 2
+    assert main(["sim", "-o", str(tmp_path / "y"), "--scene", "nope"]) == 3
     assert "unknown scene" in capsys.readouterr().err
     # existing folder is never overwritten
-    assert main(["sim", "-o", str(out), "--config", str(cfg_path), "--scale", str(TINY)]) == 2
+    assert main(["sim", "-o", str(out), "--config", str(cfg_path), "--scale", str(TINY)]) == 3

@@ -69,7 +69,7 @@ def test_backup_while_another_process_writes_opens_and_verifies(tmp_path, profil
     assert main(["store", "backup", "--store", str(folder), "-o", str(tmp_path / "cli-copy")]) == 0
     assert "files" in capsys.readouterr().out
     assert main(["store", "verify", "--store", str(tmp_path / "cli-copy")]) == 0
-    assert main(["store", "backup", "--store", str(folder), "-o", str(tmp_path / "cli-copy")]) == 2
+    assert main(["store", "backup", "--store", str(folder), "-o", str(tmp_path / "cli-copy")]) == 3
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "not empty" in err
 

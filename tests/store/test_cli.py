@@ -78,23 +78,23 @@ def test_cli_verify_reports_damage(env, capsys, profile):
 
 
 def test_cli_errors_are_one_line_exit_2(env, capsys, monkeypatch):
-    assert main(["store", "verify", "--store", str(env / "nothing")]) == 2
+    assert main(["store", "verify", "--store", str(env / "nothing")]) == 3
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "bctscan store init" in err
     main(["store", "init"])
     capsys.readouterr()
     monkeypatch.setenv("BCTSCAN_PASSWORD", "wrong password")
-    assert main(["store", "list"]) == 2
+    assert main(["store", "list"]) == 3
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "login refused" in err
     monkeypatch.delenv("BCTSCAN_USER")
-    assert main(["store", "list"]) == 2
+    assert main(["store", "list"]) == 3
     assert "--user" in capsys.readouterr().err
     monkeypatch.setenv("BCTSCAN_USER", "admin")
     monkeypatch.setenv("BCTSCAN_PASSWORD", PASSWORD)
-    assert main(["store", "import", str(env / "missing.zip")]) == 2
+    assert main(["store", "import", str(env / "missing.zip")]) == 3
     assert "does not exist" in capsys.readouterr().err
-    assert main(["store", "add-visit", "NOPE", "--kind", "pre-op"]) == 2
+    assert main(["store", "add-visit", "NOPE", "--kind", "pre-op"]) == 3
     assert "no patient" in capsys.readouterr().err
 
 

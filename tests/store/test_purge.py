@@ -79,12 +79,12 @@ def test_purge_from_the_command_line_needs_yes(tmp_path, profile, capsys, monkey
     s.close()
     monkeypatch.setenv("BCTSCAN_PASSWORD", PASSWORD)
     args = ["store", "purge", "--store", str(folder), "--user", "admin", "--study-id", STUDY_ID]
-    assert main(args) == 2
+    assert main(args) == 3
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--yes" in err
     assert main(args + ["--yes"]) == 0
     assert "tombstone" in capsys.readouterr().out
-    assert main(args + ["--yes"]) == 2
+    assert main(args + ["--yes"]) == 3
     assert "no patient" in capsys.readouterr().err
     assert main(["store", "verify", "--store", str(folder)]) == 0
 
