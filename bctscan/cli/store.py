@@ -63,6 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--identified", action="store_true", help="show identifying fields (nurse/admin)")
     q.add_argument("--limit", type=int, default=50, help="audit events to show (default 50)")
     q.add_argument("--paths", action="store_true", help="show the archive folder of each capture and mesh")
+    q.add_argument("--json", action="store_true", help="print one JSON document instead of text")
     q.set_defaults(func=cmd_list)
 
     q = ss.add_parser("export", help="write patients (default: all) to a zip, de-identified unless --identified")
@@ -241,8 +242,50 @@ def cmd_purge(args) -> int:
     return 0
 
 
+def _record(rec, drop: tuple[str, ...] = ()) -> dict:
+    """A store record as a JSON-ready dict (dates as ISO text, paths as strings)."""
+    import dataclasses
+
+    d = dataclasses.asdict(rec) if dataclasses.is_dataclass(rec) else dict(rec)
+    return {k: v for k, v in d.items() if k not in drop}
+
+
+def _list_json(study, args) -> dict:
+    """``store list --json``: the same content as the text listing, as one document."""
+    if args.what == "operators":
+        return {"operators": [_record(o) for o in study.operators()]}
+    if args.what == "trash":
+        return {"trash": [{"type": type(i).__name__.lower(), **_record(i)} for i in study.trashed()]}
+    if args.what == "audit":
+        return {"audit": [_record(e) for e in study.audit(limit=args.limit)]}
+    if args.what == "calibrations":
+        return {"calibrations": [_record(c) for c in study.calibrations()]}
+    patients = [_patient(study, args.patient)] if args.patient else study.patients()
+    out = []
+    for p in patients:
+        item = _record(p)
+        if args.identified:
+            item["identity"] = _record(study.identity(p))
+        if args.what != "patients":
+            item["visits"] = []
+            for v in study.visits(p):
+                visit = _record(v)
+                visit["captures"] = []
+                for c in study.captures(v):
+                    cap = _record(c, drop=() if args.paths else ("path",))
+                    cap["reconstructions"] = [_record(r, drop=() if args.paths else ("mesh_path",))
+                                              for r in study.reconstructions(c)]
+                    visit["captures"].append(cap)
+                item["visits"].append(visit)
+        out.append(item)
+    return {"patients": out}
+
+
 def cmd_list(args) -> int:
     with _session(args) as study:
+        if args.json:
+            print(json.dumps(_list_json(study, args), indent=1, default=str))
+            return 0
         if args.what == "operators":
             for o in study.operators():
                 state = "locked (bctscan store unlock)" if o.locked else ("active" if o.active else "disabled")

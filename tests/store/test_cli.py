@@ -116,3 +116,28 @@ def test_default_location(monkeypatch, tmp_path):
     assert default_location() == str(tmp_path / "home" / ".local" / "share" / "bctscan")
     monkeypatch.setenv("BCTSCAN_STORE", "postgresql+psycopg2://u@h/db")
     assert default_location() == "postgresql+psycopg2://u@h/db"
+
+
+def test_list_as_json(env, capsys, profile):
+    """``store list --json``: one document a script can read, the same content as the text."""
+    import json
+
+    assert main(["store", "init"]) == 0
+    assert main(["store", "add-operator", "kim", "--role", "nurse"]) == 0
+    assert main(["store", "add-patient", "CLI-J"]) == 0
+    assert main(["store", "add-visit", "CLI-J", "--kind", "post-op", "--date", "2026-05-02"]) == 0
+    vid = capsys.readouterr().out.strip().splitlines()[-1]
+    folder = write_capture(env / "cap", fake_shot(), profile)
+    assert main(["store", "ingest", str(folder.path), "--visit", vid]) == 0
+    cid = capsys.readouterr().out.strip()
+    assert main(["store", "list", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    (p,) = doc["patients"]
+    assert p["study_id"] == "CLI-J" and p["visits"][0]["id"] == vid and p["visits"][0]["kind"] == "post-op"
+    cap = p["visits"][0]["captures"][0]
+    assert cap["id"] == cid and "path" not in cap and cap["reconstructions"] == []
+    assert main(["store", "list", "operators", "--json"]) == 0
+    ops = {o["username"]: o for o in json.loads(capsys.readouterr().out)["operators"]}
+    assert ops["kim"]["role"] == "nurse" and "password_hash" not in ops["kim"]
+    assert main(["store", "list", "audit", "--json"]) == 0
+    assert any(e["action"] == "create" for e in json.loads(capsys.readouterr().out)["audit"])
