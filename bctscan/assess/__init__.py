@@ -47,6 +47,14 @@ from bctscan.assess._contour import (
     roi_height_range,
     segment_side_image,
 )
+from bctscan.assess._followup import (
+    DISTANCE_REPEATABILITY_MM,
+    VOLUME_REPEATABILITY_PERCENT,
+    FollowupResult,
+    SideChange,
+    followup,
+    stable_mask,
+)
 from bctscan.assess._landmarks import (
     CAMERA_FRAME,
     LANDMARK_NAMES,
@@ -69,5 +77,6 @@ __all__ = [
     "segment_side_image", "surface_accuracy", "surface_change", "vertex_normals", "volume",
     "CAMERA_FRAME", "LANDMARK_NAMES", "Y_UP_FRAME", "Landmarks", "detect_landmarks", "landmarks_for",
     "load_landmarks", "read_landmark_file", "BreastRegion", "Measures", "bra", "breast_region",
-    "landmark_distances", "measure_torso",
+    "landmark_distances", "measure_torso", "DISTANCE_REPEATABILITY_MM", "VOLUME_REPEATABILITY_PERCENT",
+    "FollowupResult", "SideChange", "followup", "stable_mask",
 ]

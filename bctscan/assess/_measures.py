@@ -80,6 +80,80 @@ def breast_region(vertices, faces, lm: Landmarks, side: str, *, plane: Plane | N
     return BreastRegion(side, fm, vin, plane)
 
 
+def fill_holes(vertices: np.ndarray, faces: np.ndarray, plane: Plane) -> tuple[np.ndarray, np.ndarray]:
+    """Close the holes inside a surface region with one fan per hole (from the hole's mean
+    point), keeping the winding; the outer outline (the loop enclosing the largest area seen
+    along the plane's normal) stays open.
+
+    A scan from the front leaves holes where the skin is too dark (areola) or hidden (under a
+    hanging breast); without filling, each would drop ``area x height`` from the volume.
+
+    Returns
+    -------
+    (vertices (V + H, 3), faces (F + new, 3)) with one new vertex per hole.
+    """
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = np.sort(e, axis=1)
+    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    bnd = e[cnt[inv.ravel()] == 1]
+    if not len(bnd):
+        return vertices, faces
+    nxt: dict[int, list[int]] = {}
+    for a, b in bnd:
+        nxt.setdefault(int(a), []).append(int(b))
+    loops = []
+    for a0 in list(nxt):
+        while nxt.get(a0):
+            loop = [a0]
+            a = a0
+            while True:
+                lst = nxt.get(a)
+                if not lst:
+                    break
+                b = lst.pop()
+                if b == a0:
+                    break
+                loop.append(b)
+                a = b
+                if len(loop) > len(bnd):
+                    break
+            if len(loop) >= 3:
+                loops.append(loop)
+    if len(loops) < 2:
+        return vertices, faces
+    n = plane.normal
+    ax = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    ax /= np.linalg.norm(ax)
+    ay = np.cross(n, ax)
+    areas = []
+    for loop in loops:
+        q = vertices[loop]
+        x, y = q @ ax, q @ ay
+        areas.append(abs(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+    outer = int(np.argmax(areas))
+    new_v, new_f = [], []
+    nv = len(vertices)
+    for i, loop in enumerate(loops):
+        if i == outer:
+            continue
+        c = nv + len(new_v)
+        new_v.append(vertices[loop].mean(axis=0))
+        lp = np.asarray(loop)
+        # the loop follows the faces' boundary edges a -> b; the fill runs b -> a
+        new_f.append(np.stack([np.roll(lp, -1), lp, np.full(len(lp), c)], axis=1))
+    if not new_v:
+        return vertices, faces
+    return np.vstack([vertices, new_v]), np.vstack([faces] + new_f)
+
+
+def region_volume(vertices, faces, face_mask, plane: Plane) -> float:
+    """Volume (ml) between a breast region, its holes filled (:func:`fill_holes`), and the
+    chest-wall plane (:func:`bctscan.assess.volume`)."""
+    f = np.asarray(faces)[np.asarray(face_mask, dtype=bool)]
+    v2, f2 = fill_holes(np.asarray(vertices, dtype=np.float64), f, plane)
+    return volume(v2, f2, plane=plane).ml
+
+
 @dataclass(frozen=True)
 class Measures:
     """Everything ``bctscan measure`` reports (mm, ml, %). See :func:`measure_torso`."""
@@ -197,8 +271,8 @@ def measure_torso(vertices, faces, lm: Landmarks, *, treated: str | None = None,
     Returns
     -------
     Measures
-        ``volume_ml`` per side (breast region closed by its chest-wall plane, see
-        :func:`breast_region` and :func:`bctscan.assess.volume`); ``volume_ratio`` =
+        ``volume_ml`` per side (breast region, holes filled, closed by its chest-wall plane,
+        see :func:`breast_region` and :func:`region_volume`); ``volume_ratio`` =
         left / right; ``asymmetry_*``: the surface mirrored in the midline plane, registered
         onto itself by rigid ICP, the distances of the mirrored breast-region vertices to the
         surface (mean and 95th percentile, mm); distances and pBRA as in
@@ -206,7 +280,7 @@ def measure_torso(vertices, faces, lm: Landmarks, *, treated: str | None = None,
     """
     v, f = check_mesh(vertices, faces, "torso mesh")
     regions = {s: breast_region(v, f, lm, s) for s in SIDES}
-    vols = {s: volume(v, f, face_mask=regions[s].face_mask, plane=regions[s].plane).ml for s in SIDES}
+    vols = {s: region_volume(v, f, regions[s].face_mask, regions[s].plane) for s in SIDES}
     mask = regions["left"].vertex_mask | regions["right"].vertex_mask
     asy = asymmetry(v, f, plane=lm.midline, vertex_mask=mask, refine=True, max_distance=asymmetry_max_mm)
     d = asy.distances[np.isfinite(asy.distances)]

@@ -1,0 +1,229 @@
+"""Visit-to-visit follow-up: register a later scan onto an earlier one on the regions that should
+not change, then the signed change of the breasts and their volume change (mm, ml, %).
+
+See ``docs/measures.md``. Sides are the patient's (her left is on the image's right).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bctscan.assess._closest import MeshQuery, check_mesh
+from bctscan.assess._compare import IcpResult, _kabsch, align_icp, mesh_distance, vertex_normals
+from bctscan.assess._landmarks import LANDMARK_NAMES, Landmarks
+from bctscan.assess._measures import SIDES, breast_region, region_volume
+from bctscan.errors import InputError
+
+#: Breast volume change (%, of the previous volume) below which a change is within measurement
+#: error: twice the largest change measured between reconstructions of two virtual captures of
+#: the same unchanged torso (other sensor noise, turned 2 degrees and moved 13 mm): 1.8 %.
+VOLUME_REPEATABILITY_PERCENT = 3.6
+#: Surface change (95th percentile of |signed distance| over a breast, mm) below which it is
+#: within measurement error: twice the largest measured between the same two reconstructions
+#: (0.41 mm).
+DISTANCE_REPEATABILITY_MM = 0.8
+
+
+@dataclass(frozen=True)
+class SideChange:
+    """One breast between two visits (mm, ml, %).
+
+    ``distance_*``: signed distances of the current breast-region vertices to the previous
+    surface (> 0: outwards): ``most_inward_mm`` / ``most_outward_mm`` the extremes, ``p1_mm`` /
+    ``p99_mm`` the 1st and 99th percentiles, ``p95_abs_mm`` the 95th percentile of |distance|
+    (the verdict uses it). ``volume_*`` on the
+    previous visit's region and chest-wall plane.
+    """
+
+    side: str
+    volume_previous_ml: float
+    volume_current_ml: float
+    mean_signed_mm: float
+    most_inward_mm: float
+    most_outward_mm: float
+    p1_mm: float
+    p99_mm: float
+    p95_abs_mm: float
+    n_vertices: int
+
+    @property
+    def volume_change_ml(self) -> float:
+        return self.volume_current_ml - self.volume_previous_ml
+
+    @property
+    def volume_change_percent(self) -> float:
+        return 100.0 * self.volume_change_ml / self.volume_previous_ml
+
+    @property
+    def volume_within_error(self) -> bool:
+        return abs(self.volume_change_percent) < VOLUME_REPEATABILITY_PERCENT
+
+    @property
+    def surface_within_error(self) -> bool:
+        return self.p95_abs_mm < DISTANCE_REPEATABILITY_MM
+
+    def as_dict(self) -> dict:
+        return {
+            "volume_previous_ml": round(self.volume_previous_ml, 2),
+            "volume_current_ml": round(self.volume_current_ml, 2),
+            "volume_change_ml": round(self.volume_change_ml, 2),
+            "volume_change_percent": round(self.volume_change_percent, 2),
+            "volume_verdict": "within measurement error" if self.volume_within_error else "changed",
+            "distance_mm": {"mean_signed": round(self.mean_signed_mm, 3), "most_inward": round(self.most_inward_mm, 3),
+                            "most_outward": round(self.most_outward_mm, 3), "p1": round(self.p1_mm, 3),
+                            "p99": round(self.p99_mm, 3), "p95_abs": round(self.p95_abs_mm, 3)},
+            "surface_verdict": "within measurement error" if self.surface_within_error else "changed",
+            "n_vertices": self.n_vertices,
+        }
+
+
+@dataclass(frozen=True)
+class FollowupResult:
+    """Change from a previous to a current scan (previous scan's frame, mm).
+
+    ``registration`` takes the current scan onto the previous one; ``current_vertices`` are
+    the current scan's vertices after it; ``signed`` (Vc,) their signed distances to the
+    previous surface (NaN outside the breast regions).
+    """
+
+    sides: dict
+    registration: IcpResult
+    stable_rms_mm: float
+    landmarks_previous: Landmarks
+    treated: str | None
+    current_vertices: np.ndarray = field(repr=False)
+    signed: np.ndarray = field(repr=False)
+
+    def as_dict(self) -> dict:
+        return {
+            "convention": "sides are the patient's; her left is on the image's right; distance > 0: outwards",
+            "treated": self.treated,
+            "registration": {"rms_mm": round(self.registration.rms, 3), "stable_rms_mm": round(self.stable_rms_mm, 3),
+                             "matrix": np.round(self.registration.matrix, 6).tolist()},
+            "repeatability": {"volume_percent": VOLUME_REPEATABILITY_PERCENT, "distance_mm": DISTANCE_REPEATABILITY_MM},
+            **{s: c.as_dict() for s, c in self.sides.items()},
+        }
+
+    def format(self) -> str:
+        lines = [f"registered on the unchanging regions: rms {self.stable_rms_mm:.2f} mm",
+                 "side    previous ml  current ml   change ml       %   inward mm  outward mm"]
+        for s, c in self.sides.items():
+            tag = " (treated)" if s == self.treated else ""
+            lines.append(f"{s:<6}{c.volume_previous_ml:>12.1f}{c.volume_current_ml:>12.1f}{c.volume_change_ml:>12.1f}"
+                         f"{c.volume_change_percent:>8.1f}{c.most_inward_mm:>12.1f}{c.most_outward_mm:>12.1f}{tag}")
+            if c.volume_within_error:
+                lines.append(f"  {s} volume: within measurement error (< {VOLUME_REPEATABILITY_PERCENT:g} %)")
+            if c.surface_within_error:
+                lines.append(f"  {s} surface: within measurement error (< {DISTANCE_REPEATABILITY_MM:g} mm)")
+        lines.append("sides are the patient's: her left is on the image's right")
+        return "\n".join(lines)
+
+
+def _seen_in(vertices, normals, other: MeshQuery, mask, *, max_mm: float = 25.0, slide_mm: float = 3.0) -> np.ndarray:
+    """(V,) bool: masked vertices with a counterpart on the other surface -- the closest point
+    is less than ``max_mm`` away and lies along the normal (less than ``slide_mm`` sideways),
+    not on the other scan's edge."""
+    out = np.zeros(len(vertices), dtype=bool)
+    idx = np.flatnonzero(mask)
+    if not len(idx):
+        return out
+    cp = other.closest(vertices[idx])
+    off = cp.points - vertices[idx]
+    along = np.einsum("nd,nd->n", off, normals[idx])
+    side = np.sqrt(np.maximum(np.einsum("nd,nd->n", off, off) - along ** 2, 0.0))
+    out[idx] = (cp.distance < max_mm) & (side < slide_mm)
+    return out
+
+
+def stable_mask(vertices, lm: Landmarks, *, treated: str | None = None) -> np.ndarray:
+    """(V,) bool: the regions that should not change between visits -- the upper chest (from
+    35 % of the way from the higher nipple to the sternal notch, up to 30 mm above the notch),
+    the sternum strip (within 20 mm of the midline, from the folds to the notch) and, with
+    ``treated``, the other breast's region; front surface only."""
+    b = lm.body(vertices)
+    nb = {k: lm.body(lm[k][None])[0] for k in LANDMARK_NAMES}
+    top_n = max(nb["nipple_left"][1], nb["nipple_right"][1])
+    notch = nb["sternal_notch"][1]
+    fold = min(nb["imf_left"][1], nb["imf_right"][1])
+    front = b[:, 2] > min(nb["imf_left"][2], nb["imf_right"][2]) - 60.0
+    half = 1.2 * max(abs(nb["nipple_left"][0]), abs(nb["nipple_right"][0]))
+    upper = (b[:, 1] > top_n + 0.35 * (notch - top_n)) & (b[:, 1] < notch + 30.0) & (np.abs(b[:, 0]) < half)
+    sternum = (np.abs(b[:, 0]) < 20.0) & (b[:, 1] > fold) & (b[:, 1] <= notch)
+    return front & (upper | sternum)
+
+
+def followup(previous_vertices, previous_faces, current_vertices, current_faces, *,
+             landmarks_previous: Landmarks, landmarks_current: Landmarks, treated: str | None = None,
+             reject_mm: float = 15.0) -> FollowupResult:
+    """Register the current scan onto the previous one and measure the change of each breast.
+
+    Parameters
+    ----------
+    previous_vertices, previous_faces : the earlier scan (mm)
+    current_vertices, current_faces : the later scan (mm, any pose)
+    landmarks_previous, landmarks_current : Landmarks of each scan
+        The current ones only start the registration (a landmark fit).
+    treated : {"left", "right"}, optional
+        The treated side: the other breast then also anchors the registration.
+    reject_mm : float
+        ICP ignores pairs further apart than this (mm).
+
+    Returns
+    -------
+    FollowupResult
+        Volumes on the previous visit's breast regions and chest-wall planes, for both visits.
+    """
+    if treated is not None and treated not in SIDES:
+        raise InputError(f"treated side must be 'left' or 'right', got {treated!r}")
+    pv, pf = check_mesh(previous_vertices, previous_faces, "previous scan")
+    cv, cf = check_mesh(current_vertices, current_faces, "current scan")
+    names = [n for n in LANDMARK_NAMES if treated is None or not n.endswith(treated)]
+    src = np.stack([landmarks_current[n] for n in names])
+    dst = np.stack([landmarks_previous[n] for n in names])
+    R0, t0 = _kabsch(src, dst)
+    init = np.eye(4)
+    init[:3, :3], init[:3, 3] = R0, t0
+    regions = {s: breast_region(pv, pf, landmarks_previous, s) for s in SIDES}
+    keep_p = stable_mask(pv, landmarks_previous)
+    if treated is not None:
+        keep_p |= regions["left" if treated == "right" else "right"].vertex_mask
+    fixed_faces = pf[keep_p[pf].all(axis=1)]
+    if len(fixed_faces) < 50:
+        raise InputError("the previous scan shows too little of the upper chest and sternum to register the visits")
+    keep_c = stable_mask(cv, landmarks_current)
+    if treated is not None:
+        other = "left" if treated == "right" else "right"
+        keep_c |= breast_region(cv, cf, landmarks_current, other).vertex_mask
+    moving = cv[keep_c]
+    if len(moving) < 50:
+        raise InputError("the current scan shows too little of the upper chest and sternum to register the visits")
+    q_fixed = MeshQuery(pv, fixed_faces, what="previous scan (unchanging regions)")
+    icp = align_icp(moving, pv, fixed_faces, init=init, reject_mm=reject_mm, trim=0.9, max_iter=80, query=q_fixed)
+    cur = icp.apply(cv)
+    q = MeshQuery(pv, pf, what="previous scan")
+    # signed distances > 0 outwards whatever the previous scan's winding
+    rmask = regions["left"].vertex_mask | regions["right"].vertex_mask
+    outward = 1.0 if float((vertex_normals(pv, pf)[rmask] @ landmarks_previous.anterior_axis).mean()) >= 0 else -1.0
+    sides = {}
+    signed = np.full(len(cv), np.nan)
+    q_cur = MeshQuery(cur, cf, what="current scan")
+    n_prev, n_cur = vertex_normals(pv, pf), vertex_normals(cur, cf)
+    for s in SIDES:
+        reg = regions[s]
+        cur_reg = breast_region(cur, cf, landmarks_previous, s, plane=reg.plane)
+        # both visits over the skin both scans show (a scan's edge or hole is no change)
+        pm = reg.face_mask & _seen_in(pv, n_prev, q_cur, reg.vertex_mask)[pf].all(axis=1)
+        cm = cur_reg.face_mask & _seen_in(cur, n_cur, q, cur_reg.vertex_mask)[cf].all(axis=1)
+        if pm.sum() < 20 or cm.sum() < 20:
+            raise InputError(f"the two scans share too little of the {s} breast to compare them")
+        v_prev = region_volume(pv, pf, pm, reg.plane)
+        v_cur = region_volume(cur, cf, cm, reg.plane)
+        idx = np.flatnonzero(cur_reg.vertex_mask)
+        d = outward * mesh_distance(cur[idx], None, q.vertices, q.faces, query=q).signed
+        signed[idx] = d
+        sides[s] = SideChange(s, v_prev, v_cur, float(d.mean()), float(d.min()), float(d.max()),
+                              float(np.percentile(d, 1)), float(np.percentile(d, 99)),
+                              float(np.percentile(np.abs(d), 95)), int(len(idx)))
+    return FollowupResult(sides, icp, float(icp.rms), landmarks_previous, treated, cur, signed)

@@ -1,0 +1,71 @@
+"""``bctscan followup``: change between two visits' torso scans (registered on unchanging regions)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "followup",
+        help="change between two visits: signed distance map of the breasts and volume change per side",
+        description="Register CURRENT onto PREVIOUS on the regions that should not change (upper "
+                    "chest, sternum, and the untreated breast with --treated), then the signed "
+                    "distance of the current breasts to the previous surface (> 0: outwards) and "
+                    "each breast's volume change on the previous visit's regions. Changes smaller "
+                    "than the method's repeatability are reported as within measurement error. "
+                    "Sides are the patient's (her left is on the image's right).",
+    )
+    p.add_argument("previous", metavar="PREVIOUS", help="earlier torso mesh (PLY, STL or OBJ), mm")
+    p.add_argument("current", metavar="CURRENT", help="later torso mesh (PLY, STL or OBJ), mm")
+    p.add_argument("--treated", choices=["left", "right"], help="treated side (the other breast anchors the registration)")
+    p.add_argument("--landmarks-previous", metavar="FILE", help="landmark overrides for PREVIOUS (JSON, see measure)")
+    p.add_argument("--landmarks-current", metavar="FILE", help="landmark overrides for CURRENT (JSON)")
+    p.add_argument("--plots", metavar="DIR", help="write change_map.png (signed change on the breasts)")
+    p.add_argument("--y-up", action="store_true", help="both meshes have y up and face +z")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from bctscan.assess import landmarks_for, read_landmark_file
+    from bctscan.assess._followup import followup
+    from bctscan.cli.assess import load_mesh
+    from bctscan.cli.measure import frame_args
+    from bctscan.errors import InputError
+
+    meshes, lms = [], []
+    for path, ov in ((args.previous, args.landmarks_previous), (args.current, args.landmarks_current)):
+        v, f = load_mesh(path)
+        if f is None:
+            raise InputError(f"mesh {path} has no triangles; follow-up needs surface meshes")
+        meshes.append((v, f))
+        lms.append(landmarks_for(v, f, overrides=read_landmark_file(ov) if ov else None, **frame_args(args.y_up)))
+    (pv, pf), (cv, cf) = meshes
+    res = followup(pv, pf, cv, cf, landmarks_previous=lms[0], landmarks_current=lms[1], treated=args.treated)
+    plot = None
+    if args.plots:
+        from bctscan.report import plot_error_map
+
+        out = Path(args.plots)
+        out.mkdir(parents=True, exist_ok=True)
+        keep = np.isfinite(res.signed)
+        faces = cf[keep[cf].all(axis=1)]
+        plot = out / "change_map.png"
+        plot_error_map(res.current_vertices, faces, res.signed, plot, signed=True,
+                       label="change (mm, > 0 outwards)", title="Change since the previous visit")
+    if args.json:
+        d = {"previous": str(args.previous), "current": str(args.current), **res.as_dict()}
+        if plot:
+            d["plots"] = str(args.plots)
+        print(json.dumps(d))
+    else:
+        print(f"{args.current} against {args.previous}")
+        print(res.format())
+        if plot:
+            print(f"change map in {plot}")
+    return 0
