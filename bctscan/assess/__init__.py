@@ -66,6 +66,7 @@ from bctscan.assess._landmarks import (
     read_landmark_file,
 )
 from bctscan.assess._measures import BreastRegion, Measures, bra, breast_region, landmark_distances, measure_torso
+from bctscan.assess._reference import ReferenceComparison, compare_with_reference
 from bctscan.assess._validation import capture_contours
 
 __all__ = [
@@ -78,5 +79,6 @@ __all__ = [
     "CAMERA_FRAME", "LANDMARK_NAMES", "Y_UP_FRAME", "Landmarks", "detect_landmarks", "landmarks_for",
     "load_landmarks", "read_landmark_file", "BreastRegion", "Measures", "bra", "breast_region",
     "landmark_distances", "measure_torso", "DISTANCE_REPEATABILITY_MM", "VOLUME_REPEATABILITY_PERCENT",
-    "FollowupResult", "SideChange", "followup", "stable_mask",
+    "FollowupResult", "SideChange", "followup", "stable_mask", "ReferenceComparison",
+    "compare_with_reference",
 ]

@@ -1,4 +1,5 @@
-"""``bctscan assess``: accuracy of a reconstructed mesh against a virtual capture's ground truth."""
+"""``bctscan assess``: accuracy of a reconstructed mesh against a virtual capture's ground truth,
+or comparison with another scanner's mesh."""
 
 from __future__ import annotations
 
@@ -17,16 +18,25 @@ TARGETS = {"light": "LIGHT_SKIN_TARGETS", "hard": "HARD_SCENE_TARGETS"}
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "assess",
-        help="accuracy of a mesh against a virtual capture's ground truth (and side-view contour error)",
-        description="Point-to-triangle error, coverage and breast-ROI numbers of MESH against the "
-                    "ground truth of a virtual capture folder, plus the side-view contour error "
-                    "(against the true mesh and against the side photograph when present).",
+        help="accuracy of a mesh against a virtual capture's ground truth, or against another scanner's mesh",
+        description="With --truth: point-to-triangle error, coverage and breast-ROI numbers of MESH "
+                    "against the ground truth of a virtual capture folder, plus the side-view contour "
+                    "error (against the true mesh and against the side photograph when present). "
+                    "With --reference: MESH registered rigidly onto another scanner's mesh, the "
+                    "distances both ways and the coverage.",
     )
     p.add_argument("mesh", metavar="MESH", help="reconstructed mesh (PLY, STL or OBJ), mm, left camera frame")
-    p.add_argument("--truth", required=True, metavar="CAPTURE_DIR", help="virtual capture folder (has truth/truth.npz)")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--truth", metavar="CAPTURE_DIR", help="virtual capture folder (has truth/truth.npz)")
+    which.add_argument("--reference", metavar="OTHER_MESH", help="another scanner's mesh (PLY, STL or OBJ), mm")
+    p.add_argument("--reference-y-up", action="store_true",
+                   help="OTHER_MESH has y up and faces +z (to start the registration from landmarks)")
+    p.add_argument("--coverage-mm", type=float, default=3.0, metavar="MM",
+                   help="distance within which a surface counts as covered (--reference; default 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    p.add_argument("--plots", metavar="DIR", help="write contour_error.png, error_histogram.png, error_map.png, report.pdf")
-    p.add_argument("--targets", choices=sorted(TARGETS), help="also check the issue's target set (exit 1 if missed)")
+    p.add_argument("--plots", metavar="DIR", help="write contour_error.png, error_histogram.png, error_map.png, report.pdf "
+                                                  "(--reference: distance_map.png, distance_histogram.png)")
+    p.add_argument("--targets", choices=sorted(TARGETS), help="also check a target set (exit 1 if missed; --truth only)")
     p.add_argument("--max-vertices", type=int, metavar="N", help="measure every k-th vertex so at most N are measured")
     p.set_defaults(func=run)
 
@@ -69,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"mesh {args.mesh} has {int((~finite).sum())} vertices with NaN/inf coordinates")
     if args.max_vertices is not None and args.max_vertices < 1:
         raise InputError("--max-vertices must be at least 1")
+    if args.reference:
+        return run_reference(args, vertices, faces)
     truth = load_truth(args.truth)
     query = assess.MeshQuery(truth.vertices, truth.faces, what="truth mesh")
     rep = assess.surface_accuracy(vertices, truth, max_vertices=args.max_vertices, query=query)
@@ -109,3 +121,43 @@ def run(args: argparse.Namespace) -> int:
     sys.stdout.flush()
     return 1 if failures else 0
 
+
+
+def run_reference(args: argparse.Namespace, vertices: np.ndarray, faces: np.ndarray | None) -> int:
+    """``--reference``: register MESH onto OTHER_MESH, distances both ways, coverage, plots."""
+    from bctscan.assess import CAMERA_FRAME, Y_UP_FRAME, compare_with_reference
+
+    if args.targets:
+        raise InputError("--targets applies to --truth only")
+    if faces is None:
+        raise InputError(f"mesh {args.mesh} has no triangles; comparing with a reference needs a surface mesh")
+    rv, rf = load_mesh(args.reference)
+    if rf is None:
+        raise InputError(f"reference {args.reference} has no triangles; give a surface mesh")
+    if not np.isfinite(rv).all():
+        raise InputError(f"reference {args.reference} has vertices with NaN/inf coordinates")
+    if not args.coverage_mm > 0:
+        raise InputError("--coverage-mm must be positive")
+    frames = (CAMERA_FRAME, Y_UP_FRAME if args.reference_y_up else CAMERA_FRAME)
+    res = compare_with_reference(vertices, faces, rv, rf, landmark_frames=frames, coverage_mm=args.coverage_mm)
+    if args.plots:
+        from bctscan.report import plot_error_histogram, plot_error_map
+
+        out = Path(args.plots)
+        out.mkdir(parents=True, exist_ok=True)
+        plot_error_map(res.vertices, faces, res.to_reference.signed, out / "distance_map.png", signed=True,
+                       label="distance to the reference (mm)", title=f"{Path(args.mesh).name} against {Path(args.reference).name}")
+        plot_error_histogram(res.to_reference.unsigned, out / "distance_histogram.png",
+                             title="Distance to the reference (mm)")
+    if args.json:
+        d = {"mesh": str(args.mesh), "reference": str(args.reference), **res.as_dict()}
+        if args.plots:
+            d["plots"] = str(args.plots)
+        print(json.dumps(d))
+    else:
+        print(f"{args.mesh} against the reference {args.reference}")
+        print(res.format())
+        if args.plots:
+            print(f"plots in {args.plots}")
+    sys.stdout.flush()
+    return 0
