@@ -1,5 +1,5 @@
 import sys
 
-from ui.app import main
+from bctscan_ui.app import main
 
 sys.exit(main())

@@ -11,7 +11,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_library_never_imports_qt():
-    """The import-linter contract: bctscan/ must not import PySide6, pyvistaqt or ui."""
+    """The import-linter contract: bctscan/ must not import PySide6, pyvistaqt or the app."""
     lint = Path(sys.executable).with_name("lint-imports")
     res = subprocess.run([str(lint)], cwd=REPO, capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
@@ -19,7 +19,11 @@ def test_library_never_imports_qt():
 
 
 def test_every_package_ships_in_the_wheel():
-    """Each folder with an __init__.py under bctscan/ and ui/ is listed in pyproject.toml."""
-    listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
-    found = set(find_packages(str(REPO), include=["bctscan", "bctscan.*", "ui", "ui.*"]))
+    """Each folder with an __init__.py under bctscan/ and ui/ is listed in pyproject.toml (the
+    ui/ folder installs as bctscan_ui, so that no other package's "ui" can clash)."""
+    setup = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(setup["packages"])
+    assert setup["package-dir"]["bctscan_ui"] == "ui"
+    found = set(find_packages(str(REPO), include=["bctscan", "bctscan.*"]))
+    found |= {"bctscan_ui" + p[2:] for p in find_packages(str(REPO), include=["ui", "ui.*"])}
     assert found - listed == set(), f"add to [tool.setuptools] packages: {sorted(found - listed)}"

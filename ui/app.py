@@ -52,8 +52,8 @@ def make_app(argv: list[str] | None = None):
     """The QApplication, configured (names for QSettings/QStandardPaths, style, log, hooks)."""
     from PySide6.QtWidgets import QApplication
 
-    from ui.errors import install_excepthook
-    from ui.logsetup import setup_logging
+    from bctscan_ui.errors import install_excepthook
+    from bctscan_ui.logsetup import setup_logging
 
     app = QApplication.instance()
     if app is None:
@@ -89,8 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     app = make_app()
     from PySide6.QtCore import QTimer
 
-    from ui.main_window import MainWindow
-    from ui.settings import Settings
+    from bctscan_ui.main_window import MainWindow
+    from bctscan_ui.settings import Settings
 
     settings = Settings()
     if args.scene:
@@ -112,8 +112,8 @@ def main(argv: list[str] | None = None) -> int:
 
         QTimer.singleShot(0, done)
     rc = app.exec()
-    from ui.procworker import stop_shared
-    from ui.workers import cancel_all
+    from bctscan_ui.procworker import stop_shared
+    from bctscan_ui.workers import cancel_all
 
     stop_shared()
     cancel_all(wait_ms=60000)  # no worker thread may outlive the app

@@ -18,11 +18,11 @@ from PySide6.QtWidgets import (
     QListWidgetItem, QPushButton, QSpinBox, QVBoxLayout, QWidget,
 )
 
-from ui import errors
-from ui.settings import Settings
-from ui.workers import Job
+from bctscan_ui import errors
+from bctscan_ui.settings import Settings
+from bctscan_ui.workers import Job
 
-log = logging.getLogger("ui.calib")
+log = logging.getLogger("bctscan_ui.calib")
 
 IMAGE_GLOBS = ("*.jpg", "*.jpeg", "*.png", "*.tif", "*.tiff")
 
@@ -207,7 +207,7 @@ class CalibrationWizard(QDialog):
 
     def take_virtual(self) -> None:
         """Render the virtual rig's chessboard poses and add them all."""
-        from ui.rigs import virtual_board, virtual_calibration_pairs
+        from bctscan_ui.rigs import virtual_board, virtual_calibration_pairs
 
         rig = self.rig
         board = virtual_board(rig)

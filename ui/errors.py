@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtWidgets import QMessageBox, QWidget
 
-log = logging.getLogger("ui")
+log = logging.getLogger("bctscan_ui")
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ def explain(exc: BaseException) -> tuple[str, str]:
         BctscanError, CalibrationError, DeviceError, InputError, ReconstructionError, StoreError,
     )
 
-    from ui.logsetup import log_path
+    from bctscan_ui.logsetup import log_path
 
     if isinstance(exc, BctscanError):
         todo = {

@@ -31,7 +31,7 @@ def setup_logging(path: Path | None = None) -> Path:
     handler = logging.handlers.RotatingFileHandler(path, maxBytes=2_000_000, backupCount=3,
                                                    encoding="utf-8")
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-    for name in ("ui", "bctscan"):
+    for name in ("bctscan_ui", "bctscan"):
         lg = logging.getLogger(name)
         for h in list(lg.handlers):
             if getattr(h, "_bctscan_gui", False):

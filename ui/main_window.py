@@ -22,24 +22,24 @@ from PySide6.QtWidgets import (
     QHBoxLayout, QLabel, QMainWindow, QPushButton, QStackedWidget, QVBoxLayout, QWidget,
 )
 
-from ui import errors
-from ui.capture import CapturePage
-from ui.patient import PatientPanel
-from ui.projector import QtProjector
-from ui.result import ResultView
-from ui.review import ReviewPage
-from ui.rig_status import RigStatusBar
-from ui.session import (
+from bctscan_ui import errors
+from bctscan_ui.capture import CapturePage
+from bctscan_ui.patient import PatientPanel
+from bctscan_ui.projector import QtProjector
+from bctscan_ui.result import ResultView
+from bctscan_ui.review import ReviewPage
+from bctscan_ui.rig_status import RigStatusBar
+from bctscan_ui.session import (
     CAPTURED, CLEARED, POSITIONING, PROCESSING, SAVED, VISIT, Session, SessionError,
 )
-from ui.session import PATIENT as PATIENT_STATE
-from ui.session import QA as QA_STATE
-from ui.session import RESULT as RESULT_STATE
-from ui.settings import Settings
-from ui.verdict import judge
-from ui.workers import Job, cancel_all
+from bctscan_ui.session import PATIENT as PATIENT_STATE
+from bctscan_ui.session import QA as QA_STATE
+from bctscan_ui.session import RESULT as RESULT_STATE
+from bctscan_ui.settings import Settings
+from bctscan_ui.verdict import judge
+from bctscan_ui.workers import Job, cancel_all
 
-log = logging.getLogger("ui.main")
+log = logging.getLogger("bctscan_ui.main")
 
 PATIENT, CAPTURE, REVIEW, RESULT = range(4)
 
@@ -183,7 +183,7 @@ class MainWindow(QMainWindow):
 
         self._build_menus()
         self._build_keys()
-        from ui.lock import IdleWatcher
+        from bctscan_ui.lock import IdleWatcher
 
         self.idle = IdleWatcher(self.settings.idle_lock_minutes, self)
         self.idle.idle.connect(self.lock)
@@ -210,10 +210,10 @@ class MainWindow(QMainWindow):
         def work(progress, cancel):
             import importlib
 
-            from ui.procworker import shared
+            from bctscan_ui.procworker import shared
 
             # the worker process: the pipeline and the comparisons run there
-            shared().warm(["bctscan.recon", "bctscan.assess", "bctscan.sim", "ui.processing", "ui.qa"])
+            shared().warm(["bctscan.recon", "bctscan.assess", "bctscan.sim", "bctscan_ui.processing", "bctscan_ui.qa"])
             # this process: the 3D view and the plots
             for name in ("trimesh", "matplotlib.figure", "matplotlib.backends.backend_qtagg",
                          "pyvista", "pyvistaqt", "bctscan.recon", "bctscan.report"):
@@ -322,12 +322,12 @@ class MainWindow(QMainWindow):
         h.addAction(a)
 
     def open_log_folder(self) -> None:
-        from ui.logsetup import log_path
+        from bctscan_ui.logsetup import log_path
 
         QDesktopServices.openUrl(QUrl.fromLocalFile(str(log_path().parent)))
 
     def open_settings(self) -> None:
-        from ui.settings_dialog import SettingsDialog
+        from bctscan_ui.settings_dialog import SettingsDialog
 
         dlg = SettingsDialog(self.settings, self)
         before = self._settings_snapshot()
@@ -348,7 +348,7 @@ class MainWindow(QMainWindow):
         if not self.logged_in:
             self.idle.stop()
         if now["study"] != before.get("study", now["study"]):
-            from ui.studyloc import display
+            from bctscan_ui.studyloc import display
 
             self.go_patient()
             self._close_study()
@@ -363,7 +363,7 @@ class MainWindow(QMainWindow):
             self.refresh_status()
 
     def open_calibration(self) -> None:
-        from ui.calib_wizard import CalibrationWizard
+        from bctscan_ui.calib_wizard import CalibrationWizard
 
         dlg = CalibrationWizard(self.settings, rig=self.handle.rig if self.handle else None, parent=self)
         dlg.saved.connect(lambda _path: self.refresh_status())
@@ -371,14 +371,14 @@ class MainWindow(QMainWindow):
         self._dialog = dlg
 
     def open_reprocess(self) -> None:
-        from ui.reprocess import ReprocessDialog
+        from bctscan_ui.reprocess import ReprocessDialog
 
         dlg = ReprocessDialog(self.settings, self)
         dlg.show()
         self._dialog = dlg
 
     def open_validation(self) -> None:
-        from ui.validation import ValidationWindow
+        from bctscan_ui.validation import ValidationWindow
 
         dlg = ValidationWindow(self.settings, self)
         dlg.show()
@@ -396,8 +396,8 @@ class MainWindow(QMainWindow):
         (:meth:`study_for_ui` then asks whether to create one there).
         """
         if self._study is None:
-            from ui import studyloc
-            from ui.study import StudyAdapter
+            from bctscan_ui import studyloc
+            from bctscan_ui.study import StudyAdapter
 
             self._study = StudyAdapter(studyloc.open_existing(self.settings.study))
         return self._study
@@ -408,7 +408,7 @@ class MainWindow(QMainWindow):
 
     def study_for_ui(self, then=None):
         """The study if someone is logged in; otherwise open the login dialog and return None."""
-        from ui.studyloc import MissingStudy
+        from bctscan_ui.studyloc import MissingStudy
 
         try:
             adapter = self.study()
@@ -420,8 +420,8 @@ class MainWindow(QMainWindow):
             return None
         if adapter.operator is not None:
             return adapter
-        from ui.login import LoginDialog
-        from ui.studyloc import display
+        from bctscan_ui.login import LoginDialog
+        from bctscan_ui.studyloc import display
 
         dlg = LoginDialog(adapter, self.settings.operator, self, where=display(self.settings.study))
         dlg.logged_in.connect(self._logged_in)
@@ -458,8 +458,8 @@ class MainWindow(QMainWindow):
         self._create_box = box
 
     def _create_study(self) -> None:
-        from ui import studyloc
-        from ui.study import StudyAdapter
+        from bctscan_ui import studyloc
+        from bctscan_ui.study import StudyAdapter
 
         try:
             self._study = StudyAdapter(studyloc.create(self.settings.study))
@@ -518,7 +518,7 @@ class MainWindow(QMainWindow):
         """Cover the window until the operator's password is typed again (the scan stays)."""
         if not self.logged_in or getattr(self, "_lock_dialog", None) is not None:
             return
-        from ui.lock import LockDialog
+        from bctscan_ui.lock import LockDialog
 
         username = self._study.operator.username
         dlg = LockDialog(self._study, username, self.settings.idle_lock_minutes, self)
@@ -554,7 +554,7 @@ class MainWindow(QMainWindow):
     def open_accounts(self) -> None:
         if not self.logged_in or self._study.operator.role != "admin":
             return
-        from ui.accounts import AccountsDialog
+        from bctscan_ui.accounts import AccountsDialog
 
         dlg = AccountsDialog(self._study.study, self)
         dlg.open()
@@ -597,7 +597,7 @@ class MainWindow(QMainWindow):
         opener = self._rig_opener
 
         def work(progress, cancel):
-            from ui.rigs import open_rig
+            from bctscan_ui.rigs import open_rig
 
             if opener is not None:
                 return opener(settings, projector)
@@ -613,7 +613,7 @@ class MainWindow(QMainWindow):
         self.status_timer.start()
 
     def _rig_failed(self, exc) -> None:
-        from ui.rigs import RigHandle
+        from bctscan_ui.rigs import RigHandle
 
         self.fail(exc, "The rig could not be opened")
         self._rig_opened(RigHandle(None, "none", problems=[f"no rig: {exc}"]))
@@ -624,7 +624,7 @@ class MainWindow(QMainWindow):
         handle, calib, note = self.handle, self.settings.calibration, self.projector.note
 
         def work(progress, cancel):
-            from ui.rig_status import calibration_item, collect_state
+            from bctscan_ui.rig_status import calibration_item, collect_state
 
             state = collect_state(handle, calib, note)
             _, _, cal = calibration_item(calib)
@@ -836,7 +836,7 @@ class MainWindow(QMainWindow):
         def work(progress, cancel):
             from bctscan.rig import render_slide, write_capture
 
-            from ui.procworker import shared
+            from bctscan_ui.procworker import shared
 
             progress("shoot", 0.0)
             try:
@@ -844,15 +844,15 @@ class MainWindow(QMainWindow):
             finally:
                 projector.hide()
             progress("save", 0.5)
-            from ui.rigs import capture_extras
+            from bctscan_ui.rigs import capture_extras
 
             folder = write_capture(dest, shot, rig.profile, extra_files=capture_extras(rig),
                                    meta={"calibration_id": calib_id, "visit_id": visit_id,
                                          "app": "bctscan-gui"})
             left, right = folder.read("left"), folder.read("right")
             progress("check", 0.8)
-            qa = shared().call("ui.qa:run_checks", left, right, shot.skew_s)
-            from ui.capture import thumbnail
+            qa = shared().call("bctscan_ui.qa:run_checks", left, right, shot.skew_s)
+            from bctscan_ui.capture import thumbnail
 
             out = Shot(folder, left, right, qa, shot.skew_s)
             out.thumbs = (thumbnail(left), thumbnail(right))  # scaled here, not on the GUI thread
@@ -910,12 +910,12 @@ class MainWindow(QMainWindow):
         study = self._study
 
         def work(progress, cancel):
-            from ui.procworker import shared
+            from bctscan_ui.procworker import shared
 
             prev = self._previous_surface(study, patient, visit)  # store reads, off the GUI thread
             # surface, then the comparisons (last visit, reference/truth, contour error), all in
             # the worker process; the 3D view is only put in the window once they are done
-            return shared().call("ui.processing:process_shot", shot.left, shot.right, calib,
+            return shared().call("bctscan_ui.processing:process_shot", shot.left, shot.right, calib,
                                  progress=progress, cancel=cancel, previous=prev,
                                  side_path=shot.folder.side_path, capture_dir=shot.folder.path)
 
@@ -1068,7 +1068,7 @@ class MainWindow(QMainWindow):
         QApplication.instance().removeEventFilter(self)
         self.status_timer.stop()
         self.preview_timer.stop()
-        from ui.procworker import stop_shared
+        from bctscan_ui.procworker import stop_shared
 
         for job in list(self.jobs.values()):
             job.cancel()

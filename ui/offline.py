@@ -11,10 +11,10 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from ui import errors
-from ui.result import ResultView
-from ui.review import StageProgress
-from ui.workers import Job
+from bctscan_ui import errors
+from bctscan_ui.result import ResultView
+from bctscan_ui.review import StageProgress
+from bctscan_ui.workers import Job
 
 
 class PathField(QWidget):

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ui.model import CHANGE_RANGE_MM, WITHIN_ERROR_MM, ColourMap, ContourData, ResultData, depth_map
+from bctscan_ui.model import CHANGE_RANGE_MM, WITHIN_ERROR_MM, ColourMap, ContourData, ResultData, depth_map
 
-log = logging.getLogger("ui.processing")
+log = logging.getLogger("bctscan_ui.processing")
 
 
 @dataclass

@@ -20,7 +20,7 @@ import multiprocessing as mp
 import threading
 import traceback
 
-log = logging.getLogger("ui.procworker")
+log = logging.getLogger("bctscan_ui.procworker")
 
 #: How often the driving thread looks at the Cancel flag while waiting, s.
 POLL_S = 0.05
@@ -140,7 +140,7 @@ class WorkerProcess:
                     raise exc
 
     def warm(self, modules) -> None:
-        self.call("ui.procworker:_warm", modules=tuple(modules))
+        self.call("bctscan_ui.procworker:_warm", modules=tuple(modules))
 
     def stop(self) -> None:
         """End the child (at exit). A call in progress is cancelled first."""

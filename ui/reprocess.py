@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from PySide6.QtWidgets import QFileDialog, QPushButton, QWidget
 
-from ui import errors
-from ui.offline import OfflineWindow, PathField
-from ui.settings import Settings
+from bctscan_ui import errors
+from bctscan_ui.offline import OfflineWindow, PathField
+from bctscan_ui.settings import Settings
 
 IMAGES = "Images (*.jpg *.jpeg *.png *.tif *.tiff)"
 
@@ -59,9 +59,9 @@ class ReprocessDialog(OfflineWindow):
         params_path = self.params.text() or None
 
         def fn(progress, cancel):
-            from ui.procworker import shared
+            from bctscan_ui.procworker import shared
 
-            return shared().call("ui.processing:reprocess_files", left, right, calib, params_path,
+            return shared().call("bctscan_ui.processing:reprocess_files", left, right, calib, params_path,
                                  progress=progress, cancel=cancel)
 
         return fn

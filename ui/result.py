@@ -15,7 +15,7 @@ from PySide6.QtWidgets import (
     QComboBox, QHBoxLayout, QLabel, QPushButton, QSplitter, QVBoxLayout, QWidget,
 )
 
-from ui.model import ColourMap, ContourData, ResultData, depth_map  # noqa: F401 (re-exported)
+from bctscan_ui.model import ColourMap, ContourData, ResultData, depth_map  # noqa: F401 (re-exported)
 
 #: A result must have been on screen this long before Accept or Retake take a click, s
 #: (a click meant for the processing screen's Cancel never lands on them).

@@ -14,7 +14,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from ui.capture import array_to_pixmap
+from bctscan_ui.capture import array_to_pixmap
 
 #: Plain names for the pipeline's stage keys; an unknown key becomes readable words
 #: (:func:`stage_label`).

@@ -159,7 +159,7 @@ class RigStatusBar(QFrame):
         outer = QVBoxLayout(self)
         outer.setContentsMargins(8, 4, 8, 4)
         outer.setSpacing(2)
-        from ui.flow import FlowLayout
+        from bctscan_ui.flow import FlowLayout
 
         top = QHBoxLayout()
         items = QWidget()

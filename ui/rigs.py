@@ -11,7 +11,7 @@ import inspect
 import logging
 from dataclasses import dataclass, field
 
-log = logging.getLogger("ui.rigs")
+log = logging.getLogger("bctscan_ui.rigs")
 
 
 @dataclass

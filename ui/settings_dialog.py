@@ -8,7 +8,7 @@ from PySide6.QtWidgets import (
     QLabel, QLineEdit, QPushButton, QVBoxLayout, QWidget,
 )
 
-from ui.settings import Settings
+from bctscan_ui.settings import Settings
 
 
 def _path_row(edit: QLineEdit, pick) -> QWidget:

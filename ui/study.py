@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-log = logging.getLogger("ui.study")
+log = logging.getLogger("bctscan_ui.study")
 
 KIND_LABELS = {"pre-op": "Pre-op", "post-op": "Post-op", "follow-up": "Follow-up"}
 

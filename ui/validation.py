@@ -15,12 +15,12 @@ from pathlib import Path
 from PySide6.QtCore import QStandardPaths
 from PySide6.QtWidgets import QCheckBox, QComboBox, QHBoxLayout, QPushButton, QWidget
 
-from ui import errors
-from ui.offline import OfflineWindow, PathField
-from ui.settings import Settings
-from ui.workers import Job
+from bctscan_ui import errors
+from bctscan_ui.offline import OfflineWindow, PathField
+from bctscan_ui.settings import Settings
+from bctscan_ui.workers import Job
 
-log = logging.getLogger("ui.validation")
+log = logging.getLogger("bctscan_ui.validation")
 
 MESHES = "Meshes (*.ply *.stl *.obj)"
 
@@ -37,7 +37,7 @@ class ValidationWindow(OfflineWindow):
         sl.setContentsMargins(0, 0, 0, 0)
         self.scene = QComboBox()
         self.scene.setObjectName("simScene")
-        from ui.settings_dialog import scene_names
+        from bctscan_ui.settings_dialog import scene_names
 
         self.scene.addItems(scene_names())
         self.sim_button = QPushButton("Simulate a mannequin capture")
@@ -76,10 +76,10 @@ class ValidationWindow(OfflineWindow):
         out = base / "mannequin" / f"{scene}-{n + 1:03d}"
 
         def fn(progress, cancel):
-            from ui.procworker import shared
+            from bctscan_ui.procworker import shared
 
             progress("simulate", 0.0)
-            return shared().call("ui.processing:simulate_capture", scene, str(out), scale,
+            return shared().call("bctscan_ui.processing:simulate_capture", scene, str(out), scale,
                                  progress=progress, cancel=cancel)
 
         self.message.setText(f"Simulating the '{scene}' mannequin (scale {scale})…")
@@ -105,9 +105,9 @@ class ValidationWindow(OfflineWindow):
             return None
 
         def fn(progress, cancel):
-            from ui.procworker import shared
+            from bctscan_ui.procworker import shared
 
-            return shared().call("ui.processing:validate_capture", str(capture_dir),
+            return shared().call("bctscan_ui.processing:validate_capture", str(capture_dir),
                                  None if own else calib_path, ref_path or None, icp,
                                  progress=progress, cancel=cancel)
 

@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 from PySide6.QtCore import QObject, QThread, Signal, Slot
 
-log = logging.getLogger("ui.workers")
+log = logging.getLogger("bctscan_ui.workers")
 
 _LIVE: set["Job"] = set()  # jobs keep themselves alive until their thread has finished
 

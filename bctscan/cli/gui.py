@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     if missing:
         raise MissingExtraError("gui", f"the desktop app (missing: {', '.join(missing)})")
     try:
-        app = importlib.import_module("ui.app")  # never at module level: bctscan stays Qt-free
+        app = importlib.import_module("bctscan_ui.app")  # never at module level: bctscan stays Qt-free
     except ImportError as exc:
         raise BctscanError(
             f"the desktop app is not installed ({exc}); install it with: pip install 'bctscan[gui]'"

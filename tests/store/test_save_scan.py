@@ -87,7 +87,7 @@ def test_the_apps_accept_after_a_full_disk_completes_instead_of_saying_already_s
     from types import SimpleNamespace
 
     from bctscan.rig import CaptureFolder
-    from ui.study import StudyAdapter
+    from bctscan_ui.study import StudyAdapter
 
     study.login("nurse", "correct horse battery")
     app = StudyAdapter(study)

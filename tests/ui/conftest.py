@@ -49,8 +49,8 @@ def isolated_home(tmp_path, monkeypatch):
 @pytest.fixture
 def app(qapp, isolated_home):
     """The QApplication configured like the real app (names, style sheet, log file)."""
-    from ui.app import icon, load_style
-    from ui.logsetup import setup_logging
+    from bctscan_ui.app import icon, load_style
+    from bctscan_ui.logsetup import setup_logging
 
     qapp.setOrganizationName("bctscan")
     qapp.setApplicationName("bctscan")
@@ -63,7 +63,7 @@ def app(qapp, isolated_home):
 @pytest.fixture
 def error_sink(app):
     """Errors are recorded here instead of opening a dialog."""
-    from ui.errors import ErrorSink
+    from bctscan_ui.errors import ErrorSink
 
     sink = ErrorSink.instance()
     sink.show_dialogs = False
@@ -208,7 +208,7 @@ def calib_file(calib_small, tmp_path) -> Path:
 
 @pytest.fixture
 def settings(app, study_path, tmp_path):
-    from ui.settings import Settings
+    from bctscan_ui.settings import Settings
 
     s = Settings()
     s.study = str(study_path)

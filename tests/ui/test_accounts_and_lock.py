@@ -11,8 +11,8 @@ pytestmark = [pytest.mark.gui]
 
 
 def _window(qtbot, settings):
-    from ui.main_window import MainWindow
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow
+    from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
     qtbot.addWidget(win)
@@ -80,7 +80,7 @@ def test_the_idle_lock_asks_for_the_password_and_keeps_the_scan(app, qtbot, sett
 
 
 def test_settings_save_keeps_the_login_unless_the_study_changes(app, qtbot, settings, tmp_path, error_sink):
-    from ui.settings_dialog import SettingsDialog
+    from bctscan_ui.settings_dialog import SettingsDialog
 
     win = _window(qtbot, settings)
     win.login("nurse.kim", "kim-pass-1")
@@ -93,7 +93,7 @@ def test_settings_save_keeps_the_login_unless_the_study_changes(app, qtbot, sett
     assert win.logged_in and win.session.patient_id == "BCT-0200"
     assert win.operator_label.text().startswith("nurse.kim")
 
-    from ui.studyloc import create
+    from bctscan_ui.studyloc import create
 
     other = tmp_path / "other-study"
     with create(str(other)) as st:
@@ -139,7 +139,7 @@ def test_a_missing_study_is_only_created_when_asked(app, qtbot, settings, tmp_pa
 
 
 def test_an_admin_adds_a_nurse_account(app, qtbot, settings, error_sink, screenshot):
-    from ui.accounts import AccountsDialog
+    from bctscan_ui.accounts import AccountsDialog
 
     win = _window(qtbot, settings)
     win.login("nurse.kim", "kim-pass-1")
@@ -222,10 +222,10 @@ def test_after_unlocking_a_result_waits_the_guard_again(app, qtbot, settings, si
 
     from bctscan.recon import Reconstruction
     from bctscan.rig import CaptureFolder
-    from ui.main_window import Shot
-    from ui.model import ResultData, depth_map
-    from ui.processing import ProcessOutput
-    from ui.qa import check_pair
+    from bctscan_ui.main_window import Shot
+    from bctscan_ui.model import ResultData, depth_map
+    from bctscan_ui.processing import ProcessOutput
+    from bctscan_ui.qa import check_pair
 
     win = _window(qtbot, settings)
     win.login("nurse.kim", "kim-pass-1")

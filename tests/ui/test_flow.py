@@ -35,7 +35,7 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     from PySide6.QtCore import Qt
 
     from bctscan.store import Study
-    from ui.main_window import MainWindow
+    from bctscan_ui.main_window import MainWindow
 
     settings.calibration = str(calib_file)
     win = MainWindow(settings)
@@ -178,9 +178,9 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
 def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, error_sink, caplog):
     """Cancel stops the worker at the next stage; the nurse can retake or process again."""
     from bctscan.rig import CaptureFolder
-    from ui.main_window import MainWindow, Shot
-    from ui.qa import check_pair
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow, Shot
+    from bctscan_ui.qa import check_pair
+    from bctscan_ui.rigs import RigHandle
 
     settings.calibration = str(calib_file)
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig needed"]))

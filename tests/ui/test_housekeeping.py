@@ -9,7 +9,7 @@ import pytest
 
 
 def test_only_folders_inside_the_working_folder_are_deleted(tmp_path):
-    from ui.main_window import remove_working_capture
+    from bctscan_ui.main_window import remove_working_capture
 
     work = tmp_path / "captures"
     inside, outside = work / "20261215-0001", tmp_path / "elsewhere"
@@ -28,9 +28,9 @@ def test_a_dropped_scan_leaves_no_working_capture(app, qtbot, settings, sim_smal
     from pathlib import Path
 
     from bctscan.rig import CaptureFolder
-    from ui.main_window import MainWindow, Shot
-    from ui.qa import check_pair
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow, Shot
+    from bctscan_ui.qa import check_pair
+    from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
     qtbot.addWidget(win)

@@ -11,8 +11,8 @@ pytestmark = [pytest.mark.gui]
 
 
 def _window(qtbot, settings, calib_file=None, activate=None):
-    from ui.main_window import MainWindow
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow
+    from bctscan_ui.rigs import RigHandle
 
     if calib_file is not None:
         settings.calibration = str(calib_file)
@@ -48,8 +48,8 @@ def _to_capture(win, qtbot, sid="BCT-0500"):
 
 def _with_pictures(win, folder):
     from bctscan.rig import CaptureFolder
-    from ui.main_window import Shot
-    from ui.qa import check_pair
+    from bctscan_ui.main_window import Shot
+    from bctscan_ui.qa import check_pair
 
     cf = CaptureFolder(folder)
     left, right = cf.read("left"), cf.read("right")
@@ -61,8 +61,8 @@ def _result(win, activate):
     """A small surface as the worker process would return it (the boundary to the pipeline)."""
     from bctscan.recon import Reconstruction
     from bctscan.recon._qa import ReconstructionQA
-    from ui.model import ResultData, depth_map
-    from ui.processing import ProcessOutput
+    from bctscan_ui.model import ResultData, depth_map
+    from bctscan_ui.processing import ProcessOutput
 
     n = 20
     y, x = np.mgrid[0:n, 0:n].astype(float) * 10.0

@@ -55,10 +55,10 @@ def test_every_screen_fits_1280x720(app, qtbot, settings, calib_file, sim_small,
                                     screenshot):
     from bctscan.calib import StereoCalibration
     from bctscan.rig import CaptureFolder
-    from ui.main_window import MainWindow, Shot
-    from ui.model import ResultData, depth_map
-    from ui.qa import check_pair
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow, Shot
+    from bctscan_ui.model import ResultData, depth_map
+    from bctscan_ui.qa import check_pair
+    from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(folder_rig_missing_right(tmp_path / "replay"),
                                                                  "folder"))
@@ -101,7 +101,7 @@ def test_every_screen_fits_1280x720(app, qtbot, settings, calib_file, sim_small,
     # the result
     scan = win.session.processing()
     from bctscan.recon import Reconstruction
-    from ui.processing import ProcessOutput
+    from bctscan_ui.processing import ProcessOutput
 
     v, f = _grid()
     win._processed(scan, ProcessOutput(Reconstruction(v, f), ResultData(v, f, [depth_map(v)], None, "", ""), {}))
@@ -113,7 +113,7 @@ def test_every_screen_fits_1280x720(app, qtbot, settings, calib_file, sim_small,
 @pytest.mark.slow
 def test_the_validation_window_fits_and_shows_its_numbers(app, qtbot, settings, sim_small, calib_file,
                                                          error_sink, screenshot):
-    from ui.validation import ValidationWindow
+    from bctscan_ui.validation import ValidationWindow
 
     win = ValidationWindow(settings)
     qtbot.addWidget(win)
@@ -137,13 +137,13 @@ def test_the_validation_window_fits_and_shows_its_numbers(app, qtbot, settings, 
 
 def test_every_dialog_fits_1280x720(app, qtbot, settings, study_path, error_sink):
     from bctscan.store import Study
-    from ui.accounts import AccountsDialog
-    from ui.calib_wizard import CalibrationWizard
-    from ui.lock import LockDialog
-    from ui.login import LoginDialog
-    from ui.reprocess import ReprocessDialog
-    from ui.settings_dialog import SettingsDialog
-    from ui.study import StudyAdapter
+    from bctscan_ui.accounts import AccountsDialog
+    from bctscan_ui.calib_wizard import CalibrationWizard
+    from bctscan_ui.lock import LockDialog
+    from bctscan_ui.login import LoginDialog
+    from bctscan_ui.reprocess import ReprocessDialog
+    from bctscan_ui.settings_dialog import SettingsDialog
+    from bctscan_ui.study import StudyAdapter
 
     with Study.open(study_path, create=False) as st:
         st.login("admin", "admin-pass-1")

@@ -20,8 +20,8 @@ def folder_rig_missing_right(folder):
 
 def test_missing_camera_shows_the_red_state_with_what_to_do(app, qtbot, settings, tmp_path, error_sink,
                                                             screenshot):
-    from ui.main_window import MainWindow
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow
+    from bctscan_ui.rigs import RigHandle
 
     def opener(_settings, _projector):
         return RigHandle(folder_rig_missing_right(tmp_path / "replay"), "folder")
@@ -46,8 +46,8 @@ def test_missing_camera_shows_the_red_state_with_what_to_do(app, qtbot, settings
 
 
 def test_patient_and_visit_are_found_or_created(app, qtbot, settings, tmp_path, error_sink, screenshot):
-    from ui.main_window import MainWindow
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow
+    from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
     qtbot.addWidget(win)
@@ -96,7 +96,7 @@ def test_patient_and_visit_are_found_or_created(app, qtbot, settings, tmp_path, 
 def test_projector_shows_the_slide_from_a_capture_thread(app, qtbot):
     from bctscan.rig import StripePattern, render_slide
 
-    from ui.projector import QtProjector
+    from bctscan_ui.projector import QtProjector
 
     proj = QtProjector(-1)
     slide = render_slide(StripePattern(width=640, height=360))

@@ -9,8 +9,8 @@ pytestmark = [pytest.mark.gui]
 
 
 def test_typing_another_id_clears_the_patient_in_the_header(app, qtbot, settings, error_sink):
-    from ui.main_window import MainWindow
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow
+    from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
     qtbot.addWidget(win)
@@ -51,9 +51,9 @@ def test_pictures_taken_for_one_patient_never_land_on_the_next(app, qtbot, setti
     from pathlib import Path
 
     from bctscan.rig import CaptureFolder
-    from ui.main_window import MainWindow, Shot
-    from ui.qa import check_pair
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow, Shot
+    from bctscan_ui.qa import check_pair
+    from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
     qtbot.addWidget(win)

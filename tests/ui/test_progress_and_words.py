@@ -8,7 +8,7 @@ import pytest
 
 
 def test_the_overall_bar_reaches_100_only_when_the_comparisons_are_done(app, qtbot):
-    from ui.review import PIPELINE_STAGES, StageProgress
+    from bctscan_ui.review import PIPELINE_STAGES, StageProgress
 
     bar = StageProgress()
     qtbot.addWidget(bar)
@@ -32,7 +32,7 @@ def test_the_overall_bar_reaches_100_only_when_the_comparisons_are_done(app, qtb
 
 def test_every_pipeline_stage_has_readable_words():
     import bctscan.recon as recon
-    from ui.review import PIPELINE_STAGES, STAGE_NAMES, stage_label
+    from bctscan_ui.review import PIPELINE_STAGES, STAGE_NAMES, stage_label
 
     assert tuple(recon.STAGES) == PIPELINE_STAGES
     for st in recon.STAGES:
@@ -46,7 +46,7 @@ def test_every_pipeline_stage_has_readable_words():
 
 
 def test_the_elapsed_time_counts_the_wait(app, qtbot):
-    from ui.review import ReviewPage
+    from bctscan_ui.review import ReviewPage
 
     page = ReviewPage()
     qtbot.addWidget(page)
@@ -67,7 +67,7 @@ def test_quality_check_sentences_read_well(sim_small):
     import numpy as np
 
     from bctscan.rig import CaptureFolder
-    from ui.qa import _the_which, check_pair
+    from bctscan_ui.qa import _the_which, check_pair
 
     assert _the_which(["left", "right"]) == "both pictures"
     assert _the_which(["right"]) == "the right picture"
@@ -83,8 +83,8 @@ def test_quality_check_sentences_read_well(sim_small):
 def test_the_login_dialog_names_a_folder_not_a_database_url(app, qtbot, settings, error_sink):
     from PySide6.QtWidgets import QLabel
 
-    from ui.main_window import MainWindow
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow
+    from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
     qtbot.addWidget(win)
@@ -99,7 +99,7 @@ def test_the_login_dialog_names_a_folder_not_a_database_url(app, qtbot, settings
 
 @pytest.mark.gui
 def test_the_status_bar_speaks_of_error_not_rms(app, qtbot, settings, calib_file):
-    from ui.rig_status import calibration_item
+    from bctscan_ui.rig_status import calibration_item
 
     item, _todo, _cal = calibration_item(str(calib_file))
     assert "RMS" not in item.text and "rms" not in item.text and "error" in item.text

@@ -8,7 +8,7 @@ import pytest
 
 def test_quality_checks_pass_on_a_good_virtual_shot(sim_small):
     from bctscan.rig import CaptureFolder
-    from ui.qa import check_pair
+    from bctscan_ui.qa import check_pair
 
     cf = CaptureFolder(sim_small)
     qa = check_pair(cf.read("left"), cf.read("right"), cf.skew_s)
@@ -18,7 +18,7 @@ def test_quality_checks_pass_on_a_good_virtual_shot(sim_small):
 
 def test_quality_checks_say_what_is_wrong_in_plain_words(sim_small):
     from bctscan.rig import CaptureFolder
-    from ui.qa import check_pair
+    from bctscan_ui.qa import check_pair
 
     left = CaptureFolder(sim_small).read("left")
     dark = np.full_like(left, 6)
@@ -44,8 +44,8 @@ def test_quality_checks_say_what_is_wrong_in_plain_words(sim_small):
 @pytest.mark.slow
 def test_study_adapter_saves_and_finds_the_previous_visits_surface(app, study_path, sim_small, calib_small):
     from bctscan.rig import CaptureFolder
-    from ui.processing import compare, reconstruct_shot
-    from ui.study import StudyAdapter
+    from bctscan_ui.processing import compare, reconstruct_shot
+    from bctscan_ui.study import StudyAdapter
 
     cf = CaptureFolder(sim_small)
     left, right = cf.read("left"), cf.read("right")

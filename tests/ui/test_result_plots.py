@@ -27,7 +27,7 @@ def _contour(n=200):
 
 
 def test_contour_summary_speaks_of_valid_heights_only():
-    from ui.processing import contour_from
+    from bctscan_ui.processing import contour_from
 
     data = contour_from(_contour(), "Side-view contour error vs the true surface")
     assert data.error is not None
@@ -41,8 +41,8 @@ def test_the_contour_plot_is_the_reports_plot_with_uncovered_rows_left_out(app, 
     from matplotlib.figure import Figure
 
     from bctscan.report import draw_contour_error
-    from ui.processing import contour_from
-    from ui.result import ContourPlot
+    from bctscan_ui.processing import contour_from
+    from bctscan_ui.result import ContourPlot
 
     err = _contour()
     plot = ContourPlot()
@@ -70,7 +70,7 @@ def _grid(n=30, bump=0.0):
 
 
 def test_a_real_patients_result_opens_on_the_change_since_the_last_visit():
-    from ui.processing import compare
+    from bctscan_ui.processing import compare
 
     cv, cf = _grid(bump=3.0)
     pv, pf = _grid()
@@ -82,8 +82,8 @@ def test_a_real_patients_result_opens_on_the_change_since_the_last_visit():
 
 
 def test_change_maps_have_a_fixed_symmetric_scale_and_a_neutral_band(app):
-    from ui.model import ColourMap
-    from ui.result import colour_range, colour_table
+    from bctscan_ui.model import ColourMap
+    from bctscan_ui.result import colour_range, colour_table
 
     small = ColourMap("Change since Pre-op", np.array([-0.3, 0.1, 0.4]), "change (mm)", "RdBu_r",
                       symmetric=True, vmax=5.0, neutral=1.0)
@@ -100,8 +100,8 @@ def test_change_maps_have_a_fixed_symmetric_scale_and_a_neutral_band(app):
 
 @pytest.mark.gui
 def test_the_result_screen_labels_the_change_scale(app, qtbot):
-    from ui.model import ColourMap, ResultData
-    from ui.result import ResultView
+    from bctscan_ui.model import ColourMap, ResultData
+    from bctscan_ui.result import ResultView
 
     v, f = _grid()
     view = ResultView()

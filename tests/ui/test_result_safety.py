@@ -12,8 +12,8 @@ pytestmark = [pytest.mark.gui]
 
 def _window(qtbot, settings, calib_file):
     from bctscan.calib import StereoCalibration
-    from ui.main_window import MainWindow
-    from ui.rigs import RigHandle
+    from bctscan_ui.main_window import MainWindow
+    from bctscan_ui.rigs import RigHandle
 
     settings.calibration = str(calib_file)
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig needed"]))
@@ -34,8 +34,8 @@ def _window(qtbot, settings, calib_file):
 def _pictures(win, folder):
     """The pictures come from a capture folder instead of the rig."""
     from bctscan.rig import CaptureFolder
-    from ui.main_window import Shot
-    from ui.qa import check_pair
+    from bctscan_ui.main_window import Shot
+    from bctscan_ui.qa import check_pair
 
     cf = CaptureFolder(folder)
     left, right = cf.read("left"), cf.read("right")
@@ -102,8 +102,8 @@ def _check_output(vertices, faces):
     boundary between the worker process and the window)."""
     from bctscan.recon import Reconstruction
     from bctscan.recon._qa import ReconstructionQA
-    from ui.model import ResultData, depth_map
-    from ui.processing import ProcessOutput
+    from bctscan_ui.model import ResultData, depth_map
+    from bctscan_ui.processing import ProcessOutput
 
     report = ReconstructionQA(
         stripes_left=40, stripes_right=40, landmark_confidence_left=0.2, landmark_confidence_right=0.9,
@@ -184,7 +184,7 @@ def test_a_good_surface_from_pictures_that_failed_a_check_is_not_called_good(app
     """Processed anyway after a failed picture check: the result says so, whatever the surface."""
     import dataclasses
 
-    from ui.qa import Check
+    from bctscan_ui.qa import Check
 
     win = _window(qtbot, settings, calib_file)
     _pictures(win, sim_small)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from ui.session import (
+from bctscan_ui.session import (
     CLEARED, POSITIONING, PROCESSING, QA, RESULT, SAVED, VISIT, Session, SessionError,
 )
 

@@ -11,7 +11,7 @@ from bctscan.errors import Cancelled, DeviceError
 
 
 def test_settings_persist_in_the_config_location(app, isolated_home):
-    from ui.settings import Settings
+    from bctscan_ui.settings import Settings
 
     s = Settings()
     s.projector_screen = 1
@@ -24,8 +24,8 @@ def test_settings_persist_in_the_config_location(app, isolated_home):
 
 
 def test_library_error_becomes_a_plain_dialog_and_details_go_to_the_log(app, error_sink):
-    from ui import errors
-    from ui.logsetup import log_path
+    from bctscan_ui import errors
+    from bctscan_ui.logsetup import log_path
 
     try:
         raise DeviceError("left camera failed to capture: lens cap on")
@@ -39,8 +39,8 @@ def test_library_error_becomes_a_plain_dialog_and_details_go_to_the_log(app, err
 
 
 def test_unexpected_error_says_where_the_log_is(app, error_sink):
-    from ui import errors
-    from ui.logsetup import log_path
+    from bctscan_ui import errors
+    from bctscan_ui.logsetup import log_path
 
     shown = errors.report(ZeroDivisionError("division by zero"))
     assert "unexpected" in shown.what.lower()
@@ -51,8 +51,8 @@ def test_unexpected_error_says_where_the_log_is(app, error_sink):
 def test_error_dialog_is_non_blocking_and_readable(app, qtbot):
     from PySide6.QtWidgets import QApplication, QMessageBox
 
-    from ui import errors
-    from ui.errors import ErrorSink
+    from bctscan_ui import errors
+    from bctscan_ui.errors import ErrorSink
 
     ErrorSink.instance().show_dialogs = True
     errors.report(DeviceError("right camera not connected"), title="Rig")
@@ -65,7 +65,7 @@ def test_error_dialog_is_non_blocking_and_readable(app, qtbot):
 
 
 def test_job_reports_progress_result_and_cancel(app, qtbot):
-    from ui.workers import Job
+    from bctscan_ui.workers import Job
 
     stages = []
 

@@ -18,7 +18,7 @@ def _wait_idle(qtbot, wiz, timeout=300000):
 @pytest.mark.slow
 def test_calibration_wizard_counts_good_pairs_and_calibrates(app, qtbot, settings, sim_small, error_sink,
                                                               screenshot):
-    from ui.calib_wizard import CalibrationWizard
+    from bctscan_ui.calib_wizard import CalibrationWizard
 
     wiz = CalibrationWizard(settings)
     qtbot.addWidget(wiz)
@@ -49,7 +49,7 @@ def test_calibration_wizard_counts_good_pairs_and_calibrates(app, qtbot, setting
 
 def test_calibration_wizard_refuses_a_bad_calibration_with_advice(app, qtbot, settings, sim_small, tmp_path,
                                                                    error_sink, screenshot):
-    from ui.calib_wizard import CalibrationWizard
+    from bctscan_ui.calib_wizard import CalibrationWizard
 
     few = tmp_path / "few"
     few.mkdir()
@@ -76,7 +76,7 @@ def test_calibration_wizard_refuses_a_bad_calibration_with_advice(app, qtbot, se
 
 @pytest.mark.slow
 def test_reprocess_an_image_pair_from_disk(app, qtbot, settings, sim_small, calib_file, error_sink, screenshot):
-    from ui.reprocess import ReprocessDialog
+    from bctscan_ui.reprocess import ReprocessDialog
 
     dlg = ReprocessDialog(settings)
     qtbot.addWidget(dlg)
@@ -101,7 +101,7 @@ def test_reprocess_with_a_calibration_for_another_size_is_a_plain_error(app, qtb
     import numpy as np
 
     from bctscan.calib import StereoCalibration
-    from ui.reprocess import ReprocessDialog
+    from bctscan_ui.reprocess import ReprocessDialog
 
     e3 = np.eye(3)
     K = np.array([[1000.0, 0, 320], [0, 1000, 240], [0, 0, 1]])
@@ -125,7 +125,7 @@ def test_reprocess_with_a_calibration_for_another_size_is_a_plain_error(app, qtb
 @pytest.mark.slow
 def test_mannequin_validation_shows_numbers_plot_and_map(app, qtbot, settings, sim_small, calib_file,
                                                          error_sink, screenshot):
-    from ui.validation import ValidationWindow
+    from bctscan_ui.validation import ValidationWindow
 
     win = ValidationWindow(settings)
     qtbot.addWidget(win)
@@ -144,8 +144,8 @@ def test_mannequin_validation_shows_numbers_plot_and_map(app, qtbot, settings, s
 
 
 def test_settings_dialog_saves_to_the_config_location(app, qtbot, settings, tmp_path, screenshot):
-    from ui.settings import Settings
-    from ui.settings_dialog import SettingsDialog
+    from bctscan_ui.settings import Settings
+    from bctscan_ui.settings_dialog import SettingsDialog
 
     dlg = SettingsDialog(settings)
     qtbot.addWidget(dlg)
@@ -164,8 +164,8 @@ def test_error_dialog_screenshot(app, qtbot, screenshot):
     from PySide6.QtWidgets import QApplication, QMessageBox
 
     from bctscan.errors import DeviceError
-    from ui import errors
-    from ui.errors import ErrorSink
+    from bctscan_ui import errors
+    from bctscan_ui.errors import ErrorSink
 
     ErrorSink.instance().show_dialogs = True
     errors.report(DeviceError("right camera (Nikon D70s) failed to take a picture (I/O error); "
@@ -181,7 +181,7 @@ def test_error_dialog_screenshot(app, qtbot, screenshot):
 def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, qtbot, settings, error_sink):
     """No cameras, no calibration: red line says to calibrate; the wizard takes the virtual
     rig's chessboard views, calibrates, and Capture becomes available."""
-    from ui.main_window import MainWindow
+    from bctscan_ui.main_window import MainWindow
 
     win = MainWindow(settings)
     qtbot.addWidget(win)
