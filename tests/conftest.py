@@ -47,12 +47,36 @@ def _no_display_reason() -> str | None:
         return None
     if not os.environ.get("DISPLAY") and shutil.which("Xvfb") is None:
         return "Xvfb is not installed"
+    if _QT_GUI_ERROR:
+        return f"Qt's GUI module does not load ({_QT_GUI_ERROR})"
     libs = {"xcb-cursor": "libxcb-cursor0", "xcb-icccm": "libxcb-icccm4", "xcb-keysyms": "libxcb-keysyms1",
             "xkbcommon-x11": "libxkbcommon-x11-0"}
     missing = [pkg for lib, pkg in libs.items() if ctypes.util.find_library(lib) is None]
     if missing:
         return f"Qt's xcb libraries are missing ({', '.join(missing)})"
     return None
+
+
+def _qt_gui_error() -> str | None:
+    """Why PySide6's GUI module cannot be imported (no libGL/libEGL, no PySide6), or None."""
+    try:
+        import PySide6.QtGui  # noqa: F401
+    except ImportError as exc:
+        return str(exc).splitlines()[0]
+    return None
+
+
+_QT_GUI_ERROR = _qt_gui_error()
+
+
+def pytest_addhooks(pluginmanager):
+    """Without a loadable Qt GUI module pytest-qt would stop the whole run while configuring
+    (it imports QtGui): leave it out, and the Qt tests skip with the reason."""
+    if _QT_GUI_ERROR:
+        for name in ("pytestqt", "pytest-qt"):
+            plugin = pluginmanager.get_plugin(name)
+            if plugin is not None:
+                pluginmanager.unregister(plugin)
 
 
 def pytest_collection_modifyitems(config, items):

@@ -27,3 +27,21 @@ def test_every_package_ships_in_the_wheel():
     found = set(find_packages(str(REPO), include=["bctscan", "bctscan.*"]))
     found |= {"bctscan_ui" + p[2:] for p in find_packages(str(REPO), include=["ui", "ui.*"])}
     assert found - listed == set(), f"add to [tool.setuptools] packages: {sorted(found - listed)}"
+
+
+def test_suite_runs_where_qt_cannot_load(tmp_path):
+    """On a machine without libGL (or PySide6) the README's test command still runs everything
+    else and skips the Qt tests with the reason, instead of stopping while configuring."""
+    (tmp_path / "sitecustomize.py").write_text(
+        "import sys\n"
+        "class _NoQtGui:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name in ('PySide6.QtGui', 'PySide6.QtWidgets', 'PySide6.QtTest'):\n"
+        "            raise ImportError('libGL.so.1: cannot open shared object file')\n"
+        "sys.meta_path.insert(0, _NoQtGui())\n")
+    env = {**__import__("os").environ, "PYTHONPATH": str(tmp_path)}
+    res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rs",
+                          "tests/ui/test_shell.py", "tests/test_io.py"],
+                         cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert "Qt's GUI module does not load (libGL.so.1" in res.stdout and " passed" in res.stdout
