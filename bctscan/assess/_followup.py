@@ -215,12 +215,13 @@ def followup(previous_vertices, previous_faces, current_vertices, current_faces,
         cur_reg = breast_region(cur, cf, landmarks_previous, s, plane=reg.plane)
         # both visits over the skin both scans show (a scan's edge or hole is no change)
         pm = reg.face_mask & _seen_in(pv, n_prev, q_cur, reg.vertex_mask)[pf].all(axis=1)
-        cm = cur_reg.face_mask & _seen_in(cur, n_cur, q, cur_reg.vertex_mask)[cf].all(axis=1)
+        seen_c = _seen_in(cur, n_cur, q, cur_reg.vertex_mask)
+        cm = cur_reg.face_mask & seen_c[cf].all(axis=1)
         if pm.sum() < 20 or cm.sum() < 20:
             raise InputError(f"the two scans share too little of the {s} breast to compare them")
         v_prev = region_volume(pv, pf, pm, reg.plane)
         v_cur = region_volume(cur, cf, cm, reg.plane)
-        idx = np.flatnonzero(cur_reg.vertex_mask)
+        idx = np.flatnonzero(seen_c)
         d = outward * mesh_distance(cur[idx], None, q.vertices, q.faces, query=q).signed
         signed[idx] = d
         sides[s] = SideChange(s, v_prev, v_cur, float(d.mean()), float(d.min()), float(d.max()),
