@@ -1,0 +1,62 @@
+"""Measure and follow-up on real reconstructions of half-size virtual captures (slow: renders)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bctscan.assess import LANDMARK_NAMES, detect_landmarks, followup, measure_torso
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def visits(tmp_path_factory):
+    pytest.importorskip("embreex")
+    import bctscan.sim as sim
+    from bctscan.recon import reconstruct_files
+    from bctscan.sim import DefectParams, named_scene
+
+    base = named_scene("default")
+    pose = {"pose_yaw_deg": 2.0, "pose_offset_mm": (8.0, -5.0, 12.0)}
+
+    def cfg(scale=1.0, **p):
+        mp = base.mannequin.model_copy(update={
+            "defect": DefectParams(side="left", depth_mm=8.0, radius_mm=28.0),
+            "left": base.mannequin.left.model_copy(update={"projection_mm": base.mannequin.left.projection_mm * scale})})
+        return base.model_copy(update={"mannequin": mp, **p})
+
+    out = {}
+    root = tmp_path_factory.mktemp("visits")
+    for name, c, seed in (("first", cfg(), 3), ("same", cfg(**pose), 6), ("bigger", cfg(1.05, **pose), 5)):
+        sim.simulate(c, root / name, seed=seed, scale=0.5, calibration=False)
+        r = reconstruct_files(root / name / "left.jpg", root / name / "right.jpg", sim.true_calibration(root / name))
+        out[name] = (r.vertices, r.faces, sim.load_truth(root / name), detect_landmarks(r.vertices, r.faces))
+    return out
+
+
+def test_landmarks_and_measures_on_a_reconstruction(visits):
+    v, f, truth, lm = visits["first"]
+    err = {k: float(np.linalg.norm(lm[k] - truth.landmarks[k])) for k in LANDMARK_NAMES}
+    assert err["sternal_notch"] < 6.0, err
+    assert max(err.values()) < 30.0, err  # nipples (a hole at the dark areola) and hidden folds
+    assert abs(lm.midline.height(truth.landmarks["sternal_notch"][None])[0]) < 4.0
+    m = measure_torso(v, f, lm)
+    # a front view misses the breasts' sides: less than the closed truth, but not by half
+    mt = measure_torso(truth.vertices, truth.faces, detect_landmarks(truth.vertices, truth.faces))
+    for s in ("left", "right"):
+        assert 0.5 * mt.volume_ml[s] < m.volume_ml[s] < mt.volume_ml[s]
+    assert m.asymmetry_mean_mm < 3.0
+
+
+def test_followup_on_reconstructions(visits):
+    a, same, bigger = visits["first"], visits["same"], visits["bigger"]
+    r0 = followup(a[0], a[1], same[0], same[1], landmarks_previous=a[3], landmarks_current=same[3], treated="left")
+    assert r0.stable_rms_mm < 0.3
+    for s in ("left", "right"):
+        assert r0.sides[s].volume_within_error and r0.sides[s].surface_within_error
+    r1 = followup(a[0], a[1], bigger[0], bigger[1], landmarks_previous=a[3], landmarks_current=bigger[3], treated="left")
+    left = r1.sides["left"]
+    true_ml = (bigger[2].trimesh().volume - a[2].trimesh().volume) / 1000.0  # +30 ml, closed meshes
+    assert not left.volume_within_error and 0.4 * true_ml < left.volume_change_ml < 1.2 * true_ml
+    assert left.p99_mm > 2.0 and r1.sides["right"].volume_within_error
