@@ -103,3 +103,25 @@ def test_measure_cli_errors(tmp_path, capsys):
     assert main(["measure", str(tmp_path / "tiny.ply")]) != 0
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "torso" in err
+
+
+def test_shared_torsos_volumes_are_consistent(shared_data):
+    """The CC0 torsos: a finer subdivision of the same body gives the same volumes; a larger
+    cup gives larger breasts; the bodies are symmetric."""
+    import trimesh
+
+    d = shared_data / "mannequin"
+    names = ["torso_cup0.5_sub1.ply", "torso_cup0.5_sub2.ply", "torso_cup1.0_sub1.ply"]
+    if not all((d / n).is_file() for n in names):
+        pytest.skip("shared torso meshes missing")
+    res = {}
+    for n in names:
+        m = trimesh.load(str(d / n), process=False)
+        res[n] = measure_torso(m.vertices, m.faces, detect_landmarks(m.vertices, m.faces, up=(0, 1, 0), anterior=(0, 0, 1)))
+    a, b, big = (res[n] for n in names)
+    for s in ("left", "right"):
+        assert b.volume_ml[s] == pytest.approx(a.volume_ml[s], rel=0.02)
+        assert big.volume_ml[s] > 2.0 * a.volume_ml[s]
+        assert 100.0 < a.volume_ml[s] < 1500.0
+    for r in res.values():
+        assert r.volume_ratio == pytest.approx(1.0, abs=0.03) and r.asymmetry_mean_mm < 1.0 and r.pbra < 3.0
