@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test venv bench screenshots clean
+.PHONY: demo test venv bench screenshots bundle clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,5 +27,11 @@ bench: $(STAMP)
 screenshots: $(STAMP)
 	$(BIN)/python -m pytest -q tests/ui -k screenshot --screenshots docs/screenshots
 
+# the one-folder app dist/bctscan/ (bctscan + bctscan-gui) for this platform; see installers/README.md
+bundle: $(STAMP)
+	$(BIN)/python -c 'import PyInstaller' 2>/dev/null || $(BIN)/python -m pip install -q pyinstaller
+	$(BIN)/python -m PyInstaller --noconfirm --clean --log-level WARN \
+		--distpath dist --workpath build/pyinstaller installers/bctscan.spec
+
 clean:
-	rm -rf $(VENV) demo-output build *.egg-info
+	rm -rf $(VENV) demo-output build dist *.egg-info

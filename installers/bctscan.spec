@@ -1,26 +1,99 @@
-# PyInstaller spec for the clinic app: `pyinstaller installers/bctscan.spec` from the repo root.
-# Produces dist/bctscan/ with two executables: bctscan (CLI) and bctscan-gui (the app).
+# PyInstaller spec for the clinic app: `make bundle`, or `pyinstaller installers/bctscan.spec`
+# from the repository root. Produces dist/bctscan/ with two executables sharing one set of
+# libraries: bctscan (the CLI) and bctscan-gui (the app); on macOS also dist/bctscan.app.
+import sys
 from pathlib import Path
 
-from PyInstaller.utils.hooks import collect_data_files, collect_dynamic_libs
+from PyInstaller.utils.hooks import collect_data_files, collect_submodules, get_package_paths
 
 root = Path(SPECPATH).parent
+# The app's sources are in ui/ and install as bctscan_ui (package-dir mapping, which the
+# import analysis cannot see through an editable install): point it at them by that name.
+_src = Path(workpath) / "src"
+_src.mkdir(parents=True, exist_ok=True)
+if not (_src / "bctscan_ui").exists():
+    (_src / "bctscan_ui").symlink_to(root / "ui", target_is_directory=True)
+# bctscan.assets (assets/ in the sources): the style sheet and icons, imported from these files
 datas = [(str(root / "assets"), "bctscan/assets")]
-datas += collect_data_files("bctscan.store")   # Alembic migrations
-binaries = collect_dynamic_libs("gphoto2")      # libgphoto2, camera drivers, port drivers
-datas += collect_data_files("gphoto2", include_py_files=False)
-hidden = ["vtkmodules.all", "pyvistaqt", "embreex", "sqlalchemy.dialects.sqlite",
-          "sqlalchemy.dialects.postgresql", "argon2"]
+# Alembic reads env.py, script.py.mako and versions/*.py from disk (script_location), not
+# through the import system: ship the migrations folder as files, sources included.
+datas += collect_data_files("bctscan.store", includes=["alembic.ini"])
+datas += collect_data_files("bctscan.store.migrations", include_py_files=True,
+                            excludes=["**/__pycache__"])
 
-def _analysis(script):
-    return Analysis([str(root / script)], pathex=[str(root)], binaries=binaries, datas=datas,
-                    hiddenimports=hidden, excludes=["tkinter"], noarchive=False)
+# python-gphoto2: libgphoto2 finds its camera drivers (camlibs/) and port drivers (iolibs/,
+# vusb/ for the virtual camera) through CAMLIBS/IOLIBS, which gphoto2/__init__.py sets to
+# folders next to itself. Ship the wheel's libgphoto2/ folder at the same place.
+binaries = []
+if sys.platform != "win32":
+    _gp_dir = Path(get_package_paths("gphoto2")[1]) / "libgphoto2"
+    for f in sorted(_gp_dir.rglob("*")):
+        if f.is_file() and "__pycache__" not in f.parts:
+            dest = str(Path("gphoto2", "libgphoto2", f.relative_to(_gp_dir).parent))
+            (binaries if ".so" in f.name or f.suffix == ".dylib" else datas).append((str(f), dest))
 
-cli = _analysis("installers/entry_cli.py")
-gui = _analysis("installers/entry_gui.py")
-MERGE((cli, "bctscan", "bctscan"), (gui, "bctscan-gui", "bctscan-gui"))
+# The CLI finds its commands with pkgutil and the processing helper imports its targets by
+# name ("module:function"): ship every module of the library and of the app.
+hidden = collect_submodules("bctscan", filter=lambda name: not name.startswith("bctscan.assets"))
+hidden += collect_submodules("bctscan_ui")
+hidden += [
+    # the 3D view's renderer (pyvista imports the data model; rendering is loaded by name)
+    "pyvistaqt", "vtkmodules.vtkRenderingOpenGL2", "vtkmodules.vtkInteractionStyle",
+    "vtkmodules.vtkRenderingFreeType", "vtkmodules.vtkRenderingVolumeOpenGL2",
+    "vtkmodules.vtkRenderingAnnotation",
+    # the virtual rig's ray tracer (trimesh loads it by name)
+    "embreex", "embreex.rtcore", "embreex.rtcore_scene", "embreex.mesh_construction",
+    "sqlalchemy.dialects.sqlite", "sqlalchemy.dialects.postgresql", "argon2",
+    "alembic.runtime.migration", "alembic.ddl.sqlite", "alembic.ddl.postgresql",
+]
+if sys.platform != "win32":
+    hidden.append("gphoto2")
+excludes = [
+    "tkinter", "dask", "distributed", "pytest", "_pytest", "hypothesis", "pytestqt",
+    "IPython", "jupyter", "ipywidgets", "notebook", "trame", "trame_vtk", "importlinter",
+    "tests",
+    # VTK parts the 3D view never uses (the largest: VTK-m accelerators, HDF5, IOSS, PROJ)
+    "vtkmodules.vtkAcceleratorsVTKmCore", "vtkmodules.vtkAcceleratorsVTKmDataModel",
+    "vtkmodules.vtkAcceleratorsVTKmFilters", "vtkmodules.vtkIOIOSS", "vtkmodules.vtkIOHDF",
+    "vtkmodules.vtkGeovisCore", "vtkmodules.vtkIOExodus", "vtkmodules.vtkIOParallelExodus",
+    "vtkmodules.vtkIOCGNSReader", "vtkmodules.vtkIOFLUENTCFF", "vtkmodules.vtkIOH5part",
+    "vtkmodules.vtkIOH5Rage", "vtkmodules.vtkIONetCDF", "vtkmodules.vtkIOMINC",
+    "vtkmodules.vtkIOParallelNetCDF", "vtkmodules.vtkIOVPIC", "vtkmodules.vtkIOOMF",
+    "vtkmodules.vtkIOMovie", "vtkmodules.vtkIOOggTheora", "vtkmodules.vtkIOVideo",
+    "vtkmodules.vtkIOSQL", "vtkmodules.vtkIOXdmf2", "vtkmodules.vtkRenderingVR",
+    "vtkmodules.vtkRenderingVRModels", "vtkmodules.vtkRenderingMatplotlib",
+    "vtkmodules.vtkTestingRendering", "vtkmodules.vtkTestingSerialization",
+    "vtkmodules.vtkWebCore", "vtkmodules.vtkWebGLExporter", "vtkmodules.vtkSerializationManager",
+    "vtkmodules.vtkDomainsChemistry", "vtkmodules.vtkDomainsChemistryOpenGL2",
+    "vtkmodules.web", "vtkmodules.test",
+]
 
-cli_exe = EXE(PYZ(cli.pure), cli.scripts, [], exclude_binaries=True, name="bctscan", console=True)
-gui_exe = EXE(PYZ(gui.pure), gui.scripts, [], exclude_binaries=True, name="bctscan-gui",
-              console=False, icon=str(root / "assets" / "bctscan.ico") if (root / "assets" / "bctscan.ico").exists() else None)
-COLLECT(cli_exe, cli.binaries, cli.datas, gui_exe, gui.binaries, gui.datas, name="bctscan")
+# One analysis for both programs: the app's script, with the CLI added as a hidden import;
+# the CLI executable reuses its runtime hooks and swaps the entry script.
+a = Analysis([str(root / "installers" / "entry_gui.py")], pathex=[str(root), str(_src)], binaries=binaries,
+             datas=datas, hiddenimports=hidden, excludes=excludes, noarchive=False)
+pyz = PYZ(a.pure)
+gui_scripts = a.scripts
+cli_scripts = [s for s in a.scripts if s[0] != "entry_gui"]
+cli_scripts += [("entry_cli", str(root / "installers" / "entry_cli.py"), "PYSOURCE")]
+
+icon = None
+if sys.platform == "win32":
+    # generated from assets/icons/bctscan.svg by installers/windows/make_icon.py
+    icon = str(root / "installers" / "windows" / "bctscan.ico")
+elif sys.platform == "darwin":
+    _icns = root / "build" / "bctscan.icns"  # made by installers/macos/build.sh when iconutil is there
+    icon = str(_icns) if _icns.exists() else None
+
+cli_exe = EXE(pyz, cli_scripts, [], exclude_binaries=True, name="bctscan", console=True,
+              icon=icon)
+gui_exe = EXE(pyz, gui_scripts, [], exclude_binaries=True, name="bctscan-gui", console=False,
+              icon=icon)
+# the app first: on macOS the .app's CFBundleExecutable is the first executable collected
+coll = COLLECT(gui_exe, cli_exe, a.binaries, a.datas, name="bctscan")
+
+if sys.platform == "darwin":
+    app = BUNDLE(coll, name="bctscan.app", icon=icon, bundle_identifier="org.bctscan.app",
+                 info_plist={"CFBundleDisplayName": "bctscan", "CFBundleShortVersionString": "0.1.0",
+                             "NSHighResolutionCapable": True,
+                             "NSCameraUsageDescription": "bctscan drives the scanner's cameras."})

@@ -1,5 +1,9 @@
+import multiprocessing
 import sys
 
-from bctscan.cli import main
+if __name__ == "__main__":
+    # a spawned helper process of the frozen app starts this executable again: let it serve
+    multiprocessing.freeze_support()
+    from bctscan.cli import main
 
-sys.exit(main())
+    sys.exit(main())

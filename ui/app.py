@@ -74,7 +74,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", help="rig profile file (JSON/YAML) to use this time")
     p.add_argument("--startup-check", action="store_true",
                    help="start, print the start-up time once the window is up, and quit")
+    # for installers: --startup-check, then one call in the processing helper process, the 3D
+    # view's libraries and the camera list, each reported on one line (exit 1 if one fails)
+    p.add_argument("--self-check", action="store_true", help=argparse.SUPPRESS)
     return p
+
+
+def self_check() -> list[tuple[bool, str]]:
+    """``--self-check``: (ok, line) for the helper process, the 3D view and the cameras."""
+    out = []
+    t = time.perf_counter()
+    try:
+        from bctscan_ui.procworker import shared
+
+        shared().warm(("bctscan.recon", "bctscan.store"))
+        out.append((True, f"processing helper process answered in {time.perf_counter() - t:.1f} s"))
+    except Exception as exc:
+        out.append((False, f"processing helper process failed: {type(exc).__name__}: {exc}"))
+    try:
+        import pyvista
+        import pyvistaqt  # noqa: F401
+
+        plotter = pyvista.Plotter(off_screen=True, window_size=(64, 64))
+        plotter.add_mesh(pyvista.Sphere(), color="white")
+        image = plotter.screenshot(return_img=True)
+        plotter.close()
+        if image is None or image.std() == 0:
+            raise RuntimeError("the test render came out blank")
+        vtk = ".".join(map(str, pyvista.vtk_version_info))
+        out.append((True, f"3D view: pyvista {pyvista.__version__}, VTK {vtk}, test render "
+                          f"{image.shape[1]}x{image.shape[0]} px"))
+    except Exception as exc:
+        out.append((False, f"3D view failed: {type(exc).__name__}: {exc}"))
+    try:
+        from bctscan.rig.gphoto import list_cameras
+
+        cams = list_cameras()
+        out.append((True, f"cameras on USB: {len(cams)}" + "".join(f"; {m} at {p}" for m, p in cams)))
+    except Exception as exc:
+        out.append((False, f"camera listing failed: {type(exc).__name__}: {exc}"))
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         settings.rig_profile = args.profile
     win = MainWindow(settings)
     win.show()
-    if args.startup_check:
+    failed = []
+    if args.startup_check or args.self_check:
         def done() -> None:
             import os
 
@@ -107,6 +147,10 @@ def main(argv: list[str] | None = None) -> int:
             since = (f"{time.time() - float(launched):.2f} s after launch" if launched else
                      f"{time.perf_counter() - _T0:.2f} s after ui.app was imported")
             print(f"bctscan-gui: window shown and event loop running {since}", flush=True)
+            if args.self_check:
+                for ok, line in self_check():
+                    print(f"bctscan-gui: {line}", flush=True)
+                    failed.extend([] if ok else [line])
             win.close()
             app.quit()
 
@@ -117,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
 
     stop_shared()
     cancel_all(wait_ms=60000)  # no worker thread may outlive the app
-    return rc
+    return 1 if failed else rc
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import sys
 from dataclasses import dataclass, field
 
 from PySide6.QtCore import Qt, Signal
@@ -109,7 +110,10 @@ def collect_state(handle, calibration_path: str, projector_note: str) -> RigStat
     state = RigState()
     rig = handle.rig if handle is not None else None
     if handle is not None and handle.kind == "virtual" and rig is not None:
-        state.items.append(Item("rig", OK, "Virtual rig", handle.note))
+        # libgphoto2 has no Windows build: there the virtual rig is all there is, not a fallback
+        note = (f"no DSLR support on this platform yet ({handle.note})" if sys.platform == "win32"
+                else handle.note)
+        state.items.append(Item("rig", OK, "Virtual rig", note))
     for key, label in (("left", "Left camera"), ("right", "Right camera")):
         item, todo = _camera_item(key, label, getattr(rig, key, None) if rig is not None else None)
         state.items.append(item)

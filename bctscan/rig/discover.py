@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 
 from bctscan.rig._rig import Rig
@@ -52,6 +53,9 @@ def open_rig(profile: RigProfile, projector: Projector | None = None, *, scene: 
     if profile.kind == "folder":
         return RigReport(Rig(profile, None, None, projector), ["folder replay: open a capture to reprocess"])
 
+    if sys.platform == "win32":  # libgphoto2 has no Windows build (nor the gphoto2 wheel)
+        return RigReport(Rig(profile, None, None, projector, None),
+                         ["no DSLR support on this platform yet: use the virtual rig or folder replay"])
     from bctscan.errors import DeviceError
     from bctscan.rig.gphoto import GPhoto2Camera, list_cameras
 

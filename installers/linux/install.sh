@@ -8,13 +8,13 @@ prefix=${1:-$HOME/.local}
 venv="$prefix/share/bctscan/venv"
 python3 -m venv "$venv"
 "$venv/bin/pip" install -q --upgrade pip
-"$venv/bin/pip" install -q "$here[gui,postgres]"
+"$venv/bin/pip" install -q "$here[gui,sim,postgres]"
 mkdir -p "$prefix/bin" "$prefix/share/applications" "$prefix/share/icons/hicolor/scalable/apps"
 ln -sf "$venv/bin/bctscan" "$prefix/bin/bctscan"
 ln -sf "$venv/bin/bctscan-gui" "$prefix/bin/bctscan-gui"
 sed "s|^Exec=.*|Exec=$prefix/bin/bctscan-gui|" "$here/installers/linux/bctscan.desktop" \
   > "$prefix/share/applications/bctscan.desktop"
-[ -f "$here/assets/bctscan.svg" ] && cp "$here/assets/bctscan.svg" "$prefix/share/icons/hicolor/scalable/apps/bctscan.svg"
+cp "$here/assets/icons/bctscan.svg" "$prefix/share/icons/hicolor/scalable/apps/bctscan.svg"
 echo "installed: $prefix/bin/bctscan and bctscan-gui"
 echo "USB cameras: if 'bctscan gui' cannot open them, ask an administrator to install"
 echo "  the libgphoto2 udev rules (Debian/Ubuntu: sudo apt install libgphoto2-6) and re-plug the cameras."
