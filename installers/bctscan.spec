@@ -52,21 +52,40 @@ excludes = [
     "tkinter", "dask", "distributed", "pytest", "_pytest", "hypothesis", "pytestqt",
     "IPython", "jupyter", "ipywidgets", "notebook", "trame", "trame_vtk", "importlinter",
     "tests",
-    # VTK parts the 3D view never uses (the largest: VTK-m accelerators, HDF5, IOSS, PROJ)
-    "vtkmodules.vtkAcceleratorsVTKmCore", "vtkmodules.vtkAcceleratorsVTKmDataModel",
-    "vtkmodules.vtkAcceleratorsVTKmFilters", "vtkmodules.vtkIOIOSS", "vtkmodules.vtkIOHDF",
-    "vtkmodules.vtkGeovisCore", "vtkmodules.vtkIOExodus", "vtkmodules.vtkIOParallelExodus",
-    "vtkmodules.vtkIOCGNSReader", "vtkmodules.vtkIOFLUENTCFF", "vtkmodules.vtkIOH5part",
-    "vtkmodules.vtkIOH5Rage", "vtkmodules.vtkIONetCDF", "vtkmodules.vtkIOMINC",
-    "vtkmodules.vtkIOParallelNetCDF", "vtkmodules.vtkIOVPIC", "vtkmodules.vtkIOOMF",
-    "vtkmodules.vtkIOMovie", "vtkmodules.vtkIOOggTheora", "vtkmodules.vtkIOVideo",
-    "vtkmodules.vtkIOSQL", "vtkmodules.vtkIOXdmf2", "vtkmodules.vtkRenderingVR",
-    "vtkmodules.vtkRenderingVRModels", "vtkmodules.vtkRenderingMatplotlib",
-    "vtkmodules.vtkTestingRendering", "vtkmodules.vtkTestingSerialization",
-    "vtkmodules.vtkWebCore", "vtkmodules.vtkWebGLExporter", "vtkmodules.vtkSerializationManager",
-    "vtkmodules.vtkDomainsChemistry", "vtkmodules.vtkDomainsChemistryOpenGL2",
     "vtkmodules.web", "vtkmodules.test",
 ]
+
+# VTK: only the modules the 3D view loads (pyvista, pyvistaqt: what the result view's tests
+# import, and the filters and readers it may call on a surface), with the modules each of those
+# imports in turn; the rest (VTK-m, HDF5, IOSS, PROJ, ...) is half of VTK's size.
+VTK_KEEP = """
+ChartsCore CommonColor CommonComputationalGeometry CommonCore CommonDataModel
+CommonExecutionModel CommonMath CommonMisc CommonSystem CommonTransforms FiltersCore
+FiltersExtraction FiltersGeneral FiltersGeometry FiltersHybrid FiltersModeling FiltersPoints
+FiltersPython FiltersSources FiltersStatistics FiltersTexture FiltersVerdict IOCore IOExport
+IOGeometry IOImage IOLegacy IOPLY IOXML IOXMLParser ImagingColor ImagingCore ImagingGeneral
+ImagingHybrid ImagingMath ImagingSources InteractionStyle InteractionWidgets ParallelCore
+PythonContext2D RenderingAnnotation RenderingContext2D RenderingContextOpenGL2 RenderingCore
+RenderingFreeType RenderingHyperTreeGrid RenderingImage RenderingLabel RenderingLOD
+RenderingMatplotlib RenderingOpenGL2 RenderingUI RenderingVolume RenderingVolumeOpenGL2
+ViewsContext2D ViewsCore
+""".split()
+try:
+    from _pyinstaller_hooks_contrib.utils.vtkmodules import _module_dependencies as _vtk_deps
+except ImportError:  # another hooks version: ship all of VTK rather than guess
+    _vtk_deps = None
+if _vtk_deps is not None:
+    keep, todo = set(), [f"vtkmodules.vtk{m}" for m in VTK_KEEP]
+    while todo:
+        m = todo.pop()
+        if m not in keep:
+            keep.add(m)
+            todo += _vtk_deps.get(m, [])
+    _vtk_dir = Path(get_package_paths("vtkmodules")[1])
+    for f in _vtk_dir.glob("vtk*.so") if sys.platform != "win32" else _vtk_dir.glob("vtk*.pyd"):
+        name = "vtkmodules." + f.name.split(".")[0]
+        if name not in keep:
+            excludes.append(name)
 
 # One analysis for both programs: the app's script, with the CLI added as a hidden import;
 # the CLI executable reuses its runtime hooks and swaps the entry script.

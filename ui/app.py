@@ -96,7 +96,8 @@ def self_check() -> list[tuple[bool, str]]:
         import pyvistaqt  # noqa: F401
 
         plotter = pyvista.Plotter(off_screen=True, window_size=(64, 64))
-        plotter.add_mesh(pyvista.Sphere(), color="white")
+        sphere = pyvista.Sphere()  # drawn as the result view draws a surface: a colour map and its bar
+        plotter.add_mesh(sphere, scalars=sphere.points[:, 2], cmap="viridis", show_scalar_bar=True)
         image = plotter.screenshot(return_img=True)
         plotter.close()
         if image is None or image.std() == 0:
