@@ -17,13 +17,13 @@ from bctscan.assess._measures import SIDES, breast_region, region_volume
 from bctscan.errors import InputError
 
 #: Breast volume change (%, of the previous volume) below which a change is within measurement
-#: error: twice the largest change measured between reconstructions of two virtual captures of
-#: the same unchanged torso (other sensor noise, turned 2 degrees and moved 13 mm): 1.8 %.
-VOLUME_REPEATABILITY_PERCENT = 3.6
+#: error: the largest change measured between reconstructions of two virtual captures of the
+#: same unchanged torso (other sensor noise, turned 2 degrees and moved 15 mm): 2.7 %, rounded up.
+VOLUME_REPEATABILITY_PERCENT = 3.0
 #: Surface change (95th percentile of |signed distance| over a breast, mm) below which it is
-#: within measurement error: twice the largest measured between the same two reconstructions
-#: (0.41 mm).
-DISTANCE_REPEATABILITY_MM = 0.8
+#: within measurement error: the largest measured between such reconstructions (0.41 mm),
+#: rounded up.
+DISTANCE_REPEATABILITY_MM = 0.5
 
 
 @dataclass(frozen=True)

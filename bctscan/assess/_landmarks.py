@@ -19,7 +19,10 @@ Method (all lengths mm; see ``docs/measures.md``):
    of greatest *prominence* (anterior coordinate minus the midline profile at the same
    height) is the breast's apex. Within 40 mm of it the nipple is the sample of greatest
    convexity at nipple scale (normal offset of the sample from the mean of its 7 mm
-   neighbourhood); where no nipple bump stands out, the apex is kept.
+   neighbourhood); where no nipple bump stands out, the apex is kept (confidence 0.3). A
+   scan often loses the dark areola: when the mesh has a small hole (perimeter 10 to 90 mm)
+   within 45 mm of the apex, the centre of the largest such hole is the nipple instead
+   (confidence 0.6, not moved onto the surface).
 6. **Inframammary folds.** From 15 to 160 mm below each nipple and within 70 mm of it
    sideways, the concavity at fold scale (normal offset from the mean of a 12 mm
    neighbourhood) is taken per 5 mm column; the column maxima trace the crease; a
@@ -264,6 +267,55 @@ def _profile(y: np.ndarray, z: np.ndarray, lo: float, hi: float, step: float = 2
     return centres, prof, have
 
 
+def boundary_loops(faces: np.ndarray) -> list[list[int]]:
+    """The boundary of a triangle set as loops of vertex indices, each following its faces'
+    boundary edges (``a -> b`` as in the face): the outline and every hole."""
+    faces = np.asarray(faces)
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    if not len(e):
+        return []
+    key = np.sort(e, axis=1)
+    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    bnd = e[cnt[inv.ravel()] == 1]
+    nxt: dict[int, list[int]] = {}
+    for a, b in bnd:
+        nxt.setdefault(int(a), []).append(int(b))
+    loops = []
+    for a0 in list(nxt):
+        while nxt.get(a0):
+            loop = [a0]
+            a = a0
+            while True:
+                lst = nxt.get(a)
+                if not lst:
+                    break
+                b = lst.pop()
+                if b == a0:
+                    break
+                loop.append(b)
+                a = b
+                if len(loop) > len(bnd):
+                    break
+            if len(loop) >= 3:
+                loops.append(loop)
+    return loops
+
+
+def _nipple_holes(v: np.ndarray, f: np.ndarray, to_body) -> np.ndarray:
+    """(H, 4): body-frame centre and perimeter (mm) of each small hole of the mesh (perimeter
+    10 to 90 mm): a scan loses the dark areola around a nipple as such a hole."""
+    out, per_all = [], []
+    for loop in boundary_loops(f):
+        q = v[loop]
+        per = float(np.linalg.norm(np.roll(q, -1, axis=0) - q, axis=1).sum())
+        if 10.0 < per < 90.0:
+            out.append(q.mean(axis=0))
+            per_all.append(per)
+    if not out:
+        return np.zeros((0, 4))
+    return np.column_stack([to_body(np.array(out)), per_all])
+
+
 def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.ndarray | None:
     """The fold's lowest point where the crease itself is hidden (a scan from the front): per
     5 mm column below the nipple, the front profile (most anterior sample per 2 mm of height)
@@ -384,6 +436,8 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
     zmid_f = np.interp(p[:, 1], yc[have], zmid[have])
 
     pts: dict[str, np.ndarray] = {}
+    in_hole: set[str] = set()
+    holes = _nipple_holes(v, f, lambda x: ((x - c0) @ m.T - plane_b.point) @ mm.T)
     # 5. nipples
     prom = p[:, 2] - zmid_f
     for side, sgn in (("left", 1.0), ("right", -1.0)):
@@ -396,7 +450,12 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
         bump = -_offset(tree, p, n, win, 7.0)
         k = int(np.argmax(bump))
         excess = float(bump[k] - np.median(bump))
-        if excess > 0.4:
+        near = holes[np.linalg.norm(holes[:, :3] - p[apex], axis=1) < 45.0]
+        if len(near):  # a scan lost the dark areola: the nipple is the hole's centre
+            pts[f"nipple_{side}"] = near[np.argmax(near[:, 3]), :3]
+            conf[f"nipple_{side}"] = 0.6
+            in_hole.add(f"nipple_{side}")
+        elif excess > 0.4:
             pts[f"nipple_{side}"] = p[win[k]]
             conf[f"nipple_{side}"] = float(np.clip(0.4 + 0.6 * excess / 1.5, 0.0, 1.0))
         else:
@@ -480,6 +539,9 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
     world = back @ m + c0
     q = MeshQuery(v, f, what="torso mesh")
     snapped = q.closest(world).points
+    for i, k in enumerate(names):
+        if k in in_hole:  # the centre of the hole the nipple left: no surface there
+            snapped[i] = world[i]
     plane = Plane.make(plane_b.point @ m + c0, plane_b.normal @ m)
     return Landmarks({k: snapped[i] for i, k in enumerate(names)}, conf, plane, ey, ez,
                      {k: "auto" for k in names + ["midline"]})

@@ -13,7 +13,7 @@ import numpy as np
 
 from bctscan.assess._closest import check_mesh
 from bctscan.assess._compare import Plane, asymmetry, boundary_vertices, fit_plane, volume
-from bctscan.assess._landmarks import Landmarks
+from bctscan.assess._landmarks import Landmarks, boundary_loops
 from bctscan.errors import InputError
 
 SIDES = ("left", "right")
@@ -92,33 +92,7 @@ def fill_holes(vertices: np.ndarray, faces: np.ndarray, plane: Plane) -> tuple[n
     -------
     (vertices (V + H, 3), faces (F + new, 3)) with one new vertex per hole.
     """
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    key = np.sort(e, axis=1)
-    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    bnd = e[cnt[inv.ravel()] == 1]
-    if not len(bnd):
-        return vertices, faces
-    nxt: dict[int, list[int]] = {}
-    for a, b in bnd:
-        nxt.setdefault(int(a), []).append(int(b))
-    loops = []
-    for a0 in list(nxt):
-        while nxt.get(a0):
-            loop = [a0]
-            a = a0
-            while True:
-                lst = nxt.get(a)
-                if not lst:
-                    break
-                b = lst.pop()
-                if b == a0:
-                    break
-                loop.append(b)
-                a = b
-                if len(loop) > len(bnd):
-                    break
-            if len(loop) >= 3:
-                loops.append(loop)
+    loops = boundary_loops(faces)
     if len(loops) < 2:
         return vertices, faces
     n = plane.normal

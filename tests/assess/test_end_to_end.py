@@ -39,7 +39,8 @@ def test_landmarks_and_measures_on_a_reconstruction(visits):
     v, f, truth, lm = visits["first"]
     err = {k: float(np.linalg.norm(lm[k] - truth.landmarks[k])) for k in LANDMARK_NAMES}
     assert err["sternal_notch"] < 6.0, err
-    assert max(err.values()) < 30.0, err  # nipples (a hole at the dark areola) and hidden folds
+    assert err["nipple_left"] < 7.0 and err["nipple_right"] < 7.0, err  # the dark areola's hole
+    assert max(err.values()) < 30.0, err  # the folds are hidden under the breasts
     assert abs(lm.midline.height(truth.landmarks["sternal_notch"][None])[0]) < 4.0
     m = measure_torso(v, f, lm)
     # a front view misses the breasts' sides: less than the closed truth, but not by half
@@ -58,5 +59,7 @@ def test_followup_on_reconstructions(visits):
     r1 = followup(a[0], a[1], bigger[0], bigger[1], landmarks_previous=a[3], landmarks_current=bigger[3], treated="left")
     left = r1.sides["left"]
     true_ml = (bigger[2].trimesh().volume - a[2].trimesh().volume) / 1000.0  # +30 ml, closed meshes
-    assert not left.volume_within_error and 0.4 * true_ml < left.volume_change_ml < 1.2 * true_ml
-    assert left.p99_mm > 2.0 and r1.sides["right"].volume_within_error
+    # the front view sees part of the growth (+14 of +30 ml): a change, but not all of it
+    assert not left.volume_within_error and 0.3 * true_ml < left.volume_change_ml < 1.2 * true_ml
+    assert not left.surface_within_error and left.p99_mm > 2.0
+    assert r1.sides["right"].volume_within_error and r1.sides["right"].surface_within_error
