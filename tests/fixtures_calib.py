@@ -23,6 +23,7 @@ import pytest
 from scipy.ndimage import map_coordinates
 
 import bctscan.calib
+from bctscan._cvcompat import undistort_points
 from bctscan.calib import StereoCalibration, calibrate_stereo
 
 
@@ -140,8 +141,8 @@ def _undistort_map(K, D, size, step=8):
     xs = np.arange(-2 * step, w + 3 * step, step, dtype=np.float64)
     ys = np.arange(-2 * step, h + 3 * step, step, dtype=np.float64)
     gx, gy = np.meshgrid(xs, ys)
-    und = cv2.undistortPoints(
-        np.stack([gx, gy], -1).reshape(-1, 1, 2), K, D, None, None,
+    und = undistort_points(
+        np.stack([gx, gy], -1).reshape(-1, 1, 2), K, D,
         criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-12),
     ).reshape(len(ys), len(xs), 2)
     rr, cc = np.meshgrid((np.arange(h) + 2 * step) / step, (np.arange(w) + 2 * step) / step, indexing="ij")

@@ -56,6 +56,7 @@ from typing import Callable, Sequence
 import cv2
 import numpy as np
 
+from bctscan._cvcompat import undistort_points
 from bctscan.calib._corners import BoardView, board_object_points, find_board
 from bctscan.calib._format import StereoCalibration
 from bctscan.calib._uncertainty import json_safe, stereo_uncertainty, undetermined
@@ -322,8 +323,8 @@ def _quality(views, ipl, ipr, size, K1, D1, K2, D2, R1, R2, P1, P2, roi1, roi2) 
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-9)
     dy = []
     for a, b in zip(ipl, ipr):
-        ra = cv2.undistortPoints(a, K1, D1, None, R1, P1, criteria=crit).reshape(-1, 2)
-        rb = cv2.undistortPoints(b, K2, D2, None, R2, P2, criteria=crit).reshape(-1, 2)
+        ra = undistort_points(a, K1, D1, R1, P1, criteria=crit).reshape(-1, 2)
+        rb = undistort_points(b, K2, D2, R2, P2, criteria=crit).reshape(-1, 2)
         dy.append(np.abs(ra[:, 1] - rb[:, 1]))
     dy = np.concatenate(dy)
     w, h = size
@@ -332,7 +333,7 @@ def _quality(views, ipl, ipr, size, K1, D1, K2, D2, R1, R2, P1, P2, roi1, roi2) 
     grid = np.stack([gx, gy], -1).reshape(-1, 1, 2)
     src_kept = []
     for K, D, Rr, P in ((K1, D1, R1, P1), (K2, D2, R2, P2)):
-        r = cv2.undistortPoints(grid, K, D, None, Rr, P, criteria=crit).reshape(-1, 2)
+        r = undistort_points(grid, K, D, Rr, P, criteria=crit).reshape(-1, 2)
         src_kept.append(float(np.mean((r[:, 0] >= 0) & (r[:, 0] <= w - 1) & (r[:, 1] >= 0) & (r[:, 1] <= h - 1))))
     return {
         "rectified_row_error_px": {"mean": float(dy.mean()), "max": float(dy.max())},

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
+from bctscan._cvcompat import undistort_points
 from bctscan.calib import StereoCalibration, calibrate_stereo, find_board, pair_paths
 from bctscan.calib._stereo import consistent_order
 from bctscan.errors import CalibrationError, InputError
@@ -63,8 +64,8 @@ def test_distortion_is_recovered_where_it_matters(synth_calib, synthetic_stereo_
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-10)
     for K, D, Kt, Dt in ((synth_calib.K1, synth_calib.D1, rig.K1, rig.D1),
                          (synth_calib.K2, synth_calib.D2, rig.K2, rig.D2)):
-        est = cv2.undistortPoints(pts, K, D, None, None, Kt, criteria=crit)
-        true = cv2.undistortPoints(pts, Kt, Dt, None, None, Kt, criteria=crit)
+        est = undistort_points(pts, K, D, None, Kt, criteria=crit)
+        true = undistort_points(pts, Kt, Dt, None, Kt, criteria=crit)
         d = (est - true).reshape(-1, 2)
         # a uniform shift is a principal-point / tiny-rotation trade-off absorbed by R and T
         err = np.linalg.norm(d - d.mean(0), axis=1).reshape(gx.shape)
@@ -81,8 +82,8 @@ def test_rectification_puts_corresponding_corners_on_one_row(synth_calib, synthe
     for lp, rp in zip(b.left, b.right):
         cl = find_board(read_image(lp), b.cols, b.rows).corners
         cr = consistent_order(cl, find_board(read_image(rp), b.cols, b.rows).corners, b.cols, b.rows)
-        rl = cv2.undistortPoints(cl.reshape(-1, 1, 2), cal.K1, cal.D1, None, cal.R1, cal.P1, criteria=crit)
-        rr = cv2.undistortPoints(cr.reshape(-1, 1, 2), cal.K2, cal.D2, None, cal.R2, cal.P2, criteria=crit)
+        rl = undistort_points(cl.reshape(-1, 1, 2), cal.K1, cal.D1, cal.R1, cal.P1, criteria=crit)
+        rr = undistort_points(cr.reshape(-1, 1, 2), cal.K2, cal.D2, cal.R2, cal.P2, criteria=crit)
         dys.append(np.abs(rl[:, 0, 1] - rr[:, 0, 1]))
     dy = np.concatenate(dys)
     assert dy.mean() < 0.1

@@ -24,6 +24,7 @@ import numpy as np
 import cv2
 import pytest
 
+from bctscan._cvcompat import undistort_points
 from bctscan.calib import board_object_points, calibrate_stereo, find_board, solve_stereo
 from bctscan.calib._stereo import consistent_order
 from bctscan.io import read_image
@@ -168,8 +169,8 @@ def test_rectification_puts_real_corners_on_one_row(ours, pairs):
     for lp, rp in zip(*pairs):
         cl = find_board(read_image(lp), COLS, ROWS).corners
         cr = consistent_order(cl, find_board(read_image(rp), COLS, ROWS).corners, COLS, ROWS)
-        rl = cv2.undistortPoints(cl.reshape(-1, 1, 2), ours.K1, ours.D1, None, ours.R1, ours.P1, criteria=crit)
-        rr = cv2.undistortPoints(cr.reshape(-1, 1, 2), ours.K2, ours.D2, None, ours.R2, ours.P2, criteria=crit)
+        rl = undistort_points(cl.reshape(-1, 1, 2), ours.K1, ours.D1, ours.R1, ours.P1, criteria=crit)
+        rr = undistort_points(cr.reshape(-1, 1, 2), ours.K2, ours.D2, ours.R2, ours.P2, criteria=crit)
         dys.append(np.abs(rl[:, 0, 1] - rr[:, 0, 1]))
     dy = np.concatenate(dys)
     assert dy.mean() < 0.5

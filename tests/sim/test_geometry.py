@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from bctscan._cvcompat import undistort_points
 from bctscan.rig.profile import CameraSpec, RigProfile
 from bctscan.sim import World, build_rig, named_scene, undistort_normalized, white_intervals
 from bctscan.sim._camera import distort_normalized
@@ -51,8 +52,8 @@ def test_pixel_rays_round_trip(distortion):
         assert np.abs(c2 - cols).max() < 0.01 and np.abs(r2 - rows).max() < 0.01
     # and against OpenCV's own iterative undistortion
     pts = np.stack([cols, rows], axis=1)[:, None, :].astype(np.float64)
-    ref = cv2.undistortPoints(pts, cam.K, cam.D, None, None, criteria=
-                                  (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)).reshape(-1, 2)
+    ref = undistort_points(pts, cam.K, cam.D, criteria=
+                           (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)).reshape(-1, 2)
     dc = d @ cam.R.T
     assert np.abs(dc[:, :2] / dc[:, 2:] - ref).max() * cam.K[0, 0] < 0.01
 
@@ -87,8 +88,8 @@ def _predicted_edges(world, cam, depth, row, edges):
     """
     cols = np.arange(cam.width, dtype=np.float64)
     pts = np.stack([cols, np.full_like(cols, row)], axis=1)[:, None, :]
-    n = cv2.undistortPoints(pts, cam.K, cam.D, None, None, criteria=
-                                (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)).reshape(-1, 2)
+    n = undistort_points(pts, cam.K, cam.D, criteria=
+                         (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)).reshape(-1, 2)
     Xl = np.column_stack([n * depth, np.full(len(n), depth)])
     Xw = Xl @ cam.R + cam.C
     s, _, _ = world.rig.projector.project(Xw)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter1d
 
+from bctscan._cvcompat import undistort_points
 from bctscan.io import read_image
 from bctscan.rig import CaptureFolder, landmark_columns, render_slide
 from bctscan.rig.profile import ProjectorSpec, RigProfile, StripePattern
@@ -369,10 +370,10 @@ def test_true_calibration_reprojects_like_the_renderer(tmp_path):
     assert np.abs(uvr.reshape(-1, 2) - np.column_stack([cr, rr])).max() < 0.01
     # rectified, the renderer's left and right pixels of one point share a row
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
-    ql = cv2.undistortPoints(np.column_stack([cl, rl])[:, None], calib.K1, calib.D1, R=calib.R1, P=calib.P1,
-                             criteria=crit)
-    qr = cv2.undistortPoints(np.column_stack([cr, rr])[:, None], calib.K2, calib.D2, R=calib.R2, P=calib.P2,
-                             criteria=crit)
+    ql = undistort_points(np.column_stack([cl, rl])[:, None], calib.K1, calib.D1, calib.R1, calib.P1,
+                          criteria=crit)
+    qr = undistort_points(np.column_stack([cr, rr])[:, None], calib.K2, calib.D2, calib.R2, calib.P2,
+                          criteria=crit)
     assert np.abs(ql[:, 0, 1] - qr[:, 0, 1]).max() < 0.01
     # a folder without a rig profile is refused with a message naming it
     with pytest.raises(Exception, match="rig.json"):
