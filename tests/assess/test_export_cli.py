@@ -81,3 +81,11 @@ def test_bad_suffix_and_missing_mesh(mesh, tmp_path, capsys):
     assert ".dcm" in capsys.readouterr().err
     assert main(["export", str(tmp_path / "none.ply"), "-o", str(tmp_path / "x.ply")]) != 0
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_dicom_refuses_an_unusable_patient_id(mesh, tmp_path, capsys):
+    pytest.importorskip("pydicom")
+    src, _, _ = mesh
+    for bad in ("A\\B", "x" * 65):
+        assert main(["export", str(src), "-o", str(tmp_path / "s.dcm"), "--patient-id", bad]) != 0
+        assert "patient ID" in capsys.readouterr().err and not (tmp_path / "s.dcm").exists()
