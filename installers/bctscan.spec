@@ -1,6 +1,8 @@
 # PyInstaller spec for the clinic app: `make bundle`, or `pyinstaller installers/bctscan.spec`
 # from the repository root. Produces dist/bctscan/ with two executables sharing one set of
 # libraries: bctscan (the CLI) and bctscan-gui (the app); on macOS also dist/bctscan.app.
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -98,10 +100,10 @@ cli_scripts += [("entry_cli", str(root / "installers" / "entry_cli.py"), "PYSOUR
 
 icon = None
 if sys.platform == "win32":
-    # generated from assets/icons/bctscan.svg by installers/windows/make_icon.py
+    # rendered from assets/icons/bctscan.svg by installers/make_icon.py (build.ps1 redoes it)
     icon = str(root / "installers" / "windows" / "bctscan.ico")
 elif sys.platform == "darwin":
-    _icns = root / "build" / "bctscan.icns"  # made by installers/macos/build.sh when iconutil is there
+    _icns = root / "build" / "bctscan.icns"  # made by installers/macos/build.sh (make_icon.py)
     icon = str(_icns) if _icns.exists() else None
 
 cli_exe = EXE(pyz, cli_scripts, [], exclude_binaries=True, name="bctscan", console=True,
@@ -110,6 +112,11 @@ gui_exe = EXE(pyz, gui_scripts, [], exclude_binaries=True, name="bctscan-gui", c
               icon=icon)
 # the app first: on macOS the .app's CFBundleExecutable is the first executable collected
 coll = COLLECT(gui_exe, cli_exe, a.binaries, a.datas, name="bctscan")
+
+# The VTK wheel's libraries carry their symbol tables (about 90 MB on Linux): strip those.
+if sys.platform.startswith("linux") and shutil.which("strip"):
+    for _lib in sorted((Path(DISTPATH) / "bctscan" / "_internal" / "vtkmodules").glob("*.so")):
+        subprocess.run(["strip", "--strip-unneeded", str(_lib)], check=True)
 
 if sys.platform == "darwin":
     app = BUNDLE(coll, name="bctscan.app", icon=icon, bundle_identifier="org.bctscan.app",
