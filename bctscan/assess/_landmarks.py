@@ -320,8 +320,9 @@ def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.
     """The fold's lowest point where the crease itself is hidden (a scan from the front): per
     5 mm column below the nipple, the front profile (most anterior sample per 2 mm of height)
     drops by more than 10 mm from the breast's lower pole to the chest wall; the top of the
-    chest-wall part is the fold in that column. A quadratic through the columns' folds gives
-    the lowest point. None when fewer than 5 columns show the drop.
+    chest-wall part is the fold in that column. A quadratic through the columns' folds; the
+    middle of its stretch within 3 mm of its lowest gives the lowest point (the fold is flat
+    at the bottom). None when fewer than 5 columns show the drop.
     """
     q = p[cand]
     sel = (q[:, 1] < nip[1]) & (np.abs(q[:, 0] - nip[0]) < 50.0)
@@ -347,9 +348,11 @@ def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.
     if len(fx) < 5:
         return None
     fx, fy, fpts = np.array(fx), np.array(fy), np.array(fpts)
-    a2, a1, _ = np.polyfit(fx, fy, 2)
-    xs = -a1 / (2 * a2) if a2 > 0 else fx[np.argmin(fy)]
-    xs = float(np.clip(xs, fx.min(), fx.max()))
+    a2, a1, a0 = np.polyfit(fx, fy, 2)
+    yq = a0 + a1 * fx + a2 * fx * fx
+    # the fold is flat at its bottom: the middle of the stretch within 3 mm of the lowest
+    low = yq <= yq.min() + 3.0
+    xs = float(np.mean(fx[low]))
     return fpts[np.argmin(np.abs(fx - xs))]
 
 
