@@ -107,7 +107,8 @@ mkdir -p "$vcam" && cp "$cap/left.jpg" "$vcam/shot.jpg" 2>/dev/null
 if command -v xvfb-run > /dev/null; then
     VCAMERADIR="$vcam" run gui 240 xvfb-run -a -s "-screen 0 1600x1000x24" "$gui" --self-check
     out="$work/gui.out"
-    if [ $rc -eq 0 ] && grep -q 'window shown and event loop running' "$out"; then
+    gui_rc=$rc before=$failed
+    if grep -q 'window shown and event loop running' "$out"; then
         pass "bctscan-gui --startup-check: $(grep -o 'running .*' "$out" | head -n 1)"
     else
         fail "bctscan-gui window (exit $rc)" "$(tail_of gui)"
@@ -126,6 +127,10 @@ if command -v xvfb-run > /dev/null; then
         pass "gphoto2 virtual camera: $(grep -o 'cameras on USB: .*' "$out")"
     else
         fail "gphoto2 virtual camera not found" "$(grep 'camera' "$out" || tail_of gui)"
+    fi
+    # a failed line above makes the app exit 1; any other non-zero exit is a failure of its own
+    if [ $gui_rc -ne 0 ] && [ $failed -eq $before ]; then
+        fail "bctscan-gui --self-check exited with status $gui_rc" "$(tail_of gui)"
     fi
 else
     fail "xvfb-run not installed: the app checks were not run"
