@@ -14,9 +14,7 @@ calibration's ``board["legacy"]`` says which it was.
 
 from __future__ import annotations
 
-import os
 import re
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -32,6 +30,7 @@ from bctscan.calib._stereo import (
     DEFAULT_MIN_VIEWS,
     MODELS,
     Progress,
+    detect_in_pairs,
     pair_paths,
     solve_stereo,
 )
@@ -206,25 +205,8 @@ def calibrate_charuco(
     if model not in MODELS:
         raise InputError(f"unknown calibration model {model!r}; use one of {', '.join(MODELS)}")
     pairs = pair_paths(left_paths, right_paths)
-    flat = [p for pair in pairs for p in pair]
-    n = len(flat)
-    workers = workers or min(8, os.cpu_count() or 1)
-    results: list = [None] * n
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        futures = [pool.submit(_detect_file, p, spec) for p in flat]
-        for i, fut in enumerate(futures):
-            results[i] = fut.result()
-            if progress:
-                progress("corners", (i + 1) / n)
-    expected = tuple(image_size) if image_size is not None else results[0][1]
-    for path, (_, size) in zip(flat, results):
-        if tuple(size) != expected:
-            first = "the given image size" if image_size is not None else flat[0].name
-            raise CalibrationError(
-                f"calibration images differ in size: {path.name} is {size[0]}x{size[1]} but "
-                f"{first} is {expected[0]}x{expected[1]}; shoot all pairs with both cameras at "
-                f"the same resolution setting"
-            )
+    results, expected = detect_in_pairs(pairs, lambda p: _detect_file(p, spec), image_size=image_size,
+                                        workers=workers, progress=progress)
     found = {lay: sum(len(r[0][lay].ids) for r in results if r[0][lay] is not None) for lay in (False, True)}
     legacy = found[True] > found[False]
     if found[legacy] == 0:

@@ -353,6 +353,45 @@ def _detect(path: Path, cols: int, rows: int, window: int | None, refine: str = 
     return find_board(img, cols, rows, subpix_window=window, refine=refine, encoded=not is_raw(path)), size
 
 
+def detect_in_pairs(pairs: list[tuple[Path, Path]], detect, *, image_size=None, workers: int | None = None,
+                    progress=None) -> tuple[list, tuple[int, int]]:
+    """Run ``detect(path) -> (found, (width, height))`` on every image of ``pairs`` in threads,
+    reporting ``progress("corners", fraction)``, and check that all images have one size.
+
+    Returns
+    -------
+    results : list
+        ``detect``'s results, left and right of each pair in turn.
+    size : (int, int)
+        The images' (width, height).
+
+    Raises
+    ------
+    CalibrationError
+        Images of different sizes (or not of ``image_size``).
+    """
+    flat = [p for pair in pairs for p in pair]
+    n = len(flat)
+    workers = workers or min(8, os.cpu_count() or 1)
+    results: list = [None] * n
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        futures = [pool.submit(detect, p) for p in flat]
+        for i, fut in enumerate(futures):
+            results[i] = fut.result()
+            if progress:
+                progress("corners", (i + 1) / n)
+    expected = tuple(image_size) if image_size is not None else tuple(results[0][1])
+    for path, (_, size) in zip(flat, results):
+        if tuple(size) != expected:
+            first = "the given image size" if image_size is not None else flat[0].name
+            raise CalibrationError(
+                f"calibration images differ in size: {path.name} is {size[0]}x{size[1]} but "
+                f"{first} is {expected[0]}x{expected[1]}; shoot all pairs with both cameras at "
+                f"the same resolution setting"
+            )
+    return results, expected
+
+
 def calibrate_stereo(
     left_paths: Sequence[str | Path],
     right_paths: Sequence[str | Path],
@@ -420,25 +459,9 @@ def calibrate_stereo(
     if model not in MODELS:
         raise InputError(f"unknown calibration model {model!r}; use one of {', '.join(MODELS)}")
     pairs = pair_paths(left_paths, right_paths)
-    flat = [p for pair in pairs for p in pair]
-    n = len(flat)
-    workers = workers or min(8, os.cpu_count() or 1)
-    results: list = [None] * n
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        futures = [pool.submit(_detect, p, cols, rows, subpix_window, corner_refine) for p in flat]
-        for i, fut in enumerate(futures):
-            results[i] = fut.result()
-            if progress:
-                progress("corners", (i + 1) / n)
-    expected = tuple(image_size) if image_size is not None else results[0][1]
-    for path, (_, size) in zip(flat, results):
-        if tuple(size) != expected:
-            first = "the given image size" if image_size is not None else flat[0].name
-            raise CalibrationError(
-                f"calibration images differ in size: {path.name} is {size[0]}x{size[1]} but "
-                f"{first} is {expected[0]}x{expected[1]}; shoot all pairs with both cameras at "
-                f"the same resolution setting"
-            )
+    results, expected = detect_in_pairs(
+        pairs, lambda p: _detect(p, cols, rows, subpix_window, corner_refine), image_size=image_size,
+        workers=workers, progress=progress)
     views, rejected = [], []
     for k, (lp, rp) in enumerate(pairs):
         bl, br = results[2 * k][0], results[2 * k + 1][0]
