@@ -415,7 +415,10 @@ def test_every_matrix_case_renders(tmp_path):
         img = cap.read("left")
         assert img.shape == t.visible.shape, name
         assert t.visible.sum() > 0.08 * t.visible.size, name
-        assert _modulation(img, t.visible) > 0.1, f"{name}: no stripes on the subject"
+        # blur is in rendered pixels: a camera out of focus by 2 px or more blurs the quarter-size
+        # stripes (period ~2.5 px) away entirely; those cases are meant for half and full size
+        if cfg.sensor.blur_px < 2.0:
+            assert _modulation(img, t.visible) > 0.1, f"{name}: no stripes on the subject"
         has = np.isfinite(t.points[..., 0])
         assert not (t.visible & ~has).any(), name
         rows, cols = np.nonzero(t.visible)
