@@ -234,13 +234,9 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
 
 
 def _read_checked(src: Path, sha: str) -> bytes:
-    try:
-        data = src.read_bytes()
-    except FileNotFoundError:
-        raise StoreError(f"cannot export: {src} is missing; run 'bctscan store verify'") from None
-    if sha256_bytes(data) != sha:
-        raise StoreError(f"cannot export: {src} was altered (checksum mismatch); run 'bctscan store verify'")
-    return data
+    from bctscan.store._study import Study  # that module imports this one
+
+    return Study._read_verified(src, sha, "cannot export")
 
 
 def _identified_files(study, doc: dict):
