@@ -41,6 +41,13 @@ SHADOW_EPS_MM = 0.03
 _ROLE_IDS = {"left": 1, "right": 2, "side": 3}
 
 
+@dataclass(frozen=True)
+class ScaledPattern:
+    """The stripe slide shown with its white at ``alpha`` of full (0 < alpha <= 1)."""
+
+    alpha: float
+
+
 @dataclass
 class ViewHits:
     """What one camera's pixel rays hit.
@@ -129,6 +136,10 @@ class World:
             self._vertex_albedo = self.skin.base_albedo(Vm).astype(np.float32)
             self._face_marked = self.skin.marked_vertices(Vm)[self.F].any(axis=1)
         self.rays_cast = 0
+        #: Exposure set on each camera (``"left"``, ``"right"``, ``"side"``) relative to the
+        #: scene's, stops: shutter time and ISO as one linear gain on the light before the
+        #: noise, saturation and tone curve (:meth:`sensor`). Empty: the scene's exposure.
+        self.camera_stops: dict[str, float] = {}
         light = config.light
         if light.backdrop_gap_mm is not None:  # measured from the subject's rearmost point
             self.backdrop_distance_mm = float(self.V[:, 2].max() - centre[2] + light.backdrop_gap_mm)
@@ -261,6 +272,9 @@ class World:
             sx = (s[li] - 0.5) * sl.shape[1] / spec.width
             sy = (r[li] - 0.5) * sl.shape[0] / spec.height
             val[li] = _sample_bilinear(sl, sx, sy)
+        elif isinstance(slide_mode, ScaledPattern):  # the stripe slide at a lower white level
+            sig = np.sqrt(spec.defocus_px**2 + extra_sigma[li] ** 2)
+            val[li] = slide_mode.alpha * slide_value(s[li], self.intervals, sig, footprint[li])
         elif slide_mode == "pattern":
             sig = np.sqrt(spec.defocus_px**2 + extra_sigma[li] ** 2)
             val[li] = slide_value(s[li], self.intervals, sig, footprint[li])
@@ -286,7 +300,14 @@ class World:
 
     # ---------------------------------------------------------------- images --------------
     def render_linear(self, cam: PinholeCamera, slide_mode="pattern") -> np.ndarray:
-        """Linear-light RGB image (H, W, 3) float32 of one camera (before the sensor)."""
+        """Linear-light RGB image (H, W, 3) float32 of one camera (before the sensor).
+
+        ``slide_mode`` is ``"pattern"``, ``"white"``, ``"off"`` or a slide image; a slide
+        that is the stripe slide with its white at a lower level ``v`` (an intensity-scaled
+        slide, white level ``alpha = v / 255``) is rendered analytically like the pattern,
+        its white light scaled by ``alpha`` (the projector's black level stays).
+        """
+        slide_mode = self._scaled_pattern(slide_mode)
         H, W = cam.height, cam.width
         hits = self.trace(cam)
         light = self.config.light
@@ -335,6 +356,21 @@ class World:
         if self.config.sensor.edge_samples:
             self._antialias_edges(cam, img, hits, slide_mode, gu, gv)
         return img
+
+    def _scaled_pattern(self, slide_mode):
+        """An ndarray slide that is the stripe slide at white level ``v`` < 255 ->
+        :class:`ScaledPattern`; anything else unchanged."""
+        if not isinstance(slide_mode, np.ndarray) or slide_mode.shape[:2] != self._slide.shape:
+            return slide_mode
+        grey = slide_mode if slide_mode.ndim == 2 else slide_mode[..., 0]
+        if slide_mode.ndim == 3 and not all(np.array_equal(grey, slide_mode[..., c])
+                                            for c in range(1, slide_mode.shape[2])):
+            return slide_mode
+        white = self._slide > 0
+        v = grey[white]
+        if not v.size or grey[~white].any() or not (v == v.flat[0]).all() or not v.flat[0]:
+            return slide_mode
+        return ScaledPattern(float(v.flat[0]) / 255.0)
 
     def _antialias_edges(self, cam, img, hits, slide_mode, gu, gv) -> None:
         """Re-shade silhouette and occlusion-edge pixels as the mean of a 2x2 sub-pixel grid.
@@ -432,8 +468,9 @@ class World:
         H, W = linear.shape[:2]
         grey = linear.ndim == 2
         img = linear * np.float32(self.config.light.exposure)
-        if ov is not None and ov.exposure_stops:
-            img *= np.float32(2.0**ov.exposure_stops)
+        stops = (ov.exposure_stops if ov is not None else 0.0) + self.camera_stops.get(cam.name, 0.0)
+        if stops:
+            img *= np.float32(2.0**stops)
         if sp.vignetting > 0:
             img *= self._vignette(cam) if grey else self._vignette(cam)[..., None]
         blur = sp.blur_px if ov is None or ov.blur_px is None else ov.blur_px
