@@ -12,9 +12,15 @@ from typing import Literal
 
 import numpy as np
 import yaml
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from bctscan.constants import DSLR_PIXEL_PITCH_UM, DSLR_SIZE, SCHEMA_VERSION, STANDOFF_MM
+from bctscan.constants import (
+    DSLR_PIXEL_PITCH_UM,
+    DSLR_SIZE,
+    MAX_TRIGGER_SKEW_S,
+    SCHEMA_VERSION,
+    STANDOFF_MM,
+)
 from bctscan._models import FrozenModel, load_model
 
 
@@ -66,8 +72,116 @@ class StripePattern(FrozenModel):
         return self
 
 
+def parse_shutter(text: str) -> float | None:
+    """A shutter time as cameras write it (``"1/125"``, ``"0.0100s"``, ``"2"``, ``"1/60 s"``), s.
+
+    Returns None for text that is not a time (``"Bulb"``, ``"Time"``).
+    """
+    t = str(text).strip().lower().replace("sec", "").rstrip("s").strip()
+    try:
+        if "/" in t:
+            num, den = t.split("/", 1)
+            return float(num) / float(den)
+        return float(t)
+    except (ValueError, ZeroDivisionError):
+        return None
+
+
+class CameraSettings(FrozenModel):
+    """The camera settings a scan depends on, set on each camera before it shoots.
+
+    ``None`` (or ``"keep"``) leaves a setting as the camera has it; it is still read back and
+    reported. Both stereo cameras get the profile's ``camera_settings`` unless a camera's own
+    :attr:`CameraSpec.settings` says otherwise.
+
+    Attributes
+    ----------
+    image_format : {"jpeg-fine", "raw", "raw+jpeg"}
+        What the camera writes. RAW needs the ``bctscan[raw]`` extra to be read back.
+    iso : int or None
+        Sensor sensitivity, ISO.
+    shutter : str or None
+        Shutter time as a fraction or decimal, seconds (``"1/60"``, ``"0.0166"``).
+    aperture : float or None
+        f-number (8.0 for f/8).
+    white_balance : str or None
+        A fixed preset (``"daylight"``, ``"cloudy"``, ``"fluorescent"``, ``"tungsten"``,
+        ``"flash"``, ``"shade"``); never automatic, so both cameras render skin alike.
+    focus : {"manual", "keep"}
+        ``"manual"`` switches the body to manual focus where it can be set over USB (a lens
+        switch still has to be on M); autofocus hunting before the release adds skew.
+    auto_power_off : {"disable", "keep"}
+        ``"disable"`` keeps the camera awake for the session (or sets the longest delay).
+    image_review : {"off", "keep"}
+        ``"off"``: no picture on the camera's screen after each shot (saves battery and time).
+    capture_target : {"ram", "card", "keep"}
+        ``"ram"``: the picture goes straight to the computer, not the card, where the model
+        allows; ``"card"`` keeps a copy on the card as well.
+    """
+
+    image_format: Literal["jpeg-fine", "raw", "raw+jpeg"] = "jpeg-fine"
+    iso: int | None = Field(200, ge=25, le=409600)
+    shutter: str | None = "1/60"
+    aperture: float | None = Field(8.0, ge=0.7, le=64.0)
+    white_balance: str | None = "daylight"
+    focus: Literal["manual", "keep"] = "manual"
+    auto_power_off: Literal["disable", "keep"] = "disable"
+    image_review: Literal["off", "keep"] = "off"
+    capture_target: Literal["ram", "card", "keep"] = "ram"
+
+    @field_validator("shutter")
+    @classmethod
+    def _shutter_is_a_time(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
+        s = parse_shutter(v)
+        if s is None or not 1e-5 < s < 60:
+            raise ValueError(f"shutter {v!r} is not a time between 1/100000 and 60 s (write e.g. '1/60')")
+        return v
+
+    @field_validator("white_balance")
+    @classmethod
+    def _fixed_white_balance(cls, v: str | None) -> str | None:
+        if v is not None and v.strip().lower() in {"auto", "awb", "automatic"}:
+            raise ValueError("white balance must be a fixed preset (e.g. 'daylight'), not automatic")
+        return v
+
+    @property
+    def shutter_s(self) -> float | None:
+        """The shutter time, s (None to keep the camera's)."""
+        return None if self.shutter is None else parse_shutter(self.shutter)
+
+
+class TriggerSpec(FrozenModel):
+    """How the stereo pair is released.
+
+    Attributes
+    ----------
+    mode : {"usb", "wired"}
+        ``"usb"``: both cameras triggered over USB at the same instant from two threads.
+        ``"wired"``: a wired remote release fires both; the software arms the cameras and waits
+        for both new files.
+    skew_limit_s : float
+        Largest accepted difference between the two cameras' trigger or file times, s
+        (breathing moves the chest by ~1 mm in 50 ms).
+    wired_timeout_s : float
+        How long to wait for the wired release and both files, s.
+    capture_timeout_s : float
+        A camera that has not delivered its picture this long after the trigger is failed, s.
+    """
+
+    mode: Literal["usb", "wired"] = "usb"
+    skew_limit_s: float = Field(MAX_TRIGGER_SKEW_S, gt=0.0, le=5.0)
+    wired_timeout_s: float = Field(30.0, gt=0.0, le=600.0)
+    capture_timeout_s: float = Field(30.0, gt=0.0, le=600.0)
+
+
 class CameraSpec(FrozenModel):
-    """A pinhole camera with Brown–Conrady distortion (OpenCV's k1, k2, p1, p2, k3)."""
+    """A pinhole camera with Brown–Conrady distortion (OpenCV's k1, k2, p1, p2, k3).
+
+    ``serial`` is the body's serial number as gphoto2 reads it (``bctscan rig list``);
+    ``settings``, when given, replaces the profile's ``camera_settings`` for this camera.
+    """
 
     width: int = Field(DSLR_SIZE[0], ge=64)
     height: int = Field(DSLR_SIZE[1], ge=64)
@@ -76,6 +190,7 @@ class CameraSpec(FrozenModel):
     distortion: tuple[float, float, float, float, float] = (-0.08, 0.06, 0.0004, -0.0003, 0.0)
     principal_offset_px: tuple[float, float] = (6.0, -4.0)
     serial: str = ""
+    settings: CameraSettings | None = None
 
     @property
     def focal_px(self) -> float:
@@ -155,6 +270,25 @@ class RigProfile(FrozenModel):
     projector: ProjectorSpec = ProjectorSpec()
     geometry: RigGeometry = RigGeometry()
     pattern: StripePattern = StripePattern()
+    camera_settings: CameraSettings = CameraSettings()
+    trigger: TriggerSpec = TriggerSpec()
+
+    @model_validator(mode="after")
+    def _distinct_cameras(self) -> "RigProfile":
+        roles = [("left", self.left), ("right", self.right)] + ([("side", self.side)] if self.side else [])
+        seen: dict[str, str] = {}
+        for role, spec in roles:
+            if spec.serial and spec.serial in seen:
+                raise ValueError(f"the {seen[spec.serial]} and {role} cameras have the same serial "
+                                 f"{spec.serial!r}: one camera cannot take two places")
+            if spec.serial:
+                seen[spec.serial] = role
+        return self
+
+    def settings_for(self, role: str) -> CameraSettings:
+        """The settings the ``role`` camera (left, right, side) is to be set to."""
+        spec = getattr(self, role, None)
+        return spec.settings if spec is not None and spec.settings is not None else self.camera_settings
 
     def to_json(self) -> str:
         """Serialise to indented JSON."""

@@ -1,0 +1,397 @@
+"""Setting and reading back the camera settings a scan depends on, through gphoto2 widgets.
+
+libgphoto2 names a setting differently on Nikon, Canon and Sony bodies (``imagequality`` vs
+``imageformat``, ``f-number`` vs ``aperture``); :data:`WIDGETS` lists, per setting, the names
+tried in order. A body offering none of them is reported as lacking the setting, never
+silently skipped. After setting, every value is read back from the camera: the report says
+what the camera actually accepted, which is what the capture records.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import asdict, dataclass, field
+
+from bctscan.rig._faults import DISCONNECTED, GP_ERROR_TIMEOUT, camera_error, is_busy
+from bctscan.rig.profile import CameraSettings, parse_shutter
+
+#: Candidate gphoto2 config names per setting, tried in order (Nikon, Canon, Sony and the
+#: generic PTP driver use these). Extend a tuple when a body reports another name.
+WIDGETS: dict[str, tuple[str, ...]] = {
+    "image_format": ("imagequality", "imageformat", "imagequality2", "imageformatsd"),
+    "iso": ("iso", "isospeed", "iso2"),
+    "shutter": ("shutterspeed", "shutterspeed2", "eosshutterspeed"),
+    "aperture": ("f-number", "aperture", "fnumber"),
+    "white_balance": ("whitebalance", "whitebalance2"),
+    "focus": ("focusmode", "focusmode2", "afmode", "autofocus"),
+    "auto_power_off": ("autopoweroff", "autoofftime", "autoofftimer", "autopoweroffdelay"),
+    "image_review": ("imagereview", "reviewtime", "autoreview", "imagereviewtime"),
+    "capture_target": ("capturetarget",),
+}
+
+#: Order in reports.
+SETTINGS = tuple(WIDGETS)
+
+#: Words cameras use for each white-balance preset (compared lower-case, spaces removed).
+_WB_WORDS = {
+    "daylight": ("daylight", "sunny", "fineweather", "directsunlight", "sunlight"),
+    "cloudy": ("cloudy", "cloud", "overcast"),
+    "shade": ("shade", "shadow"),
+    "tungsten": ("tungsten", "incandescent", "tungstenlight"),
+    "fluorescent": ("fluorescent", "whitefluorescent", "fluorescentlamp"),
+    "flash": ("flash", "speedlight"),
+}
+
+_RAW_WORDS = ("raw", "nef", "cr2", "cr3", "arw", "orf", "raf", "pef", "dng")
+_OFF_WORDS = ("off", "disable", "disabled", "never", "none", "0")
+
+#: A ``set`` that answers "busy" is retried this often, this far apart (s).
+BUSY_RETRIES, BUSY_WAIT_S = 3, 0.3
+
+
+@dataclass(frozen=True)
+class SettingResult:
+    """What happened to one setting on one camera.
+
+    Attributes
+    ----------
+    setting : str
+        Key of :data:`WIDGETS` (``"iso"``, ``"shutter"``, ...).
+    wanted : str or None
+        What the profile asked for, as text; None to keep the camera's value.
+    widget : str or None
+        The gphoto2 config name used; None when the model has none of the candidates.
+    value : str or None
+        The value read back from the camera after setting (what it accepted).
+    status : str
+        ``"set"`` (accepted and read back equal), ``"kept"`` (left as it was), ``"missing"``
+        (this model lacks the setting), ``"read-only"``, ``"no-match"`` (no choice on the
+        camera matches), ``"refused"`` (the camera rejected the change), ``"differs"`` (set,
+        but it reads back another value).
+    note : str
+        One plain sentence for the operator where the status is not ``set``/``kept``.
+    """
+
+    setting: str
+    wanted: str | None
+    widget: str | None
+    value: str | None
+    status: str
+    note: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("set", "kept", "missing")
+
+
+@dataclass
+class SettingsReport:
+    """The scan settings of one camera after :func:`apply_settings` (or as read)."""
+
+    role: str
+    model: str
+    serial: str
+    results: list[SettingResult] = field(default_factory=list)
+
+    def value(self, setting: str) -> str | None:
+        """The value the camera reports for ``setting`` (None if it lacks it)."""
+        r = next((r for r in self.results if r.setting == setting), None)
+        return r.value if r else None
+
+    def problems(self) -> list[str]:
+        """One line per setting the camera did not take as asked."""
+        return [f"{self.role} camera: {r.note}" for r in self.results if not r.ok]
+
+    def lacking(self) -> list[str]:
+        """Settings this model does not expose over USB."""
+        return [r.setting for r in self.results if r.status == "missing"]
+
+    def as_dict(self) -> dict:
+        return {"role": self.role, "model": self.model, "serial": self.serial,
+                "settings": {r.setting: {k: v for k, v in asdict(r).items() if k != "setting"}
+                             for r in self.results}}
+
+
+def _number(text: str) -> float | None:
+    m = re.search(r"\d+(?:\.\d+)?", str(text))
+    return float(m.group()) if m else None
+
+
+def _norm(text: str) -> str:
+    return re.sub(r"[^a-z0-9+]", "", str(text).lower())
+
+
+def wanted_text(settings: CameraSettings, setting: str) -> str | None:
+    """The profile's wish for ``setting`` as text, or None to keep the camera's value."""
+    v = {
+        "image_format": settings.image_format, "iso": settings.iso, "shutter": settings.shutter,
+        "aperture": settings.aperture, "white_balance": settings.white_balance,
+        "focus": settings.focus, "auto_power_off": settings.auto_power_off,
+        "image_review": settings.image_review, "capture_target": settings.capture_target,
+    }[setting]
+    if v is None or v == "keep":
+        return None
+    if setting == "aperture":
+        return f"f/{v:g}"
+    return str(v)
+
+
+def choose(setting: str, wanted: str, choices: list[str]) -> str | None:
+    """The camera's choice that means ``wanted`` for ``setting``, or None if none does.
+
+    Examples
+    --------
+    >>> choose("shutter", "1/100", ["0.0200s", "0.0100s", "0.0050s"])
+    '0.0100s'
+    >>> choose("aperture", "f/8", ["f/5.6", "f/8", "f/11"])
+    'f/8'
+    """
+    if setting == "iso":
+        return next((c for c in choices if _norm(c).lstrip("iso") == str(int(float(wanted)))), None)
+    if setting == "shutter":
+        want = parse_shutter(wanted)
+        best = [(abs(s / want - 1), c) for c in choices if (s := parse_shutter(c))]
+        best = [b for b in best if b[0] < 0.04]
+        return min(best)[1] if best else None
+    if setting == "aperture":
+        want = _number(wanted)
+        best = [(abs(n / want - 1), c) for c in choices if (n := _number(c))]
+        best = [b for b in best if b[0] < 0.03]
+        return min(best)[1] if best else None
+    if setting == "white_balance":
+        words = _WB_WORDS.get(_norm(wanted), (_norm(wanted),))
+        exact = [c for c in choices if _norm(c) in words]
+        return exact[0] if exact else next((c for c in choices if any(w in _norm(c) for w in words)), None)
+    if setting == "image_format":
+        low = [(c, c.lower()) for c in choices]
+        raw = [c for c, lc in low if any(w in lc for w in _RAW_WORDS)]
+        if wanted == "jpeg-fine":
+            fine = [c for c, lc in low if "fine" in lc and c not in raw]
+            large = [c for c in fine if not re.search(r"\b(medium|small|m|s|s1|s2|m1|m2)\b", c.lower())]
+            return (large or fine or [None])[0]
+        if wanted == "raw":
+            only = [c for c in raw if not any(w in c.lower() for w in ("+", "jpeg", "fine", "basic", "normal"))]
+            return (only or [None])[0]
+        both = [c for c in raw if "+" in c or "fine" in c.lower()]
+        fine = [c for c in both if "fine" in c.lower()]
+        return (fine or both or [None])[0]
+    if setting == "focus":
+        return next((c for c in choices if _norm(c) in ("manual", "mf", "off", "manualfocus")), None)
+    if setting in ("auto_power_off", "image_review"):
+        return next((c for c in choices if _norm(c) in _OFF_WORDS), None)
+    if setting == "capture_target":
+        key = "ram" if wanted == "ram" else "card"
+        return next((c for c in choices if key in c.lower()), None)
+    raise KeyError(setting)
+
+
+class _Gp:
+    """The few widget constants used here, from the gphoto2 module."""
+
+    def __init__(self, gp) -> None:
+        self.gp = gp
+        self.choice_types = (gp.GP_WIDGET_RADIO, gp.GP_WIDGET_MENU)
+        self.toggle, self.range = gp.GP_WIDGET_TOGGLE, gp.GP_WIDGET_RANGE
+
+
+def _find(config, names):
+    for name in names:
+        try:
+            return name, config.get_child_by_name(name)
+        except Exception:  # GPhoto2Error GP_ERROR_BAD_PARAMETERS: not on this model
+            continue
+    return None, None
+
+
+def _target_value(g: _Gp, setting: str, wanted: str, widget):
+    """What to write into ``widget`` for ``wanted`` (None: nothing matches)."""
+    t = widget.get_type()
+    if t in g.choice_types:
+        choices = [widget.get_choice(i) for i in range(widget.count_choices())]
+        return choose(setting, wanted, choices), choices
+    if t == g.toggle and setting in ("auto_power_off", "image_review", "focus"):
+        return 0, [0, 1]  # off: no auto power off, no review, no autofocus
+    if t == g.range and setting == "auto_power_off":
+        lo, hi, _ = widget.get_range()
+        return hi, [lo, hi]  # the longest delay the body allows
+    if t == g.range and setting in ("iso", "aperture"):
+        return float(wanted.lstrip("f/")), list(widget.get_range()[:2])
+    return None, []
+
+
+def _same(setting: str, a, b) -> bool:
+    if a is None or b is None:
+        return False
+    if setting == "shutter":
+        sa, sb = parse_shutter(str(a)), parse_shutter(str(b))
+        return sa is not None and sb is not None and abs(sa / sb - 1) < 0.04
+    if setting in ("aperture", "iso"):
+        na, nb = _number(str(a)), _number(str(b))
+        return na is not None and nb is not None and abs(na - nb) <= 0.03 * max(nb, 1e-9)
+    return str(a) == str(b)
+
+
+def _fatal(exc) -> bool:
+    code = getattr(exc, "code", None)
+    return code in DISCONNECTED or code == GP_ERROR_TIMEOUT
+
+
+def read_settings(camera, gp, *, role: str, model: str = "", serial: str = "", port=None) -> SettingsReport:
+    """The current value of each scan setting on ``camera`` (a ``gphoto2.Camera``), unchanged.
+
+    Raises
+    ------
+    CameraFault
+        If the camera stops answering (disconnected, time-out).
+    """
+    return apply_settings(camera, gp, None, role=role, model=model, serial=serial, port=port)
+
+
+def apply_settings(camera, gp, settings: CameraSettings | None, *, role: str, model: str = "",
+                   serial: str = "", port=None) -> SettingsReport:
+    """Set each scan setting on ``camera`` and read it back.
+
+    Parameters
+    ----------
+    camera : gphoto2.Camera
+        An initialised camera (or anything with ``get_config``, ``set_single_config``,
+        ``get_single_config``).
+    gp : module
+        The ``gphoto2`` module.
+    settings : CameraSettings or None
+        What to set; None only reads.
+    role, model, serial, port : str
+        For the report and the messages.
+
+    Returns
+    -------
+    SettingsReport
+        One :class:`SettingResult` per entry of :data:`SETTINGS`.
+
+    Raises
+    ------
+    CameraFault
+        If the camera stops answering (disconnected, time-out): the settings are then unknown.
+    MissingExtraError
+        If RAW is asked for and the ``bctscan[raw]`` extra (rawpy) is not installed.
+    """
+    if settings is not None and settings.image_format != "jpeg-fine":
+        try:
+            import rawpy  # noqa: F401
+        except ImportError:
+            from bctscan.errors import MissingExtraError
+
+            raise MissingExtraError("raw", f"RAW capture (the profile asks the {role} camera for "
+                                           f"{settings.image_format!r})") from None
+    g = _Gp(gp)
+    try:
+        config = camera.get_config()
+    except gp.GPhoto2Error as exc:
+        raise camera_error(exc, role=role, model=model, port=port, doing="report its settings") from None
+    report = SettingsReport(role, model, serial)
+    for setting in SETTINGS:
+        name, widget = _find(config, WIDGETS[setting])
+        wanted = wanted_text(settings, setting) if settings is not None else None
+        if widget is None:
+            report.results.append(SettingResult(
+                setting, wanted, None, None, "missing",
+                f"this model ({model or 'camera'}) has no {setting.replace('_', ' ')} setting over USB"
+                + (f"; set it to {wanted} on the camera itself" if wanted else "")))
+            continue
+        try:
+            current = widget.get_value()
+        except gp.GPhoto2Error:
+            current = None
+        if wanted is None:
+            report.results.append(SettingResult(setting, None, name, _text(current), "kept"))
+            continue
+        if widget.get_readonly():
+            ok = _same(setting, current, choose_or(setting, wanted, widget, g))
+            report.results.append(SettingResult(
+                setting, wanted, name, _text(current), "set" if ok else "read-only",
+                "" if ok else f"{setting.replace('_', ' ')} cannot be changed over USB on this model "
+                f"(it is {current}); set it to {wanted} on the camera"))
+            continue
+        target, choices = _target_value(g, setting, wanted, widget)
+        if target is None:
+            shown = ", ".join(map(str, choices[:12])) + (" ..." if len(choices) > 12 else "")
+            report.results.append(SettingResult(
+                setting, wanted, name, _text(current), "no-match",
+                f"{setting.replace('_', ' ')} {wanted} is not offered (the camera offers: {shown}); "
+                f"keeping {current}"))
+            continue
+        report.results.append(_set_and_read(camera, gp, setting, wanted, name, widget, target, current,
+                                            role=role, model=model, port=port))
+    return report
+
+
+def choose_or(setting, wanted, widget, g):
+    """The choice meaning ``wanted`` on a read-only widget (to tell if it already is so)."""
+    target, _ = _target_value(g, setting, wanted, widget)
+    return target
+
+
+def _text(v) -> str | None:
+    return None if v is None else str(v)
+
+
+def _set_and_read(camera, gp, setting, wanted, name, widget, target, current, *, role, model, port):
+    label = setting.replace("_", " ")
+    for attempt in range(BUSY_RETRIES + 1):
+        try:
+            widget.set_value(target)
+            camera.set_single_config(name, widget)
+            break
+        except gp.GPhoto2Error as exc:
+            if is_busy(exc) and attempt < BUSY_RETRIES:
+                time.sleep(BUSY_WAIT_S)
+                continue
+            if _fatal(exc):
+                raise camera_error(exc, role=role, model=model, port=port,
+                                   doing=f"set its {label}") from None
+            return SettingResult(setting, wanted, name, _text(current), "refused",
+                                 f"{label} {target} was refused ({exc.string}); check that the mode "
+                                 "dial is on M (manual) and the lens switch on M")
+    try:
+        back = camera.get_single_config(name).get_value()
+    except gp.GPhoto2Error as exc:
+        if _fatal(exc):
+            raise camera_error(exc, role=role, model=model, port=port, doing=f"read back its {label}") from None
+        back = None
+    if _same(setting, back, target):
+        return SettingResult(setting, wanted, name, _text(back), "set")
+    return SettingResult(setting, wanted, name, _text(back), "differs",
+                         f"{label} was set to {target} but the camera reports {back}; check the mode dial "
+                         "(M) and the lens switch (M)")
+
+
+def compare(reports: dict[str, SettingsReport], same: set[str] | None = None) -> list[str]:
+    """QA warnings where the left and right cameras read back different values.
+
+    Parameters
+    ----------
+    reports : dict of role -> SettingsReport
+        At least ``"left"`` and ``"right"``.
+    same : set of str, optional
+        The settings the profile wants identical (default: all of :data:`SETTINGS`).
+
+    Returns
+    -------
+    list of str
+        One line per setting whose read-back values differ, empty when alike.
+    """
+    left, right = reports.get("left"), reports.get("right")
+    if left is None or right is None:
+        return []
+    out = []
+    for setting in SETTINGS:
+        if same is not None and setting not in same:
+            continue
+        a, b = left.value(setting), right.value(setting)
+        if a is None and b is None:
+            continue
+        if not _same(setting, a, b):
+            out.append(f"the left and right cameras differ in {setting.replace('_', ' ')} "
+                       f"({a} vs {b}): set both alike, or write the difference into the rig profile")
+    return out
