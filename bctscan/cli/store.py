@@ -133,6 +133,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         q.add_argument("id", help="its id (for a patient, the study ID also works)")
         q.set_defaults(func=cmd_trash if name == "trash" else cmd_restore)
 
+    for q in ss.choices.values():  # every action reports: one JSON document with --json
+        if not any("--json" in a.option_strings for a in q._actions):
+            q.add_argument("--json", action="store_true", help="print the outcome as one JSON document")
+
 
 # -- helpers -----------------------------------------------------------------------------
 def _open(args, *, create: bool = False):
@@ -196,9 +200,11 @@ def cmd_init(args) -> int:
     pw = _password("BCTSCAN_PASSWORD", f"new password for admin {args.admin}: ", confirm=True)
     with Study.create(args.store, archive=args.archive) as study:
         study.add_operator(args.admin, pw, "admin")
-        print(f"created study {study.location}\n  archive {study.archive.root}\n  admin {args.admin}\n"
-              f"  identity key {key_path()} (keep it safe and apart from the study: without it "
-              f"names cannot be read)")
+        _say(args, f"created study {study.location}\n  archive {study.archive.root}\n  admin {args.admin}\n"
+                   f"  identity key {key_path()} (keep it safe and apart from the study: without it "
+                   f"names cannot be read)",
+             study=str(study.location), archive=str(study.archive.root), admin=args.admin,
+             identity_key=str(key_path()))
     return 0
 
 
@@ -222,9 +228,10 @@ def cmd_verify(args) -> int:
 def cmd_backup(args) -> int:
     with _open(args) as study:
         b = study.backup(args.output)
-    print(f"backed up {study.location} to {b.path}: {b.captures} captures, {b.reconstructions} reconstructions, "
-          f"{b.calibrations} calibrations, {b.files} files ({b.bytes / 1e6:.1f} MB) checked; "
-          f"check it with 'bctscan store verify --store {b.path}'")
+    _say(args, f"backed up {study.location} to {b.path}: {b.captures} captures, {b.reconstructions} "
+               f"reconstructions, {b.calibrations} calibrations, {b.files} files ({b.bytes / 1e6:.1f} MB) "
+               f"checked; check it with 'bctscan store verify --store {b.path}'",
+         study=str(study.location), backup=b)
     return 0
 
 
@@ -234,11 +241,12 @@ def cmd_purge(args) -> int:
                          f"good; add --yes to confirm")
     with _session(args) as study:
         t = study.purge_patient(_patient(study, args.study_id), reason=args.reason)
-        print(f"purged {args.study_id}: {t.visits} visits, {t.captures} captures, {t.reconstructions} "
-              f"reconstructions, {t.folders} archive folders deleted; tombstone {t.id}")
+        text = (f"purged {args.study_id}: {t.visits} visits, {t.captures} captures, {t.reconstructions} "
+                f"reconstructions, {t.folders} archive folders deleted; tombstone {t.id}")
         if not t.compacted:
-            print("note: another program has the study open; its write-ahead log still holds the deleted "
-                  "data and is emptied when the last program closes the study")
+            text += ("\nnote: another program has the study open; its write-ahead log still holds the "
+                     "deleted data and is emptied when the last program closes the study")
+        _say(args, text, study_id=args.study_id, purged=t)
     return 0
 
 
@@ -248,6 +256,21 @@ def _record(rec, drop: tuple[str, ...] = ()) -> dict:
 
     d = dataclasses.asdict(rec) if dataclasses.is_dataclass(rec) else dict(rec)
     return {k: v for k, v in d.items() if k not in drop}
+
+
+def _say(args, text: str, **fields) -> None:
+    """Print ``text``, or with ``--json`` the ``fields`` as one JSON document (records as dicts)."""
+    if getattr(args, "json", False):
+        print(json.dumps({k: _record(v) if _is_record(v) else v for k, v in fields.items()},
+                         indent=1, default=str))
+    else:
+        print(text)
+
+
+def _is_record(value) -> bool:
+    import dataclasses
+
+    return dataclasses.is_dataclass(value) and not isinstance(value, type)
 
 
 def _list_json(study, args) -> dict:
@@ -333,18 +356,18 @@ def cmd_export(args) -> int:
         pats = [_patient(study, ref) for ref in args.patient] if args.patient else None
         s = study.export(args.output, patients=pats, identified=args.identified,
                          include_trashed=args.include_trashed, include_notes=args.include_notes)
-        print(f"wrote {s.path}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
-              f"{s.reconstructions} reconstructions, {s.files} files, "
-              f"{'IDENTIFIED' if s.identified else 'de-identified'}")
+        _say(args, f"wrote {s.path}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
+                   f"{s.reconstructions} reconstructions, {s.files} files, "
+                   f"{'IDENTIFIED' if s.identified else 'de-identified'}", export=s)
     return 0
 
 
 def cmd_import(args) -> int:
     with _session(args) as study:
         s = study.import_zip(args.zip)
-        print(f"imported {args.zip}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
-              f"{s.reconstructions} reconstructions, {s.calibrations} calibrations; {s.skipped} already "
-              f"present; {s.files_verified} files verified")
+        _say(args, f"imported {args.zip}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
+                   f"{s.reconstructions} reconstructions, {s.calibrations} calibrations; {s.skipped} already "
+                   f"present; {s.files_verified} files verified", zip=args.zip, imported=s)
     return 0
 
 
@@ -352,14 +375,14 @@ def cmd_add_operator(args) -> int:
     with _session(args) as study:
         pw = _password("BCTSCAN_NEW_PASSWORD", f"new password for {args.username}: ", confirm=True)
         o = study.add_operator(args.username, pw, args.role, full_name=args.full_name)
-        print(f"added operator {o.username} ({o.role})")
+        _say(args, f"added operator {o.username} ({o.role})", operator=o)
     return 0
 
 
 def cmd_unlock(args) -> int:
     with _session(args) as study:
         study.unlock_operator(args.username)
-        print(f"unlocked {args.username}: failed logins cleared")
+        _say(args, f"unlocked {args.username}: failed logins cleared", unlocked=args.username)
     return 0
 
 
@@ -367,33 +390,36 @@ def cmd_set_password(args) -> int:
     with _session(args) as study:
         pw = _password("BCTSCAN_NEW_PASSWORD", f"new password for {args.username}: ", confirm=True)
         study.set_password(args.username, pw)
-        print(f"password of {args.username} changed")
+        _say(args, f"password of {args.username} changed", password_changed=args.username)
     return 0
 
 
 def cmd_disable_operator(args) -> int:
     with _session(args) as study:
         study.disable_operator(args.username)
-        print(f"disabled {args.username}: they can no longer log in (their history stays)")
+        _say(args, f"disabled {args.username}: they can no longer log in (their history stays)",
+             disabled=args.username)
     return 0
 
 
 def cmd_enable_operator(args) -> int:
     with _session(args) as study:
         study.enable_operator(args.username)
-        print(f"enabled {args.username}")
+        _say(args, f"enabled {args.username}", enabled=args.username)
     return 0
 
 
 def cmd_add_patient(args) -> int:
     with _session(args) as study:
-        print(study.find_or_create_patient(args.study_id).id)
+        p = study.find_or_create_patient(args.study_id)
+        _say(args, p.id, patient=p)
     return 0
 
 
 def cmd_add_visit(args) -> int:
     with _session(args) as study:
-        print(study.add_visit(_patient(study, args.study_id), args.kind, args.date, notes=args.notes).id)
+        v = study.add_visit(_patient(study, args.study_id), args.kind, args.date, notes=args.notes)
+        _say(args, v.id, visit=v)
     return 0
 
 
@@ -407,7 +433,8 @@ def cmd_ingest(args) -> int:
         if not isinstance(qa, dict):
             raise StoreError(f"--qa {args.qa!r} is not a JSON object")
     with _session(args) as study:
-        print(study.add_capture(args.visit, folder=args.folder, qa=qa).id)
+        c = study.add_capture(args.visit, folder=args.folder, qa=qa)
+        _say(args, c.id, capture=c)
     return 0
 
 
@@ -415,7 +442,8 @@ def _trash_or_restore(args, restore: bool) -> int:
     with _session(args) as study:
         ident = _patient(study, args.id).id if args.kind == "patient" else args.id
         (study.restore if restore else study.trash)(ident, kind=args.kind)
-        print(f"{'restored' if restore else 'moved to the trash'}: {args.kind} {args.id}")
+        _say(args, f"{'restored' if restore else 'moved to the trash'}: {args.kind} {args.id}",
+             **{"restored" if restore else "trashed": {"kind": args.kind, "id": ident}})
     return 0
 
 
