@@ -22,7 +22,13 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from bctscan.calib._corners import to_grey8
+from bctscan.calib._corners import (
+    MAX_SUBPIX_HALF_WINDOW,
+    SUBPIX_PRESMOOTH_SIGMA,
+    SUBPIX_WINDOW_FRACTION,
+    refine_image,
+    to_grey8,
+)
 from bctscan.calib._format import StereoCalibration
 from bctscan.calib._stereo import (
     DEFAULT_ALPHA,
@@ -132,14 +138,52 @@ def _detect_one(grey: np.ndarray, detector) -> CharucoView | None:
     return CharucoView(cc.reshape(-1, 2).astype(np.float32), ci.ravel().astype(np.int32))
 
 
-def find_charuco(img: np.ndarray, spec: CharucoSpec) -> dict[bool, CharucoView | None]:
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 40, 0.001)
+
+
+def _refine_full_precision(img: np.ndarray, view: CharucoView, spec: CharucoSpec, *,
+                           encoded: bool) -> CharucoView:
+    """Refine the detector's corners again on the full-precision, linear-light image.
+
+    The ArUco detector refines on the 8-bit copy it searched; a dim 16-bit board (or 12-bit
+    data in 16 bits) has only a few grey levels of contrast there. The window follows the
+    corners' own spacing and stays inside the plain margin between a corner and the markers
+    of its white squares (a marker's edges would pull the corner); a corner that runs out of
+    its window keeps the detector's position.
+    """
+    c = view.corners.astype(np.float64)
+    if len(c) >= 2:
+        d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=2)
+        np.fill_diagonal(d, np.inf)
+        spacing = float(np.median(d.min(axis=1)))
+    else:
+        spacing = 3.0 / SUBPIX_WINDOW_FRACTION
+    margin = (spec.square_mm - spec.marker_mm) / (2.0 * spec.square_mm)  # of a square, each side
+    half = int(np.clip(round(spacing * min(SUBPIX_WINDOW_FRACTION, margin)), 2, MAX_SUBPIX_HALF_WINDOW))
+    lin = refine_image(img, encoded=encoded)
+    sigma = min(SUBPIX_PRESMOOTH_SIGMA, half / 5.0)
+    smooth = cv2.GaussianBlur(lin, (0, 0), sigma) if sigma > 0 else lin
+    refined = cv2.cornerSubPix(smooth, view.corners.reshape(-1, 1, 2).copy(), (half, half), (-1, -1),
+                               _SUBPIX_CRITERIA).reshape(-1, 2)
+    h, w = lin.shape
+    bad = (~np.all(np.isfinite(refined), axis=1)) | (np.abs(refined - view.corners).max(axis=1) > half) | (
+        np.any((refined < -0.5) | (refined > np.array([w - 0.5, h - 0.5])), axis=1))
+    refined[bad] = view.corners[bad]
+    return CharucoView(refined.astype(np.float32), view.ids)
+
+
+def find_charuco(img: np.ndarray, spec: CharucoSpec, *, encoded: bool = True) -> dict[bool, CharucoView | None]:
     """Search one image with both board layouts.
 
     Parameters
     ----------
     img : (H, W) or (H, W, 3) uint8/uint16 ndarray
-        As read by :func:`bctscan.io.read_image`.
+        As read by :func:`bctscan.io.read_image`. 8-bit images keep the ArUco detector's own
+        sub-pixel corners; 16-bit (and RAW) images are refined again at their own precision.
     spec : CharucoSpec
+        The board.
+    encoded : bool
+        The image is display-encoded (JPEG/PNG/TIFF); False for linear data (a RAW file).
 
     Returns
     -------
@@ -149,13 +193,18 @@ def find_charuco(img: np.ndarray, spec: CharucoSpec) -> dict[bool, CharucoView |
     grey = to_grey8(img)
     out = {}
     for legacy in (False, True):
-        out[legacy] = _detect_one(grey, cv2.aruco.CharucoDetector(spec.board(legacy)))
+        view = _detect_one(grey, cv2.aruco.CharucoDetector(spec.board(legacy)))
+        if view is not None and img.dtype != np.uint8:
+            view = _refine_full_precision(img, view, spec, encoded=encoded)
+        out[legacy] = view
     return out
 
 
 def _detect_file(path: Path, spec: CharucoSpec):
+    from bctscan.io import is_raw
+
     img = read_image(path, grey=True)
-    return find_charuco(img, spec), (img.shape[1], img.shape[0])
+    return find_charuco(img, spec, encoded=not is_raw(path)), (img.shape[1], img.shape[0])
 
 
 def _spread_ok(obj: np.ndarray, square_mm: float) -> bool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from bctscan.calib import StereoCalibration, write_opencv_yaml
@@ -25,6 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     e.add_argument("calibration", metavar="CALIB.json", help="calibration written by 'bctscan calibrate'")
     e.add_argument("-o", "--output", required=True, metavar="FILE.yml", help="YAML file to write")
+    e.add_argument("--json", action="store_true", help="print what was written as one JSON document")
     e.set_defaults(func=run_export)
     p.set_defaults(func=_no_action, _parser=p)
 
@@ -39,6 +41,10 @@ def run_export(args: argparse.Namespace) -> int:
         raise InputError(f"-o {out}: the OpenCV file is YAML; name it *.yml")
     cal = StereoCalibration.load(args.calibration)
     write_opencv_yaml(cal, out)
-    print(f"wrote {out}: OpenCV FileStorage YAML of calibration {cal.id} "
-          f"({cal.image_size[0]}x{cal.image_size[1]}, baseline {cal.baseline_mm:.1f} mm)")
+    if args.json:
+        print(json.dumps({"output": str(out), "format": "opencv-filestorage-yaml", "calibration_id": cal.id,
+                          "image_size": list(cal.image_size), "baseline_mm": round(cal.baseline_mm, 4)}))
+    else:
+        print(f"wrote {out}: OpenCV FileStorage YAML of calibration {cal.id} "
+              f"({cal.image_size[0]}x{cal.image_size[1]}, baseline {cal.baseline_mm:.1f} mm)")
     return 0
