@@ -33,6 +33,14 @@ WIDGETS: dict[str, tuple[str, ...]] = {
 #: Order in reports.
 SETTINGS = tuple(WIDGETS)
 
+#: How each setting is named to the operator.
+LABELS = {"image_format": "image format", "iso": "ISO", "shutter": "shutter time", "aperture": "aperture",
+          "white_balance": "white balance", "focus": "focus mode", "auto_power_off": "auto power off",
+          "image_review": "image review", "capture_target": "capture target"}
+
+#: How each wish is said to the operator (where it differs from the profile's word).
+_SAY = {"jpeg-fine": "JPEG fine", "disable": "off", "ram": "the computer (internal RAM)", "card": "the memory card"}
+
 #: Words cameras use for each white-balance preset (compared lower-case, spaces removed).
 _WB_WORDS = {
     "daylight": ("daylight", "sunny", "fineweather", "directsunlight", "sunlight"),
@@ -296,8 +304,8 @@ def apply_settings(camera, gp, settings: CameraSettings | None, *, role: str, mo
         if widget is None:
             report.results.append(SettingResult(
                 setting, wanted, None, None, "missing",
-                f"this model ({model or 'camera'}) has no {setting.replace('_', ' ')} setting over USB"
-                + (f"; set it to {wanted} on the camera itself" if wanted else "")))
+                f"this model ({model or 'camera'}) has no {LABELS[setting]} setting over USB"
+                + (f"; set it to {_SAY.get(wanted, wanted)} on the camera itself" if wanted else "")))
             continue
         try:
             current = widget.get_value()
@@ -310,7 +318,7 @@ def apply_settings(camera, gp, settings: CameraSettings | None, *, role: str, mo
             ok = _same(setting, current, choose_or(setting, wanted, widget, g))
             report.results.append(SettingResult(
                 setting, wanted, name, _text(current), "set" if ok else "read-only",
-                "" if ok else f"{setting.replace('_', ' ')} cannot be changed over USB on this model "
+                "" if ok else f"{LABELS[setting]} cannot be changed over USB on this model "
                 f"(it is {current}); set it to {wanted} on the camera"))
             continue
         target, choices = _target_value(g, setting, wanted, widget)
@@ -318,7 +326,7 @@ def apply_settings(camera, gp, settings: CameraSettings | None, *, role: str, mo
             shown = ", ".join(map(str, choices[:12])) + (" ..." if len(choices) > 12 else "")
             report.results.append(SettingResult(
                 setting, wanted, name, _text(current), "no-match",
-                f"{setting.replace('_', ' ')} {wanted} is not offered (the camera offers: {shown}); "
+                f"{LABELS[setting]} {wanted} is not offered (the camera offers: {shown}); "
                 f"keeping {current}"))
             continue
         report.results.append(_set_and_read(camera, gp, setting, wanted, name, widget, target, current,
@@ -337,7 +345,7 @@ def _text(v) -> str | None:
 
 
 def _set_and_read(camera, gp, setting, wanted, name, widget, target, current, *, role, model, port):
-    label = setting.replace("_", " ")
+    label = LABELS[setting]
     for attempt in range(BUSY_RETRIES + 1):
         try:
             widget.set_value(target)
@@ -392,6 +400,6 @@ def compare(reports: dict[str, SettingsReport], same: set[str] | None = None) ->
         if a is None and b is None:
             continue
         if not _same(setting, a, b):
-            out.append(f"the left and right cameras differ in {setting.replace('_', ' ')} "
+            out.append(f"the left and right cameras differ in {LABELS[setting]} "
                        f"({a} vs {b}): set both alike, or write the difference into the rig profile")
     return out

@@ -245,3 +245,58 @@ class CaptureFolder:
         if path is None:
             raise InputError(f"capture {self.path} has no {role} image")
         return read_image(path, grey=grey)
+
+
+#: Suffix of the folder that keeps the pictures of a capture that failed half way.
+INCOMPLETE_SUFFIX = ".incomplete"
+INCOMPLETE_NOTE = "incomplete.json"
+
+
+def keep_incomplete(dest: str | Path, frames: dict[str, Frame], problems: list[str]) -> Path:
+    """Keep the pictures that did arrive from a capture that failed, beside where it was going.
+
+    The folder is ``DEST.incomplete`` (``DEST.incomplete-2`` and so on if that exists), written
+    atomically like a capture; it has no ``capture.json``, so nothing takes it for a capture,
+    and its :data:`INCOMPLETE_NOTE` says what happened. Files are exactly as delivered and
+    read-only.
+
+    Parameters
+    ----------
+    dest : path
+        Where the capture was to go.
+    frames : dict of role -> Frame
+        The pictures that arrived.
+    problems : list of str
+        What went wrong, one line each.
+
+    Returns
+    -------
+    Path
+        The folder written.
+    """
+    dest = Path(dest)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    n, out = 1, dest.with_name(dest.name + INCOMPLETE_SUFFIX)
+    while out.exists():
+        n += 1
+        out = dest.with_name(f"{dest.name}{INCOMPLETE_SUFFIX}-{n}")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=dest.parent))
+    try:
+        files = {}
+        for role, frame in frames.items():
+            name = f"{role}{frame.suffix}"
+            _write_synced(tmp / name, frame.data)
+            files[role] = _frame_meta(frame, name)
+        doc = {"schema_version": SCHEMA_VERSION, "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
+               "capture_was_to_be": str(dest), "problems": list(problems), "frames": files,
+               "note": "not a capture: one camera failed, so these pictures are no stereo pair; retake"}
+        _write_synced(tmp / INCOMPLETE_NOTE, json.dumps(doc, indent=2).encode())
+        _fsync_dir(tmp)
+        for p in tmp.iterdir():
+            p.chmod(stat.S_IRUSR | stat.S_IRGRP | stat.S_IROTH)
+        os.rename(tmp, out)
+        _fsync_dir(dest.parent)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out

@@ -1,0 +1,206 @@
+"""One stereo capture from a rig into a new capture folder, with its checks.
+
+The order: refuse a rig that lacks a camera or has one camera in two places; set every
+camera to the profile's settings and read them back (a left/right mismatch is a QA warning);
+refuse a camera whose battery is nearly empty; show the slide; release both cameras (USB or
+wired); black the projector; write the capture folder atomically. A camera failing half way
+leaves no capture folder, and the pictures that did arrive are kept beside it.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bctscan.errors import BctscanError, DeviceError
+from bctscan.rig._rig import Rig, StereoShot
+from bctscan.rig._settings import SETTINGS, SettingsReport, compare, wanted_text
+from bctscan.rig._trigger import PairFailure, PairTiming, check_batteries, trigger_pair
+from bctscan.rig.capture_folder import CaptureFolder, keep_incomplete, write_capture
+from bctscan.rig.pattern import render_slide
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class CaptureResult:
+    """A capture folder written by :func:`capture_to_folder`, and its rig checks.
+
+    Attributes
+    ----------
+    folder : CaptureFolder
+    timing : PairTiming
+    settings : dict of role -> SettingsReport
+        What each camera accepted (empty for cameras without remote settings).
+    warnings : list of str
+        QA warnings (settings that differ between the cameras, settings the camera did not
+        take, a side camera that failed).
+    """
+
+    folder: CaptureFolder
+    timing: PairTiming
+    settings: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """False when a QA check failed (the skew); warnings do not make it fail."""
+        return self.timing.ok
+
+    @property
+    def failures(self) -> list[str]:
+        return [] if self.timing.ok else [self.timing.message]
+
+    def qa(self) -> dict:
+        """The rig checks as stored in ``capture.json`` under ``meta.rig_qa``."""
+        return {"ok": self.ok, "skew": self.timing.as_dict(), "warnings": list(self.warnings),
+                "failures": self.failures}
+
+
+def same_camera_twice(rig: Rig) -> str | None:
+    """A message when one physical camera holds two places in ``rig`` (else None)."""
+    cams = [(r, c) for r, c in (("left", rig.left), ("right", rig.right), ("side", rig.side)) if c is not None]
+    for i, (ra, a) in enumerate(cams):
+        for rb, b in cams[i + 1:]:
+            same_obj = a is b
+            sa, sb = getattr(a, "serial", None), getattr(b, "serial", None)
+            pa, pb = getattr(a, "port", None), getattr(b, "port", None)
+            if same_obj or (sa and sa == sb and pa == pb):
+                return (f"the {ra} and {rb} cameras are the same camera (serial {sa}"
+                        f"{', port ' + pa if pa else ''}): connect a second camera and assign it "
+                        f"(bctscan rig assign)")
+            if sa and sa == sb:
+                return (f"the {ra} and {rb} cameras report the same serial number {sa} (ports {pa}, {pb}), "
+                        "so they cannot be told apart: this body model reports no real serial; keep each on "
+                        "its own USB port and check left/right by covering one lens")
+    return None
+
+
+def configure_rig(rig: Rig) -> tuple[dict[str, SettingsReport], list[str]]:
+    """Set every camera of ``rig`` that takes remote settings to its profile settings.
+
+    Returns
+    -------
+    reports : dict of role -> SettingsReport
+    warnings : list of str
+        Each setting a camera did not take, and each left/right mismatch.
+    """
+    reports: dict[str, SettingsReport] = {}
+    for role in ("left", "right", "side"):
+        cam = getattr(rig, role)
+        if cam is not None and hasattr(cam, "configure"):
+            reports[role] = cam.configure(rig.profile.settings_for(role))
+    warnings = [p for rep in reports.values() for p in rep.problems()]
+    lset, rset = rig.profile.settings_for("left"), rig.profile.settings_for("right")
+    same = {s for s in SETTINGS if wanted_text(lset, s) == wanted_text(rset, s)}
+    warnings += compare(reports, same)
+    return reports, warnings
+
+
+def _virtual_extras(rig: Rig) -> dict[str, bytes]:
+    """The ground truth a virtual rig's capture carries (as the desktop app writes it)."""
+    world = getattr(rig, "world", None)
+    if world is None:
+        return {}
+    from bctscan.sim import ground_truth
+    from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
+
+    truth = ground_truth(world)
+    return {TRUTH_NPZ: npz_bytes(truth.arrays()), TRUTH_PLY: ply_bytes(truth.vertices, truth.faces)}
+
+
+def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
+                      extra_files: dict[str, bytes] | None = None, slide: np.ndarray | None = None,
+                      configure: bool = True, on_armed=None) -> CaptureResult:
+    """Take one stereo shot with ``rig`` and write it as the new capture folder ``dest``.
+
+    Parameters
+    ----------
+    rig : Rig
+    dest : path
+        Must not exist (captures are never overwritten).
+    meta : dict, optional
+        Stored under ``meta`` in ``capture.json`` (with ``rig_qa``, ``trigger`` and
+        ``camera_settings`` added).
+    extra_files : dict, optional
+        More files for the capture; a virtual rig adds its ground truth itself.
+    slide : (H, W) uint8 ndarray, optional
+        The slide to show; the profile's stripe pattern by default.
+    configure : bool
+        Set the cameras to the profile's settings first (and read them back).
+    on_armed : callable, optional
+        Wired release: called once both cameras wait for it.
+
+    Returns
+    -------
+    CaptureResult
+
+    Raises
+    ------
+    DeviceError
+        A camera missing, one camera in two places, a battery nearly empty, a camera failing
+        (then no capture folder exists, and the message says where the pictures that did
+        arrive are kept).
+    """
+    dest = Path(dest)
+    missing = rig.missing()
+    if missing:
+        raise DeviceError("cannot capture: " + "; ".join(missing))
+    twice = same_camera_twice(rig)
+    if twice:
+        raise DeviceError(f"cannot capture: {twice}")
+    if dest.exists():
+        from bctscan.errors import InputError
+
+        raise InputError(f"capture folder {dest} already exists; captures are never overwritten")
+    reports, warnings = configure_rig(rig) if configure else ({}, [])
+    stereo = {"left": rig.left, "right": rig.right}
+    check_batteries(stereo)
+    trig = rig.profile.trigger
+    if slide is None:
+        slide = render_slide(rig.profile.pattern)
+    try:
+        try:
+            rig.projector.show(slide)
+        except BctscanError:
+            raise
+        except Exception as exc:
+            raise DeviceError(f"projector failed to show the slide: {exc}") from exc
+        if rig.settle_s:
+            time.sleep(rig.settle_s)
+        try:
+            shot, timing = trigger_pair(rig.left, rig.right, limit_s=trig.skew_limit_s, mode=trig.mode,
+                                        capture_timeout_s=trig.capture_timeout_s,
+                                        wired_timeout_s=trig.wired_timeout_s, on_armed=on_armed)
+        except PairFailure as failure:
+            kept = ""
+            if failure.frames:
+                where = keep_incomplete(dest, failure.frames, [str(e) for e in failure.errors.values()])
+                roles = " and ".join(failure.frames)
+                kept = (f"the {roles} camera's picture is kept in {where} (no capture was written: "
+                        "retake the pair)")
+            raise DeviceError(failure.describe(kept)) from None
+        side = None
+        if rig.side is not None:
+            try:
+                side = rig.side.capture()
+            except BctscanError as exc:
+                warnings.append(f"side camera: no side view ({exc})")
+    finally:
+        try:
+            rig.projector.black()
+        except Exception as exc:  # the pictures are taken: a projector hiccup must not lose them
+            log.warning("projector did not go black: %s", exc)
+    shot = StereoShot(shot.left, shot.right, side, shot.skew_s)
+    result_meta = dict(meta or {})
+    extras = {**_virtual_extras(rig), **(extra_files or {})}
+    partial = CaptureResult(None, timing, reports, warnings)  # type: ignore[arg-type]
+    result_meta.update({"rig_qa": partial.qa(), "trigger": timing.as_dict(),
+                        "camera_settings": {r: rep.as_dict() for r, rep in reports.items()}})
+    folder = write_capture(dest, shot, rig.profile, extra_files=extras, meta=result_meta)
+    partial.folder = folder
+    return partial
