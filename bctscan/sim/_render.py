@@ -39,6 +39,8 @@ CHUNK = 1 << 19
 SHADOW_EPS_MM = 0.03
 
 _ROLE_IDS = {"left": 1, "right": 2, "side": 3}
+#: The (shutter s, ISO) at which a virtual camera sees the scene's own exposure.
+VIRTUAL_EXPOSURE = (1.0 / 60.0, 200.0)
 
 
 @dataclass(frozen=True)
@@ -140,11 +142,29 @@ class World:
         #: scene's, stops: shutter time and ISO as one linear gain on the light before the
         #: noise, saturation and tone curve (:meth:`sensor`). Empty: the scene's exposure.
         self.camera_stops: dict[str, float] = {}
+        self._camera_settings: dict[str, tuple[float, float]] = {}
         light = config.light
         if light.backdrop_gap_mm is not None:  # measured from the subject's rearmost point
             self.backdrop_distance_mm = float(self.V[:, 2].max() - centre[2] + light.backdrop_gap_mm)
         else:
             self.backdrop_distance_mm = float(light.backdrop_distance_mm)
+
+    # ---------------------------------------------------------------- exposure ------------
+    def exposure(self, role: str) -> tuple[float, float]:
+        """The ``(shutter_s, iso)`` camera ``role`` is set to (:data:`VIRTUAL_EXPOSURE` unless
+        :meth:`set_exposure` changed it)."""
+        return self._camera_settings.get(role, VIRTUAL_EXPOSURE)
+
+    def set_exposure(self, role: str, shutter_s: float, iso: float) -> tuple[float, float]:
+        """Set camera ``role``'s shutter time (s) and ISO; the scene's exposure is that of
+        :data:`VIRTUAL_EXPOSURE`, so twice the shutter time is one stop more light. Returns
+        the settings accepted (all positive values are)."""
+        if not (shutter_s > 0 and iso > 0):
+            raise ValueError(f"shutter {shutter_s!r} s and ISO {iso!r} must be positive")
+        t0, iso0 = VIRTUAL_EXPOSURE
+        self._camera_settings[role] = (float(shutter_s), float(iso))
+        self.camera_stops[role] = float(np.log2(shutter_s / t0) + np.log2(iso / iso0))
+        return self._camera_settings[role]
 
     # ---------------------------------------------------------------- ray casting ---------
     def first_hits(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
