@@ -56,9 +56,10 @@ class CaptureResult:
         return [] if self.timing.ok else [self.timing.message]
 
     def qa(self) -> dict:
-        """The rig checks as stored in ``capture.json`` under ``meta.rig_qa``."""
-        return {"ok": self.ok, "skew": self.timing.as_dict(), "warnings": list(self.warnings),
-                "failures": self.failures}
+        """The rig checks as stored in ``capture.json`` under ``meta.rig_qa`` (the full timing is
+        under ``meta.trigger``)."""
+        return {"ok": self.ok, "skew_s": self.timing.skew_s, "skew_limit_s": self.timing.limit_s,
+                "skew_message": self.timing.message, "warnings": list(self.warnings), "failures": self.failures}
 
 
 def same_camera_twice(rig: Rig) -> str | None:
@@ -147,9 +148,11 @@ def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
         arrive are kept).
     """
     dest = Path(dest)
-    missing = rig.missing()
-    if missing:
-        raise DeviceError("cannot capture: " + "; ".join(missing))
+    why = missing_message(rig)
+    if why:
+        raise DeviceError(f"cannot capture: {why}")
+    if rig.projector is None:
+        raise DeviceError("cannot capture: projector not available: switch it on and choose its screen")
     twice = same_camera_twice(rig)
     if twice:
         raise DeviceError(f"cannot capture: {twice}")
@@ -201,6 +204,38 @@ def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
     partial = CaptureResult(None, timing, reports, warnings)  # type: ignore[arg-type]
     result_meta.update({"rig_qa": partial.qa(), "trigger": timing.as_dict(),
                         "camera_settings": {r: rep.as_dict() for r, rep in reports.items()}})
-    folder = write_capture(dest, shot, rig.profile, extra_files=extras, meta=result_meta)
+    try:
+        folder = write_capture(dest, shot, rig.profile, extra_files=extras, meta=result_meta)
+    except OSError as exc:  # disk full, folder not writable: keep the pictures if at all possible
+        frames = {"left": shot.left, "right": shot.right, **({"side": side} if side is not None else {})}
+        try:
+            where = keep_incomplete(dest, frames, [f"writing the capture failed: {exc}"])
+            kept = f"the pictures are kept in {where}"
+        except OSError:
+            kept = "the pictures could not be kept either"
+        raise DeviceError(f"capture folder {dest} could not be written ({exc.strerror or exc}): free disk "
+                          f"space or choose another folder, then retake; {kept}") from None
     partial.folder = folder
     return partial
+
+
+def missing_message(rig: Rig, notes: list[str] | None = None) -> str | None:
+    """Why ``rig`` cannot take a stereo shot, in one line (None when both cameras are there).
+
+    Tells apart no camera at all, one camera (naming it), and cameras whose serials the
+    profile does not list.
+    """
+    have = [(r, c) for r, c in (("left", rig.left), ("right", rig.right)) if c is not None]
+    lacking = [r for r, c in (("left", rig.left), ("right", rig.right)) if c is None]
+    if not lacking:
+        return None
+    notes = [n for n in (notes or []) if "not found" in n or "does not answer" in n]
+    extra = f" ({'; '.join(notes)})" if notes else ""
+    if not have:
+        return ("no camera found: switch both cameras on, set their USB mode to PTP, plug their cables into "
+                "the computer and close any photo importer; bctscan rig list shows what is found" + extra)
+    role, cam = have[0]
+    who = f"{getattr(cam, 'model', '') or 'camera'} serial {getattr(cam, 'serial', '?')}"
+    return (f"only one camera found (the {role} camera, {who}): the {lacking[0]} camera is missing; switch it "
+            f"on, plug its cable in, and check its serial in the rig profile (bctscan rig list, bctscan rig "
+            f"assign)" + extra)

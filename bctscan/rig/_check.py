@@ -202,7 +202,8 @@ def collect_state(handle, calibration_path: str, projector_note: str, *, setting
         state.todo.append(todo)
     if handle is not None:
         for p in getattr(handle, "problems", []) or []:
-            if not any(p.split(":")[0].lower() in t.lower() for t in state.todo):
+            head = p.split(":")[0].lower()
+            if not any(head in t.lower() or " ".join(head.split()[:2]) in t.lower() for t in state.todo):
                 state.todo.append(p[0].upper() + p[1:] + ".")
     return state
 

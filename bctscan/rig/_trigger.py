@@ -158,8 +158,8 @@ def _run_both(jobs: dict, timeout_s: float, cancel: threading.Event | None = Non
     for role, t in threads.items():
         if t.is_alive() and role not in frames and role not in errors:
             errors[role] = CameraFault(
-                f"{role} camera did not deliver its picture within {timeout_s:g} s: it hangs on USB; "
-                "switch it off and on, check its cable, then retake", role=role, code=None, kind="timeout")
+                f"{role} camera did not deliver its picture within {timeout_s:g} s (it hangs, or answers "
+                "very slowly): switch it off and on, plug it straight into the computer, then retake", role=role, code=None, kind="timeout")
     return frames, errors
 
 

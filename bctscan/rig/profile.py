@@ -7,6 +7,9 @@ stereo calibration, not the profile, is what the reconstruction trusts.
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
 from pathlib import Path
 from typing import Literal
 
@@ -295,14 +298,42 @@ class RigProfile(FrozenModel):
         return self.model_dump_json(indent=2)
 
     def save(self, path: str | Path) -> None:
-        """Write as JSON (``.json``) or YAML (``.yaml``/``.yml``)."""
+        """Write as JSON (``.json``) or YAML (``.yaml``/``.yml``), atomically: a reader sees the
+        old profile or the new one, never half of one."""
         path = Path(path)
         if path.suffix.lower() in {".yaml", ".yml"}:
-            path.write_text(yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False))
+            text = yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
         else:
-            path.write_text(self.to_json())
+            text = self.to_json()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
 
     @classmethod
     def load(cls, path: str | Path) -> "RigProfile":
         """Read a profile from JSON or YAML, with a message naming the file on any error."""
         return load_model(cls, path, what="rig profile")
+
+
+def default_profile_path() -> Path:
+    """The rig profile used when none is named: ``$BCTSCAN_RIG``, else ``rig.json`` in the
+    user configuration folder (``$XDG_CONFIG_HOME/bctscan``, ``~/.config/bctscan``; macOS
+    ``~/Library/Application Support/bctscan``; Windows ``%APPDATA%\\bctscan``)."""
+    env = os.environ.get("BCTSCAN_RIG")
+    if env:
+        return Path(env)
+    if sys.platform == "win32":  # pragma: no cover
+        base = Path(os.environ.get("APPDATA") or Path.home() / "AppData" / "Roaming")
+    elif sys.platform == "darwin":  # pragma: no cover
+        base = Path.home() / "Library" / "Application Support"
+    else:
+        base = Path(os.environ.get("XDG_CONFIG_HOME") or Path.home() / ".config")
+    return base / "bctscan" / "rig.json"
