@@ -1,5 +1,5 @@
-"""The calibration wizard: add chessboard pairs, watch the good-pair count and running RMS,
-get advice, and calibrate — a bad calibration is refused with what to re-shoot.
+"""The calibration wizard: add chessboard (or ChArUco) pairs, watch the good-pair count and
+running RMS, get advice, and calibrate — a bad calibration is refused with what to re-shoot.
 
 Pairs come from a folder (``left*`` / ``right*`` images, or a virtual capture folder's
 ``calib/`` views with its ``board.json``) or are taken with the rig. Each pair is searched in a
@@ -14,7 +14,7 @@ from pathlib import Path
 
 from PySide6.QtCore import QStandardPaths, Signal
 from PySide6.QtWidgets import (
-    QDialog, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel, QListWidget,
+    QComboBox, QDialog, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel, QListWidget,
     QListWidgetItem, QPushButton, QSpinBox, QVBoxLayout, QWidget,
 )
 
@@ -25,6 +25,12 @@ from bctscan_ui.workers import Job
 log = logging.getLogger("bctscan_ui.calib")
 
 IMAGE_GLOBS = ("*.jpg", "*.jpeg", "*.png", "*.tif", "*.tiff")
+
+#: ArUco dictionaries offered for a ChArUco board (those boards are commonly printed with).
+CHARUCO_DICTIONARIES = ("DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_250", "DICT_4X4_1000",
+                        "DICT_5X5_50", "DICT_5X5_100", "DICT_5X5_250", "DICT_5X5_1000",
+                        "DICT_6X6_50", "DICT_6X6_100", "DICT_6X6_250", "DICT_6X6_1000",
+                        "DICT_7X7_1000", "DICT_ARUCO_ORIGINAL")
 
 
 def find_pairs(folder: Path) -> tuple[list[tuple[Path, Path]], dict | None]:
@@ -73,11 +79,9 @@ class CalibrationWizard(QDialog):
         self.calibration = None
 
         outer = QVBoxLayout(self)
-        intro = QLabel("Hold the chessboard in front of the cameras in 12-20 different positions: "
-                       "near the corners and edges of the pictures, tilted left, right, up and down. "
-                       "Each pair where both cameras see the whole board counts.")
-        intro.setWordWrap(True)
-        outer.addWidget(intro)
+        self.intro = QLabel("")
+        self.intro.setWordWrap(True)
+        outer.addWidget(self.intro)
         form = QFormLayout()
         self.cols = QSpinBox()
         self.cols.setRange(3, 40)
@@ -89,15 +93,41 @@ class CalibrationWizard(QDialog):
         self.square.setRange(1.0, 500.0)
         self.square.setValue(25.0)
         self.square.setSuffix(" mm")
+        self.board_type = QComboBox()
+        self.board_type.setObjectName("boardType")
+        self.board_type.addItem("Chessboard", "chessboard")
+        self.board_type.addItem("ChArUco", "charuco")
+        self.count_words = QLabel("inner corners, square")
         board = QHBoxLayout()
+        board.addWidget(self.board_type)
         board.addWidget(self.cols)
         board.addWidget(QLabel("x"))
         board.addWidget(self.rows)
-        board.addWidget(QLabel("inner corners, square"))
+        board.addWidget(self.count_words)
         board.addWidget(self.square)
         board.addStretch(1)
         form.addRow("Board", board)
+        self.marker = QDoubleSpinBox()
+        self.marker.setObjectName("markerSize")
+        self.marker.setRange(0.5, 400.0)
+        self.marker.setValue(18.0)
+        self.marker.setSuffix(" mm")
+        self.dictionary = QComboBox()
+        self.dictionary.setObjectName("arucoDictionary")
+        self.dictionary.addItems(CHARUCO_DICTIONARIES)
+        self.dictionary.setCurrentText("DICT_5X5_1000")
+        self.charuco_row = QWidget()
+        charuco = QHBoxLayout(self.charuco_row)
+        charuco.setContentsMargins(0, 0, 0, 0)
+        charuco.addWidget(QLabel("marker"))
+        charuco.addWidget(self.marker)
+        charuco.addWidget(QLabel("dictionary it was printed with"))
+        charuco.addWidget(self.dictionary)
+        charuco.addStretch(1)
+        form.addRow("", self.charuco_row)
+        self.board_type.currentIndexChanged.connect(self._board_type_changed)
         outer.addLayout(form)
+        self._board_type_changed()
 
         buttons = QHBoxLayout()
         self.add_folder = QPushButton("Add pairs from a folder…")
@@ -150,12 +180,47 @@ class CalibrationWizard(QDialog):
         outer.addLayout(bottom)
 
     # ----------------------------------------------------------------------------------
+    @property
+    def is_charuco(self) -> bool:
+        """The board chosen is a ChArUco board (squares counted, markers, dictionary)."""
+        return self.board_type.currentData() == "charuco"
+
+    def _board_type_changed(self) -> None:
+        charuco = self.is_charuco
+        self.charuco_row.setVisible(charuco)
+        self.count_words.setText("squares, square" if charuco else "inner corners, square")
+        self.intro_text()
+
+    def intro_text(self) -> None:
+        self.intro.setText(
+            "Hold the board in front of the cameras in 12-20 different positions: near the corners "
+            "and edges of the pictures, tilted left, right, up and down. "
+            + ("Each pair where both cameras see a good part of the board counts; the board may "
+               "reach outside the pictures." if self.is_charuco else
+               "Each pair where both cameras see the whole board counts."))
+
+    def set_board(self, board: dict) -> None:
+        """Fill the board fields from a ``board.json`` / calibration ``board`` dict."""
+        charuco = board.get("type") == "charuco"
+        self.board_type.setCurrentIndex(1 if charuco else 0)
+        self.cols.setValue(int(board["cols"]))
+        self.rows.setValue(int(board["rows"]))
+        self.square.setValue(float(board["square_mm"]))
+        if charuco:
+            self.marker.setValue(float(board["marker_mm"]))
+            self.dictionary.setCurrentText(str(board["dictionary"]))
+
     def _session(self):
         if self.session is None:
-            from bctscan.calib import CalibrationSession
+            from bctscan.calib import CalibrationSession, parse_charuco
 
-            self.session = CalibrationSession(self.cols.value(), self.rows.value(), self.square.value())
-            for w in (self.cols, self.rows, self.square):
+            if self.is_charuco:
+                spec = parse_charuco(f"charuco:{self.cols.value()}x{self.rows.value()}:{self.square.value():g}:"
+                                     f"{self.marker.value():g}:{self.dictionary.currentText()}")
+                self.session = CalibrationSession.for_charuco(spec)
+            else:
+                self.session = CalibrationSession(self.cols.value(), self.rows.value(), self.square.value())
+            for w in (self.board_type, self.cols, self.rows, self.square, self.marker, self.dictionary):
                 w.setEnabled(False)  # the board cannot change mid-calibration
         return self.session
 
@@ -171,9 +236,7 @@ class CalibrationWizard(QDialog):
             errors.report(exc, title="Calibration pictures", parent=self)
             return
         if board and self.session is None:
-            self.cols.setValue(int(board["cols"]))
-            self.rows.setValue(int(board["rows"]))
-            self.square.setValue(float(board["square_mm"]))
+            self.set_board(board)
         if not pairs:
             self.verdict.setText(f"No left*/right* pictures in {folder}.")
             return
@@ -212,9 +275,7 @@ class CalibrationWizard(QDialog):
         rig = self.rig
         board = virtual_board(rig)
         if board and self.session is None:
-            self.cols.setValue(int(board["cols"]))
-            self.rows.setValue(int(board["rows"]))
-            self.square.setValue(float(board["square_mm"]))
+            self.set_board(board)
         self.verdict.setText("Rendering the virtual chessboard views…")
         self.take_pair.setEnabled(False)
 
@@ -235,8 +296,13 @@ class CalibrationWizard(QDialog):
             self.calibrate_button.setEnabled(not self.queue and not self._busy()
                                              and self.session is not None and len(self.session.good_pairs) > 0)
             return
+        try:
+            session = self._session()
+        except Exception as exc:  # an impossible board (e.g. too many markers for the dictionary)
+            self.queue.clear()
+            errors.report(exc, title="Calibration board", parent=self)
+            return
         item = self.queue.pop(0)
-        session = self._session()
         self.calibrate_button.setEnabled(False)
 
         def work(progress, cancel):

@@ -206,3 +206,42 @@ def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, q
     assert win.capture_blocker() == ""
     assert "calibrat" not in win.capture_page.blocked.text().lower()  # the hint is gone
     assert error_sink.shown == []
+
+
+def test_calibration_wizard_takes_a_charuco_board(app, qtbot, settings, tmp_path, error_sink, screenshot):
+    """ChArUco pairs (partly outside the pictures) through the wizard; the board fields come
+    from the folder's board.json, and an impossible board is a dialog, not a traceback."""
+    from fixtures_calib import SyntheticRig
+    from fixtures_charuco import render_charuco_pairs
+
+    from bctscan.calib import parse_charuco
+    from bctscan_ui.calib_wizard import CalibrationWizard
+
+    spec = parse_charuco("charuco:11x8:40:30:DICT_5X5_100")
+    render = render_charuco_pairs(tmp_path / "ch", SyntheticRig.default(0.4), spec, n_views=8)
+    (tmp_path / "ch" / "board.json").write_text(json.dumps(
+        {"type": "charuco", "cols": 11, "rows": 8, "square_mm": 40, "marker_mm": 30,
+         "dictionary": "DICT_5X5_100"}))
+    wiz = CalibrationWizard(settings)
+    qtbot.addWidget(wiz)
+    wiz.show()
+    assert not wiz.charuco_row.isVisible()
+    wiz.add_from_folder(tmp_path / "ch")
+    assert wiz.is_charuco and wiz.charuco_row.isVisible() and wiz.count_words.text().startswith("squares")
+    _wait_idle(qtbot, wiz)
+    assert wiz.session.charuco == spec
+    assert len(wiz.session.good_pairs) == 8 and render.partial >= 1
+    assert wiz.count.text() == "Good pairs: 8 of 8" and "corners found in both images" in wiz.pairs.item(0).text()
+    assert not wiz.board_type.isEnabled()  # the board cannot change mid-calibration
+    assert error_sink.shown == []
+    screenshot(wiz, "calibration-wizard-charuco")
+
+    bad = CalibrationWizard(settings)
+    qtbot.addWidget(bad)
+    bad.board_type.setCurrentIndex(1)
+    bad.cols.setValue(30)
+    bad.rows.setValue(30)
+    bad.dictionary.setCurrentText("DICT_4X4_50")  # 450 markers, 50 in the dictionary
+    bad.add_images(render.left[0], render.right[0], "p1")
+    assert error_sink.shown and "only 50" in error_sink.shown[-1].what
+    assert bad.session is None and bad.pairs.count() == 0
