@@ -438,7 +438,7 @@ def plan_exposure(measures: dict[str, CameraMeasure], current: dict[str, Exposur
             if m.saturated > targets.max_saturated:
                 notes[role].append(f"{100 * m.saturated:.2f}% of the skin is saturated")
                 off[role] = max(off[role], 0.5)  # clipped: darker in any case
-            if m.contrast < targets.min_contrast:
+            if m.contrast < targets.min_contrast and not m.saturated:  # clipping flattens it too
                 notes[role].append(f"stripe contrast {m.contrast:.2f} is low (dark stripes at "
                                    f"{100 * m.dark_level:.1f}% of full scale): dim the room light")
         want[role] = eff if ok[role] else eff - off[role]
