@@ -96,6 +96,7 @@ class GPhoto2Camera:
                 ports.load()
                 self._camera.set_port_info(ports[ports.lookup_path(port)])
             self._camera.init()
+            abilities = self._camera.get_abilities()
         except gp.GPhoto2Error as exc:
             fault = camera_error(exc, role=name, port=port, doing="be reached")
             if exc.code not in (GP_ERROR_TIMEOUT,):
@@ -104,9 +105,9 @@ class GPhoto2Camera:
                     f"gphoto2 error {exc.code}); check that it is switched on, in PTP mode, and its USB "
                     "cable is plugged in", role=name, code=exc.code, kind=fault.kind)
             raise fault from None
-        self.model = str(self._camera.get_abilities().model)
+        self.model = str(abilities.model)
+        self.abilities_preview = bool(abilities.operations & gp.GP_OPERATION_CAPTURE_PREVIEW)
         self.serial = self._config_value("serialnumber") or f"{self.model}@{port or 'auto'}"
-        self.abilities_preview = bool(self._camera.get_abilities().operations & gp.GP_OPERATION_CAPTURE_PREVIEW)
 
     # -- small helpers ---------------------------------------------------------------------
 
