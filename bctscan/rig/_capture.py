@@ -236,6 +236,8 @@ def missing_message(rig: Rig, notes: list[str] | None = None) -> str | None:
                 "the computer and close any photo importer; bctscan rig list shows what is found" + extra)
     role, cam = have[0]
     who = f"{getattr(cam, 'model', '') or 'camera'} serial {getattr(cam, 'serial', '?')}"
-    return (f"only one camera found (the {role} camera, {who}): the {lacking[0]} camera is missing; switch it "
+    want = getattr(getattr(rig.profile, lacking[0], None), "serial", "")
+    gone = f"the {lacking[0]} camera" + (f" (serial {want} in the rig profile)" if want else "")
+    return (f"only one camera found (the {role} camera, {who}): {gone} is missing; switch it "
             f"on, plug its cable in, and check its serial in the rig profile (bctscan rig list, bctscan rig "
             f"assign)" + extra)
