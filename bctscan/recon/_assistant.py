@@ -16,7 +16,7 @@ only -- the torso, not the wall behind it:
 The proposal moves each camera's exposure (shutter time, then ISO, in the usual 1/3-stop
 steps, within :class:`ExposureLimits`) by the stops that bring its white level to
 :attr:`ExposureTargets.white_level`. Only when a camera cannot go darker does the slide's
-white level ``alpha`` (the intensity scaling factor of Kim et al.'s structured-light breast
+white level ``alpha`` (the intensity scaling factor of Vanegas et al.'s structured-light breast
 scanner, slide white ``= 255 alpha``) come down: it dims the projector's light but not the
 room's, so it lowers the stripe contrast, and exposure is used first. ``alpha`` is shared by
 both cameras (one projector): a camera brighter than the other keeps its own exposure.
