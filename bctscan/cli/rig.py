@@ -47,6 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q = ss.add_parser("preview", help="save one live-view frame of a camera (exit 3 if the model has none)")
     _profile_arg(q, "rig profile")
     q.add_argument("--role", choices=["left", "right", "side"], default="left", help="which camera (default left)")
+    q.add_argument("--port", help="the camera on this gphoto2 port (see 'bctscan rig list') instead of a role")
     q.add_argument("-o", "--output", required=True, help="image file to write (PNG or JPEG)")
     q.set_defaults(func=cmd_preview)
 
@@ -241,14 +242,32 @@ def cmd_preview(args: argparse.Namespace) -> int:
     from bctscan.io import write_image
     from bctscan.rig._preview import live_preview
 
-    report = open_cli_rig(args.profile)
-    cam = getattr(report.rig, args.role)
-    if cam is None:
-        raise DeviceError(f"no {args.role} camera: " + "; ".join(report.notes or report.rig.missing()))
+    if args.port:
+        from bctscan.rig.gphoto import GPhoto2Camera
+
+        cam, rig, what = GPhoto2Camera(args.port, name=f"camera on {args.port}"), None, f"camera on {args.port}"
+    else:
+        report = open_cli_rig(args.profile)
+        rig, what = report.rig, f"{args.role} camera"
+        cam = getattr(rig, args.role)
+        if cam is None:
+            from bctscan.rig.gphoto import GPhoto2Camera, list_cameras
+
+            found = list_cameras() if (getattr(report, "kind", "") or rig.profile.kind) == "gphoto2" else []
+            if len(found) != 1:
+                close_cameras(rig)
+                raise DeviceError(f"no {args.role} camera: " + "; ".join(report.notes or rig.missing())
+                                  + "; name one with --port (see 'bctscan rig list')")
+            close_cameras(rig)
+            rig = None
+            cam, what = GPhoto2Camera(found[0][1], name=args.role), f"only camera ({found[0][0]} on {found[0][1]})"
     try:
         img = live_preview(cam)
     finally:
-        close_cameras(report.rig)
+        if rig is not None:
+            close_cameras(rig)
+        elif hasattr(cam, "close"):
+            cam.close()
     write_image(args.output, img[:, :, ::-1])
-    print(f"wrote {args.output}: {img.shape[1]}x{img.shape[0]} live view of the {args.role} camera")
+    print(f"wrote {args.output}: {img.shape[1]}x{img.shape[0]} live view of the {what}")
     return 0

@@ -40,13 +40,17 @@ class FaultyCamera:
         Reported for ``serialnumber`` and ``batterylevel`` instead of the camera's own.
     delay_s : float
         Sleep before each faulty call (a camera that answers slowly).
+    delays : dict of method name -> float, optional
+        Sleep this long (s) before each call of that method, then let it through (a camera
+        slow to release its shutter).
     """
 
-    def __init__(self, inner, faults=None, *, serial=None, battery=None, delay_s=0.0) -> None:
+    def __init__(self, inner, faults=None, *, serial=None, battery=None, delay_s=0.0, delays=None) -> None:
         self._inner = inner
         self._faults = {k: list(v) for k, v in (faults or {}).items()}
         self._serial, self._battery = serial, battery
         self._delay_s = delay_s
+        self._delays = dict(delays or {})
         self.calls: dict[str, int] = {}
         #: Set to True to fire the shutter at the next ``wait_for_event`` (a wired release).
         self.fire = False
@@ -54,6 +58,8 @@ class FaultyCamera:
     def _check(self, name: str) -> None:
         n = self.calls.get(name, 0)
         self.calls[name] = n + 1
+        if name in self._delays:
+            time.sleep(self._delays[name])
         plan = self._faults.get(name)
         if plan is None and name != "init":
             plan = self._faults.get("*")
