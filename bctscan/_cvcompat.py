@@ -10,8 +10,15 @@ import cv2
 import numpy as np
 
 
-def undistort_points(points: np.ndarray, K: np.ndarray, D: np.ndarray, R: np.ndarray | None = None,
-                     P: np.ndarray | None = None, *, criteria: tuple | None = None) -> np.ndarray:
+def undistort_points(
+    points: np.ndarray,
+    K: np.ndarray,
+    D: np.ndarray,
+    R: np.ndarray | None = None,
+    P: np.ndarray | None = None,
+    *,
+    criteria: tuple | None = None,
+) -> np.ndarray:
     """``cv2.undistortPoints`` with an optional iteration ``criteria``.
 
     Parameters

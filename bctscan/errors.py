@@ -5,14 +5,22 @@ that is wrong, where it is, and what to do; the CLI prints it as one line and ex
 the GUI shows it in a dialog. Anything else escaping the library is a bug.
 """
 
-
 #: The command line's exit codes.
 EXIT_CODES = {
     0: "done",
-    1: "a check ran and failed (store verify found damage, assess missed its targets, a batch job failed)",
+    1: (
+        "a check ran and failed (store verify found damage, assess missed its targets, "
+        "a batch job failed)"
+    ),
     2: "the command line itself is wrong (unknown command or option, missing argument)",
-    3: "an input was refused (a file, image, calibration, study or argument; the message says what to do)",
-    70: "an internal error (a bug: please report it with the output of the same command run with -v)",
+    3: (
+        "an input was refused (a file, image, calibration, study or argument; "
+        "the message says what to do)"
+    ),
+    70: (
+        "an internal error (a bug: please report it with the output of the same command "
+        "run with -v)"
+    ),
     130: "cancelled or interrupted",
 }
 
@@ -48,8 +56,17 @@ class StoreError(BctscanError):
 
 
 class StudyNotFoundError(StoreError):
-    """There is no study at the location given (``path``); nothing was created there.
-    Create one explicitly (``Study.create``, ``bctscan store init``)."""
+    """There is no study at the location given; nothing was created there.
+
+    Create one explicitly (``Study.create``, ``bctscan store init``).
+
+    Parameters
+    ----------
+    message : str
+        The one-line message.
+    path : str
+        The location that holds no study (kept as ``err.path``).
+    """
 
     def __init__(self, message: str, *, path: str) -> None:
         super().__init__(message)
@@ -57,7 +74,15 @@ class StudyNotFoundError(StoreError):
 
 
 class StudyExistsError(StoreError):
-    """A study already exists where a new one was to be created (``path``); nothing changed."""
+    """A study already exists where a new one was to be created; nothing changed.
+
+    Parameters
+    ----------
+    message : str
+        The one-line message.
+    path : str
+        The location of the existing study (kept as ``err.path``).
+    """
 
     def __init__(self, message: str, *, path: str) -> None:
         super().__init__(message)
@@ -66,7 +91,14 @@ class StudyExistsError(StoreError):
 
 class LoginError(StoreError):
     """A login was refused: wrong user name or password, or the account disabled.
-    ``username`` is the name tried."""
+
+    Parameters
+    ----------
+    message : str
+        The one-line message (the same for every cause, so it tells nothing to a guesser).
+    username : str
+        The name tried (kept as ``err.username``).
+    """
 
     def __init__(self, message: str, *, username: str) -> None:
         super().__init__(message)
@@ -74,7 +106,17 @@ class LoginError(StoreError):
 
 
 class LoginThrottledError(LoginError):
-    """Too many failed logins in a row: try again after ``retry_after_s`` seconds."""
+    """Too many failed logins in a row: try again after ``retry_after_s`` seconds.
+
+    Parameters
+    ----------
+    message : str
+        The one-line message ("try again in N s").
+    username : str
+        The name tried.
+    retry_after_s : int
+        Seconds to wait before the next try (kept as ``err.retry_after_s``).
+    """
 
     def __init__(self, message: str, *, username: str, retry_after_s: int) -> None:
         super().__init__(message, username=username)
@@ -86,11 +128,21 @@ class AccountLockedError(LoginError):
 
 
 class MissingExtraError(BctscanError):
-    """A feature needs an optional part of bctscan that is not installed (``extra``)."""
+    """A feature needs an optional part of bctscan that is not installed.
+
+    Parameters
+    ----------
+    extra : str
+        The extra's name, as in ``pip install 'bctscan[EXTRA]'`` (kept as ``err.extra``).
+    what : str
+        The feature that needs it, the start of the message ("the desktop app").
+    """
 
     def __init__(self, extra: str, what: str) -> None:
-        super().__init__(f"{what} needs the optional part bctscan[{extra}], which is not installed; "
-                         f"install it with: pip install 'bctscan[{extra}]'")
+        super().__init__(
+            f"{what} needs the optional part bctscan[{extra}], which is not installed; "
+            f"install it with: pip install 'bctscan[{extra}]'"
+        )
         self.extra = extra
 
 

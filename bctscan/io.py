@@ -11,6 +11,7 @@ rotation. 16-bit files holding 12-bit data (all values below 4096) are recognise
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import tempfile
@@ -30,9 +31,13 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff") + RAW_SUFFIXES
 
 #: EXIF orientation values that turn or mirror the picture, in words.
 _ORIENTATION_WORDS = {
-    2: "mirrored", 3: "rotated 180 degrees", 4: "flipped upside down",
-    5: "mirrored and rotated 90 degrees", 6: "rotated 90 degrees clockwise",
-    7: "mirrored and rotated 270 degrees", 8: "rotated 90 degrees counter-clockwise",
+    2: "mirrored",
+    3: "rotated 180 degrees",
+    4: "flipped upside down",
+    5: "mirrored and rotated 90 degrees",
+    6: "rotated 90 degrees clockwise",
+    7: "mirrored and rotated 270 degrees",
+    8: "rotated 90 degrees counter-clockwise",
 }
 
 
@@ -58,7 +63,8 @@ def full_scale(a: np.ndarray) -> float:
 
 def is_raw(path: str | Path) -> bool:
     """True for a camera RAW file name (:data:`RAW_SUFFIXES`), which :func:`read_image`
-    returns in linear light rather than display-encoded."""
+    returns in linear light rather than display-encoded.
+    """
     return Path(path).suffix.lower() in RAW_SUFFIXES
 
 
@@ -80,16 +86,24 @@ def _read_raw(path: Path, grey: bool) -> np.ndarray:
     try:
         import rawpy
     except ImportError:
-        raise InputError(f"RAW file {path.name}: install bctscan[raw] or set the cameras to JPEG") from None
+        raise InputError(
+            f"RAW file {path.name}: install bctscan[raw] or set the cameras to JPEG"
+        ) from None
     try:
         with rawpy.imread(str(path)) as raw:
             rgb = raw.postprocess(
-                gamma=(1, 1), no_auto_bright=True, output_bps=16, use_camera_wb=True,
-                user_flip=0, output_color=rawpy.ColorSpace.sRGB,
+                gamma=(1, 1),
+                no_auto_bright=True,
+                output_bps=16,
+                use_camera_wb=True,
+                user_flip=0,
+                output_color=rawpy.ColorSpace.sRGB,
             )
     except Exception as exc:  # noqa: BLE001 - LibRaw's errors are many
-        raise InputError(f"RAW file {path} cannot be decoded ({type(exc).__name__}); copy it again "
-                         f"from the camera card") from None
+        raise InputError(
+            f"RAW file {path} cannot be decoded ({type(exc).__name__}); copy it again from the "
+            "camera card"
+        ) from None
     bgr = np.ascontiguousarray(rgb[..., ::-1])
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY) if grey else bgr
 
@@ -120,7 +134,9 @@ def read_image(path: str | Path, *, grey: bool = True) -> np.ndarray:
     if not path.is_file():
         raise InputError(f"image {path} does not exist")
     if path.suffix.lower() not in IMAGE_SUFFIXES:
-        raise InputError(f"image {path} has suffix {path.suffix!r}; use JPEG, PNG, TIFF or camera RAW")
+        raise InputError(
+            f"image {path} has suffix {path.suffix!r}; use JPEG, PNG, TIFF or camera RAW"
+        )
     if is_raw(path):
         return _read_raw(path, grey)
     try:
@@ -136,10 +152,14 @@ def read_image(path: str | Path, *, grey: bool = True) -> np.ndarray:
             end -= 1
         if end < 4 or not (data[end - 2] == 0xFF and data[end - 1] == 0xD9):
             raise InputError(
-                f"image {path} is truncated (JPEG end marker missing); copy it again from the camera card"
+                f"image {path} is truncated (JPEG end marker missing); copy it again from the "
+                "camera card"
             )
-    flags = (cv2.IMREAD_ANYDEPTH | cv2.IMREAD_IGNORE_ORIENTATION
-             | (cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR))
+    flags = (
+        cv2.IMREAD_ANYDEPTH
+        | cv2.IMREAD_IGNORE_ORIENTATION
+        | (cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR)
+    )
     img = cv2.imdecode(data, flags)
     if img is None:
         raise InputError(f"image {path} cannot be decoded; it is damaged or not an image")
@@ -147,8 +167,11 @@ def read_image(path: str | Path, *, grey: bool = True) -> np.ndarray:
     if orientation != 1:
         log.warning(
             "image %s says it is %s (EXIF orientation %d); it is read as stored, the pixel grid "
-            "the calibration saw: turn off the camera's auto-rotation", path,
-            _ORIENTATION_WORDS[orientation], orientation)
+            "the calibration saw: turn off the camera's auto-rotation",
+            path,
+            _ORIENTATION_WORDS[orientation],
+            orientation,
+        )
     if img.dtype not in (np.uint8, np.uint16):
         img = cv2.normalize(img, None, 0, 65535, cv2.NORM_MINMAX).astype(np.uint16)
     return img
@@ -156,7 +179,8 @@ def read_image(path: str | Path, *, grey: bool = True) -> np.ndarray:
 
 def to_float01(img: np.ndarray) -> np.ndarray:
     """Scale a uint8/uint16 (or float) image to float32 in [0, 1] of its :func:`full_scale`
-    (so 12-bit data in a 16-bit file reaches 1.0 at 4095)."""
+    (so 12-bit data in a 16-bit file reaches 1.0 at 4095).
+    """
     if img.dtype in (np.uint8, np.uint16):
         return img.astype(np.float32) / np.float32(full_scale(img))
     return img.astype(np.float32)
@@ -191,10 +215,8 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
-        try:
+        with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
-        except FileNotFoundError:
-            pass
         raise
 
 

@@ -65,7 +65,10 @@ def run_case(name: str, capture_dir: str | Path, params=None) -> CaseResult:
     capture_dir = Path(capture_dir)
     scene = json.loads((capture_dir / "scene.json").read_text())
     p = params or ReconstructionParams()
-    if abs(float(scene.get("sensor", {}).get("gamma", 2.2)) - 1.0) < 1e-6 and p.tone_curve != "linear":
+    if (
+        abs(float(scene.get("sensor", {}).get("gamma", 2.2)) - 1.0) < 1e-6
+        and p.tone_curve != "linear"
+    ):
         p = p.model_copy(update={"tone_curve": "linear"})
     cal = true_calibration(capture_dir)
     t0 = time.perf_counter()
@@ -76,22 +79,38 @@ def run_case(name: str, capture_dir: str | Path, params=None) -> CaseResult:
         return CaseResult(name, refused=str(e))
     secs = time.perf_counter() - t0
     rep = surface_accuracy(rec.vertices, load_truth(capture_dir))
-    return CaseResult(name, None, rep.mean, rep.p95, rep.mean_roi, rep.max_roi, rep.max, int(rep.n_gross),
-                      rep.coverage, rep.coverage_roi, rec.qa.get("verdict", "good"), secs)
+    return CaseResult(
+        name,
+        None,
+        rep.mean,
+        rep.p95,
+        rep.mean_roi,
+        rep.max_roi,
+        rep.max,
+        int(rep.n_gross),
+        rep.coverage,
+        rep.coverage_roi,
+        rec.qa.get("verdict", "good"),
+        secs,
+    )
 
 
 def format_table(rows: list[CaseResult]) -> str:
     """A plain-text table, one line per case."""
-    head = f"{'case':<16} {'mean':>6} {'p95':>6} {'ROI mean':>8} {'ROI max':>8} {'max':>7} {'>5mm':>5} " \
-           f"{'cover':>6} {'ROI cov':>7} {'s':>5}  verdict"
+    head = (
+        f"{'case':<16} {'mean':>6} {'p95':>6} {'ROI mean':>8} {'ROI max':>8} {'max':>7} "
+        f"{'>5mm':>5} {'cover':>6} {'ROI cov':>7} {'s':>5}  verdict"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         if r.refused:
             lines.append(f"{r.name:<16} refused: {r.refused}")
             continue
-        lines.append(f"{r.name:<16} {r.mean_mm:6.3f} {r.p95_mm:6.3f} {r.roi_mean_mm:8.3f} {r.roi_max_mm:8.3f} "
-                     f"{r.max_mm:7.2f} {r.n_gross:5d} {100 * r.coverage:5.1f}% {100 * r.coverage_roi:6.1f}% "
-                     f"{r.seconds:5.1f}  {r.verdict}")
+        lines.append(
+            f"{r.name:<16} {r.mean_mm:6.3f} {r.p95_mm:6.3f} {r.roi_mean_mm:8.3f} "
+            f"{r.roi_max_mm:8.3f} {r.max_mm:7.2f} {r.n_gross:5d} {100 * r.coverage:5.1f}% "
+            f"{100 * r.coverage_roi:6.1f}% {r.seconds:5.1f}  {r.verdict}"
+        )
     return "\n".join(lines)
 
 

@@ -42,8 +42,15 @@ def plane_mesh(size: float = 200.0, n: int = 41, z: float = 1000.0):
     return v, grid_faces(n, n)
 
 
-def torso_surface(y: np.ndarray, th: np.ndarray, *, z0: float = 1450.0, a: float = 160.0, b: float = 110.0,
-                  breast_mm=(38.0, 38.0)) -> np.ndarray:
+def torso_surface(
+    y: np.ndarray,
+    th: np.ndarray,
+    *,
+    z0: float = 1450.0,
+    a: float = 160.0,
+    b: float = 110.0,
+    breast_mm=(38.0, 38.0),
+) -> np.ndarray:
     """A torso-like surface: elliptic cylinder about a vertical axis plus two breasts.
 
     ``th`` = 0 is the front (towards the cameras, -z). Breasts at th = -/+0.5 (image left/
@@ -51,7 +58,9 @@ def torso_surface(y: np.ndarray, th: np.ndarray, *, z0: float = 1450.0, a: float
     """
     r_extra = np.zeros(np.broadcast(y, th).shape)
     for amp, t0 in zip(breast_mm, (-0.5, 0.5)):
-        r_extra = r_extra + amp * np.exp(-(((th - t0) * 150.0) ** 2 + (y - 60.0) ** 2) / (2 * 45.0 ** 2))
+        r_extra = r_extra + amp * np.exp(
+            -(((th - t0) * 150.0) ** 2 + (y - 60.0) ** 2) / (2 * 45.0**2)
+        )
     x = (a + r_extra) * np.sin(th)
     z = z0 - (b + r_extra) * np.cos(th)
     return np.stack(np.broadcast_arrays(x, y, z), axis=-1).astype(np.float64)
@@ -105,8 +114,20 @@ def synth_truth() -> SynthTruth:
     return make_truth()
 
 
-def render_silhouette(vertices, faces, K, R, T, size, *, supersample: int = 4, fg: float = 200.0,
-                      bg: float = 40.0, noise: float = 0.0, seed: int = 0) -> np.ndarray:
+def render_silhouette(
+    vertices,
+    faces,
+    K,
+    R,
+    T,
+    size,
+    *,
+    supersample: int = 4,
+    fg: float = 200.0,
+    bg: float = 40.0,
+    noise: float = 0.0,
+    seed: int = 0,
+) -> np.ndarray:
     """Anti-aliased side photograph: bright torso on a dark background, uint8 (H, W)."""
     import cv2
 

@@ -106,7 +106,9 @@ class SyntheticRig:
         w, h = round(3008 * scale), round(2000 * scale)
         f = 35.0 / 7.88e-3 * scale
         K1 = np.array([[f, 0, w / 2 + 6 * scale], [0, f * 1.0005, h / 2 - 4 * scale], [0, 0, 1]])
-        K2 = np.array([[f * 1.004, 0, w / 2 - 5 * scale], [0, f * 1.0045, h / 2 + 3 * scale], [0, 0, 1]])
+        K2 = np.array(
+            [[f * 1.004, 0, w / 2 - 5 * scale], [0, f * 1.0045, h / 2 + 3 * scale], [0, 0, 1]]
+        )
         D1 = np.array([-0.08, 0.06, 0.0004, -0.0003, 0.0])
         D2 = np.array([-0.07, 0.05, -0.0002, 0.0005, 0.0])
         toe = np.degrees(np.arctan2(baseline_mm / 2, standoff_mm))
@@ -142,10 +144,14 @@ def _undistort_map(K, D, size, step=8):
     ys = np.arange(-2 * step, h + 3 * step, step, dtype=np.float64)
     gx, gy = np.meshgrid(xs, ys)
     und = undistort_points(
-        np.stack([gx, gy], -1).reshape(-1, 1, 2), K, D,
+        np.stack([gx, gy], -1).reshape(-1, 1, 2),
+        K,
+        D,
         criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-12),
     ).reshape(len(ys), len(xs), 2)
-    rr, cc = np.meshgrid((np.arange(h) + 2 * step) / step, (np.arange(w) + 2 * step) / step, indexing="ij")
+    rr, cc = np.meshgrid(
+        (np.arange(h) + 2 * step) / step, (np.arange(w) + 2 * step) / step, indexing="ij"
+    )
     return np.stack([map_coordinates(und[..., k], [rr, cc], order=1) for k in range(2)], -1)
 
 
@@ -160,15 +166,22 @@ def _board_texture(cols, rows, square_mm, texel_mm, margin_squares=0.8):
     sq = np.indices(((rows + 1) * n, (cols + 1) * n)) // n
     board = np.where((sq[0] + sq[1]) % 2 == 0, 25.0, 225.0).astype(np.float32)
     tex = np.full(((rows + 1) * n + 2 * m, (cols + 1) * n + 2 * m), 225.0, np.float32)
-    tex[m:m + board.shape[0], m:m + board.shape[1]] = board
+    tex[m : m + board.shape[0], m : m + board.shape[1]] = board
     tex = cv2.GaussianBlur(tex, (0, 0), 1.0)
     texel = square_mm / n
     return tex, texel, (m + n) * texel
 
 
 def render_stereo_boards(
-    folder: Path, rig: SyntheticRig, n_views: int = 14, cols: int = 9, rows: int = 6,
-    square_mm: float = 30.0, seed: int = 0, suffix: str = ".jpg", max_tilt_deg: float = 40.0,
+    folder: Path,
+    rig: SyntheticRig,
+    n_views: int = 14,
+    cols: int = 9,
+    rows: int = 6,
+    square_mm: float = 30.0,
+    seed: int = 0,
+    suffix: str = ".jpg",
+    max_tilt_deg: float = 40.0,
     spread: float = 0.7,
 ) -> SyntheticBoards:
     """Render ``n_views`` chessboard pairs seen by ``rig`` into ``folder`` (left_NN / right_NN).
@@ -186,7 +199,7 @@ def render_stereo_boards(
     tex, texel, origin = _board_texture(cols, rows, square_mm, 1300.0 / f_px / 2.0)  # ~2 texels/px
     out = SyntheticBoards(folder, rig, cols, rows, square_mm)
     corners = np.zeros(((rows + 2) * (cols + 2), 3))
-    g = np.mgrid[-1:cols + 1, -1:rows + 1].T.reshape(-1, 2) * square_mm
+    g = np.mgrid[-1 : cols + 1, -1 : rows + 1].T.reshape(-1, 2) * square_mm
     corners[:, :2] = g
     bg_rng = np.random.default_rng(seed + 1000)
     i = 0
@@ -214,7 +227,7 @@ def render_stereo_boards(
                 break
         if not ok:
             continue
-        for side, (K, D, Rc, Tc), nmap in zip(("left", "right"), rig.cameras(), maps):
+        for side, (_K, _D, Rc, Tc), nmap in zip(("left", "right"), rig.cameras(), maps):
             Rcb, tcb = Rc @ Rb, Rc @ tb + Tc
             H = np.column_stack([Rcb[:, 0], Rcb[:, 1], tcb])
             Hi = np.linalg.inv(H)
@@ -224,8 +237,12 @@ def render_stereo_boards(
             by = (Hi[1, 0] * x + Hi[1, 1] * y + Hi[1, 2]) / den
             mx = ((bx + origin) / texel - 0.5).astype(np.float32)
             my = ((by + origin) / texel - 0.5).astype(np.float32)
-            img = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1)
-            bg = 95 + 30 * np.sin(np.arange(w)[None, :] / 97.0 + i) * np.cos(np.arange(h)[:, None] / 131.0)
+            img = cv2.remap(
+                tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1
+            )
+            bg = 95 + 30 * np.sin(np.arange(w)[None, :] / 97.0 + i) * np.cos(
+                np.arange(h)[:, None] / 131.0
+            )
             img = np.where(img < 0, bg, img)
             img = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 0.7)
             img = img + bg_rng.normal(0, 2.0, img.shape)
@@ -241,4 +258,6 @@ def render_stereo_boards(
 @pytest.fixture(scope="session")
 def synthetic_stereo_boards(tmp_path_factory) -> SyntheticBoards:
     """14 rendered 1504x1000 chessboard pairs (9x6 inner corners, 30 mm) with known truth."""
-    return render_stereo_boards(tmp_path_factory.mktemp("synthetic_boards"), SyntheticRig.default(0.5))
+    return render_stereo_boards(
+        tmp_path_factory.mktemp("synthetic_boards"), SyntheticRig.default(0.5)
+    )

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from bctscan.calib import CharucoSpec
-from fixtures_calib import SyntheticRig, _undistort_map
+from tests.fixtures_calib import SyntheticRig, _undistort_map
 
 
 @dataclass
@@ -30,9 +30,17 @@ class CharucoRender:
 
 
 def render_charuco_pairs(
-    folder: Path, rig: SyntheticRig, spec: CharucoSpec, *, n_views: int = 12, seed: int = 0,
-    legacy: bool = False, texels_per_mm: float = 3.0, max_tilt_deg: float = 40.0,
-    noise: float = 2.0, blur_px: float = 0.8,
+    folder: Path,
+    rig: SyntheticRig,
+    spec: CharucoSpec,
+    *,
+    n_views: int = 12,
+    seed: int = 0,
+    legacy: bool = False,
+    texels_per_mm: float = 3.0,
+    max_tilt_deg: float = 40.0,
+    noise: float = 2.0,
+    blur_px: float = 0.8,
 ) -> CharucoRender:
     """Render ``n_views`` pairs ``left_NN.png`` / ``right_NN.png`` into ``folder``."""
     folder = Path(folder)
@@ -75,7 +83,7 @@ def render_charuco_pairs(
             continue
         if not inside[0].all() or not inside[1].all():
             out.partial += 1
-        for side, (K, D, Rc, Tc), nmap in zip(("left", "right"), rig.cameras(), maps):
+        for side, (_K, _D, Rc, Tc), nmap in zip(("left", "right"), rig.cameras(), maps):
             Rcb, tcb = Rc @ Rb, Rc @ tb + Tc
             Hi = np.linalg.inv(np.column_stack([Rcb[:, 0], Rcb[:, 1], tcb]))
             x, y = nmap[..., 0], nmap[..., 1]
@@ -84,9 +92,12 @@ def render_charuco_pairs(
             by = (Hi[1, 0] * x + Hi[1, 1] * y + Hi[1, 2]) / den
             mx = ((bx + margin_mm) * texels_per_mm - 0.5).astype(np.float32)
             my = ((by + margin_mm) * texels_per_mm - 0.5).astype(np.float32)
-            img = cv2.remap(tex, mx, my, cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_CONSTANT, borderValue=-1)
-            bg = 100 + 30 * np.sin(np.arange(w)[None, :] / 83.0 + i) * np.cos(np.arange(h)[:, None] / 117.0)
+            img = cv2.remap(
+                tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1
+            )
+            bg = 100 + 30 * np.sin(np.arange(w)[None, :] / 83.0 + i) * np.cos(
+                np.arange(h)[:, None] / 117.0
+            )
             img = np.where(img < 0, bg, img)
             img = cv2.GaussianBlur(img.astype(np.float32), (0, 0), blur_px)
             img = img + noise_rng.normal(0, noise, img.shape)

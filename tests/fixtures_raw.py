@@ -15,10 +15,15 @@ def write_dng(path, cfa: np.ndarray, white: int = 4095) -> None:
     tifffile = pytest.importorskip("tifffile")
     cm = [1, 1, 0, 1, 0, 1, 0, 1, 1, 1, 0, 1, 0, 1, 0, 1, 1, 1]  # identity ColorMatrix1
     tags = [
-        (33421, "H", 2, (2, 2), False), (33422, "B", 4, (0, 1, 1, 2), False),
-        (50706, "B", 4, (1, 4, 0, 0), False), (50707, "B", 4, (1, 1, 0, 0), False),
-        (50708, "s", 0, "test camera", False), (50717, "I", 1, white, False),
-        (50714, "H", 1, 0, False), (50721, "2i", 9, cm, False), (50778, "H", 1, 21, False),
+        (33421, "H", 2, (2, 2), False),
+        (33422, "B", 4, (0, 1, 1, 2), False),
+        (50706, "B", 4, (1, 4, 0, 0), False),
+        (50707, "B", 4, (1, 1, 0, 0), False),
+        (50708, "s", 0, "test camera", False),
+        (50717, "I", 1, white, False),
+        (50714, "H", 1, 0, False),
+        (50721, "2i", 9, cm, False),
+        (50778, "H", 1, 21, False),
         (50728, "2I", 3, (1, 1, 1, 1, 1, 1), False),
     ]
     tifffile.imwrite(path, cfa, photometric=32803, extratags=tags, subfiletype=0)

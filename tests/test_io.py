@@ -10,7 +10,7 @@ import pytest
 
 from bctscan.errors import InputError
 from bctscan.io import atomic_write_bytes, encode_image, read_image, to_float01, write_image
-from fixtures_raw import write_dng
+from tests.fixtures_raw import write_dng
 
 
 @pytest.fixture(scope="module")

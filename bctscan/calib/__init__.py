@@ -11,6 +11,7 @@
 from bctscan.calib._charuco import CharucoSpec, calibrate_charuco, find_charuco, parse_charuco
 from bctscan.calib._corners import BoardView, board_object_points, find_board
 from bctscan.calib._format import StereoCalibration
+from bctscan.calib._opencv_export import read_opencv_yaml, write_opencv_yaml
 from bctscan.calib._session import CalibrationSession, PairResult
 from bctscan.calib._stereo import (
     DEFAULT_ALPHA,
@@ -21,11 +22,25 @@ from bctscan.calib._stereo import (
     pair_paths,
     solve_stereo,
 )
-from bctscan.calib._opencv_export import read_opencv_yaml, write_opencv_yaml
 
 __all__ = [
-    "BoardView", "CalibrationSession", "CharucoSpec", "DEFAULT_ALPHA", "DEFAULT_MAX_RMS_PX",
-    "DEFAULT_MIN_VIEWS", "MODELS", "PairResult", "StereoCalibration", "board_object_points",
-    "calibrate_charuco", "calibrate_stereo", "find_board", "find_charuco", "pair_paths",
-    "parse_charuco", "read_opencv_yaml", "solve_stereo", "write_opencv_yaml",
+    "BoardView",
+    "CalibrationSession",
+    "CharucoSpec",
+    "DEFAULT_ALPHA",
+    "DEFAULT_MAX_RMS_PX",
+    "DEFAULT_MIN_VIEWS",
+    "MODELS",
+    "PairResult",
+    "StereoCalibration",
+    "board_object_points",
+    "calibrate_charuco",
+    "calibrate_stereo",
+    "find_board",
+    "find_charuco",
+    "pair_paths",
+    "parse_charuco",
+    "read_opencv_yaml",
+    "solve_stereo",
+    "write_opencv_yaml",
 ]

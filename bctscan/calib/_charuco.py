@@ -15,9 +15,9 @@ calibration's ``board["legacy"]`` says which it was.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import cv2
 import numpy as np
@@ -68,7 +68,7 @@ class CharucoSpec:
     marker_mm: float
     dictionary: str
 
-    def board(self, legacy: bool = False) -> "cv2.aruco.CharucoBoard":
+    def board(self, legacy: bool = False) -> cv2.aruco.CharucoBoard:
         """The OpenCV board object (``legacy``: the layout of OpenCV before 4.6)."""
         d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
         b = cv2.aruco.CharucoBoard((self.cols, self.rows), self.square_mm, self.marker_mm, d)
@@ -77,7 +77,10 @@ class CharucoSpec:
 
     def text(self) -> str:
         """The ``--board`` form: ``charuco:COLSxROWS:SQUARE_MM:MARKER_MM:DICT``."""
-        return f"charuco:{self.cols}x{self.rows}:{self.square_mm:g}:{self.marker_mm:g}:{self.dictionary}"
+        return (
+            f"charuco:{self.cols}x{self.rows}:{self.square_mm:g}:{self.marker_mm:g}:"
+            f"{self.dictionary}"
+        )
 
 
 def parse_charuco(text: str) -> CharucoSpec:
@@ -102,16 +105,23 @@ def parse_charuco(text: str) -> CharucoSpec:
     if cols < 3 or rows < 3:
         raise InputError(f"--board {text}: a ChArUco board needs at least 3x3 squares")
     if not (square > 0 and 0 < marker < square):
-        raise InputError(f"--board {text}: the marker ({marker:g} mm) must be smaller than the square ({square:g} mm)")
+        raise InputError(
+            f"--board {text}: the marker ({marker:g} mm) must be smaller than the square "
+            f"({square:g} mm)"
+        )
     if not name.startswith("DICT_") or not hasattr(cv2.aruco, name):
-        raise InputError(f"--board {text}: unknown ArUco dictionary {m.group(5)!r}; use one of "
-                         f"OpenCV's, e.g. DICT_4X4_50, DICT_5X5_1000, DICT_6X6_250")
+        raise InputError(
+            f"--board {text}: unknown ArUco dictionary {m.group(5)!r}; use one of OpenCV's, e.g. "
+            "DICT_4X4_50, DICT_5X5_1000, DICT_6X6_250"
+        )
     spec = CharucoSpec(cols, rows, square, marker, name)
     n_markers = (cols * rows) // 2
     size = len(cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name)).bytesList)
     if n_markers > size:
-        raise InputError(f"--board {text}: the board has {n_markers} markers but {name} only {size}; "
-                         f"use the dictionary the board was printed with")
+        raise InputError(
+            f"--board {text}: the board has {n_markers} markers but {name} only {size}; use the "
+            "dictionary the board was printed with"
+        )
     return spec
 
 
@@ -141,8 +151,9 @@ def _detect_one(grey: np.ndarray, detector) -> CharucoView | None:
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 40, 0.001)
 
 
-def _refine_full_precision(img: np.ndarray, view: CharucoView, spec: CharucoSpec, *,
-                           encoded: bool) -> CharucoView:
+def _refine_full_precision(
+    img: np.ndarray, view: CharucoView, spec: CharucoSpec, *, encoded: bool
+) -> CharucoView:
     """Refine the detector's corners again on the full-precision, linear-light image.
 
     The ArUco detector refines on the 8-bit copy it searched; a dim 16-bit board (or 12-bit
@@ -159,20 +170,28 @@ def _refine_full_precision(img: np.ndarray, view: CharucoView, spec: CharucoSpec
     else:
         spacing = 3.0 / SUBPIX_WINDOW_FRACTION
     margin = (spec.square_mm - spec.marker_mm) / (2.0 * spec.square_mm)  # of a square, each side
-    half = int(np.clip(round(spacing * min(SUBPIX_WINDOW_FRACTION, margin)), 2, MAX_SUBPIX_HALF_WINDOW))
+    half = int(
+        np.clip(round(spacing * min(SUBPIX_WINDOW_FRACTION, margin)), 2, MAX_SUBPIX_HALF_WINDOW)
+    )
     lin = refine_image(img, encoded=encoded)
     sigma = min(SUBPIX_PRESMOOTH_SIGMA, half / 5.0)
     smooth = cv2.GaussianBlur(lin, (0, 0), sigma) if sigma > 0 else lin
-    refined = cv2.cornerSubPix(smooth, view.corners.reshape(-1, 1, 2).copy(), (half, half), (-1, -1),
-                               _SUBPIX_CRITERIA).reshape(-1, 2)
+    refined = cv2.cornerSubPix(
+        smooth, view.corners.reshape(-1, 1, 2).copy(), (half, half), (-1, -1), _SUBPIX_CRITERIA
+    ).reshape(-1, 2)
     h, w = lin.shape
-    bad = (~np.all(np.isfinite(refined), axis=1)) | (np.abs(refined - view.corners).max(axis=1) > half) | (
-        np.any((refined < -0.5) | (refined > np.array([w - 0.5, h - 0.5])), axis=1))
+    bad = (
+        (~np.all(np.isfinite(refined), axis=1))
+        | (np.abs(refined - view.corners).max(axis=1) > half)
+        | (np.any((refined < -0.5) | (refined > np.array([w - 0.5, h - 0.5])), axis=1))
+    )
     refined[bad] = view.corners[bad]
     return CharucoView(refined.astype(np.float32), view.ids)
 
 
-def find_charuco(img: np.ndarray, spec: CharucoSpec, *, encoded: bool = True) -> dict[bool, CharucoView | None]:
+def find_charuco(
+    img: np.ndarray, spec: CharucoSpec, *, encoded: bool = True
+) -> dict[bool, CharucoView | None]:
     """Search one image with both board layouts.
 
     Parameters
@@ -254,37 +273,66 @@ def calibrate_charuco(
     if model not in MODELS:
         raise InputError(f"unknown calibration model {model!r}; use one of {', '.join(MODELS)}")
     pairs = pair_paths(left_paths, right_paths)
-    results, expected = detect_in_pairs(pairs, lambda p: _detect_file(p, spec), image_size=image_size,
-                                        workers=workers, progress=progress)
-    found = {lay: sum(len(r[0][lay].ids) for r in results if r[0][lay] is not None) for lay in (False, True)}
+    results, expected = detect_in_pairs(
+        pairs,
+        lambda p: _detect_file(p, spec),
+        image_size=image_size,
+        workers=workers,
+        progress=progress,
+    )
+    found = {
+        lay: sum(len(r[0][lay].ids) for r in results if r[0][lay] is not None)
+        for lay in (False, True)
+    }
     legacy = found[True] > found[False]
     if found[legacy] == 0:
         raise CalibrationError(
             f"the ChArUco board {spec.text()} was not found in any of the {len(pairs)} pairs; "
-            f"check the square counts, the sizes and the dictionary it was printed with"
+            "check the square counts, the sizes and the dictionary it was printed with"
         )
     all_obj = spec.board(legacy).getChessboardCorners().astype(np.float32)
     views, rejected, counts = [], [], []
     for k, (lp, rp) in enumerate(pairs):
         vl, vr = results[2 * k][0][legacy], results[2 * k + 1][0][legacy]
         if vl is None or vr is None:
-            where = "both images" if vl is None and vr is None else (
-                "the left image" if vl is None else f"the right image ({rp.name})")
+            where = (
+                "both images"
+                if vl is None and vr is None
+                else ("the left image" if vl is None else f"the right image ({rp.name})")
+            )
             rejected.append(f"{lp.name}: board not found in {where}")
             continue
         common, il, ir = np.intersect1d(vl.ids, vr.ids, assume_unique=True, return_indices=True)
         if len(common) < MIN_COMMON_CORNERS or not _spread_ok(all_obj[common], spec.square_mm):
-            rejected.append(f"{lp.name}: only {len(common)} corners seen in both images "
-                            f"(at least {MIN_COMMON_CORNERS}, over two or more rows, are needed)")
+            rejected.append(
+                f"{lp.name}: only {len(common)} corners seen in both images (at least "
+                f"{MIN_COMMON_CORNERS}, over two or more rows, are needed)"
+            )
             continue
         views.append((lp.name, vl.corners[il], vr.corners[ir], all_obj[common]))
         counts.append(int(len(common)))
-    board = {"type": "charuco", "cols": spec.cols, "rows": spec.rows, "square_mm": spec.square_mm,
-             "marker_mm": spec.marker_mm, "dictionary": spec.dictionary, "legacy": bool(legacy)}
+    board = {
+        "type": "charuco",
+        "cols": spec.cols,
+        "rows": spec.rows,
+        "square_mm": spec.square_mm,
+        "marker_mm": spec.marker_mm,
+        "dictionary": spec.dictionary,
+        "legacy": bool(legacy),
+    }
     cal = solve_stereo(
-        views, spec.cols - 1, spec.rows - 1, spec.square_mm, expected, rejected=rejected,
-        model=model, max_rms_px=max_rms_px, min_views=min_views, alpha=alpha,
-        progress=progress, board=board,
+        views,
+        spec.cols - 1,
+        spec.rows - 1,
+        spec.square_mm,
+        expected,
+        rejected=rejected,
+        model=model,
+        max_rms_px=max_rms_px,
+        min_views=min_views,
+        alpha=alpha,
+        progress=progress,
+        board=board,
     )
     by_name = dict(zip((v[0] for v in views), counts))
     cal.quality["corners_per_view"] = [by_name[name] for name in cal.views_used]

@@ -141,8 +141,13 @@ def _min_spacing(corners: np.ndarray, cols: int, rows: int) -> float:
 
 
 def find_board(
-    img: np.ndarray, cols: int, rows: int, *, subpix_window: int | None = None,
-    refine: str = "linear", encoded: bool = True,
+    img: np.ndarray,
+    cols: int,
+    rows: int,
+    *,
+    subpix_window: int | None = None,
+    refine: str = "linear",
+    encoded: bool = True,
 ) -> BoardView | None:
     """Find the chessboard's inner corners to sub-pixel precision, or None.
 
@@ -173,14 +178,18 @@ def find_board(
     if cols < 2 or rows < 2:
         raise InputError(f"a chessboard needs at least 2x2 inner corners, not {cols}x{rows}")
     if refine not in REFINE_MODES:
-        raise InputError(f"unknown corner refinement {refine!r}; use one of {', '.join(REFINE_MODES)}")
+        raise InputError(
+            f"unknown corner refinement {refine!r}; use one of {', '.join(REFINE_MODES)}"
+        )
     grey = to_grey8(img)
     h, w = grey.shape
     scale = max(h, w) / DETECT_LONG_SIDE_PX
     if scale > 1.0:
         small = cv2.resize(grey, (round(w / scale), round(h / scale)), interpolation=cv2.INTER_AREA)
         sx, sy = w / small.shape[1], h / small.shape[0]
-        found, c = cv2.findChessboardCorners(small, (cols, rows), flags=_FIND_FLAGS | cv2.CALIB_CB_FAST_CHECK)
+        found, c = cv2.findChessboardCorners(
+            small, (cols, rows), flags=_FIND_FLAGS | cv2.CALIB_CB_FAST_CHECK
+        )
         if found:
             # pixel centres: small (i + 0.5) * s == full (j + 0.5)
             c = ((c.reshape(-1, 2) + 0.5) * np.array([sx, sy], np.float32) - 0.5).astype(np.float32)
@@ -189,7 +198,11 @@ def find_board(
         # small images: full resolution, then 2x (as OpenCV's stereo sample does)
         found = False
         for up in (1, 2):
-            timg = grey if up == 1 else cv2.resize(grey, (w * 2, h * 2), interpolation=cv2.INTER_LINEAR)
+            timg = (
+                grey
+                if up == 1
+                else cv2.resize(grey, (w * 2, h * 2), interpolation=cv2.INTER_LINEAR)
+            )
             flags = _FIND_FLAGS | (cv2.CALIB_CB_FAST_CHECK if up == 2 else 0)
             found, c = cv2.findChessboardCorners(timg, (cols, rows), flags=flags)
             if found:
@@ -208,12 +221,16 @@ def find_board(
     else:
         half = int(subpix_window)
     if refine == "raw":
-        smooth = grey if img.dtype == np.uint8 and img.ndim == 2 else refine_image(img, encoded=False)
+        smooth = (
+            grey if img.dtype == np.uint8 and img.ndim == 2 else refine_image(img, encoded=False)
+        )
     else:
         lin = refine_image(img, encoded=encoded)
         sigma = min(SUBPIX_PRESMOOTH_SIGMA, half / 5.0)
         smooth = cv2.GaussianBlur(lin, (0, 0), sigma) if sigma > 0 else lin
-    refined = cv2.cornerSubPix(smooth, c.reshape(-1, 1, 2).copy(), (half, half), (-1, -1), _SUBPIX_CRITERIA)
+    refined = cv2.cornerSubPix(
+        smooth, c.reshape(-1, 1, 2).copy(), (half, half), (-1, -1), _SUBPIX_CRITERIA
+    )
     refined = refined.reshape(-1, 2)
     if not np.all(np.isfinite(refined)) or np.any(
         (refined < -0.5) | (refined > np.array([w - 0.5, h - 0.5]))

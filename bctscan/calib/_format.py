@@ -15,8 +15,17 @@ from bctscan.errors import InputError
 from bctscan.io import atomic_write_bytes
 
 _MATRICES = {
-    "K1": (3, 3), "D1": (5,), "K2": (3, 3), "D2": (5,), "R": (3, 3), "T": (3,),
-    "R1": (3, 3), "R2": (3, 3), "P1": (3, 4), "P2": (3, 4), "Q": (4, 4),
+    "K1": (3, 3),
+    "D1": (5,),
+    "K2": (3, 3),
+    "D2": (5,),
+    "R": (3, 3),
+    "T": (3,),
+    "R1": (3, 3),
+    "R2": (3, 3),
+    "P1": (3, 4),
+    "P2": (3, 4),
+    "Q": (4, 4),
 }
 
 #: Distortion vectors may hold any of OpenCV's lengths (k1 k2 p1 p2 [k3 [k4 k5 k6 [s1..s4
@@ -85,7 +94,7 @@ class StereoCalibration:
     board: dict = field(default_factory=dict)
     views_used: list[str] = field(default_factory=list)
     views_rejected: list[str] = field(default_factory=list)
-    created: str = field(default_factory=lambda: _dt.datetime.now(_dt.timezone.utc).isoformat())
+    created: str = field(default_factory=lambda: _dt.datetime.now(_dt.UTC).isoformat())
     model: str = "standard"
     rectify_alpha: float = 0.0
     quality: dict = field(default_factory=dict)
@@ -130,15 +139,16 @@ class StereoCalibration:
         atomic_write_bytes(path, json.dumps(self.to_dict(), indent=2).encode())
 
     @classmethod
-    def from_dict(cls, d: dict, *, source: str = "calibration") -> "StereoCalibration":
+    def from_dict(cls, d: dict, *, source: str = "calibration") -> StereoCalibration:
         if not isinstance(d, dict) or d.get("kind") != "bctscan-stereo-calibration":
             raise InputError(
                 f"{source} is not a bctscan stereo calibration; create one with 'bctscan calibrate'"
             )
         try:
             mats = {}
-            for name, shape in _MATRICES.items():
+            for name, expected in _MATRICES.items():
                 a = np.asarray(d[name], dtype=np.float64)
+                shape = expected
                 if name in _DISTORTION and a.ndim == 1 and len(a) in _DISTORTION_LENGTHS:
                     shape = a.shape
                 if a.shape != shape:
@@ -148,11 +158,16 @@ class StereoCalibration:
                 mats[name] = a
             w, h = (int(v) for v in d["image_size"])
             return cls(
-                image_size=(w, h), rms_px=float(d["rms_px"]),
-                per_view_rms_px=list(d.get("per_view_rms_px", [])), board=dict(d.get("board", {})),
-                views_used=list(d.get("views_used", [])), views_rejected=list(d.get("views_rejected", [])),
-                created=str(d.get("created", "")), model=str(d.get("model", "standard")),
-                rectify_alpha=float(d.get("rectify_alpha", 0.0)), quality=dict(d.get("quality", {})),
+                image_size=(w, h),
+                rms_px=float(d["rms_px"]),
+                per_view_rms_px=list(d.get("per_view_rms_px", [])),
+                board=dict(d.get("board", {})),
+                views_used=list(d.get("views_used", [])),
+                views_rejected=list(d.get("views_rejected", [])),
+                created=str(d.get("created", "")),
+                model=str(d.get("model", "standard")),
+                rectify_alpha=float(d.get("rectify_alpha", 0.0)),
+                quality=dict(d.get("quality", {})),
                 uncertainty=dict(d.get("uncertainty") or {}),
                 **mats,
             )
@@ -162,7 +177,7 @@ class StereoCalibration:
             raise InputError(f"{source} is incomplete or damaged: {exc!r}") from None
 
     @classmethod
-    def load(cls, path: str | Path) -> "StereoCalibration":
+    def load(cls, path: str | Path) -> StereoCalibration:
         """Read a calibration JSON, with a message naming the file on any problem."""
         path = Path(path)
         try:
@@ -179,6 +194,6 @@ class StereoCalibration:
         """Raise InputError if this calibration is for another image size."""
         if (width, height) != tuple(self.image_size):
             raise InputError(
-                f"calibration is for {self.image_size[0]}x{self.image_size[1]} images but these are "
-                f"{width}x{height}; use the calibration taken with this camera setting"
+                f"calibration is for {self.image_size[0]}x{self.image_size[1]} images but these "
+                f"are {width}x{height}; use the calibration taken with this camera setting"
             )

@@ -86,8 +86,13 @@ def read_opencv_yaml(path: str | Path) -> dict:
     try:
         if not fs.isOpened() or fs.getNode("K1").empty():
             raise InputError(f"{path} is not an OpenCV stereo calibration (no K1)")
-        out = {"image_size": (int(fs.getNode("image_width").real()), int(fs.getNode("image_height").real())),
-               "rms_px": float(fs.getNode("rms_px").real())}
+        out = {
+            "image_size": (
+                int(fs.getNode("image_width").real()),
+                int(fs.getNode("image_height").real()),
+            ),
+            "rms_px": float(fs.getNode("rms_px").real()),
+        }
         for name in MATRICES:
             a = fs.getNode(name).mat()
             if a is None:

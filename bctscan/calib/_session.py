@@ -113,7 +113,7 @@ class CalibrationSession:
         self._last: StereoCalibration | None = None
 
     @classmethod
-    def for_charuco(cls, spec: CharucoSpec, **kwargs) -> "CalibrationSession":
+    def for_charuco(cls, spec: CharucoSpec, **kwargs) -> CalibrationSession:
         """A session for a ChArUco board: partial views count (the corners both cameras see).
 
         Parameters
@@ -133,8 +133,15 @@ class CalibrationSession:
         if self.charuco is None:
             return {"cols": self.cols, "rows": self.rows, "square_mm": self.square_mm}
         s = self.charuco
-        return {"type": "charuco", "cols": s.cols, "rows": s.rows, "square_mm": s.square_mm,
-                "marker_mm": s.marker_mm, "dictionary": s.dictionary, "legacy": bool(self.legacy)}
+        return {
+            "type": "charuco",
+            "cols": s.cols,
+            "rows": s.rows,
+            "square_mm": s.square_mm,
+            "marker_mm": s.marker_mm,
+            "dictionary": s.dictionary,
+            "legacy": bool(self.legacy),
+        }
 
     # -- collecting -------------------------------------------------------------------------
     def add_pair(
@@ -176,7 +183,12 @@ class CalibrationSession:
         if bl is not None and br is not None:
             obj = board_object_points(self.cols, self.rows, self.square_mm)
             self._views.append(
-                (name, bl.corners, consistent_order(bl.corners, br.corners, self.cols, self.rows), obj)
+                (
+                    name,
+                    bl.corners,
+                    consistent_order(bl.corners, br.corners, self.cols, self.rows),
+                    obj,
+                )
             )
             n = len(self._views)
             return PairResult(
@@ -192,8 +204,8 @@ class CalibrationSession:
             name,
             bl is not None,
             br is not None,
-            f"board not found in {where}: the whole board must be inside both pictures, "
-            f"sharp and without glare; this pair is not used",
+            f"board not found in {where}: the whole board must be inside both pictures, sharp and "
+            "without glare; this pair is not used",
         )
 
     def _add_charuco(self, left_img: np.ndarray, right_img: np.ndarray, name: str) -> PairResult:
@@ -211,26 +223,42 @@ class CalibrationSession:
         lay = max(layouts, key=score)
         vl, vr = fl[lay], fr[lay]
         if vl is None or vr is None:
-            where = "either image" if vl is None and vr is None else (
-                "the left image" if vl is None else "the right image")
+            where = (
+                "either image"
+                if vl is None and vr is None
+                else ("the left image" if vl is None else "the right image")
+            )
             self._rejected.append(f"{name}: board not found in {where}")
-            return PairResult(name, vl is not None, vr is not None,
-                              f"board not found in {where}: check the board's squares, sizes and "
-                              f"dictionary, focus and glare; this pair is not used")
+            return PairResult(
+                name,
+                vl is not None,
+                vr is not None,
+                f"board not found in {where}: check the board's squares, sizes and dictionary, "
+                "focus and glare; this pair is not used",
+            )
         all_obj = spec.board(lay).getChessboardCorners().astype(np.float32)
         ids, il, ir = np.intersect1d(vl.ids, vr.ids, assume_unique=True, return_indices=True)
         if len(ids) < MIN_COMMON_CORNERS or not _spread_ok(all_obj[ids], spec.square_mm):
             self._rejected.append(f"{name}: only {len(ids)} corners seen in both images")
-            return PairResult(name, True, True,
-                              f"only {len(ids)} corners seen by both cameras (at least "
-                              f"{MIN_COMMON_CORNERS}, over two or more rows): move the board so that "
-                              f"both cameras see more of it; this pair is not used")
+            return PairResult(
+                name,
+                True,
+                True,
+                f"only {len(ids)} corners seen by both cameras (at least {MIN_COMMON_CORNERS}, "
+                "over two or more rows): move the board so that both cameras see more of it; "
+                "this pair is not used",
+            )
         self.legacy = lay
         self._views.append((name, vl.corners[il], vr.corners[ir], all_obj[ids]))
         n = len(self._views)
         layout = " (pre-4.6 layout)" if lay else ""
-        return PairResult(name, True, True, f"{len(ids)} board corners found in both images{layout} "
-                                            f"({n} good pair{'s' * (n != 1)})")
+        return PairResult(
+            name,
+            True,
+            True,
+            f"{len(ids)} board corners found in both images{layout} ({n} good "
+            f"pair{'s' * (n != 1)})",
+        )
 
     def remove(self, name: str) -> None:
         """Forget a pair (e.g. the user deletes it in the wizard)."""

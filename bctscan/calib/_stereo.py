@@ -49,9 +49,9 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Callable, Sequence
 
 import cv2
 import numpy as np
@@ -88,9 +88,14 @@ MODELS = ("standard", "opencv-sample")
 _CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-6)
 _SAMPLE_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-5)
 _SAMPLE_FLAGS = (
-    cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_USE_INTRINSIC_GUESS
-    | cv2.CALIB_SAME_FOCAL_LENGTH | cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_FIX_K3
-    | cv2.CALIB_FIX_K4 | cv2.CALIB_FIX_K5
+    cv2.CALIB_FIX_ASPECT_RATIO
+    | cv2.CALIB_ZERO_TANGENT_DIST
+    | cv2.CALIB_USE_INTRINSIC_GUESS
+    | cv2.CALIB_SAME_FOCAL_LENGTH
+    | cv2.CALIB_RATIONAL_MODEL
+    | cv2.CALIB_FIX_K3
+    | cv2.CALIB_FIX_K4
+    | cv2.CALIB_FIX_K5
 )
 
 Progress = Callable[[str, float], None]
@@ -123,10 +128,14 @@ def _check_board(cols, rows, square_mm) -> tuple[int, int, float]:
             raise ValueError("not whole")
         cols, rows, square_mm = int(cols), int(rows), float(square_mm)
     except (TypeError, ValueError):
-        raise InputError(f"board must be whole inner-corner counts and a square size in mm, "
-                         f"not {cols!r} x {rows!r}, {square_mm!r}") from None
+        raise InputError(
+            f"board must be whole inner-corner counts and a square size in mm, "
+            f"not {cols!r} x {rows!r}, {square_mm!r}"
+        ) from None
     if cols < 2 or rows < 2:
-        raise InputError(f"board {cols}x{rows}: count INNER corners, at least 2 each way (e.g. 9x6)")
+        raise InputError(
+            f"board {cols}x{rows}: count INNER corners, at least 2 each way (e.g. 9x6)"
+        )
     if not (np.isfinite(square_mm) and square_mm > 0):
         raise InputError(f"board square size must be a positive length in mm, not {square_mm}")
     return cols, rows, square_mm
@@ -184,8 +193,17 @@ def _solve(obj, ipl, ipr, size, model):
     D1, D2 = (_trim_distortion(D, 8 if model == "opencv-sample" else 5) for D in (D1, D2))
     per_view = np.asarray(out[-1], dtype=np.float64).reshape(-1, 2)
     return {
-        "rms": float(rms), "K1": K1, "D1": D1, "K2": K2, "D2": D2, "R": R, "T": np.asarray(T, float).ravel(),
-        "per_view": per_view, "mono": mono, "rvecs": list(rvecs), "tvecs": list(tvecs),
+        "rms": float(rms),
+        "K1": K1,
+        "D1": D1,
+        "K2": K2,
+        "D2": D2,
+        "R": R,
+        "T": np.asarray(T, float).ravel(),
+        "per_view": per_view,
+        "mono": mono,
+        "rvecs": list(rvecs),
+        "tvecs": list(tvecs),
     }
 
 
@@ -246,19 +264,27 @@ def solve_stereo(
     rejected = list(rejected or [])
     total = len(views) + len(rejected)
     if len(views) < min_views:
-        what = (f"show enough of the ChArUco board in both images" if board and board.get("type") == "charuco"
-                else f"show the whole {cols}x{rows} board in both images")
+        what = (
+            "show enough of the ChArUco board in both images"
+            if board and board.get("type") == "charuco"
+            else f"show the whole {cols}x{rows} board in both images"
+        )
         raise CalibrationError(
             f"only {len(views)} of {total} pairs {what}; at least {min_views} are needed: "
             f"re-shoot 12-20 pairs with the board inside both cameras' views, sharp and evenly lit"
-            + (f" (not usable: {'; '.join(rejected[:4])}{' ...' if len(rejected) > 4 else ''})"
-               if rejected else "")
+            + (
+                f" (not usable: {'; '.join(rejected[:4])}{' ...' if len(rejected) > 4 else ''})"
+                if rejected
+                else ""
+            )
         )
     obj_one = board_object_points(cols, rows, square_mm)
     views = list(views)
     while True:
         names = [v[0] for v in views]
-        obj = [np.asarray(v[3], np.float32).reshape(-1, 3) if len(v) > 3 else obj_one for v in views]
+        obj = [
+            np.asarray(v[3], np.float32).reshape(-1, 3) if len(v) > 3 else obj_one for v in views
+        ]
         ipl = [v[1].reshape(-1, 1, 2).astype(np.float32) for v in views]
         ipr = [v[2].reshape(-1, 1, 2).astype(np.float32) for v in views]
         if progress:
@@ -293,7 +319,9 @@ def solve_stereo(
             f"focus, no motion between the left and right exposures"
         )
     K1, D1, K2, D2, R, T = (sol[k] for k in ("K1", "D1", "K2", "D2", "R", "T"))
-    unc = stereo_uncertainty(obj, ipl, ipr, K1, D1, K2, D2, R, T, sol["rvecs"], sol["tvecs"], model=model)
+    unc = stereo_uncertainty(
+        obj, ipl, ipr, K1, D1, K2, D2, R, T, sol["rvecs"], sol["tvecs"], model=model
+    )
     if require_determined:
         loose = undetermined(unc, K1, K2, float(np.linalg.norm(T)), image_size)
         if loose:
@@ -310,12 +338,26 @@ def solve_stereo(
     quality["per_view_rms_px_left_right"] = sol["per_view"].tolist()
     return StereoCalibration(
         image_size=(int(image_size[0]), int(image_size[1])),
-        K1=np.asarray(K1, float), D1=D1, K2=np.asarray(K2, float), D2=D2,
-        R=np.asarray(R, float), T=T, R1=R1, R2=R2, P1=P1, P2=P2, Q=Q,
-        rms_px=rms, per_view_rms_px=[float(v) for v in pv],
+        K1=np.asarray(K1, float),
+        D1=D1,
+        K2=np.asarray(K2, float),
+        D2=D2,
+        R=np.asarray(R, float),
+        T=T,
+        R1=R1,
+        R2=R2,
+        P1=P1,
+        P2=P2,
+        Q=Q,
+        rms_px=rms,
+        per_view_rms_px=[float(v) for v in pv],
         board=dict(board) if board else {"cols": cols, "rows": rows, "square_mm": square_mm},
-        views_used=names, views_rejected=rejected, model=model, rectify_alpha=float(alpha),
-        quality=quality, uncertainty=json_safe(unc),
+        views_used=names,
+        views_rejected=rejected,
+        model=model,
+        rectify_alpha=float(alpha),
+        quality=quality,
+        uncertainty=json_safe(unc),
     )
 
 
@@ -334,7 +376,11 @@ def _quality(views, ipl, ipr, size, K1, D1, K2, D2, R1, R2, P1, P2, roi1, roi2) 
     src_kept = []
     for K, D, Rr, P in ((K1, D1, R1, P1), (K2, D2, R2, P2)):
         r = undistort_points(grid, K, D, Rr, P, criteria=crit).reshape(-1, 2)
-        src_kept.append(float(np.mean((r[:, 0] >= 0) & (r[:, 0] <= w - 1) & (r[:, 1] >= 0) & (r[:, 1] <= h - 1))))
+        src_kept.append(
+            float(
+                np.mean((r[:, 0] >= 0) & (r[:, 0] <= w - 1) & (r[:, 1] >= 0) & (r[:, 1] <= h - 1))
+            )
+        )
     return {
         "rectified_row_error_px": {"mean": float(dy.mean()), "max": float(dy.max())},
         "image_coverage": {
@@ -347,14 +393,24 @@ def _quality(views, ipl, ipr, size, K1, D1, K2, D2, R1, R2, P1, P2, roi1, roi2) 
     }
 
 
-def _detect(path: Path, cols: int, rows: int, window: int | None, refine: str = "linear") -> tuple[BoardView | None, tuple[int, int]]:
+def _detect(
+    path: Path, cols: int, rows: int, window: int | None, refine: str = "linear"
+) -> tuple[BoardView | None, tuple[int, int]]:
     img = read_image(path, grey=True)
     size = (img.shape[1], img.shape[0])
-    return find_board(img, cols, rows, subpix_window=window, refine=refine, encoded=not is_raw(path)), size
+    return find_board(
+        img, cols, rows, subpix_window=window, refine=refine, encoded=not is_raw(path)
+    ), size
 
 
-def detect_in_pairs(pairs: list[tuple[Path, Path]], detect, *, image_size=None, workers: int | None = None,
-                    progress=None) -> tuple[list, tuple[int, int]]:
+def detect_in_pairs(
+    pairs: list[tuple[Path, Path]],
+    detect,
+    *,
+    image_size=None,
+    workers: int | None = None,
+    progress=None,
+) -> tuple[list, tuple[int, int]]:
     """Run ``detect(path) -> (found, (width, height))`` on every image of ``pairs`` in threads,
     reporting ``progress("corners", fraction)``, and check that all images have one size.
 
@@ -460,14 +516,21 @@ def calibrate_stereo(
         raise InputError(f"unknown calibration model {model!r}; use one of {', '.join(MODELS)}")
     pairs = pair_paths(left_paths, right_paths)
     results, expected = detect_in_pairs(
-        pairs, lambda p: _detect(p, cols, rows, subpix_window, corner_refine), image_size=image_size,
-        workers=workers, progress=progress)
+        pairs,
+        lambda p: _detect(p, cols, rows, subpix_window, corner_refine),
+        image_size=image_size,
+        workers=workers,
+        progress=progress,
+    )
     views, rejected = [], []
     for k, (lp, rp) in enumerate(pairs):
         bl, br = results[2 * k][0], results[2 * k + 1][0]
         if bl is None or br is None:
-            where = "both images" if bl is None and br is None else (
-                f"the left image" if bl is None else f"the right image ({rp.name})")
+            where = (
+                "both images"
+                if bl is None and br is None
+                else ("the left image" if bl is None else f"the right image ({rp.name})")
+            )
             rejected.append(f"{lp.name}: board not found in {where}")
             continue
         views.append((lp.name, bl.corners, consistent_order(bl.corners, br.corners, cols, rows)))
@@ -478,6 +541,15 @@ def calibrate_stereo(
             f"board is inside both images, in focus and evenly lit"
         )
     return solve_stereo(
-        views, cols, rows, square_mm, expected, rejected=rejected, model=model,
-        max_rms_px=max_rms_px, min_views=min_views, alpha=alpha, progress=progress,
+        views,
+        cols,
+        rows,
+        square_mm,
+        expected,
+        rejected=rejected,
+        model=model,
+        max_rms_px=max_rms_px,
+        min_views=min_views,
+        alpha=alpha,
+        progress=progress,
     )

@@ -72,7 +72,9 @@ def _free_layout(model: str, n_dist: int, K1: np.ndarray, K2: np.ndarray):
     if model == "opencv-sample":
         # CALIB_SAME_FOCAL_LENGTH | CALIB_FIX_ASPECT_RATIO: one focal scale for all four
         fx1 = K1[0, 0]
-        cols.append(unit((0, 1.0), (1, K1[1, 1] / fx1), (per, K2[0, 0] / fx1), (per + 1, K2[1, 1] / fx1)))
+        cols.append(
+            unit((0, 1.0), (1, K1[1, 1] / fx1), (per, K2[0, 0] / fx1), (per + 1, K2[1, 1] / fx1))
+        )
         free_dist = [0, 1, 7]  # k1 k2 k6 (tangential zero, k3 k4 k5 fixed)
         for cam in (0, 1):
             cols.append(unit((cam * per + 2, 1.0)))
@@ -102,24 +104,25 @@ def _jacobian(obj, ipl, ipr, K1, D1, K2, D2, rvec_lr, T, rvecs, tvecs, A):
         res.append((p.reshape(-1, 2) - np.asarray(ipl[v]).reshape(-1, 2)).ravel())
         blk = np.zeros((2 * len(o), n))
         full = np.zeros((2 * len(o), 2 * per))
-        full[:, :per] = j[:, 6:6 + per]
+        full[:, :per] = j[:, 6 : 6 + per]
         blk[:, :n_int] = full @ A
-        blk[:, n_int + 6 + 6 * v:n_int + 12 + 6 * v] = j[:, :6]
+        blk[:, n_int + 6 + 6 * v : n_int + 12 + 6 * v] = j[:, :6]
         rows.append(blk)
         # right: pose composed with the left-to-right transform
         r3, t3, dr3dr1, dr3dt1, dr3dr2, dr3dt2, dt3dr1, dt3dt1, dt3dr2, dt3dt2 = cv2.composeRT(
-            rb, tb, rvec_lr, T)
+            rb, tb, rvec_lr, T
+        )
         p, j = cv2.projectPoints(o, r3, t3, K2, D2)
         res.append((p.reshape(-1, 2) - np.asarray(ipr[v]).reshape(-1, 2)).ravel())
         jr, jt = j[:, :3], j[:, 3:6]
         blk = np.zeros((2 * len(o), n))
         full = np.zeros((2 * len(o), 2 * per))
-        full[:, per:] = j[:, 6:6 + per]
+        full[:, per:] = j[:, 6 : 6 + per]
         blk[:, :n_int] = full @ A
-        blk[:, n_int:n_int + 3] = jr @ dr3dr2 + jt @ dt3dr2
-        blk[:, n_int + 3:n_int + 6] = jr @ dr3dt2 + jt @ dt3dt2
-        blk[:, n_int + 6 + 6 * v:n_int + 9 + 6 * v] = jr @ dr3dr1 + jt @ dt3dr1
-        blk[:, n_int + 9 + 6 * v:n_int + 12 + 6 * v] = jr @ dr3dt1 + jt @ dt3dt1
+        blk[:, n_int : n_int + 3] = jr @ dr3dr2 + jt @ dt3dr2
+        blk[:, n_int + 3 : n_int + 6] = jr @ dr3dt2 + jt @ dt3dt2
+        blk[:, n_int + 6 + 6 * v : n_int + 9 + 6 * v] = jr @ dr3dr1 + jt @ dt3dr1
+        blk[:, n_int + 9 + 6 * v : n_int + 12 + 6 * v] = jr @ dr3dt1 + jt @ dt3dt1
         rows.append(blk)
     return np.concatenate(res), np.vstack(rows)
 
@@ -146,7 +149,19 @@ def _sd(cov: np.ndarray, i: int) -> float:
 
 
 def stereo_uncertainty(
-    obj, ipl, ipr, K1, D1, K2, D2, R, T, rvecs, tvecs, *, model: str = "standard",
+    obj,
+    ipl,
+    ipr,
+    K1,
+    D1,
+    K2,
+    D2,
+    R,
+    T,
+    rvecs,
+    tvecs,
+    *,
+    model: str = "standard",
 ) -> dict:
     """Standard deviations of a stereo calibration's parameters.
 
@@ -207,13 +222,15 @@ def stereo_uncertainty(
         for j in range(len(D1)):
             d[_DIST_NAMES[j]] = _sd(cfull, base + 4 + j)
         out[name] = d
-    crot = cov[n_int:n_int + 3, n_int:n_int + 3]
-    ct = cov[n_int + 3:n_int + 6, n_int + 3:n_int + 6]
+    crot = cov[n_int : n_int + 3, n_int : n_int + 3]
+    ct = cov[n_int + 3 : n_int + 6, n_int + 3 : n_int + 6]
     out["rotation_deg"] = [float(np.degrees(_sd(crot, i))) for i in range(3)]
     out["T_mm"] = [_sd(ct, i) for i in range(3)]
     g = T.ravel() / max(float(np.linalg.norm(T)), 1e-300)
     var_b = float(g @ ct @ g) if np.all(np.isfinite(ct)) else float("inf")
-    out["baseline_mm"] = float(np.sqrt(var_b)) if np.isfinite(var_b) and var_b >= 0 else float("inf")
+    out["baseline_mm"] = (
+        float(np.sqrt(var_b)) if np.isfinite(var_b) and var_b >= 0 else float("inf")
+    )
     out["residual_std_px"] = float(np.sqrt(sigma2)) if np.isfinite(sigma2) else float("inf")
     out["dof"] = int(dof)
     return out
@@ -251,8 +268,10 @@ def undetermined(unc: dict, K1, K2, baseline_mm: float, image_size: tuple[int, i
             out.append(f"{name} focal length std {pct(rel)} (limit {100 * MAX_FOCAL_REL_STD:g}%)")
         pp = max(u["cx"] / w, u["cy"] / h)
         if not pp <= MAX_PRINCIPAL_STD_FRACTION:
-            out.append(f"{name} principal point std {pct(pp)} of the image size "
-                       f"(limit {100 * MAX_PRINCIPAL_STD_FRACTION:g}%)")
+            out.append(
+                f"{name} principal point std {pct(pp)} of the image size "
+                f"(limit {100 * MAX_PRINCIPAL_STD_FRACTION:g}%)"
+            )
     rel_b = unc["baseline_mm"] / baseline_mm if baseline_mm > 0 else float("inf")
     if not rel_b <= MAX_BASELINE_REL_STD:
         out.append(f"baseline std {pct(rel_b)} (limit {100 * MAX_BASELINE_REL_STD:g}%)")
@@ -261,6 +280,7 @@ def undetermined(unc: dict, K1, K2, baseline_mm: float, image_size: tuple[int, i
 
 def json_safe(unc: dict) -> dict:
     """The same with ``inf`` as ``None`` (JSON has no infinity)."""
+
     def conv(v):
         if isinstance(v, dict):
             return {k: conv(x) for k, x in v.items()}
@@ -269,4 +289,5 @@ def json_safe(unc: dict) -> dict:
         if isinstance(v, float) and not np.isfinite(v):
             return None
         return v
+
     return conv(unc)

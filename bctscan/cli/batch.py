@@ -11,11 +11,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("batch", help="reprocess all capture folders under a directory")
     p.add_argument("input", help="folder searched recursively for capture folders")
     p.add_argument("--calibration", required=True, help="stereo calibration JSON")
-    p.add_argument("-o", "--out", required=True, help="results folder (one sub-folder per capture and key)")
+    p.add_argument(
+        "-o", "--out", required=True, help="results folder (one sub-folder per capture and key)"
+    )
     p.add_argument("--params", help="reconstruction parameters (JSON/YAML)")
     p.add_argument("-j", "--workers", type=int, default=1, help="parallel processes (default 1)")
-    p.add_argument("--dask", metavar="ADDRESS", nargs="?", const="local",
-                   help="run on Dask: a scheduler address, or no value for a local cluster")
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        nargs="?",
+        const="local",
+        help="run on Dask: a scheduler address, or no value for a local cluster",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object per capture")
     p.set_defaults(func=run)
 
@@ -40,11 +47,19 @@ def run(args: argparse.Namespace) -> int:
             print(f"FAIL  {res.name}: {res.message}", flush=True)
 
     if args.dask:
-        results = run_dask(jobs, args.out, None if args.dask == "local" else args.dask,
-                           workers=max(1, args.workers), on_result=show)
+        results = run_dask(
+            jobs,
+            args.out,
+            None if args.dask == "local" else args.dask,
+            workers=max(1, args.workers),
+            on_result=show,
+        )
     else:
         results = run_local(jobs, args.out, workers=args.workers, on_result=show)
     failed = [r for r in results if not r.ok]
     if not args.json:
-        print(f"{len(results) - len(failed)} of {len(results)} captures reconstructed", file=sys.stderr)
+        print(
+            f"{len(results) - len(failed)} of {len(results)} captures reconstructed",
+            file=sys.stderr,
+        )
     return 1 if failed else 0

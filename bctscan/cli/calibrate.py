@@ -32,35 +32,66 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Stereo calibration from chessboard or ChArUco photographs: finds the "
         "board's corners to sub-pixel precision, calibrates both cameras and their relative "
         "pose, computes the rectification, and writes it all (with the stereo RMS, per-view "
-        "errors and the standard deviation of every parameter) as JSON. Pairs where the "
-        "board is not found are dropped and named. A calibration that is clearly bad (too "
-        "few pairs, RMS too high, focal length, principal point or baseline not determined "
-        "by the views) is refused and nothing is written.",
+        "errors and the standard deviation of every parameter) as JSON. Pairs where the board is "
+        "not found are dropped and named. A calibration that is clearly bad (too few pairs, RMS "
+        "too high, focal length, principal point or baseline not determined by the views) is "
+        "refused and nothing is written.",
     )
-    p.add_argument("--left", required=True, metavar="GLOB",
-                   help="left images, a quoted glob (e.g. 'calib/left_*.jpg'); JPEG/PNG/TIFF, or CR2/NEF/ARW/DNG with bctscan[raw]")
+    p.add_argument(
+        "--left",
+        required=True,
+        metavar="GLOB",
+        help="left images, a quoted glob (e.g. 'calib/left_*.jpg'); JPEG/PNG/TIFF, or "
+        "CR2/NEF/ARW/DNG with bctscan[raw]",
+    )
     p.add_argument("--right", required=True, metavar="GLOB", help="right images, a quoted glob")
-    p.add_argument("--board", required=True, metavar="COLSxROWS|charuco:COLSxROWS:SQUARE:MARKER:DICT",
-                   help="chessboard: INNER corners per row x per column, as OpenCV's pattern size "
-                   "(9x6 for a board of 10x7 squares), with --square; ChArUco: "
-                   "charuco:COLSxROWS:SQUARE_MM:MARKER_MM:DICT counting SQUARES as "
-                   "cv2.aruco.CharucoBoard does (e.g. charuco:25x18:7.5:5.6:DICT_5X5_1000); "
-                   "partial views are used, both board layouts (OpenCV before/after 4.6) are tried")
+    p.add_argument(
+        "--board",
+        required=True,
+        metavar="COLSxROWS|charuco:COLSxROWS:SQUARE:MARKER:DICT",
+        help="chessboard: INNER corners per row x per column, as OpenCV's pattern size "
+        "(9x6 for a board of 10x7 squares), with --square; ChArUco: "
+        "charuco:COLSxROWS:SQUARE_MM:MARKER_MM:DICT counting SQUARES as cv2.aruco.CharucoBoard "
+        "does (e.g. charuco:25x18:7.5:5.6:DICT_5X5_1000); partial views are used, both board "
+        "layouts (OpenCV before/after 4.6) are tried",
+    )
     p.add_argument("--square", type=float, metavar="MM", help="chessboard square side, mm")
     p.add_argument("-o", "--output", required=True, help="calibration JSON to write")
-    p.add_argument("--also-opencv", metavar="FILE.yml",
-                   help="also write the calibration as OpenCV FileStorage YAML (K1 D1 K2 D2 R T "
-                   "R1 R2 P1 P2 Q, image size)")
+    p.add_argument(
+        "--also-opencv",
+        metavar="FILE.yml",
+        help="also write the calibration as OpenCV FileStorage YAML (K1 D1 K2 D2 R T "
+        "R1 R2 P1 P2 Q, image size)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
-    p.add_argument("--max-rms", type=float, default=DEFAULT_MAX_RMS_PX, metavar="PX",
-                   help=f"refuse a stereo RMS above this (default {DEFAULT_MAX_RMS_PX:g} px)")
-    p.add_argument("--min-views", type=int, default=DEFAULT_MIN_VIEWS, metavar="N",
-                   help=f"refuse with fewer usable pairs (default {DEFAULT_MIN_VIEWS})")
-    p.add_argument("--model", choices=MODELS, default="standard",
-                   help="lens model: standard (5-term Brown-Conrady per camera) or opencv-sample "
-                   "(the model of OpenCV's stereo_calib sample)")
-    p.add_argument("--alpha", type=float, default=DEFAULT_ALPHA,
-                   help=f"rectification alpha, 0 = only valid pixels .. 1 = all source pixels (default {DEFAULT_ALPHA:g})")
+    p.add_argument(
+        "--max-rms",
+        type=float,
+        default=DEFAULT_MAX_RMS_PX,
+        metavar="PX",
+        help=f"refuse a stereo RMS above this (default {DEFAULT_MAX_RMS_PX:g} px)",
+    )
+    p.add_argument(
+        "--min-views",
+        type=int,
+        default=DEFAULT_MIN_VIEWS,
+        metavar="N",
+        help=f"refuse with fewer usable pairs (default {DEFAULT_MIN_VIEWS})",
+    )
+    p.add_argument(
+        "--model",
+        choices=MODELS,
+        default="standard",
+        help="lens model: standard (5-term Brown-Conrady per camera) or opencv-sample "
+        "(the model of OpenCV's stereo_calib sample)",
+    )
+    p.add_argument(
+        "--alpha",
+        type=float,
+        default=DEFAULT_ALPHA,
+        help="rectification alpha, 0 = only valid pixels .. 1 = all source pixels (default "
+        f"{DEFAULT_ALPHA:g})",
+    )
     p.set_defaults(func=run)
 
 
@@ -68,7 +99,9 @@ def parse_board(text: str) -> tuple[int, int]:
     """``"9x6"`` -> (9, 6); raises InputError with the expected form otherwise."""
     m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text or "")
     if not m:
-        raise InputError(f"--board {text!r} is not COLSxROWS; give the INNER corner counts, e.g. 9x6")
+        raise InputError(
+            f"--board {text!r} is not COLSxROWS; give the INNER corner counts, e.g. 9x6"
+        )
     cols, rows = int(m.group(1)), int(m.group(2))
     if cols < 2 or rows < 2:
         raise InputError(f"--board {text}: each count must be at least 2 inner corners")
@@ -99,16 +132,23 @@ def uncertainty_lines(cal: StereoCalibration) -> list[str]:
     lines = []
     for name, K, D in (("left", cal.K1, cal.D1), ("right", cal.K2, cal.D2)):
         c = u[name]
-        dist = ", ".join(f"{k} {D[i]:+.4f} +- {c[k]:.2g}" for i, k in enumerate(("k1", "k2", "p1", "p2", "k3"))
-                         if k in c and i < len(D) and c[k] is not None and c[k] > 0)
+        dist = ", ".join(
+            f"{k} {D[i]:+.4f} +- {c[k]:.2g}"
+            for i, k in enumerate(("k1", "k2", "p1", "p2", "k3"))
+            if k in c and i < len(D) and c[k] is not None and c[k] > 0
+        )
         lines.append(
-            f"  {name}: fx {K[0, 0]:.1f} +- {_pct(c['fx'], K[0, 0])}, fy {K[1, 1]:.1f} +- {_pct(c['fy'], K[1, 1])}, "
-            f"cx {K[0, 2]:.1f} +- {_pct(c['cx'], K[0, 2])}, cy {K[1, 2]:.1f} +- {_pct(c['cy'], K[1, 2])} px"
-            + (f"; {dist}" if dist else ""))
+            f"  {name}: fx {K[0, 0]:.1f} +- {_pct(c['fx'], K[0, 0])}, fy {K[1, 1]:.1f} +- "
+            f"{_pct(c['fy'], K[1, 1])}, cx {K[0, 2]:.1f} +- {_pct(c['cx'], K[0, 2])}, cy "
+            f"{K[1, 2]:.1f} +- "
+            f"{_pct(c['cy'], K[1, 2])} px" + (f"; {dist}" if dist else "")
+        )
     rot = u["rotation_deg"]
     rot_s = "undetermined" if None in rot else "/".join(f"{v:.2g}" for v in rot)
-    lines.append(f"  baseline {cal.baseline_mm:.2f} +- {_pct(u['baseline_mm'], cal.baseline_mm)} mm, "
-                 f"rotation +- {rot_s} deg")
+    lines.append(
+        f"  baseline {cal.baseline_mm:.2f} +- {_pct(u['baseline_mm'], cal.baseline_mm)} mm, "
+        f"rotation +- {rot_s} deg"
+    )
     return lines
 
 
@@ -117,14 +157,20 @@ def run(args: argparse.Namespace) -> int:
     if charuco:
         spec = parse_charuco(args.board)
         if args.square is not None and args.square != spec.square_mm:
-            raise InputError(f"--square {args.square:g} contradicts the ChArUco board's {spec.square_mm:g} mm; "
-                             f"leave --square out (the board gives the sizes)")
+            raise InputError(
+                f"--square {args.square:g} contradicts the ChArUco board's {spec.square_mm:g} mm; "
+                "leave --square out (the board gives the sizes)"
+            )
     else:
         cols, rows = parse_board(args.board)
         if args.square is None:
-            raise InputError("--square is missing: give the chessboard square side in mm (e.g. --square 25)")
+            raise InputError(
+                "--square is missing: give the chessboard square side in mm (e.g. --square 25)"
+            )
         if not args.square > 0:
-            raise InputError(f"--square {args.square:g}: the square side must be a positive length in mm")
+            raise InputError(
+                f"--square {args.square:g}: the square side must be a positive length in mm"
+            )
     out = Path(args.output)
     if out.suffix.lower() != ".json":
         raise InputError(f"-o {out}: the calibration is written as JSON; name it *.json")
@@ -135,9 +181,18 @@ def run(args: argparse.Namespace) -> int:
     right = expand(args.right, "right")
     progress = None
     if not args.json and sys.stderr.isatty():
+
         def progress(stage: str, fraction: float) -> None:
-            print(f"\r{stage}: {fraction:4.0%}", end="" if fraction < 1 else "\n", file=sys.stderr, flush=True)
-    common = dict(model=args.model, max_rms_px=args.max_rms, min_views=args.min_views, alpha=args.alpha)
+            print(
+                f"\r{stage}: {fraction:4.0%}",
+                end="" if fraction < 1 else "\n",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    common = dict(
+        model=args.model, max_rms_px=args.max_rms, min_views=args.min_views, alpha=args.alpha
+    )
     if charuco:
         cal = calibrate_charuco(left, right, spec, progress, **common)
     else:
@@ -164,14 +219,22 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(doc))
         return 0
     w, h = cal.image_size
-    print(f"wrote {out}: stereo RMS {cal.rms_px:.3f} px from {len(cal.views_used)} pairs "
-          f"({w}x{h}), baseline {cal.baseline_mm:.1f} mm, "
-          f"rectified row error {cal.quality['rectified_row_error_px']['mean']:.3f} px mean")
+    print(
+        f"wrote {out}: stereo RMS {cal.rms_px:.3f} px from {len(cal.views_used)} pairs ({w}x{h}), "
+        f"baseline {cal.baseline_mm:.1f} mm, rectified row error "
+        f"{cal.quality['rectified_row_error_px']['mean']:.3f} px mean"
+    )
     if cal.board.get("type") == "charuco":
-        layout = "legacy layout (OpenCV before 4.6)" if cal.board.get("legacy") else "current layout (OpenCV 4.6 and later)"
+        layout = (
+            "legacy layout (OpenCV before 4.6)"
+            if cal.board.get("legacy")
+            else "current layout (OpenCV 4.6 and later)"
+        )
         n = cal.quality.get("corners_per_view", [])
-        print(f"ChArUco board {args.board.split(':', 1)[1]} detected in the {layout}; "
-              f"{min(n) if n else 0}-{max(n) if n else 0} corners per pair")
+        print(
+            f"ChArUco board {args.board.split(':', 1)[1]} detected in the {layout}; "
+            f"{min(n) if n else 0}-{max(n) if n else 0} corners per pair"
+        )
     lines = uncertainty_lines(cal)
     if lines:
         print("standard deviations:")

@@ -6,6 +6,11 @@ import argparse
 import json
 import sys
 import time
+from typing import TYPE_CHECKING, cast
+
+if TYPE_CHECKING:
+    from bctscan.assess import AccuracyReport
+    from bctscan.recon import Reconstruction
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,31 +32,38 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from bctscan.validate import run_validation
 
-    last = {"step": None}
+    last: dict[str, str | None] = {"step": None}
     t0 = time.perf_counter()
 
     def progress(step: str, frac: float) -> None:
-        top = step.split(":")[0]
+        top = step.split(":", maxsplit=1)[0]
         if not args.json and top != last["step"] and frac == 0.0:
             last["step"] = top
             print(f"[{time.perf_counter() - t0:6.1f} s] {top} ...", file=sys.stderr, flush=True)
 
-    result = run_validation(args.out, scene=args.scene, seed=args.seed, scale=args.scale, progress=progress)
+    result = run_validation(
+        args.out, scene=args.scene, seed=args.seed, scale=args.scale, progress=progress
+    )
     if args.json:
         print(json.dumps(result.summary()))
         return 0
-    rec = result.reconstruction
     from bctscan.calib import StereoCalibration
+
+    # the validation run's records are typed loosely (object); these are what it returns
+    rec = cast("Reconstruction", result.reconstruction)
+    accuracy = cast("AccuracyReport", result.accuracy)
 
     w, h = StereoCalibration.load(result.calibration_path).image_size
     size = f", {w}x{h} px"
     print(f"\nbctscan demo — scene '{args.scene}', seed {args.seed}{size}")
     steps = ", ".join(f"{k} {v:.1f} s" for k, v in result.seconds.items())
     print(f"steps: {steps}")
-    print(f"reconstruction: {len(rec.vertices):,} points, {len(rec.faces):,} triangles in "
-          f"{rec.timings.get('total', 0.0):.2f} s")
+    print(
+        f"reconstruction: {len(rec.vertices):,} points, {len(rec.faces):,} triangles in "
+        f"{rec.timings.get('total', 0.0):.2f} s"
+    )
     print("\naccuracy against ground truth (calibration estimated from rendered chessboards):")
-    print(result.accuracy.format())
+    print(accuracy.format())
     print("\nwrote:")
     print(f"  capture      {result.capture_dir}")
     print(f"  calibration  {result.calibration_path}")

@@ -13,18 +13,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("gui", help="start the clinic desktop app")
     p.add_argument("--scene", help="virtual rig scene when no cameras are connected")
     p.add_argument("--profile", help="rig profile file (JSON/YAML) to use")
-    p.add_argument("--startup-check", action="store_true",
-                   help="start, print the start-up time, and quit")
+    p.add_argument(
+        "--startup-check", action="store_true", help="start, print the start-up time, and quit"
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     # the app imports Qt only once it starts: look for the [gui] extra's packages first
-    missing = [m for m in ("PySide6", "pyvista", "pyvistaqt") if importlib.util.find_spec(m) is None]
+    missing = [
+        m for m in ("PySide6", "pyvista", "pyvistaqt") if importlib.util.find_spec(m) is None
+    ]
     if missing:
         raise MissingExtraError("gui", f"the desktop app (missing: {', '.join(missing)})")
     try:
-        app = importlib.import_module("bctscan_ui.app")  # never at module level: bctscan stays Qt-free
+        app = importlib.import_module(
+            "bctscan_ui.app"
+        )  # never at module level: bctscan stays Qt-free
     except ImportError as exc:
         raise BctscanError(
             f"the desktop app is not installed ({exc}); install it with: pip install 'bctscan[gui]'"

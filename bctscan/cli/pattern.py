@@ -26,10 +26,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     base = RigProfile.load(args.profile).pattern if args.profile else StripePattern()
     overrides = {
-        k: v for k, v in {
-            "width": args.width, "height": args.height, "period_px": args.period,
+        k: v
+        for k, v in {
+            "width": args.width,
+            "height": args.height,
+            "period_px": args.period,
             "landmark_width_periods": args.landmark_width,
-        }.items() if v is not None
+        }.items()
+        if v is not None
     }
     try:
         pattern = StripePattern(**{**base.model_dump(), **overrides})
@@ -41,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"slide {args.output} must be PNG or TIFF (lossless), not JPEG")
     write_image(args.output, render_slide(pattern))
     lo, hi = landmark_columns(pattern)
-    print(f"wrote {args.output}: {pattern.width}x{pattern.height}, period {pattern.period_px} px, "
-          f"landmark columns {lo}-{hi - 1}")
+    print(
+        f"wrote {args.output}: {pattern.width}x{pattern.height}, period {pattern.period_px} px, "
+        f"landmark columns {lo}-{hi - 1}"
+    )
     return 0

@@ -22,11 +22,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("left", help="left image (JPEG/PNG/TIFF, 8/16 bit, colour or grey)")
     p.add_argument("right", help="right image")
-    p.add_argument("--calibration", "-c", required=True, help="stereo calibration JSON ('bctscan calibrate')")
+    p.add_argument(
+        "--calibration", "-c", required=True, help="stereo calibration JSON ('bctscan calibrate')"
+    )
     p.add_argument("-o", "--output", required=True, help="PLY file to write")
     p.add_argument("--params", help="reconstruction parameters (JSON or YAML)")
     p.add_argument("--debug", metavar="DIR", help="write each stage's image into DIR as PNG")
-    p.add_argument("--json", action="store_true", help="print one JSON object (points, triangles, seconds, timings, qa)")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object (points, triangles, seconds, timings, qa)",
+    )
     p.set_defaults(func=run)
 
 
@@ -44,10 +50,13 @@ def run(args: argparse.Namespace) -> int:
     params = ReconstructionParams.load(args.params) if args.params else None
     progress = None
     if not args.json and sys.stderr.isatty():
-        def progress(stage: str, fraction: float) -> None:  # noqa: E306
+
+        def progress(stage: str, fraction: float) -> None:
             print(f"\r{int(100 * fraction):3d}% {stage:<14}", end="", file=sys.stderr, flush=True)
-    rec = reconstruct_files(args.left, args.right, calib, params=params, progress=progress,
-                            debug=bool(args.debug))
+
+    rec = reconstruct_files(
+        args.left, args.right, calib, params=params, progress=progress, debug=bool(args.debug)
+    )
     if progress is not None:
         print(file=sys.stderr)
     rec.save_ply(out)
@@ -59,10 +68,12 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({"output": str(out), **rec.summary()}))
     else:
         qa = rec.qa
-        print(f"wrote {out}: {rec.n_points} points, {rec.n_triangles} triangles in "
-              f"{rec.timings.get('total', 0):.2f} s (landmark confidence "
-              f"{qa['landmark_confidence_left']:.2f}/{qa['landmark_confidence_right']:.2f}, "
-              f"{100 * qa['rows_matched_fraction']:.0f}% of rows matched)")
+        print(
+            f"wrote {out}: {rec.n_points} points, {rec.n_triangles} triangles in "
+            f"{rec.timings.get('total', 0):.2f} s (landmark confidence "
+            f"{qa['landmark_confidence_left']:.2f}/{qa['landmark_confidence_right']:.2f}, "
+            f"{100 * qa['rows_matched_fraction']:.0f}% of rows matched)"
+        )
         for w in qa.get("warnings", []):
             print(f"warning: {w}")
     return 0

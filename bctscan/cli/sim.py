@@ -11,15 +11,25 @@ from bctscan.errors import InputError
 def register(sub: argparse._SubParsersAction) -> None:
     from bctscan.sim._config import SCENES
 
-    p = sub.add_parser("sim", help="render a virtual capture folder with ground truth (no hardware)")
-    p.add_argument("-o", "--output", required=True, help="capture folder to create (must not exist)")
+    p = sub.add_parser(
+        "sim", help="render a virtual capture folder with ground truth (no hardware)"
+    )
+    p.add_argument(
+        "-o", "--output", required=True, help="capture folder to create (must not exist)"
+    )
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--scene", default="default", help=f"named scene: {', '.join(SCENES)} (default: default)")
+    g.add_argument(
+        "--scene", default="default", help=f"named scene: {', '.join(SCENES)} (default: default)"
+    )
     g.add_argument("--config", help="scene config file (JSON or YAML), see bctscan.sim.SceneConfig")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed -> same images)")
-    p.add_argument("--scale", type=float, default=1.0, help="image size factor, e.g. 0.5 -> 1504x1000")
+    p.add_argument(
+        "--scale", type=float, default=1.0, help="image size factor, e.g. 0.5 -> 1504x1000"
+    )
     p.add_argument("--no-calibration", action="store_true", help="skip the chessboard views")
-    p.add_argument("--write-config", metavar="FILE", help="only write the chosen scene's config to FILE")
+    p.add_argument(
+        "--write-config", metavar="FILE", help="only write the chosen scene's config to FILE"
+    )
     p.set_defaults(func=run)
 
 
@@ -34,13 +44,17 @@ def run(args: argparse.Namespace) -> int:
     if not (0.05 <= args.scale <= 4.0):
         raise InputError(f"--scale {args.scale} is out of range; use 0.05 to 4")
     t0 = time.perf_counter()
-    folder = simulate(cfg, args.output, seed=args.seed, scale=args.scale, calibration=not args.no_calibration)
+    folder = simulate(
+        cfg, args.output, seed=args.seed, scale=args.scale, calibration=not args.no_calibration
+    )
     dt = time.perf_counter() - t0
     meta = folder.meta.get("meta", {})
     prof = folder.profile()
     n_calib = sum(1 for k in folder.meta.get("extra_files", {}) if k.startswith("calib/left_"))
     print(f"wrote virtual capture {folder.path} (scene {cfg.name}, seed {args.seed}) in {dt:.1f} s")
-    names = " ".join(folder.frames[r]["file"] for r in ("left", "right", "side") if r in folder.frames)
+    names = " ".join(
+        folder.frames[r]["file"] for r in ("left", "right", "side") if r in folder.frames
+    )
     print(f"  {names}: {prof.left.width}x{prof.left.height} px")
     if n_calib:
         print(f"  calib/: {n_calib} chessboard pairs + board.json")

@@ -19,8 +19,9 @@ def _odd(n: float) -> int:
     return n if n % 2 else n + 1
 
 
-def envelopes(image: np.ndarray, period_px: float, *, window_periods: float = 2.2,
-              smooth_periods: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def envelopes(
+    image: np.ndarray, period_px: float, *, window_periods: float = 2.2, smooth_periods: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Upper and lower stripe envelopes.
 
     Parameters
@@ -59,9 +60,15 @@ def envelopes(image: np.ndarray, period_px: float, *, window_periods: float = 2.
     return out[0], out[1]
 
 
-def bias_correct(image: np.ndarray, period_px: float, *, window_periods: float = 2.2,
-                 smooth_periods: float = 1.0, wide_window_periods: float = 6.0,
-                 wide_floor: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
+def bias_correct(
+    image: np.ndarray,
+    period_px: float,
+    *,
+    window_periods: float = 2.2,
+    smooth_periods: float = 1.0,
+    wide_window_periods: float = 6.0,
+    wide_floor: float = 0.6,
+) -> tuple[np.ndarray, np.ndarray]:
     """Normalise the stripe signal to [0, 1] between its local envelopes.
 
     Parameters
@@ -93,8 +100,9 @@ def bias_correct(image: np.ndarray, period_px: float, *, window_periods: float =
     >>> bool(abs(float(np.median(n[25, 100:300][img[25, 100:300] > 0])) - 1) < 0.1)
     True
     """
-    upper, lower = envelopes(image, period_px, window_periods=window_periods,
-                             smooth_periods=smooth_periods)
+    upper, lower = envelopes(
+        image, period_px, window_periods=window_periods, smooth_periods=smooth_periods
+    )
     contrast = upper - lower
     if wide_window_periods > window_periods and wide_floor > 0:
         # Inside a landmark wider than the window no white stripe is in reach and the upper

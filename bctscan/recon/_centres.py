@@ -42,12 +42,12 @@ from bctscan.recon._mesh import edge_column
 class Centres:
     """Interpolated stripe-centre correspondences. All (C,) arrays."""
 
-    row: np.ndarray        # rectified row (int)
-    u: np.ndarray          # slide coordinate, edge spacings (edge id units)
-    column: np.ndarray     # mesh column of the left neighbour (the centre splits column -> column + 1)
-    x_left: np.ndarray     # rectified left column, px
+    row: np.ndarray  # rectified row (int)
+    u: np.ndarray  # slide coordinate, edge spacings (edge id units)
+    column: np.ndarray  # mesh column of the left neighbour (the centre splits column -> column + 1)
+    x_left: np.ndarray  # rectified left column, px
     disparity: np.ndarray  # px
-    run: np.ndarray        # int64: distinct per (run of left neighbour, run of right neighbour)
+    run: np.ndarray  # int64: distinct per (run of left neighbour, run of right neighbour)
 
     def __len__(self) -> int:
         return int(self.row.size)
@@ -89,9 +89,16 @@ def lagrange_weights(nodes: np.ndarray, valid: np.ndarray, at: np.ndarray) -> np
     return w
 
 
-def stripe_centres(row: np.ndarray, edge_id: np.ndarray, x_left: np.ndarray, disparity: np.ndarray,
-                   run: np.ndarray, *, max_second_diff_px: float = 1.0,
-                   max_x_second_diff: float = 0.35) -> Centres:
+def stripe_centres(
+    row: np.ndarray,
+    edge_id: np.ndarray,
+    x_left: np.ndarray,
+    disparity: np.ndarray,
+    run: np.ndarray,
+    *,
+    max_second_diff_px: float = 1.0,
+    max_x_second_diff: float = 0.35,
+) -> Centres:
     """Correspondences half-way between neighbouring matched edges of every row.
 
     Parameters
@@ -115,8 +122,14 @@ def stripe_centres(row: np.ndarray, edge_id: np.ndarray, x_left: np.ndarray, dis
     xl = np.asarray(x_left, np.float64)
     d = np.asarray(disparity, np.float64)
     run = np.asarray(run, np.int64)
-    empty = Centres(np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64), np.zeros(0), np.zeros(0),
-                    np.zeros(0, np.int64))
+    empty = Centres(
+        np.zeros(0, np.int64),
+        np.zeros(0),
+        np.zeros(0, np.int64),
+        np.zeros(0),
+        np.zeros(0),
+        np.zeros(0, np.int64),
+    )
     if row.size < 2:
         return empty
     o = np.lexsort((eid, row))
@@ -134,10 +147,10 @@ def stripe_centres(row: np.ndarray, edge_id: np.ndarray, x_left: np.ndarray, dis
     # neighbours: the previous / next matched edge of the row, at most 3 spacings away
     ia = a - 1
     ib = b + 1
-    pv = (ia >= 0)
+    pv = ia >= 0
     ia_c = np.clip(ia, 0, n - 1)
     pv &= (row[ia_c] == row[a]) & (eid[a] - eid[ia_c] <= 3) & (xl[ia_c] < xl[a])
-    nv = (ib < n)
+    nv = ib < n
     ib_c = np.clip(ib, 0, n - 1)
     nv &= (row[ib_c] == row[b]) & (eid[ib_c] - eid[b] <= 3) & (xl[ib_c] > xl[b])
     idx = np.stack([ia_c, a, b, ib_c], 1)
@@ -154,7 +167,10 @@ def stripe_centres(row: np.ndarray, edge_id: np.ndarray, x_left: np.ndarray, dis
         du = np.abs(U[:, side] - (U[:, 1] if side == 0 else U[:, 2]))
         s_d = np.where(side == 0, (D[:, 1] - D[:, 0]), (D[:, 3] - D[:, 2])) / np.where(v, du, 1.0)
         s_x = np.where(side == 0, (X[:, 1] - X[:, 0]), (X[:, 3] - X[:, 2])) / np.where(v, du, 1.0)
-        bad = v & ((np.abs(s_d - slope) > max_second_diff_px) | (np.abs(s_x - xs) > max_x_second_diff * np.abs(xs)))
+        bad = v & (
+            (np.abs(s_d - slope) > max_second_diff_px)
+            | (np.abs(s_x - xs) > max_x_second_diff * np.abs(xs))
+        )
         ok &= ~bad
     # a pair with no neighbour at all: nothing vouches for its smoothness
     ok &= pv | nv
@@ -165,7 +181,9 @@ def stripe_centres(row: np.ndarray, edge_id: np.ndarray, x_left: np.ndarray, dis
     lmk = sel[landmark[sel]]
     t_pair = np.concatenate([reg, lmk, lmk])
     t_u = np.concatenate([U[reg, 1] + 0.5, np.full(lmk.size, -0.25), np.full(lmk.size, 1.25)])
-    t_col = np.concatenate([edge_column(eid[a[reg]]), np.full(lmk.size, -1), np.zeros(lmk.size, np.int64)])
+    t_col = np.concatenate(
+        [edge_column(eid[a[reg]]), np.full(lmk.size, -1), np.zeros(lmk.size, np.int64)]
+    )
     w = lagrange_weights(U[t_pair], valid[t_pair], t_u)
     cx = (w * np.where(valid[t_pair], X[t_pair], 0.0)).sum(1)
     cd = (w * np.where(valid[t_pair], D[t_pair], 0.0)).sum(1)
@@ -175,5 +193,11 @@ def stripe_centres(row: np.ndarray, edge_id: np.ndarray, x_left: np.ndarray, dis
     big = int(run.max()) + 1
     crun = -(ra * big + rb) - 1  # negative: distinct from the edges' own runs
     k = inside
-    return Centres(row=row[a[t_pair]][k], u=t_u[k], column=t_col[k].astype(np.int64), x_left=cx[k],
-                   disparity=cd[k], run=crun[k])
+    return Centres(
+        row=row[a[t_pair]][k],
+        u=t_u[k],
+        column=t_col[k].astype(np.int64),
+        x_left=cx[k],
+        disparity=cd[k],
+        run=crun[k],
+    )

@@ -16,13 +16,18 @@ def _u8(a: np.ndarray, lo: float | None = None, hi: float | None = None) -> np.n
     fin = np.isfinite(a)
     if lo is None or hi is None:
         vals = a[fin]
-        lo, hi = (np.percentile(vals, [1, 99]) if vals.size else (0.0, 1.0))
+        lo, hi = np.percentile(vals, [1, 99]) if vals.size else (0.0, 1.0)
     out = np.clip((a - lo) / max(hi - lo, 1e-9), 0, 1) * 255
     return np.where(fin, out, 0).astype(np.uint8)
 
 
-def debug_images(images: tuple[ImageRecords, ImageRecords], rect: Rectification, m: Matches,
-                 xl_f: np.ndarray, d_f: np.ndarray) -> dict[str, np.ndarray]:
+def debug_images(
+    images: tuple[ImageRecords, ImageRecords],
+    rect: Rectification,
+    m: Matches,
+    xl_f: np.ndarray,
+    d_f: np.ndarray,
+) -> dict[str, np.ndarray]:
     """The stages' images by name (``1_bias_left``, ... ``7_depth_map``), from the records of a debug run."""
     out = {}
     for v in images:
@@ -32,7 +37,7 @@ def debug_images(images: tuple[ImageRecords, ImageRecords], rect: Rectification,
         if v.gabor.response is not None:
             out[f"3_gabor_{v.name}"] = _u8(v.gabor.response.real)
         out[f"3_modulation_{v.name}"] = _u8(v.gabor.modulation, 0.0, 1.2)
-        out[f"3_mask_{v.name}"] = (v.labels.white.astype(np.uint8) * 255)
+        out[f"3_mask_{v.name}"] = v.labels.white.astype(np.uint8) * 255
     # rectified pair with labelled stripes: colour by slot
     pair = []
     for v in images:
@@ -41,7 +46,10 @@ def debug_images(images: tuple[ImageRecords, ImageRecords], rect: Rectification,
         img = cv2.cvtColor(g, cv2.COLOR_GRAY2BGR)
         lab = lab_rec.slots != NO_SLOT
         hue = ((lab_rec.slots[lab].astype(np.int64) * 37) % 180).astype(np.uint8)
-        col = cv2.cvtColor(np.stack([hue, np.full_like(hue, 255), np.full_like(hue, 255)], -1)[None], cv2.COLOR_HSV2BGR)[0]
+        col = cv2.cvtColor(
+            np.stack([hue, np.full_like(hue, 255), np.full_like(hue, 255)], -1)[None],
+            cv2.COLOR_HSV2BGR,
+        )[0]
         r, s, e = lab_rec.runs.row[lab], lab_rec.runs.start[lab], lab_rec.runs.end[lab]
         paint = np.zeros(img.shape[:2], np.int32)
         np.add.at(paint, (r, s), 1)
@@ -56,7 +64,7 @@ def debug_images(images: tuple[ImageRecords, ImageRecords], rect: Rectification,
         img[inside] = (0.5 * img[inside] + 0.5 * fill[inside]).astype(np.uint8)
         if lab_rec.landmark.found:
             for rr, cc in zip(lab_rec.landmark.rows[::4], lab_rec.landmark.column[::4]):
-                img[rr, max(0, int(cc) - 1):int(cc) + 2] = (0, 0, 255)
+                img[rr, max(0, int(cc) - 1) : int(cc) + 2] = (0, 0, 255)
         pair.append(img)
     out["5_rectified_pair_labelled"] = np.concatenate(pair, 1)
     # depth map on the rectified left grid (interpolated between edges along rows)

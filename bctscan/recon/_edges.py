@@ -37,8 +37,15 @@ class EdgeSet:
         return int(self.row.size)
 
 
-def subpixel_crossings(signal: np.ndarray, rows: np.ndarray, guess: np.ndarray, rising: bool, *,
-                       level: float = 0.5, search: int = 3) -> np.ndarray:
+def subpixel_crossings(
+    signal: np.ndarray,
+    rows: np.ndarray,
+    guess: np.ndarray,
+    rising: bool,
+    *,
+    level: float = 0.5,
+    search: int = 3,
+) -> np.ndarray:
     """Sub-pixel columns where ``signal`` crosses ``level`` on given rows.
 
     Parameters
@@ -104,8 +111,15 @@ def subpixel_crossings(signal: np.ndarray, rows: np.ndarray, guess: np.ndarray, 
     return np.where(found, x, np.nan)
 
 
-def stripe_edges(signal: np.ndarray, runs: Runs, slots: np.ndarray, *, search: int = 3,
-                 keep_left: np.ndarray | None = None, keep_right: np.ndarray | None = None) -> EdgeSet:
+def stripe_edges(
+    signal: np.ndarray,
+    runs: Runs,
+    slots: np.ndarray,
+    *,
+    search: int = 3,
+    keep_left: np.ndarray | None = None,
+    keep_right: np.ndarray | None = None,
+) -> EdgeSet:
     """Both edges of every labelled run, to sub-pixel precision.
 
     Parameters
@@ -143,7 +157,9 @@ def stripe_edges(signal: np.ndarray, runs: Runs, slots: np.ndarray, *, search: i
     return EdgeSet(row=row[ok], edge_id=eid[ok], x=x[ok])
 
 
-def projector_edges(runs: Runs, slots: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+def projector_edges(
+    runs: Runs, slots: np.ndarray, tolerance: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Which runs' left and right edges are projector edges, judged by the run's width and
     by what lies beyond it.
 

@@ -14,7 +14,7 @@ from typing import Literal
 import numpy as np
 
 from bctscan.errors import InputError
-from bctscan.io import full_scale  # noqa: F401 - one definition for reading and reconstruction
+from bctscan.io import full_scale  # one definition for reading and reconstruction
 
 ToneCurve = Literal["srgb", "gamma2.2", "linear"]
 
@@ -46,16 +46,21 @@ def check_picture(a: np.ndarray, name: str) -> np.ndarray:
     sat_frac = float(np.count_nonzero(saturated)) / saturated.size
     if hi < 0.02:
         raise InputError(
-            f"the {name} image is black (99% of its pixels are below 2% of full scale); check that the projector "
-            "is on, the lens cap is off and the exposure is not far too short")
+            f"the {name} image is black (99% of its pixels are below 2% of full scale); check "
+            "that the projector is on, the lens cap is off and the exposure is not far too short"
+        )
     if sat_frac > 0.9 or lo > 0.98:
         raise InputError(
-            f"the {name} image is white ({100 * sat_frac:.0f}% of its pixels are saturated); lower the exposure "
-            "(shutter, ISO or aperture) or the projector brightness and capture again")
+            f"the {name} image is white ({100 * sat_frac:.0f}% of its pixels are saturated); "
+            "lower the exposure (shutter, ISO or aperture) or the projector brightness and "
+            "capture again"
+        )
     if hi - lo < 0.02:
         raise InputError(
-            f"the {name} image is blank (uniform grey around {100 * 0.5 * (lo + hi):.0f}% of full scale, no "
-            "stripes); check that the projector shows the stripe slide and the camera sees it")
+            f"the {name} image is blank (uniform grey around {100 * 0.5 * (lo + hi):.0f}% of full "
+            "scale, no stripes); check that the projector shows the stripe slide and the camera "
+            "sees it"
+        )
     return saturated
 
 
@@ -86,7 +91,9 @@ def linearise(image: np.ndarray, curve: ToneCurve) -> np.ndarray:
     if curve == "srgb":
         lut_n = 4096
         grid = np.linspace(0.0, 1.0, lut_n, dtype=np.float64)
-        lin = np.where(grid <= 0.04045, grid / 12.92, ((grid + 0.055) / 1.055) ** 2.4).astype(np.float32)
+        lin = np.where(grid <= 0.04045, grid / 12.92, ((grid + 0.055) / 1.055) ** 2.4).astype(
+            np.float32
+        )
         return np.interp(x, grid.astype(np.float32), lin).astype(np.float32)
     raise ValueError(f"unknown tone curve {curve!r}")
 
@@ -104,4 +111,3 @@ def linear_image(raw: np.ndarray, curve: ToneCurve) -> np.ndarray:
         lut = linearise(codes, curve)
         return lut[raw]
     return linearise(np.asarray(raw, np.float32), curve)
-

@@ -47,8 +47,9 @@ class StripeSpectrum:
         return 1.0 / self.period_px
 
 
-def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
-                    max_period_px: float = 120.0, crop: int = 512) -> StripeSpectrum:
+def measure_stripes(
+    image: np.ndarray, *, min_period_px: float = 5.0, max_period_px: float = 120.0, crop: int = 512
+) -> StripeSpectrum:
     """Measure the stripe period and orientation from the spectrum of a central crop.
 
     Pictures of rooms and bodies (outlines, shading, the edge of a lit wall) put most of their
@@ -77,7 +78,7 @@ def measure_stripes(image: np.ndarray, *, min_period_px: float = 5.0,
     s = int(min(crop, m, n))
     r0, c0 = (m - s) // 2, (n - s) // 2
     win = np.hanning(s).astype(np.float32)
-    a = img[r0:r0 + s, c0:c0 + s]
+    a = img[r0 : r0 + s, c0 : c0 + s]
     a = (a - a.mean()) * win[:, None] * win[None, :]
     p = np.abs(sfft.rfft2(a)) ** 2
     fy = sfft.fftfreq(s)[:, None]
@@ -146,12 +147,14 @@ class LocalStripes:
     periods: np.ndarray
     angles: np.ndarray
 
-    def bank(self, base_scales: tuple[float, ...], *, angle_step_deg: float = 6.0,
-             max_angles: int = 5) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def bank(
+        self, base_scales: tuple[float, ...], *, angle_step_deg: float = 6.0, max_angles: int = 5
+    ) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Frequency scales (multiples of the overall frequency) and angles (rad) that cover
         the tiles: the base scales, widened to the periods of the tiles within 5x of the
         overall one, and the overall angle plus steps of ``angle_step_deg`` out to the tiles'
-        10th and 90th percentile angles."""
+        10th and 90th percentile angles.
+        """
         P = self.overall.period_px
         sc = set(base_scales)
         # the tiles within 5x of the overall period either way (a tile on the torso's
@@ -183,8 +186,14 @@ class LocalStripes:
         return tuple(sorted(sc)), tuple(angles)
 
 
-def measure_stripes_locally(image: np.ndarray, *, min_period_px: float = 5.0, max_period_px: float = 120.0,
-                            tile: int = 384, min_peak_ratio: float = 8.0) -> LocalStripes:
+def measure_stripes_locally(
+    image: np.ndarray,
+    *,
+    min_period_px: float = 5.0,
+    max_period_px: float = 120.0,
+    tile: int = 384,
+    min_peak_ratio: float = 8.0,
+) -> LocalStripes:
     """Measure the stripes in overlapping tiles (a breast turning away triples the period;
     a rolled projector tilts every stripe), not only at the centre.
 
@@ -209,8 +218,12 @@ def measure_stripes_locally(image: np.ndarray, *, min_period_px: float = 5.0, ma
     found = []
     for r0 in range(0, max(1, m - t + 1), max(1, t // 2)):
         for c0 in range(0, max(1, n - t + 1), max(1, t // 2)):
-            s = measure_stripes(img[r0:r0 + t, c0:c0 + t], min_period_px=min_period_px,
-                                max_period_px=max_period_px, crop=t)
+            s = measure_stripes(
+                img[r0 : r0 + t, c0 : c0 + t],
+                min_period_px=min_period_px,
+                max_period_px=max_period_px,
+                crop=t,
+            )
             if np.isfinite(s.period_px) and s.peak_ratio >= min_peak_ratio:
                 found.append(s)
     if not found:
@@ -229,14 +242,22 @@ def measure_stripes_locally(image: np.ndarray, *, min_period_px: float = 5.0, ma
     return LocalStripes(overall, per, ang)
 
 
-def gabor_transfer(fy: np.ndarray, fx: np.ndarray, stripes: StripeSpectrum,
-                   sigma_across_px: float, sigma_along_px: float) -> np.ndarray:
+def gabor_transfer(
+    fy: np.ndarray,
+    fx: np.ndarray,
+    stripes: StripeSpectrum,
+    sigma_across_px: float,
+    sigma_along_px: float,
+) -> np.ndarray:
     """One-sided Gabor transfer function (peak 1 at the stripe wave vector)."""
     c, s = np.cos(stripes.angle_rad), np.sin(stripes.angle_rad)
     fu = fx * c + fy * s
     fv = -fx * s + fy * c
-    return np.exp(-2.0 * np.pi**2 * (sigma_across_px**2 * (fu - stripes.frequency) ** 2
-                                      + sigma_along_px**2 * fv**2))
+    return np.exp(
+        -2.0
+        * np.pi**2
+        * (sigma_across_px**2 * (fu - stripes.frequency) ** 2 + sigma_along_px**2 * fv**2)
+    )
 
 
 def _band_grid(shape, f_hi: float, fy_ext: float, spec_width: int):
@@ -246,8 +267,9 @@ def _band_grid(shape, f_hi: float, fy_ext: float, spec_width: int):
     return ny, nx
 
 
-def _band_response(spec, shape, grid, stripes: StripeSpectrum, sa: float, sl: float, hp_sigma: float,
-                   workers: int) -> np.ndarray:
+def _band_response(
+    spec, shape, grid, stripes: StripeSpectrum, sa: float, sl: float, hp_sigma: float, workers: int
+) -> np.ndarray:
     """|Gabor response| on a decimated ``grid`` (ny, nx) covering the filter's band.
 
     The spectrum is cropped to the band and inverse-transformed on the small grid: exactly the
@@ -264,18 +286,27 @@ def _band_response(spec, shape, grid, stripes: StripeSpectrum, sa: float, sl: fl
     g *= (1.0 - np.exp(-2.0 * np.pi**2 * hp_sigma**2 * (fx * fx + fy * fy))).astype(np.float32)
     sxs, sys_ = n / nx, m / ny
     # separable sub-pixel shift of the sampling grid
-    shift = (np.exp(2j * np.pi * fx * (0.5 * sxs - 0.5)).astype(np.complex64)
-             * np.exp(2j * np.pi * fy * (0.5 * sys_ - 0.5)).astype(np.complex64))
+    shift = np.exp(2j * np.pi * fx * (0.5 * sxs - 0.5)).astype(np.complex64) * np.exp(
+        2j * np.pi * fy * (0.5 * sys_ - 0.5)
+    ).astype(np.complex64)
     small = sfft.ifft2(sub * (g * shift), workers=workers)
     small *= np.float32((ny * nx) / (m * n))
     return np.abs(small).astype(np.float32)
 
 
-def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across_periods: float = 0.6,
-                     sigma_along_periods: float = 1.5, highpass_sigma_periods: float = 1.0,
-                     scales: tuple[float, ...] = (0.7, 1.0, 1.4, 2.0), workers: int = 1,
-                     spectrum: np.ndarray | None = None,
-                     full: bool = False, angles: tuple[float, ...] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+def gabor_modulation(
+    image: np.ndarray,
+    stripes: StripeSpectrum,
+    *,
+    sigma_across_periods: float = 0.6,
+    sigma_along_periods: float = 1.5,
+    highpass_sigma_periods: float = 1.0,
+    scales: tuple[float, ...] = (0.7, 1.0, 1.4, 2.0),
+    workers: int = 1,
+    spectrum: np.ndarray | None = None,
+    full: bool = False,
+    angles: tuple[float, ...] | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Gabor filter (on the high-passed image) tuned to ``stripes``.
 
     Parameters
@@ -326,8 +357,16 @@ def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across
     for sc in scales:
         for a in angles:
             st = StripeSpectrum(P / sc, a, stripes.peak_ratio)
-            r = _band_response(spec, (m, n), grid, st, sigma_across_periods * st.period_px,
-                               sigma_along_periods * P, hp, workers)
+            r = _band_response(
+                spec,
+                (m, n),
+                grid,
+                st,
+                sigma_across_periods * st.period_px,
+                sigma_along_periods * P,
+                hp,
+                workers,
+            )
             small = r if small is None else np.maximum(small, r)
     modulation = cv2.resize(small * np.float32(np.pi), (n, m), interpolation=cv2.INTER_LINEAR)
     response = None
@@ -336,13 +375,20 @@ def gabor_modulation(image: np.ndarray, stripes: StripeSpectrum, *, sigma_across
         full_spec = np.zeros((m, n), np.complex64)
         fyf = sfft.fftfreq(m)[:, None]
         fxf = sfft.rfftfreq(n)[None, :]
-        full_spec[:, : spec.shape[1]] = spec * gabor_transfer(fyf, fxf, stripes, sa, sl) * highpass_transfer((m, n), hp)
+        full_spec[:, : spec.shape[1]] = (
+            spec * gabor_transfer(fyf, fxf, stripes, sa, sl) * highpass_transfer((m, n), hp)
+        )
         response = (sfft.ifft2(full_spec, workers=workers) * 2.0).astype(np.complex64)
     return modulation, response
 
 
-def stripe_mask(normalised: np.ndarray, modulation: np.ndarray, *, threshold: float = 0.3,
-                smooth_px: float = 1.2) -> tuple[np.ndarray, np.ndarray]:
+def stripe_mask(
+    normalised: np.ndarray,
+    modulation: np.ndarray,
+    *,
+    threshold: float = 0.3,
+    smooth_px: float = 1.2,
+) -> tuple[np.ndarray, np.ndarray]:
     """Threshold to the stripe mask.
 
     Parameters

@@ -32,8 +32,9 @@ def highpass_transfer(shape: tuple[int, int], sigma_px: float, *, dtype=np.float
     return (1.0 - np.exp(-2.0 * np.pi**2 * sigma_px**2 * (fx * fx + fy * fy))).astype(dtype)
 
 
-def highpass(image: np.ndarray, sigma_px: float, *, workers: int = 1,
-             spectrum: np.ndarray | None = None) -> np.ndarray:
+def highpass(
+    image: np.ndarray, sigma_px: float, *, workers: int = 1, spectrum: np.ndarray | None = None
+) -> np.ndarray:
     """High-pass an image: ``image - GaussianLowPass(image)`` via the FFT.
 
     Parameters

@@ -17,7 +17,13 @@ import scipy.fft as sfft
 from bctscan.recon._bias import bias_correct
 from bctscan.recon._edges import EdgeSet, projector_edges, stripe_edges
 from bctscan.recon._exposure import check_picture, full_scale, linear_image
-from bctscan.recon._gabor import LocalStripes, StripeSpectrum, gabor_modulation, measure_stripes_locally, stripe_mask
+from bctscan.recon._gabor import (
+    LocalStripes,
+    StripeSpectrum,
+    gabor_modulation,
+    measure_stripes_locally,
+    stripe_mask,
+)
 from bctscan.recon._highpass import highpass_transfer
 from bctscan.recon._labels import Runs, find_runs, inherit_slots, label_runs
 from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
@@ -208,14 +214,20 @@ class ImageRecords:
 # --------------------------------------------------------------------------- the stages --
 def load(ctx: RunContext, im: ImageRecords) -> Picture:
     saturated = check_picture(im.grey, im.name)
-    image = np.minimum(im.grey.astype(np.float32) / np.float32(full_scale(im.grey)), np.float32(1.0))
+    image = np.minimum(
+        im.grey.astype(np.float32) / np.float32(full_scale(im.grey)), np.float32(1.0)
+    )
     return Picture(im.grey, image, saturated, float(np.count_nonzero(saturated)) / saturated.size)
 
 
 def spectrum(ctx: RunContext, im: ImageRecords) -> Spectrum:
     p = ctx.p
-    local = measure_stripes_locally(im.load.image, min_period_px=p.min_period_px, max_period_px=p.max_period_px,
-                                    min_peak_ratio=p.min_peak_ratio)
+    local = measure_stripes_locally(
+        im.load.image,
+        min_period_px=p.min_period_px,
+        max_period_px=p.max_period_px,
+        min_peak_ratio=p.min_peak_ratio,
+    )
     s = local.overall
     if p.period_px is not None:
         s = StripeSpectrum(float(p.period_px), s.angle_rad, s.peak_ratio)
@@ -224,14 +236,22 @@ def spectrum(ctx: RunContext, im: ImageRecords) -> Spectrum:
 
 def bias(ctx: RunContext, im: ImageRecords) -> Normalised:
     p, period = ctx.p, im.spectrum.overall.period_px
-    norm, contrast = bias_correct(im.load.image, period, window_periods=p.bias_window_periods,
-                                  smooth_periods=p.bias_smooth_periods)
+    norm, contrast = bias_correct(
+        im.load.image,
+        period,
+        window_periods=p.bias_window_periods,
+        smooth_periods=p.bias_smooth_periods,
+    )
     linear = None
     if p.tone_curve != "linear":
         # the same normalisation in linear light, for the edges (the camera values stay the
         # basis of the stripe topology: dark skin keeps its contrast there)
-        linear, _ = bias_correct(linear_image(im.load.raw, p.tone_curve), period,
-                                 window_periods=p.bias_window_periods, smooth_periods=p.bias_smooth_periods)
+        linear, _ = bias_correct(
+            linear_image(im.load.raw, p.tone_curve),
+            period,
+            window_periods=p.bias_window_periods,
+            smooth_periods=p.bias_smooth_periods,
+        )
     return Normalised(norm, contrast, linear)
 
 
@@ -241,19 +261,32 @@ def highpass(ctx: RunContext, im: ImageRecords) -> HighPassed:
     image = None
     if ctx.debug:
         period = im.spectrum.overall.period_px
-        image = sfft.irfft2(spec * highpass_transfer(norm.shape, ctx.p.highpass_sigma_periods * period),
-                            s=norm.shape, workers=ctx.fft_workers).astype(np.float32)
+        image = sfft.irfft2(
+            spec * highpass_transfer(norm.shape, ctx.p.highpass_sigma_periods * period),
+            s=norm.shape,
+            workers=ctx.fft_workers,
+        ).astype(np.float32)
     return HighPassed(spec, image)
 
 
 def gabor(ctx: RunContext, im: ImageRecords) -> StripeArea:
     p, s = ctx.p, im.spectrum
     # the bank follows the tiles: every period and tilt measured somewhere in the image
-    scales, angles = s.local.bank(p.gabor_scales) if p.local_bank else (p.gabor_scales, (s.overall.angle_rad,))
+    scales, angles = (
+        s.local.bank(p.gabor_scales) if p.local_bank else (p.gabor_scales, (s.overall.angle_rad,))
+    )
     modulation, response = gabor_modulation(
-        im.bias.norm, s.overall, sigma_across_periods=p.gabor_sigma_across, sigma_along_periods=p.gabor_sigma_along,
-        highpass_sigma_periods=p.highpass_sigma_periods, scales=scales, angles=angles, workers=ctx.fft_workers,
-        spectrum=im.highpass.spectrum, full=ctx.debug)
+        im.bias.norm,
+        s.overall,
+        sigma_across_periods=p.gabor_sigma_across,
+        sigma_along_periods=p.gabor_sigma_along,
+        highpass_sigma_periods=p.highpass_sigma_periods,
+        scales=scales,
+        angles=angles,
+        workers=ctx.fft_workers,
+        spectrum=im.highpass.spectrum,
+        full=ctx.debug,
+    )
     strict, grown = stripe_area_masks(modulation, im.bias.contrast, s.overall.period_px, p)
     strict, grown, sat = drop_saturated(strict, grown, im.load.saturated_mask, s.overall.period_px)
     return StripeArea(modulation, response, strict, grown, sat)
@@ -268,11 +301,14 @@ def rectify_image(ctx: RunContext, im: ImageRecords) -> Rectified:
     area = im.gabor
     return Rectified(
         norm=rectify(im.bias.norm, rect, name, interpolation=cv2.INTER_CUBIC),
-        linear=rectify(im.bias.linear, rect, name, interpolation=cv2.INTER_CUBIC) if im.bias.linear is not None else None,
+        linear=rectify(im.bias.linear, rect, name, interpolation=cv2.INTER_CUBIC)
+        if im.bias.linear is not None
+        else None,
         strict=mask(area.strict),
         grown=mask(area.grown) if area.grown is not None else None,
         inside=mask(np.ones(area.strict.shape, np.uint8)),
-        strict_camera=area.strict)
+        strict_camera=area.strict,
+    )
 
 
 def mask(ctx: RunContext, im: ImageRecords) -> Topology:
@@ -282,11 +318,20 @@ def mask(ctx: RunContext, im: ImageRecords) -> Topology:
     topo = r.linear if r.linear is not None else r.norm
 
     def runs_in(area: np.ndarray) -> tuple[np.ndarray, Runs]:
-        white, _ = stripe_mask(topo, area.astype(np.float32), threshold=0.5, smooth_px=p.topology_smooth_px)
-        return white, find_runs(white, area, period, link_tolerance=p.link_tolerance_periods,
-                                spacing_tolerance=p.spacing_tolerance, max_gap_periods=p.max_gap_periods,
-                                min_piece_rows=p.min_component_rows, regularity=p.regularity,
-                                slope_tolerance=p.slope_tolerance)
+        white, _ = stripe_mask(
+            topo, area.astype(np.float32), threshold=0.5, smooth_px=p.topology_smooth_px
+        )
+        return white, find_runs(
+            white,
+            area,
+            period,
+            link_tolerance=p.link_tolerance_periods,
+            spacing_tolerance=p.spacing_tolerance,
+            max_gap_periods=p.max_gap_periods,
+            min_piece_rows=p.min_component_rows,
+            regularity=p.regularity,
+            slope_tolerance=p.slope_tolerance,
+        )
 
     white, runs = runs_in(r.strict)
     white_g, runs_g = runs_in(r.grown) if r.grown is not None else (None, None)
@@ -295,8 +340,12 @@ def mask(ctx: RunContext, im: ImageRecords) -> Topology:
 
 def landmark(ctx: RunContext, im: ImageRecords) -> Landmark:
     p = ctx.p
-    return find_landmark(im.mask.runs, min_ratio=p.landmark_min_ratio, max_ratio=p.landmark_max_ratio,
-                         min_rows=p.landmark_min_rows)
+    return find_landmark(
+        im.mask.runs,
+        min_ratio=p.landmark_min_ratio,
+        max_ratio=p.landmark_max_ratio,
+        min_rows=p.landmark_min_rows,
+    )
 
 
 def labels(ctx: RunContext, im: ImageRecords) -> Labelled:
@@ -316,8 +365,11 @@ def edges(ctx: RunContext, im: ImageRecords) -> Edges:
     # edge for any symmetric blur
     sig = r.linear if r.linear is not None else r.norm
     if p.edge_smooth_rows > 0 or p.edge_smooth_px > 0:
-        sx = max(p.edge_smooth_px, 0.01) if r.linear is not None else (
-            max(p.edge_smooth_px, 1e-3) if p.edge_smooth_px > 0 else 0.01)
+        sx = (
+            max(p.edge_smooth_px, 0.01)
+            if r.linear is not None
+            else (max(p.edge_smooth_px, 1e-3) if p.edge_smooth_px > 0 else 0.01)
+        )
         sig = cv2.GaussianBlur(sig, (0, 0), sigmaX=sx, sigmaY=max(p.edge_smooth_rows, 0.01))
     keep_l, keep_r = projector_edges(lab.runs, lab.slots, p.run_width_tolerance)
     return Edges(stripe_edges(sig, lab.runs, lab.slots, keep_left=keep_l, keep_right=keep_r), sig)

@@ -51,7 +51,9 @@ class Runs:
     piece: np.ndarray
     n_pieces: int
     shape: tuple[int, int]
-    spacing_delta: np.ndarray | None = None  # gap_delta from the spacing alone (before the parallel test)
+    spacing_delta: np.ndarray | None = (
+        None  # gap_delta from the spacing alone (before the parallel test)
+    )
 
     def __len__(self) -> int:
         return int(self.row.size)
@@ -83,10 +85,19 @@ def _nanmedian_window(v: np.ndarray, half: int) -> np.ndarray:
     return np.where(cnt > 0, 0.5 * (lo + hi), np.nan)
 
 
-def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
-              link_tolerance: float = 0.3, spacing_tolerance: float = 0.28,
-              max_gap_periods: int = 1, min_piece_rows: int = 6, regularity: float = 0.4,
-              slope_tolerance: float = 0.2, wide_gap_periods: float = 6.0) -> Runs:
+def find_runs(
+    white: np.ndarray,
+    valid: np.ndarray,
+    period_px: float,
+    *,
+    link_tolerance: float = 0.3,
+    spacing_tolerance: float = 0.28,
+    max_gap_periods: int = 1,
+    min_piece_rows: int = 6,
+    regularity: float = 0.4,
+    slope_tolerance: float = 0.2,
+    wide_gap_periods: float = 6.0,
+) -> Runs:
     """Extract white runs, their local period, counting evidence and stripe pieces.
 
     Parameters
@@ -122,7 +133,7 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     # Transitions along rows: column c where white[c-1] != white[c] (c in 1..n-1).
     flat = np.flatnonzero(wv[:, 1:] != wv[:, :-1])
     r_t = flat // (n - 1)
-    c_t = (flat % (n - 1) + 1)
+    c_t = flat % (n - 1) + 1
     is_start = wv.ravel()[r_t * n + c_t]  # white begins at c_t
     # A run needs a start and the following end on the same row; runs touching the border
     # (incomplete) have no partner and are dropped.
@@ -147,7 +158,9 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     # A gap wider than a period may be a landmark wider than the Gabor window: its middle has
     # no modulation. Flanked by stripes on both sides within wide_gap_periods, it counts.
     wide = (s_next - e_i) > period_px
-    mid_ok = vv[base + (e_i + s_next) // 2] | (wide & ((s_next - e_i) <= wide_gap_periods * period_px))
+    mid_ok = vv[base + (e_i + s_next) // 2] | (
+        wide & ((s_next - e_i) <= wide_gap_periods * period_px)
+    )
     gap_valid[idx] = vv[base + e_i] & vv[base + s_next - 1] & mid_ok
     # Local period: median spacing of the 5 gaps around (valid ones only).
     spacing = np.full(R, np.nan, np.float32)
@@ -162,8 +175,14 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     q = sp / loc
     k = np.rint(q)
     delta = np.where(
-        gap_valid & np.isfinite(q) & (np.abs(q - k) <= spacing_tolerance) & (k >= 1) & (k <= max_gap_periods),
-        k, 0).astype(np.int8)
+        gap_valid
+        & np.isfinite(q)
+        & (np.abs(q - k) <= spacing_tolerance)
+        & (k >= 1)
+        & (k <= max_gap_periods),
+        k,
+        0,
+    ).astype(np.int8)
     ok_next = np.zeros(R, bool)
     ok_next[:-1] = run_ok[1:]
     delta[~(run_ok & ok_next)] = 0
@@ -181,7 +200,9 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
     reg = np.ones(R, bool)
     for nb in (prev_sp, next_sp):
         r = nb / np.maximum(np.rint(nb / unit), 1) / unit
-        reg &= ~(np.isfinite(r) & (np.abs(r - 1) > regularity))  # a missing neighbour is no evidence against
+        reg &= ~(
+            np.isfinite(r) & (np.abs(r - 1) > regularity)
+        )  # a missing neighbour is no evidence against
     reg &= np.isfinite(prev_sp) | np.isfinite(next_sp)
     for wdt in (width, w_next):
         reg &= np.abs(wdt / unit - 0.5) < 0.5 * regularity + 0.2
@@ -276,8 +297,19 @@ def find_runs(white: np.ndarray, valid: np.ndarray, period_px: float, *,
         piece -= 1  # the -1 group sorts first
     piece[~good] = -1
     n_pieces = int(piece.max()) + 1 if R else 0
-    return Runs(row=row, start=start, end=end, period=loc, gap_delta=delta, gap_black=gap_black,
-                gap_valid=gap_valid, piece=piece, n_pieces=n_pieces, shape=(m, n), spacing_delta=spacing_delta)
+    return Runs(
+        row=row,
+        start=start,
+        end=end,
+        period=loc,
+        gap_delta=delta,
+        gap_black=gap_black,
+        gap_valid=gap_valid,
+        piece=piece,
+        n_pieces=n_pieces,
+        shape=(m, n),
+        spacing_delta=spacing_delta,
+    )
 
 
 def _relations(runs: Runs, consistency: float, min_support: int):
@@ -303,7 +335,9 @@ def _relations(runs: Runs, consistency: float, min_support: int):
     # A relation counts only if it is what these two pieces show on (nearly) every row they
     # are neighbours: across a depth jump the spacing wanders and the relation is refused.
     pos = np.clip(np.searchsorted(upair, ukey // 8), 0, max(upair.size - 1, 0))
-    tot = np.where(upair.size and (upair[pos] == ukey // 8), pair_total[pos] if upair.size else 0, 0)
+    tot = np.where(
+        upair.size and (upair[pos] == ukey // 8), pair_total[pos] if upair.size else 0, 0
+    )
     use = ((ukey % 8) > 0) & (cnt >= min_support) & (cnt >= consistency * tot)
     ukey, cnt = ukey[use], cnt[use]
     ra = (ukey // 8) // npc
@@ -312,7 +346,9 @@ def _relations(runs: Runs, consistency: float, min_support: int):
     return ra, rb, rd, cnt
 
 
-def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min_support: int = 2) -> np.ndarray:
+def label_runs(
+    runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min_support: int = 2
+) -> np.ndarray:
     """Slot of every run, counted from the landmark through the stripe pieces.
 
     Parameters
@@ -416,8 +452,14 @@ def label_runs(runs: Runs, anchors: np.ndarray, *, consistency: float = 0.9, min
     return slots
 
 
-def inherit_slots(strict: Runs, strict_slots: np.ndarray, grown: Runs, *, consistency: float = 0.9,
-                  min_votes: int = 3) -> np.ndarray:
+def inherit_slots(
+    strict: Runs,
+    strict_slots: np.ndarray,
+    grown: Runs,
+    *,
+    consistency: float = 0.9,
+    min_votes: int = 3,
+) -> np.ndarray:
     """Labels for the runs of a grown stripe mask, taken from a labelled stricter one.
 
     The strict mask (modulation above the threshold) is labelled by counting from the
@@ -470,6 +512,11 @@ def inherit_slots(strict: Runs, strict_slots: np.ndarray, grown: Runs, *, consis
     fill = (out == NO_SLOT) & (piece >= 0)
     out[fill] = pslot[piece[fill]]
     # a run that inherited against its piece's verdict is dropped (the piece merged two stripes)
-    clash = hit & (piece >= 0) & (pslot[np.maximum(piece, 0)] != NO_SLOT) & (pslot[np.maximum(piece, 0)] != out)
+    clash = (
+        hit
+        & (piece >= 0)
+        & (pslot[np.maximum(piece, 0)] != NO_SLOT)
+        & (pslot[np.maximum(piece, 0)] != out)
+    )
     out[clash] = NO_SLOT
     return out

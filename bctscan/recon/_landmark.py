@@ -55,8 +55,14 @@ class Landmark:
         return float(np.median(self.column)) if self.column.size else float("nan")
 
 
-def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 40.0,
-                  min_rows: int = 20, max_spacing_periods: float = 7.0) -> Landmark:
+def find_landmark(
+    runs: Runs,
+    *,
+    min_ratio: float = 2.0,
+    max_ratio: float = 40.0,
+    min_rows: int = 20,
+    max_spacing_periods: float = 7.0,
+) -> Landmark:
     """Find the widest black stripe.
 
     Parameters
@@ -97,8 +103,16 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 40.0
     prev_reg &= np.concatenate([[False], same[:-1]])
     next_reg &= np.concatenate([same[1:], [False]])
     # the run spacing across the landmark: its black width plus about half a period of white
-    cand = (same & runs.gap_valid & (ratio >= min_ratio) & (ratio <= max_ratio)
-            & (q > 1.3) & (q < max_spacing_periods) & prev_reg & next_reg)
+    cand = (
+        same
+        & runs.gap_valid
+        & (ratio >= min_ratio)
+        & (ratio <= max_ratio)
+        & (q > 1.3)
+        & (q < max_spacing_periods)
+        & prev_reg
+        & next_reg
+    )
     ci = np.nonzero(cand)[0]
     if ci.size == 0:
         return empty
@@ -159,8 +173,15 @@ def find_landmark(runs: Runs, *, min_ratio: float = 2.0, max_ratio: float = 40.0
     coverage = min(1.0, nbest / max(0.5 * stripe_rows, 1))
     conf = float(dominance * coverage)
     col = 0.5 * (runs.end[sel] + runs.start[sel + 1]).astype(np.float64)
-    return Landmark(anchors=sel.astype(np.int64), rows=runs.row[sel].astype(np.int64), column=col,
-                    confidence=conf, n_rows=int(sel.size), candidates=ci.astype(np.int64), coverage=coverage)
+    return Landmark(
+        anchors=sel.astype(np.int64),
+        rows=runs.row[sel].astype(np.int64),
+        column=col,
+        confidence=conf,
+        n_rows=int(sel.size),
+        candidates=ci.astype(np.int64),
+        coverage=coverage,
+    )
 
 
 def confirm_landmark(landmark: Landmark, slots: np.ndarray, runs: Runs) -> float:
@@ -190,8 +211,11 @@ def widest_gap_hint(runs: Runs, width: int) -> str:
     q = (runs.centre[i + 1] - runs.centre[i]) / runs.period[i]
     order = np.argsort(q)[::-1][: max(1, i.size // 200)]  # the widest half-percent
     col = float(np.median(0.5 * (runs.end[i[order]] + runs.start[i[order] + 1])))
-    return (f"; the widest gaps between stripes there are {float(np.median(q[order])):.1f} periods centre to centre, "
-            f"{100 * col / max(width, 1):.0f}% across the rectified picture (across the landmark of bctscan's slide it is 2 or more)")
+    return (
+        f"; the widest gaps between stripes there are {float(np.median(q[order])):.1f} periods "
+        f"centre to centre, {100 * col / max(width, 1):.0f}% across the rectified picture (across "
+        "the landmark of bctscan's slide it is 2 or more)"
+    )
 
 
 def landmark_spacing_periods(landmark: Landmark, runs: Runs) -> float:

@@ -26,7 +26,9 @@ def edge_column(edge_id: np.ndarray) -> np.ndarray:
     return np.where(e <= -1, e, e - 1)
 
 
-def add_landmark_midpoints(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.ndarray):
+def add_landmark_midpoints(
+    points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.ndarray
+):
     """Add a vertex half-way across the landmark on every row where both its edges exist.
 
     The landmark is three edge spacings wide; without these its middle is further than the
@@ -47,13 +49,26 @@ def add_landmark_midpoints(points: np.ndarray, column: np.ndarray, row: np.ndarr
     mid = 0.5 * (points[pl] + points[pr])
     big = int(run.max()) + 1 if run.size else 1
     mrun = run[pl].astype(np.int64) * big + run[pr] + big * big  # distinct from the stripes' runs
-    return (np.concatenate([points, mid]), np.concatenate([column, np.zeros(common.size, column.dtype)]),
-            np.concatenate([row, common]), np.concatenate([run.astype(np.int64), mrun]))
+    return (
+        np.concatenate([points, mid]),
+        np.concatenate([column, np.zeros(common.size, column.dtype)]),
+        np.concatenate([row, common]),
+        np.concatenate([run.astype(np.int64), mrun]),
+    )
 
 
-def grid_mesh(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.ndarray, *,
-              jump_factor: float = 4.0, max_edge_mm: float = 15.0, max_view_angle_deg: float = 82.0,
-              min_component: int = 200, centres=None) -> tuple[np.ndarray, np.ndarray]:
+def grid_mesh(
+    points: np.ndarray,
+    column: np.ndarray,
+    row: np.ndarray,
+    run: np.ndarray,
+    *,
+    jump_factor: float = 4.0,
+    max_edge_mm: float = 15.0,
+    max_view_angle_deg: float = 82.0,
+    min_component: int = 200,
+    centres=None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Triangulate a (column, row) grid of 3D points.
 
     Parameters
@@ -126,7 +141,7 @@ def grid_mesh(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.n
     v_r = vok[1:, :]
     # diagonals a-d and b-c (must also be short)
     tris = []
-    for (x, y, z, e1, e2, diag) in (
+    for x, y, z, e1, e2, diag in (
         (A, B, D, h_top, v_r, (A, D)),  # triangle a b d uses a-b, b-d, a-d
         (A, D, C, v_l, h_bot, (A, D)),  # a d c uses a-c, c-d, a-d
         (A, B, C, h_top, v_l, (B, C)),  # a b c uses a-b, a-c, b-c
@@ -143,7 +158,7 @@ def grid_mesh(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.n
     dad[m] = length(A[m], D[m])
     m = (B >= 0) & (C >= 0)
     dbc[m] = length(B[m], C[m])
-    use_ad = (both_ad & (~both_bc | (dad <= dbc)))
+    use_ad = both_ad & (~both_bc | (dad <= dbc))
     use_bc = both_bc & ~use_ad
     rest = ~(use_ad | use_bc)
     # Where no full quad: at most one triangle (any two would overlap).
@@ -168,7 +183,11 @@ def grid_mesh(points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.n
     lmax = np.maximum(np.maximum(l01, l12), l20)
     # Smallest altitude relative to the longest side: slivers have almost none.
     alt = area2 / np.maximum(lmax, 1e-12)
-    keep = (cosv >= np.cos(np.radians(max_view_angle_deg))) & (lmax <= max_edge_mm) & (alt > 0.02 * lmax)
+    keep = (
+        (cosv >= np.cos(np.radians(max_view_angle_deg)))
+        & (lmax <= max_edge_mm)
+        & (alt > 0.02 * lmax)
+    )
     F = F[keep]
     if F.size == 0:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int32)

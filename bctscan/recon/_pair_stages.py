@@ -141,19 +141,30 @@ def match(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) 
     p, rect = ctx.p, ctx.rect
     m = match_edges(L.edges.edges, R.edges.edges)
     if len(m) == 0:
-        raise ReconstructionError("no stripe edges could be matched between the left and right images")
+        raise ReconstructionError(
+            "no stripe edges could be matched between the left and right images"
+        )
     Q = rect.Q
     depth = Q[2, 3] / (Q[3, 2] * m.disparity + Q[3, 3])
     if float(np.mean(depth > 0)) < 0.5:
-        raise InputError("left and right look swapped (the matched stripes give negative disparities); "
-                         "exchange the two images or the cameras' cables")
-    swapped, misalign = looks_swapped((L.edges.edges, R.edges.edges), (L.rectify.inside, R.rectify.inside),
-                                      (L.labels.area, R.labels.area),
-                                      (L.rectify.strict_camera, R.rectify.strict_camera), rect, p)
+        raise InputError(
+            "left and right look swapped (the matched stripes give negative disparities); "
+            "exchange the two images or the cameras' cables"
+        )
+    swapped, misalign = looks_swapped(
+        (L.edges.edges, R.edges.edges),
+        (L.rectify.inside, R.rectify.inside),
+        (L.labels.area, R.labels.area),
+        (L.rectify.strict_camera, R.rectify.strict_camera),
+        rect,
+        p,
+    )
     if swapped:
         raise InputError(
-            f"left and right look swapped (the stripes' ends disagree by {misalign:.0f} rows after rectification, "
-            "and less when the pictures are exchanged); exchange the two images or the cameras' cables")
+            f"left and right look swapped (the stripes' ends disagree by {misalign:.0f} rows "
+            "after rectification, and less when the pictures are exchanged); exchange the two "
+            "images or the cameras' cables"
+        )
     ok = (depth >= p.min_depth_mm) & (depth <= p.max_depth_mm)
     m = m.subset(ok)
     keep = consistent_ends(m, p.end_width_tolerance, _striped_beyond(m, L, R))
@@ -163,7 +174,8 @@ def match(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) 
 def _striped_beyond(m: Matches, L: ImageRecords, R: ImageRecords) -> tuple[np.ndarray, np.ndarray]:
     """Whether the strict stripe area goes on a period left / right of each match, in either
     rectified picture: striped surface beyond the edge that could have lent it light (the
-    grown area reaches past every outline by the Gabor window's half-width)."""
+    grown area reaches past every outline by the Gabor window's half-width).
+    """
     out = []
     for sign in (-1.0, 1.0):
         hit = np.zeros(len(m), bool)
@@ -177,32 +189,46 @@ def _striped_beyond(m: Matches, L: ImageRecords, R: ImageRecords) -> tuple[np.nd
     return out[0], out[1]
 
 
-def plane_check(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) -> PlaneChecked:
+def plane_check(
+    ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords
+) -> PlaneChecked:
     """Every correctly labelled point lies on its projector edge's light plane, and all light
     planes share the projector axis: a check that does not use the labelling. A miscounted
     region (a wall counted on across the silhouette, a patch under the breast) is a period or
-    more off its plane and is dropped."""
+    more off its plane and is dropped.
+    """
     p, m = ctx.p, pair.match.matches
     if p.pencil_tolerance_periods <= 0 or len(m) == 0:
         return PlaneChecked(m, None, float("inf"), 0, len(m))
     pts = ctx.rect.triangulate(m.x_left, m.row, m.disparity)
-    pencil = fit_pencil(m.edge_id, pts, tolerance_periods=p.pencil_max_tolerance_periods,
-                        max_skip=p.pencil_max_skip, min_points=p.pencil_min_points)
+    pencil = fit_pencil(
+        m.edge_id,
+        pts,
+        tolerance_periods=p.pencil_max_tolerance_periods,
+        max_skip=p.pencil_max_skip,
+        min_points=p.pencil_min_points,
+    )
     if pencil is None:
         raise ReconstructionError(
-            "too little of the surface was matched to check the stripe labels against the projector's "
-            "geometry; make sure the torso fills the middle of both pictures and the stripes are sharp")
+            "too little of the surface was matched to check the stripe labels against the "
+            "projector's geometry; make sure the torso fills the middle of both pictures and the "
+            "stripes are sharp"
+        )
     res = pencil.residual_periods(m.edge_id, pts)
     # The bound follows the data's own scatter (robust sigmas: real lenses and calibrations
     # scatter more than the virtual rig), between the two parameters.
     fin = res[np.isfinite(res)]
     sigma = 1.4826 * float(np.median(fin)) if fin.size else 0.0
-    tol = float(np.clip(p.pencil_sigmas * sigma, p.pencil_tolerance_periods, p.pencil_max_tolerance_periods))
+    tol = float(
+        np.clip(p.pencil_sigmas * sigma, p.pencil_tolerance_periods, p.pencil_max_tolerance_periods)
+    )
     off = ~(res <= tol)
     kept = m.subset(~off)
     if len(kept) == 0:
-        raise ReconstructionError("no matched stripe point agrees with the projector's geometry; "
-                                  "check that the calibration belongs to this rig")
+        raise ReconstructionError(
+            "no matched stripe point agrees with the projector's geometry; check that the "
+            "calibration belongs to this rig"
+        )
     return PlaneChecked(kept, pencil, tol, int(off.sum()), len(m))
 
 
@@ -221,35 +247,64 @@ def triangulate(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRec
         residual = chk.pencil.residual_periods(m.edge_id, pts)
         keep = residual <= chk.tolerance
         dropped = int((~keep).sum())
-        m, rid, xl, d, pts, residual = m.subset(keep), rid[keep], xl[keep], d[keep], pts[keep], residual[keep]
+        m, rid, xl, d, pts, residual = (
+            m.subset(keep),
+            rid[keep],
+            xl[keep],
+            d[keep],
+            pts[keep],
+            residual[keep],
+        )
     sel = (m.row % p.mesh_row_step) == 0
     grid = (pts[sel], edge_column(m.edge_id[sel]), m.row[sel] // p.mesh_row_step, rid[sel])
-    if landmark_spacing_periods(L.labels.landmark, L.labels.runs_strict) <= p.landmark_midpoint_max_periods:
+    if (
+        landmark_spacing_periods(L.labels.landmark, L.labels.runs_strict)
+        <= p.landmark_midpoint_max_periods
+    ):
         # a vertex half-way across the landmark: on a chord of 1.5 periods the surface's
         # curvature moves it by a few hundredths of a mm; across a wider landmark, by more
         grid = add_landmark_midpoints(*grid)
     centres, n_centres = None, 0
     if p.stripe_centres:
         # a correspondence half-way between neighbouring edges of a row
-        c = stripe_centres(m.row[sel], m.edge_id[sel], xl[sel], d[sel], rid[sel],
-                           max_second_diff_px=p.centre_max_second_diff_px,
-                           max_x_second_diff=p.centre_max_x_second_diff)
-        centres = (rect.triangulate(c.x_left, c.row, c.disparity), c.column, c.row // p.mesh_row_step)
+        c = stripe_centres(
+            m.row[sel],
+            m.edge_id[sel],
+            xl[sel],
+            d[sel],
+            rid[sel],
+            max_second_diff_px=p.centre_max_second_diff_px,
+            max_x_second_diff=p.centre_max_x_second_diff,
+        )
+        centres = (
+            rect.triangulate(c.x_left, c.row, c.disparity),
+            c.column,
+            c.row // p.mesh_row_step,
+        )
         n_centres = len(c)
     return Points(m, xl, d, pts, residual, dropped, tuple(grid), centres, n_centres)
 
 
 def mesh(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) -> Surface:
     p, t = ctx.p, pair.triangulate
-    verts, faces = grid_mesh(*t.grid, jump_factor=p.mesh_jump_factor, max_edge_mm=p.mesh_max_edge_mm,
-                             min_component=p.mesh_min_component, centres=t.centres)
+    verts, faces = grid_mesh(
+        *t.grid,
+        jump_factor=p.mesh_jump_factor,
+        max_edge_mm=p.mesh_max_edge_mm,
+        min_component=p.mesh_min_component,
+        centres=t.centres,
+    )
     if verts.shape[0] == 0:
-        raise ReconstructionError("stripes were matched but no consistent surface could be built from them")
+        raise ReconstructionError(
+            "stripes were matched but no consistent surface could be built from them"
+        )
     confidence = np.zeros(0, np.float32)
     if t.residual is not None and len(t.points):
         from scipy.spatial import cKDTree
 
         # a vertex is as sure as the nearest measured point's distance to its light plane
         _, nearest = cKDTree(t.points).query(verts, k=1, workers=p.workers)
-        confidence = np.clip(1.0 - t.residual[nearest] / pair.pencil.tolerance, 0.0, 1.0).astype(np.float32)
+        confidence = np.clip(1.0 - t.residual[nearest] / pair.pencil.tolerance, 0.0, 1.0).astype(
+            np.float32
+        )
     return Surface(verts, faces, confidence)

@@ -96,8 +96,9 @@ class LightPencil:
         return out
 
 
-def fit_edge_planes(edge_id: np.ndarray, points: np.ndarray, *, min_points: int = 40,
-                    iterations: int = 3) -> dict[int, tuple[np.ndarray, float, int, float]]:
+def fit_edge_planes(
+    edge_id: np.ndarray, points: np.ndarray, *, min_points: int = 40, iterations: int = 3
+) -> dict[int, tuple[np.ndarray, float, int, float]]:
     """Robust plane of each projector edge's points.
 
     Returns
@@ -168,8 +169,15 @@ def _axis_points(planes: dict, heights: tuple[float, float], *, iterations: int 
     return pts[0], pts[1], ids, inl, float(np.sqrt(np.mean(res[inl] ** 2)))
 
 
-def _grow_side(ids: np.ndarray, theta: np.ndarray, *, max_skip: int, tolerance: float,
-               seed_edges: int = 4, samples: list | None = None):
+def _grow_side(
+    ids: np.ndarray,
+    theta: np.ndarray,
+    *,
+    max_skip: int,
+    tolerance: float,
+    seed_edges: int = 4,
+    samples: list | None = None,
+):
     """Model the angle of one kind of edge (every other edge id) on one side of the landmark.
 
     ``ids`` are the edges of this kind ordered outward from the landmark (consecutive ids
@@ -241,9 +249,16 @@ def _grow_side(ids: np.ndarray, theta: np.ndarray, *, max_skip: int, tolerance: 
     return out_id, out_a, out_p, out_ok
 
 
-def fit_pencil(edge_id: np.ndarray, points: np.ndarray, *, tolerance_periods: float = 0.25,
-               max_skip: int = 3, min_points: int = 40, bands: int = 8,
-               min_band_points: int = 8) -> LightPencil | None:
+def fit_pencil(
+    edge_id: np.ndarray,
+    points: np.ndarray,
+    *,
+    tolerance_periods: float = 0.25,
+    max_skip: int = 3,
+    min_points: int = 40,
+    bands: int = 8,
+    min_band_points: int = 8,
+) -> LightPencil | None:
     """Fit the light-plane pencil to labelled, triangulated edge points.
 
     Parameters
@@ -289,14 +304,25 @@ def fit_pencil(edge_id: np.ndarray, points: np.ndarray, *, tolerance_periods: fl
     e1 -= (e1 @ direction) * direction
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(direction, e1)
-    pencil0 = LightPencil(origin, direction, e1, e2, np.zeros(0, np.int64), np.zeros((1, 0)), np.zeros((1, 0)),
-                          np.zeros((1, 0), bool), rms, np.array([-np.inf, np.inf]))
+    pencil0 = LightPencil(
+        origin,
+        direction,
+        e1,
+        e2,
+        np.zeros(0, np.int64),
+        np.zeros((1, 0)),
+        np.zeros((1, 0)),
+        np.zeros((1, 0), bool),
+        rms,
+        np.array([-np.inf, np.inf]),
+    )
     ang = pencil0.angles(points)
     lo, hi = int(edge_id.min()), int(edge_id.max())
     K = np.arange(lo, hi + 1)
     # The model of the whole height first (missing edges only where missing on every row) ...
-    A_g, P_g, OK_g = _grow_all(edge_id, ang, K, max_skip=max_skip, tolerance=tolerance_periods,
-                               min_count=min_band_points)
+    A_g, P_g, OK_g = _grow_all(
+        edge_id, ang, K, max_skip=max_skip, tolerance=tolerance_periods, min_count=min_band_points
+    )
     if not np.isfinite(A_g).any():
         return None
     # ... then a slow correction per height band: a rolled or distorting projector bends its
@@ -323,11 +349,23 @@ def fit_pencil(edge_id: np.ndarray, points: np.ndarray, *, tolerance_periods: fl
         A[bi] = A_g + fit * P_g
         OK[bi] = model & np.isfinite(dev) & (np.abs(dev - fit) <= tolerance_periods)
     keep = model
-    return LightPencil(origin, direction, e1, e2, K[keep].astype(np.int64), A[:, keep], Pd[:, keep], OK[:, keep],
-                       rms, edges_y)
+    return LightPencil(
+        origin,
+        direction,
+        e1,
+        e2,
+        K[keep].astype(np.int64),
+        A[:, keep],
+        Pd[:, keep],
+        OK[:, keep],
+        rms,
+        edges_y,
+    )
 
 
-def _median_per_edge(edge_id: np.ndarray, ang: np.ndarray, K: np.ndarray, min_count: int) -> np.ndarray:
+def _median_per_edge(
+    edge_id: np.ndarray, ang: np.ndarray, K: np.ndarray, min_count: int
+) -> np.ndarray:
     """(K,) median angle of each edge's points (NaN with fewer than ``min_count``)."""
     out = np.full(K.size, np.nan)
     if edge_id.size == 0:
@@ -335,7 +373,7 @@ def _median_per_edge(edge_id: np.ndarray, ang: np.ndarray, K: np.ndarray, min_co
     order = np.argsort(edge_id, kind="stable")
     ids_s, ang_s = edge_id[order], ang[order]
     u, first, cnt = np.unique(ids_s, return_index=True, return_counts=True)
-    med = np.array([np.median(ang_s[a:a + n]) for a, n in zip(first.tolist(), cnt.tolist())])
+    med = np.array([np.median(ang_s[a : a + n]) for a, n in zip(first.tolist(), cnt.tolist())])
     med[cnt < min_count] = np.nan
     out[u - K[0]] = med
     return out
@@ -350,7 +388,7 @@ def _grow_all(edge_id, ang, K, *, max_skip: int, tolerance: float, min_count: in
     per_edge: list = [None] * K.size
     for k, a, n in zip(u.tolist(), first.tolist(), cnt.tolist()):
         if n >= min_count:
-            per_edge[k - int(K[0])] = ang_s[a:a + n]
+            per_edge[k - int(K[0])] = ang_s[a : a + n]
     A = np.full(K.size, np.nan)
     P = np.full(K.size, np.nan)
     OK = np.zeros(K.size, bool)
@@ -360,8 +398,13 @@ def _grow_all(edge_id, ang, K, *, max_skip: int, tolerance: float, min_count: in
         if (end - start) * stepdir < 0:
             continue
         ids = np.arange(start, end + stepdir, 2 * stepdir)
-        r_id, r_a, r_p, r_ok = _grow_side(ids, th_all[ids - lo], max_skip=max_skip, tolerance=tolerance,
-                                          samples=[per_edge[k - lo] for k in ids.tolist()])
+        r_id, r_a, r_p, r_ok = _grow_side(
+            ids,
+            th_all[ids - lo],
+            max_skip=max_skip,
+            tolerance=tolerance,
+            samples=[per_edge[k - lo] for k in ids.tolist()],
+        )
         if r_id:
             jj = np.asarray(r_id) - lo
             A[jj], P[jj], OK[jj] = r_a, r_p, r_ok

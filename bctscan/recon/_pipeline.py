@@ -11,10 +11,11 @@ the records at the end.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import cv2
 import numpy as np
@@ -90,12 +91,15 @@ def _check_spectrum(ctx: RunContext, *images: ImageRecords) -> None:
         s = im.spectrum.overall
         if not np.isfinite(s.period_px) or s.peak_ratio < p.min_peak_ratio:
             raise ReconstructionError(
-                f"no stripes found in the {im.name} image (spectral peak {s.peak_ratio:.1f}x background, "
-                f"need {p.min_peak_ratio:g}x); check the projector is on, shows the stripe slide and is in focus")
+                f"no stripes found in the {im.name} image (spectral peak {s.peak_ratio:.1f}x "
+                f"background, need {p.min_peak_ratio:g}x); check the projector is on, shows the "
+                "stripe slide and is in focus"
+            )
         if abs(np.degrees(s.angle_rad)) > p.max_stripe_tilt_deg:
             raise ReconstructionError(
-                f"the stripes in the {im.name} image are not vertical ({np.degrees(s.angle_rad):.0f} deg); "
-                "the projector or camera is rotated")
+                f"the stripes in the {im.name} image are not vertical "
+                f"({np.degrees(s.angle_rad):.0f} deg); the projector or camera is rotated"
+            )
 
 
 def _check_saturation(ctx: RunContext, *images: ImageRecords) -> None:
@@ -104,19 +108,25 @@ def _check_saturation(ctx: RunContext, *images: ImageRecords) -> None:
         frac = im.gabor.saturated_fraction
         if frac > p.max_saturated_fraction:
             raise InputError(
-                f"the subject is over-exposed in the {im.name} image: {100 * frac:.0f}% of the striped area is "
-                "saturated; lower the exposure (or the projector brightness) and capture again")
+                f"the subject is over-exposed in the {im.name} image: {100 * frac:.0f}% of the "
+                "striped area is saturated; lower the exposure (or the projector brightness) and "
+                "capture again"
+            )
         if frac > p.warn_saturated_fraction:
-            ctx.warnings.append(f"{100 * frac:.1f}% of the striped area in the {im.name} image is saturated "
-                                "and was left out")
+            ctx.warnings.append(
+                f"{100 * frac:.1f}% of the striped area in the {im.name} image is saturated and "
+                "was left out"
+            )
         im.saturated_stripe_fraction = frac
 
 
 def _check_runs(ctx: RunContext, *images: ImageRecords) -> None:
     for im in images:
         if im.mask.runs.n_pieces == 0:
-            raise ReconstructionError(f"no stripes found in the {im.name} image after rectification; "
-                                      "check the calibration belongs to this rig")
+            raise ReconstructionError(
+                f"no stripes found in the {im.name} image after rectification; check the "
+                "calibration belongs to this rig"
+            )
 
 
 def _check_landmark(ctx: RunContext, *images: ImageRecords) -> None:
@@ -128,8 +138,9 @@ def _check_landmark(ctx: RunContext, *images: ImageRecords) -> None:
                 f"landmark (the wide black stripe) not found in the {im.name} image"
                 + (f" (confidence {lm.confidence:.2f})" if lm.found else "")
                 + widest_gap_hint(im.mask.runs, im.rectify.inside.shape[1])
-                + "; make sure the slide with the landmark is projected and the landmark falls on the torso, "
-                "down its whole height (see docs/slides.md)")
+                + "; make sure the slide with the landmark is projected and the landmark falls on "
+                "the torso, down its whole height (see docs/slides.md)"
+            )
 
 
 def _check_labels(ctx: RunContext, *images: ImageRecords) -> None:
@@ -138,10 +149,14 @@ def _check_labels(ctx: RunContext, *images: ImageRecords) -> None:
         conf = im.labels.landmark.confidence
         if conf < p.min_landmark_confidence:
             raise ReconstructionError(
-                f"landmark (the wide black stripe) not found reliably in the {im.name} image (confidence "
-                f"{conf:.2f}); make sure the landmark slide is projected onto the torso")
+                f"landmark (the wide black stripe) not found reliably in the {im.name} image "
+                f"(confidence {conf:.2f}); make sure the landmark slide is projected onto the "
+                "torso"
+            )
         if conf < p.warn_landmark_confidence:
-            ctx.warnings.append(f"the landmark is weak in the {im.name} image (confidence {conf:.2f})")
+            ctx.warnings.append(
+                f"the landmark is weak in the {im.name} image (confidence {conf:.2f})"
+            )
 
 
 #: The pipeline, in order. Weights: the stages' shares of the time of 3008x2000 pairs (a lit
@@ -151,15 +166,32 @@ PIPELINE = (
     Stage("spectrum", "Measuring the stripes", 0.10, img.spectrum, check=_check_spectrum),
     Stage("bias", "Evening out the lighting", 0.28, img.bias),
     Stage("highpass", "Filtering the pictures", 0.02, img.highpass),
-    Stage("gabor", "Finding the striped area", 0.05, img.gabor, check=_check_saturation, frees=("highpass",)),
+    Stage(
+        "gabor",
+        "Finding the striped area",
+        0.05,
+        img.gabor,
+        check=_check_saturation,
+        frees=("highpass",),
+    ),
     Stage("rectify", "Aligning the two pictures", 0.08, img.rectify_image, frees=("bias", "gabor")),
     Stage("mask", "Separating black and white stripes", 0.17, img.mask, check=_check_runs),
     Stage("landmark", "Finding the landmark stripe", 0.02, img.landmark, check=_check_landmark),
-    Stage("labels", "Numbering the stripes", 0.03, img.labels, check=_check_labels, frees=("mask",)),
+    Stage(
+        "labels", "Numbering the stripes", 0.03, img.labels, check=_check_labels, frees=("mask",)
+    ),
     Stage("edges", "Locating the stripe edges", 0.04, img.edges),
     Stage("match", "Matching the two pictures", 0.02, pair_stages.match, on_pair=True),
-    Stage("pencil", "Checking against the projector's geometry", 0.05, pair_stages.plane_check, on_pair=True),
-    Stage("gottlieb_shu", "Smoothing along the stripes", 0.02, pair_stages.gottlieb_shu, on_pair=True),
+    Stage(
+        "pencil",
+        "Checking against the projector's geometry",
+        0.05,
+        pair_stages.plane_check,
+        on_pair=True,
+    ),
+    Stage(
+        "gottlieb_shu", "Smoothing along the stripes", 0.02, pair_stages.gottlieb_shu, on_pair=True
+    ),
     Stage("triangulate", "Computing the 3D points", 0.02, pair_stages.triangulate, on_pair=True),
     Stage("mesh", "Building the surface", 0.09, pair_stages.mesh, on_pair=True),
 )
@@ -183,9 +215,15 @@ def _grey(img_: np.ndarray, name: str) -> np.ndarray:
     return a
 
 
-def reconstruct(left: np.ndarray, right: np.ndarray, calibration: StereoCalibration,
-                params: ReconstructionParams | None = None, progress: Progress | None = None,
-                cancel=None, debug: bool = False) -> Reconstruction:
+def reconstruct(
+    left: np.ndarray,
+    right: np.ndarray,
+    calibration: StereoCalibration,
+    params: ReconstructionParams | None = None,
+    progress: Progress | None = None,
+    cancel=None,
+    debug: bool = False,
+) -> Reconstruction:
     """Reconstruct the torso surface from a stereo pair of stripe images.
 
     Parameters
@@ -229,9 +267,13 @@ def reconstruct(left: np.ndarray, right: np.ndarray, calibration: StereoCalibrat
     lg, rg = _grey(left, "left"), _grey(right, "right")
     if lg.shape != rg.shape:
         raise InputError(
-            f"left and right images differ in size: {lg.shape[1]}x{lg.shape[0]} vs {rg.shape[1]}x{rg.shape[0]}")
+            f"left and right images differ in size: {lg.shape[1]}x{lg.shape[0]} vs "
+            f"{rg.shape[1]}x{rg.shape[0]}"
+        )
     if not isinstance(calibration, StereoCalibration):
-        raise InputError("calibration must be a bctscan StereoCalibration (load it with StereoCalibration.load)")
+        raise InputError(
+            "calibration must be a bctscan StereoCalibration (load it with StereoCalibration.load)"
+        )
     calibration.check_image_size(lg.shape[1], lg.shape[0])
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -252,12 +294,30 @@ def reconstruct(left: np.ndarray, right: np.ndarray, calibration: StereoCalibrat
         progress("done", 1.0)
     timings["total"] = time.perf_counter() - t_start
     s = pair.mesh
-    return Reconstruction(vertices=s.vertices, faces=s.faces, timings=timings, qa=report.as_dict(), params=p,
-                          debug=dbg, points=t.points, confidence=s.confidence, report=report)
+    return Reconstruction(
+        vertices=s.vertices,
+        faces=s.faces,
+        timings=timings,
+        qa=report.as_dict(),
+        params=p,
+        debug=dbg,
+        points=t.points,
+        confidence=s.confidence,
+        report=report,
+    )
 
 
-def _run(table, ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords, pool, timings: dict,
-         progress: Progress | None, cancel) -> None:
+def _run(
+    table,
+    ctx: RunContext,
+    L: ImageRecords,
+    R: ImageRecords,
+    pair: PairRecords,
+    pool,
+    timings: dict,
+    progress: Progress | None,
+    cancel,
+) -> None:
     """Run the stages of ``table`` in order, filling the records, ``timings`` (s) and progress."""
     total = sum(s.weight for s in table)
     done = 0.0
@@ -271,7 +331,7 @@ def _run(table, ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRec
             setattr(pair, stage.name, stage.run(ctx, L, R, pair))
         else:
             if pool is not None:
-                out = list(pool.map(lambda im: stage.run(ctx, im), (L, R)))
+                out = list(pool.map(stage.run, (ctx, ctx), (L, R)))
             else:
                 out = [stage.run(ctx, im) for im in (L, R)]
             for im, rec in zip((L, R), out):
@@ -304,8 +364,10 @@ def _qa(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) ->
     reasons = []
     if off_frac > p.check_off_plane_fraction:
         reasons.append(
-            f"{100 * off_frac:.0f}% of the matched stripe points did not agree with the projector's geometry "
-            "and were left out (a region could not be counted for sure); check the surface covers the breasts")
+            f"{100 * off_frac:.0f}% of the matched stripe points did not agree with the "
+            "projector's geometry and were left out (a region could not be counted for sure); "
+            "check the surface covers the breasts"
+        )
         warnings.append(reasons[-1])
     if frac < p.warn_rows_matched_fraction:
         reasons.append(f"only {100 * frac:.0f}% of the rows with stripes were matched")
@@ -313,11 +375,15 @@ def _qa(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) ->
         conf = im.labels.landmark.confidence
         if conf < p.warn_landmark_confidence:
             # a weak landmark numbers fewer stripes: parts of the torso may be missing
-            reasons.append(f"the landmark is weak in the {im.name} image (confidence {conf:.2f}): parts of the "
-                           "surface may be missing")
+            reasons.append(
+                f"the landmark is weak in the {im.name} image (confidence {conf:.2f}): parts of "
+                "the surface may be missing"
+            )
         if im.saturated_stripe_fraction > p.check_saturated_fraction:
-            reasons.append(f"{100 * im.saturated_stripe_fraction:.0f}% of the striped area in the {im.name} "
-                           "image is saturated and was left out; lower the exposure")
+            reasons.append(
+                f"{100 * im.saturated_stripe_fraction:.0f}% of the striped area in the {im.name} "
+                "image is saturated and was left out; lower the exposure"
+            )
     tol = chk.tolerance
 
     def stripes(im: ImageRecords) -> int:
@@ -358,19 +424,32 @@ def _qa(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) ->
     )
 
 
-def reconstruct_files(left_path: str | Path, right_path: str | Path, calib_path: str | Path | StereoCalibration,
-                      params: ReconstructionParams | str | Path | None = None, progress: Progress | None = None,
-                      cancel=None, debug: bool = False) -> Reconstruction:
+def reconstruct_files(
+    left_path: str | Path,
+    right_path: str | Path,
+    calib_path: str | Path | StereoCalibration,
+    params: ReconstructionParams | str | Path | None = None,
+    progress: Progress | None = None,
+    cancel=None,
+    debug: bool = False,
+) -> Reconstruction:
     """:func:`reconstruct` from image files (JPEG/PNG/TIFF, 8/16 bit, colour/grey) and a
-    calibration file (or object); ``params`` may be a model or a JSON/YAML file."""
-    calib = calib_path if isinstance(calib_path, StereoCalibration) else StereoCalibration.load(calib_path)
+    calibration file (or object); ``params`` may be a model or a JSON/YAML file.
+    """
+    calib = (
+        calib_path
+        if isinstance(calib_path, StereoCalibration)
+        else StereoCalibration.load(calib_path)
+    )
     if params is not None and not isinstance(params, ReconstructionParams):
         params = ReconstructionParams.load(params)
     t0 = time.perf_counter()
     left = read_image(left_path, grey=True)
     right = read_image(right_path, grey=True)
     t_read = time.perf_counter() - t0
-    out = reconstruct(left, right, calib, params=params, progress=progress, cancel=cancel, debug=debug)
+    out = reconstruct(
+        left, right, calib, params=params, progress=progress, cancel=cancel, debug=debug
+    )
     out.timings["read"] = t_read
     out.timings["total"] = out.timings.get("total", 0.0) + t_read
     return out

@@ -50,7 +50,9 @@ class Rectification:
         """(P, 3) points in the rectified left frame -> original left camera frame."""
         return points_rect @ self.R1  # == (R1.T @ p.T).T
 
-    def triangulate(self, x_left: np.ndarray, rows: np.ndarray, disparity: np.ndarray) -> np.ndarray:
+    def triangulate(
+        self, x_left: np.ndarray, rows: np.ndarray, disparity: np.ndarray
+    ) -> np.ndarray:
         """Rectified left column, row and disparity -> (P, 3) mm, ORIGINAL left camera frame."""
         Q = self.Q
         x = np.asarray(x_left, np.float64)
@@ -89,19 +91,35 @@ def rectification(calib: StereoCalibration, *, alpha: float = -1.0) -> Rectifica
         return _CACHE[key]
     size = tuple(int(v) for v in calib.image_size)
     R1, R2, P1, P2, Q, _, _ = cv2.stereoRectify(
-        calib.K1, calib.D1, calib.K2, calib.D2, size, calib.R,
-        np.asarray(calib.T, np.float64).reshape(3, 1), flags=0, alpha=alpha)
+        calib.K1,
+        calib.D1,
+        calib.K2,
+        calib.D2,
+        size,
+        calib.R,
+        np.asarray(calib.T, np.float64).reshape(3, 1),
+        flags=0,
+        alpha=alpha,
+    )
     m1 = cv2.initUndistortRectifyMap(calib.K1, calib.D1, R1, P1, size, cv2.CV_16SC2)
     m2 = cv2.initUndistortRectifyMap(calib.K2, calib.D2, R2, P2, size, cv2.CV_16SC2)
-    rect = Rectification(size=size, R1=R1, R2=R2, P1=P1, P2=P2, Q=Q, maps=(m1[0], m1[1], m2[0], m2[1]))
+    rect = Rectification(
+        size=size, R1=R1, R2=R2, P1=P1, P2=P2, Q=Q, maps=(m1[0], m1[1], m2[0], m2[1])
+    )
     if len(_CACHE) > 4:
         _CACHE.clear()
     _CACHE[key] = rect
     return rect
 
 
-def rectify(image: np.ndarray, rect: Rectification, which: str, *,
-            interpolation: int = cv2.INTER_CUBIC, border: float = 0.0) -> np.ndarray:
+def rectify(
+    image: np.ndarray,
+    rect: Rectification,
+    which: str,
+    *,
+    interpolation: int = cv2.INTER_CUBIC,
+    border: float = 0.0,
+) -> np.ndarray:
     """Resample one image into its rectified frame.
 
     Parameters
@@ -122,4 +140,6 @@ def rectify(image: np.ndarray, rect: Rectification, which: str, *,
         mx, my = rect.maps[2], rect.maps[3]
     else:
         raise ValueError(f"which must be 'left' or 'right', not {which!r}")
-    return cv2.remap(image, mx, my, interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=border)
+    return cv2.remap(
+        image, mx, my, interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=border
+    )

@@ -12,8 +12,9 @@ from bctscan.recon._params import ReconstructionParams
 from bctscan.recon._qa import ReconstructionQA
 
 
-def ply_bytes(vertices: np.ndarray, faces: np.ndarray, *, comment: str = "",
-              quality: np.ndarray | None = None) -> bytes:
+def ply_bytes(
+    vertices: np.ndarray, faces: np.ndarray, *, comment: str = "", quality: np.ndarray | None = None
+) -> bytes:
     """Binary little-endian PLY of a triangle mesh (float32 vertices, int32 faces).
 
     ``quality`` (V,) in [0, 1], when given, is written as the vertex property ``quality``
@@ -21,15 +22,24 @@ def ply_bytes(vertices: np.ndarray, faces: np.ndarray, *, comment: str = "",
     """
     v = np.ascontiguousarray(vertices, dtype="<f4")
     f = np.asarray(faces, dtype="<i4")
-    head = ["ply", "format binary_little_endian 1.0", "comment bctscan surface, mm, left camera frame (OpenCV)"]
+    head = [
+        "ply",
+        "format binary_little_endian 1.0",
+        "comment bctscan surface, mm, left camera frame (OpenCV)",
+    ]
     if comment:
         head.append(f"comment {comment}")
     props = ["property float x", "property float y", "property float z"]
     if quality is not None and len(quality) == v.shape[0]:
         props.append("property float quality")
         v = np.ascontiguousarray(np.column_stack([v, np.asarray(quality, "<f4")]), dtype="<f4")
-    head += [f"element vertex {v.shape[0]}", *props,
-             f"element face {f.shape[0]}", "property list uchar int vertex_indices", "end_header"]
+    head += [
+        f"element vertex {v.shape[0]}",
+        *props,
+        f"element face {f.shape[0]}",
+        "property list uchar int vertex_indices",
+        "end_header",
+    ]
     rec = np.empty(f.shape[0], dtype=[("n", "u1"), ("i", "<i4", (3,))])
     rec["n"] = 3
     rec["i"] = f
@@ -88,6 +98,10 @@ class Reconstruction:
 
     def summary(self) -> dict:
         """JSON-ready summary: counts, timings, QA."""
-        return {"points": self.n_points, "triangles": self.n_triangles,
-                "seconds": float(self.timings.get("total", 0.0)),
-                "timings": {k: float(v) for k, v in self.timings.items()}, "qa": self.qa}
+        return {
+            "points": self.n_points,
+            "triangles": self.n_triangles,
+            "seconds": float(self.timings.get("total", 0.0)),
+            "timings": {k: float(v) for k, v in self.timings.items()},
+            "qa": self.qa,
+        }

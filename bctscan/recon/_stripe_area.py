@@ -13,8 +13,9 @@ import numpy as np
 from bctscan.recon._params import ReconstructionParams
 
 
-def stripe_area_masks(modulation: np.ndarray, contrast: np.ndarray, period_px: float,
-                p: ReconstructionParams) -> tuple[np.ndarray, np.ndarray | None]:
+def stripe_area_masks(
+    modulation: np.ndarray, contrast: np.ndarray, period_px: float, p: ReconstructionParams
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Stripe pixels (strict, grown): modulation above the threshold, and grown by hysteresis.
 
     The Gabor window straddles the torso's outline, a shadow's edge or the fold under the
@@ -44,7 +45,9 @@ def stripe_area_masks(modulation: np.ndarray, contrast: np.ndarray, period_px: f
     return strong, strong | (near & lit & (modulation >= low))
 
 
-def drop_saturated(valid: np.ndarray, valid_g: np.ndarray | None, saturated: np.ndarray, period_px: float):
+def drop_saturated(
+    valid: np.ndarray, valid_g: np.ndarray | None, saturated: np.ndarray, period_px: float
+):
     """Take saturated pixels (and half a period around them) out of the stripe area.
 
     Returns the two masks and the share of the stripe area that was saturated.

@@ -16,9 +16,14 @@ from bctscan.recon._params import ReconstructionParams
 from bctscan.recon._rectify import Rectification, rectify
 
 
-def looks_swapped(edges: tuple[EdgeSet, EdgeSet], inside: tuple[np.ndarray, np.ndarray],
-                  area: tuple[np.ndarray, np.ndarray], area_camera: tuple[np.ndarray, np.ndarray],
-                  rect: Rectification, p: ReconstructionParams) -> tuple[bool, float]:
+def looks_swapped(
+    edges: tuple[EdgeSet, EdgeSet],
+    inside: tuple[np.ndarray, np.ndarray],
+    area: tuple[np.ndarray, np.ndarray],
+    area_camera: tuple[np.ndarray, np.ndarray],
+    rect: Rectification,
+    p: ReconstructionParams,
+) -> tuple[bool, float]:
     """Whether the pair looks swapped, and by how many rows the stripes' ends disagree.
 
     Parameters
@@ -63,21 +68,29 @@ def _row_profile_agreement(a: np.ndarray, b: np.ndarray) -> float:
     return float(pa @ pb / den) if den > 0 else 0.0
 
 
-def swapped_aligns_better(area: tuple[np.ndarray, np.ndarray], area_camera: tuple[np.ndarray, np.ndarray],
-                          rect: Rectification, p: ReconstructionParams) -> bool:
+def swapped_aligns_better(
+    area: tuple[np.ndarray, np.ndarray],
+    area_camera: tuple[np.ndarray, np.ndarray],
+    rect: Rectification,
+    p: ReconstructionParams,
+) -> bool:
     """Whether the pair rectified the other way round agrees better row by row (a swap)."""
     sl, sr = area_camera
     if sl is None or sr is None:
         return True
     as_given = _row_profile_agreement(area[0], area[1])
-    swapped = _row_profile_agreement(rectify(sr.astype(np.uint8), rect, "left", interpolation=cv2.INTER_NEAREST) > 0,
-                                     rectify(sl.astype(np.uint8), rect, "right", interpolation=cv2.INTER_NEAREST) > 0)
+    swapped = _row_profile_agreement(
+        rectify(sr.astype(np.uint8), rect, "left", interpolation=cv2.INTER_NEAREST) > 0,
+        rectify(sl.astype(np.uint8), rect, "right", interpolation=cv2.INTER_NEAREST) > 0,
+    )
     # exchanged, the pair must agree well in its own right (views 60 degrees apart agree
     # poorly either way round: no evidence of a swap) and clearly better than as given
     return swapped > p.swap_min_agreement and swapped > as_given + p.swap_agreement_margin
 
 
-def end_row_misalignment(edges: tuple[EdgeSet, EdgeSet], inside: tuple[np.ndarray, np.ndarray]) -> float:
+def end_row_misalignment(
+    edges: tuple[EdgeSet, EdgeSet], inside: tuple[np.ndarray, np.ndarray]
+) -> float:
     """Median row difference of the top and bottom ends of the same stripe edge in both images.
 
     After a correct rectification a stripe that ends at a physical boundary (the torso's

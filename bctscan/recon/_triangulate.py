@@ -34,7 +34,7 @@ class Matches:
     def disparity(self) -> np.ndarray:
         return self.x_left - self.x_right
 
-    def subset(self, keep: np.ndarray) -> "Matches":
+    def subset(self, keep: np.ndarray) -> Matches:
         return Matches(self.row[keep], self.edge_id[keep], self.x_left[keep], self.x_right[keep])
 
 
@@ -63,11 +63,17 @@ def match_edges(left: EdgeSet, right: EdgeSet) -> Matches:
     ir = np.argsort(kr, kind="stable")
     pl = il[np.searchsorted(kl[il], common)]
     pr = ir[np.searchsorted(kr[ir], common)]
-    return Matches(row=left.row[pl].astype(np.int32), edge_id=left.edge_id[pl].astype(np.int32),
-                   x_left=left.x[pl].astype(np.float64), x_right=right.x[pr].astype(np.float64))
+    return Matches(
+        row=left.row[pl].astype(np.int32),
+        edge_id=left.edge_id[pl].astype(np.int32),
+        x_left=left.x[pl].astype(np.float64),
+        x_right=right.x[pr].astype(np.float64),
+    )
 
 
-def contiguous_runs(edge_id: np.ndarray, row: np.ndarray, split: np.ndarray | None = None) -> np.ndarray:
+def contiguous_runs(
+    edge_id: np.ndarray, row: np.ndarray, split: np.ndarray | None = None
+) -> np.ndarray:
     """Run number of each sample: a new run starts at a new edge id, a missing row, or ``split``.
 
     Parameters
@@ -88,7 +94,9 @@ def contiguous_runs(edge_id: np.ndarray, row: np.ndarray, split: np.ndarray | No
     return np.cumsum(new) - 1
 
 
-def consistent_ends(m: Matches, tolerance: float, beyond: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+def consistent_ends(
+    m: Matches, tolerance: float, beyond: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
     """Which matches to keep at the two ends of each row (the outlines).
 
     Seen from two cameras, the half-stripes of a smooth surface are foreshortened by ratios
@@ -133,7 +141,9 @@ def consistent_ends(m: Matches, tolerance: float, beyond: tuple[np.ndarray, np.n
         tolerance = max(tolerance, 4.0 * sigma)
     # the outer half-stripe at the start of a row ...
     same_row = row[1:] == row[:-1]
-    starts = np.flatnonzero(ok[:-2] & ok[1:-1] & ok[2:] & np.r_[True, ~same_row[:-3]] if ok.size > 3 else [])
+    starts = np.flatnonzero(
+        ok[:-2] & ok[1:-1] & ok[2:] & np.r_[True, ~same_row[:-3]] if ok.size > 3 else []
+    )
     ref = 2 * ratio[starts + 1] - ratio[starts + 2]
     bad = np.abs(ratio[starts] / np.where(ref > 0, ref, np.nan) - 1) > tolerance
     bad = bad | ~(ref > 0)
@@ -141,7 +151,12 @@ def consistent_ends(m: Matches, tolerance: float, beyond: tuple[np.ndarray, np.n
         bad &= beyond[0][o[starts]]
     drop[starts[bad]] = True
     # ... and at its end
-    ends = np.flatnonzero(ok[2:] & ok[1:-1] & ok[:-2] & np.r_[~same_row[3:], True] if ok.size > 3 else []) + 2
+    ends = (
+        np.flatnonzero(
+            ok[2:] & ok[1:-1] & ok[:-2] & np.r_[~same_row[3:], True] if ok.size > 3 else []
+        )
+        + 2
+    )
     ref = 2 * ratio[ends - 1] - ratio[ends - 2]
     bad = np.abs(ratio[ends] / np.where(ref > 0, ref, np.nan) - 1) > tolerance
     bad = bad | ~(ref > 0)

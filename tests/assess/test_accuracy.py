@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 import trimesh
-from fixtures_assess import SynthTruth, plane_mesh, torso_mesh
+from tests.fixtures_assess import SynthTruth, plane_mesh, torso_mesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from fixtures_assess import plane_mesh, torso_mesh
+from tests.fixtures_assess import plane_mesh, torso_mesh
 
 from bctscan.assess import (
     Plane,

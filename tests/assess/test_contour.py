@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fixtures_assess import render_silhouette, side_camera, torso_mesh
+from tests.fixtures_assess import render_silhouette, side_camera, torso_mesh
 
 from bctscan.assess import SideCamera, contour_error, mesh_profile, vertex_normals
 from bctscan.assess._contour import anterior_sign

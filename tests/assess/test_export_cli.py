@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 import trimesh
-from fixtures_assess import torso_mesh
+from tests.fixtures_assess import torso_mesh
 
 from bctscan.cli import main
 from bctscan.errors import MissingExtraError

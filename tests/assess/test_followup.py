@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from virtual_torso import camera_torso
+from tests.virtual_torso import camera_torso
 
 from bctscan.assess import MeshQuery, detect_landmarks
 from bctscan.assess._followup import followup

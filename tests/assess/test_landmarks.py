@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from virtual_torso import camera_torso
+from tests.virtual_torso import camera_torso
 
 from bctscan.assess import LANDMARK_NAMES, Y_UP_FRAME, detect_landmarks, landmarks_for, load_landmarks, read_landmark_file
 from bctscan.errors import InputError

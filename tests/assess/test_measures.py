@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from virtual_torso import camera_torso
+from tests.virtual_torso import camera_torso
 
 from bctscan.assess import bra, detect_landmarks, measure_torso
 from bctscan.cli import main

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from virtual_torso import camera_torso
+from tests.virtual_torso import camera_torso
 
 from bctscan.assess import compare_with_reference, vertex_normals
 from bctscan.assess._compare import vertex_areas

@@ -12,8 +12,8 @@ import pytest
 from bctscan.calib import StereoCalibration, calibrate_charuco, parse_charuco
 from bctscan.cli import main
 from bctscan.errors import BctscanError, InputError
-from fixtures_calib import SyntheticRig
-from fixtures_charuco import render_charuco_pairs
+from tests.fixtures_calib import SyntheticRig
+from tests.fixtures_charuco import render_charuco_pairs
 
 REFUSED = BctscanError.exit_code  # what the command line returns for a refused input
 

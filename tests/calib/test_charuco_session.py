@@ -9,8 +9,8 @@ import pytest
 from bctscan.calib import CalibrationSession, calibrate_charuco, parse_charuco
 from bctscan.errors import CalibrationError
 from bctscan.io import read_image
-from fixtures_calib import SyntheticRig
-from fixtures_charuco import render_charuco_pairs
+from tests.fixtures_calib import SyntheticRig
+from tests.fixtures_charuco import render_charuco_pairs
 
 SPEC = parse_charuco("charuco:11x8:40:30:DICT_5X5_100")
 

@@ -67,7 +67,7 @@ def test_raw_board_is_refined_as_linear(tmp_path):
     """A DNG is read in linear light and its corners refined without a second linearisation."""
     pytest.importorskip("rawpy")
     from bctscan.calib._stereo import _detect
-    from fixtures_raw import write_dng
+    from tests.fixtures_raw import write_dng
 
     lin, truth = _render(100, 3900, 1.0, encode=False)
     p = tmp_path / "board.dng"

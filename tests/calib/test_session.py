@@ -9,7 +9,7 @@ import pytest
 from bctscan.calib import CalibrationSession, calibrate_stereo
 from bctscan.errors import CalibrationError, InputError
 from bctscan.io import read_image
-from fixtures_calib import SyntheticRig, render_stereo_boards
+from tests.fixtures_calib import SyntheticRig, render_stereo_boards
 
 
 @pytest.fixture(scope="module")

@@ -39,7 +39,7 @@ def test_full_size_calibration_recovers_truth(calib_default, sim_default):
 
 
 def test_calibration_is_cached_beside_the_scene(calib_small, sim_small):
-    from fixtures_calib import calib_cache_path, calibrate_capture
+    from tests.fixtures_calib import calib_cache_path, calibrate_capture
 
     again = calibrate_capture(sim_small)
     assert again.id == calib_small.id

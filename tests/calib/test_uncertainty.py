@@ -17,7 +17,7 @@ from bctscan.errors import BctscanError
 REFUSED = BctscanError.exit_code  # what the command line returns for a refused input
 from bctscan.errors import CalibrationError
 from bctscan.io import read_image
-from fixtures_calib import SyntheticRig, render_stereo_boards
+from tests.fixtures_calib import SyntheticRig, render_stereo_boards
 
 
 def _corners(left, right, cols=9, rows=6):

@@ -7,7 +7,7 @@ import json
 import cv2
 import numpy as np
 import pytest
-from fixtures_assess import render_silhouette, side_camera, torso_mesh
+from tests.fixtures_assess import render_silhouette, side_camera, torso_mesh
 
 from bctscan.assess import vertex_normals
 from bctscan.cli import main

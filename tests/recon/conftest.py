@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tests.recon.recon_synth import Scene
+from tests.recon.recon_synth import make_scene as _make
 
-from recon_synth import Scene, make_scene as _make  # noqa: E402,F401
 
 @pytest.fixture(scope="session")
 def synth_torso() -> Scene:

@@ -30,7 +30,7 @@ def test_light_skin_scene(sim_default, calib_default):
 
 
 def test_hard_scene(sim_hard):
-    from fixtures_calib import calibrate_capture
+    from tests.fixtures_calib import calibrate_capture
 
     _, rep = _run(sim_hard, calibrate_capture(sim_hard))
     assert rep.meets(HARD_SCENE_TARGETS), rep.failures(HARD_SCENE_TARGETS)

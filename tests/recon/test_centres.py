@@ -12,8 +12,8 @@ from bctscan.recon._gabor import stripe_mask
 from bctscan.recon._labels import NO_SLOT, find_runs, inherit_slots, label_runs
 from bctscan.recon._landmark import find_landmark
 from bctscan.recon._mesh import grid_mesh
-from recon_synth import surface_distance
-from test_stages import stripe_image
+from tests.recon.recon_synth import surface_distance
+from tests.recon.test_stages import stripe_image
 
 
 def test_lagrange_weights_reproduce_a_cubic_exactly():

@@ -30,7 +30,7 @@ LOW_COVERAGE: dict[str, float] = {
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_case_has_no_wrong_surface(name):
-    from fixtures_sim import cached_capture
+    from tests.fixtures_sim import cached_capture
 
     cap = cached_capture(CASES[name], 0, 0.5, calibration=False)
     r = run_case(name, cap)

@@ -10,7 +10,7 @@ import pytest
 
 from bctscan.errors import Cancelled, InputError, ReconstructionError
 from bctscan.recon import STAGES, Reconstruction, ReconstructionParams, reconstruct
-from recon_synth import SynthRig, calibration_for, render, surface_distance
+from tests.recon.recon_synth import SynthRig, calibration_for, render, surface_distance
 
 
 @pytest.fixture(scope="module")
@@ -159,7 +159,7 @@ def test_over_exposed(synth_plane):
 
 def test_landmark_missing_in_one_image():
     rig = SynthRig(width=800, height=500, focal_px=2000.0)
-    from recon_synth import plane_scene
+    from tests.recon.recon_synth import plane_scene
 
     scene = plane_scene(rig)
     left, right, _ = render(rig, scene)
@@ -190,7 +190,7 @@ def test_no_offset_on_a_plane_rendered_independently(blur_px):
     own ray caster, OpenCV pixel centres, sRGB tone curve) and its exact calibration. A pixel
     convention or edge bias of 0.1 px would shift the plane by ~0.1 mm; the mean signed
     distance must stay within 0.01 mm, at two blurs."""
-    from recon_synth import make_scene
+    from tests.recon.recon_synth import make_scene
 
     scene = make_scene("plane", focal_px=2600.0, projector_fov_deg=26.0, camera_blur_px=blur_px)
     rec = reconstruct(scene.left, scene.right, scene.calib)

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 import trimesh
-from fixtures_assess import torso_mesh
+from tests.fixtures_assess import torso_mesh
 
 from bctscan.assess import LIGHT_SKIN_TARGETS, contour_error, surface_accuracy, vertex_normals
 from bctscan.errors import InputError

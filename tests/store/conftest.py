@@ -4,15 +4,11 @@ is set (``.ci/run`` starts a throw-away cluster); each PostgreSQL test gets its 
 from __future__ import annotations
 
 import os
-import sys
 import uuid
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from store_helpers import _PROFILE, PASSWORD, PG_ENV  # noqa: E402
+from tests.store.store_helpers import _PROFILE, PASSWORD, PG_ENV
 
 
 

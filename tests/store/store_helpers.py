@@ -1,4 +1,4 @@
-"""Helpers shared by the store tests (imported via the folder conftest's sys.path entry)."""
+"""Helpers shared by the store tests (``from tests.store.store_helpers import ...``)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from store_helpers import fake_shot
+from tests.store.store_helpers import fake_shot
 
 from bctscan.rig.capture_folder import write_capture
 from bctscan.store._archive import LOST, PENDING, STAGING

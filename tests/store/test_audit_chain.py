@@ -9,7 +9,7 @@ import subprocess
 import sys
 import textwrap
 
-from store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.store import Study
 

@@ -13,7 +13,7 @@ import textwrap
 import time
 
 import pytest
-from store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.cli import main
 from bctscan.errors import StoreError

@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.cli import main
 from bctscan.rig.capture_folder import write_capture

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.cli import main
 from bctscan.rig.capture_folder import write_capture

@@ -14,7 +14,7 @@ import zipfile
 import numpy as np
 import pytest
 from PIL import Image, PngImagePlugin
-from store_helpers import PASSWORD
+from tests.store.store_helpers import PASSWORD
 
 from bctscan.calib._format import StereoCalibration
 from bctscan.errors import StoreError

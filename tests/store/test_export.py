@@ -9,7 +9,7 @@ import json
 import zipfile
 
 import pytest
-from store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.errors import StoreError
 from bctscan.store import Identity, Study

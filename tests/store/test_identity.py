@@ -13,7 +13,7 @@ import stat
 
 import pytest
 from sqlalchemy import create_engine, select, text
-from store_helpers import PASSWORD
+from tests.store.store_helpers import PASSWORD
 
 from bctscan.errors import StoreError
 from bctscan.store import Identity, Study, _db

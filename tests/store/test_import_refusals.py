@@ -6,8 +6,8 @@ checksum, so only the names can give them away)."""
 from __future__ import annotations
 
 import pytest
-from store_helpers import fake_shot
-from test_hardening import _rewrite
+from tests.store.store_helpers import fake_shot
+from tests.store.test_hardening import _rewrite
 
 from bctscan.errors import StoreError
 

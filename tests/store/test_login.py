@@ -13,7 +13,7 @@ import statistics
 import time
 
 import pytest
-from store_helpers import PASSWORD
+from tests.store.store_helpers import PASSWORD
 
 import bctscan.store._study as st
 from bctscan.cli import main

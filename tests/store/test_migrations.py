@@ -6,7 +6,7 @@ import datetime as dt
 
 import pytest
 from sqlalchemy import create_engine, inspect, text
-from store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.errors import StoreError
 from bctscan.store import Study, _db

@@ -8,7 +8,7 @@ from __future__ import annotations
 import sqlite3
 
 import pytest
-from store_helpers import PASSWORD
+from tests.store.store_helpers import PASSWORD
 
 from bctscan.cli import main
 from bctscan.errors import StoreError, StudyExistsError, StudyNotFoundError

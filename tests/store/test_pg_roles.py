@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import create_engine, select, text
 from sqlalchemy.engine import make_url
-from store_helpers import PASSWORD
+from tests.store.store_helpers import PASSWORD
 
 from bctscan.errors import StoreError
 from bctscan.store import Identity, Study

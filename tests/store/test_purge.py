@@ -10,7 +10,7 @@ import os
 import sqlite3
 
 import pytest
-from store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.cli import main
 from bctscan.errors import StoreError

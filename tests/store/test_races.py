@@ -16,7 +16,7 @@ import sys
 import time
 
 import pytest
-from store_helpers import _PROFILE, PASSWORD, fake_shot
+from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot
 
 from bctscan.rig.capture_folder import write_capture
 from bctscan.store import Study

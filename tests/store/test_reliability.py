@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 import pytest
-from store_helpers import _PROFILE, PASSWORD, fake_shot
+from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot
 
 from bctscan.errors import StoreError
 from bctscan.store import Study

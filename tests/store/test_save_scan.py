@@ -11,7 +11,7 @@ import errno
 
 import numpy as np
 import pytest
-from store_helpers import _PROFILE, fake_shot
+from tests.store.store_helpers import _PROFILE, fake_shot
 
 import bctscan.store._study as st
 from bctscan.errors import StoreError

@@ -16,7 +16,7 @@ import stat
 import sys
 
 import pytest
-from store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 import bctscan.rig.capture_folder as cf
 import bctscan.store._archive as arch

@@ -211,8 +211,8 @@ def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, q
 def test_calibration_wizard_takes_a_charuco_board(app, qtbot, settings, tmp_path, error_sink, screenshot):
     """ChArUco pairs (partly outside the pictures) through the wizard; the board fields come
     from the folder's board.json, and an impossible board is a dialog, not a traceback."""
-    from fixtures_calib import SyntheticRig
-    from fixtures_charuco import render_charuco_pairs
+    from tests.fixtures_calib import SyntheticRig
+    from tests.fixtures_charuco import render_charuco_pairs
 
     from bctscan.calib import parse_charuco
     from bctscan_ui.calib_wizard import CalibrationWizard
