@@ -6,7 +6,7 @@
 Each returns the capture folder's ``Path`` (see ``bctscan.sim.simulate`` for the layout;
 ``bctscan.sim.load_truth(path)`` reads the ground truth). Renders are cached under
 ``~/.cache/bctscan-tests/<key>/capture`` where the key hashes the renderer's source
-(``bctscan/sim``, ``bctscan/rig/virtual.py``, ``pattern.py``, ``profile.py``), the scene,
+(``bctscan/sim``, ``bctscan/rig/pattern.py``, ``profile.py``, ``capture_folder.py``), the scene,
 seed and scale: a re-run is instant, a changed renderer re-renders. A file lock keeps two
 test sessions from rendering the same scene at once. ``BCTSCAN_TEST_CACHE`` overrides the
 cache root.
@@ -25,7 +25,7 @@ import pytest
 __all__ = ["cached_capture", "sim_default", "sim_hard", "sim_small"]
 
 _PKG = Path(__file__).resolve().parents[1] / "bctscan"
-_SOURCES = [_PKG / "sim", _PKG / "rig" / "virtual.py", _PKG / "rig" / "pattern.py", _PKG / "rig" / "profile.py",
+_SOURCES = [_PKG / "sim", _PKG / "rig" / "pattern.py", _PKG / "rig" / "profile.py",
             _PKG / "rig" / "capture_folder.py", _PKG / "constants.py"]
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +67,21 @@ class Rig:
         self.side = side
         self.settle_s = settle_s
         self.capture_timeout_s = capture_timeout_s
+        #: Called by :meth:`capture_extras`; set by rigs whose captures carry more files
+        #: (the virtual rig's ground truth). ``None`` for real cameras.
+        self.extras_source: Callable[[], dict[str, bytes]] | None = None
+
+    def capture_extras(self) -> dict[str, bytes]:
+        """Extra files a capture from this rig carries, beside the images.
+
+        Returns
+        -------
+        dict of str to bytes
+            Archive-relative name -> file content (e.g. the virtual rig's ``truth/truth.npz``
+            and ``truth/mesh.ply``, so its results can be compared with the true surface);
+            empty for real cameras.
+        """
+        return dict(self.extras_source()) if self.extras_source is not None else {}
 
     def missing(self) -> list[str]:
         """Plain-words list of what the rig lacks to take a stereo shot."""

@@ -5,7 +5,8 @@ Main entry points: :func:`simulate` writes a capture folder (images, rig profile
 views, ground truth); :func:`load_truth` reads its :class:`GroundTruth`;
 :func:`true_calibration` gives its exact stereo calibration; :func:`matrix_cases` the scenes
 of the test matrix (rooms, rigs, slides, sensors, subjects);
-:func:`bctscan.rig.virtual.virtual_rig` gives the same world as a :class:`~bctscan.rig.Rig`.
+:func:`virtual_rig` gives the same world as a :class:`~bctscan.rig.Rig` (importing this package
+registers it as the ``"virtual"`` kind that :func:`bctscan.rig.open_rig` opens).
 
 Rendering needs the ray tracer of the ``[sim]`` extra; reading a capture's ground truth, its
 true calibration or the matrix's scene definitions does not, so the rendering names
@@ -44,15 +45,18 @@ from bctscan.sim._matrix import MATRIX_NOTES, matrix_cases
 from bctscan.sim._stripes import slide_value, white_intervals
 from bctscan.sim._true_calib import true_calibration
 from bctscan.sim._truth import GroundTruth, load_truth
+from bctscan.sim._virtual_rig import MirrorProjector, VirtualCamera, VirtualProjector, virtual_rig
 
 __all__ = [
     "MATRIX_NOTES", "SCENES", "ArmParams", "BreastParams", "CalibViewParams", "DefectParams",
-    "GroundTruth", "LightParams", "Mannequin", "MannequinParams", "PinholeCamera", "PlaneParams",
+    "GroundTruth", "LightParams", "Mannequin", "MannequinParams", "MirrorProjector", "PinholeCamera",
+    "PlaneParams",
     "ProjectorModel", "RigGeometryTruth", "SceneConfig", "SensorOverride", "SensorParams",
     "SkinParams", "TorsoSurface", "World", "build_rig", "distort_normalized", "ground_truth",
     "load_scene", "load_truth", "make_mannequin", "matrix_cases", "named_scene",
     "render_calibration_views", "resolve_scene", "scaled_profile", "simulate", "slide_value",
-    "true_calibration", "undistort_normalized", "white_intervals",
+    "true_calibration", "undistort_normalized", "virtual_rig", "VirtualCamera", "VirtualProjector",
+    "white_intervals",
 ]
 
 

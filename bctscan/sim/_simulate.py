@@ -77,7 +77,7 @@ def simulate(
         With extras ``calib/``, ``truth/truth.npz``, ``truth/mesh.ply``, ``scene.json``;
         ``meta["render_s"]`` holds the stage timings.
     """
-    from bctscan.rig.virtual import virtual_rig
+    from bctscan.sim._virtual_rig import virtual_rig
 
     cfg = resolve_scene(scene)
     timings: dict[str, float] = {}

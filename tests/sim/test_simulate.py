@@ -121,7 +121,7 @@ def test_scale_halves_image_and_focal(tmp_path):
 
 
 def test_virtual_devices_satisfy_protocols():
-    from bctscan.rig.virtual import virtual_rig
+    from bctscan.sim._virtual_rig import virtual_rig
 
     rig = virtual_rig(_tiny_scene(views=0), 0, scale=0.1 / 0.4 * 0.4)
     assert isinstance(rig.left, Camera) and isinstance(rig.right, Camera) and isinstance(rig.side, Camera)

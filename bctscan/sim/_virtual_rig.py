@@ -2,7 +2,9 @@
 
 :class:`VirtualCamera` and :class:`VirtualProjector` satisfy :class:`bctscan.rig.Camera` and
 :class:`bctscan.rig.Projector`; :func:`virtual_rig` assembles them into a
-:class:`bctscan.rig.Rig` over one :class:`bctscan.sim.World`. A camera renders what the
+:class:`bctscan.rig.Rig` over one :class:`bctscan.sim.World`. Importing :mod:`bctscan.sim`
+registers the ``"virtual"`` rig kind, so :func:`bctscan.rig.open_rig` opens it without ``rig``
+importing ``sim``. A camera renders what the
 projector shows at the moment it is triggered (the stripe slide analytically, black, white,
 or any other slide sampled), so the capture code cannot tell it from the real rig.
 """
@@ -14,8 +16,10 @@ import time
 
 import numpy as np
 
+from bctscan.rig._registry import register_rig_kind
 from bctscan.rig._rig import Rig
-from bctscan.rig.devices import CameraStatus, Frame
+from bctscan.rig.devices import CameraStatus, Frame, Projector
+from bctscan.rig.profile import RigProfile
 
 
 class VirtualProjector:
@@ -142,4 +146,82 @@ def virtual_rig(scene="default", seed: int = 0, *, scale: float = 1.0) -> Rig:
     rig = Rig(world.profile, VirtualCamera(world, "left", projector), VirtualCamera(world, "right", projector),
               projector, side)
     rig.world = world  # type: ignore[attr-defined]
+    rig.extras_source = lambda: truth_files(world)
     return rig
+
+
+def truth_files(world) -> dict[str, bytes]:
+    """The ground-truth files a capture of ``world`` carries.
+
+    Parameters
+    ----------
+    world : World
+        The virtual rig's world.
+
+    Returns
+    -------
+    dict of str to bytes
+        ``truth/truth.npz`` (the true surface per pixel) and ``truth/mesh.ply`` (the true mesh,
+        mm, left-camera frame).
+    """
+    from bctscan.sim._render import ground_truth
+    from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
+
+    truth = ground_truth(world)
+    return {TRUTH_NPZ: npz_bytes(truth.arrays()), TRUTH_PLY: ply_bytes(truth.vertices, truth.faces)}
+
+
+class MirrorProjector:
+    """A projector that forwards every slide to two: the virtual scene's and a display.
+
+    Parameters
+    ----------
+    inner : Projector
+        The projector the virtual cameras look at.
+    screen : Projector
+        Where the operator sees the slide (e.g. the app's full-screen window).
+    """
+
+    def __init__(self, inner: Projector, screen: Projector) -> None:
+        self.inner, self.screen = inner, screen
+
+    def show(self, slide: np.ndarray) -> None:
+        self.screen.show(slide)
+        self.inner.show(slide)
+
+    def black(self) -> None:
+        self.screen.black()
+        self.inner.black()
+
+    def white(self) -> None:
+        self.screen.white()
+        self.inner.white()
+
+
+def open_virtual_rig(profile: RigProfile, projector: Projector | None, *, scene: str = "default",
+                     seed: int = 0, scale: float = 1.0) -> Rig:
+    """The ``"virtual"`` rig kind's opener (see :func:`bctscan.rig.open_rig`).
+
+    Parameters
+    ----------
+    profile : RigProfile
+        Ignored: the scene defines the virtual rig's cameras and projector.
+    projector : Projector or None
+        A display to mirror the slides to; the virtual cameras still see the scene's projector.
+    scene : str, path or SceneConfig
+    seed : int
+    scale : float
+        Image size and focal length factor.
+
+    Returns
+    -------
+    Rig
+        As :func:`virtual_rig`.
+    """
+    rig = virtual_rig(scene, seed, scale=scale)
+    if projector is not None and rig.projector is not None:
+        rig.projector = MirrorProjector(rig.projector, projector)
+    return rig
+
+
+register_rig_kind("virtual", open_virtual_rig)
