@@ -32,6 +32,10 @@ class Settings:
         Virtual rig image scale (1.0 = full DSLR size).
     projector/screen : int
         Qt screen index for the projector slide (-1 = last screen).
+    projector/screen_name : str
+        The projector's screen by name (``HDMI-1``); wins over the index while a screen of
+        that name is connected (screens are renumbered when one is plugged in or out).
+        Empty: by index.
     calibration/path : str
         Stereo calibration JSON in force.
     folders/captures : str
@@ -92,6 +96,14 @@ class Settings:
     @projector_screen.setter
     def projector_screen(self, v: int) -> None:
         self._set("projector/screen", int(v))
+
+    @property
+    def projector_screen_name(self) -> str:
+        return self._get("projector/screen_name", "")
+
+    @projector_screen_name.setter
+    def projector_screen_name(self, v: str) -> None:
+        self._set("projector/screen_name", str(v))
 
     @property
     def calibration(self) -> str:

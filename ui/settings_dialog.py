@@ -57,13 +57,29 @@ class SettingsDialog(QDialog):
         self.scale.setValue(settings.scale)
         form.addRow("Virtual image scale", self.scale)
         self.screen = QComboBox()
-        self.screen.addItem("Last screen (usually the projector)", -1)
-        for i, s in enumerate(QGuiApplication.screens()):
-            g = s.geometry()
-            self.screen.addItem(f"Screen {i + 1}: {s.name()} ({g.width()}x{g.height()})", i)
-        idx = self.screen.findData(settings.projector_screen)
-        self.screen.setCurrentIndex(max(0, idx))
-        form.addRow("Projector screen", self.screen)
+        self.screen.setObjectName("projectorScreen")
+        self._fill_screens()
+        self.show_slide = QPushButton("Show slide")
+        self.show_slide.setObjectName("showSlide")
+        self.show_slide.setCheckable(True)
+        self.show_slide.setToolTip("Show the stripe slide on the chosen screen, to check the projector "
+                                   "and its focus; click again to hide it")
+        self.show_slide.toggled.connect(self._toggle_slide)
+        self.screen.currentIndexChanged.connect(self._screen_changed)
+        self.slide_note = QLabel("")
+        self.slide_note.setObjectName("slideNote")
+        self.slide_note.setWordWrap(True)
+        self._projector = None
+        row = QWidget()
+        lay = QHBoxLayout(row)
+        lay.setContentsMargins(0, 0, 0, 0)
+        lay.addWidget(self.screen, 1)
+        lay.addWidget(self.show_slide)
+        form.addRow("Projector screen", row)
+        form.addRow("", self.slide_note)
+        app = QGuiApplication.instance()
+        app.screenAdded.connect(self._screens_changed)
+        app.screenRemoved.connect(self._screens_changed)
         self.calib = QLineEdit(settings.calibration)
         form.addRow("Calibration", _path_row(self.calib, lambda: self._pick_file(
             self.calib, "Calibration (*.json)")))
@@ -92,6 +108,85 @@ class SettingsDialog(QDialog):
         buttons.rejected.connect(self.reject)
         outer.addWidget(buttons)
 
+    # -- projector screen -------------------------------------------------------------------
+    def _fill_screens(self) -> None:
+        """Items: "last screen", each connected screen by name, and the remembered projector
+        screen when it is not connected (so that saving does not forget it)."""
+        name = self.settings.projector_screen_name
+        self.screen.blockSignals(True)
+        self.screen.clear()
+        self.screen.addItem("Last screen (usually the projector)", (-1, ""))
+        current = 0
+        for i, sc in enumerate(QGuiApplication.screens()):
+            g = sc.geometry()
+            self.screen.addItem(f"Screen {i + 1}: {sc.name()} ({g.width()}x{g.height()})", (i, sc.name()))
+            if name and sc.name() == name or not name and i == self.settings.projector_screen:
+                current = self.screen.count() - 1
+        if name and not any(sc.name() == name for sc in QGuiApplication.screens()):
+            self.screen.addItem(f"{name} (not connected)", (-1, name))
+            current = self.screen.count() - 1
+        self.screen.setCurrentIndex(current)
+        self.screen.blockSignals(False)
+
+    def chosen_screen(self) -> tuple[int, str]:
+        """(index, name) of the chosen projector screen; (-1, "") for the last screen."""
+        data = self.screen.currentData()
+        return (int(data[0]), str(data[1])) if data else (-1, "")
+
+    def _screens_changed(self, _screen=None) -> None:
+        keep = self.chosen_screen()[1]
+        self._fill_screens()
+        if keep:
+            for k in range(self.screen.count()):
+                if self.screen.itemData(k)[1] == keep:
+                    self.screen.setCurrentIndex(k)
+                    break
+        if self._projector is not None:
+            self.slide_note.setText(self._projector.note)
+
+    def _screen_changed(self, _i: int) -> None:
+        if self.show_slide.isChecked():  # show it where it was moved to
+            self._toggle_slide(False)
+            self._toggle_slide(True)
+
+    def _slide(self):
+        from bctscan.rig import RigProfile, render_slide
+
+        pattern = RigProfile().pattern
+        path = self.profile.text().strip()
+        if path:
+            try:
+                pattern = RigProfile.load(path).pattern
+            except Exception as exc:  # a broken profile: the default slide, and say so
+                self.slide_note.setText(f"the rig profile cannot be read ({exc}); showing the default slide")
+        return render_slide(pattern)
+
+    def _toggle_slide(self, on: bool) -> None:
+        from bctscan_ui.projector import QtProjector
+
+        if self._projector is not None:
+            self._projector.close()
+            self._projector.deleteLater()
+            self._projector = None
+        if on:
+            index, name = self.chosen_screen()
+            self._projector = QtProjector(index, self, screen_name=name)
+            self._projector.screen_lost.connect(self.slide_note.setText)
+            self._projector.screen_back.connect(self.slide_note.setText)
+            self.slide_note.setText("")
+            self._projector.show(self._slide())
+            note = self._projector.note
+            self.slide_note.setText(note if not self.slide_note.text() else self.slide_note.text() + "; " + note)
+            self.show_slide.setText("Hide slide")
+        else:
+            self.slide_note.setText("")
+            self.show_slide.setText("Show slide")
+
+    def done(self, result: int) -> None:  # noqa: D102 (Qt name) - closing hides the test slide
+        if self.show_slide.isChecked():
+            self.show_slide.setChecked(False)
+        super().done(result)
+
     def _pick_file(self, edit: QLineEdit, filt: str) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Choose a file", edit.text(), filt)
         if path:
@@ -107,7 +202,7 @@ class SettingsDialog(QDialog):
         s.rig_profile = self.profile.text().strip()
         s.scene = self.scene.currentText().strip() or "default"
         s.scale = self.scale.value()
-        s.projector_screen = int(self.screen.currentData())
+        s.projector_screen, s.projector_screen_name = self.chosen_screen()
         s.calibration = self.calib.text().strip()
         s.captures_dir = self.captures.text().strip()
         s.study = self.study.text().strip()
