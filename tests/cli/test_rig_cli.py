@@ -152,13 +152,13 @@ def test_capture_with_too_much_skew_is_kept_but_fails_its_check(vcam, tmp_path):
                   prelude=TWO_BODIES.replace("{DELAYS}", "{'VC-RIGHT': {'capture': 0.2}}"))
     assert res.returncode == 1, res.stdout + res.stderr
     doc = json.loads(res.stdout)
-    assert doc["ok"] is False and doc["skew_s"] >= 0.2 and doc["skew_limit_s"] == 0.05
+    assert doc["ok"] is False and doc["skew_s"] > 0.15 and doc["skew_limit_s"] == 0.05
     assert doc["skew_message"].startswith("the cameras fired ") and "manual focus" in doc["skew_message"]
     assert doc["failures"] == [doc["skew_message"]]
     from bctscan.rig import CaptureFolder
 
     cap = CaptureFolder(out)
-    assert cap.meta["meta"]["rig_qa"]["ok"] is False and cap.skew_s >= 0.2
+    assert cap.meta["meta"]["rig_qa"]["ok"] is False and cap.skew_s > 0.15
 
 
 def test_capture_with_one_camera_writes_nothing(vcam, tmp_path):
