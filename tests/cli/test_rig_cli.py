@@ -175,3 +175,22 @@ def test_preview_of_a_body_without_live_view(vcam, tmp_path):
     assert res.returncode == 3
     assert "this model has no live preview" in res.stderr
     assert not (tmp_path / "p.jpg").exists()
+
+
+def test_capture_on_the_virtual_rig_writes_what_the_app_writes(tmp_path):
+    """The virtual rig's capture carries its ground truth (as the app's capture does) and the
+    app's metadata keys, plus the rig checks."""
+    prof = tmp_path / "virtual.json"
+    prof.write_text(json.dumps({"name": "virtual", "kind": "virtual"}))
+    out = tmp_path / "vcap"
+    res = bctscan(["capture", "--rig", str(prof), "-o", str(out), "--scale", "0.25"], None, tmp_path)
+    assert res.returncode == 0, res.stdout + res.stderr
+    from bctscan.rig import CaptureFolder
+
+    cap = CaptureFolder(out)
+    assert cap.verify() == []
+    assert sorted(p.name for p in out.iterdir()) == ["capture.json", "left.jpg", "rig.json", "right.jpg",
+                                                     "side.jpg", "truth"]
+    assert sorted(cap.meta["extra_files"]) == ["truth/mesh.ply", "truth/truth.npz"]
+    assert {"calibration_id", "visit_id", "app", "rig_qa", "trigger"} <= set(cap.meta["meta"])
+    assert cap.read("left").shape == (500, 752)
