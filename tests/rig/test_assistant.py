@@ -227,3 +227,30 @@ def test_remembered_settings_start_right(tmp_path):
     again = run_assistant(rig2, render_slide(rig2.world.profile.pattern), start=store.start("P-9"))
     assert again.converged and len(again.shots) == 1
     assert again.skin_class == res.skin_class
+
+
+def test_cli_applies_on_the_virtual_rig_and_remembers_the_patient(tmp_path, capsys):
+    import json
+
+    from bctscan.cli import main
+    from bctscan.rig import RigProfile
+
+    RigProfile(kind="virtual").save(tmp_path / "rig.json")
+    _scene(2.0).save(tmp_path / "over.json")
+    common = ["exposure", "--rig", str(tmp_path / "rig.json"), "--scene", str(tmp_path / "over.json"),
+              "--scale", str(SCALE), "--json"]
+    assert main(common) == 0  # a proposal only
+    out = json.loads(capsys.readouterr().out)
+    assert out["rig"] == "virtual" and not out["applied"] and not out["converged"] and out["shots_used"] == 1
+    assert out["exposures"]["left"]["stops"] < out["shots"][0]["exposures"]["left"]["stops"] - 1
+    assert not (tmp_path / "rig.exposure.json").exists()
+
+    assert main(common + ["--apply", "--patient", "P-3"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["applied"] and out["converged"] and out["shots_used"] <= 3 and out["remembered"]
+    assert out["shots"][-1]["measures"]["left"]["saturated"] == 0
+    store = SkinToneStore(tmp_path / "rig.exposure.json")
+    assert store.patient_class("P-3") == out["skin_class"] != ""
+
+    assert main(common + ["--apply", "--max-shots", "0"]) == 3
+    assert "--max-shots must be at least 1" in capsys.readouterr().err
