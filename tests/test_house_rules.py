@@ -10,12 +10,14 @@ from setuptools import find_packages
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_library_never_imports_qt():
-    """The import-linter contract: bctscan/ must not import PySide6, pyvistaqt or the app."""
+def test_import_contracts_hold():
+    """Every import-linter contract in pyproject.toml is kept: bctscan/ never imports PySide6,
+    pyvistaqt or the app; the pipeline and device layers point one way; no import cycles."""
+    contracts = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
     lint = Path(sys.executable).with_name("lint-imports")
     res = subprocess.run([str(lint)], cwd=REPO, capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "1 kept, 0 broken" in res.stdout
+    assert f"{len(contracts)} kept, 0 broken" in res.stdout
 
 
 def test_every_package_ships_in_the_wheel():

@@ -104,14 +104,8 @@ def configure_rig(rig: Rig) -> tuple[dict[str, SettingsReport], list[str]]:
 
 def _virtual_extras(rig: Rig) -> dict[str, bytes]:
     """The ground truth a virtual rig's capture carries (as the desktop app writes it)."""
-    world = getattr(rig, "world", None)
-    if world is None:
-        return {}
-    from bctscan.sim import ground_truth
-    from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
-
-    truth = ground_truth(world)
-    return {TRUTH_NPZ: npz_bytes(truth.arrays()), TRUTH_PLY: ply_bytes(truth.vertices, truth.faces)}
+    extras = getattr(rig, "capture_extras", None)  # Rig.capture_extras: rig never imports sim
+    return extras() if callable(extras) else {}
 
 
 def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
