@@ -587,14 +587,10 @@ def _control(camera):
     """``(get, set)`` of a camera's exposure, or None where it takes no remote settings.
 
     A camera offers ``exposure() -> (shutter_s, iso)`` and ``set_exposure(shutter_s, iso) ->
-    (shutter_s, iso)`` (what it accepted, read back). A virtual camera's settings live on the
-    world it renders (``camera.world.set_exposure(camera.role, ...)``).
+    (shutter_s, iso)`` (what it accepted, read back); the virtual rig's cameras do.
     """
     if callable(getattr(camera, "set_exposure", None)):
         return getattr(camera, "exposure", None), camera.set_exposure
-    world, role = getattr(camera, "world", None), getattr(camera, "role", None)
-    if role is not None and callable(getattr(world, "set_exposure", None)):
-        return (lambda: world.exposure(role)), (lambda t, iso: world.set_exposure(role, t, iso))
     return None
 
 

@@ -80,9 +80,18 @@ class VirtualCamera:
             self.last_render_s = time.perf_counter() - t0
         return Frame(
             data=data, suffix=self.world.suffix(self.role), timestamp=t_trigger, serial=self.serial,
-            exposure_s=1 / 60, iso=200,
+            exposure_s=self.exposure()[0], iso=int(round(self.exposure()[1])),
             extra={"virtual": True, "render_s": round(self.last_render_s, 3)},
         )
+
+    def exposure(self) -> tuple[float, float]:
+        """``(shutter_s, iso)`` this camera is set to (1/60 s, ISO 200 unless changed)."""
+        return self.world.exposure(self.role)
+
+    def set_exposure(self, shutter_s: float, iso: float) -> tuple[float, float]:
+        """Set shutter time (s) and ISO: a linear gain on the light (``World.set_exposure``);
+        returns what was accepted."""
+        return self.world.set_exposure(self.role, shutter_s, iso)
 
     def status(self) -> CameraStatus:
         return CameraStatus(connected=True, model="virtual DSLR", serial=self.serial,
