@@ -254,8 +254,12 @@ def calibrate_charuco(
         As for :func:`bctscan.calib.calibrate_stereo` (paired by natural name order).
     spec : CharucoSpec
         The board (:func:`parse_charuco`).
-
-    Other parameters are those of :func:`bctscan.calib.calibrate_stereo`.
+    progress : callable(stage: str, fraction: float), optional
+        As for :func:`bctscan.calib.calibrate_stereo`.
+    image_size : (int, int), optional
+        Width, height every image must have, px.
+    model, max_rms_px, min_views, alpha, workers
+        As for :func:`bctscan.calib.calibrate_stereo`.
 
     Returns
     -------

@@ -243,10 +243,16 @@ def solve_stereo(
         OpenCV's order (see :func:`consistent_order`). A fourth item gives the board points
         (mm) those corners are of (a partial ChArUco view); without it, the whole
         ``cols`` x ``rows`` chessboard.
+    cols, rows : int
+        Inner corners per board row and column.
+    square_mm : float
+        Side of one square, mm.
     image_size : (int, int)
         Width, height, px.
     rejected : list of str, optional
         Pairs already dropped (``"name: reason"``); outlier views are appended.
+    model, max_rms_px, min_views, alpha, progress
+        As for :func:`calibrate_stereo`.
     require_determined : bool
         Refuse (:class:`~bctscan.errors.CalibrationError`) a calibration whose focal
         lengths, principal points or baseline the views do not determine (see
@@ -255,8 +261,6 @@ def solve_stereo(
     board : dict, optional
         Board description saved in the calibration (default: the chessboard's
         ``{"cols", "rows", "square_mm"}``).
-
-    Other parameters are those of :func:`calibrate_stereo`.
     """
     if model not in MODELS:
         raise InputError(f"unknown calibration model {model!r}; use one of {', '.join(MODELS)}")

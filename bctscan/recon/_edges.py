@@ -21,12 +21,15 @@ from bctscan.recon._labels import NO_SLOT, Runs
 class EdgeSet:
     """Labelled sub-pixel edges of one rectified image.
 
-    Attributes (all (E,) arrays)
-    ----------------------------
-    row : int32 — rectified row.
-    edge_id : int32 — projector edge: ``2 * slot`` for a stripe's left (rising) edge,
-        ``2 * slot + 1`` for its right (falling) edge; the landmark's edges are -1 and 2.
-    x : float64 — rectified column, px (pixel centres at integers).
+    Attributes
+    ----------
+    row : (E,) int32 ndarray
+        Rectified row.
+    edge_id : (E,) int32 ndarray
+        Projector edge: ``2 * slot`` for a stripe's left (rising) edge, ``2 * slot + 1`` for
+        its right (falling) edge; the landmark's edges are -1 and 2.
+    x : (E,) float64 ndarray
+        Rectified column, px (pixel centres at integers).
     """
 
     row: np.ndarray

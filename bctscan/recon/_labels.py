@@ -30,15 +30,21 @@ NO_SLOT = np.iinfo(np.int32).min
 class Runs:
     """White-stripe runs of one image, sorted by (row, start).
 
-    Attributes (all (R,) arrays)
-    ----------------------------
-    row, start, end : int32 — row, first white column, one past the last white column.
-    period : float32 — local stripe period, px (median spacing of nearby runs on the row).
-    gap_delta : int8 — slot difference to the next run on the row (0 = unknown / no next);
-        counted only where the gap, its neighbours and the two stripes' slopes are regular.
-    gap_black : int32 — black pixels between this run and the next on the row (-1 = none).
-    gap_valid : bool — the gap to the next run lies wholly inside the stripe area.
-    piece : int32 — connected stripe piece (-1 = too short / dropped).
+    Attributes
+    ----------
+    row, start, end : (R,) int32 ndarray
+        Row, first white column, one past the last white column.
+    period : (R,) float32 ndarray
+        Local stripe period, px (median spacing of nearby runs on the row).
+    gap_delta : (R,) int8 ndarray
+        Slot difference to the next run on the row (0 = unknown / no next); counted only
+        where the gap, its neighbours and the two stripes' slopes are regular.
+    gap_black : (R,) int32 ndarray
+        Black pixels between this run and the next on the row (-1 = none).
+    gap_valid : (R,) bool ndarray
+        The gap to the next run lies wholly inside the stripe area.
+    piece : (R,) int32 ndarray
+        Connected stripe piece (-1 = too short / dropped).
     """
 
     row: np.ndarray
