@@ -39,6 +39,60 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+class SettingsControl:
+    """A camera that sets and reads back its settings (``configure(CameraSettings)`` and
+    ``read_settings()`` returning a report with ``value(setting)`` and ``problems()``, as the
+    gphoto2 DSLRs do) seen through ``exposure()`` / ``set_exposure(shutter_s, iso)``.
+
+    Parameters
+    ----------
+    camera : object
+    base : CameraSettings
+        The profile's settings for this camera; only the shutter time and ISO change.
+    """
+
+    def __init__(self, camera, base) -> None:
+        self.camera = camera
+        self.base = base
+
+    @staticmethod
+    def _read(report) -> tuple[float, float] | None:
+        from bctscan.rig.profile import parse_shutter
+
+        t = parse_shutter(report.value("shutter") or "")
+        try:
+            iso = float(report.value("iso") or "")
+        except ValueError:
+            iso = None
+        return (t, iso) if t and iso else None
+
+    def exposure(self) -> tuple[float, float] | None:
+        return self._read(self.camera.read_settings())
+
+    def set_exposure(self, shutter_s: float, iso: float) -> tuple[float, float]:
+        from bctscan.errors import DeviceError
+        from bctscan.recon._assistant import Exposure
+
+        text = Exposure(shutter_s, iso).shutter_text
+        report = self.camera.configure(self.base.model_copy(update={"shutter": text, "iso": int(round(iso))}))
+        got = self._read(report)
+        if got is None:
+            raise DeviceError(f"{getattr(self.camera, 'name', 'the camera')} does not report its shutter time "
+                              f"and ISO after setting them; set {text} s, ISO {iso:g} on the camera by hand")
+        return got
+
+
+def _controls(rig) -> dict:
+    """Adapters for cameras that set their settings by profile (:class:`SettingsControl`)."""
+    out = {}
+    for role in ("left", "right"):
+        cam = getattr(rig, role)
+        if not callable(getattr(cam, "set_exposure", None)) and callable(getattr(cam, "configure", None)) \
+                and callable(getattr(cam, "read_settings", None)):
+            out[role] = SettingsControl(cam, rig.profile.settings_for(role))
+    return out
+
+
 def _store_path(args, profile_path: Path | None) -> Path | None:
     if args.store:
         return Path(args.store)
@@ -101,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
         result = run_assistant(rig, render_slide(rig.profile.pattern), apply=args.apply, max_shots=args.max_shots,
                                start=start, fallback=fallback, projector_gamma=gamma,
                                class_bounds=store.class_bounds if store is not None else CLASS_BOUNDS_EV,
+                               controls=_controls(rig),
                                progress=show)
     finally:
         close_cameras(rig)

@@ -621,6 +621,7 @@ def run_assistant(rig, slide: np.ndarray, *, apply: bool = True, max_shots: int 
                   fallback: dict[str, Exposure] | None = None, params: ReconstructionParams | None = None,
                   limits: ExposureLimits | None = None, targets: ExposureTargets | None = None,
                   projector_gamma: float = 1.0, class_bounds: tuple[float, float] = CLASS_BOUNDS_EV,
+                  controls: dict | None = None,
                   progress: Callable[[TestShot], None] | None = None) -> AssistantResult:
     """Take test pairs until both cameras are well exposed, or ``max_shots`` are spent.
 
@@ -649,6 +650,10 @@ def run_assistant(rig, slide: np.ndarray, *, apply: bool = True, max_shots: int 
         See :func:`scaled_slide`.
     class_bounds : (float, float)
         Skin-tone class boundaries, stops (:func:`skin_class`).
+    controls : dict of role -> object, optional
+        What sets each camera's exposure instead of the camera itself (an object with
+        ``exposure()`` and ``set_exposure(shutter_s, iso)``; e.g. an adapter over a DSLR's
+        settings and read-back).
     progress : callable, optional
         Called with each :class:`TestShot` as it is measured.
 
@@ -668,7 +673,7 @@ def run_assistant(rig, slide: np.ndarray, *, apply: bool = True, max_shots: int 
         raise InputError(f"--max-shots must be at least 1, not {max_shots}")
     limits = limits or ExposureLimits()
     roles = ("left", "right")
-    cams = {r: getattr(rig, r) for r in roles}
+    cams = {r: (controls or {}).get(r) or getattr(rig, r) for r in roles}
     fb = fallback or {}
     exposures = {r: camera_exposure(cams[r], fb.get(r, Exposure(1.0 / 60.0, 200))) for r in roles}
     remote = apply and all(accepts_settings(cams[r]) for r in roles)

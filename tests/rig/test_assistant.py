@@ -254,3 +254,38 @@ def test_cli_applies_on_the_virtual_rig_and_remembers_the_patient(tmp_path, caps
 
     assert main(common + ["--apply", "--max-shots", "0"]) == 3
     assert "--max-shots must be at least 1" in capsys.readouterr().err
+
+
+def test_a_dslr_that_sets_and_reads_back_its_settings_is_driven_through_them():
+    """A camera with configure()/read_settings() (the gphoto2 DSLRs): the proposal is set as
+    profile settings with only shutter and ISO changed, and what it read back is used."""
+    from bctscan.cli.exposure import SettingsControl
+    from bctscan.rig._settings import SettingResult, SettingsReport
+    from bctscan.rig.profile import CameraSettings
+
+    class Dslr:
+        name = "left"
+
+        def __init__(self):
+            self.asked = []
+            self.now = ("1/60", "200")
+
+        def _report(self):
+            return SettingsReport("left", "D70", "123", [
+                SettingResult("shutter", None, "shutterspeed", self.now[0], "kept"),
+                SettingResult("iso", None, "iso", self.now[1], "kept")])
+
+        def read_settings(self):
+            return self._report()
+
+        def configure(self, settings):
+            self.asked.append(settings)
+            self.now = (settings.shutter, "125" if settings.iso == 100 else str(settings.iso))  # its nearest
+            return self._report()
+
+    cam = Dslr()
+    ctl = SettingsControl(cam, CameraSettings(white_balance="cloudy"))
+    assert ctl.exposure() == (1 / 60, 200.0)
+    assert ctl.set_exposure(1 / 80, 100) == (1 / 80, 125.0)  # what the camera took
+    asked = cam.asked[-1]
+    assert (asked.shutter, asked.iso, asked.white_balance) == ("1/80", 100, "cloudy")
