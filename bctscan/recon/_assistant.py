@@ -502,7 +502,7 @@ def scaled_slide(slide: np.ndarray, alpha: float, *, projector_gamma: float = 1.
 
 # --------------------------------------------------------------------------- the loop ----
 @dataclass(frozen=True)
-class TestShot:
+class ShotRecord:
     """One test pair: the settings it was taken with, what it showed, what was proposed.
 
     Attributes
@@ -534,7 +534,7 @@ class AssistantResult:
 
     Attributes
     ----------
-    shots : list of TestShot
+    shots : list of ShotRecord
     converged : bool
         The last test pair meets the targets (``pair`` is good to reconstruct).
     applied : bool
@@ -552,7 +552,7 @@ class AssistantResult:
         The last test pair's grey pictures (left, right).
     """
 
-    shots: list[TestShot]
+    shots: list[ShotRecord]
     converged: bool
     applied: bool
     exposures: dict[str, Exposure]
@@ -622,7 +622,7 @@ def run_assistant(rig, slide: np.ndarray, *, apply: bool = True, max_shots: int 
                   limits: ExposureLimits | None = None, targets: ExposureTargets | None = None,
                   projector_gamma: float = 1.0, class_bounds: tuple[float, float] = CLASS_BOUNDS_EV,
                   controls: dict | None = None,
-                  progress: Callable[[TestShot], None] | None = None) -> AssistantResult:
+                  progress: Callable[[ShotRecord], None] | None = None) -> AssistantResult:
     """Take test pairs until both cameras are well exposed, or ``max_shots`` are spent.
 
     Parameters
@@ -655,7 +655,7 @@ def run_assistant(rig, slide: np.ndarray, *, apply: bool = True, max_shots: int 
         ``exposure()`` and ``set_exposure(shutter_s, iso)``; e.g. an adapter over a DSLR's
         settings and read-back).
     progress : callable, optional
-        Called with each :class:`TestShot` as it is measured.
+        Called with each :class:`ShotRecord` as it is measured.
 
     Returns
     -------
@@ -682,7 +682,7 @@ def run_assistant(rig, slide: np.ndarray, *, apply: bool = True, max_shots: int 
         alpha = float(start[1])
         if remote:
             exposures = {r: _set(cams[r], r, start[0][r]) for r in roles}
-    shots: list[TestShot] = []
+    shots: list[ShotRecord] = []
     pair = None
     for n in range(1, max_shots + 1):
         shot = rig.capture(scaled_slide(slide, alpha, projector_gamma=projector_gamma))
@@ -692,7 +692,7 @@ def run_assistant(rig, slide: np.ndarray, *, apply: bool = True, max_shots: int 
         pair = (pictures["left"], pictures["right"])
         measures = {r: measure_picture(pictures[r], r, params=params) for r in roles}
         plan = plan_exposure(measures, exposures, alpha, limits=limits, targets=targets)
-        t = TestShot(n, dict(exposures), alpha, measures, plan)
+        t = ShotRecord(n, dict(exposures), alpha, measures, plan)
         shots.append(t)
         if progress is not None:
             progress(t)
