@@ -73,10 +73,12 @@ class QtProjector(QObject):
     ----------
     screen_index : int
         Index into ``QGuiApplication.screens()``; ``-1`` means the last one (usually the
-        projector, the laptop panel being first). Setting it remembers that screen's name.
+        projector, the laptop panel being first). Used when no screen name is known.
     screen_name : str, optional
-        The projector's screen by name (what the settings remember); wins over the index
-        while a screen of that name is connected.
+        The projector's screen by name; wins over the index. None: the name the app settings
+        remember (``projector/screen_name``, read again whenever ``screen_index`` is set).
+        While no screen of that name is connected the slide is shown in a window on the
+        first screen (:attr:`lost`).
 
     Signals
     -------
