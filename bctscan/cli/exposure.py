@@ -100,8 +100,8 @@ def _store_path(args, profile_path: Path | None) -> Path | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bctscan.cli.rig import close_cameras, open_cli_rig
-    from bctscan.recon._assistant import CLASS_BOUNDS_EV, Exposure, SkinToneStore, run_assistant
+    from bctscan.cli.rig import CommandLineProjector, close_cameras, open_cli_rig
+    from bctscan.recon._assistant import CLASS_BOUNDS_EV, Exposure, ExposureLimits, SkinToneStore, run_assistant
     from bctscan.rig import render_slide
     from bctscan.rig.profile import default_profile_path
 
@@ -123,6 +123,11 @@ def run(args: argparse.Namespace) -> int:
         s = rig.profile.settings_for(role)
         if s.shutter_s is not None and s.iso is not None:
             fallback[role] = Exposure(s.shutter_s, float(s.iso))
+    # the command line does not drive a real projector: the slide on it stays at full white
+    fixed_slide = isinstance(rig.projector, CommandLineProjector)
+    limits = ExposureLimits(alpha_min=1.0) if fixed_slide else None
+    if fixed_slide and not args.json:
+        print("note: the projector is " + CommandLineProjector.note + "; the slide's white level stays at 100%")
     gamma = args.projector_gamma
     if gamma is None:
         gamma = 1.0 if report.kind == "virtual" else 2.2
@@ -155,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
         result = run_assistant(rig, render_slide(rig.profile.pattern), apply=args.apply, max_shots=args.max_shots,
                                start=start, fallback=fallback, projector_gamma=gamma,
                                class_bounds=store.class_bounds if store is not None else CLASS_BOUNDS_EV,
-                               controls=_controls(rig),
+                               controls=_controls(rig), limits=limits,
                                progress=show)
     finally:
         close_cameras(rig)
