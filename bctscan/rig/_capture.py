@@ -19,7 +19,7 @@ import numpy as np
 from bctscan.errors import BctscanError, DeviceError
 from bctscan.rig._rig import Rig, StereoShot
 from bctscan.rig._settings import SETTINGS, SettingsReport, compare, wanted_text
-from bctscan.rig._trigger import PairFailure, PairTiming, check_batteries, trigger_pair
+from bctscan.rig._trigger import PairFailure, PairTiming, bounded, check_batteries, trigger_pair
 from bctscan.rig.capture_folder import CaptureFolder, keep_incomplete, write_capture
 from bctscan.rig.pattern import render_slide
 
@@ -91,10 +91,12 @@ def configure_rig(rig: Rig) -> tuple[dict[str, SettingsReport], list[str]]:
         Each setting a camera did not take, and each left/right mismatch.
     """
     reports: dict[str, SettingsReport] = {}
+    limit = rig.profile.trigger.capture_timeout_s
     for role in ("left", "right", "side"):
         cam = getattr(rig, role)
         if cam is not None and hasattr(cam, "configure"):
-            reports[role] = cam.configure(rig.profile.settings_for(role))
+            settings = rig.profile.settings_for(role)
+            reports[role] = bounded(role, lambda c=cam, s=settings: c.configure(s), limit, "take its settings")
     warnings = [p for rep in reports.values() for p in rep.problems()]
     lset, rset = rig.profile.settings_for("left"), rig.profile.settings_for("right")
     same = {s for s in SETTINGS if wanted_text(lset, s) == wanted_text(rset, s)}
@@ -156,8 +158,8 @@ def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
         raise InputError(f"capture folder {dest} already exists; captures are never overwritten")
     reports, warnings = configure_rig(rig) if configure else ({}, [])
     stereo = {"left": rig.left, "right": rig.right}
-    check_batteries(stereo)
     trig = rig.profile.trigger
+    check_batteries(stereo, trig.capture_timeout_s)
     if slide is None:
         slide = render_slide(rig.profile.pattern)
     try:

@@ -114,7 +114,36 @@ def pair_timing(left: Frame, right: Frame, limit_s: float, mode: str = "usb") ->
     return PairTiming({"left": lt, "right": rt}, {"left": lf, "right": rf}, ts, fs, max(ts, fs), limit_s, mode)
 
 
-def check_batteries(cameras: dict[str, Camera]) -> None:
+def bounded(role: str, fn, timeout_s: float, doing: str):
+    """``fn()`` in a helper thread, given up after ``timeout_s`` (a USB call that never returns).
+
+    Raises
+    ------
+    CameraFault
+        ``kind="timeout"`` naming the camera and what it was doing, when ``fn`` hangs;
+        whatever ``fn`` raised otherwise.
+    """
+    box: dict = {}
+
+    def run():
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # re-raised in the caller's thread
+            box["error"] = exc
+
+    t = threading.Thread(target=run, daemon=True, name=f"{role}-{doing}")
+    t.start()
+    t.join(timeout_s)
+    if t.is_alive():
+        raise CameraFault(f"{role} camera did not {doing} within {timeout_s:g} s (it hangs on USB): switch it "
+                          "off and on, plug it straight into the computer, then try again",
+                          role=role, code=None, kind="timeout")
+    if "error" in box:
+        raise box["error"]
+    return box.get("value")
+
+
+def check_batteries(cameras: dict[str, Camera], timeout_s: float = 30.0) -> None:
     """Refuse to trigger when a camera's battery is about to die mid-shot.
 
     Raises
@@ -123,7 +152,7 @@ def check_batteries(cameras: dict[str, Camera]) -> None:
         ``kind="battery"`` naming the camera and its charge.
     """
     for role, cam in cameras.items():
-        st = cam.status()
+        st = bounded(role, cam.status, timeout_s, "report its battery")
         if not st.connected:
             raise CameraFault(f"{role} camera is not connected ({st.message}): reconnect it and retake",
                               role=role, code=None, kind="disconnected")

@@ -184,3 +184,23 @@ def test_camera_answering_slowly(vcam, tmp_path, gp_prelude, run_gphoto):
     assert "plug it straight into the computer rather than a hub" in out["error"]
     assert out["took"] < 15, "time-outs are not retried without end"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["vcam"]
+
+
+def test_camera_that_hangs_without_answering(vcam, tmp_path, gp_prelude, run_gphoto):
+    """A call that never returns (no libgphoto2 error at all): the wall-clock limit of the
+    profile's capture_timeout_s gives up on it, names the camera, and nothing is written."""
+    out = run_gphoto(vcam, gp_prelude + f"""
+        from bctscan.rig.profile import TriggerSpec
+        rig, lw, rw = pair(prof=profile(trigger=TriggerSpec(capture_timeout_s=1.0)))
+        rw._delays = {{"get_config": 30.0}}
+        t0 = time.monotonic()
+        r = shoot(rig, {str(tmp_path / 'c')!r})
+        out(**r, took=time.monotonic() - t0)
+        sys.stdout.flush()
+        os._exit(0)  # the hung call is still sleeping in its thread
+    """)
+    assert not out["ok"] and out["kind"] == "timeout" and out["exit_code"] == 3
+    assert out["error"] == ("right camera did not take its settings within 1 s (it hangs on USB): switch it "
+                            "off and on, plug it straight into the computer, then try again")
+    assert out["took"] < 5
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["vcam"]
