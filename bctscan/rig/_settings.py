@@ -203,11 +203,11 @@ class _Gp:
         self.toggle, self.range = gp.GP_WIDGET_TOGGLE, gp.GP_WIDGET_RANGE
 
 
-def _find(config, names):
+def _find(gp, config, names):
     for name in names:
         try:
             return name, config.get_child_by_name(name)
-        except Exception:  # GPhoto2Error GP_ERROR_BAD_PARAMETERS: not on this model
+        except gp.GPhoto2Error:  # GP_ERROR_BAD_PARAMETERS: not on this model
             continue
     return None, None
 
@@ -299,7 +299,7 @@ def apply_settings(camera, gp, settings: CameraSettings | None, *, role: str, mo
         raise camera_error(exc, role=role, model=model, port=port, doing="report its settings") from None
     report = SettingsReport(role, model, serial)
     for setting in SETTINGS:
-        name, widget = _find(config, WIDGETS[setting])
+        name, widget = _find(gp, config, WIDGETS[setting])
         wanted = wanted_text(settings, setting) if settings is not None else None
         if widget is None:
             report.results.append(SettingResult(

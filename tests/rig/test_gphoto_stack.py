@@ -12,7 +12,6 @@ import json
 import stat
 
 
-
 def _shas(folder):
     return {hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.iterdir()}
 
