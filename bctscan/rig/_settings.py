@@ -400,6 +400,7 @@ def compare(reports: dict[str, SettingsReport], same: set[str] | None = None) ->
         if a is None and b is None:
             continue
         if not _same(setting, a, b):
+            a, b = (v if v is not None else "not readable over USB" for v in (a, b))
             out.append(f"the left and right cameras differ in {LABELS[setting]} "
                        f"({a} vs {b}): set both alike, or write the difference into the rig profile")
     return out
