@@ -84,8 +84,8 @@ class FollowupResult:
     """Change from a previous to a current scan (previous scan's frame, mm).
 
     ``registration`` takes the current scan onto the previous one; ``current_vertices`` are
-    the current scan's vertices after it; ``signed`` (Vc,) their signed distances to the
-    previous surface (NaN outside the breast regions).
+    the current scan's vertices after it (``current_faces`` its faces); ``signed`` (Vc,) their
+    signed distances to the previous surface (NaN outside the breast regions).
     """
 
     sides: dict
@@ -95,6 +95,7 @@ class FollowupResult:
     treated: str | None
     current_vertices: np.ndarray = field(repr=False)
     signed: np.ndarray = field(repr=False)
+    current_faces: np.ndarray | None = field(repr=False, default=None)
 
     def as_dict(self) -> dict:
         return {
@@ -227,4 +228,4 @@ def followup(previous_vertices, previous_faces, current_vertices, current_faces,
         sides[s] = SideChange(s, v_prev, v_cur, float(d.mean()), float(d.min()), float(d.max()),
                               float(np.percentile(d, 1)), float(np.percentile(d, 99)),
                               float(np.percentile(np.abs(d), 95)), int(len(idx)))
-    return FollowupResult(sides, icp, float(icp.rms), landmarks_previous, treated, cur, signed)
+    return FollowupResult(sides, icp, float(icp.rms), landmarks_previous, treated, cur, signed, cf)

@@ -33,6 +33,18 @@ class BreastRegion:
     face_mask: np.ndarray = field(repr=False)
     vertex_mask: np.ndarray = field(repr=False)
     plane: Plane
+    ellipse: tuple = (0.0, 0.0, 1.0, 1.0, 1.0)
+
+    def radius(self, body: np.ndarray) -> np.ndarray:
+        """(N,) the outline's elliptic radius of (N, 3) body-coordinate points (<= 1 inside;
+        points on the other side of the midline get +inf)."""
+        x0, y0, half_w, up, down = self.ellipse
+        b = np.asarray(body, dtype=np.float64)
+        dx = (b[:, 0] - x0) / half_w
+        dy = (b[:, 1] - y0) / np.where(b[:, 1] > y0, up, down)
+        r = np.sqrt(dx * dx + dy * dy)
+        sgn = 1.0 if self.side == "left" else -1.0
+        return np.where(sgn * b[:, 0] > 0.0, r, np.inf)
 
 
 def breast_region(vertices, faces, lm: Landmarks, side: str, *, plane: Plane | None = None) -> BreastRegion:
@@ -77,7 +89,7 @@ def breast_region(vertices, faces, lm: Landmarks, side: str, *, plane: Plane | N
         plane = fit_plane(v[rim])
         if plane.normal @ lm.anterior_axis < 0:
             plane = Plane(plane.point, -plane.normal)
-    return BreastRegion(side, fm, vin, plane)
+    return BreastRegion(side, fm, vin, plane, (float(nip[0]), float(nip[1]), float(half_w), float(up), float(down)))
 
 
 def fill_holes(vertices: np.ndarray, faces: np.ndarray, plane: Plane) -> tuple[np.ndarray, np.ndarray]:
@@ -120,6 +132,110 @@ def fill_holes(vertices: np.ndarray, faces: np.ndarray, plane: Plane) -> tuple[n
     return np.vstack([vertices, new_v]), np.vstack([faces] + new_f)
 
 
+def _surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float) -> np.ndarray:
+    """(N, 3) points covering the triangles at most ``spacing`` mm apart (the vertices and a
+    barycentric grid on each triangle)."""
+    tri = vertices[faces]
+    edge = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
+    levels = np.clip(np.ceil(edge / spacing).astype(int), 1, 40)
+    out = [vertices[np.unique(faces)]]
+    for n in np.unique(levels):
+        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+        k = (i + j) <= n
+        w = np.stack([i[k], j[k], n - i[k] - j[k]], axis=1) / n
+        out.append(np.einsum("sk,fkd->fsd", w, tri[levels == n]).reshape(-1, 3))
+    return np.vstack(out)
+
+
+@dataclass(frozen=True)
+class HeightField:
+    """A breast region seen along its chest-wall plane's normal (see :func:`breast_volume`).
+
+    ``height`` (A, B) mm above the plane per ``cell_mm`` square cell (the filled field);
+    ``inside`` (A, B) bool, the cell is in the region's outline; ``covered`` (A, B) bool, the
+    surface was measured there (else filled); ``a0``, ``b0`` the grid's first cell corner
+    along the plane axes ``axis_a`` (to the patient's left) and ``axis_b`` (up), mm.
+    """
+
+    height: np.ndarray = field(repr=False)
+    inside: np.ndarray = field(repr=False)
+    covered: np.ndarray = field(repr=False)
+    cell_mm: float
+    volume_ml: float
+    measured_ml: float
+    coverage: float
+
+
+def breast_height_field(vertices, faces, region: BreastRegion, lm: Landmarks, *, cell_mm: float = 2.0,
+                        face_mask=None) -> HeightField:
+    """The front height field of one breast over its chest-wall plane, gaps filled.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+    faces : (F, 3) int
+    region : BreastRegion
+        Its outline (:meth:`BreastRegion.radius`) and chest-wall plane.
+    lm : Landmarks
+    cell_mm : float
+        Grid step on the plane (mm).
+    face_mask : (F,) bool, optional
+        The faces to use (default the region's).
+
+    The surface is sampled (points at most ``cell_mm / 2`` apart) and each cell of the plane
+    takes the highest sample above it: the skin seen from the front (under a hanging breast
+    the lower pole, not the fold it hides). Cells of the outline the surface does not reach
+    (the breast's side and the fold, which a front view sees at a grazing angle or not at
+    all; a dark areola) are filled by linear interpolation between the measured cells and a
+    ring just outside the outline that holds the measured height or, where not measured, 0
+    (the chest wall).
+    """
+    from scipy.interpolate import griddata
+    from scipy.ndimage import binary_dilation
+
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    fm = region.face_mask if face_mask is None else np.asarray(face_mask, dtype=bool)
+    n = region.plane.normal
+    ax = np.cross(lm.up_axis, n)
+    ax /= np.linalg.norm(ax)
+    if ax @ lm.left_axis < 0:
+        ax = -ax
+    ay = np.cross(n, ax)
+    ay = ay if ay @ lm.up_axis >= 0 else -ay
+    p = _surface_samples(v, f[fm], 0.5 * cell_mm) - region.plane.point
+    a, b, h = p @ ax, p @ ay, p @ n
+    ia, ib = np.floor(a / cell_mm).astype(int), np.floor(b / cell_mm).astype(int)
+    a0, b0 = int(ia.min()) - 4, int(ib.min()) - 4
+    # the outline may reach past the samples: grid over the ellipse's extent too
+    x0, y0, half_w, up, down = region.ellipse
+    reach = int(np.ceil(2.0 * max(half_w, up, down) / cell_mm))
+    ca, cb = int(np.median(ia)), int(np.median(ib))
+    a0, b0 = min(a0, ca - reach), min(b0, cb - reach)
+    na, nb = max(int(ia.max()), ca + reach) - a0 + 5, max(int(ib.max()), cb + reach) - b0 + 5
+    top = np.full((na, nb), -np.inf)
+    np.maximum.at(top, (ia - a0, ib - b0), h)
+    A, B = np.meshgrid((np.arange(na) + a0 + 0.5) * cell_mm, (np.arange(nb) + b0 + 0.5) * cell_mm, indexing="ij")
+    centres = region.plane.point + A[..., None] * ax + B[..., None] * ay
+    inside = (region.radius(lm.body(centres.reshape(-1, 3))) <= 1.0).reshape(A.shape)
+    covered = np.isfinite(top)
+    ring = binary_dilation(inside, iterations=2) & ~inside
+    known = (inside & covered) | ring
+    if not (inside & covered).any():
+        raise InputError(f"the {region.side} breast region holds no surface")
+    value = np.where(covered, top, 0.0)
+    filled = np.where(inside & covered, top, 0.0)
+    gap = inside & ~covered
+    if gap.any():
+        filled[gap] = griddata(np.stack([A[known], B[known]], axis=1), value[known], (A[gap], B[gap]),
+                               method="linear", fill_value=0.0)
+    cell = cell_mm * cell_mm / 1000.0
+    vol = float(np.maximum(filled[inside], 0.0).sum() * cell)
+    measured = float(np.maximum(filled[inside & covered], 0.0).sum() * cell)
+    return HeightField(filled, inside, covered & inside, cell_mm, vol, measured,
+                       float((inside & covered).sum() / max(inside.sum(), 1)))
+
+
 def region_volume(vertices, faces, face_mask, plane: Plane) -> float:
     """Volume (ml) between a breast region, its holes filled (:func:`fill_holes`), and the
     chest-wall plane (:func:`bctscan.assess.volume`)."""
@@ -135,6 +251,8 @@ class Measures:
     landmarks: Landmarks
     volume_ml: dict
     volume_ratio: float
+    volume_measured_ml: dict
+    coverage: dict
     asymmetry_mean_mm: float
     asymmetry_p95_mm: float
     distances_mm: dict
@@ -154,6 +272,8 @@ class Measures:
             "midline": {"point_mm": lm.midline.point.round(3).tolist(), "normal": lm.midline.normal.round(6).tolist()},
             "volume_ml": {k: round(float(x), 2) for k, x in self.volume_ml.items()},
             "volume_ratio": round(float(self.volume_ratio), 4),
+            "volume_measured_ml": {k: round(float(x), 2) for k, x in self.volume_measured_ml.items()},
+            "volume_coverage": {k: round(float(x), 3) for k, x in self.coverage.items()},
             "asymmetry_mm": {"mean": round(self.asymmetry_mean_mm, 3), "p95": round(self.asymmetry_p95_mm, 3)},
             "distances_mm": {k: {s: round(float(x), 2) for s, x in d.items()} for k, d in self.distances_mm.items()},
             "bra_mm": round(self.bra_mm, 2),
@@ -245,8 +365,9 @@ def measure_torso(vertices, faces, lm: Landmarks, *, treated: str | None = None,
     Returns
     -------
     Measures
-        ``volume_ml`` per side (breast region, holes filled, closed by its chest-wall plane,
-        see :func:`breast_region` and :func:`region_volume`); ``volume_ratio`` =
+        ``volume_ml`` per side: the breast's front height field over its chest-wall plane,
+        gaps filled (:func:`breast_region`, :func:`breast_height_field`);
+        ``volume_measured_ml`` the part over measured cells, ``coverage`` their fraction; ``volume_ratio`` =
         left / right; ``asymmetry_*``: the surface mirrored in the midline plane, registered
         onto itself by rigid ICP, the distances of the mirrored breast-region vertices to the
         surface (mean and 95th percentile, mm); distances and pBRA as in
@@ -254,13 +375,15 @@ def measure_torso(vertices, faces, lm: Landmarks, *, treated: str | None = None,
     """
     v, f = check_mesh(vertices, faces, "torso mesh")
     regions = {s: breast_region(v, f, lm, s) for s in SIDES}
-    vols = {s: region_volume(v, f, regions[s].face_mask, regions[s].plane) for s in SIDES}
+    fields = {s: breast_height_field(v, f, regions[s], lm) for s in SIDES}
+    vols = {s: fields[s].volume_ml for s in SIDES}
     mask = regions["left"].vertex_mask | regions["right"].vertex_mask
     asy = asymmetry(v, f, plane=lm.midline, vertex_mask=mask, refine=True, max_distance=asymmetry_max_mm)
     d = asy.distances[np.isfinite(asy.distances)]
     b, pb, ref = bra(lm, treated=treated)
     return Measures(
-        landmarks=lm, volume_ml=vols,
+        landmarks=lm, volume_ml=vols, volume_measured_ml={s: fields[s].measured_ml for s in SIDES},
+        coverage={s: fields[s].coverage for s in SIDES},
         volume_ratio=vols["left"] / vols["right"] if vols["right"] > 0 else float("nan"),
         asymmetry_mean_mm=float(asy.index_mm), asymmetry_p95_mm=float(np.percentile(d, 95)),
         distances_mm=landmark_distances(lm), bra_mm=b, pbra=pb, pbra_reference=ref, regions=regions,
