@@ -92,6 +92,8 @@ def centre_line(joints: np.ndarray, radii: np.ndarray, step: float = STEP_MM):
     radii : (K,) float64, mm
         Tube radius at each joint (the radius at a rounded joint is reached at its arc's
         middle).
+    step : float
+        Sample spacing along the line, mm.
 
     Returns
     -------
@@ -149,13 +151,21 @@ def tube_mesh(pts: np.ndarray, rad: np.ndarray, n_around: int, step: float = STE
 
     Parameters
     ----------
-    pts : (N, 3) float64, mm, rad : (N,) float64, mm
+    pts : (N, 3) float64, mm
+        The sampled centre line (:func:`centre_line`).
+    rad : (N,) float64, mm
+        The tube's radius at each sample.
     n_around : int
         Vertices per ring.
+    step : float
+        Spacing of the end caps' rings, mm.
 
     Returns
     -------
-    vertices : (V, 3) float64, faces : (F, 3) int32 (outward, counter-clockwise)
+    vertices : (V, 3) float64
+        The tube's vertices, mm.
+    faces : (F, 3) int32
+        Triangles, outward, counter-clockwise.
     """
     t = np.gradient(pts, axis=0)
     t /= np.linalg.norm(t, axis=1, keepdims=True)

@@ -29,6 +29,18 @@ class BoardPose:
 
 
 def board_json(p: CalibViewParams) -> bytes:
+    """The board description written beside the views (``calib/board.json``).
+
+    Parameters
+    ----------
+    p : CalibViewParams
+        The rendered board.
+
+    Returns
+    -------
+    bytes
+        JSON: ``cols``, ``rows`` (inner corners), ``square_mm``, ``border_mm``.
+    """
     return json.dumps({"cols": p.cols, "rows": p.rows, "square_mm": p.square_mm, "border_mm": p.border_mm},
                       indent=2).encode()
 
@@ -42,7 +54,18 @@ def _rot(rx: float, ry: float, rz: float) -> np.ndarray:
 
 
 def board_outline(p: CalibViewParams) -> np.ndarray:
-    """(4, 3) corners of the whole board (white border included), board frame, mm."""
+    """(4, 3) corners of the whole board (white border included), board frame, mm.
+
+    Parameters
+    ----------
+    p : CalibViewParams
+        The board.
+
+    Returns
+    -------
+    (4, 3) float64 ndarray
+        The outline's corners in the board's frame, mm.
+    """
     sq, m = p.square_mm, p.border_mm
     x0, x1 = -sq - m, p.cols * sq + m
     y0, y1 = -sq - m, p.rows * sq + m
@@ -54,6 +77,22 @@ def board_poses(p: CalibViewParams, cams: list[PinholeCamera], standoff: float, 
 
     Positions cycle through a 3x3 grid of image regions (plus the centre); tilts are drawn
     up to ``max_tilt_deg`` about both in-plane axes with a small roll.
+
+    Parameters
+    ----------
+    p : CalibViewParams
+        The board and how many views, how tilted.
+    cams : list of PinholeCamera
+        Every camera the board must be fully visible in.
+    standoff : float
+        Distance from the rig to the board's centre, mm.
+    rng : numpy.random.Generator
+        The random source (the world's seed).
+
+    Returns
+    -------
+    list of BoardPose
+        One pose per view.
     """
     sq = p.square_mm
     centre_b = np.array([(p.cols - 1) * sq / 2, (p.rows - 1) * sq / 2, 0.0])
@@ -121,7 +160,28 @@ def _filtered_box(x: np.ndarray, w: np.ndarray, lo: float, hi: float) -> np.ndar
 
 def render_board_linear(cam: PinholeCamera, rays: np.ndarray, pose: BoardPose, p: CalibViewParams,
                         background: np.ndarray, light: float = 1.0) -> np.ndarray:
-    """Linear grey image (H, W) float32 of the board in front of ``background``."""
+    """Linear grey image (H, W) float32 of the board in front of ``background``.
+
+    Parameters
+    ----------
+    cam : PinholeCamera
+        The camera.
+    rays : (H * W, 3) float ndarray
+        Its pixel rays (world frame).
+    pose : BoardPose
+        Where the board is.
+    p : CalibViewParams
+        The board.
+    background : (H, W) float32 ndarray
+        What is behind the board (linear grey).
+    light : float
+        The board's illumination (1 = nominal).
+
+    Returns
+    -------
+    (H, W) float32 ndarray
+        Linear grey image.
+    """
     H, W = cam.height, cam.width
     img = background.copy()
     outline = board_outline(p) @ pose.R.T + pose.O
@@ -154,7 +214,20 @@ def render_board_linear(cam: PinholeCamera, rays: np.ndarray, pose: BoardPose, p
 
 
 def room_background(cam: PinholeCamera, seed: int) -> np.ndarray:
-    """A dim, smooth room behind the board (linear grey, H x W float32)."""
+    """A dim, smooth room behind the board (linear grey, H x W float32).
+
+    Parameters
+    ----------
+    cam : PinholeCamera
+        The camera (its image size).
+    seed : int
+        Seeds the room's shading.
+
+    Returns
+    -------
+    (H, W) float32 ndarray
+        Linear grey.
+    """
     rng = np.random.default_rng([seed, 4242])
     H, W = cam.height, cam.width
     yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)

@@ -16,11 +16,23 @@ from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
 
 
 def render_calibration_views(world: World, progress: Callable[[str, float], None] | None = None) -> dict[str, bytes]:
-    """JPEG bytes of the chessboard views (``calib/left_NN.jpg``, ``calib/right_NN.jpg``) and
-    ``calib/board.json``.
+    """The chessboard views of a world, as the files of a capture's ``calib/`` folder.
 
     Each camera's exposure, blur and JPEG quality overrides apply (not its white balance:
     the views are rendered grey, then tinted); they are JPEG whatever ``SensorParams.output``.
+
+    Parameters
+    ----------
+    world : World
+        The scene (its ``config.calibration`` says how many views, which board).
+    progress : callable(stage: str, fraction: float), optional
+        Called as views are rendered.
+
+    Returns
+    -------
+    dict of str to bytes
+        ``calib/left_NN.jpg``, ``calib/right_NN.jpg`` and ``calib/board.json``; empty when
+        the scene has no calibration views.
     """
     p = world.config.calibration
     out: dict[str, bytes] = {}

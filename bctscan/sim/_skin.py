@@ -22,7 +22,18 @@ _TONES = np.array([
 
 
 def skin_rgb(tone: float) -> np.ndarray:
-    """Linear-RGB albedo of a skin tone in [0, 1]."""
+    """Linear-RGB albedo of a skin tone in [0, 1].
+
+    Parameters
+    ----------
+    tone : float
+        0 the lightest, 1 the darkest skin of the table.
+
+    Returns
+    -------
+    (3,) float ndarray
+        Linear red, green, blue albedo.
+    """
     x = np.linspace(0.0, 1.0, len(_TONES))
     return np.array([np.interp(tone, x, _TONES[:, c]) for c in range(3)])
 
@@ -95,12 +106,34 @@ class SkinModel:
             self.scar_len = s[-1]
 
     def albedo(self, P: np.ndarray) -> np.ndarray:
-        """(N, 3) linear-RGB albedo at mannequin-frame points ``P`` (N, 3), mm."""
+        """(N, 3) linear-RGB albedo at mannequin-frame points ``P`` (N, 3), mm.
+
+        Parameters
+        ----------
+        P : (N, 3) float ndarray
+            Points in the mannequin's frame, mm.
+
+        Returns
+        -------
+        (N, 3) float64 ndarray
+            Linear-RGB albedo, marks included.
+        """
         P = np.asarray(P, dtype=np.float64)
         return self.apply_marks(P, self.base_albedo(P))
 
     def base_albedo(self, P: np.ndarray) -> np.ndarray:
-        """Tone and low-frequency variation only (smooth: may be interpolated over a mesh)."""
+        """Tone and low-frequency variation only (smooth: may be interpolated over a mesh).
+
+        Parameters
+        ----------
+        P : (N, 3) float ndarray
+            Points in the mannequin's frame, mm.
+
+        Returns
+        -------
+        (N, 3) float64 ndarray
+            Linear-RGB albedo without the marks.
+        """
         P = np.asarray(P, dtype=np.float64)
         alb = np.repeat(self.base[None, :], len(P), axis=0)
         if self.p.variation > 0 and len(P):
@@ -112,7 +145,20 @@ class SkinModel:
         return alb
 
     def marked_vertices(self, P: np.ndarray, margin: float = 4.0) -> np.ndarray:
-        """(N,) bool: points within ``margin`` mm of any mark's zone of influence."""
+        """(N,) bool: points within ``margin`` mm of any mark's zone of influence.
+
+        Parameters
+        ----------
+        P : (N, 3) float ndarray
+            Points in the mannequin's frame, mm.
+        margin : float
+            Added to each mark's radius, mm.
+
+        Returns
+        -------
+        (N,) bool ndarray
+            True near a mark (nipple, birthmark, tattoo dot, scar).
+        """
         P = np.asarray(P, dtype=np.float64)
         out = np.zeros(len(P), dtype=bool)
         zones = [(c, 30.0) for c in self.nipples]
@@ -126,7 +172,20 @@ class SkinModel:
         return out
 
     def apply_marks(self, P: np.ndarray, alb: np.ndarray) -> np.ndarray:
-        """Areolae, birthmarks, tattoo dots and the scar on top of a base albedo (N, 3)."""
+        """Areolae, birthmarks, tattoo dots and the scar on top of a base albedo (N, 3).
+
+        Parameters
+        ----------
+        P : (N, 3) float ndarray
+            Points in the mannequin's frame, mm.
+        alb : (N, 3) float ndarray
+            The base albedo at those points.
+
+        Returns
+        -------
+        (N, 3) float64 ndarray
+            A new albedo array with the marks painted on.
+        """
         P = np.asarray(P, dtype=np.float64)
         alb = np.array(alb, dtype=np.float64)
         if len(P) == 0:

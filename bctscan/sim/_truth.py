@@ -57,25 +57,58 @@ class GroundTruth:
 
     @property
     def image_size(self) -> tuple[int, int]:
-        """(width, height) of the left image, px."""
+        """(width, height) of the left image, px.
+
+        Returns
+        -------
+        (int, int)
+            Width, height.
+        """
         return int(self.visible.shape[1]), int(self.visible.shape[0])
 
     @property
     def baseline_mm(self) -> float:
+        """The distance between the stereo cameras' centres, mm.
+
+        Returns
+        -------
+        float
+            ``|T|``.
+        """
         return float(np.linalg.norm(self.T))
 
     def trimesh(self):
+        """The true surface as a trimesh mesh (the whole scene's truth: torso and arms).
+
+        Returns
+        -------
+        trimesh.Trimesh
+            Vertices and faces as stored (not processed).
+        """
         import trimesh
 
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
     def roi_mesh(self):
-        """The breast-ROI part of the true mesh (trimesh)."""
+        """The breast-ROI part of the true mesh (trimesh).
+
+        Returns
+        -------
+        trimesh.Trimesh
+            The breast-region faces only (vertices unchanged).
+        """
         import trimesh
 
         return trimesh.Trimesh(self.vertices, self.faces[self.face_roi], process=False)
 
     def arrays(self) -> dict[str, np.ndarray]:
+        """The truth as named arrays (what ``truth/truth.npz`` holds).
+
+        Returns
+        -------
+        dict of str to ndarray
+            Mesh, visibility, cameras and landmarks.
+        """
         names = list(self.landmarks)
         return {
             "vertices": np.asarray(self.vertices, np.float64),
@@ -93,7 +126,18 @@ class GroundTruth:
 
 
 def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    """A compressed ``.npz`` with fixed member timestamps: the same arrays give the same bytes."""
+    """A compressed ``.npz`` with fixed member timestamps: the same arrays give the same bytes.
+
+    Parameters
+    ----------
+    arrays : dict of str to ndarray
+        The members, by name.
+
+    Returns
+    -------
+    bytes
+        The ``.npz`` file.
+    """
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
         for name, arr in arrays.items():
@@ -106,7 +150,20 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
 
 
 def ply_bytes(vertices: np.ndarray, faces: np.ndarray) -> bytes:
-    """Binary little-endian PLY of a triangle mesh (float64 vertices, int32 faces)."""
+    """Binary little-endian PLY of a triangle mesh (float64 vertices, int32 faces).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float ndarray
+        Vertex positions, mm.
+    faces : (F, 3) int ndarray
+        Triangles.
+
+    Returns
+    -------
+    bytes
+        The whole file.
+    """
     v = np.ascontiguousarray(vertices, dtype="<f8")
     f = np.ascontiguousarray(faces, dtype="<i4")
     header = (
@@ -122,6 +179,16 @@ def ply_bytes(vertices: np.ndarray, faces: np.ndarray) -> bytes:
 
 def load_truth(capture_dir: str | Path) -> GroundTruth:
     """Read the ground truth of a virtual capture folder.
+
+    Parameters
+    ----------
+    capture_dir : str or Path
+        The capture folder (``bctscan sim -o``).
+
+    Returns
+    -------
+    GroundTruth
+        The true mesh, visibility, cameras and landmarks.
 
     Raises
     ------

@@ -29,12 +29,23 @@ class VirtualProjector:
         self.slide: np.ndarray | None = None
 
     def show(self, slide: np.ndarray) -> None:
+        """Show a slide (what the virtual cameras' next render lights the scene with).
+
+        Parameters
+        ----------
+        slide : ndarray
+            The projector image (the stripe slide renders analytically).
+        """
         self.slide = np.asarray(slide)
 
     def black(self) -> None:
+        """Show nothing (the projector dark).
+        """
         self.slide = None
 
     def white(self) -> None:
+        """Show a plain white slide.
+        """
         self.slide = "white"  # type: ignore[assignment]
 
 
@@ -45,6 +56,15 @@ class VirtualCamera:
     file bytes with metadata, like a camera would: JPEG, or for the stereo pair the scene's
     16-bit PNG or 12-bit TIFF (``SensorParams.output``). Renders are deterministic: the
     same world seed gives bit-identical files.
+
+    Parameters
+    ----------
+    world : World
+        The simulated scene this camera belongs to.
+    role : {"left", "right", "side"}
+        Which of the world's cameras it is.
+    projector : VirtualProjector
+        The projector whose slide the renders show.
     """
 
     def __init__(self, world, role: str, projector: VirtualProjector) -> None:
@@ -72,6 +92,14 @@ class VirtualCamera:
         return sl
 
     def capture(self) -> Frame:
+        """Render, encode and return one picture, like a camera's shutter release.
+
+        Returns
+        -------
+        Frame
+            The file bytes, suffix, trigger time, serial, exposure and ISO; ``extra`` holds the
+            render time.
+        """
         t_trigger = time.time()
         with self._lock:
             t0 = time.perf_counter()
@@ -85,15 +113,40 @@ class VirtualCamera:
         )
 
     def exposure(self) -> tuple[float, float]:
-        """``(shutter_s, iso)`` this camera is set to (1/60 s, ISO 200 unless changed)."""
+        """``(shutter_s, iso)`` this camera is set to (1/60 s, ISO 200 unless changed).
+
+        Returns
+        -------
+        shutter_s, iso : float
+            The shutter time (s) and ISO.
+        """
         return self.world.exposure(self.role)
 
     def set_exposure(self, shutter_s: float, iso: float) -> tuple[float, float]:
-        """Set shutter time (s) and ISO: a linear gain on the light (``World.set_exposure``);
-        returns what was accepted."""
+        """Set shutter time (s) and ISO: a linear gain on the light (``World.set_exposure``).
+
+        Parameters
+        ----------
+        shutter_s : float
+            Shutter time, s.
+        iso : float
+            ISO sensitivity.
+
+        Returns
+        -------
+        shutter_s, iso : float
+            The values accepted.
+        """
         return self.world.set_exposure(self.role, shutter_s, iso)
 
     def status(self) -> CameraStatus:
+        """The camera's status (always connected, full battery and card).
+
+        Returns
+        -------
+        CameraStatus
+            Model, serial, battery and card, and the message "simulated".
+        """
         return CameraStatus(connected=True, model="virtual DSLR", serial=self.serial,
                             battery_percent=100, card_free_mb=1e6, message="simulated")
 
@@ -102,6 +155,11 @@ class VirtualCamera:
 
         Rendered from a low-resolution twin of the world (built on first use, shared by the
         rig's cameras), like a DSLR's live view is a low-resolution read-out of its sensor.
+
+        Returns
+        -------
+        (H, W, 3) uint8 ndarray or None
+            The live view, RGB.
         """
         twin = _preview_world(self.world)
         img = twin.render(self.role, self._mode()).astype(np.float32)
@@ -195,14 +253,25 @@ class MirrorProjector:
         self.inner, self.screen = inner, screen
 
     def show(self, slide: np.ndarray) -> None:
+        """Show a slide on both projectors.
+
+        Parameters
+        ----------
+        slide : ndarray
+            The projector image.
+        """
         self.screen.show(slide)
         self.inner.show(slide)
 
     def black(self) -> None:
+        """Turn both dark.
+        """
         self.screen.black()
         self.inner.black()
 
     def white(self) -> None:
+        """Show white on both.
+        """
         self.screen.white()
         self.inner.white()
 
