@@ -12,6 +12,7 @@ from bctscan.errors import DeviceError
 #: libgphoto2's result codes (gphoto2-result.h, gphoto2-port-result.h); the values are part
 #: of libgphoto2's ABI and equal ``gphoto2.GP_ERROR_*``.
 GP_ERROR = -1
+GP_ERROR_NO_MEMORY = -3
 GP_ERROR_NOT_SUPPORTED = -6
 GP_ERROR_IO = -7
 GP_ERROR_TIMEOUT = -10
@@ -92,6 +93,10 @@ def camera_error(exc, *, role: str, model: str = "", port: str | None = None,
         kind = "disconnected"
         todo = ("the connection was lost (USB cable pulled, camera switched off or asleep): plug the cable "
                 "back in, switch the camera on, press Check again and retake")
+    elif code == GP_ERROR_NO_MEMORY:
+        kind = "busy"
+        todo = ("it ran out of memory (its picture buffer is full): wait until it has finished writing, "
+                "switch it off and on if it persists, then retake")
     elif code == GP_ERROR_NOT_SUPPORTED:
         kind = "unsupported"
         todo = "this model does not offer that over USB"
