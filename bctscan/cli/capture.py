@@ -49,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
         note = getattr(rig.projector, "note", "")
         if note:
             _say(args, f"projector: {note}")
+        for n in report.notes:
+            _say(args, f"note: {n}")
 
         def armed():
             msg = f"both cameras armed: press the wired release now (waiting {trig.wired_timeout_s:g} s)"

@@ -137,6 +137,8 @@ def cmd_assign(args: argparse.Namespace) -> int:
     if profile.kind != "gphoto2":
         notes.append(f"the profile was for the {profile.kind} rig; it now drives the DSLRs (kind gphoto2)")
     side = profile.side
+    if profile.kind != "gphoto2" and "side" not in wanted:
+        side = None  # the virtual rig's side camera is no body on USB
     if "side" in wanted:
         side = (side or CameraSpec()).model_copy(update={"serial": wanted["side"]})
     elif side is not None and side.serial and side.serial in wanted.values():
