@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint docs mypy-next venv bench screenshots bundle clean
+.PHONY: demo test lint check docs mypy-next venv bench screenshots bundle clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -18,23 +18,60 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/bctscan demo --out demo-output
 
-test: $(STAMP)
+test: $(STAMP) lint
 	@bash .ci/system-deps.sh
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
-# Which files each check covers is set in pyproject.toml: [tool.ruff] (extend-exclude lists the
-# files not yet under the lint and format gates), [tool.mypy] (strict packages and per-module
-# overrides), [tool.importlinter] (the layers) and [tool.numpydoc_validation] (with the paths
-# below: public functions there need their Parameters / Returns sections).
-NUMPYDOC_PATHS := bctscan/recon bctscan/calib bctscan/sim bctscan/io.py bctscan/errors.py \
-	bctscan/constants.py bctscan/matrix.py
+# >>> NOT YET EVERY FILE >>> The files under the lint, format and docstring gates today: those
+# that were not being changed by other work when the gates were set up (mypy's counterpart is
+# the NOT YET EVERY MODULE block in pyproject.toml). To widen to the whole tree in one step:
+#   LINT_PATHS := .
+#   NUMPYDOC_PATHS := $(sort $(shell find bctscan/recon bctscan/calib bctscan/sim -name '*.py')) \
+#       bctscan/io.py bctscan/errors.py bctscan/constants.py bctscan/matrix.py
+# then `ruff format . && ruff check --fix .` once (CONTRIBUTING.md, "Widening the lint gate").
+LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/constants.py \
+	bctscan/errors.py bctscan/io.py bctscan/matrix.py bctscan/calib/__init__.py \
+	bctscan/calib/_charuco.py bctscan/calib/_corners.py bctscan/calib/_format.py \
+	bctscan/calib/_opencv_export.py bctscan/calib/_session.py bctscan/calib/_stereo.py \
+	bctscan/calib/_uncertainty.py bctscan/recon/__init__.py bctscan/recon/_bias.py \
+	bctscan/recon/_centres.py bctscan/recon/_debug.py bctscan/recon/_edges.py \
+	bctscan/recon/_exposure.py bctscan/recon/_gabor.py bctscan/recon/_gottlieb_shu.py \
+	bctscan/recon/_highpass.py bctscan/recon/_image_stages.py bctscan/recon/_labels.py \
+	bctscan/recon/_landmark.py bctscan/recon/_mesh.py bctscan/recon/_pair_stages.py \
+	bctscan/recon/_pencil.py bctscan/recon/_pipeline.py bctscan/recon/_qa.py \
+	bctscan/recon/_rectify.py bctscan/recon/_result.py bctscan/recon/_stripe_area.py \
+	bctscan/recon/_swap.py bctscan/recon/_triangulate.py bctscan/cli/demo.py bctscan/cli/sim.py \
+	bctscan/cli/pattern.py bctscan/cli/calibrate.py bctscan/cli/calib.py bctscan/cli/reconstruct.py \
+	bctscan/cli/batch.py bctscan/cli/gui.py tests/__init__.py tests/conftest.py \
+	tests/fixtures_assess.py tests/fixtures_calib.py tests/fixtures_charuco.py \
+	tests/fixtures_raw.py tests/fixtures_sim.py tests/virtual_torso.py tests/test_public_api.py \
+	docs/api/conf.py
+NUMPYDOC_PATHS := bctscan/calib/__init__.py bctscan/calib/_charuco.py bctscan/calib/_corners.py \
+	bctscan/calib/_format.py bctscan/calib/_opencv_export.py bctscan/calib/_session.py \
+	bctscan/calib/_stereo.py bctscan/calib/_uncertainty.py bctscan/constants.py bctscan/errors.py \
+	bctscan/io.py bctscan/matrix.py bctscan/recon/__init__.py bctscan/recon/_bias.py \
+	bctscan/recon/_centres.py bctscan/recon/_debug.py bctscan/recon/_edges.py \
+	bctscan/recon/_exposure.py bctscan/recon/_gabor.py bctscan/recon/_gottlieb_shu.py \
+	bctscan/recon/_highpass.py bctscan/recon/_image_stages.py bctscan/recon/_labels.py \
+	bctscan/recon/_landmark.py bctscan/recon/_mesh.py bctscan/recon/_pair_stages.py \
+	bctscan/recon/_pencil.py bctscan/recon/_pipeline.py bctscan/recon/_qa.py \
+	bctscan/recon/_rectify.py bctscan/recon/_result.py bctscan/recon/_stripe_area.py \
+	bctscan/recon/_swap.py bctscan/recon/_triangulate.py bctscan/sim/__init__.py \
+	bctscan/sim/_arms.py bctscan/sim/_calibration.py bctscan/sim/_matrix.py \
+	bctscan/sim/_simulate.py bctscan/sim/_skin.py bctscan/sim/_true_calib.py bctscan/sim/_truth.py \
+	bctscan/sim/_virtual_rig.py
+# <<< NOT YET EVERY FILE <<<
 
-lint: $(STAMP)
-	$(BIN)/ruff check .
-	$(BIN)/ruff format --check .
+# The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:
+# pyproject.toml [tool.ruff], [tool.mypy], [tool.importlinter], [tool.numpydoc_validation].
+check:
+	$(BIN)/ruff check $(LINT_PATHS)
+	$(BIN)/ruff format --check $(LINT_PATHS)
 	$(BIN)/mypy
 	$(BIN)/lint-imports
-	$(BIN)/numpydoc lint $(sort $(shell find $(NUMPYDOC_PATHS) -name '*.py'))
+	$(BIN)/numpydoc lint $(NUMPYDOC_PATHS)
+
+lint: $(STAMP) check
 
 # what mypy's strict mode still finds in the next package to make strict (not a gate)
 mypy-next: $(STAMP)

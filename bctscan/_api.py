@@ -13,7 +13,7 @@ import os
 import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -93,12 +93,12 @@ def reconstruct(
     cal = (
         calibration
         if isinstance(calibration, StereoCalibration)
-        else StereoCalibration.load(calibration)
+        else StereoCalibration.load(Path(calibration))
     )
     p = (
         params
         if params is None or isinstance(params, ReconstructionParams)
-        else ReconstructionParams.load(params)
+        else ReconstructionParams.load(Path(params))
     )
     if isinstance(left, np.ndarray) and isinstance(right, np.ndarray):
         return reconstruct_images(
@@ -106,8 +106,16 @@ def reconstruct(
         )
     if isinstance(left, np.ndarray) or isinstance(right, np.ndarray):
         raise InputError("give both images as files or both as arrays, not one of each")
+    if _is_folder(left) or _is_folder(right):
+        raise InputError("give either a capture folder alone, or a left and a right image")
     return reconstruct_files(
-        Path(left), Path(right), cal, params=p, progress=progress, cancel=cancel, debug=debug
+        Path(cast(PathLike, left)),
+        Path(right),
+        cal,
+        params=p,
+        progress=progress,
+        cancel=cancel,
+        debug=debug,
     )
 
 

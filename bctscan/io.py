@@ -62,14 +62,36 @@ def full_scale(a: np.ndarray) -> float:
 
 
 def is_raw(path: str | Path) -> bool:
-    """True for a camera RAW file name (:data:`RAW_SUFFIXES`), which :func:`read_image`
-    returns in linear light rather than display-encoded.
+    """Whether a file name is a camera RAW file's (:data:`RAW_SUFFIXES`).
+
+    :func:`read_image` returns those in linear light rather than display-encoded.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file name (only its suffix is looked at).
+
+    Returns
+    -------
+    bool
+        True for CR2, NEF, ARW, DNG and the other RAW suffixes.
     """
     return Path(path).suffix.lower() in RAW_SUFFIXES
 
 
 def exif_orientation(path: str | Path) -> int:
-    """The EXIF orientation tag (1-8) of a JPEG/TIFF/PNG, 1 when there is none or no reader."""
+    """The EXIF orientation tag of a JPEG/TIFF/PNG.
+
+    Parameters
+    ----------
+    path : str or Path
+        The image file.
+
+    Returns
+    -------
+    int
+        1-8; 1 when there is none, the header cannot be read or Pillow is missing.
+    """
     try:
         from PIL import Image
     except ImportError:  # pragma: no cover - Pillow comes with matplotlib
@@ -178,8 +200,19 @@ def read_image(path: str | Path, *, grey: bool = True) -> np.ndarray:
 
 
 def to_float01(img: np.ndarray) -> np.ndarray:
-    """Scale a uint8/uint16 (or float) image to float32 in [0, 1] of its :func:`full_scale`
-    (so 12-bit data in a 16-bit file reaches 1.0 at 4095).
+    """Scale a uint8/uint16 (or float) image to float32 in [0, 1] of its :func:`full_scale`.
+
+    12-bit data in a 16-bit file reach 1.0 at 4095.
+
+    Parameters
+    ----------
+    img : ndarray
+        uint8, uint16 or float image.
+
+    Returns
+    -------
+    float32 ndarray
+        The image divided by its full scale (float images are only converted).
     """
     if img.dtype in (np.uint8, np.uint16):
         return img.astype(np.float32) / np.float32(full_scale(img))
@@ -203,6 +236,13 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 
     The file gets the permissions a plain ``open(path, "w")`` would give it (``0o666`` less
     the umask), not the owner-only ``0o600`` of the temporary file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write; its folder is created if missing.
+    data : bytes
+        The whole content.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -221,7 +261,27 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 
 
 def encode_image(img: np.ndarray, suffix: str, *, jpeg_quality: int = 95) -> bytes:
-    """Encode an array to image file bytes (``.jpg``, ``.png``, ``.tif``)."""
+    """Encode an array to image file bytes.
+
+    Parameters
+    ----------
+    img : ndarray
+        Grey (H, W) or BGR (H, W, 3), uint8 or uint16 (PNG, TIFF).
+    suffix : str
+        ``".jpg"``, ``".png"`` or ``".tif"``: the format.
+    jpeg_quality : int
+        JPEG quality, 0-100.
+
+    Returns
+    -------
+    bytes
+        The encoded file.
+
+    Raises
+    ------
+    InputError
+        OpenCV cannot encode the array in that format.
+    """
     params = [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality] if suffix.lower() in (".jpg", ".jpeg") else []
     try:
         ok, buf = cv2.imencode(suffix, img, params)
@@ -233,6 +293,16 @@ def encode_image(img: np.ndarray, suffix: str, *, jpeg_quality: int = 95) -> byt
 
 
 def write_image(path: str | Path, img: np.ndarray, *, jpeg_quality: int = 95) -> None:
-    """Write an image atomically; format from the suffix."""
+    """Write an image atomically; the format follows the suffix.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write (``.jpg``, ``.png``, ``.tif``).
+    img : ndarray
+        As for :func:`encode_image`.
+    jpeg_quality : int
+        JPEG quality, 0-100.
+    """
     path = Path(path)
     atomic_write_bytes(path, encode_image(img, path.suffix, jpeg_quality=jpeg_quality))

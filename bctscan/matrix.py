@@ -1,5 +1,7 @@
-"""The robustness matrix: the reconstruction on every room, rig, slide, sensor and subject of
-:func:`bctscan.sim.matrix_cases`, measured against the virtual rig's ground truth.
+"""The robustness matrix: the reconstruction measured on every case of the virtual rig.
+
+Every room, rig, slide, sensor and subject of :func:`bctscan.sim.matrix_cases`, measured
+against the virtual rig's ground truth.
 
 The calibration is the rig's true one (:func:`bctscan.sim.true_calibration`), so each row
 measures the reconstruction alone. The rule for every case: no vertex more than
@@ -12,6 +14,7 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 from bctscan.errors import BctscanError
 
@@ -56,6 +59,20 @@ def run_case(name: str, capture_dir: str | Path, params=None) -> CaseResult:
 
     The cameras' tone curve is taken from the scene (a linear camera, gamma 1, gets
     ``tone_curve="linear"``), as an engineer sets it for a real rig.
+
+    Parameters
+    ----------
+    name : str
+        The case's name (kept in the result).
+    capture_dir : str or Path
+        The case's virtual capture folder (:func:`bctscan.sim.simulate`).
+    params : ReconstructionParams, optional
+        Reconstruction parameters; the defaults (with the scene's tone curve) otherwise.
+
+    Returns
+    -------
+    CaseResult
+        The accuracy numbers, or the refusal's message when the pair was refused.
     """
     from bctscan.assess import surface_accuracy
     from bctscan.recon import ReconstructionParams, reconstruct_files
@@ -96,7 +113,18 @@ def run_case(name: str, capture_dir: str | Path, params=None) -> CaseResult:
 
 
 def format_table(rows: list[CaseResult]) -> str:
-    """A plain-text table, one line per case."""
+    """A plain-text table of the cases.
+
+    Parameters
+    ----------
+    rows : list of CaseResult
+        The cases, in the order to print.
+
+    Returns
+    -------
+    str
+        A header and one line per case.
+    """
     head = (
         f"{'case':<16} {'mean':>6} {'p95':>6} {'ROI mean':>8} {'ROI max':>8} {'max':>7} "
         f"{'>5mm':>5} {'cover':>6} {'ROI cov':>7} {'s':>5}  verdict"
@@ -114,6 +142,17 @@ def format_table(rows: list[CaseResult]) -> str:
     return "\n".join(lines)
 
 
-def as_dicts(rows: list[CaseResult]) -> list[dict]:
-    """JSON-ready rows."""
+def as_dicts(rows: list[CaseResult]) -> list[dict[str, Any]]:
+    """The cases as JSON-ready dicts.
+
+    Parameters
+    ----------
+    rows : list of CaseResult
+        The cases.
+
+    Returns
+    -------
+    list of dict
+        One dict per case, its fields by name.
+    """
     return [asdict(r) for r in rows]

@@ -138,7 +138,10 @@ class SyntheticBoards:
 
 
 def _undistort_map(K, D, size, step=8):
-    """Normalised undistorted (x, y) for every pixel, (H, W, 2) float64 (exact on a grid, bilinear between)."""
+    """Normalised undistorted (x, y) for every pixel, (H, W, 2) float64.
+
+    Exact on a grid, bilinear between.
+    """
     w, h = size
     xs = np.arange(-2 * step, w + 3 * step, step, dtype=np.float64)
     ys = np.arange(-2 * step, h + 3 * step, step, dtype=np.float64)

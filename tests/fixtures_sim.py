@@ -25,8 +25,13 @@ import pytest
 __all__ = ["cached_capture", "sim_default", "sim_hard", "sim_small"]
 
 _PKG = Path(__file__).resolve().parents[1] / "bctscan"
-_SOURCES = [_PKG / "sim", _PKG / "rig" / "pattern.py", _PKG / "rig" / "profile.py",
-            _PKG / "rig" / "capture_folder.py", _PKG / "constants.py"]
+_SOURCES = [
+    _PKG / "sim",
+    _PKG / "rig" / "pattern.py",
+    _PKG / "rig" / "profile.py",
+    _PKG / "rig" / "capture_folder.py",
+    _PKG / "constants.py",
+]
 
 
 def _source_digest() -> str:
@@ -57,7 +62,8 @@ def cached_capture(scene, seed: int = 0, scale: float = 1.0, *, calibration: boo
     if not isinstance(scene, str):
         text = scene.model_dump_json()
         scene = f"{scene.name}-{hashlib.sha256(text.encode()).hexdigest()[:8]}"
-    key = hashlib.sha256(f"{_source_digest()}|{scene}|{seed}|{scale}|{calibration}".encode()).hexdigest()[:20]
+    ident = f"{_source_digest()}|{scene}|{seed}|{scale}|{calibration}"
+    key = hashlib.sha256(ident.encode()).hexdigest()[:20]
     root = cache_root() / f"{scene}-s{seed}-x{scale:g}-{key}"
     dest = root / "capture"
     root.mkdir(parents=True, exist_ok=True)
@@ -72,7 +78,7 @@ def cached_capture(scene, seed: int = 0, scale: float = 1.0, *, calibration: boo
                 try:
                     if not CaptureFolder(dest).verify():
                         return dest
-                except Exception:
+                except Exception:  # noqa: BLE001 - an unreadable cached render is made again
                     pass
                 shutil.rmtree(dest, ignore_errors=True)
             simulate(config, dest, seed=seed, scale=scale, calibration=calibration)

@@ -47,3 +47,40 @@ def test_suite_runs_where_qt_cannot_load(tmp_path):
                          cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     assert "Qt's GUI module does not load (libGL.so.1" in res.stdout and " passed" in res.stdout
+
+
+def test_tests_import_their_helpers_as_a_package_not_through_sys_path():
+    """Fixture modules load as pytest plugins (``tests/conftest.py``) and helpers import as
+    ``tests.<module>``: no test code puts a folder on ``sys.path`` (a subprocess's script
+    held in a string may)."""
+    import ast
+
+    offenders = []
+    for path in sorted((REPO / "tests").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                    and node.func.attr in ("insert", "append", "extend")
+                    and ast.unparse(node.func.value) == "sys.path"):
+                offenders.append(f"{path.relative_to(REPO)}:{node.lineno}")
+    assert offenders == [], "import from the tests package instead: " + ", ".join(offenders)
+    conftest = ast.parse((REPO / "tests" / "conftest.py").read_text(encoding="utf-8"))
+    plugins = next(ast.literal_eval(n.value) for n in conftest.body if isinstance(n, ast.Assign)
+                   and any(getattr(t, "id", "") == "pytest_plugins" for t in n.targets))
+    for name in plugins:
+        assert (REPO / (name.replace(".", "/") + ".py")).is_file(), name
+
+
+def test_the_readme_test_command_runs_the_checks_before_the_tests():
+    """``make test`` (the README's test command, run by CI) depends on ``lint``, which runs
+    ruff, ruff format, mypy, import-linter and numpydoc; CI builds the API docs after it."""
+    import re
+
+    make = (REPO / "Makefile").read_text(encoding="utf-8")
+    assert re.search(r"^test: .*\blint\b", make, flags=re.M), "make test must depend on lint"
+    assert re.search(r"^lint: .*\bcheck\b", make, flags=re.M)
+    check = make.split("\ncheck:", 1)[1].split("\n\n", 1)[0]
+    for tool in ("ruff check", "ruff format --check", "mypy", "lint-imports", "numpydoc lint"):
+        assert f"$(BIN)/{tool}" in check, f"make check does not run {tool}"
+    ci = (REPO / ".ci" / "run").read_text(encoding="utf-8")
+    assert "\nmake test\n" in ci and ci.index("\nmake test\n") < ci.index("\nmake docs\n")
+    assert "make test" in (REPO / "README.md").read_text(encoding="utf-8")

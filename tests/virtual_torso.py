@@ -12,7 +12,10 @@ from bctscan.sim import build_rig, make_mannequin, scaled_profile
 
 
 def camera_torso(cfg, *, n_around: int | None = None, n_rows: int | None = None):
-    """(vertices (V,3), faces (F,3), landmarks dict, mannequin) of a scene's torso, mm, left camera frame."""
+    """A scene's torso in the left camera frame, mm.
+
+    Returns ``(vertices (V, 3), faces (F, 3), landmarks dict, mannequin)``.
+    """
     mp = cfg.mannequin
     upd = {k: v for k, v in (("n_around", n_around), ("n_rows", n_rows)) if v is not None}
     if upd:

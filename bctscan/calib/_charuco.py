@@ -18,6 +18,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -69,14 +70,31 @@ class CharucoSpec:
     dictionary: str
 
     def board(self, legacy: bool = False) -> cv2.aruco.CharucoBoard:
-        """The OpenCV board object (``legacy``: the layout of OpenCV before 4.6)."""
+        """The OpenCV board object (``legacy``: the layout of OpenCV before 4.6).
+
+        Parameters
+        ----------
+        legacy : bool
+            The board layout of OpenCV before 4.6.
+
+        Returns
+        -------
+        cv2.aruco.CharucoBoard
+            The board, for detection and for its corners' positions.
+        """
         d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
         b = cv2.aruco.CharucoBoard((self.cols, self.rows), self.square_mm, self.marker_mm, d)
         b.setLegacyPattern(bool(legacy))
         return b
 
     def text(self) -> str:
-        """The ``--board`` form: ``charuco:COLSxROWS:SQUARE_MM:MARKER_MM:DICT``."""
+        """The ``--board`` form: ``charuco:COLSxROWS:SQUARE_MM:MARKER_MM:DICT``.
+
+        Returns
+        -------
+        str
+            E.g. ``"charuco:25x18:7.5:5.6:DICT_5X5_1000"``.
+        """
         return (
             f"charuco:{self.cols}x{self.rows}:{self.square_mm:g}:{self.marker_mm:g}:"
             f"{self.dictionary}"
@@ -85,6 +103,16 @@ class CharucoSpec:
 
 def parse_charuco(text: str) -> CharucoSpec:
     """``"charuco:25x18:7.5:5.6:DICT_5X5_1000"`` -> :class:`CharucoSpec`.
+
+    Parameters
+    ----------
+    text : str
+        The board as ``--board`` gives it.
+
+    Returns
+    -------
+    CharucoSpec
+        Squares across and down, square and marker side (mm), the ArUco dictionary.
 
     Raises
     ------
@@ -141,7 +169,7 @@ class CharucoView:
     ids: np.ndarray
 
 
-def _detect_one(grey: np.ndarray, detector) -> CharucoView | None:
+def _detect_one(grey: np.ndarray, detector: Any) -> CharucoView | None:
     cc, ci, _, _ = detector.detectBoard(grey)
     if cc is None or ci is None or len(ci) == 0:
         return None
@@ -219,7 +247,9 @@ def find_charuco(
     return out
 
 
-def _detect_file(path: Path, spec: CharucoSpec):
+def _detect_file(
+    path: Path, spec: CharucoSpec
+) -> tuple[dict[bool, CharucoView | None], tuple[int, int]]:
     from bctscan.io import is_raw
 
     img = read_image(path, grey=True)
@@ -294,7 +324,7 @@ def calibrate_charuco(
             f"the ChArUco board {spec.text()} was not found in any of the {len(pairs)} pairs; "
             "check the square counts, the sizes and the dictionary it was printed with"
         )
-    all_obj = spec.board(legacy).getChessboardCorners().astype(np.float32)
+    all_obj = np.asarray(spec.board(legacy).getChessboardCorners()).astype(np.float32)
     views, rejected, counts = [], [], []
     for k, (lp, rp) in enumerate(pairs):
         vl, vr = results[2 * k][0][legacy], results[2 * k + 1][0][legacy]

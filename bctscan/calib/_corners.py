@@ -32,6 +32,7 @@ the old behaviour.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -90,6 +91,16 @@ def to_grey8(img: np.ndarray) -> np.ndarray:
     16-bit images are stretched so that their 0.1th..99.9th percentiles map to 0..255, so a
     12-bit raw stored in 16 bits is not left nearly black and a dim, low-contrast board keeps
     all 256 levels. Sub-pixel refinement does not use this copy (see :func:`refine_image`).
+
+    Parameters
+    ----------
+    img : (H, W) or (H, W, 3) ndarray
+        uint8, uint16 or float image (colour is BGR).
+
+    Returns
+    -------
+    (H, W) uint8 ndarray
+        The grey copy (the image itself when it is grey uint8 already).
     """
     if img.ndim == 3:
         img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
@@ -113,18 +124,36 @@ def refine_image(img: np.ndarray, *, encoded: bool = True) -> np.ndarray:
     encoded : bool
         The values are display-encoded (JPEG, PNG, TIFF from a raw converter) and are raised
         to :data:`SUBPIX_LINEARIZE_GAMMA`; False for linear data (a RAW file).
+
+    Returns
+    -------
+    (H, W) float32 ndarray
+        Values in 0..255 (linear light).
     """
     if img.ndim == 3:
         img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
     gamma = SUBPIX_LINEARIZE_GAMMA if encoded else 0.0
     if img.dtype == np.uint8:
-        return _LINEARIZE_LUT[img] if gamma else img.astype(np.float32)
+        return cast(np.ndarray, _LINEARIZE_LUT[img]) if gamma else img.astype(np.float32)
     f = np.clip(img.astype(np.float32) / np.float32(full_scale(img)), 0.0, 1.0)
-    return (255.0 * (f ** np.float32(gamma) if gamma else f)).astype(np.float32)
+    return cast(np.ndarray, (255.0 * (f ** np.float32(gamma) if gamma else f)).astype(np.float32))
 
 
 def board_object_points(cols: int, rows: int, square_mm: float) -> np.ndarray:
-    """Board corner coordinates, (cols*rows, 3) float32 mm, z = 0, OpenCV's corner order."""
+    """Board corner coordinates, (cols*rows, 3) float32 mm, z = 0, OpenCV's corner order.
+
+    Parameters
+    ----------
+    cols, rows : int
+        Inner corners per row and column.
+    square_mm : float
+        A square's side, mm.
+
+    Returns
+    -------
+    (cols * rows, 3) float32 ndarray
+        The corners on the board's plane (z = 0), mm.
+    """
     obj = np.zeros((rows * cols, 3), np.float32)
     obj[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * float(square_mm)
     return obj

@@ -7,6 +7,7 @@ import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -91,28 +92,49 @@ class StereoCalibration:
     Q: np.ndarray
     rms_px: float
     per_view_rms_px: list[float] = field(default_factory=list)
-    board: dict = field(default_factory=dict)
+    board: dict[str, Any] = field(default_factory=dict)
     views_used: list[str] = field(default_factory=list)
     views_rejected: list[str] = field(default_factory=list)
     created: str = field(default_factory=lambda: _dt.datetime.now(_dt.UTC).isoformat())
     model: str = "standard"
     rectify_alpha: float = 0.0
-    quality: dict = field(default_factory=dict)
-    uncertainty: dict = field(default_factory=dict)
+    quality: dict[str, Any] = field(default_factory=dict)
+    uncertainty: dict[str, Any] = field(default_factory=dict)
 
     @property
     def baseline_mm(self) -> float:
+        """The distance between the two cameras' centres, mm.
+
+        Returns
+        -------
+        float
+            ``|T|``.
+        """
         return float(np.linalg.norm(self.T))
 
     @property
     def id(self) -> str:
-        """Stable content id (first 16 hex of SHA-256 of the matrices)."""
+        """Stable content id (first 16 hex of SHA-256 of the matrices).
+
+        Returns
+        -------
+        str
+            16 hex digits; the same matrices give the same id.
+        """
         h = hashlib.sha256()
         for name in _MATRICES:
             h.update(np.ascontiguousarray(getattr(self, name), dtype=np.float64).tobytes())
         return h.hexdigest()[:16]
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
+        """The calibration as a JSON-ready dict (what :meth:`save` writes).
+
+        Returns
+        -------
+        dict
+            ``schema_version``, ``kind``, ``id``, the matrices as nested lists, the image size,
+            RMS, board, views, quality and uncertainty.
+        """
         d = {
             "schema_version": SCHEMA_VERSION,
             "kind": "bctscan-stereo-calibration",
@@ -135,11 +157,36 @@ class StereoCalibration:
         return d
 
     def save(self, path: str | Path) -> None:
-        """Write as JSON, atomically."""
+        """Write as JSON, atomically.
+
+        Parameters
+        ----------
+        path : str or Path
+            The JSON file to write (replaced in one step).
+        """
         atomic_write_bytes(path, json.dumps(self.to_dict(), indent=2).encode())
 
     @classmethod
-    def from_dict(cls, d: dict, *, source: str = "calibration") -> StereoCalibration:
+    def from_dict(cls, d: dict[str, Any], *, source: str = "calibration") -> StereoCalibration:
+        """A calibration from the dict :meth:`to_dict` makes, every matrix checked.
+
+        Parameters
+        ----------
+        d : dict
+            The parsed JSON.
+        source : str
+            What to call it in messages (e.g. ``"calibration calib.json"``).
+
+        Returns
+        -------
+        StereoCalibration
+            The calibration.
+
+        Raises
+        ------
+        InputError
+            Not a bctscan calibration, a matrix of the wrong shape or not finite, a field missing.
+        """
         if not isinstance(d, dict) or d.get("kind") != "bctscan-stereo-calibration":
             raise InputError(
                 f"{source} is not a bctscan stereo calibration; create one with 'bctscan calibrate'"
@@ -178,7 +225,23 @@ class StereoCalibration:
 
     @classmethod
     def load(cls, path: str | Path) -> StereoCalibration:
-        """Read a calibration JSON, with a message naming the file on any problem."""
+        """Read a calibration JSON, with a message naming the file on any problem.
+
+        Parameters
+        ----------
+        path : str or Path
+            The JSON file (``bctscan calibrate -o``).
+
+        Returns
+        -------
+        StereoCalibration
+            The calibration.
+
+        Raises
+        ------
+        InputError
+            The file is missing, not JSON or not a valid calibration.
+        """
         path = Path(path)
         try:
             d = json.loads(path.read_text())
@@ -191,7 +254,18 @@ class StereoCalibration:
         return cls.from_dict(d, source=f"calibration {path}")
 
     def check_image_size(self, width: int, height: int) -> None:
-        """Raise InputError if this calibration is for another image size."""
+        """Raise InputError if this calibration is for another image size.
+
+        Parameters
+        ----------
+        width, height : int
+            The images' size, px.
+
+        Raises
+        ------
+        InputError
+            The calibration was made at another size.
+        """
         if (width, height) != tuple(self.image_size):
             raise InputError(
                 f"calibration is for {self.image_size[0]}x{self.image_size[1]} images but these "

@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -70,8 +71,13 @@ def write_opencv_yaml(cal: StereoCalibration, path: str | Path) -> None:
         raise
 
 
-def read_opencv_yaml(path: str | Path) -> dict:
+def read_opencv_yaml(path: str | Path) -> dict[str, Any]:
     """Read a file written by :func:`write_opencv_yaml` back with ``cv2.FileStorage``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file.
 
     Returns
     -------

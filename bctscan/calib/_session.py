@@ -14,6 +14,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -71,7 +72,13 @@ class PairResult:
 
     @property
     def ok(self) -> bool:
-        """True when the pair is usable (board found in both images)."""
+        """True when the pair is usable (board found in both images).
+
+        Returns
+        -------
+        bool
+            ``found_left and found_right``.
+        """
         return self.found_left and self.found_right
 
 
@@ -113,7 +120,7 @@ class CalibrationSession:
         self._last: StereoCalibration | None = None
 
     @classmethod
-    def for_charuco(cls, spec: CharucoSpec, **kwargs) -> CalibrationSession:
+    def for_charuco(cls, spec: CharucoSpec, **kwargs: Any) -> CalibrationSession:
         """A session for a ChArUco board: partial views count (the corners both cameras see).
 
         Parameters
@@ -122,14 +129,26 @@ class CalibrationSession:
             The board (:func:`bctscan.calib.parse_charuco`).
         **kwargs
             ``model``, ``max_rms_px``, ``min_views``, ``alpha`` as for the chessboard.
+
+        Returns
+        -------
+        CalibrationSession
+            An empty session for that board.
         """
         session = cls(spec.cols - 1, spec.rows - 1, spec.square_mm, **kwargs)
         session.charuco = spec
         return session
 
     @property
-    def board(self) -> dict:
-        """The board as the calibration file records it."""
+    def board(self) -> dict[str, Any]:
+        """The board as the calibration file records it.
+
+        Returns
+        -------
+        dict
+            ``{"cols", "rows", "square_mm"}`` for a chessboard; for ChArUco also ``"type"``,
+            ``"marker_mm"``, ``"dictionary"`` and ``"legacy"``.
+        """
         if self.charuco is None:
             return {"cols": self.cols, "rows": self.rows, "square_mm": self.square_mm}
         s = self.charuco
@@ -155,6 +174,11 @@ class CalibrationSession:
             As read by :func:`bctscan.io.read_image` (or decoded from a camera frame).
         name : str, optional
             Shown in messages and in the calibration's ``views_used``; default ``pairNN``.
+
+        Returns
+        -------
+        PairResult
+            Whether the board was found in each image, and what to tell the user.
 
         Raises
         ------
@@ -210,14 +234,15 @@ class CalibrationSession:
 
     def _add_charuco(self, left_img: np.ndarray, right_img: np.ndarray, name: str) -> PairResult:
         """The ChArUco pair: the corners found in both images, matched by id."""
-        spec = self.charuco
+        spec = cast(CharucoSpec, self.charuco)  # a ChArUco session
         fl, fr = find_charuco(left_img, spec), find_charuco(right_img, spec)
         layouts = [self.legacy] if self.legacy is not None else [False, True]
 
-        def score(lay):  # corners both cameras see, then corners found at all
+        def score(lay: bool) -> tuple[int, int]:  # corners both cameras see, then found at all
             vl, vr = fl[lay], fr[lay]
             seen = [len(v.ids) if v is not None else 0 for v in (vl, vr)]
-            both = len(np.intersect1d(vl.ids, vr.ids)) if min(seen) else 0
+            # both views exist when both saw corners
+            both = len(np.intersect1d(cast(Any, vl).ids, cast(Any, vr).ids)) if min(seen) else 0
             return both, sum(seen)
 
         lay = max(layouts, key=score)
@@ -236,7 +261,7 @@ class CalibrationSession:
                 f"board not found in {where}: check the board's squares, sizes and dictionary, "
                 "focus and glare; this pair is not used",
             )
-        all_obj = spec.board(lay).getChessboardCorners().astype(np.float32)
+        all_obj = np.asarray(spec.board(lay).getChessboardCorners()).astype(np.float32)
         ids, il, ir = np.intersect1d(vl.ids, vr.ids, assume_unique=True, return_indices=True)
         if len(ids) < MIN_COMMON_CORNERS or not _spread_ok(all_obj[ids], spec.square_mm):
             self._rejected.append(f"{name}: only {len(ids)} corners seen in both images")
@@ -261,19 +286,37 @@ class CalibrationSession:
         )
 
     def remove(self, name: str) -> None:
-        """Forget a pair (e.g. the user deletes it in the wizard)."""
+        """Forget a pair (e.g. the user deletes it in the wizard).
+
+        Parameters
+        ----------
+        name : str
+            The pair's name as given to :meth:`add_pair`.
+        """
         self._views = [v for v in self._views if v[0] != name]
         self._rejected = [r for r in self._rejected if not r.startswith(f"{name}:")]
         self._rms_cache = None
 
     @property
     def good_pairs(self) -> list[str]:
-        """Names of the pairs with the board found in both images, in the order added."""
+        """Names of the pairs with the board found in both images, in the order added.
+
+        Returns
+        -------
+        list of str
+            Pair names.
+        """
         return [v[0] for v in self._views]
 
     @property
     def rejected_pairs(self) -> list[str]:
-        """``"name: reason"`` for every pair not used."""
+        """``"name: reason"`` for every pair not used.
+
+        Returns
+        -------
+        list of str
+            One entry per pair.
+        """
         return list(self._rejected)
 
     # -- calibrating ------------------------------------------------------------------------
@@ -281,6 +324,11 @@ class CalibrationSession:
         """Stereo RMS of a calibration on the good pairs so far (px), or None below 3 pairs.
 
         Cached until the next pair is added; no outlier rejection or refusal.
+
+        Returns
+        -------
+        float or None
+            The RMS, px; None with fewer than 3 good pairs or when the solve fails.
         """
         n = len(self._views)
         if self._rms_cache is not None and self._rms_cache[0] == n:
@@ -293,7 +341,7 @@ class CalibrationSession:
                     self.cols,
                     self.rows,
                     self.square_mm,
-                    self.image_size,
+                    cast(tuple[int, int], self.image_size),  # set by the first pair
                     model=self.model,
                     max_rms_px=np.inf,
                     min_views=3,
@@ -310,6 +358,11 @@ class CalibrationSession:
 
     def calibrate(self) -> StereoCalibration:
         """The calibration from all good pairs, with outlier rejection and the usual refusals.
+
+        Returns
+        -------
+        StereoCalibration
+            As :func:`bctscan.calib.calibrate_stereo` returns it.
 
         Raises
         ------
@@ -339,7 +392,7 @@ class CalibrationSession:
         """(left-right turn, up-down tilt) in degrees of the board in each good left view."""
         if not self._views:
             return []
-        w, h = self.image_size
+        w, h = cast(tuple[int, int], self.image_size)  # set by the first pair
         if self._last is not None:
             K = self._last.K1
         else:
@@ -366,6 +419,11 @@ class CalibrationSession:
         Looks at the number of good pairs, which parts of both pictures the board has
         covered, how far it was tilted either way, how much of the picture it filled, and the
         running RMS.
+
+        Returns
+        -------
+        list of str
+            Plain-language advice lines; when nothing is missing, the one line saying so.
         """
         tips: list[str] = []
         n = len(self._views)
@@ -377,7 +435,7 @@ class CalibrationSession:
         if n == 0:
             tips.append("hold the whole board inside both pictures, flat, still and evenly lit")
             return tips
-        w, h = self.image_size
+        w, h = cast(tuple[int, int], self.image_size)  # set by the first pair
         missing = []
         for (r, c), label in _REGIONS.items():
             hit_l = any(

@@ -52,6 +52,7 @@ import re
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -101,14 +102,43 @@ _SAMPLE_FLAGS = (
 Progress = Callable[[str, float], None]
 
 
-def natural_key(path: str | Path) -> list:
-    """Sort key that orders ``left2.jpg`` before ``left10.jpg``."""
+def natural_key(path: str | Path) -> list[int | str]:
+    """Sort key that orders ``left2.jpg`` before ``left10.jpg``.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file name (only the last part is used).
+
+    Returns
+    -------
+    list of int and str
+        The name split into numbers and lower-case text.
+    """
     name = Path(path).name
     return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", name)]
 
 
-def pair_paths(left_paths: Sequence, right_paths: Sequence) -> list[tuple[Path, Path]]:
-    """Sort both lists by natural name order and pair them; counts must match."""
+def pair_paths(
+    left_paths: Sequence[str | Path], right_paths: Sequence[str | Path]
+) -> list[tuple[Path, Path]]:
+    """Sort both lists by natural name order and pair them; counts must match.
+
+    Parameters
+    ----------
+    left_paths, right_paths : sequence of str or Path
+        The left and right cameras' image files.
+
+    Returns
+    -------
+    list of (Path, Path)
+        ``(left, right)`` pairs, in natural name order.
+
+    Raises
+    ------
+    CalibrationError
+        A list is empty or the counts differ.
+    """
     left = sorted((Path(p) for p in left_paths), key=natural_key)
     right = sorted((Path(p) for p in right_paths), key=natural_key)
     if not left or not right:
@@ -122,7 +152,7 @@ def pair_paths(left_paths: Sequence, right_paths: Sequence) -> list[tuple[Path, 
     return list(zip(left, right))
 
 
-def _check_board(cols, rows, square_mm) -> tuple[int, int, float]:
+def _check_board(cols: Any, rows: Any, square_mm: Any) -> tuple[int, int, float]:
     try:
         if int(cols) != cols or int(rows) != rows:
             raise ValueError("not whole")
@@ -147,6 +177,18 @@ def consistent_order(left: np.ndarray, right: np.ndarray, cols: int, rows: int) 
     OpenCV may return a board's corner grid starting from either end (a 180 degree turn of
     the grid). With a side-by-side rig both cameras see the board the same way up, so the
     first-to-last corner direction must agree between the two images.
+
+    Parameters
+    ----------
+    left, right : (N, 1, 2) or (N, 2) float32 ndarray
+        The corners found in the left and right image.
+    cols, rows : int
+        The board's inner corners per row and column.
+
+    Returns
+    -------
+    ndarray
+        ``right``, reversed when its grid runs the other way (a copy then).
     """
     dl = left[-1] - left[0]
     dr = right[-1] - right[0]
@@ -155,7 +197,14 @@ def consistent_order(left: np.ndarray, right: np.ndarray, cols: int, rows: int) 
     return right
 
 
-def _per_view_rms(obj, ipts, K, D, rvecs, tvecs) -> np.ndarray:
+def _per_view_rms(
+    obj: Sequence[np.ndarray],
+    ipts: Sequence[np.ndarray],
+    K: np.ndarray,
+    D: np.ndarray,
+    rvecs: Sequence[np.ndarray],
+    tvecs: Sequence[np.ndarray],
+) -> np.ndarray:
     out = []
     for o, p, r, t in zip(obj, ipts, rvecs, tvecs):
         proj, _ = cv2.projectPoints(o, r, t, K, D)
@@ -163,7 +212,7 @@ def _per_view_rms(obj, ipts, K, D, rvecs, tvecs) -> np.ndarray:
     return np.array(out)
 
 
-def _trim_distortion(D, n: int) -> np.ndarray:
+def _trim_distortion(D: np.ndarray, n: int) -> np.ndarray:
     """OpenCV may hand back 14 terms; keep ``n`` when the rest are zero."""
     D = np.asarray(D, float).ravel()
     if len(D) > n and not np.any(D[n:]):
@@ -171,8 +220,18 @@ def _trim_distortion(D, n: int) -> np.ndarray:
     return D
 
 
-def _solve(obj, ipl, ipr, size, model):
+def _solve(
+    obj: list[Any],
+    ipl: list[Any],
+    ipr: list[Any],
+    size: tuple[int, int],
+    model: str,
+) -> dict[str, Any]:
     """One calibration; returns dict with K1 D1 K2 D2 R T, rms, per-view (N, 2), mono RMS."""
+    K1: Any
+    K2: Any
+    D1: Any
+    D2: Any
     if model == "opencv-sample":
         K1 = cv2.initCameraMatrix2D(obj, ipl, size, 0)
         K2 = cv2.initCameraMatrix2D(obj, ipr, size, 0)
@@ -185,7 +244,8 @@ def _solve(obj, ipl, ipr, size, model):
         r2, K2, D2, rv2, tv2 = cv2.calibrateCamera(obj, ipr, size, None, None, criteria=_CRITERIA)
         mono = (float(r1), float(r2))
         flags, crit = cv2.CALIB_USE_INTRINSIC_GUESS, _CRITERIA
-    out = cv2.stereoCalibrateExtended(
+    # OpenCV's stubs make R and T required inputs; the function takes None (it estimates them)
+    out = cv2.stereoCalibrateExtended(  # type: ignore[call-overload]
         obj, ipl, ipr, K1, D1, K2, D2, size, None, None, flags=flags, criteria=crit
     )
     rms, K1, D1, K2, D2, R, T = out[:7]
@@ -219,7 +279,7 @@ def _coverage(points: list[np.ndarray], size: tuple[int, int], cells: int = 4) -
 
 
 def solve_stereo(
-    views: list[tuple[str, np.ndarray, np.ndarray]],
+    views: Sequence[tuple[Any, ...]],
     cols: int,
     rows: int,
     square_mm: float,
@@ -232,7 +292,7 @@ def solve_stereo(
     alpha: float = DEFAULT_ALPHA,
     progress: Progress | None = None,
     require_determined: bool = True,
-    board: dict | None = None,
+    board: dict[str, Any] | None = None,
 ) -> StereoCalibration:
     """Calibrate from corners already found.
 
@@ -261,6 +321,18 @@ def solve_stereo(
     board : dict, optional
         Board description saved in the calibration (default: the chessboard's
         ``{"cols", "rows", "square_mm"}``).
+
+    Returns
+    -------
+    StereoCalibration
+        With ``views_used`` / ``views_rejected`` (outliers dropped), quality figures and
+        every parameter's standard deviation.
+
+    Raises
+    ------
+    CalibrationError
+        Too few views, an RMS above ``max_rms_px``, or (with ``require_determined``) focal
+        lengths, principal points or baseline the views do not determine.
     """
     if model not in MODELS:
         raise InputError(f"unknown calibration model {model!r}; use one of {', '.join(MODELS)}")
@@ -365,14 +437,29 @@ def solve_stereo(
     )
 
 
-def _quality(views, ipl, ipr, size, K1, D1, K2, D2, R1, R2, P1, P2, roi1, roi2) -> dict:
+def _quality(
+    views: Sequence[tuple[Any, ...]],
+    ipl: Sequence[np.ndarray],
+    ipr: Sequence[np.ndarray],
+    size: tuple[int, int],
+    K1: np.ndarray,
+    D1: np.ndarray,
+    K2: np.ndarray,
+    D2: np.ndarray,
+    R1: np.ndarray,
+    R2: np.ndarray,
+    P1: np.ndarray,
+    P2: np.ndarray,
+    roi1: Sequence[int],
+    roi2: Sequence[int],
+) -> dict[str, Any]:
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-9)
-    dy = []
+    dy_rows: list[np.ndarray] = []
     for a, b in zip(ipl, ipr):
         ra = undistort_points(a, K1, D1, R1, P1, criteria=crit).reshape(-1, 2)
         rb = undistort_points(b, K2, D2, R2, P2, criteria=crit).reshape(-1, 2)
-        dy.append(np.abs(ra[:, 1] - rb[:, 1]))
-    dy = np.concatenate(dy)
+        dy_rows.append(np.abs(ra[:, 1] - rb[:, 1]))
+    dy = np.concatenate(dy_rows)
     w, h = size
     kept = min(roi1[2] * roi1[3], roi2[2] * roi2[3]) / float(w * h)
     gx, gy = np.meshgrid(np.arange(0, w, 16.0), np.arange(0, h, 16.0))
@@ -409,14 +496,26 @@ def _detect(
 
 def detect_in_pairs(
     pairs: list[tuple[Path, Path]],
-    detect,
+    detect: Callable[[Path], tuple[Any, tuple[int, int]]],
     *,
-    image_size=None,
+    image_size: tuple[int, int] | None = None,
     workers: int | None = None,
-    progress=None,
-) -> tuple[list, tuple[int, int]]:
-    """Run ``detect(path) -> (found, (width, height))`` on every image of ``pairs`` in threads,
-    reporting ``progress("corners", fraction)``, and check that all images have one size.
+    progress: Progress | None = None,
+) -> tuple[list[Any], tuple[int, int]]:
+    """Run a board detector on every image of ``pairs`` in threads; check their sizes agree.
+
+    Parameters
+    ----------
+    pairs : list of (Path, Path)
+        The left and right image of each pair.
+    detect : callable ``detect(path) -> (found, (width, height))``
+        The board detector for one image.
+    image_size : (int, int), optional
+        Width, height every image must have, px.
+    workers : int, optional
+        Images searched at once (default: CPU count, at most 8).
+    progress : callable(stage: str, fraction: float), optional
+        Called with ``"corners"`` and the share of images searched.
 
     Returns
     -------
@@ -433,7 +532,7 @@ def detect_in_pairs(
     flat = [p for pair in pairs for p in pair]
     n = len(flat)
     workers = workers or min(8, os.cpu_count() or 1)
-    results: list = [None] * n
+    results: list[Any] = [None] * n
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         futures = [pool.submit(detect, p) for p in flat]
         for i, fut in enumerate(futures):
@@ -449,7 +548,7 @@ def detect_in_pairs(
                 f"{first} is {expected[0]}x{expected[1]}; shoot all pairs with both cameras at "
                 f"the same resolution setting"
             )
-    return results, expected
+    return results, cast(tuple[int, int], expected)
 
 
 def calibrate_stereo(

@@ -35,6 +35,9 @@ A calibration is *under-determined* (:func:`undetermined`) when one of these is 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any, cast
+
 import cv2
 import numpy as np
 
@@ -51,7 +54,7 @@ MAX_BASELINE_REL_STD = 0.01
 _DIST_NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tx", "ty")
 
 
-def _free_layout(model: str, n_dist: int, K1: np.ndarray, K2: np.ndarray):
+def _free_layout(model: str, n_dist: int, K1: np.ndarray, K2: np.ndarray) -> np.ndarray:
     """Map from the free parameters to the full per-camera ones.
 
     Returns
@@ -63,7 +66,7 @@ def _free_layout(model: str, n_dist: int, K1: np.ndarray, K2: np.ndarray):
     per = 4 + n_dist
     cols = []
 
-    def unit(*pairs):
+    def unit(*pairs: tuple[int, float]) -> np.ndarray:
         c = np.zeros(2 * per)
         for i, v in pairs:
             c[i] = v
@@ -88,7 +91,20 @@ def _free_layout(model: str, n_dist: int, K1: np.ndarray, K2: np.ndarray):
     return np.column_stack(cols)
 
 
-def _jacobian(obj, ipl, ipr, K1, D1, K2, D2, rvec_lr, T, rvecs, tvecs, A):
+def _jacobian(
+    obj: Sequence[np.ndarray],
+    ipl: Sequence[np.ndarray],
+    ipr: Sequence[np.ndarray],
+    K1: np.ndarray,
+    D1: np.ndarray,
+    K2: np.ndarray,
+    D2: np.ndarray,
+    rvec_lr: np.ndarray,
+    T: np.ndarray,
+    rvecs: Sequence[np.ndarray],
+    tvecs: Sequence[np.ndarray],
+    A: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Residuals (m,) px and Jacobian (m, n) with respect to [free intrinsics, R, T, poses]."""
     nv = len(obj)
     n_int = A.shape[1]
@@ -135,7 +151,7 @@ def _covariance(J: np.ndarray, sigma2: float) -> np.ndarray:
     w, V = np.linalg.eigh(Js.T @ Js)
     null = w <= 1e-12 * max(float(w.max()), 1e-300)
     inv = np.where(null, 0.0, 1.0 / np.where(null, 1.0, w))
-    cov = (V * inv) @ V.T / np.outer(scale, scale) * sigma2
+    cov: np.ndarray = (V * inv) @ V.T / np.outer(scale, scale) * sigma2
     if np.any(null):
         touched = np.linalg.norm(V[:, null], axis=1) > 1e-6
         cov[touched, :] = np.inf
@@ -149,20 +165,20 @@ def _sd(cov: np.ndarray, i: int) -> float:
 
 
 def stereo_uncertainty(
-    obj,
-    ipl,
-    ipr,
-    K1,
-    D1,
-    K2,
-    D2,
-    R,
-    T,
-    rvecs,
-    tvecs,
+    obj: Sequence[np.ndarray],
+    ipl: Sequence[np.ndarray],
+    ipr: Sequence[np.ndarray],
+    K1: np.ndarray,
+    D1: np.ndarray,
+    K2: np.ndarray,
+    D2: np.ndarray,
+    R: np.ndarray,
+    T: np.ndarray,
+    rvecs: Sequence[np.ndarray],
+    tvecs: Sequence[np.ndarray],
     *,
     model: str = "standard",
-) -> dict:
+) -> dict[str, Any]:
     """Standard deviations of a stereo calibration's parameters.
 
     Parameters
@@ -174,8 +190,10 @@ def stereo_uncertainty(
     K1, K2 : (3, 3) float64, px
     D1, D2 : (n,) float64
         Distortion as estimated (same length for both).
-    R : (3, 3) float64, T : (3,) float64 mm
-        Left-to-right transform as estimated.
+    R : (3, 3) float64
+        Left-to-right rotation as estimated.
+    T : (3,) float64
+        Left-to-right translation as estimated, mm.
     rvecs, tvecs : list of (3, 1) float64
         Board-to-left-camera pose of each view, as estimated with them (mm).
     model : {"standard", "opencv-sample"}
@@ -215,7 +233,7 @@ def stereo_uncertainty(
         reach = np.abs(A[:, bad]).sum(axis=1) > 0
         cfull[reach, reach] = np.inf
     per = 4 + len(D1)
-    out: dict = {}
+    out: dict[str, Any] = {}
     for cam, name in ((0, "left"), (1, "right")):
         base = cam * per
         d = {k: _sd(cfull, base + i) for i, k in enumerate(("fx", "fy", "cx", "cy"))}
@@ -236,8 +254,16 @@ def stereo_uncertainty(
     return out
 
 
-def undetermined(unc: dict, K1, K2, baseline_mm: float, image_size: tuple[int, int]) -> list[str]:
-    """What the data leave undetermined, one phrase per parameter ("left focal std 3.1%, limit 1%").
+def undetermined(
+    unc: dict[str, Any],
+    K1: np.ndarray,
+    K2: np.ndarray,
+    baseline_mm: float,
+    image_size: tuple[int, int],
+) -> list[str]:
+    """What the data leave undetermined, one phrase per parameter.
+
+    E.g. "left focal std 3.1%, limit 1%".
 
     Parameters
     ----------
@@ -258,7 +284,7 @@ def undetermined(unc: dict, K1, K2, baseline_mm: float, image_size: tuple[int, i
     w, h = image_size
     out = []
 
-    def pct(v):
+    def pct(v: float) -> str:
         return "unbounded" if not np.isfinite(v) else f"{100 * v:.2g}%"
 
     for name, K in (("left", K1), ("right", K2)):
@@ -278,10 +304,21 @@ def undetermined(unc: dict, K1, K2, baseline_mm: float, image_size: tuple[int, i
     return out
 
 
-def json_safe(unc: dict) -> dict:
-    """The same with ``inf`` as ``None`` (JSON has no infinity)."""
+def json_safe(unc: dict[str, Any]) -> dict[str, Any]:
+    """The uncertainty record with ``inf`` as ``None`` (JSON has no infinity).
 
-    def conv(v):
+    Parameters
+    ----------
+    unc : dict
+        From :func:`stereo_uncertainty`.
+
+    Returns
+    -------
+    dict
+        The same nesting, infinite deviations as ``None``, arrays as lists.
+    """
+
+    def conv(v: Any) -> Any:
         if isinstance(v, dict):
             return {k: conv(x) for k, x in v.items()}
         if isinstance(v, list):
@@ -290,4 +327,4 @@ def json_safe(unc: dict) -> dict:
             return None
         return v
 
-    return conv(unc)
+    return cast(dict[str, Any], conv(unc))

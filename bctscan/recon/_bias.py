@@ -95,7 +95,8 @@ def bias_correct(
     --------
     >>> import numpy as np
     >>> x = np.arange(400)
-    >>> img = np.tile(((x // 10) % 2).astype(np.float32), (50, 1)) * np.linspace(0.2, 0.9, 400, dtype=np.float32)
+    >>> stripes = np.tile(((x // 10) % 2).astype(np.float32), (50, 1))
+    >>> img = stripes * np.linspace(0.2, 0.9, 400, dtype=np.float32)
     >>> n, c = bias_correct(img + 0.05, 20.0)
     >>> bool(abs(float(np.median(n[25, 100:300][img[25, 100:300] > 0])) - 1) < 0.1)
     True

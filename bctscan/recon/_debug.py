@@ -28,7 +28,24 @@ def debug_images(
     xl_f: np.ndarray,
     d_f: np.ndarray,
 ) -> dict[str, np.ndarray]:
-    """The stages' images by name (``1_bias_left``, ... ``7_depth_map``), from the records of a debug run."""
+    """The stages' images by name (``1_bias_left``, ... ``7_depth_map``) from a debug run.
+
+    Parameters
+    ----------
+    images : (ImageRecords, ImageRecords)
+        The left and right image's records (kept whole in a debug run).
+    rect : Rectification
+        The run's rectification.
+    m : Matches
+        The matches kept.
+    xl_f, d_f : (K,) float ndarray
+        Their filtered rectified column and disparity, px.
+
+    Returns
+    -------
+    dict of str to (H, W) or (H, W, 3) uint8 ndarray
+        Each stage's image, ready to save.
+    """
     out = {}
     for v in images:
         out[f"1_bias_{v.name}"] = _u8(v.bias.norm, 0.0, 1.0)

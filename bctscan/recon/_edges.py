@@ -163,8 +163,7 @@ def stripe_edges(
 def projector_edges(
     runs: Runs, slots: np.ndarray, tolerance: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Which runs' left and right edges are projector edges, judged by the run's width and
-    by what lies beyond it.
+    """Which runs' left and right edges are projector edges (by the run's width and beyond).
 
     In linear light every white stripe is the same share of its period (0.5 for this
     project's slide). A run much wider or narrower is a stripe merged with another
@@ -177,9 +176,20 @@ def projector_edges(
     beyond it is at least a black stripe wide: a bright patch closer than that (another
     surface's stripe seen past the outline) is within the blur of the edge and moves it.
 
+    Parameters
+    ----------
+    runs : Runs
+        The labelled runs.
+    slots : (R,) int ndarray
+        Each run's projector stripe (``NO_SLOT``: unknown).
+    tolerance : float
+        How far a run's width may stray from the slide's white share of the period
+        (a share of the period).
+
     Returns
     -------
     keep_left, keep_right : (R,) bool ndarray
+        Whether each run's left / right edge is kept.
     """
     R = len(runs)
     keep_l = np.ones(R, bool)

@@ -9,7 +9,7 @@ out of the stripe area, and a pair is refused only when a large share of the *st
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 
@@ -103,11 +103,23 @@ def linear_image(raw: np.ndarray, curve: ToneCurve) -> np.ndarray:
 
     Integer images go through a look-up table (one entry per code value, scaled to the
     image's full scale: 12-bit data in a 16-bit file reaches 1.0 at 4095).
+
+    Parameters
+    ----------
+    raw : ndarray
+        The picture as read (uint8, uint16 or float in [0, 1]).
+    curve : ToneCurve
+        The camera's tone curve (``"srgb"``, ``"gamma2.2"`` or ``"linear"``), undone here.
+
+    Returns
+    -------
+    float32 ndarray
+        Linear light, same shape.
     """
     top = full_scale(raw)
     if raw.dtype in (np.uint8, np.uint16):
         n = 256 if raw.dtype == np.uint8 else 65536
         codes = np.minimum(np.arange(n, dtype=np.float32) / np.float32(top), 1.0)
         lut = linearise(codes, curve)
-        return lut[raw]
+        return cast(np.ndarray, lut[raw])
     return linearise(np.asarray(raw, np.float32), curve)

@@ -13,6 +13,7 @@ about half a period, and interpolated back: same numbers, a fraction of the cost
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -43,7 +44,13 @@ class StripeSpectrum:
 
     @property
     def frequency(self) -> float:
-        """Cycles per pixel."""
+        """Cycles per pixel.
+
+        Returns
+        -------
+        float
+            ``1 / period_px``.
+        """
         return 1.0 / self.period_px
 
 
@@ -90,6 +97,8 @@ def measure_stripes(
     pb = np.where(band, p * fr * fr, 0.0)
     if not np.isfinite(pb).all() or pb.max() <= 0.0:  # a uniform image: no wave at all
         return StripeSpectrum(float("nan"), 0.0, 0.0)
+    iy: Any
+    ix: Any
     iy, ix = np.unravel_index(int(np.argmax(pb)), pb.shape)
     ky0 = float(fy[iy, 0] * s)  # signed row bin
 
@@ -105,7 +114,7 @@ def measure_stripes(
 
     def radial_peak(y: int, x: int) -> bool:
         ky = fy[y, 0] * s
-        return p[y, x] >= 2.0 * p[int(round(0.6 * ky)) % s, int(round(0.6 * x))]
+        return cast(bool, p[y, x] >= 2.0 * p[int(round(0.6 * ky)) % s, int(round(0.6 * x))])
 
     for div in (3, 2):  # the fundamental under a harmonic
         y, x = local_max(ky0 / div, ix / div)
@@ -113,7 +122,7 @@ def measure_stripes(
             iy, ix = y, x
             break
 
-    def _refine(lm, l0, lp):
+    def _refine(lm: float, l0: float, lp: float) -> float:
         den = lm - 2 * l0 + lp
         return 0.0 if den >= 0 else float(np.clip(0.5 * (lm - lp) / den, -0.5, 0.5))
 
@@ -150,10 +159,27 @@ class LocalStripes:
     def bank(
         self, base_scales: tuple[float, ...], *, angle_step_deg: float = 6.0, max_angles: int = 5
     ) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """Frequency scales (multiples of the overall frequency) and angles (rad) that cover
-        the tiles: the base scales, widened to the periods of the tiles within 5x of the
-        overall one, and the overall angle plus steps of ``angle_step_deg`` out to the tiles'
-        10th and 90th percentile angles.
+        """Frequency scales and angles of a Gabor bank that covers the tiles.
+
+        The base scales, widened to the periods of the tiles within 5x of the overall one,
+        and the overall angle plus steps of ``angle_step_deg`` out to the tiles' 10th and
+        90th percentile angles.
+
+        Parameters
+        ----------
+        base_scales : tuple of float
+            Multiples of the overall frequency always in the bank.
+        angle_step_deg : float
+            Step between the bank's angles, degrees.
+        max_angles : int
+            At most this many angles.
+
+        Returns
+        -------
+        scales : tuple of float
+            Multiples of the overall frequency.
+        angles : tuple of float
+            Angles, rad.
         """
         P = self.overall.period_px
         sc = set(base_scales)
@@ -194,8 +220,9 @@ def measure_stripes_locally(
     tile: int = 384,
     min_peak_ratio: float = 8.0,
 ) -> LocalStripes:
-    """Measure the stripes in overlapping tiles (a breast turning away triples the period;
-    a rolled projector tilts every stripe), not only at the centre.
+    """Measure the stripes in overlapping tiles, not only at the centre.
+
+    A breast turning away triples the period; a rolled projector tilts every stripe.
 
     Parameters
     ----------
@@ -233,7 +260,7 @@ def measure_stripes_locally(
     ang = np.array([s.angle_rad for s in found])
     w = np.log(np.array([s.peak_ratio for s in found]))
 
-    def wmedian(v):
+    def wmedian(v: np.ndarray) -> float:
         o = np.argsort(v)
         c = np.cumsum(w[o])
         return float(v[o][np.searchsorted(c, 0.5 * c[-1])])
@@ -249,18 +276,38 @@ def gabor_transfer(
     sigma_across_px: float,
     sigma_along_px: float,
 ) -> np.ndarray:
-    """One-sided Gabor transfer function (peak 1 at the stripe wave vector)."""
+    """One-sided Gabor transfer function (peak 1 at the stripe wave vector).
+
+    Parameters
+    ----------
+    fy, fx : float ndarray
+        Frequencies, cycles per pixel (broadcast against each other).
+    stripes : StripeSpectrum
+        The stripes' period and angle.
+    sigma_across_px, sigma_along_px : float
+        The Gaussian window's sigma across and along the stripes, px.
+
+    Returns
+    -------
+    float ndarray
+        The transfer function on the broadcast grid.
+    """
     c, s = np.cos(stripes.angle_rad), np.sin(stripes.angle_rad)
     fu = fx * c + fy * s
     fv = -fx * s + fy * c
-    return np.exp(
-        -2.0
-        * np.pi**2
-        * (sigma_across_px**2 * (fu - stripes.frequency) ** 2 + sigma_along_px**2 * fv**2)
+    return cast(
+        np.ndarray,
+        np.exp(
+            -2.0
+            * np.pi**2
+            * (sigma_across_px**2 * (fu - stripes.frequency) ** 2 + sigma_along_px**2 * fv**2)
+        ),
     )
 
 
-def _band_grid(shape, f_hi: float, fy_ext: float, spec_width: int):
+def _band_grid(
+    shape: tuple[int, int], f_hi: float, fy_ext: float, spec_width: int
+) -> tuple[int, int]:
     m, n = shape
     nx = min(spec_width, sfft.next_fast_len(int(np.ceil(min(f_hi, 0.5) * n)) + 2))
     ny = min(m, sfft.next_fast_len(2 * int(np.ceil(min(fy_ext, 0.5) * m)) + 3))
@@ -268,7 +315,14 @@ def _band_grid(shape, f_hi: float, fy_ext: float, spec_width: int):
 
 
 def _band_response(
-    spec, shape, grid, stripes: StripeSpectrum, sa: float, sl: float, hp_sigma: float, workers: int
+    spec: np.ndarray,
+    shape: tuple[int, int],
+    grid: tuple[int, int],
+    stripes: StripeSpectrum,
+    sa: float,
+    sl: float,
+    hp_sigma: float,
+    workers: int,
 ) -> np.ndarray:
     """|Gabor response| on a decimated ``grid`` (ny, nx) covering the filter's band.
 
@@ -291,7 +345,7 @@ def _band_response(
     ).astype(np.complex64)
     small = sfft.ifft2(sub * (g * shift), workers=workers)
     small *= np.float32((ny * nx) / (m * n))
-    return np.abs(small).astype(np.float32)
+    return cast(np.ndarray, np.abs(small).astype(np.float32))
 
 
 def gabor_modulation(
@@ -321,6 +375,8 @@ def gabor_modulation(
     scales : tuple of float
         Frequencies of a small filter bank, as multiples of the measured one (steep surfaces
         compress the stripes: 2 = half the period); the modulation is the bank's maximum.
+    workers : int
+        Threads for the FFTs.
     spectrum : complex ndarray, optional
         ``scipy.fft.rfft2(image)`` if already computed.
     full : bool
@@ -353,7 +409,7 @@ def gabor_modulation(
             f_hi = max(f_hi, f * abs(np.cos(a)) + ext)
             fy_ext = max(fy_ext, f * abs(np.sin(a)) + ext)
     grid = _band_grid((m, n), f_hi, fy_ext, spec.shape[1])
-    small = None
+    small: Any = None
     for sc in scales:
         for a in angles:
             st = StripeSpectrum(P / sc, a, stripes.peak_ratio)

@@ -18,6 +18,8 @@ order at ``eps = 1`` (noise near the grid scale is removed).
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import scipy.fft as sfft
 
@@ -28,14 +30,25 @@ from bctscan.recon._triangulate import Matches, contiguous_runs
 def gs_sigma(eps: np.ndarray) -> np.ndarray:
     """The Gottlieb–Shu filter factor ``sigma(eps)`` (0 for ``|eps| >= 1``).
 
+    Parameters
+    ----------
+    eps : float ndarray
+        Frequency as a share of the cut-off.
+
+    Returns
+    -------
+    float64 ndarray
+        The factor, same shape as ``eps``: 1 at 0, falling smoothly to 0 at ``|eps| = 1``.
+
     Examples
     --------
-    >>> float(gs_sigma(np.array(0.0))), float(gs_sigma(np.array(1.0))), float(gs_sigma(np.array(0.5)))
-    (1.0, 0.0, 0.5)
+    >>> s = gs_sigma(np.array([0.0, 1.0, 0.5]))
+    >>> [float(v) for v in s]
+    [1.0, 0.0, 0.5]
     """
     e = np.clip(np.abs(np.asarray(eps, dtype=np.float64)), 0.0, 1.0)
     y = 0.5 * (1.0 + np.cos(np.pi * e))
-    return y**4 * (35.0 - 84.0 * y + 70.0 * y**2 - 20.0 * y**3)
+    return cast(np.ndarray, y**4 * (35.0 - 84.0 * y + 70.0 * y**2 - 20.0 * y**3))
 
 
 def gottlieb_shu_filter(signal: np.ndarray, *, bandwidth: float = 1.0) -> np.ndarray:
@@ -71,7 +84,7 @@ def gottlieb_shu_filter(signal: np.ndarray, *, bandwidth: float = 1.0) -> np.nda
     k = np.arange(spec.size, dtype=np.float64)
     spec *= gs_sigma(k / (bandwidth * (m / 2.0)))
     rf = sfft.irfft(spec, n=m)
-    return np.concatenate([rf, rf[:1]]) + trend
+    return cast(np.ndarray, np.concatenate([rf, rf[:1]]) + trend)
 
 
 def filter_runs(values: np.ndarray, run: np.ndarray, *, bandwidth: float = 1.0) -> np.ndarray:
@@ -84,9 +97,13 @@ def filter_runs(values: np.ndarray, run: np.ndarray, *, bandwidth: float = 1.0) 
     run : (P,) int ndarray
         Non-decreasing run number.
 
+    bandwidth : float
+        As for :func:`gottlieb_shu_filter`.
+
     Returns
     -------
-    Same shape as ``values``, float64.
+    float64 ndarray
+        Same shape as ``values``.
     """
     v = np.asarray(values, dtype=np.float64)
     out = np.empty_like(v)
@@ -102,8 +119,17 @@ def filter_runs(values: np.ndarray, run: np.ndarray, *, bandwidth: float = 1.0) 
     return out
 
 
-def filter_matches(m: Matches, p: ReconstructionParams):
-    """Split at disparity jumps, Gottlieb–Shu filter x_left and disparity, drop outliers, refilter.
+def filter_matches(
+    m: Matches, p: ReconstructionParams
+) -> tuple[Matches, np.ndarray, np.ndarray, np.ndarray, int]:
+    """Split at disparity jumps, filter x_left and disparity, drop outliers, refilter.
+
+    Parameters
+    ----------
+    m : Matches
+        The matches, ordered by edge and row.
+    p : ReconstructionParams
+        ``jump_px``, ``gs_bandwidth``, ``gs_min_run``, ``outlier_px``.
 
     Returns
     -------

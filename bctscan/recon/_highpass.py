@@ -7,11 +7,16 @@ Fourier space that is one multiplication by ``1 - exp(-2 pi^2 sigma^2 |f|^2)``.
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import numpy as np
+import numpy.typing as npt
 import scipy.fft as sfft
 
 
-def highpass_transfer(shape: tuple[int, int], sigma_px: float, *, dtype=np.float32) -> np.ndarray:
+def highpass_transfer(
+    shape: tuple[int, int], sigma_px: float, *, dtype: npt.DTypeLike = np.float32
+) -> np.ndarray:
     """Transfer function of the high-pass on the ``rfft2`` grid.
 
     Parameters
@@ -20,6 +25,8 @@ def highpass_transfer(shape: tuple[int, int], sigma_px: float, *, dtype=np.float
         Image shape.
     sigma_px : float
         Spatial sigma of the Gaussian low-pass, px.
+    dtype : numpy dtype
+        Of the result.
 
     Returns
     -------
@@ -29,7 +36,8 @@ def highpass_transfer(shape: tuple[int, int], sigma_px: float, *, dtype=np.float
     m, n = shape
     fy = sfft.fftfreq(m).astype(dtype)[:, None]
     fx = sfft.rfftfreq(n).astype(dtype)[None, :]
-    return (1.0 - np.exp(-2.0 * np.pi**2 * sigma_px**2 * (fx * fx + fy * fy))).astype(dtype)
+    out: Any = 1.0 - np.exp(-2.0 * np.pi**2 * sigma_px**2 * (fx * fx + fy * fy))
+    return cast(np.ndarray, out.astype(dtype))
 
 
 def highpass(
@@ -62,4 +70,4 @@ def highpass(
     img = np.asarray(image, dtype=np.float32)
     spec = sfft.rfft2(img, workers=workers) if spectrum is None else spectrum
     out = sfft.irfft2(spec * highpass_transfer(img.shape, sigma_px), s=img.shape, workers=workers)
-    return out.astype(np.float32, copy=False)
+    return cast(np.ndarray, out.astype(np.float32, copy=False))

@@ -8,15 +8,16 @@ given.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import cv2
 import numpy as np
 import scipy.fft as sfft
 
+from bctscan.io import full_scale
 from bctscan.recon._bias import bias_correct
 from bctscan.recon._edges import EdgeSet, projector_edges, stripe_edges
-from bctscan.recon._exposure import check_picture, full_scale, linear_image
+from bctscan.recon._exposure import check_picture, linear_image
 from bctscan.recon._gabor import (
     LocalStripes,
     StripeSpectrum,
@@ -192,7 +193,15 @@ class Edges:
 
 
 class ImageRecords:
-    """The records of one image so far (attributes named after the stages that made them)."""
+    """The records of one image so far (attributes named after the stages that made them).
+
+    Parameters
+    ----------
+    name : str
+        ``"left"`` or ``"right"`` (used in messages).
+    grey : (H, W) ndarray
+        The grey image as read.
+    """
 
     def __init__(self, name: str, grey: np.ndarray) -> None:
         self.name = name
@@ -213,6 +222,20 @@ class ImageRecords:
 
 # --------------------------------------------------------------------------- the stages --
 def load(ctx: RunContext, im: ImageRecords) -> Picture:
+    """Stage ``load``: check the picture (black, white, blank) and scale it to [0, 1].
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    Picture
+        The grey image as given and scaled, and its saturated pixels.
+    """
     saturated = check_picture(im.grey, im.name)
     image = np.minimum(
         im.grey.astype(np.float32) / np.float32(full_scale(im.grey)), np.float32(1.0)
@@ -221,6 +244,20 @@ def load(ctx: RunContext, im: ImageRecords) -> Picture:
 
 
 def spectrum(ctx: RunContext, im: ImageRecords) -> Spectrum:
+    """Stage ``spectrum``: the stripe period and angle, overall and tile by tile.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    Spectrum
+        The overall stripes (``period_px`` from the parameters when set) and the tiles'.
+    """
     p = ctx.p
     local = measure_stripes_locally(
         im.load.image,
@@ -235,6 +272,20 @@ def spectrum(ctx: RunContext, im: ImageRecords) -> Spectrum:
 
 
 def bias(ctx: RunContext, im: ImageRecords) -> Normalised:
+    """Stage ``bias``: remove the illumination bias (envelopes of the stripes).
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    Normalised
+        The bias-corrected image (stripes 0..1), its contrast, and the linear-light image.
+    """
     p, period = ctx.p, im.spectrum.overall.period_px
     norm, contrast = bias_correct(
         im.load.image,
@@ -256,6 +307,20 @@ def bias(ctx: RunContext, im: ImageRecords) -> Normalised:
 
 
 def highpass(ctx: RunContext, im: ImageRecords) -> HighPassed:
+    """Stage ``highpass``: the FFT high-pass of the bias-corrected image.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    HighPassed
+        The high-passed image (kept in debug runs) and its spectrum.
+    """
     norm = im.bias.norm
     spec = sfft.rfft2(norm, workers=ctx.fft_workers)
     image = None
@@ -270,6 +335,20 @@ def highpass(ctx: RunContext, im: ImageRecords) -> HighPassed:
 
 
 def gabor(ctx: RunContext, im: ImageRecords) -> StripeArea:
+    """Stage ``gabor``: the Gabor modulation and from it the stripe area.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    StripeArea
+        The modulation and the strict and grown stripe areas, saturated pixels left out.
+    """
     p, s = ctx.p, im.spectrum
     # the bank follows the tiles: every period and tilt measured somewhere in the image
     scales, angles = (
@@ -293,6 +372,20 @@ def gabor(ctx: RunContext, im: ImageRecords) -> StripeArea:
 
 
 def rectify_image(ctx: RunContext, im: ImageRecords) -> Rectified:
+    """Stage ``rectify``: the image and its stripe areas in the rectified frame.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    Rectified
+        The rectified images and masks (rows of the two cameras line up).
+    """
     rect, name = ctx.rect, im.name
 
     def mask(a: np.ndarray) -> np.ndarray:
@@ -312,6 +405,20 @@ def rectify_image(ctx: RunContext, im: ImageRecords) -> Rectified:
 
 
 def mask(ctx: RunContext, im: ImageRecords) -> Topology:
+    """Stage ``mask``: black/white split and the white runs of the rectified stripe areas.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    Topology
+        The white mask and its runs, for the strict and the grown area.
+    """
     p, r, period = ctx.p, im.rectify, im.spectrum.overall.period_px
     # black/white split in linear light: a blurred stripe keeps its 50% duty there (in camera
     # values the black stripes thin out and vanish as the blur grows)
@@ -339,6 +446,20 @@ def mask(ctx: RunContext, im: ImageRecords) -> Topology:
 
 
 def landmark(ctx: RunContext, im: ImageRecords) -> Landmark:
+    """Stage ``landmark``: find the wide black landmark stripe among the runs.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    Landmark
+        Where the landmark lies row by row, and how sure the finder is.
+    """
     p = ctx.p
     return find_landmark(
         im.mask.runs,
@@ -349,17 +470,48 @@ def landmark(ctx: RunContext, im: ImageRecords) -> Landmark:
 
 
 def labels(ctx: RunContext, im: ImageRecords) -> Labelled:
+    """Stage ``labels``: number every run's projector stripe, counting from the landmark.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    Labelled
+        The runs labelled (the grown area's when there is one) and the confirmed landmark.
+    """
     p, t = ctx.p, im.mask
-    slots = label_runs(t.runs, im.landmark.anchors, consistency=p.label_consistency)
-    lm = replace(im.landmark, confidence=confirm_landmark(im.landmark, slots, t.runs))
+    found = cast(Landmark, im.landmark)  # the landmark stage ran before this one
+    slots = label_runs(t.runs, found.anchors, consistency=p.label_consistency)
+    lm = replace(found, confidence=confirm_landmark(found, slots, t.runs))
     if t.runs_grown is None:
         return Labelled(t.runs, slots, t.white, im.rectify.strict, t.runs, lm)
-    # the grown stripe area (boundaries) takes its labels from the strict one
+    # the grown stripe area (boundaries) takes its labels from the strict one; with grown
+    # runs there is a grown mask and a grown rectified area
     grown_slots = inherit_slots(t.runs, slots, t.runs_grown, consistency=p.label_consistency)
-    return Labelled(t.runs_grown, grown_slots, t.white_grown, im.rectify.grown, t.runs, lm)
+    white_g, area_g = cast(np.ndarray, t.white_grown), cast(np.ndarray, im.rectify.grown)
+    return Labelled(t.runs_grown, grown_slots, white_g, area_g, t.runs, lm)
 
 
 def edges(ctx: RunContext, im: ImageRecords) -> Edges:
+    """Stage ``edges``: the labelled sub-pixel projector edges.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    im : ImageRecords
+        The image's records so far (the earlier stages' results).
+
+    Returns
+    -------
+    Edges
+        The edges found in linear light, and the signal they were found on.
+    """
     p, r, lab = ctx.p, im.rectify, im.labels
     # edges in linear light: the bias-corrected linear image crosses 0.5 at the projector's
     # edge for any symmetric blur

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import heapq
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -66,11 +67,24 @@ class Runs:
 
     @property
     def centre(self) -> np.ndarray:
-        return 0.5 * (self.start + self.end).astype(np.float32)
+        """(R,) float32 middle column of each run.
+
+        Returns
+        -------
+        (R,) float32 ndarray
+            ``(start + end) / 2``.
+        """
+        return cast(np.ndarray, 0.5 * (self.start + self.end).astype(np.float32))
 
     @property
     def same_row_next(self) -> np.ndarray:
-        """(R,) bool: the next run is on the same row."""
+        """(R,) bool: the next run is on the same row.
+
+        Returns
+        -------
+        (R,) bool ndarray
+            True where run ``i + 1`` lies on run ``i``'s row.
+        """
         out = np.zeros(len(self), bool)
         out[:-1] = self.row[1:] == self.row[:-1]
         return out
@@ -218,7 +232,7 @@ def find_runs(
     key = row.astype(np.float64) * stride + centre
     tol = link_tolerance * loc
 
-    def nearest(target_row):
+    def nearest(target_row: np.ndarray) -> np.ndarray:
         t = target_row.astype(np.float64) * stride + centre
         j = np.searchsorted(key, t)
         j0 = np.clip(j - 1, 0, R - 1)
@@ -318,8 +332,13 @@ def find_runs(
     )
 
 
-def _relations(runs: Runs, consistency: float, min_support: int):
-    """Counting relations between pieces: arrays (a, b, delta, rows) meaning slot(b) - slot(a) = delta."""
+def _relations(
+    runs: Runs, consistency: float, min_support: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Counting relations between pieces: arrays (a, b, delta, rows).
+
+    Each means ``slot(b) - slot(a) = delta``, seen on ``rows`` rows.
+    """
     npc = runs.n_pieces
     piece = runs.piece
     same = runs.same_row_next
@@ -396,9 +415,9 @@ def label_runs(
             votes[(q, s)] = votes.get((q, s), 0) + 1
     bad = np.zeros(npc, bool)
 
-    def propagate():
+    def propagate() -> np.ndarray:
         slot = np.full(npc, NO_SLOT, np.int64)
-        heap: list = []
+        heap: list[tuple[int, int, int]] = []
         per_piece: dict[int, dict[int, int]] = {}
         for (q, s), c in votes.items():
             per_piece.setdefault(q, {})[s] = per_piece.get(q, {}).get(s, 0) + c
@@ -477,9 +496,23 @@ def inherit_slots(
     slots agree (``consistency`` share, at least ``min_votes``) passes its slot to its
     remaining runs: a stripe is extended along itself into the grown area, never across.
 
+    Parameters
+    ----------
+    strict : Runs
+        The strict area's runs.
+    strict_slots : (R,) int ndarray
+        Their labels (:func:`label_runs`).
+    grown : Runs
+        The grown area's runs.
+    consistency : float
+        Share of a grown piece's inherited slots that must agree.
+    min_votes : int
+        Inherited slots a grown piece needs before it passes its slot on.
+
     Returns
     -------
-    (R_grown,) int32 ndarray, :data:`NO_SLOT` where not labelled.
+    (R_grown,) int32 ndarray
+        Each grown run's slot, :data:`NO_SLOT` where not labelled.
     """
     G = len(grown)
     out = np.full(G, NO_SLOT, np.int32)

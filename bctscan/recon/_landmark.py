@@ -48,10 +48,24 @@ class Landmark:
 
     @property
     def found(self) -> bool:
+        """Whether the landmark was found on any row.
+
+        Returns
+        -------
+        bool
+            ``n_rows > 0``.
+        """
         return self.n_rows > 0
 
     @property
     def median_column(self) -> float:
+        """The landmark's median rectified column, px.
+
+        Returns
+        -------
+        float
+            NaN when it was not found.
+        """
         return float(np.median(self.column)) if self.column.size else float("nan")
 
 
@@ -124,16 +138,17 @@ def find_landmark(
     stride = float(n + 1)
     key = cr * stride + cc
     tol = 0.5 * runs.period[ci]
-    src, dst = [], []
+    src_parts: list[np.ndarray] = []
+    dst_parts: list[np.ndarray] = []
     for back in range(1, 9):
         t = (cr - back) * stride + cc
         j = np.searchsorted(key, t)
         for jj in (np.clip(j - 1, 0, ci.size - 1), np.clip(j, 0, ci.size - 1)):
             ok = (cr[jj] == cr - back) & (np.abs(cc[jj] - cc) <= tol)
-            src.append(np.nonzero(ok)[0])
-            dst.append(jj[ok])
-    src = np.concatenate(src)
-    dst = np.concatenate(dst)
+            src_parts.append(np.nonzero(ok)[0])
+            dst_parts.append(jj[ok])
+    src = np.concatenate(src_parts)
+    dst = np.concatenate(dst_parts)
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -185,11 +200,26 @@ def find_landmark(
 
 
 def confirm_landmark(landmark: Landmark, slots: np.ndarray, runs: Runs) -> float:
-    """Confidence after labelling: share of candidate rows whose gap the labels put between
-    slots -1 and +1 (the landmark), over all candidate rows, times the coverage.
+    """The landmark's confidence after labelling.
 
-    A landmark seen in two pieces (e.g. above and below the breasts) keeps full confidence;
-    false candidates (a hidden stripe, a birthmark) lower it.
+    The share of candidate rows whose gap the labels put between slots -1 and +1 (the
+    landmark), over all candidate rows, times the coverage. A landmark seen in two pieces
+    (e.g. above and below the breasts) keeps full confidence; false candidates (a hidden
+    stripe, a birthmark) lower it.
+
+    Parameters
+    ----------
+    landmark : Landmark
+        As :func:`find_landmark` found it.
+    slots : (R,) int ndarray
+        Each run's projector stripe.
+    runs : Runs
+        The runs labelled.
+
+    Returns
+    -------
+    float
+        The confidence in [0, 1].
     """
     c = landmark.candidates
     if c.size == 0:
@@ -203,7 +233,21 @@ def confirm_landmark(landmark: Landmark, slots: np.ndarray, runs: Runs) -> float
 
 
 def widest_gap_hint(runs: Runs, width: int) -> str:
-    """Where to look when no landmark was found: the widest black gap between stripes."""
+    """Where to look when no landmark was found: the widest black gap between stripes.
+
+    Parameters
+    ----------
+    runs : Runs
+        The strict stripe area's runs.
+    width : int
+        The rectified picture's width, px.
+
+    Returns
+    -------
+    str
+        The clause to append to the refusal ("; the widest gaps between stripes there are
+        ..."); empty when no run has a neighbour on its row.
+    """
     same = runs.same_row_next & runs.gap_valid
     if not same.any():
         return ""
@@ -222,6 +266,18 @@ def landmark_spacing_periods(landmark: Landmark, runs: Runs) -> float:
     """Median run spacing across the landmark, in stripe periods (2 for this project's slide).
 
     ``runs`` are the runs the landmark's anchors index.
+
+    Parameters
+    ----------
+    landmark : Landmark
+        As found.
+    runs : Runs
+        The runs its anchors index.
+
+    Returns
+    -------
+    float
+        NaN when the landmark has no anchors.
     """
     a = landmark.anchors
     if a.size == 0:

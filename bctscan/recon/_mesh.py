@@ -21,6 +21,16 @@ def edge_column(edge_id: np.ndarray) -> np.ndarray:
     Ids 0 and 1 belong to the landmark's missing white stripe and do not exist; the landmark
     (1.5 periods, three times the normal edge spacing) keeps one column, 0, for the points
     :func:`add_landmark_midpoints` puts half-way across it.
+
+    Parameters
+    ----------
+    edge_id : int ndarray
+        Projector edge ids (:class:`~bctscan.recon.EdgeSet`).
+
+    Returns
+    -------
+    int64 ndarray
+        The mesh column of each, same shape.
     """
     e = np.asarray(edge_id, np.int64)
     return np.where(e <= -1, e, e - 1)
@@ -28,14 +38,24 @@ def edge_column(edge_id: np.ndarray) -> np.ndarray:
 
 def add_landmark_midpoints(
     points: np.ndarray, column: np.ndarray, row: np.ndarray, run: np.ndarray
-):
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Add a vertex half-way across the landmark on every row where both its edges exist.
 
     The landmark is three edge spacings wide; without these its middle is further than the
     vertex spacing from any vertex. The new point is the midpoint of the two landmark-edge
     points (the surface's sagitta over 4-5 mm is a few micrometres on a torso).
 
-    Returns the extended ``points, column, row, run``.
+    Parameters
+    ----------
+    points : (P, 3) float ndarray
+        The surface points, mm.
+    column, row, run : (P,) int ndarray
+        Each point's mesh column (:func:`edge_column`), rectified row and contiguous run.
+
+    Returns
+    -------
+    points, column, row, run : ndarray
+        The same, extended by the midpoints (column 0, a run of their own per pair of runs).
     """
     lm_l = column == -1
     lm_r = column == 1
@@ -67,7 +87,7 @@ def grid_mesh(
     max_edge_mm: float = 15.0,
     max_view_angle_deg: float = 82.0,
     min_component: int = 200,
-    centres=None,
+    centres: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Triangulate a (column, row) grid of 3D points.
 
@@ -105,8 +125,9 @@ def grid_mesh(
     grid[column - c0, row - r0] = np.arange(P)
     runs = np.asarray(run)
 
-    def length(a, b):
-        return np.linalg.norm(points[a] - points[b], axis=1)
+    def length(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        out: np.ndarray = np.linalg.norm(points[a] - points[b], axis=1)
+        return out
 
     # Horizontal edge validity, per column pair median.
     ha = grid[:-1, :]
@@ -209,7 +230,17 @@ def grid_mesh(
     return points[used], remap[F].astype(np.int32)
 
 
-def _split_at_centres(points, column, row, F, centres, c0, r0, nc, nr):
+def _split_at_centres(
+    points: np.ndarray,
+    column: np.ndarray,
+    row: np.ndarray,
+    F: np.ndarray,
+    centres: tuple[np.ndarray, np.ndarray, np.ndarray],
+    c0: int,
+    r0: int,
+    nc: int,
+    nr: int,
+) -> tuple[np.ndarray, np.ndarray]:
     """Split each triangle at the centre of its horizontal side (see :func:`grid_mesh`)."""
     cp, ccol, crow = (np.asarray(a) for a in centres)
     inside = (ccol >= c0) & (ccol < c0 + nc) & (crow >= r0) & (crow < r0 + nr + 1)

@@ -8,7 +8,7 @@ what to do.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -111,8 +111,8 @@ class Points:
     points: np.ndarray
     residual: np.ndarray | None
     dropped: int
-    grid: tuple
-    centres: tuple | None
+    grid: tuple[Any, ...]
+    centres: tuple[Any, ...] | None
     n_centres: int
 
 
@@ -138,6 +138,23 @@ class PairRecords:
 
 # --------------------------------------------------------------------------- the stages --
 def match(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) -> Matched:
+    """Stage ``match``: pair the left and right edges by projector edge and row.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    L, R : ImageRecords
+        The left and right image's records.
+    pair : PairRecords
+        The pair's records so far.
+
+    Returns
+    -------
+    Matched
+        The matches with a plausible depth (outer edges whose half-stripe is foreshortened
+        dropped) and the swap test's row misalignment.
+    """
     p, rect = ctx.p, ctx.rect
     m = match_edges(L.edges.edges, R.edges.edges)
     if len(m) == 0:
@@ -172,9 +189,10 @@ def match(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) 
 
 
 def _striped_beyond(m: Matches, L: ImageRecords, R: ImageRecords) -> tuple[np.ndarray, np.ndarray]:
-    """Whether the strict stripe area goes on a period left / right of each match, in either
-    rectified picture: striped surface beyond the edge that could have lent it light (the
-    grown area reaches past every outline by the Gabor window's half-width).
+    """Whether the strict stripe area goes on a period left / right of each match.
+
+    In either rectified picture: striped surface beyond the edge that could have lent it
+    light (the grown area reaches past every outline by the Gabor window's half-width).
     """
     out = []
     for sign in (-1.0, 1.0):
@@ -192,10 +210,26 @@ def _striped_beyond(m: Matches, L: ImageRecords, R: ImageRecords) -> tuple[np.nd
 def plane_check(
     ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords
 ) -> PlaneChecked:
-    """Every correctly labelled point lies on its projector edge's light plane, and all light
+    """Stage ``pencil``: drop the points that are off their projector edge's light plane.
+
+    Every correctly labelled point lies on its projector edge's light plane, and all light
     planes share the projector axis: a check that does not use the labelling. A miscounted
     region (a wall counted on across the silhouette, a patch under the breast) is a period or
     more off its plane and is dropped.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters and rectification.
+    L, R : ImageRecords
+        The two images' records.
+    pair : PairRecords
+        The pair's records (``match`` is read).
+
+    Returns
+    -------
+    PlaneChecked
+        The matches kept, the light-plane model and how many were dropped.
     """
     p, m = ctx.p, pair.match.matches
     if p.pencil_tolerance_periods <= 0 or len(m) == 0:
@@ -233,11 +267,43 @@ def plane_check(
 
 
 def gottlieb_shu(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) -> Smoothed:
+    """Stage ``gottlieb_shu``: smooth the matches along each stripe (Gottlieb–Shu).
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    L, R : ImageRecords
+        The left and right image's records.
+    pair : PairRecords
+        The pair's records so far.
+
+    Returns
+    -------
+    Smoothed
+        The filtered rectified columns and disparities, and the matches kept.
+    """
     m, run_id, x_left, disparity, n_out = filter_matches(pair.pencil.matches, ctx.p)
     return Smoothed(m, run_id, x_left, disparity, int(n_out))
 
 
 def triangulate(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) -> Points:
+    """Stage ``triangulate``: the 3D points of the smoothed matches (and stripe centres).
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    L, R : ImageRecords
+        The left and right image's records.
+    pair : PairRecords
+        The pair's records so far.
+
+    Returns
+    -------
+    Points
+        Points in the original left camera frame, mm, with their light-plane residuals.
+    """
     p, rect, s, chk = ctx.p, ctx.rect, pair.gottlieb_shu, pair.pencil
     m, rid, xl, d = s.matches, s.run_id, s.x_left, s.disparity
     pts = rect.triangulate(xl, m.row, d)
@@ -286,6 +352,22 @@ def triangulate(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRec
 
 
 def mesh(ctx: RunContext, L: ImageRecords, R: ImageRecords, pair: PairRecords) -> Surface:
+    """Stage ``mesh``: the triangle mesh over the points, grid by stripe and row.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run's parameters, rectification and warnings.
+    L, R : ImageRecords
+        The left and right image's records.
+    pair : PairRecords
+        The pair's records so far.
+
+    Returns
+    -------
+    Surface
+        Vertices, faces and each vertex's confidence.
+    """
     p, t = ctx.p, pair.triangulate
     verts, faces = grid_mesh(
         *t.grid,

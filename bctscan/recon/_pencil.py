@@ -27,6 +27,7 @@ image rows along ``y``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -70,17 +71,53 @@ class LightPencil:
     band_edges: np.ndarray = None  # type: ignore[assignment]
 
     def angles(self, points: np.ndarray) -> np.ndarray:
-        """(P,) angle of each point about the axis, rad."""
+        """Angle of each point about the axis.
+
+        Parameters
+        ----------
+        points : (P, 3) float ndarray
+            Points, mm, left camera frame.
+
+        Returns
+        -------
+        (P,) float64 ndarray
+            Angle about the axis, rad.
+        """
         d = np.asarray(points, np.float64) - self.origin
-        return np.arctan2(d @ self.e2, d @ self.e1)
+        return cast(np.ndarray, np.arctan2(d @ self.e2, d @ self.e1))
 
     def band_of(self, points: np.ndarray) -> np.ndarray:
-        """(P,) height band of each point."""
+        """Height band of each point.
+
+        Parameters
+        ----------
+        points : (P, 3) float ndarray
+            Points, mm, left camera frame.
+
+        Returns
+        -------
+        (P,) int ndarray
+            Index of the band (``band_edges``) each point's height falls in.
+        """
         inner = self.band_edges[1:-1]
         return np.searchsorted(inner, np.asarray(points, np.float64)[:, 1])
 
     def residual_periods(self, edge_id: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """(P,) |angle - modelled angle of its edge| in stripe periods; inf where unmodelled."""
+        """How far each point is from its edge's modelled light plane.
+
+        Parameters
+        ----------
+        edge_id : (P,) int ndarray
+            Each point's projector edge.
+        points : (P, 3) float ndarray
+            The points, mm, left camera frame.
+
+        Returns
+        -------
+        (P,) float64 ndarray
+            ``|angle - modelled angle of its edge|`` in stripe periods; inf where the edge
+            (or the point's height band) is not modelled.
+        """
         edge_id = np.asarray(edge_id, np.int64)
         out = np.full(edge_id.size, np.inf)
         if self.edge_ids.size == 0:
@@ -101,6 +138,17 @@ def fit_edge_planes(
 ) -> dict[int, tuple[np.ndarray, float, int, float]]:
     """Robust plane of each projector edge's points.
 
+    Parameters
+    ----------
+    edge_id : (P,) int ndarray
+        Each point's projector edge.
+    points : (P, 3) float ndarray
+        The points, mm.
+    min_points : int
+        Edges with fewer inliers get no plane.
+    iterations : int
+        Rounds of refitting to the inliers (3 robust sigmas).
+
     Returns
     -------
     dict
@@ -118,7 +166,9 @@ def fit_edge_planes(
         if X.shape[0] < min_points:
             continue
         inl = np.ones(X.shape[0], bool)
-        n, c, r = None, None, None
+        n: Any = None
+        c: Any = None
+        r: Any = None
         for _ in range(iterations):
             c = X[inl].mean(0)
             _, _, vt = np.linalg.svd(X[inl] - c, full_matrices=False)
@@ -134,7 +184,12 @@ def fit_edge_planes(
     return planes
 
 
-def _axis_points(planes: dict, heights: tuple[float, float], *, iterations: int = 6):
+def _axis_points(
+    planes: dict[int, tuple[np.ndarray, float, int, float]],
+    heights: tuple[float, float],
+    *,
+    iterations: int = 6,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
     """Two points (at the two ``heights`` in y) of the line the planes share, robustly.
 
     At a fixed height ``y`` the line's point ``(x, y, z)`` satisfies ``n_x x + n_z z =
@@ -147,7 +202,7 @@ def _axis_points(planes: dict, heights: tuple[float, float], *, iterations: int 
     d = np.array([planes[k][1] for k in ids.tolist()])
     w = np.sqrt(np.array([planes[k][2] for k in ids.tolist()], np.float64))
     inl = np.ones(ids.size, bool)
-    pts = None
+    pts: Any = None
     res = np.zeros(ids.size)
     for _ in range(iterations):
         if inl.sum() < 4:
@@ -176,8 +231,8 @@ def _grow_side(
     max_skip: int,
     tolerance: float,
     seed_edges: int = 4,
-    samples: list | None = None,
-):
+    samples: list[Any] | None = None,
+) -> tuple[list[int], list[float], list[float], list[bool]]:
     """Model the angle of one kind of edge (every other edge id) on one side of the landmark.
 
     ``ids`` are the edges of this kind ordered outward from the landmark (consecutive ids
@@ -186,12 +241,16 @@ def _grow_side(
     ``tolerance`` periods); then each next edge is predicted from a quadratic through the
     last accepted ones and accepted if its angle lies within ``tolerance`` periods of the
     prediction (or, when ``samples`` gives each edge's point angles, if a third of its
-    points do: an edge partly miscounted still has its own plane). Up to ``max_skip`` consecutive unmeasured or rejected edges are bridged by
-    the prediction; the model stops beyond that.
+    points do: an edge partly miscounted still has its own plane). Up to ``max_skip``
+    consecutive unmeasured or rejected edges are bridged by the prediction; the model stops
+    beyond that.
 
     Returns ``(edge ids, angle, period, accepted)`` for the modelled edges.
     """
-    out_id, out_a, out_p, out_ok = [], [], [], []
+    out_id: list[int] = []
+    out_a: list[float] = []
+    out_p: list[float] = []
+    out_ok: list[bool] = []
     meas = np.isfinite(theta)
     if meas.sum() < seed_edges:
         return out_id, out_a, out_p, out_ok
@@ -379,13 +438,21 @@ def _median_per_edge(
     return out
 
 
-def _grow_all(edge_id, ang, K, *, max_skip: int, tolerance: float, min_count: int):
+def _grow_all(
+    edge_id: np.ndarray,
+    ang: np.ndarray,
+    K: np.ndarray,
+    *,
+    max_skip: int,
+    tolerance: float,
+    min_count: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The four series (rising/falling edges, either side of the landmark) grown outward."""
     th_all = _median_per_edge(edge_id, ang, K, min_count)
     order = np.argsort(edge_id, kind="stable")
     ids_s, ang_s = edge_id[order], ang[order]
     u, first, cnt = np.unique(ids_s, return_index=True, return_counts=True)
-    per_edge: list = [None] * K.size
+    per_edge: list[np.ndarray | None] = [None] * K.size
     for k, a, n in zip(u.tolist(), first.tolist(), cnt.tolist()):
         if n >= min_count:
             per_edge[k - int(K[0])] = ang_s[a : a + n]

@@ -11,7 +11,7 @@ the records at the end.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,9 +78,9 @@ class Stage:
     name: str
     words: str
     weight: float
-    run: Callable
+    run: Callable[..., Any]
     on_pair: bool = False
-    check: Callable | None = None
+    check: Callable[..., None] | None = None
     frees: tuple[str, ...] = ()
 
 
@@ -221,7 +221,7 @@ def reconstruct(
     calibration: StereoCalibration,
     params: ReconstructionParams | None = None,
     progress: Progress | None = None,
-    cancel=None,
+    cancel: Any = None,
     debug: bool = False,
 ) -> Reconstruction:
     """Reconstruct the torso surface from a stereo pair of stripe images.
@@ -249,7 +249,8 @@ def reconstruct(
         ``qa``: ``stripes_left/right`` (stripes labelled), ``landmark_confidence_left/right``,
         ``period_px_left/right``, ``rows_matched_fraction``, ``points``, ``triangles``,
         ``saturated_left/right``, ``off_plane_dropped`` / ``off_plane_fraction`` (matched points
-        left out by the light-plane check, :mod:`bctscan.recon._pencil`), ``plane_tolerance_periods``,
+        left out by the light-plane check, :mod:`bctscan.recon._pencil`),
+        ``plane_tolerance_periods``,
         ``verdict`` (``"good"`` or ``"check"``) with ``verdict_reasons``, ``warnings``
         (plain-language list).
 
@@ -308,15 +309,15 @@ def reconstruct(
 
 
 def _run(
-    table,
+    table: Sequence[Stage],
     ctx: RunContext,
     L: ImageRecords,
     R: ImageRecords,
     pair: PairRecords,
-    pool,
-    timings: dict,
+    pool: ThreadPoolExecutor | None,
+    timings: dict[str, float],
     progress: Progress | None,
-    cancel,
+    cancel: Any,
 ) -> None:
     """Run the stages of ``table`` in order, filling the records, ``timings`` (s) and progress."""
     total = sum(s.weight for s in table)
@@ -430,11 +431,28 @@ def reconstruct_files(
     calib_path: str | Path | StereoCalibration,
     params: ReconstructionParams | str | Path | None = None,
     progress: Progress | None = None,
-    cancel=None,
+    cancel: Any = None,
     debug: bool = False,
 ) -> Reconstruction:
-    """:func:`reconstruct` from image files (JPEG/PNG/TIFF, 8/16 bit, colour/grey) and a
-    calibration file (or object); ``params`` may be a model or a JSON/YAML file.
+    """Reconstruct from image files and a calibration file: :func:`reconstruct` on files.
+
+    Parameters
+    ----------
+    left_path, right_path : str or Path
+        The stripe images (JPEG/PNG/TIFF, 8/16 bit, colour or grey; camera RAW with the
+        ``raw`` extra).
+    calib_path : str, Path or StereoCalibration
+        The calibration's JSON file, or the calibration itself.
+    params : ReconstructionParams, str or Path, optional
+        The parameters, or a JSON/YAML file of them.
+    progress, cancel, debug
+        As for :func:`reconstruct`.
+
+    Returns
+    -------
+    Reconstruction
+        As :func:`reconstruct` returns it; ``timings`` also holds ``read`` (decoding the
+        two files), included in ``total``.
     """
     calib = (
         calib_path

@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 
 @dataclass(frozen=True)
@@ -87,6 +87,12 @@ class ReconstructionQA:
     calibration_id: str = ""
     warnings: list[str] = field(default_factory=list)
 
-    def as_dict(self) -> dict:
-        """JSON-ready dict (what ``Reconstruction.qa`` holds)."""
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (what ``Reconstruction.qa`` holds).
+
+        Returns
+        -------
+        dict
+            Every field by name, lists and plain numbers only.
+        """
         return asdict(self)

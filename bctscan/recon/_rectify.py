@@ -36,24 +36,65 @@ class Rectification:
     P1: np.ndarray
     P2: np.ndarray
     Q: np.ndarray
-    maps: tuple
+    maps: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
     @property
     def focal_px(self) -> float:
+        """The rectified cameras' focal length, px.
+
+        Returns
+        -------
+        float
+            ``P1[0, 0]``.
+        """
         return float(self.P1[0, 0])
 
     @property
     def baseline_mm(self) -> float:
+        """The distance between the rectified cameras' centres, mm.
+
+        Returns
+        -------
+        float
+            ``-P2[0, 3] / P2[0, 0]``.
+        """
         return float(-self.P2[0, 3] / self.P2[0, 0])
 
     def to_original_left(self, points_rect: np.ndarray) -> np.ndarray:
-        """(P, 3) points in the rectified left frame -> original left camera frame."""
-        return points_rect @ self.R1  # == (R1.T @ p.T).T
+        """Rotate points from the rectified left frame back to the original left camera frame.
+
+        Parameters
+        ----------
+        points_rect : (P, 3) float ndarray
+            Points in the rectified left frame, mm.
+
+        Returns
+        -------
+        (P, 3) float ndarray
+            The same points in the original left camera frame.
+        """
+        out: np.ndarray = points_rect @ self.R1  # == (R1.T @ p.T).T
+        return out
 
     def triangulate(
         self, x_left: np.ndarray, rows: np.ndarray, disparity: np.ndarray
     ) -> np.ndarray:
-        """Rectified left column, row and disparity -> (P, 3) mm, ORIGINAL left camera frame."""
+        """Triangulate rectified matches into the ORIGINAL left camera frame.
+
+        Parameters
+        ----------
+        x_left : (P,) float ndarray
+            Rectified left column, px.
+        rows : (P,) ndarray
+            Rectified row, px.
+        disparity : (P,) float ndarray
+            Left column minus right column, px.
+
+        Returns
+        -------
+        (P, 3) float64 ndarray
+            Points, mm, original left camera frame.
+        """
         Q = self.Q
         x = np.asarray(x_left, np.float64)
         y = np.asarray(rows, np.float64)
@@ -66,11 +107,11 @@ class Rectification:
         return self.to_original_left(pr)
 
 
-def _key(calib: StereoCalibration, alpha: float):
+def _key(calib: StereoCalibration, alpha: float) -> tuple[str, tuple[int, ...], float]:
     return (calib.id, tuple(calib.image_size), float(alpha))
 
 
-_CACHE: dict = {}
+_CACHE: dict[tuple[str, tuple[int, ...], float], Rectification] = {}
 
 
 def rectification(calib: StereoCalibration, *, alpha: float = -1.0) -> Rectification:
@@ -89,7 +130,7 @@ def rectification(calib: StereoCalibration, *, alpha: float = -1.0) -> Rectifica
     key = _key(calib, alpha)
     if key in _CACHE:
         return _CACHE[key]
-    size = tuple(int(v) for v in calib.image_size)
+    size = (int(calib.image_size[0]), int(calib.image_size[1]))
     R1, R2, P1, P2, Q, _, _ = cv2.stereoRectify(
         calib.K1,
         calib.D1,

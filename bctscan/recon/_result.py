@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -17,8 +18,22 @@ def ply_bytes(
 ) -> bytes:
     """Binary little-endian PLY of a triangle mesh (float32 vertices, int32 faces).
 
-    ``quality`` (V,) in [0, 1], when given, is written as the vertex property ``quality``
-    (MeshLab's name; the reconstruction's per-vertex confidence).
+    Parameters
+    ----------
+    vertices : (V, 3) float ndarray
+        Vertex positions, mm.
+    faces : (F, 3) int ndarray
+        Triangles as vertex indices.
+    comment : str
+        An extra ``comment`` line for the header.
+    quality : (V,) float ndarray, optional
+        In [0, 1], written as the vertex property ``quality`` (MeshLab's name; the
+        reconstruction's per-vertex confidence).
+
+    Returns
+    -------
+    bytes
+        The whole file.
     """
     v = np.ascontiguousarray(vertices, dtype="<f4")
     f = np.asarray(faces, dtype="<i4")
@@ -76,28 +91,54 @@ class Reconstruction:
 
     vertices: np.ndarray
     faces: np.ndarray
-    timings: dict = field(default_factory=dict)
-    qa: dict = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+    qa: dict[str, Any] = field(default_factory=dict)
     params: ReconstructionParams = field(default_factory=ReconstructionParams)
-    debug: dict = field(default_factory=dict)
+    debug: dict[str, np.ndarray] = field(default_factory=dict)
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     confidence: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     report: ReconstructionQA | None = None
 
     @property
     def n_points(self) -> int:
+        """Number of vertices.
+
+        Returns
+        -------
+        int
+            ``len(vertices)``.
+        """
         return int(self.vertices.shape[0])
 
     @property
     def n_triangles(self) -> int:
+        """Number of triangles.
+
+        Returns
+        -------
+        int
+            ``len(faces)``.
+        """
         return int(self.faces.shape[0])
 
     def save_ply(self, path: str | Path) -> None:
-        """Write the mesh as binary PLY (mm, left camera frame), atomically."""
+        """Write the mesh as binary PLY (mm, left camera frame), atomically.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write (replaced in one step: never half written).
+        """
         atomic_write_bytes(path, ply_bytes(self.vertices, self.faces, quality=self.confidence))
 
-    def summary(self) -> dict:
-        """JSON-ready summary: counts, timings, QA."""
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: counts, timings, QA.
+
+        Returns
+        -------
+        dict
+            ``points``, ``triangles``, ``seconds`` (total), ``timings`` (per stage), ``qa``.
+        """
         return {
             "points": self.n_points,
             "triangles": self.n_triangles,

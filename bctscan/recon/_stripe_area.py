@@ -26,6 +26,24 @@ def stripe_area_masks(
     whose runs take their labels from the strict mask's
     (:func:`bctscan.recon._labels.inherit_slots`): counting on the grown mask itself lets a
     doubtful boundary run break the count of whole stripes.
+
+    Parameters
+    ----------
+    modulation : (H, W) float32 ndarray
+        The Gabor modulation.
+    contrast : (H, W) float32 ndarray
+        The bias correction's local contrast (unlit pixels are left out).
+    period_px : float
+        The stripe period, px (sets the growth distance).
+    p : ReconstructionParams
+        ``min_contrast``, the modulation thresholds, ``modulation_grow_periods``.
+
+    Returns
+    -------
+    strict : (H, W) bool ndarray
+        Modulation above the threshold on lit pixels.
+    grown : (H, W) bool ndarray or None
+        The strict mask grown by hysteresis (None when growing is off).
     """
     lit = contrast >= p.min_contrast
     # Relative to what this image's stripes reach: on real, textured skin and through a
@@ -47,10 +65,26 @@ def stripe_area_masks(
 
 def drop_saturated(
     valid: np.ndarray, valid_g: np.ndarray | None, saturated: np.ndarray, period_px: float
-):
+) -> tuple[np.ndarray, np.ndarray | None, float]:
     """Take saturated pixels (and half a period around them) out of the stripe area.
 
-    Returns the two masks and the share of the stripe area that was saturated.
+    Parameters
+    ----------
+    valid : (H, W) bool ndarray
+        The strict stripe area.
+    valid_g : (H, W) bool ndarray or None
+        The grown stripe area, if any.
+    saturated : (H, W) bool ndarray
+        Saturated pixels.
+    period_px : float
+        Stripe period, px.
+
+    Returns
+    -------
+    valid, valid_g : (H, W) bool ndarray (``valid_g`` None when it was None)
+        The two masks without the saturated pixels and half a period around them.
+    fraction : float
+        Share of the stripe area that was saturated.
     """
     if not saturated.any():
         return valid, valid_g, 0.0

@@ -38,7 +38,8 @@ def looks_swapped(
         The stripe areas in the camera pictures (before rectification).
     rect : Rectification
     p : ReconstructionParams
-        ``swap_end_rows`` (share of the image height), ``swap_min_agreement``, ``swap_agreement_margin``.
+        ``swap_end_rows`` (share of the image height), ``swap_min_agreement``,
+        ``swap_agreement_margin``.
 
     Returns
     -------
@@ -74,7 +75,25 @@ def swapped_aligns_better(
     rect: Rectification,
     p: ReconstructionParams,
 ) -> bool:
-    """Whether the pair rectified the other way round agrees better row by row (a swap)."""
+    """Whether the pair rectified the other way round agrees better row by row (a swap).
+
+    Parameters
+    ----------
+    area : (ndarray, ndarray)
+        The left and right stripe areas, rectified as given.
+    area_camera : (ndarray, ndarray)
+        The same in the camera pictures (before rectification); None where unknown.
+    rect : Rectification
+        The pair's rectification.
+    p : ReconstructionParams
+        ``swap_min_agreement``, ``swap_agreement_margin``.
+
+    Returns
+    -------
+    bool
+        True when exchanged the pictures agree well and clearly better than as given (or
+        when a camera-frame area is missing).
+    """
     sl, sr = area_camera
     if sl is None or sr is None:
         return True
@@ -97,6 +116,18 @@ def end_row_misalignment(
     outline, a shadow, the slide's edge) ends on the same row in both images; with the images
     swapped each is warped by the other camera's rectification and the ends drift apart
     (keystone). Ends touching the border of the rectified image are ignored.
+
+    Parameters
+    ----------
+    edges : (EdgeSet, EdgeSet)
+        The left and right image's edges.
+    inside : (ndarray, ndarray)
+        Each rectified image's valid area (ends at its border are ignored).
+
+    Returns
+    -------
+    float
+        Median row difference, rows (0 when too few stripe ends are seen in both).
     """
     ends = []
     for e, ins in zip(edges, inside):

@@ -9,6 +9,7 @@ the ORIGINAL (unrectified) left camera frame (OpenCV: x right, y down, z forward
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -32,14 +33,33 @@ class Matches:
 
     @property
     def disparity(self) -> np.ndarray:
-        return self.x_left - self.x_right
+        """(K,) ``x_left - x_right``, px.
+
+        Returns
+        -------
+        (K,) float ndarray
+            Left minus right rectified column, px.
+        """
+        return cast(np.ndarray, self.x_left - self.x_right)
 
     def subset(self, keep: np.ndarray) -> Matches:
+        """The matches selected by ``keep``.
+
+        Parameters
+        ----------
+        keep : (K,) bool ndarray or index array
+            Which matches to keep.
+
+        Returns
+        -------
+        Matches
+            A new record with those matches only.
+        """
         return Matches(self.row[keep], self.edge_id[keep], self.x_left[keep], self.x_right[keep])
 
 
 def _keys(e: EdgeSet) -> np.ndarray:
-    return (e.edge_id.astype(np.int64) + _ID_OFF) << 24 | e.row.astype(np.int64)
+    return cast(np.ndarray, (e.edge_id.astype(np.int64) + _ID_OFF) << 24 | e.row.astype(np.int64))
 
 
 def match_edges(left: EdgeSet, right: EdgeSet) -> Matches:
@@ -91,7 +111,7 @@ def contiguous_runs(
         new[1:] = (edge_id[1:] != edge_id[:-1]) | (row[1:] != row[:-1] + 1)
     if split is not None:
         new |= split
-    return np.cumsum(new) - 1
+    return cast(np.ndarray, np.cumsum(new) - 1)
 
 
 def consistent_ends(
