@@ -133,6 +133,24 @@ class Landmarks:
                         "source": self.source.get("midline", "auto")},
         }
 
+    @classmethod
+    def from_dict(cls, doc: dict) -> Landmarks:
+        """The inverse of :meth:`as_dict` (every landmark and the midline needed)."""
+        try:
+            lm = doc["landmarks"]
+            pts = {k: np.asarray(lm[k]["position_mm"], dtype=np.float64).reshape(3) for k in LANDMARK_NAMES}
+            conf = {k: float(lm[k].get("confidence", 1.0)) for k in LANDMARK_NAMES}
+            src = {k: str(lm[k].get("source", "auto")) for k in LANDMARK_NAMES}
+            m = doc["midline"]
+            plane = Plane.make(m["point_mm"], m["normal"])
+            conf["midline"], src["midline"] = float(m.get("confidence", 1.0)), str(m.get("source", "auto"))
+            fr = doc.get("frame", {})
+            up = np.asarray(fr.get("up", CAMERA_FRAME[0]), dtype=np.float64)
+            ant = np.asarray(fr.get("anterior", CAMERA_FRAME[1]), dtype=np.float64)
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise InputError(f"landmark record is incomplete or malformed ({exc})") from None
+        return cls(pts, conf, plane, up, ant, src)
+
     def save(self, path: str | Path) -> Path:
         """Write the landmarks as JSON (atomic)."""
         path = Path(path)

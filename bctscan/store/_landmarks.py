@@ -1,0 +1,79 @@
+"""Landmarks kept with a visit: the positions used for its measures, who placed them and when.
+
+A visit has at most one current landmark set (for its newest reconstruction); saving again
+replaces it, and every save is an audit event (``update`` of the visit, with the names moved
+by hand and who moved them), so the history of who placed what stays in the audit log.
+The set is kept in the study's key/value table (``study_meta``, key ``landmarks:<visit id>``)
+as JSON in the format of :meth:`bctscan.assess.Landmarks.as_dict`, plus ``placed_by``,
+``placed_at`` and ``reconstruction_id``: no schema change.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from sqlalchemy import select
+
+from bctscan.errors import InputError
+from bctscan.store._models import StudyMeta, VisitRow, utcnow
+
+_PREFIX = "landmarks:"
+
+
+def _key(visit_id: str) -> str:
+    return f"{_PREFIX}{visit_id}"
+
+
+def save_visit_landmarks(study, visit, landmarks: dict, *, reconstruction=None) -> dict:
+    """Store a visit's landmarks (replacing the visit's earlier set) with who placed them.
+
+    Parameters
+    ----------
+    study : Study
+        Logged in as a nurse, researcher or admin.
+    visit : Visit or str
+    landmarks : dict
+        :meth:`Landmarks.as_dict` (positions in mm in the reconstruction's frame, each with
+        its ``source``: ``"auto"`` or ``"manual"``).
+    reconstruction : Reconstruction or str, optional
+        The surface the positions belong to.
+
+    Returns
+    -------
+    dict
+        The stored record: ``landmarks``, ``placed_by`` (user name), ``placed_at`` (ISO UTC),
+        ``reconstruction_id``.
+    """
+    op = study._require("save landmarks", "create")
+    if not isinstance(landmarks, dict) or "landmarks" not in landmarks:
+        raise InputError("landmarks must be the dict Landmarks.as_dict() gives")
+    rid = reconstruction if isinstance(reconstruction, str) or reconstruction is None else reconstruction.id
+    doc = {"landmarks": landmarks, "placed_by": op.username, "placed_at": utcnow().isoformat(),
+           "reconstruction_id": rid}
+    text = json.dumps(doc, sort_keys=True)
+    manual = sorted(k for k, v in landmarks.get("landmarks", {}).items()
+                    if isinstance(v, dict) and v.get("source") == "manual")
+
+    def fn(s):
+        row = study._get(s, VisitRow, visit, "visit")
+        key = _key(row.id)
+        meta = s.get(StudyMeta, key)
+        if meta is None:
+            s.add(StudyMeta(key=key, value=text))
+        else:
+            meta.value = text
+        study._audit(s, "update", "visit", row.id, landmarks="saved", manual=manual, reconstruction=rid)
+        return doc
+    return study._tx(fn)
+
+
+def visit_landmarks(study, visit) -> dict[str, Any] | None:
+    """The visit's stored landmark record (see :func:`save_visit_landmarks`), or None."""
+    study._require("read landmarks")
+
+    def fn(s):
+        row = study._get(s, VisitRow, visit, "visit")
+        meta = s.scalar(select(StudyMeta).where(StudyMeta.key == _key(row.id)))
+        return None if meta is None else json.loads(meta.value)
+    return study._tx(fn, write=False)
