@@ -73,9 +73,11 @@ check:
 
 lint: $(STAMP) check
 
-# what mypy's strict mode still finds in the next package to make strict (not a gate)
+# what mypy's strict mode still finds in the next package to make strict (not a gate; the
+# project's config would ignore it, so this run uses none)
 mypy-next: $(STAMP)
-	-$(BIN)/mypy --strict | grep -E '^bctscan/assess/'
+	-$(BIN)/mypy --config-file /dev/null --python-version 3.11 --strict --ignore-missing-imports \
+		--follow-imports=silent -p bctscan.assess
 
 # the API reference from the docstrings, into build/docs (warnings are errors; no network)
 docs: $(STAMP)
