@@ -95,7 +95,7 @@ def run_validation(
     ValidationResult
     """
     from bctscan import sim
-    from bctscan.assess import surface_accuracy
+    from bctscan.assess import check_surface
     from bctscan.calib import StereoCalibration, calibrate_stereo
     from bctscan.io import read_image
     from bctscan.recon import reconstruct
@@ -146,7 +146,7 @@ def run_validation(
     t = time.perf_counter()
     report("assess", 0.0)
     truth = sim.load_truth(capture_dir)
-    accuracy = surface_accuracy(recon.vertices, truth)
+    accuracy = check_surface(recon.vertices, recon.faces, truth=truth, contour=False).accuracy
     seconds["assess"] = time.perf_counter() - t
     report("assess", 1.0)
 

@@ -89,7 +89,7 @@ class Shot:
     folder: object  # bctscan.rig.CaptureFolder
     left: np.ndarray
     right: np.ndarray
-    qa: object  # ui.qa.QAResult
+    qa: object  # bctscan.recon.CaptureQA
     skew_s: float
     thumbs: tuple | None = None
 
@@ -213,7 +213,7 @@ class MainWindow(QMainWindow):
             from bctscan_ui.procworker import shared
 
             # the worker process: the pipeline and the comparisons run there
-            shared().warm(["bctscan.recon", "bctscan.assess", "bctscan.sim", "bctscan_ui.processing", "bctscan_ui.qa"])
+            shared().warm(["bctscan.recon", "bctscan.assess", "bctscan.sim", "bctscan_ui.processing"])
             # this process: the 3D view and the plots
             for name in ("trimesh", "matplotlib.figure", "matplotlib.backends.backend_qtagg",
                          "pyvista", "pyvistaqt", "bctscan.recon", "bctscan.report"):
@@ -851,7 +851,7 @@ class MainWindow(QMainWindow):
                                          "app": "bctscan-gui"})
             left, right = folder.read("left"), folder.read("right")
             progress("check", 0.8)
-            qa = shared().call("bctscan_ui.qa:run_checks", left, right, shot.skew_s)
+            qa = shared().call("bctscan.recon:run_capture_checks", left, right, shot.skew_s)
             from bctscan_ui.capture import thumbnail
 
             out = Shot(folder, left, right, qa, shot.skew_s)

@@ -26,14 +26,6 @@ class ProcessOutput:
     metrics: dict
 
 
-def signed_distance(vertices, faces, ref_vertices, ref_faces):
-    """:func:`bctscan.assess.mesh_distance`: signed mm from each vertex to the reference
-    (> 0 in front of it, towards the cameras)."""
-    from bctscan.assess import mesh_distance
-
-    return mesh_distance(vertices, faces, ref_vertices, ref_faces)
-
-
 def _truth(capture_dir):
     if capture_dir is None or not (Path(capture_dir) / "truth" / "truth.npz").is_file():
         return None
@@ -96,92 +88,33 @@ def reconstruct_shot(left, right, calibration, *, progress=None, cancel=None, pa
 
 def compare(vertices, faces, *, progress=None, cancel=None, previous=None, reference=None,
             side_path=None, side_camera=None, capture_dir=None) -> Comparison:
-    """Distances to the previous visit / a reference / the virtual rig's truth, and the
-    side-view contour error, all from :mod:`bctscan.assess`. See :func:`process_shot`."""
-    from bctscan.errors import Cancelled
+    """:func:`bctscan.assess.check_surface` (distances to the previous visit / a reference /
+    the virtual rig's truth, and the side-view contour error), as the result view's colour
+    maps and contour plot. See :func:`process_shot`."""
+    from bctscan.assess import check_surface
 
-    def check_cancel():
-        if cancel is not None and cancel.is_set():
-            raise Cancelled("comparison cancelled")
-
-    v, f = np.asarray(vertices), np.asarray(faces)
-    maps: list = []
-    metrics: dict = {}
-    contour, note, summary = None, "", ""
     truth = None
     try:
         truth = _truth(capture_dir)
     except Exception:  # truth is a bonus of virtual captures; never block a result for it
         log.exception("could not read the capture's ground truth")
-    if previous is not None:
-        check_cancel()
-        if progress:
-            progress("compare", 0.0)
-        from bctscan.assess import surface_change
-
-        pv, pf, label = previous
-        change, _icp = surface_change(v, f, pv, pf)  # the patient moves between visits: ICP first
-        maps.append(ColourMap(f"Change since {label}", change.signed, "change (mm)", "RdBu_r",
-                              symmetric=True, vmax=CHANGE_RANGE_MM, neutral=WITHIN_ERROR_MM))
-        metrics["change"] = change.as_dict()
-        summary += f" Change since {label}: mean {change.mean:.1f} mm, 95% {change.p95:.1f} mm."
-    if reference is not None:
-        check_cancel()
-        if progress:
-            progress("assess", 0.0)
-        rv, rf, label = reference
-        d = signed_distance(v, f, rv, rf)
-        maps.append(ColourMap(f"Distance to {label}", d.signed, "distance (mm)", "RdBu_r",
-                              symmetric=True, vmax=CHANGE_RANGE_MM, neutral=WITHIN_ERROR_MM))
-        metrics["reference"] = d.as_dict()
-        summary += f" Distance to {label}: mean {d.mean:.2f} mm, 95% {d.p95:.2f} mm, max {d.max:.2f} mm."
-    if truth is not None:
-        check_cancel()
-        if progress:
-            progress("assess", 0.0)
-        from bctscan.assess import MeshQuery, contour_error, surface_accuracy
-
-        q = MeshQuery(truth.vertices, truth.faces, what="true surface")
-        check_cancel()
-        acc = surface_accuracy(v, truth, query=q)
-        metrics["accuracy"] = acc.as_dict()
-        if acc.errors is not None and len(acc.errors) == len(v):
-            maps.append(ColourMap("Error vs the true surface", np.asarray(acc.errors, float), "error (mm)",
-                                  "magma"))
-        a = {k: (float("nan") if x is None else x) for k, x in metrics["accuracy"].items()}
-        summary += (f" Against the true surface: mean {a.get('mean', float('nan')):.2f} mm, "
-                    f"95% {a.get('p95', float('nan')):.2f} mm, "
-                    f"coverage {a.get('coverage', float('nan')):.0%}.")
-        check_cancel()
-        try:
-            err = contour_error(v, f, truth, reference=truth)
-            contour = contour_from(err, "Side-view contour error vs the true surface", "the true surface")
-            metrics["contour"] = err.as_dict()
-        except Exception as exc:
-            log.exception("contour error failed")
-            note = f"Contour error not available: {exc}"
-    elif side_camera is not None and (reference is not None or side_path is not None):
-        check_cancel()
-        from bctscan.assess import contour_error
-
-        try:
-            if reference is not None:
-                err = contour_error(v, f, side_camera, reference=(reference[0], reference[1]))
-            else:
-                from bctscan.io import read_image
-
-                err = contour_error(v, f, side_camera, side_image=read_image(side_path))
-            contour = contour_from(err, f"Side-view contour error vs {_the(err.source)}")
-            metrics["contour"] = err.as_dict()
-        except Exception as exc:
-            log.exception("contour error failed")
-            note = f"Contour error not available: {exc}"
-    else:
-        note = ("The side camera is not calibrated, so no contour error for this scan."
-                if side_path else "No side view or reference for this scan, so no contour error.")
-    if progress:
-        progress("assess", 1.0)
-    return Comparison(maps, contour, note, metrics, summary)
+    found = check_surface(vertices, faces, previous=previous, reference=reference, truth=truth,
+                          side_image=side_path, side_camera=side_camera, progress=progress, cancel=cancel)
+    maps: list = []
+    if found.change is not None:
+        maps.append(ColourMap(f"Change since {found.previous_label}", found.change.signed, "change (mm)",
+                              "RdBu_r", symmetric=True, vmax=CHANGE_RANGE_MM, neutral=WITHIN_ERROR_MM))
+    if found.reference is not None:
+        maps.append(ColourMap(f"Distance to {found.reference_label}", found.reference.signed, "distance (mm)",
+                              "RdBu_r", symmetric=True, vmax=CHANGE_RANGE_MM, neutral=WITHIN_ERROR_MM))
+    acc = found.accuracy
+    if acc is not None and acc.errors is not None and len(acc.errors) == len(vertices):
+        maps.append(ColourMap("Error vs the true surface", np.asarray(acc.errors, float), "error (mm)", "magma"))
+    contour = None
+    if found.contour is not None:
+        contour = contour_from(found.contour, f"Side-view contour error vs {found.contour_against}",
+                               found.contour_against)
+    return Comparison(maps, contour, found.note, found.metrics, found.summary)
 
 
 def process_shot(left, right, calibration, *, progress=None, cancel=None, params=None,

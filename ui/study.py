@@ -64,29 +64,6 @@ def recon_ply_bytes(recon) -> bytes:
         return p.read_bytes()
 
 
-def _params_dict(params) -> dict:
-    if params is None:
-        return {}
-    if hasattr(params, "model_dump"):
-        return params.model_dump(mode="json")
-    return dict(params)
-
-
-def _json_safe(d):
-    """Metrics as plain JSON values (NaN -> None)."""
-    import math
-
-    if isinstance(d, dict):
-        return {str(k): _json_safe(v) for k, v in d.items()}
-    if isinstance(d, (list, tuple)):
-        return [_json_safe(v) for v in d]
-    if isinstance(d, float) and not math.isfinite(d):
-        return None
-    if isinstance(d, (np.floating, np.integer)):
-        return _json_safe(d.item())
-    return d
-
-
 class StudyAdapter:
     """Open with :meth:`open`; every method raises :class:`bctscan.errors.StoreError` on trouble."""
 
@@ -163,33 +140,27 @@ class StudyAdapter:
 
     # results -----------------------------------------------------------------------------
     def previous_surface(self, patient, visit):
-        """(vertices, faces, label) of the newest accepted surface from an earlier visit, or None."""
+        """(vertices, faces, label) of the newest accepted surface from an earlier visit, or None
+        (:meth:`bctscan.store.Study.previous_surface`)."""
         current = visit.record if isinstance(visit, VisitInfo) else visit
-        earlier = [v for v in self.study.visits(patient)
-                   if v.id != current.id and (v.date, v.created_at) <= (current.date, current.created_at)]
-        for v in sorted(earlier, key=lambda v: (v.date, v.created_at), reverse=True):
-            for c in reversed(self.study.captures(v)):
-                recons = self.study.reconstructions(c)
-                if recons:
-                    verts, faces = mesh_from_ply(self.study.mesh_bytes(recons[-1]))
-                    label = f"{KIND_LABELS.get(v.kind, v.kind)} {v.date.isoformat()}"
-                    return verts, faces, label
-        return None
+        found = self.study.previous_surface(patient, current)
+        if found is None:
+            return None
+        v, rec = found
+        verts, faces = mesh_from_ply(self.study.mesh_bytes(rec))
+        return verts, faces, f"{KIND_LABELS.get(v.kind, v.kind)} {v.date.isoformat()}"
 
     def save_result(self, patient, visit, capture_folder, qa: dict, recon, calibration_path: str,
                     metrics: dict | None = None) -> Saved:
         """Archive the capture, its calibration and the accepted surface; safe when this returns.
 
-        One store operation (:meth:`bctscan.store.Study.save_scan`): pressing Accept again
+        One store operation (:meth:`bctscan.store.Study.accept_result`): pressing Accept again
         after a failure (a full disk, say) completes what is missing and returns the same
         records, never "this capture is already in the study"."""
         record = visit.record if isinstance(visit, VisitInfo) else visit
-        saved = self.study.save_scan(
-            record, Path(capture_folder.path), recon_ply_bytes(recon),
-            params=_params_dict(getattr(recon, "params", None)),
-            calibration=calibration_path or None, capture_qa=qa,
-            metrics=_json_safe(metrics or {"points": int(len(recon.vertices)), "triangles": int(len(recon.faces))}),
-            timings=dict(getattr(recon, "timings", {}) or {}), qa=dict(getattr(recon, "qa", {}) or {}))
+        saved = self.study.accept_result(record, Path(capture_folder.path), recon_ply_bytes(recon), recon,
+                                         calibration=calibration_path or None, capture_qa=qa,
+                                         metrics=metrics or None)
         cap, rec = saved.capture, saved.reconstruction
         log.info("saved capture %s and reconstruction %s", cap.id, rec.id)
         return Saved(cap.id, rec.id, cap.path)

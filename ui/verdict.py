@@ -84,7 +84,7 @@ def judge(recon, contour=None, picture_problems=()) -> Verdict:
     """The verdict for ``recon`` (a :class:`bctscan.recon.Reconstruction`) and, when known,
     its contour error against the side view / reference / true surface.
 
-    ``picture_problems``: the quick picture checks that failed (:class:`ui.qa.Check`, when
+    ``picture_problems``: the quick picture checks that failed (:class:`bctscan.recon.Check`, when
     the nurse processed anyway); each one is a reason too."""
     rep = _report(recon)
     reasons = [str(r) for r in rep.get("verdict_reasons", []) or []]

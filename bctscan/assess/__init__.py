@@ -67,6 +67,7 @@ from bctscan.assess._landmarks import (
 )
 from bctscan.assess._measures import BreastRegion, Measures, bra, breast_region, landmark_distances, measure_torso
 from bctscan.assess._reference import ReferenceComparison, compare_with_reference
+from bctscan.assess._surface_check import SurfaceCheck, check_surface
 from bctscan.assess._validation import capture_contours
 
 __all__ = [
@@ -80,5 +81,5 @@ __all__ = [
     "load_landmarks", "read_landmark_file", "BreastRegion", "Measures", "bra", "breast_region",
     "landmark_distances", "measure_torso", "DISTANCE_REPEATABILITY_MM", "VOLUME_REPEATABILITY_PERCENT",
     "FollowupResult", "SideChange", "followup", "stable_mask", "ReferenceComparison",
-    "compare_with_reference",
+    "compare_with_reference", "SurfaceCheck", "check_surface",
 ]

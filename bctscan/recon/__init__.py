@@ -7,10 +7,12 @@ correspondence + triangulation (``_triangulate``), Gottlieb–Shu filter (``_got
 stripe-centre correspondences (``_centres``), mesh (``_mesh``); the light-plane check (``_pencil``),
 stripe area (``_stripe_area``), swap test (``_swap``). The stages' records: ``_image_stages`` (one
 image) and ``_pair_stages`` (the pair); the runner over the table of stages (``_pipeline``);
-parameters (``_params``), QA (``_qa``), result (``_result``), debug images (``_debug``).
+parameters (``_params``), QA (``_qa``), the checks of a capture before it is reconstructed
+(``_capture_qa``), result (``_result``), debug images (``_debug``).
 """
 
 from bctscan.recon._bias import bias_correct, envelopes
+from bctscan.recon._capture_qa import CaptureQA, Check, check_capture, run_capture_checks
 from bctscan.recon._edges import EdgeSet, stripe_edges, subpixel_crossings
 from bctscan.recon._gabor import (
     StripeSpectrum,
@@ -32,6 +34,10 @@ from bctscan.recon._result import Reconstruction, ply_bytes
 from bctscan.recon._triangulate import Matches, contiguous_runs, match_edges
 
 __all__ = [
+    "CaptureQA",
+    "Check",
+    "check_capture",
+    "run_capture_checks",
     "EdgeSet",
     "Landmark",
     "confirm_landmark",

@@ -1280,6 +1280,75 @@ class Study:
                                       timings=timings, code_version=code_version, calibration=cal)
         return SavedScan(cap, cal, rec)
 
+    def accept_result(self, visit: Visit | str, folder: str | os.PathLike, mesh_ply: bytes, result: Any, *,
+                      calibration=None, capture_qa: dict | None = None,
+                      metrics: dict | None = None) -> SavedScan:
+        """The nurse's Accept: store a capture and its reconstruction as one repeatable operation.
+
+        :meth:`save_scan` with the params, QA flags and stage timings taken from the
+        reconstruction itself, so every caller stores the same fields the same way.
+
+        Parameters
+        ----------
+        visit : Visit or str
+        folder : path
+            The capture folder.
+        mesh_ply : bytes
+            The accepted surface as PLY bytes (:func:`bctscan.recon.ply_bytes`).
+        result : bctscan.recon.Reconstruction
+            Read for ``params``, ``timings``, ``qa``, and ``vertices``/``faces`` (counted when
+            ``metrics`` is not given).
+        calibration : Calibration, StereoCalibration or path, optional
+        capture_qa : dict, optional
+            The capture checks (:meth:`bctscan.recon.CaptureQA.as_dict`).
+        metrics : dict, optional
+            Default: ``{"points": V, "triangles": F}``. NaN values are stored as null.
+
+        Returns
+        -------
+        SavedScan
+            Accepting the same scan again (after a full disk, say) completes what is missing
+            and returns the same records.
+        """
+        params = getattr(result, "params", None)
+        if metrics is None:
+            metrics = {"points": int(len(result.vertices)), "triangles": int(len(result.faces))}
+        return self.save_scan(visit, Path(folder), mesh_ply, params=params if params is not None else {},
+                              calibration=calibration or None, capture_qa=capture_qa, metrics=metrics,
+                              timings=dict(getattr(result, "timings", {}) or {}),
+                              qa=dict(getattr(result, "qa", {}) or {}))
+
+    def previous_surface(self, patient: Patient | str, visit: Visit | str) -> tuple[Visit, Reconstruction] | None:
+        """The newest accepted surface from a visit of ``patient`` before ``visit``.
+
+        Earlier means an earlier (date, creation time); among its captures the newest one with
+        a result, and of that the newest result.
+
+        Parameters
+        ----------
+        patient : Patient or str
+        visit : Visit or str
+            The current visit (itself never counts).
+
+        Returns
+        -------
+        (Visit, Reconstruction) or None
+            The earlier visit and its stored result (:meth:`mesh_bytes` reads the mesh); None
+            when no earlier visit has one.
+        """
+        visits = self.visits(patient)
+        current = visit if isinstance(visit, Visit) else next((v for v in visits if v.id == _id_of(visit)), None)
+        if current is None:
+            current = self.visit(_id_of(visit))
+        earlier = [v for v in visits
+                   if v.id != current.id and (v.date, v.created_at) <= (current.date, current.created_at)]
+        for v in sorted(earlier, key=lambda v: (v.date, v.created_at), reverse=True):
+            for c in reversed(self.captures(v)):
+                recons = self.reconstructions(c)
+                if recons:
+                    return v, recons[-1]
+        return None
+
     def _capture_in_visit(self, folder: Path, visit_id: str) -> Capture | None:
         """The stored capture with the same ``capture.json`` as ``folder``, if it belongs
         to ``visit_id`` (StoreError if it belongs elsewhere or is in the trash), else None."""

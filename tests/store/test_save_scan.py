@@ -114,3 +114,45 @@ def test_the_apps_accept_after_a_full_disk_completes_instead_of_saying_already_s
     assert [v.captures for v in app.visits(patient)] == [1]
     assert study.reconstruction(saved.reconstruction_id).capture_id == saved.capture_id
     assert study.verify().ok
+
+
+class _Result:
+    """What accept_result reads of a reconstruction: params, timings, QA, the mesh's size."""
+
+    def __init__(self, n: int = 3):
+        self.vertices = np.zeros((n, 3))
+        self.faces = np.zeros((1, 3), np.int32)
+        self.params = {"gs_bandwidth": 0.5}
+        self.timings = {"gabor": 0.25}
+        self.qa = {"warnings": []}
+
+
+def test_accept_result_stores_the_reconstructions_own_params_timings_and_qa(study, tmp_path):
+    study.login("nurse", "correct horse battery")
+    visit = study.add_visit(study.find_or_create_patient("BCT-0510"), "post-op")
+    src = tmp_path / "shot"
+    write_capture(src, fake_shot(1, size=200), _PROFILE)
+    saved = study.accept_result(visit, src, PLY, _Result(), capture_qa={"ok": True})
+    rec = saved.reconstruction
+    assert rec.params == {"gs_bandwidth": 0.5} and rec.timings == {"gabor": 0.25}
+    assert rec.metrics == {"points": 3, "triangles": 1} and saved.capture.qa == {"ok": True}
+    assert study.accept_result(visit, src, PLY, _Result()) == saved  # Accept again: the same records
+
+
+def test_previous_surface_is_the_newest_result_of_an_earlier_visit(study, tmp_path):
+    import datetime as dt
+
+    study.login("nurse", "correct horse battery")
+    patient = study.find_or_create_patient("BCT-0511")
+    first = study.add_visit(patient, "pre-op", dt.date(2026, 1, 5))
+    second = study.add_visit(patient, "post-op", dt.date(2026, 3, 5))
+    assert study.previous_surface(patient, second) is None
+    for i, visit in ((1, first), (2, first)):
+        src = tmp_path / f"shot{i}"
+        write_capture(src, fake_shot(i, size=200), _PROFILE)
+        newest = study.accept_result(visit, src, PLY, _Result(i + 2)).reconstruction
+    found = study.previous_surface(patient, second)
+    assert found is not None
+    visit, rec = found
+    assert visit.id == first.id and rec.id == newest.id
+    assert study.previous_surface(patient, first) is None  # a visit is never its own previous one

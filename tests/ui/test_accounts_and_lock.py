@@ -225,7 +225,7 @@ def test_after_unlocking_a_result_waits_the_guard_again(app, qtbot, settings, si
     from bctscan_ui.main_window import Shot
     from bctscan_ui.model import ResultData, depth_map
     from bctscan_ui.processing import ProcessOutput
-    from bctscan_ui.qa import check_pair
+    from bctscan.recon import check_capture as check_pair
 
     win = _window(qtbot, settings)
     win.login("nurse.kim", "kim-pass-1")

@@ -179,7 +179,7 @@ def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, erro
     """Cancel stops the worker at the next stage; the nurse can retake or process again."""
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import MainWindow, Shot
-    from bctscan_ui.qa import check_pair
+    from bctscan.recon import check_capture as check_pair
     from bctscan_ui.rigs import RigHandle
 
     settings.calibration = str(calib_file)

@@ -29,7 +29,7 @@ def test_a_dropped_scan_leaves_no_working_capture(app, qtbot, settings, sim_smal
 
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import MainWindow, Shot
-    from bctscan_ui.qa import check_pair
+    from bctscan.recon import check_capture as check_pair
     from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))

@@ -49,7 +49,7 @@ def _to_capture(win, qtbot, sid="BCT-0500"):
 def _with_pictures(win, folder):
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import Shot
-    from bctscan_ui.qa import check_pair
+    from bctscan.recon import check_capture as check_pair
 
     cf = CaptureFolder(folder)
     left, right = cf.read("left"), cf.read("right")

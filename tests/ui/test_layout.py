@@ -57,7 +57,7 @@ def test_every_screen_fits_1280x720(app, qtbot, settings, calib_file, sim_small,
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import MainWindow, Shot
     from bctscan_ui.model import ResultData, depth_map
-    from bctscan_ui.qa import check_pair
+    from bctscan.recon import check_capture as check_pair
     from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(folder_rig_missing_right(tmp_path / "replay"),

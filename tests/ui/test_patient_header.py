@@ -52,7 +52,7 @@ def test_pictures_taken_for_one_patient_never_land_on_the_next(app, qtbot, setti
 
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import MainWindow, Shot
-    from bctscan_ui.qa import check_pair
+    from bctscan.recon import check_capture as check_pair
     from bctscan_ui.rigs import RigHandle
 
     win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))

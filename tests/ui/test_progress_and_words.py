@@ -67,7 +67,8 @@ def test_quality_check_sentences_read_well(sim_small):
     import numpy as np
 
     from bctscan.rig import CaptureFolder
-    from bctscan_ui.qa import _the_which, check_pair
+    from bctscan.recon import check_capture as check_pair
+    from bctscan.recon._capture_qa import _the_which
 
     assert _the_which(["left", "right"]) == "both pictures"
     assert _the_which(["right"]) == "the right picture"

@@ -8,7 +8,7 @@ import pytest
 
 def test_quality_checks_pass_on_a_good_virtual_shot(sim_small):
     from bctscan.rig import CaptureFolder
-    from bctscan_ui.qa import check_pair
+    from bctscan.recon import check_capture as check_pair
 
     cf = CaptureFolder(sim_small)
     qa = check_pair(cf.read("left"), cf.read("right"), cf.skew_s)
@@ -18,7 +18,7 @@ def test_quality_checks_pass_on_a_good_virtual_shot(sim_small):
 
 def test_quality_checks_say_what_is_wrong_in_plain_words(sim_small):
     from bctscan.rig import CaptureFolder
-    from bctscan_ui.qa import check_pair
+    from bctscan.recon import check_capture as check_pair
 
     left = CaptureFolder(sim_small).read("left")
     dark = np.full_like(left, 6)

@@ -35,7 +35,7 @@ def _pictures(win, folder):
     """The pictures come from a capture folder instead of the rig."""
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import Shot
-    from bctscan_ui.qa import check_pair
+    from bctscan.recon import check_capture as check_pair
 
     cf = CaptureFolder(folder)
     left, right = cf.read("left"), cf.read("right")
@@ -184,7 +184,7 @@ def test_a_good_surface_from_pictures_that_failed_a_check_is_not_called_good(app
     """Processed anyway after a failed picture check: the result says so, whatever the surface."""
     import dataclasses
 
-    from bctscan_ui.qa import Check
+    from bctscan.recon import Check
 
     win = _window(qtbot, settings, calib_file)
     _pictures(win, sim_small)

@@ -1,4 +1,4 @@
-"""Quality checks right after the shot, in plain words (Qt-free; runs in a worker).
+"""Capture QA: quality checks right after the shot, in plain words a nurse can act on.
 
 Each check looks at the two photographs as they came from the cameras (downsampled for speed):
 
@@ -8,16 +8,20 @@ Each check looks at the two photographs as they came from the cameras (downsampl
 - timing: the two shutters released close enough together (trigger skew);
 - framing: the striped torso does not run off the left/right edge and fills enough of the frame.
 
-Where the reconstruction library offers its own stage functions for stripe frequency and the
-landmark they are preferred (see :func:`_recon_hooks`); otherwise the simple measures here are
-used. Thresholds come from :mod:`bctscan.constants` where they exist there.
+The stripe period and peak come from the pipeline's own measure (:func:`measure_stripes`); the
+landmark's lower bound is the pipeline's (:attr:`ReconstructionParams.landmark_min_ratio`);
+the saturation and trigger-skew limits come from :mod:`bctscan.constants`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+
+from bctscan._progress import CancelToken, Progress
+from bctscan.recon._params import ReconstructionParams
 
 #: Mean grey level (0-255) below which the stripes are too dark to segment reliably.
 MIN_BRIGHT_LEVEL = 40.0
@@ -28,11 +32,27 @@ MIN_STRIPE_PEAK_RATIO = 20.0
 MIN_TORSO_FRACTION = 0.10
 #: ...and leave this share of the width free at each side edge.
 EDGE_MARGIN_FRACTION = 0.01
+#: Upper bound of the landmark ratio measured on the photograph itself (widest dark run /
+#: median dark run, about 3 for the slide). The pipeline's ``landmark_max_ratio`` is far looser
+#: because it measures thresholded stripes, in which the narrow black stripes shrink; on the
+#: raw picture a ratio above this is a shadow or an edge, not the landmark.
+LANDMARK_MAX_RATIO_RAW = 4.5
 
 
 @dataclass(frozen=True)
 class Check:
-    """One quality check: ``ok`` and a sentence a nurse can act on."""
+    """One quality check.
+
+    Attributes
+    ----------
+    key : str
+        ``"exposure"``, ``"stripes"``, ``"landmark"``, ``"timing"`` or ``"framing"``.
+    ok : bool
+    text : str
+        What was found, in one sentence.
+    fix : str
+        What to do before retaking; empty when ``ok``.
+    """
 
     key: str
     ok: bool
@@ -41,23 +61,50 @@ class Check:
 
 
 @dataclass
-class QAResult:
+class CaptureQA:
+    """The checks of one stereo capture and the measures behind them.
+
+    Attributes
+    ----------
+    checks : list of Check
+    measures : dict
+        Per side (``"left"``, ``"right"``): ``saturated_fraction``, ``p95_level`` (0-255),
+        ``stripe_peak_ratio``, ``stripe_period_px`` (full-size px), ``landmark_ratio``,
+        ``fraction`` (striped share of the frame), ``touches_left``/``touches_right``; and
+        ``skew_s`` (s) when the trigger skew was given.
+    """
+
     checks: list[Check] = field(default_factory=list)
     measures: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
+        """True when every check passed."""
         return all(c.ok for c in self.checks)
 
     def failed(self) -> list[Check]:
+        """The checks that did not pass, in order.
+
+        Returns
+        -------
+        list of Check
+        """
         return [c for c in self.checks if not c.ok]
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready form (saved with the capture).
+
+        Returns
+        -------
+        dict
+            ``{"ok": bool, "checks": {key: {"ok", "text"}}, "measures": {...}}``.
+        """
         return {"ok": self.ok, "checks": {c.key: {"ok": c.ok, "text": c.text} for c in self.checks},
                 "measures": self.measures}
 
 
 def _small(img: np.ndarray, width: int = 752) -> np.ndarray:
+    """Grey uint8 copy at most ``width`` px wide (INTER_AREA)."""
     import cv2
 
     a = np.asarray(img)
@@ -72,6 +119,7 @@ def _small(img: np.ndarray, width: int = 752) -> np.ndarray:
 
 
 def _full8(img: np.ndarray) -> np.ndarray:
+    """Full-size grey image on the 0-255 scale (float for 16-bit input)."""
     a = np.asarray(img)
     if a.ndim == 3:
         a = a.mean(axis=2)
@@ -80,20 +128,32 @@ def _full8(img: np.ndarray) -> np.ndarray:
     return a
 
 
-def cv2_resize_mask(mask: np.ndarray, shape) -> np.ndarray:
+def _resize_mask(mask: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Nearest-neighbour resize of a boolean mask to ``shape[:2]``."""
     import cv2
 
     return cv2.resize(mask.astype(np.uint8), (shape[1], shape[0]), interpolation=cv2.INTER_NEAREST) > 0
 
 
-def stripe_measures(img8: np.ndarray, period: float | None = None) -> dict:
-    """Striped-area mask of a grey image, given the stripe period at this image's scale (px)."""
+def stripe_measures(img8: np.ndarray, period: float | None = None) -> dict[str, Any]:
+    """The striped area of a grey picture: where the local contrast at the stripe scale is high.
+
+    Parameters
+    ----------
+    img8 : (M, N) uint8 or float ndarray, 0-255
+    period : float, optional
+        Stripe period at this image's scale, px; 9 px when unknown.
+
+    Returns
+    -------
+    dict
+        ``period_px`` (float, px) and ``mask`` ((M, N) bool ndarray).
+    """
     import cv2
 
     a = img8.astype(np.float32)
     if period is None or not np.isfinite(period):
         period = 9.0
-    # striped area: local contrast at the stripe scale
     p = max(3, int(round(period))) if np.isfinite(period) else 9
     mean = cv2.blur(a, (p, p))
     sq = cv2.blur(a * a, (p, p))
@@ -104,7 +164,22 @@ def stripe_measures(img8: np.ndarray, period: float | None = None) -> dict:
 
 
 def landmark_ratio(img8: np.ndarray, period: float, mask: np.ndarray) -> float:
-    """Median over rows of (widest dark run near the middle) / (median dark run) — about 3 for the slide."""
+    """How much wider the widest dark run near the middle is than the usual one.
+
+    Parameters
+    ----------
+    img8 : (M, N) ndarray, 0-255
+    period : float
+        Stripe period, px at this image's scale.
+    mask : (M, N) bool ndarray
+        The striped area (:func:`stripe_measures`).
+
+    Returns
+    -------
+    float
+        Median over the middle half of the rows of (widest dark run) / (median dark run):
+        about 3 for the slide; 0 when too few stripes are seen.
+    """
     import cv2
 
     if not np.isfinite(period) or period < 2:
@@ -138,14 +213,30 @@ def _the_which(sides: list[str], noun: str = "picture") -> str:
     return _which(sides, noun) if len(sides) > 1 else f"the {_which(sides, noun)}"
 
 
-def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None) -> QAResult:
-    """Run every check on a stereo pair (arrays as read by :func:`bctscan.io.read_image`)."""
+def check_capture(left: np.ndarray, right: np.ndarray, skew_s: float | None = None, *,
+                  params: ReconstructionParams | None = None) -> CaptureQA:
+    """Run every capture check on a stereo pair.
+
+    Parameters
+    ----------
+    left, right : (M, N) or (M, N, 3) uint8 or uint16 ndarray
+        The photographs as read by :func:`bctscan.io.read_image` (BGR when colour).
+    skew_s : float, optional
+        Trigger skew between the two cameras, s; the timing check is skipped when None.
+    params : ReconstructionParams, optional
+        The pipeline's parameters (default: the defaults); the landmark check uses its
+        ``landmark_min_ratio``.
+
+    Returns
+    -------
+    CaptureQA
+    """
     from bctscan.constants import MAX_SATURATED_FRACTION, MAX_TRIGGER_SKEW_S
+    from bctscan.recon._gabor import measure_stripes
 
-    res = QAResult()
+    params = params or ReconstructionParams()
+    res = CaptureQA()
     sat, dark, found, marks, frames = {}, {}, {}, {}, {}
-    from bctscan.recon import measure_stripes
-
     for side, img in (("left", left), ("right", right)):
         full = _full8(img)
         sat[side] = float(np.mean(full >= 254.5))
@@ -158,7 +249,7 @@ def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None)
         except (ZeroDivisionError, ValueError, FloatingPointError):  # a blank image has no peak
             found[side], period = 0.0, float("nan")
         m = stripe_measures(small, period / f if np.isfinite(period) else None)
-        marks[side] = landmark_ratio(full, period, cv2_resize_mask(m["mask"], full.shape))
+        marks[side] = landmark_ratio(full, period, _resize_mask(m["mask"], full.shape))
         mask = m["mask"]
         cols = np.flatnonzero(mask.any(axis=0))
         margin = max(1, int(mask.shape[1] * EDGE_MARGIN_FRACTION))
@@ -188,7 +279,8 @@ def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None)
                             "Stripes found in both pictures." if not no_stripes else
                             f"No clear stripes in {_the_which(no_stripes)}.",
                             "Check the projector shows the stripes on the patient, then retake."))
-    no_mark = [s for s in marks if not (2.0 <= marks[s] <= 4.5)]  # the bounds find_landmark uses
+    low, high = params.landmark_min_ratio, LANDMARK_MAX_RATIO_RAW
+    no_mark = [s for s in marks if not (low <= marks[s] <= high)]
     res.checks.append(Check("landmark", not no_mark,
                             "Wide reference stripe found in both pictures." if not no_mark else
                             f"The wide reference stripe is not visible in {_the_which(no_mark)}.",
@@ -214,8 +306,23 @@ def check_pair(left: np.ndarray, right: np.ndarray, skew_s: float | None = None)
     return res
 
 
-def run_checks(left, right, skew_s=None, *, progress=None, cancel=None) -> QAResult:
-    """:func:`check_pair` as a worker-process target."""
+def run_capture_checks(left: np.ndarray, right: np.ndarray, skew_s: float | None = None, *,
+                       params: ReconstructionParams | None = None, progress: Progress | None = None,
+                       cancel: CancelToken | None = None) -> CaptureQA:
+    """:func:`check_capture` as a worker target (reports the ``"check"`` stage at 0).
+
+    Parameters
+    ----------
+    left, right, skew_s, params
+        As :func:`check_capture`.
+    progress : Progress, optional
+    cancel : CancelToken, optional
+        Accepted for the worker protocol; the checks take well under a second.
+
+    Returns
+    -------
+    CaptureQA
+    """
     if progress:
         progress("check", 0.0)
-    return check_pair(left, right, skew_s)
+    return check_capture(left, right, skew_s, params=params)
