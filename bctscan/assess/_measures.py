@@ -286,8 +286,12 @@ class Measures:
         lines = ["measure                          left      right",
                  f"{'breast volume (ml)':<28}{self.volume_ml['left']:>10.1f} {self.volume_ml['right']:>10.1f}"]
         for key, label in (("sternal_notch_to_nipple", "notch to nipple (mm)"),
+                           ("sternal_notch_to_nipple_surface", "  along the skin (mm)"),
                            ("nipple_to_midline", "nipple to midline (mm)"),
-                           ("nipple_to_fold", "nipple to fold (mm)")):
+                           ("nipple_to_fold", "nipple to fold (mm)"),
+                           ("nipple_to_fold_surface", "  along the skin (mm)")):
+            if key not in d:
+                continue
             lines.append(f"{label:<28}{d[key]['left']:>10.1f} {d[key]['right']:>10.1f}")
         lines += [f"volume ratio left/right: {self.volume_ratio:.3f}",
                   f"asymmetry (mirror distance): mean {self.asymmetry_mean_mm:.2f} mm, p95 {self.asymmetry_p95_mm:.2f} mm",
@@ -335,15 +339,102 @@ def bra(lm: Landmarks, *, treated: str | None = None) -> tuple[float, float, str
     return b, 100.0 * b / ref, name
 
 
-def landmark_distances(lm: Landmarks) -> dict:
-    """Straight-line distances (mm) per side: ``sternal_notch_to_nipple``, ``nipple_to_midline``
-    (perpendicular to the midline plane), ``nipple_to_fold`` (nipple to the fold's lowest point)."""
+def surface_distance(vertices, faces, a, b, anterior, *, step_mm: float = 1.0) -> float:
+    """Distance (mm) from ``a`` to ``b`` along the skin, as a tape measure laid over it reads.
+
+    The surface is cut by the plane through ``a`` and ``b`` that contains the ``anterior``
+    direction (the tape's plane: it lies on the skin facing the observer); between the two
+    points, at every ``step_mm`` along ``a -> b``, the most anterior point of the cut is the
+    tape's (a point more than 20 mm behind the front within 4 mm along is the far side of a
+    closed mesh, left out); the length is that of the polyline ``a``, those points, ``b``. Where the surface
+    has a hole under the tape (a dark areola a scan misses), the tape spans it straight.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+    faces : (F, 3) int
+    a, b : (3,) float, mm
+        End points (landmarks on or near the surface).
+    anterior : (3,) float
+        The direction the skin faces (unit or not).
+
+    Returns
+    -------
+    float
+        The length in mm; the straight distance when the cut misses the surface.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    d = b - a
+    length = float(np.linalg.norm(d))
+    if length < 1e-9:
+        return 0.0
+    u = d / length
+    ant = np.asarray(anterior, dtype=np.float64)
+    ant = ant - (ant @ u) * u
+    if np.linalg.norm(ant) < 1e-9:
+        return length
+    ant /= np.linalg.norm(ant)
+    n = np.cross(u, ant)
+    h = (v - a) @ n
+    h = np.where(np.abs(h) < 1e-9, 1e-9, h)  # a vertex on the plane counts as just in front of it
+    hf = h[f]
+    cross = (hf.min(axis=1) < 0) & (hf.max(axis=1) > 0)
+    tri = f[cross]
+    if not len(tri):
+        return length
+    pts = []
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        hi, hj = h[tri[:, i]], h[tri[:, j]]
+        m = (hi < 0) != (hj < 0)
+        t = hi[m] / (hi[m] - hj[m])
+        pts.append(v[tri[m, i]] + t[:, None] * (v[tri[m, j]] - v[tri[m, i]]))
+    p = np.vstack(pts)
+    along = (p - a) @ u
+    keep = (along > 0) & (along < length)
+    p, along = p[keep], along[keep]
+    if not len(p):
+        return length
+    bins = np.floor(along / step_mm).astype(int)
+    front = (p - a) @ ant
+    order = np.lexsort((-front, bins))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = bins[order][1:] != bins[order][:-1]
+    tape, tb, tf = p[order][first], bins[order][first], front[order][first]
+    # a bin the front skin does not cross (its facets longer than the bin) holds only the far
+    # side of a closed mesh: drop points far behind the front of the bins around them
+    from scipy.ndimage import maximum_filter1d
+
+    dense = np.full(int(tb.max()) + 1, -np.inf)
+    dense[tb] = tf
+    env = maximum_filter1d(dense, size=2 * int(np.ceil(4.0 / step_mm)) + 1, mode="nearest")
+    tape = tape[tf > env[tb] - 20.0]
+    poly = np.vstack([a, tape, b])
+    return float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
+
+
+def landmark_distances(lm: Landmarks, vertices=None, faces=None) -> dict:
+    """Distances (mm) per side.
+
+    Straight lines: ``sternal_notch_to_nipple``, ``nipple_to_midline`` (perpendicular to the
+    midline plane), ``nipple_to_fold`` (nipple to the fold's lowest point). With the mesh,
+    also along the skin (:func:`surface_distance`, as a tape measure reads them, the way the
+    clinical definitions take them): ``sternal_notch_to_nipple_surface`` and
+    ``nipple_to_fold_surface`` (over the lower pole).
+    """
     out = {"sternal_notch_to_nipple": {}, "nipple_to_midline": {}, "nipple_to_fold": {}}
+    if vertices is not None:
+        out.update({"sternal_notch_to_nipple_surface": {}, "nipple_to_fold_surface": {}})
     for s in SIDES:
         n = lm[f"nipple_{s}"]
         out["sternal_notch_to_nipple"][s] = float(np.linalg.norm(n - lm["sternal_notch"]))
         out["nipple_to_midline"][s] = float(abs(lm.midline.height(n[None])[0]))
         out["nipple_to_fold"][s] = float(np.linalg.norm(n - lm[f"imf_{s}"]))
+        if vertices is not None:
+            ant = lm.anterior_axis
+            out["sternal_notch_to_nipple_surface"][s] = surface_distance(vertices, faces, lm["sternal_notch"], n, ant)
+            out["nipple_to_fold_surface"][s] = surface_distance(vertices, faces, n, lm[f"imf_{s}"], ant)
     return out
 
 
@@ -386,5 +477,5 @@ def measure_torso(vertices, faces, lm: Landmarks, *, treated: str | None = None,
         coverage={s: fields[s].coverage for s in SIDES},
         volume_ratio=vols["left"] / vols["right"] if vols["right"] > 0 else float("nan"),
         asymmetry_mean_mm=float(asy.index_mm), asymmetry_p95_mm=float(np.percentile(d, 95)),
-        distances_mm=landmark_distances(lm), bra_mm=b, pbra=pb, pbra_reference=ref, regions=regions,
+        distances_mm=landmark_distances(lm, v, f), bra_mm=b, pbra=pb, pbra_reference=ref, regions=regions,
     )
