@@ -46,7 +46,10 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	tests/fixtures_assess.py tests/fixtures_calib.py tests/fixtures_charuco.py \
 	tests/fixtures_raw.py tests/fixtures_sim.py tests/virtual_torso.py tests/test_public_api.py \
 	docs/api/conf.py
-NUMPYDOC_PATHS := bctscan/calib/__init__.py bctscan/calib/_charuco.py bctscan/calib/_corners.py \
+NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
+	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
+	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \
+	bctscan/calib/__init__.py bctscan/calib/_charuco.py bctscan/calib/_corners.py \
 	bctscan/calib/_format.py bctscan/calib/_opencv_export.py bctscan/calib/_session.py \
 	bctscan/calib/_stereo.py bctscan/calib/_uncertainty.py bctscan/constants.py bctscan/errors.py \
 	bctscan/io.py bctscan/matrix.py bctscan/recon/__init__.py bctscan/recon/_bias.py \

@@ -8,6 +8,13 @@ import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan batch`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser("batch", help="reprocess all capture folders under a directory")
     p.add_argument("input", help="folder searched recursively for capture folders")
     p.add_argument("--calibration", required=True, help="stereo calibration JSON")
@@ -28,6 +35,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``bctscan batch`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (0: done; the others are :data:`bctscan.errors.EXIT_CODES`).
+    """
     from bctscan.batch import find_jobs, run_dask, run_local
     from bctscan.calib import StereoCalibration
     from bctscan.recon import ReconstructionParams

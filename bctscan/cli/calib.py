@@ -11,6 +11,13 @@ from bctscan.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan calib`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser(
         "calib",
         help="work with a calibration file (export to OpenCV)",
@@ -42,6 +49,18 @@ def _no_action(args: argparse.Namespace) -> int:
 
 
 def run_export(args: argparse.Namespace) -> int:
+    """Run ``bctscan calib export`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (0: done; the others are :data:`bctscan.errors.EXIT_CODES`).
+    """
     out = Path(args.output)
     if out.suffix.lower() not in (".yml", ".yaml"):
         raise InputError(f"-o {out}: the OpenCV file is YAML; name it *.yml")

@@ -26,6 +26,13 @@ from bctscan.io import IMAGE_SUFFIXES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan calibrate`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser(
         "calibrate",
         help="stereo calibration from chessboard or ChArUco image pairs",
@@ -96,7 +103,23 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def parse_board(text: str) -> tuple[int, int]:
-    """``"9x6"`` -> (9, 6); raises InputError with the expected form otherwise."""
+    """``"9x6"`` -> (9, 6): the chessboard's inner corners from ``--board``.
+
+    Parameters
+    ----------
+    text : str
+        ``COLSxROWS`` (``x``, ``X`` or ``×``).
+
+    Returns
+    -------
+    (int, int)
+        Columns and rows of inner corners, each at least 2.
+
+    Raises
+    ------
+    InputError
+        Not of that form, or a count below 2.
+    """
     m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text or "")
     if not m:
         raise InputError(
@@ -109,7 +132,25 @@ def parse_board(text: str) -> tuple[int, int]:
 
 
 def expand(pattern: str, which: str) -> list[str]:
-    """Expand a (quoted) glob to the image files it matches."""
+    """Expand a (quoted) glob to the image files it matches.
+
+    Parameters
+    ----------
+    pattern : str
+        The glob, ``~`` expanded.
+    which : str
+        ``"left"`` or ``"right"``: the option named in messages.
+
+    Returns
+    -------
+    list of str
+        The matching JPEG, PNG, TIFF and camera RAW files.
+
+    Raises
+    ------
+    InputError
+        Nothing matches, or no match is an image.
+    """
     pattern = os.path.expanduser(pattern)
     paths = [p for p in glob.glob(pattern) if os.path.isfile(p)]
     if not paths:
@@ -125,7 +166,18 @@ def _pct(std, value) -> str:
 
 
 def uncertainty_lines(cal: StereoCalibration) -> list[str]:
-    """The parameters' standard deviations in words, one line per camera and one for the pose."""
+    """The parameters' standard deviations in words, one line per camera and one for the pose.
+
+    Parameters
+    ----------
+    cal : StereoCalibration
+        A calibration with its ``uncertainty`` record.
+
+    Returns
+    -------
+    list of str
+        Indented lines; empty when the calibration has no uncertainty record.
+    """
     u = cal.uncertainty
     if not u:
         return []
@@ -153,6 +205,18 @@ def uncertainty_lines(cal: StereoCalibration) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``bctscan calibrate`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (0: done; the others are :data:`bctscan.errors.EXIT_CODES`).
+    """
     charuco = args.board.strip().lower().startswith("charuco:")
     if charuco:
         spec = parse_charuco(args.board)

@@ -14,6 +14,13 @@ if TYPE_CHECKING:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan demo`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser(
         "demo",
         help="capture a mannequin on the virtual rig, reconstruct it and print the accuracy",
@@ -30,6 +37,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``bctscan demo`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (0: done; the others are :data:`bctscan.errors.EXIT_CODES`).
+    """
     from bctscan.validate import run_validation
 
     last: dict[str, str | None] = {"step": None}

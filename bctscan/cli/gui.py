@@ -10,6 +10,13 @@ from bctscan.errors import BctscanError, MissingExtraError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan gui`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser("gui", help="start the clinic desktop app")
     p.add_argument("--scene", help="virtual rig scene when no cameras are connected")
     p.add_argument("--profile", help="rig profile file (JSON/YAML) to use")
@@ -21,6 +28,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     # the app imports Qt only once it starts: look for the [gui] extra's packages first
+    """Run ``bctscan gui`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (0: done; the others are :data:`bctscan.errors.EXIT_CODES`).
+    """
     missing = [
         m for m in ("PySide6", "pyvista", "pyvistaqt") if importlib.util.find_spec(m) is None
     ]

@@ -13,6 +13,13 @@ from bctscan.rig.profile import RigProfile, StripePattern
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan pattern`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser("pattern", help="write the projector's stripe slide as an image")
     p.add_argument("-o", "--output", required=True, help="PNG/TIFF file to write")
     p.add_argument("--profile", help="rig profile (JSON/YAML) whose pattern to use")
@@ -24,6 +31,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``bctscan pattern`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (0: done; the others are :data:`bctscan.errors.EXIT_CODES`).
+    """
     base = RigProfile.load(args.profile).pattern if args.profile else StripePattern()
     overrides = {
         k: v

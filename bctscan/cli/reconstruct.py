@@ -11,6 +11,13 @@ from bctscan.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan reconstruct`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser(
         "reconstruct",
         help="reconstruct the torso surface from a stereo pair of stripe images",
@@ -37,6 +44,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``bctscan reconstruct`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (0: done; the others are :data:`bctscan.errors.EXIT_CODES`).
+    """
     from bctscan.calib import StereoCalibration
     from bctscan.io import write_image
     from bctscan.recon import ReconstructionParams, reconstruct_files

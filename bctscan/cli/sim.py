@@ -9,6 +9,13 @@ from bctscan.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan sim`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     from bctscan.sim._config import SCENES
 
     p = sub.add_parser(
@@ -34,6 +41,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``bctscan sim`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (0: done; the others are :data:`bctscan.errors.EXIT_CODES`).
+    """
     from bctscan.sim import load_scene, named_scene, simulate
 
     cfg = load_scene(args.config) if args.config else named_scene(args.scene)
