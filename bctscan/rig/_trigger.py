@@ -71,7 +71,12 @@ class PairTiming:
                 "release), then retake")
 
     def as_dict(self) -> dict:
+        """JSON form; adds per camera ``lag_s`` (file time minus trigger time) and ``offset_s``
+        (file time minus the earlier camera's), s."""
+        first = min(self.file_s.values())
         return {"mode": self.mode, "trigger_s": self.trigger_s, "file_s": self.file_s,
+                "lag_s": {r: self.file_s[r] - self.trigger_s[r] for r in self.file_s},
+                "offset_s": {r: t - first for r, t in self.file_s.items()},
                 "trigger_skew_s": self.trigger_skew_s, "file_skew_s": self.file_skew_s,
                 "skew_s": self.skew_s, "limit_s": self.limit_s, "ok": self.ok, "message": self.message}
 

@@ -23,6 +23,7 @@ import numpy as np
 from bctscan.errors import DeviceError
 from bctscan.rig._faults import (
     DISCONNECTED,
+    GP_ERROR,
     GP_ERROR_NOT_SUPPORTED,
     GP_ERROR_TIMEOUT,
     CameraFault,
@@ -345,7 +346,8 @@ class GPhoto2Camera:
                 cam_file = self._camera.capture_preview()
                 return bytes(memoryview(cam_file.get_data_and_size()))
         except gp.GPhoto2Error as exc:
-            if exc.code == GP_ERROR_NOT_SUPPORTED or exc.code not in DISCONNECTED | {GP_ERROR_TIMEOUT}:
+            # bodies without live view answer "not supported" (some drivers a plain GP_ERROR)
+            if exc.code in (GP_ERROR_NOT_SUPPORTED, GP_ERROR):
                 log.info("%s camera (%s) gives no live view: %s", self.name, self.model, exc)
                 self._no_preview = True
                 return None

@@ -80,7 +80,7 @@ def shoot(rig, dest, **kw):
                 "kind": getattr(exc, "kind", None)}
 
 def listing(parent):
-    return sorted(os.listdir(parent))
+    return sorted(os.listdir(parent)) if os.path.isdir(parent) else []
 
 def out(**kw):
     print(json.dumps(kw, default=str))

@@ -12,9 +12,16 @@ Imported by the tests' subprocesses (which set ``VCAMERADIR`` before importing g
 
 from __future__ import annotations
 
+import threading
 import time
 
 import gphoto2 as gp
+
+#: libgphoto2's virtual camera keeps state shared by every connection in one process (its
+#: 26-picture limit is shared too), and two connections calling it at the same instant now and
+#: then get GP_ERROR (-1, "Unspecified error"). Real bodies are separate devices; the wrapper
+#: lets one call at a time into the emulator, so the tests see the rig's behaviour, not that race.
+_EMULATOR = threading.Lock()
 
 
 class _Value:
@@ -77,16 +84,23 @@ class FaultyCamera:
             return _Value(self._serial)
         if name == "batterylevel" and self._battery is not None:
             return _Value(self._battery)
-        return self._inner.get_single_config(name)
+        with _EMULATOR:
+            return self._inner.get_single_config(name)
 
     def wait_for_event(self, timeout_ms):
         """The wired release: when ``fire`` is set, the real camera takes a picture first (as a
         remote release cable would make it), so the event that follows is libgphoto2's own."""
         self._check("wait_for_event")
-        if self.fire:
-            self.fire = False
-            self._inner.trigger_capture()
-        return self._inner.wait_for_event(timeout_ms)
+        with _EMULATOR:
+            if self.fire:
+                self.fire = False
+                self._inner.trigger_capture()
+        end = time.monotonic() + timeout_ms / 1000
+        while True:  # short waits, so the other connection gets its turn
+            with _EMULATOR:
+                kind, data = self._inner.wait_for_event(min(20, timeout_ms))
+            if kind != gp.GP_EVENT_TIMEOUT or time.monotonic() >= end:
+                return kind, data
 
     def __getattr__(self, name):
         attr = getattr(self._inner, name)
@@ -95,6 +109,7 @@ class FaultyCamera:
 
         def call(*args, **kwargs):
             self._check(name)
-            return attr(*args, **kwargs)
+            with _EMULATOR:
+                return attr(*args, **kwargs)
 
         return call

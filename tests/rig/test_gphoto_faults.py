@@ -204,3 +204,19 @@ def test_camera_that_hangs_without_answering(vcam, tmp_path, gp_prelude, run_gph
                             "off and on, plug it straight into the computer, then try again")
     assert out["took"] < 5
     assert sorted(p.name for p in tmp_path.iterdir()) == ["vcam"]
+
+
+def test_live_view_interrupted_is_a_fault_not_a_missing_feature(vcam, gp_prelude, run_gphoto):
+    """GP_ERROR_IO_USB_FIND (-52) from capture_preview: the body is gone, not without live view."""
+    out = run_gphoto(vcam, gp_prelude + """
+        from bctscan.rig._faults import CameraFault
+        cam = GPhoto2Camera(name="left", device=FaultyCamera(gp.Camera(), {"capture_preview": [gp.GP_ERROR_IO_USB_FIND]}))
+        try:
+            cam.preview()
+            msg = None
+        except CameraFault as exc:
+            msg, kind = str(exc), exc.kind
+        out(msg=msg, kind=kind, still=cam.has_live_preview)
+    """)
+    assert out["kind"] == "disconnected" and "could not show its live view" in out["msg"]
+    assert out["still"] is True, "live view is tried again once the camera is back"

@@ -102,6 +102,8 @@ def test_both_cameras_capture_and_download_into_one_capture_folder(vcam, tmp_pat
     trig = meta["meta"]["trigger"]
     assert trig["mode"] == "usb" and trig["limit_s"] == 0.05 and trig["ok"] is True
     assert trig["skew_s"] == max(trig["trigger_skew_s"], trig["file_skew_s"]) == meta["skew_s"]
+    assert min(trig["offset_s"].values()) == 0.0 and max(trig["offset_s"].values()) == trig["file_skew_s"]
+    assert trig["lag_s"]["left"] == trig["file_s"]["left"] - trig["trigger_s"]["left"] >= 0
     assert meta["meta"]["rig_qa"]["ok"] is True
     assert meta["meta"]["camera_settings"]["right"]["settings"]["aperture"]["status"] == "set"
     assert cap.profile().trigger.skew_limit_s == 0.05
@@ -151,7 +153,9 @@ def test_wired_release_arms_both_and_waits_for_both_files(vcam, tmp_path, gp_pre
     assert out["ok"], out
     meta = json.loads((dest / "capture.json").read_text())
     trig = meta["meta"]["trigger"]
-    assert trig["mode"] == "wired" and trig["trigger_skew_s"] == 0.0 and trig["ok"]
+    # wired: the software cannot know when the cable fired; the file times tell the skew
+    assert trig["mode"] == "wired" and trig["trigger_skew_s"] == 0.0
+    assert trig["skew_s"] == trig["file_skew_s"] == abs(trig["file_s"]["left"] - trig["file_s"]["right"])
     assert meta["frames"]["left"]["extra"]["file_time"] >= meta["frames"]["left"]["timestamp"]
     vcam_shas = _shas(vcam)
     assert hashlib.sha256((dest / "left.jpg").read_bytes()).hexdigest() in vcam_shas
