@@ -41,6 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _profile_arg(q, "rig profile")
     q.add_argument("--calibration", default=os.environ.get("BCTSCAN_CALIBRATION", ""),
                    help="stereo calibration file in force (default: $BCTSCAN_CALIBRATION)")
+    q.add_argument("--scale", type=float, default=0.5,
+                   help="virtual rig only: image size factor (default 0.5, as the app)")
     q.add_argument("--json", action="store_true", help="print one JSON document")
     q.set_defaults(func=cmd_check)
 
@@ -217,7 +219,7 @@ def _projector_note(report) -> str:
 def cmd_check(args: argparse.Namespace) -> int:
     from bctscan.rig._check import WARN, Item, collect_state
 
-    report = open_cli_rig(args.profile)
+    report = open_cli_rig(args.profile, scale=args.scale)
     note = _projector_note(report)
     state = collect_state(report, args.calibration, "command line" if note != "virtual" else "virtual",
                           settings=True)

@@ -194,3 +194,11 @@ def test_capture_on_the_virtual_rig_writes_what_the_app_writes(tmp_path):
     assert sorted(cap.meta["extra_files"]) == ["truth/mesh.ply", "truth/truth.npz"]
     assert {"calibration_id", "visit_id", "app", "rig_qa", "trigger"} <= set(cap.meta["meta"])
     assert cap.read("left").shape == (500, 752)
+    # with that rig's calibration every light is green: ready, exit 0
+    from bctscan.sim import true_calibration
+
+    true_calibration(cap).save(tmp_path / "cal.json")
+    res = bctscan(["rig", "check", "--profile", str(prof), "--calibration", str(tmp_path / "cal.json"),
+                   "--scale", "0.25"], None, tmp_path)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert res.stdout.splitlines()[-1] == "ready" and "[BAD]" not in res.stdout and "[warn]" not in res.stdout
