@@ -178,10 +178,13 @@ def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
         except PairFailure as failure:
             kept = ""
             if failure.frames:
-                where = keep_incomplete(dest, failure.frames, [str(e) for e in failure.errors.values()])
                 roles = " and ".join(failure.frames)
-                kept = (f"the {roles} camera's picture is kept in {where} (no capture was written: "
-                        "retake the pair)")
+                try:
+                    where = keep_incomplete(dest, failure.frames, [str(e) for e in failure.errors.values()])
+                    kept = (f"the {roles} camera's picture is kept in {where} (no capture was written: "
+                            "retake the pair)")
+                except OSError as exc:
+                    kept = f"the {roles} camera's picture could not be kept either ({exc.strerror or exc})"
             raise DeviceError(failure.describe(kept)) from None
         side = None
         if rig.side is not None:
