@@ -220,3 +220,22 @@ def test_live_view_interrupted_is_a_fault_not_a_missing_feature(vcam, gp_prelude
     """)
     assert out["kind"] == "disconnected" and "could not show its live view" in out["msg"]
     assert out["still"] is True, "live view is tried again once the camera is back"
+
+
+def test_disk_full_while_writing_keeps_both_pictures(vcam, tmp_path, gp_prelude, run_gphoto):
+    """Both cameras delivered, then writing the capture folder fails (ENOSPC from the disk)."""
+    out = run_gphoto(vcam, gp_prelude + f"""
+        import errno
+        import bctscan.rig._capture as c
+        def full(*a, **k):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        c.write_capture = full
+        rig, lw, rw = pair()
+        out(**shoot(rig, {str(tmp_path / 'c')!r}))
+    """)
+    assert not out["ok"] and out["exit_code"] == 3
+    assert out["error"].startswith(f"capture folder {tmp_path / 'c'} could not be written (No space left on device)")
+    kept = _incomplete(tmp_path)
+    assert f"the pictures are kept in {kept}" in out["error"]
+    assert sorted(p.name for p in kept.iterdir()) == [INCOMPLETE_NOTE, "left.jpg", "right.jpg"]
+    assert not (tmp_path / "c").exists()
