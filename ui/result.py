@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import time
 
-from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtCore import Qt, QThread, QTimer, Signal
 from PySide6.QtWidgets import (
-    QComboBox, QHBoxLayout, QLabel, QPushButton, QSplitter, QVBoxLayout, QWidget,
+    QComboBox, QFileDialog, QHBoxLayout, QLabel, QPushButton, QSplitter, QVBoxLayout, QWidget,
 )
 
 from bctscan_ui.model import ColourMap, ContourData, ResultData, depth_map  # noqa: F401 (re-exported)
@@ -204,11 +204,46 @@ class ContourPlot(QWidget):
         self.note.setVisible(bool(data.summary))
 
 
+class _ReportThread(QThread):
+    """Writes the visit report off the GUI thread (reconstruction, landmarks, follow-up)."""
+
+    done = Signal(str)
+    failed = Signal(str)
+
+    def __init__(self, study, visit_id: str, path: str, parent=None) -> None:
+        super().__init__(parent)
+        self.study, self.visit_id, self.path = study, visit_id, path
+
+    def run(self) -> None:  # noqa: D102
+        from bctscan.cli.report import visit_report
+
+        try:
+            visit_report(self.study, self.visit_id, self.path)
+        except Exception as exc:  # noqa: BLE001 (shown to the user, never a traceback)
+            self.failed.emit(str(exc))
+        else:
+            self.done.emit(self.path)
+
+
 class ResultView(QWidget):
-    """3D view + colour-map chooser + contour plot + Accept / Retake."""
+    """3D view + colour-map chooser + contour plot + Accept / Retake, Export, Report and
+    landmark correction.
+
+    The window connects (besides ``accept_requested`` / ``retake_requested``):
+
+    * :meth:`set_context` with the study, visit and reconstruction of a stored result (the
+      study ID names the patient in a DICOM export; with a study, Report writes the visit
+      report itself and Save landmarks stores them with the visit);
+    * without a study: ``report_requested(path)`` (write the visit report there) and
+      ``landmark_panel.save_requested(dict)`` (store the landmarks with the visit).
+    """
 
     accept_requested = Signal()
     retake_requested = Signal()
+    exported = Signal(str)
+    report_requested = Signal(str)
+    report_written = Signal(str)
+    report_failed = Signal(str)
 
     def __init__(self, parent: QWidget | None = None, *, with_buttons: bool = True) -> None:
         super().__init__(parent)
@@ -232,6 +267,19 @@ class ResultView(QWidget):
         self.reset_button.clicked.connect(lambda: self.mesh_view.reset_camera() or
                                           (self.mesh_view.plotter and self.mesh_view.plotter.render()))
         top.addWidget(self.reset_button)
+        self.landmarks_button = QPushButton("Landmarks")
+        self.landmarks_button.setObjectName("landmarksButton")
+        self.landmarks_button.setCheckable(True)
+        self.landmarks_button.toggled.connect(self._show_landmarks)
+        top.addWidget(self.landmarks_button)
+        self.export_button = QPushButton("Export…")
+        self.export_button.setObjectName("exportButton")
+        self.export_button.clicked.connect(self._export_clicked)
+        top.addWidget(self.export_button)
+        self.report_button = QPushButton("Report…")
+        self.report_button.setObjectName("reportButton")
+        self.report_button.clicked.connect(self._report_clicked)
+        top.addWidget(self.report_button)
         outer.addLayout(top)
         self.verdict = QLabel("")
         self.verdict.setObjectName("verdictBanner")
@@ -249,6 +297,17 @@ class ResultView(QWidget):
         split.setChildrenCollapsible(False)
         self.splitter = split
         outer.addWidget(split, 1)
+        from bctscan_ui.landmark_picker import LandmarkPanel
+
+        self.landmark_panel = LandmarkPanel(self.mesh_view)
+        self.landmark_panel.hide()
+        outer.addWidget(self.landmark_panel)
+        self.study = None
+        self.study_id: str | None = None
+        self.visit_id: str | None = None
+        self.reconstruction_id: str | None = None
+        self._stored_landmarks = None
+        self._report_thread = None
         self.summary = QLabel("")
         self.summary.setObjectName("resultSummary")
         self.summary.setWordWrap(True)
@@ -358,8 +417,11 @@ class ResultView(QWidget):
         self.contour.prepare()
 
     def clear(self) -> None:
-        """Leave the result: drop the 3D widget until the next one."""
+        """Leave the result: drop the 3D widget until the next one (and forget where the
+        result was stored: the next one's :meth:`set_context` says)."""
+        self.landmark_panel.place_button.setChecked(False)
         self.mesh_view.close_view()
+        self.set_context()
         self.data = None
         self._shown_at = None
         self._guard.stop()
@@ -370,6 +432,12 @@ class ResultView(QWidget):
 
     def set_result(self, data: ResultData, title: str = "Result", verdict=None) -> None:
         self.data = data
+        self.landmark_panel.place_button.setChecked(False)
+        self.landmark_panel.editor = None
+        self.landmarks_button.blockSignals(True)
+        self.landmarks_button.setChecked(False)
+        self.landmarks_button.blockSignals(False)
+        self.landmark_panel.hide()
         self._verdict = verdict
         self.saving = False
         self._shown_at = None  # the guard's clock starts once the result is on screen
@@ -426,12 +494,91 @@ class ResultView(QWidget):
         if maps:
             self._redraw()
 
+    # -- export, report, landmarks -----------------------------------------------------
+    def set_context(self, *, study=None, study_id: str | None = None, visit_id: str | None = None,
+                    reconstruction_id: str | None = None, landmarks=None) -> None:
+        """Where the shown result is stored (see the class docstring); ``landmarks`` those
+        stored with the visit (``Landmarks``), else they are proposed when first shown."""
+        self.study, self.study_id, self.visit_id = study, study_id, visit_id
+        self.reconstruction_id, self._stored_landmarks = reconstruction_id, landmarks
+        if study is not None and visit_id is not None:
+            self.landmark_panel.set_store(study, visit_id, reconstruction_id)
+        else:
+            self.landmark_panel.set_store(None, None)
+
+    def export_to(self, path: str, *, y_up: bool = False) -> str:
+        """Write the shown surface (mm) to ``path`` (.ply, .stl, .obj or .dcm: DICOM
+        Encapsulated STL with the study ID as patient ID)."""
+        from bctscan.report import export_mesh
+
+        if self.data is None:
+            raise ValueError("no result to export")
+        out = export_mesh(path, self.data.vertices, self.data.faces, y_up=y_up, patient_id=self.study_id)
+        self.exported.emit(str(out))
+        return str(out)
+
+    def _export_clicked(self) -> None:
+        if self.data is None:
+            return
+        filters = "PLY mesh (*.ply);;STL mesh (*.stl);;OBJ mesh (*.obj)" + (
+            ";;DICOM encapsulated STL (*.dcm)" if self.study_id else "")
+        path, _ = QFileDialog.getSaveFileName(self, "Export the surface", "", filters)
+        if path:
+            try:
+                self.export_to(path)
+            except Exception as exc:  # noqa: BLE001 (a refusal, said in words)
+                self.summary.setText(f"Not exported: {exc}")
+
+    def write_report(self, path: str) -> None:
+        """The visit report to ``path`` (PDF): written here (off the GUI thread) when the
+        result's study and visit are known, else asked of the window (``report_requested``)."""
+        if self.study is None or self.visit_id is None:
+            self.report_requested.emit(path)
+            return
+        self.report_button.setEnabled(False)
+        self.report_button.setText("Writing report…")
+        th = _ReportThread(self.study, self.visit_id, path, self)
+        th.done.connect(self._report_done)
+        th.failed.connect(self._report_error)
+        self._report_thread = th
+        th.start()
+
+    def _report_done(self, path: str) -> None:
+        self.report_button.setEnabled(True)
+        self.report_button.setText("Report…")
+        self.report_written.emit(path)
+
+    def _report_error(self, message: str) -> None:
+        self.report_button.setEnabled(True)
+        self.report_button.setText("Report…")
+        self.summary.setText(f"No report: {message}")
+        self.report_failed.emit(message)
+
+    def _report_clicked(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Visit report", "", "PDF (*.pdf)")
+        if path:
+            if not path.lower().endswith(".pdf"):
+                path += ".pdf"
+            self.write_report(path)
+
+    def _show_landmarks(self, on: bool) -> None:
+        if self.data is None:
+            return
+        if on and self.landmark_panel.editor is None:
+            self.landmark_panel.set_surface(self.data.vertices, self.data.faces, self._stored_landmarks)
+        self.landmark_panel.setVisible(on)
+        if not on:
+            self.landmark_panel.place_button.setChecked(False)
+        self._redraw()
+
     def _redraw(self) -> None:
         if self.data is None:
             return
         i = self.map_combo.currentIndex()
         cmap = self.data.maps[i] if 0 <= i < len(self.data.maps) else None
         self.mesh_view.show_mesh(self.data.vertices, self.data.faces, cmap)
+        if self.landmarks_button.isChecked():
+            self.landmark_panel.draw()
         if cmap is not None and cmap.neutral is not None:
             lo, hi = colour_range(cmap)
             self.legend.setText(f"Colour scale fixed at {lo:+.0f} to {hi:+.0f} mm (red: further out, blue: "

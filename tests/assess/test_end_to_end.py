@@ -46,8 +46,30 @@ def test_landmarks_and_measures_on_a_reconstruction(visits):
     # a front view misses the breasts' sides: less than the closed truth, but not by half
     mt = measure_torso(truth.vertices, truth.faces, detect_landmarks(truth.vertices, truth.faces))
     for s in ("left", "right"):
-        assert 0.5 * mt.volume_ml[s] < m.volume_ml[s] < mt.volume_ml[s]
+        # the front height field, its gaps filled: within 6 % of the truth mesh's (was 30-35 % low)
+        assert m.volume_ml[s] == pytest.approx(mt.volume_ml[s], rel=0.06)
+        assert m.coverage[s] > 0.5
     assert m.asymmetry_mean_mm < 3.0
+    # along the skin, against a tape laid between the true landmarks on the true surface
+    from bctscan.assess._measures import surface_distance
+
+    for s in ("left", "right"):
+        tape = surface_distance(truth.vertices, truth.faces, truth.landmarks["sternal_notch"],
+                                truth.landmarks[f"nipple_{s}"], lm.anterior_axis)
+        assert m.distances_mm["sternal_notch_to_nipple_surface"][s] == pytest.approx(tape, abs=8.0)
+        assert m.distances_mm["sternal_notch_to_nipple_surface"][s] > m.distances_mm["sternal_notch_to_nipple"][s]
+        tape = surface_distance(truth.vertices, truth.faces, truth.landmarks[f"nipple_{s}"],
+                                truth.landmarks[f"imf_{s}"], lm.anterior_axis)
+        assert m.distances_mm["nipple_to_fold_surface"][s] == pytest.approx(tape, abs=8.0)
+
+
+def test_volume_repeats_within_2_percent(visits):
+    """The same torso captured twice (other noise, turned 2 degrees, moved 15 mm), each on its
+    own landmarks."""
+    a, same = visits["first"], visits["same"]
+    ma, ms = measure_torso(a[0], a[1], a[3]), measure_torso(same[0], same[1], same[3])
+    for s in ("left", "right"):
+        assert ms.volume_ml[s] == pytest.approx(ma.volume_ml[s], rel=0.02), (s, ma.volume_ml, ms.volume_ml)
 
 
 def test_followup_on_reconstructions(visits):
