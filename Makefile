@@ -45,7 +45,7 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	bctscan/cli/batch.py bctscan/cli/gui.py tests/__init__.py tests/conftest.py \
 	tests/fixtures_assess.py tests/fixtures_calib.py tests/fixtures_charuco.py \
 	tests/fixtures_raw.py tests/fixtures_sim.py tests/virtual_torso.py tests/test_public_api.py \
-	docs/api/conf.py
+	docs/api/conf.py bctscan/sim
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \
@@ -60,9 +60,10 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/recon/_pencil.py bctscan/recon/_pipeline.py bctscan/recon/_qa.py \
 	bctscan/recon/_rectify.py bctscan/recon/_result.py bctscan/recon/_stripe_area.py \
 	bctscan/recon/_swap.py bctscan/recon/_triangulate.py bctscan/sim/__init__.py \
-	bctscan/sim/_arms.py bctscan/sim/_calibration.py bctscan/sim/_matrix.py \
-	bctscan/sim/_simulate.py bctscan/sim/_skin.py bctscan/sim/_true_calib.py bctscan/sim/_truth.py \
-	bctscan/sim/_virtual_rig.py
+	bctscan/sim/_arms.py bctscan/sim/_calibration.py bctscan/sim/_camera.py \
+	bctscan/sim/_config.py bctscan/sim/_mannequin.py bctscan/sim/_matrix.py \
+	bctscan/sim/_render.py bctscan/sim/_simulate.py bctscan/sim/_skin.py bctscan/sim/_stripes.py \
+	bctscan/sim/_true_calib.py bctscan/sim/_truth.py bctscan/sim/_virtual_rig.py
 # <<< NOT YET EVERY FILE <<<
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:

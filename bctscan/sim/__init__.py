@@ -1,5 +1,7 @@
-"""The virtual rig's world: a parametric mannequin, a ray-traced stripe projector and two
-DSLRs, calibration chessboards, and exact ground truth.
+"""The virtual rig's world: mannequin, projector, DSLRs, chessboards and exact ground truth.
+
+A parametric mannequin, a ray-traced stripe projector and two DSLRs, calibration chessboards,
+and exact ground truth.
 
 Main entry points: :func:`simulate` writes a capture folder (images, rig profile, calibration
 views, ground truth); :func:`load_truth` reads its :class:`GroundTruth`;
@@ -48,20 +50,55 @@ from bctscan.sim._truth import GroundTruth, load_truth
 from bctscan.sim._virtual_rig import MirrorProjector, VirtualCamera, VirtualProjector, virtual_rig
 
 __all__ = [
-    "MATRIX_NOTES", "SCENES", "ArmParams", "BreastParams", "CalibViewParams", "DefectParams",
-    "GroundTruth", "LightParams", "Mannequin", "MannequinParams", "MirrorProjector", "PinholeCamera",
+    "MATRIX_NOTES",
+    "SCENES",
+    "ArmParams",
+    "BreastParams",
+    "CalibViewParams",
+    "DefectParams",
+    "GroundTruth",
+    "LightParams",
+    "Mannequin",
+    "MannequinParams",
+    "MirrorProjector",
+    "PinholeCamera",
     "PlaneParams",
-    "ProjectorModel", "RigGeometryTruth", "SceneConfig", "SensorOverride", "SensorParams",
-    "SkinParams", "TorsoSurface", "World", "build_rig", "distort_normalized", "ground_truth",
-    "load_scene", "load_truth", "make_mannequin", "matrix_cases", "named_scene",
-    "render_calibration_views", "resolve_scene", "scaled_profile", "simulate", "slide_value",
-    "true_calibration", "undistort_normalized", "virtual_rig", "VirtualCamera", "VirtualProjector",
+    "ProjectorModel",
+    "RigGeometryTruth",
+    "SceneConfig",
+    "SensorOverride",
+    "SensorParams",
+    "SkinParams",
+    "TorsoSurface",
+    "World",
+    "build_rig",
+    "distort_normalized",
+    "ground_truth",
+    "load_scene",
+    "load_truth",
+    "make_mannequin",
+    "matrix_cases",
+    "named_scene",
+    "render_calibration_views",
+    "resolve_scene",
+    "scaled_profile",
+    "simulate",
+    "slide_value",
+    "true_calibration",
+    "undistort_normalized",
+    "virtual_rig",
+    "VirtualCamera",
+    "VirtualProjector",
     "white_intervals",
 ]
 
 
-_RENDERING = {"World": "_render", "ground_truth": "_render", "simulate": "_simulate",
-              "render_calibration_views": "_simulate"}
+_RENDERING = {
+    "World": "_render",
+    "ground_truth": "_render",
+    "simulate": "_simulate",
+    "render_calibration_views": "_simulate",
+}
 
 
 def __getattr__(name: str):

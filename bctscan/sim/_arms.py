@@ -185,10 +185,11 @@ def tube_mesh(pts: np.ndarray, rad: np.ndarray, n_around: int, step: float = STE
     th = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
     cos, sin = np.cos(th), np.sin(th)
 
-    centres, radii, frames = [], [], []
+    frames = []
     for end, sign in ((0, -1.0), (-1, 1.0)):
         m = max(2, int(np.ceil(0.5 * np.pi * rad[end] / step)))
-        al = np.linspace(0.0, 0.5 * np.pi, m + 1)[1:-1]  # equator (the tube's ring) and pole excluded
+        # equator (the tube's ring) and pole excluded
+        al = np.linspace(0.0, 0.5 * np.pi, m + 1)[1:-1]
         c = pts[end] + sign * t[end] * (rad[end] * np.sin(al))[:, None]
         r = rad[end] * np.cos(al)
         frames.append((c, r, N[end], B[end]))
@@ -200,14 +201,17 @@ def tube_mesh(pts: np.ndarray, rad: np.ndarray, n_around: int, step: float = STE
     ring_n = np.concatenate([np.repeat(n0[None], len(c0), 0), N, np.repeat(n1[None], len(c1), 0)])
     ring_b = np.concatenate([np.repeat(b0[None], len(c0), 0), B, np.repeat(b1[None], len(c1), 0)])
     rings = ring_c[:, None, :] + ring_r[:, None, None] * (
-        cos[None, :, None] * ring_n[:, None, :] + sin[None, :, None] * ring_b[:, None, :])
+        cos[None, :, None] * ring_n[:, None, :] + sin[None, :, None] * ring_b[:, None, :]
+    )
     nr = len(ring_c)
     poles = np.stack([pts[0] - t[0] * rad[0], pts[-1] + t[-1] * rad[-1]])
     V = np.vstack([rings.reshape(-1, 3), poles])
     idx = np.arange(nr * n_around).reshape(nr, n_around)
     a_, b_ = idx[:-1], np.roll(idx, -1, axis=1)[:-1]
     c_, d_ = idx[1:], np.roll(idx, -1, axis=1)[1:]
-    quads = np.concatenate([np.stack([a_, b_, c_], -1).reshape(-1, 3), np.stack([b_, d_, c_], -1).reshape(-1, 3)])
+    quads = np.concatenate(
+        [np.stack([a_, b_, c_], -1).reshape(-1, 3), np.stack([b_, d_, c_], -1).reshape(-1, 3)]
+    )
     p0, p1 = nr * n_around, nr * n_around + 1
     fan0 = np.stack([np.full(n_around, p0), np.roll(idx[0], -1), idx[0]], -1)
     fan1 = np.stack([np.full(n_around, p1), idx[-1], np.roll(idx[-1], -1)], -1)
@@ -219,7 +223,9 @@ def tube_mesh(pts: np.ndarray, rad: np.ndarray, n_around: int, step: float = STE
 
 
 def _radii(p: ArmParams) -> np.ndarray:
-    return np.array([p.shoulder_radius_mm, p.elbow_radius_mm, p.wrist_radius_mm, 0.62 * p.wrist_radius_mm])
+    return np.array(
+        [p.shoulder_radius_mm, p.elbow_radius_mm, p.wrist_radius_mm, 0.62 * p.wrist_radius_mm]
+    )
 
 
 def _hanging(p: ArmParams, sign: float, shoulder: np.ndarray) -> np.ndarray:
@@ -245,8 +251,8 @@ def _on_hip(p: ArmParams, sign: float, shoulder: np.ndarray, wrist: np.ndarray) 
     dist = float(np.linalg.norm(sw))
     if not (abs(a - b) < dist < a + b):
         raise InputError(
-            f"arms.hand_on_hip: the hand cannot reach the hip ({dist:.0f} mm from the shoulder, arm "
-            f"{a:.0f} + {b:.0f} mm); lengthen arms.upper_arm_mm or arms.forearm_mm"
+            f"arms.hand_on_hip: the hand cannot reach the hip ({dist:.0f} mm from the shoulder, "
+            f"arm {a:.0f} + {b:.0f} mm); lengthen arms.upper_arm_mm or arms.forearm_mm"
         )
     u = sw / dist
     x = (a * a - b * b + dist * dist) / (2.0 * dist)
@@ -268,7 +274,9 @@ def _place(build, torso: _Torso, radii: np.ndarray, x0: float, gap: float, what:
             break
         x += gap - c
     else:
-        raise InputError(f"could not place the {what} {gap:.1f} mm from the torso; check the arms settings")
+        raise InputError(
+            f"could not place the {what} {gap:.1f} mm from the torso; check the arms settings"
+        )
     return joints, c
 
 
@@ -292,15 +300,29 @@ def make_arms(p: ArmParams, surf) -> list[Arm]:
     for side, sign in (("left", 1.0), ("right", -1.0)):
         ys = SHOULDER_HEIGHT * H
         x0 = torso.half_width(ys) + p.shoulder_radius_mm + p.gap_mm
-        joints, c = _place(lambda x: _hanging(p, sign, np.array([sign * x, ys, 0.0])), torso, radii, x0,
-                           p.gap_mm, f"{side} arm")
+        joints, c = _place(
+            lambda x, sign=sign, ys=ys: _hanging(p, sign, np.array([sign * x, ys, 0.0])),
+            torso,
+            radii,
+            x0,
+            p.gap_mm,
+            f"{side} arm",
+        )
         if p.hand_on_hip == side:
             S = joints[0]
             yw = HIP_WRIST_HEIGHT * H
             zw = -0.5 * p.hand_mm * _HIP_HAND[2]  # the hand's middle beside the hip's widest point
             xw0 = torso.half_width(yw) + p.wrist_radius_mm + HAND_REST_GAP_MM
-            joints, c = _place(lambda x: _on_hip(p, sign, S, np.array([sign * x, yw, zw])), torso, radii, xw0,
-                               HAND_REST_GAP_MM, f"{side} hand on the hip")
+            joints, c = _place(
+                lambda x, sign=sign, S=S, yw=yw, zw=zw: _on_hip(
+                    p, sign, S, np.array([sign * x, yw, zw])
+                ),
+                torso,
+                radii,
+                xw0,
+                HAND_REST_GAP_MM,
+                f"{side} hand on the hip",
+            )
         pts, rad = centre_line(joints, radii)
         V, F = tube_mesh(pts, rad, p.n_around)
         arms.append(Arm(side, joints, c, V, F))

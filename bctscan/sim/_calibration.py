@@ -25,7 +25,7 @@ class BoardPose:
     """Board-to-world pose: ``X_world = R @ X_board + O``."""
 
     R: np.ndarray
-    O: np.ndarray
+    O: np.ndarray  # noqa: E741 -- the pose's origin, as in the formula above
 
 
 def board_json(p: CalibViewParams) -> bytes:
@@ -41,8 +41,10 @@ def board_json(p: CalibViewParams) -> bytes:
     bytes
         JSON: ``cols``, ``rows`` (inner corners), ``square_mm``, ``border_mm``.
     """
-    return json.dumps({"cols": p.cols, "rows": p.rows, "square_mm": p.square_mm, "border_mm": p.border_mm},
-                      indent=2).encode()
+    return json.dumps(
+        {"cols": p.cols, "rows": p.rows, "square_mm": p.square_mm, "border_mm": p.border_mm},
+        indent=2,
+    ).encode()
 
 
 def _rot(rx: float, ry: float, rz: float) -> np.ndarray:
@@ -72,7 +74,9 @@ def board_outline(p: CalibViewParams) -> np.ndarray:
     return np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], dtype=np.float64)
 
 
-def board_poses(p: CalibViewParams, cams: list[PinholeCamera], standoff: float, rng: np.random.Generator) -> list[BoardPose]:
+def board_poses(
+    p: CalibViewParams, cams: list[PinholeCamera], standoff: float, rng: np.random.Generator
+) -> list[BoardPose]:
     """``p.views`` board poses fully visible in every camera, spread over the image, tilted.
 
     Positions cycle through a 3x3 grid of image regions (plus the centre); tilts are drawn
@@ -121,19 +125,26 @@ def board_poses(p: CalibViewParams, cams: list[PinholeCamera], standoff: float, 
         rx, ry = a * np.sin(phi), a * np.cos(phi)
         rz = rng.uniform(-0.25, 0.25)
         R = _rot(rx, ry, rz)
-        O = point - R @ centre_b
+        O = point - R @ centre_b  # noqa: E741 -- the board origin O of BoardPose
         world = outline @ R.T + O
         ok = True
         for cam in cams:
             col, row, z = cam.project(world)
             mx, my = 0.03 * cam.width, 0.03 * cam.height
-            if not (np.all(z > 0) and np.all(col > mx) and np.all(col < cam.width - mx)
-                    and np.all(row > my) and np.all(row < cam.height - my)):
+            if not (
+                np.all(z > 0)
+                and np.all(col > mx)
+                and np.all(col < cam.width - mx)
+                and np.all(row > my)
+                and np.all(row < cam.height - my)
+            ):
                 ok = False
                 break
             # the board must face the camera
             n = R[:, 2]
-            if abs(np.dot(n, (point - cam.C) / np.linalg.norm(point - cam.C))) < np.cos(np.radians(p.max_tilt_deg + 8)):
+            if abs(np.dot(n, (point - cam.C) / np.linalg.norm(point - cam.C))) < np.cos(
+                np.radians(p.max_tilt_deg + 8)
+            ):
                 ok = False
                 break
         if ok:
@@ -158,8 +169,14 @@ def _filtered_box(x: np.ndarray, w: np.ndarray, lo: float, hi: float) -> np.ndar
     return np.clip((x - lo) / w + 0.5, 0, 1) - np.clip((x - hi) / w + 0.5, 0, 1)
 
 
-def render_board_linear(cam: PinholeCamera, rays: np.ndarray, pose: BoardPose, p: CalibViewParams,
-                        background: np.ndarray, light: float = 1.0) -> np.ndarray:
+def render_board_linear(
+    cam: PinholeCamera,
+    rays: np.ndarray,
+    pose: BoardPose,
+    p: CalibViewParams,
+    background: np.ndarray,
+    light: float = 1.0,
+) -> np.ndarray:
     """Linear grey image (H, W) float32 of the board in front of ``background``.
 
     Parameters
@@ -200,8 +217,9 @@ def render_board_linear(cam: PinholeCamera, rays: np.ndarray, pose: BoardPose, p
     sw = _filtered_wave(bx, gx, 2 * sq) * _filtered_wave(by, gy, 2 * sq)
     checker = 0.5 + 0.5 * sw  # 1 = white
     inner = _filtered_box(bx, gx, -sq, p.cols * sq) * _filtered_box(by, gy, -sq, p.rows * sq)
-    board = _filtered_box(bx, gx, -sq - p.border_mm, p.cols * sq + p.border_mm) * \
-        _filtered_box(by, gy, -sq - p.border_mm, p.rows * sq + p.border_mm)
+    board = _filtered_box(bx, gx, -sq - p.border_mm, p.cols * sq + p.border_mm) * _filtered_box(
+        by, gy, -sq - p.border_mm, p.rows * sq + p.border_mm
+    )
     white, black = 0.82, 0.045
     refl = white - (white - black) * inner * (1.0 - checker)
     # room light: a little stronger on the side facing the ceiling lamp
@@ -233,5 +251,9 @@ def room_background(cam: PinholeCamera, seed: int) -> np.ndarray:
     yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
     xx /= W
     yy /= H
-    g = 0.16 + 0.05 * np.sin(2.1 * xx + rng.uniform(0, 6)) + 0.04 * np.cos(1.7 * yy + rng.uniform(0, 6))
+    g = (
+        0.16
+        + 0.05 * np.sin(2.1 * xx + rng.uniform(0, 6))
+        + 0.04 * np.cos(1.7 * yy + rng.uniform(0, 6))
+    )
     return g.astype(np.float32)

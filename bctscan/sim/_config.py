@@ -1,4 +1,4 @@
-"""Scene configuration: frozen, validated, serialisable models of everything the virtual rig renders.
+"""Scene configuration: frozen, validated, serialisable models of all the virtual rig renders.
 
 A :class:`SceneConfig` holds the mannequin's shape (and arms), the skin, the room light and
 backdrop, the camera sensor effects (shared, and per camera), the calibration-board session
@@ -14,9 +14,9 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
+from bctscan._models import FrozenModel, load_model
 from bctscan.constants import SCHEMA_VERSION
 from bctscan.errors import InputError
-from bctscan._models import FrozenModel, load_model
 from bctscan.rig.profile import RigProfile
 
 
@@ -29,12 +29,18 @@ class BreastParams(FrozenModel):
     ``ptosis_mm * (h / projection)^1.5``, so the lower pole hangs over the fold.
     """
 
-    projection_mm: float = Field(55.0, ge=0.0, le=150.0, description="forward projection of the apex")
+    projection_mm: float = Field(
+        55.0, ge=0.0, le=150.0, description="forward projection of the apex"
+    )
     radius_mm: float = Field(78.0, gt=20.0, le=160.0, description="half-width of the base")
     upper_mm: float = Field(95.0, gt=20.0, le=200.0, description="base extent above the apex")
-    lower_mm: float = Field(62.0, gt=15.0, le=150.0, description="base extent below the apex (to the fold)")
+    lower_mm: float = Field(
+        62.0, gt=15.0, le=150.0, description="base extent below the apex (to the fold)"
+    )
     ptosis_mm: float = Field(18.0, ge=0.0, le=90.0, description="drop of the apex under gravity")
-    fold_alpha: float = Field(0.45, gt=0.2, le=1.5, description="dome exponent at the fold (<1: crease)")
+    fold_alpha: float = Field(
+        0.45, gt=0.2, le=1.5, description="dome exponent at the fold (<1: crease)"
+    )
     offset_mm: tuple[float, float] = Field(
         (0.0, 0.0), description="(lateral, vertical) shift of the apex from its nominal place"
     )
@@ -47,7 +53,8 @@ class DefectParams(FrozenModel):
     depth_mm: float = Field(8.0, ge=0.0, le=40.0)
     radius_mm: float = Field(28.0, gt=3.0, le=80.0)
     position_mm: tuple[float, float] = Field(
-        (30.0, 25.0), description="(lateral, up) from the apex, mm; lateral is away from the midline"
+        (30.0, 25.0),
+        description="(lateral, up) from the apex, mm; lateral is away from the midline",
     )
 
 
@@ -69,25 +76,36 @@ class ArmParams(FrozenModel):
 
     upper_arm_mm: float = Field(290.0, ge=150.0, le=450.0, description="shoulder joint to elbow")
     forearm_mm: float = Field(250.0, ge=150.0, le=400.0, description="elbow to wrist")
-    hand_mm: float = Field(175.0, ge=80.0, le=260.0, description="wrist to the finger-tip cap's centre")
-    shoulder_radius_mm: float = Field(45.0, ge=20.0, le=90.0, description="upper arm at the shoulder")
+    hand_mm: float = Field(
+        175.0, ge=80.0, le=260.0, description="wrist to the finger-tip cap's centre"
+    )
+    shoulder_radius_mm: float = Field(
+        45.0, ge=20.0, le=90.0, description="upper arm at the shoulder"
+    )
     elbow_radius_mm: float = Field(37.0, ge=15.0, le=80.0)
     wrist_radius_mm: float = Field(26.0, ge=10.0, le=60.0)
-    gap_mm: float = Field(20.0, ge=2.0, le=200.0, description="closest approach of a hanging arm to the torso")
-    abduction_deg: float = Field(8.0, ge=0.0, le=60.0, description="hanging arm turned out from vertical")
+    gap_mm: float = Field(
+        20.0, ge=2.0, le=200.0, description="closest approach of a hanging arm to the torso"
+    )
+    abduction_deg: float = Field(
+        8.0, ge=0.0, le=60.0, description="hanging arm turned out from vertical"
+    )
     flexion_deg: float = Field(4.0, ge=-30.0, le=45.0, description="hanging arm swung forward")
-    elbow_flexion_deg: float = Field(10.0, ge=0.0, le=60.0, description="hanging forearm bent forward")
+    elbow_flexion_deg: float = Field(
+        10.0, ge=0.0, le=60.0, description="hanging forearm bent forward"
+    )
     hand_on_hip: Literal["left", "right"] | None = Field(
         None, description="anatomical side whose hand rests on the hip (elbow out)"
     )
     n_around: int = Field(128, ge=16, le=1024, description="mesh vertices around each arm")
 
     @model_validator(mode="after")
-    def _tapers(self) -> "ArmParams":
+    def _tapers(self) -> ArmParams:
         if not (self.shoulder_radius_mm >= self.elbow_radius_mm >= self.wrist_radius_mm):
             raise ValueError(
-                f"arm radii must taper from the shoulder to the wrist: {self.shoulder_radius_mm} >= "
-                f"{self.elbow_radius_mm} >= {self.wrist_radius_mm} mm does not hold"
+                "arm radii must taper from the shoulder to the wrist: "
+                f"{self.shoulder_radius_mm} >= {self.elbow_radius_mm} >= {self.wrist_radius_mm} mm "
+                "does not hold"
             )
         return self
 
@@ -104,10 +122,14 @@ class MannequinParams(FrozenModel):
     waist_half_width_mm: float = Field(120.0, gt=70.0, le=220.0)
     chest_half_width_mm: float = Field(142.0, gt=80.0, le=240.0)
     shoulder_half_width_mm: float = Field(160.0, gt=80.0, le=260.0)
-    chest_depth_mm: float = Field(95.0, gt=50.0, le=200.0, description="front half-depth at the bust")
+    chest_depth_mm: float = Field(
+        95.0, gt=50.0, le=200.0, description="front half-depth at the bust"
+    )
     back_depth_mm: float = Field(92.0, gt=50.0, le=200.0)
     nipple_spacing_mm: float = Field(172.0, gt=100.0, le=320.0)
-    nipple_height_mm: float = Field(368.0, gt=150.0, le=700.0, description="apex height before ptosis")
+    nipple_height_mm: float = Field(
+        368.0, gt=150.0, le=700.0, description="apex height before ptosis"
+    )
     left: BreastParams = BreastParams()
     right: BreastParams = BreastParams()
     defect: DefectParams | None = None
@@ -121,7 +143,9 @@ class SkinParams(FrozenModel):
     """Skin appearance: albedo colour and the marks on it."""
 
     tone: float = Field(0.15, ge=0.0, le=1.0, description="0 = very light, 1 = very dark")
-    variation: float = Field(0.08, ge=0.0, le=0.5, description="low-frequency albedo variation (rel.)")
+    variation: float = Field(
+        0.08, ge=0.0, le=0.5, description="low-frequency albedo variation (rel.)"
+    )
     birthmarks: int = Field(3, ge=0, le=40)
     scar: bool = False
     marker_dots: int = Field(0, ge=0, le=12, description="radiotherapy tattoo dots")
@@ -148,13 +172,25 @@ class LightParams(FrozenModel):
         Relative per-pixel albedo texture of the backdrop (cloth weave), standard deviation.
     """
 
-    projector_power: float = Field(1.0, gt=0.0, le=10.0, description="white-stripe irradiance at the standoff")
-    ambient: float = Field(0.08, ge=0.0, le=1.0, description="diffuse room light, relative to the projector")
+    projector_power: float = Field(
+        1.0, gt=0.0, le=10.0, description="white-stripe irradiance at the standoff"
+    )
+    ambient: float = Field(
+        0.08, ge=0.0, le=1.0, description="diffuse room light, relative to the projector"
+    )
     exposure: float = Field(1.0, gt=0.0, le=20.0)
-    backdrop_albedo: float = Field(0.008, ge=0.0, le=1.0, description="black cloth behind the subject")
-    backdrop_distance_mm: float = Field(900.0, gt=100.0, description="behind the mannequin's axis, mm")
-    backdrop_gap_mm: float | None = Field(None, ge=0.0, le=5000.0, description="behind the subject's back, mm")
-    backdrop_grain: float = Field(0.15, ge=0.0, le=0.5, description="per-pixel albedo texture (std, relative)")
+    backdrop_albedo: float = Field(
+        0.008, ge=0.0, le=1.0, description="black cloth behind the subject"
+    )
+    backdrop_distance_mm: float = Field(
+        900.0, gt=100.0, description="behind the mannequin's axis, mm"
+    )
+    backdrop_gap_mm: float | None = Field(
+        None, ge=0.0, le=5000.0, description="behind the subject's back, mm"
+    )
+    backdrop_grain: float = Field(
+        0.15, ge=0.0, le=0.5, description="per-pixel albedo texture (std, relative)"
+    )
 
 
 class SensorOverride(FrozenModel):
@@ -183,7 +219,7 @@ class SensorOverride(FrozenModel):
     jpeg_quality: int | None = Field(None, ge=50, le=100)
 
     @model_validator(mode="after")
-    def _gains(self) -> "SensorOverride":
+    def _gains(self) -> SensorOverride:
         if not all(0.2 <= g <= 5.0 for g in self.white_balance):
             raise ValueError(f"white_balance gains {self.white_balance} must each lie in [0.2, 5]")
         return self
@@ -215,7 +251,18 @@ class SensorParams(FrozenModel):
     output: Literal["jpeg", "png16", "tiff12"] = "jpeg"
 
     def override(self, role: str) -> SensorOverride | None:
-        """The per-camera override of ``role`` (``"left"``, ``"right"``; None for others)."""
+        """The per-camera override of ``role`` (``"left"``, ``"right"``; None for others).
+
+        Parameters
+        ----------
+        role : str
+            Camera role: ``"left"``, ``"right"`` or ``"side"``.
+
+        Returns
+        -------
+        SensorOverride or None
+            None where the camera has no override (it uses these settings).
+        """
         return self.left if role == "left" else self.right if role == "right" else None
 
 
@@ -246,11 +293,15 @@ class SceneConfig(FrozenModel):
     target: Literal["mannequin", "plane"] = "mannequin"
     mannequin: MannequinParams = MannequinParams()
     plane: PlaneParams = PlaneParams()
-    pose_yaw_deg: float = Field(0.0, ge=-45.0, le=45.0, description="mannequin turned about its vertical axis")
+    pose_yaw_deg: float = Field(
+        0.0, ge=-45.0, le=45.0, description="mannequin turned about its vertical axis"
+    )
     pose_offset_mm: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.0), description="mannequin shift in the rig frame (x right, y down, z forward)"
     )
-    aim_height_mm: float = Field(395.0, description="mannequin height on the rig's optical centre line")
+    aim_height_mm: float = Field(
+        395.0, description="mannequin height on the rig's optical centre line"
+    )
     skin: SkinParams = SkinParams()
     light: LightParams = LightParams()
     sensor: SensorParams = SensorParams()
@@ -258,10 +309,28 @@ class SceneConfig(FrozenModel):
     rig: RigProfile = RigProfile()
 
     @classmethod
-    def load(cls, path: str | Path) -> "SceneConfig":
+    def load(cls, path: str | Path) -> SceneConfig:
+        """Read a scene from JSON or YAML (:func:`load_scene`).
+
+        Parameters
+        ----------
+        path : str or Path
+            A ``.json``, ``.yaml`` or ``.yml`` file.
+
+        Returns
+        -------
+        SceneConfig
+        """
         return load_scene(path)
 
     def save(self, path: str | Path) -> None:
+        """Write the scene as YAML (``.yaml``, ``.yml``) or else as JSON.
+
+        Parameters
+        ----------
+        path : str or Path
+            File to write (replaced if it exists).
+        """
         import yaml
 
         path = Path(path)
@@ -273,6 +342,16 @@ class SceneConfig(FrozenModel):
 
 def load_scene(path: str | Path) -> SceneConfig:
     """Read a scene from JSON or YAML.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.json``, ``.yaml`` or ``.yml`` file.
+
+    Returns
+    -------
+    SceneConfig
+        The validated scene.
 
     Raises
     ------
@@ -289,23 +368,35 @@ def _hard() -> SceneConfig:
         mannequin=MannequinParams(
             left=b.model_copy(update={"projection_mm": 54.0, "radius_mm": 74.0, "ptosis_mm": 20.0}),
             right=b,
-            defect=DefectParams(side="left", depth_mm=12.0, radius_mm=30.0, position_mm=(26.0, 30.0)),
+            defect=DefectParams(
+                side="left", depth_mm=12.0, radius_mm=30.0, position_mm=(26.0, 30.0)
+            ),
         ),
-        skin=SkinParams(tone=0.9, variation=0.12, birthmarks=8, scar=True, marker_dots=5,
-                        areola_darkening=0.45),
+        skin=SkinParams(
+            tone=0.9, variation=0.12, birthmarks=8, scar=True, marker_dots=5, areola_darkening=0.45
+        ),
         light=LightParams(ambient=0.12, exposure=0.9),
-        rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.85, "contrast": 120.0})),
+        rig=RigProfile(
+            projector=RigProfile().projector.model_copy(update={"hotspot": 0.85, "contrast": 120.0})
+        ),
         pose_yaw_deg=4.0,
     )
 
 
 def _ptotic() -> SceneConfig:
-    b = BreastParams(projection_mm=80.0, radius_mm=92.0, upper_mm=105.0, lower_mm=70.0,
-                     ptosis_mm=55.0, fold_alpha=0.38)
+    b = BreastParams(
+        projection_mm=80.0,
+        radius_mm=92.0,
+        upper_mm=105.0,
+        lower_mm=70.0,
+        ptosis_mm=55.0,
+        fold_alpha=0.38,
+    )
     return SceneConfig(
         name="ptotic",
         mannequin=MannequinParams(
-            left=b, right=b.model_copy(update={"ptosis_mm": 60.0, "projection_mm": 84.0}),
+            left=b,
+            right=b.model_copy(update={"ptosis_mm": 60.0, "projection_mm": 84.0}),
             nipple_height_mm=385.0,
         ),
         skin=SkinParams(tone=0.45, birthmarks=4, marker_dots=3),
@@ -316,14 +407,17 @@ def _ptotic() -> SceneConfig:
 def _default() -> SceneConfig:
     return SceneConfig(
         name="default",
-        mannequin=MannequinParams(right=BreastParams(projection_mm=57.0, ptosis_mm=20.0, offset_mm=(2.0, -3.0))),
+        mannequin=MannequinParams(
+            right=BreastParams(projection_mm=57.0, ptosis_mm=20.0, offset_mm=(2.0, -3.0))
+        ),
         rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.4})),
     )
 
 
 def _plane() -> SceneConfig:
     return SceneConfig(
-        name="plane", target="plane",
+        name="plane",
+        target="plane",
         light=LightParams(ambient=0.05, exposure=1.0),
         skin=SkinParams(variation=0.0, birthmarks=0),
         rig=RigProfile(projector=RigProfile().projector.model_copy(update={"hotspot": 0.3})),
@@ -334,26 +428,73 @@ SCENES = {"default": _default, "hard": _hard, "ptotic": _ptotic, "plane": _plane
 
 
 def named_scene(name: str) -> SceneConfig:
-    """A built-in scene by name (``default``, ``hard``, ``ptotic``, ``plane``)."""
+    """A built-in scene by name (``default``, ``hard``, ``ptotic``, ``plane``).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SCENES`.
+
+    Returns
+    -------
+    SceneConfig
+
+    Raises
+    ------
+    InputError
+        If there is no scene of that name.
+    """
     try:
         return SCENES[name]()
     except KeyError:
-        raise InputError(f"unknown scene {name!r}; choose one of {', '.join(SCENES)} or pass --config FILE") from None
+        raise InputError(
+            f"unknown scene {name!r}; choose one of {', '.join(SCENES)} or pass --config FILE"
+        ) from None
 
 
-def resolve_scene(scene: "str | Path | SceneConfig") -> SceneConfig:
-    """A scene from a name, a JSON/YAML path, or a config object."""
+def resolve_scene(scene: str | Path | SceneConfig) -> SceneConfig:
+    """A scene from a name, a JSON/YAML path, or a config object.
+
+    Parameters
+    ----------
+    scene : str, Path or SceneConfig
+        A built-in scene's name, a path ending ``.json``/``.yaml``/``.yml``, or the config
+        itself (returned as it is).
+
+    Returns
+    -------
+    SceneConfig
+    """
     if isinstance(scene, SceneConfig):
         return scene
-    if isinstance(scene, Path) or (isinstance(scene, str) and scene.lower().endswith((".json", ".yaml", ".yml"))):
+    if isinstance(scene, Path) or (
+        isinstance(scene, str) and scene.lower().endswith((".json", ".yaml", ".yml"))
+    ):
         return load_scene(scene)
     return named_scene(str(scene))
 
 
 def scaled_profile(profile: RigProfile, scale: float) -> RigProfile:
-    """The rig profile with every camera's image size and focal length (in px) scaled by ``scale``.
+    """The rig profile with every camera's image size and focal length (px) scaled by ``scale``.
 
     The field of view is unchanged: the pixel pitch grows by ``1 / scale``.
+
+    Parameters
+    ----------
+    profile : RigProfile
+        The full-size profile.
+    scale : float
+        Image size factor, 0.05 to 4 (0.5: half the width and height).
+
+    Returns
+    -------
+    RigProfile
+        ``profile`` itself for scale 1, else a copy.
+
+    Raises
+    ------
+    InputError
+        If ``scale`` is out of range.
     """
     if not (0.05 <= scale <= 4.0):
         raise InputError(f"scale {scale} is out of range; use 0.05 to 4")
@@ -363,10 +504,18 @@ def scaled_profile(profile: RigProfile, scale: float) -> RigProfile:
     def cam(c):
         if c is None:
             return None
-        return c.model_copy(update={
-            "width": int(round(c.width * scale)), "height": int(round(c.height * scale)),
-            "pixel_pitch_um": c.pixel_pitch_um / scale,
-            "principal_offset_px": (c.principal_offset_px[0] * scale, c.principal_offset_px[1] * scale),
-        })
+        return c.model_copy(
+            update={
+                "width": int(round(c.width * scale)),
+                "height": int(round(c.height * scale)),
+                "pixel_pitch_um": c.pixel_pitch_um / scale,
+                "principal_offset_px": (
+                    c.principal_offset_px[0] * scale,
+                    c.principal_offset_px[1] * scale,
+                ),
+            }
+        )
 
-    return profile.model_copy(update={"left": cam(profile.left), "right": cam(profile.right), "side": cam(profile.side)})
+    return profile.model_copy(
+        update={"left": cam(profile.left), "right": cam(profile.right), "side": cam(profile.side)}
+    )

@@ -4,9 +4,10 @@ Mannequin frame: origin on the vertical axis at the hip cut, ``y`` up, ``z`` for
 the chest), ``x`` towards the anatomical left. The surface is built on a (column, row) grid
 around the vertical axis:
 
-1. a base torso (with a short neck stump above the neck base) whose horizontal sections are super-ellipses with half-width and front/back
-   depths interpolated (monotone cubic) through control heights (hips, waist, under-bust,
-   chest, shoulders, neck base), with a small sternal-notch dip;
+1. a base torso (with a short neck stump above the neck base) whose horizontal sections are
+   super-ellipses with half-width and front/back depths interpolated (monotone cubic) through
+   control heights (hips, waist, under-bust, chest, shoulders, neck base), with a small
+   sternal-notch dip;
 2. two breasts added along the outward radial direction as domes
    ``h = P (1 - rho^2)^alpha`` whose exponent is < 1 at the bottom (a crease: the
    inframammary fold) and > 1 at the top (a gradual upper pole);
@@ -59,16 +60,27 @@ class Mannequin:
     landmarks: dict
     params: MannequinParams
     grid_shape: tuple[int, int]
-    surface: "TorsoSurface" = field(repr=False, default=None)
+    surface: TorsoSurface = field(repr=False, default=None)
     face_part: np.ndarray | None = field(repr=False, default=None)
     arms: list = field(default_factory=list)
 
     @property
     def n_torso_vertices(self) -> int:
-        """Vertices ``[:n]`` are the torso's (the grid and the two fan centres)."""
+        """Vertices ``[:n]`` are the torso's (the grid and the two fan centres).
+
+        Returns
+        -------
+        int
+        """
         return self.grid_shape[0] * self.grid_shape[1] + 2
 
     def trimesh(self):
+        """The mesh as a ``trimesh.Trimesh`` (vertices and faces as they are, mm).
+
+        Returns
+        -------
+        trimesh.Trimesh
+        """
         import trimesh
 
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
@@ -79,23 +91,84 @@ class TorsoSurface:
 
     ``phi`` is the angle around the vertical axis (0 = front, +pi/2 = anatomical left side),
     ``y`` the height of the *base* grid point (before ptosis) in mm.
+
+    Parameters
+    ----------
+    p : MannequinParams
+        The torso's and the breasts' shape.
     """
 
     def __init__(self, p: MannequinParams) -> None:
         self.p = p
         H = p.height_mm
         s = H / 640.0
-        hw, ww, cw, sw = p.hip_half_width_mm, p.waist_half_width_mm, p.chest_half_width_mm, p.shoulder_half_width_mm
+        hw, ww, cw, sw = (
+            p.hip_half_width_mm,
+            p.waist_half_width_mm,
+            p.chest_half_width_mm,
+            p.shoulder_half_width_mm,
+        )
         cd, bd = p.chest_depth_mm, p.back_depth_mm
         # control heights; the last two form a short neck stump above the neck base (H)
         ys = np.array([0, 60, 130, 200, 250, 300, 360, 420, 470, 520, 560, 590, 615, 632, 640]) * s
         ys = np.concatenate([ys, [H + 0.5 * p.neck_mm, H + p.neck_mm]])
-        a = [hw, hw, 0.5 * (hw + ww) - 8, ww, 0.5 * (ww + cw) + 4, cw - 4, cw, cw + 3,
-             0.5 * (cw + sw) + 4, sw, sw - 2, sw - 22, 0.62 * sw, 0.45 * sw, 0.37 * sw, 0.34 * sw, 0.33 * sw]
-        f = [0.9 * cd, 0.95 * cd, 0.93 * cd, 0.82 * cd, 0.86 * cd, 0.95 * cd, cd, 0.97 * cd,
-             0.9 * cd, 0.8 * cd, 0.7 * cd, 0.6 * cd, 0.54 * cd, 0.5 * cd, 0.48 * cd, 0.46 * cd, 0.45 * cd]
-        b = [1.14 * bd, 1.1 * bd, 0.93 * bd, 0.78 * bd, 0.86 * bd, 0.95 * bd, bd, bd,
-             0.96 * bd, 0.88 * bd, 0.77 * bd, 0.66 * bd, 0.58 * bd, 0.52 * bd, 0.5 * bd, 0.5 * bd, 0.5 * bd]
+        a = [
+            hw,
+            hw,
+            0.5 * (hw + ww) - 8,
+            ww,
+            0.5 * (ww + cw) + 4,
+            cw - 4,
+            cw,
+            cw + 3,
+            0.5 * (cw + sw) + 4,
+            sw,
+            sw - 2,
+            sw - 22,
+            0.62 * sw,
+            0.45 * sw,
+            0.37 * sw,
+            0.34 * sw,
+            0.33 * sw,
+        ]
+        f = [
+            0.9 * cd,
+            0.95 * cd,
+            0.93 * cd,
+            0.82 * cd,
+            0.86 * cd,
+            0.95 * cd,
+            cd,
+            0.97 * cd,
+            0.9 * cd,
+            0.8 * cd,
+            0.7 * cd,
+            0.6 * cd,
+            0.54 * cd,
+            0.5 * cd,
+            0.48 * cd,
+            0.46 * cd,
+            0.45 * cd,
+        ]
+        b = [
+            1.14 * bd,
+            1.1 * bd,
+            0.93 * bd,
+            0.78 * bd,
+            0.86 * bd,
+            0.95 * bd,
+            bd,
+            bd,
+            0.96 * bd,
+            0.88 * bd,
+            0.77 * bd,
+            0.66 * bd,
+            0.58 * bd,
+            0.52 * bd,
+            0.5 * bd,
+            0.5 * bd,
+            0.5 * bd,
+        ]
         n = [2.5, 2.5, 2.4, 2.3, 2.4, 2.5, 2.5, 2.5, 2.6, 2.6, 2.5, 2.4, 2.2, 2.05, 2.0, 2.0, 2.0]
         self.top = H + p.neck_mm
         self._a = PchipInterpolator(ys, a)
@@ -116,7 +189,20 @@ class TorsoSurface:
 
     # -- base torso -------------------------------------------------------------------------
     def base_radius(self, phi: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Distance from the vertical axis of the base torso, mm."""
+        """Distance from the vertical axis of the base torso, mm.
+
+        Parameters
+        ----------
+        phi : (...) float64
+            Angle around the vertical axis, rad (0 = front).
+        y : (...) float64
+            Height, mm (clipped to the torso).
+
+        Returns
+        -------
+        (...) float64
+            Radius, mm.
+        """
         y = np.clip(y, 0.0, self.top)
         a, fr, bk, n = self._a(y), self._f(y), self._b(y), self._n(y)
         c, s = np.cos(phi), np.sin(phi)
@@ -129,6 +215,13 @@ class TorsoSurface:
     # -- breasts ----------------------------------------------------------------------------
     def breast_fields(self, phi: np.ndarray, y: np.ndarray):
         """Per point: dome height h, ptosis drop, nipple height, defect depth, local coords.
+
+        Parameters
+        ----------
+        phi : (...) float64
+            Angle around the vertical axis, rad (0 = front).
+        y : (...) float64
+            Height of the base grid point, mm.
 
         Returns
         -------
@@ -151,7 +244,7 @@ class TorsoSurface:
             alpha = np.where(t > 0, a_mid + (a_up - a_mid) * t, a_mid + (a_mid - bp.fold_alpha) * t)
             inside = rho2 < 1.0
             base = np.clip(1.0 - rho2, 0.0, 1.0)
-            h = np.where(inside, bp.projection_mm * base ** alpha, 0.0)
+            h = np.where(inside, bp.projection_mm * base**alpha, 0.0)
             h_tot += h
             if bp.projection_mm > 0:
                 drop += bp.ptosis_mm * (h / bp.projection_mm) ** 1.5
@@ -167,7 +260,20 @@ class TorsoSurface:
         return {"h": h_tot, "drop": drop, "extra": extra, "local": out}
 
     def points(self, phi: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Surface points, mm, mannequin frame, for grid coordinates (phi, y)."""
+        """Surface points, mm, mannequin frame, for grid coordinates (phi, y).
+
+        Parameters
+        ----------
+        phi : (...) array_like
+            Angle around the vertical axis, rad (0 = front).
+        y : (...) array_like
+            Height of the base grid point, mm.
+
+        Returns
+        -------
+        (..., 3) float64
+            Points, mm, mannequin frame.
+        """
         phi = np.asarray(phi, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
         r = self.base_radius(phi, y)
@@ -188,12 +294,27 @@ class TorsoSurface:
         return np.stack([x + h * nx, y - fb["drop"], z + h * nz], axis=-1)
 
     def imf_point(self, side: str) -> tuple[float, float]:
-        """(phi, y) grid coordinates of the lowest point of the fold under one breast."""
+        """(phi, y) grid coordinates of the lowest point of the fold under one breast.
+
+        Parameters
+        ----------
+        side : str
+            ``"left"`` or ``"right"``.
+
+        Returns
+        -------
+        phi : float
+            Angle around the vertical axis, rad.
+        y : float
+            Height, mm.
+        """
         phib, yb, rb, sign, bp = self.breasts[side]
         return phib, yb - bp.lower_mm
 
 
-def _density_grid(n: int, lo: float, hi: float, dense: list[tuple[float, float, float]]) -> np.ndarray:
+def _density_grid(
+    n: int, lo: float, hi: float, dense: list[tuple[float, float, float]]
+) -> np.ndarray:
     """``n`` samples on [lo, hi] with extra density ``k`` over each band ``(a, b, k)``."""
     x = np.linspace(lo, hi, 20001)
     w = np.ones_like(x)
@@ -224,7 +345,6 @@ def make_mannequin(params: MannequinParams | None = None) -> Mannequin:
     """
     p = params or MannequinParams()
     surf = TorsoSurface(p)
-    H = p.height_mm
     yb = p.nipple_height_mm
     lower = max(p.left.lower_mm, p.right.lower_mm) + max(p.left.ptosis_mm, p.right.ptosis_mm)
     ys = _density_grid(p.n_rows, 0.0, surf.top, [(yb - lower - 45.0, yb + 60.0, 2.6)])
@@ -257,12 +377,14 @@ def make_mannequin(params: MannequinParams | None = None) -> Mannequin:
     roi_v = np.zeros(len(verts), dtype=bool)
     imf_y = min(surf.imf_point("left")[1], surf.imf_point("right")[1])
     x_extent = 0.0
-    for side, (phib, ybs, rb, sign, bp) in surf.breasts.items():
+    for phib, _ybs, rb, _sign, bp in surf.breasts.values():
         x_extent = max(x_extent, abs(np.sin(phib)) * rb + 1.08 * bp.radius_mm + 15.0)
     base_x = np.sin(PHI.ravel()) * surf.base_radius(PHI.ravel(), Y.ravel())
     roi_v[: rows * cols] = (
-        (Y.ravel() <= surf.notch_y) & (Y.ravel() >= imf_y - 40.0)
-        & (np.abs(base_x) <= x_extent) & (np.cos(PHI.ravel()) > 0.0)
+        (Y.ravel() <= surf.notch_y)
+        & (Y.ravel() >= imf_y - 40.0)
+        & (np.abs(base_x) <= x_extent)
+        & (np.cos(PHI.ravel()) > 0.0)
     )
     face_roi = roi_v[faces].all(axis=1)
 
@@ -284,8 +406,10 @@ def make_mannequin(params: MannequinParams | None = None) -> Mannequin:
             parts_v.append(arm.vertices)
             parts_f.append(arm.faces + n)
             n += len(arm.vertices)
-        face_part = np.concatenate([face_part] + [np.full(len(a.faces), 1 if a.side == "left" else 2, np.int8)
-                                                  for a in arms])
+        face_part = np.concatenate(
+            [face_part]
+            + [np.full(len(a.faces), 1 if a.side == "left" else 2, np.int8) for a in arms]
+        )
         face_roi = np.concatenate([face_roi, np.zeros(len(face_part) - len(faces), dtype=bool)])
         verts = np.vstack(parts_v)
         faces = np.vstack(parts_f).astype(np.int32)

@@ -1,5 +1,7 @@
-"""The renderer: ray-cast the mannequin (trimesh + embreex), light it with the stripe projector
-and the room, and turn the light into a DSLR's file (JPEG, or 16-bit PNG / 12-bit TIFF).
+"""The renderer: ray-cast the mannequin, light it and turn the light into a DSLR's file.
+
+The mannequin is ray-cast with trimesh + embreex, lit by the stripe projector and the room,
+and the light turned into a DSLR's file (JPEG, or 16-bit PNG / 12-bit TIFF).
 
 Per pixel, one ray through the pixel centre (exact undistortion) finds the surface (embree,
 then the exact float64 intersection with the hit triangle). The projector light is analytic:
@@ -96,9 +98,13 @@ class World:
             m = make_mannequin(config.mannequin)
             self.mannequin = m
             yaw = np.radians(config.pose_yaw_deg)
-            Ry = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
+            Ry = np.array(
+                [[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]]
+            )
             self.R_mw = np.diag([1.0, -1.0, -1.0]) @ Ry
-            self.t_mw = np.array([0.0, config.aim_height_mm, g.standoff_mm + config.mannequin.chest_depth_mm + 20.0])
+            self.t_mw = np.array(
+                [0.0, config.aim_height_mm, g.standoff_mm + config.mannequin.chest_depth_mm + 20.0]
+            )
             self.t_mw = self.t_mw + np.asarray(config.pose_offset_mm, dtype=np.float64)
             verts = m.vertices @ self.R_mw.T + self.t_mw
             faces = m.faces
@@ -114,7 +120,14 @@ class World:
             L = rig0.left
             pp = config.plane
             hs = pp.half_size_mm
-            corners = np.array([[-hs, -hs, pp.depth_mm], [hs, -hs, pp.depth_mm], [hs, hs, pp.depth_mm], [-hs, hs, pp.depth_mm]])
+            corners = np.array(
+                [
+                    [-hs, -hs, pp.depth_mm],
+                    [hs, -hs, pp.depth_mm],
+                    [hs, hs, pp.depth_mm],
+                    [-hs, hs, pp.depth_mm],
+                ]
+            )
             verts = corners @ L.R + L.C  # left camera frame -> world
             faces = np.array([[0, 2, 1], [0, 3, 2]], dtype=np.int32)
             self.face_roi = np.ones(2, dtype=bool)
@@ -132,7 +145,7 @@ class World:
         self._slide = render_slide(self.profile.pattern)
         self._hits: dict[str, ViewHits] = {}
         self._rays: dict = {}
-        self._ray._scene  # build the BVH now, not racing in two capture threads
+        self._ray._scene  # noqa: B018 -- builds the BVH now, not racing in two capture threads
         if self.skin is not None:  # smooth albedo per vertex; faces near marks get per-point detail
             Vm = (self.V - self.t_mw) @ self.R_mw
             self._vertex_albedo = self.skin.base_albedo(Vm).astype(np.float32)
@@ -145,20 +158,58 @@ class World:
         self._camera_settings: dict[str, tuple[float, float]] = {}
         light = config.light
         if light.backdrop_gap_mm is not None:  # measured from the subject's rearmost point
-            self.backdrop_distance_mm = float(self.V[:, 2].max() - centre[2] + light.backdrop_gap_mm)
+            self.backdrop_distance_mm = float(
+                self.V[:, 2].max() - centre[2] + light.backdrop_gap_mm
+            )
         else:
             self.backdrop_distance_mm = float(light.backdrop_distance_mm)
 
     # ---------------------------------------------------------------- exposure ------------
     def exposure(self, role: str) -> tuple[float, float]:
-        """The ``(shutter_s, iso)`` camera ``role`` is set to (:data:`VIRTUAL_EXPOSURE` unless
-        :meth:`set_exposure` changed it)."""
+        """The ``(shutter_s, iso)`` camera ``role`` is set to.
+
+        That is :data:`VIRTUAL_EXPOSURE` unless :meth:`set_exposure` changed it.
+
+        Parameters
+        ----------
+        role : str
+            ``"left"``, ``"right"`` or ``"side"``.
+
+        Returns
+        -------
+        shutter_s : float
+            Shutter time, s.
+        iso : float
+        """
         return self._camera_settings.get(role, VIRTUAL_EXPOSURE)
 
     def set_exposure(self, role: str, shutter_s: float, iso: float) -> tuple[float, float]:
-        """Set camera ``role``'s shutter time (s) and ISO; the scene's exposure is that of
-        :data:`VIRTUAL_EXPOSURE`, so twice the shutter time is one stop more light. Returns
-        the settings accepted (all positive values are)."""
+        """Set camera ``role``'s shutter time (s) and ISO.
+
+        The scene's exposure is that of :data:`VIRTUAL_EXPOSURE`, so twice the shutter time
+        is one stop more light.
+
+        Parameters
+        ----------
+        role : str
+            ``"left"``, ``"right"`` or ``"side"``.
+        shutter_s : float
+            Shutter time, s (> 0).
+        iso : float
+            ISO sensitivity (> 0).
+
+        Returns
+        -------
+        shutter_s : float
+            The shutter time accepted, s (all positive values are).
+        iso : float
+            The ISO accepted.
+
+        Raises
+        ------
+        ValueError
+            If either value is not positive.
+        """
         if not (shutter_s > 0 and iso > 0):
             raise ValueError(f"shutter {shutter_s!r} s and ISO {iso!r} must be positive")
         t0, iso0 = VIRTUAL_EXPOSURE
@@ -168,7 +219,20 @@ class World:
 
     # ---------------------------------------------------------------- ray casting ---------
     def first_hits(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-        """Index of the first triangle each ray hits (-1 if none), chunked through embree."""
+        """Index of the first triangle each ray hits (-1 if none), chunked through embree.
+
+        Parameters
+        ----------
+        origins : (N, 3) or (1, 3) float64
+            Ray origins, mm, rig frame (one row is shared by all rays).
+        dirs : (N, 3) float64
+            Unit ray directions.
+
+        Returns
+        -------
+        (N,) int64
+            Triangle index per ray, -1 for a miss.
+        """
         n = len(dirs)
         out = np.empty(n, dtype=np.int64)
         o = np.broadcast_to(origins, dirs.shape)
@@ -179,12 +243,39 @@ class World:
         return out
 
     def occluded(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """Whether each ray hits the mesh at all (a shadow ray).
+
+        Parameters
+        ----------
+        origins : (N, 3) float64
+            Ray origins, mm, rig frame.
+        dirs : (N, 3) float64
+            Unit ray directions.
+
+        Returns
+        -------
+        (N,) bool
+        """
         return self.first_hits(origins, dirs) >= 0
 
     def exact_intersection(self, o: np.ndarray, d: np.ndarray, tri: np.ndarray):
         """Float64 ray/triangle intersection (Moller-Trumbore) with known triangles.
 
-        Returns t (N,), barycentric (N, 2) clipped into the triangle.
+        Parameters
+        ----------
+        o : (N, 3) float64
+            Ray origins, mm, rig frame.
+        d : (N, 3) float64
+            Unit ray directions.
+        tri : (N,) int
+            The triangle each ray hits.
+
+        Returns
+        -------
+        t : (N,) float64
+            Distance along the ray, mm.
+        bary : (N, 2) float64
+            Barycentric ``(u, v)`` of the hit, clipped into the triangle.
         """
         f = self.F[tri]
         v0, v1, v2 = self.V[f[:, 0]], self.V[f[:, 1]], self.V[f[:, 2]]
@@ -206,14 +297,33 @@ class World:
         return t, np.stack([u, v], axis=1)
 
     def rays(self, cam: PinholeCamera) -> np.ndarray:
-        """(H*W, 3) unit world directions of every pixel centre of ``cam`` (cached)."""
+        """Unit world directions of every pixel centre of ``cam`` (cached).
+
+        Parameters
+        ----------
+        cam : PinholeCamera
+
+        Returns
+        -------
+        (H*W, 3) float64
+        """
         key = (cam.name, cam.width, cam.height)
         if key not in self._rays:
             self._rays[key] = cam.grid_rays().reshape(-1, 3)
         return self._rays[key]
 
     def trace(self, cam: PinholeCamera) -> ViewHits:
-        """Cast every pixel-centre ray of ``cam``; cached per camera name."""
+        """Cast every pixel-centre ray of ``cam``; cached per camera name.
+
+        Parameters
+        ----------
+        cam : PinholeCamera
+
+        Returns
+        -------
+        ViewHits
+            The camera's first hits on the mesh.
+        """
         if cam.name in self._hits:
             return self._hits[cam.name]
         hits = self.intersect(cam.C, self.rays(cam))
@@ -221,7 +331,20 @@ class World:
         return hits
 
     def intersect(self, C: np.ndarray, dirs: np.ndarray) -> ViewHits:
-        """First hits of rays from one centre ``C`` along unit ``dirs`` (N, 3)."""
+        """First hits of rays from one centre ``C`` along unit ``dirs``.
+
+        Parameters
+        ----------
+        C : (3,) float64
+            Common ray origin, mm, rig frame.
+        dirs : (N, 3) float64
+            Unit ray directions.
+
+        Returns
+        -------
+        ViewHits
+            Triangles, points (mm), shading and geometric normals of the hits.
+        """
         tri = self.first_hits(C[None, :], dirs)
         index = np.flatnonzero(tri >= 0)
         d = dirs[index]
@@ -230,8 +353,11 @@ class World:
         P = C + d * t[:, None]
         f = self.F[tri[index]]
         w0 = 1.0 - bc[:, 0] - bc[:, 1]
-        N = (self.vertex_normals[f[:, 0]] * w0[:, None] + self.vertex_normals[f[:, 1]] * bc[:, 0:1]
-             + self.vertex_normals[f[:, 2]] * bc[:, 1:2])
+        N = (
+            self.vertex_normals[f[:, 0]] * w0[:, None]
+            + self.vertex_normals[f[:, 1]] * bc[:, 0:1]
+            + self.vertex_normals[f[:, 2]] * bc[:, 1:2]
+        )
         N /= np.linalg.norm(N, axis=1, keepdims=True)
         Ng = self.face_normals[tri[index]]
         # normals face the camera for shading purposes
@@ -241,8 +367,35 @@ class World:
     def projector_light(self, P, N, Ng, slide_mode, extra_sigma, footprint, proj=None):
         """Irradiance from the projector at points P (N, 3) and whether each is lit.
 
-        ``N``/``Ng`` may be a single (3,) normal shared by all points (the backdrop).
-        Returns ``(E, lit, s)``; works in cache-sized chunks.
+        ``N``/``Ng`` may be a single (3,) normal shared by all points (the backdrop). Works
+        in cache-sized chunks.
+
+        Parameters
+        ----------
+        P : (N, 3) float64
+            Points, mm, rig frame.
+        N : (N, 3) or (3,) float64
+            Shading normals.
+        Ng : (N, 3) or (3,) float64
+            Geometric normals (for the shadow test and back-facing).
+        slide_mode : str, ndarray or ScaledPattern
+            ``"pattern"``, ``"white"``, ``"off"``/``"black"``, a slide image, or the stripe
+            slide at a lower white level.
+        extra_sigma : (N,) float64
+            Blur added to the projector's defocus, slide px.
+        footprint : (N,) float64
+            Each point's pixel footprint along the slide columns, slide px.
+        proj : tuple of three (N,) float64, optional
+            ``self.rig.projector.project(P)`` when already computed.
+
+        Returns
+        -------
+        E : (N,) float64
+            Irradiance, relative (0 where unlit).
+        lit : (N,) bool
+            Inside the beam, facing it and not in shadow.
+        s : (N,) float64
+            Slide column, slide px.
         """
         n = len(P)
         step = 1 << 17
@@ -258,7 +411,14 @@ class World:
             nn = N if N.ndim == 1 else N[sl]
             ng = Ng if Ng.ndim == 1 else Ng[sl]
             E[sl], lit[sl], s_out[sl] = self._projector_light(
-                P[sl], nn, ng, slide_mode, extra_sigma[sl], footprint[sl], tuple(q[sl] for q in proj))
+                P[sl],
+                nn,
+                ng,
+                slide_mode,
+                extra_sigma[sl],
+                footprint[sl],
+                tuple(q[sl] for q in proj),
+            )
         return E, lit, s_out
 
     def _projector_light(self, P, N, Ng, slide_mode, extra_sigma, footprint, proj=None):
@@ -305,11 +465,29 @@ class World:
         black = 1.0 / spec.contrast
         d0 = np.linalg.norm(self.subject_centre - pr.C)
         beam = pr.beam(s, r)
-        E = self.config.light.projector_power * beam * (black + (1 - black) * val) * (d0 / dist) ** 2 * np.clip(cos, 0, None)
+        E = (
+            self.config.light.projector_power
+            * beam
+            * (black + (1 - black) * val)
+            * (d0 / dist) ** 2
+            * np.clip(cos, 0, None)
+        )
         return np.where(lit, E, 0.0), lit, s
 
     def backdrop(self, cam: PinholeCamera):
-        """Plane (point, normal) behind the subject as seen from ``cam``."""
+        """Plane (point, normal) behind the subject as seen from ``cam``.
+
+        Parameters
+        ----------
+        cam : PinholeCamera
+
+        Returns
+        -------
+        point : (3,) float64
+            A point of the plane, mm, rig frame.
+        normal : (3,) float64
+            Unit normal, towards the subject.
+        """
         if cam.name == "side":  # a wall beyond the subject, across the side camera's view
             axis = np.array([-1.0, 0.0, 0.0])
             dist = 700.0
@@ -326,6 +504,17 @@ class World:
         that is the stripe slide with its white at a lower level ``v`` (an intensity-scaled
         slide, white level ``alpha = v / 255``) is rendered analytically like the pattern,
         its white light scaled by ``alpha`` (the projector's black level stays).
+
+        Parameters
+        ----------
+        cam : PinholeCamera
+        slide_mode : str or ndarray
+            What the projector shows.
+
+        Returns
+        -------
+        (H, W, 3) float32
+            Linear light, 1.0 = saturation at exposure 1.
         """
         slide_mode = self._scaled_pattern(slide_mode)
         H, W = cam.height, cam.width
@@ -355,22 +544,35 @@ class World:
         amb_rgb = np.array([1.0, 0.93, 0.82], dtype=np.float32)
         # subject
         ih = hits.index
-        E, lit, _ = self.projector_light(hits.P, hits.N, hits.Ng, slide_mode, gv[ih] / np.sqrt(12.0), gu[ih], proj_h)
+        E, lit, _ = self.projector_light(
+            hits.P, hits.N, hits.Ng, slide_mode, gv[ih] / np.sqrt(12.0), gu[ih], proj_h
+        )
         hits.lit = lit
         amb = light.ambient * (0.62 + 0.38 * (-hits.N[:, 1]))
         alb = self.albedo(hits)
-        img[ih] = alb * (E[:, None].astype(np.float32) * proj_rgb + amb[:, None].astype(np.float32) * amb_rgb)
+        img[ih] = alb * (
+            E[:, None].astype(np.float32) * proj_rgb + amb[:, None].astype(np.float32) * amb_rgb
+        )
         del E, alb
         # backdrop (black cloth; a grey wall behind the side view)
-        Eb, _, _ = self.projector_light(Pb, qn, qn, slide_mode, gv[miss] / np.sqrt(12.0), gu[miss], proj_b)
+        Eb, _, _ = self.projector_light(
+            Pb, qn, qn, slide_mode, gv[miss] / np.sqrt(12.0), gu[miss], proj_b
+        )
         ambb = light.ambient * (0.62 + 0.38 * (-qn[1]))
         rng = np.random.default_rng([self.seed, 99, _ROLE_IDS.get(cam.name, 9)])
         if cam.name == "side":
             albb = (0.35 * np.array([0.95, 0.97, 1.0])).astype(np.float32)[None, :]
         else:
-            grain = (1.0 + np.float32(light.backdrop_grain)
-                     * rng.standard_normal(len(miss), dtype=np.float32).clip(-2, 2))[:, None]
-            albb = np.float32(light.backdrop_albedo) * grain * np.array([1.0, 0.97, 1.02], dtype=np.float32)
+            grain = (
+                1.0
+                + np.float32(light.backdrop_grain)
+                * rng.standard_normal(len(miss), dtype=np.float32).clip(-2, 2)
+            )[:, None]
+            albb = (
+                np.float32(light.backdrop_albedo)
+                * grain
+                * np.array([1.0, 0.97, 1.02], dtype=np.float32)
+            )
         img[miss] = albb * (Eb[:, None].astype(np.float32) * proj_rgb + np.float32(ambb) * amb_rgb)
         img = img.reshape(H, W, 3)
         if self.config.sensor.edge_samples:
@@ -378,13 +580,16 @@ class World:
         return img
 
     def _scaled_pattern(self, slide_mode):
-        """An ndarray slide that is the stripe slide at white level ``v`` < 255 ->
-        :class:`ScaledPattern`; anything else unchanged."""
+        """The stripe slide at white level ``v`` < 255 -> :class:`ScaledPattern`.
+
+        Anything else is returned unchanged.
+        """
         if not isinstance(slide_mode, np.ndarray) or slide_mode.shape[:2] != self._slide.shape:
             return slide_mode
         grey = slide_mode if slide_mode.ndim == 2 else slide_mode[..., 0]
-        if slide_mode.ndim == 3 and not all(np.array_equal(grey, slide_mode[..., c])
-                                            for c in range(1, slide_mode.shape[2])):
+        if slide_mode.ndim == 3 and not all(
+            np.array_equal(grey, slide_mode[..., c]) for c in range(1, slide_mode.shape[2])
+        ):
             return slide_mode
         white = self._slide > 0
         v = grey[white]
@@ -429,10 +634,14 @@ class World:
         gpu, gpv = 0.5 * gu[parent], 0.5 * gv[parent]
         si = sub.index
         if len(si):
-            E, _, _ = self.projector_light(sub.P, sub.N, sub.Ng, slide_mode, gpv[si] / np.sqrt(12.0), gpu[si])
+            E, _, _ = self.projector_light(
+                sub.P, sub.N, sub.Ng, slide_mode, gpv[si] / np.sqrt(12.0), gpu[si]
+            )
             amb = light.ambient * (0.62 + 0.38 * (-sub.N[:, 1]))
             alb = self.albedo(sub)
-            rad[si] = alb * (E[:, None].astype(np.float32) * proj_rgb + amb[:, None].astype(np.float32) * amb_rgb)
+            rad[si] = alb * (
+                E[:, None].astype(np.float32) * proj_rgb + amb[:, None].astype(np.float32) * amb_rgb
+            )
         mi = np.flatnonzero(sub.tri < 0)
         if len(mi):
             q0, qn = self.backdrop(cam)
@@ -440,17 +649,34 @@ class World:
             denom = dm @ qn
             tb = ((q0 - cam.C) @ qn) / np.where(np.abs(denom) < 1e-9, 1e-9, denom)
             Pb = cam.C + dm * tb[:, None]
-            Eb, _, _ = self.projector_light(Pb, qn, qn, slide_mode, gpv[mi] / np.sqrt(12.0), gpu[mi])
+            Eb, _, _ = self.projector_light(
+                Pb, qn, qn, slide_mode, gpv[mi] / np.sqrt(12.0), gpu[mi]
+            )
             ambb = light.ambient * (0.62 + 0.38 * (-qn[1]))
             if cam.name == "side":
                 albb = (0.35 * np.array([0.95, 0.97, 1.0])).astype(np.float32)[None, :]
             else:
-                albb = np.float32(light.backdrop_albedo) * np.array([1.0, 0.97, 1.02], dtype=np.float32)[None, :]
-            rad[mi] = albb * (Eb[:, None].astype(np.float32) * proj_rgb + np.float32(ambb) * amb_rgb)
+                albb = (
+                    np.float32(light.backdrop_albedo)
+                    * np.array([1.0, 0.97, 1.02], dtype=np.float32)[None, :]
+                )
+            rad[mi] = albb * (
+                Eb[:, None].astype(np.float32) * proj_rgb + np.float32(ambb) * amb_rgb
+            )
         img.reshape(-1, 3)[idx] = rad.reshape(len(off), len(idx), 3).mean(axis=0)
 
     def albedo(self, hits: ViewHits) -> np.ndarray:
-        """(N, 3) float32 linear-RGB albedo at a view's hit points."""
+        """Linear-RGB albedo at a view's hit points.
+
+        Parameters
+        ----------
+        hits : ViewHits
+
+        Returns
+        -------
+        (N, 3) float32
+            One row per hit (``hits.index``).
+        """
         nh = len(hits.index)
         if self.skin is None:
             return np.full((nh, 3), self.config.plane.albedo, dtype=np.float32)
@@ -464,11 +690,13 @@ class World:
             alb[sel] = self.skin.apply_marks(Pm, alb[sel].astype(np.float64)).astype(np.float32)
         return alb
 
-    def sensor(self, linear: np.ndarray, cam: PinholeCamera, rng: np.random.Generator,
-               output: str = "jpeg") -> np.ndarray:
-        """Linear RGB (H, W, 3) -> a camera's BGR like a DSLR: exposure, vignetting, blur,
-        noise, white balance, tone curve. A grey (H, W) image gives a grey (H, W) result
-        (same noise model, no white balance).
+    def sensor(
+        self, linear: np.ndarray, cam: PinholeCamera, rng: np.random.Generator, output: str = "jpeg"
+    ) -> np.ndarray:
+        """Linear RGB (H, W, 3) -> a camera's BGR like a DSLR.
+
+        Exposure, vignetting, blur, noise, white balance, tone curve. A grey (H, W) image
+        gives a grey (H, W) result (same noise model, no white balance).
 
         Parameters
         ----------
@@ -488,7 +716,9 @@ class World:
         H, W = linear.shape[:2]
         grey = linear.ndim == 2
         img = linear * np.float32(self.config.light.exposure)
-        stops = (ov.exposure_stops if ov is not None else 0.0) + self.camera_stops.get(cam.name, 0.0)
+        stops = (ov.exposure_stops if ov is not None else 0.0) + self.camera_stops.get(
+            cam.name, 0.0
+        )
         if stops:
             img *= np.float32(2.0**stops)
         if sp.vignetting > 0:
@@ -525,8 +755,12 @@ class World:
         if key not in self._rays:
             H, W = cam.height, cam.width
             yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
-            r2 = ((xx - cam.K[0, 2]) ** 2 + (yy - cam.K[1, 2]) ** 2) / np.float32((W / 2) ** 2 + (H / 2) ** 2)
-            self._rays[key] = (1.0 - np.float32(self.config.sensor.vignetting) * r2).astype(np.float32)
+            r2 = ((xx - cam.K[0, 2]) ** 2 + (yy - cam.K[1, 2]) ** 2) / np.float32(
+                (W / 2) ** 2 + (H / 2) ** 2
+            )
+            self._rays[key] = (1.0 - np.float32(self.config.sensor.vignetting) * r2).astype(
+                np.float32
+            )
         return self._rays[key]
 
     def _tone_lut(self, gamma: float) -> np.ndarray:
@@ -537,28 +771,78 @@ class World:
         return self._rays[key]
 
     def output_format(self, role: str) -> str:
-        """File format of a camera's scene images: ``SensorParams.output`` for the stereo pair,
-        JPEG for the side camera."""
+        """File format of a camera's scene images.
+
+        ``SensorParams.output`` for the stereo pair, JPEG for the side camera.
+
+        Parameters
+        ----------
+        role : str
+            ``"left"``, ``"right"`` or ``"side"``.
+
+        Returns
+        -------
+        {"jpeg", "png16", "tiff12"}
+        """
         return self.config.sensor.output if role in ("left", "right") else "jpeg"
 
     def suffix(self, role: str) -> str:
-        """File suffix of a camera's scene images (``.jpg``, ``.png``, ``.tif``)."""
+        """File suffix of a camera's scene images (``.jpg``, ``.png``, ``.tif``).
+
+        Parameters
+        ----------
+        role : str
+            ``"left"``, ``"right"`` or ``"side"``.
+
+        Returns
+        -------
+        str
+        """
         return {"jpeg": ".jpg", "png16": ".png", "tiff12": ".tif"}[self.output_format(role)]
 
     def render(self, role: str, slide_mode="pattern") -> np.ndarray:
-        """Render one camera (``"left"``, ``"right"``, ``"side"``) to a BGR image: uint8, or
-        uint16 for a high-bit-depth :meth:`output_format`."""
+        """Render one camera to a BGR image.
+
+        Parameters
+        ----------
+        role : str
+            ``"left"``, ``"right"`` or ``"side"``.
+        slide_mode : str or ndarray
+            What the projector shows (see :meth:`render_linear`).
+
+        Returns
+        -------
+        (H, W, 3) ndarray
+            uint8, or uint16 for a high-bit-depth :meth:`output_format`.
+        """
         cam = getattr(self.rig, role)
         lin = self.render_linear(cam, slide_mode)
         rng = np.random.default_rng([self.seed, _ROLE_IDS[role], 17])
         return self.sensor(lin, cam, rng, self.output_format(role))
 
     def encode(self, img: np.ndarray, role: str | None = None) -> bytes:
-        """File bytes of a rendered image: 8-bit images as JPEG (the role's quality), 16-bit
-        ones as the role's PNG or TIFF."""
+        """File bytes of a rendered image.
+
+        8-bit images as JPEG (the role's quality), 16-bit ones as the role's PNG or TIFF.
+
+        Parameters
+        ----------
+        img : (H, W, 3) or (H, W) uint8 or uint16
+            As :meth:`render` gives.
+        role : str, optional
+            The camera, for its per-camera JPEG quality and 16-bit format.
+
+        Returns
+        -------
+        bytes
+        """
         if img.dtype == np.uint8:
             ov = self.config.sensor.override(role or "")
-            q = self.config.sensor.jpeg_quality if ov is None or ov.jpeg_quality is None else ov.jpeg_quality
+            q = (
+                self.config.sensor.jpeg_quality
+                if ov is None or ov.jpeg_quality is None
+                else ov.jpeg_quality
+            )
             ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, q])
         else:
             if self.output_format(role or "") == "jpeg":
@@ -579,7 +863,13 @@ def _sample_bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarra
     mx = np.full(rows * w, -10.0, dtype=np.float32)
     my = np.full(rows * w, -10.0, dtype=np.float32)
     mx[:n], my[:n] = x, y
-    out = cv2.remap(img, mx.reshape(rows, w), my.reshape(rows, w), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    out = cv2.remap(
+        img,
+        mx.reshape(rows, w),
+        my.reshape(rows, w),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+    )
     return out.ravel()[:n].astype(np.float64)
 
 
@@ -597,7 +887,17 @@ def _local_slope(m: np.ndarray, axis: int) -> np.ndarray:
 
 
 def ground_truth(world: World):
-    """The :class:`~bctscan.sim.GroundTruth` of a world (left camera frame, mm)."""
+    """The :class:`~bctscan.sim.GroundTruth` of a world (left camera frame, mm).
+
+    Parameters
+    ----------
+    world : World
+        The rendered scene.
+
+    Returns
+    -------
+    GroundTruth
+    """
     from bctscan.sim._truth import GroundTruth
 
     rig = world.rig
@@ -610,7 +910,9 @@ def ground_truth(world: World):
     else:
         lit = hits.lit
     col, row, z = Rc.project(P)
-    inside = (z > 0) & (col >= -0.5) & (col <= Rc.width - 0.5) & (row >= -0.5) & (row <= Rc.height - 0.5)
+    inside = (
+        (z > 0) & (col >= -0.5) & (col <= Rc.width - 0.5) & (row >= -0.5) & (row <= Rc.height - 0.5)
+    )
     toR = Rc.C - P
     dist = np.linalg.norm(toR, axis=1)
     toR /= dist[:, None]
@@ -638,9 +940,21 @@ def ground_truth(world: World):
         for k, v in world.mannequin.landmarks.items():
             lms[k] = L.to_camera(v @ world.R_mw.T + world.t_mw)
     return GroundTruth(
-        vertices=L.to_camera(world.V), faces=world.F.astype(np.int32), face_roi=np.asarray(world.face_roi, bool),
+        vertices=L.to_camera(world.V),
+        faces=world.F.astype(np.int32),
+        face_roi=np.asarray(world.face_roi, bool),
         face_part=np.asarray(world.face_part, np.int8),
-        visible=visible.reshape(H, W), points=points.reshape(H, W, 3),
-        K1=L.K.copy(), D1=L.D.copy(), K2=Rc.K.copy(), D2=Rc.D.copy(), R=R, T=T,
-        side_K=sK.copy(), side_R=sR, side_T=sT, side_D=np.asarray(sD, float).copy(), landmarks=lms,
+        visible=visible.reshape(H, W),
+        points=points.reshape(H, W, 3),
+        K1=L.K.copy(),
+        D1=L.D.copy(),
+        K2=Rc.K.copy(),
+        D2=Rc.D.copy(),
+        R=R,
+        T=T,
+        side_K=sK.copy(),
+        side_R=sR,
+        side_T=sT,
+        side_D=np.asarray(sD, float).copy(),
+        landmarks=lms,
     )

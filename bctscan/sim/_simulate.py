@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -15,7 +15,9 @@ from bctscan.sim._render import World, ground_truth
 from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
 
 
-def render_calibration_views(world: World, progress: Callable[[str, float], None] | None = None) -> dict[str, bytes]:
+def render_calibration_views(
+    world: World, progress: Callable[[str, float], None] | None = None
+) -> dict[str, bytes]:
     """The chessboard views of a world, as the files of a capture's ``calib/`` folder.
 
     Each camera's exposure, blur and JPEG quality overrides apply (not its white balance:
@@ -44,7 +46,9 @@ def render_calibration_views(world: World, progress: Callable[[str, float], None
     poses = board_poses(p, cams, world.profile.geometry.standoff_mm, rng)
     bgs = {c.name: room_background(c, world.seed + i) for i, c in enumerate(cams)}
     # warm room light: a fixed white-balance tint on the 8-bit grey (B, G, R)
-    tint = np.stack([np.clip(np.rint(np.arange(256) * f), 0, 255).astype(np.uint8) for f in (0.9, 0.97, 1.0)])
+    tint = np.stack(
+        [np.clip(np.rint(np.arange(256) * f), 0, 255).astype(np.uint8) for f in (0.9, 0.97, 1.0)]
+    )
     for k, pose in enumerate(poses):
         for cam in cams:
             lin = render_board_linear(cam, world.rays(cam), pose, p, bgs[cam.name])
@@ -123,7 +127,10 @@ def simulate(
         extras.update(render_calibration_views(world, progress))
         timings["calibration"] = time.perf_counter() - t
     meta = {
-        "virtual": True, "scene": cfg.name, "seed": int(seed), "scale": float(scale),
+        "virtual": True,
+        "scene": cfg.name,
+        "seed": int(seed),
+        "scale": float(scale),
         "rays_cast": int(world.rays_cast),
         "render_s": {k: round(float(v), 3) for k, v in timings.items() if v is not None},
     }

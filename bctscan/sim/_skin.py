@@ -1,6 +1,8 @@
-"""Skin albedo on the mannequin: tone, low-frequency variation, areolae, birthmarks, a scar,
-radiotherapy tattoo dots. Everything is a function of the 3-D surface point (mannequin frame),
-so both cameras see the same skin at the same place.
+"""Skin albedo on the mannequin: tone, variation, areolae, birthmarks, a scar, tattoo dots.
+
+Tone, low-frequency variation, areolae, birthmarks, a scar, radiotherapy tattoo dots.
+Everything is a function of the 3-D surface point (mannequin frame), so both cameras see the
+same skin at the same place.
 """
 
 from __future__ import annotations
@@ -12,13 +14,15 @@ from bctscan.sim._config import SkinParams
 from bctscan.sim._mannequin import Mannequin
 
 # linear-RGB albedo anchors from very light (tone 0) to very dark (tone 1) skin
-_TONES = np.array([
-    [0.80, 0.60, 0.50],
-    [0.66, 0.45, 0.34],
-    [0.50, 0.31, 0.21],
-    [0.32, 0.19, 0.12],
-    [0.18, 0.10, 0.065],
-])
+_TONES = np.array(
+    [
+        [0.80, 0.60, 0.50],
+        [0.66, 0.45, 0.34],
+        [0.50, 0.31, 0.21],
+        [0.32, 0.19, 0.12],
+        [0.18, 0.10, 0.065],
+    ]
+)
 
 
 def skin_rgb(tone: float) -> np.ndarray:
@@ -78,9 +82,20 @@ class SkinModel:
         # radiotherapy tattoo dots: sternum, both flanks, above the treated breast
         side = mannequin.params.defect.side if mannequin.params.defect else "left"
         phib, yb = surf.breasts[side][0], surf.breasts[side][1]
-        dots_g = [(0.0, yb - 10), (1.15, yb - 30), (-1.15, yb - 30), (phib, yb + 75), (phib * 0.5, yb - 90),
-                  (0.0, yb + 110), (phib * 1.4, yb + 40), (0.0, yb - 140), (-phib * 0.5, yb - 90),
-                  (phib * 0.8, yb - 100), (-1.0, yb + 60), (1.0, yb + 60)]
+        dots_g = [
+            (0.0, yb - 10),
+            (1.15, yb - 30),
+            (-1.15, yb - 30),
+            (phib, yb + 75),
+            (phib * 0.5, yb - 90),
+            (0.0, yb + 110),
+            (phib * 1.4, yb + 40),
+            (0.0, yb - 140),
+            (-phib * 0.5, yb - 90),
+            (phib * 0.8, yb - 100),
+            (-1.0, yb + 60),
+            (1.0, yb + 60),
+        ]
         g = np.array(dots_g[: params.marker_dots])
         self.dots = surf.points(g[:, 0], g[:, 1]) if len(g) else np.zeros((0, 3))
         # the lumpectomy scar: an arc through the defect (or the upper outer quadrant)
@@ -88,7 +103,7 @@ class SkinModel:
         if params.scar:
             phib, yb, rb, sign, bp = surf.breasts[side]
             d = mannequin.params.defect
-            cu, cv = (d.position_mm if d else (30.0, 25.0))
+            cu, cv = d.position_mm if d else (30.0, 25.0)
             rad = np.hypot(cu, cv) + 8.0
             half = 27.0 / rad  # a 54 mm incision along the arc
             ang = np.linspace(-half, half, 400)
@@ -141,7 +156,7 @@ class SkinModel:
             s = np.sin(phase) * self.amp
             var = s.sum(axis=1) / np.sqrt(len(self.amp))
             col = s @ self.tint / np.sqrt(len(self.amp))
-            alb *= (1.0 + self.p.variation * (var[:, None] + 0.3 * col))
+            alb *= 1.0 + self.p.variation * (var[:, None] + 0.3 * col)
         return alb
 
     def marked_vertices(self, P: np.ndarray, margin: float = 4.0) -> np.ndarray:
@@ -201,7 +216,7 @@ class SkinModel:
                 k = self.p.areola_darkening
                 f = 1.0 - k * ar - 0.5 * k * nip
                 tint = np.array([1.0, 0.85, 0.8])
-                alb[near] *= (f[:, None] * (1 - (1 - tint) * ar[:, None]))
+                alb[near] *= f[:, None] * (1 - (1 - tint) * ar[:, None])
         # birthmarks
         for subs, strength in self.marks:
             c0 = subs[0][0]
@@ -224,7 +239,7 @@ class SkinModel:
                 alb[near] = alb[near] * (1 - m[:, None]) + ink * m[:, None]
         if self.scar_tree is not None:
             lo, hi = self.scar_pts.min(axis=0) - 6, self.scar_pts.max(axis=0) + 6
-            near = np.all((P >= lo) & (P <= hi), axis=1)
+            near = np.all((P >= lo) & (P <= hi), axis=1)  # noqa: SIM300 -- P: points, not a constant
             if near.any():
                 d, i = self.scar_tree.query(P[near], distance_upper_bound=6.0)
                 d = np.where(np.isfinite(d), d, 99.0)

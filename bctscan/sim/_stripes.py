@@ -23,7 +23,18 @@ _INV_SQRT_2PI = 1.0 / np.sqrt(2.0 * np.pi)
 
 
 def white_intervals(pattern: StripePattern) -> np.ndarray:
-    """(N, 2) float64: the slide's white column intervals ``[a, b)``, sorted, landmark removed."""
+    """The slide's white column intervals ``[a, b)``, sorted, landmark removed.
+
+    Parameters
+    ----------
+    pattern : StripePattern
+        The stripe slide (period, black width, phase, landmark, width).
+
+    Returns
+    -------
+    (N, 2) float64
+        Start and end column of each white interval, slide px.
+    """
     p = pattern.period_px
     lo, hi = landmark_columns(pattern)
     k0 = int(np.floor((0 - pattern.phase_px) / p)) - 1
@@ -47,7 +58,22 @@ def _G(x: np.ndarray, sigma: np.ndarray) -> np.ndarray:
 
 
 def smoothed_step(u: np.ndarray, sigma: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Unit step at 0 convolved with a Gaussian (sigma) and a centred box (width w)."""
+    """Unit step at 0 convolved with a Gaussian (sigma) and a centred box (width w).
+
+    Parameters
+    ----------
+    u : (N,) float32 or float64
+        Distance from the step, slide px.
+    sigma : float or (N,)
+        Gaussian sigma, slide px (> 0).
+    w : float or (N,)
+        Box width, slide px (clipped to at least 1e-6).
+
+    Returns
+    -------
+    (N,) float
+        The smoothed step in [0, 1].
+    """
     w = np.maximum(w, 1e-6)
     return (_G(u + 0.5 * w, sigma) - _G(u - 0.5 * w, sigma)) / w
 
@@ -75,8 +101,12 @@ def slide_value(
     w = np.broadcast_to(np.asarray(w, dtype=np.float64), s.shape)
     step = 1 << 16
     if s.ndim == 1 and len(s) > step:  # cache-sized chunks
-        return np.concatenate([slide_value(s[i : i + step], intervals, sigma[i : i + step], w[i : i + step])
-                               for i in range(0, len(s), step)])
+        return np.concatenate(
+            [
+                slide_value(s[i : i + step], intervals, sigma[i : i + step], w[i : i + step])
+                for i in range(0, len(s), step)
+            ]
+        )
     a, b = intervals[:, 0], intervals[:, 1]
     n = len(a)
     black = float(np.min(a[1:] - b[:-1])) if n > 1 else 1e9
@@ -104,7 +134,9 @@ def slide_value(
             i = ii + j
             ok = (i >= 0) & (i < n)
             ic = np.clip(i, 0, n - 1)
-            v = smoothed_step((ss - a[ic]).astype(np.float32), sg, ww) - smoothed_step((ss - b[ic]).astype(np.float32), sg, ww)
+            v = smoothed_step((ss - a[ic]).astype(np.float32), sg, ww) - smoothed_step(
+                (ss - b[ic]).astype(np.float32), sg, ww
+            )
             acc += np.where(ok, v, np.float32(0))
         out[sel] = acc
     return np.clip(out, 0.0, 1.0).astype(np.float64)

@@ -21,6 +21,7 @@ def _rig_truth(source):
     from bctscan.rig.capture_folder import RIG_PROFILE
     from bctscan.rig.profile import RigProfile
     from bctscan.sim._camera import RigGeometryTruth, build_rig
+
     render = sys.modules.get("bctscan.sim._render")  # a World exists only once it is loaded
     if render is not None and isinstance(source, render.World):
         return source.rig
@@ -66,15 +67,31 @@ def true_calibration(source, alpha: float = DEFAULT_ALPHA) -> StereoCalibration:
     L, Rc = rig.left, rig.right
     if (L.width, L.height) != (Rc.width, Rc.height):
         raise InputError(
-            f"left and right cameras differ in size: {L.width}x{L.height} vs {Rc.width}x{Rc.height}; "
+            f"left and right cameras differ in size: {L.width}x{L.height} vs "
+            f"{Rc.width}x{Rc.height}; "
             "a stereo calibration needs one image size"
         )
     R, T = rig.stereo_extrinsics()
     size = (L.width, L.height)
     K1, D1, K2, D2 = (np.asarray(a, dtype=np.float64).copy() for a in (L.K, L.D, Rc.K, Rc.D))
-    R1, R2, P1, P2, Q, _, _ = cv2.stereoRectify(K1, D1, K2, D2, size, R, T.reshape(3, 1), flags=0, alpha=alpha)
+    R1, R2, P1, P2, Q, _, _ = cv2.stereoRectify(
+        K1, D1, K2, D2, size, R, T.reshape(3, 1), flags=0, alpha=alpha
+    )
     return StereoCalibration(
-        image_size=size, K1=K1, D1=D1, K2=K2, D2=D2, R=R, T=np.asarray(T, float).ravel(),
-        R1=R1, R2=R2, P1=P1, P2=P2, Q=Q, rms_px=0.0, model="standard", rectify_alpha=float(alpha),
+        image_size=size,
+        K1=K1,
+        D1=D1,
+        K2=K2,
+        D2=D2,
+        R=R,
+        T=np.asarray(T, float).ravel(),
+        R1=R1,
+        R2=R2,
+        P1=P1,
+        P2=P2,
+        Q=Q,
+        rms_px=0.0,
+        model="standard",
+        rectify_alpha=float(alpha),
         quality={"source": "virtual rig truth"},
     )

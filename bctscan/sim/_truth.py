@@ -117,11 +117,21 @@ class GroundTruth:
             "face_part": np.asarray(self.face_part, np.int8),
             "visible": np.asarray(self.visible, bool),
             "points": np.asarray(self.points, np.float32),
-            "K1": self.K1, "D1": self.D1, "K2": self.K2, "D2": self.D2, "R": self.R, "T": self.T,
-            "side_K": self.side_K, "side_D": self.side_D, "side_R": self.side_R, "side_T": self.side_T,
+            "K1": self.K1,
+            "D1": self.D1,
+            "K2": self.K2,
+            "D2": self.D2,
+            "R": self.R,
+            "T": self.T,
+            "side_K": self.side_K,
+            "side_D": self.side_D,
+            "side_R": self.side_R,
+            "side_T": self.side_T,
             "image_size": np.array(self.image_size, dtype=np.int64),
             "landmark_names": np.array(names, dtype="U32"),
-            "landmarks": np.array([self.landmarks[n] for n in names], dtype=np.float64).reshape(-1, 3),
+            "landmarks": np.array([self.landmarks[n] for n in names], dtype=np.float64).reshape(
+                -1, 3
+            ),
         }
 
 
@@ -145,7 +155,9 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
             info.compress_type = zipfile.ZIP_DEFLATED
             member = io.BytesIO()
             np.lib.format.write_array(member, np.asanyarray(arr), allow_pickle=False)
-            zf.writestr(info, member.getvalue(), compress_type=zipfile.ZIP_DEFLATED, compresslevel=1)
+            zf.writestr(
+                info, member.getvalue(), compress_type=zipfile.ZIP_DEFLATED, compresslevel=1
+            )
     return buf.getvalue()
 
 
@@ -167,7 +179,8 @@ def ply_bytes(vertices: np.ndarray, faces: np.ndarray) -> bytes:
     v = np.ascontiguousarray(vertices, dtype="<f8")
     f = np.ascontiguousarray(faces, dtype="<i4")
     header = (
-        "ply\nformat binary_little_endian 1.0\ncomment bctscan virtual rig ground truth, mm, left camera frame\n"
+        "ply\nformat binary_little_endian 1.0\n"
+        "comment bctscan virtual rig ground truth, mm, left camera frame\n"
         f"element vertex {len(v)}\nproperty double x\nproperty double y\nproperty double z\n"
         f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n"
     ).encode()
@@ -197,7 +210,10 @@ def load_truth(capture_dir: str | Path) -> GroundTruth:
     """
     path = Path(capture_dir) / TRUTH_NPZ
     if not path.is_file():
-        raise InputError(f"{capture_dir} has no ground truth ({TRUTH_NPZ} missing); only virtual captures have one")
+        raise InputError(
+            f"{capture_dir} has no ground truth ({TRUTH_NPZ} missing); "
+            "only virtual captures have one"
+        )
     try:
         with np.load(path, allow_pickle=False) as z:
             d = {k: z[k] for k in z.files}

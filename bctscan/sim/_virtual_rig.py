@@ -39,13 +39,11 @@ class VirtualProjector:
         self.slide = np.asarray(slide)
 
     def black(self) -> None:
-        """Show nothing (the projector dark).
-        """
+        """Show nothing (the projector dark)."""
         self.slide = None
 
     def white(self) -> None:
-        """Show a plain white slide.
-        """
+        """Show a plain white slide."""
         self.slide = "white"  # type: ignore[assignment]
 
 
@@ -107,8 +105,12 @@ class VirtualCamera:
             data = self.world.encode(img, self.role)
             self.last_render_s = time.perf_counter() - t0
         return Frame(
-            data=data, suffix=self.world.suffix(self.role), timestamp=t_trigger, serial=self.serial,
-            exposure_s=self.exposure()[0], iso=int(round(self.exposure()[1])),
+            data=data,
+            suffix=self.world.suffix(self.role),
+            timestamp=t_trigger,
+            serial=self.serial,
+            exposure_s=self.exposure()[0],
+            iso=int(round(self.exposure()[1])),
             extra={"virtual": True, "render_s": round(self.last_render_s, 3)},
         )
 
@@ -147,8 +149,14 @@ class VirtualCamera:
         CameraStatus
             Model, serial, battery and card, and the message "simulated".
         """
-        return CameraStatus(connected=True, model="virtual DSLR", serial=self.serial,
-                            battery_percent=100, card_free_mb=1e6, message="simulated")
+        return CameraStatus(
+            connected=True,
+            model="virtual DSLR",
+            serial=self.serial,
+            battery_percent=100,
+            card_free_mb=1e6,
+            message="simulated",
+        )
 
     def preview(self) -> np.ndarray | None:
         """Live view: what this camera sees now, about ``PREVIEW_WIDTH`` px wide, (H, W, 3) RGB.
@@ -165,7 +173,9 @@ class VirtualCamera:
         img = twin.render(self.role, self._mode()).astype(np.float32)
         # live view is auto-exposed: bring the brightest skin up to a comfortable level
         gain = 220.0 / max(float(np.percentile(img, 99.5)), 1.0)
-        return np.ascontiguousarray(np.clip(img * min(gain, 4.0), 0, 255).astype(np.uint8)[:, :, ::-1])
+        return np.ascontiguousarray(
+            np.clip(img * min(gain, 4.0), 0, 255).astype(np.uint8)[:, :, ::-1]
+        )
 
 
 #: Width of the virtual cameras' live view, px.
@@ -210,8 +220,13 @@ def virtual_rig(scene="default", seed: int = 0, *, scale: float = 1.0) -> Rig:
     world = World(resolve_scene(scene), seed, scale)
     projector = VirtualProjector()
     side = VirtualCamera(world, "side", projector) if world.profile.side is not None else None
-    rig = Rig(world.profile, VirtualCamera(world, "left", projector), VirtualCamera(world, "right", projector),
-              projector, side)
+    rig = Rig(
+        world.profile,
+        VirtualCamera(world, "left", projector),
+        VirtualCamera(world, "right", projector),
+        projector,
+        side,
+    )
     rig.world = world  # type: ignore[attr-defined]
     rig.extras_source = lambda: truth_files(world)
     return rig
@@ -264,20 +279,24 @@ class MirrorProjector:
         self.inner.show(slide)
 
     def black(self) -> None:
-        """Turn both dark.
-        """
+        """Turn both dark."""
         self.screen.black()
         self.inner.black()
 
     def white(self) -> None:
-        """Show white on both.
-        """
+        """Show white on both."""
         self.screen.white()
         self.inner.white()
 
 
-def open_virtual_rig(profile: RigProfile, projector: Projector | None, *, scene: str = "default",
-                     seed: int = 0, scale: float = 1.0) -> Rig:
+def open_virtual_rig(
+    profile: RigProfile,
+    projector: Projector | None,
+    *,
+    scene: str = "default",
+    seed: int = 0,
+    scale: float = 1.0,
+) -> Rig:
     """The ``"virtual"`` rig kind's opener (see :func:`bctscan.rig.open_rig`).
 
     Parameters
