@@ -45,7 +45,7 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	bctscan/cli/batch.py bctscan/cli/gui.py tests/__init__.py tests/conftest.py \
 	tests/fixtures_assess.py tests/fixtures_calib.py tests/fixtures_charuco.py \
 	tests/fixtures_raw.py tests/fixtures_sim.py tests/virtual_torso.py tests/test_public_api.py \
-	docs/api/conf.py bctscan/sim
+	docs/api/conf.py bctscan/sim bctscan/recon/_assistant.py bctscan/cli/exposure.py
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \
@@ -63,7 +63,8 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/sim/_arms.py bctscan/sim/_calibration.py bctscan/sim/_camera.py \
 	bctscan/sim/_config.py bctscan/sim/_mannequin.py bctscan/sim/_matrix.py \
 	bctscan/sim/_render.py bctscan/sim/_simulate.py bctscan/sim/_skin.py bctscan/sim/_stripes.py \
-	bctscan/sim/_true_calib.py bctscan/sim/_truth.py bctscan/sim/_virtual_rig.py
+	bctscan/sim/_true_calib.py bctscan/sim/_truth.py bctscan/sim/_virtual_rig.py \
+	bctscan/recon/_assistant.py bctscan/cli/exposure.py
 # <<< NOT YET EVERY FILE <<<
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:

@@ -1,5 +1,8 @@
-"""``bctscan exposure``: test pairs until the stripes on the skin are bright, unclipped and
-contrasted; propose (or set) shutter, ISO and the slide's white level."""
+"""``bctscan exposure``: test pairs, then shutter, ISO and the slide's white level.
+
+Test pairs until the stripes on the skin are bright, unclipped and contrasted; propose (or
+set) shutter, ISO and the slide's white level.
+"""
 
 from __future__ import annotations
 
@@ -11,38 +14,77 @@ from bctscan.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan exposure`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser(
         "exposure",
-        help="exposure and slide-intensity assistant: test pairs, then shutter/ISO and slide white level",
-        description="Take a test pair, measure per camera the stripe white level, the saturated share "
-        "and the dark-stripe level on the skin (not the wall behind), and propose the shutter time and "
-        "ISO (in 1/3-stop steps) and the slide's white level alpha so that no skin pixel saturates while "
-        "the stripe contrast stays high. With --apply, cameras that take remote settings are set and "
-        "the test repeated (at most --max-shots pairs). Per patient the skin-tone class and the settings "
-        "that worked are kept in a JSON file beside the rig profile (docs/exposure.md). Exit 0 when the "
-        "last pair is good (or a proposal was made without --apply), 1 when --apply did not get there.",
+        help="exposure and slide-intensity assistant: test pairs, then shutter/ISO and slide "
+        "white level",
+        description="Take a test pair, measure per camera the stripe white level, the saturated "
+        "share and the dark-stripe level on the skin (not the wall behind), and propose the "
+        "shutter time and ISO (in 1/3-stop steps) and the slide's white level alpha so that no "
+        "skin pixel saturates while the stripe contrast stays high. With --apply, cameras that "
+        "take remote settings are set and the test repeated (at most --max-shots pairs). Per "
+        "patient the skin-tone class and the settings that worked are kept in a JSON file beside "
+        "the rig profile (docs/exposure.md). Exit 0 when the last pair is good (or a proposal was "
+        "made without --apply), 1 when --apply did not get there.",
     )
-    p.add_argument("--rig", metavar="PROFILE", help="rig profile (JSON/YAML); default: the user's rig profile")
-    p.add_argument("--apply", action="store_true",
-                   help="set the proposed settings on the cameras and the projector and shoot again")
+    p.add_argument(
+        "--rig", metavar="PROFILE", help="rig profile (JSON/YAML); default: the user's rig profile"
+    )
+    p.add_argument(
+        "--apply",
+        action="store_true",
+        help="set the proposed settings on the cameras and the projector and shoot again",
+    )
     p.add_argument("--max-shots", type=int, default=3, help="test pairs at most (default 3)")
-    p.add_argument("--patient", default="", help="patient ID: start from their remembered settings, remember the result")
-    p.add_argument("--skin-class", choices=("light", "medium", "dark"),
-                   help="start from the settings last good for this skin-tone class (a new patient)")
-    p.add_argument("--store", metavar="FILE", help="skin-tone store (default: <profile>.exposure.json beside the profile)")
-    p.add_argument("--projector-gamma", type=float, default=None,
-                   help="the projector's tone curve for the slide's white level (default 1 for the virtual "
-                   "rig, 2.2 for a video projector)")
-    p.add_argument("--scene", default="default", help="virtual rig only: scene name or file (default: default)")
-    p.add_argument("--scale", type=float, default=0.5, help="virtual rig only: image size factor (default 0.5)")
-    p.add_argument("--json", action="store_true", help="print one JSON object (every shot, measure and proposal)")
+    p.add_argument(
+        "--patient",
+        default="",
+        help="patient ID: start from their remembered settings, remember the result",
+    )
+    p.add_argument(
+        "--skin-class",
+        choices=("light", "medium", "dark"),
+        help="start from the settings last good for this skin-tone class (a new patient)",
+    )
+    p.add_argument(
+        "--store",
+        metavar="FILE",
+        help="skin-tone store (default: <profile>.exposure.json beside the profile)",
+    )
+    p.add_argument(
+        "--projector-gamma",
+        type=float,
+        default=None,
+        help="the projector's tone curve for the slide's white level (default 1 for the virtual "
+        "rig, 2.2 for a video projector)",
+    )
+    p.add_argument(
+        "--scene", default="default", help="virtual rig only: scene name or file (default: default)"
+    )
+    p.add_argument(
+        "--scale", type=float, default=0.5, help="virtual rig only: image size factor (default 0.5)"
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object (every shot, measure and proposal)",
+    )
     p.set_defaults(func=run)
 
 
 class SettingsControl:
-    """A camera that sets and reads back its settings (``configure(CameraSettings)`` and
-    ``read_settings()`` returning a report with ``value(setting)`` and ``problems()``, as the
-    gphoto2 DSLRs do) seen through ``exposure()`` / ``set_exposure(shutter_s, iso)``.
+    """A camera that sets and reads back its settings, seen as ``exposure()``/``set_exposure()``.
+
+    The camera has ``configure(CameraSettings)`` and ``read_settings()`` returning a report
+    with ``value(setting)`` and ``problems()``, as the gphoto2 DSLRs do; this adapter offers
+    ``exposure()`` / ``set_exposure(shutter_s, iso)`` over them.
 
     Parameters
     ----------
@@ -67,18 +109,48 @@ class SettingsControl:
         return (t, iso) if t and iso else None
 
     def exposure(self) -> tuple[float, float] | None:
+        """The camera's shutter time and ISO, read back from it.
+
+        Returns
+        -------
+        tuple of (float, float) or None
+            ``(shutter_s, iso)``; None when the camera does not report both.
+        """
         return self._read(self.camera.read_settings())
 
     def set_exposure(self, shutter_s: float, iso: float) -> tuple[float, float]:
+        """Set the shutter time and ISO (the profile's other settings unchanged).
+
+        Parameters
+        ----------
+        shutter_s : float
+            Shutter time, s.
+        iso : float
+            ISO sensitivity.
+
+        Returns
+        -------
+        tuple of (float, float)
+            ``(shutter_s, iso)`` as the camera reports them afterwards.
+
+        Raises
+        ------
+        DeviceError
+            If the camera does not report them after setting.
+        """
         from bctscan.errors import DeviceError
         from bctscan.recon._assistant import Exposure
 
         text = Exposure(shutter_s, iso).shutter_text
-        report = self.camera.configure(self.base.model_copy(update={"shutter": text, "iso": int(round(iso))}))
+        report = self.camera.configure(
+            self.base.model_copy(update={"shutter": text, "iso": int(round(iso))})
+        )
         got = self._read(report)
         if got is None:
-            raise DeviceError(f"{getattr(self.camera, 'name', 'the camera')} does not report its shutter time "
-                              f"and ISO after setting them; set {text} s, ISO {iso:g} on the camera by hand")
+            raise DeviceError(
+                f"{getattr(self.camera, 'name', 'the camera')} does not report its shutter time "
+                f"and ISO after setting them; set {text} s, ISO {iso:g} on the camera by hand"
+            )
         return got
 
 
@@ -87,8 +159,11 @@ def _controls(rig) -> dict:
     out = {}
     for role in ("left", "right"):
         cam = getattr(rig, role)
-        if not callable(getattr(cam, "set_exposure", None)) and callable(getattr(cam, "configure", None)) \
-                and callable(getattr(cam, "read_settings", None)):
+        if (
+            not callable(getattr(cam, "set_exposure", None))
+            and callable(getattr(cam, "configure", None))
+            and callable(getattr(cam, "read_settings", None))
+        ):
             out[role] = SettingsControl(cam, rig.profile.settings_for(role))
     return out
 
@@ -96,12 +171,35 @@ def _controls(rig) -> dict:
 def _store_path(args, profile_path: Path | None) -> Path | None:
     if args.store:
         return Path(args.store)
-    return profile_path.with_name(profile_path.stem + ".exposure.json") if profile_path is not None else None
+    return (
+        profile_path.with_name(profile_path.stem + ".exposure.json")
+        if profile_path is not None
+        else None
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``bctscan exposure`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 when the last pair is good (or a proposal was made without
+        ``--apply``), 1 when ``--apply`` did not get there.
+    """
     from bctscan.cli.rig import CommandLineProjector, close_cameras, open_cli_rig
-    from bctscan.recon._assistant import CLASS_BOUNDS_EV, Exposure, ExposureLimits, SkinToneStore, run_assistant
+    from bctscan.recon._assistant import (
+        CLASS_BOUNDS_EV,
+        Exposure,
+        ExposureLimits,
+        SkinToneStore,
+        run_assistant,
+    )
     from bctscan.rig import render_slide
     from bctscan.rig.profile import default_profile_path
 
@@ -127,7 +225,11 @@ def run(args: argparse.Namespace) -> int:
     fixed_slide = isinstance(rig.projector, CommandLineProjector)
     limits = ExposureLimits(alpha_min=1.0) if fixed_slide else None
     if fixed_slide and not args.json:
-        print("note: the projector is " + CommandLineProjector.note + "; the slide's white level stays at 100%")
+        print(
+            "note: the projector is "
+            + CommandLineProjector.note
+            + "; the slide's white level stays at 100%"
+        )
     gamma = args.projector_gamma
     if gamma is None:
         gamma = 1.0 if report.kind == "virtual" else 2.2
@@ -142,41 +244,67 @@ def run(args: argparse.Namespace) -> int:
             if m.status != "ok":
                 print(f"  {role:5s} {e.shutter_text} s ISO {e.iso:g}: {m.status}")
                 continue
-            print(f"  {role:5s} {e.shutter_text} s ISO {e.iso:g}: white {100 * m.white_level:.0f}%"
-                  f"{' (clipped, estimated)' if m.white_clipped else ''}, saturated skin {100 * m.saturated:.2f}%, "
-                  f"dark stripes {100 * m.dark_level:.1f}%, contrast {m.contrast:.2f}")
+            print(
+                f"  {role:5s} {e.shutter_text} s ISO {e.iso:g}: white {100 * m.white_level:.0f}%"
+                f"{' (clipped, estimated)' if m.white_clipped else ''}, "
+                f"saturated skin {100 * m.saturated:.2f}%, "
+                f"dark stripes {100 * m.dark_level:.1f}%, contrast {m.contrast:.2f}"
+            )
         if plan.done:
             print("  good: keep these settings")
             return
         for role, c in plan.cameras.items():
-            print(f"  -> {role}: {c.change_stops:+.1f} stops: {c.proposed.shutter_text} s, ISO {c.proposed.iso:g}"
-                  + "".join(f"; {n}" for n in c.notes))
+            print(
+                f"  -> {role}: {c.change_stops:+.1f} stops: {c.proposed.shutter_text} s, "
+                f"ISO {c.proposed.iso:g}" + "".join(f"; {n}" for n in c.notes)
+            )
         if abs(plan.alpha_proposed - plan.alpha) > 1e-9:
             print(f"  -> slide white level {100 * plan.alpha_proposed:.0f}%")
         for n in plan.notes:
             print(f"  note: {n}")
 
     try:
-        result = run_assistant(rig, render_slide(rig.profile.pattern), apply=args.apply, max_shots=args.max_shots,
-                               start=start, fallback=fallback, projector_gamma=gamma,
-                               class_bounds=store.class_bounds if store is not None else CLASS_BOUNDS_EV,
-                               controls=_controls(rig), limits=limits,
-                               progress=show)
+        result = run_assistant(
+            rig,
+            render_slide(rig.profile.pattern),
+            apply=args.apply,
+            max_shots=args.max_shots,
+            start=start,
+            fallback=fallback,
+            projector_gamma=gamma,
+            class_bounds=store.class_bounds if store is not None else CLASS_BOUNDS_EV,
+            controls=_controls(rig),
+            limits=limits,
+            progress=show,
+        )
     finally:
         close_cameras(rig)
-    remembered = bool(store is not None and result.converged and store.remember(args.patient, result))
+    remembered = bool(
+        store is not None and result.converged and store.remember(args.patient, result)
+    )
     if args.json:
         out = result.as_dict()
-        out.update(rig=report.kind, store=str(store_path) if store_path else None, remembered=remembered)
+        out.update(
+            rig=report.kind, store=str(store_path) if store_path else None, remembered=remembered
+        )
         print(json.dumps(out))
     else:
         if args.apply and not result.applied:
-            print("the cameras do not take remote settings: set them by hand as proposed, then run again")
+            print(
+                "the cameras do not take remote settings: set them by hand as proposed, "
+                "then run again"
+            )
         cls = f", skin {result.skin_class}" if result.skin_class else ""
         state = "good" if result.converged else "not there yet"
-        print(f"{state} after {len(result.shots)} test pair(s){cls}; slide white level {100 * result.alpha:.0f}%")
+        print(
+            f"{state} after {len(result.shots)} test pair(s){cls}; "
+            f"slide white level {100 * result.alpha:.0f}%"
+        )
         if remembered:
-            print(f"remembered in {store_path}" + (f" for patient {args.patient}" if args.patient else ""))
+            print(
+                f"remembered in {store_path}"
+                + (f" for patient {args.patient}" if args.patient else "")
+            )
     if args.apply and result.applied and not result.converged:
         return 1
     return 0

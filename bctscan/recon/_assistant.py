@@ -1,5 +1,6 @@
-"""The exposure and slide-intensity assistant: test shots until the stripes on the skin are
-bright, unclipped and contrasted.
+"""The exposure and slide-intensity assistant: test shots until the stripes are right.
+
+Test shots until the stripes on the skin are bright, unclipped and contrasted.
 
 Per camera a test pair is measured with the pipeline's own stages (:func:`check_picture`,
 the tone curve of :func:`linear_image`, the stripe spectrum, the envelopes of
@@ -34,26 +35,87 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from bctscan.errors import DeviceError, InputError
 from bctscan.recon._bias import bias_correct, envelopes
-from bctscan.recon._exposure import ToneCurve, check_picture, full_scale, linear_image
+from bctscan.recon._exposure import check_picture, full_scale, linear_image
 from bctscan.recon._gabor import gabor_modulation, measure_stripes_locally
 from bctscan.recon._params import ReconstructionParams
 from bctscan.recon._stripe_area import drop_saturated, stripe_area_masks
 
 #: Shutter times a DSLR offers in 1/3-stop steps, s (nominal values, as cameras label them).
-SHUTTER_STEPS_S: tuple[float, ...] = tuple(1.0 / d for d in (
-    8000, 6400, 5000, 4000, 3200, 2500, 2000, 1600, 1250, 1000, 800, 640, 500, 400, 320, 250, 200,
-    160, 125, 100, 80, 60, 50, 40, 30, 25, 20, 15, 13, 10, 8, 6, 5, 4)) + (0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
+SHUTTER_STEPS_S: tuple[float, ...] = tuple(
+    1.0 / d
+    for d in (
+        8000,
+        6400,
+        5000,
+        4000,
+        3200,
+        2500,
+        2000,
+        1600,
+        1250,
+        1000,
+        800,
+        640,
+        500,
+        400,
+        320,
+        250,
+        200,
+        160,
+        125,
+        100,
+        80,
+        60,
+        50,
+        40,
+        30,
+        25,
+        20,
+        15,
+        13,
+        10,
+        8,
+        6,
+        5,
+        4,
+    )
+) + (0.3, 0.4, 0.5, 0.6, 0.8, 1.0)
 #: ISO values in 1/3-stop steps.
-ISO_STEPS: tuple[int, ...] = (50, 64, 80, 100, 125, 160, 200, 250, 320, 400, 500, 640, 800, 1000, 1250,
-                              1600, 2000, 2500, 3200, 4000, 5000, 6400, 8000, 10000, 12800)
+ISO_STEPS: tuple[int, ...] = (
+    50,
+    64,
+    80,
+    100,
+    125,
+    160,
+    200,
+    250,
+    320,
+    400,
+    500,
+    640,
+    800,
+    1000,
+    1250,
+    1600,
+    2000,
+    2500,
+    3200,
+    4000,
+    5000,
+    6400,
+    8000,
+    10000,
+    12800,
+)
 #: Reference exposure of the skin's exposure value :attr:`CameraMeasure` ``skin_ev``.
 REFERENCE_SHUTTER_S, REFERENCE_ISO = 1.0 / 60.0, 100
 #: Default boundaries of the skin-tone classes on ``skin_ev`` (stops): lighter than the first
@@ -85,17 +147,38 @@ class Exposure:
 
     @property
     def stops(self) -> float:
-        """Exposure relative to :data:`REFERENCE_SHUTTER_S` at :data:`REFERENCE_ISO`, stops."""
+        """Exposure relative to :data:`REFERENCE_SHUTTER_S` at :data:`REFERENCE_ISO`, stops.
+
+        Returns
+        -------
+        float
+        """
         return math.log2(self.shutter_s / REFERENCE_SHUTTER_S) + math.log2(self.iso / REFERENCE_ISO)
 
     @property
     def shutter_text(self) -> str:
-        """The shutter time as cameras write it (``"1/125"``)."""
+        """The shutter time as cameras write it (``"1/125"``).
+
+        Returns
+        -------
+        str
+        """
         return _fraction_text(self.shutter_s)
 
     def as_dict(self) -> dict:
-        return {"shutter": self.shutter_text, "shutter_s": self.shutter_s, "iso": int(round(self.iso)),
-                "stops": round(self.stops, 3)}
+        """The settings as a record.
+
+        Returns
+        -------
+        dict
+            ``shutter`` (text), ``shutter_s`` (s), ``iso`` (int) and ``stops``.
+        """
+        return {
+            "shutter": self.shutter_text,
+            "shutter_s": self.shutter_s,
+            "iso": int(round(self.iso)),
+            "stops": round(self.stops, 3),
+        }
 
 
 @dataclass(frozen=True)
@@ -124,24 +207,59 @@ class ExposureLimits:
 
     def __post_init__(self) -> None:
         if not (0 < self.shutter_min_s <= self.shutter_max_s):
-            raise InputError(f"exposure limits: shutter range {self.shutter_min_s:g}-{self.shutter_max_s:g} s is empty")
+            raise InputError(
+                "exposure limits: shutter range "
+                f"{self.shutter_min_s:g}-{self.shutter_max_s:g} s is empty"
+            )
         if not (0 < self.iso_min <= self.iso_max):
-            raise InputError(f"exposure limits: ISO range {self.iso_min:g}-{self.iso_max:g} is empty")
+            raise InputError(
+                f"exposure limits: ISO range {self.iso_min:g}-{self.iso_max:g} is empty"
+            )
         if not (0 < self.alpha_min <= 1):
             raise InputError(f"exposure limits: alpha_min {self.alpha_min:g} must lie in (0, 1]")
 
     def shutters(self) -> list[float]:
-        return [t for t in SHUTTER_STEPS_S if self.shutter_min_s * 0.97 <= t <= self.shutter_max_s * 1.03]
+        """The camera shutter steps within the limits (1/3 stop apart).
+
+        Returns
+        -------
+        list of float
+            Shutter times, s, ascending.
+        """
+        return [
+            t
+            for t in SHUTTER_STEPS_S
+            if self.shutter_min_s * 0.97 <= t <= self.shutter_max_s * 1.03
+        ]
 
     def isos(self) -> list[float]:
+        """The ISO steps within the limits (1/3 stop apart).
+
+        Returns
+        -------
+        list of float
+            ISO values, ascending.
+        """
         return [float(i) for i in ISO_STEPS if self.iso_min * 0.97 <= i <= self.iso_max * 1.03]
 
     @property
     def darkest(self) -> Exposure:
+        """The least exposure allowed: shortest shutter time, lowest ISO.
+
+        Returns
+        -------
+        Exposure
+        """
         return Exposure(min(self.shutters()), min(self.isos()))
 
     @property
     def brightest(self) -> Exposure:
+        """The most exposure allowed: longest shutter time, highest ISO.
+
+        Returns
+        -------
+        Exposure
+        """
         return Exposure(max(self.shutters()), max(self.isos()))
 
 
@@ -171,7 +289,9 @@ class ExposureTargets:
 
     def __post_init__(self) -> None:
         if not (0.05 <= self.white_level < 1.0):
-            raise InputError(f"exposure target white level {self.white_level:g} must lie in [0.05, 1)")
+            raise InputError(
+                f"exposure target white level {self.white_level:g} must lie in [0.05, 1)"
+            )
 
 
 @dataclass(frozen=True)
@@ -218,12 +338,29 @@ class CameraMeasure:
     message: str = ""
 
     def as_dict(self) -> dict:
+        """The measures as a record, NaN as None.
+
+        Returns
+        -------
+        dict
+            JSON-ready values (the capture's and the report's records).
+        """
         d = asdict(self)
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else
-                    round(v, 5) if isinstance(v, float) else v) for k, v in d.items()}
+        return {
+            k: (
+                None
+                if isinstance(v, float) and not math.isfinite(v)
+                else round(v, 5)
+                if isinstance(v, float)
+                else v
+            )
+            for k, v in d.items()
+        }
 
 
-def measure_picture(raw: np.ndarray, role: str, *, params: ReconstructionParams | None = None) -> CameraMeasure:
+def measure_picture(
+    raw: np.ndarray, role: str, *, params: ReconstructionParams | None = None
+) -> CameraMeasure:
     """Measure one test picture: white level, saturation, dark-stripe level, contrast.
 
     Parameters
@@ -245,37 +382,63 @@ def measure_picture(raw: np.ndarray, role: str, *, params: ReconstructionParams 
     p = params or ReconstructionParams()
     raw = np.asarray(raw)
     if raw.ndim != 2:
-        raise InputError(f"the {role} test picture must be a grey (M, N) image, not shape {raw.shape}")
+        raise InputError(
+            f"the {role} test picture must be a grey (M, N) image, not shape {raw.shape}"
+        )
     try:
         saturated = check_picture(raw, role)
     except InputError as exc:
         text = str(exc)
         status = "black" if " is black" in text else "white" if " is white" in text else "blank"
-        return CameraMeasure(role, status, saturated=1.0 if status == "white" else 0.0, message=text)
+        return CameraMeasure(
+            role, status, saturated=1.0 if status == "white" else 0.0, message=text
+        )
     image = np.minimum(raw.astype(np.float32) / np.float32(full_scale(raw)), np.float32(1.0))
-    local = measure_stripes_locally(image, min_period_px=p.min_period_px, max_period_px=p.max_period_px,
-                                    min_peak_ratio=p.min_peak_ratio)
+    local = measure_stripes_locally(
+        image,
+        min_period_px=p.min_period_px,
+        max_period_px=p.max_period_px,
+        min_peak_ratio=p.min_peak_ratio,
+    )
     s = local.overall
     if s.peak_ratio < p.min_peak_ratio:
-        return CameraMeasure(role, "no-stripes", saturated=float(saturated.mean()),
-                             message=f"no stripes found in the {role} test picture; check that the projector "
-                                     "shows the slide and the camera sees the subject")
+        return CameraMeasure(
+            role,
+            "no-stripes",
+            saturated=float(saturated.mean()),
+            message=f"no stripes found in the {role} test picture; check that the projector "
+            "shows the slide and the camera sees the subject",
+        )
     period = float(p.period_px or s.period_px)
-    norm, contrast = bias_correct(image, period, window_periods=p.bias_window_periods,
-                                  smooth_periods=p.bias_smooth_periods)
-    scales, angles = local.bank(p.gabor_scales) if p.local_bank else (p.gabor_scales, (s.angle_rad,))
-    modulation, _ = gabor_modulation(norm, s, sigma_across_periods=p.gabor_sigma_across,
-                                     sigma_along_periods=p.gabor_sigma_along,
-                                     highpass_sigma_periods=p.highpass_sigma_periods, scales=scales, angles=angles)
+    norm, contrast = bias_correct(
+        image, period, window_periods=p.bias_window_periods, smooth_periods=p.bias_smooth_periods
+    )
+    scales, angles = (
+        local.bank(p.gabor_scales) if p.local_bank else (p.gabor_scales, (s.angle_rad,))
+    )
+    modulation, _ = gabor_modulation(
+        norm,
+        s,
+        sigma_across_periods=p.gabor_sigma_across,
+        sigma_along_periods=p.gabor_sigma_along,
+        highpass_sigma_periods=p.highpass_sigma_periods,
+        scales=scales,
+        angles=angles,
+    )
     strict, grown = stripe_area_masks(modulation, contrast, period, p)
     _, _, sat_area = drop_saturated(strict, grown, saturated, period)
     area = grown if grown is not None else strict
     if not area.any():
-        return CameraMeasure(role, "no-stripes", saturated=float(saturated.mean()),
-                             message=f"no stripe area in the {role} test picture")
+        return CameraMeasure(
+            role,
+            "no-stripes",
+            saturated=float(saturated.mean()),
+            message=f"no stripe area in the {role} test picture",
+        )
     linear = linear_image(raw, p.tone_curve)
-    upper, lower = envelopes(linear, period, window_periods=p.bias_window_periods,
-                             smooth_periods=p.bias_smooth_periods)
+    upper, lower = envelopes(
+        linear, period, window_periods=p.bias_window_periods, smooth_periods=p.bias_smooth_periods
+    )
     u = upper[area]
     skin = area & (upper >= np.float32(SKIN_SHARE * float(np.percentile(u, 99.5))))
     u, lo = upper[skin], lower[skin]
@@ -283,9 +446,17 @@ def measure_picture(raw: np.ndarray, role: str, *, params: ReconstructionParams 
     white, clipped = _white_level(u)
     michelson = (u - lo) / np.maximum(u + lo, 1e-6)
     return CameraMeasure(
-        role, "ok", white_level=white, white_clipped=clipped, saturated=sat, saturated_stripe_area=sat_area,
-        dark_level=float(np.median(lo)), contrast=float(np.median(michelson)),
-        area_fraction=float(skin.mean()), period_px=period)
+        role,
+        "ok",
+        white_level=white,
+        white_clipped=clipped,
+        saturated=sat,
+        saturated_stripe_area=sat_area,
+        dark_level=float(np.median(lo)),
+        contrast=float(np.median(michelson)),
+        area_fraction=float(skin.mean()),
+        period_px=period,
+    )
 
 
 #: Upper-envelope values at or above this share of full scale count as clipped.
@@ -307,9 +478,9 @@ def _white_level(u: np.ndarray) -> tuple[float, bool]:
     if clipped * u.size < 1:
         return float(np.percentile(u, 99.5)), False
     if clipped < 0.45:
-        est = float(np.median(u)) * 2.0 ** _TOP_OVER_MEDIAN_STOPS
+        est = float(np.median(u)) * 2.0**_TOP_OVER_MEDIAN_STOPS
     elif clipped < 0.9:
-        est = float(np.percentile(u, 5)) * 2.0 ** _TOP_OVER_P5_STOPS
+        est = float(np.percentile(u, 5)) * 2.0**_TOP_OVER_P5_STOPS
     else:  # nearly all the skin clips: at least this much over
         est = 8.0
     return max(est, 1.0 / _CLIP), True
@@ -341,10 +512,22 @@ class CameraPlan:
     notes: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict:
-        return {"role": self.role, "current": self.current.as_dict(), "proposed": self.proposed.as_dict(),
-                "change_stops": round(self.change_stops, 3),
-                "off_stops": None if not math.isfinite(self.off_stops) else round(self.off_stops, 3),
-                "ok": self.ok, "notes": list(self.notes)}
+        """The camera's plan as a record.
+
+        Returns
+        -------
+        dict
+            JSON-ready values (the capture's and the report's records).
+        """
+        return {
+            "role": self.role,
+            "current": self.current.as_dict(),
+            "proposed": self.proposed.as_dict(),
+            "change_stops": round(self.change_stops, 3),
+            "off_stops": None if not math.isfinite(self.off_stops) else round(self.off_stops, 3),
+            "ok": self.ok,
+            "notes": list(self.notes),
+        }
 
 
 @dataclass(frozen=True)
@@ -371,9 +554,21 @@ class ExposurePlan:
     notes: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict:
-        return {"done": self.done, "reachable": self.reachable, "alpha": round(self.alpha, 4),
-                "alpha_proposed": round(self.alpha_proposed, 4),
-                "cameras": {k: v.as_dict() for k, v in self.cameras.items()}, "notes": list(self.notes)}
+        """The plan as a record.
+
+        Returns
+        -------
+        dict
+            JSON-ready values (the capture's and the report's records).
+        """
+        return {
+            "done": self.done,
+            "reachable": self.reachable,
+            "alpha": round(self.alpha, 4),
+            "alpha_proposed": round(self.alpha_proposed, 4),
+            "cameras": {k: v.as_dict() for k, v in self.cameras.items()},
+            "notes": list(self.notes),
+        }
 
 
 def _nearest_log(values: list[float], x: float) -> float:
@@ -381,10 +576,23 @@ def _nearest_log(values: list[float], x: float) -> float:
 
 
 def realise(stops: float, limits: ExposureLimits) -> Exposure:
-    """The camera settings nearest to an exposure of ``stops`` (see :attr:`Exposure.stops`):
-    the lowest ISO with a shutter time within the limits, a higher ISO only beyond the
-    longest shutter time; clamped to the limits, in 1/3-stop steps."""
-    want = REFERENCE_SHUTTER_S * 2.0 ** stops * REFERENCE_ISO  # shutter_s * iso
+    """The camera settings nearest to an exposure of ``stops`` (see :attr:`Exposure.stops`).
+
+    The lowest ISO with a shutter time within the limits, a higher ISO only beyond the
+    longest shutter time; clamped to the limits, in 1/3-stop steps.
+
+    Parameters
+    ----------
+    stops : float
+        Wanted exposure relative to the reference, stops.
+    limits : ExposureLimits
+        Shutter and ISO ranges allowed.
+
+    Returns
+    -------
+    Exposure
+    """
+    want = REFERENCE_SHUTTER_S * 2.0**stops * REFERENCE_ISO  # shutter_s * iso
     isos, shutters = limits.isos(), limits.shutters()
     iso = min(isos)
     t = want / iso
@@ -394,8 +602,14 @@ def realise(stops: float, limits: ExposureLimits) -> Exposure:
     return Exposure(_nearest_log(shutters, min(max(t, min(shutters)), max(shutters))), iso)
 
 
-def plan_exposure(measures: dict[str, CameraMeasure], current: dict[str, Exposure], alpha: float = 1.0, *,
-                  limits: ExposureLimits | None = None, targets: ExposureTargets | None = None) -> ExposurePlan:
+def plan_exposure(
+    measures: dict[str, CameraMeasure],
+    current: dict[str, Exposure],
+    alpha: float = 1.0,
+    *,
+    limits: ExposureLimits | None = None,
+    targets: ExposureTargets | None = None,
+) -> ExposurePlan:
     """Propose each camera's exposure and the slide's white level from one test pair.
 
     Parameters
@@ -439,8 +653,10 @@ def plan_exposure(measures: dict[str, CameraMeasure], current: dict[str, Exposur
                 notes[role].append(f"{100 * m.saturated:.2f}% of the skin is saturated")
                 off[role] = max(off[role], 0.5)  # clipped: darker in any case
             if m.contrast < targets.min_contrast and not m.saturated:  # clipping flattens it too
-                notes[role].append(f"stripe contrast {m.contrast:.2f} is low (dark stripes at "
-                                   f"{100 * m.dark_level:.1f}% of full scale): dim the room light")
+                notes[role].append(
+                    f"stripe contrast {m.contrast:.2f} is low (dark stripes at "
+                    f"{100 * m.dark_level:.1f}% of full scale): dim the room light"
+                )
         want[role] = eff if ok[role] else eff - off[role]
     # alpha comes down only as far as a camera that cannot go darker needs
     new_alpha = 1.0
@@ -450,20 +666,36 @@ def plan_exposure(measures: dict[str, CameraMeasure], current: dict[str, Exposur
     plan_notes: list[str] = []
     if new_alpha < limits.alpha_min:
         reachable = False
-        plan_notes.append(f"even at {limits.darkest.shutter_text} s, ISO {limits.darkest.iso:g} and the slide at "
-                          f"{100 * limits.alpha_min:.0f}% white the pictures are too bright: close the aperture "
-                          "or move the projector back")
+        plan_notes.append(
+            f"even at {limits.darkest.shutter_text} s, ISO {limits.darkest.iso:g} and the slide at "
+            f"{100 * limits.alpha_min:.0f}% white the pictures are too bright: close the aperture "
+            "or move the projector back"
+        )
         new_alpha = limits.alpha_min
     plans = {}
     for role in measures:
         target_stops = want[role] - math.log2(new_alpha)
         if target_stops > hi_ev + 1e-6:
             reachable = False
-            notes[role].append(f"needs {target_stops - hi_ev:.1f} stops more than {limits.brightest.shutter_text} s "
-                               f"at ISO {limits.brightest.iso:g}: open the aperture or bring the projector closer")
-        prop = current[role] if ok[role] and abs(new_alpha - alpha) < 1e-9 else realise(target_stops, limits)
-        plans[role] = CameraPlan(role, current[role], prop, prop.stops - current[role].stops, off[role], ok[role],
-                                 notes[role])
+            notes[role].append(
+                f"needs {target_stops - hi_ev:.1f} stops more than "
+                f"{limits.brightest.shutter_text} s at ISO {limits.brightest.iso:g}: "
+                "open the aperture or bring the projector closer"
+            )
+        prop = (
+            current[role]
+            if ok[role] and abs(new_alpha - alpha) < 1e-9
+            else realise(target_stops, limits)
+        )
+        plans[role] = CameraPlan(
+            role,
+            current[role],
+            prop,
+            prop.stops - current[role].stops,
+            off[role],
+            ok[role],
+            notes[role],
+        )
     done = all(ok.values())
     if done:
         new_alpha = alpha
@@ -523,9 +755,20 @@ class ShotRecord:
     plan: ExposurePlan
 
     def as_dict(self) -> dict:
-        return {"shot": self.number, "alpha": round(self.alpha, 4),
-                "exposures": {k: v.as_dict() for k, v in self.exposures.items()},
-                "measures": {k: v.as_dict() for k, v in self.measures.items()}, "plan": self.plan.as_dict()}
+        """The shot as a record.
+
+        Returns
+        -------
+        dict
+            JSON-ready values (the capture's and the report's records).
+        """
+        return {
+            "shot": self.number,
+            "alpha": round(self.alpha, 4),
+            "exposures": {k: v.as_dict() for k, v in self.exposures.items()},
+            "measures": {k: v.as_dict() for k, v in self.measures.items()},
+            "plan": self.plan.as_dict(),
+        }
 
 
 @dataclass(frozen=True)
@@ -562,25 +805,73 @@ class AssistantResult:
     pair: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     def as_dict(self) -> dict:
-        return {"converged": self.converged, "applied": self.applied, "shots_used": len(self.shots),
-                "exposures": {k: v.as_dict() for k, v in self.exposures.items()}, "alpha": round(self.alpha, 4),
-                "skin_ev": None if not math.isfinite(self.skin_ev) else round(self.skin_ev, 3),
-                "skin_class": self.skin_class, "shots": [s.as_dict() for s in self.shots]}
+        """The result as a record (without the test pair's pictures).
+
+        Returns
+        -------
+        dict
+            JSON-ready values (the capture's and the report's records).
+        """
+        return {
+            "converged": self.converged,
+            "applied": self.applied,
+            "shots_used": len(self.shots),
+            "exposures": {k: v.as_dict() for k, v in self.exposures.items()},
+            "alpha": round(self.alpha, 4),
+            "skin_ev": None if not math.isfinite(self.skin_ev) else round(self.skin_ev, 3),
+            "skin_class": self.skin_class,
+            "shots": [s.as_dict() for s in self.shots],
+        }
 
 
 def skin_ev(measure: CameraMeasure, exposure: Exposure, alpha: float) -> float:
-    """The skin's white level at the reference exposure and full slide white, stops
-    (``log2`` of the share of saturation; 0 would just saturate at 1/60 s, ISO 100)."""
+    """The skin's white level at the reference exposure and full slide white, stops.
+
+    ``log2`` of the share of saturation; 0 would just saturate at 1/60 s, ISO 100.
+
+    Parameters
+    ----------
+    measure : CameraMeasure
+        A test picture's measures.
+    exposure : Exposure
+        The settings it was taken with.
+    alpha : float
+        The slide's white level it was taken with, fraction of full white.
+
+    Returns
+    -------
+    float
+        Stops; NaN when the picture was not measurable or its white stripes clipped.
+    """
     if measure.status != "ok" or measure.white_clipped or not math.isfinite(measure.white_level):
         return float("nan")
     return math.log2(measure.white_level) - exposure.stops - math.log2(alpha)
 
 
 def skin_class(ev: float, bounds: tuple[float, float] = CLASS_BOUNDS_EV) -> str:
-    """``light``, ``medium`` or ``dark`` for a skin exposure value (:func:`skin_ev`)."""
+    """``light``, ``medium`` or ``dark`` for a skin exposure value (:func:`skin_ev`).
+
+    Parameters
+    ----------
+    ev : float
+        Skin exposure value, stops.
+    bounds : tuple of two float
+        Light above ``bounds[0]``, medium above ``bounds[1]``, else dark; stops.
+
+    Returns
+    -------
+    str
+        The class, ``""`` for a NaN ``ev``.
+    """
     if not math.isfinite(ev):
         return ""
-    return SKIN_CLASSES[0] if ev > bounds[0] else SKIN_CLASSES[1] if ev > bounds[1] else SKIN_CLASSES[2]
+    return (
+        SKIN_CLASSES[0]
+        if ev > bounds[0]
+        else SKIN_CLASSES[1]
+        if ev > bounds[1]
+        else SKIN_CLASSES[2]
+    )
 
 
 def _control(camera):
@@ -595,14 +886,36 @@ def _control(camera):
 
 
 def camera_exposure(camera, fallback: Exposure) -> Exposure:
-    """The camera's current exposure, if it can tell, else ``fallback``."""
+    """The camera's current exposure, if it can tell, else ``fallback``.
+
+    Parameters
+    ----------
+    camera : Camera
+        A rig camera.
+    fallback : Exposure
+        What to assume when the camera cannot tell.
+
+    Returns
+    -------
+    Exposure
+    """
     ctl = _control(camera)
     got = ctl[0]() if ctl is not None and callable(ctl[0]) else None
     return Exposure(float(got[0]), float(got[1])) if got is not None else fallback
 
 
 def accepts_settings(camera) -> bool:
-    """Whether the camera takes exposure settings remotely (see :func:`_control`)."""
+    """Whether the camera takes exposure settings remotely (see :func:`_control`).
+
+    Parameters
+    ----------
+    camera : Camera
+        A rig camera.
+
+    Returns
+    -------
+    bool
+    """
     return _control(camera) is not None
 
 
@@ -612,17 +925,28 @@ def _set(camera, role: str, e: Exposure) -> Exposure:
     except DeviceError:
         raise
     except Exception as exc:
-        raise DeviceError(f"the {role} camera refused shutter {e.shutter_text} s, ISO {e.iso:g}: {exc}") from exc
+        raise DeviceError(
+            f"the {role} camera refused shutter {e.shutter_text} s, ISO {e.iso:g}: {exc}"
+        ) from exc
     return Exposure(float(got[0]), float(got[1])) if got is not None else e
 
 
-def run_assistant(rig, slide: np.ndarray, *, apply: bool = True, max_shots: int = 3,
-                  start: tuple[dict[str, Exposure], float] | None = None,
-                  fallback: dict[str, Exposure] | None = None, params: ReconstructionParams | None = None,
-                  limits: ExposureLimits | None = None, targets: ExposureTargets | None = None,
-                  projector_gamma: float = 1.0, class_bounds: tuple[float, float] = CLASS_BOUNDS_EV,
-                  controls: dict | None = None,
-                  progress: Callable[[ShotRecord], None] | None = None) -> AssistantResult:
+def run_assistant(
+    rig,
+    slide: np.ndarray,
+    *,
+    apply: bool = True,
+    max_shots: int = 3,
+    start: tuple[dict[str, Exposure], float] | None = None,
+    fallback: dict[str, Exposure] | None = None,
+    params: ReconstructionParams | None = None,
+    limits: ExposureLimits | None = None,
+    targets: ExposureTargets | None = None,
+    projector_gamma: float = 1.0,
+    class_bounds: tuple[float, float] = CLASS_BOUNDS_EV,
+    controls: dict | None = None,
+    progress: Callable[[ShotRecord], None] | None = None,
+) -> AssistantResult:
     """Take test pairs until both cameras are well exposed, or ``max_shots`` are spent.
 
     Parameters
@@ -707,11 +1031,16 @@ def run_assistant(rig, slide: np.ndarray, *, apply: bool = True, max_shots: int 
     evs = [skin_ev(s.measures[r], s.exposures[r], s.alpha) for s in reversed(shots) for r in roles]
     evs = [e for e in evs if math.isfinite(e)]
     ev = float(np.mean(evs[:2])) if evs else float("nan")
-    return AssistantResult(shots, converged, remote, final, float(final_alpha), ev, skin_class(ev, class_bounds), pair)
+    return AssistantResult(
+        shots, converged, remote, final, float(final_alpha), ev, skin_class(ev, class_bounds), pair
+    )
 
 
 def _same(plan: ExposurePlan) -> bool:
-    return all(abs(p.change_stops) < 1e-9 for p in plan.cameras.values()) and abs(plan.alpha_proposed - plan.alpha) < 1e-9
+    return (
+        all(abs(p.change_stops) < 1e-9 for p in plan.cameras.values())
+        and abs(plan.alpha_proposed - plan.alpha) < 1e-9
+    )
 
 
 def _black(rig) -> None:
@@ -743,30 +1072,61 @@ class SkinToneStore:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self.data = {"schema_version": self.SCHEMA_VERSION, "class_bounds_ev": list(CLASS_BOUNDS_EV),
-                     "patients": {}, "classes": {}}
+        self.data = {
+            "schema_version": self.SCHEMA_VERSION,
+            "class_bounds_ev": list(CLASS_BOUNDS_EV),
+            "patients": {},
+            "classes": {},
+        }
         if self.path.exists():
             try:
                 loaded = json.loads(self.path.read_text())
             except (OSError, ValueError) as exc:
-                raise InputError(f"skin-tone store {self.path} is not readable JSON: {exc}") from exc
+                raise InputError(
+                    f"skin-tone store {self.path} is not readable JSON: {exc}"
+                ) from exc
             if not isinstance(loaded, dict) or loaded.get("schema_version") != self.SCHEMA_VERSION:
-                raise InputError(f"skin-tone store {self.path} is not a schema {self.SCHEMA_VERSION} store")
+                raise InputError(
+                    f"skin-tone store {self.path} is not a schema {self.SCHEMA_VERSION} store"
+                )
             self.data.update(loaded)
 
     @staticmethod
-    def beside(profile_path: str | Path) -> "SkinToneStore":
-        """The store beside a rig profile file: ``rig.json`` -> ``rig.exposure.json``."""
+    def beside(profile_path: str | Path) -> SkinToneStore:
+        """The store beside a rig profile file: ``rig.json`` -> ``rig.exposure.json``.
+
+        Parameters
+        ----------
+        profile_path : str or Path
+            The rig profile file.
+
+        Returns
+        -------
+        SkinToneStore
+        """
         p = Path(profile_path)
         return SkinToneStore(p.with_name(p.stem + ".exposure.json"))
 
     @property
     def class_bounds(self) -> tuple[float, float]:
+        """The skin-class bounds in use (see :func:`skin_class`), stops.
+
+        Returns
+        -------
+        tuple of two float
+        """
         b = self.data.get("class_bounds_ev", CLASS_BOUNDS_EV)
         return float(b[0]), float(b[1])
 
     def remember(self, patient: str, result: AssistantResult) -> bool:
         """Keep a converged result's class and settings for ``patient`` (and its class).
+
+        Parameters
+        ----------
+        patient : str
+            Patient ID; ``""`` keeps the class's settings only.
+        result : AssistantResult
+            What the assistant did.
 
         Returns
         -------
@@ -775,9 +1135,15 @@ class SkinToneStore:
         """
         if not result.converged or not result.skin_class:
             return False
-        entry = {"skin_class": result.skin_class, "skin_ev": round(result.skin_ev, 3), "alpha": result.alpha,
-                 "exposures": {r: {"shutter_s": e.shutter_s, "iso": e.iso} for r, e in result.exposures.items()},
-                 "updated": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+        entry = {
+            "skin_class": result.skin_class,
+            "skin_ev": round(result.skin_ev, 3),
+            "alpha": result.alpha,
+            "exposures": {
+                r: {"shutter_s": e.shutter_s, "iso": e.iso} for r, e in result.exposures.items()
+            },
+            "updated": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
         if patient:
             self.data["patients"][str(patient)] = entry
         self.data["classes"][result.skin_class] = {k: v for k, v in entry.items() if k != "skin_ev"}
@@ -785,23 +1151,52 @@ class SkinToneStore:
         return True
 
     def patient_class(self, patient: str) -> str:
-        """The remembered class of ``patient`` ("" if unknown)."""
+        """The remembered class of ``patient`` ("" if unknown).
+
+        Parameters
+        ----------
+        patient : str
+            Patient ID.
+
+        Returns
+        -------
+        str
+        """
         return self.data["patients"].get(str(patient), {}).get("skin_class", "")
 
-    def start(self, patient: str | None = None, skin_class: str | None = None
-              ) -> tuple[dict[str, Exposure], float] | None:
-        """Settings to begin the test shots with: the patient's own, else those last good
-        for their (or the given) skin class; None when nothing is known."""
+    def start(
+        self, patient: str | None = None, skin_class: str | None = None
+    ) -> tuple[dict[str, Exposure], float] | None:
+        """Settings to begin the test shots with.
+
+        The patient's own, else those last good for their (or the given) skin class.
+
+        Parameters
+        ----------
+        patient : str, optional
+            Patient ID.
+        skin_class : str, optional
+            Skin class to fall back on when the patient has no settings kept.
+
+        Returns
+        -------
+        tuple of (dict of role -> Exposure, float) or None
+            Per-camera exposures and the slide white level; None when nothing is known.
+        """
         entry = self.data["patients"].get(str(patient)) if patient else None
         if entry is None:
             cls = skin_class or (self.patient_class(patient) if patient else "")
             entry = self.data["classes"].get(cls) if cls else None
         if entry is None:
             return None
-        ex = {r: Exposure(float(v["shutter_s"]), float(v["iso"])) for r, v in entry["exposures"].items()}
+        ex = {
+            r: Exposure(float(v["shutter_s"]), float(v["iso"]))
+            for r, v in entry["exposures"].items()
+        }
         return ex, float(entry["alpha"])
 
     def save(self) -> None:
+        """Write the store (through a temporary file beside it, replaced in one step)."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(self.path.name + ".tmp")
         tmp.write_text(json.dumps(self.data, indent=2, sort_keys=True))
