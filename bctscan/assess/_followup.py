@@ -13,13 +13,15 @@ import numpy as np
 from bctscan.assess._closest import MeshQuery, check_mesh
 from bctscan.assess._compare import IcpResult, _kabsch, align_icp, mesh_distance, vertex_normals
 from bctscan.assess._landmarks import LANDMARK_NAMES, Landmarks
-from bctscan.assess._measures import SIDES, breast_region, region_volume
+from bctscan.assess._measures import SIDES, breast_height_field, breast_region, change_volume
 from bctscan.errors import InputError
 
 #: Breast volume change (%, of the previous volume) below which a change is within measurement
-#: error: the largest change measured between reconstructions of two virtual captures of the
-#: same unchanged torso (other sensor noise, turned 2 degrees and moved 15 mm): 2.7 %, rounded up.
-VOLUME_REPEATABILITY_PERCENT = 3.0
+#: error: the largest difference measured between reconstructions of two virtual captures of
+#: the same unchanged torso (other sensor noise, turned 2 degrees and moved 15 mm), each
+#: measured on its own landmarks (0.9 %; the follow-up's own change between them: 0.23 %),
+#: rounded up to the 2 % the method is held to.
+VOLUME_REPEATABILITY_PERCENT = 2.0
 #: Surface change (95th percentile of |signed distance| over a breast, mm) below which it is
 #: within measurement error: the largest measured between such reconstructions (0.41 mm),
 #: rounded up.
@@ -34,7 +36,9 @@ class SideChange:
     surface (> 0: outwards): ``most_inward_mm`` / ``most_outward_mm`` the extremes, ``p1_mm`` /
     ``p99_mm`` the 1st and 99th percentiles, ``p95_abs_mm`` the 95th percentile of |distance|
     (the verdict uses it). ``volume_*`` on the
-    previous visit's region and chest-wall plane.
+    previous visit's region and chest-wall plane: ``volume_previous_ml`` its front height field
+    (:func:`~bctscan.assess._measures.breast_height_field`), ``volume_current_ml`` that plus the
+    change (:func:`~bctscan.assess._measures.change_volume`).
     """
 
     side: str
@@ -209,19 +213,19 @@ def followup(previous_vertices, previous_faces, current_vertices, current_faces,
     outward = 1.0 if float((vertex_normals(pv, pf)[rmask] @ landmarks_previous.anterior_axis).mean()) >= 0 else -1.0
     sides = {}
     signed = np.full(len(cv), np.nan)
-    q_cur = MeshQuery(cur, cf, what="current scan")
-    n_prev, n_cur = vertex_normals(pv, pf), vertex_normals(cur, cf)
+    n_cur = vertex_normals(cur, cf)
     for s in SIDES:
         reg = regions[s]
         cur_reg = breast_region(cur, cf, landmarks_previous, s, plane=reg.plane)
-        # both visits over the skin both scans show (a scan's edge or hole is no change)
-        pm = reg.face_mask & _seen_in(pv, n_prev, q_cur, reg.vertex_mask)[pf].all(axis=1)
+        # the volume change cell by cell over the skin both scans measure, the rest of the
+        # outline filled from it (a scan's edge or hole is no change)
         seen_c = _seen_in(cur, n_cur, q, cur_reg.vertex_mask)
-        cm = cur_reg.face_mask & seen_c[cf].all(axis=1)
-        if pm.sum() < 20 or cm.sum() < 20:
+        hp = breast_height_field(pv, pf, reg, landmarks_previous)
+        hc = breast_height_field(cur, cf, cur_reg, landmarks_previous, grid=hp.grid)
+        if (hp.covered & hc.covered).sum() < 20 or seen_c.sum() < 20:
             raise InputError(f"the two scans share too little of the {s} breast to compare them")
-        v_prev = region_volume(pv, pf, pm, reg.plane)
-        v_cur = region_volume(cur, cf, cm, reg.plane)
+        v_prev = hp.volume_ml
+        v_cur = v_prev + change_volume(hp, hc)
         idx = np.flatnonzero(seen_c)
         d = outward * mesh_distance(cur[idx], None, q.vertices, q.faces, query=q).signed
         signed[idx] = d

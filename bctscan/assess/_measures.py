@@ -149,12 +149,14 @@ def _surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float) ->
 
 @dataclass(frozen=True)
 class HeightField:
-    """A breast region seen along its chest-wall plane's normal (see :func:`breast_volume`).
+    """A breast region seen along its chest-wall plane's normal (see :func:`breast_height_field`).
 
     ``height`` (A, B) mm above the plane per ``cell_mm`` square cell (the filled field);
     ``inside`` (A, B) bool, the cell is in the region's outline; ``covered`` (A, B) bool, the
-    surface was measured there (else filled); ``a0``, ``b0`` the grid's first cell corner
-    along the plane axes ``axis_a`` (to the patient's left) and ``axis_b`` (up), mm.
+    surface was measured there (else filled); ``measured`` (A, B) the measured heights (NaN
+    where none); ``grid`` = (first cell along the plane's left axis, first cell along its up
+    axis, cells, cells); ``volume_ml`` over the outline, ``measured_ml`` over measured cells,
+    ``coverage`` their fraction.
     """
 
     height: np.ndarray = field(repr=False)
@@ -164,10 +166,12 @@ class HeightField:
     volume_ml: float
     measured_ml: float
     coverage: float
+    grid: tuple = (0, 0, 0, 0)
+    measured: np.ndarray | None = field(repr=False, default=None)
 
 
 def breast_height_field(vertices, faces, region: BreastRegion, lm: Landmarks, *, cell_mm: float = 2.0,
-                        face_mask=None) -> HeightField:
+                        face_mask=None, grid: tuple | None = None) -> HeightField:
     """The front height field of one breast over its chest-wall plane, gaps filled.
 
     Parameters
@@ -213,6 +217,10 @@ def breast_height_field(vertices, faces, region: BreastRegion, lm: Landmarks, *,
     ca, cb = int(np.median(ia)), int(np.median(ib))
     a0, b0 = min(a0, ca - reach), min(b0, cb - reach)
     na, nb = max(int(ia.max()), ca + reach) - a0 + 5, max(int(ib.max()), cb + reach) - b0 + 5
+    if grid is not None:  # another field's grid (follow-up: cell by cell)
+        a0, b0, na, nb = grid
+        ok = (ia >= a0) & (ia < a0 + na) & (ib >= b0) & (ib < b0 + nb)
+        ia, ib, h = ia[ok], ib[ok], h[ok]
     top = np.full((na, nb), -np.inf)
     np.maximum.at(top, (ia - a0, ib - b0), h)
     A, B = np.meshgrid((np.arange(na) + a0 + 0.5) * cell_mm, (np.arange(nb) + b0 + 0.5) * cell_mm, indexing="ij")
@@ -233,7 +241,37 @@ def breast_height_field(vertices, faces, region: BreastRegion, lm: Landmarks, *,
     vol = float(np.maximum(filled[inside], 0.0).sum() * cell)
     measured = float(np.maximum(filled[inside & covered], 0.0).sum() * cell)
     return HeightField(filled, inside, covered & inside, cell_mm, vol, measured,
-                       float((inside & covered).sum() / max(inside.sum(), 1)))
+                       float((inside & covered).sum() / max(inside.sum(), 1)), (a0, b0, na, nb),
+                       np.where(covered, top, np.nan))
+
+
+def change_volume(previous: HeightField, current: HeightField) -> float:
+    """Volume change (ml) from one height field to another on the same grid and outline.
+
+    Cell by cell over the cells both measure, ``current - previous``; the cells of the
+    outline one of them misses take the change interpolated (linearly) between those cells
+    and 0 on a ring just outside the outline. Filling the *change* rather than each visit's
+    heights keeps a dent next to the unmeasured band from being counted again in the band.
+    """
+    from scipy.interpolate import griddata
+    from scipy.ndimage import binary_dilation
+
+    if previous.grid != current.grid:
+        raise InputError("the two height fields are on different grids")
+    inside = previous.inside
+    both = inside & np.isfinite(previous.measured) & np.isfinite(current.measured)
+    if not both.any():
+        raise InputError("the two visits share no measured skin in this breast")
+    d = np.zeros(inside.shape)
+    d[both] = current.measured[both] - previous.measured[both]
+    ring = binary_dilation(inside, iterations=2) & ~inside
+    known = both | ring
+    gap = inside & ~both
+    if gap.any():
+        ii, jj = np.nonzero(known)
+        gi, gj = np.nonzero(gap)
+        d[gap] = griddata(np.stack([ii, jj], axis=1), d[known], (gi, gj), method="linear", fill_value=0.0)
+    return float(d[inside].sum() * previous.cell_mm ** 2 / 1000.0)
 
 
 def region_volume(vertices, faces, face_mask, plane: Plane) -> float:
