@@ -16,6 +16,15 @@ class FrozenModel(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
+    def save(self, path: str | Path) -> None:
+        """Write as JSON (``.json``) or YAML (``.yaml``/``.yml``), atomically (:func:`save_model`).
+
+        Parameters
+        ----------
+        path : path
+        """
+        save_model(self, path)
+
 
 def load_model(cls, path: str | Path, *, what: str):
     """Load and validate a pydantic model from a JSON or YAML file.
@@ -43,3 +52,23 @@ def load_model(cls, path: str | Path, *, what: str):
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
         raise InputError(f"{what} {path}: {loc}: {err['msg']}") from None
+
+
+def save_model(model: BaseModel, path: str | Path) -> None:
+    """Write a model as JSON (``.json``, indented) or YAML (``.yaml``/``.yml``, fields in order).
+
+    Parameters
+    ----------
+    model : pydantic model
+    path : path
+        Replaced atomically: a reader sees the old file or the new one, never half of it.
+    """
+    from bctscan.io import atomic_write_bytes
+
+    path = Path(path)
+    data = model.model_dump(mode="json")
+    if path.suffix.lower() in {".yaml", ".yml"}:
+        text = yaml.safe_dump(data, sort_keys=False)
+    else:
+        text = json.dumps(data, indent=2)
+    atomic_write_bytes(path, text.encode())

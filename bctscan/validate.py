@@ -13,13 +13,12 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
+from bctscan._json import jsonable
+from bctscan._progress import Progress
 from bctscan.errors import InputError
 
 log = logging.getLogger(__name__)
-
-Progress = Callable[[str, float], None]
 
 
 @dataclass
@@ -58,12 +57,8 @@ class ValidationResult:
             "seconds": self.seconds,
             "reconstruction_stages_s": dict(self.reconstruction.timings),
             "accuracy": self.accuracy.as_dict(),
-            "qa": _jsonable(self.reconstruction.qa),
+            "qa": jsonable(self.reconstruction.qa, strict=False),
         }
-
-
-def _jsonable(obj):
-    return json.loads(json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
 
 
 def run_validation(
@@ -174,4 +169,5 @@ def _write_plots(folder: Path, recon, truth, accuracy, capture_dir: Path, meta: 
     contours, notes = capture_contours(recon.vertices, recon.faces, truth, capture_dir)
     for source, why in notes.items():
         log.warning("contour error (%s) not computed: %s", source, why)
-    return write_validation_plots(folder, accuracy, contours, recon.vertices, recon.faces, meta=meta)
+    return write_validation_plots(folder, accuracy, contours, recon.vertices, recon.faces,
+                                  meta=meta)

@@ -8,7 +8,6 @@ overwrites history.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from dataclasses import asdict, dataclass
@@ -17,7 +16,7 @@ from pathlib import Path
 from bctscan import __version__
 from bctscan.errors import BctscanError, InputError
 from bctscan.io import atomic_write_bytes
-from bctscan.rig.capture_folder import CAPTURE_META, CaptureFolder, sha256_file
+from bctscan.rig.capture_folder import CAPTURE_META, CaptureFolder
 
 
 @dataclass(frozen=True)
@@ -34,6 +33,8 @@ class Job:
         Calibration JSON path.
     params : str or None
         Parameters file (JSON/YAML), or None for defaults.
+    capture : str or None
+        The capture folder (holding ``capture.json``); None: the folder of ``left``.
     """
 
     name: str
@@ -41,6 +42,7 @@ class Job:
     right: str
     calibration: str
     params: str | None = None
+    capture: str | None = None
 
 
 @dataclass(frozen=True)
@@ -72,23 +74,36 @@ def find_jobs(root: str | Path, calibration: str | Path, params: str | Path | No
         if cap.left_path is None or cap.right_path is None:
             continue
         jobs.append(Job(meta.parent.name, str(cap.left_path), str(cap.right_path), str(calibration),
-                        str(params) if params else None))
+                        str(params) if params else None, str(meta.parent)))
     if not jobs:
         raise InputError(f"no capture folders (with {CAPTURE_META}) under {root}")
     return jobs
 
 
 def result_key(job: Job) -> str:
-    """Key of a job's result: SHA-256 over input checksums, parameters and code version."""
+    """Key of a job's result: the study store's :func:`~bctscan.store.result_key_for_files`.
+
+    Parameters
+    ----------
+    job : Job
+
+    Returns
+    -------
+    str
+        64 hex digits; the key :meth:`bctscan.store.Study.result_key` gives the same capture,
+        calibration file and parameters in a study.
+
+    Raises
+    ------
+    InputError
+        If the capture's ``capture.json``, the calibration or the parameters file cannot be read.
+    """
     from bctscan.recon import ReconstructionParams
+    from bctscan.store import result_key_for_files
 
     params = ReconstructionParams.load(job.params) if job.params else ReconstructionParams()
-    h = hashlib.sha256()
-    for p in (job.left, job.right, job.calibration):
-        h.update(sha256_file(p).encode())
-    h.update(params.model_dump_json().encode())
-    h.update(__version__.encode())
-    return h.hexdigest()[:20]
+    capture = job.capture if job.capture is not None else str(Path(job.left).parent)
+    return result_key_for_files(capture, job.calibration, params, __version__)
 
 
 def run_job(job: Job, out_root: str) -> JobResult:

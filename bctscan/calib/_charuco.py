@@ -23,6 +23,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from bctscan._progress import Progress
 from bctscan.calib._corners import (
     MAX_SUBPIX_HALF_WINDOW,
     SUBPIX_PRESMOOTH_SIGMA,
@@ -36,7 +37,6 @@ from bctscan.calib._stereo import (
     DEFAULT_MAX_RMS_PX,
     DEFAULT_MIN_VIEWS,
     MODELS,
-    Progress,
     detect_in_pairs,
     pair_paths,
     solve_stereo,

@@ -58,6 +58,7 @@ import cv2
 import numpy as np
 
 from bctscan._cvcompat import undistort_points
+from bctscan._progress import Progress
 from bctscan.calib._corners import BoardView, board_object_points, find_board
 from bctscan.calib._format import StereoCalibration
 from bctscan.calib._uncertainty import json_safe, stereo_uncertainty, undetermined
@@ -98,8 +99,6 @@ _SAMPLE_FLAGS = (
     | cv2.CALIB_FIX_K4
     | cv2.CALIB_FIX_K5
 )
-
-Progress = Callable[[str, float], None]
 
 
 def natural_key(path: str | Path) -> list[int | str]:

@@ -9,12 +9,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from bctscan.constants import MAX_SATURATED_FRACTION, SCHEMA_VERSION
+from bctscan._models import FrozenModel, load_model
+from bctscan.constants import MAX_SATURATED_FRACTION
+
+#: Schema of a reconstruction parameter file; raised when a field changes meaning or is removed.
+PARAMS_SCHEMA_VERSION = 1
 
 
-class ReconstructionParams(BaseModel):
+class ReconstructionParams(FrozenModel):
     """Parameters of :func:`bctscan.recon.reconstruct` (saved with every result).
 
     Examples
@@ -24,9 +28,7 @@ class ReconstructionParams(BaseModel):
     0.5
     """
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    schema_version: int = Field(SCHEMA_VERSION, description="schema of this parameter set")
+    schema_version: int = Field(PARAMS_SCHEMA_VERSION, description="schema of this parameter set")
 
     # --- stripe spectrum (stage 3 measurement; also sets the scale of stages 1-6)
     period_px: float | None = Field(
@@ -184,20 +186,19 @@ class ReconstructionParams(BaseModel):
 
     @classmethod
     def load(cls, path: str | Path) -> "ReconstructionParams":
-        """Read from JSON or YAML, with a message naming the file on any error."""
-        from bctscan._models import load_model
+        """Read from JSON or YAML, with a message naming the file on any error.
 
+        Parameters
+        ----------
+        path : path
+
+        Returns
+        -------
+        ReconstructionParams
+
+        Raises
+        ------
+        InputError
+            Missing or unreadable file, not JSON/YAML, or a field out of range (named).
+        """
         return load_model(cls, path, what="reconstruction parameters")
-
-    def save(self, path: str | Path) -> None:
-        """Write as JSON (``.json``) or YAML (``.yaml``/``.yml``), atomically."""
-        import json
-
-        import yaml
-
-        from bctscan.io import atomic_write_bytes
-
-        path = Path(path)
-        data = self.model_dump(mode="json")
-        text = yaml.safe_dump(data, sort_keys=False) if path.suffix.lower() in {".yaml", ".yml"} else json.dumps(data, indent=2)
-        atomic_write_bytes(path, text.encode())

@@ -20,6 +20,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from bctscan._progress import Progress
 from bctscan.calib._format import StereoCalibration
 from bctscan.errors import Cancelled, InputError, ReconstructionError
 from bctscan.io import read_image
@@ -34,8 +35,6 @@ from bctscan.recon._params import ReconstructionParams
 from bctscan.recon._qa import ReconstructionQA
 from bctscan.recon._rectify import Rectification, rectification
 from bctscan.recon._result import Reconstruction
-
-Progress = Callable[[str, float], Any]
 
 
 @dataclass

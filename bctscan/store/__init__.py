@@ -3,7 +3,7 @@
 A study is a database (SQLite by default, PostgreSQL by URL for a shared study server) plus
 an archive folder of immutable, content-addressed files. Everything goes through
 :class:`Study`; it hands back plain frozen records (:class:`Patient`, :class:`Visit`,
-:class:`Capture`, :class:`Reconstruction`, ...), never database objects.
+:class:`Capture`, :class:`StoredReconstruction`, ...), never database objects.
 
 A tour (what the GUI does)
 --------------------------
@@ -74,7 +74,7 @@ params, code version), so reprocessing adds a new result beside the old one::
 
     r = study.add_reconstruction(c, ply_bytes, params=params, metrics={"coverage": 0.93},
                                  timings=recon.timings, qa=recon.qa, calibration=cal)
-    study.reconstructions(c)             # [Reconstruction, ...]
+    study.reconstructions(c)             # [StoredReconstruction, ...]
     study.mesh_bytes(r)                  # PLY bytes, checked; r.mesh_path is the file
     study.find_reconstruction(study.result_key(c, params, calibration=cal))   # cache lookup
 
@@ -114,11 +114,11 @@ Records (frozen dataclasses, safe to pass between threads)::
     Visit(id, patient_id, kind, date, notes, created_at, trashed_at)
     Capture(id, visit_id, sha256, path, captured_at, created_at, operator, qa, skew_s,
             rig_name, calibration_id, files={relpath: sha256}, trashed_at)
-    Reconstruction(id, capture_id, calibration_id, key, params, code_version, mesh_sha256,
+    StoredReconstruction(id, capture_id, calibration_id, key, params, code_version, mesh_sha256,
                    mesh_path, metrics, qa, timings, created_at, trashed_at)
     Calibration(id, sha256, calib_id, rms_px, label, path, created_at, trashed_at)
 
-``Capture.path`` and ``Reconstruction.mesh_path`` are read-only files in the archive; read
+``Capture.path`` and ``StoredReconstruction.mesh_path`` are read-only files in the archive; read
 them through ``capture_folder`` / ``read_capture_file`` / ``mesh_bytes``, which check the
 checksums first. API methods take a record or its id string.
 
@@ -128,14 +128,16 @@ processes may write to one study at once.
 """
 
 from bctscan.store._export import ExportSummary, ImportSummary
+from bctscan.store._keys import result_key, result_key_for_files
 from bctscan.store._models import ROLES, VISIT_KINDS
 from bctscan.store._records import (
-    AuditEvent, Calibration, Capture, Identity, Operator, Patient, Reconstruction, SavedScan, VerifyReport,
+    AuditEvent, Calibration, Capture, Identity, Operator, Patient, StoredReconstruction, SavedScan, VerifyReport,
     Visit,
 )
 from bctscan.store._study import Study, default_location
 
 __all__ = [
     "Study", "default_location", "Identity", "Operator", "Patient", "Visit", "Calibration", "Capture",
-    "Reconstruction", "SavedScan", "AuditEvent", "VerifyReport", "ExportSummary", "ImportSummary", "ROLES", "VISIT_KINDS",
+    "StoredReconstruction", "SavedScan", "AuditEvent", "VerifyReport", "ExportSummary", "ImportSummary", "ROLES", "VISIT_KINDS",
+    "result_key", "result_key_for_files",
 ]

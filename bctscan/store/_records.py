@@ -112,8 +112,8 @@ class Capture(_Trashable):
 
 
 @dataclass(frozen=True)
-class Reconstruction(_Trashable):
-    """A stored result. ``key`` = SHA-256 of (input checksums, params, code version);
+class StoredReconstruction(_Trashable):
+    """A stored result (the study's record of a :class:`bctscan.recon.Reconstruction`). ``key`` = SHA-256 of (input checksums, params, code version);
     ``mesh_path`` is the read-only ``mesh.ply``."""
 
     id: str
@@ -138,7 +138,7 @@ class SavedScan:
 
     capture: Capture
     calibration: Calibration | None
-    reconstruction: Reconstruction
+    reconstruction: StoredReconstruction
 
 
 @dataclass(frozen=True)

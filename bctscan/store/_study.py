@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
 import math
 import os
@@ -18,6 +17,7 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError
 from sqlalchemy.orm import Session
 
+from bctscan._json import jsonable
 from bctscan.errors import (
     AccountLockedError, BctscanError, InputError, LoginError, LoginThrottledError, StoreError, StudyExistsError,
     StudyNotFoundError,
@@ -28,12 +28,13 @@ from bctscan.rig.capture_folder import (
 from bctscan.store import _db
 from bctscan.store import _identity as _idkey
 from bctscan.store._archive import Archive, os_error, write_synced
+from bctscan.store._keys import result_key as _result_key
 from bctscan.store._models import (
     ROLES, VISIT_KINDS, AuditRow, CalibrationRow, CaptureFileRow, CaptureRow, IdentityRow, LoginThrottleRow,
     OperatorRow, PatientRow, ReconstructionRow, StudyMeta, VisitRow, utcnow,
 )
 from bctscan.store._records import (
-    AuditEvent, Calibration, Capture, Identity, Operator, Patient, Reconstruction, SavedScan, Visit,
+    AuditEvent, Calibration, Capture, Identity, Operator, Patient, StoredReconstruction, SavedScan, Visit,
     VerifyReport, aware,
 )
 
@@ -117,31 +118,6 @@ def _dummy_hash(hasher) -> str:
 
 def _new_id() -> str:
     return uuid.uuid4().hex
-
-
-def _jsonable(obj: Any) -> Any:
-    """Params/metrics as plain JSON (pydantic models, numpy scalars/arrays, paths, dates)."""
-    if hasattr(obj, "model_dump"):
-        return _jsonable(obj.model_dump(mode="json"))
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if hasattr(obj, "tolist"):  # numpy scalars and arrays
-        return _jsonable(obj.tolist())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None  # NaN/inf: "not available" (JSON, and PostgreSQL, have no NaN)
-    if isinstance(obj, (_dt.date, _dt.datetime)):
-        return obj.isoformat()
-    if isinstance(obj, Path):
-        return str(obj)
-    if obj is None or isinstance(obj, (bool, int, float, str)):
-        return obj
-    raise InputError(f"cannot store value of type {type(obj).__name__} ({obj!r}); use plain numbers, strings, lists and dicts")
-
-
-def canonical_json(obj: Any) -> bytes:
-    return json.dumps(_jsonable(obj), sort_keys=True, separators=(",", ":")).encode()
 
 
 def _refuse_foreign(db: Path) -> None:
@@ -417,7 +393,7 @@ class Study:
         op = self._operator
         append(s, AuditRow(id=_new_id(), at=utcnow(), operator_id=op.id if op else None,
                            username=op.username if op else None, action=action,
-                           entity_type=entity_type, entity_id=entity_id, detail=_jsonable(detail)))
+                           entity_type=entity_type, entity_id=entity_id, detail=jsonable(detail)))
 
     def _username(self, s: Session, op_id: int | None) -> str | None:
         return s.scalar(select(OperatorRow.username).where(OperatorRow.id == op_id)) if op_id else None
@@ -447,8 +423,8 @@ class Study:
                        aware(r.captured_at), aware(r.created_at), self._username(s, r.operator_id),
                        dict(r.qa or {}), r.skew_s, r.rig_name, r.calibration_id, files, aware(r.trashed_at))
 
-    def _recon(self, r: ReconstructionRow) -> Reconstruction:
-        return Reconstruction(r.id, r.capture_id, r.calibration_id, r.key, dict(r.params), r.code_version,
+    def _recon(self, r: ReconstructionRow) -> StoredReconstruction:
+        return StoredReconstruction(r.id, r.capture_id, r.calibration_id, r.key, dict(r.params), r.code_version,
                               r.mesh_sha256, self.archive.path("results", r.key) / "mesh.ply",
                               dict(r.metrics or {}), dict(r.qa or {}),
                               dict(r.timings) if r.timings is not None else None,
@@ -989,7 +965,7 @@ class Study:
         op = self._require("add captures", "create")
         if (shot is None) == (folder is None):
             raise InputError("add_capture needs either shot= (with profile=) or folder=, not both")
-        qa = _jsonable(qa or {})
+        qa = jsonable(qa or {})
 
         def check(s):
             v = self._get(s, VisitRow, visit, "visit")
@@ -1133,8 +1109,9 @@ class Study:
     # ------------------------------------------------------------------ results ------
     def result_key(self, capture: Capture | str, params: Any, code_version: str | None = None,
                    calibration: Calibration | str | None = None) -> str:
-        """The key a result is stored under: SHA-256 of (capture and calibration checksums,
-        params as canonical JSON, code version). Same inputs -> same key."""
+        """The key a result is stored under (:func:`bctscan.store.result_key`): SHA-256 of
+        (capture and calibration checksums, params as canonical JSON, code version). Same
+        inputs -> same key, here and in batch reprocessing."""
         from bctscan import __version__
 
         self._require("compute result keys")
@@ -1148,11 +1125,9 @@ class Study:
 
     @staticmethod
     def _key(cap_sha: str, cal_sha: str | None, params: Any, code_version: str) -> str:
-        doc = {"inputs": {"capture": cap_sha, "calibration": cal_sha},
-               "params": _jsonable(params), "code_version": code_version}
-        return hashlib.sha256(canonical_json(doc)).hexdigest()
+        return _result_key(cap_sha, cal_sha, params, code_version)
 
-    def find_reconstruction(self, key: str) -> Reconstruction | None:
+    def find_reconstruction(self, key: str) -> StoredReconstruction | None:
         """The stored result with this key (see :meth:`result_key`), or None."""
         self._require("look up reconstructions")
         row = self._tx(lambda s: s.scalar(select(ReconstructionRow).where(ReconstructionRow.key == key)), write=False)
@@ -1161,7 +1136,7 @@ class Study:
     def add_reconstruction(self, capture: Capture | str, mesh_ply: bytes, *, params: Any,
                            metrics: dict | None = None, qa: dict | None = None, timings: dict | None = None,
                            code_version: str | None = None,
-                           calibration: Calibration | str | None = None) -> Reconstruction:
+                           calibration: Calibration | str | None = None) -> StoredReconstruction:
         """Store a result (mesh PLY bytes + metrics + params) under its key.
 
         Reprocessing with other params or another code version gives a new key and a new
@@ -1176,8 +1151,8 @@ class Study:
         if not isinstance(mesh_ply, (bytes, bytearray)) or not mesh_ply:
             raise InputError("mesh_ply must be the (non-empty) bytes of a PLY file")
         mesh_ply = bytes(mesh_ply)
-        params_j, metrics_j, qa_j = _jsonable(params), _jsonable(metrics or {}), _jsonable(qa or {})
-        timings_j = _jsonable(timings) if timings is not None else None
+        params_j, metrics_j, qa_j = jsonable(params), jsonable(metrics or {}), jsonable(qa or {})
+        timings_j = jsonable(timings) if timings is not None else None
 
         def inputs(s):
             c = self._get(s, CaptureRow, capture, "capture")
@@ -1242,7 +1217,7 @@ class Study:
         mesh_ply : bytes
             The accepted surface as PLY bytes.
         params : dict or pydantic model
-            Reconstruction parameters (part of the result key).
+            StoredReconstruction parameters (part of the result key).
         calibration : Calibration, StereoCalibration or path, optional
             The calibration in force (a stored record, a calibration, or its JSON file).
         capture_qa : dict, optional
@@ -1295,7 +1270,7 @@ class Study:
             The capture folder.
         mesh_ply : bytes
             The accepted surface as PLY bytes (:func:`bctscan.recon.ply_bytes`).
-        result : bctscan.recon.Reconstruction
+        result : bctscan.recon.StoredReconstruction
             Read for ``params``, ``timings``, ``qa``, and ``vertices``/``faces`` (counted when
             ``metrics`` is not given).
         calibration : Calibration, StereoCalibration or path, optional
@@ -1318,7 +1293,7 @@ class Study:
                               timings=dict(getattr(result, "timings", {}) or {}),
                               qa=dict(getattr(result, "qa", {}) or {}))
 
-    def previous_surface(self, patient: Patient | str, visit: Visit | str) -> tuple[Visit, Reconstruction] | None:
+    def previous_surface(self, patient: Patient | str, visit: Visit | str) -> tuple[Visit, StoredReconstruction] | None:
         """The newest accepted surface from a visit of ``patient`` before ``visit``.
 
         Earlier means an earlier (date, creation time); among its captures the newest one with
@@ -1332,7 +1307,7 @@ class Study:
 
         Returns
         -------
-        (Visit, Reconstruction) or None
+        (Visit, StoredReconstruction) or None
             The earlier visit and its stored result (:meth:`mesh_bytes` reads the mesh); None
             when no earlier visit has one.
         """
@@ -1370,11 +1345,11 @@ class Study:
             return self._capture(s, row)
         return self._tx(fn, write=False)
 
-    def reconstruction(self, recon_id: str) -> Reconstruction:
+    def reconstruction(self, recon_id: str) -> StoredReconstruction:
         self._require("look up reconstructions")
         return self._recon(self._tx(lambda s: self._get(s, ReconstructionRow, recon_id, "reconstruction"), write=False))
 
-    def reconstructions(self, capture: Capture | str, *, include_trashed: bool = False) -> list[Reconstruction]:
+    def reconstructions(self, capture: Capture | str, *, include_trashed: bool = False) -> list[StoredReconstruction]:
         """A capture's results, oldest first."""
         self._require("list reconstructions")
 
@@ -1386,17 +1361,17 @@ class Study:
             return [self._recon(r) for r in s.scalars(q)]
         return self._tx(fn, write=False)
 
-    def mesh_bytes(self, recon: Reconstruction | str) -> bytes:
+    def mesh_bytes(self, recon: StoredReconstruction | str) -> bytes:
         """The PLY bytes, checked against their checksum. Recorded as a 'view'."""
         self._require("open reconstructions")
-        rec = recon if isinstance(recon, Reconstruction) else self.reconstruction(recon)
+        rec = recon if isinstance(recon, StoredReconstruction) else self.reconstruction(recon)
         data = self._read_verified(rec.mesh_path, rec.mesh_sha256, f"reconstruction {rec.id}")
         self._tx(lambda s: self._audit(s, "view", "reconstruction", rec.id))
         return data
 
     # ------------------------------------------------------------------ trash --------
     _TRASHABLE = {Patient: (PatientRow, "patient"), Visit: (VisitRow, "visit"), Capture: (CaptureRow, "capture"),
-                  Reconstruction: (ReconstructionRow, "reconstruction"), Calibration: (CalibrationRow, "calibration")}
+                  StoredReconstruction: (ReconstructionRow, "reconstruction"), Calibration: (CalibrationRow, "calibration")}
     _BY_NAME = {name: model for model, name in _TRASHABLE.values()}
 
     def _resolve(self, item, kind: str | None):
@@ -1405,7 +1380,7 @@ class Study:
                 raise InputError(f"cannot trash a {kind!r}; use one of {', '.join(self._BY_NAME)}")
             return self._BY_NAME[kind], kind
         if type(item) not in self._TRASHABLE:
-            raise InputError(f"cannot trash {item!r}: give a Patient, Visit, Capture, Reconstruction or Calibration")
+            raise InputError(f"cannot trash {item!r}: give a Patient, Visit, Capture, StoredReconstruction or Calibration")
         return self._TRASHABLE[type(item)]
 
     def trash(self, item, *, kind: str | None = None) -> None:
