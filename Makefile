@@ -45,7 +45,8 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	bctscan/cli/batch.py bctscan/cli/gui.py tests/__init__.py tests/conftest.py \
 	tests/fixtures_assess.py tests/fixtures_calib.py tests/fixtures_charuco.py \
 	tests/fixtures_raw.py tests/fixtures_sim.py tests/virtual_torso.py tests/test_public_api.py \
-	docs/api/conf.py bctscan/sim bctscan/recon/_assistant.py bctscan/cli/exposure.py
+	docs/api/conf.py bctscan/sim bctscan/recon/_assistant.py bctscan/cli/exposure.py \
+	ui/projector.py ui/settings.py ui/settings_dialog.py ui/calib_wizard.py
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \

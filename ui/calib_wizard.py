@@ -14,10 +14,22 @@ from pathlib import Path
 
 from PySide6.QtCore import QStandardPaths, Signal
 from PySide6.QtWidgets import (
-    QComboBox, QDialog, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel, QListWidget,
-    QListWidgetItem, QPushButton, QSpinBox, QVBoxLayout, QWidget,
+    QComboBox,
+    QDialog,
+    QDoubleSpinBox,
+    QFileDialog,
+    QFormLayout,
+    QHBoxLayout,
+    QLabel,
+    QListWidget,
+    QListWidgetItem,
+    QPushButton,
+    QSpinBox,
+    QVBoxLayout,
+    QWidget,
 )
 
+from bctscan.errors import BctscanError
 from bctscan_ui import errors
 from bctscan_ui.settings import Settings
 from bctscan_ui.workers import Job
@@ -27,10 +39,22 @@ log = logging.getLogger("bctscan_ui.calib")
 IMAGE_GLOBS = ("*.jpg", "*.jpeg", "*.png", "*.tif", "*.tiff")
 
 #: ArUco dictionaries offered for a ChArUco board (those boards are commonly printed with).
-CHARUCO_DICTIONARIES = ("DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_250", "DICT_4X4_1000",
-                        "DICT_5X5_50", "DICT_5X5_100", "DICT_5X5_250", "DICT_5X5_1000",
-                        "DICT_6X6_50", "DICT_6X6_100", "DICT_6X6_250", "DICT_6X6_1000",
-                        "DICT_7X7_1000", "DICT_ARUCO_ORIGINAL")
+CHARUCO_DICTIONARIES = (
+    "DICT_4X4_50",
+    "DICT_4X4_100",
+    "DICT_4X4_250",
+    "DICT_4X4_1000",
+    "DICT_5X5_50",
+    "DICT_5X5_100",
+    "DICT_5X5_250",
+    "DICT_5X5_1000",
+    "DICT_6X6_50",
+    "DICT_6X6_100",
+    "DICT_6X6_250",
+    "DICT_6X6_1000",
+    "DICT_7X7_1000",
+    "DICT_ARUCO_ORIGINAL",
+)
 
 
 def find_pairs(folder: Path) -> tuple[list[tuple[Path, Path]], dict | None]:
@@ -195,9 +219,13 @@ class CalibrationWizard(QDialog):
         self.intro.setText(
             "Hold the board in front of the cameras in 12-20 different positions: near the corners "
             "and edges of the pictures, tilted left, right, up and down. "
-            + ("Each pair where both cameras see a good part of the board counts; the board may "
-               "reach outside the pictures." if self.is_charuco else
-               "Each pair where both cameras see the whole board counts."))
+            + (
+                "Each pair where both cameras see a good part of the board counts; the board may "
+                "reach outside the pictures."
+                if self.is_charuco
+                else "Each pair where both cameras see the whole board counts."
+            )
+        )
 
     def set_board(self, board: dict) -> None:
         """Fill the board fields from a ``board.json`` / calibration ``board`` dict."""
@@ -215,24 +243,37 @@ class CalibrationWizard(QDialog):
             from bctscan.calib import CalibrationSession, parse_charuco
 
             if self.is_charuco:
-                spec = parse_charuco(f"charuco:{self.cols.value()}x{self.rows.value()}:{self.square.value():g}:"
-                                     f"{self.marker.value():g}:{self.dictionary.currentText()}")
+                spec = parse_charuco(
+                    f"charuco:{self.cols.value()}x{self.rows.value()}:{self.square.value():g}:"
+                    f"{self.marker.value():g}:{self.dictionary.currentText()}"
+                )
                 self.session = CalibrationSession.for_charuco(spec)
             else:
-                self.session = CalibrationSession(self.cols.value(), self.rows.value(), self.square.value())
-            for w in (self.board_type, self.cols, self.rows, self.square, self.marker, self.dictionary):
+                self.session = CalibrationSession(
+                    self.cols.value(), self.rows.value(), self.square.value()
+                )
+            for w in (
+                self.board_type,
+                self.cols,
+                self.rows,
+                self.square,
+                self.marker,
+                self.dictionary,
+            ):
                 w.setEnabled(False)  # the board cannot change mid-calibration
         return self.session
 
     def pick_folder(self) -> None:
-        folder = QFileDialog.getExistingDirectory(self, "Folder with left*/right* chessboard pictures")
+        folder = QFileDialog.getExistingDirectory(
+            self, "Folder with left*/right* chessboard pictures"
+        )
         if folder:
             self.add_from_folder(folder)
 
     def add_from_folder(self, folder) -> None:
         try:
             pairs, board = find_pairs(Path(folder))
-        except Exception as exc:
+        except (OSError, BctscanError) as exc:  # an unreadable folder, pairs that do not match
             errors.report(exc, title="Calibration pictures", parent=self)
             return
         if board and self.session is None:
@@ -264,8 +305,12 @@ class CalibrationWizard(QDialog):
             return shot.left.decode(), shot.right.decode()
 
         self.job = Job(work, "calib-shot", self)
-        self.job.done.connect(lambda lr: self.add_images(lr[0], lr[1], f"rig{self.pairs.count() + 1:02d}"))
-        self.job.failed.connect(lambda exc: errors.report(exc, title="Taking a calibration pair", parent=self))
+        self.job.done.connect(
+            lambda lr: self.add_images(lr[0], lr[1], f"rig{self.pairs.count() + 1:02d}")
+        )
+        self.job.failed.connect(
+            lambda exc: errors.report(exc, title="Taking a calibration pair", parent=self)
+        )
         self.job.start()
 
     def take_virtual(self) -> None:
@@ -284,7 +329,9 @@ class CalibrationWizard(QDialog):
 
         self.job = Job(work, "calib-virtual", self)
         self.job.done.connect(lambda pairs: (self.verdict.setText(""), self.queue.extend(pairs)))
-        self.job.failed.connect(lambda exc: errors.report(exc, title="Virtual chessboard views", parent=self))
+        self.job.failed.connect(
+            lambda exc: errors.report(exc, title="Virtual chessboard views", parent=self)
+        )
         self.job.finished.connect(lambda: (self.take_pair.setEnabled(True), self._next()))
         self.job.start()
 
@@ -293,12 +340,16 @@ class CalibrationWizard(QDialog):
 
     def _next(self) -> None:
         if self._busy() or not self.queue:
-            self.calibrate_button.setEnabled(not self.queue and not self._busy()
-                                             and self.session is not None and len(self.session.good_pairs) > 0)
+            self.calibrate_button.setEnabled(
+                not self.queue
+                and not self._busy()
+                and self.session is not None
+                and len(self.session.good_pairs) > 0
+            )
             return
         try:
             session = self._session()
-        except Exception as exc:  # an impossible board (e.g. too many markers for the dictionary)
+        except BctscanError as exc:  # an impossible board (e.g. more markers than the dictionary)
             self.queue.clear()
             errors.report(exc, title="Calibration board", parent=self)
             return
@@ -318,7 +369,9 @@ class CalibrationWizard(QDialog):
 
         self.job = Job(work, "calib-pair", self)
         self.job.done.connect(self._pair_done)
-        self.job.failed.connect(lambda exc: errors.report(exc, title="Calibration pair", parent=self))
+        self.job.failed.connect(
+            lambda exc: errors.report(exc, title="Calibration pair", parent=self)
+        )
         self.job.finished.connect(self._next)
         self.job.start()
 
@@ -328,7 +381,9 @@ class CalibrationWizard(QDialog):
         self.pairs.addItem(item)
         self.pairs.scrollToBottom()
         self.count.setText(f"Good pairs: {len(good)} of {self.pairs.count()}")
-        self.rms.setText("Running RMS: — (needs 3 good pairs)" if rms is None else f"Running RMS: {rms:.3f} px")
+        self.rms.setText(
+            "Running RMS: — (needs 3 good pairs)" if rms is None else f"Running RMS: {rms:.3f} px"
+        )
         self.advice.setText("Next: " + "; ".join(advice))
         self.pair_added.emit(res)
 
@@ -364,8 +419,11 @@ class CalibrationWizard(QDialog):
             self.finished_calibrating.emit(False)
             return
         log.info("calibration refused: %s", exc)
-        self._set_verdict(f"Calibration refused: {exc}.\nFollow the advice above ('Next: …'), "
-                          "add the new pairs, and calibrate again.", "bad")
+        self._set_verdict(
+            f"Calibration refused: {exc}.\nFollow the advice above ('Next: …'), "
+            "add the new pairs, and calibrate again.",
+            "bad",
+        )
         self.finished_calibrating.emit(False)
 
     def _calibrated(self, cal) -> None:
@@ -374,13 +432,16 @@ class CalibrationWizard(QDialog):
             out = calibrations_dir() / f"calibration-{cal.id}.json"
             out.parent.mkdir(parents=True, exist_ok=True)
             cal.save(out)
-        except Exception as exc:
+        except OSError as exc:
             errors.report(exc, title="Saving the calibration", parent=self)
             self.finished_calibrating.emit(False)
             return
         self.settings.calibration = str(out)
         self.advice.setText("")  # the advice was for getting here: done
-        self._set_verdict(f"Calibration saved and in use: RMS {cal.rms_px:.3f} px from "
-                          f"{len(cal.views_used)} pairs ({len(cal.views_rejected)} not used).", "ok")
+        self._set_verdict(
+            f"Calibration saved and in use: RMS {cal.rms_px:.3f} px from "
+            f"{len(cal.views_used)} pairs ({len(cal.views_rejected)} not used).",
+            "ok",
+        )
         self.saved.emit(str(out))
         self.finished_calibrating.emit(True)

@@ -42,7 +42,9 @@ class ProjectorWindow(QWidget):
     """A frameless window that paints one slide over the whole of its screen."""
 
     def __init__(self) -> None:
-        super().__init__(None, Qt.WindowType.FramelessWindowHint | Qt.WindowType.WindowStaysOnTopHint)
+        super().__init__(
+            None, Qt.WindowType.FramelessWindowHint | Qt.WindowType.WindowStaysOnTopHint
+        )
         self.setObjectName("projectorWindow")
         self.setWindowTitle("bctscan projector")
         self.setCursor(Qt.CursorShape.BlankCursor)
@@ -52,7 +54,7 @@ class ProjectorWindow(QWidget):
         self.image = img
         self.update()
 
-    def paintEvent(self, event) -> None:  # noqa: N802 (Qt name)
+    def paintEvent(self, event) -> None:
         p = QPainter(self)
         p.fillRect(self.rect(), Qt.GlobalColor.black)
         if self.image is not None:
@@ -92,8 +94,13 @@ class QtProjector(QObject):
     screen_lost = Signal(str)
     screen_back = Signal(str)
 
-    def __init__(self, screen_index: int = -1, parent: QObject | None = None, *,
-                 screen_name: str | None = None) -> None:
+    def __init__(
+        self,
+        screen_index: int = -1,
+        parent: QObject | None = None,
+        *,
+        screen_name: str | None = None,
+    ) -> None:
         super().__init__(parent)
         self._index = -1
         self._fixed_name = screen_name
@@ -152,11 +159,16 @@ class QtProjector(QObject):
     def note(self) -> str:
         s = self.screen()
         if self.lost:
-            return (f"the projector screen {self.screen_name} is not connected: the slide is shown in a "
-                    f"window on {s.name()}; plug the projector back in (or choose its screen in Settings)")
+            return (
+                f"the projector screen {self.screen_name} is not connected: the slide is shown in "
+                f"a window on {s.name()}; plug the projector back in (or choose its screen in "
+                "Settings)"
+            )
         if self.single_screen:
-            return (f"only one screen ({s.name()}): the slide is shown in a window; connect the "
-                    "projector and choose its screen in Settings")
+            return (
+                f"only one screen ({s.name()}): the slide is shown in a window; connect the "
+                "projector and choose its screen in Settings"
+            )
         return f"screen {_screens().index(s) + 1} ({s.name()})"
 
     @Slot(object)
@@ -218,12 +230,17 @@ class QtProjector(QObject):
             self.window.set_slide(img)
             if self.single_screen:
                 self._flags(Qt.WindowType.Window)
-                self.window.setWindowTitle("Projector slide (no projector screen: shown in a window)"
-                                           if self.lost else "Projector slide (only one screen: shown in a window)")
+                self.window.setWindowTitle(
+                    "Projector slide (no projector screen: shown in a window)"
+                    if self.lost
+                    else "Projector slide (only one screen: shown in a window)"
+                )
                 if self.window.isFullScreen():  # from the projector screen back to a window
                     self.window.showNormal()
-                self.window.resize(min(960, s.availableGeometry().width() // 2),
-                                   min(540, s.availableGeometry().height() // 2))
+                self.window.resize(
+                    min(960, s.availableGeometry().width() // 2),
+                    min(540, s.availableGeometry().height() // 2),
+                )
                 self.window.show()
             else:
                 self._flags(Qt.WindowType.FramelessWindowHint | Qt.WindowType.WindowStaysOnTopHint)

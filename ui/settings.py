@@ -49,7 +49,9 @@ class Settings:
     """
 
     def __init__(self, qsettings: QSettings | None = None) -> None:
-        self.q = qsettings or QSettings(QSettings.Format.IniFormat, QSettings.Scope.UserScope, ORG, APP)
+        self.q = qsettings or QSettings(
+            QSettings.Format.IniFormat, QSettings.Scope.UserScope, ORG, APP
+        )
 
     def _get(self, key: str, default):
         v = self.q.value(key, default)

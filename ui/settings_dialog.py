@@ -4,8 +4,18 @@ from __future__ import annotations
 
 from PySide6.QtGui import QGuiApplication
 from PySide6.QtWidgets import (
-    QComboBox, QDialog, QDialogButtonBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout,
-    QLabel, QLineEdit, QPushButton, QVBoxLayout, QWidget,
+    QComboBox,
+    QDialog,
+    QDialogButtonBox,
+    QDoubleSpinBox,
+    QFileDialog,
+    QFormLayout,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QPushButton,
+    QVBoxLayout,
+    QWidget,
 )
 
 from bctscan_ui.settings import Settings
@@ -44,8 +54,13 @@ class SettingsDialog(QDialog):
 
         self.profile = QLineEdit(settings.rig_profile)
         self.profile.setPlaceholderText("empty: use connected cameras, else the virtual rig")
-        form.addRow("Rig profile", _path_row(self.profile, lambda: self._pick_file(
-            self.profile, "Rig profile (*.json *.yaml *.yml)")))
+        form.addRow(
+            "Rig profile",
+            _path_row(
+                self.profile,
+                lambda: self._pick_file(self.profile, "Rig profile (*.json *.yaml *.yml)"),
+            ),
+        )
         self.scene = QComboBox()
         self.scene.setEditable(True)
         self.scene.addItems(scene_names())
@@ -62,8 +77,10 @@ class SettingsDialog(QDialog):
         self.show_slide = QPushButton("Show slide")
         self.show_slide.setObjectName("showSlide")
         self.show_slide.setCheckable(True)
-        self.show_slide.setToolTip("Show the stripe slide on the chosen screen, to check the projector "
-                                   "and its focus; click again to hide it")
+        self.show_slide.setToolTip(
+            "Show the stripe slide on the chosen screen, to check the projector "
+            "and its focus; click again to hide it"
+        )
         self.show_slide.toggled.connect(self._toggle_slide)
         self.screen.currentIndexChanged.connect(self._screen_changed)
         self.slide_note = QLabel("")
@@ -81,13 +98,21 @@ class SettingsDialog(QDialog):
         app.screenAdded.connect(self._screens_changed)
         app.screenRemoved.connect(self._screens_changed)
         self.calib = QLineEdit(settings.calibration)
-        form.addRow("Calibration", _path_row(self.calib, lambda: self._pick_file(
-            self.calib, "Calibration (*.json)")))
+        form.addRow(
+            "Calibration",
+            _path_row(self.calib, lambda: self._pick_file(self.calib, "Calibration (*.json)")),
+        )
         self.captures = QLineEdit(settings.captures_dir)
-        form.addRow("Captures folder", _path_row(self.captures, lambda: self._pick_dir(self.captures)))
+        form.addRow(
+            "Captures folder", _path_row(self.captures, lambda: self._pick_dir(self.captures))
+        )
         self.study = QLineEdit(settings.study)
-        self.study.setToolTip("A folder for a local study, or a database URL for a shared study server")
-        form.addRow("Study (folder or URL)", _path_row(self.study, lambda: self._pick_dir(self.study)))
+        self.study.setToolTip(
+            "A folder for a local study, or a database URL for a shared study server"
+        )
+        form.addRow(
+            "Study (folder or URL)", _path_row(self.study, lambda: self._pick_dir(self.study))
+        )
         self.operator = QLineEdit(settings.operator)
         self.operator.setPlaceholderText("your user name in the study")
         form.addRow("Operator", self.operator)
@@ -103,7 +128,9 @@ class SettingsDialog(QDialog):
         where.setWordWrap(True)
         where.setObjectName("settingsPath")
         outer.addWidget(where)
-        buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Save | QDialogButtonBox.StandardButton.Cancel)
+        buttons = QDialogButtonBox(
+            QDialogButtonBox.StandardButton.Save | QDialogButtonBox.StandardButton.Cancel
+        )
         buttons.accepted.connect(self.accept)
         buttons.rejected.connect(self.reject)
         outer.addWidget(buttons)
@@ -119,7 +146,9 @@ class SettingsDialog(QDialog):
         current = 0
         for i, sc in enumerate(QGuiApplication.screens()):
             g = sc.geometry()
-            self.screen.addItem(f"Screen {i + 1}: {sc.name()} ({g.width()}x{g.height()})", (i, sc.name()))
+            self.screen.addItem(
+                f"Screen {i + 1}: {sc.name()} ({g.width()}x{g.height()})", (i, sc.name())
+            )
             if name and sc.name() == name or not name and i == self.settings.projector_screen:
                 current = self.screen.count() - 1
         if name and not any(sc.name() == name for sc in QGuiApplication.screens()):
@@ -150,6 +179,7 @@ class SettingsDialog(QDialog):
             self._toggle_slide(True)
 
     def _slide(self):
+        from bctscan.errors import InputError
         from bctscan.rig import RigProfile, render_slide
 
         pattern = RigProfile().pattern
@@ -157,8 +187,10 @@ class SettingsDialog(QDialog):
         if path:
             try:
                 pattern = RigProfile.load(path).pattern
-            except Exception as exc:  # a broken profile: the default slide, and say so
-                self.slide_note.setText(f"the rig profile cannot be read ({exc}); showing the default slide")
+            except InputError as exc:  # a broken profile: the default slide, and say so
+                self.slide_note.setText(
+                    f"the rig profile cannot be read ({exc}); showing the default slide"
+                )
         return render_slide(pattern)
 
     def _toggle_slide(self, on: bool) -> None:
@@ -176,13 +208,15 @@ class SettingsDialog(QDialog):
             self.slide_note.setText("")
             self._projector.show(self._slide())
             note = self._projector.note
-            self.slide_note.setText(note if not self.slide_note.text() else self.slide_note.text() + "; " + note)
+            self.slide_note.setText(
+                note if not self.slide_note.text() else self.slide_note.text() + "; " + note
+            )
             self.show_slide.setText("Hide slide")
         else:
             self.slide_note.setText("")
             self.show_slide.setText("Show slide")
 
-    def done(self, result: int) -> None:  # noqa: D102 (Qt name) - closing hides the test slide
+    def done(self, result: int) -> None:
         if self.show_slide.isChecked():
             self.show_slide.setChecked(False)
         super().done(result)
