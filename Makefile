@@ -46,7 +46,10 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	tests/fixtures_assess.py tests/fixtures_calib.py tests/fixtures_charuco.py \
 	tests/fixtures_raw.py tests/fixtures_sim.py tests/virtual_torso.py tests/test_public_api.py \
 	docs/api/conf.py bctscan/sim bctscan/recon/_assistant.py bctscan/cli/exposure.py \
-	ui/projector.py ui/settings.py ui/settings_dialog.py ui/calib_wizard.py
+	ui/projector.py ui/settings.py ui/settings_dialog.py ui/calib_wizard.py \
+	bench/bench_assistant.py bench/bench_matrix.py bench/bench_pipeline.py bench/bench_render.py \
+	bench/run_all.py bench/sgbm_peer.py installers/entry_cli.py installers/entry_gui.py \
+	installers/make_icon.py
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \

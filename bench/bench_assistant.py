@@ -23,8 +23,12 @@ def _scene(stops: float):
     from bctscan.sim import named_scene
 
     cfg = named_scene("default")
-    return cfg.model_copy(update={"name": f"default{stops:+g}",
-                                  "light": cfg.light.model_copy(update={"exposure": 2.0 ** stops})})
+    return cfg.model_copy(
+        update={
+            "name": f"default{stops:+g}",
+            "light": cfg.light.model_copy(update={"exposure": 2.0**stops}),
+        }
+    )
 
 
 def _accuracy(world, pair):
@@ -43,8 +47,10 @@ def _accuracy(world, pair):
 def _fmt(acc, ref_mean):
     if acc is None:
         return f"{'refused':>8s} {'':>7s} {'':>6s} {'':>5s} {'':>6s}"
-    return (f"{acc.mean:8.3f} {acc.p95:7.3f} {100 * acc.coverage:5.1f}% {acc.n_gross:5d} "
-            f"{acc.mean / ref_mean:6.2f}")
+    return (
+        f"{acc.mean:8.3f} {acc.p95:7.3f} {100 * acc.coverage:5.1f}% {acc.n_gross:5d} "
+        f"{acc.mean / ref_mean:6.2f}"
+    )
 
 
 def main() -> None:
@@ -67,12 +73,19 @@ def main() -> None:
     ref_acc, why = _accuracy(rig.world, ref.pair)
     if ref_acc is None:
         raise SystemExit(f"the well-exposed scene does not reconstruct: {why}")
-    print(f"virtual rig, default scene, scale {args.scale:g}; normal accuracy (well exposed, 1/60 s ISO 200): "
-          f"mean {ref_acc.mean:.3f} mm, p95 {ref_acc.p95:.3f} mm, coverage {100 * ref_acc.coverage:.1f}%")
+    print(
+        f"virtual rig, default scene, scale {args.scale:g}; normal accuracy (well exposed, 1/60 s "
+        "ISO 200): "
+        f"mean {ref_acc.mean:.3f} mm, p95 {ref_acc.p95:.3f} mm, coverage "
+        f"{100 * ref_acc.coverage:.1f}%"
+    )
     print()
     head = f"{'mean':>8s} {'p95':>7s} {'cover':>6s} {'>5mm':>5s} {'ratio':>6s}"
-    print(f"{'start':>6s} | {'as taken':^37s} | {'shots':>5s} {'left':>13s} {'right':>13s} {'slide':>6s} "
-          f"{'s':>5s} | {'after the assistant':^37s}")
+    print(
+        f"{'start':>6s} | {'as taken':^37s} | {'shots':>5s} {'left':>13s} {'right':>13s} "
+        f"{'slide':>6s} "
+        f"{'s':>5s} | {'after the assistant':^37s}"
+    )
     print(f"{'stops':>6s} | {head} | {'':>5s} {'':>13s} {'':>13s} {'white':>6s} {'':>5s} | {head}")
     for stops in args.stops:
         rig, slide = rig_for(stops)
@@ -84,8 +97,11 @@ def main() -> None:
         ex = res.exposures
         cams = [f"{ex[r].shutter_text} {ex[r].iso:>4g}" for r in ("left", "right")]
         flag = "" if res.converged else "  (not converged)"
-        print(f"{stops:+6.1f} | {_fmt(before, ref_acc.mean)} | {len(res.shots):5d} {cams[0]:>13s} {cams[1]:>13s} "
-              f"{100 * res.alpha:5.0f}% {secs:5.1f} | {_fmt(after, ref_acc.mean)}{flag}")
+        print(
+            f"{stops:+6.1f} | {_fmt(before, ref_acc.mean)} | {len(res.shots):5d} {cams[0]:>13s} "
+            f"{cams[1]:>13s} "
+            f"{100 * res.alpha:5.0f}% {secs:5.1f} | {_fmt(after, ref_acc.mean)}{flag}"
+        )
 
 
 def _first_pair(stops, scale, slide):

@@ -39,14 +39,17 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=HERE / "out" / "matrix", help="render cache folder")
     a = ap.parse_args(argv)
 
-    from bctscan.matrix import format_table, run_case, as_dicts
+    from bctscan.matrix import as_dicts, format_table, run_case
     from bctscan.sim import MATRIX_NOTES, matrix_cases
 
     cases = matrix_cases()
     names = a.cases or list(cases)
     unknown = [n for n in names if n not in cases]
     if unknown:
-        print(f"bench_matrix: unknown case(s) {', '.join(unknown)}; choose from {', '.join(cases)}", file=sys.stderr)
+        print(
+            f"bench_matrix: unknown case(s) {', '.join(unknown)}; choose from {', '.join(cases)}",
+            file=sys.stderr,
+        )
         return 2
     rows = []
     t0 = time.perf_counter()
@@ -58,7 +61,9 @@ def main(argv=None) -> int:
     print(format_table(rows))
     bad = [r.name for r in rows if not r.refused and r.n_gross > 0]
     refused = [r.name for r in rows if r.refused]
-    print(f"\nvertices > 5 mm in: {', '.join(bad) or 'none'}; refused: {', '.join(refused) or 'none'}")
+    print(
+        f"\nvertices > 5 mm in: {', '.join(bad) or 'none'}; refused: {', '.join(refused) or 'none'}"
+    )
     for n in names:
         print(f"  {n:<16} {MATRIX_NOTES.get(n, '')}")
     if a.json:

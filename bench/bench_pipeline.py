@@ -92,15 +92,23 @@ try:
         peak_kb = next(int(l.split()[1]) for l in fh if l.startswith("VmHWM:"))
 except (OSError, StopIteration):
     pass
-print(json.dumps({"seconds": t2 - t1, "import_s": t_import, "timings": rec.timings, "points": rec.n_points,
-                  "triangles": rec.n_triangles, "maxrss_kb": peak_kb}))
+print(json.dumps({"seconds": t2 - t1, "import_s": t_import, "timings": rec.timings,
+                  "points": rec.n_points, "triangles": rec.n_triangles, "maxrss_kb": peak_kb}))
 """
 
 #: Stage A of the sweep (mode x block at the default P1/P2 and uniqueness 10), and stage B.
-FULL_SWEEP = {"blocks": list(range(3, 22, 2)), "modes": ["SGBM", "3WAY", "HH"], "p_scales": [0.25, 0.5, 1.0, 2.0, 4.0],
-              "uniqueness": [0, 5, 10, 15]}
-QUICK_SWEEP = {"blocks": [3, 5, 9], "modes": ["SGBM", "3WAY", "HH"], "p_scales": [0.5, 1.0, 2.0],
-               "uniqueness": [10, 15]}
+FULL_SWEEP = {
+    "blocks": list(range(3, 22, 2)),
+    "modes": ["SGBM", "3WAY", "HH"],
+    "p_scales": [0.25, 0.5, 1.0, 2.0, 4.0],
+    "uniqueness": [0, 5, 10, 15],
+}
+QUICK_SWEEP = {
+    "blocks": [3, 5, 9],
+    "modes": ["SGBM", "3WAY", "HH"],
+    "p_scales": [0.5, 1.0, 2.0],
+    "uniqueness": [10, 15],
+}
 
 
 def _child_error(res) -> str:
@@ -110,19 +118,37 @@ def _child_error(res) -> str:
 
 def run_ours(left: Path, right: Path, calib_path: Path, out: Path) -> dict:
     """Run the pipeline in a fresh interpreter: files in, PLY out; wall time and peak RSS."""
-    res = subprocess.run([sys.executable, "-c", _CHILD, str(left), str(right), str(calib_path), str(out)],
-                         capture_output=True, text=True, env=dict(os.environ), check=False)
+    res = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(left), str(right), str(calib_path), str(out)],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ),
+        check=False,
+    )
     if res.returncode != 0:
         raise RuntimeError(f"pipeline failed: {_child_error(res)}")
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
 def run_sgbm_child(left: Path, right: Path, calib_path: Path, cfg: SgbmConfig, out: Path) -> dict:
-    """Run the SGBM peer in a fresh interpreter: files in, points PLY out; wall time and peak RSS."""
+    """Run the SGBM peer in a fresh interpreter: files in, points PLY out; wall time, peak RSS."""
     cfg_path = out.with_suffix(".json")
     cfg_path.write_text(cfg.to_json())
-    res = subprocess.run([sys.executable, str(HERE / "sgbm_peer.py"), str(left), str(right), str(calib_path),
-                          str(cfg_path), str(out)], capture_output=True, text=True, env=dict(os.environ), check=False)
+    res = subprocess.run(
+        [
+            sys.executable,
+            str(HERE / "sgbm_peer.py"),
+            str(left),
+            str(right),
+            str(calib_path),
+            str(cfg_path),
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ),
+        check=False,
+    )
     if res.returncode != 0:
         raise RuntimeError(f"SGBM peer failed: {_child_error(res)}")
     return json.loads(res.stdout.strip().splitlines()[-1])
@@ -141,9 +167,21 @@ def scaled_calibration(cal, s: float):
         return K
 
     w, h = cal.image_size
-    return StereoCalibration(image_size=(int(round(w * s)), int(round(h * s))), K1=k(cal.K1), D1=cal.D1, K2=k(cal.K2),
-                             D2=cal.D2, R=cal.R, T=cal.T, R1=cal.R1, R2=cal.R2, P1=cal.P1, P2=cal.P2, Q=cal.Q,
-                             rms_px=cal.rms_px)
+    return StereoCalibration(
+        image_size=(int(round(w * s)), int(round(h * s))),
+        K1=k(cal.K1),
+        D1=cal.D1,
+        K2=k(cal.K2),
+        D2=cal.D2,
+        R=cal.R,
+        T=cal.T,
+        R1=cal.R1,
+        R2=cal.R2,
+        P1=cal.P1,
+        P2=cal.P2,
+        Q=cal.Q,
+        rms_px=cal.rms_px,
+    )
 
 
 def ensure_capture(scene: str, scale: float, seed: int = 0) -> Path:
@@ -179,14 +217,13 @@ class Scene:
 
     def __init__(self, cap: Path):
         import cv2
+        import sgbm_peer as sp
+        from fixtures_calib import calibrate_capture
 
         from bctscan.assess import MeshQuery
         from bctscan.io import read_image
         from bctscan.recon import rectification, rectify
         from bctscan.sim import load_truth
-        from fixtures_calib import calibrate_capture
-
-        import sgbm_peer as sp
 
         self.cap = cap
         self.cal = calibrate_capture(cap)
@@ -195,14 +232,20 @@ class Scene:
         self.left = read_image(cap / "left.jpg", grey=True)
         self.right = read_image(cap / "right.jpg", grey=True)
         self.lit = sp.lit_mask(self.left)
-        self.rectified = (rectify(self.left, self.rect, "left", interpolation=cv2.INTER_LINEAR),
-                          rectify(self.right, self.rect, "right", interpolation=cv2.INTER_LINEAR),
-                          rectify(self.lit, self.rect, "left", interpolation=cv2.INTER_NEAREST))
-        self.d_range = sp.true_disparity_range(self.truth, self.rect, sp.backdrop_points(cap, self.truth))
+        self.rectified = (
+            rectify(self.left, self.rect, "left", interpolation=cv2.INTER_LINEAR),
+            rectify(self.right, self.rect, "right", interpolation=cv2.INTER_LINEAR),
+            rectify(self.lit, self.rect, "left", interpolation=cv2.INTER_NEAREST),
+        )
+        self.d_range = sp.true_disparity_range(
+            self.truth, self.rect, sp.backdrop_points(cap, self.truth)
+        )
         self.query = MeshQuery(self.truth.vertices, self.truth.faces, what="truth mesh")
         vis = np.asarray(self.truth.visible, bool)
         self.lit_on_visible = float((self.lit[vis] > 0).mean())
-        self.lit_on_subject = float(self.lit[np.isfinite(self.truth.points).all(-1)].sum() / max(1, self.lit.sum()))
+        self.lit_on_subject = float(
+            self.lit[np.isfinite(self.truth.points).all(-1)].sum() / max(1, self.lit.sum())
+        )
 
     @property
     def width(self) -> int:
@@ -219,24 +262,45 @@ class Scene:
 
     def evaluate(self, cfg: SgbmConfig, max_vertices: int) -> dict:
         """Run ``cfg`` in process on the prepared pair; accuracy row."""
-        from bctscan.assess import surface_accuracy
-
         import sgbm_peer as sp
 
+        from bctscan.assess import surface_accuracy
+
         times: dict = {}
-        pts = sp.sgbm_points(self.left, self.right, self.rect, cfg, self.lit, rectified=self.rectified, times=times)
-        row = {"config": cfg.label, "cfg": asdict(cfg), "sgbm_s": times["match"], "points": int(len(pts))}
+        pts = sp.sgbm_points(
+            self.left, self.right, self.rect, cfg, self.lit, rectified=self.rectified, times=times
+        )
+        row = {
+            "config": cfg.label,
+            "cfg": asdict(cfg),
+            "sgbm_s": times["match"],
+            "points": int(len(pts)),
+        }
         if len(pts) == 0:
-            return {**row, "mean": np.nan, "p95": np.nan, "mean_roi": np.nan, "coverage": 0.0, "coverage_roi": 0.0,
-                    "n_gross": 0}
+            return {
+                **row,
+                "mean": np.nan,
+                "p95": np.nan,
+                "mean_roi": np.nan,
+                "coverage": 0.0,
+                "coverage_roi": 0.0,
+                "n_gross": 0,
+            }
         rep = surface_accuracy(pts, self.truth, max_vertices=max_vertices, query=self.query)
         return {**row, **_report_numbers(rep)}
 
 
 def _report_numbers(rep) -> dict:
-    return {"mean": rep.mean, "p95": rep.p95, "mean_roi": rep.mean_roi, "max_roi": rep.max_roi,
-            "coverage": rep.coverage, "coverage_roi": rep.coverage_roi, "n_gross": rep.n_gross,
-            "n_evaluated": rep.n_evaluated}
+    return {
+        "mean": rep.mean,
+        "p95": rep.p95,
+        "mean_roi": rep.mean_roi,
+        "max_roi": rep.max_roi,
+        "coverage": rep.coverage,
+        "coverage_roi": rep.coverage_roi,
+        "n_gross": rep.n_gross,
+        "n_evaluated": rep.n_evaluated,
+    }
 
 
 def _rank(rows: list[dict], min_cov: float) -> list[dict]:
@@ -247,16 +311,23 @@ def _rank(rows: list[dict], min_cov: float) -> list[dict]:
 
 
 def _fmt_row(i, r, mark=""):
-    return (f"| {i} | {r['config']}{mark} | {r.get('stage', '')} | {r['sgbm_s']:.2f} | {r['points']} | "
-            f"{r['mean']:.2f} | {r['p95']:.2f} | {r['mean_roi']:.3f} | {100 * r['coverage']:.1f}% | "
-            f"{100 * r['coverage_roi']:.1f}% | {r['n_gross']} |")
+    return (
+        f"| {i} | {r['config']}{mark} | {r.get('stage', '')} | {r['sgbm_s']:.2f} | {r['points']} | "
+        f"{r['mean']:.2f} | {r['p95']:.2f} | {r['mean_roi']:.3f} | {100 * r['coverage']:.1f}% | "
+        f"{100 * r['coverage_roi']:.1f}% | {r['n_gross']} |"
+    )
 
 
-_SWEEP_HEAD = ("| # | config | stage | match s | points | mean mm | p95 mm | ROI mean mm | coverage | ROI coverage "
-               "| > 5 mm |\n" + "|---" * 11 + "|")
+_SWEEP_HEAD = (
+    "| # | config | stage | match s | points | mean mm | p95 mm | ROI mean mm | coverage | ROI "
+    "coverage "
+    "| > 5 mm |\n" + "|---" * 11 + "|"
+)
 
 
-def sweep(scene: Scene, grid: dict, min_cov: float, max_vertices: int = 100_000) -> tuple[SgbmConfig, list[dict]]:
+def sweep(
+    scene: Scene, grid: dict, min_cov: float, max_vertices: int = 100_000
+) -> tuple[SgbmConfig, list[dict]]:
     """Stage A: mode x block; stage B: P1/P2 x uniqueness for the best block of each mode;
     stage C: past the grid's edge where a mode's best sits on it.
 
@@ -267,8 +338,13 @@ def sweep(scene: Scene, grid: dict, min_cov: float, max_vertices: int = 100_000)
     Prints each row as it is measured.
     """
     dmin, num = scene.search("scene")
-    base = SgbmConfig(min_disparity=dmin, num_disparities=num, uniqueness=10, p_scale=1.0,
-                      speckle_window=int(round(100 * (scene.width / 3008) ** 2)))
+    base = SgbmConfig(
+        min_disparity=dmin,
+        num_disparities=num,
+        uniqueness=10,
+        p_scale=1.0,
+        speckle_window=int(round(100 * (scene.width / 3008) ** 2)),
+    )
     rows: list[dict] = []
     seen: set = set()
 
@@ -285,7 +361,9 @@ def sweep(scene: Scene, grid: dict, min_cov: float, max_vertices: int = 100_000)
     for mode in grid["modes"]:
         for b in grid["blocks"]:
             run(replace(base, mode=mode, block=b), "A")
-    finalists = [_rank([r for r in rows if r["cfg"]["mode"] == m], min_cov)[0] for m in grid["modes"]]
+    finalists = [
+        _rank([r for r in rows if r["cfg"]["mode"] == m], min_cov)[0] for m in grid["modes"]
+    ]
     for f in finalists:
         c = SgbmConfig(**f["cfg"])
         for s in grid["p_scales"]:
@@ -305,7 +383,11 @@ def sweep(scene: Scene, grid: dict, min_cov: float, max_vertices: int = 100_000)
 
 def _range_text(d_range: dict) -> str:
     t, b = d_range["torso"], d_range["backdrop"]
-    back = "not in view" if b is None else (f"{b[0]:.1f}" if abs(b[1] - b[0]) < 0.05 else f"{b[0]:.1f}..{b[1]:.1f}")
+    back = (
+        "not in view"
+        if b is None
+        else (f"{b[0]:.1f}" if abs(b[1] - b[0]) < 0.05 else f"{b[0]:.1f}..{b[1]:.1f}")
+    )
     return f"true disparity, rectified frame: torso {t[0]:.1f}..{t[1]:.1f} px, backdrop {back} px"
 
 
@@ -320,38 +402,76 @@ def _median(runs: list[dict], key: str = "seconds") -> float:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
-                                 epilog="Full run: ~35 min on 2 busy cores (sweep ~11 min; new renders ~3 min when "
-                                        "the renderer changed); --quick: ~10 min.")
-    ap.add_argument("--scene", default="default", help="timing scene, rendered at full size, seed 0 (default: default)")
-    ap.add_argument("--capture", type=Path, help="use this capture folder (3008x2000) as the timing scene")
-    ap.add_argument("--heldout-scene", default="hard", help="scene the SGBM sweep is tuned on (default: hard)")
+    ap = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        epilog="Full run: ~35 min on 2 busy cores (sweep ~11 min; new renders ~3 min when "
+        "the renderer changed); --quick: ~10 min.",
+    )
+    ap.add_argument(
+        "--scene",
+        default="default",
+        help="timing scene, rendered at full size, seed 0 (default: default)",
+    )
+    ap.add_argument(
+        "--capture", type=Path, help="use this capture folder (3008x2000) as the timing scene"
+    )
+    ap.add_argument(
+        "--heldout-scene", default="hard", help="scene the SGBM sweep is tuned on (default: hard)"
+    )
     ap.add_argument("--heldout-seed", type=int, default=3, help="its seed (default: 3)")
-    ap.add_argument("--sweep-scale", type=float, default=0.5, help="render scale of the sweep scene (default: 0.5)")
-    ap.add_argument("--min-roi-coverage", type=float, default=0.6,
-                    help="ROI coverage a configuration needs to be kept (default: 0.6)")
-    ap.add_argument("--sgbm-config", metavar="MODE:BLOCK:PSCALE:UNIQ",
-                    help="skip the sweep and use this full-size SGBM configuration (e.g. 3WAY:11:1:10)")
-    ap.add_argument("--repeats", type=int, help="timed runs of each method (median reported; default: 5, --quick: 3)")
-    ap.add_argument("--max-hh-gb", type=float, default=6.0,
-                    help="largest 8-path (HH) cost volume allowed at full size, GB (default: 6)")
+    ap.add_argument(
+        "--sweep-scale",
+        type=float,
+        default=0.5,
+        help="render scale of the sweep scene (default: 0.5)",
+    )
+    ap.add_argument(
+        "--min-roi-coverage",
+        type=float,
+        default=0.6,
+        help="ROI coverage a configuration needs to be kept (default: 0.6)",
+    )
+    ap.add_argument(
+        "--sgbm-config",
+        metavar="MODE:BLOCK:PSCALE:UNIQ",
+        help="skip the sweep and use this full-size SGBM configuration (e.g. 3WAY:11:1:10)",
+    )
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        help="timed runs of each method (median reported; default: 5, --quick: 3)",
+    )
+    ap.add_argument(
+        "--max-hh-gb",
+        type=float,
+        default=6.0,
+        help="largest 8-path (HH) cost volume allowed at full size, GB (default: 6)",
+    )
     ap.add_argument("--quick", action="store_true", help="smaller sweep, no 6016x4000 case")
     ap.add_argument("--no-peer", action="store_true", help="ours only: no sweep, no SGBM")
-    ap.add_argument("--no-scaling", action="store_true", help="skip the 1504x1000 / 6016x4000 scaling table")
-    ap.add_argument("--cache", type=Path, default=OUT / "renders",
-                    help="render cache (default: bench/out/renders; BCTSCAN_TEST_CACHE overrides)")
+    ap.add_argument(
+        "--no-scaling", action="store_true", help="skip the 1504x1000 / 6016x4000 scaling table"
+    )
+    ap.add_argument(
+        "--cache",
+        type=Path,
+        default=OUT / "renders",
+        help="render cache (default: bench/out/renders; BCTSCAN_TEST_CACHE overrides)",
+    )
     args = ap.parse_args(argv)
     if args.repeats is None:
         args.repeats = 3 if args.quick else 5
     os.environ.setdefault("BCTSCAN_TEST_CACHE", str(args.cache))
     OUT.mkdir(parents=True, exist_ok=True)
-    record: dict = {"args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}}
+    record: dict = {
+        "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
+    }
 
     import cv2
+    from fixtures_calib import calibrate_capture
 
     from bctscan.assess import surface_accuracy
     from bctscan.sim import load_truth
-    from fixtures_calib import calibrate_capture
 
     cap = args.capture or ensure_capture(args.scene, 1.0)
     cal = calibrate_capture(cap)
@@ -360,7 +480,10 @@ def main(argv=None) -> int:
     cal_path = tmp / "calib.json"
     cal.save(cal_path)
     left, right = cap / "left.jpg", cap / "right.jpg"
-    print(f"capture {cap}  ({cal.image_size[0]}x{cal.image_size[1]}, calibration estimated, rms {cal.rms_px:.3f} px)")
+    print(
+        f"capture {cap}  ({cal.image_size[0]}x{cal.image_size[1]}, calibration estimated, rms "
+        f"{cal.rms_px:.3f} px)"
+    )
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}", flush=True)
 
     # ---- 1. SGBM sweep on the held-out scene
@@ -373,48 +496,84 @@ def main(argv=None) -> int:
             grid = QUICK_SWEEP if args.quick else FULL_SWEEP
             held = Scene(ensure_capture(args.heldout_scene, args.sweep_scale, args.heldout_seed))
             dmin, num = held.search("scene")
-            print(f"\n== SGBM sweep on the held-out scene: {args.heldout_scene}, seed {args.heldout_seed}, "
-                  f"{held.width}x{held.height} ==")
+            print(
+                f"\n== SGBM sweep on the held-out scene: {args.heldout_scene}, seed "
+                f"{args.heldout_seed}, "
+                f"{held.width}x{held.height} =="
+            )
             print(f"{_range_text(held.d_range)} -> search {dmin}..{dmin + num} ({num})")
-            print(f"lit mask: {100 * held.lit.mean():.1f}% of the image, {100 * held.lit_on_visible:.2f}% of the "
-                  f"visible truth inside it, {100 * held.lit_on_subject:.1f}% of it on the subject")
+            print(
+                f"lit mask: {100 * held.lit.mean():.1f}% of the image, "
+                f"{100 * held.lit_on_visible:.2f}% of the "
+                f"visible truth inside it, {100 * held.lit_on_subject:.1f}% of it on the subject"
+            )
             from bctscan.recon import reconstruct_files
 
             rec = reconstruct_files(held.cap / "left.jpg", held.cap / "right.jpg", held.cal)
             ref = _report_numbers(surface_accuracy(rec.vertices, held.truth, query=held.query))
-            print(f"(ours on this scene: mean {ref['mean']:.3f} mm, ROI mean {ref['mean_roi']:.3f} mm, coverage "
-                  f"{100 * ref['coverage']:.1f}%, ROI {100 * ref['coverage_roi']:.1f}%)")
-            print(f"selection: lowest ROI mean error among configurations covering >= "
-                  f"{100 * args.min_roi_coverage:.0f}% of the ROI (errors over a deterministic subsample of at most "
-                  "100000 points, coverage over all)", flush=True)
+            print(
+                f"(ours on this scene: mean {ref['mean']:.3f} mm, ROI mean {ref['mean_roi']:.3f} "
+                "mm, coverage "
+                f"{100 * ref['coverage']:.1f}%, ROI {100 * ref['coverage_roi']:.1f}%)"
+            )
+            print(
+                f"selection: lowest ROI mean error among configurations covering >= "
+                f"{100 * args.min_roi_coverage:.0f}% of the ROI (errors over a deterministic "
+                "subsample of at most "
+                "100000 points, coverage over all)",
+                flush=True,
+            )
             t0 = time.perf_counter()
             best, rows = sweep(held, grid, args.min_roi_coverage)
-            print(f"best on the held-out scene: {best.label}  (sweep {time.perf_counter() - t0:.0f} s, {len(rows)} "
-                  "configurations)", flush=True)
-            record["sweep"] = {"scene": f"{args.heldout_scene} seed {args.heldout_seed} x{args.sweep_scale:g}",
-                               "rows": rows, "best": asdict(best), "ours": ref,
-                               "lit_on_visible": held.lit_on_visible, "d_range": held.d_range}
-            # carry it to full size: as it is, or with its block and / or speckle filter scaled with the image
+            print(
+                f"best on the held-out scene: {best.label}  (sweep {time.perf_counter() - t0:.0f} "
+                f"s, {len(rows)} "
+                "configurations)",
+                flush=True,
+            )
+            record["sweep"] = {
+                "scene": f"{args.heldout_scene} seed {args.heldout_seed} x{args.sweep_scale:g}",
+                "rows": rows,
+                "best": asdict(best),
+                "ours": ref,
+                "lit_on_visible": held.lit_on_visible,
+                "d_range": held.d_range,
+            }
+            # carry it to full size: as it is, or with its block and / or speckle filter scaled
+            # with the image
             s = 1.0 / args.sweep_scale
             big = Scene(ensure_capture(args.heldout_scene, 1.0, args.heldout_seed))
             dmin, num = big.search("scene")
             ranked = [SgbmConfig(**r["cfg"]) for r in _rank(rows, args.min_roi_coverage)]
-            print(f"\n== carried to full size on the held-out scene ({big.width}x{big.height}, "
-                  f"search {dmin}..{dmin + num}) ==")
+            print(
+                f"\n== carried to full size on the held-out scene ({big.width}x{big.height}, "
+                f"search {dmin}..{dmin + num}) =="
+            )
             print(_SWEEP_HEAD)
             trans, too_big = [], []
             for c in ranked:
-                cands = [replace(c.at_scale(s, block=sb, speckle=ss), min_disparity=dmin, num_disparities=num)
-                         for sb in (True, False) for ss in (True, False)]
-                fits = [x for x in cands if x.hh_bytes(big.width, big.height) <= args.max_hh_gb * 1e9]
+                cands = [
+                    replace(
+                        c.at_scale(s, block=sb, speckle=ss), min_disparity=dmin, num_disparities=num
+                    )
+                    for sb in (True, False)
+                    for ss in (True, False)
+                ]
+                fits = [
+                    x for x in cands if x.hh_bytes(big.width, big.height) <= args.max_hh_gb * 1e9
+                ]
                 if not fits:
                     too_big.append((c.label, cands[0].hh_bytes(big.width, big.height) / 1e9))
                     continue
                 if too_big:
-                    names = ", ".join(lab for lab, _ in too_big[:3]) + (", ..." if len(too_big) > 3 else "")
-                    print(f"(skipped {len(too_big)} better-ranked 8-path configurations, {names}: "
-                          "their cost volume at full size needs "
-                          f"{too_big[0][1]:.0f} GB > --max-hh-gb {args.max_hh_gb:g})")
+                    names = ", ".join(lab for lab, _ in too_big[:3]) + (
+                        ", ..." if len(too_big) > 3 else ""
+                    )
+                    print(
+                        f"(skipped {len(too_big)} better-ranked 8-path configurations, {names}: "
+                        "their cost volume at full size needs "
+                        f"{too_big[0][1]:.0f} GB > --max-hh-gb {args.max_hh_gb:g})"
+                    )
                 cands = fits
                 for x in dict.fromkeys(cands):
                     r = big.evaluate(x, 400_000)
@@ -437,30 +596,53 @@ def main(argv=None) -> int:
             peers[name] = replace(cfg_full, min_disparity=dmin, num_disparities=num)
         gb = peers["SGBM"].hh_bytes(timing.width, timing.height) / 1e9
         if gb > args.max_hh_gb:
-            print(f"{cfg_full.label}: the 8-path cost volume would need {gb:.1f} GB > --max-hh-gb {args.max_hh_gb:g}")
+            print(
+                f"{cfg_full.label}: the 8-path cost volume would need {gb:.1f} GB > --max-hh-gb "
+                f"{args.max_hh_gb:g}"
+            )
             return 2
-        print(f"\n{_range_text(timing.d_range)}; SGBM searches "
-              + ", ".join(f"{n}: {c.min_disparity}..{c.min_disparity + c.num_disparities}" for n, c in peers.items()))
-        print(f"lit mask: {100 * timing.lit.mean():.1f}% of the image, {100 * timing.lit_on_visible:.2f}% of the "
-              f"visible truth inside it, {100 * timing.lit_on_subject:.1f}% of it on the subject")
+        print(
+            f"\n{_range_text(timing.d_range)}; SGBM searches "
+            + ", ".join(
+                f"{n}: {c.min_disparity}..{c.min_disparity + c.num_disparities}"
+                for n, c in peers.items()
+            )
+        )
+        print(
+            f"lit mask: {100 * timing.lit.mean():.1f}% of the image, "
+            f"{100 * timing.lit_on_visible:.2f}% of the "
+            f"visible truth inside it, {100 * timing.lit_on_subject:.1f}% of it on the subject"
+        )
     runs: dict[str, list[dict]] = {"ours": [], **{n: [] for n in peers}}
-    print(f"\ntimed runs (fresh process each, alternated, {args.repeats} repeats; load average "
-          f"{os.getloadavg()[0]:.2f}) ...", flush=True)
+    print(
+        f"\ntimed runs (fresh process each, alternated, {args.repeats} repeats; load average "
+        f"{os.getloadavg()[0]:.2f}) ...",
+        flush=True,
+    )
     for i in range(args.repeats):
         runs["ours"].append(run_ours(left, right, cal_path, tmp / f"ours{i}.ply"))
         for name, c in peers.items():
-            runs[name].append(run_sgbm_child(left, right, cal_path, c, tmp / f"{name.replace(' ', '_')}{i}.ply"))
-        print("  " + "  ".join(f"{k} {v[-1]['seconds']:.2f} s" for k, v in runs.items())
-              + f"  (load average {os.getloadavg()[0]:.2f})", flush=True)
+            runs[name].append(
+                run_sgbm_child(left, right, cal_path, c, tmp / f"{name.replace(' ', '_')}{i}.ply")
+            )
+        print(
+            "  "
+            + "  ".join(f"{k} {v[-1]['seconds']:.2f} s" for k, v in runs.items())
+            + f"  (load average {os.getloadavg()[0]:.2f})",
+            flush=True,
+        )
 
     ours = runs["ours"][0]
     verts = load_points(tmp / "ours0.ply")
     rep = surface_accuracy(verts, truth)
     print("\n== ours, files in -> mesh out ==")
     t_ours = _median(runs["ours"])
-    mem_ours = max(r["maxrss_kb"] for r in runs["ours"]) / 1024 ** 2
-    print(f"wall {t_ours:.2f} s median of {args.repeats} (target <= 5 s), peak memory {mem_ours:.2f} GB "
-          "(target <= 2.5 GB)")
+    mem_ours = max(r["maxrss_kb"] for r in runs["ours"]) / 1024**2
+    print(
+        f"wall {t_ours:.2f} s median of {args.repeats} (target <= 5 s), peak memory {mem_ours:.2f} "
+        "GB "
+        "(target <= 2.5 GB)"
+    )
     print(f"{ours['points']} points, {ours['triangles']} triangles")
     print("per stage (s, both images together; threads overlap them; first run):")
     for k, v in ours["timings"].items():
@@ -472,22 +654,42 @@ def main(argv=None) -> int:
         inside = in_lit_mask(verts, cal, timing.lit)
         rep_m = rep if inside.all() or not inside.any() else surface_accuracy(verts[inside], truth)
         print(f"our vertices inside the lit mask: {100 * inside.mean():.2f}%")
-        cols = {"ours": (rep_m, t_ours, mem_ours, len(verts), min(r["seconds"] for r in runs["ours"]))}
+        cols = {
+            "ours": (rep_m, t_ours, mem_ours, len(verts), min(r["seconds"] for r in runs["ours"]))
+        }
         for name, c in peers.items():
             pts = load_points(tmp / f"{name.replace(' ', '_')}0.ply")
             pr = surface_accuracy(pts, truth, max_vertices=400_000)
-            cols[name] = (pr, _median(runs[name]), max(r["maxrss_kb"] for r in runs[name]) / 1024 ** 2, len(pts),
-                          min(r["seconds"] for r in runs[name]))
-            print(f"\n== peer: OpenCV StereoSGBM {c.label}, P1 {c.P1}, P2 {c.P2}, disparities "
-                  f"{c.min_disparity}..{c.min_disparity + c.num_disparities}, speckle {c.speckle_window}/"
-                  f"{c.speckle_range}, disp12MaxDiff {c.disp12_max_diff} ==")
-            print(f"wall {cols[name][1]:.2f} s median; steps (first run): "
-                  + ", ".join(f"{k} {v:.2f}" for k, v in runs[name][0]["timings"].items()))
+            cols[name] = (
+                pr,
+                _median(runs[name]),
+                max(r["maxrss_kb"] for r in runs[name]) / 1024**2,
+                len(pts),
+                min(r["seconds"] for r in runs[name]),
+            )
+            print(
+                f"\n== peer: OpenCV StereoSGBM {c.label}, P1 {c.P1}, P2 {c.P2}, disparities "
+                f"{c.min_disparity}..{c.min_disparity + c.num_disparities}, speckle "
+                f"{c.speckle_window}/"
+                f"{c.speckle_range}, disp12MaxDiff {c.disp12_max_diff} =="
+            )
+            print(
+                f"wall {cols[name][1]:.2f} s median; steps (first run): "
+                + ", ".join(f"{k} {v:.2f}" for k, v in runs[name][0]["timings"].items())
+            )
             print(pr.format())
             record[name] = {"cfg": asdict(c), "runs": runs[name], "report": _report_numbers(pr)}
         names = list(cols)
-        print("\n== ours vs StereoSGBM, 3008 x 2000, files in -> mesh / points out, same lit mask ==")
-        print("| metric | " + " | ".join(names) + " | " + " | ".join(f"ours / {n}" for n in names[1:]) + " |")
+        print(
+            "\n== ours vs StereoSGBM, 3008 x 2000, files in -> mesh / points out, same lit mask =="
+        )
+        print(
+            "| metric | "
+            + " | ".join(names)
+            + " | "
+            + " | ".join(f"ours / {n}" for n in names[1:])
+            + " |"
+        )
         print("|---" * (2 * len(names)) + "|")
 
         def roi_median(rep_):
@@ -511,20 +713,34 @@ def main(argv=None) -> int:
         for label, get, fmt in table:
             vals = [get(cols[n]) for n in names]
             ratios = [vals[0] / v if v else float("inf") for v in vals[1:]]
-            print(f"| {label} | " + " | ".join(fmt.format(v) for v in vals) + " | "
-                  + " | ".join(f"{r:.3g}" for r in ratios) + " |")
+            print(
+                f"| {label} | "
+                + " | ".join(fmt.format(v) for v in vals)
+                + " | "
+                + " | ".join(f"{r:.3g}" for r in ratios)
+                + " |"
+            )
         ratio = t_ours / cols["SGBM"][1]
-        verdict = "meets the goal (<= 1/3)" if ratio <= 1 / 3 else ("meets the target (<= 1/2)" if ratio <= 0.5
-                                                                     else "misses the target (<= 1/2)")
+        verdict = (
+            "meets the goal (<= 1/3)"
+            if ratio <= 1 / 3
+            else ("meets the target (<= 1/2)" if ratio <= 0.5 else "misses the target (<= 1/2)")
+        )
         print(f"time ratio ours / SGBM = {ratio:.3f} (1/{1 / ratio:.2f}): {verdict}")
-        print("(SGBM points: every lit pixel with a valid disparity; errors over a deterministic 400000-point "
-              "subsample, coverage over all; 'SGBM torso range' searches only the true torso disparities, which an\n"
-              " operator would not know: shown for what the backdrop in the range costs SGBM)")
+        print(
+            "(SGBM points: every lit pixel with a valid disparity; errors over a deterministic "
+            "400000-point "
+            "subsample, coverage over all; 'SGBM torso range' searches only the true torso "
+            "disparities, which an\n"
+            " operator would not know: shown for what the backdrop in the range costs SGBM)"
+        )
         record["time_ratio"] = ratio
 
     if not args.no_scaling:
-        print("\n== scaling of ours (files in -> mesh out, fresh process each, median of "
-              f"{args.repeats}) ==")
+        print(
+            "\n== scaling of ours (files in -> mesh out, fresh process each, median of "
+            f"{args.repeats}) =="
+        )
         print("| size | Mpx | wall s | s / Mpx | peak GB |")
         print("|---|---|---|---|---|")
         cases = []
@@ -541,8 +757,11 @@ def main(argv=None) -> int:
             big_l, big_r = tmp / "left_x2.jpg", tmp / "right_x2.jpg"
             for src, dst in ((left, big_l), (right, big_r)):
                 img = cv2.imread(str(src), cv2.IMREAD_GRAYSCALE)
-                cv2.imwrite(str(dst), cv2.resize(img, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC),
-                            [cv2.IMWRITE_JPEG_QUALITY, 95])
+                cv2.imwrite(
+                    str(dst),
+                    cv2.resize(img, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC),
+                    [cv2.IMWRITE_JPEG_QUALITY, 95],
+                )
             cb = scaled_calibration(cal, 2.0)
             pb = tmp / "big.json"
             cb.save(pb)
@@ -555,7 +774,7 @@ def main(argv=None) -> int:
             else:
                 rs = [run_ours(lp, rp, cp, tmp / f"{name}.ply") for _ in range(args.repeats)]
             sec, mpx = _median(rs), w * h / 1e6
-            peak = max(r["maxrss_kb"] for r in rs) / 1024 ** 2
+            peak = max(r["maxrss_kb"] for r in rs) / 1024**2
             print(f"| {name} | {mpx:.1f} | {sec:.2f} | {sec / mpx:.3f} | {peak:.2f} |", flush=True)
             record["scaling"][name] = {"seconds": sec, "s_per_mpx": sec / mpx, "peak_gb": peak}
 

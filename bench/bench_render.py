@@ -32,7 +32,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="default")
     ap.add_argument("--scale", type=float, default=1.0)
-    ap.add_argument("--peer-rays", type=int, default=20000, help="rays for the plain trimesh caster")
+    ap.add_argument(
+        "--peer-rays", type=int, default=20000, help="rays for the plain trimesh caster"
+    )
     args = ap.parse_args()
 
     from trimesh.ray.ray_triangle import RayMeshIntersector as PlainIntersector
@@ -43,7 +45,7 @@ def main() -> None:
     with _Clock() as c:
         world = World(named_scene(args.scene), seed=0, scale=args.scale)
         world.first_hits(world.rig.left.C[None, :], np.array([[0.0, 0.0, 1.0]]))  # builds the BVH
-    rows.append(("world (mesh %d faces, BVH)" % len(world.F), c.wall, c.cpu, None))
+    rows.append((f"world (mesh {len(world.F)} faces, BVH)", c.wall, c.cpu, None))
     cam = world.rig.left
     with _Clock() as c:
         dirs = world.rays(cam)
@@ -71,7 +73,14 @@ def main() -> None:
     n0 = world.rays_cast
     with _Clock() as c:
         left = world.render("left")
-    rows.append(("render left (rays+shadows+shading+sensor)", c.wall, c.cpu, (world.rays_cast - n0) / c.wall / 1e6))
+    rows.append(
+        (
+            "render left (rays+shadows+shading+sensor)",
+            c.wall,
+            c.cpu,
+            (world.rays_cast - n0) / c.wall / 1e6,
+        )
+    )
     single = c.wall
     with _Clock() as c:
         world.encode(left)
@@ -94,19 +103,38 @@ def main() -> None:
         for t in ts:
             t.join()
     pair_thr = c.wall
-    rows.append(("stereo pair, two threads (as Rig.capture)", c.wall, c.cpu, (world.rays_cast - n0) / c.wall / 1e6))
+    rows.append(
+        (
+            "stereo pair, two threads (as Rig.capture)",
+            c.wall,
+            c.cpu,
+            (world.rays_cast - n0) / c.wall / 1e6,
+        )
+    )
 
     W, H = cam.width, cam.height
     print(f"scene {args.scene}, {W}x{H} px per camera, {W * H / 1e6:.1f} Mpx")
-    print(f"{'stage':48s} {'wall s':>8s} {'cpu s':>8s} {'Mrays/s':>8s}  (rays cast / wall time of the stage)")
+    print(
+        f"{'stage':48s} {'wall s':>8s} {'cpu s':>8s} {'Mrays/s':>8s}  (rays cast / wall time of "
+        "the stage)"
+    )
     for name, wall, cpu, rate in rows:
         print(f"{name:48s} {wall:8.2f} {cpu:8.2f} {'' if rate is None else f'{rate:8.3g}':>8s}")
     print()
-    print(f"embree vs plain trimesh caster: {embree_rate / plain_rate:.0f}x faster "
-          f"({embree_rate / 1e6:.2f} vs {plain_rate / 1e6:.4f} Mrays/s; first hits agree on {agree:.1%})")
-    print(f"stereo pair / single camera: sequential {pair_seq / single:.2f}x, threaded {pair_thr / single:.2f}x")
+    print(
+        f"embree vs plain trimesh caster: {embree_rate / plain_rate:.0f}x faster "
+        f"({embree_rate / 1e6:.2f} vs {plain_rate / 1e6:.4f} Mrays/s; first hits agree on "
+        f"{agree:.1%})"
+    )
+    print(
+        f"stereo pair / single camera: sequential {pair_seq / single:.2f}x, threaded "
+        f"{pair_thr / single:.2f}x"
+    )
     ok = min(pair_seq, pair_thr) < 60.0
-    print(f"stereo pair in {min(pair_seq, pair_thr):.1f} s: {'meets' if ok else 'MISSES'} the 60 s target")
+    print(
+        f"stereo pair in {min(pair_seq, pair_thr):.1f} s: {'meets' if ok else 'MISSES'} the 60 s "
+        "target"
+    )
 
 
 if __name__ == "__main__":

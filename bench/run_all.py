@@ -14,7 +14,7 @@ here = Path(__file__).resolve().parent
 failed = []
 for script in sorted(here.glob("bench_*.py")):
     print(f"\n===== {script.name} =====", flush=True)
-    if subprocess.run([sys.executable, str(script), *sys.argv[1:]]).returncode != 0:
+    if subprocess.run([sys.executable, str(script), *sys.argv[1:]], check=False).returncode != 0:
         failed.append(script.name)
 if failed:
     print(f"\nfailed: {', '.join(failed)}")

@@ -31,7 +31,11 @@ import cv2
 import numpy as np
 
 #: Matcher modes swept: 5-path single pass, 3-way (4 paths, multithreaded), full 8-path.
-MODES = {"SGBM": cv2.STEREO_SGBM_MODE_SGBM, "3WAY": cv2.STEREO_SGBM_MODE_SGBM_3WAY, "HH": cv2.STEREO_SGBM_MODE_HH}
+MODES = {
+    "SGBM": cv2.STEREO_SGBM_MODE_SGBM,
+    "3WAY": cv2.STEREO_SGBM_MODE_SGBM_3WAY,
+    "HH": cv2.STEREO_SGBM_MODE_HH,
+}
 
 #: Lit-mask threshold: local max-min contrast above this fraction of its 99th percentile.
 LIT_REL_THRESHOLD = 0.2
@@ -70,11 +74,11 @@ class SgbmConfig:
 
     @property
     def P1(self) -> int:
-        return int(round(8 * self.block ** 2 * self.p_scale))
+        return int(round(8 * self.block**2 * self.p_scale))
 
     @property
     def P2(self) -> int:
-        return int(round(32 * self.block ** 2 * self.p_scale))
+        return int(round(32 * self.block**2 * self.p_scale))
 
     @property
     def label(self) -> str:
@@ -83,9 +87,17 @@ class SgbmConfig:
     def matcher(self):
         """The ``cv2.StereoSGBM`` object."""
         return cv2.StereoSGBM_create(
-            minDisparity=self.min_disparity, numDisparities=self.num_disparities, blockSize=self.block,
-            P1=self.P1, P2=self.P2, disp12MaxDiff=self.disp12_max_diff, uniquenessRatio=self.uniqueness,
-            speckleWindowSize=self.speckle_window, speckleRange=self.speckle_range, mode=MODES[self.mode])
+            minDisparity=self.min_disparity,
+            numDisparities=self.num_disparities,
+            blockSize=self.block,
+            P1=self.P1,
+            P2=self.P2,
+            disp12MaxDiff=self.disp12_max_diff,
+            uniquenessRatio=self.uniqueness,
+            speckleWindowSize=self.speckle_window,
+            speckleRange=self.speckle_range,
+            mode=MODES[self.mode],
+        )
 
     def hh_bytes(self, width: int, height: int) -> int:
         """Cost and aggregation volumes of the 8-path mode, bytes (0 for the other modes).
@@ -100,26 +112,31 @@ class SgbmConfig:
         cols = width + min(self.min_disparity, 0) - max(d_max, 0)
         return 4 * max(cols, 0) * height * self.num_disparities
 
-    def at_scale(self, s: float, *, block: bool = True, speckle: bool = True) -> "SgbmConfig":
+    def at_scale(self, s: float, *, block: bool = True, speckle: bool = True) -> SgbmConfig:
         """The same matcher for images scaled by ``s``: the block (``block``) and the speckle
         area and left-right tolerance (``speckle``) follow the scene."""
         out = self
         if block:
             out = replace(out, block=max(3, int(round(self.block * s)) | 1))
         if speckle:
-            out = replace(out, speckle_window=int(round(self.speckle_window * s * s)),
-                          disp12_max_diff=max(1, int(round(self.disp12_max_diff * s))))
+            out = replace(
+                out,
+                speckle_window=int(round(self.speckle_window * s * s)),
+                disp12_max_diff=max(1, int(round(self.disp12_max_diff * s))),
+            )
         return out
 
     def to_json(self) -> str:
         return json.dumps(asdict(self))
 
     @classmethod
-    def from_json(cls, text: str) -> "SgbmConfig":
+    def from_json(cls, text: str) -> SgbmConfig:
         return cls(**json.loads(text))
 
 
-def lit_mask(grey: np.ndarray, period_px: float | None = None, *, rel: float = LIT_REL_THRESHOLD) -> np.ndarray:
+def lit_mask(
+    grey: np.ndarray, period_px: float | None = None, *, rel: float = LIT_REL_THRESHOLD
+) -> np.ndarray:
     """The lit stripe area of a stripe image (no white-slide image needed).
 
     Local contrast = running max - running min of the (sigma 1 px) smoothed image over a
@@ -155,7 +172,9 @@ def lit_mask(grey: np.ndarray, period_px: float | None = None, *, rel: float = L
     return cv2.erode((c > thr).view(np.uint8), k)
 
 
-def rectified_disparity(points: np.ndarray, rect) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def rectified_disparity(
+    points: np.ndarray, rect
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Project original-left-frame points through the rectification.
 
     Returns
@@ -178,7 +197,11 @@ def backdrop_points(capture: Path, truth, stride: int = 4) -> np.ndarray:
     from bctscan.sim import World, load_scene
 
     meta = json.loads((Path(capture) / "capture.json").read_text()).get("meta", {})
-    world = World(load_scene(Path(capture) / "scene.json"), int(meta.get("seed", 0)), float(meta.get("scale", 1.0)))
+    world = World(
+        load_scene(Path(capture) / "scene.json"),
+        int(meta.get("seed", 0)),
+        float(meta.get("scale", 1.0)),
+    )
     cam = world.rig.left
     q0, n = world.backdrop(cam)
     q0c, nc = cam.to_camera(q0), cam.R @ n
@@ -207,7 +230,15 @@ def true_disparity_range(truth, rect, backdrop: np.ndarray | None = None) -> dic
 
     def rng(P):
         xl, y, xr, d = rectified_disparity(P, rect)
-        ok = np.isfinite(d) & (xl >= 0) & (xl <= w - 1) & (xr >= 0) & (xr <= w - 1) & (y >= 0) & (y <= h - 1)
+        ok = (
+            np.isfinite(d)
+            & (xl >= 0)
+            & (xl <= w - 1)
+            & (xr >= 0)
+            & (xr <= w - 1)
+            & (y >= 0)
+            & (y <= h - 1)
+        )
         return (float(d[ok].min()), float(d[ok].max())) if ok.any() else None
 
     P = np.asarray(truth.points, np.float64)[np.asarray(truth.visible, bool)]
@@ -218,8 +249,9 @@ def true_disparity_range(truth, rect, backdrop: np.ndarray | None = None) -> dic
     return {"torso": torso, "backdrop": back, "scene": scene}
 
 
-def search_range(d_range: tuple[float, float], margin_frac: float = 0.05,
-                 min_margin_px: float = 8.0) -> tuple[int, int]:
+def search_range(
+    d_range: tuple[float, float], margin_frac: float = 0.05, min_margin_px: float = 8.0
+) -> tuple[int, int]:
     """``(minDisparity, numDisparities)`` covering ``d_range`` plus a margin, in steps of 16.
 
     The margin is ``margin_frac`` of the span, at least ``min_margin_px``.
@@ -231,8 +263,16 @@ def search_range(d_range: tuple[float, float], margin_frac: float = 0.05,
     return dmin, max(16, dmax - dmin)
 
 
-def sgbm_points(left: np.ndarray, right: np.ndarray, rect, cfg: SgbmConfig, lit: np.ndarray | None,
-                *, rectified: tuple | None = None, times: dict | None = None) -> np.ndarray:
+def sgbm_points(
+    left: np.ndarray,
+    right: np.ndarray,
+    rect,
+    cfg: SgbmConfig,
+    lit: np.ndarray | None,
+    *,
+    rectified: tuple | None = None,
+    times: dict | None = None,
+) -> np.ndarray:
     """StereoSGBM on the rectified pair; lit, valid disparities -> (P, 3) mm, original left frame.
 
     Parameters
@@ -255,7 +295,9 @@ def sgbm_points(left: np.ndarray, right: np.ndarray, rect, cfg: SgbmConfig, lit:
     if rectified is None:
         lr = rectify(left, rect, "left", interpolation=cv2.INTER_LINEAR)
         rr = rectify(right, rect, "right", interpolation=cv2.INTER_LINEAR)
-        mr = rectify(lit, rect, "left", interpolation=cv2.INTER_NEAREST) if lit is not None else None
+        mr = (
+            rectify(lit, rect, "left", interpolation=cv2.INTER_NEAREST) if lit is not None else None
+        )
     else:
         lr, rr, mr = rectified
     t1 = time.perf_counter()
@@ -313,7 +355,16 @@ def _child(argv: list[str]) -> int:
     Path(out_p).write_bytes(ply_bytes(pts, np.zeros((0, 3), np.int32)))
     t5 = time.perf_counter()
     times = {"read": t1 - t0, "rect_maps": t2 - t1, "lit_mask": t3 - t2, **times, "write": t5 - t4}
-    print(json.dumps({"seconds": t5 - t0, "timings": times, "points": int(pts.shape[0]), "maxrss_kb": _vmhwm_kb()}))
+    print(
+        json.dumps(
+            {
+                "seconds": t5 - t0,
+                "timings": times,
+                "points": int(pts.shape[0]),
+                "maxrss_kb": _vmhwm_kb(),
+            }
+        )
+    )
     return 0
 
 
