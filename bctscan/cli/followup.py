@@ -30,8 +30,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
     from bctscan.assess import landmarks_for, read_landmark_file
     from bctscan.assess._followup import followup
     from bctscan.cli.assess import load_mesh
@@ -49,15 +47,12 @@ def run(args: argparse.Namespace) -> int:
     res = followup(pv, pf, cv, cf, landmarks_previous=lms[0], landmarks_current=lms[1], treated=args.treated)
     plot = None
     if args.plots:
-        from bctscan.report import plot_error_map
+        from bctscan.report import plot_change_map
 
         out = Path(args.plots)
         out.mkdir(parents=True, exist_ok=True)
-        keep = np.isfinite(res.signed)
-        faces = cf[keep[cf].all(axis=1)]
         plot = out / "change_map.png"
-        plot_error_map(res.current_vertices, faces, res.signed, plot, signed=True,
-                       label="change (mm, > 0 outwards)", title="Change since the previous visit")
+        plot_change_map(res, plot)
     if args.json:
         d = {"previous": str(args.previous), "current": str(args.current), **res.as_dict()}
         if plot:

@@ -287,6 +287,39 @@ def _crop_subject(img: np.ndarray) -> np.ndarray:
     return img[max(rows[0] - pad_r, 0): rows[-1] + pad_r, max(cols[0] - pad_c, 0): cols[-1] + pad_c]
 
 
+def plot_change_map(followup, path=None, *, vmax: float = 5.0, title: str = "Change since the previous visit"):
+    """The follow-up's signed distance map on the current surface seen from the front, grey
+    where the change is within measurement error (``DISTANCE_REPEATABILITY_MM``) or not
+    measured; the same drawing as the visit report's. Written atomically to ``path`` (.png,
+    .pdf or .svg) when given.
+
+    Returns
+    -------
+    matplotlib Figure
+    """
+    from bctscan.assess import DISTANCE_REPEATABILITY_MM
+    from bctscan.report._plots import save_figure
+
+    if followup.current_faces is None:
+        raise InputError("the follow-up result has no current faces to draw")
+    fig = new_figure(6.5, 7.5)
+    ax = fig.add_subplot()
+    art = draw_surface_view(ax, followup.current_vertices, followup.current_faces, followup.landmarks_previous,
+                            values=followup.signed, vmax=vmax, hide_below=DISTANCE_REPEATABILITY_MM)
+    ax.set_title(f"{title}\nred outwards, blue inwards; grey within ±{DISTANCE_REPEATABILITY_MM:g} mm "
+                 "(measurement error)", fontsize=10)
+    if art is None:
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+
+        art = ScalarMappable(Normalize(-vmax, vmax), "RdBu_r")
+    cb = fig.colorbar(art, ax=ax, shrink=0.7, extend="both")
+    cb.set_label("change (mm, > 0 outwards)")
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
 def _faces_of(followup, faces):
     cf = getattr(followup, "current_faces", None)
     return faces if cf is None else cf
