@@ -49,7 +49,9 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	ui/projector.py ui/settings.py ui/settings_dialog.py ui/calib_wizard.py \
 	bench/bench_assistant.py bench/bench_matrix.py bench/bench_pipeline.py bench/bench_render.py \
 	bench/run_all.py bench/sgbm_peer.py installers/entry_cli.py installers/entry_gui.py \
-	installers/make_icon.py
+	installers/make_icon.py tests/test_house_rules.py tests/test_io.py tests/calib tests/recon \
+	tests/sim tests/cli/test_assess_cli.py tests/cli/test_conventions.py tests/cli/test_demo.py \
+	tests/cli/test_extras.py
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \

@@ -13,9 +13,11 @@ REPO = Path(__file__).resolve().parents[1]
 def test_import_contracts_hold():
     """Every import-linter contract in pyproject.toml is kept: bctscan/ never imports PySide6,
     pyvistaqt or the app; the pipeline and device layers point one way; no import cycles."""
-    contracts = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    contracts = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["importlinter"][
+        "contracts"
+    ]
     lint = Path(sys.executable).with_name("lint-imports")
-    res = subprocess.run([str(lint)], cwd=REPO, capture_output=True, text=True)
+    res = subprocess.run([str(lint)], cwd=REPO, capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stdout + res.stderr
     assert f"{len(contracts)} kept, 0 broken" in res.stdout
 
@@ -40,11 +42,28 @@ def test_suite_runs_where_qt_cannot_load(tmp_path):
         "    def find_spec(self, name, path=None, target=None):\n"
         "        if name in ('PySide6.QtGui', 'PySide6.QtWidgets', 'PySide6.QtTest'):\n"
         "            raise ImportError('libGL.so.1: cannot open shared object file')\n"
-        "sys.meta_path.insert(0, _NoQtGui())\n")
+        "sys.meta_path.insert(0, _NoQtGui())\n"
+    )
     env = {**__import__("os").environ, "PYTHONPATH": str(tmp_path)}
-    res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rs",
-                          "tests/ui/test_shell.py", "tests/test_io.py"],
-                         cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "-rs",
+            "tests/ui/test_shell.py",
+            "tests/test_io.py",
+        ],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     assert "Qt's GUI module does not load (libGL.so.1" in res.stdout and " passed" in res.stdout
 
@@ -58,14 +77,21 @@ def test_tests_import_their_helpers_as_a_package_not_through_sys_path():
     offenders = []
     for path in sorted((REPO / "tests").rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-                    and node.func.attr in ("insert", "append", "extend")
-                    and ast.unparse(node.func.value) == "sys.path"):
+            if (
+                isinstance(node, ast.Call)
+                and isinstance(node.func, ast.Attribute)
+                and node.func.attr in ("insert", "append", "extend")
+                and ast.unparse(node.func.value) == "sys.path"
+            ):
                 offenders.append(f"{path.relative_to(REPO)}:{node.lineno}")
     assert offenders == [], "import from the tests package instead: " + ", ".join(offenders)
     conftest = ast.parse((REPO / "tests" / "conftest.py").read_text(encoding="utf-8"))
-    plugins = next(ast.literal_eval(n.value) for n in conftest.body if isinstance(n, ast.Assign)
-                   and any(getattr(t, "id", "") == "pytest_plugins" for t in n.targets))
+    plugins = next(
+        ast.literal_eval(n.value)
+        for n in conftest.body
+        if isinstance(n, ast.Assign)
+        and any(getattr(t, "id", "") == "pytest_plugins" for t in n.targets)
+    )
     for name in plugins:
         assert (REPO / (name.replace(".", "/") + ".py")).is_file(), name
 

@@ -117,7 +117,9 @@ def test_truncated_png(tmp_path, grad16):
 @pytest.mark.parametrize("suffix", [".jpg", ".png", ".tif"])
 def test_not_an_image(tmp_path, suffix):
     p = tmp_path / f"notes{suffix}"
-    p.write_bytes(b"this is a text file, not a picture\n" * 10 + (b"\xff\xd9" if suffix == ".jpg" else b""))
+    p.write_bytes(
+        b"this is a text file, not a picture\n" * 10 + (b"\xff\xd9" if suffix == ".jpg" else b"")
+    )
     with pytest.raises(InputError, match="cannot be decoded"):
         read_image(p)
 
@@ -222,8 +224,21 @@ def test_calibrate_cli_refuses_raw_without_rawpy(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "rawpy", None)
     for side in ("L", "R"):
         (tmp_path / f"{side}1.cr2").write_bytes(b"\0" * 64)
-    rc = main(["calibrate", "--left", str(tmp_path / "L*.cr2"), "--right", str(tmp_path / "R*.cr2"),
-               "--board", "9x6", "--square", "25", "-o", str(tmp_path / "c.json")])
+    rc = main(
+        [
+            "calibrate",
+            "--left",
+            str(tmp_path / "L*.cr2"),
+            "--right",
+            str(tmp_path / "R*.cr2"),
+            "--board",
+            "9x6",
+            "--square",
+            "25",
+            "-o",
+            str(tmp_path / "c.json"),
+        ]
+    )
     err = capsys.readouterr().err
     assert rc != 0 and err.count("\n") == 1
     assert "RAW file L1.cr2: install bctscan[raw] or set the cameras to JPEG" in err

@@ -62,8 +62,10 @@ def test_distortion_is_recovered_where_it_matters(synth_calib, synthetic_stereo_
     gx, gy = np.meshgrid(np.linspace(0, w - 1, 25), np.linspace(0, h - 1, 17))
     pts = np.stack([gx, gy], -1).reshape(-1, 1, 2)
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-10)
-    for K, D, Kt, Dt in ((synth_calib.K1, synth_calib.D1, rig.K1, rig.D1),
-                         (synth_calib.K2, synth_calib.D2, rig.K2, rig.D2)):
+    for K, D, Kt, Dt in (
+        (synth_calib.K1, synth_calib.D1, rig.K1, rig.D1),
+        (synth_calib.K2, synth_calib.D2, rig.K2, rig.D2),
+    ):
         est = undistort_points(pts, K, D, None, Kt, criteria=crit)
         true = undistort_points(pts, Kt, Dt, None, Kt, criteria=crit)
         d = (est - true).reshape(-1, 2)
@@ -81,7 +83,9 @@ def test_rectification_puts_corresponding_corners_on_one_row(synth_calib, synthe
     dys = []
     for lp, rp in zip(b.left, b.right):
         cl = find_board(read_image(lp), b.cols, b.rows).corners
-        cr = consistent_order(cl, find_board(read_image(rp), b.cols, b.rows).corners, b.cols, b.rows)
+        cr = consistent_order(
+            cl, find_board(read_image(rp), b.cols, b.rows).corners, b.cols, b.rows
+        )
         rl = undistort_points(cl.reshape(-1, 1, 2), cal.K1, cal.D1, cal.R1, cal.P1, criteria=crit)
         rr = undistort_points(cr.reshape(-1, 1, 2), cal.K2, cal.D2, cal.R2, cal.P2, criteria=crit)
         dys.append(np.abs(rl[:, 0, 1] - rr[:, 0, 1]))
@@ -103,8 +107,12 @@ def test_pair_with_board_missing_is_dropped_and_named(synthetic_stereo_boards, t
     b = synthetic_stereo_boards
     cal = calibrate_stereo(left, right, b.cols, b.rows, b.square_mm)
     assert len(cal.views_used) == len(left) - 2
-    assert any(r.startswith("left_03.jpg: board not found in the right image") for r in cal.views_rejected)
-    assert any(r.startswith("left_06.jpg: board not found in both images") for r in cal.views_rejected)
+    assert any(
+        r.startswith("left_03.jpg: board not found in the right image") for r in cal.views_rejected
+    )
+    assert any(
+        r.startswith("left_06.jpg: board not found in both images") for r in cal.views_rejected
+    )
     assert "left_03.jpg" not in cal.views_used
 
 
@@ -129,7 +137,9 @@ def test_too_few_pairs_is_refused_with_what_to_reshoot(synthetic_stereo_boards, 
 
 def test_high_rms_is_refused(synthetic_stereo_boards):
     b = synthetic_stereo_boards
-    with pytest.raises(CalibrationError, match=r"stereo RMS .* above the 0.001 px limit.*Worst pairs: left_"):
+    with pytest.raises(
+        CalibrationError, match=r"stereo RMS .* above the 0.001 px limit.*Worst pairs: left_"
+    ):
         calibrate_stereo(b.left, b.right, b.cols, b.rows, b.square_mm, max_rms_px=0.001)
 
 
@@ -137,9 +147,13 @@ def test_different_image_sizes_are_refused(synthetic_stereo_boards, tmp_path):
     left, right = _copy_views(synthetic_stereo_boards, tmp_path, n=8)
     img = read_image(right[3])
     cv2.imwrite(str(right[3]), cv2.resize(img, (1500, 1000)))
-    with pytest.raises(CalibrationError, match=r"right_04.jpg is 1500x1000 but left_01.jpg is 1504x1000"):
+    with pytest.raises(
+        CalibrationError, match=r"right_04.jpg is 1500x1000 but left_01.jpg is 1504x1000"
+    ):
         calibrate_stereo(left, right, 9, 6, 30.0)
-    with pytest.raises(CalibrationError, match=r"left_01.jpg is 1504x1000 but the given image size is 3008x2000"):
+    with pytest.raises(
+        CalibrationError, match=r"left_01.jpg is 1504x1000 but the given image size is 3008x2000"
+    ):
         calibrate_stereo(left[:1], right[:1], 9, 6, 30.0, image_size=(3008, 2000))
 
 
@@ -161,14 +175,21 @@ def test_mismatched_counts_and_bad_board_are_refused(synthetic_stereo_boards):
 
 def test_board_never_found_says_check_the_board_size(tmp_path):
     blank = np.full((1000, 1504), 128, np.uint8)
-    left, right = [tmp_path / f"l{i}.png" for i in range(3)], [tmp_path / f"r{i}.png" for i in range(3)]
+    left, right = (
+        [tmp_path / f"l{i}.png" for i in range(3)],
+        [tmp_path / f"r{i}.png" for i in range(3)],
+    )
     for p in left + right:
         cv2.imwrite(str(p), blank)
-    with pytest.raises(CalibrationError, match=r"9x6 board was not found in any of the 3 pairs.*INNER"):
+    with pytest.raises(
+        CalibrationError, match=r"9x6 board was not found in any of the 3 pairs.*INNER"
+    ):
         calibrate_stereo(left, right, 9, 6, 30.0)
 
 
-def test_16bit_tiff_and_colour_png_give_the_same_calibration(synthetic_stereo_boards, synth_calib, tmp_path):
+def test_16bit_tiff_and_colour_png_give_the_same_calibration(
+    synthetic_stereo_boards, synth_calib, tmp_path
+):
     b = synthetic_stereo_boards
     left, right = [], []
     for lp, rp in zip(b.left, b.right):
@@ -209,7 +230,11 @@ def test_saved_calibration_round_trips(synth_calib, tmp_path):
 def test_pairing_is_by_natural_sorted_name(tmp_path):
     names = ["l10.jpg", "l2.jpg", "l1.jpg"], ["r2.jpg", "r1.jpg", "r10.jpg"]
     pairs = pair_paths([tmp_path / n for n in names[0]], [tmp_path / n for n in names[1]])
-    assert [(a.name, b.name) for a, b in pairs] == [("l1.jpg", "r1.jpg"), ("l2.jpg", "r2.jpg"), ("l10.jpg", "r10.jpg")]
+    assert [(a.name, b.name) for a, b in pairs] == [
+        ("l1.jpg", "r1.jpg"),
+        ("l2.jpg", "r2.jpg"),
+        ("l10.jpg", "r10.jpg"),
+    ]
 
 
 def test_reversed_corner_grid_is_put_back_in_order():
@@ -220,7 +245,7 @@ def test_reversed_corner_grid_is_put_back_in_order():
 
 
 def test_find_board_on_a_full_size_frame_refines_at_full_resolution(synthetic_stereo_boards):
-    """A 2x upscaled (3008x2000) view: coarse search on a downscaled copy, corners still sub-pixel."""
+    """A 2x upscaled (3008x2000) view: coarse search on a smaller copy, corners still sub-pixel."""
     b = synthetic_stereo_boards
     img = read_image(b.left[0])
     big = cv2.resize(img, (3008, 2000), interpolation=cv2.INTER_CUBIC)

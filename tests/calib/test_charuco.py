@@ -32,8 +32,13 @@ def current(rig, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def legacy(rig, tmp_path_factory):
-    return render_charuco_pairs(tmp_path_factory.mktemp("charuco_legacy"), rig, parse_charuco(SPEC_TEXT),
-                                legacy=True, seed=5)
+    return render_charuco_pairs(
+        tmp_path_factory.mktemp("charuco_legacy"),
+        rig,
+        parse_charuco(SPEC_TEXT),
+        legacy=True,
+        seed=5,
+    )
 
 
 def _check_truth(cal, rig):
@@ -48,12 +53,20 @@ def _check_truth(cal, rig):
 
 def test_parse_board_text():
     s = parse_charuco("charuco:25x18:7.5:5.6:DICT_5X5_1000")
-    assert (s.cols, s.rows, s.square_mm, s.marker_mm, s.dictionary) == (25, 18, 7.5, 5.6, "DICT_5X5_1000")
+    assert (s.cols, s.rows, s.square_mm, s.marker_mm, s.dictionary) == (
+        25,
+        18,
+        7.5,
+        5.6,
+        "DICT_5X5_1000",
+    )
     assert s.board().getChessboardCorners().shape == (24 * 17, 3)
-    for text, words in [("charuco:25x18:7.5", "is not charuco:COLSxROWS"),
-                        ("charuco:25x18:7.5:8:DICT_5X5_1000", "must be smaller than the square"),
-                        ("charuco:25x18:7.5:5.6:DICT_9X9_1", "unknown ArUco dictionary"),
-                        ("charuco:25x18:7.5:5.6:DICT_5X5_100", "225 markers but DICT_5X5_100 only 100")]:
+    for text, words in [
+        ("charuco:25x18:7.5", "is not charuco:COLSxROWS"),
+        ("charuco:25x18:7.5:8:DICT_5X5_1000", "must be smaller than the square"),
+        ("charuco:25x18:7.5:5.6:DICT_9X9_1", "unknown ArUco dictionary"),
+        ("charuco:25x18:7.5:5.6:DICT_5X5_100", "225 markers but DICT_5X5_100 only 100"),
+    ]:
         with pytest.raises(InputError, match=words):
             parse_charuco(text)
 
@@ -79,7 +92,9 @@ def test_legacy_layout_is_detected_and_recovers_the_rig(legacy, rig):
 def test_rms_matches_opencv_charuco_stereo_calibration(current):
     """OpenCV's own route: CharucoDetector, ids matched, calibrateCamera, stereoCalibrate."""
     spec = parse_charuco(SPEC_TEXT)
-    board = cv2.aruco.CharucoBoard((11, 8), 40.0, 30.0, cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_5X5_100))
+    board = cv2.aruco.CharucoBoard(
+        (11, 8), 40.0, 30.0, cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_5X5_100)
+    )
     det = cv2.aruco.CharucoDetector(board)
     allc = board.getChessboardCorners()
     obj, ipl, ipr = [], [], []
@@ -94,8 +109,9 @@ def test_rms_matches_opencv_charuco_stereo_calibration(current):
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-6)
     _, K1, D1, _, _ = cv2.calibrateCamera(obj, ipl, size, None, None, criteria=crit)
     _, K2, D2, _, _ = cv2.calibrateCamera(obj, ipr, size, None, None, criteria=crit)
-    rms_cv = cv2.stereoCalibrate(obj, ipl, ipr, K1, D1, K2, D2, size, flags=cv2.CALIB_USE_INTRINSIC_GUESS,
-                                 criteria=crit)[0]
+    rms_cv = cv2.stereoCalibrate(
+        obj, ipl, ipr, K1, D1, K2, D2, size, flags=cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit
+    )[0]
     ours = calibrate_charuco(current.left, current.right, spec)
     assert abs(ours.rms_px / rms_cv - 1) < 0.02, (ours.rms_px, rms_cv)
 
@@ -103,11 +119,23 @@ def test_rms_matches_opencv_charuco_stereo_calibration(current):
 def test_cli_charuco_json_summary_and_refusal(current, tmp_path, capsys):
     d = current.folder
     out = tmp_path / "calib.json"
-    args = ["calibrate", "--left", str(d / "left_*.png"), "--right", str(d / "right_*.png"),
-            "--board", SPEC_TEXT, "-o", str(out)]
+    args = [
+        "calibrate",
+        "--left",
+        str(d / "left_*.png"),
+        "--right",
+        str(d / "right_*.png"),
+        "--board",
+        SPEC_TEXT,
+        "-o",
+        str(out),
+    ]
     assert main(args) == 0
     text = capsys.readouterr().out
-    assert "ChArUco board 11x8:40:30:DICT_5X5_100 detected in the current layout (OpenCV 4.6 and later)" in text
+    assert (
+        "ChArUco board 11x8:40:30:DICT_5X5_100 detected in the current layout (OpenCV 4.6 and "
+        "later)" in text
+    )
     assert "standard deviations:" in text
     cal = StereoCalibration.load(out)
     assert cal.board["dictionary"] == "DICT_5X5_100" and abs(cal.baseline_mm - 400) < 0.4
@@ -116,8 +144,19 @@ def test_cli_charuco_json_summary_and_refusal(current, tmp_path, capsys):
     assert doc["board"]["type"] == "charuco" and doc["uncertainty"]["baseline_mm"] > 0
     # one pair: refused whatever --min-views says, nothing written
     out.unlink()
-    one = ["calibrate", "--left", str(d / "left_01.png"), "--right", str(d / "right_01.png"),
-           "--board", SPEC_TEXT, "--min-views", "1", "-o", str(out)]
+    one = [
+        "calibrate",
+        "--left",
+        str(d / "left_01.png"),
+        "--right",
+        str(d / "right_01.png"),
+        "--board",
+        SPEC_TEXT,
+        "--min-views",
+        "1",
+        "-o",
+        str(out),
+    ]
     assert main(one) == REFUSED
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "do not determine the calibration" in err
@@ -132,13 +171,26 @@ def test_board_found_nowhere_is_one_line(tmp_path, capsys):
         cv2.imwrite(str(tmp_path / f"L{i}.png"), np.full((480, 640), 90, np.uint8))
         cv2.imwrite(str(tmp_path / f"R{i}.png"), np.full((480, 640), 90, np.uint8))
     out = tmp_path / "calib.json"
-    assert main(["calibrate", "--left", str(tmp_path / "L*"), "--right", str(tmp_path / "R*"),
-                 "--board", SPEC_TEXT, "-o", str(out)]) == REFUSED
+    assert (
+        main(
+            [
+                "calibrate",
+                "--left",
+                str(tmp_path / "L*"),
+                "--right",
+                str(tmp_path / "R*"),
+                "--board",
+                SPEC_TEXT,
+                "-o",
+                str(out),
+            ]
+        )
+        == REFUSED
+    )
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert f"the ChArUco board {SPEC_TEXT} was not found in any of the 2 pairs" in err
     assert not out.exists()
-
 
 
 def test_pairs_without_enough_common_corners_are_named(current, tmp_path):
@@ -160,7 +212,9 @@ def test_pairs_without_enough_common_corners_are_named(current, tmp_path):
     img[:, :] = 100
     img[y0:y1, x0:x1] = keep  # only a corner of the board left in this right image
     cv2.imwrite(str(tmp_path / "right_03.png"), img)
-    cal = calibrate_charuco(sorted(tmp_path.glob("left_*.png")), sorted(tmp_path.glob("right_*.png")), spec)
+    cal = calibrate_charuco(
+        sorted(tmp_path.glob("left_*.png")), sorted(tmp_path.glob("right_*.png")), spec
+    )
     assert cal.views_rejected[0] == "left_02.png: board not found in the right image (right_02.png)"
     assert cal.views_rejected[1].startswith("left_03.png: only ")
     assert "corners seen in both images (at least 12" in cal.views_rejected[1]

@@ -24,11 +24,19 @@ def _render(lo: float, hi: float, noise: float, seed: int = 0):
     src = np.float32([[0, 0], [bw, 0], [bw, bh], [0, bh]])
     dst = np.float32([[120, 90], [690, 120], [720, 520], [90, 490]])
     H = cv2.getPerspectiveTransform(src, dst)  # board mm -> image px
-    S = np.diag([ss, ss, 1.0]) @ np.array([[1, 0, 0.5 * (1 - 1 / ss)], [0, 1, 0.5 * (1 - 1 / ss)], [0, 0, 1]])
+    S = np.diag([ss, ss, 1.0]) @ np.array(
+        [[1, 0, 0.5 * (1 - 1 / ss)], [0, 1, 0.5 * (1 - 1 / ss)], [0, 0, 1]]
+    )
     T = np.diag([tpm, tpm, 1.0])  # mm -> texel (texel centres at (i + 0.5) / tpm)
     M = np.array([[1, 0, -0.5], [0, 1, -0.5], [0, 0, 1]]) @ T
-    big = cv2.warpPerspective(tex, S @ H @ np.linalg.inv(M), (w * ss, h * ss), flags=cv2.INTER_LINEAR,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=0.5)
+    big = cv2.warpPerspective(
+        tex,
+        S @ H @ np.linalg.inv(M),
+        (w * ss, h * ss),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0.5,
+    )
     lin = big.reshape(h, ss, w, ss).mean(axis=(1, 3))
     enc = cv2.GaussianBlur(lin, (0, 0), 0.8) ** (1 / 2.2)
     img = lo + (hi - lo) * enc + np.random.default_rng(seed).normal(0, noise, enc.shape)
@@ -41,10 +49,13 @@ def _rms(view, truth) -> float:
     return float(np.sqrt(np.mean(np.sum((view.corners - truth[view.ids]) ** 2, axis=1))))
 
 
-@pytest.mark.parametrize("lo, hi, noise", [
-    (30000, 30500, 1.0),  # 16-bit, 500 levels of contrast (2 levels once cut to 8 bits)
-    (3000, 3050, 0.3),    # 12-bit data in a 16-bit file, 50 levels
-])
+@pytest.mark.parametrize(
+    "lo, hi, noise",
+    [
+        (30000, 30500, 1.0),  # 16-bit, 500 levels of contrast (2 levels once cut to 8 bits)
+        (3000, 3050, 0.3),  # 12-bit data in a 16-bit file, 50 levels
+    ],
+)
 def test_dim_16bit_charuco_corners_keep_subpixel_accuracy(lo, hi, noise):
     img, truth = _render(lo, hi, noise)
     view = find_charuco(img, SPEC)[False]

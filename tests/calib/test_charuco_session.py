@@ -22,13 +22,17 @@ def rig():
 
 @pytest.fixture(scope="module")
 def legacy(rig, tmp_path_factory):
-    return render_charuco_pairs(tmp_path_factory.mktemp("charuco_session"), rig, SPEC, legacy=True, seed=5)
+    return render_charuco_pairs(
+        tmp_path_factory.mktemp("charuco_session"), rig, SPEC, legacy=True, seed=5
+    )
 
 
 def test_session_calibrates_a_legacy_charuco_board_like_the_batch(legacy, rig):
     session = CalibrationSession.for_charuco(SPEC)
-    results = [session.add_pair(read_image(lp, grey=True), read_image(rp, grey=True), lp.stem)
-               for lp, rp in zip(legacy.left, legacy.right)]
+    results = [
+        session.add_pair(read_image(lp, grey=True), read_image(rp, grey=True), lp.stem)
+        for lp, rp in zip(legacy.left, legacy.right)
+    ]
     assert sum(r.ok for r in results) == len(session.good_pairs) >= 11
     assert any("pre-4.6 layout" in r.message for r in results if r.ok)
     assert session.running_rms() is not None and session.running_rms() < 0.2

@@ -30,7 +30,9 @@ def _render(lo: float, hi: float, noise: float, size=(640, 480), ss=4, seed=0, e
     lin = np.where(dark, 0.05, 0.9).astype(np.float32).reshape(h, ss, w, ss).mean(axis=(1, 3))
     enc = cv2.GaussianBlur(lin, (0, 0), 0.8) ** (1 / 2.2 if encode else 1.0)
     img = lo + (hi - lo) * enc + np.random.default_rng(seed).normal(0, noise, enc.shape)
-    truth = cv2.perspectiveTransform(np.mgrid[1:cols + 1, 1:rows + 1].T.reshape(-1, 1, 2).astype(np.float64), H)
+    truth = cv2.perspectiveTransform(
+        np.mgrid[1 : cols + 1, 1 : rows + 1].T.reshape(-1, 1, 2).astype(np.float64), H
+    )
     return np.clip(np.round(img), 0, 65535).astype(np.uint16), truth.reshape(-1, 2)
 
 
@@ -41,10 +43,13 @@ def _rms(found, truth) -> float:
     return float(np.sqrt(np.mean(np.sum((c - truth) ** 2, axis=1))))
 
 
-@pytest.mark.parametrize("lo, hi, noise", [
-    (30000, 30400, 1.0),   # 16-bit, 400 levels of contrast (1.6 levels once cut to 8 bits)
-    (3000, 3040, 0.3),     # 12-bit data in a 16-bit file, 40 levels of contrast (old: 0.35 px)
-])
+@pytest.mark.parametrize(
+    "lo, hi, noise",
+    [
+        (30000, 30400, 1.0),  # 16-bit, 400 levels of contrast (1.6 levels once cut to 8 bits)
+        (3000, 3040, 0.3),  # 12-bit data in a 16-bit file, 40 levels of contrast (old: 0.35 px)
+    ],
+)
 def test_low_contrast_16bit_board_keeps_subpixel_accuracy(tmp_path, lo, hi, noise):
     img, truth = _render(lo, hi, noise)
     p = tmp_path / "board.png"

@@ -17,10 +17,25 @@ def _cal(D=(0.1, -0.2, 0.001, 0.002, 0.0)) -> StereoCalibration:
     P2 = P1.copy()
     P2[0, 3] = -4400 * 400
     return StereoCalibration(
-        image_size=(3008, 2000), K1=K, D1=np.array(D), K2=K.copy(), D2=np.array(D),
-        R=np.eye(3), T=np.array([-400.0, 0, 0]), R1=np.eye(3), R2=np.eye(3), P1=P1, P2=P2,
-        Q=np.eye(4), rms_px=0.2, per_view_rms_px=[0.2], board={"cols": 9, "rows": 6, "square_mm": 30.0},
-        views_used=["left_01.jpg"], model="standard", rectify_alpha=0.0, quality={"x": 1},
+        image_size=(3008, 2000),
+        K1=K,
+        D1=np.array(D),
+        K2=K.copy(),
+        D2=np.array(D),
+        R=np.eye(3),
+        T=np.array([-400.0, 0, 0]),
+        R1=np.eye(3),
+        R2=np.eye(3),
+        P1=P1,
+        P2=P2,
+        Q=np.eye(4),
+        rms_px=0.2,
+        per_view_rms_px=[0.2],
+        board={"cols": 9, "rows": 6, "square_mm": 30.0},
+        views_used=["left_01.jpg"],
+        model="standard",
+        rectify_alpha=0.0,
+        quality={"x": 1},
     )
 
 
@@ -69,5 +84,7 @@ def test_not_a_calibration(tmp_path):
 def test_image_size_check():
     cal = _cal()
     cal.check_image_size(3008, 2000)
-    with pytest.raises(InputError, match="calibration is for 3008x2000 images but these are 1504x1000"):
+    with pytest.raises(
+        InputError, match="calibration is for 3008x2000 images but these are 1504x1000"
+    ):
         cal.check_image_size(1504, 1000)

@@ -20,8 +20,8 @@ Findings (asserted below):
 
 from __future__ import annotations
 
-import numpy as np
 import cv2
+import numpy as np
 import pytest
 
 from bctscan._cvcompat import undistort_points
@@ -32,9 +32,14 @@ from bctscan.io import read_image
 COLS, ROWS = 9, 6
 
 _SAMPLE_FLAGS = (
-    cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_USE_INTRINSIC_GUESS
-    | cv2.CALIB_SAME_FOCAL_LENGTH | cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_FIX_K3
-    | cv2.CALIB_FIX_K4 | cv2.CALIB_FIX_K5
+    cv2.CALIB_FIX_ASPECT_RATIO
+    | cv2.CALIB_ZERO_TANGENT_DIST
+    | cv2.CALIB_USE_INTRINSIC_GUESS
+    | cv2.CALIB_SAME_FOCAL_LENGTH
+    | cv2.CALIB_RATIONAL_MODEL
+    | cv2.CALIB_FIX_K3
+    | cv2.CALIB_FIX_K4
+    | cv2.CALIB_FIX_K5
 )
 
 
@@ -52,14 +57,16 @@ def _sample_corners(path):
     for scale in (1, 2):
         timg = img if scale == 1 else cv2.resize(img, None, fx=scale, fy=scale)
         found, c = cv2.findChessboardCorners(
-            timg, (COLS, ROWS), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+            timg, (COLS, ROWS), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        )
         if found:
             c = (c / scale).astype(np.float32)
             break
     if not found:
         return None, img.shape[::-1]
-    c = cv2.cornerSubPix(img, c, (11, 11), (-1, -1),
-                         (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 30, 0.01))
+    c = cv2.cornerSubPix(
+        img, c, (11, 11), (-1, -1), (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 30, 0.01)
+    )
     return c, img.shape[::-1]
 
 
@@ -67,8 +74,17 @@ def _sample_solve(obj, ipl, ipr, size):
     K1 = cv2.initCameraMatrix2D(obj, ipl, size, 0)
     K2 = cv2.initCameraMatrix2D(obj, ipr, size, 0)
     rms, K1, D1, K2, D2, R, T, _, _ = cv2.stereoCalibrate(
-        obj, ipl, ipr, K1, None, K2, None, size, flags=_SAMPLE_FLAGS,
-        criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-5))
+        obj,
+        ipl,
+        ipr,
+        K1,
+        None,
+        K2,
+        None,
+        size,
+        flags=_SAMPLE_FLAGS,
+        criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-5),
+    )
     return rms, K1, D1, K2, D2, R, T
 
 
@@ -98,8 +114,9 @@ def test_the_peer_is_the_sample_we_know(peer):
 
 def test_sample_model_reproduces_the_sample_within_2_percent(pairs, peer):
     # the sample refines with cornerSubPix on the raw pixels (ours: in linear light, smoothed)
-    cal = calibrate_stereo(*pairs, COLS, ROWS, 1.0, model="opencv-sample", subpix_window=11,
-                           corner_refine="raw")
+    cal = calibrate_stereo(
+        *pairs, COLS, ROWS, 1.0, model="opencv-sample", subpix_window=11, corner_refine="raw"
+    )
     assert len(cal.views_used) == 13 and cal.views_rejected == []
     assert cal.rms_px == pytest.approx(peer["rms"], rel=0.02)
     assert len(cal.D1) == 8 and cal.D1[2] == 0 and cal.D1[3] == 0  # rational, no tangential
@@ -107,7 +124,9 @@ def test_sample_model_reproduces_the_sample_within_2_percent(pairs, peer):
 
 
 def test_default_is_better_than_the_sample_on_the_same_pairs(ours, peer):
-    assert ours.views_used == [f"left{i:02d}.jpg" for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14)]
+    assert ours.views_used == [
+        f"left{i:02d}.jpg" for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14)
+    ]
     assert ours.views_rejected == []
     assert ours.rms_px < 0.5 * peer["rms"]
     assert ours.rms_px < 0.3
@@ -169,8 +188,12 @@ def test_rectification_puts_real_corners_on_one_row(ours, pairs):
     for lp, rp in zip(*pairs):
         cl = find_board(read_image(lp), COLS, ROWS).corners
         cr = consistent_order(cl, find_board(read_image(rp), COLS, ROWS).corners, COLS, ROWS)
-        rl = undistort_points(cl.reshape(-1, 1, 2), ours.K1, ours.D1, ours.R1, ours.P1, criteria=crit)
-        rr = undistort_points(cr.reshape(-1, 1, 2), ours.K2, ours.D2, ours.R2, ours.P2, criteria=crit)
+        rl = undistort_points(
+            cl.reshape(-1, 1, 2), ours.K1, ours.D1, ours.R1, ours.P1, criteria=crit
+        )
+        rr = undistort_points(
+            cr.reshape(-1, 1, 2), ours.K2, ours.D2, ours.R2, ours.P2, criteria=crit
+        )
         dys.append(np.abs(rl[:, 0, 1] - rr[:, 0, 1]))
     dy = np.concatenate(dys)
     assert dy.mean() < 0.5

@@ -75,20 +75,25 @@ def test_refusals(images):
 
 def test_advice_for_flat_central_boards(tmp_path):
     """Boards held square to the camera in the middle: tilt more, cover the corners."""
-    b = render_stereo_boards(tmp_path, SyntheticRig.default(0.5), n_views=4, max_tilt_deg=6,
-                             spread=0.1, seed=3)
+    b = render_stereo_boards(
+        tmp_path, SyntheticRig.default(0.5), n_views=4, max_tilt_deg=6, spread=0.1, seed=3
+    )
     s = CalibrationSession(9, 6, 30.0)
     for lp, rp in zip(b.left, b.right):
         assert s.add_pair(read_image(lp), read_image(rp)).ok
     tips = s.advice()
     assert tips[0] == "2 more pairs needed (at least 6; 12-20 give a better calibration)"
-    assert any(t.startswith("cover the image corners") and "top left" in t and "bottom right" in t for t in tips)
+    assert any(
+        t.startswith("cover the image corners") and "top left" in t and "bottom right" in t
+        for t in tips
+    )
     assert "tilt the board more: turn it about 30-45 degrees left, right, up and down" in tips
     assert not any("closer" in t for t in tips)
 
 
 def test_advice_when_the_board_is_tiny(images):
     s = CalibrationSession(9, 6, 30.0)
+
     def shrink(img):
         tiny = cv2.resize(img, (752, 500), interpolation=cv2.INTER_AREA)
         out = np.full_like(img, 100)

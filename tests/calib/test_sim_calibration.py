@@ -45,4 +45,6 @@ def test_calibration_is_cached_beside_the_scene(calib_small, sim_small):
     assert again.id == calib_small.id
     cache = calib_cache_path(sim_small)
     assert cache.is_file() and cache.parent == sim_small.parent
-    assert not [p for p in sim_small.rglob("*") if "calib-" in p.name], "nothing written inside the capture"
+    assert not [p for p in sim_small.rglob("*") if "calib-" in p.name], (
+        "nothing written inside the capture"
+    )

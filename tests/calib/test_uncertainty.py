@@ -12,12 +12,11 @@ import pytest
 from bctscan.calib import StereoCalibration, find_board, solve_stereo
 from bctscan.calib._stereo import consistent_order
 from bctscan.cli import main
-from bctscan.errors import BctscanError
-
-REFUSED = BctscanError.exit_code  # what the command line returns for a refused input
-from bctscan.errors import CalibrationError
+from bctscan.errors import BctscanError, CalibrationError
 from bctscan.io import read_image
 from tests.fixtures_calib import SyntheticRig, render_stereo_boards
+
+REFUSED = BctscanError.exit_code  # what the command line returns for a refused input
 
 
 def _corners(left, right, cols=9, rows=6):
@@ -25,7 +24,9 @@ def _corners(left, right, cols=9, rows=6):
     for lp, rp in zip(left, right):
         bl, br = find_board(read_image(lp), cols, rows), find_board(read_image(rp), cols, rows)
         if bl is not None and br is not None:
-            views.append((lp.name, bl.corners, consistent_order(bl.corners, br.corners, cols, rows)))
+            views.append(
+                (lp.name, bl.corners, consistent_order(bl.corners, br.corners, cols, rows))
+            )
     return views
 
 
@@ -47,11 +48,30 @@ def synthetic_views(synthetic_stereo_boards):
 def test_one_real_pair_is_refused_by_the_cli_even_with_min_views_1(real_pairs, tmp_path, capsys):
     left, right = real_pairs
     out = tmp_path / "calib.json"
-    rc = main(["calibrate", "--left", str(left[0]), "--right", str(right[0]), "--board", "9x6",
-               "--square", "25", "--min-views", "1", "-o", str(out), "--also-opencv", str(tmp_path / "c.yml")])
+    rc = main(
+        [
+            "calibrate",
+            "--left",
+            str(left[0]),
+            "--right",
+            str(right[0]),
+            "--board",
+            "9x6",
+            "--square",
+            "25",
+            "--min-views",
+            "1",
+            "-o",
+            str(out),
+            "--also-opencv",
+            str(tmp_path / "c.yml"),
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == REFUSED
-    assert err.count("\n") == 1 and err.startswith("bctscan calibrate: error: the 1 pair(s) do not determine")
+    assert err.count("\n") == 1 and err.startswith(
+        "bctscan calibrate: error: the 1 pair(s) do not determine"
+    )
     assert "left focal length std" in err and "baseline std" in err
     assert "shoot more pairs" in err and "tilt the board" in err and "corners" in err
     assert list(tmp_path.iterdir()) == []
@@ -61,8 +81,21 @@ def test_full_real_set_passes_and_reports_its_deviations(real_pairs, tmp_path, c
     left, right = real_pairs
     out = tmp_path / "calib.json"
     d = left[0].parent
-    rc = main(["calibrate", "--left", str(d / "left*.jpg"), "--right", str(d / "right*.jpg"),
-               "--board", "9x6", "--square", "25", "-o", str(out)])
+    rc = main(
+        [
+            "calibrate",
+            "--left",
+            str(d / "left*.jpg"),
+            "--right",
+            str(d / "right*.jpg"),
+            "--board",
+            "9x6",
+            "--square",
+            "25",
+            "-o",
+            str(out),
+        ]
+    )
     text = capsys.readouterr().out
     assert rc == 0
     assert "standard deviations:" in text and "  left: fx " in text and "  baseline " in text
@@ -74,15 +107,22 @@ def test_full_real_set_passes_and_reports_its_deviations(real_pairs, tmp_path, c
         assert u[name]["k1"] > 0
     assert 0 < u["baseline_mm"] / cal.baseline_mm < 0.003
     assert all(0 < v < 0.5 for v in u["rotation_deg"])
-    assert json.loads(out.read_text())["uncertainty"]["left"]["fx"] == pytest.approx(u["left"]["fx"])
+    assert json.loads(out.read_text())["uncertainty"]["left"]["fx"] == pytest.approx(
+        u["left"]["fx"]
+    )
 
 
 def test_two_nearly_square_on_views_are_refused(tmp_path):
     """Two views held almost square to the cameras leave focal length and distance entangled."""
-    b = render_stereo_boards(tmp_path, SyntheticRig.default(0.5), n_views=2, max_tilt_deg=3.0, seed=4)
+    b = render_stereo_boards(
+        tmp_path, SyntheticRig.default(0.5), n_views=2, max_tilt_deg=3.0, seed=4
+    )
     views = _corners(b.left, b.right)
     assert len(views) == 2
-    with pytest.raises(CalibrationError, match=r"the 2 pair\(s\) do not determine the calibration \(.*focal length std"):
+    with pytest.raises(
+        CalibrationError,
+        match=r"the 2 pair\(s\) do not determine the calibration \(.*focal length std",
+    ):
         solve_stereo(views, 9, 6, 30.0, b.rig.size, min_views=1)
 
 
@@ -106,8 +146,11 @@ def test_reported_deviation_matches_bootstrap_scatter_and_true_error(synthetic_v
         fx.append(c.K1[0, 0])
         cx.append(c.K1[0, 2])
         base.append(c.baseline_mm)
-    for scatter, reported in ((np.std(fx, ddof=1), u["left"]["fx"]), (np.std(cx, ddof=1), u["left"]["cx"]),
-                              (np.std(base, ddof=1), u["baseline_mm"])):
+    for scatter, reported in (
+        (np.std(fx, ddof=1), u["left"]["fx"]),
+        (np.std(cx, ddof=1), u["left"]["cx"]),
+        (np.std(base, ddof=1), u["baseline_mm"]),
+    ):
         assert 0.4 < scatter / reported < 2.5, (scatter, reported)
     # and the true error is of the size the deviation says
     assert abs(cal.K1[0, 0] - b.rig.K1[0, 0]) < 4 * u["left"]["fx"]
@@ -143,10 +186,15 @@ def test_real_pairs_bootstrap_scatter_is_within_a_few_reported_deviations(real_p
     for _ in range(12):
         idx = rng.integers(0, len(views), len(views))
         vs = [(f"{views[i][0]}#{j}",) + views[i][1:] for j, i in enumerate(idx)]
-        c = solve_stereo(vs, 9, 6, 25.0, (640, 480), min_views=1, require_determined=False, max_rms_px=10)
+        c = solve_stereo(
+            vs, 9, 6, 25.0, (640, 480), min_views=1, require_determined=False, max_rms_px=10
+        )
         fx.append(c.K1[0, 0])
         base.append(c.baseline_mm)
-    for scatter, reported in ((np.std(fx, ddof=1), u["left"]["fx"]), (np.std(base, ddof=1), u["baseline_mm"])):
+    for scatter, reported in (
+        (np.std(fx, ddof=1), u["left"]["fx"]),
+        (np.std(base, ddof=1), u["baseline_mm"]),
+    ):
         assert 0.7 < scatter / reported < 6.0, (scatter, reported)
 
 
@@ -161,4 +209,8 @@ def test_left_intrinsics_deviations_agree_with_opencv_mono_calibration(real_pair
     ipl = [v[1].reshape(-1, 1, 2) for v in views]
     std = cv2.calibrateCameraExtended(obj, ipl, (640, 480), None, None)[5].ravel()
     for i, name in enumerate(("fx", "fy", "cx", "cy", "k1")):
-        assert 0.5 < cal.uncertainty["left"][name] / std[i] < 1.2, (name, cal.uncertainty["left"][name], std[i])
+        assert 0.5 < cal.uncertainty["left"][name] / std[i] < 1.2, (
+            name,
+            cal.uncertainty["left"][name],
+            std[i],
+        )

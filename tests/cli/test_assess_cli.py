@@ -7,11 +7,11 @@ import json
 import cv2
 import numpy as np
 import pytest
-from tests.fixtures_assess import render_silhouette, side_camera, torso_mesh
 
 from bctscan.assess import vertex_normals
 from bctscan.cli import main
 from bctscan.report import export_mesh
+from tests.fixtures_assess import render_silhouette, side_camera, torso_mesh
 
 
 @pytest.fixture(scope="module")
@@ -20,12 +20,28 @@ def capture(tmp_path_factory, synth_truth):
     (d / "truth").mkdir()
     t = synth_truth
     eye, z = np.eye(3), np.zeros(5)
-    np.savez(d / "truth" / "truth.npz", vertices=t.vertices, faces=t.faces.astype(np.int32),
-             face_roi=t.face_roi, visible=t.visible, points=t.points, K1=eye, D1=z, K2=eye, D2=z,
-             R=eye, T=np.array([-300.0, 0, 0]), side_K=t.side_K, side_R=t.side_R, side_T=t.side_T,
-             side_D=z)
+    np.savez(
+        d / "truth" / "truth.npz",
+        vertices=t.vertices,
+        faces=t.faces.astype(np.int32),
+        face_roi=t.face_roi,
+        visible=t.visible,
+        points=t.points,
+        K1=eye,
+        D1=z,
+        K2=eye,
+        D2=z,
+        R=eye,
+        T=np.array([-300.0, 0, 0]),
+        side_K=t.side_K,
+        side_R=t.side_R,
+        side_T=t.side_T,
+        side_D=z,
+    )
     K, R, T, size = side_camera()
-    cv2.imwrite(str(d / "side.jpg"), render_silhouette(t.vertices, t.faces, K, R, T, size, noise=2.0))
+    cv2.imwrite(
+        str(d / "side.jpg"), render_silhouette(t.vertices, t.faces, K, R, T, size, noise=2.0)
+    )
     v, f, _ = torso_mesh(161, 120, front_only=True)
     mesh = d / "mesh.ply"
     export_mesh(mesh, v + 0.1 * vertex_normals(v, f), f)
@@ -41,8 +57,19 @@ def test_table_output(capture, capsys):
 
 def test_json_and_plots(capture, capsys, tmp_path):
     d, mesh = capture
-    rc = main(["assess", str(mesh), "--truth", str(d), "--json", "--plots", str(tmp_path / "p"),
-               "--targets", "light"])
+    rc = main(
+        [
+            "assess",
+            str(mesh),
+            "--truth",
+            str(d),
+            "--json",
+            "--plots",
+            str(tmp_path / "p"),
+            "--targets",
+            "light",
+        ]
+    )
     res = json.loads(capsys.readouterr().out)
     assert rc == 0 and res["targets"]["met"], res.get("targets")
     assert res["mean"] == pytest.approx(0.1, abs=0.03) and res["n_gross"] == 0

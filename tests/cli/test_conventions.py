@@ -56,7 +56,11 @@ def test_a_bug_is_70_with_one_line_and_the_traceback_only_with_v(monkeypatch, ca
     monkeypatch.setattr(pattern, "register", register)
     assert main(["pattern", "-o", "x.png"]) == 70
     err = capsys.readouterr().err
-    assert "internal error: ZeroDivisionError" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert (
+        "internal error: ZeroDivisionError" in err
+        and "Traceback" not in err
+        and len(err.strip().splitlines()) == 1
+    )
     assert main(["pattern", "-o", "x.png", "-v"]) == 70
     assert "Traceback" in capsys.readouterr().err
 

@@ -20,7 +20,11 @@ def test_demo_reconstructs_and_reports_accuracy_against_truth(tmp_path, sim_smal
     assert Path(summary["calibration"]).is_file()
     mesh = Path(summary["mesh"])
     assert mesh.is_file() and mesh.read_bytes().startswith(b"ply")
-    assert {Path(p).name for p in summary["plots"]} >= {"error_histogram.png", "error_map.png", "report.pdf"}
+    assert {Path(p).name for p in summary["plots"]} >= {
+        "error_histogram.png",
+        "error_map.png",
+        "report.pdf",
+    }
     assert set(summary["reconstruction_stages_s"]) >= {"rectify", "triangulate"}
 
 
@@ -34,6 +38,8 @@ def test_demo_text_output_names_what_it_wrote(tmp_path, sim_small, capsys):
 
 
 def test_demo_unknown_scene_is_one_line_error(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path / "d"), "--scene", "nonesuch", "--scale", "0.25"]) == 3
+    assert (
+        main(["demo", "--out", str(tmp_path / "d"), "--scene", "nonesuch", "--scale", "0.25"]) == 3
+    )
     err = capsys.readouterr().err
     assert "nonesuch" in err and "Traceback" not in err

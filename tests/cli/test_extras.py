@@ -15,17 +15,23 @@ from bctscan.errors import MissingExtraError
 
 def test_gui_without_the_gui_extra_names_it(monkeypatch, capsys):
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda n, *a: None if n == "PySide6" else real(n, *a))
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda n, *a: None if n == "PySide6" else real(n, *a)
+    )
     assert main(["gui", "--startup-check"]) != 0
     err = capsys.readouterr().err.strip()
     assert "bctscan[gui]" in err and "PySide6" in err and len(err.splitlines()) == 1
 
 
-def test_rendering_without_the_ray_tracer_names_the_extra_and_truth_still_reads(monkeypatch, tmp_path):
+def test_rendering_without_the_ray_tracer_names_the_extra_and_truth_still_reads(
+    monkeypatch, tmp_path
+):
     from bctscan.sim import load_truth, matrix_cases, named_scene, simulate, true_calibration
 
     capture = tmp_path / "capture"
-    simulate(named_scene("default"), capture, scale=0.25, calibration=False)  # rendered while it can
+    simulate(
+        named_scene("default"), capture, scale=0.25, calibration=False
+    )  # rendered while it can
     monkeypatch.setitem(sys.modules, "trimesh.ray.ray_pyembree", None)
     monkeypatch.delitem(sys.modules, "bctscan.sim._render", raising=False)
     monkeypatch.delitem(sys.modules, "bctscan.sim._simulate", raising=False)

@@ -102,8 +102,13 @@ class SynthRig:
     def cameras(self):
         """(C, R_c2w, K, D) for left and right, in the rig frame."""
         th = np.arctan2(self.baseline_mm / 2, self.standoff_mm)
-        K = np.array([[self.focal_px, 0, self.width / 2 + 3.0],
-                      [0, self.focal_px, self.height / 2 - 2.0], [0, 0, 1]])
+        K = np.array(
+            [
+                [self.focal_px, 0, self.width / 2 + 3.0],
+                [0, self.focal_px, self.height / 2 - 2.0],
+                [0, 0, 1],
+            ]
+        )
         D = np.asarray(self.distortion, float)
         left = (np.array([-self.baseline_mm / 2, 0, 0]), _rot_y(th), K, D)
         right = (np.array([self.baseline_mm / 2, 0, 0]), _rot_y(-th), K.copy(), D.copy())
@@ -131,11 +136,26 @@ def calibration_for(rig: SynthRig) -> StereoCalibration:
     R, T = rig.extrinsics()
     size = (rig.width, rig.height)
     R1, R2, P1, P2, Q, _, _ = cv2.stereoRectify(K1, D1, K2, D2, size, R, T.reshape(3, 1), alpha=0)
-    return StereoCalibration(image_size=size, K1=K1, D1=D1, K2=K2, D2=D2, R=R, T=T,
-                             R1=R1, R2=R2, P1=P1, P2=P2, Q=Q, rms_px=0.0)
+    return StereoCalibration(
+        image_size=size,
+        K1=K1,
+        D1=D1,
+        K2=K2,
+        D2=D2,
+        R=R,
+        T=T,
+        R1=R1,
+        R2=R2,
+        P1=P1,
+        P2=P2,
+        Q=Q,
+        rms_px=0.0,
+    )
 
 
-def _slide_intensity(pattern: StripePattern, u: np.ndarray, sigma: float, landmark: bool = True) -> np.ndarray:
+def _slide_intensity(
+    pattern: StripePattern, u: np.ndarray, sigma: float, landmark: bool = True
+) -> np.ndarray:
     """Blurred slide (0 black, 1 white) at continuous slide columns ``u``."""
     p = float(pattern.period_px)
     ph = float(pattern.phase_px)
@@ -210,7 +230,9 @@ def render(rig: SynthRig, surfaces, *, seed: int = 0, albedo=None, saturate: flo
         cos_p = np.clip(-(n * vd).sum(-1), 0, 1)
         r = np.hypot((up - cpx) / cpx, (vp - cpy) / cpx)
         hot = 1.0 - rig.hotspot * np.clip(r, 0, 1) ** 2
-        stripes = _slide_intensity(rig.pattern, np.where(lit, up, 0.0), rig.defocus_px, rig.landmark)
+        stripes = _slide_intensity(
+            rig.pattern, np.where(lit, up, 0.0), rig.defocus_px, rig.landmark
+        )
         a = np.full(t.shape, 0.7) if albedo is None else albedo(rig.to_left(X))
         img = np.where(hit, a * (rig.ambient + np.where(lit, hot * cos_p * stripes, 0.0)), 0.02)
         img = img * rig.gain
@@ -254,10 +276,17 @@ def torso_scene(rig: SynthRig):
 
 
 class Scene:
-    """A rendered analytic scene: the rig, its surfaces, the pair, the truth, the exact calibration."""
+    """A rendered analytic scene: rig, surfaces, the pair, the truth, the exact calibration."""
 
     def __init__(self, rig, surfaces, left, right, truth, calib):
-        self.rig, self.surfaces, self.left, self.right, self.truth, self.calib = rig, surfaces, left, right, truth, calib
+        self.rig, self.surfaces, self.left, self.right, self.truth, self.calib = (
+            rig,
+            surfaces,
+            left,
+            right,
+            truth,
+            calib,
+        )
 
 
 def make_scene(kind: str, **rig_kw) -> Scene:

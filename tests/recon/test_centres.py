@@ -4,7 +4,6 @@ stripe area whose runs inherit their labels (``inherit_slots``)."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from bctscan.recon import ReconstructionParams, reconstruct
 from bctscan.recon._centres import lagrange_weights, stripe_centres
@@ -20,7 +19,7 @@ def test_lagrange_weights_reproduce_a_cubic_exactly():
     rng = np.random.default_rng(0)
     nodes = np.sort(rng.uniform(-5, 5, (50, 4)), axis=1) + np.arange(4) * 0.5
     at = rng.uniform(nodes[:, 1], nodes[:, 2])
-    f = lambda u: 0.3 * u ** 3 - u ** 2 + 2 * u - 7  # noqa: E731
+    f = lambda u: 0.3 * u**3 - u**2 + 2 * u - 7  # noqa: E731
     w = lagrange_weights(nodes, np.ones_like(nodes, bool), at)
     assert np.allclose((w * f(nodes)).sum(1), f(at), atol=1e-9)
     # two valid nodes: linear interpolation
@@ -73,7 +72,9 @@ def test_mesh_splits_triangles_at_centres():
     c_col, c_row = c_col.ravel(), c_row.ravel()
     c_pts = np.stack([3.0 * c_col + 1.5, 1.0 * c_row, np.full(c_col.size, 1000.0)], 1)
     v0, f0 = grid_mesh(pts, col, row, np.zeros(col.size, np.int64), min_component=0)
-    v1, f1 = grid_mesh(pts, col, row, np.zeros(col.size, np.int64), min_component=0, centres=(c_pts, c_col, c_row))
+    v1, f1 = grid_mesh(
+        pts, col, row, np.zeros(col.size, np.int64), min_component=0, centres=(c_pts, c_col, c_row)
+    )
     assert f1.shape[0] == 2 * f0.shape[0]
     assert v1.shape[0] == v0.shape[0] + c_col.size
     # same surface, same orientation: the normals agree
@@ -84,7 +85,9 @@ def test_mesh_splits_triangles_at_centres():
     # a centre far from its side's midpoint is not used
     bad = c_pts.copy()
     bad[0, 2] += 5.0
-    v2, _ = grid_mesh(pts, col, row, np.zeros(col.size, np.int64), min_component=0, centres=(bad, c_col, c_row))
+    v2, _ = grid_mesh(
+        pts, col, row, np.zeros(col.size, np.int64), min_component=0, centres=(bad, c_col, c_row)
+    )
     assert v2.shape[0] == v1.shape[0] - 1
 
 
@@ -136,8 +139,12 @@ def test_a_piece_merging_two_stripes_passes_on_no_label():
 def test_torso_centres_are_on_the_surface_and_coverage_not_worse(synth_torso):
     from scipy.spatial import cKDTree
 
-    base = reconstruct(synth_torso.left, synth_torso.right, synth_torso.calib,
-                       params=ReconstructionParams(stripe_centres=False, modulation_grow_periods=0.0))
+    base = reconstruct(
+        synth_torso.left,
+        synth_torso.right,
+        synth_torso.calib,
+        params=ReconstructionParams(stripe_centres=False, modulation_grow_periods=0.0),
+    )
     new = reconstruct(synth_torso.left, synth_torso.right, synth_torso.calib)
     assert new.qa["stripe_centres"] > 0.8 * base.vertices.shape[0]
     d_new = surface_distance(synth_torso.rig, synth_torso.surfaces, new.vertices)
@@ -151,5 +158,8 @@ def test_torso_centres_are_on_the_surface_and_coverage_not_worse(synth_torso):
     assert (d_new > 5).sum() == 0
     pts = synth_torso.truth["points"][::4, ::4].reshape(-1, 3)
     pts = pts[np.isfinite(pts).all(1)]
-    cov = [np.isfinite(cKDTree(r.vertices).query(pts, distance_upper_bound=3.0)[0]).mean() for r in (base, new)]
+    cov = [
+        np.isfinite(cKDTree(r.vertices).query(pts, distance_upper_bound=3.0)[0]).mean()
+        for r in (base, new)
+    ]
     assert cov[1] >= cov[0] - 0.002

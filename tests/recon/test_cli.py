@@ -34,8 +34,16 @@ def _run(capsys, *argv):
 
 def test_writes_ply_and_json(pair, tmp_path, capsys):
     out = tmp_path / "s.ply"
-    rc, so, se = _run(capsys, pair / "left.jpg", pair / "right.jpg", "--calibration", pair / "calib.json",
-                      "-o", out, "--json")
+    rc, so, se = _run(
+        capsys,
+        pair / "left.jpg",
+        pair / "right.jpg",
+        "--calibration",
+        pair / "calib.json",
+        "-o",
+        out,
+        "--json",
+    )
     assert rc == 0, se
     doc = json.loads(so)
     assert doc["points"] > 1000 and doc["triangles"] > 1000 and doc["seconds"] > 0
@@ -53,24 +61,59 @@ def test_16_bit_and_colour(pair, tmp_path, capsys, left, right):
 
 def test_debug_images(pair, tmp_path, capsys):
     dbg = tmp_path / "dbg"
-    rc, _, se = _run(capsys, pair / "left.png", pair / "right.png", "-c", pair / "calib.json",
-                     "-o", tmp_path / "s.ply", "--debug", dbg)
+    rc, _, se = _run(
+        capsys,
+        pair / "left.png",
+        pair / "right.png",
+        "-c",
+        pair / "calib.json",
+        "-o",
+        tmp_path / "s.ply",
+        "--debug",
+        dbg,
+    )
     assert rc == 0, se
     names = {p.stem for p in dbg.glob("*.png")}
-    for k in ("1_bias_left", "2_highpass_right", "3_gabor_left", "3_mask_right", "5_rectified_pair_labelled", "7_depth_map"):
+    for k in (
+        "1_bias_left",
+        "2_highpass_right",
+        "3_gabor_left",
+        "3_mask_right",
+        "5_rectified_pair_labelled",
+        "7_depth_map",
+    ):
         assert k in names
 
 
 def test_params_file(pair, tmp_path, capsys):
     pf = tmp_path / "p.yaml"
     pf.write_text("mesh_row_step: 4\n")
-    rc, so, se = _run(capsys, pair / "left.png", pair / "right.png", "-c", pair / "calib.json",
-                      "-o", tmp_path / "s.ply", "--params", pf, "--json")
+    rc, so, se = _run(
+        capsys,
+        pair / "left.png",
+        pair / "right.png",
+        "-c",
+        pair / "calib.json",
+        "-o",
+        tmp_path / "s.ply",
+        "--params",
+        pf,
+        "--json",
+    )
     assert rc == 0, se
     bad = tmp_path / "bad.yaml"
     bad.write_text("mesh_row_step: lots\n")
-    rc, _, se = _run(capsys, pair / "left.png", pair / "right.png", "-c", pair / "calib.json",
-                     "-o", tmp_path / "t.ply", "--params", bad)
+    rc, _, se = _run(
+        capsys,
+        pair / "left.png",
+        pair / "right.png",
+        "-c",
+        pair / "calib.json",
+        "-o",
+        tmp_path / "t.ply",
+        "--params",
+        bad,
+    )
     assert rc == 3 and "mesh_row_step" in se and not (tmp_path / "t.ply").exists()
 
 
@@ -100,13 +143,20 @@ def test_unreadable_image(pair, tmp_path, capsys):
 
 
 def test_missing_image(pair, tmp_path, capsys):
-    _fails(capsys, tmp_path, [tmp_path / "nope.png", pair / "right.png", "-c", pair / "calib.json"], "does not exist")
+    _fails(
+        capsys,
+        tmp_path,
+        [tmp_path / "nope.png", pair / "right.png", "-c", pair / "calib.json"],
+        "does not exist",
+    )
 
 
 def test_sizes_differ(pair, tmp_path, capsys, synth_plane):
     small = tmp_path / "small.png"
     cv2.imwrite(str(small), synth_plane.right[:-10])
-    _fails(capsys, tmp_path, [pair / "left.png", small, "-c", pair / "calib.json"], "differ in size")
+    _fails(
+        capsys, tmp_path, [pair / "left.png", small, "-c", pair / "calib.json"], "differ in size"
+    )
 
 
 def test_calibration_for_other_size(pair, tmp_path, capsys, synth_plane):
@@ -119,7 +169,12 @@ def test_calibration_for_other_size(pair, tmp_path, capsys, synth_plane):
 def test_not_a_calibration(pair, tmp_path, capsys):
     notcal = tmp_path / "notcal.json"
     notcal.write_text(json.dumps({"hello": 1}))
-    _fails(capsys, tmp_path, [pair / "left.png", pair / "right.png", "-c", notcal], "not a bctscan stereo calibration")
+    _fails(
+        capsys,
+        tmp_path,
+        [pair / "left.png", pair / "right.png", "-c", notcal],
+        "not a bctscan stereo calibration",
+    )
     garbage = tmp_path / "garbage.json"
     garbage.write_text("{{{{ not json")
     _fails(capsys, tmp_path, [pair / "left.png", pair / "right.png", "-c", garbage], "not JSON")
@@ -128,7 +183,9 @@ def test_not_a_calibration(pair, tmp_path, capsys):
 def test_no_stripes(pair, tmp_path, capsys, synth_plane):
     rng = np.random.default_rng(0)
     flat = tmp_path / "flat.png"
-    cv2.imwrite(str(flat), (60 + rng.normal(0, 2, synth_plane.left.shape)).clip(0, 255).astype(np.uint8))
+    cv2.imwrite(
+        str(flat), (60 + rng.normal(0, 2, synth_plane.left.shape)).clip(0, 255).astype(np.uint8)
+    )
     _fails(capsys, tmp_path, [flat, flat, "-c", pair / "calib.json"], "no stripes")
 
 
@@ -143,7 +200,7 @@ def test_landmark_not_found(pair, tmp_path, capsys, synth_plane):
     band = np.convolve(prof.mean(0), np.ones(25) / 25, mode="same")
     mid = slice(img.shape[1] // 4, 3 * img.shape[1] // 4)
     c = int(np.argmin(band[mid])) + img.shape[1] // 4
-    img[:, c - 40:c + 40] = img[:, c - 40 - 120:c + 40 - 120]
+    img[:, c - 40 : c + 40] = img[:, c - 40 - 120 : c + 40 - 120]
     nolm = tmp_path / "nolm.png"
     cv2.imwrite(str(nolm), img)
     _fails(capsys, tmp_path, [pair / "left.png", nolm, "-c", pair / "calib.json"], "landmark")
@@ -151,7 +208,12 @@ def test_landmark_not_found(pair, tmp_path, capsys, synth_plane):
 
 
 def test_swapped(pair, tmp_path, capsys):
-    _fails(capsys, tmp_path, [pair / "right.png", pair / "left.png", "-c", pair / "calib.json"], "left and right look swapped")
+    _fails(
+        capsys,
+        tmp_path,
+        [pair / "right.png", pair / "left.png", "-c", pair / "calib.json"],
+        "left and right look swapped",
+    )
 
 
 def test_over_exposed(pair, tmp_path, capsys, synth_plane):
@@ -161,8 +223,17 @@ def test_over_exposed(pair, tmp_path, capsys, synth_plane):
 
 
 def test_output_must_be_ply(pair, tmp_path, capsys):
-    rc = main(["reconstruct", str(pair / "left.png"), str(pair / "right.png"), "-c", str(pair / "calib.json"),
-               "-o", str(tmp_path / "x.obj")])
+    rc = main(
+        [
+            "reconstruct",
+            str(pair / "left.png"),
+            str(pair / "right.png"),
+            "-c",
+            str(pair / "calib.json"),
+            "-o",
+            str(tmp_path / "x.obj"),
+        ]
+    )
     assert rc == 3
     assert ".ply" in capsys.readouterr().err
     assert Path(tmp_path / "x.obj").exists() is False

@@ -39,9 +39,13 @@ def test_case_has_no_wrong_surface(name):
         assert name in MAY_REFUSE, f"{name} refused: {r.refused}"
         assert MAY_REFUSE[name] in r.refused
         return
-    assert r.n_gross == 0, f"{name}: {r.n_gross} vertices more than 5 mm off (max {r.max_mm:.1f} mm)"
+    assert r.n_gross == 0, (
+        f"{name}: {r.n_gross} vertices more than 5 mm off (max {r.max_mm:.1f} mm)"
+    )
     floor = LOW_COVERAGE.get(name, 0.5)
-    assert r.coverage > floor, f"{name}: only {100 * r.coverage:.0f}% of the visible surface covered"
+    assert r.coverage > floor, (
+        f"{name}: only {100 * r.coverage:.0f}% of the visible surface covered"
+    )
 
 
 def test_a_slide_made_by_another_tool():
@@ -60,12 +64,16 @@ def test_a_slide_made_by_another_tool():
     cols = np.arange(spec.width)
     white = (cols % 14) < 6
     lm = int(0.4 * spec.width) // 14 * 14
-    white[lm:lm + 14 + 6] = False  # two white stripes left out: one black gap of 36 px (2.6 periods)
+    white[lm : lm + 14 + 6] = (
+        False  # two white stripes left out: one black gap of 36 px (2.6 periods)
+    )
     slide = np.repeat((white * 255).astype(np.uint8)[None, :], spec.height, axis=0)
     left, right = world.render("left", slide), world.render("right", slide)
     rec = reconstruct(left, right, true_calibration(world))
     acc = surface_accuracy(rec.vertices, ground_truth(world))
-    print(f"\nanother tool's slide: ROI mean {acc.mean_roi:.3f} mm, max {acc.max:.2f} mm, "
-          f"coverage {acc.coverage:.1%} (ROI {acc.coverage_roi:.1%})")
+    print(
+        f"\nanother tool's slide: ROI mean {acc.mean_roi:.3f} mm, max {acc.max:.2f} mm, "
+        f"coverage {acc.coverage:.1%} (ROI {acc.coverage_roi:.1%})"
+    )
     assert acc.n_gross == 0, f"{acc.n_gross} vertices more than 5 mm off"
     assert acc.coverage_roi > 0.8 and acc.mean_roi < 0.2

@@ -76,8 +76,11 @@ def test_pencil_refuses_a_phantom_surface():
 
 def test_tone_curves_round_trip():
     x = np.linspace(0, 1, 1001, dtype=np.float32)
-    encode = {"srgb": lambda v: np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055),
-              "gamma2.2": lambda v: v ** (1 / 2.2), "linear": lambda v: v}
+    encode = {
+        "srgb": lambda v: np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055),
+        "gamma2.2": lambda v: v ** (1 / 2.2),
+        "linear": lambda v: v,
+    }
     for curve in ("srgb", "gamma2.2", "linear"):
         assert np.allclose(encode[curve](linearise(x, curve)), x, atol=2e-3)
     assert abs(float(linearise(np.float32([0.5]), "srgb")[0]) - 0.2140) < 1e-3
@@ -116,7 +119,7 @@ def test_every_vertex_has_a_confidence_saved_with_the_mesh(synth_torso, tmp_path
 
     rec = reconstruct(synth_torso.left, synth_torso.right, synth_torso.calib)
     assert rec.confidence.shape == (rec.vertices.shape[0],)
-    assert 0.0 <= rec.confidence.min() and rec.confidence.max() <= 1.0
+    assert rec.confidence.min() >= 0.0 and rec.confidence.max() <= 1.0
     assert np.median(rec.confidence) > 0.5  # a clean scene sits on its light planes
     rec.save_ply(tmp_path / "m.ply")
     m = trimesh.load(tmp_path / "m.ply", process=False)
@@ -131,8 +134,15 @@ def test_a_slide_without_landmark_is_refused_with_where_to_look(synth_torso):
     h, w = synth_torso.left.shape
     x = np.arange(w, dtype=np.float32)
     rows = np.arange(h, dtype=np.float32)[:, None]
-    stripes = lambda shift: (40 + 170 * (np.sin(2 * np.pi * (x[None, :] + shift + 0.02 * rows) / 12.0) > 0)).astype(np.uint8)
-    with pytest.raises(ReconstructionError, match=r"landmark .*not found in the left image.*widest gaps .* periods"):
+
+    def stripes(shift):
+        return (
+            40 + 170 * (np.sin(2 * np.pi * (x[None, :] + shift + 0.02 * rows) / 12.0) > 0)
+        ).astype(np.uint8)
+
+    with pytest.raises(
+        ReconstructionError, match=r"landmark .*not found in the left image.*widest gaps .* periods"
+    ):
         reconstruct(stripes(0.0), stripes(5.0), synth_torso.calib)
 
 
@@ -144,6 +154,8 @@ def test_a_landmark_seen_by_one_camera_only_names_the_other(synth_torso):
     h, w = synth_torso.right.shape
     x = np.arange(w, dtype=np.float32)
     rows = np.arange(h, dtype=np.float32)[:, None]
-    plain = (40 + 170 * (np.sin(2 * np.pi * (x[None, :] + 0.02 * rows) / 12.0) > 0)).astype(np.uint8)
+    plain = (40 + 170 * (np.sin(2 * np.pi * (x[None, :] + 0.02 * rows) / 12.0) > 0)).astype(
+        np.uint8
+    )
     with pytest.raises(ReconstructionError, match=r"landmark .*not found in the right image"):
         reconstruct(synth_torso.left, plain, synth_torso.calib)

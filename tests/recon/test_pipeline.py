@@ -16,8 +16,13 @@ from tests.recon.recon_synth import SynthRig, calibration_for, render, surface_d
 @pytest.fixture(scope="module")
 def torso_result(synth_torso):
     stages = []
-    rec = reconstruct(synth_torso.left, synth_torso.right, synth_torso.calib,
-                      progress=lambda s, f: stages.append((s, f)), debug=True)
+    rec = reconstruct(
+        synth_torso.left,
+        synth_torso.right,
+        synth_torso.calib,
+        progress=lambda s, f: stages.append((s, f)),
+        debug=True,
+    )
     return rec, stages
 
 
@@ -40,7 +45,12 @@ def test_torso_covers_the_lit_surface(synth_torso, torso_result):
     cal = synth_torso.calib
     uv, _ = cv2.projectPoints(pts, cv2.Rodrigues(cal.R)[0], cal.T, cal.K2, cal.D2)
     uv = uv.reshape(-1, 2)
-    inside = (uv[:, 0] > 20) & (uv[:, 0] < synth_torso.rig.width - 20) & (uv[:, 1] > 20) & (uv[:, 1] < synth_torso.rig.height - 20)
+    inside = (
+        (uv[:, 0] > 20)
+        & (uv[:, 0] < synth_torso.rig.width - 20)
+        & (uv[:, 1] > 20)
+        & (uv[:, 1] < synth_torso.rig.height - 20)
+    )
     d, _ = cKDTree(rec.vertices).query(pts[inside], distance_upper_bound=3.0)
     # creases at 84 degrees and occlusions all round both spheres: the analytic torso is harsher
     # than a body; the sim scenes' coverage is tested in test_accuracy.py
@@ -52,9 +62,18 @@ def test_result_contract(torso_result):
     assert isinstance(rec, Reconstruction)
     assert rec.vertices.dtype == np.float64 and rec.vertices.shape[1] == 3
     assert rec.faces.dtype == np.int32 and rec.faces.max() < rec.vertices.shape[0]
-    assert rec.vertices[:, 2].min() > 1000 and rec.vertices[:, 2].max() < 1700  # mm, in front of the left camera
-    for k in ("stripes_left", "stripes_right", "landmark_confidence_left", "landmark_confidence_right",
-              "rows_matched_fraction", "points", "warnings"):
+    assert (
+        rec.vertices[:, 2].min() > 1000 and rec.vertices[:, 2].max() < 1700
+    )  # mm, in front of the left camera
+    for k in (
+        "stripes_left",
+        "stripes_right",
+        "landmark_confidence_left",
+        "landmark_confidence_right",
+        "rows_matched_fraction",
+        "points",
+        "warnings",
+    ):
         assert k in rec.qa
     # above the level at which the QA warns of a weak landmark (0.6); the spheres' occlusion
     # gaps are landmark-like candidates that lower it a little
@@ -77,15 +96,26 @@ def test_result_contract(torso_result):
     # every stage has words for the operator, none of them an internal name
     from bctscan.recon import STAGE_WORDS
 
-    assert set(STAGE_WORDS) == set(STAGES) and all(w[0].isupper() and "_" not in w for w in STAGE_WORDS.values())
-    for k in ("1_bias_left", "2_highpass_left", "3_gabor_left", "3_mask_left", "5_rectified_pair_labelled", "7_depth_map"):
+    assert set(STAGE_WORDS) == set(STAGES) and all(
+        w[0].isupper() and "_" not in w for w in STAGE_WORDS.values()
+    )
+    for k in (
+        "1_bias_left",
+        "2_highpass_left",
+        "3_gabor_left",
+        "3_mask_left",
+        "5_rectified_pair_labelled",
+        "7_depth_map",
+    ):
         assert rec.debug[k].dtype == np.uint8
 
 
 def test_points_are_in_the_original_left_frame(synth_torso, torso_result):
     rec, _ = torso_result
     cal = synth_torso.calib
-    uv, _ = cv2.projectPoints(np.ascontiguousarray(rec.vertices[::50]), np.zeros(3), np.zeros(3), cal.K1, cal.D1)
+    uv, _ = cv2.projectPoints(
+        np.ascontiguousarray(rec.vertices[::50]), np.zeros(3), np.zeros(3), cal.K1, cal.D1
+    )
     uv = uv.reshape(-1, 2)
     c = np.round(uv).astype(int)
     truth = synth_torso.truth["points"][c[:, 1], c[:, 0]]
@@ -113,15 +143,20 @@ def test_cancel_between_stages(synth_plane):
             ev.set()
 
     with pytest.raises(Cancelled, match="before stage 'labels'"):
-        reconstruct(synth_plane.left, synth_plane.right, synth_plane.calib, progress=progress, cancel=ev)
+        reconstruct(
+            synth_plane.left, synth_plane.right, synth_plane.calib, progress=progress, cancel=ev
+        )
 
 
 def test_colour_and_16_bit_inputs(synth_plane):
     l16 = synth_plane.left.astype(np.uint16) * 257
     r16 = synth_plane.right.astype(np.uint16) * 257
     a = reconstruct(l16, r16, synth_plane.calib)
-    b = reconstruct(cv2.cvtColor(synth_plane.left, cv2.COLOR_GRAY2BGR), cv2.cvtColor(synth_plane.right, cv2.COLOR_GRAY2BGR),
-                    synth_plane.calib)
+    b = reconstruct(
+        cv2.cvtColor(synth_plane.left, cv2.COLOR_GRAY2BGR),
+        cv2.cvtColor(synth_plane.right, cv2.COLOR_GRAY2BGR),
+        synth_plane.calib,
+    )
     assert abs(a.n_points - b.n_points) < 0.02 * b.n_points
     d = surface_distance(synth_plane.rig, synth_plane.surfaces, a.vertices)
     assert d.mean() < 0.1
@@ -175,13 +210,15 @@ def test_not_a_calibration(synth_plane):
 
 
 def test_params_are_used(synth_plane):
-    rec = reconstruct(synth_plane.left, synth_plane.right, synth_plane.calib,
-                      params=ReconstructionParams(mesh_row_step=4))
+    rec = reconstruct(
+        synth_plane.left,
+        synth_plane.right,
+        synth_plane.calib,
+        params=ReconstructionParams(mesh_row_step=4),
+    )
     ref = reconstruct(synth_plane.left, synth_plane.right, synth_plane.calib)
     assert rec.params.mesh_row_step == 4
     assert 0.35 * ref.n_points < rec.n_points < 0.65 * ref.n_points
-
-
 
 
 @pytest.mark.parametrize("blur_px", [0.7, 1.2])
@@ -210,7 +247,11 @@ def test_every_stage_record_is_frozen():
 
     from bctscan.recon import _image_stages, _pair_stages
 
-    records = [c for mod in (_image_stages, _pair_stages) for c in vars(mod).values()
-               if isinstance(c, type) and dataclasses.is_dataclass(c) and c.__module__ == mod.__name__]
+    records = [
+        c
+        for mod in (_image_stages, _pair_stages)
+        for c in vars(mod).values()
+        if isinstance(c, type) and dataclasses.is_dataclass(c) and c.__module__ == mod.__name__
+    ]
     assert len(records) >= 12
     assert [c.__name__ for c in records if not c.__dataclass_params__.frozen] == []

@@ -27,8 +27,18 @@ from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 RNG = np.random.default_rng(1)
 
 
-def stripe_image(shape=(400, 900), period=20.0, phase=3.3, blur=1.2, landmark_at=None, tilt=0.0,
-                 gain=None, noise=0.0, black=0.05, white=0.8):
+def stripe_image(
+    shape=(400, 900),
+    period=20.0,
+    phase=3.3,
+    blur=1.2,
+    landmark_at=None,
+    tilt=0.0,
+    gain=None,
+    noise=0.0,
+    black=0.05,
+    white=0.8,
+):
     """Ideal erf-blurred vertical stripes (white half-periods), optional landmark and tilt.
 
     Returns the image and the exact edge columns of row 0 (rising, falling)."""
@@ -79,7 +89,9 @@ def test_period_not_taken_from_an_outline():
     """A bright torso outline beside a dark room carries more power than faint stripes at the
     lowest frequencies; the stripes' period is what must come back, not the outline's."""
     img = np.full((384, 384), 0.02, np.float32)
-    body = stripe_image((384, 200), period=9.0, black=0.35, white=0.45, noise=0.01)  # faint, as on a turned side
+    body = stripe_image(
+        (384, 200), period=9.0, black=0.35, white=0.45, noise=0.01
+    )  # faint, as on a turned side
     img[:, 120:320] = body
     s = measure_stripes(img, crop=384)
     assert abs(s.period_px - 9.0) < 0.3 and s.peak_ratio > 8
@@ -104,7 +116,9 @@ def test_an_outline_alone_is_not_a_stripe_peak():
 def test_bias_correction_flattens_hot_spot_and_skin_tone():
     m, n = 300, 1200
     xx = np.linspace(-1, 1, n)[None, :]
-    hot = (1 - 0.7 * xx**2) * np.linspace(0.3, 1.0, m)[:, None]  # beam fall-off and a dark lower half
+    hot = (1 - 0.7 * xx**2) * np.linspace(0.3, 1.0, m)[
+        :, None
+    ]  # beam fall-off and a dark lower half
     img = stripe_image((m, n), period=20.0, landmark_at=30, gain=hot, noise=0.005)
     norm, contrast = bias_correct(img, 20.0)
     truth = stripe_image((m, n), period=20.0, landmark_at=30, black=0.0, white=1.0)
@@ -168,7 +182,9 @@ def test_subpixel_edges_within_0_05_px(blur):
 
 
 def test_stripe_edges_of_labelled_runs():
-    img = stripe_image((60, 600), period=20.0, phase=3.3, blur=1.0, black=0.0, white=1.0, landmark_at=15)
+    img = stripe_image(
+        (60, 600), period=20.0, phase=3.3, blur=1.0, black=0.0, white=1.0, landmark_at=15
+    )
     white = img > 0.5
     runs = find_runs(white, np.ones_like(white), 20.0)
     lm = find_landmark(runs, min_rows=10)
@@ -189,7 +205,9 @@ def test_landmark_found_at_the_right_column():
     runs = find_runs(white, valid, 20.0)
     lm = find_landmark(runs)
     assert lm.found and lm.n_rows > 250
-    assert abs(lm.median_column - (3.3 + 24 * 20 + 15 - 0.5)) < 1.5  # centre of the missing white stripe
+    assert (
+        abs(lm.median_column - (3.3 + 24 * 20 + 15 - 0.5)) < 1.5
+    )  # centre of the missing white stripe
     assert lm.confidence > 0.9
 
 
@@ -228,7 +246,10 @@ def test_a_break_on_one_row_does_not_shift_the_count():
     # every surviving run carries the slot the intact image gave at the same place
     ref = {(int(r), int(s)): int(v) for r, s, v in zip(ref_runs.row, ref_runs.start, ref_slots)}
     lab = slots != NO_SLOT
-    got = [(ref.get((int(r), int(s))), int(v)) for r, s, v in zip(runs.row[lab], runs.start[lab], slots[lab])]
+    got = [
+        (ref.get((int(r), int(s))), int(v))
+        for r, s, v in zip(runs.row[lab], runs.start[lab], slots[lab])
+    ]
     assert all(a == b for a, b in got if a is not None)
     # rows beyond the break on row 50 keep their labels (the count lives on the stripe piece)
     r50 = (runs.row == 50) & lab & (runs.start > 520)
@@ -240,7 +261,9 @@ def test_ambiguous_pieces_are_dropped_not_guessed():
     # with nothing linking them: a depth jump seen edge-on. Those pieces may be dropped, but
     # whatever keeps a label must carry the intact count.
     img = stripe_image((120, 900), period=20.0, phase=3.3, landmark_at=20, black=0.0, white=1.0)
-    shifted = stripe_image((120, 900), period=20.0, phase=13.3, landmark_at=20, black=0.0, white=1.0)
+    shifted = stripe_image(
+        (120, 900), period=20.0, phase=13.3, landmark_at=20, black=0.0, white=1.0
+    )
     img[60:, 600:] = shifted[60:, 600:]
     img[58:62, 590:] = 0.0
     runs, slots, _ = _labels_for(img)
@@ -261,7 +284,12 @@ def test_sigma_is_the_papers_polynomial():
 def test_gottlieb_shu_passes_smooth_signal_and_cuts_noise():
     n = 401
     t = np.arange(n, dtype=np.float64)
-    smooth = 3.0 + 0.02 * t + 0.7 * np.sin(2 * np.pi * 2 * t / (n - 1)) + 0.3 * np.cos(2 * np.pi * 3 * t / (n - 1))
+    smooth = (
+        3.0
+        + 0.02 * t
+        + 0.7 * np.sin(2 * np.pi * 2 * t / (n - 1))
+        + 0.3 * np.cos(2 * np.pi * 3 * t / (n - 1))
+    )
     assert np.abs(gottlieb_shu_filter(smooth) - smooth).max() < 1e-6
     # high-frequency noise (the upper half of the spectrum) is cut by far more than 10x
     noise = np.cos(np.pi * t * 0.9) * 0.5
@@ -294,9 +322,13 @@ def test_mesh_splits_at_a_depth_jump_and_drops_small_pieces():
     assert np.all(zf.max(1) - zf.min(1) < 1.0)  # no triangle bridges the step
     # a far-off speck of 4 points is dropped
     speck = np.array([[500.0, 0, 900], [503.0, 0, 900], [500, 1, 900], [503, 1, 900]])
-    v2, f2 = grid_mesh(np.concatenate([pts, speck]), np.concatenate([cols, [40, 41, 40, 41]]),
-                       np.concatenate([rows, [0, 0, 1, 1]]), np.concatenate([run, [999, 1000, 999, 1000]]),
-                       min_component=10)
+    v2, f2 = grid_mesh(
+        np.concatenate([pts, speck]),
+        np.concatenate([cols, [40, 41, 40, 41]]),
+        np.concatenate([rows, [0, 0, 1, 1]]),
+        np.concatenate([run, [999, 1000, 999, 1000]]),
+        min_component=10,
+    )
     assert v2.shape[0] == v.shape[0]
 
 
@@ -318,7 +350,9 @@ def test_light_plane_fit_rejects_miscounted_points():
     pts = rng.uniform(-200, 200, (2000, 3))
     pts -= np.outer(pts @ n - 10.0, n)  # on the plane n.x = 10
     pts += rng.normal(0, 0.05, pts.shape)
-    bad = pts[:150] + np.array([0.0, 0.0, 18.0])  # one stripe off: displaced along the line of sight
+    bad = pts[:150] + np.array(
+        [0.0, 0.0, 18.0]
+    )  # one stripe off: displaced along the line of sight
     allp = np.concatenate([pts, bad])
     planes = fit_edge_planes(np.full(allp.shape[0], 7), allp)
     nn, d, _, _ = planes[7]
@@ -340,7 +374,9 @@ def _row_of_edges(n_edges: int, rows: int, shift_outer_right_px: float = 0.0):
     r = np.repeat(np.arange(rows), n_edges)
     e = np.tile(np.arange(n_edges), rows)
     o = np.lexsort((r, e))
-    return Matches(r[o].astype(np.int32), e[o].astype(np.int32), np.tile(xl, rows)[o], np.tile(xr, rows)[o])
+    return Matches(
+        r[o].astype(np.int32), e[o].astype(np.int32), np.tile(xl, rows)[o], np.tile(xr, rows)[o]
+    )
 
 
 def test_outline_edge_on_another_surface_is_dropped():

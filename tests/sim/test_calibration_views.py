@@ -13,9 +13,13 @@ from bctscan.sim import load_truth
 
 def _corners(path, pattern):
     g = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    ok, c = cv2.findChessboardCorners(g, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+    ok, c = cv2.findChessboardCorners(
+        g, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    )
     if ok:
-        c = cv2.cornerSubPix(g, c, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4))
+        c = cv2.cornerSubPix(
+            g, c, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+        )
     return ok, c, g.shape[::-1]
 
 
@@ -26,7 +30,7 @@ def _calibrate(capture):
     obj[:, :2] = np.mgrid[0 : pattern[0], 0 : pattern[1]].T.reshape(-1, 2) * board["square_mm"]
     lefts = sorted((capture / "calib").glob("left_*.jpg"))
     assert len(lefts) >= 12
-    L, R, O = [], [], []
+    L, R, O = [], [], []  # noqa: E741 -- left, right and object points, as OpenCV names them
     for lp in lefts:
         okl, cl, size = _corners(lp, pattern)
         okr, cr, _ = _corners(capture / "calib" / lp.name.replace("left", "right"), pattern)
@@ -35,8 +39,17 @@ def _calibrate(capture):
         R.append(cr)
         O.append(obj)
     rms, K1, D1, K2, D2, Rm, T, _, _ = cv2.stereoCalibrate(
-        O, L, R, None, None, None, None, size, flags=0,
-        criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-10))
+        O,
+        L,
+        R,
+        None,
+        None,
+        None,
+        None,
+        size,
+        flags=0,
+        criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-10),
+    )
     return rms, K1, K2, Rm, T.ravel()
 
 

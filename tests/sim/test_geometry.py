@@ -32,7 +32,9 @@ def test_projection_matches_opencv(distortion):
         rvec, _ = cv2.Rodrigues(cam.R)
         ref, _ = cv2.projectPoints(X, rvec, cam.t, cam.K, cam.D)
         ref = ref.reshape(-1, 2)
-        inside = (ref[:, 0] > 0) & (ref[:, 0] < cam.width) & (ref[:, 1] > 0) & (ref[:, 1] < cam.height)
+        inside = (
+            (ref[:, 0] > 0) & (ref[:, 0] < cam.width) & (ref[:, 1] > 0) & (ref[:, 1] < cam.height)
+        )
         assert inside.sum() > 200
         err = np.hypot(col - ref[:, 0], row - ref[:, 1])[inside]
         assert err.max() < 0.01, err.max()
@@ -40,7 +42,7 @@ def test_projection_matches_opencv(distortion):
 
 @pytest.mark.parametrize("distortion", [D_DSLR, np.zeros(5)], ids=["distorted", "pinhole"])
 def test_pixel_rays_round_trip(distortion):
-    """Pixel -> ray (exact undistortion) -> point at any depth -> pixel: < 0.01 px, corners included."""
+    """Pixel -> ray (exact undistortion) -> point at any depth -> pixel: < 0.01 px, corners too."""
     rig = _cams(distortion)
     cam = rig.left
     cols = np.array([0, cam.width - 1, 0, cam.width - 1, cam.width / 2, 123.25, 2999.5])
@@ -52,8 +54,9 @@ def test_pixel_rays_round_trip(distortion):
         assert np.abs(c2 - cols).max() < 0.01 and np.abs(r2 - rows).max() < 0.01
     # and against OpenCV's own iterative undistortion
     pts = np.stack([cols, rows], axis=1)[:, None, :].astype(np.float64)
-    ref = undistort_points(pts, cam.K, cam.D, criteria=
-                           (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)).reshape(-1, 2)
+    ref = undistort_points(
+        pts, cam.K, cam.D, criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
+    ).reshape(-1, 2)
     dc = d @ cam.R.T
     assert np.abs(dc[:, :2] / dc[:, 2:] - ref).max() * cam.K[0, 0] < 0.01
 
@@ -82,14 +85,15 @@ def test_truth_points_project_to_their_pixels(sim_small):
 
 
 def _predicted_edges(world, cam, depth, row, edges):
-    """Columns on image ``row`` where the plane at ``depth`` (left frame) shows slide column ``edges``.
+    """Columns on image ``row`` where the plane at ``depth`` (left frame) shows slide ``edges``.
 
     Uses OpenCV's undistortion, not the renderer's, to trace the row's pixels.
     """
     cols = np.arange(cam.width, dtype=np.float64)
     pts = np.stack([cols, np.full_like(cols, row)], axis=1)[:, None, :]
-    n = undistort_points(pts, cam.K, cam.D, criteria=
-                         (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)).reshape(-1, 2)
+    n = undistort_points(
+        pts, cam.K, cam.D, criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
+    ).reshape(-1, 2)
     Xl = np.column_stack([n * depth, np.full(len(n), depth)])
     Xw = Xl @ cam.R + cam.C
     s, _, _ = world.rig.projector.project(Xw)
@@ -105,11 +109,13 @@ def _predicted_edges(world, cam, depth, row, edges):
 
 
 def test_plane_stripe_edges_where_geometry_predicts():
-    """A fronto-parallel plane: the rendered stripe edges are where the geometry puts them (< 0.2 px)."""
+    """A fronto-parallel plane: rendered stripe edges are where geometry puts them (< 0.2 px)."""
     cfg = named_scene("plane")
     world = World(cfg, seed=3, scale=1.0)
     cam = world.rig.left
-    img = cv2.imdecode(np.frombuffer(world.encode(world.render("left")), np.uint8), cv2.IMREAD_COLOR)
+    img = cv2.imdecode(
+        np.frombuffer(world.encode(world.render("left")), np.uint8), cv2.IMREAD_COLOR
+    )
     lin = (img[..., 1].astype(np.float64) / 255.0) ** cfg.sensor.gamma  # undo the tone curve
     iv = white_intervals(world.profile.pattern)
     edges = np.concatenate([iv[:, 0], iv[:, 1]])
@@ -121,7 +127,7 @@ def test_plane_stripe_edges_where_geometry_predicts():
             if not (30 < u < cam.width - 30):
                 continue
             lo, hi = int(u - 6), int(u + 7)
-            win = sig[int(u - 12): int(u + 13)]
+            win = sig[int(u - 12) : int(u + 13)]
             mid = 0.5 * (win.max() + win.min())
             seg = sig[lo:hi] - mid
             k = np.flatnonzero(np.sign(seg[:-1]) != np.sign(seg[1:]))

@@ -27,7 +27,9 @@ def test_controls():
     assert abs(big.landmarks["nipple_right"][2] - base.landmarks["nipple_right"][2]) < 1e-9
     sag = make_mannequin(small.model_copy(update={"right": BreastParams(ptosis_mm=50.0)}))
     assert sag.landmarks["nipple_right"][1] < base.landmarks["nipple_right"][1] - 25
-    dent = make_mannequin(small.model_copy(update={"defect": DefectParams(side="right", depth_mm=10.0)}))
+    dent = make_mannequin(
+        small.model_copy(update={"defect": DefectParams(side="right", depth_mm=10.0)})
+    )
     d = np.linalg.norm(dent.vertices - base.vertices, axis=1)
     assert 9.0 < d.max() < 10.5
     assert (dent.vertices[d > 1, 0] < 0).all()  # right breast is at -x

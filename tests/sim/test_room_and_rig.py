@@ -63,9 +63,15 @@ def _linear(img8: np.ndarray, gamma: float = 2.2) -> np.ndarray:
 # ---------------------------------------------------------------- wall ---------------------
 def test_lit_wall_shows_stripes_and_the_torso_shadow():
     gap = 250.0
-    wall = World(_scene(light={"backdrop_albedo": 0.5, "backdrop_gap_mm": gap, "backdrop_grain": 0.03}), 0, TINY)
+    wall = World(
+        _scene(light={"backdrop_albedo": 0.5, "backdrop_gap_mm": gap, "backdrop_grain": 0.03}),
+        0,
+        TINY,
+    )
     # the wall stands ``gap`` behind the rearmost point of the torso, square to the rig's axis
-    assert wall.backdrop_distance_mm == pytest.approx(wall.V[:, 2].max() - wall.subject_centre[2] + gap)
+    assert wall.backdrop_distance_mm == pytest.approx(
+        wall.V[:, 2].max() - wall.subject_centre[2] + gap
+    )
     q0, qn = wall.backdrop(wall.rig.left)
     assert q0[2] == pytest.approx(wall.V[:, 2].max() + gap) and np.allclose(qn, [0, 0, -1])
     # without the gap, the distance is from the mannequin's axis (the default 900 mm)
@@ -117,7 +123,9 @@ def test_arms_are_closed_tubes_at_the_gap():
         d = torso.closest(m.vertices[v]).distance
         assert 19.0 < d.min() < 21.0, d.min()  # the gap, as asked
         sign = 1.0 if arm.side == "left" else -1.0
-        assert (sign * m.vertices[v, 0] > p.hip_half_width_mm * 0.8).mean() > 0.95  # beside the torso
+        assert (
+            sign * m.vertices[v, 0] > p.hip_half_width_mm * 0.8
+        ).mean() > 0.95  # beside the torso
     # hand on the hip: the hand rests (2 mm), elbow out beyond the shoulder
     hip = make_mannequin(_arms_scene(hand_on_hip="left").mannequin)
     v = np.unique(hip.faces[hip.face_part == 1])
@@ -126,7 +134,9 @@ def test_arms_are_closed_tubes_at_the_gap():
     S, E, W, _ = hip.arms[0].joints
     assert E[0] > S[0] + 60 and W[1] < 0.3 * p.height_mm
     with pytest.raises(Exception, match="hand cannot reach"):
-        make_mannequin(_arms_scene(hand_on_hip="left", upper_arm_mm=150.0, forearm_mm=150.0).mannequin)
+        make_mannequin(
+            _arms_scene(hand_on_hip="left", upper_arm_mm=150.0, forearm_mm=150.0).mannequin
+        )
 
 
 def test_arms_are_traced_lit_and_in_the_truth_but_not_the_roi():
@@ -183,7 +193,7 @@ def _landmark_tilt_deg(ratio: np.ndarray) -> float:
         pairs = [(a, b) for a in starts for b in ends[ends > a][:1]]
         a, b = max(pairs, key=lambda ab: ab[1] - ab[0])
 
-        def cross(i):  # sub-pixel 0.5 crossing between columns i and i + 1
+        def cross(i, r=r):  # sub-pixel 0.5 crossing between columns i and i + 1
             return i + (0.5 - ratio[r, i]) / (ratio[r, i + 1] - ratio[r, i])
 
         rows.append(r)
@@ -200,7 +210,9 @@ def test_rolled_projector_tilts_the_stripes_by_the_roll(roll):
     for r in (0.0, roll):
         w = World(_projector(base, roll_deg=r), 0, 0.5)
         cam = w.rig.left
-        ratio = w.render_linear(cam, "pattern").mean(axis=2) / w.render_linear(cam, "white").mean(axis=2)
+        ratio = w.render_linear(cam, "pattern").mean(axis=2) / w.render_linear(cam, "white").mean(
+            axis=2
+        )
         tilts.append(_landmark_tilt_deg(ratio))
     assert abs(tilts[0]) < 0.3
     assert tilts[1] - tilts[0] == pytest.approx(roll, abs=0.3)
@@ -217,7 +229,9 @@ def test_projector_distortion_moves_slide_coordinates_radially():
     s1, r1, z1 = p1.project(X)
     x, y = (s0 - 960) / p0.f, (r0 - 540) / p0.f
     g = 1 + k1 * (x * x + y * y)
-    assert np.allclose(s1, 960 + (s0 - 960) * g, atol=1e-9) and np.allclose(r1, 540 + (r0 - 540) * g, atol=1e-9)
+    assert np.allclose(s1, 960 + (s0 - 960) * g, atol=1e-9) and np.allclose(
+        r1, 540 + (r0 - 540) * g, atol=1e-9
+    )
     assert np.array_equal(z0, z1)
     # at the slide's corner the shift is ~0.8 % of the radius
     corner = (np.hypot(960, 540) / p0.f) ** 2
@@ -245,7 +259,9 @@ def test_per_camera_exposure_doubles_the_light_per_stop():
     ref = World(_scene(light=light), 0, TINY)
     a_left, a_right = ref.render("left"), ref.render("right")
     for stops in (1.0, -1.0):
-        w = World(_scene(light=light, sensor={"right": SensorOverride(exposure_stops=stops)}), 0, TINY)
+        w = World(
+            _scene(light=light, sensor={"right": SensorOverride(exposure_stops=stops)}), 0, TINY
+        )
         assert np.array_equal(w.render("left"), a_left), "the left camera must not change"
         b = w.render("right")
         la, lb = _linear(a_right), _linear(b)
@@ -257,8 +273,18 @@ def test_per_camera_exposure_doubles_the_light_per_stop():
 def test_per_camera_white_balance_blur_and_jpeg_quality():
     ref = World(_scene(light={"exposure": 0.5}), 0, TINY)
     a = ref.render("right")
-    w = World(_scene(light={"exposure": 0.5}, sensor={"right": SensorOverride(
-        white_balance=(1.25, 1.0, 0.8), blur_px=2.0, jpeg_quality=60)}), 0, TINY)
+    w = World(
+        _scene(
+            light={"exposure": 0.5},
+            sensor={
+                "right": SensorOverride(
+                    white_balance=(1.25, 1.0, 0.8), blur_px=2.0, jpeg_quality=60
+                )
+            },
+        ),
+        0,
+        TINY,
+    )
     b = w.render("right")
     sel = (a > 30).all(axis=2) & (a < 180).all(axis=2)
     la, lb = _linear(a), _linear(b)
@@ -297,7 +323,11 @@ def test_high_bit_depth_capture_folder(tmp_path, output, suffix, top):
 
 def test_default_output_stays_jpeg(tmp_path):
     cap = simulate(_scene(), tmp_path / "c", scale=TINY, calibration=False)
-    assert [cap.frames[r]["file"] for r in ("left", "right", "side")] == ["left.jpg", "right.jpg", "side.jpg"]
+    assert [cap.frames[r]["file"] for r in ("left", "right", "side")] == [
+        "left.jpg",
+        "right.jpg",
+        "side.jpg",
+    ]
 
 
 # ---------------------------------------------------------------- slides -------------------
@@ -315,7 +345,9 @@ def test_slide_duty_cycle_and_landmark(white, period, lw):
     blacks = [b - a for w, a, b in inner if not w]
     whites = [b - a for w, a, b in inner if w]
     lo, hi = landmark_columns(p)
-    assert max(blacks) == hi - lo and blacks.count(hi - lo) == 1, "the landmark is THE widest black stripe"
+    assert max(blacks) == hi - lo and blacks.count(hi - lo) == 1, (
+        "the landmark is THE widest black stripe"
+    )
     regular = [b for b in blacks if b != hi - lo]
     assert set(regular) == {p.black_px} and set(whites) == {period - p.black_px}
     assert (hi - lo) >= 1.5 * p.black_px
@@ -340,7 +372,10 @@ def test_duty_cycle_analytic_and_image_slides_render_alike():
     inner = cv2.erode(hit.astype(np.uint8), np.ones((31, 31), np.uint8)).astype(bool)
     assert np.abs(smooth[0] - smooth[1])[inner].mean() < 0.02 * analytic[hit].mean()
     rows = inner.any(axis=1)
-    dark = [np.argmin(cv2.GaussianBlur(a, (0, 0), 3.0)[rows].mean(axis=0)[100:-100]) for a in (analytic, sampled)]
+    dark = [
+        np.argmin(cv2.GaussianBlur(a, (0, 0), 3.0)[rows].mean(axis=0)[100:-100])
+        for a in (analytic, sampled)
+    ]
     assert abs(dark[0] - dark[1]) <= 1
     ratio = analytic[hit].mean() / w.render_linear(cam, "white").mean(axis=2)[hit].mean()
     assert ratio == pytest.approx(0.4, abs=0.04)  # 40 % of the light of a white slide
@@ -370,10 +405,12 @@ def test_true_calibration_reprojects_like_the_renderer(tmp_path):
     assert np.abs(uvr.reshape(-1, 2) - np.column_stack([cr, rr])).max() < 0.01
     # rectified, the renderer's left and right pixels of one point share a row
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
-    ql = undistort_points(np.column_stack([cl, rl])[:, None], calib.K1, calib.D1, calib.R1, calib.P1,
-                          criteria=crit)
-    qr = undistort_points(np.column_stack([cr, rr])[:, None], calib.K2, calib.D2, calib.R2, calib.P2,
-                          criteria=crit)
+    ql = undistort_points(
+        np.column_stack([cl, rl])[:, None], calib.K1, calib.D1, calib.R1, calib.P1, criteria=crit
+    )
+    qr = undistort_points(
+        np.column_stack([cr, rr])[:, None], calib.K2, calib.D2, calib.R2, calib.P2, criteria=crit
+    )
     assert np.abs(ql[:, 0, 1] - qr[:, 0, 1]).max() < 0.01
     # a folder without a rig profile is refused with a message naming it
     with pytest.raises(Exception, match="rig.json"):
@@ -402,7 +439,9 @@ def test_matrix_cases_are_named_validated_and_distinct():
     for w in np.arange(1.0, 4.01, 0.5):
         assert cases[f"landmark-{w:.1f}"].rig.pattern.landmark_width_periods == w
     g = cases["toe-in-30"].rig.geometry
-    assert g.baseline_mm / 2 / np.tan(np.radians(g.toe_in_deg)) == pytest.approx(g.standoff_mm, rel=0.01)
+    assert g.baseline_mm / 2 / np.tan(np.radians(g.toe_in_deg)) == pytest.approx(
+        g.standoff_mm, rel=0.01
+    )
 
 
 @pytest.mark.slow
@@ -423,9 +462,12 @@ def test_every_matrix_case_renders(tmp_path):
         assert not (t.visible & ~has).any(), name
         rows, cols = np.nonzero(t.visible)
         sel = np.random.default_rng(0).choice(len(rows), 500, replace=False)
-        uv, _ = cv2.projectPoints(t.points[rows[sel], cols[sel]].astype(np.float64), np.zeros(3), np.zeros(3),
-                                  t.K1, t.D1)
-        assert np.abs(uv.reshape(-1, 2) - np.column_stack([cols[sel], rows[sel]])).max() < 0.01, name
+        uv, _ = cv2.projectPoints(
+            t.points[rows[sel], cols[sel]].astype(np.float64), np.zeros(3), np.zeros(3), t.K1, t.D1
+        )
+        assert np.abs(uv.reshape(-1, 2) - np.column_stack([cols[sel], rows[sel]])).max() < 0.01, (
+            name
+        )
         assert t.face_roi.any() and not t.face_roi[t.face_part > 0].any(), name
         # the breast landmarks are in frame for both cameras
         W, H = t.image_size

@@ -17,7 +17,9 @@ TINY = 0.25
 
 def _tiny_scene(name="default", views=2) -> SceneConfig:
     cfg = named_scene(name)
-    return cfg.model_copy(update={"calibration": cfg.calibration.model_copy(update={"views": views})})
+    return cfg.model_copy(
+        update={"calibration": cfg.calibration.model_copy(update={"views": views})}
+    )
 
 
 def test_contract_files_and_truth_fields(sim_small):
@@ -26,7 +28,11 @@ def test_contract_files_and_truth_fields(sim_small):
     extras = cap.meta["extra_files"]
     for rel in ("calib/board.json", "truth/truth.npz", "truth/mesh.ply"):
         assert rel in extras
-    assert sum(k.startswith("calib/left_") for k in extras) == sum(k.startswith("calib/right_") for k in extras) >= 10
+    assert (
+        sum(k.startswith("calib/left_") for k in extras)
+        == sum(k.startswith("calib/right_") for k in extras)
+        >= 10
+    )
     board = json.loads((sim_small / "calib/board.json").read_text())
     assert (board["cols"], board["rows"], board["square_mm"]) == (9, 6, 30.0)
     prof = cap.profile()
@@ -35,7 +41,11 @@ def test_contract_files_and_truth_fields(sim_small):
     assert img.shape == (1000, 1504)
     t = load_truth(sim_small)
     assert t.vertices.dtype == np.float64 and t.vertices.shape[1] == 3
-    assert t.faces.dtype == np.int32 and t.face_roi.shape == (len(t.faces),) and t.face_roi.dtype == bool
+    assert (
+        t.faces.dtype == np.int32
+        and t.face_roi.shape == (len(t.faces),)
+        and t.face_roi.dtype == bool
+    )
     assert t.visible.shape == (1000, 1504) and t.visible.dtype == bool
     assert t.points.shape == (1000, 1504, 3) and t.points.dtype == np.float32
     for name in ("K1", "K2", "R", "side_K", "side_R"):
@@ -85,7 +95,9 @@ def test_truth_mask_is_sane(sim_small):
         z_seen = t.points[c[:, 1], c[:, 0], 2]
         facing = np.einsum("ij,ij->i", vn[near], -V[near]) > 0
         occluded = facing & (z_seen < V[near, 2] - 2.0)
-        assert occluded.sum() > 0.05 * len(near), f"nothing hidden by the fold under the {side} breast"
+        assert occluded.sum() > 0.05 * len(near), (
+            f"nothing hidden by the fold under the {side} breast"
+        )
         # while the breast front (around the nipple) is seen
         pts = t.points.reshape(-1, 3).astype(np.float64)
         nip = np.linalg.norm(pts - t.landmarks[f"nipple_{side}"], axis=1) < 25.0
@@ -103,8 +115,18 @@ def test_same_seed_same_bytes(tmp_path):
     a = simulate(cfg, tmp_path / "a", seed=5, scale=TINY)
     b = simulate(cfg, tmp_path / "b", seed=5, scale=TINY)
     c = simulate(cfg, tmp_path / "c", seed=6, scale=TINY)
-    files = ["left.jpg", "right.jpg", "side.jpg", "rig.json", "scene.json", "truth/truth.npz",
-             "truth/mesh.ply", "calib/left_00.jpg", "calib/right_01.jpg", "calib/board.json"]
+    files = [
+        "left.jpg",
+        "right.jpg",
+        "side.jpg",
+        "rig.json",
+        "scene.json",
+        "truth/truth.npz",
+        "truth/mesh.ply",
+        "calib/left_00.jpg",
+        "calib/right_01.jpg",
+        "calib/board.json",
+    ]
     for f in files:
         assert (a.path / f).read_bytes() == (b.path / f).read_bytes(), f
     assert (a.path / "left.jpg").read_bytes() != (c.path / "left.jpg").read_bytes()
@@ -124,7 +146,11 @@ def test_virtual_devices_satisfy_protocols():
     from bctscan.sim._virtual_rig import virtual_rig
 
     rig = virtual_rig(_tiny_scene(views=0), 0, scale=0.1 / 0.4 * 0.4)
-    assert isinstance(rig.left, Camera) and isinstance(rig.right, Camera) and isinstance(rig.side, Camera)
+    assert (
+        isinstance(rig.left, Camera)
+        and isinstance(rig.right, Camera)
+        and isinstance(rig.side, Camera)
+    )
     assert isinstance(rig.projector, Projector)
     assert rig.missing() == []
     shot = rig.capture()
@@ -152,14 +178,21 @@ def test_scene_config_round_trip(tmp_path):
         load_scene(bad)
     with pytest.raises(InputError, match="unknown scene"):
         named_scene("nope")
-    assert set(["default", "hard", "ptotic", "plane"]) <= set(__import__("bctscan.sim", fromlist=["SCENES"]).SCENES)
+    assert set(["default", "hard", "ptotic", "plane"]) <= set(
+        __import__("bctscan.sim", fromlist=["SCENES"]).SCENES
+    )
 
 
 def test_cli_sim(tmp_path, capsys):
     cfg_path = tmp_path / "tiny.yaml"
     _tiny_scene("hard", views=0).save(cfg_path)
     out = tmp_path / "cap"
-    assert main(["sim", "-o", str(out), "--config", str(cfg_path), "--scale", str(TINY), "--seed", "2"]) == 0
+    assert (
+        main(
+            ["sim", "-o", str(out), "--config", str(cfg_path), "--scale", str(TINY), "--seed", "2"]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "wrote virtual capture" in text and "truth" in text and " s" in text
     assert CaptureFolder(out).verify() == []
