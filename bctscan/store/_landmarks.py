@@ -77,3 +77,14 @@ def visit_landmarks(study, visit) -> dict[str, Any] | None:
         meta = s.scalar(select(StudyMeta).where(StudyMeta.key == _key(row.id)))
         return None if meta is None else json.loads(meta.value)
     return study._tx(fn, write=False)
+
+
+class LandmarksMixin:
+    """``Study.save_visit_landmarks`` / ``Study.visit_landmarks`` once :class:`Study` lists this
+    mixin among its bases (the functions above work on any Study meanwhile)."""
+
+    def save_visit_landmarks(self, visit, landmarks: dict, *, reconstruction=None) -> dict:
+        return save_visit_landmarks(self, visit, landmarks, reconstruction=reconstruction)
+
+    def visit_landmarks(self, visit) -> dict | None:
+        return visit_landmarks(self, visit)
