@@ -27,6 +27,9 @@ already in place, and it does both under the archive's placement lock
 same lock, and only after checking again, just before the move, that neither the database
 nor the intent of any live save names it: a folder that a committed or in-flight save
 references is never moved.
+
+One module (over 500 lines) on purpose: the save protocol (lock, stage, intent, rename,
+recover) is one set of invariants that must be read, and changed, together.
 """
 
 from __future__ import annotations

@@ -81,7 +81,7 @@ def backup_study(study, dest: Path) -> BackupSummary:
         PostgreSQL study, ``dest`` exists and is not empty, an archive file is missing or
         altered, a full disk.
     """
-    from bctscan.store._study import ARCHIVE_DIR, DB_FILE
+    from bctscan.store._common import ARCHIVE_DIR, DB_FILE
 
     if study._engine.dialect.name != "sqlite":
         raise StoreError(f"study {study.location} is on PostgreSQL: back it up with pg_dump -Fc and a copy "
@@ -172,7 +172,7 @@ def open_read_only(cls, location, archive=None):
     from bctscan.store import _db
     from bctscan.store._archive import Archive
     from bctscan.store._models import StudyMeta
-    from bctscan.store._study import ARCHIVE_DIR, DB_FILE, default_location
+    from bctscan.store._common import ARCHIVE_DIR, DB_FILE, default_location
 
     loc = str(location) if location is not None else default_location()
     if "://" in loc and make_url(loc).get_backend_name() != "sqlite":

@@ -19,6 +19,9 @@ only, audited): the clinic's own copies.
 
 Import keeps the source's audit rows as history (``origin_study``, ``imported_at``), outside
 this study's audit chain (:mod:`bctscan.store._audit`).
+
+One module (over 500 lines) on purpose: export and import are the two halves of one zip
+format and its checks; keeping them together keeps the format defined in one place.
 """
 
 from __future__ import annotations
@@ -234,9 +237,9 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
 
 
 def _read_checked(src: Path, sha: str) -> bytes:
-    from bctscan.store._study import Study  # that module imports this one
+    from bctscan.store._captures import CapturesMixin
 
-    return Study._read_verified(src, sha, "cannot export")
+    return CapturesMixin._read_verified(src, sha, "cannot export")
 
 
 def _identified_files(study, doc: dict):
@@ -303,7 +306,7 @@ def _deidentified_files(study, deid, doc: dict, owner: dict):
     """``(zip path, bytes)`` of every file, cleaned (see :mod:`bctscan.store._deid`); the
     row dicts in ``doc`` get the new checksums, content addresses and keys."""
     from bctscan.store._deid import IMAGE_SUFFIXES, clean_ply
-    from bctscan.store._study import Study
+    from bctscan.store._keys import result_key
 
     arch = study.archive
     cal_sha: dict[str, str] = {}
@@ -414,7 +417,7 @@ def _deidentified_files(study, deid, doc: dict, owner: dict):
         days = deid.days(owner.get(r["id"]))
         new_cap = cap_sha[r["capture_id"]]
         new_cal = cal_sha.get(r["calibration_id"]) if r.get("calibration_id") else None
-        key = Study._key(new_cap, new_cal, r["params"], r["code_version"])
+        key = result_key(new_cap, new_cal, r["params"], r["code_version"])
         result.update({"key": key, "inputs": {"capture_sha256": new_cap, "calibration_sha256": new_cal},
                        "mesh": {"file": "mesh.ply", "sha256": sha256_bytes(mesh), "bytes": len(mesh)}})
         if result.get("created"):

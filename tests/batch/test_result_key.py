@@ -25,7 +25,7 @@ def _calibration_file(tmp_path):
 def test_batch_and_study_compute_the_same_key_for_the_same_capture(tmp_path, monkeypatch):
     import argon2
 
-    import bctscan.store._study as st
+    import bctscan.store._auth as st
     from bctscan.batch import find_jobs, result_key
     from bctscan.recon import ReconstructionParams
     from bctscan.store import Study

@@ -19,7 +19,7 @@ def cheap_password_hashing(monkeypatch):
     settings are tested in test_study.py::test_password_hashing (and by every subprocess)."""
     import argon2
 
-    import bctscan.store._study as st
+    import bctscan.store._auth as st
 
     monkeypatch.setattr(st, "_real_hasher", st._hasher, raising=False)
     monkeypatch.setattr(st, "_hasher", lambda: argon2.PasswordHasher(time_cost=1, memory_cost=64, parallelism=1))

@@ -15,7 +15,7 @@ import time
 import pytest
 from tests.store.store_helpers import PASSWORD
 
-import bctscan.store._study as st
+import bctscan.store._auth as st
 from bctscan.cli import main
 from bctscan.errors import AccountLockedError, LoginError, LoginThrottledError, StoreError
 from bctscan.store import Study

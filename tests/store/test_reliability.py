@@ -266,7 +266,8 @@ def test_disk_full_while_writing(study, profile, monkeypatch, tmp_path, what):
     OSError(ENOSPC), like a real write() on a full disk."""
     import bctscan.rig.capture_folder as cf
     import bctscan.store._archive as ar
-    import bctscan.store._study as st
+    import bctscan.store._captures as st
+    import bctscan.store._results as results
 
     v = study.add_visit(study.find_or_create_patient("DF-2"), "pre-op")
     base = study.add_capture(v, fake_shot(0), profile)
@@ -281,6 +282,7 @@ def test_disk_full_while_writing(study, profile, monkeypatch, tmp_path, what):
     monkeypatch.setattr(cf, "_write_synced", half_then_full)
     monkeypatch.setattr(ar, "write_synced", half_then_full)
     monkeypatch.setattr(st, "write_synced", half_then_full)
+    monkeypatch.setattr(results, "write_synced", half_then_full)
     with pytest.raises(StoreError, match="disk .* is full"):
         if what == "shot":
             study.add_capture(v, fake_shot(2), profile)

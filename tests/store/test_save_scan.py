@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from tests.store.store_helpers import _PROFILE, fake_shot
 
-import bctscan.store._study as st
+import bctscan.store._results as st
 from bctscan.errors import StoreError
 from bctscan.rig.capture_folder import write_capture
 

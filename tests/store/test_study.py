@@ -211,7 +211,7 @@ def test_calibration(study, profile, tmp_path):
 def test_password_hashing(tmp_path, monkeypatch):
     """Production hashing is argon2id at OWASP's minimum; hashes made with other settings
     are upgraded at the next successful login; the plain password is stored nowhere."""
-    import bctscan.store._study as st
+    import bctscan.store._auth as st
 
     real = st._real_hasher
     h = real().hash("x" * 10)

@@ -1,0 +1,248 @@
+"""Study calibrations and captures: archived once, checked against their checksums.
+
+Part of :class:`bctscan.store.Study` (a mixin: it uses the study's transactions and audit).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from pathlib import Path
+
+from sqlalchemy import select
+
+from bctscan._json import jsonable
+from bctscan.errors import (
+    InputError, StoreError,
+)
+from bctscan.rig.capture_folder import (
+    CAPTURE_META, RIG_PROFILE, CaptureFolder, sha256_bytes, sha256_file, write_capture,
+)
+from bctscan.store._archive import os_error, write_synced
+from bctscan.store._models import (
+    CalibrationRow, CaptureFileRow, CaptureRow, PatientRow, VisitRow, utcnow,
+)
+from bctscan.store._records import (
+    Calibration, Capture, Visit,
+)
+from bctscan.store._common import _id_of, _new_id
+
+
+class CapturesMixin:
+    """The calibrations and capture folders of a :class:`~bctscan.store.Study`."""
+
+    # ------------------------------------------------------------------ calibrations -
+    def add_calibration(self, calibration, *, label: str | None = None) -> Calibration:
+        """Archive a stereo calibration (a ``StereoCalibration`` or the path of its JSON).
+        The same file added twice gives the same record."""
+        from bctscan.calib._format import StereoCalibration
+
+        op = self._require("add calibrations", "create")
+        if isinstance(calibration, StereoCalibration):
+            cal, data = calibration, json.dumps(calibration.to_dict(), indent=2).encode()
+        else:
+            path = Path(calibration)
+            cal = StereoCalibration.load(path)
+            data = path.read_bytes()
+        sha = sha256_bytes(data)
+        existing = self._tx(lambda s: s.scalar(select(CalibrationRow).where(CalibrationRow.sha256 == sha)), write=False)
+        if existing is not None:
+            return self._calibration(existing)
+        with self.archive.put("calibration") as put:
+            put.is_referenced = self._is_referenced
+            try:
+                write_synced(put.stage / "cal" / "calibration.json", data)
+            except OSError as exc:
+                raise os_error(exc, "the calibration", self.archive.root) from None
+            put.place(put.stage / "cal", "calibrations", sha)
+
+            def fn(s):
+                row = s.scalar(select(CalibrationRow).where(CalibrationRow.sha256 == sha))
+                if row is None:
+                    row = CalibrationRow(id=_new_id(), sha256=sha, calib_id=cal.id, rms_px=float(cal.rms_px),
+                                         label=label, created_at=utcnow(), created_by=op.id)
+                    s.add(row)
+                    self._audit(s, "create", "calibration", row.id, sha256=sha)
+                return self._calibration(row)
+            rec = self._tx(fn, retry_integrity=True)
+            put.done()
+        return rec
+
+    def calibrations(self, *, include_trashed: bool = False) -> list[Calibration]:
+        self._require("list calibrations")
+
+        def fn(s):
+            q = select(CalibrationRow).order_by(CalibrationRow.created_at)
+            if not include_trashed:
+                q = q.where(CalibrationRow.trashed_at.is_(None))
+            return [self._calibration(r) for r in s.scalars(q)]
+        return self._tx(fn, write=False)
+
+    def load_calibration(self, calibration: Calibration | str):
+        """The ``StereoCalibration``, read after checking its checksum."""
+        from bctscan.calib._format import StereoCalibration
+
+        self._require("read calibrations")
+        row = self._tx(lambda s: self._get(s, CalibrationRow, calibration, "calibration"), write=False)
+        rec = self._calibration(row)
+        data = self._read_verified(rec.path, rec.sha256, f"calibration {rec.id}")
+        return StereoCalibration.from_dict(json.loads(data), source=f"calibration {rec.id}")
+
+    # ------------------------------------------------------------------ captures -----
+    def add_capture(self, visit: Visit | str, shot=None, profile=None, *, folder=None,
+                    qa: dict | None = None, calibration: Calibration | str | None = None,
+                    extra_files: dict[str, bytes] | None = None, meta: dict | None = None) -> Capture:
+        """Archive a capture and record it; returns only once files and row are both safe.
+
+        Give either ``shot`` (a ``StereoShot``) with its ``profile`` (``RigProfile``), or
+        ``folder`` (an existing capture folder, copied and checked). ``qa``: QA flags
+        (JSON-able dict); ``calibration``: the calibration in force.
+
+        Raises
+        ------
+        StoreError
+            Disk full, damaged source folder, unknown/trashed visit, duplicate capture.
+        """
+        op = self._require("add captures", "create")
+        if (shot is None) == (folder is None):
+            raise InputError("add_capture needs either shot= (with profile=) or folder=, not both")
+        qa = jsonable(qa or {})
+
+        def check(s):
+            v = self._get(s, VisitRow, visit, "visit")
+            p = s.get(PatientRow, v.patient_id)
+            if v.trashed_at is not None or p.trashed_at is not None:
+                raise StoreError(f"visit {v.id} (or its patient) is in the trash; restore it first")
+            cal_id = self._get(s, CalibrationRow, calibration, "calibration").id if calibration is not None else None
+            return v.id, cal_id
+        visit_id, cal_id = self._tx(check, write=False)
+
+        with self.archive.put("capture") as put:
+            put.is_referenced = self._is_referenced
+            stage = put.stage / "capture"
+            try:
+                if shot is not None:
+                    if profile is None:
+                        raise InputError("add_capture(shot=...) needs the rig profile= in force")
+                    write_capture(stage, shot, profile, extra_files=extra_files, meta=meta)
+                else:
+                    self._copy_capture_folder(Path(folder), stage)
+            except OSError as exc:
+                raise os_error(exc, "the capture", self.archive.root) from None
+            cf = CaptureFolder(stage)
+            problems = cf.verify()
+            if problems:
+                raise StoreError(f"capture did not reach the archive intact ({problems[0]}); nothing was saved")
+            files = self._listed_files(cf)
+            sha = files[CAPTURE_META][1]
+            sizes = {rel: (stage / rel).stat().st_size for rel in files}
+            dup = self._tx(lambda s: s.scalar(select(CaptureRow.id).where(CaptureRow.sha256 == sha)), write=False)
+            if dup is not None:
+                raise StoreError(f"this capture is already in the study as capture {dup} "
+                                 f"(restore it from the trash if it was deleted)")
+            stamps = [e.get("timestamp") for e in cf.frames.values() if e.get("timestamp")]
+            captured_at = _dt.datetime.fromtimestamp(min(stamps), _dt.timezone.utc) if stamps else None
+            try:
+                rig_name = json.loads((stage / RIG_PROFILE).read_text()).get("name")
+            except (OSError, ValueError):
+                rig_name = None
+            put.place(stage, "captures", sha, synced=shot is not None)
+
+            def fn(s):
+                dup = s.scalar(select(CaptureRow.id).where(CaptureRow.sha256 == sha))
+                if dup is not None:
+                    raise StoreError(f"this capture is already in the study as capture {dup}")
+                row = CaptureRow(id=_new_id(), visit_id=visit_id, sha256=sha, calibration_id=cal_id,
+                                 operator_id=op.id, captured_at=captured_at, skew_s=cf.skew_s,
+                                 rig_name=rig_name, qa=qa, created_at=utcnow())
+                s.add(row)
+                s.flush()
+                for rel, (role, digest) in files.items():
+                    s.add(CaptureFileRow(capture_id=row.id, relpath=rel, role=role, sha256=digest, size=sizes[rel]))
+                self._audit(s, "create", "capture", row.id, visit=visit_id, sha256=sha)
+                s.flush()
+                return self._capture(s, row)
+            rec = self._tx(fn)
+            put.done()
+        return rec
+
+    @staticmethod
+    def _listed_files(cf: CaptureFolder) -> dict[str, tuple[str | None, str]]:
+        """``{relpath: (role, sha256)}`` of every file the capture lists, plus capture.json."""
+        out: dict[str, tuple[str | None, str]] = {}
+        for role, e in cf.frames.items():
+            out[e["file"]] = (role, e["sha256"])
+        out[RIG_PROFILE] = ("rig", cf.meta["rig_profile"]["sha256"])
+        for rel, digest in cf.meta.get("extra_files", {}).items():
+            out[rel] = (None, digest)
+        out[CAPTURE_META] = ("meta", sha256_file(cf.path / CAPTURE_META))
+        return out
+
+    def _copy_capture_folder(self, src: Path, dest: Path) -> None:
+        try:
+            cf = CaptureFolder(src)
+        except InputError as exc:
+            raise StoreError(str(exc)) from None
+        problems = cf.verify()
+        if problems:
+            raise StoreError(f"capture folder {src} is damaged ({problems[0]}); it was not added")
+        for rel, (_role, digest) in self._listed_files(cf).items():
+            rel_path = Path(rel)
+            if rel_path.is_absolute() or ".." in rel_path.parts:
+                raise StoreError(f"capture folder {src} lists a file outside itself ({rel}); it was not added")
+            data = (src / rel_path).read_bytes()
+            if sha256_bytes(data) != digest:
+                raise StoreError(f"{src / rel_path} changed while it was being copied; add it again")
+            write_synced(dest / rel_path, data)
+
+    def capture(self, capture_id: str) -> Capture:
+        self._require("look up captures")
+        return self._tx(lambda s: self._capture(s, self._get(s, CaptureRow, capture_id, "capture")), write=False)
+
+    def captures(self, visit: Visit | str, *, include_trashed: bool = False) -> list[Capture]:
+        """A visit's captures, oldest first."""
+        self._require("list captures")
+
+        def fn(s):
+            q = select(CaptureRow).where(CaptureRow.visit_id == _id_of(visit)).order_by(CaptureRow.created_at)
+            if not include_trashed:
+                q = q.where(CaptureRow.trashed_at.is_(None))
+            return [self._capture(s, r) for r in s.scalars(q)]
+        return self._tx(fn, write=False)
+
+    def capture_folder(self, capture: Capture | str) -> CaptureFolder:
+        """The capture's read-only folder, after checking every file's checksum (raises
+        StoreError if anything is missing or altered). Recorded as a 'view'."""
+        self._require("open captures")
+        rec = capture if isinstance(capture, Capture) else self.capture(capture)
+        for rel, digest in rec.files.items():
+            p = rec.path / rel
+            if not p.is_file():
+                raise StoreError(f"capture {rec.id}: {p} is missing; run 'bctscan store verify'")
+            if sha256_file(p) != digest:
+                raise StoreError(f"capture {rec.id}: {p} was altered (checksum mismatch); "
+                                 f"run 'bctscan store verify'")
+        self._tx(lambda s: self._audit(s, "view", "capture", rec.id))
+        return CaptureFolder(rec.path)
+
+    def read_capture_file(self, capture: Capture | str, name: str) -> bytes:
+        """Bytes of one capture file (``"left"``, ``"right"``, ``"side"``, or a relative
+        path), checked against its checksum."""
+        self._require("open captures")
+        rec = capture if isinstance(capture, Capture) else self.capture(capture)
+        rel = next((r for r in rec.files if Path(r).stem == name and "/" not in r), name)
+        if rel not in rec.files:
+            raise StoreError(f"capture {rec.id} has no file {name!r}")
+        data = self._read_verified(rec.path / rel, rec.files[rel], f"capture {rec.id}")
+        self._tx(lambda s: self._audit(s, "view", "capture", rec.id, file=rel))
+        return data
+
+    @staticmethod
+    def _read_verified(path: Path, digest: str, what: str) -> bytes:
+        try:
+            data = path.read_bytes()
+        except FileNotFoundError:
+            raise StoreError(f"{what}: {path} is missing; run 'bctscan store verify'") from None
+        if sha256_bytes(data) != digest:
+            raise StoreError(f"{what}: {path} was altered (checksum mismatch); run 'bctscan store verify'")
+        return data

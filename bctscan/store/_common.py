@@ -1,0 +1,56 @@
+"""Names shared by the parts of :class:`bctscan.store.Study`: file names, roles, ids."""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import uuid
+from pathlib import Path
+from typing import Any
+
+DB_FILE = "study.sqlite"
+
+ARCHIVE_DIR = "archive"
+
+KNOWN_REVISIONS = ("0001", "0002", "0003", "0004")
+
+STUDY_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+
+#: Roles allowed to do each thing (enforced here, in the API, not only in the GUI).
+
+CAN = {
+    "identity": ("nurse", "admin"),
+    "create": ("nurse", "researcher", "admin"),
+    "trash": ("nurse", "admin"),
+    "trash-result": ("nurse", "researcher", "admin"),
+    "export": ("nurse", "researcher", "admin"),
+    "export-identified": ("admin",),
+    "import": ("admin",),
+    "operators": ("admin",),
+    "audit": ("researcher", "admin"),
+}
+
+def _new_id() -> str:
+    return uuid.uuid4().hex
+
+def _id_of(item: Any) -> str:
+    return item if isinstance(item, str) else item.id
+
+def default_location() -> str:
+    """Where the study lives when none is named: ``$BCTSCAN_STORE``, else the platform's
+    user data folder (``$XDG_DATA_HOME/bctscan``, ``~/.local/share/bctscan``; macOS
+    ``~/Library/Application Support/bctscan``; Windows ``%LOCALAPPDATA%\\bctscan``)."""
+    env = os.environ.get("BCTSCAN_STORE")
+    if env:
+        return env
+    if sys.platform == "win32":  # pragma: no cover
+        base = Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
+    elif sys.platform == "darwin":  # pragma: no cover
+        base = Path.home() / "Library" / "Application Support"
+    else:
+        base = Path(os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share")
+    return str(base / "bctscan")
+
+
+__all__ = ["ARCHIVE_DIR", "CAN", "DB_FILE", "KNOWN_REVISIONS", "STUDY_ID_RE", "_id_of", "_new_id", "default_location"]
