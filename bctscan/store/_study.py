@@ -40,6 +40,7 @@ from bctscan.store._common import (
     _new_id,
     default_location,  # noqa: F401  (bctscan.store exports it)
 )
+from bctscan.store._landmarks import LandmarksMixin
 from bctscan.store._models import (
     AuditRow,
     CalibrationRow,
@@ -112,7 +113,7 @@ def _refuse_foreign(db: Path) -> None:
                          f"choose an empty folder or a new file name")
 
 
-class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMixin):
+class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMixin, LandmarksMixin):
     """A clinical study: database (SQLite or PostgreSQL) + immutable file archive.
 
     Create with :meth:`Study.open`; see the package docstring for a tour.
