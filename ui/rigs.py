@@ -69,10 +69,13 @@ def open_rig(profile_path: str = "", scene: str = "default", scale: float = 0.5,
 
     profile = RigProfile.load(profile_path) if profile_path else None
     try:
-        report = open_devices(profile, projector, scene=scene, seed=seed, scale=scale, fallback="virtual")
+        report = open_devices(profile, projector, scene=scene, seed=seed, scale=scale,
+                              fallback="virtual")
     except DeviceError as exc:
-        return RigHandle(None, profile.kind if profile is not None else "virtual", problems=[str(exc)])
-    return RigHandle(report.rig, report.kind, note="; ".join(report.notes), problems=report.problems)
+        kind = profile.kind if profile is not None else "virtual"
+        return RigHandle(None, kind, problems=[str(exc)])
+    return RigHandle(report.rig, report.kind, note="; ".join(report.notes),
+                     problems=report.problems)
 
 
 def capture_extras(rig) -> dict[str, bytes]:
@@ -92,29 +95,16 @@ def capture_extras(rig) -> dict[str, bytes]:
 
 
 def virtual_calibration_pairs(rig, progress=None) -> list[tuple[object, object, str]]:
-    """The virtual rig's chessboard views as (left, right, name) arrays, and its board."""
-    import cv2
-    import numpy as np
+    """The virtual rig's chessboard views as (left, right, name) arrays
+    (:func:`bctscan.sim.calibration_pairs`)."""
+    from bctscan.sim import calibration_pairs
 
-    from bctscan.sim import render_calibration_views
-
-    files = render_calibration_views(rig.world, progress)
-    pairs = []
-    for name in sorted(k for k in files if k.startswith("calib/left_")):
-        rname = name.replace("calib/left_", "calib/right_")
-        if rname not in files:
-            continue
-        dec = [cv2.imdecode(np.frombuffer(files[n], np.uint8), cv2.IMREAD_GRAYSCALE) for n in (name, rname)]
-        pairs.append((dec[0], dec[1], name.split("/")[-1].replace("left_", "view").rsplit(".", 1)[0]))
-    return pairs
+    return calibration_pairs(rig, progress)
 
 
 def virtual_board(rig) -> dict | None:
-    world = getattr(rig, "world", None)
-    if world is None:
-        return None
-    import json
+    """The virtual rig's chessboard (``cols``, ``rows``, ``square_mm``), None for a real rig
+    (:func:`bctscan.sim.calibration_board`)."""
+    from bctscan.sim import calibration_board
 
-    from bctscan.sim._calibration import board_json
-
-    return json.loads(board_json(world.config.calibration))
+    return calibration_board(rig)

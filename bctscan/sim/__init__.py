@@ -47,6 +47,7 @@ from bctscan.sim._matrix import MATRIX_NOTES, matrix_cases
 from bctscan.sim._stripes import slide_value, white_intervals
 from bctscan.sim._true_calib import true_calibration
 from bctscan.sim._truth import GroundTruth, load_truth
+from bctscan.sim._virtual_calib import calibration_board, calibration_pairs
 from bctscan.sim._virtual_rig import MirrorProjector, VirtualCamera, VirtualProjector, virtual_rig
 
 __all__ = [
@@ -72,6 +73,8 @@ __all__ = [
     "TorsoSurface",
     "World",
     "build_rig",
+    "calibration_board",
+    "calibration_pairs",
     "distort_normalized",
     "ground_truth",
     "load_scene",
