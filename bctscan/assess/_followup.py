@@ -26,6 +26,13 @@ VOLUME_REPEATABILITY_PERCENT = 2.0
 #: within measurement error: the largest measured between such reconstructions (0.41 mm),
 #: rounded up.
 DISTANCE_REPEATABILITY_MM = 0.5
+#: A local change: skin that moved at least this far (mm) ...
+LOCAL_CHANGE_MM = 1.0
+#: ... over one connected patch at least this large (cm^2) is a change even where the breast
+#: as a whole (95th percentile) is within measurement error: twice the largest such patch
+#: found between reconstructions of two captures of the same unchanged torso (0.5 cm^2; a
+#: lumpectomy dent deepened by 5 mm makes one of 2.5 cm^2 where the cameras see it).
+LOCAL_AREA_CM2 = 1.0
 
 
 @dataclass(frozen=True)
@@ -35,7 +42,8 @@ class SideChange:
     ``distance_*``: signed distances of the current breast-region vertices to the previous
     surface (> 0: outwards): ``most_inward_mm`` / ``most_outward_mm`` the extremes, ``p1_mm`` /
     ``p99_mm`` the 1st and 99th percentiles, ``p95_abs_mm`` the 95th percentile of |distance|
-    (the verdict uses it). ``volume_*`` on the
+    (the verdict uses it with ``largest_patch_cm2``, the largest connected patch of skin that
+    moved by ``LOCAL_CHANGE_MM`` or more, cm^2). ``volume_*`` on the
     previous visit's region and chest-wall plane: ``volume_previous_ml`` its front height field
     (:func:`~bctscan.assess._measures.breast_height_field`), ``volume_current_ml`` that plus the
     change (:func:`~bctscan.assess._measures.change_volume`).
@@ -51,6 +59,7 @@ class SideChange:
     p99_mm: float
     p95_abs_mm: float
     n_vertices: int
+    largest_patch_cm2: float = 0.0
 
     @property
     def volume_change_ml(self) -> float:
@@ -65,8 +74,13 @@ class SideChange:
         return abs(self.volume_change_percent) < VOLUME_REPEATABILITY_PERCENT
 
     @property
+    def local_change(self) -> bool:
+        """A connected patch of at least ``LOCAL_AREA_CM2`` moved by ``LOCAL_CHANGE_MM`` or more."""
+        return self.largest_patch_cm2 >= LOCAL_AREA_CM2
+
+    @property
     def surface_within_error(self) -> bool:
-        return self.p95_abs_mm < DISTANCE_REPEATABILITY_MM
+        return self.p95_abs_mm < DISTANCE_REPEATABILITY_MM and not self.local_change
 
     def as_dict(self) -> dict:
         return {
@@ -79,6 +93,8 @@ class SideChange:
                             "most_outward": round(self.most_outward_mm, 3), "p1": round(self.p1_mm, 3),
                             "p99": round(self.p99_mm, 3), "p95_abs": round(self.p95_abs_mm, 3)},
             "surface_verdict": "within measurement error" if self.surface_within_error else "changed",
+            "largest_change_patch_cm2": round(self.largest_patch_cm2, 2),
+            "local_verdict": "local change" if self.local_change else "no local change",
             "n_vertices": self.n_vertices,
         }
 
@@ -107,7 +123,8 @@ class FollowupResult:
             "treated": self.treated,
             "registration": {"rms_mm": round(self.registration.rms, 3), "stable_rms_mm": round(self.stable_rms_mm, 3),
                              "matrix": np.round(self.registration.matrix, 6).tolist()},
-            "repeatability": {"volume_percent": VOLUME_REPEATABILITY_PERCENT, "distance_mm": DISTANCE_REPEATABILITY_MM},
+            "repeatability": {"volume_percent": VOLUME_REPEATABILITY_PERCENT, "distance_mm": DISTANCE_REPEATABILITY_MM,
+                              "local_change_mm": LOCAL_CHANGE_MM, "local_area_cm2": LOCAL_AREA_CM2},
             **{s: c.as_dict() for s, c in self.sides.items()},
         }
 
@@ -122,6 +139,9 @@ class FollowupResult:
                 lines.append(f"  {s} volume: within measurement error (< {VOLUME_REPEATABILITY_PERCENT:g} %)")
             if c.surface_within_error:
                 lines.append(f"  {s} surface: within measurement error (< {DISTANCE_REPEATABILITY_MM:g} mm)")
+            elif c.local_change:
+                lines.append(f"  {s} surface: local change, {c.largest_patch_cm2:.1f} cm2 moved by "
+                             f"{LOCAL_CHANGE_MM:g} mm or more")
         lines.append("sides are the patient's: her left is on the image's right")
         return "\n".join(lines)
 
@@ -140,6 +160,29 @@ def _seen_in(vertices, normals, other: MeshQuery, mask, *, max_mm: float = 25.0,
     side = np.sqrt(np.maximum(np.einsum("nd,nd->n", off, off) - along ** 2, 0.0))
     out[idx] = (cp.distance < max_mm) & (side < slide_mm)
     return out
+
+
+def largest_patch_cm2(vertices, faces, mask) -> float:
+    """Area (cm^2) of the largest connected patch of masked vertices (a patch: masked vertices
+    joined by edges of faces whose corners are all masked; a vertex counts a third of the area
+    of its faces)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from bctscan.assess._compare import vertex_areas
+
+    mask = np.asarray(mask, dtype=bool)
+    f = faces[mask[faces].all(axis=1)]
+    if not len(f):
+        return 0.0
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    n = len(vertices)
+    _, lab = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)), directed=False)
+    used = np.zeros(n, dtype=bool)
+    used[f] = True
+    area = vertex_areas(vertices, f)
+    sums = np.bincount(lab[used], weights=area[used])
+    return float(sums.max() / 100.0) if len(sums) else 0.0
 
 
 def stable_mask(vertices, lm: Landmarks, *, treated: str | None = None) -> np.ndarray:
@@ -229,7 +272,10 @@ def followup(previous_vertices, previous_faces, current_vertices, current_faces,
         idx = np.flatnonzero(seen_c)
         d = outward * mesh_distance(cur[idx], None, q.vertices, q.faces, query=q).signed
         signed[idx] = d
+        moved = np.zeros(len(cv), dtype=bool)
+        moved[idx] = np.abs(d) >= LOCAL_CHANGE_MM
         sides[s] = SideChange(s, v_prev, v_cur, float(d.mean()), float(d.min()), float(d.max()),
                               float(np.percentile(d, 1)), float(np.percentile(d, 99)),
-                              float(np.percentile(np.abs(d), 95)), int(len(idx)))
+                              float(np.percentile(np.abs(d), 95)), int(len(idx)),
+                              largest_patch_cm2(cur, cf, moved))
     return FollowupResult(sides, icp, float(icp.rms), landmarks_previous, treated, cur, signed, cf)
