@@ -251,8 +251,12 @@ def visit_report_figure(*, study_id: str, visit_date, visit_kind: str | None = N
             fig.text(0.63, y, f"{s} breast{tag}", fontsize=9, fontweight="bold", va="top")
             vol = ("within measurement error" if c.volume_within_error
                    else f"{c.volume_change_ml:+.0f} ml ({c.volume_change_percent:+.1f} %)")
-            surf = ("within measurement error" if c.surface_within_error
-                    else f"{c.most_inward_mm:+.1f} to {c.most_outward_mm:+.1f} mm")
+            if c.surface_within_error:
+                surf = "within measurement error"
+            elif c.p95_abs_mm < DISTANCE_REPEATABILITY_MM:  # a local change only
+                surf = f"local change, {c.largest_patch_cm2:.1f} cm² (p1 {c.p1_mm:+.1f} mm)"
+            else:
+                surf = f"{c.p1_mm:+.1f} to {c.p99_mm:+.1f} mm (1st–99th pct.)"
             fig.text(0.645, y - 0.022, f"volume: {vol}", fontsize=8, va="top")
             fig.text(0.645, y - 0.042, f"surface: {surf}", fontsize=8, va="top")
             fig.text(0.645, y - 0.062, f"mean change {round(c.mean_signed_mm, 1) + 0.0:+.1f} mm", fontsize=8, va="top")
