@@ -20,15 +20,16 @@ def visits(tmp_path_factory):
     base = named_scene("default")
     pose = {"pose_yaw_deg": 2.0, "pose_offset_mm": (8.0, -5.0, 12.0)}
 
-    def cfg(scale=1.0, **p):
+    def cfg(scale=1.0, depth=8.0, **p):
         mp = base.mannequin.model_copy(update={
-            "defect": DefectParams(side="left", depth_mm=8.0, radius_mm=28.0),
+            "defect": DefectParams(side="left", depth_mm=depth, radius_mm=28.0),
             "left": base.mannequin.left.model_copy(update={"projection_mm": base.mannequin.left.projection_mm * scale})})
         return base.model_copy(update={"mannequin": mp, **p})
 
     out = {}
     root = tmp_path_factory.mktemp("visits")
-    for name, c, seed in (("first", cfg(), 3), ("same", cfg(**pose), 6), ("bigger", cfg(1.05, **pose), 5)):
+    for name, c, seed in (("first", cfg(), 3), ("same", cfg(**pose), 6), ("bigger", cfg(1.05, **pose), 5),
+                           ("deeper", cfg(depth=13.0, **pose), 7)):
         sim.simulate(c, root / name, seed=seed, scale=0.5, calibration=False)
         r = reconstruct_files(root / name / "left.jpg", root / name / "right.jpg", sim.true_calibration(root / name))
         out[name] = (r.vertices, r.faces, sim.load_truth(root / name), detect_landmarks(r.vertices, r.faces))
@@ -81,7 +82,25 @@ def test_followup_on_reconstructions(visits):
     r1 = followup(a[0], a[1], bigger[0], bigger[1], landmarks_previous=a[3], landmarks_current=bigger[3], treated="left")
     left = r1.sides["left"]
     true_ml = (bigger[2].trimesh().volume - a[2].trimesh().volume) / 1000.0  # +30 ml, closed meshes
-    # the front view sees part of the growth (+14 of +30 ml): a change, but not all of it
-    assert not left.volume_within_error and 0.3 * true_ml < left.volume_change_ml < 1.2 * true_ml
+    # the change cell by cell over the skin both visits show, the rest of the outline filled
+    # from it: +31.0 ml for +30.3 ml (within 2 % of the breast volume: the target)
+    assert not left.volume_within_error
+    assert left.volume_change_ml == pytest.approx(true_ml, abs=0.02 * left.volume_previous_ml)
+    assert left.volume_change_ml == pytest.approx(true_ml, rel=0.1)
     assert not left.surface_within_error and left.p99_mm > 2.0
     assert r1.sides["right"].volume_within_error and r1.sides["right"].surface_within_error
+
+
+def test_defect_deepened_by_5mm_on_reconstructions(visits):
+    a, deeper = visits["first"], visits["deeper"]
+    r = followup(a[0], a[1], deeper[0], deeper[1], landmarks_previous=a[3], landmarks_current=deeper[3], treated="left")
+    left = r.sides["left"]
+    true_ml = (deeper[2].trimesh().volume - a[2].trimesh().volume) / 1000.0  # -7.1 ml, closed meshes
+    assert left.volume_change_ml == pytest.approx(true_ml, abs=0.02 * left.volume_previous_ml)
+    assert left.volume_change_ml == pytest.approx(true_ml, rel=0.15)  # measured -7.5 ml
+    # the deepening moves too little skin to lift the 95th percentile, but it is one patch:
+    # a local change (2.5 cm2 measured; an unchanged torso's largest patch is 0.5 cm2)
+    assert left.local_change and not left.surface_within_error
+    assert left.p1_mm < -1.0  # unchanged: -0.5 mm
+    right = r.sides["right"]
+    assert right.volume_within_error and right.surface_within_error
