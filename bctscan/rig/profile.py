@@ -43,6 +43,11 @@ class StripePattern(FrozenModel):
     white_fraction : float
         Share of each period that is white (the duty cycle), 0.2 to 0.8; 0.5 gives equal
         black and white stripes. Slides made by other tools often use 0.4 or 0.6.
+    white_level : float
+        The slide white level alpha, (0, 1]: the white stripes are shown at this share of the
+        projector's full white light (:func:`bctscan.recon._assistant.scaled_slide`, as the
+        exposure assistant proposes it). 1.0, the default, is full white; profiles written
+        without it load as 1.0.
     """
 
     width: int = Field(1920, ge=64, le=16384, description="slide width, projector px")
@@ -57,6 +62,13 @@ class StripePattern(FrozenModel):
     phase_px: int = Field(0, ge=0, description="shift of the stripe grid, px")
     white_fraction: float = Field(
         0.5, ge=0.2, le=0.8, description="white share of each period (duty cycle)"
+    )
+    white_level: float = Field(
+        1.0,
+        gt=0.0,
+        le=1.0,
+        description="slide white level alpha: the share of the projector's full white light the "
+        "white stripes are shown at (the exposure assistant's proposal; 1 = full white)",
     )
 
     @property
