@@ -40,6 +40,65 @@ from PySide6.QtCore import QTimer
 log = logging.getLogger("bctscan_ui.main")
 
 
+def projector_gamma(handle) -> float:
+    """The tone curve of the projector the slide goes to: 1 for the virtual rig's, 2.2 for a
+    video projector fed an sRGB signal (as ``bctscan exposure`` assumes)."""
+    return 1.0 if getattr(handle, "kind", "") == "virtual" else 2.2
+
+
+def app_slide(profile, gamma: float = 1.0):
+    """The stripe slide the app projects: the profile's pattern at its white level alpha."""
+    from bctscan.recon._assistant import scaled_slide
+    from bctscan.rig import render_slide
+
+    return scaled_slide(render_slide(profile.pattern), profile.pattern.white_level, projector_gamma=gamma)
+
+
+def settings_words(result) -> tuple[bool, str, str]:
+    """(ok, text, fix) about the cameras' settings after a capture, in the verdict's words.
+
+    ``ok`` is False when a camera did not take a setting or the two cameras read back different
+    values (a warning: the pair is still processed).
+    """
+    reports, warnings = result.settings, result.warnings
+    if not reports and not warnings:
+        return True, "", ""
+    if not warnings:
+        taken = []
+        for role, rep in reports.items():
+            vals = [f"{r.setting} {r.value}" for r in rep.results if r.status == "set" and r.value]
+            taken.append(f"{role}: {', '.join(vals) or 'kept as they were'}")
+        return True, "Both cameras took the rig profile's settings and read them back alike (" + \
+            "; ".join(taken) + ").", ""
+    return (False, "Camera settings: " + "; ".join(w.rstrip(".") for w in warnings) + ".",
+            "Check the camera settings (or the rig profile) before the next patient; this pair is "
+            "still processed.")
+
+
+def with_rig_checks(qa, result):
+    """The picture checks with the rig's own: the trigger timing from the library's trigger and
+    file times (against the rig profile's skew limit), and the cameras' settings."""
+    from bctscan.recon._capture_qa import Check
+
+    t = result.timing
+    if t.ok:
+        timing = Check("timing", True, t.message[0].upper() + t.message[1:] + ".")
+    else:
+        text, _, fix = t.message.partition(". ")
+        timing = Check("timing", False, text[0].upper() + text[1:] + ".", fix.rstrip(".") + ".")
+    checks = [timing if c.key == "timing" else c for c in qa.checks]
+    if not any(c.key == "timing" for c in checks):
+        checks.append(timing)
+    ok, text, fix = settings_words(result)
+    if text:
+        checks.append(Check("settings", True, text, fix))  # a warning, never a reason to retake
+        qa.measures["settings_ok"] = ok
+    qa.checks = checks
+    qa.measures["skew_s"] = t.skew_s
+    qa.measures["timing"] = t.as_dict()
+    return qa
+
+
 class PagesMixin:
     """The nurse's flow through the pages, driven by the capture session."""
 
@@ -216,30 +275,32 @@ class PagesMixin:
         calib_id = self.calibration.id if self.calibration is not None else None
         visit_id = getattr(self.visit, "id", None)
         projector = self.projector
+        gamma = projector_gamma(self.handle)
 
         def work(progress, cancel):
             from bctscan_ui.procworker import shared
 
-            from bctscan.rig import render_slide, write_capture
+            from bctscan.rig._capture import capture_to_folder
 
             progress("shoot", 0.0)
             try:
-                shot = rig.capture(render_slide(rig.profile.pattern))
+                # the library's capture, as `bctscan capture`: settings set and read back,
+                # both cameras released together, the timing checked, partial pictures kept
+                result = capture_to_folder(rig, dest, slide=app_slide(rig.profile, gamma),
+                                           meta={"calibration_id": calib_id, "visit_id": visit_id,
+                                                 "app": "bctscan-gui"})
             finally:
                 projector.hide()
-            progress("save", 0.5)
-            from bctscan_ui.rigs import capture_extras
-
-            folder = write_capture(dest, shot, rig.profile, extra_files=capture_extras(rig),
-                                   meta={"calibration_id": calib_id, "visit_id": visit_id,
-                                         "app": "bctscan-gui"})
+            folder = result.folder
             left, right = folder.read("left"), folder.read("right")
             progress("check", 0.8)
-            qa = shared().call("bctscan.recon:run_capture_checks", left, right, shot.skew_s)
+            qa = shared().call("bctscan.recon:run_capture_checks", left, right, result.timing.skew_s)
+            qa = with_rig_checks(qa, result)
             from bctscan_ui.capture import thumbnail
 
-            out = Shot(folder, left, right, qa, shot.skew_s)
+            out = Shot(folder, left, right, qa, result.timing.skew_s)
             out.thumbs = (thumbnail(left), thumbnail(right))  # scaled here, not on the GUI thread
+            out.rig_result = result
             return out
 
         taken_for = (self.session.patient_id, visit_id)
@@ -268,6 +329,11 @@ class PagesMixin:
         log.info("captured %s; QA %s", shot.folder.path, shot.qa.as_dict()["checks"])
         self.review_page.set_images(*getattr(shot, "thumbs", (shot.left, shot.right)))
         self.review_page.set_qa(shot.qa)
+        row = self.review_page.qa_rows.get("settings")
+        if row is not None and not shot.qa.measures.get("settings_ok", True):
+            c = next(c for c in shot.qa.checks if c.key == "settings")
+            row.setText(f"<b>!</b> {c.text}<br><i>{c.fix}</i>")
+            row.setProperty("level", "warn")
         self.session.checked()
         self.stage_changed.emit("review")
         if shot.qa.ok:
