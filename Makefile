@@ -51,7 +51,8 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	bench/run_all.py bench/sgbm_peer.py installers/entry_cli.py installers/entry_gui.py \
 	installers/make_icon.py tests/test_house_rules.py tests/test_io.py tests/calib tests/recon \
 	tests/sim tests/cli/test_assess_cli.py tests/cli/test_conventions.py tests/cli/test_demo.py \
-	tests/cli/test_extras.py
+	tests/cli/test_extras.py bctscan/store bctscan/_json.py bctscan/_progress.py bctscan/_models.py \
+	bctscan/cli/store.py tests/store
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \
@@ -70,7 +71,14 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/sim/_config.py bctscan/sim/_mannequin.py bctscan/sim/_matrix.py \
 	bctscan/sim/_render.py bctscan/sim/_simulate.py bctscan/sim/_skin.py bctscan/sim/_stripes.py \
 	bctscan/sim/_true_calib.py bctscan/sim/_truth.py bctscan/sim/_virtual_rig.py \
-	bctscan/recon/_assistant.py bctscan/cli/exposure.py
+	bctscan/recon/_assistant.py bctscan/cli/exposure.py bctscan/_json.py bctscan/_progress.py \
+	bctscan/_models.py bctscan/store/__init__.py bctscan/store/_common.py bctscan/store/_keys.py \
+	bctscan/store/migrations/__init__.py bctscan/store/migrations/env.py \
+	bctscan/store/migrations/versions/__init__.py \
+	bctscan/store/migrations/versions/r0001_initial.py \
+	bctscan/store/migrations/versions/r0002_notes_timings.py \
+	bctscan/store/migrations/versions/r0003_audit_export.py \
+	bctscan/store/migrations/versions/r0004_identity_login.py
 # <<< NOT YET EVERY FILE <<<
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:

@@ -55,8 +55,10 @@ def jsonable(obj: Any, *, strict: bool = True) -> Any:
         return obj
     if not strict:
         return str(obj)
-    raise InputError(f"cannot store value of type {type(obj).__name__} ({obj!r}); "
-                     f"use plain numbers, strings, lists and dicts")
+    raise InputError(
+        f"cannot store value of type {type(obj).__name__} ({obj!r}); "
+        f"use plain numbers, strings, lists and dicts"
+    )
 
 
 def canonical_json(obj: Any) -> bytes:

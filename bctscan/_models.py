@@ -29,6 +29,20 @@ class FrozenModel(BaseModel):
 def load_model(cls, path: str | Path, *, what: str):
     """Load and validate a pydantic model from a JSON or YAML file.
 
+    Parameters
+    ----------
+    cls : type of pydantic.BaseModel
+        The model to validate against.
+    path : str or Path
+        The file; ``.yaml``/``.yml`` is read as YAML, anything else as JSON.
+    what : str
+        What the file holds, for messages (e.g. ``"rig profile"``).
+
+    Returns
+    -------
+    pydantic.BaseModel
+        An instance of ``cls``.
+
     Raises
     ------
     InputError
@@ -41,11 +55,17 @@ def load_model(cls, path: str | Path, *, what: str):
     except OSError as exc:
         raise InputError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
     try:
-        data = yaml.safe_load(text) if path.suffix.lower() in {".yaml", ".yml"} else json.loads(text)
+        data = (
+            yaml.safe_load(text) if path.suffix.lower() in {".yaml", ".yml"} else json.loads(text)
+        )
     except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        raise InputError(f"{what} {path} is not valid {path.suffix.lstrip('.') or 'JSON'}: {exc}") from None
+        raise InputError(
+            f"{what} {path} is not valid {path.suffix.lstrip('.') or 'JSON'}: {exc}"
+        ) from None
     if not isinstance(data, dict):
-        raise InputError(f"{what} {path} must hold a mapping of settings, not {type(data).__name__}")
+        raise InputError(
+            f"{what} {path} must hold a mapping of settings, not {type(data).__name__}"
+        )
     try:
         return cls.model_validate(data)
     except ValidationError as exc:

@@ -26,7 +26,15 @@ class Progress(Protocol):
 class CancelToken(Protocol):
     """Asked between steps whether the caller wants the work stopped."""
 
-    def is_set(self) -> bool: ...
+    def is_set(self) -> bool:
+        """Whether the work should stop.
+
+        Returns
+        -------
+        bool
+            True once the caller has asked for a stop.
+        """
+        ...
 
 
 def check_cancel(cancel: CancelToken | None, what: str) -> None:

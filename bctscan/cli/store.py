@@ -17,15 +17,27 @@ from bctscan.errors import StoreError
 
 
 def _common(p: argparse.ArgumentParser, *, login: bool = True) -> None:
-    p.add_argument("--store", help="study folder or database URL (default: $BCTSCAN_STORE or the user data folder)")
-    p.add_argument("--archive", help="archive folder (PostgreSQL studies; default: the one recorded in the study)")
+    p.add_argument(
+        "--store",
+        help="study folder or database URL (default: $BCTSCAN_STORE or the user data folder)",
+    )
+    p.add_argument(
+        "--archive",
+        help="archive folder (PostgreSQL studies; default: the one recorded in the study)",
+    )
     if login:
-        p.add_argument("--user", default=os.environ.get("BCTSCAN_USER"),
-                       help="operator to log in as (default: $BCTSCAN_USER); password from $BCTSCAN_PASSWORD or a prompt")
+        p.add_argument(
+            "--user",
+            default=os.environ.get("BCTSCAN_USER"),
+            help="operator to log in as (default: $BCTSCAN_USER); "
+            "password from $BCTSCAN_PASSWORD or a prompt",
+        )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("store", help="the study store: init, verify, list, export, import, operators")
+    p = sub.add_parser(
+        "store", help="the study store: init, verify, list, export, import, operators"
+    )
     ss = p.add_subparsers(dest="store_command", metavar="ACTION", required=True)
 
     q = ss.add_parser("init", help="create a study and its first admin")
@@ -33,47 +45,83 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--admin", default="admin", help="user name of the first admin (default: admin)")
     q.set_defaults(func=cmd_init)
 
-    q = ss.add_parser("verify", help="check every file of the study against its checksum; exit 1 if anything is wrong")
+    q = ss.add_parser(
+        "verify",
+        help="check every file of the study against its checksum; exit 1 if anything is wrong",
+    )
     _common(q, login=False)
     q.add_argument("--json", action="store_true", help="print the report as JSON")
-    q.add_argument("--read-only", action="store_true",
-                   help="write nothing (no migration, recovery, audit row or lock file): for read-only copies")
+    q.add_argument(
+        "--read-only",
+        action="store_true",
+        help="write nothing (no migration, recovery, audit row or lock file): for read-only copies",
+    )
     q.set_defaults(func=cmd_verify)
 
-    q = ss.add_parser("backup", help="consistent copy of a SQLite study (database + archive, every file checked) "
-                                     "into a new folder, safe while others write")
+    q = ss.add_parser(
+        "backup",
+        help="consistent copy of a SQLite study (database + archive, every file checked) "
+        "into a new folder, safe while others write",
+    )
     _common(q, login=False)
-    q.add_argument("-o", "--output", required=True, help="new folder for the backup (must not exist or be empty)")
+    q.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="new folder for the backup (must not exist or be empty)",
+    )
     q.set_defaults(func=cmd_backup)
 
-    q = ss.add_parser("purge", help="consent withdrawn: delete a patient for good, leaving an anonymous "
-                                    "tombstone (admin)")
+    q = ss.add_parser(
+        "purge",
+        help="consent withdrawn: delete a patient for good, leaving an anonymous tombstone (admin)",
+    )
     _common(q)
     q.add_argument("--study-id", required=True, help="the patient's study ID")
-    q.add_argument("--reason", default="consent withdrawn",
-                   help="why (recorded in the audit log; must not identify the patient)")
+    q.add_argument(
+        "--reason",
+        default="consent withdrawn",
+        help="why (recorded in the audit log; must not identify the patient)",
+    )
     q.add_argument("--yes", action="store_true", help="confirm: this cannot be undone")
     q.set_defaults(func=cmd_purge)
 
     q = ss.add_parser("list", help="list patients, visits, captures and reconstructions")
     _common(q)
-    q.add_argument("what", nargs="?", default="tree",
-                   choices=["tree", "patients", "operators", "trash", "audit", "calibrations"])
+    q.add_argument(
+        "what",
+        nargs="?",
+        default="tree",
+        choices=["tree", "patients", "operators", "trash", "audit", "calibrations"],
+    )
     q.add_argument("--patient", help="only this study ID")
-    q.add_argument("--identified", action="store_true", help="show identifying fields (nurse/admin)")
+    q.add_argument(
+        "--identified", action="store_true", help="show identifying fields (nurse/admin)"
+    )
     q.add_argument("--limit", type=int, default=50, help="audit events to show (default 50)")
-    q.add_argument("--paths", action="store_true", help="show the archive folder of each capture and mesh")
+    q.add_argument(
+        "--paths", action="store_true", help="show the archive folder of each capture and mesh"
+    )
     q.add_argument("--json", action="store_true", help="print one JSON document instead of text")
     q.set_defaults(func=cmd_list)
 
-    q = ss.add_parser("export", help="write patients (default: all) to a zip, de-identified unless --identified")
+    q = ss.add_parser(
+        "export", help="write patients (default: all) to a zip, de-identified unless --identified"
+    )
     _common(q)
     q.add_argument("-o", "--output", required=True, help="zip file to write")
     q.add_argument("--patient", action="append", help="study ID to export (repeat; default: all)")
-    q.add_argument("--identified", action="store_true", help="include identifying fields (admin only)")
-    q.add_argument("--include-trashed", action="store_true", help="also export what is in the trash")
-    q.add_argument("--include-notes", action="store_true",
-                   help="keep free-text visit notes in a de-identified export (check them first)")
+    q.add_argument(
+        "--identified", action="store_true", help="include identifying fields (admin only)"
+    )
+    q.add_argument(
+        "--include-trashed", action="store_true", help="also export what is in the trash"
+    )
+    q.add_argument(
+        "--include-notes",
+        action="store_true",
+        help="keep free-text visit notes in a de-identified export (check them first)",
+    )
     q.set_defaults(func=cmd_export)
 
     q = ss.add_parser("import", help="import an export zip, keeping its IDs, and verify it (admin)")
@@ -81,14 +129,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("zip", help="export zip to import")
     q.set_defaults(func=cmd_import)
 
-    q = ss.add_parser("add-operator", help="create a login (admin); password from $BCTSCAN_NEW_PASSWORD or a prompt")
+    q = ss.add_parser(
+        "add-operator",
+        help="create a login (admin); password from $BCTSCAN_NEW_PASSWORD or a prompt",
+    )
     _common(q)
     q.add_argument("username")
     q.add_argument("--role", required=True, choices=["nurse", "researcher", "admin"])
     q.add_argument("--full-name")
     q.set_defaults(func=cmd_add_operator)
 
-    q = ss.add_parser("add-patient", help="create a patient by pseudonymous study ID (prints its id)")
+    q = ss.add_parser(
+        "add-patient", help="create a patient by pseudonymous study ID (prints its id)"
+    )
     _common(q)
     q.add_argument("study_id")
     q.set_defaults(func=cmd_add_patient)
@@ -101,7 +154,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--notes")
     q.set_defaults(func=cmd_add_visit)
 
-    q = ss.add_parser("ingest", help="copy a capture folder into the archive for a visit (prints the capture id)")
+    q = ss.add_parser(
+        "ingest", help="copy a capture folder into the archive for a visit (prints the capture id)"
+    )
     _common(q)
     q.add_argument("folder", help="capture folder (capture.json, left/right images, rig.json)")
     q.add_argument("--visit", required=True, help="visit id (see 'bctscan store list')")
@@ -113,29 +168,45 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("username")
     q.set_defaults(func=cmd_unlock)
 
-    q = ss.add_parser("set-password", help="set an operator's password (admin; or your own); new one from "
-                                           "$BCTSCAN_NEW_PASSWORD or a prompt")
+    q = ss.add_parser(
+        "set-password",
+        help="set an operator's password (admin; or your own); new one from "
+        "$BCTSCAN_NEW_PASSWORD or a prompt",
+    )
     _common(q)
     q.add_argument("username")
     q.set_defaults(func=cmd_set_password)
 
-    for name, verb in (("disable-operator", "stop an operator from logging in (admin)"),
-                       ("enable-operator", "let a disabled operator log in again (admin)")):
+    for name, verb in (
+        ("disable-operator", "stop an operator from logging in (admin)"),
+        ("enable-operator", "let a disabled operator log in again (admin)"),
+    ):
         q = ss.add_parser(name, help=verb)
         _common(q)
         q.add_argument("username")
-        q.set_defaults(func=cmd_disable_operator if name == "disable-operator" else cmd_enable_operator)
+        q.set_defaults(
+            func=cmd_disable_operator if name == "disable-operator" else cmd_enable_operator
+        )
 
-    for name, verb in (("trash", "move to the trash (reversible)"), ("restore", "take out of the trash")):
-        q = ss.add_parser(name, help=f"{verb}: a patient, visit, capture, reconstruction or calibration")
+    for name, verb in (
+        ("trash", "move to the trash (reversible)"),
+        ("restore", "take out of the trash"),
+    ):
+        q = ss.add_parser(
+            name, help=f"{verb}: a patient, visit, capture, reconstruction or calibration"
+        )
         _common(q)
-        q.add_argument("kind", choices=["patient", "visit", "capture", "reconstruction", "calibration"])
+        q.add_argument(
+            "kind", choices=["patient", "visit", "capture", "reconstruction", "calibration"]
+        )
         q.add_argument("id", help="its id (for a patient, the study ID also works)")
         q.set_defaults(func=cmd_trash if name == "trash" else cmd_restore)
 
     for q in ss.choices.values():  # every action reports: one JSON document with --json
         if not any("--json" in a.option_strings for a in q._actions):
-            q.add_argument("--json", action="store_true", help="print the outcome as one JSON document")
+            q.add_argument(
+                "--json", action="store_true", help="print the outcome as one JSON document"
+            )
 
 
 # -- helpers -----------------------------------------------------------------------------
@@ -179,7 +250,9 @@ def _patient(study, ref: str):
         try:
             p = study.patient(ref)
         except StoreError:
-            raise StoreError(f"no patient with study ID or id {ref!r}; see 'bctscan store list'") from None
+            raise StoreError(
+                f"no patient with study ID or id {ref!r}; see 'bctscan store list'"
+            ) from None
     return p
 
 
@@ -195,31 +268,54 @@ def cmd_init(args) -> int:
         existing = None
     if existing is not None:
         existing.close()  # its location, never a password
-        raise StoreError(f"a study already exists at {existing.location}; nothing was changed (use it "
-                         f"with --store, or choose an empty folder)")
+        raise StoreError(
+            f"a study already exists at {existing.location}; nothing was changed (use it "
+            f"with --store, or choose an empty folder)"
+        )
     pw = _password("BCTSCAN_PASSWORD", f"new password for admin {args.admin}: ", confirm=True)
     with Study.create(args.store, archive=args.archive) as study:
         study.add_operator(args.admin, pw, "admin")
-        _say(args, f"created study {study.location}\n  archive {study.archive.root}\n  admin {args.admin}\n"
-                   f"  identity key {key_path()} (keep it safe and apart from the study: without it "
-                   f"names cannot be read)",
-             study=str(study.location), archive=str(study.archive.root), admin=args.admin,
-             identity_key=str(key_path()))
+        _say(
+            args,
+            f"created study {study.location}\n  archive {study.archive.root}\n"
+            f"  admin {args.admin}\n"
+            f"  identity key {key_path()} (keep it safe and apart from the study: without it "
+            f"names cannot be read)",
+            study=str(study.location),
+            archive=str(study.archive.root),
+            admin=args.admin,
+            identity_key=str(key_path()),
+        )
     return 0
 
 
 def cmd_verify(args) -> int:
     from bctscan.store import Study
 
-    opener = (lambda: Study.open_read_only(args.store, archive=args.archive)) if args.read_only else (
-        lambda: _open(args))
+    opener = (
+        (lambda: Study.open_read_only(args.store, archive=args.archive))
+        if args.read_only
+        else (lambda: _open(args))
+    )
     with opener() as study:
         rep = study.verify(read_only=args.read_only)
         if args.json:
-            print(json.dumps({"ok": rep.ok, "problems": rep.problems, "debris": rep.debris,
-                              "files_checked": rep.files_checked, "captures": rep.captures,
-                              "reconstructions": rep.reconstructions, "calibrations": rep.calibrations,
-                              "audit_rows": rep.audit_rows, "audit_head": rep.audit_head}, indent=2))
+            print(
+                json.dumps(
+                    {
+                        "ok": rep.ok,
+                        "problems": rep.problems,
+                        "debris": rep.debris,
+                        "files_checked": rep.files_checked,
+                        "captures": rep.captures,
+                        "reconstructions": rep.reconstructions,
+                        "calibrations": rep.calibrations,
+                        "audit_rows": rep.audit_rows,
+                        "audit_head": rep.audit_head,
+                    },
+                    indent=2,
+                )
+            )
         else:
             print(rep.format())
     return 0 if rep.ok else 1
@@ -228,24 +324,35 @@ def cmd_verify(args) -> int:
 def cmd_backup(args) -> int:
     with _open(args) as study:
         b = study.backup(args.output)
-    _say(args, f"backed up {study.location} to {b.path}: {b.captures} captures, {b.reconstructions} "
-               f"reconstructions, {b.calibrations} calibrations, {b.files} files ({b.bytes / 1e6:.1f} MB) "
-               f"checked; check it with 'bctscan store verify --store {b.path}'",
-         study=str(study.location), backup=b)
+    _say(
+        args,
+        f"backed up {study.location} to {b.path}: {b.captures} captures, {b.reconstructions} "
+        f"reconstructions, {b.calibrations} calibrations, {b.files} files ({b.bytes / 1e6:.1f} MB) "
+        f"checked; check it with 'bctscan store verify --store {b.path}'",
+        study=str(study.location),
+        backup=b,
+    )
     return 0
 
 
 def cmd_purge(args) -> int:
     if not args.yes:
-        raise StoreError(f"purging {args.study_id} deletes the patient, their visits, captures and results for "
-                         f"good; add --yes to confirm")
+        raise StoreError(
+            f"purging {args.study_id} deletes the patient, their visits, captures and results for "
+            f"good; add --yes to confirm"
+        )
     with _session(args) as study:
         t = study.purge_patient(_patient(study, args.study_id), reason=args.reason)
-        text = (f"purged {args.study_id}: {t.visits} visits, {t.captures} captures, {t.reconstructions} "
-                f"reconstructions, {t.folders} archive folders deleted; tombstone {t.id}")
+        text = (
+            f"purged {args.study_id}: {t.visits} visits, {t.captures} captures, "
+            f"{t.reconstructions} reconstructions, {t.folders} archive folders deleted; "
+            f"tombstone {t.id}"
+        )
         if not t.compacted:
-            text += ("\nnote: another program has the study open; its write-ahead log still holds the "
-                     "deleted data and is emptied when the last program closes the study")
+            text += (
+                "\nnote: another program has the study open; its write-ahead log still holds the "
+                "deleted data and is emptied when the last program closes the study"
+            )
         _say(args, text, study_id=args.study_id, purged=t)
     return 0
 
@@ -261,8 +368,13 @@ def _record(rec, drop: tuple[str, ...] = ()) -> dict:
 def _say(args, text: str, **fields) -> None:
     """Print ``text``, or with ``--json`` the ``fields`` as one JSON document (records as dicts)."""
     if getattr(args, "json", False):
-        print(json.dumps({k: _record(v) if _is_record(v) else v for k, v in fields.items()},
-                         indent=1, default=str))
+        print(
+            json.dumps(
+                {k: _record(v) if _is_record(v) else v for k, v in fields.items()},
+                indent=1,
+                default=str,
+            )
+        )
     else:
         print(text)
 
@@ -278,7 +390,9 @@ def _list_json(study, args) -> dict:
     if args.what == "operators":
         return {"operators": [_record(o) for o in study.operators()]}
     if args.what == "trash":
-        return {"trash": [{"type": type(i).__name__.lower(), **_record(i)} for i in study.trashed()]}
+        return {
+            "trash": [{"type": type(i).__name__.lower(), **_record(i)} for i in study.trashed()]
+        }
     if args.what == "audit":
         return {"audit": [_record(e) for e in study.audit(limit=args.limit)]}
     if args.what == "calibrations":
@@ -296,8 +410,10 @@ def _list_json(study, args) -> dict:
                 visit["captures"] = []
                 for c in study.captures(v):
                     cap = _record(c, drop=() if args.paths else ("path",))
-                    cap["reconstructions"] = [_record(r, drop=() if args.paths else ("mesh_path",))
-                                              for r in study.reconstructions(c)]
+                    cap["reconstructions"] = [
+                        _record(r, drop=() if args.paths else ("mesh_path",))
+                        for r in study.reconstructions(c)
+                    ]
                     visit["captures"].append(cap)
                 item["visits"].append(visit)
         out.append(item)
@@ -311,20 +427,32 @@ def cmd_list(args) -> int:
             return 0
         if args.what == "operators":
             for o in study.operators():
-                state = "locked (bctscan store unlock)" if o.locked else ("active" if o.active else "disabled")
-                failed = f"  {o.failed_logins} failed logins" if o.failed_logins and not o.locked else ""
+                state = (
+                    "locked (bctscan store unlock)"
+                    if o.locked
+                    else ("active" if o.active else "disabled")
+                )
+                failed = (
+                    f"  {o.failed_logins} failed logins" if o.failed_logins and not o.locked else ""
+                )
                 print(f"{o.username:20s} {o.role:10s} {state}{failed}")
             return 0
         if args.what == "trash":
             for item in study.trashed():
                 label = getattr(item, "study_id", None) or getattr(item, "kind", "") or ""
-                print(f"{type(item).__name__.lower():15s} {item.id}  {label}  trashed {item.trashed_at:%Y-%m-%d %H:%M}")
+                print(
+                    f"{type(item).__name__.lower():15s} {item.id}  {label}  "
+                    f"trashed {item.trashed_at:%Y-%m-%d %H:%M}"
+                )
             return 0
         if args.what == "audit":
             for e in study.audit(limit=args.limit):
                 origin = f"  (imported history of study {e.origin_study})" if e.origin_study else ""
-                print(f"{e.at:%Y-%m-%d %H:%M:%S} {e.username or '-':15s} {e.action:13s} {e.entity_type:14s} "
-                      f"{e.entity_id or ''}{origin}")
+                print(
+                    f"{e.at:%Y-%m-%d %H:%M:%S} {e.username or '-':15s} {e.action:13s} "
+                    f"{e.entity_type:14s} "
+                    f"{e.entity_id or ''}{origin}"
+                )
             return 0
         if args.what == "calibrations":
             for c in study.calibrations():
@@ -335,7 +463,9 @@ def cmd_list(args) -> int:
             extra = ""
             if args.identified:
                 ident = study.identity(p)
-                extra = "  " + ", ".join(str(v) for v in (ident.name, ident.birth_date, ident.hospital_number) if v)
+                extra = "  " + ", ".join(
+                    str(v) for v in (ident.name, ident.birth_date, ident.hospital_number) if v
+                )
             print(f"{p.study_id}  ({p.id}){extra}")
             if args.what == "patients":
                 continue
@@ -343,31 +473,50 @@ def cmd_list(args) -> int:
                 print(f"  visit {v.date} {v.kind:9s} {v.id}")
                 for c in study.captures(v):
                     qa = ",".join(f"{k}={val}" for k, val in sorted(c.qa.items()))
-                    print(f"    capture {c.id}  {c.created_at:%Y-%m-%d %H:%M}  by {c.operator}  {qa}"
-                          + (f"\n      {c.path}" if args.paths else ""))
+                    print(
+                        f"    capture {c.id}  {c.created_at:%Y-%m-%d %H:%M}  by {c.operator}  {qa}"
+                        + (f"\n      {c.path}" if args.paths else "")
+                    )
                     for r in study.reconstructions(c):
-                        print(f"      reconstruction {r.id}  code {r.code_version}  key {r.key[:12]}"
-                              + (f"\n        {r.mesh_path}" if args.paths else ""))
+                        print(
+                            f"      reconstruction {r.id}  code {r.code_version}  key {r.key[:12]}"
+                            + (f"\n        {r.mesh_path}" if args.paths else "")
+                        )
     return 0
 
 
 def cmd_export(args) -> int:
     with _session(args) as study:
         pats = [_patient(study, ref) for ref in args.patient] if args.patient else None
-        s = study.export(args.output, patients=pats, identified=args.identified,
-                         include_trashed=args.include_trashed, include_notes=args.include_notes)
-        _say(args, f"wrote {s.path}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
-                   f"{s.reconstructions} reconstructions, {s.files} files, "
-                   f"{'IDENTIFIED' if s.identified else 'de-identified'}", export=s)
+        s = study.export(
+            args.output,
+            patients=pats,
+            identified=args.identified,
+            include_trashed=args.include_trashed,
+            include_notes=args.include_notes,
+        )
+        _say(
+            args,
+            f"wrote {s.path}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
+            f"{s.reconstructions} reconstructions, {s.files} files, "
+            f"{'IDENTIFIED' if s.identified else 'de-identified'}",
+            export=s,
+        )
     return 0
 
 
 def cmd_import(args) -> int:
     with _session(args) as study:
         s = study.import_zip(args.zip)
-        _say(args, f"imported {args.zip}: {s.patients} patients, {s.visits} visits, {s.captures} captures, "
-                   f"{s.reconstructions} reconstructions, {s.calibrations} calibrations; {s.skipped} already "
-                   f"present; {s.files_verified} files verified", zip=args.zip, imported=s)
+        _say(
+            args,
+            f"imported {args.zip}: {s.patients} patients, {s.visits} visits, "
+            f"{s.captures} captures, {s.reconstructions} reconstructions, "
+            f"{s.calibrations} calibrations; {s.skipped} already present; "
+            f"{s.files_verified} files verified",
+            zip=args.zip,
+            imported=s,
+        )
     return 0
 
 
@@ -397,8 +546,11 @@ def cmd_set_password(args) -> int:
 def cmd_disable_operator(args) -> int:
     with _session(args) as study:
         study.disable_operator(args.username)
-        _say(args, f"disabled {args.username}: they can no longer log in (their history stays)",
-             disabled=args.username)
+        _say(
+            args,
+            f"disabled {args.username}: they can no longer log in (their history stays)",
+            disabled=args.username,
+        )
     return 0
 
 
@@ -442,8 +594,11 @@ def _trash_or_restore(args, restore: bool) -> int:
     with _session(args) as study:
         ident = _patient(study, args.id).id if args.kind == "patient" else args.id
         (study.restore if restore else study.trash)(ident, kind=args.kind)
-        _say(args, f"{'restored' if restore else 'moved to the trash'}: {args.kind} {args.id}",
-             **{"restored" if restore else "trashed": {"kind": args.kind, "id": ident}})
+        _say(
+            args,
+            f"{'restored' if restore else 'moved to the trash'}: {args.kind} {args.id}",
+            **{"restored" if restore else "trashed": {"kind": args.kind, "id": ident}},
+        )
     return 0
 
 

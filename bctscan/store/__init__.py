@@ -47,7 +47,9 @@ StoreError), and never written into file names, folder names or de-identified ex
 Without the key everything but identity works; identity raises "identity locked: the key
 file ... is not available"::
 
-    p = study.find_or_create_patient("BCT-0042", identity=Identity(name="...", birth_date=date(1961, 5, 2)))
+    p = study.find_or_create_patient(
+        "BCT-0042", identity=Identity(name="...", birth_date=date(1961, 5, 2))
+    )
     study.find_patient("BCT-0042")          # Patient or None
     study.patients()                        # [Patient, ...]
     study.identity(p)                       # Identity (nurse/admin; audited as a 'view')
@@ -131,13 +133,36 @@ from bctscan.store._export import ExportSummary, ImportSummary
 from bctscan.store._keys import result_key, result_key_for_files
 from bctscan.store._models import ROLES, VISIT_KINDS
 from bctscan.store._records import (
-    AuditEvent, Calibration, Capture, Identity, Operator, Patient, StoredReconstruction, SavedScan, VerifyReport,
+    AuditEvent,
+    Calibration,
+    Capture,
+    Identity,
+    Operator,
+    Patient,
+    SavedScan,
+    StoredReconstruction,
+    VerifyReport,
     Visit,
 )
 from bctscan.store._study import Study, default_location
 
 __all__ = [
-    "Study", "default_location", "Identity", "Operator", "Patient", "Visit", "Calibration", "Capture",
-    "StoredReconstruction", "SavedScan", "AuditEvent", "VerifyReport", "ExportSummary", "ImportSummary", "ROLES", "VISIT_KINDS",
-    "result_key", "result_key_for_files",
+    "Study",
+    "default_location",
+    "Identity",
+    "Operator",
+    "Patient",
+    "Visit",
+    "Calibration",
+    "Capture",
+    "StoredReconstruction",
+    "SavedScan",
+    "AuditEvent",
+    "VerifyReport",
+    "ExportSummary",
+    "ImportSummary",
+    "ROLES",
+    "VISIT_KINDS",
+    "result_key",
+    "result_key_for_files",
 ]

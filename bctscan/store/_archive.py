@@ -44,9 +44,9 @@ import re
 import shutil
 import stat
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from bctscan.errors import StoreError
 from bctscan.rig.capture_folder import _fsync_dir, sha256_bytes, sha256_file
@@ -88,10 +88,8 @@ except ImportError:  # pragma: no cover - Windows
 
 def _unlink_quietly(path: Path) -> None:
     """Delete ``path`` if it is there and nobody holds it open (Windows refuses then)."""
-    try:
+    with contextlib.suppress(OSError):
         path.unlink(missing_ok=True)
-    except OSError:
-        pass
 
 
 def os_error(exc: OSError, what: str, where: Path | str) -> StoreError:
@@ -132,7 +130,8 @@ def tree_checksums(root: Path) -> dict[str, str]:
     """``{relative posix path: sha256}`` of every file under ``root``."""
     return {
         p.relative_to(root).as_posix(): sha256_file(p)
-        for p in sorted(root.rglob("*")) if p.is_file()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
     }
 
 
@@ -170,11 +169,18 @@ def safe_relpath(path: object, what: str) -> str:
     """
     if not isinstance(path, str) or not path:
         raise StoreError(f"{what}: {path!r} is not a file path; nothing was imported")
-    bad = (path.startswith(("/", "\\")) or "\\" in path or re.match(r"^[A-Za-z]:", path) is not None
-           or any(ord(ch) < 32 for ch in path) or posixpath.normpath(path) != path
-           or any(part in ("", ".", "..") for part in path.split("/")))
+    bad = (
+        path.startswith(("/", "\\"))
+        or "\\" in path
+        or re.match(r"^[A-Za-z]:", path) is not None
+        or any(ord(ch) < 32 for ch in path)
+        or posixpath.normpath(path) != path
+        or any(part in ("", ".", "..") for part in path.split("/"))
+    )
     if bad:
-        raise StoreError(f"{what}: unsafe path {path!r} (absolute, '..' or not normalised); nothing was imported")
+        raise StoreError(
+            f"{what}: unsafe path {path!r} (absolute, '..' or not normalised); nothing was imported"
+        )
     return path
 
 
@@ -182,10 +188,10 @@ def safe_relpath(path: object, what: str) -> str:
 class Recovery:
     """What :meth:`Archive.recover` found and did."""
 
-    staging_removed: int = 0          #: staged saves that never became visible, removed
+    staging_removed: int = 0  #: staged saves that never became visible, removed
     moved_to_lost_found: list[str] = field(default_factory=list)  #: placed, never committed
-    completed: int = 0                #: committed saves whose bookkeeping was finished
-    in_progress: int = 0              #: saves of live writers, left alone
+    completed: int = 0  #: committed saves whose bookkeeping was finished
+    in_progress: int = 0  #: saves of live writers, left alone
 
     def __bool__(self) -> bool:
         return bool(self.staging_removed or self.moved_to_lost_found or self.completed)
@@ -194,7 +200,12 @@ class Recovery:
 class Archive:
     """The folder tree holding a study's files (see module docstring)."""
 
-    def __init__(self, root: str | Path, *, store_lock: Callable[[], contextlib.AbstractContextManager] | None = None) -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        *,
+        store_lock: Callable[[], contextlib.AbstractContextManager] | None = None,
+    ) -> None:
         self.root = Path(root)
         #: the study's lock (a context manager factory), taken to place folders and to
         #: decide whether recovery may move one; default: a lock file in ``.pending``
@@ -215,10 +226,12 @@ class Archive:
         """
         assert kind in KINDS, kind
         if not is_content_address(name):
-            raise StoreError(f"{name!r} is not a content address (64 hex digits); refusing to use it as a folder")
+            raise StoreError(
+                f"{name!r} is not a content address (64 hex digits); refusing to use it as a folder"
+            )
         return self.root / kind / name[:2] / name
 
-    def put(self, what: str) -> "Put":
+    def put(self, what: str) -> Put:
         return Put(self, what)
 
     # -- recovery ------------------------------------------------------------------------
@@ -320,7 +333,9 @@ class Archive:
                     continue  # its writer is gone: not live
             finally:
                 os.close(fd)
-            out |= {(t.get("kind"), t.get("name")) for t in _read_targets(pending / f"{token}.json")}
+            out |= {
+                (t.get("kind"), t.get("name")) for t in _read_targets(pending / f"{token}.json")
+            }
         return out
 
     @contextlib.contextmanager
@@ -342,7 +357,7 @@ class Archive:
             os.close(fd)
 
     def _to_lost_found(self, final: Path, kind: str, name: str) -> None:
-        stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S")
+        stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%S")
         dest = self.root / LOST / f"{kind}-{name}-{stamp}-{uuid.uuid4().hex[:6]}"
         dest.parent.mkdir(parents=True, exist_ok=True)
         os.rename(final, dest)
@@ -370,8 +385,10 @@ class Archive:
         for d in sorted((self.root / STAGING).glob("*")) if (self.root / STAGING).is_dir() else []:
             out.append(f"{d}: staging folder of a save in progress or interrupted")
         for d in sorted((self.root / LOST).glob("*")) if (self.root / LOST).is_dir() else []:
-            out.append(f"{d}: complete files of an interrupted save that never reached the "
-                       f"database (kept in lost+found, not part of the study)")
+            out.append(
+                f"{d}: complete files of an interrupted save that never reached the "
+                f"database (kept in lost+found, not part of the study)"
+            )
         return out
 
 
@@ -407,7 +424,7 @@ class Put:
     def stage(self) -> Path:
         return self.archive.root / STAGING / self.token
 
-    def __enter__(self) -> "Put":
+    def __enter__(self) -> Put:
         try:
             self._pending.mkdir(parents=True, exist_ok=True)
             # locked under a temporary name, then renamed: nobody ever sees the lock file of
@@ -416,7 +433,9 @@ class Put:
             if _WINDOWS:
                 # an open file cannot be renamed on Windows, nor deleted: recovery cannot
                 # remove a live writer's lock file there, so it is created under its name
-                self._fd = os.open(self._pending / f"{self.token}.lock", os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+                self._fd = os.open(
+                    self._pending / f"{self.token}.lock", os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644
+                )
                 _lock(self._fd)
             for attempt in range(0 if _WINDOWS else 5):
                 tmp = self._pending / f"{self.token}.locking"

@@ -27,7 +27,8 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -42,17 +43,24 @@ def _iso(t: _dt.datetime | None) -> str | None:
     if t is None:
         return None
     if t.tzinfo is None:
-        t = t.replace(tzinfo=_dt.timezone.utc)
-    return t.astimezone(_dt.timezone.utc).isoformat(timespec="microseconds")
+        t = t.replace(tzinfo=_dt.UTC)
+    return t.astimezone(_dt.UTC).isoformat(timespec="microseconds")
 
 
 def content_of(row: Any) -> dict:
     """The hashed content of an audit row (an ``AuditRow`` or any object with its fields)."""
     return {
-        "format": FORMAT, "id": row.id, "at": _iso(row.at), "operator_id": row.operator_id,
-        "username": row.username, "action": row.action, "entity_type": row.entity_type,
-        "entity_id": row.entity_id, "detail": row.detail or {},
-        "origin_study": row.origin_study, "imported_at": _iso(row.imported_at),
+        "format": FORMAT,
+        "id": row.id,
+        "at": _iso(row.at),
+        "operator_id": row.operator_id,
+        "username": row.username,
+        "action": row.action,
+        "entity_type": row.entity_type,
+        "entity_id": row.entity_id,
+        "detail": row.detail or {},
+        "origin_study": row.origin_study,
+        "imported_at": _iso(row.imported_at),
     }
 
 
@@ -112,7 +120,9 @@ def chain_problems(s: Session) -> tuple[list[str], str | None, int]:
     purged: dict[str, set[str]] = {}  # tombstone -> audit row ids its purge event redacted
     for r in rows:
         if r.action == "purge" and isinstance(r.detail, dict) and r.redacted_by is None:
-            purged.setdefault(str(r.detail.get("tombstone")), set()).update(r.detail.get("redacted", []))
+            purged.setdefault(str(r.detail.get("tombstone")), set()).update(
+                r.detail.get("redacted", [])
+            )
 
     def content_ok(r) -> bool:
         if r.redacted_by is not None:
@@ -122,24 +132,34 @@ def chain_problems(s: Session) -> tuple[list[str], str | None, int]:
     prev, expect = GENESIS, 1
     for r in rows:
         if r.seq != expect:
-            problems.append(f"audit chain: row(s) {expect}..{r.seq - 1} before audit row {r.id} are "
-                            f"missing (deleted)")
+            problems.append(
+                f"audit chain: row(s) {expect}..{r.seq - 1} before audit row {r.id} are "
+                f"missing (deleted)"
+            )
         if r.prev_hash != prev:
-            problems.append(f"audit chain: audit row {r.id} (#{r.seq}) does not follow the row before it "
-                            f"(a row was deleted or edited)")
+            problems.append(
+                f"audit chain: audit row {r.id} (#{r.seq}) does not follow the row before it "
+                f"(a row was deleted or edited)"
+            )
         if not content_ok(r):
-            problems.append(f"audit chain: audit row {r.id} (#{r.seq}) was edited after it was written")
+            problems.append(
+                f"audit chain: audit row {r.id} (#{r.seq}) was edited after it was written"
+            )
         elif r.row_hash != link_hash(r.seq, r.prev_hash or "", r.content_hash or ""):
             problems.append(f"audit chain: audit row {r.id} (#{r.seq}) has a forged link hash")
         prev, expect = r.row_hash, r.seq + 1
     head = s.get(AuditHeadRow, HEAD_ID)
     head_seq, head_hash = (head.seq, head.row_hash) if head is not None else (0, GENESIS)
     if head_seq != (rows[-1].seq if rows else 0):
-        problems.append(f"audit chain: the head says {head_seq} rows, the log holds {len(rows)} "
-                        f"(the newest rows were deleted)")
+        problems.append(
+            f"audit chain: the head says {head_seq} rows, the log holds {len(rows)} "
+            f"(the newest rows were deleted)"
+        )
     elif head_hash != prev:
-        problems.append(f"audit chain: the newest audit row {rows[-1].id if rows else '-'} is not the "
-                        f"recorded head (it was deleted, edited or replaced)")
+        problems.append(
+            f"audit chain: the newest audit row {rows[-1].id if rows else '-'} is not the "
+            f"recorded head (it was deleted, edited or replaced)"
+        )
 
     imported: dict[str | None, list] = {}
     for r in s.scalars(select(AuditRow).where(AuditRow.seq.is_(None))):
@@ -154,14 +174,23 @@ def chain_problems(s: Session) -> tuple[list[str], str | None, int]:
         hist = imported.get(when, [])
         for h in hist:
             if not content_ok(h):
-                problems.append(f"audit history: imported audit row {h.id} was edited after the import "
-                                f"(audit row {r.id})")
-        if len(hist) != d.get("history_rows") or history_digest(h.content_hash or "" for h in hist) != d["history_sha256"]:
-            problems.append(f"audit history: the rows imported by audit row {r.id} were deleted or altered")
+                problems.append(
+                    f"audit history: imported audit row {h.id} was edited after the import "
+                    f"(audit row {r.id})"
+                )
+        if (
+            len(hist) != d.get("history_rows")
+            or history_digest(h.content_hash or "" for h in hist) != d["history_sha256"]
+        ):
+            problems.append(
+                f"audit history: the rows imported by audit row {r.id} were deleted or altered"
+            )
     for when, hist in imported.items():
         if when not in claimed:
-            problems.append(f"audit history: audit row {hist[0].id} claims to be imported but no import "
-                            f"event in the chain lists it")
+            problems.append(
+                f"audit history: audit row {hist[0].id} claims to be imported but no import "
+                f"event in the chain lists it"
+            )
     return problems, (head_hash if rows else None), len(rows)
 
 
@@ -171,21 +200,37 @@ def backfill(conn) -> None:
     import sqlalchemy as sa
 
     t = sa.table(
-        "audit_event", sa.column("id", sa.String), sa.column("at", sa.DateTime(timezone=True)),
-        sa.column("operator_id", sa.Integer), sa.column("username", sa.String),
-        sa.column("action", sa.String), sa.column("entity_type", sa.String),
-        sa.column("entity_id", sa.String), sa.column("detail", sa.JSON), sa.column("seq", sa.BigInteger),
-        sa.column("prev_hash", sa.String), sa.column("content_hash", sa.String),
-        sa.column("row_hash", sa.String), sa.column("origin_study", sa.String),
+        "audit_event",
+        sa.column("id", sa.String),
+        sa.column("at", sa.DateTime(timezone=True)),
+        sa.column("operator_id", sa.Integer),
+        sa.column("username", sa.String),
+        sa.column("action", sa.String),
+        sa.column("entity_type", sa.String),
+        sa.column("entity_id", sa.String),
+        sa.column("detail", sa.JSON),
+        sa.column("seq", sa.BigInteger),
+        sa.column("prev_hash", sa.String),
+        sa.column("content_hash", sa.String),
+        sa.column("row_hash", sa.String),
+        sa.column("origin_study", sa.String),
         sa.column("imported_at", sa.DateTime(timezone=True)),
     )
-    head = sa.table("audit_head", sa.column("id", sa.Integer), sa.column("seq", sa.BigInteger),
-                    sa.column("row_hash", sa.String))
+    head = sa.table(
+        "audit_head",
+        sa.column("id", sa.Integer),
+        sa.column("seq", sa.BigInteger),
+        sa.column("row_hash", sa.String),
+    )
     prev, seq = GENESIS, 0
     for r in conn.execute(sa.select(t).order_by(t.c.at, t.c.id)).all():
         seq += 1
         ch = content_hash(r)
         link = link_hash(seq, prev, ch)
-        conn.execute(t.update().where(t.c.id == r.id).values(seq=seq, prev_hash=prev, content_hash=ch, row_hash=link))
+        conn.execute(
+            t.update()
+            .where(t.c.id == r.id)
+            .values(seq=seq, prev_hash=prev, content_hash=ch, row_hash=link)
+        )
         prev = link
     conn.execute(head.insert().values(id=HEAD_ID, seq=seq, row_hash=prev))

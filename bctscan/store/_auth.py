@@ -14,16 +14,23 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from bctscan.errors import (
-    AccountLockedError, InputError, LoginError, LoginThrottledError, StoreError,
-)
-from bctscan.store._models import (
-    ROLES, LoginThrottleRow,
-    OperatorRow, utcnow,
-)
-from bctscan.store._records import (
-    Operator, aware,
+    AccountLockedError,
+    InputError,
+    LoginError,
+    LoginThrottledError,
+    StoreError,
 )
 from bctscan.store._common import CAN
+from bctscan.store._models import (
+    ROLES,
+    LoginThrottleRow,
+    OperatorRow,
+    utcnow,
+)
+from bctscan.store._records import (
+    Operator,
+    aware,
+)
 
 
 def _hasher():
@@ -35,13 +42,13 @@ def _hasher():
     return PasswordHasher(time_cost=2, memory_cost=19456, parallelism=1)
 
 
-THROTTLE_AFTER = 3     #: failed logins in a row after which each try must wait
+THROTTLE_AFTER = 3  #: failed logins in a row after which each try must wait
 
 
-LOCKOUT_AFTER = 10     #: failed logins in a row after which an admin must unlock the name
+LOCKOUT_AFTER = 10  #: failed logins in a row after which an admin must unlock the name
 
 
-MAX_WAIT_S = 30        #: the longest wait between tries, seconds
+MAX_WAIT_S = 30  #: the longest wait between tries, seconds
 
 
 _login_clock = utcnow  #: wall clock of the login throttle (UTC)
@@ -53,7 +60,13 @@ _DUMMY_HASHES: dict[tuple, str] = {}
 def _dummy_hash(hasher) -> str:
     """A hash of a random password made with ``hasher``'s settings: verifying an unknown
     user name against it takes as long as a wrong password for a known one."""
-    key = (hasher.time_cost, hasher.memory_cost, hasher.parallelism, hasher.hash_len, hasher.salt_len)
+    key = (
+        hasher.time_cost,
+        hasher.memory_cost,
+        hasher.parallelism,
+        hasher.hash_len,
+        hasher.salt_len,
+    )
     if key not in _DUMMY_HASHES:
         _DUMMY_HASHES[key] = hasher.hash(uuid.uuid4().hex)
     return _DUMMY_HASHES[key]
@@ -65,9 +78,13 @@ class OperatorsMixin:
     # ------------------------------------------------------------------ operators ----
     def has_operators(self) -> bool:
         """True once the first operator exists (the GUI shows a first-run form otherwise)."""
-        return self._tx(lambda s: s.scalar(select(func.count()).select_from(OperatorRow)) > 0, write=False)
+        return self._tx(
+            lambda s: s.scalar(select(func.count()).select_from(OperatorRow)) > 0, write=False
+        )
 
-    def add_operator(self, username: str, password: str, role: str, *, full_name: str | None = None) -> Operator:
+    def add_operator(
+        self, username: str, password: str, role: str, *, full_name: str | None = None
+    ) -> Operator:
         """Create a login. Needs an admin, except for the very first operator (who must be
         an admin)."""
         if not re.match(r"^[A-Za-z0-9._@-]{1,64}$", username or ""):
@@ -87,8 +104,14 @@ class OperatorsMixin:
                 self._require("add operators", "operators")
             if s.scalar(select(OperatorRow).where(OperatorRow.username == username)) is not None:
                 raise StoreError(f"operator {username!r} already exists")
-            row = OperatorRow(username=username, full_name=full_name, role=role,
-                              password_hash=digest, active=True, created_at=utcnow())
+            row = OperatorRow(
+                username=username,
+                full_name=full_name,
+                role=role,
+                password_hash=digest,
+                active=True,
+                created_at=utcnow(),
+            )
             s.add(row)
             s.flush()
             self._audit(s, "create", "operator", str(row.id), username=username, role=role)
@@ -122,18 +145,26 @@ class OperatorsMixin:
         def read(s: Session):
             row = s.scalar(select(OperatorRow).where(OperatorRow.username == username))
             thr = s.get(LoginThrottleRow, (username or "")[:64])
-            return row, ((aware(thr.locked_until), aware(thr.locked_out_at)) if thr else (None, None))
+            return row, (
+                (aware(thr.locked_until), aware(thr.locked_out_at)) if thr else (None, None)
+            )
+
         row, (until, locked_out) = self._tx(read, write=False)
         if locked_out is not None:
             self._login_failed(username, "locked")
             raise AccountLockedError(
-                f"login refused for {username!r}: locked after {LOCKOUT_AFTER} failed logins; an admin must "
-                f"unlock it (bctscan store unlock {username})", username=username)
+                f"login refused for {username!r}: locked after {LOCKOUT_AFTER} failed logins; "
+                f"an admin must unlock it (bctscan store unlock {username})",
+                username=username,
+            )
         if until is not None and until > now:
             wait = max(1, math.ceil((until - now).total_seconds()))
             self._login_failed(username, "throttled")
-            raise LoginThrottledError(f"too many failed logins for {username!r}: try again in {wait} s",
-                                      username=username, retry_after_s=wait)
+            raise LoginThrottledError(
+                f"too many failed logins for {username!r}: try again in {wait} s",
+                username=username,
+                retry_after_s=wait,
+            )
         hasher = _hasher()
         known = row is not None and bool(row.password_hash)
         try:  # an unknown name is checked against a dummy hash: the same work, the same time
@@ -142,10 +173,16 @@ class OperatorsMixin:
             ok = False
         if not (ok and known and row.active):
             n = self._login_failed(username, "wrong user name or password", count=True)
-            more = (f"; now locked after {LOCKOUT_AFTER} failed logins: an admin must unlock it"
-                    if n >= LOCKOUT_AFTER else "")
-            raise LoginError(f"login refused for {username!r}: wrong user name or password, or account "
-                             f"disabled{more}", username=username)
+            more = (
+                f"; now locked after {LOCKOUT_AFTER} failed logins: an admin must unlock it"
+                if n >= LOCKOUT_AFTER
+                else ""
+            )
+            raise LoginError(
+                f"login refused for {username!r}: wrong user name or password, or account "
+                f"disabled{more}",
+                username=username,
+            )
         self._operator = self._op(row)
 
         def logged(s: Session) -> None:
@@ -155,6 +192,7 @@ class OperatorsMixin:
             self._audit(s, "login", "operator", str(row.id))
             if _hasher().check_needs_rehash(row.password_hash):
                 s.get(OperatorRow, row.id).password_hash = _hasher().hash(password)
+
         self._tx(logged)
         return self._operator
 
@@ -167,7 +205,11 @@ class OperatorsMixin:
         def fn(s: Session) -> int:
             n = 0
             if count:
-                thr = s.scalar(select(LoginThrottleRow).where(LoginThrottleRow.username == name).with_for_update())
+                thr = s.scalar(
+                    select(LoginThrottleRow)
+                    .where(LoginThrottleRow.username == name)
+                    .with_for_update()
+                )
                 if thr is None:
                     thr = LoginThrottleRow(username=name, failures=0)
                     s.add(thr)
@@ -176,22 +218,32 @@ class OperatorsMixin:
                 if n >= LOCKOUT_AFTER:
                     thr.locked_out_at = now
                 elif n >= THROTTLE_AFTER:
-                    thr.locked_until = now + _dt.timedelta(seconds=min(2 ** (n - THROTTLE_AFTER), MAX_WAIT_S))
+                    thr.locked_until = now + _dt.timedelta(
+                        seconds=min(2 ** (n - THROTTLE_AFTER), MAX_WAIT_S)
+                    )
             else:
                 thr = s.get(LoginThrottleRow, name)
                 n = thr.failures if thr else 0
-            self._audit(s, "login-failed", "operator", None, username=name, reason=reason, failures=n)
+            self._audit(
+                s, "login-failed", "operator", None, username=name, reason=reason, failures=n
+            )
             return n
+
         return self._tx(fn, retry_integrity=True)
 
     def _operator_row(self, s: Session, username: str, *, for_update: bool = True) -> OperatorRow:
         q = select(OperatorRow).where(OperatorRow.username == username)
         row = s.scalar(q.with_for_update() if for_update else q)
         if row is None:
-            raise StoreError(f"no operator {username!r} in study {self._display}; see 'bctscan store list operators'")
+            raise StoreError(
+                f"no operator {username!r} in study {self._display}; "
+                "see 'bctscan store list operators'"
+            )
         return row
 
-    def set_password(self, username: str, new_password: str, *, old_password: str | None = None) -> None:
+    def set_password(
+        self, username: str, new_password: str, *, old_password: str | None = None
+    ) -> None:
         """Set an operator's password: an admin for anyone, anyone for themselves (with
         ``old_password``). At least 8 characters. Audited (never the password).
 
@@ -208,7 +260,10 @@ class OperatorsMixin:
         own = username == op.username
         if op.role not in CAN["operators"]:
             if not own:
-                raise StoreError(f"operator {op.username} ({op.role}) may not set others' passwords; ask an admin")
+                raise StoreError(
+                    f"operator {op.username} ({op.role}) may not set others' passwords; "
+                    "ask an admin"
+                )
             row = self._tx(lambda s: self._operator_row(s, username, for_update=False), write=False)
             try:
                 ok = bool(old_password) and _hasher().verify(row.password_hash or "", old_password)
@@ -222,6 +277,7 @@ class OperatorsMixin:
             row = self._operator_row(s, username)
             row.password_hash = digest
             self._audit(s, "update", "operator", str(row.id), username=username, changed="password")
+
         self._tx(fn)
 
     def disable_operator(self, username: str) -> None:
@@ -243,12 +299,18 @@ class OperatorsMixin:
             if bool(row.active) == active:
                 return
             if not active and row.role == "admin":
-                admins = s.scalar(select(func.count()).select_from(OperatorRow).where(
-                    OperatorRow.role == "admin", OperatorRow.active.is_(True)))
+                admins = s.scalar(
+                    select(func.count())
+                    .select_from(OperatorRow)
+                    .where(OperatorRow.role == "admin", OperatorRow.active.is_(True))
+                )
                 if admins <= 1:
-                    raise StoreError(f"{username} is the last active admin; make another admin first")
+                    raise StoreError(
+                        f"{username} is the last active admin; make another admin first"
+                    )
             row.active = active
             self._audit(s, "update", "operator", str(row.id), username=username, active=active)
+
         self._tx(fn)
 
     def unlock_operator(self, username: str) -> None:
@@ -266,7 +328,16 @@ class OperatorsMixin:
             if thr is None:
                 raise StoreError(f"{username!r} has no failed logins to clear; nothing changed")
             s.delete(thr)
-            self._audit(s, "update", "operator", None, username=username, unlocked=True, failures=thr.failures)
+            self._audit(
+                s,
+                "update",
+                "operator",
+                None,
+                username=username,
+                unlocked=True,
+                failures=thr.failures,
+            )
+
         self._tx(fn)
 
     def logout(self) -> None:
@@ -286,7 +357,17 @@ class OperatorsMixin:
             out = []
             for r in s.scalars(select(OperatorRow).order_by(OperatorRow.username)):
                 t = thr.get(r.username)
-                out.append(Operator(r.id, r.username, r.role, r.full_name, bool(r.active),
-                                    t.failures if t else 0, bool(t and t.locked_out_at is not None)))
+                out.append(
+                    Operator(
+                        r.id,
+                        r.username,
+                        r.role,
+                        r.full_name,
+                        bool(r.active),
+                        t.failures if t else 0,
+                        bool(t and t.locked_out_at is not None),
+                    )
+                )
             return out
+
         return self._tx(fn, write=False)

@@ -42,9 +42,9 @@ CHUNK = 1 << 20
 class BackupSummary:
     """What :func:`backup_study` wrote."""
 
-    path: Path             #: the backup study folder
-    files: int             #: archive files copied (each checked)
-    bytes: int             #: their total size, bytes
+    path: Path  #: the backup study folder
+    files: int  #: archive files copied (each checked)
+    bytes: int  #: their total size, bytes
     captures: int
     reconstructions: int
     calibrations: int
@@ -56,7 +56,7 @@ def _copy_checked(src: Path, dest: Path, digest: str) -> int:
     n = 0
     dest.parent.mkdir(parents=True, exist_ok=True)
     try:
-        fin = open(src, "rb")
+        fin = open(src, "rb")  # noqa: SIM115  closed by the with below; only open() may be missing
     except FileNotFoundError:
         raise StoreError(f"cannot back up: {src} is missing; run 'bctscan store verify'") from None
     with fin, open(dest, "xb") as fout:
@@ -67,7 +67,9 @@ def _copy_checked(src: Path, dest: Path, digest: str) -> int:
         fout.flush()
         os.fsync(fout.fileno())
     if h.hexdigest() != digest:
-        raise StoreError(f"cannot back up: {src} is altered (checksum mismatch); run 'bctscan store verify'")
+        raise StoreError(
+            f"cannot back up: {src} is altered (checksum mismatch); run 'bctscan store verify'"
+        )
     dest.chmod(stat.S_IRUSR | stat.S_IRGRP | stat.S_IROTH)
     return n
 
@@ -84,8 +86,10 @@ def backup_study(study, dest: Path) -> BackupSummary:
     from bctscan.store._common import ARCHIVE_DIR, DB_FILE
 
     if study._engine.dialect.name != "sqlite":
-        raise StoreError(f"study {study.location} is on PostgreSQL: back it up with pg_dump -Fc and a copy "
-                         f"of the archive folder {study.archive.root} (see docs/store.md)")
+        raise StoreError(
+            f"study {study.location} is on PostgreSQL: back it up with pg_dump -Fc and a copy "
+            f"of the archive folder {study.archive.root} (see docs/store.md)"
+        )
     dest = Path(dest)
     if dest.exists() and (not dest.is_dir() or any(dest.iterdir())):
         raise StoreError(f"backup folder {dest} already exists and is not empty; give a new folder")
@@ -103,12 +107,18 @@ def backup_study(study, dest: Path) -> BackupSummary:
                 src.close()
             bad = [r[0] for r in dst.execute("PRAGMA integrity_check")]
             if bad != ["ok"]:
-                raise StoreError(f"cannot back up {study.location}: the database is damaged ({bad[0]}); "
-                                 f"run 'bctscan store verify'")
-            caps = dst.execute("SELECT c.sha256, f.relpath, f.sha256 FROM capture c "
-                               "JOIN capture_file f ON f.capture_id = c.id").fetchall()
+                raise StoreError(
+                    f"cannot back up {study.location}: the database is damaged ({bad[0]}); "
+                    f"run 'bctscan store verify'"
+                )
+            caps = dst.execute(
+                "SELECT c.sha256, f.relpath, f.sha256 FROM capture c "
+                "JOIN capture_file f ON f.capture_id = c.id"
+            ).fetchall()
             n_caps = dst.execute("SELECT COUNT(*) FROM capture").fetchone()[0]
-            recs = dst.execute("SELECT key, mesh_sha256, result_sha256 FROM reconstruction").fetchall()
+            recs = dst.execute(
+                "SELECT key, mesh_sha256, result_sha256 FROM reconstruction"
+            ).fetchall()
             cals = dst.execute("SELECT sha256 FROM calibration").fetchall()
         finally:
             dst.close()
@@ -120,14 +130,33 @@ def backup_study(study, dest: Path) -> BackupSummary:
 
         copy = Archive(out)
         copy.ensure()
-        jobs = [(arch.path("captures", sha) / rel, copy.path("captures", sha) / rel, digest)
-                for sha, rel, digest in caps]
+        jobs = [
+            (arch.path("captures", sha) / rel, copy.path("captures", sha) / rel, digest)
+            for sha, rel, digest in caps
+        ]
         for key, mesh, res in recs:
-            jobs.append((arch.path("results", key) / "mesh.ply", copy.path("results", key) / "mesh.ply", mesh))
-            jobs.append((arch.path("results", key) / "result.json", copy.path("results", key) / "result.json", res))
+            jobs.append(
+                (
+                    arch.path("results", key) / "mesh.ply",
+                    copy.path("results", key) / "mesh.ply",
+                    mesh,
+                )
+            )
+            jobs.append(
+                (
+                    arch.path("results", key) / "result.json",
+                    copy.path("results", key) / "result.json",
+                    res,
+                )
+            )
         for (sha,) in cals:
-            jobs.append((arch.path("calibrations", sha) / "calibration.json",
-                         copy.path("calibrations", sha) / "calibration.json", sha))
+            jobs.append(
+                (
+                    arch.path("calibrations", sha) / "calibration.json",
+                    copy.path("calibrations", sha) / "calibration.json",
+                    sha,
+                )
+            )
         total = sum(_copy_checked(s, d, digest) for s, d, digest in jobs)
         fsync_tree(tmp)
         if dest.exists():
@@ -144,6 +173,7 @@ def backup_study(study, dest: Path) -> BackupSummary:
 
     def audit(s):
         study._audit(s, "backup", "study", study.uuid, folder=str(dest), files=len(jobs))
+
     study._tx(audit)
     return BackupSummary(dest, len(jobs), total, n_caps, len(recs), len(cals))
 
@@ -154,7 +184,9 @@ def _read_only_sqlite_engine(db: Path):
     uri = f"file:{quote(str(db.resolve()))}?{mode}"
 
     def connect():
-        con = sqlite3.connect(uri, uri=True, check_same_thread=False, isolation_level=None, timeout=30.0)
+        con = sqlite3.connect(
+            uri, uri=True, check_same_thread=False, isolation_level=None, timeout=30.0
+        )
         con.execute("PRAGMA query_only = ON")
         return con
 
@@ -171,8 +203,8 @@ def open_read_only(cls, location, archive=None):
     """A :class:`Study` that reads and never writes (see the module docstring)."""
     from bctscan.store import _db
     from bctscan.store._archive import Archive
-    from bctscan.store._models import StudyMeta
     from bctscan.store._common import ARCHIVE_DIR, DB_FILE, default_location
+    from bctscan.store._models import StudyMeta
 
     loc = str(location) if location is not None else default_location()
     if "://" in loc and make_url(loc).get_backend_name() != "sqlite":
@@ -197,27 +229,43 @@ def open_read_only(cls, location, archive=None):
     try:
         with engine.connect() as conn:
             has_version = inspect(conn).has_table("alembic_version")
-            rev = conn.execute(text("SELECT version_num FROM alembic_version")).scalar() if has_version else None
-            meta = {r.key: r.value for r in conn.execute(select(StudyMeta.key, StudyMeta.value))} if rev else {}
+            rev = (
+                conn.execute(text("SELECT version_num FROM alembic_version")).scalar()
+                if has_version
+                else None
+            )
+            meta = (
+                {r.key: r.value for r in conn.execute(select(StudyMeta.key, StudyMeta.value))}
+                if rev
+                else {}
+            )
             conn.rollback()
     except StoreError:
         raise
     except Exception as exc:  # noqa: BLE001 - not a database, unreadable, refused
         study.close()
-        raise StoreError(f"cannot read study database {study.location}: "
-                         f"{str(getattr(exc, 'orig', exc)).strip().splitlines()[0]}") from None
+        raise StoreError(
+            f"cannot read study database {study.location}: "
+            f"{str(getattr(exc, 'orig', exc)).strip().splitlines()[0]}"
+        ) from None
     if rev != _db.HEAD:
         study.close()
         if rev is None:
-            raise StoreError(f"{study.location} has no schema version (alembic_version is missing); it is not "
-                             f"a complete study: restore it from a backup (see docs/store.md)")
-        raise StoreError(f"study {study.location} has schema {rev}, this bctscan reads {_db.HEAD}: a read-only "
-                         f"check cannot migrate it; verify it without --read-only (which migrates) or with "
-                         f"the bctscan that wrote it")
+            raise StoreError(
+                f"{study.location} has no schema version (alembic_version is missing); it is not "
+                f"a complete study: restore it from a backup (see docs/store.md)"
+            )
+        raise StoreError(
+            f"study {study.location} has schema {rev}, this bctscan reads {_db.HEAD}: a read-only "
+            f"check cannot migrate it; verify it without --read-only (which migrates) or with "
+            f"the bctscan that wrote it"
+        )
     if root is None:
         if "archive" not in meta:
             study.close()
-            raise StoreError(f"study {study.location} records no archive folder; give it with --archive DIR")
+            raise StoreError(
+                f"study {study.location} records no archive folder; give it with --archive DIR"
+            )
         study.archive = Archive(meta["archive"])
     study.uuid = meta.get("study_uuid")
     return study

@@ -13,19 +13,32 @@ from sqlalchemy import select
 
 from bctscan._json import jsonable
 from bctscan.errors import (
-    InputError, StoreError,
+    InputError,
+    StoreError,
 )
 from bctscan.rig.capture_folder import (
-    CAPTURE_META, RIG_PROFILE, CaptureFolder, sha256_bytes, sha256_file, write_capture,
+    CAPTURE_META,
+    RIG_PROFILE,
+    CaptureFolder,
+    sha256_bytes,
+    sha256_file,
+    write_capture,
 )
 from bctscan.store._archive import os_error, write_synced
+from bctscan.store._common import _id_of, _new_id
 from bctscan.store._models import (
-    CalibrationRow, CaptureFileRow, CaptureRow, PatientRow, VisitRow, utcnow,
+    CalibrationRow,
+    CaptureFileRow,
+    CaptureRow,
+    PatientRow,
+    VisitRow,
+    utcnow,
 )
 from bctscan.store._records import (
-    Calibration, Capture, Visit,
+    Calibration,
+    Capture,
+    Visit,
 )
-from bctscan.store._common import _id_of, _new_id
 
 
 class CapturesMixin:
@@ -45,7 +58,10 @@ class CapturesMixin:
             cal = StereoCalibration.load(path)
             data = path.read_bytes()
         sha = sha256_bytes(data)
-        existing = self._tx(lambda s: s.scalar(select(CalibrationRow).where(CalibrationRow.sha256 == sha)), write=False)
+        existing = self._tx(
+            lambda s: s.scalar(select(CalibrationRow).where(CalibrationRow.sha256 == sha)),
+            write=False,
+        )
         if existing is not None:
             return self._calibration(existing)
         with self.archive.put("calibration") as put:
@@ -59,11 +75,19 @@ class CapturesMixin:
             def fn(s):
                 row = s.scalar(select(CalibrationRow).where(CalibrationRow.sha256 == sha))
                 if row is None:
-                    row = CalibrationRow(id=_new_id(), sha256=sha, calib_id=cal.id, rms_px=float(cal.rms_px),
-                                         label=label, created_at=utcnow(), created_by=op.id)
+                    row = CalibrationRow(
+                        id=_new_id(),
+                        sha256=sha,
+                        calib_id=cal.id,
+                        rms_px=float(cal.rms_px),
+                        label=label,
+                        created_at=utcnow(),
+                        created_by=op.id,
+                    )
                     s.add(row)
                     self._audit(s, "create", "calibration", row.id, sha256=sha)
                 return self._calibration(row)
+
             rec = self._tx(fn, retry_integrity=True)
             put.done()
         return rec
@@ -76,6 +100,7 @@ class CapturesMixin:
             if not include_trashed:
                 q = q.where(CalibrationRow.trashed_at.is_(None))
             return [self._calibration(r) for r in s.scalars(q)]
+
         return self._tx(fn, write=False)
 
     def load_calibration(self, calibration: Calibration | str):
@@ -83,15 +108,26 @@ class CapturesMixin:
         from bctscan.calib._format import StereoCalibration
 
         self._require("read calibrations")
-        row = self._tx(lambda s: self._get(s, CalibrationRow, calibration, "calibration"), write=False)
+        row = self._tx(
+            lambda s: self._get(s, CalibrationRow, calibration, "calibration"), write=False
+        )
         rec = self._calibration(row)
         data = self._read_verified(rec.path, rec.sha256, f"calibration {rec.id}")
         return StereoCalibration.from_dict(json.loads(data), source=f"calibration {rec.id}")
 
     # ------------------------------------------------------------------ captures -----
-    def add_capture(self, visit: Visit | str, shot=None, profile=None, *, folder=None,
-                    qa: dict | None = None, calibration: Calibration | str | None = None,
-                    extra_files: dict[str, bytes] | None = None, meta: dict | None = None) -> Capture:
+    def add_capture(
+        self,
+        visit: Visit | str,
+        shot=None,
+        profile=None,
+        *,
+        folder=None,
+        qa: dict | None = None,
+        calibration: Calibration | str | None = None,
+        extra_files: dict[str, bytes] | None = None,
+        meta: dict | None = None,
+    ) -> Capture:
         """Archive a capture and record it; returns only once files and row are both safe.
 
         Give either ``shot`` (a ``StereoShot``) with its ``profile`` (``RigProfile``), or
@@ -113,8 +149,13 @@ class CapturesMixin:
             p = s.get(PatientRow, v.patient_id)
             if v.trashed_at is not None or p.trashed_at is not None:
                 raise StoreError(f"visit {v.id} (or its patient) is in the trash; restore it first")
-            cal_id = self._get(s, CalibrationRow, calibration, "calibration").id if calibration is not None else None
+            cal_id = (
+                self._get(s, CalibrationRow, calibration, "calibration").id
+                if calibration is not None
+                else None
+            )
             return v.id, cal_id
+
         visit_id, cal_id = self._tx(check, write=False)
 
         with self.archive.put("capture") as put:
@@ -132,16 +173,23 @@ class CapturesMixin:
             cf = CaptureFolder(stage)
             problems = cf.verify()
             if problems:
-                raise StoreError(f"capture did not reach the archive intact ({problems[0]}); nothing was saved")
+                raise StoreError(
+                    f"capture did not reach the archive intact ({problems[0]}); nothing was saved"
+                )
             files = self._listed_files(cf)
             sha = files[CAPTURE_META][1]
             sizes = {rel: (stage / rel).stat().st_size for rel in files}
-            dup = self._tx(lambda s: s.scalar(select(CaptureRow.id).where(CaptureRow.sha256 == sha)), write=False)
+            dup = self._tx(
+                lambda s: s.scalar(select(CaptureRow.id).where(CaptureRow.sha256 == sha)),
+                write=False,
+            )
             if dup is not None:
-                raise StoreError(f"this capture is already in the study as capture {dup} "
-                                 f"(restore it from the trash if it was deleted)")
+                raise StoreError(
+                    f"this capture is already in the study as capture {dup} "
+                    f"(restore it from the trash if it was deleted)"
+                )
             stamps = [e.get("timestamp") for e in cf.frames.values() if e.get("timestamp")]
-            captured_at = _dt.datetime.fromtimestamp(min(stamps), _dt.timezone.utc) if stamps else None
+            captured_at = _dt.datetime.fromtimestamp(min(stamps), _dt.UTC) if stamps else None
             try:
                 rig_name = json.loads((stage / RIG_PROFILE).read_text()).get("name")
             except (OSError, ValueError):
@@ -152,16 +200,34 @@ class CapturesMixin:
                 dup = s.scalar(select(CaptureRow.id).where(CaptureRow.sha256 == sha))
                 if dup is not None:
                     raise StoreError(f"this capture is already in the study as capture {dup}")
-                row = CaptureRow(id=_new_id(), visit_id=visit_id, sha256=sha, calibration_id=cal_id,
-                                 operator_id=op.id, captured_at=captured_at, skew_s=cf.skew_s,
-                                 rig_name=rig_name, qa=qa, created_at=utcnow())
+                row = CaptureRow(
+                    id=_new_id(),
+                    visit_id=visit_id,
+                    sha256=sha,
+                    calibration_id=cal_id,
+                    operator_id=op.id,
+                    captured_at=captured_at,
+                    skew_s=cf.skew_s,
+                    rig_name=rig_name,
+                    qa=qa,
+                    created_at=utcnow(),
+                )
                 s.add(row)
                 s.flush()
                 for rel, (role, digest) in files.items():
-                    s.add(CaptureFileRow(capture_id=row.id, relpath=rel, role=role, sha256=digest, size=sizes[rel]))
+                    s.add(
+                        CaptureFileRow(
+                            capture_id=row.id,
+                            relpath=rel,
+                            role=role,
+                            sha256=digest,
+                            size=sizes[rel],
+                        )
+                    )
                 self._audit(s, "create", "capture", row.id, visit=visit_id, sha256=sha)
                 s.flush()
                 return self._capture(s, row)
+
             rec = self._tx(fn)
             put.done()
         return rec
@@ -189,25 +255,36 @@ class CapturesMixin:
         for rel, (_role, digest) in self._listed_files(cf).items():
             rel_path = Path(rel)
             if rel_path.is_absolute() or ".." in rel_path.parts:
-                raise StoreError(f"capture folder {src} lists a file outside itself ({rel}); it was not added")
+                raise StoreError(
+                    f"capture folder {src} lists a file outside itself ({rel}); it was not added"
+                )
             data = (src / rel_path).read_bytes()
             if sha256_bytes(data) != digest:
-                raise StoreError(f"{src / rel_path} changed while it was being copied; add it again")
+                raise StoreError(
+                    f"{src / rel_path} changed while it was being copied; add it again"
+                )
             write_synced(dest / rel_path, data)
 
     def capture(self, capture_id: str) -> Capture:
         self._require("look up captures")
-        return self._tx(lambda s: self._capture(s, self._get(s, CaptureRow, capture_id, "capture")), write=False)
+        return self._tx(
+            lambda s: self._capture(s, self._get(s, CaptureRow, capture_id, "capture")), write=False
+        )
 
     def captures(self, visit: Visit | str, *, include_trashed: bool = False) -> list[Capture]:
         """A visit's captures, oldest first."""
         self._require("list captures")
 
         def fn(s):
-            q = select(CaptureRow).where(CaptureRow.visit_id == _id_of(visit)).order_by(CaptureRow.created_at)
+            q = (
+                select(CaptureRow)
+                .where(CaptureRow.visit_id == _id_of(visit))
+                .order_by(CaptureRow.created_at)
+            )
             if not include_trashed:
                 q = q.where(CaptureRow.trashed_at.is_(None))
             return [self._capture(s, r) for r in s.scalars(q)]
+
         return self._tx(fn, write=False)
 
     def capture_folder(self, capture: Capture | str) -> CaptureFolder:
@@ -220,8 +297,10 @@ class CapturesMixin:
             if not p.is_file():
                 raise StoreError(f"capture {rec.id}: {p} is missing; run 'bctscan store verify'")
             if sha256_file(p) != digest:
-                raise StoreError(f"capture {rec.id}: {p} was altered (checksum mismatch); "
-                                 f"run 'bctscan store verify'")
+                raise StoreError(
+                    f"capture {rec.id}: {p} was altered (checksum mismatch); "
+                    f"run 'bctscan store verify'"
+                )
         self._tx(lambda s: self._audit(s, "view", "capture", rec.id))
         return CaptureFolder(rec.path)
 
@@ -244,5 +323,7 @@ class CapturesMixin:
         except FileNotFoundError:
             raise StoreError(f"{what}: {path} is missing; run 'bctscan store verify'") from None
         if sha256_bytes(data) != digest:
-            raise StoreError(f"{what}: {path} was altered (checksum mismatch); run 'bctscan store verify'")
+            raise StoreError(
+                f"{what}: {path} was altered (checksum mismatch); run 'bctscan store verify'"
+            )
         return data

@@ -31,16 +31,25 @@ CAN = {
     "audit": ("researcher", "admin"),
 }
 
+
 def _new_id() -> str:
     return uuid.uuid4().hex
+
 
 def _id_of(item: Any) -> str:
     return item if isinstance(item, str) else item.id
 
+
 def default_location() -> str:
-    """Where the study lives when none is named: ``$BCTSCAN_STORE``, else the platform's
-    user data folder (``$XDG_DATA_HOME/bctscan``, ``~/.local/share/bctscan``; macOS
-    ``~/Library/Application Support/bctscan``; Windows ``%LOCALAPPDATA%\\bctscan``)."""
+    r"""Where the study lives when none is named.
+
+    Returns
+    -------
+    str
+        ``$BCTSCAN_STORE``, else the platform's user data folder (``$XDG_DATA_HOME/bctscan``,
+        ``~/.local/share/bctscan``; macOS ``~/Library/Application Support/bctscan``; Windows
+        ``%LOCALAPPDATA%\bctscan``).
+    """
     env = os.environ.get("BCTSCAN_STORE")
     if env:
         return env
@@ -53,4 +62,13 @@ def default_location() -> str:
     return str(base / "bctscan")
 
 
-__all__ = ["ARCHIVE_DIR", "CAN", "DB_FILE", "KNOWN_REVISIONS", "STUDY_ID_RE", "_id_of", "_new_id", "default_location"]
+__all__ = [
+    "ARCHIVE_DIR",
+    "CAN",
+    "DB_FILE",
+    "KNOWN_REVISIONS",
+    "STUDY_ID_RE",
+    "_id_of",
+    "_new_id",
+    "default_location",
+]

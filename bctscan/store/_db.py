@@ -15,8 +15,9 @@ import logging
 import os
 import random
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable, TypeVar
+from typing import TypeVar
 
 from sqlalchemy import create_engine, event, inspect, text
 from sqlalchemy.engine import Engine, make_url
@@ -38,8 +39,12 @@ def make_engine(url: str) -> Engine:
     u = make_url(url)
     if u.get_backend_name() == "sqlite":
         engine = create_engine(
-            u, connect_args={"timeout": BUSY_TIMEOUT_S, "check_same_thread": False,
-                             "isolation_level": None},
+            u,
+            connect_args={
+                "timeout": BUSY_TIMEOUT_S,
+                "check_same_thread": False,
+                "isolation_level": None,
+            },
         )
 
         @event.listens_for(engine, "connect")
@@ -48,7 +53,9 @@ def make_engine(url: str) -> Engine:
             cur.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
             mode = cur.execute("PRAGMA journal_mode = WAL").fetchone()[0]
             if str(mode).lower() != "wal":  # pragma: no cover - network file systems
-                log.warning("SQLite refused WAL mode (%s); concurrent writers will wait longer", mode)
+                log.warning(
+                    "SQLite refused WAL mode (%s); concurrent writers will wait longer", mode
+                )
             cur.execute("PRAGMA synchronous = FULL")
             cur.execute("PRAGMA foreign_keys = ON")
             cur.close()
@@ -64,7 +71,11 @@ def make_engine(url: str) -> Engine:
 
 def _is_busy(exc: BaseException) -> bool:
     msg = str(getattr(exc, "orig", exc)).lower()
-    if "database is locked" in msg or "database is busy" in msg or "database table is locked" in msg:
+    if (
+        "database is locked" in msg
+        or "database is busy" in msg
+        or "database table is locked" in msg
+    ):
         return True
     code = getattr(getattr(exc, "orig", None), "pgcode", None)
     return code in ("40001", "40P01", "55P03")
@@ -88,8 +99,15 @@ def _db_error(exc: BaseException, url) -> StoreError:
     return StoreError(f"study database {url}: {msg}")
 
 
-def run_tx(engine: Engine, fn: Callable[[Session], T], *, write: bool, url=None,
-           retry_integrity: bool = False, attempts: int = 4) -> T:
+def run_tx(
+    engine: Engine,
+    fn: Callable[[Session], T],
+    *,
+    write: bool,
+    url=None,
+    retry_integrity: bool = False,
+    attempts: int = 4,
+) -> T:
     """Run ``fn(session)`` in one transaction, committing on success; retry if busy.
 
     ``fn`` must be safe to run again from scratch (it is, when it only touches the session).

@@ -42,7 +42,6 @@ import datetime as _dt
 import hashlib
 import hmac
 import io
-import json
 import re
 import secrets
 from collections import Counter
@@ -68,10 +67,15 @@ _PNG_KEEP = {b"IHDR", b"PLTE", b"IDAT", b"IEND", b"tRNS", b"gAMA", b"cHRM", b"sR
 #: JSON keys whose values are device identifiers (replaced by pseudonyms).
 _DEVICE_KEY = re.compile(r"serial|device_?id|^device$|^camera_?id$|^body_?id$|^uuid$|^mac", re.I)
 #: JSON keys of free text about people and places (dropped).
-_FREE_TEXT_KEY = re.compile(r"^(notes?|comments?|description|operator|user(name)?|owner|artist|author|"
-                            r"patient.*|institution.*|station.*|physician.*|label|copyright|location|gps.*)$", re.I)
+_FREE_TEXT_KEY = re.compile(
+    r"^(notes?|comments?|description|operator|user(name)?|owner|artist|author|"
+    r"patient.*|institution.*|station.*|physician.*|label|copyright|location|gps.*)$",
+    re.I,
+)
 #: JSON keys of times (shifted).
-_TIME_KEY = re.compile(r"^(created|modified|date|time|timestamp|datetime)$|_(at|date|time|timestamp)$", re.I)
+_TIME_KEY = re.compile(
+    r"^(created|modified|date|time|timestamp|datetime)$|_(at|date|time|timestamp)$", re.I
+)
 _ISO_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}([T ][0-9:.]+([+-]\d{2}:?\d{2}|Z)?)?$")
 
 
@@ -86,18 +90,30 @@ def load_secrets(s, patient_ids) -> tuple[bytes, int, dict[str, int]]:
     created (once, in this write transaction) where missing."""
     from bctscan.store._models import DeidSecretRow, utcnow
 
-    rows = {r.scope: r for r in s.scalars(select(DeidSecretRow).where(
-        DeidSecretRow.scope.in_([STUDY_SCOPE, *patient_ids])))}
+    rows = {
+        r.scope: r
+        for r in s.scalars(
+            select(DeidSecretRow).where(DeidSecretRow.scope.in_([STUDY_SCOPE, *patient_ids]))
+        )
+    }
     if STUDY_SCOPE not in rows:
-        rows[STUDY_SCOPE] = DeidSecretRow(scope=STUDY_SCOPE, day_offset=random_offset(),
-                                          hmac_key=secrets.token_hex(32), created_at=utcnow())
+        rows[STUDY_SCOPE] = DeidSecretRow(
+            scope=STUDY_SCOPE,
+            day_offset=random_offset(),
+            hmac_key=secrets.token_hex(32),
+            created_at=utcnow(),
+        )
         s.add(rows[STUDY_SCOPE])
     for pid in patient_ids:
         if pid not in rows:
             rows[pid] = DeidSecretRow(scope=pid, day_offset=random_offset(), created_at=utcnow())
             s.add(rows[pid])
     study = rows[STUDY_SCOPE]
-    return bytes.fromhex(study.hmac_key), study.day_offset, {p: rows[p].day_offset for p in patient_ids}
+    return (
+        bytes.fromhex(study.hmac_key),
+        study.day_offset,
+        {p: rows[p].day_offset for p in patient_ids},
+    )
 
 
 # -- images ------------------------------------------------------------------------------
@@ -106,9 +122,17 @@ def _app_name(marker: int, seg: bytes) -> str:
     if marker == 0xFE:
         return "COM comment"
     n = marker - 0xE0
-    for sig, what in ((b"Exif\0", "EXIF"), (b"http://ns.adobe.com/xap", "XMP"), (b"http://ns.adobe.com/xmp", "XMP"),
-                      (b"ICC_PROFILE\0", "ICC profile"), (b"Photoshop 3.0", "IPTC/Photoshop"),
-                      (b"JFIF\0", "JFIF"), (b"JFXX\0", "JFIF thumbnail"), (b"MPF\0", "MPF"), (b"Adobe", "Adobe")):
+    for sig, what in (
+        (b"Exif\0", "EXIF"),
+        (b"http://ns.adobe.com/xap", "XMP"),
+        (b"http://ns.adobe.com/xmp", "XMP"),
+        (b"ICC_PROFILE\0", "ICC profile"),
+        (b"Photoshop 3.0", "IPTC/Photoshop"),
+        (b"JFIF\0", "JFIF"),
+        (b"JFXX\0", "JFIF thumbnail"),
+        (b"MPF\0", "MPF"),
+        (b"Adobe", "Adobe"),
+    ):
         if body.startswith(sig):
             return f"APP{n} {what}"
     return f"APP{n}"
@@ -149,10 +173,10 @@ def clean_jpeg(data: bytes) -> tuple[bytes, list[str]]:
             continue
         if i + 2 > n:
             raise ValueError("ends inside a segment header")
-        length = int.from_bytes(data[i:i + 2], "big")
+        length = int.from_bytes(data[i : i + 2], "big")
         if length < 2 or i + length > n:
             raise ValueError(f"segment at byte {i - 2} runs past the end")
-        seg = data[i:i + length]
+        seg = data[i : i + length]
         i += length
         if 0xE0 <= m <= 0xEF or m == 0xFE:
             if m == 0xEE and seg[2:7] == b"Adobe" and length >= 14:
@@ -190,8 +214,8 @@ def clean_png(data: bytes) -> tuple[bytes, list[str]]:
     while True:
         if i + 8 > n:
             raise ValueError("ends before IEND")
-        length = int.from_bytes(data[i:i + 4], "big")
-        ctype = data[i + 4:i + 8]
+        length = int.from_bytes(data[i : i + 4], "big")
+        ctype = data[i + 4 : i + 8]
         end = i + 12 + length
         if end > n:
             raise ValueError(f"chunk {ctype!r} runs past the end")
@@ -240,7 +264,9 @@ def clean_ply(data: bytes) -> tuple[bytes, list[str]]:
     lines = data[:stop].split(b"\n")
     keep = [ln for ln in lines if not ln.lstrip().startswith((b"comment", b"obj_info"))]
     dropped = len(lines) - len(keep)
-    return b"\n".join(keep) + data[stop:], ([f"{dropped} PLY header comment line(s)"] if dropped else [])
+    return b"\n".join(keep) + data[stop:], (
+        [f"{dropped} PLY header comment line(s)"] if dropped else []
+    )
 
 
 # -- records and JSON --------------------------------------------------------------------
@@ -278,7 +304,11 @@ class Deidentifier:
         if isinstance(value, str) and _ISO_DATE.match(value.strip()):
             text = value.strip().replace("Z", "+00:00")
             try:
-                parsed = (_dt.date.fromisoformat(text) if len(text) == 10 else _dt.datetime.fromisoformat(text))
+                parsed = (
+                    _dt.date.fromisoformat(text)
+                    if len(text) == 10
+                    else _dt.datetime.fromisoformat(text)
+                )
             except ValueError:
                 return None
             self.changed["dates shifted"] += 1
@@ -302,7 +332,11 @@ class Deidentifier:
                 elif ks.lower() == "name" and isinstance(v, str):
                     self.changed["names replaced"] += 1
                     out[k] = self.pseudonym("name", v)
-                elif _TIME_KEY.search(ks) and isinstance(v, (str, int, float)) and not isinstance(v, bool):
+                elif (
+                    _TIME_KEY.search(ks)
+                    and isinstance(v, (str, int, float))
+                    and not isinstance(v, bool)
+                ):
                     shifted = self.shift(v, days)
                     if shifted is None:
                         self.removed[f"unreadable times ({where})"] += 1
@@ -327,12 +361,16 @@ class Deidentifier:
         try:
             new, removed = clean_image(name, data)
         except ValueError as exc:
-            raise StoreError(f"cannot export {what} de-identified: {name} ({exc}) cannot be cleaned of "
-                             f"metadata; export it identified (admin, for the clinic's own backup) or leave "
-                             f"it out") from None
+            raise StoreError(
+                f"cannot export {what} de-identified: {name} ({exc}) cannot be cleaned of "
+                f"metadata; export it identified (admin, for the clinic's own backup) or leave "
+                f"it out"
+            ) from None
         except Exception as exc:  # noqa: BLE001 - a TIFF Pillow cannot read
-            raise StoreError(f"cannot export {what} de-identified: {name} cannot be read ({exc}); "
-                             f"leave it out or export it identified") from None
+            raise StoreError(
+                f"cannot export {what} de-identified: {name} cannot be read ({exc}); "
+                f"leave it out or export it identified"
+            ) from None
         if removed:
             self.image_metadata[zip_path] = removed
             self.removed["image metadata segments"] += len(removed)
@@ -340,9 +378,10 @@ class Deidentifier:
 
     def report(self, *, include_notes: bool) -> dict:
         return {
-            "profile": PROFILE, "options": list(OPTIONS),
-            "date_shift": "whole days per patient, secret, in -365..-1 or 1..365; shared items by a "
-                          "study-wide offset",
+            "profile": PROFILE,
+            "options": list(OPTIONS),
+            "date_shift": "whole days per patient, secret, in -365..-1 or 1..365; "
+            "shared items by a study-wide offset",
             "notes": "included as written (free text: check it)" if include_notes else "removed",
             "removed": dict(sorted(self.removed.items())),
             "changed": dict(sorted(self.changed.items())),

@@ -43,8 +43,15 @@ from bctscan.store._archive import is_content_address, os_error, safe_relpath, w
 from bctscan.store._audit import _iso as _audit_iso
 from bctscan.store._audit import content_hash, history_digest
 from bctscan.store._models import (
-    AuditRow, CalibrationRow, CaptureFileRow, CaptureRow, OperatorRow, PatientRow,
-    ReconstructionRow, VisitRow, utcnow,
+    AuditRow,
+    CalibrationRow,
+    CaptureFileRow,
+    CaptureRow,
+    OperatorRow,
+    PatientRow,
+    ReconstructionRow,
+    VisitRow,
+    utcnow,
 )
 
 FORMAT = "bctscan-study-export"
@@ -74,7 +81,7 @@ class ImportSummary:
     captures: int
     reconstructions: int
     calibrations: int
-    skipped: int          #: rows already present here, identical
+    skipped: int  #: rows already present here, identical
     files_verified: int
 
 
@@ -106,8 +113,15 @@ def _row_from(model, d: dict, op_ids: dict[str, int]):
     return model(**kw)
 
 
-def export_study(study, dest: Path, *, patients=None, identified: bool = False,
-                 include_trashed: bool = False, include_notes: bool = False) -> ExportSummary:
+def export_study(
+    study,
+    dest: Path,
+    *,
+    patients=None,
+    identified: bool = False,
+    include_trashed: bool = False,
+    include_notes: bool = False,
+) -> ExportSummary:
     """Write the export zip (see the module docstring); de-identified unless ``identified``.
 
     Parameters
@@ -144,17 +158,32 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
         if not include_trashed:
             pats = [p for p in pats if p.trashed_at is None]
         pids = [p.id for p in pats]
-        visits = [v for v in s.scalars(select(VisitRow).where(VisitRow.patient_id.in_(pids)))
-                  if include_trashed or v.trashed_at is None]
+        visits = [
+            v
+            for v in s.scalars(select(VisitRow).where(VisitRow.patient_id.in_(pids)))
+            if include_trashed or v.trashed_at is None
+        ]
         vids = [v.id for v in visits]
-        caps = [c for c in s.scalars(select(CaptureRow).where(CaptureRow.visit_id.in_(vids)))
-                if include_trashed or c.trashed_at is None]
+        caps = [
+            c
+            for c in s.scalars(select(CaptureRow).where(CaptureRow.visit_id.in_(vids)))
+            if include_trashed or c.trashed_at is None
+        ]
         cids = [c.id for c in caps]
         cfiles = list(s.scalars(select(CaptureFileRow).where(CaptureFileRow.capture_id.in_(cids))))
-        recs = [r for r in s.scalars(select(ReconstructionRow).where(ReconstructionRow.capture_id.in_(cids)))
-                if include_trashed or r.trashed_at is None]
+        recs = [
+            r
+            for r in s.scalars(
+                select(ReconstructionRow).where(ReconstructionRow.capture_id.in_(cids))
+            )
+            if include_trashed or r.trashed_at is None
+        ]
         cal_ids = {c.calibration_id for c in caps} | {r.calibration_id for r in recs}
-        cal_q = select(CalibrationRow) if wanted is None else select(CalibrationRow).where(CalibrationRow.id.in_(cal_ids))
+        cal_q = (
+            select(CalibrationRow)
+            if wanted is None
+            else select(CalibrationRow).where(CalibrationRow.id.in_(cal_ids))
+        )
         cals = list(s.scalars(cal_q))
         owner = {p: p for p in pids}
         owner.update({v.id: v.patient_id for v in visits})
@@ -163,9 +192,12 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
         ids = set(pids) | set(vids) | set(cids) | {r.id for r in recs} | {c.id for c in cals}
         audit = [a for a in s.scalars(select(AuditRow).where(AuditRow.entity_id.in_(ids)))]
         doc = {
-            "operators": [{"username": r.username, "role": r.role} for r in s.scalars(select(OperatorRow))],
+            "operators": [
+                {"username": r.username, "role": r.role} for r in s.scalars(select(OperatorRow))
+            ],
             "patients": [_row_dict(p, usernames) for p in pats],
-            "identities": [],  # filled below, unsealed, so a study with another identity key can import them
+            # filled below, unsealed, so a study with another identity key can import them
+            "identities": [],
             "visits": [_row_dict(v, usernames) for v in visits],
             "calibrations": [_row_dict(c, usernames) for c in cals],
             "captures": [_row_dict(c, usernames) for c in caps],
@@ -187,10 +219,15 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
         _deidentify_rows(deid, doc, owner, include_notes=include_notes)
         files = _deidentified_files(study, deid, doc, owner)
     manifest = {
-        "format": FORMAT, "format_version": FORMAT_VERSION, "study_uuid": study.uuid,
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "study_uuid": study.uuid,
         "exported_at": utcnow().isoformat() if identified else None,
-        "exported_by": study.operator.username if identified else deid.pseudonym("op", study.operator.username),
-        "identified": bool(identified), **doc,
+        "exported_by": study.operator.username
+        if identified
+        else deid.pseudonym("op", study.operator.username),
+        "identified": bool(identified),
+        **doc,
     }
     try:
         dest.parent.mkdir(parents=True, exist_ok=True)
@@ -201,10 +238,18 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
     try:
         sums, listed = [], {}
         with zipfile.ZipFile(tmp, "w") as zf:
+
             def put(zp: str, data: bytes) -> str:
-                info = zipfile.ZipInfo(zp, date_time=(1980, 1, 1, 0, 0, 0)) if deid else zipfile.ZipInfo(
-                    zp, date_time=_dt.datetime.now().timetuple()[:6])
-                info.compress_type = zipfile.ZIP_STORED if zp.lower().endswith((".jpg", ".jpeg")) else zipfile.ZIP_DEFLATED
+                info = (
+                    zipfile.ZipInfo(zp, date_time=(1980, 1, 1, 0, 0, 0))
+                    if deid
+                    else zipfile.ZipInfo(zp, date_time=_dt.datetime.now().timetuple()[:6])
+                )
+                info.compress_type = (
+                    zipfile.ZIP_STORED
+                    if zp.lower().endswith((".jpg", ".jpeg"))
+                    else zipfile.ZIP_DEFLATED
+                )
                 info.external_attr = 0o644 << 16
                 zf.writestr(info, data)
                 sha = sha256_bytes(data)
@@ -229,11 +274,26 @@ def export_study(study, dest: Path, *, patients=None, identified: bool = False,
 
     def audit(s):
         for pid in pids:
-            study._audit(s, "export", "patient", pid, file=dest.name, identified=bool(identified),
-                         notes=bool(identified or include_notes))
+            study._audit(
+                s,
+                "export",
+                "patient",
+                pid,
+                file=dest.name,
+                identified=bool(identified),
+                notes=bool(identified or include_notes),
+            )
+
     study._tx(audit)
-    return ExportSummary(dest, bool(identified), len(doc["patients"]), len(doc["visits"]), len(doc["captures"]),
-                         len(doc["reconstructions"]), len(listed))
+    return ExportSummary(
+        dest,
+        bool(identified),
+        len(doc["patients"]),
+        len(doc["visits"]),
+        len(doc["captures"]),
+        len(doc["reconstructions"]),
+        len(listed),
+    )
 
 
 def _read_checked(src: Path, sha: str) -> bytes:
@@ -248,19 +308,41 @@ def _identified_files(study, doc: dict):
     sha_of = {c["id"]: c["sha256"] for c in doc["captures"]}
     for f in doc["capture_files"]:
         sha = sha_of[f["capture_id"]]
-        yield f"files/captures/{sha}/{f['relpath']}", _read_checked(arch.path("captures", sha) / f["relpath"], f["sha256"])
+        yield (
+            f"files/captures/{sha}/{f['relpath']}",
+            _read_checked(arch.path("captures", sha) / f["relpath"], f["sha256"]),
+        )
     for r in doc["reconstructions"]:
         folder = arch.path("results", r["key"])
-        yield f"files/results/{r['key']}/mesh.ply", _read_checked(folder / "mesh.ply", r["mesh_sha256"])
-        yield f"files/results/{r['key']}/result.json", _read_checked(folder / "result.json", r["result_sha256"])
+        yield (
+            f"files/results/{r['key']}/mesh.ply",
+            _read_checked(folder / "mesh.ply", r["mesh_sha256"]),
+        )
+        yield (
+            f"files/results/{r['key']}/result.json",
+            _read_checked(folder / "result.json", r["result_sha256"]),
+        )
     for c in doc["calibrations"]:
-        yield (f"files/calibrations/{c['sha256']}/calibration.json",
-               _read_checked(arch.path("calibrations", c["sha256"]) / "calibration.json", c["sha256"]))
+        yield (
+            f"files/calibrations/{c['sha256']}/calibration.json",
+            _read_checked(arch.path("calibrations", c["sha256"]) / "calibration.json", c["sha256"]),
+        )
 
 
 _TS_COLS = ("created_at", "trashed_at", "updated_at")
-_AUDIT_DETAIL_KEEP = {"kind", "study_id", "patient", "visit", "capture", "identified", "notes", "ok",
-                      "problems", "role", "history_rows"}
+_AUDIT_DETAIL_KEEP = {
+    "kind",
+    "study_id",
+    "patient",
+    "visit",
+    "capture",
+    "identified",
+    "notes",
+    "ok",
+    "problems",
+    "role",
+    "history_rows",
+}
 
 
 def _deidentify_rows(deid, doc: dict, owner: dict, *, include_notes: bool) -> None:
@@ -270,7 +352,10 @@ def _deidentify_rows(deid, doc: dict, owner: dict, *, include_notes: bool) -> No
             for col in OPERATOR_COLS:
                 if d.get(col) is not None:
                     d[col] = deid.pseudonym("op", d[col])
-    doc["operators"] = [{"username": deid.pseudonym("op", o["username"]), "role": o["role"]} for o in doc["operators"]]
+    doc["operators"] = [
+        {"username": deid.pseudonym("op", o["username"]), "role": o["role"]}
+        for o in doc["operators"]
+    ]
     deid.changed["operator names replaced"] += len(doc["operators"])
     for d in doc["patients"]:
         deid.row_dates(d, _TS_COLS, deid.days(d["id"]))
@@ -311,16 +396,22 @@ def _deidentified_files(study, deid, doc: dict, owner: dict):
     arch = study.archive
     cal_sha: dict[str, str] = {}
     for c in doc["calibrations"]:
-        data = _read_checked(arch.path("calibrations", c["sha256"]) / "calibration.json", c["sha256"])
+        data = _read_checked(
+            arch.path("calibrations", c["sha256"]) / "calibration.json", c["sha256"]
+        )
         try:
             cal = json.loads(data)
         except ValueError:
-            raise StoreError(f"cannot export calibration {c['id']} de-identified: its file is not JSON") from None
+            raise StoreError(
+                f"cannot export calibration {c['id']} de-identified: its file is not JSON"
+            ) from None
         views = [str(v) for v in cal.get("views_used", [])]
         rejected = [str(v) for v in cal.get("views_rejected", [])]
         cal["views_used"] = [f"view-{i + 1:02d}" for i in range(len(views))]
-        cal["views_rejected"] = [f"rejected-{i + 1:02d}" + (": " + v.split(": ", 1)[1] if ": " in v else "")
-                                 for i, v in enumerate(rejected)]
+        cal["views_rejected"] = [
+            f"rejected-{i + 1:02d}" + (": " + v.split(": ", 1)[1] if ": " in v else "")
+            for i, v in enumerate(rejected)
+        ]
         deid.changed["calibration view names replaced"] += len(views) + len(rejected)
         new = json.dumps(deid.scrub(cal, deid.study_offset, where="calibration"), indent=2).encode()
         cal_sha[c["id"]] = c["sha256"] = sha256_bytes(new)
@@ -337,13 +428,16 @@ def _deidentified_files(study, deid, doc: dict, owner: dict):
         rows = {f["relpath"]: f for f in files_of.get(c["id"], [])}
         data = {rel: _read_checked(folder / rel, f["sha256"]) for rel, f in rows.items()}
         if CAPTURE_META not in data:
-            raise StoreError(f"cannot export {what}: the database lists no {CAPTURE_META}; run 'bctscan store verify'")
+            raise StoreError(
+                f"cannot export {what}: the database lists no {CAPTURE_META}; "
+                "run 'bctscan store verify'"
+            )
         meta = json.loads(data[CAPTURE_META])
         days = deid.days(owner.get(c["id"]))
         out: dict[str, bytes] = {}
         frames = {}
-        for role, e in (meta.get("frames") or {}).items():
-            e = dict(e)
+        for role, entry in (meta.get("frames") or {}).items():
+            e = dict(entry)
             rel = e["file"]
             img = deid.image(f"{what}/{rel}", rel, data[rel], what)
             out[rel] = img
@@ -383,14 +477,24 @@ def _deidentified_files(study, deid, doc: dict, owner: dict):
             out[rel], extras[rel] = nb, sha256_bytes(nb)
         if meta.get("meta"):
             deid.removed["capture meta fields"] += len(meta["meta"])
-        known = {"schema_version", "created", "frames", "skew_s", "rig_profile", "extra_files", "meta"}
+        known = {
+            "schema_version",
+            "created",
+            "frames",
+            "skew_s",
+            "rig_profile",
+            "extra_files",
+            "meta",
+        }
         deid.removed["unknown capture fields"] += len(set(meta) - known)
         new_meta = {
             "schema_version": meta.get("schema_version"),
             "created": deid.shift(meta.get("created"), days) if meta.get("created") else None,
-            "frames": frames, "skew_s": meta.get("skew_s"),
+            "frames": frames,
+            "skew_s": meta.get("skew_s"),
             "rig_profile": {"file": rig_rel, "sha256": sha256_bytes(out[rig_rel])},
-            "extra_files": extras, "meta": {},
+            "extra_files": extras,
+            "meta": {},
         }
         out[CAPTURE_META] = json.dumps(new_meta, indent=2).encode()
         new_sha = sha256_bytes(out[CAPTURE_META])
@@ -398,8 +502,15 @@ def _deidentified_files(study, deid, doc: dict, owner: dict):
         if c.get("rig_name"):
             c["rig_name"] = deid.pseudonym("name", c["rig_name"])
         for rel, b in out.items():
-            new_files_rows.append({"capture_id": c["id"], "relpath": rel, "role": rows[rel].get("role"),
-                                   "sha256": sha256_bytes(b), "size": len(b)})
+            new_files_rows.append(
+                {
+                    "capture_id": c["id"],
+                    "relpath": rel,
+                    "role": rows[rel].get("role"),
+                    "sha256": sha256_bytes(b),
+                    "size": len(b),
+                }
+            )
             yield f"files/captures/{new_sha}/{rel}", b
     doc["capture_files"][:] = new_files_rows  # in place: the manifest holds this list
 
@@ -410,20 +521,32 @@ def _deidentified_files(study, deid, doc: dict, owner: dict):
         try:
             mesh, removed = clean_ply(mesh)
         except ValueError:
-            raise StoreError(f"cannot export reconstruction {r['id']} de-identified: its mesh is not a PLY "
-                             f"file whose header can be checked") from None
+            raise StoreError(
+                f"cannot export reconstruction {r['id']} de-identified: its mesh is not a PLY "
+                f"file whose header can be checked"
+            ) from None
         if removed:
             deid.image_metadata[f"reconstruction {r['id']}/mesh.ply"] = removed
         days = deid.days(owner.get(r["id"]))
         new_cap = cap_sha[r["capture_id"]]
         new_cal = cal_sha.get(r["calibration_id"]) if r.get("calibration_id") else None
         key = result_key(new_cap, new_cal, r["params"], r["code_version"])
-        result.update({"key": key, "inputs": {"capture_sha256": new_cap, "calibration_sha256": new_cal},
-                       "mesh": {"file": "mesh.ply", "sha256": sha256_bytes(mesh), "bytes": len(mesh)}})
+        result.update(
+            {
+                "key": key,
+                "inputs": {"capture_sha256": new_cap, "calibration_sha256": new_cal},
+                "mesh": {"file": "mesh.ply", "sha256": sha256_bytes(mesh), "bytes": len(mesh)},
+            }
+        )
         if result.get("created"):
             result["created"] = deid.shift(result["created"], days)
         rj = json.dumps(result, indent=2, sort_keys=True).encode()
-        r.update(key=key, mesh_sha256=sha256_bytes(mesh), mesh_size=len(mesh), result_sha256=sha256_bytes(rj))
+        r.update(
+            key=key,
+            mesh_sha256=sha256_bytes(mesh),
+            mesh_size=len(mesh),
+            result_sha256=sha256_bytes(rj),
+        )
         yield f"files/results/{key}/mesh.ply", mesh
         yield f"files/results/{key}/result.json", rj
 
@@ -440,12 +563,18 @@ def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
         # ("../../x.pth", "/etc/...", "C:\\...", a symlink) is refused whole.
         for info in zf.infolist():
             name = info.filename
-            if len(name.encode()) > MAX_NAME_BYTES or any(len(part.encode()) > MAX_PART_BYTES for part in name.split("/")):
-                raise StoreError(f"{src}: zip entry {name[:60]!r}... has an overlong name ({len(name.encode())} bytes); "
-                                 f"nothing was imported")
+            if len(name.encode()) > MAX_NAME_BYTES or any(
+                len(part.encode()) > MAX_PART_BYTES for part in name.split("/")
+            ):
+                raise StoreError(
+                    f"{src}: zip entry {name[:60]!r}... has an overlong name "
+                    f"({len(name.encode())} bytes); nothing was imported"
+                )
             safe_relpath(name.rstrip("/") if info.is_dir() else name, f"{src}: zip entry")
             if stat.S_ISLNK(info.external_attr >> 16):
-                raise StoreError(f"{src}: zip entry {info.filename!r} is a symbolic link; nothing was imported")
+                raise StoreError(
+                    f"{src}: zip entry {info.filename!r} is a symbolic link; nothing was imported"
+                )
         names = set(zf.namelist())
         if "checksums.sha256" not in names or "manifest.json" not in names:
             raise StoreError(f"{src} is not a bctscan study export (manifest or checksums missing)")
@@ -458,12 +587,16 @@ def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
             if name.endswith("/"):
                 continue
             if name not in sums:
-                raise StoreError(f"{src}: {name} is not listed in checksums.sha256; the export was altered")
+                raise StoreError(
+                    f"{src}: {name} is not listed in checksums.sha256; the export was altered"
+                )
         for path, sha in sums.items():
             if path not in names:
                 raise StoreError(f"{src}: {path} is missing; the export is incomplete")
             if sha256_bytes(zf.read(path)) != sha:
-                raise StoreError(f"{src}: {path} is altered (checksum mismatch); copy the export again")
+                raise StoreError(
+                    f"{src}: {path} is altered (checksum mismatch); copy the export again"
+                )
         manifest = json.loads(zf.read("manifest.json"))
         if manifest.get("format") != FORMAT:
             raise StoreError(f"{src} is not a bctscan study export")
@@ -485,11 +618,17 @@ def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
 def _check_names(src: Path, manifest: dict) -> None:
     """Every name the import turns into a path is of its own format (content addresses are
     64 hex digits, capture file paths plain relative paths), or the import is refused."""
-    for kind, key in (("captures", "sha256"), ("calibrations", "sha256"), ("reconstructions", "key")):
+    for kind, key in (
+        ("captures", "sha256"),
+        ("calibrations", "sha256"),
+        ("reconstructions", "key"),
+    ):
         for d in manifest.get(kind, []):
             if not is_content_address(d.get(key)):
-                raise StoreError(f"{src}: {kind[:-1]} {d.get('id')!r} has an invalid {key} {d.get(key)!r}; "
-                                 "nothing was imported")
+                raise StoreError(
+                    f"{src}: {kind[:-1]} {d.get('id')!r} has an invalid {key} {d.get(key)!r}; "
+                    "nothing was imported"
+                )
     for f in manifest.get("capture_files", []):
         safe_relpath(f.get("relpath"), f"{src}: capture file of {f.get('capture_id')!r}")
 
@@ -498,36 +637,55 @@ def import_study(study, src: Path) -> ImportSummary:
     op = study._require("import exports", "import")
     zf, m = _read_export(Path(src))
     with zf:
+
         def plan(s):
             """Decide, per row, new / identical (skip) / conflicting (refuse)."""
-            new: dict[str, list] = {k: [] for k in ("patients", "visits", "calibrations", "captures", "reconstructions")}
+            new: dict[str, list] = {
+                k: [] for k in ("patients", "visits", "calibrations", "captures", "reconstructions")
+            }
             skipped = 0
             checks = {
                 "patients": (PatientRow, ("study_id",), PatientRow.study_id, "study_id"),
                 "visits": (VisitRow, ("patient_id", "kind", "date"), None, None),
                 "calibrations": (CalibrationRow, ("sha256",), CalibrationRow.sha256, "sha256"),
                 "captures": (CaptureRow, ("sha256", "visit_id"), CaptureRow.sha256, "sha256"),
-                "reconstructions": (ReconstructionRow, ("key", "mesh_sha256"), ReconstructionRow.key, "key"),
+                "reconstructions": (
+                    ReconstructionRow,
+                    ("key", "mesh_sha256"),
+                    ReconstructionRow.key,
+                    "key",
+                ),
             }
             for kind, (model, fields, unique_col, unique_key) in checks.items():
                 for d in m[kind]:
                     row = s.get(model, d["id"])
                     if row is not None:
                         theirs = tuple(str(d[f]) for f in fields)
-                        ours = tuple(str(getattr(row, f).isoformat() if hasattr(getattr(row, f), "isoformat")
-                                         else getattr(row, f)) for f in fields)
+                        ours = tuple(
+                            str(
+                                getattr(row, f).isoformat()
+                                if hasattr(getattr(row, f), "isoformat")
+                                else getattr(row, f)
+                            )
+                            for f in fields
+                        )
                         if theirs != ours:
-                            raise StoreError(f"cannot import: {kind[:-1]} {d['id']} exists here with different "
-                                             f"content; nothing was imported")
+                            raise StoreError(
+                                f"cannot import: {kind[:-1]} {d['id']} exists here with different "
+                                f"content; nothing was imported"
+                            )
                         skipped += 1
                         continue
                     if unique_col is not None:
                         other = s.scalar(select(model.id).where(unique_col == d[unique_key]))
                         if other is not None:
-                            raise StoreError(f"cannot import: {kind[:-1]} {d['id']} collides with {other} "
-                                             f"here ({unique_key} {d[unique_key]}); nothing was imported")
+                            raise StoreError(
+                                f"cannot import: {kind[:-1]} {d['id']} collides with {other} "
+                                f"here ({unique_key} {d[unique_key]}); nothing was imported"
+                            )
                     new[kind].append(d)
             return new, skipped
+
         new, skipped = study._tx(plan, write=False)
 
         files_by_capture: dict[str, list] = {}
@@ -542,10 +700,17 @@ def import_study(study, src: Path) -> ImportSummary:
                     n += 1
                     stage = put.stage / f"c{n}"
                     listed = files_by_capture.get(c["id"], [])
-                    if not any(f["relpath"] == CAPTURE_META and f["sha256"] == c["sha256"] for f in listed):
-                        raise StoreError(f"cannot import: capture {c['id']} has no matching {CAPTURE_META}")
+                    if not any(
+                        f["relpath"] == CAPTURE_META and f["sha256"] == c["sha256"] for f in listed
+                    ):
+                        raise StoreError(
+                            f"cannot import: capture {c['id']} has no matching {CAPTURE_META}"
+                        )
                     for f in listed:
-                        write_synced(stage / f["relpath"], zf.read(f"files/captures/{c['sha256']}/{f['relpath']}"))
+                        write_synced(
+                            stage / f["relpath"],
+                            zf.read(f"files/captures/{c['sha256']}/{f['relpath']}"),
+                        )
                     put.place(stage, "captures", c["sha256"])
                 for r in new["reconstructions"]:
                     n += 1
@@ -556,39 +721,61 @@ def import_study(study, src: Path) -> ImportSummary:
                 for c in new["calibrations"]:
                     n += 1
                     stage = put.stage / f"k{n}"
-                    write_synced(stage / "calibration.json", zf.read(f"files/calibrations/{c['sha256']}/calibration.json"))
+                    write_synced(
+                        stage / "calibration.json",
+                        zf.read(f"files/calibrations/{c['sha256']}/calibration.json"),
+                    )
                     put.place(stage, "calibrations", c["sha256"])
             except OSError as exc:
                 raise os_error(exc, "the import", study.archive.root) from None
             except KeyError as exc:
-                raise StoreError(f"cannot import: {src} lacks {exc}; nothing was imported") from None
+                raise StoreError(
+                    f"cannot import: {src} lacks {exc}; nothing was imported"
+                ) from None
             # check what landed before anything is committed
             arch = study.archive
             for c in new["captures"]:
                 for f in files_by_capture[c["id"]]:
-                    if sha256_file(arch.path("captures", c["sha256"]) / f["relpath"]) != f["sha256"]:
-                        raise StoreError(f"import: capture {c['id']} file {f['relpath']} did not arrive intact")
+                    if (
+                        sha256_file(arch.path("captures", c["sha256"]) / f["relpath"])
+                        != f["sha256"]
+                    ):
+                        raise StoreError(
+                            f"import: capture {c['id']} file {f['relpath']} did not arrive intact"
+                        )
                     verified += 1
             for r in new["reconstructions"]:
                 folder = arch.path("results", r["key"])
-                if sha256_file(folder / "mesh.ply") != r["mesh_sha256"] or \
-                        sha256_file(folder / "result.json") != r["result_sha256"]:
+                if (
+                    sha256_file(folder / "mesh.ply") != r["mesh_sha256"]
+                    or sha256_file(folder / "result.json") != r["result_sha256"]
+                ):
                     raise StoreError(f"import: reconstruction {r['id']} did not arrive intact")
                 verified += 2
             for c in new["calibrations"]:
-                if sha256_file(arch.path("calibrations", c["sha256"]) / "calibration.json") != c["sha256"]:
+                if (
+                    sha256_file(arch.path("calibrations", c["sha256"]) / "calibration.json")
+                    != c["sha256"]
+                ):
                     raise StoreError(f"import: calibration {c['id']} did not arrive intact")
                 verified += 1
 
             # identities sealed with this study's key (checked before anything is committed)
-            identity_rows = study.identity_rows_for_import(m["identities"]) if m.get("identified") else []
+            identity_rows = (
+                study.identity_rows_for_import(m["identities"]) if m.get("identified") else []
+            )
 
             def commit(s):
                 op_ids = {r.username: r.id for r in s.scalars(select(OperatorRow))}
                 for o in m["operators"]:
                     if o["username"] not in op_ids:
-                        row = OperatorRow(username=o["username"], role=o["role"], password_hash=None,
-                                          active=False, created_at=utcnow())
+                        row = OperatorRow(
+                            username=o["username"],
+                            role=o["role"],
+                            password_hash=None,
+                            active=False,
+                            created_at=utcnow(),
+                        )
                         s.add(row)
                         s.flush()
                         op_ids[row.username] = row.id
@@ -621,17 +808,35 @@ def import_study(study, src: Path) -> ImportSummary:
                 hashes = []
                 for a in m["audit"]:
                     if s.get(AuditRow, a["id"]) is None:
-                        row = _row_from(AuditRow, {k: v for k, v in a.items() if k not in HISTORY_COLS}, op_ids)
+                        row = _row_from(
+                            AuditRow, {k: v for k, v in a.items() if k not in HISTORY_COLS}, op_ids
+                        )
                         row.origin_study = a.get("origin_study") or m["study_uuid"]
                         row.imported_at = arrived
                         row.content_hash = content_hash(row)
                         hashes.append(row.content_hash)
                         s.add(row)
-                study._audit(s, "import", "study", m["study_uuid"], file=Path(src).name,
-                             identified=bool(m.get("identified")), by=op.username,
-                             history_rows=len(hashes), history_sha256=history_digest(hashes),
-                             imported_at=_audit_iso(arrived))
+                study._audit(
+                    s,
+                    "import",
+                    "study",
+                    m["study_uuid"],
+                    file=Path(src).name,
+                    identified=bool(m.get("identified")),
+                    by=op.username,
+                    history_rows=len(hashes),
+                    history_sha256=history_digest(hashes),
+                    imported_at=_audit_iso(arrived),
+                )
+
             study._tx(commit)
             put.done()
-    return ImportSummary(len(new["patients"]), len(new["visits"]), len(new["captures"]),
-                         len(new["reconstructions"]), len(new["calibrations"]), skipped, verified)
+    return ImportSummary(
+        len(new["patients"]),
+        len(new["visits"]),
+        len(new["captures"]),
+        len(new["reconstructions"]),
+        len(new["calibrations"]),
+        skipped,
+        verified,
+    )

@@ -59,8 +59,10 @@ def _decode(text: str, where: str) -> bytes:
     except (ValueError, TypeError):
         key = b""
     if len(key) != KEY_BYTES:
-        raise StoreError(f"identity locked: {where} does not hold a bctscan identity key "
-                         f"({KEY_BYTES} bytes, base64); restore the right key file")
+        raise StoreError(
+            f"identity locked: {where} does not hold a bctscan identity key "
+            f"({KEY_BYTES} bytes, base64); restore the right key file"
+        )
     return key
 
 
@@ -78,8 +80,10 @@ def load_key() -> bytes | None:
     except FileNotFoundError:
         pass
     except OSError as exc:
-        raise StoreError(f"identity locked: cannot read the key file {path} ({exc.strerror}); "
-                         f"check its permissions") from None
+        raise StoreError(
+            f"identity locked: cannot read the key file {path} ({exc.strerror}); "
+            f"check its permissions"
+        ) from None
     if os.environ.get(KEY_ENV):
         return None  # the admin named a file: the keyring is not a silent substitute
     try:
@@ -109,11 +113,15 @@ def create_key() -> bytes:
     except FileExistsError:
         existing = load_key()
         if existing is None:  # pragma: no cover - removed in between
-            raise StoreError(f"identity key file {path} vanished while being created; try again") from None
+            raise StoreError(
+                f"identity key file {path} vanished while being created; try again"
+            ) from None
         return existing
     except OSError as exc:
-        raise StoreError(f"cannot create the identity key file {path} ({exc.strerror}); set "
-                         f"${KEY_ENV} to a file in a folder you can write") from None
+        raise StoreError(
+            f"cannot create the identity key file {path} ({exc.strerror}); set "
+            f"${KEY_ENV} to a file in a folder you can write"
+        ) from None
     with os.fdopen(fd, "w") as fh:
         fh.write(base64.urlsafe_b64encode(key).decode() + "\n")
         fh.flush()
@@ -130,8 +138,13 @@ def _aad(patient_id: str) -> bytes:
     return b"bctscan patient identity\0" + patient_id.encode()
 
 
-def seal(key: bytes, patient_id: str, name: str | None, birth_date: _dt.date | None,
-         hospital_number: str | None) -> str:
+def seal(
+    key: bytes,
+    patient_id: str,
+    name: str | None,
+    birth_date: _dt.date | None,
+    hospital_number: str | None,
+) -> str:
     """The sealed (encrypted and authenticated) form of one patient's identifying fields."""
     from cryptography.hazmat.primitives.ciphers.aead import AESGCM
 
@@ -139,14 +152,19 @@ def seal(key: bytes, patient_id: str, name: str | None, birth_date: _dt.date | N
         from bctscan.errors import InputError
 
         raise InputError(f"birth date {birth_date!r} must be a date")
-    doc = {"name": name, "birth_date": birth_date.isoformat() if birth_date else None,
-           "hospital_number": hospital_number}
+    doc = {
+        "name": name,
+        "birth_date": birth_date.isoformat() if birth_date else None,
+        "hospital_number": hospital_number,
+    }
     nonce = os.urandom(12)
     ct = AESGCM(key).encrypt(nonce, json.dumps(doc, sort_keys=True).encode(), _aad(patient_id))
     return _VERSION + base64.urlsafe_b64encode(nonce + ct).decode()
 
 
-def unseal(key: bytes, patient_id: str, sealed: str) -> tuple[str | None, _dt.date | None, str | None]:
+def unseal(
+    key: bytes, patient_id: str, sealed: str
+) -> tuple[str | None, _dt.date | None, str | None]:
     """``(name, birth_date, hospital_number)`` from :func:`seal`'s output.
 
     Raises
@@ -160,12 +178,14 @@ def unseal(key: bytes, patient_id: str, sealed: str) -> tuple[str | None, _dt.da
     try:
         if not sealed.startswith(_VERSION):
             raise ValueError(sealed[:8])
-        raw = base64.urlsafe_b64decode(sealed[len(_VERSION):].encode())
+        raw = base64.urlsafe_b64decode(sealed[len(_VERSION) :].encode())
         doc = json.loads(AESGCM(key).decrypt(raw[:12], raw[12:], _aad(patient_id)))
     except (InvalidTag, ValueError, TypeError):
-        raise StoreError(f"identity locked: the identifying fields of patient {patient_id} do not "
-                         f"open with the key {key_path()} (another key, or altered); restore "
-                         f"the study's key file") from None
+        raise StoreError(
+            f"identity locked: the identifying fields of patient {patient_id} do not "
+            f"open with the key {key_path()} (another key, or altered); restore "
+            f"the study's key file"
+        ) from None
     bd = doc.get("birth_date")
     return doc.get("name"), _dt.date.fromisoformat(bd) if bd else None, doc.get("hospital_number")
 
@@ -173,5 +193,7 @@ def unseal(key: bytes, patient_id: str, sealed: str) -> tuple[str | None, _dt.da
 def locked_error(what: str = "") -> StoreError:
     """The error for identity work without the key (one line, what to do)."""
     path = key_path()
-    return StoreError(f"identity locked: the key file {path} is not available{what}; ask the "
-                      f"admin who keeps it, and set ${KEY_ENV} to its path")
+    return StoreError(
+        f"identity locked: the key file {path} is not available{what}; ask the "
+        f"admin who keeps it, and set ${KEY_ENV} to its path"
+    )

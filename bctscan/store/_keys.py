@@ -16,8 +16,12 @@ from typing import Any
 from bctscan._json import canonical_json, jsonable
 
 
-def result_key(capture_sha256: str, calibration_sha256: str | None, params: Any,
-               code_version: str | None = None) -> str:
+def result_key(
+    capture_sha256: str,
+    calibration_sha256: str | None,
+    params: Any,
+    code_version: str | None = None,
+) -> str:
     """The key a result is stored under.
 
     Parameters
@@ -39,13 +43,20 @@ def result_key(capture_sha256: str, calibration_sha256: str | None, params: Any,
     """
     if code_version is None:
         from bctscan import __version__ as code_version
-    doc = {"inputs": {"capture": capture_sha256, "calibration": calibration_sha256},
-           "params": jsonable(params if params is not None else {}), "code_version": code_version}
+    doc = {
+        "inputs": {"capture": capture_sha256, "calibration": calibration_sha256},
+        "params": jsonable(params if params is not None else {}),
+        "code_version": code_version,
+    }
     return hashlib.sha256(canonical_json(doc)).hexdigest()
 
 
-def result_key_for_files(capture_folder: str | Path, calibration: str | Path | None, params: Any,
-                         code_version: str | None = None) -> str:
+def result_key_for_files(
+    capture_folder: str | Path,
+    calibration: str | Path | None,
+    params: Any,
+    code_version: str | None = None,
+) -> str:
     """:func:`result_key` of a capture folder and a calibration file on disk.
 
     Parameters
@@ -76,5 +87,7 @@ def result_key_for_files(capture_folder: str | Path, calibration: str | Path | N
         cap_sha = sha256_file(meta)
         cal_sha = sha256_file(calibration) if calibration is not None else None
     except OSError as exc:
-        raise InputError(f"cannot read {exc.filename or meta} to key its result: {exc.strerror or exc}") from None
+        raise InputError(
+            f"cannot read {exc.filename or meta} to key its result: {exc.strerror or exc}"
+        ) from None
     return result_key(cap_sha, cal_sha, params, code_version)

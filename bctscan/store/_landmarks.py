@@ -48,12 +48,23 @@ def save_visit_landmarks(study, visit, landmarks: dict, *, reconstruction=None) 
     op = study._require("save landmarks", "create")
     if not isinstance(landmarks, dict) or "landmarks" not in landmarks:
         raise InputError("landmarks must be the dict Landmarks.as_dict() gives")
-    rid = reconstruction if isinstance(reconstruction, str) or reconstruction is None else reconstruction.id
-    doc = {"landmarks": landmarks, "placed_by": op.username, "placed_at": utcnow().isoformat(),
-           "reconstruction_id": rid}
+    rid = (
+        reconstruction
+        if isinstance(reconstruction, str) or reconstruction is None
+        else reconstruction.id
+    )
+    doc = {
+        "landmarks": landmarks,
+        "placed_by": op.username,
+        "placed_at": utcnow().isoformat(),
+        "reconstruction_id": rid,
+    }
     text = json.dumps(doc, sort_keys=True)
-    manual = sorted(k for k, v in landmarks.get("landmarks", {}).items()
-                    if isinstance(v, dict) and v.get("source") == "manual")
+    manual = sorted(
+        k
+        for k, v in landmarks.get("landmarks", {}).items()
+        if isinstance(v, dict) and v.get("source") == "manual"
+    )
 
     def fn(s):
         row = study._get(s, VisitRow, visit, "visit")
@@ -63,8 +74,11 @@ def save_visit_landmarks(study, visit, landmarks: dict, *, reconstruction=None) 
             s.add(StudyMeta(key=key, value=text))
         else:
             meta.value = text
-        study._audit(s, "update", "visit", row.id, landmarks="saved", manual=manual, reconstruction=rid)
+        study._audit(
+            s, "update", "visit", row.id, landmarks="saved", manual=manual, reconstruction=rid
+        )
         return doc
+
     return study._tx(fn)
 
 
@@ -76,6 +90,7 @@ def visit_landmarks(study, visit) -> dict[str, Any] | None:
         row = study._get(s, VisitRow, visit, "visit")
         meta = s.scalar(select(StudyMeta).where(StudyMeta.key == _key(row.id)))
         return None if meta is None else json.loads(meta.value)
+
     return study._tx(fn, write=False)
 
 

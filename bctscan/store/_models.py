@@ -10,8 +10,17 @@ from __future__ import annotations
 import datetime as _dt
 
 from sqlalchemy import (
-    JSON, BigInteger, Boolean, CheckConstraint, Date, DateTime, Float, ForeignKey, Integer,
-    String, Text,
+    JSON,
+    BigInteger,
+    Boolean,
+    CheckConstraint,
+    Date,
+    DateTime,
+    Float,
+    ForeignKey,
+    Integer,
+    String,
+    Text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
@@ -23,7 +32,7 @@ SHA = String(64)
 
 
 def utcnow() -> _dt.datetime:
-    return _dt.datetime.now(_dt.timezone.utc)
+    return _dt.datetime.now(_dt.UTC)
 
 
 class Base(DeclarativeBase):
@@ -38,7 +47,9 @@ class StudyMeta(Base):
 
 class OperatorRow(Base):
     __tablename__ = "operator"
-    __table_args__ = (CheckConstraint("role IN ('nurse', 'researcher', 'admin')", name="ck_operator_role"),)
+    __table_args__ = (
+        CheckConstraint("role IN ('nurse', 'researcher', 'admin')", name="ck_operator_role"),
+    )
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     username: Mapped[str] = mapped_column(String(64), unique=True)
     full_name: Mapped[str | None] = mapped_column(String(200))
@@ -87,7 +98,9 @@ class LoginThrottleRow(Base):
 
 class VisitRow(_Trashable, Base):
     __tablename__ = "visit"
-    __table_args__ = (CheckConstraint("kind IN ('pre-op', 'post-op', 'follow-up')", name="ck_visit_kind"),)
+    __table_args__ = (
+        CheckConstraint("kind IN ('pre-op', 'post-op', 'follow-up')", name="ck_visit_kind"),
+    )
     id: Mapped[str] = mapped_column(ID, primary_key=True)
     patient_id: Mapped[str] = mapped_column(ForeignKey("patient.id"), index=True)
     kind: Mapped[str] = mapped_column(String(16))

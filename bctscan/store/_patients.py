@@ -6,31 +6,46 @@ Part of :class:`bctscan.store.Study` (a mixin: it uses the study's transactions 
 from __future__ import annotations
 
 import datetime as _dt
-from typing import Iterable
+from collections.abc import Iterable
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from bctscan.errors import (
-    InputError, StoreError,
+    InputError,
+    StoreError,
 )
 from bctscan.store import _identity as _idkey
+from bctscan.store._common import CAN, STUDY_ID_RE, _id_of, _new_id
 from bctscan.store._models import (
-    VISIT_KINDS, IdentityRow, PatientRow, StudyMeta, VisitRow, utcnow,
+    VISIT_KINDS,
+    IdentityRow,
+    PatientRow,
+    StudyMeta,
+    VisitRow,
+    utcnow,
 )
 from bctscan.store._records import (
-    Identity, Patient, Visit,
+    Identity,
+    Patient,
+    Visit,
     aware,
 )
-from bctscan.store._common import CAN, STUDY_ID_RE, _id_of, _new_id
 
 
 def _sealed_row(key: bytes, pid: str, ident: Identity) -> IdentityRow:
     """The database row of one patient's identity: only its sealed form is stored."""
     if not isinstance(ident, Identity):
-        raise InputError(f"identity must be an Identity(name=..., birth_date=..., hospital_number=...), not {ident!r}")
-    return IdentityRow(patient_id=pid, sealed=_idkey.seal(key, pid, ident.name, ident.birth_date, ident.hospital_number),
-                       key_id=_idkey.key_id(key), updated_at=utcnow())
+        raise InputError(
+            "identity must be an Identity(name=..., birth_date=..., hospital_number=...), "
+            f"not {ident!r}"
+        )
+    return IdentityRow(
+        patient_id=pid,
+        sealed=_idkey.seal(key, pid, ident.name, ident.birth_date, ident.hospital_number),
+        key_id=_idkey.key_id(key),
+        updated_at=utcnow(),
+    )
 
 
 class PatientsMixin:
@@ -40,12 +55,18 @@ class PatientsMixin:
     def find_patient(self, study_id: str) -> Patient | None:
         """The patient with this pseudonymous study ID (trashed ones too), or None."""
         self._require("look up patients")
-        return self._tx(lambda s: (lambda r: self._patient(r) if r else None)(
-            s.scalar(select(PatientRow).where(PatientRow.study_id == study_id))), write=False)
+
+        def find(s: Session) -> Patient | None:
+            r = s.scalar(select(PatientRow).where(PatientRow.study_id == study_id))
+            return self._patient(r) if r else None
+
+        return self._tx(find, write=False)
 
     def patient(self, patient_id: str) -> Patient:
         self._require("look up patients")
-        return self._tx(lambda s: self._patient(self._get(s, PatientRow, patient_id, "patient")), write=False)
+        return self._tx(
+            lambda s: self._patient(self._get(s, PatientRow, patient_id, "patient")), write=False
+        )
 
     def find_or_create_patient(self, study_id: str, identity: Identity | None = None) -> Patient:
         """The patient with this study ID, created if new (with ``identity`` if given: needs
@@ -54,12 +75,20 @@ class PatientsMixin:
         restore it before adding visits. Safe against two writers creating one ID at once."""
         op = self._require("add patients", "create")
         if not STUDY_ID_RE.match(study_id or ""):
-            raise InputError(f"study ID {study_id!r} must be 1-64 letters, digits or . _ - "
-                             f"(a pseudonym, never the patient's name)")
+            raise InputError(
+                f"study ID {study_id!r} must be 1-64 letters, digits or . _ - "
+                f"(a pseudonym, never the patient's name)"
+            )
         if identity is not None and op.role not in CAN["identity"]:
-            raise StoreError(f"operator {op.username} ({op.role}) may not record identifying fields")
+            raise StoreError(
+                f"operator {op.username} ({op.role}) may not record identifying fields"
+            )
 
-        key = self._identity_key("record identifying fields", create=True) if identity is not None else None
+        key = (
+            self._identity_key("record identifying fields", create=True)
+            if identity is not None
+            else None
+        )
 
         def fn(s: Session) -> Patient:
             row = s.scalar(select(PatientRow).where(PatientRow.study_id == study_id))
@@ -86,8 +115,12 @@ class PatientsMixin:
             Not allowed, or "identity locked" (no key here, or not this study's key).
         """
         self._require(what, "identity")
-        recorded = self._tx(lambda s: (lambda r: r.value if r else None)(s.get(StudyMeta, _idkey.META_KEY)),
-                            write=False)
+
+        def recorded_key(s: Session) -> str | None:
+            r = s.get(StudyMeta, _idkey.META_KEY)
+            return r.value if r else None
+
+        recorded = self._tx(recorded_key, write=False)
         key = _idkey.load_key()
         if key is None:
             if recorded is not None or not create:
@@ -95,16 +128,20 @@ class PatientsMixin:
             key = _idkey.create_key()
         kid = _idkey.key_id(key)
         if recorded is None:
+
             def record(s: Session) -> str:
                 row = s.get(StudyMeta, _idkey.META_KEY)
                 if row is None:
                     s.add(StudyMeta(key=_idkey.META_KEY, value=kid))
                     return kid
                 return row.value
+
             recorded = self._tx(record, retry_integrity=True)
         if recorded != kid:
-            raise StoreError(f"identity locked: the key file {_idkey.key_path()} is not this study's "
-                             f"identity key; set ${_idkey.KEY_ENV} to the study's key file")
+            raise StoreError(
+                f"identity locked: the key file {_idkey.key_path()} is not this study's "
+                f"identity key; set ${_idkey.KEY_ENV} to the study's key file"
+            )
         return key
 
     def patients(self, *, include_trashed: bool = False) -> list[Patient]:
@@ -116,6 +153,7 @@ class PatientsMixin:
             if not include_trashed:
                 q = q.where(PatientRow.trashed_at.is_(None))
             return [self._patient(r) for r in s.scalars(q)]
+
         return self._tx(fn, write=False)
 
     def identity(self, patient: Patient | str) -> Identity:
@@ -134,6 +172,7 @@ class PatientsMixin:
             row = s.get(IdentityRow, pid)
             self._audit(s, "view", "identity", pid)
             return (pid, row.sealed) if row else (pid, None)
+
         pid, sealed = self._tx(fn)
         return Identity(*_idkey.unseal(key, pid, sealed)) if sealed else Identity()
 
@@ -150,6 +189,7 @@ class PatientsMixin:
                 s.flush()
             s.add(_sealed_row(key, pid, identity))
             self._audit(s, "update", "identity", pid)
+
         self._tx(fn)
 
     def identities_for_export(self, patients: Iterable[Patient | str]) -> list[dict]:
@@ -170,14 +210,29 @@ class PatientsMixin:
         self._require("export identifying fields", "export-identified")
         key = self._identity_key("export identifying fields")
         ids = [_id_of(p) for p in patients]
-        rows = self._tx(lambda s: [(r.patient_id, r.sealed, r.updated_at) for r in s.scalars(
-            select(IdentityRow).where(IdentityRow.patient_id.in_(ids)).order_by(IdentityRow.patient_id))],
-            write=False)
+        rows = self._tx(
+            lambda s: [
+                (r.patient_id, r.sealed, r.updated_at)
+                for r in s.scalars(
+                    select(IdentityRow)
+                    .where(IdentityRow.patient_id.in_(ids))
+                    .order_by(IdentityRow.patient_id)
+                )
+            ],
+            write=False,
+        )
         out = []
         for pid, sealed, updated in rows:
             name, birth, mrn = _idkey.unseal(key, pid, sealed)
-            out.append({"patient_id": pid, "name": name, "birth_date": birth.isoformat() if birth else None,
-                        "hospital_number": mrn, "updated_at": aware(updated).isoformat() if updated else None})
+            out.append(
+                {
+                    "patient_id": pid,
+                    "name": name,
+                    "birth_date": birth.isoformat() if birth else None,
+                    "hospital_number": mrn,
+                    "updated_at": aware(updated).isoformat() if updated else None,
+                }
+            )
         return out
 
     def identity_rows_for_import(self, items: Iterable[dict]) -> list[IdentityRow]:
@@ -196,29 +251,43 @@ class PatientsMixin:
         out = []
         for d in items:
             pid = d["patient_id"]
-            updated = _dt.datetime.fromisoformat(d["updated_at"]) if d.get("updated_at") else utcnow()
+            updated = (
+                _dt.datetime.fromisoformat(d["updated_at"]) if d.get("updated_at") else utcnow()
+            )
             if "sealed" in d:
                 if d.get("key_id") != kid:
-                    raise StoreError(f"the identity of patient {pid} is sealed with another study's identity "
-                                     f"key; export it again as plain identified fields, or give this study "
-                                     f"that key; nothing was imported")
+                    raise StoreError(
+                        f"the identity of patient {pid} is sealed with another study's identity "
+                        f"key; export it again as plain identified fields, or give this study "
+                        f"that key; nothing was imported"
+                    )
                 _idkey.unseal(key, pid, d["sealed"])  # refuses an altered one
-                out.append(IdentityRow(patient_id=pid, sealed=d["sealed"], key_id=kid, updated_at=updated))
+                out.append(
+                    IdentityRow(patient_id=pid, sealed=d["sealed"], key_id=kid, updated_at=updated)
+                )
                 continue
             birth = d.get("birth_date")
             try:
                 birth = _dt.date.fromisoformat(birth) if birth else None
             except (TypeError, ValueError):
-                raise StoreError(f"the identity of patient {pid} has a birth date {birth!r} that is not a "
-                                 f"date; nothing was imported") from None
+                raise StoreError(
+                    f"the identity of patient {pid} has a birth date {birth!r} that is not a "
+                    f"date; nothing was imported"
+                ) from None
             row = _sealed_row(key, pid, Identity(d.get("name"), birth, d.get("hospital_number")))
             row.updated_at = updated
             out.append(row)
         return out
 
     # ------------------------------------------------------------------ visits -------
-    def add_visit(self, patient: Patient | str, kind: str, date: _dt.date | str | None = None,
-                  *, notes: str | None = None) -> Visit:
+    def add_visit(
+        self,
+        patient: Patient | str,
+        kind: str,
+        date: _dt.date | str | None = None,
+        *,
+        notes: str | None = None,
+    ) -> Visit:
         """A new visit (``kind``: pre-op, post-op or follow-up; ``date`` default today)."""
         op = self._require("add visits", "create")
         if kind not in VISIT_KINDS:
@@ -235,24 +304,39 @@ class PatientsMixin:
             p = self._get(s, PatientRow, patient, "patient")
             if p.trashed_at is not None:
                 raise StoreError(f"patient {p.study_id} is in the trash; restore it first")
-            row = VisitRow(id=_new_id(), patient_id=p.id, kind=kind, date=date, notes=notes,
-                           created_at=utcnow(), created_by=op.id)
+            row = VisitRow(
+                id=_new_id(),
+                patient_id=p.id,
+                kind=kind,
+                date=date,
+                notes=notes,
+                created_at=utcnow(),
+                created_by=op.id,
+            )
             s.add(row)
             self._audit(s, "create", "visit", row.id, patient=p.id, kind=kind)
             return self._visit(row)
+
         return self._tx(fn)
 
     def visit(self, visit_id: str) -> Visit:
         self._require("look up visits")
-        return self._tx(lambda s: self._visit(self._get(s, VisitRow, visit_id, "visit")), write=False)
+        return self._tx(
+            lambda s: self._visit(self._get(s, VisitRow, visit_id, "visit")), write=False
+        )
 
     def visits(self, patient: Patient | str, *, include_trashed: bool = False) -> list[Visit]:
         """A patient's visits, oldest first."""
         self._require("list visits")
 
         def fn(s):
-            q = select(VisitRow).where(VisitRow.patient_id == _id_of(patient)).order_by(VisitRow.date, VisitRow.created_at)
+            q = (
+                select(VisitRow)
+                .where(VisitRow.patient_id == _id_of(patient))
+                .order_by(VisitRow.date, VisitRow.created_at)
+            )
             if not include_trashed:
                 q = q.where(VisitRow.trashed_at.is_(None))
             return [self._visit(r) for r in s.scalars(q)]
+
         return self._tx(fn, write=False)

@@ -35,13 +35,13 @@ from bctscan.errors import StoreError
 class PurgeSummary:
     """What :func:`purge_patient` removed."""
 
-    id: str                  #: the tombstone's random id
+    id: str  #: the tombstone's random id
     visits: int
     captures: int
     reconstructions: int
-    folders: int             #: archive folders deleted
-    audit_redacted: int      #: audit rows blanked (the chain still verifies)
-    compacted: bool          #: the SQLite file was vacuumed and its WAL emptied
+    folders: int  #: archive folders deleted
+    audit_redacted: int  #: audit rows blanked (the chain still verifies)
+    compacted: bool  #: the SQLite file was vacuumed and its WAL emptied
 
 
 def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
@@ -62,8 +62,16 @@ def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
         Not an admin, unknown patient.
     """
     from bctscan.store._models import (
-        AuditRow, CaptureFileRow, CaptureRow, DeidSecretRow, IdentityRow, PatientRow,
-        PurgeTombstoneRow, ReconstructionRow, VisitRow, utcnow,
+        AuditRow,
+        CaptureFileRow,
+        CaptureRow,
+        DeidSecretRow,
+        IdentityRow,
+        PatientRow,
+        PurgeTombstoneRow,
+        ReconstructionRow,
+        VisitRow,
+        utcnow,
     )
 
     op = study._require("purge patients")
@@ -79,15 +87,31 @@ def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
     def fn(s):
         if sqlite:
             s.execute(text("PRAGMA secure_delete = ON"))
-        p = s.scalar(select(PatientRow).where((PatientRow.id == ref) | (PatientRow.study_id == ref)).with_for_update())
+        p = s.scalar(
+            select(PatientRow)
+            .where((PatientRow.id == ref) | (PatientRow.study_id == ref))
+            .with_for_update()
+        )
         if p is None:
             raise StoreError(f"cannot purge: patient {ref} is not in study {study.location}")
         vids = list(s.scalars(select(VisitRow.id).where(VisitRow.patient_id == p.id)))
-        caps = list(s.execute(select(CaptureRow.id, CaptureRow.sha256).where(CaptureRow.visit_id.in_(vids))))
+        caps = list(
+            s.execute(select(CaptureRow.id, CaptureRow.sha256).where(CaptureRow.visit_id.in_(vids)))
+        )
         cids = [c.id for c in caps]
-        recs = list(s.execute(select(ReconstructionRow.id, ReconstructionRow.key, ReconstructionRow.mesh_sha256,
-                                     ReconstructionRow.result_sha256).where(ReconstructionRow.capture_id.in_(cids))))
-        file_shas = list(s.scalars(select(CaptureFileRow.sha256).where(CaptureFileRow.capture_id.in_(cids))))
+        recs = list(
+            s.execute(
+                select(
+                    ReconstructionRow.id,
+                    ReconstructionRow.key,
+                    ReconstructionRow.mesh_sha256,
+                    ReconstructionRow.result_sha256,
+                ).where(ReconstructionRow.capture_id.in_(cids))
+            )
+        )
+        file_shas = list(
+            s.scalars(select(CaptureFileRow.sha256).where(CaptureFileRow.capture_id.in_(cids)))
+        )
         needles = {p.id, p.study_id, *vids, *cids, *(c.sha256 for c in caps), *file_shas}
         for r in recs:
             needles |= {r.id, r.key, r.mesh_sha256, r.result_sha256}
@@ -105,9 +129,23 @@ def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
         s.execute(delete(DeidSecretRow).where(DeidSecretRow.scope == p.id))
         s.execute(delete(PatientRow).where(PatientRow.id == p.id))
         pending = [["captures", c.sha256] for c in caps] + [["results", r.key] for r in recs]
-        s.add(PurgeTombstoneRow(id=tomb_id, purged_at=utcnow(), operator=op.username, pending=pending or None))
-        study._audit(s, "purge", "tombstone", tomb_id, tombstone=tomb_id, redacted=redacted, reason=reason.strip(),
-                     visits=len(vids), captures=len(cids), reconstructions=len(recs))
+        s.add(
+            PurgeTombstoneRow(
+                id=tomb_id, purged_at=utcnow(), operator=op.username, pending=pending or None
+            )
+        )
+        study._audit(
+            s,
+            "purge",
+            "tombstone",
+            tomb_id,
+            tombstone=tomb_id,
+            redacted=redacted,
+            reason=reason.strip(),
+            visits=len(vids),
+            captures=len(cids),
+            reconstructions=len(recs),
+        )
         return len(vids), len(cids), len(recs), len(redacted)
 
     n_visits, n_caps, n_recs, n_red = study._tx(fn)
@@ -121,8 +159,15 @@ def finish_pending(study) -> int:
     from bctscan.store._archive import _rmtree
     from bctscan.store._models import PurgeTombstoneRow
 
-    rows = study._tx(lambda s: [(t.id, list(t.pending)) for t in s.scalars(
-        select(PurgeTombstoneRow).where(PurgeTombstoneRow.pending.is_not(None)))], write=False)
+    rows = study._tx(
+        lambda s: [
+            (t.id, list(t.pending))
+            for t in s.scalars(
+                select(PurgeTombstoneRow).where(PurgeTombstoneRow.pending.is_not(None))
+            )
+        ],
+        write=False,
+    )
     done = 0
     for tid, pending in rows:
         for kind, name in pending:
@@ -132,14 +177,19 @@ def finish_pending(study) -> int:
             if folder.exists():
                 _rmtree(folder)
                 if folder.exists():
-                    raise StoreError(f"cannot delete {folder} of a purged patient; check its permissions "
-                                     f"and purge again (the database part is done)")
+                    raise StoreError(
+                        f"cannot delete {folder} of a purged patient; check its permissions "
+                        f"and purge again (the database part is done)"
+                    )
                 _fsync_dir(folder.parent)
                 done += 1
 
         def clear(s, tid=tid):
-            s.execute(text("PRAGMA secure_delete = ON")) if study._engine.dialect.name == "sqlite" else None
+            s.execute(
+                text("PRAGMA secure_delete = ON")
+            ) if study._engine.dialect.name == "sqlite" else None
             s.get(PurgeTombstoneRow, tid).pending = None
+
         study._tx(clear)
     return done
 

@@ -11,7 +11,7 @@ def aware(t: _dt.datetime | None) -> _dt.datetime | None:
     """SQLite hands back naive datetimes; all of ours are UTC."""
     if t is None or t.tzinfo is not None:
         return t
-    return t.replace(tzinfo=_dt.timezone.utc)
+    return t.replace(tzinfo=_dt.UTC)
 
 
 class _Trashable:
@@ -113,8 +113,11 @@ class Capture(_Trashable):
 
 @dataclass(frozen=True)
 class StoredReconstruction(_Trashable):
-    """A stored result (the study's record of a :class:`bctscan.recon.Reconstruction`). ``key`` = SHA-256 of (input checksums, params, code version);
-    ``mesh_path`` is the read-only ``mesh.ply``."""
+    """A stored result (the study's record of a :class:`bctscan.recon.Reconstruction`).
+
+    ``key`` = SHA-256 of (input checksums, params, code version); ``mesh_path`` is the read-only
+    ``mesh.ply``.
+    """
 
     id: str
     capture_id: str
@@ -153,7 +156,7 @@ class AuditEvent:
     entity_type: str
     entity_id: str | None
     detail: dict
-    origin_study: str | None = None          #: imported history: the study it happened in
+    origin_study: str | None = None  #: imported history: the study it happened in
     imported_at: _dt.datetime | None = None  #: imported history: when it arrived here
 
 
@@ -171,17 +174,19 @@ class VerifyReport:
     captures: int = 0
     reconstructions: int = 0
     calibrations: int = 0
-    audit_rows: int = 0               #: links of the audit chain checked
-    audit_head: str | None = None     #: SHA-256 of the newest link (note it to detect a rewrite)
+    audit_rows: int = 0  #: links of the audit chain checked
+    audit_head: str | None = None  #: SHA-256 of the newest link (note it to detect a rewrite)
 
     @property
     def ok(self) -> bool:
         return not self.problems
 
     def format(self) -> str:
-        head = (f"{'OK' if self.ok else 'DAMAGED'}: {self.captures} captures, "
-                f"{self.reconstructions} reconstructions, {self.calibrations} calibrations, "
-                f"{self.files_checked} files checked, {len(self.problems)} problems")
+        head = (
+            f"{'OK' if self.ok else 'DAMAGED'}: {self.captures} captures, "
+            f"{self.reconstructions} reconstructions, {self.calibrations} calibrations, "
+            f"{self.files_checked} files checked, {len(self.problems)} problems"
+        )
         lines = [head]
         if self.audit_head:
             lines.append(f"  audit chain: {self.audit_rows} rows, head {self.audit_head}")

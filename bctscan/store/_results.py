@@ -14,28 +14,44 @@ from sqlalchemy import select
 
 from bctscan._json import jsonable
 from bctscan.errors import (
-    InputError, StoreError,
+    InputError,
+    StoreError,
 )
 from bctscan.rig.capture_folder import (
-    CAPTURE_META, sha256_bytes, sha256_file,
+    CAPTURE_META,
+    sha256_bytes,
+    sha256_file,
 )
 from bctscan.store._archive import os_error, write_synced
+from bctscan.store._common import _id_of, _new_id
 from bctscan.store._keys import result_key as _result_key
 from bctscan.store._models import (
-    CalibrationRow, CaptureRow, ReconstructionRow, utcnow,
+    CalibrationRow,
+    CaptureRow,
+    ReconstructionRow,
+    utcnow,
 )
 from bctscan.store._records import (
-    Calibration, Capture, Patient, StoredReconstruction, SavedScan, Visit,
+    Calibration,
+    Capture,
+    Patient,
+    SavedScan,
+    StoredReconstruction,
+    Visit,
 )
-from bctscan.store._common import _id_of, _new_id
 
 
 class ResultsMixin:
     """The reconstructions of a :class:`~bctscan.store.Study`."""
 
     # ------------------------------------------------------------------ results ------
-    def result_key(self, capture: Capture | str, params: Any, code_version: str | None = None,
-                   calibration: Calibration | str | None = None) -> str:
+    def result_key(
+        self,
+        capture: Capture | str,
+        params: Any,
+        code_version: str | None = None,
+        calibration: Calibration | str | None = None,
+    ) -> str:
         """The key a result is stored under (:func:`bctscan.store.result_key`): SHA-256 of
         (capture and calibration checksums, params as canonical JSON, code version). Same
         inputs -> same key, here and in batch reprocessing."""
@@ -45,8 +61,13 @@ class ResultsMixin:
 
         def fn(s):
             c = self._get(s, CaptureRow, capture, "capture")
-            cal = self._get(s, CalibrationRow, calibration, "calibration").sha256 if calibration is not None else None
+            cal = (
+                self._get(s, CalibrationRow, calibration, "calibration").sha256
+                if calibration is not None
+                else None
+            )
             return c.sha256, cal
+
         cap_sha, cal_sha = self._tx(fn, write=False)
         return self._key(cap_sha, cal_sha, params, code_version or __version__)
 
@@ -57,13 +78,24 @@ class ResultsMixin:
     def find_reconstruction(self, key: str) -> StoredReconstruction | None:
         """The stored result with this key (see :meth:`result_key`), or None."""
         self._require("look up reconstructions")
-        row = self._tx(lambda s: s.scalar(select(ReconstructionRow).where(ReconstructionRow.key == key)), write=False)
+        row = self._tx(
+            lambda s: s.scalar(select(ReconstructionRow).where(ReconstructionRow.key == key)),
+            write=False,
+        )
         return self._recon(row) if row else None
 
-    def add_reconstruction(self, capture: Capture | str, mesh_ply: bytes, *, params: Any,
-                           metrics: dict | None = None, qa: dict | None = None, timings: dict | None = None,
-                           code_version: str | None = None,
-                           calibration: Calibration | str | None = None) -> StoredReconstruction:
+    def add_reconstruction(
+        self,
+        capture: Capture | str,
+        mesh_ply: bytes,
+        *,
+        params: Any,
+        metrics: dict | None = None,
+        qa: dict | None = None,
+        timings: dict | None = None,
+        code_version: str | None = None,
+        calibration: Calibration | str | None = None,
+    ) -> StoredReconstruction:
         """Store a result (mesh PLY bytes + metrics + params) under its key.
 
         Reprocessing with other params or another code version gives a new key and a new
@@ -83,8 +115,13 @@ class ResultsMixin:
 
         def inputs(s):
             c = self._get(s, CaptureRow, capture, "capture")
-            cal = self._get(s, CalibrationRow, calibration, "calibration") if calibration is not None else None
+            cal = (
+                self._get(s, CalibrationRow, calibration, "calibration")
+                if calibration is not None
+                else None
+            )
             return c.id, c.sha256, (cal.id if cal else None), (cal.sha256 if cal else None)
+
         cap_id, cap_sha, cal_id, cal_sha = self._tx(inputs, write=False)
         key = self._key(cap_sha, cal_sha, params_j, code_version)
         mesh_sha = sha256_bytes(mesh_ply)
@@ -92,15 +129,23 @@ class ResultsMixin:
         if existing is not None:
             if existing.mesh_sha256 == mesh_sha:
                 return existing
-            raise StoreError(f"a result for these inputs, params and code version already exists "
-                             f"(reconstruction {existing.id}) with a different mesh; results are never "
-                             f"overwritten: change the params or code version")
-        doc = {"kind": "bctscan-reconstruction", "key": key,
-               "inputs": {"capture_sha256": cap_sha, "calibration_sha256": cal_sha},
-               "params": params_j, "code_version": code_version,
-               "mesh": {"file": "mesh.ply", "sha256": mesh_sha, "bytes": len(mesh_ply)},
-               "metrics": metrics_j, "qa": qa_j, "timings": timings_j,
-               "created": utcnow().isoformat()}
+            raise StoreError(
+                f"a result for these inputs, params and code version already exists "
+                f"(reconstruction {existing.id}) with a different mesh; results are never "
+                f"overwritten: change the params or code version"
+            )
+        doc = {
+            "kind": "bctscan-reconstruction",
+            "key": key,
+            "inputs": {"capture_sha256": cap_sha, "calibration_sha256": cal_sha},
+            "params": params_j,
+            "code_version": code_version,
+            "mesh": {"file": "mesh.ply", "sha256": mesh_sha, "bytes": len(mesh_ply)},
+            "metrics": metrics_j,
+            "qa": qa_j,
+            "timings": timings_j,
+            "created": utcnow().isoformat(),
+        }
         result_json = json.dumps(doc, indent=2, sort_keys=True).encode()
         with self.archive.put("reconstruction") as put:
             put.is_referenced = self._is_referenced
@@ -112,22 +157,44 @@ class ResultsMixin:
             put.place(put.stage / "result", "results", key)
 
             def fn(s):
-                row = ReconstructionRow(id=_new_id(), capture_id=cap_id, calibration_id=cal_id, key=key,
-                                        params=params_j, code_version=code_version, mesh_sha256=mesh_sha,
-                                        mesh_size=len(mesh_ply), result_sha256=sha256_bytes(result_json),
-                                        metrics=metrics_j, qa=qa_j, timings=timings_j,
-                                        created_at=utcnow(), created_by=op.id)
+                row = ReconstructionRow(
+                    id=_new_id(),
+                    capture_id=cap_id,
+                    calibration_id=cal_id,
+                    key=key,
+                    params=params_j,
+                    code_version=code_version,
+                    mesh_sha256=mesh_sha,
+                    mesh_size=len(mesh_ply),
+                    result_sha256=sha256_bytes(result_json),
+                    metrics=metrics_j,
+                    qa=qa_j,
+                    timings=timings_j,
+                    created_at=utcnow(),
+                    created_by=op.id,
+                )
                 s.add(row)
                 self._audit(s, "create", "reconstruction", row.id, capture=cap_id, key=key)
                 return self._recon(row)
+
             rec = self._tx(fn)
             put.done()
         return rec
 
-    def save_scan(self, visit: Visit | str, folder: str | os.PathLike, mesh_ply: bytes, *, params: Any,
-                  calibration=None, capture_qa: dict | None = None, metrics: dict | None = None,
-                  qa: dict | None = None, timings: dict | None = None,
-                  code_version: str | None = None) -> SavedScan:
+    def save_scan(
+        self,
+        visit: Visit | str,
+        folder: str | os.PathLike,
+        mesh_ply: bytes,
+        *,
+        params: Any,
+        calibration=None,
+        capture_qa: dict | None = None,
+        metrics: dict | None = None,
+        qa: dict | None = None,
+        timings: dict | None = None,
+        code_version: str | None = None,
+    ) -> SavedScan:
         """Accept a scan: archive its calibration, its capture folder and the accepted
         reconstruction, as one operation that can simply be repeated.
 
@@ -168,7 +235,11 @@ class ResultsMixin:
         visit_id = _id_of(visit)
         cal = None
         if calibration is not None:
-            cal = calibration if isinstance(calibration, Calibration) else self.add_calibration(calibration)
+            cal = (
+                calibration
+                if isinstance(calibration, Calibration)
+                else self.add_calibration(calibration)
+            )
         src = Path(folder)
         cap = self._capture_in_visit(src, visit_id)
         if cap is None:
@@ -178,13 +249,29 @@ class ResultsMixin:
                 cap = self._capture_in_visit(src, visit_id)  # saved meanwhile by another Accept
                 if cap is None:
                     raise
-        rec = self.add_reconstruction(cap, mesh_ply, params=params, metrics=metrics, qa=qa,
-                                      timings=timings, code_version=code_version, calibration=cal)
+        rec = self.add_reconstruction(
+            cap,
+            mesh_ply,
+            params=params,
+            metrics=metrics,
+            qa=qa,
+            timings=timings,
+            code_version=code_version,
+            calibration=cal,
+        )
         return SavedScan(cap, cal, rec)
 
-    def accept_result(self, visit: Visit | str, folder: str | os.PathLike, mesh_ply: bytes, result: Any, *,
-                      calibration=None, capture_qa: dict | None = None,
-                      metrics: dict | None = None) -> SavedScan:
+    def accept_result(
+        self,
+        visit: Visit | str,
+        folder: str | os.PathLike,
+        mesh_ply: bytes,
+        result: Any,
+        *,
+        calibration=None,
+        capture_qa: dict | None = None,
+        metrics: dict | None = None,
+    ) -> SavedScan:
         """The nurse's Accept: store a capture and its reconstruction as one repeatable operation.
 
         :meth:`save_scan` with the params, QA flags and stage timings taken from the
@@ -215,12 +302,21 @@ class ResultsMixin:
         params = getattr(result, "params", None)
         if metrics is None:
             metrics = {"points": int(len(result.vertices)), "triangles": int(len(result.faces))}
-        return self.save_scan(visit, Path(folder), mesh_ply, params=params if params is not None else {},
-                              calibration=calibration or None, capture_qa=capture_qa, metrics=metrics,
-                              timings=dict(getattr(result, "timings", {}) or {}),
-                              qa=dict(getattr(result, "qa", {}) or {}))
+        return self.save_scan(
+            visit,
+            Path(folder),
+            mesh_ply,
+            params=params if params is not None else {},
+            calibration=calibration or None,
+            capture_qa=capture_qa,
+            metrics=metrics,
+            timings=dict(getattr(result, "timings", {}) or {}),
+            qa=dict(getattr(result, "qa", {}) or {}),
+        )
 
-    def previous_surface(self, patient: Patient | str, visit: Visit | str) -> tuple[Visit, StoredReconstruction] | None:
+    def previous_surface(
+        self, patient: Patient | str, visit: Visit | str
+    ) -> tuple[Visit, StoredReconstruction] | None:
         """The newest accepted surface from a visit of ``patient`` before ``visit``.
 
         Earlier means an earlier (date, creation time); among its captures the newest one with
@@ -239,11 +335,18 @@ class ResultsMixin:
             when no earlier visit has one.
         """
         visits = self.visits(patient)
-        current = visit if isinstance(visit, Visit) else next((v for v in visits if v.id == _id_of(visit)), None)
+        current = (
+            visit
+            if isinstance(visit, Visit)
+            else next((v for v in visits if v.id == _id_of(visit)), None)
+        )
         if current is None:
             current = self.visit(_id_of(visit))
-        earlier = [v for v in visits
-                   if v.id != current.id and (v.date, v.created_at) <= (current.date, current.created_at)]
+        earlier = [
+            v
+            for v in visits
+            if v.id != current.id and (v.date, v.created_at) <= (current.date, current.created_at)
+        ]
         for v in sorted(earlier, key=lambda v: (v.date, v.created_at), reverse=True):
             for c in reversed(self.captures(v)):
                 recons = self.reconstructions(c)
@@ -264,28 +367,43 @@ class ResultsMixin:
             if row is None:
                 return None
             if row.visit_id != visit_id:
-                raise StoreError(f"this capture is already in the study as capture {row.id} of "
-                                 f"another visit; it was not saved again")
+                raise StoreError(
+                    f"this capture is already in the study as capture {row.id} of "
+                    f"another visit; it was not saved again"
+                )
             if row.trashed_at is not None:
-                raise StoreError(f"this capture is in the trash as capture {row.id}; restore it "
-                                 f"instead of saving it again")
+                raise StoreError(
+                    f"this capture is in the trash as capture {row.id}; restore it "
+                    f"instead of saving it again"
+                )
             return self._capture(s, row)
+
         return self._tx(fn, write=False)
 
     def reconstruction(self, recon_id: str) -> StoredReconstruction:
         self._require("look up reconstructions")
-        return self._recon(self._tx(lambda s: self._get(s, ReconstructionRow, recon_id, "reconstruction"), write=False))
+        return self._recon(
+            self._tx(
+                lambda s: self._get(s, ReconstructionRow, recon_id, "reconstruction"), write=False
+            )
+        )
 
-    def reconstructions(self, capture: Capture | str, *, include_trashed: bool = False) -> list[StoredReconstruction]:
+    def reconstructions(
+        self, capture: Capture | str, *, include_trashed: bool = False
+    ) -> list[StoredReconstruction]:
         """A capture's results, oldest first."""
         self._require("list reconstructions")
 
         def fn(s):
-            q = (select(ReconstructionRow).where(ReconstructionRow.capture_id == _id_of(capture))
-                 .order_by(ReconstructionRow.created_at))
+            q = (
+                select(ReconstructionRow)
+                .where(ReconstructionRow.capture_id == _id_of(capture))
+                .order_by(ReconstructionRow.created_at)
+            )
             if not include_trashed:
                 q = q.where(ReconstructionRow.trashed_at.is_(None))
             return [self._recon(r) for r in s.scalars(q)]
+
         return self._tx(fn, write=False)
 
     def mesh_bytes(self, recon: StoredReconstruction | str) -> bytes:

@@ -10,8 +10,8 @@ uses, the trash, the audit trail and export.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 from sqlalchemy import func, inspect, select
 from sqlalchemy.engine import make_url
@@ -38,7 +38,7 @@ from bctscan.store._common import (
     KNOWN_REVISIONS,
     _id_of,
     _new_id,
-    default_location,  # noqa: F401  (bctscan.store exports it)
+    default_location,
 )
 from bctscan.store._landmarks import LandmarksMixin
 from bctscan.store._models import (
@@ -78,12 +78,18 @@ def _owner_only(created: list[Path]) -> None:
             if p.is_dir():
                 p.chmod(0o700)
             else:
-                for f in (p, p.with_name(p.name + "-wal"), p.with_name(p.name + "-shm"),
-                          p.with_name(p.name + ".lock")):
+                for f in (
+                    p,
+                    p.with_name(p.name + "-wal"),
+                    p.with_name(p.name + "-shm"),
+                    p.with_name(p.name + ".lock"),
+                ):
                     if f.exists():
                         f.chmod(0o600)
         except OSError:
             pass
+
+
 def _refuse_foreign(db: Path) -> None:
     """Refuse, without writing a byte to it, an existing file that is not a bctscan study:
     not an SQLite database, or one holding other tables and no schema version."""
@@ -95,25 +101,33 @@ def _refuse_foreign(db: Path) -> None:
     except OSError as exc:
         raise os_error(exc, "the study", db) from None
     if header != b"SQLite format 3\x00":
-        raise StoreError(f"{db} is not a bctscan study (not a database file); choose an empty folder or "
-                         f"a new file name")
+        raise StoreError(
+            f"{db} is not a bctscan study (not a database file); choose an empty folder or "
+            f"a new file name"
+        )
     import sqlite3
 
     try:
         conn = sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True)
         try:
-            tables = sorted(r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'"))
+            tables = sorted(
+                r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+            )
         finally:
             conn.close()
     except sqlite3.Error:
         return  # e.g. locked or unreadable: the real open says what is wrong
     ours = {"study_meta", "patient", "audit_event"} <= set(tables)  # damaged: _prepare says so
     if tables and "alembic_version" not in tables and not ours:
-        raise StoreError(f"{db} is not a bctscan study (it holds other tables: {', '.join(tables[:5])}); "
-                         f"choose an empty folder or a new file name")
+        raise StoreError(
+            f"{db} is not a bctscan study (it holds other tables: {', '.join(tables[:5])}); "
+            f"choose an empty folder or a new file name"
+        )
 
 
-class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMixin, LandmarksMixin):
+class Study(
+    OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMixin, LandmarksMixin
+):
     """A clinical study: database (SQLite or PostgreSQL) + immutable file archive.
 
     Create with :meth:`Study.open`; see the package docstring for a tour.
@@ -125,13 +139,21 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
         self._lock_path = lock_path
         self._where = self._display  #: the location as the user gave it (for advice in messages)
         self._engine = _db.make_engine(url)
-        self.archive = Archive(archive_root, store_lock=self._store_lock) if archive_root is not None else None
+        self.archive = (
+            Archive(archive_root, store_lock=self._store_lock) if archive_root is not None else None
+        )
         self._operator: Operator | None = None
         self.recovery = None
+
     # ------------------------------------------------------------------ open / close --
     @classmethod
-    def open(cls, location: str | os.PathLike | None = None, *, archive: str | os.PathLike | None = None,
-             create: bool = False) -> "Study":
+    def open(
+        cls,
+        location: str | os.PathLike | None = None,
+        *,
+        archive: str | os.PathLike | None = None,
+        create: bool = False,
+    ) -> Study:
         """Open an existing study, migrating its schema to the newest version and finishing
         or undoing saves that a crash interrupted. A study is never created by accident:
         that is :meth:`create` (or ``create=True``).
@@ -164,11 +186,16 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
                 raise StoreError(f"study location {loc!r} is not a valid database URL") from None
             if url.get_backend_name() == "sqlite":
                 if not url.database:
-                    raise StoreError("an in-memory SQLite database cannot hold a study; give a file")
+                    raise StoreError(
+                        "an in-memory SQLite database cannot hold a study; give a file"
+                    )
                 db = Path(url.database).resolve()
                 if not create and not db.is_file():
-                    raise StudyNotFoundError(f"no study database at {db}; create one with 'bctscan store init "
-                                             f"--store {loc}'", path=str(db))
+                    raise StudyNotFoundError(
+                        f"no study database at {db}; create one with 'bctscan store init "
+                        f"--store {loc}'",
+                        path=str(db),
+                    )
                 try:
                     db.parent.mkdir(parents=True, exist_ok=True)
                 except OSError as exc:
@@ -184,8 +211,10 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
             folder = Path(loc).expanduser()
             db = folder / DB_FILE if not folder.is_file() else folder
             if not create and not db.is_file():
-                raise StudyNotFoundError(f"no study at {folder}; create one with 'bctscan store init "
-                                         f"--store {folder}'", path=str(folder))
+                raise StudyNotFoundError(
+                    f"no study at {folder}; create one with 'bctscan store init --store {folder}'",
+                    path=str(folder),
+                )
             _refuse_foreign(db)
             new_files = [] if db.exists() else [db.parent, db]
             try:
@@ -204,8 +233,9 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
         return study
 
     @classmethod
-    def create(cls, location: str | os.PathLike | None = None, *,
-               archive: str | os.PathLike | None = None) -> "Study":
+    def create(
+        cls, location: str | os.PathLike | None = None, *, archive: str | os.PathLike | None = None
+    ) -> Study:
         """Create a new, empty study (and its identity key file if there is none yet: see
         :mod:`bctscan.store._identity`) and open it. The first operator added must be an admin.
 
@@ -222,8 +252,11 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
             existing = None
         if existing is not None:
             existing.close()
-            raise StudyExistsError(f"a study already exists at {existing.location}; nothing was changed "
-                                   f"(open it instead)", path=loc)
+            raise StudyExistsError(
+                f"a study already exists at {existing.location}; nothing was changed "
+                f"(open it instead)",
+                path=loc,
+            )
         study = cls.open(loc, archive=archive, create=True)
         try:
             key = _idkey.load_key() or _idkey.create_key()
@@ -231,6 +264,7 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
             def record(s: Session) -> None:
                 if s.get(StudyMeta, _idkey.META_KEY) is None:
                     s.add(StudyMeta(key=_idkey.META_KEY, value=_idkey.key_id(key)))
+
             study._tx(record, retry_integrity=True)
         except BaseException:
             study.close()
@@ -242,22 +276,33 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
             rev = _db.current_revision(self._engine)
             tables = sorted(inspect(self._engine).get_table_names()) if rev is None else []
         except Exception as exc:  # noqa: BLE001 - connection refused, bad file, ...
-            raise StoreError(f"cannot open study database {self._display}: "
-                             f"{str(getattr(exc, 'orig', exc)).strip().splitlines()[0]}; it is not a "
-                             f"bctscan study") from None
+            raise StoreError(
+                f"cannot open study database {self._display}: "
+                f"{str(getattr(exc, 'orig', exc)).strip().splitlines()[0]}; it is not a "
+                f"bctscan study"
+            ) from None
         if rev is None and {"study_meta", "patient", "audit_event"} <= set(tables):
-            raise StoreError(f"study database {self._display} has no schema version (its alembic_version "
-                             f"table is missing: damaged or edited by hand); nothing was changed: restore it "
-                             f"from a backup (see docs/store.md)")
+            raise StoreError(
+                f"study database {self._display} has no schema version (its alembic_version "
+                f"table is missing: damaged or edited by hand); nothing was changed: restore it "
+                f"from a backup (see docs/store.md)"
+            )
         if rev is None and tables:
-            raise StoreError(f"{self._display} is not a bctscan study (it holds other tables: "
-                             f"{', '.join(tables[:5])}); choose an empty folder or database")
+            raise StoreError(
+                f"{self._display} is not a bctscan study (it holds other tables: "
+                f"{', '.join(tables[:5])}); choose an empty folder or database"
+            )
         if rev is None and not create:
-            raise StudyNotFoundError(f"{self._display} holds no study; create one with 'bctscan store init "
-                                     f"--store {self._where}'", path=self._display)
+            raise StudyNotFoundError(
+                f"{self._display} holds no study; create one with 'bctscan store init "
+                f"--store {self._where}'",
+                path=self._display,
+            )
         if rev is not None and rev not in KNOWN_REVISIONS:
-            raise StoreError(f"study {self._display} was written by a newer bctscan (schema {rev}); "
-                             f"update bctscan to open it")
+            raise StoreError(
+                f"study {self._display} was written by a newer bctscan (schema {rev}); "
+                f"update bctscan to open it"
+            )
         try:
             migrated = _db.upgrade(self._engine, lock_path=self._lock_path)
         except BctscanError:
@@ -278,19 +323,28 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
             if "study_uuid" not in rows:
                 s.add(StudyMeta(key="study_uuid", value=_new_id()))
                 rows["study_uuid"] = "new"
-            if self.archive is not None and self._engine.dialect.name != "sqlite":
-                if "archive" not in rows:
-                    s.add(StudyMeta(key="archive", value=str(Path(self.archive.root).resolve())))
+            if (
+                self.archive is not None
+                and self._engine.dialect.name != "sqlite"
+                and "archive" not in rows
+            ):
+                s.add(StudyMeta(key="archive", value=str(Path(self.archive.root).resolve())))
             return rows
 
         rows = self._tx(read_meta, write=False)
-        pg_needs_archive = self.archive is not None and self._engine.dialect.name != "sqlite" and "archive" not in rows
+        pg_needs_archive = (
+            self.archive is not None
+            and self._engine.dialect.name != "sqlite"
+            and "archive" not in rows
+        )
         if "study_uuid" not in rows or pg_needs_archive:
             rows = self._tx(meta, retry_integrity=True)
         if self.archive is None:
             if "archive" not in rows:
-                raise StoreError(f"study {self._display} has no archive folder yet; give one with "
-                                 f"--archive DIR (archive=...) the first time")
+                raise StoreError(
+                    f"study {self._display} has no archive folder yet; give one with "
+                    f"--archive DIR (archive=...) the first time"
+                )
             self.archive = Archive(rows["archive"], store_lock=self._store_lock)
         self.uuid = self._tx(lambda s: s.get(StudyMeta, "study_uuid").value, write=False)
         self.archive.ensure()
@@ -305,14 +359,15 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
         """Release database connections (the Study cannot be used afterwards)."""
         self._engine.dispose()
 
-    def __enter__(self) -> "Study":
+    def __enter__(self) -> Study:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
 
     def __repr__(self) -> str:
-        return f"Study({self._display!r}, archive={str(self.archive.root) if self.archive else None!r})"
+        archive = str(self.archive.root) if self.archive else None
+        return f"Study({self._display!r}, archive={archive!r})"
 
     # ------------------------------------------------------------------ internals ----
     def _store_lock(self):
@@ -322,13 +377,23 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
 
     def _tx(self, fn, *, write: bool = True, retry_integrity: bool = False):
         if write and getattr(self, "_read_only", False):
-            raise StoreError(f"study {self._display} is open read-only (for checking); open it normally to change it")
-        return _db.run_tx(self._engine, fn, write=write, url=self._display, retry_integrity=retry_integrity)
+            raise StoreError(
+                f"study {self._display} is open read-only (for checking); "
+                "open it normally to change it"
+            )
+        return _db.run_tx(
+            self._engine, fn, write=write, url=self._display, retry_integrity=retry_integrity
+        )
 
     def _is_referenced(self, kind: str, name: str) -> bool:
-        col = {"captures": CaptureRow.sha256, "results": ReconstructionRow.key,
-               "calibrations": CalibrationRow.sha256}[kind]
-        return self._tx(lambda s: s.scalar(select(func.count()).where(col == name)) > 0, write=False)
+        col = {
+            "captures": CaptureRow.sha256,
+            "results": ReconstructionRow.key,
+            "calibrations": CalibrationRow.sha256,
+        }[kind]
+        return self._tx(
+            lambda s: s.scalar(select(func.count()).where(col == name)) > 0, write=False
+        )
 
     def _require(self, what: str, ability: str | None = None) -> Operator:
         op = self._operator
@@ -338,16 +403,30 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
             raise StoreError(f"operator {op.username} ({op.role}) may not {what}; ask an admin")
         return op
 
-    def _audit(self, s: Session, action: str, entity_type: str, entity_id: str | None, **detail) -> None:
+    def _audit(
+        self, s: Session, action: str, entity_type: str, entity_id: str | None, **detail
+    ) -> None:
         from bctscan.store._audit import append
 
         op = self._operator
-        append(s, AuditRow(id=_new_id(), at=utcnow(), operator_id=op.id if op else None,
-                           username=op.username if op else None, action=action,
-                           entity_type=entity_type, entity_id=entity_id, detail=jsonable(detail)))
+        append(
+            s,
+            AuditRow(
+                id=_new_id(),
+                at=utcnow(),
+                operator_id=op.id if op else None,
+                username=op.username if op else None,
+                action=action,
+                entity_type=entity_type,
+                entity_id=entity_id,
+                detail=jsonable(detail),
+            ),
+        )
 
     def _username(self, s: Session, op_id: int | None) -> str | None:
-        return s.scalar(select(OperatorRow.username).where(OperatorRow.id == op_id)) if op_id else None
+        return (
+            s.scalar(select(OperatorRow.username).where(OperatorRow.id == op_id)) if op_id else None
+        )
 
     # records -------------------------------------------------------------------------
     @staticmethod
@@ -360,26 +439,63 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
 
     @staticmethod
     def _visit(r: VisitRow) -> Visit:
-        return Visit(r.id, r.patient_id, r.kind, r.date, r.notes, aware(r.created_at), aware(r.trashed_at))
+        return Visit(
+            r.id, r.patient_id, r.kind, r.date, r.notes, aware(r.created_at), aware(r.trashed_at)
+        )
 
     def _calibration(self, r: CalibrationRow) -> Calibration:
-        return Calibration(r.id, r.sha256, r.calib_id, r.rms_px, r.label,
-                           self.archive.path("calibrations", r.sha256) / "calibration.json",
-                           aware(r.created_at), aware(r.trashed_at))
+        return Calibration(
+            r.id,
+            r.sha256,
+            r.calib_id,
+            r.rms_px,
+            r.label,
+            self.archive.path("calibrations", r.sha256) / "calibration.json",
+            aware(r.created_at),
+            aware(r.trashed_at),
+        )
 
     def _capture(self, s: Session, r: CaptureRow) -> Capture:
-        files = {f.relpath: f.sha256 for f in s.scalars(
-            select(CaptureFileRow).where(CaptureFileRow.capture_id == r.id).order_by(CaptureFileRow.relpath))}
-        return Capture(r.id, r.visit_id, r.sha256, self.archive.path("captures", r.sha256),
-                       aware(r.captured_at), aware(r.created_at), self._username(s, r.operator_id),
-                       dict(r.qa or {}), r.skew_s, r.rig_name, r.calibration_id, files, aware(r.trashed_at))
+        files = {
+            f.relpath: f.sha256
+            for f in s.scalars(
+                select(CaptureFileRow)
+                .where(CaptureFileRow.capture_id == r.id)
+                .order_by(CaptureFileRow.relpath)
+            )
+        }
+        return Capture(
+            r.id,
+            r.visit_id,
+            r.sha256,
+            self.archive.path("captures", r.sha256),
+            aware(r.captured_at),
+            aware(r.created_at),
+            self._username(s, r.operator_id),
+            dict(r.qa or {}),
+            r.skew_s,
+            r.rig_name,
+            r.calibration_id,
+            files,
+            aware(r.trashed_at),
+        )
 
     def _recon(self, r: ReconstructionRow) -> StoredReconstruction:
-        return StoredReconstruction(r.id, r.capture_id, r.calibration_id, r.key, dict(r.params), r.code_version,
-                              r.mesh_sha256, self.archive.path("results", r.key) / "mesh.ply",
-                              dict(r.metrics or {}), dict(r.qa or {}),
-                              dict(r.timings) if r.timings is not None else None,
-                              aware(r.created_at), aware(r.trashed_at))
+        return StoredReconstruction(
+            r.id,
+            r.capture_id,
+            r.calibration_id,
+            r.key,
+            dict(r.params),
+            r.code_version,
+            r.mesh_sha256,
+            self.archive.path("results", r.key) / "mesh.ply",
+            dict(r.metrics or {}),
+            dict(r.qa or {}),
+            dict(r.timings) if r.timings is not None else None,
+            aware(r.created_at),
+            aware(r.trashed_at),
+        )
 
     def _get(self, s: Session, model, item, what: str, *, for_update: bool = False):
         ident = _id_of(item)
@@ -392,8 +508,13 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
         return row
 
     # ------------------------------------------------------------------ trash --------
-    _TRASHABLE = {Patient: (PatientRow, "patient"), Visit: (VisitRow, "visit"), Capture: (CaptureRow, "capture"),
-                  StoredReconstruction: (ReconstructionRow, "reconstruction"), Calibration: (CalibrationRow, "calibration")}
+    _TRASHABLE = {
+        Patient: (PatientRow, "patient"),
+        Visit: (VisitRow, "visit"),
+        Capture: (CaptureRow, "capture"),
+        StoredReconstruction: (ReconstructionRow, "reconstruction"),
+        Calibration: (CalibrationRow, "calibration"),
+    }
     _BY_NAME = {name: model for model, name in _TRASHABLE.values()}
 
     def _resolve(self, item, kind: str | None):
@@ -402,7 +523,10 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
                 raise InputError(f"cannot trash a {kind!r}; use one of {', '.join(self._BY_NAME)}")
             return self._BY_NAME[kind], kind
         if type(item) not in self._TRASHABLE:
-            raise InputError(f"cannot trash {item!r}: give a Patient, Visit, Capture, StoredReconstruction or Calibration")
+            raise InputError(
+                f"cannot trash {item!r}: "
+                "give a Patient, Visit, Capture, StoredReconstruction or Calibration"
+            )
         return self._TRASHABLE[type(item)]
 
     def trash(self, item, *, kind: str | None = None) -> None:
@@ -418,7 +542,9 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
     def _set_trashed(self, item, kind, trashed: bool) -> None:
         model, name = self._resolve(item, kind)
         verb = "delete" if trashed else "restore"
-        op = self._require(f"{verb} {name}s", "trash-result" if name == "reconstruction" else "trash")
+        op = self._require(
+            f"{verb} {name}s", "trash-result" if name == "reconstruction" else "trash"
+        )
 
         def fn(s):
             row = self._get(s, model, item, name, for_update=True)
@@ -427,6 +553,7 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
             row.trashed_at = utcnow() if trashed else None
             row.trashed_by = op.id if trashed else None
             self._audit(s, verb, name, row.id)
+
         self._tx(fn)
 
     def trashed(self) -> list:
@@ -434,14 +561,32 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
         self._require("list the trash")
 
         def fn(s):
-            out = [self._patient(r) for r in s.scalars(select(PatientRow).where(PatientRow.trashed_at.is_not(None)))]
-            out += [self._visit(r) for r in s.scalars(select(VisitRow).where(VisitRow.trashed_at.is_not(None)))]
-            out += [self._capture(s, r) for r in s.scalars(select(CaptureRow).where(CaptureRow.trashed_at.is_not(None)))]
-            out += [self._recon(r) for r in
-                    s.scalars(select(ReconstructionRow).where(ReconstructionRow.trashed_at.is_not(None)))]
-            out += [self._calibration(r) for r in
-                    s.scalars(select(CalibrationRow).where(CalibrationRow.trashed_at.is_not(None)))]
+            out = [
+                self._patient(r)
+                for r in s.scalars(select(PatientRow).where(PatientRow.trashed_at.is_not(None)))
+            ]
+            out += [
+                self._visit(r)
+                for r in s.scalars(select(VisitRow).where(VisitRow.trashed_at.is_not(None)))
+            ]
+            out += [
+                self._capture(s, r)
+                for r in s.scalars(select(CaptureRow).where(CaptureRow.trashed_at.is_not(None)))
+            ]
+            out += [
+                self._recon(r)
+                for r in s.scalars(
+                    select(ReconstructionRow).where(ReconstructionRow.trashed_at.is_not(None))
+                )
+            ]
+            out += [
+                self._calibration(r)
+                for r in s.scalars(
+                    select(CalibrationRow).where(CalibrationRow.trashed_at.is_not(None))
+                )
+            ]
             return out
+
         return self._tx(fn, write=False)
 
     # ------------------------------------------------------------------ audit --------
@@ -454,14 +599,33 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
             q = select(AuditRow).order_by(AuditRow.at.desc()).limit(limit)
             if entity_id:
                 q = q.where(AuditRow.entity_id == entity_id)
-            return [AuditEvent(r.id, aware(r.at), r.username, r.action, r.entity_type, r.entity_id,
-                               dict(r.detail or {}), r.origin_study, aware(r.imported_at))
-                    for r in s.scalars(q)]
+            return [
+                AuditEvent(
+                    r.id,
+                    aware(r.at),
+                    r.username,
+                    r.action,
+                    r.entity_type,
+                    r.entity_id,
+                    dict(r.detail or {}),
+                    r.origin_study,
+                    aware(r.imported_at),
+                )
+                for r in s.scalars(q)
+            ]
+
         return self._tx(fn, write=False)
 
     # ------------------------------------------------------------------ export -------
-    def export(self, dest: str | os.PathLike, *, patients: Iterable[Patient | str] | None = None,
-               identified: bool = False, include_trashed: bool = False, include_notes: bool = False):
+    def export(
+        self,
+        dest: str | os.PathLike,
+        *,
+        patients: Iterable[Patient | str] | None = None,
+        identified: bool = False,
+        include_trashed: bool = False,
+        include_notes: bool = False,
+    ):
         """Write a zip of some patients (default: all) with a manifest and checksums.
 
         De-identified by default (DICOM PS3.15 Annex E, Basic profile with modified dates:
@@ -470,8 +634,14 @@ class Study(OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMi
         everything as stored and needs an admin. See :mod:`bctscan.store._deid`."""
         from bctscan.store._export import export_study
 
-        return export_study(self, Path(dest), patients=patients, identified=identified,
-                            include_trashed=include_trashed, include_notes=include_notes)
+        return export_study(
+            self,
+            Path(dest),
+            patients=patients,
+            identified=identified,
+            include_trashed=include_trashed,
+            include_notes=include_notes,
+        )
 
     def import_zip(self, src: str | os.PathLike):
         """Import an export made by :meth:`export`, keeping its IDs, and verify it (admin)."""

@@ -5,22 +5,26 @@ Part of :class:`bctscan.store.Study` (a mixin: it uses the study's transactions 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import json
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sqlalchemy import select, text
 
 from bctscan.rig.capture_folder import (
-    CAPTURE_META, sha256_file,
+    CAPTURE_META,
+    sha256_file,
 )
 from bctscan.store._models import (
-    CalibrationRow, CaptureFileRow, CaptureRow, ReconstructionRow,
+    CalibrationRow,
+    CaptureFileRow,
+    CaptureRow,
+    ReconstructionRow,
 )
 from bctscan.store._records import (
-    Patient, VerifyReport,
+    Patient,
+    VerifyReport,
 )
 
 if TYPE_CHECKING:
@@ -47,9 +51,13 @@ class VerifyMixin:
             files: dict[str, list] = {}
             for f in s.scalars(select(CaptureFileRow)):
                 files.setdefault(f.capture_id, []).append((f.relpath, f.sha256))
-            recs = [(r.id, r.key, r.mesh_sha256, r.result_sha256) for r in s.scalars(select(ReconstructionRow))]
+            recs = [
+                (r.id, r.key, r.mesh_sha256, r.result_sha256)
+                for r in s.scalars(select(ReconstructionRow))
+            ]
             cals = [(r.id, r.sha256) for r in s.scalars(select(CalibrationRow))]
             return caps, files, recs, cals
+
         caps, files, recs, cals = self._tx(rows, write=False)
         rep.problems += self._db_check()
         from bctscan.store._audit import chain_problems
@@ -68,7 +76,9 @@ class VerifyMixin:
             if folder.is_dir():
                 for p in sorted(folder.rglob("*")):
                     if p.is_file() and p.relative_to(folder).as_posix() not in expected:
-                        rep.problems.append(f"{owner}: {p} is an extra file the study does not list")
+                        rep.problems.append(
+                            f"{owner}: {p} is an extra file the study does not list"
+                        )
 
         for sha, cid in caps.items():
             rep.captures += 1
@@ -99,8 +109,11 @@ class VerifyMixin:
             for p in sorted(archive.root.iterdir()):
                 if p.name not in (*KINDS, LOST, PENDING, STAGING):
                     rep.problems.append(f"{p} is extra: the archive holds nothing of that name")
-        known = {"captures": set(caps), "results": {k for _, k, _, _ in recs},
-                 "calibrations": {s for _, s in cals}}
+        known = {
+            "captures": set(caps),
+            "results": {k for _, k, _, _ in recs},
+            "calibrations": {s for _, s in cals},
+        }
         for kind, entries in scanned.items():
             for name, path in entries:
                 if name in known[kind] or (kind, name) in in_flight:
@@ -108,12 +121,17 @@ class VerifyMixin:
                 if path.exists():
                     rep.problems.append(f"{path} is extra: the study database does not know it")
         if not (read_only or getattr(self, "_read_only", False)):
-            self._tx(lambda s: self._audit(s, "verify", "study", self.uuid, ok=rep.ok, problems=len(rep.problems)))
+            self._tx(
+                lambda s: self._audit(
+                    s, "verify", "study", self.uuid, ok=rep.ok, problems=len(rep.problems)
+                )
+            )
         return rep
 
     @classmethod
-    def open_read_only(cls, location: str | os.PathLike | None = None, *,
-                       archive: str | os.PathLike | None = None) -> "Study":
+    def open_read_only(
+        cls, location: str | os.PathLike | None = None, *, archive: str | os.PathLike | None = None
+    ) -> Study:
         """Open a study only to :meth:`verify` it: nothing is written (no migration, no
         recovery, no audit row, no lock or journal file), so it works on a read-only copy.
         Any change raises StoreError. The schema must be this bctscan's newest."""
@@ -145,7 +163,9 @@ class VerifyMixin:
         out = set()
         for lock_path in (self.archive.root / PENDING).glob("*.lock"):
             try:
-                fd = os.open(lock_path, os.O_RDONLY if getattr(self, "_read_only", False) else os.O_RDWR)
+                fd = os.open(
+                    lock_path, os.O_RDONLY if getattr(self, "_read_only", False) else os.O_RDWR
+                )
             except OSError:  # gone meanwhile, or unreadable (a read-only copy): not a live save
                 continue
             try:
@@ -168,5 +188,8 @@ class VerifyMixin:
             fks = list(conn.execute(text("PRAGMA foreign_key_check")))
             conn.rollback()
         out = [] if res == ["ok"] else [f"database {self._display}: {r}" for r in res]
-        out += [f"database {self._display}: row {r[1]} of {r[0]} refers to a missing {r[2]}" for r in fks]
+        out += [
+            f"database {self._display}: row {r[1]} of {r[0]} refers to a missing {r[2]}"
+            for r in fks
+        ]
         return out

@@ -11,7 +11,6 @@ import pytest
 from tests.store.store_helpers import _PROFILE, PASSWORD, PG_ENV
 
 
-
 @pytest.fixture(autouse=True)
 def cheap_password_hashing(monkeypatch):
     """argon2 at minimum cost inside the test process: hashing cost is irrelevant to what
@@ -22,7 +21,9 @@ def cheap_password_hashing(monkeypatch):
     import bctscan.store._auth as st
 
     monkeypatch.setattr(st, "_real_hasher", st._hasher, raising=False)
-    monkeypatch.setattr(st, "_hasher", lambda: argon2.PasswordHasher(time_cost=1, memory_cost=64, parallelism=1))
+    monkeypatch.setattr(
+        st, "_hasher", lambda: argon2.PasswordHasher(time_cost=1, memory_cost=64, parallelism=1)
+    )
 
 
 @pytest.fixture(autouse=True)

@@ -23,7 +23,7 @@ def _small_jpeg(text: bytes, size: int) -> bytes:
     rng = np.random.default_rng(int.from_bytes(uuid.uuid4().bytes[:8], "little"))
     ok, enc = cv2.imencode(".jpg", rng.integers(0, 256, (8, 8), dtype=np.uint8))
     data = enc.tobytes()
-    pad = (text * (size // max(len(text), 1) + 1))[:min(max(size - len(data) - 4, 0), 65533)]
+    pad = (text * (size // max(len(text), 1) + 1))[: min(max(size - len(data) - 4, 0), 65533)]
     com = b"\xff\xfe" + (len(pad) + 2).to_bytes(2, "big") + pad if pad else b""
     return data[:2] + com + data[2:]
 
@@ -37,5 +37,3 @@ def fake_shot(i: int = 0, size: int = 3000, side: bool = False) -> StereoShot:
         return Frame(data, ".jpg", now + dt, f"SER-{tag}", exposure_s=0.01, iso=200)
 
     return StereoShot(frame("L", 0.0), frame("R", 0.002), frame("S", 0.05) if side else None, 0.002)
-
-

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from tests.store.store_helpers import fake_shot
+import contextlib
 
 from bctscan.rig.capture_folder import write_capture
 from bctscan.store._archive import LOST, PENDING, STAGING
+from tests.store.store_helpers import fake_shot
 
 
 def test_live_save_is_left_alone_and_dead_one_is_settled(study, profile):
@@ -26,7 +27,9 @@ def test_live_save_is_left_alone_and_dead_one_is_settled(study, profile):
     rec = arch.recover(study._is_referenced)
     assert rec.moved_to_lost_found == [f"captures/{name}"]
     assert not final.exists()
-    assert list((arch.root / PENDING).iterdir()) == [] and list((arch.root / STAGING).iterdir()) == []
+    assert (
+        list((arch.root / PENDING).iterdir()) == [] and list((arch.root / STAGING).iterdir()) == []
+    )
     assert len(list((arch.root / LOST).iterdir())) == 1
     rep = study.verify()
     assert rep.ok and any("lost+found" in d for d in rep.debris)
@@ -44,10 +47,8 @@ def test_error_before_commit_leaves_nothing_visible(study, profile, monkeypatch)
         return real(engine, fn, write=write, **kw)
 
     monkeypatch.setattr(db, "run_tx", failing)
-    try:
+    with contextlib.suppress(RuntimeError):
         study.add_capture(v, fake_shot(), profile)
-    except RuntimeError:
-        pass
     monkeypatch.undo()
     assert study.captures(v) == []
     assert list((study.archive.root / "captures").rglob("capture.json")) == []

@@ -9,9 +9,8 @@ import subprocess
 import sys
 import textwrap
 
-from tests.store.store_helpers import PASSWORD, fake_shot
-
 from bctscan.store import Study
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 
 def _db(study) -> str:
@@ -40,8 +39,10 @@ def test_a_row_edited_behind_the_library_is_named(tmp_path, profile):
     s.login("admin", PASSWORD)
     _activity(s, profile)
     con = sqlite3.connect(_db(s))
-    rid = con.execute("SELECT id FROM audit_event WHERE action = 'create' AND entity_type = 'visit' "
-                      "ORDER BY seq LIMIT 1").fetchone()[0]
+    rid = con.execute(
+        "SELECT id FROM audit_event WHERE action = 'create' AND entity_type = 'visit' "
+        "ORDER BY seq LIMIT 1"
+    ).fetchone()[0]
     con.execute("UPDATE audit_event SET username = 'someone.else' WHERE id = ?", (rid,))
     con.commit()
     con.close()
@@ -57,8 +58,10 @@ def test_a_deleted_row_and_a_deleted_newest_row_are_named(tmp_path, profile):
     s.login("admin", PASSWORD)
     _activity(s, profile)
     con = sqlite3.connect(_db(s))
-    seq, after = con.execute("SELECT seq, (SELECT id FROM audit_event b WHERE b.seq = a.seq + 1) "
-                             "FROM audit_event a WHERE action = 'login'").fetchone()
+    seq, after = con.execute(
+        "SELECT seq, (SELECT id FROM audit_event b WHERE b.seq = a.seq + 1) "
+        "FROM audit_event a WHERE action = 'login'"
+    ).fetchone()
     con.execute("DELETE FROM audit_event WHERE seq = ?", (seq,))
     con.commit()
     rep = s.verify()
@@ -96,8 +99,10 @@ def test_two_processes_appending_at_once_keep_one_chain(tmp_path):
     s.add_operator("admin", PASSWORD, "admin")
     s.close()
     n = 25
-    procs = [subprocess.Popen([sys.executable, "-c", _WRITER, str(folder), PASSWORD, tag, str(n)])
-             for tag in ("A", "B")]
+    procs = [
+        subprocess.Popen([sys.executable, "-c", _WRITER, str(folder), PASSWORD, tag, str(n)])
+        for tag in ("A", "B")
+    ]
     assert [p.wait(timeout=300) for p in procs] == [0, 0]
     s = Study.open(folder)
     rep = s.verify()
@@ -149,8 +154,10 @@ def test_two_processes_on_postgresql_keep_one_chain(pg_url, tmp_path):
     s.add_operator("admin", PASSWORD, "admin")
     s.close()
     n = 25
-    procs = [subprocess.Popen([sys.executable, "-c", _PG_WRITER, pg_url, PASSWORD, tag, str(n), archive])
-             for tag in ("A", "B")]
+    procs = [
+        subprocess.Popen([sys.executable, "-c", _PG_WRITER, pg_url, PASSWORD, tag, str(n), archive])
+        for tag in ("A", "B")
+    ]
     assert [p.wait(timeout=300) for p in procs] == [0, 0]
     with Study.open(pg_url, archive=archive) as s:
         rep = s.verify()

@@ -13,11 +13,11 @@ import textwrap
 import time
 
 import pytest
-from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.cli import main
 from bctscan.errors import StoreError
 from bctscan.store import Study
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 
 def _new(folder, profile, n=2):
@@ -45,11 +45,16 @@ _WRITER = textwrap.dedent("""
 """)
 
 
-def test_backup_while_another_process_writes_opens_and_verifies(tmp_path, profile, capsys, monkeypatch):
+def test_backup_while_another_process_writes_opens_and_verifies(
+    tmp_path, profile, capsys, monkeypatch
+):
     folder = tmp_path / "study"
     s = _new(folder, profile)
-    writer = subprocess.Popen([sys.executable, "-c", _WRITER, str(folder), PASSWORD, "6"],
-                              stdout=subprocess.PIPE, text=True)
+    writer = subprocess.Popen(
+        [sys.executable, "-c", _WRITER, str(folder), PASSWORD, "6"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     assert writer.stdout.readline().strip() == "ready"
     time.sleep(0.3)
     b = s.backup(tmp_path / "copy")
@@ -81,7 +86,9 @@ def test_backup_refuses_an_altered_archive_file(tmp_path, profile):
     (c.path / "left.jpg").write_bytes(b"tampered")
     with pytest.raises(StoreError, match="altered"):
         s.backup(tmp_path / "copy")
-    assert not (tmp_path / "copy").exists() and not any(p.name.startswith(".copy") for p in tmp_path.iterdir())
+    assert not (tmp_path / "copy").exists() and not any(
+        p.name.startswith(".copy") for p in tmp_path.iterdir()
+    )
     s.close()
 
 
@@ -114,7 +121,9 @@ def test_read_only_verify_writes_nothing(tmp_path, profile, capsys):
         assert main(["store", "verify", "--read-only", "--store", str(folder)]) == 0
         assert capsys.readouterr().out.startswith("OK")
         after = _snapshot(folder)
-        assert after == before  # no file added, removed, changed or touched (mtimes), no -wal/-shm/lock
+        assert (
+            after == before
+        )  # no file added, removed, changed or touched (mtimes), no -wal/-shm/lock
     finally:
         subprocess.run(["chmod", "-R", "u+w", str(folder)], check=True)
     # damage is still found read-only
@@ -134,13 +143,18 @@ def test_missing_schema_version_gives_advice_that_works(tmp_path, profile, capsy
     con.commit()
     con.close()
     digest = hashlib.sha256((folder / "study.sqlite").read_bytes()).hexdigest()
-    for opener in (lambda: Study.open(folder), lambda: Study.open(folder, create=True),
-                   lambda: Study.open_read_only(folder)):
+    for opener in (
+        lambda: Study.open(folder),
+        lambda: Study.open(folder, create=True),
+        lambda: Study.open_read_only(folder),
+    ):
         with pytest.raises(StoreError, match="no schema version.*restore it from a backup"):
             opener()
     assert main(["store", "init", "--store", str(folder)]) != 0
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "restore it from a backup" in err and "store init" not in err
+    assert (
+        len(err.splitlines()) == 1 and "restore it from a backup" in err and "store init" not in err
+    )
     assert hashlib.sha256((folder / "study.sqlite").read_bytes()).hexdigest() == digest
 
 

@@ -6,11 +6,11 @@ import subprocess
 import sys
 
 import pytest
-from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.cli import main
 from bctscan.rig.capture_folder import write_capture
 from bctscan.store import Study
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 
 @pytest.fixture
@@ -27,7 +27,11 @@ def test_cli_workflow(env, capsys, profile):
     assert "created study" in capsys.readouterr().out
     assert main(["store", "init"]) != 0  # an existing study is refused, in one line
     err = capsys.readouterr().err
-    assert "a study already exists" in err and "nothing was changed" in err and len(err.splitlines()) == 1
+    assert (
+        "a study already exists" in err
+        and "nothing was changed" in err
+        and len(err.splitlines()) == 1
+    )
     assert main(["store", "add-operator", "kim", "--role", "nurse"]) == 0
     assert main(["store", "add-patient", "CLI-1"]) == 0
     pid = capsys.readouterr().out.strip().splitlines()[-1]
@@ -68,7 +72,9 @@ def test_cli_verify_reports_damage(env, capsys, profile):
     main(["store", "init"])
     with Study.open(env / "study") as s:
         s.login("admin", PASSWORD)
-        c = s.add_capture(s.add_visit(s.find_or_create_patient("D-1"), "pre-op"), fake_shot(), profile)
+        c = s.add_capture(
+            s.add_visit(s.find_or_create_patient("D-1"), "pre-op"), fake_shot(), profile
+        )
     (c.path / "left.jpg").chmod(0o644)
     (c.path / "left.jpg").write_bytes(b"changed")
     capsys.readouterr()
@@ -99,9 +105,21 @@ def test_cli_errors_are_one_line_exit_2(env, capsys, monkeypatch):
 
 
 def test_cli_subprocess(env):
-    r = subprocess.run([sys.executable, "-m", "bctscan", "store", "init"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "bctscan", "store", "init"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
-    r = subprocess.run([sys.executable, "-m", "bctscan", "store", "verify"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "bctscan", "store", "verify"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
     assert r.returncode == 0 and r.stdout.startswith("OK"), r.stderr
 
 
@@ -133,7 +151,11 @@ def test_list_as_json(env, capsys, profile):
     assert main(["store", "list", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     (p,) = doc["patients"]
-    assert p["study_id"] == "CLI-J" and p["visits"][0]["id"] == vid and p["visits"][0]["kind"] == "post-op"
+    assert (
+        p["study_id"] == "CLI-J"
+        and p["visits"][0]["id"] == vid
+        and p["visits"][0]["kind"] == "post-op"
+    )
     cap = p["visits"][0]["captures"][0]
     assert cap["id"] == cid and "path" not in cap and cap["reconstructions"] == []
     assert main(["store", "list", "operators", "--json"]) == 0

@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 
 import pytest
-from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.cli import main
 from bctscan.rig.capture_folder import write_capture
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 
 @pytest.fixture
@@ -37,7 +37,10 @@ def test_every_action_reports_as_json(env, capsys, profile):
     folder = write_capture(env / "cap", fake_shot(), profile)
     capture = _run(capsys, "ingest", str(folder.path), "--visit", visit["id"])["capture"]
     assert capture["visit_id"] == visit["id"]
-    assert _run(capsys, "trash", "capture", capture["id"])["trashed"] == {"kind": "capture", "id": capture["id"]}
+    assert _run(capsys, "trash", "capture", capture["id"])["trashed"] == {
+        "kind": "capture",
+        "id": capture["id"],
+    }
     assert _run(capsys, "restore", "capture", capture["id"])["restored"]["id"] == capture["id"]
 
     export = _run(capsys, "export", "-o", str(env / "out.zip"))["export"]
@@ -49,7 +52,9 @@ def test_every_action_reports_as_json(env, capsys, profile):
     assert main(["store", "init", "--store", other]) == 0
     capsys.readouterr()
     imported = _run(capsys, "import", str(env / "out.zip"), "--store", other)["imported"]
-    assert (imported["patients"], imported["captures"]) == (1, 1) and imported["files_verified"] >= 3
+    assert (imported["patients"], imported["captures"]) == (1, 1) and imported[
+        "files_verified"
+    ] >= 3
 
     purged = _run(capsys, "purge", "--study-id", "J-1", "--yes")["purged"]
     assert purged["captures"] == 1 and purged["visits"] == 1
@@ -61,4 +66,6 @@ def test_json_error_is_still_one_line_on_stderr(env, capsys):
     capsys.readouterr()
     assert main(["store", "add-visit", "NOPE", "--kind", "pre-op", "--json"]) == 3
     captured = capsys.readouterr()
-    assert captured.out == "" and "no patient" in captured.err and len(captured.err.splitlines()) == 1
+    assert (
+        captured.out == "" and "no patient" in captured.err and len(captured.err.splitlines()) == 1
+    )

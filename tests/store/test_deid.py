@@ -14,7 +14,6 @@ import zipfile
 import numpy as np
 import pytest
 from PIL import Image, PngImagePlugin
-from tests.store.store_helpers import PASSWORD
 
 from bctscan.calib._format import StereoCalibration
 from bctscan.errors import StoreError
@@ -23,14 +22,15 @@ from bctscan.rig.devices import Frame
 from bctscan.rig.profile import CameraSpec, RigProfile
 from bctscan.store import Identity, Study
 from bctscan.store._deid import clean_jpeg, clean_png, clean_tiff, random_offset
+from tests.store.store_helpers import PASSWORD
 
 NAME, PHONE, HOSPITAL_NO = "Mary Smith", "0612345678", "HN-7734521"
 BIRTH = dt.date(1961, 5, 2)
 SERIAL_L, SERIAL_R, BODY_SERIAL = "CAMSERIAL-0042L", "CAMSERIAL-0042R", "BODY-99887766"
 OWNER, RIG = "Dr Jones Clinic", "Room 3 Hospital Xanadu"
 # more than 365 days apart (the largest shift), so a shifted date never equals a real one
-V1 = dt.datetime(2023, 1, 10, 10, 2, 33, tzinfo=dt.timezone.utc)
-V2 = dt.datetime(2024, 6, 20, 14, 45, 1, tzinfo=dt.timezone.utc)
+V1 = dt.datetime(2023, 1, 10, 10, 2, 33, tzinfo=dt.UTC)
+V2 = dt.datetime(2024, 6, 20, 14, 45, 1, tzinfo=dt.UTC)
 
 
 def _jpeg_with_exif(seed: int, when: dt.datetime) -> bytes:
@@ -38,13 +38,13 @@ def _jpeg_with_exif(seed: int, when: dt.datetime) -> bytes:
     rng = np.random.default_rng(seed)
     img = Image.fromarray(rng.integers(0, 256, (48, 64, 3), dtype=np.uint8))
     exif = img.getexif()
-    exif[0x013B] = NAME                                  # Artist
-    exif[0x010E] = f"{NAME} {PHONE} left side"           # ImageDescription
-    exif[0x0132] = when.strftime("%Y:%m:%d %H:%M:%S")    # DateTime
+    exif[0x013B] = NAME  # Artist
+    exif[0x010E] = f"{NAME} {PHONE} left side"  # ImageDescription
+    exif[0x0132] = when.strftime("%Y:%m:%d %H:%M:%S")  # DateTime
     sub = exif.get_ifd(0x8769)
-    sub[0x9003] = when.strftime("%Y:%m:%d %H:%M:%S")     # DateTimeOriginal
-    sub[0xA430] = OWNER                                  # CameraOwnerName
-    sub[0xA431] = BODY_SERIAL                            # BodySerialNumber
+    sub[0x9003] = when.strftime("%Y:%m:%d %H:%M:%S")  # DateTimeOriginal
+    sub[0xA430] = OWNER  # CameraOwnerName
+    sub[0xA431] = BODY_SERIAL  # BodySerialNumber
     buf = io.BytesIO()
     img.save(buf, "JPEG", exif=exif, quality=90, comment=f"{NAME} {when:%d/%m/%Y}".encode())
     return buf.getvalue()
@@ -55,38 +55,70 @@ def _shot(seed: int, when: dt.datetime) -> StereoShot:
     return StereoShot(
         Frame(_jpeg_with_exif(seed, when), ".jpg", t, SERIAL_L, 0.01, 200, extra={"owner": OWNER}),
         Frame(_jpeg_with_exif(seed + 1, when), ".jpg", t + 0.002, SERIAL_R, 0.01, 200),
-        None, 0.002)
+        None,
+        0.002,
+    )
 
 
 def _calibration() -> StereoCalibration:
     K = np.array([[800.0, 0, 32], [0, 800.0, 24], [0, 0, 1]])
     P1 = np.hstack([K, np.zeros((3, 1))])
     P2 = np.hstack([K, np.array([[-320000.0], [0], [0]])])
-    return StereoCalibration((64, 48), K, np.zeros(5), K, np.zeros(5), np.eye(3), np.array([-400.0, 0, 0]),
-                             np.eye(3), np.eye(3), P1, P2, np.eye(4), 0.31,
-                             views_used=[f"IMG_{V1:%Y%m%d}_0930.jpg"],
-                             views_rejected=[f"IMG_{V1:%Y%m%d}_0931.jpg: board not found"],
-                             created=(V1 - dt.timedelta(hours=1)).isoformat())
+    return StereoCalibration(
+        (64, 48),
+        K,
+        np.zeros(5),
+        K,
+        np.zeros(5),
+        np.eye(3),
+        np.array([-400.0, 0, 0]),
+        np.eye(3),
+        np.eye(3),
+        P1,
+        P2,
+        np.eye(4),
+        0.31,
+        views_used=[f"IMG_{V1:%Y%m%d}_0930.jpg"],
+        views_rejected=[f"IMG_{V1:%Y%m%d}_0931.jpg: board not found"],
+        created=(V1 - dt.timedelta(hours=1)).isoformat(),
+    )
 
 
 @pytest.fixture
 def filled(study, tmp_path):
-    profile = RigProfile(name=RIG, left=CameraSpec(serial=SERIAL_L), right=CameraSpec(serial=SERIAL_R), side=None)
-    p = study.find_or_create_patient("BCT-0042", Identity(name=NAME, birth_date=BIRTH, hospital_number=HOSPITAL_NO))
+    profile = RigProfile(
+        name=RIG, left=CameraSpec(serial=SERIAL_L), right=CameraSpec(serial=SERIAL_R), side=None
+    )
+    p = study.find_or_create_patient(
+        "BCT-0042", Identity(name=NAME, birth_date=BIRTH, hospital_number=HOSPITAL_NO)
+    )
     v1 = study.add_visit(p, "pre-op", V1.date(), notes=f"{NAME}, phone {PHONE}")
     v2 = study.add_visit(p, "post-op", V2.date(), notes="fine")
     cal = study.add_calibration(_calibration(), label=f"{RIG} {V1:%Y-%m-%d}")
     c1 = study.add_capture(v1, _shot(1, V1), profile, calibration=cal, meta={"patient": NAME})
     c2 = study.add_capture(v2, _shot(3, V2), profile, calibration=cal)
-    ply = (f"ply\nformat ascii 1.0\ncomment {NAME} {V1:%Y-%m-%d}\nelement vertex 1\nproperty float x\n"
-           f"property float y\nproperty float z\nend_header\n1 2 3\n").encode()
+    ply = (
+        f"ply\nformat ascii 1.0\ncomment {NAME} {V1:%Y-%m-%d}\nelement vertex 1\nproperty float x\n"
+        f"property float y\nproperty float z\nend_header\n1 2 3\n"
+    ).encode()
     study.add_reconstruction(c1, ply, params={"s": 1}, metrics={"coverage": 0.9}, calibration=cal)
     return p, (v1, v2), (c1, c2)
 
 
 def _date_forms(d: dt.date) -> list[str]:
-    return [d.strftime(f) for f in ("%Y-%m-%d", "%Y:%m:%d", "%Y%m%d", "%d/%m/%Y", "%m/%d/%Y", "%d.%m.%Y",
-                                    "%d-%m-%Y", "%Y/%m/%d")]
+    return [
+        d.strftime(f)
+        for f in (
+            "%Y-%m-%d",
+            "%Y:%m:%d",
+            "%Y%m%d",
+            "%d/%m/%Y",
+            "%m/%d/%Y",
+            "%d.%m.%Y",
+            "%d-%m-%Y",
+            "%Y/%m/%d",
+        )
+    ]
 
 
 def _all_bytes(path) -> list[tuple[str, bytes]]:
@@ -101,9 +133,21 @@ def test_deidentified_export_leaves_nothing_identifying(study, filled, tmp_path,
     out = tmp_path / "deid.zip"
     study.export(out, patients=[p])
 
-    needles = [NAME, PHONE, HOSPITAL_NO, SERIAL_L, SERIAL_R, "CAMSERIAL", BODY_SERIAL, OWNER, RIG, "Xanadu",
-               str(int(V1.timestamp())), str(int(V2.timestamp()))]
-    today = dt.datetime.now(dt.timezone.utc).date()
+    needles = [
+        NAME,
+        PHONE,
+        HOSPITAL_NO,
+        SERIAL_L,
+        SERIAL_R,
+        "CAMSERIAL",
+        BODY_SERIAL,
+        OWNER,
+        RIG,
+        "Xanadu",
+        str(int(V1.timestamp())),
+        str(int(V2.timestamp())),
+    ]
+    today = dt.datetime.now(dt.UTC).date()
     for d in (V1.date(), V2.date(), BIRTH, today, (V1 - dt.timedelta(hours=1)).date()):
         needles += _date_forms(d)
     blobs = _all_bytes(out)
@@ -119,20 +163,28 @@ def test_deidentified_export_leaves_nothing_identifying(study, filled, tmp_path,
     assert m["identified"] is False and m["identities"] == [] and m["exported_at"] is None
     assert all(v["notes"] is None for v in m["visits"])
     rep = m["deidentification"]
-    assert "Annex E" in rep["profile"] and rep["options"] == ["Retain Longitudinal Temporal Information with "
-                                                              "Modified Dates Option"]
+    assert "Annex E" in rep["profile"] and rep["options"] == [
+        "Retain Longitudinal Temporal Information with Modified Dates Option"
+    ]
     assert rep["removed"]["visit notes"] == 2 and rep["removed"]["capture meta fields"] == 1
     assert rep["changed"]["device ids replaced"] >= 4
-    assert any("APP1 EXIF" in v and "COM comment" in v for v in rep["image_metadata_removed"].values())
+    assert any(
+        "APP1 EXIF" in v and "COM comment" in v for v in rep["image_metadata_removed"].values()
+    )
 
     # pixels bit-identical, all metadata gone
-    src = {c1.sha256: study.read_capture_file(c1, "left"), c2.sha256: study.read_capture_file(c2, "left")}
+    src = {
+        c1.sha256: study.read_capture_file(c1, "left"),
+        c2.sha256: study.read_capture_file(c2, "left"),
+    }
     src_pixels = sorted(np.asarray(Image.open(io.BytesIO(b))).tobytes() for b in src.values())
     out_pixels = sorted(np.asarray(Image.open(io.BytesIO(b))).tobytes() for b in exported.values())
     assert src_pixels == out_pixels
     for b in exported.values():
         im = Image.open(io.BytesIO(b))
-        assert len(im.getexif()) == 0 and not ({"exif", "comment", "icc_profile", "jfif"} & set(im.info))
+        assert len(im.getexif()) == 0 and not (
+            {"exif", "comment", "icc_profile", "jfif"} & set(im.info)
+        )
 
     # intervals kept, dates moved by whole days
     dates = {v["id"]: dt.date.fromisoformat(v["date"]) for v in m["visits"]}
@@ -140,14 +192,21 @@ def test_deidentified_export_leaves_nothing_identifying(study, filled, tmp_path,
     shift = (dates[v1.id] - v1.date).days
     assert 1 <= abs(shift) <= 365
     caps = {c["id"]: dt.datetime.fromisoformat(c["captured_at"]) for c in m["captures"]}
-    cap1 = caps[c1.id] if caps[c1.id].tzinfo else caps[c1.id].replace(tzinfo=dt.timezone.utc)
+    cap1 = caps[c1.id] if caps[c1.id].tzinfo else caps[c1.id].replace(tzinfo=dt.UTC)
     assert cap1 - V1 == dt.timedelta(days=shift)
 
     # the secret stays in the source study, the same on the next export
-    con = sqlite3.connect(study.url.removeprefix("sqlite:///")) if study.url.startswith("sqlite") else None
+    con = (
+        sqlite3.connect(study.url.removeprefix("sqlite:///"))
+        if study.url.startswith("sqlite")
+        else None
+    )
     if con is not None:
-        key, offset = con.execute("SELECT hmac_key, (SELECT day_offset FROM deid_secret WHERE scope = ?) "
-                                  "FROM deid_secret WHERE scope = 'study'", (p.id,)).fetchone()
+        key, offset = con.execute(
+            "SELECT hmac_key, (SELECT day_offset FROM deid_secret WHERE scope = ?) "
+            "FROM deid_secret WHERE scope = 'study'",
+            (p.id,),
+        ).fetchone()
         con.close()
         assert offset == shift and all(key.encode() not in data for _, data in blobs)
     study.export(tmp_path / "again.zip", patients=[p])
@@ -158,7 +217,13 @@ def test_deidentified_export_leaves_nothing_identifying(study, filled, tmp_path,
 
     # imports elsewhere and verifies
     res = other.import_zip(out)
-    assert (res.patients, res.visits, res.captures, res.reconstructions, res.calibrations) == (1, 2, 2, 1, 1)
+    assert (res.patients, res.visits, res.captures, res.reconstructions, res.calibrations) == (
+        1,
+        2,
+        2,
+        1,
+        1,
+    )
     rep = other.verify()
     assert rep.ok, rep.problems
     q = other.find_patient("BCT-0042")
@@ -212,7 +277,9 @@ def test_png_and_tiff_lose_their_text_keep_their_pixels():
 
     grey = Image.fromarray(rng.integers(0, 65535, (20, 30), dtype=np.uint16))
     buf = io.BytesIO()
-    grey.save(buf, "TIFF", tiffinfo={270: f"{NAME} {PHONE}", 315: NAME, 306: f"{V1:%Y:%m:%d %H:%M:%S}"})
+    grey.save(
+        buf, "TIFF", tiffinfo={270: f"{NAME} {PHONE}", 315: NAME, 306: f"{V1:%Y:%m:%d %H:%M:%S}"}
+    )
     assert NAME.encode() in buf.getvalue()
     new, _ = clean_tiff(buf.getvalue())
     assert NAME.encode() not in new and f"{V1:%Y:%m:%d}".encode() not in new

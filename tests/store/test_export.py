@@ -9,25 +9,25 @@ import json
 import zipfile
 
 import pytest
-from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.errors import StoreError
 from bctscan.store import Identity, Study
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 NAME, MRN = "Ottilie Quenby", "MRN-55501"
 PLY = b"ply\nformat ascii 1.0\ncomment made at Ottilie's home\nelement vertex 0\nend_header\n"
 
 
 def _fill(study, profile, tmp_path):
-    p1 = study.find_or_create_patient("EX-1", Identity(name=NAME, birth_date=dt.date(1955, 4, 3), hospital_number=MRN))
+    p1 = study.find_or_create_patient(
+        "EX-1", Identity(name=NAME, birth_date=dt.date(1955, 4, 3), hospital_number=MRN)
+    )
     p2 = study.find_or_create_patient("EX-2", Identity(name="Other Person"))
     v = study.add_visit(p1, "pre-op", "2026-02-01")
     c = study.add_capture(v, fake_shot(1, side=True), profile, qa={"ok": True})
     r = study.add_reconstruction(c, PLY, params={"s": 1}, metrics={"coverage": 0.9})
     study.add_capture(study.add_visit(p2, "post-op"), fake_shot(2), profile)
     return p1, p2, v, c, r
-
-
 
 
 def test_export_patient_deidentified_and_import(study, profile, tmp_path, other):
@@ -38,7 +38,9 @@ def test_export_patient_deidentified_and_import(study, profile, tmp_path, other)
     with zipfile.ZipFile(tmp_path / "ex1.zip") as zf:
         names = zf.namelist()
         manifest = json.loads(zf.read("manifest.json"))
-        sums = dict(reversed(line.split("  ")) for line in zf.read("checksums.sha256").decode().splitlines())
+        sums = dict(
+            reversed(line.split("  ")) for line in zf.read("checksums.sha256").decode().splitlines()
+        )
         for name in names:
             if name != "checksums.sha256":
                 assert hashlib.sha256(zf.read(name)).hexdigest() == sums[name]

@@ -12,10 +12,10 @@ import json
 import zipfile
 
 import pytest
-from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.errors import StoreError
 from bctscan.store import Study
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 
 @pytest.fixture
@@ -28,10 +28,8 @@ def export_zip(study, profile, tmp_path):
     return out
 
 
-
-
 def _rewrite(src, dest, *, rename=None, extra=None, manifest_edit=None, symlink=None):
-    """Copy an export, changing entries, and recompute checksums and manifest as an attacker would."""
+    """Copy an export, changing entries; recompute checksums and manifest as an attacker would."""
     with zipfile.ZipFile(src) as zf:
         entries = {n: zf.read(n) for n in zf.namelist() if n != "checksums.sha256"}
     manifest = json.loads(entries.pop("manifest.json"))
@@ -49,16 +47,28 @@ def _rewrite(src, dest, *, rename=None, extra=None, manifest_edit=None, symlink=
         for n, d in entries.items():
             info = zipfile.ZipInfo(n)
             if symlink == n:
-                info.external_attr = (0o120777 << 16)
+                info.external_attr = 0o120777 << 16
             zf.writestr(info, d)
         zf.writestr("checksums.sha256", sums)
     return dest
 
 
-@pytest.mark.parametrize("evil", ["../../evil.pth", "/tmp/evil.pth", "files/../../evil.pth", "C:/evil.pth",
-                                  "files\\..\\evil.pth", "files//x", "./files/x"])
+@pytest.mark.parametrize(
+    "evil",
+    [
+        "../../evil.pth",
+        "/tmp/evil.pth",
+        "files/../../evil.pth",
+        "C:/evil.pth",
+        "files\\..\\evil.pth",
+        "files//x",
+        "./files/x",
+    ],
+)
 def test_zip_entry_escaping_the_stage_is_refused(export_zip, other, tmp_path, evil):
-    bad = _rewrite(export_zip, tmp_path / "bad.zip", extra={evil: b"import os  # would run at start-up\n"})
+    bad = _rewrite(
+        export_zip, tmp_path / "bad.zip", extra={evil: b"import os  # would run at start-up\n"}
+    )
     before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
     with pytest.raises(StoreError, match=r"unsafe path|zip entry"):
         other.import_zip(bad)
@@ -88,7 +98,9 @@ def test_a_content_address_that_is_a_path_is_refused(export_zip, other, tmp_path
 
 
 def test_symlink_entries_are_refused(export_zip, other, tmp_path):
-    bad = _rewrite(export_zip, tmp_path / "bad.zip", extra={"files/link": b"/etc/passwd"}, symlink="files/link")
+    bad = _rewrite(
+        export_zip, tmp_path / "bad.zip", extra={"files/link": b"/etc/passwd"}, symlink="files/link"
+    )
     with pytest.raises(StoreError, match="symbolic link"):
         other.import_zip(bad)
 

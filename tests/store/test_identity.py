@@ -13,11 +13,11 @@ import stat
 
 import pytest
 from sqlalchemy import create_engine, select, text
-from tests.store.store_helpers import PASSWORD
 
 from bctscan.errors import StoreError
 from bctscan.store import Identity, Study, _db
 from bctscan.store._models import IdentityRow
+from tests.store.store_helpers import PASSWORD
 
 NAME, BIRTH, MRN = "Wilhelmina Quenby", dt.date(1958, 11, 23), "MRN-7741-0032"
 
@@ -32,12 +32,19 @@ def _raw(folder) -> bytes:
 
 
 def _assert_no_identity(raw: bytes) -> None:
-    for needle in (NAME.encode(), b"Quenby", MRN.encode(), BIRTH.isoformat().encode(), b"1958-11-23"):
+    for needle in (
+        NAME.encode(),
+        b"Quenby",
+        MRN.encode(),
+        BIRTH.isoformat().encode(),
+        b"1958-11-23",
+    ):
         assert needle not in raw, needle
 
 
-def test_study_bytes_hold_no_identity_and_a_copy_without_the_key_shows_none(tmp_path, monkeypatch,
-                                                                            identity_key_file):
+def test_study_bytes_hold_no_identity_and_a_copy_without_the_key_shows_none(
+    tmp_path, monkeypatch, identity_key_file
+):
     loc = tmp_path / "study"
     with Study.create(loc) as s:
         s.add_operator("admin", PASSWORD, "admin")
@@ -58,7 +65,9 @@ def test_study_bytes_hold_no_identity_and_a_copy_without_the_key_shows_none(tmp_
         (q,) = c.patients()
         assert q.study_id == "BCT-0900"
         c.add_visit(q, "follow-up")
-        with pytest.raises(StoreError, match=r"identity locked: the key file .*elsewhere.* is not available"):
+        with pytest.raises(
+            StoreError, match=r"identity locked: the key file .*elsewhere.* is not available"
+        ):
             c.identity(q)
         with pytest.raises(StoreError, match="identity locked"):
             c.set_identity(q, Identity(name="New Name"))
@@ -84,18 +93,24 @@ def test_wrong_key_is_named_as_such(tmp_path, monkeypatch):
 def test_researcher_cannot_reach_identity_by_any_helper(study):
     study.find_or_create_patient("BCT-0902", Identity(NAME, BIRTH, MRN))
     study.login("researcher", PASSWORD)
-    for call in (lambda: study.identity("BCT-0902"),
-                 lambda: study._identity_key("x"),
-                 lambda: study.set_identity("BCT-0902", Identity(name="x"))):
+    for call in (
+        lambda: study.identity("BCT-0902"),
+        lambda: study._identity_key("x"),
+        lambda: study.set_identity("BCT-0902", Identity(name="x")),
+    ):
         with pytest.raises(StoreError, match="may not"):
             call()
     assert not hasattr(study, "_identity_row")
     # straight at the database: only the sealed form is there
-    rows = study._tx(lambda s: [(r.sealed, r.key_id) for r in s.scalars(select(IdentityRow))], write=False)
+    rows = study._tx(
+        lambda s: [(r.sealed, r.key_id) for r in s.scalars(select(IdentityRow))], write=False
+    )
     assert len(rows) == 1 and rows[0][0].startswith("v1.")
     for needle in (NAME, MRN, BIRTH.isoformat()):
         assert needle not in repr(rows)
-    assert not any(isinstance(v, bytes) and len(v) == 32 for v in vars(study).values())  # no key kept
+    assert not any(
+        isinstance(v, bytes) and len(v) == 32 for v in vars(study).values()
+    )  # no key kept
 
 
 def test_migration_seals_plaintext_identities(tmp_path, identity_key_file):
@@ -109,10 +124,19 @@ def test_migration_seals_plaintext_identities(tmp_path, identity_key_file):
         command.upgrade(_db._alembic_config(conn), "0003")
     plain = create_engine(url)
     with plain.begin() as conn:
-        now = dt.datetime.now(dt.timezone.utc)
-        conn.execute(text("INSERT INTO patient (id, study_id, created_at) VALUES ('p1', 'OLD-9', :t)"), {"t": now})
-        conn.execute(text("INSERT INTO patient_identity (patient_id, name, birth_date, hospital_number, updated_at) "
-                          "VALUES ('p1', :n, :b, :h, :t)"), {"n": NAME, "b": BIRTH, "h": MRN, "t": now})
+        now = dt.datetime.now(dt.UTC)
+        conn.execute(
+            text("INSERT INTO patient (id, study_id, created_at) VALUES ('p1', 'OLD-9', :t)"),
+            {"t": now},
+        )
+        conn.execute(
+            text(
+                "INSERT INTO patient_identity "
+                "(patient_id, name, birth_date, hospital_number, updated_at) "
+                "VALUES ('p1', :n, :b, :h, :t)"
+            ),
+            {"n": NAME, "b": BIRTH, "h": MRN, "t": now},
+        )
     plain.dispose()
     engine.dispose()
     assert NAME.encode() in _raw(folder)  # really stored in plain text before
@@ -139,8 +163,12 @@ def test_downgrade_to_0003_gives_the_identities_back_in_plain_columns(tmp_path):
     with engine.begin() as conn:
         command.downgrade(_db._alembic_config(conn), "0003")
     with engine.connect() as conn:
-        row = conn.execute(text("SELECT name, birth_date, hospital_number FROM patient_identity")).one()
-        tables = {r[0] for r in conn.execute(text("SELECT name FROM sqlite_master WHERE type = 'table'"))}
+        row = conn.execute(
+            text("SELECT name, birth_date, hospital_number FROM patient_identity")
+        ).one()
+        tables = {
+            r[0] for r in conn.execute(text("SELECT name FROM sqlite_master WHERE type = 'table'"))
+        }
     engine.dispose()
     assert tuple(row) == (NAME, BIRTH.isoformat(), MRN) and "login_throttle" not in tables
     with Study.open(folder) as s:  # and up again: sealed once more
@@ -159,13 +187,25 @@ def test_identities_travel_between_studies_with_different_keys(tmp_path, monkeyp
         a.add_operator("nurse", PASSWORD, "nurse")
         p = a.find_or_create_patient("BCT-0904", Identity(NAME, BIRTH, MRN))
         plain = a.identities_for_export([p])
-        sealed_rows = a._tx(lambda s: [{"patient_id": r.patient_id, "sealed": r.sealed, "key_id": r.key_id}
-                                       for r in s.scalars(select(IdentityRow))], write=False)
+        sealed_rows = a._tx(
+            lambda s: [
+                {"patient_id": r.patient_id, "sealed": r.sealed, "key_id": r.key_id}
+                for r in s.scalars(select(IdentityRow))
+            ],
+            write=False,
+        )
         a.login("nurse", PASSWORD)
         with pytest.raises(StoreError, match="may not export identifying"):
             a.identities_for_export([p])
-    assert plain == [{"patient_id": p.id, "name": NAME, "birth_date": BIRTH.isoformat(), "hospital_number": MRN,
-                      "updated_at": plain[0]["updated_at"]}]
+    assert plain == [
+        {
+            "patient_id": p.id,
+            "name": NAME,
+            "birth_date": BIRTH.isoformat(),
+            "hospital_number": MRN,
+            "updated_at": plain[0]["updated_at"],
+        }
+    ]
     monkeypatch.setenv("BCTSCAN_IDENTITY_KEY", str(tmp_path / "b.key"))
     with Study.create(tmp_path / "b") as b:
         b.add_operator("boss", PASSWORD, "admin")
@@ -180,6 +220,7 @@ def test_identities_travel_between_studies_with_different_keys(tmp_path, monkeyp
             s.add(PatientRow(id=p.id, study_id="BCT-0904", created_at=p.created_at))
             s.flush()
             s.add_all(rows)
+
         b._tx(add)
         assert b.identity(p.id) == Identity(NAME, BIRTH, MRN)
     _assert_no_identity(_raw(tmp_path / "b"))

@@ -6,10 +6,10 @@ checksum, so only the names can give them away)."""
 from __future__ import annotations
 
 import pytest
-from tests.store.store_helpers import fake_shot
-from tests.store.test_hardening import _rewrite
 
 from bctscan.errors import StoreError
+from tests.store.store_helpers import fake_shot
+from tests.store.test_hardening import _rewrite
 
 PLY = b"ply\nformat ascii 1.0\nelement vertex 0\nend_header\n"
 
@@ -39,8 +39,18 @@ def _refused(other, tmp_path, bad, pattern):
     return str(err.value)
 
 
-@pytest.mark.parametrize("evil", ["../evil.pth", "files/../../evil.pth", "/abs/evil.pth", "files\\..\\evil.pth",
-                                  "C:evil.pth", "C:/Windows/evil.pth", "c:\\evil.pth"])
+@pytest.mark.parametrize(
+    "evil",
+    [
+        "../evil.pth",
+        "files/../../evil.pth",
+        "/abs/evil.pth",
+        "files\\..\\evil.pth",
+        "C:evil.pth",
+        "C:/Windows/evil.pth",
+        "c:\\evil.pth",
+    ],
+)
 def test_escaping_names_are_refused(export_zip, other, tmp_path, evil):
     bad = _rewrite(export_zip, tmp_path / "bad.zip", extra={evil: b"x"})
     msg = _refused(other, tmp_path, bad, "zip entry")
@@ -48,7 +58,12 @@ def test_escaping_names_are_refused(export_zip, other, tmp_path, evil):
 
 
 def test_symlink_member_is_refused(export_zip, other, tmp_path):
-    bad = _rewrite(export_zip, tmp_path / "bad.zip", extra={"files/link.jpg": b"/etc/passwd"}, symlink="files/link.jpg")
+    bad = _rewrite(
+        export_zip,
+        tmp_path / "bad.zip",
+        extra={"files/link.jpg": b"/etc/passwd"},
+        symlink="files/link.jpg",
+    )
     assert "'files/link.jpg'" in _refused(other, tmp_path, bad, "symbolic link")
 
 

@@ -13,19 +13,19 @@ import statistics
 import time
 
 import pytest
-from tests.store.store_helpers import PASSWORD
 
 import bctscan.store._auth as st
 from bctscan.cli import main
 from bctscan.errors import AccountLockedError, LoginError, LoginThrottledError, StoreError
 from bctscan.store import Study
+from tests.store.store_helpers import PASSWORD
 
 WRONG = "not the password"
 
 
 class Clock:
     def __init__(self) -> None:
-        self.now = dt.datetime(2026, 5, 1, 8, 0, tzinfo=dt.timezone.utc)
+        self.now = dt.datetime(2026, 5, 1, 8, 0, tzinfo=dt.UTC)
 
     def __call__(self) -> dt.datetime:
         return self.now
@@ -52,7 +52,9 @@ def test_twenty_wrong_passwords_lock_the_account_until_an_admin_unlocks_it(study
     assert "now locked after 10 failed logins" in str(refusals[9])
     assert all(isinstance(e, AccountLockedError) for e in refusals[10:])
     clock.advance(86400)
-    with pytest.raises(AccountLockedError, match=r"locked after 10 failed logins; an admin must unlock it"):
+    with pytest.raises(
+        AccountLockedError, match=r"locked after 10 failed logins; an admin must unlock it"
+    ):
         study.login("nurse", PASSWORD)  # the right password, refused while locked
     assert study.operator is None
     with pytest.raises(StoreError, match="nobody is logged in"):
@@ -71,7 +73,9 @@ def test_growing_wait_says_when_to_try_again(study, clock):
     for _ in range(3):
         with pytest.raises(LoginError):
             study.login("nurse", WRONG)
-    with pytest.raises(LoginThrottledError, match=r"too many failed logins for 'nurse': try again in 1 s") as err:
+    with pytest.raises(
+        LoginThrottledError, match=r"too many failed logins for 'nurse': try again in 1 s"
+    ) as err:
         study.login("nurse", PASSWORD)  # even the right password waits
     assert err.value.retry_after_s == 1
     clock.advance(1.5)
@@ -96,7 +100,13 @@ def test_every_failure_is_audited_with_the_name_and_never_the_password(study, cl
             study.login(name, secret)
     study.login("admin", PASSWORD)
     failed = [e for e in study.audit() if e.action == "login-failed"]
-    assert [e.detail["username"] for e in reversed(failed)] == ["nurse", "ghost.user", "nurse", "nurse", "nurse"]
+    assert [e.detail["username"] for e in reversed(failed)] == [
+        "nurse",
+        "ghost.user",
+        "nurse",
+        "nurse",
+        "nurse",
+    ]
     reasons = {e.detail["reason"] for e in failed}
     assert reasons == {"wrong user name or password", "throttled"}
     assert all(secret not in repr(e) for e in study.audit(limit=1000))
@@ -125,7 +135,10 @@ def test_unknown_user_takes_as_long_as_a_wrong_password(tmp_path, monkeypatch):
             known.append(timed(f"user{i}"))
             unknown.append(timed(f"stranger{i}"))
     mk, mu = statistics.median(known), statistics.median(unknown)
-    print(f"login refused: known name {mk * 1e3:.1f} ms, unknown name {mu * 1e3:.1f} ms (medians of 10)")
+    print(
+        f"login refused: known name {mk * 1e3:.1f} ms, "
+        f"unknown name {mu * 1e3:.1f} ms (medians of 10)"
+    )
     assert abs(mu - mk) <= 0.3 * mk, f"unknown {mu * 1e3:.1f} ms vs known {mk * 1e3:.1f} ms"
 
 
@@ -150,7 +163,9 @@ def test_admin_sets_passwords_and_disables_accounts(study):
     study.enable_operator("nurse")
     assert study.login("nurse", "another new one").username == "nurse"
     study.login("admin", PASSWORD)
-    actions = [(e.action, e.detail.get("username")) for e in study.audit() if e.entity_type == "operator"]
+    actions = [
+        (e.action, e.detail.get("username")) for e in study.audit() if e.entity_type == "operator"
+    ]
     assert ("update", "nurse") in actions
     with pytest.raises(StoreError, match="no operator 'nobody'"):
         study.set_password("nobody", "whatever123")

@@ -6,11 +6,11 @@ import datetime as dt
 
 import pytest
 from sqlalchemy import create_engine, inspect, text
-from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.errors import StoreError
 from bctscan.store import Study, _db
 from bctscan.store._models import Base
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 
 def _at_revision(url: str, rev: str) -> None:
@@ -47,10 +47,18 @@ def test_old_revision_is_migrated_on_open(db_url, profile):
     with engine.begin() as conn:
         cols = {c["name"] for c in inspect(conn).get_columns("visit")}
         assert "notes" not in cols  # really the old schema
-        now = dt.datetime.now(dt.timezone.utc)
-        conn.execute(text("INSERT INTO patient (id, study_id, created_at) VALUES ('p1', 'OLD-1', :t)"), {"t": now})
-        conn.execute(text("INSERT INTO visit (id, patient_id, kind, date, created_at) "
-                          "VALUES ('v1', 'p1', 'pre-op', :d, :t)"), {"d": dt.date(2020, 5, 1), "t": now})
+        now = dt.datetime.now(dt.UTC)
+        conn.execute(
+            text("INSERT INTO patient (id, study_id, created_at) VALUES ('p1', 'OLD-1', :t)"),
+            {"t": now},
+        )
+        conn.execute(
+            text(
+                "INSERT INTO visit (id, patient_id, kind, date, created_at) "
+                "VALUES ('v1', 'p1', 'pre-op', :d, :t)"
+            ),
+            {"d": dt.date(2020, 5, 1), "t": now},
+        )
     engine.dispose()
     with Study.open(url, archive=archive) as s:
         assert _db.current_revision(s._engine) == _db.HEAD
@@ -76,7 +84,9 @@ def test_migrations_match_models(db_url):
     Study.create(url, archive=archive).close()
     engine = create_engine(url)
     with engine.connect() as conn:
-        diff = compare_metadata(MigrationContext.configure(conn, opts={"compare_type": True}), Base.metadata)
+        diff = compare_metadata(
+            MigrationContext.configure(conn, opts={"compare_type": True}), Base.metadata
+        )
     engine.dispose()
     assert diff == []
 

@@ -8,16 +8,18 @@ from __future__ import annotations
 import sqlite3
 
 import pytest
-from tests.store.store_helpers import PASSWORD
 
 from bctscan.cli import main
 from bctscan.errors import StoreError, StudyExistsError, StudyNotFoundError
 from bctscan.store import Study
+from tests.store.store_helpers import PASSWORD
 
 
 def test_open_does_not_create(tmp_path):
     where = tmp_path / "typo" / "study"
-    with pytest.raises(StudyNotFoundError, match=r"no study at .*typo.*; create one with 'bctscan store init") as err:
+    with pytest.raises(
+        StudyNotFoundError, match=r"no study at .*typo.*; create one with 'bctscan store init"
+    ) as err:
         Study.open(where)
     assert err.value.path == str(where) and isinstance(err.value, StoreError)
     assert not (tmp_path / "typo").exists()
@@ -49,8 +51,14 @@ def test_another_programs_database_is_never_taken_over(tmp_path):
     db = tmp_path / "accounts.sqlite"
     _foreign_db(db)
     before = db.read_bytes()
-    for call in (lambda: Study.create(db), lambda: Study.open(db, create=True), lambda: Study.open(db)):
-        with pytest.raises(StoreError, match=r"is not a bctscan study \(it holds other tables: invoices\)"):
+    for call in (
+        lambda: Study.create(db),
+        lambda: Study.open(db, create=True),
+        lambda: Study.open(db),
+    ):
+        with pytest.raises(
+            StoreError, match=r"is not a bctscan study \(it holds other tables: invoices\)"
+        ):
             call()
     assert db.read_bytes() == before
 

@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 from sqlalchemy import create_engine, select, text
 from sqlalchemy.engine import make_url
-from tests.store.store_helpers import PASSWORD
 
 from bctscan.errors import StoreError
 from bctscan.store import Identity, Study
 from bctscan.store._models import IdentityRow
+from tests.store.store_helpers import PASSWORD
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "store.md"
 
@@ -30,9 +30,17 @@ def test_research_role_cannot_read_identity(pg_url, tmp_path):
     url = make_url(pg_url)
     tag = uuid.uuid4().hex[:8]
     clinic, research = f"bct_clinic_{tag}", f"bct_research_{tag}"
-    names = {"bct_owner": url.username, "bct_clinic": clinic, "bct_research": research, "bct": url.database}
-    sql = re.sub(r"\b(bct_owner|bct_clinic|bct_research|bct)\b(?![_.])", lambda m: f'"{names[m.group(1)]}"',
-                 _roles_sql())
+    names = {
+        "bct_owner": url.username,
+        "bct_clinic": clinic,
+        "bct_research": research,
+        "bct": url.database,
+    }
+    sql = re.sub(
+        r"\b(bct_owner|bct_clinic|bct_research|bct)\b(?![_.])",
+        lambda m: f'"{names[m.group(1)]}"',
+        _roles_sql(),
+    )
     with Study.create(pg_url, archive=tmp_path / "archive") as s:
         s.add_operator("admin", PASSWORD, "admin")
         s.login("admin", PASSWORD)
@@ -44,7 +52,9 @@ def test_research_role_cannot_read_identity(pg_url, tmp_path):
         with owner.connect() as conn:
             for stmt in filter(str.strip, sql.split(";")):
                 conn.execute(text(stmt))
-        as_research = url.set(username=research, password=None).render_as_string(hide_password=False)
+        as_research = url.set(username=research, password=None).render_as_string(
+            hide_password=False
+        )
         as_clinic = url.set(username=clinic, password=None).render_as_string(hide_password=False)
         with Study.open(as_research) as r:
             r.login("researcher", PASSWORD)
@@ -66,7 +76,9 @@ def test_research_role_cannot_read_identity(pg_url, tmp_path):
         owner.dispose()
         admin = create_engine(url.set(database="postgres"), isolation_level="AUTOCOMMIT")
         with admin.connect() as conn:
-            conn.execute(text(f'REVOKE ALL ON DATABASE "{url.database}" FROM "{clinic}", "{research}"'))
+            conn.execute(
+                text(f'REVOKE ALL ON DATABASE "{url.database}" FROM "{clinic}", "{research}"')
+            )
             for role in (clinic, research):
                 conn.execute(text(f'DROP OWNED BY "{role}"'))
                 conn.execute(text(f'DROP ROLE IF EXISTS "{role}"'))

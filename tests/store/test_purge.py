@@ -10,11 +10,11 @@ import os
 import sqlite3
 
 import pytest
-from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.cli import main
 from bctscan.errors import StoreError
 from bctscan.store import Identity, Study
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 STUDY_ID, NAME, HOSP = "WD-7781", "Henrietta Quist", "HOSP-55123"
 
@@ -33,7 +33,9 @@ def test_purge_leaves_no_byte_of_the_patient(tmp_path, profile):
     s.add_operator("admin", PASSWORD, "admin")
     s.login("admin", PASSWORD)
     s.add_operator("nurse", PASSWORD, "nurse")
-    p = s.find_or_create_patient(STUDY_ID, Identity(name=NAME, birth_date=dt.date(1950, 1, 2), hospital_number=HOSP))
+    p = s.find_or_create_patient(
+        STUDY_ID, Identity(name=NAME, birth_date=dt.date(1950, 1, 2), hospital_number=HOSP)
+    )
     keep = s.find_or_create_patient("KEEP-1")
     v = s.add_visit(p, "pre-op", "2026-01-05", notes=f"{NAME} said yes")
     c = s.add_capture(v, fake_shot(1, side=True), profile)
@@ -41,23 +43,40 @@ def test_purge_leaves_no_byte_of_the_patient(tmp_path, profile):
     s.export(tmp_path / "x.zip", patients=[p])  # audit rows about the patient, too
     kc = s.add_capture(s.add_visit(keep, "pre-op", "2026-01-06"), fake_shot(2), profile)
     image_bytes = [s.read_capture_file(c, role) for role in ("left", "right", "side")]
-    secrets = [STUDY_ID.encode(), NAME.encode(), HOSP.encode(), p.id.encode(), v.id.encode(), c.id.encode(),
-               c.sha256.encode(), r.key.encode()]
-    chunks = [b[len(b) // 2:len(b) // 2 + 48] for b in image_bytes]  # from the entropy-coded data
+    secrets = [
+        STUDY_ID.encode(),
+        NAME.encode(),
+        HOSP.encode(),
+        p.id.encode(),
+        v.id.encode(),
+        c.id.encode(),
+        c.sha256.encode(),
+        r.key.encode(),
+    ]
+    chunks = [b[len(b) // 2 : len(b) // 2 + 48] for b in image_bytes]  # from the entropy-coded data
 
     s.login("nurse", PASSWORD)
     with pytest.raises(StoreError, match="may not purge"):
         s.purge_patient(p, reason="consent withdrawn")
     s.login("admin", PASSWORD)
     t = s.purge_patient(STUDY_ID, reason="consent withdrawn")
-    assert (t.visits, t.captures, t.reconstructions, t.folders) == (1, 1, 1, 2) and t.audit_redacted >= 5
+    assert (t.visits, t.captures, t.reconstructions, t.folders) == (
+        1,
+        1,
+        1,
+        2,
+    ) and t.audit_redacted >= 5
     assert t.compacted
     assert s.find_patient(STUDY_ID) is None and s.trashed() == []
     assert not c.path.exists() and not r.mesh_path.parent.exists()
     rep = s.verify()
     assert rep.ok, rep.problems
     (ev,) = [e for e in s.audit(limit=1000) if e.action == "purge"]
-    assert ev.entity_id == t.id and ev.detail["reason"] == "consent withdrawn" and ev.username == "admin"
+    assert (
+        ev.entity_id == t.id
+        and ev.detail["reason"] == "consent withdrawn"
+        and ev.username == "admin"
+    )
     assert s.read_capture_file(kc, "left")  # the other patient is untouched
     s.close()
 

@@ -16,11 +16,11 @@ import sys
 import time
 
 import pytest
-from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot
 
 from bctscan.rig.capture_folder import write_capture
 from bctscan.store import Study
 from bctscan.store._archive import Put
+from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot
 
 ROUNDS = 200
 
@@ -90,9 +90,11 @@ def test_same_capture_two_writers_and_recovery_lose_nothing(tmp_path):
         write_capture(src, fake_shot(i, size=64), _PROFILE)
         barrier = ctx.Barrier(3)
         (w_in, w_out), (r_in, r_out) = ctx.Pipe(duplex=False), ctx.Pipe(duplex=False)
-        procs = [ctx.Process(target=_crashing_writer, args=(study, visit.id, src, barrier)),
-                 ctx.Process(target=_writer, args=(study, visit.id, src, barrier, w_out)),
-                 ctx.Process(target=_recoverer, args=(loc, barrier, r_out))]
+        procs = [
+            ctx.Process(target=_crashing_writer, args=(study, visit.id, src, barrier)),
+            ctx.Process(target=_writer, args=(study, visit.id, src, barrier, w_out)),
+            ctx.Process(target=_recoverer, args=(loc, barrier, r_out)),
+        ]
         for p in procs:
             p.start()
         got = []
@@ -121,8 +123,10 @@ def test_same_capture_two_writers_and_recovery_lose_nothing(tmp_path):
     assert report.ok, report.format()
     assert len(study.captures(visit)) == len(done)
     study.close()
-    print(f"{ROUNDS} rounds in {elapsed:.1f} s: {len(done)} saves done, {crashed_after_place} "
-          f"crashes after placing, {moved} folders moved to lost+found")
+    print(
+        f"{ROUNDS} rounds in {elapsed:.1f} s: {len(done)} saves done, {crashed_after_place} "
+        f"crashes after placing, {moved} folders moved to lost+found"
+    )
 
 
 def test_reused_folder_of_a_dead_writer_is_not_moved_while_the_reuser_is_saving(study, tmp_path):

@@ -20,11 +20,11 @@ import time
 from pathlib import Path
 
 import pytest
-from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot
 
 from bctscan.errors import StoreError
 from bctscan.store import Study
 from bctscan.store._archive import PENDING, STAGING
+from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot
 
 PLY = b"ply\nformat ascii 1.0\nelement vertex 0\nend_header\n"
 
@@ -93,7 +93,9 @@ EXEC_CHILD = textwrap.dedent("""
         c = s.add_capture(v, fake_shot(seed * 10000 + i, size=1500), _PROFILE, qa={{"i": i}})
         print("capture", c.id, c.sha256, flush=True)
         if i % 2 == 1:
-            r = s.add_reconstruction(c, b"ply" + os.urandom(64), params={{"i": i}}, metrics={{"n": i}})
+            r = s.add_reconstruction(
+                c, b"ply" + os.urandom(64), params={{"i": i}}, metrics={{"n": i}}
+            )
             print("recon", r.id, r.mesh_sha256, flush=True)
         i += 1
 """)
@@ -110,8 +112,11 @@ def _start_child(mode: str, loc, archive, seed: int) -> tuple[int, int, subproce
         os.close(wfd)
         return pid, rfd, None
     script = EXEC_CHILD.format(helpers=str(Path(__file__).parent))
-    proc = subprocess.Popen([sys.executable, "-c", script, loc, archive or "", str(seed)],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script, loc, archive or "", str(seed)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+    )
     return proc.pid, proc.stdout.fileno(), proc
 
 
@@ -125,8 +130,9 @@ def _check_saved(s, caps: dict[str, str], recs: dict[str, str]) -> None:
         assert r.mesh_sha256 == sha and s.mesh_bytes(r)
 
 
-@pytest.mark.parametrize("backend,kills,mode", [("sqlite", 50, "fork"), ("postgres", 30, "fork"),
-                                                ("sqlite", 8, "exec")])
+@pytest.mark.parametrize(
+    "backend,kills,mode", [("sqlite", 50, "fork"), ("postgres", 30, "fork"), ("sqlite", 8, "exec")]
+)
 def test_sigkill_while_saving(backend, kills, mode, tmp_path, request):
     """A child process saves captures in a loop and is SIGKILLed after a random delay, N
     times. Each time the study must open, verify clean, hold every capture the child
@@ -146,8 +152,14 @@ def test_sigkill_while_saving(backend, kills, mode, tmp_path, request):
     rnd = random.Random(1234)
     saved_caps: dict[str, str] = {}
     saved_recs: dict[str, str] = {}
-    stats = {"kills": 0, "killed_before_ready": 0, "reported_saved": 0, "lost_found": 0,
-             "completed_bookkeeping": 0, "staging_removed": 0}
+    stats = {
+        "kills": 0,
+        "killed_before_ready": 0,
+        "reported_saved": 0,
+        "lost_found": 0,
+        "completed_bookkeeping": 0,
+        "staging_removed": 0,
+    }
     t0 = time.monotonic()
     for it in range(kills):
         pid, rfd, proc = _start_child(mode, loc, archive, it)
@@ -303,7 +315,8 @@ WRITER = textwrap.dedent("""
     sys.path.insert(0, {helpers!r})
     from store_helpers import _PROFILE, PASSWORD, fake_shot
     from bctscan.store import Study
-    loc, archive, tag, n, go = sys.argv[1], sys.argv[2] or None, sys.argv[3], int(sys.argv[4]), sys.argv[5]
+    loc, archive, tag = sys.argv[1], sys.argv[2] or None, sys.argv[3]
+    n, go = int(sys.argv[4]), sys.argv[5]
     s = Study.open(loc, archive=archive)
     s.login("nurse", PASSWORD)
     while not os.path.exists(go):
@@ -330,13 +343,19 @@ def test_two_writers_at_once(backend, tmp_path, request):
     go = tmp_path / "go"
     script = WRITER.format(helpers=str(Path(__file__).parent))
     n = 12
-    procs = [subprocess.Popen([sys.executable, "-c", script, loc, archive, tag, str(n), str(go)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for tag in ("gui", "batch")]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", script, loc, archive, tag, str(n), str(go)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for tag in ("gui", "batch")
+    ]
     time.sleep(2.0)  # both imported and logged in
     go.touch()
     outs = [p.communicate(timeout=300) for p in procs]
-    for p, (out, err) in zip(procs, outs):
+    for p, (_out, err) in zip(procs, outs):
         assert p.returncode == 0, err[-2000:]
         assert "locked" not in err
     lines = [ln.split() for out, _ in outs for ln in out.splitlines()]
@@ -350,7 +369,9 @@ def test_two_writers_at_once(backend, tmp_path, request):
         for _, vid, _, cid in lines:
             assert vid in visits and cid in caps
         assert len(visits) == len(caps) == 2 * n
-        creates = [e for e in s.audit(limit=10000) if e.action == "create" and e.entity_type == "capture"]
+        creates = [
+            e for e in s.audit(limit=10000) if e.action == "create" and e.entity_type == "capture"
+        ]
         assert len(creates) == 2 * n
         assert s.verify().ok
 

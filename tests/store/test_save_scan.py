@@ -11,11 +11,11 @@ import errno
 
 import numpy as np
 import pytest
-from tests.store.store_helpers import _PROFILE, fake_shot
 
 import bctscan.store._results as st
 from bctscan.errors import StoreError
 from bctscan.rig.capture_folder import write_capture
+from tests.store.store_helpers import _PROFILE, fake_shot
 
 PLY = b"ply\nformat ascii 1.0\nelement vertex 0\nend_header\n"
 
@@ -25,8 +25,18 @@ def _calibration_file(tmp_path):
 
     eye = np.eye(3)
     cal = StereoCalibration(
-        image_size=(640, 480), rms_px=0.3, K1=eye * 500, D1=np.zeros(5), K2=eye * 500, D2=np.zeros(5),
-        R=eye, T=np.array([-400.0, 0, 0]), R1=eye, R2=eye, P1=np.zeros((3, 4)), P2=np.zeros((3, 4)),
+        image_size=(640, 480),
+        rms_px=0.3,
+        K1=eye * 500,
+        D1=np.zeros(5),
+        K2=eye * 500,
+        D2=np.zeros(5),
+        R=eye,
+        T=np.array([-400.0, 0, 0]),
+        R1=eye,
+        R2=eye,
+        P1=np.zeros((3, 4)),
+        P2=np.zeros((3, 4)),
         Q=np.zeros((4, 4)),
     )
     path = tmp_path / "cal.json"
@@ -50,8 +60,14 @@ def test_disk_full_at_the_reconstruction_then_save_again_completes(study, tmp_pa
         return real_write(path, data, **kw)
 
     monkeypatch.setattr(st, "write_synced", disk_full_once)
-    kwargs = dict(params={"sgbm": 5}, calibration=cal_path, capture_qa={"skew_ok": True},
-                  metrics={"coverage": 0.9}, timings={"total": 1.5}, qa={"holes": 0})
+    kwargs = dict(
+        params={"sgbm": 5},
+        calibration=cal_path,
+        capture_qa={"skew_ok": True},
+        metrics={"coverage": 0.9},
+        timings={"total": 1.5},
+        qa={"holes": 0},
+    )
     with pytest.raises(StoreError, match="disk .* is full; free some space and save again"):
         study.save_scan(visit, src, PLY, **kwargs)
     assert failures  # the failure really happened at the reconstruction step
@@ -81,8 +97,9 @@ def test_same_capture_for_another_visit_is_refused_in_plain_words(study, tmp_pat
     assert study.captures(v2) == []
 
 
-def test_the_apps_accept_after_a_full_disk_completes_instead_of_saying_already_saved(study, tmp_path,
-                                                                                      monkeypatch):
+def test_the_apps_accept_after_a_full_disk_completes_instead_of_saying_already_saved(
+    study, tmp_path, monkeypatch
+):
     """The app's save path (ui.study, Qt-free): Accept, disk full at the mesh, Accept again."""
     from types import SimpleNamespace
 
@@ -94,8 +111,13 @@ def test_the_apps_accept_after_a_full_disk_completes_instead_of_saying_already_s
     patient, _ = app.find_or_create_patient("BCT-0502")
     visit = app.create_visit(patient, "pre-op", "2026-02-03")
     folder = write_capture(tmp_path / "shot", fake_shot(3, size=200), _PROFILE)
-    recon = SimpleNamespace(vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), faces=np.array([[0, 1, 2]]),
-                            params={"period": 12}, timings={"total": 2.0}, qa={"holes": 0})
+    recon = SimpleNamespace(
+        vertices=np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]),
+        faces=np.array([[0, 1, 2]]),
+        params={"period": 12},
+        timings={"total": 2.0},
+        qa={"holes": 0},
+    )
     real_write = st.write_synced
     failed = []
 
@@ -110,7 +132,10 @@ def test_the_apps_accept_after_a_full_disk_completes_instead_of_saying_already_s
     with pytest.raises(StoreError, match="is full"):
         app.save_result(patient, visit, CaptureFolder(folder.path), {"ok": True}, recon, cal)
     saved = app.save_result(patient, visit, CaptureFolder(folder.path), {"ok": True}, recon, cal)
-    assert app.save_result(patient, visit, CaptureFolder(folder.path), {"ok": True}, recon, cal) == saved
+    assert (
+        app.save_result(patient, visit, CaptureFolder(folder.path), {"ok": True}, recon, cal)
+        == saved
+    )
     assert [v.captures for v in app.visits(patient)] == [1]
     assert study.reconstruction(saved.reconstruction_id).capture_id == saved.capture_id
     assert study.verify().ok
@@ -136,7 +161,9 @@ def test_accept_result_stores_the_reconstructions_own_params_timings_and_qa(stud
     rec = saved.reconstruction
     assert rec.params == {"gs_bandwidth": 0.5} and rec.timings == {"gabor": 0.25}
     assert rec.metrics == {"points": 3, "triangles": 1} and saved.capture.qa == {"ok": True}
-    assert study.accept_result(visit, src, PLY, _Result()) == saved  # Accept again: the same records
+    assert (
+        study.accept_result(visit, src, PLY, _Result()) == saved
+    )  # Accept again: the same records
 
 
 def test_previous_surface_is_the_newest_result_of_an_earlier_visit(study, tmp_path):

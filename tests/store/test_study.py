@@ -5,28 +5,34 @@ from __future__ import annotations
 import datetime as dt
 
 import pytest
-from tests.store.store_helpers import PASSWORD, fake_shot
 
 from bctscan.errors import InputError, StoreError
 from bctscan.rig.capture_folder import write_capture
 from bctscan.store import Identity, Study
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 
 def test_tour(study, profile, tmp_path):
-    p = study.find_or_create_patient("BCT-0001", Identity(name="Jane Roe", birth_date=dt.date(1960, 1, 2)))
+    p = study.find_or_create_patient(
+        "BCT-0001", Identity(name="Jane Roe", birth_date=dt.date(1960, 1, 2))
+    )
     assert study.find_or_create_patient("BCT-0001").id == p.id
     assert study.find_patient("BCT-0001") == p
     assert study.find_patient("nope") is None
     v1 = study.add_visit(p, "pre-op", "2026-01-05")
     v2 = study.add_visit(p, "post-op", dt.date(2026, 3, 1), notes="6 weeks")
     assert [v.id for v in study.visits(p)] == [v1.id, v2.id]
-    c = study.add_capture(v1, fake_shot(1, side=True), profile, qa={"skew_ok": True, "saturated": 0.01})
+    c = study.add_capture(
+        v1, fake_shot(1, side=True), profile, qa={"skew_ok": True, "saturated": 0.01}
+    )
     assert c.qa == {"skew_ok": True, "saturated": 0.01}
     assert c.operator == "admin" and c.rig_name == profile.name
     assert set(c.files) == {"capture.json", "rig.json", "left.jpg", "right.jpg", "side.jpg"}
     assert c.captured_at is not None and c.captured_at.tzinfo is not None
     # from a capture folder
-    src = write_capture(tmp_path / "cap", fake_shot(2), profile, extra_files={"calib/board.json": b"{}"})
+    src = write_capture(
+        tmp_path / "cap", fake_shot(2), profile, extra_files={"calib/board.json": b"{}"}
+    )
     c2 = study.add_capture(v2, folder=src.path, qa={"ok": 1})
     assert "calib/board.json" in c2.files
     assert [x.id for x in study.captures(v2)] == [c2.id]
@@ -35,8 +41,13 @@ def test_tour(study, profile, tmp_path):
     assert study.read_capture_file(c2, "left") == src.left_path.read_bytes()
     assert not folder.verify()
     # reconstructions
-    r = study.add_reconstruction(c, b"ply\nformat ascii 1.0\nend_header\n", params={"sigma": 2.0},
-                                 metrics={"coverage": 0.9}, timings={"gabor": 0.5})
+    r = study.add_reconstruction(
+        c,
+        b"ply\nformat ascii 1.0\nend_header\n",
+        params={"sigma": 2.0},
+        metrics={"coverage": 0.9},
+        timings={"gabor": 0.5},
+    )
     assert study.reconstructions(c) == [r]
     assert study.mesh_bytes(r).startswith(b"ply")
     assert r.timings == {"gabor": 0.5}
@@ -92,8 +103,12 @@ def test_trash_and_restore(study, profile):
     v = study.add_visit(p, "pre-op")
     c = study.add_capture(v, fake_shot(), profile)
     r = study.add_reconstruction(c, b"m", params={})
-    for item, listing in ((r, lambda: study.reconstructions(c)), (c, lambda: study.captures(v)),
-                          (v, lambda: study.visits(p)), (p, study.patients)):
+    for item, listing in (
+        (r, lambda: study.reconstructions(c)),
+        (c, lambda: study.captures(v)),
+        (v, lambda: study.visits(p)),
+        (p, study.patients),
+    ):
         assert item.id in [x.id for x in listing()]
         study.trash(item)
         assert item.id not in [x.id for x in listing()]
@@ -113,7 +128,9 @@ def test_trash_and_restore(study, profile):
 
 
 def test_roles(study, location, profile):
-    p = study.find_or_create_patient("BCT-0006", Identity(name="Secret Name", hospital_number="H123"))
+    p = study.find_or_create_patient(
+        "BCT-0006", Identity(name="Secret Name", hospital_number="H123")
+    )
     loc, archive = location
     with Study.open(loc, archive=archive) as other:
         with pytest.raises(StoreError, match="nobody is logged in"):
@@ -140,7 +157,9 @@ def test_roles(study, location, profile):
         with pytest.raises(StoreError, match="may not read the audit"):
             other.audit()
     ev = study.audit(entity_id=p.id)
-    assert any(e.action == "view" and e.entity_type == "identity" and e.username == "nurse" for e in ev)
+    assert any(
+        e.action == "view" and e.entity_type == "identity" and e.username == "nurse" for e in ev
+    )
     fails = [e for e in study.audit() if e.action == "login-failed"]
     assert fails and fails[0].detail["username"] == "researcher"
 
@@ -171,7 +190,9 @@ def test_first_operator_and_validation(tmp_path, profile):
 
 
 def test_identity_never_in_file_names(study, profile, tmp_path):
-    p = study.find_or_create_patient("BCT-0008", Identity(name="Zyxwvuts", hospital_number="MRN998877"))
+    p = study.find_or_create_patient(
+        "BCT-0008", Identity(name="Zyxwvuts", hospital_number="MRN998877")
+    )
     c = study.add_capture(study.add_visit(p, "pre-op"), fake_shot(), profile)
     study.add_reconstruction(c, b"m", params={})
     for path in study.archive.root.rglob("*"):
@@ -188,8 +209,18 @@ def test_calibration(study, profile, tmp_path):
 
     eye = np.eye(3)
     cal = StereoCalibration(
-        image_size=(640, 480), rms_px=0.3, K1=eye * 500, D1=np.zeros(5), K2=eye * 500, D2=np.zeros(5),
-        R=eye, T=np.array([-400.0, 0, 0]), R1=eye, R2=eye, P1=np.zeros((3, 4)), P2=np.zeros((3, 4)),
+        image_size=(640, 480),
+        rms_px=0.3,
+        K1=eye * 500,
+        D1=np.zeros(5),
+        K2=eye * 500,
+        D2=np.zeros(5),
+        R=eye,
+        T=np.array([-400.0, 0, 0]),
+        R1=eye,
+        R2=eye,
+        P1=np.zeros((3, 4)),
+        P2=np.zeros((3, 4)),
         Q=np.zeros((4, 4)),
     )
     k = study.add_calibration(cal, label="rig A")
@@ -199,8 +230,12 @@ def test_calibration(study, profile, tmp_path):
     k2 = study.add_calibration(path)
     assert study.load_calibration(k2).id == cal.id
     assert {x.id for x in study.calibrations()} == {k.id, k2.id}
-    c = study.add_capture(study.add_visit(study.find_or_create_patient("C1"), "pre-op"), fake_shot(), profile,
-                          calibration=k)
+    c = study.add_capture(
+        study.add_visit(study.find_or_create_patient("C1"), "pre-op"),
+        fake_shot(),
+        profile,
+        calibration=k,
+    )
     assert c.calibration_id == k.id
     assert study.result_key(c, {}, calibration=k) != study.result_key(c, {})
     r = study.add_reconstruction(c, b"m", params={}, calibration=k)
@@ -253,12 +288,27 @@ def test_params_and_metrics_as_json(study, profile):
         sigma: float = 2.0
         levels: tuple[int, int] = (1, 2)
 
-    c = study.add_capture(study.add_visit(study.find_or_create_patient("J-1"), "pre-op"), fake_shot(), profile)
-    r = study.add_reconstruction(c, b"m", params=Params(), metrics={"mean": np.float64(0.25), "nan": float("nan"),
-                                                                   "arr": np.arange(3), "n": np.int32(4)})
+    c = study.add_capture(
+        study.add_visit(study.find_or_create_patient("J-1"), "pre-op"), fake_shot(), profile
+    )
+    r = study.add_reconstruction(
+        c,
+        b"m",
+        params=Params(),
+        metrics={
+            "mean": np.float64(0.25),
+            "nan": float("nan"),
+            "arr": np.arange(3),
+            "n": np.int32(4),
+        },
+    )
     got = study.reconstruction(r.id)
     assert got.params == {"sigma": 2.0, "levels": [1, 2]}
     assert got.metrics == {"mean": 0.25, "nan": None, "arr": [0, 1, 2], "n": 4}
-    assert study.result_key(c, Params()) == r.key == study.result_key(c, {"levels": [1, 2], "sigma": 2.0})
+    assert (
+        study.result_key(c, Params())
+        == r.key
+        == study.result_key(c, {"levels": [1, 2], "sigma": 2.0})
+    )
     with pytest.raises(InputError, match="cannot store value"):
         study.add_reconstruction(c, b"m2", params={"f": object()})

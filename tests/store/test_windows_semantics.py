@@ -16,11 +16,11 @@ import stat
 import sys
 
 import pytest
-from tests.store.store_helpers import PASSWORD, fake_shot
 
 import bctscan.rig.capture_folder as cf
 import bctscan.store._archive as arch
 from bctscan.store import Study
+from tests.store.store_helpers import PASSWORD, fake_shot
 
 
 @pytest.fixture
@@ -31,7 +31,9 @@ def windows(monkeypatch):
     real_rename, real_replace, real_unlink = os.rename, os.replace, os.unlink
 
     def w_open(path, flags, mode=0o777, *, dir_fd=None):
-        if dir_fd is not None or not sys._getframe(1).f_globals.get("__name__", "").startswith("bctscan"):
+        if dir_fd is not None or not sys._getframe(1).f_globals.get("__name__", "").startswith(
+            "bctscan"
+        ):
             return real_open(path, flags, mode, dir_fd=dir_fd)  # the standard library's own use
         p = os.path.abspath(path)
         if os.path.isdir(p):
@@ -49,17 +51,23 @@ def windows(monkeypatch):
 
     def w_rename(src, dst, **kw):
         if busy(src):
-            raise PermissionError(13, "The process cannot access the file because it is being used", str(src))
+            raise PermissionError(
+                13, "The process cannot access the file because it is being used", str(src)
+            )
         return real_rename(src, dst, **kw)
 
     def w_replace(src, dst, **kw):
         if busy(src) or busy(dst):
-            raise PermissionError(13, "The process cannot access the file because it is being used", str(src))
+            raise PermissionError(
+                13, "The process cannot access the file because it is being used", str(src)
+            )
         return real_replace(src, dst, **kw)
 
     def w_unlink(p, **kw):
         if busy(p):
-            raise PermissionError(13, "The process cannot access the file because it is being used", str(p))
+            raise PermissionError(
+                13, "The process cannot access the file because it is being used", str(p)
+            )
         return real_unlink(p, **kw)
 
     monkeypatch.setattr(arch, "_WINDOWS", True)
@@ -98,7 +106,9 @@ def test_saves_and_recovery_work_under_windows_rules(tmp_path, profile, windows)
     # a writer that died after placing its folder: its lock file stays, unlocked
     put = s.archive.put("capture")
     put.__enter__()
-    assert (pending / f"{put.token}.lock").exists() and not (pending / f"{put.token}.locking").exists()
+    assert (pending / f"{put.token}.lock").exists() and not (
+        pending / f"{put.token}.locking"
+    ).exists()
     (put.stage / "x").mkdir()
     (put.stage / "x" / "f.txt").write_bytes(b"orphan")
     put.place(put.stage / "x", "captures", "ab" * 32)

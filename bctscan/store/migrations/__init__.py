@@ -1,0 +1,1 @@
+"""The study database's schema migrations (Alembic)."""

@@ -31,7 +31,9 @@ if connection is not None:
 else:  # pragma: no cover - developer use from the alembic command line
     from sqlalchemy import create_engine
 
-    loc = context.get_x_argument(as_dictionary=True).get("url") or os.environ.get("BCTSCAN_STORE", "")
+    loc = context.get_x_argument(as_dictionary=True).get("url") or os.environ.get(
+        "BCTSCAN_STORE", ""
+    )
     if not loc:
         raise SystemExit("give the study with -x url=... or $BCTSCAN_STORE")
     url = loc if "://" in loc else f"sqlite:///{Path(loc).expanduser() / 'study.sqlite'}"

@@ -1,5 +1,7 @@
-"""Initial study schema: operators, patients (+ separate identity), visits, calibrations,
-captures (+ their files), reconstructions, audit events.
+"""Initial study schema.
+
+Operators, patients (+ separate identity), visits, calibrations, captures (+ their files),
+reconstructions, audit events.
 
 Revision ID: 0001
 Revises:
@@ -26,6 +28,7 @@ def _trash_cols():
 
 
 def upgrade() -> None:
+    """Apply this revision."""
     op.create_table(
         "study_meta",
         sa.Column("key", sa.String(64), primary_key=True),
@@ -131,6 +134,17 @@ def upgrade() -> None:
 
 
 def downgrade() -> None:
-    for t in ("audit_event", "reconstruction", "capture_file", "capture", "calibration",
-              "visit", "patient_identity", "patient", "operator", "study_meta"):
+    """Revert this revision."""
+    for t in (
+        "audit_event",
+        "reconstruction",
+        "capture_file",
+        "capture",
+        "calibration",
+        "visit",
+        "patient_identity",
+        "patient",
+        "operator",
+        "study_meta",
+    ):
         op.drop_table(t)

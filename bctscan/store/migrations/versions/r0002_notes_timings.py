@@ -14,6 +14,7 @@ depends_on = None
 
 
 def upgrade() -> None:
+    """Apply this revision."""
     with op.batch_alter_table("visit") as batch:
         batch.add_column(sa.Column("notes", sa.Text, nullable=True))
     with op.batch_alter_table("reconstruction") as batch:
@@ -21,6 +22,7 @@ def upgrade() -> None:
 
 
 def downgrade() -> None:
+    """Revert this revision."""
     with op.batch_alter_table("reconstruction") as batch:
         batch.drop_column("timings")
     with op.batch_alter_table("visit") as batch:

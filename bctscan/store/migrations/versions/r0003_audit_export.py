@@ -22,6 +22,7 @@ TS = sa.DateTime(timezone=True)
 
 
 def upgrade() -> None:
+    """Apply this revision."""
     from bctscan.store._audit import backfill
 
     with op.batch_alter_table("audit_event") as batch:
@@ -57,10 +58,19 @@ def upgrade() -> None:
 
 
 def downgrade() -> None:
+    """Revert this revision."""
     op.drop_table("purge_tombstone")
     op.drop_table("deid_secret")
     op.drop_table("audit_head")
     op.drop_index("ix_audit_event_seq", table_name="audit_event")
     with op.batch_alter_table("audit_event") as batch:
-        for col in ("redacted_by", "imported_at", "origin_study", "row_hash", "content_hash", "prev_hash", "seq"):
+        for col in (
+            "redacted_by",
+            "imported_at",
+            "origin_study",
+            "row_hash",
+            "content_hash",
+            "prev_hash",
+            "seq",
+        ):
             batch.drop_column(col)

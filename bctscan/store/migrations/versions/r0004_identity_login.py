@@ -26,16 +26,19 @@ TS = sa.DateTime(timezone=True)
 def _key(conn, *, create: bool):
     from bctscan.store import _identity as idk
 
-    recorded = conn.execute(sa.text("SELECT value FROM study_meta WHERE key = :k"),
-                            {"k": idk.META_KEY}).scalar()
+    recorded = conn.execute(
+        sa.text("SELECT value FROM study_meta WHERE key = :k"), {"k": idk.META_KEY}
+    ).scalar()
     key = idk.load_key()
     if key is None:
         if recorded is not None or not create:
             raise idk.locked_error(": the study's identities cannot be converted without it")
         key = idk.create_key()
     if recorded is None:
-        conn.execute(sa.text("INSERT INTO study_meta (key, value) VALUES (:k, :v)"),
-                     {"k": idk.META_KEY, "v": idk.key_id(key)})
+        conn.execute(
+            sa.text("INSERT INTO study_meta (key, value) VALUES (:k, :v)"),
+            {"k": idk.META_KEY, "v": idk.key_id(key)},
+        )
     elif recorded != idk.key_id(key):
         raise idk.locked_error(" (the key file found is not this study's key)")
     return key
@@ -50,6 +53,7 @@ def _date(v):
 
 
 def upgrade() -> None:
+    """Apply this revision."""
     from bctscan.store import _identity as idk
 
     conn = op.get_bind()
@@ -66,16 +70,20 @@ def upgrade() -> None:
     with op.batch_alter_table("patient_identity") as batch:
         batch.add_column(sa.Column("sealed", sa.Text, nullable=True))
         batch.add_column(sa.Column("key_id", sa.String(32), nullable=True))
-    rows = conn.execute(sa.text(
-        "SELECT patient_id, name, birth_date, hospital_number FROM patient_identity")).fetchall()
+    rows = conn.execute(
+        sa.text("SELECT patient_id, name, birth_date, hospital_number FROM patient_identity")
+    ).fetchall()
     if rows:
         key = _key(conn, create=True)
         kid = idk.key_id(key)
         for pid, name, birth_date, mrn in rows:
             conn.execute(
-                sa.text("UPDATE patient_identity SET sealed = :s, key_id = :k, name = NULL, "
-                        "birth_date = NULL, hospital_number = NULL WHERE patient_id = :p"),
-                {"s": idk.seal(key, pid, name, _date(birth_date), mrn), "k": kid, "p": pid})
+                sa.text(
+                    "UPDATE patient_identity SET sealed = :s, key_id = :k, name = NULL, "
+                    "birth_date = NULL, hospital_number = NULL WHERE patient_id = :p"
+                ),
+                {"s": idk.seal(key, pid, name, _date(birth_date), mrn), "k": kid, "p": pid},
+            )
     with op.batch_alter_table("patient_identity") as batch:
         batch.drop_column("name")
         batch.drop_column("birth_date")
@@ -85,6 +93,7 @@ def upgrade() -> None:
 
 
 def downgrade() -> None:
+    """Revert this revision."""
     from bctscan.store import _identity as idk
 
     conn = op.get_bind()
@@ -97,9 +106,13 @@ def downgrade() -> None:
         key = _key(conn, create=False)
         for pid, sealed in rows:
             name, birth_date, mrn = idk.unseal(key, pid, sealed)
-            conn.execute(sa.text("UPDATE patient_identity SET name = :n, birth_date = :b, "
-                                 "hospital_number = :h WHERE patient_id = :p"),
-                         {"n": name, "b": birth_date, "h": mrn, "p": pid})
+            conn.execute(
+                sa.text(
+                    "UPDATE patient_identity SET name = :n, birth_date = :b, "
+                    "hospital_number = :h WHERE patient_id = :p"
+                ),
+                {"n": name, "b": birth_date, "h": mrn, "p": pid},
+            )
     with op.batch_alter_table("patient_identity") as batch:
         batch.drop_column("sealed")
         batch.drop_column("key_id")
