@@ -21,6 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="turn the mesh half a turn about x: y up, subject facing +z (x, y, z) -> (x, -y, -z)")
     p.add_argument("--patient-id", metavar="ID",
                    help="study ID written as DICOM PatientID (required for .dcm; no other identity is written)")
+    p.add_argument("--json", action="store_true", help="print what was written as one JSON document")
     p.set_defaults(func=run)
 
 
@@ -42,6 +43,12 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"mesh {args.mesh} has no triangles; STL and DICOM need a triangle mesh (export .ply)")
     export_mesh(out, vertices, faces, y_up=args.y_up, patient_id=args.patient_id if fmt == "dcm" else None)
     n_f = 0 if faces is None else len(faces)
-    print(f"wrote {out} ({fmt}, {len(vertices)} vertices, {n_f} triangles, mm"
-          f"{', y up' if args.y_up else ''})")
+    if args.json:
+        import json
+
+        print(json.dumps({"output": str(out), "format": fmt, "vertices": len(vertices), "triangles": n_f,
+                          "units": "mm", "y_up": bool(args.y_up)}))
+    else:
+        print(f"wrote {out} ({fmt}, {len(vertices)} vertices, {n_f} triangles, mm"
+              f"{', y up' if args.y_up else ''})")
     return 0

@@ -89,3 +89,14 @@ def test_dicom_refuses_an_unusable_patient_id(mesh, tmp_path, capsys):
     for bad in ("A\\B", "x" * 65):
         assert main(["export", str(src), "-o", str(tmp_path / "s.dcm"), "--patient-id", bad]) != 0
         assert "patient ID" in capsys.readouterr().err and not (tmp_path / "s.dcm").exists()
+
+
+def test_export_reports_as_json(mesh, tmp_path, capsys):
+    import json
+
+    src, v, f = mesh
+    out = tmp_path / "out.stl"
+    assert main(["export", str(src), "-o", str(out), "--y-up", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc == {"output": str(out), "format": "stl", "vertices": len(v), "triangles": len(f),
+                   "units": "mm", "y_up": True}
