@@ -52,7 +52,7 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	installers/make_icon.py tests/test_house_rules.py tests/test_io.py tests/calib tests/recon \
 	tests/sim tests/cli/test_assess_cli.py tests/cli/test_conventions.py tests/cli/test_demo.py \
 	tests/cli/test_extras.py bctscan/store bctscan/_json.py bctscan/_progress.py bctscan/_models.py \
-	bctscan/cli/store.py tests/store
+	bctscan/cli/store.py tests/store bctscan/batch bctscan/validate.py tests/batch
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \
@@ -78,7 +78,8 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/store/migrations/versions/r0001_initial.py \
 	bctscan/store/migrations/versions/r0002_notes_timings.py \
 	bctscan/store/migrations/versions/r0003_audit_export.py \
-	bctscan/store/migrations/versions/r0004_identity_login.py
+	bctscan/store/migrations/versions/r0004_identity_login.py bctscan/batch/__init__.py \
+	bctscan/batch/_jobs.py bctscan/batch/_run.py bctscan/validate.py
 # <<< NOT YET EVERY FILE <<<
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:

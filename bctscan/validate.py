@@ -48,7 +48,14 @@ class ValidationResult:
     seconds: dict[str, float] = field(default_factory=dict)
 
     def summary(self) -> dict:
-        """A JSON-serialisable summary (paths, step times, accuracy, QA)."""
+        """A JSON-serialisable summary (paths, step times, accuracy, QA).
+
+        Returns
+        -------
+        dict
+            ``capture``, ``calibration``, ``mesh``, ``plots`` (paths as str), ``seconds`` and
+            ``reconstruction_stages_s`` (step times in s), ``accuracy`` and ``qa``.
+        """
         return {
             "capture": str(self.capture_dir),
             "calibration": str(self.calibration_path),
@@ -131,8 +138,13 @@ def run_validation(
     report("reconstruct", 0.0)
     left = read_image(capture_dir / _image_name(capture_dir, "left"))
     right = read_image(capture_dir / _image_name(capture_dir, "right"))
-    recon = reconstruct(left, right, calibration, params=params,
-                        progress=lambda stage, frac: report(f"reconstruct:{stage}", frac))
+    recon = reconstruct(
+        left,
+        right,
+        calibration,
+        params=params,
+        progress=lambda stage, frac: report(f"reconstruct:{stage}", frac),
+    )
     mesh_path = out / f"mesh-{tag}.ply"
     recon.save_ply(mesh_path)
     seconds["reconstruct"] = time.perf_counter() - t
@@ -146,8 +158,14 @@ def run_validation(
     report("assess", 1.0)
 
     t = time.perf_counter()
-    plots = _write_plots(out / f"plots-{tag}", recon, truth, accuracy, capture_dir,
-                         {"scene": scene, "seed": seed, "scale": scale, "mesh": str(mesh_path)})
+    plots = _write_plots(
+        out / f"plots-{tag}",
+        recon,
+        truth,
+        accuracy,
+        capture_dir,
+        {"scene": scene, "seed": seed, "scale": scale, "mesh": str(mesh_path)},
+    )
     seconds["report"] = time.perf_counter() - t
 
     result = ValidationResult(capture_dir, calib_path, mesh_path, accuracy, recon, plots, seconds)
@@ -169,5 +187,6 @@ def _write_plots(folder: Path, recon, truth, accuracy, capture_dir: Path, meta: 
     contours, notes = capture_contours(recon.vertices, recon.faces, truth, capture_dir)
     for source, why in notes.items():
         log.warning("contour error (%s) not computed: %s", source, why)
-    return write_validation_plots(folder, accuracy, contours, recon.vertices, recon.faces,
-                                  meta=meta)
+    return write_validation_plots(
+        folder, accuracy, contours, recon.vertices, recon.faces, meta=meta
+    )

@@ -47,6 +47,28 @@ class Job:
 
 @dataclass(frozen=True)
 class JobResult:
+    """What one job gave.
+
+    Attributes
+    ----------
+    name : str
+        The job's capture name.
+    ok : bool
+        True if a result is there (made now or reused).
+    key : str
+        The result key (64 hex digits; ``""`` when it could not be computed).
+    output : str
+        The result folder ``OUT/<name>/<key>/`` (``""`` without a key).
+    seconds : float
+        Wall time of the job in s (0 for a reused result).
+    points : int
+        Vertices of the mesh.
+    message : str
+        Why the job failed (``""`` when it did not).
+    skipped : bool
+        True if a complete result with the same key was reused.
+    """
+
     name: str
     ok: bool
     key: str
@@ -57,8 +79,24 @@ class JobResult:
     skipped: bool = False
 
 
-def find_jobs(root: str | Path, calibration: str | Path, params: str | Path | None = None) -> list[Job]:
+def find_jobs(
+    root: str | Path, calibration: str | Path, params: str | Path | None = None
+) -> list[Job]:
     """Every capture folder (a folder holding ``capture.json``) under ``root``, sorted by path.
+
+    Parameters
+    ----------
+    root : str or Path
+        The folder searched, recursively.
+    calibration : str or Path
+        Calibration JSON used by every job.
+    params : str or Path, optional
+        Parameters file (JSON/YAML) used by every job; None for defaults.
+
+    Returns
+    -------
+    list of Job
+        One job per capture folder with both images.
 
     Raises
     ------
@@ -73,8 +111,16 @@ def find_jobs(root: str | Path, calibration: str | Path, params: str | Path | No
         cap = CaptureFolder(meta.parent)
         if cap.left_path is None or cap.right_path is None:
             continue
-        jobs.append(Job(meta.parent.name, str(cap.left_path), str(cap.right_path), str(calibration),
-                        str(params) if params else None, str(meta.parent)))
+        jobs.append(
+            Job(
+                meta.parent.name,
+                str(cap.left_path),
+                str(cap.right_path),
+                str(calibration),
+                str(params) if params else None,
+                str(meta.parent),
+            )
+        )
     if not jobs:
         raise InputError(f"no capture folders (with {CAPTURE_META}) under {root}")
     return jobs
@@ -110,6 +156,19 @@ def run_job(job: Job, out_root: str) -> JobResult:
     """Reconstruct one job into ``out_root/<name>/<key>/``; never raises for a bad input.
 
     An existing complete result with the same key is reused (``skipped=True``).
+
+    Parameters
+    ----------
+    job : Job
+        What to reconstruct.
+    out_root : str
+        The output root; the result goes to ``out_root/<name>/<key>/`` (``mesh.ply``, then
+        ``result.json``).
+
+    Returns
+    -------
+    JobResult
+        ``ok=False`` with the message for a bad input or a failed reconstruction.
     """
     from bctscan.recon import reconstruct_files
 
@@ -128,12 +187,20 @@ def run_job(job: Job, out_root: str) -> JobResult:
         recon = reconstruct_files(job.left, job.right, job.calibration, params=job.params)
         recon.save_ply(folder / "mesh.ply")
         info = {
-            "job": asdict(job), "key": key, "bctscan_version": __version__,
-            "points": int(len(recon.vertices)), "triangles": int(len(recon.faces)),
-            "timings_s": dict(recon.timings), "params": recon.params.model_dump(mode="json"),
+            "job": asdict(job),
+            "key": key,
+            "bctscan_version": __version__,
+            "points": int(len(recon.vertices)),
+            "triangles": int(len(recon.faces)),
+            "timings_s": dict(recon.timings),
+            "params": recon.params.model_dump(mode="json"),
         }
         # result.json is written last: its presence marks a complete result
         atomic_write_bytes(done, json.dumps(info, indent=2, default=str).encode())
-        return JobResult(job.name, True, key, str(folder), time.perf_counter() - t0, len(recon.vertices))
+        return JobResult(
+            job.name, True, key, str(folder), time.perf_counter() - t0, len(recon.vertices)
+        )
     except BctscanError as exc:
-        return JobResult(job.name, False, key, str(folder), time.perf_counter() - t0, message=str(exc))
+        return JobResult(
+            job.name, False, key, str(folder), time.perf_counter() - t0, message=str(exc)
+        )

@@ -25,7 +25,9 @@ def calib_file(tmp_path, calib_small):
     return path
 
 
-def test_batch_reconstructs_every_capture_and_reuses_results(study_dir, calib_file, tmp_path, capsys):
+def test_batch_reconstructs_every_capture_and_reuses_results(
+    study_dir, calib_file, tmp_path, capsys
+):
     out = tmp_path / "results"
     assert main(["batch", str(study_dir), "--calibration", str(calib_file), "-o", str(out)]) == 0
     meshes = sorted(out.glob("*/*/mesh.ply"))
@@ -71,7 +73,19 @@ def test_a_damaged_capture_fails_alone_with_a_reason(study_dir, calib_file, tmp_
 
 def test_batch_on_a_folder_without_captures_is_a_clear_error(tmp_path, calib_file, capsys):
     (tmp_path / "empty").mkdir()
-    assert main(["batch", str(tmp_path / "empty"), "--calibration", str(calib_file), "-o", str(tmp_path / "o")]) == 3
+    assert (
+        main(
+            [
+                "batch",
+                str(tmp_path / "empty"),
+                "--calibration",
+                str(calib_file),
+                "-o",
+                str(tmp_path / "o"),
+            ]
+        )
+        == 3
+    )
     assert "no capture folders" in capsys.readouterr().err
 
 

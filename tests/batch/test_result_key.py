@@ -13,9 +13,19 @@ def _calibration_file(tmp_path):
 
     eye = np.eye(3)
     cal = StereoCalibration(
-        image_size=(640, 480), rms_px=0.3, K1=eye * 500, D1=np.zeros(5), K2=eye * 500,
-        D2=np.zeros(5), R=eye, T=np.array([-400.0, 0, 0]), R1=eye, R2=eye, P1=np.zeros((3, 4)),
-        P2=np.zeros((3, 4)), Q=np.zeros((4, 4)),
+        image_size=(640, 480),
+        rms_px=0.3,
+        K1=eye * 500,
+        D1=np.zeros(5),
+        K2=eye * 500,
+        D2=np.zeros(5),
+        R=eye,
+        T=np.array([-400.0, 0, 0]),
+        R1=eye,
+        R2=eye,
+        P1=np.zeros((3, 4)),
+        P2=np.zeros((3, 4)),
+        Q=np.zeros((4, 4)),
     )
     path = tmp_path / "cal.json"
     cal.save(path)
