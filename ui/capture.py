@@ -95,6 +95,10 @@ class CapturePage(QWidget):
         outer.addLayout(top)
         self.preview = PreviewView()
         outer.addWidget(self.preview, 1)
+        from bctscan_ui.exposure_check import ExposurePanel
+
+        self.exposure = ExposurePanel()
+        outer.addWidget(self.exposure)
         self.hint = QLabel(HINT)
         self.hint.setWordWrap(True)
         self.hint.setObjectName("hint")

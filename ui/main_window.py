@@ -141,6 +141,9 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         self.session.subscribe(self._render)
         self.capture_page.capture_requested.connect(self.capture)
         self.capture_page.back_requested.connect(self.back_to_visits)
+        self.capture_page.exposure.check_requested.connect(self.exposure_check)
+        self.capture_page.exposure.cancel_requested.connect(self.cancel_exposure_check)
+        self.capture_page.exposure.apply_requested.connect(self.apply_exposure)
         self.review_page.retake_requested.connect(self.retake)
         self.review_page.process_requested.connect(self.process)
         self.review_page.cancel_requested.connect(self.cancel_processing)
@@ -274,9 +277,16 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         def work(progress, cancel):
             from bctscan_ui.rigs import open_rig
 
+            from bctscan_ui.exposure_check import stored_white_level, with_white_level
+
             if opener is not None:
-                return opener(settings, projector)
-            return open_rig(settings.rig_profile, settings.scene, settings.scale, projector)
+                handle = opener(settings, projector)
+            else:
+                handle = open_rig(settings.rig_profile, settings.scene, settings.scale, projector)
+            alpha = stored_white_level(settings.rig_profile)
+            if handle.rig is not None and alpha is not None:  # the virtual rig's profile is its scene's
+                handle.rig.profile = with_white_level(handle.rig.profile, alpha)
+            return handle
 
         self._run("rig", work, done=self._rig_opened, failed=self._rig_failed)
 
@@ -294,7 +304,7 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         self._rig_opened(RigHandle(None, "none", problems=[f"no rig: {exc}"]))
 
     def refresh_status(self) -> None:
-        if "status" in self.jobs or "capture" in self.jobs:
+        if "status" in self.jobs or "capture" in self.jobs or "exposure" in self.jobs:
             return
         handle, calib, note = self.handle, self.settings.calibration, self.projector.note
 
@@ -327,7 +337,10 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
     def _update_capture_enabled(self) -> None:
         if "capture" in self.jobs:
             return
+        self._update_exposure_enabled()
         why = self.capture_blocker()
+        if not why and "exposure" in self.jobs:
+            why = "The exposure check is taking its test pairs (Cancel stops it)."
         if not why and not self.logged_in:
             why = "Log in to capture (the button at the top right)."
         if not why and not self.session.can_capture:

@@ -227,6 +227,10 @@ class PagesMixin:
 
     def go_capture(self) -> None:
         self.result_view.clear()
+        outcome = getattr(self, "exposure_outcome", None)
+        if outcome is not None and outcome[0] != self.session.patient_id:
+            self.exposure_outcome = None  # another patient: their own check
+            self.capture_page.exposure.reset()
         self.capture_page.title.setText(f"Position the patient ({self.patient.study_id})"
                                         if self.patient else "Position the patient")
         self._render()
@@ -238,7 +242,7 @@ class PagesMixin:
         self.stage_changed.emit("capture")
 
     def refresh_preview(self) -> None:
-        if self.stack.currentIndex() != CAPTURE or "preview" in self.jobs or "capture" in self.jobs:
+        if self.stack.currentIndex() != CAPTURE or any(k in self.jobs for k in ("preview", "capture", "exposure")):
             return
         rig = self.handle.rig if self.handle else None
         cam = getattr(rig, "left", None)
@@ -262,6 +266,98 @@ class PagesMixin:
 
         self._run("preview", work, done=show, failed=lambda exc: log.warning("preview failed: %s", exc),
                   quiet=True)
+
+    # ------------------------------------------------------------------ exposure check
+    def exposure_blocker(self) -> str:
+        """Why the exposure check cannot run now ('' when it can)."""
+        rig = self.handle.rig if self.handle is not None else None
+        if rig is None or rig.left is None or rig.right is None:
+            return "no rig with both cameras"
+        if self.session.state != POSITIONING:
+            return "not on the positioning screen"
+        if any(k in self.jobs for k in ("capture", "exposure", "exposure-apply")):
+            return "busy"
+        return ""
+
+    def _update_exposure_enabled(self) -> None:
+        panel = self.capture_page.exposure
+        if "exposure" not in self.jobs:
+            panel.check_button.setEnabled(not self.exposure_blocker())
+
+    def exposure_check(self) -> None:
+        """Run the exposure assistant with the slide on the patient (test pairs, a proposal)."""
+        if self.exposure_blocker():
+            return
+        from bctscan_ui.exposure_check import run_check
+
+        self.preview_timer.stop()
+        panel = self.capture_page.exposure
+        panel.set_running(True)
+        rig, projector, patient = self.handle.rig, self.projector, self.session.patient_id
+        gamma, profile_path = projector_gamma(self.handle), self.settings.rig_profile
+
+        def work(progress, cancel):
+            try:
+                return run_check(rig, gamma=gamma, patient=patient, profile_path=profile_path,
+                                 progress=progress, cancel=cancel)
+            finally:
+                projector.hide()
+
+        def done(outcome):
+            self.exposure_outcome = (patient, outcome)
+            log.info("exposure check: %s", outcome.result.as_dict()["exposures"])
+            panel.show_outcome(outcome)
+            self._exposure_over()
+
+        def failed(exc):
+            panel.set_running(False)
+            panel.set_progress("")
+            self._exposure_over()
+            self.fail(exc, "The exposure check could not finish")
+
+        def cancelled():
+            panel.set_running(False)
+            panel.set_progress("Exposure check cancelled: the cameras keep the settings of the last test pair.")
+            self._exposure_over()
+
+        self._run("exposure", work, done=done, failed=failed, cancelled=cancelled,
+                  progress=lambda text, fraction: panel.set_progress(text))
+        self._update_capture_enabled()
+
+    def _exposure_over(self) -> None:
+        self._update_capture_enabled()
+        if self.stack.currentIndex() == CAPTURE:
+            self.preview_timer.start()
+        self.refresh_status()
+
+    def cancel_exposure_check(self) -> None:
+        job = self.jobs.get("exposure")
+        if job is not None:
+            job.cancel()
+            self.capture_page.exposure.set_progress("Cancelling after this test pair…")
+
+    def apply_exposure(self) -> None:
+        """Keep the check's result: cameras, the slide white level in the profile, the patient."""
+        kept = getattr(self, "exposure_outcome", None)
+        if kept is None or "exposure-apply" in self.jobs or self.exposure_blocker():
+            return
+        patient, outcome = kept
+        if patient != self.session.patient_id:
+            return
+        from bctscan_ui.exposure_check import apply_check
+
+        rig, profile_path = self.handle.rig, self.settings.rig_profile
+        panel = self.capture_page.exposure
+        panel.apply_button.setEnabled(False)
+
+        def work(progress, cancel):
+            return apply_check(rig, outcome, patient=patient, profile_path=profile_path)
+
+        def failed(exc):
+            panel.apply_button.setEnabled(True)
+            self.fail(exc, "The exposure settings could not be applied")
+
+        self._run("exposure-apply", work, done=panel.show_applied, failed=failed)
 
     def capture(self) -> None:
         if ("capture" in self.jobs or self.capture_blocker() or not self.session.can_capture
