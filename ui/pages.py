@@ -360,7 +360,7 @@ class PagesMixin:
         self._run("exposure-apply", work, done=panel.show_applied, failed=failed)
 
     def capture(self) -> None:
-        if ("capture" in self.jobs or self.capture_blocker() or not self.session.can_capture
+        if ("capture" in self.jobs or "exposure" in self.jobs or self.capture_blocker() or not self.session.can_capture
                 or not self.logged_in):
             return
         self.preview_timer.stop()
