@@ -51,7 +51,13 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	bench/run_all.py bench/sgbm_peer.py installers/entry_cli.py installers/entry_gui.py \
 	installers/make_icon.py tests/test_house_rules.py tests/test_io.py tests/calib tests/recon \
 	tests/sim tests/cli/test_assess_cli.py tests/cli/test_conventions.py tests/cli/test_demo.py \
-	tests/cli/test_extras.py bctscan/store bctscan/_json.py bctscan/_progress.py bctscan/_models.py \
+	tests/cli/test_extras.py bctscan/rig/__init__.py bctscan/rig/_capture.py \
+	bctscan/rig/_check.py bctscan/rig/_faults.py bctscan/rig/_inventory.py \
+	bctscan/rig/_preview.py bctscan/rig/_registry.py bctscan/rig/_rig.py \
+	bctscan/rig/_settings.py bctscan/rig/_trigger.py bctscan/rig/capture_folder.py \
+	bctscan/rig/devices.py bctscan/rig/discover.py bctscan/rig/gphoto.py bctscan/rig/pattern.py \
+	bctscan/rig/replay.py bctscan/cli/rig.py bctscan/cli/capture.py tests/rig \
+	tests/cli/test_rig_cli.py bctscan/store bctscan/_json.py bctscan/_progress.py bctscan/_models.py \
 	bctscan/cli/store.py tests/store bctscan/batch bctscan/validate.py tests/batch \
 	ui/exposure_check.py tests/ui/test_exposure_check.py tests/ui/test_app_capture.py
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
@@ -80,7 +86,10 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/store/migrations/versions/r0002_notes_timings.py \
 	bctscan/store/migrations/versions/r0003_audit_export.py \
 	bctscan/store/migrations/versions/r0004_identity_login.py bctscan/batch/__init__.py \
-	bctscan/batch/_jobs.py bctscan/batch/_run.py bctscan/validate.py
+	bctscan/batch/_jobs.py bctscan/batch/_run.py bctscan/validate.py bctscan/rig/__init__.py \
+	bctscan/rig/_faults.py bctscan/rig/_inventory.py bctscan/rig/_preview.py \
+	bctscan/rig/_registry.py bctscan/rig/_rig.py bctscan/rig/devices.py bctscan/rig/discover.py \
+	bctscan/rig/pattern.py
 # <<< NOT YET EVERY FILE <<<
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:

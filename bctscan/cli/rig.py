@@ -17,44 +17,80 @@ from bctscan.errors import DeviceError, InputError
 
 
 def _profile_arg(p: argparse.ArgumentParser, help_: str) -> None:
-    p.add_argument("--profile", help=help_ + " (default: $BCTSCAN_RIG or rig.json in the user configuration folder)")
+    p.add_argument(
+        "--profile",
+        help=help_ + " (default: $BCTSCAN_RIG or rig.json in the user configuration folder)",
+    )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("rig", help="the cameras: list, assign left/right, check readiness, live preview")
+    p = sub.add_parser(
+        "rig", help="the cameras: list, assign left/right, check readiness, live preview"
+    )
     ss = p.add_subparsers(dest="rig_command", metavar="ACTION", required=True)
 
-    q = ss.add_parser("list", help="every camera on USB: model, serial, port, battery, card, scan settings")
+    q = ss.add_parser(
+        "list", help="every camera on USB: model, serial, port, battery, card, scan settings"
+    )
     q.add_argument("--json", action="store_true", help="print one JSON document")
     q.set_defaults(func=cmd_list)
 
-    q = ss.add_parser("assign", help="write which camera (by serial) is left, right and side into the rig profile")
-    q.add_argument("--left", required=True, metavar="SERIAL", help="serial of the left camera (see 'bctscan rig list')")
+    q = ss.add_parser(
+        "assign", help="write which camera (by serial) is left, right and side into the rig profile"
+    )
+    q.add_argument(
+        "--left",
+        required=True,
+        metavar="SERIAL",
+        help="serial of the left camera (see 'bctscan rig list')",
+    )
     q.add_argument("--right", required=True, metavar="SERIAL", help="serial of the right camera")
     q.add_argument("--side", metavar="SERIAL", help="serial of the side camera (optional)")
     _profile_arg(q, "rig profile to write (created if missing)")
-    q.add_argument("--offline", action="store_true",
-                   help="do not check that the serials are on USB now (assigning cameras not plugged in)")
+    q.add_argument(
+        "--offline",
+        action="store_true",
+        help="do not check that the serials are on USB now (assigning cameras not plugged in)",
+    )
     q.set_defaults(func=cmd_assign)
 
-    q = ss.add_parser("check", help="what the app's status bar shows; exit 1 if the rig is not ready")
+    q = ss.add_parser(
+        "check", help="what the app's status bar shows; exit 1 if the rig is not ready"
+    )
     _profile_arg(q, "rig profile")
-    q.add_argument("--calibration", default=os.environ.get("BCTSCAN_CALIBRATION", ""),
-                   help="stereo calibration file in force (default: $BCTSCAN_CALIBRATION)")
-    q.add_argument("--scale", type=float, default=0.5,
-                   help="virtual rig only: image size factor (default 0.5, as the app)")
+    q.add_argument(
+        "--calibration",
+        default=os.environ.get("BCTSCAN_CALIBRATION", ""),
+        help="stereo calibration file in force (default: $BCTSCAN_CALIBRATION)",
+    )
+    q.add_argument(
+        "--scale",
+        type=float,
+        default=0.5,
+        help="virtual rig only: image size factor (default 0.5, as the app)",
+    )
     q.add_argument("--json", action="store_true", help="print one JSON document")
     q.set_defaults(func=cmd_check)
 
-    q = ss.add_parser("preview", help="save one live-view frame of a camera (exit 3 if the model has none)")
+    q = ss.add_parser(
+        "preview", help="save one live-view frame of a camera (exit 3 if the model has none)"
+    )
     _profile_arg(q, "rig profile")
-    q.add_argument("--role", choices=["left", "right", "side"], default="left", help="which camera (default left)")
-    q.add_argument("--port", help="the camera on this gphoto2 port (see 'bctscan rig list') instead of a role")
+    q.add_argument(
+        "--role",
+        choices=["left", "right", "side"],
+        default="left",
+        help="which camera (default left)",
+    )
+    q.add_argument(
+        "--port", help="the camera on this gphoto2 port (see 'bctscan rig list') instead of a role"
+    )
     q.add_argument("-o", "--output", required=True, help="image file to write (PNG or JPEG)")
     q.set_defaults(func=cmd_preview)
 
 
 # -- list -------------------------------------------------------------------------------------
+
 
 def _fmt_info(c) -> list[str]:
     head = f"{c.model}  serial {c.serial or '?'}  on {c.port}"
@@ -91,11 +127,15 @@ def cmd_list(args: argparse.Namespace) -> int:
     for n in notes:
         print(f"note: {n}")
     if cams:
-        print(f"{len(cams)} camera(s); assign them with: bctscan rig assign --left SERIAL --right SERIAL")
+        print(
+            f"{len(cams)} camera(s); assign them with: bctscan rig assign --left SERIAL --right "
+            "SERIAL"
+        )
     return 0
 
 
 # -- assign -----------------------------------------------------------------------------------
+
 
 def _profile_path(args) -> Path:
     from bctscan.rig.profile import default_profile_path
@@ -115,8 +155,10 @@ def cmd_assign(args: argparse.Namespace) -> int:
     seen: dict[str, str] = {}
     for role, serial in wanted.items():
         if serial in seen:
-            raise InputError(f"the same camera (serial {serial}) was given as {seen[serial]} and {role}: "
-                             "each place needs its own camera")
+            raise InputError(
+                f"the same camera (serial {serial}) was given as {seen[serial]} and {role}: "
+                "each place needs its own camera"
+            )
         seen[serial] = role
     if not args.offline:
         from bctscan.rig._inventory import inventory
@@ -125,19 +167,27 @@ def cmd_assign(args: argparse.Namespace) -> int:
         on_usb = {c.serial: c for c in cams if c.serial}
         absent = [f"{role} {s}" for role, s in wanted.items() if s not in on_usb]
         if absent:
-            found = ", ".join(f"{c.serial} ({c.model} on {c.port})" for c in on_usb.values()) or "none"
-            raise InputError(f"no camera with serial {', '.join(absent)} on USB (found: {found}); check "
-                             "'bctscan rig list', or pass --offline to assign cameras that are not plugged in")
+            found = (
+                ", ".join(f"{c.serial} ({c.model} on {c.port})" for c in on_usb.values()) or "none"
+            )
+            raise InputError(
+                f"no camera with serial {', '.join(absent)} on USB (found: {found}); check "
+                "'bctscan rig list', or pass --offline to assign cameras that are not plugged in"
+            )
     path = _profile_path(args)
     if path.exists():
         profile = RigProfile.load(path)
         created = False
     else:
-        profile = RigProfile(name="clinic", kind="gphoto2", left=CameraSpec(), right=CameraSpec(), side=None)
+        profile = RigProfile(
+            name="clinic", kind="gphoto2", left=CameraSpec(), right=CameraSpec(), side=None
+        )
         created = True
     notes = []
     if profile.kind != "gphoto2":
-        notes.append(f"the profile was for the {profile.kind} rig; it now drives the DSLRs (kind gphoto2)")
+        notes.append(
+            f"the profile was for the {profile.kind} rig; it now drives the DSLRs (kind gphoto2)"
+        )
     side = profile.side
     if profile.kind != "gphoto2" and "side" not in wanted:
         side = None  # the virtual rig's side camera is no body on USB
@@ -147,31 +197,41 @@ def cmd_assign(args: argparse.Namespace) -> int:
         side = side.model_copy(update={"serial": ""})
         notes.append("the side camera's serial was cleared: that camera is now a stereo camera")
     try:
-        new = RigProfile.model_validate({
-            **profile.model_dump(), "kind": "gphoto2",
-            "left": profile.left.model_copy(update={"serial": wanted["left"]}).model_dump(),
-            "right": profile.right.model_copy(update={"serial": wanted["right"]}).model_dump(),
-            "side": side.model_dump() if side is not None else None,
-        })
+        new = RigProfile.model_validate(
+            {
+                **profile.model_dump(),
+                "kind": "gphoto2",
+                "left": profile.left.model_copy(update={"serial": wanted["left"]}).model_dump(),
+                "right": profile.right.model_copy(update={"serial": wanted["right"]}).model_dump(),
+                "side": side.model_dump() if side is not None else None,
+            }
+        )
     except ValueError as exc:
         raise InputError(f"rig profile {path}: {exc}") from None
     new.save(path)
-    print(f"{'created' if created else 'updated'} {path}: left {wanted['left']}, right {wanted['right']}"
-          + (f", side {wanted['side']}" if "side" in wanted else ""))
+    print(
+        f"{'created' if created else 'updated'} {path}: left {wanted['left']}, right "
+        f"{wanted['right']}" + (f", side {wanted['side']}" if "side" in wanted else "")
+    )
     for n in notes:
         print(f"note: {n}")
-    print("check it: cover the left lens, run 'bctscan rig preview --role left -o left.jpg' (or take a test "
-          "capture) and see that the left picture is the dark one")
+    print(
+        "check it: cover the left lens, run 'bctscan rig preview --role left -o left.jpg' (or "
+        "take a test capture) and see that the left picture is the dark one"
+    )
     return 0
 
 
 # -- opening the rig --------------------------------------------------------------------------
 
+
 class CommandLineProjector:
     """The command line does not drive the projector: the slide must already be on it."""
 
-    note = ("not driven from the command line: show the slide full screen on the projector yourself "
-            "(bctscan pattern -o slide.png writes it), or capture from the app")
+    note = (
+        "not driven from the command line: show the slide full screen on the projector yourself "
+        "(bctscan pattern -o slide.png writes it), or capture from the app"
+    )
 
     def show(self, slide) -> None:
         pass
@@ -183,8 +243,13 @@ class CommandLineProjector:
         pass
 
 
-def open_cli_rig(profile_path: str | None, *, need_profile: bool = False, scene: str = "default",
-                 scale: float = 0.5):
+def open_cli_rig(
+    profile_path: str | None,
+    *,
+    need_profile: bool = False,
+    scene: str = "default",
+    scale: float = 0.5,
+):
     """The rig of ``profile_path`` (or the default profile, or the cameras by USB order).
 
     ``scene`` and ``scale`` apply to a virtual-rig profile (the app's defaults: the default
@@ -197,7 +262,9 @@ def open_cli_rig(profile_path: str | None, *, need_profile: bool = False, scene:
     if profile_path or path.exists():
         profile = RigProfile.load(path)
     elif need_profile:
-        raise InputError(f"no rig profile at {path}: make one with 'bctscan rig assign' or name one with --rig")
+        raise InputError(
+            f"no rig profile at {path}: make one with 'bctscan rig assign' or name one with --rig"
+        )
     else:
         profile = None
     projector = CommandLineProjector() if profile is None or profile.kind == "gphoto2" else None
@@ -221,11 +288,16 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     report = open_cli_rig(args.profile, scale=args.scale)
     note = _projector_note(report)
-    state = collect_state(report, args.calibration, "command line" if note != "virtual" else "virtual",
-                          settings=True)
+    state = collect_state(
+        report, args.calibration, "command line" if note != "virtual" else "virtual", settings=True
+    )
     if isinstance(report.rig.projector, CommandLineProjector):
-        state.items = [i if i.key != "projector" else Item("projector", WARN, "Projector: not driven here", note)
-                       for i in state.items]
+        state.items = [
+            i
+            if i.key != "projector"
+            else Item("projector", WARN, "Projector: not driven here", note)
+            for i in state.items
+        ]
         state.todo.append("The projector is " + note + ".")
     close_cameras(report.rig)
     if args.json:
@@ -249,7 +321,11 @@ def cmd_preview(args: argparse.Namespace) -> int:
     if args.port:
         from bctscan.rig.gphoto import GPhoto2Camera
 
-        cam, rig, what = GPhoto2Camera(args.port, name=f"camera on {args.port}"), None, f"camera on {args.port}"
+        cam, rig, what = (
+            GPhoto2Camera(args.port, name=f"camera on {args.port}"),
+            None,
+            f"camera on {args.port}",
+        )
     else:
         report = open_cli_rig(args.profile)
         rig, what = report.rig, f"{args.role} camera"
@@ -257,14 +333,24 @@ def cmd_preview(args: argparse.Namespace) -> int:
         if cam is None:
             from bctscan.rig.gphoto import GPhoto2Camera, list_cameras
 
-            found = list_cameras() if (getattr(report, "kind", "") or rig.profile.kind) == "gphoto2" else []
+            found = (
+                list_cameras()
+                if (getattr(report, "kind", "") or rig.profile.kind) == "gphoto2"
+                else []
+            )
             if len(found) != 1:
                 close_cameras(rig)
-                raise DeviceError(f"no {args.role} camera: " + "; ".join(report.notes or rig.missing())
-                                  + "; name one with --port (see 'bctscan rig list')")
+                raise DeviceError(
+                    f"no {args.role} camera: "
+                    + "; ".join(report.notes or rig.missing())
+                    + "; name one with --port (see 'bctscan rig list')"
+                )
             close_cameras(rig)
             rig = None
-            cam, what = GPhoto2Camera(found[0][1], name=args.role), f"only camera ({found[0][0]} on {found[0][1]})"
+            cam, what = (
+                GPhoto2Camera(found[0][1], name=args.role),
+                f"only camera ({found[0][0]} on {found[0][1]})",
+            )
     try:
         img = live_preview(cam)
     finally:

@@ -15,9 +15,24 @@ from bctscan.rig.profile import (
 from bctscan.rig.replay import FolderCamera, NullProjector
 
 __all__ = [
-    "Camera", "CameraSpec", "CameraStatus", "CaptureFolder", "FolderCamera", "Frame",
-    "NullProjector", "Projector", "ProjectorSpec", "Rig", "RigGeometry", "RigProfile",
-    "RigReport", "StereoShot", "StripePattern", "landmark_columns", "open_rig", "render_slide",
+    "Camera",
+    "CameraSpec",
+    "CameraStatus",
+    "CaptureFolder",
+    "FolderCamera",
+    "Frame",
+    "NullProjector",
+    "Projector",
+    "ProjectorSpec",
+    "Rig",
+    "RigGeometry",
+    "RigProfile",
+    "RigReport",
+    "StereoShot",
+    "StripePattern",
+    "landmark_columns",
+    "open_rig",
+    "render_slide",
     "stripe_profile",
     "write_capture",
 ]

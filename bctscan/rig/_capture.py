@@ -58,26 +58,40 @@ class CaptureResult:
     def qa(self) -> dict:
         """The rig checks as stored in ``capture.json`` under ``meta.rig_qa`` (the full timing is
         under ``meta.trigger``)."""
-        return {"ok": self.ok, "skew_s": self.timing.skew_s, "skew_limit_s": self.timing.limit_s,
-                "skew_message": self.timing.message, "warnings": list(self.warnings), "failures": self.failures}
+        return {
+            "ok": self.ok,
+            "skew_s": self.timing.skew_s,
+            "skew_limit_s": self.timing.limit_s,
+            "skew_message": self.timing.message,
+            "warnings": list(self.warnings),
+            "failures": self.failures,
+        }
 
 
 def same_camera_twice(rig: Rig) -> str | None:
     """A message when one physical camera holds two places in ``rig`` (else None)."""
-    cams = [(r, c) for r, c in (("left", rig.left), ("right", rig.right), ("side", rig.side)) if c is not None]
+    cams = [
+        (r, c)
+        for r, c in (("left", rig.left), ("right", rig.right), ("side", rig.side))
+        if c is not None
+    ]
     for i, (ra, a) in enumerate(cams):
-        for rb, b in cams[i + 1:]:
+        for rb, b in cams[i + 1 :]:
             same_obj = a is b
             sa, sb = getattr(a, "serial", None), getattr(b, "serial", None)
             pa, pb = getattr(a, "port", None), getattr(b, "port", None)
             if same_obj or (sa and sa == sb and pa == pb):
-                return (f"the {ra} and {rb} cameras are the same camera (serial {sa}"
-                        f"{', port ' + pa if pa else ''}): connect a second camera and assign it "
-                        f"(bctscan rig assign)")
+                return (
+                    f"the {ra} and {rb} cameras are the same camera (serial "
+                    f"{sa}{', port ' + pa if pa else ''}): connect a second camera and assign it "
+                    "(bctscan rig assign)"
+                )
             if sa and sa == sb:
-                return (f"the {ra} and {rb} cameras report the same serial number {sa} (ports {pa}, {pb}), "
-                        "so they cannot be told apart: this body model reports no real serial; keep each on "
-                        "its own USB port and check left/right by covering one lens")
+                return (
+                    f"the {ra} and {rb} cameras report the same serial number {sa} (ports {pa}, "
+                    f"{pb}), so they cannot be told apart: this body model reports no real serial; "
+                    "keep each on its own USB port and check left/right by covering one lens"
+                )
     return None
 
 
@@ -96,7 +110,9 @@ def configure_rig(rig: Rig) -> tuple[dict[str, SettingsReport], list[str]]:
         cam = getattr(rig, role)
         if cam is not None and hasattr(cam, "configure"):
             settings = rig.profile.settings_for(role)
-            reports[role] = bounded(role, lambda c=cam, s=settings: c.configure(s), limit, "take its settings")
+            reports[role] = bounded(
+                role, lambda c=cam, s=settings: c.configure(s), limit, "take its settings"
+            )
     warnings = [p for rep in reports.values() for p in rep.problems()]
     lset, rset = rig.profile.settings_for("left"), rig.profile.settings_for("right")
     same = {s for s in SETTINGS if wanted_text(lset, s) == wanted_text(rset, s)}
@@ -110,9 +126,16 @@ def _virtual_extras(rig: Rig) -> dict[str, bytes]:
     return extras() if callable(extras) else {}
 
 
-def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
-                      extra_files: dict[str, bytes] | None = None, slide: np.ndarray | None = None,
-                      configure: bool = True, on_armed=None) -> CaptureResult:
+def capture_to_folder(
+    rig: Rig,
+    dest: str | Path,
+    *,
+    meta: dict | None = None,
+    extra_files: dict[str, bytes] | None = None,
+    slide: np.ndarray | None = None,
+    configure: bool = True,
+    on_armed=None,
+) -> CaptureResult:
     """Take one stereo shot with ``rig`` and write it as the new capture folder ``dest``.
 
     Parameters
@@ -148,7 +171,9 @@ def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
     if why:
         raise DeviceError(f"cannot capture: {why}")
     if rig.projector is None:
-        raise DeviceError("cannot capture: projector not available: switch it on and choose its screen")
+        raise DeviceError(
+            "cannot capture: projector not available: switch it on and choose its screen"
+        )
     twice = same_camera_twice(rig)
     if twice:
         raise DeviceError(f"cannot capture: {twice}")
@@ -172,19 +197,32 @@ def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
         if rig.settle_s:
             time.sleep(rig.settle_s)
         try:
-            shot, timing = trigger_pair(rig.left, rig.right, limit_s=trig.skew_limit_s, mode=trig.mode,
-                                        capture_timeout_s=trig.capture_timeout_s,
-                                        wired_timeout_s=trig.wired_timeout_s, on_armed=on_armed)
+            shot, timing = trigger_pair(
+                rig.left,
+                rig.right,
+                limit_s=trig.skew_limit_s,
+                mode=trig.mode,
+                capture_timeout_s=trig.capture_timeout_s,
+                wired_timeout_s=trig.wired_timeout_s,
+                on_armed=on_armed,
+            )
         except PairFailure as failure:
             kept = ""
             if failure.frames:
                 roles = " and ".join(failure.frames)
                 try:
-                    where = keep_incomplete(dest, failure.frames, [str(e) for e in failure.errors.values()])
-                    kept = (f"the {roles} camera's picture is kept in {where} (no capture was written: "
-                            "retake the pair)")
+                    where = keep_incomplete(
+                        dest, failure.frames, [str(e) for e in failure.errors.values()]
+                    )
+                    kept = (
+                        f"the {roles} camera's picture is kept in {where} (no capture was written: "
+                        "retake the pair)"
+                    )
                 except OSError as exc:
-                    kept = f"the {roles} camera's picture could not be kept either ({exc.strerror or exc})"
+                    kept = (
+                        f"the {roles} camera's picture could not be kept either "
+                        f"({exc.strerror or exc})"
+                    )
             raise DeviceError(failure.describe(kept)) from None
         side = None
         if rig.side is not None:
@@ -195,25 +233,36 @@ def capture_to_folder(rig: Rig, dest: str | Path, *, meta: dict | None = None,
     finally:
         try:
             rig.projector.black()
-        except Exception as exc:  # the pictures are taken: a projector hiccup must not lose them
+        except Exception as exc:  # noqa: BLE001  the pictures are taken: a projector hiccup must not lose them
             log.warning("projector did not go black: %s", exc)
     shot = StereoShot(shot.left, shot.right, side, shot.skew_s)
     result_meta = dict(meta or {})
     extras = {**_virtual_extras(rig), **(extra_files or {})}
     partial = CaptureResult(None, timing, reports, warnings)  # type: ignore[arg-type]
-    result_meta.update({"rig_qa": partial.qa(), "trigger": timing.as_dict(),
-                        "camera_settings": {r: rep.as_dict() for r, rep in reports.items()}})
+    result_meta.update(
+        {
+            "rig_qa": partial.qa(),
+            "trigger": timing.as_dict(),
+            "camera_settings": {r: rep.as_dict() for r, rep in reports.items()},
+        }
+    )
     try:
         folder = write_capture(dest, shot, rig.profile, extra_files=extras, meta=result_meta)
     except OSError as exc:  # disk full, folder not writable: keep the pictures if at all possible
-        frames = {"left": shot.left, "right": shot.right, **({"side": side} if side is not None else {})}
+        frames = {
+            "left": shot.left,
+            "right": shot.right,
+            **({"side": side} if side is not None else {}),
+        }
         try:
             where = keep_incomplete(dest, frames, [f"writing the capture failed: {exc}"])
             kept = f"the pictures are kept in {where}"
         except OSError:
             kept = "the pictures could not be kept either"
-        raise DeviceError(f"capture folder {dest} could not be written ({exc.strerror or exc}): free disk "
-                          f"space or choose another folder, then retake; {kept}") from None
+        raise DeviceError(
+            f"capture folder {dest} could not be written ({exc.strerror or exc}): free disk "
+            f"space or choose another folder, then retake; {kept}"
+        ) from None
     partial.folder = folder
     return partial
 
@@ -231,12 +280,17 @@ def missing_message(rig: Rig, notes: list[str] | None = None) -> str | None:
     notes = [n for n in (notes or []) if "not found" in n or "does not answer" in n]
     extra = f" ({'; '.join(notes)})" if notes else ""
     if not have:
-        return ("no camera found: switch both cameras on, set their USB mode to PTP, plug their cables into "
-                "the computer and close any photo importer; bctscan rig list shows what is found" + extra)
+        return (
+            "no camera found: switch both cameras on, set their USB mode to PTP, plug their "
+            "cables into the computer and close any photo importer; bctscan rig list shows what "
+            "is found" + extra
+        )
     role, cam = have[0]
     who = f"{getattr(cam, 'model', '') or 'camera'} serial {getattr(cam, 'serial', '?')}"
     want = getattr(getattr(rig.profile, lacking[0], None), "serial", "")
     gone = f"the {lacking[0]} camera" + (f" (serial {want} in the rig profile)" if want else "")
-    return (f"only one camera found (the {role} camera, {who}): {gone} is missing; switch it "
-            f"on, plug its cable in, and check its serial in the rig profile (bctscan rig list, bctscan rig "
-            f"assign)" + extra)
+    return (
+        f"only one camera found (the {role} camera, {who}): {gone} is missing; switch it on, plug "
+        "its cable in, and check its serial in the rig profile (bctscan rig list, bctscan rig "
+        f"assign)" + extra
+    )

@@ -51,8 +51,12 @@ class RigState:
         return self.level != BAD
 
     def as_dict(self) -> dict:
-        return {"ready": self.ready, "level": self.level, "items": [asdict(i) for i in self.items],
-                "todo": list(self.todo)}
+        return {
+            "ready": self.ready,
+            "level": self.level,
+            "items": [asdict(i) for i in self.items],
+            "todo": list(self.todo),
+        }
 
 
 def camera_item(key: str, label: str, cam) -> tuple[Item, str | None]:
@@ -60,23 +64,34 @@ def camera_item(key: str, label: str, cam) -> tuple[Item, str | None]:
     from bctscan.rig._trigger import BATTERY_EMPTY_PERCENT
 
     if cam is None:
-        return (Item(key, BAD, f"{label}: not found"),
-                f"{label} not found: switch it on and check its USB cable, then press Check again.")
+        return (
+            Item(key, BAD, f"{label}: not found"),
+            f"{label} not found: switch it on and check its USB cable, then press Check again.",
+        )
     try:
         st = cam.status()
-    except Exception as exc:  # a camera that cannot even report is as good as absent
-        return (Item(key, BAD, f"{label}: not responding"),
-                f"{label} is not responding ({exc}): switch it off and on again.")
+    except Exception as exc:  # noqa: BLE001  a camera that cannot even report is as good as absent
+        return (
+            Item(key, BAD, f"{label}: not responding"),
+            f"{label} is not responding ({exc}): switch it off and on again.",
+        )
     if not st.connected:
-        return (Item(key, BAD, f"{label}: disconnected"),
-                f"{label} is disconnected{': ' + st.message if st.message else ''}; reconnect it.")
+        return (
+            Item(key, BAD, f"{label}: disconnected"),
+            f"{label} is disconnected{': ' + st.message if st.message else ''}; reconnect it.",
+        )
     bits = []
     level, todo = OK, None
     if st.battery_percent is not None:
         bits.append(f"battery {st.battery_percent}%")
         if st.battery_percent <= BATTERY_EMPTY_PERCENT:
-            level, todo = BAD, (f"{label} battery is nearly empty ({st.battery_percent}%): put in a charged "
-                                "battery before capturing.")
+            level, todo = (
+                BAD,
+                (
+                    f"{label} battery is nearly empty ({st.battery_percent}%): put in a charged "
+                    "battery before capturing."
+                ),
+            )
         elif st.battery_percent < BATTERY_LOW_PERCENT:
             level, todo = WARN, f"{label} battery is low ({st.battery_percent}%): change it soon."
     if st.card_free_mb is not None:
@@ -89,38 +104,55 @@ def camera_item(key: str, label: str, cam) -> tuple[Item, str | None]:
     return Item(key, level, text, detail), todo
 
 
-def calibration_item(path: str, rig=None, now: _dt.datetime | None = None) -> tuple[Item, str | None, object]:
+def calibration_item(
+    path: str, rig=None, now: _dt.datetime | None = None
+) -> tuple[Item, str | None, object]:
     """Status of the calibration file in force: (item, what to do, StereoCalibration or None)."""
     from bctscan.calib import StereoCalibration
     from bctscan.errors import BctscanError
 
     if not path:
-        return (Item("calib", BAD, "Calibration: none loaded"),
-                "No calibration: run Tools > Calibrate, or choose a calibration file in Settings.", None)
+        return (
+            Item("calib", BAD, "Calibration: none loaded"),
+            "No calibration: run Tools > Calibrate, or choose a calibration file in Settings.",
+            None,
+        )
     try:
         cal = StereoCalibration.load(path)
     except BctscanError as exc:
         return Item("calib", BAD, "Calibration: cannot be read"), f"{exc}", None
-    now = now or _dt.datetime.now(_dt.timezone.utc)
+    now = now or _dt.datetime.now(_dt.UTC)
     age_txt, level, todo = "age unknown", OK, None
     try:
         created = _dt.datetime.fromisoformat(cal.created)
         if created.tzinfo is None:
-            created = created.replace(tzinfo=_dt.timezone.utc)
+            created = created.replace(tzinfo=_dt.UTC)
         days = (now - created).total_seconds() / 86400
         age_txt = "today" if days < 1 else f"{int(days)} day{'s' if int(days) != 1 else ''} old"
         if days > CALIBRATION_STALE_DAYS:
-            level, todo = WARN, f"The calibration is {int(days)} days old: recalibrate (Tools > Calibrate)."
+            level, todo = (
+                WARN,
+                f"The calibration is {int(days)} days old: recalibrate (Tools > Calibrate).",
+            )
     except (TypeError, ValueError):
         pass
     if cal.rms_px > CALIBRATION_RMS_WARN_PX:
-        level, todo = WARN, f"The calibration error is high ({cal.rms_px:.2f} px): recalibrate (Tools > Calibrate)."
+        level, todo = (
+            WARN,
+            f"The calibration error is high ({cal.rms_px:.2f} px): "
+            "recalibrate (Tools > Calibrate).",
+        )
     if rig is not None:
         spec = rig.profile.left
         if (spec.width, spec.height) != tuple(cal.image_size):
-            return (Item("calib", BAD, f"Calibration: for {cal.image_size[0]}x{cal.image_size[1]} images"),
-                    f"The calibration is for {cal.image_size[0]}x{cal.image_size[1]} images but the "
-                    f"cameras give {spec.width}x{spec.height}: calibrate this rig (Tools > Calibrate).", cal)
+            return (
+                Item(
+                    "calib", BAD, f"Calibration: for {cal.image_size[0]}x{cal.image_size[1]} images"
+                ),
+                f"The calibration is for {cal.image_size[0]}x{cal.image_size[1]} images but the "
+                f"cameras give {spec.width}x{spec.height}: calibrate this rig (Tools > Calibrate).",
+                cal,
+            )
     return Item("calib", level, f"Calibration: {age_txt}, error {cal.rms_px:.2f} px"), todo, cal
 
 
@@ -131,7 +163,9 @@ def _note(handle) -> str:
     return note
 
 
-def collect_state(handle, calibration_path: str, projector_note: str, *, settings: bool = False) -> RigState:
+def collect_state(
+    handle, calibration_path: str, projector_note: str, *, settings: bool = False
+) -> RigState:
     """Ask every device for its status (may block on USB: call it off the GUI thread).
 
     Parameters
@@ -160,8 +194,11 @@ def collect_state(handle, calibration_path: str, projector_note: str, *, setting
     kind = getattr(handle, "kind", "") if handle is not None else ""
     if handle is not None and kind == "virtual" and rig is not None:
         # libgphoto2 has no Windows build: there the virtual rig is all there is, not a fallback
-        note = (f"no DSLR support on this platform yet ({_note(handle)})" if sys.platform == "win32"
-                else _note(handle))
+        note = (
+            f"no DSLR support on this platform yet ({_note(handle)})"
+            if sys.platform == "win32"
+            else _note(handle)
+        )
         state.items.append(Item("rig", OK, "Virtual rig", note))
     for key, label in (("left", "Left camera"), ("right", "Right camera")):
         item, todo = camera_item(key, label, getattr(rig, key, None) if rig is not None else None)
@@ -186,14 +223,20 @@ def collect_state(handle, calibration_path: str, projector_note: str, *, setting
     virtual = kind == "virtual"
     if rig is not None and rig.projector is None:
         state.items.append(Item("projector", BAD, "Projector: not available"))
-        state.todo.append("The projector is not available: switch it on and choose its screen in Settings.")
+        state.todo.append(
+            "The projector is not available: switch it on and choose its screen in Settings."
+        )
     elif projector_note.startswith("only one screen"):
         if virtual:
-            state.items.append(Item("projector", OK, "Projector: virtual", "the slide is also shown in a window"))
+            state.items.append(
+                Item("projector", OK, "Projector: virtual", "the slide is also shown in a window")
+            )
         else:
             state.items.append(Item("projector", WARN, "Projector: no second screen"))
-            state.todo.append("Only one screen is connected, so the slide is shown in a window: connect "
-                              "the projector and choose its screen in Settings.")
+            state.todo.append(
+                "Only one screen is connected, so the slide is shown in a window: connect "
+                "the projector and choose its screen in Settings."
+            )
     else:
         state.items.append(Item("projector", OK, "Projector: " + projector_note))
     item, todo, _ = calibration_item(calibration_path, rig)
@@ -203,7 +246,9 @@ def collect_state(handle, calibration_path: str, projector_note: str, *, setting
     if handle is not None:
         for p in getattr(handle, "problems", []) or []:
             head = p.split(":")[0].lower()
-            if not any(head in t.lower() or " ".join(head.split()[:2]) in t.lower() for t in state.todo):
+            if not any(
+                head in t.lower() or " ".join(head.split()[:2]) in t.lower() for t in state.todo
+            ):
                 state.todo.append(p[0].upper() + p[1:] + ".")
     return state
 
@@ -228,7 +273,11 @@ def _settings_item(state: RigState, rig) -> None:
     same = {s for s in SETTINGS if wanted_text(lset, s) == wanted_text(rset, s)}
     differ = compare(reports, same)
     if differ:
-        state.items.append(Item("settings", WARN, "Settings: the cameras differ", "; ".join(differ)))
-        state.todo.extend(d[0].upper() + d[1:] + " (bctscan capture sets them from the profile)." for d in differ)
+        state.items.append(
+            Item("settings", WARN, "Settings: the cameras differ", "; ".join(differ))
+        )
+        state.todo.extend(
+            d[0].upper() + d[1:] + " (bctscan capture sets them from the profile)." for d in differ
+        )
     else:
         state.items.append(Item("settings", OK, "Settings: both cameras alike"))

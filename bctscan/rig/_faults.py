@@ -26,8 +26,13 @@ GP_ERROR_CAMERA_ERROR = -113
 GP_ERROR_NO_SPACE = -115
 
 #: Codes meaning the camera is gone from the bus (cable pulled, switched off, asleep).
-DISCONNECTED = {GP_ERROR_IO, GP_ERROR_IO_USB_FIND, GP_ERROR_IO_READ, GP_ERROR_IO_WRITE,
-                GP_ERROR_MODEL_NOT_FOUND}
+DISCONNECTED = {
+    GP_ERROR_IO,
+    GP_ERROR_IO_USB_FIND,
+    GP_ERROR_IO_READ,
+    GP_ERROR_IO_WRITE,
+    GP_ERROR_MODEL_NOT_FOUND,
+}
 
 
 class CameraFault(DeviceError):
@@ -35,6 +40,17 @@ class CameraFault(DeviceError):
 
     ``kind`` is one word for programs: ``"busy"``, ``"card_full"``, ``"timeout"``,
     ``"disconnected"``, ``"claimed"``, ``"unsupported"``, ``"battery"``, ``"failed"``.
+
+    Parameters
+    ----------
+    message : str
+        What failed and what to do, in plain words.
+    role : str
+        The camera's role (``"left"``, ``"right"``, ``"side"``).
+    code : int or None
+        libgphoto2's result code; None when the failure has none.
+    kind : str
+        One of the words above.
     """
 
     def __init__(self, message: str, *, role: str, code: int | None, kind: str) -> None:
@@ -49,8 +65,15 @@ def _where(role: str, model: str, port: str | None) -> str:
     return f"{role} camera" + (f" ({' '.join(bits)})" if bits else "")
 
 
-def camera_error(exc, *, role: str, model: str = "", port: str | None = None,
-                 doing: str = "answer", kept: str = "") -> CameraFault:
+def camera_error(
+    exc,
+    *,
+    role: str,
+    model: str = "",
+    port: str | None = None,
+    doing: str = "answer",
+    kept: str = "",
+) -> CameraFault:
     """The :class:`CameraFault` for a ``gphoto2.GPhoto2Error`` raised while ``doing`` something.
 
     Parameters
@@ -76,34 +99,50 @@ def camera_error(exc, *, role: str, model: str = "", port: str | None = None,
     who = _where(role, model, port)
     if code == GP_ERROR_CAMERA_BUSY:
         kind = "busy"
-        todo = ("it is busy (still saving the last picture, or a menu or playback is open on it): "
-                "wait a few seconds, close the camera's menu, half-press its shutter button, then try again")
+        todo = (
+            "it is busy (still saving the last picture, or a menu or playback is open on it): "
+            "wait a few seconds, close the camera's menu, half-press its shutter button, then try "
+            "again"
+        )
     elif code == GP_ERROR_NO_SPACE:
         kind = "card_full"
-        todo = "its memory card is full: copy the pictures off and format the card, or insert an empty one"
+        todo = (
+            "its memory card is full: copy the pictures off and format the card, "
+            "or insert an empty one"
+        )
     elif code == GP_ERROR_TIMEOUT:
         kind = "timeout"
-        todo = ("it answers too slowly (timed out): plug it straight into the computer rather than a hub, "
-                "switch it off and on, and check that auto power off is disabled")
+        todo = (
+            "it answers too slowly (timed out): plug it straight into the computer rather than a "
+            "hub, switch it off and on, and check that auto power off is disabled"
+        )
     elif code == GP_ERROR_IO_USB_CLAIM:
         kind = "claimed"
-        todo = ("another program holds it (a photo importer or file manager that opened it): close that "
-                "program, unplug and replug the camera")
+        todo = (
+            "another program holds it (a photo importer or file manager that opened it): close "
+            "that program, unplug and replug the camera"
+        )
     elif code in DISCONNECTED:
         kind = "disconnected"
-        todo = ("the connection was lost (USB cable pulled, camera switched off or asleep): plug the cable "
-                "back in, switch the camera on, press Check again and retake")
+        todo = (
+            "the connection was lost (USB cable pulled, camera switched off or asleep): plug the "
+            "cable back in, switch the camera on, press Check again and retake"
+        )
     elif code == GP_ERROR_NO_MEMORY:
         kind = "busy"
-        todo = ("it ran out of memory (its picture buffer is full): wait until it has finished writing, "
-                "switch it off and on if it persists, then retake")
+        todo = (
+            "it ran out of memory (its picture buffer is full): wait until it has finished "
+            "writing, switch it off and on if it persists, then retake"
+        )
     elif code == GP_ERROR_NOT_SUPPORTED:
         kind = "unsupported"
         todo = "this model does not offer that over USB"
     else:
         kind = "failed"
-        todo = ("check the lens cap, that the lens is set to manual focus, the card is in and the "
-                "battery charged, then try again")
+        todo = (
+            "check the lens cap, that the lens is set to manual focus, the card is in and the "
+            "battery charged, then try again"
+        )
     msg = f"{who} could not {doing} ({text}, gphoto2 error {code}): {todo}"
     if kept:
         msg += f"; {kept}"
@@ -111,5 +150,16 @@ def camera_error(exc, *, role: str, model: str = "", port: str | None = None,
 
 
 def is_busy(exc) -> bool:
-    """True if ``exc`` is libgphoto2's 'camera busy' (worth a short retry)."""
+    """True if ``exc`` is libgphoto2's 'camera busy' (worth a short retry).
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error raised by a camera call.
+
+    Returns
+    -------
+    bool
+        Whether its ``code`` is ``GP_ERROR_CAMERA_BUSY``.
+    """
     return getattr(exc, "code", None) == GP_ERROR_CAMERA_BUSY

@@ -48,6 +48,13 @@ class CameraInfo:
     error: str = ""
 
     def as_dict(self) -> dict:
+        """The fields as a JSON-serialisable dict.
+
+        Returns
+        -------
+        dict
+            Field name -> value.
+        """
         return dict(self.__dict__)
 
 
@@ -79,8 +86,9 @@ def _read(model: str, port: str, opener) -> CameraInfo:
     return info
 
 
-def inventory(*, found: list[tuple[str, str]] | None = None, opener=None,
-              timeout_s: float = OPEN_TIMEOUT_S) -> tuple[list[CameraInfo], list[str]]:
+def inventory(
+    *, found: list[tuple[str, str]] | None = None, opener=None, timeout_s: float = OPEN_TIMEOUT_S
+) -> tuple[list[CameraInfo], list[str]]:
     """Every camera on USB, read in parallel.
 
     Parameters
@@ -109,26 +117,38 @@ def inventory(*, found: list[tuple[str, str]] | None = None, opener=None,
     def work(i, model, port):
         results[i] = _read(model, port, opener)
 
-    threads = [threading.Thread(target=work, args=(i, m, p), daemon=True) for i, (m, p) in enumerate(found)]
+    threads = [
+        threading.Thread(target=work, args=(i, m, p), daemon=True) for i, (m, p) in enumerate(found)
+    ]
     for t in threads:
         t.start()
     for t in threads:
         t.join(timeout_s)
     cams = []
     for i, (model, port) in enumerate(found):
-        cams.append(results.get(i) or CameraInfo(
-            model, port, error=f"the camera on {port} did not answer within {timeout_s:g} s: switch it off and "
-                               "on, plug it straight into the computer"))
+        cams.append(
+            results.get(i)
+            or CameraInfo(
+                model,
+                port,
+                error=f"the camera on {port} did not answer within {timeout_s:g} s: "
+                "switch it off and on, plug it straight into the computer",
+            )
+        )
     notes = []
     if not cams:
-        notes.append("no camera found on USB: switch the cameras on, set their USB mode to PTP (not mass "
-                     "storage), plug their cables into the computer and close any photo importer")
+        notes.append(
+            "no camera found on USB: switch the cameras on, set their USB mode to PTP (not mass "
+            "storage), plug their cables into the computer and close any photo importer"
+        )
     by_serial: dict[str, list[str]] = {}
     for c in cams:
         if c.serial:
             by_serial.setdefault(c.serial, []).append(c.port)
     for serial, ports in by_serial.items():
         if len(ports) > 1:
-            notes.append(f"{len(ports)} cameras report the same serial {serial} ({', '.join(ports)}): "
-                         "they cannot be told apart by the rig profile")
+            notes.append(
+                f"{len(ports)} cameras report the same serial {serial} ({', '.join(ports)}): "
+                "they cannot be told apart by the rig profile"
+            )
     return cams, notes

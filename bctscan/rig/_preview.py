@@ -8,7 +8,15 @@ from bctscan.errors import DeviceError
 
 
 class NoLivePreview(DeviceError):
-    """The camera offers no live view over USB (``model`` says which)."""
+    """The camera offers no live view over USB (``model`` says which).
+
+    Parameters
+    ----------
+    message : str
+        What to tell the operator.
+    model : str, optional
+        The camera model.
+    """
 
     def __init__(self, message: str, *, model: str = "") -> None:
         super().__init__(message)
@@ -41,10 +49,14 @@ def live_preview(camera) -> np.ndarray:
     role = getattr(camera, "name", "camera")
     if img is None:
         raise NoLivePreview(
-            f"this model has no live preview: the {role} camera ({model}) gives no live view over USB; "
-            "position the patient through its viewfinder, using the guide marks on the floor", model=model)
+            f"this model has no live preview: the {role} camera ({model}) gives no live view over "
+            "USB; position the patient through its viewfinder, using the guide marks on the floor",
+            model=model,
+        )
     img = np.asarray(img)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
-        raise DeviceError(f"the {role} camera ({model}) sent a live-view frame of shape {img.shape} "
-                          f"{img.dtype}, not (H, W, 3) uint8")
+        raise DeviceError(
+            f"the {role} camera ({model}) sent a live-view frame of shape {img.shape} "
+            f"{img.dtype}, not (H, W, 3) uint8"
+        )
     return img

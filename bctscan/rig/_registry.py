@@ -22,28 +22,38 @@ if TYPE_CHECKING:
 
 
 class RigOpener(Protocol):
-    """Opens the devices of one rig kind.
+    """Opens the devices of one rig kind (called as ``opener(profile, projector, ...)``)."""
 
-    Parameters
-    ----------
-    profile : RigProfile
-        The profile asked for (a registered kind may ignore its camera entries).
-    projector : Projector or None
-        A slide display the rig should also drive (e.g. the app's full-screen window).
-    scene : str
-        Scene name or file, for simulated kinds.
-    seed : int
-        Random seed, for simulated kinds.
-    scale : float
-        Image size factor, for simulated kinds (1.0 is the profile's full size).
+    def __call__(
+        self,
+        profile: RigProfile,
+        projector: Projector | None,
+        *,
+        scene: str,
+        seed: int,
+        scale: float,
+    ) -> Rig:
+        """Open the rig.
 
-    Returns
-    -------
-    Rig
-    """
+        Parameters
+        ----------
+        profile : RigProfile
+            The profile asked for (a registered kind may ignore its camera entries).
+        projector : Projector or None
+            A slide display the rig should also drive (e.g. the app's full-screen window).
+        scene : str
+            Scene name or file, for simulated kinds.
+        seed : int
+            Random seed, for simulated kinds.
+        scale : float
+            Image size factor, for simulated kinds (1.0 is the profile's full size).
 
-    def __call__(self, profile: RigProfile, projector: Projector | None, *, scene: str,
-                 seed: int, scale: float) -> Rig: ...
+        Returns
+        -------
+        Rig
+            The opened rig.
+        """
+        ...
 
 
 #: Kind name -> the package that registers it when imported (looked up by name, never
@@ -102,7 +112,9 @@ def rig_opener(kind: str) -> RigOpener | None:
     try:
         importlib.import_module(module)
     except ImportError as exc:
-        raise DeviceError(f"the {kind} rig is not installed ({module}: {exc}); reinstall bctscan") from exc
+        raise DeviceError(
+            f"the {kind} rig is not installed ({module}: {exc}); reinstall bctscan"
+        ) from exc
     opener = _OPENERS.get(kind)
     if opener is None:
         raise DeviceError(f"{module} did not register the {kind} rig; reinstall bctscan")

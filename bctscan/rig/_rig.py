@@ -84,7 +84,13 @@ class Rig:
         return dict(self.extras_source()) if self.extras_source is not None else {}
 
     def missing(self) -> list[str]:
-        """Plain-words list of what the rig lacks to take a stereo shot."""
+        """Plain-words list of what the rig lacks to take a stereo shot.
+
+        Returns
+        -------
+        list of str
+            Empty when both cameras and the projector are there.
+        """
         out = []
         if self.left is None:
             out.append("left camera not connected")
@@ -99,6 +105,16 @@ class Rig:
 
         The two triggers are released by one barrier from two threads, so the skew is the
         cameras' own latency difference; it is measured and returned, not assumed.
+
+        Parameters
+        ----------
+        slide : (H, W) or (H, W, 3) uint8 ndarray, optional
+            The slide to show; None renders the profile's stripe pattern.
+
+        Returns
+        -------
+        StereoShot
+            Both frames (and the side camera's, if the rig has one) and the measured skew.
 
         Raises
         ------
@@ -125,7 +141,7 @@ class Rig:
             try:
                 barrier.wait(timeout=10)
                 results[which] = cam.capture()
-            except BaseException as exc:  # reported below with the camera's name
+            except BaseException as exc:  # noqa: BLE001  reported below with the camera's name
                 results[which] = exc
 
         threads = [

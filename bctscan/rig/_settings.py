@@ -34,12 +34,25 @@ WIDGETS: dict[str, tuple[str, ...]] = {
 SETTINGS = tuple(WIDGETS)
 
 #: How each setting is named to the operator.
-LABELS = {"image_format": "image format", "iso": "ISO", "shutter": "shutter time", "aperture": "aperture",
-          "white_balance": "white balance", "focus": "focus mode", "auto_power_off": "auto power off",
-          "image_review": "image review", "capture_target": "capture target"}
+LABELS = {
+    "image_format": "image format",
+    "iso": "ISO",
+    "shutter": "shutter time",
+    "aperture": "aperture",
+    "white_balance": "white balance",
+    "focus": "focus mode",
+    "auto_power_off": "auto power off",
+    "image_review": "image review",
+    "capture_target": "capture target",
+}
 
 #: How each wish is said to the operator (where it differs from the profile's word).
-_SAY = {"jpeg-fine": "JPEG fine", "disable": "off", "ram": "the computer (internal RAM)", "card": "the memory card"}
+_SAY = {
+    "jpeg-fine": "JPEG fine",
+    "disable": "off",
+    "ram": "the computer (internal RAM)",
+    "card": "the memory card",
+}
 
 #: Words cameras use for each white-balance preset (compared lower-case, spaces removed).
 _WB_WORDS = {
@@ -116,9 +129,15 @@ class SettingsReport:
         return [r.setting for r in self.results if r.status == "missing"]
 
     def as_dict(self) -> dict:
-        return {"role": self.role, "model": self.model, "serial": self.serial,
-                "settings": {r.setting: {k: v for k, v in asdict(r).items() if k != "setting"}
-                             for r in self.results}}
+        return {
+            "role": self.role,
+            "model": self.model,
+            "serial": self.serial,
+            "settings": {
+                r.setting: {k: v for k, v in asdict(r).items() if k != "setting"}
+                for r in self.results
+            },
+        }
 
 
 def _number(text: str) -> float | None:
@@ -133,10 +152,15 @@ def _norm(text: str) -> str:
 def wanted_text(settings: CameraSettings, setting: str) -> str | None:
     """The profile's wish for ``setting`` as text, or None to keep the camera's value."""
     v = {
-        "image_format": settings.image_format, "iso": settings.iso, "shutter": settings.shutter,
-        "aperture": settings.aperture, "white_balance": settings.white_balance,
-        "focus": settings.focus, "auto_power_off": settings.auto_power_off,
-        "image_review": settings.image_review, "capture_target": settings.capture_target,
+        "image_format": settings.image_format,
+        "iso": settings.iso,
+        "shutter": settings.shutter,
+        "aperture": settings.aperture,
+        "white_balance": settings.white_balance,
+        "focus": settings.focus,
+        "auto_power_off": settings.auto_power_off,
+        "image_review": settings.image_review,
+        "capture_target": settings.capture_target,
     }[setting]
     if v is None or v == "keep":
         return None
@@ -170,22 +194,34 @@ def choose(setting: str, wanted: str, choices: list[str]) -> str | None:
     if setting == "white_balance":
         words = _WB_WORDS.get(_norm(wanted), (_norm(wanted),))
         exact = [c for c in choices if _norm(c) in words]
-        return exact[0] if exact else next((c for c in choices if any(w in _norm(c) for w in words)), None)
+        return (
+            exact[0]
+            if exact
+            else next((c for c in choices if any(w in _norm(c) for w in words)), None)
+        )
     if setting == "image_format":
         low = [(c, c.lower()) for c in choices]
         raw = [c for c, lc in low if any(w in lc for w in _RAW_WORDS)]
         if wanted == "jpeg-fine":
             fine = [c for c, lc in low if "fine" in lc and c not in raw]
-            large = [c for c in fine if not re.search(r"\b(medium|small|m|s|s1|s2|m1|m2)\b", c.lower())]
+            large = [
+                c for c in fine if not re.search(r"\b(medium|small|m|s|s1|s2|m1|m2)\b", c.lower())
+            ]
             return (large or fine or [None])[0]
         if wanted == "raw":
-            only = [c for c in raw if not any(w in c.lower() for w in ("+", "jpeg", "fine", "basic", "normal"))]
+            only = [
+                c
+                for c in raw
+                if not any(w in c.lower() for w in ("+", "jpeg", "fine", "basic", "normal"))
+            ]
             return (only or [None])[0]
         both = [c for c in raw if "+" in c or "fine" in c.lower()]
         fine = [c for c in both if "fine" in c.lower()]
         return (fine or both or [None])[0]
     if setting == "focus":
-        return next((c for c in choices if _norm(c) in ("manual", "mf", "off", "manualfocus")), None)
+        return next(
+            (c for c in choices if _norm(c) in ("manual", "mf", "off", "manualfocus")), None
+        )
     if setting in ("auto_power_off", "image_review"):
         return next((c for c in choices if _norm(c) in _OFF_WORDS), None)
     if setting == "capture_target":
@@ -245,7 +281,9 @@ def _fatal(exc) -> bool:
     return code in DISCONNECTED or code == GP_ERROR_TIMEOUT
 
 
-def read_settings(camera, gp, *, role: str, model: str = "", serial: str = "", port=None) -> SettingsReport:
+def read_settings(
+    camera, gp, *, role: str, model: str = "", serial: str = "", port=None
+) -> SettingsReport:
     """The current value of each scan setting on ``camera`` (a ``gphoto2.Camera``), unchanged.
 
     Raises
@@ -256,8 +294,16 @@ def read_settings(camera, gp, *, role: str, model: str = "", serial: str = "", p
     return apply_settings(camera, gp, None, role=role, model=model, serial=serial, port=port)
 
 
-def apply_settings(camera, gp, settings: CameraSettings | None, *, role: str, model: str = "",
-                   serial: str = "", port=None) -> SettingsReport:
+def apply_settings(
+    camera,
+    gp,
+    settings: CameraSettings | None,
+    *,
+    role: str,
+    model: str = "",
+    serial: str = "",
+    port=None,
+) -> SettingsReport:
     """Set each scan setting on ``camera`` and read it back.
 
     Parameters
@@ -290,22 +336,37 @@ def apply_settings(camera, gp, settings: CameraSettings | None, *, role: str, mo
         except ImportError:
             from bctscan.errors import MissingExtraError
 
-            raise MissingExtraError("raw", f"RAW capture (the profile asks the {role} camera for "
-                                           f"{settings.image_format!r})") from None
+            raise MissingExtraError(
+                "raw",
+                f"RAW capture (the profile asks the {role} camera for {settings.image_format!r})",
+            ) from None
     g = _Gp(gp)
     try:
         config = camera.get_config()
     except gp.GPhoto2Error as exc:
-        raise camera_error(exc, role=role, model=model, port=port, doing="report its settings") from None
+        raise camera_error(
+            exc, role=role, model=model, port=port, doing="report its settings"
+        ) from None
     report = SettingsReport(role, model, serial)
     for setting in SETTINGS:
         name, widget = _find(gp, config, WIDGETS[setting])
         wanted = wanted_text(settings, setting) if settings is not None else None
         if widget is None:
-            report.results.append(SettingResult(
-                setting, wanted, None, None, "missing",
-                f"this model ({model or 'camera'}) has no {LABELS[setting]} setting over USB"
-                + (f"; set it to {_SAY.get(wanted, wanted)} on the camera itself" if wanted else "")))
+            report.results.append(
+                SettingResult(
+                    setting,
+                    wanted,
+                    None,
+                    None,
+                    "missing",
+                    f"this model ({model or 'camera'}) has no {LABELS[setting]} setting over USB"
+                    + (
+                        f"; set it to {_SAY.get(wanted, wanted)} on the camera itself"
+                        if wanted
+                        else ""
+                    ),
+                )
+            )
             continue
         try:
             current = widget.get_value()
@@ -316,21 +377,50 @@ def apply_settings(camera, gp, settings: CameraSettings | None, *, role: str, mo
             continue
         if widget.get_readonly():
             ok = _same(setting, current, choose_or(setting, wanted, widget, g))
-            report.results.append(SettingResult(
-                setting, wanted, name, _text(current), "set" if ok else "read-only",
-                "" if ok else f"{LABELS[setting]} cannot be changed over USB on this model "
-                f"(it is {current}); set it to {wanted} on the camera"))
+            report.results.append(
+                SettingResult(
+                    setting,
+                    wanted,
+                    name,
+                    _text(current),
+                    "set" if ok else "read-only",
+                    ""
+                    if ok
+                    else f"{LABELS[setting]} cannot be changed over USB on this model "
+                    f"(it is {current}); set it to {wanted} on the camera",
+                )
+            )
             continue
         target, choices = _target_value(g, setting, wanted, widget)
         if target is None:
             shown = ", ".join(map(str, choices[:12])) + (" ..." if len(choices) > 12 else "")
-            report.results.append(SettingResult(
-                setting, wanted, name, _text(current), "no-match",
-                f"{LABELS[setting]} {wanted} is not offered (the camera offers: {shown}); "
-                f"keeping {current}"))
+            report.results.append(
+                SettingResult(
+                    setting,
+                    wanted,
+                    name,
+                    _text(current),
+                    "no-match",
+                    f"{LABELS[setting]} {wanted} is not offered (the camera offers: {shown}); "
+                    f"keeping {current}",
+                )
+            )
             continue
-        report.results.append(_set_and_read(camera, gp, setting, wanted, name, widget, target, current,
-                                            role=role, model=model, port=port))
+        report.results.append(
+            _set_and_read(
+                camera,
+                gp,
+                setting,
+                wanted,
+                name,
+                widget,
+                target,
+                current,
+                role=role,
+                model=model,
+                port=port,
+            )
+        )
     return report
 
 
@@ -356,22 +446,37 @@ def _set_and_read(camera, gp, setting, wanted, name, widget, target, current, *,
                 time.sleep(BUSY_WAIT_S)
                 continue
             if _fatal(exc):
-                raise camera_error(exc, role=role, model=model, port=port,
-                                   doing=f"set its {label}") from None
-            return SettingResult(setting, wanted, name, _text(current), "refused",
-                                 f"{label} {target} was refused ({exc.string}); check that the mode "
-                                 "dial is on M (manual) and the lens switch on M")
+                raise camera_error(
+                    exc, role=role, model=model, port=port, doing=f"set its {label}"
+                ) from None
+            return SettingResult(
+                setting,
+                wanted,
+                name,
+                _text(current),
+                "refused",
+                f"{label} {target} was refused ({exc.string}); check that the mode "
+                "dial is on M (manual) and the lens switch on M",
+            )
     try:
         back = camera.get_single_config(name).get_value()
     except gp.GPhoto2Error as exc:
         if _fatal(exc):
-            raise camera_error(exc, role=role, model=model, port=port, doing=f"read back its {label}") from None
+            raise camera_error(
+                exc, role=role, model=model, port=port, doing=f"read back its {label}"
+            ) from None
         back = None
     if _same(setting, back, target):
         return SettingResult(setting, wanted, name, _text(back), "set")
-    return SettingResult(setting, wanted, name, _text(back), "differs",
-                         f"{label} was set to {target} but the camera reports {back}; check the mode dial "
-                         "(M) and the lens switch (M)")
+    return SettingResult(
+        setting,
+        wanted,
+        name,
+        _text(back),
+        "differs",
+        f"{label} was set to {target} but the camera reports {back}; check the mode dial "
+        "(M) and the lens switch (M)",
+    )
 
 
 def compare(reports: dict[str, SettingsReport], same: set[str] | None = None) -> list[str]:
@@ -401,6 +506,8 @@ def compare(reports: dict[str, SettingsReport], same: set[str] | None = None) ->
             continue
         if not _same(setting, a, b):
             a, b = (v if v is not None else "not readable over USB" for v in (a, b))
-            out.append(f"the left and right cameras differ in {LABELS[setting]} "
-                       f"({a} vs {b}): set both alike, or write the difference into the rig profile")
+            out.append(
+                f"the left and right cameras differ in {LABELS[setting]} "
+                f"({a} vs {b}): set both alike, or write the difference into the rig profile"
+            )
     return out

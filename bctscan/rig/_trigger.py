@@ -63,22 +63,35 @@ class PairTiming:
         """One line: the verdict and, when the skew is too large, what to do."""
         ms = self.skew_s * 1000
         if self.ok:
-            return f"both cameras fired together ({ms:.0f} ms apart, limit {self.limit_s * 1000:.0f} ms)"
-        return (f"the cameras fired {ms:.0f} ms apart (trigger {self.trigger_skew_s * 1000:.0f} ms, file "
-                f"{self.file_skew_s * 1000:.0f} ms; limit {self.limit_s * 1000:.0f} ms): breathing moves the "
-                "chest in that time. Set both lenses and bodies to manual focus, disable auto power off, give "
-                "both cameras the same settings and their own USB port on the computer (or use the wired "
-                "release), then retake")
+            return (
+                f"both cameras fired together ({ms:.0f} ms apart, "
+                f"limit {self.limit_s * 1000:.0f} ms)"
+            )
+        return (
+            f"the cameras fired {ms:.0f} ms apart (trigger {self.trigger_skew_s * 1000:.0f} ms, "
+            f"file {self.file_skew_s * 1000:.0f} ms; limit {self.limit_s * 1000:.0f} ms): "
+            "breathing moves the chest in that time. Set both lenses and bodies to manual focus, "
+            "disable auto power off, give both cameras the same settings and their own USB port "
+            "on the computer (or use the wired release), then retake"
+        )
 
     def as_dict(self) -> dict:
         """JSON form; adds per camera ``lag_s`` (file time minus trigger time) and ``offset_s``
         (file time minus the earlier camera's), s."""
         first = min(self.file_s.values())
-        return {"mode": self.mode, "trigger_s": self.trigger_s, "file_s": self.file_s,
-                "lag_s": {r: self.file_s[r] - self.trigger_s[r] for r in self.file_s},
-                "offset_s": {r: t - first for r, t in self.file_s.items()},
-                "trigger_skew_s": self.trigger_skew_s, "file_skew_s": self.file_skew_s,
-                "skew_s": self.skew_s, "limit_s": self.limit_s, "ok": self.ok, "message": self.message}
+        return {
+            "mode": self.mode,
+            "trigger_s": self.trigger_s,
+            "file_s": self.file_s,
+            "lag_s": {r: self.file_s[r] - self.trigger_s[r] for r in self.file_s},
+            "offset_s": {r: t - first for r, t in self.file_s.items()},
+            "trigger_skew_s": self.trigger_skew_s,
+            "file_skew_s": self.file_skew_s,
+            "skew_s": self.skew_s,
+            "limit_s": self.limit_s,
+            "ok": self.ok,
+            "message": self.message,
+        }
 
 
 class PairFailure(DeviceError):
@@ -116,7 +129,9 @@ def pair_timing(left: Frame, right: Frame, limit_s: float, mode: str = "usb") ->
     ts, fs = abs(lt - rt), abs(lf - rf)
     if mode == "wired":
         ts = 0.0  # both armed by the software at once: only the files tell when they fired
-    return PairTiming({"left": lt, "right": rt}, {"left": lf, "right": rf}, ts, fs, max(ts, fs), limit_s, mode)
+    return PairTiming(
+        {"left": lt, "right": rt}, {"left": lf, "right": rf}, ts, fs, max(ts, fs), limit_s, mode
+    )
 
 
 def bounded(role: str, fn, timeout_s: float, doing: str):
@@ -133,16 +148,20 @@ def bounded(role: str, fn, timeout_s: float, doing: str):
     def run():
         try:
             box["value"] = fn()
-        except BaseException as exc:  # re-raised in the caller's thread
+        except BaseException as exc:  # noqa: BLE001  re-raised in the caller's thread
             box["error"] = exc
 
     t = threading.Thread(target=run, daemon=True, name=f"{role}-{doing}")
     t.start()
     t.join(timeout_s)
     if t.is_alive():
-        raise CameraFault(f"{role} camera did not {doing} within {timeout_s:g} s (it hangs on USB): switch it "
-                          "off and on, plug it straight into the computer, then try again",
-                          role=role, code=None, kind="timeout")
+        raise CameraFault(
+            f"{role} camera did not {doing} within {timeout_s:g} s (it hangs on USB): switch it "
+            "off and on, plug it straight into the computer, then try again",
+            role=role,
+            code=None,
+            kind="timeout",
+        )
     if "error" in box:
         raise box["error"]
     return box.get("value")
@@ -159,15 +178,25 @@ def check_batteries(cameras: dict[str, Camera], timeout_s: float = 30.0) -> None
     for role, cam in cameras.items():
         st = bounded(role, cam.status, timeout_s, "report its battery")
         if not st.connected:
-            raise CameraFault(f"{role} camera is not connected ({st.message}): reconnect it and retake",
-                              role=role, code=None, kind="disconnected")
+            raise CameraFault(
+                f"{role} camera is not connected ({st.message}): reconnect it and retake",
+                role=role,
+                code=None,
+                kind="disconnected",
+            )
         if st.battery_percent is not None and st.battery_percent <= BATTERY_EMPTY_PERCENT:
-            raise CameraFault(f"{role} camera battery is nearly empty ({st.battery_percent}%): put in a "
-                              "charged battery (or the mains adapter) before capturing; nothing was taken",
-                              role=role, code=None, kind="battery")
+            raise CameraFault(
+                f"{role} camera battery is nearly empty ({st.battery_percent}%): put in a "
+                "charged battery (or the mains adapter) before capturing; nothing was taken",
+                role=role,
+                code=None,
+                kind="battery",
+            )
 
 
-def _run_both(jobs: dict, timeout_s: float, cancel: threading.Event | None = None) -> tuple[dict, dict]:
+def _run_both(
+    jobs: dict, timeout_s: float, cancel: threading.Event | None = None
+) -> tuple[dict, dict]:
     """Run ``jobs`` (role -> callable) in threads released together; (frames, errors) by role."""
     barrier = threading.Barrier(len(jobs))
     frames: dict[str, Frame] = {}
@@ -177,13 +206,15 @@ def _run_both(jobs: dict, timeout_s: float, cancel: threading.Event | None = Non
         try:
             barrier.wait(timeout=10)
             frames[role] = fn()
-        except BaseException as exc:  # reported with the camera's name below
+        except BaseException as exc:  # noqa: BLE001  reported with the camera's name below
             errors[role] = exc
             if cancel is not None:
                 cancel.set()
 
-    threads = {role: threading.Thread(target=run, args=(role, fn), daemon=True, name=f"shoot-{role}")
-               for role, fn in jobs.items()}
+    threads = {
+        role: threading.Thread(target=run, args=(role, fn), daemon=True, name=f"shoot-{role}")
+        for role, fn in jobs.items()
+    }
     for t in threads.values():
         t.start()
     deadline = time.monotonic() + timeout_s
@@ -192,20 +223,34 @@ def _run_both(jobs: dict, timeout_s: float, cancel: threading.Event | None = Non
     for role, t in threads.items():
         if t.is_alive() and role not in frames and role not in errors:
             errors[role] = CameraFault(
-                f"{role} camera did not deliver its picture within {timeout_s:g} s (it hangs, or answers "
-                "very slowly): switch it off and on, plug it straight into the computer, then retake", role=role, code=None, kind="timeout")
+                f"{role} camera did not deliver its picture within {timeout_s:g} s (it hangs, or "
+                "answers very slowly): switch it off and on, plug it straight into the computer, "
+                "then retake",
+                role=role,
+                code=None,
+                kind="timeout",
+            )
     return frames, errors
 
 
 def _named(role: str, exc: BaseException) -> BaseException:
     if isinstance(exc, BctscanError):
         return exc
-    return DeviceError(f"{role} camera failed ({type(exc).__name__}: {exc}): switch it off and on, then retake")
+    return DeviceError(
+        f"{role} camera failed ({type(exc).__name__}: {exc}): switch it off and on, then retake"
+    )
 
 
-def trigger_pair(left: Camera, right: Camera, *, limit_s: float, mode: str = "usb",
-                 capture_timeout_s: float = 30.0, wired_timeout_s: float = 30.0,
-                 on_armed=None) -> tuple[StereoShot, PairTiming]:
+def trigger_pair(
+    left: Camera,
+    right: Camera,
+    *,
+    limit_s: float,
+    mode: str = "usb",
+    capture_timeout_s: float = 30.0,
+    wired_timeout_s: float = 30.0,
+    on_armed=None,
+) -> tuple[StereoShot, PairTiming]:
     """Release both cameras and download both pictures.
 
     Parameters
@@ -242,8 +287,10 @@ def trigger_pair(left: Camera, right: Camera, *, limit_s: float, mode: str = "us
     else:
         for role, cam in cams.items():
             if not hasattr(cam, "wait_for_file"):
-                raise DeviceError(f"the {role} camera ({type(cam).__name__}) cannot be released by wire: "
-                                  "the wired release needs gphoto2 cameras; set trigger.mode to usb")
+                raise DeviceError(
+                    f"the {role} camera ({type(cam).__name__}) cannot be released by wire: "
+                    "the wired release needs gphoto2 cameras; set trigger.mode to usb"
+                )
         for cam in cams.values():
             cam.drain_events()
         t_armed = time.time()
@@ -251,11 +298,18 @@ def trigger_pair(left: Camera, right: Camera, *, limit_s: float, mode: str = "us
             on_armed()
         cancel = threading.Event()
         frames, errors = _run_both(
-            {r: (lambda c=c: c.wait_for_file(wired_timeout_s, t_armed, cancel)) for r, c in cams.items()},
-            wired_timeout_s + 30.0, cancel)
+            {
+                r: (lambda c=c: c.wait_for_file(wired_timeout_s, t_armed, cancel))
+                for r, c in cams.items()
+            },
+            wired_timeout_s + 30.0,
+            cancel,
+        )
     if errors:
         # a camera told to stop waiting because the other failed is not at fault itself
-        errors = {r: e for r, e in errors.items() if getattr(e, "kind", "") != "cancelled"} or errors
+        errors = {
+            r: e for r, e in errors.items() if getattr(e, "kind", "") != "cancelled"
+        } or errors
         raise PairFailure({r: _named(r, e) for r, e in errors.items()}, dict(frames))
     timing = pair_timing(frames["left"], frames["right"], limit_s, mode)
     return StereoShot(frames["left"], frames["right"], None, timing.skew_s), timing

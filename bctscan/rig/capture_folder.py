@@ -98,7 +98,7 @@ def write_capture(
     *,
     extra_files: dict[str, bytes] | None = None,
     meta: dict | None = None,
-) -> "CaptureFolder":
+) -> CaptureFolder:
     """Write a stereo shot as a new capture folder, atomically.
 
     Parameters
@@ -135,16 +135,20 @@ def write_capture(
         for rel, data in (extra_files or {}).items():
             rel_path = Path(rel)
             if rel_path.is_absolute() or ".." in rel_path.parts or not rel_path.parts:
-                raise InputError(f"extra capture file {rel!r} must be a relative path inside the capture")
+                raise InputError(
+                    f"extra capture file {rel!r} must be a relative path inside the capture"
+                )
             if rel_path.as_posix() in reserved:
-                raise InputError(f"extra capture file {rel!r} would replace the capture's own {rel_path.name}")
+                raise InputError(
+                    f"extra capture file {rel!r} would replace the capture's own {rel_path.name}"
+                )
             _write_synced(tmp / rel_path, data)
             extras[rel_path.as_posix()] = sha256_bytes(data)
         rig_text = profile.to_json().encode()
         _write_synced(tmp / RIG_PROFILE, rig_text)
         doc = {
             "schema_version": SCHEMA_VERSION,
-            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
+            "created": _dt.datetime.now(_dt.UTC).isoformat(),
             "frames": files,
             "skew_s": shot.skew_s,
             "rig_profile": {"file": RIG_PROFILE, "sha256": sha256_bytes(rig_text)},
@@ -184,9 +188,7 @@ class CaptureFolder:
         self.path = Path(self.path)
         meta_path = self.path / CAPTURE_META
         if not meta_path.is_file():
-            raise InputError(
-                f"{self.path} is not a capture folder: {CAPTURE_META} is missing"
-            )
+            raise InputError(f"{self.path} is not a capture folder: {CAPTURE_META} is missing")
         try:
             self.meta = json.loads(meta_path.read_text())
             self.frames: dict = self.meta["frames"]
@@ -287,9 +289,16 @@ def keep_incomplete(dest: str | Path, frames: dict[str, Frame], problems: list[s
             name = f"{role}{frame.suffix}"
             _write_synced(tmp / name, frame.data)
             files[role] = _frame_meta(frame, name)
-        doc = {"schema_version": SCHEMA_VERSION, "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
-               "capture_was_to_be": str(dest), "problems": list(problems), "frames": files,
-               "note": "not a capture: one camera failed, so these pictures are no stereo pair; retake"}
+        doc = {
+            "schema_version": SCHEMA_VERSION,
+            "created": _dt.datetime.now(_dt.UTC).isoformat(),
+            "capture_was_to_be": str(dest),
+            "problems": list(problems),
+            "frames": files,
+            "note": (
+                "not a capture: one camera failed, so these pictures are no stereo pair; retake"
+            ),
+        }
         _write_synced(tmp / INCOMPLETE_NOTE, json.dumps(doc, indent=2).encode())
         _fsync_dir(tmp)
         for p in tmp.iterdir():

@@ -44,7 +44,23 @@ class Frame:
     extra: dict = field(default_factory=dict)
 
     def decode(self, *, grey: bool = True) -> np.ndarray:
-        """Decode to an array: (H, W) uint8/uint16 if ``grey``, else (H, W, 3) BGR."""
+        """Decode to an array.
+
+        Parameters
+        ----------
+        grey : bool, default True
+            Decode as one channel.
+
+        Returns
+        -------
+        ndarray
+            (H, W) uint8/uint16 if ``grey``, else (H, W, 3) BGR.
+
+        Raises
+        ------
+        InputError
+            If the data is not a decodable image.
+        """
         flag = cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR
         img = cv2.imdecode(np.frombuffer(self.data, np.uint8), flag | cv2.IMREAD_ANYDEPTH)
         if img is None:
@@ -88,7 +104,13 @@ class Projector(Protocol):
     """Something that shows a full-screen slide."""
 
     def show(self, slide: np.ndarray) -> None:
-        """Show ``slide``, (H, W) or (H, W, 3) uint8, until told otherwise."""
+        """Show a slide until told otherwise.
+
+        Parameters
+        ----------
+        slide : (H, W) or (H, W, 3) uint8 ndarray
+            The slide, at the projector's resolution.
+        """
         ...
 
     def black(self) -> None:

@@ -1,5 +1,8 @@
-"""Opening the rig a profile describes: real DSLRs over gphoto2, folder replay, or a kind
-registered by a package above ``rig`` (the virtual rig, from :mod:`bctscan.sim`)."""
+"""Opening the rig a profile describes.
+
+Real DSLRs over gphoto2, folder replay, or a kind registered by a package above ``rig`` (the
+virtual rig, from :mod:`bctscan.sim`).
+"""
 
 from __future__ import annotations
 
@@ -44,11 +47,15 @@ class RigReport:
         -------
         list of str
         """
-        return [m + ": switch it on and check its USB cable" for m in self.rig.missing() if "camera" in m]
+        return [
+            m + ": switch it on and check its USB cable"
+            for m in self.rig.missing()
+            if "camera" in m
+        ]
 
 
 def _detect_cameras() -> list[tuple[str, str]]:
-    """Cameras on USB as (model, port) pairs; empty when none, or when gphoto2 is missing or fails."""
+    """Cameras on USB as (model, port) pairs; empty if none, or if gphoto2 is missing or fails."""
     if sys.platform == "win32":  # libgphoto2 has no Windows build (nor the gphoto2 wheel)
         return []
     try:
@@ -60,9 +67,15 @@ def _detect_cameras() -> list[tuple[str, str]]:
         return []
 
 
-def open_rig(profile: RigProfile | None = None, projector: Projector | None = None, *,
-             scene: str = "default", seed: int = 0, scale: float = 1.0,
-             fallback: str | None = None) -> RigReport:
+def open_rig(
+    profile: RigProfile | None = None,
+    projector: Projector | None = None,
+    *,
+    scene: str = "default",
+    seed: int = 0,
+    scale: float = 1.0,
+    fallback: str | None = None,
+) -> RigReport:
     """Open the devices of ``profile``.
 
     Parameters
@@ -98,16 +111,24 @@ def open_rig(profile: RigProfile | None = None, projector: Projector | None = No
         If the profile's kind (or the fallback) is provided by a package that is not installed.
     """
     if profile is not None and profile.kind == "folder":
-        return RigReport(Rig(profile, None, None, projector), ["folder replay: open a capture to reprocess"],
-                         "folder")
+        return RigReport(
+            Rig(profile, None, None, projector),
+            ["folder replay: open a capture to reprocess"],
+            "folder",
+        )
     if profile is not None and profile.kind != "gphoto2":
         opener = rig_opener(profile.kind)
         if opener is None:
-            raise DeviceError(f"unknown rig kind {profile.kind!r} in profile {profile.name!r}; "
-                              f"use gphoto2, folder or {', '.join(sorted(PROVIDERS))}")
+            raise DeviceError(
+                f"unknown rig kind {profile.kind!r} in profile {profile.name!r}; "
+                f"use gphoto2, folder or {', '.join(sorted(PROVIDERS))}"
+            )
         rig = opener(profile, projector, scene=scene, seed=seed, scale=scale)
-        note = (f"virtual rig, scene '{scene}': no cameras needed" if profile.kind == "virtual"
-                else f"{profile.kind} rig")
+        note = (
+            f"virtual rig, scene '{scene}': no cameras needed"
+            if profile.kind == "virtual"
+            else f"{profile.kind} rig"
+        )
         return RigReport(rig, [note], profile.kind)
 
     found = _detect_cameras() if fallback is not None else None
@@ -115,11 +136,16 @@ def open_rig(profile: RigProfile | None = None, projector: Projector | None = No
         return _open_fallback(fallback, profile, projector, scene=scene, seed=seed, scale=scale)
     if profile is None:
         # no serials: cameras are assigned by USB order (noted below)
-        profile = RigProfile(name="detected", kind="gphoto2", left=CameraSpec(), right=CameraSpec(), side=None)
+        profile = RigProfile(
+            name="detected", kind="gphoto2", left=CameraSpec(), right=CameraSpec(), side=None
+        )
 
     if sys.platform == "win32":
-        return RigReport(Rig(profile, None, None, projector, None),
-                         ["no DSLR support on this platform yet: use the virtual rig or folder replay"], "gphoto2")
+        return RigReport(
+            Rig(profile, None, None, projector, None),
+            ["no DSLR support on this platform yet: use the virtual rig or folder replay"],
+            "gphoto2",
+        )
     from bctscan.rig.gphoto import GPhoto2Camera, list_cameras
 
     notes: list[str] = []
@@ -128,7 +154,7 @@ def open_rig(profile: RigProfile | None = None, projector: Projector | None = No
     else:
         notes.append(f"{len(found)} camera(s) on USB")
     cams = []
-    for model, port in found:
+    for _model, port in found:
         try:
             cams.append(GPhoto2Camera(port, name=port))
         except DeviceError as exc:
@@ -138,26 +164,43 @@ def open_rig(profile: RigProfile | None = None, projector: Projector | None = No
     right = by_serial.get(profile.right.serial) if profile.right.serial else None
     side = by_serial.get(profile.side.serial) if profile.side and profile.side.serial else None
     if (profile.left.serial or profile.right.serial) and (left is None or right is None):
-        want = [s for s, c in ((profile.left.serial, left), (profile.right.serial, right)) if s and c is None]
-        notes.append(f"camera(s) with serial {', '.join(want)} not found; {len(cams)} camera(s) on USB")
+        want = [
+            s
+            for s, c in ((profile.left.serial, left), (profile.right.serial, right))
+            if s and c is None
+        ]
+        notes.append(
+            f"camera(s) with serial {', '.join(want)} not found; {len(cams)} camera(s) on USB"
+        )
     if not profile.left.serial and not profile.right.serial:
         rest = [c for c in cams if c is not side]
         if len(rest) >= 2:
             left, right = rest[0], rest[1]
-            notes.append("left/right assigned by USB order; cover the left lens once to check, "
-                         "then save the serials in the rig profile")
+            notes.append(
+                "left/right assigned by USB order; cover the left lens once to check, "
+                "then save the serials in the rig profile"
+            )
     for cam, role in ((left, "left"), (right, "right"), (side, "side")):
         if cam is not None:
             cam.name = role
     return RigReport(Rig(profile, left, right, projector, side), notes, "gphoto2")
 
 
-def _open_fallback(kind: str, profile: RigProfile | None, projector: Projector | None, *, scene: str,
-                   seed: int, scale: float) -> RigReport:
+def _open_fallback(
+    kind: str,
+    profile: RigProfile | None,
+    projector: Projector | None,
+    *,
+    scene: str,
+    seed: int,
+    scale: float,
+) -> RigReport:
     """Open the fallback ``kind`` because no camera is on USB; the note names what it replaces."""
     opener = rig_opener(kind)
     if opener is None:
-        raise DeviceError(f"cannot fall back to a {kind!r} rig: use one of {', '.join(sorted(PROVIDERS))}")
+        raise DeviceError(
+            f"cannot fall back to a {kind!r} rig: use one of {', '.join(sorted(PROVIDERS))}"
+        )
     rig = opener(profile or RigProfile(kind=kind), projector, scene=scene, seed=seed, scale=scale)
     what = f"the {kind} rig" + (f" (scene '{scene}')" if kind == "virtual" else "")
     note = f"no cameras connected: using {what}"

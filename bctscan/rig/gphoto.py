@@ -13,6 +13,7 @@ camera, what failed and what to do.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
@@ -49,7 +50,10 @@ def _gp():
 
 
 def list_cameras() -> list[tuple[str, str]]:
-    """Connected gphoto2 cameras as ``(model, port)`` pairs, e.g. ``("Nikon DSC D70s", "usb:001,004")``."""
+    """Connected gphoto2 cameras as ``(model, port)`` pairs.
+
+    E.g. ``("Nikon DSC D70s", "usb:001,004")``.
+    """
     gp = _gp()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)  # CameraList iteration
@@ -103,8 +107,12 @@ class GPhoto2Camera:
             if exc.code not in (GP_ERROR_TIMEOUT,):
                 fault = CameraFault(
                     f"{name} camera{' on ' + port if port else ''} does not answer ({exc.string}, "
-                    f"gphoto2 error {exc.code}); check that it is switched on, in PTP mode, and its USB "
-                    "cable is plugged in", role=name, code=exc.code, kind=fault.kind)
+                    f"gphoto2 error {exc.code}); check that it is switched on, in PTP mode, and "
+                    "its USB cable is plugged in",
+                    role=name,
+                    code=exc.code,
+                    kind=fault.kind,
+                )
             raise fault from None
         self.model = str(abilities.model)
         self.abilities_preview = bool(abilities.operations & gp.GP_OPERATION_CAPTURE_PREVIEW)
@@ -113,7 +121,9 @@ class GPhoto2Camera:
     # -- small helpers ---------------------------------------------------------------------
 
     def _fault(self, exc, doing: str, kept: str = "") -> CameraFault:
-        return camera_error(exc, role=self.name, model=self.model, port=self.port, doing=doing, kept=kept)
+        return camera_error(
+            exc, role=self.name, model=self.model, port=self.port, doing=doing, kept=kept
+        )
 
     def _config_value(self, key: str) -> str | None:
         gp = _gp()
@@ -127,7 +137,9 @@ class GPhoto2Camera:
     # -- settings --------------------------------------------------------------------------
 
     def configure(self, settings: CameraSettings) -> SettingsReport:
-        """Set the scan settings and read them back (see :func:`bctscan.rig._settings.apply_settings`).
+        """Set the scan settings and read them back.
+
+        See :func:`bctscan.rig._settings.apply_settings`.
 
         Returns
         -------
@@ -136,15 +148,28 @@ class GPhoto2Camera:
             recorded with every frame.
         """
         with self._lock:
-            self.settings_report = apply_settings(self._camera, _gp(), settings, role=self.name,
-                                                  model=self.model, serial=self.serial, port=self.port)
+            self.settings_report = apply_settings(
+                self._camera,
+                _gp(),
+                settings,
+                role=self.name,
+                model=self.model,
+                serial=self.serial,
+                port=self.port,
+            )
         return self.settings_report
 
     def read_settings(self) -> SettingsReport:
         """The scan settings as the camera has them now, changing nothing."""
         with self._lock:
-            return read_settings(self._camera, _gp(), role=self.name, model=self.model,
-                                 serial=self.serial, port=self.port)
+            return read_settings(
+                self._camera,
+                _gp(),
+                role=self.name,
+                model=self.model,
+                serial=self.serial,
+                port=self.port,
+            )
 
     # -- capture ---------------------------------------------------------------------------
 
@@ -182,17 +207,21 @@ class GPhoto2Camera:
             cam_file = self._camera.file_get(folder, name, gp.GP_FILE_TYPE_NORMAL)
             data = bytes(memoryview(cam_file.get_data_and_size()))
         except gp.GPhoto2Error as exc:
-            where = (f"the picture may still be on the camera as {path} (if it writes to its card); "
-                     "nothing was saved for this shot: retake it")
+            where = (
+                f"the picture may still be on the camera as {path} (if it writes to its card); "
+                "nothing was saved for this shot: retake it"
+            )
             raise self._fault(exc, "download the picture", kept=where) from None
         if not data:
-            raise CameraFault(f"{self.name} camera ({self.model}) sent an empty file for {path}: retake",
-                              role=self.name, code=None, kind="failed")
+            raise CameraFault(
+                f"{self.name} camera ({self.model}) sent an empty file for {path}: retake",
+                role=self.name,
+                code=None,
+                kind="failed",
+            )
         mtime = None
-        try:
+        with contextlib.suppress(gp.GPhoto2Error, AttributeError):
             mtime = int(self._camera.file_get_info(folder, name).file.mtime) or None
-        except (gp.GPhoto2Error, AttributeError):
-            pass
         return data, {"camera_file": path, "file_mtime": mtime, "downloaded": time.time()}
 
     def _frame(self, data: bytes, name: str, t_trigger: float, t_file: float, info: dict) -> Frame:
@@ -206,16 +235,24 @@ class GPhoto2Camera:
             except CameraFault:
                 shutter = iso = None
         extra = {
-            "model": self.model, "port": self.port, "role": self.name,
-            "trigger_time": t_trigger, "file_time": t_file, "capture_call_s": round(t_file - t_trigger, 6),
-            "download_s": round(info["downloaded"] - t_file, 6), **info,
+            "model": self.model,
+            "port": self.port,
+            "role": self.name,
+            "trigger_time": t_trigger,
+            "file_time": t_file,
+            "capture_call_s": round(t_file - t_trigger, 6),
+            "download_s": round(info["downloaded"] - t_file, 6),
+            **info,
         }
         if rep is not None:
             extra["settings"] = {r.setting: r.value for r in rep.results}
             extra["settings_problems"] = rep.problems()
         return Frame(
-            data=data, suffix=".jpg" if suffix == ".jpeg" else suffix, timestamp=t_trigger,
-            serial=self.serial, exposure_s=parse_shutter(shutter) if shutter else None,
+            data=data,
+            suffix=".jpg" if suffix == ".jpeg" else suffix,
+            timestamp=t_trigger,
+            serial=self.serial,
+            exposure_s=parse_shutter(shutter) if shutter else None,
             iso=int(float(iso)) if iso and str(iso).replace(".", "", 1).isdigit() else None,
             extra=extra,
         )
@@ -247,8 +284,9 @@ class GPhoto2Camera:
                 if kind == gp.GP_EVENT_TIMEOUT:
                     return
 
-    def wait_for_file(self, timeout_s: float, t_armed: float | None = None,
-                      cancel: threading.Event | None = None) -> Frame:
+    def wait_for_file(
+        self, timeout_s: float, t_armed: float | None = None, cancel: threading.Event | None = None
+    ) -> Frame:
         """Wait for a new file from a release not made over USB (wired remote), and download it.
 
         Parameters
@@ -273,14 +311,22 @@ class GPhoto2Camera:
             while True:
                 left_ms = int((end - time.monotonic()) * 1000)
                 if cancel is not None and cancel.is_set():
-                    raise CameraFault(f"{self.name} camera: stopped waiting for the wired release (the "
-                                      "other camera failed)", role=self.name, code=None, kind="cancelled")
+                    raise CameraFault(
+                        f"{self.name} camera: stopped waiting for the wired release (the other "
+                        "camera failed)",
+                        role=self.name,
+                        code=None,
+                        kind="cancelled",
+                    )
                 if left_ms <= 0:
                     raise CameraFault(
-                        f"{self.name} camera ({self.model}) took no picture within {timeout_s:g} s of "
-                        "arming: check that the wired release is plugged into it, the camera is in "
-                        "single-shot release mode and awake, then press the release again",
-                        role=self.name, code=GP_ERROR_TIMEOUT, kind="timeout")
+                        f"{self.name} camera ({self.model}) took no picture within {timeout_s:g} s "
+                        "of arming: check that the wired release is plugged into it, the camera "
+                        "is in single-shot release mode and awake, then press the release again",
+                        role=self.name,
+                        code=GP_ERROR_TIMEOUT,
+                        kind="timeout",
+                    )
                 try:
                     kind, data = self._camera.wait_for_event(min(left_ms, 200))
                 except gp.GPhoto2Error as exc:
@@ -320,10 +366,13 @@ class GPhoto2Camera:
             if exc.code in DISCONNECTED or exc.code == GP_ERROR_TIMEOUT:
                 fault = self._fault(exc, "report its card")
                 if fault.kind == "disconnected":
-                    return CameraStatus(False, model=self.model, serial=self.serial, message=str(fault))
+                    return CameraStatus(
+                        False, model=self.model, serial=self.serial, message=str(fault)
+                    )
                 raise fault from None
-        return CameraStatus(True, model=self.model, serial=self.serial,
-                            battery_percent=pct, card_free_mb=free_mb)
+        return CameraStatus(
+            True, model=self.model, serial=self.serial, battery_percent=pct, card_free_mb=free_mb
+        )
 
     @property
     def has_live_preview(self) -> bool:
@@ -364,8 +413,7 @@ class GPhoto2Camera:
         return None if img is None else img[:, :, ::-1].copy()
 
     def close(self) -> None:
+        """Release the camera (a camera already gone is not an error)."""
         gp = _gp()
-        try:
+        with contextlib.suppress(gp.GPhoto2Error):
             self._camera.exit()
-        except gp.GPhoto2Error:
-            pass

@@ -15,6 +15,16 @@ def landmark_columns(pattern: StripePattern) -> tuple[int, int]:
     swallows ``n >= 1`` white stripes and ends where a regular black stripe ends, so it is
     ``n * period_px + black_px`` columns wide, at least ``1 + 1 / (1 - white_fraction)``
     times a regular black stripe.
+
+    Parameters
+    ----------
+    pattern : StripePattern
+        The slide's stripes.
+
+    Returns
+    -------
+    tuple of int
+        ``(start, stop)`` slide columns, projector px.
     """
     p = pattern.period_px
     centre = pattern.landmark_center * pattern.width
@@ -53,6 +63,11 @@ def stripe_profile(pattern: StripePattern, columns: np.ndarray) -> np.ndarray:
 
 def render_slide(pattern: StripePattern) -> np.ndarray:
     """The slide as an image.
+
+    Parameters
+    ----------
+    pattern : StripePattern
+        The slide's stripes and size.
 
     Returns
     -------

@@ -30,7 +30,9 @@ class FolderCamera:
         Start again from the first file after the last instead of raising.
     """
 
-    def __init__(self, folder: str | Path, pattern: str = "*", name: str = "replay", loop: bool = False):
+    def __init__(
+        self, folder: str | Path, pattern: str = "*", name: str = "replay", loop: bool = False
+    ):
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise InputError(f"replay folder {self.folder} does not exist")
@@ -54,7 +56,9 @@ class FolderCamera:
         try:
             data = path.read_bytes()
         except OSError as exc:
-            raise DeviceError(f"replay camera {self.name}: cannot read {path}: {exc.strerror or exc}") from None
+            raise DeviceError(
+                f"replay camera {self.name}: cannot read {path}: {exc.strerror or exc}"
+            ) from None
         return Frame(
             data=data,
             suffix=path.suffix.lower(),
@@ -65,7 +69,9 @@ class FolderCamera:
 
     def status(self) -> CameraStatus:
         return CameraStatus(
-            connected=True, model="folder replay", serial=f"replay:{self.name}",
+            connected=True,
+            model="folder replay",
+            serial=f"replay:{self.name}",
             message=f"{len(self.files) - self._next} of {len(self.files)} images left",
         )
 

@@ -20,16 +20,25 @@ HERE = Path(__file__).resolve().parent
 
 
 def _run_gphoto(vcam_dir, code: str, *, timeout: float = 120, check: bool = True) -> dict:
-    """Run ``code`` with ``VCAMERADIR=vcam_dir`` (None: no virtual camera); its last stdout line as JSON."""
+    """Run ``code`` with ``VCAMERADIR=vcam_dir`` (None: no virtual camera).
+
+    Its last stdout line is returned, as JSON.
+    """
     env = dict(os.environ)
     env.pop("VCAMERADIR", None)
     if vcam_dir is not None:
         env["VCAMERADIR"] = str(vcam_dir)
     env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     if code.startswith(PRELUDE):  # the prelude, then the test's own (indented) code
-        code = PRELUDE + textwrap.dedent(code[len(PRELUDE):])
-    res = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=env, capture_output=True,
-                         text=True, timeout=timeout)
+        code = PRELUDE + textwrap.dedent(code[len(PRELUDE) :])
+    res = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        env=env,
+        capture_output=True,
+        check=False,
+        text=True,
+        timeout=timeout,
+    )
     if check:
         assert res.returncode == 0, res.stderr
     lines = res.stdout.strip().splitlines()
@@ -51,7 +60,7 @@ def vcam(tmp_path):
 
 #: Code the stereo tests' subprocesses start with: a rig of two connections to the virtual
 #: camera, one reporting serial VC-LEFT and the other VC-RIGHT, each wrapped in a FaultyCamera.
-PRELUDE = '''
+PRELUDE = """
 import glob, hashlib, json, os, sys, time
 import gphoto2 as gp
 from gp_fault_wrapper import FaultyCamera
@@ -66,25 +75,27 @@ def profile(**kw):
 
 def pair(left_faults=None, right_faults=None, right_battery=None, prof=None, delay_s=0.0):
     lw = FaultyCamera(gp.Camera(), left_faults, serial="VC-LEFT")
-    rw = FaultyCamera(gp.Camera(), right_faults, serial="VC-RIGHT", battery=right_battery, delay_s=delay_s)
-    rig = Rig(prof or profile(), GPhoto2Camera(name="left", device=lw), GPhoto2Camera(name="right", device=rw),
-              NullProjector())
+    rw = FaultyCamera(gp.Camera(), right_faults, serial="VC-RIGHT", battery=right_battery,
+                      delay_s=delay_s)
+    rig = Rig(prof or profile(), GPhoto2Camera(name="left", device=lw),
+              GPhoto2Camera(name="right", device=rw), NullProjector())
     return rig, lw, rw
 
 def shoot(rig, dest, **kw):
     try:
         res = capture_to_folder(rig, dest, **kw)
-        return {"ok": True, "folder": str(res.folder.path), "qa": res.qa(), "warnings": res.warnings}
+        return {"ok": True, "folder": str(res.folder.path), "qa": res.qa(),
+                "warnings": res.warnings}
     except BctscanError as exc:
-        return {"ok": False, "error": str(exc), "type": type(exc).__name__, "exit_code": exc.exit_code,
-                "kind": getattr(exc, "kind", None)}
+        return {"ok": False, "error": str(exc), "type": type(exc).__name__,
+                "exit_code": exc.exit_code, "kind": getattr(exc, "kind", None)}
 
 def listing(parent):
     return sorted(os.listdir(parent)) if os.path.isdir(parent) else []
 
 def out(**kw):
     print(json.dumps(kw, default=str))
-'''
+"""
 
 
 @pytest.fixture
@@ -94,5 +105,8 @@ def gp_prelude():
 
 @pytest.fixture
 def run_gphoto():
-    """``run_gphoto(vcam_dir, code)``: run code on the real stack in a fresh interpreter (see above)."""
+    """``run_gphoto(vcam_dir, code)``: run code on the real stack in a fresh interpreter.
+
+    See :func:`_run_gphoto`.
+    """
     return _run_gphoto

@@ -1,4 +1,4 @@
-"""A ``gphoto2.Camera`` wrapper that injects libgphoto2's real errors where the virtual camera cannot.
+"""A ``gphoto2.Camera`` wrapper: libgphoto2's real errors where the virtual camera has none.
 
 libgphoto2's virtual USB camera never gets busy, fills its card, loses its cable or times
 out. :class:`FaultyCamera` wraps a real ``gphoto2.Camera`` (on the virtual camera's port) and
@@ -52,7 +52,9 @@ class FaultyCamera:
         slow to release its shutter).
     """
 
-    def __init__(self, inner, faults=None, *, serial=None, battery=None, delay_s=0.0, delays=None) -> None:
+    def __init__(
+        self, inner, faults=None, *, serial=None, battery=None, delay_s=0.0, delays=None
+    ) -> None:
         self._inner = inner
         self._faults = {k: list(v) for k, v in (faults or {}).items()}
         self._serial, self._battery = serial, battery

@@ -30,8 +30,12 @@ def _scene(stops: float):
     from bctscan.sim import named_scene
 
     cfg = named_scene("default")
-    return cfg.model_copy(update={"name": f"default{stops:+g}",
-                                  "light": cfg.light.model_copy(update={"exposure": 2.0 ** stops})})
+    return cfg.model_copy(
+        update={
+            "name": f"default{stops:+g}",
+            "light": cfg.light.model_copy(update={"exposure": 2.0**stops}),
+        }
+    )
 
 
 def _accuracy(world, pair):
@@ -125,15 +129,24 @@ def test_slide_white_level_dims_the_stripes_in_the_virtual_rig():
     half = w.render_linear(w.rig.left, scaled_slide(slide, 0.5))
     off = w.render_linear(w.rig.left, "off")
     lit = (full - off)[..., 1] > 0.05
-    ratio = ((half - off)[..., 1][lit] / (full - off)[..., 1][lit])
+    ratio = (half - off)[..., 1][lit] / (full - off)[..., 1][lit]
     assert np.median(ratio) == pytest.approx(0.5, abs=0.01)
     # the full-white slide is the pattern itself: identical render
     assert np.array_equal(w.render_linear(w.rig.left, scaled_slide(slide, 1.0)), full)
 
 
 def _measure(white, sat=0.0, clipped=False):
-    return CameraMeasure("left", "ok", white_level=white, white_clipped=clipped, saturated=sat,
-                         dark_level=0.05, contrast=0.7, area_fraction=0.2, period_px=10.0)
+    return CameraMeasure(
+        "left",
+        "ok",
+        white_level=white,
+        white_clipped=clipped,
+        saturated=sat,
+        dark_level=0.05,
+        contrast=0.7,
+        area_fraction=0.2,
+        period_px=10.0,
+    )
 
 
 def test_plan_prefers_exposure_and_dims_the_slide_only_at_the_limit():
@@ -237,11 +250,24 @@ def test_cli_applies_on_the_virtual_rig_and_remembers_the_patient(tmp_path, caps
 
     RigProfile(kind="virtual").save(tmp_path / "rig.json")
     _scene(2.0).save(tmp_path / "over.json")
-    common = ["exposure", "--rig", str(tmp_path / "rig.json"), "--scene", str(tmp_path / "over.json"),
-              "--scale", str(SCALE), "--json"]
+    common = [
+        "exposure",
+        "--rig",
+        str(tmp_path / "rig.json"),
+        "--scene",
+        str(tmp_path / "over.json"),
+        "--scale",
+        str(SCALE),
+        "--json",
+    ]
     assert main(common) == 0  # a proposal only
     out = json.loads(capsys.readouterr().out)
-    assert out["rig"] == "virtual" and not out["applied"] and not out["converged"] and out["shots_used"] == 1
+    assert (
+        out["rig"] == "virtual"
+        and not out["applied"]
+        and not out["converged"]
+        and out["shots_used"] == 1
+    )
     assert out["exposures"]["left"]["stops"] < out["shots"][0]["exposures"]["left"]["stops"] - 1
     assert not (tmp_path / "rig.exposure.json").exists()
 
@@ -271,16 +297,25 @@ def test_a_dslr_that_sets_and_reads_back_its_settings_is_driven_through_them():
             self.now = ("1/60", "200")
 
         def _report(self):
-            return SettingsReport("left", "D70", "123", [
-                SettingResult("shutter", None, "shutterspeed", self.now[0], "kept"),
-                SettingResult("iso", None, "iso", self.now[1], "kept")])
+            return SettingsReport(
+                "left",
+                "D70",
+                "123",
+                [
+                    SettingResult("shutter", None, "shutterspeed", self.now[0], "kept"),
+                    SettingResult("iso", None, "iso", self.now[1], "kept"),
+                ],
+            )
 
         def read_settings(self):
             return self._report()
 
         def configure(self, settings):
             self.asked.append(settings)
-            self.now = (settings.shutter, "125" if settings.iso == 100 else str(settings.iso))  # its nearest
+            self.now = (
+                settings.shutter,
+                "125" if settings.iso == 100 else str(settings.iso),
+            )  # its nearest
             return self._report()
 
     cam = Dslr()

@@ -17,8 +17,15 @@ from bctscan.rig import CaptureFolder, Frame, RigProfile, StereoShot, write_capt
 
 def _frame(value: int, serial: str, suffix: str = ".jpg") -> Frame:
     img = np.full((20, 30), value, np.uint8)
-    return Frame(data=encode_image(img, suffix), suffix=suffix, timestamp=1000.0 + value / 1000,
-                 serial=serial, exposure_s=1 / 60, iso=200, extra={"n": value})
+    return Frame(
+        data=encode_image(img, suffix),
+        suffix=suffix,
+        timestamp=1000.0 + value / 1000,
+        serial=serial,
+        exposure_s=1 / 60,
+        iso=200,
+        extra={"n": value},
+    )
 
 
 @pytest.fixture
@@ -32,10 +39,22 @@ def _listing(d):
 
 def test_written_capture_has_the_layout_and_reads_back(tmp_path, shot):
     dest = tmp_path / "caps" / "visit1"
-    cap = write_capture(dest, shot, RigProfile(), extra_files={"calib/board.json": b"{}"},
-                        meta={"operator": "nurse-3"})
+    cap = write_capture(
+        dest,
+        shot,
+        RigProfile(),
+        extra_files={"calib/board.json": b"{}"},
+        meta={"operator": "nurse-3"},
+    )
     assert isinstance(cap, CaptureFolder) and cap.path == dest
-    assert _listing(dest) == ["calib", "capture.json", "left.jpg", "rig.json", "right.jpg", "side.png"]
+    assert _listing(dest) == [
+        "calib",
+        "capture.json",
+        "left.jpg",
+        "rig.json",
+        "right.jpg",
+        "side.png",
+    ]
     assert _listing(dest.parent) == ["visit1"], "no temporary folder left behind"
     assert cap.left_path.read_bytes() == shot.left.data, "files exactly as the camera delivered"
     assert cap.side_path == dest / "side.png"
@@ -73,7 +92,9 @@ def test_failure_mid_write_leaves_nothing(tmp_path, shot):
     """An extra file path that is refused after the images were written: nothing remains."""
     dest = tmp_path / "c"
     with pytest.raises(InputError, match="must be a relative path inside the capture"):
-        write_capture(dest, shot, RigProfile(), extra_files={"calib/a.bin": b"a", "../escape.bin": b"x"})
+        write_capture(
+            dest, shot, RigProfile(), extra_files={"calib/a.bin": b"a", "../escape.bin": b"x"}
+        )
     assert not dest.exists()
     assert _listing(tmp_path) == [], "no .partial folder, no escaped file"
 
@@ -128,7 +149,9 @@ def _writable(p):
 
 
 def test_verify_detects_tampered_and_missing_files(tmp_path, shot):
-    cap = write_capture(tmp_path / "c", shot, RigProfile(), extra_files={"calib/left_01.jpg": b"board"})
+    cap = write_capture(
+        tmp_path / "c", shot, RigProfile(), extra_files={"calib/left_01.jpg": b"board"}
+    )
     _writable(cap.right_path)
     cap.right_path.write_bytes(cap.right_path.read_bytes()[:-10] + b"0123456789")
     (cap.path / "calib" / "left_01.jpg").unlink()

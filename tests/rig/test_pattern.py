@@ -28,17 +28,23 @@ def test_landmark_is_the_unique_widest_black_stripe():
 
 def test_pattern_command_writes_slide(tmp_path, capsys):
     out = tmp_path / "slide.png"
-    assert main(["pattern", "-o", str(out), "--width", "800", "--height", "600", "--period", "16"]) == 0
+    assert (
+        main(["pattern", "-o", str(out), "--width", "800", "--height", "600", "--period", "16"])
+        == 0
+    )
     img = read_image(out)
     assert img.shape == (600, 800)
     assert set(np.unique(img)) == {0, 255}
     assert "landmark" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("args, words", [
-    (["--period", "2"], "period_px"),
-    (["--width", "100", "--period", "40"], "fewer than 8 stripes"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--period", "2"], "period_px"),
+        (["--width", "100", "--period", "40"], "fewer than 8 stripes"),
+    ],
+)
 def test_pattern_command_rejects_bad_settings(tmp_path, capsys, args, words):
     out = tmp_path / "slide.png"
     assert main(["pattern", "-o", str(out), *args]) == 3

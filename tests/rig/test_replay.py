@@ -25,7 +25,11 @@ def test_replays_in_name_order_then_is_exhausted(folder):
     assert isinstance(cam, Camera)
     assert cam.status().message == "3 of 3 images left"
     frames = [cam.capture() for _ in range(3)]
-    assert [f.extra["source"].rsplit("/", 1)[-1] for f in frames] == ["left01.png", "left02.png", "left03.png"]
+    assert [f.extra["source"].rsplit("/", 1)[-1] for f in frames] == [
+        "left01.png",
+        "left02.png",
+        "left03.png",
+    ]
     assert [int(f.decode()[0, 0]) for f in frames] == [40, 80, 120]
     assert frames[0].data == (folder / "left01.png").read_bytes(), "bytes exactly as on disk"
     assert frames[0].suffix == ".png" and frames[0].serial == "replay:L"

@@ -10,7 +10,15 @@ import pytest
 
 from bctscan.errors import DeviceError
 from bctscan.io import encode_image
-from bctscan.rig import CameraStatus, FolderCamera, Frame, NullProjector, Rig, RigProfile, render_slide
+from bctscan.rig import (
+    CameraStatus,
+    FolderCamera,
+    Frame,
+    NullProjector,
+    Rig,
+    RigProfile,
+    render_slide,
+)
 
 
 @pytest.fixture
@@ -101,11 +109,14 @@ def test_given_slide_is_shown(cams):
     assert proj.last is slide
 
 
-@pytest.mark.parametrize("missing, words", [
-    ("left", "left camera not connected"),
-    ("right", "right camera not connected"),
-    ("projector", "projector not available"),
-])
+@pytest.mark.parametrize(
+    "missing, words",
+    [
+        ("left", "left camera not connected"),
+        ("right", "right camera not connected"),
+        ("projector", "projector not available"),
+    ],
+)
 def test_missing_device_is_named(cams, missing, words):
     devs = {"left": cams["left"], "right": cams["right"], "projector": NullProjector()}
     devs[missing] = None
@@ -128,7 +139,9 @@ def test_exhausted_replay_camera_is_named(cams):
     rig = Rig(RigProfile(), cams["left"], cams["right"], NullProjector())
     rig.capture()
     rig.capture()
-    with pytest.raises(DeviceError, match="left camera failed to capture: replay camera left: no more images"):
+    with pytest.raises(
+        DeviceError, match="left camera failed to capture: replay camera left: no more images"
+    ):
         rig.capture()
 
 

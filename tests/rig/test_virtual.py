@@ -29,4 +29,6 @@ def test_virtual_camera_live_view_shows_the_torso_and_the_slide():
     rig.projector.show(render_slide(rig.profile.pattern))
     lit = rig.left.preview().mean(axis=2)
     # stripes: strong column-to-column variation across the torso that room light lacks
-    assert np.abs(np.diff(lit[150, 180:300])).mean() > 2 * np.abs(np.diff(grey[150, 180:300])).mean()
+    assert (
+        np.abs(np.diff(lit[150, 180:300])).mean() > 2 * np.abs(np.diff(grey[150, 180:300])).mean()
+    )
