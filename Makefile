@@ -59,7 +59,9 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	bctscan/rig/replay.py bctscan/cli/rig.py bctscan/cli/capture.py tests/rig \
 	tests/cli/test_rig_cli.py bctscan/store bctscan/_json.py bctscan/_progress.py bctscan/_models.py \
 	bctscan/cli/store.py tests/store bctscan/batch bctscan/validate.py tests/batch \
-	ui/exposure_check.py tests/ui/test_exposure_check.py tests/ui/test_app_capture.py
+	ui/exposure_check.py tests/ui/test_exposure_check.py tests/ui/test_app_capture.py \
+	bctscan/assess bctscan/cli/assess.py bctscan/cli/measure.py bctscan/cli/followup.py \
+	bctscan/cli/export.py bctscan/cli/report.py tests/assess
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \
@@ -89,7 +91,13 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/batch/_jobs.py bctscan/batch/_run.py bctscan/validate.py bctscan/rig/__init__.py \
 	bctscan/rig/_faults.py bctscan/rig/_inventory.py bctscan/rig/_preview.py \
 	bctscan/rig/_registry.py bctscan/rig/_rig.py bctscan/rig/devices.py bctscan/rig/discover.py \
-	bctscan/rig/pattern.py
+	bctscan/rig/pattern.py \
+	bctscan/assess/__init__.py bctscan/assess/_accuracy.py bctscan/assess/_closest.py \
+	bctscan/assess/_compare.py bctscan/assess/_contour.py bctscan/assess/_followup.py \
+	bctscan/assess/_landmarks.py bctscan/assess/_measures.py bctscan/assess/_reference.py \
+	bctscan/assess/_side_camera.py bctscan/assess/_side_image.py bctscan/assess/_silhouette.py \
+	bctscan/assess/_surface_check.py bctscan/assess/_validation.py bctscan/cli/assess.py \
+	bctscan/cli/measure.py bctscan/cli/followup.py bctscan/cli/export.py bctscan/cli/report.py
 # <<< NOT YET EVERY FILE <<<
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:

@@ -47,13 +47,22 @@ class AccuracyTargets:
 
 #: Issue 3, light-skin scene.
 LIGHT_SKIN_TARGETS = AccuracyTargets(
-    name="light-skin", mean_max=0.25, p95_max=0.8, max_roi_max=2.0, n_gross_max=0,
-    coverage_min=0.90, coverage_roi_min=0.95,
+    name="light-skin",
+    mean_max=0.25,
+    p95_max=0.8,
+    max_roi_max=2.0,
+    n_gross_max=0,
+    coverage_min=0.90,
+    coverage_roi_min=0.95,
 )
 
 #: Issue 3, hard scene (dark skin, marks, scar, defect, strong hot spot).
 HARD_SCENE_TARGETS = AccuracyTargets(
-    name="hard-scene", mean_max=0.4, max_roi_max=3.0, n_gross_max=0, coverage_min=0.85,
+    name="hard-scene",
+    mean_max=0.4,
+    max_roi_max=3.0,
+    n_gross_max=0,
+    coverage_min=0.85,
 )
 
 
@@ -90,15 +99,41 @@ class AccuracyReport:
     in_roi: np.ndarray = field(repr=False, compare=False, default=None)
 
     def as_dict(self) -> dict:
-        """The numbers as a JSON-ready dict (no per-vertex arrays)."""
-        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("errors", "in_roi")}
-        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in d.items()}
+        """The numbers as a JSON-ready dict (no per-vertex arrays).
+
+        Returns
+        -------
+        dict
+            Field name to value; non-finite floats become None.
+        """
+        d = {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if f.name not in ("errors", "in_roi")
+        }
+        return {
+            k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in d.items()
+        }
 
     def to_json(self) -> str:
+        """The numbers as JSON text.
+
+        Returns
+        -------
+        str
+            :meth:`as_dict` serialised.
+        """
         return json.dumps(self.as_dict())
 
     def format(self) -> str:
-        """A short human-readable table."""
+        """A short human-readable table.
+
+        Returns
+        -------
+        str
+            One line per group of numbers (mm and percent).
+        """
+
         def mm(x):
             return "   n/a" if not np.isfinite(x) else f"{x:6.3f}"
 
@@ -110,7 +145,8 @@ class AccuracyReport:
             f"vertices        {self.n_vertices}{sub}",
             f"error mm        mean {mm(self.mean)}  median {mm(self.median)}  rms {mm(self.rms)}",
             f"                p95  {mm(self.p95)}  max    {mm(self.max)}",
-            f"breast ROI mm   mean {mm(self.mean_roi)}  max    {mm(self.max_roi)}  ({self.n_roi} vertices)",
+            f"breast ROI mm   mean {mm(self.mean_roi)}  max    {mm(self.max_roi)}"
+            f"  ({self.n_roi} vertices)",
             f"gross > {self.gross_threshold_mm:g} mm  {self.n_gross}",
             f"coverage        {pct(self.coverage)}  ROI {pct(self.coverage_roi)}"
             f"  (within {self.coverage_radius_mm:g} mm)",
@@ -118,13 +154,29 @@ class AccuracyReport:
         return "\n".join(lines)
 
     def failures(self, targets: AccuracyTargets) -> list[str]:
-        """What misses ``targets``, one phrase each (empty when all are met)."""
+        """What misses ``targets``, one phrase each (empty when all are met).
+
+        Parameters
+        ----------
+        targets : AccuracyTargets
+            The limits to check against.
+
+        Returns
+        -------
+        list of str
+            One phrase per missed limit, with the value and the target.
+        """
         checks = [
             ("mean error", self.mean, targets.mean_max, "<=", "mm"),
             ("95th percentile", self.p95, targets.p95_max, "<=", "mm"),
             ("max error in ROI", self.max_roi, targets.max_roi_max, "<=", "mm"),
-            (f"vertices off by more than {self.gross_threshold_mm:g} mm", self.n_gross,
-             targets.n_gross_max, "<=", ""),
+            (
+                f"vertices off by more than {self.gross_threshold_mm:g} mm",
+                self.n_gross,
+                targets.n_gross_max,
+                "<=",
+                "",
+            ),
             ("coverage", self.coverage, targets.coverage_min, ">=", ""),
             ("ROI coverage", self.coverage_roi, targets.coverage_roi_min, ">=", ""),
         ]
@@ -134,13 +186,31 @@ class AccuracyReport:
                 continue
             ok = np.isfinite(value) and (value <= limit if op == "<=" else value >= limit)
             if not ok:
-                fmt = (lambda x: f"{100 * x:.1f}%") if name.endswith("coverage") else (
-                    lambda x: f"{x:.3f} {unit}".strip() if isinstance(x, float) else f"{x}")
+                fmt = (
+                    (lambda x: f"{100 * x:.1f}%")
+                    if name.endswith("coverage")
+                    else (
+                        lambda x, unit=unit: (
+                            f"{x:.3f} {unit}".strip() if isinstance(x, float) else f"{x}"
+                        )
+                    )
+                )
                 out.append(f"{name} {fmt(value)} (target {op} {fmt(limit)})")
         return out
 
     def meets(self, targets: AccuracyTargets) -> bool:
-        """True when every limit in ``targets`` is met."""
+        """True when every limit in ``targets`` is met.
+
+        Parameters
+        ----------
+        targets : AccuracyTargets
+            The limits to check against.
+
+        Returns
+        -------
+        bool
+            Whether :meth:`failures` is empty.
+        """
         return not self.failures(targets)
 
 
@@ -149,21 +219,42 @@ def _stat(fn, x: np.ndarray) -> float:
 
 
 def _truth_arrays(truth):
-    missing = [a for a in ("vertices", "faces", "face_roi", "visible", "points") if not hasattr(truth, a)]
+    missing = [
+        a for a in ("vertices", "faces", "face_roi", "visible", "points") if not hasattr(truth, a)
+    ]
     if missing:
-        raise InputError(f"ground truth object lacks {', '.join(missing)}; load it with bctscan.sim.load_truth")
+        raise InputError(
+            f"ground truth object lacks {', '.join(missing)}; load it with bctscan.sim.load_truth"
+        )
     face_roi = np.asarray(truth.face_roi, dtype=bool)
     if face_roi.shape != (len(np.asarray(truth.faces)),):
         raise InputError(f"truth face_roi has shape {face_roi.shape}, expected one flag per face")
     visible = np.asarray(truth.visible, dtype=bool)
     points = np.asarray(truth.points)
     if visible.ndim != 2 or points.shape != visible.shape + (3,):
-        raise InputError(f"truth visible {visible.shape} and points {points.shape} do not match as (H, W) and (H, W, 3)")
+        raise InputError(
+            f"truth visible {visible.shape} and points {points.shape} do not match as (H, W)"
+            " and (H, W, 3)"
+        )
     return face_roi, visible, points
 
 
 def coverage_samples(truth, stride: int = 4) -> np.ndarray:
-    """True 3D points of every ``stride``-th visible left pixel (rows and columns), (S, 3) mm."""
+    """True 3D points of every ``stride``-th visible left pixel (rows and columns).
+
+    Parameters
+    ----------
+    truth : GroundTruth-like
+        An object with ``visible (H, W)`` and ``points (H, W, 3)`` (and the other arrays
+        :func:`surface_accuracy` needs).
+    stride : int
+        Take every n-th visible pixel row and column.
+
+    Returns
+    -------
+    (S, 3) float64 ndarray, mm
+        The finite sample points.
+    """
     _, visible, points = _truth_arrays(truth)
     vis = visible[::stride, ::stride]
     pts = np.asarray(points[::stride, ::stride][vis], dtype=np.float64)
@@ -206,6 +297,7 @@ def surface_accuracy(
     Returns
     -------
     AccuracyReport
+        The error, ROI and coverage numbers.
     """
     t0 = time.perf_counter()
     v = check_points(getattr(vertices, "vertices", vertices), "reconstructed vertices")

@@ -43,13 +43,37 @@ def _workers() -> int:
 
 
 def check_mesh(vertices, faces, what: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
-    """Validate and convert a triangle mesh: (V, 3) float64 vertices, (F, 3) int64 faces."""
+    """Validate and convert a triangle mesh: (V, 3) float64 vertices, (F, 3) int64 faces.
+
+    Parameters
+    ----------
+    vertices : (V, 3) array_like, mm
+        Vertex coordinates, all finite.
+    faces : (F, 3) array_like of int
+        Vertex indices of each triangle.
+    what : str
+        The mesh's name in error messages.
+
+    Returns
+    -------
+    vertices : (V, 3) float64 ndarray
+        The vertices.
+    faces : (F, 3) int64 ndarray
+        The faces.
+
+    Raises
+    ------
+    InputError
+        When the shapes, the index range or the coordinates are wrong.
+    """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
         raise InputError(f"{what} vertices must be a non-empty (V, 3) array, got shape {v.shape}")
     if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
-        raise InputError(f"{what} faces must be a non-empty (F, 3) array of triangles, got shape {f.shape}")
+        raise InputError(
+            f"{what} faces must be a non-empty (F, 3) array of triangles, got shape {f.shape}"
+        )
     if not np.issubdtype(f.dtype, np.integer):
         raise InputError(f"{what} faces must be integer vertex indices, got {f.dtype}")
     f = f.astype(np.int64)
@@ -61,6 +85,25 @@ def check_mesh(vertices, faces, what: str = "mesh") -> tuple[np.ndarray, np.ndar
 
 
 def check_points(points, what: str = "points") -> np.ndarray:
+    """Validate and convert query points to a finite (N, 3) float64 array.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like, mm
+        The points.
+    what : str
+        Their name in error messages.
+
+    Returns
+    -------
+    (N, 3) float64 ndarray
+        The points.
+
+    Raises
+    ------
+    InputError
+        When the shape is not (N, 3) or a coordinate is not finite.
+    """
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 3:
         raise InputError(f"{what} must be a (N, 3) array, got shape {p.shape}")
@@ -76,10 +119,10 @@ def _region_vw(d1, d2, aa, ab_ac, cc, apap):
     cc = ac.ac. Returns the barycentric weights (v, w) of b and c of the closest point.
     Degenerate (zero-area) triangles are treated as their three edges.
     """
-    d3 = d1 - aa        # ab.(p - b)
-    d4 = d2 - ab_ac     # ac.(p - b)
-    d5 = d1 - ab_ac     # ab.(p - c)
-    d6 = d2 - cc        # ac.(p - c)
+    d3 = d1 - aa  # ab.(p - b)
+    d4 = d2 - ab_ac  # ac.(p - b)
+    d5 = d1 - ab_ac  # ab.(p - c)
+    d6 = d2 - cc  # ac.(p - c)
     va = d3 * d6 - d5 * d4
     vb = d5 * d2 - d1 * d6
     vc = d1 * d4 - d3 * d2
@@ -118,7 +161,9 @@ def _region_vw(d1, d2, aa, ab_ac, cc, apap):
         # degenerate (zero-area: denom = |ab x ac|^2) triangles: the closest of their 3 edges
         bad = ~(denom > 1e-12 * aa * cc) | ~(np.isfinite(v) & np.isfinite(w))
         if bad.any():
-            v[bad], w[bad] = _degenerate_vw(d1[bad], d2[bad], aa[bad], ab_ac[bad], cc[bad], apap[bad])
+            v[bad], w[bad] = _degenerate_vw(
+                d1[bad], d2[bad], aa[bad], ab_ac[bad], cc[bad], apap[bad]
+            )
     return v, w
 
 
@@ -131,8 +176,13 @@ def _degenerate_vw(d1, d2, aa, ab_ac, cc, apap):
         t_bc = np.nan_to_num(np.clip((d2 - d1 - ab_ac + aa) / bc2, 0.0, 1.0))
     cand_v = np.stack([t_ab, np.zeros_like(t_ac), 1.0 - t_bc])
     cand_w = np.stack([np.zeros_like(t_ab), t_ac, t_bc])
-    dist = (apap - 2.0 * (cand_v * d1 + cand_w * d2) + cand_v ** 2 * aa
-            + 2.0 * cand_v * cand_w * ab_ac + cand_w ** 2 * cc)
+    dist = (
+        apap
+        - 2.0 * (cand_v * d1 + cand_w * d2)
+        + cand_v**2 * aa
+        + 2.0 * cand_v * cand_w * ab_ac
+        + cand_w**2 * cc
+    )
     j = np.argmin(dist, axis=0)
     r = np.arange(len(j))
     return cand_v[j, r], cand_w[j, r]
@@ -140,6 +190,13 @@ def _degenerate_vw(d1, d2, aa, ab_ac, cc, apap):
 
 def closest_on_triangles(p, a, b, c):
     """Closest points on triangles (a, b, c) to points p, all (N, 3) float64.
+
+    Parameters
+    ----------
+    p : (N, 3) array_like
+        Query points.
+    a, b, c : (N, 3) array_like
+        The corners of one triangle per point.
 
     Returns
     -------
@@ -153,8 +210,11 @@ def closest_on_triangles(p, a, b, c):
     ac = c - a
     ap = p - a
     v, w = _region_vw(
-        np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap),
-        np.einsum("ij,ij->i", ab, ab), np.einsum("ij,ij->i", ab, ac), np.einsum("ij,ij->i", ac, ac),
+        np.einsum("ij,ij->i", ab, ap),
+        np.einsum("ij,ij->i", ac, ap),
+        np.einsum("ij,ij->i", ab, ab),
+        np.einsum("ij,ij->i", ab, ac),
+        np.einsum("ij,ij->i", ac, ac),
         np.einsum("ij,ij->i", ap, ap),
     )
     q = a + ab * v[:, None] + ac * w[:, None]
@@ -189,7 +249,14 @@ class MeshQuery:
     Parameters
     ----------
     vertices : (V, 3) float, mm
+        Vertex coordinates.
     faces : (F, 3) int
+        Vertex indices of each triangle.
+    what : str
+        The mesh's name in error messages.
+    split : float
+        Faces whose radius is more than this many times the median face radius are split
+        into sub-triangles, whose centroids stand for them in the candidate search.
 
     Examples
     --------
@@ -209,9 +276,18 @@ class MeshQuery:
         # Candidates are ranked in float32 about the mesh centre (halves memory traffic;
         # ~1e-5 mm resolution); the winner is recomputed in float64.
         self._origin = self.vertices.mean(axis=0)
-        self._fdata = np.ascontiguousarray(np.column_stack([
-            a, ab, ac, (ab * ab).sum(1), (ab * ac).sum(1), (ac * ac).sum(1),
-        ]))
+        self._fdata = np.ascontiguousarray(
+            np.column_stack(
+                [
+                    a,
+                    ab,
+                    ac,
+                    (ab * ab).sum(1),
+                    (ab * ac).sum(1),
+                    (ac * ac).sum(1),
+                ]
+            )
+        )
         f32 = self._fdata.copy()
         f32[:, 0:3] -= self._origin
         self._fdata32 = f32.astype(np.float32)
@@ -254,15 +330,16 @@ class MeshQuery:
         apap = np.einsum("nkj,nkj->nk", ap, ap)
         v, w = _region_vw(d1, d2, aa, ab_ac, cc, apap)
         # |ap - v ab - w ac|^2 without forming the points
-        d2sq = (apap - 2.0 * (v * d1 + w * d2)
-                + v * v * aa + 2.0 * v * w * ab_ac + w * w * cc)
+        d2sq = apap - 2.0 * (v * d1 + w * d2) + v * v * aa + 2.0 * v * w * ab_ac + w * w * cc
         fj = faces[np.arange(n), d2sq.argmin(axis=1)]
         # the winner again, in float64
         row = self._fdata[fj]
         ap64 = p - row[:, 0:3]
         d1 = np.einsum("ij,ij->i", row[:, 3:6], ap64)
         d2 = np.einsum("ij,ij->i", row[:, 6:9], ap64)
-        vj, wj = _region_vw(d1, d2, row[:, 9], row[:, 10], row[:, 11], np.einsum("ij,ij->i", ap64, ap64))
+        vj, wj = _region_vw(
+            d1, d2, row[:, 9], row[:, 10], row[:, 11], np.einsum("ij,ij->i", ap64, ap64)
+        )
         q = row[:, 0:3] + row[:, 3:6] * vj[:, None] + row[:, 6:9] * wj[:, None]
         dist = np.sqrt(((p - q) ** 2).sum(axis=1))
         return dist, q, fj, np.column_stack([1.0 - vj - wj, vj, wj])
@@ -272,7 +349,7 @@ class MeshQuery:
         return self._faces_best(p, self._owner[cand])
 
     def _site_table(self):
-        """(V', R) faces around each used vertex (padded by repetition, at most R) and their tree."""
+        """(V', R) faces around each used vertex (padded by repetition, at most R); its tree."""
         if self._sites is None:
             f = self.faces
             nv, nf = len(self.vertices), len(f)
@@ -331,13 +408,27 @@ class MeshQuery:
 
     # -- public ---------------------------------------------------------------------------
 
-    def closest(self, points, *, k: int | None = None, exact: bool = False,
-                workers: int | None = None) -> ClosestPoints:
+    def closest(
+        self, points, *, k: int | None = None, exact: bool = False, workers: int | None = None
+    ) -> ClosestPoints:
         """Closest points on the mesh for (N, 3) ``points`` (mm).
 
-        ``exact=False`` (default): best of the candidate faces (module notes; may over-estimate
-        by ~1e-3 mm for a handful of points). ``exact=True``: verified, exact.
-        ``k``: nearest (sub-)centroids to take (fast mode default 8, exact mode 6 to start).
+        Parameters
+        ----------
+        points : (N, 3) array_like, mm
+            Query points, all finite.
+        k : int, optional
+            Nearest (sub-)centroids to take (fast mode default 8, exact mode 6 to start).
+        exact : bool
+            False (default): best of the candidate faces (module notes; may over-estimate
+            by ~1e-3 mm for a handful of points). True: verified, exact.
+        workers : int, optional
+            Threads to use (default: up to 4).
+
+        Returns
+        -------
+        ClosestPoints
+            Distance, closest point, face and barycentric coordinates per query point.
         """
         p = check_points(points)
         n = len(p)
@@ -384,5 +475,22 @@ def _sub_centroids(n: int) -> np.ndarray:
 
 
 def closest_points(points, vertices, faces, **kw) -> ClosestPoints:
-    """Exact closest points on mesh (vertices, faces) for (N, 3) points; see :class:`MeshQuery`."""
+    """Closest points on mesh (vertices, faces) for (N, 3) points; see :class:`MeshQuery`.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like, mm
+        Query points.
+    vertices : (V, 3) array_like, mm
+        Mesh vertices.
+    faces : (F, 3) array_like of int
+        Mesh triangles.
+    **kw
+        Passed to :meth:`MeshQuery.closest` (``k``, ``exact``, ``workers``).
+
+    Returns
+    -------
+    ClosestPoints
+        Distance, closest point, face and barycentric coordinates per query point.
+    """
     return MeshQuery(vertices, faces).closest(points, **kw)

@@ -13,7 +13,22 @@ from bctscan.errors import InputError
 
 
 def face_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit face normals (right-hand rule on the winding) and face areas."""
+    """Unit face normals (right-hand rule on the winding) and face areas.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float ndarray, mm
+        Mesh vertices.
+    faces : (F, 3) int ndarray
+        Mesh triangles.
+
+    Returns
+    -------
+    normals : (F, 3) float ndarray
+        Unit normal of each face (zero for a zero-area face).
+    areas : (F,) float ndarray, mm^2
+        Area of each face.
+    """
     tri = vertices[faces]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     a = np.linalg.norm(n, axis=1)
@@ -23,7 +38,20 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals."""
+    """Area-weighted unit vertex normals.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float ndarray, mm
+        Mesh vertices.
+    faces : (F, 3) int ndarray
+        Mesh triangles.
+
+    Returns
+    -------
+    (V, 3) float ndarray
+        Unit normal of each vertex (zero where no face with area uses it).
+    """
     fn, fa = face_normals(vertices, faces)
     vn = np.zeros_like(vertices)
     w = fn * fa[:, None]
@@ -34,7 +62,20 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """One third of the area of the faces around each vertex (mm^2)."""
+    """One third of the area of the faces around each vertex (mm^2).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float ndarray, mm
+        Mesh vertices.
+    faces : (F, 3) int ndarray
+        Mesh triangles.
+
+    Returns
+    -------
+    (V,) float ndarray, mm^2
+        The area that belongs to each vertex.
+    """
     _, fa = face_normals(vertices, faces)
     va = np.zeros(len(vertices))
     for k in range(3):
@@ -50,7 +91,8 @@ class MeshDistance:
     """Distances from each vertex of mesh A to surface B (mm).
 
     ``signed`` > 0 where the vertex lies on the side B's normals point to (B's winding,
-    right-hand rule; for a scan seen from the cameras, in front of B). ``unsigned`` = |signed|.
+    right-hand rule; for a scan seen from the cameras, in front of B). ``unsigned`` is the
+    absolute value of ``signed``.
     ``closest`` (N, 3) the closest points on B; ``face`` their faces. Summaries of
     ``unsigned``: ``mean`` (area-weighted over A's faces when A's faces were given),
     ``rms``, ``p95``, ``max``; ``mean_signed`` (same weighting).
@@ -67,25 +109,48 @@ class MeshDistance:
     max: float
 
     def as_dict(self) -> dict:
-        return {"mean": self.mean, "mean_signed": self.mean_signed, "rms": self.rms,
-                "p95": self.p95, "max": self.max, "n": int(len(self.unsigned))}
+        """The summaries as a JSON-ready dict (no per-vertex arrays).
+
+        Returns
+        -------
+        dict
+            ``mean``, ``mean_signed``, ``rms``, ``p95``, ``max`` (mm) and ``n`` (vertices).
+        """
+        return {
+            "mean": self.mean,
+            "mean_signed": self.mean_signed,
+            "rms": self.rms,
+            "p95": self.p95,
+            "max": self.max,
+            "n": int(len(self.unsigned)),
+        }
 
 
-def mesh_distance(a_vertices, a_faces, b_vertices, b_faces, *, query: MeshQuery | None = None) -> MeshDistance:
+def mesh_distance(
+    a_vertices, a_faces, b_vertices, b_faces, *, query: MeshQuery | None = None
+) -> MeshDistance:
     """Signed and unsigned point-to-triangle distances from A's vertices to surface B.
+
+    The sign comes from B's area-weighted vertex normals interpolated at the closest point
+    (robust where the closest point is on an edge or a corner).
 
     Parameters
     ----------
     a_vertices : (N, 3) float, mm
+        The vertices measured.
     a_faces : (Fa, 3) int or None
         Only used to weight the mean by vertex area (pass None for a point cloud).
     b_vertices : (M, 3) float, mm
+        Surface B's vertices.
     b_faces : (Fb, 3) int
+        Surface B's triangles.
     query : MeshQuery, optional
         B prepared for queries, to reuse across calls.
 
-    The sign comes from B's area-weighted vertex normals interpolated at the closest point
-    (robust where the closest point is on an edge or a corner).
+    Returns
+    -------
+    MeshDistance
+        Per-vertex distances, closest points and their summaries.
     """
     a = check_points(a_vertices, "mesh A vertices")
     if len(a) == 0:
@@ -103,10 +168,13 @@ def mesh_distance(a_vertices, a_faces, b_vertices, b_faces, *, query: MeshQuery 
         if w.sum() <= 0:
             w = None
     return MeshDistance(
-        signed=signed, unsigned=cp.distance, closest=cp.points, face=cp.face,
+        signed=signed,
+        unsigned=cp.distance,
+        closest=cp.points,
+        face=cp.face,
         mean=float(np.average(cp.distance, weights=w)),
         mean_signed=float(np.average(signed, weights=w)),
-        rms=float(np.sqrt(np.mean(cp.distance ** 2))),
+        rms=float(np.sqrt(np.mean(cp.distance**2))),
         p95=float(np.percentile(cp.distance, 95)),
         max=float(cp.distance.max()),
     )
@@ -131,13 +199,31 @@ class IcpResult:
 
     @property
     def matrix(self) -> np.ndarray:
-        """(4, 4) homogeneous transform."""
+        """(4, 4) homogeneous transform.
+
+        Returns
+        -------
+        (4, 4) float ndarray
+            ``R`` and ``t`` as one matrix.
+        """
         m = np.eye(4)
         m[:3, :3] = self.R
         m[:3, 3] = self.t
         return m
 
     def apply(self, points) -> np.ndarray:
+        """Transform points: ``R x + t``.
+
+        Parameters
+        ----------
+        points : (N, 3) array_like, mm
+            The points to move.
+
+        Returns
+        -------
+        (N, 3) float64 ndarray, mm
+            The moved points.
+        """
         return np.asarray(points, dtype=np.float64) @ self.R.T + self.t
 
 
@@ -172,7 +258,7 @@ def align_icp(
     max_points: int = 20_000,
     query: MeshQuery | None = None,
 ) -> IcpResult:
-    """Rigid ICP of ``moving`` points onto a fixed surface (e.g. a previous visit, a moved patient).
+    """Rigid ICP of ``moving`` points onto a fixed surface (a previous visit, a moved patient).
 
     Point-to-plane (linearised, re-linearised every iteration) against the exact closest point
     on the fixed triangles when ``fixed_faces`` is given; point-to-point against the nearest
@@ -193,10 +279,13 @@ def align_icp(
         Use only the closest ``trim`` share of pairs each iteration (robust to partial overlap).
     max_points : int
         Fit on at most this many moving points (every k-th, deterministic).
+    query : MeshQuery, optional
+        The fixed mesh prepared for queries, to reuse across calls.
 
     Returns
     -------
     IcpResult
+        The transform, its fit and whether it converged.
     """
     mv = check_points(moving, "moving points")
     if len(mv) < 6:
@@ -220,9 +309,9 @@ def align_icp(
     extent = float(np.linalg.norm(src.max(axis=0) - src.min(axis=0))) or 1.0
     converged = False
     rms = float("nan")
-    frac = 0.0
     it = 0
-    for it in range(1, max_iter + 1):
+    while it < max_iter:
+        it += 1
         p = src @ R.T + t
         if tree is None:
             cp = q.closest(p)
@@ -236,8 +325,9 @@ def align_icp(
         if trim < 1.0 and keep.sum() > 10:
             keep &= d <= np.quantile(d[keep], trim)
         if keep.sum() < 6:
-            raise InputError("ICP found too few overlapping points; are the two scans roughly aligned?")
-        frac = float(keep.mean())
+            raise InputError(
+                "ICP found too few overlapping points; are the two scans roughly aligned?"
+            )
         rms = float(np.sqrt(np.mean(d[keep] ** 2)))
         pk, tk = p[keep], target[keep]
         if nrm is not None:
@@ -266,14 +356,47 @@ def align_icp(
     if trim < 1.0 and keep.sum() > 10:
         keep &= d <= np.quantile(d[keep], trim)
     rms = float(np.sqrt(np.mean(d[keep] ** 2))) if keep.any() else rms
-    return IcpResult(R=R, t=t, rms=rms, n_iter=it, converged=converged, inlier_fraction=float(keep.mean()))
+    return IcpResult(
+        R=R, t=t, rms=rms, n_iter=it, converged=converged, inlier_fraction=float(keep.mean())
+    )
 
 
-def surface_change(current_vertices, current_faces, previous_vertices, previous_faces, *,
-                   align: bool = True, reject_mm: float = 20.0) -> tuple[MeshDistance, IcpResult | None]:
-    """Visit-to-visit change: align the current scan onto the previous one (rigid ICP, the
-    patient moves between visits), then signed distances of the current vertices to the
-    previous surface (> 0: the surface moved outwards, towards the cameras)."""
+def surface_change(
+    current_vertices,
+    current_faces,
+    previous_vertices,
+    previous_faces,
+    *,
+    align: bool = True,
+    reject_mm: float = 20.0,
+) -> tuple[MeshDistance, IcpResult | None]:
+    """Visit-to-visit change of the surface, signed (> 0: moved outwards, towards the cameras).
+
+    Align the current scan onto the previous one (rigid ICP, the patient moves between
+    visits), then take signed distances of the current vertices to the previous surface.
+
+    Parameters
+    ----------
+    current_vertices : (N, 3) float, mm
+        The current scan's vertices.
+    current_faces : (Fc, 3) int or None
+        The current scan's triangles (weights the mean by vertex area).
+    previous_vertices : (M, 3) float, mm
+        The previous scan's vertices.
+    previous_faces : (Fp, 3) int
+        The previous scan's triangles.
+    align : bool
+        Align by rigid ICP first.
+    reject_mm : float
+        ICP ignores pairs further apart than this (mm).
+
+    Returns
+    -------
+    distance : MeshDistance
+        Distances of the (aligned) current vertices to the previous surface.
+    icp : IcpResult or None
+        The alignment (None when ``align`` is False).
+    """
     q = MeshQuery(previous_vertices, previous_faces, what="previous scan")
     cur = check_points(current_vertices, "current scan vertices")
     icp = None
@@ -295,6 +418,20 @@ class Plane:
 
     @classmethod
     def make(cls, point, normal) -> Plane:
+        """A plane from any point and any non-zero normal (normalised here).
+
+        Parameters
+        ----------
+        point : (3,) array_like, mm
+            A point on the plane.
+        normal : (3,) array_like
+            Its normal, any length but zero.
+
+        Returns
+        -------
+        Plane
+            The plane with a unit normal.
+        """
         n = np.asarray(normal, dtype=np.float64).reshape(3)
         nn = np.linalg.norm(n)
         if not nn > 0:
@@ -302,18 +439,52 @@ class Plane:
         return cls(np.asarray(point, dtype=np.float64).reshape(3), n / nn)
 
     def height(self, pts: np.ndarray) -> np.ndarray:
+        """Signed heights of points above the plane (along ``normal``).
+
+        Parameters
+        ----------
+        pts : (N, 3) float ndarray, mm
+            The points.
+
+        Returns
+        -------
+        (N,) float ndarray, mm
+            Their heights.
+        """
         return (pts - self.point) @ self.normal
 
 
 def boundary_vertices(faces: np.ndarray) -> np.ndarray:
-    """Indices of vertices on the boundary of a triangle set (edges used by one face)."""
+    """Indices of vertices on the boundary of a triangle set (edges used by one face).
+
+    Parameters
+    ----------
+    faces : (F, 3) int ndarray
+        The triangles.
+
+    Returns
+    -------
+    (B,) int ndarray
+        Sorted indices of the boundary vertices.
+    """
     e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
     u, c = np.unique(e, axis=0, return_counts=True)
     return np.unique(u[c == 1])
 
 
 def fit_plane(points: np.ndarray) -> Plane:
-    """Least-squares plane through (N, 3) points (normal = smallest principal axis)."""
+    """Least-squares plane through (N, 3) points (normal = smallest principal axis).
+
+    Parameters
+    ----------
+    points : (N, 3) float ndarray, mm
+        At least 3 points, not collinear.
+
+    Returns
+    -------
+    Plane
+        Through the points' centroid.
+    """
     p = check_points(points, "plane points")
     if len(p) < 3:
         raise InputError("need at least 3 points to fit a plane")
@@ -330,6 +501,7 @@ def _positive_integral(h: np.ndarray) -> np.ndarray:
     Exact: with one corner positive the positive part is a corner triangle; with two, the
     whole minus the (negated) one-corner case.
     """
+
     def one_pos(hp, hn1, hn2):
         # corner triangle fraction t1*t2 of the area, mean height hp/3
         t1 = hp / (hp - hn1)
@@ -369,11 +541,30 @@ class VolumeResult:
 
     @property
     def ml(self) -> float:
+        """The volume in millilitres (cm^3).
+
+        Returns
+        -------
+        float
+            ``mm3 / 1000``.
+        """
         return self.mm3 / 1000.0
 
     def as_dict(self) -> dict:
-        return {"mm3": self.mm3, "ml": self.ml, "plane_point": self.plane.point.tolist(),
-                "plane_normal": self.plane.normal.tolist(), "n_faces": self.n_faces}
+        """The result as a JSON-ready dict.
+
+        Returns
+        -------
+        dict
+            ``mm3``, ``ml``, the plane's point and normal, ``n_faces``.
+        """
+        return {
+            "mm3": self.mm3,
+            "ml": self.ml,
+            "plane_point": self.plane.point.tolist(),
+            "plane_normal": self.plane.normal.tolist(),
+            "n_faces": self.n_faces,
+        }
 
 
 def volume(vertices, faces, *, face_mask=None, plane: Plane | None = None) -> VolumeResult:
@@ -399,6 +590,7 @@ def volume(vertices, faces, *, face_mask=None, plane: Plane | None = None) -> Vo
     Returns
     -------
     VolumeResult
+        The volume and the closing plane.
     """
     v, f = check_mesh(vertices, faces, "mesh")
     if face_mask is not None:
@@ -442,17 +634,49 @@ class AsymmetryResult:
     icp: IcpResult | None = field(repr=False, default=None)
 
     def as_dict(self) -> dict:
-        return {"index_mm": self.index_mm, "rms_mm": self.rms_mm, "n_used": self.n_used,
-                "plane_point": self.plane.point.tolist(), "plane_normal": self.plane.normal.tolist()}
+        """The result as a JSON-ready dict (no per-vertex distances).
+
+        Returns
+        -------
+        dict
+            ``index_mm``, ``rms_mm``, ``n_used`` and the plane's point and normal.
+        """
+        return {
+            "index_mm": self.index_mm,
+            "rms_mm": self.rms_mm,
+            "n_used": self.n_used,
+            "plane_point": self.plane.point.tolist(),
+            "plane_normal": self.plane.normal.tolist(),
+        }
 
 
 def mirror(points: np.ndarray, plane: Plane) -> np.ndarray:
-    """Reflect (N, 3) points in a plane."""
+    """Reflect (N, 3) points in a plane.
+
+    Parameters
+    ----------
+    points : (N, 3) float ndarray, mm
+        The points.
+    plane : Plane
+        The mirror.
+
+    Returns
+    -------
+    (N, 3) float ndarray, mm
+        The mirror images.
+    """
     return points - 2.0 * plane.height(points)[:, None] * plane.normal
 
 
-def asymmetry(vertices, faces, *, plane: Plane | None = None, vertex_mask=None,
-              refine: bool = True, max_distance: float = 20.0) -> AsymmetryResult:
+def asymmetry(
+    vertices,
+    faces,
+    *,
+    plane: Plane | None = None,
+    vertex_mask=None,
+    refine: bool = True,
+    max_distance: float = 20.0,
+) -> AsymmetryResult:
     """Simple left/right asymmetry index.
 
     Mirror the surface about the sagittal plane (default: through the median vertex, normal
@@ -472,6 +696,11 @@ def asymmetry(vertices, faces, *, plane: Plane | None = None, vertex_mask=None,
         Refine the mirror with ICP.
     max_distance : float
         Mirrored vertices further than this from the surface (no counterpart) are ignored, mm.
+
+    Returns
+    -------
+    AsymmetryResult
+        The index (mm), the plane and the per-vertex distances.
     """
     v, f = check_mesh(vertices, faces, "mesh")
     if plane is None:
@@ -493,6 +722,10 @@ def asymmetry(vertices, faces, *, plane: Plane | None = None, vertex_mask=None,
         raise InputError("no vertex has a mirror counterpart; is the sagittal plane right?")
     dist = np.where(use, d, np.nan)
     return AsymmetryResult(
-        index_mm=float(d[use].mean()), rms_mm=float(np.sqrt(np.mean(d[use] ** 2))),
-        plane=plane, n_used=int(use.sum()), distances=dist, icp=icp,
+        index_mm=float(d[use].mean()),
+        rms_mm=float(np.sqrt(np.mean(d[use] ** 2))),
+        plane=plane,
+        n_used=int(use.sum()),
+        distances=dist,
+        icp=icp,
     )

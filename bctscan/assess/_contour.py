@@ -48,9 +48,19 @@ from bctscan.assess._silhouette import (
 )
 from bctscan.errors import InputError
 
-__all__ = ["ContourError", "Profile", "SideCamera", "anterior_sign", "boundary_edge_mask",
-           "contour_error", "image_profile", "mesh_profile", "near_surface", "roi_height_range",
-           "segment_side_image"]
+__all__ = [
+    "ContourError",
+    "Profile",
+    "SideCamera",
+    "anterior_sign",
+    "boundary_edge_mask",
+    "contour_error",
+    "image_profile",
+    "mesh_profile",
+    "near_surface",
+    "roi_height_range",
+    "segment_side_image",
+]
 
 
 @dataclass(frozen=True)
@@ -107,17 +117,38 @@ class ContourError:
             object.__setattr__(self, "covered", np.ones(len(self.rows), dtype=bool))
 
     def as_dict(self, arrays: bool = False) -> dict:
-        """Summary numbers (and, with ``arrays=True``, the per-row curves as lists)."""
+        """Summary numbers (and, with ``arrays=True``, the per-row curves as lists).
+
+        Parameters
+        ----------
+        arrays : bool
+            Add the per-row curves (``height_mm``, ``error_mm``, ``in_roi``, ``valid``,
+            ``covered``) as lists.
+
+        Returns
+        -------
+        dict
+            JSON-ready numbers (mm); non-finite values become None.
+        """
+
         def f(x):
             return None if x is None or not np.isfinite(x) else float(x)
 
         d = {
-            "source": self.source, "n_rows": self.n_rows, "n_excluded": self.n_excluded,
-            "n_uncovered": self.n_uncovered, "n_uncovered_roi": self.n_uncovered_roi,
-            "max": f(self.max), "mean": f(self.mean),
-            "rms": f(self.rms), "max_roi": f(self.max_roi), "mean_roi": f(self.mean_roi),
+            "source": self.source,
+            "n_rows": self.n_rows,
+            "n_excluded": self.n_excluded,
+            "n_uncovered": self.n_uncovered,
+            "n_uncovered_roi": self.n_uncovered_roi,
+            "max": f(self.max),
+            "mean": f(self.mean),
+            "rms": f(self.rms),
+            "max_roi": f(self.max_roi),
+            "mean_roi": f(self.mean_roi),
             "height_at_max_roi": f(self.height_at_max_roi),
-            "roi_range_mm": None if self.roi_range_mm is None else [float(x) for x in self.roi_range_mm],
+            "roi_range_mm": None
+            if self.roi_range_mm is None
+            else [float(x) for x in self.roi_range_mm],
         }
         if arrays:
             d["height_mm"] = self.height_mm.tolist()
@@ -128,18 +159,30 @@ class ContourError:
         return d
 
     def format(self) -> str:
+        """A short human-readable summary.
+
+        Returns
+        -------
+        str
+            The errors (mm) and the rows left out.
+        """
+
         def mm(x):
             return "n/a" if not np.isfinite(x) else f"{x:.3f} mm"
 
         left_out = []
         if self.n_uncovered:
-            left_out.append(f"{self.n_uncovered} not covered by the scan ({self.n_uncovered_roi} in ROI)")
+            left_out.append(
+                f"{self.n_uncovered} not covered by the scan ({self.n_uncovered_roi} in ROI)"
+            )
         if self.n_excluded:
             left_out.append(f"{self.n_excluded} with a nearly horizontal silhouette")
-        return (f"contour error vs {self.source} over {self.n_rows} rows: "
-                f"ROI max {mm(self.max_roi)} mean {mm(self.mean_roi)}; "
-                f"all max {mm(self.max)} mean {mm(self.mean)} rms {mm(self.rms)}"
-                + (f"; left out: {', '.join(left_out)}" if left_out else ""))
+        return (
+            f"contour error vs {self.source} over {self.n_rows} rows: "
+            f"ROI max {mm(self.max_roi)} mean {mm(self.mean_roi)}; "
+            f"all max {mm(self.max)} mean {mm(self.mean)} rms {mm(self.rms)}"
+            + (f"; left out: {', '.join(left_out)}" if left_out else "")
+        )
 
 
 # -- the comparison -------------------------------------------------------------------------
@@ -201,11 +244,15 @@ def contour_error(
     Returns
     -------
     ContourError
+        The per-row profile errors and their summary.
     """
     cam = camera if isinstance(camera, SideCamera) else SideCamera.from_truth(camera)
     v, f = check_mesh(vertices, faces, "reconstruction")
     if (reference is None) == (side_image is None):
-        raise InputError("contour_error needs exactly one reference: a mesh (reference=) or a side image (side_image=)")
+        raise InputError(
+            "contour_error needs exactly one reference: a mesh (reference=) or a side image"
+            " (side_image=)"
+        )
     sign = anterior_sign(cam, v)
     rec = mesh_profile(v, f, cam, sign, what="reconstruction", boundary_px=boundary_px)
     gap = constants.CONTOUR_GAP_MM if gap_mm is None else float(gap_mm)
@@ -227,7 +274,9 @@ def contour_error(
         source = "side image"
     common, ia, ib = np.intersect1d(rec.rows, ref.rows, return_indices=True)
     if len(common) == 0:
-        raise InputError(f"the reconstruction and the {source} share no side-camera rows; wrong side camera?")
+        raise InputError(
+            f"the reconstruction and the {source} share no side-camera rows; wrong side camera?"
+        )
     # rows the scan does not cover: the reconstruction's silhouette is the rim of a hole or of
     # the scan (an open boundary edge), or -- against a mesh -- the reference's silhouette
     # point has no reconstructed surface near it while the reconstruction's silhouette point
@@ -258,7 +307,9 @@ def contour_error(
     # (either silhouette: where the scan's jumps from one surface to another, e.g. from the
     # lowest reconstructed row of the breast to the chest wall, the row compares two parts)
     if len(common) > 1:
-        slope = np.maximum(np.abs(np.gradient(ref.u[ib], common)), np.abs(np.gradient(rec.u[ia], common)))
+        slope = np.maximum(
+            np.abs(np.gradient(ref.u[ib], common)), np.abs(np.gradient(rec.u[ia], common))
+        )
     else:
         slope = np.zeros(1)
     steep = slope > max_slope
@@ -272,8 +323,11 @@ def contour_error(
     covered = covered[order]
     steep = steep[order]
     valid = ~steep & covered
-    in_roi = np.ones(len(common), dtype=bool) if roi_range is None else (
-        (height >= roi_range[0]) & (height <= roi_range[1]))
+    in_roi = (
+        np.ones(len(common), dtype=bool)
+        if roi_range is None
+        else ((height >= roi_range[0]) & (height <= roi_range[1]))
+    )
     a = np.abs(err)
     use = valid & in_roi
     ar = a[use]
@@ -284,10 +338,25 @@ def contour_error(
         max_roi = mean_roi = h_max = float("nan")
     av = a[valid] if valid.any() else np.array([np.nan])
     return ContourError(
-        source=source, rows=common, height_mm=height, error_mm=err, recon_u=rec_u,
-        reference_u=ref_u, mm_per_px=mm_per_px, in_roi=in_roi, valid=valid, roi_range_mm=roi_range,
-        n_rows=len(common), n_excluded=int((steep & covered).sum()), max=float(np.max(av)),
-        mean=float(np.mean(av)), rms=float(np.sqrt(np.mean(av ** 2))), max_roi=max_roi, mean_roi=mean_roi,
-        height_at_max_roi=h_max, covered=covered, n_uncovered=int((~covered).sum()),
+        source=source,
+        rows=common,
+        height_mm=height,
+        error_mm=err,
+        recon_u=rec_u,
+        reference_u=ref_u,
+        mm_per_px=mm_per_px,
+        in_roi=in_roi,
+        valid=valid,
+        roi_range_mm=roi_range,
+        n_rows=len(common),
+        n_excluded=int((steep & covered).sum()),
+        max=float(np.max(av)),
+        mean=float(np.mean(av)),
+        rms=float(np.sqrt(np.mean(av**2))),
+        max_roi=max_roi,
+        mean_roi=mean_roi,
+        height_at_max_roi=h_max,
+        covered=covered,
+        n_uncovered=int((~covered).sum()),
         n_uncovered_roi=int((~covered & in_roi).sum()),
     )

@@ -1,5 +1,7 @@
-"""Visit-to-visit follow-up: register a later scan onto an earlier one on the regions that should
-not change, then the signed change of the breasts and their volume change (mm, ml, %).
+"""Visit-to-visit follow-up: the signed change of the breasts and their volume change.
+
+A later scan is registered onto an earlier one on the regions that should not change, then
+the breasts' signed change and their volume change are measured (mm, ml, %).
 
 See ``docs/measures.md``. Sides are the patient's (her left is on the image's right).
 """
@@ -41,9 +43,9 @@ class SideChange:
 
     ``distance_*``: signed distances of the current breast-region vertices to the previous
     surface (> 0: outwards): ``most_inward_mm`` / ``most_outward_mm`` the extremes, ``p1_mm`` /
-    ``p99_mm`` the 1st and 99th percentiles, ``p95_abs_mm`` the 95th percentile of |distance|
-    (the verdict uses it with ``largest_patch_cm2``, the largest connected patch of skin that
-    moved by ``LOCAL_CHANGE_MM`` or more, cm^2). ``volume_*`` on the
+    ``p99_mm`` the 1st and 99th percentiles, ``p95_abs_mm`` the 95th percentile of the
+    absolute distance (the verdict uses it with ``largest_patch_cm2``, the largest connected
+    patch of skin that moved by ``LOCAL_CHANGE_MM`` or more, cm^2). ``volume_*`` on the
     previous visit's region and chest-wall plane: ``volume_previous_ml`` its front height field
     (:func:`~bctscan.assess._measures.breast_height_field`), ``volume_current_ml`` that plus the
     change (:func:`~bctscan.assess._measures.change_volume`).
@@ -63,36 +65,84 @@ class SideChange:
 
     @property
     def volume_change_ml(self) -> float:
+        """Current minus previous volume (ml).
+
+        Returns
+        -------
+        float
+            Negative when the breast shrank.
+        """
         return self.volume_current_ml - self.volume_previous_ml
 
     @property
     def volume_change_percent(self) -> float:
+        """The volume change as a percentage of the previous volume.
+
+        Returns
+        -------
+        float
+            Percent.
+        """
         return 100.0 * self.volume_change_ml / self.volume_previous_ml
 
     @property
     def volume_within_error(self) -> bool:
+        """Whether the volume change is below ``VOLUME_REPEATABILITY_PERCENT``.
+
+        Returns
+        -------
+        bool
+            True when within measurement error.
+        """
         return abs(self.volume_change_percent) < VOLUME_REPEATABILITY_PERCENT
 
     @property
     def local_change(self) -> bool:
-        """A connected patch of at least ``LOCAL_AREA_CM2`` moved by ``LOCAL_CHANGE_MM`` or more."""
+        """A connected patch of at least ``LOCAL_AREA_CM2`` moved by ``LOCAL_CHANGE_MM`` or more.
+
+        Returns
+        -------
+        bool
+            True when such a patch exists.
+        """
         return self.largest_patch_cm2 >= LOCAL_AREA_CM2
 
     @property
     def surface_within_error(self) -> bool:
+        """Whether the surface change is within measurement error.
+
+        Returns
+        -------
+        bool
+            ``p95_abs_mm`` below ``DISTANCE_REPEATABILITY_MM`` and no local change.
+        """
         return self.p95_abs_mm < DISTANCE_REPEATABILITY_MM and not self.local_change
 
     def as_dict(self) -> dict:
+        """The side's numbers and verdicts as a JSON-ready dict.
+
+        Returns
+        -------
+        dict
+            Volumes (ml, %), distances (mm), verdicts and the vertex count.
+        """
         return {
             "volume_previous_ml": round(self.volume_previous_ml, 2),
             "volume_current_ml": round(self.volume_current_ml, 2),
             "volume_change_ml": round(self.volume_change_ml, 2),
             "volume_change_percent": round(self.volume_change_percent, 2),
             "volume_verdict": "within measurement error" if self.volume_within_error else "changed",
-            "distance_mm": {"mean_signed": round(self.mean_signed_mm, 3), "most_inward": round(self.most_inward_mm, 3),
-                            "most_outward": round(self.most_outward_mm, 3), "p1": round(self.p1_mm, 3),
-                            "p99": round(self.p99_mm, 3), "p95_abs": round(self.p95_abs_mm, 3)},
-            "surface_verdict": "within measurement error" if self.surface_within_error else "changed",
+            "distance_mm": {
+                "mean_signed": round(self.mean_signed_mm, 3),
+                "most_inward": round(self.most_inward_mm, 3),
+                "most_outward": round(self.most_outward_mm, 3),
+                "p1": round(self.p1_mm, 3),
+                "p99": round(self.p99_mm, 3),
+                "p95_abs": round(self.p95_abs_mm, 3),
+            },
+            "surface_verdict": "within measurement error"
+            if self.surface_within_error
+            else "changed",
             "largest_change_patch_cm2": round(self.largest_patch_cm2, 2),
             "local_verdict": "local change" if self.local_change else "no local change",
             "n_vertices": self.n_vertices,
@@ -118,38 +168,76 @@ class FollowupResult:
     current_faces: np.ndarray | None = field(repr=False, default=None)
 
     def as_dict(self) -> dict:
+        """The follow-up as a JSON-ready dict.
+
+        Returns
+        -------
+        dict
+            The convention, the treated side, the registration, the repeatability limits and
+            one entry per side.
+        """
         return {
-            "convention": "sides are the patient's; her left is on the image's right; distance > 0: outwards",
+            "convention": (
+                "sides are the patient's; her left is on the image's right; distance > 0: outwards"
+            ),
             "treated": self.treated,
-            "registration": {"rms_mm": round(self.registration.rms, 3), "stable_rms_mm": round(self.stable_rms_mm, 3),
-                             "matrix": np.round(self.registration.matrix, 6).tolist()},
-            "repeatability": {"volume_percent": VOLUME_REPEATABILITY_PERCENT, "distance_mm": DISTANCE_REPEATABILITY_MM,
-                              "local_change_mm": LOCAL_CHANGE_MM, "local_area_cm2": LOCAL_AREA_CM2},
+            "registration": {
+                "rms_mm": round(self.registration.rms, 3),
+                "stable_rms_mm": round(self.stable_rms_mm, 3),
+                "matrix": np.round(self.registration.matrix, 6).tolist(),
+            },
+            "repeatability": {
+                "volume_percent": VOLUME_REPEATABILITY_PERCENT,
+                "distance_mm": DISTANCE_REPEATABILITY_MM,
+                "local_change_mm": LOCAL_CHANGE_MM,
+                "local_area_cm2": LOCAL_AREA_CM2,
+            },
             **{s: c.as_dict() for s, c in self.sides.items()},
         }
 
     def format(self) -> str:
-        lines = [f"registered on the unchanging regions: rms {self.stable_rms_mm:.2f} mm",
-                 "side    previous ml  current ml   change ml       %   inward mm  outward mm"]
+        """A short human-readable table, one row per side, and the verdicts.
+
+        Returns
+        -------
+        str
+            The table (ml, %, mm).
+        """
+        lines = [
+            f"registered on the unchanging regions: rms {self.stable_rms_mm:.2f} mm",
+            "side    previous ml  current ml   change ml       %   inward mm  outward mm",
+        ]
         for s, c in self.sides.items():
             tag = " (treated)" if s == self.treated else ""
-            lines.append(f"{s:<6}{c.volume_previous_ml:>12.1f}{c.volume_current_ml:>12.1f}{c.volume_change_ml:>12.1f}"
-                         f"{c.volume_change_percent:>8.1f}{c.most_inward_mm:>12.1f}{c.most_outward_mm:>12.1f}{tag}")
+            lines.append(
+                f"{s:<6}{c.volume_previous_ml:>12.1f}{c.volume_current_ml:>12.1f}{c.volume_change_ml:>12.1f}"
+                f"{c.volume_change_percent:>8.1f}{c.most_inward_mm:>12.1f}{c.most_outward_mm:>12.1f}{tag}"
+            )
             if c.volume_within_error:
-                lines.append(f"  {s} volume: within measurement error (< {VOLUME_REPEATABILITY_PERCENT:g} %)")
+                lines.append(
+                    f"  {s} volume: within measurement error (< {VOLUME_REPEATABILITY_PERCENT:g} %)"
+                )
             if c.surface_within_error:
-                lines.append(f"  {s} surface: within measurement error (< {DISTANCE_REPEATABILITY_MM:g} mm)")
+                lines.append(
+                    f"  {s} surface: within measurement error (< {DISTANCE_REPEATABILITY_MM:g} mm)"
+                )
             elif c.local_change:
-                lines.append(f"  {s} surface: local change, {c.largest_patch_cm2:.1f} cm2 moved by "
-                             f"{LOCAL_CHANGE_MM:g} mm or more")
+                lines.append(
+                    f"  {s} surface: local change, {c.largest_patch_cm2:.1f} cm2 moved by "
+                    f"{LOCAL_CHANGE_MM:g} mm or more"
+                )
         lines.append("sides are the patient's: her left is on the image's right")
         return "\n".join(lines)
 
 
-def _seen_in(vertices, normals, other: MeshQuery, mask, *, max_mm: float = 25.0, slide_mm: float = 3.0) -> np.ndarray:
-    """(V,) bool: masked vertices with a counterpart on the other surface -- the closest point
-    is less than ``max_mm`` away and lies along the normal (less than ``slide_mm`` sideways),
-    not on the other scan's edge."""
+def _seen_in(
+    vertices, normals, other: MeshQuery, mask, *, max_mm: float = 25.0, slide_mm: float = 3.0
+) -> np.ndarray:
+    """(V,) bool: masked vertices with a counterpart on the other surface.
+
+    A counterpart: the closest point is less than ``max_mm`` away and lies along the normal
+    (less than ``slide_mm`` sideways), not on the other scan's edge.
+    """
     out = np.zeros(len(vertices), dtype=bool)
     idx = np.flatnonzero(mask)
     if not len(idx):
@@ -157,15 +245,31 @@ def _seen_in(vertices, normals, other: MeshQuery, mask, *, max_mm: float = 25.0,
     cp = other.closest(vertices[idx])
     off = cp.points - vertices[idx]
     along = np.einsum("nd,nd->n", off, normals[idx])
-    side = np.sqrt(np.maximum(np.einsum("nd,nd->n", off, off) - along ** 2, 0.0))
+    side = np.sqrt(np.maximum(np.einsum("nd,nd->n", off, off) - along**2, 0.0))
     out[idx] = (cp.distance < max_mm) & (side < slide_mm)
     return out
 
 
 def largest_patch_cm2(vertices, faces, mask) -> float:
-    """Area (cm^2) of the largest connected patch of masked vertices (a patch: masked vertices
-    joined by edges of faces whose corners are all masked; a vertex counts a third of the area
-    of its faces)."""
+    """Area (cm^2) of the largest connected patch of masked vertices.
+
+    A patch: masked vertices joined by edges of faces whose corners are all masked; a vertex
+    counts a third of the area of its faces.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float ndarray, mm
+        Mesh vertices.
+    faces : (F, 3) int ndarray
+        Mesh triangles.
+    mask : (V,) array_like of bool
+        The vertices that count.
+
+    Returns
+    -------
+    float
+        The largest patch's area, cm^2 (0 when there is none).
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -177,7 +281,9 @@ def largest_patch_cm2(vertices, faces, mask) -> float:
         return 0.0
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     n = len(vertices)
-    _, lab = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)), directed=False)
+    _, lab = connected_components(
+        coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)), directed=False
+    )
     used = np.zeros(n, dtype=bool)
     used[f] = True
     area = vertex_areas(vertices, f)
@@ -186,10 +292,26 @@ def largest_patch_cm2(vertices, faces, mask) -> float:
 
 
 def stable_mask(vertices, lm: Landmarks, *, treated: str | None = None) -> np.ndarray:
-    """(V,) bool: the regions that should not change between visits -- the upper chest (from
-    35 % of the way from the higher nipple to the sternal notch, up to 30 mm above the notch),
-    the sternum strip (within 20 mm of the midline, from the folds to the notch) and, with
-    ``treated``, the other breast's region; front surface only."""
+    """The regions that should not change between visits.
+
+    The upper chest (from 35 % of the way from the higher nipple to the sternal notch, up to
+    30 mm above the notch) and the sternum strip (within 20 mm of the midline, from the folds
+    to the notch); front surface only.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float ndarray, mm
+        The scan's vertices.
+    lm : Landmarks
+        The scan's landmarks (its body frame).
+    treated : {"left", "right"}, optional
+        The treated side; not used here (:func:`followup` adds the other breast's region).
+
+    Returns
+    -------
+    (V,) bool ndarray
+        The vertices in the unchanging regions.
+    """
     b = lm.body(vertices)
     nb = {k: lm.body(lm[k][None])[0] for k in LANDMARK_NAMES}
     top_n = max(nb["nipple_left"][1], nb["nipple_right"][1])
@@ -197,14 +319,26 @@ def stable_mask(vertices, lm: Landmarks, *, treated: str | None = None) -> np.nd
     fold = min(nb["imf_left"][1], nb["imf_right"][1])
     front = b[:, 2] > min(nb["imf_left"][2], nb["imf_right"][2]) - 60.0
     half = 1.2 * max(abs(nb["nipple_left"][0]), abs(nb["nipple_right"][0]))
-    upper = (b[:, 1] > top_n + 0.35 * (notch - top_n)) & (b[:, 1] < notch + 30.0) & (np.abs(b[:, 0]) < half)
+    upper = (
+        (b[:, 1] > top_n + 0.35 * (notch - top_n))
+        & (b[:, 1] < notch + 30.0)
+        & (np.abs(b[:, 0]) < half)
+    )
     sternum = (np.abs(b[:, 0]) < 20.0) & (b[:, 1] > fold) & (b[:, 1] <= notch)
     return front & (upper | sternum)
 
 
-def followup(previous_vertices, previous_faces, current_vertices, current_faces, *,
-             landmarks_previous: Landmarks, landmarks_current: Landmarks, treated: str | None = None,
-             reject_mm: float = 15.0) -> FollowupResult:
+def followup(
+    previous_vertices,
+    previous_faces,
+    current_vertices,
+    current_faces,
+    *,
+    landmarks_previous: Landmarks,
+    landmarks_current: Landmarks,
+    treated: str | None = None,
+    reject_mm: float = 15.0,
+) -> FollowupResult:
     """Register the current scan onto the previous one and measure the change of each breast.
 
     Parameters
@@ -239,21 +373,40 @@ def followup(previous_vertices, previous_faces, current_vertices, current_faces,
         keep_p |= regions["left" if treated == "right" else "right"].vertex_mask
     fixed_faces = pf[keep_p[pf].all(axis=1)]
     if len(fixed_faces) < 50:
-        raise InputError("the previous scan shows too little of the upper chest and sternum to register the visits")
+        raise InputError(
+            "the previous scan shows too little of the upper chest and sternum to register the"
+            " visits"
+        )
     keep_c = stable_mask(cv, landmarks_current)
     if treated is not None:
         other = "left" if treated == "right" else "right"
         keep_c |= breast_region(cv, cf, landmarks_current, other).vertex_mask
     moving = cv[keep_c]
     if len(moving) < 50:
-        raise InputError("the current scan shows too little of the upper chest and sternum to register the visits")
+        raise InputError(
+            "the current scan shows too little of the upper chest and sternum to register the"
+            " visits"
+        )
     q_fixed = MeshQuery(pv, fixed_faces, what="previous scan (unchanging regions)")
-    icp = align_icp(moving, pv, fixed_faces, init=init, reject_mm=reject_mm, trim=0.9, max_iter=80, query=q_fixed)
+    icp = align_icp(
+        moving,
+        pv,
+        fixed_faces,
+        init=init,
+        reject_mm=reject_mm,
+        trim=0.9,
+        max_iter=80,
+        query=q_fixed,
+    )
     cur = icp.apply(cv)
     q = MeshQuery(pv, pf, what="previous scan")
     # signed distances > 0 outwards whatever the previous scan's winding
     rmask = regions["left"].vertex_mask | regions["right"].vertex_mask
-    outward = 1.0 if float((vertex_normals(pv, pf)[rmask] @ landmarks_previous.anterior_axis).mean()) >= 0 else -1.0
+    outward = (
+        1.0
+        if float((vertex_normals(pv, pf)[rmask] @ landmarks_previous.anterior_axis).mean()) >= 0
+        else -1.0
+    )
     sides = {}
     signed = np.full(len(cv), np.nan)
     n_cur = vertex_normals(cur, cf)
@@ -274,8 +427,17 @@ def followup(previous_vertices, previous_faces, current_vertices, current_faces,
         signed[idx] = d
         moved = np.zeros(len(cv), dtype=bool)
         moved[idx] = np.abs(d) >= LOCAL_CHANGE_MM
-        sides[s] = SideChange(s, v_prev, v_cur, float(d.mean()), float(d.min()), float(d.max()),
-                              float(np.percentile(d, 1)), float(np.percentile(d, 99)),
-                              float(np.percentile(np.abs(d), 95)), int(len(idx)),
-                              largest_patch_cm2(cur, cf, moved))
+        sides[s] = SideChange(
+            s,
+            v_prev,
+            v_cur,
+            float(d.mean()),
+            float(d.min()),
+            float(d.max()),
+            float(np.percentile(d, 1)),
+            float(np.percentile(d, 99)),
+            float(np.percentile(np.abs(d), 95)),
+            int(len(idx)),
+            largest_patch_cm2(cur, cf, moved),
+        )
     return FollowupResult(sides, icp, float(icp.rms), landmarks_previous, treated, cur, signed, cf)

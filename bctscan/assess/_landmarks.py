@@ -1,5 +1,6 @@
-"""Torso landmarks proposed from the surface geometry: sternal notch, nipples, inframammary
-folds and the midline plane.
+"""Torso landmarks proposed from the surface geometry.
+
+The sternal notch, the nipples, the inframammary folds and the midline plane.
 
 Method (all lengths mm; see ``docs/measures.md``):
 
@@ -99,51 +100,118 @@ class Landmarks:
 
     @property
     def left_axis(self) -> np.ndarray:
-        """Unit vector to the patient's left (the midline normal)."""
+        """Unit vector to the patient's left (the midline normal).
+
+        Returns
+        -------
+        (3,) float ndarray
+            In the mesh's frame.
+        """
         return self.midline.normal
 
     @property
     def up_axis(self) -> np.ndarray:
-        """``up`` made orthogonal to the midline normal (unit)."""
+        """``up`` made orthogonal to the midline normal (unit).
+
+        Returns
+        -------
+        (3,) float ndarray
+            In the mesh's frame.
+        """
         n = self.midline.normal
         u = self.up - (self.up @ n) * n
         return u / np.linalg.norm(u)
 
     @property
     def anterior_axis(self) -> np.ndarray:
-        """Unit anterior vector orthogonal to the midline normal and :attr:`up_axis`."""
+        """Unit anterior vector orthogonal to the midline normal and :attr:`up_axis`.
+
+        Returns
+        -------
+        (3,) float ndarray
+            In the mesh's frame.
+        """
         return np.cross(self.midline.normal, self.up_axis)
 
     def body(self, pts) -> np.ndarray:
-        """(N, 3) mesh-frame points -> body coordinates (left of the midline, up, anterior), mm,
-        origin on the midline plane at its ``point``."""
+        """Mesh-frame points in body coordinates (left of the midline, up, anterior), mm.
+
+        The origin is on the midline plane at its ``point``.
+
+        Parameters
+        ----------
+        pts : (N, 3) array_like, mm
+            Points in the mesh's frame.
+
+        Returns
+        -------
+        (N, 3) float64 ndarray, mm
+            The points in body coordinates.
+        """
         m = np.stack([self.left_axis, self.up_axis, self.anterior_axis])
         return (np.asarray(pts, dtype=np.float64) - self.midline.point) @ m.T
 
     def as_dict(self) -> dict:
+        """The landmarks as a JSON-ready dict (the format :meth:`save` writes).
+
+        Returns
+        -------
+        dict
+            Schema, units, frame, each landmark (position mm, confidence, source), midline.
+        """
         return {
             "schema": _SCHEMA,
             "units": "mm",
             "frame": {"up": self.up.tolist(), "anterior": self.anterior.tolist()},
-            "landmarks": {k: {"position_mm": np.asarray(v, float).tolist(),
-                              "confidence": float(self.confidence.get(k, 1.0)),
-                              "source": self.source.get(k, "auto")} for k, v in self.points.items()},
-            "midline": {"point_mm": self.midline.point.tolist(), "normal": self.midline.normal.tolist(),
-                        "confidence": float(self.confidence.get("midline", 1.0)),
-                        "source": self.source.get("midline", "auto")},
+            "landmarks": {
+                k: {
+                    "position_mm": np.asarray(v, float).tolist(),
+                    "confidence": float(self.confidence.get(k, 1.0)),
+                    "source": self.source.get(k, "auto"),
+                }
+                for k, v in self.points.items()
+            },
+            "midline": {
+                "point_mm": self.midline.point.tolist(),
+                "normal": self.midline.normal.tolist(),
+                "confidence": float(self.confidence.get("midline", 1.0)),
+                "source": self.source.get("midline", "auto"),
+            },
         }
 
     @classmethod
     def from_dict(cls, doc: dict) -> Landmarks:
-        """The inverse of :meth:`as_dict` (every landmark and the midline needed)."""
+        """The inverse of :meth:`as_dict` (every landmark and the midline needed).
+
+        Parameters
+        ----------
+        doc : dict
+            As :meth:`as_dict` returns it.
+
+        Returns
+        -------
+        Landmarks
+            The landmarks.
+
+        Raises
+        ------
+        InputError
+            When a landmark or the midline is missing or malformed.
+        """
         try:
             lm = doc["landmarks"]
-            pts = {k: np.asarray(lm[k]["position_mm"], dtype=np.float64).reshape(3) for k in LANDMARK_NAMES}
+            pts = {
+                k: np.asarray(lm[k]["position_mm"], dtype=np.float64).reshape(3)
+                for k in LANDMARK_NAMES
+            }
             conf = {k: float(lm[k].get("confidence", 1.0)) for k in LANDMARK_NAMES}
             src = {k: str(lm[k].get("source", "auto")) for k in LANDMARK_NAMES}
             m = doc["midline"]
             plane = Plane.make(m["point_mm"], m["normal"])
-            conf["midline"], src["midline"] = float(m.get("confidence", 1.0)), str(m.get("source", "auto"))
+            conf["midline"], src["midline"] = (
+                float(m.get("confidence", 1.0)),
+                str(m.get("source", "auto")),
+            )
             fr = doc.get("frame", {})
             up = np.asarray(fr.get("up", CAMERA_FRAME[0]), dtype=np.float64)
             ant = np.asarray(fr.get("anterior", CAMERA_FRAME[1]), dtype=np.float64)
@@ -152,7 +220,18 @@ class Landmarks:
         return cls(pts, conf, plane, up, ant, src)
 
     def save(self, path: str | Path) -> Path:
-        """Write the landmarks as JSON (atomic)."""
+        """Write the landmarks as JSON (atomic).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write.
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
         path = Path(path)
         atomic_write_bytes(path, (json.dumps(self.as_dict(), indent=2) + "\n").encode())
         return path
@@ -160,7 +239,16 @@ class Landmarks:
     def with_overrides(self, other: dict) -> Landmarks:
         """A copy with some landmarks (and/or the midline) replaced, marked ``manual``.
 
-        ``other`` maps names to (3,) positions, and optionally ``"midline"`` to a :class:`Plane`.
+        Parameters
+        ----------
+        other : dict
+            Landmark names to (3,) positions (mm), and optionally ``"midline"`` to a
+            :class:`Plane`.
+
+        Returns
+        -------
+        Landmarks
+            The copy; the landmarks not in ``other`` are unchanged.
         """
         pts, conf, src = dict(self.points), dict(self.confidence), dict(self.source)
         plane = self.midline
@@ -174,9 +262,16 @@ class Landmarks:
 
 
 def read_landmark_file(path: str | Path) -> dict:
-    """Read a landmarks JSON file: the format :meth:`Landmarks.save` writes, or a plain object
-    ``{"nipple_left": [x, y, z], ...}`` (mm, the mesh's frame); any subset of the names, and
-    optionally ``"midline": {"point_mm": [...], "normal": [...]}``.
+    """Read a landmarks JSON file (a complete record or overrides).
+
+    The format :meth:`Landmarks.save` writes, or a plain object ``{"nipple_left": [x, y, z],
+    ...}`` (mm, the mesh's frame); any subset of the names, and optionally ``"midline":
+    {"point_mm": [...], "normal": [...]}``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
 
     Returns
     -------
@@ -196,17 +291,24 @@ def read_landmark_file(path: str | Path) -> dict:
         raise InputError(f"landmarks file {path} is not valid JSON ({exc})") from None
     if not isinstance(doc, dict):
         raise InputError(f"landmarks file {path} must hold a JSON object of name -> [x, y, z]")
-    items = dict(doc.get("landmarks", {})) if "landmarks" in doc else {
-        k: v for k, v in doc.items() if k not in ("schema", "units", "frame", "midline")}
+    items = (
+        dict(doc.get("landmarks", {}))
+        if "landmarks" in doc
+        else {k: v for k, v in doc.items() if k not in ("schema", "units", "frame", "midline")}
+    )
     out: dict = {}
     for k, v in items.items():
         if k not in LANDMARK_NAMES:
-            raise InputError(f"landmarks file {path}: unknown landmark {k!r}; use {', '.join(LANDMARK_NAMES)}")
+            raise InputError(
+                f"landmarks file {path}: unknown landmark {k!r}; use {', '.join(LANDMARK_NAMES)}"
+            )
         pos = v.get("position_mm") if isinstance(v, dict) else v
         try:
             arr = np.asarray(pos, dtype=np.float64).reshape(3)
         except (TypeError, ValueError):
-            raise InputError(f"landmarks file {path}: {k} must be [x, y, z] in mm, got {pos!r}") from None
+            raise InputError(
+                f"landmarks file {path}: {k} must be [x, y, z] in mm, got {pos!r}"
+            ) from None
         if not np.isfinite(arr).all():
             raise InputError(f"landmarks file {path}: {k} has a non-finite coordinate")
         out[k] = arr
@@ -215,23 +317,49 @@ def read_landmark_file(path: str | Path) -> dict:
         try:
             out["midline"] = Plane.make(m["point_mm"], m["normal"])
         except (KeyError, TypeError, ValueError):
-            raise InputError(f"landmarks file {path}: midline needs point_mm [x, y, z] and normal [x, y, z]") from None
+            raise InputError(
+                f"landmarks file {path}: midline needs point_mm [x, y, z] and normal [x, y, z]"
+            ) from None
     return out
 
 
 def load_landmarks(path: str | Path) -> Landmarks:
-    """Read a complete landmarks file written by :meth:`Landmarks.save`."""
+    """Read a complete landmarks file written by :meth:`Landmarks.save`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+
+    Returns
+    -------
+    Landmarks
+        Every landmark and the midline, with their confidences and sources.
+
+    Raises
+    ------
+    InputError
+        When the file is missing, malformed or lacks a landmark or the midline.
+    """
     d = read_landmark_file(path)
     doc = json.loads(Path(path).read_text())
     missing = [n for n in LANDMARK_NAMES if n not in d] + ([] if "midline" in d else ["midline"])
     if missing:
-        raise InputError(f"landmarks file {path} lacks {', '.join(missing)}; it is only usable as overrides")
+        raise InputError(
+            f"landmarks file {path} lacks {', '.join(missing)}; it is only usable as overrides"
+        )
     fr = doc.get("frame", {})
     up = np.asarray(fr.get("up", CAMERA_FRAME[0]), float)
     ant = np.asarray(fr.get("anterior", CAMERA_FRAME[1]), float)
     lm = doc.get("landmarks", {})
-    conf = {k: float(lm.get(k, {}).get("confidence", 1.0)) if isinstance(lm.get(k), dict) else 1.0 for k in LANDMARK_NAMES}
-    src = {k: lm.get(k, {}).get("source", "manual") if isinstance(lm.get(k), dict) else "manual" for k in LANDMARK_NAMES}
+    conf = {
+        k: float(lm.get(k, {}).get("confidence", 1.0)) if isinstance(lm.get(k), dict) else 1.0
+        for k in LANDMARK_NAMES
+    }
+    src = {
+        k: lm.get(k, {}).get("source", "manual") if isinstance(lm.get(k), dict) else "manual"
+        for k in LANDMARK_NAMES
+    }
     conf["midline"] = float(doc["midline"].get("confidence", 1.0))
     src["midline"] = doc["midline"].get("source", "manual")
     return Landmarks({k: d[k] for k in LANDMARK_NAMES}, conf, d["midline"], up, ant, src)
@@ -286,8 +414,20 @@ def _profile(y: np.ndarray, z: np.ndarray, lo: float, hi: float, step: float = 2
 
 
 def boundary_loops(faces: np.ndarray) -> list[list[int]]:
-    """The boundary of a triangle set as loops of vertex indices, each following its faces'
-    boundary edges (``a -> b`` as in the face): the outline and every hole."""
+    """The boundary of a triangle set as loops of vertex indices: the outline and every hole.
+
+    Each loop follows its faces' boundary edges (``a -> b`` as in the face).
+
+    Parameters
+    ----------
+    faces : (F, 3) int ndarray
+        The triangles.
+
+    Returns
+    -------
+    list of list of int
+        One list of vertex indices per loop (loops under 3 vertices left out).
+    """
     faces = np.asarray(faces)
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     if not len(e):
@@ -320,8 +460,10 @@ def boundary_loops(faces: np.ndarray) -> list[list[int]]:
 
 
 def _nipple_holes(v: np.ndarray, f: np.ndarray, to_body) -> np.ndarray:
-    """(H, 4): body-frame centre and perimeter (mm) of each small hole of the mesh (perimeter
-    10 to 90 mm): a scan loses the dark areola around a nipple as such a hole."""
+    """(H, 4): body-frame centre and perimeter (mm) of each small hole of the mesh.
+
+    Small: perimeter 10 to 90 mm; a scan loses the dark areola around a nipple as such a hole.
+    """
     out, per_all = [], []
     for loop in boundary_loops(f):
         q = v[loop]
@@ -335,8 +477,9 @@ def _nipple_holes(v: np.ndarray, f: np.ndarray, to_body) -> np.ndarray:
 
 
 def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.ndarray | None:
-    """The fold's lowest point where the crease itself is hidden (a scan from the front): per
-    5 mm column below the nipple, the front profile (most anterior sample per 2 mm of height)
+    """The fold's lowest point where the crease itself is hidden (a scan from the front).
+
+    Per 5 mm column below the nipple, the front profile (most anterior sample per 2 mm of height)
     drops by more than 10 mm from the breast's lower pole to the chest wall; the top of the
     chest-wall part is the fold in that column. A quadratic through the columns' folds; the
     middle of its stretch within 3 mm of its lowest gives the lowest point (the fold is flat
@@ -361,7 +504,9 @@ def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.
             if tops[i - 1] - tops[i] > 10.0 and ys[i - 1] - ys[i] < 30.0:
                 k = np.flatnonzero(ybin == -ub[i])
                 j = k[np.argmax(qc[k, 2])]
-                fx.append(qc[j, 0]); fy.append(qc[j, 1]); fpts.append(qc[j])
+                fx.append(qc[j, 0])
+                fy.append(qc[j, 1])
+                fpts.append(qc[j])
                 break
     if len(fx) < 5:
         return None
@@ -374,8 +519,9 @@ def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.
     return fpts[np.argmin(np.abs(fx - xs))]
 
 
-def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRAME[1],
-                     voxel_mm: float = 2.0) -> Landmarks:
+def detect_landmarks(
+    vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRAME[1], voxel_mm: float = 2.0
+) -> Landmarks:
     """Propose the torso landmarks and the midline plane from a torso mesh.
 
     Parameters
@@ -412,8 +558,10 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
     b = (v[used] - c0) @ m.T
     nb = vn[used] @ m.T
     if np.ptp(b[:, 1]) < 150.0 or np.ptp(b[:, 0]) < 150.0:
-        raise InputError(f"the mesh spans {np.ptp(b[:, 0]):.0f} x {np.ptp(b[:, 1]):.0f} mm; a torso "
-                         "front (both breasts and the sternum) is needed for landmarks")
+        raise InputError(
+            f"the mesh spans {np.ptp(b[:, 0]):.0f} x {np.ptp(b[:, 1]):.0f} mm; a torso "
+            "front (both breasts and the sternum) is needed for landmarks"
+        )
     p, n = _voxel_samples(b, nb, voxel_mm)
     front = n[:, 2] > 0
     if front.mean() < 0.3 and (n[:, 2] < 0).mean() > 0.6:  # winding inwards: flip
@@ -462,9 +610,14 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
     # 5. nipples
     prom = p[:, 2] - zmid_f
     for side, sgn in (("left", 1.0), ("right", -1.0)):
-        cand = np.flatnonzero((sgn * p[:, 0] > 25.0) & (n[:, 2] > 0.3) & (p[:, 1] < ymax - 0.05 * (ymax - ymin)))
+        cand = np.flatnonzero(
+            (sgn * p[:, 0] > 25.0) & (n[:, 2] > 0.3) & (p[:, 1] < ymax - 0.05 * (ymax - ymin))
+        )
         if len(cand) < 10:
-            raise InputError(f"no surface on the patient's {side} of the midline; is the whole torso front in the mesh?")
+            raise InputError(
+                f"no surface on the patient's {side} of the midline; is the whole torso front"
+                " in the mesh?"
+            )
         apex = cand[np.argmax(prom[cand])]
         win = np.flatnonzero(np.linalg.norm(p - p[apex], axis=1) < 40.0)
         win = win[n[win, 2] > 0]
@@ -486,9 +639,14 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
     # 6. folds
     for side, sgn in (("left", 1.0), ("right", -1.0)):
         nip = pts[f"nipple_{side}"]
-        cand = np.flatnonzero((p[:, 1] < nip[1] + 20.0) & (p[:, 1] > nip[1] - 160.0)
-                              & (np.abs(p[:, 0] - nip[0]) < 70.0) & (sgn * p[:, 0] > 10.0)
-                              & (p[:, 2] > zmid_f - 60.0) & (np.linalg.norm(p - nip, axis=1) > 25.0))
+        cand = np.flatnonzero(
+            (p[:, 1] < nip[1] + 20.0)
+            & (p[:, 1] > nip[1] - 160.0)
+            & (np.abs(p[:, 0] - nip[0]) < 70.0)
+            & (sgn * p[:, 0] > 10.0)
+            & (p[:, 2] > zmid_f - 60.0)
+            & (np.linalg.norm(p - nip, axis=1) > 25.0)
+        )
         if len(cand) < 10:
             pts[f"imf_{side}"] = nip + [0.0, -60.0, -30.0]
             conf[f"imf_{side}"] = 0.0
@@ -503,7 +661,9 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
                 continue
             j = sel[np.argmax(conc[sel])]
             if conc[j] > 0.5:
-                cx.append(p[cand[j], 0]); cy.append(p[cand[j], 1]); cw.append(conc[j])
+                cx.append(p[cand[j], 0])
+                cy.append(p[cand[j], 1])
+                cw.append(conc[j])
         cx, cy, cw = np.array(cx), np.array(cy), np.array(cw)
         if len(cx) >= 5:
             a2, a1, _ = np.polyfit(cx, cy, 2, w=np.sqrt(cw))
@@ -520,7 +680,11 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
                 conf[f"imf_{side}"] = 0.5
             else:
                 below = cand[p[cand, 1] < nip[1] - 5.0]
-                j = below[np.argmax(conc[np.isin(cand, below)])] if len(below) else cand[int(np.argmax(conc))]
+                j = (
+                    below[np.argmax(conc[np.isin(cand, below)])]
+                    if len(below)
+                    else cand[int(np.argmax(conc))]
+                )
                 pts[f"imf_{side}"] = p[j]
                 conf[f"imf_{side}"] = 0.1
 
@@ -531,7 +695,7 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
     zf = np.interp(yc, yc[have], zmid[have])
     dd = np.full(len(yc), np.nan)
     if len(yc) > 2 * k + 2:
-        dd[k:-k] = 0.5 * (zf[: -2 * k] + zf[2 * k:]) - zf[k:-k]
+        dd[k:-k] = 0.5 * (zf[: -2 * k] + zf[2 * k :]) - zf[k:-k]
         ylo, yhi = yc[have].min(), yc[have].max()
         dd[(yc - 12.0 < ylo) | (yc + 12.0 > yhi)] = np.nan
         dd = np.convolve(np.nan_to_num(dd, nan=-1e3), np.ones(3) / 3.0, mode="same")
@@ -564,15 +728,39 @@ def detect_landmarks(vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRA
         if k in in_hole:  # the centre of the hole the nipple left: no surface there
             snapped[i] = world[i]
     plane = Plane.make(plane_b.point @ m + c0, plane_b.normal @ m)
-    return Landmarks({k: snapped[i] for i, k in enumerate(names)}, conf, plane, ey, ez,
-                     {k: "auto" for k in names + ["midline"]})
+    return Landmarks(
+        {k: snapped[i] for i, k in enumerate(names)},
+        conf,
+        plane,
+        ey,
+        ez,
+        {k: "auto" for k in names + ["midline"]},
+    )
 
 
-def landmarks_for(vertices, faces, *, overrides: dict | None = None, up=CAMERA_FRAME[0],
-                  anterior=CAMERA_FRAME[1]) -> Landmarks:
+def landmarks_for(
+    vertices, faces, *, overrides: dict | None = None, up=CAMERA_FRAME[0], anterior=CAMERA_FRAME[1]
+) -> Landmarks:
     """Detected landmarks with ``overrides`` (from :func:`read_landmark_file`) applied.
 
     When ``overrides`` holds every landmark and the midline, nothing is detected.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+        The torso mesh's vertices.
+    faces : (F, 3) int
+        Its triangles (consistent winding).
+    overrides : dict, optional
+        Landmark names to (3,) positions (mm), and optionally ``"midline"`` to a Plane.
+    up, anterior : (3,) float
+        Directions of the patient's up and front in the mesh's frame (see
+        :func:`detect_landmarks`).
+
+    Returns
+    -------
+    Landmarks
+        The detected landmarks, the overridden ones marked ``manual``.
     """
     ov = dict(overrides or {})
     if all(k in ov for k in LANDMARK_NAMES) and "midline" in ov:
@@ -581,7 +769,13 @@ def landmarks_for(vertices, faces, *, overrides: dict | None = None, up=CAMERA_F
         if plane.normal @ ex < 0:
             plane = Plane(plane.point, -plane.normal)
         names = list(LANDMARK_NAMES) + ["midline"]
-        return Landmarks({k: ov[k] for k in LANDMARK_NAMES}, {k: 1.0 for k in names}, plane, ey, ez,
-                         {k: "manual" for k in names})
+        return Landmarks(
+            {k: ov[k] for k in LANDMARK_NAMES},
+            {k: 1.0 for k in names},
+            plane,
+            ey,
+            ez,
+            {k: "manual" for k in names},
+        )
     lm = detect_landmarks(vertices, faces, up=up, anterior=anterior)
     return lm.with_overrides(ov) if ov else lm

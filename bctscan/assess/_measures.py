@@ -1,5 +1,7 @@
-"""Cosmetic measures of a torso from its landmarks: breast volumes, left/right asymmetry,
-landmark distances and the breast retraction assessment (mm, ml, %).
+"""Cosmetic measures of a torso from its landmarks (mm, ml, %).
+
+Breast volumes, left/right asymmetry, landmark distances and the breast retraction
+assessment.
 
 Sides are the patient's: for a camera facing her, her left breast is on the image's right
 (+x in the camera frame). Formulas and the chest-wall closure are in ``docs/measures.md``.
@@ -36,8 +38,18 @@ class BreastRegion:
     ellipse: tuple = (0.0, 0.0, 1.0, 1.0, 1.0)
 
     def radius(self, body: np.ndarray) -> np.ndarray:
-        """(N,) the outline's elliptic radius of (N, 3) body-coordinate points (<= 1 inside;
-        points on the other side of the midline get +inf)."""
+        """The outline's elliptic radius of body-coordinate points (<= 1 inside).
+
+        Parameters
+        ----------
+        body : (N, 3) float ndarray, mm
+            Points in body coordinates (:meth:`Landmarks.body`).
+
+        Returns
+        -------
+        (N,) float ndarray
+            The radius; +inf for points on the other side of the midline.
+        """
         x0, y0, half_w, up, down = self.ellipse
         b = np.asarray(body, dtype=np.float64)
         dx = (b[:, 0] - x0) / half_w
@@ -47,21 +59,32 @@ class BreastRegion:
         return np.where(sgn * b[:, 0] > 0.0, r, np.inf)
 
 
-def breast_region(vertices, faces, lm: Landmarks, side: str, *, plane: Plane | None = None) -> BreastRegion:
+def breast_region(
+    vertices, faces, lm: Landmarks, side: str, *, plane: Plane | None = None
+) -> BreastRegion:
     """The breast region of one side and its chest-wall plane.
-
-    Parameters
-    ----------
-    vertices : (V, 3) float, mm
-    faces : (F, 3) int
-    lm : Landmarks
-    side : {"left", "right"} (the patient's)
-    plane : Plane, optional
-        Use this chest wall instead of fitting one (follow-up: the same plane both visits).
 
     The chest wall is the least-squares plane through the region's rim vertices that lie on
     its outer outline (ellipse radius >= 0.85; holes inside the region are ignored), normal
     turned anterior.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+        The torso mesh's vertices.
+    faces : (F, 3) int
+        Its triangles.
+    lm : Landmarks
+        The torso's landmarks.
+    side : {"left", "right"}
+        The patient's side.
+    plane : Plane, optional
+        Use this chest wall instead of fitting one (follow-up: the same plane both visits).
+
+    Returns
+    -------
+    BreastRegion
+        The region's masks, its outline and its chest-wall plane.
     """
     if side not in SIDES:
         raise InputError(f"side must be 'left' or 'right', got {side!r}")
@@ -80,29 +103,50 @@ def breast_region(vertices, faces, lm: Landmarks, side: str, *, plane: Plane | N
     vin = (r <= 1.0) & (sgn * b[:, 0] > 0.0) & (b[:, 2] > fold[2] - 60.0)
     fm = vin[f].all(axis=1)
     if fm.sum() < 20:
-        raise InputError(f"the {side} breast region holds {int(fm.sum())} triangles; is that breast in the mesh?")
+        raise InputError(
+            f"the {side} breast region holds {int(fm.sum())} triangles; is that breast in the mesh?"
+        )
     if plane is None:
         rim = boundary_vertices(f[fm])
         rim = rim[r[rim] >= 0.85]
         if len(rim) < 10:
-            raise InputError(f"the {side} breast region has no rim on the chest wall; is the mesh cut inside the breast?")
+            raise InputError(
+                f"the {side} breast region has no rim on the chest wall; is the mesh cut inside"
+                " the breast?"
+            )
         plane = fit_plane(v[rim])
         if plane.normal @ lm.anterior_axis < 0:
             plane = Plane(plane.point, -plane.normal)
-    return BreastRegion(side, fm, vin, plane, (float(nip[0]), float(nip[1]), float(half_w), float(up), float(down)))
+    return BreastRegion(
+        side, fm, vin, plane, (float(nip[0]), float(nip[1]), float(half_w), float(up), float(down))
+    )
 
 
-def fill_holes(vertices: np.ndarray, faces: np.ndarray, plane: Plane) -> tuple[np.ndarray, np.ndarray]:
-    """Close the holes inside a surface region with one fan per hole (from the hole's mean
-    point), keeping the winding; the outer outline (the loop enclosing the largest area seen
-    along the plane's normal) stays open.
+def fill_holes(
+    vertices: np.ndarray, faces: np.ndarray, plane: Plane
+) -> tuple[np.ndarray, np.ndarray]:
+    """Close the holes inside a surface region with one fan per hole, keeping the winding.
 
-    A scan from the front leaves holes where the skin is too dark (areola) or hidden (under a
-    hanging breast); without filling, each would drop ``area x height`` from the volume.
+    Each fan starts from the hole's mean point; the outer outline (the loop enclosing the
+    largest area seen along the plane's normal) stays open. A scan from the front leaves holes
+    where the skin is too dark (areola) or hidden (under a hanging breast); without filling,
+    each would drop ``area x height`` from the volume.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float ndarray, mm
+        The region's mesh vertices.
+    faces : (F, 3) int ndarray
+        The region's triangles.
+    plane : Plane
+        The chest wall: the outline is the largest loop seen along its normal.
 
     Returns
     -------
-    (vertices (V + H, 3), faces (F + new, 3)) with one new vertex per hole.
+    vertices : (V + H, 3) float ndarray, mm
+        With one new vertex per hole.
+    faces : (F + new, 3) int ndarray
+        With the fans.
     """
     loops = boundary_loops(faces)
     if len(loops) < 2:
@@ -133,8 +177,10 @@ def fill_holes(vertices: np.ndarray, faces: np.ndarray, plane: Plane) -> tuple[n
 
 
 def _surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float) -> np.ndarray:
-    """(N, 3) points covering the triangles at most ``spacing`` mm apart (the vertices and a
-    barycentric grid on each triangle)."""
+    """(N, 3) points covering the triangles at most ``spacing`` mm apart.
+
+    The vertices and a barycentric grid on each triangle.
+    """
     tri = vertices[faces]
     edge = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
     levels = np.clip(np.ceil(edge / spacing).astype(int), 1, 40)
@@ -149,7 +195,7 @@ def _surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float) ->
 
 @dataclass(frozen=True)
 class HeightField:
-    """A breast region seen along its chest-wall plane's normal (see :func:`breast_height_field`).
+    """A breast region seen along its chest-wall plane's normal (:func:`breast_height_field`).
 
     ``height`` (A, B) mm above the plane per ``cell_mm`` square cell (the filled field);
     ``inside`` (A, B) bool, the cell is in the region's outline; ``covered`` (A, B) bool, the
@@ -170,21 +216,17 @@ class HeightField:
     measured: np.ndarray | None = field(repr=False, default=None)
 
 
-def breast_height_field(vertices, faces, region: BreastRegion, lm: Landmarks, *, cell_mm: float = 2.0,
-                        face_mask=None, grid: tuple | None = None) -> HeightField:
+def breast_height_field(
+    vertices,
+    faces,
+    region: BreastRegion,
+    lm: Landmarks,
+    *,
+    cell_mm: float = 2.0,
+    face_mask=None,
+    grid: tuple | None = None,
+) -> HeightField:
     """The front height field of one breast over its chest-wall plane, gaps filled.
-
-    Parameters
-    ----------
-    vertices : (V, 3) float, mm
-    faces : (F, 3) int
-    region : BreastRegion
-        Its outline (:meth:`BreastRegion.radius`) and chest-wall plane.
-    lm : Landmarks
-    cell_mm : float
-        Grid step on the plane (mm).
-    face_mask : (F,) bool, optional
-        The faces to use (default the region's).
 
     The surface is sampled (points at most ``cell_mm / 2`` apart) and each cell of the plane
     takes the highest sample above it: the skin seen from the front (under a hanging breast
@@ -193,6 +235,28 @@ def breast_height_field(vertices, faces, region: BreastRegion, lm: Landmarks, *,
     all; a dark areola) are filled by linear interpolation between the measured cells and a
     ring just outside the outline that holds the measured height or, where not measured, 0
     (the chest wall).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+        The torso mesh's vertices.
+    faces : (F, 3) int
+        Its triangles.
+    region : BreastRegion
+        Its outline (:meth:`BreastRegion.radius`) and chest-wall plane.
+    lm : Landmarks
+        The torso's landmarks (its body axes).
+    cell_mm : float
+        Grid step on the plane (mm).
+    face_mask : (F,) bool, optional
+        The faces to use (default the region's).
+    grid : tuple of int, optional
+        Another field's ``grid`` to use instead of fitting one (follow-up: cell by cell).
+
+    Returns
+    -------
+    HeightField
+        The filled heights (mm), the outline, the measured cells and the volumes (ml).
     """
     from scipy.interpolate import griddata
     from scipy.ndimage import binary_dilation
@@ -223,7 +287,9 @@ def breast_height_field(vertices, faces, region: BreastRegion, lm: Landmarks, *,
         ia, ib, h = ia[ok], ib[ok], h[ok]
     top = np.full((na, nb), -np.inf)
     np.maximum.at(top, (ia - a0, ib - b0), h)
-    A, B = np.meshgrid((np.arange(na) + a0 + 0.5) * cell_mm, (np.arange(nb) + b0 + 0.5) * cell_mm, indexing="ij")
+    A, B = np.meshgrid(
+        (np.arange(na) + a0 + 0.5) * cell_mm, (np.arange(nb) + b0 + 0.5) * cell_mm, indexing="ij"
+    )
     centres = region.plane.point + A[..., None] * ax + B[..., None] * ay
     inside = (region.radius(lm.body(centres.reshape(-1, 3))) <= 1.0).reshape(A.shape)
     covered = np.isfinite(top)
@@ -235,14 +301,27 @@ def breast_height_field(vertices, faces, region: BreastRegion, lm: Landmarks, *,
     filled = np.where(inside & covered, top, 0.0)
     gap = inside & ~covered
     if gap.any():
-        filled[gap] = griddata(np.stack([A[known], B[known]], axis=1), value[known], (A[gap], B[gap]),
-                               method="linear", fill_value=0.0)
+        filled[gap] = griddata(
+            np.stack([A[known], B[known]], axis=1),
+            value[known],
+            (A[gap], B[gap]),
+            method="linear",
+            fill_value=0.0,
+        )
     cell = cell_mm * cell_mm / 1000.0
     vol = float(np.maximum(filled[inside], 0.0).sum() * cell)
     measured = float(np.maximum(filled[inside & covered], 0.0).sum() * cell)
-    return HeightField(filled, inside, covered & inside, cell_mm, vol, measured,
-                       float((inside & covered).sum() / max(inside.sum(), 1)), (a0, b0, na, nb),
-                       np.where(covered, top, np.nan))
+    return HeightField(
+        filled,
+        inside,
+        covered & inside,
+        cell_mm,
+        vol,
+        measured,
+        float((inside & covered).sum() / max(inside.sum(), 1)),
+        (a0, b0, na, nb),
+        np.where(covered, top, np.nan),
+    )
 
 
 def change_volume(previous: HeightField, current: HeightField) -> float:
@@ -252,6 +331,18 @@ def change_volume(previous: HeightField, current: HeightField) -> float:
     outline one of them misses take the change interpolated (linearly) between those cells
     and 0 on a ring just outside the outline. Filling the *change* rather than each visit's
     heights keeps a dent next to the unmeasured band from being counted again in the band.
+
+    Parameters
+    ----------
+    previous : HeightField
+        The earlier visit's field.
+    current : HeightField
+        The later visit's field, on ``previous``'s grid.
+
+    Returns
+    -------
+    float
+        The volume change, ml (> 0: the breast grew).
     """
     from scipy.interpolate import griddata
     from scipy.ndimage import binary_dilation
@@ -270,13 +361,34 @@ def change_volume(previous: HeightField, current: HeightField) -> float:
     if gap.any():
         ii, jj = np.nonzero(known)
         gi, gj = np.nonzero(gap)
-        d[gap] = griddata(np.stack([ii, jj], axis=1), d[known], (gi, gj), method="linear", fill_value=0.0)
-    return float(d[inside].sum() * previous.cell_mm ** 2 / 1000.0)
+        d[gap] = griddata(
+            np.stack([ii, jj], axis=1), d[known], (gi, gj), method="linear", fill_value=0.0
+        )
+    return float(d[inside].sum() * previous.cell_mm**2 / 1000.0)
 
 
 def region_volume(vertices, faces, face_mask, plane: Plane) -> float:
-    """Volume (ml) between a breast region, its holes filled (:func:`fill_holes`), and the
-    chest-wall plane (:func:`bctscan.assess.volume`)."""
+    """Volume (ml) between a breast region and the chest-wall plane.
+
+    The region's holes are filled first (:func:`fill_holes`); the volume is
+    :func:`bctscan.assess.volume`'s.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+        The torso mesh's vertices.
+    faces : (F, 3) int
+        Its triangles.
+    face_mask : (F,) bool
+        The region's faces.
+    plane : Plane
+        The chest wall.
+
+    Returns
+    -------
+    float
+        The volume, ml.
+    """
     f = np.asarray(faces)[np.asarray(face_mask, dtype=bool)]
     v2, f2 = fill_holes(np.asarray(vertices, dtype=np.float64), f, plane)
     return volume(v2, f2, plane=plane).ml
@@ -300,44 +412,82 @@ class Measures:
     regions: dict = field(repr=False, default_factory=dict)
 
     def as_dict(self) -> dict:
+        """The measures as a JSON-ready dict (what ``bctscan measure --json`` writes).
+
+        Returns
+        -------
+        dict
+            The convention, units, landmarks, volumes, asymmetry, distances and pBRA.
+        """
         lm = self.landmarks
         return {
-            "convention": "sides are the patient's; her left is on the image's right (+x, camera frame)",
+            "convention": (
+                "sides are the patient's; her left is on the image's right (+x, camera frame)"
+            ),
             "units": {"length": "mm", "volume": "ml", "pbra": "%"},
             "landmarks": {k: np.asarray(v, float).round(3).tolist() for k, v in lm.points.items()},
             "landmark_confidence": {k: round(float(c), 3) for k, c in lm.confidence.items()},
             "landmark_source": dict(lm.source),
-            "midline": {"point_mm": lm.midline.point.round(3).tolist(), "normal": lm.midline.normal.round(6).tolist()},
+            "midline": {
+                "point_mm": lm.midline.point.round(3).tolist(),
+                "normal": lm.midline.normal.round(6).tolist(),
+            },
             "volume_ml": {k: round(float(x), 2) for k, x in self.volume_ml.items()},
             "volume_ratio": round(float(self.volume_ratio), 4),
-            "volume_measured_ml": {k: round(float(x), 2) for k, x in self.volume_measured_ml.items()},
+            "volume_measured_ml": {
+                k: round(float(x), 2) for k, x in self.volume_measured_ml.items()
+            },
             "volume_coverage": {k: round(float(x), 3) for k, x in self.coverage.items()},
-            "asymmetry_mm": {"mean": round(self.asymmetry_mean_mm, 3), "p95": round(self.asymmetry_p95_mm, 3)},
-            "distances_mm": {k: {s: round(float(x), 2) for s, x in d.items()} for k, d in self.distances_mm.items()},
+            "asymmetry_mm": {
+                "mean": round(self.asymmetry_mean_mm, 3),
+                "p95": round(self.asymmetry_p95_mm, 3),
+            },
+            "distances_mm": {
+                k: {s: round(float(x), 2) for s, x in d.items()}
+                for k, d in self.distances_mm.items()
+            },
             "bra_mm": round(self.bra_mm, 2),
             "pbra": round(self.pbra, 2),
             "pbra_reference": self.pbra_reference,
         }
 
     def format(self) -> str:
+        """A short human-readable table, one row per measure and side.
+
+        Returns
+        -------
+        str
+            The table (mm, ml, %) and the landmarks.
+        """
         d = self.distances_mm
-        lines = ["measure                          left      right",
-                 f"{'breast volume (ml)':<28}{self.volume_ml['left']:>10.1f} {self.volume_ml['right']:>10.1f}"]
-        for key, label in (("sternal_notch_to_nipple", "notch to nipple (mm)"),
-                           ("sternal_notch_to_nipple_surface", "  along the skin (mm)"),
-                           ("nipple_to_midline", "nipple to midline (mm)"),
-                           ("nipple_to_fold", "nipple to fold (mm)"),
-                           ("nipple_to_fold_surface", "  along the skin (mm)")):
+        lines = [
+            "measure                          left      right",
+            f"{'breast volume (ml)':<28}{self.volume_ml['left']:>10.1f}"
+            f" {self.volume_ml['right']:>10.1f}",
+        ]
+        for key, label in (
+            ("sternal_notch_to_nipple", "notch to nipple (mm)"),
+            ("sternal_notch_to_nipple_surface", "  along the skin (mm)"),
+            ("nipple_to_midline", "nipple to midline (mm)"),
+            ("nipple_to_fold", "nipple to fold (mm)"),
+            ("nipple_to_fold_surface", "  along the skin (mm)"),
+        ):
             if key not in d:
                 continue
             lines.append(f"{label:<28}{d[key]['left']:>10.1f} {d[key]['right']:>10.1f}")
-        lines += [f"volume ratio left/right: {self.volume_ratio:.3f}",
-                  f"asymmetry (mirror distance): mean {self.asymmetry_mean_mm:.2f} mm, p95 {self.asymmetry_p95_mm:.2f} mm",
-                  f"BRA {self.bra_mm:.1f} mm, pBRA {self.pbra:.1f} % ({self.pbra_reference})",
-                  "landmarks (mm)            x        y        z   confidence"]
+        lines += [
+            f"volume ratio left/right: {self.volume_ratio:.3f}",
+            f"asymmetry (mirror distance): mean {self.asymmetry_mean_mm:.2f} mm,"
+            f" p95 {self.asymmetry_p95_mm:.2f} mm",
+            f"BRA {self.bra_mm:.1f} mm, pBRA {self.pbra:.1f} % ({self.pbra_reference})",
+            "landmarks (mm)            x        y        z   confidence",
+        ]
         for k, p in self.landmarks.points.items():
-            lines.append(f"  {k:<18}{p[0]:>9.1f}{p[1]:>9.1f}{p[2]:>9.1f}   {self.landmarks.confidence.get(k, 1.0):.2f}"
-                         f"{'  (manual)' if self.landmarks.source.get(k) == 'manual' else ''}")
+            lines.append(
+                f"  {k:<18}{p[0]:>9.1f}{p[1]:>9.1f}{p[2]:>9.1f}"
+                f"   {self.landmarks.confidence.get(k, 1.0):.2f}"
+                f"{'  (manual)' if self.landmarks.source.get(k) == 'manual' else ''}"
+            )
         lines.append("sides are the patient's: her left is on the image's right")
         return "\n".join(lines)
 
@@ -355,9 +505,21 @@ def bra(lm: Landmarks, *, treated: str | None = None) -> tuple[float, float, str
     where ``ref`` is the untreated side when ``treated`` is given, else the mean of the two
     sides' ``sqrt(X^2 + Y^2)``.
 
+    Parameters
+    ----------
+    lm : Landmarks
+        The torso's landmarks.
+    treated : {"left", "right"}, optional
+        The treated side; the other one is then the reference.
+
     Returns
     -------
-    (bra_mm, pbra_percent, reference)
+    bra_mm : float
+        BRA, mm.
+    pbra_percent : float
+        pBRA, %.
+    reference : str
+        What the pBRA is relative to, in words.
     """
     xy = {}
     notch = lm.body(lm["sternal_notch"][None])[0]
@@ -384,8 +546,9 @@ def surface_distance(vertices, faces, a, b, anterior, *, step_mm: float = 1.0) -
     direction (the tape's plane: it lies on the skin facing the observer); between the two
     points, at every ``step_mm`` along ``a -> b``, the most anterior point of the cut is the
     tape's (a point more than 20 mm behind the front within 4 mm along is the far side of a
-    closed mesh, left out); the length is that of the polyline ``a``, those points, ``b``. Where the surface
-    has a hole under the tape (a dark areola a scan misses), the tape spans it straight.
+    closed mesh, left out); the length is that of the polyline ``a``, those points, ``b``.
+    Where the surface has a hole under the tape (a dark areola a scan misses), the tape spans
+    it straight.
 
     Parameters
     ----------
@@ -395,6 +558,8 @@ def surface_distance(vertices, faces, a, b, anterior, *, step_mm: float = 1.0) -
         End points (landmarks on or near the surface).
     anterior : (3,) float
         The direction the skin faces (unit or not).
+    step_mm : float
+        Spacing of the tape's points along ``a -> b`` (mm).
 
     Returns
     -------
@@ -460,6 +625,20 @@ def landmark_distances(lm: Landmarks, vertices=None, faces=None) -> dict:
     also along the skin (:func:`surface_distance`, as a tape measure reads them, the way the
     clinical definitions take them): ``sternal_notch_to_nipple_surface`` and
     ``nipple_to_fold_surface`` (over the lower pole).
+
+    Parameters
+    ----------
+    lm : Landmarks
+        The torso's landmarks.
+    vertices : (V, 3) float, mm, optional
+        The torso mesh's vertices, for the distances along the skin.
+    faces : (F, 3) int, optional
+        Its triangles (with ``vertices``).
+
+    Returns
+    -------
+    dict
+        Distance name to ``{"left": mm, "right": mm}``.
     """
     out = {"sternal_notch_to_nipple": {}, "nipple_to_midline": {}, "nipple_to_fold": {}}
     if vertices is not None:
@@ -471,13 +650,18 @@ def landmark_distances(lm: Landmarks, vertices=None, faces=None) -> dict:
         out["nipple_to_fold"][s] = float(np.linalg.norm(n - lm[f"imf_{s}"]))
         if vertices is not None:
             ant = lm.anterior_axis
-            out["sternal_notch_to_nipple_surface"][s] = surface_distance(vertices, faces, lm["sternal_notch"], n, ant)
-            out["nipple_to_fold_surface"][s] = surface_distance(vertices, faces, n, lm[f"imf_{s}"], ant)
+            out["sternal_notch_to_nipple_surface"][s] = surface_distance(
+                vertices, faces, lm["sternal_notch"], n, ant
+            )
+            out["nipple_to_fold_surface"][s] = surface_distance(
+                vertices, faces, n, lm[f"imf_{s}"], ant
+            )
     return out
 
 
-def measure_torso(vertices, faces, lm: Landmarks, *, treated: str | None = None,
-                  asymmetry_max_mm: float = 20.0) -> Measures:
+def measure_torso(
+    vertices, faces, lm: Landmarks, *, treated: str | None = None, asymmetry_max_mm: float = 20.0
+) -> Measures:
     """Volumes, asymmetry, distances and pBRA of a torso mesh with its landmarks.
 
     Parameters
@@ -496,10 +680,10 @@ def measure_torso(vertices, faces, lm: Landmarks, *, treated: str | None = None,
     Measures
         ``volume_ml`` per side: the breast's front height field over its chest-wall plane,
         gaps filled (:func:`breast_region`, :func:`breast_height_field`);
-        ``volume_measured_ml`` the part over measured cells, ``coverage`` their fraction; ``volume_ratio`` =
-        left / right; ``asymmetry_*``: the surface mirrored in the midline plane, registered
-        onto itself by rigid ICP, the distances of the mirrored breast-region vertices to the
-        surface (mean and 95th percentile, mm); distances and pBRA as in
+        ``volume_measured_ml`` the part over measured cells, ``coverage`` their fraction;
+        ``volume_ratio`` = left / right; ``asymmetry_*``: the surface mirrored in the midline
+        plane, registered onto itself by rigid ICP, the distances of the mirrored breast-region
+        vertices to the surface (mean and 95th percentile, mm); distances and pBRA as in
         :func:`landmark_distances` and :func:`bra`.
     """
     v, f = check_mesh(vertices, faces, "torso mesh")
@@ -507,13 +691,22 @@ def measure_torso(vertices, faces, lm: Landmarks, *, treated: str | None = None,
     fields = {s: breast_height_field(v, f, regions[s], lm) for s in SIDES}
     vols = {s: fields[s].volume_ml for s in SIDES}
     mask = regions["left"].vertex_mask | regions["right"].vertex_mask
-    asy = asymmetry(v, f, plane=lm.midline, vertex_mask=mask, refine=True, max_distance=asymmetry_max_mm)
+    asy = asymmetry(
+        v, f, plane=lm.midline, vertex_mask=mask, refine=True, max_distance=asymmetry_max_mm
+    )
     d = asy.distances[np.isfinite(asy.distances)]
     b, pb, ref = bra(lm, treated=treated)
     return Measures(
-        landmarks=lm, volume_ml=vols, volume_measured_ml={s: fields[s].measured_ml for s in SIDES},
+        landmarks=lm,
+        volume_ml=vols,
+        volume_measured_ml={s: fields[s].measured_ml for s in SIDES},
         coverage={s: fields[s].coverage for s in SIDES},
         volume_ratio=vols["left"] / vols["right"] if vols["right"] > 0 else float("nan"),
-        asymmetry_mean_mm=float(asy.index_mm), asymmetry_p95_mm=float(np.percentile(d, 95)),
-        distances_mm=landmark_distances(lm, v, f), bra_mm=b, pbra=pb, pbra_reference=ref, regions=regions,
+        asymmetry_mean_mm=float(asy.index_mm),
+        asymmetry_p95_mm=float(np.percentile(d, 95)),
+        distances_mm=landmark_distances(lm, v, f),
+        bra_mm=b,
+        pbra=pb,
+        pbra_reference=ref,
+        regions=regions,
     )

@@ -1,5 +1,7 @@
-"""Comparing a scan with another scanner's mesh: rigid registration, distances both ways and
-coverage (mm)."""
+"""Comparing a scan with another scanner's mesh.
+
+Rigid registration, distances both ways and coverage (mm).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +10,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bctscan.assess._closest import MeshQuery, check_mesh
-from bctscan.assess._compare import IcpResult, MeshDistance, _kabsch, align_icp, mesh_distance, vertex_areas
+from bctscan.assess._compare import (
+    IcpResult,
+    MeshDistance,
+    _kabsch,
+    align_icp,
+    mesh_distance,
+    vertex_areas,
+)
 from bctscan.errors import InputError
 
 
@@ -33,26 +42,61 @@ class ReferenceComparison:
     vertices: np.ndarray = field(repr=False)
 
     def as_dict(self) -> dict:
-        return {"to_reference_mm": self.to_reference.as_dict(), "from_reference_mm": self.from_reference.as_dict(),
-                "coverage": round(self.coverage, 4), "overlap": round(self.overlap, 4),
-                "coverage_mm": self.coverage_mm, "init": self.init,
-                "registration": {"rms_mm": round(self.registration.rms, 3), "converged": self.registration.converged,
-                                 "matrix": np.round(self.registration.matrix, 6).tolist()}}
+        """The comparison as a JSON-ready dict (no per-vertex arrays).
+
+        Returns
+        -------
+        dict
+            Distances both ways (mm), coverage, overlap and the registration.
+        """
+        return {
+            "to_reference_mm": self.to_reference.as_dict(),
+            "from_reference_mm": self.from_reference.as_dict(),
+            "coverage": round(self.coverage, 4),
+            "overlap": round(self.overlap, 4),
+            "coverage_mm": self.coverage_mm,
+            "init": self.init,
+            "registration": {
+                "rms_mm": round(self.registration.rms, 3),
+                "converged": self.registration.converged,
+                "matrix": np.round(self.registration.matrix, 6).tolist(),
+            },
+        }
 
     def format(self) -> str:
+        """A short human-readable summary.
+
+        Returns
+        -------
+        str
+            The registration, the distances both ways (mm) and the coverage.
+        """
         a, b = self.to_reference, self.from_reference
-        return "\n".join([
-            f"registered ({self.init} start): rms {self.registration.rms:.2f} mm",
-            f"mesh -> reference: mean {a.mean:.2f} mm, mean signed {a.mean_signed:+.2f} mm, rms {a.rms:.2f}, p95 {a.p95:.2f}, max {a.max:.1f}",
-            f"reference -> mesh: mean {b.mean:.2f} mm, mean signed {b.mean_signed:+.2f} mm, rms {b.rms:.2f}, p95 {b.p95:.2f}, max {b.max:.1f}",
-            f"coverage of the reference within {self.coverage_mm:g} mm: {100 * self.coverage:.1f} %; "
-            f"mesh overlapping the reference: {100 * self.overlap:.1f} %",
-        ])
+        return "\n".join(
+            [
+                f"registered ({self.init} start): rms {self.registration.rms:.2f} mm",
+                f"mesh -> reference: mean {a.mean:.2f} mm, mean signed {a.mean_signed:+.2f} mm,"
+                f" rms {a.rms:.2f}, p95 {a.p95:.2f}, max {a.max:.1f}",
+                f"reference -> mesh: mean {b.mean:.2f} mm, mean signed {b.mean_signed:+.2f} mm,"
+                f" rms {b.rms:.2f}, p95 {b.p95:.2f}, max {b.max:.1f}",
+                f"coverage of the reference within {self.coverage_mm:g} mm:"
+                f" {100 * self.coverage:.1f} %; "
+                f"mesh overlapping the reference: {100 * self.overlap:.1f} %",
+            ]
+        )
 
 
-def compare_with_reference(vertices, faces, ref_vertices, ref_faces, *, init: np.ndarray | None = None,
-                           landmark_frames=None, coverage_mm: float = 3.0,
-                           reject_mm: float = 20.0) -> ReferenceComparison:
+def compare_with_reference(
+    vertices,
+    faces,
+    ref_vertices,
+    ref_faces,
+    *,
+    init: np.ndarray | None = None,
+    landmark_frames=None,
+    coverage_mm: float = 3.0,
+    reject_mm: float = 20.0,
+) -> ReferenceComparison:
     """Register a mesh onto a reference mesh (rigid) and measure the distances both ways.
 
     Parameters
@@ -69,6 +113,11 @@ def compare_with_reference(vertices, faces, ref_vertices, ref_faces, *, init: np
         Distance within which a surface counts as covered, mm.
     reject_mm : float
         ICP ignores pairs further apart than this, mm.
+
+    Returns
+    -------
+    ReferenceComparison
+        The registered mesh, the distances both ways and the coverage.
     """
     v, f = check_mesh(vertices, faces, "mesh")
     rv, rf = check_mesh(ref_vertices, ref_faces, "reference mesh")
@@ -83,7 +132,10 @@ def compare_with_reference(vertices, faces, ref_vertices, ref_faces, *, init: np
                 (u1, a1), (u2, a2) = landmark_frames
                 l1 = detect_landmarks(v, f, up=u1, anterior=a1)
                 l2 = detect_landmarks(rv, rf, up=u2, anterior=a2)
-                R, t = _kabsch(np.stack([l1[k] for k in LANDMARK_NAMES]), np.stack([l2[k] for k in LANDMARK_NAMES]))
+                R, t = _kabsch(
+                    np.stack([l1[k] for k in LANDMARK_NAMES]),
+                    np.stack([l2[k] for k in LANDMARK_NAMES]),
+                )
                 init[:3, :3], init[:3, 3] = R, t
                 how = "landmarks"
             except InputError:

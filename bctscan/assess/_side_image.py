@@ -1,5 +1,7 @@
-"""The side photograph: the torso segmented (Otsu on the smoothed image, largest component,
-holes filled) and its anterior edge per row to sub-pixel precision."""
+"""The side photograph: the torso segmented and its anterior edge per row, sub-pixel.
+
+The segmentation: Otsu on the smoothed image, the largest component, holes filled.
+"""
 
 from __future__ import annotations
 
@@ -10,8 +12,9 @@ from bctscan.assess._silhouette import Profile
 from bctscan.errors import InputError
 
 
-def segment_side_image(image, *, threshold: float | None = None, coarse_sigma: float = 3.0,
-                       sigma: float = 1.0) -> tuple[np.ndarray, np.ndarray, float, bool]:
+def segment_side_image(
+    image, *, threshold: float | None = None, coarse_sigma: float = 3.0, sigma: float = 1.0
+) -> tuple[np.ndarray, np.ndarray, float, bool]:
     """Segment the torso in a side photograph (coarse, pixel-level mask).
 
     The image is smoothed enough to wash out projected stripes (``coarse_sigma`` px), then
@@ -19,12 +22,25 @@ def segment_side_image(image, *, threshold: float | None = None, coarse_sigma: f
     on the far side of the threshold next to the background class, the background being the
     class that fills the image border. The largest connected part, holes filled.
 
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array_like
+        The side photograph, grey or colour, any integer or float range.
+    threshold : float, optional
+        The torso/background threshold in [0, 1]; default the three-class Otsu's.
+    coarse_sigma : float
+        Gaussian smoothing for the segmentation, px.
+    sigma : float
+        Gaussian smoothing of the returned grey image, px (0: none).
+
     Returns
     -------
     mask : (H, W) bool
+        The torso.
     g : (H, W) float32
         The lightly smoothed (``sigma``) grey image in [0, 1], for sub-pixel refinement.
     threshold : float
+        The threshold used, in [0, 1].
     bright : bool
         True when the torso is brighter than the background.
     """
@@ -37,7 +53,9 @@ def segment_side_image(image, *, threshold: float | None = None, coarse_sigma: f
     if img.ndim == 3:
         img = to_float01(img).mean(axis=2)
     if img.ndim != 2 or min(img.shape) < 8:
-        raise InputError(f"side image must be a 2D (grey) or colour image, got shape {np.asarray(image).shape}")
+        raise InputError(
+            f"side image must be a 2D (grey) or colour image, got shape {np.asarray(image).shape}"
+        )
     f = to_float01(img)
     if float(np.ptp(f)) < 1e-3:
         raise InputError("side image is blank (no contrast); no torso to segment")
@@ -63,15 +81,43 @@ def segment_side_image(image, *, threshold: float | None = None, coarse_sigma: f
     return mask, g.astype(np.float32), thr, bright
 
 
-def image_profile(image, camera: SideCamera, sign: int, *, threshold: float | None = None,
-                  sigma: float = 1.0, window: int = 10) -> Profile:
+def image_profile(
+    image,
+    camera: SideCamera,
+    sign: int,
+    *,
+    threshold: float | None = None,
+    sigma: float = 1.0,
+    window: int = 10,
+) -> Profile:
     """Anterior silhouette edge from a side photograph, sub-pixel, per integer image row.
 
     The coarse edge of :func:`segment_side_image` is refined on each row where the lightly
     smoothed intensity crosses halfway between the local background (outside the edge) and
     the skin just inside the edge -- the skin's own level, so a dark projected stripe
-    touching the edge does not pull the edge inwards. Two passes (the second re-reads the
-    skin level just inside the first estimate).
+    touching the edge does not pull the edge inwards. Three passes (the later ones re-read
+    the skin level just inside the previous estimate).
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array_like
+        The side photograph.
+    camera : SideCamera
+        The side camera (its distortion, if any, is undone on the edge points).
+    sign : int
+        +1 when the torso's front is at larger columns, else -1
+        (:func:`~bctscan.assess._side_camera.anterior_sign`).
+    threshold : float, optional
+        Passed to :func:`segment_side_image`.
+    sigma : float
+        Smoothing of the grey image the edge is refined on, px.
+    window : int
+        Half-width of the search around the coarse edge, px.
+
+    Returns
+    -------
+    Profile
+        The edge column per row (``points`` NaN, ``on_boundary`` None).
     """
     mask, g, _, bright = segment_side_image(image, threshold=threshold, sigma=sigma)
     pol = 1.0 if bright else -1.0
@@ -79,17 +125,17 @@ def image_profile(image, camera: SideCamera, sign: int, *, threshold: float | No
     h, w = mask.shape
     rows = np.flatnonzero(mask.any(axis=1))
     m = mask[rows]
-    if sign > 0:
-        c0 = w - 1 - np.argmax(m[:, ::-1], axis=1)  # last torso column
-    else:
-        c0 = np.argmax(m, axis=1)  # first torso column
+    # the last torso column (front at larger columns), else the first
+    c0 = w - 1 - np.argmax(m[:, ::-1], axis=1) if sign > 0 else np.argmax(m, axis=1)
     inside = (c0 + sign >= 0) & (c0 + sign < w)  # an edge at the image border is no edge
     rows, c0 = rows[inside], c0[inside]
 
     def sample(cols):
         cols = np.asarray(cols)
         ci = np.clip(cols, 0, w - 1)
-        return np.where((cols >= 0) & (cols < w), gp[rows[:, None] if cols.ndim == 2 else rows, ci], np.nan)
+        return np.where(
+            (cols >= 0) & (cols < w), gp[rows[:, None] if cols.ndim == 2 else rows, ci], np.nan
+        )
 
     off_out = np.arange(4, window + 1)
     bg = np.nanmedian(sample(c0[:, None] + sign * off_out[None, :]), axis=1)
@@ -127,4 +173,6 @@ def image_profile(image, camera: SideCamera, sign: int, *, threshold: float | No
         rows_i = np.arange(int(np.ceil(und[order[0], 1])), int(np.floor(und[order[-1], 1])) + 1)
         u = np.interp(rows_i, und[order, 1], und[order, 0])
         rows = rows_i
-    return Profile(rows=np.asarray(rows, dtype=np.int64), u=u, points=np.full((len(rows), 3), np.nan))
+    return Profile(
+        rows=np.asarray(rows, dtype=np.int64), u=u, points=np.full((len(rows), 3), np.nan)
+    )

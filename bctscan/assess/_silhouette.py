@@ -1,6 +1,9 @@
-"""A mesh seen by the side camera: the exact anterior edge of its silhouette per image row,
-the scan's open boundary edges, the ROI's height range and the surface-nearness test used to
-tell a covered row from an uncovered one."""
+"""A mesh seen by the side camera.
+
+The exact anterior edge of its silhouette per image row, the scan's open boundary edges, the
+ROI's height range and the surface-nearness test used to tell a covered row from an
+uncovered one.
+"""
 
 from __future__ import annotations
 
@@ -30,11 +33,19 @@ class Profile:
     on_boundary: np.ndarray | None = None
 
 
-
-
 def boundary_edge_mask(faces: np.ndarray) -> np.ndarray:
-    """(3F,) bool over the edges ``faces[:, [0, 1]], [1, 2], [2, 0]`` (in that stacked order):
-    True for an open boundary edge (used by exactly one triangle)."""
+    """Which edges of a triangle set are open boundary edges (used by exactly one triangle).
+
+    Parameters
+    ----------
+    faces : (F, 3) int ndarray
+        The triangles.
+
+    Returns
+    -------
+    (3F,) bool ndarray
+        Over the edges ``faces[:, [0, 1]], [1, 2], [2, 0]`` in that stacked order.
+    """
     f = np.asarray(faces, dtype=np.int64)
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     e.sort(axis=1)
@@ -43,8 +54,15 @@ def boundary_edge_mask(faces: np.ndarray) -> np.ndarray:
     return cnt[inv.reshape(-1)] == 1
 
 
-def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = "mesh",
-                 boundary_px: float | None = 1.0) -> Profile:
+def mesh_profile(
+    vertices,
+    faces,
+    camera: SideCamera,
+    sign: int,
+    *,
+    what: str = "mesh",
+    boundary_px: float | None = 1.0,
+) -> Profile:
     """Exact anterior silhouette edge of a mesh in the side camera, per integer image row.
 
     On each row the edge is the extreme crossing (in the anterior direction ``sign``) of the
@@ -52,6 +70,26 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
     crossing is, or lies within ``boundary_px`` columns of, a crossing of an open boundary
     edge (the rim of a hole or of the scan, which is no silhouette of the surface);
     ``boundary_px=None`` skips that test (``on_boundary`` is None).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+        The mesh's vertices, left camera frame.
+    faces : (F, 3) int
+        Its triangles.
+    camera : SideCamera
+        The side camera.
+    sign : int
+        +1 when the torso's front is at larger columns, else -1.
+    what : str
+        The mesh's name in error messages.
+    boundary_px : float or None
+        Tolerance of the open-boundary test, image columns; None skips it.
+
+    Returns
+    -------
+    Profile
+        The edge column and 3D point (side frame, mm) per row.
     """
     v, f = check_mesh(vertices, faces, what)
     uv, xs = camera.project(v)
@@ -68,8 +106,13 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
         fc = f[s : s + chunk]
         e = np.concatenate([fc[:, [0, 1]], fc[:, [1, 2]], fc[:, [2, 0]]])
         m = len(fc)
-        ob = np.concatenate([open_edge[s : s + m], open_edge[nf + s : nf + s + m],
-                             open_edge[2 * nf + s : 2 * nf + s + m]])
+        ob = np.concatenate(
+            [
+                open_edge[s : s + m],
+                open_edge[nf + s : nf + s + m],
+                open_edge[2 * nf + s : 2 * nf + s + m],
+            ]
+        )
         va, vb = uv[e[:, 0], 1], uv[e[:, 1], 1]
         lo = np.ceil(np.minimum(va, vb)).astype(np.int64)
         hi = np.floor(np.maximum(va, vb)).astype(np.int64)
@@ -118,8 +161,28 @@ def mesh_profile(vertices, faces, camera: SideCamera, sign: int, *, what: str = 
     return Profile(rows=rows, u=u[w], points=p[w], on_boundary=on_boundary)
 
 
-def roi_height_range(truth_or_vertices, camera: SideCamera, faces=None, face_roi=None) -> tuple[float, float] | None:
-    """Height range (mm, ``-Y_side``) of a mesh's ROI faces; None when there is no ROI."""
+def roi_height_range(
+    truth_or_vertices, camera: SideCamera, faces=None, face_roi=None
+) -> tuple[float, float] | None:
+    """Height range (mm, ``-Y_side``) of a mesh's ROI faces; None when there is no ROI.
+
+    Parameters
+    ----------
+    truth_or_vertices : GroundTruth-like or (V, 3) float, mm
+        An object with ``vertices``, ``faces`` and ``face_roi`` (when ``faces`` is None), or
+        the vertices.
+    camera : SideCamera
+        The side camera.
+    faces : (F, 3) int, optional
+        The triangles, with vertices given.
+    face_roi : (F,) bool, optional
+        The ROI faces, with vertices given.
+
+    Returns
+    -------
+    tuple of float or None
+        ``(lowest, highest)`` in mm, or None without ROI faces.
+    """
     if faces is None:
         v = np.asarray(truth_or_vertices.vertices, dtype=np.float64)
         faces = np.asarray(truth_or_vertices.faces)
@@ -145,11 +208,27 @@ def _mesh_parts(obj, what):
 
 
 def near_surface(points, vertices, faces, radius: float) -> np.ndarray:
-    """(N,) bool: the mesh's surface (not just a vertex) comes within ``radius`` mm of each point.
+    """Whether the mesh's surface (not just a vertex) comes within ``radius`` mm of each point.
 
     Exact: a vertex within ``radius`` decides at once; for the other points only the faces
     with a corner within ``radius`` + the longest edge can come that close, and those are
     searched exactly (point-to-triangle).
+
+    Parameters
+    ----------
+    points : (N, 3) array_like, mm
+        The points (non-finite ones are never near).
+    vertices : (V, 3) float, mm
+        The mesh's vertices.
+    faces : (F, 3) int
+        Its triangles.
+    radius : float
+        The distance, mm.
+
+    Returns
+    -------
+    (N,) bool ndarray
+        True where the surface is within ``radius``.
     """
     from scipy.spatial import cKDTree
 

@@ -1,5 +1,7 @@
-"""One surface check for every caller: change since a previous visit, distance to a reference,
-accuracy against a known true surface, and the side-view contour error.
+"""One surface check for every caller.
+
+The change since a previous visit, the distance to a reference, the accuracy against a known
+true surface, and the side-view contour error.
 
 The desktop app (result screen, mannequin validation), the command line's validation run and
 batch reprocessing all call :func:`check_surface`, so the same surface gives the same numbers
@@ -78,12 +80,19 @@ def the(source: str) -> str:
     return s if s.lower().startswith(("the ", "a ")) else f"the {s}"
 
 
-def check_surface(vertices: np.ndarray, faces: np.ndarray, *,
-                  previous: tuple[np.ndarray, np.ndarray, str] | None = None,
-                  reference: tuple[np.ndarray, np.ndarray, str] | None = None,
-                  truth: Any = None, side_image: np.ndarray | str | os.PathLike | None = None,
-                  side_camera: Any = None, contour: bool = True, progress: Progress | None = None,
-                  cancel: CancelToken | None = None) -> SurfaceCheck:
+def check_surface(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    *,
+    previous: tuple[np.ndarray, np.ndarray, str] | None = None,
+    reference: tuple[np.ndarray, np.ndarray, str] | None = None,
+    truth: Any = None,
+    side_image: np.ndarray | str | os.PathLike | None = None,
+    side_camera: Any = None,
+    contour: bool = True,
+    progress: Progress | None = None,
+    cancel: CancelToken | None = None,
+) -> SurfaceCheck:
     """Compare a reconstructed surface with whatever it can be compared with.
 
     Parameters
@@ -149,7 +158,9 @@ def check_surface(vertices: np.ndarray, faces: np.ndarray, *,
         d = mesh_distance(v, f, rv, rf)
         out.reference, out.reference_label = d, label
         out.metrics["reference"] = d.as_dict()
-        out.summary += f" Distance to {label}: mean {d.mean:.2f} mm, 95% {d.p95:.2f} mm, max {d.max:.2f} mm."
+        out.summary += (
+            f" Distance to {label}: mean {d.mean:.2f} mm, 95% {d.p95:.2f} mm, max {d.max:.2f} mm."
+        )
     if truth is not None:
         check_cancel(cancel, "comparison")
         if progress:
@@ -163,9 +174,11 @@ def check_surface(vertices: np.ndarray, faces: np.ndarray, *,
         out.accuracy = acc
         out.metrics["accuracy"] = acc.as_dict()
         a = {k: (math.nan if x is None else x) for k, x in out.metrics["accuracy"].items()}
-        out.summary += (f" Against the true surface: mean {a.get('mean', math.nan):.2f} mm, "
-                        f"95% {a.get('p95', math.nan):.2f} mm, "
-                        f"coverage {a.get('coverage', math.nan):.0%}.")
+        out.summary += (
+            f" Against the true surface: mean {a.get('mean', math.nan):.2f} mm, "
+            f"95% {a.get('p95', math.nan):.2f} mm, "
+            f"coverage {a.get('coverage', math.nan):.0%}."
+        )
         if contour:
             check_cancel(cancel, "comparison")
             try:
@@ -192,9 +205,11 @@ def check_surface(vertices: np.ndarray, faces: np.ndarray, *,
             log.exception("contour error failed")
             out.note = f"Contour error not available: {exc}"
     elif contour:
-        out.note = ("The side camera is not calibrated, so no contour error for this scan."
-                    if side_image is not None else
-                    "No side view or reference for this scan, so no contour error.")
+        out.note = (
+            "The side camera is not calibrated, so no contour error for this scan."
+            if side_image is not None
+            else "No side view or reference for this scan, so no contour error."
+        )
     if progress:
         progress("assess", 1.0)
     return out

@@ -9,7 +9,9 @@ import numpy as np
 from bctscan.errors import InputError
 
 
-def capture_contours(vertices: np.ndarray, faces: np.ndarray | None, truth, capture_dir: str | Path | None = None):
+def capture_contours(
+    vertices: np.ndarray, faces: np.ndarray | None, truth, capture_dir: str | Path | None = None
+):
     """Contour errors against the true mesh and, when the capture has one, the side photograph.
 
     Parameters
@@ -42,8 +44,16 @@ def capture_contours(vertices: np.ndarray, faces: np.ndarray | None, truth, capt
         from bctscan.io import read_image
 
         try:
-            contours.append(contour_error(vertices, faces, truth, side_image=read_image(side), roi=truth,
-                                          coverage_reference=truth))
+            contours.append(
+                contour_error(
+                    vertices,
+                    faces,
+                    truth,
+                    side_image=read_image(side),
+                    roi=truth,
+                    coverage_reference=truth,
+                )
+            )
         except InputError as exc:
             notes["side image"] = str(exc)
     return contours, notes

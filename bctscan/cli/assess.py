@@ -1,5 +1,7 @@
-"""``bctscan assess``: accuracy of a reconstructed mesh against a virtual capture's ground truth,
-or comparison with another scanner's mesh."""
+"""``bctscan assess``: a reconstructed mesh against ground truth or another scanner's mesh.
+
+Accuracy against a virtual capture's ground truth, or comparison with another scanner's mesh.
+"""
 
 from __future__ import annotations
 
@@ -16,33 +18,86 @@ TARGETS = {"light": "LIGHT_SKIN_TARGETS", "hard": "HARD_SCENE_TARGETS"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan assess`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser(
         "assess",
-        help="accuracy of a mesh against a virtual capture's ground truth, or against another scanner's mesh",
-        description="With --truth: point-to-triangle error, coverage and breast-ROI numbers of MESH "
-                    "against the ground truth of a virtual capture folder, plus the side-view contour "
-                    "error (against the true mesh and against the side photograph when present). "
-                    "With --reference: MESH registered rigidly onto another scanner's mesh, the "
-                    "distances both ways and the coverage.",
+        help="accuracy of a mesh against a virtual capture's ground truth, or against another"
+        " scanner's mesh",
+        description="With --truth: point-to-triangle error, coverage and breast-ROI numbers of "
+        "MESH against the ground truth of a virtual capture folder, plus the side-view contour "
+        "error (against the true mesh and against the side photograph when present). "
+        "With --reference: MESH registered rigidly onto another scanner's mesh, the "
+        "distances both ways and the coverage.",
     )
-    p.add_argument("mesh", metavar="MESH", help="reconstructed mesh (PLY, STL or OBJ), mm, left camera frame")
+    p.add_argument(
+        "mesh", metavar="MESH", help="reconstructed mesh (PLY, STL or OBJ), mm, left camera frame"
+    )
     which = p.add_mutually_exclusive_group(required=True)
-    which.add_argument("--truth", metavar="CAPTURE_DIR", help="virtual capture folder (has truth/truth.npz)")
-    which.add_argument("--reference", metavar="OTHER_MESH", help="another scanner's mesh (PLY, STL or OBJ), mm")
-    p.add_argument("--reference-y-up", action="store_true",
-                   help="OTHER_MESH has y up and faces +z (to start the registration from landmarks)")
-    p.add_argument("--coverage-mm", type=float, default=3.0, metavar="MM",
-                   help="distance within which a surface counts as covered (--reference; default 3)")
+    which.add_argument(
+        "--truth", metavar="CAPTURE_DIR", help="virtual capture folder (has truth/truth.npz)"
+    )
+    which.add_argument(
+        "--reference", metavar="OTHER_MESH", help="another scanner's mesh (PLY, STL or OBJ), mm"
+    )
+    p.add_argument(
+        "--reference-y-up",
+        action="store_true",
+        help="OTHER_MESH has y up and faces +z (to start the registration from landmarks)",
+    )
+    p.add_argument(
+        "--coverage-mm",
+        type=float,
+        default=3.0,
+        metavar="MM",
+        help="distance within which a surface counts as covered (--reference; default 3)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    p.add_argument("--plots", metavar="DIR", help="write contour_error.png, error_histogram.png, error_map.png, report.pdf "
-                                                  "(--reference: distance_map.png, distance_histogram.png)")
-    p.add_argument("--targets", choices=sorted(TARGETS), help="also check a target set (exit 1 if missed; --truth only)")
-    p.add_argument("--max-vertices", type=int, metavar="N", help="measure every k-th vertex so at most N are measured")
+    p.add_argument(
+        "--plots",
+        metavar="DIR",
+        help="write contour_error.png, error_histogram.png, error_map.png, report.pdf "
+        "(--reference: distance_map.png, distance_histogram.png)",
+    )
+    p.add_argument(
+        "--targets",
+        choices=sorted(TARGETS),
+        help="also check a target set (exit 1 if missed; --truth only)",
+    )
+    p.add_argument(
+        "--max-vertices",
+        type=int,
+        metavar="N",
+        help="measure every k-th vertex so at most N are measured",
+    )
     p.set_defaults(func=run)
 
 
 def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """(vertices (V,3) float64, faces (F,3) int64 or None for a point cloud) from PLY/STL/OBJ."""
+    """Read a mesh or point cloud from PLY, STL or OBJ.
+
+    Parameters
+    ----------
+    path : str or Path
+        The mesh file (mm).
+
+    Returns
+    -------
+    vertices : (V, 3) float64 ndarray, mm
+        The vertices (a scene's geometries concatenated).
+    faces : (F, 3) int64 ndarray or None
+        The triangles; None for a point cloud.
+
+    Raises
+    ------
+    InputError
+        When the file is missing, empty, of another kind or cannot be read.
+    """
     import trimesh
 
     path = Path(path)
@@ -54,8 +109,10 @@ def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
         raise InputError(f"mesh {path} is empty (0 bytes)")
     try:
         m = trimesh.load(str(path), process=False)
-    except Exception as exc:  # trimesh raises many kinds for damaged files
-        raise InputError(f"mesh {path} cannot be read ({type(exc).__name__}: {exc}); is it a valid mesh?") from None
+    except Exception as exc:  # noqa: BLE001  trimesh raises many kinds for damaged files
+        raise InputError(
+            f"mesh {path} cannot be read ({type(exc).__name__}: {exc}); is it a valid mesh?"
+        ) from None
     if isinstance(m, trimesh.Scene):
         geoms = list(m.geometry.values())
         if not geoms:
@@ -70,13 +127,28 @@ def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``bctscan assess`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        0, or 1 when ``--targets`` are missed (the others are
+        :data:`bctscan.errors.EXIT_CODES`).
+    """
     from bctscan import assess
     from bctscan.sim import load_truth
 
     vertices, faces = load_mesh(args.mesh)
     finite = np.isfinite(vertices).all(axis=1)
     if not finite.all():
-        raise InputError(f"mesh {args.mesh} has {int((~finite).sum())} vertices with NaN/inf coordinates")
+        raise InputError(
+            f"mesh {args.mesh} has {int((~finite).sum())} vertices with NaN/inf coordinates"
+        )
     if args.max_vertices is not None and args.max_vertices < 1:
         raise InputError("--max-vertices must be at least 1")
     if args.reference:
@@ -93,9 +165,15 @@ def run(args: argparse.Namespace) -> int:
     if args.plots:
         from bctscan.report import write_validation_plots
 
-        write_validation_plots(args.plots, rep, contours, vertices, faces,
-                               meta={"mesh": args.mesh, "truth": args.truth},
-                               targets=[target] if target is not None else None)
+        write_validation_plots(
+            args.plots,
+            rep,
+            contours,
+            vertices,
+            faces,
+            meta={"mesh": args.mesh, "truth": args.truth},
+            targets=[target] if target is not None else None,
+        )
 
     if args.json:
         out = {"mesh": str(args.mesh), "truth": str(args.truth), **rep.as_dict()}
@@ -115,22 +193,41 @@ def run(args: argparse.Namespace) -> int:
         for k, v in contour_notes.items():
             print(f"contour ({k}): not computed: {v}")
         if target is not None:
-            print(f"targets '{target.name}': " + ("met" if not failures else "NOT met: " + "; ".join(failures)))
+            print(
+                f"targets '{target.name}': "
+                + ("met" if not failures else "NOT met: " + "; ".join(failures))
+            )
         if args.plots:
             print(f"plots in {args.plots}")
     sys.stdout.flush()
     return 1 if failures else 0
 
 
-
 def run_reference(args: argparse.Namespace, vertices: np.ndarray, faces: np.ndarray | None) -> int:
-    """``--reference``: register MESH onto OTHER_MESH, distances both ways, coverage, plots."""
+    """``--reference``: register MESH onto OTHER_MESH, distances both ways, coverage, plots.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    vertices : (V, 3) float64 ndarray, mm
+        MESH's vertices.
+    faces : (F, 3) int64 ndarray or None
+        MESH's triangles (None: a point cloud, refused).
+
+    Returns
+    -------
+    int
+        The exit code (0: done).
+    """
     from bctscan.assess import CAMERA_FRAME, Y_UP_FRAME, compare_with_reference
 
     if args.targets:
         raise InputError("--targets applies to --truth only")
     if faces is None:
-        raise InputError(f"mesh {args.mesh} has no triangles; comparing with a reference needs a surface mesh")
+        raise InputError(
+            f"mesh {args.mesh} has no triangles; comparing with a reference needs a surface mesh"
+        )
     rv, rf = load_mesh(args.reference)
     if rf is None:
         raise InputError(f"reference {args.reference} has no triangles; give a surface mesh")
@@ -139,16 +236,28 @@ def run_reference(args: argparse.Namespace, vertices: np.ndarray, faces: np.ndar
     if not args.coverage_mm > 0:
         raise InputError("--coverage-mm must be positive")
     frames = (CAMERA_FRAME, Y_UP_FRAME if args.reference_y_up else CAMERA_FRAME)
-    res = compare_with_reference(vertices, faces, rv, rf, landmark_frames=frames, coverage_mm=args.coverage_mm)
+    res = compare_with_reference(
+        vertices, faces, rv, rf, landmark_frames=frames, coverage_mm=args.coverage_mm
+    )
     if args.plots:
         from bctscan.report import plot_error_histogram, plot_error_map
 
         out = Path(args.plots)
         out.mkdir(parents=True, exist_ok=True)
-        plot_error_map(res.vertices, faces, res.to_reference.signed, out / "distance_map.png", signed=True,
-                       label="distance to the reference (mm)", title=f"{Path(args.mesh).name} against {Path(args.reference).name}")
-        plot_error_histogram(res.to_reference.unsigned, out / "distance_histogram.png",
-                             title="Distance to the reference (mm)")
+        plot_error_map(
+            res.vertices,
+            faces,
+            res.to_reference.signed,
+            out / "distance_map.png",
+            signed=True,
+            label="distance to the reference (mm)",
+            title=f"{Path(args.mesh).name} against {Path(args.reference).name}",
+        )
+        plot_error_histogram(
+            res.to_reference.unsigned,
+            out / "distance_histogram.png",
+            title="Distance to the reference (mm)",
+        )
     if args.json:
         d = {"mesh": str(args.mesh), "reference": str(args.reference), **res.as_dict()}
         if args.plots:

@@ -43,9 +43,9 @@ suppress_warnings = ["ref.python"]
 
 templates_path: list[str] = []
 # >>> NOT YET IN THE STRICT BUILD >>> pages whose docstrings do not build without warnings yet
-# (assess: `|...|` read as reST substitutions in MeshDistance and SideChange); add each page
-# back to index.rst's toctree and delete it here once it builds cleanly with -W.
-exclude_patterns = ["_build", "assess.rst"]
+# (none today); add each page back to index.rst's toctree and delete it here once it builds
+# cleanly with -W.
+exclude_patterns = ["_build"]
 # <<< NOT YET IN THE STRICT BUILD <<<
 html_theme = "alabaster"
 html_static_path: list[str] = []

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 import trimesh
-from tests.fixtures_assess import SynthTruth, plane_mesh, torso_mesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -21,6 +20,7 @@ from bctscan.assess import (
     vertex_normals,
 )
 from bctscan.errors import InputError
+from tests.fixtures_assess import SynthTruth, plane_mesh, torso_mesh
 
 
 def plane_truth(n=41, size=200.0, z=1000.0, roi_half=None):
@@ -48,8 +48,16 @@ def test_plane_offset_one_mm_is_exactly_one():
 def test_sphere_offset_along_normals_is_exactly_one():
     m = trimesh.creation.icosphere(subdivisions=4, radius=150.0)
     v = m.vertices + [0, 0, 1300.0]
-    t = SynthTruth(v, m.faces, np.zeros(len(m.faces), bool), np.zeros((4, 4), bool),
-                   np.full((4, 4, 3), np.nan, np.float32), np.eye(3), np.eye(3), np.zeros(3))
+    t = SynthTruth(
+        v,
+        m.faces,
+        np.zeros(len(m.faces), bool),
+        np.zeros((4, 4), bool),
+        np.full((4, 4, 3), np.nan, np.float32),
+        np.eye(3),
+        np.eye(3),
+        np.zeros(3),
+    )
     outward = (v - [0, 0, 1300.0]) / 150.0
     r = surface_accuracy(v + outward, t, roi=False)
     assert r.mean == pytest.approx(1.0, abs=1e-9)
@@ -107,7 +115,9 @@ def test_targets(synth_truth):
     v, f, _ = torso_mesh(241, 200, front_only=True)
     vn = vertex_normals(v, f)
     good = surface_accuracy(v + 0.1 * vn, synth_truth)
-    assert good.meets(LIGHT_SKIN_TARGETS) and good.meets(HARD_SCENE_TARGETS), good.failures(LIGHT_SKIN_TARGETS)
+    assert good.meets(LIGHT_SKIN_TARGETS) and good.meets(HARD_SCENE_TARGETS), good.failures(
+        LIGHT_SKIN_TARGETS
+    )
     bad = surface_accuracy(v + 0.3 * vn, synth_truth)
     assert not bad.meets(LIGHT_SKIN_TARGETS) and bad.meets(HARD_SCENE_TARGETS)
     assert any(x.startswith("mean error 0.3") for x in bad.failures(LIGHT_SKIN_TARGETS))
@@ -117,7 +127,9 @@ def test_subsample_is_deterministic_and_reported():
     t = plane_truth()
     v = t.vertices + [0, 0, -1.0]
     r = surface_accuracy(v, t, max_vertices=500)
-    assert r.subsample_step == int(np.ceil(len(v) / 500)) and r.n_evaluated == len(v[:: r.subsample_step])
+    assert r.subsample_step == int(np.ceil(len(v) / 500)) and r.n_evaluated == len(
+        v[:: r.subsample_step]
+    )
     assert "every" in r.format()
 
 
@@ -171,5 +183,9 @@ def test_mesh_query_is_exact_on_irregular_meshes():
     fast = q.closest(p)
     assert np.all(fast.distance >= res.distance - 1e-9)
     near = rng.normal(size=(3000, 3))
-    near = 100.0 * near / np.linalg.norm(near, axis=1)[:, None] + rng.normal(scale=0.5, size=(3000, 3))
-    np.testing.assert_allclose(q.closest(near).distance, q.closest(near, exact=True).distance, atol=1e-6)
+    near = 100.0 * near / np.linalg.norm(near, axis=1)[:, None] + rng.normal(
+        scale=0.5, size=(3000, 3)
+    )
+    np.testing.assert_allclose(
+        q.closest(near).distance, q.closest(near, exact=True).distance, atol=1e-6
+    )

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from tests.fixtures_assess import plane_mesh, torso_mesh
 
 from bctscan.assess import (
     Plane,
@@ -16,6 +15,7 @@ from bctscan.assess import (
     volume,
 )
 from bctscan.errors import InputError
+from tests.fixtures_assess import plane_mesh, torso_mesh
 
 
 def _rot(axis, deg):

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.fixtures_assess import render_silhouette, side_camera, torso_mesh
 
 from bctscan.assess import SideCamera, contour_error, mesh_profile, vertex_normals
 from bctscan.assess._contour import anterior_sign
 from bctscan.errors import InputError
+from tests.fixtures_assess import render_silhouette, side_camera, torso_mesh
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +38,10 @@ def test_profile_is_the_exact_silhouette_edge(synth_truth):
     for r in prof.rows[40:-40:40]:
         fs = synth_truth.faces[(tri_v.min(1) <= r + 0.05) & (tri_v.max(1) >= r - 0.05)]
         e = np.concatenate([fs[:, [0, 1]], fs[:, [1, 2]], fs[:, [2, 0]]])
-        pts = (synth_truth.vertices[e[:, 0]][None] * (1 - t[..., None])
-               + synth_truth.vertices[e[:, 1]][None] * t[..., None]).reshape(-1, 3)
+        pts = (
+            synth_truth.vertices[e[:, 0]][None] * (1 - t[..., None])
+            + synth_truth.vertices[e[:, 1]][None] * t[..., None]
+        ).reshape(-1, 3)
         puv, _ = cam.project(pts)
         near = np.abs(puv[:, 1] - r) < 0.01
         gaps.append(puv[near, 0].min() - edge[r])
@@ -55,7 +57,9 @@ def test_mesh_reference_translation_is_exact(synth_truth):
     # neighbouring edge, within 0.01 mm
     assert np.median(ce.error_mm) == pytest.approx(2.0, abs=1e-9)
     np.testing.assert_allclose(ce.error_mm, 2.0, atol=0.01)
-    assert ce.max_roi == pytest.approx(2.0, abs=0.01) and ce.mean_roi == pytest.approx(2.0, abs=0.001)
+    assert ce.max_roi == pytest.approx(2.0, abs=0.01) and ce.mean_roi == pytest.approx(
+        2.0, abs=0.001
+    )
     lo, hi = ce.roi_range_mm
     assert lo == pytest.approx(-160, abs=3) and hi == pytest.approx(100, abs=3)
     assert ce.in_roi.sum() < ce.n_rows and np.all(np.diff(ce.height_mm) >= 0)
@@ -105,7 +109,7 @@ def test_bad_input(synth_truth, recon, side_photo):
 
 
 def _cut_band(v, f, y_lo, y_hi, th_max):
-    """The mesh with the faces whose centroid lies in the band y_lo < y < y_hi, |theta| < th_max removed."""
+    """The mesh less the faces whose centroid lies in y_lo < y < y_hi, |theta| < th_max."""
     cen = v[f].mean(axis=1)
     th = np.arctan2(cen[:, 0], -(cen[:, 2] - 1450.0))
     cut = (cen[:, 1] > y_lo) & (cen[:, 1] < y_hi) & (np.abs(th) < th_max)
@@ -121,7 +125,9 @@ def test_hole_is_missing_data_not_error(synth_truth, recon):
     ce = contour_error(v, holed, synth_truth, reference=synth_truth)
     assert ce.n_uncovered > 20 and ce.n_uncovered_roi > 20
     gap = ~ce.covered
-    assert np.all(np.abs(ce.error_mm[gap]) <= 200) and np.abs(ce.error_mm[gap]).max() > 20  # the old spike
+    assert (
+        np.all(np.abs(ce.error_mm[gap]) <= 200) and np.abs(ce.error_mm[gap]).max() > 20
+    )  # the old spike
     band = (ce.height_mm > -88) & (ce.height_mm < -62)
     assert np.all(gap[band]) and not ce.valid[gap].any()
     # the summaries are those of the intact mesh on the rows the scan covers
@@ -146,7 +152,14 @@ def test_hole_against_side_image(synth_truth, recon, side_photo):
     holed = _cut_band(v, f, 60.0, 90.0, 1.0)
     ce = contour_error(v, holed, synth_truth, side_image=side_photo, roi=synth_truth)
     assert ce.n_uncovered_roi > 20 and ce.max_roi < 0.6
-    cov = contour_error(v, holed, synth_truth, side_image=side_photo, roi=synth_truth, coverage_reference=synth_truth)
+    cov = contour_error(
+        v,
+        holed,
+        synth_truth,
+        side_image=side_photo,
+        roi=synth_truth,
+        coverage_reference=synth_truth,
+    )
     assert cov.n_uncovered_roi >= ce.n_uncovered_roi and cov.max_roi < 0.6
 
 
@@ -155,7 +168,9 @@ def test_shifted_surface_is_error_not_missing_data(synth_truth, recon, shift):
     # a surface that is wrong where it exists is reported in full, even beyond the gross
     # error distance (its silhouette is the surface, not a rim, and it is off the reference)
     v, f = recon
-    ce = contour_error(v + [0, 0, -shift], f, synth_truth, reference=synth_truth)  # + = towards the cameras
+    ce = contour_error(
+        v + [0, 0, -shift], f, synth_truth, reference=synth_truth
+    )  # + = towards the cameras
     assert ce.n_uncovered_roi == 0
     assert ce.max_roi == pytest.approx(abs(shift), abs=0.35)
     assert np.median(ce.error_mm[ce.valid & ce.in_roi]) == pytest.approx(shift, abs=0.25)
@@ -164,7 +179,9 @@ def test_shifted_surface_is_error_not_missing_data(synth_truth, recon, shift):
 def test_shifted_tube_is_covered_but_at_its_rims(synth_truth):
     # the synthetic truth is a tube, open at y = -/+300 mm: shifted, only the rows where its
     # own end rims make the silhouette are uncovered, none in the ROI
-    ce = contour_error(synth_truth.vertices + [0, 0, -2.0], synth_truth.faces, synth_truth, reference=synth_truth)
+    ce = contour_error(
+        synth_truth.vertices + [0, 0, -2.0], synth_truth.faces, synth_truth, reference=synth_truth
+    )
     assert ce.n_uncovered_roi == 0 and ce.max_roi == pytest.approx(2.0, abs=0.01)
     assert np.all(np.abs(ce.height_mm[~ce.covered]) > 270)
 

@@ -21,18 +21,34 @@ def visits(tmp_path_factory):
     pose = {"pose_yaw_deg": 2.0, "pose_offset_mm": (8.0, -5.0, 12.0)}
 
     def cfg(scale=1.0, depth=8.0, **p):
-        mp = base.mannequin.model_copy(update={
-            "defect": DefectParams(side="left", depth_mm=depth, radius_mm=28.0),
-            "left": base.mannequin.left.model_copy(update={"projection_mm": base.mannequin.left.projection_mm * scale})})
+        mp = base.mannequin.model_copy(
+            update={
+                "defect": DefectParams(side="left", depth_mm=depth, radius_mm=28.0),
+                "left": base.mannequin.left.model_copy(
+                    update={"projection_mm": base.mannequin.left.projection_mm * scale}
+                ),
+            }
+        )
         return base.model_copy(update={"mannequin": mp, **p})
 
     out = {}
     root = tmp_path_factory.mktemp("visits")
-    for name, c, seed in (("first", cfg(), 3), ("same", cfg(**pose), 6), ("bigger", cfg(1.05, **pose), 5),
-                           ("deeper", cfg(depth=13.0, **pose), 7)):
+    for name, c, seed in (
+        ("first", cfg(), 3),
+        ("same", cfg(**pose), 6),
+        ("bigger", cfg(1.05, **pose), 5),
+        ("deeper", cfg(depth=13.0, **pose), 7),
+    ):
         sim.simulate(c, root / name, seed=seed, scale=0.5, calibration=False)
-        r = reconstruct_files(root / name / "left.jpg", root / name / "right.jpg", sim.true_calibration(root / name))
-        out[name] = (r.vertices, r.faces, sim.load_truth(root / name), detect_landmarks(r.vertices, r.faces))
+        r = reconstruct_files(
+            root / name / "left.jpg", root / name / "right.jpg", sim.true_calibration(root / name)
+        )
+        out[name] = (
+            r.vertices,
+            r.faces,
+            sim.load_truth(root / name),
+            detect_landmarks(r.vertices, r.faces),
+        )
     return out
 
 
@@ -55,12 +71,25 @@ def test_landmarks_and_measures_on_a_reconstruction(visits):
     from bctscan.assess._measures import surface_distance
 
     for s in ("left", "right"):
-        tape = surface_distance(truth.vertices, truth.faces, truth.landmarks["sternal_notch"],
-                                truth.landmarks[f"nipple_{s}"], lm.anterior_axis)
+        tape = surface_distance(
+            truth.vertices,
+            truth.faces,
+            truth.landmarks["sternal_notch"],
+            truth.landmarks[f"nipple_{s}"],
+            lm.anterior_axis,
+        )
         assert m.distances_mm["sternal_notch_to_nipple_surface"][s] == pytest.approx(tape, abs=8.0)
-        assert m.distances_mm["sternal_notch_to_nipple_surface"][s] > m.distances_mm["sternal_notch_to_nipple"][s]
-        tape = surface_distance(truth.vertices, truth.faces, truth.landmarks[f"nipple_{s}"],
-                                truth.landmarks[f"imf_{s}"], lm.anterior_axis)
+        assert (
+            m.distances_mm["sternal_notch_to_nipple_surface"][s]
+            > m.distances_mm["sternal_notch_to_nipple"][s]
+        )
+        tape = surface_distance(
+            truth.vertices,
+            truth.faces,
+            truth.landmarks[f"nipple_{s}"],
+            truth.landmarks[f"imf_{s}"],
+            lm.anterior_axis,
+        )
         assert m.distances_mm["nipple_to_fold_surface"][s] == pytest.approx(tape, abs=8.0)
 
 
@@ -70,16 +99,36 @@ def test_volume_repeats_within_2_percent(visits):
     a, same = visits["first"], visits["same"]
     ma, ms = measure_torso(a[0], a[1], a[3]), measure_torso(same[0], same[1], same[3])
     for s in ("left", "right"):
-        assert ms.volume_ml[s] == pytest.approx(ma.volume_ml[s], rel=0.02), (s, ma.volume_ml, ms.volume_ml)
+        assert ms.volume_ml[s] == pytest.approx(ma.volume_ml[s], rel=0.02), (
+            s,
+            ma.volume_ml,
+            ms.volume_ml,
+        )
 
 
 def test_followup_on_reconstructions(visits):
     a, same, bigger = visits["first"], visits["same"], visits["bigger"]
-    r0 = followup(a[0], a[1], same[0], same[1], landmarks_previous=a[3], landmarks_current=same[3], treated="left")
+    r0 = followup(
+        a[0],
+        a[1],
+        same[0],
+        same[1],
+        landmarks_previous=a[3],
+        landmarks_current=same[3],
+        treated="left",
+    )
     assert r0.stable_rms_mm < 0.3
     for s in ("left", "right"):
         assert r0.sides[s].volume_within_error and r0.sides[s].surface_within_error
-    r1 = followup(a[0], a[1], bigger[0], bigger[1], landmarks_previous=a[3], landmarks_current=bigger[3], treated="left")
+    r1 = followup(
+        a[0],
+        a[1],
+        bigger[0],
+        bigger[1],
+        landmarks_previous=a[3],
+        landmarks_current=bigger[3],
+        treated="left",
+    )
     left = r1.sides["left"]
     true_ml = (bigger[2].trimesh().volume - a[2].trimesh().volume) / 1000.0  # +30 ml, closed meshes
     # the change cell by cell over the skin both visits show, the rest of the outline filled
@@ -93,9 +142,19 @@ def test_followup_on_reconstructions(visits):
 
 def test_defect_deepened_by_5mm_on_reconstructions(visits):
     a, deeper = visits["first"], visits["deeper"]
-    r = followup(a[0], a[1], deeper[0], deeper[1], landmarks_previous=a[3], landmarks_current=deeper[3], treated="left")
+    r = followup(
+        a[0],
+        a[1],
+        deeper[0],
+        deeper[1],
+        landmarks_previous=a[3],
+        landmarks_current=deeper[3],
+        treated="left",
+    )
     left = r.sides["left"]
-    true_ml = (deeper[2].trimesh().volume - a[2].trimesh().volume) / 1000.0  # -7.1 ml, closed meshes
+    true_ml = (
+        deeper[2].trimesh().volume - a[2].trimesh().volume
+    ) / 1000.0  # -7.1 ml, closed meshes
     assert left.volume_change_ml == pytest.approx(true_ml, abs=0.02 * left.volume_previous_ml)
     assert left.volume_change_ml == pytest.approx(true_ml, rel=0.15)  # measured -7.5 ml
     # the deepening moves too little skin to lift the 95th percentile, but it is one patch:

@@ -8,11 +8,11 @@ import sys
 import numpy as np
 import pytest
 import trimesh
-from tests.fixtures_assess import torso_mesh
 
 from bctscan.cli import main
 from bctscan.errors import MissingExtraError
 from bctscan.report import ENCAPSULATED_STL_SOP_CLASS, export_mesh
+from tests.fixtures_assess import torso_mesh
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,13 @@ def test_dicom_encapsulated_stl(mesh, tmp_path, capsys):
     assert len(m.faces) == len(f)
     np.testing.assert_allclose(m.triangles, v[f], atol=1e-3)
     # no other identity anywhere in the file
-    for kw in ("PatientName", "OtherPatientIDs", "PatientAddress", "InstitutionName", "OperatorsName"):
+    for kw in (
+        "PatientName",
+        "OtherPatientIDs",
+        "PatientAddress",
+        "InstitutionName",
+        "OperatorsName",
+    ):
         assert not str(getattr(ds, kw, "")).strip()
 
 
@@ -98,5 +104,11 @@ def test_export_reports_as_json(mesh, tmp_path, capsys):
     out = tmp_path / "out.stl"
     assert main(["export", str(src), "-o", str(out), "--y-up", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc == {"output": str(out), "format": "stl", "vertices": len(v), "triangles": len(f),
-                   "units": "mm", "y_up": True}
+    assert doc == {
+        "output": str(out),
+        "format": "stl",
+        "vertices": len(v),
+        "triangles": len(f),
+        "units": "mm",
+        "y_up": True,
+    }

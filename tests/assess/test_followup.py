@@ -6,13 +6,13 @@ import json
 
 import numpy as np
 import pytest
-from tests.virtual_torso import camera_torso
 
 from bctscan.assess import MeshQuery, detect_landmarks
 from bctscan.assess._followup import followup
 from bctscan.cli import main
 from bctscan.report import export_mesh
 from bctscan.sim import DefectParams, named_scene
+from tests.virtual_torso import camera_torso
 
 RES = {"n_around": 340, "n_rows": 190}
 BASE = named_scene("default")
@@ -20,10 +20,14 @@ POSE = {"pose_yaw_deg": 2.0, "pose_offset_mm": (8.0, -5.0, 12.0)}  # the patient
 
 
 def _cfg(depth=8.0, left_scale=1.0, pose=None):
-    mp = BASE.mannequin.model_copy(update={
-        "defect": DefectParams(side="left", depth_mm=depth, radius_mm=28.0),
-        "left": BASE.mannequin.left.model_copy(update={"projection_mm": BASE.mannequin.left.projection_mm * left_scale}),
-    })
+    mp = BASE.mannequin.model_copy(
+        update={
+            "defect": DefectParams(side="left", depth_mm=depth, radius_mm=28.0),
+            "left": BASE.mannequin.left.model_copy(
+                update={"projection_mm": BASE.mannequin.left.projection_mm * left_scale}
+            ),
+        }
+    )
     return BASE.model_copy(update={"mannequin": mp, **(pose or {})})
 
 
@@ -36,7 +40,15 @@ def visit1():
 def _run(visit1, cfg):
     v1, f1, m1, lm1 = visit1
     v2, f2, _, m2 = camera_torso(cfg, **RES)
-    r = followup(v1, f1, v2, f2, landmarks_previous=lm1, landmarks_current=detect_landmarks(v2, f2), treated="left")
+    r = followup(
+        v1,
+        f1,
+        v2,
+        f2,
+        landmarks_previous=lm1,
+        landmarks_current=detect_landmarks(v2, f2),
+        treated="left",
+    )
     return r, (m2.trimesh().volume - m1.trimesh().volume) / 1000.0, (v2, f2, m2)
 
 
@@ -45,7 +57,9 @@ def test_unchanged_torso_moved_is_within_measurement_error(visit1):
     assert true_ml == 0.0 and r.stable_rms_mm < 0.1
     for s in ("left", "right"):
         c = r.sides[s]
-        assert abs(c.volume_change_percent) < 0.5 and c.volume_within_error and c.surface_within_error
+        assert (
+            abs(c.volume_change_percent) < 0.5 and c.volume_within_error and c.surface_within_error
+        )
     assert "within measurement error" in r.format()
 
 
@@ -63,7 +77,9 @@ def test_defect_deepened_by_5mm(visit1):
     assert abs(-left.most_inward_mm - true_perp) < 0.3
     assert left.volume_change_ml == pytest.approx(true_ml, abs=0.02 * left.volume_previous_ml)
     assert left.volume_change_ml == pytest.approx(true_ml, rel=0.05)
-    assert not left.surface_within_error and right.surface_within_error and right.volume_within_error
+    assert (
+        not left.surface_within_error and right.surface_within_error and right.volume_within_error
+    )
 
 
 def test_breast_volume_up_5_percent(visit1):
@@ -84,7 +100,21 @@ def test_followup_cli(visit1, tmp_path, capsys):
     a, b = tmp_path / "v1.ply", tmp_path / "v2.ply"
     export_mesh(a, v1, f1)
     export_mesh(b, v2, f2)
-    assert main(["followup", str(a), str(b), "--treated", "left", "--json", "--plots", str(tmp_path / "p")]) == 0
+    assert (
+        main(
+            [
+                "followup",
+                str(a),
+                str(b),
+                "--treated",
+                "left",
+                "--json",
+                "--plots",
+                str(tmp_path / "p"),
+            ]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert out["left"]["distance_mm"]["most_inward"] == pytest.approx(-5.0, abs=1.0)
     assert out["right"]["volume_verdict"] == "within measurement error" and out["treated"] == "left"

@@ -1,4 +1,4 @@
-"""Landmarks on the virtual rig's torsos (exact truth) and on the shared CC0 torsos (plausibility)."""
+"""Landmarks on the virtual rig's torsos (exact truth), the shared CC0 torsos (plausibility)."""
 
 from __future__ import annotations
 
@@ -6,11 +6,18 @@ import json
 
 import numpy as np
 import pytest
-from tests.virtual_torso import camera_torso
 
-from bctscan.assess import LANDMARK_NAMES, Y_UP_FRAME, detect_landmarks, landmarks_for, load_landmarks, read_landmark_file
+from bctscan.assess import (
+    LANDMARK_NAMES,
+    Y_UP_FRAME,
+    detect_landmarks,
+    landmarks_for,
+    load_landmarks,
+    read_landmark_file,
+)
 from bctscan.errors import InputError
 from bctscan.sim import named_scene
+from tests.virtual_torso import camera_torso
 
 
 @pytest.fixture(scope="module", params=["default", "hard", "ptotic"])
@@ -90,7 +97,16 @@ def test_shared_torsos_are_plausible(shared_data):
             assert abs(b[a][0] + b[c][0]) < 30 and abs(b[a][1] - b[c][1]) < 30, (fn.name, a, b)
             assert b[a][0] > 40 and b[c][0] < -40
         for s in ("left", "right"):
-            assert b[f"nipple_{s}"][2] > b[f"imf_{s}"][2] + 10, (fn.name, "nipple in front of the fold")
-            assert 20 < b[f"nipple_{s}"][1] - b[f"imf_{s}"][1] < 120, (fn.name, "fold below the nipple")
-            assert 80 < b["sternal_notch"][1] - b[f"nipple_{s}"][1] < 300, (fn.name, "notch above the nipple")
+            assert b[f"nipple_{s}"][2] > b[f"imf_{s}"][2] + 10, (
+                fn.name,
+                "nipple in front of the fold",
+            )
+            assert 20 < b[f"nipple_{s}"][1] - b[f"imf_{s}"][1] < 120, (
+                fn.name,
+                "fold below the nipple",
+            )
+            assert 80 < b["sternal_notch"][1] - b[f"nipple_{s}"][1] < 300, (
+                fn.name,
+                "notch above the nipple",
+            )
         assert abs(b["sternal_notch"][0]) < 5

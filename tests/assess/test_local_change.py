@@ -13,7 +13,12 @@ def _sheet(step=1.0, n=101):
     X, Y = np.meshgrid(xs, xs)
     v = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
     idx = np.arange(n * n).reshape(n, n)
-    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+    a, b, c, d = (
+        idx[:-1, :-1].ravel(),
+        idx[:-1, 1:].ravel(),
+        idx[1:, :-1].ravel(),
+        idx[1:, 1:].ravel(),
+    )
     return v, np.concatenate([np.stack([a, b, c], 1), np.stack([b, d, c], 1)])
 
 
@@ -31,8 +36,15 @@ def test_largest_patch_is_the_biggest_connected_one():
 
 
 def test_a_local_change_is_a_change_even_with_a_small_95th_percentile():
-    c = SideChange("left", 650.0, 643.0, -0.05, -4.2, 0.3, -1.6, 0.25, 0.3, 7000, largest_patch_cm2=2.5)
+    c = SideChange(
+        "left", 650.0, 643.0, -0.05, -4.2, 0.3, -1.6, 0.25, 0.3, 7000, largest_patch_cm2=2.5
+    )
     assert c.p95_abs_mm < 0.5 and c.local_change and not c.surface_within_error
-    assert c.as_dict()["local_verdict"] == "local change" and c.as_dict()["surface_verdict"] == "changed"
-    quiet = SideChange("right", 690.0, 690.3, 0.0, -2.8, 2.9, -0.5, 0.3, 0.3, 7000, largest_patch_cm2=0.5)
+    assert (
+        c.as_dict()["local_verdict"] == "local change"
+        and c.as_dict()["surface_verdict"] == "changed"
+    )
+    quiet = SideChange(
+        "right", 690.0, 690.3, 0.0, -2.8, 2.9, -0.5, 0.3, 0.3, 7000, largest_patch_cm2=0.5
+    )
     assert quiet.largest_patch_cm2 < LOCAL_AREA_CM2 and quiet.surface_within_error

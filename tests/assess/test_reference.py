@@ -6,13 +6,13 @@ import json
 
 import numpy as np
 import pytest
-from tests.virtual_torso import camera_torso
 
 from bctscan.assess import compare_with_reference, vertex_normals
 from bctscan.assess._compare import vertex_areas
 from bctscan.cli import main
 from bctscan.report import export_mesh
 from bctscan.sim import named_scene
+from tests.virtual_torso import camera_torso
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,18 @@ def test_offset_scan_in_another_frame(torso, tmp_path, capsys):
     mesh, other = tmp_path / "scan.ply", tmp_path / "other.stl"
     export_mesh(mesh, scan, sf)
     export_mesh(other, ref, f)
-    rc = main(["assess", str(mesh), "--reference", str(other), "--reference-y-up", "--json", "--plots", str(tmp_path / "p")])
+    rc = main(
+        [
+            "assess",
+            str(mesh),
+            "--reference",
+            str(other),
+            "--reference-y-up",
+            "--json",
+            "--plots",
+            str(tmp_path / "p"),
+        ]
+    )
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["init"] == "landmarks"
     a = out["to_reference_mm"]
@@ -53,7 +64,9 @@ def test_offset_scan_in_another_frame(torso, tmp_path, capsys):
     assert out["overlap"] > 0.98
     # the registration is the true motion: every scan vertex lands where it belongs
     m = np.array(out["registration"]["matrix"])
-    np.testing.assert_allclose(sv @ m[:3, :3].T + m[:3, 3], (sv * [1, -1, -1]) @ R.T + [30.0, -20.0, 10.0], atol=0.3)
+    np.testing.assert_allclose(
+        sv @ m[:3, :3].T + m[:3, 3], (sv * [1, -1, -1]) @ R.T + [30.0, -20.0, 10.0], atol=0.3
+    )
     # the front scan covers about the front half of the closed reference
     assert 0.3 < out["coverage"] < 0.7
     for name in ("distance_map.png", "distance_histogram.png"):

@@ -33,7 +33,12 @@ def test_a_hole_under_the_tape_is_spanned_straight():
     v = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
     n = len(xs)
     idx = np.arange(n * n).reshape(n, n)
-    a_, b_, c_, d_ = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+    a_, b_, c_, d_ = (
+        idx[:-1, :-1].ravel(),
+        idx[:-1, 1:].ravel(),
+        idx[1:, :-1].ravel(),
+        idx[1:, 1:].ravel(),
+    )
     f = np.concatenate([np.stack([a_, b_, c_], 1), np.stack([b_, d_, c_], 1)])
     centre = v[f].mean(axis=1)
     f = f[~((np.abs(centre[:, 0]) < 10) & (np.abs(centre[:, 1]) < 10))]
