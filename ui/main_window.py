@@ -339,7 +339,7 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
             return
         self._update_exposure_enabled()
         why = self.capture_blocker()
-        if not why and "exposure" in self.jobs:
+        if not why and ("exposure" in self.jobs or "exposure-apply" in self.jobs):
             why = "The exposure check is taking its test pairs (Cancel stops it)."
         if not why and not self.logged_in:
             why = "Log in to capture (the button at the top right)."

@@ -353,14 +353,21 @@ class PagesMixin:
         def work(progress, cancel):
             return apply_check(rig, outcome, patient=patient, profile_path=profile_path)
 
+        def done(words):
+            panel.show_applied(words)
+            self._update_capture_enabled()
+
         def failed(exc):
             panel.apply_button.setEnabled(True)
+            self._update_capture_enabled()
             self.fail(exc, "The exposure settings could not be applied")
 
-        self._run("exposure-apply", work, done=panel.show_applied, failed=failed)
+        self._run("exposure-apply", work, done=done, failed=failed)
+        self._update_capture_enabled()
 
     def capture(self) -> None:
-        if ("capture" in self.jobs or "exposure" in self.jobs or self.capture_blocker() or not self.session.can_capture
+        if ("capture" in self.jobs or "exposure" in self.jobs or "exposure-apply" in self.jobs
+                or self.capture_blocker() or not self.session.can_capture
                 or not self.logged_in):
             return
         self.preview_timer.stop()

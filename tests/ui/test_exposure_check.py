@@ -121,7 +121,9 @@ def test_exposure_check_two_stops_over_ends_good_and_apply_keeps_alpha(
 
     # the next check of this patient starts from the kept settings
     panel.set_progress = shown
+    assert panel.check_button.isEnabled()
     panel.check_button.click()
+    assert "exposure" in win.jobs
     qtbot.waitUntil(lambda: "exposure" not in win.jobs, timeout=300000)
     _, again = win.exposure_outcome
     assert again.started_from == "the settings kept for BCT-0202"
