@@ -51,7 +51,8 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	bench/run_all.py bench/sgbm_peer.py installers/entry_cli.py installers/entry_gui.py \
 	installers/make_icon.py tests/test_house_rules.py tests/test_io.py tests/calib tests/recon \
 	tests/sim tests/cli/test_assess_cli.py tests/cli/test_conventions.py tests/cli/test_demo.py \
-	tests/cli/test_extras.py bctscan/rig/__init__.py bctscan/rig/_capture.py \
+	tests/cli/test_extras.py bctscan/recon/_params.py bctscan/recon/_capture_qa.py \
+	bctscan/rig/__init__.py bctscan/rig/_capture.py \
 	bctscan/rig/_check.py bctscan/rig/_faults.py bctscan/rig/_inventory.py \
 	bctscan/rig/_preview.py bctscan/rig/_registry.py bctscan/rig/_rig.py \
 	bctscan/rig/_settings.py bctscan/rig/_trigger.py bctscan/rig/capture_folder.py \
@@ -91,7 +92,7 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/batch/_jobs.py bctscan/batch/_run.py bctscan/validate.py bctscan/rig/__init__.py \
 	bctscan/rig/_faults.py bctscan/rig/_inventory.py bctscan/rig/_preview.py \
 	bctscan/rig/_registry.py bctscan/rig/_rig.py bctscan/rig/devices.py bctscan/rig/discover.py \
-	bctscan/rig/pattern.py \
+	bctscan/rig/pattern.py bctscan/recon/_params.py bctscan/recon/_capture_qa.py \
 	bctscan/assess/__init__.py bctscan/assess/_accuracy.py bctscan/assess/_closest.py \
 	bctscan/assess/_compare.py bctscan/assess/_contour.py bctscan/assess/_followup.py \
 	bctscan/assess/_landmarks.py bctscan/assess/_measures.py bctscan/assess/_reference.py \

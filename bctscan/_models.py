@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TypeVar
 
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from bctscan.errors import InputError
+
+_M = TypeVar("_M", bound=BaseModel)
 
 
 class FrozenModel(BaseModel):
@@ -26,7 +29,7 @@ class FrozenModel(BaseModel):
         save_model(self, path)
 
 
-def load_model(cls, path: str | Path, *, what: str):
+def load_model(cls: type[_M], path: str | Path, *, what: str) -> _M:
     """Load and validate a pydantic model from a JSON or YAML file.
 
     Parameters

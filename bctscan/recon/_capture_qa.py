@@ -75,11 +75,16 @@ class CaptureQA:
     """
 
     checks: list[Check] = field(default_factory=list)
-    measures: dict = field(default_factory=dict)
+    measures: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
-        """True when every check passed."""
+        """True when every check passed.
+
+        Returns
+        -------
+        bool
+        """
         return all(c.ok for c in self.checks)
 
     def failed(self) -> list[Check]:
@@ -99,8 +104,11 @@ class CaptureQA:
         dict
             ``{"ok": bool, "checks": {key: {"ok", "text"}}, "measures": {...}}``.
         """
-        return {"ok": self.ok, "checks": {c.key: {"ok": c.ok, "text": c.text} for c in self.checks},
-                "measures": self.measures}
+        return {
+            "ok": self.ok,
+            "checks": {c.key: {"ok": c.ok, "text": c.text} for c in self.checks},
+            "measures": self.measures,
+        }
 
 
 def _small(img: np.ndarray, width: int = 752) -> np.ndarray:
@@ -132,7 +140,9 @@ def _resize_mask(mask: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     """Nearest-neighbour resize of a boolean mask to ``shape[:2]``."""
     import cv2
 
-    return cv2.resize(mask.astype(np.uint8), (shape[1], shape[0]), interpolation=cv2.INTER_NEAREST) > 0
+    return (
+        cv2.resize(mask.astype(np.uint8), (shape[1], shape[0]), interpolation=cv2.INTER_NEAREST) > 0
+    )
 
 
 def stripe_measures(img8: np.ndarray, period: float | None = None) -> dict[str, Any]:
@@ -159,7 +169,12 @@ def stripe_measures(img8: np.ndarray, period: float | None = None) -> dict[str, 
     sq = cv2.blur(a * a, (p, p))
     std = np.sqrt(np.maximum(sq - mean * mean, 0))
     mask = std > max(8.0, 0.25 * float(np.percentile(std, 99)))
-    mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((p * 2 + 1, p * 2 + 1), np.uint8)) > 0
+    mask = (
+        cv2.morphologyEx(
+            mask.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((p * 2 + 1, p * 2 + 1), np.uint8)
+        )
+        > 0
+    )
     return {"period_px": period, "mask": mask}
 
 
@@ -213,8 +228,13 @@ def _the_which(sides: list[str], noun: str = "picture") -> str:
     return _which(sides, noun) if len(sides) > 1 else f"the {_which(sides, noun)}"
 
 
-def check_capture(left: np.ndarray, right: np.ndarray, skew_s: float | None = None, *,
-                  params: ReconstructionParams | None = None) -> CaptureQA:
+def check_capture(
+    left: np.ndarray,
+    right: np.ndarray,
+    skew_s: float | None = None,
+    *,
+    params: ReconstructionParams | None = None,
+) -> CaptureQA:
     """Run every capture check on a stereo pair.
 
     Parameters
@@ -258,57 +278,109 @@ def check_capture(left: np.ndarray, right: np.ndarray, skew_s: float | None = No
             "touches_left": bool(cols.size and cols[0] < margin),
             "touches_right": bool(cols.size and cols[-1] >= mask.shape[1] - margin),
         }
-        res.measures[side] = {"saturated_fraction": sat[side], "p95_level": dark[side],
-                              "stripe_peak_ratio": found[side], "stripe_period_px": period,
-                              "landmark_ratio": marks[side], **frames[side]}
+        res.measures[side] = {
+            "saturated_fraction": sat[side],
+            "p95_level": dark[side],
+            "stripe_peak_ratio": found[side],
+            "stripe_period_px": period,
+            "landmark_ratio": marks[side],
+            **frames[side],
+        }
 
     too_bright = [s for s in sat if sat[s] > MAX_SATURATED_FRACTION]
     too_dark = [s for s in dark if dark[s] < MIN_BRIGHT_LEVEL]
     if too_bright:
-        res.checks.append(Check("exposure", False, f"Too bright ({_which(too_bright)}: "
-                                f"{max(sat.values()):.0%} of it white).",
-                                "Lower the room light or close the camera aperture one stop, then retake."))
+        res.checks.append(
+            Check(
+                "exposure",
+                False,
+                f"Too bright ({_which(too_bright)}: {max(sat.values()):.0%} of it white).",
+                "Lower the room light or close the camera aperture one stop, then retake.",
+            )
+        )
     elif too_dark:
-        res.checks.append(Check("exposure", False, f"Too dark ({_which(too_dark)}).",
-                                "Dim the room light less, or check the projector is on, then retake."))
+        res.checks.append(
+            Check(
+                "exposure",
+                False,
+                f"Too dark ({_which(too_dark)}).",
+                "Dim the room light less, or check the projector is on, then retake.",
+            )
+        )
     else:
         res.checks.append(Check("exposure", True, "Exposure is good."))
 
     no_stripes = [s for s in found if found[s] < MIN_STRIPE_PEAK_RATIO]
-    res.checks.append(Check("stripes", not no_stripes,
-                            "Stripes found in both pictures." if not no_stripes else
-                            f"No clear stripes in {_the_which(no_stripes)}.",
-                            "Check the projector shows the stripes on the patient, then retake."))
+    res.checks.append(
+        Check(
+            "stripes",
+            not no_stripes,
+            "Stripes found in both pictures."
+            if not no_stripes
+            else f"No clear stripes in {_the_which(no_stripes)}.",
+            "Check the projector shows the stripes on the patient, then retake.",
+        )
+    )
     low, high = params.landmark_min_ratio, LANDMARK_MAX_RATIO_RAW
     no_mark = [s for s in marks if not (low <= marks[s] <= high)]
-    res.checks.append(Check("landmark", not no_mark,
-                            "Wide reference stripe found in both pictures." if not no_mark else
-                            f"The wide reference stripe is not visible in {_the_which(no_mark)}.",
-                            "Ask the patient to stand in the middle, facing the cameras, then retake."))
+    res.checks.append(
+        Check(
+            "landmark",
+            not no_mark,
+            "Wide reference stripe found in both pictures."
+            if not no_mark
+            else f"The wide reference stripe is not visible in {_the_which(no_mark)}.",
+            "Ask the patient to stand in the middle, facing the cameras, then retake.",
+        )
+    )
     if skew_s is not None:
         ok = skew_s <= MAX_TRIGGER_SKEW_S
         res.measures["skew_s"] = skew_s
-        res.checks.append(Check("timing", ok,
-                                f"Both cameras fired together ({skew_s * 1000:.0f} ms apart)." if ok else
-                                f"The cameras fired {skew_s * 1000:.0f} ms apart (limit "
-                                f"{MAX_TRIGGER_SKEW_S * 1000:.0f} ms).",
-                                "Retake; if it happens again, check both camera cables."))
+        res.checks.append(
+            Check(
+                "timing",
+                ok,
+                f"Both cameras fired together ({skew_s * 1000:.0f} ms apart)."
+                if ok
+                else f"The cameras fired {skew_s * 1000:.0f} ms apart (limit "
+                f"{MAX_TRIGGER_SKEW_S * 1000:.0f} ms).",
+                "Retake; if it happens again, check both camera cables.",
+            )
+        )
     cut = [s for s, f in frames.items() if f["touches_left"] or f["touches_right"]]
     small_area = [s for s, f in frames.items() if f["fraction"] < MIN_TORSO_FRACTION]
     if small_area:
-        res.checks.append(Check("framing", False, "The torso is too small or missing in the picture.",
-                                "Ask the patient to stand on the floor mark, then retake."))
+        res.checks.append(
+            Check(
+                "framing",
+                False,
+                "The torso is too small or missing in the picture.",
+                "Ask the patient to stand on the floor mark, then retake.",
+            )
+        )
     elif cut:
-        res.checks.append(Check("framing", False, f"The torso runs off the side of {_the_which(cut)}.",
-                                "Ask the patient to step to the middle of the floor mark, then retake."))
+        res.checks.append(
+            Check(
+                "framing",
+                False,
+                f"The torso runs off the side of {_the_which(cut)}.",
+                "Ask the patient to step to the middle of the floor mark, then retake.",
+            )
+        )
     else:
         res.checks.append(Check("framing", True, "The torso is inside the frame."))
     return res
 
 
-def run_capture_checks(left: np.ndarray, right: np.ndarray, skew_s: float | None = None, *,
-                       params: ReconstructionParams | None = None, progress: Progress | None = None,
-                       cancel: CancelToken | None = None) -> CaptureQA:
+def run_capture_checks(
+    left: np.ndarray,
+    right: np.ndarray,
+    skew_s: float | None = None,
+    *,
+    params: ReconstructionParams | None = None,
+    progress: Progress | None = None,
+    cancel: CancelToken | None = None,
+) -> CaptureQA:
     """:func:`check_capture` as a worker target (reports the ``"check"`` stage at 0).
 
     Parameters
