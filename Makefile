@@ -62,7 +62,8 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	bctscan/cli/store.py tests/store bctscan/batch bctscan/validate.py tests/batch \
 	ui/exposure_check.py tests/ui/test_exposure_check.py tests/ui/test_app_capture.py \
 	bctscan/assess bctscan/cli/assess.py bctscan/cli/measure.py bctscan/cli/followup.py \
-	bctscan/cli/export.py bctscan/cli/report.py tests/assess
+	bctscan/cli/export.py bctscan/cli/report.py tests/assess \
+	bctscan/report tests/report bench/bench_measures.py
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \
@@ -98,7 +99,9 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/assess/_landmarks.py bctscan/assess/_measures.py bctscan/assess/_reference.py \
 	bctscan/assess/_side_camera.py bctscan/assess/_side_image.py bctscan/assess/_silhouette.py \
 	bctscan/assess/_surface_check.py bctscan/assess/_validation.py bctscan/cli/assess.py \
-	bctscan/cli/measure.py bctscan/cli/followup.py bctscan/cli/export.py bctscan/cli/report.py
+	bctscan/cli/measure.py bctscan/cli/followup.py bctscan/cli/export.py bctscan/cli/report.py \
+	bctscan/report/__init__.py bctscan/report/_export.py bctscan/report/_pdf.py \
+	bctscan/report/_plots.py bctscan/report/_validation.py bctscan/report/_visit.py
 # <<< NOT YET EVERY FILE <<<
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:

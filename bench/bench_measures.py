@@ -61,14 +61,21 @@ def _scenes():
         )
 
     deeper = dent.model_copy(update={"depth_mm": dent.depth_mm + 5.0})
-    bigger = base.mannequin.left.model_copy(update={"projection_mm": base.mannequin.left.projection_mm * 1.05})
+    bigger = base.mannequin.left.model_copy(
+        update={"projection_mm": base.mannequin.left.projection_mm * 1.05}
+    )
 
     def grown(**p):
         mp = base.mannequin.model_copy(update={"defect": dent, "left": bigger})
         return base.model_copy(update={"mannequin": mp, **p})
 
-    return {"dent": (cfg(dent), 3), "dent_moved": (cfg(dent, **pose), 6), "no_dent": (cfg(None), 3),
-            "deeper": (cfg(deeper, **pose), 7), "bigger": (grown(**pose), 5)}
+    return {
+        "dent": (cfg(dent), 3),
+        "dent_moved": (cfg(dent, **pose), 6),
+        "no_dent": (cfg(None), 3),
+        "deeper": (cfg(deeper, **pose), 7),
+        "bigger": (grown(**pose), 5),
+    }
 
 
 def _capture(name, config, seed, scale):
@@ -184,16 +191,24 @@ def main() -> None:
     print("4. follow-up from the first capture (left breast; the patient moved between visits)")
     out["followup"] = {}
     v0, f0, l0 = meshes["dent"]
-    for name, what in (("dent_moved", "no change"), ("deeper", "dent 5 mm deeper"), ("bigger", "breast 5 % larger")):
+    for name, what in (
+        ("dent_moved", "no change"),
+        ("deeper", "dent 5 mm deeper"),
+        ("bigger", "breast 5 % larger"),
+    ):
         v1, f1, l1 = meshes[name]
         r = followup(v0, f0, v1, f1, landmarks_previous=l0, landmarks_current=l1, treated="left")
         true_ml = rec[name]["closed_ml"] - rec["dent"]["closed_ml"]
         c, o = r.sides["left"], r.sides["right"]
         out["followup"][name] = {"true_ml": true_ml, **r.as_dict()}
-        print(f"   {what:<18} exact {true_ml:+7.2f} ml  measured {c.volume_change_ml:+7.2f} ml "
-              f"({c.volume_change_percent:+.2f} %, error {100 * (c.volume_change_ml - true_ml) / c.volume_previous_ml:+.2f} % "
-              f"of the breast); deepest {c.most_inward_mm:+.2f} mm, p99 {c.p99_mm:+.2f} mm; right {o.volume_change_ml:+.2f} ml; "
-              f"registration rms {r.stable_rms_mm:.2f} mm")
+        err_pct = 100 * (c.volume_change_ml - true_ml) / c.volume_previous_ml
+        print(
+            f"   {what:<18} exact {true_ml:+7.2f} ml  measured {c.volume_change_ml:+7.2f} ml "
+            f"({c.volume_change_percent:+.2f} %, error {err_pct:+.2f} % "
+            f"of the breast); deepest {c.most_inward_mm:+.2f} mm, p99 {c.p99_mm:+.2f} mm;"
+            f" right {o.volume_change_ml:+.2f} ml; "
+            f"registration rms {r.stable_rms_mm:.2f} mm"
+        )
 
     print(f"5. shared torsos in {args.shared}")
     out["shared"] = {}

@@ -1,5 +1,6 @@
-"""Mesh export: binary PLY, STL, OBJ and DICOM Encapsulated STL, written atomically (never
-half a file).
+"""Mesh export: binary PLY, STL, OBJ and DICOM Encapsulated STL.
+
+Files are written atomically (never half a file).
 
 Meshes are in mm. By default they keep the scanner's frame (left camera: x right, y down,
 z forward); ``y_up=True`` turns them half a turn about x, ``(x, y, z) -> (x, -y, -z)``, for
@@ -25,7 +26,18 @@ ENCAPSULATED_STL_SOP_CLASS = "1.2.840.10008.5.1.4.1.1.104.3"
 
 
 def to_y_up(vertices) -> np.ndarray:
-    """(V, 3) mm in the camera frame (y down, z forward) -> y up, subject facing +z."""
+    """Camera-frame vertices (y down, z forward) turned to y up, subject facing +z.
+
+    Parameters
+    ----------
+    vertices : (V, 3) array_like, mm
+        In the camera frame.
+
+    Returns
+    -------
+    (V, 3) float64 ndarray, mm
+        A copy with y and z negated.
+    """
     v = np.array(vertices, dtype=np.float64, copy=True)
     v[:, 1:] *= -1.0
     return v
@@ -37,7 +49,9 @@ def _checked(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
         raise InputError(f"mesh to export needs (V, 3) vertices, got shape {v.shape}")
     if not np.isfinite(v).all():
-        raise InputError(f"mesh to export has {int((~np.isfinite(v).all(axis=1)).sum())} vertices with NaN/inf")
+        raise InputError(
+            f"mesh to export has {int((~np.isfinite(v).all(axis=1)).sum())} vertices with NaN/inf"
+        )
     if f.ndim != 2 or f.shape[1] != 3:
         raise InputError(f"mesh to export needs (F, 3) faces, got shape {f.shape}")
     if len(f) and (f.min() < 0 or f.max() >= len(v)):
@@ -55,6 +69,11 @@ def mesh_bytes(vertices, faces, fmt: str, *, vertex_colors=None) -> bytes:
     fmt : {"ply", "stl", "obj"}
     vertex_colors : (V, 3) or (V, 4) uint8, optional
         PLY only.
+
+    Returns
+    -------
+    bytes
+        The encoded file.
     """
     import trimesh
 
@@ -70,13 +89,24 @@ def mesh_bytes(vertices, faces, fmt: str, *, vertex_colors=None) -> bytes:
     elif fmt == "stl":
         data = trimesh.exchange.stl.export_stl(mesh)
     else:
-        data = trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_color=False,
-                                               include_texture=False, header="bctscan mesh, mm")
+        data = trimesh.exchange.obj.export_obj(
+            mesh,
+            include_normals=False,
+            include_color=False,
+            include_texture=False,
+            header="bctscan mesh, mm",
+        )
     return data.encode() if isinstance(data, str) else bytes(data)
 
 
-def dicom_stl_bytes(vertices, faces, *, patient_id: str, description: str = "Torso surface scan",
-                    when: _dt.datetime | None = None) -> bytes:
+def dicom_stl_bytes(
+    vertices,
+    faces,
+    *,
+    patient_id: str,
+    description: str = "Torso surface scan",
+    when: _dt.datetime | None = None,
+) -> bytes:
     """A DICOM Encapsulated STL object (SOP Class 1.2.840.10008.5.1.4.1.1.104.3) of the mesh.
 
     The binary STL (mm) is the Encapsulated Document (MIME type ``model/stl``; measurement
@@ -95,6 +125,11 @@ def dicom_stl_bytes(vertices, faces, *, patient_id: str, description: str = "Tor
     when : datetime, optional
         Content date and time (default now, UTC).
 
+    Returns
+    -------
+    bytes
+        The DICOM file (Part 10, explicit VR little endian).
+
     Raises
     ------
     MissingExtraError
@@ -108,10 +143,12 @@ def dicom_stl_bytes(vertices, faces, *, patient_id: str, description: str = "Tor
         raise MissingExtraError("dicom", "DICOM export") from None
     pid = str(patient_id or "").strip()
     if not pid or len(pid) > 64 or "\\" in pid or not pid.isprintable():
-        raise InputError(f"patient ID {patient_id!r} is not usable in DICOM: give 1 to 64 printable "
-                         "characters without a backslash (--patient-id)")
+        raise InputError(
+            f"patient ID {patient_id!r} is not usable in DICOM: give 1 to 64 printable "
+            "characters without a backslash (--patient-id)"
+        )
     stl = mesh_bytes(vertices, faces, "stl")
-    when = when or _dt.datetime.now(_dt.timezone.utc)
+    when = when or _dt.datetime.now(_dt.UTC)
     date, time = when.strftime("%Y%m%d"), when.strftime("%H%M%S")
 
     meta = FileMetaDataset()
@@ -174,9 +211,18 @@ def _version() -> str:
     return str(__version__)
 
 
-def export_mesh(path: str | Path, vertices, faces, *, vertex_colors=None, y_up: bool = False,
-                patient_id: str | None = None) -> Path:
+def export_mesh(
+    path: str | Path,
+    vertices,
+    faces,
+    *,
+    vertex_colors=None,
+    y_up: bool = False,
+    patient_id: str | None = None,
+) -> Path:
     """Write a mesh; the format follows the suffix (.ply binary, .stl binary, .obj, .dcm).
+
+    Atomic: the file appears complete or not at all.
 
     Parameters
     ----------
@@ -189,7 +235,10 @@ def export_mesh(path: str | Path, vertices, faces, *, vertex_colors=None, y_up: 
     patient_id : str
         The study ID; required for .dcm (DICOM Encapsulated STL), ignored otherwise.
 
-    Atomic: the file appears complete or not at all.
+    Returns
+    -------
+    Path
+        The file written.
     """
     path = Path(path)
     fmt = MESH_FORMATS.get(path.suffix.lower())
@@ -200,7 +249,9 @@ def export_mesh(path: str | Path, vertices, faces, *, vertex_colors=None, y_up: 
         v = to_y_up(v)
     if fmt == "dcm":
         if patient_id is None:
-            raise InputError(f"cannot export {path}: DICOM needs the study ID of the patient (--patient-id)")
+            raise InputError(
+                f"cannot export {path}: DICOM needs the study ID of the patient (--patient-id)"
+            )
         data = dicom_stl_bytes(v, f, patient_id=patient_id)
     else:
         data = mesh_bytes(v, f, fmt, vertex_colors=vertex_colors)

@@ -11,12 +11,18 @@ from matplotlib.backends.backend_pdf import PdfPages
 
 from bctscan import __version__
 from bctscan.io import atomic_write_bytes
-from bctscan.report._plots import draw_contour_error, draw_error_histogram, draw_error_map, new_figure
+from bctscan.report._plots import (
+    draw_contour_error,
+    draw_error_histogram,
+    draw_error_map,
+    new_figure,
+)
 
 
 def _numbers(accuracy, contours, targets) -> list[tuple[str, str]]:
     rows: list[tuple[str, str]] = []
     if accuracy is not None:
+
         def mm(x):
             return "n/a" if x is None or not np.isfinite(x) else f"{x:.3f} mm"
 
@@ -24,8 +30,15 @@ def _numbers(accuracy, contours, targets) -> list[tuple[str, str]]:
             return "n/a" if x is None or not np.isfinite(x) else f"{100 * x:.1f} %"
 
         rows += [
-            ("vertices", f"{accuracy.n_vertices:,}" + ("" if accuracy.subsample_step == 1
-                                                      else f" (every {accuracy.subsample_step}th measured)")),
+            (
+                "vertices",
+                f"{accuracy.n_vertices:,}"
+                + (
+                    ""
+                    if accuracy.subsample_step == 1
+                    else f" (every {accuracy.subsample_step}th measured)"
+                ),
+            ),
             ("mean / median error", f"{mm(accuracy.mean)} / {mm(accuracy.median)}"),
             ("rms / 95th percentile", f"{mm(accuracy.rms)} / {mm(accuracy.p95)}"),
             ("max error", mm(accuracy.max)),
@@ -35,17 +48,56 @@ def _numbers(accuracy, contours, targets) -> list[tuple[str, str]]:
         ]
         for t in targets or []:
             fails = accuracy.failures(t)
-            rows.append((f"targets '{t.name}'", "met" if not fails else "NOT met: " + "; ".join(fails)))
+            rows.append(
+                (f"targets '{t.name}'", "met" if not fails else "NOT met: " + "; ".join(fails))
+            )
     for c in contours or []:
-        rows.append((f"contour vs {c.source}", f"ROI max {c.max_roi:.2f} mm, mean {c.mean_roi:.2f} mm "
-                                               f"({c.n_rows} rows)"))
+        rows.append(
+            (
+                f"contour vs {c.source}",
+                f"ROI max {c.max_roi:.2f} mm, mean {c.mean_roi:.2f} mm ({c.n_rows} rows)",
+            )
+        )
     return rows
 
 
-def report_figure(*, title: str = "bctscan validation report", accuracy=None, contours=None,
-                  vertices=None, faces=None, meta: dict | None = None, targets=None):
-    """The one-page report as a matplotlib Figure (A4 portrait); see :func:`write_report_pdf`."""
-    contours = [] if contours is None else (contours if isinstance(contours, list | tuple) else [contours])
+def report_figure(
+    *,
+    title: str = "bctscan validation report",
+    accuracy=None,
+    contours=None,
+    vertices=None,
+    faces=None,
+    meta: dict | None = None,
+    targets=None,
+):
+    """The one-page report as a matplotlib Figure (A4 portrait); see :func:`write_report_pdf`.
+
+    Parameters
+    ----------
+    title : str
+        The page's heading.
+    accuracy : AccuracyReport, optional
+        The accuracy numbers (and per-vertex errors for the histogram and the map).
+    contours : ContourError or list of ContourError, optional
+        Side-view contour errors.
+    vertices : (V, 3) float, mm, optional
+        The reconstruction, for the error map.
+    faces : (F, 3) int, optional
+        Its triangles.
+    meta : dict, optional
+        Lines for the heading, e.g. capture, calibration, params.
+    targets : list of AccuracyTargets, optional
+        Target sets to check the accuracy against.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The page.
+    """
+    contours = (
+        [] if contours is None else (contours if isinstance(contours, list | tuple) else [contours])
+    )
     fig = new_figure(8.27, 11.69, dpi=100)  # A4 portrait
     gs = fig.add_gridspec(3, 2, height_ratios=[1.05, 1.0, 1.25])
     head = fig.add_subplot(gs[0, :])
@@ -53,14 +105,27 @@ def report_figure(*, title: str = "bctscan validation report", accuracy=None, co
     head.set_title(title, fontsize=15, loc="left", fontweight="bold")
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     info = [f"bctscan {__version__} · {stamp}"] + [f"{k}: {v}" for k, v in (meta or {}).items()]
-    head.text(0.0, 1.0, "\n".join(info), va="top", fontsize=8.5, family="monospace", transform=head.transAxes)
+    head.text(
+        0.0,
+        1.0,
+        "\n".join(info),
+        va="top",
+        fontsize=8.5,
+        family="monospace",
+        transform=head.transAxes,
+    )
     rows = _numbers(accuracy, contours, targets)
     if rows:
-        tab = head.table(cellText=[[a, b] for a, b in rows], colWidths=[0.33, 0.67], loc="lower left",
-                         cellLoc="left", bbox=[0.0, 0.0, 1.0, max(0.3, 0.97 - 0.085 * len(info))])
+        tab = head.table(
+            cellText=[[a, b] for a, b in rows],
+            colWidths=[0.33, 0.67],
+            loc="lower left",
+            cellLoc="left",
+            bbox=[0.0, 0.0, 1.0, max(0.3, 0.97 - 0.085 * len(info))],
+        )
         tab.auto_set_font_size(False)
         tab.set_fontsize(8.5)
-        for (r, c), cell in tab.get_celld().items():
+        for (_r, c), cell in tab.get_celld().items():
             cell.set_edgecolor("#cccccc")
             if c == 0:
                 cell.set_text_props(fontweight="bold")
@@ -82,7 +147,20 @@ def report_figure(*, title: str = "bctscan validation report", accuracy=None, co
 
 
 def report_pdf_bytes(*, title: str = "bctscan validation report", **kw) -> bytes:
-    """The report as PDF bytes; see :func:`write_report_pdf`."""
+    """The report as PDF bytes; see :func:`write_report_pdf`.
+
+    Parameters
+    ----------
+    title : str
+        The page's heading (also the PDF's title).
+    **kw
+        The other arguments of :func:`report_figure`.
+
+    Returns
+    -------
+    bytes
+        The one-page PDF.
+    """
     fig = report_figure(title=title, **kw)
     buf = io.BytesIO()
     with PdfPages(buf, metadata={"Title": title, "Creator": f"bctscan {__version__}"}) as pdf:
@@ -93,9 +171,20 @@ def report_pdf_bytes(*, title: str = "bctscan validation report", **kw) -> bytes
 def write_report_pdf(path: str | Path, **kw) -> Path:
     """Write a one-page PDF report atomically.
 
-    Keyword arguments: ``title``, ``accuracy`` (AccuracyReport), ``contours`` (ContourError or
-    list), ``vertices``/``faces`` (the reconstruction, for the error map), ``meta`` (dict of
-    lines, e.g. capture, calibration, params), ``targets`` (list of AccuracyTargets).
+    Parameters
+    ----------
+    path : str or Path
+        The PDF file.
+    **kw
+        Keyword arguments: ``title``, ``accuracy`` (AccuracyReport), ``contours``
+        (ContourError or list), ``vertices``/``faces`` (the reconstruction, for the error
+        map), ``meta`` (dict of lines, e.g. capture, calibration, params), ``targets`` (list
+        of AccuracyTargets); see :func:`report_figure`.
+
+    Returns
+    -------
+    Path
+        The file written.
     """
     path = Path(path)
     atomic_write_bytes(path, report_pdf_bytes(**kw))

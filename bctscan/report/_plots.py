@@ -27,19 +27,60 @@ MAX_TRIPCOLOR_FACES = 150_000
 
 
 def new_figure(width_in: float = 8.0, height_in: float = 4.5, dpi: int = 120) -> Figure:
+    """A matplotlib Figure with its own Agg canvas (no pyplot, no global state).
+
+    Parameters
+    ----------
+    width_in, height_in : float
+        Size, inches.
+    dpi : int
+        Resolution, dots per inch.
+
+    Returns
+    -------
+    Figure
+        The empty figure (constrained layout).
+    """
     fig = Figure(figsize=(width_in, height_in), dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
 
 def figure_bytes(fig: Figure, fmt: str = "png") -> bytes:
+    """Render a figure to bytes.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure.
+    fmt : str
+        A matplotlib format name: ``"png"``, ``"pdf"``, ``"svg"``.
+
+    Returns
+    -------
+    bytes
+        The rendered file.
+    """
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt)
     return buf.getvalue()
 
 
 def save_figure(fig: Figure, path: str | Path) -> Path:
-    """Write a figure atomically; the format follows the suffix (.png, .pdf, .svg)."""
+    """Write a figure atomically; the format follows the suffix (.png, .pdf, .svg).
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure.
+    path : str or Path
+        The file to write.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")
     if fmt not in ("png", "pdf", "svg"):
@@ -58,7 +99,17 @@ def _finish(fig: Figure, path) -> Figure:
 
 
 def draw_contour_error(ax, contours, labels=None) -> None:
-    """Draw one or more :class:`~bctscan.assess.ContourError` curves on ``ax``."""
+    """Draw one or more :class:`~bctscan.assess.ContourError` curves on ``ax``.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    contours : ContourError or sequence of ContourError
+        The curves (mm along the torso height).
+    labels : list of str, optional
+        One legend label per curve (default ``"vs <source>"``).
+    """
     if not isinstance(contours, Sequence):
         contours = [contours]
     if not contours:
@@ -80,16 +131,37 @@ def draw_contour_error(ax, contours, labels=None) -> None:
         covered = np.ones(len(e), bool) if covered is None else np.asarray(covered, bool)
         steep = ~valid & covered
         if steep.any():
-            ax.plot(h[steep], e[steep], ".", ms=3, color=GREY,
-                    label=None if shown_steep else "excluded: silhouette nearly horizontal")
+            ax.plot(
+                h[steep],
+                e[steep],
+                ".",
+                ms=3,
+                color=GREY,
+                label=None if shown_steep else "excluded: silhouette nearly horizontal",
+            )
             shown_steep = True
         if (~covered).any():
             # missing data, not error: shade the heights, mark the (clipped) per-row offsets
             runs = np.flatnonzero(np.diff(np.concatenate([[0], (~covered).astype(np.int8), [0]])))
             for k, (s0, s1) in enumerate(zip(runs[::2], runs[1::2])):
-                ax.axvspan(h[s0], h[s1 - 1], color=GREY, alpha=0.18, lw=0,
-                           label=None if (shown_gap or k) else "excluded: not covered by the scan (hole, scan edge)")
-            ax.plot(h[~covered], np.clip(e[~covered], -0.97 * lim, 0.97 * lim), "x", ms=3, mew=0.8, color=GREY)
+                ax.axvspan(
+                    h[s0],
+                    h[s1 - 1],
+                    color=GREY,
+                    alpha=0.18,
+                    lw=0,
+                    label=None
+                    if (shown_gap or k)
+                    else "excluded: not covered by the scan (hole, scan edge)",
+                )
+            ax.plot(
+                h[~covered],
+                np.clip(e[~covered], -0.97 * lim, 0.97 * lim),
+                "x",
+                ms=3,
+                mew=0.8,
+                color=GREY,
+            )
             shown_gap = True
         e[~valid] = np.nan
         # break the line across missing rows instead of bridging them
@@ -97,9 +169,11 @@ def draw_contour_error(ax, contours, labels=None) -> None:
         if len(gaps):
             h = np.insert(h, gaps + 1, np.nan)
             e = np.insert(e, gaps + 1, np.nan)
+        text = lab
         if np.isfinite(c.max_roi):
-            lab = f"{lab}: max |error| {'in ROI ' if roi is not None else ''}{c.max_roi:.2f} mm (circled)"
-        ax.plot(h, e, color=col, lw=1.2, label=lab)
+            where = "in ROI " if roi is not None else ""
+            text = f"{lab}: max |error| {where}{c.max_roi:.2f} mm (circled)"
+        ax.plot(h, e, color=col, lw=1.2, label=text)
         if np.isfinite(c.max_roi):
             use = c.in_roi & valid
             j = np.flatnonzero(use)[np.argmax(np.abs(c.error_mm[use]))]
@@ -121,6 +195,11 @@ def plot_contour_error(contours, path=None, *, labels=None, title: str | None = 
     path : .png/.pdf/.svg, optional
     labels : list of str, optional
     title : str, optional
+
+    Returns
+    -------
+    Figure
+        The plot (also written to ``path`` when given).
     """
     fig = new_figure(8.0, 4.5)
     ax = fig.add_subplot()
@@ -133,6 +212,19 @@ def plot_contour_error(contours, path=None, *, labels=None, title: str | None = 
 
 
 def draw_error_histogram(ax, errors, in_roi=None, *, bins: int = 60) -> None:
+    """Draw the histogram of per-vertex errors on ``ax`` (ROI overlaid, mean and p95 marked).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    errors : (N,) array_like, mm
+        Per-vertex errors (non-finite ones left out).
+    in_roi : (N,) array_like of bool, optional
+        Which vertices are in the breast ROI.
+    bins : int
+        Number of bins.
+    """
     e = np.asarray(errors, dtype=float)
     e = e[np.isfinite(e)]
     if len(e) == 0:
@@ -146,8 +238,14 @@ def draw_error_histogram(ax, errors, in_roi=None, *, bins: int = 60) -> None:
         r = np.asarray(in_roi, bool)
         if r.shape == np.asarray(errors).shape and r.any():
             er = np.asarray(errors, float)[r]
-            ax.hist(np.clip(er[np.isfinite(er)], 0, top), bins=edges, histtype="step", color=RED, lw=1.5,
-                    label=f"breast ROI ({int(r.sum()):,})")
+            ax.hist(
+                np.clip(er[np.isfinite(er)], 0, top),
+                bins=edges,
+                histtype="step",
+                color=RED,
+                lw=1.5,
+                label=f"breast ROI ({int(r.sum()):,})",
+            )
     mean, p95 = float(e.mean()), float(np.percentile(e, 95))
     ax.axvline(mean, color="k", lw=1.2, ls="-", label=f"mean {mean:.3f} mm")
     ax.axvline(p95, color="k", lw=1.2, ls="--", label=f"95th percentile {p95:.3f} mm")
@@ -166,7 +264,21 @@ def draw_error_histogram(ax, errors, in_roi=None, *, bins: int = 60) -> None:
 def plot_error_histogram(errors, path=None, *, in_roi=None, title: str | None = None) -> Figure:
     """Histogram of per-vertex errors (mm), ROI overlaid, mean and 95th percentile marked.
 
-    ``errors`` may also be an :class:`~bctscan.assess.AccuracyReport`.
+    Parameters
+    ----------
+    errors : (N,) array_like, mm, or AccuracyReport
+        Per-vertex errors, or a report holding them (and its ROI flags).
+    path : .png/.pdf/.svg, optional
+        Also write the plot here.
+    in_roi : (N,) array_like of bool, optional
+        Which vertices are in the breast ROI.
+    title : str, optional
+        The plot's title.
+
+    Returns
+    -------
+    Figure
+        The plot.
     """
     if hasattr(errors, "errors") and hasattr(errors, "in_roi"):
         errors, in_roi = errors.errors, errors.in_roi if in_roi is None else in_roi
@@ -180,13 +292,49 @@ def plot_error_histogram(errors, path=None, *, in_roi=None, title: str | None = 
 # -- error map ------------------------------------------------------------------------------
 
 
-def draw_error_map(ax, vertices, faces, values, *, vmax: float | None = None, label: str = "error (mm)",
-                   signed: bool = False, cmap: str | None = None):
-    """Mesh seen from the left camera (x right, y up on the page) coloured by per-vertex values."""
+def draw_error_map(
+    ax,
+    vertices,
+    faces,
+    values,
+    *,
+    vmax: float | None = None,
+    label: str = "error (mm)",
+    signed: bool = False,
+    cmap: str | None = None,
+):
+    """Mesh seen from the left camera (x right, y up on the page) coloured by per-vertex values.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    vertices : (V, 3) float, mm
+        The mesh's vertices, left camera frame.
+    faces : (F, 3) int or None
+        Its triangles; None (or a large mesh) draws binned values instead.
+    values : (V,) float
+        One value per vertex (NaN: not drawn).
+    vmax : float, optional
+        Top of the colour scale (default the 99th percentile of the absolute values).
+    label : str
+        The colour bar's label.
+    signed : bool
+        A diverging scale centred on 0.
+    cmap : str, optional
+        A matplotlib colour map name (default ``RdBu_r`` signed, ``viridis`` otherwise).
+
+    Returns
+    -------
+    matplotlib.cm.ScalarMappable
+        The drawn artist (what the colour bar shows).
+    """
     v = np.asarray(vertices, dtype=float)
     val = np.asarray(values, dtype=float)
     if v.ndim != 2 or v.shape[1] != 3 or val.shape != (len(v),):
-        raise InputError(f"error map needs (V, 3) vertices and (V,) values, got {v.shape} and {val.shape}")
+        raise InputError(
+            f"error map needs (V, 3) vertices and (V,) values, got {v.shape} and {val.shape}"
+        )
     fin = val[np.isfinite(val)]
     if vmax is None:
         vmax = float(np.percentile(np.abs(fin), 99)) if len(fin) else 1.0
@@ -197,8 +345,18 @@ def draw_error_map(ax, vertices, faces, values, *, vmax: float | None = None, la
     f = None if faces is None else np.asarray(faces)
     if f is not None and 0 < len(f) <= MAX_TRIPCOLOR_FACES:
         fv = np.nanmean(val[f], axis=1)
-        art = ax.tripcolor(x, y, f, facecolors=fv, cmap=cmap, vmin=vmin, vmax=vmax, shading="flat",
-                           edgecolors="none", rasterized=True)
+        art = ax.tripcolor(
+            x,
+            y,
+            f,
+            facecolors=fv,
+            cmap=cmap,
+            vmin=vmin,
+            vmax=vmax,
+            shading="flat",
+            edgecolors="none",
+            rasterized=True,
+        )
     else:
         # large meshes: mean value per 1.5 mm bin in the image plane (fast, looks the same)
         span = max(np.ptp(x), np.ptp(y), 1e-6)
@@ -215,8 +373,16 @@ def draw_error_map(ax, vertices, faces, values, *, vmax: float | None = None, la
         bin_mm = float(xe[1] - xe[0])
         dist, (ii, jj) = distance_transform_edt(np.isnan(img), return_indices=True)
         img = np.where(dist * bin_mm <= 3.0, img[ii, jj], np.nan)
-        art = ax.imshow(img.T, origin="lower", extent=(xe[0], xe[-1], ye[0], ye[-1]), cmap=cmap,
-                        vmin=vmin, vmax=vmax, interpolation="nearest", aspect="equal")
+        art = ax.imshow(
+            img.T,
+            origin="lower",
+            extent=(xe[0], xe[-1], ye[0], ye[-1]),
+            cmap=cmap,
+            vmin=vmin,
+            vmax=vmax,
+            interpolation="nearest",
+            aspect="equal",
+        )
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm, left camera)")
     ax.set_ylabel("height −y (mm, left camera)")
@@ -225,11 +391,42 @@ def draw_error_map(ax, vertices, faces, values, *, vmax: float | None = None, la
     return art
 
 
-def plot_error_map(vertices, faces, values, path=None, *, vmax: float | None = None, title: str | None = None,
-                   label: str = "error (mm)", signed: bool = False) -> Figure:
+def plot_error_map(
+    vertices,
+    faces,
+    values,
+    path=None,
+    *,
+    vmax: float | None = None,
+    title: str | None = None,
+    label: str = "error (mm)",
+    signed: bool = False,
+) -> Figure:
     """The reconstructed mesh projected to x/y, coloured by error (or any per-vertex value).
 
-    ``signed=True`` uses a diverging map centred on 0 (e.g. visit-to-visit change).
+    Parameters
+    ----------
+    vertices : (V, 3) float, mm
+        The mesh's vertices, left camera frame.
+    faces : (F, 3) int or None
+        Its triangles.
+    values : (V,) float
+        One value per vertex, e.g. the error in mm.
+    path : .png/.pdf/.svg, optional
+        Also write the plot here.
+    vmax : float, optional
+        Top of the colour scale.
+    title : str, optional
+        The plot's title.
+    label : str
+        The colour bar's label.
+    signed : bool
+        A diverging map centred on 0 (e.g. visit-to-visit change).
+
+    Returns
+    -------
+    Figure
+        The plot.
     """
     v = np.asarray(vertices, dtype=float)
     aspect = float(np.ptp(v[:, 1]) / max(np.ptp(v[:, 0]), 1e-9)) if v.ndim == 2 and len(v) else 1.0

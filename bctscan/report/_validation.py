@@ -7,8 +7,9 @@ from pathlib import Path
 from bctscan.errors import InputError
 
 
-def write_validation_plots(out: str | Path, accuracy, contours, vertices, faces, *, meta=None,
-                           targets=None) -> list[Path]:
+def write_validation_plots(
+    out: str | Path, accuracy, contours, vertices, faces, *, meta=None, targets=None
+) -> list[Path]:
     """Write ``contour_error.png``, ``error_histogram.png``, ``error_map.png`` and ``report.pdf``.
 
     Parameters
@@ -45,10 +46,18 @@ def write_validation_plots(out: str | Path, accuracy, contours, vertices, faces,
     plot_error_histogram(accuracy, out / "error_histogram.png")
     written.append(out / "error_histogram.png")
     step = accuracy.subsample_step
-    plot_error_map(vertices[::step], faces if step == 1 else None, accuracy.errors, out / "error_map.png")
+    plot_error_map(
+        vertices[::step], faces if step == 1 else None, accuracy.errors, out / "error_map.png"
+    )
     written.append(out / "error_map.png")
-    write_report_pdf(out / "report.pdf", accuracy=accuracy, contours=contours, vertices=vertices,
-                     faces=faces, meta=meta or {},
-                     targets=targets if targets is not None else [LIGHT_SKIN_TARGETS, HARD_SCENE_TARGETS])
+    write_report_pdf(
+        out / "report.pdf",
+        accuracy=accuracy,
+        contours=contours,
+        vertices=vertices,
+        faces=faces,
+        meta=meta or {},
+        targets=targets if targets is not None else [LIGHT_SKIN_TARGETS, HARD_SCENE_TARGETS],
+    )
     written.append(out / "report.pdf")
     return written

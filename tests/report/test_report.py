@@ -8,7 +8,6 @@ import cv2
 import numpy as np
 import pytest
 import trimesh
-from tests.fixtures_assess import torso_mesh
 
 from bctscan.assess import LIGHT_SKIN_TARGETS, contour_error, surface_accuracy, vertex_normals
 from bctscan.errors import InputError
@@ -19,6 +18,7 @@ from bctscan.report import (
     plot_error_map,
     write_report_pdf,
 )
+from tests.fixtures_assess import torso_mesh
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,9 @@ def test_plots_are_written_and_decode(tmp_path, case):
     w, h = fig.get_size_inches() * fig.dpi
     assert _png_size(tmp_path / "map.png") == (round(w), round(h))
     # a big mesh goes the binned way; a signed map is fine too
-    plot_error_map(v, None, rep.errors - 0.15, tmp_path / "map_signed.png", signed=True, label="change (mm)")
+    plot_error_map(
+        v, None, rep.errors - 0.15, tmp_path / "map_signed.png", signed=True, label="change (mm)"
+    )
     assert _png_size(tmp_path / "map_signed.png")[0] > 0
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".partial")]
 
@@ -64,11 +66,20 @@ def test_figure_text_has_units_and_titles(case):
 
 def test_pdf_report(tmp_path, case):
     v, f, rep, ce = case
-    p = write_report_pdf(tmp_path / "r.pdf", accuracy=rep, contours=ce, vertices=v, faces=f,
-                         meta={"capture": "synthetic"}, targets=[LIGHT_SKIN_TARGETS])
+    p = write_report_pdf(
+        tmp_path / "r.pdf",
+        accuracy=rep,
+        contours=ce,
+        vertices=v,
+        faces=f,
+        meta={"capture": "synthetic"},
+        targets=[LIGHT_SKIN_TARGETS],
+    )
     data = p.read_bytes()
     assert data.startswith(b"%PDF") and data.rstrip().endswith(b"%%EOF") and len(data) > 10_000
-    assert data.count(b"/Type /Page\n") + data.count(b"/Type /Page ") + data.count(b"/Type/Page") >= 1
+    assert (
+        data.count(b"/Type /Page\n") + data.count(b"/Type /Page ") + data.count(b"/Type/Page") >= 1
+    )
 
 
 @pytest.mark.parametrize("suffix", [".ply", ".stl", ".obj"])

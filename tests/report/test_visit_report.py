@@ -7,9 +7,9 @@ import json
 
 import numpy as np
 import pytest
-from tests.fixtures_sim import cached_capture
 
 from bctscan.cli import main
+from tests.fixtures_sim import cached_capture
 
 pytestmark = pytest.mark.slow
 PASSWORD = "correct horse battery"
@@ -42,21 +42,43 @@ def visits(tmp_path_factory):
         s.add_capture(v1, folder=first)
         s.add_capture(v2, folder=second)
         empty = s.add_visit(s.find_or_create_patient("BCT-0043"), "pre-op", "2026-12-01")
-    return {"store": str(loc), "cal": str(cal), "v1": v1.id, "v2": v2.id, "empty": empty.id, "root": root}
+    return {
+        "store": str(loc),
+        "cal": str(cal),
+        "v1": v1.id,
+        "v2": v2.id,
+        "empty": empty.id,
+        "root": root,
+    }
 
 
 def _report(visits, monkeypatch, capsys, visit, *extra):
     monkeypatch.setenv("BCTSCAN_PASSWORD", PASSWORD)
     out = visits["root"] / f"{visit}.pdf"
-    rc = main(["report", "--store", visits["store"], "--user", "nurse1", "--visit", visit,
-               "-o", str(out), "--json", *extra])
+    rc = main(
+        [
+            "report",
+            "--store",
+            visits["store"],
+            "--user",
+            "nurse1",
+            "--visit",
+            visit,
+            "-o",
+            str(out),
+            "--json",
+            *extra,
+        ]
+    )
     cap = capsys.readouterr()
     return rc, out, (json.loads(cap.out) if rc == 0 else cap.err)
 
 
 def test_report_reconstructs_stores_and_compares(visits, monkeypatch, capsys):
     # first visit: no result yet -> reconstructed with the given calibration and stored
-    rc, out, doc = _report(visits, monkeypatch, capsys, visits["v1"], "--calibration", visits["cal"])
+    rc, out, doc = _report(
+        visits, monkeypatch, capsys, visits["v1"], "--calibration", visits["cal"]
+    )
     assert rc == 0
     assert doc["reconstructed_now"] and doc["previous_visit"] is None and doc["change"] is None
     assert out.read_bytes()[:5] == b"%PDF-"
@@ -66,7 +88,9 @@ def test_report_reconstructs_stores_and_compares(visits, monkeypatch, capsys):
         assert 600.0 < vol[s] < 720.0, vol
     # second visit (moved, other noise, unchanged torso): change against the first, within error
     png = visits["root"] / "v2.png"
-    rc, out2, doc2 = _report(visits, monkeypatch, capsys, visits["v2"], "--calibration", visits["cal"], "--png", str(png))
+    rc, out2, doc2 = _report(
+        visits, monkeypatch, capsys, visits["v2"], "--calibration", visits["cal"], "--png", str(png)
+    )
     assert rc == 0 and doc2["reconstructed_now"] and doc2["previous_visit"] == visits["v1"]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     ch = doc2["change"]
@@ -78,7 +102,11 @@ def test_report_reconstructs_stores_and_compares(visits, monkeypatch, capsys):
         assert v2[s] == pytest.approx(vol[s], rel=0.02)  # repeatability target
     # a second report reuses the stored result
     rc, _, doc3 = _report(visits, monkeypatch, capsys, visits["v2"])
-    assert rc == 0 and not doc3["reconstructed_now"] and doc3["reconstruction"] == doc2["reconstruction"]
+    assert (
+        rc == 0
+        and not doc3["reconstructed_now"]
+        and doc3["reconstruction"] == doc2["reconstruction"]
+    )
     assert doc3["measures"]["volume_ml"] == v2
 
 
@@ -103,19 +131,36 @@ def test_report_uses_landmarks_stored_with_the_visit(visits, monkeypatch, capsys
         s.logout()
         s.login("admin", PASSWORD)  # the audit log is the admins'
         events = [e for e in s.audit(entity_id=visits["v1"]) if e.action == "update"]
-        assert events and events[0].username == "nurse1" and events[0].detail.get("manual") == ["nipple_left"]
+        assert (
+            events
+            and events[0].username == "nurse1"
+            and events[0].detail.get("manual") == ["nipple_left"]
+        )
     rc, _, doc = _report(visits, monkeypatch, capsys, visits["v1"])
     assert rc == 0 and doc["landmarks"] == "stored (placed by nurse1)"
     got_n = np.array(doc["measures"]["landmarks"]["nipple_left"])
     assert np.linalg.norm(got_n - (lm["nipple_left"] + [10.0, 0.0, 0.0])) < 1e-3
     # 10 mm further from the midline: the nipple-to-midline distance says so (mm)
     assert doc["measures"]["distances_mm"]["nipple_to_midline"]["left"] == pytest.approx(
-        abs(moved.midline.height(moved["nipple_left"][None])[0]), abs=0.01)
+        abs(moved.midline.height(moved["nipple_left"][None])[0]), abs=0.01
+    )
 
 
 def test_report_refusals(visits, monkeypatch, capsys):
     rc, _, err = _report(visits, monkeypatch, capsys, visits["empty"])
     assert rc == 3 and "no capture" in err
     monkeypatch.setenv("BCTSCAN_PASSWORD", PASSWORD)
-    rc = main(["report", "--store", visits["store"], "--user", "nurse1", "--visit", visits["v1"], "-o", "x.txt"])
+    rc = main(
+        [
+            "report",
+            "--store",
+            visits["store"],
+            "--user",
+            "nurse1",
+            "--visit",
+            visits["v1"],
+            "-o",
+            "x.txt",
+        ]
+    )
     assert rc == 3 and ".pdf" in capsys.readouterr().err
