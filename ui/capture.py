@@ -99,6 +99,11 @@ class CapturePage(QWidget):
 
         self.exposure = ExposurePanel()
         outer.addWidget(self.exposure)
+        self.settings_note = QLabel("")
+        self.settings_note.setObjectName("settingsNote")
+        self.settings_note.setWordWrap(True)
+        self.settings_note.hide()
+        outer.addWidget(self.settings_note)
         self.hint = QLabel(HINT)
         self.hint.setWordWrap(True)
         self.hint.setObjectName("hint")
@@ -125,6 +130,14 @@ class CapturePage(QWidget):
         self.blocked.setVisible(bool(why))
         self.capture_button.setEnabled(not why)
         self.capture_button.setText("Capture" if not why else "Capture (not ready)")
+
+    def set_settings_note(self, text: str, level: str = "") -> None:
+        """What the cameras' settings came to ('' hides the line); ``level`` ok, warn or bad."""
+        self.settings_note.setText(text)
+        self.settings_note.setProperty("level", level)
+        self.settings_note.style().unpolish(self.settings_note)
+        self.settings_note.style().polish(self.settings_note)
+        self.settings_note.setVisible(bool(text))
 
     def _space(self) -> None:
         if self.capture_button.isEnabled() and self.isVisible():

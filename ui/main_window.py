@@ -292,10 +292,13 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
 
     def _rig_opened(self, handle) -> None:
         self.handle = handle
+        self._configured_for = None  # another rig (or the same, reopened): set its cameras again
         log.info("rig: %s %s %s", handle.kind, handle.note, handle.problems)
         self.rig_changed.emit()
         self.refresh_status()
         self.status_timer.start()
+        if self.session.can_capture:
+            self.configure_cameras()
 
     def _rig_failed(self, exc) -> None:
         from bctscan_ui.rigs import RigHandle
@@ -304,7 +307,7 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         self._rig_opened(RigHandle(None, "none", problems=[f"no rig: {exc}"]))
 
     def refresh_status(self) -> None:
-        if "status" in self.jobs or "capture" in self.jobs or "exposure" in self.jobs:
+        if any(k in self.jobs for k in ("status", "capture", "exposure", "settings")):
             return
         handle, calib, note = self.handle, self.settings.calibration, self.projector.note
 
@@ -341,6 +344,8 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         why = self.capture_blocker()
         if not why and ("exposure" in self.jobs or "exposure-apply" in self.jobs):
             why = "The exposure check is taking its test pairs (Cancel stops it)."
+        if not why and "settings" in self.jobs:
+            why = "Setting the cameras from the rig profile…"
         if not why and not self.logged_in:
             why = "Log in to capture (the button at the top right)."
         if not why and not self.session.can_capture:

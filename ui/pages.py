@@ -54,13 +54,12 @@ def app_slide(profile, gamma: float = 1.0):
     return scaled_slide(render_slide(profile.pattern), profile.pattern.white_level, projector_gamma=gamma)
 
 
-def settings_words(result) -> tuple[bool, str, str]:
-    """(ok, text, fix) about the cameras' settings after a capture, in the verdict's words.
+def settings_words(reports: dict, warnings: list) -> tuple[bool, str, str]:
+    """(ok, text, fix) about the cameras' settings (set and read back), in the verdict's words.
 
     ``ok`` is False when a camera did not take a setting or the two cameras read back different
     values (a warning: the pair is still processed).
     """
-    reports, warnings = result.settings, result.warnings
     if not reports and not warnings:
         return True, "", ""
     if not warnings:
@@ -89,7 +88,7 @@ def with_rig_checks(qa, result):
     checks = [timing if c.key == "timing" else c for c in qa.checks]
     if not any(c.key == "timing" for c in checks):
         checks.append(timing)
-    ok, text, fix = settings_words(result)
+    ok, text, fix = settings_words(result.settings, result.warnings)
     if text:
         checks.append(Check("settings", True, text, fix))  # a warning, never a reason to retake
         qa.measures["settings_ok"] = ok
@@ -225,8 +224,41 @@ class PagesMixin:
             return
         self.go_capture()
 
+    def configure_cameras(self) -> None:
+        """At the start of a visit's positioning: set every camera that takes remote settings to
+        the rig profile's and read them back (as the capture does again); what a camera did not
+        take is said on the positioning screen."""
+        rig = self.handle.rig if self.handle is not None else None
+        cams = [getattr(rig, r, None) for r in ("left", "right", "side")] if rig is not None else []
+        key = (self.session.patient_id, getattr(self.visit, "id", None))
+        if not any(callable(getattr(c, "configure", None)) for c in cams if c is not None):
+            return
+        if "settings" in self.jobs or getattr(self, "_configured_for", None) == key:
+            return
+        page = self.capture_page
+
+        def work(progress, cancel):
+            from bctscan.rig._capture import configure_rig
+
+            return configure_rig(rig)
+
+        def done(out):
+            self._configured_for = key
+            ok, text, fix = settings_words(*out)
+            page.set_settings_note(text + (f" {fix}" if fix else ""), "ok" if ok else "warn")
+            self._update_capture_enabled()
+
+        def failed(exc):
+            page.set_settings_note(f"The camera settings could not be set: {exc}", "bad")
+            self._update_capture_enabled()
+
+        page.set_settings_note("Setting the cameras from the rig profile…", "")
+        self._run("settings", work, done=done, failed=failed)
+        self._update_capture_enabled()
+
     def go_capture(self) -> None:
         self.result_view.clear()
+        self.configure_cameras()
         outcome = getattr(self, "exposure_outcome", None)
         if outcome is not None and outcome[0] != self.session.patient_id:
             self.exposure_outcome = None  # another patient: their own check
@@ -275,7 +307,7 @@ class PagesMixin:
             return "no rig with both cameras"
         if self.session.state != POSITIONING:
             return "not on the positioning screen"
-        if any(k in self.jobs for k in ("capture", "exposure", "exposure-apply")):
+        if any(k in self.jobs for k in ("capture", "exposure", "exposure-apply", "settings")):
             return "busy"
         return ""
 
@@ -367,7 +399,7 @@ class PagesMixin:
 
     def capture(self) -> None:
         if ("capture" in self.jobs or "exposure" in self.jobs or "exposure-apply" in self.jobs
-                or self.capture_blocker() or not self.session.can_capture
+                or "settings" in self.jobs or self.capture_blocker() or not self.session.can_capture
                 or not self.logged_in):
             return
         self.preview_timer.stop()

@@ -129,6 +129,7 @@ def test_app_capture_records_timing_and_exposure_per_camera(
     row = win.review_page.qa_rows["timing"]
     assert "fired together" in row.text() and row.property("level") == "ok"
     assert "settings" not in win.review_page.qa_rows
+    assert not win.capture_page.settings_note.isVisible()  # nothing to set on the virtual rig
 
 
 def test_settings_set_and_read_back_a_refused_one_is_a_warning(
@@ -141,11 +142,19 @@ def test_settings_set_and_read_back_a_refused_one_is_a_warning(
         return cams[role]
 
     win = _window(qtbot, settings, tmp_path, _virtual_opener(wrap))
+    # set and read back at the start of the visit's positioning, said on the screen
+    qtbot.waitUntil(
+        lambda: "settings" not in win.jobs and len(cams["left"].asked) == 1, timeout=60000
+    )
+    note = win.capture_page.settings_note
+    assert note.isVisible() and note.property("level") == "warn"
+    assert "left camera: shutter speed reads back 1/30" in note.text()
     _capture(win, qtbot)
     assert error_sink.shown == []
     profile = win.handle.rig.profile
-    assert cams["left"].asked == [profile.settings_for("left")]
-    assert cams["right"].asked == [profile.settings_for("right")]
+    # and again for the capture, whose folder records what they took
+    assert cams["left"].asked == [profile.settings_for("left")] * 2
+    assert cams["right"].asked == [profile.settings_for("right")] * 2
     meta = json.loads((Path(win.shot.folder.path) / "capture.json").read_text())["meta"]
     assert meta["camera_settings"]["left"]["settings"]["shutter"]["status"] == "differs"
     assert meta["camera_settings"]["right"]["settings"]["shutter"]["value"] == "1/60"
