@@ -63,7 +63,9 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	ui/exposure_check.py tests/ui/test_exposure_check.py tests/ui/test_app_capture.py \
 	bctscan/assess bctscan/cli/assess.py bctscan/cli/measure.py bctscan/cli/followup.py \
 	bctscan/cli/export.py bctscan/cli/report.py tests/assess \
-	bctscan/report tests/report bench/bench_measures.py
+	bctscan/report tests/report bench/bench_measures.py \
+	ui/result.py ui/landmark_picker.py tests/ui/test_result_plots.py \
+	tests/ui/test_result_safety.py tests/ui/test_landmark_picking.py
 NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/cli/demo.py bctscan/cli/sim.py bctscan/cli/pattern.py bctscan/cli/calibrate.py \
 	bctscan/cli/calib.py bctscan/cli/reconstruct.py bctscan/cli/batch.py bctscan/cli/gui.py \

@@ -15,9 +15,20 @@ from PySide6.QtCore import Signal
 from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QPushButton, QWidget
 
 #: What the panel calls each landmark (the patient's sides).
-LABELS = {"sternal_notch": "Sternal notch", "nipple_left": "Nipple, her left", "nipple_right": "Nipple, her right",
-          "imf_left": "Fold (lowest point), her left", "imf_right": "Fold (lowest point), her right"}
-_SHORT = {"sternal_notch": "SN", "nipple_left": "N L", "nipple_right": "N R", "imf_left": "F L", "imf_right": "F R"}
+LABELS = {
+    "sternal_notch": "Sternal notch",
+    "nipple_left": "Nipple, her left",
+    "nipple_right": "Nipple, her right",
+    "imf_left": "Fold (lowest point), her left",
+    "imf_right": "Fold (lowest point), her right",
+}
+_SHORT = {
+    "sternal_notch": "SN",
+    "nipple_left": "N L",
+    "nipple_right": "N R",
+    "imf_left": "F L",
+    "imf_right": "F R",
+}
 
 
 class LandmarkEditor:
@@ -132,7 +143,11 @@ class LandmarkPanel(QWidget):
         if self.editor is None:
             return ""
         m = self.editor.manual
-        return "placed by hand: " + ", ".join(_SHORT[k] for k in m) if m else "proposed from the surface"
+        return (
+            "placed by hand: " + ", ".join(_SHORT[k] for k in m)
+            if m
+            else "proposed from the surface"
+        )
 
     # -- picking ------------------------------------------------------------------------
     def _picking(self, on: bool) -> None:
@@ -140,8 +155,14 @@ class LandmarkPanel(QWidget):
         if pl is None:
             return
         if on:
-            pl.enable_point_picking(callback=self.picked, left_clicking=True, show_message=False,
-                                    show_point=False, use_picker=True, pickable_window=False)
+            pl.enable_point_picking(
+                callback=self.picked,
+                left_clicking=True,
+                show_message=False,
+                show_point=False,
+                use_picker=True,
+                pickable_window=False,
+            )
         else:
             pl.disable_picking()
 
@@ -189,9 +210,27 @@ class LandmarkPanel(QWidget):
         pts = np.stack([lm[k] for k in names])
         colours = ["#e66100" if lm.source.get(k) == "manual" else "#5ec8ff" for k in names]
         for k, p, c in zip(names, pts, colours):
-            pl.add_points(p[None], color=c, point_size=14, render_points_as_spheres=True, name=f"lm-{k}",
-                          pickable=False, render=False, reset_camera=False)
-        pl.add_point_labels(pts, [_SHORT[k] for k in names], font_size=12, text_color="white",
-                            shape_opacity=0.0, name="lm-labels", pickable=False, render=False,
-                            reset_camera=False, always_visible=True, show_points=False)
+            pl.add_points(
+                p[None],
+                color=c,
+                point_size=14,
+                render_points_as_spheres=True,
+                name=f"lm-{k}",
+                pickable=False,
+                render=False,
+                reset_camera=False,
+            )
+        pl.add_point_labels(
+            pts,
+            [_SHORT[k] for k in names],
+            font_size=12,
+            text_color="white",
+            shape_opacity=0.0,
+            name="lm-labels",
+            pickable=False,
+            render=False,
+            reset_camera=False,
+            always_visible=True,
+            show_points=False,
+        )
         pl.render()

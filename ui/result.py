@@ -7,15 +7,22 @@ hosted by ``QT_QPA_PLATFORM=offscreen``.
 
 from __future__ import annotations
 
-import numpy as np
 import time
 
+import numpy as np
 from PySide6.QtCore import Qt, QThread, QTimer, Signal
 from PySide6.QtWidgets import (
-    QComboBox, QFileDialog, QHBoxLayout, QLabel, QPushButton, QSplitter, QVBoxLayout, QWidget,
+    QComboBox,
+    QFileDialog,
+    QHBoxLayout,
+    QLabel,
+    QPushButton,
+    QSplitter,
+    QVBoxLayout,
+    QWidget,
 )
 
-from bctscan_ui.model import ColourMap, ContourData, ResultData, depth_map  # noqa: F401 (re-exported)
+from bctscan_ui.model import ColourMap, ContourData, ResultData, depth_map
 
 #: A result must have been on screen this long before Accept or Retake take a click, s
 #: (a click meant for the processing screen's Cancel never lands on them).
@@ -116,11 +123,22 @@ class MeshView(QWidget):
             mesh.point_data[cmap.name] = np.asarray(cmap.values, dtype=np.float64)
             lo, hi = colour_range(cmap)
             kw["clim"] = (lo, hi)
-            pl.add_mesh(mesh, scalars=cmap.name, cmap=colour_table(cmap), nan_color="#808080",
-                        scalar_bar_args={"title": cmap.unit, "color": "white", "n_labels": 5,
-                                         "fmt": "%.1f" if hi - lo >= 2 else "%.2f",
-                                         "vertical": True, "position_x": 0.85, "position_y": 0.1},
-                        **kw)
+            pl.add_mesh(
+                mesh,
+                scalars=cmap.name,
+                cmap=colour_table(cmap),
+                nan_color="#808080",
+                scalar_bar_args={
+                    "title": cmap.unit,
+                    "color": "white",
+                    "n_labels": 5,
+                    "fmt": "%.1f" if hi - lo >= 2 else "%.2f",
+                    "vertical": True,
+                    "position_x": 0.85,
+                    "position_y": 0.1,
+                },
+                **kw,
+            )
         else:
             pl.add_mesh(mesh, color="#d9b8a0", **kw)
         self.mesh = mesh
@@ -135,7 +153,11 @@ class MeshView(QWidget):
             return
         c = np.asarray(self.mesh.center)
         size = float(np.linalg.norm(np.ptp(np.asarray(self.mesh.points), axis=0)))
-        self.plotter.camera_position = [tuple(c - np.array([0, 0, 1.6 * size])), tuple(c), (0, -1, 0)]
+        self.plotter.camera_position = [
+            tuple(c - np.array([0, 0, 1.6 * size])),
+            tuple(c),
+            (0, -1, 0),
+        ]
         self.plotter.reset_camera(render=False)
 
     def close_view(self) -> None:
@@ -185,7 +207,9 @@ class ContourPlot(QWidget):
         if data is None:
             if self.canvas is not None:
                 self.canvas.hide()
-            self.note.setText(note or "No side view or reference for this scan, so no contour error.")
+            self.note.setText(
+                note or "No side view or reference for this scan, so no contour error."
+            )
             self.note.show()
             return
         from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
@@ -214,7 +238,7 @@ class _ReportThread(QThread):
         super().__init__(parent)
         self.study, self.visit_id, self.path = study, visit_id, path
 
-    def run(self) -> None:  # noqa: D102
+    def run(self) -> None:
         from bctscan.cli.report import visit_report
 
         try:
@@ -264,8 +288,12 @@ class ResultView(QWidget):
         self.map_combo.currentIndexChanged.connect(self._redraw)
         top.addWidget(self.map_combo)
         self.reset_button = QPushButton("Reset view")
-        self.reset_button.clicked.connect(lambda: self.mesh_view.reset_camera() or
-                                          (self.mesh_view.plotter and self.mesh_view.plotter.render()))
+        self.reset_button.clicked.connect(
+            lambda: (
+                self.mesh_view.reset_camera()
+                or (self.mesh_view.plotter and self.mesh_view.plotter.render())
+            )
+        )
         top.addWidget(self.reset_button)
         self.landmarks_button = QPushButton("Landmarks")
         self.landmarks_button.setObjectName("landmarksButton")
@@ -351,7 +379,9 @@ class ResultView(QWidget):
         if self.data is None or not self.with_buttons:
             return
         if not self.ready():  # a timer may fire a little early: try again
-            self._guard.start(max(1, int((INPUT_GUARD_S - (time.monotonic() - self._shown_at)) * 1000) + 1))
+            self._guard.start(
+                max(1, int((INPUT_GUARD_S - (time.monotonic() - self._shown_at)) * 1000) + 1)
+            )
             return
         self.set_saving(self.saving)
         if self.isVisible():
@@ -363,10 +393,14 @@ class ResultView(QWidget):
         armed = self.ready() and not saving
         self.accept_button.setEnabled(armed)
         self.retake_button.setEnabled(armed)
-        self.accept_button.setText("Saving…" if saving else
-                                   ("Accept and save" if self.good else "Save anyway…"))
+        self.accept_button.setText(
+            "Saving…" if saving else ("Accept and save" if self.good else "Save anyway…")
+        )
         # a surface to retake: Retake is the button that stands out
-        for button, primary in ((self.accept_button, self.good), (self.retake_button, not self.good)):
+        for button, primary in (
+            (self.accept_button, self.good),
+            (self.retake_button, not self.good),
+        ):
             if button.property("primary") != primary:
                 button.setProperty("primary", primary)
                 button.style().unpolish(button)
@@ -380,7 +414,7 @@ class ResultView(QWidget):
         if self.ready() and not self.saving:
             self.retake_requested.emit()
 
-    def keyPressEvent(self, event) -> None:  # noqa: N802
+    def keyPressEvent(self, event) -> None:
         """Enter accepts (after the guard), or retakes when the focus is on Retake."""
         key = event.key()
         if key in (Qt.Key.Key_Return, Qt.Key.Key_Enter) and self.with_buttons:
@@ -495,8 +529,15 @@ class ResultView(QWidget):
             self._redraw()
 
     # -- export, report, landmarks -----------------------------------------------------
-    def set_context(self, *, study=None, study_id: str | None = None, visit_id: str | None = None,
-                    reconstruction_id: str | None = None, landmarks=None) -> None:
+    def set_context(
+        self,
+        *,
+        study=None,
+        study_id: str | None = None,
+        visit_id: str | None = None,
+        reconstruction_id: str | None = None,
+        landmarks=None,
+    ) -> None:
         """Where the shown result is stored (see the class docstring); ``landmarks`` those
         stored with the visit (``Landmarks``), else they are proposed when first shown."""
         self.study, self.study_id, self.visit_id = study, study_id, visit_id
@@ -513,7 +554,9 @@ class ResultView(QWidget):
 
         if self.data is None:
             raise ValueError("no result to export")
-        out = export_mesh(path, self.data.vertices, self.data.faces, y_up=y_up, patient_id=self.study_id)
+        out = export_mesh(
+            path, self.data.vertices, self.data.faces, y_up=y_up, patient_id=self.study_id
+        )
         self.exported.emit(str(out))
         return str(out)
 
@@ -521,7 +564,8 @@ class ResultView(QWidget):
         if self.data is None:
             return
         filters = "PLY mesh (*.ply);;STL mesh (*.stl);;OBJ mesh (*.obj)" + (
-            ";;DICOM encapsulated STL (*.dcm)" if self.study_id else "")
+            ";;DICOM encapsulated STL (*.dcm)" if self.study_id else ""
+        )
         path, _ = QFileDialog.getSaveFileName(self, "Export the surface", "", filters)
         if path:
             try:
@@ -565,7 +609,9 @@ class ResultView(QWidget):
         if self.data is None:
             return
         if on and self.landmark_panel.editor is None:
-            self.landmark_panel.set_surface(self.data.vertices, self.data.faces, self._stored_landmarks)
+            self.landmark_panel.set_surface(
+                self.data.vertices, self.data.faces, self._stored_landmarks
+            )
         self.landmark_panel.setVisible(on)
         if not on:
             self.landmark_panel.place_button.setChecked(False)
@@ -581,9 +627,11 @@ class ResultView(QWidget):
             self.landmark_panel.draw()
         if cmap is not None and cmap.neutral is not None:
             lo, hi = colour_range(cmap)
-            self.legend.setText(f"Colour scale fixed at {lo:+.0f} to {hi:+.0f} mm (red: further out, blue: "
-                                f"further in). Grey: less than {cmap.neutral:.0f} mm, within measurement "
-                                "error.")
+            self.legend.setText(
+                f"Colour scale fixed at {lo:+.0f} to {hi:+.0f} mm (red: further out, blue: "
+                f"further in). Grey: less than {cmap.neutral:.0f} mm, within measurement "
+                "error."
+            )
             self.legend.show()
         else:
             self.legend.hide()

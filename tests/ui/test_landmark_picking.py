@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from tests.virtual_torso import camera_torso
 
 pytestmark = pytest.mark.gui
@@ -67,7 +68,9 @@ def test_a_click_places_the_chosen_landmark_and_save_keeps_who(app, qtbot, torso
     target = v[np.argmin(np.linalg.norm(v - target, axis=1))]
     x, y = _screen_xy(pl, target)
     pl.iren._mouse_left_button_click(int(round(x)), int(round(y)))
-    qtbot.waitUntil(lambda: panel.editor.landmarks.source.get("nipple_left") == "manual", timeout=3000)
+    qtbot.waitUntil(
+        lambda: panel.editor.landmarks.source.get("nipple_left") == "manual", timeout=3000
+    )
     got = panel.editor.landmarks["nipple_left"]
     # a pixel of the view is about 1.5 mm on the torso here; the landmark is a mesh vertex
     assert np.linalg.norm(got - target) < 4.0, (got, target)

@@ -21,9 +21,29 @@ def _contour(n=200):
     covered[:30] = covered[-30:] = False
     e[~covered] = -35.0
     in_roi = (h > -100) & (h < 180)
-    return ContourError("reference mesh", rows, h, e, np.zeros(n), np.zeros(n), np.ones(n), in_roi,
-                        covered.copy(), (-100.0, 180.0), n, 0, 0.2, 0.13, 0.14, 0.2, 0.13, 10.0,
-                        covered=covered, n_uncovered=60, n_uncovered_roi=0)
+    return ContourError(
+        "reference mesh",
+        rows,
+        h,
+        e,
+        np.zeros(n),
+        np.zeros(n),
+        np.ones(n),
+        in_roi,
+        covered.copy(),
+        (-100.0, 180.0),
+        n,
+        0,
+        0.2,
+        0.13,
+        0.14,
+        0.2,
+        0.13,
+        10.0,
+        covered=covered,
+        n_uncovered=60,
+        n_uncovered_roi=0,
+    )
 
 
 def test_contour_summary_speaks_of_valid_heights_only():
@@ -85,10 +105,24 @@ def test_change_maps_have_a_fixed_symmetric_scale_and_a_neutral_band(app):
     from bctscan_ui.model import ColourMap
     from bctscan_ui.result import colour_range, colour_table
 
-    small = ColourMap("Change since Pre-op", np.array([-0.3, 0.1, 0.4]), "change (mm)", "RdBu_r",
-                      symmetric=True, vmax=5.0, neutral=1.0)
-    big = ColourMap("Change since Pre-op", np.array([-12.0, 9.0]), "change (mm)", "RdBu_r",
-                    symmetric=True, vmax=5.0, neutral=1.0)
+    small = ColourMap(
+        "Change since Pre-op",
+        np.array([-0.3, 0.1, 0.4]),
+        "change (mm)",
+        "RdBu_r",
+        symmetric=True,
+        vmax=5.0,
+        neutral=1.0,
+    )
+    big = ColourMap(
+        "Change since Pre-op",
+        np.array([-12.0, 9.0]),
+        "change (mm)",
+        "RdBu_r",
+        symmetric=True,
+        vmax=5.0,
+        neutral=1.0,
+    )
     assert colour_range(small) == colour_range(big) == (-5.0, 5.0)
     table = colour_table(small)
     grey = (0.85, 0.85, 0.85, 1.0)
@@ -107,8 +141,15 @@ def test_the_result_screen_labels_the_change_scale(app, qtbot):
     view = ResultView()
     qtbot.addWidget(view)
     view.show()
-    change = ColourMap("Change since Pre-op", np.zeros(len(v)), "change (mm)", "RdBu_r",
-                       symmetric=True, vmax=5.0, neutral=1.0)
+    change = ColourMap(
+        "Change since Pre-op",
+        np.zeros(len(v)),
+        "change (mm)",
+        "RdBu_r",
+        symmetric=True,
+        vmax=5.0,
+        neutral=1.0,
+    )
     view.set_result(ResultData(v, f, [change], None, "", ""), "Result")
     assert view.legend.isVisible()
     text = view.legend.text()

@@ -16,7 +16,9 @@ def _window(qtbot, settings, calib_file):
     from bctscan_ui.rigs import RigHandle
 
     settings.calibration = str(calib_file)
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig needed"]))
+    win = MainWindow(
+        settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig needed"])
+    )
     qtbot.addWidget(win)
     win.resize(1280, 720)
     win.show()
@@ -33,9 +35,9 @@ def _window(qtbot, settings, calib_file):
 
 def _pictures(win, folder):
     """The pictures come from a capture folder instead of the rig."""
+    from bctscan.recon import check_capture as check_pair
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import Shot
-    from bctscan.recon import check_capture as check_pair
 
     cf = CaptureFolder(folder)
     left, right = cf.read("left"), cf.read("right")
@@ -53,8 +55,9 @@ def _saved_captures(settings):
 
 
 @pytest.mark.slow
-def test_a_click_at_cancel_right_after_processing_saves_nothing(app, qtbot, settings, calib_file, sim_small,
-                                                               error_sink):
+def test_a_click_at_cancel_right_after_processing_saves_nothing(
+    app, qtbot, settings, calib_file, sim_small, error_sink
+):
     from PySide6.QtCore import QPoint, Qt
     from PySide6.QtWidgets import QApplication
 
@@ -89,7 +92,7 @@ def test_a_click_at_cancel_right_after_processing_saves_nothing(app, qtbot, sett
     assert "saved" not in stages and "accept" not in win.jobs and win.session.state == "result"
     assert _saved_captures(settings) == 0
     # after the guard, the result takes the nurse's Accept
-    qtbot.waitUntil(lambda: accept.isEnabled(), timeout=5000)
+    qtbot.waitUntil(accept.isEnabled, timeout=5000)
     accept.click()
     qtbot.waitUntil(lambda: "saved" in stages or bool(error_sink.shown), timeout=120000)
     assert error_sink.shown == []
@@ -106,13 +109,30 @@ def _check_output(vertices, faces):
     from bctscan_ui.processing import ProcessOutput
 
     report = ReconstructionQA(
-        stripes_left=40, stripes_right=40, landmark_confidence_left=0.2, landmark_confidence_right=0.9,
-        landmark_rows_left=30, landmark_rows_right=200, period_px_left=9.0, period_px_right=9.0,
-        stripe_angle_deg_left=0.0, stripe_angle_deg_right=0.0, edges_left=1000, edges_right=1000,
-        matches=900, outliers_dropped=10, off_plane_dropped=270, off_plane_fraction=0.3,
-        plane_tolerance_periods=0.5, confidence_median=0.4, verdict="check",
+        stripes_left=40,
+        stripes_right=40,
+        landmark_confidence_left=0.2,
+        landmark_confidence_right=0.9,
+        landmark_rows_left=30,
+        landmark_rows_right=200,
+        period_px_left=9.0,
+        period_px_right=9.0,
+        stripe_angle_deg_left=0.0,
+        stripe_angle_deg_right=0.0,
+        edges_left=1000,
+        edges_right=1000,
+        matches=900,
+        outliers_dropped=10,
+        off_plane_dropped=270,
+        off_plane_fraction=0.3,
+        plane_tolerance_periods=0.5,
+        confidence_median=0.4,
+        verdict="check",
         verdict_reasons=["30% of the matched points were not on their stripe's light plane"],
-        rows_matched_fraction=0.45, points=len(vertices), triangles=len(faces))
+        rows_matched_fraction=0.45,
+        points=len(vertices),
+        triangles=len(faces),
+    )
     recon = Reconstruction(vertices, faces, qa=report.as_dict(), report=report)
     view = ResultData(vertices, faces, [depth_map(vertices)], None, "", "A surface.")
     return ProcessOutput(recon, view, {"points": len(vertices)})
@@ -126,8 +146,9 @@ def _grid(n=20):
     return v, np.vstack([np.column_stack([a, b, c]), np.column_stack([b, d, c])]).astype(np.int32)
 
 
-def test_a_check_verdict_says_retake_and_needs_save_anyway(app, qtbot, settings, calib_file, sim_small,
-                                                          error_sink, screenshot):
+def test_a_check_verdict_says_retake_and_needs_save_anyway(
+    app, qtbot, settings, calib_file, sim_small, error_sink, screenshot
+):
     from PySide6.QtWidgets import QMessageBox
 
     win = _window(qtbot, settings, calib_file)
@@ -142,7 +163,7 @@ def test_a_check_verdict_says_retake_and_needs_save_anyway(app, qtbot, settings,
     assert text.startswith("Please retake") and "light plane" in text
     assert "30%" in text and "look good" not in text and "consistent." not in text
     assert view.verdict.property("level") == "bad"
-    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    qtbot.waitUntil(view.accept_button.isEnabled, timeout=5000)
     assert view.accept_button.text() == "Save anyway…"
     screenshot(win, "result-check-verdict")
     view.accept_button.click()
@@ -161,17 +182,21 @@ def test_a_check_verdict_says_retake_and_needs_save_anyway(app, qtbot, settings,
         (c,) = st.captures(v)
         (r,) = st.reconstructions(c)
         assert r.qa["verdict"] == "check" and r.metrics["saved_despite_verdict"] is True
-        assert r.metrics["verdict"]["good"] is False and "light plane" in r.metrics["verdict"]["reasons"][0]
+        assert (
+            r.metrics["verdict"]["good"] is False
+            and "light plane" in r.metrics["verdict"]["reasons"][0]
+        )
 
 
-def test_retake_from_the_save_anyway_question_saves_nothing(app, qtbot, settings, calib_file, sim_small,
-                                                           error_sink):
+def test_retake_from_the_save_anyway_question_saves_nothing(
+    app, qtbot, settings, calib_file, sim_small, error_sink
+):
     win = _window(qtbot, settings, calib_file)
     _pictures(win, sim_small)
     scan = win.session.processing()
     win._processed(scan, _check_output(*_grid()))
     view = win.result_view
-    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    qtbot.waitUntil(view.accept_button.isEnabled, timeout=5000)
     view.accept_button.click()
     box = win._confirm_box
     [b for b in box.buttons() if b.text() == "Retake"][0].click()
@@ -179,8 +204,9 @@ def test_retake_from_the_save_anyway_question_saves_nothing(app, qtbot, settings
     assert _saved_captures(settings) == 0
 
 
-def test_a_good_surface_from_pictures_that_failed_a_check_is_not_called_good(app, qtbot, settings, calib_file,
-                                                                             sim_small, error_sink):
+def test_a_good_surface_from_pictures_that_failed_a_check_is_not_called_good(
+    app, qtbot, settings, calib_file, sim_small, error_sink
+):
     """Processed anyway after a failed picture check: the result says so, whatever the surface."""
     import dataclasses
 
@@ -189,9 +215,13 @@ def test_a_good_surface_from_pictures_that_failed_a_check_is_not_called_good(app
     win = _window(qtbot, settings, calib_file)
     _pictures(win, sim_small)
     qa = win.session.shot.qa
-    qa.checks.append(Check("timing", False, "The cameras fired 80 ms apart (limit 20 ms).", "Retake."))
+    qa.checks.append(
+        Check("timing", False, "The cameras fired 80 ms apart (limit 20 ms).", "Retake.")
+    )
     out = _check_output(*_grid())
-    good = dataclasses.replace(out.recon.report, verdict="good", verdict_reasons=[], off_plane_fraction=0.01)
+    good = dataclasses.replace(
+        out.recon.report, verdict="good", verdict_reasons=[], off_plane_fraction=0.01
+    )
     out.recon.report = good
     out.recon.qa = good.as_dict()
     scan = win.session.processing()
@@ -201,8 +231,9 @@ def test_a_good_surface_from_pictures_that_failed_a_check_is_not_called_good(app
     assert not win.result_view.good
 
 
-def test_change_patient_asks_before_dropping_an_unsaved_result(app, qtbot, settings, calib_file, sim_small,
-                                                               error_sink):
+def test_change_patient_asks_before_dropping_an_unsaved_result(
+    app, qtbot, settings, calib_file, sim_small, error_sink
+):
     from PySide6.QtWidgets import QPushButton
 
     win = _window(qtbot, settings, calib_file)
