@@ -47,6 +47,16 @@ LINT_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py bctscan/c
 	tests/fixtures_raw.py tests/fixtures_sim.py tests/virtual_torso.py tests/test_public_api.py \
 	docs/api/conf.py bctscan/sim bctscan/recon/_assistant.py bctscan/cli/exposure.py \
 	ui/projector.py ui/settings.py ui/settings_dialog.py ui/calib_wizard.py \
+	ui/__init__.py ui/accounts.py ui/app.py ui/errors.py ui/flow.py ui/lock.py ui/login.py \
+	ui/logsetup.py ui/menus.py ui/model.py ui/offline.py ui/patient.py ui/processing.py \
+	ui/procworker.py ui/reprocess.py ui/review.py ui/rigs.py ui/study.py ui/study_access.py \
+	ui/studyloc.py ui/validation.py ui/verdict.py ui/window_common.py ui/workers.py \
+	tests/ui/conftest.py tests/ui/test_accounts_and_lock.py tests/ui/test_flow.py \
+	tests/ui/test_housekeeping.py tests/ui/test_keyboard.py tests/ui/test_layout.py \
+	tests/ui/test_main_window.py tests/ui/test_patient_header.py \
+	tests/ui/test_progress_and_words.py tests/ui/test_projector.py \
+	tests/ui/test_qa_and_study.py tests/ui/test_rigs.py tests/ui/test_session.py \
+	tests/ui/test_shell.py tests/ui/test_tools.py \
 	bench/bench_assistant.py bench/bench_matrix.py bench/bench_pipeline.py bench/bench_render.py \
 	bench/run_all.py bench/sgbm_peer.py installers/entry_cli.py installers/entry_gui.py \
 	installers/make_icon.py tests/test_house_rules.py tests/test_io.py tests/calib tests/recon \

@@ -6,8 +6,19 @@ from __future__ import annotations
 
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import (
-    QComboBox, QDialog, QDialogButtonBox, QFormLayout, QGroupBox, QHBoxLayout, QLabel, QLineEdit,
-    QListWidget, QListWidgetItem, QPushButton, QVBoxLayout, QWidget,
+    QComboBox,
+    QDialog,
+    QDialogButtonBox,
+    QFormLayout,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QListWidget,
+    QListWidgetItem,
+    QPushButton,
+    QVBoxLayout,
+    QWidget,
 )
 
 ROLE_LABELS = {"nurse": "Nurse", "researcher": "Researcher", "admin": "Administrator"}
@@ -125,7 +136,9 @@ class AccountsDialog(QDialog):
             if getattr(op, "locked", False):
                 state += " (locked after wrong passwords)"
             elif getattr(op, "failed_logins", 0):
-                state += f" ({op.failed_logins} wrong password{'s' if op.failed_logins != 1 else ''})"
+                state += (
+                    f" ({op.failed_logins} wrong password{'s' if op.failed_logins != 1 else ''})"
+                )
             item = QListWidgetItem(f"{op.username} · {ROLE_LABELS.get(op.role, op.role)}{state}")
             item.setData(Qt.ItemDataRole.UserRole, op)
             self.list.addItem(item)
@@ -149,8 +162,9 @@ class AccountsDialog(QDialog):
         if hasattr(self.study, "enable_operator"):
             self.enable_button.setEnabled(has and not op.active)
         if hasattr(self.study, "unlock_operator"):
-            self.unlock_button.setEnabled(has and (getattr(op, "locked", False)
-                                                   or getattr(op, "failed_logins", 0) > 0))
+            self.unlock_button.setEnabled(
+                has and (getattr(op, "locked", False) or getattr(op, "failed_logins", 0) > 0)
+            )
 
     def add(self) -> None:
         from bctscan.errors import BctscanError

@@ -72,8 +72,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="bctscan-gui", description="The bctscan clinic app.")
     p.add_argument("--scene", help="virtual rig scene to use when no cameras are connected")
     p.add_argument("--profile", help="rig profile file (JSON/YAML) to use this time")
-    p.add_argument("--startup-check", action="store_true",
-                   help="start, print the start-up time once the window is up, and quit")
+    p.add_argument(
+        "--startup-check",
+        action="store_true",
+        help="start, print the start-up time once the window is up, and quit",
+    )
     # for installers: --startup-check, then one call in the processing helper process, the 3D
     # view's libraries and the camera list, each reported on one line (exit 1 if one fails)
     p.add_argument("--self-check", action="store_true", help=argparse.SUPPRESS)
@@ -89,30 +92,39 @@ def self_check() -> list[tuple[bool, str]]:
 
         shared().warm(("bctscan.recon", "bctscan.store"))
         out.append((True, f"processing helper process answered in {time.perf_counter() - t:.1f} s"))
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001  the startup check reports every failure as a line
         out.append((False, f"processing helper process failed: {type(exc).__name__}: {exc}"))
     try:
         import pyvista
         import pyvistaqt  # noqa: F401
 
         plotter = pyvista.Plotter(off_screen=True, window_size=(64, 64))
-        sphere = pyvista.Sphere()  # drawn as the result view draws a surface: a colour map and its bar
+        sphere = (
+            pyvista.Sphere()
+        )  # drawn as the result view draws a surface: a colour map and its bar
         plotter.add_mesh(sphere, scalars=sphere.points[:, 2], cmap="viridis", show_scalar_bar=True)
         image = plotter.screenshot(return_img=True)
         plotter.close()
         if image is None or image.std() == 0:
             raise RuntimeError("the test render came out blank")
         vtk = ".".join(map(str, pyvista.vtk_version_info))
-        out.append((True, f"3D view: pyvista {pyvista.__version__}, VTK {vtk}, test render "
-                          f"{image.shape[1]}x{image.shape[0]} px"))
-    except Exception as exc:
+        out.append(
+            (
+                True,
+                f"3D view: pyvista {pyvista.__version__}, VTK {vtk}, test render "
+                f"{image.shape[1]}x{image.shape[0]} px",
+            )
+        )
+    except Exception as exc:  # noqa: BLE001  the startup check reports every failure as a line
         out.append((False, f"3D view failed: {type(exc).__name__}: {exc}"))
     try:
         from bctscan.rig.gphoto import list_cameras
 
         cams = list_cameras()
-        out.append((True, f"cameras on USB: {len(cams)}" + "".join(f"; {m} at {p}" for m, p in cams)))
-    except Exception as exc:
+        out.append(
+            (True, f"cameras on USB: {len(cams)}" + "".join(f"; {m} at {p}" for m, p in cams))
+        )
+    except Exception as exc:  # noqa: BLE001  the startup check reports every failure as a line
         out.append((False, f"camera listing failed: {type(exc).__name__}: {exc}"))
     return out
 
@@ -121,10 +133,16 @@ def main(argv: list[str] | None = None) -> int:
     import os
 
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    if (sys.platform.startswith("linux") and not os.environ.get("QT_QPA_PLATFORM")
-            and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))):
-        print("bctscan-gui: error: no display found (DISPLAY is not set); start it from the "
-              "desktop, or over ssh with -X", file=sys.stderr)
+    if (
+        sys.platform.startswith("linux")
+        and not os.environ.get("QT_QPA_PLATFORM")
+        and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    ):
+        print(
+            "bctscan-gui: error: no display found (DISPLAY is not set); start it from the "
+            "desktop, or over ssh with -X",
+            file=sys.stderr,
+        )
         return 2
     app = make_app()
     from PySide6.QtCore import QTimer
@@ -141,12 +159,16 @@ def main(argv: list[str] | None = None) -> int:
     win.show()
     failed = []
     if args.startup_check or args.self_check:
+
         def done() -> None:
             import os
 
             launched = os.environ.get("BCTSCAN_LAUNCH_TIME")  # time.time() when the command was run
-            since = (f"{time.time() - float(launched):.2f} s after launch" if launched else
-                     f"{time.perf_counter() - _T0:.2f} s after ui.app was imported")
+            since = (
+                f"{time.time() - float(launched):.2f} s after launch"
+                if launched
+                else f"{time.perf_counter() - _T0:.2f} s after ui.app was imported"
+            )
             print(f"bctscan-gui: window shown and event loop running {since}", flush=True)
             if args.self_check:
                 for ok, line in self_check():

@@ -37,7 +37,7 @@ class ErrorSink(QObject):
 
     error = Signal(object)  # ShownError
 
-    _instance: "ErrorSink | None" = None
+    _instance: ErrorSink | None = None
 
     def __init__(self) -> None:
         super().__init__()
@@ -46,7 +46,7 @@ class ErrorSink(QObject):
         self.dialogs: list[QMessageBox] = []  # kept alive while open
 
     @classmethod
-    def instance(cls) -> "ErrorSink":
+    def instance(cls) -> ErrorSink:
         if cls._instance is None:
             cls._instance = cls()
         return cls._instance
@@ -55,9 +55,13 @@ class ErrorSink(QObject):
 def explain(exc: BaseException) -> tuple[str, str]:
     """Plain words for an exception: (what happened, what to do)."""
     from bctscan.errors import (
-        BctscanError, CalibrationError, DeviceError, InputError, ReconstructionError, StoreError,
+        BctscanError,
+        CalibrationError,
+        DeviceError,
+        InputError,
+        ReconstructionError,
+        StoreError,
     )
-
     from bctscan_ui.logsetup import log_path
 
     if isinstance(exc, BctscanError):
@@ -65,7 +69,7 @@ def explain(exc: BaseException) -> tuple[str, str]:
             DeviceError: "Check that both cameras are switched on and connected, then try again.",
             CalibrationError: "Run the calibration wizard again (Tools > Calibrate).",
             ReconstructionError: "Retake the picture. If it keeps failing, check the projector "
-                                 "and the patient's position.",
+            "and the patient's position.",
             StoreError: "Ask the study administrator; nothing was deleted.",
             InputError: "Choose another file or folder.",
         }
@@ -74,15 +78,20 @@ def explain(exc: BaseException) -> tuple[str, str]:
     if isinstance(exc, MemoryError):
         return "The computer ran out of memory.", "Close other programs and try again."
     if isinstance(exc, OSError):
-        return (f"A file could not be read or written: {exc.strerror or exc}"
-                + (f" ({exc.filename})" if exc.filename else ""),
-                "Check the disk has free space and the folder is writable (File > Settings).")
-    return ("Something unexpected went wrong inside bctscan.",
-            f"Try again. If it happens again, send the log file to the engineer:\n{log_path()}")
+        return (
+            f"A file could not be read or written: {exc.strerror or exc}"
+            + (f" ({exc.filename})" if exc.filename else ""),
+            "Check the disk has free space and the folder is writable (File > Settings).",
+        )
+    return (
+        "Something unexpected went wrong inside bctscan.",
+        f"Try again. If it happens again, send the log file to the engineer:\n{log_path()}",
+    )
 
 
-def report(exc: BaseException, *, title: str = "Problem", parent: QWidget | None = None,
-           context: str = "") -> ShownError:
+def report(
+    exc: BaseException, *, title: str = "Problem", parent: QWidget | None = None, context: str = ""
+) -> ShownError:
     """Log ``exc`` with its traceback and show it as a dialog in plain words."""
     tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
     log.error("%s%s\n%s", title, f" ({context})" if context else "", tb)
@@ -92,11 +101,15 @@ def report(exc: BaseException, *, title: str = "Problem", parent: QWidget | None
     sink.shown.append(shown)
     sink.error.emit(shown)
     if sink.show_dialogs:
-        box = QMessageBox(QMessageBox.Icon.Warning, title, what, QMessageBox.StandardButton.Ok, parent)
+        box = QMessageBox(
+            QMessageBox.Icon.Warning, title, what, QMessageBox.StandardButton.Ok, parent
+        )
         box.setInformativeText(todo)
         box.setObjectName("errorDialog")
         sink.dialogs.append(box)
-        box.finished.connect(lambda _r, b=box: sink.dialogs.remove(b) if b in sink.dialogs else None)
+        box.finished.connect(
+            lambda _r, b=box: sink.dialogs.remove(b) if b in sink.dialogs else None
+        )
         box.open()  # window-modal, non-blocking
     return shown
 
@@ -110,7 +123,7 @@ def install_excepthook() -> None:
             return
         try:
             report(exc.with_traceback(tb), title="Unexpected problem")
-        except Exception:  # never let the hook itself crash the app
+        except Exception:  # noqa: BLE001  never let the hook itself crash the app
             sys.__excepthook__(exc_type, exc, tb)
 
     sys.excepthook = hook

@@ -5,8 +5,16 @@ from __future__ import annotations
 
 from PySide6.QtCore import QEvent, QObject, QTimer, Signal
 from PySide6.QtWidgets import (
-    QDialog, QDialogButtonBox, QFormLayout, QLabel, QLineEdit, QPushButton, QVBoxLayout, QWidget,
+    QDialog,
+    QDialogButtonBox,
+    QFormLayout,
+    QLabel,
+    QLineEdit,
+    QPushButton,
+    QVBoxLayout,
+    QWidget,
 )
+
 
 def refusal_text(exc: BaseException) -> str:
     """A refused login in the words of the login screens (no command lines)."""
@@ -15,12 +23,17 @@ def refusal_text(exc: BaseException) -> str:
     locked = getattr(errors, "AccountLockedError", None)
     throttled = getattr(errors, "LoginThrottledError", None)
     if locked is not None and isinstance(exc, locked):
-        return ("This account is locked after too many wrong passwords. Ask an administrator to "
-                "unlock it (File > Accounts).")
+        return (
+            "This account is locked after too many wrong passwords. Ask an administrator to "
+            "unlock it (File > Accounts)."
+        )
     if throttled is not None and isinstance(exc, throttled):
         wait = getattr(exc, "retry_after_s", None)
-        return f"Too many wrong passwords: wait {wait} s, then try again." if wait else \
-            "Too many wrong passwords: wait a little, then try again."
+        return (
+            f"Too many wrong passwords: wait {wait} s, then try again."
+            if wait
+            else "Too many wrong passwords: wait a little, then try again."
+        )
     login = getattr(errors, "LoginError", None)
     if login is not None and isinstance(exc, login):
         return "Wrong user name or password (or the account is disabled). Type them again."
@@ -35,8 +48,13 @@ def minutes_text(minutes: float) -> str:
     return f"{minutes:g} minute{'s' if minutes != 1 else ''}"
 
 
-_INPUT_EVENTS = {QEvent.Type.KeyPress, QEvent.Type.MouseButtonPress, QEvent.Type.MouseMove,
-                 QEvent.Type.Wheel, QEvent.Type.TouchBegin}
+_INPUT_EVENTS = {
+    QEvent.Type.KeyPress,
+    QEvent.Type.MouseButtonPress,
+    QEvent.Type.MouseMove,
+    QEvent.Type.Wheel,
+    QEvent.Type.TouchBegin,
+}
 
 
 class IdleWatcher(QObject):
@@ -70,7 +88,7 @@ class IdleWatcher(QObject):
     def stop(self) -> None:
         self.timer.stop()
 
-    def eventFilter(self, obj, event) -> bool:  # noqa: N802
+    def eventFilter(self, obj, event) -> bool:
         if event.type() in _INPUT_EVENTS and self.timer.isActive():
             self.timer.start()
         return False
@@ -86,15 +104,19 @@ class LockDialog(QDialog):
     unlocked = Signal()
     switch_user = Signal()
 
-    def __init__(self, adapter, username: str, minutes: float, parent: QWidget | None = None) -> None:
+    def __init__(
+        self, adapter, username: str, minutes: float, parent: QWidget | None = None
+    ) -> None:
         super().__init__(parent)
         self.setObjectName("lockDialog")
         self.setWindowTitle("Locked")
         self.setModal(True)
         self.adapter, self.username = adapter, username
         outer = QVBoxLayout(self)
-        text = QLabel(f"The scanner locked itself after {minutes_text(minutes)} without use. {username}, type your "
-                      "password to go on where you left off.")
+        text = QLabel(
+            f"The scanner locked itself after {minutes_text(minutes)} without use. "
+            f"{username}, type your password to go on where you left off."
+        )
         text.setWordWrap(True)
         outer.addWidget(text)
         form = QFormLayout()

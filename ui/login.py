@@ -4,7 +4,13 @@ from __future__ import annotations
 
 from PySide6.QtCore import Signal
 from PySide6.QtWidgets import (
-    QDialog, QDialogButtonBox, QFormLayout, QLabel, QLineEdit, QVBoxLayout, QWidget,
+    QDialog,
+    QDialogButtonBox,
+    QFormLayout,
+    QLabel,
+    QLineEdit,
+    QVBoxLayout,
+    QWidget,
 )
 
 
@@ -13,16 +19,23 @@ class LoginDialog(QDialog):
 
     logged_in = Signal(object)
 
-    def __init__(self, adapter, username: str = "", parent: QWidget | None = None, *, where: str = "") -> None:
+    def __init__(
+        self, adapter, username: str = "", parent: QWidget | None = None, *, where: str = ""
+    ) -> None:
         super().__init__(parent)
         self.setObjectName("loginDialog")
         self.adapter = adapter
         self.first = not adapter.has_operators()
         self.setWindowTitle("Set up the study" if self.first else "Log in")
         outer = QVBoxLayout(self)
-        text = ("This study has no accounts yet. Create the administrator account; nurses' "
-                "accounts can be added afterwards (File > Accounts).") if self.first else \
-            f"Log in to the study in {where or 'this computer'}."
+        text = (
+            (
+                "This study has no accounts yet. Create the administrator account; nurses' "
+                "accounts can be added afterwards (File > Accounts)."
+            )
+            if self.first
+            else f"Log in to the study in {where or 'this computer'}."
+        )
         intro = QLabel(text)
         intro.setWordWrap(True)
         outer.addWidget(intro)
@@ -44,7 +57,9 @@ class LoginDialog(QDialog):
         self.message.setProperty("level", "bad")
         self.message.setWordWrap(True)
         outer.addWidget(self.message)
-        buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
+        buttons = QDialogButtonBox(
+            QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel
+        )
         buttons.accepted.connect(self.try_login)
         buttons.rejected.connect(self.reject)
         outer.addWidget(buttons)

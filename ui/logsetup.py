@@ -10,11 +10,14 @@ _PATH: Path | None = None
 
 
 def log_dir() -> Path:
-    """``$XDG_STATE_HOME/bctscan/log`` on Linux (Qt's StateLocation), the platform's twin elsewhere."""
+    """``$XDG_STATE_HOME/bctscan/log`` on Linux (Qt's StateLocation), its twin elsewhere."""
     from PySide6.QtCore import QStandardPaths
 
-    loc = getattr(QStandardPaths.StandardLocation, "StateLocation",
-                  QStandardPaths.StandardLocation.AppLocalDataLocation)
+    loc = getattr(
+        QStandardPaths.StandardLocation,
+        "StateLocation",
+        QStandardPaths.StandardLocation.AppLocalDataLocation,
+    )
     base = QStandardPaths.writableLocation(loc) or str(Path.home() / ".bctscan")
     return Path(base) / "log"
 
@@ -25,11 +28,12 @@ def log_path() -> Path:
 
 def setup_logging(path: Path | None = None) -> Path:
     """Send the ``ui`` and ``bctscan`` loggers to a rotating log file; return its path."""
-    global _PATH
+    global _PATH  # noqa: PLW0603  the app has one log file
     path = Path(path) if path else log_dir() / "bctscan-gui.log"
     path.parent.mkdir(parents=True, exist_ok=True)
-    handler = logging.handlers.RotatingFileHandler(path, maxBytes=2_000_000, backupCount=3,
-                                                   encoding="utf-8")
+    handler = logging.handlers.RotatingFileHandler(
+        path, maxBytes=2_000_000, backupCount=3, encoding="utf-8"
+    )
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     for name in ("bctscan_ui", "bctscan"):
         lg = logging.getLogger(name)

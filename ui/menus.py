@@ -70,7 +70,11 @@ class MenusMixin:
 
     def _settings_snapshot(self) -> dict:
         s = self.settings
-        return {"study": s.study, "rig": (s.rig_profile, s.scene, s.scale), "calibration": s.calibration}
+        return {
+            "study": s.study,
+            "rig": (s.rig_profile, s.scene, s.scale),
+            "calibration": s.calibration,
+        }
 
     def on_settings_changed(self, before: dict | None = None) -> None:
         """Apply saved settings. Only a different study logs out, and it says so."""
@@ -98,7 +102,9 @@ class MenusMixin:
     def open_calibration(self) -> None:
         from bctscan_ui.calib_wizard import CalibrationWizard
 
-        dlg = CalibrationWizard(self.settings, rig=self.handle.rig if self.handle else None, parent=self)
+        dlg = CalibrationWizard(
+            self.settings, rig=self.handle.rig if self.handle else None, parent=self
+        )
         dlg.saved.connect(lambda _path: self.refresh_status())
         dlg.show()
         self._dialog = dlg

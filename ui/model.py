@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 #: Change maps use this fixed, symmetric scale (mm) so that visits compare at a glance.
 CHANGE_RANGE_MM = 5.0
 #: Differences smaller than this (mm) are within the scanner's measurement error: neutral.
 WITHIN_ERROR_MM = 1.0
-
-import numpy as np
 
 
 @dataclass

@@ -7,10 +7,18 @@ import time
 
 from PySide6.QtCore import Signal
 from PySide6.QtWidgets import (
-    QDialog, QFileDialog, QFormLayout, QHBoxLayout, QLabel, QLineEdit, QPushButton, QVBoxLayout,
+    QDialog,
+    QFileDialog,
+    QFormLayout,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QPushButton,
+    QVBoxLayout,
     QWidget,
 )
 
+from bctscan.errors import BctscanError
 from bctscan_ui import errors
 from bctscan_ui.result import ResultView
 from bctscan_ui.review import StageProgress
@@ -20,8 +28,15 @@ from bctscan_ui.workers import Job
 class PathField(QWidget):
     """A line edit with a Choose… button (file or folder)."""
 
-    def __init__(self, text: str = "", *, folder: bool = False, filt: str = "", placeholder: str = "",
-                 name: str = "") -> None:
+    def __init__(
+        self,
+        text: str = "",
+        *,
+        folder: bool = False,
+        filt: str = "",
+        placeholder: str = "",
+        name: str = "",
+    ) -> None:
         super().__init__()
         self.folder, self.filt = folder, filt
         lay = QHBoxLayout(self)
@@ -46,7 +61,7 @@ class PathField(QWidget):
     def text(self) -> str:
         return self.edit.text().strip()
 
-    def setText(self, t: str) -> None:  # noqa: N802 (Qt style)
+    def setText(self, t: str) -> None:
         self.edit.setText(t)
 
 
@@ -87,7 +102,9 @@ class OfflineWindow(QDialog):
         self.numbers = QLabel("")
         self.numbers.setObjectName("numbers")
         self.numbers.setWordWrap(True)
-        self.numbers.setTextInteractionFlags(self.numbers.textInteractionFlags().TextSelectableByMouse)
+        self.numbers.setTextInteractionFlags(
+            self.numbers.textInteractionFlags().TextSelectableByMouse
+        )
         outer.addWidget(self.numbers)
 
     def work(self):
@@ -99,7 +116,7 @@ class OfflineWindow(QDialog):
             return
         try:
             fn = self.work()
-        except Exception as exc:
+        except (BctscanError, OSError, ValueError) as exc:
             errors.report(exc, title=self.windowTitle(), parent=self)
             return
         if fn is None:
@@ -114,7 +131,9 @@ class OfflineWindow(QDialog):
         self.job.done.connect(self._done)
         self.job.failed.connect(self._failed)
         self.job.cancelled.connect(self._cancelled)
-        self.job.finished.connect(lambda: (self.run_button.setEnabled(True), self.cancel_button.setEnabled(False)))
+        self.job.finished.connect(
+            lambda: (self.run_button.setEnabled(True), self.cancel_button.setEnabled(False))
+        )
         self.job.start()
 
     def cancel(self) -> None:
@@ -147,7 +166,7 @@ class OfflineWindow(QDialog):
         self.message.setText("Cancelled.")
         self.finished_run.emit("cancelled")
 
-    def closeEvent(self, event) -> None:  # noqa: N802
+    def closeEvent(self, event) -> None:
         if self.job is not None and self.job.is_running():
             self.job.cancel()
             self.job.wait(10000)

@@ -7,8 +7,17 @@ import re
 
 from PySide6.QtCore import QDate, Qt, Signal
 from PySide6.QtWidgets import (
-    QComboBox, QDateEdit, QGroupBox, QHBoxLayout, QLabel, QLineEdit, QListWidget,
-    QListWidgetItem, QPushButton, QVBoxLayout, QWidget,
+    QComboBox,
+    QDateEdit,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QListWidget,
+    QListWidgetItem,
+    QPushButton,
+    QVBoxLayout,
+    QWidget,
 )
 
 VISIT_KINDS = [("pre-op", "Pre-op"), ("post-op", "Post-op"), ("follow-up", "Follow-up")]
@@ -97,12 +106,18 @@ class PatientPanel(QWidget):
         self.start_button.setEnabled(False)
         self.start_button.clicked.connect(self.start)
         self.visit_list.currentItemChanged.connect(
-            lambda cur, _prev: self.start_button.setEnabled(cur is not None))
+            lambda cur, _prev: self.start_button.setEnabled(cur is not None)
+        )
         outer.addWidget(self.start_button)
         # ID -> Find -> New visit: a new visit is two Tabs away from the study ID
-        for a, b in ((self.id_edit, self.find_button), (self.find_button, self.new_visit_button),
-                     (self.new_visit_button, self.kind_combo), (self.kind_combo, self.date_edit),
-                     (self.date_edit, self.visit_list), (self.visit_list, self.start_button)):
+        for a, b in (
+            (self.id_edit, self.find_button),
+            (self.find_button, self.new_visit_button),
+            (self.new_visit_button, self.kind_combo),
+            (self.kind_combo, self.date_edit),
+            (self.date_edit, self.visit_list),
+            (self.visit_list, self.start_button),
+        ):
             QWidget.setTabOrder(a, b)
 
     # -------------------------------------------------------------------------------------
@@ -112,22 +127,29 @@ class PatientPanel(QWidget):
     def find_or_create(self) -> None:
         sid = self.id_edit.text().strip()
         if not STUDY_ID_RE.match(sid):
-            self.message.setText("Type the patient's study ID (letters, digits and dashes, no spaces "
-                                 "and no names), then press Find / create.")
+            self.message.setText(
+                "Type the patient's study ID (letters, digits and dashes, no spaces "
+                "and no names), then press Find / create."
+            )
             return
         study = self._study()
         if study is None:
-            self.message.setText("Log in first (the button at the top right), then press Find / create.")
+            self.message.setText(
+                "Log in first (the button at the top right), then press Find / create."
+            )
             return
         try:
             patient, created = study.find_or_create_patient(sid)
             self.patient = patient
             self.reload_visits()
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001  the study's database may raise its own errors; all are shown
             self._on_error(exc, "Patient")
             return
-        self.message.setText(f"New patient {sid} created: choose or add the visit." if created else
-                             f"Patient {sid} found: choose or add the visit.")
+        self.message.setText(
+            f"New patient {sid} created: choose or add the visit."
+            if created
+            else f"Patient {sid} found: choose or add the visit."
+        )
         self.visit_box.setEnabled(True)
         if not self.visits:
             self.kind_combo.setCurrentIndex(0)
@@ -181,14 +203,15 @@ class PatientPanel(QWidget):
         try:
             visit = study.create_visit(self.patient, kind, date)
             self.reload_visits()
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001  the study's database may raise its own errors; all are shown
             self._on_error(exc, "Visit")
             return
         for i in range(self.visit_list.count()):
             if self.visit_list.item(i).data(Qt.ItemDataRole.UserRole).id == visit.id:
                 self.visit_list.setCurrentRow(i)
-        self.message.setText(f"{visit.label} created for {self.patient.study_id}. "
-                             "Press Go to capture.")
+        self.message.setText(
+            f"{visit.label} created for {self.patient.study_id}. Press Go to capture."
+        )
         self.start_button.setFocus()
 
     def current_visit(self):

@@ -14,7 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from bctscan_ui.model import CHANGE_RANGE_MM, WITHIN_ERROR_MM, ColourMap, ContourData, ResultData, depth_map
+from bctscan_ui.model import (
+    CHANGE_RANGE_MM,
+    WITHIN_ERROR_MM,
+    ColourMap,
+    ContourData,
+    ResultData,
+    depth_map,
+)
 
 log = logging.getLogger("bctscan_ui.processing")
 
@@ -45,8 +52,10 @@ def contour_from(err, label: str, against: str | None = None) -> ContourData:
     n = int(len(valid))
     covered = f"{valid.mean():.0%} of the torso height measured" if n else "nothing measured"
     if np.isfinite(err.max_roi):
-        words = (f"In the breast region the outline is at most {err.max_roi:.1f} mm "
-                 f"(on average {err.mean_roi:.1f} mm) from {against}; {covered}.")
+        words = (
+            f"In the breast region the outline is at most {err.max_roi:.1f} mm "
+            f"(on average {err.mean_roi:.1f} mm) from {against}; {covered}."
+        )
     else:
         words = f"The breast region could not be measured against {against}; {covered}."
     return ContourData(np.asarray(err.height_mm), e, label, words, err.roi_range_mm, error=err)
@@ -69,25 +78,41 @@ class Comparison:
     summary: str = ""
 
 
-def reconstruct_shot(left, right, calibration, *, progress=None, cancel=None, params=None) -> ProcessOutput:
+def reconstruct_shot(
+    left, right, calibration, *, progress=None, cancel=None, params=None
+) -> ProcessOutput:
     """The surface only (seconds): what the nurse needs to judge the scan."""
     from bctscan.recon import reconstruct
 
     t0 = time.perf_counter()
     recon = reconstruct(left, right, calibration, params=params, progress=progress, cancel=cancel)
     v, f = np.asarray(recon.vertices), np.asarray(recon.faces)
-    metrics: dict = {"points": int(len(v)), "triangles": int(len(f)),
-                     "seconds": round(time.perf_counter() - t0, 3)}
+    metrics: dict = {
+        "points": int(len(v)),
+        "triangles": int(len(f)),
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
     summary = f"{metrics['points']:,} points, {metrics['triangles']:,} triangles."
     warnings = list((getattr(recon, "qa", {}) or {}).get("warnings", []) or [])
     if warnings:
         summary += " Note: " + "; ".join(str(w) for w in warnings[:3])
-    return ProcessOutput(recon, ResultData(v, f, [depth_map(v)], None,
-                                           "Comparing…", summary), metrics)
+    return ProcessOutput(
+        recon, ResultData(v, f, [depth_map(v)], None, "Comparing…", summary), metrics
+    )
 
 
-def compare(vertices, faces, *, progress=None, cancel=None, previous=None, reference=None,
-            side_path=None, side_camera=None, capture_dir=None) -> Comparison:
+def compare(
+    vertices,
+    faces,
+    *,
+    progress=None,
+    cancel=None,
+    previous=None,
+    reference=None,
+    side_path=None,
+    side_camera=None,
+    capture_dir=None,
+) -> Comparison:
     """:func:`bctscan.assess.check_surface` (distances to the previous visit / a reference /
     the virtual rig's truth, and the side-view contour error), as the result view's colour
     maps and contour plot. See :func:`process_shot`."""
@@ -98,28 +123,73 @@ def compare(vertices, faces, *, progress=None, cancel=None, previous=None, refer
         truth = _truth(capture_dir)
     except Exception:  # truth is a bonus of virtual captures; never block a result for it
         log.exception("could not read the capture's ground truth")
-    found = check_surface(vertices, faces, previous=previous, reference=reference, truth=truth,
-                          side_image=side_path, side_camera=side_camera, progress=progress, cancel=cancel)
+    found = check_surface(
+        vertices,
+        faces,
+        previous=previous,
+        reference=reference,
+        truth=truth,
+        side_image=side_path,
+        side_camera=side_camera,
+        progress=progress,
+        cancel=cancel,
+    )
     maps: list = []
     if found.change is not None:
-        maps.append(ColourMap(f"Change since {found.previous_label}", found.change.signed, "change (mm)",
-                              "RdBu_r", symmetric=True, vmax=CHANGE_RANGE_MM, neutral=WITHIN_ERROR_MM))
+        maps.append(
+            ColourMap(
+                f"Change since {found.previous_label}",
+                found.change.signed,
+                "change (mm)",
+                "RdBu_r",
+                symmetric=True,
+                vmax=CHANGE_RANGE_MM,
+                neutral=WITHIN_ERROR_MM,
+            )
+        )
     if found.reference is not None:
-        maps.append(ColourMap(f"Distance to {found.reference_label}", found.reference.signed, "distance (mm)",
-                              "RdBu_r", symmetric=True, vmax=CHANGE_RANGE_MM, neutral=WITHIN_ERROR_MM))
+        maps.append(
+            ColourMap(
+                f"Distance to {found.reference_label}",
+                found.reference.signed,
+                "distance (mm)",
+                "RdBu_r",
+                symmetric=True,
+                vmax=CHANGE_RANGE_MM,
+                neutral=WITHIN_ERROR_MM,
+            )
+        )
     acc = found.accuracy
     if acc is not None and acc.errors is not None and len(acc.errors) == len(vertices):
-        maps.append(ColourMap("Error vs the true surface", np.asarray(acc.errors, float), "error (mm)", "magma"))
+        maps.append(
+            ColourMap(
+                "Error vs the true surface", np.asarray(acc.errors, float), "error (mm)", "magma"
+            )
+        )
     contour = None
     if found.contour is not None:
-        contour = contour_from(found.contour, f"Side-view contour error vs {found.contour_against}",
-                               found.contour_against)
+        contour = contour_from(
+            found.contour,
+            f"Side-view contour error vs {found.contour_against}",
+            found.contour_against,
+        )
     return Comparison(maps, contour, found.note, found.metrics, found.summary)
 
 
-def process_shot(left, right, calibration, *, progress=None, cancel=None, params=None,
-                 previous=None, reference=None, side_path=None, side_camera=None,
-                 capture_dir=None) -> ProcessOutput:
+def process_shot(
+    left,
+    right,
+    calibration,
+    *,
+    progress=None,
+    cancel=None,
+    params=None,
+    previous=None,
+    reference=None,
+    side_path=None,
+    side_camera=None,
+    capture_dir=None,
+) -> ProcessOutput:
     """Reconstruct a pair and prepare everything the result view shows (offline screens).
 
     Parameters
@@ -139,9 +209,20 @@ def process_shot(left, right, calibration, *, progress=None, cancel=None, params
     capture_dir : path, optional
         A virtual capture with ``truth/``: the true surface becomes the reference.
     """
-    out = reconstruct_shot(left, right, calibration, progress=progress, cancel=cancel, params=params)
-    cmp = compare(out.view.vertices, out.view.faces, progress=progress, cancel=cancel, previous=previous,
-                  reference=reference, side_path=side_path, side_camera=side_camera, capture_dir=capture_dir)
+    out = reconstruct_shot(
+        left, right, calibration, progress=progress, cancel=cancel, params=params
+    )
+    cmp = compare(
+        out.view.vertices,
+        out.view.faces,
+        progress=progress,
+        cancel=cancel,
+        previous=previous,
+        reference=reference,
+        side_path=side_path,
+        side_camera=side_camera,
+        capture_dir=capture_dir,
+    )
     apply_comparison(out, cmp)
     return out
 
@@ -154,7 +235,9 @@ def apply_comparison(out: ProcessOutput, cmp: Comparison) -> None:
 
 
 # -- offline targets (run in the worker process) ---------------------------------------------
-def reprocess_files(left_path, right_path, calib_path, params_path=None, *, progress=None, cancel=None):
+def reprocess_files(
+    left_path, right_path, calib_path, params_path=None, *, progress=None, cancel=None
+):
     """Reprocess an image pair from disk (the Reprocess screen)."""
     from pathlib import Path
 
@@ -170,14 +253,24 @@ def reprocess_files(left_path, right_path, calib_path, params_path=None, *, prog
     cal = StereoCalibration.load(calib_path)
     left, right = read_image(left_path), read_image(right_path)
     if left.shape != right.shape:
-        raise InputError(f"left and right images differ in size: {left.shape[1]}x{left.shape[0]} "
-                         f"vs {right.shape[1]}x{right.shape[0]}")
+        raise InputError(
+            f"left and right images differ in size: {left.shape[1]}x{left.shape[0]} "
+            f"vs {right.shape[1]}x{right.shape[0]}"
+        )
     cal.check_image_size(left.shape[1], left.shape[0])
     folder = Path(left_path).parent
     capture_dir = folder if (folder / "capture.json").is_file() else None
     side = next((p for p in sorted(folder.glob("side.*"))), None) if capture_dir else None
-    return process_shot(left, right, cal, progress=progress, cancel=cancel, params=params,
-                        side_path=side, capture_dir=capture_dir)
+    return process_shot(
+        left,
+        right,
+        cal,
+        progress=progress,
+        cancel=cancel,
+        params=params,
+        side_path=side,
+        capture_dir=capture_dir,
+    )
 
 
 def calibrate_from_capture(capture_dir, *, progress=None, cancel=None):
@@ -190,12 +283,20 @@ def calibrate_from_capture(capture_dir, *, progress=None, cancel=None):
 
     calib = Path(capture_dir) / "calib"
     if not (calib / "board.json").is_file():
-        raise CalibrationError(f"{capture_dir} has no calib/ chessboard views with a board.json; "
-                               "choose a calibration file instead")
+        raise CalibrationError(
+            f"{capture_dir} has no calib/ chessboard views with a board.json; "
+            "choose a calibration file instead"
+        )
     board = json.loads((calib / "board.json").read_text())
     pairs = pair_paths(sorted(calib.glob("left_*")), sorted(calib.glob("right_*")))
-    return calibrate_stereo([p[0] for p in pairs], [p[1] for p in pairs], int(board["cols"]),
-                            int(board["rows"]), float(board["square_mm"]), progress=progress)
+    return calibrate_stereo(
+        [p[0] for p in pairs],
+        [p[1] for p in pairs],
+        int(board["cols"]),
+        int(board["rows"]),
+        float(board["square_mm"]),
+        progress=progress,
+    )
 
 
 def load_reference(path):
@@ -207,8 +308,9 @@ def load_reference(path):
     return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64), Path(path).name
 
 
-def validate_capture(capture_dir, calib_path=None, reference_path=None, icp=False, *,
-                     progress=None, cancel=None) -> ProcessOutput:
+def validate_capture(
+    capture_dir, calib_path=None, reference_path=None, icp=False, *, progress=None, cancel=None
+) -> ProcessOutput:
     """The mannequin validation: reconstruct a capture and compare it with a reference
     (a mesh file, else the virtual capture's truth); ``calib_path`` None = calibrate from the
     capture's own chessboard views."""
@@ -216,8 +318,11 @@ def validate_capture(capture_dir, calib_path=None, reference_path=None, icp=Fals
     from bctscan.rig import CaptureFolder
 
     cf = CaptureFolder(capture_dir)
-    cal = calibrate_from_capture(capture_dir, progress=progress) if not calib_path else \
-        StereoCalibration.load(calib_path)
+    cal = (
+        calibrate_from_capture(capture_dir, progress=progress)
+        if not calib_path
+        else StereoCalibration.load(calib_path)
+    )
     left, right = cf.read("left"), cf.read("right")
     reference = load_reference(reference_path) if reference_path else None
     if reference is not None and icp:
@@ -227,8 +332,16 @@ def validate_capture(capture_dir, calib_path=None, reference_path=None, icp=Fals
         fit = align_icp(reference[0], first.recon.vertices, first.recon.faces)
         reference = (fit.apply(reference[0]), reference[1], reference[2] + " (ICP-aligned)")
         log.info("reference aligned by ICP: rms %.3f mm", fit.rms)
-    out = process_shot(left, right, cal, progress=progress, cancel=cancel, reference=reference,
-                       side_path=cf.side_path, capture_dir=capture_dir if reference is None else None)
+    out = process_shot(
+        left,
+        right,
+        cal,
+        progress=progress,
+        cancel=cancel,
+        reference=reference,
+        side_path=cf.side_path,
+        capture_dir=capture_dir if reference is None else None,
+    )
     out.metrics["calibration_rms_px"] = float(cal.rms_px)
     run = {"width_px": int(left.shape[1]), "height_px": int(left.shape[0])}
     meta = cf.meta.get("meta", {}) or {}

@@ -14,6 +14,7 @@ Targets are named ``"module:function"`` and must be Qt-free; they are called as
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import logging
 import multiprocessing as mp
@@ -53,11 +54,11 @@ def _serve(conn, cancel) -> None:  # runs in the child
             fn = getattr(importlib.import_module(mod), name)
             result = fn(*args, progress=_Progress(conn), cancel=cancel, **kwargs)
             conn.send(("done", result))
-        except BaseException as exc:  # sent back to the GUI, which shows it in plain words
+        except BaseException as exc:  # noqa: BLE001  sent back to the GUI, which shows it in plain words
             tb = traceback.format_exc()
             try:
                 conn.send(("error", exc, tb))
-            except Exception:
+            except Exception:  # noqa: BLE001  an error that cannot be pickled goes back as text
                 conn.send(("error", RemoteError(f"{type(exc).__name__}: {exc}"), tb))
 
 
@@ -86,7 +87,9 @@ class WorkerProcess:
 
         parent, child = self._ctx.Pipe()
         cancel = self._ctx.Event()
-        proc = self._ctx.Process(target=_serve, args=(child, cancel), daemon=True, name="bctscan-worker")
+        proc = self._ctx.Process(
+            target=_serve, args=(child, cancel), daemon=True, name="bctscan-worker"
+        )
         proc.start()
         child.close()
         with self._state:
@@ -115,14 +118,18 @@ class WorkerProcess:
                     if not conn.poll(POLL_S):
                         if not proc.is_alive():
                             self._proc = None
-                            raise RemoteError("the processing helper stopped unexpectedly; try again")
+                            raise RemoteError(
+                                "the processing helper stopped unexpectedly; try again"
+                            )
                         continue
                     msg = conn.recv()
                 except (EOFError, OSError):
                     self._proc = None
                     if cancel is not None and cancel.is_set():
                         raise Cancelled("cancelled") from None
-                    raise RemoteError("the processing helper stopped unexpectedly; try again") from None
+                    raise RemoteError(
+                        "the processing helper stopped unexpectedly; try again"
+                    ) from None
                 kind = msg[0]
                 if kind == "progress":
                     if progress is not None:
@@ -152,32 +159,28 @@ class WorkerProcess:
             self._proc = self._conn = None
         if proc is None or conn is None:
             return
-        try:
+        with contextlib.suppress(OSError, ValueError):
             conn.send(None)
-        except (OSError, ValueError):
-            pass
         proc.join(2)
         if proc.is_alive():
             proc.terminate()
             proc.join(3)
-        try:
+        with contextlib.suppress(OSError):
             conn.close()
-        except OSError:
-            pass
 
 
 _SHARED: WorkerProcess | None = None
 
 
 def shared() -> WorkerProcess:
-    global _SHARED
+    global _SHARED  # noqa: PLW0603  the app's one helper process, started on first use
     if _SHARED is None:
         _SHARED = WorkerProcess()
     return _SHARED
 
 
 def stop_shared() -> None:
-    global _SHARED
+    global _SHARED  # noqa: PLW0603  the app's one helper process
     if _SHARED is not None:
         _SHARED.stop()
         _SHARED = None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from PySide6.QtWidgets import QFileDialog, QPushButton, QWidget
 
+from bctscan.errors import BctscanError
 from bctscan_ui import errors
 from bctscan_ui.offline import OfflineWindow, PathField
 from bctscan_ui.settings import Settings
@@ -16,14 +17,22 @@ class ReprocessDialog(OfflineWindow):
         super().__init__("Reprocess an image pair", parent)
         self.setObjectName("reprocessDialog")
         self.settings = settings
-        self.capture = PathField(folder=True, placeholder="a capture folder (fills in left and right)",
-                                 name="reprocessCapture")
+        self.capture = PathField(
+            folder=True,
+            placeholder="a capture folder (fills in left and right)",
+            name="reprocessCapture",
+        )
         self.capture.edit.editingFinished.connect(self.fill_from_capture)
         self.left = PathField(filt=IMAGES, name="reprocessLeft")
         self.right = PathField(filt=IMAGES, name="reprocessRight")
-        self.calib = PathField(settings.calibration, filt="Calibration (*.json)", name="reprocessCalib")
-        self.params = PathField(filt="Parameters (*.json *.yaml *.yml)", placeholder="default parameters",
-                                name="reprocessParams")
+        self.calib = PathField(
+            settings.calibration, filt="Calibration (*.json)", name="reprocessCalib"
+        )
+        self.params = PathField(
+            filt="Parameters (*.json *.yaml *.yml)",
+            placeholder="default parameters",
+            name="reprocessParams",
+        )
         self.form.addRow("Capture folder", self.capture)
         self.form.addRow("Left image", self.left)
         self.form.addRow("Right image", self.right)
@@ -43,7 +52,7 @@ class ReprocessDialog(OfflineWindow):
             return
         try:
             cf = CaptureFolder(self.capture.text())
-        except Exception as exc:
+        except (BctscanError, OSError, ValueError) as exc:
             errors.report(exc, title="Capture folder", parent=self)
             return
         self.left.setText(str(cf.left_path))
@@ -61,8 +70,15 @@ class ReprocessDialog(OfflineWindow):
         def fn(progress, cancel):
             from bctscan_ui.procworker import shared
 
-            return shared().call("bctscan_ui.processing:reprocess_files", left, right, calib, params_path,
-                                 progress=progress, cancel=cancel)
+            return shared().call(
+                "bctscan_ui.processing:reprocess_files",
+                left,
+                right,
+                calib,
+                params_path,
+                progress=progress,
+                cancel=cancel,
+            )
 
         return fn
 
@@ -74,5 +90,5 @@ class ReprocessDialog(OfflineWindow):
             try:
                 self.output.recon.save_ply(path)
                 self.message.setText(f"Saved {path}")
-            except Exception as exc:
+            except (BctscanError, OSError) as exc:
                 errors.report(exc, title="Saving the mesh", parent=self)

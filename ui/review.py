@@ -10,7 +10,14 @@ import time
 
 from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import (
-    QFrame, QGridLayout, QGroupBox, QHBoxLayout, QLabel, QProgressBar, QPushButton, QVBoxLayout,
+    QFrame,
+    QGridLayout,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QProgressBar,
+    QPushButton,
+    QVBoxLayout,
     QWidget,
 )
 
@@ -19,19 +26,33 @@ from bctscan_ui.capture import array_to_pixmap
 #: Plain names for the pipeline's stage keys; an unknown key becomes readable words
 #: (:func:`stage_label`).
 STAGE_NAMES = {
-    "load": "Reading the pictures", "spectrum": "Measuring the stripes", "bias": "Evening out the lighting",
-    "highpass": "Filtering the pictures", "gabor": "Finding the striped area",
-    "rectify": "Aligning the two pictures", "mask": "Separating black and white stripes",
-    "landmark": "Finding the landmark stripe", "labels": "Numbering the stripes",
-    "edges": "Locating the stripe edges", "match": "Matching the two pictures",
-    "pencil": "Checking against the projector", "centres": "Filling in between stripe edges",
-    "gottlieb_shu": "Smoothing along the stripes", "triangulate": "Computing the 3D points",
-    "islands": "Removing stray patches", "mesh": "Building the surface",
-    "compare": "Comparing with the last visit", "assess": "Comparing with the reference",
-    "corners": "Finding chessboard corners", "calibrate": "Calibrating",
-    "simulate": "Simulating the capture", "shoot": "Taking the pictures", "save": "Saving the pictures",
+    "load": "Reading the pictures",
+    "spectrum": "Measuring the stripes",
+    "bias": "Evening out the lighting",
+    "highpass": "Filtering the pictures",
+    "gabor": "Finding the striped area",
+    "rectify": "Aligning the two pictures",
+    "mask": "Separating black and white stripes",
+    "landmark": "Finding the landmark stripe",
+    "labels": "Numbering the stripes",
+    "edges": "Locating the stripe edges",
+    "match": "Matching the two pictures",
+    "pencil": "Checking against the projector",
+    "centres": "Filling in between stripe edges",
+    "gottlieb_shu": "Smoothing along the stripes",
+    "triangulate": "Computing the 3D points",
+    "islands": "Removing stray patches",
+    "mesh": "Building the surface",
+    "compare": "Comparing with the last visit",
+    "assess": "Comparing with the reference",
+    "corners": "Finding chessboard corners",
+    "calibrate": "Calibrating",
+    "simulate": "Simulating the capture",
+    "shoot": "Taking the pictures",
+    "save": "Saving the pictures",
     "check": "Checking the pictures",
 }
+
 
 def _pipeline_words() -> dict:
     """The pipeline's own words for its stages (:data:`bctscan.recon.STAGE_WORDS`), once the
@@ -42,8 +63,23 @@ def _pipeline_words() -> dict:
 
 
 #: The surface's stages, in order (the pipeline's).
-PIPELINE_STAGES = ("load", "spectrum", "bias", "highpass", "gabor", "rectify", "mask", "landmark",
-                   "labels", "edges", "match", "pencil", "gottlieb_shu", "triangulate", "mesh")
+PIPELINE_STAGES = (
+    "load",
+    "spectrum",
+    "bias",
+    "highpass",
+    "gabor",
+    "rectify",
+    "mask",
+    "landmark",
+    "labels",
+    "edges",
+    "match",
+    "pencil",
+    "gottlieb_shu",
+    "triangulate",
+    "mesh",
+)
 #: The comparisons after the surface (the last visit, then the reference / true surface).
 COMPARE_STAGES = ("compare", "assess")
 #: Stage bars per row (three keep the screen within 720 px high).
@@ -51,8 +87,15 @@ STAGE_COLUMNS = 3
 #: Share of the overall bar the surface takes; the comparisons share the rest.
 SURFACE_SHARE = 0.85
 
-_WORDS = {"gottlieb": "Gottlieb", "shu": "Shu", "px": "pixels", "qa": "checks", "recon": "surface",
-          "icp": "alignment", "roi": "breast region"}
+_WORDS = {
+    "gottlieb": "Gottlieb",
+    "shu": "Shu",
+    "px": "pixels",
+    "qa": "checks",
+    "recon": "surface",
+    "icp": "alignment",
+    "roi": "breast region",
+}
 
 
 def stage_label(stage: str) -> str:
@@ -307,7 +350,9 @@ class ReviewPage(QWidget):
         if running:
             self.lay_out_stages(with_previous)
             self.proc_message.setText("")
-            if self.title.text() == "Processing cancelled" or self.title.text().startswith("Please retake"):
+            if self.title.text() == "Processing cancelled" or self.title.text().startswith(
+                "Please retake"
+            ):
                 self.title.setText("Computing the surface…")
             self._t0 = time.monotonic()
             self._tick()

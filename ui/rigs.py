@@ -36,8 +36,13 @@ class RigHandle:
         return self.rig is not None and not self.problems
 
 
-def open_rig(profile_path: str = "", scene: str = "default", scale: float = 0.5,
-             projector=None, seed: int = 0) -> RigHandle:
+def open_rig(
+    profile_path: str = "",
+    scene: str = "default",
+    scale: float = 0.5,
+    projector=None,
+    seed: int = 0,
+) -> RigHandle:
     """Open the rig described by ``profile_path``, falling back to the virtual rig.
 
     With no profile, or a real-camera profile and no camera on USB, the virtual rig is used
@@ -69,13 +74,15 @@ def open_rig(profile_path: str = "", scene: str = "default", scale: float = 0.5,
 
     profile = RigProfile.load(profile_path) if profile_path else None
     try:
-        report = open_devices(profile, projector, scene=scene, seed=seed, scale=scale,
-                              fallback="virtual")
+        report = open_devices(
+            profile, projector, scene=scene, seed=seed, scale=scale, fallback="virtual"
+        )
     except DeviceError as exc:
         kind = profile.kind if profile is not None else "virtual"
         return RigHandle(None, kind, problems=[str(exc)])
-    return RigHandle(report.rig, report.kind, note="; ".join(report.notes),
-                     problems=report.problems)
+    return RigHandle(
+        report.rig, report.kind, note="; ".join(report.notes), problems=report.problems
+    )
 
 
 def capture_extras(rig) -> dict[str, bytes]:

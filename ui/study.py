@@ -71,7 +71,7 @@ class StudyAdapter:
         self.study = study
 
     @classmethod
-    def open(cls, location: str = "", operator: str = "", *, create: bool = False) -> "StudyAdapter":
+    def open(cls, location: str = "", operator: str = "", *, create: bool = False) -> StudyAdapter:
         """Open the study at ``location`` (default: the user's study). A missing study is
         not created unless ``create``: it raises :class:`bctscan.errors.StudyNotFoundError`
         (``err.path``), for the first-run "create a new study here" question."""
@@ -80,7 +80,7 @@ class StudyAdapter:
         return cls(Study.open(location or None, create=create))
 
     @classmethod
-    def create(cls, location: str = "") -> "StudyAdapter":
+    def create(cls, location: str = "") -> StudyAdapter:
         """Create a new study at ``location`` (the first-run dialog's answer); raises
         :class:`bctscan.errors.StudyExistsError` if one is already there."""
         from bctscan.store import Study
@@ -150,17 +150,31 @@ class StudyAdapter:
         verts, faces = mesh_from_ply(self.study.mesh_bytes(rec))
         return verts, faces, f"{KIND_LABELS.get(v.kind, v.kind)} {v.date.isoformat()}"
 
-    def save_result(self, patient, visit, capture_folder, qa: dict, recon, calibration_path: str,
-                    metrics: dict | None = None) -> Saved:
+    def save_result(
+        self,
+        patient,
+        visit,
+        capture_folder,
+        qa: dict,
+        recon,
+        calibration_path: str,
+        metrics: dict | None = None,
+    ) -> Saved:
         """Archive the capture, its calibration and the accepted surface; safe when this returns.
 
         One store operation (:meth:`bctscan.store.Study.accept_result`): pressing Accept again
         after a failure (a full disk, say) completes what is missing and returns the same
         records, never "this capture is already in the study"."""
         record = visit.record if isinstance(visit, VisitInfo) else visit
-        saved = self.study.accept_result(record, Path(capture_folder.path), recon_ply_bytes(recon), recon,
-                                         calibration=calibration_path or None, capture_qa=qa,
-                                         metrics=metrics or None)
+        saved = self.study.accept_result(
+            record,
+            Path(capture_folder.path),
+            recon_ply_bytes(recon),
+            recon,
+            calibration=calibration_path or None,
+            capture_qa=qa,
+            metrics=metrics or None,
+        )
         cap, rec = saved.capture, saved.reconstruction
         log.info("saved capture %s and reconstruction %s", cap.id, rec.id)
         return Saved(cap.id, rec.id, cap.path)

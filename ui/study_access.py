@@ -48,7 +48,7 @@ class StudyAccessMixin:
         except MissingStudy as exc:
             self._ask_create_study(exc.where)
             return None
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001  the database may raise its own errors; all are shown
             self.fail(exc, "The study could not be opened")
             return None
         if adapter.operator is not None:
@@ -70,9 +70,11 @@ class StudyAccessMixin:
         box.setObjectName("createStudyBox")
         box.setWindowTitle("No study here")
         lay = QVBoxLayout(box)
-        text = QLabel(f"<b>There is no study at {where}.</b><br>If the study is elsewhere (a shared "
-                      "drive that is not connected?), choose its folder in Settings. Only create a "
-                      "new study for a new project.")
+        text = QLabel(
+            f"<b>There is no study at {where}.</b><br>If the study is elsewhere (a shared "
+            "drive that is not connected?), choose its folder in Settings. Only create a "
+            "new study for a new project."
+        )
         text.setWordWrap(True)
         lay.addWidget(text)
         create = QPushButton(f"Create a new study here: {where}")
@@ -96,7 +98,7 @@ class StudyAccessMixin:
 
         try:
             self._study = StudyAdapter(studyloc.create(self.settings.study))
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001  the database may raise its own errors; all are shown
             self.fail(exc, "The study could not be created")
             return
         log.info("new study created at %s", studyloc.display(self.settings.study))
@@ -113,7 +115,9 @@ class StudyAccessMixin:
         self.action_logout.setEnabled(True)
         self.action_accounts.setEnabled(op.role == "admin")
         if self.session.state in (PATIENT_STATE, VISIT, CLEARED, SAVED):
-            self.patient_panel.message.setText(f"Logged in as {op.username}. Type the patient's study ID.")
+            self.patient_panel.message.setText(
+                f"Logged in as {op.username}. Type the patient's study ID."
+            )
             self.patient_panel.id_edit.setFocus()
         self.idle.restart()
         self._render()

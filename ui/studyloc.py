@@ -15,8 +15,10 @@ class MissingStudy(StoreError):
     """No study at this location (the window offers to create one)."""
 
     def __init__(self, where: str) -> None:
-        super().__init__(f"there is no study at {where}; choose the study's folder in File > Settings, "
-                         "or create a new study there")
+        super().__init__(
+            f"there is no study at {where}; choose the study's folder in File > Settings, "
+            "or create a new study there"
+        )
         self.where = where
 
 
@@ -52,7 +54,9 @@ def display(location: str) -> str:
     from sqlalchemy.engine import make_url
 
     url = make_url(loc)
-    return f"the study database {url.database or ''} on {url.host or 'this computer'}".replace("  ", " ")
+    return f"the study database {url.database or ''} on {url.host or 'this computer'}".replace(
+        "  ", " "
+    )
 
 
 def exists(location: str) -> bool:

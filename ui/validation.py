@@ -30,8 +30,9 @@ class ValidationWindow(OfflineWindow):
         super().__init__("Mannequin validation", parent)
         self.setObjectName("validationWindow")
         self.settings = settings
-        self.capture = PathField(folder=True, placeholder="capture folder of the mannequin",
-                                 name="validationCapture")
+        self.capture = PathField(
+            folder=True, placeholder="capture folder of the mannequin", name="validationCapture"
+        )
         sim_row = QWidget()
         sl = QHBoxLayout(sim_row)
         sl.setContentsMargins(0, 0, 0, 0)
@@ -46,12 +47,17 @@ class ValidationWindow(OfflineWindow):
         sl.addWidget(self.scene)
         sl.addWidget(self.sim_button)
         sl.addStretch(1)
-        self.calib = PathField(settings.calibration, filt="Calibration (*.json)", name="validationCalib")
+        self.calib = PathField(
+            settings.calibration, filt="Calibration (*.json)", name="validationCalib"
+        )
         self.own_calib = QCheckBox("calibrate from the capture's own chessboard views (calib/)")
         self.own_calib.setObjectName("ownCalib")
         self.own_calib.setChecked(True)
-        self.reference = PathField(filt=MESHES, placeholder="empty: the virtual capture's true surface",
-                                   name="validationReference")
+        self.reference = PathField(
+            filt=MESHES,
+            placeholder="empty: the virtual capture's true surface",
+            name="validationReference",
+        )
         self.icp = QCheckBox("align the reference to the scan (ICP) first")
         self.form.addRow("Capture", self.capture)
         self.form.addRow("", sim_row)
@@ -60,7 +66,8 @@ class ValidationWindow(OfflineWindow):
         self.form.addRow("Reference mesh", self.reference)
         self.form.addRow("", self.icp)
         try:
-            import bctscan.sim  # noqa: F401
+            import bctscan.sim
+
             self.sim_available = hasattr(bctscan.sim, "simulate")
         except ImportError:
             self.sim_available = False
@@ -69,24 +76,40 @@ class ValidationWindow(OfflineWindow):
             self.sim_button.setToolTip("the virtual rig is not installed")
 
     def simulate(self) -> None:
-        base = Path(QStandardPaths.writableLocation(QStandardPaths.StandardLocation.AppDataLocation))
+        base = Path(
+            QStandardPaths.writableLocation(QStandardPaths.StandardLocation.AppDataLocation)
+        )
         scene = self.scene.currentText()
         scale = self.settings.scale
-        n = len(list((base / "mannequin").glob(f"{scene}-*"))) if (base / "mannequin").is_dir() else 0
+        n = (
+            len(list((base / "mannequin").glob(f"{scene}-*")))
+            if (base / "mannequin").is_dir()
+            else 0
+        )
         out = base / "mannequin" / f"{scene}-{n + 1:03d}"
 
         def fn(progress, cancel):
             from bctscan_ui.procworker import shared
 
             progress("simulate", 0.0)
-            return shared().call("bctscan_ui.processing:simulate_capture", scene, str(out), scale,
-                                 progress=progress, cancel=cancel)
+            return shared().call(
+                "bctscan_ui.processing:simulate_capture",
+                scene,
+                str(out),
+                scale,
+                progress=progress,
+                cancel=cancel,
+            )
 
         self.message.setText(f"Simulating the '{scene}' mannequin (scale {scale})…")
         self.sim_button.setEnabled(False)
         job = Job(fn, "simulate", self)
-        job.done.connect(lambda cf: (self.capture.setText(str(cf.path)),
-                                     self.message.setText(f"Simulated capture in {cf.path}. Press Process.")))
+        job.done.connect(
+            lambda cf: (
+                self.capture.setText(str(cf.path)),
+                self.message.setText(f"Simulated capture in {cf.path}. Press Process."),
+            )
+        )
         job.failed.connect(lambda exc: errors.report(exc, title="Simulation", parent=self))
         job.finished.connect(lambda: self.sim_button.setEnabled(True))
         job.start()
@@ -107,9 +130,15 @@ class ValidationWindow(OfflineWindow):
         def fn(progress, cancel):
             from bctscan_ui.procworker import shared
 
-            return shared().call("bctscan_ui.processing:validate_capture", str(capture_dir),
-                                 None if own else calib_path, ref_path or None, icp,
-                                 progress=progress, cancel=cancel)
+            return shared().call(
+                "bctscan_ui.processing:validate_capture",
+                str(capture_dir),
+                None if own else calib_path,
+                ref_path or None,
+                icp,
+                progress=progress,
+                cancel=cancel,
+            )
 
         return fn
 
@@ -121,7 +150,9 @@ class ValidationWindow(OfflineWindow):
             size = f"{run['width_px']} x {run['height_px']} px"
             if "scale" in run:
                 scene = f", virtual scene '{run['scene']}'" if run.get("scene") else ""
-                lines.append(f"Ran at scale {run['scale']:g} of the full image size ({size}{scene}).")
+                lines.append(
+                    f"Ran at scale {run['scale']:g} of the full image size ({size}{scene})."
+                )
             else:
                 lines.append(f"Ran on the images as captured ({size}).")
         if "accuracy" in m:
@@ -133,13 +164,18 @@ class ValidationWindow(OfflineWindow):
                     return "n/a"
                 return f"{v:.1%}" if pct else f"{v:.3f}{unit}"
 
-            lines.append(f"Surface: mean {f('mean')}, median {f('median')}, 95% {f('p95')}, max {f('max')}, "
-                         f"max in breast ROI {f('max_roi')}, gross errors (>5 mm) {a.get('n_gross')}, "
-                         f"coverage {f('coverage', pct=True)} (ROI {f('coverage_roi', pct=True)}).")
+            lines.append(
+                f"Surface: mean {f('mean')}, median {f('median')}, 95% {f('p95')}, max {f('max')}, "
+                f"max in breast ROI {f('max_roi')}, gross errors (>5 mm) {a.get('n_gross')}, "
+                f"coverage {f('coverage', pct=True)} (ROI {f('coverage_roi', pct=True)})."
+            )
         if "contour" in m:
             c = m["contour"]
             fmt = lambda v: "n/a" if v is None else f"{v:.3f} mm"  # noqa: E731
-            lines.append(f"Contour vs {c['source']}: ROI max {fmt(c['max_roi'])}, ROI mean {fmt(c['mean_roi'])}, "
-                         f"all rows max {fmt(c['max'])}, rms {fmt(c['rms'])} over {c['n_rows']} rows "
-                         f"({c.get('n_uncovered', 0)} not covered by the scan, left out).")
+            lines.append(
+                f"Contour vs {c['source']}: ROI max {fmt(c['max_roi'])}, "
+                f"ROI mean {fmt(c['mean_roi'])}, "
+                f"all rows max {fmt(c['max'])}, rms {fmt(c['rms'])} over {c['n_rows']} rows "
+                f"({c.get('n_uncovered', 0)} not covered by the scan, left out)."
+            )
         self.numbers.setText("\n".join(lines))

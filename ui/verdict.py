@@ -46,8 +46,12 @@ class Verdict:
 
     def as_dict(self) -> dict:
         """JSON-ready: what the result screen said (saved with the result)."""
-        return {"good": self.good, "reasons": list(self.reasons), "coverage": self.coverage,
-                "dropped": self.dropped}
+        return {
+            "good": self.good,
+            "reasons": list(self.reasons),
+            "coverage": self.coverage,
+            "dropped": self.dropped,
+        }
 
     def text(self) -> str:
         """Headline, reasons and figures as one paragraph."""
@@ -74,9 +78,12 @@ def breast_coverage(contour) -> float | None:
 def _report(recon):
     rep = getattr(recon, "report", None)
     if rep is not None:
-        return {"verdict": rep.verdict, "verdict_reasons": list(rep.verdict_reasons),
-                "off_plane_fraction": rep.off_plane_fraction,
-                "rows_matched_fraction": rep.rows_matched_fraction}
+        return {
+            "verdict": rep.verdict,
+            "verdict_reasons": list(rep.verdict_reasons),
+            "off_plane_fraction": rep.off_plane_fraction,
+            "rows_matched_fraction": rep.rows_matched_fraction,
+        }
     return dict(getattr(recon, "qa", {}) or {})
 
 
@@ -111,7 +118,11 @@ def judge(recon, contour=None, picture_problems=()) -> Verdict:
         figures.append(f"Stripe points dropped as inconsistent: {float(dropped):.0%}")
     good = own == "good" and not reasons
 
-    headline = ("The surface is consistent. Look at it in the 3D view, then Accept and save."
-                if good else "Please retake: this surface is not reliable.")
-    return Verdict(good, headline, reasons, figures, cov,
-                   None if dropped is None else float(dropped))
+    headline = (
+        "The surface is consistent. Look at it in the 3D view, then Accept and save."
+        if good
+        else "Please retake: this surface is not reliable."
+    )
+    return Verdict(
+        good, headline, reasons, figures, cov, None if dropped is None else float(dropped)
+    )

@@ -15,13 +15,14 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from PySide6.QtCore import QObject, QThread, Signal, Slot
 
 log = logging.getLogger("bctscan_ui.workers")
 
-_LIVE: set["Job"] = set()  # jobs keep themselves alive until their thread has finished
+_LIVE: set[Job] = set()  # jobs keep themselves alive until their thread has finished
 
 
 class _Runner(QObject):
@@ -30,7 +31,9 @@ class _Runner(QObject):
     failed = Signal(object)
     cancelled = Signal()
 
-    def __init__(self, fn: Callable[..., Any], cancel: threading.Event, name: str, quiet: bool = False) -> None:
+    def __init__(
+        self, fn: Callable[..., Any], cancel: threading.Event, name: str, quiet: bool = False
+    ) -> None:
         super().__init__()
         self.fn = fn
         self.cancel = cancel
@@ -50,7 +53,7 @@ class _Runner(QObject):
         except Cancelled:
             log.log(self.level, "%s cancelled after %.2f s", self.name, time.perf_counter() - t0)
             self.cancelled.emit()
-        except BaseException as exc:  # reported to the user by the receiver
+        except BaseException as exc:  # noqa: BLE001  reported to the user by the receiver
             if self.cancel.is_set():
                 self.cancelled.emit()
             else:
@@ -84,8 +87,13 @@ class Job(QObject):
     cancelled = Signal()
     finished = Signal()
 
-    def __init__(self, fn: Callable[..., Any], name: str = "job", parent: QObject | None = None,
-                 quiet: bool = False) -> None:
+    def __init__(
+        self,
+        fn: Callable[..., Any],
+        name: str = "job",
+        parent: QObject | None = None,
+        quiet: bool = False,
+    ) -> None:
         super().__init__(parent)
         self.name = name
         self.cancel_event = threading.Event()
@@ -104,7 +112,7 @@ class Job(QObject):
         self.result: Any = None
         self.error: BaseException | None = None
 
-    def start(self) -> "Job":
+    def start(self) -> Job:
         _LIVE.add(self)
         self._active = True
         self._thread.start()

@@ -14,12 +14,18 @@ import pytest
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
-    parser.addoption("--screenshots", default=None, metavar="DIR",
-                     help="save screenshots of the main screens into DIR")
+    parser.addoption(
+        "--screenshots",
+        default=None,
+        metavar="DIR",
+        help="save screenshots of the main screens into DIR",
+    )
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    config.addinivalue_line("markers", "screenshot: saves screenshots of a main screen (make screenshots)")
+    config.addinivalue_line(
+        "markers", "screenshot: saves screenshots of a main screen (make screenshots)"
+    )
 
 
 def pytest_collection_modifyitems(config, items) -> None:
@@ -33,16 +39,23 @@ def pytest_collection_modifyitems(config, items) -> None:
 def isolated_home(tmp_path, monkeypatch):
     """Point HOME, the XDG folders and QSettings at a temporary folder."""
     home = tmp_path / "home"
-    dirs = {"HOME": home, "XDG_CONFIG_HOME": home / ".config", "XDG_DATA_HOME": home / ".local/share",
-            "XDG_STATE_HOME": home / ".local/state", "XDG_CACHE_HOME": home / ".cache",
-            "XDG_RUNTIME_DIR": tmp_path / "run"}
+    dirs = {
+        "HOME": home,
+        "XDG_CONFIG_HOME": home / ".config",
+        "XDG_DATA_HOME": home / ".local/share",
+        "XDG_STATE_HOME": home / ".local/state",
+        "XDG_CACHE_HOME": home / ".cache",
+        "XDG_RUNTIME_DIR": tmp_path / "run",
+    }
     for k, v in dirs.items():
         v.mkdir(parents=True, exist_ok=True)
         monkeypatch.setenv(k, str(v))
     os.chmod(dirs["XDG_RUNTIME_DIR"], 0o700)
     from PySide6.QtCore import QSettings
 
-    QSettings.setPath(QSettings.Format.IniFormat, QSettings.Scope.UserScope, str(dirs["XDG_CONFIG_HOME"]))
+    QSettings.setPath(
+        QSettings.Format.IniFormat, QSettings.Scope.UserScope, str(dirs["XDG_CONFIG_HOME"])
+    )
     return home
 
 
@@ -142,11 +155,19 @@ class Heartbeat:
                     import time
 
                     time.sleep(0.05)
-                    if self.last is not None and self._time() - self.last > 0.09 and seen != self.last:
+                    if (
+                        self.last is not None
+                        and self._time() - self.last > 0.09
+                        and seen != self.last
+                    ):
                         seen = self.last
                         fr = sys._current_frames().get(main)
-                        self.stacks.append((round(self.last - self.t0, 2),
-                                            "".join(traceback.format_stack(fr)[-4:])))
+                        self.stacks.append(
+                            (
+                                round(self.last - self.t0, 2),
+                                "".join(traceback.format_stack(fr)[-4:]),
+                            )
+                        )
                     if seen is None:
                         seen = 0
 
@@ -188,7 +209,6 @@ def new_study(location):
 @pytest.fixture
 def study_path(tmp_path, app):
     """A study with a nurse account (the admin creates it, as on a real first run)."""
-    from bctscan.store import Study
 
     loc = tmp_path / "study"
     with new_study(loc) as st:
@@ -232,7 +252,7 @@ def _activate(qtbot, window) -> None:
     window.windowHandle().requestActivate()
     try:
         qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=1000)
-    except Exception:
+    except qtbot.TimeoutError:
         import warnings
 
         window.activateWindow()

@@ -14,7 +14,9 @@ def _window(qtbot, settings):
     from bctscan_ui.main_window import MainWindow
     from bctscan_ui.rigs import RigHandle
 
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
+    win = MainWindow(
+        settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"])
+    )
     qtbot.addWidget(win)
     win.show()
     qtbot.waitUntil(lambda: win.rig_state is not None, timeout=20000)
@@ -36,7 +38,9 @@ def _action(win, name):
     return win.findChild(QAction, name)
 
 
-def test_logout_from_the_menu_clears_the_patient_and_blocks_capture(app, qtbot, settings, error_sink):
+def test_logout_from_the_menu_clears_the_patient_and_blocks_capture(
+    app, qtbot, settings, error_sink
+):
     win = _window(qtbot, settings)
     assert not _action(win, "actionLogout").isEnabled()
     win.login("nurse.kim", "kim-pass-1")
@@ -51,14 +55,20 @@ def test_logout_from_the_menu_clears_the_patient_and_blocks_capture(app, qtbot, 
     assert error_sink.shown == []
 
 
-def test_the_idle_lock_asks_for_the_password_and_keeps_the_scan(app, qtbot, settings, error_sink, screenshot):
+def test_the_idle_lock_asks_for_the_password_and_keeps_the_scan(
+    app, qtbot, settings, error_sink, screenshot
+):
     settings.idle_lock_minutes = 0.01  # 0.6 s
     win = _window(qtbot, settings)
     win.login("nurse.kim", "kim-pass-1")
     _to_capture(win)
     qtbot.waitUntil(lambda: getattr(win, "_lock_dialog", None) is not None, timeout=10000)
     dlg = win._lock_dialog
-    assert dlg.isVisible() and dlg.isModal() and "nurse.kim" in dlg.findChildren(type(dlg.message))[0].text()
+    assert (
+        dlg.isVisible()
+        and dlg.isModal()
+        and "nurse.kim" in dlg.findChildren(type(dlg.message))[0].text()
+    )
     screenshot(dlg, "idle-lock")
     # nothing of the patient is on screen while locked, whatever happens behind
     assert not win.stack.isVisible() and win.locked_cover.isVisible() and win.who.text() == "Locked"
@@ -79,7 +89,9 @@ def test_the_idle_lock_asks_for_the_password_and_keeps_the_scan(app, qtbot, sett
     win.idle.stop()
 
 
-def test_settings_save_keeps_the_login_unless_the_study_changes(app, qtbot, settings, tmp_path, error_sink):
+def test_settings_save_keeps_the_login_unless_the_study_changes(
+    app, qtbot, settings, tmp_path, error_sink
+):
     from bctscan_ui.settings_dialog import SettingsDialog
 
     win = _window(qtbot, settings)
@@ -103,15 +115,24 @@ def test_settings_save_keeps_the_login_unless_the_study_changes(app, qtbot, sett
     dlg.study.setText(str(other))
     dlg.accept()
     assert not win.logged_in and win.session.patient is None
-    assert str(other) in win.patient_panel.message.text() and "Log in" in win.patient_panel.message.text()
-    assert win._login_dialog.isVisible() and str(other) in win._login_dialog.findChildren(
-        type(win.patient_panel.message))[0].text()
-    assert "sqlite:" not in win._login_dialog.findChildren(type(win.patient_panel.message))[0].text()
+    assert (
+        str(other) in win.patient_panel.message.text()
+        and "Log in" in win.patient_panel.message.text()
+    )
+    assert (
+        win._login_dialog.isVisible()
+        and str(other) in win._login_dialog.findChildren(type(win.patient_panel.message))[0].text()
+    )
+    assert (
+        "sqlite:" not in win._login_dialog.findChildren(type(win.patient_panel.message))[0].text()
+    )
     assert not win.capture_page.capture_button.isEnabled()
     win._login_dialog.close()
 
 
-def test_a_missing_study_is_only_created_when_asked(app, qtbot, settings, tmp_path, error_sink, screenshot):
+def test_a_missing_study_is_only_created_when_asked(
+    app, qtbot, settings, tmp_path, error_sink, screenshot
+):
     from PySide6.QtWidgets import QPushButton
 
     where = tmp_path / "new-study"
@@ -209,7 +230,9 @@ def test_someone_else_at_a_locked_scanner_starts_afresh(app, qtbot, settings, er
     _to_capture(win, "BCT-0201")
     qtbot.waitUntil(lambda: getattr(win, "_lock_dialog", None) is not None, timeout=10000)
     win._lock_dialog.other_button.click()
-    assert not win.logged_in and win.session.patient is None and win.who.text() == "No patient chosen"
+    assert (
+        not win.logged_in and win.session.patient is None and win.who.text() == "No patient chosen"
+    )
     assert win.stack.isVisible() and win.stack.currentWidget() is win.patient_panel
     assert win._login_dialog.isVisible()
     win._login_dialog.close()
@@ -217,15 +240,17 @@ def test_someone_else_at_a_locked_scanner_starts_afresh(app, qtbot, settings, er
     assert error_sink.shown == []
 
 
-def test_after_unlocking_a_result_waits_the_guard_again(app, qtbot, settings, sim_small, error_sink):
+def test_after_unlocking_a_result_waits_the_guard_again(
+    app, qtbot, settings, sim_small, error_sink
+):
     import numpy as np
 
     from bctscan.recon import Reconstruction
+    from bctscan.recon import check_capture as check_pair
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import Shot
     from bctscan_ui.model import ResultData, depth_map
     from bctscan_ui.processing import ProcessOutput
-    from bctscan.recon import check_capture as check_pair
 
     win = _window(qtbot, settings)
     win.login("nurse.kim", "kim-pass-1")
@@ -236,15 +261,17 @@ def test_after_unlocking_a_result_waits_the_guard_again(app, qtbot, settings, si
     win.session.checked()
     v = np.array([[0, 0, 1300], [10, 0, 1300], [0, 10, 1300.0]])
     f = np.array([[0, 1, 2]], np.int32)
-    win._processed(win.session.processing(),
-                   ProcessOutput(Reconstruction(v, f), ResultData(v, f, [depth_map(v)], None, "", ""), {}))
+    win._processed(
+        win.session.processing(),
+        ProcessOutput(Reconstruction(v, f), ResultData(v, f, [depth_map(v)], None, "", ""), {}),
+    )
     view = win.result_view
-    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    qtbot.waitUntil(view.accept_button.isEnabled, timeout=5000)
     win.lock()
     win._lock_dialog.password.setText("kim-pass-1")
     win._lock_dialog.unlock_button.click()
     assert win.stack.currentWidget() is view and view.isVisible()
     assert not view.accept_button.isEnabled()  # a click that unlocked does not also accept
-    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    qtbot.waitUntil(view.accept_button.isEnabled, timeout=5000)
     win.idle.stop()
     view.clear()

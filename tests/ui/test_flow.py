@@ -30,8 +30,9 @@ def _choose_patient(win, qtbot, study_id="BCT-0007", kind="post-op"):
     assert win.stack.currentWidget() is win.capture_page
 
 
-def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, error_sink, screenshot,
-                                            record_property, heartbeat, caplog):
+def test_capture_check_process_accept_store(
+    app, qtbot, settings, calib_file, error_sink, screenshot, record_property, heartbeat, caplog
+):
     from PySide6.QtCore import Qt
 
     from bctscan.store import Study
@@ -54,7 +55,9 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     qtbot.waitUntil(lambda: win.capture_page.preview.pixmap is not None, timeout=60000)
     screenshot(win, "capture")
     qtbot.wait(1200)  # a few preview frames: none of them is a line in the log
-    assert not [r for r in caplog.records if r.levelno >= logging.INFO and "preview" in r.getMessage()]
+    assert not [
+        r for r in caplog.records if r.levelno >= logging.INFO and "preview" in r.getMessage()
+    ]
 
     stages = []
     win.stage_changed.connect(stages.append)
@@ -77,11 +80,13 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
             processing_gaps.append((s, hb.max_gap_ms, hb.worst(3)))
 
     win.stage_changed.connect(on_stage)
-    import time as _time
 
     stage_times = []
-    win.stage_changed.connect(lambda st: stage_times.append(
-        (st, round(_time.perf_counter() - hb.t0, 2) if hb.t0 else None)))
+    win.stage_changed.connect(
+        lambda st: stage_times.append(
+            (st, round(_time.perf_counter() - hb.t0, 2) if hb.t0 else None)
+        )
+    )
     # the Space bar takes the picture (the button has the focus)
     qtbot.keyClick(win.capture_page.capture_button, Qt.Key.Key_Space)
     assert "capture" in win.jobs
@@ -93,7 +98,9 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     assert qa.ok, [(c.key, c.text) for c in qa.failed()]
     assert set(win.review_page.qa_rows) == {"exposure", "stripes", "landmark", "timing", "framing"}
     assert all(lab.property("level") == "ok" for lab in win.review_page.qa_rows.values())
-    qtbot.waitUntil(lambda: len(win.review_page.stages.order) >= 5 or "result" in stages, timeout=120000)
+    qtbot.waitUntil(
+        lambda: len(win.review_page.stages.order) >= 5 or "result" in stages, timeout=120000
+    )
     if "surface-ready" not in stages:
         hb.pause()  # the test's own screenshot is not the app's stall
         screenshot(win, "quality-check-and-processing")
@@ -105,12 +112,14 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     view = win.result_view
     # the input guard: nothing on the result screen takes a click in its first second
     assert not view.accept_button.isEnabled() or view.ready()
-    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    qtbot.waitUntil(view.accept_button.isEnabled, timeout=5000)
     assert view.good and "consistent" in view.verdict.text() and view.verdict.isVisible()
     assert view.accept_button.text() == "Accept and save"
     names = [view.map_combo.itemText(i) for i in range(view.map_combo.count())]
     assert "Error vs the true surface" in names and "Depth from the cameras" in names
-    assert view.mesh_view.plotter is not None and view.mesh_view.mesh.n_points == len(win.recon.vertices)
+    assert view.mesh_view.plotter is not None and view.mesh_view.mesh.n_points == len(
+        win.recon.vertices
+    )
     assert view.contour.canvas is not None and view.contour.canvas.isVisible()
     assert "mean" in view.summary.text()
     view.map_combo.setCurrentIndex(names.index("Depth from the cameras"))
@@ -120,13 +129,17 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
 
     max_gap = max(g for _, g, _ in processing_gaps)
     record_property("max_event_loop_stall_ms", round(max_gap, 1))
-    print(f"\nevent-loop stalls while processing: {processing_gaps}; processing took "
-          f"{marks['surface-ready'] - marks['processing']:.1f} s; showing the 3D result "
-          f"{(marks['result'] - marks['surface-ready']) * 1000:.0f} ms; stages {stage_times}")
+    print(
+        f"\nevent-loop stalls while processing: {processing_gaps}; processing took "
+        f"{marks['surface-ready'] - marks['processing']:.1f} s; showing the 3D result "
+        f"{(marks['result'] - marks['surface-ready']) * 1000:.0f} ms; stages {stage_times}"
+    )
     assert [s for s, _, _ in processing_gaps] == ["surface-ready"]
     for when, st in getattr(hb, "stacks", [])[-6:]:
         print(f"--- stalled at {when}s:\n{st}")
-    assert max_gap < MAX_STALL_MS, f"the UI stalled {max_gap:.0f} ms while processing: {processing_gaps}"
+    assert max_gap < MAX_STALL_MS, (
+        f"the UI stalled {max_gap:.0f} ms while processing: {processing_gaps}"
+    )
 
     view.accept_button.click()
     qtbot.waitUntil(lambda: "saved" in stages or bool(error_sink.shown), timeout=120000)
@@ -150,12 +163,12 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
     panel.new_visit_button.click()
     panel.start_button.click()
     assert win.stack.currentWidget() is win.capture_page
-    qtbot.waitUntil(lambda: win.capture_page.capture_button.isEnabled(), timeout=60000)
+    qtbot.waitUntil(win.capture_page.capture_button.isEnabled, timeout=60000)
     n_result = stages.count("result")
     win.capture_page.capture_button.click()
     qtbot.waitUntil(lambda: stages.count("result") > n_result or "failed" in stages, timeout=300000)
     assert win.session.scan.patient_id == "BCT-0008"
-    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    qtbot.waitUntil(view.accept_button.isEnabled, timeout=5000)
     qtbot.keyClick(view.accept_button, Qt.Key.Key_Return)
     qtbot.waitUntil(lambda: stages.count("saved") == 2 or bool(error_sink.shown), timeout=120000)
     assert error_sink.shown == []
@@ -177,13 +190,15 @@ def test_capture_check_process_accept_store(app, qtbot, settings, calib_file, er
 
 def test_cancel_mid_processing(app, qtbot, settings, calib_file, sim_small, error_sink, caplog):
     """Cancel stops the worker at the next stage; the nurse can retake or process again."""
+    from bctscan.recon import check_capture as check_pair
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import MainWindow, Shot
-    from bctscan.recon import check_capture as check_pair
     from bctscan_ui.rigs import RigHandle
 
     settings.calibration = str(calib_file)
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig needed"]))
+    win = MainWindow(
+        settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig needed"])
+    )
     qtbot.addWidget(win)
     win.show()
     qtbot.waitUntil(lambda: win.rig_state is not None, timeout=20000)

@@ -27,12 +27,14 @@ def test_only_folders_inside_the_working_folder_are_deleted(tmp_path):
 def test_a_dropped_scan_leaves_no_working_capture(app, qtbot, settings, sim_small, error_sink, how):
     from pathlib import Path
 
+    from bctscan.recon import check_capture as check_pair
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import MainWindow, Shot
-    from bctscan.recon import check_capture as check_pair
     from bctscan_ui.rigs import RigHandle
 
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
+    win = MainWindow(
+        settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"])
+    )
     qtbot.addWidget(win)
     win.show()
     win.login("nurse.kim", "kim-pass-1")
@@ -53,6 +55,8 @@ def test_a_dropped_scan_leaves_no_working_capture(app, qtbot, settings, sim_smal
         assert win.stack.currentWidget() is win.capture_page
     else:
         win.change_patient.click()
-        assert win.stack.currentWidget() is win.patient_panel and win.who.text() == "No patient chosen"
+        assert (
+            win.stack.currentWidget() is win.patient_panel and win.who.text() == "No patient chosen"
+        )
     assert not work.exists() and sim_small.is_dir()
     assert error_sink.shown == []

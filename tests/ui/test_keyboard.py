@@ -16,7 +16,9 @@ def _window(qtbot, settings, calib_file=None, activate=None):
 
     if calib_file is not None:
         settings.calibration = str(calib_file)
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
+    win = MainWindow(
+        settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"])
+    )
     qtbot.addWidget(win)
     win.show()
     activate(win)
@@ -47,9 +49,9 @@ def _to_capture(win, qtbot, sid="BCT-0500"):
 
 
 def _with_pictures(win, folder):
+    from bctscan.recon import check_capture as check_pair
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import Shot
-    from bctscan.recon import check_capture as check_pair
 
     cf = CaptureFolder(folder)
     left, right = cf.read("left"), cf.read("right")
@@ -70,10 +72,35 @@ def _result(win, activate):
     i = np.arange(n * n).reshape(n, n)
     a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
     f = np.vstack([np.column_stack([a, b, c]), np.column_stack([b, d, c])]).astype(np.int32)
-    rep = ReconstructionQA(40, 40, 0.9, 0.9, 200, 200, 9.0, 9.0, 0.0, 0.0, 1000, 1000, 900, 0, 5, 0.005,
-                           0.5, 0.9, "good", rows_matched_fraction=0.95, points=len(v), triangles=len(f))
-    out = ProcessOutput(Reconstruction(v, f, qa=rep.as_dict(), report=rep),
-                        ResultData(v, f, [depth_map(v)], None, "", ""), {})
+    rep = ReconstructionQA(
+        40,
+        40,
+        0.9,
+        0.9,
+        200,
+        200,
+        9.0,
+        9.0,
+        0.0,
+        0.0,
+        1000,
+        1000,
+        900,
+        0,
+        5,
+        0.005,
+        0.5,
+        0.9,
+        "good",
+        rows_matched_fraction=0.95,
+        points=len(v),
+        triangles=len(f),
+    )
+    out = ProcessOutput(
+        Reconstruction(v, f, qa=rep.as_dict(), report=rep),
+        ResultData(v, f, [depth_map(v)], None, "", ""),
+        {},
+    )
     scan = win.session.processing()
     win._processed(scan, out)
     assert win.stack.currentWidget() is win.result_view
@@ -87,7 +114,9 @@ def test_space_does_nothing_where_it_cannot_capture(app, qtbot, settings, activa
     rechecks = []
     win.status_bar.recheck.connect(lambda: rechecks.append(1))
     # on the patient page, with the focus on "Check again": Space does not re-detect the rig
-    buttons = [b for b in win.status_bar.findChildren(type(win.login_button)) if "Check" in b.text()]
+    buttons = [
+        b for b in win.status_bar.findChildren(type(win.login_button)) if "Check" in b.text()
+    ]
     (check,) = buttons
     check.setFocus()
     qtbot.keyClick(check, Qt.Key.Key_Space)
@@ -104,8 +133,9 @@ def test_space_does_nothing_where_it_cannot_capture(app, qtbot, settings, activa
     assert error_sink.shown == []
 
 
-def test_enter_accepts_only_after_the_guard_and_r_retakes(app, qtbot, settings, activate, calib_file, sim_small,
-                                                         error_sink):
+def test_enter_accepts_only_after_the_guard_and_r_retakes(
+    app, qtbot, settings, activate, calib_file, sim_small, error_sink
+):
     from PySide6.QtCore import Qt
 
     win = _window(qtbot, settings, calib_file, activate)
@@ -118,14 +148,14 @@ def test_enter_accepts_only_after_the_guard_and_r_retakes(app, qtbot, settings, 
     qtbot.keyClick(view, Qt.Key.Key_Return)  # at once: too early
     qtbot.keyClick(win, Qt.Key.Key_R)
     assert "accept" not in win.jobs and win.session.state == "result"
-    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    qtbot.waitUntil(view.accept_button.isEnabled, timeout=5000)
     # R retakes
     qtbot.keyClick(win.focusWidget() or win, Qt.Key.Key_R)
     assert win.stack.currentWidget() is win.capture_page and win.session.shot is None
     # and Enter accepts
     _with_pictures(win, sim_small)
     _result(win, activate)
-    qtbot.waitUntil(lambda: view.accept_button.isEnabled(), timeout=5000)
+    qtbot.waitUntil(view.accept_button.isEnabled, timeout=5000)
     assert win.focusWidget() is view.accept_button
     qtbot.keyClick(win.focusWidget(), Qt.Key.Key_Enter)
     qtbot.waitUntil(lambda: "saved" in stages or bool(error_sink.shown), timeout=60000)
@@ -134,7 +164,9 @@ def test_enter_accepts_only_after_the_guard_and_r_retakes(app, qtbot, settings, 
 
 
 @pytest.mark.slow
-def test_escape_cancels_processing(app, qtbot, settings, activate, calib_file, sim_small, error_sink):
+def test_escape_cancels_processing(
+    app, qtbot, settings, activate, calib_file, sim_small, error_sink
+):
     from PySide6.QtCore import Qt
 
     win = _window(qtbot, settings, calib_file, activate)
@@ -154,7 +186,9 @@ def test_escape_cancels_processing(app, qtbot, settings, activate, calib_file, s
     assert error_sink.shown == []
 
 
-def test_a_new_visit_is_at_most_three_tabs_from_the_study_id(app, qtbot, settings, activate, error_sink):
+def test_a_new_visit_is_at_most_three_tabs_from_the_study_id(
+    app, qtbot, settings, activate, error_sink
+):
     from PySide6.QtCore import Qt
 
     win = _window(qtbot, settings, None, activate)

@@ -39,8 +39,12 @@ def folder_rig_missing_right(folder):
 
     folder.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(folder / "left_01.png"), np.full((40, 60), 128, np.uint8))
-    return Rig(RigProfile(name="clinic", kind="folder"), FolderCamera(folder, "left*", name="left"), None,
-               NullProjector())
+    return Rig(
+        RigProfile(name="clinic", kind="folder"),
+        FolderCamera(folder, "left*", name="left"),
+        None,
+        NullProjector(),
+    )
 
 
 def _grid(n=30):
@@ -51,17 +55,20 @@ def _grid(n=30):
     return v, np.vstack([np.column_stack([a, b, c]), np.column_stack([b, d, c])]).astype(np.int32)
 
 
-def test_every_screen_fits_1280x720(app, qtbot, settings, calib_file, sim_small, tmp_path, error_sink,
-                                    screenshot):
+def test_every_screen_fits_1280x720(
+    app, qtbot, settings, calib_file, sim_small, tmp_path, error_sink, screenshot
+):
     from bctscan.calib import StereoCalibration
+    from bctscan.recon import check_capture as check_pair
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import MainWindow, Shot
     from bctscan_ui.model import ResultData, depth_map
-    from bctscan.recon import check_capture as check_pair
     from bctscan_ui.rigs import RigHandle
 
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(folder_rig_missing_right(tmp_path / "replay"),
-                                                                 "folder"))
+    win = MainWindow(
+        settings,
+        rig_opener=lambda s, p: RigHandle(folder_rig_missing_right(tmp_path / "replay"), "folder"),
+    )
     qtbot.addWidget(win)
     win.show()
     qtbot.waitUntil(lambda: win.rig_state is not None, timeout=20000)
@@ -91,7 +98,10 @@ def test_every_screen_fits_1280x720(app, qtbot, settings, calib_file, sim_small,
     win.session.checked()
     win.review_page.set_processing(True)
     _fits(win)
-    long = "Please retake: " + "the torso runs off the side of both pictures and the light is uneven " * 4
+    long = (
+        "Please retake: "
+        + "the torso runs off the side of both pictures and the light is uneven " * 4
+    )
     win.review_page.title.setText(long)
     win.patient_panel.message.setText(long)
     _fits(win)
@@ -104,15 +114,19 @@ def test_every_screen_fits_1280x720(app, qtbot, settings, calib_file, sim_small,
     from bctscan_ui.processing import ProcessOutput
 
     v, f = _grid()
-    win._processed(scan, ProcessOutput(Reconstruction(v, f), ResultData(v, f, [depth_map(v)], None, "", ""), {}))
+    win._processed(
+        scan,
+        ProcessOutput(Reconstruction(v, f), ResultData(v, f, [depth_map(v)], None, "", ""), {}),
+    )
     assert win.stack.currentWidget() is win.result_view
     _fits(win)
     win.result_view.clear()
 
 
 @pytest.mark.slow
-def test_the_validation_window_fits_and_shows_its_numbers(app, qtbot, settings, sim_small, calib_file,
-                                                         error_sink, screenshot):
+def test_the_validation_window_fits_and_shows_its_numbers(
+    app, qtbot, settings, sim_small, calib_file, error_sink, screenshot
+):
     from bctscan_ui.validation import ValidationWindow
 
     win = ValidationWindow(settings)
@@ -148,10 +162,14 @@ def test_every_dialog_fits_1280x720(app, qtbot, settings, study_path, error_sink
     with Study.open(study_path, create=False) as st:
         st.login("admin", "admin-pass-1")
         adapter = StudyAdapter(st)
-        dialogs = {"calibration-wizard": CalibrationWizard(settings), "reprocess": ReprocessDialog(settings),
-                   "settings": SettingsDialog(settings), "accounts": AccountsDialog(st),
-                   "login": LoginDialog(adapter, "nurse.kim", where=str(study_path)),
-                   "idle-lock": LockDialog(adapter, "nurse.kim", 10)}
+        dialogs = {
+            "calibration-wizard": CalibrationWizard(settings),
+            "reprocess": ReprocessDialog(settings),
+            "settings": SettingsDialog(settings),
+            "accounts": AccountsDialog(st),
+            "login": LoginDialog(adapter, "nurse.kim", where=str(study_path)),
+            "idle-lock": LockDialog(adapter, "nurse.kim", 10),
+        }
         for name, dlg in dialogs.items():
             qtbot.addWidget(dlg)
             dlg.show()

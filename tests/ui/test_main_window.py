@@ -18,8 +18,9 @@ def folder_rig_missing_right(folder):
     return Rig(profile, FolderCamera(folder, "left*", name="left"), None, NullProjector())
 
 
-def test_missing_camera_shows_the_red_state_with_what_to_do(app, qtbot, settings, tmp_path, error_sink,
-                                                            screenshot):
+def test_missing_camera_shows_the_red_state_with_what_to_do(
+    app, qtbot, settings, tmp_path, error_sink, screenshot
+):
     from bctscan_ui.main_window import MainWindow
     from bctscan_ui.rigs import RigHandle
 
@@ -45,11 +46,15 @@ def test_missing_camera_shows_the_red_state_with_what_to_do(app, qtbot, settings
     assert error_sink.shown == []
 
 
-def test_patient_and_visit_are_found_or_created(app, qtbot, settings, tmp_path, error_sink, screenshot):
+def test_patient_and_visit_are_found_or_created(
+    app, qtbot, settings, tmp_path, error_sink, screenshot
+):
     from bctscan_ui.main_window import MainWindow
     from bctscan_ui.rigs import RigHandle
 
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
+    win = MainWindow(
+        settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"])
+    )
     qtbot.addWidget(win)
     win.show()
     panel = win.patient_panel
@@ -95,7 +100,6 @@ def test_patient_and_visit_are_found_or_created(app, qtbot, settings, tmp_path, 
 
 def test_projector_shows_the_slide_from_a_capture_thread(app, qtbot):
     from bctscan.rig import StripePattern, render_slide
-
     from bctscan_ui.projector import QtProjector
 
     proj = QtProjector(-1)

@@ -12,7 +12,9 @@ def test_typing_another_id_clears_the_patient_in_the_header(app, qtbot, settings
     from bctscan_ui.main_window import MainWindow
     from bctscan_ui.rigs import RigHandle
 
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
+    win = MainWindow(
+        settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"])
+    )
     qtbot.addWidget(win)
     win.show()
     win.login("nurse.kim", "kim-pass-1")
@@ -44,18 +46,22 @@ def test_typing_another_id_clears_the_patient_in_the_header(app, qtbot, settings
     assert error_sink.shown == []
 
 
-def test_pictures_taken_for_one_patient_never_land_on_the_next(app, qtbot, settings, sim_small, error_sink):
+def test_pictures_taken_for_one_patient_never_land_on_the_next(
+    app, qtbot, settings, sim_small, error_sink
+):
     """The capture finishes after the nurse moved on to another patient: the pictures are
     dropped, not bound to the patient now on screen."""
     import shutil
     from pathlib import Path
 
+    from bctscan.recon import check_capture as check_pair
     from bctscan.rig import CaptureFolder
     from bctscan_ui.main_window import MainWindow, Shot
-    from bctscan.recon import check_capture as check_pair
     from bctscan_ui.rigs import RigHandle
 
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
+    win = MainWindow(
+        settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"])
+    )
     qtbot.addWidget(win)
     win.show()
     win.login("nurse.kim", "kim-pass-1")

@@ -66,9 +66,9 @@ def test_the_elapsed_time_counts_the_wait(app, qtbot):
 def test_quality_check_sentences_read_well(sim_small):
     import numpy as np
 
-    from bctscan.rig import CaptureFolder
     from bctscan.recon import check_capture as check_pair
     from bctscan.recon._capture_qa import _the_which
+    from bctscan.rig import CaptureFolder
 
     assert _the_which(["left", "right"]) == "both pictures"
     assert _the_which(["right"]) == "the right picture"
@@ -87,7 +87,9 @@ def test_the_login_dialog_names_a_folder_not_a_database_url(app, qtbot, settings
     from bctscan_ui.main_window import MainWindow
     from bctscan_ui.rigs import RigHandle
 
-    win = MainWindow(settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"]))
+    win = MainWindow(
+        settings, rig_opener=lambda s, p: RigHandle(None, "none", problems=["no rig in this test"])
+    )
     qtbot.addWidget(win)
     win.show()
     win.login_button.click()

@@ -24,7 +24,7 @@ class Panel:
     def geometry(self) -> QRect:
         return QRect(0, 0, 1600, 900)
 
-    def availableGeometry(self) -> QRect:  # noqa: N802 (Qt name)
+    def availableGeometry(self) -> QRect:
         return QRect(0, 0, 1600, 870)
 
 
@@ -37,7 +37,9 @@ def two_screens(app, monkeypatch):
 
     real = QGuiApplication.screens()[0]
     state = {"plugged": True}
-    monkeypatch.setattr(projector, "_screens", lambda: [Panel(), real] if state["plugged"] else [Panel()])
+    monkeypatch.setattr(
+        projector, "_screens", lambda: [Panel(), real] if state["plugged"] else [Panel()]
+    )
 
     def plug(on: bool) -> None:
         state["plugged"] = on
@@ -157,7 +159,6 @@ def test_settings_remember_the_projector_screen_by_name(app, qtbot):
 
 def test_show_slide_button_shows_the_profile_slide_on_the_chosen_screen(app, qtbot, tmp_path):
     from bctscan.rig import RigProfile, StripePattern
-
     from bctscan_ui.settings import Settings
     from bctscan_ui.settings_dialog import SettingsDialog
 

@@ -7,8 +7,8 @@ import pytest
 
 
 def test_quality_checks_pass_on_a_good_virtual_shot(sim_small):
-    from bctscan.rig import CaptureFolder
     from bctscan.recon import check_capture as check_pair
+    from bctscan.rig import CaptureFolder
 
     cf = CaptureFolder(sim_small)
     qa = check_pair(cf.read("left"), cf.read("right"), cf.skew_s)
@@ -17,8 +17,8 @@ def test_quality_checks_pass_on_a_good_virtual_shot(sim_small):
 
 
 def test_quality_checks_say_what_is_wrong_in_plain_words(sim_small):
-    from bctscan.rig import CaptureFolder
     from bctscan.recon import check_capture as check_pair
+    from bctscan.rig import CaptureFolder
 
     left = CaptureFolder(sim_small).read("left")
     dark = np.full_like(left, 6)
@@ -42,7 +42,9 @@ def test_quality_checks_say_what_is_wrong_in_plain_words(sim_small):
 
 
 @pytest.mark.slow
-def test_study_adapter_saves_and_finds_the_previous_visits_surface(app, study_path, sim_small, calib_small):
+def test_study_adapter_saves_and_finds_the_previous_visits_surface(
+    app, study_path, sim_small, calib_small
+):
     from bctscan.rig import CaptureFolder
     from bctscan_ui.processing import compare, reconstruct_shot
     from bctscan_ui.study import StudyAdapter
@@ -59,7 +61,9 @@ def test_study_adapter_saves_and_finds_the_previous_visits_surface(app, study_pa
         assert st.previous_surface(p, v1) is None
         cal_path = study_path.parent / "cal.json"
         calib_small.save(cal_path)
-        saved = st.save_result(p, v1, cf, {"ok": True}, out.recon, str(cal_path), metrics=out.metrics)
+        saved = st.save_result(
+            p, v1, cf, {"ok": True}, out.recon, str(cal_path), metrics=out.metrics
+        )
         assert saved.capture_id and saved.reconstruction_id
         v2 = st.create_visit(p, "post-op", "2026-03-01")
         assert [v.captures for v in st.visits(p)] == [1, 0]

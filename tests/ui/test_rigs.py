@@ -15,12 +15,16 @@ def test_no_profile_and_no_cameras_opens_the_virtual_rig_and_says_why(monkeypatc
     assert handle.note == "no cameras connected: using the virtual rig (scene 'default')"
 
 
-def test_a_dslr_profile_with_no_camera_on_usb_falls_back_and_names_the_profile(monkeypatch, tmp_path):
+def test_a_dslr_profile_with_no_camera_on_usb_falls_back_and_names_the_profile(
+    monkeypatch, tmp_path
+):
     from bctscan.rig import CameraSpec, RigProfile, discover
     from bctscan_ui.rigs import open_rig
 
     path = tmp_path / "clinic.json"
-    RigProfile(name="clinic", kind="gphoto2", left=CameraSpec(serial="L1"), right=CameraSpec(serial="R1")).save(path)
+    RigProfile(
+        name="clinic", kind="gphoto2", left=CameraSpec(serial="L1"), right=CameraSpec(serial="R1")
+    ).save(path)
     monkeypatch.setattr(discover, "_detect_cameras", lambda: [])
     handle = open_rig(str(path), scale=0.1)
     assert handle.kind == "virtual"
@@ -52,7 +56,7 @@ def test_the_virtual_rig_mirrors_slides_to_the_app_window():
 
 
 def test_the_rig_package_does_not_import_the_simulator():
-    """``rig`` finds the virtual rig through its kind registry; importing ``rig`` loads no ``sim``."""
+    """``rig`` finds the virtual rig through its kind registry; importing it loads no ``sim``."""
     import subprocess
 
     code = "import sys, bctscan.rig; print('bctscan.sim' in sys.modules)"

@@ -9,7 +9,15 @@ from dataclasses import dataclass
 import pytest
 
 from bctscan_ui.session import (
-    CLEARED, POSITIONING, PROCESSING, QA, RESULT, SAVED, VISIT, Session, SessionError,
+    CLEARED,
+    POSITIONING,
+    PROCESSING,
+    QA,
+    RESULT,
+    SAVED,
+    VISIT,
+    Session,
+    SessionError,
 )
 
 

@@ -20,7 +20,11 @@ def test_settings_persist_in_the_config_location(app, isolated_home):
     path = s.path()
     assert path.startswith(str(isolated_home)), path
     again = Settings()
-    assert (again.projector_screen, again.calibration, again.scene) == (1, "/somewhere/calib.json", "hard")
+    assert (again.projector_screen, again.calibration, again.scene) == (
+        1,
+        "/somewhere/calib.json",
+        "hard",
+    )
 
 
 def test_library_error_becomes_a_plain_dialog_and_details_go_to_the_log(app, error_sink):
@@ -56,7 +60,9 @@ def test_error_dialog_is_non_blocking_and_readable(app, qtbot):
 
     ErrorSink.instance().show_dialogs = True
     errors.report(DeviceError("right camera not connected"), title="Rig")
-    boxes = [w for w in QApplication.topLevelWidgets() if isinstance(w, QMessageBox) and w.isVisible()]
+    boxes = [
+        w for w in QApplication.topLevelWidgets() if isinstance(w, QMessageBox) and w.isVisible()
+    ]
     assert boxes, "no dialog shown"
     box = boxes[-1]
     assert box.text() == "right camera not connected"
@@ -103,8 +109,14 @@ def test_startup_is_under_three_seconds(isolated_home):
     import re
 
     env = dict(os.environ, BCTSCAN_LAUNCH_TIME=repr(time.time()))
-    res = subprocess.run([sys.executable, "-m", "bctscan", "gui", "--startup-check"],
-                         capture_output=True, text=True, timeout=120, env=env)
+    res = subprocess.run(
+        [sys.executable, "-m", "bctscan", "gui", "--startup-check"],
+        capture_output=True,
+        check=False,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert res.returncode == 0, res.stderr
     m = re.search(r"running ([0-9.]+) s after launch", res.stdout)
     assert m, res.stdout

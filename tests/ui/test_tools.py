@@ -16,8 +16,9 @@ def _wait_idle(qtbot, wiz, timeout=300000):
 
 
 @pytest.mark.slow
-def test_calibration_wizard_counts_good_pairs_and_calibrates(app, qtbot, settings, sim_small, error_sink,
-                                                              screenshot):
+def test_calibration_wizard_counts_good_pairs_and_calibrates(
+    app, qtbot, settings, sim_small, error_sink, screenshot
+):
     from bctscan_ui.calib_wizard import CalibrationWizard
 
     wiz = CalibrationWizard(settings)
@@ -47,8 +48,9 @@ def test_calibration_wizard_counts_good_pairs_and_calibrates(app, qtbot, setting
     assert error_sink.shown == []
 
 
-def test_calibration_wizard_refuses_a_bad_calibration_with_advice(app, qtbot, settings, sim_small, tmp_path,
-                                                                   error_sink, screenshot):
+def test_calibration_wizard_refuses_a_bad_calibration_with_advice(
+    app, qtbot, settings, sim_small, tmp_path, error_sink, screenshot
+):
     from bctscan_ui.calib_wizard import CalibrationWizard
 
     few = tmp_path / "few"
@@ -75,7 +77,9 @@ def test_calibration_wizard_refuses_a_bad_calibration_with_advice(app, qtbot, se
 
 
 @pytest.mark.slow
-def test_reprocess_an_image_pair_from_disk(app, qtbot, settings, sim_small, calib_file, error_sink, screenshot):
+def test_reprocess_an_image_pair_from_disk(
+    app, qtbot, settings, sim_small, calib_file, error_sink, screenshot
+):
     from bctscan_ui.reprocess import ReprocessDialog
 
     dlg = ReprocessDialog(settings)
@@ -95,8 +99,9 @@ def test_reprocess_an_image_pair_from_disk(app, qtbot, settings, sim_small, cali
     screenshot(dlg, "reprocess")
 
 
-def test_reprocess_with_a_calibration_for_another_size_is_a_plain_error(app, qtbot, settings, sim_small,
-                                                                       tmp_path, error_sink):
+def test_reprocess_with_a_calibration_for_another_size_is_a_plain_error(
+    app, qtbot, settings, sim_small, tmp_path, error_sink
+):
     """An error becomes a dialog saying what to do — no traceback on screen."""
     import numpy as np
 
@@ -106,8 +111,21 @@ def test_reprocess_with_a_calibration_for_another_size_is_a_plain_error(app, qtb
     e3 = np.eye(3)
     K = np.array([[1000.0, 0, 320], [0, 1000, 240], [0, 0, 1]])
     P = np.hstack([K, np.zeros((3, 1))])
-    bad = StereoCalibration((640, 480), K, np.zeros(5), K, np.zeros(5), e3, np.array([-400.0, 0, 0]),
-                            e3, e3, P, P, np.eye(4), rms_px=0.3)
+    bad = StereoCalibration(
+        (640, 480),
+        K,
+        np.zeros(5),
+        K,
+        np.zeros(5),
+        e3,
+        np.array([-400.0, 0, 0]),
+        e3,
+        e3,
+        P,
+        P,
+        np.eye(4),
+        rms_px=0.3,
+    )
     bad.save(tmp_path / "other.json")
     dlg = ReprocessDialog(settings)
     qtbot.addWidget(dlg)
@@ -123,8 +141,9 @@ def test_reprocess_with_a_calibration_for_another_size_is_a_plain_error(app, qtb
 
 
 @pytest.mark.slow
-def test_mannequin_validation_shows_numbers_plot_and_map(app, qtbot, settings, sim_small, calib_file,
-                                                         error_sink, screenshot):
+def test_mannequin_validation_shows_numbers_plot_and_map(
+    app, qtbot, settings, sim_small, calib_file, error_sink, screenshot
+):
     from bctscan_ui.validation import ValidationWindow
 
     win = ValidationWindow(settings)
@@ -168,17 +187,25 @@ def test_error_dialog_screenshot(app, qtbot, screenshot):
     from bctscan_ui.errors import ErrorSink
 
     ErrorSink.instance().show_dialogs = True
-    errors.report(DeviceError("right camera (Nikon D70s) failed to take a picture (I/O error); "
-                              "check the lens cap, focus mode (manual) and memory card"),
-                  title="The picture could not be taken")
-    box = [w for w in QApplication.topLevelWidgets() if isinstance(w, QMessageBox) and w.isVisible()][-1]
+    errors.report(
+        DeviceError(
+            "right camera (Nikon D70s) failed to take a picture (I/O error); "
+            "check the lens cap, focus mode (manual) and memory card"
+        ),
+        title="The picture could not be taken",
+    )
+    box = [
+        w for w in QApplication.topLevelWidgets() if isinstance(w, QMessageBox) and w.isVisible()
+    ][-1]
     qtbot.wait(50)
     screenshot(box, "error-dialog")
     box.close()
 
 
 @pytest.mark.slow
-def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, qtbot, settings, error_sink):
+def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(
+    app, qtbot, settings, error_sink
+):
     """No cameras, no calibration: red line says to calibrate; the wizard takes the virtual
     rig's chessboard views, calibrates, and Capture becomes available."""
     from bctscan_ui.main_window import MainWindow
@@ -195,7 +222,9 @@ def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, q
     wiz = win._dialog
     assert wiz.take_pair.isEnabled() and "virtual" in wiz.take_pair.text()
     wiz.take_pair.click()
-    qtbot.waitUntil(lambda: wiz.pairs.count() >= 6 and not wiz.queue and not wiz._busy(), timeout=300000)
+    qtbot.waitUntil(
+        lambda: wiz.pairs.count() >= 6 and not wiz.queue and not wiz._busy(), timeout=300000
+    )
     with qtbot.waitSignal(wiz.finished_calibrating, timeout=300000) as blocker:
         wiz.calibrate_button.click()
     assert blocker.args == [True], wiz.verdict.text()
@@ -208,30 +237,47 @@ def test_first_start_on_the_virtual_rig_calibrate_then_capture_is_enabled(app, q
     assert error_sink.shown == []
 
 
-def test_calibration_wizard_takes_a_charuco_board(app, qtbot, settings, tmp_path, error_sink, screenshot):
+def test_calibration_wizard_takes_a_charuco_board(
+    app, qtbot, settings, tmp_path, error_sink, screenshot
+):
     """ChArUco pairs (partly outside the pictures) through the wizard; the board fields come
     from the folder's board.json, and an impossible board is a dialog, not a traceback."""
+    from bctscan.calib import parse_charuco
+    from bctscan_ui.calib_wizard import CalibrationWizard
     from tests.fixtures_calib import SyntheticRig
     from tests.fixtures_charuco import render_charuco_pairs
 
-    from bctscan.calib import parse_charuco
-    from bctscan_ui.calib_wizard import CalibrationWizard
-
     spec = parse_charuco("charuco:11x8:40:30:DICT_5X5_100")
     render = render_charuco_pairs(tmp_path / "ch", SyntheticRig.default(0.4), spec, n_views=8)
-    (tmp_path / "ch" / "board.json").write_text(json.dumps(
-        {"type": "charuco", "cols": 11, "rows": 8, "square_mm": 40, "marker_mm": 30,
-         "dictionary": "DICT_5X5_100"}))
+    (tmp_path / "ch" / "board.json").write_text(
+        json.dumps(
+            {
+                "type": "charuco",
+                "cols": 11,
+                "rows": 8,
+                "square_mm": 40,
+                "marker_mm": 30,
+                "dictionary": "DICT_5X5_100",
+            }
+        )
+    )
     wiz = CalibrationWizard(settings)
     qtbot.addWidget(wiz)
     wiz.show()
     assert not wiz.charuco_row.isVisible()
     wiz.add_from_folder(tmp_path / "ch")
-    assert wiz.is_charuco and wiz.charuco_row.isVisible() and wiz.count_words.text().startswith("squares")
+    assert (
+        wiz.is_charuco
+        and wiz.charuco_row.isVisible()
+        and wiz.count_words.text().startswith("squares")
+    )
     _wait_idle(qtbot, wiz)
     assert wiz.session.charuco == spec
     assert len(wiz.session.good_pairs) == 8 and render.partial >= 1
-    assert wiz.count.text() == "Good pairs: 8 of 8" and "corners found in both images" in wiz.pairs.item(0).text()
+    assert (
+        wiz.count.text() == "Good pairs: 8 of 8"
+        and "corners found in both images" in wiz.pairs.item(0).text()
+    )
     assert not wiz.board_type.isEnabled()  # the board cannot change mid-calibration
     assert error_sink.shown == []
     screenshot(wiz, "calibration-wizard-charuco")
