@@ -77,6 +77,18 @@ def _copy_checked(src: Path, dest: Path, digest: str) -> int:
 def backup_study(study, dest: Path) -> BackupSummary:
     """Write a consistent copy of ``study`` (database + archive) as the new folder ``dest``.
 
+    Parameters
+    ----------
+    study : Study
+        An open SQLite study.
+    dest : Path
+        The backup folder; it must not exist or be empty.
+
+    Returns
+    -------
+    BackupSummary
+        The folder written and what it holds.
+
     Raises
     ------
     StoreError
@@ -200,7 +212,28 @@ def _read_only_sqlite_engine(db: Path):
 
 
 def open_read_only(cls, location, archive=None):
-    """A :class:`Study` that reads and never writes (see the module docstring)."""
+    """A :class:`Study` that reads and never writes (see the module docstring).
+
+    Parameters
+    ----------
+    cls : type
+        The study class to instantiate (:class:`Study`).
+    location : str, Path or None
+        A study folder, its database file, or a database URL; None: the default location.
+    archive : str or Path, optional
+        The archive folder; default: the one beside the SQLite database (none for a
+        PostgreSQL URL).
+
+    Returns
+    -------
+    Study
+        Opened read-only.
+
+    Raises
+    ------
+    StoreError
+        If there is no study database at ``location``.
+    """
     from bctscan.store import _db
     from bctscan.store._archive import Archive
     from bctscan.store._common import ARCHIVE_DIR, DB_FILE, default_location

@@ -56,6 +56,11 @@ def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
         Why (e.g. ``"consent withdrawn"``); kept in the audit log, so it must not identify
         the patient.
 
+    Returns
+    -------
+    PurgeSummary
+        What was deleted, and whether the database file was compacted.
+
     Raises
     ------
     StoreError
@@ -154,7 +159,23 @@ def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
 
 
 def finish_pending(study) -> int:
-    """Delete the archive folders that committed purges still list; returns how many."""
+    """Delete the archive folders that committed purges still list.
+
+    Parameters
+    ----------
+    study : Study
+        The open study.
+
+    Returns
+    -------
+    int
+        How many folders were deleted.
+
+    Raises
+    ------
+    StoreError
+        If a folder cannot be deleted (the database part of the purge stays done).
+    """
     from bctscan.rig.capture_folder import _fsync_dir
     from bctscan.store._archive import _rmtree
     from bctscan.store._models import PurgeTombstoneRow
@@ -195,8 +216,19 @@ def finish_pending(study) -> int:
 
 
 def compact(study) -> bool:
-    """SQLite: VACUUM and truncate the WAL, so deleted bytes leave the files. True if both
-    completed (another reader may hold the WAL; then False)."""
+    """SQLite: VACUUM and truncate the WAL, so deleted bytes leave the files.
+
+    Parameters
+    ----------
+    study : Study
+        The open study.
+
+    Returns
+    -------
+    bool
+        True if both completed (another reader may hold the WAL; then False); always True
+        for PostgreSQL.
+    """
     if study._engine.dialect.name != "sqlite":
         return True
     study._engine.dispose()  # our pooled connections would pin the WAL
