@@ -83,7 +83,20 @@ def save_visit_landmarks(study, visit, landmarks: dict, *, reconstruction=None) 
 
 
 def visit_landmarks(study, visit) -> dict[str, Any] | None:
-    """The visit's stored landmark record (see :func:`save_visit_landmarks`), or None."""
+    """The visit's stored landmark record (see :func:`save_visit_landmarks`).
+
+    Parameters
+    ----------
+    study : Study
+        The open study (the operator must be allowed to read landmarks).
+    visit : Visit or str
+        The visit, or its id.
+
+    Returns
+    -------
+    dict or None
+        The record as saved, or None if none was saved for this visit.
+    """
     study._require("read landmarks")
 
     def fn(s):
@@ -95,11 +108,42 @@ def visit_landmarks(study, visit) -> dict[str, Any] | None:
 
 
 class LandmarksMixin:
-    """``Study.save_visit_landmarks`` / ``Study.visit_landmarks`` once :class:`Study` lists this
-    mixin among its bases (the functions above work on any Study meanwhile)."""
+    """``Study.save_visit_landmarks`` / ``Study.visit_landmarks``.
+
+    Once :class:`Study` lists this mixin among its bases (the functions above work on any
+    Study meanwhile).
+    """
 
     def save_visit_landmarks(self, visit, landmarks: dict, *, reconstruction=None) -> dict:
+        """Save the visit's landmarks: :func:`save_visit_landmarks` on this study.
+
+        Parameters
+        ----------
+        visit : Visit or str
+            The visit, or its id.
+        landmarks : dict
+            :meth:`Landmarks.as_dict` (positions in mm in the reconstruction's frame).
+        reconstruction : Reconstruction or str, optional
+            The surface the positions belong to.
+
+        Returns
+        -------
+        dict
+            The stored record (see :func:`save_visit_landmarks`).
+        """
         return save_visit_landmarks(self, visit, landmarks, reconstruction=reconstruction)
 
     def visit_landmarks(self, visit) -> dict | None:
+        """The visit's landmark record: :func:`visit_landmarks` on this study.
+
+        Parameters
+        ----------
+        visit : Visit or str
+            The visit, or its id.
+
+        Returns
+        -------
+        dict or None
+            The record, or None if none was saved.
+        """
         return visit_landmarks(self, visit)
