@@ -8,7 +8,18 @@ from pathlib import Path
 
 
 def aware(t: _dt.datetime | None) -> _dt.datetime | None:
-    """SQLite hands back naive datetimes; all of ours are UTC."""
+    """SQLite hands back naive datetimes; all of ours are UTC.
+
+    Parameters
+    ----------
+    t : datetime or None
+        A datetime from the database.
+
+    Returns
+    -------
+    datetime or None
+        ``t`` with UTC as its time zone if it had none; None stays None.
+    """
     if t is None or t.tzinfo is not None:
         return t
     return t.replace(tzinfo=_dt.UTC)
@@ -21,15 +32,18 @@ class _Trashable:
 
     @property
     def trashed(self) -> bool:
+        """True while in the trash."""
         return self.trashed_at is not None
 
 
 @dataclass(frozen=True)
 class Operator:
-    """A person who logs in. ``role`` is ``"nurse"``, ``"researcher"`` or ``"admin"``;
-    ``active`` False once disabled. :meth:`Study.operators` also fills ``failed_logins``
-    (in a row, since the last success or unlock) and ``locked`` (after 10: an admin must
-    unlock)."""
+    """A person who logs in.
+
+    ``role`` is ``"nurse"``, ``"researcher"`` or ``"admin"``; ``active`` False once disabled.
+    :meth:`Study.operators` also fills ``failed_logins`` (in a row, since the last success or
+    unlock) and ``locked`` (after 10: an admin must unlock).
+    """
 
     id: int
     username: str
@@ -42,8 +56,11 @@ class Operator:
 
 @dataclass(frozen=True)
 class Identity:
-    """Identifying fields of a patient. Only nurses and admins can read or set them; they
-    never appear in file names, folder names or de-identified exports."""
+    """Identifying fields of a patient.
+
+    Only nurses and admins can read or set them; they never appear in file names, folder
+    names or de-identified exports.
+    """
 
     name: str | None = None
     birth_date: _dt.date | None = None
@@ -136,8 +153,11 @@ class StoredReconstruction(_Trashable):
 
 @dataclass(frozen=True)
 class SavedScan:
-    """What :meth:`Study.save_scan` stored: the capture, the calibration in force (or
-    None) and the accepted reconstruction. Saving the same scan again gives the same records."""
+    """What :meth:`Study.save_scan` stored.
+
+    The capture, the calibration in force (or None) and the accepted reconstruction. Saving
+    the same scan again gives the same records.
+    """
 
     capture: Capture
     calibration: Calibration | None
@@ -146,8 +166,10 @@ class SavedScan:
 
 @dataclass(frozen=True)
 class AuditEvent:
-    """Who did what when. ``action``: create, view, update, export, import, delete, restore,
-    login, login-failed."""
+    """Who did what when.
+
+    ``action``: create, view, update, export, import, delete, restore, login, login-failed.
+    """
 
     id: str
     at: _dt.datetime
@@ -179,9 +201,23 @@ class VerifyReport:
 
     @property
     def ok(self) -> bool:
+        """True when no problem was found (debris does not count).
+
+        Returns
+        -------
+        bool
+        """
         return not self.problems
 
     def format(self) -> str:
+        """The report as text, one line per problem or note.
+
+        Returns
+        -------
+        str
+            A summary line (``OK`` or ``DAMAGED`` and the counts), the audit chain, then the
+            problems and notes.
+        """
         head = (
             f"{'OK' if self.ok else 'DAMAGED'}: {self.captures} captures, "
             f"{self.reconstructions} reconstructions, {self.calibrations} calibrations, "
