@@ -149,6 +149,8 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         self.review_page.cancel_requested.connect(self.cancel_processing)
         self.result_view.accept_requested.connect(self.accept)
         self.result_view.retake_requested.connect(self.retake)
+        self.result_view.report_requested.connect(self.report_after_save)
+        self.result_view.landmark_panel.save_requested.connect(self.keep_landmarks)
         self.status_bar.recheck.connect(self.reopen_rig)
 
         self._build_menus()

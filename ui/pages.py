@@ -558,7 +558,22 @@ class PagesMixin:
         self.verdict = verdict
         who = f"{self.patient.study_id} · {self.visit.label}" if self.patient else ""
         self.result_view.set_result(out.view, f"Result {who}", verdict=verdict)
+        # not stored yet: the study ID names a DICOM export; landmarks and a report wait for Accept
+        self.result_view.set_context(study_id=getattr(self.patient, "study_id", None))
+        self._after_save = {}
         self.stage_changed.emit("result")
+
+    def keep_landmarks(self, doc: dict) -> None:
+        """Landmarks corrected before the scan is saved: stored with the visit on Accept."""
+        self._after_save = {**getattr(self, "_after_save", {}), "landmarks": doc}
+        self.result_view.landmark_panel.status.setText(
+            "Kept: they are saved with the visit when you accept the scan.")
+
+    def report_after_save(self, path: str) -> None:
+        """A visit report asked for before the scan is saved: written once it is accepted."""
+        self._after_save = {**getattr(self, "_after_save", {}), "report": path}
+        self.result_view.summary.setText(
+            f"The visit report is written to {path} when you accept and save this scan.")
 
     def _previous_surface(self, study, patient, visit):
         """(vertices, faces, label) of this patient's latest earlier accepted surface, or None."""
@@ -622,12 +637,38 @@ class PagesMixin:
         if anyway:
             metrics["saved_despite_verdict"] = True
         shot = scan.shot
+        landmarks = getattr(self, "_after_save", {}).get("landmarks")
 
         def work(progress, cancel):
-            return study.save_result(patient, visit, shot.folder, shot.qa.as_dict(), recon, calib_path,
-                                     metrics=metrics)
+            saved = study.save_result(patient, visit, shot.folder, shot.qa.as_dict(), recon, calib_path,
+                                      metrics=metrics)
+            if landmarks is not None:
+                study.save_visit_landmarks(visit, landmarks, saved.reconstruction_id)
+            return saved
 
         self._run("accept", work, done=lambda saved: self._accepted(scan, saved), failed=self._accept_failed)
+
+    def _write_visit_report(self, study, visit_id, path: str) -> None:
+        """Write the just-saved visit's report in the background; say when it is there."""
+        if study is None or visit_id is None:
+            return
+
+        def work(progress, cancel):
+            from bctscan.cli.report import visit_report
+
+            visit_report(study, visit_id, path)
+            return path
+
+        def failed(exc):
+            self.fail(exc, "The visit report could not be written")
+
+        def done(written):
+            log.info("visit report written: %s", written)
+            if self.session.state in (CLEARED, SAVED):  # still on the "next patient" page
+                self.patient_panel.message.setText(
+                    self.patient_panel.message.text() + f" Visit report written: {written}")
+
+        self._run("visit-report", work, done=done, failed=failed)
 
     def _accept_failed(self, exc) -> None:
         self.result_view.set_saving(False)
@@ -637,6 +678,11 @@ class PagesMixin:
         log.info("accepted and stored: %s", saved)
         who = f"{scan.patient_id}, {getattr(self.visit, 'label', '')}"
         self.session.saved(scan, saved)
+        report = getattr(self, "_after_save", {}).get("report")
+        self._after_save = {}
+        if report:
+            adapter = self.study()
+            self._write_visit_report(getattr(adapter, "study", None), getattr(self.visit, "id", None), report)
         self.result_view.clear()
         remove_working_capture(getattr(scan.shot.folder, "path", None), self.settings.captures_dir)
         self.session.clear()

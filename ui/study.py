@@ -178,3 +178,8 @@ class StudyAdapter:
         cap, rec = saved.capture, saved.reconstruction
         log.info("saved capture %s and reconstruction %s", cap.id, rec.id)
         return Saved(cap.id, rec.id, cap.path)
+
+    def save_visit_landmarks(self, visit, landmarks: dict, reconstruction_id: str) -> dict:
+        """Store landmarks placed on a saved surface with its visit (and who placed them)."""
+        record = visit.record if isinstance(visit, VisitInfo) else visit
+        return self.study.save_visit_landmarks(record, landmarks, reconstruction=reconstruction_id)
