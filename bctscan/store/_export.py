@@ -65,6 +65,8 @@ HISTORY_COLS = ("seq", "prev_hash", "content_hash", "row_hash", "imported_at", "
 
 @dataclass(frozen=True)
 class ExportSummary:
+    """What :func:`export_study` wrote: the zip, whether it is identified, and its counts."""
+
     path: Path
     identified: bool
     patients: int
@@ -76,6 +78,8 @@ class ExportSummary:
 
 @dataclass(frozen=True)
 class ImportSummary:
+    """What :func:`import_study` added (rows already present, identical, are ``skipped``)."""
+
     patients: int
     visits: int
     captures: int
@@ -136,6 +140,11 @@ def export_study(
     include_trashed : bool
     include_notes : bool
         De-identified exports drop free-text visit notes unless this is True.
+
+    Returns
+    -------
+    ExportSummary
+        The zip written and what it holds.
     """
     study._require("export", "export")
     if identified:
@@ -388,8 +397,10 @@ def _deidentify_rows(deid, doc: dict, owner: dict, *, include_notes: bool) -> No
 
 
 def _deidentified_files(study, deid, doc: dict, owner: dict):
-    """``(zip path, bytes)`` of every file, cleaned (see :mod:`bctscan.store._deid`); the
-    row dicts in ``doc`` get the new checksums, content addresses and keys."""
+    """``(zip path, bytes)`` of every file, cleaned (see :mod:`bctscan.store._deid`).
+
+    The row dicts in ``doc`` get the new checksums, content addresses and keys.
+    """
     from bctscan.store._deid import IMAGE_SUFFIXES, clean_ply
     from bctscan.store._keys import result_key
 
@@ -616,8 +627,10 @@ def _read_export(src: Path) -> tuple[zipfile.ZipFile, dict]:
 
 
 def _check_names(src: Path, manifest: dict) -> None:
-    """Every name the import turns into a path is of its own format (content addresses are
-    64 hex digits, capture file paths plain relative paths), or the import is refused."""
+    """Every name the import turns into a path is of its own format, or the import is refused.
+
+    Content addresses are 64 hex digits, capture file paths plain relative paths.
+    """
     for kind, key in (
         ("captures", "sha256"),
         ("calibrations", "sha256"),
@@ -634,6 +647,26 @@ def _check_names(src: Path, manifest: dict) -> None:
 
 
 def import_study(study, src: Path) -> ImportSummary:
+    """Import an export made by :func:`export_study`, keeping its IDs, and verify it (admin).
+
+    Parameters
+    ----------
+    study : Study
+        The open study, logged in as an admin.
+    src : Path
+        The export ``.zip``.
+
+    Returns
+    -------
+    ImportSummary
+        The rows added, those already present, and the files verified.
+
+    Raises
+    ------
+    StoreError
+        Not allowed, a damaged or unsafe zip, a row that conflicts with one here (refused
+        before anything is imported), or a file that did not arrive intact.
+    """
     op = study._require("import exports", "import")
     zf, m = _read_export(Path(src))
     with zf:
