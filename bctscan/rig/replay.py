@@ -46,7 +46,19 @@ class FolderCamera:
         self._next = 0
 
     def capture(self) -> Frame:
-        """Return the next file as a frame, stamped with the file's modification time."""
+        """The next file as a frame.
+
+        Returns
+        -------
+        Frame
+            The file's bytes, stamped with the time it was handed out (``time.time()``; the
+            file's path in ``extra["source"]``).
+
+        Raises
+        ------
+        DeviceError
+            If no image is left (and ``loop`` is False) or the file cannot be read.
+        """
         if self._next >= len(self.files):
             if not self.loop:
                 raise DeviceError(f"replay camera {self.name}: no more images in {self.folder}")
@@ -68,6 +80,12 @@ class FolderCamera:
         )
 
     def status(self) -> CameraStatus:
+        """Always connected; the message says how many images are left.
+
+        Returns
+        -------
+        CameraStatus
+        """
         return CameraStatus(
             connected=True,
             model="folder replay",
@@ -76,6 +94,12 @@ class FolderCamera:
         )
 
     def preview(self) -> np.ndarray | None:
+        """No live view.
+
+        Returns
+        -------
+        None
+        """
         return None
 
 
@@ -86,10 +110,19 @@ class NullProjector:
         self.last: np.ndarray | None = None
 
     def show(self, slide: np.ndarray) -> None:
+        """Keep ``slide`` as ``last`` (nothing is displayed).
+
+        Parameters
+        ----------
+        slide : (H, W) or (H, W, 3) uint8 ndarray
+            The slide.
+        """
         self.last = slide
 
     def black(self) -> None:
+        """Forget the last slide."""
         self.last = None
 
     def white(self) -> None:
+        """Forget the last slide."""
         self.last = None
