@@ -25,8 +25,11 @@ CARD_LOW_MB = 200
 
 @dataclass
 class Item:
-    """One light: ``key`` (left, right, side, projector, calib, rig, settings), ``level``,
-    ``text`` (shown), ``detail`` (tooltip)."""
+    """One light.
+
+    ``key`` (left, right, side, projector, calib, rig, settings), ``level``, ``text`` (shown),
+    ``detail`` (tooltip).
+    """
 
     key: str
     level: str
@@ -43,14 +46,33 @@ class RigState:
 
     @property
     def level(self) -> str:
+        """The worst level of the lights (``OK`` when there are none).
+
+        Returns
+        -------
+        str
+        """
         levels = {i.level for i in self.items}
         return BAD if BAD in levels else WARN if WARN in levels else OK
 
     @property
     def ready(self) -> bool:
+        """True unless a light is red (amber lights still allow a capture).
+
+        Returns
+        -------
+        bool
+        """
         return self.level != BAD
 
     def as_dict(self) -> dict:
+        """JSON-ready form.
+
+        Returns
+        -------
+        dict
+            ``ready``, ``level``, ``items`` (each light's fields) and ``todo``.
+        """
         return {
             "ready": self.ready,
             "level": self.level,
@@ -60,7 +82,22 @@ class RigState:
 
 
 def camera_item(key: str, label: str, cam) -> tuple[Item, str | None]:
-    """The light for one camera (``cam`` None: not found) and what to do, if anything."""
+    """The light for one camera and what to do, if anything.
+
+    Parameters
+    ----------
+    key : str
+        The light's key (``"left"``, ``"right"``, ``"side"``).
+    label : str
+        The camera in words, for the texts (e.g. ``"Left camera"``).
+    cam : Camera or None
+        The camera; None: not found.
+
+    Returns
+    -------
+    tuple of (Item, str or None)
+        The light, and what to do (None when nothing needs doing).
+    """
     from bctscan.rig._trigger import BATTERY_EMPTY_PERCENT
 
     if cam is None:
@@ -107,7 +144,23 @@ def camera_item(key: str, label: str, cam) -> tuple[Item, str | None]:
 def calibration_item(
     path: str, rig=None, now: _dt.datetime | None = None
 ) -> tuple[Item, str | None, object]:
-    """Status of the calibration file in force: (item, what to do, StereoCalibration or None)."""
+    """Status of the calibration file in force.
+
+    Parameters
+    ----------
+    path : str
+        The calibration file; ``""``: none loaded.
+    rig : Rig, optional
+        When given, the calibration's image size is checked against the rig's cameras.
+    now : datetime, optional
+        The time its age is measured at (default: now, UTC).
+
+    Returns
+    -------
+    tuple of (Item, str or None, StereoCalibration or None)
+        The light, what to do (None when nothing needs doing), and the calibration if it
+        could be read.
+    """
     from bctscan.calib import StereoCalibration
     from bctscan.errors import BctscanError
 
