@@ -36,10 +36,23 @@ class VerifyMixin:
 
     # ------------------------------------------------------------------ verify -------
     def verify(self, *, read_only: bool = False) -> VerifyReport:
-        """Check the whole study: every archived file against the checksum in the database
-        (missing, altered), every folder in the archive against the database (extra), the
-        audit chain, and the database itself. Needs no login. Recorded in the audit log
-        unless ``read_only`` (or the study was opened with :meth:`open_read_only`)."""
+        """Check the whole study.
+
+        Every archived file against the checksum in the database (missing, altered), every
+        folder in the archive against the database (extra), the audit chain, and the
+        database itself. Needs no login.
+
+        Parameters
+        ----------
+        read_only : bool, default False
+            Do not record the check in the audit log (a study opened with
+            :meth:`open_read_only` never does).
+
+        Returns
+        -------
+        VerifyReport
+            The problems and debris found, and what was checked.
+        """
         rep = VerifyReport()
         archive = self.archive
         scanned = {kind: archive.items(kind) for kind in ("captures", "results", "calibrations")}
@@ -132,27 +145,70 @@ class VerifyMixin:
     def open_read_only(
         cls, location: str | os.PathLike | None = None, *, archive: str | os.PathLike | None = None
     ) -> Study:
-        """Open a study only to :meth:`verify` it: nothing is written (no migration, no
-        recovery, no audit row, no lock or journal file), so it works on a read-only copy.
-        Any change raises StoreError. The schema must be this bctscan's newest."""
+        """Open a study only to :meth:`verify` it.
+
+        Nothing is written (no migration, no recovery, no audit row, no lock or journal
+        file), so it works on a read-only copy. Any change raises StoreError. The schema must
+        be this bctscan's newest.
+
+        Parameters
+        ----------
+        location : str or path-like, optional
+            A study folder, its database file, or a database URL; default: the default
+            location.
+        archive : str or path-like, optional
+            The archive folder, if not the one beside the SQLite database.
+
+        Returns
+        -------
+        Study
+            Opened read-only.
+        """
         from bctscan.store._backup import open_read_only
 
         return open_read_only(cls, location, archive)
 
     def backup(self, dest: str | os.PathLike):
-        """Write a consistent copy of this SQLite study (database snapshot + every archive
-        file it lists, each checksum re-checked, fsynced) as the new study folder ``dest``,
-        safe while other processes write. Recorded in the audit log. Returns a
-        ``BackupSummary``. PostgreSQL: use ``pg_dump`` (see ``docs/store.md``)."""
+        """Write a consistent copy of this SQLite study as the new study folder ``dest``.
+
+        A database snapshot + every archive file it lists, each checksum re-checked, fsynced;
+        safe while other processes write. Recorded in the audit log. PostgreSQL: use
+        ``pg_dump`` (see ``docs/store.md``).
+
+        Parameters
+        ----------
+        dest : str or path-like
+            The backup folder; it must not exist or be empty.
+
+        Returns
+        -------
+        BackupSummary
+            The folder written and what it holds.
+        """
         from bctscan.store._backup import backup_study
 
         return backup_study(self, Path(dest))
 
     def purge_patient(self, patient: Patient | str, *, reason: str):
-        """Consent withdrawn: delete the patient, identity, visits, captures, results and
-        their archive folders for good (admin only; unlike :meth:`trash`, not reversible),
-        leaving an anonymous tombstone and a redacted, still verifiable audit log. Returns
-        a ``PurgeSummary``. See :mod:`bctscan.store._purge`."""
+        """Consent withdrawn: delete the patient and everything recorded of them for good.
+
+        The patient, identity, visits, captures, results and their archive folders (admin
+        only; unlike :meth:`trash`, not reversible), leaving an anonymous tombstone and a
+        redacted, still verifiable audit log. See :mod:`bctscan.store._purge`.
+
+        Parameters
+        ----------
+        patient : Patient or str
+            The record, its id or its study ID.
+        reason : str
+            Why (e.g. ``"consent withdrawn"``); kept in the audit log, so it must not
+            identify the patient.
+
+        Returns
+        -------
+        PurgeSummary
+            What was deleted.
+        """
         from bctscan.store._purge import purge_patient
 
         return purge_patient(self, patient, reason=reason)
