@@ -48,7 +48,18 @@ def _iso(t: _dt.datetime | None) -> str | None:
 
 
 def content_of(row: Any) -> dict:
-    """The hashed content of an audit row (an ``AuditRow`` or any object with its fields)."""
+    """The hashed content of an audit row.
+
+    Parameters
+    ----------
+    row : AuditRow
+        An ``AuditRow`` or any object with its fields.
+
+    Returns
+    -------
+    dict
+        The fields that are hashed, times as ISO UTC strings, with the hash ``format``.
+    """
     return {
         "format": FORMAT,
         "id": row.id,
@@ -65,18 +76,55 @@ def content_of(row: Any) -> dict:
 
 
 def content_hash(row: Any) -> str:
-    """SHA-256 hex of the canonical JSON of :func:`content_of`."""
+    """SHA-256 hex of the canonical JSON of :func:`content_of`.
+
+    Parameters
+    ----------
+    row : AuditRow
+        An ``AuditRow`` or any object with its fields.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     doc = json.dumps(content_of(row), sort_keys=True, separators=(",", ":"), ensure_ascii=True)
     return hashlib.sha256(doc.encode()).hexdigest()
 
 
 def link_hash(seq: int, prev_hash: str, chash: str) -> str:
-    """SHA-256 hex of ``"<seq>:<prev_hash>:<content_hash>"``."""
+    """SHA-256 hex of ``"<seq>:<prev_hash>:<content_hash>"``.
+
+    Parameters
+    ----------
+    seq : int
+        The link's place in the chain (1 for the first).
+    prev_hash : str
+        The previous link's hash (the genesis value for the first).
+    chash : str
+        The row's :func:`content_hash`.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     return hashlib.sha256(f"{seq}:{prev_hash}:{chash}".encode()).hexdigest()
 
 
 def history_digest(content_hashes: Iterable[str]) -> str:
-    """SHA-256 of the sorted content hashes of one import's history rows."""
+    """SHA-256 of the sorted content hashes of one import's history rows.
+
+    Parameters
+    ----------
+    content_hashes : iterable of str
+        The rows' :func:`content_hash` values, in any order.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     return hashlib.sha256("\n".join(sorted(content_hashes)).encode()).hexdigest()
 
 
@@ -84,6 +132,13 @@ def append(s: Session, row) -> None:
     """Add ``row`` (an ``AuditRow`` with id, at, ... set) as the next link of the chain.
 
     Locks the chain head for the rest of the transaction; call inside a write transaction.
+
+    Parameters
+    ----------
+    s : Session
+        The write transaction's session.
+    row : AuditRow
+        The new row; its chain fields are filled in here.
     """
     from bctscan.store._models import AuditHeadRow
 
@@ -103,6 +158,11 @@ def append(s: Session, row) -> None:
 
 def chain_problems(s: Session) -> tuple[list[str], str | None, int]:
     """Check the chain, the head and every import's history.
+
+    Parameters
+    ----------
+    s : Session
+        A session on the study's database.
 
     Returns
     -------
@@ -195,8 +255,13 @@ def chain_problems(s: Session) -> tuple[list[str], str | None, int]:
 
 
 def backfill(conn) -> None:
-    """Give rows written before revision 0003 their links, oldest first (used by the
-    migration; ``conn`` is a SQLAlchemy connection inside its transaction)."""
+    """Give rows written before revision 0003 their links, oldest first.
+
+    Parameters
+    ----------
+    conn : sqlalchemy.engine.Connection
+        The migration's connection, inside its transaction.
+    """
     import sqlalchemy as sa
 
     t = sa.table(
