@@ -16,6 +16,13 @@ import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan capture`` sub-command to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser(
         "capture", help="take one stereo shot with the rig into a new capture folder"
     )
@@ -53,6 +60,24 @@ def _say(args, text: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``bctscan capture`` with its parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 done, 1 the cameras fired too far apart (the capture is kept:
+        retake).
+
+    Raises
+    ------
+    DeviceError
+        If the capture could not be taken (exit code 3; see the module docstring).
+    """
     from bctscan.cli.rig import close_cameras, open_cli_rig
     from bctscan.errors import DeviceError
     from bctscan.rig._capture import capture_to_folder, missing_message
