@@ -56,11 +56,22 @@ class PairTiming:
 
     @property
     def ok(self) -> bool:
+        """True when ``skew_s`` is within ``limit_s``.
+
+        Returns
+        -------
+        bool
+        """
         return self.skew_s <= self.limit_s
 
     @property
     def message(self) -> str:
-        """One line: the verdict and, when the skew is too large, what to do."""
+        """One line: the verdict and, when the skew is too large, what to do.
+
+        Returns
+        -------
+        str
+        """
         ms = self.skew_s * 1000
         if self.ok:
             return (
@@ -76,8 +87,14 @@ class PairTiming:
         )
 
     def as_dict(self) -> dict:
-        """JSON form; adds per camera ``lag_s`` (file time minus trigger time) and ``offset_s``
-        (file time minus the earlier camera's), s."""
+        """JSON form.
+
+        Returns
+        -------
+        dict
+            The fields, ``ok`` and ``message``, plus per camera ``lag_s`` (file time minus
+            trigger time) and ``offset_s`` (file time minus the earlier camera's), s.
+        """
         first = min(self.file_s.values())
         return {
             "mode": self.mode,
@@ -97,12 +114,19 @@ class PairTiming:
 class PairFailure(DeviceError):
     """One or both stereo cameras failed.
 
-    Attributes
+    Parameters
     ----------
     errors : dict of role -> BctscanError
         What went wrong on each failed camera (each message says what to do).
     frames : dict of role -> Frame
         The pictures that did arrive: the caller keeps them and says where.
+
+    Attributes
+    ----------
+    errors : dict of role -> BctscanError
+        As given.
+    frames : dict of role -> Frame
+        As given.
     """
 
     def __init__(self, errors: dict, frames: dict) -> None:
@@ -111,7 +135,18 @@ class PairFailure(DeviceError):
         super().__init__(self.describe())
 
     def describe(self, kept: str = "") -> str:
-        """The message, with ``kept`` (where the arrived pictures were put) appended."""
+        """The message, with where the arrived pictures were put appended.
+
+        Parameters
+        ----------
+        kept : str, optional
+            Where the arrived pictures were put (in words); ``""``: nothing to add.
+
+        Returns
+        -------
+        str
+            The failed cameras' messages, joined by ``"; "``.
+        """
         parts = [str(e) for e in self.errors.values()]
         if kept:
             parts.append(kept)
@@ -124,7 +159,21 @@ def _times(frame: Frame) -> tuple[float, float]:
 
 
 def pair_timing(left: Frame, right: Frame, limit_s: float, mode: str = "usb") -> PairTiming:
-    """The :class:`PairTiming` of two frames (their ``timestamp`` and ``extra['file_time']``)."""
+    """The :class:`PairTiming` of two frames (their ``timestamp`` and ``extra['file_time']``).
+
+    Parameters
+    ----------
+    left, right : Frame
+        The pair's frames.
+    limit_s : float
+        The profile's skew limit, s.
+    mode : str, default "usb"
+        ``"usb"`` or ``"wired"`` (then only the file times count: both were armed at once).
+
+    Returns
+    -------
+    PairTiming
+    """
     (lt, lf), (rt, rf) = _times(left), _times(right)
     ts, fs = abs(lt - rt), abs(lf - rf)
     if mode == "wired":
@@ -136,6 +185,22 @@ def pair_timing(left: Frame, right: Frame, limit_s: float, mode: str = "usb") ->
 
 def bounded(role: str, fn, timeout_s: float, doing: str):
     """``fn()`` in a helper thread, given up after ``timeout_s`` (a USB call that never returns).
+
+    Parameters
+    ----------
+    role : str
+        The camera's role, for the message and the thread's name.
+    fn : callable
+        The camera call, without arguments.
+    timeout_s : float
+        How long to wait, s.
+    doing : str
+        What the call does, for the message (e.g. ``"report its battery"``).
+
+    Returns
+    -------
+    object
+        What ``fn`` returned.
 
     Raises
     ------
@@ -170,10 +235,19 @@ def bounded(role: str, fn, timeout_s: float, doing: str):
 def check_batteries(cameras: dict[str, Camera], timeout_s: float = 30.0) -> None:
     """Refuse to trigger when a camera's battery is about to die mid-shot.
 
+    Parameters
+    ----------
+    cameras : dict of role -> Camera
+        The cameras to ask.
+    timeout_s : float, default 30.0
+        How long each camera may take to report, s.
+
     Raises
     ------
     CameraFault
-        ``kind="battery"`` naming the camera and its charge.
+        ``kind="battery"`` naming the camera and its charge; ``kind="disconnected"`` for a
+        camera that reports itself disconnected; ``kind="timeout"`` for one that does not
+        answer.
     """
     for role, cam in cameras.items():
         st = bounded(role, cam.status, timeout_s, "report its battery")
