@@ -48,16 +48,33 @@ class CaptureResult:
 
     @property
     def ok(self) -> bool:
-        """False when a QA check failed (the skew); warnings do not make it fail."""
+        """False when a QA check failed (the skew); warnings do not make it fail.
+
+        Returns
+        -------
+        bool
+        """
         return self.timing.ok
 
     @property
     def failures(self) -> list[str]:
+        """The failed checks' messages (the skew's, or none).
+
+        Returns
+        -------
+        list of str
+        """
         return [] if self.timing.ok else [self.timing.message]
 
     def qa(self) -> dict:
-        """The rig checks as stored in ``capture.json`` under ``meta.rig_qa`` (the full timing is
-        under ``meta.trigger``)."""
+        """The rig checks as stored in ``capture.json`` under ``meta.rig_qa``.
+
+        Returns
+        -------
+        dict
+            ``ok``, ``skew_s``, ``skew_limit_s``, ``skew_message``, ``warnings`` and
+            ``failures`` (the full timing is under ``meta.trigger``).
+        """
         return {
             "ok": self.ok,
             "skew_s": self.timing.skew_s,
@@ -69,7 +86,18 @@ class CaptureResult:
 
 
 def same_camera_twice(rig: Rig) -> str | None:
-    """A message when one physical camera holds two places in ``rig`` (else None)."""
+    """A message when one physical camera holds two places in ``rig``.
+
+    Parameters
+    ----------
+    rig : Rig
+        The opened rig.
+
+    Returns
+    -------
+    str or None
+        What is wrong and what to do; None when every camera is a different one.
+    """
     cams = [
         (r, c)
         for r, c in (("left", rig.left), ("right", rig.right), ("side", rig.side))
@@ -97,6 +125,11 @@ def same_camera_twice(rig: Rig) -> str | None:
 
 def configure_rig(rig: Rig) -> tuple[dict[str, SettingsReport], list[str]]:
     """Set every camera of ``rig`` that takes remote settings to its profile settings.
+
+    Parameters
+    ----------
+    rig : Rig
+        The opened rig (its profile gives the settings).
 
     Returns
     -------
@@ -272,6 +305,19 @@ def missing_message(rig: Rig, notes: list[str] | None = None) -> str | None:
 
     Tells apart no camera at all, one camera (naming it), and cameras whose serials the
     profile does not list.
+
+    Parameters
+    ----------
+    rig : Rig
+        The opened rig.
+    notes : list of str, optional
+        What opening the rig noted; those about a camera not found or not answering are
+        added to the message.
+
+    Returns
+    -------
+    str or None
+        The message; None when both cameras are there.
     """
     have = [(r, c) for r, c in (("left", rig.left), ("right", rig.right)) if c is not None]
     lacking = [r for r, c in (("left", rig.left), ("right", rig.right)) if c is None]
