@@ -52,7 +52,10 @@ def _gp():
 def list_cameras() -> list[tuple[str, str]]:
     """Connected gphoto2 cameras as ``(model, port)`` pairs.
 
-    E.g. ``("Nikon DSC D70s", "usb:001,004")``.
+    Returns
+    -------
+    list of tuple of (str, str)
+        E.g. ``[("Nikon DSC D70s", "usb:001,004")]``.
     """
     gp = _gp()
     with warnings.catch_warnings():
@@ -141,6 +144,11 @@ class GPhoto2Camera:
 
         See :func:`bctscan.rig._settings.apply_settings`.
 
+        Parameters
+        ----------
+        settings : CameraSettings
+            The settings wanted (those left None are not touched).
+
         Returns
         -------
         SettingsReport
@@ -160,7 +168,12 @@ class GPhoto2Camera:
         return self.settings_report
 
     def read_settings(self) -> SettingsReport:
-        """The scan settings as the camera has them now, changing nothing."""
+        """The scan settings as the camera has them now, changing nothing.
+
+        Returns
+        -------
+        SettingsReport
+        """
         with self._lock:
             return read_settings(
                 self._camera,
@@ -187,6 +200,13 @@ class GPhoto2Camera:
 
     def download(self, folder: str, name: str) -> tuple[bytes, dict]:
         """Download a file from the camera, exactly as it wrote it.
+
+        Parameters
+        ----------
+        folder : str
+            The file's folder on the camera.
+        name : str
+            The file's name.
 
         Returns
         -------
@@ -263,6 +283,10 @@ class GPhoto2Camera:
         ``Frame.timestamp`` is the trigger time; ``extra`` holds ``file_time`` (when the
         camera reported the new file, host clock), the download time and the settings the
         camera had, all in seconds since the epoch.
+
+        Returns
+        -------
+        Frame
         """
         with self._lock:
             t0 = time.time()
@@ -272,7 +296,13 @@ class GPhoto2Camera:
             return self._frame(data, path.name, t0, t1, info)
 
     def drain_events(self, max_s: float = 1.0) -> None:
-        """Read and drop the camera's pending events (so an old file is not taken for a new one)."""
+        """Read and drop the camera's pending events (so an old file is not taken for a new one).
+
+        Parameters
+        ----------
+        max_s : float, default 1.0
+            Give up draining after this long, s.
+        """
         gp = _gp()
         end = time.monotonic() + max_s
         with self._lock:
@@ -297,6 +327,11 @@ class GPhoto2Camera:
             When the camera was armed (host clock, s); recorded as the trigger time.
         cancel : threading.Event, optional
             Set to stop waiting (the other camera failed).
+
+        Returns
+        -------
+        Frame
+            As :meth:`capture` gives it, ``t_armed`` as the trigger time.
 
         Raises
         ------
@@ -343,6 +378,10 @@ class GPhoto2Camera:
 
         A camera gone from the bus gives ``connected=False`` with the reason in ``message``.
 
+        Returns
+        -------
+        CameraStatus
+
         Raises
         ------
         CameraFault
@@ -376,11 +415,21 @@ class GPhoto2Camera:
 
     @property
     def has_live_preview(self) -> bool:
-        """False once the camera has said it has no live view (or never offered one)."""
+        """False once the camera has said it has no live view (or never offered one).
+
+        Returns
+        -------
+        bool
+        """
         return self.abilities_preview and not self._no_preview
 
     def preview_jpeg(self) -> bytes | None:
         """One live-view frame as the camera encodes it (JPEG), or None where it has no live view.
+
+        Returns
+        -------
+        bytes or None
+            The JPEG file's bytes.
 
         Raises
         ------
@@ -403,7 +452,13 @@ class GPhoto2Camera:
             raise self._fault(exc, "show its live view") from None
 
     def preview(self) -> np.ndarray | None:
-        """Live-view frame (H, W, 3) uint8 RGB, or None where the camera has no live view."""
+        """A live-view frame.
+
+        Returns
+        -------
+        (H, W, 3) uint8 ndarray or None
+            RGB; None where the camera has no live view (or the frame cannot be decoded).
+        """
         import cv2
 
         data = self.preview_jpeg()
