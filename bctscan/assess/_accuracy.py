@@ -19,9 +19,12 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 from bctscan import constants
@@ -95,10 +98,10 @@ class AccuracyReport:
     n_coverage_samples_roi: int
     coverage_radius_mm: float
     seconds: float
-    errors: np.ndarray = field(repr=False, compare=False, default=None)
-    in_roi: np.ndarray = field(repr=False, compare=False, default=None)
+    errors: np.ndarray | None = field(repr=False, compare=False, default=None)
+    in_roi: np.ndarray | None = field(repr=False, compare=False, default=None)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The numbers as a JSON-ready dict (no per-vertex arrays).
 
         Returns
@@ -134,10 +137,10 @@ class AccuracyReport:
             One line per group of numbers (mm and percent).
         """
 
-        def mm(x):
+        def mm(x: float) -> str:
             return "   n/a" if not np.isfinite(x) else f"{x:6.3f}"
 
-        def pct(x):
+        def pct(x: float) -> str:
             return "   n/a" if not np.isfinite(x) else f"{100 * x:5.1f}%"
 
         sub = "" if self.subsample_step == 1 else f" (every {self.subsample_step}th measured)"
@@ -186,16 +189,11 @@ class AccuracyReport:
                 continue
             ok = np.isfinite(value) and (value <= limit if op == "<=" else value >= limit)
             if not ok:
-                fmt = (
-                    (lambda x: f"{100 * x:.1f}%")
-                    if name.endswith("coverage")
-                    else (
-                        lambda x, unit=unit: (
-                            f"{x:.3f} {unit}".strip() if isinstance(x, float) else f"{x}"
-                        )
-                    )
+                pc = name.endswith("coverage")
+                out.append(
+                    f"{name} {_fmt_limit(value, unit, pc)}"
+                    f" (target {op} {_fmt_limit(limit, unit, pc)})"
                 )
-                out.append(f"{name} {fmt(value)} (target {op} {fmt(limit)})")
         return out
 
     def meets(self, targets: AccuracyTargets) -> bool:
@@ -214,11 +212,18 @@ class AccuracyReport:
         return not self.failures(targets)
 
 
-def _stat(fn, x: np.ndarray) -> float:
+def _fmt_limit(x: Any, unit: str, percent: bool) -> str:
+    """A value or its limit as :meth:`AccuracyReport.failures` words it."""
+    if percent:
+        return f"{100 * x:.1f}%"
+    return f"{x:.3f} {unit}".strip() if isinstance(x, float) else f"{x}"
+
+
+def _stat(fn: Callable[[np.ndarray], Any], x: np.ndarray) -> float:
     return float(fn(x)) if len(x) else float("nan")
 
 
-def _truth_arrays(truth):
+def _truth_arrays(truth: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     missing = [
         a for a in ("vertices", "faces", "face_roi", "visible", "points") if not hasattr(truth, a)
     ]
@@ -239,7 +244,7 @@ def _truth_arrays(truth):
     return face_roi, visible, points
 
 
-def coverage_samples(truth, stride: int = 4) -> np.ndarray:
+def coverage_samples(truth: Any, stride: int = 4) -> np.ndarray:
     """True 3D points of every ``stride``-th visible left pixel (rows and columns).
 
     Parameters
@@ -262,8 +267,8 @@ def coverage_samples(truth, stride: int = 4) -> np.ndarray:
 
 
 def surface_accuracy(
-    vertices,
-    truth,
+    vertices: ArrayLike | Any,
+    truth: Any,
     *,
     roi: bool = True,
     max_vertices: int | None = None,

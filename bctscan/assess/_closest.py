@@ -25,8 +25,10 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 from bctscan.errors import InputError
@@ -42,7 +44,9 @@ def _workers() -> int:
     return max(1, min(4, os.cpu_count() or 1))
 
 
-def check_mesh(vertices, faces, what: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+def check_mesh(
+    vertices: ArrayLike, faces: ArrayLike, what: str = "mesh"
+) -> tuple[np.ndarray, np.ndarray]:
     """Validate and convert a triangle mesh: (V, 3) float64 vertices, (F, 3) int64 faces.
 
     Parameters
@@ -84,7 +88,7 @@ def check_mesh(vertices, faces, what: str = "mesh") -> tuple[np.ndarray, np.ndar
     return v, f
 
 
-def check_points(points, what: str = "points") -> np.ndarray:
+def check_points(points: ArrayLike, what: str = "points") -> np.ndarray:
     """Validate and convert query points to a finite (N, 3) float64 array.
 
     Parameters
@@ -112,7 +116,14 @@ def check_points(points, what: str = "points") -> np.ndarray:
     return p
 
 
-def _region_vw(d1, d2, aa, ab_ac, cc, apap):
+def _region_vw(
+    d1: np.ndarray,
+    d2: np.ndarray,
+    aa: np.ndarray,
+    ab_ac: np.ndarray,
+    cc: np.ndarray,
+    apap: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Ericson's region test from the two dot products per pair and per-face constants.
 
     With ap = p - a: d1 = ab.ap, d2 = ac.ap, apap = ap.ap; aa = ab.ab, ab_ac = ab.ac,
@@ -167,7 +178,14 @@ def _region_vw(d1, d2, aa, ab_ac, cc, apap):
     return v, w
 
 
-def _degenerate_vw(d1, d2, aa, ab_ac, cc, apap):
+def _degenerate_vw(
+    d1: np.ndarray,
+    d2: np.ndarray,
+    aa: np.ndarray,
+    ab_ac: np.ndarray,
+    cc: np.ndarray,
+    apap: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """(v, w) of the closest point on the three edges of (degenerate) triangles."""
     with np.errstate(divide="ignore", invalid="ignore"):
         t_ab = np.nan_to_num(np.clip(d1 / aa, 0.0, 1.0))
@@ -188,7 +206,9 @@ def _degenerate_vw(d1, d2, aa, ab_ac, cc, apap):
     return cand_v[j, r], cand_w[j, r]
 
 
-def closest_on_triangles(p, a, b, c):
+def closest_on_triangles(
+    p: ArrayLike, a: ArrayLike, b: ArrayLike, c: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """Closest points on triangles (a, b, c) to points p, all (N, 3) float64.
 
     Parameters
@@ -266,7 +286,9 @@ class MeshQuery:
     1.0
     """
 
-    def __init__(self, vertices, faces, *, what: str = "mesh", split: float = 2.0):
+    def __init__(
+        self, vertices: ArrayLike, faces: ArrayLike, *, what: str = "mesh", split: float = 2.0
+    ) -> None:
         self.vertices, self.faces = check_mesh(vertices, faces, what)
         tri = self.vertices[self.faces]
         a = tri[:, 0]
@@ -312,11 +334,13 @@ class MeshQuery:
         self._owner = np.concatenate(owner)
         self.r_max = float(max(float(r.max()) for r in r_sub if len(r)))
         self._tree = cKDTree(self._tree_pts)
-        self._sites = None
+        self._sites: tuple[np.ndarray, Any] | None = None
 
     # -- internals -------------------------------------------------------------------------
 
-    def _faces_best(self, p: np.ndarray, faces: np.ndarray):
+    def _faces_best(
+        self, p: np.ndarray, faces: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Best of candidate faces (N, k) for points p (N, 3): (dist, q, face, bary)."""
         n, k = faces.shape
         fd = self._fdata32[faces]  # (n, k, 12) float32
@@ -344,11 +368,13 @@ class MeshQuery:
         dist = np.sqrt(((p - q) ** 2).sum(axis=1))
         return dist, q, fj, np.column_stack([1.0 - vj - wj, vj, wj])
 
-    def _best_of(self, p: np.ndarray, cand: np.ndarray):
+    def _best_of(
+        self, p: np.ndarray, cand: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Best of candidate tree points ``cand`` (N, k) for points p (N, 3)."""
         return self._faces_best(p, self._owner[cand])
 
-    def _site_table(self):
+    def _site_table(self) -> tuple[np.ndarray, Any]:
         """(V', R) faces around each used vertex (padded by repetition, at most R); its tree."""
         if self._sites is None:
             f = self.faces
@@ -366,7 +392,9 @@ class MeshQuery:
             self._sites = (ring, cKDTree(self.vertices[used]))
         return self._sites
 
-    def _candidates(self, p: np.ndarray, k: int):
+    def _candidates(
+        self, p: np.ndarray, k: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         ring, vtree = self._site_table()
         k = min(k, len(self._tree_pts))
         _, cand = self._tree.query(p, k=k)
@@ -375,7 +403,9 @@ class MeshQuery:
         _, nv = vtree.query(p, k=1)
         return self._faces_best(p, np.hstack([self._owner[cand], ring[nv]]))
 
-    def _chunk(self, p: np.ndarray, k: int):
+    def _chunk(
+        self, p: np.ndarray, k: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         n_tree = len(self._tree_pts)
         if k >= n_tree:
             return self._brute(p)
@@ -390,10 +420,10 @@ class MeshQuery:
             dist[unsure], q[unsure], face[unsure], bary[unsure] = res
         return dist, q, face, bary
 
-    def _brute(self, p: np.ndarray):
+    def _brute(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Every face for every point (only for a few points far from a small mesh)."""
         nf = len(self.faces)
-        best = None
+        best: list[np.ndarray] | None = None
         step = max(1, 2_000_000 // max(len(p), 1))
         for s in range(0, nf, step):
             fidx = np.arange(s, min(s + step, nf))
@@ -404,12 +434,18 @@ class MeshQuery:
                 better = res[0] < best[0]
                 for i in range(4):
                     best[i][better] = res[i][better]
-        return tuple(best)
+        assert best is not None  # nf >= 1: check_mesh refuses a mesh without faces
+        return best[0], best[1], best[2], best[3]
 
     # -- public ---------------------------------------------------------------------------
 
     def closest(
-        self, points, *, k: int | None = None, exact: bool = False, workers: int | None = None
+        self,
+        points: ArrayLike,
+        *,
+        k: int | None = None,
+        exact: bool = False,
+        workers: int | None = None,
     ) -> ClosestPoints:
         """Closest points on the mesh for (N, 3) ``points`` (mm).
 
@@ -474,7 +510,9 @@ def _sub_centroids(n: int) -> np.ndarray:
     return np.column_stack([1.0 - uv.sum(axis=1), uv[:, 0], uv[:, 1]])
 
 
-def closest_points(points, vertices, faces, **kw) -> ClosestPoints:
+def closest_points(
+    points: ArrayLike, vertices: ArrayLike, faces: ArrayLike, **kw: Any
+) -> ClosestPoints:
     """Closest points on mesh (vertices, faces) for (N, 3) points; see :class:`MeshQuery`.
 
     Parameters

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bctscan.assess._closest import MeshQuery, check_mesh, check_points
 from bctscan.errors import InputError
@@ -108,7 +110,7 @@ class MeshDistance:
     p95: float
     max: float
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The summaries as a JSON-ready dict (no per-vertex arrays).
 
         Returns
@@ -127,7 +129,12 @@ class MeshDistance:
 
 
 def mesh_distance(
-    a_vertices, a_faces, b_vertices, b_faces, *, query: MeshQuery | None = None
+    a_vertices: ArrayLike,
+    a_faces: ArrayLike | None,
+    b_vertices: ArrayLike,
+    b_faces: ArrayLike,
+    *,
+    query: MeshQuery | None = None,
 ) -> MeshDistance:
     """Signed and unsigned point-to-triangle distances from A's vertices to surface B.
 
@@ -211,7 +218,7 @@ class IcpResult:
         m[:3, 3] = self.t
         return m
 
-    def apply(self, points) -> np.ndarray:
+    def apply(self, points: ArrayLike) -> np.ndarray:
         """Transform points: ``R x + t``.
 
         Parameters
@@ -224,7 +231,7 @@ class IcpResult:
         (N, 3) float64 ndarray, mm
             The moved points.
         """
-        return np.asarray(points, dtype=np.float64) @ self.R.T + self.t
+        return cast(np.ndarray, np.asarray(points, dtype=np.float64) @ self.R.T + self.t)
 
 
 def _rodrigues(w: np.ndarray) -> np.ndarray:
@@ -233,7 +240,7 @@ def _rodrigues(w: np.ndarray) -> np.ndarray:
         return np.eye(3)
     k = w / th
     kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(th) * kx + (1 - np.cos(th)) * kx @ kx
+    return cast(np.ndarray, np.eye(3) + np.sin(th) * kx + (1 - np.cos(th)) * kx @ kx)
 
 
 def _kabsch(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -246,9 +253,9 @@ def _kabsch(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def align_icp(
-    moving,
-    fixed_vertices,
-    fixed_faces=None,
+    moving: ArrayLike,
+    fixed_vertices: ArrayLike,
+    fixed_faces: ArrayLike | None = None,
     *,
     init: np.ndarray | None = None,
     max_iter: int = 50,
@@ -362,10 +369,10 @@ def align_icp(
 
 
 def surface_change(
-    current_vertices,
-    current_faces,
-    previous_vertices,
-    previous_faces,
+    current_vertices: ArrayLike,
+    current_faces: ArrayLike | None,
+    previous_vertices: ArrayLike,
+    previous_faces: ArrayLike,
     *,
     align: bool = True,
     reject_mm: float = 20.0,
@@ -417,7 +424,7 @@ class Plane:
     normal: np.ndarray
 
     @classmethod
-    def make(cls, point, normal) -> Plane:
+    def make(cls, point: ArrayLike, normal: ArrayLike) -> Plane:
         """A plane from any point and any non-zero normal (normalised here).
 
         Parameters
@@ -451,7 +458,7 @@ class Plane:
         (N,) float ndarray, mm
             Their heights.
         """
-        return (pts - self.point) @ self.normal
+        return cast(np.ndarray, (pts - self.point) @ self.normal)
 
 
 def boundary_vertices(faces: np.ndarray) -> np.ndarray:
@@ -502,11 +509,11 @@ def _positive_integral(h: np.ndarray) -> np.ndarray:
     whole minus the (negated) one-corner case.
     """
 
-    def one_pos(hp, hn1, hn2):
+    def one_pos(hp: np.ndarray, hn1: np.ndarray, hn2: np.ndarray) -> np.ndarray:
         # corner triangle fraction t1*t2 of the area, mean height hp/3
         t1 = hp / (hp - hn1)
         t2 = hp / (hp - hn2)
-        return t1 * t2 * hp / 3.0
+        return cast(np.ndarray, t1 * t2 * hp / 3.0)
 
     out = np.zeros(len(h))
     pos = h > 0
@@ -550,7 +557,7 @@ class VolumeResult:
         """
         return self.mm3 / 1000.0
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The result as a JSON-ready dict.
 
         Returns
@@ -567,7 +574,13 @@ class VolumeResult:
         }
 
 
-def volume(vertices, faces, *, face_mask=None, plane: Plane | None = None) -> VolumeResult:
+def volume(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    *,
+    face_mask: ArrayLike | None = None,
+    plane: Plane | None = None,
+) -> VolumeResult:
     """Volume of a breast region closed by a chest-wall plane.
 
     The volume is the region between the surface and the plane, on the side of the plane the
@@ -633,7 +646,7 @@ class AsymmetryResult:
     distances: np.ndarray = field(repr=False)
     icp: IcpResult | None = field(repr=False, default=None)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The result as a JSON-ready dict (no per-vertex distances).
 
         Returns
@@ -665,15 +678,15 @@ def mirror(points: np.ndarray, plane: Plane) -> np.ndarray:
     (N, 3) float ndarray, mm
         The mirror images.
     """
-    return points - 2.0 * plane.height(points)[:, None] * plane.normal
+    return cast(np.ndarray, points - 2.0 * plane.height(points)[:, None] * plane.normal)
 
 
 def asymmetry(
-    vertices,
-    faces,
+    vertices: ArrayLike,
+    faces: ArrayLike,
     *,
     plane: Plane | None = None,
-    vertex_mask=None,
+    vertex_mask: ArrayLike | None = None,
     refine: bool = True,
     max_distance: float = 20.0,
 ) -> AsymmetryResult:

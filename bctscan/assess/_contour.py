@@ -31,8 +31,10 @@ Conventions
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bctscan import constants
 from bctscan.assess._closest import check_mesh
@@ -108,15 +110,16 @@ class ContourError:
     max_roi: float
     mean_roi: float
     height_at_max_roi: float
-    covered: np.ndarray = field(default=None, repr=False)
+    # None only until __post_init__ fills it (every row covered)
+    covered: np.ndarray = field(default=None, repr=False)  # type: ignore[arg-type]
     n_uncovered: int = 0
     n_uncovered_roi: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.covered is None:
             object.__setattr__(self, "covered", np.ones(len(self.rows), dtype=bool))
 
-    def as_dict(self, arrays: bool = False) -> dict:
+    def as_dict(self, arrays: bool = False) -> dict[str, Any]:
         """Summary numbers (and, with ``arrays=True``, the per-row curves as lists).
 
         Parameters
@@ -131,7 +134,7 @@ class ContourError:
             JSON-ready numbers (mm); non-finite values become None.
         """
 
-        def f(x):
+        def f(x: float | None) -> float | None:
             return None if x is None or not np.isfinite(x) else float(x)
 
         d = {
@@ -167,7 +170,7 @@ class ContourError:
             The errors (mm) and the rows left out.
         """
 
-        def mm(x):
+        def mm(x: float) -> str:
             return "n/a" if not np.isfinite(x) else f"{x:.3f} mm"
 
         left_out = []
@@ -189,18 +192,18 @@ class ContourError:
 
 
 def contour_error(
-    vertices,
-    faces,
-    camera,
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    camera: Any,
     *,
-    reference=None,
-    side_image=None,
-    roi=None,
+    reference: Any = None,
+    side_image: ArrayLike | None = None,
+    roi: Any = None,
     threshold: float | None = None,
     max_slope: float = 3.0,
     boundary_px: float = 1.0,
     gap_mm: float | None = None,
-    coverage_reference=None,
+    coverage_reference: Any = None,
 ) -> ContourError:
     """Side-view contour error of a reconstruction against a reference mesh or a side photo.
 
@@ -270,7 +273,8 @@ def contour_error(
             roi_range = roi_height_range(rv, cam, rf, rroi)
         source = "reference mesh"
     else:
-        ref = image_profile(side_image, cam, sign, threshold=threshold)
+        # not None: exactly one of reference and side_image is given (checked above)
+        ref = image_profile(cast(ArrayLike, side_image), cam, sign, threshold=threshold)
         source = "side image"
     common, ia, ib = np.intersect1d(rec.rows, ref.rows, return_indices=True)
     if len(common) == 0:
@@ -281,7 +285,8 @@ def contour_error(
     # the scan (an open boundary edge), or -- against a mesh -- the reference's silhouette
     # point has no reconstructed surface near it while the reconstruction's silhouette point
     # lies on the reference (missing data, not a shifted surface)
-    covered = ~rec.on_boundary[ia]
+    # not None: the reconstruction's profile is taken with a boundary_px
+    covered = ~cast(np.ndarray, rec.on_boundary)[ia]
     if reference is not None:
         cov, cv, cf = ref, rv, rf
     elif coverage_reference is not None:

@@ -9,8 +9,10 @@ See ``docs/measures.md``. Sides are the patient's (her left is on the image's ri
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bctscan.assess._closest import MeshQuery, check_mesh
 from bctscan.assess._compare import IcpResult, _kabsch, align_icp, mesh_distance, vertex_normals
@@ -118,7 +120,7 @@ class SideChange:
         """
         return self.p95_abs_mm < DISTANCE_REPEATABILITY_MM and not self.local_change
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The side's numbers and verdicts as a JSON-ready dict.
 
         Returns
@@ -158,7 +160,7 @@ class FollowupResult:
     signed distances to the previous surface (NaN outside the breast regions).
     """
 
-    sides: dict
+    sides: dict[str, SideChange]
     registration: IcpResult
     stable_rms_mm: float
     landmarks_previous: Landmarks
@@ -167,7 +169,7 @@ class FollowupResult:
     signed: np.ndarray = field(repr=False)
     current_faces: np.ndarray | None = field(repr=False, default=None)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The follow-up as a JSON-ready dict.
 
         Returns
@@ -231,7 +233,13 @@ class FollowupResult:
 
 
 def _seen_in(
-    vertices, normals, other: MeshQuery, mask, *, max_mm: float = 25.0, slide_mm: float = 3.0
+    vertices: np.ndarray,
+    normals: np.ndarray,
+    other: MeshQuery,
+    mask: ArrayLike,
+    *,
+    max_mm: float = 25.0,
+    slide_mm: float = 3.0,
 ) -> np.ndarray:
     """(V,) bool: masked vertices with a counterpart on the other surface.
 
@@ -250,7 +258,7 @@ def _seen_in(
     return out
 
 
-def largest_patch_cm2(vertices, faces, mask) -> float:
+def largest_patch_cm2(vertices: np.ndarray, faces: np.ndarray, mask: ArrayLike) -> float:
     """Area (cm^2) of the largest connected patch of masked vertices.
 
     A patch: masked vertices joined by edges of faces whose corners are all masked; a vertex
@@ -291,7 +299,7 @@ def largest_patch_cm2(vertices, faces, mask) -> float:
     return float(sums.max() / 100.0) if len(sums) else 0.0
 
 
-def stable_mask(vertices, lm: Landmarks, *, treated: str | None = None) -> np.ndarray:
+def stable_mask(vertices: ArrayLike, lm: Landmarks, *, treated: str | None = None) -> np.ndarray:
     """The regions that should not change between visits.
 
     The upper chest (from 35 % of the way from the higher nipple to the sternal notch, up to
@@ -325,14 +333,14 @@ def stable_mask(vertices, lm: Landmarks, *, treated: str | None = None) -> np.nd
         & (np.abs(b[:, 0]) < half)
     )
     sternum = (np.abs(b[:, 0]) < 20.0) & (b[:, 1] > fold) & (b[:, 1] <= notch)
-    return front & (upper | sternum)
+    return cast(np.ndarray, front & (upper | sternum))
 
 
 def followup(
-    previous_vertices,
-    previous_faces,
-    current_vertices,
-    current_faces,
+    previous_vertices: ArrayLike,
+    previous_faces: ArrayLike,
+    current_vertices: ArrayLike,
+    current_faces: ArrayLike,
     *,
     landmarks_previous: Landmarks,
     landmarks_current: Landmarks,

@@ -48,10 +48,13 @@ confidence 1 and source ``"manual"``.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bctscan.assess._closest import MeshQuery, check_mesh
 from bctscan.assess._compare import Plane, align_icp, vertex_normals
@@ -88,12 +91,12 @@ class Landmarks:
         ``"auto"`` or ``"manual"`` per landmark and for ``midline``.
     """
 
-    points: dict
-    confidence: dict
+    points: dict[str, np.ndarray]
+    confidence: dict[str, float]
     midline: Plane
     up: np.ndarray
     anterior: np.ndarray
-    source: dict = field(default_factory=dict)
+    source: dict[str, str] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.points[name]
@@ -120,7 +123,7 @@ class Landmarks:
         """
         n = self.midline.normal
         u = self.up - (self.up @ n) * n
-        return u / np.linalg.norm(u)
+        return cast(np.ndarray, u / np.linalg.norm(u))
 
     @property
     def anterior_axis(self) -> np.ndarray:
@@ -133,7 +136,7 @@ class Landmarks:
         """
         return np.cross(self.midline.normal, self.up_axis)
 
-    def body(self, pts) -> np.ndarray:
+    def body(self, pts: ArrayLike) -> np.ndarray:
         """Mesh-frame points in body coordinates (left of the midline, up, anterior), mm.
 
         The origin is on the midline plane at its ``point``.
@@ -149,9 +152,9 @@ class Landmarks:
             The points in body coordinates.
         """
         m = np.stack([self.left_axis, self.up_axis, self.anterior_axis])
-        return (np.asarray(pts, dtype=np.float64) - self.midline.point) @ m.T
+        return cast(np.ndarray, (np.asarray(pts, dtype=np.float64) - self.midline.point) @ m.T)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The landmarks as a JSON-ready dict (the format :meth:`save` writes).
 
         Returns
@@ -180,7 +183,7 @@ class Landmarks:
         }
 
     @classmethod
-    def from_dict(cls, doc: dict) -> Landmarks:
+    def from_dict(cls, doc: dict[str, Any]) -> Landmarks:
         """The inverse of :meth:`as_dict` (every landmark and the midline needed).
 
         Parameters
@@ -236,7 +239,7 @@ class Landmarks:
         atomic_write_bytes(path, (json.dumps(self.as_dict(), indent=2) + "\n").encode())
         return path
 
-    def with_overrides(self, other: dict) -> Landmarks:
+    def with_overrides(self, other: dict[str, Any]) -> Landmarks:
         """A copy with some landmarks (and/or the midline) replaced, marked ``manual``.
 
         Parameters
@@ -261,7 +264,7 @@ class Landmarks:
         return Landmarks(pts, conf, plane, self.up, self.anterior, src)
 
 
-def read_landmark_file(path: str | Path) -> dict:
+def read_landmark_file(path: str | Path) -> dict[str, Any]:
     """Read a landmarks JSON file (a complete record or overrides).
 
     The format :meth:`Landmarks.save` writes, or a plain object ``{"nipple_left": [x, y, z],
@@ -296,7 +299,7 @@ def read_landmark_file(path: str | Path) -> dict:
         if "landmarks" in doc
         else {k: v for k, v in doc.items() if k not in ("schema", "units", "frame", "midline")}
     )
-    out: dict = {}
+    out: dict[str, Any] = {}
     for k, v in items.items():
         if k not in LANDMARK_NAMES:
             raise InputError(
@@ -368,7 +371,7 @@ def load_landmarks(path: str | Path) -> Landmarks:
 # -- detection ------------------------------------------------------------------------------
 
 
-def _frame(up, anterior) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _frame(up: ArrayLike, anterior: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     u = np.asarray(up, dtype=np.float64).reshape(3)
     a = np.asarray(anterior, dtype=np.float64).reshape(3)
     u = u / np.linalg.norm(u)
@@ -392,7 +395,7 @@ def _voxel_samples(v: np.ndarray, n: np.ndarray, voxel: float) -> tuple[np.ndarr
     return p, q
 
 
-def _offset(tree, p: np.ndarray, n: np.ndarray, idx: np.ndarray, radius: float) -> np.ndarray:
+def _offset(tree: Any, p: np.ndarray, n: np.ndarray, idx: np.ndarray, radius: float) -> np.ndarray:
     """Normal offset (mm) of the mean of each point's ``radius`` neighbourhood: > 0 concave."""
     out = np.zeros(len(idx))
     nb = tree.query_ball_point(p[idx], radius, workers=-1)
@@ -402,7 +405,9 @@ def _offset(tree, p: np.ndarray, n: np.ndarray, idx: np.ndarray, radius: float) 
     return out
 
 
-def _profile(y: np.ndarray, z: np.ndarray, lo: float, hi: float, step: float = 2.0):
+def _profile(
+    y: np.ndarray, z: np.ndarray, lo: float, hi: float, step: float = 2.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     edges = np.arange(lo, hi + step, step)
     b = np.digitize(y, edges) - 1
     ok = (b >= 0) & (b < len(edges) - 1)
@@ -459,7 +464,9 @@ def boundary_loops(faces: np.ndarray) -> list[list[int]]:
     return loops
 
 
-def _nipple_holes(v: np.ndarray, f: np.ndarray, to_body) -> np.ndarray:
+def _nipple_holes(
+    v: np.ndarray, f: np.ndarray, to_body: Callable[[np.ndarray], np.ndarray]
+) -> np.ndarray:
     """(H, 4): body-frame centre and perimeter (mm) of each small hole of the mesh.
 
     Small: perimeter 10 to 90 mm; a scan loses the dark areola around a nipple as such a hole.
@@ -491,7 +498,9 @@ def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.
     if len(q) < 20:
         return None
     cols = np.floor((q[:, 0] - nip[0]) / 5.0).astype(int)
-    fx, fy, fpts = [], [], []
+    fx: Any = []
+    fy: Any = []
+    fpts: Any = []
     for c in np.unique(cols):
         qc = q[cols == c]
         order = np.argsort(-qc[:, 1])  # from the nipple downwards
@@ -516,11 +525,16 @@ def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.
     # the fold is flat at its bottom: the middle of the stretch within 3 mm of the lowest
     low = yq <= yq.min() + 3.0
     xs = float(np.mean(fx[low]))
-    return fpts[np.argmin(np.abs(fx - xs))]
+    return cast(np.ndarray, fpts[np.argmin(np.abs(fx - xs))])
 
 
 def detect_landmarks(
-    vertices, faces, *, up=CAMERA_FRAME[0], anterior=CAMERA_FRAME[1], voxel_mm: float = 2.0
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    *,
+    up: ArrayLike = CAMERA_FRAME[0],
+    anterior: ArrayLike = CAMERA_FRAME[1],
+    voxel_mm: float = 2.0,
 ) -> Landmarks:
     """Propose the torso landmarks and the midline plane from a torso mesh.
 
@@ -653,7 +667,9 @@ def detect_landmarks(
             continue
         conc = _offset(tree, p, n, cand, 12.0)
         cols = np.floor((p[cand, 0] - nip[0]) / 5.0).astype(int)
-        cx, cy, cw = [], [], []
+        cx: Any = []
+        cy: Any = []
+        cw: Any = []
         for cidx in np.unique(cols):
             sel = np.flatnonzero(cols == cidx)
             sel = sel[(p[cand[sel], 1] < nip[1] + 10.0) & (np.abs(p[cand[sel], 0] - nip[0]) < 50.0)]
@@ -724,8 +740,8 @@ def detect_landmarks(
     world = back @ m + c0
     q = MeshQuery(v, f, what="torso mesh")
     snapped = q.closest(world).points
-    for i, k in enumerate(names):
-        if k in in_hole:  # the centre of the hole the nipple left: no surface there
+    for i, name in enumerate(names):
+        if name in in_hole:  # the centre of the hole the nipple left: no surface there
             snapped[i] = world[i]
     plane = Plane.make(plane_b.point @ m + c0, plane_b.normal @ m)
     return Landmarks(
@@ -739,7 +755,12 @@ def detect_landmarks(
 
 
 def landmarks_for(
-    vertices, faces, *, overrides: dict | None = None, up=CAMERA_FRAME[0], anterior=CAMERA_FRAME[1]
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    *,
+    overrides: dict[str, Any] | None = None,
+    up: ArrayLike = CAMERA_FRAME[0],
+    anterior: ArrayLike = CAMERA_FRAME[1],
 ) -> Landmarks:
     """Detected landmarks with ``overrides`` (from :func:`read_landmark_file`) applied.
 

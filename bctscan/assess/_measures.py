@@ -10,8 +10,10 @@ Sides are the patient's: for a camera facing her, her left breast is on the imag
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bctscan.assess._closest import check_mesh
 from bctscan.assess._compare import Plane, asymmetry, boundary_vertices, fit_plane, volume
@@ -35,7 +37,7 @@ class BreastRegion:
     face_mask: np.ndarray = field(repr=False)
     vertex_mask: np.ndarray = field(repr=False)
     plane: Plane
-    ellipse: tuple = (0.0, 0.0, 1.0, 1.0, 1.0)
+    ellipse: tuple[float, float, float, float, float] = (0.0, 0.0, 1.0, 1.0, 1.0)
 
     def radius(self, body: np.ndarray) -> np.ndarray:
         """The outline's elliptic radius of body-coordinate points (<= 1 inside).
@@ -60,7 +62,7 @@ class BreastRegion:
 
 
 def breast_region(
-    vertices, faces, lm: Landmarks, side: str, *, plane: Plane | None = None
+    vertices: ArrayLike, faces: ArrayLike, lm: Landmarks, side: str, *, plane: Plane | None = None
 ) -> BreastRegion:
     """The breast region of one side and its chest-wall plane.
 
@@ -161,7 +163,8 @@ def fill_holes(
         x, y = q @ ax, q @ ay
         areas.append(abs(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
     outer = int(np.argmax(areas))
-    new_v, new_f = [], []
+    new_v: list[np.ndarray] = []
+    new_f: list[np.ndarray] = []
     nv = len(vertices)
     for i, loop in enumerate(loops):
         if i == outer:
@@ -212,19 +215,19 @@ class HeightField:
     volume_ml: float
     measured_ml: float
     coverage: float
-    grid: tuple = (0, 0, 0, 0)
+    grid: tuple[int, int, int, int] = (0, 0, 0, 0)
     measured: np.ndarray | None = field(repr=False, default=None)
 
 
 def breast_height_field(
-    vertices,
-    faces,
+    vertices: ArrayLike,
+    faces: ArrayLike,
     region: BreastRegion,
     lm: Landmarks,
     *,
     cell_mm: float = 2.0,
-    face_mask=None,
-    grid: tuple | None = None,
+    face_mask: ArrayLike | None = None,
+    grid: tuple[int, int, int, int] | None = None,
 ) -> HeightField:
     """The front height field of one breast over its chest-wall plane, gaps filled.
 
@@ -350,11 +353,13 @@ def change_volume(previous: HeightField, current: HeightField) -> float:
     if previous.grid != current.grid:
         raise InputError("the two height fields are on different grids")
     inside = previous.inside
-    both = inside & np.isfinite(previous.measured) & np.isfinite(current.measured)
+    # breast_height_field always fills ``measured``
+    pm, cm = cast(np.ndarray, previous.measured), cast(np.ndarray, current.measured)
+    both = inside & np.isfinite(pm) & np.isfinite(cm)
     if not both.any():
         raise InputError("the two visits share no measured skin in this breast")
     d = np.zeros(inside.shape)
-    d[both] = current.measured[both] - previous.measured[both]
+    d[both] = cm[both] - pm[both]
     ring = binary_dilation(inside, iterations=2) & ~inside
     known = both | ring
     gap = inside & ~both
@@ -367,7 +372,9 @@ def change_volume(previous: HeightField, current: HeightField) -> float:
     return float(d[inside].sum() * previous.cell_mm**2 / 1000.0)
 
 
-def region_volume(vertices, faces, face_mask, plane: Plane) -> float:
+def region_volume(
+    vertices: ArrayLike, faces: ArrayLike, face_mask: ArrayLike, plane: Plane
+) -> float:
     """Volume (ml) between a breast region and the chest-wall plane.
 
     The region's holes are filled first (:func:`fill_holes`); the volume is
@@ -399,19 +406,19 @@ class Measures:
     """Everything ``bctscan measure`` reports (mm, ml, %). See :func:`measure_torso`."""
 
     landmarks: Landmarks
-    volume_ml: dict
+    volume_ml: dict[str, float]
     volume_ratio: float
-    volume_measured_ml: dict
-    coverage: dict
+    volume_measured_ml: dict[str, float]
+    coverage: dict[str, float]
     asymmetry_mean_mm: float
     asymmetry_p95_mm: float
-    distances_mm: dict
+    distances_mm: dict[str, dict[str, float]]
     bra_mm: float
     pbra: float
     pbra_reference: str
-    regions: dict = field(repr=False, default_factory=dict)
+    regions: dict[str, BreastRegion] = field(repr=False, default_factory=dict)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The measures as a JSON-ready dict (what ``bctscan measure --json`` writes).
 
         Returns
@@ -539,7 +546,15 @@ def bra(lm: Landmarks, *, treated: str | None = None) -> tuple[float, float, str
     return b, 100.0 * b / ref, name
 
 
-def surface_distance(vertices, faces, a, b, anterior, *, step_mm: float = 1.0) -> float:
+def surface_distance(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    a: ArrayLike,
+    b: ArrayLike,
+    anterior: ArrayLike,
+    *,
+    step_mm: float = 1.0,
+) -> float:
     """Distance (mm) from ``a`` to ``b`` along the skin, as a tape measure laid over it reads.
 
     The surface is cut by the plane through ``a`` and ``b`` that contains the ``anterior``
@@ -617,7 +632,9 @@ def surface_distance(vertices, faces, a, b, anterior, *, step_mm: float = 1.0) -
     return float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
 
 
-def landmark_distances(lm: Landmarks, vertices=None, faces=None) -> dict:
+def landmark_distances(
+    lm: Landmarks, vertices: ArrayLike | None = None, faces: ArrayLike | None = None
+) -> dict[str, dict[str, float]]:
     """Distances (mm) per side.
 
     Straight lines: ``sternal_notch_to_nipple``, ``nipple_to_midline`` (perpendicular to the
@@ -640,7 +657,11 @@ def landmark_distances(lm: Landmarks, vertices=None, faces=None) -> dict:
     dict
         Distance name to ``{"left": mm, "right": mm}``.
     """
-    out = {"sternal_notch_to_nipple": {}, "nipple_to_midline": {}, "nipple_to_fold": {}}
+    out: dict[str, dict[str, float]] = {
+        "sternal_notch_to_nipple": {},
+        "nipple_to_midline": {},
+        "nipple_to_fold": {},
+    }
     if vertices is not None:
         out.update({"sternal_notch_to_nipple_surface": {}, "nipple_to_fold_surface": {}})
     for s in SIDES:
@@ -650,17 +671,23 @@ def landmark_distances(lm: Landmarks, vertices=None, faces=None) -> dict:
         out["nipple_to_fold"][s] = float(np.linalg.norm(n - lm[f"imf_{s}"]))
         if vertices is not None:
             ant = lm.anterior_axis
+            mesh_faces = cast(ArrayLike, faces)  # given with the vertices
             out["sternal_notch_to_nipple_surface"][s] = surface_distance(
-                vertices, faces, lm["sternal_notch"], n, ant
+                vertices, mesh_faces, lm["sternal_notch"], n, ant
             )
             out["nipple_to_fold_surface"][s] = surface_distance(
-                vertices, faces, n, lm[f"imf_{s}"], ant
+                vertices, mesh_faces, n, lm[f"imf_{s}"], ant
             )
     return out
 
 
 def measure_torso(
-    vertices, faces, lm: Landmarks, *, treated: str | None = None, asymmetry_max_mm: float = 20.0
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    lm: Landmarks,
+    *,
+    treated: str | None = None,
+    asymmetry_max_mm: float = 20.0,
 ) -> Measures:
     """Volumes, asymmetry, distances and pBRA of a torso mesh with its landmarks.
 

@@ -6,8 +6,10 @@ Rigid registration, distances both ways and coverage (mm).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bctscan.assess._closest import MeshQuery, check_mesh
 from bctscan.assess._compare import (
@@ -41,7 +43,7 @@ class ReferenceComparison:
     init: str
     vertices: np.ndarray = field(repr=False)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The comparison as a JSON-ready dict (no per-vertex arrays).
 
         Returns
@@ -87,13 +89,13 @@ class ReferenceComparison:
 
 
 def compare_with_reference(
-    vertices,
-    faces,
-    ref_vertices,
-    ref_faces,
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    ref_vertices: ArrayLike,
+    ref_faces: ArrayLike,
     *,
     init: np.ndarray | None = None,
-    landmark_frames=None,
+    landmark_frames: Any = None,
     coverage_mm: float = 3.0,
     reject_mm: float = 20.0,
 ) -> ReferenceComparison:

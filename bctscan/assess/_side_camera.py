@@ -7,8 +7,10 @@ front (see :mod:`bctscan.assess._contour` for the frames and signs).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bctscan.errors import InputError
 
@@ -26,7 +28,7 @@ class SideCamera:
     D: np.ndarray | None = None
 
     @classmethod
-    def from_truth(cls, truth) -> SideCamera:
+    def from_truth(cls, truth: Any) -> SideCamera:
         """From a GroundTruth-like object's ``side_K``, ``side_R``, ``side_T`` (``side_D`` if any).
 
         Parameters
@@ -53,7 +55,9 @@ class SideCamera:
         return cls.make(K, R, T, getattr(truth, "side_D", None))
 
     @classmethod
-    def make(cls, K, R, T, D=None) -> SideCamera:
+    def make(
+        cls, K: ArrayLike, R: ArrayLike, T: ArrayLike, D: ArrayLike | None = None
+    ) -> SideCamera:
         """A side camera from array-likes, checked and converted.
 
         Parameters
@@ -98,7 +102,7 @@ class SideCamera:
         (N, 3) float ndarray, mm
             The points in the side camera's frame.
         """
-        return points @ self.R.T + self.T
+        return cast(np.ndarray, points @ self.R.T + self.T)
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Project left-camera-frame points into the side image (no distortion).

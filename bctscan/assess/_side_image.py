@@ -5,7 +5,10 @@ The segmentation: Otsu on the smoothed image, the largest component, holes fille
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bctscan.assess._side_camera import SideCamera
 from bctscan.assess._silhouette import Profile
@@ -13,7 +16,11 @@ from bctscan.errors import InputError
 
 
 def segment_side_image(
-    image, *, threshold: float | None = None, coarse_sigma: float = 3.0, sigma: float = 1.0
+    image: ArrayLike,
+    *,
+    threshold: float | None = None,
+    coarse_sigma: float = 3.0,
+    sigma: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray, float, bool]:
     """Segment the torso in a side photograph (coarse, pixel-level mask).
 
@@ -65,7 +72,7 @@ def segment_side_image(
         lo = hi = float(threshold)
     else:
         try:
-            lo, hi = (float(x) for x in threshold_multiotsu(coarse, classes=3))
+            lo, hi = (float(x) for x in cast(Any, threshold_multiotsu)(coarse, classes=3))
         except ValueError:
             raise InputError("side image has too few grey levels to segment the torso") from None
     border = np.concatenate([coarse[0], coarse[-1], coarse[:, 0], coarse[:, -1]])
@@ -82,7 +89,7 @@ def segment_side_image(
 
 
 def image_profile(
-    image,
+    image: ArrayLike,
     camera: SideCamera,
     sign: int,
     *,
@@ -130,7 +137,7 @@ def image_profile(
     inside = (c0 + sign >= 0) & (c0 + sign < w)  # an edge at the image border is no edge
     rows, c0 = rows[inside], c0[inside]
 
-    def sample(cols):
+    def sample(cols: ArrayLike) -> np.ndarray:
         cols = np.asarray(cols)
         ci = np.clip(cols, 0, w - 1)
         return np.where(

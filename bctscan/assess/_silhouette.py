@@ -8,8 +8,10 @@ uncovered one.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bctscan.assess._closest import check_mesh
 from bctscan.assess._side_camera import SideCamera
@@ -51,12 +53,12 @@ def boundary_edge_mask(faces: np.ndarray) -> np.ndarray:
     e.sort(axis=1)
     key = e[:, 0] * (int(f.max()) + 1) + e[:, 1]
     _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    return cnt[inv.reshape(-1)] == 1
+    return cast(np.ndarray, cnt[inv.reshape(-1)] == 1)
 
 
 def mesh_profile(
-    vertices,
-    faces,
+    vertices: ArrayLike,
+    faces: ArrayLike,
     camera: SideCamera,
     sign: int,
     *,
@@ -162,7 +164,10 @@ def mesh_profile(
 
 
 def roi_height_range(
-    truth_or_vertices, camera: SideCamera, faces=None, face_roi=None
+    truth_or_vertices: Any,
+    camera: SideCamera,
+    faces: ArrayLike | None = None,
+    face_roi: ArrayLike | None = None,
 ) -> tuple[float, float] | None:
     """Height range (mm, ``-Y_side``) of a mesh's ROI faces; None when there is no ROI.
 
@@ -199,7 +204,7 @@ def roi_height_range(
     return float(hgt.min()), float(hgt.max())
 
 
-def _mesh_parts(obj, what):
+def _mesh_parts(obj: Any, what: str) -> tuple[Any, Any, Any]:
     if isinstance(obj, (tuple, list)) and len(obj) in (2, 3):
         return obj[0], obj[1], (obj[2] if len(obj) == 3 else None)
     if hasattr(obj, "vertices") and hasattr(obj, "faces"):
@@ -207,7 +212,9 @@ def _mesh_parts(obj, what):
     raise InputError(f"{what} must be (vertices, faces[, face_roi]) or have .vertices and .faces")
 
 
-def near_surface(points, vertices, faces, radius: float) -> np.ndarray:
+def near_surface(
+    points: ArrayLike, vertices: ArrayLike, faces: ArrayLike, radius: float
+) -> np.ndarray:
     """Whether the mesh's surface (not just a vertex) comes within ``radius`` mm of each point.
 
     Exact: a vertex within ``radius`` decides at once; for the other points only the faces

@@ -15,7 +15,8 @@ import logging
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -60,7 +61,7 @@ class SurfaceCheck:
     contour: Any = None
     contour_against: str = ""
     note: str = ""
-    metrics: dict = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
     summary: str = ""
 
 
@@ -87,7 +88,7 @@ def check_surface(
     previous: tuple[np.ndarray, np.ndarray, str] | None = None,
     reference: tuple[np.ndarray, np.ndarray, str] | None = None,
     truth: Any = None,
-    side_image: np.ndarray | str | os.PathLike | None = None,
+    side_image: np.ndarray | str | os.PathLike[str] | None = None,
     side_camera: Any = None,
     contour: bool = True,
     progress: Progress | None = None,
@@ -197,7 +198,8 @@ def check_surface(
                 if not isinstance(side_image, np.ndarray):
                     from bctscan.io import read_image
 
-                    side_image = read_image(side_image)
+                    # not None here: without a reference, this branch needs a side image
+                    side_image = read_image(Path(cast("str | os.PathLike[str]", side_image)))
                 err = contour_error(v, f, side_camera, side_image=side_image)
             out.contour, out.contour_against = err, the(err.source)
             out.metrics["contour"] = err.as_dict()

@@ -3,15 +3,22 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bctscan.errors import InputError
 
+if TYPE_CHECKING:
+    from bctscan.assess._contour import ContourError
+
 
 def capture_contours(
-    vertices: np.ndarray, faces: np.ndarray | None, truth, capture_dir: str | Path | None = None
-):
+    vertices: np.ndarray,
+    faces: np.ndarray | None,
+    truth: Any,
+    capture_dir: str | Path | None = None,
+) -> tuple[list[ContourError], dict[str, str]]:
     """Contour errors against the true mesh and, when the capture has one, the side photograph.
 
     Parameters
@@ -32,7 +39,8 @@ def capture_contours(
     """
     from bctscan.assess._contour import contour_error
 
-    contours, notes = [], {}
+    contours: list[ContourError] = []
+    notes: dict[str, str] = {}
     if faces is None or len(faces) == 0:
         return contours, {"all": "the mesh has no faces (point cloud): no silhouette to compare"}
     try:
