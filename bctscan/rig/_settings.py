@@ -103,6 +103,12 @@ class SettingResult:
 
     @property
     def ok(self) -> bool:
+        """True for ``set``, ``kept`` and ``missing`` (a lacking setting is not a problem).
+
+        Returns
+        -------
+        bool
+        """
         return self.status in ("set", "kept", "missing")
 
 
@@ -116,19 +122,49 @@ class SettingsReport:
     results: list[SettingResult] = field(default_factory=list)
 
     def value(self, setting: str) -> str | None:
-        """The value the camera reports for ``setting`` (None if it lacks it)."""
+        """The value the camera reports for a setting.
+
+        Parameters
+        ----------
+        setting : str
+            Key of :data:`WIDGETS`.
+
+        Returns
+        -------
+        str or None
+            None if the camera lacks it.
+        """
         r = next((r for r in self.results if r.setting == setting), None)
         return r.value if r else None
 
     def problems(self) -> list[str]:
-        """One line per setting the camera did not take as asked."""
+        """One line per setting the camera did not take as asked.
+
+        Returns
+        -------
+        list of str
+            Each naming the camera's role and saying what happened.
+        """
         return [f"{self.role} camera: {r.note}" for r in self.results if not r.ok]
 
     def lacking(self) -> list[str]:
-        """Settings this model does not expose over USB."""
+        """Settings this model does not expose over USB.
+
+        Returns
+        -------
+        list of str
+            Keys of :data:`WIDGETS`.
+        """
         return [r.setting for r in self.results if r.status == "missing"]
 
     def as_dict(self) -> dict:
+        """JSON form (recorded with every frame).
+
+        Returns
+        -------
+        dict
+            ``role``, ``model``, ``serial`` and ``settings``: setting -> its result's fields.
+        """
         return {
             "role": self.role,
             "model": self.model,
@@ -150,7 +186,20 @@ def _norm(text: str) -> str:
 
 
 def wanted_text(settings: CameraSettings, setting: str) -> str | None:
-    """The profile's wish for ``setting`` as text, or None to keep the camera's value."""
+    """The profile's wish for a setting, as text.
+
+    Parameters
+    ----------
+    settings : CameraSettings
+        The profile's settings for one camera.
+    setting : str
+        Key of :data:`WIDGETS`.
+
+    Returns
+    -------
+    str or None
+        E.g. ``"f/8"`` for the aperture; None to keep the camera's value.
+    """
     v = {
         "image_format": settings.image_format,
         "iso": settings.iso,
@@ -170,7 +219,21 @@ def wanted_text(settings: CameraSettings, setting: str) -> str | None:
 
 
 def choose(setting: str, wanted: str, choices: list[str]) -> str | None:
-    """The camera's choice that means ``wanted`` for ``setting``, or None if none does.
+    """The camera's choice that means ``wanted`` for ``setting``.
+
+    Parameters
+    ----------
+    setting : str
+        Key of :data:`WIDGETS`.
+    wanted : str
+        The profile's wish, as :func:`wanted_text` gives it.
+    choices : list of str
+        The camera's choices for the setting.
+
+    Returns
+    -------
+    str or None
+        The matching choice; None if none does.
 
     Examples
     --------
@@ -285,6 +348,20 @@ def read_settings(
     camera, gp, *, role: str, model: str = "", serial: str = "", port=None
 ) -> SettingsReport:
     """The current value of each scan setting on ``camera`` (a ``gphoto2.Camera``), unchanged.
+
+    Parameters
+    ----------
+    camera : gphoto2.Camera
+        An initialised camera.
+    gp : module
+        The ``gphoto2`` module.
+    role, model, serial, port : str
+        For the report and the messages.
+
+    Returns
+    -------
+    SettingsReport
+        One :class:`SettingResult` per entry of :data:`SETTINGS`.
 
     Raises
     ------
@@ -425,7 +502,24 @@ def apply_settings(
 
 
 def choose_or(setting, wanted, widget, g):
-    """The choice meaning ``wanted`` on a read-only widget (to tell if it already is so)."""
+    """The choice meaning ``wanted`` on a read-only widget (to tell if it already is so).
+
+    Parameters
+    ----------
+    setting : str
+        Key of :data:`WIDGETS`.
+    wanted : str
+        The profile's wish, as text.
+    widget : gphoto2.CameraWidget
+        The camera's config widget.
+    g : _Gp
+        The gphoto2 widget types.
+
+    Returns
+    -------
+    object
+        The widget value meaning ``wanted``; None if none does.
+    """
     target, _ = _target_value(g, setting, wanted, widget)
     return target
 
