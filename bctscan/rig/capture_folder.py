@@ -40,10 +40,34 @@ RIG_PROFILE = "rig.json"
 
 
 def sha256_bytes(data: bytes) -> str:
+    """SHA-256 of ``data``.
+
+    Parameters
+    ----------
+    data : bytes
+        The content.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     return hashlib.sha256(data).hexdigest()
 
 
 def sha256_file(path: str | Path) -> str:
+    """SHA-256 of a file's content, read in 1 MiB chunks.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -196,27 +220,73 @@ class CaptureFolder:
             raise InputError(f"{meta_path} is damaged: {exc}") from None
 
     def image_path(self, role: str) -> Path | None:
-        """Path of the ``"left"``, ``"right"`` or ``"side"`` image, or None if absent."""
+        """Path of one image of the capture.
+
+        Parameters
+        ----------
+        role : str
+            ``"left"``, ``"right"`` or ``"side"``.
+
+        Returns
+        -------
+        Path or None
+            None if the capture has no such image.
+        """
         entry = self.frames.get(role)
         return self.path / entry["file"] if entry else None
 
     @property
     def left_path(self) -> Path:
+        """The left image's path.
+
+        Returns
+        -------
+        Path
+        """
         return self.image_path("left")
 
     @property
     def right_path(self) -> Path:
+        """The right image's path.
+
+        Returns
+        -------
+        Path
+        """
         return self.image_path("right")
 
     @property
     def side_path(self) -> Path | None:
+        """The side view's path, or None without one.
+
+        Returns
+        -------
+        Path or None
+        """
         return self.image_path("side")
 
     @property
     def skew_s(self) -> float:
+        """The stereo pair's recorded skew, s (0 when none was recorded).
+
+        Returns
+        -------
+        float
+        """
         return float(self.meta.get("skew_s", 0.0))
 
     def profile(self) -> RigProfile:
+        """The rig profile the capture was taken with (its ``rig.json``).
+
+        Returns
+        -------
+        RigProfile
+
+        Raises
+        ------
+        InputError
+            If ``rig.json`` is missing or invalid.
+        """
         return RigProfile.load(self.path / RIG_PROFILE)
 
     def verify(self) -> list[str]:
@@ -240,7 +310,25 @@ class CaptureFolder:
         return problems
 
     def read(self, role: str, *, grey: bool = True) -> np.ndarray:
-        """Decode one image of the capture (see :func:`bctscan.io.read_image`)."""
+        """Decode one image of the capture (see :func:`bctscan.io.read_image`).
+
+        Parameters
+        ----------
+        role : str
+            ``"left"``, ``"right"`` or ``"side"``.
+        grey : bool, default True
+            Decode as one channel.
+
+        Returns
+        -------
+        (H, W) or (H, W, 3) uint8 or uint16 ndarray
+            Grey, or BGR colour, at the file's own bit depth.
+
+        Raises
+        ------
+        InputError
+            If the capture has no such image or it cannot be decoded.
+        """
         from bctscan.io import read_image
 
         path = self.image_path(role)
