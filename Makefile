@@ -111,7 +111,7 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/rig/pattern.py bctscan/rig/replay.py bctscan/rig/_check.py bctscan/recon/_params.py \
 	bctscan/recon/_capture_qa.py bctscan/cli/capture.py bctscan/rig/_trigger.py \
 	bctscan/rig/_capture.py bctscan/rig/gphoto.py bctscan/rig/_settings.py \
-	bctscan/rig/capture_folder.py \
+	bctscan/rig/capture_folder.py bctscan/cli/rig.py \
 	bctscan/assess/__init__.py bctscan/assess/_accuracy.py bctscan/assess/_closest.py \
 	bctscan/assess/_compare.py bctscan/assess/_contour.py bctscan/assess/_followup.py \
 	bctscan/assess/_landmarks.py bctscan/assess/_measures.py bctscan/assess/_reference.py \

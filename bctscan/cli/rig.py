@@ -24,6 +24,13 @@ def _profile_arg(p: argparse.ArgumentParser, help_: str) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan rig`` sub-commands (list, assign, check, preview) to the command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser(
         "rig", help="the cameras: list, assign left/right, check readiness, live preview"
     )
@@ -116,6 +123,18 @@ def _fmt_info(c) -> list[str]:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
+    """Run ``bctscan rig list``: the cameras on USB and what they report.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0.
+    """
     from bctscan.rig._inventory import inventory
 
     cams, notes = inventory()
@@ -144,6 +163,18 @@ def _profile_path(args) -> Path:
 
 
 def cmd_assign(args: argparse.Namespace) -> int:
+    """Run ``bctscan rig assign``: write the cameras' serials into the rig profile.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     from bctscan.rig.profile import CameraSpec, RigProfile
 
     wanted = {"left": args.left.strip(), "right": args.right.strip()}
@@ -234,13 +265,19 @@ class CommandLineProjector:
     )
 
     def show(self, slide) -> None:
-        pass
+        """Do nothing (the slide is already on the projector).
+
+        Parameters
+        ----------
+        slide : ndarray
+            Ignored.
+        """
 
     def black(self) -> None:
-        pass
+        """Do nothing."""
 
     def white(self) -> None:
-        pass
+        """Do nothing."""
 
 
 def open_cli_rig(
@@ -254,6 +291,27 @@ def open_cli_rig(
 
     ``scene`` and ``scale`` apply to a virtual-rig profile (the app's defaults: the default
     scene at half size).
+
+    Parameters
+    ----------
+    profile_path : str or None
+        The rig profile; None: the default profile if there is one.
+    need_profile : bool, default False
+        Refuse to go on without a profile (instead of taking the cameras by USB order).
+    scene : str, default "default"
+        Virtual rig only: scene name or file.
+    scale : float, default 0.5
+        Virtual rig only: image size factor.
+
+    Returns
+    -------
+    RigReport
+        The opened rig and what opening it noted.
+
+    Raises
+    ------
+    InputError
+        If ``need_profile`` and there is no profile, or the profile is invalid.
     """
     from bctscan.rig import open_rig
     from bctscan.rig.profile import RigProfile, default_profile_path
@@ -272,7 +330,13 @@ def open_cli_rig(
 
 
 def close_cameras(rig) -> None:
-    """Let go of the cameras (so the app or another command can open them)."""
+    """Let go of the cameras (so the app or another command can open them).
+
+    Parameters
+    ----------
+    rig : Rig
+        The opened rig.
+    """
     for cam in {id(c): c for c in (rig.left, rig.right, rig.side) if c is not None}.values():
         if hasattr(cam, "close"):
             cam.close()
@@ -284,6 +348,18 @@ def _projector_note(report) -> str:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    """Run ``bctscan rig check``: the status lights of the rig, and what to do.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 ready, 1 not ready.
+    """
     from bctscan.rig._check import WARN, Item, collect_state
 
     report = open_cli_rig(args.profile, scale=args.scale)
@@ -315,6 +391,18 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_preview(args: argparse.Namespace) -> int:
+    """Run ``bctscan rig preview``: one live-view frame into an image file.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     from bctscan.io import write_image
     from bctscan.rig._preview import live_preview
 
