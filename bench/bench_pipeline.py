@@ -39,7 +39,7 @@ chessboards; renders are cached under ``bench/out/renders``):
 5. **Scaling** of ours: 1504 x 1000 (the sim at scale 0.5), 3008 x 2000 and 6016 x 4000 (the
    scale-1 images resized x2, the calibration scaled to match): seconds per megapixel.
 
-Targets (issue 3): <= 5 s and <= 2.5 GB for the 3008 x 2000 pair. Prints tables (and writes
+Targets: <= 5 s and <= 2.5 GB for the 3008 x 2000 pair. Prints tables (and writes
 them as JSON to ``bench/out/bench_pipeline.json``); exits 0 (2 if a given 8-path configuration
 would not fit in ``--max-hh-gb``).
 """

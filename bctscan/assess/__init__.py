@@ -1,6 +1,6 @@
 """Validation and cosmetic metrics.
 
-Accuracy against ground truth (issue 3), the paper's side-view contour error (Fig. 10),
+Accuracy against ground truth, the paper's side-view contour error (Fig. 10),
 mesh-to-mesh distances for visit-to-visit change and scanner comparison, rigid ICP,
 breast volume and left/right asymmetry. All distances are point-to-triangle and exact
 (:class:`MeshQuery`), in mm.

@@ -1,4 +1,4 @@
-"""Accuracy of a reconstruction against the virtual rig's ground truth (issue 3, "Accuracy").
+"""Accuracy of a reconstruction against the virtual rig's ground truth.
 
 Definitions
 -----------
@@ -48,7 +48,7 @@ class AccuracyTargets:
     coverage_roi_min: float | None = None
 
 
-#: Issue 3, light-skin scene.
+#: The accuracy targets, light-skin scene.
 LIGHT_SKIN_TARGETS = AccuracyTargets(
     name="light-skin",
     mean_max=0.25,
@@ -59,7 +59,7 @@ LIGHT_SKIN_TARGETS = AccuracyTargets(
     coverage_roi_min=0.95,
 )
 
-#: Issue 3, hard scene (dark skin, marks, scar, defect, strong hot spot).
+#: The accuracy targets, hard scene (dark skin, marks, scar, defect, strong hot spot).
 HARD_SCENE_TARGETS = AccuracyTargets(
     name="hard-scene",
     mean_max=0.4,

@@ -24,7 +24,7 @@ def write_validation_plots(
     meta : dict, optional
         Lines for the PDF's header (mesh, truth, scene, ...).
     targets : list of AccuracyTargets, optional
-        Target sets to tick off in the PDF (default: both of issue 3's sets).
+        Target sets to tick off in the PDF (default: both sets, light and hard).
 
     Returns
     -------

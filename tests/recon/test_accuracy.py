@@ -1,4 +1,4 @@
-"""Accuracy against the virtual rig's ground truth (issue 3), calibration ESTIMATED from the
+"""Accuracy against the virtual rig's ground truth, calibration ESTIMATED from the
 rendered chessboards (never the true parameters). Error = point-to-triangle distance of every
 vertex to the true surface; coverage = visible true surface with a vertex within 3 mm.
 
