@@ -98,7 +98,7 @@ NUMPYDOC_PATHS := bctscan/__init__.py bctscan/_api.py bctscan/_cvcompat.py \
 	bctscan/_models.py bctscan/store/__init__.py bctscan/store/_backup.py \
 	bctscan/store/_common.py bctscan/store/_keys.py bctscan/store/_purge.py \
 	bctscan/store/_landmarks.py bctscan/store/_records.py bctscan/store/_export.py \
-	bctscan/store/_verify.py bctscan/store/_audit.py \
+	bctscan/store/_verify.py bctscan/store/_audit.py bctscan/store/_identity.py \
 	bctscan/store/migrations/__init__.py bctscan/store/migrations/env.py \
 	bctscan/store/migrations/versions/__init__.py \
 	bctscan/store/migrations/versions/r0001_initial.py \

@@ -1,11 +1,11 @@
-"""Identifying fields sealed at rest with a key that is not in the study folder.
+r"""Identifying fields sealed at rest with a key that is not in the study folder.
 
 A patient's name, birth date and hospital number are stored only as one AES-256-GCM sealed
 value per patient (``patient_identity.sealed``), bound to that patient's id (a sealed value
 copied onto another patient does not open). The 32-byte key lives where the admin keeps it:
 
 1. the file named by ``$BCTSCAN_IDENTITY_KEY``, else
-2. ``~/.config/bctscan/identity.key`` (``$XDG_CONFIG_HOME``; ``%APPDATA%\\bctscan`` on
+2. ``~/.config/bctscan/identity.key`` (``$XDG_CONFIG_HOME``; ``%APPDATA%\bctscan`` on
    Windows), else
 3. the operating system's keyring, when the optional ``keyring`` package is installed and
    holds a ``bctscan``/``identity-key`` entry.
@@ -38,7 +38,13 @@ _KEYRING = ("bctscan", "identity-key")
 
 
 def default_key_path() -> Path:
-    """``$XDG_CONFIG_HOME/bctscan/identity.key`` (``~/.config``; ``%APPDATA%`` on Windows)."""
+    """Where the identity key lives by default.
+
+    Returns
+    -------
+    Path
+        ``$XDG_CONFIG_HOME/bctscan/identity.key`` (``~/.config``; ``%APPDATA%`` on Windows).
+    """
     if sys.platform == "win32":  # pragma: no cover
         base = Path(os.environ.get("APPDATA") or Path.home() / "AppData" / "Roaming")
     else:
@@ -47,8 +53,13 @@ def default_key_path() -> Path:
 
 
 def key_path() -> Path:
-    """Where the identity key file is looked for (and created): ``$BCTSCAN_IDENTITY_KEY``
-    or :func:`default_key_path`."""
+    """Where the identity key file is looked for (and created).
+
+    Returns
+    -------
+    Path
+        ``$BCTSCAN_IDENTITY_KEY`` or :func:`default_key_path`.
+    """
     env = os.environ.get(KEY_ENV)
     return Path(env).expanduser() if env else default_key_path()
 
@@ -68,6 +79,11 @@ def _decode(text: str, where: str) -> bytes:
 
 def load_key() -> bytes | None:
     """The identity key, or None when it is not available here (see module docstring).
+
+    Returns
+    -------
+    bytes or None
+        The 32-byte key.
 
     Raises
     ------
@@ -100,6 +116,11 @@ def load_key() -> bytes | None:
 def create_key() -> bytes:
     """Create a new key file at :func:`key_path` (mode 0600, never overwriting one).
 
+    Returns
+    -------
+    bytes
+        The new 32-byte key.
+
     Raises
     ------
     StoreError
@@ -130,7 +151,18 @@ def create_key() -> bytes:
 
 
 def key_id(key: bytes) -> str:
-    """The key's fingerprint (recorded in the study; reveals nothing about the key)."""
+    """The key's fingerprint (recorded in the study; reveals nothing about the key).
+
+    Parameters
+    ----------
+    key : bytes
+        The 32-byte key.
+
+    Returns
+    -------
+    str
+        32 hex digits.
+    """
     return hashlib.sha256(b"bctscan identity key id\0" + key).hexdigest()[:32]
 
 
@@ -145,7 +177,29 @@ def seal(
     birth_date: _dt.date | None,
     hospital_number: str | None,
 ) -> str:
-    """The sealed (encrypted and authenticated) form of one patient's identifying fields."""
+    """The sealed (encrypted and authenticated) form of one patient's identifying fields.
+
+    Parameters
+    ----------
+    key : bytes
+        The 32-byte key.
+    patient_id : str
+        The patient's id; the sealed value opens only for it.
+    name, hospital_number : str or None
+        The fields as given.
+    birth_date : date or None
+        The birth date.
+
+    Returns
+    -------
+    str
+        A versioned, URL-safe base64 text (nonce + AES-256-GCM ciphertext).
+
+    Raises
+    ------
+    InputError
+        If ``birth_date`` is not a date.
+    """
     from cryptography.hazmat.primitives.ciphers.aead import AESGCM
 
     if birth_date is not None and not isinstance(birth_date, _dt.date):
@@ -165,7 +219,21 @@ def seal(
 def unseal(
     key: bytes, patient_id: str, sealed: str
 ) -> tuple[str | None, _dt.date | None, str | None]:
-    """``(name, birth_date, hospital_number)`` from :func:`seal`'s output.
+    """The identifying fields from :func:`seal`'s output.
+
+    Parameters
+    ----------
+    key : bytes
+        The 32-byte key.
+    patient_id : str
+        The patient's id the value was sealed for.
+    sealed : str
+        :func:`seal`'s output.
+
+    Returns
+    -------
+    tuple of (str or None, date or None, str or None)
+        ``(name, birth_date, hospital_number)``.
 
     Raises
     ------
@@ -191,7 +259,19 @@ def unseal(
 
 
 def locked_error(what: str = "") -> StoreError:
-    """The error for identity work without the key (one line, what to do)."""
+    """The error for identity work without the key (one line, what to do).
+
+    Parameters
+    ----------
+    what : str, optional
+        Appended after "is not available" (e.g. ``" (the key file found is not this study's
+        key)"``).
+
+    Returns
+    -------
+    StoreError
+        Not raised: the caller raises it.
+    """
     path = key_path()
     return StoreError(
         f"identity locked: the key file {path} is not available{what}; ask the "
