@@ -1,0 +1,1 @@
+"""Icons, the style sheet and other files the app ships (read with importlib.resources)."""

@@ -27,8 +27,10 @@ def array_to_pixmap(img) -> QPixmap:
     return QPixmap.fromImage(img if isinstance(img, QImage) else array_to_qimage(img))
 
 
-HINT = ("Arms slightly away from the body, standing straight, breathing normally. "
-        "Press Capture (or the Space bar) when ready.")
+HINT = (
+    "Arms slightly away from the body, standing straight, breathing normally. "
+    "Press Capture (or the Space bar) when ready."
+)
 
 
 class PreviewView(QWidget):
@@ -47,7 +49,7 @@ class PreviewView(QWidget):
         self.message = message
         self.update()
 
-    def paintEvent(self, event) -> None:  # noqa: N802
+    def paintEvent(self, event) -> None:
         p = QPainter(self)
         p.setRenderHint(QPainter.RenderHint.Antialiasing)
         p.fillRect(self.rect(), QColor("#20242a"))
@@ -55,7 +57,9 @@ class PreviewView(QWidget):
         if self.pixmap is not None and not self.pixmap.isNull():
             pw, ph = self.pixmap.width(), self.pixmap.height()
             s = min(r.width() / pw, r.height() / ph)
-            target = QRectF(r.center().x() - pw * s / 2, r.center().y() - ph * s / 2, pw * s, ph * s)
+            target = QRectF(
+                r.center().x() - pw * s / 2, r.center().y() - ph * s / 2, pw * s, ph * s
+            )
             p.drawPixmap(target, self.pixmap, QRectF(0, 0, pw, ph))
         else:
             target = r.adjusted(20, 20, -20, -20)
@@ -64,12 +68,19 @@ class PreviewView(QWidget):
         p.setPen(pen)
         cx = target.center().x()
         p.drawLine(int(cx), int(target.top()), int(cx), int(target.bottom()))
-        box = QRectF(cx - target.width() * 0.28, target.top() + target.height() * 0.06,
-                     target.width() * 0.56, target.height() * 0.88)
+        box = QRectF(
+            cx - target.width() * 0.28,
+            target.top() + target.height() * 0.06,
+            target.width() * 0.56,
+            target.height() * 0.88,
+        )
         p.drawRoundedRect(box, 18, 18)
         p.setPen(QColor("#e8eef5"))
-        p.drawText(r.adjusted(10, 6, -10, -6), Qt.AlignmentFlag.AlignBottom | Qt.AlignmentFlag.AlignLeft,
-                   self.message or "Patient's torso inside the green box, centre line on the sternum.")
+        p.drawText(
+            r.adjusted(10, 6, -10, -6),
+            Qt.AlignmentFlag.AlignBottom | Qt.AlignmentFlag.AlignLeft,
+            self.message or "Patient's torso inside the green box, centre line on the sternum.",
+        )
         p.end()
 
 

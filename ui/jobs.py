@@ -29,10 +29,17 @@ class JobRegistry(dict):
         self._parent = parent
         self._on_failure = on_failure
 
-    def start(self, key: str, fn: Callable[..., Any], *, done: Callable[..., None] | None = None,
-              failed: Callable[[BaseException], None] | None = None,
-              cancelled: Callable[..., None] | None = None,
-              progress: Callable[..., None] | None = None, quiet: bool = False) -> Job:
+    def start(
+        self,
+        key: str,
+        fn: Callable[..., Any],
+        *,
+        done: Callable[..., None] | None = None,
+        failed: Callable[[BaseException], None] | None = None,
+        cancelled: Callable[..., None] | None = None,
+        progress: Callable[..., None] | None = None,
+        quiet: bool = False,
+    ) -> Job:
         """Run ``fn(progress, cancel)`` off the GUI thread as the job of kind ``key``.
 
         Parameters
@@ -55,7 +62,9 @@ class JobRegistry(dict):
         """
         job = Job(fn, name=key, parent=self._parent, quiet=quiet)
 
-        def forget() -> None:  # before the handlers run, so they may start the next job of this kind
+        def forget() -> (
+            None
+        ):  # before the handlers run, so they may start the next job of this kind
             if self.get(key) is job:
                 del self[key]
 
@@ -64,10 +73,11 @@ class JobRegistry(dict):
                 forget()
                 if handler is not None:
                     handler(*args)
+
             return call
 
         job.done.connect(wrap(done))
-        job.failed.connect(wrap(failed or (lambda exc: self._on_failure(exc))))
+        job.failed.connect(wrap(failed or self._on_failure))
         job.cancelled.connect(wrap(cancelled))
         if progress:
             job.progress.connect(progress)

@@ -15,6 +15,18 @@ from __future__ import annotations
 
 import logging
 
+from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtGui import QKeySequence
+from PySide6.QtWidgets import (
+    QHBoxLayout,
+    QLabel,
+    QMainWindow,
+    QPushButton,
+    QStackedWidget,
+    QVBoxLayout,
+    QWidget,
+)
+
 from bctscan_ui import errors
 from bctscan_ui.capture import CapturePage
 from bctscan_ui.jobs import JobRegistry
@@ -46,17 +58,6 @@ from bctscan_ui.window_common import (  # noqa: F401  (re-exported: tests and ui
     remove_working_capture,
 )
 from bctscan_ui.workers import Job, cancel_all
-from PySide6.QtCore import Qt, QTimer, Signal
-from PySide6.QtGui import QKeySequence
-from PySide6.QtWidgets import (
-    QHBoxLayout,
-    QLabel,
-    QMainWindow,
-    QPushButton,
-    QStackedWidget,
-    QVBoxLayout,
-    QWidget,
-)
 
 log = logging.getLogger("bctscan_ui.main")
 
@@ -89,7 +90,7 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         self.verdict = None  # ui.verdict.Verdict of the result on screen
         self._lock_dialog = None
         self.calibration = None
-        self.jobs = JobRegistry(self, lambda exc: self.fail(exc))
+        self.jobs = JobRegistry(self, lambda exc: self.fail(exc))  # noqa: PLW0108  late-bound: fail may be replaced
         self._closing = False
         self.projector = QtProjector(self.settings.projector_screen, self)
 
@@ -109,7 +110,7 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         hl.addWidget(self.operator_label)
         self.login_button = QPushButton("Log in")
         self.login_button.setObjectName("loginButton")
-        self.login_button.clicked.connect(lambda: self.study_for_ui())
+        self.login_button.clicked.connect(lambda: self.study_for_ui())  # noqa: PLW0108  drops clicked's bool
         hl.addWidget(self.login_button)
         self.change_patient = QPushButton("Change patient")
         self.change_patient.setObjectName("changePatient")
@@ -185,10 +186,19 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
             from bctscan_ui.procworker import shared
 
             # the worker process: the pipeline and the comparisons run there
-            shared().warm(["bctscan.recon", "bctscan.assess", "bctscan.sim", "bctscan_ui.processing"])
+            shared().warm(
+                ["bctscan.recon", "bctscan.assess", "bctscan.sim", "bctscan_ui.processing"]
+            )
             # this process: the 3D view and the plots
-            for name in ("trimesh", "matplotlib.figure", "matplotlib.backends.backend_qtagg",
-                         "pyvista", "pyvistaqt", "bctscan.recon", "bctscan.report"):
+            for name in (
+                "trimesh",
+                "matplotlib.figure",
+                "matplotlib.backends.backend_qtagg",
+                "pyvista",
+                "pyvistaqt",
+                "bctscan.recon",
+                "bctscan.report",
+            ):
                 if cancel.is_set():
                     break
                 importlib.import_module(name)
@@ -199,7 +209,10 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
             if self.stack.currentIndex() == CAPTURE:
                 QTimer.singleShot(0, self.result_view.prepare)
 
-        self._run("prewarm", work, done=done, failed=lambda exc: log.warning("prewarm failed: %r", exc))
+        self._run(
+            "prewarm", work, done=done, failed=lambda exc: log.warning("prewarm failed: %r", exc)
+        )
+
     # ------------------------------------------------------------------ keyboard
     def _build_keys(self) -> None:
         """Space captures (only where capturing is possible), Esc cancels processing, R
@@ -209,23 +222,31 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         # the capture page's own Space shortcut gives way to this one: one place decides
         self.capture_page.shortcut.setEnabled(False)
         self.keys = {}
-        for name, key, slot in (("space", Qt.Key.Key_Space, self.on_space),
-                                ("escape", Qt.Key.Key_Escape, self.on_escape),
-                                ("retake", Qt.Key.Key_R, self.on_retake_key)):
+        for name, key, slot in (
+            ("space", Qt.Key.Key_Space, self.on_space),
+            ("escape", Qt.Key.Key_Escape, self.on_escape),
+            ("retake", Qt.Key.Key_R, self.on_retake_key),
+        ):
             sc = QShortcut(QKeySequence(key), self)
             sc.setContext(Qt.ShortcutContext.WindowShortcut)
             sc.activated.connect(slot)
             self.keys[name] = sc
 
-    def eventFilter(self, obj, event) -> bool:  # noqa: N802
+    def eventFilter(self, obj, event) -> bool:
         """Enter on a focused button of this window presses it (only the key that reached the
         button itself: an Enter a line edit passed on never presses the next button)."""
         from PySide6.QtCore import QEvent
         from PySide6.QtWidgets import QPushButton
 
-        if (event.type() == QEvent.Type.KeyPress and event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter)
-                and isinstance(obj, QPushButton) and obj.window() is self and obj.isEnabled()
-                and obj.parent() is not self.result_view and not event.isAutoRepeat()):
+        if (
+            event.type() == QEvent.Type.KeyPress
+            and event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter)
+            and isinstance(obj, QPushButton)
+            and obj.window() is self
+            and obj.isEnabled()
+            and obj.parent() is not self.result_view
+            and not event.isAutoRepeat()
+        ):
             obj.click()
             return True
         return False
@@ -241,17 +262,20 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
 
     def on_retake_key(self) -> None:
         if self.session.state in (QA_STATE, PROCESSING) or (
-                self.session.state == RESULT_STATE and self.result_view.ready()):
+            self.session.state == RESULT_STATE and self.result_view.ready()
+        ):
             self.retake()
 
-    def keyPressEvent(self, event) -> None:  # noqa: N802
+    def keyPressEvent(self, event) -> None:
         """Enter presses the focused button (Space is the capture key only); on the result
         screen it accepts (once the input guard has passed)."""
-        if event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter):
-            if self.session.state == RESULT_STATE:
-                self.accept()
-                event.accept()
-                return
+        if (
+            event.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter)
+            and self.session.state == RESULT_STATE
+        ):
+            self.accept()
+            event.accept()
+            return
         super().keyPressEvent(event)
 
     # ------------------------------------------------------------------ errors
@@ -259,14 +283,24 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         errors.report(exc, title=title, parent=self)
 
     # ------------------------------------------------------------------ rig
-    def _run(self, key: str, fn, *, done=None, failed=None, cancelled=None, progress=None,
-             quiet: bool = False) -> Job | None:
+    def _run(
+        self,
+        key: str,
+        fn,
+        *,
+        done=None,
+        failed=None,
+        cancelled=None,
+        progress=None,
+        quiet: bool = False,
+    ) -> Job | None:
         """Start ``fn(progress, cancel)`` as the job of kind ``key`` (:class:`ui.jobs.JobRegistry`);
         nothing once the window is closing."""
         if self._closing:
             return None
-        return self.jobs.start(key, fn, done=done, failed=failed, cancelled=cancelled, progress=progress,
-                               quiet=quiet)
+        return self.jobs.start(
+            key, fn, done=done, failed=failed, cancelled=cancelled, progress=progress, quiet=quiet
+        )
 
     def reopen_rig(self) -> None:
         """(Re)detect cameras and open the rig off the GUI thread, then refresh the status."""
@@ -277,16 +311,17 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         opener = self._rig_opener
 
         def work(progress, cancel):
-            from bctscan_ui.rigs import open_rig
-
             from bctscan_ui.exposure_check import stored_white_level, with_white_level
+            from bctscan_ui.rigs import open_rig
 
             if opener is not None:
                 handle = opener(settings, projector)
             else:
                 handle = open_rig(settings.rig_profile, settings.scene, settings.scale, projector)
             alpha = stored_white_level(settings.rig_profile)
-            if handle.rig is not None and alpha is not None:  # the virtual rig's profile is its scene's
+            if (
+                handle.rig is not None and alpha is not None
+            ):  # the virtual rig's profile is its scene's
                 handle.rig.profile = with_white_level(handle.rig.profile, alpha)
             return handle
 
@@ -333,7 +368,9 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         if self.handle is None or self.rig_state is None:
             return "Checking the rig…"
         if self.handle.rig is None or not self.rig_state.ready:
-            first = self.rig_state.todo[0] if self.rig_state.todo else "see the red line at the bottom"
+            first = (
+                self.rig_state.todo[0] if self.rig_state.todo else "see the red line at the bottom"
+            )
             return "Cannot capture: " + first[0].lower() + first[1:]
         if self.calibration is None:
             return "Cannot capture without a calibration: Tools > Calibrate the cameras."
@@ -355,7 +392,7 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         self.capture_page.set_blocked(why)
 
     # ------------------------------------------------------------------ closing
-    def closeEvent(self, event) -> None:  # noqa: N802
+    def closeEvent(self, event) -> None:
         self._closing = True
         self.idle.stop()
         from PySide6.QtWidgets import QApplication

@@ -13,6 +13,8 @@ import time
 import uuid
 from pathlib import Path
 
+from PySide6.QtCore import QTimer
+
 from bctscan_ui.session import (
     CAPTURED,
     CLEARED,
@@ -35,7 +37,6 @@ from bctscan_ui.window_common import (
     Shot,
     remove_working_capture,
 )
-from PySide6.QtCore import QTimer
 
 log = logging.getLogger("bctscan_ui.main")
 
@@ -51,7 +52,9 @@ def app_slide(profile, gamma: float = 1.0):
     from bctscan.recon._assistant import scaled_slide
     from bctscan.rig import render_slide
 
-    return scaled_slide(render_slide(profile.pattern), profile.pattern.white_level, projector_gamma=gamma)
+    return scaled_slide(
+        render_slide(profile.pattern), profile.pattern.white_level, projector_gamma=gamma
+    )
 
 
 def settings_words(reports: dict, warnings: list) -> tuple[bool, str, str]:
@@ -67,11 +70,19 @@ def settings_words(reports: dict, warnings: list) -> tuple[bool, str, str]:
         for role, rep in reports.items():
             vals = [f"{r.setting} {r.value}" for r in rep.results if r.status == "set" and r.value]
             taken.append(f"{role}: {', '.join(vals) or 'kept as they were'}")
-        return True, "Both cameras took the rig profile's settings and read them back alike (" + \
-            "; ".join(taken) + ").", ""
-    return (False, "Camera settings: " + "; ".join(w.rstrip(".") for w in warnings) + ".",
-            "Check the camera settings (or the rig profile) before the next patient; this pair is "
-            "still processed.")
+        return (
+            True,
+            "Both cameras took the rig profile's settings and read them back alike ("
+            + "; ".join(taken)
+            + ").",
+            "",
+        )
+    return (
+        False,
+        "Camera settings: " + "; ".join(w.rstrip(".") for w in warnings) + ".",
+        "Check the camera settings (or the rig profile) before the next patient; this pair is "
+        "still processed.",
+    )
 
 
 def with_rig_checks(qa, result):
@@ -129,9 +140,17 @@ class PagesMixin:
     def _render(self, session: Session | None = None) -> None:
         """Show the session: the page for its state, the header, what may be pressed."""
         s = self.session
-        pages = {PATIENT_STATE: PATIENT, VISIT: PATIENT, CLEARED: PATIENT, SAVED: PATIENT,
-                 POSITIONING: CAPTURE, CAPTURED: REVIEW, QA_STATE: REVIEW, PROCESSING: REVIEW,
-                 RESULT_STATE: RESULT}
+        pages = {
+            PATIENT_STATE: PATIENT,
+            VISIT: PATIENT,
+            CLEARED: PATIENT,
+            SAVED: PATIENT,
+            POSITIONING: CAPTURE,
+            CAPTURED: REVIEW,
+            QA_STATE: REVIEW,
+            PROCESSING: REVIEW,
+            RESULT_STATE: RESULT,
+        }
         self.stack.setCurrentIndex(pages[s.state])
         if getattr(self, "_lock_dialog", None) is not None:
             self.who.setText("Locked")  # nothing of the patient while locked
@@ -165,9 +184,12 @@ class PagesMixin:
             return
         from PySide6.QtWidgets import QMessageBox
 
-        box = QMessageBox(QMessageBox.Icon.Question, "Drop this scan?",
-                          f"The scan of {self.session.patient_id} is not saved. Drop it and change "
-                          "patient?", parent=self)
+        box = QMessageBox(
+            QMessageBox.Icon.Question,
+            "Drop this scan?",
+            f"The scan of {self.session.patient_id} is not saved. Drop it and change patient?",
+            parent=self,
+        )
         box.setObjectName("dropScanBox")
         keep = box.addButton("Keep it", QMessageBox.ButtonRole.RejectRole)
         drop = box.addButton("Drop it and change patient", QMessageBox.ButtonRole.DestructiveRole)
@@ -194,7 +216,11 @@ class PagesMixin:
 
     def back_to_visits(self) -> None:
         """Back from the capture screen to this patient's visits (the patient stays)."""
-        if "accept" in self.jobs or "capture" in self.jobs or self.session.state not in (POSITIONING, CAPTURED, QA_STATE, RESULT_STATE):
+        if (
+            "accept" in self.jobs
+            or "capture" in self.jobs
+            or self.session.state not in (POSITIONING, CAPTURED, QA_STATE, RESULT_STATE)
+        ):
             return
         if "process" in self.jobs:
             self.cancel_processing()
@@ -203,7 +229,9 @@ class PagesMixin:
         self.result_view.clear()
         self._discard_scan()
         self.session.back_to_visit()
-        self.patient_panel.message.setText(f"Choose or add the visit for {self.session.patient_id}.")
+        self.patient_panel.message.setText(
+            f"Choose or add the visit for {self.session.patient_id}."
+        )
         self.stage_changed.emit("patient")
 
     def on_found(self, patient) -> None:
@@ -219,8 +247,9 @@ class PagesMixin:
             self.session.choose_visit(patient, visit)
         except SessionError as exc:
             log.error("visit refused: %s", exc)
-            self.patient_panel.message.setText("Find the patient again (press Find / create), then "
-                                               "choose the visit.")
+            self.patient_panel.message.setText(
+                "Find the patient again (press Find / create), then choose the visit."
+            )
             return
         self.go_capture()
 
@@ -263,8 +292,11 @@ class PagesMixin:
         if outcome is not None and outcome[0] != self.session.patient_id:
             self.exposure_outcome = None  # another patient: their own check
             self.capture_page.exposure.reset()
-        self.capture_page.title.setText(f"Position the patient ({self.patient.study_id})"
-                                        if self.patient else "Position the patient")
+        self.capture_page.title.setText(
+            f"Position the patient ({self.patient.study_id})"
+            if self.patient
+            else "Position the patient"
+        )
         self._render()
         self.capture_page.capture_button.setFocus()
         self.preview_timer.start()
@@ -274,12 +306,16 @@ class PagesMixin:
         self.stage_changed.emit("capture")
 
     def refresh_preview(self) -> None:
-        if self.stack.currentIndex() != CAPTURE or any(k in self.jobs for k in ("preview", "capture", "exposure")):
+        if self.stack.currentIndex() != CAPTURE or any(
+            k in self.jobs for k in ("preview", "capture", "exposure")
+        ):
             return
         rig = self.handle.rig if self.handle else None
         cam = getattr(rig, "left", None)
         if cam is None:
-            self.capture_page.preview.set_image(None, "No preview: the left camera is not available.")
+            self.capture_page.preview.set_image(
+                None, "No preview: the left camera is not available."
+            )
             return
 
         def work(progress, cancel):
@@ -289,15 +325,23 @@ class PagesMixin:
             if img is None:
                 virtual = self.handle is not None and self.handle.kind == "virtual"
                 self.capture_page.preview.set_image(
-                    None, "The virtual rig gives no live preview: the mannequin stands on its mark."
-                    if virtual else "This camera gives no live preview: check the position through "
-                    "the viewfinder, using the guide lines on the floor.")
+                    None,
+                    "The virtual rig gives no live preview: the mannequin stands on its mark."
+                    if virtual
+                    else "This camera gives no live preview: check the position through "
+                    "the viewfinder, using the guide lines on the floor.",
+                )
                 self.preview_timer.stop()
             else:
                 self.capture_page.preview.set_image(img, "")
 
-        self._run("preview", work, done=show, failed=lambda exc: log.warning("preview failed: %s", exc),
-                  quiet=True)
+        self._run(
+            "preview",
+            work,
+            done=show,
+            failed=lambda exc: log.warning("preview failed: %s", exc),
+            quiet=True,
+        )
 
     # ------------------------------------------------------------------ exposure check
     def exposure_blocker(self) -> str:
@@ -330,8 +374,14 @@ class PagesMixin:
 
         def work(progress, cancel):
             try:
-                return run_check(rig, gamma=gamma, patient=patient, profile_path=profile_path,
-                                 progress=progress, cancel=cancel)
+                return run_check(
+                    rig,
+                    gamma=gamma,
+                    patient=patient,
+                    profile_path=profile_path,
+                    progress=progress,
+                    cancel=cancel,
+                )
             finally:
                 projector.hide()
 
@@ -349,11 +399,19 @@ class PagesMixin:
 
         def cancelled():
             panel.set_running(False)
-            panel.set_progress("Exposure check cancelled: the cameras keep the settings of the last test pair.")
+            panel.set_progress(
+                "Exposure check cancelled: the cameras keep the settings of the last test pair."
+            )
             self._exposure_over()
 
-        self._run("exposure", work, done=done, failed=failed, cancelled=cancelled,
-                  progress=lambda text, fraction: panel.set_progress(text))
+        self._run(
+            "exposure",
+            work,
+            done=done,
+            failed=failed,
+            cancelled=cancelled,
+            progress=lambda text, fraction: panel.set_progress(text),
+        )
         self._update_capture_enabled()
 
     def _exposure_over(self) -> None:
@@ -398,38 +456,49 @@ class PagesMixin:
         self._update_capture_enabled()
 
     def capture(self) -> None:
-        if ("capture" in self.jobs or "exposure" in self.jobs or "exposure-apply" in self.jobs
-                or "settings" in self.jobs or self.capture_blocker() or not self.session.can_capture
-                or not self.logged_in):
+        if (
+            "capture" in self.jobs
+            or "exposure" in self.jobs
+            or "exposure-apply" in self.jobs
+            or "settings" in self.jobs
+            or self.capture_blocker()
+            or not self.session.can_capture
+            or not self.logged_in
+        ):
             return
         self.preview_timer.stop()
         self.capture_page.set_busy(True)
         rig = self.handle.rig
         dest = Path(self.settings.captures_dir) / (
-            _dt.datetime.now().strftime("%Y%m%d-%H%M%S-") + uuid.uuid4().hex[:8])
+            _dt.datetime.now().strftime("%Y%m%d-%H%M%S-") + uuid.uuid4().hex[:8]
+        )
         calib_id = self.calibration.id if self.calibration is not None else None
         visit_id = getattr(self.visit, "id", None)
         projector = self.projector
         gamma = projector_gamma(self.handle)
 
         def work(progress, cancel):
-            from bctscan_ui.procworker import shared
-
             from bctscan.rig._capture import capture_to_folder
+            from bctscan_ui.procworker import shared
 
             progress("shoot", 0.0)
             try:
                 # the library's capture, as `bctscan capture`: settings set and read back,
                 # both cameras released together, the timing checked, partial pictures kept
-                result = capture_to_folder(rig, dest, slide=app_slide(rig.profile, gamma),
-                                           meta={"calibration_id": calib_id, "visit_id": visit_id,
-                                                 "app": "bctscan-gui"})
+                result = capture_to_folder(
+                    rig,
+                    dest,
+                    slide=app_slide(rig.profile, gamma),
+                    meta={"calibration_id": calib_id, "visit_id": visit_id, "app": "bctscan-gui"},
+                )
             finally:
                 projector.hide()
             folder = result.folder
             left, right = folder.read("left"), folder.read("right")
             progress("check", 0.8)
-            qa = shared().call("bctscan.recon:run_capture_checks", left, right, result.timing.skew_s)
+            qa = shared().call(
+                "bctscan.recon:run_capture_checks", left, right, result.timing.skew_s
+            )
             qa = with_rig_checks(qa, result)
             from bctscan_ui.capture import thumbnail
 
@@ -439,8 +508,12 @@ class PagesMixin:
             return out
 
         taken_for = (self.session.patient_id, visit_id)
-        self._run("capture", work, done=lambda shot: self._captured(shot, taken_for),
-                  failed=self._capture_failed)
+        self._run(
+            "capture",
+            work,
+            done=lambda shot: self._captured(shot, taken_for),
+            failed=self._capture_failed,
+        )
 
     def _capture_failed(self, exc) -> None:
         self.capture_page.set_busy(False)
@@ -475,7 +548,12 @@ class PagesMixin:
             QTimer.singleShot(50, self.process)  # after the review page is on screen
 
     def retake(self) -> None:
-        if "accept" in self.jobs or self.session.state not in (CAPTURED, QA_STATE, PROCESSING, RESULT_STATE):
+        if "accept" in self.jobs or self.session.state not in (
+            CAPTURED,
+            QA_STATE,
+            PROCESSING,
+            RESULT_STATE,
+        ):
             return
         if "process" in self.jobs:
             self.cancel_processing()
@@ -500,22 +578,37 @@ class PagesMixin:
             prev = self._previous_surface(study, patient, visit)  # store reads, off the GUI thread
             # surface, then the comparisons (last visit, reference/truth, contour error), all in
             # the worker process; the 3D view is only put in the window once they are done
-            return shared().call("bctscan_ui.processing:process_shot", shot.left, shot.right, calib,
-                                 progress=progress, cancel=cancel, previous=prev,
-                                 side_path=shot.folder.side_path, capture_dir=shot.folder.path)
+            return shared().call(
+                "bctscan_ui.processing:process_shot",
+                shot.left,
+                shot.right,
+                calib,
+                progress=progress,
+                cancel=cancel,
+                previous=prev,
+                side_path=shot.folder.side_path,
+                capture_dir=shot.folder.path,
+            )
 
         self.review_page.set_processing(True, with_previous=self._has_previous_visit())
         self.stage_changed.emit("processing")
         self._t_process = time.perf_counter()
-        self._run("process", work, done=lambda out: self._processed(scan, out),
-                  failed=self._process_failed, cancelled=self._process_cancelled,
-                  progress=self.review_page.stages.update_stage)
+        self._run(
+            "process",
+            work,
+            done=lambda out: self._processed(scan, out),
+            failed=self._process_failed,
+            cancelled=self._process_cancelled,
+            progress=self.review_page.stages.update_stage,
+        )
 
     def _has_previous_visit(self) -> bool:
         """True when an earlier visit of this patient exists (the comparison is a stage then)."""
         visits = getattr(self.patient_panel, "visits", []) or []
-        return any(getattr(v, "captures", 0) and getattr(v, "id", None) != getattr(self.visit, "id", None)
-                   for v in visits)
+        return any(
+            getattr(v, "captures", 0) and getattr(v, "id", None) != getattr(self.visit, "id", None)
+            for v in visits
+        )
 
     def cancel_processing(self) -> None:
         job = self.jobs.get("process")
@@ -567,13 +660,15 @@ class PagesMixin:
         """Landmarks corrected before the scan is saved: stored with the visit on Accept."""
         self._after_save = {**getattr(self, "_after_save", {}), "landmarks": doc}
         self.result_view.landmark_panel.status.setText(
-            "Kept: they are saved with the visit when you accept the scan.")
+            "Kept: they are saved with the visit when you accept the scan."
+        )
 
     def report_after_save(self, path: str) -> None:
         """A visit report asked for before the scan is saved: written once it is accepted."""
         self._after_save = {**getattr(self, "_after_save", {}), "report": path}
         self.result_view.summary.setText(
-            f"The visit report is written to {path} when you accept and save this scan.")
+            f"The visit report is written to {path} when you accept and save this scan."
+        )
 
     def _previous_surface(self, study, patient, visit):
         """(vertices, faces, label) of this patient's latest earlier accepted surface, or None."""
@@ -587,7 +682,11 @@ class PagesMixin:
 
     def accept(self) -> None:
         """Accept and save; a surface whose verdict is not good needs "Save anyway" first."""
-        if self.session.state != RESULT_STATE or "accept" in self.jobs or not self.result_view.ready():
+        if (
+            self.session.state != RESULT_STATE
+            or "accept" in self.jobs
+            or not self.result_view.ready()
+        ):
             return
         if not self.result_view.good:
             self._confirm_save_anyway()
@@ -597,8 +696,12 @@ class PagesMixin:
     def _confirm_save_anyway(self) -> None:
         from PySide6.QtWidgets import QMessageBox
 
-        box = QMessageBox(QMessageBox.Icon.Warning, "Save this surface anyway?",
-                          "This surface did not pass its own check. A retake is better.", parent=self)
+        box = QMessageBox(
+            QMessageBox.Icon.Warning,
+            "Save this surface anyway?",
+            "This surface did not pass its own check. A retake is better.",
+            parent=self,
+        )
         box.setObjectName("saveAnywayBox")
         box.setInformativeText(self.result_view.verdict.text())
         retake = box.addButton("Retake", QMessageBox.ButtonRole.RejectRole)
@@ -640,13 +743,19 @@ class PagesMixin:
         landmarks = getattr(self, "_after_save", {}).get("landmarks")
 
         def work(progress, cancel):
-            saved = study.save_result(patient, visit, shot.folder, shot.qa.as_dict(), recon, calib_path,
-                                      metrics=metrics)
+            saved = study.save_result(
+                patient, visit, shot.folder, shot.qa.as_dict(), recon, calib_path, metrics=metrics
+            )
             if landmarks is not None:
                 study.save_visit_landmarks(visit, landmarks, saved.reconstruction_id)
             return saved
 
-        self._run("accept", work, done=lambda saved: self._accepted(scan, saved), failed=self._accept_failed)
+        self._run(
+            "accept",
+            work,
+            done=lambda saved: self._accepted(scan, saved),
+            failed=self._accept_failed,
+        )
 
     def _write_visit_report(self, study, visit_id, path: str) -> None:
         """Write the just-saved visit's report in the background; say when it is there."""
@@ -666,7 +775,8 @@ class PagesMixin:
             log.info("visit report written: %s", written)
             if self.session.state in (CLEARED, SAVED):  # still on the "next patient" page
                 self.patient_panel.message.setText(
-                    self.patient_panel.message.text() + f" Visit report written: {written}")
+                    self.patient_panel.message.text() + f" Visit report written: {written}"
+                )
 
         self._run("visit-report", work, done=done, failed=failed)
 
@@ -682,7 +792,9 @@ class PagesMixin:
         self._after_save = {}
         if report:
             adapter = self.study()
-            self._write_visit_report(getattr(adapter, "study", None), getattr(self.visit, "id", None), report)
+            self._write_visit_report(
+                getattr(adapter, "study", None), getattr(self.visit, "id", None), report
+            )
         self.result_view.clear()
         remove_working_capture(getattr(scan.shot.folder, "path", None), self.settings.captures_dir)
         self.session.clear()

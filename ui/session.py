@@ -16,18 +16,19 @@ ever be saved under the patient it was taken of.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
-PATIENT = "patient"          # no patient chosen yet (or typing a study ID)
-VISIT = "visit"              # patient known, choosing the visit
+PATIENT = "patient"  # no patient chosen yet (or typing a study ID)
+VISIT = "visit"  # patient known, choosing the visit
 POSITIONING = "positioning"  # on the capture screen
-CAPTURED = "captured"        # the pictures are on disk, quick checks running
-QA = "qa"                    # the quick checks are in
-PROCESSING = "processing"    # the surface is being computed
-RESULT = "result"            # the surface is on screen
-SAVED = "saved"              # stored in the study (the session clears itself next)
-CLEARED = "cleared"          # ready for the next patient
+CAPTURED = "captured"  # the pictures are on disk, quick checks running
+QA = "qa"  # the quick checks are in
+PROCESSING = "processing"  # the surface is being computed
+RESULT = "result"  # the surface is on screen
+SAVED = "saved"  # stored in the study (the session clears itself next)
+CLEARED = "cleared"  # ready for the next patient
 
 STATES = (PATIENT, VISIT, POSITIONING, CAPTURED, QA, PROCESSING, RESULT, SAVED, CLEARED)
 
@@ -69,7 +70,7 @@ class Session:
         ``on_change(session)`` after every transition (the window re-renders).
     """
 
-    def __init__(self, on_change: Callable[["Session"], None] | None = None) -> None:
+    def __init__(self, on_change: Callable[[Session], None] | None = None) -> None:
         self._listeners: list[Callable[[Session], None]] = []
         if on_change is not None:
             self._listeners.append(on_change)
@@ -81,7 +82,7 @@ class Session:
         self.last_saved = None
 
     # ------------------------------------------------------------------ observers
-    def subscribe(self, fn: Callable[["Session"], None]) -> None:
+    def subscribe(self, fn: Callable[[Session], None]) -> None:
         """Call ``fn(session)`` after every transition."""
         self._listeners.append(fn)
 
@@ -92,8 +93,10 @@ class Session:
 
     def _require(self, *states: str, action: str) -> None:
         if self.state not in states:
-            raise SessionError(f"cannot {action} while the session is at '{self.state}' "
-                               f"(expected {' or '.join(states)})")
+            raise SessionError(
+                f"cannot {action} while the session is at '{self.state}' "
+                f"(expected {' or '.join(states)})"
+            )
 
     # ------------------------------------------------------------------ views
     @property
@@ -142,8 +145,10 @@ class Session:
         """Patient and visit chosen: go to the positioning screen."""
         self._require(PATIENT, VISIT, CLEARED, action="choose a visit")
         if self.patient is not None and getattr(patient, "study_id", None) != self.patient_id:
-            raise SessionError(f"the visit is for {getattr(patient, 'study_id', None)}, "
-                               f"not for the chosen patient {self.patient_id}")
+            raise SessionError(
+                f"the visit is for {getattr(patient, 'study_id', None)}, "
+                f"not for the chosen patient {self.patient_id}"
+            )
         self.patient, self.visit = patient, visit
         self.scan, self.output = None, None
         self._go(POSITIONING)
@@ -202,7 +207,9 @@ class Session:
         if scan is None or self.output is None:
             raise SessionError("there is no result to save")
         if scan.patient_id != self.patient_id or scan.visit_id != getattr(self.visit, "id", None):
-            raise SessionError(f"this scan was taken of {scan.patient_id}, not of {self.patient_id}")
+            raise SessionError(
+                f"this scan was taken of {scan.patient_id}, not of {self.patient_id}"
+            )
         return self.patient, self.visit, scan
 
     def saved(self, scan: Scan, record) -> None:

@@ -20,7 +20,18 @@ from bctscan import __version__
 from bctscan.errors import EXIT_CODES, BctscanError
 
 #: Order in ``bctscan --help``; modules not listed come after, alphabetically.
-_ORDER = ["demo", "sim", "pattern", "calibrate", "calib", "reconstruct", "assess", "store", "batch", "gui"]
+_ORDER = [
+    "demo",
+    "sim",
+    "pattern",
+    "calibrate",
+    "calib",
+    "reconstruct",
+    "assess",
+    "store",
+    "batch",
+    "gui",
+]
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
@@ -32,7 +43,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()),
     )
     parser.add_argument("--version", action="version", version=f"bctscan {__version__}")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details to stderr")
+    parser.add_argument(
+        "-v", "--verbose", action="store_true", help="log progress details to stderr"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     names = [m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_")]
     names.sort(key=lambda n: (_ORDER.index(n) if n in _ORDER else len(_ORDER), n))
@@ -51,8 +64,13 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 def _accept_global_flags(parser: argparse.ArgumentParser) -> None:
     """``-v`` after the sub-command too (``bctscan store verify -v``), at every level."""
     if not any("--verbose" in a.option_strings for a in parser._actions):
-        parser.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
-                            help="log progress details to stderr")
+        parser.add_argument(
+            "-v",
+            "--verbose",
+            action="store_true",
+            default=argparse.SUPPRESS,
+            help="log progress details to stderr",
+        )
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for child in action.choices.values():
@@ -88,11 +106,14 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"bctscan {args.command}: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # a bug: one line for the user, the traceback with -v
+    except Exception as exc:  # noqa: BLE001  a bug: one line for the user, the traceback with -v
         if args.verbose:
             traceback.print_exc()
-        print(f"bctscan {args.command}: internal error: {type(exc).__name__}: {exc} (this is a bug; "
-              "please report it with the output of the same command run with -v)", file=sys.stderr)
+        print(
+            f"bctscan {args.command}: internal error: {type(exc).__name__}: {exc} (this is a bug; "
+            "please report it with the output of the same command run with -v)",
+            file=sys.stderr,
+        )
         return 70
 
 

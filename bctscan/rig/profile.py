@@ -17,6 +17,7 @@ import numpy as np
 import yaml
 from pydantic import Field, field_validator, model_validator
 
+from bctscan._models import FrozenModel, load_model
 from bctscan.constants import (
     DSLR_PIXEL_PITCH_UM,
     DSLR_SIZE,
@@ -24,7 +25,6 @@ from bctscan.constants import (
     SCHEMA_VERSION,
     STANDOFF_MM,
 )
-from bctscan._models import FrozenModel, load_model
 
 
 class StripePattern(FrozenModel):
@@ -78,7 +78,7 @@ class StripePattern(FrozenModel):
         return min(max(b, 1), self.period_px - 1)
 
     @model_validator(mode="after")
-    def _fits(self) -> "StripePattern":
+    def _fits(self) -> StripePattern:
         if self.period_px * 8 > self.width:
             raise ValueError(
                 f"stripe period {self.period_px} px leaves fewer than 8 stripes on a "
@@ -151,14 +151,18 @@ class CameraSettings(FrozenModel):
             return v
         s = parse_shutter(v)
         if s is None or not 1e-5 < s < 60:
-            raise ValueError(f"shutter {v!r} is not a time between 1/100000 and 60 s (write e.g. '1/60')")
+            raise ValueError(
+                f"shutter {v!r} is not a time between 1/100000 and 60 s (write e.g. '1/60')"
+            )
         return v
 
     @field_validator("white_balance")
     @classmethod
     def _fixed_white_balance(cls, v: str | None) -> str | None:
         if v is not None and v.strip().lower() in {"auto", "awb", "automatic"}:
-            raise ValueError("white balance must be a fixed preset (e.g. 'daylight'), not automatic")
+            raise ValueError(
+                "white balance must be a fixed preset (e.g. 'daylight'), not automatic"
+            )
         return v
 
     @property
@@ -241,8 +245,12 @@ class ProjectorSpec(FrozenModel):
     defocus_px: float = Field(0.8, ge=0.0, le=10.0, description="blur sigma, projector px")
     contrast: float = Field(300.0, ge=2.0, description="white / black luminance ratio")
     screen: int | None = Field(None, description="Qt screen index of a real projector")
-    roll_deg: float = Field(0.0, ge=-45.0, le=45.0, description="rotation about the optical axis, degrees")
-    distortion_k1: float = Field(0.0, ge=-0.5, le=0.5, description="radial lens distortion, normalised slide coordinates")
+    roll_deg: float = Field(
+        0.0, ge=-45.0, le=45.0, description="rotation about the optical axis, degrees"
+    )
+    distortion_k1: float = Field(
+        0.0, ge=-0.5, le=0.5, description="radial lens distortion, normalised slide coordinates"
+    )
 
 
 class RigGeometry(FrozenModel):
@@ -266,7 +274,10 @@ class RigGeometry(FrozenModel):
 
     baseline_mm: float = Field(400.0, gt=20.0, lt=3000.0)
     toe_in_deg: float | None = Field(
-        None, ge=0.0, le=30.0, description="per-camera inward rotation, degrees; None = converge at standoff"
+        None,
+        ge=0.0,
+        le=30.0,
+        description="per-camera inward rotation, degrees; None = converge at standoff",
     )
     standoff_mm: float = Field(STANDOFF_MM, gt=200.0, lt=10000.0)
     projector_offset_mm: tuple[float, float, float] = (0.0, -60.0, 0.0)
@@ -281,7 +292,9 @@ class RigProfile(FrozenModel):
     kind: Literal["virtual", "gphoto2", "folder"] = "virtual"
     left: CameraSpec = CameraSpec(serial="VIRTUAL-L")
     right: CameraSpec = CameraSpec(serial="VIRTUAL-R")
-    side: CameraSpec | None = CameraSpec(serial="VIRTUAL-S", focal_mm=50.0, distortion=(0, 0, 0, 0, 0))
+    side: CameraSpec | None = CameraSpec(
+        serial="VIRTUAL-S", focal_mm=50.0, distortion=(0, 0, 0, 0, 0)
+    )
     projector: ProjectorSpec = ProjectorSpec()
     geometry: RigGeometry = RigGeometry()
     pattern: StripePattern = StripePattern()
@@ -289,13 +302,17 @@ class RigProfile(FrozenModel):
     trigger: TriggerSpec = TriggerSpec()
 
     @model_validator(mode="after")
-    def _distinct_cameras(self) -> "RigProfile":
-        roles = [("left", self.left), ("right", self.right)] + ([("side", self.side)] if self.side else [])
+    def _distinct_cameras(self) -> RigProfile:
+        roles = [("left", self.left), ("right", self.right)] + (
+            [("side", self.side)] if self.side else []
+        )
         seen: dict[str, str] = {}
         for role, spec in roles:
             if spec.serial and spec.serial in seen:
-                raise ValueError(f"the {seen[spec.serial]} and {role} cameras have the same serial "
-                                 f"{spec.serial!r}: one camera cannot take two places")
+                raise ValueError(
+                    f"the {seen[spec.serial]} and {role} cameras have the same serial "
+                    f"{spec.serial!r}: one camera cannot take two places"
+                )
             if spec.serial:
                 seen[spec.serial] = role
         return self
@@ -303,7 +320,11 @@ class RigProfile(FrozenModel):
     def settings_for(self, role: str) -> CameraSettings:
         """The settings the ``role`` camera (left, right, side) is to be set to."""
         spec = getattr(self, role, None)
-        return spec.settings if spec is not None and spec.settings is not None else self.camera_settings
+        return (
+            spec.settings
+            if spec is not None and spec.settings is not None
+            else self.camera_settings
+        )
 
     def to_json(self) -> str:
         """Serialise to indented JSON."""
@@ -330,7 +351,7 @@ class RigProfile(FrozenModel):
             raise
 
     @classmethod
-    def load(cls, path: str | Path) -> "RigProfile":
+    def load(cls, path: str | Path) -> RigProfile:
         """Read a profile from JSON or YAML, with a message naming the file on any error."""
         return load_model(cls, path, what="rig profile")
 
