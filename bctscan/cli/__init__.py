@@ -35,8 +35,22 @@ _ORDER = [
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    """The parser with every sub-command, or with just ``only`` (its module alone is imported,
-    so that e.g. ``bctscan gui`` does not pay for the other commands' imports)."""
+    """Build the ``bctscan`` parser with every sub-command, or with just one.
+
+    With ``only``, that sub-command's module alone is imported, so that e.g. ``bctscan gui``
+    does not pay for the other commands' imports.
+
+    Parameters
+    ----------
+    only : str, optional
+        The sub-command to register alone; a name that is not a sub-command (or None)
+        registers them all.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser; ``-v``/``--verbose`` is accepted before and after every sub-command.
+    """
     parser = argparse.ArgumentParser(
         prog="bctscan",
         description="Stereo structured-light torso scanner for cosmetic follow-up after BCT.",
@@ -88,6 +102,23 @@ def _command_in(argv: list[str]) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``bctscan`` command line and turn its outcome into an exit code.
+
+    A `bctscan.errors.BctscanError` is printed as one ``error:`` line on stderr; any other
+    exception is reported as an internal error (with its traceback under ``-v``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        0 on success, the error's ``exit_code`` for a `bctscan.errors.BctscanError`, 2 when
+        no sub-command is given (the help is printed), 130 when interrupted, 70 for an
+        internal error.
+    """
     args_in = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(only=_command_in(args_in))
     args = parser.parse_args(args_in)
