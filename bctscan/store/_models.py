@@ -1,5 +1,7 @@
-"""The study database schema (SQLAlchemy 2 ORM). Alembic migrations in ``migrations/``
-create exactly this; ``tests/store/test_migrations.py`` checks that they agree.
+"""The study database schema (SQLAlchemy 2 ORM).
+
+Alembic migrations in ``migrations/`` create exactly this; ``tests/store/test_migrations.py``
+checks that they agree.
 
 Identifying fields live only in ``patient_identity`` so that exports, researchers' views and
 file names can leave them out by construction.
@@ -32,20 +34,34 @@ SHA = String(64)
 
 
 def utcnow() -> _dt.datetime:
+    """Return the current time, timezone-aware in UTC (the default of every timestamp column).
+
+    Returns
+    -------
+    datetime.datetime
+        Now, with ``tzinfo=UTC``.
+    """
     return _dt.datetime.now(_dt.UTC)
 
 
 class Base(DeclarativeBase):
-    pass
+    """Declarative base of every table of the study database."""
 
 
 class StudyMeta(Base):
+    """Key/value settings of the study (``study_meta``), such as its uuid and archive root."""
+
     __tablename__ = "study_meta"
     key: Mapped[str] = mapped_column(String(64), primary_key=True)
     value: Mapped[str] = mapped_column(Text)
 
 
 class OperatorRow(Base):
+    """A user of the study (``operator``): user name, role and password hash.
+
+    ``role`` is one of `ROLES`; an inactive operator can no longer log in.
+    """
+
     __tablename__ = "operator"
     __table_args__ = (
         CheckConstraint("role IN ('nurse', 'researcher', 'admin')", name="ck_operator_role"),
@@ -65,6 +81,8 @@ class _Trashable:
 
 
 class PatientRow(_Trashable, Base):
+    """A patient (``patient``), known here only by the study id; no identifying field."""
+
     __tablename__ = "patient"
     id: Mapped[str] = mapped_column(ID, primary_key=True)
     study_id: Mapped[str] = mapped_column(String(64), unique=True)
@@ -73,8 +91,11 @@ class PatientRow(_Trashable, Base):
 
 
 class IdentityRow(Base):
-    """Name, birth date and hospital number, sealed together (AES-GCM, revision 0004) with
-    the identity key kept outside the study (:mod:`bctscan.store._identity`)."""
+    """Name, birth date and hospital number of a patient, sealed together.
+
+    Sealed with AES-GCM (revision 0004) under the identity key kept outside the study
+    (:mod:`bctscan.store._identity`); ``key_id`` is the fingerprint of that key.
+    """
 
     __tablename__ = "patient_identity"
     patient_id: Mapped[str] = mapped_column(ForeignKey("patient.id"), primary_key=True)
@@ -84,9 +105,11 @@ class IdentityRow(Base):
 
 
 class LoginThrottleRow(Base):
-    """Failed logins per user name (known or not; revision 0004): after 3 failures each
-    try waits ``min(2**(n-3), 30)`` s (``locked_until``); after 10 the name is locked out
-    until an admin unlocks it (``locked_out_at``)."""
+    """Failed logins per user name, known or not (revision 0004).
+
+    After 3 failures each try waits ``min(2**(n-3), 30)`` s (``locked_until``); after 10 the
+    name is locked out until an admin unlocks it (``locked_out_at``).
+    """
 
     __tablename__ = "login_throttle"
     username: Mapped[str] = mapped_column(String(64), primary_key=True)
@@ -97,6 +120,8 @@ class LoginThrottleRow(Base):
 
 
 class VisitRow(_Trashable, Base):
+    """A visit of a patient (``visit``): its kind (one of `VISIT_KINDS`), date and notes."""
+
     __tablename__ = "visit"
     __table_args__ = (
         CheckConstraint("kind IN ('pre-op', 'post-op', 'follow-up')", name="ck_visit_kind"),
@@ -111,6 +136,11 @@ class VisitRow(_Trashable, Base):
 
 
 class CalibrationRow(_Trashable, Base):
+    """A stereo calibration kept in the archive (``calibration``), by content hash.
+
+    ``rms_px`` is its reprojection error in pixels.
+    """
+
     __tablename__ = "calibration"
     id: Mapped[str] = mapped_column(ID, primary_key=True)
     sha256: Mapped[str] = mapped_column(SHA, unique=True)
@@ -122,6 +152,12 @@ class CalibrationRow(_Trashable, Base):
 
 
 class CaptureRow(_Trashable, Base):
+    """A capture of a visit (``capture``), archived by the SHA-256 of its manifest.
+
+    ``skew_s`` is the time between the two cameras' frames in seconds; ``qa`` holds the
+    capture's quality checks.
+    """
+
     __tablename__ = "capture"
     id: Mapped[str] = mapped_column(ID, primary_key=True)
     visit_id: Mapped[str] = mapped_column(ForeignKey("visit.id"), index=True)
@@ -136,6 +172,8 @@ class CaptureRow(_Trashable, Base):
 
 
 class CaptureFileRow(Base):
+    """One file of a capture (``capture_file``): path in the capture, role, hash, bytes."""
+
     __tablename__ = "capture_file"
     capture_id: Mapped[str] = mapped_column(ForeignKey("capture.id"), primary_key=True)
     relpath: Mapped[str] = mapped_column(String(255), primary_key=True)
@@ -145,6 +183,12 @@ class CaptureFileRow(Base):
 
 
 class ReconstructionRow(_Trashable, Base):
+    """A reconstruction of a capture (``reconstruction``): its mesh, metrics and QA.
+
+    ``key`` identifies the inputs (capture, calibration, parameters, code version), so the
+    same reconstruction is stored once.
+    """
+
     __tablename__ = "reconstruction"
     id: Mapped[str] = mapped_column(ID, primary_key=True)
     capture_id: Mapped[str] = mapped_column(ForeignKey("capture.id"), index=True)
@@ -163,6 +207,12 @@ class ReconstructionRow(_Trashable, Base):
 
 
 class AuditRow(Base):
+    """One event of the audit trail (``audit_event``): who did what to which entity, when.
+
+    The hash-chain columns (revision 0003) link each row to the one before it; imported
+    history keeps the study it came from in ``origin_study``.
+    """
+
     __tablename__ = "audit_event"
     id: Mapped[str] = mapped_column(ID, primary_key=True)
     at: Mapped[_dt.datetime] = mapped_column(DateTime(timezone=True), default=utcnow, index=True)
@@ -183,8 +233,11 @@ class AuditRow(Base):
 
 
 class AuditHeadRow(Base):
-    """The newest link of the audit chain (one row, ``id = 1``): appends lock it, so two
-    writers never fork the chain, and deleting the newest audit row is noticed."""
+    """The newest link of the audit chain (one row, ``id = 1``).
+
+    Appends lock it, so two writers never fork the chain, and deleting the newest audit row
+    is noticed.
+    """
 
     __tablename__ = "audit_head"  # revision 0003
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=False)
@@ -193,8 +246,11 @@ class AuditHeadRow(Base):
 
 
 class DeidSecretRow(Base):
-    """Secrets of de-identified exports, never exported: ``scope`` is a patient id (its
-    whole-day date shift) or ``"study"`` (the pseudonym key and the shift of shared items)."""
+    """Secrets of de-identified exports, never exported.
+
+    ``scope`` is a patient id (its whole-day date shift) or ``"study"`` (the pseudonym key
+    and the shift of shared items).
+    """
 
     __tablename__ = "deid_secret"  # revision 0003
     scope: Mapped[str] = mapped_column(String(64), primary_key=True)
@@ -205,7 +261,9 @@ class DeidSecretRow(Base):
 
 class PurgeTombstoneRow(Base):
     """What remains of a patient purged on consent withdrawal: a random id, when, by whom.
-    ``pending`` lists archive folders still to delete (None once done)."""
+
+    ``pending`` lists archive folders still to delete (None once done).
+    """
 
     __tablename__ = "purge_tombstone"  # revision 0003
     id: Mapped[str] = mapped_column(ID, primary_key=True)
