@@ -28,7 +28,7 @@ test: $(STAMP) lint
 LINT_PATHS := .
 NUMPYDOC_TODO := bctscan/cli/store.py bctscan/rig/profile.py \
 	bctscan/store/_archive.py bctscan/store/_auth.py bctscan/store/_captures.py \
-	bctscan/store/_db.py bctscan/store/_deid.py \
+	bctscan/store/_deid.py \
 	bctscan/store/_patients.py bctscan/store/_results.py bctscan/store/_study.py
 NUMPYDOC_PATHS := $(filter-out $(NUMPYDOC_TODO),$(sort $(shell find bctscan -name '*.py')))
 

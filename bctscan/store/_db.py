@@ -36,6 +36,22 @@ T = TypeVar("T")
 
 
 def make_engine(url: str) -> Engine:
+    """Create the engine for a study database, with the settings that make writes safe.
+
+    For SQLite, every connection gets WAL journal mode, ``synchronous=FULL``, foreign keys
+    and a 30 s busy timeout, and write transactions open with ``BEGIN IMMEDIATE``; other
+    back ends get a pre-ping connection pool.
+
+    Parameters
+    ----------
+    url : str
+        SQLAlchemy database URL (``sqlite:///...`` or ``postgresql://...``).
+
+    Returns
+    -------
+    sqlalchemy.engine.Engine
+        The engine; no connection is opened until it is first used.
+    """
     u = make_url(url)
     if u.get_backend_name() == "sqlite":
         engine = create_engine(
@@ -112,6 +128,35 @@ def run_tx(
 
     ``fn`` must be safe to run again from scratch (it is, when it only touches the session).
     Each attempt already waits up to the busy timeout (SQLite) before it counts as busy.
+
+    Parameters
+    ----------
+    engine : sqlalchemy.engine.Engine
+        The study database's engine (from `make_engine`).
+    fn : callable
+        ``fn(session) -> T``, the work of the transaction.
+    write : bool
+        Whether the transaction writes (SQLite then opens it with ``BEGIN IMMEDIATE``).
+    url : str, optional
+        The database URL, only for error messages.
+    retry_integrity : bool, default False
+        Run ``fn`` again (up to two more times) when the commit violates a constraint, for
+        work that picks a fresh key on each attempt.
+    attempts : int, default 4
+        How many times to try while the database reports busy; the waits between attempts
+        double from 20 ms up to 1 s.
+
+    Returns
+    -------
+    T
+        What ``fn`` returned, after the commit.
+
+    Raises
+    ------
+    bctscan.errors.StoreError
+        If a constraint is violated (and not retried), the database stays busy after the
+        last attempt, the disk is full, the database is read-only, or it fails otherwise;
+        nothing of the transaction is saved.
     """
     bind = engine.execution_options(bctscan_write=True) if write else engine
     delay = 0.02
@@ -144,6 +189,18 @@ def _alembic_config(connection):
 
 
 def current_revision(engine: Engine) -> str | None:
+    """Read the schema revision a database is at.
+
+    Parameters
+    ----------
+    engine : sqlalchemy.engine.Engine
+        The study database's engine.
+
+    Returns
+    -------
+    str or None
+        The Alembic revision (such as ``"0004"``), or None for a database never migrated.
+    """
     with engine.connect() as conn:
         if not inspect(conn).has_table("alembic_version"):
             return None
@@ -179,7 +236,23 @@ def _migration_lock(engine: Engine, lock_path: Path | None):
 
 
 def upgrade(engine: Engine, *, revision: str = "head", lock_path: Path | None = None) -> bool:
-    """Bring the schema to ``revision`` (default: newest). Returns True if anything ran."""
+    """Bring the schema to ``revision`` (default: newest), one process at a time.
+
+    Parameters
+    ----------
+    engine : sqlalchemy.engine.Engine
+        The study database's engine.
+    revision : str, default "head"
+        The Alembic revision to migrate to.
+    lock_path : pathlib.Path, optional
+        Lock file that keeps two processes from migrating a SQLite database at once
+        (required for SQLite; PostgreSQL uses an advisory lock instead).
+
+    Returns
+    -------
+    bool
+        True if migrations ran, False if the schema already was at the newest revision.
+    """
     if revision == "head" and current_revision(engine) == HEAD:
         return False
     from alembic import command
