@@ -52,9 +52,32 @@ class ResultsMixin:
         code_version: str | None = None,
         calibration: Calibration | str | None = None,
     ) -> str:
-        """The key a result is stored under (:func:`bctscan.store.result_key`): SHA-256 of
-        (capture and calibration checksums, params as canonical JSON, code version). Same
-        inputs -> same key, here and in batch reprocessing."""
+        """Compute the key a result is stored under (:func:`bctscan.store.result_key`).
+
+        SHA-256 of (capture and calibration checksums, params as canonical JSON, code
+        version). Same inputs -> same key, here and in batch reprocessing.
+
+        Parameters
+        ----------
+        capture : Capture or str
+            The stored capture (or its id).
+        params : dict or pydantic model
+            Reconstruction parameters.
+        code_version : str, optional
+            Default: this bctscan's version.
+        calibration : Calibration or str, optional
+            The stored calibration (or its id) the result was computed with.
+
+        Returns
+        -------
+        str
+            The result key, 64 hex digits.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, or the capture or calibration is not in the study.
+        """
         from bctscan import __version__
 
         self._require("compute result keys")
@@ -76,7 +99,23 @@ class ResultsMixin:
         return _result_key(cap_sha, cal_sha, params, code_version)
 
     def find_reconstruction(self, key: str) -> StoredReconstruction | None:
-        """The stored result with this key (see :meth:`result_key`), or None."""
+        """Look up the stored result with this key (see :meth:`result_key`).
+
+        Parameters
+        ----------
+        key : str
+            A result key.
+
+        Returns
+        -------
+        StoredReconstruction or None
+            The result (trashed or not), or None when none has this key.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in.
+        """
         self._require("look up reconstructions")
         row = self._tx(
             lambda s: s.scalar(select(ReconstructionRow).where(ReconstructionRow.key == key)),
@@ -101,7 +140,41 @@ class ResultsMixin:
         Reprocessing with other params or another code version gives a new key and a new
         record beside the old one. Storing the same key again returns the existing record
         when the mesh is identical and refuses (StoreError) when it differs: history is
-        never overwritten.
+        never overwritten. The mesh and a ``result.json`` go to the archive under
+        ``results/<key>``; the record is audited as a 'create'.
+
+        Parameters
+        ----------
+        capture : Capture or str
+            The stored capture (or its id) the result was reconstructed from.
+        mesh_ply : bytes
+            The surface as PLY bytes (non-empty).
+        params : dict or pydantic model
+            Reconstruction parameters (part of the result key).
+        metrics : dict, optional
+            The result's metrics (such as point and triangle counts).
+        qa : dict, optional
+            The result's QA flags.
+        timings : dict, optional
+            Stage timings in seconds.
+        code_version : str, optional
+            Default: this bctscan's version (part of the result key).
+        calibration : Calibration or str, optional
+            The stored calibration (or its id) in force (part of the result key).
+
+        Returns
+        -------
+        StoredReconstruction
+            The new record, or the existing one when the same key already holds this mesh.
+
+        Raises
+        ------
+        bctscan.errors.InputError
+            ``mesh_ply`` is not non-empty bytes.
+        bctscan.errors.StoreError
+            Nobody is logged in or the operator may not create records; the capture or
+            calibration is not in the study; the key already holds a different mesh; or the
+            archive cannot be written (a full disk, say; nothing is recorded then).
         """
         from bctscan import __version__
 
@@ -195,8 +268,9 @@ class ResultsMixin:
         timings: dict | None = None,
         code_version: str | None = None,
     ) -> SavedScan:
-        """Accept a scan: archive its calibration, its capture folder and the accepted
-        reconstruction, as one operation that can simply be repeated.
+        """Accept a scan: archive its calibration, capture folder and reconstruction.
+
+        The three are stored as one operation that can simply be repeated.
 
         Each part that is already stored is reused, so after a failure (a full disk while
         writing the mesh, say) calling it again with the same arguments completes what is
@@ -224,12 +298,14 @@ class ResultsMixin:
         Returns
         -------
         SavedScan
+            The stored capture, calibration (None without one) and reconstruction.
 
         Raises
         ------
-        StoreError
-            Disk full (nothing already stored is touched; save again), damaged capture
-            folder, a capture already saved for another visit or in the trash.
+        bctscan.errors.StoreError
+            Nobody is logged in or the operator may not create records; disk full (nothing
+            already stored is touched; save again); damaged capture folder; a capture
+            already saved for another visit or in the trash.
         """
         self._require("save scans", "create")
         visit_id = _id_of(visit)
@@ -280,6 +356,7 @@ class ResultsMixin:
         Parameters
         ----------
         visit : Visit or str
+            The visit the capture belongs to.
         folder : path
             The capture folder.
         mesh_ply : bytes
@@ -288,6 +365,7 @@ class ResultsMixin:
             Read for ``params``, ``timings``, ``qa``, and ``vertices``/``faces`` (counted when
             ``metrics`` is not given).
         calibration : Calibration, StereoCalibration or path, optional
+            The calibration in force (a stored record, a calibration, or its JSON file).
         capture_qa : dict, optional
             The capture checks (:meth:`bctscan.recon.CaptureQA.as_dict`).
         metrics : dict, optional
@@ -298,6 +376,11 @@ class ResultsMixin:
         SavedScan
             Accepting the same scan again (after a full disk, say) completes what is missing
             and returns the same records.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            As :meth:`save_scan`.
         """
         params = getattr(result, "params", None)
         if metrics is None:
@@ -325,6 +408,7 @@ class ResultsMixin:
         Parameters
         ----------
         patient : Patient or str
+            The patient (or their id).
         visit : Visit or str
             The current visit (itself never counts).
 
@@ -333,6 +417,11 @@ class ResultsMixin:
         (Visit, StoredReconstruction) or None
             The earlier visit and its stored result (:meth:`mesh_bytes` reads the mesh); None
             when no earlier visit has one.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, or ``visit`` is not in the study.
         """
         visits = self.visits(patient)
         current = (
@@ -355,8 +444,11 @@ class ResultsMixin:
         return None
 
     def _capture_in_visit(self, folder: Path, visit_id: str) -> Capture | None:
-        """The stored capture with the same ``capture.json`` as ``folder``, if it belongs
-        to ``visit_id`` (StoreError if it belongs elsewhere or is in the trash), else None."""
+        """Find the stored capture with the same ``capture.json`` as ``folder``.
+
+        Returns it if it belongs to ``visit_id`` (StoreError if it belongs elsewhere or is in
+        the trash), else None.
+        """
         try:
             sha = sha256_file(folder / CAPTURE_META)
         except OSError:
@@ -381,6 +473,23 @@ class ResultsMixin:
         return self._tx(fn, write=False)
 
     def reconstruction(self, recon_id: str) -> StoredReconstruction:
+        """Look up a stored result by id.
+
+        Parameters
+        ----------
+        recon_id : str
+            The reconstruction's id.
+
+        Returns
+        -------
+        StoredReconstruction
+            The record (trashed or not).
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, or no reconstruction has this id.
+        """
         self._require("look up reconstructions")
         return self._recon(
             self._tx(
@@ -391,7 +500,25 @@ class ResultsMixin:
     def reconstructions(
         self, capture: Capture | str, *, include_trashed: bool = False
     ) -> list[StoredReconstruction]:
-        """A capture's results, oldest first."""
+        """List a capture's results, oldest first.
+
+        Parameters
+        ----------
+        capture : Capture or str
+            The stored capture (or its id).
+        include_trashed : bool, default False
+            Also list results in the trash.
+
+        Returns
+        -------
+        list of StoredReconstruction
+            The results, by creation time; empty for an unknown capture.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in.
+        """
         self._require("list reconstructions")
 
         def fn(s):
@@ -407,7 +534,24 @@ class ResultsMixin:
         return self._tx(fn, write=False)
 
     def mesh_bytes(self, recon: StoredReconstruction | str) -> bytes:
-        """The PLY bytes, checked against their checksum. Recorded as a 'view'."""
+        """Read a result's mesh, checked against its checksum; recorded as a 'view'.
+
+        Parameters
+        ----------
+        recon : StoredReconstruction or str
+            The stored result (or its id).
+
+        Returns
+        -------
+        bytes
+            The PLY bytes.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, the result is not in the study, or its mesh file is missing
+            or does not match its checksum.
+        """
         self._require("open reconstructions")
         rec = recon if isinstance(recon, StoredReconstruction) else self.reconstruction(recon)
         data = self._read_verified(rec.mesh_path, rec.mesh_sha256, f"reconstruction {rec.id}")
