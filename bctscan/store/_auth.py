@@ -34,9 +34,11 @@ from bctscan.store._records import (
 
 
 def _hasher():
-    """argon2id with OWASP's recommended minimum (19 MiB, 2 passes, 1 lane): ~50 ms on a
-    clinic PC, so logging in stays quick; hashes made with other settings are upgraded at
-    the next login."""
+    """Make the password hasher: argon2id with OWASP's recommended minimum.
+
+    19 MiB, 2 passes, 1 lane: ~50 ms on a clinic PC, so logging in stays quick; hashes made
+    with other settings are upgraded at the next login.
+    """
     from argon2 import PasswordHasher
 
     return PasswordHasher(time_cost=2, memory_cost=19456, parallelism=1)
@@ -58,8 +60,11 @@ _DUMMY_HASHES: dict[tuple, str] = {}
 
 
 def _dummy_hash(hasher) -> str:
-    """A hash of a random password made with ``hasher``'s settings: verifying an unknown
-    user name against it takes as long as a wrong password for a known one."""
+    """Hash a random password with ``hasher``'s settings (made once per settings).
+
+    Verifying an unknown user name against it takes as long as a wrong password for a known
+    one.
+    """
     key = (
         hasher.time_cost,
         hasher.memory_cost,
@@ -77,7 +82,13 @@ class OperatorsMixin:
 
     # ------------------------------------------------------------------ operators ----
     def has_operators(self) -> bool:
-        """True once the first operator exists (the GUI shows a first-run form otherwise)."""
+        """Tell whether the first operator exists (the GUI shows a first-run form otherwise).
+
+        Returns
+        -------
+        bool
+            True once the study has at least one operator, active or not.
+        """
         return self._tx(
             lambda s: s.scalar(select(func.count()).select_from(OperatorRow)) > 0, write=False
         )
@@ -85,8 +96,34 @@ class OperatorsMixin:
     def add_operator(
         self, username: str, password: str, role: str, *, full_name: str | None = None
     ) -> Operator:
-        """Create a login. Needs an admin, except for the very first operator (who must be
-        an admin)."""
+        """Create a login; audited (never the password).
+
+        Needs an admin logged in, except for the very first operator (who must be an admin).
+
+        Parameters
+        ----------
+        username : str
+            1-64 letters, digits or ``. _ @ -``.
+        password : str
+            At least 8 characters; stored only as an argon2id hash.
+        role : str
+            One of ``"nurse"``, ``"researcher"``, ``"admin"``.
+        full_name : str, optional
+            The operator's name, for display.
+
+        Returns
+        -------
+        Operator
+            The new, active operator.
+
+        Raises
+        ------
+        bctscan.errors.InputError
+            A malformed user name, an unknown role, or a password shorter than 8 characters.
+        bctscan.errors.StoreError
+            The first operator is not an admin; nobody is logged in or the operator is not
+            an admin; or the user name is taken.
+        """
         if not re.match(r"^[A-Za-z0-9._@-]{1,64}$", username or ""):
             raise InputError(f"user name {username!r} must be 1-64 letters, digits or . _ @ -")
         if role not in ROLES:
@@ -120,13 +157,25 @@ class OperatorsMixin:
         return self._tx(fn)
 
     def login(self, username: str, password: str) -> Operator:
-        """Check the password (argon2) and make this operator the one every action is
-        recorded against.
+        """Check the password (argon2) and make this operator the one actions are recorded against.
 
         Failed logins are counted per user name (known or not) and audited (the name
         tried, never the password). From the 3rd failure in a row each further try must
         wait ``min(2**(n-3), 30)`` s; after 10 the name is locked until an admin runs
         :meth:`unlock_operator`. An unknown name costs the same time as a wrong password.
+        Whoever was logged in before is logged out first, whatever the outcome.
+
+        Parameters
+        ----------
+        username : str
+            The user name.
+        password : str
+            The password.
+
+        Returns
+        -------
+        Operator
+            The logged-in operator (also :attr:`operator`).
 
         Raises
         ------
@@ -197,8 +246,11 @@ class OperatorsMixin:
         return self._operator
 
     def _login_failed(self, username: str, reason: str, *, count: bool = False) -> int:
-        """Audit a refused login (the name tried, never the password); with ``count``,
-        add it to the name's failures and set the wait or the lock. Returns the count."""
+        """Audit a refused login (the name tried, never the password).
+
+        With ``count``, add it to the name's failures and set the wait or the lock. Returns
+        the count.
+        """
         now = _login_clock()
         name = (username or "")[:64]
 
@@ -244,11 +296,23 @@ class OperatorsMixin:
     def set_password(
         self, username: str, new_password: str, *, old_password: str | None = None
     ) -> None:
-        """Set an operator's password: an admin for anyone, anyone for themselves (with
-        ``old_password``). At least 8 characters. Audited (never the password).
+        """Set an operator's password; audited (never the password).
+
+        An admin may set anyone's; anyone may set their own, with ``old_password``.
+
+        Parameters
+        ----------
+        username : str
+            The operator whose password changes.
+        new_password : str
+            At least 8 characters.
+        old_password : str, optional
+            The current password; needed when a non-admin sets their own.
 
         Raises
         ------
+        InputError
+            The new password is shorter than 8 characters.
         StoreError
             Not allowed, unknown operator, or the old password is wrong.
         """
@@ -281,12 +345,37 @@ class OperatorsMixin:
         self._tx(fn)
 
     def disable_operator(self, username: str) -> None:
-        """Stop an operator from logging in (admin). Their history stays; an admin cannot
-        disable themselves or the last active admin. Audited."""
+        """Stop an operator from logging in (admin); audited.
+
+        Their history stays; an admin cannot disable themselves or the last active admin.
+        Disabling an operator already disabled changes nothing.
+
+        Parameters
+        ----------
+        username : str
+            The operator to disable.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Not an admin, the operator is unknown, is the admin logged in, or is the last
+            active admin.
+        """
         self._set_active(username, False)
 
     def enable_operator(self, username: str) -> None:
-        """Let a disabled operator log in again (admin). Audited."""
+        """Let a disabled operator log in again (admin); audited.
+
+        Parameters
+        ----------
+        username : str
+            The operator to enable.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Not an admin, or the operator is unknown.
+        """
         self._set_active(username, True)
 
     def _set_active(self, username: str, active: bool) -> None:
@@ -316,6 +405,11 @@ class OperatorsMixin:
     def unlock_operator(self, username: str) -> None:
         """Clear a user name's failed logins, lifting the wait and the lock (admin). Audited.
 
+        Parameters
+        ----------
+        username : str
+            The user name (of an operator or not) whose failures are cleared.
+
         Raises
         ------
         StoreError
@@ -341,15 +435,33 @@ class OperatorsMixin:
         self._tx(fn)
 
     def logout(self) -> None:
+        """Log the current operator out; later actions need a new :meth:`login`."""
         self._operator = None
 
     @property
     def operator(self) -> Operator | None:
-        """The logged-in operator, or None."""
+        """The logged-in operator.
+
+        Returns
+        -------
+        Operator or None
+            The operator of the last successful :meth:`login`, or None.
+        """
         return self._operator
 
     def operators(self) -> list[Operator]:
-        """Every operator by user name, with their failed logins and lock (admin)."""
+        """List every operator by user name, with their failed logins and lock (admin).
+
+        Returns
+        -------
+        list of Operator
+            Active and disabled operators, sorted by user name.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, or the operator is not an admin.
+        """
         self._require("list operators", "operators")
 
         def fn(s: Session) -> list[Operator]:
