@@ -73,7 +73,14 @@ class StripePattern(FrozenModel):
 
     @property
     def black_px(self) -> int:
-        """Width of a regular black stripe, whole slide px (at least 1, less than a period)."""
+        """Width of a regular black stripe.
+
+        Returns
+        -------
+        int
+            ``ceil((1 - white_fraction) * period_px - 1/2)``, whole slide px, clipped to at
+            least 1 and less than a period.
+        """
         b = int(np.ceil(round((1.0 - self.white_fraction) * self.period_px - 0.5, 9)))
         return min(max(b, 1), self.period_px - 1)
 
@@ -88,9 +95,17 @@ class StripePattern(FrozenModel):
 
 
 def parse_shutter(text: str) -> float | None:
-    """A shutter time as cameras write it (``"1/125"``, ``"0.0100s"``, ``"2"``, ``"1/60 s"``), s.
+    """Read a shutter time as cameras write it (``"1/125"``, ``"0.0100s"``, ``"2"``, ``"1/60 s"``).
 
-    Returns None for text that is not a time (``"Bulb"``, ``"Time"``).
+    Parameters
+    ----------
+    text : str
+        The shutter setting; case, surrounding space and a ``s``/``sec`` unit are ignored.
+
+    Returns
+    -------
+    float or None
+        The time in seconds, or None for text that is not a time (``"Bulb"``, ``"Time"``).
     """
     t = str(text).strip().lower().replace("sec", "").rstrip("s").strip()
     try:
@@ -167,7 +182,13 @@ class CameraSettings(FrozenModel):
 
     @property
     def shutter_s(self) -> float | None:
-        """The shutter time, s (None to keep the camera's)."""
+        """The shutter time.
+
+        Returns
+        -------
+        float or None
+            ``shutter`` in seconds, or None to keep the camera's.
+        """
         return None if self.shutter is None else parse_shutter(self.shutter)
 
 
@@ -213,7 +234,13 @@ class CameraSpec(FrozenModel):
 
     @property
     def focal_px(self) -> float:
-        """Focal length in pixels."""
+        """Focal length in pixels.
+
+        Returns
+        -------
+        float
+            ``focal_mm / pixel_pitch_um``, converted to px.
+        """
         return self.focal_mm * 1000.0 / self.pixel_pitch_um
 
 
@@ -318,7 +345,19 @@ class RigProfile(FrozenModel):
         return self
 
     def settings_for(self, role: str) -> CameraSettings:
-        """The settings the ``role`` camera (left, right, side) is to be set to."""
+        """Give the settings the ``role`` camera is to be set to.
+
+        Parameters
+        ----------
+        role : {"left", "right", "side"}
+            The camera.
+
+        Returns
+        -------
+        CameraSettings
+            The camera's own ``settings`` when it has them, else the profile's
+            ``camera_settings`` (also for a role the profile has no camera for).
+        """
         spec = getattr(self, role, None)
         return (
             spec.settings
@@ -327,12 +366,31 @@ class RigProfile(FrozenModel):
         )
 
     def to_json(self) -> str:
-        """Serialise to indented JSON."""
+        """Serialise to indented JSON.
+
+        Returns
+        -------
+        str
+            The profile as JSON, indented by 2.
+        """
         return self.model_dump_json(indent=2)
 
     def save(self, path: str | Path) -> None:
-        """Write as JSON (``.json``) or YAML (``.yaml``/``.yml``), atomically: a reader sees the
-        old profile or the new one, never half of one."""
+        """Write as JSON (``.json``) or YAML (``.yaml``/``.yml``), atomically.
+
+        A reader sees the old profile or the new one, never half of one.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file; its folder is created if missing. A suffix other than ``.yaml``/``.yml``
+            gets JSON.
+
+        Raises
+        ------
+        OSError
+            If the file cannot be written; an existing profile is then left as it was.
+        """
         path = Path(path)
         if path.suffix.lower() in {".yaml", ".yml"}:
             text = yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
@@ -352,14 +410,37 @@ class RigProfile(FrozenModel):
 
     @classmethod
     def load(cls, path: str | Path) -> RigProfile:
-        """Read a profile from JSON or YAML, with a message naming the file on any error."""
+        """Read a profile from JSON or YAML, with a message naming the file on any error.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file; ``.yaml``/``.yml`` is read as YAML, anything else as JSON.
+
+        Returns
+        -------
+        RigProfile
+            The validated profile.
+
+        Raises
+        ------
+        bctscan.errors.InputError
+            If the file is missing, unreadable, not JSON/YAML, or fails validation.
+        """
         return load_model(cls, path, what="rig profile")
 
 
 def default_profile_path() -> Path:
-    """The rig profile used when none is named: ``$BCTSCAN_RIG``, else ``rig.json`` in the
-    user configuration folder (``$XDG_CONFIG_HOME/bctscan``, ``~/.config/bctscan``; macOS
-    ``~/Library/Application Support/bctscan``; Windows ``%APPDATA%\\bctscan``)."""
+    r"""Give the rig profile used when none is named.
+
+    Returns
+    -------
+    pathlib.Path
+        ``$BCTSCAN_RIG``, else ``rig.json`` in the user configuration folder
+        (``$XDG_CONFIG_HOME/bctscan``, ``~/.config/bctscan``; macOS
+        ``~/Library/Application Support/bctscan``; Windows ``%APPDATA%\bctscan``). The file
+        need not exist.
+    """
     env = os.environ.get("BCTSCAN_RIG")
     if env:
         return Path(env)
