@@ -27,7 +27,7 @@ test: $(STAMP) lint
 # which still lack Parameters/Returns sections (`make numpydoc-todo` lists what is missing).
 LINT_PATHS := .
 NUMPYDOC_TODO := bctscan/cli/store.py \
-	bctscan/store/_archive.py bctscan/store/_captures.py \
+	bctscan/store/_archive.py \
 	bctscan/store/_deid.py \
 	bctscan/store/_patients.py bctscan/store/_study.py
 NUMPYDOC_PATHS := $(filter-out $(NUMPYDOC_TODO),$(sort $(shell find bctscan -name '*.py')))

@@ -46,8 +46,28 @@ class CapturesMixin:
 
     # ------------------------------------------------------------------ calibrations -
     def add_calibration(self, calibration, *, label: str | None = None) -> Calibration:
-        """Archive a stereo calibration (a ``StereoCalibration`` or the path of its JSON).
-        The same file added twice gives the same record."""
+        """Archive a stereo calibration; the same file added twice gives the same record.
+
+        Parameters
+        ----------
+        calibration : StereoCalibration or path
+            The calibration, or the path of its JSON file (archived byte for byte).
+        label : str, optional
+            A name for display, stored with a new record.
+
+        Returns
+        -------
+        Calibration
+            The new record, or the one already holding the same bytes.
+
+        Raises
+        ------
+        bctscan.errors.InputError
+            The file cannot be read or is not a valid calibration.
+        bctscan.errors.StoreError
+            Nobody is logged in, the operator may not create records, or the archive
+            cannot be written (a full disk, say).
+        """
         from bctscan.calib._format import StereoCalibration
 
         op = self._require("add calibrations", "create")
@@ -93,6 +113,23 @@ class CapturesMixin:
         return rec
 
     def calibrations(self, *, include_trashed: bool = False) -> list[Calibration]:
+        """List the study's calibrations, oldest first.
+
+        Parameters
+        ----------
+        include_trashed : bool, default False
+            Also list calibrations in the trash.
+
+        Returns
+        -------
+        list of Calibration
+            The records, by creation time.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in.
+        """
         self._require("list calibrations")
 
         def fn(s):
@@ -104,7 +141,24 @@ class CapturesMixin:
         return self._tx(fn, write=False)
 
     def load_calibration(self, calibration: Calibration | str):
-        """The ``StereoCalibration``, read after checking its checksum."""
+        """Read a stored calibration back, after checking its checksum.
+
+        Parameters
+        ----------
+        calibration : Calibration or str
+            The stored record (or its id).
+
+        Returns
+        -------
+        bctscan.calib.StereoCalibration
+            The calibration, its source named ``calibration <id>``.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, the calibration is not in the study, or its file is missing
+            or does not match its checksum.
+        """
         from bctscan.calib._format import StereoCalibration
 
         self._require("read calibrations")
@@ -130,14 +184,40 @@ class CapturesMixin:
     ) -> Capture:
         """Archive a capture and record it; returns only once files and row are both safe.
 
-        Give either ``shot`` (a ``StereoShot``) with its ``profile`` (``RigProfile``), or
-        ``folder`` (an existing capture folder, copied and checked). ``qa``: QA flags
-        (JSON-able dict); ``calibration``: the calibration in force.
+        Give either ``shot`` with its ``profile``, or ``folder``. Audited as a 'create'.
+
+        Parameters
+        ----------
+        visit : Visit or str
+            The visit (or its id) the capture belongs to; neither it nor its patient may be
+            in the trash.
+        shot : StereoShot, optional
+            The pictures just taken, written into a new capture folder.
+        profile : RigProfile, optional
+            The rig profile in force; required with ``shot``.
+        folder : path, optional
+            An existing capture folder, copied and checked file by file.
+        qa : dict, optional
+            QA flags of the capture (JSON-able).
+        calibration : Calibration or str, optional
+            The stored calibration (or its id) in force.
+        extra_files : dict of relative path -> bytes, optional
+            With ``shot``: more files to include (checksummed like the images).
+        meta : dict, optional
+            With ``shot``: extra metadata stored in ``capture.json`` (no names).
+
+        Returns
+        -------
+        Capture
+            The new record.
 
         Raises
         ------
+        InputError
+            Both or neither of ``shot`` and ``folder``, or ``shot`` without ``profile``.
         StoreError
-            Disk full, damaged source folder, unknown/trashed visit, duplicate capture.
+            Not logged in or not allowed, disk full, damaged source folder, unknown/trashed
+            visit or calibration, duplicate capture.
         """
         op = self._require("add captures", "create")
         if (shot is None) == (folder is None):
@@ -266,13 +346,48 @@ class CapturesMixin:
             write_synced(dest / rel_path, data)
 
     def capture(self, capture_id: str) -> Capture:
+        """Look up a stored capture by id.
+
+        Parameters
+        ----------
+        capture_id : str
+            The capture's id.
+
+        Returns
+        -------
+        Capture
+            The record (trashed or not), with its files and checksums.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, or no capture has this id.
+        """
         self._require("look up captures")
         return self._tx(
             lambda s: self._capture(s, self._get(s, CaptureRow, capture_id, "capture")), write=False
         )
 
     def captures(self, visit: Visit | str, *, include_trashed: bool = False) -> list[Capture]:
-        """A visit's captures, oldest first."""
+        """List a visit's captures, oldest first.
+
+        Parameters
+        ----------
+        visit : Visit or str
+            The visit (or its id).
+        include_trashed : bool, default False
+            Also list captures in the trash.
+
+        Returns
+        -------
+        list of Capture
+            The records, by creation time; empty for an unknown visit.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in.
+        """
         self._require("list captures")
 
         def fn(s):
@@ -288,8 +403,26 @@ class CapturesMixin:
         return self._tx(fn, write=False)
 
     def capture_folder(self, capture: Capture | str) -> CaptureFolder:
-        """The capture's read-only folder, after checking every file's checksum (raises
-        StoreError if anything is missing or altered). Recorded as a 'view'."""
+        """Open the capture's read-only folder, after checking every file's checksum.
+
+        Recorded as a 'view'.
+
+        Parameters
+        ----------
+        capture : Capture or str
+            The stored capture (or its id).
+
+        Returns
+        -------
+        CaptureFolder
+            The capture's folder in the archive (not to be written to).
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, the capture is not in the study, or a file is missing or
+            altered.
+        """
         self._require("open captures")
         rec = capture if isinstance(capture, Capture) else self.capture(capture)
         for rel, digest in rec.files.items():
@@ -305,8 +438,27 @@ class CapturesMixin:
         return CaptureFolder(rec.path)
 
     def read_capture_file(self, capture: Capture | str, name: str) -> bytes:
-        """Bytes of one capture file (``"left"``, ``"right"``, ``"side"``, or a relative
-        path), checked against its checksum."""
+        """Read one capture file, checked against its checksum; recorded as a 'view'.
+
+        Parameters
+        ----------
+        capture : Capture or str
+            The stored capture (or its id).
+        name : str
+            ``"left"``, ``"right"``, ``"side"`` (the image of that camera), or a path
+            relative to the capture folder.
+
+        Returns
+        -------
+        bytes
+            The file's content.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, the capture is not in the study or has no such file, or
+            the file is missing or altered.
+        """
         self._require("open captures")
         rec = capture if isinstance(capture, Capture) else self.capture(capture)
         rel = next((r for r in rec.files if Path(r).stem == name and "/" not in r), name)
