@@ -29,7 +29,7 @@ LINT_PATHS := .
 NUMPYDOC_TODO := bctscan/cli/store.py \
 	bctscan/store/_archive.py \
 	bctscan/store/_deid.py \
-	bctscan/store/_patients.py bctscan/store/_study.py
+	bctscan/store/_study.py
 NUMPYDOC_PATHS := $(filter-out $(NUMPYDOC_TODO),$(sort $(shell find bctscan -name '*.py')))
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:

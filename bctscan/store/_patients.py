@@ -53,7 +53,23 @@ class PatientsMixin:
 
     # ------------------------------------------------------------------ patients -----
     def find_patient(self, study_id: str) -> Patient | None:
-        """The patient with this pseudonymous study ID (trashed ones too), or None."""
+        """Look up the patient with this pseudonymous study ID (trashed ones too).
+
+        Parameters
+        ----------
+        study_id : str
+            The study ID.
+
+        Returns
+        -------
+        Patient or None
+            The patient, or None when no patient has this study ID.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in.
+        """
         self._require("look up patients")
 
         def find(s: Session) -> Patient | None:
@@ -63,16 +79,56 @@ class PatientsMixin:
         return self._tx(find, write=False)
 
     def patient(self, patient_id: str) -> Patient:
+        """Look up a patient by the internal id (not the study ID).
+
+        Parameters
+        ----------
+        patient_id : str
+            The patient's id.
+
+        Returns
+        -------
+        Patient
+            The patient (trashed or not).
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, or no patient has this id.
+        """
         self._require("look up patients")
         return self._tx(
             lambda s: self._patient(self._get(s, PatientRow, patient_id, "patient")), write=False
         )
 
     def find_or_create_patient(self, study_id: str, identity: Identity | None = None) -> Patient:
-        """The patient with this study ID, created if new (with ``identity`` if given: needs
-        a nurse or admin; for an existing patient ``identity`` is ignored, use
-        :meth:`set_identity`). A patient in the trash is returned as it is (``.trashed``):
-        restore it before adding visits. Safe against two writers creating one ID at once."""
+        """Return the patient with this study ID, created if new.
+
+        A new patient gets ``identity`` if given (needs a nurse or admin); for an existing
+        patient ``identity`` is ignored, use :meth:`set_identity`. A patient in the trash is
+        returned as it is (``.trashed``): restore it before adding visits. Safe against two
+        writers creating one ID at once.
+
+        Parameters
+        ----------
+        study_id : str
+            The pseudonymous study ID: 1-64 letters, digits or ``. _ -``, never a name.
+        identity : Identity, optional
+            Identifying fields of a new patient, sealed with the identity key.
+
+        Returns
+        -------
+        Patient
+            The existing or new patient.
+
+        Raises
+        ------
+        bctscan.errors.InputError
+            A malformed study ID, or ``identity`` is not an `Identity`.
+        bctscan.errors.StoreError
+            Nobody is logged in or the operator may not create records; with ``identity``,
+            the operator is not a nurse or admin, or the identity is locked.
+        """
         op = self._require("add patients", "create")
         if not STUDY_ID_RE.match(study_id or ""):
             raise InputError(
@@ -145,7 +201,23 @@ class PatientsMixin:
         return key
 
     def patients(self, *, include_trashed: bool = False) -> list[Patient]:
-        """All patients, by study ID."""
+        """List all patients, by study ID.
+
+        Parameters
+        ----------
+        include_trashed : bool, default False
+            Also list patients in the trash.
+
+        Returns
+        -------
+        list of Patient
+            The patients, sorted by study ID.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in.
+        """
         self._require("list patients")
 
         def fn(s):
@@ -157,13 +229,24 @@ class PatientsMixin:
         return self._tx(fn, write=False)
 
     def identity(self, patient: Patient | str) -> Identity:
-        """The identifying fields (nurse/admin only; recorded as a 'view' in the audit log).
+        """Read the identifying fields (nurse/admin only; recorded as a 'view' in the audit log).
+
+        Parameters
+        ----------
+        patient : Patient or str
+            The patient (or their id).
+
+        Returns
+        -------
+        Identity
+            Name, birth date and hospital number; all None when none was recorded.
 
         Raises
         ------
         StoreError
             Not a nurse or admin; or "identity locked: the key file ... is not available"
-            when the identity key is not on this machine (everything else still works).
+            when the identity key is not on this machine (everything else still works);
+            or the patient is not in the study.
         """
         key = self._identity_key("see identifying fields")
 
@@ -177,8 +260,24 @@ class PatientsMixin:
         return Identity(*_idkey.unseal(key, pid, sealed)) if sealed else Identity()
 
     def set_identity(self, patient: Patient | str, identity: Identity) -> None:
-        """Record or replace the identifying fields (nurse/admin only), sealed with the
-        identity key (see :meth:`identity` for the errors)."""
+        """Record or replace the identifying fields (nurse/admin only); audited.
+
+        The fields are sealed with the identity key, made here if the study never had one.
+
+        Parameters
+        ----------
+        patient : Patient or str
+            The patient (or their id).
+        identity : Identity
+            The new identifying fields; they replace all the old ones.
+
+        Raises
+        ------
+        bctscan.errors.InputError
+            ``identity`` is not an `Identity`.
+        bctscan.errors.StoreError
+            As :meth:`identity`.
+        """
         key = self._identity_key("record identifying fields", create=True)
 
         def fn(s):
@@ -193,8 +292,14 @@ class PatientsMixin:
         self._tx(fn)
 
     def identities_for_export(self, patients: Iterable[Patient | str]) -> list[dict]:
-        """The identifying fields of ``patients`` as plain JSON values, for an identified
-        export that another study (with its own identity key) can import (admin only).
+        """Give the identifying fields of ``patients`` as plain JSON values (admin only).
+
+        For an identified export that another study (with its own identity key) can import.
+
+        Parameters
+        ----------
+        patients : iterable of Patient or str
+            The patients (or their ids); those without an identity are left out.
 
         Returns
         -------
@@ -236,14 +341,27 @@ class PatientsMixin:
         return out
 
     def identity_rows_for_import(self, items: Iterable[dict]) -> list[IdentityRow]:
-        """Database rows, sealed with this study's identity key, for identities an import
-        brings (admin only): the plain form of :meth:`identities_for_export`, or rows
-        already sealed with this study's key. The caller adds them in its transaction.
+        """Make database rows, sealed with this study's key, for identities an import brings.
+
+        Admin only. The caller adds them in its transaction.
+
+        Parameters
+        ----------
+        items : iterable of dict
+            The plain form of :meth:`identities_for_export`, or rows already sealed with
+            this study's key (``"patient_id"``, ``"sealed"``, ``"key_id"``,
+            ``"updated_at"``).
+
+        Returns
+        -------
+        list of IdentityRow
+            One row per item, not yet added to any session.
 
         Raises
         ------
         StoreError
-            Not an admin; identity locked; or rows sealed with another study's key.
+            Not an admin; identity locked; rows sealed with another study's key (or
+            altered); or a birth date that is not a date.
         """
         self._require("import identifying fields", "import")
         key = self._identity_key("import identifying fields", create=True)
@@ -288,7 +406,32 @@ class PatientsMixin:
         *,
         notes: str | None = None,
     ) -> Visit:
-        """A new visit (``kind``: pre-op, post-op or follow-up; ``date`` default today)."""
+        """Add a visit to a patient; audited.
+
+        Parameters
+        ----------
+        patient : Patient or str
+            The patient (or their id); not in the trash.
+        kind : {"pre-op", "post-op", "follow-up"}
+            The kind of visit.
+        date : datetime.date or str, optional
+            The visit's date, or an ISO date (``"2026-03-31"``); default today.
+        notes : str, optional
+            Free-text notes (no identifying fields).
+
+        Returns
+        -------
+        Visit
+            The new visit.
+
+        Raises
+        ------
+        bctscan.errors.InputError
+            An unknown kind, or a date that is not a date.
+        bctscan.errors.StoreError
+            Nobody is logged in or the operator may not create records; the patient is not
+            in the study or is in the trash.
+        """
         op = self._require("add visits", "create")
         if kind not in VISIT_KINDS:
             raise InputError(f"visit kind {kind!r} is not one of {', '.join(VISIT_KINDS)}")
@@ -320,13 +463,48 @@ class PatientsMixin:
         return self._tx(fn)
 
     def visit(self, visit_id: str) -> Visit:
+        """Look up a visit by id.
+
+        Parameters
+        ----------
+        visit_id : str
+            The visit's id.
+
+        Returns
+        -------
+        Visit
+            The visit (trashed or not).
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, or no visit has this id.
+        """
         self._require("look up visits")
         return self._tx(
             lambda s: self._visit(self._get(s, VisitRow, visit_id, "visit")), write=False
         )
 
     def visits(self, patient: Patient | str, *, include_trashed: bool = False) -> list[Visit]:
-        """A patient's visits, oldest first."""
+        """List a patient's visits, oldest first.
+
+        Parameters
+        ----------
+        patient : Patient or str
+            The patient (or their id).
+        include_trashed : bool, default False
+            Also list visits in the trash.
+
+        Returns
+        -------
+        list of Visit
+            The visits by date, then creation time; empty for an unknown patient.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in.
+        """
         self._require("list visits")
 
         def fn(s):
