@@ -69,8 +69,11 @@ from bctscan.store._verify import VerifyMixin
 
 
 def _owner_only(created: list[Path]) -> None:
-    """A new study is readable by its owner only (POSIX): the folder 0700, the database and
-    its journal files 0600. Identity and images are not for every local account."""
+    """Make a new study readable by its owner only (POSIX).
+
+    The folder 0700, the database and its journal files 0600. Identity and images are not
+    for every local account.
+    """
     if os.name != "posix":
         return
     for p in created:
@@ -91,8 +94,10 @@ def _owner_only(created: list[Path]) -> None:
 
 
 def _refuse_foreign(db: Path) -> None:
-    """Refuse, without writing a byte to it, an existing file that is not a bctscan study:
-    not an SQLite database, or one holding other tables and no schema version."""
+    """Refuse, without writing a byte to it, an existing file that is not a bctscan study.
+
+    That is, not an SQLite database, or one holding other tables and no schema version.
+    """
     try:
         if not db.is_file() or db.stat().st_size == 0:
             return
@@ -131,6 +136,16 @@ class Study(
     """A clinical study: database (SQLite or PostgreSQL) + immutable file archive.
 
     Create with :meth:`Study.open`; see the package docstring for a tour.
+
+    Parameters
+    ----------
+    url : str
+        SQLAlchemy URL of the study database.
+    archive_root : pathlib.Path or None
+        The archive folder; None for a PostgreSQL study whose folder is recorded in the
+        database (read when the study is prepared).
+    lock_path : pathlib.Path or None
+        The lock file beside a SQLite database; None for PostgreSQL (advisory locks).
     """
 
     def __init__(self, url: str, archive_root: Path, lock_path: Path | None) -> None:
@@ -154,9 +169,11 @@ class Study(
         archive: str | os.PathLike | None = None,
         create: bool = False,
     ) -> Study:
-        """Open an existing study, migrating its schema to the newest version and finishing
-        or undoing saves that a crash interrupted. A study is never created by accident:
-        that is :meth:`create` (or ``create=True``).
+        """Open an existing study, migrating its schema and recovering interrupted saves.
+
+        Opening finishes or undoes saves that a crash interrupted (:attr:`recovery` says
+        what was done). A study is never created by accident: that is :meth:`create` (or
+        ``create=True``).
 
         Parameters
         ----------
@@ -170,6 +187,12 @@ class Study(
         create : bool
             Create the study if there is none yet (default False: a missing study raises
             :class:`~bctscan.errors.StudyNotFoundError`).
+
+        Returns
+        -------
+        Study
+            The open study, nobody logged in yet; close it (or use it as a context
+            manager) when done.
 
         Raises
         ------
@@ -236,14 +259,30 @@ class Study(
     def create(
         cls, location: str | os.PathLike | None = None, *, archive: str | os.PathLike | None = None
     ) -> Study:
-        """Create a new, empty study (and its identity key file if there is none yet: see
-        :mod:`bctscan.store._identity`) and open it. The first operator added must be an admin.
+        """Create a new, empty study and open it.
+
+        Also makes the identity key file if there is none yet (see
+        :mod:`bctscan.store._identity`). The first operator added must be an admin.
+
+        Parameters
+        ----------
+        location : path or URL, optional
+            As for :meth:`open`; default :func:`default_location`.
+        archive : path, optional
+            The archive folder, as for :meth:`open` (needed for PostgreSQL).
+
+        Returns
+        -------
+        Study
+            The new, open study, with no operators yet.
 
         Raises
         ------
+        StudyExistsError
+            A study already exists there (open it instead).
         StoreError
-            A study already exists there (open it instead), or the location holds something
-            that is not a bctscan study (another database, a non-empty file).
+            The location holds something that is not a bctscan study (another database, a
+            non-empty file), or cannot be written.
         """
         loc = str(location) if location is not None else default_location()
         try:
@@ -352,7 +391,13 @@ class Study(
 
     @property
     def location(self) -> str:
-        """The database URL with any password hidden (for messages)."""
+        """The database URL with any password hidden (for messages).
+
+        Returns
+        -------
+        str
+            The URL as SQLAlchemy renders it with ``hide_password=True``.
+        """
         return self._display
 
     def close(self) -> None:
@@ -371,8 +416,10 @@ class Study(
 
     # ------------------------------------------------------------------ internals ----
     def _store_lock(self):
-        """The study-wide lock (file lock beside the SQLite file, advisory lock for
-        PostgreSQL): placing archive folders and recovery's moves take it."""
+        """Take the study-wide lock: placing archive folders and recovery's moves take it.
+
+        A file lock beside the SQLite file, an advisory lock for PostgreSQL.
+        """
         return _db._migration_lock(self._engine, self._lock_path)
 
     def _tx(self, fn, *, write: bool = True, retry_integrity: bool = False):
@@ -530,13 +577,46 @@ class Study(
         return self._TRASHABLE[type(item)]
 
     def trash(self, item, *, kind: str | None = None) -> None:
-        """Move a patient, visit, capture, reconstruction or calibration to the trash: it
-        disappears from listings, its files stay, :meth:`restore` brings it back. Recorded
-        as 'delete' in the audit log. ``item`` is a record, or an id with ``kind``."""
+        """Move a patient, visit, capture, reconstruction or calibration to the trash.
+
+        It disappears from listings, its files stay, :meth:`restore` brings it back.
+        Recorded as 'delete' in the audit log; trashing an item already in the trash
+        changes nothing.
+
+        Parameters
+        ----------
+        item : Patient, Visit, Capture, StoredReconstruction, Calibration or str
+            The record, or its id with ``kind``.
+        kind : {"patient", "visit", "capture", "reconstruction", "calibration"}, optional
+            What ``item`` is, when it is an id.
+
+        Raises
+        ------
+        bctscan.errors.InputError
+            An unknown ``kind``, or an id without one.
+        bctscan.errors.StoreError
+            Nobody is logged in, the operator may not trash this kind, or the item is not
+            in the study.
+        """
         self._set_trashed(item, kind, True)
 
     def restore(self, item, *, kind: str | None = None) -> None:
-        """Take an item out of the trash (recorded as 'restore')."""
+        """Take an item out of the trash (recorded as 'restore').
+
+        Parameters
+        ----------
+        item : Patient, Visit, Capture, StoredReconstruction, Calibration or str
+            The record, or its id with ``kind``.
+        kind : {"patient", "visit", "capture", "reconstruction", "calibration"}, optional
+            What ``item`` is, when it is an id.
+
+        Raises
+        ------
+        bctscan.errors.InputError
+            An unknown ``kind``, or an id without one.
+        bctscan.errors.StoreError
+            As :meth:`trash`.
+        """
         self._set_trashed(item, kind, False)
 
     def _set_trashed(self, item, kind, trashed: bool) -> None:
@@ -557,7 +637,19 @@ class Study(
         self._tx(fn)
 
     def trashed(self) -> list:
-        """Everything in the trash (records of each kind)."""
+        """List everything in the trash.
+
+        Returns
+        -------
+        list
+            The trashed patients, then visits, captures, reconstructions and calibrations
+            (their record types).
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in.
+        """
         self._require("list the trash")
 
         def fn(s):
@@ -591,8 +683,28 @@ class Study(
 
     # ------------------------------------------------------------------ audit --------
     def audit(self, *, entity_id: str | None = None, limit: int = 200) -> list[AuditEvent]:
-        """Newest audit events first (researcher/admin). Events imported with an export are
-        history of another study: ``origin_study`` and ``imported_at`` say which and when."""
+        """List audit events, newest first (researcher/admin).
+
+        Events imported with an export are history of another study: ``origin_study`` and
+        ``imported_at`` say which and when.
+
+        Parameters
+        ----------
+        entity_id : str, optional
+            Only the events about this record's id.
+        limit : int, default 200
+            The most events to return.
+
+        Returns
+        -------
+        list of AuditEvent
+            The events, newest first.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in, or the operator may not read the audit log.
+        """
         self._require("read the audit log", "audit")
 
         def fn(s):
@@ -631,7 +743,32 @@ class Study(
         De-identified by default (DICOM PS3.15 Annex E, Basic profile with modified dates:
         no identity, no notes unless ``include_notes``, dates shifted per patient, serials
         and operators pseudonymised, image metadata removed). ``identified=True`` writes
-        everything as stored and needs an admin. See :mod:`bctscan.store._deid`."""
+        everything as stored and needs an admin. See :mod:`bctscan.store._deid`.
+
+        Parameters
+        ----------
+        dest : path
+            The ``.zip`` to write (replaced atomically, never left half-written).
+        patients : iterable of Patient or str, optional
+            The patients (records, ids or study IDs); default every patient.
+        identified : bool, default False
+            Everything as stored, identity included (admins only).
+        include_trashed : bool, default False
+            Also export items in the trash.
+        include_notes : bool, default False
+            Keep free-text visit notes in a de-identified export.
+
+        Returns
+        -------
+        ExportSummary
+            The zip written and what it holds.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Not allowed, ``dest`` does not end in ``.zip``, a patient is not in the study,
+            or the zip cannot be written.
+        """
         from bctscan.store._export import export_study
 
         return export_study(
@@ -644,7 +781,24 @@ class Study(
         )
 
     def import_zip(self, src: str | os.PathLike):
-        """Import an export made by :meth:`export`, keeping its IDs, and verify it (admin)."""
+        """Import an export made by :meth:`export`, keeping its IDs, and verify it (admin).
+
+        Parameters
+        ----------
+        src : path
+            The export ``.zip``.
+
+        Returns
+        -------
+        ImportSummary
+            The rows added, those already present, and the files verified.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Not allowed, a damaged or unsafe zip, a row that conflicts with one here
+            (refused before anything is imported), or a file that did not arrive intact.
+        """
         from bctscan.store._export import import_study
 
         return import_study(self, Path(src))
