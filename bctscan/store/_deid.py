@@ -1,6 +1,7 @@
-"""De-identification of exports: DICOM PS3.15 Annex E, Basic Application Level
-Confidentiality Profile with the *Retain Longitudinal Temporal Information with Modified
-Dates* option, applied to the study store's records and files.
+"""De-identification of exports: DICOM PS3.15 Annex E, applied to the store's records and files.
+
+The Basic Application Level Confidentiality Profile with the *Retain Longitudinal Temporal
+Information with Modified Dates* option.
 
 What changes, per category (the export manifest's ``deidentification`` section counts them):
 
@@ -80,14 +81,38 @@ _ISO_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}([T ][0-9:.]+([+-]\d{2}:?\d{2}|Z)?)?$
 
 
 def random_offset() -> int:
-    """Whole days, uniform in -365..-1 or 1..365 (never 0), from the OS's secure source."""
+    """Draw a date shift from the OS's secure source.
+
+    Returns
+    -------
+    int
+        Whole days, uniform in -365..-1 or 1..365 (never 0).
+    """
     k = secrets.randbelow(2 * MAX_SHIFT_DAYS)
     return k - MAX_SHIFT_DAYS if k < MAX_SHIFT_DAYS else k - MAX_SHIFT_DAYS + 1
 
 
 def load_secrets(s, patient_ids) -> tuple[bytes, int, dict[str, int]]:
-    """The study's pseudonym key, its shift for shared items and each patient's shift,
-    created (once, in this write transaction) where missing."""
+    """Read the study's de-identification secrets, creating those missing.
+
+    Missing secrets are created once, in this write transaction (table ``deid_secret``).
+
+    Parameters
+    ----------
+    s : sqlalchemy.orm.Session
+        The session of a write transaction.
+    patient_ids : sequence of str
+        The ids of the patients to export.
+
+    Returns
+    -------
+    key : bytes
+        The study's pseudonym key (32 bytes, for HMAC-SHA-256).
+    study_offset : int
+        The shift of items shared between patients, whole days.
+    offsets : dict of str -> int
+        Each patient's shift, whole days, by patient id.
+    """
     from bctscan.store._models import DeidSecretRow, utcnow
 
     rows = {
@@ -140,6 +165,13 @@ def _app_name(marker: int, seg: bytes) -> str:
 
 def clean_jpeg(data: bytes) -> tuple[bytes, list[str]]:
     """Remove every APPn and COM segment and anything after EOI; copy the rest unchanged.
+
+    A minimal Adobe APP14 colour-transform flag is kept.
+
+    Parameters
+    ----------
+    data : bytes
+        The JPEG file.
 
     Returns
     -------
@@ -207,7 +239,23 @@ def clean_jpeg(data: bytes) -> tuple[bytes, list[str]]:
 
 
 def clean_png(data: bytes) -> tuple[bytes, list[str]]:
-    """Keep only the chunks that define the pixels (see module docstring)."""
+    """Keep only the chunks that define the pixels (see module docstring).
+
+    Parameters
+    ----------
+    data : bytes
+        The PNG file.
+
+    Returns
+    -------
+    bytes, list of str
+        The new file and what was removed (e.g. ``["PNG tEXt chunk"]``).
+
+    Raises
+    ------
+    ValueError
+        Not a well-formed PNG (the caller refuses the export).
+    """
     if not data.startswith(_PNG_SIG):
         raise ValueError("no PNG signature")
     out, removed, i, n = bytearray(_PNG_SIG), [], len(_PNG_SIG), len(data)
@@ -231,7 +279,23 @@ def clean_png(data: bytes) -> tuple[bytes, list[str]]:
 
 
 def clean_tiff(data: bytes) -> tuple[bytes, list[str]]:
-    """Re-encode a single-page TIFF losslessly with no metadata tags."""
+    """Re-encode a single-page TIFF losslessly (deflate) with no metadata tags.
+
+    Parameters
+    ----------
+    data : bytes
+        The TIFF file.
+
+    Returns
+    -------
+    bytes, list of str
+        The new file and a one-item list saying how many tags were dropped.
+
+    Raises
+    ------
+    ValueError
+        A multi-page TIFF. A file Pillow cannot read raises Pillow's error.
+    """
     from PIL import Image
 
     with Image.open(io.BytesIO(data)) as im:
@@ -245,6 +309,25 @@ def clean_tiff(data: bytes) -> tuple[bytes, list[str]]:
 
 
 def clean_image(name: str, data: bytes) -> tuple[bytes, list[str]]:
+    """Remove the metadata of a JPEG, PNG or TIFF image, chosen by file name.
+
+    Parameters
+    ----------
+    name : str
+        The file name; its suffix picks the format (case ignored).
+    data : bytes
+        The file.
+
+    Returns
+    -------
+    bytes, list of str
+        The new file and what was removed (see :func:`clean_jpeg`).
+
+    Raises
+    ------
+    ValueError
+        Another format, or a file not well-formed in its own.
+    """
     low = name.lower()
     if low.endswith(_JPEG):
         return clean_jpeg(data)
@@ -256,7 +339,23 @@ def clean_image(name: str, data: bytes) -> tuple[bytes, list[str]]:
 
 
 def clean_ply(data: bytes) -> tuple[bytes, list[str]]:
-    """Drop ``comment`` and ``obj_info`` lines from a PLY header (the body is unchanged)."""
+    """Drop ``comment`` and ``obj_info`` lines from a PLY header (the body is unchanged).
+
+    Parameters
+    ----------
+    data : bytes
+        The PLY file.
+
+    Returns
+    -------
+    bytes, list of str
+        The new file and, if any were dropped, how many header lines.
+
+    Raises
+    ------
+    ValueError
+        Not a PLY file (no ``ply`` start or no ``end_header``).
+    """
     end = data.find(b"end_header")
     if not data.startswith(b"ply") or end < 0:
         raise ValueError("not a PLY file")
@@ -283,16 +382,59 @@ class Deidentifier:
     dropped_files: list[str] = field(default_factory=list)
 
     def pseudonym(self, kind: str, value: Any) -> Any:
+        """Replace a value by its stable pseudonym.
+
+        Parameters
+        ----------
+        kind : str
+            The pseudonym's prefix (``"dev"``, ``"op"``, ``"name"``); part of the hash.
+        value : object
+            The value to replace; its ``str`` is hashed.
+
+        Returns
+        -------
+        object
+            ``kind-`` + the first 12 hex digits of HMAC-SHA-256 with the study's key; None
+            and ``""`` are returned as they are.
+        """
         if value is None or value == "":
             return value
         digest = hmac.new(self.key, f"{kind}:{value}".encode(), hashlib.sha256).hexdigest()
         return f"{kind}-{digest[:12]}"
 
     def days(self, scope: str | None) -> int:
+        """Give the date shift of a scope.
+
+        Parameters
+        ----------
+        scope : str or None
+            A patient id, or None for items shared between patients.
+
+        Returns
+        -------
+        int
+            The patient's shift in whole days; the study-wide one for None or a patient
+            without one.
+        """
         return self.offsets.get(scope, self.study_offset) if scope else self.study_offset
 
     def shift(self, value: Any, days: int) -> Any:
-        """A date, datetime, ISO string or epoch seconds, moved by ``days``."""
+        """Move a date, datetime, ISO string or epoch seconds by ``days``.
+
+        Parameters
+        ----------
+        value : date, datetime, str, int or float
+            The time; numbers are epoch seconds.
+        days : int
+            The shift, whole days.
+
+        Returns
+        -------
+        object
+            The shifted value, of the same kind (ISO strings come back in ISO form); None
+            and booleans are returned as they are; None for a string that is not a time in
+            a form that can be shifted (the caller drops it).
+        """
         if value is None or isinstance(value, bool):
             return value
         if isinstance(value, (_dt.date, _dt.datetime)):
@@ -316,8 +458,24 @@ class Deidentifier:
         return None  # a time in a form we cannot shift: not written
 
     def scrub(self, obj: Any, days: int, *, where: str) -> Any:
-        """Generic JSON cleaning: device ids -> pseudonyms, free text about people dropped,
-        times shifted (see the module docstring)."""
+        """Clean JSON data: device ids -> pseudonyms, free text dropped, times shifted.
+
+        See the module docstring; what changes is counted in ``removed`` and ``changed``.
+
+        Parameters
+        ----------
+        obj : object
+            The JSON value (dicts and lists are cleaned recursively).
+        days : int
+            The date shift, whole days.
+        where : str
+            What the data is, for the counts (``"rig profile"``, say).
+
+        Returns
+        -------
+        object
+            A cleaned copy; ``obj`` is not changed.
+        """
         if isinstance(obj, dict):
             out = {}
             for k, v in obj.items():
@@ -352,12 +510,45 @@ class Deidentifier:
         return obj
 
     def row_dates(self, d: dict, cols: tuple[str, ...], days: int) -> None:
-        """Shift ISO strings of a row dict in place (the manifest's row format)."""
+        """Shift ISO strings of a row dict in place (the manifest's row format).
+
+        Parameters
+        ----------
+        d : dict
+            The row; changed in place.
+        cols : tuple of str
+            The columns holding times (None values and absent columns are skipped).
+        days : int
+            The shift, whole days.
+        """
         for c in cols:
             if d.get(c) is not None:
                 d[c] = self.shift(d[c], days)
 
     def image(self, zip_path: str, name: str, data: bytes, what: str) -> bytes:
+        """Clean an image of metadata (:func:`clean_image`) and record what was removed.
+
+        Parameters
+        ----------
+        zip_path : str
+            Where the image is in the export, the key of ``image_metadata``.
+        name : str
+            The file name (its suffix picks the format).
+        data : bytes
+            The file.
+        what : str
+            What the image belongs to, for messages (``"capture <id>"``, say).
+
+        Returns
+        -------
+        bytes
+            The cleaned file.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            The image cannot be read or cleaned (a raw file, say): the export is refused.
+        """
         try:
             new, removed = clean_image(name, data)
         except ValueError as exc:
@@ -377,6 +568,19 @@ class Deidentifier:
         return new
 
     def report(self, *, include_notes: bool) -> dict:
+        """Summarise what was de-identified, for the manifest's ``deidentification`` section.
+
+        Parameters
+        ----------
+        include_notes : bool
+            Whether the export kept visit notes.
+
+        Returns
+        -------
+        dict
+            The profile and options, the date-shift rule, what became of notes, and the
+            counts of what was removed and changed, per category and per image.
+        """
         return {
             "profile": PROFILE,
             "options": list(OPTIONS),
