@@ -218,18 +218,23 @@ class CalibrationSession:
             return PairResult(
                 name, True, True, f"board found in both images ({n} good pair{'s' * (n != 1)})"
             )
-        where = (
-            "either image"
-            if bl is None and br is None
-            else ("the left image" if bl is None else "the right image")
-        )
-        self._rejected.append(f"{name}: board not found in {where}")
-        return PairResult(
+        return self._not_found(
             name,
             bl is not None,
             br is not None,
-            f"board not found in {where}: the whole board must be inside both pictures, sharp and "
-            "without glare; this pair is not used",
+            "the whole board must be inside both pictures, sharp and without glare",
+        )
+
+    def _not_found(self, name: str, in_left: bool, in_right: bool, advice: str) -> PairResult:
+        """Reject a pair whose board was not found in one image or both, saying where."""
+        where = (
+            "either image"
+            if not (in_left or in_right)
+            else ("the left image" if not in_left else "the right image")
+        )
+        self._rejected.append(f"{name}: board not found in {where}")
+        return PairResult(
+            name, in_left, in_right, f"board not found in {where}: {advice}; this pair is not used"
         )
 
     def _add_charuco(self, left_img: np.ndarray, right_img: np.ndarray, name: str) -> PairResult:
@@ -248,18 +253,11 @@ class CalibrationSession:
         lay = max(layouts, key=score)
         vl, vr = fl[lay], fr[lay]
         if vl is None or vr is None:
-            where = (
-                "either image"
-                if vl is None and vr is None
-                else ("the left image" if vl is None else "the right image")
-            )
-            self._rejected.append(f"{name}: board not found in {where}")
-            return PairResult(
+            return self._not_found(
                 name,
                 vl is not None,
                 vr is not None,
-                f"board not found in {where}: check the board's squares, sizes and dictionary, "
-                "focus and glare; this pair is not used",
+                "check the board's squares, sizes and dictionary, focus and glare",
             )
         all_obj = np.asarray(spec.board(lay).getChessboardCorners()).astype(np.float32)
         ids, il, ir = np.intersect1d(vl.ids, vr.ids, assume_unique=True, return_indices=True)
