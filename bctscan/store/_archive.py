@@ -93,7 +93,22 @@ def _unlink_quietly(path: Path) -> None:
 
 
 def os_error(exc: OSError, what: str, where: Path | str) -> StoreError:
-    """Turn an OSError at the archive boundary into a StoreError that says what to do."""
+    """Turn an OSError at the archive boundary into a StoreError that says what to do.
+
+    Parameters
+    ----------
+    exc : OSError
+        The error; its ``errno`` picks the message (disk full, no permission, other).
+    what : str
+        What was being saved (``"the capture"``, say).
+    where : pathlib.Path or str
+        The folder being written to.
+
+    Returns
+    -------
+    bctscan.errors.StoreError
+        The error to raise (``from None``); this function raises nothing itself.
+    """
     if exc.errno in (errno.ENOSPC, errno.EDQUOT):
         return StoreError(
             f"cannot save {what}: the disk holding {where} is full; free some space and "
@@ -108,7 +123,25 @@ def os_error(exc: OSError, what: str, where: Path | str) -> StoreError:
 
 
 def write_synced(path: Path, data: bytes, *, read_only: bool = True) -> None:
-    """Write a new file, fsync it, optionally make it read-only."""
+    """Write a new file, fsync it, optionally make it read-only.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file to create; its folders are made if missing.
+    data : bytes
+        The content.
+    read_only : bool, default True
+        Make the file read-only (for user, group and others) once written.
+
+    Raises
+    ------
+    FileExistsError
+        ``path`` already exists: files are never overwritten.
+    OSError
+        The file cannot be written (the caller turns it into a StoreError with
+        :func:`os_error`).
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "xb") as fh:
         fh.write(data)
@@ -119,7 +152,15 @@ def write_synced(path: Path, data: bytes, *, read_only: bool = True) -> None:
 
 
 def fsync_tree(root: Path) -> None:
-    """fsync every directory under and including ``root`` (files are fsynced when written)."""
+    """Flush every directory under and including ``root`` to disk (fsync).
+
+    Files are fsynced when written (:func:`write_synced`); this makes their names durable.
+
+    Parameters
+    ----------
+    root : pathlib.Path
+        The folder tree.
+    """
     for p in sorted(root.rglob("*"), reverse=True):
         if p.is_dir():
             _fsync_dir(p)
@@ -127,7 +168,18 @@ def fsync_tree(root: Path) -> None:
 
 
 def tree_checksums(root: Path) -> dict[str, str]:
-    """``{relative posix path: sha256}`` of every file under ``root``."""
+    """Compute the checksum of every file under ``root``.
+
+    Parameters
+    ----------
+    root : pathlib.Path
+        The folder tree.
+
+    Returns
+    -------
+    dict of str -> str
+        ``{relative posix path: sha256 hex digest}``, in path order.
+    """
     return {
         p.relative_to(root).as_posix(): sha256_file(p)
         for p in sorted(root.rglob("*"))
@@ -152,15 +204,38 @@ _HEX64 = re.compile(r"[0-9a-f]{64}")
 
 
 def is_content_address(name: object) -> bool:
-    """``name`` is a SHA-256 hex digest (the only names the archive gives folders)."""
+    """Tell whether ``name`` is a SHA-256 hex digest (the only names the archive gives folders).
+
+    Parameters
+    ----------
+    name : object
+        The candidate name.
+
+    Returns
+    -------
+    bool
+        True for a string of exactly 64 lower-case hex digits.
+    """
     return isinstance(name, str) and _HEX64.fullmatch(name) is not None
 
 
 def safe_relpath(path: object, what: str) -> str:
-    """``path`` if it is a plain relative POSIX path that stays inside its folder.
+    """Check that ``path`` is a plain relative POSIX path that stays inside its folder.
 
     Refused: absolute paths, drive letters, backslashes, ``..`` or ``.`` components, empty
     components, control characters, and anything that normalises to something else.
+
+    Parameters
+    ----------
+    path : object
+        The path to check (from an imported file, say).
+    what : str
+        Where the path comes from, for the message.
+
+    Returns
+    -------
+    str
+        ``path`` itself, when it is safe.
 
     Raises
     ------
@@ -198,7 +273,16 @@ class Recovery:
 
 
 class Archive:
-    """The folder tree holding a study's files (see module docstring)."""
+    """The folder tree holding a study's files (see module docstring).
+
+    Parameters
+    ----------
+    root : str or pathlib.Path
+        The archive folder.
+    store_lock : callable, optional
+        A factory of the study's lock (a context manager), taken to place folders and to
+        decide whether recovery may move one; default: a lock file in ``.pending``.
+    """
 
     def __init__(
         self,
@@ -212,6 +296,13 @@ class Archive:
         self._store_lock = store_lock
 
     def ensure(self) -> None:
+        """Create the archive's folders that are missing.
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            A folder cannot be created (a full disk, no permission).
+        """
         try:
             for d in (*KINDS, PENDING, STAGING, LOST):
                 (self.root / d).mkdir(parents=True, exist_ok=True)
@@ -223,6 +314,23 @@ class Archive:
 
         ``name`` must be a content address (64 lower-case hex digits): nothing else, in
         particular no path from an imported file, ever becomes a folder name.
+
+        Parameters
+        ----------
+        kind : {"captures", "results", "calibrations"}
+            The kind of item.
+        name : str
+            Its content address (a SHA-256 or result key).
+
+        Returns
+        -------
+        pathlib.Path
+            The folder (it need not exist).
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            ``name`` is not a content address.
         """
         assert kind in KINDS, kind
         if not is_content_address(name):
@@ -232,11 +340,37 @@ class Archive:
         return self.root / kind / name[:2] / name
 
     def put(self, what: str) -> Put:
+        """Start a save into the archive (use the result as a context manager).
+
+        Parameters
+        ----------
+        what : str
+            The kind of item, for messages (``"capture"``, say).
+
+        Returns
+        -------
+        Put
+            The save, not yet entered.
+        """
         return Put(self, what)
 
     # -- recovery ------------------------------------------------------------------------
     def recover(self, is_referenced: Callable[[str, str], bool]) -> Recovery:
-        """Finish or undo the saves of writers that died (see module docstring)."""
+        """Finish or undo the saves of writers that died (see module docstring).
+
+        Saves whose writer still holds its lock are left alone.
+
+        Parameters
+        ----------
+        is_referenced : callable
+            ``is_referenced(kind, name) -> bool``: whether the database references the
+            final folder ``kind/name`` (its save committed).
+
+        Returns
+        -------
+        Recovery
+            What was found and done; false when there was nothing to do.
+        """
         rec = Recovery()
         pending = self.root / PENDING
         if not pending.is_dir():
@@ -316,8 +450,18 @@ class Archive:
         intent_path.unlink(missing_ok=True)
 
     def live_targets(self, *, exclude: str | None = None) -> set[tuple[str, str]]:
-        """``(kind, name)`` of every final folder that a live save (its lock held) intends
-        to place or reuse. ``exclude``: a token to leave out (the save being settled)."""
+        """List the final folders that a live save (its lock held) intends to place or reuse.
+
+        Parameters
+        ----------
+        exclude : str, optional
+            A save's token to leave out (the save being settled).
+
+        Returns
+        -------
+        set of (str, str)
+            ``(kind, name)`` of each such folder.
+        """
         out: set[tuple[str, str]] = set()
         pending = self.root / PENDING
         for lock_path in pending.glob("*.lock"):
@@ -340,9 +484,17 @@ class Archive:
 
     @contextlib.contextmanager
     def placement_lock(self):
-        """Held while a save places or reuses a final folder, and while recovery decides
+        """Hold the lock under which folders are placed, reused, or moved by recovery.
+
+        Held while a save places or reuses a final folder, and while recovery decides
         whether to move one: the two never interleave. The study's lock (an ``flock`` beside
-        the SQLite file, an advisory lock for PostgreSQL; freed if the holder dies)."""
+        the SQLite file, an advisory lock for PostgreSQL; freed if the holder dies).
+
+        Yields
+        ------
+        None
+            While the lock is held.
+        """
         if self._store_lock is not None:
             with self._store_lock():
                 yield
@@ -366,7 +518,19 @@ class Archive:
 
     # -- scanning ----------------------------------------------------------------------
     def items(self, kind: str) -> list[tuple[str, Path]]:
-        """``(name, path)`` of every entry under ``kind/`` (for verify's "extra" check)."""
+        """List every entry under ``kind/`` (for verify's "extra" check).
+
+        Parameters
+        ----------
+        kind : {"captures", "results", "calibrations"}
+            The kind of item.
+
+        Returns
+        -------
+        list of (str, pathlib.Path)
+            ``(name, path)`` of each item folder, and of any stray file, in name order;
+            empty when the folder is missing.
+        """
         out = []
         base = self.root / kind
         if not base.is_dir():
@@ -380,7 +544,13 @@ class Archive:
         return out
 
     def debris(self) -> list[str]:
-        """Plain-words list of leftovers of interrupted saves (not damage)."""
+        """List the leftovers of interrupted saves (not damage), in plain words.
+
+        Returns
+        -------
+        list of str
+            One line per staging folder and per folder in ``lost+found``.
+        """
         out = []
         for d in sorted((self.root / STAGING).glob("*")) if (self.root / STAGING).is_dir() else []:
             out.append(f"{d}: staging folder of a save in progress or interrupted")
@@ -405,6 +575,13 @@ class Put:
 
     On an exception before :meth:`done`, the save is settled like a dead writer's: a placed
     folder that the database does not reference goes to lost+found.
+
+    Parameters
+    ----------
+    archive : Archive
+        The archive saved into.
+    what : str
+        The kind of item, for messages.
     """
 
     def __init__(self, archive: Archive, what: str) -> None:
@@ -422,6 +599,13 @@ class Put:
 
     @property
     def stage(self) -> Path:
+        """The folder to write this save's files under (``.staging/<token>``).
+
+        Returns
+        -------
+        pathlib.Path
+            The staging folder, created when the save is entered.
+        """
         return self.archive.root / STAGING / self.token
 
     def __enter__(self) -> Put:
@@ -465,19 +649,37 @@ class Put:
         _fsync_dir(self._pending)
 
     def place(self, src: Path, kind: str, name: str, *, synced: bool = False) -> Path:
-        """Rename the complete folder ``src`` to its final place (may be called several
-        times for one save, e.g. an import; all are settled together). ``synced``: its
-        files *and folders* are already fsynced (as :func:`write_capture` leaves them).
+        """Rename the complete folder ``src`` to its final place.
+
+        May be called several times for one save, e.g. an import; all are settled together.
 
         If the final folder already exists with the same files (the same content saved
         twice), the staged copy is dropped and the existing folder is used. Either way the
         intent is recorded first, durably, under the placement lock, so that recovery of
         another save never moves the folder this save is about to reference.
 
+        Parameters
+        ----------
+        src : pathlib.Path
+            The complete folder, under :attr:`stage`.
+        kind : {"captures", "results", "calibrations"}
+            The kind of item.
+        name : str
+            Its content address.
+        synced : bool, default False
+            Its files *and folders* are already fsynced (as :func:`write_capture` leaves
+            them); otherwise the folders are fsynced here.
+
+        Returns
+        -------
+        pathlib.Path
+            The final folder (``Archive.path(kind, name)``).
+
         Raises
         ------
         StoreError
-            The disk is full, no permission, or the existing folder holds other files.
+            The disk is full, no permission, ``name`` is not a content address, or the
+            existing folder holds other files.
         """
         final = self.archive.path(kind, name)
         try:
@@ -552,6 +754,20 @@ def _read_targets(intent_path: Path) -> list[dict]:
 
 
 def checksum_ok(path: Path, digest: str) -> bool:
+    """Tell whether a file exists and has the given checksum.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+    digest : str
+        The expected SHA-256 hex digest.
+
+    Returns
+    -------
+    bool
+        True if ``path`` is a file whose SHA-256 is ``digest``.
+    """
     return path.is_file() and sha256_file(path) == digest
 
 
