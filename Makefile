@@ -26,7 +26,7 @@ test: $(STAMP) lint
 # public functions) covers every module of the library but those listed in NUMPYDOC_TODO,
 # which still lack Parameters/Returns sections (`make numpydoc-todo` lists what is missing).
 LINT_PATHS := .
-NUMPYDOC_TODO := bctscan/cli/store.py
+NUMPYDOC_TODO :=
 NUMPYDOC_PATHS := $(filter-out $(NUMPYDOC_TODO),$(sort $(shell find bctscan -name '*.py')))
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:

@@ -35,6 +35,17 @@ def _common(p: argparse.ArgumentParser, *, login: bool = True) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bctscan store`` sub-commands to the command line.
+
+    init, verify, backup, purge, list, export, import, add-operator, add-patient,
+    add-visit, ingest, unlock, set-password, disable-operator, enable-operator, trash and
+    restore; every one accepts ``--json``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``bctscan`` parser's sub-commands.
+    """
     p = sub.add_parser(
         "store", help="the study store: init, verify, list, export, import, operators"
     )
@@ -258,6 +269,24 @@ def _patient(study, ref: str):
 
 # -- commands ----------------------------------------------------------------------------
 def cmd_init(args) -> int:
+    """Run ``bctscan store init``: create a study and its first admin.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+
+    Raises
+    ------
+    bctscan.errors.StoreError
+        A study already exists there (nothing is asked or changed), or no password
+        is given (no ``$BCTSCAN_PASSWORD`` and no terminal).
+    """
     from bctscan.errors import StudyNotFoundError
     from bctscan.store import Study
     from bctscan.store._identity import key_path
@@ -290,6 +319,20 @@ def cmd_init(args) -> int:
 
 
 def cmd_verify(args) -> int:
+    """Run ``bctscan store verify``: check every file of the study against its checksum.
+
+    With ``--read-only`` the study is opened without writing anything.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        0 when everything is intact, 1 when the report lists a problem.
+    """
     from bctscan.store import Study
 
     opener = (
@@ -322,6 +365,18 @@ def cmd_verify(args) -> int:
 
 
 def cmd_backup(args) -> int:
+    """Run ``bctscan store backup``: copy a SQLite study into a new folder, every file checked.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _open(args) as study:
         b = study.backup(args.output)
     _say(
@@ -336,6 +391,25 @@ def cmd_backup(args) -> int:
 
 
 def cmd_purge(args) -> int:
+    """Run ``bctscan store purge``: delete a patient for good (consent withdrawn).
+
+    What remains is a tombstone: a random id, when and by whom.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+
+    Raises
+    ------
+    bctscan.errors.StoreError
+        ``--yes`` is not given (nothing is deleted), or the purge is refused.
+    """
     if not args.yes:
         raise StoreError(
             f"purging {args.study_id} deletes the patient, their visits, captures and results for "
@@ -421,6 +495,22 @@ def _list_json(study, args) -> dict:
 
 
 def cmd_list(args) -> int:
+    """Run ``bctscan store list``: patients, visits, captures, results, or other lists.
+
+    ``what`` picks operators, the trash, the audit log, calibrations, patients only, or
+    patients with their visits, captures and reconstructions; ``--json`` prints one
+    document with the same content.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         if args.json:
             print(json.dumps(_list_json(study, args), indent=1, default=str))
@@ -486,6 +576,20 @@ def cmd_list(args) -> int:
 
 
 def cmd_export(args) -> int:
+    """Run ``bctscan store export``: write a zip of some or all patients.
+
+    De-identified unless ``--identified`` (admin).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         pats = [_patient(study, ref) for ref in args.patient] if args.patient else None
         s = study.export(
@@ -506,6 +610,18 @@ def cmd_export(args) -> int:
 
 
 def cmd_import(args) -> int:
+    """Run ``bctscan store import``: import an export zip, keeping its IDs, and verify it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         s = study.import_zip(args.zip)
         _say(
@@ -521,6 +637,20 @@ def cmd_import(args) -> int:
 
 
 def cmd_add_operator(args) -> int:
+    """Run ``bctscan store add-operator``: create a login (admin).
+
+    The password comes from ``$BCTSCAN_NEW_PASSWORD`` or a prompt (asked twice).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         pw = _password("BCTSCAN_NEW_PASSWORD", f"new password for {args.username}: ", confirm=True)
         o = study.add_operator(args.username, pw, args.role, full_name=args.full_name)
@@ -529,6 +659,18 @@ def cmd_add_operator(args) -> int:
 
 
 def cmd_unlock(args) -> int:
+    """Run ``bctscan store unlock``: clear a user name's failed logins (admin).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         study.unlock_operator(args.username)
         _say(args, f"unlocked {args.username}: failed logins cleared", unlocked=args.username)
@@ -536,6 +678,20 @@ def cmd_unlock(args) -> int:
 
 
 def cmd_set_password(args) -> int:
+    """Run ``bctscan store set-password``: set an operator's password.
+
+    The new password comes from ``$BCTSCAN_NEW_PASSWORD`` or a prompt (asked twice).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         pw = _password("BCTSCAN_NEW_PASSWORD", f"new password for {args.username}: ", confirm=True)
         study.set_password(args.username, pw)
@@ -544,6 +700,18 @@ def cmd_set_password(args) -> int:
 
 
 def cmd_disable_operator(args) -> int:
+    """Run ``bctscan store disable-operator``: stop an operator from logging in (admin).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         study.disable_operator(args.username)
         _say(
@@ -555,6 +723,18 @@ def cmd_disable_operator(args) -> int:
 
 
 def cmd_enable_operator(args) -> int:
+    """Run ``bctscan store enable-operator``: let a disabled operator log in again.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         study.enable_operator(args.username)
         _say(args, f"enabled {args.username}", enabled=args.username)
@@ -562,6 +742,20 @@ def cmd_enable_operator(args) -> int:
 
 
 def cmd_add_patient(args) -> int:
+    """Run ``bctscan store add-patient``: create a patient by study ID; prints its id.
+
+    An existing study ID gives the existing patient.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         p = study.find_or_create_patient(args.study_id)
         _say(args, p.id, patient=p)
@@ -569,6 +763,18 @@ def cmd_add_patient(args) -> int:
 
 
 def cmd_add_visit(args) -> int:
+    """Run ``bctscan store add-visit``: create a visit for a patient; prints its id.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     with _session(args) as study:
         v = study.add_visit(_patient(study, args.study_id), args.kind, args.date, notes=args.notes)
         _say(args, v.id, visit=v)
@@ -576,6 +782,24 @@ def cmd_add_visit(args) -> int:
 
 
 def cmd_ingest(args) -> int:
+    """Run ``bctscan store ingest``: copy a capture folder into the archive for a visit.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (prints the capture id; a failure raises).
+
+    Raises
+    ------
+    bctscan.errors.StoreError
+        ``--qa`` is not a JSON object, or the capture is refused (see
+        :meth:`bctscan.store.Study.add_capture`).
+    """
     qa = {}
     if args.qa:
         try:
@@ -603,8 +827,35 @@ def _trash_or_restore(args, restore: bool) -> int:
 
 
 def cmd_trash(args) -> int:
+    """Run ``bctscan store trash``: move an item to the trash (reversible).
+
+    The item is a patient, visit, capture, reconstruction or calibration;
+    ``bctscan store restore`` brings it back.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     return _trash_or_restore(args, False)
 
 
 def cmd_restore(args) -> int:
+    """Run ``bctscan store restore``: take an item out of the trash.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 (a failure raises, with its own exit code).
+    """
     return _trash_or_restore(args, True)
