@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint check docs mypy-next numpydoc-todo venv bench screenshots bundle clean
+.PHONY: demo test lint check docs mypy-next venv bench screenshots bundle clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,12 +22,10 @@ test: $(STAMP) lint
 	@bash .ci/system-deps.sh
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
-# The lint and format gates cover the whole tree. The docstring gate (numpydoc sections on
-# public functions) covers every module of the library but those listed in NUMPYDOC_TODO,
-# which still lack Parameters/Returns sections (`make numpydoc-todo` lists what is missing).
+# The lint and format gates cover the whole tree; the docstring gate (numpydoc sections on
+# public functions) every module of the library.
 LINT_PATHS := .
-NUMPYDOC_TODO :=
-NUMPYDOC_PATHS := $(filter-out $(NUMPYDOC_TODO),$(sort $(shell find bctscan -name '*.py')))
+NUMPYDOC_PATHS := $(sort $(shell find bctscan -name '*.py'))
 
 # The checks, with the tools already in .venv (offline; pre-commit runs this too). Rules:
 # pyproject.toml [tool.ruff], [tool.mypy], [tool.importlinter], [tool.numpydoc_validation].
@@ -39,10 +37,6 @@ check:
 	$(BIN)/numpydoc lint $(NUMPYDOC_PATHS)
 
 lint: $(STAMP) check
-
-# what the docstring gate still finds in the modules not yet under it (not a gate)
-numpydoc-todo: $(STAMP)
-	-$(BIN)/numpydoc lint $(NUMPYDOC_TODO)
 
 # what mypy's strict mode still finds in the next package to make strict (not a gate; the
 # project's config would ignore it, so this run uses none)

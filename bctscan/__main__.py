@@ -1,3 +1,5 @@
+"""``python -m bctscan``: the command line (:func:`bctscan.cli.main`)."""
+
 import sys
 
 from bctscan.cli import main
