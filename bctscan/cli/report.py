@@ -14,10 +14,15 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bctscan.errors import InputError
+
+if TYPE_CHECKING:
+    from bctscan.assess._followup import FollowupResult
+    from bctscan.assess._measures import Measures
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -80,8 +85,8 @@ class VisitReport:
     visit_id: str
     reconstruction_id: str
     reconstructed: bool
-    measures: object = field(repr=False)
-    followup: object | None = field(repr=False, default=None)
+    measures: Measures = field(repr=False)
+    followup: FollowupResult | None = field(repr=False, default=None)
     previous_visit_id: str | None = None
     landmarks_source: str = "proposed"
 
@@ -109,7 +114,11 @@ class VisitReport:
 def _mesh(study, recon) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
-    m = trimesh.load(io.BytesIO(study.mesh_bytes(recon)), file_type="ply", process=False)
+    m = trimesh.load(
+        io.BytesIO(study.mesh_bytes(recon)), file_type="ply", process=False, force="mesh"
+    )
+    if not isinstance(m, trimesh.Trimesh):
+        raise InputError(f"the stored surface of reconstruction {recon.id} is not a triangle mesh")
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 
