@@ -55,6 +55,9 @@ excludes = [
     "IPython", "jupyter", "ipywidgets", "notebook", "trame", "trame_vtk", "importlinter",
     "tests",
     "vtkmodules.web", "vtkmodules.test",
+    # the development tools (the [dev] extra): never needed at run time; mypy's compiled
+    # modules would be half collected, and a package probing for mypy would then fail
+    "mypy", "mypyc", "sphinx", "numpydoc", "pre_commit", "ruff",
 ]
 
 # VTK: only the modules the 3D view loads (pyvista, pyvistaqt: what the result view's tests
