@@ -435,7 +435,8 @@ def _record(rec, drop: tuple[str, ...] = ()) -> dict:
     """A store record as a JSON-ready dict (dates as ISO text, paths as strings)."""
     import dataclasses
 
-    d = dataclasses.asdict(rec) if dataclasses.is_dataclass(rec) else dict(rec)
+    is_record = dataclasses.is_dataclass(rec) and not isinstance(rec, type)
+    d = dataclasses.asdict(rec) if is_record else dict(rec)
     return {k: v for k, v in d.items() if k not in drop}
 
 

@@ -3,7 +3,7 @@
 Layout::
 
     ARCHIVE/
-      captures/ab/<sha256 of capture.json>/    a capture folder (bctscan.rig.capture_folder)
+      captures/ab/<sha256 of capture.json>/    a capture folder (bctscan.rig._capture_folder)
       results/cd/<result key>/                 mesh.ply + result.json
       calibrations/ef/<sha256>/                calibration.json
       .pending/<token>.lock, <token>.json      one per save in progress (locked by its writer)
@@ -43,13 +43,15 @@ import posixpath
 import re
 import shutil
 import stat
+import sys
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypeGuard
 
 from bctscan.errors import StoreError
-from bctscan.rig.capture_folder import _fsync_dir, sha256_bytes, sha256_file
+from bctscan.rig._capture_folder import _fsync_dir, sha256_bytes, sha256_file
 
 #: Windows semantics: a file cannot be renamed or deleted while it is open (tests patch this).
 _WINDOWS = os.name == "nt"
@@ -59,7 +61,7 @@ STAGING = ".staging"
 LOST = "lost+found"
 PLACEMENT_MUTEX = "placement.mutex"
 
-try:  # POSIX
+if sys.platform != "win32":  # POSIX
     import fcntl
 
     def _try_lock(fd: int) -> bool:
@@ -72,7 +74,7 @@ try:  # POSIX
     def _lock(fd: int) -> None:
         fcntl.flock(fd, fcntl.LOCK_EX)
 
-except ImportError:  # pragma: no cover - Windows
+else:  # pragma: no cover - Windows
     import msvcrt
 
     def _try_lock(fd: int) -> bool:
@@ -203,7 +205,7 @@ def _rmtree(path: Path) -> None:
 _HEX64 = re.compile(r"[0-9a-f]{64}")
 
 
-def is_content_address(name: object) -> bool:
+def is_content_address(name: object) -> TypeGuard[str]:
     """Tell whether ``name`` is a SHA-256 hex digest (the only names the archive gives folders).
 
     Parameters
@@ -433,7 +435,9 @@ class Archive:
             with self.placement_lock():
                 for t in targets:
                     kind, name = t.get("kind"), t.get("name")
-                    if kind not in KINDS or not is_content_address(name):
+                    if not isinstance(kind, str) or kind not in KINDS:
+                        continue
+                    if not is_content_address(name):
                         continue
                     final = self.path(kind, name)
                     # checked again under the placement lock, just before any move: no
@@ -477,9 +481,10 @@ class Archive:
                     continue  # its writer is gone: not live
             finally:
                 os.close(fd)
-            out |= {
-                (t.get("kind"), t.get("name")) for t in _read_targets(pending / f"{token}.json")
-            }
+            for t in _read_targets(pending / f"{token}.json"):
+                kind, name = t.get("kind"), t.get("name")
+                if isinstance(kind, str) and isinstance(name, str):
+                    out.add((kind, name))
         return out
 
     @contextlib.contextmanager
@@ -531,7 +536,7 @@ class Archive:
             ``(name, path)`` of each item folder, and of any stray file, in name order;
             empty when the folder is missing.
         """
-        out = []
+        out: list[tuple[str, Path]] = []
         base = self.root / kind
         if not base.is_dir():
             return out

@@ -189,8 +189,10 @@ def chain_problems(s: Session) -> tuple[list[str], str | None, int]:
             return r.id in purged.get(r.redacted_by, set())
         return r.content_hash == content_hash(r)
 
-    prev, expect = GENESIS, 1
+    prev: str | None = GENESIS
+    expect = 1
     for r in rows:
+        assert r.seq is not None  # the query above selects the chained rows only
         if r.seq != expect:
             problems.append(
                 f"audit chain: row(s) {expect}..{r.seq - 1} before audit row {r.id} are "

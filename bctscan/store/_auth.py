@@ -20,6 +20,7 @@ from bctscan.errors import (
     LoginThrottledError,
     StoreError,
 )
+from bctscan.store._base import StudyBase
 from bctscan.store._common import CAN
 from bctscan.store._models import (
     ROLES,
@@ -77,7 +78,7 @@ def _dummy_hash(hasher) -> str:
     return _DUMMY_HASHES[key]
 
 
-class OperatorsMixin:
+class OperatorsMixin(StudyBase):
     """The operator accounts of a :class:`~bctscan.store.Study`."""
 
     # ------------------------------------------------------------------ operators ----
@@ -90,7 +91,7 @@ class OperatorsMixin:
             True once the study has at least one operator, active or not.
         """
         return self._tx(
-            lambda s: s.scalar(select(func.count()).select_from(OperatorRow)) > 0, write=False
+            lambda s: bool(s.scalar(select(func.count()).select_from(OperatorRow))), write=False
         )
 
     def add_operator(
@@ -220,7 +221,7 @@ class OperatorsMixin:
             ok = hasher.verify(row.password_hash if known else _dummy_hash(hasher), password or "")
         except (VerificationError, InvalidHashError):
             ok = False
-        if not (ok and known and row.active):
+        if row is None or not (ok and known and row.active):
             n = self._login_failed(username, "wrong user name or password", count=True)
             more = (
                 f"; now locked after {LOCKOUT_AFTER} failed logins: an admin must unlock it"
@@ -239,8 +240,9 @@ class OperatorsMixin:
             if thr is not None:
                 s.delete(thr)
             self._audit(s, "login", "operator", str(row.id))
-            if _hasher().check_needs_rehash(row.password_hash):
-                s.get(OperatorRow, row.id).password_hash = _hasher().hash(password)
+            now = s.get(OperatorRow, row.id)
+            if now is not None and _hasher().check_needs_rehash(row.password_hash or ""):
+                now.password_hash = _hasher().hash(password)
 
         self._tx(logged)
         return self._operator
@@ -393,7 +395,7 @@ class OperatorsMixin:
                     .select_from(OperatorRow)
                     .where(OperatorRow.role == "admin", OperatorRow.active.is_(True))
                 )
-                if admins <= 1:
+                if (admins or 0) <= 1:
                     raise StoreError(
                         f"{username} is the last active admin; make another admin first"
                     )

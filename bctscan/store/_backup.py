@@ -30,9 +30,10 @@ from urllib.parse import quote
 
 from sqlalchemy import create_engine, event, inspect, select, text
 from sqlalchemy.engine import make_url
+from sqlalchemy.orm import Session
 
 from bctscan.errors import StoreError
-from bctscan.rig.capture_folder import _fsync_dir
+from bctscan.rig._capture_folder import _fsync_dir
 from bctscan.store._archive import fsync_tree, os_error
 
 CHUNK = 1 << 20
@@ -105,7 +106,10 @@ def backup_study(study, dest: Path) -> BackupSummary:
     dest = Path(dest)
     if dest.exists() and (not dest.is_dir() or any(dest.iterdir())):
         raise StoreError(f"backup folder {dest} already exists and is not empty; give a new folder")
-    src_db = Path(make_url(study.url).database)
+    src_name = make_url(study.url).database
+    if not src_name:
+        raise StoreError(f"study {study.location} has no database file to back up")
+    src_db = Path(src_name)
     tmp = dest.parent / f".{dest.name}.partial-{uuid.uuid4().hex[:8]}"
     try:
         tmp.mkdir(parents=True)
@@ -183,7 +187,7 @@ def backup_study(study, dest: Path) -> BackupSummary:
 
             _rmtree(tmp)
 
-    def audit(s):
+    def audit(s: Session):
         study._audit(s, "backup", "study", study.uuid, folder=str(dest), files=len(jobs))
 
     study._tx(audit)
@@ -299,6 +303,6 @@ def open_read_only(cls, location, archive=None):
             raise StoreError(
                 f"study {study.location} records no archive folder; give it with --archive DIR"
             )
-        study.archive = Archive(meta["archive"])
+        study._archive = Archive(meta["archive"])
     study.uuid = meta.get("study_uuid")
     return study

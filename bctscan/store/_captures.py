@@ -10,13 +10,14 @@ import json
 from pathlib import Path
 
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from bctscan._json import jsonable
 from bctscan.errors import (
     InputError,
     StoreError,
 )
-from bctscan.rig.capture_folder import (
+from bctscan.rig._capture_folder import (
     CAPTURE_META,
     RIG_PROFILE,
     CaptureFolder,
@@ -25,6 +26,7 @@ from bctscan.rig.capture_folder import (
     write_capture,
 )
 from bctscan.store._archive import os_error, write_synced
+from bctscan.store._base import StudyBase
 from bctscan.store._common import _id_of, _new_id
 from bctscan.store._models import (
     CalibrationRow,
@@ -41,7 +43,7 @@ from bctscan.store._records import (
 )
 
 
-class CapturesMixin:
+class CapturesMixin(StudyBase):
     """The calibrations and capture folders of a :class:`~bctscan.store.Study`."""
 
     # ------------------------------------------------------------------ calibrations -
@@ -92,7 +94,7 @@ class CapturesMixin:
                 raise os_error(exc, "the calibration", self.archive.root) from None
             put.place(put.stage / "cal", "calibrations", sha)
 
-            def fn(s):
+            def fn(s: Session):
                 row = s.scalar(select(CalibrationRow).where(CalibrationRow.sha256 == sha))
                 if row is None:
                     row = CalibrationRow(
@@ -132,7 +134,7 @@ class CapturesMixin:
         """
         self._require("list calibrations")
 
-        def fn(s):
+        def fn(s: Session):
             q = select(CalibrationRow).order_by(CalibrationRow.created_at)
             if not include_trashed:
                 q = q.where(CalibrationRow.trashed_at.is_(None))
@@ -224,9 +226,9 @@ class CapturesMixin:
             raise InputError("add_capture needs either shot= (with profile=) or folder=, not both")
         qa = jsonable(qa or {})
 
-        def check(s):
+        def check(s: Session):
             v = self._get(s, VisitRow, visit, "visit")
-            p = s.get(PatientRow, v.patient_id)
+            p = self._get(s, PatientRow, v.patient_id, "patient")
             if v.trashed_at is not None or p.trashed_at is not None:
                 raise StoreError(f"visit {v.id} (or its patient) is in the trash; restore it first")
             cal_id = (
@@ -276,7 +278,7 @@ class CapturesMixin:
                 rig_name = None
             put.place(stage, "captures", sha, synced=shot is not None)
 
-            def fn(s):
+            def fn(s: Session):
                 dup = s.scalar(select(CaptureRow.id).where(CaptureRow.sha256 == sha))
                 if dup is not None:
                     raise StoreError(f"this capture is already in the study as capture {dup}")
@@ -390,7 +392,7 @@ class CapturesMixin:
         """
         self._require("list captures")
 
-        def fn(s):
+        def fn(s: Session):
             q = (
                 select(CaptureRow)
                 .where(CaptureRow.visit_id == _id_of(visit))
@@ -466,16 +468,4 @@ class CapturesMixin:
             raise StoreError(f"capture {rec.id} has no file {name!r}")
         data = self._read_verified(rec.path / rel, rec.files[rel], f"capture {rec.id}")
         self._tx(lambda s: self._audit(s, "view", "capture", rec.id, file=rel))
-        return data
-
-    @staticmethod
-    def _read_verified(path: Path, digest: str, what: str) -> bytes:
-        try:
-            data = path.read_bytes()
-        except FileNotFoundError:
-            raise StoreError(f"{what}: {path} is missing; run 'bctscan store verify'") from None
-        if sha256_bytes(data) != digest:
-            raise StoreError(
-                f"{what}: {path} was altered (checksum mismatch); run 'bctscan store verify'"
-            )
         return data

@@ -15,7 +15,7 @@ import logging
 import os
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TypeVar
 
@@ -209,7 +209,7 @@ def current_revision(engine: Engine) -> str | None:
 
 
 @contextlib.contextmanager
-def _migration_lock(engine: Engine, lock_path: Path | None):
+def _migration_lock(engine: Engine, lock_path: Path | None) -> Iterator[None]:
     """Only one process migrates at a time (file lock for SQLite, advisory lock for PostgreSQL)."""
     if engine.dialect.name == "sqlite":
         from bctscan.store._archive import _lock

@@ -36,9 +36,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sqlalchemy import Date, DateTime, select
+from sqlalchemy.orm import InstrumentedAttribute, Session
 
 from bctscan.errors import StoreError
-from bctscan.rig.capture_folder import CAPTURE_META, sha256_bytes, sha256_file
+from bctscan.rig._capture_folder import CAPTURE_META, sha256_bytes, sha256_file
 from bctscan.store._archive import is_content_address, os_error, safe_relpath, write_synced
 from bctscan.store._audit import _iso as _audit_iso
 from bctscan.store._audit import content_hash, history_digest
@@ -146,7 +147,7 @@ def export_study(
     ExportSummary
         The zip written and what it holds.
     """
-    study._require("export", "export")
+    op = study._require("export", "export")
     if identified:
         study._require("export identifying fields", "export-identified")
     dest = Path(dest)
@@ -154,7 +155,7 @@ def export_study(
         raise StoreError(f"export file {dest} must end in .zip")
     wanted = None if patients is None else [p if isinstance(p, str) else p.id for p in patients]
 
-    def gather(s):
+    def gather(s: Session):
         usernames = {r.id: r.username for r in s.scalars(select(OperatorRow))}
         q = select(PatientRow)
         if wanted is not None:
@@ -221,20 +222,20 @@ def export_study(
     if identified:
         doc["identities"] = study.identities_for_export(pids)
         files = _identified_files(study, doc)
+        exported_by = op.username
     else:
         from bctscan.store._deid import Deidentifier, load_secrets
 
         deid = Deidentifier(*study._tx(lambda s: load_secrets(s, pids), retry_integrity=True))
         _deidentify_rows(deid, doc, owner, include_notes=include_notes)
         files = _deidentified_files(study, deid, doc, owner)
+        exported_by = deid.pseudonym("op", op.username)
     manifest = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "study_uuid": study.uuid,
         "exported_at": utcnow().isoformat() if identified else None,
-        "exported_by": study.operator.username
-        if identified
-        else deid.pseudonym("op", study.operator.username),
+        "exported_by": exported_by,
         "identified": bool(identified),
         **doc,
     }
@@ -281,7 +282,7 @@ def export_study(
         if os.path.exists(tmp):
             os.unlink(tmp)
 
-    def audit(s):
+    def audit(s: Session):
         for pid in pids:
             study._audit(
                 s,
@@ -407,11 +408,11 @@ def _deidentified_files(study, deid, doc: dict, owner: dict):
     arch = study.archive
     cal_sha: dict[str, str] = {}
     for c in doc["calibrations"]:
-        data = _read_checked(
+        cal_bytes = _read_checked(
             arch.path("calibrations", c["sha256"]) / "calibration.json", c["sha256"]
         )
         try:
-            cal = json.loads(data)
+            cal = json.loads(cal_bytes)
         except ValueError:
             raise StoreError(
                 f"cannot export calibration {c['id']} de-identified: its file is not JSON"
@@ -646,6 +647,10 @@ def _check_names(src: Path, manifest: dict) -> None:
         safe_relpath(f.get("relpath"), f"{src}: capture file of {f.get('capture_id')!r}")
 
 
+#: The tables an import adds rows to, each keyed by its ``id``.
+_ImportedRow = PatientRow | VisitRow | CalibrationRow | CaptureRow | ReconstructionRow
+
+
 def import_study(study, src: Path) -> ImportSummary:
     """Import an export made by :func:`export_study`, keeping its IDs, and verify it (admin).
 
@@ -671,13 +676,21 @@ def import_study(study, src: Path) -> ImportSummary:
     zf, m = _read_export(Path(src))
     with zf:
 
-        def plan(s):
+        def plan(s: Session):
             """Decide, per row, new / identical (skip) / conflicting (refuse)."""
             new: dict[str, list] = {
                 k: [] for k in ("patients", "visits", "calibrations", "captures", "reconstructions")
             }
             skipped = 0
-            checks = {
+            checks: dict[
+                str,
+                tuple[
+                    type[_ImportedRow],
+                    tuple[str, ...],
+                    InstrumentedAttribute[str] | None,
+                    str | None,
+                ],
+            ] = {
                 "patients": (PatientRow, ("study_id",), PatientRow.study_id, "study_id"),
                 "visits": (VisitRow, ("patient_id", "kind", "date"), None, None),
                 "calibrations": (CalibrationRow, ("sha256",), CalibrationRow.sha256, "sha256"),
@@ -798,7 +811,7 @@ def import_study(study, src: Path) -> ImportSummary:
                 study.identity_rows_for_import(m["identities"]) if m.get("identified") else []
             )
 
-            def commit(s):
+            def commit(s: Session):
                 op_ids = {r.username: r.id for r in s.scalars(select(OperatorRow))}
                 for o in m["operators"]:
                     if o["username"] not in op_ids:

@@ -80,7 +80,7 @@ def result_key_for_files(
         If ``capture.json`` or the calibration file cannot be read.
     """
     from bctscan.errors import InputError
-    from bctscan.rig.capture_folder import CAPTURE_META, sha256_file
+    from bctscan.rig._capture_folder import CAPTURE_META, sha256_file
 
     meta = Path(capture_folder) / CAPTURE_META
     try:

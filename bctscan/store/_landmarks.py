@@ -14,8 +14,10 @@ import json
 from typing import Any
 
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from bctscan.errors import InputError
+from bctscan.store._base import StudyBase
 from bctscan.store._models import StudyMeta, VisitRow, utcnow
 
 _PREFIX = "landmarks:"
@@ -66,7 +68,7 @@ def save_visit_landmarks(study, visit, landmarks: dict, *, reconstruction=None) 
         if isinstance(v, dict) and v.get("source") == "manual"
     )
 
-    def fn(s):
+    def fn(s: Session):
         row = study._get(s, VisitRow, visit, "visit")
         key = _key(row.id)
         meta = s.get(StudyMeta, key)
@@ -99,7 +101,7 @@ def visit_landmarks(study, visit) -> dict[str, Any] | None:
     """
     study._require("read landmarks")
 
-    def fn(s):
+    def fn(s: Session):
         row = study._get(s, VisitRow, visit, "visit")
         meta = s.scalar(select(StudyMeta).where(StudyMeta.key == _key(row.id)))
         return None if meta is None else json.loads(meta.value)
@@ -107,7 +109,7 @@ def visit_landmarks(study, visit) -> dict[str, Any] | None:
     return study._tx(fn, write=False)
 
 
-class LandmarksMixin:
+class LandmarksMixin(StudyBase):
     """``Study.save_visit_landmarks`` / ``Study.visit_landmarks``.
 
     Once :class:`Study` lists this mixin among its bases (the functions above work on any

@@ -16,6 +16,7 @@ from bctscan.errors import (
     StoreError,
 )
 from bctscan.store import _identity as _idkey
+from bctscan.store._base import StudyBase
 from bctscan.store._common import CAN, STUDY_ID_RE, _id_of, _new_id
 from bctscan.store._models import (
     VISIT_KINDS,
@@ -29,7 +30,7 @@ from bctscan.store._records import (
     Identity,
     Patient,
     Visit,
-    aware,
+    utc,
 )
 
 
@@ -48,7 +49,7 @@ def _sealed_row(key: bytes, pid: str, ident: Identity) -> IdentityRow:
     )
 
 
-class PatientsMixin:
+class PatientsMixin(StudyBase):
     """The patients, identities and visits of a :class:`~bctscan.store.Study`."""
 
     # ------------------------------------------------------------------ patients -----
@@ -153,7 +154,7 @@ class PatientsMixin:
             row = PatientRow(id=_new_id(), study_id=study_id, created_at=utcnow(), created_by=op.id)
             s.add(row)
             s.flush()
-            if identity is not None:
+            if identity is not None and key is not None:
                 s.add(_sealed_row(key, row.id, identity))
             self._audit(s, "create", "patient", row.id, study_id=study_id)
             return self._patient(row)
@@ -220,7 +221,7 @@ class PatientsMixin:
         """
         self._require("list patients")
 
-        def fn(s):
+        def fn(s: Session):
             q = select(PatientRow).order_by(PatientRow.study_id)
             if not include_trashed:
                 q = q.where(PatientRow.trashed_at.is_(None))
@@ -250,7 +251,7 @@ class PatientsMixin:
         """
         key = self._identity_key("see identifying fields")
 
-        def fn(s):
+        def fn(s: Session):
             pid = self._get(s, PatientRow, patient, "patient").id
             row = s.get(IdentityRow, pid)
             self._audit(s, "view", "identity", pid)
@@ -280,7 +281,7 @@ class PatientsMixin:
         """
         key = self._identity_key("record identifying fields", create=True)
 
-        def fn(s):
+        def fn(s: Session):
             pid = self._get(s, PatientRow, patient, "patient", for_update=True).id
             row = s.get(IdentityRow, pid)
             if row is not None:
@@ -335,7 +336,7 @@ class PatientsMixin:
                     "name": name,
                     "birth_date": birth.isoformat() if birth else None,
                     "hospital_number": mrn,
-                    "updated_at": aware(updated).isoformat() if updated else None,
+                    "updated_at": utc(updated).isoformat() if updated else None,
                 }
             )
         return out
@@ -443,7 +444,7 @@ class PatientsMixin:
             except ValueError:
                 raise InputError(f"visit date {date!r} is not a date like 2026-03-31") from None
 
-        def fn(s):
+        def fn(s: Session):
             p = self._get(s, PatientRow, patient, "patient")
             if p.trashed_at is not None:
                 raise StoreError(f"patient {p.study_id} is in the trash; restore it first")
@@ -507,7 +508,7 @@ class PatientsMixin:
         """
         self._require("list visits")
 
-        def fn(s):
+        def fn(s: Session):
             q = (
                 select(VisitRow)
                 .where(VisitRow.patient_id == _id_of(patient))

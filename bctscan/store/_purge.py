@@ -27,6 +27,7 @@ import uuid
 from dataclasses import dataclass
 
 from sqlalchemy import delete, select, text
+from sqlalchemy.orm import Session
 
 from bctscan.errors import StoreError
 
@@ -89,7 +90,7 @@ def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
     ref = patient if isinstance(patient, str) else patient.id
     sqlite = study._engine.dialect.name == "sqlite"
 
-    def fn(s):
+    def fn(s: Session):
         if sqlite:
             s.execute(text("PRAGMA secure_delete = ON"))
         p = s.scalar(
@@ -176,7 +177,7 @@ def finish_pending(study) -> int:
     StoreError
         If a folder cannot be deleted (the database part of the purge stays done).
     """
-    from bctscan.rig.capture_folder import _fsync_dir
+    from bctscan.rig._capture_folder import _fsync_dir
     from bctscan.store._archive import _rmtree
     from bctscan.store._models import PurgeTombstoneRow
 

@@ -25,6 +25,22 @@ def aware(t: _dt.datetime | None) -> _dt.datetime | None:
     return t.replace(tzinfo=_dt.UTC)
 
 
+def utc(t: _dt.datetime) -> _dt.datetime:
+    """:func:`aware` for a column that is never null.
+
+    Parameters
+    ----------
+    t : datetime
+        A datetime from the database.
+
+    Returns
+    -------
+    datetime
+        ``t`` with UTC as its time zone if it had none.
+    """
+    return t if t.tzinfo is not None else t.replace(tzinfo=_dt.UTC)
+
+
 class _Trashable:
     """Records that can be moved to the trash (``trashed_at`` set) and restored."""
 

@@ -11,18 +11,20 @@ from pathlib import Path
 from typing import Any
 
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from bctscan._json import jsonable
 from bctscan.errors import (
     InputError,
     StoreError,
 )
-from bctscan.rig.capture_folder import (
+from bctscan.rig._capture_folder import (
     CAPTURE_META,
     sha256_bytes,
     sha256_file,
 )
 from bctscan.store._archive import os_error, write_synced
+from bctscan.store._captures import CapturesMixin
 from bctscan.store._common import _id_of, _new_id
 from bctscan.store._keys import result_key as _result_key
 from bctscan.store._models import (
@@ -31,6 +33,7 @@ from bctscan.store._models import (
     ReconstructionRow,
     utcnow,
 )
+from bctscan.store._patients import PatientsMixin
 from bctscan.store._records import (
     Calibration,
     Capture,
@@ -41,7 +44,7 @@ from bctscan.store._records import (
 )
 
 
-class ResultsMixin:
+class ResultsMixin(PatientsMixin, CapturesMixin):
     """The reconstructions of a :class:`~bctscan.store.Study`."""
 
     # ------------------------------------------------------------------ results ------
@@ -82,7 +85,7 @@ class ResultsMixin:
 
         self._require("compute result keys")
 
-        def fn(s):
+        def fn(s: Session):
             c = self._get(s, CaptureRow, capture, "capture")
             cal = (
                 self._get(s, CalibrationRow, calibration, "calibration").sha256
@@ -186,7 +189,7 @@ class ResultsMixin:
         params_j, metrics_j, qa_j = jsonable(params), jsonable(metrics or {}), jsonable(qa or {})
         timings_j = jsonable(timings) if timings is not None else None
 
-        def inputs(s):
+        def inputs(s: Session):
             c = self._get(s, CaptureRow, capture, "capture")
             cal = (
                 self._get(s, CalibrationRow, calibration, "calibration")
@@ -229,7 +232,7 @@ class ResultsMixin:
                 raise os_error(exc, "the reconstruction", self.archive.root) from None
             put.place(put.stage / "result", "results", key)
 
-            def fn(s):
+            def fn(s: Session):
                 row = ReconstructionRow(
                     id=_new_id(),
                     capture_id=cap_id,
@@ -454,7 +457,7 @@ class ResultsMixin:
         except OSError:
             return None  # add_capture says what is wrong with the folder
 
-        def fn(s):
+        def fn(s: Session):
             row = s.scalar(select(CaptureRow).where(CaptureRow.sha256 == sha))
             if row is None:
                 return None
@@ -521,7 +524,7 @@ class ResultsMixin:
         """
         self._require("list reconstructions")
 
-        def fn(s):
+        def fn(s: Session):
             q = (
                 select(ReconstructionRow)
                 .where(ReconstructionRow.capture_id == _id_of(capture))

@@ -13,12 +13,11 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from sqlalchemy import func, inspect, select
+from sqlalchemy import inspect, select
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError
 from sqlalchemy.orm import Session
 
-from bctscan._json import jsonable
 from bctscan.errors import (
     BctscanError,
     InputError,
@@ -30,13 +29,10 @@ from bctscan.store import _db
 from bctscan.store import _identity as _idkey
 from bctscan.store._archive import Archive, os_error
 from bctscan.store._auth import OperatorsMixin
-from bctscan.store._captures import CapturesMixin
 from bctscan.store._common import (
     ARCHIVE_DIR,
-    CAN,
     DB_FILE,
     KNOWN_REVISIONS,
-    _id_of,
     _new_id,
     default_location,
 )
@@ -44,25 +40,22 @@ from bctscan.store._landmarks import LandmarksMixin
 from bctscan.store._models import (
     AuditRow,
     CalibrationRow,
-    CaptureFileRow,
     CaptureRow,
-    OperatorRow,
     PatientRow,
     ReconstructionRow,
     StudyMeta,
     VisitRow,
     utcnow,
 )
-from bctscan.store._patients import PatientsMixin
 from bctscan.store._records import (
     AuditEvent,
     Calibration,
     Capture,
-    Operator,
     Patient,
     StoredReconstruction,
     Visit,
     aware,
+    utc,
 )
 from bctscan.store._results import ResultsMixin
 from bctscan.store._verify import VerifyMixin
@@ -130,35 +123,16 @@ def _refuse_foreign(db: Path) -> None:
         )
 
 
-class Study(
-    OperatorsMixin, PatientsMixin, CapturesMixin, ResultsMixin, VerifyMixin, LandmarksMixin
-):
+#: What can be moved to the trash and restored.
+Trashable = Patient | Visit | Capture | StoredReconstruction | Calibration
+
+
+class Study(OperatorsMixin, ResultsMixin, VerifyMixin, LandmarksMixin):
     """A clinical study: database (SQLite or PostgreSQL) + immutable file archive.
 
-    Create with :meth:`Study.open`; see the package docstring for a tour.
-
-    Parameters
-    ----------
-    url : str
-        SQLAlchemy URL of the study database.
-    archive_root : pathlib.Path or None
-        The archive folder; None for a PostgreSQL study whose folder is recorded in the
-        database (read when the study is prepared).
-    lock_path : pathlib.Path or None
-        The lock file beside a SQLite database; None for PostgreSQL (advisory locks).
+    Get one from :meth:`Study.open` or :meth:`Study.create` (the constructor is
+    :class:`~bctscan.store._base.StudyBase`'s); see the package docstring for a tour.
     """
-
-    def __init__(self, url: str, archive_root: Path, lock_path: Path | None) -> None:
-        self.url = url  #: the database URL (may hold a password: print :attr:`location`)
-        self._display = make_url(url).render_as_string(hide_password=True)
-        self._lock_path = lock_path
-        self._where = self._display  #: the location as the user gave it (for advice in messages)
-        self._engine = _db.make_engine(url)
-        self.archive = (
-            Archive(archive_root, store_lock=self._store_lock) if archive_root is not None else None
-        )
-        self._operator: Operator | None = None
-        self.recovery = None
 
     # ------------------------------------------------------------------ open / close --
     @classmethod
@@ -363,7 +337,7 @@ class Study(
                 s.add(StudyMeta(key="study_uuid", value=_new_id()))
                 rows["study_uuid"] = "new"
             if (
-                self.archive is not None
+                self._archive is not None
                 and self._engine.dialect.name != "sqlite"
                 and "archive" not in rows
             ):
@@ -372,187 +346,31 @@ class Study(
 
         rows = self._tx(read_meta, write=False)
         pg_needs_archive = (
-            self.archive is not None
+            self._archive is not None
             and self._engine.dialect.name != "sqlite"
             and "archive" not in rows
         )
         if "study_uuid" not in rows or pg_needs_archive:
             rows = self._tx(meta, retry_integrity=True)
-        if self.archive is None:
+        if self._archive is None:
             if "archive" not in rows:
                 raise StoreError(
                     f"study {self._display} has no archive folder yet; give one with "
                     f"--archive DIR (archive=...) the first time"
                 )
-            self.archive = Archive(rows["archive"], store_lock=self._store_lock)
-        self.uuid = self._tx(lambda s: s.get(StudyMeta, "study_uuid").value, write=False)
+            self._archive = Archive(rows["archive"], store_lock=self._store_lock)
+        self.uuid = self._tx(
+            lambda s: s.scalar(select(StudyMeta.value).where(StudyMeta.key == "study_uuid")),
+            write=False,
+        )
         self.archive.ensure()
         self.recovery = self.archive.recover(self._is_referenced)
-
-    @property
-    def location(self) -> str:
-        """The database URL with any password hidden (for messages).
-
-        Returns
-        -------
-        str
-            The URL as SQLAlchemy renders it with ``hide_password=True``.
-        """
-        return self._display
-
-    def close(self) -> None:
-        """Release database connections (the Study cannot be used afterwards)."""
-        self._engine.dispose()
 
     def __enter__(self) -> Study:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-    def __repr__(self) -> str:
-        archive = str(self.archive.root) if self.archive else None
-        return f"Study({self._display!r}, archive={archive!r})"
-
-    # ------------------------------------------------------------------ internals ----
-    def _store_lock(self):
-        """Take the study-wide lock: placing archive folders and recovery's moves take it.
-
-        A file lock beside the SQLite file, an advisory lock for PostgreSQL.
-        """
-        return _db._migration_lock(self._engine, self._lock_path)
-
-    def _tx(self, fn, *, write: bool = True, retry_integrity: bool = False):
-        if write and getattr(self, "_read_only", False):
-            raise StoreError(
-                f"study {self._display} is open read-only (for checking); "
-                "open it normally to change it"
-            )
-        return _db.run_tx(
-            self._engine, fn, write=write, url=self._display, retry_integrity=retry_integrity
-        )
-
-    def _is_referenced(self, kind: str, name: str) -> bool:
-        col = {
-            "captures": CaptureRow.sha256,
-            "results": ReconstructionRow.key,
-            "calibrations": CalibrationRow.sha256,
-        }[kind]
-        return self._tx(
-            lambda s: s.scalar(select(func.count()).where(col == name)) > 0, write=False
-        )
-
-    def _require(self, what: str, ability: str | None = None) -> Operator:
-        op = self._operator
-        if op is None:
-            raise StoreError(f"cannot {what}: nobody is logged in to this study; log in first")
-        if ability and op.role not in CAN[ability]:
-            raise StoreError(f"operator {op.username} ({op.role}) may not {what}; ask an admin")
-        return op
-
-    def _audit(
-        self, s: Session, action: str, entity_type: str, entity_id: str | None, **detail
-    ) -> None:
-        from bctscan.store._audit import append
-
-        op = self._operator
-        append(
-            s,
-            AuditRow(
-                id=_new_id(),
-                at=utcnow(),
-                operator_id=op.id if op else None,
-                username=op.username if op else None,
-                action=action,
-                entity_type=entity_type,
-                entity_id=entity_id,
-                detail=jsonable(detail),
-            ),
-        )
-
-    def _username(self, s: Session, op_id: int | None) -> str | None:
-        return (
-            s.scalar(select(OperatorRow.username).where(OperatorRow.id == op_id)) if op_id else None
-        )
-
-    # records -------------------------------------------------------------------------
-    @staticmethod
-    def _op(r: OperatorRow) -> Operator:
-        return Operator(r.id, r.username, r.role, r.full_name, bool(r.active))
-
-    @staticmethod
-    def _patient(r: PatientRow) -> Patient:
-        return Patient(r.id, r.study_id, aware(r.created_at), aware(r.trashed_at))
-
-    @staticmethod
-    def _visit(r: VisitRow) -> Visit:
-        return Visit(
-            r.id, r.patient_id, r.kind, r.date, r.notes, aware(r.created_at), aware(r.trashed_at)
-        )
-
-    def _calibration(self, r: CalibrationRow) -> Calibration:
-        return Calibration(
-            r.id,
-            r.sha256,
-            r.calib_id,
-            r.rms_px,
-            r.label,
-            self.archive.path("calibrations", r.sha256) / "calibration.json",
-            aware(r.created_at),
-            aware(r.trashed_at),
-        )
-
-    def _capture(self, s: Session, r: CaptureRow) -> Capture:
-        files = {
-            f.relpath: f.sha256
-            for f in s.scalars(
-                select(CaptureFileRow)
-                .where(CaptureFileRow.capture_id == r.id)
-                .order_by(CaptureFileRow.relpath)
-            )
-        }
-        return Capture(
-            r.id,
-            r.visit_id,
-            r.sha256,
-            self.archive.path("captures", r.sha256),
-            aware(r.captured_at),
-            aware(r.created_at),
-            self._username(s, r.operator_id),
-            dict(r.qa or {}),
-            r.skew_s,
-            r.rig_name,
-            r.calibration_id,
-            files,
-            aware(r.trashed_at),
-        )
-
-    def _recon(self, r: ReconstructionRow) -> StoredReconstruction:
-        return StoredReconstruction(
-            r.id,
-            r.capture_id,
-            r.calibration_id,
-            r.key,
-            dict(r.params),
-            r.code_version,
-            r.mesh_sha256,
-            self.archive.path("results", r.key) / "mesh.ply",
-            dict(r.metrics or {}),
-            dict(r.qa or {}),
-            dict(r.timings) if r.timings is not None else None,
-            aware(r.created_at),
-            aware(r.trashed_at),
-        )
-
-    def _get(self, s: Session, model, item, what: str, *, for_update: bool = False):
-        ident = _id_of(item)
-        q = select(model).where(model.id == ident)
-        if for_update:
-            q = q.with_for_update()
-        row = s.scalar(q)
-        if row is None:
-            raise StoreError(f"{what} {ident} is not in study {self._display}")
-        return row
 
     # ------------------------------------------------------------------ trash --------
     _TRASHABLE = {
@@ -576,7 +394,7 @@ class Study(
             )
         return self._TRASHABLE[type(item)]
 
-    def trash(self, item, *, kind: str | None = None) -> None:
+    def trash(self, item: Trashable | str, *, kind: str | None = None) -> None:
         """Move a patient, visit, capture, reconstruction or calibration to the trash.
 
         It disappears from listings, its files stay, :meth:`restore` brings it back.
@@ -600,7 +418,7 @@ class Study(
         """
         self._set_trashed(item, kind, True)
 
-    def restore(self, item, *, kind: str | None = None) -> None:
+    def restore(self, item: Trashable | str, *, kind: str | None = None) -> None:
         """Take an item out of the trash (recorded as 'restore').
 
         Parameters
@@ -626,7 +444,7 @@ class Study(
             f"{verb} {name}s", "trash-result" if name == "reconstruction" else "trash"
         )
 
-        def fn(s):
+        def fn(s: Session):
             row = self._get(s, model, item, name, for_update=True)
             if (row.trashed_at is not None) == trashed:
                 return
@@ -636,7 +454,7 @@ class Study(
 
         self._tx(fn)
 
-    def trashed(self) -> list:
+    def trashed(self) -> list[Trashable]:
         """List everything in the trash.
 
         Returns
@@ -652,8 +470,8 @@ class Study(
         """
         self._require("list the trash")
 
-        def fn(s):
-            out = [
+        def fn(s: Session) -> list[Trashable]:
+            out: list[Trashable] = [
                 self._patient(r)
                 for r in s.scalars(select(PatientRow).where(PatientRow.trashed_at.is_not(None)))
             ]
@@ -707,14 +525,14 @@ class Study(
         """
         self._require("read the audit log", "audit")
 
-        def fn(s):
+        def fn(s: Session):
             q = select(AuditRow).order_by(AuditRow.at.desc()).limit(limit)
             if entity_id:
                 q = q.where(AuditRow.entity_id == entity_id)
             return [
                 AuditEvent(
                     r.id,
-                    aware(r.at),
+                    utc(r.at),
                     r.username,
                     r.action,
                     r.entity_type,

@@ -11,11 +11,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from sqlalchemy import select, text
+from sqlalchemy.orm import Session
 
-from bctscan.rig.capture_folder import (
+from bctscan.rig._capture_folder import (
     CAPTURE_META,
     sha256_file,
 )
+from bctscan.store._base import StudyBase
 from bctscan.store._models import (
     CalibrationRow,
     CaptureFileRow,
@@ -31,7 +33,7 @@ if TYPE_CHECKING:
     from bctscan.store._study import Study
 
 
-class VerifyMixin:
+class VerifyMixin(StudyBase):
     """The consistency checks of a :class:`~bctscan.store.Study`."""
 
     # ------------------------------------------------------------------ verify -------
@@ -59,7 +61,7 @@ class VerifyMixin:
         in_flight = self._in_flight_targets()
         rep.debris = archive.debris()
 
-        def rows(s):
+        def rows(s: Session):
             caps = {r.sha256: r.id for r in s.scalars(select(CaptureRow))}
             files: dict[str, list] = {}
             for f in s.scalars(select(CaptureFileRow)):

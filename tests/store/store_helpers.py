@@ -5,9 +5,9 @@ from __future__ import annotations
 import time
 import uuid
 
+from bctscan.rig._devices import Frame
+from bctscan.rig._profile import RigProfile
 from bctscan.rig._rig import StereoShot
-from bctscan.rig.devices import Frame
-from bctscan.rig.profile import RigProfile
 
 PG_ENV = "BCTSCAN_TEST_POSTGRES_URL"
 PASSWORD = "correct horse battery"

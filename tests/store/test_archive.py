@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 
-from bctscan.rig.capture_folder import write_capture
+from bctscan.rig._capture_folder import write_capture
 from bctscan.store._archive import LOST, PENDING, STAGING
 from tests.store.store_helpers import fake_shot
 

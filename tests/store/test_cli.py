@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from bctscan.cli import main
-from bctscan.rig.capture_folder import write_capture
+from bctscan.rig._capture_folder import write_capture
 from bctscan.store import Study
 from tests.store.store_helpers import PASSWORD, fake_shot
 

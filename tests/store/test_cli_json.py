@@ -7,7 +7,7 @@ import json
 import pytest
 
 from bctscan.cli import main
-from bctscan.rig.capture_folder import write_capture
+from bctscan.rig._capture_folder import write_capture
 from tests.store.store_helpers import PASSWORD, fake_shot
 
 

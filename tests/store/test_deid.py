@@ -17,9 +17,9 @@ from PIL import Image, PngImagePlugin
 
 from bctscan.calib._format import StereoCalibration
 from bctscan.errors import StoreError
+from bctscan.rig._devices import Frame
+from bctscan.rig._profile import CameraSpec, RigProfile
 from bctscan.rig._rig import StereoShot
-from bctscan.rig.devices import Frame
-from bctscan.rig.profile import CameraSpec, RigProfile
 from bctscan.store import Identity, Study
 from bctscan.store._deid import clean_jpeg, clean_png, clean_tiff, random_offset
 from tests.store.store_helpers import PASSWORD

@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from bctscan.rig.capture_folder import write_capture
+from bctscan.rig._capture_folder import write_capture
 from bctscan.store import Study
 from bctscan.store._archive import Put
 from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot
@@ -140,7 +140,7 @@ def test_reused_folder_of_a_dead_writer_is_not_moved_while_the_reuser_is_saving(
     a = arch.put("capture").__enter__()
     a.is_referenced = study._is_referenced
     study._copy_capture_folder(src, a.stage / "capture")
-    from bctscan.rig.capture_folder import CAPTURE_META, sha256_file
+    from bctscan.rig._capture_folder import CAPTURE_META, sha256_file
 
     name = sha256_file(src / CAPTURE_META)
     final = a.place(a.stage / "capture", "captures", name)

@@ -276,7 +276,7 @@ def test_disk_full_during_capture(study, profile, monkeypatch, fail_at):
 def test_disk_full_while_writing(study, profile, monkeypatch, tmp_path, what):
     """MOCKED BOUNDARY: the file writer of the archive writes half the bytes and raises
     OSError(ENOSPC), like a real write() on a full disk."""
-    import bctscan.rig.capture_folder as cf
+    import bctscan.rig._capture_folder as cf
     import bctscan.store._archive as ar
     import bctscan.store._captures as st
     import bctscan.store._results as results

@@ -14,7 +14,7 @@ import pytest
 
 import bctscan.store._results as st
 from bctscan.errors import StoreError
-from bctscan.rig.capture_folder import write_capture
+from bctscan.rig._capture_folder import write_capture
 from tests.store.store_helpers import _PROFILE, fake_shot
 
 PLY = b"ply\nformat ascii 1.0\nelement vertex 0\nend_header\n"

@@ -7,7 +7,7 @@ import datetime as dt
 import pytest
 
 from bctscan.errors import InputError, StoreError
-from bctscan.rig.capture_folder import write_capture
+from bctscan.rig._capture_folder import write_capture
 from bctscan.store import Identity, Study
 from tests.store.store_helpers import PASSWORD, fake_shot
 

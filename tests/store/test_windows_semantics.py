@@ -17,7 +17,7 @@ import sys
 
 import pytest
 
-import bctscan.rig.capture_folder as cf
+import bctscan.rig._capture_folder as cf
 import bctscan.store._archive as arch
 from bctscan.store import Study
 from tests.store.store_helpers import PASSWORD, fake_shot
