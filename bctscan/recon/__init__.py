@@ -23,7 +23,7 @@ from bctscan.recon._gabor import (
 )
 from bctscan.recon._gottlieb_shu import filter_runs, gottlieb_shu_filter, gs_sigma
 from bctscan.recon._highpass import highpass, highpass_transfer
-from bctscan.recon._labels import NO_SLOT, Runs, find_runs, label_runs
+from bctscan.recon._labels import NO_SLOT, label_runs
 from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
 from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._params import ReconstructionParams
@@ -31,6 +31,7 @@ from bctscan.recon._pipeline import PIPELINE, STAGE_WORDS, STAGES, reconstruct, 
 from bctscan.recon._qa import ReconstructionQA
 from bctscan.recon._rectify import Rectification, rectification, rectify
 from bctscan.recon._result import Reconstruction, ply_bytes
+from bctscan.recon._runs import Runs, find_runs
 from bctscan.recon._triangulate import Matches, contiguous_runs, match_edges
 
 __all__ = [

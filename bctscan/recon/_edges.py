@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bctscan.recon._labels import NO_SLOT, Runs
+from bctscan.recon._labels import NO_SLOT
+from bctscan.recon._runs import Runs
 
 
 @dataclass

@@ -3,12 +3,16 @@
 The runner (:mod:`bctscan.recon._pipeline`) runs every stage here on both images side by
 side and keeps the records in an :class:`ImageRecords`; nothing here changes a record it was
 given.
+
+Longer than the house's ~500 lines on purpose: each stage's frozen record stands beside the
+stage function that makes it (CONTRIBUTING, "Add a pipeline stage"), ten of each; the
+algorithms they call live in their own modules.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, cast
+from typing import cast
 
 import cv2
 import numpy as np
@@ -16,6 +20,7 @@ import scipy.fft as sfft
 
 from bctscan.io import full_scale
 from bctscan.recon._bias import bias_correct
+from bctscan.recon._context import RunContext
 from bctscan.recon._edges import EdgeSet, projector_edges, stripe_edges
 from bctscan.recon._exposure import check_picture, linear_image
 from bctscan.recon._gabor import (
@@ -26,13 +31,11 @@ from bctscan.recon._gabor import (
     stripe_mask,
 )
 from bctscan.recon._highpass import highpass_transfer
-from bctscan.recon._labels import Runs, find_runs, inherit_slots, label_runs
+from bctscan.recon._labels import inherit_slots, label_runs
 from bctscan.recon._landmark import Landmark, confirm_landmark, find_landmark
 from bctscan.recon._rectify import rectify
+from bctscan.recon._runs import Runs, find_runs
 from bctscan.recon._stripe_area import drop_saturated, stripe_area_masks
-
-if TYPE_CHECKING:
-    from bctscan.recon._pipeline import RunContext
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bctscan.recon._labels import NO_SLOT, Runs, _nanmedian_window
+from bctscan.recon._labels import NO_SLOT
+from bctscan.recon._runs import Runs, _nanmedian_window
 
 
 @dataclass

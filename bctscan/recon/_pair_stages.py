@@ -8,12 +8,13 @@ what to do.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from bctscan.errors import InputError, ReconstructionError
 from bctscan.recon._centres import stripe_centres
+from bctscan.recon._context import RunContext
 from bctscan.recon._gottlieb_shu import filter_matches
 from bctscan.recon._image_stages import ImageRecords
 from bctscan.recon._landmark import landmark_spacing_periods
@@ -21,9 +22,6 @@ from bctscan.recon._mesh import add_landmark_midpoints, edge_column, grid_mesh
 from bctscan.recon._pencil import LightPencil, fit_pencil
 from bctscan.recon._swap import looks_swapped
 from bctscan.recon._triangulate import Matches, consistent_ends, match_edges
-
-if TYPE_CHECKING:
-    from bctscan.recon._pipeline import RunContext
 
 
 @dataclass(frozen=True)

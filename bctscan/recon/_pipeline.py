@@ -26,6 +26,7 @@ from bctscan.errors import Cancelled, InputError, ReconstructionError
 from bctscan.io import read_image
 from bctscan.recon import _image_stages as img
 from bctscan.recon import _pair_stages as pair_stages
+from bctscan.recon._context import RunContext
 from bctscan.recon._debug import debug_images
 from bctscan.recon._image_stages import ImageRecords
 from bctscan.recon._labels import NO_SLOT
@@ -33,23 +34,8 @@ from bctscan.recon._landmark import widest_gap_hint
 from bctscan.recon._pair_stages import PairRecords
 from bctscan.recon._params import ReconstructionParams
 from bctscan.recon._qa import ReconstructionQA
-from bctscan.recon._rectify import Rectification, rectification
+from bctscan.recon._rectify import rectification
 from bctscan.recon._result import Reconstruction
-
-
-@dataclass
-class RunContext:
-    """What every stage may read: the parameters, the rig's rectification, run options.
-
-    ``warnings`` collects the operator's plain-language notes as the checks find them.
-    """
-
-    p: ReconstructionParams
-    rect: Rectification
-    calibration: StereoCalibration
-    debug: bool
-    fft_workers: int
-    warnings: list[str]
 
 
 @dataclass(frozen=True)

@@ -8,9 +8,10 @@ import numpy as np
 from bctscan.recon import ReconstructionParams, reconstruct
 from bctscan.recon._centres import lagrange_weights, stripe_centres
 from bctscan.recon._gabor import stripe_mask
-from bctscan.recon._labels import NO_SLOT, find_runs, inherit_slots, label_runs
+from bctscan.recon._labels import NO_SLOT, inherit_slots, label_runs
 from bctscan.recon._landmark import find_landmark
 from bctscan.recon._mesh import grid_mesh
+from bctscan.recon._runs import find_runs
 from tests.recon.recon_synth import surface_distance
 from tests.recon.test_stages import stripe_image
 
