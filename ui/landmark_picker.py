@@ -1,11 +1,11 @@
 """Landmark correction on the result's 3D view: choose a landmark, click on the surface.
 
 :class:`LandmarkEditor` holds the positions (no Qt, no VTK: a click's 3D point snaps to the
-mesh's closest vertex and the landmark becomes ``manual``). :class:`LandmarkPanel` is the
-strip under the 3D view: which landmark the next click places, Propose (the library's
-proposal again), Save (with the visit, by who is logged in); it draws the landmarks as
-labelled points in the pyvista view and turns point picking on while "Place by clicking" is
-down.
+mesh's closest vertex, :class:`bctscan.assess.VertexSnap`, and the landmark becomes
+``manual``). :class:`LandmarkPanel` is the strip under the 3D view: which landmark the next
+click places, Propose (the library's proposal again), Save (with the visit, by who is logged
+in); it draws the landmarks as labelled points in the pyvista view and turns point picking on
+while "Place by clicking" is down.
 """
 
 from __future__ import annotations
@@ -43,11 +43,11 @@ class LandmarkEditor:
     """
 
     def __init__(self, vertices, faces, landmarks=None) -> None:
-        from scipy.spatial import cKDTree
+        from bctscan.assess import VertexSnap
 
-        self.vertices = np.asarray(vertices, dtype=np.float64)
+        self._snap = VertexSnap(vertices)
+        self.vertices = self._snap.vertices
         self.faces = np.asarray(faces)
-        self._tree = cKDTree(self.vertices)
         if landmarks is None:
             landmarks = self.propose()
         self.landmarks = landmarks
@@ -69,9 +69,7 @@ class LandmarkEditor:
         """
         if name not in LABELS:
             raise ValueError(f"unknown landmark {name!r}")
-        p = np.asarray(point, dtype=np.float64).reshape(3)
-        _, i = self._tree.query(p)
-        pos = self.vertices[int(i)].copy()
+        pos = self._snap.snap(point)
         self.landmarks = self.landmarks.with_overrides({name: pos})
         return pos
 
@@ -92,7 +90,7 @@ class LandmarkPanel(QWidget):
         After each click (``Landmarks.as_dict()``).
     save_requested(dict)
         Save pressed: the window stores it with the visit
-        (``bctscan.store._landmarks.save_visit_landmarks``), unless :meth:`set_store` was given
+        (:meth:`bctscan.store.Study.save_visit_landmarks`), unless :meth:`set_store` was given
         a study, in which case the panel stores it and emits ``saved(dict)`` (the record).
     """
 
@@ -128,10 +126,11 @@ class LandmarkPanel(QWidget):
         row.addWidget(self.status, 1)
 
     # -- data ---------------------------------------------------------------------------
-    def set_surface(self, vertices, faces, landmarks=None) -> None:
-        """A new surface; ``landmarks`` (e.g. those stored with the visit) or a proposal."""
+    def set_surface(self, vertices, faces, landmarks=None, saved_by: str | None = None) -> None:
+        """A new surface; ``landmarks`` (e.g. those stored with the visit, ``saved_by`` whom)
+        or a proposal."""
         self.editor = LandmarkEditor(vertices, faces, landmarks)
-        self.status.setText(self._words())
+        self.status.setText((f"saved by {saved_by}; " if saved_by else "") + self._words())
         self.draw()
 
     def set_store(self, study, visit_id: str, reconstruction_id: str | None = None) -> None:
@@ -193,10 +192,15 @@ class LandmarkPanel(QWidget):
         if self._store is None:
             self.save_requested.emit(doc)
             return
-        from bctscan.store._landmarks import save_visit_landmarks
-
         study, visit_id, rid = self._store
-        rec = save_visit_landmarks(study, visit_id, doc, reconstruction=rid)
+        try:  # the study decides who may (the logged-in operator's role)
+            rec = study.save_visit_landmarks(visit_id, doc, reconstruction=rid)
+        except Exception as exc:  # noqa: BLE001  the store's refusals and errors, all shown
+            from bctscan_ui.errors import report
+
+            self.status.setText("not saved; " + self._words())
+            report(exc, title="The landmarks could not be saved", parent=self)
+            return
         self.status.setText(f"saved by {rec['placed_by']}; " + self._words())
         self.saved.emit(rec)
 

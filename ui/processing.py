@@ -46,11 +46,15 @@ def contour_from(err, label: str, against: str | None = None) -> ContourData:
     its ``valid`` mask by :func:`bctscan.report.draw_contour_error`) and a summary in words
     that counts only the valid heights. ``against``: what it was compared with, in the
     label's words (default: the error's own source)."""
+    from bctscan.assess import height_coverage
+
     against = against or _the(err.source)
     valid = np.asarray(err.valid, bool)
-    e = np.where(valid, np.asarray(err.error_mm, float), np.nan)
+    e = np.where(valid, np.asarray(err.error_mm, float), np.nan)  # the plot leaves gaps there
     n = int(len(valid))
-    covered = f"{valid.mean():.0%} of the torso height measured" if n else "nothing measured"
+    covered = (
+        f"{height_coverage(err):.0%} of the torso height measured" if n else "nothing measured"
+    )
     if np.isfinite(err.max_roi):
         words = (
             f"In the breast region the outline is at most {err.max_roi:.1f} mm "
@@ -273,32 +277,6 @@ def reprocess_files(
     )
 
 
-def calibrate_from_capture(capture_dir, *, progress=None, cancel=None):
-    """Calibrate from the chessboard views a (virtual) capture folder carries in ``calib/``."""
-    import json
-    from pathlib import Path
-
-    from bctscan.calib import calibrate_stereo, pair_paths
-    from bctscan.errors import CalibrationError
-
-    calib = Path(capture_dir) / "calib"
-    if not (calib / "board.json").is_file():
-        raise CalibrationError(
-            f"{capture_dir} has no calib/ chessboard views with a board.json; "
-            "choose a calibration file instead"
-        )
-    board = json.loads((calib / "board.json").read_text())
-    pairs = pair_paths(sorted(calib.glob("left_*")), sorted(calib.glob("right_*")))
-    return calibrate_stereo(
-        [p[0] for p in pairs],
-        [p[1] for p in pairs],
-        int(board["cols"]),
-        int(board["rows"]),
-        float(board["square_mm"]),
-        progress=progress,
-    )
-
-
 def load_reference(path):
     from pathlib import Path
 
@@ -316,10 +294,11 @@ def validate_capture(
     capture's own chessboard views."""
     from bctscan.calib import StereoCalibration
     from bctscan.rig import CaptureFolder
+    from bctscan.validate import calibrate_capture
 
     cf = CaptureFolder(capture_dir)
     cal = (
-        calibrate_from_capture(capture_dir, progress=progress)
+        calibrate_capture(capture_dir, progress=progress)
         if not calib_path
         else StereoCalibration.load(calib_path)
     )

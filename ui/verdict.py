@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 #: Below this share of the breast region covered by valid surface the verdict is "check".
 MIN_BREAST_COVERAGE = 0.6
 
@@ -63,18 +61,6 @@ class Verdict:
         return " ".join(parts)
 
 
-def breast_coverage(contour) -> float | None:
-    """Share of the breast-region rows of a :class:`bctscan.assess.ContourError` whose
-    contour is valid (covered by the scan and measurable), or None when unknown."""
-    if contour is None:
-        return None
-    valid = np.asarray(getattr(contour, "valid", []), bool)
-    roi = np.asarray(getattr(contour, "in_roi", np.ones(len(valid), bool)), bool)
-    if valid.size == 0 or roi.size != valid.size or not roi.any():
-        return None
-    return float(valid[roi].mean())
-
-
 def _report(recon):
     rep = getattr(recon, "report", None)
     if rep is not None:
@@ -103,6 +89,8 @@ def judge(recon, contour=None, picture_problems=()) -> Verdict:
         reasons.append("the surface carries no quality verdict")
     elif own != "good" and not reasons:
         reasons.append("the surface did not pass its own consistency check")
+    from bctscan.assess import breast_coverage
+
     figures = []
     cov = breast_coverage(contour)
     if cov is not None:

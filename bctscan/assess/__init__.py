@@ -47,6 +47,7 @@ from bctscan.assess._contour import (
     roi_height_range,
     segment_side_image,
 )
+from bctscan.assess._coverage import VertexSnap, breast_coverage, height_coverage
 from bctscan.assess._followup import (
     DISTANCE_REPEATABILITY_MM,
     VOLUME_REPEATABILITY_PERCENT,
@@ -135,4 +136,7 @@ __all__ = [
     "compare_with_reference",
     "SurfaceCheck",
     "check_surface",
+    "VertexSnap",
+    "breast_coverage",
+    "height_coverage",
 ]
