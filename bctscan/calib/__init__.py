@@ -13,15 +13,14 @@ from bctscan.calib._corners import BoardView, board_object_points, find_board
 from bctscan.calib._format import StereoCalibration
 from bctscan.calib._opencv_export import read_opencv_yaml, write_opencv_yaml
 from bctscan.calib._session import CalibrationSession, PairResult
-from bctscan.calib._stereo import (
+from bctscan.calib._solve import (
     DEFAULT_ALPHA,
     DEFAULT_MAX_RMS_PX,
     DEFAULT_MIN_VIEWS,
     MODELS,
-    calibrate_stereo,
-    pair_paths,
     solve_stereo,
 )
+from bctscan.calib._stereo import calibrate_stereo, pair_paths
 
 __all__ = [
     "BoardView",

@@ -32,15 +32,14 @@ from bctscan.calib._corners import (
     to_grey8,
 )
 from bctscan.calib._format import StereoCalibration
-from bctscan.calib._stereo import (
+from bctscan.calib._solve import (
     DEFAULT_ALPHA,
     DEFAULT_MAX_RMS_PX,
     DEFAULT_MIN_VIEWS,
     MODELS,
-    detect_in_pairs,
-    pair_paths,
     solve_stereo,
 )
+from bctscan.calib._stereo import detect_in_pairs, pair_paths
 from bctscan.errors import CalibrationError, InputError
 from bctscan.io import read_image
 

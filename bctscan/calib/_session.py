@@ -22,14 +22,14 @@ import numpy as np
 from bctscan.calib._charuco import MIN_COMMON_CORNERS, CharucoSpec, _spread_ok, find_charuco
 from bctscan.calib._corners import board_object_points, find_board
 from bctscan.calib._format import StereoCalibration
-from bctscan.calib._stereo import (
+from bctscan.calib._solve import (
     DEFAULT_ALPHA,
     DEFAULT_MAX_RMS_PX,
     DEFAULT_MIN_VIEWS,
     _check_board,
-    consistent_order,
     solve_stereo,
 )
+from bctscan.calib._stereo import consistent_order
 from bctscan.errors import CalibrationError, InputError
 
 #: Image regions named in advice, as a 3x3 grid (row, col).
