@@ -1,7 +1,8 @@
 """The one JSON helper: library values (pydantic models, numpy, paths, dates) as plain JSON.
 
 Used wherever a result, its params, QA flags or metrics are written or hashed: the study
-store (records and result keys), the validation summary, the app's saved metrics.
+store (records and result keys), the validation summary, the app's saved metrics; and
+:func:`read_json` for the library's own JSON files (a calibration, a batch result).
 """
 
 from __future__ import annotations
@@ -75,3 +76,35 @@ def canonical_json(obj: Any) -> bytes:
         UTF-8; equal values give equal bytes.
     """
     return json.dumps(jsonable(obj), sort_keys=True, separators=(",", ":")).encode()
+
+
+def read_json(path: str | Path, *, what: str, fix: str) -> Any:
+    """Read a JSON file the library wrote, with a message naming it on any problem.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What it holds, for messages (``"calibration"``, ``"batch result"``).
+    fix : str
+        What to do when it is not JSON (``"create one with 'bctscan calibrate'"``).
+
+    Returns
+    -------
+    object
+        The parsed JSON value.
+
+    Raises
+    ------
+    InputError
+        ``"cannot read <what> <path>: <reason>"`` when the file cannot be read,
+        ``"<what> <path> is not JSON; <fix>"`` when it holds something else.
+    """
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except OSError as exc:
+        raise InputError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise InputError(f"{what} {path} is not JSON; {fix}") from None

@@ -3,7 +3,24 @@
 Units: millimetres for 3D, pixels for images, seconds for time.
 """
 
-#: Schema version written into every JSON document the library saves.
+# Schema versions: each file format has its own, raised when one of its fields changes meaning
+# or goes; a reader reads older versions and refuses a newer one
+# (:func:`bctscan._models.check_schema_version`). The pipeline's formats keep theirs beside
+# their reader and writer (``CALIBRATION_SCHEMA_VERSION`` in ``bctscan.calib._format``,
+# ``PARAMS_SCHEMA_VERSION`` in ``bctscan.recon._params``, ``RESULT_SCHEMA_VERSION`` in
+# ``bctscan.batch._jobs``, ``SUMMARY_SCHEMA_VERSION`` in ``bctscan.validate``); the devices'
+# and the simulator's are here.
+
+#: ``capture.json`` and an incomplete capture's note (``bctscan.rig`` capture folders).
+CAPTURE_SCHEMA_VERSION = 1
+
+#: A rig profile (``RigProfile``: ``rig.json``, ``bctscan rig assign``).
+RIG_PROFILE_SCHEMA_VERSION = 1
+
+#: A virtual-rig scene (``SceneConfig``: ``bctscan sim --config``).
+SCENE_SCHEMA_VERSION = 1
+
+#: The one version all of them used to share; goes once its last importers take their own.
 SCHEMA_VERSION = 1
 
 #: Default DSLR frame (the paper's Nikon D70s), width x height in pixels.

@@ -11,9 +11,14 @@ from typing import Any
 
 import numpy as np
 
-from bctscan.constants import SCHEMA_VERSION
+from bctscan._json import read_json
+from bctscan._models import check_schema_version
 from bctscan.errors import InputError
 from bctscan.io import atomic_write_bytes
+
+#: Schema of the calibration file this bctscan writes, and the newest it reads; raised when a
+#: field changes meaning or is removed (older files are read as they are: new fields default).
+CALIBRATION_SCHEMA_VERSION = 1
 
 _MATRICES = {
     "K1": (3, 3),
@@ -136,7 +141,7 @@ class StereoCalibration:
             RMS, board, views, quality and uncertainty.
         """
         d = {
-            "schema_version": SCHEMA_VERSION,
+            "schema_version": CALIBRATION_SCHEMA_VERSION,
             "kind": "bctscan-stereo-calibration",
             "id": self.id,
             "created": self.created,
@@ -185,12 +190,14 @@ class StereoCalibration:
         Raises
         ------
         InputError
-            Not a bctscan calibration, a matrix of the wrong shape or not finite, a field missing.
+            Not a bctscan calibration, written by a newer bctscan (a newer schema version), a
+            matrix of the wrong shape or not finite, a field missing.
         """
         if not isinstance(d, dict) or d.get("kind") != "bctscan-stereo-calibration":
             raise InputError(
                 f"{source} is not a bctscan stereo calibration; create one with 'bctscan calibrate'"
             )
+        check_schema_version(d, CALIBRATION_SCHEMA_VERSION, what=source)
         try:
             mats = {}
             for name, expected in _MATRICES.items():
@@ -243,14 +250,7 @@ class StereoCalibration:
             The file is missing, not JSON or not a valid calibration.
         """
         path = Path(path)
-        try:
-            d = json.loads(path.read_text())
-        except OSError as exc:
-            raise InputError(f"cannot read calibration {path}: {exc.strerror or exc}") from None
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise InputError(
-                f"calibration {path} is not JSON; create one with 'bctscan calibrate'"
-            ) from None
+        d = read_json(path, what="calibration", fix="create one with 'bctscan calibrate'")
         return cls.from_dict(d, source=f"calibration {path}")
 
     def check_image_size(self, width: int, height: int) -> None:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bctscan.calib import StereoCalibration
+from bctscan.calib._format import CALIBRATION_SCHEMA_VERSION
 from bctscan.errors import InputError
 
 
@@ -58,6 +59,24 @@ def test_file_without_the_newer_fields_still_loads(tmp_path):
     back = StereoCalibration.load(p)
     assert back.model == "standard" and back.quality == {} and back.rectify_alpha == 0.0
     assert back.id == _cal().id
+
+
+def test_a_file_of_a_newer_schema_is_refused_and_an_unversioned_one_read(tmp_path):
+    d = _cal().to_dict()
+    assert d["schema_version"] == CALIBRATION_SCHEMA_VERSION
+    p = tmp_path / "future.json"
+    p.write_text(json.dumps({**d, "schema_version": CALIBRATION_SCHEMA_VERSION + 1}))
+    with pytest.raises(InputError) as exc:
+        StereoCalibration.load(p)
+    msg = str(exc.value)
+    assert f"calibration {p} has schema version {CALIBRATION_SCHEMA_VERSION + 1}" in msg
+    assert f"reads up to version {CALIBRATION_SCHEMA_VERSION}" in msg and "update bctscan" in msg
+    p.write_text(json.dumps({**d, "schema_version": "2.0"}))
+    with pytest.raises(InputError, match="not a whole number"):
+        StereoCalibration.load(p)
+    d.pop("schema_version")  # files from before versioning: the first schema
+    p.write_text(json.dumps(d))
+    assert StereoCalibration.load(p).id == _cal().id
 
 
 def test_bad_distortion_length_is_refused(tmp_path):
