@@ -24,14 +24,9 @@ from bctscan.report._plots import (
     plot_error_map,
     save_figure,
 )
+from bctscan.report._surface_view import draw_surface_view, plot_change_map
 from bctscan.report._validation import write_validation_plots
-from bctscan.report._visit import (
-    draw_surface_view,
-    plot_change_map,
-    visit_report_figure,
-    visit_report_pdf_bytes,
-    write_visit_report,
-)
+from bctscan.report._visit import visit_report_figure, visit_report_pdf_bytes, write_visit_report
 
 __all__ = [
     "ENCAPSULATED_STL_SOP_CLASS",

@@ -138,7 +138,7 @@ def dicom_stl_bytes(
     try:
         import pydicom
         from pydicom.dataset import Dataset, FileMetaDataset
-        from pydicom.uid import ExplicitVRLittleEndian, generate_uid
+        from pydicom.uid import UID, ExplicitVRLittleEndian, generate_uid
     except ImportError:
         raise MissingExtraError("dicom", "DICOM export") from None
     pid = str(patient_id or "").strip()
@@ -152,7 +152,7 @@ def dicom_stl_bytes(
     date, time = when.strftime("%Y%m%d"), when.strftime("%H%M%S")
 
     meta = FileMetaDataset()
-    meta.MediaStorageSOPClassUID = ENCAPSULATED_STL_SOP_CLASS
+    meta.MediaStorageSOPClassUID = UID(ENCAPSULATED_STL_SOP_CLASS)
     sop_uid = generate_uid()
     meta.MediaStorageSOPInstanceUID = sop_uid
     meta.TransferSyntaxUID = ExplicitVRLittleEndian

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_pdf import PdfPages
+from matplotlib.transforms import Bbox
 
 from bctscan import __version__
 from bctscan.io import atomic_write_bytes
@@ -121,7 +122,7 @@ def report_figure(
             colWidths=[0.33, 0.67],
             loc="lower left",
             cellLoc="left",
-            bbox=[0.0, 0.0, 1.0, max(0.3, 0.97 - 0.085 * len(info))],
+            bbox=Bbox.from_bounds(0.0, 0.0, 1.0, max(0.3, 0.97 - 0.085 * len(info))),
         )
         tab.auto_set_font_size(False)
         tab.set_fontsize(8.5)
