@@ -763,7 +763,7 @@ class PagesMixin:
             return
 
         def work(progress, cancel):
-            from bctscan.cli.report import visit_report
+            from bctscan.clinic import visit_report
 
             visit_report(study, visit_id, path)
             return path

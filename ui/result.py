@@ -239,7 +239,7 @@ class _ReportThread(QThread):
         self.study, self.visit_id, self.path = study, visit_id, path
 
     def run(self) -> None:
-        from bctscan.cli.report import visit_report
+        from bctscan.clinic import visit_report
 
         try:
             visit_report(self.study, self.visit_id, self.path)
