@@ -22,7 +22,7 @@ from bctscan.errors import InputError
 if TYPE_CHECKING:
     from bctscan.calib import CharucoSpec, StereoCalibration
     from bctscan.recon import Reconstruction, ReconstructionParams
-    from bctscan.rig.capture_folder import CaptureFolder
+    from bctscan.rig._capture_folder import CaptureFolder
 
 Progress = Callable[[str, float], Any]
 PathLike = str | os.PathLike[str]
@@ -45,7 +45,7 @@ def reconstruct(
     left : path, ndarray or capture folder
         The left image file (JPEG/PNG/TIFF, 8/16 bit, or camera RAW with ``bctscan[raw]``),
         the image itself (as :func:`bctscan.io.read_image` returns it), or a whole capture
-        folder (its path, or the :class:`~bctscan.rig.capture_folder.CaptureFolder` that
+        folder (its path, or the :class:`~bctscan.rig.CaptureFolder` that
         :meth:`bctscan.store.Study.capture_folder` returns), whose left and right images are
         used; ``right`` is then left out.
     right : path or ndarray, optional
@@ -185,7 +185,7 @@ def _is_folder(x: object) -> bool:
 
 
 def _capture_folder(x: object) -> CaptureFolder:
-    from bctscan.rig.capture_folder import CaptureFolder
+    from bctscan.rig._capture_folder import CaptureFolder
 
     if isinstance(x, CaptureFolder):
         return x

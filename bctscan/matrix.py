@@ -76,7 +76,7 @@ def run_case(name: str, capture_dir: str | Path, params=None) -> CaseResult:
     """
     from bctscan.assess import surface_accuracy
     from bctscan.recon import ReconstructionParams, reconstruct_files
-    from bctscan.rig.capture_folder import CaptureFolder
+    from bctscan.rig._capture_folder import CaptureFolder
     from bctscan.sim import load_truth, true_calibration
 
     capture_dir = Path(capture_dir)

@@ -6,7 +6,7 @@
 Each returns the capture folder's ``Path`` (see ``bctscan.sim.simulate`` for the layout;
 ``bctscan.sim.load_truth(path)`` reads the ground truth). Renders are cached under
 ``~/.cache/bctscan-tests/<key>/capture`` where the key hashes the renderer's source
-(``bctscan/sim``, ``bctscan/rig/pattern.py``, ``profile.py``, ``capture_folder.py``), the scene,
+(``bctscan/sim``, ``bctscan/rig/_pattern.py``, ``_profile.py``, ``_capture_folder.py``), the scene,
 seed and scale: a re-run is instant, a changed renderer re-renders. A file lock keeps two
 test sessions from rendering the same scene at once. ``BCTSCAN_TEST_CACHE`` overrides the
 cache root.
@@ -27,9 +27,9 @@ __all__ = ["cached_capture", "sim_default", "sim_hard", "sim_small"]
 _PKG = Path(__file__).resolve().parents[1] / "bctscan"
 _SOURCES = [
     _PKG / "sim",
-    _PKG / "rig" / "pattern.py",
-    _PKG / "rig" / "profile.py",
-    _PKG / "rig" / "capture_folder.py",
+    _PKG / "rig" / "_pattern.py",
+    _PKG / "rig" / "_profile.py",
+    _PKG / "rig" / "_capture_folder.py",
     _PKG / "constants.py",
 ]
 
@@ -55,7 +55,7 @@ def cached_capture(scene, seed: int = 0, scale: float = 1.0, *, calibration: boo
     ``scene`` is a built-in scene name or a :class:`bctscan.sim.SceneConfig` (cached by its
     ``name`` and content).
     """
-    from bctscan.rig.capture_folder import CaptureFolder
+    from bctscan.rig._capture_folder import CaptureFolder
     from bctscan.sim import simulate
 
     config = scene

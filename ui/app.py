@@ -118,7 +118,7 @@ def self_check() -> list[tuple[bool, str]]:
     except Exception as exc:  # noqa: BLE001  the startup check reports every failure as a line
         out.append((False, f"3D view failed: {type(exc).__name__}: {exc}"))
     try:
-        from bctscan.rig.gphoto import list_cameras
+        from bctscan.rig import list_cameras
 
         cams = list_cameras()
         out.append(

@@ -48,7 +48,7 @@ class CheckOutcome:
 
 def store_path(profile_path: str) -> Path:
     """The skin-tone store beside the rig profile (the default profile's when none is chosen)."""
-    from bctscan.rig.profile import default_profile_path
+    from bctscan.rig import default_profile_path
 
     p = Path(profile_path) if profile_path else default_profile_path()
     return p.with_name(p.stem + ".exposure.json")

@@ -1,6 +1,6 @@
 """The projector slide, full-screen on the chosen screen, driven safely from any thread.
 
-:class:`QtProjector` satisfies :class:`bctscan.rig.devices.Projector`. The rig calls
+:class:`QtProjector` satisfies :class:`bctscan.rig.Projector`. The rig calls
 ``show(slide)`` from its capture thread; the call is forwarded to the GUI thread by a queued
 signal and returns once the slide is on screen (or after a timeout), so the shutters never open
 before the stripes are up. With only one screen the slide is shown in a normal window and

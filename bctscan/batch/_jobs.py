@@ -16,7 +16,7 @@ from pathlib import Path
 from bctscan import __version__
 from bctscan.errors import BctscanError, InputError
 from bctscan.io import atomic_write_bytes
-from bctscan.rig.capture_folder import CAPTURE_META, CaptureFolder
+from bctscan.rig._capture_folder import CAPTURE_META, CaptureFolder
 
 
 @dataclass(frozen=True)

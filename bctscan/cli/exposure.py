@@ -99,7 +99,7 @@ class SettingsControl:
 
     @staticmethod
     def _read(report) -> tuple[float, float] | None:
-        from bctscan.rig.profile import parse_shutter
+        from bctscan.rig._profile import parse_shutter
 
         t = parse_shutter(report.value("shutter") or "")
         try:
@@ -200,8 +200,7 @@ def run(args: argparse.Namespace) -> int:
         SkinToneStore,
         run_assistant,
     )
-    from bctscan.rig import render_slide
-    from bctscan.rig.profile import default_profile_path
+    from bctscan.rig import default_profile_path, render_slide
 
     if args.max_shots < 1:
         raise InputError(f"--max-shots must be at least 1, not {args.max_shots}")

@@ -8,8 +8,8 @@ from pydantic import ValidationError
 
 from bctscan.errors import InputError
 from bctscan.io import write_image
-from bctscan.rig.pattern import landmark_columns, render_slide
-from bctscan.rig.profile import RigProfile, StripePattern
+from bctscan.rig._pattern import landmark_columns, render_slide
+from bctscan.rig._profile import RigProfile, StripePattern
 
 
 def register(sub: argparse._SubParsersAction) -> None:

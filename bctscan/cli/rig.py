@@ -157,7 +157,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def _profile_path(args) -> Path:
-    from bctscan.rig.profile import default_profile_path
+    from bctscan.rig import default_profile_path
 
     return Path(args.profile) if args.profile else default_profile_path()
 
@@ -175,7 +175,7 @@ def cmd_assign(args: argparse.Namespace) -> int:
     int
         The exit code: 0 (a failure raises, with its own exit code).
     """
-    from bctscan.rig.profile import CameraSpec, RigProfile
+    from bctscan.rig._profile import CameraSpec, RigProfile
 
     wanted = {"left": args.left.strip(), "right": args.right.strip()}
     if args.side:
@@ -314,7 +314,7 @@ def open_cli_rig(
         If ``need_profile`` and there is no profile, or the profile is invalid.
     """
     from bctscan.rig import open_rig
-    from bctscan.rig.profile import RigProfile, default_profile_path
+    from bctscan.rig._profile import RigProfile, default_profile_path
 
     path = Path(profile_path) if profile_path else default_profile_path()
     if profile_path or path.exists():
@@ -407,7 +407,7 @@ def cmd_preview(args: argparse.Namespace) -> int:
     from bctscan.rig._preview import live_preview
 
     if args.port:
-        from bctscan.rig.gphoto import GPhoto2Camera
+        from bctscan.rig._gphoto import GPhoto2Camera
 
         cam, rig, what = (
             GPhoto2Camera(args.port, name=f"camera on {args.port}"),
@@ -419,7 +419,7 @@ def cmd_preview(args: argparse.Namespace) -> int:
         rig, what = report.rig, f"{args.role} camera"
         cam = getattr(rig, args.role)
         if cam is None:
-            from bctscan.rig.gphoto import GPhoto2Camera, list_cameras
+            from bctscan.rig._gphoto import GPhoto2Camera, list_cameras
 
             found = (
                 list_cameras()

@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from bctscan.errors import BctscanError, DeviceError
+from bctscan.rig._capture_folder import CaptureFolder, keep_incomplete, write_capture
+from bctscan.rig._pattern import render_slide
 from bctscan.rig._rig import Rig, StereoShot
 from bctscan.rig._settings import SETTINGS, SettingsReport, compare, wanted_text
 from bctscan.rig._trigger import PairFailure, PairTiming, bounded, check_batteries, trigger_pair
-from bctscan.rig.capture_folder import CaptureFolder, keep_incomplete, write_capture
-from bctscan.rig.pattern import render_slide
 
 log = logging.getLogger(__name__)
 

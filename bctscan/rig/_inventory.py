@@ -59,7 +59,7 @@ class CameraInfo:
 
 
 def _default_opener(port: str, name: str):
-    from bctscan.rig.gphoto import GPhoto2Camera
+    from bctscan.rig._gphoto import GPhoto2Camera
 
     return GPhoto2Camera(port, name=name)
 
@@ -96,7 +96,7 @@ def inventory(
     found : list of (model, port), optional
         What autodetect found (default: ask gphoto2).
     opener : callable(port, name) -> camera, optional
-        Opens one camera (default :class:`bctscan.rig.gphoto.GPhoto2Camera`).
+        Opens one camera (default :class:`bctscan.rig.GPhoto2Camera`).
     timeout_s : float
         Per camera, s.
 
@@ -108,7 +108,7 @@ def inventory(
         Things the operator must know (no camera found, two bodies with one serial).
     """
     if found is None:
-        from bctscan.rig.gphoto import list_cameras
+        from bctscan.rig._gphoto import list_cameras
 
         found = list_cameras()
     opener = opener or _default_opener

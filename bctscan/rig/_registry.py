@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING, Protocol
 from bctscan.errors import DeviceError
 
 if TYPE_CHECKING:
+    from bctscan.rig._devices import Projector
+    from bctscan.rig._profile import RigProfile
     from bctscan.rig._rig import Rig
-    from bctscan.rig.devices import Projector
-    from bctscan.rig.profile import RigProfile
 
 
 class RigOpener(Protocol):

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from bctscan.errors import BctscanError, DeviceError
-from bctscan.rig.devices import Camera, Frame, Projector
-from bctscan.rig.pattern import render_slide
-from bctscan.rig.profile import RigProfile
+from bctscan.rig._devices import Camera, Frame, Projector
+from bctscan.rig._pattern import render_slide
+from bctscan.rig._profile import RigProfile
 
 
 @dataclass(frozen=True)

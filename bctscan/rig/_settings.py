@@ -14,7 +14,7 @@ import time
 from dataclasses import asdict, dataclass, field
 
 from bctscan.rig._faults import DISCONNECTED, GP_ERROR_TIMEOUT, camera_error, is_busy
-from bctscan.rig.profile import CameraSettings, parse_shutter
+from bctscan.rig._profile import CameraSettings, parse_shutter
 
 #: Candidate gphoto2 config names per setting, tried in order (Nikon, Canon, Sony and the
 #: generic PTP driver use these). Extend a tuple when a body reports another name.

@@ -8,7 +8,7 @@ larger of the two differences, an estimate of how far apart the exposures were: 
 hunting for focus or waking from sleep shows as a late file, not a late trigger.
 
 When one camera fails, the other's picture is not lost: the caller keeps it
-(:func:`bctscan.rig.capture_folder.keep_incomplete`) and the error says where.
+(:func:`bctscan.rig._capture_folder.keep_incomplete`) and the error says where.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ import time
 from dataclasses import dataclass
 
 from bctscan.errors import BctscanError, DeviceError
+from bctscan.rig._devices import Camera, Frame
 from bctscan.rig._faults import CameraFault
 from bctscan.rig._rig import StereoShot
-from bctscan.rig.devices import Camera, Frame
 
 #: A camera reporting this much battery or less is not triggered, %.
 BATTERY_EMPTY_PERCENT = 5
@@ -331,7 +331,7 @@ def trigger_pair(
     ----------
     left, right : Camera
         For ``mode="wired"`` they must offer ``drain_events()`` and ``wait_for_file()``
-        (:class:`bctscan.rig.gphoto.GPhoto2Camera` does).
+        (:class:`bctscan.rig.GPhoto2Camera` does).
     limit_s : float
         Skew limit, s (recorded in the timing; exceeding it is the caller's QA failure).
     mode : {"usb", "wired"}

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bctscan.rig.profile import CameraSpec, ProjectorSpec, RigProfile
+from bctscan.rig._profile import CameraSpec, ProjectorSpec, RigProfile
 
 
 def distort_normalized(

@@ -17,7 +17,7 @@ from pydantic import Field, model_validator
 from bctscan._models import FrozenModel, load_model
 from bctscan.constants import SCHEMA_VERSION
 from bctscan.errors import InputError
-from bctscan.rig.profile import RigProfile
+from bctscan.rig._profile import RigProfile
 
 
 class BreastParams(FrozenModel):

@@ -28,7 +28,7 @@ try:
 except ImportError:  # embreex comes with the [sim] extra
     raise MissingExtraError("sim", "the virtual rig (ray-traced scenes)") from None
 
-from bctscan.rig.pattern import render_slide
+from bctscan.rig._pattern import render_slide
 from bctscan.sim._camera import PinholeCamera, RigGeometryTruth, build_rig
 from bctscan.sim._config import SceneConfig, scaled_profile
 from bctscan.sim._mannequin import Mannequin, make_mannequin

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bctscan.rig.capture_folder import CaptureFolder, write_capture
+from bctscan.rig._capture_folder import CaptureFolder, write_capture
 from bctscan.sim._calibration import board_json, board_poses, render_board_linear, room_background
 from bctscan.sim._config import SceneConfig, resolve_scene
 from bctscan.sim._render import World, ground_truth

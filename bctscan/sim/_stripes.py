@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import ndtr
 
-from bctscan.rig.pattern import landmark_columns
-from bctscan.rig.profile import StripePattern
+from bctscan.rig._pattern import landmark_columns
+from bctscan.rig._profile import StripePattern
 
 _INV_SQRT_2PI = 1.0 / np.sqrt(2.0 * np.pi)
 

@@ -18,8 +18,8 @@ from bctscan.errors import InputError
 
 
 def _rig_truth(source):
-    from bctscan.rig.capture_folder import RIG_PROFILE
-    from bctscan.rig.profile import RigProfile
+    from bctscan.rig._capture_folder import RIG_PROFILE
+    from bctscan.rig._profile import RigProfile
     from bctscan.sim._camera import RigGeometryTruth, build_rig
 
     render = sys.modules.get("bctscan.sim._render")  # a World exists only once it is loaded

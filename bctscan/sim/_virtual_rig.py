@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
+from bctscan.rig._devices import CameraStatus, Frame, Projector
+from bctscan.rig._profile import RigProfile
 from bctscan.rig._registry import register_rig_kind
 from bctscan.rig._rig import Rig
-from bctscan.rig.devices import CameraStatus, Frame, Projector
-from bctscan.rig.profile import RigProfile
 
 
 class VirtualProjector:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bctscan.rig.capture_folder import write_capture
+from bctscan.rig._capture_folder import write_capture
 from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot
 
 

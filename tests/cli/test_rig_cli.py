@@ -23,7 +23,7 @@ RIG_TESTS = Path(__file__).resolve().parents[1] / "rig"
 TWO_BODIES = """
 import itertools
 import gphoto2 as gp
-import bctscan.rig.gphoto as g
+import bctscan.rig._gphoto as g
 from gp_fault_wrapper import FaultyCamera
 _serials = itertools.cycle(["VC-LEFT", "VC-RIGHT"])
 _real = g.GPhoto2Camera

@@ -20,8 +20,8 @@ import numpy as np
 from scipy.special import erf
 
 from bctscan.calib._format import StereoCalibration
-from bctscan.rig.pattern import landmark_columns
-from bctscan.rig.profile import StripePattern
+from bctscan.rig._pattern import landmark_columns
+from bctscan.rig._profile import StripePattern
 
 
 def _rot_y(a: float) -> np.ndarray:

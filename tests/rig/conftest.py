@@ -66,7 +66,7 @@ import gphoto2 as gp
 from gp_fault_wrapper import FaultyCamera
 from bctscan.errors import BctscanError
 from bctscan.rig import CameraSpec, NullProjector, Rig, RigProfile
-from bctscan.rig.gphoto import GPhoto2Camera
+from bctscan.rig import GPhoto2Camera
 from bctscan.rig._capture import capture_to_folder
 
 def profile(**kw):

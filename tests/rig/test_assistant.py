@@ -286,8 +286,8 @@ def test_a_dslr_that_sets_and_reads_back_its_settings_is_driven_through_them():
     """A camera with configure()/read_settings() (the gphoto2 DSLRs): the proposal is set as
     profile settings with only shutter and ISO changed, and what it read back is used."""
     from bctscan.cli.exposure import SettingsControl
+    from bctscan.rig import CameraSettings
     from bctscan.rig._settings import SettingResult, SettingsReport
-    from bctscan.rig.profile import CameraSettings
 
     class Dslr:
         name = "left"

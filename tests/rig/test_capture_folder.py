@@ -9,7 +9,7 @@ import stat
 import numpy as np
 import pytest
 
-import bctscan.rig.capture_folder as cf
+import bctscan.rig._capture_folder as cf
 from bctscan.errors import InputError
 from bctscan.io import encode_image
 from bctscan.rig import CaptureFolder, Frame, RigProfile, StereoShot, write_capture

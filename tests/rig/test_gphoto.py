@@ -44,7 +44,7 @@ def test_virtual_dslr_is_found_and_captures_the_file_it_holds(vcam_dir):
         vcam_dir,
         """
         import json, hashlib
-        from bctscan.rig.gphoto import GPhoto2Camera, list_cameras
+        from bctscan.rig import GPhoto2Camera, list_cameras
         cams = list_cameras()
         cam = GPhoto2Camera(name="left")
         frame = cam.capture()
@@ -74,7 +74,7 @@ def test_rig_pairs_a_dslr_with_a_second_camera(vcam_dir, tmp_path):
         f"""
         import json
         from bctscan.rig import Rig, RigProfile, FolderCamera, NullProjector
-        from bctscan.rig.gphoto import GPhoto2Camera
+        from bctscan.rig import GPhoto2Camera
         rig = Rig(RigProfile(kind="gphoto2"), GPhoto2Camera(name="left"),
                   FolderCamera({str(other)!r}, name="right"), NullProjector())
         shot = rig.capture()
@@ -94,7 +94,7 @@ def test_missing_camera_is_a_plain_device_error(tmp_path):
         """
         import json
         from bctscan.errors import DeviceError
-        from bctscan.rig.gphoto import GPhoto2Camera, list_cameras
+        from bctscan.rig import GPhoto2Camera, list_cameras
         try:
             GPhoto2Camera(port="usb:999,999", name="left")
             msg = None

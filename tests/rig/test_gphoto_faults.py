@@ -8,7 +8,7 @@ result codes from the named call, each test's docstring names the code.
 
 import json
 
-from bctscan.rig.capture_folder import INCOMPLETE_NOTE
+from bctscan.rig._capture_folder import INCOMPLETE_NOTE
 
 
 def _incomplete(tmp_path, name="c"):
@@ -259,7 +259,7 @@ def test_camera_that_hangs_without_answering(vcam, tmp_path, gp_prelude, run_gph
         vcam,
         gp_prelude
         + f"""
-        from bctscan.rig.profile import TriggerSpec
+        from bctscan.rig import TriggerSpec
         rig, lw, rw = pair(prof=profile(trigger=TriggerSpec(capture_timeout_s=1.0)))
         rw._delays = {{"get_config": 30.0}}
         t0 = time.monotonic()

@@ -21,7 +21,7 @@ def test_settings_are_set_and_read_back_and_a_missing_one_is_named(vcam, gp_prel
         vcam,
         gp_prelude
         + """
-        from bctscan.rig.profile import CameraSettings
+        from bctscan.rig import CameraSettings
         cam = GPhoto2Camera(name="left")
         before = cam.read_settings().as_dict()["settings"]
         rep = cam.configure(CameraSettings(shutter="1/20", aperture=5.6, capture_target="card"))
@@ -67,7 +67,7 @@ def test_a_value_the_camera_does_not_offer_is_reported_with_its_choices(
         vcam,
         gp_prelude
         + """
-        from bctscan.rig.profile import CameraSettings
+        from bctscan.rig import CameraSettings
         cam = GPhoto2Camera(name="left")
         rep = cam.configure(CameraSettings(shutter="1/3", aperture=1.4))
         out(s=rep.as_dict()["settings"], problems=rep.problems())
@@ -88,7 +88,7 @@ def test_raw_is_refused_without_the_raw_extra_before_the_camera_is_touched(
         gp_prelude
         + """
         sys.modules["rawpy"] = None  # as if bctscan[raw] were not installed
-        from bctscan.rig.profile import CameraSettings
+        from bctscan.rig import CameraSettings
         w = FaultyCamera(gp.Camera())
         cam = GPhoto2Camera(name="left", device=w)
         try:
@@ -187,7 +187,7 @@ def test_a_difference_the_profile_asks_for_is_no_warning(vcam, tmp_path, gp_prel
         vcam,
         gp_prelude
         + f"""
-        from bctscan.rig.profile import CameraSettings
+        from bctscan.rig import CameraSettings
         right = CameraSpec(serial="VC-RIGHT", settings=CameraSettings(aperture=5.6))
         prof = RigProfile(kind="gphoto2", left=CameraSpec(serial="VC-LEFT"), right=right, side=None)
         rig, lw, rw = pair(prof=prof)
@@ -209,7 +209,7 @@ def test_wired_release_arms_both_and_waits_for_both_files(vcam, tmp_path, gp_pre
         vcam,
         gp_prelude
         + f"""
-        from bctscan.rig.profile import TriggerSpec
+        from bctscan.rig import TriggerSpec
         rig, lw, rw = pair(prof=profile(trigger=TriggerSpec(mode="wired", wired_timeout_s=10)))
         def release():
             lw.fire = rw.fire = True
@@ -237,7 +237,7 @@ def test_wired_release_never_pressed_times_out_with_advice(vcam, tmp_path, gp_pr
         vcam,
         gp_prelude
         + f"""
-        from bctscan.rig.profile import TriggerSpec
+        from bctscan.rig import TriggerSpec
         rig, lw, rw = pair(prof=profile(trigger=TriggerSpec(mode="wired", wired_timeout_s=1.5)))
         t0 = time.monotonic()
         r = shoot(rig, {str(dest)!r})

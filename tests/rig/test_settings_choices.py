@@ -6,8 +6,8 @@ offers only shutter, aperture, autofocus and capture target; the stack tests cov
 
 import pytest
 
+from bctscan.rig._profile import CameraSettings, RigProfile
 from bctscan.rig._settings import SettingResult, SettingsReport, choose, compare
-from bctscan.rig.profile import CameraSettings, RigProfile
 
 NIKON_QUALITY = [
     "JPEG Basic",

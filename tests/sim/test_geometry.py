@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bctscan._cvcompat import undistort_points
-from bctscan.rig.profile import CameraSpec, RigProfile
+from bctscan.rig._profile import CameraSpec, RigProfile
 from bctscan.sim import World, build_rig, named_scene, undistort_normalized, white_intervals
 from bctscan.sim._camera import distort_normalized
 

@@ -13,7 +13,7 @@ from scipy.ndimage import gaussian_filter1d
 from bctscan._cvcompat import undistort_points
 from bctscan.io import read_image
 from bctscan.rig import CaptureFolder, landmark_columns, render_slide
-from bctscan.rig.profile import ProjectorSpec, RigProfile, StripePattern
+from bctscan.rig._profile import ProjectorSpec, RigProfile, StripePattern
 from bctscan.sim import (
     MATRIX_NOTES,
     ArmParams,

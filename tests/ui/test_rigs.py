@@ -6,7 +6,7 @@ import sys
 
 
 def test_no_profile_and_no_cameras_opens_the_virtual_rig_and_says_why(monkeypatch):
-    from bctscan.rig import discover
+    import bctscan.rig._discover as discover
     from bctscan_ui.rigs import open_rig
 
     monkeypatch.setattr(discover, "_detect_cameras", lambda: [])
@@ -18,7 +18,8 @@ def test_no_profile_and_no_cameras_opens_the_virtual_rig_and_says_why(monkeypatc
 def test_a_dslr_profile_with_no_camera_on_usb_falls_back_and_names_the_profile(
     monkeypatch, tmp_path
 ):
-    from bctscan.rig import CameraSpec, RigProfile, discover
+    import bctscan.rig._discover as discover
+    from bctscan.rig import CameraSpec, RigProfile
     from bctscan_ui.rigs import open_rig
 
     path = tmp_path / "clinic.json"

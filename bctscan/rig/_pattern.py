@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bctscan.rig.profile import StripePattern
+from bctscan.rig._profile import StripePattern
 
 
 def landmark_columns(pattern: StripePattern) -> tuple[int, int]:

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from bctscan.errors import DeviceError, InputError
-from bctscan.rig.devices import CameraStatus, Frame
+from bctscan.rig._devices import CameraStatus, Frame
 
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".tif", ".tiff"}
 

@@ -11,10 +11,10 @@ import sys
 from dataclasses import dataclass, field
 
 from bctscan.errors import DeviceError
+from bctscan.rig._devices import Projector
+from bctscan.rig._profile import CameraSpec, RigProfile
 from bctscan.rig._registry import PROVIDERS, rig_opener
 from bctscan.rig._rig import Rig
-from bctscan.rig.devices import Projector
-from bctscan.rig.profile import CameraSpec, RigProfile
 
 log = logging.getLogger(__name__)
 
@@ -59,7 +59,7 @@ def _detect_cameras() -> list[tuple[str, str]]:
     if sys.platform == "win32":  # libgphoto2 has no Windows build (nor the gphoto2 wheel)
         return []
     try:
-        from bctscan.rig.gphoto import list_cameras
+        from bctscan.rig._gphoto import list_cameras
 
         return list(list_cameras())
     except Exception:  # a misbehaving USB stack must not stop the scanner from opening
@@ -146,7 +146,7 @@ def open_rig(
             ["no DSLR support on this platform yet: use the virtual rig or folder replay"],
             "gphoto2",
         )
-    from bctscan.rig.gphoto import GPhoto2Camera, list_cameras
+    from bctscan.rig._gphoto import GPhoto2Camera, list_cameras
 
     notes: list[str] = []
     if found is None:

@@ -31,9 +31,9 @@ import numpy as np
 
 from bctscan.constants import SCHEMA_VERSION
 from bctscan.errors import InputError
+from bctscan.rig._devices import Frame
+from bctscan.rig._profile import RigProfile
 from bctscan.rig._rig import StereoShot
-from bctscan.rig.devices import Frame
-from bctscan.rig.profile import RigProfile
 
 CAPTURE_META = "capture.json"
 RIG_PROFILE = "rig.json"

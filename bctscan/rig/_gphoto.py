@@ -22,6 +22,7 @@ import warnings
 import numpy as np
 
 from bctscan.errors import DeviceError
+from bctscan.rig._devices import CameraStatus, Frame
 from bctscan.rig._faults import (
     DISCONNECTED,
     GP_ERROR,
@@ -31,9 +32,8 @@ from bctscan.rig._faults import (
     camera_error,
     is_busy,
 )
+from bctscan.rig._profile import CameraSettings, parse_shutter
 from bctscan.rig._settings import SettingsReport, apply_settings, read_settings
-from bctscan.rig.devices import CameraStatus, Frame
-from bctscan.rig.profile import CameraSettings, parse_shutter
 
 log = logging.getLogger(__name__)
 
