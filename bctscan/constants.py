@@ -20,9 +20,6 @@ RIG_PROFILE_SCHEMA_VERSION = 1
 #: A virtual-rig scene (``SceneConfig``: ``bctscan sim --config``).
 SCENE_SCHEMA_VERSION = 1
 
-#: The one version all of them used to share; goes once its last importers take their own.
-SCHEMA_VERSION = 1
-
 #: Default DSLR frame (the paper's Nikon D70s), width x height in pixels.
 DSLR_SIZE = (3008, 2000)
 

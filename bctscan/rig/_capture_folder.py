@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bctscan.constants import SCHEMA_VERSION
+from bctscan.constants import CAPTURE_SCHEMA_VERSION
 from bctscan.errors import InputError
 from bctscan.rig._devices import Frame
 from bctscan.rig._profile import RigProfile
@@ -171,7 +171,7 @@ def write_capture(
         rig_text = profile.to_json().encode()
         _write_synced(tmp / RIG_PROFILE, rig_text)
         doc = {
-            "schema_version": SCHEMA_VERSION,
+            "schema_version": CAPTURE_SCHEMA_VERSION,
             "created": _dt.datetime.now(_dt.UTC).isoformat(),
             "frames": files,
             "skew_s": shot.skew_s,
@@ -378,7 +378,7 @@ def keep_incomplete(dest: str | Path, frames: dict[str, Frame], problems: list[s
             _write_synced(tmp / name, frame.data)
             files[role] = _frame_meta(frame, name)
         doc = {
-            "schema_version": SCHEMA_VERSION,
+            "schema_version": CAPTURE_SCHEMA_VERSION,
             "created": _dt.datetime.now(_dt.UTC).isoformat(),
             "capture_was_to_be": str(dest),
             "problems": list(problems),

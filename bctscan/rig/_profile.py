@@ -22,7 +22,7 @@ from bctscan.constants import (
     DSLR_PIXEL_PITCH_UM,
     DSLR_SIZE,
     MAX_TRIGGER_SKEW_S,
-    SCHEMA_VERSION,
+    RIG_PROFILE_SCHEMA_VERSION,
     STANDOFF_MM,
 )
 
@@ -314,7 +314,7 @@ class RigGeometry(FrozenModel):
 class RigProfile(FrozenModel):
     """Everything that describes one scanner; saved with every capture."""
 
-    schema_version: int = SCHEMA_VERSION
+    schema_version: int = RIG_PROFILE_SCHEMA_VERSION
     name: str = "virtual"
     kind: Literal["virtual", "gphoto2", "folder"] = "virtual"
     left: CameraSpec = CameraSpec(serial="VIRTUAL-L")

@@ -15,7 +15,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from bctscan._models import FrozenModel, load_model
-from bctscan.constants import SCHEMA_VERSION
+from bctscan.constants import SCENE_SCHEMA_VERSION
 from bctscan.errors import InputError
 from bctscan.rig._profile import RigProfile
 
@@ -288,7 +288,7 @@ class PlaneParams(FrozenModel):
 class SceneConfig(FrozenModel):
     """Everything the virtual rig needs to render a capture."""
 
-    schema_version: int = SCHEMA_VERSION
+    schema_version: int = SCENE_SCHEMA_VERSION
     name: str = "custom"
     target: Literal["mannequin", "plane"] = "mannequin"
     mannequin: MannequinParams = MannequinParams()
