@@ -6,9 +6,9 @@ widgets. Researcher/engineer screens (calibration, reprocess, mannequin validati
 live in the Tools menu.
 
 The window is assembled from its parts: the menus (``ui.menus``), the study access and idle
-lock (``ui.study_access``), the pages of the capture flow driven by the capture session
-(``ui.pages``), the registry of running jobs (``ui.jobs``); this module builds the widgets and
-holds the keyboard, the rig and closing.
+lock (``ui.study_access``), the pages of the capture flow driven by the capture session and
+the visit history (``ui.pages``), the registry of running jobs (``ui.jobs``); this module
+builds the widgets and holds the keyboard, the rig and closing.
 """
 
 from __future__ import annotations
@@ -139,6 +139,8 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         self.patient_panel.chosen.connect(self.on_chosen)
         self.patient_panel.found.connect(self.on_found)
         self.patient_panel.forgotten.connect(self.on_forgotten)
+        self.patient_panel.open_requested.connect(self.open_visit_result)
+        self.patient_panel.visits_loaded.connect(self.on_visits_loaded)
         self.session.subscribe(self._render)
         self.capture_page.capture_requested.connect(self.capture)
         self.capture_page.back_requested.connect(self.back_to_visits)
@@ -152,6 +154,8 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         self.result_view.retake_requested.connect(self.retake)
         self.result_view.report_requested.connect(self.report_after_save)
         self.result_view.landmark_panel.save_requested.connect(self.keep_landmarks)
+        self.result_view.landmark_panel.saved.connect(self.landmarks_saved)
+        self.result_view.back_requested.connect(self.back_to_visits)
         self.status_bar.recheck.connect(self.reopen_rig)
 
         self._build_menus()

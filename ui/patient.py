@@ -1,11 +1,12 @@
-"""Patient and visit: find or create a patient by study ID, pick or create the visit."""
+"""Patient and visit: find or create a patient by study ID, pick or create the visit, or open
+an earlier visit's stored result from the patient's visit history."""
 
 from __future__ import annotations
 
 import datetime as _dt
 import re
 
-from PySide6.QtCore import QDate, Qt, Signal
+from PySide6.QtCore import QDate, Signal
 from PySide6.QtWidgets import (
     QComboBox,
     QDateEdit,
@@ -13,8 +14,6 @@ from PySide6.QtWidgets import (
     QHBoxLayout,
     QLabel,
     QLineEdit,
-    QListWidget,
-    QListWidgetItem,
     QPushButton,
     QVBoxLayout,
     QWidget,
@@ -27,7 +26,8 @@ STUDY_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,39}$")
 
 
 class PatientPanel(QWidget):
-    """Pick the patient and visit; emits :attr:`chosen` with (patient, visit) when ready.
+    """Pick the patient and visit; emits :attr:`chosen` with (patient, visit) when ready, or
+    :attr:`open_requested` (patient, visit) to show a visit's stored result.
 
     It talks to the study through a :class:`ui.study.StudyAdapter`; every store error becomes
     a plain message on this panel (and a dialog, through ``on_error``).
@@ -38,6 +38,10 @@ class PatientPanel(QWidget):
     found = Signal(object)
     #: The study ID box no longer names the patient found before.
     forgotten = Signal()
+    #: Open this visit's stored result (patient, VisitInfo).
+    open_requested = Signal(object, object)
+    #: The visit list was (re)loaded: list of VisitInfo (their numbers are measured then).
+    visits_loaded = Signal(list)
 
     def __init__(self, study_getter, on_error, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -72,11 +76,12 @@ class PatientPanel(QWidget):
         self.message.setWordWrap(True)
         outer.addWidget(self.message)
 
-        self.visit_box = QGroupBox("Visit")
+        self.visit_box = QGroupBox("Visits")
         vl = QVBoxLayout(self.visit_box)
-        self.visit_list = QListWidget()
-        self.visit_list.setObjectName("visitList")
-        self.visit_list.itemDoubleClicked.connect(lambda _item: self.start())
+        from bctscan_ui.visit_table import VisitTable
+
+        self.visit_list = VisitTable()
+        self.visit_list.itemDoubleClicked.connect(lambda *_: self.start())
         vl.addWidget(self.visit_list, 1)
         new = QHBoxLayout()
         self.kind_combo = QComboBox()
@@ -105,10 +110,17 @@ class PatientPanel(QWidget):
         self.start_button.setMinimumHeight(56)
         self.start_button.setEnabled(False)
         self.start_button.clicked.connect(self.start)
-        self.visit_list.currentItemChanged.connect(
-            lambda cur, _prev: self.start_button.setEnabled(cur is not None)
-        )
-        outer.addWidget(self.start_button)
+        self.open_button = QPushButton("Open the result")
+        self.open_button.setObjectName("openResult")
+        self.open_button.setMinimumHeight(56)
+        self.open_button.setEnabled(False)
+        self.open_button.setToolTip("Show this visit's stored result (read only)")
+        self.open_button.clicked.connect(self.open_result)
+        self.visit_list.currentItemChanged.connect(lambda *_: self._update_buttons())
+        buttons = QHBoxLayout()
+        buttons.addWidget(self.open_button, 1)
+        buttons.addWidget(self.start_button, 2)
+        outer.addLayout(buttons)
         # ID -> Find -> New visit: a new visit is two Tabs away from the study ID
         for a, b in (
             (self.id_edit, self.find_button),
@@ -116,7 +128,8 @@ class PatientPanel(QWidget):
             (self.new_visit_button, self.kind_combo),
             (self.kind_combo, self.date_edit),
             (self.date_edit, self.visit_list),
-            (self.visit_list, self.start_button),
+            (self.visit_list, self.open_button),
+            (self.open_button, self.start_button),
         ):
             QWidget.setTabOrder(a, b)
 
@@ -169,6 +182,7 @@ class PatientPanel(QWidget):
         self.visit_list.clear()
         self.visit_box.setEnabled(False)
         self.start_button.setEnabled(False)
+        self.open_button.setEnabled(False)
 
     def clear(self, message: str = "") -> None:
         """Ready for the next patient: empty study ID box (focused), no visits."""
@@ -182,15 +196,13 @@ class PatientPanel(QWidget):
         if study is None or self.patient is None:
             return
         self.visits = study.visits(self.patient)
-        self.visit_list.clear()
-        for v in self.visits:
-            item = QListWidgetItem(v.label)
-            item.setData(Qt.ItemDataRole.UserRole, v)
-            self.visit_list.addItem(item)
+        self.visit_list.set_visits(self.visits)
         today = _dt.date.today().isoformat()
         for i, v in enumerate(self.visits):
             if v.date == today:
                 self.visit_list.setCurrentRow(i)
+        self._update_buttons()
+        self.visits_loaded.emit(list(self.visits))
 
     def create_visit(self) -> None:
         if self.patient is None:
@@ -207,7 +219,7 @@ class PatientPanel(QWidget):
             self._on_error(exc, "Visit")
             return
         for i in range(self.visit_list.count()):
-            if self.visit_list.item(i).data(Qt.ItemDataRole.UserRole).id == visit.id:
+            if self.visit_list.visit_at(i).id == visit.id:
                 self.visit_list.setCurrentRow(i)
         self.message.setText(
             f"{visit.label} created for {self.patient.study_id}. Press Go to capture."
@@ -215,10 +227,20 @@ class PatientPanel(QWidget):
         self.start_button.setFocus()
 
     def current_visit(self):
-        item = self.visit_list.currentItem()
-        return item.data(Qt.ItemDataRole.UserRole) if item is not None else None
+        return self.visit_list.current_visit()
+
+    def _update_buttons(self) -> None:
+        visit = self.current_visit()
+        self.start_button.setEnabled(visit is not None)
+        self.open_button.setEnabled(getattr(visit, "result", None) is not None)
 
     def start(self) -> None:
         visit = self.current_visit()
         if self.patient is not None and visit is not None:
             self.chosen.emit(self.patient, visit)
+
+    def open_result(self) -> None:
+        """Ask for the selected visit's stored result (only a visit with one)."""
+        visit = self.current_visit()
+        if self.patient is not None and getattr(visit, "result", None) is not None:
+            self.open_requested.emit(self.patient, visit)

@@ -170,17 +170,31 @@ class WorkerProcess:
 
 
 _SHARED: WorkerProcess | None = None
+_MEASURING: WorkerProcess | None = None
 
 
 def shared() -> WorkerProcess:
+    """The helper process of the capture flow (reconstruction, comparisons), started on first
+    use."""
     global _SHARED  # noqa: PLW0603  the app's one helper process, started on first use
     if _SHARED is None:
         _SHARED = WorkerProcess()
     return _SHARED
 
 
+def measuring() -> WorkerProcess:
+    """The helper process of the stored visits' measures (tens of seconds each): a second one,
+    so that a capture's processing never queues behind them."""
+    global _MEASURING  # noqa: PLW0603  the visit history's helper, started on first use
+    if _MEASURING is None:
+        _MEASURING = WorkerProcess()
+    return _MEASURING
+
+
 def stop_shared() -> None:
-    global _SHARED  # noqa: PLW0603  the app's one helper process
-    if _SHARED is not None:
-        _SHARED.stop()
-        _SHARED = None
+    """End both helper processes (the app is closing)."""
+    global _SHARED, _MEASURING  # noqa: PLW0603  the app's helper processes
+    for proc in (_SHARED, _MEASURING):
+        if proc is not None:
+            proc.stop()
+    _SHARED = _MEASURING = None

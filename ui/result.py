@@ -1,4 +1,5 @@
-"""The result: torso mesh in an embedded 3D view, colour maps, and the contour-error plot.
+"""The result screen: the torso mesh in an embedded 3D view (:mod:`ui.mesh_view`), colour maps,
+the contour-error plot (:mod:`ui.contour_plot`), Accept / Retake, Export, Report, landmarks.
 
 pyvista/VTK (about 2 s to import) and matplotlib are imported only when the first result is
 shown, never at start-up. The 3D view needs a real X server (Xvfb in tests); it cannot be
@@ -9,7 +10,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 from PySide6.QtCore import Qt, QThread, QTimer, Signal
 from PySide6.QtWidgets import (
     QComboBox,
@@ -22,210 +22,24 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from bctscan_ui.model import ColourMap, ContourData, ResultData, depth_map
+from bctscan_ui.contour_plot import ContourPlot, draw_contour
+from bctscan_ui.measures_panel import MeasuresPanel
+from bctscan_ui.mesh_view import MeshView, colour_range, colour_table
+from bctscan_ui.model import ResultData, depth_map
+
+__all__ = [
+    "INPUT_GUARD_S",
+    "ContourPlot",
+    "MeshView",
+    "ResultView",
+    "colour_range",
+    "colour_table",
+    "draw_contour",
+]
 
 #: A result must have been on screen this long before Accept or Retake take a click, s
 #: (a click meant for the processing screen's Cancel never lands on them).
 INPUT_GUARD_S = 1.0
-
-
-def colour_range(cmap: ColourMap) -> tuple[float, float]:
-    """The colour scale of a map: fixed where the map says so, else from its 2-98 %."""
-    if cmap.vmax is not None:
-        return (-float(cmap.vmax), float(cmap.vmax)) if cmap.symmetric else (0.0, float(cmap.vmax))
-    vals = np.asarray(cmap.values, dtype=np.float64)
-    finite = vals[np.isfinite(vals)]
-    if not finite.size:
-        return 0.0, 1.0
-    lo, hi = (float(x) for x in np.percentile(finite, [2, 98]))
-    if cmap.symmetric:
-        m = max(abs(lo), abs(hi), 1e-3)
-        lo, hi = -m, m
-    return lo, (hi if hi > lo else lo + 1.0)
-
-
-def colour_table(cmap: ColourMap, n: int = 256):
-    """The matplotlib colour map of ``cmap``; values within ``cmap.neutral`` of zero are a
-    neutral light grey ("within measurement error")."""
-    import matplotlib
-    from matplotlib.colors import ListedColormap
-
-    base = matplotlib.colormaps[cmap.cmap]
-    if cmap.neutral is None:
-        return base
-    lo, hi = colour_range(cmap)
-    table = base(np.linspace(0.0, 1.0, n))
-    centres = lo + (np.arange(n) + 0.5) / n * (hi - lo)
-    table[np.abs(centres) < cmap.neutral] = (0.85, 0.85, 0.85, 1.0)
-    return ListedColormap(table, name=f"{cmap.cmap}-neutral")
-
-
-def draw_contour(ax, data: ContourData) -> None:
-    """The contour-error plot: the library's own drawing (:func:`bctscan.report.draw_contour_error`,
-    the same as in the PNG/PDF reports: rows the scan does not cover are marked and left out)."""
-    from bctscan.report import draw_contour_error
-
-    if data.error is not None:
-        draw_contour_error(ax, data.error, [data.label.replace("Side-view contour error ", "")])
-        ax.set_ylabel("contour error (mm, + = outside)")  # the report's, short enough for the panel
-        ax.set_title(data.label, fontsize=10, wrap=True)
-        return
-    # no library record (an older result): the valid heights only, same axes as the report
-    ax.plot(data.height_mm, data.error_mm, lw=1.2)
-    ax.axhline(0.0, color="0.4", lw=0.8)
-    ax.set_xlabel("torso height (mm, up)")
-    ax.set_ylabel("contour error (mm, + = outside reference)")
-    ax.set_title(data.label, fontsize=10, wrap=True)
-    ax.grid(alpha=0.3)
-
-
-class MeshView(QWidget):
-    """A pyvistaqt QtInteractor (rotate: left drag, pan: middle/shift drag, zoom: wheel)."""
-
-    def __init__(self, parent: QWidget | None = None) -> None:
-        super().__init__(parent)
-        self.setObjectName("meshView")
-        self._layout = QVBoxLayout(self)
-        self._layout.setContentsMargins(0, 0, 0, 0)
-        self.plotter = None
-        self.mesh = None
-        self.placeholder = QLabel("The 3D surface appears here.")
-        self.placeholder.setAlignment(Qt.AlignmentFlag.AlignCenter)
-        self._layout.addWidget(self.placeholder)
-
-    def _ensure_plotter(self):
-        if self.plotter is None:
-            from pyvistaqt import QtInteractor
-
-            self.plotter = QtInteractor(self, auto_update=False)
-            self.plotter.set_background("#1d2126")
-            self.placeholder.hide()
-            self._layout.addWidget(self.plotter.interactor)
-        return self.plotter
-
-    def show_mesh(self, vertices: np.ndarray, faces: np.ndarray, cmap: ColourMap | None) -> None:
-        import pyvista as pv
-
-        pl = self._ensure_plotter()
-        key = (id(vertices), len(vertices), id(faces))
-        if self.mesh is not None and getattr(self, "_key", None) == key:
-            mesh = self.mesh  # same surface, other colours: keep the geometry (and the view)
-        else:
-            v = np.asarray(vertices, dtype=np.float64)
-            f = np.asarray(faces, dtype=np.int64)
-            cells = np.hstack([np.full((len(f), 1), 3, np.int64), f]).ravel()
-            mesh = pv.PolyData(v, cells)
-            self._key, self._new_geometry = key, True
-        pl.clear_actors()
-        pl.scalar_bars.clear()
-        kw = dict(smooth_shading=True, show_scalar_bar=True, render=False)
-        if cmap is not None:
-            mesh.point_data[cmap.name] = np.asarray(cmap.values, dtype=np.float64)
-            lo, hi = colour_range(cmap)
-            kw["clim"] = (lo, hi)
-            pl.add_mesh(
-                mesh,
-                scalars=cmap.name,
-                cmap=colour_table(cmap),
-                nan_color="#808080",
-                scalar_bar_args={
-                    "title": cmap.unit,
-                    "color": "white",
-                    "n_labels": 5,
-                    "fmt": "%.1f" if hi - lo >= 2 else "%.2f",
-                    "vertical": True,
-                    "position_x": 0.85,
-                    "position_y": 0.1,
-                },
-                **kw,
-            )
-        else:
-            pl.add_mesh(mesh, color="#d9b8a0", **kw)
-        self.mesh = mesh
-        if getattr(self, "_new_geometry", False):
-            self.reset_camera()
-            self._new_geometry = False
-        pl.render()  # one frame per change
-
-    def reset_camera(self) -> None:
-        """Look at the torso as the left camera does (OpenCV: y down, z forward)."""
-        if self.plotter is None or self.mesh is None:
-            return
-        c = np.asarray(self.mesh.center)
-        size = float(np.linalg.norm(np.ptp(np.asarray(self.mesh.points), axis=0)))
-        self.plotter.camera_position = [
-            tuple(c - np.array([0, 0, 1.6 * size])),
-            tuple(c),
-            (0, -1, 0),
-        ]
-        self.plotter.reset_camera(render=False)
-
-    def close_view(self) -> None:
-        """Remove the VTK widget from the window.
-
-        pyvistaqt's interactor is a QOpenGLWidget: while one is in a window, Qt composes every
-        repaint of that whole window through OpenGL, which is slow without a GPU (software GL).
-        So it is only in the window while a result is on screen.
-        """
-        if self.plotter is not None:
-            self._layout.removeWidget(self.plotter.interactor)
-            self.plotter.close()
-            self.plotter.interactor.setParent(None)
-            self.plotter.interactor.deleteLater()
-            self.plotter = None
-            self.mesh = None
-            self._key = None
-            self.placeholder.show()
-
-
-class ContourPlot(QWidget):
-    """Matplotlib plot of the contour error (mm) along the torso height."""
-
-    def __init__(self, parent: QWidget | None = None) -> None:
-        super().__init__(parent)
-        self.setObjectName("contourPlot")
-        self._layout = QVBoxLayout(self)
-        self._layout.setContentsMargins(0, 0, 0, 0)
-        self.canvas = None
-        self.setMinimumWidth(340)
-        self.note = QLabel("")
-        self.note.setWordWrap(True)
-        self.note.setAlignment(Qt.AlignmentFlag.AlignCenter)
-        self.note.setObjectName("contourNote")
-        self._layout.addWidget(self.note)
-
-    def prepare(self) -> None:
-        from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
-        from matplotlib.figure import Figure
-
-        if self.canvas is None:
-            self.canvas = FigureCanvasQTAgg(Figure(figsize=(4, 5), layout="constrained"))
-            self._layout.insertWidget(0, self.canvas, 1)
-            self.canvas.hide()
-
-    def show_data(self, data: ContourData | None, note: str = "") -> None:
-        if data is None:
-            if self.canvas is not None:
-                self.canvas.hide()
-            self.note.setText(
-                note or "No side view or reference for this scan, so no contour error."
-            )
-            self.note.show()
-            return
-        from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
-        from matplotlib.figure import Figure
-
-        if self.canvas is None:
-            self.canvas = FigureCanvasQTAgg(Figure(figsize=(4, 5), layout="constrained"))
-            self._layout.insertWidget(0, self.canvas, 1)
-        fig = self.canvas.figure
-        fig.clear()
-        ax = fig.add_subplot()
-        draw_contour(ax, data)
-        self.canvas.show()
-        self.canvas.draw_idle()
-        self.note.setText(data.summary)
-        self.note.setVisible(bool(data.summary))
 
 
 class _ReportThread(QThread):
@@ -264,6 +78,7 @@ class ResultView(QWidget):
 
     accept_requested = Signal()
     retake_requested = Signal()
+    back_requested = Signal()
     exported = Signal(str)
     report_requested = Signal(str)
     report_written = Signal(str)
@@ -317,8 +132,14 @@ class ResultView(QWidget):
         split = QSplitter(Qt.Orientation.Horizontal)
         self.mesh_view = MeshView()
         self.contour = ContourPlot()
+        self.measures = MeasuresPanel()
+        side = QWidget()
+        side_col = QVBoxLayout(side)
+        side_col.setContentsMargins(0, 0, 0, 0)
+        side_col.addWidget(self.contour, 1)
+        side_col.addWidget(self.measures)
         split.addWidget(self.mesh_view)
-        split.addWidget(self.contour)
+        split.addWidget(side)
         split.setStretchFactor(0, 3)
         split.setStretchFactor(1, 2)
         split.setSizes([700, 420])
@@ -354,6 +175,13 @@ class ResultView(QWidget):
         self.retake_button.setObjectName("resultRetake")
         self.retake_button.setMinimumHeight(56)
         self.retake_button.clicked.connect(self._retake_clicked)
+        # a stored result (opened from the visit history): no Accept, no Retake, only Back
+        self.back_button = QPushButton("◀  Back to the visits")
+        self.back_button.setObjectName("backToVisits")
+        self.back_button.setMinimumHeight(56)
+        self.back_button.clicked.connect(self.back_requested)
+        self.back_button.hide()
+        self.stored = False
         self._shown_at: float | None = None
         self._guard = QTimer(self)
         self._guard.setSingleShot(True)
@@ -364,6 +192,7 @@ class ResultView(QWidget):
             b = QHBoxLayout()
             b.addWidget(self.accept_button, 2)
             b.addWidget(self.retake_button, 1)
+            b.addWidget(self.back_button, 1)
             outer.addLayout(b)
             self.accept_button.setEnabled(False)
             self.retake_button.setEnabled(False)
@@ -407,17 +236,17 @@ class ResultView(QWidget):
                 button.style().polish(button)
 
     def _accept_clicked(self) -> None:
-        if self.ready() and not self.saving:
+        if self.ready() and not self.saving and not self.stored:
             self.accept_requested.emit()
 
     def _retake_clicked(self) -> None:
-        if self.ready() and not self.saving:
+        if self.ready() and not self.saving and not self.stored:
             self.retake_requested.emit()
 
     def keyPressEvent(self, event) -> None:
         """Enter accepts (after the guard), or retakes when the focus is on Retake."""
         key = event.key()
-        if key in (Qt.Key.Key_Return, Qt.Key.Key_Enter) and self.with_buttons:
+        if key in (Qt.Key.Key_Return, Qt.Key.Key_Enter) and self.with_buttons and not self.stored:
             if self.focusWidget() is self.retake_button:
                 self._retake_clicked()
             else:
@@ -456,6 +285,8 @@ class ResultView(QWidget):
         self.landmark_panel.place_button.setChecked(False)
         self.mesh_view.close_view()
         self.set_context()
+        self.set_stored(False)
+        self.measures.show_measures(None)
         self.data = None
         self._shown_at = None
         self._guard.stop()
@@ -528,6 +359,19 @@ class ResultView(QWidget):
         if maps:
             self._redraw()
 
+    # -- a stored result ----------------------------------------------------------------
+    def set_stored(self, stored: bool, words: str = "") -> None:
+        """Show a result already in the study (read only: no Accept, no Retake; Back to the
+        visits instead), ``words`` saying whose and from when; ``False``: a live result."""
+        self.stored = stored
+        if self.with_buttons:
+            self.accept_button.setVisible(not stored)
+            self.retake_button.setVisible(not stored)
+            self.back_button.setVisible(stored)
+        if stored:
+            self.set_verdict(None)
+            self.summary.setText(words + (" " + self.data.summary if self.data else ""))
+
     # -- export, report, landmarks -----------------------------------------------------
     def set_context(
         self,
@@ -537,11 +381,14 @@ class ResultView(QWidget):
         visit_id: str | None = None,
         reconstruction_id: str | None = None,
         landmarks=None,
+        landmarks_by: str | None = None,
     ) -> None:
         """Where the shown result is stored (see the class docstring); ``landmarks`` those
-        stored with the visit (``Landmarks``), else they are proposed when first shown."""
+        stored with the visit (``Landmarks``, saved by ``landmarks_by``), else they are
+        proposed when first shown."""
         self.study, self.study_id, self.visit_id = study, study_id, visit_id
         self.reconstruction_id, self._stored_landmarks = reconstruction_id, landmarks
+        self._landmarks_by = landmarks_by
         if study is not None and visit_id is not None:
             self.landmark_panel.set_store(study, visit_id, reconstruction_id)
         else:
@@ -610,7 +457,10 @@ class ResultView(QWidget):
             return
         if on and self.landmark_panel.editor is None:
             self.landmark_panel.set_surface(
-                self.data.vertices, self.data.faces, self._stored_landmarks
+                self.data.vertices,
+                self.data.faces,
+                self._stored_landmarks,
+                saved_by=getattr(self, "_landmarks_by", None),
             )
         self.landmark_panel.setVisible(on)
         if not on:

@@ -5,6 +5,7 @@ transition here, and a transition that does not fit the current state raises
 :class:`SessionError` instead of silently mixing two patients up::
 
     patient -> visit -> positioning -> captured -> qa -> processing -> result -> saved -> cleared
+               visit -> stored -> visit            (an earlier visit's stored result, read only)
 
 ``captured`` is the moment the pictures are on disk, ``qa`` once the quick checks have run
 (processing starts from there, or the nurse retakes), ``result`` once the surface is on screen.
@@ -27,10 +28,11 @@ CAPTURED = "captured"  # the pictures are on disk, quick checks running
 QA = "qa"  # the quick checks are in
 PROCESSING = "processing"  # the surface is being computed
 RESULT = "result"  # the surface is on screen
+STORED = "stored"  # a visit's stored result is on screen (read only: nothing to save)
 SAVED = "saved"  # stored in the study (the session clears itself next)
 CLEARED = "cleared"  # ready for the next patient
 
-STATES = (PATIENT, VISIT, POSITIONING, CAPTURED, QA, PROCESSING, RESULT, SAVED, CLEARED)
+STATES = (PATIENT, VISIT, POSITIONING, CAPTURED, QA, PROCESSING, RESULT, SAVED, CLEARED, STORED)
 
 _SCAN_IDS = itertools.count(1)
 
@@ -153,6 +155,18 @@ class Session:
         self.scan, self.output = None, None
         self._go(POSITIONING)
 
+    def open_stored(self, patient, visit) -> None:
+        """Show ``visit``'s stored result (of the chosen patient): nothing is captured or saved."""
+        self._require(VISIT, action="open a stored result")
+        if getattr(patient, "study_id", None) != self.patient_id:
+            raise SessionError(
+                f"the visit is for {getattr(patient, 'study_id', None)}, "
+                f"not for the chosen patient {self.patient_id}"
+            )
+        self.visit = visit
+        self.scan, self.output = None, None
+        self._go(STORED)
+
     def captured(self, shot) -> Scan:
         """The pictures are on disk: bind them to the current patient and visit."""
         self._require(POSITIONING, action="take a picture")
@@ -195,7 +209,9 @@ class Session:
 
     def back_to_visit(self) -> None:
         """Drop the scan (if any) and go back to choosing this patient's visit."""
-        self._require(POSITIONING, CAPTURED, QA, PROCESSING, RESULT, action="go back to the visits")
+        self._require(
+            POSITIONING, CAPTURED, QA, PROCESSING, RESULT, STORED, action="go back to the visits"
+        )
         self.scan, self.output, self.visit = None, None, None
         self._go(VISIT)
 

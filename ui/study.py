@@ -12,6 +12,7 @@ import logging
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -22,13 +23,32 @@ KIND_LABELS = {"pre-op": "Pre-op", "post-op": "Post-op", "follow-up": "Follow-up
 
 @dataclass(frozen=True)
 class VisitInfo:
-    """A visit as the visit list shows it."""
+    """A visit as the visit list shows it.
+
+    Attributes
+    ----------
+    id, kind : str
+        The visit's ID and kind (``"pre-op"``, ``"post-op"``, ``"follow-up"``).
+    date : str
+        ISO date.
+    captures : int
+        How many captures it has.
+    record : bctscan.store.Visit
+        The store's record.
+    operator : str or None
+        Who took its newest capture.
+    capture, result : bctscan.store.Capture, bctscan.store.StoredReconstruction, or None
+        Its result and the capture it was made from (:func:`newest_result`).
+    """
 
     id: str
     kind: str
     date: str  # ISO
     captures: int
     record: object
+    operator: str | None = None
+    capture: object = None
+    result: object = None
 
     @property
     def label(self) -> str:
@@ -48,6 +68,28 @@ def mesh_from_ply(data: bytes) -> tuple[np.ndarray, np.ndarray]:
 
     m = trimesh.load(io.BytesIO(data), file_type="ply", process=False, force="mesh")
     return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int32)
+
+
+def newest_result(study, visit) -> tuple[Any, Any] | None:
+    """(capture, result) of a visit: its newest capture with a result, the newest of those.
+
+    Parameters
+    ----------
+    study : bctscan.store.Study
+        Logged in.
+    visit : bctscan.store.Visit or str
+        The visit.
+
+    Returns
+    -------
+    (Capture, StoredReconstruction) or None
+        None when no capture of the visit has a result.
+    """
+    for c in reversed(study.captures(visit)):
+        recons = study.reconstructions(c)
+        if recons:
+            return c, recons[-1]
+    return None
 
 
 def recon_ply_bytes(recon) -> bytes:
@@ -128,10 +170,14 @@ class StudyAdapter:
         return self.study.find_or_create_patient(study_id), True
 
     def visits(self, patient) -> list[VisitInfo]:
+        """The patient's visits, oldest first, each with its newest capture's operator and its
+        result (the visit history's rows)."""
         out = []
         for v in self.study.visits(patient):
-            n = len(self.study.captures(v))
-            out.append(VisitInfo(v.id, v.kind, v.date.isoformat(), n, v))
+            caps = self.study.captures(v)
+            cap, rec = (newest_result(self.study, v) if caps else None) or (None, None)
+            who = caps[-1].operator if caps else None
+            out.append(VisitInfo(v.id, v.kind, v.date.isoformat(), len(caps), v, who, cap, rec))
         return out
 
     def create_visit(self, patient, kind: str, date: str) -> VisitInfo:

@@ -15,6 +15,7 @@ from bctscan_ui.session import (
     QA,
     RESULT,
     SAVED,
+    STORED,
     VISIT,
     Session,
     SessionError,
@@ -117,3 +118,22 @@ def test_steps_out_of_order_are_refused():
     s.forget_patient()
     assert s.patient is None and s.header() == "No patient chosen"
     assert QA != CLEARED
+
+
+def test_a_stored_result_is_shown_for_the_chosen_patient_only_and_never_saved():
+    s = Session()
+    a, b = P("BCT-0001"), P("BCT-0002")
+    with pytest.raises(SessionError):  # no patient chosen yet
+        s.open_stored(a, V("v1", "Pre-op 2026-03-02"))
+    s.choose_patient(a)
+    with pytest.raises(SessionError, match="BCT-0002"):
+        s.open_stored(b, V("v9", "Pre-op"))
+    s.open_stored(a, V("v1", "Pre-op 2026-03-02"))
+    assert s.state == STORED and s.header() == "Patient BCT-0001 · Pre-op 2026-03-02"
+    assert not s.can_capture and s.shot is None
+    with pytest.raises(SessionError):
+        s.save_target()  # nothing to accept
+    with pytest.raises(SessionError):
+        s.captured("pictures")
+    s.back_to_visit()
+    assert s.state == VISIT and s.patient is a and s.visit is None
