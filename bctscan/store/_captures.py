@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import os
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -25,7 +28,7 @@ from bctscan.rig._capture_folder import (
     sha256_file,
     write_capture,
 )
-from bctscan.store._archive import os_error, write_synced
+from bctscan.store._archive import Put, os_error, write_synced
 from bctscan.store._base import StudyBase
 from bctscan.store._common import _id_of, _new_id
 from bctscan.store._models import (
@@ -39,8 +42,57 @@ from bctscan.store._models import (
 from bctscan.store._records import (
     Calibration,
     Capture,
+    Operator,
     Visit,
 )
+
+if TYPE_CHECKING:
+    from bctscan.calib._format import StereoCalibration
+    from bctscan.rig._profile import RigProfile
+    from bctscan.rig._rig import StereoShot
+
+
+@dataclass(frozen=True)
+class _StagedCapture:
+    """A capture written and checked under a save's staging folder, not yet recorded.
+
+    Attributes
+    ----------
+    folder : pathlib.Path
+        The staged capture folder.
+    sha256 : str
+        Checksum of its ``capture.json``: its name in the archive.
+    files : dict of str -> (str or None, str)
+        ``{relpath: (role, sha256)}`` of every file it lists.
+    sizes : dict of str -> int
+        Each file's size in bytes.
+    captured_at : datetime.datetime or None
+        The earliest frame's time stamp, UTC.
+    skew_s : float or None
+        Time between the two cameras' frames, seconds.
+    rig_name : str or None
+        The rig profile's name.
+    """
+
+    folder: Path
+    sha256: str
+    files: dict[str, tuple[str | None, str]]
+    sizes: dict[str, int]
+    captured_at: _dt.datetime | None
+    skew_s: float | None
+    rig_name: str | None
+
+
+def _calibration_bytes(
+    calibration: StereoCalibration | str | os.PathLike,
+) -> tuple[StereoCalibration, bytes]:
+    """A calibration and the exact bytes to archive: its JSON file's, or its JSON form."""
+    from bctscan.calib._format import StereoCalibration
+
+    if isinstance(calibration, StereoCalibration):
+        return calibration, json.dumps(calibration.to_dict(), indent=2).encode()
+    path = Path(calibration)
+    return StereoCalibration.load(path), path.read_bytes()
 
 
 class CapturesMixin(StudyBase):
@@ -70,15 +122,8 @@ class CapturesMixin(StudyBase):
             Nobody is logged in, the operator may not create records, or the archive
             cannot be written (a full disk, say).
         """
-        from bctscan.calib._format import StereoCalibration
-
         op = self._require("add calibrations", "create")
-        if isinstance(calibration, StereoCalibration):
-            cal, data = calibration, json.dumps(calibration.to_dict(), indent=2).encode()
-        else:
-            path = Path(calibration)
-            cal = StereoCalibration.load(path)
-            data = path.read_bytes()
+        cal, data = _calibration_bytes(calibration)
         sha = sha256_bytes(data)
         existing = self._tx(
             lambda s: s.scalar(select(CalibrationRow).where(CalibrationRow.sha256 == sha)),
@@ -88,31 +133,40 @@ class CapturesMixin(StudyBase):
             return self._calibration(existing)
         with self.archive.put("calibration") as put:
             put.is_referenced = self._is_referenced
-            try:
-                write_synced(put.stage / "cal" / "calibration.json", data)
-            except OSError as exc:
-                raise os_error(exc, "the calibration", self.archive.root) from None
-            put.place(put.stage / "cal", "calibrations", sha)
-
-            def fn(s: Session):
-                row = s.scalar(select(CalibrationRow).where(CalibrationRow.sha256 == sha))
-                if row is None:
-                    row = CalibrationRow(
-                        id=_new_id(),
-                        sha256=sha,
-                        calib_id=cal.id,
-                        rms_px=float(cal.rms_px),
-                        label=label,
-                        created_at=utcnow(),
-                        created_by=op.id,
-                    )
-                    s.add(row)
-                    self._audit(s, "create", "calibration", row.id, sha256=sha)
-                return self._calibration(row)
-
-            rec = self._tx(fn, retry_integrity=True)
+            self._stage_calibration(put, data, sha)
+            rec = self._tx(
+                lambda s: self._calibration(self._calibration_row(s, sha, cal, label, op)),
+                retry_integrity=True,
+            )
             put.done()
         return rec
+
+    def _stage_calibration(self, put: Put, data: bytes, sha: str) -> None:
+        """Write a calibration file under ``put``'s staging folder and place it."""
+        try:
+            write_synced(put.stage / "cal" / "calibration.json", data)
+        except OSError as exc:
+            raise os_error(exc, "the calibration", self.archive.root) from None
+        put.place(put.stage / "cal", "calibrations", sha)
+
+    def _calibration_row(
+        self, s: Session, sha: str, cal: StereoCalibration, label: str | None, op: Operator
+    ) -> CalibrationRow:
+        """The row of the calibration with checksum ``sha``, added (and audited) if new."""
+        row = s.scalar(select(CalibrationRow).where(CalibrationRow.sha256 == sha))
+        if row is None:
+            row = CalibrationRow(
+                id=_new_id(),
+                sha256=sha,
+                calib_id=cal.id,
+                rms_px=float(cal.rms_px),
+                label=label,
+                created_at=utcnow(),
+                created_by=op.id,
+            )
+            s.add(row)
+            self._audit(s, "create", "calibration", row.id, sha256=sha)
+        return row
 
     def calibrations(self, *, include_trashed: bool = False) -> list[Calibration]:
         """List the study's calibrations, oldest first.
@@ -242,25 +296,15 @@ class CapturesMixin(StudyBase):
 
         with self.archive.put("capture") as put:
             put.is_referenced = self._is_referenced
-            stage = put.stage / "capture"
-            try:
-                if shot is not None:
-                    if profile is None:
-                        raise InputError("add_capture(shot=...) needs the rig profile= in force")
-                    write_capture(stage, shot, profile, extra_files=extra_files, meta=meta)
-                else:
-                    self._copy_capture_folder(Path(folder), stage)
-            except OSError as exc:
-                raise os_error(exc, "the capture", self.archive.root) from None
-            cf = CaptureFolder(stage)
-            problems = cf.verify()
-            if problems:
-                raise StoreError(
-                    f"capture did not reach the archive intact ({problems[0]}); nothing was saved"
+            if shot is not None:
+                if profile is None:
+                    raise InputError("add_capture(shot=...) needs the rig profile= in force")
+                staged = self._stage_capture(
+                    put, shot=shot, profile=profile, extra_files=extra_files, meta=meta
                 )
-            files = self._listed_files(cf)
-            sha = files[CAPTURE_META][1]
-            sizes = {rel: (stage / rel).stat().st_size for rel in files}
+            else:
+                staged = self._stage_capture(put, folder=Path(folder))
+            sha = staged.sha256
             dup = self._tx(
                 lambda s: s.scalar(select(CaptureRow.id).where(CaptureRow.sha256 == sha)),
                 write=False,
@@ -270,49 +314,102 @@ class CapturesMixin(StudyBase):
                     f"this capture is already in the study as capture {dup} "
                     f"(restore it from the trash if it was deleted)"
                 )
-            stamps = [e.get("timestamp") for e in cf.frames.values() if e.get("timestamp")]
-            captured_at = _dt.datetime.fromtimestamp(min(stamps), _dt.UTC) if stamps else None
-            try:
-                rig_name = json.loads((stage / RIG_PROFILE).read_text()).get("name")
-            except (OSError, ValueError):
-                rig_name = None
-            put.place(stage, "captures", sha, synced=shot is not None)
+            put.place(staged.folder, "captures", sha, synced=shot is not None)
 
-            def fn(s: Session):
+            def fn(s: Session) -> Capture:
                 dup = s.scalar(select(CaptureRow.id).where(CaptureRow.sha256 == sha))
                 if dup is not None:
                     raise StoreError(f"this capture is already in the study as capture {dup}")
-                row = CaptureRow(
-                    id=_new_id(),
-                    visit_id=visit_id,
-                    sha256=sha,
-                    calibration_id=cal_id,
-                    operator_id=op.id,
-                    captured_at=captured_at,
-                    skew_s=cf.skew_s,
-                    rig_name=rig_name,
-                    qa=qa,
-                    created_at=utcnow(),
-                )
-                s.add(row)
-                s.flush()
-                for rel, (role, digest) in files.items():
-                    s.add(
-                        CaptureFileRow(
-                            capture_id=row.id,
-                            relpath=rel,
-                            role=role,
-                            sha256=digest,
-                            size=sizes[rel],
-                        )
-                    )
-                self._audit(s, "create", "capture", row.id, visit=visit_id, sha256=sha)
-                s.flush()
-                return self._capture(s, row)
+                return self._capture(s, self._insert_capture(s, staged, visit_id, cal_id, qa, op))
 
             rec = self._tx(fn)
             put.done()
         return rec
+
+    def _stage_capture(
+        self,
+        put: Put,
+        *,
+        shot: StereoShot | None = None,
+        profile: RigProfile | None = None,
+        folder: Path | None = None,
+        extra_files: dict[str, bytes] | None = None,
+        meta: dict | None = None,
+    ) -> _StagedCapture:
+        """Write a capture (a new shot, or a copy of ``folder``) under ``put``'s staging folder.
+
+        Every file is checked against the capture's checksums before anything else happens;
+        the folder is not placed yet (the caller does, once it knows it wants it).
+        """
+        stage = put.stage / "capture"
+        try:
+            if shot is not None:
+                assert profile is not None, "a shot is written with its rig profile"
+                write_capture(stage, shot, profile, extra_files=extra_files, meta=meta)
+            else:
+                assert folder is not None, "either a shot or a folder"
+                self._copy_capture_folder(folder, stage)
+        except OSError as exc:
+            raise os_error(exc, "the capture", self.archive.root) from None
+        cf = CaptureFolder(stage)
+        problems = cf.verify()
+        if problems:
+            raise StoreError(
+                f"capture did not reach the archive intact ({problems[0]}); nothing was saved"
+            )
+        files = self._listed_files(cf)
+        stamps = [e.get("timestamp") for e in cf.frames.values() if e.get("timestamp")]
+        try:
+            rig_name = json.loads((stage / RIG_PROFILE).read_text()).get("name")
+        except (OSError, ValueError):
+            rig_name = None
+        return _StagedCapture(
+            folder=stage,
+            sha256=files[CAPTURE_META][1],
+            files=files,
+            sizes={rel: (stage / rel).stat().st_size for rel in files},
+            captured_at=_dt.datetime.fromtimestamp(min(stamps), _dt.UTC) if stamps else None,
+            skew_s=cf.skew_s,
+            rig_name=rig_name,
+        )
+
+    def _insert_capture(
+        self,
+        s: Session,
+        staged: _StagedCapture,
+        visit_id: str,
+        cal_id: str | None,
+        qa: dict,
+        op: Operator,
+    ) -> CaptureRow:
+        """Add the rows of a staged (and placed) capture and its files; audited."""
+        row = CaptureRow(
+            id=_new_id(),
+            visit_id=visit_id,
+            sha256=staged.sha256,
+            calibration_id=cal_id,
+            operator_id=op.id,
+            captured_at=staged.captured_at,
+            skew_s=staged.skew_s,
+            rig_name=staged.rig_name,
+            qa=qa,
+            created_at=utcnow(),
+        )
+        s.add(row)
+        s.flush()
+        for rel, (role, digest) in staged.files.items():
+            s.add(
+                CaptureFileRow(
+                    capture_id=row.id,
+                    relpath=rel,
+                    role=role,
+                    sha256=digest,
+                    size=staged.sizes[rel],
+                )
+            )
+        self._audit(s, "create", "capture", row.id, visit=visit_id, sha256=staged.sha256)
+        s.flush()
+        return row
 
     @staticmethod
     def _listed_files(cf: CaptureFolder) -> dict[str, tuple[str | None, str]]:

@@ -48,40 +48,88 @@ def save_visit_landmarks(study, visit, landmarks: dict, *, reconstruction=None) 
         ``reconstruction_id``.
     """
     op = study._require("save landmarks", "create")
-    if not isinstance(landmarks, dict) or "landmarks" not in landmarks:
-        raise InputError("landmarks must be the dict Landmarks.as_dict() gives")
     rid = (
         reconstruction
         if isinstance(reconstruction, str) or reconstruction is None
         else reconstruction.id
     )
-    doc = {
-        "landmarks": landmarks,
-        "placed_by": op.username,
-        "placed_at": utcnow().isoformat(),
-        "reconstruction_id": rid,
-    }
-    text = json.dumps(doc, sort_keys=True)
-    manual = sorted(
-        k
-        for k, v in landmarks.get("landmarks", {}).items()
-        if isinstance(v, dict) and v.get("source") == "manual"
-    )
+    doc = landmark_record(landmarks, op.username, rid)
 
-    def fn(s: Session):
+    def fn(s: Session) -> dict:
         row = study._get(s, VisitRow, visit, "visit")
-        key = _key(row.id)
-        meta = s.get(StudyMeta, key)
-        if meta is None:
-            s.add(StudyMeta(key=key, value=text))
-        else:
-            meta.value = text
-        study._audit(
-            s, "update", "visit", row.id, landmarks="saved", manual=manual, reconstruction=rid
-        )
+        write_landmarks(study, s, row.id, doc)
         return doc
 
     return study._tx(fn)
+
+
+def landmark_record(landmarks: dict, username: str, reconstruction_id: str | None) -> dict:
+    """The record stored for a visit's landmarks, placed now by ``username``.
+
+    Parameters
+    ----------
+    landmarks : dict
+        :meth:`Landmarks.as_dict`.
+    username : str
+        Who placed them (the operator logged in).
+    reconstruction_id : str or None
+        The surface the positions belong to.
+
+    Returns
+    -------
+    dict
+        ``landmarks``, ``placed_by``, ``placed_at`` (ISO UTC), ``reconstruction_id``.
+
+    Raises
+    ------
+    bctscan.errors.InputError
+        ``landmarks`` is not the dict :meth:`Landmarks.as_dict` gives.
+    """
+    if not isinstance(landmarks, dict) or "landmarks" not in landmarks:
+        raise InputError("landmarks must be the dict Landmarks.as_dict() gives")
+    return {
+        "landmarks": landmarks,
+        "placed_by": username,
+        "placed_at": utcnow().isoformat(),
+        "reconstruction_id": reconstruction_id,
+    }
+
+
+def write_landmarks(study: StudyBase, s: Session, visit_id: str, doc: dict) -> None:
+    """Store a landmark record (:func:`landmark_record`) as the visit's set, in ``s``; audited.
+
+    Parameters
+    ----------
+    study : StudyBase
+        The study (for its audit log).
+    s : Session
+        The transaction to write in (the caller commits it).
+    visit_id : str
+        The visit's id (it exists).
+    doc : dict
+        The record.
+    """
+    manual = sorted(
+        k
+        for k, v in doc["landmarks"].get("landmarks", {}).items()
+        if isinstance(v, dict) and v.get("source") == "manual"
+    )
+    key = _key(visit_id)
+    text = json.dumps(doc, sort_keys=True)
+    meta = s.get(StudyMeta, key)
+    if meta is None:
+        s.add(StudyMeta(key=key, value=text))
+    else:
+        meta.value = text
+    study._audit(
+        s,
+        "update",
+        "visit",
+        visit_id,
+        landmarks="saved",
+        manual=manual,
+        reconstruction=doc["reconstruction_id"],
+    )
 
 
 def visit_landmarks(study, visit) -> dict[str, Any] | None:

@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -23,25 +24,83 @@ from bctscan.rig._capture_folder import (
     sha256_bytes,
     sha256_file,
 )
-from bctscan.store._archive import os_error, write_synced
-from bctscan.store._captures import CapturesMixin
+from bctscan.store._archive import Put, os_error, write_synced
+from bctscan.store._captures import CapturesMixin, _calibration_bytes, _StagedCapture
 from bctscan.store._common import _id_of, _new_id
 from bctscan.store._keys import result_key as _result_key
+from bctscan.store._landmarks import landmark_record, write_landmarks
 from bctscan.store._models import (
     CalibrationRow,
     CaptureRow,
+    PatientRow,
     ReconstructionRow,
+    VisitRow,
     utcnow,
 )
 from bctscan.store._patients import PatientsMixin
 from bctscan.store._records import (
     Calibration,
     Capture,
+    Operator,
     Patient,
     SavedScan,
     StoredReconstruction,
     Visit,
 )
+
+if TYPE_CHECKING:
+    from bctscan.calib._format import StereoCalibration
+
+
+@dataclass(frozen=True)
+class _StagedResult:
+    """A result written under a save's staging folder and placed, not yet recorded.
+
+    Attributes
+    ----------
+    key : str
+        The result key (its name in the archive).
+    params, metrics, qa, timings : JSON values
+        As stored in its row and ``result.json``.
+    code_version : str
+        The bctscan version that computed it.
+    mesh_sha256, result_sha256 : str
+        Checksums of ``mesh.ply`` and ``result.json``.
+    mesh_size : int
+        Bytes of ``mesh.ply``.
+    """
+
+    key: str
+    params: Any
+    code_version: str
+    mesh_sha256: str
+    mesh_size: int
+    result_sha256: str
+    metrics: Any
+    qa: Any
+    timings: Any
+
+
+def _overwrite_refused(existing_id: str) -> StoreError:
+    return StoreError(
+        f"a result for these inputs, params and code version already exists "
+        f"(reconstruction {existing_id}) with a different mesh; results are never "
+        f"overwritten: change the params or code version"
+    )
+
+
+def _check_capture_in_visit(row: CaptureRow, visit_id: str) -> None:
+    """Refuse to save again a stored capture that belongs to another visit or is in the trash."""
+    if row.visit_id != visit_id:
+        raise StoreError(
+            f"this capture is already in the study as capture {row.id} of "
+            f"another visit; it was not saved again"
+        )
+    if row.trashed_at is not None:
+        raise StoreError(
+            f"this capture is in the trash as capture {row.id}; restore it "
+            f"instead of saving it again"
+        )
 
 
 class ResultsMixin(PatientsMixin, CapturesMixin):
@@ -205,57 +264,95 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
         if existing is not None:
             if existing.mesh_sha256 == mesh_sha:
                 return existing
-            raise StoreError(
-                f"a result for these inputs, params and code version already exists "
-                f"(reconstruction {existing.id}) with a different mesh; results are never "
-                f"overwritten: change the params or code version"
+            raise _overwrite_refused(existing.id)
+        with self.archive.put("reconstruction") as put:
+            put.is_referenced = self._is_referenced
+            staged = self._stage_result(
+                put,
+                key,
+                mesh_ply,
+                inputs={"capture_sha256": cap_sha, "calibration_sha256": cal_sha},
+                params=params_j,
+                code_version=code_version,
+                metrics=metrics_j,
+                qa=qa_j,
+                timings=timings_j,
             )
+            rec = self._tx(
+                lambda s: self._recon(self._insert_reconstruction(s, staged, cap_id, cal_id, op))
+            )
+            put.done()
+        return rec
+
+    def _stage_result(
+        self,
+        put: Put,
+        key: str,
+        mesh_ply: bytes,
+        *,
+        inputs: dict[str, str | None],
+        params: Any,
+        code_version: str,
+        metrics: Any,
+        qa: Any,
+        timings: Any,
+    ) -> _StagedResult:
+        """Write a result's ``mesh.ply`` and ``result.json`` under ``put`` and place them."""
+        mesh_sha = sha256_bytes(mesh_ply)
         doc = {
             "kind": "bctscan-reconstruction",
             "key": key,
-            "inputs": {"capture_sha256": cap_sha, "calibration_sha256": cal_sha},
-            "params": params_j,
+            "inputs": inputs,
+            "params": params,
             "code_version": code_version,
             "mesh": {"file": "mesh.ply", "sha256": mesh_sha, "bytes": len(mesh_ply)},
-            "metrics": metrics_j,
-            "qa": qa_j,
-            "timings": timings_j,
+            "metrics": metrics,
+            "qa": qa,
+            "timings": timings,
             "created": utcnow().isoformat(),
         }
         result_json = json.dumps(doc, indent=2, sort_keys=True).encode()
-        with self.archive.put("reconstruction") as put:
-            put.is_referenced = self._is_referenced
-            try:
-                write_synced(put.stage / "result" / "mesh.ply", mesh_ply)
-                write_synced(put.stage / "result" / "result.json", result_json)
-            except OSError as exc:
-                raise os_error(exc, "the reconstruction", self.archive.root) from None
-            put.place(put.stage / "result", "results", key)
+        try:
+            write_synced(put.stage / "result" / "mesh.ply", mesh_ply)
+            write_synced(put.stage / "result" / "result.json", result_json)
+        except OSError as exc:
+            raise os_error(exc, "the reconstruction", self.archive.root) from None
+        put.place(put.stage / "result", "results", key)
+        return _StagedResult(
+            key=key,
+            params=params,
+            code_version=code_version,
+            mesh_sha256=mesh_sha,
+            mesh_size=len(mesh_ply),
+            result_sha256=sha256_bytes(result_json),
+            metrics=metrics,
+            qa=qa,
+            timings=timings,
+        )
 
-            def fn(s: Session):
-                row = ReconstructionRow(
-                    id=_new_id(),
-                    capture_id=cap_id,
-                    calibration_id=cal_id,
-                    key=key,
-                    params=params_j,
-                    code_version=code_version,
-                    mesh_sha256=mesh_sha,
-                    mesh_size=len(mesh_ply),
-                    result_sha256=sha256_bytes(result_json),
-                    metrics=metrics_j,
-                    qa=qa_j,
-                    timings=timings_j,
-                    created_at=utcnow(),
-                    created_by=op.id,
-                )
-                s.add(row)
-                self._audit(s, "create", "reconstruction", row.id, capture=cap_id, key=key)
-                return self._recon(row)
-
-            rec = self._tx(fn)
-            put.done()
-        return rec
+    def _insert_reconstruction(
+        self, s: Session, staged: _StagedResult, cap_id: str, cal_id: str | None, op: Operator
+    ) -> ReconstructionRow:
+        """Add the row of a staged (and placed) result; audited."""
+        row = ReconstructionRow(
+            id=_new_id(),
+            capture_id=cap_id,
+            calibration_id=cal_id,
+            key=staged.key,
+            params=staged.params,
+            code_version=staged.code_version,
+            mesh_sha256=staged.mesh_sha256,
+            mesh_size=staged.mesh_size,
+            result_sha256=staged.result_sha256,
+            metrics=staged.metrics,
+            qa=staged.qa,
+            timings=staged.timings,
+            created_at=utcnow(),
+            created_by=op.id,
+        )
+        s.add(row)
+        self._audit(s, "create", "reconstruction", row.id, capture=cap_id, key=staged.key)
+        return row
 
     def save_scan(
         self,
@@ -264,20 +361,25 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
         mesh_ply: bytes,
         *,
         params: Any,
-        calibration=None,
+        calibration: Calibration | StereoCalibration | str | os.PathLike | None = None,
         capture_qa: dict | None = None,
         metrics: dict | None = None,
         qa: dict | None = None,
         timings: dict | None = None,
         code_version: str | None = None,
+        landmarks: dict | None = None,
     ) -> SavedScan:
         """Accept a scan: archive its calibration, capture folder and reconstruction.
 
-        The three are stored as one operation that can simply be repeated.
+        The files are written first (each checked, fsynced and renamed into the archive),
+        then everything is recorded in one database transaction: a failure at any point
+        leaves the study as it was (files already placed that no row references go to
+        ``lost+found`` and are never part of the study), and the same call simply repeated
+        completes the save.
 
-        Each part that is already stored is reused, so after a failure (a full disk while
-        writing the mesh, say) calling it again with the same arguments completes what is
-        missing and returns the same records; a scan saved twice is stored once.
+        Each part that is already stored is reused, so calling it again with the same
+        arguments after a failure (a full disk while writing the mesh, say) returns the same
+        records as a first success would; a scan saved twice is stored once.
 
         Parameters
         ----------
@@ -297,6 +399,9 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
             The reconstruction's metrics, QA flags and stage timings (seconds).
         code_version : str, optional
             Default: this bctscan's version.
+        landmarks : dict, optional
+            :meth:`bctscan.assess.Landmarks.as_dict` of this surface: saved as the visit's
+            landmarks (placed by the operator logged in) in the same transaction.
 
         Returns
         -------
@@ -305,40 +410,116 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
 
         Raises
         ------
+        bctscan.errors.InputError
+            ``mesh_ply`` is not non-empty bytes, the calibration file is not a calibration,
+            or ``landmarks`` is not a landmark dict.
         bctscan.errors.StoreError
             Nobody is logged in or the operator may not create records; disk full (nothing
-            already stored is touched; save again); damaged capture folder; a capture
-            already saved for another visit or in the trash.
+            is recorded; save again); damaged capture folder; a capture already saved for
+            another visit or in the trash; a different mesh already stored for these inputs.
         """
-        self._require("save scans", "create")
+        from bctscan import __version__
+
+        op = self._require("save scans", "create")
+        if not isinstance(mesh_ply, (bytes, bytearray)) or not mesh_ply:
+            raise InputError("mesh_ply must be the (non-empty) bytes of a PLY file")
+        mesh_ply = bytes(mesh_ply)
+        code_version = code_version or __version__
+        params_j, metrics_j, qa_j = jsonable(params), jsonable(metrics or {}), jsonable(qa or {})
+        timings_j = jsonable(timings) if timings is not None else None
+        cap_qa = jsonable(capture_qa or {})
         visit_id = _id_of(visit)
-        cal = None
-        if calibration is not None:
-            cal = (
-                calibration
-                if isinstance(calibration, Calibration)
-                else self.add_calibration(calibration)
-            )
         src = Path(folder)
-        cap = self._capture_in_visit(src, visit_id)
-        if cap is None:
-            try:
-                cap = self.add_capture(visit_id, folder=src, qa=capture_qa, calibration=cal)
-            except StoreError:
-                cap = self._capture_in_visit(src, visit_id)  # saved meanwhile by another Accept
-                if cap is None:
-                    raise
-        rec = self.add_reconstruction(
-            cap,
-            mesh_ply,
-            params=params,
-            metrics=metrics,
-            qa=qa,
-            timings=timings,
-            code_version=code_version,
-            calibration=cal,
-        )
-        return SavedScan(cap, cal, rec)
+        cal_rec: Calibration | None = None  # stored already
+        cal_new: tuple[StereoCalibration, bytes, str] | None = None  # perhaps not yet
+        if isinstance(calibration, Calibration):
+            cal_rec = calibration
+        elif calibration is not None:
+            cal_obj, cal_data = _calibration_bytes(calibration)
+            cal_new = (cal_obj, cal_data, sha256_bytes(cal_data))
+        cal_sha = cal_rec.sha256 if cal_rec else cal_new[2] if cal_new else None
+        mark = landmark_record(landmarks, op.username, None) if landmarks is not None else None
+        mesh_sha = sha256_bytes(mesh_ply)
+
+        def visit_open(s: Session) -> None:
+            v = self._get(s, VisitRow, visit_id, "visit")
+            p = self._get(s, PatientRow, v.patient_id, "patient")
+            if v.trashed_at is not None or p.trashed_at is not None:
+                raise StoreError(f"visit {v.id} (or its patient) is in the trash; restore it first")
+
+        self._tx(visit_open, write=False)
+        cap = self._capture_in_visit(src, visit_id)  # stored by an earlier Accept
+        with self.archive.put("scan") as put:
+            put.is_referenced = self._is_referenced
+            staged_cap: _StagedCapture | None = None
+            if cap is None:
+                staged_cap = self._stage_capture(put, folder=src)
+                cap_sha = staged_cap.sha256
+            else:
+                cap_sha = cap.sha256
+            key = self._key(cap_sha, cal_sha, params_j, code_version)
+            existing = self.find_reconstruction(key)
+            if existing is not None and existing.mesh_sha256 != mesh_sha:
+                raise _overwrite_refused(existing.id)
+            if staged_cap is not None:
+                put.place(staged_cap.folder, "captures", cap_sha)
+            if cal_new is not None and not self._is_referenced("calibrations", cal_new[2]):
+                self._stage_calibration(put, cal_new[1], cal_new[2])
+            staged_res = None
+            if existing is None:
+                staged_res = self._stage_result(
+                    put,
+                    key,
+                    mesh_ply,
+                    inputs={"capture_sha256": cap_sha, "calibration_sha256": cal_sha},
+                    params=params_j,
+                    code_version=code_version,
+                    metrics=metrics_j,
+                    qa=qa_j,
+                    timings=timings_j,
+                )
+
+            def record(s: Session) -> SavedScan:
+                visit_open(s)
+                cal_row = None
+                if cal_rec is not None:
+                    cal_row = self._get(s, CalibrationRow, cal_rec, "calibration")
+                elif cal_new is not None:
+                    cal_row = self._calibration_row(s, cal_new[2], cal_new[0], None, op)
+                cap_row = s.scalar(select(CaptureRow).where(CaptureRow.sha256 == cap_sha))
+                if cap_row is None:
+                    if staged_cap is None:
+                        raise StoreError(
+                            f"capture {cap_sha[:12]} left the study while it was being saved; "
+                            f"save again"
+                        )
+                    cal_id = cal_row.id if cal_row is not None else None
+                    cap_row = self._insert_capture(s, staged_cap, visit_id, cal_id, cap_qa, op)
+                else:
+                    _check_capture_in_visit(cap_row, visit_id)
+                rec_row = s.scalar(select(ReconstructionRow).where(ReconstructionRow.key == key))
+                if rec_row is None:
+                    if staged_res is None:
+                        raise StoreError(
+                            f"result {key[:12]} left the study while it was being saved; save again"
+                        )
+                    cal_id = cal_row.id if cal_row is not None else None
+                    rec_row = self._insert_reconstruction(s, staged_res, cap_row.id, cal_id, op)
+                elif rec_row.mesh_sha256 != mesh_sha:
+                    raise _overwrite_refused(rec_row.id)
+                if mark is not None:
+                    write_landmarks(self, s, visit_id, {**mark, "reconstruction_id": rec_row.id})
+                return SavedScan(
+                    self._capture(s, cap_row),
+                    self._calibration(cal_row) if cal_row is not None else None,
+                    self._recon(rec_row),
+                )
+
+            # a second Accept of the same scan racing this one: the loser's commit violates
+            # a unique key, and its retry finds (and returns) the winner's rows
+            saved = self._tx(record, retry_integrity=True)
+            put.done()
+        return saved
 
     def accept_result(
         self,
@@ -347,14 +528,17 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
         mesh_ply: bytes,
         result: Any,
         *,
-        calibration=None,
+        calibration: Calibration | StereoCalibration | str | os.PathLike | None = None,
         capture_qa: dict | None = None,
         metrics: dict | None = None,
+        landmarks: dict | None = None,
     ) -> SavedScan:
-        """The nurse's Accept: store a capture and its reconstruction as one repeatable operation.
+        """The nurse's Accept: store a capture and its reconstruction in one transaction.
 
         :meth:`save_scan` with the params, QA flags and stage timings taken from the
-        reconstruction itself, so every caller stores the same fields the same way.
+        reconstruction itself, so every caller stores the same fields the same way: either
+        all of it is stored (calibration, capture, result, landmarks) or none of it, and
+        pressing Accept again after a failure completes the save.
 
         Parameters
         ----------
@@ -364,7 +548,7 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
             The capture folder.
         mesh_ply : bytes
             The accepted surface as PLY bytes (:func:`bctscan.recon.ply_bytes`).
-        result : bctscan.recon.StoredReconstruction
+        result : bctscan.recon.Reconstruction
             Read for ``params``, ``timings``, ``qa``, and ``vertices``/``faces`` (counted when
             ``metrics`` is not given).
         calibration : Calibration, StereoCalibration or path, optional
@@ -373,6 +557,8 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
             The capture checks (:meth:`bctscan.recon.CaptureQA.as_dict`).
         metrics : dict, optional
             Default: ``{"points": V, "triangles": F}``. NaN values are stored as null.
+        landmarks : dict, optional
+            :meth:`bctscan.assess.Landmarks.as_dict` placed on this surface, saved with it.
 
         Returns
         -------
@@ -382,6 +568,8 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
 
         Raises
         ------
+        bctscan.errors.InputError
+            As :meth:`save_scan`.
         bctscan.errors.StoreError
             As :meth:`save_scan`.
         """
@@ -398,6 +586,7 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
             metrics=metrics,
             timings=dict(getattr(result, "timings", {}) or {}),
             qa=dict(getattr(result, "qa", {}) or {}),
+            landmarks=landmarks,
         )
 
     def previous_surface(
@@ -461,16 +650,7 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
             row = s.scalar(select(CaptureRow).where(CaptureRow.sha256 == sha))
             if row is None:
                 return None
-            if row.visit_id != visit_id:
-                raise StoreError(
-                    f"this capture is already in the study as capture {row.id} of "
-                    f"another visit; it was not saved again"
-                )
-            if row.trashed_at is not None:
-                raise StoreError(
-                    f"this capture is in the trash as capture {row.id}; restore it "
-                    f"instead of saving it again"
-                )
+            _check_capture_in_visit(row, visit_id)
             return self._capture(s, row)
 
         return self._tx(fn, write=False)

@@ -71,10 +71,10 @@ def test_disk_full_at_the_reconstruction_then_save_again_completes(study, tmp_pa
     with pytest.raises(StoreError, match="disk .* is full; free some space and save again"):
         study.save_scan(visit, src, PLY, **kwargs)
     assert failures  # the failure really happened at the reconstruction step
-    (cap,) = study.captures(visit)  # the capture got in before the disk filled up
-    assert study.reconstructions(cap) == []
+    assert study.captures(visit) == [] and study.calibrations() == []  # nothing half-saved
 
     saved = study.save_scan(visit, src, PLY, **kwargs)  # Accept again: completes, no complaint
+    (cap,) = study.captures(visit)
     assert saved.capture.id == cap.id
     assert saved.reconstruction.capture_id == cap.id and saved.calibration is not None
     assert study.mesh_bytes(saved.reconstruction) == PLY
@@ -183,3 +183,83 @@ def test_previous_surface_is_the_newest_result_of_an_earlier_visit(study, tmp_pa
     visit, rec = found
     assert visit.id == first.id and rec.id == newest.id
     assert study.previous_surface(patient, first) is None  # a visit is never its own previous one
+
+
+def _landmark_doc(source: str = "manual") -> dict:
+    """A landmark set in the format of bctscan.assess.Landmarks.as_dict (positions in mm)."""
+    names = ("sternal_notch", "nipple_left", "nipple_right", "imf_left", "imf_right")
+    return {
+        "schema": 1,
+        "units": "mm",
+        "frame": {"up": [0.0, -1.0, 0.0], "anterior": [0.0, 0.0, -1.0]},
+        "landmarks": {
+            n: {"position_mm": [10.0 * i, -5.0 * i, 800.0 + i], "confidence": 0.5, "source": source}
+            for i, n in enumerate(names)
+        },
+        "midline": {
+            "point_mm": [0.0, 0.0, 800.0],
+            "normal": [1.0, 0.0, 0.0],
+            "confidence": 1.0,
+            "source": "auto",
+        },
+    }
+
+
+def _tree(folder):
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()
+    }
+
+
+@pytest.mark.parametrize("step", ["reconstruction row", "landmarks"])
+def test_accept_is_one_transaction_a_failure_inside_it_leaves_nothing(
+    study, tmp_path, monkeypatch, step
+):
+    """The database fails after the calibration and capture rows are written in the Accept's
+    transaction (at the result's row, or at the landmarks, its last step): nothing of the
+    scan is in the study, the capture folder is as it was, and Accept again saves it all."""
+    from sqlalchemy.exc import OperationalError
+
+    from bctscan.store import result_key_for_files
+
+    study.login("nurse", "correct horse battery")
+    visit = study.add_visit(study.find_or_create_patient("BCT-0520"), "post-op")
+    src = tmp_path / "shot"
+    write_capture(src, fake_shot(4, size=200), _PROFILE)
+    cal_path = _calibration_file(tmp_path)
+    before = _tree(src)
+    calls = []
+
+    def fails(*args, **kwargs):  # what the database driver raises when its disk fails
+        calls.append(step)
+        raise OperationalError("INSERT ...", {}, Exception("disk I/O error"))
+
+    if step == "landmarks":
+        monkeypatch.setattr(st, "write_landmarks", fails)
+    else:
+        monkeypatch.setattr(st.ResultsMixin, "_insert_reconstruction", fails)
+    accept = dict(calibration=cal_path, capture_qa={"ok": True}, landmarks=_landmark_doc())
+    with pytest.raises(StoreError, match="disk I/O error"):
+        study.accept_result(visit, src, PLY, _Result(), **accept)
+    assert calls == [step]  # it failed inside the transaction, after the capture's rows
+
+    key = result_key_for_files(src, cal_path, _Result().params)
+    assert study.find_reconstruction(key) is None
+    assert study.captures(visit, include_trashed=True) == [] and study.calibrations() == []
+    assert study.visit_landmarks(visit) is None
+    assert not study.archive.path("results", key).exists()  # placed, then taken back
+    assert _tree(src) == before  # the capture folder is untouched
+    report = study.verify()
+    assert report.ok, report.format()
+
+    monkeypatch.undo()
+    saved = study.accept_result(visit, src, PLY, _Result(), **accept)
+    assert saved.reconstruction.key == key and study.mesh_bytes(saved.reconstruction) == PLY
+    assert [c.id for c in study.captures(visit)] == [saved.capture.id]
+    assert saved.capture.qa == {"ok": True} and saved.calibration is not None
+    stored = study.visit_landmarks(visit)
+    assert stored["reconstruction_id"] == saved.reconstruction.id
+    assert stored["placed_by"] == "nurse" and stored["landmarks"] == _landmark_doc()
+    assert study.accept_result(visit, src, PLY, _Result(), **accept) == saved
+    report = study.verify()
+    assert report.ok, report.format()
