@@ -756,7 +756,16 @@ def cmd_add_patient(args) -> int:
     -------
     int
         The exit code: 0 (a failure raises, with its own exit code).
+
+    Raises
+    ------
+    bctscan.errors.InputError
+        The study ID breaks the rule (:func:`bctscan.store.check_study_id`), in the words
+        the Study API uses; refused before any password is asked for.
     """
+    from bctscan.store import check_study_id
+
+    check_study_id(args.study_id)  # refused before the password is asked for
     with _session(args) as study:
         p = study.find_or_create_patient(args.study_id)
         _say(args, p.id, patient=p)

@@ -39,7 +39,9 @@ name must wait ``min(2**(n-3), 30)`` s (``LoginThrottledError``, "try again in N
 ``study.unlock_operator(name)`` (``bctscan store unlock``). Every failure is audited with the
 name tried, never the password.
 
-Patients are known by a pseudonymous study ID. Identifying fields (:class:`Identity`) are
+Patients are known by a pseudonymous study ID: 1-64 letters, digits or ``. _ -``, starting
+with a letter or digit (:data:`STUDY_ID_RE`; :func:`check_study_id` refuses any other in the
+words the command line and the app use too). Identifying fields (:class:`Identity`) are
 optional, stored apart and only sealed (AES-GCM) with a key kept outside the study folder
 (``$BCTSCAN_IDENTITY_KEY`` or ``~/.config/bctscan/identity.key``: see
 :mod:`bctscan.store._identity`), readable only by nurses and admins (researchers get
@@ -129,6 +131,7 @@ bad argument). A Study may be shared by threads (each call is its own transactio
 processes may write to one study at once.
 """
 
+from bctscan.store._common import STUDY_ID_RE, STUDY_ID_RULE, check_study_id
 from bctscan.store._export import ExportSummary, ImportSummary
 from bctscan.store._keys import result_key, result_key_for_files
 from bctscan.store._models import ROLES, VISIT_KINDS
@@ -165,4 +168,7 @@ __all__ = [
     "VISIT_KINDS",
     "result_key",
     "result_key_for_files",
+    "STUDY_ID_RE",
+    "STUDY_ID_RULE",
+    "check_study_id",
 ]

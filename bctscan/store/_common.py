@@ -15,7 +15,43 @@ ARCHIVE_DIR = "archive"
 
 KNOWN_REVISIONS = ("0001", "0002", "0003", "0004")
 
+#: The one rule for a patient's pseudonymous study ID, wherever one is typed or checked (the
+#: store, the command line, the app): 1-64 letters, digits, dots, underscores or dashes,
+#: starting with a letter or digit. 64 is the database column's width and DICOM's limit for
+#: the Patient ID the exports write.
 STUDY_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+
+#: What a study ID must be, in the words every refusal uses.
+STUDY_ID_RULE = (
+    "1-64 letters, digits or . _ -, starting with a letter or digit "
+    "(a pseudonym, never the patient's name)"
+)
+
+
+def check_study_id(study_id: str) -> str:
+    """Refuse a study ID that breaks the rule (:data:`STUDY_ID_RE`), in one message.
+
+    Parameters
+    ----------
+    study_id : str
+        The study ID as typed.
+
+    Returns
+    -------
+    str
+        ``study_id``, unchanged.
+
+    Raises
+    ------
+    bctscan.errors.InputError
+        ``"study ID '...' must be 1-64 letters, digits or . _ -, ..."``.
+    """
+    from bctscan.errors import InputError
+
+    if not isinstance(study_id, str) or not STUDY_ID_RE.match(study_id):
+        raise InputError(f"study ID {study_id!r} must be {STUDY_ID_RULE}")
+    return study_id
+
 
 #: Roles allowed to do each thing (enforced here, in the API, not only in the GUI).
 
@@ -68,6 +104,8 @@ __all__ = [
     "DB_FILE",
     "KNOWN_REVISIONS",
     "STUDY_ID_RE",
+    "STUDY_ID_RULE",
+    "check_study_id",
     "_id_of",
     "_new_id",
     "default_location",

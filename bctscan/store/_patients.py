@@ -17,7 +17,7 @@ from bctscan.errors import (
 )
 from bctscan.store import _identity as _idkey
 from bctscan.store._base import StudyBase
-from bctscan.store._common import CAN, STUDY_ID_RE, _id_of, _new_id
+from bctscan.store._common import CAN, _id_of, _new_id, check_study_id
 from bctscan.store._models import (
     VISIT_KINDS,
     IdentityRow,
@@ -113,7 +113,8 @@ class PatientsMixin(StudyBase):
         Parameters
         ----------
         study_id : str
-            The pseudonymous study ID: 1-64 letters, digits or ``. _ -``, never a name.
+            The pseudonymous study ID: 1-64 letters, digits or ``. _ -`` starting with a
+            letter or digit, never a name (:data:`bctscan.store.STUDY_ID_RE`).
         identity : Identity, optional
             Identifying fields of a new patient, sealed with the identity key.
 
@@ -131,11 +132,7 @@ class PatientsMixin(StudyBase):
             the operator is not a nurse or admin, or the identity is locked.
         """
         op = self._require("add patients", "create")
-        if not STUDY_ID_RE.match(study_id or ""):
-            raise InputError(
-                f"study ID {study_id!r} must be 1-64 letters, digits or . _ - "
-                f"(a pseudonym, never the patient's name)"
-            )
+        check_study_id(study_id)
         if identity is not None and op.role not in CAN["identity"]:
             raise StoreError(
                 f"operator {op.username} ({op.role}) may not record identifying fields"
