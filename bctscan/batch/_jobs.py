@@ -3,7 +3,9 @@
 A result is stored under ``OUT/<capture name>/<key>/`` where ``key`` is derived from the
 input files' checksums, the reconstruction parameters and the code version, so reprocessing
 with new parameters or a new release adds a result beside the old ones and never
-overwrites history.
+overwrites history. Each surface gets the app's check (:func:`bctscan.assess.check_surface`:
+accuracy against a virtual capture's truth, the side-view contour error where it can be had),
+saved in ``result.json``.
 """
 
 from __future__ import annotations
@@ -12,11 +14,19 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from bctscan import __version__
+from bctscan._json import read_json
+from bctscan._models import check_schema_version
 from bctscan.errors import BctscanError, InputError
 from bctscan.io import atomic_write_bytes
 from bctscan.rig._capture_folder import CAPTURE_META, CaptureFolder
+
+#: Schema of a batch result's ``result.json`` this bctscan writes, and the newest it reads.
+RESULT_SCHEMA_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -67,6 +77,9 @@ class JobResult:
         Why the job failed (``""`` when it did not).
     skipped : bool
         True if a complete result with the same key was reused.
+    note : str
+        The surface check's numbers in words and why a part of it is missing (``""``: none),
+        as the app shows them.
     """
 
     name: str
@@ -77,6 +90,7 @@ class JobResult:
     points: int = 0
     message: str = ""
     skipped: bool = False
+    note: str = ""
 
 
 def find_jobs(
@@ -180,13 +194,27 @@ def run_job(job: Job, out_root: str) -> JobResult:
     folder = Path(out_root) / job.name / key
     done = folder / "result.json"
     if done.is_file():
-        info = json.loads(done.read_text())
-        return JobResult(job.name, True, key, str(folder), 0.0, info.get("points", 0), skipped=True)
+        try:
+            info = read_result(done)
+        except InputError as exc:
+            return JobResult(job.name, False, key, str(folder), 0.0, message=str(exc))
+        return JobResult(
+            job.name,
+            True,
+            key,
+            str(folder),
+            0.0,
+            info.get("points", 0),
+            skipped=True,
+            note=_note(info.get("check") or {}),
+        )
     try:
         folder.mkdir(parents=True, exist_ok=True)
         recon = reconstruct_files(job.left, job.right, job.calibration, params=job.params)
+        check = check_capture_surface(recon.vertices, recon.faces, job.capture or job.left)
         recon.save_ply(folder / "mesh.ply")
         info = {
+            "schema_version": RESULT_SCHEMA_VERSION,
             "job": asdict(job),
             "key": key,
             "bctscan_version": __version__,
@@ -194,13 +222,103 @@ def run_job(job: Job, out_root: str) -> JobResult:
             "triangles": int(len(recon.faces)),
             "timings_s": dict(recon.timings),
             "params": recon.params.model_dump(mode="json"),
+            "check": check,
         }
         # result.json is written last: its presence marks a complete result
         atomic_write_bytes(done, json.dumps(info, indent=2, default=str).encode())
         return JobResult(
-            job.name, True, key, str(folder), time.perf_counter() - t0, len(recon.vertices)
+            job.name,
+            True,
+            key,
+            str(folder),
+            time.perf_counter() - t0,
+            len(recon.vertices),
+            note=_note(check),
         )
     except BctscanError as exc:
         return JobResult(
             job.name, False, key, str(folder), time.perf_counter() - t0, message=str(exc)
         )
+
+
+def read_result(path: str | Path) -> dict[str, Any]:
+    """Read a batch result's ``result.json``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (``OUT/<name>/<key>/result.json``).
+
+    Returns
+    -------
+    dict
+        What :func:`run_job` wrote: ``job``, ``key``, ``points``, ``timings_s``, ``params``,
+        ``check`` (the surface check; missing in results of schema 1 written before it was
+        saved), ...
+
+    Raises
+    ------
+    InputError
+        The file cannot be read, is not a JSON object, or was written by a newer bctscan
+        (a newer ``schema_version``).
+    """
+    path = Path(path)
+    info = read_json(path, what="batch result", fix="delete its folder to reprocess the capture")
+    if not isinstance(info, dict):
+        raise InputError(f"batch result {path} is not a JSON object; delete its folder")
+    check_schema_version(info, RESULT_SCHEMA_VERSION, what=f"batch result {path}")
+    return info
+
+
+def check_capture_surface(
+    vertices: np.ndarray, faces: np.ndarray, capture: str | Path
+) -> dict[str, Any]:
+    """The app's surface check of a reprocessed capture (its Reprocess screen's).
+
+    :func:`bctscan.assess.check_surface` with what the capture folder holds: a virtual
+    capture's true surface (accuracy, and the contour error against it), else its side
+    photograph (no contour error without a calibrated side camera: the check says so).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float ndarray
+        The surface, mm, left-camera frame.
+    faces : (F, 3) int ndarray
+        Its triangles.
+    capture : str or Path
+        The capture folder, or a file in it.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``metrics`` (the check's numbers by part), ``summary`` (them in words) and
+        ``note`` (why a part is missing; ``""`` when none is).
+
+    Raises
+    ------
+    BctscanError
+        When the surface cannot be checked (the same refusal the app shows); a true surface
+        that cannot be read.
+    """
+    from bctscan._json import jsonable
+    from bctscan.assess import check_surface
+
+    folder = Path(capture)
+    if not folder.is_dir():
+        folder = folder.parent
+    truth = None
+    if (folder / "truth" / "truth.npz").is_file():
+        from bctscan.sim import load_truth
+
+        truth = load_truth(folder)
+    side = next(iter(sorted(folder.glob("side.*"))), None)  # not used when there is a truth
+    found = check_surface(vertices, faces, truth=truth, side_image=side)
+    return {
+        "metrics": jsonable(found.metrics, strict=False),
+        "summary": found.summary.strip(),
+        "note": found.note,
+    }
+
+
+def _note(check: dict[str, Any]) -> str:
+    return " ".join(str(check.get(k) or "") for k in ("summary", "note")).strip()

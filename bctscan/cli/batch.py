@@ -62,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
         elif res.ok:
             what = "reused" if res.skipped else f"{res.points:,} points in {res.seconds:.1f} s"
             print(f"ok    {res.name}: {what} -> {res.output}", flush=True)
+            if res.note:
+                print(f"      {res.note}", flush=True)
         else:
             print(f"FAIL  {res.name}: {res.message}", flush=True)
 
