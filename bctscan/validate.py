@@ -13,12 +13,22 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from bctscan._json import jsonable
 from bctscan._progress import Progress
-from bctscan.errors import InputError
+from bctscan.errors import CalibrationError
+
+if TYPE_CHECKING:
+    from bctscan.assess import AccuracyReport
+    from bctscan.calib import StereoCalibration
+    from bctscan.recon import Reconstruction, ReconstructionParams
+    from bctscan.sim import GroundTruth
 
 log = logging.getLogger(__name__)
+
+#: Schema of the validation summary (``summary-<run>.json``) this bctscan writes.
+SUMMARY_SCHEMA_VERSION = 1
 
 
 @dataclass
@@ -30,24 +40,24 @@ class ValidationResult:
     capture_dir : Path
         The virtual capture folder (images, rig profile, calibration views, ground truth).
     calibration_path, mesh_path : Path
-    accuracy : object
-        :class:`bctscan.assess.AccuracyReport` of the mesh against ground truth.
+    accuracy : AccuracyReport
+        The mesh against ground truth (:class:`bctscan.assess.AccuracyReport`).
     plots : list of Path
     seconds : dict of str -> float
         Wall time of each step: capture, calibrate, reconstruct, assess, report.
-    reconstruction : object
+    reconstruction : Reconstruction
         The :class:`bctscan.recon.Reconstruction`.
     """
 
     capture_dir: Path
     calibration_path: Path
     mesh_path: Path
-    accuracy: object
-    reconstruction: object
+    accuracy: AccuracyReport
+    reconstruction: Reconstruction
     plots: list[Path] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=dict)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """A JSON-serialisable summary (paths, step times, accuracy, QA).
 
         Returns
@@ -74,7 +84,7 @@ def run_validation(
     scene: str = "default",
     seed: int = 0,
     scale: float = 1.0,
-    params=None,
+    params: ReconstructionParams | None = None,
     progress: Progress | None = None,
 ) -> ValidationResult:
     """Run the whole mannequin validation on the virtual rig and write its outputs.
@@ -98,13 +108,17 @@ def run_validation(
     """
     from bctscan import sim
     from bctscan.assess import check_surface
-    from bctscan.calib import StereoCalibration, calibrate_stereo
+    from bctscan.calib import StereoCalibration
     from bctscan.io import read_image
     from bctscan.recon import reconstruct
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    report = progress or (lambda step, frac: None)
+
+    def report(step: str, fraction: float) -> None:
+        if progress is not None:
+            progress(step, fraction)
+
     seconds: dict[str, float] = {}
     tag = f"{scene}-seed{seed}-x{scale:g}"
 
@@ -122,14 +136,7 @@ def run_validation(
         calibration = StereoCalibration.load(calib_path)
     else:
         report("calibrate", 0.0)
-        board = json.loads((capture_dir / "calib" / "board.json").read_text())
-        lefts = sorted((capture_dir / "calib").glob("left_*"))
-        rights = sorted((capture_dir / "calib").glob("right_*"))
-        if not lefts:
-            raise InputError(f"{capture_dir} has no calibration views under calib/")
-        calibration = calibrate_stereo(
-            lefts, rights, int(board["cols"]), int(board["rows"]), float(board["square_mm"])
-        )
+        calibration = calibrate_capture(capture_dir)
         calibration.save(calib_path)
     seconds["calibrate"] = time.perf_counter() - t
     report("calibrate", 1.0)
@@ -171,16 +178,69 @@ def run_validation(
     result = ValidationResult(capture_dir, calib_path, mesh_path, accuracy, recon, plots, seconds)
     from bctscan.io import atomic_write_bytes
 
-    atomic_write_bytes(out / f"summary-{tag}.json", json.dumps(result.summary(), indent=2).encode())
+    doc = {"schema_version": SUMMARY_SCHEMA_VERSION, **result.summary()}
+    atomic_write_bytes(out / f"summary-{tag}.json", json.dumps(doc, indent=2).encode())
     return result
+
+
+def calibrate_capture(
+    capture_dir: str | Path, *, progress: Progress | None = None
+) -> StereoCalibration:
+    """Calibrate from the chessboard views a (virtual) capture folder carries in ``calib/``.
+
+    The one rule for a virtual capture's calibration: the validation run and the app's
+    mannequin validation both estimate it this way (never the true camera parameters).
+
+    Parameters
+    ----------
+    capture_dir : str or Path
+        A capture folder with ``calib/board.json`` and ``calib/left_*`` / ``calib/right_*``
+        views (as :func:`bctscan.sim.simulate` writes them).
+    progress : Progress, optional
+        Passed to :func:`bctscan.calib.calibrate_stereo`.
+
+    Returns
+    -------
+    StereoCalibration
+        Estimated from the views.
+
+    Raises
+    ------
+    CalibrationError
+        The folder has no ``calib/board.json`` or no views, or the views do not calibrate.
+    """
+    from bctscan.calib import calibrate_stereo
+
+    calib = Path(capture_dir) / "calib"
+    if not (calib / "board.json").is_file():
+        raise CalibrationError(
+            f"{capture_dir} has no calib/ chessboard views with a board.json; "
+            "calibrate the rig from photographs of a board, or use a calibration file"
+        )
+    board = json.loads((calib / "board.json").read_text())
+    return calibrate_stereo(
+        sorted(calib.glob("left_*")),
+        sorted(calib.glob("right_*")),
+        int(board["cols"]),
+        int(board["rows"]),
+        float(board["square_mm"]),
+        progress=progress,
+    )
 
 
 def _image_name(capture_dir: Path, role: str) -> str:
     meta = json.loads((capture_dir / "capture.json").read_text())
-    return meta["frames"][role]["file"]
+    return str(meta["frames"][role]["file"])
 
 
-def _write_plots(folder: Path, recon, truth, accuracy, capture_dir: Path, meta: dict) -> list[Path]:
+def _write_plots(
+    folder: Path,
+    recon: Reconstruction,
+    truth: GroundTruth,
+    accuracy: AccuracyReport,
+    capture_dir: Path,
+    meta: dict[str, Any],
+) -> list[Path]:
     from bctscan.assess import capture_contours
     from bctscan.report import write_validation_plots
 

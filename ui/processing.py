@@ -11,10 +11,11 @@ import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from bctscan_ui.model import (
+from .model import (
     CHANGE_RANGE_MM,
     WITHIN_ERROR_MM,
     ColourMap,
@@ -28,7 +29,7 @@ log = logging.getLogger("bctscan_ui.processing")
 
 @dataclass
 class ProcessOutput:
-    recon: object  # bctscan.recon.Reconstruction
+    recon: Any  # bctscan.recon.Reconstruction
     view: ResultData
     metrics: dict
 
@@ -322,7 +323,7 @@ def validate_capture(
         capture_dir=capture_dir if reference is None else None,
     )
     out.metrics["calibration_rms_px"] = float(cal.rms_px)
-    run = {"width_px": int(left.shape[1]), "height_px": int(left.shape[0])}
+    run: dict[str, Any] = {"width_px": int(left.shape[1]), "height_px": int(left.shape[0])}
     meta = cf.meta.get("meta", {}) or {}
     if meta.get("scale") is not None:
         run["scale"] = float(meta["scale"])

@@ -6,11 +6,6 @@ import argparse
 import json
 import sys
 import time
-from typing import TYPE_CHECKING, cast
-
-if TYPE_CHECKING:
-    from bctscan.assess import AccuracyReport
-    from bctscan.recon import Reconstruction
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -68,9 +63,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from bctscan.calib import StereoCalibration
 
-    # the validation run's records are typed loosely (object); these are what it returns
-    rec = cast("Reconstruction", result.reconstruction)
-    accuracy = cast("AccuracyReport", result.accuracy)
+    rec = result.reconstruction
+    accuracy = result.accuracy
 
     w, h = StereoCalibration.load(result.calibration_path).image_size
     size = f", {w}x{h} px"

@@ -4,7 +4,11 @@ import json
 import shutil
 from pathlib import Path
 
+import pytest
+
 from bctscan.cli import main
+from bctscan.errors import CalibrationError
+from bctscan.validate import SUMMARY_SCHEMA_VERSION, calibrate_capture
 
 
 def test_demo_reconstructs_and_reports_accuracy_against_truth(tmp_path, sim_small, capsys):
@@ -26,6 +30,11 @@ def test_demo_reconstructs_and_reports_accuracy_against_truth(tmp_path, sim_smal
         "report.pdf",
     }
     assert set(summary["reconstruction_stages_s"]) >= {"rectify", "triangulate"}
+    # the summary file is the same numbers, stamped with its format's version
+    (written,) = out.glob("summary-*.json")
+    doc = json.loads(written.read_text())
+    assert doc["schema_version"] == SUMMARY_SCHEMA_VERSION
+    assert doc["accuracy"]["mean"] == acc["mean"]
 
 
 def test_demo_text_output_names_what_it_wrote(tmp_path, sim_small, capsys):
@@ -43,3 +52,9 @@ def test_demo_unknown_scene_is_one_line_error(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert "nonesuch" in err and "Traceback" not in err
+
+
+def test_a_capture_without_chessboard_views_is_refused_with_what_to_do(tmp_path, sim_small):
+    shutil.copytree(sim_small, tmp_path / "cap", ignore=shutil.ignore_patterns("calib"))
+    with pytest.raises(CalibrationError, match="has no calib/ chessboard views with a board.json"):
+        calibrate_capture(tmp_path / "cap")
