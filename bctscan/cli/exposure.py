@@ -209,9 +209,8 @@ def run(args: argparse.Namespace) -> int:
     missing = rig.missing()
     if any("camera" in m for m in missing):
         raise InputError("cannot take a test pair: " + "; ".join(missing))
-    profile_path = Path(args.rig) if args.rig else default_profile_path()
-    if not profile_path.exists():
-        profile_path = None
+    given = Path(args.rig) if args.rig else default_profile_path()
+    profile_path = given if given.exists() else None
     store_path = _store_path(args, profile_path)
     store = SkinToneStore(store_path) if store_path is not None else None
     start = store.start(args.patient or None, args.skin_class) if store is not None else None

@@ -201,9 +201,10 @@ def capture_to_folder(
     """
     dest = Path(dest)
     why = missing_message(rig)
-    if why:
+    left, right, projector = rig.left, rig.right, rig.projector
+    if why or left is None or right is None:
         raise DeviceError(f"cannot capture: {why}")
-    if rig.projector is None:
+    if projector is None:
         raise DeviceError(
             "cannot capture: projector not available: switch it on and choose its screen"
         )
@@ -215,14 +216,14 @@ def capture_to_folder(
 
         raise InputError(f"capture folder {dest} already exists; captures are never overwritten")
     reports, warnings = configure_rig(rig) if configure else ({}, [])
-    stereo = {"left": rig.left, "right": rig.right}
+    stereo = {"left": left, "right": right}
     trig = rig.profile.trigger
     check_batteries(stereo, trig.capture_timeout_s)
     if slide is None:
         slide = render_slide(rig.profile.pattern)
     try:
         try:
-            rig.projector.show(slide)
+            projector.show(slide)
         except BctscanError:
             raise
         except Exception as exc:
@@ -231,8 +232,8 @@ def capture_to_folder(
             time.sleep(rig.settle_s)
         try:
             shot, timing = trigger_pair(
-                rig.left,
-                rig.right,
+                left,
+                right,
                 limit_s=trig.skew_limit_s,
                 mode=trig.mode,
                 capture_timeout_s=trig.capture_timeout_s,
@@ -265,7 +266,7 @@ def capture_to_folder(
                 warnings.append(f"side camera: no side view ({exc})")
     finally:
         try:
-            rig.projector.black()
+            projector.black()
         except Exception as exc:  # noqa: BLE001  the pictures are taken: a projector hiccup must not lose them
             log.warning("projector did not go black: %s", exc)
     shot = StereoShot(shot.left, shot.right, side, shot.skew_s)

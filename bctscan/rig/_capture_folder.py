@@ -242,8 +242,10 @@ class CaptureFolder:
         Returns
         -------
         Path
+            (None only for a damaged ``capture.json`` that lists no left image.)
         """
-        return self.image_path("left")
+        # typed Path because every capture written has both images and the readers rely on it
+        return self.image_path("left")  # type: ignore[return-value]
 
     @property
     def right_path(self) -> Path:
@@ -252,8 +254,10 @@ class CaptureFolder:
         Returns
         -------
         Path
+            (None only for a damaged ``capture.json`` that lists no right image.)
         """
-        return self.image_path("right")
+        # typed Path because every capture written has both images and the readers rely on it
+        return self.image_path("right")  # type: ignore[return-value]
 
     @property
     def side_path(self) -> Path | None:

@@ -403,12 +403,12 @@ class GPhoto2Camera:
                 free_mb = sum(s.freekbytes for s in infos) / 1024.0
         except gp.GPhoto2Error as exc:
             if exc.code in DISCONNECTED or exc.code == GP_ERROR_TIMEOUT:
-                fault = self._fault(exc, "report its card")
-                if fault.kind == "disconnected":
+                card_fault = self._fault(exc, "report its card")
+                if card_fault.kind == "disconnected":
                     return CameraStatus(
-                        False, model=self.model, serial=self.serial, message=str(fault)
+                        False, model=self.model, serial=self.serial, message=str(card_fault)
                     )
-                raise fault from None
+                raise card_fault from None
         return CameraStatus(
             True, model=self.model, serial=self.serial, battery_percent=pct, card_free_mb=free_mb
         )

@@ -122,12 +122,13 @@ class Rig:
             If a device is missing or a camera fails; the message names which.
         """
         missing = self.missing()
-        if missing:
+        projector = self.projector
+        if missing or projector is None:
             raise DeviceError("cannot capture: " + "; ".join(missing))
         if slide is None:
             slide = render_slide(self.profile.pattern)
         try:
-            self.projector.show(slide)
+            projector.show(slide)
         except BctscanError:
             raise
         except Exception as exc:
@@ -159,17 +160,19 @@ class Rig:
                     f"{which} camera did not deliver a frame within {self.capture_timeout_s:g} s; "
                     f"check its cable and power, then try again"
                 )
+        frames: dict[str, Frame] = {}
         for which in ("left", "right"):
             res = results.get(which)
             if isinstance(res, BaseException) or res is None:
                 raise DeviceError(f"{which} camera failed to capture: {res}") from (
                     res if isinstance(res, BaseException) else None
                 )
+            frames[which] = res
         side = None
         if self.side is not None:
             try:
                 side = self.side.capture()
             except Exception as exc:
                 raise DeviceError(f"side camera failed to capture: {exc}") from exc
-        left, right = results["left"], results["right"]
+        left, right = frames["left"], frames["right"]
         return StereoShot(left, right, side, abs(left.timestamp - right.timestamp))

@@ -246,11 +246,15 @@ def choose(setting: str, wanted: str, choices: list[str]) -> str | None:
         return next((c for c in choices if _norm(c).lstrip("iso") == str(int(float(wanted)))), None)
     if setting == "shutter":
         want = parse_shutter(wanted)
+        if want is None:
+            return None
         best = [(abs(s / want - 1), c) for c in choices if (s := parse_shutter(c))]
         best = [b for b in best if b[0] < 0.04]
         return min(best)[1] if best else None
     if setting == "aperture":
         want = _number(wanted)
+        if want is None:
+            return None
         best = [(abs(n / want - 1), c) for c in choices if (n := _number(c))]
         best = [b for b in best if b[0] < 0.03]
         return min(best)[1] if best else None
@@ -270,17 +274,17 @@ def choose(setting: str, wanted: str, choices: list[str]) -> str | None:
             large = [
                 c for c in fine if not re.search(r"\b(medium|small|m|s|s1|s2|m1|m2)\b", c.lower())
             ]
-            return (large or fine or [None])[0]
+            return next(iter(large or fine), None)
         if wanted == "raw":
             only = [
                 c
                 for c in raw
                 if not any(w in c.lower() for w in ("+", "jpeg", "fine", "basic", "normal"))
             ]
-            return (only or [None])[0]
+            return next(iter(only), None)
         both = [c for c in raw if "+" in c or "fine" in c.lower()]
         fine = [c for c in both if "fine" in c.lower()]
-        return (fine or both or [None])[0]
+        return next(iter(fine or both), None)
     if setting == "focus":
         return next(
             (c for c in choices if _norm(c) in ("manual", "mf", "off", "manualfocus")), None

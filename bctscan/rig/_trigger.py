@@ -13,9 +13,12 @@ When one camera fails, the other's picture is not lost: the caller keeps it
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol, TypeGuard
 
 from bctscan.errors import BctscanError, DeviceError
 from bctscan.rig._devices import Camera, Frame
@@ -269,14 +272,14 @@ def check_batteries(cameras: dict[str, Camera], timeout_s: float = 30.0) -> None
 
 
 def _run_both(
-    jobs: dict, timeout_s: float, cancel: threading.Event | None = None
-) -> tuple[dict, dict]:
+    jobs: dict[str, Callable[[], Frame]], timeout_s: float, cancel: threading.Event | None = None
+) -> tuple[dict[str, Frame], dict[str, BaseException]]:
     """Run ``jobs`` (role -> callable) in threads released together; (frames, errors) by role."""
     barrier = threading.Barrier(len(jobs))
     frames: dict[str, Frame] = {}
     errors: dict[str, BaseException] = {}
 
-    def run(role, fn):
+    def run(role: str, fn: Callable[[], Frame]) -> None:
         try:
             barrier.wait(timeout=10)
             frames[role] = fn()
@@ -315,6 +318,21 @@ def _named(role: str, exc: BaseException) -> BaseException:
     )
 
 
+class _WiredCamera(Camera, Protocol):
+    """A camera that can be armed and then released by a wired remote (gphoto2 bodies)."""
+
+    def drain_events(self, max_s: float = 1.0) -> None: ...
+
+    def wait_for_file(
+        self, timeout_s: float, t_armed: float | None = None, cancel: threading.Event | None = None
+    ) -> Frame: ...
+
+
+def _releases_by_wire(cam: Camera) -> TypeGuard[_WiredCamera]:
+    """True for a camera that offers the wired release (it has ``wait_for_file``)."""
+    return hasattr(cam, "wait_for_file")
+
+
 def trigger_pair(
     left: Camera,
     right: Camera,
@@ -323,7 +341,7 @@ def trigger_pair(
     mode: str = "usb",
     capture_timeout_s: float = 30.0,
     wired_timeout_s: float = 30.0,
-    on_armed=None,
+    on_armed: Callable[[], object] | None = None,
 ) -> tuple[StereoShot, PairTiming]:
     """Release both cameras and download both pictures.
 
@@ -359,22 +377,24 @@ def trigger_pair(
     if mode == "usb":
         frames, errors = _run_both({r: c.capture for r, c in cams.items()}, capture_timeout_s)
     else:
+        wired: dict[str, _WiredCamera] = {}
         for role, cam in cams.items():
-            if not hasattr(cam, "wait_for_file"):
+            if not _releases_by_wire(cam):
                 raise DeviceError(
                     f"the {role} camera ({type(cam).__name__}) cannot be released by wire: "
                     "the wired release needs gphoto2 cameras; set trigger.mode to usb"
                 )
-        for cam in cams.values():
-            cam.drain_events()
+            wired[role] = cam
+        for wcam in wired.values():
+            wcam.drain_events()
         t_armed = time.time()
         if on_armed is not None:
             on_armed()
         cancel = threading.Event()
         frames, errors = _run_both(
             {
-                r: (lambda c=c: c.wait_for_file(wired_timeout_s, t_armed, cancel))
-                for r, c in cams.items()
+                r: functools.partial(c.wait_for_file, wired_timeout_s, t_armed, cancel)
+                for r, c in wired.items()
             },
             wired_timeout_s + 30.0,
             cancel,

@@ -140,10 +140,10 @@ def centre_line(joints: np.ndarray, radii: np.ndarray, step: float = STEP_MM):
             start = joints[i]
     pts.append(joints[-1])
     knots[-1] = len(pts) - 1
-    pts = np.asarray(pts)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    path = np.asarray(pts)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
     rad = np.interp(s, s[knots], radii)
-    return pts, rad
+    return path, rad
 
 
 def tube_mesh(pts: np.ndarray, rad: np.ndarray, n_around: int, step: float = STEP_MM):

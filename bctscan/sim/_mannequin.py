@@ -60,7 +60,7 @@ class Mannequin:
     landmarks: dict
     params: MannequinParams
     grid_shape: tuple[int, int]
-    surface: TorsoSurface = field(repr=False, default=None)
+    surface: TorsoSurface = field(repr=False)
     face_part: np.ndarray | None = field(repr=False, default=None)
     arms: list = field(default_factory=list)
 
@@ -386,7 +386,7 @@ def make_mannequin(params: MannequinParams | None = None) -> Mannequin:
         & (np.abs(base_x) <= x_extent)
         & (np.cos(PHI.ravel()) > 0.0)
     )
-    face_roi = roi_v[faces].all(axis=1)
+    face_roi = np.asarray(roi_v[faces].all(axis=1))
 
     lm = {"sternal_notch": surf.points(np.array([0.0]), np.array([surf.notch_y]))[0]}
     for side in ("left", "right"):

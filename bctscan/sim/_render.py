@@ -72,8 +72,8 @@ class ViewHits:
     index: np.ndarray
     N: np.ndarray
     Ng: np.ndarray
+    bary: np.ndarray
     lit: np.ndarray | None = None
-    bary: np.ndarray | None = None
 
 
 class World:
@@ -149,7 +149,7 @@ class World:
         if self.skin is not None:  # smooth albedo per vertex; faces near marks get per-point detail
             Vm = (self.V - self.t_mw) @ self.R_mw
             self._vertex_albedo = self.skin.base_albedo(Vm).astype(np.float32)
-            self._face_marked = self.skin.marked_vertices(Vm)[self.F].any(axis=1)
+            self._face_marked = np.asarray(self.skin.marked_vertices(Vm)[self.F].any(axis=1))
         self.rays_cast = 0
         #: Exposure set on each camera (``"left"``, ``"right"``, ``"side"``) relative to the
         #: scene's, stops: shutter time and ISO as one linear gain on the light before the
@@ -535,10 +535,10 @@ class World:
         smap = np.full(H * W, np.nan)
         smap[hits.index] = np.where(proj_h[2] > 0, proj_h[0], np.nan)
         smap[miss] = np.where(proj_b[2] > 0, proj_b[0], np.nan)
-        smap = smap.reshape(H, W)
-        gu = _local_slope(smap, axis=1).ravel()
-        gv = _local_slope(smap, axis=0).ravel()
-        del smap
+        smap_hw = smap.reshape(H, W)
+        gu = _local_slope(smap_hw, axis=1).ravel()
+        gv = _local_slope(smap_hw, axis=0).ravel()
+        del smap, smap_hw
         img = np.zeros((H * W, 3), dtype=np.float32)
         proj_rgb = np.array([1.0, 0.98, 0.95], dtype=np.float32)
         amb_rgb = np.array([1.0, 0.93, 0.82], dtype=np.float32)
@@ -574,10 +574,10 @@ class World:
                 * np.array([1.0, 0.97, 1.02], dtype=np.float32)
             )
         img[miss] = albb * (Eb[:, None].astype(np.float32) * proj_rgb + np.float32(ambb) * amb_rgb)
-        img = img.reshape(H, W, 3)
+        img_hw = img.reshape(H, W, 3)
         if self.config.sensor.edge_samples:
-            self._antialias_edges(cam, img, hits, slide_mode, gu, gv)
-        return img
+            self._antialias_edges(cam, img_hw, hits, slide_mode, gu, gv)
+        return img_hw
 
     def _scaled_pattern(self, slide_mode):
         """The stripe slide at white level ``v`` < 255 -> :class:`ScaledPattern`.
@@ -847,7 +847,7 @@ class World:
         else:
             if self.output_format(role or "") == "jpeg":
                 raise ValueError(f"a {img.dtype} image of camera {role!r} cannot be saved as JPEG")
-            ok, buf = cv2.imencode(self.suffix(role), img)
+            ok, buf = cv2.imencode(self.suffix(role or ""), img)
         assert ok
         return buf.tobytes()
 

@@ -16,7 +16,7 @@ from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
 
 
 def render_calibration_views(
-    world: World, progress: Callable[[str, float], None] | None = None
+    world: World, progress: Callable[[str, float], object] | None = None
 ) -> dict[str, bytes]:
     """The chessboard views of a world, as the files of a capture's ``calib/`` folder.
 
@@ -93,7 +93,7 @@ def simulate(
         With extras ``calib/``, ``truth/truth.npz``, ``truth/mesh.ply``, ``scene.json``;
         ``meta["render_s"]`` holds the stage timings.
     """
-    from bctscan.sim._virtual_rig import virtual_rig
+    from bctscan.sim._virtual_rig import VirtualCamera, virtual_rig
 
     cfg = resolve_scene(scene)
     timings: dict[str, float] = {}
@@ -106,10 +106,9 @@ def simulate(
     t = time.perf_counter()
     shot = rig.capture()
     timings["stereo_pair+side"] = time.perf_counter() - t
-    timings["left"] = rig.left.last_render_s
-    timings["right"] = rig.right.last_render_s
-    if rig.side is not None:
-        timings["side"] = rig.side.last_render_s
+    for role, cam in (("left", rig.left), ("right", rig.right), ("side", rig.side)):
+        if isinstance(cam, VirtualCamera) and cam.last_render_s is not None:
+            timings[role] = cam.last_render_s
     if progress:
         progress("capture", 1.0)
     t = time.perf_counter()

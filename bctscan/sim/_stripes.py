@@ -41,8 +41,8 @@ def white_intervals(pattern: StripePattern) -> np.ndarray:
     k1 = int(np.ceil((pattern.width - pattern.phase_px) / p)) + 1
     out = []
     for k in range(k0, k1 + 1):
-        a = pattern.phase_px + k * p + pattern.black_px
-        b = pattern.phase_px + (k + 1) * p
+        a: float = pattern.phase_px + k * p + pattern.black_px
+        b: float = pattern.phase_px + (k + 1) * p
         a, b = max(a, 0.0), min(b, float(pattern.width))
         # cut out the landmark
         for lo_i, hi_i in ((a, min(b, lo)), (max(a, hi), b)):

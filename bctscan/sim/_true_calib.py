@@ -12,8 +12,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bctscan.calib import DEFAULT_ALPHA
 from bctscan.calib._format import StereoCalibration
-from bctscan.calib._stereo import DEFAULT_ALPHA
 from bctscan.errors import InputError
 
 

@@ -35,7 +35,7 @@ def calibration_pairs(
     from bctscan.sim._simulate import render_calibration_views
 
     files = render_calibration_views(rig.world, progress)  # type: ignore[attr-defined]
-    pairs = []
+    pairs: list[tuple[np.ndarray, np.ndarray, str]] = []
     for name in sorted(k for k in files if k.startswith("calib/left_")):
         rname = name.replace("calib/left_", "calib/right_")
         if rname not in files:
@@ -44,6 +44,8 @@ def calibration_pairs(
             cv2.imdecode(np.frombuffer(files[n], np.uint8), cv2.IMREAD_GRAYSCALE)
             for n in (name, rname)
         )
+        if left is None or right is None:  # not a picture: left out like a one-camera view
+            continue
         view = name.split("/")[-1].replace("left_", "view").rsplit(".", 1)[0]
         pairs.append((left, right, view))
     return pairs
