@@ -20,7 +20,8 @@ from bctscan.errors import BctscanError, DeviceError
 from bctscan.rig._capture_folder import CaptureFolder, keep_incomplete, write_capture
 from bctscan.rig._pattern import render_slide
 from bctscan.rig._rig import Rig, StereoShot
-from bctscan.rig._settings import SETTINGS, SettingsReport, compare, wanted_text
+from bctscan.rig._setting_choices import wanted_text
+from bctscan.rig._settings import SETTINGS, SettingsReport, compare
 from bctscan.rig._trigger import PairFailure, PairTiming, bounded, check_batteries, trigger_pair
 
 log = logging.getLogger(__name__)

@@ -309,7 +309,8 @@ def collect_state(
 def _settings_item(state: RigState, rig) -> None:
     """Read both cameras' settings; amber where they differ from each other or the profile."""
     from bctscan.errors import BctscanError
-    from bctscan.rig._settings import SETTINGS, compare, wanted_text
+    from bctscan.rig._setting_choices import wanted_text
+    from bctscan.rig._settings import SETTINGS, compare
 
     reports = {}
     for role in ("left", "right"):

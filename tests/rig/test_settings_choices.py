@@ -7,7 +7,8 @@ offers only shutter, aperture, autofocus and capture target; the stack tests cov
 import pytest
 
 from bctscan.rig._profile import CameraSettings, RigProfile
-from bctscan.rig._settings import SettingResult, SettingsReport, choose, compare
+from bctscan.rig._setting_choices import choose
+from bctscan.rig._settings import SettingResult, SettingsReport, compare
 
 NIKON_QUALITY = [
     "JPEG Basic",
