@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     sub : argparse._SubParsersAction
         The ``bctscan`` parser's sub-commands.
     """
-    from bctscan.sim._config import SCENES
+    from bctscan.sim._scenes import SCENES
 
     p = sub.add_parser(
         "sim", help="render a virtual capture folder with ground truth (no hardware)"

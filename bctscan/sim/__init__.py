@@ -25,7 +25,6 @@ from bctscan.sim._camera import (
     undistort_normalized,
 )
 from bctscan.sim._config import (
-    SCENES,
     ArmParams,
     BreastParams,
     CalibViewParams,
@@ -38,12 +37,11 @@ from bctscan.sim._config import (
     SensorParams,
     SkinParams,
     load_scene,
-    named_scene,
-    resolve_scene,
     scaled_profile,
 )
 from bctscan.sim._mannequin import Mannequin, TorsoSurface, make_mannequin
 from bctscan.sim._matrix import MATRIX_NOTES, matrix_cases
+from bctscan.sim._scenes import SCENES, named_scene, resolve_scene
 from bctscan.sim._stripes import slide_value, white_intervals
 from bctscan.sim._true_calib import true_calibration
 from bctscan.sim._truth import GroundTruth, load_truth
@@ -98,7 +96,7 @@ __all__ = [
 
 _RENDERING = {
     "World": "_render",
-    "ground_truth": "_render",
+    "ground_truth": "_ground_truth",
     "simulate": "_simulate",
     "render_calibration_views": "_simulate",
 }

@@ -9,12 +9,8 @@ converging at 1.3 m, 12 px stripes), except ``ptotic``.
 
 from __future__ import annotations
 
-from bctscan.sim._config import (
-    ArmParams,
-    SceneConfig,
-    SensorOverride,
-    named_scene,
-)
+from bctscan.sim._config import ArmParams, SceneConfig, SensorOverride
+from bctscan.sim._scenes import named_scene
 
 #: What each case of :func:`matrix_cases` changes from the default scene.
 MATRIX_NOTES: dict[str, str] = {

@@ -11,6 +11,12 @@ slide convolved with the projector's defocus and the pixel's footprint on the sl
 Then Lambertian shading with the beam's hot spot and inverse-square fall-off, diffuse room
 light, the skin's albedo, vignetting, lens blur, shot and read noise, white balance, the tone
 curve and the file; each camera of the pair may differ (:class:`~bctscan.sim.SensorOverride`).
+The sensor model is in :mod:`bctscan.sim._sensor`, the ground truth in
+:mod:`bctscan.sim._ground_truth`.
+
+This module is longer than the house's 500 lines on purpose: :class:`World` is one object
+whose ray casting, projector light and shading share the mesh, its BVH and the per-view hit
+caches, and a render reads top to bottom here.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from bctscan.rig._pattern import render_slide
 from bctscan.sim._camera import PinholeCamera, RigGeometryTruth, build_rig
 from bctscan.sim._config import SceneConfig, scaled_profile
 from bctscan.sim._mannequin import Mannequin, make_mannequin
+from bctscan.sim._sensor import dslr_image
 from bctscan.sim._skin import SkinModel
 from bctscan.sim._stripes import slide_value, white_intervals
 
@@ -711,64 +718,15 @@ class World:
         -------
         (H, W, 3) BGR or (H, W) grey ndarray, uint8 or uint16
         """
-        sp = self.config.sensor
-        ov = sp.override(cam.name)
-        H, W = linear.shape[:2]
-        grey = linear.ndim == 2
-        img = linear * np.float32(self.config.light.exposure)
-        stops = (ov.exposure_stops if ov is not None else 0.0) + self.camera_stops.get(
-            cam.name, 0.0
+        return dslr_image(
+            linear,
+            cam,
+            rng,
+            output,
+            config=self.config,
+            camera_stops=self.camera_stops.get(cam.name, 0.0),
+            cache=self._rays,
         )
-        if stops:
-            img *= np.float32(2.0**stops)
-        if sp.vignetting > 0:
-            img *= self._vignette(cam) if grey else self._vignette(cam)[..., None]
-        blur = sp.blur_px if ov is None or ov.blur_px is None else ov.blur_px
-        if blur > 0:
-            img = cv2.GaussianBlur(img, (0, 0), blur)
-        fw = np.float32(sp.full_well_e)
-        e = np.clip(img, 0, None) * fw
-        # luminance noise per pixel, chroma noise at half resolution (as after demosaicing)
-        noise = rng.standard_normal((H, W), dtype=np.float32)
-        if not grey:
-            h2, w2 = (H + 1) // 2, (W + 1) // 2
-            chroma = rng.standard_normal((h2, w2, 3), dtype=np.float32) * np.float32(0.6)
-            noise = noise[..., None] + cv2.resize(chroma, (W, H), interpolation=cv2.INTER_LINEAR)
-        e += noise * np.sqrt(e + np.float32(sp.read_noise_e**2))
-        if ov is not None and not grey and tuple(ov.white_balance) != (1.0, 1.0, 1.0):
-            # gains on the raw signal, clipped where the sensor saturated
-            e = np.minimum(np.clip(e, 0, fw) * np.asarray(ov.white_balance, dtype=np.float32), fw)
-        gamma = sp.gamma if ov is None or ov.gamma is None else ov.gamma
-        if output == "jpeg":  # tone curve through a 16-bit look-up table
-            q = np.clip(e * np.float32(65535.0 / sp.full_well_e), 0, 65535).astype(np.uint16)
-            out = self._tone_lut(gamma)[q]
-        else:  # high bit depth: the tone curve in float, rounded once
-            top = {"png16": 65535.0, "tiff12": 4095.0}[output]
-            v = np.clip(e / fw, 0.0, 1.0)
-            if gamma != 1.0:
-                v = v ** np.float32(1.0 / gamma)
-            out = np.rint(v * np.float32(top)).astype(np.uint16)
-        return out if grey else np.ascontiguousarray(out[..., ::-1])  # RGB -> BGR
-
-    def _vignette(self, cam: PinholeCamera) -> np.ndarray:
-        key = ("vig", cam.name, cam.width, cam.height)
-        if key not in self._rays:
-            H, W = cam.height, cam.width
-            yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
-            r2 = ((xx - cam.K[0, 2]) ** 2 + (yy - cam.K[1, 2]) ** 2) / np.float32(
-                (W / 2) ** 2 + (H / 2) ** 2
-            )
-            self._rays[key] = (1.0 - np.float32(self.config.sensor.vignetting) * r2).astype(
-                np.float32
-            )
-        return self._rays[key]
-
-    def _tone_lut(self, gamma: float) -> np.ndarray:
-        key = ("lut", float(gamma))
-        if key not in self._rays:
-            v = np.arange(65536, dtype=np.float64) / 65535.0
-            self._rays[key] = np.clip(np.rint(255.0 * v ** (1.0 / gamma)), 0, 255).astype(np.uint8)
-        return self._rays[key]
 
     def output_format(self, role: str) -> str:
         """File format of a camera's scene images.
@@ -884,77 +842,3 @@ def _local_slope(m: np.ndarray, axis: int) -> np.ndarray:
     g = np.fmin(back, fwd)
     g = np.where(np.isfinite(g), g, 0.6)
     return np.clip(g, 0.0, 30.0)
-
-
-def ground_truth(world: World):
-    """The :class:`~bctscan.sim.GroundTruth` of a world (left camera frame, mm).
-
-    Parameters
-    ----------
-    world : World
-        The rendered scene.
-
-    Returns
-    -------
-    GroundTruth
-    """
-    from bctscan.sim._truth import GroundTruth
-
-    rig = world.rig
-    L, Rc = rig.left, rig.right
-    hits = world.trace(L)
-    P, N, Ng = hits.P, hits.N, hits.Ng
-    if hits.lit is None:
-        nh = len(P)
-        _, lit, _ = world.projector_light(P, N, Ng, "off", np.zeros(nh), np.zeros(nh))
-    else:
-        lit = hits.lit
-    col, row, z = Rc.project(P)
-    inside = (
-        (z > 0) & (col >= -0.5) & (col <= Rc.width - 0.5) & (row >= -0.5) & (row <= Rc.height - 0.5)
-    )
-    toR = Rc.C - P
-    dist = np.linalg.norm(toR, axis=1)
-    toR /= dist[:, None]
-    facing = (np.einsum("ij,ij->i", Ng, toR) > 0) & (np.einsum("ij,ij->i", N, toR) > 0)
-    toL = L.C - P
-    facing &= np.einsum("ij,ij->i", Ng, toL) > 0
-    cand = np.flatnonzero(lit & inside & facing)
-    seen = np.zeros(len(P), dtype=bool)
-    if len(cand):
-        o = P[cand] + Ng[cand] * SHADOW_EPS_MM + toR[cand] * SHADOW_EPS_MM
-        seen[cand] = ~world.occluded(o, toR[cand])
-    H, W = L.height, L.width
-    visible = np.zeros(H * W, dtype=bool)
-    visible[hits.index] = seen
-    points = np.full((H * W, 3), np.nan, dtype=np.float32)
-    points[hits.index] = L.to_camera(P).astype(np.float32)
-    R, T = rig.stereo_extrinsics()
-    if rig.side is not None:
-        sR, sT = rig.relative(rig.side)
-        sK, sD = rig.side.K, rig.side.D
-    else:
-        sR, sT, sK, sD = np.eye(3), np.zeros(3), np.eye(3), np.zeros(5)
-    lms = {}
-    if world.mannequin is not None:
-        for k, v in world.mannequin.landmarks.items():
-            lms[k] = L.to_camera(v @ world.R_mw.T + world.t_mw)
-    return GroundTruth(
-        vertices=L.to_camera(world.V),
-        faces=world.F.astype(np.int32),
-        face_roi=np.asarray(world.face_roi, bool),
-        face_part=np.asarray(world.face_part, np.int8),
-        visible=visible.reshape(H, W),
-        points=points.reshape(H, W, 3),
-        K1=L.K.copy(),
-        D1=L.D.copy(),
-        K2=Rc.K.copy(),
-        D2=Rc.D.copy(),
-        R=R,
-        T=T,
-        side_K=sK.copy(),
-        side_R=sR,
-        side_T=sT,
-        side_D=np.asarray(sD, float).copy(),
-        landmarks=lms,
-    )

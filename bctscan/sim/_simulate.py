@@ -10,8 +10,10 @@ import numpy as np
 
 from bctscan.rig._capture_folder import CaptureFolder, write_capture
 from bctscan.sim._calibration import board_json, board_poses, render_board_linear, room_background
-from bctscan.sim._config import SceneConfig, resolve_scene
-from bctscan.sim._render import World, ground_truth
+from bctscan.sim._config import SceneConfig
+from bctscan.sim._ground_truth import ground_truth
+from bctscan.sim._render import World
+from bctscan.sim._scenes import resolve_scene
 from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
 
 

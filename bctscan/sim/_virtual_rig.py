@@ -214,8 +214,8 @@ def virtual_rig(scene="default", seed: int = 0, *, scale: float = 1.0) -> Rig:
     Rig
         With ``rig.world`` set to the :class:`~bctscan.sim.World` it renders.
     """
-    from bctscan.sim._config import resolve_scene
     from bctscan.sim._render import World
+    from bctscan.sim._scenes import resolve_scene
 
     world = World(resolve_scene(scene), seed, scale)
     projector = VirtualProjector()
@@ -246,7 +246,7 @@ def truth_files(world) -> dict[str, bytes]:
         ``truth/truth.npz`` (the true surface per pixel) and ``truth/mesh.ply`` (the true mesh,
         mm, left-camera frame).
     """
-    from bctscan.sim._render import ground_truth
+    from bctscan.sim._ground_truth import ground_truth
     from bctscan.sim._truth import TRUTH_NPZ, TRUTH_PLY, npz_bytes, ply_bytes
 
     truth = ground_truth(world)
