@@ -73,7 +73,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-vertices",
         type=int,
         metavar="N",
-        help="measure every k-th vertex so at most N are measured",
+        help="measure every k-th vertex so at most N are measured (a quicker look than the"
+        " app's check, which measures them all)",
     )
     p.set_defaults(func=run)
 
@@ -154,8 +155,13 @@ def run(args: argparse.Namespace) -> int:
     if args.reference:
         return run_reference(args, vertices, faces)
     truth = load_truth(args.truth)
-    query = assess.MeshQuery(truth.vertices, truth.faces, what="truth mesh")
-    rep = assess.surface_accuracy(vertices, truth, max_vertices=args.max_vertices, query=query)
+    if args.max_vertices is None:
+        # the app's check, as the validation run makes it (the contours are drawn below)
+        tri = faces if faces is not None else np.zeros((0, 3), np.int64)  # a point cloud
+        rep = assess.check_surface(vertices, tri, truth=truth, contour=False).accuracy
+    else:  # a quicker look at a subsample: the error of every k-th vertex
+        query = assess.MeshQuery(truth.vertices, truth.faces, what="truth mesh")
+        rep = assess.surface_accuracy(vertices, truth, max_vertices=args.max_vertices, query=query)
 
     contours, contour_notes = assess.capture_contours(vertices, faces, truth, args.truth)
 

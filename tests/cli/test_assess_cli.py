@@ -79,6 +79,24 @@ def test_json_and_plots(capture, capsys, tmp_path):
         assert (tmp_path / "p" / name).stat().st_size > 1000
 
 
+def test_the_numbers_are_the_app_s_surface_check(capture, capsys):
+    from bctscan.assess import check_surface
+    from bctscan.cli.assess import load_mesh
+    from bctscan.sim import load_truth
+
+    d, mesh = capture
+    assert main(["assess", str(mesh), "--truth", str(d), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    v, f = load_mesh(mesh)
+    app = check_surface(v, f, truth=load_truth(d), contour=False).accuracy.as_dict()
+    for k in ("mean", "p95", "max", "coverage", "mean_roi", "n_gross"):
+        assert res[k] == app[k], k
+    # a subsample (--max-vertices) is a quicker look with its own numbers, said so in the output
+    assert main(["assess", str(mesh), "--truth", str(d), "--json", "--max-vertices", "500"]) == 0
+    quick = json.loads(capsys.readouterr().out)
+    assert quick["n_evaluated"] <= 500 < res["n_evaluated"] and quick["subsample_step"] > 1
+
+
 def test_missed_targets_exit_1(capture, capsys, tmp_path):
     d, _ = capture
     v, f, _ = torso_mesh(161, 120, front_only=True)
