@@ -13,7 +13,7 @@ DB_FILE = "study.sqlite"
 
 ARCHIVE_DIR = "archive"
 
-KNOWN_REVISIONS = ("0001", "0002", "0003", "0004")
+KNOWN_REVISIONS = ("0001", "0002", "0003", "0004", "0005")
 
 #: The one rule for a patient's pseudonymous study ID, wherever one is typed or checked (the
 #: store, the command line, the app): 1-64 letters, digits, dots, underscores or dashes,

@@ -29,7 +29,7 @@ from bctscan.errors import StoreError
 log = logging.getLogger(__name__)
 
 #: The newest migration; ``tests/store/test_migrations.py`` checks it is Alembic's head.
-HEAD = "0004"
+HEAD = "0005"
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
 BUSY_TIMEOUT_S = 30.0
 T = TypeVar("T")

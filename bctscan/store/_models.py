@@ -206,6 +206,47 @@ class ReconstructionRow(_Trashable, Base):
     trashed_by: Mapped[int | None] = mapped_column(ForeignKey("operator.id"))
 
 
+class LandmarkSetRow(Base):
+    """The landmark set of a visit (``landmark_set``, revision 0005): at most one per visit.
+
+    Who saved it and when, the surface (``reconstruction_id``) its positions are on, and
+    ``extra``: the rest of the set's document (schema, units, the body frame's up and
+    anterior directions), kept as given. The positions are rows of ``landmark``.
+    """
+
+    __tablename__ = "landmark_set"
+    visit_id: Mapped[str] = mapped_column(ForeignKey("visit.id"), primary_key=True)
+    reconstruction_id: Mapped[str | None] = mapped_column(ForeignKey("reconstruction.id"))
+    placed_by: Mapped[int | None] = mapped_column(ForeignKey("operator.id"))
+    placed_at: Mapped[_dt.datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    extra: Mapped[dict] = mapped_column(JSON, default=dict)
+
+
+class LandmarkRow(Base):
+    """One landmark of a visit (``landmark``, revision 0005): a named point in mm.
+
+    ``x_mm, y_mm, z_mm`` in the reconstruction's frame (the left camera's); a plane (the
+    midline) is the point and its unit ``normal_*`` (None for points). ``method`` is
+    ``"auto"`` (proposed from the mesh) or ``"manual"`` (placed by hand), ``confidence`` in
+    [0, 1]; ``placed_by`` the operator who saved it.
+    """
+
+    __tablename__ = "landmark"
+    __table_args__ = (CheckConstraint("method IN ('auto', 'manual')", name="ck_landmark_method"),)
+    visit_id: Mapped[str] = mapped_column(ForeignKey("landmark_set.visit_id"), primary_key=True)
+    name: Mapped[str] = mapped_column(String(32), primary_key=True)
+    x_mm: Mapped[float] = mapped_column(Float)
+    y_mm: Mapped[float] = mapped_column(Float)
+    z_mm: Mapped[float] = mapped_column(Float)
+    normal_x: Mapped[float | None] = mapped_column(Float)
+    normal_y: Mapped[float | None] = mapped_column(Float)
+    normal_z: Mapped[float | None] = mapped_column(Float)
+    method: Mapped[str] = mapped_column(String(8))
+    confidence: Mapped[float | None] = mapped_column(Float)
+    placed_by: Mapped[int | None] = mapped_column(ForeignKey("operator.id"))
+    placed_at: Mapped[_dt.datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
 class AuditRow(Base):
     """One event of the audit trail (``audit_event``): who did what to which entity, when.
 

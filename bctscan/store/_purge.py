@@ -26,7 +26,7 @@ import json
 import uuid
 from dataclasses import dataclass
 
-from sqlalchemy import delete, select, text
+from sqlalchemy import delete, select, text, update
 from sqlalchemy.orm import Session
 
 from bctscan.errors import StoreError
@@ -73,6 +73,8 @@ def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
         CaptureRow,
         DeidSecretRow,
         IdentityRow,
+        LandmarkRow,
+        LandmarkSetRow,
         PatientRow,
         PurgeTombstoneRow,
         ReconstructionRow,
@@ -127,6 +129,14 @@ def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
             if any(n in blob for n in needles):
                 a.entity_id, a.detail, a.redacted_by = None, {"redacted": True}, tomb_id
                 redacted.append(a.id)
+        rids = [r.id for r in recs]
+        s.execute(delete(LandmarkRow).where(LandmarkRow.visit_id.in_(vids)))
+        s.execute(delete(LandmarkSetRow).where(LandmarkSetRow.visit_id.in_(vids)))
+        s.execute(  # another visit's set placed on one of these surfaces keeps its points
+            update(LandmarkSetRow)
+            .where(LandmarkSetRow.reconstruction_id.in_(rids))
+            .values(reconstruction_id=None)
+        )
         s.execute(delete(ReconstructionRow).where(ReconstructionRow.capture_id.in_(cids)))
         s.execute(delete(CaptureFileRow).where(CaptureFileRow.capture_id.in_(cids)))
         s.execute(delete(CaptureRow).where(CaptureRow.id.in_(cids)))

@@ -508,7 +508,9 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
                 elif rec_row.mesh_sha256 != mesh_sha:
                     raise _overwrite_refused(rec_row.id)
                 if mark is not None:
-                    write_landmarks(self, s, visit_id, {**mark, "reconstruction_id": rec_row.id})
+                    write_landmarks(
+                        self, s, visit_id, {**mark, "reconstruction_id": rec_row.id}, op.id
+                    )
                 return SavedScan(
                     self._capture(s, cap_row),
                     self._calibration(cal_row) if cal_row is not None else None,

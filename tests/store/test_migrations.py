@@ -8,7 +8,7 @@ import pytest
 from sqlalchemy import create_engine, inspect, text
 
 from bctscan.errors import StoreError
-from bctscan.store import Study, _db
+from bctscan.store import Study, _auth, _db
 from bctscan.store._models import Base
 from tests.store.store_helpers import PASSWORD, fake_shot
 
@@ -105,3 +105,132 @@ def test_missing_study_not_created_when_asked(tmp_path):
     with pytest.raises(StoreError, match="store init"):
         Study.open(tmp_path / "nothing", create=False)
     assert not (tmp_path / "nothing").exists()
+
+
+def _old_landmark_record(rid: str | None) -> dict:
+    """A visit's landmarks as revision 0004 kept them: one JSON document in study_meta."""
+    names = ("imf_left", "imf_right", "nipple_left", "nipple_right", "sternal_notch")
+    return {
+        "landmarks": {
+            "schema": 1,
+            "units": "mm",
+            "frame": {"up": [0.0, -1.0, 0.0], "anterior": [0.0, 0.0, -1.0]},
+            "landmarks": {
+                n: {
+                    "position_mm": [-80.5 + 40 * i, 120.25 - i, 812.125 + i / 3],
+                    "confidence": 0.25 * (i % 4),
+                    "source": "manual" if n == "nipple_left" else "auto",
+                }
+                for i, n in enumerate(names)
+            },
+            "midline": {
+                "point_mm": [1.5, 100.0, 810.0],
+                "normal": [0.9998, 0.02, 0.0],
+                "confidence": 0.9,
+                "source": "auto",
+            },
+        },
+        "placed_by": "kim",
+        "placed_at": "2026-05-04T09:30:12.345678+00:00",
+        "reconstruction_id": rid,
+    }
+
+
+def test_landmarks_of_an_r0004_store_move_to_their_tables(db_url):
+    """A store left at revision 0004 with landmarks in study_meta: opening it moves them into
+    landmark_set / landmark rows, the API returns the same record, and downgrading gives the
+    key/value document back."""
+    import json
+
+    from alembic import command
+
+    url, archive = db_url
+    _at_revision(url, "0004")
+    engine = create_engine(url)
+    now = dt.datetime.now(dt.UTC)
+    record = _old_landmark_record("r1")
+    with engine.begin() as conn:
+
+        def insert(table: str, **row) -> None:
+            cols = ", ".join(row)
+            conn.execute(
+                text(f"INSERT INTO {table} ({cols}) VALUES ({', '.join(':' + c for c in row)})"),
+                row,
+            )
+
+        digest = _auth._hasher().hash(PASSWORD)
+        insert(
+            "operator", id=7, username="kim", role="admin", password_hash=digest, active=True,
+            created_at=now,
+        )  # fmt: skip
+        insert("patient", id="p1", study_id="OLD-LM", created_at=now)
+        for vid in ("v1", "v2", "v3"):
+            insert(
+                "visit", id=vid, patient_id="p1", kind="post-op", date=now.date(), created_at=now
+            )
+        insert("capture", id="c1", visit_id="v1", sha256="a" * 64, qa="{}", created_at=now)
+        insert(
+            "reconstruction",
+            id="r1",
+            capture_id="c1",
+            key="b" * 64,
+            params="{}",
+            code_version="0.1.0",
+            mesh_sha256="c" * 64,
+            mesh_size=1,
+            result_sha256="d" * 64,
+            metrics="{}",
+            qa="{}",
+            created_at=now,
+        )
+        meta = {
+            "landmarks:v1": json.dumps(record, sort_keys=True),
+            "landmarks:v2": json.dumps(_old_landmark_record(None), sort_keys=True),
+            "landmarks:gone": json.dumps(record),  # its visit was purged
+            "landmarks:v3": "{not json",  # unreadable: left as it is
+        }
+        for key, value in meta.items():
+            insert("study_meta", key=key, value=value)
+    engine.dispose()
+
+    with Study.open(url, archive=archive) as s:
+        assert _db.current_revision(s._engine) == _db.HEAD
+        s.login("kim", PASSWORD)
+        assert s.visit_landmarks("v1") == record  # the API is unchanged
+        assert s.visit_landmarks("v2") == _old_landmark_record(None)
+        assert s.visit_landmarks("v3") is None
+    engine = create_engine(url)
+    with engine.connect() as conn:
+        left = dict(
+            conn.execute(text("SELECT key, value FROM study_meta WHERE key LIKE 'landm%'")).all()
+        )
+        rows = conn.execute(
+            text(
+                "SELECT name, x_mm, y_mm, z_mm, normal_x, method, confidence, placed_by "
+                "FROM landmark WHERE visit_id = 'v1' ORDER BY name"
+            )
+        ).fetchall()
+        sets = conn.execute(
+            text("SELECT visit_id, reconstruction_id, placed_by FROM landmark_set ORDER BY 1")
+        ).fetchall()
+    assert left == {"landmarks:v3": "{not json"}
+    assert [tuple(r) for r in sets] == [("v1", "r1", 7), ("v2", None, 7)]
+    assert [r.name for r in rows] == [
+        "imf_left", "imf_right", "midline", "nipple_left", "nipple_right", "sternal_notch"
+    ]  # fmt: skip
+    notch = rows[-1]
+    assert (notch.x_mm, notch.y_mm, notch.z_mm) == (79.5, 116.25, 812.125 + 4 / 3)
+    assert (notch.normal_x, notch.method, notch.confidence, notch.placed_by) == (
+        None, "auto", 0.0, 7
+    )  # fmt: skip
+    assert [r.method for r in rows].count("manual") == 1 and rows[2].normal_x == 0.9998
+
+    with engine.begin() as conn:
+        command.downgrade(_db._alembic_config(conn), "0004")
+    with engine.connect() as conn:
+        back = dict(
+            conn.execute(text("SELECT key, value FROM study_meta WHERE key LIKE 'landm%'")).all()
+        )
+        assert not inspect(conn).has_table("landmark")
+    engine.dispose()
+    assert json.loads(back["landmarks:v1"]) == record and back["landmarks:v3"] == "{not json"
