@@ -12,12 +12,17 @@ and the renderer's source):
    twice, other sensor noise (seed 3 / 6), turned 2 degrees and moved 15 mm; each measured on
    its own landmarks. Target: within 2 %.
 3. **Defect recovery**: the same torso without the dent (seed 3, same pose as the first):
-   the left breast's volume difference against the exact one (closed truth meshes).
-   Target: within 10 %, on the truth meshes and on the reconstructions.
+   the left breast's volume difference against the exact one (closed truth meshes), from
+   the two visits measured apart and from the follow-up (the dent's visit registered onto
+   the one without). Target: within 10 %, on the truth meshes and on the reconstructions.
+   Two dent positions: the generator's default, upper outer quadrant (30 mm lateral, 25 mm
+   up from the apex), which runs into the breast's side that the front pair does not see
+   (the follow-up must call that volume an estimate), and upper inner (20 mm medial, 20 mm
+   up), in view.
 4. **Follow-up**: the first capture against the moved one (no change), against the dent
    deepened by 5 mm and against the left breast made 5 % larger (both moved): the left
    breast's volume change against the exact one (closed meshes) and the dent's deepest
-   change. Target: within 1 mm / 2 %.
+   change; the same for the dent in view deepened by 5 mm. Target: within 1 mm / 2 %.
 5. **Shared torsos** (every ``*.ply`` in ``--shared``, y up): the landmarks found, their
    left/right symmetry (the meshes are symmetric bodies) and confidence.
 
@@ -61,6 +66,8 @@ def _scenes():
         )
 
     deeper = dent.model_copy(update={"depth_mm": dent.depth_mm + 5.0})
+    dent_in = dent.model_copy(update={"position_mm": (-20.0, 20.0)})
+    deeper_in = dent_in.model_copy(update={"depth_mm": dent.depth_mm + 5.0})
     bigger = base.mannequin.left.model_copy(
         update={"projection_mm": base.mannequin.left.projection_mm * 1.05}
     )
@@ -75,6 +82,8 @@ def _scenes():
         "no_dent": (cfg(None), 3),
         "deeper": (cfg(deeper, **pose), 7),
         "bigger": (grown(**pose), 5),
+        "dent_in": (cfg(dent_in), 3),
+        "deeper_in": (cfg(deeper_in, **pose), 7),
     }
 
 
@@ -173,32 +182,56 @@ def main() -> None:
         f"   repeatability (two captures, moved): left {rep['left']:.2f} %, right "
         f"{rep['right']:.2f} %   (target < 2 %)"
     )
-    true_ml = rec["no_dent"]["closed_ml"] - rec["dent"]["closed_ml"]
-    got_t = (
-        rec["no_dent"]["truth_mesh_volume_ml"]["left"] - rec["dent"]["truth_mesh_volume_ml"]["left"]
-    )
-    got_r = rec["no_dent"]["volume_ml"]["left"] - rec["dent"]["volume_ml"]["left"]
-    out["defect"] = {"true_ml": true_ml, "truth_mesh_ml": got_t, "reconstruction_ml": got_r}
-    print(
-        f"   defect: exact {true_ml:.2f} ml; on the truth meshes {got_t:.2f} ml "
-        f"({100 * (got_t / true_ml - 1):+.1f} %), "
-        f"on the reconstructions {got_r:.2f} ml ({100 * (got_r / true_ml - 1):+.1f} %)   (target "
-        "within 10 %)"
-    )
-
     from bctscan.assess import followup
+
+    out["defect"] = {}
+    v0, f0, l0 = meshes["no_dent"]
+    for name, where in (("dent", "upper outer"), ("dent_in", "upper inner")):
+        true_ml = rec["no_dent"]["closed_ml"] - rec[name]["closed_ml"]
+        got_t = (
+            rec["no_dent"]["truth_mesh_volume_ml"]["left"]
+            - rec[name]["truth_mesh_volume_ml"]["left"]
+        )
+        got_r = rec["no_dent"]["volume_ml"]["left"] - rec[name]["volume_ml"]["left"]
+        v1, f1, l1 = meshes[name]
+        fu = followup(
+            v0, f0, v1, f1, landmarks_previous=l0, landmarks_current=l1, treated="left"
+        ).sides["left"]
+        got_f = -fu.volume_change_ml
+        out["defect"][name] = {
+            "true_ml": true_ml,
+            "truth_mesh_ml": got_t,
+            "reconstruction_ml": got_r,
+            "followup_ml": got_f,
+            "followup_seen_ml": -(fu.volume_change_seen_ml or 0.0),
+            "followup_estimated": fu.volume_estimated,
+        }
+        print(
+            f"   defect, {where} quadrant: exact {true_ml:.2f} ml; truth meshes {got_t:.2f} ml "
+            f"({100 * (got_t / true_ml - 1):+.1f} %), reconstructions measured apart"
+            f" {got_r:.2f} ml ({100 * (got_r / true_ml - 1):+.1f} %), follow-up {got_f:.2f} ml"
+            f" ({100 * (got_f / true_ml - 1):+.1f} %; "
+            + (
+                f"an estimate: {100 * fu.estimated_share:.0f} % in unscanned skin, "
+                f"{-(fu.volume_change_seen_ml or 0.0):.2f} ml on the skin both show"
+                if fu.volume_estimated
+                else "measured"
+            )
+            + ")   (target within 10 %)"
+        )
 
     print("4. follow-up from the first capture (left breast; the patient moved between visits)")
     out["followup"] = {}
-    v0, f0, l0 = meshes["dent"]
-    for name, what in (
-        ("dent_moved", "no change"),
-        ("deeper", "dent 5 mm deeper"),
-        ("bigger", "breast 5 % larger"),
+    for first, name, what in (
+        ("dent", "dent_moved", "no change"),
+        ("dent", "deeper", "dent 5 mm deeper"),
+        ("dent", "bigger", "breast 5 % larger"),
+        ("dent_in", "deeper_in", "in-view dent 5 mm deeper"),
     ):
+        v0, f0, l0 = meshes[first]
         v1, f1, l1 = meshes[name]
         r = followup(v0, f0, v1, f1, landmarks_previous=l0, landmarks_current=l1, treated="left")
-        true_ml = rec[name]["closed_ml"] - rec["dent"]["closed_ml"]
+        true_ml = rec[name]["closed_ml"] - rec[first]["closed_ml"]
         c, o = r.sides["left"], r.sides["right"]
         out["followup"][name] = {"true_ml": true_ml, **r.as_dict()}
         err_pct = 100 * (c.volume_change_ml - true_ml) / c.volume_previous_ml

@@ -17,7 +17,12 @@ from numpy.typing import ArrayLike
 from bctscan.assess._closest import MeshQuery, check_mesh
 from bctscan.assess._compare import IcpResult, _kabsch, align_icp, mesh_distance, vertex_normals
 from bctscan.assess._landmarks import LANDMARK_NAMES, Landmarks
-from bctscan.assess._measures import SIDES, breast_height_field, breast_region, change_volume
+from bctscan.assess._measures import (
+    SIDES,
+    breast_height_field,
+    breast_region,
+    change_volume_parts,
+)
 from bctscan.errors import InputError
 
 #: Breast volume change (%, of the previous volume) below which a change is within measurement
@@ -37,6 +42,10 @@ LOCAL_CHANGE_MM = 1.0
 #: found between reconstructions of two captures of the same unchanged torso (0.5 cm^2; a
 #: lumpectomy dent deepened by 5 mm makes one of 2.5 cm^2 where the cameras see it).
 LOCAL_AREA_CM2 = 1.0
+#: A volume change is an estimate, not a measurement, when more than this share of it lies
+#: in skin that one of the two scans does not show (filled from the skin around it; see
+#: :func:`~bctscan.assess._measures.change_volume_parts`).
+ESTIMATED_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -50,7 +59,8 @@ class SideChange:
     patch of skin that moved by ``LOCAL_CHANGE_MM`` or more, cm^2). ``volume_*`` on the
     previous visit's region and chest-wall plane: ``volume_previous_ml`` its front height field
     (:func:`~bctscan.assess._measures.breast_height_field`), ``volume_current_ml`` that plus the
-    change (:func:`~bctscan.assess._measures.change_volume`).
+    change (:func:`~bctscan.assess._measures.change_volume_parts`); ``volume_change_seen_ml``
+    the part of the change over the skin both scans show (the rest is filled in).
     """
 
     side: str
@@ -64,6 +74,33 @@ class SideChange:
     p95_abs_mm: float
     n_vertices: int
     largest_patch_cm2: float = 0.0
+    volume_change_seen_ml: float | None = None
+
+    @property
+    def estimated_share(self) -> float:
+        """The share of the volume change that lies in skin one of the scans does not show.
+
+        Returns
+        -------
+        float
+            0 to 1 (0 when the change is all in skin both scans show, or not known).
+        """
+        total = self.volume_change_ml
+        if self.volume_change_seen_ml is None or abs(total) < 1e-9:
+            return 0.0
+        return float(np.clip(1.0 - self.volume_change_seen_ml / total, 0.0, 1.0))
+
+    @property
+    def volume_estimated(self) -> bool:
+        """Whether the volume change is mostly filled in rather than measured.
+
+        Returns
+        -------
+        bool
+            True when the volume changed (beyond the repeatability) and more than
+            ``ESTIMATED_SHARE`` of the change lies where a scan does not reach.
+        """
+        return not self.volume_within_error and self.estimated_share > ESTIMATED_SHARE
 
     @property
     def volume_change_ml(self) -> float:
@@ -133,7 +170,17 @@ class SideChange:
             "volume_current_ml": round(self.volume_current_ml, 2),
             "volume_change_ml": round(self.volume_change_ml, 2),
             "volume_change_percent": round(self.volume_change_percent, 2),
-            "volume_verdict": "within measurement error" if self.volume_within_error else "changed",
+            "volume_change_seen_ml": None
+            if self.volume_change_seen_ml is None
+            else round(self.volume_change_seen_ml, 2),
+            "volume_change_estimated_share": round(self.estimated_share, 3),
+            "volume_verdict": "within measurement error"
+            if self.volume_within_error
+            else (
+                "changed (estimate: partly in unscanned skin)"
+                if self.volume_estimated
+                else "changed"
+            ),
             "distance_mm": {
                 "mean_signed": round(self.mean_signed_mm, 3),
                 "most_inward": round(self.most_inward_mm, 3),
@@ -218,6 +265,13 @@ class FollowupResult:
             if c.volume_within_error:
                 lines.append(
                     f"  {s} volume: within measurement error (< {VOLUME_REPEATABILITY_PERCENT:g} %)"
+                )
+            if c.volume_estimated:
+                lines.append(
+                    f"  {s} volume: an estimate; {100 * c.estimated_share:.0f} % of the change"
+                    " lies in skin the scans do not show (the breast's side or fold), filled from"
+                    f" the skin around it; measured on the skin both show:"
+                    f" {c.volume_change_seen_ml:+.1f} ml"
                 )
             if c.surface_within_error:
                 lines.append(
@@ -429,7 +483,8 @@ def followup(
         if (hp.covered & hc.covered).sum() < 20 or seen_c.sum() < 20:
             raise InputError(f"the two scans share too little of the {s} breast to compare them")
         v_prev = hp.volume_ml
-        v_cur = v_prev + change_volume(hp, hc)
+        change_ml, seen_ml = change_volume_parts(hp, hc)
+        v_cur = v_prev + change_ml
         idx = np.flatnonzero(seen_c)
         d = outward * mesh_distance(cur[idx], None, q.vertices, q.faces, query=q).signed
         signed[idx] = d
@@ -447,5 +502,6 @@ def followup(
             float(np.percentile(np.abs(d), 95)),
             int(len(idx)),
             largest_patch_cm2(cur, cf, moved),
+            seen_ml,
         )
     return FollowupResult(sides, icp, float(icp.rms), landmarks_previous, treated, cur, signed, cf)

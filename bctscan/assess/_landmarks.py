@@ -31,7 +31,10 @@ Method (all lengths mm; see ``docs/measures.md``):
    concave sample there is the fold's lowest point. Where the crease is hidden (a scan from
    the front of a breast hanging over its fold: no crease column), each column's fold is
    where the front profile drops from the lower pole to the chest wall (top of the chest
-   wall), and the same quadratic gives the lowest point (confidence 0.5).
+   wall); those columns span the breast's base, and the lowest point is taken below the
+   middle of the span (confidence 0.4: an estimate, :attr:`Landmarks.unsure`; on the
+   virtual rig's reconstructions 6 to 9 mm from the true lowest point, most of it height:
+   the fold is a few mm above the chest wall the cameras still see).
 7. **Sternal notch.** On the midline profile more than 100 mm above the nipples, the
    height where the profile is most concave at 12 mm scale (mid-point of the profile 12 mm
    above and below, minus the profile) is the deepest point of the suprasternal dip; the
@@ -71,6 +74,21 @@ Y_UP_FRAME = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 _SCHEMA = 1
 
+#: A proposed landmark with a confidence below this was not seen as a feature of the scan
+#: (a fold hidden under the breast, no nipple bump, no notch dip): its point is an estimate
+#: that a user should check or place by hand before distances to it are used.
+UNSURE_BELOW = 0.5
+
+#: Why a proposed landmark is unsure, by kind (see :attr:`Landmarks.unsure`).
+_UNSURE_REASON = {
+    "imf": (
+        "the fold is hidden under the breast (or faint) in this scan; its lowest point is"
+        " estimated from the top of the chest wall below the breast"
+    ),
+    "nipple": "no nipple stands out on this breast; the breast's apex is used instead",
+    "sternal_notch": "no sternal notch dip is found on the midline; the top of the midline is used",
+}
+
 
 @dataclass(frozen=True)
 class Landmarks:
@@ -100,6 +118,24 @@ class Landmarks:
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.points[name]
+
+    @property
+    def unsure(self) -> dict[str, str]:
+        """The proposed landmarks whose feature the scan did not show, and why.
+
+        Returns
+        -------
+        dict of str -> str
+            Landmark name to a one-line reason, for every ``"auto"`` landmark whose confidence
+            is below :data:`UNSURE_BELOW` (manual ones are never unsure).
+        """
+        out = {}
+        for name in self.points:
+            if self.source.get(name, "auto") == "manual":
+                continue
+            if self.confidence.get(name, 1.0) < UNSURE_BELOW:
+                out[name] = _UNSURE_REASON[name.split("_")[0] if name != "sternal_notch" else name]
+        return out
 
     @property
     def left_axis(self) -> np.ndarray:
@@ -483,49 +519,53 @@ def _nipple_holes(
     return np.column_stack([to_body(np.array(out)), per_all])
 
 
-def _fold_from_overhang(p: np.ndarray, cand: np.ndarray, nip: np.ndarray) -> np.ndarray | None:
+def _fold_from_overhang(
+    p: np.ndarray, nip: np.ndarray, sgn: float, zmid: np.ndarray
+) -> np.ndarray | None:
     """The fold's lowest point where the crease itself is hidden (a scan from the front).
 
-    Per 5 mm column below the nipple, the front profile (most anterior sample per 2 mm of height)
-    drops by more than 10 mm from the breast's lower pole to the chest wall; the top of the
-    chest-wall part is the fold in that column. A quadratic through the columns' folds; the
-    middle of its stretch within 3 mm of its lowest gives the lowest point (the fold is flat
-    at the bottom). None when fewer than 5 columns show the drop.
+    Per 5 mm column within 85 mm of the nipple sideways, the front profile (most anterior
+    sample per 2 mm of height) drops by more than 10 mm from the breast's lower pole to the
+    chest wall; the top of the chest-wall part is the nearest the scan comes to the fold in
+    that column (the fold itself is at or above it, out of sight). The columns showing the
+    drop span the breast's base from its medial to its lateral end; the fold's lowest point
+    is taken below the middle of that span, at the median height and depth of the columns'
+    chest-wall tops within 12 mm of it. (The lowest point of the tops themselves is no guide:
+    they are flat across the base, and where each ends depends on the viewing angle.) None
+    when fewer than 5 columns show the drop.
     """
-    q = p[cand]
-    sel = (q[:, 1] < nip[1]) & (np.abs(q[:, 0] - nip[0]) < 50.0)
-    q = q[sel]
+    sel = (
+        (p[:, 1] < nip[1])
+        & (p[:, 1] > nip[1] - 160.0)
+        & (np.abs(p[:, 0] - nip[0]) < 85.0)
+        & (sgn * p[:, 0] > 10.0)
+        & (p[:, 2] > zmid - 60.0)
+    )
+    q = p[sel]
     if len(q) < 20:
         return None
     cols = np.floor((q[:, 0] - nip[0]) / 5.0).astype(int)
-    fx: Any = []
-    fy: Any = []
-    fpts: Any = []
+    tops_found: list[np.ndarray] = []
     for c in np.unique(cols):
         qc = q[cols == c]
-        order = np.argsort(-qc[:, 1])  # from the nipple downwards
-        qc = qc[order]
+        qc = qc[np.argsort(-qc[:, 1])]  # from the nipple downwards
         ybin = np.floor(qc[:, 1] / 2.0).astype(int)
-        ub, first = np.unique(-ybin, return_index=True)
+        ub = np.unique(-ybin)
         tops = np.array([qc[ybin == -u][:, 2].max() for u in ub])
         ys = -ub * 2.0 + 1.0
         for i in range(1, len(tops)):
             if tops[i - 1] - tops[i] > 10.0 and ys[i - 1] - ys[i] < 30.0:
                 k = np.flatnonzero(ybin == -ub[i])
-                j = k[np.argmax(qc[k, 2])]
-                fx.append(qc[j, 0])
-                fy.append(qc[j, 1])
-                fpts.append(qc[j])
+                tops_found.append(qc[k[np.argmax(qc[k, 2])]])
                 break
-    if len(fx) < 5:
+    if len(tops_found) < 5:
         return None
-    fx, fy, fpts = np.array(fx), np.array(fy), np.array(fpts)
-    a2, a1, a0 = np.polyfit(fx, fy, 2)
-    yq = a0 + a1 * fx + a2 * fx * fx
-    # the fold is flat at its bottom: the middle of the stretch within 3 mm of the lowest
-    low = yq <= yq.min() + 3.0
-    xs = float(np.mean(fx[low]))
-    return cast(np.ndarray, fpts[np.argmin(np.abs(fx - xs))])
+    f = np.array(tops_found)
+    xs = 0.5 * float(f[:, 0].min() + f[:, 0].max())
+    near = f[np.abs(f[:, 0] - xs) < 12.0]
+    if not len(near):
+        near = f[[int(np.argmin(np.abs(f[:, 0] - xs)))]]
+    return np.array([xs, float(np.median(near[:, 1])), float(np.median(near[:, 2]))])
 
 
 def detect_landmarks(
@@ -690,10 +730,10 @@ def detect_landmarks(
             pts[f"imf_{side}"] = p[cand[j]]
             conf[f"imf_{side}"] = float(np.clip(conc[j] / 3.0, 0.0, 1.0) * min(1.0, len(cx) / 10.0))
         else:
-            found = _fold_from_overhang(p, cand, nip)
+            found = _fold_from_overhang(p, nip, sgn, zmid_f)
             if found is not None:
                 pts[f"imf_{side}"] = found
-                conf[f"imf_{side}"] = 0.5
+                conf[f"imf_{side}"] = 0.4  # an estimate: below UNSURE_BELOW
             else:
                 below = cand[p[cand, 1] < nip[1] - 5.0]
                 j = (

@@ -330,10 +330,7 @@ def breast_height_field(
 def change_volume(previous: HeightField, current: HeightField) -> float:
     """Volume change (ml) from one height field to another on the same grid and outline.
 
-    Cell by cell over the cells both measure, ``current - previous``; the cells of the
-    outline one of them misses take the change interpolated (linearly) between those cells
-    and 0 on a ring just outside the outline. Filling the *change* rather than each visit's
-    heights keeps a dent next to the unmeasured band from being counted again in the band.
+    The total of :func:`change_volume_parts`.
 
     Parameters
     ----------
@@ -346,6 +343,34 @@ def change_volume(previous: HeightField, current: HeightField) -> float:
     -------
     float
         The volume change, ml (> 0: the breast grew).
+    """
+    return change_volume_parts(previous, current)[0]
+
+
+def change_volume_parts(previous: HeightField, current: HeightField) -> tuple[float, float]:
+    """Volume change (ml) between two height fields: in all, and over the skin both measure.
+
+    Cell by cell over the cells both measure, ``current - previous``; the cells of the
+    outline one of them misses take the change interpolated (linearly) between those cells
+    and 0 on a ring just outside the outline. Filling the *change* rather than each visit's
+    heights keeps a dent next to the unmeasured band from being counted again in the band.
+    The filled part is an estimate: where a change runs into skin neither scan sees (the
+    breast's side, which a front stereo pair sees at too steep an angle), the interpolation
+    cannot know how it ends.
+
+    Parameters
+    ----------
+    previous : HeightField
+        The earlier visit's field.
+    current : HeightField
+        The later visit's field, on ``previous``'s grid.
+
+    Returns
+    -------
+    total_ml : float
+        The volume change over the outline, ml (> 0: the breast grew).
+    seen_ml : float
+        Its part over the cells both visits measured, ml.
     """
     from scipy.interpolate import griddata
     from scipy.ndimage import binary_dilation
@@ -369,7 +394,8 @@ def change_volume(previous: HeightField, current: HeightField) -> float:
         d[gap] = griddata(
             np.stack([ii, jj], axis=1), d[known], (gi, gj), method="linear", fill_value=0.0
         )
-    return float(d[inside].sum() * previous.cell_mm**2 / 1000.0)
+    cell = previous.cell_mm**2 / 1000.0
+    return float(d[inside].sum() * cell), float(d[both].sum() * cell)
 
 
 def region_volume(
@@ -418,6 +444,28 @@ class Measures:
     pbra_reference: str
     regions: dict[str, BreastRegion] = field(repr=False, default_factory=dict)
 
+    @property
+    def estimated_distances(self) -> list[str]:
+        """The distances (``name.side``) that end on an unsure landmark (an estimate).
+
+        Returns
+        -------
+        list of str
+            E.g. ``["nipple_to_fold.left", "nipple_to_fold_surface.left"]``; see
+            :attr:`Landmarks.unsure`.
+        """
+        unsure = self.landmarks.unsure
+        out = []
+        for key, per_side in self.distances_mm.items():
+            for s in per_side:
+                ends = {"sternal_notch"} if key.startswith("sternal_notch") else set()
+                ends.add(f"nipple_{s}")
+                if "fold" in key:
+                    ends.add(f"imf_{s}")
+                if ends & set(unsure):
+                    out.append(f"{key}.{s}")
+        return out
+
     def as_dict(self) -> dict[str, Any]:
         """The measures as a JSON-ready dict (what ``bctscan measure --json`` writes).
 
@@ -435,6 +483,8 @@ class Measures:
             "landmarks": {k: np.asarray(v, float).round(3).tolist() for k, v in lm.points.items()},
             "landmark_confidence": {k: round(float(c), 3) for k, c in lm.confidence.items()},
             "landmark_source": dict(lm.source),
+            "unsure_landmarks": lm.unsure,
+            "estimated_distances": self.estimated_distances,
             "midline": {
                 "point_mm": lm.midline.point.round(3).tolist(),
                 "normal": lm.midline.normal.round(6).tolist(),
@@ -467,6 +517,7 @@ class Measures:
             The table (mm, ml, %) and the landmarks.
         """
         d = self.distances_mm
+        est = set(self.estimated_distances)
         lines = [
             "measure                          left      right",
             f"{'breast volume (ml)':<28}{self.volume_ml['left']:>10.1f}"
@@ -481,7 +532,11 @@ class Measures:
         ):
             if key not in d:
                 continue
-            lines.append(f"{label:<28}{d[key]['left']:>10.1f} {d[key]['right']:>10.1f}")
+            mark = {s: "*" if f"{key}.{s}" in est else " " for s in SIDES}
+            lines.append(
+                f"{label:<28}{d[key]['left']:>10.1f}{mark['left']}{d[key]['right']:>10.1f}"
+                f"{mark['right']}"
+            )
         lines += [
             f"volume ratio left/right: {self.volume_ratio:.3f}",
             f"asymmetry (mirror distance): mean {self.asymmetry_mean_mm:.2f} mm,"
@@ -494,7 +549,10 @@ class Measures:
                 f"  {k:<18}{p[0]:>9.1f}{p[1]:>9.1f}{p[2]:>9.1f}"
                 f"   {self.landmarks.confidence.get(k, 1.0):.2f}"
                 f"{'  (manual)' if self.landmarks.source.get(k) == 'manual' else ''}"
+                f"{'  (unsure)' if k in self.landmarks.unsure else ''}"
             )
+        for k, why in self.landmarks.unsure.items():
+            lines.append(f"* {k} is unsure: {why}; place it by hand (--landmarks) to measure it")
         lines.append("sides are the patient's: her left is on the image's right")
         return "\n".join(lines)
 

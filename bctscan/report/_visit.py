@@ -40,9 +40,15 @@ def _measure_rows(measures, repeat_percent: float) -> list[list[str]]:
         ("nipple_to_fold", "nipple – fold (mm)"),
         ("nipple_to_fold_surface", "nipple – fold, on skin (mm)"),
     ]
+    # a distance ending on an unsure landmark (a fold hidden under the breast) is an estimate
+    est = set(getattr(measures, "estimated_distances", []))
     for key, label in names:
         if key in d:
-            rows.append([label, f"{d[key]['right']:.0f}", f"{d[key]['left']:.0f}"])
+            cells = [
+                f"≈{d[key][s]:.0f}*" if f"{key}.{s}" in est else f"{d[key][s]:.0f}"
+                for s in ("right", "left")
+            ]
+            rows.append([label, *cells])
     return rows
 
 
@@ -196,6 +202,11 @@ def visit_report_figure(
             f" Skin measured: right {100 * cov['right']:.0f} %,"
             f" left {100 * cov['left']:.0f} % of each outline."
         )
+    unsure = getattr(measures.landmarks, "unsure", {})
+    if unsure:
+        names_unsure = ", ".join(k.replace("_", " ") for k in unsure)
+        why = " (hidden under the breast)" if all(k.startswith("imf_") for k in unsure) else ""
+        note += f" *Estimated: {names_unsure} not seen in this scan{why}; place by hand to measure."
     fig.text(0.04, 0.34, note, fontsize=6.5, color="#555555", va="top", wrap=True)
     fig.add_artist(_hline(fig, 0.318))
 

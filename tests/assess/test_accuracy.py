@@ -161,9 +161,11 @@ def test_closest_on_triangle_matches_trimesh(a, b, c, p):
     if area > 1e-6:
         ref = trimesh.triangles.closest_point(tri, np.array([p], float))
         assert d == pytest.approx(np.linalg.norm(ref[0] - p), abs=1e-6)
-    # q lies on the triangle and no corner is closer
+    # q lies on the triangle and no corner is closer (on a sliver of under 1e-6 mm^2 the
+    # region test divides by its near-zero area: 1e-6 mm is the resolution left there)
+    tol = 1e-9 if area > 1e-6 else 1e-6
     assert np.all(bary >= -1e-9) and bary.sum() == pytest.approx(1.0)
-    assert d <= min(np.linalg.norm(tri[0] - np.array(p), axis=1)) + 1e-9
+    assert d <= min(np.linalg.norm(tri[0] - np.array(p), axis=1)) + tol
 
 
 def test_mesh_query_is_exact_on_irregular_meshes():

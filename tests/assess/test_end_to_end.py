@@ -20,10 +20,11 @@ def visits(tmp_path_factory):
     base = named_scene("default")
     pose = {"pose_yaw_deg": 2.0, "pose_offset_mm": (8.0, -5.0, 12.0)}
 
-    def cfg(scale=1.0, depth=8.0, **p):
+    def cfg(scale=1.0, depth=8.0, position=(30.0, 25.0), **p):
+        dent = DefectParams(side="left", depth_mm=depth, radius_mm=28.0, position_mm=position)
         mp = base.mannequin.model_copy(
             update={
-                "defect": DefectParams(side="left", depth_mm=depth, radius_mm=28.0),
+                "defect": dent if depth > 0 else None,
                 "left": base.mannequin.left.model_copy(
                     update={"projection_mm": base.mannequin.left.projection_mm * scale}
                 ),
@@ -38,6 +39,10 @@ def visits(tmp_path_factory):
         ("same", cfg(**pose), 6),
         ("bigger", cfg(1.05, **pose), 5),
         ("deeper", cfg(depth=13.0, **pose), 7),
+        ("no_dent", cfg(depth=0.0), 3),
+        # upper inner quadrant: in view of both cameras (the default dent, upper outer, runs
+        # into the breast's side, which a front pair does not see)
+        ("dent_in", cfg(position=(-20.0, 20.0)), 3),
     ):
         sim.simulate(c, root / name, seed=seed, scale=0.5, calibration=False)
         r = reconstruct_files(
@@ -57,7 +62,11 @@ def test_landmarks_and_measures_on_a_reconstruction(visits):
     err = {k: float(np.linalg.norm(lm[k] - truth.landmarks[k])) for k in LANDMARK_NAMES}
     assert err["sternal_notch"] < 6.0, err
     assert err["nipple_left"] < 7.0 and err["nipple_right"] < 7.0, err  # the dark areola's hole
-    assert max(err.values()) < 30.0, err  # the folds are hidden under the breasts
+    # the folds are hidden under the breasts: estimated below the middle of the breast's base
+    # at the top of the chest wall the cameras see (6-9 mm off; 13-35 mm before), and said so
+    assert max(err.values()) < 12.0, err
+    assert set(lm.unsure) == {"imf_left", "imf_right"}, lm.unsure
+    assert "hidden under the breast" in lm.unsure["imf_left"]
     assert abs(lm.midline.height(truth.landmarks["sternal_notch"][None])[0]) < 4.0
     m = measure_torso(v, f, lm)
     # a front view misses the breasts' sides: less than the closed truth, but not by half
@@ -156,10 +165,51 @@ def test_defect_deepened_by_5mm_on_reconstructions(visits):
         deeper[2].trimesh().volume - a[2].trimesh().volume
     ) / 1000.0  # -7.1 ml, closed meshes
     assert left.volume_change_ml == pytest.approx(true_ml, abs=0.02 * left.volume_previous_ml)
-    assert left.volume_change_ml == pytest.approx(true_ml, rel=0.15)  # measured -7.5 ml
+    # measured -8.2 ml, but only -1.1 ml of it on skin both scans show: the dent's deepening
+    # is mostly in the breast's side, which the front pair does not see (filled in there)
+    assert left.estimated_share > 0.5
     # the deepening moves too little skin to lift the 95th percentile, but it is one patch:
     # a local change (2.5 cm2 measured; an unchanged torso's largest patch is 0.5 cm2)
     assert left.local_change and not left.surface_within_error
     assert left.p1_mm < -1.0  # unchanged: -0.5 mm
     right = r.sides["right"]
     assert right.volume_within_error and right.surface_within_error
+
+
+def _dent_volume_change(visits, name):
+    before, after = visits["no_dent"], visits[name]
+    r = followup(
+        before[0],
+        before[1],
+        after[0],
+        after[1],
+        landmarks_previous=before[3],
+        landmarks_current=after[3],
+        treated="left",
+    )
+    true_ml = (after[2].trimesh().volume - before[2].trimesh().volume) / 1000.0
+    return r, r.sides["left"], true_ml
+
+
+def test_lumpectomy_defect_in_view_within_10_percent(visits):
+    """Before and after a lumpectomy (same pose): the defect's volume (-9.05 ml, closed meshes)
+    from the follow-up, measured over skin both scans show."""
+    _, left, true_ml = _dent_volume_change(visits, "dent_in")
+    assert true_ml < -5.0
+    assert left.volume_change_ml == pytest.approx(true_ml, rel=0.10)  # measured -9.15 ml
+    assert not left.volume_estimated and left.estimated_share < 0.25
+    assert "estimate" not in left.as_dict()["volume_verdict"]
+
+
+def test_defect_running_into_unscanned_skin_is_called_an_estimate(visits):
+    """The default dent (upper outer quadrant) lies mostly in the breast's side, which the
+    front pair does not see: the volume change is filled in there, and the result says so
+    rather than passing the fill off as a measurement."""
+    r, left, true_ml = _dent_volume_change(visits, "first")
+    assert left.volume_estimated and left.estimated_share > 0.5  # 73 % measured
+    seen = left.volume_change_seen_ml
+    assert seen is not None and true_ml < seen < 0.0  # the part seen: -4.8 of -11.7 ml
+    d = left.as_dict()
+    assert d["volume_verdict"] == "changed (estimate: partly in unscanned skin)"
+    assert d["volume_change_seen_ml"] == pytest.approx(seen, abs=0.01)
+    assert "left volume: an estimate" in r.format()
