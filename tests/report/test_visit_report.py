@@ -112,7 +112,7 @@ def test_report_reconstructs_stores_and_compares(visits, monkeypatch, capsys):
 
 def test_report_uses_landmarks_stored_with_the_visit(visits, monkeypatch, capsys):
     from bctscan.assess import detect_landmarks
-    from bctscan.cli.report import _mesh
+    from bctscan.clinic import stored_mesh
     from bctscan.store import Study
     from bctscan.store._landmarks import save_visit_landmarks, visit_landmarks
 
@@ -122,7 +122,7 @@ def test_report_uses_landmarks_stored_with_the_visit(visits, monkeypatch, capsys
         rec = s.reconstructions(cap)
         if not rec:
             pytest.skip("the first test stores the result")
-        v, f = _mesh(s, rec[-1])
+        v, f = stored_mesh(s, rec[-1])
         lm = detect_landmarks(v, f)
         moved = lm.with_overrides({"nipple_left": lm["nipple_left"] + np.array([10.0, 0.0, 0.0])})
         save_visit_landmarks(s, visits["v1"], moved.as_dict(), reconstruction=rec[-1])
