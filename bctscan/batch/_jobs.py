@@ -11,6 +11,7 @@ saved in ``result.json``.
 from __future__ import annotations
 
 import json
+import logging
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -24,6 +25,8 @@ from bctscan._models import check_schema_version
 from bctscan.errors import BctscanError, InputError
 from bctscan.io import atomic_write_bytes
 from bctscan.rig._capture_folder import CAPTURE_META, CaptureFolder
+
+log = logging.getLogger(__name__)
 
 #: Schema of a batch result's ``result.json`` this bctscan writes, and the newest it reads.
 RESULT_SCHEMA_VERSION = 1
@@ -297,8 +300,8 @@ def check_capture_surface(
     Raises
     ------
     BctscanError
-        When the surface cannot be checked (the same refusal the app shows); a true surface
-        that cannot be read.
+        When the surface cannot be checked (the same refusal the app shows). A true surface
+        that cannot be read is logged and left out, as the app does.
     """
     from bctscan._json import jsonable
     from bctscan.assess import check_surface
@@ -310,7 +313,10 @@ def check_capture_surface(
     if (folder / "truth" / "truth.npz").is_file():
         from bctscan.sim import load_truth
 
-        truth = load_truth(folder)
+        try:
+            truth = load_truth(folder)
+        except BctscanError:  # as in the app: the truth is a bonus, it never blocks a result
+            log.exception("could not read the ground truth of %s", folder)
     side = next(iter(sorted(folder.glob("side.*"))), None)  # not used when there is a truth
     found = check_surface(vertices, faces, truth=truth, side_image=side)
     return {

@@ -134,6 +134,21 @@ def test_batch_checks_a_virtual_capture_against_its_truth_as_the_app_does(
     assert check["metrics"]["accuracy"]["mean"] < 1.0  # mm
 
 
+def test_a_damaged_truth_is_left_out_of_the_check_as_in_the_app(tmp_path, caplog):
+    from bctscan.batch import check_capture_surface
+
+    (tmp_path / "truth").mkdir()
+    (tmp_path / "truth" / "truth.npz").write_bytes(b"not a zip file")
+    v = np.array([[0.0, 0, 1000], [10, 0, 1000], [0, 10, 1000]])
+    check = check_capture_surface(v, np.array([[0, 1, 2]]), tmp_path)
+    assert check == {
+        "metrics": {},
+        "summary": "",
+        "note": "No side view or reference for this scan, so no contour error.",
+    }
+    assert "could not read the ground truth" in caplog.text
+
+
 def test_batch_on_a_folder_without_captures_is_a_clear_error(tmp_path, calib_file, capsys):
     (tmp_path / "empty").mkdir()
     assert (
