@@ -18,7 +18,7 @@ rig is passed in.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -275,7 +275,7 @@ def run_assistant(
     targets: ExposureTargets | None = None,
     projector_gamma: float = 1.0,
     class_bounds: tuple[float, float] = CLASS_BOUNDS_EV,
-    controls: dict[str, object] | None = None,
+    controls: Mapping[str, object] | None = None,
     progress: Callable[[ShotRecord], None] | None = None,
 ) -> AssistantResult:
     """Take test pairs until both cameras are well exposed, or ``max_shots`` are spent.
