@@ -82,14 +82,18 @@ params, code version), so reprocessing adds a new result beside the old one::
     study.mesh_bytes(r)                  # PLY bytes, checked; r.mesh_path is the file
     study.find_reconstruction(study.result_key(c, params, calibration=cal))   # cache lookup
 
-Accepting a scan is one operation that may be repeated: what is already stored (the
-calibration, the capture, the result key) is reused, the rest completed, the same records
-returned, so a save that failed (disk full) is finished by saving again::
+Accepting a scan is one database transaction (its files written and placed first) that may
+be repeated: what is already stored (the calibration, the capture, the result key) is
+reused, the rest completed, the same records returned; a failure anywhere stores nothing of
+it, and saving again finishes it. The visit's landmarks can go in the same transaction::
 
     saved = study.save_scan(v, "captures/2026-03-31T10-02", ply_bytes, params=params,
                             calibration="cal.json", capture_qa={"skew_ok": True},
                             metrics={"coverage": 0.93}, timings=recon.timings, qa=recon.qa)
     saved.capture, saved.calibration, saved.reconstruction
+    study.accept_result(v, folder, ply_bytes, recon, calibration=cal,
+                        landmarks=landmarks.as_dict())   # the app's Accept
+    study.visit_landmarks(v)     # {"landmarks": ..., "placed_by", "placed_at", "reconstruction_id"}
 
 Trash (recorded, reversible), audit, verify, export/import::
 
@@ -132,7 +136,7 @@ processes may write to one study at once.
 """
 
 from bctscan.store._common import STUDY_ID_RE, STUDY_ID_RULE, check_study_id
-from bctscan.store._export import ExportSummary, ImportSummary
+from bctscan.store._exchange import ExportSummary, ImportSummary
 from bctscan.store._keys import result_key, result_key_for_files
 from bctscan.store._models import ROLES, VISIT_KINDS
 from bctscan.store._records import (

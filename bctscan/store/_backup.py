@@ -26,6 +26,7 @@ import stat
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 from urllib.parse import quote
 
 from sqlalchemy import create_engine, event, inspect, select, text
@@ -35,6 +36,9 @@ from sqlalchemy.orm import Session
 from bctscan.errors import StoreError
 from bctscan.rig._capture_folder import _fsync_dir
 from bctscan.store._archive import fsync_tree, os_error
+
+if TYPE_CHECKING:
+    from bctscan.store._base import StudyBase
 
 CHUNK = 1 << 20
 
@@ -75,7 +79,7 @@ def _copy_checked(src: Path, dest: Path, digest: str) -> int:
     return n
 
 
-def backup_study(study, dest: Path) -> BackupSummary:
+def backup_study(study: StudyBase, dest: Path) -> BackupSummary:
     """Write a consistent copy of ``study`` (database + archive) as the new folder ``dest``.
 
     Parameters

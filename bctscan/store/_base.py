@@ -48,7 +48,7 @@ from bctscan.store._records import (
 
 T = TypeVar("T")
 #: The tables whose rows are looked up by id (:meth:`StudyBase._get`).
-Row = TypeVar("Row", PatientRow, VisitRow, CaptureRow, CalibrationRow, ReconstructionRow)
+Row = TypeVar("Row", bound=PatientRow | VisitRow | CaptureRow | CalibrationRow | ReconstructionRow)
 
 
 class StudyBase:

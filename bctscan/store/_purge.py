@@ -25,11 +25,16 @@ from __future__ import annotations
 import json
 import uuid
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from sqlalchemy import delete, select, text, update
 from sqlalchemy.orm import Session
 
 from bctscan.errors import StoreError
+
+if TYPE_CHECKING:
+    from bctscan.store._base import StudyBase
+    from bctscan.store._records import Patient
 
 
 @dataclass(frozen=True)
@@ -45,7 +50,7 @@ class PurgeSummary:
     compacted: bool  #: the SQLite file was vacuumed and its WAL emptied
 
 
-def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
+def purge_patient(study: StudyBase, patient: Patient | str, *, reason: str) -> PurgeSummary:
     """Delete ``patient`` for good (admin only, audited); see the module docstring.
 
     Parameters
@@ -169,7 +174,7 @@ def purge_patient(study, patient, *, reason: str) -> PurgeSummary:
     return PurgeSummary(tomb_id, n_visits, n_caps, n_recs, folders, n_red, compact(study))
 
 
-def finish_pending(study) -> int:
+def finish_pending(study: StudyBase) -> int:
     """Delete the archive folders that committed purges still list.
 
     Parameters
@@ -193,7 +198,7 @@ def finish_pending(study) -> int:
 
     rows = study._tx(
         lambda s: [
-            (t.id, list(t.pending))
+            (t.id, list(t.pending or []))
             for t in s.scalars(
                 select(PurgeTombstoneRow).where(PurgeTombstoneRow.pending.is_not(None))
             )
@@ -226,7 +231,7 @@ def finish_pending(study) -> int:
     return done
 
 
-def compact(study) -> bool:
+def compact(study: StudyBase) -> bool:
     """SQLite: VACUUM and truncate the WAL, so deleted bytes leave the files.
 
     Parameters
@@ -246,6 +251,7 @@ def compact(study) -> bool:
     raw = study._engine.raw_connection()
     try:
         con = raw.driver_connection
+        assert con is not None  # a connection just opened
         con.execute("PRAGMA secure_delete = ON")
         con.execute("VACUUM")
         busy = con.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0]

@@ -1,10 +1,12 @@
 """The :class:`Study`: one database + one archive, used through plain records.
 
-The class is assembled from one part per responsibility: operators and login (``_auth``),
-patients, identities and visits (``_patients``), calibrations and captures (``_captures``),
-results and the Accept of a scan (``_results``, keyed by ``_keys``), verification
-(``_verify``); here: opening and creating a study, the transactions and audit every part
-uses, the trash, the audit trail and export.
+The class is assembled from one part per responsibility, each a mixin on
+:class:`~bctscan.store._base.StudyBase` (the transactions, login checks, audit and records
+every part uses): operators and login (``_auth``), patients and visits (``_patients``),
+their identities (``_identities``), calibrations (``_calibrations``), captures
+(``_captures``), results (``_results``, keyed by ``_keys``), the Accept of a scan
+(``_accept``), landmarks (``_landmarks``), verification (``_verify``) and the trash
+(``_trash``). Here: opening and creating a study, its audit trail, export and import.
 """
 
 from __future__ import annotations
@@ -20,13 +22,13 @@ from sqlalchemy.orm import Session
 
 from bctscan.errors import (
     BctscanError,
-    InputError,
     StoreError,
     StudyExistsError,
     StudyNotFoundError,
 )
 from bctscan.store import _db
 from bctscan.store import _identity as _idkey
+from bctscan.store._accept import AcceptMixin
 from bctscan.store._archive import Archive, os_error
 from bctscan.store._auth import OperatorsMixin
 from bctscan.store._common import (
@@ -36,28 +38,19 @@ from bctscan.store._common import (
     _new_id,
     default_location,
 )
+from bctscan.store._exchange import ExportSummary, ImportSummary
 from bctscan.store._landmarks import LandmarksMixin
 from bctscan.store._models import (
     AuditRow,
-    CalibrationRow,
-    CaptureRow,
-    PatientRow,
-    ReconstructionRow,
     StudyMeta,
-    VisitRow,
-    utcnow,
 )
 from bctscan.store._records import (
     AuditEvent,
-    Calibration,
-    Capture,
     Patient,
-    StoredReconstruction,
-    Visit,
     aware,
     utc,
 )
-from bctscan.store._results import ResultsMixin
+from bctscan.store._trash import TrashMixin
 from bctscan.store._verify import VerifyMixin
 
 
@@ -123,11 +116,7 @@ def _refuse_foreign(db: Path) -> None:
         )
 
 
-#: What can be moved to the trash and restored.
-Trashable = Patient | Visit | Capture | StoredReconstruction | Calibration
-
-
-class Study(OperatorsMixin, ResultsMixin, VerifyMixin, LandmarksMixin):
+class Study(OperatorsMixin, AcceptMixin, VerifyMixin, LandmarksMixin, TrashMixin):
     """A clinical study: database (SQLite or PostgreSQL) + immutable file archive.
 
     Get one from :meth:`Study.open` or :meth:`Study.create` (the constructor is
@@ -372,133 +361,6 @@ class Study(OperatorsMixin, ResultsMixin, VerifyMixin, LandmarksMixin):
     def __exit__(self, *exc) -> None:
         self.close()
 
-    # ------------------------------------------------------------------ trash --------
-    _TRASHABLE = {
-        Patient: (PatientRow, "patient"),
-        Visit: (VisitRow, "visit"),
-        Capture: (CaptureRow, "capture"),
-        StoredReconstruction: (ReconstructionRow, "reconstruction"),
-        Calibration: (CalibrationRow, "calibration"),
-    }
-    _BY_NAME = {name: model for model, name in _TRASHABLE.values()}
-
-    def _resolve(self, item, kind: str | None):
-        if kind is not None:
-            if kind not in self._BY_NAME:
-                raise InputError(f"cannot trash a {kind!r}; use one of {', '.join(self._BY_NAME)}")
-            return self._BY_NAME[kind], kind
-        if type(item) not in self._TRASHABLE:
-            raise InputError(
-                f"cannot trash {item!r}: "
-                "give a Patient, Visit, Capture, StoredReconstruction or Calibration"
-            )
-        return self._TRASHABLE[type(item)]
-
-    def trash(self, item: Trashable | str, *, kind: str | None = None) -> None:
-        """Move a patient, visit, capture, reconstruction or calibration to the trash.
-
-        It disappears from listings, its files stay, :meth:`restore` brings it back.
-        Recorded as 'delete' in the audit log; trashing an item already in the trash
-        changes nothing.
-
-        Parameters
-        ----------
-        item : Patient, Visit, Capture, StoredReconstruction, Calibration or str
-            The record, or its id with ``kind``.
-        kind : {"patient", "visit", "capture", "reconstruction", "calibration"}, optional
-            What ``item`` is, when it is an id.
-
-        Raises
-        ------
-        bctscan.errors.InputError
-            An unknown ``kind``, or an id without one.
-        bctscan.errors.StoreError
-            Nobody is logged in, the operator may not trash this kind, or the item is not
-            in the study.
-        """
-        self._set_trashed(item, kind, True)
-
-    def restore(self, item: Trashable | str, *, kind: str | None = None) -> None:
-        """Take an item out of the trash (recorded as 'restore').
-
-        Parameters
-        ----------
-        item : Patient, Visit, Capture, StoredReconstruction, Calibration or str
-            The record, or its id with ``kind``.
-        kind : {"patient", "visit", "capture", "reconstruction", "calibration"}, optional
-            What ``item`` is, when it is an id.
-
-        Raises
-        ------
-        bctscan.errors.InputError
-            An unknown ``kind``, or an id without one.
-        bctscan.errors.StoreError
-            As :meth:`trash`.
-        """
-        self._set_trashed(item, kind, False)
-
-    def _set_trashed(self, item, kind, trashed: bool) -> None:
-        model, name = self._resolve(item, kind)
-        verb = "delete" if trashed else "restore"
-        op = self._require(
-            f"{verb} {name}s", "trash-result" if name == "reconstruction" else "trash"
-        )
-
-        def fn(s: Session):
-            row = self._get(s, model, item, name, for_update=True)
-            if (row.trashed_at is not None) == trashed:
-                return
-            row.trashed_at = utcnow() if trashed else None
-            row.trashed_by = op.id if trashed else None
-            self._audit(s, verb, name, row.id)
-
-        self._tx(fn)
-
-    def trashed(self) -> list[Trashable]:
-        """List everything in the trash.
-
-        Returns
-        -------
-        list
-            The trashed patients, then visits, captures, reconstructions and calibrations
-            (their record types).
-
-        Raises
-        ------
-        bctscan.errors.StoreError
-            Nobody is logged in.
-        """
-        self._require("list the trash")
-
-        def fn(s: Session) -> list[Trashable]:
-            out: list[Trashable] = [
-                self._patient(r)
-                for r in s.scalars(select(PatientRow).where(PatientRow.trashed_at.is_not(None)))
-            ]
-            out += [
-                self._visit(r)
-                for r in s.scalars(select(VisitRow).where(VisitRow.trashed_at.is_not(None)))
-            ]
-            out += [
-                self._capture(s, r)
-                for r in s.scalars(select(CaptureRow).where(CaptureRow.trashed_at.is_not(None)))
-            ]
-            out += [
-                self._recon(r)
-                for r in s.scalars(
-                    select(ReconstructionRow).where(ReconstructionRow.trashed_at.is_not(None))
-                )
-            ]
-            out += [
-                self._calibration(r)
-                for r in s.scalars(
-                    select(CalibrationRow).where(CalibrationRow.trashed_at.is_not(None))
-                )
-            ]
-            return out
-
-        return self._tx(fn, write=False)
-
     # ------------------------------------------------------------------ audit --------
     def audit(self, *, entity_id: str | None = None, limit: int = 200) -> list[AuditEvent]:
         """List audit events, newest first (researcher/admin).
@@ -555,7 +417,7 @@ class Study(OperatorsMixin, ResultsMixin, VerifyMixin, LandmarksMixin):
         identified: bool = False,
         include_trashed: bool = False,
         include_notes: bool = False,
-    ):
+    ) -> ExportSummary:
         """Write a zip of some patients (default: all) with a manifest and checksums.
 
         De-identified by default (DICOM PS3.15 Annex E, Basic profile with modified dates:
@@ -598,7 +460,7 @@ class Study(OperatorsMixin, ResultsMixin, VerifyMixin, LandmarksMixin):
             include_notes=include_notes,
         )
 
-    def import_zip(self, src: str | os.PathLike):
+    def import_zip(self, src: str | os.PathLike) -> ImportSummary:
         """Import an export made by :meth:`export`, keeping its IDs, and verify it (admin).
 
         Parameters
@@ -617,6 +479,6 @@ class Study(OperatorsMixin, ResultsMixin, VerifyMixin, LandmarksMixin):
             Not allowed, a damaged or unsafe zip, a row that conflicts with one here
             (refused before anything is imported), or a file that did not arrive intact.
         """
-        from bctscan.store._export import import_study
+        from bctscan.store._import import import_study
 
         return import_study(self, Path(src))

@@ -30,6 +30,8 @@ from bctscan.store._records import (
 )
 
 if TYPE_CHECKING:
+    from bctscan.store._backup import BackupSummary
+    from bctscan.store._purge import PurgeSummary
     from bctscan.store._study import Study
 
 
@@ -170,7 +172,7 @@ class VerifyMixin(StudyBase):
 
         return open_read_only(cls, location, archive)
 
-    def backup(self, dest: str | os.PathLike):
+    def backup(self, dest: str | os.PathLike) -> BackupSummary:
         """Write a consistent copy of this SQLite study as the new study folder ``dest``.
 
         A database snapshot + every archive file it lists, each checksum re-checked, fsynced;
@@ -191,7 +193,7 @@ class VerifyMixin(StudyBase):
 
         return backup_study(self, Path(dest))
 
-    def purge_patient(self, patient: Patient | str, *, reason: str):
+    def purge_patient(self, patient: Patient | str, *, reason: str) -> PurgeSummary:
         """Consent withdrawn: delete the patient and everything recorded of them for good.
 
         The patient, identity, visits, captures, results and their archive folders (admin

@@ -21,7 +21,8 @@ from bctscan.rig._devices import Frame
 from bctscan.rig._profile import CameraSpec, RigProfile
 from bctscan.rig._rig import StereoShot
 from bctscan.store import Identity, Study
-from bctscan.store._deid import clean_jpeg, clean_png, clean_tiff, random_offset
+from bctscan.store._clean import clean_jpeg, clean_png, clean_tiff
+from bctscan.store._deid import random_offset
 from tests.store.store_helpers import PASSWORD
 
 NAME, PHONE, HOSPITAL_NO = "Mary Smith", "0612345678", "HN-7734521"

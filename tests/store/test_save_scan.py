@@ -12,6 +12,7 @@ import errno
 import numpy as np
 import pytest
 
+import bctscan.store._accept as accept_module
 import bctscan.store._results as st
 from bctscan.errors import StoreError
 from bctscan.rig._capture_folder import write_capture
@@ -235,7 +236,7 @@ def test_accept_is_one_transaction_a_failure_inside_it_leaves_nothing(
         raise OperationalError("INSERT ...", {}, Exception("disk I/O error"))
 
     if step == "landmarks":
-        monkeypatch.setattr(st, "write_landmarks", fails)
+        monkeypatch.setattr(accept_module, "write_landmarks", fails)
     else:
         monkeypatch.setattr(st.ResultsMixin, "_insert_reconstruction", fails)
     accept = dict(calibration=cal_path, capture_qa={"ok": True}, landmarks=_landmark_doc())
