@@ -57,9 +57,9 @@ def store_path(profile_path: str) -> Path:
 def _controls(rig) -> dict:
     """Per camera, what sets its shutter and ISO (the profile's settings read back, as
     ``bctscan exposure``), for cameras that take settings by profile."""
-    from bctscan.cli.exposure import _controls as cli_controls
+    from bctscan.exposure_controls import exposure_controls
 
-    return cli_controls(rig)
+    return exposure_controls(rig)
 
 
 def run_check(

@@ -79,95 +79,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-class SettingsControl:
-    """A camera that sets and reads back its settings, seen as ``exposure()``/``set_exposure()``.
-
-    The camera has ``configure(CameraSettings)`` and ``read_settings()`` returning a report
-    with ``value(setting)`` and ``problems()``, as the gphoto2 DSLRs do; this adapter offers
-    ``exposure()`` / ``set_exposure(shutter_s, iso)`` over them.
-
-    Parameters
-    ----------
-    camera : object
-    base : CameraSettings
-        The profile's settings for this camera; only the shutter time and ISO change.
-    """
-
-    def __init__(self, camera, base) -> None:
-        self.camera = camera
-        self.base = base
-
-    @staticmethod
-    def _read(report) -> tuple[float, float] | None:
-        from bctscan.rig._profile import parse_shutter
-
-        t = parse_shutter(report.value("shutter") or "")
-        try:
-            iso = float(report.value("iso") or "")
-        except ValueError:
-            iso = None
-        return (t, iso) if t and iso else None
-
-    def exposure(self) -> tuple[float, float] | None:
-        """The camera's shutter time and ISO, read back from it.
-
-        Returns
-        -------
-        tuple of (float, float) or None
-            ``(shutter_s, iso)``; None when the camera does not report both.
-        """
-        return self._read(self.camera.read_settings())
-
-    def set_exposure(self, shutter_s: float, iso: float) -> tuple[float, float]:
-        """Set the shutter time and ISO (the profile's other settings unchanged).
-
-        Parameters
-        ----------
-        shutter_s : float
-            Shutter time, s.
-        iso : float
-            ISO sensitivity.
-
-        Returns
-        -------
-        tuple of (float, float)
-            ``(shutter_s, iso)`` as the camera reports them afterwards.
-
-        Raises
-        ------
-        DeviceError
-            If the camera does not report them after setting.
-        """
-        from bctscan.errors import DeviceError
-        from bctscan.recon._assistant import Exposure
-
-        text = Exposure(shutter_s, iso).shutter_text
-        report = self.camera.configure(
-            self.base.model_copy(update={"shutter": text, "iso": int(round(iso))})
-        )
-        got = self._read(report)
-        if got is None:
-            raise DeviceError(
-                f"{getattr(self.camera, 'name', 'the camera')} does not report its shutter time "
-                f"and ISO after setting them; set {text} s, ISO {iso:g} on the camera by hand"
-            )
-        return got
-
-
-def _controls(rig) -> dict:
-    """Adapters for cameras that set their settings by profile (:class:`SettingsControl`)."""
-    out = {}
-    for role in ("left", "right"):
-        cam = getattr(rig, role)
-        if (
-            not callable(getattr(cam, "set_exposure", None))
-            and callable(getattr(cam, "configure", None))
-            and callable(getattr(cam, "read_settings", None))
-        ):
-            out[role] = SettingsControl(cam, rig.profile.settings_for(role))
-    return out
-
-
 def _store_path(args, profile_path: Path | None) -> Path | None:
     if args.store:
         return Path(args.store)
@@ -193,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
         ``--apply``), 1 when ``--apply`` did not get there.
     """
     from bctscan.cli.rig import CommandLineProjector, close_cameras, open_cli_rig
+    from bctscan.exposure_controls import exposure_controls
     from bctscan.recon._assistant import (
         CLASS_BOUNDS_EV,
         Exposure,
@@ -271,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
             fallback=fallback,
             projector_gamma=gamma,
             class_bounds=store.class_bounds if store is not None else CLASS_BOUNDS_EV,
-            controls=_controls(rig),
+            controls=exposure_controls(rig),
             limits=limits,
             progress=show,
         )

@@ -285,7 +285,7 @@ def test_cli_applies_on_the_virtual_rig_and_remembers_the_patient(tmp_path, caps
 def test_a_dslr_that_sets_and_reads_back_its_settings_is_driven_through_them():
     """A camera with configure()/read_settings() (the gphoto2 DSLRs): the proposal is set as
     profile settings with only shutter and ISO changed, and what it read back is used."""
-    from bctscan.cli.exposure import SettingsControl
+    from bctscan.exposure_controls import SettingsControl
     from bctscan.rig import CameraSettings
     from bctscan.rig._settings import SettingResult, SettingsReport
 
