@@ -21,7 +21,7 @@ from bctscan.errors import InputError
 if TYPE_CHECKING:
     from bctscan.assess import FollowupResult, Landmarks, Measures
     from bctscan.calib import StereoCalibration
-    from bctscan.store import Capture, StoredReconstruction, Study, Visit
+    from bctscan.store import Calibration, Capture, StoredReconstruction, Study, Visit
 
 
 @dataclass
@@ -156,7 +156,7 @@ def ensure_result(
             if isinstance(calibration, StereoCalibration)
             else StereoCalibration.load(calibration)
         )
-        cal_rec: Any = study.add_calibration(calibration)
+        cal_rec: Calibration | str = study.add_calibration(calibration)
     elif capture.calibration_id:
         cal_rec = capture.calibration_id
         cal = study.load_calibration(cal_rec)
