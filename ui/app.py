@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import cast
 
 _T0 = time.perf_counter()
 
@@ -52,10 +53,10 @@ def make_app(argv: list[str] | None = None):
     """The QApplication, configured (names for QSettings/QStandardPaths, style, log, hooks)."""
     from PySide6.QtWidgets import QApplication
 
-    from bctscan_ui.errors import install_excepthook
-    from bctscan_ui.logsetup import setup_logging
+    from .errors import install_excepthook
+    from .logsetup import setup_logging
 
-    app = QApplication.instance()
+    app = cast(QApplication | None, QApplication.instance())
     if app is None:
         app = QApplication(list(argv) if argv is not None else sys.argv[:1])
     app.setOrganizationName("bctscan")
@@ -88,7 +89,7 @@ def self_check() -> list[tuple[bool, str]]:
     out = []
     t = time.perf_counter()
     try:
-        from bctscan_ui.procworker import shared
+        from .procworker import shared
 
         shared().warm(("bctscan.recon", "bctscan.store"))
         out.append((True, f"processing helper process answered in {time.perf_counter() - t:.1f} s"))
@@ -98,7 +99,7 @@ def self_check() -> list[tuple[bool, str]]:
         import pyvista
         import pyvistaqt  # noqa: F401
 
-        plotter = pyvista.Plotter(off_screen=True, window_size=(64, 64))
+        plotter = pyvista.Plotter(off_screen=True, window_size=[64, 64])
         sphere = (
             pyvista.Sphere()
         )  # drawn as the result view draws a surface: a colour map and its bar
@@ -147,8 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     app = make_app()
     from PySide6.QtCore import QTimer
 
-    from bctscan_ui.main_window import MainWindow
-    from bctscan_ui.settings import Settings
+    from .main_window import MainWindow
+    from .settings import Settings
 
     settings = Settings()
     if args.scene:
@@ -179,8 +180,8 @@ def main(argv: list[str] | None = None) -> int:
 
         QTimer.singleShot(0, done)
     rc = app.exec()
-    from bctscan_ui.procworker import stop_shared
-    from bctscan_ui.workers import cancel_all
+    from .procworker import stop_shared
+    from .workers import cancel_all
 
     stop_shared()
     cancel_all(wait_ms=60000)  # no worker thread may outlive the app

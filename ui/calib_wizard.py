@@ -30,9 +30,10 @@ from PySide6.QtWidgets import (
 )
 
 from bctscan.errors import BctscanError
-from bctscan_ui import errors
-from bctscan_ui.settings import Settings
-from bctscan_ui.workers import Job
+
+from . import errors
+from .settings import Settings
+from .workers import Job
 
 log = logging.getLogger("bctscan_ui.calib")
 
@@ -315,7 +316,7 @@ class CalibrationWizard(QDialog):
 
     def take_virtual(self) -> None:
         """Render the virtual rig's chessboard poses and add them all."""
-        from bctscan_ui.rigs import virtual_board, virtual_calibration_pairs
+        from .rigs import virtual_board, virtual_calibration_pairs
 
         rig = self.rig
         board = virtual_board(rig)
@@ -328,12 +329,20 @@ class CalibrationWizard(QDialog):
             return virtual_calibration_pairs(rig, progress)
 
         self.job = Job(work, "calib-virtual", self)
-        self.job.done.connect(lambda pairs: (self.verdict.setText(""), self.queue.extend(pairs)))
+        self.job.done.connect(self._queue_pairs)
         self.job.failed.connect(
             lambda exc: errors.report(exc, title="Virtual chessboard views", parent=self)
         )
-        self.job.finished.connect(lambda: (self.take_pair.setEnabled(True), self._next()))
+        self.job.finished.connect(self._pairs_taken)
         self.job.start()
+
+    def _queue_pairs(self, pairs) -> None:
+        self.verdict.setText("")
+        self.queue.extend(pairs)
+
+    def _pairs_taken(self) -> None:
+        self.take_pair.setEnabled(True)
+        self._next()
 
     def _busy(self) -> bool:
         return self.job is not None and self.job.is_running()

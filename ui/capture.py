@@ -106,7 +106,7 @@ class CapturePage(QWidget):
         outer.addLayout(top)
         self.preview = PreviewView()
         outer.addWidget(self.preview, 1)
-        from bctscan_ui.exposure_check import ExposurePanel
+        from .exposure_check import ExposurePanel
 
         self.exposure = ExposurePanel()
         outer.addWidget(self.exposure)

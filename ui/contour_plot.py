@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
-from bctscan_ui.model import ContourData
+from .model import ContourData
 
 
 def draw_contour(ax, data: ContourData) -> None:
@@ -35,7 +37,7 @@ class ContourPlot(QWidget):
         self.setObjectName("contourPlot")
         self._layout = QVBoxLayout(self)
         self._layout.setContentsMargins(0, 0, 0, 0)
-        self.canvas = None
+        self.canvas: Any = None  # matplotlib's FigureCanvasQTAgg, made when first needed
         self.setMinimumWidth(340)
         self.note = QLabel("")
         self.note.setWordWrap(True)

@@ -62,7 +62,8 @@ def explain(exc: BaseException) -> tuple[str, str]:
         ReconstructionError,
         StoreError,
     )
-    from bctscan_ui.logsetup import log_path
+
+    from .logsetup import log_path
 
     if isinstance(exc, BctscanError):
         todo = {

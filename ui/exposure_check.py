@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from PySide6.QtCore import Signal
 from PySide6.QtWidgets import QFrame, QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget
@@ -39,7 +40,7 @@ class CheckOutcome:
         Where the test pairs started from, in words ("" for the cameras' own settings).
     """
 
-    result: object
+    result: Any  # bctscan.recon's AssistantResult (imported with the check, not at start-up)
     remote: bool
     store_path: Path | None = None
     started_from: str = ""

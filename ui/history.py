@@ -166,25 +166,27 @@ def load_stored_result(study, study_id: str, visit, label: str) -> StoredResult:
     NewerResultError
         The result was made by a newer bctscan.
     """
+    from bctscan.clinic import stored_mesh
     from bctscan.errors import StoreError
-    from bctscan_ui.study import mesh_from_ply, newest_result
+
+    from .study import newest_result
 
     found = newest_result(study, visit)
     if found is None:
         raise StoreError(f"the visit {label} has no stored result to open")
     capture, recon = found
     check_version(recon)
-    vertices, faces = mesh_from_ply(study.mesh_bytes(recon))
+    vertices, faces = stored_mesh(study, recon)
     folder = study.capture_folder(capture)  # every file checked against its checksum
     landmarks, record = stored_landmarks(study, visit, recon)
     previous = None
     earlier = study.previous_surface(visit.patient_id, visit)
     if earlier is not None:
-        from bctscan_ui.study import KIND_LABELS
+        from .study import KIND_LABELS
 
         pv, precon = earlier
         check_version(precon)
-        p_vertices, p_faces = mesh_from_ply(study.mesh_bytes(precon))
+        p_vertices, p_faces = stored_mesh(study, precon)
         previous = (p_vertices, p_faces, f"{KIND_LABELS.get(pv.kind, pv.kind)} {pv.date}")
     return StoredResult(
         study_id,
@@ -325,8 +327,9 @@ def measures_of(study, visit, recon, *, cancel=None) -> dict[str, Any]:
     dict
         As :func:`measure_surface`.
     """
-    from bctscan_ui.procworker import measuring
-    from bctscan_ui.study import mesh_from_ply
+    from bctscan.clinic import stored_mesh
+
+    from .procworker import measuring
 
     landmarks, record = stored_landmarks(study, visit, recon)
     key = measures_key(recon, record)
@@ -334,7 +337,7 @@ def measures_of(study, visit, recon, *, cancel=None) -> dict[str, Any]:
     if found is not None:
         return found
     check_version(recon)
-    v, f = mesh_from_ply(study.mesh_bytes(recon))
+    v, f = stored_mesh(study, recon)
     doc = landmarks.as_dict() if landmarks is not None else None
     found = measuring().call("bctscan_ui.history:measure_surface", v, f, doc, cancel=cancel)
     keep_measures(key, found)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from bctscan_ui.workers import Job
+from .workers import Job
 
 
 class JobRegistry(dict):

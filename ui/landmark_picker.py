@@ -10,6 +10,8 @@ while "Place by clicking" is down.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from PySide6.QtCore import Signal
 from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QPushButton, QWidget
@@ -103,7 +105,7 @@ class LandmarkPanel(QWidget):
         self.setObjectName("landmarkPanel")
         self.mesh_view = mesh_view
         self.editor: LandmarkEditor | None = None
-        self._store = None
+        self._store: tuple[Any, str | None, str | None] | None = None
         row = QHBoxLayout(self)
         row.setContentsMargins(0, 0, 0, 0)
         self.place_button = QPushButton("Place by clicking")
@@ -133,7 +135,7 @@ class LandmarkPanel(QWidget):
         self.status.setText((f"saved by {saved_by}; " if saved_by else "") + self._words())
         self.draw()
 
-    def set_store(self, study, visit_id: str, reconstruction_id: str | None = None) -> None:
+    def set_store(self, study, visit_id: str | None, reconstruction_id: str | None = None) -> None:
         """Save into this study's visit directly (the study logged in as the operator); a
         ``None`` study: Save asks the window (``save_requested``)."""
         self._store = None if study is None else (study, visit_id, reconstruction_id)
@@ -196,7 +198,7 @@ class LandmarkPanel(QWidget):
         try:  # the study decides who may (the logged-in operator's role)
             rec = study.save_visit_landmarks(visit_id, doc, reconstruction=rid)
         except Exception as exc:  # noqa: BLE001  the store's refusals and errors, all shown
-            from bctscan_ui.errors import report
+            from .errors import report
 
             self.status.setText("not saved; " + self._words())
             report(exc, title="The landmarks could not be saved", parent=self)

@@ -81,7 +81,7 @@ class LoginDialog(QDialog):
             else:
                 op = self.adapter.login(user, pw)
         except BctscanError as exc:
-            from bctscan_ui.lock import refusal_text
+            from .lock import refusal_text
 
             self.message.setText(refusal_text(exc))
             self.password.clear()

@@ -27,25 +27,25 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from bctscan_ui import errors
-from bctscan_ui.capture import CapturePage
-from bctscan_ui.jobs import JobRegistry
-from bctscan_ui.menus import MenusMixin
-from bctscan_ui.pages import PagesMixin
-from bctscan_ui.patient import PatientPanel
-from bctscan_ui.projector import QtProjector
-from bctscan_ui.result import ResultView
-from bctscan_ui.review import ReviewPage
-from bctscan_ui.rig_status import RigStatusBar
-from bctscan_ui.session import (
+from . import errors
+from .capture import CapturePage
+from .jobs import JobRegistry
+from .menus import MenusMixin
+from .pages import PagesMixin
+from .patient import PatientPanel
+from .projector import QtProjector
+from .result import ResultView
+from .review import ReviewPage
+from .rig_status import RigStatusBar
+from .session import (
     PROCESSING,
     Session,
 )
-from bctscan_ui.session import QA as QA_STATE
-from bctscan_ui.session import RESULT as RESULT_STATE
-from bctscan_ui.settings import Settings
-from bctscan_ui.study_access import StudyAccessMixin
-from bctscan_ui.window_common import (  # noqa: F401  (re-exported: tests and ui.session name them here)
+from .session import QA as QA_STATE
+from .session import RESULT as RESULT_STATE
+from .settings import Settings
+from .study_access import StudyAccessMixin
+from .window_common import (  # noqa: F401  (re-exported: tests and ui.session name them here)
     CAPTURE,
     DEFAULT_SIZE,
     PATIENT,
@@ -57,7 +57,7 @@ from bctscan_ui.window_common import (  # noqa: F401  (re-exported: tests and ui
     default_size,
     remove_working_capture,
 )
-from bctscan_ui.workers import Job, cancel_all
+from .workers import Job, cancel_all
 
 log = logging.getLogger("bctscan_ui.main")
 
@@ -160,15 +160,17 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
 
         self._build_menus()
         self._build_keys()
-        from bctscan_ui.lock import IdleWatcher
+        from .lock import IdleWatcher
 
         self.idle = IdleWatcher(self.settings.idle_lock_minutes, self)
         self.idle.idle.connect(self.lock)
         self.idle.stop()  # counts from the first login
         from PySide6.QtWidgets import QApplication
 
-        QApplication.instance().installEventFilter(self.idle)
-        QApplication.instance().installEventFilter(self)  # Enter presses the focused button
+        app = QApplication.instance()
+        assert app is not None  # a window is only made inside the application
+        app.installEventFilter(self.idle)
+        app.installEventFilter(self)  # Enter presses the focused button
         self.status_timer = QTimer(self)
         self.status_timer.setInterval(STATUS_INTERVAL_MS)
         self.status_timer.timeout.connect(self.refresh_status)
@@ -187,7 +189,7 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         def work(progress, cancel):
             import importlib
 
-            from bctscan_ui.procworker import shared
+            from .procworker import shared
 
             # the worker process: the pipeline and the comparisons run there
             shared().warm(
@@ -315,8 +317,8 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         opener = self._rig_opener
 
         def work(progress, cancel):
-            from bctscan_ui.exposure_check import stored_white_level, with_white_level
-            from bctscan_ui.rigs import open_rig
+            from .exposure_check import stored_white_level, with_white_level
+            from .rigs import open_rig
 
             if opener is not None:
                 handle = opener(settings, projector)
@@ -342,7 +344,7 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
             self.configure_cameras()
 
     def _rig_failed(self, exc) -> None:
-        from bctscan_ui.rigs import RigHandle
+        from .rigs import RigHandle
 
         self.fail(exc, "The rig could not be opened")
         self._rig_opened(RigHandle(None, "none", problems=[f"no rig: {exc}"]))
@@ -353,7 +355,7 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         handle, calib, note = self.handle, self.settings.calibration, self.projector.note
 
         def work(progress, cancel):
-            from bctscan_ui.rig_status import calibration_item, collect_state
+            from .rig_status import calibration_item, collect_state
 
             state = collect_state(handle, calib, note)
             _, _, cal = calibration_item(calib)
@@ -401,11 +403,13 @@ class MainWindow(MenusMixin, StudyAccessMixin, PagesMixin, QMainWindow):
         self.idle.stop()
         from PySide6.QtWidgets import QApplication
 
-        QApplication.instance().removeEventFilter(self.idle)
-        QApplication.instance().removeEventFilter(self)
+        app = QApplication.instance()
+        if app is not None:
+            app.removeEventFilter(self.idle)
+            app.removeEventFilter(self)
         self.status_timer.stop()
         self.preview_timer.stop()
-        from bctscan_ui.procworker import stop_shared
+        from .procworker import stop_shared
 
         for job in list(self.jobs.values()):
             job.cancel()

@@ -10,10 +10,12 @@ import logging
 from PySide6.QtCore import QUrl
 from PySide6.QtGui import QAction, QDesktopServices, QKeySequence
 
+from .window_common import WindowPart
+
 log = logging.getLogger("bctscan_ui.main")
 
 
-class MenusMixin:
+class MenusMixin(WindowPart):
     """The menu bar of the main window and its Tools dialogs."""
 
     # ------------------------------------------------------------------ menus / tools
@@ -55,12 +57,12 @@ class MenusMixin:
         h.addAction(a)
 
     def open_log_folder(self) -> None:
-        from bctscan_ui.logsetup import log_path
+        from .logsetup import log_path
 
         QDesktopServices.openUrl(QUrl.fromLocalFile(str(log_path().parent)))
 
     def open_settings(self) -> None:
-        from bctscan_ui.settings_dialog import SettingsDialog
+        from .settings_dialog import SettingsDialog
 
         dlg = SettingsDialog(self.settings, self)
         before = self._settings_snapshot()
@@ -85,7 +87,7 @@ class MenusMixin:
         if not self.logged_in:
             self.idle.stop()
         if now["study"] != before.get("study", now["study"]):
-            from bctscan_ui.studyloc import display
+            from .studyloc import display
 
             self.go_patient()
             self._close_study()
@@ -100,7 +102,7 @@ class MenusMixin:
             self.refresh_status()
 
     def open_calibration(self) -> None:
-        from bctscan_ui.calib_wizard import CalibrationWizard
+        from .calib_wizard import CalibrationWizard
 
         dlg = CalibrationWizard(
             self.settings, rig=self.handle.rig if self.handle else None, parent=self
@@ -110,14 +112,14 @@ class MenusMixin:
         self._dialog = dlg
 
     def open_reprocess(self) -> None:
-        from bctscan_ui.reprocess import ReprocessDialog
+        from .reprocess import ReprocessDialog
 
         dlg = ReprocessDialog(self.settings, self)
         dlg.show()
         self._dialog = dlg
 
     def open_validation(self) -> None:
-        from bctscan_ui.validation import ValidationWindow
+        from .validation import ValidationWindow
 
         dlg = ValidationWindow(self.settings, self)
         dlg.show()

@@ -7,11 +7,13 @@ hosted by ``QT_QPA_PLATFORM=offscreen``.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
-from bctscan_ui.model import ColourMap
+from .model import ColourMap
 
 
 def colour_range(cmap: ColourMap) -> tuple[float, float]:
@@ -53,8 +55,10 @@ class MeshView(QWidget):
         self.setObjectName("meshView")
         self._layout = QVBoxLayout(self)
         self._layout.setContentsMargins(0, 0, 0, 0)
-        self.plotter = None
-        self.mesh = None
+        self.plotter: Any = None  # pyvistaqt.QtInteractor, made with the first result
+        self.mesh: Any = None  # pyvista.PolyData on screen
+        self._key: tuple[int, int, int] | None = None  # which arrays it was made from
+        self._new_geometry = False
         self.placeholder = QLabel("The 3D surface appears here.")
         self.placeholder.setAlignment(Qt.AlignmentFlag.AlignCenter)
         self._layout.addWidget(self.placeholder)
@@ -84,7 +88,7 @@ class MeshView(QWidget):
             self._key, self._new_geometry = key, True
         pl.clear_actors()
         pl.scalar_bars.clear()
-        kw = dict(smooth_shading=True, show_scalar_bar=True, render=False)
+        kw: dict[str, Any] = dict(smooth_shading=True, show_scalar_bar=True, render=False)
         if cmap is not None:
             mesh.point_data[cmap.name] = np.asarray(cmap.values, dtype=np.float64)
             lo, hi = colour_range(cmap)

@@ -19,10 +19,11 @@ from PySide6.QtWidgets import (
 )
 
 from bctscan.errors import BctscanError
-from bctscan_ui import errors
-from bctscan_ui.result import ResultView
-from bctscan_ui.review import StageProgress
-from bctscan_ui.workers import Job
+
+from . import errors
+from .result import ResultView
+from .review import StageProgress
+from .workers import Job
 
 
 class PathField(QWidget):
@@ -97,7 +98,8 @@ class OfflineWindow(QDialog):
         outer.addLayout(row)
         self.stages = StageProgress(compact=True)
         outer.addWidget(self.stages)
-        self.result = ResultView(with_buttons=False)
+        # (named like QDialog.result(), which this window never uses: the tests read it)
+        self.result: ResultView = ResultView(with_buttons=False)  # type: ignore[assignment]
         outer.addWidget(self.result, 1)
         self.numbers = QLabel("")
         self.numbers.setObjectName("numbers")
@@ -131,10 +133,12 @@ class OfflineWindow(QDialog):
         self.job.done.connect(self._done)
         self.job.failed.connect(self._failed)
         self.job.cancelled.connect(self._cancelled)
-        self.job.finished.connect(
-            lambda: (self.run_button.setEnabled(True), self.cancel_button.setEnabled(False))
-        )
+        self.job.finished.connect(self._finished)
         self.job.start()
+
+    def _finished(self) -> None:
+        self.run_button.setEnabled(True)
+        self.cancel_button.setEnabled(False)
 
     def cancel(self) -> None:
         if self.job is not None:

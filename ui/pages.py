@@ -9,12 +9,12 @@ mixin per page: :mod:`ui.pages_patient` (and the visit history, :mod:`ui.pages_h
 
 from __future__ import annotations
 
-from bctscan_ui.pages_capture import CapturePagesMixin
-from bctscan_ui.pages_history import HistoryPagesMixin
-from bctscan_ui.pages_patient import PatientPagesMixin
-from bctscan_ui.pages_result import ResultPagesMixin
-from bctscan_ui.pages_review import ReviewPagesMixin
-from bctscan_ui.rig_checks import app_slide, projector_gamma, settings_words, with_rig_checks
+from .pages_capture import CapturePagesMixin
+from .pages_history import HistoryPagesMixin
+from .pages_patient import PatientPagesMixin
+from .pages_result import ResultPagesMixin
+from .pages_review import ReviewPagesMixin
+from .rig_checks import app_slide, projector_gamma, settings_words, with_rig_checks
 
 __all__ = [
     "PagesMixin",

@@ -13,14 +13,14 @@ from pathlib import Path
 
 from PySide6.QtCore import QTimer
 
-from bctscan_ui.rig_checks import app_slide, projector_gamma, settings_words, with_rig_checks
-from bctscan_ui.session import POSITIONING
-from bctscan_ui.window_common import CAPTURE, Shot, remove_working_capture
+from .rig_checks import app_slide, projector_gamma, settings_words, with_rig_checks
+from .session import POSITIONING
+from .window_common import CAPTURE, Shot, WindowPart, remove_working_capture
 
 log = logging.getLogger("bctscan_ui.main")
 
 
-class CapturePagesMixin:
+class CapturePagesMixin(WindowPart):
     """Positioning, exposure check and capture."""
 
     def configure_cameras(self) -> None:
@@ -134,7 +134,7 @@ class CapturePagesMixin:
         """Run the exposure assistant with the slide on the patient (test pairs, a proposal)."""
         if self.exposure_blocker():
             return
-        from bctscan_ui.exposure_check import run_check
+        from .exposure_check import run_check
 
         self.preview_timer.stop()
         panel = self.capture_page.exposure
@@ -204,7 +204,7 @@ class CapturePagesMixin:
         patient, outcome = kept
         if patient != self.session.patient_id:
             return
-        from bctscan_ui.exposure_check import apply_check
+        from .exposure_check import apply_check
 
         rig, profile_path = self.handle.rig, self.settings.rig_profile
         panel = self.capture_page.exposure
@@ -249,7 +249,8 @@ class CapturePagesMixin:
 
         def work(progress, cancel):
             from bctscan.rig._capture import capture_to_folder
-            from bctscan_ui.procworker import shared
+
+            from .procworker import shared
 
             progress("shoot", 0.0)
             try:
@@ -270,7 +271,7 @@ class CapturePagesMixin:
                 "bctscan.recon:run_capture_checks", left, right, result.timing.skew_s
             )
             qa = with_rig_checks(qa, result)
-            from bctscan_ui.capture import thumbnail
+            from .capture import thumbnail
 
             out = Shot(folder, left, right, qa, result.timing.skew_s)
             out.thumbs = (thumbnail(left), thumbnail(right))  # scaled here, not on the GUI thread

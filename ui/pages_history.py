@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import logging
 
-from bctscan_ui.session import STORED, VISIT, SessionError
+from .session import STORED, VISIT, SessionError
+from .window_common import WindowPart
 
 log = logging.getLogger("bctscan_ui.main")
 
@@ -23,7 +24,7 @@ def _landmark_words(record) -> str:
     return f"Landmarks saved by {record.get('placed_by') or 'an earlier version'}."
 
 
-class HistoryPagesMixin:
+class HistoryPagesMixin(WindowPart):
     """The patient's visits and their stored results."""
 
     # ------------------------------------------------------------------ the visit list
@@ -48,7 +49,7 @@ class HistoryPagesMixin:
         found: dict = {}
 
         def work(progress, cancel):
-            from bctscan_ui.history import measures_of
+            from .history import measures_of
 
             for v in todo:
                 if cancel.is_set():
@@ -72,11 +73,15 @@ class HistoryPagesMixin:
             "visit-measures",
             work,
             done=lambda _: self._measure_visits(),
-            failed=lambda exc: (log.warning("visit measures: %s", exc), self._measure_visits()),
+            failed=self._visit_measures_failed,
             cancelled=self._measure_visits,
             progress=show,
             quiet=True,
         )
+
+    def _visit_measures_failed(self, exc) -> None:
+        log.warning("visit measures: %s", exc)
+        self._measure_visits()
 
     # ------------------------------------------------------------------ a stored result
     def open_visit_result(self, patient, visit) -> None:
@@ -86,7 +91,7 @@ class HistoryPagesMixin:
         adapter = self.study_for_ui()
         if adapter is None:
             return
-        from bctscan_ui.study import KIND_LABELS
+        from .study import KIND_LABELS
 
         panel = self.patient_panel
         panel.open_button.setEnabled(False)
@@ -94,8 +99,8 @@ class HistoryPagesMixin:
         panel.message.setText(f"Opening the result of the {words} visit…")
 
         def work(progress, cancel):
-            from bctscan_ui.history import load_stored_result
-            from bctscan_ui.procworker import shared
+            from .history import load_stored_result
+            from .procworker import shared
 
             stored = load_stored_result(adapter.study, patient.study_id, visit.record, words)
             # the same comparisons as a new result (change since the visit before, the side
@@ -120,16 +125,19 @@ class HistoryPagesMixin:
         self._run(
             "open-result",
             work,
-            done=lambda out: self._show_stored(patient, visit, *out),
+            done=lambda out: self._show_stored(adapter, patient, visit, *out),
             failed=failed,
             cancelled=panel._update_buttons,
         )
 
-    def _show_stored(self, patient, visit, stored, cmp) -> None:
-        from bctscan_ui.model import ResultData, depth_map
+    def _show_stored(self, adapter, patient, visit, stored, cmp) -> None:
+        from .model import ResultData, depth_map
 
         panel = self.patient_panel
         panel._update_buttons()
+        if adapter is not self._study or adapter.operator is None:
+            log.info("stored result not shown: logged out meanwhile")
+            return
         try:
             self.session.open_stored(patient, visit)
         except SessionError as exc:  # the nurse moved on meanwhile (another patient, a capture)
@@ -141,7 +149,7 @@ class HistoryPagesMixin:
         view = self.result_view
         view.set_result(data, f"Stored result · {stored.visit_label}")
         view.set_context(
-            study=self._study.study,
+            study=adapter.study,
             study_id=stored.study_id,
             visit_id=stored.visit.id,
             reconstruction_id=stored.recon.id,
@@ -165,7 +173,7 @@ class HistoryPagesMixin:
             return
 
         def work(progress, cancel):
-            from bctscan_ui.history import measures_of, stored_landmarks
+            from .history import measures_of, stored_landmarks
 
             found = measures_of(adapter.study, stored.visit, stored.recon, cancel=cancel)
             _, record = stored_landmarks(adapter.study, stored.visit, stored.recon)

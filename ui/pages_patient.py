@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 
-from bctscan_ui.session import (
+from .session import (
     CAPTURED,
     CLEARED,
     POSITIONING,
@@ -19,22 +19,23 @@ from bctscan_ui.session import (
     Session,
     SessionError,
 )
-from bctscan_ui.session import PATIENT as PATIENT_STATE
-from bctscan_ui.session import QA as QA_STATE
-from bctscan_ui.session import RESULT as RESULT_STATE
-from bctscan_ui.window_common import (
+from .session import PATIENT as PATIENT_STATE
+from .session import QA as QA_STATE
+from .session import RESULT as RESULT_STATE
+from .window_common import (
     CAPTURE,
     PATIENT,
     RESULT,
     REVIEW,
     Shot,
+    WindowPart,
     remove_working_capture,
 )
 
 log = logging.getLogger("bctscan_ui.main")
 
 
-class PatientPagesMixin:
+class PatientPagesMixin(WindowPart):
     """The session's state on screen, and the patient page's steps."""
 
     # ------------------------------------------------------------------ session
@@ -132,6 +133,11 @@ class PatientPagesMixin:
             return  # a save is running: it finishes first
         if "process" in self.jobs:
             self.cancel_processing()
+        self._history_todo = []  # that patient's reads stop
+        for key in ("visit-measures", "result-measures", "open-result"):
+            job = self.jobs.get(key)
+            if job is not None:
+                job.cancel()
         self.preview_timer.stop()
         self.projector.hide()
         self.result_view.clear()

@@ -9,15 +9,15 @@ from __future__ import annotations
 import logging
 import time
 
-from bctscan_ui.session import CLEARED, SAVED, SessionError
-from bctscan_ui.session import RESULT as RESULT_STATE
-from bctscan_ui.verdict import judge
-from bctscan_ui.window_common import remove_working_capture
+from .session import CLEARED, SAVED, SessionError
+from .session import RESULT as RESULT_STATE
+from .verdict import judge
+from .window_common import WindowPart, remove_working_capture
 
 log = logging.getLogger("bctscan_ui.main")
 
 
-class ResultPagesMixin:
+class ResultPagesMixin(WindowPart):
     """The live result: verdict, Accept and save."""
 
     def _processed(self, scan, out) -> None:

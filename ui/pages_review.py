@@ -8,14 +8,15 @@ from __future__ import annotations
 import logging
 import time
 
-from bctscan_ui.session import CAPTURED, PROCESSING
-from bctscan_ui.session import QA as QA_STATE
-from bctscan_ui.session import RESULT as RESULT_STATE
+from .session import CAPTURED, PROCESSING
+from .session import QA as QA_STATE
+from .session import RESULT as RESULT_STATE
+from .window_common import WindowPart
 
 log = logging.getLogger("bctscan_ui.main")
 
 
-class ReviewPagesMixin:
+class ReviewPagesMixin(WindowPart):
     """Retake, process, cancel."""
 
     def retake(self) -> None:
@@ -44,7 +45,7 @@ class ReviewPagesMixin:
         study = self._study
 
         def work(progress, cancel):
-            from bctscan_ui.procworker import shared
+            from .procworker import shared
 
             prev = self._previous_surface(study, patient, visit)  # store reads, off the GUI thread
             # surface, then the comparisons (last visit, reference/truth, contour error), all in

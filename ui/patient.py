@@ -4,7 +4,6 @@ an earlier visit's stored result from the patient's visit history."""
 from __future__ import annotations
 
 import datetime as _dt
-import re
 
 from PySide6.QtCore import QDate, Signal
 from PySide6.QtWidgets import (
@@ -20,9 +19,6 @@ from PySide6.QtWidgets import (
 )
 
 VISIT_KINDS = [("pre-op", "Pre-op"), ("post-op", "Post-op"), ("follow-up", "Follow-up")]
-
-#: Pseudonymous study IDs: letters, digits, dash, underscore, dot; no spaces, no names.
-STUDY_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,39}$")
 
 
 class PatientPanel(QWidget):
@@ -78,7 +74,7 @@ class PatientPanel(QWidget):
 
         self.visit_box = QGroupBox("Visits")
         vl = QVBoxLayout(self.visit_box)
-        from bctscan_ui.visit_table import VisitTable
+        from .visit_table import VisitTable
 
         self.visit_list = VisitTable()
         self.visit_list.itemDoubleClicked.connect(lambda *_: self.start())
@@ -138,6 +134,9 @@ class PatientPanel(QWidget):
         return self._study_getter()
 
     def find_or_create(self) -> None:
+        # the store's one study-ID rule, imported here: SQLAlchemy is not a start-up cost
+        from bctscan.store import STUDY_ID_RE
+
         sid = self.id_edit.text().strip()
         if not STUDY_ID_RE.match(sid):
             self.message.setText(

@@ -20,6 +20,7 @@ import logging
 import multiprocessing as mp
 import threading
 import traceback
+from typing import Any
 
 log = logging.getLogger("bctscan_ui.procworker")
 
@@ -75,9 +76,10 @@ class WorkerProcess:
         self._ctx = mp.get_context("spawn")
         self._lock = threading.Lock()
         self._state = threading.Lock()  # guards _proc/_conn against stop() during a start
-        self._proc = None
-        self._conn = None
-        self._cancel = None
+        # the child, its pipe and its Cancel flag (None until started, and after stop())
+        self._proc: Any = None
+        self._conn: Any = None
+        self._cancel: Any = None
         self._stopped = False
 
     def _ensure(self) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import threading
+from typing import cast
 
 import numpy as np
 from PySide6.QtCore import QObject, Qt, QThread, Signal, Slot
@@ -111,7 +112,7 @@ class QtProjector(QObject):
         self._request.connect(self._apply, Qt.ConnectionType.QueuedConnection)
         self.last: np.ndarray | None = None
         self._showing = None  # what is on the slide window now (for a screen change)
-        app = QGuiApplication.instance()
+        app = cast(QGuiApplication | None, QGuiApplication.instance())
         if app is not None:
             app.screenRemoved.connect(self._on_screen_removed)
             app.screenAdded.connect(self._on_screen_added)
@@ -130,7 +131,7 @@ class QtProjector(QObject):
         if self._fixed_name is not None:
             self.screen_name = self._fixed_name
         else:
-            from bctscan_ui.settings import Settings
+            from .settings import Settings
 
             self.screen_name = Settings().projector_screen_name
 

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from PySide6.QtWidgets import QFileDialog, QPushButton, QWidget
 
 from bctscan.errors import BctscanError
-from bctscan_ui import errors
-from bctscan_ui.offline import OfflineWindow, PathField
-from bctscan_ui.settings import Settings
+
+from . import errors
+from .offline import OfflineWindow, PathField
+from .settings import Settings
 
 IMAGES = "Images (*.jpg *.jpeg *.png *.tif *.tiff)"
 
@@ -51,7 +54,7 @@ class ReprocessDialog(OfflineWindow):
         if not self.capture.text():
             return
         try:
-            cf = CaptureFolder(self.capture.text())
+            cf = CaptureFolder(Path(self.capture.text()))
         except (BctscanError, OSError, ValueError) as exc:
             errors.report(exc, title="Capture folder", parent=self)
             return
@@ -68,7 +71,7 @@ class ReprocessDialog(OfflineWindow):
         params_path = self.params.text() or None
 
         def fn(progress, cancel):
-            from bctscan_ui.procworker import shared
+            from .procworker import shared
 
             return shared().call(
                 "bctscan_ui.processing:reprocess_files",

@@ -22,10 +22,10 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from bctscan_ui.contour_plot import ContourPlot, draw_contour
-from bctscan_ui.measures_panel import MeasuresPanel
-from bctscan_ui.mesh_view import MeshView, colour_range, colour_table
-from bctscan_ui.model import ResultData, depth_map
+from .contour_plot import ContourPlot, draw_contour
+from .measures_panel import MeasuresPanel
+from .mesh_view import MeshView, colour_range, colour_table
+from .model import ResultData, depth_map
 
 __all__ = [
     "INPUT_GUARD_S",
@@ -103,12 +103,7 @@ class ResultView(QWidget):
         self.map_combo.currentIndexChanged.connect(self._redraw)
         top.addWidget(self.map_combo)
         self.reset_button = QPushButton("Reset view")
-        self.reset_button.clicked.connect(
-            lambda: (
-                self.mesh_view.reset_camera()
-                or (self.mesh_view.plotter and self.mesh_view.plotter.render())
-            )
-        )
+        self.reset_button.clicked.connect(self._reset_view)
         top.addWidget(self.reset_button)
         self.landmarks_button = QPushButton("Landmarks")
         self.landmarks_button.setObjectName("landmarksButton")
@@ -146,7 +141,7 @@ class ResultView(QWidget):
         split.setChildrenCollapsible(False)
         self.splitter = split
         outer.addWidget(split, 1)
-        from bctscan_ui.landmark_picker import LandmarkPanel
+        from .landmark_picker import LandmarkPanel
 
         self.landmark_panel = LandmarkPanel(self.mesh_view)
         self.landmark_panel.hide()
@@ -199,6 +194,11 @@ class ResultView(QWidget):
         self.with_buttons = with_buttons
         self.saving = False
 
+    def _reset_view(self) -> None:
+        self.mesh_view.reset_camera()
+        if self.mesh_view.plotter is not None:
+            self.mesh_view.plotter.render()
+
     # -- the input guard ----------------------------------------------------------------
     def ready(self) -> bool:
         """True once the result has been on screen for :data:`INPUT_GUARD_S`."""
@@ -208,9 +208,8 @@ class ResultView(QWidget):
         if self.data is None or not self.with_buttons:
             return
         if not self.ready():  # a timer may fire a little early: try again
-            self._guard.start(
-                max(1, int((INPUT_GUARD_S - (time.monotonic() - self._shown_at)) * 1000) + 1)
-            )
+            since = time.monotonic() - (self._shown_at or time.monotonic())
+            self._guard.start(max(1, int((INPUT_GUARD_S - since) * 1000) + 1))
             return
         self.set_saving(self.saving)
         if self.isVisible():

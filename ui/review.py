@@ -21,7 +21,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from bctscan_ui.capture import array_to_pixmap
+from .capture import array_to_pixmap
 
 #: Plain names for the pipeline's stage keys; an unknown key becomes readable words
 #: (:func:`stage_label`).
@@ -155,12 +155,13 @@ class StageProgress(QWidget):
         self.pipeline_stages = tuple(st for st in stages if st not in COMPARE_STAGES)
         self.compare_stages = tuple(compare)
         while self.grid.count():
-            w = self.grid.takeAt(0).widget()
+            item = self.grid.takeAt(0)
+            w = item.widget() if item is not None else None
             if w is not None:
                 w.deleteLater()
         self.bars.clear()
         self.order.clear()
-        self.done: set[str] = set()
+        self.done = set()
         self.overall.setValue(0)
         self.current.setText("")
         for st in stages:
@@ -310,7 +311,8 @@ class ReviewPage(QWidget):
 
     def _clear_qa(self) -> None:
         while self.qa_layout.count():
-            w = self.qa_layout.takeAt(0).widget()
+            item = self.qa_layout.takeAt(0)
+            w = item.widget() if item is not None else None
             if w is not None:
                 w.deleteLater()
         self.qa_rows.clear()

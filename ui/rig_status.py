@@ -32,7 +32,7 @@ class RigStatusBar(QFrame):
         outer = QVBoxLayout(self)
         outer.setContentsMargins(8, 4, 8, 4)
         outer.setSpacing(2)
-        from bctscan_ui.flow import FlowLayout
+        from .flow import FlowLayout
 
         top = QHBoxLayout()
         items = QWidget()

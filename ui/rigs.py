@@ -8,6 +8,7 @@ imported only when a rig is opened, never at start-up.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 
 @dataclass
@@ -101,7 +102,7 @@ def capture_extras(rig) -> dict[str, bytes]:
     return extras() if callable(extras) else {}
 
 
-def virtual_calibration_pairs(rig, progress=None) -> list[tuple[object, object, str]]:
+def virtual_calibration_pairs(rig, progress=None) -> list[tuple[Any, Any, str]]:
     """The virtual rig's chessboard views as (left, right, name) arrays
     (:func:`bctscan.sim.calibration_pairs`)."""
     from bctscan.sim import calibration_pairs

@@ -49,17 +49,18 @@ class Scan:
     ----------
     number : int
         Unique within this process: a later scan never has the same number.
-    patient_id : str
-        The patient's study ID when the pictures were taken.
-    visit_id : str
+    patient_id : str or None
+        The patient's study ID when the pictures were taken (always one: the session only
+        captures for a chosen patient and visit).
+    visit_id : str or None
         The visit's ID when the pictures were taken.
     shot : object
         What the capture produced (``ui.main_window.Shot``).
     """
 
     number: int
-    patient_id: str
-    visit_id: str
+    patient_id: str | None
+    visit_id: str | None
     shot: Any
 
 
@@ -183,9 +184,12 @@ class Session:
     def processing(self) -> Scan:
         """The surface is being computed (again, after a Cancel)."""
         self._require(QA, action="process")
+        scan = self.scan
+        if scan is None:  # QA is only reached with a scan
+            raise SessionError("there is no scan to process")
         self.output = None
         self._go(PROCESSING)
-        return self.scan
+        return scan
 
     def processing_stopped(self) -> None:
         """Processing was cancelled or failed: back at the checks (retake or process again)."""

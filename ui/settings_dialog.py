@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 from PySide6.QtGui import QGuiApplication
 from PySide6.QtWidgets import (
     QComboBox,
@@ -18,7 +20,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from bctscan_ui.settings import Settings
+from .settings import Settings
 
 
 def _path_row(edit: QLineEdit, pick) -> QWidget:
@@ -34,7 +36,7 @@ def _path_row(edit: QLineEdit, pick) -> QWidget:
 
 def scene_names() -> list[str]:
     try:
-        from bctscan.sim import SCENES  # type: ignore[attr-defined]
+        from bctscan.sim import SCENES
 
         return list(SCENES)
     except (ImportError, AttributeError):
@@ -71,7 +73,8 @@ class SettingsDialog(QDialog):
         self.scale.setSingleStep(0.25)
         self.scale.setValue(settings.scale)
         form.addRow("Virtual image scale", self.scale)
-        self.screen = QComboBox()
+        # (named like QWidget.screen(), which this dialog never calls: the tests read it)
+        self.screen: QComboBox = QComboBox()  # type: ignore[assignment]
         self.screen.setObjectName("projectorScreen")
         self._fill_screens()
         self.show_slide = QPushButton("Show slide")
@@ -86,7 +89,7 @@ class SettingsDialog(QDialog):
         self.slide_note = QLabel("")
         self.slide_note.setObjectName("slideNote")
         self.slide_note.setWordWrap(True)
-        self._projector = None
+        self._projector: Any = None  # ui.projector.QtProjector while the slide is shown
         row = QWidget()
         lay = QHBoxLayout(row)
         lay.setContentsMargins(0, 0, 0, 0)
@@ -94,7 +97,7 @@ class SettingsDialog(QDialog):
         lay.addWidget(self.show_slide)
         form.addRow("Projector screen", row)
         form.addRow("", self.slide_note)
-        app = QGuiApplication.instance()
+        app = cast(QGuiApplication, QGuiApplication.instance())
         app.screenAdded.connect(self._screens_changed)
         app.screenRemoved.connect(self._screens_changed)
         self.calib = QLineEdit(settings.calibration)
@@ -194,7 +197,7 @@ class SettingsDialog(QDialog):
         return render_slide(pattern)
 
     def _toggle_slide(self, on: bool) -> None:
-        from bctscan_ui.projector import QtProjector
+        from .projector import QtProjector
 
         if self._projector is not None:
             self._projector.close()

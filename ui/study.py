@@ -66,7 +66,7 @@ class Saved:
 def mesh_from_ply(data: bytes) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
-    m = trimesh.load(io.BytesIO(data), file_type="ply", process=False, force="mesh")
+    m: Any = trimesh.load(io.BytesIO(data), file_type="ply", process=False, force="mesh")
     return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int32)
 
 

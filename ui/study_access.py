@@ -7,18 +7,19 @@ from __future__ import annotations
 
 import logging
 
-from bctscan_ui.session import (
+from .session import (
     CLEARED,
     SAVED,
     VISIT,
 )
-from bctscan_ui.session import PATIENT as PATIENT_STATE
-from bctscan_ui.session import RESULT as RESULT_STATE
+from .session import PATIENT as PATIENT_STATE
+from .session import RESULT as RESULT_STATE
+from .window_common import WindowPart
 
 log = logging.getLogger("bctscan_ui.main")
 
 
-class StudyAccessMixin:
+class StudyAccessMixin(WindowPart):
     """Opening the study, logging in and out, and the idle lock."""
 
     # ------------------------------------------------------------------ study store
@@ -29,8 +30,8 @@ class StudyAccessMixin:
         (:meth:`study_for_ui` then asks whether to create one there).
         """
         if self._study is None:
-            from bctscan_ui import studyloc
-            from bctscan_ui.study import StudyAdapter
+            from . import studyloc
+            from .study import StudyAdapter
 
             self._study = StudyAdapter(studyloc.open_existing(self.settings.study))
         return self._study
@@ -41,7 +42,7 @@ class StudyAccessMixin:
 
     def study_for_ui(self, then=None):
         """The study if someone is logged in; otherwise open the login dialog and return None."""
-        from bctscan_ui.studyloc import MissingStudy
+        from .studyloc import MissingStudy
 
         try:
             adapter = self.study()
@@ -53,8 +54,8 @@ class StudyAccessMixin:
             return None
         if adapter.operator is not None:
             return adapter
-        from bctscan_ui.login import LoginDialog
-        from bctscan_ui.studyloc import display
+        from .login import LoginDialog
+        from .studyloc import display
 
         dlg = LoginDialog(adapter, self.settings.operator, self, where=display(self.settings.study))
         dlg.logged_in.connect(self._logged_in)
@@ -87,14 +88,15 @@ class StudyAccessMixin:
             lay.addWidget(b)
         cancel.setDefault(True)
         cancel.clicked.connect(box.reject)
-        settings.clicked.connect(lambda: (box.accept(), self.open_settings()))
-        create.clicked.connect(lambda: (box.accept(), self._create_study()))
+        for button, then in ((settings, self.open_settings), (create, self._create_study)):
+            button.clicked.connect(box.accept)  # first the box closes, then the answer
+            button.clicked.connect(lambda _checked=False, then=then: then())
         box.open()
         self._create_box = box
 
     def _create_study(self) -> None:
-        from bctscan_ui import studyloc
-        from bctscan_ui.study import StudyAdapter
+        from . import studyloc
+        from .study import StudyAdapter
 
         try:
             self._study = StudyAdapter(studyloc.create(self.settings.study))
@@ -155,7 +157,7 @@ class StudyAccessMixin:
         """Cover the window until the operator's password is typed again (the scan stays)."""
         if not self.logged_in or getattr(self, "_lock_dialog", None) is not None:
             return
-        from bctscan_ui.lock import LockDialog
+        from .lock import LockDialog
 
         username = self._study.operator.username
         dlg = LockDialog(self._study, username, self.settings.idle_lock_minutes, self)
@@ -191,7 +193,7 @@ class StudyAccessMixin:
     def open_accounts(self) -> None:
         if not self.logged_in or self._study.operator.role != "admin":
             return
-        from bctscan_ui.accounts import AccountsDialog
+        from .accounts import AccountsDialog
 
         dlg = AccountsDialog(self._study.study, self)
         dlg.open()

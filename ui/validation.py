@@ -15,10 +15,10 @@ from pathlib import Path
 from PySide6.QtCore import QStandardPaths
 from PySide6.QtWidgets import QCheckBox, QComboBox, QHBoxLayout, QPushButton, QWidget
 
-from bctscan_ui import errors
-from bctscan_ui.offline import OfflineWindow, PathField
-from bctscan_ui.settings import Settings
-from bctscan_ui.workers import Job
+from . import errors
+from .offline import OfflineWindow, PathField
+from .settings import Settings
+from .workers import Job
 
 log = logging.getLogger("bctscan_ui.validation")
 
@@ -38,7 +38,7 @@ class ValidationWindow(OfflineWindow):
         sl.setContentsMargins(0, 0, 0, 0)
         self.scene = QComboBox()
         self.scene.setObjectName("simScene")
-        from bctscan_ui.settings_dialog import scene_names
+        from .settings_dialog import scene_names
 
         self.scene.addItems(scene_names())
         self.sim_button = QPushButton("Simulate a mannequin capture")
@@ -89,7 +89,7 @@ class ValidationWindow(OfflineWindow):
         out = base / "mannequin" / f"{scene}-{n + 1:03d}"
 
         def fn(progress, cancel):
-            from bctscan_ui.procworker import shared
+            from .procworker import shared
 
             progress("simulate", 0.0)
             return shared().call(
@@ -104,16 +104,15 @@ class ValidationWindow(OfflineWindow):
         self.message.setText(f"Simulating the '{scene}' mannequin (scale {scale})…")
         self.sim_button.setEnabled(False)
         job = Job(fn, "simulate", self)
-        job.done.connect(
-            lambda cf: (
-                self.capture.setText(str(cf.path)),
-                self.message.setText(f"Simulated capture in {cf.path}. Press Process."),
-            )
-        )
+        job.done.connect(self._simulated)
         job.failed.connect(lambda exc: errors.report(exc, title="Simulation", parent=self))
         job.finished.connect(lambda: self.sim_button.setEnabled(True))
         job.start()
         self._sim_job = job
+
+    def _simulated(self, cf) -> None:
+        self.capture.setText(str(cf.path))
+        self.message.setText(f"Simulated capture in {cf.path}. Press Process.")
 
     def work(self):
         cap = self.capture.text()
@@ -128,7 +127,7 @@ class ValidationWindow(OfflineWindow):
             return None
 
         def fn(progress, cancel):
-            from bctscan_ui.procworker import shared
+            from .procworker import shared
 
             return shared().call(
                 "bctscan_ui.processing:validate_capture",

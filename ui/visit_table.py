@@ -8,7 +8,7 @@ from typing import Any
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QAbstractItemView, QHeaderView, QTreeWidget, QTreeWidgetItem
 
-from bctscan_ui.study import KIND_LABELS
+from .study import KIND_LABELS
 
 #: The columns, left to right (the numbers beside the date; who and what fill the rest).
 COLUMNS = ("Visit", "Date", "Volume right", "Volume left", "Left / right", "Operator", "Scan")
@@ -64,11 +64,14 @@ class VisitTable(QTreeWidget):
 
     def setCurrentRow(self, row: int) -> None:
         """Select the visit in ``row``."""
-        self.setCurrentItem(self.topLevelItem(row))
+        item = self.topLevelItem(row)
+        if item is not None:
+            self.setCurrentItem(item)
 
     def visit_at(self, row: int):
-        """The :class:`ui.study.VisitInfo` in ``row``."""
-        return self.topLevelItem(row).data(0, Qt.ItemDataRole.UserRole)
+        """The :class:`ui.study.VisitInfo` in ``row`` (None past the end)."""
+        item = self.topLevelItem(row)
+        return item.data(0, Qt.ItemDataRole.UserRole) if item is not None else None
 
     def current_visit(self):
         """The selected visit's :class:`ui.study.VisitInfo`, or None."""
@@ -104,7 +107,7 @@ class VisitTable(QTreeWidget):
         ("not measured") when None."""
         for i in range(self.count()):
             item = self.topLevelItem(i)
-            if item.data(0, Qt.ItemDataRole.UserRole).id != visit_id:
+            if item is None or item.data(0, Qt.ItemDataRole.UserRole).id != visit_id:
                 continue
             right, left, ratio = _NUMBERS
             if measures is None:

@@ -5,10 +5,32 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 log = logging.getLogger("bctscan_ui.main")
+
+# The main window's mixins (menus, study access, pages) are parts of one QMainWindow: the type
+# checker sees them as one (its widget methods, ``self`` as a parent); at run time they are
+# plain classes and the window itself is the QMainWindow.
+if TYPE_CHECKING:
+    from typing import Any
+
+    from PySide6.QtWidgets import QMainWindow
+
+    class WindowPart(QMainWindow):
+        """The state more than one part sets (declared once, for the type checker)."""
+
+        _t_process: float | None
+        verdict: Any  # ui.verdict.Verdict of the result on screen, or None
+        _lock_dialog: Any  # ui.lock.LockDialog while locked, or None
+        _dialog: Any  # the tool dialog open now
+        _after_save: dict[str, Any]  # what waits for Accept: landmarks, a report path
+        _history_todo: list[Any]  # the visits whose numbers are still to be measured
+
+else:
+    WindowPart = object
 
 PATIENT, CAPTURE, REVIEW, RESULT = range(4)
 
