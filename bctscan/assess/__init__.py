@@ -20,20 +20,16 @@ from bctscan.assess._accuracy import (
     coverage_samples,
     surface_accuracy,
 )
+from bctscan.assess._asymmetry import AsymmetryResult, asymmetry, mirror
+from bctscan.assess._breast_volume import BreastRegion, breast_region
 from bctscan.assess._closest import ClosestPoints, MeshQuery, closest_on_triangles, closest_points
 from bctscan.assess._compare import (
-    AsymmetryResult,
-    IcpResult,
     MeshDistance,
     Plane,
     VolumeResult,
-    align_icp,
-    asymmetry,
     boundary_vertices,
     fit_plane,
     mesh_distance,
-    mirror,
-    surface_change,
     vertex_normals,
     volume,
 )
@@ -56,25 +52,23 @@ from bctscan.assess._followup import (
     followup,
     stable_mask,
 )
-from bctscan.assess._landmarks import (
+from bctscan.assess._landmark_set import (
     CAMERA_FRAME,
     LANDMARK_NAMES,
     Y_UP_FRAME,
     Landmarks,
-    detect_landmarks,
-    landmarks_for,
     load_landmarks,
     read_landmark_file,
 )
+from bctscan.assess._landmarks import detect_landmarks, landmarks_for
 from bctscan.assess._measures import (
-    BreastRegion,
     Measures,
     bra,
-    breast_region,
     landmark_distances,
     measure_torso,
 )
 from bctscan.assess._reference import ReferenceComparison, compare_with_reference
+from bctscan.assess._register import IcpResult, align_icp, surface_change
 from bctscan.assess._surface_check import SurfaceCheck, check_surface
 from bctscan.assess._validation import capture_contours
 

@@ -1,5 +1,8 @@
 """Point-to-triangle distances from many points to a triangle mesh.
 
+(Over 500 lines: the candidate search, the exact kernel and the query object share one
+memory layout of the faces and are tuned together; apart they would be harder to read.)
+
 The closest point on a triangle is Ericson's region test ("Real-Time Collision Detection",
 §5.1.5), vectorised over (point, candidate face) pairs: the distance is always the true
 Euclidean distance to the best candidate triangle, never a vertex-to-vertex distance.

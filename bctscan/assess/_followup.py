@@ -14,15 +14,16 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bctscan.assess._closest import MeshQuery, check_mesh
-from bctscan.assess._compare import IcpResult, _kabsch, align_icp, mesh_distance, vertex_normals
-from bctscan.assess._landmarks import LANDMARK_NAMES, Landmarks
-from bctscan.assess._measures import (
+from bctscan.assess._breast_volume import (
     SIDES,
     breast_height_field,
     breast_region,
     change_volume_parts,
 )
+from bctscan.assess._closest import MeshQuery, check_mesh
+from bctscan.assess._compare import mesh_distance, vertex_normals
+from bctscan.assess._landmark_set import LANDMARK_NAMES, Landmarks
+from bctscan.assess._register import IcpResult, _kabsch, align_icp
 from bctscan.errors import InputError
 
 #: Breast volume change (%, of the previous volume) below which a change is within measurement
@@ -44,7 +45,7 @@ LOCAL_CHANGE_MM = 1.0
 LOCAL_AREA_CM2 = 1.0
 #: A volume change is an estimate, not a measurement, when more than this share of it lies
 #: in skin that one of the two scans does not show (filled from the skin around it; see
-#: :func:`~bctscan.assess._measures.change_volume_parts`).
+#: :func:`~bctscan.assess._breast_volume.change_volume_parts`).
 ESTIMATED_SHARE = 0.25
 
 
@@ -57,10 +58,11 @@ class SideChange:
     ``p99_mm`` the 1st and 99th percentiles, ``p95_abs_mm`` the 95th percentile of the
     absolute distance (the verdict uses it with ``largest_patch_cm2``, the largest connected
     patch of skin that moved by ``LOCAL_CHANGE_MM`` or more, cm^2). ``volume_*`` on the
-    previous visit's region and chest-wall plane: ``volume_previous_ml`` its front height field
-    (:func:`~bctscan.assess._measures.breast_height_field`), ``volume_current_ml`` that plus the
-    change (:func:`~bctscan.assess._measures.change_volume_parts`); ``volume_change_seen_ml``
-    the part of the change over the skin both scans show (the rest is filled in).
+    previous visit's region and chest-wall plane: ``volume_previous_ml`` its front height
+    field (:func:`~bctscan.assess._breast_volume.breast_height_field`), ``volume_current_ml``
+    that plus the change (:func:`~bctscan.assess._breast_volume.change_volume_parts`);
+    ``volume_change_seen_ml`` the part of the change over the skin both scans show (the rest
+    is filled in).
     """
 
     side: str

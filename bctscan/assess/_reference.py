@@ -12,14 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from bctscan.assess._closest import MeshQuery, check_mesh
-from bctscan.assess._compare import (
-    IcpResult,
-    MeshDistance,
-    _kabsch,
-    align_icp,
-    mesh_distance,
-    vertex_areas,
-)
+from bctscan.assess._compare import MeshDistance, mesh_distance, vertex_areas
+from bctscan.assess._register import IcpResult, _kabsch, align_icp
 from bctscan.errors import InputError
 
 
@@ -128,7 +122,8 @@ def compare_with_reference(
         init = np.eye(4)
         how = "centroids"
         if landmark_frames is not None:
-            from bctscan.assess._landmarks import LANDMARK_NAMES, detect_landmarks
+            from bctscan.assess._landmark_set import LANDMARK_NAMES
+            from bctscan.assess._landmarks import detect_landmarks
 
             try:
                 (u1, a1), (u2, a2) = landmark_frames

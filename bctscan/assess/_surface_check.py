@@ -137,8 +137,9 @@ def check_surface(
     -----
     A failing contour error never fails the check: its reason goes into ``note``.
     """
-    from bctscan.assess._compare import mesh_distance, surface_change
+    from bctscan.assess._compare import mesh_distance
     from bctscan.assess._contour import contour_error
+    from bctscan.assess._register import surface_change
 
     v, f = np.asarray(vertices), np.asarray(faces)
     out = SurfaceCheck()

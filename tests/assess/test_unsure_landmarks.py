@@ -9,7 +9,7 @@ import json
 import pytest
 
 from bctscan.assess import detect_landmarks, measure_torso
-from bctscan.assess._landmarks import UNSURE_BELOW
+from bctscan.assess._landmark_set import UNSURE_BELOW
 from bctscan.sim import named_scene
 from tests.virtual_torso import camera_torso
 
