@@ -163,3 +163,42 @@ def test_list_as_json(env, capsys, profile):
     assert ops["kim"]["role"] == "nurse" and "password_hash" not in ops["kim"]
     assert main(["store", "list", "audit", "--json"]) == 0
     assert any(e["action"] == "create" for e in json.loads(capsys.readouterr().out)["audit"])
+
+
+def test_list_calibrations_without_a_recorded_error(env, capsys):
+    """A calibration row without its reprojection error (an older or imported study) is
+    listed as such, not a crash."""
+    import sqlite3
+
+    import numpy as np
+
+    from bctscan.calib import StereoCalibration
+
+    assert main(["store", "init"]) == 0
+    eye = np.eye(3)
+    cal = StereoCalibration(
+        image_size=(640, 480),
+        rms_px=0.3,
+        K1=eye * 500,
+        D1=np.zeros(5),
+        K2=eye * 500,
+        D2=np.zeros(5),
+        R=eye,
+        T=np.array([-400.0, 0, 0]),
+        R1=eye,
+        R2=eye,
+        P1=np.zeros((3, 4)),
+        P2=np.zeros((3, 4)),
+        Q=np.zeros((4, 4)),
+    )
+    study = Study.open(env / "study")
+    study.login("admin", PASSWORD)
+    k = study.add_calibration(cal, label="rig A")
+    study.close()
+    (db,) = [p for p in (env / "study").rglob("*") if p.suffix in (".db", ".sqlite", ".sqlite3")]
+    with sqlite3.connect(db) as con:
+        con.execute("UPDATE calibration SET rms_px = NULL")
+    capsys.readouterr()
+    assert main(["store", "list", "calibrations"]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line.startswith(k.id) and "rms not recorded" in line and "rig A" in line

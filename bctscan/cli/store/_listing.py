@@ -99,7 +99,8 @@ def cmd_list(args: argparse.Namespace) -> int:
             return 0
         if args.what == "calibrations":
             for cal in study.calibrations():
-                print(f"{cal.id}  rms {cal.rms_px:.3f} px  {cal.label or ''}")
+                rms = "rms not recorded" if cal.rms_px is None else f"rms {cal.rms_px:.3f} px"
+                print(f"{cal.id}  {rms}  {cal.label or ''}")
             return 0
         patients = [_patient(study, args.patient)] if args.patient else study.patients()
         for p in patients:
