@@ -2,31 +2,13 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from bctscan.rig._capture_folder import write_capture
-from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot
+from tests.store.store_helpers import _PROFILE, PASSWORD, fake_shot, tiny_calibration
 
 
 def _calibration_file(tmp_path):
-    from bctscan.calib._format import StereoCalibration
 
-    eye = np.eye(3)
-    cal = StereoCalibration(
-        image_size=(640, 480),
-        rms_px=0.3,
-        K1=eye * 500,
-        D1=np.zeros(5),
-        K2=eye * 500,
-        D2=np.zeros(5),
-        R=eye,
-        T=np.array([-400.0, 0, 0]),
-        R1=eye,
-        R2=eye,
-        P1=np.zeros((3, 4)),
-        P2=np.zeros((3, 4)),
-        Q=np.zeros((4, 4)),
-    )
+    cal = tiny_calibration()
     path = tmp_path / "cal.json"
     cal.save(path)
     return path

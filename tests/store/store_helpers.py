@@ -37,3 +37,27 @@ def fake_shot(i: int = 0, size: int = 3000, side: bool = False) -> StereoShot:
         return Frame(data, ".jpg", now + dt, f"SER-{tag}", exposure_s=0.01, iso=200)
 
     return StereoShot(frame("L", 0.0), frame("R", 0.002), frame("S", 0.05) if side else None, 0.002)
+
+
+def tiny_calibration(rms_px: float = 0.3):
+    """A valid, made-up stereo calibration (640 x 480, 400 mm baseline) for store records."""
+    import numpy as np
+
+    from bctscan.calib import StereoCalibration
+
+    eye = np.eye(3)
+    return StereoCalibration(
+        image_size=(640, 480),
+        rms_px=rms_px,
+        K1=eye * 500,
+        D1=np.zeros(5),
+        K2=eye * 500,
+        D2=np.zeros(5),
+        R=eye,
+        T=np.array([-400.0, 0, 0]),
+        R1=eye,
+        R2=eye,
+        P1=np.zeros((3, 4)),
+        P2=np.zeros((3, 4)),
+        Q=np.zeros((4, 4)),
+    )

@@ -10,7 +10,7 @@ import pytest
 from bctscan.cli import main
 from bctscan.rig._capture_folder import write_capture
 from bctscan.store import Study
-from tests.store.store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot, tiny_calibration
 
 
 @pytest.fixture
@@ -170,27 +170,8 @@ def test_list_calibrations_without_a_recorded_error(env, capsys):
     listed as such, not a crash."""
     import sqlite3
 
-    import numpy as np
-
-    from bctscan.calib import StereoCalibration
-
     assert main(["store", "init"]) == 0
-    eye = np.eye(3)
-    cal = StereoCalibration(
-        image_size=(640, 480),
-        rms_px=0.3,
-        K1=eye * 500,
-        D1=np.zeros(5),
-        K2=eye * 500,
-        D2=np.zeros(5),
-        R=eye,
-        T=np.array([-400.0, 0, 0]),
-        R1=eye,
-        R2=eye,
-        P1=np.zeros((3, 4)),
-        P2=np.zeros((3, 4)),
-        Q=np.zeros((4, 4)),
-    )
+    cal = tiny_calibration()
     study = Study.open(env / "study")
     study.login("admin", PASSWORD)
     k = study.add_calibration(cal, label="rig A")

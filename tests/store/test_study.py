@@ -9,7 +9,7 @@ import pytest
 from bctscan.errors import InputError, StoreError
 from bctscan.rig._capture_folder import write_capture
 from bctscan.store import Identity, Study
-from tests.store.store_helpers import PASSWORD, fake_shot
+from tests.store.store_helpers import PASSWORD, fake_shot, tiny_calibration
 
 
 def test_tour(study, profile, tmp_path):
@@ -203,26 +203,7 @@ def test_identity_never_in_file_names(study, profile, tmp_path):
 
 
 def test_calibration(study, profile, tmp_path):
-    import numpy as np
-
-    from bctscan.calib._format import StereoCalibration
-
-    eye = np.eye(3)
-    cal = StereoCalibration(
-        image_size=(640, 480),
-        rms_px=0.3,
-        K1=eye * 500,
-        D1=np.zeros(5),
-        K2=eye * 500,
-        D2=np.zeros(5),
-        R=eye,
-        T=np.array([-400.0, 0, 0]),
-        R1=eye,
-        R2=eye,
-        P1=np.zeros((3, 4)),
-        P2=np.zeros((3, 4)),
-        Q=np.zeros((4, 4)),
-    )
+    cal = tiny_calibration()
     k = study.add_calibration(cal, label="rig A")
     assert study.add_calibration(cal) == k
     path = tmp_path / "cal.json"
