@@ -19,6 +19,16 @@ DISTANCES = {
 }
 
 
+#: Landmark names as the panel's note says them.
+LANDMARK_WORDS = {
+    "sternal_notch": "the sternal notch",
+    "nipple_left": "her left nipple",
+    "nipple_right": "her right nipple",
+    "imf_left": "her left fold",
+    "imf_right": "her right fold",
+}
+
+
 class MeasuresPanel(QWidget):
     """A small table: one row per measure, her right and her left side by side.
 
@@ -83,11 +93,17 @@ class MeasuresPanel(QWidget):
         self.values["volume_right_ml"] = float(vol["right"])
         self.values["volume_left_ml"] = float(vol["left"])
         r = 2
+        # a distance ending on a landmark the scan did not show is an estimate: marked
+        estimated = set(measures.get("estimated_distances", []))
         for key, words in DISTANCES.items():
             d = measures.get("distances_mm", {}).get(key)
             if not d:
                 continue
-            self._row(r, words, f"{d['right']:.0f} mm", f"{d['left']:.0f} mm")
+            cells = [
+                f"≈{d[s]:.0f} mm*" if f"{key}.{s}" in estimated else f"{d[s]:.0f} mm"
+                for s in ("right", "left")
+            ]
+            self._row(r, words, cells[0], cells[1])
             for side in ("left", "right"):
                 self.values[f"{key}_{side}_mm"] = float(d[side])
             r += 1
@@ -102,5 +118,14 @@ class MeasuresPanel(QWidget):
         if "pbra" in measures:
             self.values["pbra"] = float(measures["pbra"])
             self._row(r + 2, "pBRA", f"{float(measures['pbra']):.1f} %")
+        unsure = measures.get("unsure_landmarks") or {}
+        if unsure:
+            names = ", ".join(LANDMARK_WORDS.get(k, k) for k in unsure)
+            hidden = all(k.startswith("imf_") for k in unsure)
+            note = (
+                f"* Estimated: {names} not seen in this scan"
+                f"{' (hidden under the breast)' if hidden else ''}"
+                ". Check it with Landmarks → Place by clicking." + (f"\n{note}" if note else "")
+            )
         self.note.setText(note)
         self.show()
