@@ -110,3 +110,18 @@ def test_the_readme_test_command_runs_the_checks_before_the_tests():
     ci = (REPO / ".ci" / "run").read_text(encoding="utf-8")
     assert "\nmake test\n" in ci and ci.index("\nmake test\n") < ci.index("\nmake docs\n")
     assert "make test" in (REPO / "README.md").read_text(encoding="utf-8")
+
+
+def test_no_module_is_over_500_lines_without_a_reason_at_its_top():
+    """Small modules by task: a longer one says why in its docstring ("... 500 lines ...")."""
+    import ast
+
+    root = REPO
+    long = []
+    for path in sorted([*(root / "bctscan").rglob("*.py"), *(root / "ui").rglob("*.py")]):
+        text = path.read_text(encoding="utf-8")
+        n = text.count("\n")
+        doc = ast.get_docstring(ast.parse(text)) or ""
+        if n > 500 and "500 lines" not in doc:
+            long.append(f"{path.relative_to(root)}: {n} lines")
+    assert not long, long

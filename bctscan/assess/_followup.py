@@ -4,6 +4,7 @@ A later scan is registered onto an earlier one on the regions that should not ch
 the breasts' signed change and their volume change are measured (mm, ml, %).
 
 See ``docs/measures.md``. Sides are the patient's (her left is on the image's right).
+(Just over 500 lines: the records, their verdicts and the one function that fills them.)
 """
 
 from __future__ import annotations
