@@ -119,12 +119,17 @@ class ResultPagesMixin(WindowPart):
         landmarks = getattr(self, "_after_save", {}).get("landmarks")
 
         def work(progress, cancel):
-            saved = study.save_result(
-                patient, visit, shot.folder, shot.qa.as_dict(), recon, calib_path, metrics=metrics
+            # landmarks placed before Accept are stored in the same transaction
+            return study.save_result(
+                patient,
+                visit,
+                shot.folder,
+                shot.qa.as_dict(),
+                recon,
+                calib_path,
+                metrics=metrics,
+                landmarks=landmarks,
             )
-            if landmarks is not None:
-                study.save_visit_landmarks(visit, landmarks, saved.reconstruction_id)
-            return saved
 
         self._run(
             "accept",

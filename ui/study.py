@@ -205,12 +205,14 @@ class StudyAdapter:
         recon,
         calibration_path: str,
         metrics: dict | None = None,
+        landmarks: dict | None = None,
     ) -> Saved:
-        """Archive the capture, its calibration and the accepted surface; safe when this returns.
+        """Archive the capture, its calibration, the accepted surface and the landmarks placed
+        on it before Accept; safe when this returns.
 
-        One store operation (:meth:`bctscan.store.Study.accept_result`): pressing Accept again
-        after a failure (a full disk, say) completes what is missing and returns the same
-        records, never "this capture is already in the study"."""
+        One store transaction (:meth:`bctscan.store.Study.accept_result`): pressing Accept
+        again after a failure (a full disk, say) completes what is missing and returns the
+        same records, never "this capture is already in the study"."""
         record = visit.record if isinstance(visit, VisitInfo) else visit
         saved = self.study.accept_result(
             record,
@@ -220,6 +222,7 @@ class StudyAdapter:
             calibration=calibration_path or None,
             capture_qa=qa,
             metrics=metrics or None,
+            landmarks=landmarks,
         )
         cap, rec = saved.capture, saved.reconstruction
         log.info("saved capture %s and reconstruction %s", cap.id, rec.id)
