@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bctscan._models import check_schema_version
 from bctscan.constants import CAPTURE_SCHEMA_VERSION
 from bctscan.errors import InputError
 from bctscan.rig._devices import Frame
@@ -218,6 +219,8 @@ class CaptureFolder:
             self.frames: dict = self.meta["frames"]
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             raise InputError(f"{meta_path} is damaged: {exc}") from None
+        # a capture written by a newer bctscan may record what this one cannot read
+        check_schema_version(self.meta, CAPTURE_SCHEMA_VERSION, what=f"capture {meta_path}")
 
     def image_path(self, role: str) -> Path | None:
         """Path of one image of the capture.

@@ -185,3 +185,22 @@ def test_read_missing_role(tmp_path, shot):
     assert cap.side_path is None
     with pytest.raises(InputError, match="has no side image"):
         cap.read("side")
+
+
+def test_a_capture_from_a_newer_bctscan_is_refused_with_what_to_do(tmp_path, shot):
+    from bctscan.constants import CAPTURE_SCHEMA_VERSION
+
+    folder = write_capture(tmp_path / "cap", shot, RigProfile())
+    meta = folder.path / "capture.json"
+    doc = json.loads(meta.read_text())
+    assert doc["schema_version"] == CAPTURE_SCHEMA_VERSION
+    doc["schema_version"] = CAPTURE_SCHEMA_VERSION + 1
+    os.chmod(meta, stat.S_IWUSR | stat.S_IRUSR)  # captures are read-only
+    meta.write_text(json.dumps(doc))
+    with pytest.raises(InputError) as err:
+        CaptureFolder(folder.path)
+    msg = str(err.value)
+    assert str(meta) in msg and "newer bctscan" in msg and "update bctscan" in msg
+    doc.pop("schema_version")  # a capture from before versioning reads as version 1
+    meta.write_text(json.dumps(doc))
+    assert CaptureFolder(folder.path).frames
