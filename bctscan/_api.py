@@ -11,12 +11,13 @@ from __future__ import annotations
 import glob
 import os
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
+from bctscan._progress import Progress
 from bctscan.errors import InputError
 
 if TYPE_CHECKING:
@@ -24,7 +25,6 @@ if TYPE_CHECKING:
     from bctscan.recon import Reconstruction, ReconstructionParams
     from bctscan.rig._capture_folder import CaptureFolder
 
-Progress = Callable[[str, float], Any]
 PathLike = str | os.PathLike[str]
 
 

@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import hashlib
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from scipy.ndimage import map_coordinates
 
 import bctscan.calib
 from bctscan._cvcompat import undistort_points
-from bctscan.calib import StereoCalibration, calibrate_stereo
+from bctscan.calib import StereoCalibration
 
 
 # --------------------------------------------------------------------------------------------
@@ -51,17 +50,15 @@ def calib_cache_path(capture_dir: str | Path) -> Path:
 def calibrate_capture(capture_dir: str | Path) -> StereoCalibration:
     """Calibrate from a virtual capture folder's ``calib/`` views, cached beside the folder."""
     capture_dir = Path(capture_dir)
-    calib = capture_dir / "calib"
     cache = calib_cache_path(capture_dir)
     if cache.is_file():
         try:
             return StereoCalibration.load(cache)
         except Exception:  # noqa: BLE001 - a damaged cache is simply rebuilt
             cache.unlink(missing_ok=True)
-    board = json.loads((calib / "board.json").read_text())
-    left = sorted(calib.glob("left_*.jpg"))
-    right = sorted(calib.glob("right_*.jpg"))
-    cal = calibrate_stereo(left, right, board["cols"], board["rows"], board["square_mm"])
+    from bctscan.validate import calibrate_capture as estimate
+
+    cal = estimate(capture_dir)  # the app's and the validation run's rule
     for old in capture_dir.parent.glob(f"{capture_dir.name}.calib-*.json"):
         old.unlink(missing_ok=True)
     cal.save(cache)

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from bctscan.assess._surface_check import the
+
 from .model import (
     CHANGE_RANGE_MM,
     WITHIN_ERROR_MM,
@@ -49,7 +51,7 @@ def contour_from(err, label: str, against: str | None = None) -> ContourData:
     label's words (default: the error's own source)."""
     from bctscan.assess import height_coverage
 
-    against = against or _the(err.source)
+    against = against or the(err.source)
     valid = np.asarray(err.valid, bool)
     e = np.where(valid, np.asarray(err.error_mm, float), np.nan)  # the plot leaves gaps there
     n = int(len(valid))
@@ -64,12 +66,6 @@ def contour_from(err, label: str, against: str | None = None) -> ContourData:
     else:
         words = f"The breast region could not be measured against {against}; {covered}."
     return ContourData(np.asarray(err.height_mm), e, label, words, err.roi_range_mm, error=err)
-
-
-def _the(source: str) -> str:
-    """'true surface' -> 'the true surface' (sources may already carry an article)."""
-    s = str(source).strip()
-    return s if s.lower().startswith(("the ", "a ")) else f"the {s}"
 
 
 @dataclass
