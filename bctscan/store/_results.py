@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -39,8 +39,9 @@ from bctscan.store._records import (
     Visit,
 )
 
-if TYPE_CHECKING:
-    pass
+#: Version of an archived result's ``result.json`` (its own format: the store's database
+#: schema migrates separately, and a newer database is refused on opening).
+STORED_RESULT_SCHEMA_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -277,6 +278,7 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
         """Write a result's ``mesh.ply`` and ``result.json`` under ``put`` and place them."""
         mesh_sha = sha256_bytes(mesh_ply)
         doc = {
+            "schema_version": STORED_RESULT_SCHEMA_VERSION,
             "kind": "bctscan-reconstruction",
             "key": key,
             "inputs": inputs,

@@ -248,3 +248,15 @@ def test_accept_is_one_transaction_a_failure_inside_it_leaves_nothing(
     assert study.accept_result(visit, src, PLY, _Result(), **accept) == saved
     report = study.verify()
     assert report.ok, report.format()
+
+
+def test_an_archived_result_carries_its_own_schema_version(study, profile, tmp_path):
+    import json
+
+    from bctscan.store._results import STORED_RESULT_SCHEMA_VERSION
+
+    v = study.add_visit(study.find_or_create_patient("SV-1"), "pre-op")
+    cap = study.add_capture(v, folder=write_capture(tmp_path / "c", fake_shot(), profile).path)
+    rec = study.add_reconstruction(cap, PLY, params={"a": 1})
+    doc = json.loads((rec.mesh_path.parent / "result.json").read_bytes())
+    assert doc["schema_version"] == STORED_RESULT_SCHEMA_VERSION and doc["kind"]
