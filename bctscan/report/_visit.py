@@ -204,7 +204,14 @@ def visit_report_figure(
         )
     unsure = getattr(measures.landmarks, "unsure", {})
     if unsure:
-        names_unsure = ", ".join(k.replace("_", " ") for k in unsure)
+        words = {
+            "sternal_notch": "sternal notch",
+            "nipple_left": "left nipple",
+            "nipple_right": "right nipple",
+            "imf_left": "left fold (IMF)",
+            "imf_right": "right fold (IMF)",
+        }
+        names_unsure = ", ".join(words.get(k, k) for k in unsure)
         why = " (hidden under the breast)" if all(k.startswith("imf_") for k in unsure) else ""
         note += f" *Estimated: {names_unsure} not seen in this scan{why}; place by hand to measure."
     fig.text(0.04, 0.34, note, fontsize=6.5, color="#555555", va="top", wrap=True)
