@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from bctscan.assess import LANDMARK_NAMES, detect_landmarks, followup, measure_torso
+from tests.fixtures_sim import cached_capture
 
 pytestmark = pytest.mark.slow
 
@@ -33,7 +34,6 @@ def visits(tmp_path_factory):
         return base.model_copy(update={"mannequin": mp, **p})
 
     out = {}
-    root = tmp_path_factory.mktemp("visits")
     for name, c, seed in (
         ("first", cfg(), 3),
         ("same", cfg(**pose), 6),
@@ -44,14 +44,12 @@ def visits(tmp_path_factory):
         # into the breast's side, which a front pair does not see)
         ("dent_in", cfg(position=(-20.0, 20.0)), 3),
     ):
-        sim.simulate(c, root / name, seed=seed, scale=0.5, calibration=False)
-        r = reconstruct_files(
-            root / name / "left.jpg", root / name / "right.jpg", sim.true_calibration(root / name)
-        )
+        cap = cached_capture(c, seed, 0.5, calibration=False)  # rendered once per renderer
+        r = reconstruct_files(cap / "left.jpg", cap / "right.jpg", sim.true_calibration(cap))
         out[name] = (
             r.vertices,
             r.faces,
-            sim.load_truth(root / name),
+            sim.load_truth(cap),
             detect_landmarks(r.vertices, r.faces),
         )
     return out
