@@ -326,26 +326,6 @@ def breast_height_field(
     )
 
 
-def change_volume(previous: HeightField, current: HeightField) -> float:
-    """Volume change (ml) from one height field to another on the same grid and outline.
-
-    The total of :func:`change_volume_parts`.
-
-    Parameters
-    ----------
-    previous : HeightField
-        The earlier visit's field.
-    current : HeightField
-        The later visit's field, on ``previous``'s grid.
-
-    Returns
-    -------
-    float
-        The volume change, ml (> 0: the breast grew).
-    """
-    return change_volume_parts(previous, current)[0]
-
-
 def change_volume_parts(previous: HeightField, current: HeightField) -> tuple[float, float]:
     """Volume change (ml) between two height fields: in all, and over the skin both measure.
 
