@@ -15,11 +15,17 @@ from numpy.typing import ArrayLike
 
 from bctscan.assess._closest import check_mesh
 from bctscan.assess._compare import Plane, boundary_vertices, fit_plane, volume
+from bctscan.assess._holes import boundary_loops
 from bctscan.assess._landmark_set import Landmarks
-from bctscan.assess._landmarks import boundary_loops
 from bctscan.errors import InputError
 
 SIDES = ("left", "right")
+
+
+FOLD_MARGIN_MM = 5.0
+"""How far below the fold a breast's outline reaches, mm."""
+HIDDEN_FOLD_MARGIN_MM = 12.0
+"""The same below a hidden fold's estimate (an unsure ``imf_*`` landmark), mm."""
 
 
 @dataclass(frozen=True)
@@ -29,7 +35,8 @@ class BreastRegion:
     ``face_mask`` (F,) bool; ``vertex_mask`` (V,) bool; ``plane`` the chest wall (normal
     anterior). The outline is an ellipse in the coronal plane (body coordinates, mm): centre
     at the nipple's left/right position and height, half-width ``0.9 * nipple-to-midline``
-    on both sides, down to 5 mm below the fold, up to ``0.55 *`` the nipple-to-notch height.
+    on both sides, down to 5 mm below the fold (12 mm below a hidden fold's estimate), up to
+    ``0.55 *`` the nipple-to-notch height.
     """
 
     side: str
@@ -96,7 +103,11 @@ def breast_region(
     notch = lm.body(lm["sternal_notch"][None])[0]
     sgn = 1.0 if side == "left" else -1.0
     half_w = 0.9 * max(abs(nip[0]), 30.0)
-    down = max(nip[1] - fold[1], 10.0) + 5.0
+    # below a fold the scan does not show, the estimate sits up to half the unseen band
+    # (6-8 mm) above the chest wall the scan does show: reach past it, so that the outline's
+    # rim lies on scanned chest wall there too
+    margin = HIDDEN_FOLD_MARGIN_MM if f"imf_{side}" in lm.unsure else FOLD_MARGIN_MM
+    down = max(nip[1] - fold[1], 10.0) + margin
     up = max(0.55 * (notch[1] - nip[1]), 40.0)
     dx = (b[:, 0] - nip[0]) / half_w
     dy = (b[:, 1] - nip[1]) / np.where(b[:, 1] > nip[1], up, down)

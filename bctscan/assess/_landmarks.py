@@ -22,26 +22,29 @@ Method (all lengths mm; see ``docs/measures.md``):
    convexity at nipple scale (normal offset of the sample from the mean of its 7 mm
    neighbourhood); where no nipple bump stands out, the apex is kept (confidence 0.3). A
    scan often loses the dark areola: when the mesh has a small hole (perimeter 10 to 90 mm)
-   within 45 mm of the apex, the centre of the largest such hole is the nipple instead
-   (confidence 0.6, not moved onto the surface).
+   within 45 mm of the apex, the centre of the largest such hole, put back on the dome
+   (:func:`bctscan.assess._holes.small_holes`), is the nipple instead (confidence 0.6; the
+   nipple's own few mm above the areola are not in the scan).
 6. **Inframammary folds.** From 15 to 160 mm below each nipple and within 70 mm of it
    sideways, the concavity at fold scale (normal offset from the mean of a 12 mm
    neighbourhood) is taken per 5 mm column; the column maxima trace the crease; a
    quadratic through them gives the lateral position of its lowest point, and the most
    concave sample there is the fold's lowest point. Where the crease is hidden (a scan from
    the front of a breast hanging over its fold: no crease column), each column's fold is
-   where the front profile drops from the lower pole to the chest wall (top of the chest
-   wall); those columns span the breast's base, and the lowest point is taken below the
-   middle of the span (confidence 0.4: an estimate, :attr:`Landmarks.unsure`; on the
-   virtual rig's reconstructions 6 to 9 mm from the true lowest point, most of it height:
-   the fold is a few mm above the chest wall the cameras still see).
+   where the front profile drops from the lower pole to the chest wall: the fold is in the
+   band the cameras do not see there, between the lower pole's lowest point and the chest
+   wall's highest. Those columns span the breast's base; the lowest point is taken below
+   the middle of the span, at the middle of the unseen band (the estimate off by at most
+   half the band, in the air between the two surfaces, not moved onto either; confidence
+   0.4: an estimate, :attr:`Landmarks.unsure`).
 7. **Sternal notch.** On the midline profile more than 100 mm above the nipples, the
    height where the profile is most concave at 12 mm scale (mid-point of the profile 12 mm
    above and below, minus the profile) is the deepest point of the suprasternal dip; the
    notch is the dip's lower edge below it, where the profile turns from concave to convex:
    the superior border of the manubrium, the point one palpates.
 
-Every point is finally moved to the closest point of the mesh. The confidence of each
+Every point but a hidden one (a hole's nipple, a hidden fold) is finally moved to the
+closest point of the mesh. The confidence of each
 landmark (0 to 1) is a score of how clearly its feature stood out: the mirror registration's
 residual for the midline, the bump, crease or dip size against the size expected on skin
 for the others; it is not a probability. Landmarks given by a user (JSON file) have
@@ -50,7 +53,6 @@ confidence 1 and source ``"manual"``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -58,6 +60,7 @@ from numpy.typing import ArrayLike
 
 from bctscan.assess._closest import MeshQuery, check_mesh
 from bctscan.assess._compare import Plane, vertex_normals
+from bctscan.assess._holes import small_holes
 from bctscan.assess._landmark_set import CAMERA_FRAME, LANDMARK_NAMES, Landmarks
 from bctscan.assess._register import align_icp
 from bctscan.errors import InputError
@@ -110,71 +113,6 @@ def _profile(
     return centres, prof, have
 
 
-def boundary_loops(faces: np.ndarray) -> list[list[int]]:
-    """The boundary of a triangle set as loops of vertex indices: the outline and every hole.
-
-    Each loop follows its faces' boundary edges (``a -> b`` as in the face).
-
-    Parameters
-    ----------
-    faces : (F, 3) int ndarray
-        The triangles.
-
-    Returns
-    -------
-    list of list of int
-        One list of vertex indices per loop (loops under 3 vertices left out).
-    """
-    faces = np.asarray(faces)
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    if not len(e):
-        return []
-    key = np.sort(e, axis=1)
-    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    bnd = e[cnt[inv.ravel()] == 1]
-    nxt: dict[int, list[int]] = {}
-    for a, b in bnd:
-        nxt.setdefault(int(a), []).append(int(b))
-    loops = []
-    for a0 in list(nxt):
-        while nxt.get(a0):
-            loop = [a0]
-            a = a0
-            while True:
-                lst = nxt.get(a)
-                if not lst:
-                    break
-                b = lst.pop()
-                if b == a0:
-                    break
-                loop.append(b)
-                a = b
-                if len(loop) > len(bnd):
-                    break
-            if len(loop) >= 3:
-                loops.append(loop)
-    return loops
-
-
-def _nipple_holes(
-    v: np.ndarray, f: np.ndarray, to_body: Callable[[np.ndarray], np.ndarray]
-) -> np.ndarray:
-    """(H, 4): body-frame centre and perimeter (mm) of each small hole of the mesh.
-
-    Small: perimeter 10 to 90 mm; a scan loses the dark areola around a nipple as such a hole.
-    """
-    out, per_all = [], []
-    for loop in boundary_loops(f):
-        q = v[loop]
-        per = float(np.linalg.norm(np.roll(q, -1, axis=0) - q, axis=1).sum())
-        if 10.0 < per < 90.0:
-            out.append(q.mean(axis=0))
-            per_all.append(per)
-    if not out:
-        return np.zeros((0, 4))
-    return np.column_stack([to_body(np.array(out)), per_all])
-
-
 def _fold_from_overhang(
     p: np.ndarray, nip: np.ndarray, sgn: float, zmid: np.ndarray
 ) -> np.ndarray | None:
@@ -182,11 +120,13 @@ def _fold_from_overhang(
 
     Per 5 mm column within 85 mm of the nipple sideways, the front profile (most anterior
     sample per 2 mm of height) drops by more than 10 mm from the breast's lower pole to the
-    chest wall; the top of the chest-wall part is the nearest the scan comes to the fold in
-    that column (the fold itself is at or above it, out of sight). The columns showing the
-    drop span the breast's base from its medial to its lateral end; the fold's lowest point
-    is taken below the middle of that span, at the median height and depth of the columns'
-    chest-wall tops within 12 mm of it. (The lowest point of the tops themselves is no guide:
+    chest wall. The fold in that column is out of sight, in the band between the lower
+    pole's lowest sample and the chest wall's highest (the chest wall above it is under the
+    breast, and the pole's underside faces away); the middle of the band is the estimate
+    whose error is at most half the band. The columns showing the drop span the breast's
+    base from its medial to its lateral end; the fold's lowest point is taken below the
+    middle of that span, at the median band middle and chest-wall depth of the columns
+    within 12 mm of it. (The lowest point of the chest-wall tops themselves is no guide:
     they are flat across the base, and where each ends depends on the viewing angle.) None
     when fewer than 5 columns show the drop.
     """
@@ -201,7 +141,7 @@ def _fold_from_overhang(
     if len(q) < 20:
         return None
     cols = np.floor((q[:, 0] - nip[0]) / 5.0).astype(int)
-    tops_found: list[np.ndarray] = []
+    found: list[tuple[float, float, float]] = []  # per column: x, middle of the unseen band, z
     for c in np.unique(cols):
         qc = q[cols == c]
         qc = qc[np.argsort(-qc[:, 1])]  # from the nipple downwards
@@ -211,12 +151,20 @@ def _fold_from_overhang(
         ys = -ub * 2.0 + 1.0
         for i in range(1, len(tops)):
             if tops[i - 1] - tops[i] > 10.0 and ys[i - 1] - ys[i] < 30.0:
-                k = np.flatnonzero(ybin == -ub[i])
-                tops_found.append(qc[k[np.argmax(qc[k, 2])]])
+                wall = qc[ybin == -ub[i]]
+                pole_bottom = float(qc[ybin == -ub[i - 1]][:, 1].min())
+                wall_top = float(qc[ybin <= -ub[i]][:, 1].max())
+                found.append(
+                    (
+                        float(wall[np.argmax(wall[:, 2]), 0]),
+                        0.5 * (pole_bottom + wall_top),
+                        float(wall[:, 2].max()),
+                    )
+                )
                 break
-    if len(tops_found) < 5:
+    if len(found) < 5:
         return None
-    f = np.array(tops_found)
+    f = np.array(found)
     xs = 0.5 * float(f[:, 0].min() + f[:, 0].max())
     near = f[np.abs(f[:, 0] - xs) < 12.0]
     if not len(near):
@@ -315,8 +263,9 @@ def detect_landmarks(
     zmid_f = np.interp(p[:, 1], yc[have], zmid[have])
 
     pts: dict[str, np.ndarray] = {}
-    in_hole: set[str] = set()
-    holes = _nipple_holes(v, f, lambda x: ((x - c0) @ m.T - plane_b.point) @ mm.T)
+    off_surface: set[str] = set()
+    holes = small_holes(v, f, vn)
+    holes[:, :3] = ((holes[:, :3] - c0) @ m.T - plane_b.point) @ mm.T
     # 5. nipples
     prom = p[:, 2] - zmid_f
     for side, sgn in (("left", 1.0), ("right", -1.0)):
@@ -338,7 +287,7 @@ def detect_landmarks(
         if len(near):  # a scan lost the dark areola: the nipple is the hole's centre
             pts[f"nipple_{side}"] = near[np.argmax(near[:, 3]), :3]
             conf[f"nipple_{side}"] = 0.6
-            in_hole.add(f"nipple_{side}")
+            off_surface.add(f"nipple_{side}")
         elif excess > 0.4:
             pts[f"nipple_{side}"] = p[win[k]]
             conf[f"nipple_{side}"] = float(np.clip(0.4 + 0.6 * excess / 1.5, 0.0, 1.0))
@@ -390,6 +339,7 @@ def detect_landmarks(
             if found is not None:
                 pts[f"imf_{side}"] = found
                 conf[f"imf_{side}"] = 0.4  # an estimate: below UNSURE_BELOW
+                off_surface.add(f"imf_{side}")  # in the unseen band, between two surfaces
             else:
                 below = cand[p[cand, 1] < nip[1] - 5.0]
                 j = (
@@ -437,7 +387,7 @@ def detect_landmarks(
     q = MeshQuery(v, f, what="torso mesh")
     snapped = q.closest(world).points
     for i, name in enumerate(names):
-        if name in in_hole:  # the centre of the hole the nipple left: no surface there
+        if name in off_surface:  # a hole's centre, a hidden fold: no scanned surface there
             snapped[i] = world[i]
     plane = Plane.make(plane_b.point @ m + c0, plane_b.normal @ m)
     return Landmarks(

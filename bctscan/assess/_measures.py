@@ -213,10 +213,11 @@ def surface_distance(
     The surface is cut by the plane through ``a`` and ``b`` that contains the ``anterior``
     direction (the tape's plane: it lies on the skin facing the observer); between the two
     points, at every ``step_mm`` along ``a -> b``, the most anterior point of the cut is the
-    tape's (a point more than 20 mm behind the front within 4 mm along is the far side of a
-    closed mesh, left out); the length is that of the polyline ``a``, those points, ``b``.
-    Where the surface has a hole under the tape (a dark areola a scan misses), the tape spans
-    it straight.
+    tape's; only the cut that runs on from ``a`` counts (skin elsewhere in the plane, the
+    far side of a closed mesh or the upper chest behind a steep line, is left out); the
+    length is that of the polyline ``a``, those points, ``b``. Where the surface has a hole
+    under the tape (a dark areola a scan misses, a fold hidden under the breast), the tape
+    spans it straight.
 
     Parameters
     ----------
@@ -255,20 +256,10 @@ def surface_distance(
     tri = f[cross]
     if not len(tri):
         return length
-    pts = []
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        hi, hj = h[tri[:, i]], h[tri[:, j]]
-        m = (hi < 0) != (hj < 0)
-        t = hi[m] / (hi[m] - hj[m])
-        pts.append(v[tri[m, i]] + t[:, None] * (v[tri[m, j]] - v[tri[m, i]]))
-    p = np.vstack(pts)
-    along = (p - a) @ u
-    keep = (along > 0) & (along < length)
-    p, along = p[keep], along[keep]
+    p, along, front = _cut_from(v, tri, h, a, u, ant, length)
     if not len(p):
         return length
     bins = np.floor(along / step_mm).astype(int)
-    front = (p - a) @ ant
     order = np.lexsort((-front, bins))
     first = np.ones(len(order), dtype=bool)
     first[1:] = bins[order][1:] != bins[order][:-1]
@@ -283,6 +274,57 @@ def surface_distance(
     tape = tape[tf > env[tb] - 20.0]
     poly = np.vstack([a, tape, b])
     return float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
+
+
+def _cut_from(
+    v: np.ndarray,
+    tri: np.ndarray,
+    h: np.ndarray,
+    a: np.ndarray,
+    u: np.ndarray,
+    ant: np.ndarray,
+    length: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The part of a plane's cut through the triangles ``tri`` that runs from ``a`` towards b.
+
+    The cut is a set of polylines (one segment per crossed triangle, between the points where
+    two of its edges cross the plane; ``h`` is each vertex's signed height over the plane). The
+    tape's part is what is reached from the cut's point nearest ``a`` on the way to b
+    (``a`` may be a hole's centre, off the cut) without going more than
+    5 mm back behind ``a`` along ``u``, up to ``length``: skin elsewhere in the plane (the far
+    side of a closed mesh, the upper chest behind a steep line) is not reached. Returns the
+    points (N, 3), their position along ``u`` and in front (along ``ant``), mm.
+    """
+    nv = len(v)
+    keys, pts, owner = [], [], []
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        hi, hj = h[tri[:, i]], h[tri[:, j]]
+        m = (hi < 0) != (hj < 0)
+        t = hi[m] / (hi[m] - hj[m])
+        pts.append(v[tri[m, i]] + t[:, None] * (v[tri[m, j]] - v[tri[m, i]]))
+        lo, hi_ = np.minimum(tri[m, i], tri[m, j]), np.maximum(tri[m, i], tri[m, j])
+        keys.append(lo.astype(np.int64) * nv + hi_)
+        owner.append(np.flatnonzero(m))
+    key, own = np.concatenate(keys), np.concatenate(owner)
+    # one node per crossed edge (shared by the two triangles on it), one link per triangle
+    uk, first, node = np.unique(key, return_index=True, return_inverse=True)
+    node = node.ravel()
+    p = np.vstack(pts)[first]
+    order = np.argsort(own, kind="stable")
+    links = node[order].reshape(-1, 2)  # every crossed triangle has two crossing edges
+    along = (p - a) @ u
+    ok = along > -5.0
+    links = links[ok[links].all(axis=1)]
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    g = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(len(uk), len(uk)))
+    _, comp = connected_components(g, directed=False)
+    d = np.linalg.norm(p - a, axis=1)
+    d[along < 0] = np.inf  # on from a towards b (a may be a hole's centre, off the cut)
+    start = int(np.argmin(d))
+    keep = (comp == comp[start]) & (along > 0) & (along < length)
+    return p[keep], along[keep], (p[keep] - a) @ ant
 
 
 def landmark_distances(

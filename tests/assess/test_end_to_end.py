@@ -59,10 +59,12 @@ def test_landmarks_and_measures_on_a_reconstruction(visits):
     v, f, truth, lm = visits["first"]
     err = {k: float(np.linalg.norm(lm[k] - truth.landmarks[k])) for k in LANDMARK_NAMES}
     assert err["sternal_notch"] < 6.0, err
-    assert err["nipple_left"] < 7.0 and err["nipple_right"] < 7.0, err  # the dark areola's hole
-    # the folds are hidden under the breasts: estimated below the middle of the breast's base
-    # at the top of the chest wall the cameras see (6-9 mm off; 13-35 mm before), and said so
-    assert max(err.values()) < 12.0, err
+    # the dark areola's hole, its centre put back on the dome (the 4 mm nipple is not seen)
+    assert err["nipple_left"] < 5.5 and err["nipple_right"] < 5.5, err
+    # the folds are hidden under the breasts: estimated below the middle of the breast's base,
+    # in the middle of the band the cameras do not see (5.6-6.8 mm off here; 13-35 mm with the
+    # chest wall's lowest top, 6-9 mm with its top under the middle), and said so
+    assert max(err.values()) < 8.0, err
     assert set(lm.unsure) == {"imf_left", "imf_right"}, lm.unsure
     assert "hidden under the breast" in lm.unsure["imf_left"]
     assert abs(lm.midline.height(truth.landmarks["sternal_notch"][None])[0]) < 4.0
