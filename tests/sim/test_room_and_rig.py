@@ -445,17 +445,20 @@ def test_matrix_cases_are_named_validated_and_distinct():
 
 
 @pytest.mark.slow
-def test_every_matrix_case_renders(tmp_path):
-    """Every case renders at scale 0.25: stripes on the subject, a consistent truth."""
+def test_every_matrix_case_renders():
+    """Every case renders: stripes on the subject, a consistent truth. (The half-size renders
+    ``tests/recon/test_matrix.py`` reconstructs, from the render cache: rendered once.)"""
+    from tests.fixtures_sim import cached_capture
+
     for name, cfg in matrix_cases().items():
-        cap = simulate(cfg, tmp_path / name, scale=TINY, calibration=False)
+        cap = CaptureFolder(cached_capture(cfg, 0, 0.5, calibration=False))
         assert cap.verify() == [], name
         t = load_truth(cap.path)
         img = cap.read("left")
         assert img.shape == t.visible.shape, name
         assert t.visible.sum() > 0.08 * t.visible.size, name
-        # blur is in rendered pixels: a camera out of focus by 2 px or more blurs the quarter-size
-        # stripes (period ~2.5 px) away entirely; those cases are meant for half and full size
+        # blur is in rendered pixels: a camera out of focus by 2 px or more blurs the half-size
+        # stripes (period ~5 px) to little contrast; those cases are meant for full size
         if cfg.sensor.blur_px < 2.0:
             assert _modulation(img, t.visible) > 0.1, f"{name}: no stripes on the subject"
         has = np.isfinite(t.points[..., 0])

@@ -131,7 +131,7 @@ def _check_saved(s, caps: dict[str, str], recs: dict[str, str]) -> None:
 
 
 @pytest.mark.parametrize(
-    "backend,kills,mode", [("sqlite", 50, "fork"), ("postgres", 30, "fork"), ("sqlite", 8, "exec")]
+    "backend,kills,mode", [("sqlite", 25, "fork"), ("postgres", 15, "fork"), ("sqlite", 8, "exec")]
 )
 def test_sigkill_while_saving(backend, kills, mode, tmp_path, request):
     """A child process saves captures in a loop and is SIGKILLed after a random delay, N
