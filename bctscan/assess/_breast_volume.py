@@ -25,7 +25,7 @@ SIDES = ("left", "right")
 FOLD_MARGIN_MM = 5.0
 """How far below the fold a breast's outline reaches, mm."""
 HIDDEN_FOLD_MARGIN_MM = 12.0
-"""The same below a hidden fold's estimate (an unsure ``imf_*`` landmark), mm."""
+"""The same below a hidden fold's estimate (an ``imf_*`` landmark off the scanned surface), mm."""
 
 
 @dataclass(frozen=True)
@@ -103,10 +103,11 @@ def breast_region(
     notch = lm.body(lm["sternal_notch"][None])[0]
     sgn = 1.0 if side == "left" else -1.0
     half_w = 0.9 * max(abs(nip[0]), 30.0)
-    # below a fold the scan does not show, the estimate sits up to half the unseen band
-    # (6-8 mm) above the chest wall the scan does show: reach past it, so that the outline's
-    # rim lies on scanned chest wall there too
-    margin = HIDDEN_FOLD_MARGIN_MM if f"imf_{side}" in lm.unsure else FOLD_MARGIN_MM
+    # a fold the scan does not show is estimated in the air between the breast and the chest
+    # wall, up to half the unseen band (6-8 mm) above the chest wall the scan does show:
+    # reach past it, so that the outline's rim lies on scanned chest wall there too
+    hidden = float(np.min(np.linalg.norm(v - lm[f"imf_{side}"], axis=1))) > 1.5
+    margin = HIDDEN_FOLD_MARGIN_MM if hidden else FOLD_MARGIN_MM
     down = max(nip[1] - fold[1], 10.0) + margin
     up = max(0.55 * (notch[1] - nip[1]), 40.0)
     dx = (b[:, 0] - nip[0]) / half_w

@@ -64,7 +64,7 @@ def small_holes(
     faces: np.ndarray,
     normals: np.ndarray,
     *,
-    perimeter_mm: tuple[float, float] = (10.0, 90.0),
+    perimeter_mm: tuple[float, float] = (40.0, 160.0),
     ring_mm: float = 12.0,
 ) -> np.ndarray:
     """The small holes of a mesh, each with its centre on the surface the hole interrupts.
@@ -78,9 +78,13 @@ def small_holes(
     normals : (V, 3) float
         Unit vertex normals (outwards).
     perimeter_mm : (float, float)
-        Holes with a perimeter in this range (mm) are kept: an areola, not the outline.
+        Holes with a perimeter in this range (mm) are kept: an areola (13 to 50 mm across),
+        not the outline, not a gap of a stripe or two.
     ring_mm : float
         Width of the band of surface around the rim that the height field is fitted to, mm.
+
+    Only round holes are kept (the rim's second in-plane extent at least half its first): a
+    lost areola is round, a gap along a stripe is long.
 
     Returns
     -------
@@ -99,7 +103,9 @@ def small_holes(
             continue
         centre = rim.mean(axis=0)
         # the rim's plane, its normal turned outwards like the surface around it
-        _, _, vt = np.linalg.svd(rim - centre)
+        _, sv, vt = np.linalg.svd(rim - centre)
+        if sv[1] < 0.5 * sv[0]:
+            continue
         nrm = vt[2] if vt[2] @ normals[loop].sum(axis=0) > 0 else -vt[2]
         if tree is None:
             tree = cKDTree(vertices)

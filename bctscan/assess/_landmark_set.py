@@ -38,9 +38,12 @@ UNSURE_BELOW = 0.5
 _UNSURE_REASON = {
     "imf": (
         "the fold is hidden under the breast (or faint) in this scan; its lowest point is"
-        " estimated from the top of the chest wall below the breast"
+        " estimated between the breast and the chest wall the cameras see below it"
     ),
-    "nipple": "no nipple stands out on this breast; the breast's apex is used instead",
+    "nipple": (
+        "no nipple stands out on this breast (no nipple bump, or two gaps in the scan that"
+        " could each be the lost areola); the point is an estimate"
+    ),
     "sternal_notch": "no sternal notch dip is found on the midline; the top of the midline is used",
 }
 

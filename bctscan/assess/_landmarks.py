@@ -21,10 +21,13 @@ Method (all lengths mm; see ``docs/measures.md``):
    height) is the breast's apex. Within 40 mm of it the nipple is the sample of greatest
    convexity at nipple scale (normal offset of the sample from the mean of its 7 mm
    neighbourhood); where no nipple bump stands out, the apex is kept (confidence 0.3). A
-   scan often loses the dark areola: when the mesh has a small hole (perimeter 10 to 90 mm)
-   within 45 mm of the apex, the centre of the largest such hole, put back on the dome
+   scan often loses the dark areola: when the mesh has a round hole (perimeter 40 to 160
+   mm: an areola 13 to 50 mm across, not a stripe's gap) within 45 mm of the apex, the
+   centre of the largest such hole, put back on the dome
    (:func:`bctscan.assess._holes.small_holes`), is the nipple instead (confidence 0.6; the
-   nipple's own few mm above the areola are not in the scan).
+   nipple's own few mm above the areola are not in the scan). When another such hole at
+   least 0.7 times its perimeter lies more than 10 mm away, either could be the areola: the
+   largest is kept, unsure (confidence 0.35).
 6. **Inframammary folds.** From 15 to 160 mm below each nipple and within 70 mm of it
    sideways, the concavity at fold scale (normal offset from the mean of a 12 mm
    neighbourhood) is taken per 5 mm column; the column maxima trace the crease; a
@@ -38,8 +41,10 @@ Method (all lengths mm; see ``docs/measures.md``):
    half the band, in the air between the two surfaces, not moved onto either; confidence
    0.4: an estimate, :attr:`Landmarks.unsure`).
 7. **Sternal notch.** On the midline profile more than 100 mm above the nipples, the
-   height where the profile is most concave at 12 mm scale (mid-point of the profile 12 mm
-   above and below, minus the profile) is the deepest point of the suprasternal dip; the
+   lowest height where the profile is clearly concave at 12 mm scale (mid-point of the
+   profile 12 mm above and below, minus the profile; a local maximum at least half the
+   deepest: the scan may end above in another bend, the neck's top or the scan's edge) is
+   the deepest point of the suprasternal dip; the
    notch is the dip's lower edge below it, where the profile turns from concave to convex:
    the superior border of the manubrium, the point one palpates.
 
@@ -285,9 +290,14 @@ def detect_landmarks(
         excess = float(bump[k] - np.median(bump))
         near = holes[np.linalg.norm(holes[:, :3] - p[apex], axis=1) < 45.0]
         if len(near):  # a scan lost the dark areola: the nipple is the hole's centre
-            pts[f"nipple_{side}"] = near[np.argmax(near[:, 3]), :3]
-            conf[f"nipple_{side}"] = 0.6
+            best = near[np.argmax(near[:, 3])]
+            pts[f"nipple_{side}"] = best[:3]
             off_surface.add(f"nipple_{side}")
+            # another hole nearly as large, elsewhere: either could be the areola
+            rival = (near[:, 3] > 0.7 * best[3]) & (
+                np.linalg.norm(near[:, :3] - best[:3], axis=1) > 10.0
+            )
+            conf[f"nipple_{side}"] = 0.35 if rival.any() else 0.6
         elif excess > 0.4:
             pts[f"nipple_{side}"] = p[win[k]]
             conf[f"nipple_{side}"] = float(np.clip(0.4 + 0.6 * excess / 1.5, 0.0, 1.0))
@@ -360,10 +370,22 @@ def detect_landmarks(
         dd[k:-k] = 0.5 * (zf[: -2 * k] + zf[2 * k :]) - zf[k:-k]
         ylo, yhi = yc[have].min(), yc[have].max()
         dd[(yc - 12.0 < ylo) | (yc + 12.0 > yhi)] = np.nan
+        # only where the scan shows the profile at the height and 12 mm above and below it
+        # (within 4 mm): across a gap the profile is a straight bridge, and its ends kink
+        seen = np.convolve(have.astype(float), np.ones(5), mode="same") > 0
+        dd[k:-k][~(seen[: -2 * k] & seen[k:-k] & seen[2 * k :])] = np.nan
         dd = np.convolve(np.nan_to_num(dd, nan=-1e3), np.ones(3) / 3.0, mode="same")
     idx = np.flatnonzero((yc > ny) & (yc < ymax - 15.0) & (dd > -100.0))
     if len(idx):
+        # going up the sternum, the first clear dip (at least half the deepest): above the
+        # notch the scan may end in another bend (the top of the neck, the edge of the scan)
         j = int(idx[np.argmax(dd[idx])])
+        inner = idx[(idx > 0) & (idx < len(dd) - 1)]
+        peaks = inner[
+            (dd[inner] >= dd[inner - 1]) & (dd[inner] >= dd[inner + 1]) & (dd[inner] >= 0.5 * dd[j])
+        ]
+        if len(peaks) and dd[j] > 0:
+            j = int(peaks[np.argmin(yc[peaks])])
         depth = float(dd[j])
         i = j
         while i > 0 and dd[i - 1] > 0 and yc[i - 1] > ny - 50.0:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import trimesh
 
 from bctscan.assess._compare import vertex_normals
@@ -31,6 +32,21 @@ def test_a_hole_s_centre_is_put_back_on_the_dome_not_left_inside_it():
     assert 55.0 < holes[0, 3] < 90.0  # the perimeter of a jagged ~9 mm circle
 
 
-def test_large_openings_are_not_small_holes():
-    v, f, _ = _dome_with_hole(60.0, 20.0)  # 130 mm around: a wound, not an areola
-    assert len(small_holes(v, f, vertex_normals(v, f))) == 0
+@pytest.mark.parametrize(
+    "what, hole_mm",
+    [("a gap of a stripe or two, 10 mm across", 5.0), ("a wound or a lost region", 30.0)],
+)
+def test_holes_smaller_or_larger_than_an_areola_are_not_kept(what, hole_mm):
+    v, f, _ = _dome_with_hole(60.0, hole_mm)
+    assert len(small_holes(v, f, vertex_normals(v, f))) == 0, what
+
+
+def test_a_long_gap_along_a_stripe_is_not_an_areola():
+    m = trimesh.creation.icosphere(subdivisions=6, radius=60.0)
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    c = v[f].mean(axis=1)
+    slot = (c[:, 2] > 50.0) & (np.abs(c[:, 1]) < 3.0) & (np.abs(c[:, 0]) < 15.0)  # 30 x 6 mm
+    f = f[(c[:, 2] > 0.0) & ~slot]
+    holes = [lp for lp in boundary_loops(f) if len(lp) < 200]
+    assert len(holes) == 1  # the slot is a hole of the mesh ...
+    assert len(small_holes(v, f, vertex_normals(v, f))) == 0  # ... but not a lost areola
