@@ -69,6 +69,9 @@ def small_holes(
 ) -> np.ndarray:
     """The small holes of a mesh, each with its centre on the surface the hole interrupts.
 
+    Only round holes are kept (the rim's second in-plane extent at least half its first): a
+    lost areola is round, a gap along a stripe is long.
+
     Parameters
     ----------
     vertices : (V, 3) float, mm
@@ -82,9 +85,6 @@ def small_holes(
         not the outline, not a gap of a stripe or two.
     ring_mm : float
         Width of the band of surface around the rim that the height field is fitted to, mm.
-
-    Only round holes are kept (the rim's second in-plane extent at least half its first): a
-    lost areola is round, a gap along a stripe is long.
 
     Returns
     -------
