@@ -130,6 +130,7 @@ def _check_saved(s, caps: dict[str, str], recs: dict[str, str]) -> None:
         assert r.mesh_sha256 == sha and s.mesh_bytes(r)
 
 
+@pytest.mark.slow  # 48 child processes killed: 40-90 s
 @pytest.mark.parametrize(
     "backend,kills,mode", [("sqlite", 25, "fork"), ("postgres", 15, "fork"), ("sqlite", 8, "exec")]
 )
