@@ -44,15 +44,15 @@ Method (all lengths mm; see ``docs/measures.md``):
    lowest height where the profile is clearly concave at 12 mm scale (mid-point of the
    profile 12 mm above and below, minus the profile; a local maximum at least half the
    deepest: the scan may end above in another bend, the neck's top or the scan's edge) is
-   the deepest point of the suprasternal dip; the
-   notch is the dip's lower edge below it, where the profile turns from concave to convex:
-   the superior border of the manubrium, the point one palpates.
+   the deepest point of the suprasternal dip; the notch is the dip's lower edge below it,
+   where the profile turns from concave to convex: the superior border of the manubrium,
+   the point one palpates.
 
 Every point but a hidden one (a hole's nipple, a hidden fold) is finally moved to the
-closest point of the mesh. The confidence of each
-landmark (0 to 1) is a score of how clearly its feature stood out: the mirror registration's
-residual for the midline, the bump, crease or dip size against the size expected on skin
-for the others; it is not a probability. Landmarks given by a user (JSON file) have
+closest point of the mesh. The confidence of each landmark (0 to 1) is a score of how
+clearly its feature stood out: the mirror registration's residual for the midline, the
+bump, crease or dip size against the size expected on skin for the others; it is not a
+probability. Landmarks given by a user (JSON file) have
 confidence 1 and source ``"manual"``.
 """
 
