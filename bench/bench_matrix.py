@@ -2,7 +2,7 @@
 reconstructed with the rig's true calibration, and measured against the ground truth.
 
     .venv/bin/python bench/bench_matrix.py                 # full size, 3008x2000 (long)
-    .venv/bin/python bench/bench_matrix.py --scale 0.5     # what CI runs, 1504x1000
+    .venv/bin/python bench/bench_matrix.py --scale 0.5     # half size, 1504x1000 (as the tests)
     .venv/bin/python bench/bench_matrix.py --cases wall-600 arms --json out.json
 
 Renders are cached under ``bench/out/matrix/`` (keyed by case, scale and seed). The rule
