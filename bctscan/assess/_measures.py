@@ -288,12 +288,12 @@ def _cut_from(
     """The part of a plane's cut through the triangles ``tri`` that runs from ``a`` towards b.
 
     The cut is a set of polylines (one segment per crossed triangle, between the points where
-    two of its edges cross the plane; ``h`` is each vertex's signed height over the plane). The
-    tape's part is what is reached from the cut's point nearest ``a`` on the way to b
-    (``a`` may be a hole's centre, off the cut) without going more than
-    5 mm back behind ``a`` along ``u``, up to ``length``: skin elsewhere in the plane (the far
-    side of a closed mesh, the upper chest behind a steep line) is not reached. Returns the
-    points (N, 3), their position along ``u`` and in front (along ``ant``), mm.
+    two of its edges cross the plane; ``h`` is each vertex's signed height over the plane).
+    The tape's part is what is reached from the cut's point nearest ``a`` on the way to b
+    (``a`` may be a hole's centre, off the cut) without going more than 5 mm back behind
+    ``a`` along ``u``, up to ``length``: skin elsewhere in the plane (the far side of a closed
+    mesh, the upper chest behind a steep line) is not reached. Returns the points (N, 3),
+    their position along ``u`` and in front (along ``ant``), mm.
     """
     nv = len(v)
     keys, pts, owner = [], [], []
