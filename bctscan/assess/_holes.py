@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bctscan.assess._silhouette import boundary_edge_mask
+
 
 def boundary_loops(faces: np.ndarray) -> list[list[int]]:
     """The boundary of a triangle set as loops of vertex indices: the outline and every hole.
@@ -29,12 +31,10 @@ def boundary_loops(faces: np.ndarray) -> list[list[int]]:
         One list of vertex indices per loop (loops under 3 vertices left out).
     """
     faces = np.asarray(faces)
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    if not len(e):
+    if not len(faces):
         return []
-    key = np.sort(e, axis=1)
-    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    bnd = e[cnt[inv.ravel()] == 1]
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    bnd = e[boundary_edge_mask(faces)]
     nxt: dict[int, list[int]] = {}
     for a, b in bnd:
         nxt.setdefault(int(a), []).append(int(b))
