@@ -41,8 +41,8 @@ _UNSURE_REASON = {
         " estimated between the breast and the chest wall the cameras see below it"
     ),
     "nipple": (
-        "no nipple stands out on this breast (no nipple bump, or two gaps in the scan that"
-        " could each be the lost areola); the point is an estimate"
+        "no nipple stands out on this breast (no nipple bump, two bumps alike, or two gaps"
+        " in the scan that could each be the lost areola); the point is an estimate"
     ),
     "sternal_notch": "no sternal notch dip is found on the midline; the top of the midline is used",
 }

@@ -27,7 +27,8 @@ Method (all lengths mm; see ``docs/measures.md``):
    (:func:`bctscan.assess._holes.small_holes`), is the nipple instead (confidence 0.6; the
    nipple's own few mm above the areola are not in the scan). When another such hole at
    least 0.7 times its perimeter lies more than 10 mm away, either could be the areola: the
-   largest is kept, unsure (confidence 0.35).
+   largest is kept, unsure (confidence 0.35). Likewise a bump with a rival more than 10 mm
+   away standing out at least 0.7 times as much (noise on a blurred pair) is unsure.
 6. **Inframammary folds.** From 15 to 160 mm below each nipple and within 70 mm of it
    sideways, the concavity at fold scale (normal offset from the mean of a 12 mm
    neighbourhood) is taken per 5 mm column; the column maxima trace the crease; a
@@ -37,9 +38,10 @@ Method (all lengths mm; see ``docs/measures.md``):
    where the front profile drops from the lower pole to the chest wall: the fold is in the
    band the cameras do not see there, between the lower pole's lowest point and the chest
    wall's highest. Those columns span the breast's base; the lowest point is taken below
-   the middle of the span, at the middle of the unseen band (the estimate off by at most
-   half the band, in the air between the two surfaces, not moved onto either; confidence
-   0.4: an estimate, :attr:`Landmarks.unsure`).
+   the middle of the span measured along the chest wall (the chest curves away from the
+   cameras, so across the image the base's lateral half looks shorter), at the middle of
+   the unseen band (the estimate off by at most half the band, in the air between the two
+   surfaces, not moved onto either; confidence 0.4: an estimate, :attr:`Landmarks.unsure`).
 7. **Sternal notch.** On the midline profile more than 100 mm above the nipples, the
    lowest height where the profile is clearly concave at 12 mm scale (mid-point of the
    profile 12 mm above and below, minus the profile; a local maximum at least half the
@@ -130,7 +132,9 @@ def _fold_from_overhang(
     breast, and the pole's underside faces away); the middle of the band is the estimate
     whose error is at most half the band. The columns showing the drop span the breast's
     base from its medial to its lateral end; the fold's lowest point is taken below the
-    middle of that span, at the median band middle and chest-wall depth of the columns
+    middle of that span measured along the chest wall (a quadratic through the chest-wall
+    depths of the columns; across the image the lateral half, turning away from the
+    cameras, looks shorter), at the median band middle and chest-wall depth of the columns
     within 12 mm of it. (The lowest point of the chest-wall tops themselves is no guide:
     they are flat across the base, and where each ends depends on the viewing angle.) None
     when fewer than 5 columns show the drop.
@@ -170,7 +174,13 @@ def _fold_from_overhang(
     if len(found) < 5:
         return None
     f = np.array(found)
-    xs = 0.5 * float(f[:, 0].min() + f[:, 0].max())
+    f = f[np.argsort(f[:, 0])]
+    # the middle of the base along the chest wall, not across the image: the chest curves
+    # away from the cameras, so the lateral half of the base is shorter in x than in length
+    depth = np.polyfit(f[:, 0], f[:, 2], 2)
+    xx = np.linspace(f[0, 0], f[-1, 0], 200)
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xx), np.diff(np.polyval(depth, xx))))])
+    xs = float(np.interp(0.5 * arc[-1], arc, xx))
     near = f[np.abs(f[:, 0] - xs) < 12.0]
     if not len(near):
         near = f[[int(np.argmin(np.abs(f[:, 0] - xs)))]]
@@ -301,6 +311,11 @@ def detect_landmarks(
         elif excess > 0.4:
             pts[f"nipple_{side}"] = p[win[k]]
             conf[f"nipple_{side}"] = float(np.clip(0.4 + 0.6 * excess / 1.5, 0.0, 1.0))
+            # another bump nearly as clear elsewhere (noise on a blurred or washed-out pair):
+            # either could be the nipple
+            far = np.linalg.norm(p[win] - p[win[k]], axis=1) > 10.0
+            if far.any() and float(bump[far].max() - np.median(bump)) >= 0.7 * excess:
+                conf[f"nipple_{side}"] = 0.35
         else:
             pts[f"nipple_{side}"] = p[apex]
             conf[f"nipple_{side}"] = 0.3

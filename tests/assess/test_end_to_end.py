@@ -61,10 +61,12 @@ def test_landmarks_and_measures_on_a_reconstruction(visits):
     assert err["sternal_notch"] < 6.0, err
     # the dark areola's hole, its centre put back on the dome (the 4 mm nipple is not seen)
     assert err["nipple_left"] < 5.5 and err["nipple_right"] < 5.5, err
-    # the folds are hidden under the breasts: estimated below the middle of the breast's base,
-    # in the middle of the band the cameras do not see (5.6-6.8 mm off here; 13-35 mm with the
-    # chest wall's lowest top, 6-9 mm with its top under the middle), and said so
-    assert max(err.values()) < 8.0, err
+    # the folds are hidden under the breasts: estimated below the middle of the breast's base
+    # along the chest wall, in the middle of the band the cameras do not see (2.4 / 3.7 mm off
+    # here; 5.6 / 6.8 mm with the middle across the image, 13-35 mm with the chest wall's
+    # lowest top), and said so
+    assert err["imf_left"] < 5.0 and err["imf_right"] < 5.0, err
+    assert max(err.values()) < 6.0, err
     assert set(lm.unsure) == {"imf_left", "imf_right"}, lm.unsure
     assert "hidden under the breast" in lm.unsure["imf_left"]
     assert abs(lm.midline.height(truth.landmarks["sternal_notch"][None])[0]) < 4.0
@@ -100,6 +102,16 @@ def test_landmarks_and_measures_on_a_reconstruction(visits):
             lm.anterior_axis,
         )
         assert m.distances_mm["nipple_to_fold_surface"][s] == pytest.approx(tape, abs=8.0)
+
+
+def test_hidden_folds_on_every_visit(visits):
+    """Bigger, dented, moved: each hidden fold within 6 mm of the generator's (5.5 mm at worst
+    here; 8.6 mm with the base's middle taken across the image instead of along the chest)."""
+    for name, (_, _, truth, lm) in visits.items():
+        for s in ("left", "right"):
+            err = float(np.linalg.norm(lm[f"imf_{s}"] - truth.landmarks[f"imf_{s}"]))
+            assert err < 6.0, (name, s, err)
+            assert f"imf_{s}" in lm.unsure
 
 
 def test_volume_repeats_within_2_percent(visits):
