@@ -208,8 +208,11 @@ def visit_report(
 ) -> VisitReport:
     """Write a visit's one-page report PDF (and optionally PNG) from the study store.
 
-    The measures use the landmarks stored with the visit when there are any, else the
-    proposed ones; an earlier visit's surface, when the patient has one, gives the change.
+    The page shows the visit's result (:meth:`bctscan.store.Study.visit_result`, what the
+    app shows); a visit with captures but no result yet has its newest capture
+    reconstructed and stored first. The measures use the landmarks stored with the visit
+    when there are any, else the proposed ones; an earlier visit's surface, when the patient
+    has one, gives the change.
 
     Parameters
     ----------
@@ -247,8 +250,15 @@ def visit_report(
     captures = study.captures(visit)
     if not captures:
         raise InputError(f"visit {visit.id} has no capture; scan the patient first")
-    capture = captures[-1]
-    recon, made = ensure_result(study, capture, calibration=calibration, progress=progress)
+    # the result the app shows (a retake without a result leaves the earlier one in force);
+    # with none yet, the newest capture is reconstructed and stored
+    found = study.visit_result(visit)
+    if found is not None:
+        capture, recon = found
+        made = False
+    else:
+        capture = captures[-1]
+        recon, made = ensure_result(study, capture, calibration=calibration, progress=progress)
     v, f = stored_mesh(study, recon)
     lm, stored = _landmarks(study, visit, recon.id, v, f)
     source = "proposed" if stored is None else f"stored (placed by {stored.get('placed_by')})"

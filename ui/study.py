@@ -71,7 +71,7 @@ def mesh_from_ply(data: bytes) -> tuple[np.ndarray, np.ndarray]:
 
 
 def newest_result(study, visit) -> tuple[Any, Any] | None:
-    """(capture, result) of a visit: its newest capture with a result, the newest of those.
+    """(capture, result) of a visit: :meth:`bctscan.store.Study.visit_result`.
 
     Parameters
     ----------
@@ -85,11 +85,7 @@ def newest_result(study, visit) -> tuple[Any, Any] | None:
     (Capture, StoredReconstruction) or None
         None when no capture of the visit has a result.
     """
-    for c in reversed(study.captures(visit)):
-        recons = study.reconstructions(c)
-        if recons:
-            return c, recons[-1]
-    return None
+    return study.visit_result(visit)
 
 
 def recon_ply_bytes(recon) -> bytes:

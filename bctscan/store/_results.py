@@ -373,10 +373,38 @@ class ResultsMixin(PatientsMixin, CapturesMixin):
             if v.id != current.id and (v.date, v.created_at) <= (current.date, current.created_at)
         ]
         for v in sorted(earlier, key=lambda v: (v.date, v.created_at), reverse=True):
-            for c in reversed(self.captures(v)):
-                recons = self.reconstructions(c)
-                if recons:
-                    return v, recons[-1]
+            found = self.visit_result(v)
+            if found is not None:
+                return v, found[1]
+        return None
+
+    def visit_result(self, visit: Visit | str) -> tuple[Capture, StoredReconstruction] | None:
+        """The result a visit stands for: its newest capture with a result, that one's newest.
+
+        The app's result screen, the visit report and the follow-up of a later visit all use
+        this one, so that they show the same surface (a retake the pipeline refused leaves the
+        visit's earlier result in force).
+
+        Parameters
+        ----------
+        visit : Visit or str
+            The visit (or its id).
+
+        Returns
+        -------
+        (Capture, StoredReconstruction) or None
+            None when no capture of the visit has a result (results in the trash do not
+            count).
+
+        Raises
+        ------
+        bctscan.errors.StoreError
+            Nobody is logged in.
+        """
+        for c in reversed(self.captures(visit)):
+            recons = self.reconstructions(c)
+            if recons:
+                return c, recons[-1]
         return None
 
     def reconstruction(self, recon_id: str) -> StoredReconstruction:

@@ -146,6 +146,26 @@ def test_report_uses_landmarks_stored_with_the_visit(visits, monkeypatch, capsys
     )
 
 
+def test_a_retake_without_a_result_leaves_the_visit_s_result(visits, monkeypatch, capsys):
+    """The report shows what the app shows: a newer capture of the visit with no result yet
+    (not reconstructed, or refused: here an 8 x 8 px pair) does not take the result's place."""
+    from bctscan.rig._profile import RigProfile
+    from bctscan.store import Study
+    from tests.store.store_helpers import fake_shot
+
+    with Study.open(visits["store"]) as s:
+        s.login("nurse1", PASSWORD)
+        shown = s.visit_result(visits["v2"])
+        if shown is None:
+            pytest.skip("the first test stores the result")
+        retake = s.add_capture(visits["v2"], fake_shot(), RigProfile())
+        assert s.captures(visits["v2"])[-1].id == retake.id and not s.reconstructions(retake)
+        assert s.visit_result(visits["v2"])[1].id == shown[1].id
+    rc, _, doc = _report(visits, monkeypatch, capsys, visits["v2"])
+    assert rc == 0, doc
+    assert doc["reconstruction"] == shown[1].id and not doc["reconstructed_now"]
+
+
 def test_report_refusals(visits, monkeypatch, capsys):
     rc, _, err = _report(visits, monkeypatch, capsys, visits["empty"])
     assert rc == 3 and "no capture" in err
