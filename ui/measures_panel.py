@@ -11,6 +11,8 @@ from typing import Any
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QGridLayout, QLabel, QVBoxLayout, QWidget
 
+from bctscan.assess import not_seen_phrase
+
 #: The distances shown, in the order of the clinical form.
 DISTANCES = {
     "sternal_notch_to_nipple": "Sternal notch – nipple",
@@ -120,11 +122,8 @@ class MeasuresPanel(QWidget):
             self._row(r + 2, "pBRA", f"{float(measures['pbra']):.1f} %")
         unsure = measures.get("unsure_landmarks") or {}
         if unsure:
-            names = ", ".join(LANDMARK_WORDS.get(k, k) for k in unsure)
-            hidden = all(k.startswith("imf_") for k in unsure)
             note = (
-                f"* Estimated: {names} not seen in this scan"
-                f"{' (hidden under the breast)' if hidden else ''}"
+                f"* Estimated: {not_seen_phrase(unsure, LANDMARK_WORDS)}"
                 ". Check it with Landmarks → Place by clicking." + (f"\n{note}" if note else "")
             )
         self.note.setText(note)

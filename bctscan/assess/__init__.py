@@ -58,6 +58,7 @@ from bctscan.assess._landmark_set import (
     Y_UP_FRAME,
     Landmarks,
     load_landmarks,
+    not_seen_phrase,
     read_landmark_file,
 )
 from bctscan.assess._landmarks import detect_landmarks, landmarks_for
@@ -100,6 +101,7 @@ __all__ = [
     "mesh_distance",
     "mesh_profile",
     "mirror",
+    "not_seen_phrase",
     "roi_height_range",
     "segment_side_image",
     "surface_accuracy",

@@ -8,6 +8,7 @@ How they are proposed from a mesh is :mod:`bctscan.assess._landmarks`.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
@@ -46,6 +47,28 @@ _UNSURE_REASON = {
     ),
     "sternal_notch": "no sternal notch dip is found on the midline; the top of the midline is used",
 }
+
+
+def not_seen_phrase(unsure: Iterable[str], words: dict[str, str]) -> str:
+    """How a page or a panel says which proposed landmarks the scan did not show.
+
+    Parameters
+    ----------
+    unsure : iterable of str
+        Landmark names (:attr:`Landmarks.unsure`'s keys), in the order to name them.
+    words : dict
+        Name -> the words for it ("left fold (IMF)", "her left fold").
+
+    Returns
+    -------
+    str
+        E.g. ``"left fold (IMF), right fold (IMF) not seen in this scan (hidden under the
+        breast)"``; the reason in brackets only when every one is a fold.
+    """
+    names = list(unsure)
+    hidden = bool(names) and all(k.startswith("imf_") for k in names)
+    said = ", ".join(words.get(k, k) for k in names)
+    return f"{said} not seen in this scan" + (" (hidden under the breast)" if hidden else "")
 
 
 @dataclass(frozen=True)

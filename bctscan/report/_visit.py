@@ -96,7 +96,11 @@ def visit_report_figure(
     matplotlib.figure.Figure
         The page.
     """
-    from bctscan.assess import DISTANCE_REPEATABILITY_MM, VOLUME_REPEATABILITY_PERCENT
+    from bctscan.assess import (
+        DISTANCE_REPEATABILITY_MM,
+        VOLUME_REPEATABILITY_PERCENT,
+        not_seen_phrase,
+    )
 
     if not study_id:
         raise InputError("the visit report needs the patient's study ID")
@@ -211,9 +215,7 @@ def visit_report_figure(
             "imf_left": "left fold (IMF)",
             "imf_right": "right fold (IMF)",
         }
-        names_unsure = ", ".join(words.get(k, k) for k in unsure)
-        why = " (hidden under the breast)" if all(k.startswith("imf_") for k in unsure) else ""
-        note += f" *Estimated: {names_unsure} not seen in this scan{why}; place by hand to measure."
+        note += f" *Estimated: {not_seen_phrase(unsure, words)}; place by hand to measure."
     fig.text(0.04, 0.34, note, fontsize=6.5, color="#555555", va="top", wrap=True)
     fig.add_artist(_hline(fig, 0.318))
 

@@ -67,3 +67,16 @@ def test_the_visit_report_marks_estimates(torso):
     assert left.startswith("≈") and left.endswith("*")
     assert "*" not in right
     assert "*" not in rows["notch – nipple (mm)"][1]
+
+
+def test_the_page_and_the_panel_name_what_the_scan_did_not_show():
+    from bctscan.assess import not_seen_phrase
+
+    words = {"imf_left": "left fold", "imf_right": "right fold", "nipple_left": "left nipple"}
+    assert not_seen_phrase(["imf_left", "imf_right"], words) == (
+        "left fold, right fold not seen in this scan (hidden under the breast)"
+    )
+    # a nipple is not under the breast: no reason given for the lot
+    assert not_seen_phrase(["nipple_left", "imf_left"], words) == (
+        "left nipple, left fold not seen in this scan"
+    )
