@@ -15,10 +15,7 @@ visit list and the result screen show the same numbers and compute them once.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
-import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,9 +23,9 @@ from typing import Any
 
 from bctscan.errors import BctscanError
 
-log = logging.getLogger("bctscan_ui.history")
+from .measures_cache import cached_measures, keep_measures, measures_key
 
-_MEMORY: dict[str, dict[str, Any]] = {}
+log = logging.getLogger("bctscan_ui.history")
 
 
 class NewerResultError(BctscanError):
@@ -205,81 +202,6 @@ def load_stored_result(study, study_id: str, visit, label: str) -> StoredResult:
 
 
 # -- measures ---------------------------------------------------------------------------------
-def measures_key(recon, landmarks_record: dict | None) -> str:
-    """The cache key of a result's measures: the surface, its landmarks, the library version.
-
-    Parameters
-    ----------
-    recon : bctscan.store.StoredReconstruction
-        The result.
-    landmarks_record : dict or None
-        The landmarks stored with its visit (None: proposed ones are measured).
-
-    Returns
-    -------
-    str
-        A hex digest.
-    """
-    import bctscan
-
-    text = json.dumps(
-        [recon.id, recon.mesh_sha256, landmarks_record, bctscan.__version__],
-        sort_keys=True,
-        default=str,
-    )
-    return hashlib.sha256(text.encode()).hexdigest()[:32]
-
-
-def _cache_dir() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "bctscan" / "measures"
-
-
-def cached_measures(key: str) -> dict[str, Any] | None:
-    """The measures kept under ``key`` (memory, then the cache folder), or None.
-
-    Parameters
-    ----------
-    key : str
-        From :func:`measures_key`.
-
-    Returns
-    -------
-    dict or None
-        ``{"measures": Measures.as_dict(), "landmarks": Landmarks.as_dict()}``.
-    """
-    if key in _MEMORY:
-        return _MEMORY[key]
-    p = _cache_dir() / f"{key}.json"
-    try:
-        found = json.loads(p.read_text())
-    except (OSError, ValueError):
-        return None
-    _MEMORY[key] = found
-    return found
-
-
-def keep_measures(key: str, found: dict[str, Any]) -> None:
-    """Keep measures under ``key`` (a cache folder that cannot be written is only logged).
-
-    Parameters
-    ----------
-    key : str
-        From :func:`measures_key`.
-    found : dict
-        What :func:`measure_surface` returned.
-    """
-    from bctscan.io import atomic_write_bytes
-
-    _MEMORY[key] = found
-    try:
-        d = _cache_dir()
-        d.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(d / f"{key}.json", json.dumps(found).encode())
-    except OSError as exc:
-        log.warning("measures not cached: %s", exc)
-
-
 def measure_surface(vertices, faces, landmarks=None, *, progress=None, cancel=None) -> dict:
     """:func:`bctscan.assess.measure_torso` of a surface (runs in the measures helper process).
 
@@ -333,12 +255,12 @@ def measures_of(study, visit, recon, *, cancel=None) -> dict[str, Any]:
 
     landmarks, record = stored_landmarks(study, visit, recon)
     key = measures_key(recon, record)
-    found = cached_measures(key)
+    found = cached_measures(study.uuid, recon.id, key)
     if found is not None:
         return found
     check_version(recon)
     v, f = stored_mesh(study, recon)
     doc = landmarks.as_dict() if landmarks is not None else None
     found = measuring().call("bctscan_ui.history:measure_surface", v, f, doc, cancel=cancel)
-    keep_measures(key, found)
+    keep_measures(study.uuid, recon.id, key, found)
     return found

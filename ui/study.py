@@ -142,8 +142,17 @@ class StudyAdapter:
 
     def login(self, username: str, password: str):
         """Log in; raises :class:`bctscan.errors.LoginError` (wrong name or password),
-        its subclasses ``LoginThrottledError`` (``retry_after_s``) and ``AccountLockedError``."""
-        return self.study.login(username, password)
+        its subclasses ``LoginThrottledError`` (``retry_after_s``) and ``AccountLockedError``.
+        Then the measures this workstation kept of results no longer in the study (a purged
+        patient's) are deleted."""
+        op = self.study.login(username, password)
+        from .measures_cache import forget_gone_measures
+
+        try:
+            forget_gone_measures(self.study)
+        except Exception as exc:  # noqa: BLE001 - a cache problem must not block the login
+            log.warning("kept measures not checked: %s", exc)
+        return op
 
     def logout(self) -> None:
         self.study.logout()
