@@ -48,7 +48,9 @@ Method (all lengths mm; see ``docs/measures.md``):
    deepest: the scan may end above in another bend, the neck's top or the scan's edge) is
    the deepest point of the suprasternal dip; the notch is the dip's lower edge below it,
    where the profile turns from concave to convex: the superior border of the manubrium,
-   the point one palpates.
+   the point one palpates. The edge is taken from the whole concave lobe around the dip
+   (its concavity-weighted centroid less half its length), which on a clean dip is where
+   the concavity ends and on a noisy scan is steadier than that zero crossing.
 
 Every point but a hidden one (a hole's nipple, a hidden fold) is finally moved to the
 closest point of the mesh. The confidence of each landmark (0 to 1) is a score of how
@@ -402,14 +404,15 @@ def detect_landmarks(
         if len(peaks) and dd[j] > 0:
             j = int(peaks[np.argmin(yc[peaks])])
         depth = float(dd[j])
-        i = j
-        while i > 0 and dd[i - 1] > 0 and yc[i - 1] > ny - 50.0:
-            i -= 1
-        if i > 0 and dd[i] > 0 >= dd[i - 1]:  # interpolate the zero crossing
-            t = dd[i] / (dd[i] - dd[i - 1])
-            y_n = yc[i] - t * step
-        else:
-            y_n = yc[i]
+        lo = hi = j  # the dip's concave lobe around its deepest point
+        while lo > 0 and dd[lo - 1] > 0 and yc[lo - 1] > ny - 50.0:
+            lo -= 1
+        while hi < len(dd) - 1 and dd[hi + 1] > 0:
+            hi += 1
+        # its lower edge from the whole lobe (centroid less half its length), not from where
+        # the noisy concavity first crosses zero: the same point on a clean dip, steadier
+        w = dd[lo : hi + 1]
+        y_n = float((yc[lo : hi + 1] * w).sum() / w.sum()) - 0.5 * float(yc[hi] - yc[lo])
         pts["sternal_notch"] = np.array([0.0, y_n, float(np.interp(y_n, yc, zf))])
         conf["sternal_notch"] = float(np.clip(depth / 1.5, 0.0, 1.0))
     else:

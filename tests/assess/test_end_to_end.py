@@ -104,14 +104,17 @@ def test_landmarks_and_measures_on_a_reconstruction(visits):
         assert m.distances_mm["nipple_to_fold_surface"][s] == pytest.approx(tape, abs=8.0)
 
 
-def test_hidden_folds_on_every_visit(visits):
+def test_landmarks_on_every_visit(visits):
     """Bigger, dented, moved: each hidden fold within 6 mm of the generator's (5.5 mm at worst
-    here; 8.6 mm with the base's middle taken across the image instead of along the chest)."""
+    here; 8.6 mm with the base's middle taken across the image instead of along the chest),
+    the notch within 5 mm (4.3 mm at worst)."""
     for name, (_, _, truth, lm) in visits.items():
         for s in ("left", "right"):
             err = float(np.linalg.norm(lm[f"imf_{s}"] - truth.landmarks[f"imf_{s}"]))
             assert err < 6.0, (name, s, err)
             assert f"imf_{s}" in lm.unsure
+        err = float(np.linalg.norm(lm["sternal_notch"] - truth.landmarks["sternal_notch"]))
+        assert err < 5.0, (name, err)
 
 
 def test_volume_repeats_within_2_percent(visits):
