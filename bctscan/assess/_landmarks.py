@@ -27,8 +27,9 @@ Method (all lengths mm; see ``docs/measures.md``):
    (:func:`bctscan.assess._holes.small_holes`), is the nipple instead (confidence 0.6; the
    nipple's own few mm above the areola are not in the scan). When another such hole at
    least 0.7 times its perimeter lies more than 10 mm away, either could be the areola: the
-   largest is kept, unsure (confidence 0.35). Likewise a bump with a rival more than 10 mm
-   away standing out at least 0.7 times as much (noise on a blurred pair) is unsure.
+   largest is kept, unsure (confidence 0.35). Likewise a bump with a rival (a peak of its
+   own, the highest within 6 mm) more than 10 mm away standing out at least 0.7 times as
+   much (noise on a blurred pair) is unsure.
 6. **Inframammary folds.** From 15 to 160 mm below each nipple and within 70 mm of it
    sideways, the concavity at fold scale (normal offset from the mean of a 12 mm
    neighbourhood) is taken per 5 mm column; the column maxima trace the crease; a
@@ -189,6 +190,26 @@ def _fold_from_overhang(
     return np.array([xs, float(np.median(near[:, 1])), float(np.median(near[:, 2]))])
 
 
+def _rival_bump(q: np.ndarray, excess: np.ndarray, best: int) -> bool:
+    """Whether another peak stands out nearly as much as the nipple's bump at ``best``.
+
+    A rival lies more than 10 mm away, stands out at least 0.7 times as much, and is a peak
+    of its own: on the way to the best bump (the samples within 3 mm of the line between
+    them, seen from the front) the bump drops below half the rival's, or the scan has a gap.
+    The shoulder of one broad bump, on a coarse mesh, is no rival.
+    """
+    xy = q[:, :2]
+    d = np.linalg.norm(q - q[best], axis=1)
+    for r in np.flatnonzero((d > 10.0) & (excess >= 0.7 * excess[best])):
+        seg = xy[r] - xy[best]
+        t = np.clip((xy - xy[best]) @ seg / float(seg @ seg), 0.0, 1.0)
+        off = np.linalg.norm(xy - xy[best] - t[:, None] * seg, axis=1)
+        on = (off < 3.0) & (t > 0.1) & (t < 0.9)
+        if not on.any() or excess[on].min() < 0.5 * excess[r]:
+            return True
+    return False
+
+
 def detect_landmarks(
     vertices: ArrayLike,
     faces: ArrayLike,
@@ -315,8 +336,7 @@ def detect_landmarks(
             conf[f"nipple_{side}"] = float(np.clip(0.4 + 0.6 * excess / 1.5, 0.0, 1.0))
             # another bump nearly as clear elsewhere (noise on a blurred or washed-out pair):
             # either could be the nipple
-            far = np.linalg.norm(p[win] - p[win[k]], axis=1) > 10.0
-            if far.any() and float(bump[far].max() - np.median(bump)) >= 0.7 * excess:
+            if _rival_bump(p[win], bump - np.median(bump), k):
                 conf[f"nipple_{side}"] = 0.35
         else:
             pts[f"nipple_{side}"] = p[apex]
