@@ -119,7 +119,8 @@ class MeasuresPanel(QWidget):
             self._row(r + 1, "Asymmetry (mean / 95 %)", f"{asy['mean']:.1f} / {asy['p95']:.1f} mm")
         if "pbra" in measures:
             self.values["pbra"] = float(measures["pbra"])
-            self._row(r + 2, "pBRA", f"{float(measures['pbra']):.1f} %")
+            star = "*" if "pbra" in estimated else ""
+            self._row(r + 2, "pBRA", f"{float(measures['pbra']):.1f} %{star}")
         unsure = measures.get("unsure_landmarks") or {}
         if unsure:
             note = (

@@ -47,7 +47,8 @@ class Measures:
         -------
         list of str
             E.g. ``["nipple_to_fold.left", "nipple_to_fold_surface.left"]``; see
-            :attr:`Landmarks.unsure`.
+            :attr:`Landmarks.unsure`. ``"pbra"`` (BRA and pBRA) when a nipple or the notch
+            is unsure.
         """
         unsure = self.landmarks.unsure
         out = []
@@ -59,6 +60,8 @@ class Measures:
                     ends.add(f"imf_{s}")
                 if ends & set(unsure):
                     out.append(f"{key}.{s}")
+        if {"sternal_notch", "nipple_left", "nipple_right"} & set(unsure):
+            out.append("pbra")
         return out
 
     def as_dict(self) -> dict[str, Any]:
@@ -136,7 +139,8 @@ class Measures:
             f"volume ratio left/right: {self.volume_ratio:.3f}",
             f"asymmetry (mirror distance): mean {self.asymmetry_mean_mm:.2f} mm,"
             f" p95 {self.asymmetry_p95_mm:.2f} mm",
-            f"BRA {self.bra_mm:.1f} mm, pBRA {self.pbra:.1f} % ({self.pbra_reference})",
+            f"BRA {self.bra_mm:.1f} mm, pBRA {self.pbra:.1f} % ({self.pbra_reference})"
+            + ("*" if "pbra" in est else ""),
             "landmarks (mm)            x        y        z   confidence",
         ]
         for k, p in self.landmarks.points.items():

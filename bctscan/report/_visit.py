@@ -184,6 +184,8 @@ def visit_report_figure(
         ("BRA", f"{measures.bra_mm:.1f} mm"),
         ("pBRA", f"{measures.pbra:.1f} %"),
     ]
+    if "pbra" in getattr(measures, "estimated_distances", []):  # from an unsure nipple or notch
+        summary[-2:] = [(k, f"≈{val}*") for k, val in summary[-2:]]
     for i, (k, val) in enumerate(summary):
         y = 0.495 - 0.026 * i
         fig.text(0.63, y, k, fontsize=8.5, va="top")

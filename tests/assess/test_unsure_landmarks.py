@@ -50,6 +50,19 @@ def test_a_hidden_fold_marks_its_distances(torso):
     assert "* imf_left is unsure" in text and "place it by hand" in text
 
 
+def test_an_unsure_nipple_marks_its_distances_and_the_pbra(torso):
+    v, f, lm = torso
+    unsure = dataclasses.replace(lm, confidence=dict(lm.confidence, nipple_right=0.35))
+    m = measure_torso(v, f, unsure)
+    est = m.estimated_distances
+    assert "pbra" in est and "sternal_notch_to_nipple.right" in est
+    assert not any(e.endswith(".left") for e in est)  # the left nipple's distances stand
+    bra_row = next(r for r in m.format().splitlines() if r.startswith("BRA"))
+    assert bra_row.endswith("*")
+    # a hidden fold alone leaves the pBRA (nipples and notch) as measured
+    assert "pbra" not in measure_torso(v, f, _with_fold_hidden(lm)).estimated_distances
+
+
 def test_a_point_placed_by_hand_is_never_unsure(torso):
     v, f, lm = torso
     hidden = _with_fold_hidden(lm)

@@ -48,6 +48,22 @@ def test_estimated_distances_are_marked(app, qtbot):
     assert panel.values["nipple_to_fold_left_mm"] == 75.4
 
 
+def test_a_pbra_from_an_unsure_nipple_is_marked(app, qtbot):
+    from ui.measures_panel import MeasuresPanel
+
+    panel = MeasuresPanel()
+    qtbot.addWidget(panel)
+    panel.show_measures(
+        _measures(
+            unsure_landmarks={"nipple_left": "no nipple stands out on this breast"},
+            estimated_distances=["nipple_to_midline.left", "pbra"],
+        ),
+        "",
+    )
+    pbra = [t for t in _texts(panel) if t.endswith("%*")]
+    assert len(pbra) == 1 and "her left nipple not seen in this scan" in panel.note.text()
+
+
 def test_nothing_is_marked_when_every_landmark_was_seen(app, qtbot):
     from ui.measures_panel import MeasuresPanel
 
