@@ -141,15 +141,19 @@ def visit_report_figure(
     ax = fig.add_axes((0.34, 0.56, 0.40, 0.29))
     draw_surface_view(ax, vertices, faces, lm, view="front")
     n_manual = sum(1 for k in lm.points if lm.source.get(k) == "manual")
-    ax.set_title(
+    # titles on the page, not the axes: an equal-aspect view narrows its axes, and a title
+    # at the narrowed axes' left edge ran into the side view's
+    fig.text(
+        0.34,
+        0.853,
         "Surface from the front, landmarks (● proposed"
         + (", ■ placed by hand)" if n_manual else ")"),
         fontsize=9,
-        loc="left",
+        va="bottom",
     )
     ax = fig.add_axes((0.77, 0.56, 0.20, 0.29))
     draw_surface_view(ax, vertices, faces, lm, view="side")
-    ax.set_title("Her left side", fontsize=9, loc="left")
+    fig.text(0.80, 0.853, "Her left side", fontsize=9, va="bottom")
     fig.text(
         0.34,
         0.548,
