@@ -45,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     which.add_argument(
         "--reference", metavar="OTHER_MESH", help="another scanner's mesh (PLY, STL or OBJ), mm"
     )
+    add_unit_argument(p, "--reference-unit", "OTHER_MESH")
     p.add_argument(
         "--reference-y-up",
         action="store_true",
@@ -79,13 +80,46 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """Read a mesh or point cloud from PLY, STL or OBJ.
+#: Millimetres per unit of a mesh file (``--unit``).
+MESH_UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+
+#: A torso front spans 300-700 mm; a mesh whose largest side is below this is in another unit.
+SMALLEST_TORSO_MM = 100.0
+
+
+def add_unit_argument(p: argparse.ArgumentParser, flag: str = "--unit", what: str = "MESH") -> None:
+    """The ``--unit`` option of a command that reads meshes of other tools.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    flag : str
+        The option's name.
+    what : str
+        The meshes it applies to, in the help text.
+    """
+    p.add_argument(
+        flag,
+        choices=sorted(MESH_UNITS),
+        default="mm",
+        help=f"length unit of {what} (default mm; phone and CAD tools often write m)",
+    )
+
+
+def load_mesh(
+    path: str | Path, unit: str = "mm", *, flag: str = "--unit"
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Read a mesh or point cloud from PLY, STL or OBJ, in mm.
 
     Parameters
     ----------
     path : str or Path
-        The mesh file (mm).
+        The mesh file.
+    unit : {"mm", "cm", "m", "in"}
+        Its length unit (:data:`MESH_UNITS`); the vertices are returned in mm.
+    flag : str
+        The option that sets ``unit``, named in the error for a mesh in another unit.
 
     Returns
     -------
@@ -97,7 +131,8 @@ def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     Raises
     ------
     InputError
-        When the file is missing, empty, of another kind or cannot be read.
+        When the file is missing, empty, of another kind or cannot be read, or so small in
+        mm that it must be in another unit (a torso spans 300-700 mm).
     """
     import trimesh
 
@@ -124,6 +159,24 @@ def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
         raise InputError(f"mesh {path} has no vertices")
     f = getattr(m, "faces", None)
     f = None if f is None or len(f) == 0 else np.asarray(f, dtype=np.int64)
+    v = v * MESH_UNITS[unit]
+    finite = v[np.isfinite(v).all(axis=1)]
+    span = float(np.ptp(finite, axis=0).max()) if len(finite) else 0.0
+    if 0.0 < span < SMALLEST_TORSO_MM:
+        guess = next(
+            (
+                u
+                for u in ("m", "in", "cm")
+                if 300.0 <= span * MESH_UNITS[u] / MESH_UNITS[unit] <= 1500.0
+            ),
+            None,
+        )
+        words = {"m": "metres", "in": "inches", "cm": "centimetres"}
+        raise InputError(
+            f"mesh {path} is only {span:.3g} mm across at its largest, read as {unit}; a torso "
+            "front is 300-700 mm"
+            + (f": it looks like {words[guess]}, so pass {flag} {guess}" if guess else "")
+        )
     return v, f
 
 
@@ -234,7 +287,7 @@ def run_reference(args: argparse.Namespace, vertices: np.ndarray, faces: np.ndar
         raise InputError(
             f"mesh {args.mesh} has no triangles; comparing with a reference needs a surface mesh"
         )
-    rv, rf = load_mesh(args.reference)
+    rv, rf = load_mesh(args.reference, args.reference_unit, flag="--reference-unit")
     if rf is None:
         raise InputError(f"reference {args.reference} has no triangles; give a surface mesh")
     if not np.isfinite(rv).all():

@@ -40,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--json", action="store_true", help="print what was written as one JSON document"
     )
+    from bctscan.cli.assess import add_unit_argument
+
+    add_unit_argument(p)  # OUT is always in mm
     p.set_defaults(func=run)
 
 
@@ -70,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if not out.parent.is_dir():
         raise InputError(f"cannot export to {out}: folder {out.parent} does not exist")
-    vertices, faces = load_mesh(args.mesh)
+    vertices, faces = load_mesh(args.mesh, args.unit)
     if faces is None and fmt in ("stl", "dcm"):
         raise InputError(
             f"mesh {args.mesh} has no triangles; STL and DICOM need a triangle mesh (export .ply)"

@@ -48,6 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--plots", metavar="DIR", help="write change_map.png (signed change on the breasts)"
     )
     p.add_argument("--y-up", action="store_true", help="both meshes have y up and face +z")
+    from bctscan.cli.assess import add_unit_argument
+
+    add_unit_argument(p, what="both meshes")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(func=run)
 
@@ -76,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         (args.previous, args.landmarks_previous),
         (args.current, args.landmarks_current),
     ):
-        v, f = load_mesh(path)
+        v, f = load_mesh(path, args.unit)
         if f is None:
             raise InputError(f"mesh {path} has no triangles; follow-up needs surface meshes")
         meshes.append((v, f))

@@ -44,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="MESH has y up and faces +z (default: the scanner's frame, y down, facing -z)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    from bctscan.cli.assess import add_unit_argument
+
+    add_unit_argument(p)
     p.set_defaults(func=run)
 
 
@@ -84,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     from bctscan.cli.assess import load_mesh
     from bctscan.errors import InputError
 
-    vertices, faces = load_mesh(args.mesh)
+    vertices, faces = load_mesh(args.mesh, args.unit)
     if faces is None:
         raise InputError(f"mesh {args.mesh} has no triangles; measuring needs a surface mesh")
     overrides = read_landmark_file(args.landmarks) if args.landmarks else None
