@@ -122,11 +122,10 @@ def forget_gone_measures(study) -> int:
     from bctscan.errors import StoreError
 
     d = _cache_dir(study.uuid)
-    if not d.is_dir():
-        return 0
-    gone = 0
+    # entries of an earlier layout (no study folder, no result id) cannot be checked: dropped
+    doomed = sorted(d.parent.glob("*.json")) if d.parent.is_dir() else []
     known: dict[str, bool] = {}
-    for p in sorted(d.glob("*.json")):
+    for p in sorted(d.glob("*.json")) if d.is_dir() else []:
         recon_id = p.name.split(".", 1)[0]
         if recon_id not in known:
             try:
@@ -135,10 +134,13 @@ def forget_gone_measures(study) -> int:
             except StoreError:
                 known[recon_id] = False
         if not known[recon_id]:
-            try:
-                p.unlink()
-                gone += 1
-            except OSError as exc:
-                log.warning("kept measures %s not deleted: %s", p.name, exc)
+            doomed.append(p)
+    gone = 0
+    for p in doomed:
+        try:
+            p.unlink()
+            gone += 1
+        except OSError as exc:
+            log.warning("kept measures %s not deleted: %s", p.name, exc)
     _MEMORY.clear()
     return gone

@@ -30,13 +30,16 @@ def test_a_purged_patient_s_kept_measures_are_deleted_at_the_next_login(tmp_path
     keep_measures(s.uuid, kept.id, "k-kept", found)
     files = sorted(p.name for p in (Path(os.environ["XDG_CACHE_HOME"]) / "bctscan").rglob("*.json"))
     assert len(files) == 2 and any(f.startswith(gone.id) for f in files)
+    # an entry of the earlier layout (no study, no result in its name): cannot be checked
+    legacy = Path(os.environ["XDG_CACHE_HOME"]) / "bctscan" / "measures" / "0123abcd.json"
+    legacy.write_text("{}")
 
     s.purge_patient("PURGE-1", reason="consent withdrawn")
     s.logout()
     StudyAdapter(s).login("admin", PASSWORD)  # what the app's login screen calls
 
     left = [p.name for p in (Path(os.environ["XDG_CACHE_HOME"]) / "bctscan").rglob("*.json")]
-    assert left and all(name.startswith(kept.id) for name in left), left
+    assert left and all(name.startswith(kept.id) for name in left), left  # legacy gone too
     assert cached_measures(s.uuid, gone.id, "k-gone") is None
     assert cached_measures(s.uuid, kept.id, "k-kept") == found
     s.close()
