@@ -107,7 +107,8 @@ def forget_gone_measures(study) -> int:
 
     A purge may run on another workstation or from the command line; each app checks its own
     cache against the study when an operator logs in. Results in the trash are kept (they can
-    be restored).
+    be restored); entries of the earlier layout (no study folder) are deleted, as they cannot
+    be checked.
 
     Parameters
     ----------
