@@ -71,6 +71,7 @@ from numpy.typing import ArrayLike
 from bctscan.assess._closest import MeshQuery, check_mesh
 from bctscan.assess._compare import Plane, vertex_normals
 from bctscan.assess._holes import small_holes
+from bctscan.assess._landmark_estimates import fold_from_overhang, has_rival_bump
 from bctscan.assess._landmark_set import CAMERA_FRAME, LANDMARK_NAMES, Landmarks
 from bctscan.assess._register import align_icp
 from bctscan.errors import InputError
@@ -121,93 +122,6 @@ def _profile(
     centres = 0.5 * (edges[:-1] + edges[1:])
     have = np.isfinite(prof)
     return centres, prof, have
-
-
-def _fold_from_overhang(
-    p: np.ndarray, nip: np.ndarray, sgn: float, zmid: np.ndarray
-) -> np.ndarray | None:
-    """The fold's lowest point where the crease itself is hidden (a scan from the front).
-
-    Per 5 mm column within 85 mm of the nipple sideways, the front profile (most anterior
-    sample per 2 mm of height) drops by more than 10 mm from the breast's lower pole to the
-    chest wall. The fold in that column is out of sight, in the band between the lower
-    pole's lowest sample and the chest wall's highest (the chest wall above it is under the
-    breast, and the pole's underside faces away); the middle of the band is the estimate
-    whose error is at most half the band. The columns showing the drop span the breast's
-    base from its medial to its lateral end; the fold's lowest point is taken below the
-    middle of that span measured along the chest wall (a quadratic through the chest-wall
-    depths of the columns; across the image the lateral half, turning away from the
-    cameras, looks shorter), at the median band middle and chest-wall depth of the columns
-    within 12 mm of it. (The lowest point of the chest-wall tops themselves is no guide:
-    they are flat across the base, and where each ends depends on the viewing angle.) None
-    when fewer than 5 columns show the drop.
-    """
-    sel = (
-        (p[:, 1] < nip[1])
-        & (p[:, 1] > nip[1] - 160.0)
-        & (np.abs(p[:, 0] - nip[0]) < 85.0)
-        & (sgn * p[:, 0] > 10.0)
-        & (p[:, 2] > zmid - 60.0)
-    )
-    q = p[sel]
-    if len(q) < 20:
-        return None
-    cols = np.floor((q[:, 0] - nip[0]) / 5.0).astype(int)
-    found: list[tuple[float, float, float]] = []  # per column: x, middle of the unseen band, z
-    for c in np.unique(cols):
-        qc = q[cols == c]
-        qc = qc[np.argsort(-qc[:, 1])]  # from the nipple downwards
-        ybin = np.floor(qc[:, 1] / 2.0).astype(int)
-        ub = np.unique(-ybin)
-        tops = np.array([qc[ybin == -u][:, 2].max() for u in ub])
-        ys = -ub * 2.0 + 1.0
-        for i in range(1, len(tops)):
-            if tops[i - 1] - tops[i] > 10.0 and ys[i - 1] - ys[i] < 30.0:
-                wall = qc[ybin == -ub[i]]
-                pole_bottom = float(qc[ybin == -ub[i - 1]][:, 1].min())
-                wall_top = float(qc[ybin <= -ub[i]][:, 1].max())
-                found.append(
-                    (
-                        float(wall[np.argmax(wall[:, 2]), 0]),
-                        0.5 * (pole_bottom + wall_top),
-                        float(wall[:, 2].max()),
-                    )
-                )
-                break
-    if len(found) < 5:
-        return None
-    f = np.array(found)
-    f = f[np.argsort(f[:, 0])]
-    # the middle of the base along the chest wall, not across the image: the chest curves
-    # away from the cameras, so the lateral half of the base is shorter in x than in length
-    depth = np.polyfit(f[:, 0], f[:, 2], 2)
-    xx = np.linspace(f[0, 0], f[-1, 0], 200)
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xx), np.diff(np.polyval(depth, xx))))])
-    xs = float(np.interp(0.5 * arc[-1], arc, xx))
-    near = f[np.abs(f[:, 0] - xs) < 12.0]
-    if not len(near):
-        near = f[[int(np.argmin(np.abs(f[:, 0] - xs)))]]
-    return np.array([xs, float(np.median(near[:, 1])), float(np.median(near[:, 2]))])
-
-
-def _rival_bump(q: np.ndarray, excess: np.ndarray, best: int) -> bool:
-    """Whether another peak stands out nearly as much as the nipple's bump at ``best``.
-
-    A rival lies more than 10 mm away, stands out at least 0.7 times as much, and is a peak
-    of its own: on the way to the best bump (the samples within 3 mm of the line between
-    them, seen from the front) the bump drops below half the rival's, or the scan has a gap.
-    The shoulder of one broad bump, on a coarse mesh, is no rival.
-    """
-    xy = q[:, :2]
-    d = np.linalg.norm(q - q[best], axis=1)
-    for r in np.flatnonzero((d > 10.0) & (excess >= 0.7 * excess[best])):
-        seg = xy[r] - xy[best]
-        t = np.clip((xy - xy[best]) @ seg / float(seg @ seg), 0.0, 1.0)
-        off = np.linalg.norm(xy - xy[best] - t[:, None] * seg, axis=1)
-        on = (off < 3.0) & (t > 0.1) & (t < 0.9)
-        if not on.any() or excess[on].min() < 0.5 * excess[r]:
-            return True
-    return False
 
 
 def detect_landmarks(
@@ -336,7 +250,7 @@ def detect_landmarks(
             conf[f"nipple_{side}"] = float(np.clip(0.4 + 0.6 * excess / 1.5, 0.0, 1.0))
             # another bump nearly as clear elsewhere (noise on a blurred or washed-out pair):
             # either could be the nipple
-            if _rival_bump(p[win], bump - np.median(bump), k):
+            if has_rival_bump(p[win], bump - np.median(bump), k):
                 conf[f"nipple_{side}"] = 0.35
         else:
             pts[f"nipple_{side}"] = p[apex]
@@ -382,7 +296,7 @@ def detect_landmarks(
             pts[f"imf_{side}"] = p[cand[j]]
             conf[f"imf_{side}"] = float(np.clip(conc[j] / 3.0, 0.0, 1.0) * min(1.0, len(cx) / 10.0))
         else:
-            found = _fold_from_overhang(p, nip, sgn, zmid_f)
+            found = fold_from_overhang(p, nip, sgn, zmid_f)
             if found is not None:
                 pts[f"imf_{side}"] = found
                 conf[f"imf_{side}"] = 0.4  # an estimate: below UNSURE_BELOW

@@ -113,7 +113,7 @@ def test_shared_torsos_are_plausible(shared_data):
 
 
 def test_a_second_peak_makes_the_nipple_bump_unsure_but_a_broad_bump_s_shoulder_does_not():
-    from bctscan.assess._landmarks import _rival_bump
+    from bctscan.assess._landmark_estimates import has_rival_bump
 
     g = np.mgrid[-40:41:2.0, -40:41:2.0].reshape(2, -1).T
     q = np.column_stack([g, np.zeros(len(g))])
@@ -122,8 +122,8 @@ def test_a_second_peak_makes_the_nipple_bump_unsure_but_a_broad_bump_s_shoulder_
         return height * np.exp(-(((g[:, 0] - cx) ** 2 + g[:, 1] ** 2) / width**2))
 
     one = bump(0.0, 1.3, 20.0)  # one broad nipple (coarse mesh): 0.97 at 11 mm, no valley
-    assert not _rival_bump(q, one, int(np.argmax(one)))
+    assert not has_rival_bump(q, one, int(np.argmax(one)))
     two = bump(-12.0, 0.8, 4.0) + bump(16.0, 0.7, 4.0)  # noise: two bumps alike, 28 mm apart
-    assert _rival_bump(q, two, int(np.argmax(two)))
+    assert has_rival_bump(q, two, int(np.argmax(two)))
     weak = bump(-12.0, 0.8, 4.0) + bump(16.0, 0.4, 4.0)  # a second bump half as clear
-    assert not _rival_bump(q, weak, int(np.argmax(weak)))
+    assert not has_rival_bump(q, weak, int(np.argmax(weak)))
